@@ -1,0 +1,33 @@
+"""Errors pairvo raises for known bad input: one line each, naming the file and line."""
+from __future__ import annotations
+
+from os import PathLike
+
+
+class PairvoError(Exception):
+    """Base of every error the CLIs turn into a one-line message (exit code 2)."""
+
+
+class InputError(PairvoError):
+    """Bad input data: says which file, which line (when there is one) and what was expected.
+
+    >>> str(InputError("poses.txt", "expected 12 numbers, got 11", line=4))
+    'poses.txt:4: expected 12 numbers, got 11'
+    """
+
+    def __init__(self, path: str | PathLike | None, what: str, line: int | None = None):
+        self.path = None if path is None else str(path)
+        self.line = line
+        self.what = what
+        where = self.path if self.path is not None else "<input>"
+        if line is not None:
+            where = f"{where}:{line}"
+        super().__init__(f"{where}: {what}")
+
+
+class FrameReadError(InputError):
+    """One frame of a sequence could not be read or decoded (the job may go on without it)."""
+
+
+class ConfigError(PairvoError):
+    """A configuration value or a command-line choice that pairvo does not know."""

@@ -1,0 +1,133 @@
+"""``evaluate-trajectory``: score an estimated trajectory file against ground truth.
+
+Library entry point: :func:`evaluate_files` returns a :class:`~pipelines.metrics.TrajectoryMetrics`;
+the CLI only parses arguments, calls it, and prints a table or JSON.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+from .cli import run as run_cli
+from .errors import InputError
+from .metrics import Alignment, DeltaUnit, TrajectoryMetrics, evaluate_poses
+from .trajectory_io import Trajectory, TrajectoryFormat, associate, parse_format, read_trajectory
+
+#: KITTI odometry is recorded at 10 Hz; used for speeds when a KITTI file comes without times.
+KITTI_DEFAULT_DT = 0.1
+
+
+def associate_trajectories(gt: Trajectory, est: Trajectory, max_diff: float = 0.01,
+                           gt_name: str = "ground truth", est_name: str = "estimate") -> tuple[Trajectory, Trajectory]:
+    """Pair poses one to one: by timestamp when both have them, else by index (equal lengths)."""
+    if gt.timestamps is not None and est.timestamps is not None:
+        i_gt, i_est = associate(gt.timestamps, est.timestamps, max_diff)
+        if len(i_gt) < 2:
+            raise InputError(est_name, f"only {len(i_gt)} of its timestamps lie within {max_diff} s of "
+                                       f"{gt_name}'s; need at least 2 (is --max-diff too small?)")
+        return gt.subset(i_gt), est.subset(i_est)
+    if len(gt) != len(est):
+        raise InputError(est_name, f"has {len(est)} poses but {gt_name} has {len(gt)}; "
+                                   "without timestamps poses are paired by index")
+    return gt, est
+
+
+def load_associated(gt_path: str | os.PathLike, est_path: str | os.PathLike, fmt: TrajectoryFormat | str,
+                    max_diff: float = 0.01, gt_times: str | os.PathLike | None = None,
+                    est_times: str | os.PathLike | None = None) -> tuple[Trajectory, Trajectory]:
+    """Read both files and pair their poses one to one."""
+    fmt = parse_format(fmt)
+    gt = read_trajectory(gt_path, fmt, gt_times)
+    est = read_trajectory(est_path, fmt, est_times)
+    return associate_trajectories(gt, est, max_diff, str(gt_path), str(est_path))
+
+
+def evaluate_trajectories(gt: Trajectory, est: Trajectory, alignment: Alignment | str = Alignment.NONE,
+                          rpe_delta: float = 1.0, rpe_unit: DeltaUnit | str = DeltaUnit.FRAMES) -> TrajectoryMetrics:
+    """Score associated trajectories. Without timestamps, 10 Hz (KITTI) is assumed for speeds."""
+    stamps = gt.timestamps if gt.timestamps is not None else np.arange(len(gt)) * KITTI_DEFAULT_DT
+    return evaluate_poses(gt.poses, est.poses, alignment, stamps, rpe_delta, rpe_unit)
+
+
+def evaluate_files(gt_path: str | os.PathLike, est_path: str | os.PathLike, fmt: TrajectoryFormat | str,
+                   alignment: Alignment | str = Alignment.NONE, max_diff: float = 0.01,
+                   gt_times: str | os.PathLike | None = None, est_times: str | os.PathLike | None = None,
+                   rpe_delta: float = 1.0, rpe_unit: DeltaUnit | str = DeltaUnit.FRAMES) -> TrajectoryMetrics:
+    """Read, associate and score two trajectory files."""
+    gt, est = load_associated(gt_path, est_path, fmt, max_diff, gt_times, est_times)
+    return evaluate_trajectories(gt, est, alignment, rpe_delta, rpe_unit)
+
+
+def format_table(m: TrajectoryMetrics) -> str:
+    """A readable summary table of the metrics."""
+    def num(v, unit=""):
+        return "n/a (path < 100 m)" if v is None else f"{v:.4f}{unit}"
+
+    rows = [
+        ("poses", str(m.n_poses)),
+        ("alignment", m.aligned + (f" (scale {m.scale:.4f})" if m.aligned == "sim3" else "")),
+        ("path length", f"{m.path_length_m:.2f} m"),
+        ("KITTI t_err", num(m.kitti and m.kitti.t_err_pct, " %")),
+        ("KITTI r_err", num(m.kitti and m.kitti.r_err_deg_per_100m, " deg/100m")),
+        ("ATE rmse", f"{m.ate.rmse:.4f} m"),
+        ("ATE mean / median / max", f"{m.ate.mean:.4f} / {m.ate.median:.4f} / {m.ate.max:.4f} m"),
+        (f"RPE trans rmse (delta {m.rpe_delta:g} {m.rpe_unit})", f"{m.rpe_trans.rmse:.4f} m"),
+        (f"RPE rot rmse (delta {m.rpe_delta:g} {m.rpe_unit})", f"{m.rpe_rot_deg.rmse:.4f} deg"),
+        ("final drift", f"{m.drift_pct:.3f} % of distance"),
+        ("speed rmse", "n/a" if m.speed_rmse_mps is None else f"{m.speed_rmse_mps:.4f} m/s"),
+    ]
+    width = max(len(k) for k, _ in rows)
+    return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="evaluate-trajectory",
+        description="Score an estimated trajectory against ground truth: KITTI devkit t_err/r_err "
+                    "(paths of 100 m or more), ATE, RPE, final drift and speed RMSE.")
+    p.add_argument("--gt", required=True, type=Path, help="ground-truth trajectory file")
+    p.add_argument("--est", required=True, type=Path, help="estimated trajectory file")
+    p.add_argument("--format", required=True, choices=[f.value for f in TrajectoryFormat],
+                   help="kitti: 12 numbers per row (3x4 pose); tum: 'timestamp tx ty tz qx qy qz qw'")
+    p.add_argument("--align", default=Alignment.NONE.value, choices=[a.value for a in Alignment],
+                   help="Umeyama alignment of the estimate before position errors (default: none). "
+                        "Use sim3 for monocular methods without metric scale.")
+    p.add_argument("--max-diff", type=float, default=0.01,
+                   help="TUM: largest timestamp difference (s) for associating poses (default 0.01)")
+    p.add_argument("--gt-times", type=Path, help="KITTI: times.txt of the ground truth")
+    p.add_argument("--est-times", type=Path, help="KITTI: times.txt of the estimate")
+    p.add_argument("--rpe-delta", type=float, default=1.0, help="RPE pair distance (default 1)")
+    p.add_argument("--rpe-unit", default=DeltaUnit.FRAMES.value, choices=[u.value for u in DeltaUnit],
+                   help="unit of --rpe-delta (default frames)")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
+    p.add_argument("--plot", type=Path, help="also write a PNG: top-down trajectories and error along the path")
+    return p
+
+
+def _main(args: argparse.Namespace) -> int:
+    gt, est = load_associated(args.gt, args.est, args.format, args.max_diff, args.gt_times, args.est_times)
+    metrics = evaluate_trajectories(gt, est, args.align, args.rpe_delta, args.rpe_unit)
+    if args.plot:
+        from .plots import plot_trajectory_errors
+
+        plot_trajectory_errors(gt.poses, est.poses, args.align, args.plot,
+                               title=f"{args.est.name} vs {args.gt.name}")
+    if args.json:
+        print(json.dumps(metrics.to_dict(), indent=2))
+    else:
+        print(format_table(metrics))
+        if args.plot:
+            print(f"plot written to {args.plot}")
+    return 0
+
+
+def cli(argv=None) -> int:
+    return run_cli(build_parser(), _main, argv)
+
+
+if __name__ == "__main__":
+    raise SystemExit(cli())

@@ -1,0 +1,278 @@
+"""Odometry metrics: the KITTI devkit segment errors, ATE with Umeyama alignment, RPE, speed and drift.
+
+Pure numerics on (N, 4, 4) camera-to-world poses that are already associated one to one
+(same N, pose i of the estimate belongs to pose i of the ground truth). No file I/O here.
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from enum import Enum
+
+import numpy as np
+
+from .geometry import invert_pose, path_lengths, rotation_angle
+
+#: KITTI devkit segment lengths (m) and the stride between segment start frames.
+KITTI_LENGTHS = (100.0, 200.0, 300.0, 400.0, 500.0, 600.0, 700.0, 800.0)
+KITTI_STEP_FRAMES = 10
+
+
+class Alignment(str, Enum):
+    """How the estimate is aligned to the ground truth before position errors."""
+
+    NONE = "none"
+    SE3 = "se3"
+    SIM3 = "sim3"
+
+
+class DeltaUnit(str, Enum):
+    """How far apart the two poses of an RPE pair are."""
+
+    FRAMES = "frames"
+    METERS = "meters"
+
+
+def _check_pair(gt: np.ndarray, est: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    gt, est = np.asarray(gt, dtype=np.float64), np.asarray(est, dtype=np.float64)
+    if gt.shape != est.shape or gt.ndim != 3 or gt.shape[1:] != (4, 4):
+        raise ValueError(f"need two associated (N, 4, 4) pose arrays, got {gt.shape} and {est.shape}")
+    if len(gt) < 2:
+        raise ValueError("need at least 2 associated poses")
+    return gt, est
+
+
+@dataclass
+class Similarity:
+    """``x ↦ scale · R · x + t``."""
+
+    rotation: np.ndarray
+    translation: np.ndarray
+    scale: float = 1.0
+
+    def apply(self, poses: np.ndarray) -> np.ndarray:
+        """Apply to camera-to-world poses (N, 4, 4): positions are mapped, orientations rotated."""
+        out = np.array(poses, dtype=np.float64, copy=True)
+        out[:, :3, 3] = self.scale * out[:, :3, 3] @ self.rotation.T + self.translation
+        out[:, :3, :3] = self.rotation @ out[:, :3, :3]
+        return out
+
+
+def umeyama(src: np.ndarray, dst: np.ndarray, with_scale: bool) -> Similarity:
+    """Least-squares similarity (Umeyama 1991) with ``dst ≈ s·R·src + t``. ``src, dst``: (N, 3)."""
+    src, dst = np.asarray(src, dtype=np.float64), np.asarray(dst, dtype=np.float64)
+    n = len(src)
+    mu_s, mu_d = src.mean(0), dst.mean(0)
+    xs, xd = src - mu_s, dst - mu_d
+    var_s = (xs**2).sum() / n
+    cov = xd.T @ xs / n
+    U, d, Vt = np.linalg.svd(cov)
+    S = np.eye(3)
+    if np.linalg.det(U) * np.linalg.det(Vt) < 0:
+        S[2, 2] = -1.0
+    R = U @ S @ Vt
+    if with_scale:
+        if var_s <= 0:
+            raise ValueError("cannot estimate scale: the estimated positions are all identical")
+        s = float(np.trace(np.diag(d) @ S) / var_s)
+    else:
+        s = 1.0
+    return Similarity(R, mu_d - s * R @ mu_s, s)
+
+
+def align(gt: np.ndarray, est: np.ndarray, mode: Alignment | str) -> tuple[np.ndarray, Similarity]:
+    """Align ``est`` to ``gt`` on positions. Returns the aligned estimate and the transform."""
+    mode = Alignment(mode)
+    gt, est = _check_pair(gt, est)
+    if mode is Alignment.NONE:
+        return est.copy(), Similarity(np.eye(3), np.zeros(3), 1.0)
+    sim = umeyama(est[:, :3, 3], gt[:, :3, 3], with_scale=mode is Alignment.SIM3)
+    return sim.apply(est), sim
+
+
+@dataclass
+class ErrorStats:
+    rmse: float
+    mean: float
+    median: float
+    std: float
+    max: float
+
+    @classmethod
+    def of(cls, errors: np.ndarray) -> "ErrorStats":
+        e = np.asarray(errors, dtype=np.float64)
+        return cls(float(np.sqrt(np.mean(e**2))), float(e.mean()), float(np.median(e)),
+                   float(e.std()), float(e.max()))
+
+
+def ate_errors(gt: np.ndarray, aligned_est: np.ndarray) -> np.ndarray:
+    """Per-pose position error (m) of an already aligned estimate. → (N,)."""
+    return np.linalg.norm(np.asarray(gt)[:, :3, 3] - np.asarray(aligned_est)[:, :3, 3], axis=1)
+
+
+def rpe_pairs(gt: np.ndarray, delta: float, unit: DeltaUnit | str) -> tuple[np.ndarray, np.ndarray]:
+    """Index pairs (i, j) of the RPE: ``j = i + delta`` frames, or the first frame at least
+    ``delta`` metres further along the ground-truth path."""
+    unit = DeltaUnit(unit)
+    n = len(gt)
+    if unit is DeltaUnit.FRAMES:
+        step = int(delta)
+        if step < 1:
+            raise ValueError(f"RPE delta must be >= 1 frame, got {delta}")
+        i = np.arange(0, n - step)
+        return i, i + step
+    if delta <= 0:
+        raise ValueError(f"RPE delta must be > 0 m, got {delta}")
+    dist = path_lengths(gt)
+    j = np.searchsorted(dist, dist + delta, side="left")
+    ok = j < n
+    return np.nonzero(ok)[0], j[ok]
+
+
+def relative_errors(gt: np.ndarray, est: np.ndarray, i: np.ndarray, j: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Translation (m) and rotation (rad) of ``(gt_i⁻¹ gt_j)⁻¹ (est_i⁻¹ est_j)`` per pair."""
+    d_gt = invert_pose(gt[i]) @ gt[j]
+    d_est = invert_pose(est[i]) @ est[j]
+    E = invert_pose(d_gt) @ d_est
+    return np.linalg.norm(E[:, :3, 3], axis=1), rotation_angle(E[:, :3, :3])
+
+
+@dataclass
+class KittiSegmentErrors:
+    """The KITTI devkit's averages over all segments, and per segment length."""
+
+    t_err_pct: float
+    r_err_deg_per_100m: float
+    n_segments: int
+    per_length: dict = field(default_factory=dict)  # length (m) → {"t_err_pct", "r_err_deg_per_100m", "n"}
+
+
+def kitti_segment_errors(gt: np.ndarray, est: np.ndarray, lengths=KITTI_LENGTHS,
+                         step_frames: int = KITTI_STEP_FRAMES) -> KittiSegmentErrors | None:
+    """The KITTI odometry devkit protocol (``evaluate_odometry.cpp``, ``calcSequenceErrors``).
+
+    Segments start every ``step_frames`` frames; a segment of length L ends at the first frame
+    whose ground-truth distance exceeds the start's by more than L. Errors are divided by L and
+    averaged over all segments: ``t_err`` in %, ``r_err`` in °/100 m. Returns None when the
+    path is too short for even the shortest segment.
+    """
+    gt, est = _check_pair(gt, est)
+    dist = path_lengths(gt)
+    starts = np.arange(0, len(gt), step_frames)
+    lengths_arr = np.asarray(lengths, dtype=np.float64)
+    firsts = np.repeat(starts, len(lengths_arr))
+    lens = np.tile(lengths_arr, len(starts))
+    # dist is non-decreasing: side="right" finds the first frame with dist > start + L.
+    lasts = np.searchsorted(dist, dist[firsts] + lens, side="right")
+    ok = lasts < len(gt)
+    firsts, lasts, lens = firsts[ok], lasts[ok], lens[ok]
+    if firsts.size == 0:
+        return None
+    # The devkit scores inverse(Δest)·Δgt; relative_errors scores its inverse, which has the
+    # same translation norm and the same rotation angle.
+    t_abs, r_abs = relative_errors(gt, est, firsts, lasts)
+    t_errs, r_errs = t_abs / lens, r_abs / lens
+    per_length = {}
+    for length in lengths:
+        sel = lens == length
+        if np.any(sel):
+            per_length[float(length)] = {
+                "t_err_pct": float(t_errs[sel].mean() * 100.0),
+                "r_err_deg_per_100m": float(np.degrees(r_errs[sel].mean()) * 100.0),
+                "n": int(sel.sum()),
+            }
+    return KittiSegmentErrors(float(t_errs.mean() * 100.0), float(np.degrees(r_errs.mean()) * 100.0),
+                              int(len(t_errs)), per_length)
+
+
+def step_speeds(poses: np.ndarray, timestamps: np.ndarray) -> np.ndarray:
+    """Speed (m/s) of each step between consecutive poses. → (N−1,)."""
+    dt = np.diff(np.asarray(timestamps, dtype=np.float64))
+    if np.any(dt <= 0):
+        raise ValueError("timestamps must be strictly increasing to compute speeds")
+    return np.linalg.norm(np.diff(np.asarray(poses)[:, :3, 3], axis=0), axis=1) / dt
+
+
+def speed_rmse(gt: np.ndarray, est: np.ndarray, timestamps: np.ndarray) -> float:
+    """RMSE (m/s) between ground-truth and estimated per-step speeds."""
+    return float(np.sqrt(np.mean((step_speeds(gt, timestamps) - step_speeds(est, timestamps)) ** 2)))
+
+
+def final_drift_pct(gt: np.ndarray, est: np.ndarray) -> float:
+    """Final position error as % of the ground-truth distance travelled."""
+    travelled = path_lengths(gt)[-1]
+    if travelled <= 0:
+        return float("nan")
+    return float(np.linalg.norm(gt[-1, :3, 3] - est[-1, :3, 3]) / travelled * 100.0)
+
+
+@dataclass
+class TrajectoryMetrics:
+    """Everything ``evaluate-trajectory`` reports for one estimate against its ground truth."""
+
+    n_poses: int
+    aligned: str
+    scale: float
+    path_length_m: float
+    ate: ErrorStats
+    rpe_trans: ErrorStats
+    rpe_rot_deg: ErrorStats
+    rpe_delta: float
+    rpe_unit: str
+    kitti: KittiSegmentErrors | None
+    drift_pct: float
+    speed_rmse_mps: float | None
+
+    def to_dict(self) -> dict:
+        """Flat JSON-ready dict: the headline keys first, then the detailed stats."""
+        return {
+            "t_err_pct": None if self.kitti is None else self.kitti.t_err_pct,
+            "r_err_deg_per_100m": None if self.kitti is None else self.kitti.r_err_deg_per_100m,
+            "ate_rmse_m": self.ate.rmse,
+            "rpe_trans_m": self.rpe_trans.rmse,
+            "rpe_rot_deg": self.rpe_rot_deg.rmse,
+            "drift_pct": self.drift_pct,
+            "speed_rmse_mps": self.speed_rmse_mps,
+            "n_poses": self.n_poses,
+            "aligned": self.aligned,
+            "scale": self.scale,
+            "path_length_m": self.path_length_m,
+            "rpe_delta": self.rpe_delta,
+            "rpe_unit": self.rpe_unit,
+            "ate": asdict(self.ate),
+            "rpe_trans": asdict(self.rpe_trans),
+            "rpe_rot_deg_stats": asdict(self.rpe_rot_deg),
+            "kitti_segments": None if self.kitti is None else asdict(self.kitti),
+        }
+
+
+def evaluate_poses(gt: np.ndarray, est: np.ndarray, alignment: Alignment | str = Alignment.NONE,
+                   timestamps: np.ndarray | None = None, rpe_delta: float = 1.0,
+                   rpe_unit: DeltaUnit | str = DeltaUnit.FRAMES) -> TrajectoryMetrics:
+    """All metrics for associated poses ``gt``, ``est`` (N, 4, 4).
+
+    Position errors (ATE, drift, speed) use the estimate after ``alignment``; the KITTI
+    segment errors and the RPE are relative, so SE(3) alignment leaves them unchanged and
+    Sim(3) alignment enters only through its scale.
+    """
+    gt, est = _check_pair(gt, est)
+    alignment = Alignment(alignment)
+    aligned_est, sim = align(gt, est, alignment)
+    i, j = rpe_pairs(gt, rpe_delta, rpe_unit)
+    if len(i) == 0:
+        raise ValueError(f"no RPE pairs {rpe_delta} {DeltaUnit(rpe_unit).value} apart in {len(gt)} poses")
+    rpe_t, rpe_r = relative_errors(gt, aligned_est, i, j)
+    return TrajectoryMetrics(
+        n_poses=len(gt),
+        aligned=alignment.value,
+        scale=sim.scale,
+        path_length_m=float(path_lengths(gt)[-1]),
+        ate=ErrorStats.of(ate_errors(gt, aligned_est)),
+        rpe_trans=ErrorStats.of(rpe_t),
+        rpe_rot_deg=ErrorStats.of(np.degrees(rpe_r)),
+        rpe_delta=float(rpe_delta),
+        rpe_unit=DeltaUnit(rpe_unit).value,
+        kitti=kitti_segment_errors(gt, aligned_est),
+        drift_pct=final_drift_pct(gt, aligned_est),
+        speed_rmse_mps=None if timestamps is None else speed_rmse(gt, aligned_est, timestamps),
+    )
+

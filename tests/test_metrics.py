@@ -1,0 +1,127 @@
+import numpy as np
+import pytest
+
+from pipelines.evaluate_trajectory import evaluate_files, load_associated
+from pipelines.geometry import compose_relative, pose_from_6dof
+from pipelines.metrics import (Alignment, align, evaluate_poses, final_drift_pct, kitti_segment_errors,
+                               rpe_pairs, speed_rmse, umeyama)
+
+evo_metrics = pytest.importorskip("evo.core.metrics")
+from evo.core import sync  # noqa: E402
+from evo.tools import file_interface  # noqa: E402
+
+
+def _evo_ape_rmse(ref, est, correct_scale):
+    est.align(ref, correct_scale=correct_scale)
+    ape = evo_metrics.APE(evo_metrics.PoseRelation.translation_part)
+    ape.process_data((ref, est))
+    return ape.get_statistic(evo_metrics.StatisticsType.rmse)
+
+
+def test_se3_ate_agrees_with_evo_on_kitti_00(shared_data):
+    gt, est = shared_data / "trajectories/KITTI_00_gt.txt", shared_data / "trajectories/KITTI_00_ORB.txt"
+    ours = evaluate_files(gt, est, "kitti", Alignment.SE3)
+    ref = _evo_ape_rmse(file_interface.read_kitti_poses_file(str(gt)),
+                        file_interface.read_kitti_poses_file(str(est)), correct_scale=False)
+    assert ours.n_poses == 4541
+    assert ours.ate.rmse == pytest.approx(ref, rel=1e-6)
+
+
+def test_sim3_ate_agrees_with_evo_on_tum_fr1_xyz(shared_data):
+    gt = shared_data / "trajectories/freiburg1_xyz-groundtruth.txt"
+    est = shared_data / "trajectories/freiburg1_xyz-ORB_kf_mono.txt"
+    ours = evaluate_files(gt, est, "tum", Alignment.SIM3, max_diff=0.01)
+    ref_traj, est_traj = sync.associate_trajectories(file_interface.read_tum_trajectory_file(str(gt)),
+                                                     file_interface.read_tum_trajectory_file(str(est)),
+                                                     max_diff=0.01)
+    assert ours.n_poses == ref_traj.num_poses
+    assert ours.ate.rmse == pytest.approx(_evo_ape_rmse(ref_traj, est_traj, correct_scale=True), rel=1e-6)
+    assert ours.kitti is None  # 4.6 m of hand-held motion: no 100 m segment
+
+
+def test_rpe_agrees_with_evo(shared_data):
+    gt, est = load_associated(shared_data / "trajectories/KITTI_00_gt.txt",
+                              shared_data / "trajectories/KITTI_00_ORB.txt", "kitti")
+    ours = evaluate_poses(gt.poses, est.poses, Alignment.NONE)
+    ref = file_interface.read_kitti_poses_file(str(shared_data / "trajectories/KITTI_00_gt.txt"))
+    es = file_interface.read_kitti_poses_file(str(shared_data / "trajectories/KITTI_00_ORB.txt"))
+    for relation, value in [(evo_metrics.PoseRelation.translation_part, ours.rpe_trans.rmse),
+                            (evo_metrics.PoseRelation.rotation_angle_deg, ours.rpe_rot_deg.rmse)]:
+        rpe = evo_metrics.RPE(relation, delta=1, delta_unit=evo_metrics.Unit.frames, all_pairs=False)
+        rpe.process_data((ref, es))
+        assert value == pytest.approx(rpe.get_statistic(evo_metrics.StatisticsType.rmse), rel=1e-6)
+
+
+def _straight(n, step):
+    return compose_relative(np.tile([0, 0, step, 0, 0, 0], (n - 1, 1)))
+
+
+def _devkit_segment_factor(n, step, lengths=(100, 200, 300, 400, 500, 600, 700, 800)):
+    """Mean over the devkit's segments of (distance actually spanned) / L on a straight path.
+
+    A segment of length L ends at the first frame *beyond* L, i.e. floor(L/step)+1 steps later.
+    """
+    ratios = []
+    for first in range(0, n, 10):
+        for L in lengths:
+            k = int(np.floor(L / step + 1e-9)) + 1
+            if first + k < n:
+                ratios.append(k * step / L)
+    return np.mean(ratios), len(ratios)
+
+
+def test_kitti_segments_with_known_scale_drift():
+    n, step, drift = 1200, 1.0, 0.02  # 1,199 m; the estimate overshoots every metre by 2 %
+    gt = _straight(n, step)
+    est = _straight(n, step * (1 + drift))
+    res = kitti_segment_errors(gt, est)
+    factor, count = _devkit_segment_factor(n, step)
+    assert res.n_segments == count
+    assert res.t_err_pct == pytest.approx(100 * drift * factor, rel=1e-9)
+    assert res.r_err_deg_per_100m == pytest.approx(0.0, abs=1e-9)
+    assert set(res.per_length) == {100.0, 200.0, 300.0, 400.0, 500.0, 600.0, 700.0, 800.0}
+
+
+def test_kitti_segments_with_known_rotation_drift():
+    n, step, rate = 1000, 1.0, np.radians(0.01)  # 0.01° of roll per metre, positions exact
+    gt = _straight(n, step)
+    est = compose_relative(np.tile([0, 0, step, 0, 0, rate * step], (n - 1, 1)))
+    np.testing.assert_allclose(est[:, :3, 3], gt[:, :3, 3], atol=1e-9)
+    res = kitti_segment_errors(gt, est)
+    factor, _ = _devkit_segment_factor(n, step)
+    assert res.r_err_deg_per_100m == pytest.approx(0.01 * 100 * factor, rel=1e-6)
+    assert res.t_err_pct == pytest.approx(0.0, abs=1e-7)
+
+
+def test_short_path_has_no_segments_but_a_drift():
+    gt = _straight(51, 1.0)  # 50 m
+    est = _straight(51, 1.1)
+    assert kitti_segment_errors(gt, est) is None
+    assert final_drift_pct(gt, est) == pytest.approx(10.0)
+    out = evaluate_poses(gt, est, "none", np.arange(51) * 0.1).to_dict()
+    assert out["t_err_pct"] is None and out["r_err_deg_per_100m"] is None
+    assert out["drift_pct"] == pytest.approx(10.0)
+    assert out["speed_rmse_mps"] == pytest.approx(1.0)  # 10 m/s against 11 m/s
+
+
+def test_umeyama_recovers_a_similarity():
+    rng = np.random.default_rng(1)
+    src = rng.normal(size=(50, 3))
+    R = pose_from_6dof([0, 0, 0, 0.3, -0.2, 1.0])[:3, :3]
+    dst = 2.5 * src @ R.T + [1.0, -2.0, 3.0]
+    sim = umeyama(src, dst, with_scale=True)
+    np.testing.assert_allclose(sim.rotation, R, atol=1e-10)
+    assert sim.scale == pytest.approx(2.5)
+    est = pose_from_6dof(np.concatenate([src, np.zeros((50, 3))], 1))
+    gt = pose_from_6dof(np.concatenate([dst, np.zeros((50, 3))], 1))
+    aligned, _ = align(gt, est, "sim3")
+    np.testing.assert_allclose(aligned[:, :3, 3], dst, atol=1e-9)
+
+
+def test_rpe_pairs_by_distance_and_speed():
+    gt = _straight(11, 0.5)
+    i, j = rpe_pairs(gt, 2.0, "meters")
+    assert (j - i == 4).all() and len(i) == 7
+    assert speed_rmse(gt, gt, np.arange(11) * 0.1) == 0.0
+    with pytest.raises(ValueError):
+        rpe_pairs(gt, 0, "frames")

@@ -1,0 +1,1 @@
+"""pairvo benchmarks: `make bench` runs every bench_*.py here and writes results/*.json."""

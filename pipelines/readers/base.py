@@ -1,0 +1,156 @@
+"""The one small interface every sequence reader implements.
+
+A reader is lazy: construction reads only the small text files (calibration, timestamps,
+poses, file lists); images are decoded one at a time in :meth:`SequenceReader.read_frame`,
+so a 5,000-frame sequence never sits in memory.
+"""
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterator
+
+import cv2
+import numpy as np
+
+from ..errors import FrameReadError, InputError
+
+
+@dataclass(frozen=True)
+class CameraIntrinsics:
+    """Pinhole intrinsics of the (rectified, undistorted) image, in pixels."""
+
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    width: int
+    height: int
+
+    def __post_init__(self):
+        vals = (self.fx, self.fy, self.cx, self.cy)
+        if not all(np.isfinite(vals)) or self.fx <= 0 or self.fy <= 0:
+            raise ValueError(f"intrinsics need finite fx, fy > 0, got {vals}")
+        if self.width <= 0 or self.height <= 0:
+            raise ValueError(f"image size must be positive, got {self.width}x{self.height}")
+
+    @property
+    def K(self) -> np.ndarray:
+        """(3, 3) camera matrix."""
+        return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
+
+    @classmethod
+    def from_projection(cls, P: np.ndarray, width: int, height: int) -> "CameraIntrinsics":
+        """From a 3×4 projection matrix such as KITTI's ``P0``."""
+        P = np.asarray(P, dtype=np.float64).reshape(3, 4)
+        return cls(float(P[0, 0]), float(P[1, 1]), float(P[0, 2]), float(P[1, 2]), int(width), int(height))
+
+    def scaled(self, factor: float) -> "CameraIntrinsics":
+        """Intrinsics of the image resized by ``factor`` (pixel-centre convention)."""
+        w, h = round(self.width * factor), round(self.height * factor)
+        sx, sy = w / self.width, h / self.height
+        return CameraIntrinsics(self.fx * sx, self.fy * sy, (self.cx + 0.5) * sx - 0.5,
+                                (self.cy + 0.5) * sy - 0.5, w, h)
+
+    def to_dict(self) -> dict:
+        return {"fx": self.fx, "fy": self.fy, "cx": self.cx, "cy": self.cy,
+                "width": self.width, "height": self.height}
+
+
+@dataclass
+class Frame:
+    """One frame of a sequence.
+
+    ``image``: (H, W) uint8 grayscale. ``pose``: (4, 4) camera-to-world ground truth or None.
+    ``speed``: ground-truth speed label in m/s where the source has one (comma.ai layout).
+    """
+
+    index: int
+    timestamp: float
+    image: np.ndarray
+    pose: np.ndarray | None = None
+    speed: float | None = None
+
+
+class SequenceReader(ABC):
+    """Frames in order, with timestamps, optional ground-truth poses and the intrinsics."""
+
+    #: short name of the source kind ("kitti", "tum", ...)
+    kind: str = ""
+
+    def __init__(self, root: Path, name: str):
+        self.root = Path(root)
+        self.name = name
+
+    @property
+    @abstractmethod
+    def intrinsics(self) -> CameraIntrinsics: ...
+
+    @property
+    @abstractmethod
+    def timestamps(self) -> np.ndarray:
+        """(N,) seconds, strictly increasing."""
+
+    @property
+    def poses(self) -> np.ndarray | None:
+        """(N, 4, 4) camera-to-world ground truth aligned with the frames, or None."""
+        return None
+
+    @property
+    def speeds(self) -> np.ndarray | None:
+        """(N,) ground-truth speed labels in m/s, or None."""
+        return None
+
+    def __len__(self) -> int:
+        return len(self.timestamps)
+
+    @abstractmethod
+    def read_image(self, index: int) -> np.ndarray:
+        """Decode frame ``index`` as (H, W) uint8; raise :class:`FrameReadError` if it cannot."""
+
+    def read_frame(self, index: int) -> Frame:
+        n = len(self)
+        if not 0 <= index < n:
+            raise IndexError(f"frame {index} out of range for a sequence of {n} frames")
+        poses, speeds = self.poses, self.speeds
+        return Frame(
+            index=index,
+            timestamp=float(self.timestamps[index]),
+            image=self.read_image(index),
+            pose=None if poses is None else poses[index],
+            speed=None if speeds is None else float(speeds[index]),
+        )
+
+    def __iter__(self) -> Iterator[Frame]:
+        for i in range(len(self)):
+            yield self.read_frame(i)
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({str(self.root)!r}, frames={len(self)})"
+
+
+def read_gray(path: Path) -> np.ndarray:
+    """Decode an image file as 8-bit grayscale, or raise :class:`FrameReadError` naming it."""
+    path = Path(path)
+    if not path.is_file():
+        raise FrameReadError(path, "image file is missing")
+    data = np.fromfile(path, dtype=np.uint8)
+    img = cv2.imdecode(data, cv2.IMREAD_GRAYSCALE) if data.size else None
+    if img is None:
+        raise FrameReadError(path, "image cannot be decoded (unreadable or truncated)")
+    if img.dtype != np.uint8:  # 16-bit PNGs
+        img = cv2.convertScaleAbs(img, alpha=255.0 / max(int(img.max()), 1))
+    return img
+
+
+def image_size(path: Path) -> tuple[int, int]:
+    """(width, height) of an image file, decoding it once (used only for the first frame)."""
+    img = read_gray(path)
+    return img.shape[1], img.shape[0]
+
+
+def require_file(path: Path, what: str) -> Path:
+    if not Path(path).is_file():
+        raise InputError(path, f"missing {what}")
+    return Path(path)

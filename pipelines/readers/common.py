@@ -1,0 +1,197 @@
+"""Small parsers the readers share: calibration files, numbered text lines, natural sort."""
+from __future__ import annotations
+
+import os
+import re
+from pathlib import Path
+from typing import Iterator, Union
+
+import numpy as np
+
+from ..errors import InputError
+from ..trajectory_io import associate
+from .base import CameraIntrinsics, image_size
+
+#: What a reader accepts as intrinsics: ready ones, or a calibration file to read.
+IntrinsicsLike = Union[CameraIntrinsics, str, os.PathLike]
+
+IMAGE_EXTENSIONS = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
+
+_CALIB_FORMS = "a KITTI 'P0:' line (12 numbers), a 3x3 K (9 numbers) or 'fx fy cx cy'"
+
+
+def data_lines(path: Path) -> Iterator[tuple[int, str]]:
+    """Yield (line number, stripped text) of lines that are neither blank nor ``#`` comments."""
+    path = Path(path)
+    try:
+        with open(path, encoding="utf-8") as fh:
+            for lineno, line in enumerate(fh, 1):
+                text = line.strip()
+                if text and not text.startswith("#"):
+                    yield lineno, text
+    except FileNotFoundError:
+        raise InputError(path, "file not found") from None
+    except IsADirectoryError:
+        raise InputError(path, "is a directory, expected a text file") from None
+    except UnicodeDecodeError:
+        raise InputError(path, "not a text file") from None
+
+
+def parse_numbers(path: Path, lineno: int, fields: list[str], what: str) -> np.ndarray:
+    """Fields → (len(fields),) float64, or an InputError naming the line and the bad field."""
+    out = np.empty(len(fields))
+    for k, f in enumerate(fields):
+        try:
+            out[k] = float(f)
+        except ValueError:
+            raise InputError(path, f"expected a number, got {f!r} ({what})", line=lineno) from None
+    if not np.all(np.isfinite(out)):
+        raise InputError(path, f"non-finite value (NaN or inf) in {what}", line=lineno)
+    return out
+
+
+def check_increasing(stamps: np.ndarray, path: Path, lines: np.ndarray | None = None) -> None:
+    """Raise unless ``stamps`` (N,) is strictly increasing; ``lines`` (N,) gives line numbers."""
+    bad = np.nonzero(np.diff(stamps) <= 0)[0]
+    if bad.size:
+        k = int(bad[0]) + 1
+        line = None if lines is None else int(lines[k])
+        where = "" if lines is not None else f" (entry {k + 1})"
+        raise InputError(path, f"timestamp {stamps[k].item()!r}{where} is not after the previous one "
+                               f"{stamps[k - 1].item()!r}", line=line)
+
+
+def check_unit_quaternions(q: np.ndarray, path: Path, lines: np.ndarray, tol: float = 1e-2) -> None:
+    """Raise unless every quaternion of ``q`` (N, 4) has norm 1 within ``tol``."""
+    norms = np.linalg.norm(q, axis=1)
+    bad = np.nonzero(~(np.abs(norms - 1.0) <= tol))[0]
+    if bad.size:
+        raise InputError(path, f"quaternion norm is {norms[bad[0]]:.4g}, expected a unit quaternion",
+                         line=int(lines[bad[0]]))
+
+
+def match_frames(image_stamps: np.ndarray, gt_stamps: np.ndarray,
+                 max_diff: float) -> tuple[np.ndarray, np.ndarray]:
+    """Nearest ground truth per frame within ``max_diff`` s → (idx_frames, idx_gt), each frame once.
+
+    Both (M,) int, increasing in ``idx_frames``.
+    """
+    idx_img, idx_gt = associate(image_stamps, gt_stamps, max_diff)
+    # When the ground truth is the shorter series, two of its stamps can pick the same frame.
+    idx_img, first = np.unique(idx_img, return_index=True)
+    return idx_img, idx_gt[first]
+
+
+def natural_key(name: str) -> list:
+    """Sort key that orders ``img2.png`` before ``img10.png``."""
+    return [int(p) if p.isdigit() else p.lower() for p in re.split(r"(\d+)", name)]
+
+
+def list_images(folder: Path, extensions: tuple[str, ...] = IMAGE_EXTENSIONS) -> list[Path]:
+    """Image files directly in ``folder``, naturally sorted; InputError if missing or empty."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise InputError(folder, "image folder does not exist")
+    files = sorted((p for p in folder.iterdir() if p.is_file() and p.suffix.lower() in extensions),
+                   key=lambda p: natural_key(p.name))
+    if not files:
+        raise InputError(folder, f"no images ({', '.join(extensions)}) in folder")
+    return files
+
+
+def read_camera_matrix(path: str | os.PathLike, projection_only: bool = False) -> np.ndarray:
+    """Read a calibration file → (3, 3) K.
+
+    Accepted: KITTI ``calib.txt`` (``P0: 12 numbers``, or key-less rows of 12 numbers whose first
+    row is P0), a 3×3 K as 9 numbers (one line or three), or one line ``fx fy cx cy``.
+    ``projection_only`` accepts only the KITTI forms.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(path, "missing calibration file")
+    lines = list(data_lines(path))
+    if not lines:
+        raise InputError(path, "empty calibration file")
+    keyed = [(n, t.split()) for n, t in lines if t.split()[0].endswith(":")]
+    if keyed:
+        for n, (key, *rest) in keyed:
+            if key == "P0:":
+                if len(rest) != 12:
+                    raise InputError(path, f"expected 12 numbers after 'P0:' (3x4 projection), "
+                                           f"got {len(rest)}", line=n)
+                return _checked_K(path, n, parse_numbers(path, n, rest, "P0").reshape(3, 4)[:, :3])
+        raise InputError(path, "no 'P0:' line (KITTI calibration)")
+    first_line, first = lines[0]
+    fields = first.replace(",", " ").split()
+    if len(fields) == 12:
+        P0 = parse_numbers(path, first_line, fields, "P0").reshape(3, 4)
+        return _checked_K(path, first_line, P0[:, :3])
+    if projection_only:
+        raise InputError(path, f"expected a 3x4 projection P0 (12 numbers), got {len(fields)} numbers",
+                         line=first_line)
+    if len(fields) == 4 and len(lines) == 1:
+        fx, fy, cx, cy = parse_numbers(path, first_line, fields, "fx fy cx cy")
+        return _checked_K(path, first_line, np.array([[fx, 0, cx], [0, fy, cy], [0, 0, 1.0]]))
+    all_fields = [(n, f) for n, t in lines for f in t.replace(",", " ").split()]
+    if len(all_fields) == 9:
+        K = np.array([parse_numbers(path, n, [f], "3x3 K")[0] for n, f in all_fields]).reshape(3, 3)
+        if not np.allclose(K[2], [0, 0, 1]) or K[1, 0] != 0:
+            raise InputError(path, "a 3x3 K must have last row 0 0 1 and K[1,0] = 0", line=first_line)
+        return _checked_K(path, first_line, K)
+    raise InputError(path, f"expected {_CALIB_FORMS}, got {len(fields)} numbers", line=first_line)
+
+
+def _checked_K(path: Path, line: int, K: np.ndarray) -> np.ndarray:
+    if not (K[0, 0] > 0 and K[1, 1] > 0):
+        raise InputError(path, f"focal lengths must be positive, got fx={K[0, 0]:g} fy={K[1, 1]:g}",
+                         line=line)
+    return K
+
+
+def intrinsics_from_K(K: np.ndarray, width: int, height: int) -> CameraIntrinsics:
+    """(3, 3) K plus image size → :class:`CameraIntrinsics` (skew is dropped)."""
+    return CameraIntrinsics(float(K[0, 0]), float(K[1, 1]), float(K[0, 2]), float(K[1, 2]),
+                            int(width), int(height))
+
+
+def sized_intrinsics(src: CameraIntrinsics | np.ndarray, first_image: Path) -> CameraIntrinsics:
+    """Ready intrinsics as they are; a (3, 3) K gets the size of ``first_image`` (one decode)."""
+    return src if isinstance(src, CameraIntrinsics) else intrinsics_from_K(src, *image_size(first_image))
+
+
+def load_intrinsics(path: str | os.PathLike, width: int, height: int) -> CameraIntrinsics:
+    """Read a calibration file (see :func:`read_camera_matrix`) for images of ``width``×``height``."""
+    return intrinsics_from_K(read_camera_matrix(path), width, height)
+
+
+def intrinsics_source(spec: IntrinsicsLike | None) -> CameraIntrinsics | np.ndarray | None:
+    """Ready intrinsics as they are; a calibration path read now → (3, 3) K (size comes later)."""
+    if spec is None or isinstance(spec, CameraIntrinsics):
+        return spec
+    return read_camera_matrix(spec)
+
+
+def intrinsics_from_args(calib: str | os.PathLike | None = None, fx: float | None = None,
+                         fy: float | None = None, cx: float | None = None, cy: float | None = None,
+                         *, width: int, height: int) -> CameraIntrinsics | None:
+    """Intrinsics from command-line style arguments: ``calib`` file or all of fx fy cx cy.
+
+    Returns None when nothing is given (the reader may have defaults); a partial or
+    conflicting set is an InputError.
+    """
+    values = {"fx": fx, "fy": fy, "cx": cx, "cy": cy}
+    given = [k for k, v in values.items() if v is not None]
+    if calib is not None:
+        if given:
+            raise InputError(None, f"give either --calib or --fx --fy --cx --cy, not both "
+                                   f"(got --calib and --{' --'.join(given)})")
+        return load_intrinsics(calib, width, height)
+    if not given:
+        return None
+    if len(given) < 4:
+        missing = " ".join(f"--{k}" for k, v in values.items() if v is None)
+        raise InputError(None, f"incomplete intrinsics: also pass {missing}")
+    try:
+        return CameraIntrinsics(float(fx), float(fy), float(cx), float(cy), int(width), int(height))
+    except ValueError as exc:
+        raise InputError(None, str(exc)) from None

@@ -1,0 +1,91 @@
+"""KITTI odometry layout: ``sequences/NN/{image_0/*.png, calib.txt, times.txt}`` + ground truth."""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from ..trajectory_io import read_kitti_poses, read_timestamps
+from .base import CameraIntrinsics, SequenceReader, image_size, read_gray, require_file
+from .common import check_increasing, intrinsics_from_K, list_images, read_camera_matrix
+
+#: KITTI records at 10 Hz; used only when a sequence has no times.txt.
+KITTI_FPS = 10.0
+
+
+class KittiReader(SequenceReader):
+    """Left grayscale camera (``image_0``) of a KITTI odometry sequence.
+
+    ``path`` is the sequence folder ``.../sequences/NN``, or the dataset root together with
+    ``sequence`` (``"06"`` or ``6``). Ground truth is ``poses.txt`` inside the sequence
+    folder if present, else ``<root>/poses/NN.txt``, else none. ``calib.txt`` holds P0 either
+    as a ``P0:`` line or as the first of key-less 12-number rows. Without ``times.txt`` the
+    timestamps are ``i / 10`` s. The image size is read from the first image, once, on first
+    use of :attr:`intrinsics`.
+    """
+
+    kind = "kitti"
+
+    def __init__(self, path: str | os.PathLike, sequence: str | int | None = None):
+        path = Path(path)
+        if sequence is not None:
+            path = path / "sequences" / (f"{sequence:02d}" if isinstance(sequence, int) else str(sequence))
+        if not path.is_dir():
+            raise InputError(path, "KITTI sequence folder does not exist")
+        super().__init__(path, path.resolve().name)
+        image_dir = path / "image_0"
+        if not image_dir.is_dir():
+            raise InputError(image_dir, "missing image folder image_0/ (left grayscale camera)")
+        self._images = list_images(image_dir, (".png",))
+        n = len(self._images)
+        self._K = read_camera_matrix(require_file(path / "calib.txt", "calibration file calib.txt"),
+                                     projection_only=True)
+        self._intrinsics: CameraIntrinsics | None = None
+
+        times = path / "times.txt"
+        if times.is_file():
+            self._timestamps = read_timestamps(times)
+            if len(self._timestamps) != n:
+                raise InputError(times, f"times.txt has {len(self._timestamps)} timestamps for {n} images")
+            check_increasing(self._timestamps, times)
+        else:
+            self._timestamps = np.arange(n) / KITTI_FPS
+
+        self.poses_path = self._find_poses(path)
+        self._poses = None
+        if self.poses_path is not None:
+            self._poses = read_kitti_poses(self.poses_path)
+            if len(self._poses) != n:
+                raise InputError(self.poses_path,
+                                 f"{self.poses_path.name} has {len(self._poses)} poses for {n} images")
+
+    @staticmethod
+    def _find_poses(seq_dir: Path) -> Path | None:
+        resolved = seq_dir.resolve()
+        for candidate in (seq_dir / "poses.txt", resolved.parent.parent / "poses" / f"{resolved.name}.txt"):
+            if candidate.is_file():
+                return candidate
+        return None
+
+    @property
+    def intrinsics(self) -> CameraIntrinsics:
+        if self._intrinsics is None:
+            self._intrinsics = intrinsics_from_K(self._K, *image_size(self._images[0]))
+        return self._intrinsics
+
+    @property
+    def timestamps(self) -> np.ndarray:
+        return self._timestamps
+
+    @property
+    def poses(self) -> np.ndarray | None:
+        return self._poses
+
+    @property
+    def image_paths(self) -> list[Path]:
+        return list(self._images)
+
+    def read_image(self, index: int) -> np.ndarray:
+        return read_gray(self._images[index])

@@ -1,0 +1,145 @@
+"""Video files (anything ``cv2.VideoCapture`` decodes), optionally with comma.ai speed labels."""
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from ..errors import FrameReadError, InputError
+from .base import CameraIntrinsics, SequenceReader
+from .common import IntrinsicsLike, data_lines, intrinsics_from_K, intrinsics_source, parse_numbers
+
+#: Forward gaps up to this many frames are skipped by grabbing; larger ones seek.
+MAX_GRAB_GAP = 64
+
+NEEDS_INTRINSICS = "a video needs camera intrinsics: pass --calib FILE or --fx --fy --cx --cy"
+
+
+def read_speeds(path: str | os.PathLike) -> np.ndarray:
+    """comma.ai speed-challenge labels: one speed in m/s per line → (N,)."""
+    path = Path(path)
+    out = []
+    for lineno, text in data_lines(path):
+        fields = text.split()
+        if len(fields) != 1:
+            raise InputError(path, f"expected one speed in m/s, got {len(fields)} fields", line=lineno)
+        out.append(parse_numbers(path, lineno, fields, "a speed in m/s")[0])
+    if not out:
+        raise InputError(path, "no speed labels in file")
+    return np.array(out)
+
+
+class VideoReader(SequenceReader):
+    """Frames of a video file, decoded on demand, as (H, W) uint8 grayscale.
+
+    Construction grabs (without decoding) every frame once, because the container's frame
+    count is often wrong; ``len`` is what actually decodes. Timestamps are ``i / fps`` with
+    ``fps`` from the container unless given. Sequential :meth:`read_image` calls reuse one
+    open capture; only going backwards or jumping more than :data:`MAX_GRAB_GAP` frames seeks.
+
+    ``speeds``: a labels file (one m/s per line, one per frame), ``None``/``True`` to auto-detect
+    ``<video_dir>/<video_stem>.txt`` (the comma.ai layout: ``train.mp4`` + ``train.txt``; its
+    ``test.mp4`` has no labels), or ``False`` for none.
+    """
+
+    kind = "video"
+
+    def __init__(self, path: str | os.PathLike, intrinsics: IntrinsicsLike | None,
+                 fps: float | None = None, speeds: str | os.PathLike | bool | None = None):
+        path = Path(path)
+        if not path.is_file():
+            raise InputError(path, "video file does not exist")
+        super().__init__(path, path.stem)
+        if intrinsics is None:
+            raise InputError(path, NEEDS_INTRINSICS)
+        cap = cv2.VideoCapture(str(path))
+        try:
+            if not cap.isOpened():
+                raise InputError(path, "OpenCV cannot open this video")
+            width = int(cap.get(cv2.CAP_PROP_FRAME_WIDTH))
+            height = int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT))
+            container_fps = cap.get(cv2.CAP_PROP_FPS)
+            n = 0
+            while cap.grab():
+                n += 1
+        finally:
+            cap.release()
+        if n == 0:
+            raise InputError(path, "no decodable frames in video")
+        if fps is None:
+            if not (math.isfinite(container_fps) and container_fps > 0):
+                raise InputError(path, "the container gives no frame rate: pass fps")
+            fps = container_fps
+        if not fps > 0:
+            raise InputError(path, f"fps must be positive, got {fps}")
+        self.fps = float(fps)
+        self._timestamps = np.arange(n) / self.fps
+
+        src = intrinsics_source(intrinsics)
+        self._intrinsics = src if isinstance(src, CameraIntrinsics) else intrinsics_from_K(src, width, height)
+        if (self._intrinsics.width, self._intrinsics.height) != (width, height):
+            raise InputError(path, f"intrinsics are for {self._intrinsics.width}x{self._intrinsics.height} "
+                                   f"images but the video is {width}x{height}")
+
+        if speeds is None or speeds is True:
+            auto = path.with_suffix(".txt")
+            speeds = auto if auto.is_file() else False
+        self.speeds_path = None if speeds is False else Path(speeds)
+        self._speeds = None
+        if self.speeds_path is not None:
+            self._speeds = read_speeds(self.speeds_path)
+            if len(self._speeds) != n:
+                raise InputError(self.speeds_path, f"{self.speeds_path.name} has {len(self._speeds)} speed "
+                                                   f"labels for {n} video frames")
+
+        self._cap: cv2.VideoCapture | None = None
+        self._next = 0  # index the open capture decodes next
+
+    @property
+    def intrinsics(self) -> CameraIntrinsics:
+        return self._intrinsics
+
+    @property
+    def timestamps(self) -> np.ndarray:
+        return self._timestamps
+
+    @property
+    def speeds(self) -> np.ndarray | None:
+        return self._speeds
+
+    def read_image(self, index: int) -> np.ndarray:
+        if not 0 <= index < len(self):
+            raise IndexError(f"frame {index} out of range for a video of {len(self)} frames")
+        try:
+            if self._cap is None:
+                self._cap = cv2.VideoCapture(str(self.root))
+                self._next = 0
+                if not self._cap.isOpened():
+                    raise FrameReadError(self.root, "OpenCV cannot open this video")
+            gap = index - self._next
+            if gap < 0 or gap > MAX_GRAB_GAP:
+                self._cap.set(cv2.CAP_PROP_POS_FRAMES, index)
+            else:
+                for _ in range(gap):
+                    if not self._cap.grab():
+                        raise FrameReadError(self.root, f"frame {index} cannot be decoded")
+            ok, img = self._cap.read()
+            if not ok or img is None:
+                raise FrameReadError(self.root, f"frame {index} cannot be decoded")
+        except BaseException:
+            self.close()  # position unknown now: reopen on the next call
+            raise
+        self._next = index + 1
+        return cv2.cvtColor(img, cv2.COLOR_BGR2GRAY) if img.ndim == 3 else img
+
+    def close(self) -> None:
+        """Release the open capture (a later :meth:`read_image` reopens it)."""
+        if getattr(self, "_cap", None) is not None:
+            self._cap.release()
+            self._cap = None
+
+    def __del__(self):
+        self.close()

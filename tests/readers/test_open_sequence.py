@@ -1,0 +1,105 @@
+"""open_sequence(kind:PATH), SourceKind and the calibration helpers shared by the CLIs."""
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from pipelines.errors import InputError
+from pipelines.readers import (CameraIntrinsics, ImageFolderReader, KittiReader, SourceKind, VideoReader,
+                               intrinsics_from_args, load_intrinsics, open_sequence)
+
+
+@pytest.fixture
+def kitti_seq(tmp_path):
+    seq = tmp_path / "sequences" / "04"
+    (seq / "image_0").mkdir(parents=True)
+    for i in range(3):
+        cv2.imwrite(str(seq / "image_0" / f"{i:06d}.png"), np.zeros((8, 16), np.uint8))
+    (seq / "calib.txt").write_text("P0: 10 0 8 0 0 10 4 0 0 0 1 0\n")
+    return seq
+
+
+def test_kinds():
+    assert [k.value for k in SourceKind] == ["kitti", "tum", "euroc", "airsim", "video", "folder", "synthetic"]
+    assert SourceKind("video") is SourceKind.VIDEO and SourceKind.KITTI == "kitti"
+
+
+def test_kitti_and_synthetic(kitti_seq):
+    r = open_sequence(f"kitti:{kitti_seq}")
+    assert isinstance(r, KittiReader) and len(r) == 3 and r.kind == "kitti"
+    s = open_sequence(f"synthetic:{kitti_seq}")
+    assert isinstance(s, KittiReader) and s.kind == "synthetic"
+    assert KittiReader.kind == "kitti"  # the instance is relabelled, not the class
+    assert len(open_sequence(f"KITTI:{kitti_seq.parent.parent}", sequence=4)) == 3
+
+
+@pytest.mark.shared_data
+def test_real_clip(shared_data):
+    r = open_sequence(f"kitti:{shared_data / 'kitti' / '06-clip'}")
+    assert len(r) == 51 and r.poses.shape == (51, 4, 4)
+
+
+def test_kwargs_reach_the_reader(tmp_path, kitti_seq):
+    k = CameraIntrinsics(10, 10, 8, 4, 16, 8)
+    r = open_sequence(f"folder:{kitti_seq / 'image_0'}", intrinsics=k, fps=5.0)
+    assert isinstance(r, ImageFolderReader) and r.timestamps[1] == pytest.approx(0.2)
+    video = tmp_path / "v.avi"
+    w = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"MJPG"), 10, (16, 8))
+    for _ in range(3):
+        w.write(np.zeros((8, 16, 3), np.uint8))
+    w.release()
+    v = open_sequence(f"video:{video}", intrinsics=k)
+    assert isinstance(v, VideoReader) and len(v) == 3
+
+
+@pytest.mark.parametrize("spec, match", [
+    ("lidar:/x", "unknown source kind 'lidar'.*kitti, tum, euroc, airsim, video, folder, synthetic"),
+    ("/data/sequences/06", "expected KIND:PATH"),
+    ("kitti:", "expected KIND:PATH"),
+    ("kitti:/definitely/not/here", r"/definitely/not/here: does not exist"),
+])
+def test_bad_specs(spec, match):
+    with pytest.raises(InputError, match=match):
+        open_sequence(spec)
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("P0: 700 0 600 0 0 710 180 0 0 0 1 0\n", (700, 710, 600, 180)),
+    ("700 0 600 0 0 710 180 0 0 0 1 0\n700 0 600 -380 0 710 180 0 0 0 1 0\n", (700, 710, 600, 180)),
+    ("700, 0, 600, 0, 710, 180, 0, 0, 1\n", (700, 710, 600, 180)),
+    ("# fx fy cx cy\n700 710 600 180\n", (700, 710, 600, 180)),
+])
+def test_load_intrinsics(tmp_path, text, expected):
+    calib = tmp_path / "calib.txt"
+    calib.write_text(text)
+    k = load_intrinsics(calib, 1200, 370)
+    assert (k.fx, k.fy, k.cx, k.cy, k.width, k.height) == (*expected, 1200, 370)
+
+
+@pytest.mark.parametrize("text, match", [
+    ("", "empty calibration file"),
+    ("1 2 3\n", r"calib\.txt:1: expected a KITTI 'P0:' line"),
+    ("700 0 600\n0 710 180\n1 0 1\n", "last row 0 0 1"),
+    ("-700 710 600 180\n", "focal lengths must be positive"),
+])
+def test_load_intrinsics_errors(tmp_path, text, match):
+    calib = tmp_path / "calib.txt"
+    calib.write_text(text)
+    with pytest.raises(InputError, match=match):
+        load_intrinsics(calib, 10, 10)
+
+
+def test_intrinsics_from_args(tmp_path):
+    assert intrinsics_from_args(width=64, height=48) is None
+    k = intrinsics_from_args(fx=50, fy=51, cx=32, cy=24, width=64, height=48)
+    assert k == CameraIntrinsics(50, 51, 32, 24, 64, 48)
+    calib = tmp_path / "c.txt"
+    calib.write_text("50 51 32 24\n")
+    assert intrinsics_from_args(calib, width=64, height=48) == k
+    with pytest.raises(InputError, match="also pass --cx --cy"):
+        intrinsics_from_args(fx=50, fy=51, width=64, height=48)
+    with pytest.raises(InputError, match="not both"):
+        intrinsics_from_args(calib, fx=50, width=64, height=48)
+    with pytest.raises(InputError, match="fx, fy > 0"):
+        intrinsics_from_args(fx=0, fy=51, cx=32, cy=24, width=64, height=48)

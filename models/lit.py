@@ -1,0 +1,101 @@
+"""Training wrapper: a LightningModule around :class:`~models.net.MotionNet`, and the stop rules.
+
+Inference and export use only the plain module (``LitMotionModel.net``).
+"""
+from __future__ import annotations
+
+import lightning as L
+import torch
+from lightning.pytorch.callbacks import Callback
+
+from .net import MotionNet, MotionNetConfig
+
+
+def motion_loss(pred: torch.Tensor, target: torch.Tensor, valid: torch.Tensor, kappa: float) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Translation MSE + κ · rotation MSE over valid pairs.
+
+    ``pred, target``: (B, L, 6); ``valid``: (B, L) bool (padding of short windows is False).
+    Returns (loss, translation MSE, rotation MSE).
+    """
+    w = valid.to(pred.dtype).unsqueeze(-1)
+    n = w.sum().clamp_min(1.0)
+    err = (pred - target) ** 2 * w
+    t_mse = err[..., :3].sum() / (3 * n)
+    r_mse = err[..., 3:].sum() / (3 * n)
+    return t_mse + kappa * r_mse, t_mse, r_mse
+
+
+class LitMotionModel(L.LightningModule):
+    def __init__(self, net_config: dict, lr: float = 0.003, kappa: float = 100.0, weight_decay: float = 0.0):
+        super().__init__()
+        self.save_hyperparameters()
+        self.net = MotionNet(MotionNetConfig(**net_config))
+        self.lr, self.kappa, self.weight_decay = lr, kappa, weight_decay
+
+    def forward(self, tokens, mask, pairs, state=None):
+        return self.net(tokens, mask, pairs, state)
+
+    def _shared(self, batch, stage: str) -> torch.Tensor:
+        pred, _ = self.net(batch["tokens"], batch["mask"], batch["pairs"])
+        loss, t_mse, r_mse = motion_loss(pred, batch["target"], batch["valid"], self.kappa)
+        bs = batch["tokens"].shape[0]
+        self.log(f"{stage}_loss", loss, prog_bar=True, on_epoch=True, on_step=False, batch_size=bs)
+        self.log(f"{stage}_t_mse", t_mse, on_epoch=True, on_step=False, batch_size=bs)
+        self.log(f"{stage}_r_mse", r_mse, on_epoch=True, on_step=False, batch_size=bs)
+        return loss
+
+    def training_step(self, batch, batch_idx):
+        return self._shared(batch, "train")
+
+    def validation_step(self, batch, batch_idx):
+        self._shared(batch, "val")
+
+    def configure_optimizers(self):
+        return torch.optim.Adam(self.parameters(), lr=self.lr, weight_decay=self.weight_decay)
+
+
+class ThresholdStopping(Callback):
+    """The paper's rule: stop as soon as the monitored loss falls below ``threshold``.
+
+    Lightning's own ``EarlyStopping`` (patience) and ``max_epochs`` stay on as guards;
+    :func:`stop_reason` says which rule ended a run.
+    """
+
+    def __init__(self, monitor: str = "val_loss", threshold: float = 0.0):
+        self.monitor, self.threshold = monitor, threshold
+        self.fired_epoch: int | None = None
+        self.fired_value: float | None = None
+
+    def _check(self, trainer: L.Trainer) -> None:
+        value = trainer.callback_metrics.get(self.monitor)
+        if value is None or trainer.sanity_checking:
+            return
+        if float(value) < self.threshold:
+            self.fired_epoch, self.fired_value = trainer.current_epoch, float(value)
+            trainer.should_stop = True
+
+    def on_validation_epoch_end(self, trainer, pl_module):
+        self._check(trainer)
+
+    def on_train_epoch_end(self, trainer, pl_module):
+        if not self.monitor.startswith("val"):
+            self._check(trainer)
+
+    def state_dict(self):
+        return {"fired_epoch": self.fired_epoch, "fired_value": self.fired_value}
+
+    def load_state_dict(self, state):
+        self.fired_epoch, self.fired_value = state["fired_epoch"], state["fired_value"]
+
+
+def stop_reason(trainer: L.Trainer, threshold: ThresholdStopping, patience) -> dict:
+    """Which rule ended training: ``threshold``, ``patience``, ``max_epochs`` (or ``max_time``)."""
+    if threshold.fired_epoch is not None:
+        return {"rule": "threshold", "epoch": threshold.fired_epoch, "value": threshold.fired_value,
+                "threshold": threshold.threshold, "monitor": threshold.monitor}
+    if patience is not None and patience.stopped_epoch > 0:
+        return {"rule": "patience", "epoch": int(patience.stopped_epoch), "patience": patience.patience,
+                "best": float(patience.best_score), "monitor": patience.monitor}
+    if trainer.max_epochs is not None and trainer.current_epoch >= trainer.max_epochs:
+        return {"rule": "max_epochs", "epoch": trainer.current_epoch - 1, "max_epochs": trainer.max_epochs}
+    return {"rule": "other", "epoch": trainer.current_epoch}

@@ -1,0 +1,138 @@
+"""The plain ``nn.Module`` of pairvo: matched-pair sentences → relative 6-DoF motion.
+
+One frame pair is a *sentence*: up to ``N`` match tokens (each a feature vector, with a mask
+for padding) plus the pair's own columns (match counts, essential-matrix rotation and
+translation direction, median flow, brightness, blur, status). The network
+
+1. encodes each token with a shared MLP and pools over the valid tokens (masked mean and max),
+   so the order of the matches does not matter and a pair with zero matches is a valid input;
+2. joins the pooled vector with the embedded pair columns;
+3. runs an LSTM over consecutive pairs (the state is carried across calls, so a sequence of
+   any length is processed window by window or pair by pair with identical results);
+4. outputs translation (m) and rotation vector (rad) of ``T_t⁻¹·T_{t+1}``.
+
+With ``geometry_prior`` the head is residual to the pair's own geometry: the rotation output
+is the essential-matrix rotation plus a learned correction, and the translation is a learned
+positive step length along the essential-matrix direction plus a correction. The LSTM then has
+to learn what geometry cannot give a monocular camera — metric scale, and what to trust when
+the geometry failed (flagged pairs, where the prior is switched off by the validity input).
+
+Normalisation statistics are buffers of the module, so a checkpoint or an ONNX export carries
+them and inference needs nothing else.
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import torch
+from torch import nn
+
+LSTMState = tuple[torch.Tensor, torch.Tensor]
+
+
+@dataclass
+class MotionNetConfig:
+    token_dim: int
+    pair_dim: int
+    token_hidden: int = 64
+    token_out: int = 96
+    pair_hidden: int = 48
+    lstm_hidden: int = 128
+    lstm_layers: int = 1
+    dropout: float = 0.0
+    use_tokens: bool = True
+    use_pair_columns: bool = True
+    geometry_prior: bool = True
+    #: indices into the *raw* pair columns: rotation vector (3), translation direction (3), validity (1)
+    prior_rot_idx: tuple[int, int, int] = (0, 1, 2)
+    prior_dir_idx: tuple[int, int, int] = (3, 4, 5)
+    prior_valid_idx: int = 6
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+class MotionNet(nn.Module):
+    """Sentences of match tokens → relative motion, statefully over pairs.
+
+    Inputs of :meth:`forward`:
+        tokens: (B, L, N, token_dim) raw token features (normalised inside)
+        mask:   (B, L, N) bool, True for real tokens
+        pairs:  (B, L, pair_dim) raw pair columns (normalised inside)
+        state:  optional LSTM state ``(h, c)``, each (layers, B, lstm_hidden)
+    Returns ``(motion (B, L, 6), state)`` with motion = ``[tx, ty, tz, rx, ry, rz]``.
+    """
+
+    def __init__(self, cfg: MotionNetConfig):
+        super().__init__()
+        self.cfg = cfg
+        self.register_buffer("token_mean", torch.zeros(cfg.token_dim))
+        self.register_buffer("token_std", torch.ones(cfg.token_dim))
+        self.register_buffer("pair_mean", torch.zeros(cfg.pair_dim))
+        self.register_buffer("pair_std", torch.ones(cfg.pair_dim))
+        self.register_buffer("target_std", torch.ones(6))
+        in_dim = 0
+        if cfg.use_tokens:
+            self.token_mlp = nn.Sequential(
+                nn.Linear(cfg.token_dim, cfg.token_hidden), nn.ReLU(),
+                nn.Linear(cfg.token_hidden, cfg.token_out), nn.ReLU())
+            in_dim += 2 * cfg.token_out + 1  # mean pool, max pool, log token count
+        if cfg.use_pair_columns:
+            self.pair_mlp = nn.Sequential(nn.Linear(cfg.pair_dim, cfg.pair_hidden), nn.ReLU())
+            in_dim += cfg.pair_hidden
+        if in_dim == 0:
+            raise ValueError("the model needs tokens or pair columns (or both)")
+        self.lstm = nn.LSTM(in_dim, cfg.lstm_hidden, num_layers=cfg.lstm_layers, batch_first=True,
+                            dropout=cfg.dropout if cfg.lstm_layers > 1 else 0.0)
+        self.head = nn.Sequential(nn.Linear(cfg.lstm_hidden, 64), nn.ReLU(), nn.Linear(64, 7))
+
+    def set_normalization(self, token_mean, token_std, pair_mean, pair_std, target_std) -> None:
+        """Store statistics of the training split (std clamped away from 0)."""
+        for name, value in [("token_mean", token_mean), ("token_std", token_std), ("pair_mean", pair_mean),
+                            ("pair_std", pair_std), ("target_std", target_std)]:
+            value = torch.as_tensor(value, dtype=torch.float32)
+            if name.endswith("std"):
+                value = value.clamp_min(1e-6)
+            getattr(self, name).copy_(value)
+
+    def encode(self, tokens: torch.Tensor, mask: torch.Tensor, pairs: torch.Tensor) -> torch.Tensor:
+        """(B, L, N, Ft), (B, L, N), (B, L, Fp) → (B, L, D) per-pair input of the LSTM."""
+        parts = []
+        if self.cfg.use_tokens:
+            m = mask.unsqueeze(-1).to(tokens.dtype)
+            h = self.token_mlp((tokens - self.token_mean) / self.token_std)
+            count = m.sum(-2)
+            mean = (h * m).sum(-2) / count.clamp_min(1.0)
+            # ReLU outputs are >= 0, so masking with 0 keeps max over real tokens (0 when none).
+            mx = (h * m).amax(-2)
+            parts += [mean, mx, torch.log1p(count) / 6.0]
+        if self.cfg.use_pair_columns:
+            parts.append(self.pair_mlp((pairs - self.pair_mean) / self.pair_std))
+        return torch.cat(parts, -1)
+
+    def forward(self, tokens: torch.Tensor, mask: torch.Tensor, pairs: torch.Tensor,
+                state: LSTMState | None = None) -> tuple[torch.Tensor, LSTMState]:
+        x = self.encode(tokens, mask, pairs)
+        y, state = self.lstm(x, state)
+        out = self.head(y)
+        motion = out[..., :6] * self.target_std
+        if self.cfg.geometry_prior and self.cfg.use_pair_columns:
+            c = self.cfg
+            valid = pairs[..., c.prior_valid_idx: c.prior_valid_idx + 1]
+            rot = pairs[..., list(c.prior_rot_idx)]
+            direction = pairs[..., list(c.prior_dir_idx)]
+            step = nn.functional.softplus(out[..., 6:7]) * self.target_std[:3].norm()
+            prior = torch.cat([direction * step, rot], -1) * valid
+            motion = motion + prior
+        return motion, state
+
+    @torch.no_grad()
+    def step(self, tokens: torch.Tensor, mask: torch.Tensor, pairs: torch.Tensor,
+             state: LSTMState | None = None) -> tuple[torch.Tensor, LSTMState]:
+        """One pair: (N, Ft), (N,), (Fp,) → ((6,), state). What streaming inference calls."""
+        motion, state = self.forward(tokens[None, None], mask[None, None], pairs[None, None], state)
+        return motion[0, 0], state
+
+
+def count_parameters(model: nn.Module) -> int:
+    return sum(p.numel() for p in model.parameters() if p.requires_grad)

@@ -1,0 +1,194 @@
+"""Fit a :class:`~models.net.MotionNet` on sequences of sentences and write a run folder.
+
+A run folder holds::
+
+    model.pt          the plain module: config, weights + normalisation, feature spec (no Lightning needed)
+    best.ckpt         Lightning's best checkpoint (by the monitored loss)
+    config.yaml       the resolved configuration
+    metrics.csv       per-epoch losses (Lightning's CSV logger)
+    loss_curve.png    train and validation loss per epoch
+    summary.json      validation metrics, the stop rule that fired, wall time, parameter count
+"""
+from __future__ import annotations
+
+import csv
+import json
+import logging
+import os
+import shutil
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import lightning as L
+import numpy as np
+import torch
+import yaml
+from lightning.pytorch.callbacks import EarlyStopping, ModelCheckpoint
+from lightning.pytorch.loggers import CSVLogger
+from torch.utils.data import DataLoader
+
+from .lit import LitMotionModel, ThresholdStopping, stop_reason
+from .net import MotionNet, MotionNetConfig, count_parameters
+from .windows import SequenceTensors, WindowDataset, normalization_stats
+
+logger = logging.getLogger("pairvo.train")
+
+
+@dataclass
+class TrainConfig:
+    lr: float = 0.003              # the paper's Adam learning rate
+    kappa: float = 100.0           # rotation weight in the loss (DeepVO used 100)
+    weight_decay: float = 0.0
+    max_epochs: int = 60           # guard
+    threshold: float = 0.0         # the paper's rule: stop once the monitored loss is below this
+    patience: int = 12             # guard: epochs without improvement
+    monitor: str = "val_loss"
+    window: int = 16               # pairs per training window
+    stride: int = 8
+    batch_size: int = 16
+    seed: int = 0
+    net: dict = field(default_factory=dict)   # MotionNetConfig fields other than the input sizes
+    trainer: dict = field(default_factory=dict)  # any Lightning Trainer argument (accelerator, devices, …)
+
+
+@dataclass
+class TrainResult:
+    run_dir: Path
+    model_path: Path
+    summary: dict
+
+
+def _loader(ds: WindowDataset, batch_size: int, shuffle: bool, seed: int) -> DataLoader:
+    g = torch.Generator().manual_seed(seed)
+    return DataLoader(ds, batch_size=batch_size, shuffle=shuffle, generator=g, num_workers=0)
+
+
+def save_model(path: Path, net: MotionNet, extra: dict) -> Path:
+    """The plain module with everything inference needs (atomic write)."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    torch.save({"config": net.cfg.to_dict(), "state_dict": net.state_dict(), **extra}, tmp)
+    os.replace(tmp, path)
+    return path
+
+
+def load_model(path: str | os.PathLike) -> tuple[MotionNet, dict]:
+    """Load ``model.pt`` (or a run folder containing it) → (module in eval mode, its metadata)."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / "model.pt"
+    blob = torch.load(path, map_location="cpu", weights_only=False)
+    cfg = dict(blob["config"])
+    for key in ("prior_rot_idx", "prior_dir_idx"):
+        cfg[key] = tuple(cfg[key])
+    net = MotionNet(MotionNetConfig(**cfg))
+    net.load_state_dict(blob["state_dict"])
+    net.eval()
+    return net, {k: v for k, v in blob.items() if k not in ("config", "state_dict")}
+
+
+def plot_loss_curves(metrics_csv: Path, out: Path) -> Path:
+    from pipelines.plots import save_figure
+    import matplotlib.pyplot as plt
+
+    series: dict[str, dict[int, float]] = {"train_loss": {}, "val_loss": {}}
+    with open(metrics_csv) as fh:
+        for row in csv.DictReader(fh):
+            for key in series:
+                if row.get(key):
+                    series[key][int(row["epoch"])] = float(row[key])
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for key, values in series.items():
+        if values:
+            ax.plot(list(values), list(values.values()), marker=".", label=key.replace("_", " "))
+    ax.set_yscale("log")
+    ax.set_xlabel("epoch")
+    ax.set_ylabel("loss (translation MSE + κ·rotation MSE)")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    return save_figure(fig, out)
+
+
+def fit(train: list[SequenceTensors], val: list[SequenceTensors], conf: TrainConfig, run_dir: Path,
+        extra_meta: dict | None = None, progress: bool = True) -> TrainResult:
+    """Train on ``train``, select and stop on ``val``, write the run folder. Deterministic on CPU."""
+    if not train:
+        raise ValueError("the training split has no sequences")
+    if not val:
+        raise ValueError("the validation split has no sequences")
+    for s in train + val:
+        if s.target is None:
+            raise ValueError(f"sequence {s.name} has no ground-truth motion to train on")
+        if not np.isfinite(s.target).all():
+            bad = int(np.nonzero(~np.isfinite(s.target).all(1))[0][0])
+            raise ValueError(f"sequence {s.name}: ground-truth motion of pair {bad} is NaN or inf")
+    run_dir = Path(run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    L.seed_everything(conf.seed, workers=True, verbose=False)
+    t0 = time.perf_counter()
+
+    net_cfg = {**conf.net, "token_dim": int(train[0].tokens.shape[-1]), "pair_dim": int(train[0].pairs.shape[-1])}
+    lit = LitMotionModel(net_cfg, lr=conf.lr, kappa=conf.kappa, weight_decay=conf.weight_decay)
+    lit.net.set_normalization(**normalization_stats(train))
+
+    train_dl = _loader(WindowDataset(train, conf.window, conf.stride), conf.batch_size, True, conf.seed)
+    val_dl = _loader(WindowDataset(val, conf.window, conf.window), conf.batch_size, False, conf.seed)
+
+    threshold = ThresholdStopping(conf.monitor, conf.threshold)
+    patience = EarlyStopping(conf.monitor, patience=conf.patience, mode="min") if conf.patience else None
+    ckpt_dir = run_dir / "checkpoints"
+    checkpoint = ModelCheckpoint(dirpath=ckpt_dir, filename="best", monitor=conf.monitor, mode="min",
+                                 save_top_k=1, enable_version_counter=False)
+    csv_logger = CSVLogger(run_dir, name="", version="logs")
+    trainer_kwargs = {"accelerator": "cpu", "devices": 1, "deterministic": True,
+                      "enable_progress_bar": progress, "enable_model_summary": False,
+                      "log_every_n_steps": 1, **conf.trainer}
+    trainer = L.Trainer(max_epochs=conf.max_epochs, logger=csv_logger,
+                        callbacks=[threshold, checkpoint] + ([patience] if patience else []),
+                        **trainer_kwargs)
+    trainer.fit(lit, train_dl, val_dl)
+    wall = time.perf_counter() - t0
+    reason = stop_reason(trainer, threshold, patience)
+    logger.info("training stopped by rule %r at epoch %s", reason["rule"], reason.get("epoch"))
+
+    best = LitMotionModel.load_from_checkpoint(checkpoint.best_model_path, map_location="cpu") \
+        if checkpoint.best_model_path else lit
+    best_ckpt = run_dir / "best.ckpt"
+    if checkpoint.best_model_path:
+        shutil.move(checkpoint.best_model_path, best_ckpt)
+    shutil.rmtree(ckpt_dir, ignore_errors=True)
+    metrics_csv = run_dir / "metrics.csv"
+    shutil.move(str(Path(csv_logger.log_dir) / "metrics.csv"), metrics_csv)
+    shutil.rmtree(csv_logger.log_dir, ignore_errors=True)
+    plot_loss_curves(metrics_csv, run_dir / "loss_curve.png")
+
+    val_metrics = {k: float(v) for k, v in trainer.callback_metrics.items() if k.startswith("val")}
+    summary = {
+        "stop": reason,
+        "epochs_run": int(trainer.current_epoch),
+        "best_val_loss": float(checkpoint.best_model_score) if checkpoint.best_model_score is not None else None,
+        "last_val_metrics": val_metrics,
+        "wall_time_s": wall,
+        "parameters": count_parameters(best.net),
+        "train_sequences": [s.name for s in train],
+        "val_sequences": [s.name for s in val],
+        "train_pairs": int(sum(len(s) for s in train)),
+    }
+    model_path = save_model(run_dir / "model.pt", best.net, {"train_config": asdict(conf), **(extra_meta or {})})
+    (run_dir / "config.yaml").write_text(yaml.safe_dump({"train": asdict(conf), "net": best.net.cfg.to_dict(),
+                                                         **(extra_meta or {})}, sort_keys=False))
+    (run_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    return TrainResult(run_dir, model_path, summary)
+
+
+@torch.no_grad()
+def predict_sequence(net: MotionNet, seq: SequenceTensors, chunk: int = 256) -> np.ndarray:
+    """Run statefully over a whole sequence, ``chunk`` pairs at a time. → (P, 6) float64."""
+    net.eval()
+    state, out = None, []
+    for start in range(0, len(seq), chunk):
+        sl = slice(start, start + chunk)
+        motion, state = net(torch.from_numpy(seq.tokens[sl])[None], torch.from_numpy(seq.mask[sl])[None],
+                            torch.from_numpy(seq.pairs[sl])[None], state)
+        out.append(motion[0].double().numpy())
+    return np.concatenate(out) if out else np.zeros((0, 6))

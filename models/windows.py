@@ -1,0 +1,100 @@
+"""Sequences of sentences as tensors, cut into training windows.
+
+A :class:`SequenceTensors` holds one sequence's pairs in order; a :class:`WindowDataset` cuts
+sequences into windows of ``L`` consecutive pairs (the last window of a sequence is padded and
+its padding marked invalid). Splits are by sequence, never by frame: a sequence belongs to
+exactly one of train / val / test.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+from torch.utils.data import Dataset
+
+
+@dataclass
+class SequenceTensors:
+    """One sequence of P pairs.
+
+    tokens: (P, N, Ft) float32 — up to N match tokens per pair, zero-padded
+    mask:   (P, N) bool — True for real tokens (a pair may have none)
+    pairs:  (P, Fp) float32 — the pair columns
+    target: (P, 6) float32 relative motion ``[t, rotvec]``, or None without ground truth
+    """
+
+    name: str
+    tokens: np.ndarray
+    mask: np.ndarray
+    pairs: np.ndarray
+    target: np.ndarray | None = None
+    scenario: str = ""
+    split: str = ""
+    timestamps: np.ndarray | None = None  # (P + 1,) frame times, when known
+    meta: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        P = len(self.pairs)
+        if self.tokens.shape[0] != P or self.mask.shape != self.tokens.shape[:2]:
+            raise ValueError(f"{self.name}: tokens {self.tokens.shape}, mask {self.mask.shape} "
+                             f"and pairs {self.pairs.shape} disagree")
+        if self.target is not None and self.target.shape != (P, 6):
+            raise ValueError(f"{self.name}: target must be ({P}, 6), got {self.target.shape}")
+
+    def __len__(self) -> int:
+        return len(self.pairs)
+
+
+def normalization_stats(sequences: list[SequenceTensors]) -> dict[str, np.ndarray]:
+    """Means and standard deviations from (training) sequences only.
+
+    Token statistics use real tokens only; ``target_std`` is per component of the motion.
+    """
+    if not sequences:
+        raise ValueError("no training sequences to compute normalisation statistics from")
+    toks = np.concatenate([s.tokens[s.mask] for s in sequences])
+    pairs = np.concatenate([s.pairs for s in sequences])
+    with_target = [s.target for s in sequences if s.target is not None]
+    target = np.concatenate(with_target) if with_target else np.ones((1, 6))
+    tok_mean = toks.mean(0) if len(toks) else np.zeros(sequences[0].tokens.shape[-1])
+    tok_std = toks.std(0) if len(toks) else np.ones(sequences[0].tokens.shape[-1])
+    return {"token_mean": tok_mean, "token_std": tok_std, "pair_mean": pairs.mean(0),
+            "pair_std": pairs.std(0), "target_std": np.sqrt((target**2).mean(0))}
+
+
+class WindowDataset(Dataset):
+    """Windows of ``length`` consecutive pairs, starting every ``stride`` pairs.
+
+    Items are dicts of tensors: tokens (L, N, Ft), mask (L, N), pairs (L, Fp), target (L, 6),
+    valid (L,) — False on the padding after a sequence's last pair.
+    """
+
+    def __init__(self, sequences: list[SequenceTensors], length: int, stride: int | None = None):
+        if length < 1:
+            raise ValueError(f"window length must be >= 1, got {length}")
+        self.sequences, self.length = sequences, length
+        stride = stride or length
+        self.index = [(si, start) for si, s in enumerate(sequences) for start in range(0, len(s), stride)]
+
+    def __len__(self) -> int:
+        return len(self.index)
+
+    def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
+        si, start = self.index[i]
+        s = self.sequences[si]
+        end = min(start + self.length, len(s))
+        n = end - start
+        pad = self.length - n
+
+        def take(a: np.ndarray, fill=0) -> torch.Tensor:
+            part = a[start:end]
+            if pad:
+                part = np.concatenate([part, np.full((pad,) + part.shape[1:], fill, dtype=part.dtype)])
+            return torch.from_numpy(np.ascontiguousarray(part))
+
+        target = s.target if s.target is not None else np.zeros((len(s), 6), np.float32)
+        valid = np.zeros(self.length, dtype=bool)
+        valid[:n] = True
+        return {"tokens": take(s.tokens), "mask": take(s.mask, False), "pairs": take(s.pairs),
+                "target": take(target), "valid": torch.from_numpy(valid)}

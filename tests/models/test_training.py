@@ -1,0 +1,141 @@
+"""MotionNet and its training on small synthetic sentences (no features or renderer needed)."""
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from models.net import MotionNet, MotionNetConfig, count_parameters
+from models.train import TrainConfig, fit, load_model, predict_sequence
+from models.windows import SequenceTensors, WindowDataset
+
+N_TOK, FT, FP = 24, 6, 10
+
+
+def make_sequence(name, pairs=48, seed=0, zero_match_every=0):
+    """Tokens are flows whose mean encodes the forward step; pair columns carry a noisy rotation."""
+    rng = np.random.default_rng(seed)
+    speed = 1.0 + 0.5 * np.sin(np.arange(pairs) / 5.0 + seed)
+    yaw = 0.02 * np.cos(np.arange(pairs) / 7.0 + seed)
+    target = np.zeros((pairs, 6), np.float32)
+    target[:, 2], target[:, 4] = speed, yaw
+    tokens = rng.normal(0, 0.1, (pairs, N_TOK, FT)).astype(np.float32)
+    tokens[..., 0] += speed[:, None]
+    mask = np.ones((pairs, N_TOK), bool)
+    mask[:, N_TOK // 2:] = rng.random((pairs, N_TOK - N_TOK // 2)) < 0.5
+    if zero_match_every:
+        mask[::zero_match_every] = False
+        tokens[::zero_match_every] = 0
+    cols = rng.normal(0, 1, (pairs, FP)).astype(np.float32)
+    cols[:, :6] = 0
+    cols[:, 4] = yaw + rng.normal(0, 1e-3, pairs)  # essential-matrix rotation (prior)
+    cols[:, 5] = 1.0  # translation direction +z
+    cols[:, 6] = 1.0  # valid
+    if zero_match_every:
+        cols[::zero_match_every, :7] = 0  # a flagged pair: no geometry
+    return SequenceTensors(name, tokens, mask, cols, target)
+
+
+CONF_NET = {"prior_rot_idx": (3, 4, 3), "prior_dir_idx": (0, 1, 5), "prior_valid_idx": 6}
+
+
+def test_parameter_budget():
+    net = MotionNet(MotionNetConfig(token_dim=14, pair_dim=24))
+    assert count_parameters(net) <= 300_000
+
+
+def test_learns_a_synthetic_mapping(tmp_path):
+    train = [make_sequence(f"t{i}", seed=i) for i in range(6)]
+    val = [make_sequence("v", seed=99)]
+    conf = TrainConfig(max_epochs=25, patience=0, window=8, stride=4, batch_size=8, net=CONF_NET)
+    res = fit(train, val, conf, tmp_path / "run", progress=False)
+    rows = [line.split(",") for line in (tmp_path / "run/metrics.csv").read_text().splitlines()]
+    header, body = rows[0], rows[1:]
+    col = header.index("train_loss")
+    losses = [float(r[col]) for r in body if r[col]]
+    assert losses[-1] < losses[0] / 10, losses
+    for name in ["model.pt", "best.ckpt", "config.yaml", "metrics.csv", "loss_curve.png", "summary.json"]:
+        assert (tmp_path / "run" / name).is_file(), name
+    summary = json.loads((tmp_path / "run/summary.json").read_text())
+    assert summary["stop"]["rule"] == "max_epochs" and summary["parameters"] == res.summary["parameters"]
+
+
+@pytest.mark.parametrize("rule", ["threshold", "patience", "max_epochs"])
+def test_each_stop_rule_stops_and_says_so(tmp_path, rule):
+    train, val = [make_sequence("t", seed=1)], [make_sequence("v", seed=2)]
+    conf = TrainConfig(max_epochs=4, window=8, batch_size=8, net=CONF_NET, patience=0, threshold=0.0)
+    if rule == "threshold":
+        conf.threshold, conf.max_epochs = 1e9, 50
+    elif rule == "patience":
+        conf.patience, conf.max_epochs, conf.lr = 1, 50, 0.0  # lr 0: no improvement, ever
+    res = fit(train, val, conf, tmp_path / rule, progress=False)
+    assert res.summary["stop"]["rule"] == rule
+    if rule == "threshold":
+        assert res.summary["epochs_run"] == 1  # stopped after the first validation
+
+
+def test_checkpoint_reloads_to_identical_outputs(tmp_path):
+    seq = make_sequence("t", seed=3)
+    res = fit([seq], [make_sequence("v", seed=4)], TrainConfig(max_epochs=2, patience=0, net=CONF_NET),
+              tmp_path / "r", progress=False)
+    net, meta = load_model(res.run_dir)
+    again, _ = load_model(res.model_path)
+    a, b = predict_sequence(net, seq), predict_sequence(again, seq)
+    np.testing.assert_array_equal(a, b)
+    from models.lit import LitMotionModel
+    lit = LitMotionModel.load_from_checkpoint(res.run_dir / "best.ckpt", map_location="cpu")
+    np.testing.assert_array_equal(predict_sequence(lit.net, seq), a)
+    assert meta["train_config"]["lr"] == 0.003
+
+
+def test_window_and_stateful_run_agree():
+    torch.manual_seed(0)
+    seq = make_sequence("s", pairs=30, seed=5)
+    net = MotionNet(MotionNetConfig(token_dim=FT, pair_dim=FP, **CONF_NET)).eval()
+    whole = predict_sequence(net, seq, chunk=1000)
+    np.testing.assert_allclose(predict_sequence(net, seq, chunk=7), whole, atol=1e-5)
+    state, steps = None, []
+    for t in range(len(seq)):
+        m, state = net.step(torch.from_numpy(seq.tokens[t]), torch.from_numpy(seq.mask[t]),
+                            torch.from_numpy(seq.pairs[t]), state)
+        steps.append(m.numpy())
+    np.testing.assert_allclose(np.array(steps), whole, atol=1e-5)
+    # a training window from the start of the sequence sees the same first pairs
+    item = WindowDataset([seq], length=10)[0]
+    with torch.no_grad():
+        win, _ = net(item["tokens"][None], item["mask"][None], item["pairs"][None])
+    np.testing.assert_allclose(win[0].numpy(), whole[:10], atol=1e-5)
+
+
+def test_zero_match_pairs_are_valid_input(tmp_path):
+    seq = make_sequence("z", seed=6, zero_match_every=3)
+    assert not seq.mask[0].any()
+    net = MotionNet(MotionNetConfig(token_dim=FT, pair_dim=FP, **CONF_NET))
+    out = predict_sequence(net, seq)
+    assert np.isfinite(out).all()
+    fit([seq], [make_sequence("v", seed=7, zero_match_every=2)], TrainConfig(max_epochs=1, patience=0, net=CONF_NET),
+        tmp_path / "z", progress=False)
+
+
+def test_bad_training_input_is_refused_before_training(tmp_path):
+    good = make_sequence("g")
+    bad = make_sequence("b")
+    bad.target[5, 2] = np.nan
+    with pytest.raises(ValueError, match="sequence b: ground-truth motion of pair 5 is NaN"):
+        fit([good, bad], [good], TrainConfig(), tmp_path)
+    with pytest.raises(ValueError, match="validation split has no sequences"):
+        fit([good], [], TrainConfig(), tmp_path)
+    with pytest.raises(ValueError, match="training split has no sequences"):
+        fit([], [good], TrainConfig(), tmp_path)
+    assert not any(tmp_path.iterdir())
+
+
+def test_training_is_deterministic(tmp_path):
+    train, val = [make_sequence("t", seed=8)], [make_sequence("v", seed=9)]
+    conf = TrainConfig(max_epochs=2, patience=0, net=CONF_NET)
+    a = fit(train, val, conf, tmp_path / "a", progress=False)
+    b = fit(train, val, conf, tmp_path / "b", progress=False)
+    na, _ = load_model(a.run_dir)
+    nb, _ = load_model(b.run_dir)
+    for (k, va), vb in zip(na.state_dict().items(), nb.state_dict().values()):
+        assert torch.equal(va, vb), k

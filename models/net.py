@@ -15,7 +15,7 @@ With ``geometry_prior`` the head is residual to the pair's own geometry: the rot
 is the essential-matrix rotation plus a learned correction, and the translation is a learned
 positive step length along the essential-matrix direction plus a correction. The LSTM then has
 to learn what geometry cannot give a monocular camera — metric scale, and what to trust when
-the geometry failed (flagged pairs, where the prior is switched off by the validity input).
+the geometry failed (flagged pairs, whose prior columns are zero).
 
 Normalisation statistics are buffers of the module, so a checkpoint or an ONNX export carries
 them and inference needs nothing else.
@@ -43,10 +43,10 @@ class MotionNetConfig:
     use_tokens: bool = True
     use_pair_columns: bool = True
     geometry_prior: bool = True
-    #: indices into the *raw* pair columns: rotation vector (3), translation direction (3), validity (1)
+    #: indices into the *raw* pair columns of the essential-matrix rotation vector and translation
+    #: direction; the data stage writes zeros there when the geometry failed, which switches the prior off
     prior_rot_idx: tuple[int, int, int] = (0, 1, 2)
     prior_dir_idx: tuple[int, int, int] = (3, 4, 5)
-    prior_valid_idx: int = 6
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -118,12 +118,10 @@ class MotionNet(nn.Module):
         motion = out[..., :6] * self.target_std
         if self.cfg.geometry_prior and self.cfg.use_pair_columns:
             c = self.cfg
-            valid = pairs[..., c.prior_valid_idx: c.prior_valid_idx + 1]
             rot = pairs[..., list(c.prior_rot_idx)]
             direction = pairs[..., list(c.prior_dir_idx)]
             step = nn.functional.softplus(out[..., 6:7]) * self.target_std[:3].norm()
-            prior = torch.cat([direction * step, rot], -1) * valid
-            motion = motion + prior
+            motion = motion + torch.cat([direction * step, rot], -1)
         return motion, state
 
     @torch.no_grad()

@@ -26,11 +26,10 @@ import torch
 import yaml
 from lightning.pytorch.callbacks import EarlyStopping, ModelCheckpoint
 from lightning.pytorch.loggers import CSVLogger
-from torch.utils.data import DataLoader
 
 from .lit import LitMotionModel, ThresholdStopping, stop_reason
 from .net import MotionNet, MotionNetConfig, count_parameters
-from .windows import SequenceTensors, WindowDataset, normalization_stats
+from .windows import SentenceDataModule, SequenceTensors, normalization_stats
 
 logger = logging.getLogger("pairvo.train")
 
@@ -57,11 +56,6 @@ class TrainResult:
     run_dir: Path
     model_path: Path
     summary: dict
-
-
-def _loader(ds: WindowDataset, batch_size: int, shuffle: bool, seed: int) -> DataLoader:
-    g = torch.Generator().manual_seed(seed)
-    return DataLoader(ds, batch_size=batch_size, shuffle=shuffle, generator=g, num_workers=0)
 
 
 def save_model(path: Path, net: MotionNet, extra: dict) -> Path:
@@ -131,8 +125,7 @@ def fit(train: list[SequenceTensors], val: list[SequenceTensors], conf: TrainCon
     lit = LitMotionModel(net_cfg, lr=conf.lr, kappa=conf.kappa, weight_decay=conf.weight_decay)
     lit.net.set_normalization(**normalization_stats(train))
 
-    train_dl = _loader(WindowDataset(train, conf.window, conf.stride), conf.batch_size, True, conf.seed)
-    val_dl = _loader(WindowDataset(val, conf.window, conf.window), conf.batch_size, False, conf.seed)
+    data = SentenceDataModule(train, val, conf.window, conf.stride, conf.batch_size, conf.seed)
 
     threshold = ThresholdStopping(conf.monitor, conf.threshold)
     patience = EarlyStopping(conf.monitor, patience=conf.patience, mode="min") if conf.patience else None
@@ -146,7 +139,7 @@ def fit(train: list[SequenceTensors], val: list[SequenceTensors], conf: TrainCon
     trainer = L.Trainer(max_epochs=conf.max_epochs, logger=csv_logger,
                         callbacks=[threshold, checkpoint] + ([patience] if patience else []),
                         **trainer_kwargs)
-    trainer.fit(lit, train_dl, val_dl)
+    trainer.fit(lit, datamodule=data)
     wall = time.perf_counter() - t0
     reason = stop_reason(trainer, threshold, patience)
     logger.info("training stopped by rule %r at epoch %s", reason["rule"], reason.get("epoch"))

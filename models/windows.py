@@ -9,9 +9,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import lightning as L
 import numpy as np
 import torch
-from torch.utils.data import Dataset
+from torch.utils.data import DataLoader, Dataset
 
 
 @dataclass
@@ -98,3 +99,26 @@ class WindowDataset(Dataset):
         valid[:n] = True
         return {"tokens": take(s.tokens), "mask": take(s.mask, False), "pairs": take(s.pairs),
                 "target": take(target), "valid": torch.from_numpy(valid)}
+
+
+def window_loader(ds: WindowDataset, batch_size: int, shuffle: bool, seed: int) -> DataLoader:
+    """A seeded, single-process loader: the same seed gives the same batches."""
+    return DataLoader(ds, batch_size=batch_size, shuffle=shuffle, generator=torch.Generator().manual_seed(seed),
+                      num_workers=0)
+
+
+class SentenceDataModule(L.LightningDataModule):
+    """Training windows (overlapping by ``window − stride``) and validation windows (disjoint)
+    over sequences loaded by :func:`models.data.load_split`."""
+
+    def __init__(self, train: list[SequenceTensors], val: list[SequenceTensors], window: int, stride: int,
+                 batch_size: int, seed: int = 0):
+        super().__init__()
+        self.train_seqs, self.val_seqs = train, val
+        self.window, self.stride, self.batch_size, self.seed = window, stride, batch_size, seed
+
+    def train_dataloader(self) -> DataLoader:
+        return window_loader(WindowDataset(self.train_seqs, self.window, self.stride), self.batch_size, True, self.seed)
+
+    def val_dataloader(self) -> DataLoader:
+        return window_loader(WindowDataset(self.val_seqs, self.window, self.window), self.batch_size, False, self.seed)

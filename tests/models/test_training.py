@@ -30,13 +30,12 @@ def make_sequence(name, pairs=48, seed=0, zero_match_every=0):
     cols[:, :6] = 0
     cols[:, 4] = yaw + rng.normal(0, 1e-3, pairs)  # essential-matrix rotation (prior)
     cols[:, 5] = 1.0  # translation direction +z
-    cols[:, 6] = 1.0  # valid
     if zero_match_every:
-        cols[::zero_match_every, :7] = 0  # a flagged pair: no geometry
+        cols[::zero_match_every, :6] = 0  # a flagged pair: no geometry
     return SequenceTensors(name, tokens, mask, cols, target)
 
 
-CONF_NET = {"prior_rot_idx": (3, 4, 3), "prior_dir_idx": (0, 1, 5), "prior_valid_idx": 6}
+CONF_NET = {"prior_rot_idx": (3, 4, 3), "prior_dir_idx": (0, 1, 5)}
 
 
 def test_parameter_budget():

@@ -1,0 +1,53 @@
+# night: the road layout at night - headlight cones falling off with distance, street lamps,
+# oncoming headlights as bright moving blobs, sensor gain noise, motion blur, low contrast,
+# crushed shadows.
+camera:
+  downscale: 2.0
+  height_m: 1.65
+  fps: 10.0
+  supersample: 2
+trajectory:
+  source: mixed
+  speed_min: 6.0
+  speed_max: 15.0
+  curvature_max: 0.008
+  turn_rate: 0.002
+  turn_curvature: 0.03
+scene:
+  layout: road
+  lane_width: 3.5
+  lanes_left: 2
+  lanes_right: 1         # parking lane
+  shoulder: 3.0
+  buildings_per_100m: 2.0
+  building_setback: [3.0, 20.0]
+  trees_per_100m: 5.0
+  poles_per_100m: 1.0
+  signs_per_100m: 0.8
+  parked_cars_per_100m: 2.0
+  walls_per_100m: 1.0
+  far_features_per_100m: 1.0
+  cars_oncoming_per_km: 18.0
+  cars_same_per_km: 8.0
+  car_speed: [8.0, 16.0]
+  pedestrians_per_km: 6.0
+photometry:
+  lighting: night
+  ambient: 0.015
+  sky: 0.02
+  haze_distance: 2000.0
+  gamma: 1.6
+  exposure: 1.0
+  gain: 4.0
+  noise_read: 1.2
+  noise_shot: 0.08
+  black_level: 0.03
+  contrast: 0.8
+  motion_blur: 0.5
+  headlight: 90.0
+  headlight_cone_deg: 24.0
+  lamp: 60.0
+  lamp_spacing: 35.0
+  lamp_height: 6.0
+  max_lamps: 12
+  bloom: 0.5

@@ -1,0 +1,45 @@
+# open_road: rural road / highway, 8-25 m/s, sparse roadside structure, much of the image far away,
+# oncoming and overtaking traffic. Every number the renderer uses can be set here (see
+# pipelines/synth/config.py for all keys and their defaults).
+camera:
+  fx: 718.856
+  fy: 718.856
+  cx: 607.1928
+  cy: 185.2157
+  width: 1241
+  height: 376
+  downscale: 2.0
+  height_m: 1.65
+  fps: 10.0
+  supersample: 2
+trajectory:
+  source: mixed          # kitti | procedural | mixed
+  speed_min: 8.0
+  speed_max: 25.0
+  curvature_max: 0.004
+  turn_rate: 0.0005
+  turn_curvature: 0.01
+scene:
+  layout: road
+  lane_width: 3.5
+  lanes_left: 2          # overtaking lane + oncoming lane
+  lanes_right: 0
+  shoulder: 2.5
+  buildings_per_100m: 0.4
+  building_setback: [10.0, 40.0]
+  trees_per_100m: 3.0
+  tree_setback: [3.0, 40.0]
+  poles_per_100m: 2.0
+  signs_per_100m: 0.5
+  parked_cars_per_100m: 0.1
+  walls_per_100m: 0.3
+  far_features_per_100m: 4.0
+  cars_oncoming_per_km: 14.0
+  cars_same_per_km: 8.0
+  car_speed: [12.0, 28.0]
+photometry:
+  lighting: day
+  sun_elevation_deg: 40.0
+  gamma: 1.0
+  noise_read: 0.7
+  noise_shot: 0.02

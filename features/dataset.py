@@ -1,0 +1,123 @@
+"""Parquet IO of a feature dataset.
+
+Layout (one pyarrow dataset per table, Hive-partitioned across scenarios and sequences)::
+
+    <out>/_manifest.json
+    <out>/matches/scenario=<name>/sequence=<id>/part-<k>.parquet
+    <out>/pairs/scenario=<name>/sequence=<id>/part-<k>.parquet
+
+``part-<k>`` holds the pairs of chunk k of the sequence (``chunk_frames`` pairs each). Each
+file carries ``pairvo.fingerprint`` / ``pairvo.schema_version`` / ``pairvo.chunk`` in its
+Parquet key-value metadata. Files are written to a dot-prefixed temp file beside the target
+and renamed into place (dot- and underscore-prefixed files are invisible to pyarrow.dataset).
+"""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.dataset as ds
+import pyarrow.parquet as pq
+
+from .schema import SCHEMA_VERSION, TABLES
+
+MANIFEST = "_manifest.json"
+PARTITIONING = ds.partitioning(pa.schema([("scenario", pa.string()), ("sequence", pa.string())]), flavor="hive")
+
+
+def sequence_dir(out: Path, table: str, scenario: str, sequence: str) -> Path:
+    return Path(out) / table / f"scenario={scenario}" / f"sequence={sequence}"
+
+
+def part_path(out: Path, table: str, scenario: str, sequence: str, chunk: int) -> Path:
+    return sequence_dir(out, table, scenario, sequence) / f"part-{chunk:05d}.parquet"
+
+
+def to_table(table: str, columns: list[dict[str, Any]] | dict[str, list]) -> pa.Table:
+    """Rows (list of dicts) or columns (name → list/array) → a table of ``TABLES[table]``."""
+    schema = TABLES[table]
+    if isinstance(columns, list):
+        return pa.Table.from_pylist(columns, schema=schema)
+    arrays = [pa.array(columns[f.name], type=f.type) for f in schema]
+    return pa.Table.from_arrays(arrays, schema=schema)
+
+
+def write_parquet_atomic(table: pa.Table, path: Path, metadata: dict[str, str]) -> None:
+    """zstd Parquet at ``path`` via a temp file in the same folder + rename (never half-written)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    meta = dict(table.schema.metadata or {})
+    meta.update({f"pairvo.{k}".encode(): str(v).encode() for k, v in metadata.items()})
+    table = table.replace_schema_metadata(meta)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        pq.write_table(table, tmp, compression="zstd", compression_level=3)
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+def part_metadata(path: Path) -> dict[str, str] | None:
+    """The ``pairvo.*`` key-value metadata of a part file, or None if it cannot be read."""
+    try:
+        meta = pq.read_schema(path).metadata or {}
+    except (OSError, pa.ArrowInvalid):
+        return None
+    return {k.decode()[7:]: v.decode() for k, v in meta.items() if k.startswith(b"pairvo.")}
+
+
+def remove_temp_files(folder: Path) -> None:
+    """Drop temp files a killed writer left behind."""
+    if Path(folder).is_dir():
+        for p in Path(folder).glob(".*.tmp-*"):
+            p.unlink(missing_ok=True)
+
+
+def remove_sequence(out: Path, scenario: str, sequence: str) -> None:
+    for table in TABLES:
+        shutil.rmtree(sequence_dir(out, table, scenario, sequence), ignore_errors=True)
+
+
+def open_table(out: Path, table: str = "pairs") -> ds.Dataset:
+    """One pyarrow dataset over every scenario and sequence of ``table`` (``matches`` or ``pairs``),
+    with ``scenario`` and ``sequence`` as string columns."""
+    if table not in TABLES:
+        raise ValueError(f"unknown table {table!r}, expected one of {sorted(TABLES)}")
+    root = Path(out) / table
+    return ds.dataset(root, format="parquet", partitioning=PARTITIONING,
+                      schema=TABLES[table].append(pa.field("scenario", pa.string()))
+                      .append(pa.field("sequence", pa.string())))
+
+
+def read_manifest(out: Path) -> dict[str, Any] | None:
+    path = Path(out) / MANIFEST
+    if not path.is_file():
+        return None
+    with open(path, encoding="utf-8") as fh:
+        return json.load(fh)
+
+
+def write_manifest(out: Path, manifest: dict[str, Any]) -> Path:
+    """Write ``_manifest.json`` atomically (sorted keys: same content, same bytes)."""
+    path = Path(out) / MANIFEST
+    tmp = path.with_name(f".{MANIFEST}.tmp-{os.getpid()}")
+
+    def default(o):
+        if isinstance(o, np.generic):
+            return o.item()
+        raise TypeError(type(o).__name__)
+
+    tmp.write_text(json.dumps(manifest, indent=2, sort_keys=True, default=default) + "\n", encoding="utf-8")
+    os.replace(tmp, path)
+    return path
+
+
+__all__ = ["MANIFEST", "SCHEMA_VERSION", "open_table", "part_metadata", "part_path", "read_manifest",
+           "remove_sequence", "remove_temp_files", "sequence_dir", "to_table", "write_manifest",
+           "write_parquet_atomic"]

@@ -1,0 +1,229 @@
+"""The per-pair computation, shared by the batch job and the streaming inference.
+
+Each frame is decoded and described once (:func:`describe_frame` → :class:`FrameFeatures`);
+a pair is matched from two cached frames (:func:`match_pair` → :class:`PairResult`), so a
+streaming caller keeps only the previous frame's features (:class:`PairStream`).
+"""
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+from dataclasses import dataclass, field
+from enum import Enum
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+from pipelines.errors import ConfigError
+from pipelines.geometry import invert_pose, matrix_to_rotvec, pose_to_6dof
+
+from .detect import DetectConfig, Keypoints, blur_score, brightness, detect_and_describe, make_detector, \
+    normalise_illumination
+from .match import MatchConfig, match_descriptors
+from .psc_ransac import PairStatus, PscConfig, psc_ransac
+from .schema import MATCHES, PAIRS, SCHEMA_VERSION
+
+
+@dataclass(frozen=True)
+class FeatureConfig:
+    """Everything that decides the content of a pair: a preset (``configs/extract/*.yaml``)."""
+
+    name: str = "sift"
+    detect: DetectConfig = field(default_factory=DetectConfig)
+    match: MatchConfig = field(default_factory=MatchConfig)
+    psc: PscConfig = field(default_factory=PscConfig)
+    seed: int = 0              # RANSAC seed; pair t uses seed · 1 000 003 + t
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any], source: str | Path = "<config>") -> "FeatureConfig":
+        """Build from a preset mapping; unknown keys are a ConfigError naming ``source``."""
+        if not isinstance(d, dict):
+            raise ConfigError(f"{source}: expected a mapping, got {type(d).__name__}")
+        allowed = {"name", "detect", "match", "psc", "seed"}
+        extra = set(d) - allowed - {"job"}
+        if extra:
+            raise ConfigError(f"{source}: unknown key(s) {sorted(extra)}, expected {sorted(allowed)}")
+        parts = {}
+        for key, klass in (("detect", DetectConfig), ("match", MatchConfig), ("psc", PscConfig)):
+            sub = d.get(key) or {}
+            names = {f.name for f in dataclasses.fields(klass)}
+            bad = set(sub) - names
+            if bad:
+                raise ConfigError(f"{source}: unknown key(s) {sorted(bad)} in {key}:, expected some of {sorted(names)}")
+            try:
+                parts[key] = klass(**sub)
+            except (TypeError, ValueError) as exc:
+                raise ConfigError(f"{source}: {key}: {exc}") from None
+        return cls(name=str(d.get("name", "custom")), seed=int(d.get("seed", 0)), **parts)
+
+    def to_dict(self) -> dict[str, Any]:
+        def plain(v):
+            return v.value if isinstance(v, Enum) else v
+        out: dict[str, Any] = {"name": self.name, "seed": self.seed}
+        for key in ("detect", "match", "psc"):
+            out[key] = {k: plain(v) for k, v in dataclasses.asdict(getattr(self, key)).items()}
+        return out
+
+    def fingerprint(self, **extra: Any) -> str:
+        """16 hex digits over the content-deciding config, the schema version and ``extra``
+        (the job adds its chunk size). The preset's name does not count."""
+        d = self.to_dict()
+        d.pop("name")
+        d.update(schema_version=SCHEMA_VERSION, **extra)
+        return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
+
+
+@dataclass
+class FrameFeatures:
+    """One described frame. ``kp``: its keypoints and descriptors (empty when unreadable);
+    ``pose`` (4, 4) camera-to-world or None; ``object_ids`` (H, W) uint16 truth map of a
+    synthetic source (0 = static world) or None; ``error``: why the image could not be read."""
+
+    index: int
+    timestamp: float
+    kp: Keypoints
+    brightness: float = float("nan")
+    blur: float = float("nan")
+    pose: np.ndarray | None = None
+    speed: float | None = None
+    object_ids: np.ndarray | None = None
+    error: str | None = None
+
+    @property
+    def readable(self) -> bool:
+        return self.error is None
+
+
+def describe_frame(image: np.ndarray | None, conf: FeatureConfig, index: int = 0, timestamp: float = 0.0,
+                   pose: np.ndarray | None = None, speed: float | None = None,
+                   object_ids: np.ndarray | None = None, error: str | None = None,
+                   detector: cv2.Feature2D | None = None) -> FrameFeatures:
+    """Describe (H, W) uint8 ``image``; ``image=None`` with ``error`` makes an unreadable frame.
+    Pass a reused ``detector`` (``features.detect.make_detector``) to save its construction."""
+    if image is None:
+        return FrameFeatures(index, timestamp, Keypoints.empty(conf.detect.detector.binary), pose=pose, speed=speed,
+                             object_ids=object_ids, error=error or "no image")
+    norm = normalise_illumination(image, conf.detect)
+    kp = detect_and_describe(norm, conf.detect, detector)
+    return FrameFeatures(index, timestamp, kp, brightness(image), blur_score(image), pose, speed, object_ids)
+
+
+@dataclass
+class PairResult:
+    """One pair. ``matches``: column name → (M,) array, the MATCHES schema's columns; ``row``:
+    the PAIRS schema's columns; ``R`` (3, 3), ``t`` (3,) unit: the estimated ``T_t⁻¹ T_{t+1}``
+    (None unless the status is OK; PURE_ROTATION has R only)."""
+
+    status: PairStatus
+    matches: dict[str, np.ndarray]
+    row: dict[str, Any]
+    R: np.ndarray | None = None
+    t: np.ndarray | None = None
+
+
+def pair_seed(conf: FeatureConfig, pair_index: int) -> int:
+    return (conf.seed * 1_000_003 + int(pair_index)) % (2**31 - 1)
+
+
+def _static_at(ids: np.ndarray | None, uv: np.ndarray) -> np.ndarray | None:
+    if ids is None:
+        return None
+    h, w = ids.shape[:2]
+    c = np.clip(np.rint(uv[:, 0]).astype(np.int64), 0, w - 1)
+    r = np.clip(np.rint(uv[:, 1]).astype(np.int64), 0, h - 1)
+    return ids[r, c] == 0
+
+
+def _empty_matches() -> dict[str, np.ndarray]:
+    return {f.name: np.zeros(0, f.type.to_pandas_dtype()) for f in MATCHES}
+
+
+def match_pair(prev: FrameFeatures, cur: FrameFeatures, K: np.ndarray, conf: FeatureConfig,
+               split: str | None = None) -> PairResult:
+    """Match ``prev`` → ``cur`` and run PSC-RANSAC; never raises on degenerate input.
+
+    Deterministic: OpenCV's RNG (FLANN trees and RANSAC) is seeded from the pair index
+    (``prev.index``). ``K`` (3, 3) is the camera matrix of both frames."""
+    K = np.asarray(K, np.float64)
+    row: dict[str, Any] = {f.name: None for f in PAIRS}
+    row.update(pair=prev.index, frame0=prev.index, frame1=cur.index, t0=prev.timestamp, t1=cur.timestamp,
+               split=split, n_kp0=len(prev.kp), n_kp1=len(cur.kp), n_matches=0, n_ransac_inliers=0,
+               n_psc_inliers=0, n_clusters=0, n_rejected_clusters=0, brightness0=prev.brightness,
+               brightness1=cur.brightness, blur0=prev.blur, blur1=cur.blur)
+    dt = cur.timestamp - prev.timestamp
+    if prev.pose is not None and cur.pose is not None:
+        gt = pose_to_6dof(invert_pose(prev.pose) @ cur.pose)
+        row.update(zip(("gt_tx", "gt_ty", "gt_tz", "gt_rx", "gt_ry", "gt_rz"), map(float, gt)))
+        if dt > 0:
+            row["speed"] = float(np.linalg.norm(gt[:3]) / dt)
+    elif prev.speed is not None and cur.speed is not None:
+        row["speed"] = 0.5 * (prev.speed + cur.speed)
+
+    if not (prev.readable and cur.readable):
+        row["status"] = PairStatus.UNREADABLE_FRAME.value
+        return PairResult(PairStatus.UNREADABLE_FRAME, _empty_matches(), row)
+    seed = pair_seed(conf, prev.index)
+    cv2.setRNGSeed(seed)   # FLANN's randomized trees draw from OpenCV's RNG
+    m = match_descriptors(prev.kp.desc, cur.kp.desc, conf.detect.detector.binary, conf.match)
+    u0 = prev.kp.pt[m.idx0].astype(np.float64)
+    u1 = cur.kp.pt[m.idx1].astype(np.float64)
+    res = psc_ransac(u0, u1, K, conf.psc, seed)
+    Ki = np.linalg.inv(K)
+    x0 = np.c_[u0, np.ones(len(u0))] @ Ki.T
+    x1 = np.c_[u1, np.ones(len(u1))] @ Ki.T
+    s0, s1 = _static_at(prev.object_ids, u0), _static_at(cur.object_ids, u1)
+    n = len(m)
+    cols = {
+        "pair": np.full(n, prev.index, np.int32), "rank": np.arange(n, dtype=np.int32),
+        "u0": u0[:, 0], "v0": u0[:, 1], "u1": u1[:, 0], "v1": u1[:, 1],
+        "x0": x0[:, 0], "y0": x0[:, 1], "x1": x1[:, 0], "y1": x1[:, 1],
+        "distance": m.distance, "ratio": m.ratio,
+        "size0": prev.kp.size[m.idx0], "angle0": prev.kp.angle[m.idx0], "response0": prev.kp.response[m.idx0],
+        "octave0": prev.kp.octave[m.idx0],
+        "size1": cur.kp.size[m.idx1], "angle1": cur.kp.angle[m.idx1], "response1": cur.kp.response[m.idx1],
+        "octave1": cur.kp.octave[m.idx1],
+        "rot_cluster": res.rot_cluster, "cluster": res.cluster,
+        "ransac_inlier": res.ransac_inlier, "psc_inlier": res.psc_inlier, "sampson": res.sampson,
+        "is_static": None if s0 is None or s1 is None else (s0 & s1),
+    }
+    matches = {f.name: (None if cols[f.name] is None else np.asarray(cols[f.name]).astype(
+        f.type.to_pandas_dtype(), copy=False)) for f in MATCHES}
+    row.update(status=res.status.value, n_matches=n, n_ransac_inliers=int(res.ransac_inlier.sum()),
+               n_psc_inliers=int(res.psc_inlier.sum()), n_clusters=res.n_clusters,
+               n_rejected_clusters=res.n_rejected_clusters,
+               median_flow=float(np.median(np.linalg.norm(u1 - u0, axis=1))) if n else None)
+    R_rel = t_rel = None
+    if res.fit is not None:
+        # recoverPose gives X1 = R X0 + t; the pair's motion T_t⁻¹ T_{t+1} is its inverse
+        R_rel = res.fit.R.T
+        t_rel = -R_rel @ res.fit.t
+        t_rel = t_rel / max(np.linalg.norm(t_rel), 1e-12)
+        row.update(zip(("e_tx", "e_ty", "e_tz"), map(float, t_rel)))
+    elif res.rotation is not None:
+        R_rel = res.rotation.T
+    if R_rel is not None:
+        row.update(zip(("e_rx", "e_ry", "e_rz"), map(float, matrix_to_rotvec(R_rel))))
+    return PairResult(res.status, matches, row, R_rel, t_rel)
+
+
+class PairStream:
+    """Frame-by-frame use (streaming inference): ``push`` each frame, get the pair it closes.
+
+    >>> stream = PairStream(K, FeatureConfig())                     # doctest: +SKIP
+    >>> for i, img in enumerate(frames): result = stream.push(img, i, i / 10)
+    """
+
+    def __init__(self, K: np.ndarray, conf: FeatureConfig):
+        self.K, self.conf = np.asarray(K, np.float64), conf
+        self.detector = make_detector(conf.detect)
+        self.prev: FrameFeatures | None = None
+
+    def push(self, image: np.ndarray | None, index: int, timestamp: float, **frame_kwargs) -> PairResult | None:
+        """Describe ``image`` (None = unreadable) and match it to the previous frame (None first)."""
+        cur = describe_frame(image, self.conf, index, timestamp, detector=self.detector, **frame_kwargs)
+        out = None if self.prev is None else match_pair(self.prev, cur, self.K, self.conf)
+        self.prev = cur
+        return out

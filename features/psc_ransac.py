@@ -1,0 +1,429 @@
+"""PSC-RANSAC: essential-matrix RANSAC, then density-peak clustering of the match displacements.
+
+Our reconstruction of the method of seed paper 001 (after Ma et al.), whose thresholds are not
+published; every parameter and the reason for its value is in ``features/README.md``.
+
+1. **RANSAC** on the essential matrix (OpenCV, seeded), ``recoverPose`` for R, t and cheirality.
+2. **Rotation stage**: density-peak clustering (Rodriguez & Laio, Science 2014) of the raw pixel
+   displacements ``u1 − u0`` of the RANSAC inliers. Under a rotation-dominated motion every
+   static point moves by about the same offset, so mismatches that slipped through RANSAC are
+   *isolated* (low density ρ, high distance δ to any denser point) and are rejected.
+3. **Translation stage**: the flow is de-rotated with the RANSAC rotation,
+   ``f = u1 − π(K R K⁻¹ u0)``, leaving the translational flow whose length shrinks with depth.
+   Points are clustered on (position, de-rotated flow): a surface or a rigid object at one depth
+   forms one cluster, a false match is isolated in it or sits in a cluster's halo.
+4. **Cluster consensus**: a cluster is rejected when its motion disagrees with the epipolar
+   geometry as a group — the mean *signed* distance of its points to their epipolar lines is
+   significantly non-zero (an independently moving object that passed the per-point RANSAC
+   threshold still shifts all its points to one side), or most of its points triangulate
+   behind a camera. Halo and isolated points are rejected.
+5. The essential matrix is re-estimated from the PSC inliers (same estimator, same seed).
+
+All arrays are float64 inside; ``N`` is the number of putative matches.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import Enum
+
+import cv2
+import numpy as np
+
+from pipelines.errors import ConfigError
+from pipelines.geometry import project_to_rotation
+
+
+class EssentialMethod(str, Enum):
+    """Robust estimator behind ``cv2.findEssentialMat`` (all are RANSAC variants)."""
+
+    RANSAC = "ransac"          # classic RANSAC (Fischler & Bolles), five-point minimal solver
+    MAGSAC = "magsac"          # USAC MAGSAC++: threshold-free scoring, more accurate rotation
+    USAC_ACCURATE = "usac_accurate"
+
+    @property
+    def cv_flag(self) -> int:
+        return {EssentialMethod.RANSAC: cv2.RANSAC, EssentialMethod.MAGSAC: cv2.USAC_MAGSAC,
+                EssentialMethod.USAC_ACCURATE: cv2.USAC_ACCURATE}[self]
+
+
+class PairStatus(str, Enum):
+    """What happened to one frame pair. Only ``OK`` has an essential-matrix pose;
+    ``PURE_ROTATION`` has a rotation (from the homography) and no translation direction."""
+
+    OK = "ok"
+    TOO_FEW_MATCHES = "too_few_matches"   # fewer than ``min_matches`` putative matches
+    NO_MOTION = "no_motion"               # median flow below ``min_flow_px``: nothing to estimate
+    PURE_ROTATION = "pure_rotation"       # no parallax: translation direction unobservable
+    DEGENERATE = "degenerate"             # the estimator failed (OpenCV assertion, no solution)
+    TOO_FEW_INLIERS = "too_few_inliers"   # fewer than ``min_inliers`` survive RANSAC / PSC
+    UNREADABLE_FRAME = "unreadable_frame" # one of the two images could not be decoded
+
+
+@dataclass(frozen=True)
+class PscConfig:
+    """Geometry and PSC parameters (one preset section ``psc:``); see features/README.md."""
+
+    method: EssentialMethod = EssentialMethod.MAGSAC
+    threshold_px: float = 1.0       # RANSAC inlier threshold on the epipolar (Sampson) error, px
+    confidence: float = 0.999       # RANSAC confidence
+    max_iters: int = 1000           # RANSAC iteration cap
+    min_matches: int = 8            # below: too_few_matches (the 8-point minimum of a 2-view pose)
+    min_inliers: int = 8            # below: too_few_inliers
+    min_flow_px: float = 0.5        # median |u1 − u0| below: no_motion
+    min_parallax_px: float = 0.7    # median residual of the best pure-rotation model below: pure_rotation
+    enabled: bool = True            # False: plain RANSAC (psc_inlier = ransac_inlier), the baseline
+    dc_quantile: float = 0.02       # d_c = this quantile of pairwise distances (Rodriguez & Laio: 1–2 %)
+    center_delta: float = 5.0       # centre / isolated: δ ≥ center_delta · d_c
+    center_rho_quantile: float = 0.5  # centre when also ρ ≥ this quantile of ρ
+    isolated_rho: float = 0.1       # isolated when δ is high and ρ < isolated_rho (≈ no neighbour within d_c)
+    reject_halo: bool = False       # translation stage: also reject halo points (ρ below the border density)
+    flow_scale: float = 0.5         # translation stage: weight of log inverse depth against position (image widths)
+    min_cluster: int = 8            # clusters smaller than this are not tested (kept)
+    bias_z: float = 6.0             # cluster rejected when |mean signed epipolar distance| > bias_z · SE
+    bias_px: float = 0.5            # ... and > bias_px pixels
+    max_points: int = 500           # DPC is O(N²): beyond this, the rest join their nearest clustered point
+
+    def __post_init__(self):
+        object.__setattr__(self, "method", EssentialMethod(self.method))
+        if self.threshold_px <= 0 or not 0 < self.confidence < 1:
+            raise ConfigError("psc.threshold_px must be > 0 and psc.confidence in (0, 1)")
+        if self.min_matches < 5 or self.min_inliers < 5:
+            raise ConfigError("psc.min_matches and psc.min_inliers must be >= 5 (five-point solver)")
+        if not 0 < self.dc_quantile < 0.5:
+            raise ConfigError(f"psc.dc_quantile must be in (0, 0.5), got {self.dc_quantile}")
+
+
+@dataclass
+class DensityPeaks:
+    """Density-peak clustering of N points. ``labels`` (N,) int32, −1 for isolated points;
+    ``rho``, ``delta`` (N,) float64; ``halo`` (N,) bool; ``dc`` the cut-off distance."""
+
+    labels: np.ndarray
+    rho: np.ndarray
+    delta: np.ndarray
+    halo: np.ndarray
+    dc: float
+
+    @property
+    def n_clusters(self) -> int:
+        return int(self.labels.max()) + 1 if len(self.labels) else 0
+
+
+def density_peaks(X: np.ndarray, dc_quantile: float = 0.02, center_delta: float = 2.0,
+                  center_rho_quantile: float = 0.5, isolated_rho: float = 0.5) -> DensityPeaks:
+    """Rodriguez & Laio (2014) clustering of X (N, D).
+
+    ρ_i = Σ_j exp(−(d_ij / d_c)²) (Gaussian kernel: no ties, unlike the cut-off count);
+    δ_i = distance to the nearest point of higher density (max distance for the densest).
+    Centres: δ ≥ center_delta·d_c and ρ ≥ quantile(ρ, center_rho_quantile); points with high δ
+    and ρ < isolated_rho (no real neighbour within d_c) are isolated (label −1). Every other point takes the label of its nearest denser
+    point. Halo: ρ below its cluster's border density (the highest mean ρ of two points of
+    different clusters closer than d_c). Deterministic: ties broken by index.
+    """
+    X = np.asarray(X, np.float64)
+    n = len(X)
+    if n == 0:
+        z = np.zeros(0)
+        return DensityPeaks(np.zeros(0, np.int32), z, z, np.zeros(0, bool), 0.0)
+    sq = np.einsum("ij,ij->i", X, X)
+    D = np.sqrt(np.maximum(sq[:, None] + sq[None, :] - 2.0 * X @ X.T, 0.0))
+    np.fill_diagonal(D, 0.0)
+    if n > 1:   # quantile of the off-diagonal distances: skip the n zeros of the diagonal
+        k = n + int(dc_quantile * (n * n - n - 1))
+        dc = float(np.partition(D.ravel(), k)[k])
+    else:
+        dc = 1.0
+    dc = max(dc, 1e-9)
+    rho = np.exp(-np.square(D / dc)).sum(1) - 1.0
+    order = np.lexsort((np.arange(n), -rho))           # decreasing density, ties by index
+    Ds = D[order][:, order]
+    Ds[np.arange(n)[None, :] >= np.arange(n)[:, None]] = np.inf   # only denser (earlier) points count
+    nn_sorted = np.argmin(Ds, 1)
+    delta_sorted = Ds[np.arange(n), nn_sorted]
+    delta_sorted[0] = D[order[0]].max()
+    delta = np.empty(n)
+    delta[order] = delta_sorted
+    nneigh = np.empty(n, np.int64)
+    nneigh[order] = order[nn_sorted]
+    high_delta = delta >= center_delta * dc
+    dense = rho >= np.quantile(rho, center_rho_quantile)
+    center = high_delta & dense
+    center[order[0]] = True
+    isolated = high_delta & (rho < isolated_rho) & ~center
+    labels = np.full(n, -1, np.int32)
+    next_label = 0
+    for i in order:                                    # decreasing density: parents are labelled first
+        if center[i]:
+            labels[i] = next_label
+            next_label += 1
+        elif not isolated[i]:
+            labels[i] = labels[nneigh[i]]
+    halo = np.zeros(n, bool)
+    if next_label > 1:
+        li = labels[:, None]
+        border = (D < dc) & (li != labels[None, :]) & (li >= 0) & (labels[None, :] >= 0)
+        if border.any():
+            a, b = np.nonzero(border)
+            mean_rho = 0.5 * (rho[a] + rho[b])
+            rho_b = np.zeros(next_label)
+            np.maximum.at(rho_b, labels[a], mean_rho)
+            halo = (labels >= 0) & (rho < rho_b[np.maximum(labels, 0)])
+    return DensityPeaks(labels, rho, delta, halo, dc)
+
+
+def _cluster_capped(X: np.ndarray, conf: PscConfig) -> DensityPeaks:
+    """DPC on the first ``max_points`` rows (best-ranked matches); the rest join their nearest one."""
+    n = len(X)
+    if n <= conf.max_points:
+        return density_peaks(X, conf.dc_quantile, conf.center_delta, conf.center_rho_quantile, conf.isolated_rho)
+    head = density_peaks(X[: conf.max_points], conf.dc_quantile, conf.center_delta, conf.center_rho_quantile,
+                         conf.isolated_rho)
+    tail = X[conf.max_points:]
+    d2 = ((tail[:, None, :] - X[None, : conf.max_points, :]) ** 2).sum(-1)
+    nearest = np.argmin(d2, 1)
+    return DensityPeaks(np.concatenate([head.labels, head.labels[nearest]]),
+                        np.concatenate([head.rho, head.rho[nearest]]),
+                        np.concatenate([head.delta, np.sqrt(d2[np.arange(len(tail)), nearest])]),
+                        np.concatenate([head.halo, head.halo[nearest]]), head.dc)
+
+
+def _homog(p: np.ndarray) -> np.ndarray:
+    return np.concatenate([p, np.ones((len(p), 1))], 1)
+
+
+def signed_epipolar_px(E: np.ndarray, x0: np.ndarray, x1: np.ndarray, f: float) -> np.ndarray:
+    """Signed distance (N,) in pixels of x1 to the epipolar line E·x0; x0, x1 (N, 2) normalised."""
+    l = _homog(x0) @ E.T
+    return f * np.einsum("ij,ij->i", _homog(x1), l) / np.maximum(np.hypot(l[:, 0], l[:, 1]), 1e-12)
+
+
+def sampson_px(E: np.ndarray, x0: np.ndarray, x1: np.ndarray, f: float) -> np.ndarray:
+    """Absolute Sampson error (N,) in pixels; x0, x1 (N, 2) normalised coordinates."""
+    h0, h1 = _homog(x0), _homog(x1)
+    Ex0, Etx1 = h0 @ E.T, h1 @ E
+    num = np.einsum("ij,ij->i", h1, Ex0)
+    den = Ex0[:, 0] ** 2 + Ex0[:, 1] ** 2 + Etx1[:, 0] ** 2 + Etx1[:, 1] ** 2
+    return f * np.abs(num) / np.sqrt(np.maximum(den, 1e-24))
+
+
+def _depths(R: np.ndarray, t: np.ndarray, x0: np.ndarray, x1: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Midpoint-free linear triangulation depths (N,) in both cameras (X1 = R X0 + t)."""
+    P0 = np.hstack([np.eye(3), np.zeros((3, 1))])
+    P1 = np.hstack([R, t.reshape(3, 1)])
+    X = cv2.triangulatePoints(P0, P1, x0.T.astype(np.float64), x1.T.astype(np.float64))
+    w = np.where(np.abs(X[3]) < 1e-12, 1e-12, X[3])
+    X = X[:3] / w
+    return X[2], (R @ X + t.reshape(3, 1))[2]
+
+
+@dataclass
+class EssentialFit:
+    """E (3, 3), R (3, 3), t (3,) unit with X1 = R·X0 + t, ``inliers`` (N,) bool (epipolar)."""
+
+    E: np.ndarray
+    R: np.ndarray
+    t: np.ndarray
+    inliers: np.ndarray
+
+
+def fit_essential(u0: np.ndarray, u1: np.ndarray, K: np.ndarray, conf: PscConfig, seed: int) -> EssentialFit | None:
+    """Robust essential matrix from pixel matches u0, u1 (N, 2). None when degenerate.
+
+    OpenCV assertions on degenerate input (e.g. ``solvePoly``) are caught and give None."""
+    if len(u0) < 5:
+        return None
+    cv2.setRNGSeed(int(seed))
+    try:
+        E, mask = cv2.findEssentialMat(u0, u1, K, method=conf.method.cv_flag, prob=conf.confidence,
+                                       threshold=conf.threshold_px, maxIters=conf.max_iters)
+        if E is None or E.shape[0] < 3 or mask is None or not np.all(np.isfinite(E)):
+            return None
+        E = E[:3]
+        good, R, t, pmask = cv2.recoverPose(E, u0, u1, K, mask=mask.copy())
+    except cv2.error:
+        return None
+    # inliers: the epipolar mask. recoverPose's own mask also drops points farther than 50
+    # baselines (its distanceThresh), i.e. the distant points that pin the rotation best
+    inl = mask.ravel() > 0
+    if good < 5 or not np.all(np.isfinite(R)) or not np.all(np.isfinite(t)):
+        return None
+    return EssentialFit(E, R, t.ravel() / max(np.linalg.norm(t), 1e-12), inl)
+
+
+def rotation_only(u0: np.ndarray, u1: np.ndarray, K: np.ndarray, seed: int) -> tuple[np.ndarray, float] | None:
+    """Best pure-rotation model: R (3, 3) from the RANSAC homography H ≈ K R K⁻¹ projected onto
+    SO(3), and the median pixel residual of u1 against π(K R K⁻¹ u0). None when no homography."""
+    cv2.setRNGSeed(int(seed))
+    try:
+        H, _ = cv2.findHomography(u0, u1, cv2.RANSAC, 2.0)
+    except cv2.error:
+        return None
+    if H is None or not np.all(np.isfinite(H)):
+        return None
+    Ki = np.linalg.inv(K)
+    M = Ki @ H @ K
+    det = np.linalg.det(M)
+    if abs(det) < 1e-12:
+        return None
+    R = project_to_rotation(M / np.cbrt(det))
+    return R, float(np.median(np.linalg.norm(u1 - derotate(u0, R, K), axis=1)))
+
+
+def derotate(u0: np.ndarray, R: np.ndarray, K: np.ndarray) -> np.ndarray:
+    """π(K R K⁻¹ u0): where the pixels u0 (N, 2) would move under the rotation R alone."""
+    p = _homog(u0) @ (K @ R @ np.linalg.inv(K)).T
+    return p[:, :2] / np.where(np.abs(p[:, 2:]) < 1e-12, 1e-12, p[:, 2:])
+
+
+@dataclass
+class PscResult:
+    """Per-match outcome (N,) and the final pose.
+
+    ``ransac_inlier``, ``psc_inlier`` bool; ``rot_cluster`` (rotation stage) and ``cluster``
+    (translation stage) int16, −1 for isolated/halo/not clustered; ``sampson`` float32 px under
+    the final E. ``fit``: the pose from the PSC inliers (None when the status is not OK);
+    ``ransac_fit``: the pose from plain RANSAC; ``rotation``: R of a PURE_ROTATION pair."""
+
+    status: PairStatus
+    ransac_inlier: np.ndarray
+    psc_inlier: np.ndarray
+    rot_cluster: np.ndarray
+    cluster: np.ndarray
+    sampson: np.ndarray
+    n_clusters: int = 0
+    n_rejected_clusters: int = 0
+    fit: EssentialFit | None = None
+    ransac_fit: EssentialFit | None = None
+    rotation: np.ndarray | None = None
+
+
+def essential_linear(x0: np.ndarray, x1: np.ndarray) -> np.ndarray | None:
+    """Least-squares essential matrix (3, 3) of ≥ 8 normalised matches x0, x1 (N, 2) (eight-point
+    algorithm with Hartley scaling, singular values forced to (1, 1, 0)); None if too few."""
+    if len(x0) < 8:
+        return None
+    h0, h1 = _homog(x0), _homog(x1)
+
+    def scaling(h):
+        c = h[:, :2].mean(0)
+        s = np.sqrt(2.0) / max(float(np.linalg.norm(h[:, :2] - c, axis=1).mean()), 1e-12)
+        return np.array([[s, 0, -s * c[0]], [0, s, -s * c[1]], [0, 0, 1.0]])
+
+    T0, T1 = scaling(h0), scaling(h1)
+    a, b = h0 @ T0.T, h1 @ T1.T
+    A = (b[:, :, None] * a[:, None, :]).reshape(len(a), 9)
+    F = np.linalg.svd(A, full_matrices=False)[2][-1].reshape(3, 3)
+    E = T1.T @ F @ T0
+    U, _, Vt = np.linalg.svd(E)
+    return U @ np.diag([1.0, 1.0, 0.0]) @ Vt
+
+
+def _log_inverse_depth(u1: np.ndarray, flow: np.ndarray, E: np.ndarray, K: np.ndarray) -> np.ndarray:
+    """(N,) log(|f| / |u1 − e|), centred on its median: the de-rotated flow length over the
+    distance to the epipole e of image 1, ∝ t_z / Z for static points (scale-free)."""
+    e = np.linalg.svd(E.T)[2][-1]                      # left null vector: epipole in image 1
+    e = K @ e
+    if abs(e[2]) > 1e-9 * np.linalg.norm(e):
+        r = np.linalg.norm(u1 - e[:2] / e[2], axis=1)
+    else:                                              # epipole at infinity (sideways motion)
+        r = np.ones(len(u1))
+    q = np.log(np.maximum(np.linalg.norm(flow, axis=1), 1e-3) / np.maximum(r, 1.0))
+    return q - np.median(q)
+
+
+def _test_clusters(labels: np.ndarray, x0: np.ndarray, x1: np.ndarray, behind: np.ndarray, f: float,
+                   conf: PscConfig) -> np.ndarray:
+    """(N,) bool: members of clusters whose motion disagrees with the epipolar geometry of the rest.
+
+    Leave-one-cluster-out: E is refitted (linear, all points are RANSAC inliers) without the
+    cluster, so that an object large enough to tilt the RANSAC solution cannot hide in it.
+    Dominant-motion assumption: a cluster holding half the points or more is the static world
+    and is never tested."""
+    bad = np.zeros(len(labels), bool)
+    for c in range(int(labels.max()) + 1 if len(labels) else 0):
+        m = labels == c
+        n = int(m.sum())
+        if n < conf.min_cluster or 2 * n >= len(labels):
+            continue
+        E = essential_linear(x0[~m], x1[~m])
+        if E is None:
+            continue
+        r = signed_epipolar_px(E, x0[m], x1[m], f)
+        ref = signed_epipolar_px(E, x0[~m], x1[~m], f)
+        mean, se = float(r.mean() - np.median(ref)), float(r.std(ddof=1)) / np.sqrt(n)
+        if (abs(mean) > conf.bias_z * se and abs(mean) > conf.bias_px) or behind[m].mean() > 0.5:
+            bad |= m
+    return bad
+
+
+def psc_ransac(u0: np.ndarray, u1: np.ndarray, K: np.ndarray, conf: PscConfig, seed: int = 0) -> PscResult:
+    """Classify N pixel matches u0 → u1 (N, 2) and estimate the pose. Never raises on
+    degenerate input: the status says what went wrong."""
+    u0, u1 = np.asarray(u0, np.float64).reshape(-1, 2), np.asarray(u1, np.float64).reshape(-1, 2)
+    n = len(u0)
+    f = float(K[0, 0])
+    none = np.zeros(n, bool)
+    out = PscResult(PairStatus.OK, none.copy(), none.copy(), np.full(n, -1, np.int16), np.full(n, -1, np.int16),
+                    np.full(n, np.nan, np.float32))
+    if n < conf.min_matches:
+        out.status = PairStatus.TOO_FEW_MATCHES
+        return out
+    if np.median(np.linalg.norm(u1 - u0, axis=1)) < conf.min_flow_px:
+        out.status = PairStatus.NO_MOTION
+        return out
+    rot = rotation_only(u0, u1, K, seed)
+    if rot is not None and rot[1] < conf.min_parallax_px:
+        out.status, out.rotation = PairStatus.PURE_ROTATION, rot[0]
+        return out
+    fit = fit_essential(u0, u1, K, conf, seed)
+    if fit is None:
+        out.status = PairStatus.DEGENERATE
+        return out
+    out.ransac_fit = fit
+    out.ransac_inlier = fit.inliers.copy()
+    if fit.inliers.sum() < conf.min_inliers:
+        out.status = PairStatus.TOO_FEW_INLIERS
+        return out
+    Ki = np.linalg.inv(K)
+    x0, x1 = (_homog(u0) @ Ki.T)[:, :2], (_homog(u1) @ Ki.T)[:, :2]
+    keep = fit.inliers.copy()
+    if conf.enabled:
+        idx = np.nonzero(fit.inliers)[0]
+        rot_flow = derotate(u0[idx], fit.R, K)
+        flow = u1[idx] - rot_flow                        # de-rotated (translational) flow
+        rot_dominated = np.median(np.linalg.norm(rot_flow - u0[idx], axis=1)) > np.median(
+            np.linalg.norm(flow, axis=1))
+        # rotation stage: raw displacements; all static points share about one offset
+        s1 = _cluster_capped(u1[idx] - u0[idx], conf)
+        # translation stage: position and inverse-depth proxy |f| / |u1 − e| (∝ t_z / Z)
+        width = max(float(np.ptp(u0[:, 0])), 1.0)
+        s2 = _cluster_capped(np.concatenate(
+            [u0[idx] / width, conf.flow_scale * _log_inverse_depth(u1[idx], flow, fit.E, K)[:, None]], 1), conf)
+        z0, z1 = _depths(fit.R, fit.t, x0[idx], x1[idx])
+        behind = (z0 <= 0) | (z1 <= 0)
+        bad = _test_clusters(s2.labels, x0[idx], x1[idx], behind, f, conf)
+        if rot_dominated:   # under forward motion raw offsets spread with depth: stage 1 means nothing
+            bad |= _test_clusters(s1.labels, x0[idx], x1[idx], behind, f, conf) | (s1.labels < 0)
+        reject = (s2.labels < 0) | bad
+        if conf.reject_halo:
+            reject |= s2.halo
+        keep[idx[reject]] = False
+        out.rot_cluster[idx] = s1.labels
+        out.cluster[idx] = np.where(s2.halo | (s2.labels < 0), -1, s2.labels)
+        out.n_clusters = s2.n_clusters
+        out.n_rejected_clusters = len(np.unique(s2.labels[bad & (s2.labels >= 0)]))
+    out.psc_inlier = keep
+    if keep.sum() < conf.min_inliers:
+        out.status = PairStatus.TOO_FEW_INLIERS
+        return out
+    if conf.enabled:
+        final = fit_essential(u0[keep], u1[keep], K, conf, seed)
+        if final is None:
+            out.status = PairStatus.DEGENERATE
+            return out
+        final = EssentialFit(final.E, final.R, final.t, keep.copy())   # the refit is for the pose only
+    else:
+        final = fit
+    out.fit = final
+    out.sampson = sampson_px(final.E, x0, x1, f).astype(np.float32)
+    return out

@@ -1,0 +1,57 @@
+"""The two Parquet tables of a feature dataset and their schema version.
+
+``matches``: one row per matched point (a token of a pair's "sentence").
+``pairs``: one row per frame pair t → t+1 (a sentence).
+``scenario`` and ``sequence`` are not stored in the files: they are the Hive partition keys
+of the path (``.../scenario=<s>/sequence=<q>/part-<k>.parquet``) and come back as columns when
+the table is opened with :func:`features.dataset.open_table`.
+Pose convention: the essential-matrix motion and the ground truth are both the relative motion
+``T_t⁻¹ · T_{t+1}`` (frame t+1 expressed in frame t's camera axes: x right, y down, z forward);
+``e_t*`` is a unit vector (monocular scale is unknown), ``gt_t*`` is in metres.
+"""
+from __future__ import annotations
+
+import pyarrow as pa
+
+#: bumped whenever a column is added, removed or changes meaning
+SCHEMA_VERSION = 1
+
+F32, I16, I32 = pa.float32(), pa.int16(), pa.int32()
+
+MATCHES = pa.schema([
+    ("pair", I32),                      # index t of the pair t → t+1 (= frame index of the first frame)
+    ("rank", I32),                      # order of the match within the pair: by Lowe ratio, best first
+    ("u0", F32), ("v0", F32), ("u1", F32), ("v1", F32),   # pixels in frame t and t+1
+    ("x0", F32), ("y0", F32), ("x1", F32), ("y1", F32),   # normalised camera coordinates K⁻¹·(u, v, 1)
+    ("distance", F32),                  # descriptor distance (L2 for SIFT, Hamming for ORB/AKAZE)
+    ("ratio", F32),                     # Lowe ratio d1 / d2
+    ("size0", F32), ("angle0", F32), ("response0", F32), ("octave0", I16),
+    ("size1", F32), ("angle1", F32), ("response1", F32), ("octave1", I16),
+    ("rot_cluster", I16),               # PSC rotation-stage cluster (−1 isolated or not clustered)
+    ("cluster", I16),                   # PSC translation-stage cluster (−1 halo/isolated/not clustered)
+    ("ransac_inlier", pa.bool_()),
+    ("psc_inlier", pa.bool_()),
+    ("sampson", F32),                   # Sampson error in pixels under the final E (NaN without a pose)
+    ("is_static", pa.bool_()),          # synthetic sources: both keypoints on the static world; else null
+])
+
+PAIRS = pa.schema([
+    ("pair", I32),
+    ("frame0", I32), ("frame1", I32),
+    ("t0", pa.float64()), ("t1", pa.float64()),   # timestamps, s (float64: epoch-sized values)
+    ("split", pa.string()),             # train / val / test for synthetic sources, null otherwise
+    ("status", pa.string()),            # features.psc_ransac.PairStatus value
+    ("n_kp0", I32), ("n_kp1", I32),
+    ("n_matches", I32), ("n_ransac_inliers", I32), ("n_psc_inliers", I32),
+    ("n_clusters", I16), ("n_rejected_clusters", I16),
+    ("e_rx", F32), ("e_ry", F32), ("e_rz", F32),  # rotation vector (rad) from the PSC inliers
+    ("e_tx", F32), ("e_ty", F32), ("e_tz", F32),  # unit translation direction from the PSC inliers
+    ("median_flow", F32),               # median |u1 − u0| over the matches, px
+    ("brightness0", F32), ("brightness1", F32),   # mean intensity 0–255
+    ("blur0", F32), ("blur1", F32),     # variance of the Laplacian
+    ("gt_tx", F32), ("gt_ty", F32), ("gt_tz", F32),   # ground-truth relative translation, m
+    ("gt_rx", F32), ("gt_ry", F32), ("gt_rz", F32),   # ground-truth relative rotation vector, rad
+    ("speed", F32),                     # ground-truth speed m/s (|gt_t| / (t1 − t0), or the source's label)
+])
+
+TABLES = {"matches": MATCHES, "pairs": PAIRS}

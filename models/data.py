@@ -1,0 +1,148 @@
+"""The Parquet feature dataset → :class:`~models.windows.SequenceTensors`, and the DataModule.
+
+Each pair becomes a fixed budget of ``tokens_per_pair`` match tokens, chosen deterministically
+(PSC inliers first, then by the match's rank — its Lowe ratio order), with a mask, plus the
+pair's columns. The column lists below are the model's *feature spec*; it travels inside the
+checkpoint, and a dataset whose schema version differs from the checkpoint's is refused.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pyarrow.compute as pc
+
+from features.dataset import open_table, read_manifest
+from features.psc_ransac import PairStatus
+from features.schema import SCHEMA_VERSION
+from pipelines.errors import InputError
+
+from .windows import SequenceTensors
+
+#: token features, in order (computed in :func:`token_features`)
+TOKEN_FEATURES = ("x0", "y0", "dx", "dy", "distance", "ratio", "log_response0", "size0", "octave0",
+                  "ransac_inlier", "psc_inlier", "clustered", "sampson_clipped")
+#: pair columns, in order; the first six are the geometry prior of :class:`models.net.MotionNet`
+PAIR_FEATURES = ("e_rx", "e_ry", "e_rz", "e_tx", "e_ty", "e_tz", "rot_valid", "dir_valid",
+                 "log_n_kp0", "log_n_kp1", "log_n_matches", "log_n_ransac", "log_n_psc", "n_clusters",
+                 "n_rejected_clusters", "median_flow", "brightness0", "brightness1", "log_blur0",
+                 "log_blur1", "dt") + tuple(f"status_{s.value}" for s in PairStatus)
+TARGET = ("gt_tx", "gt_ty", "gt_tz", "gt_rx", "gt_ry", "gt_rz")
+GEOMETRY_COLUMNS = 8  # e_r, e_t, and their validity flags: what the "no geometry" ablation drops
+
+_MATCH_COLUMNS = ["pair", "rank", "x0", "y0", "x1", "y1", "distance", "ratio", "response0", "size0", "octave0",
+                  "ransac_inlier", "psc_inlier", "cluster", "sampson"]
+
+
+def feature_spec(tokens_per_pair: int) -> dict:
+    return {"schema_version": SCHEMA_VERSION, "tokens_per_pair": tokens_per_pair,
+            "token_features": list(TOKEN_FEATURES), "pair_features": list(PAIR_FEATURES)}
+
+
+def check_spec(spec: dict, dataset_schema_version: int, source: str) -> None:
+    """Refuse a dataset that a checkpoint was not trained for."""
+    if spec.get("schema_version") != dataset_schema_version:
+        raise InputError(source, f"feature schema version {dataset_schema_version} does not match the model's "
+                                 f"{spec.get('schema_version')}; re-extract features or retrain")
+    if list(spec.get("pair_features", [])) != list(PAIR_FEATURES) or \
+            list(spec.get("token_features", [])) != list(TOKEN_FEATURES):
+        raise InputError(source, "the model was trained on other feature columns than this code computes")
+
+
+def token_features(cols: dict[str, np.ndarray]) -> np.ndarray:
+    """Match columns (M,) each → (M, len(TOKEN_FEATURES)) float32."""
+    sampson = np.nan_to_num(cols["sampson"].astype(np.float32), nan=10.0)
+    f = np.stack([
+        cols["x0"], cols["y0"], cols["x1"] - cols["x0"], cols["y1"] - cols["y0"],
+        cols["distance"], cols["ratio"], np.log1p(np.maximum(cols["response0"], 0) * 1e3),
+        cols["size0"], cols["octave0"].astype(np.float32) % 256,
+        cols["ransac_inlier"], cols["psc_inlier"], cols["cluster"] >= 0, np.minimum(sampson, 10.0),
+    ], axis=1)
+    return f.astype(np.float32)
+
+
+def pair_features(cols: dict[str, np.ndarray]) -> np.ndarray:
+    """Pair columns (P,) each → (P, len(PAIR_FEATURES)) float32; failed geometry becomes zeros."""
+    status = cols["status"]
+    e_r = np.stack([cols["e_rx"], cols["e_ry"], cols["e_rz"]], 1).astype(np.float32)
+    e_t = np.stack([cols["e_tx"], cols["e_ty"], cols["e_tz"]], 1).astype(np.float32)
+    rot_valid = np.isfinite(e_r).all(1)
+    dir_valid = np.isfinite(e_t).all(1) & (status == PairStatus.OK.value)
+    e_r[~rot_valid] = 0.0
+    e_t[~dir_valid] = 0.0
+    log = lambda k: np.log1p(np.maximum(np.nan_to_num(cols[k].astype(np.float64)), 0))  # noqa: E731
+    num = lambda k: np.nan_to_num(cols[k].astype(np.float64))  # noqa: E731
+    parts = [e_r, e_t, rot_valid[:, None], dir_valid[:, None]] + [
+        v[:, None] for v in (log("n_kp0"), log("n_kp1"), log("n_matches"), log("n_ransac_inliers"),
+                             log("n_psc_inliers"), num("n_clusters"), num("n_rejected_clusters"),
+                             num("median_flow"), num("brightness0"), num("brightness1"), log("blur0"),
+                             log("blur1"), cols["t1"] - cols["t0"])]
+    parts += [(status == s.value)[:, None] for s in PairStatus]
+    return np.concatenate([np.asarray(p, dtype=np.float32) for p in parts], 1)
+
+
+def _select_tokens(pair_idx: np.ndarray, feats: np.ndarray, priority: np.ndarray, n_pairs: int,
+                   budget: int) -> tuple[np.ndarray, np.ndarray]:
+    """Scatter up to ``budget`` tokens per pair, lowest ``priority`` first. → (P, N, F), (P, N)."""
+    order = np.lexsort((priority, pair_idx))
+    pair_idx, feats = pair_idx[order], feats[order]
+    starts = np.searchsorted(pair_idx, np.arange(n_pairs))
+    slot = np.arange(len(pair_idx)) - starts[pair_idx]
+    keep = slot < budget
+    tokens = np.zeros((n_pairs, budget, feats.shape[1]), np.float32)
+    mask = np.zeros((n_pairs, budget), bool)
+    tokens[pair_idx[keep], slot[keep]] = feats[keep]
+    mask[pair_idx[keep], slot[keep]] = True
+    return tokens, mask
+
+
+@dataclass(frozen=True)
+class SequenceKey:
+    scenario: str
+    sequence: str
+    split: str | None
+
+
+def list_sequences(features_dir: Path) -> list[SequenceKey]:
+    """Every (scenario, sequence, split) in a feature dataset, sorted."""
+    table = open_table(features_dir, "pairs").to_table(columns=["scenario", "sequence", "split"])
+    rows = {(s, q, sp) for s, q, sp in zip(*(table[c].to_pylist() for c in ("scenario", "sequence", "split")))}
+    return [SequenceKey(*r) for r in sorted(rows, key=lambda r: (r[0], r[1], r[2] or ""))]
+
+
+def load_sequence(features_dir: Path, key: SequenceKey, tokens_per_pair: int) -> SequenceTensors:
+    """One sequence of the dataset as tensors (pairs in order)."""
+    flt = (pc.field("scenario") == key.scenario) & (pc.field("sequence") == key.sequence)
+    pairs = open_table(features_dir, "pairs").to_table(filter=flt).sort_by("pair")
+    cols = {c: pairs[c].to_numpy(zero_copy_only=False) for c in pairs.column_names}
+    n = len(pairs)
+    if n == 0:
+        raise InputError(features_dir, f"sequence {key.scenario}/{key.sequence} has no pairs")
+    if not np.array_equal(cols["pair"], np.arange(cols["pair"][0], cols["pair"][0] + n)):
+        raise InputError(features_dir, f"sequence {key.scenario}/{key.sequence}: pairs are not consecutive")
+    matches = open_table(features_dir, "matches").to_table(columns=_MATCH_COLUMNS, filter=flt)
+    m = {c: matches[c].to_numpy(zero_copy_only=False) for c in _MATCH_COLUMNS}
+    pair_idx = (m["pair"] - cols["pair"][0]).astype(np.int64)
+    priority = (~m["psc_inlier"].astype(bool)).astype(np.int64) * (1 << 32) + m["rank"].astype(np.int64)
+    tokens, mask = _select_tokens(pair_idx, token_features(m), priority, n, tokens_per_pair)
+    target = np.stack([cols[c] for c in TARGET], 1).astype(np.float32)
+    has_target = not np.isnan(target).all()
+    stamps = np.concatenate([cols["t0"][:1], cols["t1"]])
+    return SequenceTensors(f"{key.scenario}/{key.sequence}", tokens, mask, pair_features(cols),
+                           target if has_target else None, key.scenario, key.split or "", stamps,
+                           {"first_pair": int(cols["pair"][0]), "speed": cols["speed"].astype(np.float64)})
+
+
+def load_split(features_dir: Path, scenarios: list[str], split: str, tokens_per_pair: int) -> list[SequenceTensors]:
+    """All sequences of ``split`` in ``scenarios``. Refuses a dataset of another schema version."""
+    features_dir = Path(features_dir)
+    manifest = read_manifest(features_dir)
+    if manifest is None:
+        raise InputError(features_dir, "not a pairvo feature dataset (no _manifest.json); run extract-features")
+    version = manifest.get("schema_version")
+    if version != SCHEMA_VERSION:
+        raise InputError(features_dir / "_manifest.json",
+                         f"schema version {version}, this pairvo reads version {SCHEMA_VERSION}")
+    keys = [k for k in list_sequences(features_dir) if k.scenario in scenarios and (k.split or "") == split]
+    return [load_sequence(features_dir, k, tokens_per_pair) for k in keys]

@@ -1,0 +1,392 @@
+"""extract-features: frame sequences → the Parquet feature dataset (matches + pairs tables).
+
+Library: :func:`extract_features` (``conf, sources, out_dir → Path``); CLI: :func:`cli`.
+Work is split into tasks of one chunk of one sequence (chunks overlap by one frame, so every
+frame of a chunk is decoded and described once and every pair belongs to exactly one chunk).
+Each task writes its two part files atomically; a chunk whose files exist with the job's
+fingerprint is skipped, so a killed job restarted finishes with the same dataset.
+"""
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import logging
+import os
+import shutil
+import time
+from collections import Counter
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from enum import Enum
+from importlib import metadata
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any, Iterable, Sequence
+
+import cv2
+import numpy as np
+import yaml
+from tqdm import tqdm
+
+from features import dataset as fds
+from features.detect import make_detector
+from features.pair import FeatureConfig, describe_frame, match_pair
+from features.schema import SCHEMA_VERSION
+from pipelines.cli import run, setup_logging
+from pipelines.errors import ConfigError, FrameReadError, InputError
+from pipelines.readers import SourceKind, open_sequence, parse_spec
+
+logger = logging.getLogger("pairvo.extract")
+
+PRESET_DIR = Path(__file__).resolve().parents[1] / "configs" / "extract"
+DEFAULT_CHUNK = 200
+
+
+class Engine(str, Enum):
+    LOCAL = "local"
+    RAY = "ray"
+
+
+@dataclass(frozen=True)
+class Source:
+    """One ``kind:PATH`` source with its scenario and (optional) split."""
+
+    spec: str
+    scenario: str
+    split: str | None = None
+
+
+@dataclass(frozen=True)
+class SequenceJob:
+    """One sequence to extract: reader spec, partition keys, and its frame count."""
+
+    spec: str
+    scenario: str
+    sequence: str
+    split: str | None
+    synthetic: bool
+    n_frames: int
+    intrinsics: dict
+    kind: str
+
+
+def load_preset(preset: str | os.PathLike) -> tuple[FeatureConfig, int]:
+    """A preset name (``configs/extract/<name>.yaml``) or a YAML path → (config, chunk_frames)."""
+    path = Path(preset)
+    if not path.suffix:
+        path = PRESET_DIR / f"{preset}.yaml"
+        if not path.is_file():
+            known = sorted(p.stem for p in PRESET_DIR.glob("*.yaml"))
+            raise ConfigError(f"unknown preset {str(preset)!r}, expected one of {known} or a YAML file")
+    if not path.is_file():
+        raise InputError(path, "preset file does not exist")
+    try:
+        d = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
+    except yaml.YAMLError as exc:
+        line = getattr(getattr(exc, "problem_mark", None), "line", None)
+        raise InputError(path, "not valid YAML", line=None if line is None else line + 1) from None
+    conf = FeatureConfig.from_dict(d, path)
+    chunk = int((d.get("job") or {}).get("chunk_frames", DEFAULT_CHUNK))
+    if chunk < 1:
+        raise ConfigError(f"{path}: job.chunk_frames must be >= 1")
+    return conf, chunk
+
+
+def code_version() -> str:
+    """Package version plus a hash of the code that decides the content (features/)."""
+    try:
+        version = metadata.version("pairvo")
+    except metadata.PackageNotFoundError:
+        version = "0+unknown"
+    h = hashlib.sha256()
+    for p in sorted((Path(__file__).resolve().parents[1] / "features").glob("*.py")):
+        h.update(p.name.encode() + p.read_bytes())
+    return f"{version}+src.{h.hexdigest()[:10]}"
+
+
+def _synthetic_dirs(path: Path) -> list[Path]:
+    """Sequence folders (holding scene.json) at or below ``path``, sorted."""
+    if (path / "scene.json").is_file():
+        return [path]
+    found = sorted(p.parent for p in path.rglob("scene.json"))
+    if not found:
+        raise InputError(path, "no scene.json found: expected a rendered sequence folder or a folder of them")
+    return found
+
+
+def resolve_sources(sources: Iterable[Source]) -> list[SequenceJob]:
+    """Expand sources into sequences; a missing path or bad layout raises InputError now."""
+    jobs: list[SequenceJob] = []
+    for src in sources:
+        kind, path = parse_spec(src.spec)
+        if kind is SourceKind.SYNTHETIC:
+            for d in _synthetic_dirs(path):
+                try:
+                    scene = json.loads((d / "scene.json").read_text(encoding="utf-8"))
+                except json.JSONDecodeError as exc:
+                    raise InputError(d / "scene.json", f"not valid JSON ({exc.msg})", line=exc.lineno) from None
+                split = str(scene.get("split", src.split or "")) or None
+                reader = open_sequence(f"synthetic:{d}")
+                scenario = src.scenario or str(scene.get("scenario") or "")
+                if not scenario:
+                    raise InputError(d / "scene.json", "no scenario: give --scenario or a 'scenario' key")
+                jobs.append(SequenceJob(f"synthetic:{d.resolve()}", scenario,
+                                        f"{split}-{d.name}" if split else d.name, split, True, len(reader),
+                                        reader.intrinsics.to_dict(), kind.value))
+        else:
+            if not src.scenario:
+                raise ConfigError(f"source {src.spec!r} needs a scenario name")
+            reader = open_sequence(f"{kind.value}:{path.resolve()}")
+            jobs.append(SequenceJob(f"{kind.value}:{path.resolve()}", src.scenario, reader.name, src.split, False,
+                                    len(reader), reader.intrinsics.to_dict(), kind.value))
+    keys = Counter((j.scenario, j.sequence) for j in jobs)
+    dup = [k for k, c in keys.items() if c > 1]
+    if dup:
+        raise ConfigError(f"two sources map to the same scenario/sequence {dup[0]}")
+    return jobs
+
+
+def chunk_ranges(n_frames: int, chunk: int) -> list[tuple[int, int]]:
+    """Frame ranges [a, b] (inclusive) of the chunks; consecutive chunks share one frame."""
+    return [(a, min(a + chunk, n_frames - 1)) for a in range(0, max(n_frames - 1, 0), chunk)]
+
+
+def load_object_ids(seq_dir: Path, index: int) -> np.ndarray | None:
+    """(H, W) uint16 object-id map of a rendered frame (0 = static world), or None if absent."""
+    try:  # the renderer's own loader when it exists
+        from pipelines.synth import load_object_ids as synth_loader  # type: ignore[attr-defined]
+    except ImportError:
+        synth_loader = None
+    if synth_loader is not None:
+        return synth_loader(seq_dir, index)
+    path = Path(seq_dir) / "object_id" / f"{index:06d}.png"
+    if not path.is_file():
+        return None
+    ids = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    return None if ids is None else ids
+
+
+def process_chunk(task: dict[str, Any]) -> dict[str, Any]:
+    """Extract one chunk (frames task['a']..task['b']) and write its two part files.
+
+    Runs in a worker: OpenCV single-threaded (parallelism is across processes)."""
+    cv2.setNumThreads(1)
+    t_start = time.perf_counter()
+    conf = FeatureConfig.from_dict(task["conf"])
+    job = SequenceJob(**task["job"])
+    reader = open_sequence(job.spec)
+    K = reader.intrinsics.K
+    detector = make_detector(conf.detect)
+    seq_dir = Path(job.spec.split(":", 1)[1])
+    poses, speeds = reader.poses, reader.speeds
+    frames = []
+    for i in range(task["a"], task["b"] + 1):
+        image, error = None, None
+        try:
+            image = reader.read_image(i)
+        except FrameReadError as exc:
+            error = str(exc)
+            logger.warning("frame %d unreadable: %s", i, exc)
+        ids = load_object_ids(seq_dir, i) if job.synthetic else None
+        frames.append(describe_frame(image, conf, i, float(reader.timestamps[i]),
+                                     None if poses is None else poses[i],
+                                     None if speeds is None else float(speeds[i]), ids, error, detector))
+    match_cols: dict[str, list] = {}
+    rows = []
+    for prev, cur in zip(frames[:-1], frames[1:]):
+        res = match_pair(prev, cur, K, conf, job.split)
+        rows.append(res.row)
+        for k, v in res.matches.items():
+            match_cols.setdefault(k, []).append(np.full(len(res.matches["pair"]), None, object) if v is None else v)
+    cols = {k: np.concatenate(v) if v else [] for k, v in match_cols.items()}
+    meta = {"fingerprint": task["fingerprint"], "schema_version": SCHEMA_VERSION, "chunk": task["chunk"]}
+    mpath = fds.part_path(task["out"], "matches", job.scenario, job.sequence, task["chunk"])
+    ppath = fds.part_path(task["out"], "pairs", job.scenario, job.sequence, task["chunk"])
+    fds.write_parquet_atomic(fds.to_table("matches", cols) if rows else fds.to_table("matches", []), mpath, meta)
+    fds.write_parquet_atomic(fds.to_table("pairs", rows), ppath, meta)   # pairs last: it marks the chunk done
+    return {"scenario": job.scenario, "sequence": job.sequence, "chunk": task["chunk"], "n_pairs": len(rows),
+            "n_frames": len(frames), "n_matches": int(sum(r["n_matches"] for r in rows)),
+            "status": dict(Counter(r["status"] for r in rows)), "seconds": time.perf_counter() - t_start}
+
+
+def _chunk_done(out: Path, job: SequenceJob, chunk: int, fingerprint: str) -> bool:
+    for table in ("matches", "pairs"):
+        meta = fds.part_metadata(fds.part_path(out, table, job.scenario, job.sequence, chunk))
+        if meta is None or meta.get("fingerprint") != fingerprint:
+            return False
+    return True
+
+
+def _check_existing(out: Path, jobs: list[SequenceJob], fingerprint: str, overwrite: bool) -> None:
+    """Refuse (or, with overwrite, clear) data extracted under another fingerprint."""
+    manifest = fds.read_manifest(out)
+    if manifest is not None and manifest.get("fingerprint") != fingerprint:
+        if not overwrite:
+            raise ConfigError(f"{out} holds features with fingerprint {manifest.get('fingerprint')} "
+                              f"(preset {manifest.get('config', {}).get('name')!r}), this config is {fingerprint}: "
+                              "use --overwrite or another --out")
+        logger.warning("--overwrite: removing the dataset of fingerprint %s in %s", manifest.get("fingerprint"), out)
+        for table in fds.TABLES:
+            shutil.rmtree(out / table, ignore_errors=True)
+        (out / fds.MANIFEST).unlink(missing_ok=True)
+        return
+    for job in jobs:
+        for table in fds.TABLES:
+            folder = fds.sequence_dir(out, table, job.scenario, job.sequence)
+            fds.remove_temp_files(folder)
+            for part in sorted(folder.glob("part-*.parquet")) if folder.is_dir() else []:
+                meta = fds.part_metadata(part)
+                if meta is not None and meta.get("fingerprint") != fingerprint and not overwrite:
+                    raise ConfigError(f"{part} was written with fingerprint {meta.get('fingerprint')}, "
+                                      f"this config is {fingerprint}: use --overwrite or another --out")
+        if overwrite:
+            fds.remove_sequence(out, job.scenario, job.sequence)
+
+
+def _run_tasks(tasks: list[dict], engine: Engine, workers: int, address: str | None) -> Iterable[dict]:
+    if engine is Engine.RAY:
+        import ray
+        if not ray.is_initialized():
+            ray.init(address=address, include_dashboard=False, log_to_driver=False,
+                     **({} if address else {"num_cpus": workers}))
+        remote = ray.remote(num_cpus=1)(process_chunk)
+        pending = [remote.remote(t) for t in tasks]
+        while pending:
+            done, pending = ray.wait(pending, num_returns=1)
+            yield ray.get(done[0])
+    elif workers <= 1:
+        for t in tasks:
+            yield process_chunk(t)
+    else:
+        with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
+            for fut in as_completed([pool.submit(process_chunk, t) for t in tasks]):
+                yield fut.result()
+
+
+def _sequence_entry(out: Path, job: SequenceJob, fingerprint: str) -> dict[str, Any]:
+    """Manifest entry of a finished sequence, read back from its pairs parts."""
+    table = fds.open_table(out, "pairs").to_table(
+        filter=(fds.ds.field("scenario") == job.scenario) & (fds.ds.field("sequence") == job.sequence),
+        columns=["status", "n_matches"])
+    status = Counter(table.column("status").to_pylist())
+    return {"scenario": job.scenario, "sequence": job.sequence, "split": job.split, "source": job.spec,
+            "kind": job.kind, "n_frames": job.n_frames, "n_pairs": table.num_rows,
+            "n_matches": int(np.sum(table.column("n_matches").to_numpy())) if table.num_rows else 0,
+            "status": dict(sorted(status.items())), "intrinsics": job.intrinsics, "fingerprint": fingerprint}
+
+
+def extract_features(conf: FeatureConfig, sources: Sequence[Source], out_dir: str | os.PathLike,
+                     chunk_frames: int = DEFAULT_CHUNK, workers: int = 1, engine: Engine | str = Engine.LOCAL,
+                     address: str | None = None, overwrite: bool = False, progress: bool = True) -> Path:
+    """Extract every sequence of ``sources`` into ``out_dir``; returns ``out_dir``.
+
+    Skips chunks already written with this fingerprint; refuses another fingerprint unless
+    ``overwrite``. ``engine="ray"`` runs the same tasks on Ray (``address`` of a cluster, or a
+    local instance with ``workers`` CPUs)."""
+    engine = Engine(engine)
+    out = Path(out_dir)
+    jobs = resolve_sources(sources)
+    fingerprint = conf.fingerprint(chunk_frames=chunk_frames)
+    out.mkdir(parents=True, exist_ok=True)
+    _check_existing(out, jobs, fingerprint, overwrite)
+    tasks, done_before = [], 0
+    for job in jobs:
+        for k, (a, b) in enumerate(chunk_ranges(job.n_frames, chunk_frames)):
+            if _chunk_done(out, job, k, fingerprint):
+                done_before += 1
+                continue
+            tasks.append({"conf": conf.to_dict(), "job": job.__dict__, "a": a, "b": b, "chunk": k,
+                          "out": str(out), "fingerprint": fingerprint})
+    logger.info("%d sequences, %d chunks to extract (%d already done), fingerprint %s, engine %s",
+                len(jobs), len(tasks), done_before, fingerprint, engine.value)
+    t0 = time.perf_counter()
+    results = []
+    bar = tqdm(total=len(tasks), unit="chunk", disable=not progress or not tasks, desc="extract-features")
+    for res in _run_tasks(tasks, engine, workers, address):
+        results.append(res)
+        bar.update(1)
+        bar.set_postfix(pairs=sum(r["n_pairs"] for r in results))
+    bar.close()
+    wall = time.perf_counter() - t0
+    entries = [_sequence_entry(out, job, fingerprint) for job in jobs]
+    old = fds.read_manifest(out) or {}
+    keep = {(e["scenario"], e["sequence"]): e for e in old.get("sequences", [])}
+    keep.update({(e["scenario"], e["sequence"]): e for e in entries})
+    sequences = [keep[k] for k in sorted(keep)]
+    fds.write_manifest(out, {
+        "schema_version": SCHEMA_VERSION, "fingerprint": fingerprint, "code_version": code_version(),
+        "config": conf.to_dict(), "chunk_frames": chunk_frames,
+        "layout": "<table>/scenario=<name>/sequence=<id>/part-<k>.parquet, table in {matches, pairs}",
+        "sequences": sequences,
+        "split": {f"{e['scenario']}/{e['sequence']}": e["split"] for e in sequences},
+    })
+    status = Counter()
+    for e in entries:
+        status.update(e["status"])
+    n_pairs = sum(e["n_pairs"] for e in entries)
+    n_frames = sum(r["n_frames"] for r in results)
+    logger.info("done: %d sequences, %d pairs, %.0f matches/pair, status %s, %.1f frames/s this run",
+                len(entries), n_pairs, sum(e["n_matches"] for e in entries) / max(n_pairs, 1),
+                dict(sorted(status.items())), n_frames / wall if wall > 0 and n_frames else 0.0)
+    return out
+
+
+def _sources_from_config(path: Path) -> tuple[list[Source], dict[str, Any]]:
+    """A job file: ``{preset: sift, sources: [{source: kitti:PATH, scenario: x, split: y}, ...]}``."""
+    if not path.is_file():
+        raise InputError(path, "job config file does not exist")
+    try:
+        d = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
+    except yaml.YAMLError:
+        raise InputError(path, "not valid YAML") from None
+    if not isinstance(d, dict) or not isinstance(d.get("sources"), list):
+        raise InputError(path, "expected a mapping with a 'sources:' list")
+    out = []
+    for k, s in enumerate(d["sources"]):
+        if not isinstance(s, dict) or "source" not in s:
+            raise InputError(path, f"sources[{k}]: expected a mapping with 'source: KIND:PATH'")
+        out.append(Source(str(s["source"]), str(s.get("scenario") or ""), s.get("split")))
+    return out, d
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="extract-features", description=__doc__.splitlines()[0])
+    p.add_argument("--source", action="append", default=[], metavar="KIND:PATH",
+                   help="kitti:|tum:|euroc:|airsim:|video:|folder:|synthetic:PATH (repeatable)")
+    p.add_argument("--scenario", default="", help="scenario name (synthetic: default from scene.json)")
+    p.add_argument("--split", default=None, help="split label for the sources (synthetic: from scene.json)")
+    p.add_argument("--config", type=Path, help="YAML job file listing many sources (and optionally preset)")
+    p.add_argument("--preset", default=None, help="preset name in configs/extract/ or a YAML file (default sift)")
+    p.add_argument("--out", type=Path, required=True)
+    p.add_argument("--workers", type=int, default=max(os.cpu_count() or 1, 1))
+    p.add_argument("--engine", choices=[e.value for e in Engine], default=Engine.LOCAL.value)
+    p.add_argument("--address", default=None, help="Ray cluster address (engine ray)")
+    p.add_argument("--overwrite", action="store_true", help="redo sequences, replacing other fingerprints")
+    p.add_argument("--no-progress", action="store_true")
+    p.add_argument("-v", "--verbose", action="store_true")
+    return p
+
+
+def _main(args: argparse.Namespace) -> int:
+    setup_logging(args.verbose)
+    sources = [Source(s, args.scenario, args.split) for s in args.source]
+    preset = args.preset
+    if args.config is not None:
+        more, d = _sources_from_config(args.config)
+        sources += more
+        preset = preset or d.get("preset")
+    if not sources:
+        raise ConfigError("no sources: give --source KIND:PATH or --config FILE")
+    conf, chunk = load_preset(preset or "sift")
+    extract_features(conf, sources, args.out, chunk, args.workers, args.engine, args.address, args.overwrite,
+                     progress=not args.no_progress)
+    return 0
+
+
+def cli(argv: Sequence[str] | None = None) -> int:
+    return run(build_parser(), _main, argv)
+
+
+if __name__ == "__main__":
+    raise SystemExit(cli())

@@ -1,0 +1,283 @@
+"""Renderer configuration: typed dataclasses loaded from the YAML presets in ``configs/synth/``.
+
+Every number the renderer uses lives here, so a preset (or a test) can change it. A
+configuration is validated once, up front, so bad values fail before anything is written.
+"""
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import os
+from dataclasses import dataclass, field
+from enum import Enum
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from ..errors import ConfigError, InputError
+from ..readers import CameraIntrinsics
+
+#: Bumped whenever the same config and seed would give different bytes.
+GENERATOR_VERSION = "pairvo-synth-1"
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
+PRESET_DIR = REPO_ROOT / "configs" / "synth"
+#: Real KITTI ground truth that drives the synthetic cameras (read-only, never copied).
+DEFAULT_KITTI_POSES = REPO_ROOT.parent / "shared" / "data" / "kitti" / "gt_poses"
+
+
+class Scenario(str, Enum):
+    OPEN_ROAD = "open_road"
+    PARK = "park"
+    NIGHT = "night"
+
+
+class Split(str, Enum):
+    TRAIN = "train"
+    VAL = "val"
+    TEST = "test"
+
+
+class TrajectorySource(str, Enum):
+    KITTI = "kitti"            # windows of the real KITTI ground truth, time-scaled to the speed range
+    PROCEDURAL = "procedural"  # smooth random curvature and speed profiles
+    MIXED = "mixed"            # each sequence draws one of the two
+
+
+class Layout(str, Enum):
+    ROAD = "road"  # carriageway with lanes, kerbs, verges, roadside buildings
+    PARK = "park"  # narrow paved path, lawns, dense trees, hedges, low buildings
+
+
+class Lighting(str, Enum):
+    DAY = "day"
+    NIGHT = "night"
+
+
+@dataclass(frozen=True)
+class CameraConfig:
+    """KITTI-like camera 0 (numbers of KITTI 00-02 ``P0``) and its mounting."""
+
+    fx: float = 718.856
+    fy: float = 718.856
+    cx: float = 607.1928
+    cy: float = 185.2157
+    width: int = 1241
+    height: int = 376
+    downscale: float = 2.0      # output = full size / downscale (intrinsics scaled with it)
+    height_m: float = 1.65      # camera height above the road surface
+    fps: float = 10.0
+    supersample: int = 2        # render at this multiple and area-average down (anti-aliasing)
+    near: float = 0.3
+    far: float = 1500.0
+
+    def intrinsics(self) -> CameraIntrinsics:
+        """Intrinsics of the written images (after ``downscale``)."""
+        return CameraIntrinsics(self.fx, self.fy, self.cx, self.cy, self.width, self.height).scaled(
+            1.0 / self.downscale)
+
+
+@dataclass(frozen=True)
+class TrajectoryConfig:
+    source: TrajectorySource = TrajectorySource.KITTI
+    kitti_dir: str = str(DEFAULT_KITTI_POSES)
+    speed_min: float = 8.0      # m/s; KITTI windows are time-scaled so their mean speed lies in range
+    speed_max: float = 25.0
+    min_kitti_speed: float = 2.0  # windows slower than this on average are skipped (standing still)
+    #: frames of KITTI sequences no synthetic window may touch: our real test clip (06, 0..50) + margin
+    exclude: tuple[tuple[str, int, int], ...] = (("06", 0, 60),)
+    #: each KITTI sequence is cut into train | val | test by these fractions of its length
+    split_fractions: tuple[float, float, float] = (0.7, 0.15, 0.15)
+    # procedural generator
+    curvature_max: float = 0.01   # 1/m
+    curvature_length: float = 80.0  # m, correlation length of the curvature profile
+    turn_rate: float = 0.004        # sharp turns per metre
+    turn_curvature: float = 0.03    # 1/m during a sharp turn
+    speed_time: float = 8.0         # s, correlation time of the speed profile
+    grade_max: float = 0.03         # road grade (rise/run)
+    vibration_deg: float = 0.05     # pitch/roll jitter of the body (std, degrees)
+
+
+@dataclass(frozen=True)
+class SceneConfig:
+    layout: Layout = Layout.ROAD
+    lane_width: float = 3.5
+    lanes_left: int = 2           # lanes left of the ego lane (overtaking + oncoming)
+    lanes_right: int = 0          # e.g. a parking lane
+    shoulder: float = 2.0         # paved shoulder / sidewalk beyond the outer lane edges
+    ground_extent: float = 220.0  # m either side of the path with ground geometry
+    tile_size: float = 64.0
+    tile_step: float = 4.0
+    view_radius: float = 350.0    # geometry farther than this from the camera is not drawn
+    chunk_length: float = 40.0    # m of path per chunk of static objects
+    buildings_per_100m: float = 1.5   # per side
+    building_setback: tuple[float, float] = (6.0, 30.0)
+    building_size: tuple[float, float] = (8.0, 25.0)
+    building_height: tuple[float, float] = (5.0, 15.0)
+    trees_per_100m: float = 6.0
+    tree_setback: tuple[float, float] = (2.0, 25.0)
+    tree_height: tuple[float, float] = (5.0, 11.0)
+    poles_per_100m: float = 3.0
+    signs_per_100m: float = 0.8
+    parked_cars_per_100m: float = 0.5
+    walls_per_100m: float = 1.0
+    far_features_per_100m: float = 3.0  # big distant hills / tree lines
+    far_distance: tuple[float, float] = (120.0, 200.0)
+    # moving traffic (per km of path)
+    cars_oncoming_per_km: float = 12.0
+    cars_same_per_km: float = 8.0
+    car_speed: tuple[float, float] = (8.0, 25.0)
+    pedestrians_per_km: float = 0.0
+    cyclists_per_km: float = 0.0
+    pedestrian_speed: tuple[float, float] = (0.8, 1.6)
+    cyclist_speed: tuple[float, float] = (3.0, 6.0)
+    moving_objects: bool = True
+
+
+@dataclass(frozen=True)
+class PhotometryConfig:
+    lighting: Lighting = Lighting.DAY
+    sun_elevation_deg: float = 40.0
+    sun_azimuth_deg: float = 30.0
+    sun: float = 0.75
+    ambient: float = 0.45
+    sky: float = 0.85               # sky brightness (linear, 0..1)
+    haze_distance: float = 900.0    # m; distance at which haze reaches 63 %
+    exposure: float = 1.0
+    gamma: float = 2.2
+    noise_read: float = 0.6         # read noise, DN (8-bit) at unit gain
+    noise_shot: float = 0.02        # shot-noise variance per DN of signal
+    gain: float = 1.0
+    black_level: float = 0.0        # crush: linear values below this go to black
+    contrast: float = 1.0
+    motion_blur: float = 0.0        # shutter time as a fraction of the frame interval
+    # night
+    headlight: float = 60.0         # intensity (linear units × m²)
+    headlight_cone_deg: float = 22.0
+    lamp: float = 120.0
+    lamp_spacing: float = 30.0
+    lamp_height: float = 6.0
+    max_lamps: int = 12
+    bloom: float = 0.0              # share of over-exposed light spread into a halo
+
+
+@dataclass(frozen=True)
+class SynthConfig:
+    scenario: str
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    trajectory: TrajectoryConfig = field(default_factory=TrajectoryConfig)
+    scene: SceneConfig = field(default_factory=SceneConfig)
+    photometry: PhotometryConfig = field(default_factory=PhotometryConfig)
+
+    def to_dict(self) -> dict:
+        return _plain(dataclasses.asdict(self))
+
+    def fingerprint(self) -> str:
+        """Hash of the configuration and generator version (keys finished output)."""
+        blob = json.dumps({"config": self.to_dict(), "generator": GENERATOR_VERSION}, sort_keys=True)
+        return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+    def validate(self) -> None:
+        c = self.camera
+        for name in ("fx", "fy", "downscale", "height_m", "fps", "near", "far"):
+            v = getattr(c, name)
+            if not (isinstance(v, (int, float)) and v == v and v > 0 and v != float("inf")):
+                raise ConfigError(f"camera.{name} must be a positive finite number, got {v!r}")
+        if int(c.width) <= 0 or int(c.height) <= 0:
+            raise ConfigError(f"camera resolution must be positive, got {c.width}x{c.height}")
+        w, h = round(c.width / c.downscale), round(c.height / c.downscale)
+        if w <= 0 or h <= 0:
+            raise ConfigError(f"camera.downscale {c.downscale} leaves a resolution of {w}x{h}")
+        if int(c.supersample) < 1:
+            raise ConfigError(f"camera.supersample must be >= 1, got {c.supersample}")
+        if not c.far > c.near:
+            raise ConfigError(f"camera.far ({c.far}) must exceed camera.near ({c.near})")
+        t = self.trajectory
+        if not 0 < t.speed_min <= t.speed_max:
+            raise ConfigError(f"trajectory speed range must satisfy 0 < min <= max, got "
+                              f"{t.speed_min}..{t.speed_max}")
+        if len(t.split_fractions) != 3 or min(t.split_fractions) <= 0:
+            raise ConfigError(f"trajectory.split_fractions must be 3 positive numbers, got {t.split_fractions}")
+
+
+def _plain(x: Any) -> Any:
+    if isinstance(x, Enum):
+        return x.value
+    if isinstance(x, dict):
+        return {k: _plain(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_plain(v) for v in x]
+    return x
+
+
+def _build(cls, data: dict, where: str):
+    """Dataclass ``cls`` from a mapping, with enums/tuples converted and unknown keys refused."""
+    if not isinstance(data, dict):
+        raise ConfigError(f"{where}: expected a mapping, got {type(data).__name__}")
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - set(fields))
+    if unknown:
+        raise ConfigError(f"{where}: unknown key(s) {', '.join(unknown)}; known: {', '.join(fields)}")
+    kwargs = {}
+    for k, v in data.items():
+        default = getattr(cls(), k) if k != "scenario" else None  # type: ignore[call-arg]
+        try:
+            if isinstance(default, Enum):
+                v = type(default)(v)
+            elif isinstance(default, tuple):
+                v = tuple(tuple(x) if isinstance(x, list) else x for x in v)
+            elif isinstance(default, bool):
+                v = bool(v)
+            elif isinstance(default, int) and not isinstance(default, bool):
+                if float(v) != int(v):
+                    raise ValueError(f"expected an integer, got {v!r}")
+                v = int(v)
+            elif isinstance(default, float):
+                v = float(v)
+        except (TypeError, ValueError) as exc:
+            choices = f" (one of: {', '.join(e.value for e in type(default))})" if isinstance(default, Enum) else ""
+            raise ConfigError(f"{where}.{k}: bad value {v!r}{choices}: {exc}") from None
+        kwargs[k] = v
+    return cls(**kwargs)
+
+
+def config_from_dict(data: dict, scenario: str | None = None) -> SynthConfig:
+    """Build and validate a :class:`SynthConfig` from a (YAML) mapping."""
+    data = dict(data)
+    name = scenario or data.pop("scenario", None) or "custom"
+    data.pop("scenario", None)
+    parts = {"camera": CameraConfig, "trajectory": TrajectoryConfig, "scene": SceneConfig,
+             "photometry": PhotometryConfig}
+    unknown = sorted(set(data) - set(parts))
+    if unknown:
+        raise ConfigError(f"unknown config section(s) {', '.join(unknown)}; known: {', '.join(parts)}")
+    conf = SynthConfig(scenario=str(name), **{k: _build(cls, data.get(k) or {}, k) for k, cls in parts.items()})
+    conf.validate()
+    return conf
+
+
+def load_preset(scenario: str | Scenario, preset_dir: str | os.PathLike = PRESET_DIR,
+                overrides: dict | None = None) -> SynthConfig:
+    """The named scenario preset ``configs/synth/<scenario>.yaml``, with optional section overrides.
+
+    ``overrides`` is ``{"camera": {...}, ...}``, merged key by key into the preset.
+    """
+    try:
+        scenario = Scenario(scenario)
+    except ValueError:
+        choices = ", ".join(s.value for s in Scenario)
+        raise ConfigError(f"unknown scenario {scenario!r}, expected one of: {choices}") from None
+    path = Path(preset_dir) / f"{scenario.value}.yaml"
+    try:
+        data = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
+    except FileNotFoundError:
+        raise InputError(path, "scenario preset not found") from None
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        raise InputError(path, f"not valid YAML: {getattr(exc, 'problem', exc)}",
+                         line=None if mark is None else mark.line + 1) from None
+    for section, values in (overrides or {}).items():
+        data[section] = {**(data.get(section) or {}), **values}
+    return config_from_dict(data, scenario.value)

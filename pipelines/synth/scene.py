@@ -1,0 +1,400 @@
+"""Scene building along a camera trajectory: ground, roadside structure and moving objects.
+
+The scene is generated lazily, piece by piece, as the camera approaches: ground *tiles*
+(a height field on a square grid) and static *chunks* (the objects along 40 m of path).
+Each piece depends only on the scene seed, its key and the path, so memory stays bounded
+however long the sequence is, and the bytes do not depend on the order pieces are built in.
+
+Coordinates: the world frame of the trajectory (KITTI axes, y down, gravity +y). The path
+is the ground under the camera; ``s`` is arc length along it and ``d`` the signed lateral
+offset (positive to the right of the direction of travel).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .config import Layout, SceneConfig
+from .meshes import (VERTEX_FLOATS, blob, box, car_mesh, cyclist_mesh, pedestrian_mesh, prism, yaw_matrix)
+from .textures import TILE_METRES, Material
+
+PATH_STEP = 1.0     # m between path samples
+PATH_EXTEND = 250.0  # m of straight path added before the start and after the end
+
+
+class ScenePath:
+    """The ground path under the camera, resampled every metre and extended at both ends.
+
+    ``s`` (M,), ``p`` (M, 3) ground points, ``t`` (M, 3) horizontal unit tangents,
+    ``r`` (M, 3) horizontal unit right vectors. ``s`` = 0 at the first camera frame.
+    """
+
+    def __init__(self, poses: np.ndarray, camera_height: float):
+        centres = poses[:, :3, 3]
+        ground = centres + np.array([0.0, camera_height, 0.0])
+        step = np.linalg.norm(np.diff(ground[:, [0, 2]], axis=0), axis=1)
+        keep = np.concatenate([[True], step > 1e-6])
+        ground = ground[keep]
+        s_raw = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(ground[:, [0, 2]], axis=0), axis=1))])
+        # directions at the ends: from the camera's forward axis (also defined when standing still)
+        f0 = poses[0, :3, 2].copy()
+        f1 = poses[-1, :3, 2].copy()
+        f0[1] = f1[1] = 0
+        f0 /= np.linalg.norm(f0)
+        f1 /= np.linalg.norm(f1)
+        if s_raw[-1] > PATH_STEP:
+            s_in = np.arange(0.0, s_raw[-1], PATH_STEP)
+            mid = np.stack([np.interp(s_in, s_raw, ground[:, k]) for k in range(3)], 1)
+        else:
+            s_in, mid = np.zeros(1), ground[:1]
+        pre_s = np.arange(-PATH_EXTEND, 0.0, PATH_STEP)
+        post_s = s_in[-1] + np.arange(PATH_STEP, PATH_EXTEND + PATH_STEP, PATH_STEP)
+        pre = mid[0] + pre_s[:, None] * f0
+        post = mid[-1] + (post_s - s_in[-1])[:, None] * f1
+        self.s = np.concatenate([pre_s, s_in, post_s])
+        self.p = np.concatenate([pre, mid, post])
+        t = np.gradient(self.p[:, [0, 2]], axis=0)
+        t /= np.linalg.norm(t, axis=1, keepdims=True) + 1e-12
+        self.t = np.stack([t[:, 0], np.zeros(len(t)), t[:, 1]], 1)
+        self.r = np.stack([self.t[:, 2], np.zeros(len(t)), -self.t[:, 0]], 1)
+        self.tree = cKDTree(self.p[:, [0, 2]])
+        self.length = float(s_in[-1])
+
+    def nearest(self, xz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Distance (K,) and index (K,) of the nearest path sample to points ``xz`` (K, 2)."""
+        return self.tree.query(xz)
+
+    def frame_at(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Ground point, tangent, right (each (K, 3)) at arc lengths ``s`` (K,), interpolated."""
+        s = np.atleast_1d(np.asarray(s, dtype=np.float64))
+        p = np.stack([np.interp(s, self.s, self.p[:, k]) for k in range(3)], 1)
+        t = np.stack([np.interp(s, self.s, self.t[:, k]) for k in range(3)], 1)
+        t /= np.linalg.norm(t, axis=1, keepdims=True) + 1e-12
+        r = np.stack([t[:, 2], np.zeros(len(t)), -t[:, 0]], 1)
+        return p, t, r
+
+    def ground_height(self, xz: np.ndarray) -> np.ndarray:
+        """Ground y (K,) at points ``xz`` (K, 2): the height of the nearest path sample."""
+        _, idx = self.nearest(xz)
+        return self.p[idx, 1]
+
+    def sd(self, xz: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Path coordinates (s, d) and ground y of points ``xz`` (K, 2)."""
+        _, idx = self.nearest(xz)
+        rel = np.stack([xz[:, 0] - self.p[idx, 0], xz[:, 1] - self.p[idx, 2]], 1)
+        s = self.s[idx] + (rel * self.t[idx][:, [0, 2]]).sum(1)
+        d = (rel * self.r[idx][:, [0, 2]]).sum(1)
+        return s, d, self.p[idx, 1]
+
+
+@dataclass
+class Piece:
+    """A lazily built part of the static scene: vertices (N, 12) relative to ``origin`` (3,)."""
+
+    key: tuple
+    origin: np.ndarray
+    vertices: np.ndarray
+    radius: float
+
+
+@dataclass
+class RoadProfile:
+    """Lateral layout in path coordinates: asphalt between ``road_lo`` and ``road_hi`` (m)."""
+
+    road_lo: float
+    road_hi: float
+    shoulder: float
+    lane_width: float
+    lanes_left: int
+    lanes_right: int
+    markings: bool
+
+    @classmethod
+    def from_config(cls, conf: SceneConfig) -> "RoadProfile":
+        lw = conf.lane_width
+        return cls(-lw / 2 - conf.lanes_left * lw, lw / 2 + conf.lanes_right * lw, conf.shoulder, lw,
+                   conf.lanes_left, conf.lanes_right, conf.layout is Layout.ROAD)
+
+    @property
+    def clear_lo(self) -> float:
+        return self.road_lo - self.shoulder
+
+    @property
+    def clear_hi(self) -> float:
+        return self.road_hi + self.shoulder
+
+
+@dataclass
+class MovingObject:
+    """An independently moving object driven along the path: ``s(t) = s0 + speed·t`` at offset ``d``."""
+
+    oid: int
+    kind: str         # car | pedestrian | cyclist
+    s0: float
+    speed: float      # m/s along the path; negative = against the camera's direction
+    d: float
+    tone: float       # albedo multiplier (paint colour in gray)
+
+    def pose(self, path: ScenePath, t: float) -> np.ndarray | None:
+        """World pose (4, 4) at time ``t`` s, or None once the object is off the path."""
+        s = self.s0 + self.speed * t
+        if s < path.s[0] + 5 or s > path.s[-1] - 5:
+            return None
+        p, tan, right = path.frame_at(np.array([s]))
+        pos = p[0] + self.d * right[0]
+        pos[1] = path.ground_height(pos[None, [0, 2]])[0]
+        fwd = tan[0] if self.speed >= 0 else -tan[0]
+        yaw = np.arctan2(fwd[0], fwd[2])
+        T = np.eye(4)
+        T[:3, :3] = yaw_matrix(yaw)
+        T[:3, 3] = pos
+        return T
+
+
+MESHES = {"car": car_mesh, "pedestrian": pedestrian_mesh, "cyclist": cyclist_mesh}
+
+
+class Scene:
+    """Everything static and moving in one synthetic sequence."""
+
+    def __init__(self, poses: np.ndarray, conf: SceneConfig, camera_height: float, seed: int, fps: float,
+                 lamp_spacing: float = 0.0, lamp_height: float = 6.0):
+        self.conf = conf
+        self.lamp_spacing, self.lamp_height = float(lamp_spacing), float(lamp_height)
+        self.seed = int(seed)
+        self.path = ScenePath(poses, camera_height)
+        self.profile = RoadProfile.from_config(conf)
+        self.duration = (len(poses) - 1) / fps
+        self.moving = self._make_moving() if conf.moving_objects else []
+        self._lamps = self._make_lamps()
+
+    # ---------- static pieces
+    def tile_keys_near(self, centre: np.ndarray, radius: float) -> list[tuple]:
+        ts = self.conf.tile_size
+        i0, i1 = int(np.floor((centre[0] - radius) / ts)), int(np.floor((centre[0] + radius) / ts))
+        j0, j1 = int(np.floor((centre[2] - radius) / ts)), int(np.floor((centre[2] + radius) / ts))
+        ii, jj = np.meshgrid(np.arange(i0, i1 + 1), np.arange(j0, j1 + 1), indexing="ij")
+        cx, cz = (ii.ravel() + 0.5) * ts, (jj.ravel() + 0.5) * ts
+        near = np.hypot(cx - centre[0], cz - centre[2]) <= radius + ts * 0.71
+        dist, _ = self.path.nearest(np.stack([cx, cz], 1))
+        ok = near & (dist <= self.conf.ground_extent + ts * 0.71)
+        return [("tile", int(i), int(j)) for i, j in zip(ii.ravel()[ok], jj.ravel()[ok])]
+
+    def chunk_keys_near(self, centre: np.ndarray, radius: float) -> list[tuple]:
+        L = self.conf.chunk_length
+        n0 = int(np.floor(self.path.s[0] / L))
+        n1 = int(np.floor(self.path.s[-1] / L))
+        mids = (np.arange(n0, n1 + 1) + 0.5) * L
+        p, _, _ = self.path.frame_at(mids)
+        reach = radius + L + self.conf.far_distance[1]
+        ok = np.hypot(p[:, 0] - centre[0], p[:, 2] - centre[2]) <= reach
+        return [("chunk", int(c)) for c in np.arange(n0, n1 + 1)[ok]]
+
+    def build(self, key: tuple) -> Piece:
+        return self._build_tile(key[1], key[2]) if key[0] == "tile" else self._build_chunk(key[1])
+
+    def _build_tile(self, i: int, j: int) -> Piece:
+        ts, st = self.conf.tile_size, self.conf.tile_step
+        n = int(round(ts / st))
+        x = i * ts + np.arange(n + 1) * st
+        z = j * ts + np.arange(n + 1) * st
+        X, Z = np.meshgrid(x, z, indexing="ij")
+        xz = np.stack([X.ravel(), Z.ravel()], 1)
+        s, d, y = self.path.sd(xz)
+        origin = np.array([i * ts, float(np.median(y)), j * ts])
+        pos = np.stack([xz[:, 0], y, xz[:, 1]], 1) - origin
+        Y = y.reshape(n + 1, n + 1)
+        gx, gz = np.gradient(Y, st, st)
+        nrm = np.stack([gx.ravel(), -np.ones(len(xz)), gz.ravel()], 1)
+        nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
+        v = np.zeros(((n + 1) ** 2, VERTEX_FLOATS), np.float32)
+        v[:, 0:3], v[:, 3:6] = pos, nrm
+        v[:, 6], v[:, 7] = s, d
+        v[:, 8:10] = xz  # world xz in metres; the shader divides by each ground material's tile size
+        v[:, 10] = -1.0  # ground: material chosen per fragment from (s, d)
+        a = (np.arange(n)[:, None] * (n + 1) + np.arange(n)[None, :]).ravel()
+        tri = np.stack([a, a + 1, a + n + 2, a, a + n + 2, a + n + 1], 1).ravel()
+        return Piece(("tile", i, j), origin, v[tri], ts * 0.75)
+
+    def _clear_of_path(self, xz: np.ndarray, radius: np.ndarray) -> np.ndarray:
+        """True where a footprint of ``radius`` (K,) at ``xz`` (K, 2) keeps off the road and shoulders.
+
+        Checked against the nearest path sample, so a tight turn or a path that comes back
+        near itself cannot put an object on the road.
+        """
+        _, d, _ = self.path.sd(xz)
+        return (d + radius <= self.profile.clear_lo) | (d - radius >= self.profile.clear_hi)
+
+    def _build_chunk(self, c: int) -> Piece:
+        conf, prof = self.conf, self.profile
+        rng = np.random.default_rng([self.seed, 11, c + 1_000_000])
+        L = conf.chunk_length
+        p_mid, _, _ = self.path.frame_at(np.array([(c + 0.5) * L]))
+        origin = p_mid[0].copy()
+        parts: list[np.ndarray] = []
+
+        def place(count_per_100m, setback_range, radius_fn, make, min_side=None):
+            n = rng.poisson(count_per_100m * L / 100.0 * 2)
+            for _ in range(n):
+                s = rng.uniform(c * L, (c + 1) * L)
+                side = rng.choice([-1, 1]) if min_side is None else min_side
+                rad = radius_fn()
+                edge = prof.clear_hi if side > 0 else -prof.clear_lo
+                off = edge + rad + rng.uniform(*setback_range)
+                p, t, r = self.path.frame_at(np.array([s]))
+                pos = p[0] + side * off * r[0]
+                if not self._clear_of_path(pos[None, [0, 2]], np.array([rad]))[0]:
+                    continue
+                pos[1] = self.path.ground_height(pos[None, [0, 2]])[0]
+                yaw = np.arctan2(t[0, 0], t[0, 2])
+                parts.append(make(pos - origin, yaw, side, rad))
+
+        def building(base, yaw, side, rad):
+            w = rng.uniform(*conf.building_size)
+            l = rng.uniform(*conf.building_size)
+            h = rng.uniform(*conf.building_height)
+            wall = [Material.FACADE, Material.BRICK, Material.CONCRETE][int(rng.integers(3))]
+            R = yaw_matrix(yaw + rng.normal(0, 0.05))
+            return box(base + [0, 0.3, 0], (w, h + 0.3, l), R, wall, face_materials={4: Material.ROOF})
+
+        def tree(base, yaw, side, rad):
+            h = rng.uniform(*conf.tree_height)
+            trunk_h = h * rng.uniform(0.35, 0.5)
+            r_trunk = rng.uniform(0.15, 0.3)
+            out = [prism(base + [0, 0.2, 0], r_trunk, trunk_h + 0.2, 7, Material.BARK, top=False)]
+            crown = h - trunk_h
+            for _ in range(int(rng.integers(2, 5))):
+                off = rng.normal(0, crown * 0.15, 3)
+                cen = base + np.array([off[0], -trunk_h - crown * rng.uniform(0.35, 0.6), off[2]])
+                rr = crown * rng.uniform(0.35, 0.55) * np.array([1, rng.uniform(0.8, 1.1), 1])
+                out.append(blob(cen, rr, Material.FOLIAGE, rng))
+            return np.concatenate(out)
+
+        def pole(base, yaw, side, rad):
+            h = rng.uniform(5.0, 8.0)
+            return prism(base + [0, 0.2, 0], 0.09, h + 0.2, 6, Material.METAL)
+
+        def sign(base, yaw, side, rad):
+            R = yaw_matrix(yaw + np.pi + rng.normal(0, 0.2))
+            h = rng.uniform(2.0, 3.0)
+            return np.concatenate([prism(base + [0, 0.2, 0], 0.05, h + 0.2, 6, Material.METAL),
+                                   box(base + [0, -h + 0.3, -0.08], (rng.uniform(0.7, 1.4), rng.uniform(0.6, 1.0),
+                                                                      0.05), R, Material.SIGN, unit_uv=True)])
+
+        def parked(base, yaw, side, rad):
+            flip = np.pi if rng.random() < 0.2 else 0.0
+            m = car_mesh(emit_front=0.0, emit_back=0.0)
+            return m_transform(m, base, yaw_matrix(yaw + flip + rng.normal(0, 0.03)))
+
+        def wall(base, yaw, side, rad):
+            layout_park = conf.layout is Layout.PARK
+            mat = Material.HEDGE if layout_park else Material.BRICK
+            h = rng.uniform(0.8, 1.6) if layout_park else rng.uniform(1.0, 2.5)
+            return box(base + [0, 0.2, 0], (0.5, h + 0.2, rng.uniform(6, 14)), yaw_matrix(yaw), mat)
+
+        def far(base, yaw, side, rad):
+            w = rng.uniform(30, 80)
+            h = rng.uniform(8, 30)
+            if rng.random() < 0.5:
+                return blob(base + [0, -h * 0.3, 0], np.array([w / 2, h, w / 3]), Material.HILL, rng, 0.25)
+            out = []
+            for k in range(int(rng.integers(4, 9))):
+                cen = base + np.array([rng.uniform(-w / 2, w / 2), -rng.uniform(4, 9), rng.uniform(-6, 6)])
+                out.append(blob(cen, rng.uniform(3, 6, 3), Material.FOLIAGE, rng))
+            return np.concatenate(out)
+
+        place(conf.buildings_per_100m, conf.building_setback, lambda: conf.building_size[1] * 0.6, building)
+        place(conf.trees_per_100m, conf.tree_setback, lambda: 1.5, tree)
+        place(conf.poles_per_100m, (0.3, 1.0), lambda: 0.2, pole)
+        place(conf.signs_per_100m, (0.3, 1.0), lambda: 0.8, sign)
+        place(conf.walls_per_100m, (1.0, 8.0), lambda: 7.0, wall)
+        place(conf.parked_cars_per_100m, (-prof.shoulder + 0.1, -prof.shoulder + 0.4), lambda: 1.0, parked,
+              min_side=1)
+        place(conf.far_features_per_100m, conf.far_distance, lambda: 30.0, far)
+        for lamp in self._lamps_in_chunk(c):
+            parts.append(prism(lamp + [0, self.lamp_height, 0] - origin, 0.1, self.lamp_height, 6,
+                               Material.METAL, top=False))
+            parts.append(box(lamp - origin + [0, 0.05, 0], (0.5, 0.25, 0.8), np.eye(3), Material.WHITE, emit=1.0))
+        verts = np.concatenate(parts) if parts else np.zeros((0, VERTEX_FLOATS), np.float32)
+        return Piece(("chunk", c), origin, verts, L + conf.far_distance[1])
+
+    # ---------- street lamps (lights for the night shader; a pole and an emissive head)
+    def _make_lamps(self) -> np.ndarray:
+        """Lamp head positions (K, 3) along the right kerb every ``lamp_spacing`` m (none if 0)."""
+        if self.lamp_spacing <= 0:
+            return np.zeros((0, 3))
+        s = np.arange(self.path.s[0], self.path.s[-1], self.lamp_spacing)
+        p, t, r = self.path.frame_at(s)
+        off = self.profile.clear_hi + 0.5
+        base = p + off * r
+        ok = self._clear_of_path(base[:, [0, 2]], np.full(len(base), 0.3))
+        base = base[ok]
+        base[:, 1] = self.path.ground_height(base[:, [0, 2]]) - self.lamp_height
+        return base
+
+    def _lamps_in_chunk(self, c: int) -> np.ndarray:
+        if not len(self._lamps):
+            return self._lamps
+        _, idx = self.path.nearest(self._lamps[:, [0, 2]])
+        s = self.path.s[idx]
+        L = self.conf.chunk_length
+        return self._lamps[(s >= c * L) & (s < (c + 1) * L)]
+
+    @property
+    def lamps(self) -> np.ndarray:
+        return self._lamps
+
+    # ---------- moving objects
+    def _make_moving(self) -> list[MovingObject]:
+        conf, prof = self.conf, self.profile
+        rng = np.random.default_rng([self.seed, 23])
+        span_lo, span_hi = self.path.s[0] + 10, self.path.s[-1] - 10
+        length_km = (span_hi - span_lo) / 1000.0
+        objects: list[MovingObject] = []
+
+        def stream(kind, per_km, speed, d, spacing):
+            """A lane of objects at one common speed, so that none runs through another."""
+            n = rng.poisson(per_km * length_km)
+            if n == 0:
+                return
+            starts = np.sort(rng.uniform(span_lo, span_hi, n))
+            starts = starts[np.concatenate([[True], np.diff(starts) > spacing])]
+            for s0 in starts:
+                # start position so that the object is at s0 in the middle of the sequence
+                objects.append(MovingObject(0, kind, float(s0 - speed * self.duration / 2), float(speed),
+                                            float(d), float(rng.uniform(0.5, 1.4))))
+
+        lw = prof.lane_width
+        if conf.layout is Layout.ROAD:
+            v_same = rng.uniform(*conf.car_speed)
+            v_onc = rng.uniform(*conf.car_speed)
+            if prof.lanes_left >= 2:
+                stream("car", conf.cars_same_per_km, v_same, -lw, 12.0)
+                stream("car", conf.cars_oncoming_per_km, -v_onc, -prof.lanes_left * lw, 12.0)
+            elif prof.lanes_left == 1:
+                stream("car", conf.cars_oncoming_per_km, -v_onc, -lw, 12.0)
+        if conf.layout is Layout.ROAD:  # pedestrians on the sidewalks, cyclists on the left edge
+            walk = {1: prof.road_hi + prof.shoulder / 2, -1: prof.road_lo - prof.shoulder / 2}
+            cycle_d = prof.road_lo + 0.8
+        else:  # park: keep to the path edges, clear of the camera in the middle
+            half = (prof.road_hi - prof.road_lo) / 2
+            walk = {1: half - 0.6, -1: -(half - 0.6)}
+            cycle_d = -(half - 1.3)
+        for direction in (1, -1):
+            v_p = rng.uniform(*conf.pedestrian_speed) * direction
+            stream("pedestrian", conf.pedestrians_per_km / 2, v_p, walk[direction], 2.0)
+        v_c = rng.uniform(*conf.cyclist_speed)
+        stream("cyclist", conf.cyclists_per_km, -v_c, cycle_d, 6.0)
+        for k, o in enumerate(objects):
+            o.oid = k + 1
+        return objects
+
+
+def m_transform(m: np.ndarray, base: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """Vertices (N, 12) rotated by ``R`` and moved to ``base`` (positions and normals)."""
+    out = m.copy()
+    out[:, 0:3] = m[:, 0:3] @ R.T + base
+    out[:, 3:6] = m[:, 3:6] @ R.T
+    return out

@@ -1,0 +1,214 @@
+"""Camera trajectories for synthetic sequences: real KITTI windows and a procedural generator.
+
+Both return camera-to-world poses (F, 4, 4) in KITTI camera axes (x right, y down, z forward)
+with the first pose the identity, sampled at the camera rate. The world's gravity is +y
+(the KITTI camera is mounted level, so its y axis is vertical to within a degree or two).
+"""
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import ConfigError, InputError
+from ..geometry import invert_pose, make_pose, matrix_to_rotvec, path_lengths, rotvec_to_matrix
+from ..trajectory_io import read_kitti_poses
+from .config import Split, TrajectoryConfig, TrajectorySource
+
+logger = logging.getLogger("pairvo.synth")
+
+
+@dataclass
+class TrajectoryWindow:
+    """Poses (F, 4, 4) plus where they came from (for ``scene.json``)."""
+
+    poses: np.ndarray
+    source: str
+    info: dict
+
+
+def interpolate_poses(poses: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Poses at fractional indices ``t`` (M,): linear in position, geodesic in rotation.
+
+    ``poses``: (N, 4, 4); ``t`` within [0, N−1]. Returns (M, 4, 4).
+    """
+    t = np.asarray(t, dtype=np.float64)
+    i0 = np.clip(np.floor(t).astype(int), 0, len(poses) - 2)
+    a = (t - i0)[:, None]
+    A, B = poses[i0], poses[i0 + 1]
+    dR = np.swapaxes(A[:, :3, :3], 1, 2) @ B[:, :3, :3]
+    R = A[:, :3, :3] @ rotvec_to_matrix(matrix_to_rotvec(dR) * a)
+    p = A[:, :3, 3] * (1 - a) + B[:, :3, 3] * a
+    return make_pose(R, p)
+
+
+def rebase(poses: np.ndarray) -> np.ndarray:
+    """Express poses relative to the first one, so that the first is exactly the identity."""
+    out = invert_pose(poses[0])[None] @ poses
+    out[0] = np.eye(4)
+    return out
+
+
+def split_ranges(n_frames: int, seq: str, split: Split, conf: TrajectoryConfig) -> list[tuple[int, int]]:
+    """Frame ranges [a, b] (inclusive) of one KITTI sequence that ``split`` may use.
+
+    Each sequence is cut by ``split_fractions`` into train | val | test, so windows of
+    different splits can never share a frame; excluded ranges are cut out of every split.
+    """
+    f = np.asarray(conf.split_fractions, dtype=np.float64)
+    edges = np.round(np.concatenate([[0], np.cumsum(f / f.sum())]) * n_frames).astype(int)
+    k = list(Split).index(split)
+    lo, hi = int(edges[k]), int(edges[k + 1]) - 1
+    ranges = [(lo, hi)]
+    for ex_seq, ex_a, ex_b in conf.exclude:
+        if str(ex_seq) != seq:
+            continue
+        nxt = []
+        for a, b in ranges:
+            if ex_b < a or ex_a > b:
+                nxt.append((a, b))
+                continue
+            if a < ex_a:
+                nxt.append((a, ex_a - 1))
+            if ex_b < b:
+                nxt.append((ex_b + 1, b))
+        ranges = nxt
+    return [(a, b) for a, b in ranges if b > a]
+
+
+def load_kitti_library(kitti_dir: str | Path) -> dict[str, np.ndarray]:
+    """All ``NN.txt`` ground-truth files of ``kitti_dir`` → {"NN": poses (N, 4, 4)}.
+
+    Every file is validated (a NaN, a bad row) and named in the error.
+    """
+    root = Path(kitti_dir)
+    if not root.is_dir():
+        raise InputError(root, "KITTI ground-truth pose folder does not exist "
+                               "(set trajectory.kitti_dir, or trajectory.source: procedural)")
+    files = sorted(root.glob("*.txt"))
+    if not files:
+        raise InputError(root, "no KITTI pose files (NN.txt) in folder")
+    return {p.stem: read_kitti_poses(p) for p in files}
+
+
+def kitti_window(library: dict[str, np.ndarray], frames: int, split: Split, conf: TrajectoryConfig,
+                 fps: float, rng: np.random.Generator) -> TrajectoryWindow:
+    """A window of real KITTI motion, time-scaled so that its mean speed is in the speed range.
+
+    The target speed is drawn uniformly from [speed_min, speed_max]; the window covers the
+    KITTI arc length that takes at that speed, and output frame j sits at the fractional KITTI
+    index where that arc length is reached at constant time scale.
+    """
+    duration = (frames - 1) / fps
+    candidates = []
+    for seq, poses in sorted(library.items()):
+        for a, b in split_ranges(len(poses), seq, split, conf):
+            candidates.append((seq, a, b))
+    if not candidates:
+        raise ConfigError(f"no KITTI frames are left for split {split.value} after exclusions")
+    weights = np.array([b - a + 1 for _, a, b in candidates], dtype=np.float64)
+    for _ in range(400):
+        seq, a, b = candidates[rng.choice(len(candidates), p=weights / weights.sum())]
+        poses = library[seq]
+        target = rng.uniform(conf.speed_min, conf.speed_max)
+        start = int(rng.integers(a, b))
+        s = path_lengths(poses[start:b + 1])
+        # KITTI frames are 0.1 s apart: mean KITTI speed over the needed window decides the time scale
+        need = target * duration
+        if s[-1] < need * 0.05:
+            continue
+        # grow the window in KITTI frames until the time-scaled mean speed is the target
+        for n_k in range(2, len(s)):
+            v_kitti = s[n_k - 1] / ((n_k - 1) * 0.1)
+            scale = target / max(v_kitti, 1e-9)  # KITTI seconds per output second
+            if (n_k - 1) * 0.1 >= duration * scale:
+                break
+        else:
+            continue
+        if v_kitti < conf.min_kitti_speed:
+            continue
+        kitti_idx = start + np.arange(frames) * (scale * 10.0 / fps)
+        if kitti_idx[-1] > b:
+            continue
+        out = rebase(interpolate_poses(poses, kitti_idx))
+        return TrajectoryWindow(out, f"kitti:{seq} frames {kitti_idx[0]:.1f}..{kitti_idx[-1]:.1f}",
+                                {"kitti_sequence": seq, "kitti_start": float(kitti_idx[0]),
+                                 "kitti_end": float(kitti_idx[-1]), "time_scale": float(scale),
+                                 "mean_speed": float(path_lengths(out)[-1] / max(duration, 1e-9))})
+    raise ConfigError(f"no KITTI window of {frames} frames at {conf.speed_min}-{conf.speed_max} m/s fits "
+                      f"split {split.value}; use fewer frames or trajectory.source: procedural/mixed")
+
+
+def _smooth_noise(rng: np.random.Generator, n: int, corr: float) -> np.ndarray:
+    """Zero-mean unit-variance noise (n,) smoothed with a Gaussian of ``corr`` samples."""
+    pad = int(3 * corr) + 1
+    x = rng.standard_normal(n + 2 * pad)
+    k = np.exp(-0.5 * (np.arange(-pad, pad + 1) / max(corr, 1e-6)) ** 2)
+    y = np.convolve(x, k / np.sqrt((k ** 2).sum()), mode="same")[pad:pad + n]
+    return y
+
+
+def procedural_window(frames: int, conf: TrajectoryConfig, fps: float,
+                      rng: np.random.Generator) -> TrajectoryWindow:
+    """Smooth random drive: speed and curvature profiles integrated on a gently graded ground.
+
+    Speed: mean and fluctuation within [speed_min, speed_max], correlation time ``speed_time``.
+    Curvature: smooth noise up to ``curvature_max`` plus occasional sharp turns of
+    ``turn_curvature`` (bump-shaped, so heading stays C¹). Pitch follows the grade; a small
+    body vibration is added to pitch and roll.
+    """
+    dt = 1.0 / fps
+    sub = 10  # integrate finer than the frame rate
+    n = (frames - 1) * sub + 1
+    lo, hi = conf.speed_min, conf.speed_max
+    mid, amp = 0.5 * (lo + hi), 0.5 * (hi - lo)
+    base = rng.uniform(lo + 0.25 * (hi - lo), hi - 0.25 * (hi - lo)) if hi > lo else lo
+    v = np.clip(base + 0.5 * amp * _smooth_noise(rng, n, conf.speed_time * fps * sub), lo, hi)
+    ds = v * dt / sub
+    s = np.concatenate([[0.0], np.cumsum(ds[:-1])])
+    # curvature as a function of arc length, sampled on the time grid
+    grid = np.arange(0.0, s[-1] + 2.0, 1.0)
+    kappa = conf.curvature_max * np.tanh(_smooth_noise(rng, len(grid), conf.curvature_length))
+    n_turns = rng.poisson(conf.turn_rate * grid[-1])
+    for _ in range(n_turns):
+        c = rng.uniform(0, grid[-1])
+        width = rng.uniform(8.0, 20.0)
+        kappa += rng.choice([-1, 1]) * conf.turn_curvature * np.exp(-0.5 * ((grid - c) / width) ** 2)
+    grade = conf.grade_max * np.tanh(_smooth_noise(rng, len(grid), 60.0))
+    k_t = np.interp(s, grid, kappa)
+    g_t = np.interp(s, grid, grade)
+    heading = np.concatenate([[0.0], np.cumsum(k_t[:-1] * ds[:-1])])
+    fwd = np.stack([np.sin(heading), np.zeros_like(heading), np.cos(heading)], 1)
+    pos = np.concatenate([np.zeros((1, 3)), np.cumsum(fwd[:-1] * ds[:-1, None], 0)])
+    pos[:, 1] = -np.concatenate([[0.0], np.cumsum(g_t[:-1] * ds[:-1])])  # up is −y
+    idx = np.arange(frames) * sub
+    pitch = np.arctan(g_t[idx])  # nose up on a climb
+    vib = np.deg2rad(conf.vibration_deg)
+    pitch = pitch + vib * _smooth_noise(rng, frames, 2.0)
+    roll = vib * _smooth_noise(rng, frames, 2.0)
+    poses = np.empty((frames, 4, 4))
+    for j, i in enumerate(idx):
+        ry = rotvec_to_matrix(np.array([0.0, heading[i], 0.0]))
+        # climbing tilts the forward axis towards −y: a positive rotation about x does that
+        rx = rotvec_to_matrix(np.array([pitch[j], 0.0, 0.0]))
+        rz = rotvec_to_matrix(np.array([0.0, 0.0, roll[j]]))
+        poses[j] = make_pose(ry @ rx @ rz, pos[i])
+    out = rebase(poses)
+    return TrajectoryWindow(out, "procedural", {
+        "mean_speed": float(path_lengths(out)[-1] / max((frames - 1) * dt, 1e-9)),
+        "sharp_turns": int(n_turns)})
+
+
+def make_trajectory(frames: int, split: Split, conf: TrajectoryConfig, fps: float,
+                    rng: np.random.Generator, library: dict[str, np.ndarray] | None) -> TrajectoryWindow:
+    """The trajectory of one sequence according to ``conf.source``."""
+    source = conf.source
+    if source is TrajectorySource.MIXED:
+        source = TrajectorySource.KITTI if (library and rng.random() < 0.5) else TrajectorySource.PROCEDURAL
+    if source is TrajectorySource.KITTI:
+        if library is None:
+            raise ConfigError("trajectory.source is kitti but no KITTI pose library was loaded")
+        return kitti_window(library, frames, split, conf, fps, rng)
+    return procedural_window(frames, conf, fps, rng)

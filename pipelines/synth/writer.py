@@ -1,0 +1,194 @@
+"""One synthetic sequence from seed to folder: trajectory, scene, frames, truth, atomically written.
+
+Layout (KITTI odometry, so :class:`~pipelines.readers.KittiReader` reads it)::
+
+    NN/image_0/000000.png    8-bit grayscale
+    NN/depth/000000.png      uint16, z in metres × 256, 0 = no geometry (sky)
+    NN/object_id/000000.png  uint16, 0 = static world, k > 0 = moving object k
+    NN/calib.txt  NN/times.txt  NN/poses.txt  NN/scene.json
+
+The sequence is written into ``.tmp-NN-xxxx`` next to its final place and renamed when
+complete; ``scene.json`` (with the fingerprint) is the last file written.
+"""
+from __future__ import annotations
+
+import json
+import logging
+import os
+import shutil
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import cv2
+import numpy as np
+
+from ..errors import ConfigError, InputError
+from ..trajectory_io import write_kitti
+from .config import GENERATOR_VERSION, Scenario, Split, SynthConfig
+from .photometry import expose, motion_blur
+from .renderer import Renderer
+from .scene import Scene
+from .textures import make_textures
+from .trajectory import make_trajectory
+from .truth import encode_depth, static_flow
+
+logger = logging.getLogger("pairvo.synth")
+
+_PNG = [cv2.IMWRITE_PNG_COMPRESSION, 3]
+
+
+@dataclass(frozen=True)
+class SequenceTask:
+    """Everything a worker needs to render sequence ``index`` (picklable)."""
+
+    conf: SynthConfig
+    split: Split
+    index: int
+    seed: int
+    frames: int
+    split_dir: str
+    overwrite: bool = False
+    threads: int | None = None
+    moving: bool = True  # False renders the same sequence without its moving objects (tests)
+
+    @property
+    def name(self) -> str:
+        return f"{self.index:02d}"
+
+    @property
+    def final_dir(self) -> Path:
+        return Path(self.split_dir) / self.name
+
+
+def scene_seed(seed: int, scenario: str, split: Split, index: int) -> int:
+    """Seed of one sequence's scene. Different splits can never share one: seed ≡ split (mod 3)."""
+    code = sum(ord(c) * 31 ** k for k, c in enumerate(scenario)) % (2 ** 31)
+    state = np.random.SeedSequence([int(seed), code, int(index)]).generate_state(1, np.uint32)[0]
+    return int(state % (2 ** 28)) * 3 + list(Split).index(split)
+
+
+def sequence_fingerprint(task: SequenceTask) -> str:
+    import hashlib
+
+    blob = json.dumps([task.conf.fingerprint(), task.split.value, task.index, task.seed, task.frames,
+                       task.moving])
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def existing_state(task: SequenceTask) -> str:
+    """"missing", "same" (complete, same fingerprint) or "different" for the final folder."""
+    final = task.final_dir
+    if not final.exists():
+        return "missing"
+    try:
+        meta = json.loads((final / "scene.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return "different"
+    return "same" if meta.get("fingerprint") == sequence_fingerprint(task) else "different"
+
+
+def calib_text(conf: SynthConfig) -> str:
+    K = conf.camera.intrinsics()
+    P = np.array([[K.fx, 0, K.cx, 0], [0, K.fy, K.cy, 0], [0, 0, 1, 0]], dtype=np.float64)
+    row = " ".join(f"{x:.12e}" for x in P.ravel())
+    return f"P0: {row}\n"
+
+
+def _write_png(path: Path, img: np.ndarray) -> None:
+    if not cv2.imwrite(str(path), img, _PNG):
+        raise OSError(f"{path}: could not write PNG")
+
+
+def render_sequence(task: SequenceTask, library: dict[str, np.ndarray] | None,
+                    progress: Callable[[int], None] | None = None) -> Path:
+    """Render and write one sequence; returns its final folder. Skips a complete identical one."""
+    state = existing_state(task)
+    if state == "same" and not task.overwrite:
+        logger.info("%s exists with the same fingerprint, skipped", task.final_dir)
+        if progress:
+            progress(task.frames)
+        return task.final_dir
+    if state == "different" and not task.overwrite:
+        raise ConfigError(f"{task.final_dir} exists with a different configuration; use --overwrite to replace it")
+    conf, cam = task.conf, task.conf.camera
+    split_dir = Path(task.split_dir)
+    split_dir.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".tmp-{task.name}-", dir=split_dir))
+    renderer = None
+    try:
+        sseed = scene_seed(task.seed, conf.scenario, task.split, task.index)
+        rng = np.random.default_rng([sseed, 5])
+        traj = make_trajectory(task.frames, task.split, conf.trajectory, cam.fps, rng, library)
+        poses = traj.poses
+        ph = conf.photometry
+        lamp_spacing = ph.lamp_spacing if ph.lighting.value == "night" else 0.0
+        scene = Scene(poses, conf.scene, cam.height_m, sseed, cam.fps, lamp_spacing, ph.lamp_height)
+        K = cam.intrinsics()
+        for sub in ("image_0", "depth", "object_id"):
+            (tmp / sub).mkdir()
+        (tmp / "calib.txt").write_text(calib_text(conf), encoding="utf-8")
+        times = np.arange(task.frames) / cam.fps
+        (tmp / "times.txt").write_text("".join(f"{t:.6e}\n" for t in times), encoding="utf-8")
+        write_kitti(tmp / "poses.txt", poses)
+        renderer = Renderer(cam, ph, make_textures(sseed), threads=task.threads)
+        renderer.set_ground(scene)
+        for i in range(task.frames):
+            out = renderer.render(scene, poses[i], float(times[i]), moving=task.moving)
+            radiance = out.radiance
+            if ph.motion_blur > 0 and i > 0:
+                radiance = motion_blur(radiance, static_flow(out.depth, K, poses[i], poses[i - 1]), ph.motion_blur)
+            img = expose(radiance, ph, np.random.default_rng([sseed, 31, i]))
+            _write_png(tmp / "image_0" / f"{i:06d}.png", img)
+            _write_png(tmp / "depth" / f"{i:06d}.png", encode_depth(out.depth))
+            _write_png(tmp / "object_id" / f"{i:06d}.png", out.object_id)
+            if progress:
+                progress(1)
+        meta = {
+            "scenario": conf.scenario, "split": task.split.value, "sequence": task.name, "seed": task.seed,
+            "scene_seed": sseed, "frames": task.frames,
+            "camera": {**K.to_dict(), "height_m": cam.height_m, "fps": cam.fps},
+            "trajectory": {"source": traj.source, **traj.info},
+            "moving_objects": [{"id": o.oid, "kind": o.kind, "speed": o.speed, "lateral_offset": o.d}
+                               for o in (scene.moving if task.moving else [])],
+            "depth": {"png": "uint16", "scale": 256.0, "unit": "m", "kind": "z (camera axis)", "none": 0},
+            "generator_version": GENERATOR_VERSION, "fingerprint": sequence_fingerprint(task),
+            "synthetic": True, "config": conf.to_dict(),
+        }
+        (tmp / "scene.json").write_text(json.dumps(meta, indent=1, sort_keys=True), encoding="utf-8")
+        final = task.final_dir
+        if final.exists():  # --overwrite: swap in, then drop the old one
+            old = Path(tempfile.mkdtemp(prefix=f".old-{task.name}-", dir=split_dir))
+            os.replace(final, old / "seq")
+            os.replace(tmp, final)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.replace(tmp, final)
+        return final
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    finally:
+        if renderer is not None:
+            renderer.release()
+
+
+def check_writable(folder: Path) -> Path:
+    """Create ``folder`` (and parents) or raise one InputError saying why it cannot be written."""
+    folder = Path(folder)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except (FileExistsError, NotADirectoryError):
+        raise InputError(folder, "cannot create the output folder: a parent is a file, not a folder") from None
+    except PermissionError:
+        raise InputError(folder, "cannot create the output folder: permission denied") from None
+    if not folder.is_dir():
+        raise InputError(folder, "output path exists and is not a folder")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise InputError(folder, "output folder is not writable (permission denied)")
+    return folder
+
+
+__all__ = ["SequenceTask", "Scenario", "check_writable", "existing_state", "render_sequence", "scene_seed",
+           "sequence_fingerprint"]

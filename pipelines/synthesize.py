@@ -1,0 +1,141 @@
+"""``synthesize``: render synthetic monocular sequences with exact ground truth.
+
+Library entry point :func:`synthesize` writes ``OUT/<scenario>/<split>/<NN>/`` per sequence
+(KITTI layout plus depth, object ids and ``scene.json``; see :mod:`pipelines.synth.writer`)
+and returns the split folder. Sequences render in parallel, one EGL context per worker
+process; a complete sequence with the same fingerprint is skipped, a different one refused
+unless ``overwrite``.
+
+    synthesize --scenario night --sequences 4 --frames 300 --split train --seed 0 --out data/synth
+"""
+from __future__ import annotations
+
+import argparse
+import logging
+import multiprocessing as mp
+import os
+import queue
+from pathlib import Path
+from typing import Sequence
+
+from tqdm import tqdm
+
+from .cli import run as run_cli
+from .cli import setup_logging
+from .errors import ConfigError
+from .synth.config import Scenario, Split, SynthConfig, TrajectorySource, load_preset
+from .synth.trajectory import load_kitti_library
+from .synth.writer import SequenceTask, check_writable, existing_state, render_sequence
+
+logger = logging.getLogger("pairvo.synthesize")
+
+
+def _worker(task: SequenceTask, library, q) -> str:
+    return str(render_sequence(task, library, progress=lambda n: q.put(n)))
+
+
+def synthesize(conf: SynthConfig | str, out_dir: str | os.PathLike, split: Split | str = Split.TRAIN,
+               sequences: int = 1, frames: int = 100, seed: int = 0, workers: int = 1,
+               overwrite: bool = False, moving: bool = True, progress: bool = True) -> Path:
+    """Render ``sequences`` sequences of ``frames`` frames; returns ``out_dir/<scenario>/<split>``.
+
+    ``conf`` is a :class:`SynthConfig` or a scenario name (its preset in ``configs/synth/``).
+    Everything that can be checked is checked before the first frame: the configuration,
+    the KITTI trajectory files, the output folder's permissions and existing sequences.
+    """
+    if not isinstance(conf, SynthConfig):
+        conf = load_preset(conf)
+    conf.validate()
+    try:
+        split = Split(split)
+    except ValueError:
+        raise ConfigError(f"unknown split {split!r}, expected one of: {', '.join(s.value for s in Split)}") from None
+    for name, v in (("sequences", sequences), ("frames", frames), ("workers", workers)):
+        if int(v) < 1:
+            raise ConfigError(f"{name} must be at least 1, got {v}")
+    if frames < 2:
+        raise ConfigError(f"frames must be at least 2 (a pair), got {frames}")
+    library = None
+    if conf.trajectory.source is not TrajectorySource.PROCEDURAL:
+        try:
+            library = load_kitti_library(conf.trajectory.kitti_dir)
+        except Exception:
+            if conf.trajectory.source is TrajectorySource.KITTI:
+                raise
+            # mixed without KITTI data falls back to procedural; a broken file is still an error
+            if Path(conf.trajectory.kitti_dir).is_dir():
+                raise
+            logger.warning("no KITTI poses at %s: mixed trajectories fall back to procedural",
+                           conf.trajectory.kitti_dir)
+    split_dir = check_writable(Path(out_dir) / conf.scenario / split.value)
+    workers = min(int(workers), int(sequences))
+    threads = max(1, (os.cpu_count() or 1) // workers)
+    tasks = [SequenceTask(conf, split, i, int(seed), int(frames), str(split_dir), overwrite, threads, moving)
+             for i in range(int(sequences))]
+    for t in tasks:
+        if existing_state(t) == "different" and not overwrite:
+            raise ConfigError(f"{t.final_dir} exists with a different configuration; use --overwrite to replace it")
+    bar = tqdm(total=len(tasks) * frames, unit="frame", desc=f"{conf.scenario}/{split.value}",
+               disable=not progress)
+    try:
+        if workers == 1:
+            for t in tasks:
+                render_sequence(t, library, progress=bar.update)
+        else:
+            ctx = mp.get_context("spawn")  # a fresh process per worker: EGL contexts do not survive fork
+            with ctx.Manager() as manager, ctx.Pool(workers) as pool:
+                q = manager.Queue()
+                pending = [pool.apply_async(_worker, (t, library, q)) for t in tasks]
+                while pending:
+                    try:
+                        bar.update(q.get(timeout=0.2))
+                    except queue.Empty:
+                        pass
+                    for r in [r for r in pending if r.ready()]:
+                        r.get()  # re-raises a worker's error here
+                        pending.remove(r)
+                while True:
+                    try:
+                        bar.update(q.get_nowait())
+                    except queue.Empty:
+                        break
+    finally:
+        bar.close()
+    return split_dir
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="synthesize", description=__doc__.split("\n\n")[0])
+    p.add_argument("--scenario", required=True, help=f"one of: {', '.join(s.value for s in Scenario)}")
+    p.add_argument("--sequences", type=int, default=1)
+    p.add_argument("--frames", type=int, default=100)
+    p.add_argument("--split", default=Split.TRAIN.value, help="train | val | test")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", required=True, help="output root; sequences go to OUT/<scenario>/<split>/NN")
+    p.add_argument("--workers", type=int, default=max(1, min(os.cpu_count() or 1, 4)))
+    p.add_argument("--overwrite", action="store_true", help="replace sequences rendered with another config")
+    p.add_argument("--trajectory", choices=[s.value for s in TrajectorySource],
+                   help="override the preset's trajectory source")
+    p.add_argument("--preset-dir", help="folder of scenario presets (default configs/synth)")
+    p.add_argument("--no-progress", action="store_true")
+    p.add_argument("-v", "--verbose", action="store_true")
+    return p
+
+
+def _main(args: argparse.Namespace) -> int:
+    setup_logging(args.verbose)
+    overrides = {"trajectory": {"source": args.trajectory}} if args.trajectory else None
+    kw = {"preset_dir": args.preset_dir} if args.preset_dir else {}
+    conf = load_preset(args.scenario, overrides=overrides, **kw)
+    out = synthesize(conf, args.out, args.split, args.sequences, args.frames, args.seed, args.workers,
+                     args.overwrite, progress=not args.no_progress)
+    print(out)
+    return 0
+
+
+def cli(argv: Sequence[str] | None = None) -> int:
+    return run_cli(build_parser(), _main, argv)
+
+
+if __name__ == "__main__":
+    raise SystemExit(cli())

@@ -16,3 +16,18 @@ def shared_data() -> Path:
             pytest.fail(f"{SHARED_DATA} is absent, and CI=true requires the real data")
         pytest.skip(f"{SHARED_DATA} is absent (the real KITTI clip and trajectories live there)")
     return SHARED_DATA
+
+
+@pytest.fixture(scope="session")
+def tiny_features(tmp_path_factory) -> Path:
+    """A feature dataset of rendered park sequences (train, val, test; 14 frames each), made once."""
+    from pipelines.extract_features import Source, extract_features, load_preset
+    from pipelines.synthesize import synthesize
+
+    root = tmp_path_factory.mktemp("tiny")
+    sources = []
+    for split in ("train", "val", "test"):
+        folder = synthesize("park", root / "synth", split=split, sequences=1, frames=14, seed=3, progress=False)
+        sources.append(Source(f"synthetic:{folder}", "park", split))
+    conf, chunk = load_preset("sift")
+    return extract_features(conf, sources, root / "features", chunk_frames=chunk, progress=False)

@@ -1,0 +1,21 @@
+# train-lstm --scenario all: one LSTM motion model trained on all three scenarios together.
+# Every key can be overridden on the command line (see train-lstm --help).
+scenario: all
+train_scenarios: [open_road, park, night]
+features: outputs/demo/features      # the Parquet dataset written by extract-features
+runs: outputs/runs                   # run folders go here, named <scenario>-<fingerprint>
+splits: {train: train, val: val}
+tokens_per_pair: 128                 # token budget per pair (PSC inliers first, then Lowe-ratio rank)
+train:
+  lr: 0.003                          # Adam, as in the paper
+  kappa: 100.0                       # rotation weight of the loss (DeepVO's value)
+  threshold: 0.0005                  # the paper's rule: stop once val_loss < threshold
+  patience: 15                       # guard: epochs without improvement
+  max_epochs: 80                     # guard
+  monitor: val_loss
+  window: 16
+  stride: 4
+  batch_size: 16
+  seed: 0
+net: {}                              # MotionNet options (token_hidden, lstm_hidden, geometry_prior, …)
+trainer: {}                          # any Lightning Trainer argument: accelerator, devices, strategy, num_nodes

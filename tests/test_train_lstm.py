@@ -1,0 +1,79 @@
+"""train-lstm and evaluate on a tiny feature dataset made here (renderer → extract-features)."""
+import json
+
+import pytest
+
+from pipelines.errors import ConfigError, InputError
+from pipelines.evaluate import cli as evaluate_cli
+from pipelines.evaluate import evaluate_model
+from pipelines.train_lstm import cli, load_scenario_config, train_lstm
+
+
+def test_all_scenario_configs_load():
+    for name in ["open_road", "park", "night", "all"]:
+        conf = load_scenario_config(name)
+        assert conf["scenario"] == name and conf["train"]["lr"] == 0.003
+    assert load_scenario_config("all")["train_scenarios"] == ["open_road", "park", "night"]
+
+
+def test_unknown_scenario_is_one_line(capsys):
+    assert cli(["--scenario", "moon"]) == 2
+    err = capsys.readouterr().err
+    assert "unknown scenario 'moon'" in err and "Traceback" not in err
+    with pytest.raises(ConfigError):
+        load_scenario_config("moon")
+
+
+def test_train_reuse_and_evaluate(tiny_features, tmp_path, capsys):
+    runs = tmp_path / "runs"
+    args = ["--scenario", "park", "--features", str(tiny_features), "--runs", str(runs), "--epochs", "2",
+            "--no-progress"]
+    assert cli(args) == 0
+    out = capsys.readouterr().out
+    assert "stopped by max_epochs after 2 epochs" in out
+    run_dirs = [p for p in runs.iterdir() if not p.name.startswith(".")]
+    assert len(run_dirs) == 1 and run_dirs[0].name.startswith("park-")
+    summary = json.loads((run_dirs[0] / "summary.json").read_text())
+    assert summary["parameters"] <= 300_000 and summary["train_sequences"] == ["park/train-00"]
+    mtime = (run_dirs[0] / "model.pt").stat().st_mtime_ns
+    assert cli(args) == 0  # same fingerprint: reused, not retrained
+    assert (run_dirs[0] / "model.pt").stat().st_mtime_ns == mtime
+
+    report = evaluate_model(run_dirs[0], tiny_features, "test")
+    assert [s.name for s in report.sequences] == ["park/test-00"]
+    res = report.sequences[0]
+    assert res.metrics.n_poses == res.pairs + 1 and res.metrics.aligned == "se3"
+    from pipelines.trajectory_io import read_kitti_poses, read_tum
+    assert len(read_kitti_poses(res.files["est_kitti"])) == res.pairs + 1
+    assert len(read_tum(res.files["gt_tum"])) == res.pairs + 1
+    assert evaluate_cli([str(run_dirs[0]), "--features", str(tiny_features), "--json"]) == 0
+
+
+def test_bad_training_input_before_training(tiny_features, tmp_path):
+    conf = load_scenario_config("night")  # the tiny dataset has only park sequences
+    conf.update(features=str(tiny_features), runs=str(tmp_path / "runs"))
+    with pytest.raises(InputError, match="no 'train' sequences of scenario"):
+        train_lstm(conf)
+    conf = load_scenario_config("park")
+    conf.update(features=str(tmp_path / "nothing"), runs=str(tmp_path / "runs"))
+    with pytest.raises(InputError, match="no feature dataset here"):
+        train_lstm(conf)
+    assert not (tmp_path / "runs").exists() or not any((tmp_path / "runs").iterdir())
+
+
+def test_mismatched_dataset_is_refused(tiny_features, tmp_path):
+    import shutil
+
+    conf = load_scenario_config("park")
+    conf.update(features=str(tiny_features), runs=str(tmp_path / "runs"))
+    conf["train"]["max_epochs"] = 1
+    run_dir = train_lstm(conf, progress=False)
+    for key, value, message in [("fingerprint", "0" * 16, "fingerprint .* differs"),
+                                ("schema_version", 999, "schema version 999")]:
+        copy = tmp_path / f"features-{key}"
+        shutil.copytree(tiny_features, copy)
+        manifest = json.loads((copy / "_manifest.json").read_text())
+        manifest[key] = value
+        (copy / "_manifest.json").write_text(json.dumps(manifest))
+        with pytest.raises(InputError, match=message):
+            evaluate_model(run_dir, copy, "test")

@@ -146,3 +146,27 @@ def load_split(features_dir: Path, scenarios: list[str], split: str, tokens_per_
                          f"schema version {version}, this pairvo reads version {SCHEMA_VERSION}")
     keys = [k for k in list_sequences(features_dir) if k.scenario in scenarios and (k.split or "") == split]
     return [load_sequence(features_dir, k, tokens_per_pair) for k in keys]
+
+
+def _typed(values, field) -> np.ndarray:
+    dtype = field.type.to_pandas_dtype()
+    if dtype is object:
+        return np.asarray(values, dtype=object)
+    return np.asarray([np.nan if v is None else v for v in values], dtype=np.float64).astype(dtype) \
+        if np.issubdtype(np.dtype(dtype), np.floating) else np.asarray(values).astype(dtype)
+
+
+def pair_tensors(result, tokens_per_pair: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One :class:`features.pair.PairResult` → the model inputs of that pair, exactly as the
+    Parquet path builds them (same float32 casts): tokens (N, Ft), mask (N,), pair columns (Fp,).
+
+    This is what streaming inference calls; :func:`load_sequence` is the offline twin.
+    """
+    from features.schema import MATCHES, PAIRS
+
+    m = {c: _typed(result.matches[c], MATCHES.field(c)) for c in _MATCH_COLUMNS}
+    row = {f.name: _typed([result.row.get(f.name)], f) for f in PAIRS}
+    priority = (~m["psc_inlier"].astype(bool)).astype(np.int64) * (1 << 32) + m["rank"].astype(np.int64)
+    tokens, mask = _select_tokens(np.zeros(len(m["pair"]), np.int64), token_features(m), priority, 1,
+                                  tokens_per_pair)
+    return tokens[0], mask[0], pair_features(row)[0]

@@ -77,3 +77,28 @@ def test_mismatched_dataset_is_refused(tiny_features, tmp_path):
         (copy / "_manifest.json").write_text(json.dumps(manifest))
         with pytest.raises(InputError, match=message):
             evaluate_model(run_dir, copy, "test")
+
+
+def test_streaming_inputs_equal_the_parquet_inputs(tiny_features):
+    """PairStream + pair_tensors (what vo-infer uses) rebuild exactly what load_split reads."""
+    import numpy as np
+
+    from features.dataset import read_manifest
+    from features.pair import PairStream
+    from models.data import load_split, pair_tensors
+    from pipelines.extract_features import load_preset
+    from pipelines.readers import open_sequence
+
+    seq = load_split(tiny_features, ["park"], "test", 64)[0]
+    source = next(s["source"] for s in read_manifest(tiny_features)["sequences"] if s["split"] == "test")
+    reader = open_sequence(source)
+    stream = PairStream(reader.intrinsics.K, load_preset("sift")[0])
+    for i in range(len(reader)):
+        frame = reader.read_frame(i)
+        result = stream.push(frame.image, i, frame.timestamp)
+        if result is None:
+            continue
+        tokens, mask, pairs = pair_tensors(result, 64)
+        np.testing.assert_array_equal(tokens, seq.tokens[i - 1])
+        np.testing.assert_array_equal(mask, seq.mask[i - 1])
+        np.testing.assert_array_equal(pairs, seq.pairs[i - 1])

@@ -22,12 +22,12 @@ from .windows import SequenceTensors
 
 #: token features, in order (computed in :func:`token_features`)
 TOKEN_FEATURES = ("x0", "y0", "dx", "dy", "distance", "ratio", "log_response0", "size0", "octave0",
-                  "ransac_inlier", "psc_inlier", "clustered", "sampson_clipped")
+                  "ransac_inlier", "psc_inlier", "clustered", "sampson_clipped", "ground_step", "on_ground_ray")
 #: pair columns, in order; the first six are the geometry prior of :class:`models.net.MotionNet`
 PAIR_FEATURES = ("e_rx", "e_ry", "e_rz", "e_tx", "e_ty", "e_tz", "rot_valid", "dir_valid",
                  "log_n_kp0", "log_n_kp1", "log_n_matches", "log_n_ransac", "log_n_psc", "n_clusters",
                  "n_rejected_clusters", "median_flow", "brightness0", "brightness1", "log_blur0",
-                 "log_blur1", "dt") + tuple(f"status_{s.value}" for s in PairStatus)
+                 "log_blur1", "dt", "ground_step_median", "log_n_ground") + tuple(f"status_{s.value}" for s in PairStatus)
 TARGET = ("gt_tx", "gt_ty", "gt_tz", "gt_rx", "gt_ry", "gt_rz")
 GEOMETRY_COLUMNS = 8  # e_r, e_t, and their validity flags: what the "no geometry" ablation drops
 
@@ -35,8 +35,15 @@ _MATCH_COLUMNS = ["pair", "rank", "x0", "y0", "x1", "y1", "distance", "ratio", "
                   "ransac_inlier", "psc_inlier", "cluster", "sampson"]
 
 
-def feature_spec(tokens_per_pair: int) -> dict:
-    return {"schema_version": SCHEMA_VERSION, "tokens_per_pair": tokens_per_pair,
+#: camera height above the ground (m) assumed by the ground-plane scale cue (KITTI: 1.65 m)
+DEFAULT_CAMERA_HEIGHT = 1.65
+#: rows below this normalised image coordinate (about 2.3° under the optical axis) count as ground rays
+GROUND_MIN_Y = 0.04
+GROUND_STEP_CLIP = 5.0  # m per frame; beyond it a token is not a ground point (or not static)
+
+
+def feature_spec(tokens_per_pair: int, camera_height: float = DEFAULT_CAMERA_HEIGHT) -> dict:
+    return {"schema_version": SCHEMA_VERSION, "tokens_per_pair": tokens_per_pair, "camera_height_m": camera_height,
             "token_features": list(TOKEN_FEATURES), "pair_features": list(PAIR_FEATURES)}
 
 
@@ -50,34 +57,84 @@ def check_spec(spec: dict, dataset_schema_version: int, source: str) -> None:
         raise InputError(source, "the model was trained on other feature columns than this code computes")
 
 
-def token_features(cols: dict[str, np.ndarray]) -> np.ndarray:
-    """Match columns (M,) each → (M, len(TOKEN_FEATURES)) float32."""
+def ground_steps(m: dict[str, np.ndarray], e_r: np.ndarray, e_t: np.ndarray, camera_height: float) -> np.ndarray:
+    """Metric step length each match implies if it lies on a flat ground plane (NaN where it cannot).
+
+    A point seen at normalised row ``y0 > 0`` below the optical axis of a camera ``h`` metres above
+    a flat road lies at depth ``Z = h / y0``. After removing the pair's rotation ``R`` (from the
+    essential matrix), its flow is that of a translation ``s · d`` along the essential-matrix
+    direction ``d``: ``R·x1 ∝ Z·x0 − s·d``, solved for ``s`` in least squares. Static road points
+    all give the true step; everything else scatters — the pair column takes a robust median.
+    ``m``: match columns (M,); ``e_r``, ``e_t``: (M, 3) the match's pair rotation and direction.
+    """
+    from pipelines.geometry import rotvec_to_matrix
+
+    R = rotvec_to_matrix(e_r.astype(np.float64))
+    p1 = np.stack([m["x1"], m["y1"], np.ones_like(m["x1"])], 1).astype(np.float64)
+    q = np.einsum("mij,mj->mi", R, p1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x1r, y1r = q[:, 0] / q[:, 2], q[:, 1] / q[:, 2]
+        x0, y0 = m["x0"].astype(np.float64), m["y0"].astype(np.float64)
+        Z = camera_height / y0
+        u0, u1 = x0 - x1r, y0 - y1r
+        v0, v1 = e_t[:, 0] - x1r * e_t[:, 2], e_t[:, 1] - y1r * e_t[:, 2]
+        s = Z * (u0 * v0 + u1 * v1) / (v0 * v0 + v1 * v1)
+    ok = (y0 > GROUND_MIN_Y) & np.isfinite(s) & (np.abs(e_t).sum(1) > 0) & (s > 0) & (s < GROUND_STEP_CLIP)
+    return np.where(ok, s, np.nan)
+
+
+def token_features(cols: dict[str, np.ndarray], ground: np.ndarray) -> np.ndarray:
+    """Match columns (M,) each and their ground steps (M,) → (M, len(TOKEN_FEATURES)) float32."""
     sampson = np.nan_to_num(cols["sampson"].astype(np.float32), nan=10.0)
     f = np.stack([
         cols["x0"], cols["y0"], cols["x1"] - cols["x0"], cols["y1"] - cols["y0"],
         cols["distance"], cols["ratio"], np.log1p(np.maximum(cols["response0"], 0) * 1e3),
         cols["size0"], cols["octave0"].astype(np.float32) % 256,
         cols["ransac_inlier"], cols["psc_inlier"], cols["cluster"] >= 0, np.minimum(sampson, 10.0),
+        np.nan_to_num(ground, nan=0.0), np.isfinite(ground),
     ], axis=1)
     return f.astype(np.float32)
 
 
-def pair_features(cols: dict[str, np.ndarray]) -> np.ndarray:
-    """Pair columns (P,) each → (P, len(PAIR_FEATURES)) float32; failed geometry becomes zeros."""
-    status = cols["status"]
+def pair_geometry(cols: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Pair columns → rotation vectors (P, 3) and directions (P, 3), zero where the geometry
+    failed, with their validity flags (P,) each."""
     e_r = np.stack([cols["e_rx"], cols["e_ry"], cols["e_rz"]], 1).astype(np.float32)
     e_t = np.stack([cols["e_tx"], cols["e_ty"], cols["e_tz"]], 1).astype(np.float32)
     rot_valid = np.isfinite(e_r).all(1)
-    dir_valid = np.isfinite(e_t).all(1) & (status == PairStatus.OK.value)
+    dir_valid = np.isfinite(e_t).all(1) & (cols["status"] == PairStatus.OK.value)
     e_r[~rot_valid] = 0.0
     e_t[~dir_valid] = 0.0
+    return e_r, e_t, rot_valid, dir_valid
+
+
+def _ground_summary(ground: np.ndarray, pair_idx: np.ndarray, inlier: np.ndarray, n_pairs: int) -> np.ndarray:
+    """Per pair: median ground step over PSC inliers with a ground step, and their count. → (P, 2)."""
+    out = np.zeros((n_pairs, 2), np.float64)
+    ok = np.isfinite(ground) & inlier
+    idx, vals = pair_idx[ok], ground[ok]
+    order = np.argsort(idx, kind="stable")
+    idx, vals = idx[order], vals[order]
+    bounds = np.searchsorted(idx, np.arange(n_pairs + 1))
+    for p in range(n_pairs):
+        part = vals[bounds[p]:bounds[p + 1]]
+        if part.size:
+            out[p] = np.median(part), part.size
+    return out
+
+
+def pair_features(cols: dict[str, np.ndarray], ground_summary: np.ndarray) -> np.ndarray:
+    """Pair columns (P,) each and (P, 2) ground summaries → (P, len(PAIR_FEATURES)) float32."""
+    status = cols["status"]
+    e_r, e_t, rot_valid, dir_valid = pair_geometry(cols)
     log = lambda k: np.log1p(np.maximum(np.nan_to_num(cols[k].astype(np.float64)), 0))  # noqa: E731
     num = lambda k: np.nan_to_num(cols[k].astype(np.float64))  # noqa: E731
     parts = [e_r, e_t, rot_valid[:, None], dir_valid[:, None]] + [
         v[:, None] for v in (log("n_kp0"), log("n_kp1"), log("n_matches"), log("n_ransac_inliers"),
                              log("n_psc_inliers"), num("n_clusters"), num("n_rejected_clusters"),
                              num("median_flow"), num("brightness0"), num("brightness1"), log("blur0"),
-                             log("blur1"), cols["t1"] - cols["t0"])]
+                             log("blur1"), cols["t1"] - cols["t0"], ground_summary[:, 0],
+                             np.log1p(ground_summary[:, 1]))]
     parts += [(status == s.value)[:, None] for s in PairStatus]
     return np.concatenate([np.asarray(p, dtype=np.float32) for p in parts], 1)
 
@@ -111,7 +168,24 @@ def list_sequences(features_dir: Path) -> list[SequenceKey]:
     return [SequenceKey(*r) for r in sorted(rows, key=lambda r: (r[0], r[1], r[2] or ""))]
 
 
-def load_sequence(features_dir: Path, key: SequenceKey, tokens_per_pair: int) -> SequenceTensors:
+def sentence_tensors(m: dict[str, np.ndarray], cols: dict[str, np.ndarray], pair_idx: np.ndarray,
+                     tokens_per_pair: int, camera_height: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Typed match columns (M,) and pair columns (P,) → tokens (P, N, Ft), mask (P, N), pairs (P, Fp).
+
+    ``pair_idx`` (M,) maps each match to its pair's row. The one construction both the Parquet
+    loader and streaming inference use.
+    """
+    n = len(cols["status"])
+    e_r, e_t, _, _ = pair_geometry(cols)
+    ground = ground_steps(m, e_r[pair_idx], e_t[pair_idx], camera_height)
+    priority = (~m["psc_inlier"].astype(bool)).astype(np.int64) * (1 << 32) + m["rank"].astype(np.int64)
+    tokens, mask = _select_tokens(pair_idx, token_features(m, ground), priority, n, tokens_per_pair)
+    summary = _ground_summary(ground, pair_idx, m["psc_inlier"].astype(bool), n)
+    return tokens, mask, pair_features(cols, summary)
+
+
+def load_sequence(features_dir: Path, key: SequenceKey, tokens_per_pair: int,
+                  camera_height: float = DEFAULT_CAMERA_HEIGHT) -> SequenceTensors:
     """One sequence of the dataset as tensors (pairs in order)."""
     flt = (pc.field("scenario") == key.scenario) & (pc.field("sequence") == key.sequence)
     pairs = open_table(features_dir, "pairs").to_table(filter=flt).sort_by("pair")
@@ -124,17 +198,17 @@ def load_sequence(features_dir: Path, key: SequenceKey, tokens_per_pair: int) ->
     matches = open_table(features_dir, "matches").to_table(columns=_MATCH_COLUMNS, filter=flt)
     m = {c: matches[c].to_numpy(zero_copy_only=False) for c in _MATCH_COLUMNS}
     pair_idx = (m["pair"] - cols["pair"][0]).astype(np.int64)
-    priority = (~m["psc_inlier"].astype(bool)).astype(np.int64) * (1 << 32) + m["rank"].astype(np.int64)
-    tokens, mask = _select_tokens(pair_idx, token_features(m), priority, n, tokens_per_pair)
+    tokens, mask, pair_cols = sentence_tensors(m, cols, pair_idx, tokens_per_pair, camera_height)
     target = np.stack([cols[c] for c in TARGET], 1).astype(np.float32)
     has_target = not np.isnan(target).all()
     stamps = np.concatenate([cols["t0"][:1], cols["t1"]])
-    return SequenceTensors(f"{key.scenario}/{key.sequence}", tokens, mask, pair_features(cols),
+    return SequenceTensors(f"{key.scenario}/{key.sequence}", tokens, mask, pair_cols,
                            target if has_target else None, key.scenario, key.split or "", stamps,
                            {"first_pair": int(cols["pair"][0]), "speed": cols["speed"].astype(np.float64)})
 
 
-def load_split(features_dir: Path, scenarios: list[str], split: str, tokens_per_pair: int) -> list[SequenceTensors]:
+def load_split(features_dir: Path, scenarios: list[str], split: str, tokens_per_pair: int,
+               camera_height: float = DEFAULT_CAMERA_HEIGHT) -> list[SequenceTensors]:
     """All sequences of ``split`` in ``scenarios``. Refuses a dataset of another schema version."""
     features_dir = Path(features_dir)
     manifest = read_manifest(features_dir)
@@ -145,7 +219,7 @@ def load_split(features_dir: Path, scenarios: list[str], split: str, tokens_per_
         raise InputError(features_dir / "_manifest.json",
                          f"schema version {version}, this pairvo reads version {SCHEMA_VERSION}")
     keys = [k for k in list_sequences(features_dir) if k.scenario in scenarios and (k.split or "") == split]
-    return [load_sequence(features_dir, k, tokens_per_pair) for k in keys]
+    return [load_sequence(features_dir, k, tokens_per_pair, camera_height) for k in keys]
 
 
 def _typed(values, field) -> np.ndarray:
@@ -156,7 +230,8 @@ def _typed(values, field) -> np.ndarray:
         if np.issubdtype(np.dtype(dtype), np.floating) else np.asarray(values).astype(dtype)
 
 
-def pair_tensors(result, tokens_per_pair: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def pair_tensors(result, tokens_per_pair: int,
+                 camera_height: float = DEFAULT_CAMERA_HEIGHT) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """One :class:`features.pair.PairResult` → the model inputs of that pair, exactly as the
     Parquet path builds them (same float32 casts): tokens (N, Ft), mask (N,), pair columns (Fp,).
 
@@ -166,7 +241,6 @@ def pair_tensors(result, tokens_per_pair: int) -> tuple[np.ndarray, np.ndarray, 
 
     m = {c: _typed(result.matches[c], MATCHES.field(c)) for c in _MATCH_COLUMNS}
     row = {f.name: _typed([result.row.get(f.name)], f) for f in PAIRS}
-    priority = (~m["psc_inlier"].astype(bool)).astype(np.int64) * (1 << 32) + m["rank"].astype(np.int64)
-    tokens, mask = _select_tokens(np.zeros(len(m["pair"]), np.int64), token_features(m), priority, 1,
-                                  tokens_per_pair)
-    return tokens[0], mask[0], pair_features(row)[0]
+    tokens, mask, pairs = sentence_tensors(m, row, np.zeros(len(m["pair"]), np.int64), tokens_per_pair,
+                                           camera_height)
+    return tokens[0], mask[0], pairs[0]

@@ -116,7 +116,7 @@ def evaluate_model(run_dir: str | os.PathLike, features: str | os.PathLike, spli
                          f"features fingerprint {manifest.get('fingerprint')} differs from the one the model was "
                          f"trained on ({meta.get('features_fingerprint')}): extract with the same preset")
     scenarios = scenarios or meta.get("train_scenarios")
-    seqs = load_split(features, scenarios, split, spec["tokens_per_pair"])
+    seqs = load_split(features, scenarios, split, spec["tokens_per_pair"], spec["camera_height_m"])
     if not seqs:
         raise InputError(features, f"no {split!r} sequences of scenario(s) {scenarios}")
     out = Path(out_dir) if out_dir is not None else run_dir / f"eval-{split}"

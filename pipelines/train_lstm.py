@@ -94,7 +94,7 @@ def run_fingerprint(conf: dict, manifest: dict, train_names: list[str], val_name
 def train_lstm(conf: dict, overwrite: bool = False, progress: bool = True) -> Path:
     """Train (or reuse) the run described by ``conf``; returns the run folder."""
     from features.dataset import read_manifest
-    from models.data import feature_spec, load_split
+    from models.data import DEFAULT_CAMERA_HEIGHT, feature_spec, load_split
     from models.train import fit
 
     features = Path(conf["features"])
@@ -104,8 +104,9 @@ def train_lstm(conf: dict, overwrite: bool = False, progress: bool = True) -> Pa
     tconf = _train_config(conf)
     scenarios = list(conf["train_scenarios"])
     budget = int(conf["tokens_per_pair"])
-    train = load_split(features, scenarios, conf["splits"]["train"], budget)
-    val = load_split(features, scenarios, conf["splits"]["val"], budget)
+    height = float(conf.get("camera_height_m", DEFAULT_CAMERA_HEIGHT))
+    train = load_split(features, scenarios, conf["splits"]["train"], budget, height)
+    val = load_split(features, scenarios, conf["splits"]["val"], budget, height)
     if not train:
         raise InputError(features, f"no {conf['splits']['train']!r} sequences of scenario(s) {scenarios}")
     if not val:
@@ -127,7 +128,7 @@ def train_lstm(conf: dict, overwrite: bool = False, progress: bool = True) -> Pa
     tmp = Path(tempfile.mkdtemp(prefix=f".tmp-{conf['scenario']}-", dir=runs))
     try:
         resolved = {k: v for k, v in conf.items() if k != "_source"}
-        meta = {"feature_spec": feature_spec(budget), "features_fingerprint": manifest.get("fingerprint"),
+        meta = {"feature_spec": feature_spec(budget, height), "features_fingerprint": manifest.get("fingerprint"),
                 "run_fingerprint": fp, "scenario": conf["scenario"], "train_scenarios": scenarios,
                 "scenario_config": resolved}
         result = fit(train, val, tconf, tmp, extra_meta=meta, progress=progress)

@@ -13,7 +13,6 @@ import hashlib
 import json
 import logging
 import os
-import shutil
 import time
 from collections import Counter
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -36,6 +35,7 @@ from features.schema import SCHEMA_VERSION
 from pipelines.cli import run, setup_logging
 from pipelines.errors import ConfigError, FrameReadError, InputError
 from pipelines.readers import SourceKind, open_sequence, parse_spec
+from pipelines.synth import load_object_ids
 
 logger = logging.getLogger("pairvo.extract")
 
@@ -152,21 +152,6 @@ def chunk_ranges(n_frames: int, chunk: int) -> list[tuple[int, int]]:
     return [(a, min(a + chunk, n_frames - 1)) for a in range(0, max(n_frames - 1, 0), chunk)]
 
 
-def load_object_ids(seq_dir: Path, index: int) -> np.ndarray | None:
-    """(H, W) uint16 object-id map of a rendered frame (0 = static world), or None if absent."""
-    try:  # the renderer's own loader when it exists
-        from pipelines.synth import load_object_ids as synth_loader  # type: ignore[attr-defined]
-    except ImportError:
-        synth_loader = None
-    if synth_loader is not None:
-        return synth_loader(seq_dir, index)
-    path = Path(seq_dir) / "object_id" / f"{index:06d}.png"
-    if not path.is_file():
-        return None
-    ids = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-    return None if ids is None else ids
-
-
 def process_chunk(task: dict[str, Any]) -> dict[str, Any]:
     """Extract one chunk (frames task['a']..task['b']) and write its two part files.
 
@@ -188,7 +173,12 @@ def process_chunk(task: dict[str, Any]) -> dict[str, Any]:
         except FrameReadError as exc:
             error = str(exc)
             logger.warning("frame %d unreadable: %s", i, exc)
-        ids = load_object_ids(seq_dir, i) if job.synthetic else None
+        ids = None
+        if job.synthetic:   # truth map; a missing/broken one (like a broken image) leaves is_static null
+            try:
+                ids = load_object_ids(seq_dir, i)
+            except InputError as exc:
+                logger.warning("frame %d: no object ids: %s", i, exc)
         frames.append(describe_frame(image, conf, i, float(reader.timestamps[i]),
                                      None if poses is None else poses[i],
                                      None if speeds is None else float(speeds[i]), ids, error, detector))
@@ -219,18 +209,20 @@ def _chunk_done(out: Path, job: SequenceJob, chunk: int, fingerprint: str) -> bo
 
 
 def _check_existing(out: Path, jobs: list[SequenceJob], fingerprint: str, overwrite: bool) -> None:
-    """Refuse (or, with overwrite, clear) data extracted under another fingerprint."""
+    """Refuse to mix fingerprints in one dataset; with ``overwrite``, clear only this run's sequences.
+
+    Without ``overwrite`` any sequence of the dataset written under another fingerprint (per the
+    manifest or a part file of this run's sequences) is a ConfigError. With it, the sequences of
+    this run are removed and redone; the dataset's other sequences keep their data and their
+    fingerprint (the manifest records one per sequence, and every config under ``configs``)."""
     manifest = fds.read_manifest(out)
-    if manifest is not None and manifest.get("fingerprint") != fingerprint:
-        if not overwrite:
-            raise ConfigError(f"{out} holds features with fingerprint {manifest.get('fingerprint')} "
+    if manifest is not None and not overwrite:
+        present = {e.get("fingerprint") for e in manifest.get("sequences", [])} | {manifest.get("fingerprint")}
+        other = sorted(present - {fingerprint, None})
+        if other:
+            raise ConfigError(f"{out} holds features with fingerprint {other[0]} "
                               f"(preset {manifest.get('config', {}).get('name')!r}), this config is {fingerprint}: "
-                              "use --overwrite or another --out")
-        logger.warning("--overwrite: removing the dataset of fingerprint %s in %s", manifest.get("fingerprint"), out)
-        for table in fds.TABLES:
-            shutil.rmtree(out / table, ignore_errors=True)
-        (out / fds.MANIFEST).unlink(missing_ok=True)
-        return
+                              "use --overwrite (replaces this run's sequences) or another --out")
     for job in jobs:
         for table in fds.TABLES:
             folder = fds.sequence_dir(out, table, job.scenario, job.sequence)
@@ -241,6 +233,7 @@ def _check_existing(out: Path, jobs: list[SequenceJob], fingerprint: str, overwr
                     raise ConfigError(f"{part} was written with fingerprint {meta.get('fingerprint')}, "
                                       f"this config is {fingerprint}: use --overwrite or another --out")
         if overwrite:
+            logger.info("--overwrite: redoing %s/%s", job.scenario, job.sequence)
             fds.remove_sequence(out, job.scenario, job.sequence)
 
 
@@ -314,9 +307,16 @@ def extract_features(conf: FeatureConfig, sources: Sequence[Source], out_dir: st
     keep = {(e["scenario"], e["sequence"]): e for e in old.get("sequences", [])}
     keep.update({(e["scenario"], e["sequence"]): e for e in entries})
     sequences = [keep[k] for k in sorted(keep)]
+    # every fingerprint still present (several only after --overwrite of some sequences)
+    configs = {fp: c for fp, c in (old.get("configs") or {}).items()}
+    if old.get("fingerprint") and old.get("config") is not None:
+        configs.setdefault(old["fingerprint"], {"config": old["config"], "chunk_frames": old.get("chunk_frames")})
+    configs[fingerprint] = {"config": conf.to_dict(), "chunk_frames": chunk_frames}
+    present = {e["fingerprint"] for e in sequences}
     fds.write_manifest(out, {
         "schema_version": SCHEMA_VERSION, "fingerprint": fingerprint, "code_version": code_version(),
         "config": conf.to_dict(), "chunk_frames": chunk_frames,
+        "configs": {fp: c for fp, c in sorted(configs.items()) if fp in present},
         "layout": "<table>/scenario=<name>/sequence=<id>/part-<k>.parquet, table in {matches, pairs}",
         "sequences": sequences,
         "split": {f"{e['scenario']}/{e['sequence']}": e["split"] for e in sequences},

@@ -5,7 +5,8 @@ camera:
   downscale: 2.0
   height_m: 1.65
   fps: 10.0
-  supersample: 2
+  supersample: 1
+  msaa: 4
 trajectory:
   source: mixed
   speed_min: 6.0
@@ -15,6 +16,7 @@ trajectory:
   turn_curvature: 0.03
 scene:
   layout: road
+  tile_step: 8.0          # m; the ground follows the gently graded path, coarse triangles suffice
   lane_width: 3.5
   lanes_left: 2
   lanes_right: 1         # parking lane
@@ -26,6 +28,8 @@ scene:
   signs_per_100m: 0.8
   parked_cars_per_100m: 2.0
   walls_per_100m: 1.0
+  delineators_per_100m: 3.0
+  fences_per_100m: 1.0
   far_features_per_100m: 1.0
   cars_oncoming_per_km: 18.0
   cars_same_per_km: 8.0

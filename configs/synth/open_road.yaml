@@ -11,7 +11,8 @@ camera:
   downscale: 2.0
   height_m: 1.65
   fps: 10.0
-  supersample: 2
+  supersample: 1
+  msaa: 4
 trajectory:
   source: mixed          # kitti | procedural | mixed
   speed_min: 8.0
@@ -21,18 +22,22 @@ trajectory:
   turn_curvature: 0.01
 scene:
   layout: road
+  tile_step: 8.0          # m; the ground follows the gently graded path, coarse triangles suffice
   lane_width: 3.5
   lanes_left: 2          # overtaking lane + oncoming lane
   lanes_right: 0
   shoulder: 2.5
-  buildings_per_100m: 0.4
-  building_setback: [10.0, 40.0]
-  trees_per_100m: 3.0
-  tree_setback: [3.0, 40.0]
-  poles_per_100m: 2.0
-  signs_per_100m: 0.5
-  parked_cars_per_100m: 0.1
+  buildings_per_100m: 1.0
+  building_setback: [6.0, 35.0]
+  trees_per_100m: 9.0
+  tree_setback: [1.5, 25.0]
+  poles_per_100m: 4.0
+  signs_per_100m: 2.0
+  parked_cars_per_100m: 0.3
   walls_per_100m: 0.3
+  delineators_per_100m: 5.0   # marker posts at the verge edge
+  fences_per_100m: 2.0
+  fence_setback: [0.5, 6.0]
   far_features_per_100m: 4.0
   cars_oncoming_per_km: 14.0
   cars_same_per_km: 8.0

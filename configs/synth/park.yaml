@@ -4,7 +4,8 @@ camera:
   downscale: 2.0
   height_m: 1.65
   fps: 10.0
-  supersample: 2
+  supersample: 1
+  msaa: 4
 trajectory:
   source: mixed
   speed_min: 2.0
@@ -33,6 +34,8 @@ scene:
   signs_per_100m: 1.5
   parked_cars_per_100m: 0.0
   walls_per_100m: 4.0
+  fences_per_100m: 1.5
+  fence_setback: [0.5, 6.0]
   far_features_per_100m: 1.0
   far_distance: [60.0, 110.0]
   cars_oncoming_per_km: 0.0

@@ -20,7 +20,7 @@ from ..errors import ConfigError, InputError
 from ..readers import CameraIntrinsics
 
 #: Bumped whenever the same config and seed would give different bytes.
-GENERATOR_VERSION = "pairvo-synth-1"
+GENERATOR_VERSION = "pairvo-synth-2"
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 PRESET_DIR = REPO_ROOT / "configs" / "synth"
@@ -69,7 +69,8 @@ class CameraConfig:
     downscale: float = 2.0      # output = full size / downscale (intrinsics scaled with it)
     height_m: float = 1.65      # camera height above the road surface
     fps: float = 10.0
-    supersample: int = 2        # render at this multiple and area-average down (anti-aliasing)
+    supersample: int = 1        # render at this multiple and area-average down (costly anti-aliasing)
+    msaa: int = 4               # samples per pixel (edge anti-aliasing; ids and depth resolved per sample)
     near: float = 0.3
     far: float = 1500.0
 
@@ -123,6 +124,9 @@ class SceneConfig:
     signs_per_100m: float = 0.8
     parked_cars_per_100m: float = 0.5
     walls_per_100m: float = 1.0
+    delineators_per_100m: float = 0.0  # white roadside marker posts with a dark band, at the verge edge
+    fences_per_100m: float = 0.0      # post-and-rail fence runs beyond the verge
+    fence_setback: tuple[float, float] = (1.0, 6.0)
     far_features_per_100m: float = 3.0  # big distant hills / tree lines
     far_distance: tuple[float, float] = (120.0, 200.0)
     # moving traffic (per km of path)
@@ -192,6 +196,8 @@ class SynthConfig:
             raise ConfigError(f"camera.downscale {c.downscale} leaves a resolution of {w}x{h}")
         if int(c.supersample) < 1:
             raise ConfigError(f"camera.supersample must be >= 1, got {c.supersample}")
+        if int(c.msaa) not in (1, 2, 4, 8):
+            raise ConfigError(f"camera.msaa must be 1, 2, 4 or 8 samples, got {c.msaa}")
         if not c.far > c.near:
             raise ConfigError(f"camera.far ({c.far}) must exceed camera.near ({c.near})")
         t = self.trajectory

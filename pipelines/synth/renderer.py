@@ -1,13 +1,15 @@
 """The rasteriser: moderngl on a headless EGL context (Mesa llvmpipe here, a GPU where there is one).
 
-One pass per frame at ``supersample``× the output size writes three attachments: linear
-radiance (float), view-space depth z (float, perspective-correct from the vertex shader) and
-the object id (uint16). Textures are mipmapped (trilinear); supersampling then area-averages
-``s×s`` blocks, which anti-aliases edges and adds the anisotropic detail that llvmpipe's own
-anisotropic filter would cost 10× for. Labels are reduced per block: an output pixel gets
-an object id if any of its samples saw that object (so every pixel a moving object
-touched is labelled), and the depth is the harmonic mean of its samples' z (exact for a
-plane at the pixel centre, because inverse depth is affine in the image).
+One pass per frame writes three attachments: linear radiance (float), view-space depth z
+(float, perspective-correct from the vertex shader) and the object id (uint16), with
+``msaa`` samples per pixel (default 4) for edge anti-aliasing, while mipmapped (trilinear)
+textures keep the surfaces alias-free. A second, full-screen pass resolves the samples on
+the GPU: radiance is their mean, depth the harmonic mean of the covered samples' z (exact
+for a plane at the pixel centre, because inverse depth is affine in the image) and the
+object id the largest id of any sample (so every pixel a moving object touched is
+labelled). ``supersample`` > 1 additionally renders at that multiple and area-averages
+``s×s`` blocks with the same rules (better anisotropic detail, ~3× the cost). Pieces are
+culled to the view frustum object by object and drawn front to back.
 """
 from __future__ import annotations
 
@@ -141,6 +143,47 @@ void main() {
 """
 
 
+#: full-screen triangle for the MSAA resolve pass
+RESOLVE_VERTEX = """
+#version 330
+void main() {
+    vec2 p = vec2(float((gl_VertexID & 1) << 2) - 1.0, float((gl_VertexID & 2) << 1) - 1.0);
+    gl_Position = vec4(p, 0.0, 1.0);
+}
+"""
+
+#: per-pixel reduction of the samples, the same rules as the supersampling reduction in
+#: ``Renderer._read``: radiance is the mean (sky samples count as sky), depth the harmonic
+#: mean of the covered samples (0 where none is), the object id the largest of any sample
+RESOLVE_FRAGMENT = """
+#version 330
+uniform sampler2DMS u_col;
+uniform sampler2DMS u_depth;
+uniform usampler2DMS u_ids;
+uniform int u_samples;
+uniform float u_sky;
+layout(location = 0) out float o_col;
+layout(location = 1) out float o_depth;
+layout(location = 2) out uint o_id;
+void main() {
+    ivec2 p = ivec2(gl_FragCoord.xy);
+    float col = 0.0, inv = 0.0, share = 0.0;
+    uint id = 0u;
+    for (int k = 0; k < u_samples; ++k) {
+        float z = texelFetch(u_depth, p, k).r;
+        bool geo = z > 0.0;
+        col += geo ? texelFetch(u_col, p, k).r : u_sky;
+        inv += geo ? 1.0 / z : 0.0;
+        share += geo ? 1.0 : 0.0;
+        id = max(id, texelFetch(u_ids, p, k).r);
+    }
+    o_col = col / float(u_samples);
+    o_depth = share > 0.0 ? share / inv : 0.0;
+    o_id = id;
+}
+"""
+
+
 def projection_matrix(K: CameraIntrinsics, near: float, far: float) -> np.ndarray:
     """(4, 4) clip-from-camera for KITTI camera axes and OpenCV pixel centres.
 
@@ -191,16 +234,32 @@ class Renderer:
         self.tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
         self.tex.repeat_x = self.tex.repeat_y = True
         size = (self.K_hi.width, self.K_hi.height)
-        self.fbo = self.ctx.framebuffer(
-            [self.ctx.renderbuffer(size, 1, dtype="f4"), self.ctx.renderbuffer(size, 1, dtype="f4"),
-             self.ctx.renderbuffer(size, 1, dtype="u2")],
-            self.ctx.depth_renderbuffer(size))
+        self.msaa = int(camera.msaa)
+        self.fbo = self._targets(size, self.msaa)
+        if self.msaa > 1:
+            self.ms_textures = self.fbo.color_attachments
+            self.resolve_fbo = self._targets(size, 1)
+            self.resolve_prog = self.ctx.program(vertex_shader=RESOLVE_VERTEX, fragment_shader=RESOLVE_FRAGMENT)
+            for i, name in enumerate(("u_col", "u_depth", "u_ids")):
+                self.resolve_prog[name].value = 1 + i
+            self.resolve_prog["u_samples"].value = self.msaa
+            self.resolve_prog["u_sky"].value = float(photometry.sky)
+            self.resolve_vao = self.ctx.vertex_array(self.resolve_prog, [])
+        self._planes = self._frustum()
         self.proj = projection_matrix(self.K_hi, camera.near, camera.far)
         self._cache: dict[tuple, tuple] = {}
         self._object_vaos: dict[str, tuple] = {}
         self._set_static_uniforms()
 
     # ---------- set-up
+    def _targets(self, size: tuple[int, int], samples: int):
+        """Framebuffer with the three outputs (radiance f4, z f4, id u2) and a depth buffer."""
+        if samples > 1:  # textures, so that the resolve pass can read every sample
+            cols = [self.ctx.texture(size, 1, samples=samples, dtype=d) for d in ("f4", "f4", "u2")]
+        else:
+            cols = [self.ctx.renderbuffer(size, 1, dtype=d) for d in ("f4", "f4", "u2")]
+        return self.ctx.framebuffer(cols, self.ctx.depth_renderbuffer(size, samples=samples if samples > 1 else 0))
+
     def _u(self, name: str, value) -> None:
         if name in self.prog:
             self.prog[name].value = value
@@ -249,25 +308,49 @@ class Renderer:
 
     def release(self) -> None:
         for vbo, vao, *_ in list(self._cache.values()) + list(self._object_vaos.values()):
-            vao.release()
-            vbo.release()
+            if vao is not None:
+                vao.release()
+                vbo.release()
         self._cache.clear()
         self._object_vaos.clear()
         self.ctx.release()
 
     # ---------- frames
+    def _frustum(self) -> np.ndarray:
+        """(5, 3) inward unit normals of the view frustum's planes through the camera centre
+        (left, right, top, bottom, near) in camera axes; a sphere (c, r) is outside if n·c < −r."""
+        K = self.K_hi
+        aL, aR = (K.cx + 0.5) / K.fx, (K.width - K.cx) / K.fx
+        aT, aB = (K.cy + 0.5) / K.fy, (K.height - K.cy) / K.fy
+        n = np.array([[1, 0, aL], [-1, 0, aR], [0, 1, aT], [0, -1, aB], [0, 0, 1.0]])
+        return n / np.linalg.norm(n, axis=1, keepdims=True)
+
+    def _visible(self, view: np.ndarray, centres: np.ndarray, radii: np.ndarray, radius: float) -> tuple:
+        """Which spheres (world ``centres`` (P, 3), ``radii`` (P,)) touch the view, and their distances."""
+        c = centres @ view[:3, :3].T + view[:3, 3]
+        dist = np.linalg.norm(c, axis=1)
+        ok = ((c @ self._planes.T) >= -radii[:, None]).all(1) & (dist - radii <= radius)
+        return ok, dist
+
     def render(self, scene: Scene, pose: np.ndarray, t: float, moving: bool = True) -> RenderOutput:
-        """Render the scene from camera-to-world ``pose`` (4, 4) at time ``t`` s."""
+        """Render the scene from camera-to-world ``pose`` (4, 4) at time ``t`` s.
+
+        Culled to the view frustum object by object, and drawn roughly front to back (moving
+        objects, then roadside chunks, then ground tiles, each nearest first) so that the
+        depth test rejects hidden fragments before they are shaded.
+        """
         mgl = self._mgl
         view = np.linalg.inv(pose)
         cam = pose[:3, 3]
         radius = scene.conf.view_radius
-        keys = scene.tile_keys_near(cam, radius) + scene.chunk_keys_near(cam, radius)
-        wanted = set(keys)
+        tiles = scene.tile_keys_near(cam, radius)
+        chunks = scene.chunk_keys_near(cam, radius)
+        wanted = set(tiles) | set(chunks)
         for k in [k for k in self._cache if k not in wanted]:
-            vbo, vao, _, _ = self._cache.pop(k)
-            vao.release()
-            vbo.release()
+            vbo, vao, _ = self._cache.pop(k)
+            if vao is not None:
+                vao.release()
+                vbo.release()
         self.fbo.use()
         self.fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
         self.ctx.enable(mgl.DEPTH_TEST)
@@ -285,36 +368,57 @@ class Renderer:
             self.prog["u_lamps"].write(np.pad(lv, ((0, 16 - len(lv)), (0, 0))).astype(np.float32).tobytes())
         else:
             self._u("u_n_lamps", 0)
-        fwd = pose[:3, 2]
-        self._u("u_id", 0)
-        self._u("u_tone", 1.0)
-        for k in keys:
-            if k not in self._cache:
-                piece: Piece = scene.build(k)
-                if len(piece.vertices) == 0:
-                    self._cache[k] = (None, None, piece.origin, piece.radius)
-                    continue
-                vbo, vao = self._vao(piece.vertices)
-                self._cache[k] = (vbo, vao, piece.origin, piece.radius)
-            vbo, vao, origin, rad = self._cache[k]
-            if vao is None or np.dot(origin - cam, fwd) < -rad:  # wholly behind the camera
-                continue
-            M = np.eye(4)
-            M[:3, 3] = origin
-            self._mat("u_mv", view @ M)
-            vao.render(mgl.TRIANGLES)
         if moving:
+            draws = []
             for obj in scene.moving:
                 T = obj.pose(scene.path, t)
-                if T is None or np.linalg.norm(T[:3, 3] - cam) > radius:
+                if T is None:
                     continue
                 if obj.kind not in self._object_vaos:
-                    self._object_vaos[obj.kind] = self._vao(MESHES[obj.kind]())
-                _, vao = self._object_vaos[obj.kind]
+                    verts = MESHES[obj.kind]()
+                    piece = Piece.from_parts((obj.kind,), np.zeros(3), [verts])
+                    self._object_vaos[obj.kind] = (*self._vao(verts), piece.centre[0], float(piece.radius[0]))
+                _, vao, centre, rad = self._object_vaos[obj.kind]
+                ok, dist = self._visible(view, (T[:3, :3] @ centre + T[:3, 3])[None], np.array([rad]), radius)
+                if ok[0]:
+                    draws.append((float(dist[0]), obj.oid, T, obj, vao))
+            for _, _, T, obj, vao in sorted(draws, key=lambda d: d[:2]):
                 self._mat("u_mv", view @ T)
                 self._u("u_id", obj.oid)
                 self._u("u_tone", obj.tone)
                 vao.render(mgl.TRIANGLES)
+        self._u("u_id", 0)
+        self._u("u_tone", 1.0)
+        for keys in (chunks, tiles):
+            draws = []
+            for k in keys:
+                if k not in self._cache:
+                    piece: Piece = scene.build(k)
+                    vbo, vao = self._vao(piece.vertices) if len(piece.vertices) else (None, None)
+                    self._cache[k] = (vbo, vao, piece)
+                _, vao, piece = self._cache[k]
+                if vao is None:
+                    continue
+                ok, dist = self._visible(view, piece.centre + piece.origin, piece.radius, radius)
+                if ok.any():
+                    draws.append((float(dist[ok].min()), k, vao, piece, ok))
+            for _, _, vao, piece, ok in sorted(draws, key=lambda d: d[:2]):
+                M = np.eye(4)
+                M[:3, 3] = piece.origin
+                self._mat("u_mv", view @ M)
+                # one draw call per run of consecutive visible objects
+                idx = np.flatnonzero(ok)
+                breaks = np.flatnonzero(np.diff(idx) != 1) + 1
+                for run in np.split(idx, breaks):
+                    first = int(piece.first[run[0]])
+                    count = int(piece.first[run[-1]] + piece.count[run[-1]]) - first
+                    vao.render(mgl.TRIANGLES, vertices=count, first=first)
+        if self.msaa > 1:
+            self.resolve_fbo.use()
+            self.ctx.disable(mgl.DEPTH_TEST)
+            for i, tex in enumerate(self.ms_textures):
+                tex.use(1 + i)
+            self.resolve_vao.render(mgl.TRIANGLES, vertices=3)
         return self._read()
 
     def _sun_world(self) -> np.ndarray:
@@ -323,9 +427,10 @@ class Renderer:
 
     def _read(self) -> RenderOutput:
         W, H = self.K_hi.width, self.K_hi.height
-        col = np.frombuffer(self.fbo.read(components=1, attachment=0, dtype="f4"), np.float32).reshape(H, W)
-        z = np.frombuffer(self.fbo.read(components=1, attachment=1, dtype="f4"), np.float32).reshape(H, W)
-        ids = np.frombuffer(self.fbo.read(components=1, attachment=2, dtype="u2"), np.uint16).reshape(H, W)
+        fbo = self.resolve_fbo if self.msaa > 1 else self.fbo
+        col = np.frombuffer(fbo.read(components=1, attachment=0, dtype="f4"), np.float32).reshape(H, W)
+        z = np.frombuffer(fbo.read(components=1, attachment=1, dtype="f4"), np.float32).reshape(H, W)
+        ids = np.frombuffer(fbo.read(components=1, attachment=2, dtype="u2"), np.uint16).reshape(H, W)
         sky = z <= 0
         col = np.where(sky, np.float32(self.photo.sky), col)
         s = self.ss

@@ -91,12 +91,33 @@ class ScenePath:
 
 @dataclass
 class Piece:
-    """A lazily built part of the static scene: vertices (N, 12) relative to ``origin`` (3,)."""
+    """A lazily built part of the static scene: vertices (N, 12) relative to ``origin`` (3,).
+
+    The vertices are the concatenation of P objects; object k is vertices
+    ``first[k] : first[k] + count[k]`` inside the sphere ``centre[k]`` (3, relative to
+    ``origin``), ``radius[k]``, so the renderer can cull objects outside the view one by one.
+    """
 
     key: tuple
     origin: np.ndarray
     vertices: np.ndarray
-    radius: float
+    first: np.ndarray   # (P,) int
+    count: np.ndarray   # (P,) int
+    centre: np.ndarray  # (P, 3)
+    radius: np.ndarray  # (P,)
+
+    @classmethod
+    def from_parts(cls, key: tuple, origin: np.ndarray, parts: list[np.ndarray]) -> "Piece":
+        """A piece from object meshes ``parts`` (each (n_k, 12), relative to ``origin``)."""
+        parts = [p for p in parts if len(p)]
+        count = np.array([len(p) for p in parts], dtype=np.int64)
+        first = np.concatenate([[0], np.cumsum(count)[:-1]]).astype(np.int64) if len(parts) else count
+        lo = np.array([p[:, 0:3].min(0) for p in parts]).reshape(-1, 3)
+        hi = np.array([p[:, 0:3].max(0) for p in parts]).reshape(-1, 3)
+        centre = (lo + hi) / 2
+        radius = np.array([np.linalg.norm(p[:, 0:3] - c, axis=1).max() for p, c in zip(parts, centre)])
+        verts = np.concatenate(parts) if parts else np.zeros((0, VERTEX_FLOATS), np.float32)
+        return cls(key, origin, verts, first, count, centre, radius.reshape(-1))
 
 
 @dataclass
@@ -216,7 +237,7 @@ class Scene:
         v[:, 10] = -1.0  # ground: material chosen per fragment from (s, d)
         a = (np.arange(n)[:, None] * (n + 1) + np.arange(n)[None, :]).ravel()
         tri = np.stack([a, a + 1, a + n + 2, a, a + n + 2, a + n + 1], 1).ravel()
-        return Piece(("tile", i, j), origin, v[tri], ts * 0.75)
+        return Piece.from_parts(("tile", i, j), origin, [v[tri]])
 
     def _clear_of_path(self, xz: np.ndarray, radius: np.ndarray) -> np.ndarray:
         """True where a footprint of ``radius`` (K,) at ``xz`` (K, 2) keeps off the road and shoulders.
@@ -294,6 +315,26 @@ class Scene:
             h = rng.uniform(0.8, 1.6) if layout_park else rng.uniform(1.0, 2.5)
             return box(base + [0, 0.2, 0], (0.5, h + 0.2, rng.uniform(6, 14)), yaw_matrix(yaw), mat)
 
+        def delineator(base, yaw, side, rad):
+            h = rng.uniform(0.9, 1.1)
+            R = yaw_matrix(yaw)
+            return np.concatenate([box(base + [0, 0.1, 0], (0.12, h + 0.1, 0.12), R, Material.WHITE),
+                                   box(base + [0, -h + 0.35, 0], (0.13, 0.18, 0.13), R, Material.ASPHALT)])
+
+        def fence(base, yaw, side, rad):
+            n_posts = int(rng.integers(4, 12))
+            gap = rng.uniform(2.0, 3.0)
+            h = rng.uniform(0.9, 1.4)
+            R = yaw_matrix(yaw)
+            along = R @ np.array([0.0, 0.0, 1.0])
+            mat = Material.BARK if rng.random() < 0.6 else Material.METAL
+            out = [box(base + along * (k - (n_posts - 1) / 2) * gap + [0, 0.2, 0], (0.12, h + 0.2, 0.12), R, mat)
+                   for k in range(n_posts)]
+            length = (n_posts - 1) * gap
+            for y in (h * 0.45, h * 0.9):
+                out.append(box(base + [0, -y + 0.05, 0], (0.05, 0.1, length), R, mat))
+            return np.concatenate(out)
+
         def far(base, yaw, side, rad):
             w = rng.uniform(30, 80)
             h = rng.uniform(8, 30)
@@ -313,12 +354,13 @@ class Scene:
         place(conf.parked_cars_per_100m, (-prof.shoulder + 0.1, -prof.shoulder + 0.4), lambda: 1.0, parked,
               min_side=1)
         place(conf.far_features_per_100m, conf.far_distance, lambda: 30.0, far)
+        place(conf.delineators_per_100m, (0.2, 0.6), lambda: 0.15, delineator)
+        place(conf.fences_per_100m, conf.fence_setback, lambda: 0.5, fence)
         for lamp in self._lamps_in_chunk(c):
             parts.append(prism(lamp + [0, self.lamp_height, 0] - origin, 0.1, self.lamp_height, 6,
                                Material.METAL, top=False))
             parts.append(box(lamp - origin + [0, 0.05, 0], (0.5, 0.25, 0.8), np.eye(3), Material.WHITE, emit=1.0))
-        verts = np.concatenate(parts) if parts else np.zeros((0, VERTEX_FLOATS), np.float32)
-        return Piece(("chunk", c), origin, verts, L + conf.far_distance[1])
+        return Piece.from_parts(("chunk", c), origin, parts)
 
     # ---------- street lamps (lights for the night shader; a pole and an emissive head)
     def _make_lamps(self) -> np.ndarray:

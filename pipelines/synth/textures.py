@@ -92,13 +92,22 @@ def _norm(x: np.ndarray, mean: float, std: float) -> np.ndarray:
 
 def asphalt(rng):
     base = 0.6 * fbm(rng, 1.2) + 0.8 * rng.standard_normal((TEX_SIZE, TEX_SIZE))
-    img = _norm(cv2.GaussianBlur(base, (3, 3), 0.6), 0.32, 0.06)
-    return _wrapped_discs(rng, 900, (0.6, 1.6), (0.12, 0.6), img)
+    img = _norm(cv2.GaussianBlur(base, (3, 3), 0.6), 0.32, 0.08)
+    # repair patches and stains: mid-scale blobs that stay visible once the mip level blurs the grain
+    img = _wrapped_discs(rng, 14, (12.0, 40.0), (0.2, 0.42), img, squash=0.6)
+    img = _wrapped_discs(rng, 120, (2.0, 6.0), (0.15, 0.5), img, squash=0.7)
+    img = _wrapped_discs(rng, 900, (0.6, 1.6), (0.12, 0.6), img)
+    cracks = np.abs(aniso_noise(rng, 1.5, 25.0)) < 0.04  # thin sealed cracks
+    img[cracks] *= 0.55
+    return img
 
 
 def grass(rng):
     blades = aniso_noise(rng, 0.8, 3.0) + aniso_noise(rng, 3.0, 0.8)
-    return _norm(0.8 * blades + 0.6 * fbm(rng, 1.3) + 0.3 * rng.standard_normal((TEX_SIZE,) * 2), 0.33, 0.10)
+    img = _norm(0.8 * blades + 0.6 * fbm(rng, 1.3) + 0.3 * rng.standard_normal((TEX_SIZE,) * 2), 0.33, 0.12)
+    # clumps, bare patches and weeds at 5-30 cm: the texture of a real verge at a few metres
+    img = _wrapped_discs(rng, 300, (3.0, 10.0), (0.12, 0.6), img, squash=0.6)
+    return _wrapped_discs(rng, 1200, (1.0, 3.0), (0.08, 0.65), img, squash=0.5)
 
 
 def gravel(rng):
@@ -140,8 +149,10 @@ def brick(rng):
 
 def facade(rng):
     s = TEX_SIZE
-    wall = _norm(fbm(rng, 1.0) + 0.4 * rng.standard_normal((s, s)), 0.62, 0.05)
-    img = wall.copy()
+    wall = _norm(fbm(rng, 1.0) + 0.4 * rng.standard_normal((s, s)), 0.62, 0.07)
+    img = _wrapped_discs(rng, 40, (3.0, 12.0), (0.45, 0.75), wall, squash=0.5)  # weathering stains
+    # plaster panels: faint joints every 0.75 m
+    img[(np.arange(s) % 64) < 2, :] *= 0.8
     cell = s // 2  # two storeys × two bays per 6 m tile
     for by in range(2):
         for bx in range(2):
@@ -154,6 +165,14 @@ def facade(rng):
             img[y0:y0 + h, x0 + w // 2 - 2:x0 + w // 2 + 2] = 0.8  # mullion
             img[y0 + h // 3 - 2:y0 + h // 3 + 2, x0:x0 + w] = 0.8  # transom
             img[y0 + h + 6:y0 + h + 14, x0 - 10:x0 + w + 10] = 0.35  # sill shadow
+            if rng.random() < 0.5:  # curtains / blinds: bright slats behind part of the glass
+                k = int(rng.integers(2, 5))
+                img[y0:y0 + h // k, x0:x0 + w] = 0.7 - 0.2 * (np.arange(h // k)[:, None] % 6 < 2)
+            if rng.random() < 0.35:  # a shop sign or plate with lettering below the window
+                sy, sx = y0 + h + 18, x0 + int(rng.integers(0, w // 3))
+                img[sy:sy + 22, sx:sx + w // 2] = 0.1
+                for c in range(sx + 4, sx + w // 2 - 8, 10):
+                    img[sy + 5:sy + 17, c:c + 6] = rng.uniform(0.7, 0.95)
     return np.clip(img, 0, 1)
 
 
@@ -174,8 +193,10 @@ def bark(rng):
 
 
 def foliage(rng, n=5000, r=(2.0, 6.0)):
-    base = _norm(fbm(rng, 1.2), 0.12, 0.04)
-    img = _wrapped_discs(rng, n, r, (0.12, 0.55), base, squash=0.55)
+    base = _norm(fbm(rng, 1.2), 0.1, 0.04)
+    # leaf clusters in sun and gaps in shade: strong contrast at 5-30 cm, as real crowns have
+    img = _wrapped_discs(rng, 60, (12.0, 30.0), (0.04, 0.25), base, squash=0.7)
+    img = _wrapped_discs(rng, n, r, (0.08, 0.65), img, squash=0.55)
     return np.clip(img + 0.03 * rng.standard_normal(img.shape), 0, 1)
 
 

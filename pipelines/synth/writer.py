@@ -36,7 +36,8 @@ from .truth import encode_depth, static_flow
 
 logger = logging.getLogger("pairvo.synth")
 
-_PNG = [cv2.IMWRITE_PNG_COMPRESSION, 3]
+#: a low zlib level: level 3 took ~12 ms of a frame for three PNGs, level 1 about half, files ~10 % larger
+_PNG = [cv2.IMWRITE_PNG_COMPRESSION, 1]
 
 
 @dataclass(frozen=True)

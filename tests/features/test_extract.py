@@ -147,3 +147,45 @@ def test_cli_errors_are_one_line(tmp_path, capsys, tiny_preset):
     assert cli(base + ["--preset", "orb"]) == 2
     err = capsys.readouterr().err.strip()
     assert "fingerprint" in err and len(err.splitlines()) == 1
+
+
+def test_overwrite_replaces_only_this_runs_sequences(tmp_path, tiny_preset):
+    a, b, c = make_sequence(tmp_path / "a", n=4), make_sequence(tmp_path / "b", n=4, step=2.0), make_sequence(
+        tmp_path / "c", n=3)
+    conf, chunk = load_preset(tiny_preset)
+    out = extract_features(conf, [Source(f"kitti:{a}", "park"), Source(f"kitti:{b}", "night")], tmp_path / "ds",
+                           chunk, progress=False)
+    before = _content(out)
+    other = FeatureConfig.from_dict({"detect": {"detector": "orb"}})
+    with pytest.raises(ConfigError, match="fingerprint"):      # a new sequence would mix fingerprints
+        extract_features(other, [Source(f"kitti:{c}", "park")], out, chunk, progress=False)
+    extract_features(other, [Source(f"kitti:{a}", "park")], out, chunk, overwrite=True, progress=False)
+    after = _content(out)
+    for table in ("pairs", "matches"):
+        night = [i for i, s in enumerate(before[table]["scenario"]) if s == "night"]
+        night2 = [i for i, s in enumerate(after[table]["scenario"]) if s == "night"]
+        assert night and {k: [v[i] for i in night] for k, v in before[table].items()} == \
+            {k: [v[i] for i in night2] for k, v in after[table].items()}     # b untouched
+    man = read_manifest(out)
+    fps = {e["scenario"]: e["fingerprint"] for e in man["sequences"]}
+    assert fps["park"] == other.fingerprint(chunk_frames=chunk) == man["fingerprint"]
+    assert fps["night"] == conf.fingerprint(chunk_frames=chunk)
+    assert set(man["configs"]) == set(fps.values())
+    assert man["configs"][fps["night"]]["config"]["detect"]["detector"] == "sift"
+    parts = sorted((out / "pairs" / "scenario=park").rglob("part-*.parquet"))
+    from features.dataset import part_metadata
+    assert parts and all(part_metadata(p)["fingerprint"] == fps["park"] for p in parts)
+    with pytest.raises(ConfigError, match="fingerprint"):      # the mixed dataset refuses either config
+        extract_features(conf, [Source(f"kitti:{b}", "night")], out, chunk, progress=False)
+
+
+def test_two_workers_give_the_same_dataset_as_one(tmp_path, tiny_preset):
+    seq = make_sequence(tmp_path / "s", n=7)
+    conf, chunk = load_preset(tiny_preset)          # 2-pair chunks: 3 chunks over 6 pairs
+    src = [Source(f"kitti:{seq}", "k")]
+    one = extract_features(conf, src, tmp_path / "one", chunk, workers=1, progress=False)
+    two = extract_features(conf, src, tmp_path / "two", chunk, workers=2, progress=False)
+    assert len(list((two / "pairs").rglob("part-*.parquet"))) == 3
+    assert _content(one) == _content(two)
+    m1, m2 = read_manifest(one), read_manifest(two)
+    assert m1["sequences"] == m2["sequences"] and m1["fingerprint"] == m2["fingerprint"]

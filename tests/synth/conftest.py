@@ -1,6 +1,8 @@
 """Small rendered sequences shared by the renderer tests (rendered once per test session)."""
 from __future__ import annotations
 
+import dataclasses
+
 import pytest
 
 from pipelines.synth import load_preset
@@ -23,3 +25,22 @@ def day_sequence(tmp_path_factory):
     with_objs = synthesize(conf, root / "with", "train", 1, FRAMES, seed=3, progress=False) / "00"
     without = synthesize(conf, root / "without", "train", 1, FRAMES, seed=3, moving=False, progress=False) / "00"
     return with_objs, without
+
+
+@pytest.fixture(scope="session")
+def park_sequence(tmp_path_factory):
+    """A short park day sequence (procedural path, pedestrians and cyclists) at the top of the park's
+    speed range: at 2 m/s a 0.2 m baseline leaves the translation direction ill-conditioned for any camera."""
+    conf = load_preset("park", overrides={"trajectory": {"source": "procedural", "speed_min": 5.0, "speed_max": 6.0},
+                                          "scene": {"pedestrians_per_km": 120.0}})
+    return synthesize(conf, tmp_path_factory.mktemp("park"), "train", 1, 6, seed=5, progress=False) / "00"
+
+
+@pytest.fixture(scope="session")
+def night_and_day(tmp_path_factory):
+    """The same night sequence (scene, path, traffic) rendered at night and with day photometry."""
+    night = load_preset("night", overrides={"trajectory": {"source": "procedural"}})
+    day = dataclasses.replace(night, photometry=load_preset("open_road").photometry)
+    root = tmp_path_factory.mktemp("night")
+    return tuple(synthesize(c, root / name, "val", 1, 4, seed=2, progress=False) / "00"
+                 for name, c in (("night", night), ("day", day)))

@@ -12,6 +12,7 @@ from pipelines.synth import load_depth, load_object_ids, static_flow
 
 
 def _sift_pairs(reader, ids):
+    """(i, points in frame i (M, 2), matched points in frame i+1 (M, 2)) per consecutive pair."""
     sift = cv2.SIFT_create()
     feats = [sift.detectAndCompute(reader.read_image(i), None) for i in range(len(reader))]
     matcher = cv2.BFMatcher(cv2.NORM_L2)
@@ -38,8 +39,8 @@ def test_kitti_reader_reads_the_layout(day_sequence):
     assert load_depth(seq, 0).dtype == np.float32 and load_object_ids(seq, 0).dtype == np.uint16
 
 
-def test_essential_matrix_recovers_ground_truth(day_sequence):
-    seq, _ = day_sequence
+def _pose_errors(seq) -> tuple[list[float], list[float]]:
+    """Per pair: rotation error (deg) and translation-direction error (deg) of E + recoverPose."""
     r = KittiReader(seq)
     K = r.intrinsics.K
     rot_err, dir_err = [], []
@@ -53,6 +54,16 @@ def test_essential_matrix_recovers_ground_truth(day_sequence):
         tg = T_rel[:3, 3] / np.linalg.norm(T_rel[:3, 3])
         dir_err.append(np.degrees(np.arccos(np.clip(float(t.ravel() @ tg), -1, 1))))
     print("rotation error deg", np.round(rot_err, 3), "direction error deg", np.round(dir_err, 2))
+    return rot_err, dir_err
+
+
+def sift_match_counts(seq) -> list[int]:
+    """SIFT matches (0.7 ratio test) per consecutive pair of a written sequence."""
+    return [len(p0) for _, p0, _ in _sift_pairs(KittiReader(seq), None)]
+
+
+def test_essential_matrix_recovers_ground_truth(day_sequence):
+    rot_err, dir_err = _pose_errors(day_sequence[0])
     assert np.median(rot_err) <= 0.2
     assert np.median(dir_err) <= 3.0
 
@@ -105,3 +116,19 @@ def test_moving_object_pixels_are_exactly_the_labelled_ones(day_sequence):
         da, db = load_depth(with_objs, i), load_depth(without, i)
         assert np.array_equal(da[~moving], db[~moving])
     assert seen > 500, "the traffic scene should show moving objects"
+
+
+def test_park_geometry_meets_the_same_thresholds(park_sequence):
+    meta = json.loads((park_sequence / "scene.json").read_text())
+    assert meta["scenario"] == "park" and meta["moving_objects"], "the park should have pedestrians/cyclists"
+    rot_err, dir_err = _pose_errors(park_sequence)
+    assert np.median(rot_err) <= 0.2
+    assert np.median(dir_err) <= 3.0
+
+
+def test_night_has_markedly_fewer_matches_than_day_but_not_zero(night_and_day):
+    night, day = night_and_day
+    n, d = np.median(sift_match_counts(night)), np.median(sift_match_counts(day))
+    print("median SIFT matches per pair: night", n, "day", d)
+    assert 0 < n < 0.8 * d
+    assert min(sift_match_counts(night)) > 0

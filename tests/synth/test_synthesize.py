@@ -127,3 +127,28 @@ def test_kitti_windows_of_splits_are_disjoint_and_avoid_the_real_test_clip():
                 assert f not in used, f"frame {f} in {used.get(f)} and {split}"
                 used[f] = split
     assert not any(f in used for f in range(0, 61))
+
+
+def test_kitti_trajectory_windows_follow_the_real_ground_truth(shared_data, tmp_path):
+    """A `trajectory: kitti` sequence replays (time-scaled) a window of a real KITTI GT file."""
+    import json
+
+    from pipelines.readers import KittiReader
+    from pipelines.synth.trajectory import interpolate_poses, load_kitti_library, rebase
+
+    gt_dir = shared_data / "kitti" / "gt_poses"
+    conf = load_preset("open_road", overrides={"trajectory": {"source": "kitti", "kitti_dir": str(gt_dir)}})
+    seq = synthesize(conf, tmp_path, "test", 1, 4, seed=1, progress=False) / "00"
+    meta = json.loads((seq / "scene.json").read_text())
+    info = meta["trajectory"]
+    assert info["source"].startswith("kitti:")
+    real = load_kitti_library(gt_dir)[info["kitti_sequence"]]
+    idx = np.linspace(info["kitti_start"], info["kitti_end"], 4)
+    expected = rebase(interpolate_poses(real, idx))
+    written = KittiReader(seq).poses
+    assert np.allclose(written, expected, atol=1e-6)
+    assert conf.trajectory.speed_min - 1e-6 <= info["mean_speed"] <= conf.trajectory.speed_max + 1e-6
+    # test-split windows stay in the last 15 % of their KITTI sequence (and off the real test clip)
+    assert info["kitti_start"] >= 0.85 * len(real) - 1
+    img = KittiReader(seq).read_image(0)
+    assert img.std() > 10, "the rendered frame should show a textured scene"

@@ -1,4 +1,4 @@
-"""The Parquet feature dataset → :class:`~models.windows.SequenceTensors`, and the DataModule.
+"""The Parquet feature dataset → :class:`~models.windows.SequenceTensors`, and its streaming twin.
 
 Each pair becomes a fixed budget of ``tokens_per_pair`` match tokens, chosen deterministically
 (PSC inliers first, then by the match's rank — its Lowe ratio order), with a mask, plus the
@@ -18,7 +18,6 @@ from features.psc_ransac import PairStatus
 from features.schema import SCHEMA_VERSION
 from pipelines.errors import InputError
 
-from .windows import SequenceTensors
 
 #: token features, in order (computed in :func:`token_features`)
 TOKEN_FEATURES = ("x0", "y0", "dx", "dy", "distance", "ratio", "log_response0", "size0", "octave0",
@@ -185,8 +184,8 @@ def sentence_tensors(m: dict[str, np.ndarray], cols: dict[str, np.ndarray], pair
 
 
 def load_sequence(features_dir: Path, key: SequenceKey, tokens_per_pair: int,
-                  camera_height: float = DEFAULT_CAMERA_HEIGHT) -> SequenceTensors:
-    """One sequence of the dataset as tensors (pairs in order)."""
+                  camera_height: float = DEFAULT_CAMERA_HEIGHT):
+    """One sequence of the dataset as a :class:`models.windows.SequenceTensors` (pairs in order)."""
     flt = (pc.field("scenario") == key.scenario) & (pc.field("sequence") == key.sequence)
     pairs = open_table(features_dir, "pairs").to_table(filter=flt).sort_by("pair")
     cols = {c: pairs[c].to_numpy(zero_copy_only=False) for c in pairs.column_names}
@@ -202,13 +201,15 @@ def load_sequence(features_dir: Path, key: SequenceKey, tokens_per_pair: int,
     target = np.stack([cols[c] for c in TARGET], 1).astype(np.float32)
     has_target = not np.isnan(target).all()
     stamps = np.concatenate([cols["t0"][:1], cols["t1"]])
+    from .windows import SequenceTensors  # here, so streaming inference (pair_tensors) needs no torch
+
     return SequenceTensors(f"{key.scenario}/{key.sequence}", tokens, mask, pair_cols,
                            target if has_target else None, key.scenario, key.split or "", stamps,
                            {"first_pair": int(cols["pair"][0]), "speed": cols["speed"].astype(np.float64)})
 
 
 def load_split(features_dir: Path, scenarios: list[str], split: str, tokens_per_pair: int,
-               camera_height: float = DEFAULT_CAMERA_HEIGHT) -> list[SequenceTensors]:
+               camera_height: float = DEFAULT_CAMERA_HEIGHT) -> list:
     """All sequences of ``split`` in ``scenarios``. Refuses a dataset of another schema version."""
     features_dir = Path(features_dir)
     manifest = read_manifest(features_dir)
@@ -223,7 +224,10 @@ def load_split(features_dir: Path, scenarios: list[str], split: str, tokens_per_
 
 
 def _typed(values, field) -> np.ndarray:
+    """Values cast as the Parquet schema stores them (so both paths see the same numbers)."""
     dtype = field.type.to_pandas_dtype()
+    if isinstance(values, np.ndarray) and values.dtype != object and dtype is not object:
+        return values.astype(dtype)
     if dtype is object:
         return np.asarray(values, dtype=object)
     return np.asarray([np.nan if v is None else v for v in values], dtype=np.float64).astype(dtype) \

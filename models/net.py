@@ -47,6 +47,12 @@ class MotionNetConfig:
     #: direction; the data stage writes zeros there when the geometry failed, which switches the prior off
     prior_rot_idx: tuple[int, int, int] = (0, 1, 2)
     prior_dir_idx: tuple[int, int, int] = (3, 4, 5)
+    #: with ``trust_geometry``, where these raw 0/1 columns say the geometry is valid the output *is*
+    #: the essential-matrix rotation (and direction × learned step); the learned corrections act only
+    #: on flagged pairs. -1: no such column (corrections everywhere).
+    rot_valid_idx: int = 6
+    dir_valid_idx: int = 7
+    trust_geometry: bool = True
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -85,6 +91,11 @@ class MotionNet(nn.Module):
         self.lstm = nn.LSTM(in_dim, cfg.lstm_hidden, num_layers=cfg.lstm_layers, batch_first=True,
                             dropout=cfg.dropout if cfg.lstm_layers > 1 else 0.0)
         self.head = nn.Sequential(nn.Linear(cfg.lstm_hidden, 64), nn.ReLU(), nn.Linear(64, 7))
+        if cfg.geometry_prior:
+            # Start exactly at the geometry: zero corrections, so early training cannot add noise
+            # to the essential-matrix rotation (0.05° median) while it learns the scale.
+            nn.init.zeros_(self.head[-1].weight)
+            nn.init.zeros_(self.head[-1].bias)
 
     def set_normalization(self, token_mean, token_std, pair_mean, pair_std, target_std) -> None:
         """Store statistics of the training split (std clamped away from 0)."""
@@ -92,7 +103,9 @@ class MotionNet(nn.Module):
                             ("pair_std", pair_std), ("target_std", target_std)]:
             value = torch.as_tensor(value, dtype=torch.float32)
             if name.endswith("std"):
-                value = value.clamp_min(1e-6)
+                # a column constant in training stays unscaled: dividing by ~0 would blow up any
+                # deviation at test time (a status never seen in training, say)
+                value = torch.where(value < 1e-4, torch.ones_like(value), value)
             getattr(self, name).copy_(value)
 
     def encode(self, tokens: torch.Tensor, mask: torch.Tensor, pairs: torch.Tensor) -> torch.Tensor:
@@ -121,7 +134,15 @@ class MotionNet(nn.Module):
             rot = pairs[..., list(c.prior_rot_idx)]
             direction = pairs[..., list(c.prior_dir_idx)]
             step = nn.functional.softplus(out[..., 6:7]) * self.target_std[:3].norm()
-            motion = motion + torch.cat([direction * step, rot], -1)
+            if c.trust_geometry and c.rot_valid_idx >= 0 and c.dir_valid_idx >= 0:
+                # A 0.05°-accurate essential-matrix rotation beats anything learned from a few
+                # thousand pairs: keep it where valid and learn only scale and the flagged pairs.
+                rot_ok = pairs[..., c.rot_valid_idx: c.rot_valid_idx + 1] > 0.5
+                dir_ok = pairs[..., c.dir_valid_idx: c.dir_valid_idx + 1] > 0.5
+                motion = torch.cat([torch.where(dir_ok, direction * step, motion[..., :3] + direction * step),
+                                    torch.where(rot_ok, rot, motion[..., 3:] + rot)], -1)
+            else:
+                motion = motion + torch.cat([direction * step, rot], -1)
         return motion, state
 
     @torch.no_grad()

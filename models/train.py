@@ -116,6 +116,9 @@ def fit(train: list[SequenceTensors], val: list[SequenceTensors], conf: TrainCon
         if not np.isfinite(s.target).all():
             bad = int(np.nonzero(~np.isfinite(s.target).all(1))[0][0])
             raise ValueError(f"sequence {s.name}: ground-truth motion of pair {bad} is NaN or inf")
+    from pipelines.cli import quiet_third_party
+
+    quiet_third_party()
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     L.seed_everything(conf.seed, workers=True, verbose=False)

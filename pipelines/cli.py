@@ -14,6 +14,15 @@ logger = logging.getLogger("pairvo")
 def setup_logging(verbose: bool = False) -> None:
     logging.basicConfig(level=logging.DEBUG if verbose else logging.INFO,
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s", datefmt="%H:%M:%S")
+    quiet_third_party()
+
+
+def quiet_third_party() -> None:
+    """Lightning's start-up notes (GPU available, tips) are noise for pairvo's users; keep its
+    warnings. Lightning resets its level when imported, so callers repeat this after importing it."""
+    verbose = logging.getLogger("pairvo").getEffectiveLevel() <= logging.DEBUG
+    for name in ("lightning", "lightning.pytorch", "lightning.fabric", "numexpr"):
+        logging.getLogger(name).setLevel(logging.DEBUG if verbose else logging.WARNING)
 
 
 def run(parser: argparse.ArgumentParser, main: Callable[[argparse.Namespace], int | None],

@@ -130,7 +130,7 @@ def train_lstm(conf: dict, overwrite: bool = False, progress: bool = True) -> Pa
         resolved = {k: v for k, v in conf.items() if k != "_source"}
         meta = {"feature_spec": feature_spec(budget, height), "features_fingerprint": manifest.get("fingerprint"),
                 "run_fingerprint": fp, "scenario": conf["scenario"], "train_scenarios": scenarios,
-                "scenario_config": resolved}
+                "scenario_config": resolved, "feature_config": manifest.get("config")}
         result = fit(train, val, tconf, tmp, extra_meta=meta, progress=progress)
         summary = {**result.summary, "scenario": conf["scenario"], "run_fingerprint": fp,
                    "features": str(features)}

@@ -1,23 +1,91 @@
+"""The demo chain end to end on a tiny config: render → features → train → report, the report's
+HTML in headless Chromium, and the walk-through notebook on the demo's outputs."""
 import json
+import os
+import re
+import shutil
+import subprocess
+from pathlib import Path
 
 import pytest
+import yaml
 
-from pipelines.demo import cli, run_demo
-from pipelines.trajectory_io import read_kitti_poses, read_tum
+from pipelines.demo import cli, load_demo_config, run_demo
 
-
-def test_demo_runs_on_the_real_data(shared_data, tmp_path):
-    summary = json.loads(run_demo(shared_data, tmp_path).read_text())
-    clip = summary["kitti06_clip"]
-    assert clip["frames"] == 51 and clip["image_size"] == [1226, 370]
-    assert clip["fx"] == pytest.approx(707.0912)
-    assert len(read_kitti_poses(clip["kitti_file"])) == 51 and len(read_tum(clip["tum_file"])) == 51
-    assert summary["kitti00_orbslam"]["aligned"] == "se3"
-    assert summary["tum_fr1xyz_orbmono"]["aligned"] == "sim3"
-    assert summary["kitti00_orbslam"]["t_err_pct"] > 0
+REPO = Path(__file__).resolve().parents[1]
 
 
-def test_demo_without_shared_data_is_one_line(tmp_path, capsys):
-    assert cli(["--shared", str(tmp_path / "nowhere"), "--out", str(tmp_path / "o")]) == 2
+@pytest.fixture(scope="module")
+def tiny_demo(tmp_path_factory, shared_data) -> Path:
+    root = tmp_path_factory.mktemp("demo")
+    baselines = yaml.safe_load((REPO / "configs/baselines.yaml").read_text())
+    baselines["deepvo"].update(epochs=1, width=96, height=32)
+    (root / "baselines.yaml").write_text(yaml.safe_dump(baselines))
+    conf = load_demo_config(REPO / "configs/demo.yaml")
+    conf.update(out=str(root / "out"), workers=1,
+                synth=[{"scenario": "park", "split": s, "sequences": 1, "frames": 12} for s in ("train", "val", "test")],
+                report_overrides={"train_scenarios": ["park"], "test_scenarios": ["park"], "lstm": {"max_epochs": 2},
+                                  "baselines": str(root / "baselines.yaml")})
+    return run_demo(conf, progress=False)
+
+
+def test_demo_writes_the_report(tiny_demo):
+    out = tiny_demo.parent
+    results = json.loads((out / "results.json").read_text())
+    assert set(results["test_sets"]) == {"park", "kitti_real", "kitti_derived_night"}
+    assert {c["data"] for c in results["cells"]} == {"synthetic", "real", "derived"}
+    assert {c["method"] for c in results["cells"]} == {"pairvo_lstm", "geometric", "geometric_oracle",
+                                                        "flow_speed", "deepvo"}
+    real = next(c for c in results["cells"] if c["method"] == "geometric_oracle" and c["test"] == "kitti_real")
+    assert real["sequences"][0]["pairs"] == 50
+    for c in results["cells"]:
+        assert c["ate_se3_m"] is not None and c["ms_per_frame"] > 0
+    assert any("drift" in g["goal"] for g in results["goals"])
+    md = (out / "report.md").read_text()
+    assert "Metric ATE, SE(3) alignment" in md and "(real)" in md and "(derived)" in md
+
+
+def _chromium() -> str | None:
+    return shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+PROBE = ("<script>window.addEventListener('load',()=>{const im=[...document.images];"
+         "const bad=im.filter(i=>!(i.complete&&i.naturalWidth>0)).length;const d=document.createElement('pre');"
+         "d.id='probe';d.textContent='PROBE '+im.length+' '+bad;document.body.appendChild(d);});</script>")
+
+
+def test_report_html_renders_every_image(tiny_demo, tmp_path):
+    chromium = _chromium()
+    if chromium is None:
+        if os.environ.get("CI") == "true":
+            pytest.fail("chromium is missing; make setup installs Debian's chromium package")
+        pytest.skip("chromium is not installed (make setup installs it)")
+    probe = tmp_path / "probe.html"
+    probe.write_text(tiny_demo.read_text().replace("</body>", PROBE + "</body>"))
+    res = subprocess.run([chromium, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
+                          "--no-first-run", "--disable-background-networking", "--disable-component-update",
+                          "--disable-sync", f"--user-data-dir={tmp_path / 'profile'}", "--virtual-time-budget=15000",
+                          "--dump-dom", probe.as_uri()], capture_output=True, text=True, timeout=180)
+    found = re.search(r"PROBE (\d+) (\d+)", res.stdout)
+    assert found, res.stderr[-2000:]
+    n_images, broken = int(found.group(1)), int(found.group(2))
+    assert n_images >= 5 and broken == 0  # 5 matrices + 3 trajectory figures here
+
+
+def test_walkthrough_notebook_runs_on_the_demo(tiny_demo, monkeypatch):
+    nbformat = pytest.importorskip("nbformat")
+    from nbclient import NotebookClient
+
+    monkeypatch.setenv("PAIRVO_DEMO", str(tiny_demo.parent.parent))
+    nb = nbformat.read(REPO / "notebooks/walkthrough.ipynb", as_version=4)
+    NotebookClient(nb, timeout=300, kernel_name="python3",
+                   resources={"metadata": {"path": str(REPO / "notebooks")}}).execute()
+    outputs = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", [])]
+    assert not [o for o in outputs if o.output_type == "error"]
+    assert sum("image/png" in o.get("data", {}) for o in outputs) >= 2
+
+
+def test_bad_demo_config_is_one_line(tmp_path, capsys):
+    assert cli(["--config", str(tmp_path / "missing.yaml")]) == 2
     err = capsys.readouterr().err
-    assert "shared data folder is missing" in err and "Traceback" not in err
+    assert "demo config not found" in err and "Traceback" not in err

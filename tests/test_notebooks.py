@@ -1,28 +1,14 @@
-"""The walk-through notebook runs top to bottom (so it cannot rot)."""
+"""The walk-through notebook is generated from notebooks/build_walkthrough.py (it is executed on
+demo outputs in tests/test_demo.py)."""
+import importlib.util
 from pathlib import Path
 
-import pytest
+import nbformat
 
 NOTEBOOKS = Path(__file__).resolve().parents[1] / "notebooks"
 
 
-def test_walkthrough_executes(shared_data):
-    nbformat = pytest.importorskip("nbformat")
-    from nbclient import NotebookClient
-
-    nb = nbformat.read(NOTEBOOKS / "walkthrough.ipynb", as_version=4)
-    NotebookClient(nb, timeout=300, kernel_name="python3",
-                   resources={"metadata": {"path": str(NOTEBOOKS)}}).execute()
-    outputs = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", [])]
-    assert not [o for o in outputs if o.output_type == "error"]
-    assert any("51 frames" in o.get("text", "") for o in outputs if o.output_type == "stream")
-    assert any("image/png" in o.get("data", {}) for o in outputs)
-
-
 def test_notebook_is_built_from_its_source():
-    import nbformat
-    import importlib.util
-
     spec = importlib.util.spec_from_file_location("build_walkthrough", NOTEBOOKS / "build_walkthrough.py")
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)

@@ -35,7 +35,7 @@ def make_sequence(name, pairs=48, seed=0, zero_match_every=0):
     return SequenceTensors(name, tokens, mask, cols, target)
 
 
-CONF_NET = {"prior_rot_idx": (3, 4, 3), "prior_dir_idx": (0, 1, 5)}
+CONF_NET = {"prior_rot_idx": (3, 4, 3), "prior_dir_idx": (0, 1, 5), "rot_valid_idx": -1, "dir_valid_idx": -1}
 
 
 def test_parameter_budget():

@@ -1,0 +1,19 @@
+# make demo: the whole chain on the built-in default, in a few minutes on 2 cores.
+#   render a small set of all three scenarios -> extract features -> train the scenario models
+#   briefly -> write the scenario generalization report.
+out: outputs/demo                 # synth/, features/, report/ go here; models go to report.yaml's runs
+seed: 0
+workers: 2
+preset: sift                      # configs/extract/<preset>.yaml
+synth:                            # one synthesize call per entry (disjoint trajectory windows and seeds per split)
+  - {scenario: open_road, split: train, sequences: 2, frames: 120}
+  - {scenario: open_road, split: val,   sequences: 1, frames: 60}
+  - {scenario: open_road, split: test,  sequences: 1, frames: 120}
+  - {scenario: park,      split: train, sequences: 2, frames: 120}
+  - {scenario: park,      split: val,   sequences: 1, frames: 60}
+  - {scenario: park,      split: test,  sequences: 1, frames: 120}
+  - {scenario: night,     split: train, sequences: 2, frames: 120}
+  - {scenario: night,     split: val,   sequences: 1, frames: 60}
+  - {scenario: night,     split: test,  sequences: 1, frames: 120}
+report: configs/report.yaml       # features and runs of that file are replaced by this demo's folders
+report_overrides: {}              # e.g. {methods: [pairvo_lstm, geometric_mean_speed], lstm: {max_epochs: 5}}

@@ -1,0 +1,138 @@
+"""The baselines pairvo's LSTM is compared against, in the same harness (readers, splits, metrics).
+
+* :class:`GeometricVO` — the essential-matrix pose stored per pair, scale from the training
+  split's mean speed (``geometric``) or from the ground truth (``geometric_oracle``, a reference).
+* :class:`FlowSpeedRegression` — seed 000's road-flow speed regression + the stored rotation/direction.
+* :class:`DeepVO` — seed 002's CNN-LSTM on raw frame pairs, trained on the CPU.
+
+Every baseline has ``name``, ``oracle``, ``config`` (a dataclass with defaults),
+``fit(train, val) -> self``, ``predict(seq) -> (P, 6)`` relative motions ``[t, rotvec]`` of
+``T_t⁻¹ T_{t+1}``, ``save(dir) -> Path`` and ``load(dir)``. Defaults: ``configs/baselines.yaml``.
+
+:func:`fit_baselines` is the stage: it fits every configured baseline on a feature dataset and
+saves each under ``<out>/<name>-<fingerprint>``, reusing a finished one with the same fingerprint.
+"""
+from __future__ import annotations
+
+import logging
+import os
+from enum import Enum
+from pathlib import Path
+from typing import Union
+
+import yaml
+
+from ..errors import ConfigError, InputError
+from .common import BaselineSequence, fingerprint, load_baseline_sequences, read_json
+from .deepvo import DeepVO, DeepVOConfig
+from .flow_speed import FlowSpeedConfig, FlowSpeedRegression, Normalisation
+from .geometric import GeometricConfig, GeometricVO, ScaleSource
+
+logger = logging.getLogger("pairvo.baselines")
+
+Baseline = Union[GeometricVO, FlowSpeedRegression, DeepVO]
+DEFAULT_CONFIG = Path(__file__).resolve().parents[2] / "configs" / "baselines.yaml"
+
+
+class BaselineKind(str, Enum):
+    GEOMETRIC = "geometric"
+    GEOMETRIC_ORACLE = "geometric_oracle"
+    FLOW_SPEED = "flow_speed"
+    DEEPVO = "deepvo"
+
+
+_CLASSES = {BaselineKind.GEOMETRIC: GeometricVO, BaselineKind.GEOMETRIC_ORACLE: GeometricVO,
+            BaselineKind.FLOW_SPEED: FlowSpeedRegression, BaselineKind.DEEPVO: DeepVO}
+
+
+def build_baseline(kind: BaselineKind | str, options: dict | None = None) -> Baseline:
+    """An unfitted baseline of ``kind`` with ``options`` over its config defaults."""
+    try:
+        kind = BaselineKind(kind)
+    except ValueError:
+        raise ConfigError(f"unknown baseline {kind!r}, expected one of {[k.value for k in BaselineKind]}") from None
+    options = dict(options or {})
+    if kind is BaselineKind.GEOMETRIC_ORACLE:
+        options["scale"] = ScaleSource.ORACLE
+    elif kind is BaselineKind.GEOMETRIC:
+        options.setdefault("scale", ScaleSource.TRAIN_MEAN_SPEED)
+    obj = _CLASSES[kind](options)
+    if obj.name != kind.value:
+        raise ConfigError(f"baseline {kind.value}: options make it {obj.name!r} (scale belongs to the name)")
+    return obj
+
+
+def load_baselines_config(path: str | os.PathLike | None = None) -> dict[str, dict]:
+    """``{baseline name: options}`` from a YAML file (default ``configs/baselines.yaml``).
+
+    Each top-level key is a :class:`BaselineKind`; a missing key means "not run". Options are
+    checked here, so a typo fails with the file's name before anything trains.
+    """
+    path = Path(path) if path is not None else DEFAULT_CONFIG
+    if not path.is_file():
+        raise InputError(path, "baselines config file does not exist")
+    try:
+        conf = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        raise InputError(path, f"not valid YAML: {exc}", line=mark.line + 1 if mark else None) from None
+    if not isinstance(conf, dict):
+        raise InputError(path, "expected a mapping of baseline name → options")
+    out = {}
+    for name, options in conf.items():
+        try:
+            build_baseline(name, options)
+        except (ConfigError, TypeError, ValueError) as exc:
+            raise InputError(path, f"baseline {name!r}: {exc}") from None
+        out[str(name)] = dict(options or {})
+    return out
+
+
+def load_baseline(path: str | os.PathLike) -> Baseline:
+    """A saved baseline folder, whatever its kind (read from its ``baseline.json``)."""
+    path = Path(path)
+    meta = read_json(path / "baseline.json", "baseline.json")
+    try:
+        kind = BaselineKind(meta.get("name"))
+    except ValueError:
+        raise InputError(path / "baseline.json", f"unknown baseline {meta.get('name')!r}") from None
+    return _CLASSES[kind].load(path)
+
+
+def fit_baselines(conf: dict[str, dict], features_dir: str | os.PathLike, scenarios: list[str],
+                  out_dir: str | os.PathLike, splits: tuple[str, str] = ("train", "val"),
+                  overwrite: bool = False) -> dict[str, Path]:
+    """Fit each baseline of ``conf`` on ``scenarios`` of a feature dataset; → {name: saved folder}.
+
+    The folder is ``<out_dir>/<name>-<fingerprint>``; the fingerprint covers the options, the
+    feature dataset's fingerprint and the training/validation sequences. A folder that already
+    holds a finished baseline is reused unless ``overwrite``.
+    """
+    from features.dataset import read_manifest
+
+    features_dir, out_dir = Path(features_dir), Path(out_dir)
+    manifest = read_manifest(features_dir) or {}
+    train = load_baseline_sequences(features_dir, scenarios, splits[0])
+    val = load_baseline_sequences(features_dir, scenarios, splits[1])
+    if not train:
+        raise InputError(features_dir, f"no {splits[0]!r} sequences of scenario(s) {scenarios}")
+    done = {}
+    for name, options in conf.items():
+        model = build_baseline(name, options)
+        fp = fingerprint(name, model.config, features=manifest.get("fingerprint"),
+                         train=[s.name for s in train], val=[s.name for s in val])
+        folder = out_dir / f"{name}-{fp}"
+        if (folder / "baseline.json").is_file() and not overwrite:
+            logger.info("reusing %s (same fingerprint)", folder)
+        else:
+            logger.info("fitting %s on %d train / %d val sequences", name, len(train), len(val))
+            model.fit(train, val)
+            model.save(folder)
+        done[name] = folder
+    return done
+
+
+__all__ = ["Baseline", "BaselineKind", "BaselineSequence", "DeepVO", "DeepVOConfig", "FlowSpeedConfig",
+           "FlowSpeedRegression", "GeometricConfig", "GeometricVO", "Normalisation", "ScaleSource",
+           "build_baseline", "fingerprint", "fit_baselines", "load_baseline", "load_baseline_sequences",
+           "load_baselines_config"]

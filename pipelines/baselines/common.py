@@ -1,0 +1,251 @@
+"""What the three baselines share: the sequence they read, the essential-matrix prior of the
+Parquet ``pairs`` table, the constant-velocity carry of flagged pairs, frame access and saving.
+
+Motion convention everywhere: a pair's relative motion is ``T_t⁻¹ T_{t+1}`` in camera-t axes,
+as 6-DoF ``[tx, ty, tz, rx, ry, rz]`` (the order of :data:`models.data.TARGET`).
+"""
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import logging
+import os
+import shutil
+import uuid
+from contextlib import contextmanager
+from dataclasses import dataclass
+from enum import Enum
+from pathlib import Path
+from typing import Any, Iterator
+
+import cv2
+import numpy as np
+
+from models.data import PAIR_FEATURES, load_split
+from models.windows import SequenceTensors
+
+from ..errors import ConfigError, FrameReadError, InputError
+from ..readers import CameraIntrinsics, open_sequence
+
+logger = logging.getLogger("pairvo.baselines")
+
+_I = {name: i for i, name in enumerate(PAIR_FEATURES)}
+#: forward along the optical axis: the direction of a flagged first pair (nothing to carry yet)
+FORWARD = np.array([0.0, 0.0, 1.0])
+
+
+@dataclass
+class BaselineSequence:
+    """One sequence as the baselines see it: the Parquet tensors plus where its frames are.
+
+    ``tensors``: from :func:`models.data.load_split` (P pairs, ``target`` (P, 6), ``timestamps`` (P+1,)).
+    ``source``: the ``kind:PATH`` spec of its frames (the feature manifest's ``source``).
+    ``intrinsics``: of the frames as the reader decodes them (manifest), or None (then the reader's).
+    """
+
+    tensors: SequenceTensors
+    source: str
+    intrinsics: CameraIntrinsics | None = None
+
+    @property
+    def name(self) -> str:
+        return self.tensors.name
+
+    def __len__(self) -> int:
+        return len(self.tensors)
+
+
+def load_baseline_sequences(features_dir: str | os.PathLike, scenarios: list[str], split: str,
+                            tokens_per_pair: int = 1) -> list[BaselineSequence]:
+    """Every sequence of ``split`` in ``scenarios`` of a feature dataset, with its frame source.
+
+    The baselines use only the pair columns; ``tokens_per_pair`` is kept small to save memory.
+    """
+    from features.dataset import read_manifest
+
+    features_dir = Path(features_dir)
+    seqs = load_split(features_dir, scenarios, split, tokens_per_pair)
+    manifest = read_manifest(features_dir) or {}
+    entries = {f"{e['scenario']}/{e['sequence']}": e for e in manifest.get("sequences", [])}
+    out = []
+    for s in seqs:
+        entry = entries.get(s.name)
+        if entry is None or not entry.get("source"):
+            raise InputError(features_dir / "_manifest.json", f"no frame source recorded for sequence {s.name}")
+        intr = entry.get("intrinsics")
+        out.append(BaselineSequence(s, str(entry["source"]), CameraIntrinsics(**intr) if intr else None))
+    return out
+
+
+# --------------------------------------------------------------------------- the Parquet prior
+
+def pair_column(seq: SequenceTensors, name: str) -> np.ndarray:
+    """One column of :data:`models.data.PAIR_FEATURES` → (P,) float64."""
+    return seq.pairs[:, _I[name]].astype(np.float64)
+
+
+def geometry_prior(seq: SequenceTensors) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The stored essential-matrix motion: rotation vectors (P, 3), unit directions (P, 3), and
+    ``ok`` (P,) bool — status ``ok`` with a finite rotation and direction (zeros elsewhere)."""
+    rot = seq.pairs[:, 0:3].astype(np.float64)
+    direction = seq.pairs[:, 3:6].astype(np.float64)
+    ok = (pair_column(seq, "status_ok") > 0.5) & (pair_column(seq, "rot_valid") > 0.5) & \
+         (pair_column(seq, "dir_valid") > 0.5)
+    norm = np.linalg.norm(direction, axis=1, keepdims=True)
+    direction = np.where(norm > 0, direction / np.maximum(norm, 1e-12), 0.0)  # float32 → unit again
+    return rot, direction, ok
+
+
+def carry_forward(rot: np.ndarray, direction: np.ndarray, ok: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Constant velocity for flagged pairs: a pair that is not ``ok`` takes the rotation and
+    direction of the last ``ok`` pair before it (identity / straight ahead before the first).
+    (P, 3), (P, 3), (P,) → (P, 3), (P, 3)."""
+    rot, direction = rot.copy(), direction.copy()
+    last_r, last_t = np.zeros(3), FORWARD.copy()
+    for i in range(len(ok)):
+        if ok[i]:
+            last_r, last_t = rot[i], direction[i]
+        else:
+            rot[i], direction[i] = last_r, last_t
+    return rot, direction
+
+
+def compose_motion(rot: np.ndarray, direction: np.ndarray, step: np.ndarray) -> np.ndarray:
+    """Relative motions ``[step · direction, rot]``. (P, 3), (P, 3), (P,) → (P, 6) float64."""
+    return np.concatenate([direction * step[:, None], rot], axis=1)
+
+
+def pair_dt(seq: SequenceTensors) -> np.ndarray:
+    """(P,) seconds between the two frames of each pair."""
+    return pair_column(seq, "dt")
+
+
+def gt_step_lengths(seq: SequenceTensors) -> np.ndarray:
+    """(P,) ground-truth translation length of each pair, metres."""
+    if seq.target is None:
+        raise InputError(None, f"sequence {seq.name} has no ground truth")
+    return np.linalg.norm(seq.target[:, :3].astype(np.float64), axis=1)
+
+
+def gt_speeds(seq: SequenceTensors) -> np.ndarray:
+    """(P,) ground-truth speed of each pair (step length / dt), m/s."""
+    dt = pair_dt(seq)
+    return gt_step_lengths(seq) / np.where(dt > 0, dt, np.nan)
+
+
+def rolling_mean(x: np.ndarray, window: int) -> np.ndarray:
+    """Trailing (causal) rolling mean with partial windows at the start. (P,) → (P,)."""
+    if window < 1:
+        raise ConfigError(f"smoothing window must be >= 1, got {window}")
+    c = np.concatenate([[0.0], np.cumsum(np.asarray(x, np.float64))])
+    idx = np.arange(1, len(x) + 1)
+    lo = np.maximum(idx - window, 0)
+    return (c[idx] - c[lo]) / (idx - lo)
+
+
+# --------------------------------------------------------------------------- frames
+
+def frame_indices(reader, seq: SequenceTensors, tol: float = 1e-3) -> np.ndarray:
+    """Reader frame index of each of the sequence's P+1 timestamps (pairs may skip frames)."""
+    stamps = np.asarray(reader.timestamps, np.float64)
+    want = seq.timestamps if seq.timestamps is not None else stamps[: len(seq) + 1]
+    idx = np.clip(np.searchsorted(stamps, want), 0, len(stamps) - 1)
+    prev = np.clip(idx - 1, 0, len(stamps) - 1)
+    idx = np.where(np.abs(stamps[prev] - want) < np.abs(stamps[idx] - want), prev, idx)
+    bad = np.abs(stamps[idx] - want) > tol
+    if bad.any():
+        k = int(np.nonzero(bad)[0][0])
+        raise InputError(reader.root, f"{seq.name}: no frame at t={want[k]:.6f} s (the features' timestamp)")
+    return idx
+
+
+def iter_frames(bseq: BaselineSequence, size: tuple[int, int] | None = None) -> Iterator[np.ndarray | None]:
+    """The P+1 frames of a sequence in order, each decoded once: (H, W) uint8, or (h, w) uint8
+    resized with INTER_AREA when ``size=(w, h)``; None for a frame that cannot be decoded."""
+    reader = open_sequence(bseq.source)
+    for i in frame_indices(reader, bseq.tensors):
+        try:
+            img = reader.read_image(int(i))
+        except FrameReadError as exc:
+            logger.warning("%s: %s", bseq.name, exc)
+            yield None
+            continue
+        yield img if size is None else cv2.resize(img, size, interpolation=cv2.INTER_AREA)
+
+
+def sequence_intrinsics(bseq: BaselineSequence) -> CameraIntrinsics:
+    return bseq.intrinsics if bseq.intrinsics is not None else open_sequence(bseq.source).intrinsics
+
+
+# --------------------------------------------------------------------------- configs and saving
+
+def config_from_dict(cls, d: dict | None):
+    """A config dataclass from a (YAML) dict; unknown keys are a ConfigError naming them."""
+    d = dict(d or {})
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(d) - names)
+    if unknown:
+        raise ConfigError(f"{cls.__name__}: unknown option(s) {unknown}; known: {sorted(names)}")
+    return cls(**d)
+
+
+def plain(obj: Any) -> Any:
+    """Dataclasses / enums / tuples → JSON-able builtins."""
+    if dataclasses.is_dataclass(obj):
+        return {f.name: plain(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+    if isinstance(obj, dict):
+        return {k: plain(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [plain(v) for v in obj]
+    if isinstance(obj, Enum):
+        return obj.value
+    if isinstance(obj, np.generic):
+        return obj.item()
+    return obj
+
+
+def fingerprint(name: str, config: Any, **extra: Any) -> str:
+    """16 hex digits over a baseline's name, config and ``extra`` (e.g. training sequences)."""
+    blob = json.dumps({"name": name, "config": plain(config), **plain(extra)}, sort_keys=True)
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+@contextmanager
+def atomic_dir(path: str | os.PathLike) -> Iterator[Path]:
+    """Yield a temp folder beside ``path``; on success it replaces ``path`` whole, on error it is removed."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp-{uuid.uuid4().hex[:8]}")
+    tmp.mkdir()
+    try:
+        yield tmp
+        old = None
+        if path.exists():
+            old = path.with_name(f".{path.name}.old-{uuid.uuid4().hex[:8]}")
+            os.replace(path, old)
+        os.replace(tmp, path)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+
+
+def write_json(path: Path, obj: Any) -> Path:
+    path.write_text(json.dumps(plain(obj), indent=2, sort_keys=True) + "\n", encoding="utf-8")
+    return path
+
+
+def read_json(path: Path, what: str) -> dict:
+    if not path.is_file():
+        raise InputError(path, f"missing {what}; not a saved baseline folder")
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except json.JSONDecodeError as exc:
+        raise InputError(path, f"not valid JSON ({exc.msg})", line=exc.lineno) from None
+
+
+def check_saved(meta: dict, name: str, path: Path) -> None:
+    if meta.get("name") != name:
+        raise InputError(path, f"holds baseline {meta.get('name')!r}, expected {name!r}")

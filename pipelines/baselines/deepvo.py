@@ -1,0 +1,294 @@
+"""DeepVO-style CNN-LSTM (seed 002, after Wang et al.): end-to-end monocular VO from raw frames.
+
+Input: two consecutive grayscale frames, downscaled (INTER_AREA) to ``width × height`` and
+normalised to [−0.5, 0.5] as in the seed, stacked as 2 channels. A FlowNet-layout conv stack
+(conv1 7×7/2, conv2 5×5/2, conv3 5×5/2, conv3_1, conv4 /2, conv4_1, conv5 /2, conv5_1, conv6 /2;
+each Conv2d → BatchNorm2d → LeakyReLU → Dropout, as the seed) with far fewer channels than
+FlowNet's 64…1024 so it trains on a CPU, then a 2-layer LSTM and a linear head → 6-DoF
+``[t, rotvec]`` of ``T_t⁻¹ T_{t+1}``. Loss: translation MSE + κ · rotation MSE (κ = 100, DeepVO's).
+
+Training: Adam (the seed reproduction used Adagrad; ``optimizer: adagrad`` selects it) on windows of
+``window`` consecutive pairs, zero LSTM state at each window start, shuffled with a seeded
+generator; the epoch with the lowest validation loss is kept. The head's bias starts at the
+training split's mean motion (our addition: minutes of CPU training otherwise go on learning the
+mean step). At test time the LSTM runs statefully over the whole sequence, ``chunk`` pairs at a
+time, each frame decoded once. No pretrained FlowNet weights (none at this width, and the seed
+found they made no difference).
+"""
+from __future__ import annotations
+
+import copy
+import csv
+import logging
+import os
+import time
+from dataclasses import dataclass, field
+from enum import Enum
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+from models.lit import motion_loss
+
+from ..errors import ConfigError, InputError
+from .common import (BaselineSequence, atomic_dir, check_saved, config_from_dict, iter_frames, plain, read_json,
+                     write_json)
+
+logger = logging.getLogger("pairvo.baselines.deepvo")
+
+#: FlowNet's conv layout: (kernel, stride) of conv1, conv2, conv3, conv3_1, conv4, conv4_1, conv5, conv5_1, conv6
+FLOWNET_LAYOUT = ((7, 2), (5, 2), (5, 2), (3, 1), (3, 2), (3, 1), (3, 2), (3, 1), (3, 2))
+LOSS_COLUMNS = ("epoch", "train_loss", "train_t_mse", "train_r_mse", "val_loss", "val_t_mse", "val_r_mse")
+
+
+class Optimizer(str, Enum):
+    ADAM = "adam"
+    ADAGRAD = "adagrad"
+
+
+@dataclass
+class DeepVOConfig:
+    width: int = 160
+    height: int = 48
+    channels: list = field(default_factory=lambda: [8, 16, 32, 32, 48, 48, 64, 64, 96])  # one per FLOWNET_LAYOUT
+    conv_dropout: float = 0.1
+    lstm_hidden: int = 64
+    lstm_layers: int = 2
+    lstm_dropout: float = 0.2
+    kappa: float = 100.0
+    optimizer: Optimizer = Optimizer.ADAM
+    lr: float = 0.001
+    weight_decay: float = 0.0
+    grad_clip: float = 1.0          # max gradient norm; <= 0: none
+    epochs: int = 8                 # a few CPU minutes on the demo set (~600 train pairs); raise for the full run
+    window: int = 8                 # pairs per training window
+    stride: int = 4
+    batch_size: int = 8
+    seed: int = 0
+    init_bias_to_mean: bool = True
+    chunk: int = 64                 # pairs per forward pass at test time (state carried across chunks)
+
+    def __post_init__(self):
+        self.optimizer = Optimizer(self.optimizer)
+        self.channels = [int(c) for c in self.channels]
+        if len(self.channels) != len(FLOWNET_LAYOUT):
+            raise ConfigError(f"deepvo.channels needs {len(FLOWNET_LAYOUT)} entries (FlowNet's conv1…conv6), "
+                              f"got {len(self.channels)}")
+        for k in ("width", "height", "lstm_hidden", "lstm_layers", "epochs", "window", "stride", "batch_size", "chunk"):
+            if int(getattr(self, k)) < 1:
+                raise ConfigError(f"deepvo.{k} must be >= 1, got {getattr(self, k)}")
+
+
+class DeepVONet(nn.Module):
+    """(B, L, 2, H, W) stacked frame pairs → (B, L, 6) motions, plus the LSTM state."""
+
+    def __init__(self, cfg: DeepVOConfig):
+        super().__init__()
+        layers, c_in = [], 2
+        for (k, s), c in zip(FLOWNET_LAYOUT, cfg.channels):
+            layers += [nn.Conv2d(c_in, c, k, s, k // 2, bias=False), nn.BatchNorm2d(c),
+                       nn.LeakyReLU(0.1, inplace=True), nn.Dropout(cfg.conv_dropout)]
+            c_in = c
+        self.cnn = nn.Sequential(*layers)
+        with torch.no_grad():
+            n_feat = self.cnn(torch.zeros(1, 2, cfg.height, cfg.width)).numel()
+        self.rnn = nn.LSTM(n_feat, cfg.lstm_hidden, cfg.lstm_layers, batch_first=True,
+                           dropout=cfg.lstm_dropout if cfg.lstm_layers > 1 else 0.0)
+        self.head = nn.Linear(cfg.lstm_hidden, 6)
+
+    def forward(self, x: torch.Tensor, state=None):
+        B, L = x.shape[:2]
+        f = self.cnn(x.reshape(B * L, *x.shape[2:])).reshape(B, L, -1)
+        h, state = self.rnn(f, state)
+        return self.head(h), state
+
+
+def normalise_frame(img: np.ndarray | None, size: tuple[int, int]) -> np.ndarray:
+    """Resized uint8 (h, w) → float32 in [−0.5, 0.5]; an unreadable frame (None) becomes all 0 (mid grey)."""
+    if img is None:
+        return np.zeros((size[1], size[0]), np.float32)
+    return img.astype(np.float32) / 255.0 - 0.5
+
+
+def sequence_frames(seq: BaselineSequence, cfg: DeepVOConfig) -> np.ndarray:
+    """(P+1, h, w) float32 frames of a sequence, each decoded once."""
+    size = (cfg.width, cfg.height)
+    return np.stack([normalise_frame(im, size) for im in iter_frames(seq, size)])
+
+
+def _windows(n_pairs: int, length: int, stride: int) -> list[int]:
+    return list(range(0, max(n_pairs - length, 0) + 1, stride)) + \
+        ([n_pairs - length] if n_pairs > length and (n_pairs - length) % stride else [])
+
+
+class DeepVO:
+    """The CNN-LSTM baseline: ``fit`` trains, ``predict`` runs statefully over a sequence."""
+
+    name = "deepvo"
+    oracle = False
+    config_cls = DeepVOConfig
+
+    def __init__(self, config: DeepVOConfig | dict | None = None):
+        self.config = config if isinstance(config, DeepVOConfig) else config_from_dict(DeepVOConfig, config)
+        torch.manual_seed(self.config.seed)
+        self.net = DeepVONet(self.config)
+        self.history: list[dict] = []
+        self.fit_summary: dict = {}
+
+    # ---------------------------------------------------------------- training
+    def _batches(self, data: list[tuple[np.ndarray, np.ndarray]], starts: list[tuple[int, int]], order: np.ndarray):
+        L = self.config.window
+        for b in range(0, len(order), self.config.batch_size):
+            xs, ys, vs = [], [], []
+            for k in order[b:b + self.config.batch_size]:
+                si, s0 = starts[k]
+                frames, target = data[si]
+                n = min(L, len(target) - s0)
+                x = np.zeros((L, 2) + frames.shape[1:], np.float32)
+                x[:n, 0], x[:n, 1] = frames[s0:s0 + n], frames[s0 + 1:s0 + n + 1]
+                y = np.zeros((L, 6), np.float32)
+                y[:n] = target[s0:s0 + n]
+                v = np.zeros(L, bool)
+                v[:n] = True
+                xs.append(x), ys.append(y), vs.append(v)
+            yield torch.from_numpy(np.stack(xs)), torch.from_numpy(np.stack(ys)), torch.from_numpy(np.stack(vs))
+
+    def _epoch(self, data, starts, order, opt=None) -> tuple[float, float, float]:
+        """One pass; trains when ``opt``. Returns pair-weighted (loss, t_mse, r_mse)."""
+        self.net.train(opt is not None)
+        tot, n_tot = np.zeros(3), 0
+        for x, y, v in self._batches(data, starts, order):
+            with torch.set_grad_enabled(opt is not None):
+                pred, _ = self.net(x)
+                loss, t_mse, r_mse = motion_loss(pred, y, v, self.config.kappa)
+            if opt is not None:
+                opt.zero_grad()
+                loss.backward()
+                if self.config.grad_clip > 0:
+                    nn.utils.clip_grad_norm_(self.net.parameters(), self.config.grad_clip)
+                opt.step()
+            n = int(v.sum())
+            tot += n * np.array([loss.item(), t_mse.item(), r_mse.item()])
+            n_tot += n
+        return tuple(tot / max(n_tot, 1))
+
+    @staticmethod
+    def _data(seqs: list[BaselineSequence], cfg: DeepVOConfig) -> list[tuple[np.ndarray, np.ndarray]]:
+        out = []
+        for s in seqs:
+            if s.tensors.target is None or not np.isfinite(s.tensors.target).all():
+                raise InputError(None, f"sequence {s.name} has no (finite) ground-truth motion to train on")
+            out.append((sequence_frames(s, cfg), s.tensors.target.astype(np.float32)))
+        return out
+
+    def fit(self, train: list[BaselineSequence], val: list[BaselineSequence],
+            out_dir: str | os.PathLike | None = None, progress: bool = False) -> "DeepVO":
+        """Train ``epochs`` epochs, keep the best validation epoch; writes ``loss.csv`` to ``out_dir``."""
+        if not train:
+            raise ValueError("the training split has no sequences")
+        cfg = self.config
+        t_start = time.perf_counter()
+        torch.manual_seed(cfg.seed)
+        self.net = DeepVONet(cfg)
+        tr, va = self._data(train, cfg), self._data(val, cfg)
+        if cfg.init_bias_to_mean:
+            with torch.no_grad():
+                self.net.head.bias.copy_(torch.from_numpy(np.concatenate([t for _, t in tr]).mean(0)))
+        tr_starts = [(i, s) for i, (_, t) in enumerate(tr) for s in _windows(len(t), cfg.window, cfg.stride)]
+        va_starts = [(i, s) for i, (_, t) in enumerate(va) for s in _windows(len(t), cfg.window, cfg.window)]
+        opt_cls = torch.optim.Adam if cfg.optimizer is Optimizer.ADAM else torch.optim.Adagrad
+        opt = opt_cls(self.net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+        rng = np.random.default_rng(cfg.seed)
+        best, best_loss, best_epoch = None, float("inf"), 0
+        self.history = []
+        epochs = range(1, cfg.epochs + 1)
+        if progress:
+            from tqdm import tqdm
+            epochs = tqdm(epochs, desc="deepvo", unit="epoch")
+        for epoch in epochs:
+            train_m = self._epoch(tr, tr_starts, rng.permutation(len(tr_starts)), opt)
+            val_m = self._epoch(va, va_starts, np.arange(len(va_starts))) if va_starts else (float("nan"),) * 3
+            row = dict(zip(LOSS_COLUMNS, (epoch, *map(float, train_m), *map(float, val_m))))
+            self.history.append(row)
+            logger.debug("deepvo epoch %d: train %.5f val %.5f", epoch, train_m[0], val_m[0])
+            score = val_m[0] if va_starts else train_m[0]
+            if score < best_loss:
+                best_loss, best_epoch, best = score, epoch, copy.deepcopy(self.net.state_dict())
+        if best is not None:
+            self.net.load_state_dict(best)
+        self.net.eval()
+        self.fit_summary = {"best_epoch": best_epoch, "best_val_loss": best_loss, "epochs_run": cfg.epochs,
+                            "train_pairs": int(sum(len(t) for _, t in tr)), "train_windows": len(tr_starts),
+                            "parameters": int(sum(p.numel() for p in self.net.parameters())),
+                            "wall_time_s": time.perf_counter() - t_start, "threads": torch.get_num_threads(),
+                            "train_sequences": [s.name for s in train], "val_sequences": [s.name for s in val]}
+        if out_dir is not None:
+            Path(out_dir).mkdir(parents=True, exist_ok=True)
+            self.write_loss_csv(Path(out_dir) / "loss.csv")
+        return self
+
+    def write_loss_csv(self, path: Path) -> Path:
+        """Per-epoch losses (``LOSS_COLUMNS``), written atomically."""
+        tmp = path.with_name(f".{path.name}.tmp")
+        with open(tmp, "w", newline="", encoding="utf-8") as fh:
+            w = csv.DictWriter(fh, fieldnames=LOSS_COLUMNS)
+            w.writeheader()
+            w.writerows(self.history)
+        os.replace(tmp, path)
+        return path
+
+    # ---------------------------------------------------------------- inference
+    @torch.no_grad()
+    def predict(self, seq: BaselineSequence, chunk: int | None = None) -> np.ndarray:
+        """(P, 6) float64 relative motions, the LSTM state carried over the whole sequence; frames
+        are streamed (decoded once, ``chunk + 1`` held at a time)."""
+        self.net.eval()
+        chunk = chunk or self.config.chunk
+        size = (self.config.width, self.config.height)
+        state, out, buf = None, [], []
+        for img in iter_frames(seq, size):
+            buf.append(normalise_frame(img, size))
+            if len(buf) == chunk + 1:
+                motion, state = self._step(buf, state)
+                out.append(motion)
+                buf = buf[-1:]
+        if len(buf) > 1:
+            motion, state = self._step(buf, state)
+            out.append(motion)
+        return np.concatenate(out) if out else np.zeros((0, 6))
+
+    def _step(self, buf: list[np.ndarray], state):
+        f = torch.from_numpy(np.stack(buf))
+        motion, state = self.net(torch.stack([f[:-1], f[1:]], 1)[None], state)
+        return motion[0].double().numpy(), state
+
+    # ---------------------------------------------------------------- persistence
+    def save(self, path: str | os.PathLike) -> Path:
+        path = Path(path)
+        with atomic_dir(path) as tmp:
+            torch.save({"name": self.name, "config": plain(self.config), "state_dict": self.net.state_dict()},
+                       tmp / "model.pt")
+            write_json(tmp / "baseline.json", {"name": self.name, "config": self.config, "fit": self.fit_summary})
+            self.write_loss_csv(tmp / "loss.csv")
+        return path
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> "DeepVO":
+        path = Path(path)
+        meta = read_json(path / "baseline.json", "baseline.json")
+        check_saved(meta, cls.name, path / "baseline.json")
+        if not (path / "model.pt").is_file():
+            raise InputError(path / "model.pt", "missing DeepVO weights")
+        blob = torch.load(path / "model.pt", map_location="cpu", weights_only=True)
+        obj = cls(blob["config"])
+        obj.net.load_state_dict(blob["state_dict"])
+        obj.net.eval()
+        obj.fit_summary = meta.get("fit", {})
+        loss_csv = path / "loss.csv"
+        if loss_csv.is_file():
+            with open(loss_csv, newline="", encoding="utf-8") as fh:
+                obj.history = [{k: (int(v) if k == "epoch" else float(v)) for k, v in r.items()}
+                               for r in csv.DictReader(fh)]
+        return obj

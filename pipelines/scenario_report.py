@@ -1,0 +1,450 @@
+"""``scenario-report``: every method trained on every scenario, scored on every scenario and on
+real KITTI — the generalization report.
+
+Library entry point: :func:`scenario_report` (config in, ``report.html`` out; also ``report.md``
+and ``results.json`` beside it). It trains what is missing (every trained artefact is keyed by
+a fingerprint and reused), prepares the real test data (the KITTI 06 clip resized to the
+renderer's resolution, and a derived-night copy of it), then evaluates:
+
+* rows: method × train scenario (``open_road``, ``park``, ``night``, ``all``);
+* columns: the synthetic test split of each scenario, ``kitti_real`` and ``kitti_derived_night``.
+
+Every number carries the kind of its test data: ``synthetic``, ``real`` or ``derived``.
+"""
+from __future__ import annotations
+
+import argparse
+import base64
+import copy
+import html
+import json
+import logging
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from .cli import run as run_cli
+from .cli import setup_logging
+from .errors import ConfigError, InputError
+from .geometry import compose_relative
+from .metrics import Alignment, align, ate_errors, evaluate_poses
+
+logger = logging.getLogger("pairvo.report")
+
+REPO = Path(__file__).resolve().parents[1]
+SYNTHETIC_SCENARIOS = ("open_road", "park", "night")
+REAL_SETS = {"kitti_real": "real", "kitti_derived_night": "derived"}
+HEADLINE = ("ate_se3_m", "ate_sim3_m", "drift_pct", "speed_rmse_mps", "t_err_pct", "r_err_deg_per_100m",
+            "ms_per_frame")
+
+
+def _resolve(base: Path, value: str | os.PathLike) -> Path:
+    p = Path(value)
+    return p if p.is_absolute() else (base / p)
+
+
+def load_report_config(path: str | os.PathLike) -> dict:
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(path, "report config not found")
+    try:
+        conf = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise InputError(path, f"invalid YAML: {exc}") from None
+    if not isinstance(conf, dict):
+        raise InputError(path, "expected a mapping at the top level")
+    for key in ("features", "runs", "train_scenarios", "test_scenarios", "methods"):
+        if key not in conf:
+            raise InputError(path, f"missing key {key!r}")
+    unknown = set(conf["methods"]) - set(METHODS)
+    if unknown:
+        raise ConfigError(f"{path}: unknown method(s) {sorted(unknown)}, expected some of {sorted(METHODS)}")
+    conf["_dir"] = str(Path.cwd())
+    return conf
+
+
+# ---------------------------------------------------------------- methods
+
+
+class LstmMethod:
+    """pairvo: the LSTM over matched-pair sentences (its own run folder per train scenario)."""
+
+    name, oracle = "pairvo_lstm", False
+
+    def __init__(self, run_dir: Path):
+        from models.train import load_model
+
+        self.run_dir = run_dir
+        self.net, self.meta = load_model(run_dir)
+
+    def predict(self, seq) -> np.ndarray:
+        from models.train import predict_sequence
+
+        budget = self.meta["feature_spec"]["tokens_per_pair"]
+        if seq.tensors.tokens.shape[1] != budget:
+            raise ConfigError(f"{self.run_dir}: the model reads {budget} tokens per pair, the report loaded "
+                              f"{seq.tensors.tokens.shape[1]}; give every scenario config the same tokens_per_pair")
+        return predict_sequence(self.net, seq.tensors)
+
+
+METHODS = ("pairvo_lstm", "geometric", "geometric_oracle", "flow_speed", "deepvo")
+
+
+def _scenarios_of(train: str) -> list[str]:
+    return list(SYNTHETIC_SCENARIOS) if train == "all" else [train]
+
+
+def train_lstm_for(conf: dict, train: str, features: Path, runs: Path) -> Path:
+    from .train_lstm import load_scenario_config, train_lstm
+
+    sc = load_scenario_config(train)
+    sc.update(features=str(features), runs=str(runs))
+    sc["train"].update(conf.get("lstm") or {})
+    return train_lstm(sc, progress=False)
+
+
+def fit_baselines_for(conf: dict, train: str, features: Path, runs: Path) -> dict:
+    """The configured baselines fitted on ``train``'s train/val splits (reused by fingerprint)."""
+    from .baselines import fit_baselines, load_baseline, load_baselines_config
+
+    settings = load_baselines_config(_resolve(REPO, conf["baselines"]) if conf.get("baselines") else None)
+    wanted = {m: settings.get(m, {}) for m in conf["methods"] if m != "pairvo_lstm"}
+    folders = fit_baselines(wanted, features, _scenarios_of(train), runs / "baselines" / train)
+    return {name: load_baseline(folder) for name, folder in folders.items()}
+
+
+# ---------------------------------------------------------------- data
+
+
+def prepare_real_sets(conf: dict, features: Path, data_dir: Path) -> list[str]:
+    """Write the resized real clip and its derived-night copy, extract them into ``features``."""
+    from features.dataset import read_manifest
+    from features.pair import FeatureConfig
+
+    from .derived import NightEffect, write_kitti_variant
+    from .extract_features import Source, extract_features
+
+    real = conf.get("real") or {}
+    if not real.get("clip"):
+        return []
+    clip = _resolve(Path(conf["_dir"]), real["clip"])
+    if not clip.is_dir():
+        raise InputError(clip, "the real KITTI clip is missing (expected ../shared/data/kitti/06-clip)")
+    scale = float(real.get("scale", 0.5))
+    sources = [Source(f"kitti:{write_kitti_variant(clip, data_dir / 'kitti_real', scale)}", "kitti_real", "test")]
+    if real.get("derived_night", True):
+        night = write_kitti_variant(clip, data_dir / "kitti_derived_night", scale, night=NightEffect())
+        sources.append(Source(f"kitti:{night}", "kitti_derived_night", "test"))
+    manifest = read_manifest(features)
+    fconf = FeatureConfig.from_dict(manifest["config"], features / "_manifest.json")
+    extract_features(fconf, sources, features, chunk_frames=int(manifest.get("chunk_frames", 200)), progress=False)
+    return [s.scenario for s in sources]
+
+
+# ---------------------------------------------------------------- scoring
+
+
+def score(gt: np.ndarray, est: np.ndarray, stamps: np.ndarray) -> dict:
+    """The report's numbers for one sequence: metric (SE(3)) and Sim(3) ATE, drift, speed, KITTI."""
+    m = evaluate_poses(gt, est, Alignment.SE3, stamps)
+    sim, _ = align(gt, est, Alignment.SIM3)
+    return {"ate_se3_m": m.ate.rmse, "ate_sim3_m": float(np.sqrt(np.mean(ate_errors(gt, sim) ** 2))),
+            "drift_pct": m.drift_pct, "speed_rmse_mps": m.speed_rmse_mps,
+            "speed_mse": None if m.speed_rmse_mps is None else m.speed_rmse_mps ** 2,
+            "t_err_pct": None if m.kitti is None else m.kitti.t_err_pct,
+            "r_err_deg_per_100m": None if m.kitti is None else m.kitti.r_err_deg_per_100m,
+            "path_length_m": m.path_length_m}
+
+
+def _mean(rows: list[dict], key: str) -> float | None:
+    vals = [r[key] for r in rows if r.get(key) is not None and np.isfinite(r[key])]
+    return float(np.mean(vals)) if vals else None
+
+
+@dataclass
+class Cell:
+    method: str
+    train: str
+    test: str
+    data: str
+    sequences: list[dict]
+
+    def to_dict(self) -> dict:
+        return {"method": self.method, "train": self.train, "test": self.test, "data": self.data,
+                **{k: _mean(self.sequences, k) for k in HEADLINE + ("speed_mse",)},
+                "sequences": self.sequences}
+
+
+def generalization(cells: list[Cell], method: str, key: str = "ate_se3_m") -> float | None:
+    """Mean cross-scenario error over mean in-scenario error, on the synthetic scenarios."""
+    diag = [c.to_dict()[key] for c in cells if c.method == method and c.train == c.test]
+    off = [c.to_dict()[key] for c in cells
+           if c.method == method and c.train in SYNTHETIC_SCENARIOS and c.test in SYNTHETIC_SCENARIOS
+           and c.train != c.test]
+    diag, off = [v for v in diag if v is not None], [v for v in off if v is not None]
+    if not diag or not off or np.mean(diag) == 0:
+        return None
+    return float(np.mean(off) / np.mean(diag))
+
+
+# ---------------------------------------------------------------- the report
+
+
+def scenario_report(conf: dict, out: str | os.PathLike) -> Path:
+    """Train what is missing, evaluate every method everywhere, write the report; → report.html."""
+    from features.dataset import read_manifest
+
+    from .baselines import load_baseline_sequences
+
+    base = Path(conf["_dir"])
+    features, runs, out = _resolve(base, conf["features"]), _resolve(base, conf["runs"]), Path(out)
+    if read_manifest(features) is None:
+        raise InputError(features, "no feature dataset here (no _manifest.json); run extract-features first")
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "figures").mkdir(exist_ok=True)
+    t_start = time.perf_counter()
+
+    real_sets = prepare_real_sets(conf, features, out / "data")
+    manifest = read_manifest(features)
+    from .train_lstm import load_scenario_config
+
+    budget = int(load_scenario_config(conf["train_scenarios"][0])["tokens_per_pair"])
+    test_sets = {sc: load_baseline_sequences(features, [sc], "test", budget) for sc in conf["test_scenarios"]}
+    for name in real_sets:
+        test_sets[name] = load_baseline_sequences(features, [name], "test", budget)
+    kinds = {name: REAL_SETS.get(name, "synthetic") for name in test_sets}
+    model_from_real = (conf.get("real") or {}).get("model_from", "all")
+    if model_from_real not in conf["train_scenarios"]:  # e.g. a report trained on one scenario only
+        model_from_real = conf["train_scenarios"][-1]
+
+    cells: list[Cell] = []
+    predictions: dict[tuple[str, str, str], np.ndarray] = {}
+    for train in conf["train_scenarios"]:
+        methods = fit_baselines_for(conf, train, features, runs)
+        if "pairvo_lstm" in conf["methods"]:
+            methods["pairvo_lstm"] = LstmMethod(train_lstm_for(conf, train, features, runs))
+        for method_name in conf["methods"]:
+            method = methods[method_name]
+            for test, seqs in test_sets.items():
+                rows = []
+                for seq in seqs:
+                    t0 = time.perf_counter()
+                    motion = method.predict(seq)
+                    seconds = time.perf_counter() - t0
+                    gt = compose_relative(seq.tensors.target.astype(np.float64))
+                    est = compose_relative(np.asarray(motion, dtype=np.float64))
+                    predictions[(method_name, train, seq.tensors.name)] = est
+                    rows.append({"sequence": seq.tensors.name, "pairs": len(seq.tensors),
+                                 "ms_per_frame": 1e3 * seconds / max(len(seq.tensors), 1),
+                                 **score(gt, est, seq.tensors.timestamps)})
+                cells.append(Cell(method_name, train, test, kinds[test], rows))
+            logger.info("%s trained on %s: evaluated on %d test sets", method_name, train, len(test_sets))
+
+    figures = _figures(conf, test_sets, predictions, cells, out / "figures", model_from_real)
+    results = _results(conf, cells, test_sets, kinds, manifest, time.perf_counter() - t_start, model_from_real)
+    (out / "results.json").write_text(json.dumps(results, indent=2, default=float) + "\n")
+    (out / "report.md").write_text(_markdown(results))
+    path = out / "report.html"
+    tmp = out / ".report.html.tmp"
+    tmp.write_text(_html(results, figures))
+    os.replace(tmp, path)
+    return path
+
+
+def _figures(conf, test_sets, predictions, cells, fig_dir: Path, model_from_real: str) -> dict[str, list[Path]]:
+    from .plots import plot_heatmap, plot_methods_top_down
+
+    figs: dict[str, list[Path]] = {"trajectories": [], "matrices": []}
+    for test, seqs in test_sets.items():
+        train = test if test in conf["train_scenarios"] else model_from_real
+        for seq in seqs:
+            gt = compose_relative(seq.tensors.target.astype(np.float64))
+            ests = {m: predictions[(m, train, seq.tensors.name)] for m in conf["methods"]
+                    if (m, train, seq.tensors.name) in predictions}
+            stem = seq.tensors.name.replace("/", "__")
+            figs["trajectories"].append(plot_methods_top_down(
+                gt, ests, Alignment.SE3, fig_dir / f"traj-{stem}.png",
+                title=f"{seq.tensors.name} ({REAL_SETS.get(test, 'synthetic')}), models trained on {train}"))
+    cols = list(test_sets)
+    for method in conf["methods"]:
+        mat = np.full((len(conf["train_scenarios"]), len(cols)), np.nan)
+        for c in cells:
+            if c.method == method:
+                v = c.to_dict()["ate_se3_m"]
+                mat[conf["train_scenarios"].index(c.train), cols.index(c.test)] = np.nan if v is None else v
+        figs["matrices"].append(plot_heatmap(mat, [f"train {t}" for t in conf["train_scenarios"]],
+                                             [f"{c} ({REAL_SETS.get(c, 'synthetic')})" for c in cols],
+                                             fig_dir / f"matrix-{method}.png",
+                                             title=f"{method}: metric ATE (SE(3)) [m]", label="ATE [m]"))
+    return figs
+
+
+def _results(conf, cells, test_sets, kinds, manifest, wall, model_from_real) -> dict:
+    methods = conf["methods"]
+    gen = {m: generalization(cells, m) for m in methods}
+    cell_dicts = [c.to_dict() for c in cells]
+
+    def cell(m, tr, te):
+        return next((c for c in cell_dicts if c["method"] == m and c["train"] == tr and c["test"] == te), None)
+
+    goals = []
+    competitors = [m for m in methods if m != "pairvo_lstm" and not (m == "geometric_oracle")]
+    if "pairvo_lstm" in methods:
+        for sc in conf["test_scenarios"]:
+            if sc not in conf["train_scenarios"]:
+                continue
+            mine = cell("pairvo_lstm", sc, sc)["ate_se3_m"]
+            others = {m: cell(m, sc, sc)["ate_se3_m"] for m in competitors}
+            ok = all(v is None or mine < v for v in others.values())
+            goals.append({"goal": f"LSTM beats every non-oracle baseline in metric ATE on {sc} (synthetic)",
+                          "met": bool(ok), "lstm": mine, "baselines": others})
+        real = cell("pairvo_lstm", model_from_real, "kitti_real")
+        if real is not None:
+            goals.append({"goal": f"real KITTI 06 clip: drift <= 3 % of distance (model trained on rendered "
+                                  f"{model_from_real} data only)",
+                          "met": bool(real["drift_pct"] is not None and real["drift_pct"] <= 3.0),
+                          "value": real["drift_pct"]})
+            goals.append({"goal": "real KITTI 06 clip: speed RMSE <= 1 m/s",
+                          "met": bool(real["speed_rmse_mps"] is not None and real["speed_rmse_mps"] <= 1.0),
+                          "value": real["speed_rmse_mps"]})
+        if gen.get("pairvo_lstm") is not None and gen.get("deepvo") is not None:
+            goals.append({"goal": "LSTM generalization figure lower than the CNN-LSTM's (DeepVO)",
+                          "met": bool(gen["pairvo_lstm"] < gen["deepvo"]),
+                          "lstm": gen["pairvo_lstm"], "deepvo": gen["deepvo"]})
+    return {
+        "generated": time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime()),
+        "wall_time_s": wall,
+        "features_fingerprint": manifest.get("fingerprint"),
+        "feature_preset": (manifest.get("config") or {}).get("name"),
+        "test_sets": {name: {"data": kinds[name], "sequences": [s.tensors.name for s in seqs],
+                             "pairs": int(sum(len(s.tensors) for s in seqs))} for name, seqs in test_sets.items()},
+        "methods": {m: {"oracle": m == "geometric_oracle"} for m in methods},
+        "generalization_ate": gen,
+        "goals": goals,
+        "cells": cell_dicts,
+        "notes": [
+            "ms_per_frame is each method's own prediction time per frame pair, measured in this run; the "
+            "feature extraction that pairvo_lstm, geometric_* and flow_speed's rotation share is not included.",
+            "geometric_oracle takes its step length from the ground truth: a reference, not a competitor.",
+            "Metric ATE uses SE(3) alignment only (the method must find scale itself); Sim(3) ATE is given beside it.",
+            "kitti_real: real KITTI 06 frames 0-50, resized to the renderer's resolution; kitti_derived_night: the same "
+            "real frames darkened, gain-noised and blurred (derived). All other test sets are rendered (synthetic).",
+        ],
+    }
+
+
+def _fmt(v, digits=3) -> str:
+    if v is None or (isinstance(v, float) and not np.isfinite(v)):
+        return "–"
+    return f"{v:.{digits}f}"
+
+
+def _matrix_rows(results: dict, key: str) -> tuple[list[str], list[list[str]]]:
+    tests = list(results["test_sets"])
+    header = ["method", "train"] + [f"{t} ({results['test_sets'][t]['data']})" for t in tests]
+    rows = []
+    for m in results["methods"]:
+        trains = sorted({c["train"] for c in results["cells"] if c["method"] == m},
+                        key=lambda t: ["open_road", "park", "night", "all"].index(t) if t in
+                        ["open_road", "park", "night", "all"] else 9)
+        for tr in trains:
+            vals = {c["test"]: c[key] for c in results["cells"] if c["method"] == m and c["train"] == tr}
+            rows.append([m + (" (oracle)" if results["methods"][m]["oracle"] else ""), tr] +
+                        [_fmt(vals.get(t)) for t in tests])
+    return header, rows
+
+
+TABLES = [("ate_se3_m", "Metric ATE, SE(3) alignment [m]"), ("ate_sim3_m", "ATE after Sim(3) alignment [m]"),
+          ("drift_pct", "Final drift [% of distance]"), ("speed_rmse_mps", "Speed RMSE [m/s]"),
+          ("t_err_pct", "KITTI t_err [%] (paths ≥ 100 m)"), ("r_err_deg_per_100m", "KITTI r_err [°/100 m]"),
+          ("ms_per_frame", "Runtime per frame [ms] (prediction only)")]
+
+
+def _markdown(results: dict) -> str:
+    lines = ["# pairvo scenario generalization report", "",
+             f"Generated {results['generated']}; feature preset `{results['feature_preset']}`; "
+             f"wall time {results['wall_time_s']:.0f} s.", "", "## Goals", ""]
+    for g in results["goals"]:
+        lines.append(f"- {'MET' if g['met'] else 'NOT MET'}: {g['goal']} — "
+                     + ", ".join(f"{k} {_fmt(v) if not isinstance(v, dict) else {kk: _fmt(vv) for kk, vv in v.items()}}"
+                                 for k, v in g.items() if k not in ("goal", "met")))
+    lines += ["", "## Generalization (mean cross-scenario ATE / mean in-scenario ATE; lower is better)", "",
+              "| method | figure |", "|---|---|"]
+    lines += [f"| {m} | {_fmt(v)} |" for m, v in results["generalization_ate"].items()]
+    for key, title in TABLES:
+        header, rows = _matrix_rows(results, key)
+        lines += ["", f"## {title}", "", "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+        lines += ["| " + " | ".join(r) + " |" for r in rows]
+    lines += ["", "## Notes", ""] + [f"- {n}" for n in results["notes"]] + [""]
+    return "\n".join(lines)
+
+
+def _img(path: Path) -> str:
+    data = base64.b64encode(Path(path).read_bytes()).decode()
+    return f'<img alt="{html.escape(Path(path).stem)}" src="data:image/png;base64,{data}">'
+
+
+def _html(results: dict, figures: dict[str, list[Path]]) -> str:
+    esc = html.escape
+    parts = ["<!doctype html><html><head><meta charset='utf-8'><title>pairvo scenario report</title><style>",
+             "body{font-family:system-ui,sans-serif;margin:2em;max-width:1200px}table{border-collapse:collapse;"
+             "margin:1em 0;font-size:13px}td,th{border:1px solid #ccc;padding:3px 7px;text-align:right}"
+             "th{background:#f3f3f3}td:first-child,td:nth-child(2){text-align:left}img{max-width:100%;"
+             "margin:.5em 0}.met{color:#176b2c}.miss{color:#a11}</style></head><body>",
+             "<h1>pairvo scenario generalization report</h1>",
+             f"<p>Generated {esc(results['generated'])}; feature preset <code>{esc(str(results['feature_preset']))}"
+             f"</code>; wall time {results['wall_time_s']:.0f} s. Every column says whether its test data is "
+             "real, derived or synthetic.</p><h2>Goals</h2><ul>"]
+    for g in results["goals"]:
+        cls = "met" if g["met"] else "miss"
+        parts.append(f"<li class='{cls}'><b>{'MET' if g['met'] else 'NOT MET'}</b>: {esc(g['goal'])}</li>")
+    parts.append("</ul><h2>Generalization figure</h2><table><tr><th>method</th><th>cross / in-scenario ATE</th></tr>")
+    parts += [f"<tr><td>{esc(m)}</td><td>{_fmt(v)}</td></tr>" for m, v in results["generalization_ate"].items()]
+    parts.append("</table>")
+    for key, title in TABLES:
+        header, rows = _matrix_rows(results, key)
+        parts.append(f"<h2>{esc(title)}</h2><table><tr>" + "".join(f"<th>{esc(h)}</th>" for h in header) + "</tr>")
+        parts += ["<tr>" + "".join(f"<td>{esc(c)}</td>" for c in r) + "</tr>" for r in rows]
+        parts.append("</table>")
+    parts.append("<h2>Metric ATE matrices</h2>")
+    parts += [_img(p) for p in figures["matrices"]]
+    parts.append("<h2>Trajectories and error along the path</h2>")
+    parts += [_img(p) for p in figures["trajectories"]]
+    parts.append("<h2>Notes</h2><ul>" + "".join(f"<li>{esc(n)}</li>" for n in results["notes"]) + "</ul>")
+    parts.append("</body></html>")
+    return "\n".join(parts)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="scenario-report", description="Train what is missing and write the "
+                                "scenario generalization report (report.html, report.md, results.json).")
+    p.add_argument("--config", type=Path, default=REPO / "configs" / "report.yaml")
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--features", type=Path, help="override the config's feature dataset")
+    p.add_argument("--runs", type=Path, help="override the config's runs folder")
+    p.add_argument("-v", "--verbose", action="store_true")
+    return p
+
+
+def _main(args) -> int:
+    setup_logging(args.verbose)
+    conf = load_report_config(args.config)
+    if args.features:
+        conf["features"] = str(args.features.resolve())
+    if args.runs:
+        conf["runs"] = str(args.runs.resolve())
+    path = scenario_report(copy.deepcopy(conf), args.out)
+    print(f"report: {path.resolve()}")
+    return 0
+
+
+def cli(argv=None) -> int:
+    return run_cli(build_parser(), _main, argv)
+
+
+if __name__ == "__main__":
+    raise SystemExit(cli())

@@ -27,7 +27,7 @@ import numpy as np
 import torch
 
 from benchmarks.common import median_seconds, write_results
-from models.data import GEOMETRY_COLUMNS, load_split
+from models.data import GEOMETRY_COLUMNS, default_net_config, load_split
 from models.net import MotionNet, MotionNetConfig
 from models.train import TrainConfig, fit, predict_sequence
 from models.windows import SequenceTensors
@@ -106,7 +106,7 @@ def main() -> dict:
         test = load_split(FEATURES, [scenario], "test", budget, height)
         res = {"train_pairs": int(sum(len(s) for s in train)), "test_pairs": int(sum(len(s) for s in test))}
         for name, (transform, net_over) in VARIANTS.items():
-            tconf = TrainConfig(**conf["train"], net={**conf["net"], **net_over})
+            tconf = TrainConfig(**conf["train"], net={**default_net_config(), **conf["net"], **net_over})
             with tempfile.TemporaryDirectory() as tmp:
                 t0 = time.perf_counter()
                 out = fit([transform(s) for s in train], [transform(s) for s in val], tconf, Path(tmp),

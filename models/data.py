@@ -41,6 +41,24 @@ GROUND_MIN_Y = 0.04
 GROUND_STEP_CLIP = 5.0  # m per frame; beyond it a token is not a ground point (or not static)
 
 
+def default_net_config() -> dict:
+    """The MotionNet options that point into :data:`PAIR_FEATURES` (the geometry and ground priors)."""
+    return {"prior_rot_idx": (0, 1, 2), "prior_dir_idx": (3, 4, 5),
+            "rot_valid_idx": PAIR_FEATURES.index("rot_valid"), "dir_valid_idx": PAIR_FEATURES.index("dir_valid"),
+            "ground_step_idx": PAIR_FEATURES.index("ground_step_median"),
+            "ground_count_idx": PAIR_FEATURES.index("log_n_ground")}
+
+
+def code_version() -> str:
+    """Hash of the model and data code: a run trained by other code is not reused."""
+    import hashlib
+
+    h = hashlib.sha256()
+    for path in sorted(Path(__file__).parent.glob("*.py")):
+        h.update(path.read_bytes())
+    return h.hexdigest()[:12]
+
+
 def feature_spec(tokens_per_pair: int, camera_height: float = DEFAULT_CAMERA_HEIGHT) -> dict:
     return {"schema_version": SCHEMA_VERSION, "tokens_per_pair": tokens_per_pair, "camera_height_m": camera_height,
             "token_features": list(TOKEN_FEATURES), "pair_features": list(PAIR_FEATURES)}

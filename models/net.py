@@ -22,6 +22,7 @@ them and inference needs nothing else.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 
 import torch
@@ -53,6 +54,12 @@ class MotionNetConfig:
     rot_valid_idx: int = 6
     dir_valid_idx: int = 7
     trust_geometry: bool = True
+    #: ground-plane scale prior: where at least ``ground_min_count`` PSC inliers give a ground step,
+    #: the step is that median times a learned ratio (1 at the start) instead of a free output.
+    #: -1: off. Raw pair columns: the median ground step (m) and log(1 + its token count).
+    ground_step_idx: int = -1
+    ground_count_idx: int = -1
+    ground_min_count: int = 4
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -134,6 +141,12 @@ class MotionNet(nn.Module):
             rot = pairs[..., list(c.prior_rot_idx)]
             direction = pairs[..., list(c.prior_dir_idx)]
             step = nn.functional.softplus(out[..., 6:7]) * self.target_std[:3].norm()
+            if c.ground_step_idx >= 0 and c.ground_count_idx >= 0:
+                ground = pairs[..., c.ground_step_idx: c.ground_step_idx + 1]
+                enough = pairs[..., c.ground_count_idx: c.ground_count_idx + 1] >= math.log1p(c.ground_min_count)
+                # the ratio is bounded (×0.37…×2.7) so a wild output cannot blow a step up
+                ratio = torch.exp(torch.tanh(out[..., 6:7]))
+                step = torch.where(enough & (ground > 0), ground * ratio, step)
             if c.trust_geometry and c.rot_valid_idx >= 0 and c.dir_valid_idx >= 0:
                 # A 0.05°-accurate essential-matrix rotation beats anything learned from a few
                 # thousand pairs: keep it where valid and learn only scale and the flagged pairs.

@@ -6,15 +6,14 @@ photometry of the derived set is simulated on top of real images.
 """
 from __future__ import annotations
 
-import os
-import shutil
-import tempfile
 from dataclasses import dataclass
+import os
 from pathlib import Path
 
 import cv2
 import numpy as np
 
+from .atomic import atomic_dir
 from .readers import KittiReader
 from .trajectory_io import write_kitti
 
@@ -52,9 +51,7 @@ def write_kitti_variant(src: str | os.PathLike, out: str | os.PathLike, scale: f
     out = Path(out)
     if out.exists() and not overwrite:
         return out
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".tmp-{out.name}-", dir=out.parent))
-    try:
+    with atomic_dir(out) as tmp:
         K = reader.intrinsics.scaled(scale)
         (tmp / "image_0").mkdir()
         rng = np.random.default_rng(seed)
@@ -69,10 +66,4 @@ def write_kitti_variant(src: str | os.PathLike, out: str | os.PathLike, scale: f
         (tmp / "times.txt").write_text("".join(f"{t:.6e}\n" for t in reader.timestamps))
         if reader.poses is not None:
             write_kitti(tmp / "poses.txt", reader.poses)
-        if out.exists():
-            shutil.rmtree(out)
-        os.replace(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     return out

@@ -14,8 +14,6 @@ import hashlib
 import json
 import logging
 import os
-import shutil
-import tempfile
 from dataclasses import fields
 from enum import Enum
 from pathlib import Path
@@ -24,6 +22,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from .atomic import atomic_dir
 from .cli import run as run_cli
 from .cli import setup_logging
 from .errors import ConfigError, InputError
@@ -79,13 +78,17 @@ def _train_config(conf: dict):
     if unknown:
         raise ConfigError(f"{conf.get('_source', '<config>')}: unknown train key(s) {sorted(unknown)}, "
                           f"expected some of {sorted(allowed)}")
-    return TrainConfig(**conf["train"], net=dict(conf["net"]), trainer=dict(conf["trainer"]))
+    from models.data import default_net_config
+
+    return TrainConfig(**conf["train"], net={**default_net_config(), **conf["net"]}, trainer=dict(conf["trainer"]))
 
 
 def run_fingerprint(conf: dict, manifest: dict, train_names: list[str], val_names: list[str]) -> str:
     """Hash of what decides a run's content (not where it is written)."""
     keyed = {k: v for k, v in conf.items() if k not in ("features", "runs", "_source")}
-    blob = json.dumps({"conf": keyed, "features": manifest.get("fingerprint"),
+    from models.data import code_version
+
+    blob = json.dumps({"conf": keyed, "code": code_version(), "features": manifest.get("fingerprint"),
                        "schema": manifest.get("schema_version"), "train": train_names, "val": val_names},
                       sort_keys=True, default=str)
     return hashlib.sha256(blob.encode()).hexdigest()[:12]
@@ -124,9 +127,7 @@ def train_lstm(conf: dict, overwrite: bool = False, progress: bool = True) -> Pa
     if (run_dir / "summary.json").is_file() and not overwrite:
         logger.info("reusing finished run %s (same fingerprint); --overwrite retrains", run_dir)
         return run_dir
-    runs.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".tmp-{conf['scenario']}-", dir=runs))
-    try:
+    with atomic_dir(run_dir) as tmp:
         resolved = {k: v for k, v in conf.items() if k != "_source"}
         meta = {"feature_spec": feature_spec(budget, height), "features_fingerprint": manifest.get("fingerprint"),
                 "run_fingerprint": fp, "scenario": conf["scenario"], "train_scenarios": scenarios,
@@ -135,12 +136,6 @@ def train_lstm(conf: dict, overwrite: bool = False, progress: bool = True) -> Pa
         summary = {**result.summary, "scenario": conf["scenario"], "run_fingerprint": fp,
                    "features": str(features)}
         (tmp / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-        if run_dir.exists():
-            shutil.rmtree(run_dir)
-        os.replace(tmp, run_dir)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     return run_dir
 
 

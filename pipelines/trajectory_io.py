@@ -74,8 +74,9 @@ def _is_float(s: str) -> bool:
         return False
 
 
-def _data_lines(path: Path):
-    """Yield (line number, text) for lines that are neither blank nor ``#`` comments."""
+def data_lines(path: str | os.PathLike):
+    """Yield (line number, stripped text) of lines that are neither blank nor ``#`` comments."""
+    path = Path(path)
     try:
         with open(path, encoding="utf-8") as fh:
             for lineno, line in enumerate(fh, 1):
@@ -85,7 +86,7 @@ def _data_lines(path: Path):
     except FileNotFoundError:
         raise InputError(path, "file not found") from None
     except IsADirectoryError:
-        raise InputError(path, "is a directory, expected a trajectory file") from None
+        raise InputError(path, "is a directory, expected a text file") from None
     except UnicodeDecodeError:
         raise InputError(path, "not a text file") from None
 
@@ -101,7 +102,7 @@ def read_kitti_poses(path: str | os.PathLike, rot_tol: float = ORTHONORMAL_TOL) 
     """Read a KITTI pose file. Returns (N, 4, 4)."""
     path = Path(path)
     poses = []
-    for lineno, text in _data_lines(path):
+    for lineno, text in data_lines(path):
         values = _numbers(path, lineno, text, 12, "a 3x4 row-major pose")
         T = np.eye(4)
         T[:3, :4] = values.reshape(3, 4)
@@ -116,7 +117,7 @@ def read_tum(path: str | os.PathLike, quat_tol: float = 1e-2) -> Trajectory:
     """Read a TUM trajectory (``timestamp tx ty tz qx qy qz qw``, ``#`` comments allowed)."""
     path = Path(path)
     stamps, poses = [], []
-    for lineno, text in _data_lines(path):
+    for lineno, text in data_lines(path):
         v = _numbers(path, lineno, text, 8, "timestamp tx ty tz qx qy qz qw")
         norm = float(np.linalg.norm(v[4:]))
         if abs(norm - 1.0) > quat_tol:
@@ -134,7 +135,7 @@ def read_timestamps(path: str | os.PathLike) -> np.ndarray:
     """Read one timestamp (seconds) per line, as in KITTI ``times.txt``."""
     path = Path(path)
     out = []
-    for lineno, text in _data_lines(path):
+    for lineno, text in data_lines(path):
         out.append(_numbers(path, lineno, text, 1, "a timestamp in seconds")[0])
     if not out:
         raise InputError(path, "no timestamps in file")

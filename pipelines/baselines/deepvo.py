@@ -33,7 +33,8 @@ from torch import nn
 from models.lit import motion_loss
 
 from ..errors import ConfigError, InputError
-from .common import (BaselineSequence, atomic_dir, check_saved, config_from_dict, iter_frames, plain, read_json,
+from ..atomic import atomic_dir
+from .common import (BaselineSequence, check_saved, config_from_dict, iter_frames, plain, read_json,
                      write_json)
 
 logger = logging.getLogger("pairvo.baselines.deepvo")

@@ -38,7 +38,8 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..geometry import rotvec_to_matrix
-from .common import (BaselineSequence, atomic_dir, carry_forward, check_saved, compose_motion, config_from_dict,
+from ..atomic import atomic_dir
+from .common import (BaselineSequence, carry_forward, check_saved, compose_motion, config_from_dict,
                      geometry_prior, gt_speeds, iter_frames, pair_dt, read_json, rolling_mean, sequence_intrinsics,
                      write_json)
 

@@ -20,7 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .common import (BaselineSequence, atomic_dir, carry_forward, check_saved, compose_motion, config_from_dict,
+from ..atomic import atomic_dir
+from .common import (BaselineSequence, carry_forward, check_saved, compose_motion, config_from_dict,
                      geometry_prior, gt_speeds, gt_step_lengths, pair_dt, read_json, write_json)
 
 

@@ -4,12 +4,12 @@ from __future__ import annotations
 import os
 import re
 from pathlib import Path
-from typing import Iterator, Union
+from typing import Union
 
 import numpy as np
 
 from ..errors import InputError
-from ..trajectory_io import associate
+from ..trajectory_io import associate, data_lines  # noqa: F401  (data_lines: used by every reader)
 from .base import CameraIntrinsics, image_size
 
 #: What a reader accepts as intrinsics: ready ones, or a calibration file to read.
@@ -18,23 +18,6 @@ IntrinsicsLike = Union[CameraIntrinsics, str, os.PathLike]
 IMAGE_EXTENSIONS = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
 
 _CALIB_FORMS = "a KITTI 'P0:' line (12 numbers), a 3x3 K (9 numbers) or 'fx fy cx cy'"
-
-
-def data_lines(path: Path) -> Iterator[tuple[int, str]]:
-    """Yield (line number, stripped text) of lines that are neither blank nor ``#`` comments."""
-    path = Path(path)
-    try:
-        with open(path, encoding="utf-8") as fh:
-            for lineno, line in enumerate(fh, 1):
-                text = line.strip()
-                if text and not text.startswith("#"):
-                    yield lineno, text
-    except FileNotFoundError:
-        raise InputError(path, "file not found") from None
-    except IsADirectoryError:
-        raise InputError(path, "is a directory, expected a text file") from None
-    except UnicodeDecodeError:
-        raise InputError(path, "not a text file") from None
 
 
 def parse_numbers(path: Path, lineno: int, fields: list[str], what: str) -> np.ndarray:

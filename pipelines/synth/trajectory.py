@@ -163,7 +163,7 @@ def procedural_window(frames: int, conf: TrajectoryConfig, fps: float,
     sub = 10  # integrate finer than the frame rate
     n = (frames - 1) * sub + 1
     lo, hi = conf.speed_min, conf.speed_max
-    mid, amp = 0.5 * (lo + hi), 0.5 * (hi - lo)
+    amp = 0.5 * (hi - lo)
     base = rng.uniform(lo + 0.25 * (hi - lo), hi - 0.25 * (hi - lo)) if hi > lo else lo
     v = np.clip(base + 0.5 * amp * _smooth_noise(rng, n, conf.speed_time * fps * sub), lo, hi)
     ds = v * dt / sub

@@ -20,11 +20,15 @@ def main(argv=None) -> int:
     for name in args.only or names:
         print(f"== {name}", flush=True)
         t0 = time.perf_counter()
+        argv0 = sys.argv
+        sys.argv = [name]  # a benchmark with options of its own parses sys.argv: give it none
         try:
             importlib.import_module(f"benchmarks.{name}").main()
         except Exception as exc:  # one failing benchmark must not hide the others' results
             print(f"{name} failed: {type(exc).__name__}: {exc}", file=sys.stderr)
             failed.append(name)
+        finally:
+            sys.argv = argv0
         print(f"   {time.perf_counter() - t0:.1f} s", flush=True)
     return 1 if failed else 0
 

@@ -96,13 +96,5 @@ class AirSimReader(SequenceReader):
                 self._intrinsics = sized_intrinsics(self._intrinsics_src, self._image_dir / self._files[0])
         return self._intrinsics
 
-    @property
-    def timestamps(self) -> np.ndarray:
-        return self._timestamps
-
-    @property
-    def poses(self) -> np.ndarray:
-        return self._poses
-
     def read_image(self, index: int) -> np.ndarray:
         return read_gray(self._image_dir / self._files[index])

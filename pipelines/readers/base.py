@@ -87,15 +87,19 @@ class SequenceReader(ABC):
     @abstractmethod
     def intrinsics(self) -> CameraIntrinsics: ...
 
+    #: set by each reader's constructor: (N,) timestamps and (N, 4, 4) poses or None
+    _timestamps: np.ndarray
+    _poses: np.ndarray | None = None
+
     @property
-    @abstractmethod
     def timestamps(self) -> np.ndarray:
         """(N,) seconds, strictly increasing."""
+        return self._timestamps
 
     @property
     def poses(self) -> np.ndarray | None:
         """(N, 4, 4) camera-to-world ground truth aligned with the frames, or None."""
-        return None
+        return self._poses
 
     @property
     def speeds(self) -> np.ndarray | None:
@@ -154,3 +158,16 @@ def require_file(path: Path, what: str) -> Path:
     if not Path(path).is_file():
         raise InputError(path, f"missing {what}")
     return Path(path)
+
+
+class ImageListReader(SequenceReader):
+    """A reader whose frames are image files listed at construction (``self._images``)."""
+
+    _images: list[Path]
+
+    @property
+    def image_paths(self) -> list[Path]:
+        return list(self._images)
+
+    def read_image(self, index: int) -> np.ndarray:
+        return read_gray(self._images[index])

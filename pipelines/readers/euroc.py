@@ -131,14 +131,6 @@ class EurocReader(SequenceReader):
     def intrinsics(self) -> CameraIntrinsics:
         return self._intrinsics
 
-    @property
-    def timestamps(self) -> np.ndarray:
-        return self._timestamps
-
-    @property
-    def poses(self) -> np.ndarray | None:
-        return self._poses
-
     def read_image(self, index: int) -> np.ndarray:
         path = self._image_dir / self._files[index]
         img = read_gray(path)

@@ -8,13 +8,13 @@ import numpy as np
 
 from ..errors import InputError
 from ..trajectory_io import TrajectoryFormat, parse_format, read_kitti_poses, read_timestamps, read_tum
-from .base import CameraIntrinsics, SequenceReader, read_gray
+from .base import CameraIntrinsics, ImageListReader
 from .common import IntrinsicsLike, check_increasing, intrinsics_source, list_images, sized_intrinsics
 
 NEEDS_INTRINSICS = "an image folder needs camera intrinsics: pass --calib FILE or --fx --fy --cx --cy"
 
 
-class ImageFolderReader(SequenceReader):
+class ImageFolderReader(ImageListReader):
     """Images (png/jpg/jpeg/bmp/tif) directly in ``path``, in natural name order.
 
     ``intrinsics``: CameraIntrinsics or a calibration file (KITTI ``calib.txt`` with P0, 9-number
@@ -65,18 +65,3 @@ class ImageFolderReader(SequenceReader):
         if self._intrinsics is None:
             self._intrinsics = sized_intrinsics(self._intrinsics_src, self._images[0])
         return self._intrinsics
-
-    @property
-    def timestamps(self) -> np.ndarray:
-        return self._timestamps
-
-    @property
-    def poses(self) -> np.ndarray | None:
-        return self._poses
-
-    @property
-    def image_paths(self) -> list[Path]:
-        return list(self._images)
-
-    def read_image(self, index: int) -> np.ndarray:
-        return read_gray(self._images[index])

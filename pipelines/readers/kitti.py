@@ -8,14 +8,14 @@ import numpy as np
 
 from ..errors import InputError
 from ..trajectory_io import read_kitti_poses, read_timestamps
-from .base import CameraIntrinsics, SequenceReader, image_size, read_gray, require_file
+from .base import CameraIntrinsics, ImageListReader, image_size, require_file
 from .common import check_increasing, intrinsics_from_K, list_images, read_camera_matrix
 
 #: KITTI records at 10 Hz; used only when a sequence has no times.txt.
 KITTI_FPS = 10.0
 
 
-class KittiReader(SequenceReader):
+class KittiReader(ImageListReader):
     """Left grayscale camera (``image_0``) of a KITTI odometry sequence.
 
     ``path`` is the sequence folder ``.../sequences/NN``, or the dataset root together with
@@ -74,18 +74,3 @@ class KittiReader(SequenceReader):
         if self._intrinsics is None:
             self._intrinsics = intrinsics_from_K(self._K, *image_size(self._images[0]))
         return self._intrinsics
-
-    @property
-    def timestamps(self) -> np.ndarray:
-        return self._timestamps
-
-    @property
-    def poses(self) -> np.ndarray | None:
-        return self._poses
-
-    @property
-    def image_paths(self) -> list[Path]:
-        return list(self._images)
-
-    def read_image(self, index: int) -> np.ndarray:
-        return read_gray(self._images[index])

@@ -93,13 +93,5 @@ class TumReader(SequenceReader):
             self._intrinsics = sized_intrinsics(self._intrinsics_src, self._files[0])
         return self._intrinsics
 
-    @property
-    def timestamps(self) -> np.ndarray:
-        return self._timestamps
-
-    @property
-    def poses(self) -> np.ndarray | None:
-        return self._poses
-
     def read_image(self, index: int) -> np.ndarray:
         return read_gray(self._files[index])

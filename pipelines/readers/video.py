@@ -103,10 +103,6 @@ class VideoReader(SequenceReader):
         return self._intrinsics
 
     @property
-    def timestamps(self) -> np.ndarray:
-        return self._timestamps
-
-    @property
     def speeds(self) -> np.ndarray | None:
         return self._speeds
 

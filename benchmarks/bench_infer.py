@@ -8,7 +8,7 @@ resized to 1241×376 with the intrinsics scaled to match:
    appended to a TUM file) for the ORB and SIFT presets and both backends, median of repeats,
    with the per-stage median ms; baseline in the same child: the feature stage alone
    (``PairStream`` over the same frames, no model, no output);
-2. peak memory (RSS, ``resource.getrusage`` in the child) of each backend's child, and whether
+2. peak memory (RSS high-water mark, /proc/self/status VmHWM, in the child) of each backend's child, and whether
    torch was imported by the onnx one;
 3. the LSTM step alone (``MotionNet.step`` vs the ONNX graph on onnxruntime), median µs over
    many steps, at the default token budget (128 tokens per pair).
@@ -81,10 +81,19 @@ def make_models(work: Path) -> dict[str, dict[str, Path]]:
     return out
 
 
+def peak_rss_mb() -> float:
+    """This process's own peak RSS. VmHWM restarts at exec; ``ru_maxrss`` does not — a child forked
+    from a parent holding torch would report the parent's high-water mark."""
+    with open("/proc/self/status") as fh:
+        for line in fh:
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) / 1024.0
+    import resource
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
 def child(args: argparse.Namespace) -> None:
     """One (preset, backend) configuration: repeated end-to-end runs + the feature-stage baseline."""
-    import resource
-
     import cv2
 
     from features.pair import PairStream
@@ -112,7 +121,7 @@ def child(args: argparse.Namespace) -> None:
         "frames": runs[0].n_poses, "frame_size": list(runs[0].frame_size), "fps": fps,
         "fps_runs": [r.fps for r in runs], "stage_median_ms": stage, "status": runs[0].status,
         "features_only_fps": statistics.median(base) if base else None,
-        "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+        "peak_rss_mb": peak_rss_mb(),
         "torch_imported": "torch" in sys.modules, "lightning_imported": "lightning" in sys.modules}))
 
 

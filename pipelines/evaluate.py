@@ -99,7 +99,7 @@ def evaluate_model(run_dir: str | os.PathLike, features: str | os.PathLike, spli
                    scenarios: list[str] | None = None, out_dir: str | os.PathLike | None = None) -> EvaluationReport:
     """Score the model of ``run_dir`` on ``split`` of ``features`` (default: its training scenarios)."""
     from features.dataset import read_manifest
-    from models.data import check_spec, load_split
+    from models.data import DEFAULT_CAMERA_HEIGHT, check_spec, load_split
     from models.train import load_model
 
     run_dir, features = Path(run_dir), Path(features)
@@ -116,7 +116,8 @@ def evaluate_model(run_dir: str | os.PathLike, features: str | os.PathLike, spli
                          f"features fingerprint {manifest.get('fingerprint')} differs from the one the model was "
                          f"trained on ({meta.get('features_fingerprint')}): extract with the same preset")
     scenarios = scenarios or meta.get("train_scenarios")
-    seqs = load_split(features, scenarios, split, spec["tokens_per_pair"], spec["camera_height_m"])
+    seqs = load_split(features, scenarios, split, spec["tokens_per_pair"],
+                      spec.get("camera_height_m", DEFAULT_CAMERA_HEIGHT))
     if not seqs:
         raise InputError(features, f"no {split!r} sequences of scenario(s) {scenarios}")
     out = Path(out_dir) if out_dir is not None else run_dir / f"eval-{split}"

@@ -11,9 +11,18 @@ from lightning.pytorch.callbacks import Callback
 from .net import MotionNet, MotionNetConfig
 
 
-def motion_loss(pred: torch.Tensor, target: torch.Tensor, valid: torch.Tensor, kappa: float) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """Translation MSE + κ · rotation MSE over valid pairs.
+#: pairs moving less than this (m) carry no scale information for the log-step term
+MIN_STEP_FOR_SCALE = 0.05
 
+
+def motion_loss(pred: torch.Tensor, target: torch.Tensor, valid: torch.Tensor, kappa: float,
+                log_step_weight: float = 0.0) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Translation MSE + κ · rotation MSE (+ λ · MSE of the log step length) over valid pairs.
+
+    The log-step term scores the step length's *ratio* to the truth: the MSE alone, fed a noisy
+    per-pair scale cue such as the ground-plane step, learns to shrink it (errors-in-variables
+    attenuation — measured: models predicted 0.74–0.92 of the true speed); a log error is
+    unbiased for multiplicative noise and weighs a slow park like a fast road.
     ``pred, target``: (B, L, 6); ``valid``: (B, L) bool (padding of short windows is False).
     Returns (loss, translation MSE, rotation MSE).
     """
@@ -22,22 +31,31 @@ def motion_loss(pred: torch.Tensor, target: torch.Tensor, valid: torch.Tensor, k
     err = (pred - target) ** 2 * w
     t_mse = err[..., :3].sum() / (3 * n)
     r_mse = err[..., 3:].sum() / (3 * n)
-    return t_mse + kappa * r_mse, t_mse, r_mse
+    loss = t_mse + kappa * r_mse
+    if log_step_weight > 0:
+        gt_step = target[..., :3].norm(dim=-1)
+        moving = valid & (gt_step > MIN_STEP_FOR_SCALE)
+        if moving.any():
+            pred_step = pred[..., :3].norm(dim=-1).clamp_min(1e-4)
+            loss = loss + log_step_weight * ((pred_step.log() - gt_step.clamp_min(1e-4).log())[moving] ** 2).mean()
+    return loss, t_mse, r_mse
 
 
 class LitMotionModel(L.LightningModule):
-    def __init__(self, net_config: dict, lr: float = 0.003, kappa: float = 100.0, weight_decay: float = 0.0):
+    def __init__(self, net_config: dict, lr: float = 0.003, kappa: float = 100.0, weight_decay: float = 0.0,
+                 log_step_weight: float = 0.0):
         super().__init__()
         self.save_hyperparameters()
         self.net = MotionNet(MotionNetConfig(**net_config))
         self.lr, self.kappa, self.weight_decay = lr, kappa, weight_decay
+        self.log_step_weight = log_step_weight
 
     def forward(self, tokens, mask, pairs, state=None):
         return self.net(tokens, mask, pairs, state)
 
     def _shared(self, batch, stage: str) -> torch.Tensor:
         pred, _ = self.net(batch["tokens"], batch["mask"], batch["pairs"])
-        loss, t_mse, r_mse = motion_loss(pred, batch["target"], batch["valid"], self.kappa)
+        loss, t_mse, r_mse = motion_loss(pred, batch["target"], batch["valid"], self.kappa, self.log_step_weight)
         bs = batch["tokens"].shape[0]
         self.log(f"{stage}_loss", loss, prog_bar=True, on_epoch=True, on_step=False, batch_size=bs)
         self.log(f"{stage}_t_mse", t_mse, on_epoch=True, on_step=False, batch_size=bs)

@@ -10,6 +10,7 @@ camera_height_m: 1.65                 # the ground-plane scale cue: camera heigh
 train:
   lr: 0.003                          # Adam, as in the paper
   kappa: 100.0                       # rotation weight of the loss (DeepVO's value)
+  log_step_weight: 1.0               # log step-length error: unbiased scale from the noisy ground cue
   threshold: 0.0005                  # the paper's rule: stop once val_loss < threshold
   patience: 15                       # guard: epochs without improvement
   max_epochs: 80                     # guard

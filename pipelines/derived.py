@@ -14,7 +14,7 @@ import cv2
 import numpy as np
 
 from .atomic import atomic_dir
-from .readers import KittiReader
+from .readers import KittiReader, ResizedReader
 from .trajectory_io import write_kitti
 
 
@@ -47,16 +47,16 @@ def write_kitti_variant(src: str | os.PathLike, out: str | os.PathLike, scale: f
     ``out`` gets ``image_0/``, ``calib.txt`` (P0 scaled), ``times.txt`` and ``poses.txt``; it is
     built in a temporary folder and renamed, so it either exists complete or not at all.
     """
-    reader = KittiReader(src)
+    reader = ResizedReader(KittiReader(src), scale)
     out = Path(out)
     if out.exists() and not overwrite:
         return out
     with atomic_dir(out) as tmp:
-        K = reader.intrinsics.scaled(scale)
+        K = reader.intrinsics
         (tmp / "image_0").mkdir()
         rng = np.random.default_rng(seed)
         for i in range(len(reader)):
-            img = cv2.resize(reader.read_image(i), (K.width, K.height), interpolation=cv2.INTER_AREA)
+            img = reader.read_image(i)
             if night is not None:
                 img = night.apply(img, rng)
             cv2.imwrite(str(tmp / "image_0" / f"{i:06d}.png"), img)

@@ -41,7 +41,7 @@ from .cli import run as run_cli
 from .cli import setup_logging
 from .errors import ConfigError, FrameReadError, InputError
 from .geometry import pose_from_6dof
-from .readers import (SequenceReader, SourceKind, image_size, intrinsics_from_args, list_images, open_sequence,
+from .readers import (ResizedReader, SequenceReader, SourceKind, image_size, intrinsics_from_args, list_images, open_sequence,
                       parse_spec)
 from .trajectory_io import TrajectoryFormat, format_kitti_row, format_tum_row, parse_format
 
@@ -467,6 +467,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--backend", choices=[b.value for b in Backend], help="default: onnx for .onnx, else torch")
     p.add_argument("--preset", help="extraction preset (sift, orb, … or a YAML file); default: the model's own")
     p.add_argument("--threads", type=int, default=1, help="OpenCV and model threads (default 1: one core)")
+    p.add_argument("--scale", type=float, default=1.0,
+                   help="resize frames by this factor first (intrinsics follow); models trained on the demo's "
+                        "renders expect KITTI's camera halved, so 0.5 for full-size KITTI frames")
     p.add_argument("--max-frames", type=int, help="stop after this many frames")
     p.add_argument("--no-progress", action="store_true", help="no live progress line")
     p.add_argument("-v", "--verbose", action="store_true")
@@ -476,6 +479,8 @@ def build_parser() -> argparse.ArgumentParser:
 def _main(args: argparse.Namespace) -> int:
     setup_logging(args.verbose)
     reader = open_input(args.input, args.calib, args.fx, args.fy, args.cx, args.cy, args.times, args.fps)
+    if args.scale != 1.0:
+        reader = ResizedReader(reader, args.scale)
     res = infer(args.model, reader, args.out, args.format, args.backend, args.preset, args.threads,
                 progress=False if args.no_progress else None, max_frames=args.max_frames)
     print(format_report(res))

@@ -263,3 +263,19 @@ def test_onnx_backend_pipeline_needs_no_torch(orb_onnx, frames, tmp_path):
                            str(tmp_path / "t.txt")], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0, proc.stderr
     assert json.loads(proc.stdout.strip().splitlines()[-1]) == {"torch": False, "lightning": False, "poses": 10}
+
+
+def test_scale_resizes_frames_and_intrinsics(orb_run, frames, tmp_path, capsys):
+    from pipelines.readers import ResizedReader
+
+    reader = folder_reader(frames)
+    half = ResizedReader(reader, 0.5)
+    assert half.read_image(0).shape == (reader.intrinsics.height // 2, reader.intrinsics.width // 2)
+    assert half.intrinsics.fx == pytest.approx(reader.intrinsics.fx * half.intrinsics.width / reader.intrinsics.width)
+    out = tmp_path / "half.txt"
+    assert cli(["--model", str(orb_run), "--input", str(frames), "--fx", str(FX), "--fy", str(FY), "--cx", str(CX),
+                "--cy", str(CY), "--scale", "0.5", "--out", str(out), "--no-progress"]) == 0
+    assert len(out.read_text().splitlines()) == 10
+    assert cli(["--model", str(orb_run), "--input", str(frames), "--fx", str(FX), "--fy", str(FY), "--cx", str(CX),
+                "--cy", str(CY), "--scale", "0", "--out", str(out), "--no-progress"]) == 2
+    assert "scale must be a positive number" in capsys.readouterr().err

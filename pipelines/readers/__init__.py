@@ -9,7 +9,7 @@ from pathlib import Path
 
 from ..errors import InputError
 from .airsim import AirSimReader
-from .base import CameraIntrinsics, Frame, SequenceReader, image_size, read_gray, require_file
+from .base import CameraIntrinsics, Frame, ResizedReader, SequenceReader, image_size, read_gray, require_file
 from .common import (IntrinsicsLike, intrinsics_from_args, intrinsics_from_K, list_images, load_intrinsics,
                      natural_key, read_camera_matrix)
 from .euroc import EurocReader

@@ -171,3 +171,44 @@ class ImageListReader(SequenceReader):
 
     def read_image(self, index: int) -> np.ndarray:
         return read_gray(self._images[index])
+
+
+class ResizedReader(SequenceReader):
+    """Another reader's frames resized by ``scale`` (``cv2.INTER_AREA``), intrinsics to match.
+
+    Models see frames at the resolution they were trained on; this brings any source there.
+    """
+
+    def __init__(self, inner: SequenceReader, scale: float):
+        if not (np.isfinite(scale) and scale > 0):
+            raise ValueError(f"scale must be a positive number, got {scale}")
+        super().__init__(inner.root, inner.name)
+        self.inner, self.scale, self.kind = inner, float(scale), inner.kind
+        self._scaled: CameraIntrinsics | None = None
+
+    @property
+    def intrinsics(self) -> CameraIntrinsics:
+        if self._scaled is None:
+            self._scaled = self.inner.intrinsics.scaled(self.scale)
+        return self._scaled
+
+    @property
+    def timestamps(self) -> np.ndarray:
+        return self.inner.timestamps
+
+    @property
+    def poses(self) -> np.ndarray | None:
+        return self.inner.poses
+
+    @property
+    def speeds(self) -> np.ndarray | None:
+        return self.inner.speeds
+
+    def read_image(self, index: int) -> np.ndarray:
+        K = self.intrinsics
+        return cv2.resize(self.inner.read_image(index), (K.width, K.height), interpolation=cv2.INTER_AREA)
+
+    def close(self) -> None:
+        close = getattr(self.inner, "close", None)
+        if callable(close):
+            close()

@@ -71,7 +71,7 @@ def open_sequence(spec: str, **kwargs) -> SequenceReader:
 
 __all__ = [
     "AirSimReader", "CameraIntrinsics", "EurocReader", "Frame", "ImageFolderReader", "IntrinsicsLike",
-    "KittiReader", "SequenceReader", "SourceKind", "TumReader", "VideoReader", "image_size",
+    "KittiReader", "ResizedReader", "SequenceReader", "SourceKind", "TumReader", "VideoReader", "image_size",
     "intrinsics_from_K", "intrinsics_from_args", "list_images", "load_intrinsics", "natural_key",
     "open_sequence", "parse_spec", "read_camera_matrix", "read_gray", "read_speeds", "require_file",
 ]

@@ -18,7 +18,7 @@ from scipy.spatial import cKDTree
 
 from .config import Layout, SceneConfig
 from .meshes import (VERTEX_FLOATS, blob, box, car_mesh, cyclist_mesh, pedestrian_mesh, prism, yaw_matrix)
-from .textures import TILE_METRES, Material
+from .textures import Material
 
 PATH_STEP = 1.0     # m between path samples
 PATH_EXTEND = 250.0  # m of straight path added before the start and after the end

@@ -37,7 +37,7 @@ from features.match import match_descriptors  # noqa: E402
 from features.pair import PairStream, describe_frame, pair_seed  # noqa: E402
 from features.psc_ransac import PscConfig, psc_ransac  # noqa: E402
 from pipelines.geometry import invert_pose  # noqa: E402
-from pipelines.synth import load_object_ids  # noqa: E402
+from pipelines.synth import load_depth, load_object_ids, static_flow  # noqa: E402
 from pipelines.synthesize import synthesize  # noqa: E402
 from features.scenes import make_scene  # noqa: E402
 from pipelines.extract_features import Source, extract_features, load_preset  # noqa: E402
@@ -122,7 +122,9 @@ def speed(n_frames: int) -> dict:
                        "frames_per_s_1_process": {k: 1000 / v for k, v in med.items()},
                        "ms_per_pair_by_stage": stages(images, K, conf),
                        "ratio_ours_over_bare": med["ours"] / med["bare"],
-                       "ratio_psc_over_plain_ransac": med["ours"] / med["ours_plain_ransac"]}
+                       "ratio_psc_over_plain_ransac": med["ours"] / med["ours_plain_ransac"],
+                       # the goal's reading: what PSC adds to plain RANSAC, as a share of the bare pipeline
+                       "psc_extra_over_bare": (med["ours"] - med["ours_plain_ransac"]) / med["bare"]}
     return out
 
 
@@ -140,15 +142,20 @@ def _resized_clip(folder: Path) -> Path:
     return folder
 
 
-def throughput() -> dict:
-    """frames/s of the batch job (spawned workers, Parquet writing included) at 1241×376."""
+def throughput(copies: int = 4) -> dict:
+    """frames/s of the batch job (spawned workers, Parquet writing included) at 1241×376, over
+    ``copies`` sequences (the clip under several names), so that process start-up is amortised
+    as in a real batch."""
     cv2.setNumThreads(1)
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
         clip = _resized_clip(Path(tmp) / "clip")
+        for k in range(1, copies):
+            (Path(tmp) / f"clip{k}").symlink_to(clip, target_is_directory=True)
+        names = ["clip"] + [f"clip{k}" for k in range(1, copies)]
         reader = open_sequence(f"kitti:{clip}")
-        n = len(reader)
-        images = [reader.read_image(i) for i in range(n)]
+        n = len(reader) * copies
+        images = [reader.read_image(i) for i in range(len(reader))]
         for preset, make, norm in (("sift", lambda: cv2.SIFT_create(2000), cv2.NORM_L2),
                                    ("orb", lambda: cv2.ORB_create(2000), cv2.NORM_HAMMING)):
             conf, _ = load_preset(preset)
@@ -157,13 +164,14 @@ def throughput() -> dict:
                 runs = []
                 for rep in range(2):
                     t0 = time.perf_counter()
-                    extract_features(conf, [Source(f"kitti:{clip}", "bench")], Path(tmp) / f"{preset}{workers}{rep}",
-                                     13, workers=workers, progress=False)   # 13-frame chunks: 4 tasks
+                    extract_features(conf, [Source(f"kitti:{Path(tmp) / name}", "bench") for name in names],
+                                     Path(tmp) / f"{preset}{workers}{rep}", 26, workers=workers, progress=False)
                     runs.append(n / (time.perf_counter() - t0))
                 res[f"extract_features_{workers}_workers"] = float(np.median(runs))
             out[preset] = res
-    out["note"] = (f"{n} frames, chunk_frames 13 (4 tasks); frames/s of the whole job incl. process spawn "
-                   "and Parquet writing; bare pipeline in this process, one OpenCV thread")
+    out["note"] = (f"{n} frames ({copies} sequences of {len(reader)}), chunk_frames 26 (2 tasks each); frames/s "
+                   "of the whole job incl. process spawn, PNG decoding and Parquet writing; bare pipeline in this "
+                   "process, one OpenCV thread, on the decoded frames")
     return out
 
 
@@ -191,18 +199,28 @@ def _rendered_pairs(seq_dir: Path, conf) -> list[dict]:
         cv2.setRNGSeed(seed)
         m = match_descriptors(frames[i].kp.desc, frames[i + 1].kp.desc, conf.detect.detector.binary, conf.match)
         u0, u1 = frames[i].kp.pt[m.idx0].astype(np.float64), frames[i + 1].kp.pt[m.idx1].astype(np.float64)
+        # how far each match is from where a static point at its true depth would have gone
+        flow = static_flow(load_depth(seq_dir, i), reader.intrinsics, reader.poses[i], reader.poses[i + 1])
+        h, w = flow.shape[:2]
+        c = np.clip(np.rint(u0).astype(np.int64), 0, [w - 1, h - 1])
+        off_static = np.linalg.norm(u0 + flow[c[:, 1], c[:, 0]] - u1, axis=1)
         out.append({"u0": u0, "u1": u1, "static": _static_truth(ids[i], ids[i + 1], u0, u1),
+                    "off_static_px": np.nan_to_num(off_static, nan=np.inf),
                     "K": reader.intrinsics.K, "T": invert_pose(reader.poses[i]) @ reader.poses[i + 1], "seed": seed})
     return out
 
 
 def _score(pairs: list[dict], psc: PscConfig) -> dict:
-    tp = n_in = n_static = moving = 0
+    """Pooled precision / recall of the inlier flag against is_static, pose errors, and the
+    precision an oracle would reach by also dropping every kept moving match whose flow is more
+    than 1 px from the static-world flow at its true depth (the rest no motion test can see)."""
+    tp = n_in = n_static = moving = separable = 0
     rot, tdir = [], []
     for p in pairs:
         r = psc_ransac(p["u0"], p["u1"], p["K"], psc, p["seed"])
         keep, s = r.psc_inlier, p["static"]
         tp += int((keep & s).sum()); n_in += int(keep.sum()); n_static += int(s.sum()); moving += int((keep & ~s).sum())
+        separable += int((keep & ~s & (p["off_static_px"] > 1.0)).sum())
         if r.fit is None:
             continue
         R_rel = r.fit.R.T
@@ -212,12 +230,14 @@ def _score(pairs: list[dict], psc: PscConfig) -> dict:
         if np.linalg.norm(g) > 1e-6:
             tdir.append(np.degrees(np.arccos(np.clip(t_rel @ g / np.linalg.norm(g) / np.linalg.norm(t_rel), -1, 1))))
     return {"precision": tp / max(n_in, 1), "recall": tp / max(n_static, 1), "inliers": n_in,
-            "moving_matches_kept": moving, "rot_err_deg_median": float(np.median(rot)),
+            "moving_matches_kept": moving, "moving_kept_within_1px_of_static_flow": moving - separable,
+            "precision_bound_1px_oracle": tp / max(n_in - separable, 1),
+            "rot_err_deg_median": float(np.median(rot)),
             "tdir_err_deg_median": float(np.median(tdir)), "tdir_err_deg_mean": float(np.mean(tdir)),
             "pairs_with_pose": len(rot)}
 
 
-def rendered(n_seq: int = 2, n_frames: int = 20, preset: str = "sift") -> dict:
+def rendered(n_seq: int = 3, n_frames: int = 30, preset: str = "sift") -> dict:
     """Plain RANSAC vs PSC-RANSAC on freshly rendered sequences of every scenario (pooled
     precision / recall over all matches of a scenario)."""
     conf, _ = load_preset(preset)
@@ -274,8 +294,8 @@ SECTIONS = ("speed", "throughput", "numpy", "rendered", "parquet")
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--frames", type=int, default=20)
-    ap.add_argument("--rendered-frames", type=int, default=20)
-    ap.add_argument("--rendered-sequences", type=int, default=2)
+    ap.add_argument("--rendered-frames", type=int, default=30)
+    ap.add_argument("--rendered-sequences", type=int, default=3)
     ap.add_argument("--sections", default=",".join(SECTIONS),
                     help=f"comma-separated subset of {SECTIONS}; the others keep their stored results")
     args = ap.parse_args()

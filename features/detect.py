@@ -76,7 +76,8 @@ def normalise_illumination(img: np.ndarray, conf: DetectConfig) -> np.ndarray:
 
 def blur_score(img: np.ndarray) -> float:
     """Variance of the Laplacian of (H, W) uint8 — low means blurred or textureless (Pech-Pacheco 2000)."""
-    return float(cv2.Laplacian(img, cv2.CV_64F).var())
+    # int16 holds the 3×3 Laplacian of uint8 exactly; meanStdDev accumulates in double
+    return float(cv2.meanStdDev(cv2.Laplacian(img, cv2.CV_16S))[1][0, 0] ** 2)
 
 
 def brightness(img: np.ndarray) -> float:

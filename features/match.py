@@ -56,27 +56,26 @@ class Matches:
         return cls(np.zeros(0, np.int32), np.zeros(0, np.int32), np.zeros(0, np.float32), np.zeros(0, np.float32))
 
 
-def make_matcher(binary: bool, conf: MatchConfig) -> cv2.FlannBasedMatcher:
+def _index_params(binary: bool, conf: MatchConfig) -> dict:
     if binary:
-        index = dict(algorithm=FLANN_INDEX_LSH, table_number=conf.lsh_tables, key_size=conf.lsh_key_size,
-                     multi_probe_level=conf.lsh_probe)
-    else:
-        index = dict(algorithm=FLANN_INDEX_KDTREE, trees=conf.kd_trees)
-    return cv2.FlannBasedMatcher(index, dict(checks=conf.checks))
+        return dict(algorithm=FLANN_INDEX_LSH, table_number=conf.lsh_tables, key_size=conf.lsh_key_size,
+                    multi_probe_level=conf.lsh_probe)
+    return dict(algorithm=FLANN_INDEX_KDTREE, trees=conf.kd_trees)
 
 
-def _knn(matcher: cv2.FlannBasedMatcher, q: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """k=2 neighbours of each query row: (train idx (Q,), d1 (Q,), d2 (Q,), NaN/-1 where missing)."""
+def _knn(q: np.ndarray, t: np.ndarray, binary: bool, conf: MatchConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """k=2 neighbours of each query row (Q, D) among the train rows t: train idx (Q,) int32,
+    d1, d2 (Q,) float32 (−1 / inf where missing). A ``cv2.flann_Index`` answers in arrays (the
+    same neighbours as ``FlannBasedMatcher.knnMatch``, without one DMatch object per match)."""
     n = len(q)
-    idx, d1, d2 = np.full(n, -1, np.int32), np.full(n, np.inf, np.float32), np.full(n, np.inf, np.float32)
-    for m in matcher.knnMatch(q, t, k=2):
-        if not m:
-            continue
-        i = m[0].queryIdx
-        idx[i], d1[i] = m[0].trainIdx, m[0].distance
-        if len(m) > 1:
-            d2[i] = m[1].distance
-    return idx, d1, d2
+    idx, dist = cv2.flann_Index(t, _index_params(binary, conf)).knnSearch(q, 2, params=dict(checks=conf.checks))
+    idx = np.asarray(idx, np.int64).reshape(n, 2)
+    dist = np.asarray(dist, np.float64).reshape(n, 2)
+    if not binary:
+        dist = np.sqrt(np.maximum(dist, 0.0))   # the k-d index returns squared L2 distances
+    dist = np.where(idx >= 0, dist, np.inf)
+    return (np.where(idx[:, 0] >= 0, idx[:, 0], -1).astype(np.int32), dist[:, 0].astype(np.float32),
+            dist[:, 1].astype(np.float32))
 
 
 def match_descriptors(desc0: np.ndarray, desc1: np.ndarray, binary: bool, conf: MatchConfig) -> Matches:
@@ -85,13 +84,12 @@ def match_descriptors(desc0: np.ndarray, desc1: np.ndarray, binary: bool, conf: 
     Binary descriptors must be uint8 (Hamming), float ones float32 (L2)."""
     if len(desc0) < 2 or len(desc1) < 2:
         return Matches.empty()
-    matcher = make_matcher(binary, conf)
-    idx1, d1, d2 = _knn(matcher, desc0, desc1)
+    idx1, d1, d2 = _knn(desc0, desc1, binary, conf)
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio = np.where(np.isfinite(d2) & (d2 > 0), d1 / d2, np.where(d1 == 0, 0.0, 1.0)).astype(np.float32)
     keep = (idx1 >= 0) & (ratio < conf.ratio)
     if conf.mutual:
-        back, _, _ = _knn(make_matcher(binary, conf), desc1, desc0)
+        back, _, _ = _knn(desc1, desc0, binary, conf)
         ok = np.zeros_like(keep)
         ok[keep] = back[idx1[keep]] == np.nonzero(keep)[0]
         keep &= ok

@@ -7,7 +7,8 @@ published; every parameter and the reason for its value is in ``features/README.
 2. **Rotation stage**: density-peak clustering (Rodriguez & Laio, Science 2014) of the raw pixel
    displacements ``u1 − u0`` of the RANSAC inliers. Under a rotation-dominated motion every
    static point moves by about the same offset, so mismatches that slipped through RANSAC are
-   *isolated* (low density ρ, high distance δ to any denser point) and are rejected.
+   *isolated* (low density ρ, high distance δ to any denser point) and are rejected. Run only
+   when the motion is rotation-dominated (under forward motion raw offsets spread with depth).
 3. **Translation stage**: the flow is de-rotated with the RANSAC rotation,
    ``f = u1 − π(K R K⁻¹ u0)``, leaving the translational flow whose length shrinks with depth.
    Points are clustered on (position, de-rotated flow): a surface or a rigid object at one depth
@@ -333,11 +334,9 @@ class PscResult:
     rotation: np.ndarray | None = None
 
 
-def essential_linear(x0: np.ndarray, x1: np.ndarray) -> np.ndarray | None:
-    """Least-squares essential matrix (3, 3) of ≥ 8 normalised matches x0, x1 (N, 2) (eight-point
-    algorithm with Hartley scaling, singular values forced to (1, 1, 0)); None if too few."""
-    if len(x0) < 8:
-        return None
+def _design_matrix(x0: np.ndarray, x1: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Rows (N, 9) of the eight-point system ``vec(F)·(x1 ⊗ x0) = 0`` in Hartley-normalised
+    coordinates, and the two normalising transforms T0, T1 (3, 3) (E = T1ᵀ F T0)."""
     h0, h1 = _homog(x0), _homog(x1)
 
     def scaling(h):
@@ -347,11 +346,24 @@ def essential_linear(x0: np.ndarray, x1: np.ndarray) -> np.ndarray | None:
 
     T0, T1 = scaling(h0), scaling(h1)
     a, b = h0 @ T0.T, h1 @ T1.T
-    A = (b[:, :, None] * a[:, None, :]).reshape(len(a), 9)
-    F = np.linalg.svd(A, full_matrices=False)[2][-1].reshape(3, 3)
-    E = T1.T @ F @ T0
-    U, _, Vt = np.linalg.svd(E)
+    return (b[:, :, None] * a[:, None, :]).reshape(len(a), 9), T0, T1
+
+
+def _essential_from_normal(M: np.ndarray, T0: np.ndarray, T1: np.ndarray) -> np.ndarray:
+    """E (3, 3) from the normal matrix M = AᵀA (9, 9) of the eight-point system: its smallest
+    eigenvector (the least-squares solution), de-normalised, singular values forced to (1, 1, 0)."""
+    F = np.linalg.eigh(M)[1][:, 0].reshape(3, 3)
+    U, _, Vt = np.linalg.svd(T1.T @ F @ T0)
     return U @ np.diag([1.0, 1.0, 0.0]) @ Vt
+
+
+def essential_linear(x0: np.ndarray, x1: np.ndarray) -> np.ndarray | None:
+    """Least-squares essential matrix (3, 3) of ≥ 8 normalised matches x0, x1 (N, 2) (eight-point
+    algorithm with Hartley scaling, singular values forced to (1, 1, 0)); None if too few."""
+    if len(x0) < 8:
+        return None
+    A, T0, T1 = _design_matrix(x0, x1)
+    return _essential_from_normal(A.T @ A, T0, T1)
 
 
 def _log_inverse_depth(u1: np.ndarray, flow: np.ndarray, E: np.ndarray, K: np.ndarray) -> np.ndarray:
@@ -368,27 +380,46 @@ def _log_inverse_depth(u1: np.ndarray, flow: np.ndarray, E: np.ndarray, K: np.nd
 
 
 def _test_clusters(labels: np.ndarray, x0: np.ndarray, x1: np.ndarray, behind: np.ndarray, f: float,
-                   conf: PscConfig) -> np.ndarray:
+                   conf: PscConfig, already: np.ndarray | None = None) -> np.ndarray:
     """(N,) bool: members of clusters whose motion disagrees with the epipolar geometry of the rest.
 
     Leave-one-cluster-out: E is refitted (linear, all points are RANSAC inliers) without the
-    cluster, so that an object large enough to tilt the RANSAC solution cannot hide in it.
+    cluster, so that an object large enough to tilt the RANSAC solution cannot hide in it. The
+    normal matrix of all points is built once and each cluster's rows are subtracted from it
+    (the same least-squares solution as refitting on the rest, at O(81) per cluster).
     Dominant-motion assumption: a cluster holding half the points or more is the static world
-    and is never tested."""
+    and is never tested, and failing clusters are rejected from the strongest failure down only
+    while the rejected points, with those ``already`` (N,) rejected, stay under half of all (when
+    every cluster "fails", as in a sharp turn whose linear refits are poorly conditioned, the
+    static world is still the majority)."""
     bad = np.zeros(len(labels), bool)
-    for c in range(int(labels.max()) + 1 if len(labels) else 0):
+    already = bad.copy() if already is None else already
+    n_labels = int(labels.max()) + 1 if len(labels) else 0
+    sizes = np.bincount(labels[labels >= 0], minlength=n_labels) if n_labels else np.zeros(0, np.int64)
+    tested = [c for c in range(n_labels) if conf.min_cluster <= sizes[c] and 2 * sizes[c] < len(labels)
+              and len(labels) - sizes[c] >= 8]
+    if not tested:
+        return bad
+    A, T0, T1 = _design_matrix(x0, x1)
+    M = A.T @ A
+    failing = []   # (strength, cluster): strength > 1 means the cluster fails its test
+    for c in tested:
         m = labels == c
-        n = int(m.sum())
-        if n < conf.min_cluster or 2 * n >= len(labels):
-            continue
-        E = essential_linear(x0[~m], x1[~m])
-        if E is None:
-            continue
+        n = int(sizes[c])
+        Ac = A[m]
+        E = _essential_from_normal(M - Ac.T @ Ac, T0, T1)
         r = signed_epipolar_px(E, x0[m], x1[m], f)
         ref = signed_epipolar_px(E, x0[~m], x1[~m], f)
-        mean, se = float(r.mean() - np.median(ref)), float(r.std(ddof=1)) / np.sqrt(n)
-        if (abs(mean) > conf.bias_z * se and abs(mean) > conf.bias_px) or behind[m].mean() > 0.5:
+        mean, se = abs(float(r.mean() - np.median(ref))), float(r.std(ddof=1)) / np.sqrt(n)
+        strength = max(min(mean / max(conf.bias_z * se, 1e-12), mean / max(conf.bias_px, 1e-12)), 2.0 * behind[m].mean())
+        if strength > 1.0:
+            failing.append((strength, c))
+    budget = (len(labels) - 1) // 2 - int(already.sum())
+    for _, c in sorted(failing, key=lambda sc: (-sc[0], sc[1])):
+        m = (labels == c) & ~already
+        if m.sum() <= budget:
             bad |= m
+            budget -= int(m.sum())
     return bad
 
 
@@ -429,22 +460,24 @@ def psc_ransac(u0: np.ndarray, u1: np.ndarray, K: np.ndarray, conf: PscConfig, s
         flow = u1[idx] - rot_flow                        # de-rotated (translational) flow
         rot_dominated = np.median(np.linalg.norm(rot_flow - u0[idx], axis=1)) > np.median(
             np.linalg.norm(flow, axis=1))
-        # rotation stage: raw displacements; all static points share about one offset
-        s1 = _cluster_capped(u1[idx] - u0[idx], conf)
         # translation stage: position and inverse-depth proxy |f| / |u1 − e| (∝ t_z / Z)
         width = max(float(np.ptp(u0[:, 0])), 1.0)
         s2 = _cluster_capped(np.concatenate(
             [u0[idx] / width, conf.flow_scale * _log_inverse_depth(u1[idx], flow, fit.E, K)[:, None]], 1), conf)
         z0, z1 = _depths(fit.R, fit.t, x0[idx], x1[idx])
         behind = (z0 <= 0) | (z1 <= 0)
-        bad = _test_clusters(s2.labels, x0[idx], x1[idx], behind, f, conf)
-        if rot_dominated:   # under forward motion raw offsets spread with depth: stage 1 means nothing
-            bad |= _test_clusters(s1.labels, x0[idx], x1[idx], behind, f, conf) | (s1.labels < 0)
+        bad = _test_clusters(s2.labels, x0[idx], x1[idx], behind, f, conf, already=s2.labels < 0)
+        if rot_dominated:
+            # rotation stage: raw displacements; all static points share about one offset. Under
+            # forward motion raw offsets spread with depth and the stage means nothing: skipped
+            s1 = _cluster_capped(u1[idx] - u0[idx], conf)
+            bad |= (s1.labels < 0) | _test_clusters(s1.labels, x0[idx], x1[idx], behind, f, conf,
+                                                    already=bad | (s2.labels < 0) | (s1.labels < 0))
+            out.rot_cluster[idx] = s1.labels
         reject = (s2.labels < 0) | bad
         if conf.reject_halo:
             reject |= s2.halo
         keep[idx[reject]] = False
-        out.rot_cluster[idx] = s1.labels
         out.cluster[idx] = np.where(s2.halo | (s2.labels < 0), -1, s2.labels)
         out.n_clusters = s2.n_clusters
         out.n_rejected_clusters = len(np.unique(s2.labels[bad & (s2.labels >= 0)]))
@@ -452,7 +485,7 @@ def psc_ransac(u0: np.ndarray, u1: np.ndarray, K: np.ndarray, conf: PscConfig, s
     if keep.sum() < conf.min_inliers:
         out.status = PairStatus.TOO_FEW_INLIERS
         return out
-    if conf.enabled:
+    if conf.enabled:   # refit on the inliers even when PSC rejected none: cleaner than RANSAC's own model
         final = fit_essential(u0[keep], u1[keep], K, conf, seed)
         if final is None:
             out.status = PairStatus.DEGENERATE

@@ -27,7 +27,7 @@ MATCHES = pa.schema([
     ("ratio", F32),                     # Lowe ratio d1 / d2
     ("size0", F32), ("angle0", F32), ("response0", F32), ("octave0", I16),
     ("size1", F32), ("angle1", F32), ("response1", F32), ("octave1", I16),
-    ("rot_cluster", I16),               # PSC rotation-stage cluster (−1 isolated or not clustered)
+    ("rot_cluster", I16),               # PSC rotation-stage cluster (−1 isolated, or not run: forward motion)
     ("cluster", I16),                   # PSC translation-stage cluster (−1 halo/isolated/not clustered)
     ("ransac_inlier", pa.bool_()),
     ("psc_inlier", pa.bool_()),

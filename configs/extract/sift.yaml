@@ -2,7 +2,7 @@
 name: sift
 seed: 0
 detect: {detector: sift, n_features: 2000, normalise: none}
-match: {ratio: 0.8, mutual: false, kd_trees: 4, checks: 32}
+match: {ratio: 0.8, mutual: false, kd_trees: 2, checks: 32}   # 2 trees: 26 ms, 96 % of exact ratio-test matches
 # PSC cluster tests loosened from the PscConfig defaults: on rendered traffic the defaults rejected
 # whole static surfaces (recall -40 %, park t-dir 11 deg); these keep recall 0.80-0.92 and t-dir
 # 1.2-1.3 deg at the same precision (features/README.md, rendered-scene benchmark).

@@ -2,7 +2,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from features.psc_ransac import PairStatus, PscConfig, density_peaks, psc_ransac
+from features.psc_ransac import (PairStatus, PscConfig, _design_matrix, _essential_from_normal, _test_clusters,
+                                  density_peaks, essential_linear, psc_ransac)
 from features.scenes import KITTI_K, make_scene
 from pipelines.geometry import rotation_angle, rotvec_to_matrix
 
@@ -72,3 +73,38 @@ def test_pure_rotation_is_flagged_with_its_rotation():
     r = psc_ransac(u0, u1, KITTI_K, PscConfig())
     assert r.status is PairStatus.PURE_ROTATION
     assert np.degrees(rotation_angle(r.rotation.T @ R)) < 0.05
+
+
+def test_cluster_tests_never_reject_the_majority():
+    # four equal clusters that all "fail" (strict thresholds on noisy matches): the static world
+    # is still the majority, so at most half of the points may go
+    s = make_scene(2, n_objects=0, false_fraction=0.0, noise_px=0.5)
+    x0 = np.c_[s.u0, np.ones(len(s.u0))] @ np.linalg.inv(s.K).T
+    x1 = np.c_[s.u1, np.ones(len(s.u1))] @ np.linalg.inv(s.K).T
+    labels = (np.arange(len(x0)) % 4).astype(np.int32)
+    strict = PscConfig(bias_z=0.0, bias_px=0.0, min_cluster=5)
+    bad = _test_clusters(labels, x0[:, :2], x1[:, :2], np.zeros(len(x0), bool), float(s.K[0, 0]), strict)
+    assert 0 < bad.sum() < len(bad) / 2
+    already = labels == 0
+    more = _test_clusters(labels, x0[:, :2], x1[:, :2], np.zeros(len(x0), bool), float(s.K[0, 0]), strict,
+                          already=already)
+    assert not (more & already).any() and (more | already).sum() < len(bad) / 2 + 1
+
+
+def test_leave_one_out_refit_equals_a_refit_without_the_cluster():
+    s = make_scene(4, n_objects=0, false_fraction=0.0)
+    Ki = np.linalg.inv(s.K)
+    x0 = (np.c_[s.u0, np.ones(len(s.u0))] @ Ki.T)[:, :2]
+    x1 = (np.c_[s.u1, np.ones(len(s.u1))] @ Ki.T)[:, :2]
+    m = np.arange(len(x0)) < 60
+    A, T0, T1 = _design_matrix(x0, x1)
+    E_down = _essential_from_normal(A.T @ A - A[m].T @ A[m], T0, T1)
+    E_rest = _essential_from_normal(A[~m].T @ A[~m], T0, T1)
+    sign = np.sign(np.sum(E_down * E_rest))
+    assert np.allclose(E_down, sign * E_rest, atol=1e-8)
+    # and the linear estimate itself is close to the true essential matrix
+    tx = np.array([[0, -s.t[2], s.t[1]], [s.t[2], 0, -s.t[0]], [-s.t[1], s.t[0], 0]]) / np.linalg.norm(s.t)
+    E_true = tx @ s.R
+    E_lin = essential_linear(x0, x1)
+    sign = np.sign(np.sum(E_lin * E_true))
+    assert np.abs(E_lin * sign - E_true / np.linalg.norm(E_true) * np.linalg.norm(E_lin)).max() < 0.05

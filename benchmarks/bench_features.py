@@ -18,7 +18,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
+import shutil
 import sys
 import tempfile
 import time
@@ -150,8 +152,8 @@ def throughput(copies: int = 4) -> dict:
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
         clip = _resized_clip(Path(tmp) / "clip")
-        for k in range(1, copies):
-            (Path(tmp) / f"clip{k}").symlink_to(clip, target_is_directory=True)
+        for k in range(1, copies):   # hard links: same bytes, another sequence name
+            shutil.copytree(clip, Path(tmp) / f"clip{k}", copy_function=os.link)
         names = ["clip"] + [f"clip{k}" for k in range(1, copies)]
         reader = open_sequence(f"kitti:{clip}")
         n = len(reader) * copies

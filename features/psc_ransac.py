@@ -3,7 +3,7 @@
 Our reconstruction of the method of seed paper 001 (after Ma et al.), whose thresholds are not
 published; every parameter and the reason for its value is in ``features/README.md``.
 
-1. **RANSAC** on the essential matrix (OpenCV, seeded), ``recoverPose`` for R, t and cheirality.
+1. **RANSAC** on the essential matrix (OpenCV, seeded); R, t from its decomposition by cheirality.
 2. **Rotation stage**: density-peak clustering (Rodriguez & Laio, Science 2014) of the raw pixel
    displacements ``u1 − u0`` of the RANSAC inliers. Under a rotation-dominated motion every
    static point moves by about the same offset, so mismatches that slipped through RANSAC are
@@ -244,13 +244,34 @@ def sampson_px(E: np.ndarray, x0: np.ndarray, x1: np.ndarray, f: float) -> np.nd
 
 
 def _depths(R: np.ndarray, t: np.ndarray, x0: np.ndarray, x1: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Midpoint-free linear triangulation depths (N,) in both cameras (X1 = R X0 + t)."""
-    P0 = np.hstack([np.eye(3), np.zeros((3, 1))])
-    P1 = np.hstack([R, t.reshape(3, 1)])
-    X = cv2.triangulatePoints(P0, P1, x0.T.astype(np.float64), x1.T.astype(np.float64))
-    w = np.where(np.abs(X[3]) < 1e-12, 1e-12, X[3])
-    X = X[:3] / w
-    return X[2], (R @ X + t.reshape(3, 1))[2]
+    """Depths (N,) of normalised matches x0, x1 (N, 2) in both cameras (X1 = R X0 + t): the
+    least-squares z0, z1 of z1·x̃1 = z0·R x̃0 + t (midpoint triangulation, closed form per point).
+    ±inf-free: rays that are parallel (no parallax) get a depth of 1e12 along the ray's sign."""
+    a = _homog(x0) @ R.T                                # R x̃0
+    b = _homog(x1)
+    aa, bb, ab = np.einsum("ij,ij->i", a, a), np.einsum("ij,ij->i", b, b), np.einsum("ij,ij->i", a, b)
+    at, bt = a @ t, b @ t
+    det = aa * bb - ab * ab                             # 0 when the two rays are parallel
+    safe = np.where(np.abs(det) < 1e-18, 1e-18, det)
+    z0 = (ab * bt - bb * at) / safe
+    z1 = (aa * bt - ab * at) / safe
+    return np.clip(z0, -1e12, 1e12), np.clip(z1, -1e12, 1e12)
+
+
+def _pose_from_essential(E: np.ndarray, x0: np.ndarray, x1: np.ndarray, max_dist: float = 50.0
+                         ) -> tuple[int, np.ndarray, np.ndarray]:
+    """(count, R, t) of the decomposition of E (3, 3) that puts most of the inlier matches x0, x1
+    (N, 2, normalised) in front of both cameras, closer than ``max_dist`` baselines (farther
+    points say nothing about the sign: OpenCV's recoverPose uses the same 50). t is unit."""
+    R1, R2, t = cv2.decomposeEssentialMat(E)
+    t = t.ravel()
+    best = (-1, R1, t)
+    for R, tt in ((R1, t), (R1, -t), (R2, t), (R2, -t)):
+        z0, z1 = _depths(R, tt, x0, x1)
+        count = int(((z0 > 0) & (z1 > 0) & (z0 < max_dist) & (z1 < max_dist)).sum())
+        if count > best[0]:
+            best = (count, R, tt)
+    return best
 
 
 @dataclass
@@ -263,10 +284,13 @@ class EssentialFit:
     inliers: np.ndarray
 
 
-def fit_essential(u0: np.ndarray, u1: np.ndarray, K: np.ndarray, conf: PscConfig, seed: int) -> EssentialFit | None:
+def fit_essential(u0: np.ndarray, u1: np.ndarray, K: np.ndarray, conf: PscConfig, seed: int,
+                  max_vote: int = 300) -> EssentialFit | None:
     """Robust essential matrix from pixel matches u0, u1 (N, 2). None when degenerate.
 
-    OpenCV assertions on degenerate input (e.g. ``solvePoly``) are caught and give None."""
+    R, t: the decomposition of E with the most of the first ``max_vote`` inliers in front of
+    both cameras (as ``cv2.recoverPose``, which triangulates every point). OpenCV assertions on
+    degenerate input (e.g. ``solvePoly``) are caught and give None."""
     if len(u0) < 5:
         return None
     cv2.setRNGSeed(int(seed))
@@ -276,20 +300,26 @@ def fit_essential(u0: np.ndarray, u1: np.ndarray, K: np.ndarray, conf: PscConfig
         if E is None or E.shape[0] < 3 or mask is None or not np.all(np.isfinite(E)):
             return None
         E = E[:3]
-        good, R, t, pmask = cv2.recoverPose(E, u0, u1, K, mask=mask.copy())
+        # inliers: the epipolar mask (the cheirality vote below only picks the decomposition;
+        # it must not drop the distant points that pin the rotation best)
+        inl = mask.ravel() > 0
+        Ki = np.linalg.inv(K)
+        sel = np.nonzero(inl)[0][:max_vote]             # best-ranked inliers: a vote, not an estimate
+        x0, x1 = (_homog(u0[sel]) @ Ki.T)[:, :2], (_homog(u1[sel]) @ Ki.T)[:, :2]
+        good, R, t = _pose_from_essential(E, x0, x1)
     except cv2.error:
         return None
-    # inliers: the epipolar mask. recoverPose's own mask also drops points farther than 50
-    # baselines (its distanceThresh), i.e. the distant points that pin the rotation best
-    inl = mask.ravel() > 0
     if good < 5 or not np.all(np.isfinite(R)) or not np.all(np.isfinite(t)):
         return None
-    return EssentialFit(E, R, t.ravel() / max(np.linalg.norm(t), 1e-12), inl)
+    return EssentialFit(E, R, t / max(np.linalg.norm(t), 1e-12), inl)
 
 
-def rotation_only(u0: np.ndarray, u1: np.ndarray, K: np.ndarray, seed: int) -> tuple[np.ndarray, float] | None:
+def rotation_only(u0: np.ndarray, u1: np.ndarray, K: np.ndarray, seed: int,
+                  max_points: int = 300) -> tuple[np.ndarray, float] | None:
     """Best pure-rotation model: R (3, 3) from the RANSAC homography H ≈ K R K⁻¹ projected onto
-    SO(3), and the median pixel residual of u1 against π(K R K⁻¹ u0). None when no homography."""
+    SO(3), and the median pixel residual of u1 against π(K R K⁻¹ u0). None when no homography.
+    Only the first ``max_points`` (best-ranked) matches are used: a test, not an estimate."""
+    u0, u1 = u0[:max_points], u1[:max_points]
     cv2.setRNGSeed(int(seed))
     try:
         H, _ = cv2.findHomography(u0, u1, cv2.RANSAC, 2.0)
@@ -408,9 +438,9 @@ def _test_clusters(labels: np.ndarray, x0: np.ndarray, x1: np.ndarray, behind: n
         n = int(sizes[c])
         Ac = A[m]
         E = _essential_from_normal(M - Ac.T @ Ac, T0, T1)
-        r = signed_epipolar_px(E, x0[m], x1[m], f)
-        ref = signed_epipolar_px(E, x0[~m], x1[~m], f)
-        mean, se = abs(float(r.mean() - np.median(ref))), float(r.std(ddof=1)) / np.sqrt(n)
+        d = signed_epipolar_px(E, x0, x1, f)
+        r = d[m]
+        mean, se = abs(float(r.mean() - np.median(d[~m]))), float(r.std(ddof=1)) / np.sqrt(n)
         strength = max(min(mean / max(conf.bias_z * se, 1e-12), mean / max(conf.bias_px, 1e-12)), 2.0 * behind[m].mean())
         if strength > 1.0:
             failing.append((strength, c))

@@ -1,10 +1,19 @@
 """Renderer benchmark: frames/s on one core per scenario, and SIFT matches per pair vs real KITTI 06.
 
-Writes benchmarks/results/synth.json. Two rates per scenario, llvmpipe limited to one thread:
-render-only (draw, MSAA resolve, read-back, photometry; median per frame) and render+write (the
-whole ``synthesize`` job, PNG writing included, steady state without the one-off set-up). The
-previous results file is kept under "previous_run" for a before/after comparison. The baseline is the
-real KITTI 06 clip (read with KittiReader), matched with the same SIFT + 0.7 ratio test.
+Writes benchmarks/results/synth.json. Rates per scenario, llvmpipe limited to one thread
+(LP_NUM_THREADS=1) and OpenCV to one:
+
+- render-only: draw, read-back and photometry (``writer.develop``) of one frame, no file
+  writing; median over the frames after the first (which builds the nearby pieces).
+- render+write: the job that writes a sequence (``writer.render_sequence``, the per-sequence
+  step of ``synthesize``) with one llvmpipe thread; median interval between consecutive
+  frames written, so the one-off set-up (textures, context, shaders) is left out.
+- including set-up: frames / wall time of that whole call.
+
+(``synthesize`` itself gives each worker cpu_count / workers llvmpipe threads, so timing it
+measured two cores for render+write while render-only ran on one.) The previous results
+file is kept under "previous_run" for a before/after comparison. The baseline is the real
+KITTI 06 clip (read with KittiReader), matched with the same SIFT + 0.7 ratio test.
 """
 from __future__ import annotations
 
@@ -21,16 +30,15 @@ import numpy as np  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+from benchmarks.common import machine  # noqa: E402
 from pipelines.readers import KittiReader  # noqa: E402
 from pipelines.synth import load_object_ids, load_preset  # noqa: E402
-from pipelines.synthesize import synthesize  # noqa: E402
 from pipelines.synth.config import Split  # noqa: E402
-from pipelines.synth.photometry import expose  # noqa: E402
 from pipelines.synth.renderer import Renderer  # noqa: E402
 from pipelines.synth.scene import Scene  # noqa: E402
 from pipelines.synth.textures import make_textures  # noqa: E402
 from pipelines.synth.trajectory import load_kitti_library, make_trajectory  # noqa: E402
-from pipelines.synth.writer import scene_seed  # noqa: E402
+from pipelines.synth.writer import SequenceTask, develop, render_sequence, scene_seed  # noqa: E402
 
 FRAMES = 30
 CLIP = ROOT.parent / "shared" / "data" / "kitti" / "06-clip"
@@ -68,32 +76,50 @@ def sift_matches(reader, seq_dir=None, scale=1.0):
     return out
 
 
-def render_only_ms(conf, frames: int) -> float:
-    """Median ms per frame of render + read-back + photometry (no PNG), test sequence 0 of seed 0."""
+def _library(conf):
+    return load_kitti_library(conf.trajectory.kitti_dir) if Path(conf.trajectory.kitti_dir).is_dir() else None
+
+
+def render_only(conf, frames: int) -> tuple[float, str]:
+    """Median ms per frame of render + read-back + photometry (no file writing), test sequence 0 of
+    seed 0 (the sequence render_and_write writes), and the GL renderer's name."""
     cam, ph = conf.camera, conf.photometry
-    lib = load_kitti_library(conf.trajectory.kitti_dir) if Path(conf.trajectory.kitti_dir).is_dir() else None
     sseed = scene_seed(0, conf.scenario, Split.TEST, 0)
-    traj = make_trajectory(frames, Split.TEST, conf.trajectory, cam.fps, np.random.default_rng([sseed, 5]), lib)
+    traj = make_trajectory(frames, Split.TEST, conf.trajectory, cam.fps, np.random.default_rng([sseed, 5]),
+                           _library(conf))
     lamps = ph.lamp_spacing if ph.lighting.value == "night" else 0.0
     scene = Scene(traj.poses, conf.scene, cam.height_m, sseed, cam.fps, lamps, ph.lamp_height)
     r = Renderer(cam, ph, make_textures(sseed), threads=1)
     r.set_ground(scene)
+    K = cam.intrinsics()
     times = []
     for i in range(frames):
         t0 = time.perf_counter()
         out = r.render(scene, traj.poses[i], i / cam.fps)
-        expose(out.radiance, ph, np.random.default_rng(i))
+        develop(out, ph, K, traj.poses, i, sseed)
         times.append(time.perf_counter() - t0)
+    name = r.ctx.info.get("GL_RENDERER", "?")
     r.release()
-    return 1e3 * float(np.median(times[1:]))  # the first frame builds the nearby pieces
+    return 1e3 * float(np.median(times[1:])), name  # the first frame builds the nearby pieces
+
+
+def render_and_write(conf, out_dir: Path, frames: int) -> tuple[Path, float, float]:
+    """Write test sequence 0 of seed 0 with one llvmpipe thread: (folder, median ms between
+    consecutive frames written, wall s of the whole call including set-up)."""
+    stamps: list[float] = []
+    task = SequenceTask(conf, Split.TEST, 0, 0, frames, str(out_dir / conf.scenario / "test"), threads=1)
+    t0 = time.perf_counter()
+    seq = render_sequence(task, _library(conf), progress=lambda n: stamps.append(time.perf_counter()))
+    wall = time.perf_counter() - t0
+    return seq, 1e3 * float(np.median(np.diff(stamps))), wall
 
 
 def main() -> None:
     out = ROOT / "benchmarks" / "results" / "synth.json"
     previous = json.loads(out.read_text()) if out.is_file() else None
-    results = {"frames_per_sequence": FRAMES, "resolution": "620x188", "threads": 1,
+    results = {"frames_per_sequence": FRAMES, "resolution": "620x188", "threads": 1, "machine": machine(),
                "note": "synthetic numbers; KITTI 06 clip is the real baseline; frames/s are single-core "
-                       "(LP_NUM_THREADS=1) medians on a shared 2-core machine, run under flock",
+                       "(LP_NUM_THREADS=1, one OpenCV thread) medians on a shared 2-core machine, run under flock",
                "scenarios": {}}
     if CLIP.is_dir():
         real = KittiReader(CLIP)
@@ -102,22 +128,19 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         for scenario in ("open_road", "park", "night"):
             conf = load_preset(scenario)
-            t0 = time.perf_counter()
-            split_dir = synthesize(conf, tmp, "test", 1, FRAMES, seed=0, workers=1, progress=False)
-            wall = time.perf_counter() - t0
-            # per-frame rate without the one-off set-up (textures, context): a second, longer run
-            t1 = time.perf_counter()
-            synthesize(conf, Path(tmp) / "long", "test", 1, 2 * FRAMES, seed=0, workers=1, progress=False)
-            wall2 = time.perf_counter() - t1
-            per_frame = (wall2 - wall) / FRAMES
-            seq = split_dir / "00"
+            seq, ms_write, wall = render_and_write(conf, Path(tmp), FRAMES)
+            ms_render, gl = render_only(conf, FRAMES)
             meta = json.loads((seq / "scene.json").read_text())
-            ms = render_only_ms(conf, FRAMES)
+            results["renderer"] = gl
             results["scenarios"][scenario] = {
-                "frames_per_s_render_only": 1e3 / ms,
+                "frames_per_s_render_only": 1e3 / ms_render,
+                "frames_per_s_render_and_write": 1e3 / ms_write,
                 "frames_per_s_including_setup": FRAMES / wall,
-                "frames_per_s_render_and_write": 1.0 / per_frame if per_frame > 0 else None,
+                "ms_per_frame_render_only": ms_render,
+                "ms_per_frame_render_and_write": ms_write,
                 "trajectory": meta["trajectory"]["source"],
+                "speed_m_per_frame": float(np.median(np.linalg.norm(np.diff(KittiReader(seq).poses[:, :3, 3], axis=0),
+                                                                    axis=1))),
                 "sift": sift_matches(KittiReader(seq), seq),
             }
             print(scenario, json.dumps(results["scenarios"][scenario]), flush=True)
@@ -125,6 +148,8 @@ def main() -> None:
         base = results["kitti06_half_res"]["median_matches_per_pair"]
         for s in results["scenarios"].values():
             s["match_ratio_vs_kitti06_half_res"] = s["sift"]["median_matches_per_pair"] / base
+        results["kitti06_speed_m_per_frame"] = float(np.median(np.linalg.norm(
+            np.diff(KittiReader(CLIP).poses[:, :3, 3], axis=0), axis=1)))
     if previous is not None:
         previous.pop("previous_run", None)
         results["previous_run"] = previous

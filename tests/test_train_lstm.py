@@ -26,8 +26,10 @@ def test_unknown_scenario_is_one_line(capsys):
 
 def test_train_reuse_and_evaluate(tiny_features, tmp_path, capsys):
     runs = tmp_path / "runs"
+    # --threshold 0: on the tiny set the geometry head can reach the paper's threshold in one
+    # epoch; here the max-epoch guard is the path under test (the threshold rule: tests/models)
     args = ["--scenario", "park", "--features", str(tiny_features), "--runs", str(runs), "--epochs", "2",
-            "--no-progress"]
+            "--threshold", "0", "--no-progress"]
     assert cli(args) == 0
     out = capsys.readouterr().out
     assert "stopped by max_epochs after 2 epochs" in out

@@ -2,11 +2,12 @@
 # oncoming headlights as bright moving blobs, sensor gain noise, motion blur, low contrast,
 # crushed shadows.
 camera:
+  ground_aniso: 3         # taps of the ground's anisotropic filtering (4 by day): dark ground shows less
   downscale: 2.0
   height_m: 1.65
   fps: 10.0
   supersample: 1
-  msaa: 4
+  msaa: 1
 trajectory:
   source: mixed
   speed_min: 6.0
@@ -15,6 +16,9 @@ trajectory:
   turn_rate: 0.002
   turn_curvature: 0.03
 scene:
+  view_radius: 250.0      # m; beyond the lamps and headlights the night hides what lies farther
+  ground_macro: 0.7      # 23 m variation layer over the ground materials (wear, soil, patchy grass)
+  object_macro: 0.8      # the same layer on every static object, from a random place: no two alike
   layout: road
   tile_step: 8.0          # m; the ground follows the gently graded path, coarse triangles suffice
   lane_width: 3.5
@@ -45,6 +49,7 @@ photometry:
   gain: 4.0
   noise_read: 1.2
   noise_shot: 0.08
+  psf_sigma: 0.5
   black_level: 0.03
   contrast: 0.8
   motion_blur: 0.5
@@ -53,5 +58,5 @@ photometry:
   lamp: 60.0
   lamp_spacing: 35.0
   lamp_height: 6.0
-  max_lamps: 12
+  max_lamps: 8            # the nearest 8 lamps light a frame (~0.8 ms each); farther pools fade out
   bloom: 0.5

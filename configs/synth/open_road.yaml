@@ -12,7 +12,7 @@ camera:
   height_m: 1.65
   fps: 10.0
   supersample: 1
-  msaa: 4
+  msaa: 1
 trajectory:
   source: mixed          # kitti | procedural | mixed
   speed_min: 8.0
@@ -21,6 +21,8 @@ trajectory:
   turn_rate: 0.0005
   turn_curvature: 0.01
 scene:
+  ground_macro: 0.7      # 23 m variation layer over the ground materials (wear, soil, patchy grass)
+  object_macro: 0.8      # the same layer on every static object, from a random place: no two alike
   layout: road
   tile_step: 8.0          # m; the ground follows the gently graded path, coarse triangles suffice
   lane_width: 3.5
@@ -44,7 +46,10 @@ scene:
   car_speed: [12.0, 28.0]
 photometry:
   lighting: day
+  exposure: 1.6          # exposed for the scene, not the sky: the sky saturates as in KITTI, ~1.5 % of
+  sky: 0.7               # geometry clips (KITTI: 4 % of all pixels), the median lands near KITTI's
   sun_elevation_deg: 40.0
   gamma: 1.0
   noise_read: 0.7
   noise_shot: 0.02
+  psf_sigma: 0.5

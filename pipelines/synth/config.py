@@ -20,7 +20,7 @@ from ..errors import ConfigError, InputError
 from ..readers import CameraIntrinsics
 
 #: Bumped whenever the same config and seed would give different bytes.
-GENERATOR_VERSION = "pairvo-synth-2"
+GENERATOR_VERSION = "pairvo-synth-3"
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 PRESET_DIR = REPO_ROOT / "configs" / "synth"
@@ -70,7 +70,12 @@ class CameraConfig:
     height_m: float = 1.65      # camera height above the road surface
     fps: float = 10.0
     supersample: int = 1        # render at this multiple and area-average down (costly anti-aliasing)
-    msaa: int = 4               # samples per pixel (edge anti-aliasing; ids and depth resolved per sample)
+    #: samples per pixel (edge anti-aliasing; ids and depth resolved per sample). llvmpipe shades every
+    #: sample, so 4 costs ~3x the frame; the presets use 1 and a lens PSF (photometry.psf_sigma)
+    msaa: int = 1
+    #: most trilinear taps per fragment along a grazing footprint (hand-made anisotropic filtering)
+    ground_aniso: int = 4
+    object_aniso: int = 1
     near: float = 0.3
     far: float = 1500.0
 
@@ -111,6 +116,8 @@ class SceneConfig:
     ground_extent: float = 220.0  # m either side of the path with ground geometry
     tile_size: float = 64.0
     tile_step: float = 4.0
+    ground_macro: float = 0.0     # strength (0..1) of the 23 m ground variation layer multiplied into the ground
+    object_macro: float = 0.0     # strength (0..1) of the same layer on static objects, from a random place each
     view_radius: float = 350.0    # geometry farther than this from the camera is not drawn
     chunk_length: float = 40.0    # m of path per chunk of static objects
     buildings_per_100m: float = 1.5   # per side
@@ -127,6 +134,9 @@ class SceneConfig:
     delineators_per_100m: float = 0.0  # white roadside marker posts with a dark band, at the verge edge
     fences_per_100m: float = 0.0      # post-and-rail fence runs beyond the verge
     fence_setback: tuple[float, float] = (1.0, 6.0)
+    bushes_per_100m: float = 0.0      # clumps of shrubs beside the verge (close-range structure)
+    bush_setback: tuple[float, float] = (0.3, 5.0)
+    bush_size: tuple[float, float] = (0.6, 1.8)  # m, diameter of one shrub
     far_features_per_100m: float = 3.0  # big distant hills / tree lines
     far_distance: tuple[float, float] = (120.0, 200.0)
     # moving traffic (per km of path)
@@ -157,6 +167,9 @@ class PhotometryConfig:
     black_level: float = 0.0        # crush: linear values below this go to black
     contrast: float = 1.0
     motion_blur: float = 0.0        # shutter time as a fraction of the frame interval
+    #: lens blur (Gaussian PSF std, pixels; 0 = none): a real lens is never a point sampler, and it softens
+    #: the geometric edges of one-sample-per-pixel rendering (object ids are dilated by the same 3×3 support)
+    psf_sigma: float = 0.0
     # night
     headlight: float = 60.0         # intensity (linear units × m²)
     headlight_cone_deg: float = 22.0
@@ -198,8 +211,17 @@ class SynthConfig:
             raise ConfigError(f"camera.supersample must be >= 1, got {c.supersample}")
         if int(c.msaa) not in (1, 2, 4, 8):
             raise ConfigError(f"camera.msaa must be 1, 2, 4 or 8 samples, got {c.msaa}")
+        for name in ("ground_aniso", "object_aniso"):
+            if not 1 <= int(getattr(c, name)) <= 16:
+                raise ConfigError(f"camera.{name} must be 1..16 taps, got {getattr(c, name)}")
         if not c.far > c.near:
             raise ConfigError(f"camera.far ({c.far}) must exceed camera.near ({c.near})")
+        if not 0.0 <= self.photometry.psf_sigma <= 1.0:
+            raise ConfigError(f"photometry.psf_sigma must be in 0..1 pixels (a 3x3 kernel), got "
+                              f"{self.photometry.psf_sigma}")
+        for name in ("ground_macro", "object_macro"):
+            if not 0.0 <= getattr(self.scene, name) <= 1.0:
+                raise ConfigError(f"scene.{name} must be in 0..1, got {getattr(self.scene, name)}")
         t = self.trajectory
         if not 0 < t.speed_min <= t.speed_max:
             raise ConfigError(f"trajectory speed range must satisfy 0 < min <= max, got "

@@ -33,6 +33,15 @@ def yaw_matrix(yaw: float) -> np.ndarray:
 
 
 def _pack(pos, nrm, uv, mat, emit):
+    """Triangles (n/3 of them) into vertex rows, each wound clockwise seen from outside along its
+    outward normal ``nrm`` (the renderer culls the other side: closed meshes only)."""
+    pos, nrm, uv = np.array(pos, dtype=np.float64), np.asarray(nrm, dtype=np.float64), np.array(uv, np.float64)
+    p = pos.reshape(-1, 3, 3)
+    wrong = np.einsum("ij,ij->i", np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), nrm.reshape(-1, 3, 3)[:, 0]) > 0
+    if wrong.any():  # swap the last two corners of triangles wound the other way
+        for a in (pos, uv):
+            t = a.reshape(len(p), 3, -1)
+            t[wrong, 1], t[wrong, 2] = t[wrong, 2].copy(), t[wrong, 1].copy()
     n = len(pos)
     out = np.zeros((n, VERTEX_FLOATS), np.float32)
     out[:, 0:3] = pos
@@ -119,6 +128,7 @@ def blob(centre: np.ndarray, radii: np.ndarray, material: Material, rng: np.rand
     tri = v[_ICO_F.ravel()]
     nrm = np.cross(tri[1::3] - tri[0::3], tri[2::3] - tri[0::3])
     nrm /= np.linalg.norm(nrm, axis=1, keepdims=True) + 1e-12
+    nrm *= np.sign(np.einsum("ij,ij->i", nrm, tri[0::3] + tri[1::3] + tri[2::3]))[:, None]  # outward
     nrm = np.repeat(nrm, 3, 0)
     t = TILE_METRES[material]
     # planar projection per face normal keeps texel density even without seams in one direction

@@ -1,15 +1,25 @@
 """The rasteriser: moderngl on a headless EGL context (Mesa llvmpipe here, a GPU where there is one).
 
 One pass per frame writes three attachments: linear radiance (float), view-space depth z
-(float, perspective-correct from the vertex shader) and the object id (uint16), with
-``msaa`` samples per pixel (default 4) for edge anti-aliasing, while mipmapped (trilinear)
-textures keep the surfaces alias-free. A second, full-screen pass resolves the samples on
-the GPU: radiance is their mean, depth the harmonic mean of the covered samples' z (exact
-for a plane at the pixel centre, because inverse depth is affine in the image) and the
-object id the largest id of any sample (so every pixel a moving object touched is
-labelled). ``supersample`` > 1 additionally renders at that multiple and area-averages
-``s×s`` blocks with the same rules (better anisotropic detail, ~3× the cost). Pieces are
-culled to the view frustum object by object and drawn front to back.
+(float, perspective-correct from the vertex shader) and the object id (uint16). Two
+programs share one shader source: ground tiles (per-fragment road / shoulder / verge
+materials, markings) and objects, each compiled for day or night, so every fragment runs
+only its own code (llvmpipe pays for every instruction of a program, branches included).
+Textures are mipmapped (trilinear) with hand-made anisotropic filtering (``MAX_ANISO``
+taps along the footprint's long axis; llvmpipe's own costs ~50× a tap) and a ground-scale
+variation layer that breaks the repetition of the material tiles.
+
+The presets render one sample per pixel (``msaa`` 1) and soften edges with a lens PSF in
+:mod:`.photometry`: llvmpipe shades every sample, so 4× MSAA costs ~3× the frame. With
+``msaa`` > 1 a second, full-screen pass resolves the samples on the GPU: radiance is their
+mean, depth the harmonic mean of the covered samples' z (exact for a plane at the pixel
+centre, because inverse depth is affine in the image) and the object id the largest id of
+any sample (so every pixel a moving object touched is labelled). ``supersample`` > 1
+additionally renders at that multiple and area-averages ``s×s`` blocks with the same rules.
+
+Objects are culled to the view frustum one by one (one vectorised test over every object of
+the nearby pieces), back faces are culled (every mesh is closed and wound one way), and
+pieces are drawn front to back so that the depth test rejects hidden fragments early.
 """
 from __future__ import annotations
 
@@ -22,7 +32,7 @@ import numpy as np
 from ..readers import CameraIntrinsics
 from .config import CameraConfig, Lighting, PhotometryConfig
 from .meshes import VERTEX_ATTRS, VERTEX_FORMAT, car_mesh
-from .scene import MESHES, Piece, Scene
+from .scene import MESHES, Piece, Scene, moving_poses, object_macro_uv
 from .textures import TILE_METRES, Material
 
 VERTEX_SHADER = """
@@ -40,6 +50,8 @@ void main() {
 }
 """
 
+#: compiled twice, with GROUND defined (ground tiles) and without (objects), and with NIGHT defined
+#: for night lighting: each program carries only the code its fragments run
 FRAGMENT_SHADER = """
 #version 330
 uniform sampler2DArray u_tex;
@@ -47,19 +59,19 @@ uniform uint u_id;
 uniform float u_tone;
 uniform vec3 u_sun;          // direction towards the sun, view space
 uniform float u_sun_k, u_ambient, u_sky, u_haze, u_emit_gain;
-uniform int u_night;
 uniform vec3 u_head_pos[2];  // headlights, view space
 uniform vec3 u_head_dir;
 uniform float u_head_k, u_head_cos;
-uniform int u_n_lamps;
-uniform vec3 u_lamps[16];
+uniform vec3 u_lamps[NUM_LAMPS];
+uniform float u_lamp_on[NUM_LAMPS];  // lamp intensity per slot, 0 where there is no lamp
 uniform vec3 u_down;         // world down in view space
-uniform float u_lamp_k;
 // ground profile in path coordinates
 uniform float u_road_lo, u_road_hi, u_shoulder, u_lane_w;
 uniform int u_lanes_left, u_lanes_right, u_markings;
 uniform int u_mat_road, u_mat_shoulder, u_mat_verge;
 uniform float u_tile_road, u_tile_shoulder, u_tile_verge;
+uniform float u_macro_k, u_tile_macro, u_object_macro;
+uniform vec2 u_guv_off;  // where a moving object samples the variation layer (0 for static pieces)
 in vec3 v_pos; in vec3 v_nrm; in vec2 v_uv; in vec2 v_guv; flat in vec2 v_mat;
 layout(location = 0) out float o_col;
 layout(location = 1) out float o_depth;
@@ -69,6 +81,24 @@ float band(float x, float lo, float hi, float aa) {  // antialiased indicator of
     return clamp((x - lo) / aa + 0.5, 0.0, 1.0) * clamp((hi - x) / aa + 0.5, 0.0, 1.0);
 }
 
+// Anisotropic filtering by hand: up to MAX_ANISO trilinear taps spread along the footprint's
+// long axis, each at the mip level of its short axis (llvmpipe's own anisotropic filtering
+// costs ~50x a trilinear fetch). Surfaces seen at grazing angles (the ground, facades along
+// the road) keep their detail instead of blurring to the mip level of the long axis.
+float tex_aniso(float layer, vec2 uv, vec2 gx, vec2 gy) {
+    float lx = dot(gx, gx), ly = dot(gy, gy);
+    vec2 gmaj = lx > ly ? gx : gy;
+    vec2 gmin = lx > ly ? gy : gx;
+    float ratio = sqrt(max(lx, ly) / max(min(lx, ly), 1e-12));
+    int n = int(clamp(ceil(ratio - 0.01), 1.0, float(MAX_ANISO)));
+    vec2 st = gmaj / float(n);
+    float acc = 0.0;
+    for (int k = 0; k < n; ++k)
+        acc += textureGrad(u_tex, vec3(uv + st * (float(k) + 0.5 - 0.5 * float(n)), layer), st, gmin).r;
+    return acc / float(n);
+}
+
+#ifdef GROUND
 float ground_albedo() {
     float s = v_uv.x, d = v_uv.y;
     float aa = max(fwidth(d), 1e-4);
@@ -78,13 +108,17 @@ float ground_albedo() {
     // (gradients taken outside the branches keep the mip level defined everywhere)
     vec2 gx = dFdx(v_guv), gy = dFdy(v_guv);
     float a = 0.0;
-    if (road > 0.0) a += road * textureGrad(u_tex, vec3(v_guv / u_tile_road, float(u_mat_road)),
-                                            gx / u_tile_road, gy / u_tile_road).r;
-    if (sh > 0.0) a += sh * textureGrad(u_tex, vec3(v_guv / u_tile_shoulder, float(u_mat_shoulder)),
-                                        gx / u_tile_shoulder, gy / u_tile_shoulder).r;
+    if (road > 0.0) a += road * tex_aniso(float(u_mat_road), v_guv / u_tile_road, gx / u_tile_road,
+                                          gy / u_tile_road);
+    if (sh > 0.0) a += sh * tex_aniso(float(u_mat_shoulder), v_guv / u_tile_shoulder, gx / u_tile_shoulder,
+                                      gy / u_tile_shoulder);
     float rest = 1.0 - road - sh;
-    if (rest > 0.0) a += rest * textureGrad(u_tex, vec3(v_guv / u_tile_verge, float(u_mat_verge)),
-                                            gx / u_tile_verge, gy / u_tile_verge).r;
+    if (rest > 0.0) a += rest * tex_aniso(float(u_mat_verge), v_guv / u_tile_verge, gx / u_tile_verge,
+                                          gy / u_tile_verge);
+    // ground-scale variation: smooth (one trilinear tap) and incommensurate with the material tiles
+    if (u_macro_k > 0.0)
+        a *= 1.0 + u_macro_k * (2.0 * textureGrad(u_tex, vec3(v_guv / u_tile_macro, float(MACRO_LAYER)),
+                                                  gx / u_tile_macro, gy / u_tile_macro).r - 1.0);
     if (u_markings == 1 && road > 0.0 || u_markings == 1 && sh > 0.0) {
         float w = 0.15;
         float aas = max(fwidth(s), 1e-4);
@@ -106,33 +140,46 @@ float ground_albedo() {
     }
     return a;
 }
+#endif
 
 void main() {
     vec3 n = normalize(v_nrm);
     vec3 view = normalize(-v_pos);
     if (dot(n, view) < 0.0) n = -n;  // two-sided (signs, thin walls)
-    float albedo = v_mat.x < 0.0 ? ground_albedo() : texture(u_tex, vec3(v_uv, v_mat.x)).r * u_tone;
+#ifdef GROUND
+    float albedo = ground_albedo();
+#else
+    float albedo = (MAX_ANISO > 1 ? tex_aniso(v_mat.x, v_uv, dFdx(v_uv), dFdy(v_uv))
+                                  : texture(u_tex, vec3(v_uv, v_mat.x)).r) * u_tone;
+    // per-object variation (weathering, dirt, light and dark leaves): no two objects look alike
+    if (u_object_macro > 0.0)
+        albedo *= 1.0 + u_object_macro * (2.0 * texture(u_tex, vec3(v_guv + u_guv_off, float(MACRO_LAYER))).r - 1.0);
+#endif
     float dist = length(v_pos);
     float light;
-    if (u_night == 0) {
-        light = u_ambient + u_sun_k * max(dot(n, u_sun), 0.0);
-    } else {
+#ifndef NIGHT
+    light = u_ambient + u_sun_k * max(dot(n, u_sun), 0.0);
+#else
+    {
         light = u_ambient;
         for (int i = 0; i < 2; ++i) {
             vec3 L = u_head_pos[i] - v_pos;
-            float dl = length(L);
-            L /= dl;
+            float d2 = dot(L, L);
+            L *= inversesqrt(d2);
             float cone = smoothstep(u_head_cos, mix(u_head_cos, 1.0, 0.5), dot(-L, u_head_dir));
-            light += u_head_k * cone * max(dot(n, L), 0.0) / (dl * dl + 1.0);
+            light += u_head_k * cone * max(dot(n, L), 0.0) / (d2 + 1.0);
         }
-        for (int i = 0; i < u_n_lamps; ++i) {
+        // a compile-time trip count (empty slots have u_lamp_on 0): llvmpipe runs every iteration
+        // of a loop whatever its bound, so the bound is what costs (~0.8 ms a lamp at 620x188)
+        for (int i = 0; i < NUM_LAMPS; ++i) {
             vec3 L = u_lamps[i] - v_pos;
-            float dl = length(L);
-            L /= dl;
+            float d2 = dot(L, L);
+            L *= inversesqrt(d2);
             float cone = smoothstep(0.1, 0.6, dot(-L, u_down));
-            light += u_lamp_k * cone * max(dot(n, L), 0.0) / (dl * dl + 1.0);
+            light += u_lamp_on[i] * cone * max(dot(n, L), 0.0) / (d2 + 1.0);
         }
     }
+#endif
     float col = albedo * light;
     if (v_mat.y > 0.0) col = albedo * v_mat.y * u_emit_gain;
     float haze = 1.0 - exp(-dist / u_haze);
@@ -227,7 +274,13 @@ class Renderer:
         self.ss = int(camera.supersample)
         self.K_hi = self.K.scaled(self.ss) if self.ss > 1 else self.K
         self.ctx = moderngl.create_standalone_context(backend="egl")
-        self.prog = self.ctx.program(vertex_shader=VERTEX_SHADER, fragment_shader=FRAGMENT_SHADER)
+        night = "#define NIGHT\n" if photometry.lighting is Lighting.NIGHT else ""
+        self.n_lamps = max(1, min(int(photometry.max_lamps), 16))  # street lamps lighting each frame
+        aniso = {"tile": int(camera.ground_aniso), "object": int(camera.object_aniso)}
+        self.progs = {kind: self.ctx.program(vertex_shader=VERTEX_SHADER, fragment_shader=FRAGMENT_SHADER.replace(
+            "#version 330\n", f"#version 330\n{night}#define MAX_ANISO {aniso[kind]}\n#define MACRO_LAYER {int(Material.MACRO)}\n"
+            f"#define NUM_LAMPS {self.n_lamps}\n"
+            + ("#define GROUND\n" if kind == "tile" else ""), 1)) for kind in ("tile", "object")}
         L, S = textures.shape[0], textures.shape[1]
         self.tex = self.ctx.texture_array((S, S, L), 1, np.ascontiguousarray(textures).tobytes())
         self.tex.build_mipmaps()
@@ -249,6 +302,8 @@ class Renderer:
         self.proj = projection_matrix(self.K_hi, camera.near, camera.far)
         self._cache: dict[tuple, tuple] = {}
         self._object_vaos: dict[str, tuple] = {}
+        self._keys: tuple[np.ndarray, list, list] | None = None  # (camera centre, tile keys, chunk keys)
+        self._index: dict | None = None  # per-object culling arrays over the cached pieces
         self._set_static_uniforms()
 
     # ---------- set-up
@@ -261,11 +316,15 @@ class Renderer:
         return self.ctx.framebuffer(cols, self.ctx.depth_renderbuffer(size, samples=samples if samples > 1 else 0))
 
     def _u(self, name: str, value) -> None:
-        if name in self.prog:
-            self.prog[name].value = value
+        for prog in self.progs.values():
+            if name in prog:
+                prog[name].value = value
 
-    def _mat(self, name: str, M: np.ndarray) -> None:
-        self.prog[name].write(np.ascontiguousarray(M.T, dtype=np.float32).tobytes())
+    def _mat(self, name: str, M: np.ndarray, kind: str | None = None) -> None:
+        data = np.ascontiguousarray(M.T, dtype=np.float32).tobytes()
+        for k, prog in self.progs.items():
+            if kind in (None, k) and name in prog:
+                prog[name].write(data)
 
     def _set_static_uniforms(self) -> None:
         ph = self.photo
@@ -275,11 +334,9 @@ class Renderer:
         self._u("u_ambient", ph.ambient)
         self._u("u_sky", ph.sky)
         self._u("u_haze", ph.haze_distance)
-        self._u("u_night", int(night))
         self._u("u_emit_gain", 4.0 if night else 0.9)
         self._u("u_head_k", ph.headlight)
         self._u("u_head_cos", float(np.cos(np.deg2rad(ph.headlight_cone_deg))))
-        self._u("u_lamp_k", ph.lamp)
         h = self.camera.height_m
         self._u("u_head_pos", [(-0.75, h - 0.7, 0.5), (0.75, h - 0.7, 0.5)])
         d = np.array([0.0, 0.06, 1.0])
@@ -297,13 +354,19 @@ class Renderer:
         self._u("u_lanes_left", prof.lanes_left)
         self._u("u_lanes_right", prof.lanes_right)
         self._u("u_markings", int(prof.markings))
+        self._u("u_macro_k", float(scene.conf.ground_macro))
+        self._u("u_object_macro", float(scene.conf.object_macro))
+        self._u("u_tile_macro", float(TILE_METRES[Material.MACRO]))
         for key, m in zip(("road", "shoulder", "verge"), mats):
             self._u(f"u_mat_{key}", int(m))
             self._u(f"u_tile_{key}", float(TILE_METRES[m]))
 
-    def _vao(self, vertices: np.ndarray):
+    def _vao(self, vertices: np.ndarray, kind: str = "object"):
         vbo = self.ctx.buffer(np.ascontiguousarray(vertices, dtype=np.float32).tobytes())
-        vao = self.ctx.vertex_array(self.prog, [(vbo, VERTEX_FORMAT, *VERTEX_ATTRS)])
+        prog = self.progs[kind]
+        # attributes a program does not read (the object shader ignores the ground uv) become padding
+        fmt = " ".join(f if a in prog else f"{f[:-1]}x4" for f, a in zip(VERTEX_FORMAT.split(), VERTEX_ATTRS))
+        vao = self.ctx.vertex_array(prog, [(vbo, fmt, *[a for a in VERTEX_ATTRS if a in prog])])
         return vbo, vao
 
     def release(self) -> None:
@@ -332,90 +395,135 @@ class Renderer:
         ok = ((c @ self._planes.T) >= -radii[:, None]).all(1) & (dist - radii <= radius)
         return ok, dist
 
-    def render(self, scene: Scene, pose: np.ndarray, t: float, moving: bool = True) -> RenderOutput:
-        """Render the scene from camera-to-world ``pose`` (4, 4) at time ``t`` s.
+    def _piece_index(self, scene: Scene, keys: list[tuple]) -> dict:
+        """Culling arrays over the objects of the pieces ``keys`` (built and cached on first use).
 
-        Culled to the view frustum object by object, and drawn roughly front to back (moving
-        objects, then roadside chunks, then ground tiles, each nearest first) so that the
-        depth test rejects hidden fragments before they are shaded.
+        ``centre`` (M, 3) world sphere centres, ``radius`` (M,), ``piece`` (M,) index into
+        ``pieces`` (key, vao, origin), ``first``/``count`` (M,) vertex ranges; rebuilt only when
+        the set of nearby pieces changes, so the per-frame cull is one vectorised test.
         """
-        mgl = self._mgl
-        view = np.linalg.inv(pose)
-        cam = pose[:3, 3]
-        radius = scene.conf.view_radius
-        tiles = scene.tile_keys_near(cam, radius)
-        chunks = scene.chunk_keys_near(cam, radius)
-        wanted = set(tiles) | set(chunks)
+        if self._index is not None and self._index["keys"] == keys:
+            return self._index
+        wanted = set(keys)
         for k in [k for k in self._cache if k not in wanted]:
             vbo, vao, _ = self._cache.pop(k)
             if vao is not None:
                 vao.release()
                 vbo.release()
+        pieces, centre, radius, owner, first, count = [], [], [], [], [], []
+        for k in keys:
+            if k not in self._cache:
+                piece: Piece = scene.build(k)
+                vbo, vao = self._vao(piece.vertices, k[0] if k[0] == "tile" else "object") \
+                    if len(piece.vertices) else (None, None)
+                self._cache[k] = (vbo, vao, piece)
+            _, vao, piece = self._cache[k]
+            if vao is None:
+                continue
+            owner.append(np.full(len(piece.radius), len(pieces)))
+            pieces.append((k, vao, piece.origin))
+            centre.append(piece.centre + piece.origin)
+            radius.append(piece.radius)
+            first.append(piece.first)
+            count.append(piece.count)
+        cat = (lambda a, shape: np.concatenate(a) if a else np.zeros(shape))
+        self._index = {"keys": list(keys), "pieces": pieces, "centre": cat(centre, (0, 3)), "radius": cat(radius, 0),
+                       "piece": cat(owner, 0).astype(np.int64), "first": cat(first, 0).astype(np.int64),
+                       "count": cat(count, 0).astype(np.int64)}
+        return self._index
+
+    def render(self, scene: Scene, pose: np.ndarray, t: float, moving: bool = True) -> RenderOutput:
+        """Render the scene from camera-to-world ``pose`` (4, 4) at time ``t`` s.
+
+        Culled to the view frustum object by object (one vectorised test over every object of
+        the nearby pieces), and drawn roughly front to back (moving objects, then roadside
+        chunks, then ground tiles, each nearest first) so that the depth test rejects hidden
+        fragments before they are shaded; consecutive visible objects of a piece are one draw.
+        """
+        mgl = self._mgl
+        view = np.linalg.inv(pose)
+        cam = pose[:3, 3]
+        radius = scene.conf.view_radius
+        chunks = scene.chunk_keys_near(cam, radius)
+        tiles = scene.tile_keys_near(cam, radius)
+        index = self._piece_index(scene, chunks + tiles)
         self.fbo.use()
         self.fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
         self.ctx.enable(mgl.DEPTH_TEST)
-        self.ctx.disable(mgl.CULL_FACE)
+        # every mesh is closed and wound one way (meshes._pack): back faces cannot be seen, and
+        # culling them before rasterisation saves ~10 % of a frame
+        self.ctx.enable(mgl.CULL_FACE)
+        self.ctx.cull_face = "back"
         self.tex.use(0)
         R_view = view[:3, :3]
         self._u("u_sun", tuple(R_view @ self._sun_world()))
         self._u("u_down", tuple(R_view @ np.array([0.0, 1.0, 0.0])))
         lamps = scene.lamps
+        pos = np.full((self.n_lamps, 3), 1e6)  # empty slots: far away and switched off
+        on = np.zeros(self.n_lamps)
         if len(lamps):
+            # the n nearest lamps light the frame; each fades out as it nears the (n+1)-th lamp's
+            # distance, so lighting is continuous in the camera pose (no pool pops on or off)
             dist = np.linalg.norm(lamps - cam, axis=1)
-            near = lamps[np.argsort(dist, kind="stable")[: min(self.photo.max_lamps, 16)]]
-            lv = (near - cam) @ R_view.T
-            self._u("u_n_lamps", len(lv))
-            self.prog["u_lamps"].write(np.pad(lv, ((0, 16 - len(lv)), (0, 0))).astype(np.float32).tobytes())
-        else:
-            self._u("u_n_lamps", 0)
+            order = np.argsort(dist, kind="stable")
+            near = order[: self.n_lamps]
+            cut = dist[order[self.n_lamps]] if len(order) > self.n_lamps else np.inf
+            fade = max(float(self.photo.lamp_spacing), 1.0)
+            pos[: len(near)] = (lamps[near] - cam) @ R_view.T
+            on[: len(near)] = self.photo.lamp * np.clip((cut - dist[near]) / fade, 0.0, 1.0)
+        for name, data in (("u_lamps", pos), ("u_lamp_on", on)):
+            for prog in self.progs.values():
+                if name in prog:
+                    prog[name].write(data.astype(np.float32).tobytes())
         if moving:
-            draws = []
-            for obj in scene.moving:
-                T = obj.pose(scene.path, t)
-                if T is None:
-                    continue
-                if obj.kind not in self._object_vaos:
-                    verts = MESHES[obj.kind]()
-                    piece = Piece.from_parts((obj.kind,), np.zeros(3), [verts])
-                    self._object_vaos[obj.kind] = (*self._vao(verts), piece.centre[0], float(piece.radius[0]))
-                _, vao, centre, rad = self._object_vaos[obj.kind]
-                ok, dist = self._visible(view, (T[:3, :3] @ centre + T[:3, 3])[None], np.array([rad]), radius)
-                if ok[0]:
-                    draws.append((float(dist[0]), obj.oid, T, obj, vao))
-            for _, _, T, obj, vao in sorted(draws, key=lambda d: d[:2]):
-                self._mat("u_mv", view @ T)
-                self._u("u_id", obj.oid)
-                self._u("u_tone", obj.tone)
-                vao.render(mgl.TRIANGLES)
+            objs, T = moving_poses(scene.moving, scene.path, t)
+            for o in objs:
+                if o.kind not in self._object_vaos:
+                    verts = object_macro_uv(MESHES[o.kind]())
+                    piece = Piece.from_parts((o.kind,), np.zeros(3), [verts])
+                    self._object_vaos[o.kind] = (*self._vao(verts), piece.centre[0], float(piece.radius[0]))
+            if objs:
+                local = np.array([self._object_vaos[o.kind][2] for o in objs])
+                rad = np.array([self._object_vaos[o.kind][3] for o in objs])
+                ok, dist = self._visible(view, np.einsum("kij,kj->ki", T[:, :3, :3], local) + T[:, :3, 3], rad, radius)
+                for k in sorted(np.flatnonzero(ok), key=lambda k: (float(dist[k]), objs[k].oid)):
+                    self._mat("u_mv", view @ T[k], "object")
+                    self._u("u_id", objs[k].oid)
+                    self._u("u_tone", objs[k].tone)
+                    # a place of its own on the variation layer: two cars of one mesh never look alike
+                    self._u("u_guv_off", tuple(float(x) for x in np.modf(objs[k].oid * np.array([0.618034, 0.414214]))[0]))
+                    self._object_vaos[objs[k].kind][1].render(mgl.TRIANGLES)
         self._u("u_id", 0)
         self._u("u_tone", 1.0)
-        for keys in (chunks, tiles):
-            draws = []
-            for k in keys:
-                if k not in self._cache:
-                    piece: Piece = scene.build(k)
-                    vbo, vao = self._vao(piece.vertices) if len(piece.vertices) else (None, None)
-                    self._cache[k] = (vbo, vao, piece)
-                _, vao, piece = self._cache[k]
-                if vao is None:
-                    continue
-                ok, dist = self._visible(view, piece.centre + piece.origin, piece.radius, radius)
-                if ok.any():
-                    draws.append((float(dist[ok].min()), k, vao, piece, ok))
-            for _, _, vao, piece, ok in sorted(draws, key=lambda d: d[:2]):
-                M = np.eye(4)
-                M[:3, 3] = piece.origin
-                self._mat("u_mv", view @ M)
-                # one draw call per run of consecutive visible objects
-                idx = np.flatnonzero(ok)
-                breaks = np.flatnonzero(np.diff(idx) != 1) + 1
-                for run in np.split(idx, breaks):
-                    first = int(piece.first[run[0]])
-                    count = int(piece.first[run[-1]] + piece.count[run[-1]]) - first
-                    vao.render(mgl.TRIANGLES, vertices=count, first=first)
+        self._u("u_guv_off", (0.0, 0.0))
+        if len(index["radius"]):
+            ok, dist = self._visible(view, index["centre"], index["radius"], radius)
+            idx = np.flatnonzero(ok)
+            if len(idx):
+                owner = index["piece"][idx]
+                # runs of consecutive visible objects within one piece: one draw call each
+                brk = np.flatnonzero((np.diff(idx) != 1) | (np.diff(owner) != 0)) + 1
+                starts, ends = np.concatenate([[0], brk]), np.concatenate([brk, [len(idx)]]) - 1
+                run_first = index["first"][idx[starts]]
+                run_count = index["first"][idx[ends]] + index["count"][idx[ends]] - run_first
+                near = np.full(len(index["pieces"]), np.inf)
+                np.minimum.at(near, owner, dist[idx])
+                runs: dict[int, list[tuple[int, int]]] = {}
+                for p, f, c in zip(owner[starts].tolist(), run_first.tolist(), run_count.tolist()):
+                    runs.setdefault(p, []).append((f, c))
+                # chunks before tiles, each nearest first (ties by key)
+                order = sorted(runs, key=lambda p: (index["pieces"][p][0][0] == "tile", float(near[p]),
+                                                    index["pieces"][p][0]))
+                for p in order:
+                    key, vao, origin = index["pieces"][p]
+                    M = np.eye(4)
+                    M[:3, 3] = origin
+                    self._mat("u_mv", view @ M, "tile" if key[0] == "tile" else "object")
+                    for f, c in runs[p]:
+                        vao.render(mgl.TRIANGLES, vertices=c, first=f)
         if self.msaa > 1:
             self.resolve_fbo.use()
-            self.ctx.disable(mgl.DEPTH_TEST)
+            self.ctx.disable(mgl.DEPTH_TEST | mgl.CULL_FACE)
             for i, tex in enumerate(self.ms_textures):
                 tex.use(1 + i)
             self.resolve_vao.render(mgl.TRIANGLES, vertices=3)

@@ -160,18 +160,33 @@ class MovingObject:
 
     def pose(self, path: ScenePath, t: float) -> np.ndarray | None:
         """World pose (4, 4) at time ``t`` s, or None once the object is off the path."""
-        s = self.s0 + self.speed * t
-        if s < path.s[0] + 5 or s > path.s[-1] - 5:
-            return None
-        p, tan, right = path.frame_at(np.array([s]))
-        pos = p[0] + self.d * right[0]
-        pos[1] = path.ground_height(pos[None, [0, 2]])[0]
-        fwd = tan[0] if self.speed >= 0 else -tan[0]
-        yaw = np.arctan2(fwd[0], fwd[2])
-        T = np.eye(4)
-        T[:3, :3] = yaw_matrix(yaw)
-        T[:3, 3] = pos
-        return T
+        objs, T = moving_poses([self], path, t)
+        return T[0] if objs else None
+
+
+def moving_poses(objects: list[MovingObject], path: ScenePath, t: float) -> tuple[list[MovingObject], np.ndarray]:
+    """World poses of all ``objects`` at time ``t`` in one vectorised pass (what
+    :meth:`MovingObject.pose` gives one by one): the objects still on the path and their (K, 4, 4) poses."""
+    if not objects:
+        return [], np.zeros((0, 4, 4))
+    s = np.array([o.s0 + o.speed * t for o in objects])
+    on = (s >= path.s[0] + 5) & (s <= path.s[-1] - 5)
+    objs = [o for o, k in zip(objects, on) if k]
+    if not objs:
+        return [], np.zeros((0, 4, 4))
+    p, tan, right = path.frame_at(s[on])
+    d = np.array([o.d for o in objs])
+    pos = p + d[:, None] * right
+    pos[:, 1] = path.ground_height(pos[:, [0, 2]])
+    sign = np.where(np.array([o.speed for o in objs]) >= 0, 1.0, -1.0)
+    fwd = tan * sign[:, None]
+    yaw = np.arctan2(fwd[:, 0], fwd[:, 2])
+    c, sn = np.cos(yaw), np.sin(yaw)
+    T = np.zeros((len(objs), 4, 4))
+    T[:, 0, 0], T[:, 0, 2], T[:, 1, 1], T[:, 2, 0], T[:, 2, 2] = c, sn, 1.0, -sn, c  # yaw_matrix, batched
+    T[:, :3, 3] = pos
+    T[:, 3, 3] = 1.0
+    return objs, T
 
 
 MESHES = {"car": car_mesh, "pedestrian": pedestrian_mesh, "cyclist": cyclist_mesh}
@@ -251,6 +266,7 @@ class Scene:
     def _build_chunk(self, c: int) -> Piece:
         conf, prof = self.conf, self.profile
         rng = np.random.default_rng([self.seed, 11, c + 1_000_000])
+        uv_rng = np.random.default_rng([self.seed, 13, c + 1_000_000])  # own stream: placement stays as it was
         L = conf.chunk_length
         p_mid, _, _ = self.path.frame_at(np.array([(c + 0.5) * L]))
         origin = p_mid[0].copy()
@@ -270,7 +286,7 @@ class Scene:
                     continue
                 pos[1] = self.path.ground_height(pos[None, [0, 2]])[0]
                 yaw = np.arctan2(t[0, 0], t[0, 2])
-                parts.append(make(pos - origin, yaw, side, rad))
+                parts.append(shift_uv(make(pos - origin, yaw, side, rad), uv_rng))
 
         def building(base, yaw, side, rad):
             w = rng.uniform(*conf.building_size)
@@ -335,6 +351,16 @@ class Scene:
                 out.append(box(base + [0, -y + 0.05, 0], (0.05, 0.1, length), R, mat))
             return np.concatenate(out)
 
+        def bush(base, yaw, side, rad):
+            mat = Material.HEDGE if rng.random() < 0.5 else Material.FOLIAGE
+            out = []
+            for _ in range(int(rng.integers(1, 4))):
+                r = rng.uniform(*conf.bush_size) / 2
+                off = rng.normal(0, r * 0.6, 3)
+                cen = base + np.array([off[0], -r * rng.uniform(0.5, 0.8), off[2]])
+                out.append(blob(cen, r * np.array([1.0, rng.uniform(0.6, 0.9), rng.uniform(0.8, 1.3)]), mat, rng))
+            return np.concatenate(out)
+
         def far(base, yaw, side, rad):
             w = rng.uniform(30, 80)
             h = rng.uniform(8, 30)
@@ -356,6 +382,7 @@ class Scene:
         place(conf.far_features_per_100m, conf.far_distance, lambda: 30.0, far)
         place(conf.delineators_per_100m, (0.2, 0.6), lambda: 0.15, delineator)
         place(conf.fences_per_100m, conf.fence_setback, lambda: 0.5, fence)
+        place(conf.bushes_per_100m, conf.bush_setback, lambda: conf.bush_size[1], bush)
         for lamp in self._lamps_in_chunk(c):
             parts.append(prism(lamp + [0, self.lamp_height, 0] - origin, 0.1, self.lamp_height, 6,
                                Material.METAL, top=False))
@@ -406,7 +433,7 @@ class Scene:
             for s0 in starts:
                 # start position so that the object is at s0 in the middle of the sequence
                 objects.append(MovingObject(0, kind, float(s0 - speed * self.duration / 2), float(speed),
-                                            float(d), float(rng.uniform(0.5, 1.4))))
+                                            float(d), float(rng.uniform(0.35, 1.0))))
 
         lw = prof.lane_width
         if conf.layout is Layout.ROAD:
@@ -432,6 +459,34 @@ class Scene:
         for k, o in enumerate(objects):
             o.oid = k + 1
         return objects
+
+
+#: variation-layer tiles per material tile on objects (irrational-ish, so the two patterns never line up)
+OBJECT_MACRO_SCALE = 0.2913
+
+#: materials whose uv maps one whole face (0..1) rather than tiling metres: never shifted
+_UNIT_UV = (Material.SIGN, Material.CAR, Material.WHITE)
+
+
+def shift_uv(m: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Vertices (N, 12) with one random texture offset for the whole object.
+
+    Without it every box starts its texture at the same corner, so every fence post, wall
+    and building shows the same patch: repeated descriptors that a ratio test rejects.
+    """
+    tiled = ~np.isin(m[:, 10], [float(x) for x in _UNIT_UV])
+    out = object_macro_uv(m, rng.uniform(0.0, 1.0, 2))
+    out[tiled, 6:8] += rng.uniform(0.0, 1.0, 2).astype(np.float32)
+    return out
+
+
+def object_macro_uv(m: np.ndarray, offset: np.ndarray = np.zeros(2)) -> np.ndarray:
+    """Vertices (N, 12) whose second uv samples the variation layer at a scale incommensurate
+    with the material's tile, from ``offset`` (2,), so that two objects of one material never
+    look alike (moving objects get their offset as a uniform instead)."""
+    out = m.copy()
+    out[:, 8:10] = m[:, 6:8] * np.float32(OBJECT_MACRO_SCALE) + np.asarray(offset, np.float32)
+    return out
 
 
 def m_transform(m: np.ndarray, base: np.ndarray, R: np.ndarray) -> np.ndarray:

@@ -34,6 +34,7 @@ class Material(IntEnum):
     ROOF = 14
     GRAVEL = 15
     WHITE = 16  # emissive lamps / headlights
+    MACRO = 17  # ground-scale variation (wear, soil, patchy grass), laid over every ground material
 
 
 #: physical size (m) one texture tile covers, for world-space UVs
@@ -42,7 +43,7 @@ TILE_METRES = {
     Material.FACADE: 6.0, Material.CONCRETE: 4.0, Material.BARK: 1.5, Material.FOLIAGE: 3.0,
     Material.CAR: 1.0, Material.SIGN: 1.0, Material.CLOTH: 1.0, Material.HEDGE: 2.0,
     Material.METAL: 2.0, Material.HILL: 60.0, Material.ROOF: 4.0, Material.GRAVEL: 2.0,
-    Material.WHITE: 1.0,
+    Material.WHITE: 1.0, Material.MACRO: 23.0,
 }
 
 
@@ -106,6 +107,9 @@ def grass(rng):
     blades = aniso_noise(rng, 0.8, 3.0) + aniso_noise(rng, 3.0, 0.8)
     img = _norm(0.8 * blades + 0.6 * fbm(rng, 1.3) + 0.3 * rng.standard_normal((TEX_SIZE,) * 2), 0.33, 0.12)
     # clumps, bare patches and weeds at 5-30 cm: the texture of a real verge at a few metres
+    # tussocks and bare soil at 10-40 cm, then clumps, bare patches and weeds at 5-30 cm: the
+    # texture of a real verge at a few metres, with contrast that survives the mip levels at 10-30 m
+    img = _wrapped_discs(rng, 90, (15.0, 45.0), (0.1, 0.55), img, squash=0.6)
     img = _wrapped_discs(rng, 300, (3.0, 10.0), (0.12, 0.6), img, squash=0.6)
     return _wrapped_discs(rng, 1200, (1.0, 3.0), (0.08, 0.65), img, squash=0.5)
 
@@ -116,15 +120,27 @@ def gravel(rng):
 
 
 def paving(rng):
+    """Slabs in a running bond with random lengths, offsets and tones: no lattice that a tracker
+    could alias on (a regular grid moving one period per frame looks static to optical flow)."""
     s = TEX_SIZE
     img = _norm(fbm(rng, 1.1) + 0.5 * rng.standard_normal((s, s)), 0.5, 0.05)
-    n = 8  # slabs per tile
-    step = s // n
-    tone = rng.uniform(-0.06, 0.06, (n, n))
-    img = img + np.kron(tone, np.ones((step, step)))[:s, :s]
-    y, x = np.mgrid[0:s, 0:s]
-    joint = ((x % step) < 3) | ((y % step) < 3)
-    img[joint] *= 0.45
+    joint = np.zeros((s, s), bool)
+    y = 0
+    row_h = s // 8  # 37.5 cm courses on the 3 m tile (a whole number, so the tile still wraps)
+    for r in range(8):
+        x = int(rng.integers(0, s))
+        x_end = x + s
+        while x < x_end:
+            w = int(rng.integers(row_h * 0.8, row_h * 2.2))
+            w = min(w, x_end - x)
+            xs = np.arange(x, x + w) % s
+            img[y:y + row_h, xs] += rng.uniform(-0.1, 0.1)
+            joint[y:y + row_h, xs[:int(rng.integers(2, 4))]] = True
+            x += w
+        joint[y:y + int(rng.integers(2, 4)), :] = True
+        y += row_h
+    img[joint] *= rng.uniform(0.35, 0.55)
+    img = _wrapped_discs(rng, 30, (4.0, 16.0), (0.3, 0.55), np.clip(img, 0, 1), squash=0.6)  # stains, chips
     return np.clip(img, 0, 1)
 
 
@@ -245,6 +261,14 @@ def hill(rng):
     return _norm(fbm(rng, 0.9) + 0.5 * fbm(rng, 0.3), 0.25, 0.08)
 
 
+def macro(rng):
+    """Mean-0.5 variation over a 23 m tile (4.5 cm a texel): worn and dark patches, soil, grass
+    tufts. Multiplied into the ground's materials it breaks their few-metre repetition."""
+    img = _norm(0.7 * fbm(rng, 1.3, kmin=2.0) + 0.3 * fbm(rng, 0.8, kmin=8.0), 0.5, 0.12)
+    img = _wrapped_discs(rng, 500, (3.0, 12.0), (0.2, 0.8), img, squash=0.6)
+    return _wrapped_discs(rng, 1500, (1.0, 3.0), (0.25, 0.75), img, squash=0.7)
+
+
 def roof(rng):
     s = TEX_SIZE
     img = _norm(fbm(rng, 1.0), 0.35, 0.04)
@@ -260,7 +284,7 @@ _MAKERS = {
     Material.CAR: car, Material.SIGN: sign, Material.CLOTH: cloth,
     Material.HEDGE: lambda rng: foliage(rng, 6000, (1.5, 4.0)),
     Material.METAL: metal, Material.HILL: hill, Material.ROOF: roof, Material.GRAVEL: gravel,
-    Material.WHITE: lambda rng: np.ones((TEX_SIZE, TEX_SIZE)),
+    Material.WHITE: lambda rng: np.ones((TEX_SIZE, TEX_SIZE)), Material.MACRO: macro,
 }
 
 

@@ -39,23 +39,30 @@ def encode_depth(depth: np.ndarray) -> np.ndarray:
     return np.clip(np.round(depth * DEPTH_SCALE), 0, 65535).astype(np.uint16)
 
 
-def static_flow(depth: np.ndarray, K: CameraIntrinsics, T_a: np.ndarray, T_b: np.ndarray) -> np.ndarray:
+def static_flow(depth: np.ndarray, K: CameraIntrinsics, T_a: np.ndarray, T_b: np.ndarray,
+                precise: bool = True, step: int = 1) -> np.ndarray:
     """Where each pixel of frame a moves in frame b if its point is static.
 
     ``depth`` (H, W) z of frame a (0 = none), ``T_a``, ``T_b`` (4, 4) camera-to-world.
     Returns (H, W, 2) float32 flow (du, dv); NaN where there is no depth or the point ends
-    behind camera b.
+    behind camera b. ``precise`` computes in float64 (ground truth); False in float32, ~2× faster
+    and good to ~1e-3 px wherever the flow stays in the image (enough to smear a motion blur along).
+    ``step`` > 1 evaluates only pixels (step·i, step·j): (⌈H/step⌉, ⌈W/step⌉, 2), still in pixels.
     """
     H, W = depth.shape
-    v, u = np.mgrid[0:H, 0:W].astype(np.float64)
-    z = depth.astype(np.float64)
-    X = np.stack([(u - K.cx) / K.fx * z, (v - K.cy) / K.fy * z, z], -1)
-    T = np.linalg.inv(T_b) @ T_a
-    Xb = X @ T[:3, :3].T + T[:3, 3]
-    ok = (z > 0) & (Xb[..., 2] > 1e-3)
-    zb = np.where(ok, Xb[..., 2], 1.0)
-    ub = K.fx * Xb[..., 0] / zb + K.cx
-    vb = K.fy * Xb[..., 1] / zb + K.cy
-    flow = np.stack([ub - u, vb - v], -1)
+    dt = np.float64 if precise else np.float32
+    z = depth[::step, ::step].astype(dt)
+    u = np.arange(0, W, step, dtype=dt)[None, :]
+    v = np.arange(0, H, step, dtype=dt)[:, None]
+    xn, yn = (u - dt(K.cx)) / dt(K.fx), (v - dt(K.cy)) / dt(K.fy)
+    T = (np.linalg.inv(T_b) @ T_a).astype(dt)
+    R, t = T[:3, :3], T[:3, 3]
+    # X_b = z · R (xn, yn, 1) + t, one component at a time on broadcast rows and columns
+    xb, yb, zb = (z * (R[k, 0] * xn + R[k, 1] * yn + R[k, 2]) + t[k] for k in range(3))
+    ok = (z > 0) & (zb > 1e-3)
+    zs = np.where(ok, zb, dt(1.0))
+    flow = np.empty(z.shape + (2,), np.float32)
+    flow[..., 0] = dt(K.fx) * xb / zs + dt(K.cx) - u
+    flow[..., 1] = dt(K.fy) * yb / zs + dt(K.cy) - v
     flow[~ok] = np.nan
-    return flow.astype(np.float32)
+    return flow

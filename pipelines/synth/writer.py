@@ -16,19 +16,21 @@ import json
 import logging
 import os
 import shutil
+import struct
 import tempfile
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
-import cv2
 import numpy as np
 
 from ..errors import ConfigError, InputError
 from ..trajectory_io import write_kitti
-from .config import GENERATOR_VERSION, Scenario, Split, SynthConfig
-from .photometry import expose, motion_blur
-from .renderer import Renderer
+from ..readers import CameraIntrinsics
+from .config import GENERATOR_VERSION, PhotometryConfig, Scenario, Split, SynthConfig
+from .photometry import expose, lens_blur, motion_blur
+from .renderer import Renderer, RenderOutput
 from .scene import Scene
 from .textures import make_textures
 from .trajectory import make_trajectory
@@ -36,8 +38,8 @@ from .truth import encode_depth, static_flow
 
 logger = logging.getLogger("pairvo.synth")
 
-#: a low zlib level: level 3 took ~12 ms of a frame for three PNGs, level 1 about half, files ~10 % larger
-_PNG = [cv2.IMWRITE_PNG_COMPRESSION, 1]
+#: zlib level of the written PNGs: level 1 is ~3x cheaper than 6 and only ~10 % larger here
+PNG_ZLIB_LEVEL = 1
 
 
 @dataclass(frozen=True)
@@ -97,9 +99,54 @@ def calib_text(conf: SynthConfig) -> str:
     return f"P0: {row}\n"
 
 
-def _write_png(path: Path, img: np.ndarray) -> None:
-    if not cv2.imwrite(str(path), img, _PNG):
-        raise OSError(f"{path}: could not write PNG")
+def encode_png(img: np.ndarray, huffman_only: bool = False) -> bytes:
+    """A grayscale PNG of ``img`` (H, W) uint8 or uint16: every row "Sub"-filtered, zlib level 1.
+
+    Lossless (any PNG reader gives ``img`` back) in about half the time of cv2.imwrite at the
+    same zlib level: libpng there tries every filter on every row, which costs more than the
+    compression, while one fixed filter suits these images (smooth renders, piecewise-constant
+    depth and ids) and files come out no larger. ``huffman_only`` skips zlib's string matching:
+    faster and ~12 % smaller for noisy camera images (worse for depth and ids).
+    """
+    if img.ndim != 2 or img.dtype not in (np.uint8, np.uint16):
+        raise ValueError(f"encode_png: expected a (H, W) uint8 or uint16 array, got {img.dtype} {img.shape}")
+    H, W = img.shape
+    bpp = img.dtype.itemsize
+    raw = img.astype(">u2").view(np.uint8).reshape(H, W * 2) if bpp == 2 else img
+    rows = np.empty((H, W * bpp + 1), np.uint8)
+    rows[:, 0] = 1  # filter type Sub: each byte minus the byte one pixel to the left (mod 256)
+    rows[:, 1:1 + bpp] = raw[:, :bpp]
+    np.subtract(raw[:, bpp:], raw[:, :-bpp], out=rows[:, 1 + bpp:])
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF)
+
+    header = struct.pack(">IIBBBBB", W, H, 8 * bpp, 0, 0, 0, 0)  # grayscale, no interlace
+    z = zlib.compressobj(PNG_ZLIB_LEVEL, zlib.DEFLATED, 15, 9,
+                         zlib.Z_HUFFMAN_ONLY if huffman_only else zlib.Z_DEFAULT_STRATEGY)
+    data = z.compress(rows.tobytes()) + z.flush()
+    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header)
+            + chunk(b"IDAT", data) + chunk(b"IEND", b""))
+
+
+def _write_png(path: Path, img: np.ndarray, huffman_only: bool = False) -> None:
+    path.write_bytes(encode_png(img, huffman_only))
+
+
+def develop(out: RenderOutput, ph: PhotometryConfig, K: CameraIntrinsics, poses: np.ndarray, i: int,
+            sseed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Frame ``i`` as written: (image (H, W) uint8, depth (H, W) uint16, object ids (H, W) uint16).
+
+    Lens blur, motion blur along the static flow to the previous pose (``poses`` (N, 4, 4)),
+    sensor noise from a generator seeded by (scene seed, frame), tone curve.
+    """
+    radiance, ids = lens_blur(out.radiance, out.object_id, ph.psf_sigma)
+    if ph.motion_blur > 0 and i > 0:
+        # the flow every other pixel: a blur along it needs no more (and it was a third of a night frame)
+        flow = static_flow(out.depth, K, poses[i], poses[i - 1], precise=False, step=2)
+        radiance = motion_blur(radiance, flow, ph.motion_blur)
+    img = expose(radiance, ph, np.random.default_rng([sseed, 31, i]))
+    return img, encode_depth(out.depth), ids
 
 
 def render_sequence(task: SequenceTask, library: dict[str, np.ndarray] | None,
@@ -137,13 +184,10 @@ def render_sequence(task: SequenceTask, library: dict[str, np.ndarray] | None,
         renderer.set_ground(scene)
         for i in range(task.frames):
             out = renderer.render(scene, poses[i], float(times[i]), moving=task.moving)
-            radiance = out.radiance
-            if ph.motion_blur > 0 and i > 0:
-                radiance = motion_blur(radiance, static_flow(out.depth, K, poses[i], poses[i - 1]), ph.motion_blur)
-            img = expose(radiance, ph, np.random.default_rng([sseed, 31, i]))
-            _write_png(tmp / "image_0" / f"{i:06d}.png", img)
-            _write_png(tmp / "depth" / f"{i:06d}.png", encode_depth(out.depth))
-            _write_png(tmp / "object_id" / f"{i:06d}.png", out.object_id)
+            img, depth, ids = develop(out, ph, K, poses, i, sseed)
+            _write_png(tmp / "image_0" / f"{i:06d}.png", img, huffman_only=True)
+            _write_png(tmp / "depth" / f"{i:06d}.png", depth)
+            _write_png(tmp / "object_id" / f"{i:06d}.png", ids)
             if progress:
                 progress(1)
         meta = {

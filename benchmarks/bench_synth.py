@@ -17,6 +17,7 @@ KITTI 06 clip (read with KittiReader), matched with the same SIFT + 0.7 ratio te
 """
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import sys
@@ -148,8 +149,21 @@ def main() -> None:
         base = results["kitti06_half_res"]["median_matches_per_pair"]
         for s in results["scenarios"].values():
             s["match_ratio_vs_kitti06_half_res"] = s["sift"]["median_matches_per_pair"] / base
-        results["kitti06_speed_m_per_frame"] = float(np.median(np.linalg.norm(
-            np.diff(KittiReader(CLIP).poses[:, :3, 3], axis=0), axis=1)))
+        clip_poses = KittiReader(CLIP).poses
+        step = float(np.median(np.linalg.norm(np.diff(clip_poses[:, :3, 3], axis=0), axis=1)))
+        results["kitti06_speed_m_per_frame"] = step
+        # like with like: the match count falls with the distance driven between frames, and the
+        # open_road benchmark sequence drives about twice the clip's; the same preset at the clip's speed
+        conf = load_preset("open_road")
+        speed = step * conf.camera.fps
+        at_speed = dataclasses.replace(conf, trajectory=dataclasses.replace(conf.trajectory, speed_min=speed,
+                                                                            speed_max=speed))
+        with tempfile.TemporaryDirectory() as tmp:
+            seq, _, _ = render_and_write(at_speed, Path(tmp), FRAMES)
+            sift = sift_matches(KittiReader(seq), seq)
+        results["open_road_at_kitti06_speed"] = {
+            "speed_m_per_s": speed, "sift": sift,
+            "match_ratio_vs_kitti06_half_res": sift["median_matches_per_pair"] / base}
     if previous is not None:
         previous.pop("previous_run", None)
         results["previous_run"] = previous

@@ -84,6 +84,13 @@ class PscConfig:
     bias_z: float = 6.0             # cluster rejected when |mean signed epipolar distance| > bias_z · SE
     bias_px: float = 0.5            # ... and > bias_px pixels
     max_points: int = 500           # DPC on the best-ranked max_points; the rest join their nearest clustered point
+    ground_support: bool = True     # support stage: reject clusters floating above the fitted ground plane
+    support_float: float = 0.36     # ... when their lowest decile is higher than this × the camera's height above it
+    support_min_points: int = 5     # clusters smaller than this are not support-tested
+    ground_tol: float = 0.05        # ground-plane RANSAC inlier band, × the camera's height above the plane
+    ground_max_tilt_deg: float = 20.0  # the plane's normal within this of the camera's down axis
+    ground_min_points: int = 12     # fewer ground candidates or plane inliers: no plane, no support test
+    ground_rows: float = 0.2        # candidates: rows below horizon + this × (bottom − horizon)
 
     def __post_init__(self):
         object.__setattr__(self, "method", EssentialMethod(self.method))
@@ -362,6 +369,7 @@ class PscResult:
     fit: EssentialFit | None = None
     ransac_fit: EssentialFit | None = None
     rotation: np.ndarray | None = None
+    ground_plane: "GroundPlane | None" = None
 
 
 def _design_matrix(x0: np.ndarray, x1: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -453,6 +461,78 @@ def _test_clusters(labels: np.ndarray, x0: np.ndarray, x1: np.ndarray, behind: n
     return bad
 
 
+@dataclass
+class GroundPlane:
+    """The plane n·X = d (n (3,) unit, pointing down from the camera; d > 0 the camera's height
+    above it in baselines) fitted to triangulated matches; ``inliers`` (M,) bool over the fit's input."""
+
+    n: np.ndarray
+    d: float
+    inliers: np.ndarray
+
+    def height(self, X: np.ndarray) -> np.ndarray:
+        """(N,) height of points X (N, 3) above the plane, in units of the camera's height."""
+        return 1.0 - (X @ self.n) / self.d
+
+
+def fit_ground_plane(X: np.ndarray, conf: PscConfig, seed: int, iters: int = 64) -> GroundPlane | None:
+    """RANSAC plane through candidate ground points X (M, 3) in camera-0 axes (y down): normal
+    within ``ground_max_tilt_deg`` of +y, inlier band ``ground_tol`` × d, least-squares refit on
+    the inliers. None with fewer than ``ground_min_points`` candidates or inliers. Deterministic
+    for ``seed``."""
+    X = X[np.all(np.isfinite(X), 1)]
+    if len(X) < conf.ground_min_points:
+        return None
+    rng = np.random.default_rng(seed)
+    tri = rng.integers(0, len(X), (iters, 3))
+    a, b, c = X[tri[:, 0]], X[tri[:, 1]], X[tri[:, 2]]
+    n = np.cross(b - a, c - a)
+    norm = np.linalg.norm(n, axis=1)
+    ok = norm > 1e-12
+    n = n / np.where(ok, norm, 1.0)[:, None]
+    n *= np.where(n[:, 1] < 0, -1.0, 1.0)[:, None]     # point down (+y)
+    d = np.einsum("ij,ij->i", n, a)
+    ok &= (d > 0) & (n[:, 1] >= np.cos(np.radians(conf.ground_max_tilt_deg)))
+    if not ok.any():
+        return None
+    resid = np.abs(X @ n[ok].T - d[ok])                 # (M, hypotheses)
+    score = (resid < conf.ground_tol * d[ok]).sum(0)
+    best = int(np.argmax(score))
+    inl = resid[:, best] < conf.ground_tol * d[ok][best]
+    if inl.sum() < conf.ground_min_points:
+        return None
+    P = X[inl]
+    centre = P.mean(0)
+    normal = np.linalg.svd(P - centre, full_matrices=False)[2][-1]
+    normal = normal if normal[1] > 0 else -normal
+    dist = float(normal @ centre)
+    if dist <= 0:
+        return None
+    full = np.zeros(len(X), bool)
+    full[inl] = True
+    return GroundPlane(normal, dist, full)
+
+
+def _floating_clusters(labels: np.ndarray, X: np.ndarray, v0: np.ndarray, cy: float, plane: GroundPlane,
+                       conf: PscConfig, already: np.ndarray) -> np.ndarray:
+    """(N,) bool: members of clusters below the horizon (median row > cy) whose lowest decile
+    floats more than ``support_float`` camera heights above the ground plane. A static object
+    stands on the ground; a vehicle or pedestrian moving along the line of sight is two-view
+    consistent but seen at the wrong depth — oncoming ones too near, i.e. floating. Obeys the
+    same majority budget as :func:`_test_clusters`."""
+    bad = np.zeros(len(labels), bool)
+    h = plane.height(X)
+    budget = (len(labels) - 1) // 2 - int(already.sum())
+    for c in range(int(labels.max()) + 1 if len(labels) else 0):
+        m = (labels == c) & ~already
+        if m.sum() < conf.support_min_points or np.median(v0[m]) <= cy:
+            continue
+        if np.quantile(h[m], 0.1) > conf.support_float and m.sum() <= budget:
+            bad |= m
+            budget -= int(m.sum())
+    return bad
+
+
 def psc_ransac(u0: np.ndarray, u1: np.ndarray, K: np.ndarray, conf: PscConfig, seed: int = 0) -> PscResult:
     """Classify N pixel matches u0 → u1 (N, 2) and estimate the pose. Never raises on
     degenerate input: the status says what went wrong."""
@@ -504,6 +584,18 @@ def psc_ransac(u0: np.ndarray, u1: np.ndarray, K: np.ndarray, conf: PscConfig, s
             bad |= (s1.labels < 0) | _test_clusters(s1.labels, x0[idx], x1[idx], behind, f, conf,
                                                     already=bad | (s2.labels < 0) | (s1.labels < 0))
             out.rot_cluster[idx] = s1.labels
+        if conf.ground_support:
+            # support stage: triangulated points (camera 0, unit baseline); ground candidates are
+            # the lower rows below the horizon (``ground_rows``), in front of both cameras
+            X = np.concatenate([x0[idx], np.ones((len(idx), 1))], 1) * z0[:, None]
+            v = u0[idx, 1]
+            h_img = float(np.ptp(u0[:, 1])) + 1.0
+            cand = (v > K[1, 2] + conf.ground_rows * (h_img - K[1, 2])) & ~behind & (z0 < 1e3)
+            plane = fit_ground_plane(X[cand], conf, seed)
+            if plane is not None:
+                out.ground_plane = plane
+                bad |= _floating_clusters(s2.labels, X, v, float(K[1, 2]), plane, conf,
+                                          already=bad | (s2.labels < 0))
         reject = (s2.labels < 0) | bad
         if conf.reject_halo:
             reject |= s2.halo

@@ -2,8 +2,10 @@
 name: orb
 seed: 0
 detect: {detector: orb, n_features: 2000, normalise: none}
-match: {ratio: 0.8, mutual: false, lsh_tables: 4, lsh_key_size: 12, lsh_probe: 1, checks: 32}   # 4 tables: 10 ms, 92 % of exact
-# PSC cluster tests loosened from the PscConfig defaults: on rendered traffic the defaults rejected
+match: {ratio: 0.8, mutual: false, lsh_tables: 4, lsh_key_size: 12, lsh_probe: 1, checks: 32}
+# 4 LSH tables: 10 ms per pair at 1241x376 (6 tables: 14 ms), 92 % of the exact ratio-test matches
+# PSC cluster tests loosened from the PscConfig defaults (the ground-support stage stays on, as in
+# PscConfig): on rendered traffic the defaults rejected
 # whole static surfaces (recall -40 %, park t-dir 11 deg); these keep recall 0.80-0.92 and t-dir
 # 1.2-1.3 deg at the same precision (features/README.md, rendered-scene benchmark).
 psc: {method: magsac, threshold_px: 1.0, confidence: 0.999, enabled: true,

@@ -1,9 +1,12 @@
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from features.psc_ransac import (PairStatus, PscConfig, _design_matrix, _essential_from_normal, _test_clusters,
-                                  density_peaks, essential_linear, psc_ransac)
+                                  _depths, _floating_clusters, density_peaks, essential_linear, fit_ground_plane,
+                                  psc_ransac)
 from features.scenes import KITTI_K, make_scene
 from pipelines.geometry import rotation_angle, rotvec_to_matrix
 
@@ -108,3 +111,62 @@ def test_leave_one_out_refit_equals_a_refit_without_the_cluster():
     E_lin = essential_linear(x0, x1)
     sign = np.sign(np.sum(E_lin * E_true))
     assert np.abs(E_lin * sign - E_true / np.linalg.norm(E_true) * np.linalg.norm(E_lin)).max() < 0.05
+
+
+def _oncoming_scene(seed: int = 0):
+    """Forward motion 1 m over a textured road (y = +1.65 m), roadside walls, and a car-sized box
+    standing on the road 12 m ahead that drives 1 m towards the camera: parallel to the camera's
+    motion, so every one of its matches lies on its epipolar line (two-view consistent)."""
+    rng = np.random.default_rng(seed)
+    K = KITTI_K
+    def project(X):
+        p = X @ K.T
+        return p[:, :2] / p[:, 2:]
+    road = np.stack([rng.uniform(-6, 6, 500), np.full(500, 1.65), rng.uniform(4, 40, 500)], 1)
+    walls = np.stack([rng.choice([-8.0, 8.0], 300), rng.uniform(-3, 1.6, 300), rng.uniform(6, 50, 300)], 1)
+    static = np.concatenate([road, walls])
+    car = np.stack([rng.uniform(-2.5, -0.7, 80), rng.uniform(0.25, 1.6, 80), rng.uniform(12, 16, 80)], 1)
+    t = np.array([0.0, 0.0, -1.0])                    # X1 = X0 + t: the camera moved 1 m forward
+    X0 = np.concatenate([static, car])
+    X1 = X0 + t
+    X1[len(static):] += t                             # the car also moved 1 m towards the camera
+    u0, u1 = project(X0), project(X1)
+    u0 += rng.normal(0, 0.3, u0.shape)
+    u1 += rng.normal(0, 0.3, u1.shape)
+    is_car = np.r_[np.zeros(len(static), bool), np.ones(len(car), bool)]
+    ok = (u0[:, 0] > 0) & (u0[:, 0] < 1241) & (u0[:, 1] > 0) & (u0[:, 1] < 376) & \
+         (u1[:, 0] > 0) & (u1[:, 0] < 1241) & (u1[:, 1] > 0) & (u1[:, 1] < 376)
+    return u0[ok], u1[ok], is_car[ok], X0[ok]
+
+
+def test_ground_plane_is_recovered_from_triangulated_points():
+    rng = np.random.default_rng(1)
+    pts = np.stack([rng.uniform(-5, 5, 200), np.full(200, 2.0), rng.uniform(3, 30, 200)], 1)
+    pts[:, 1] += rng.normal(0, 0.01, 200)
+    clutter = rng.uniform([-5, -2, 3], [5, 1.5, 30], (80, 3))
+    plane = fit_ground_plane(np.concatenate([pts, clutter]), PscConfig(), seed=0)
+    assert plane is not None and abs(plane.d - 2.0) < 0.02 and plane.n[1] > 0.999
+    assert plane.inliers[:200].mean() > 0.95 and plane.inliers[200:].mean() < 0.2
+    assert np.allclose(plane.height(np.array([[0.0, 2.0, 10.0], [0.0, 0.0, 10.0]])), [0.0, 1.0], atol=0.02)
+    assert fit_ground_plane(pts[:5], PscConfig(), seed=0) is None
+
+
+def test_support_stage_rejects_a_vehicle_moving_along_the_line_of_sight():
+    u0, u1, is_car, _ = _oncoming_scene()
+    conf = PscConfig()
+    r = psc_ransac(u0, u1, KITTI_K, dataclasses.replace(conf, ground_support=False), 0)
+    assert r.ransac_inlier[is_car].mean() > 0.9              # RANSAC cannot see it
+    # the support test on the triangulated points, with the car as one cluster: it floats
+    Ki = np.linalg.inv(KITTI_K)
+    x0, x1 = (np.c_[u0, np.ones(len(u0))] @ Ki.T)[:, :2], (np.c_[u1, np.ones(len(u1))] @ Ki.T)[:, :2]
+    z0, _ = _depths(r.ransac_fit.R, r.ransac_fit.t, x0, x1)
+    X = np.c_[x0, np.ones(len(x0))] * z0[:, None]
+    plane = fit_ground_plane(X[u0[:, 1] > 250], conf, seed=0)
+    assert plane is not None and plane.n[1] > 0.99
+    labels = np.where(is_car, 1, 0).astype(np.int32)
+    labels[(~is_car) & (np.arange(len(u0)) % 7 == 0)] = 2     # a second static cluster
+    bad = _floating_clusters(labels, X, u0[:, 1], float(KITTI_K[1, 2]), plane, conf, np.zeros(len(u0), bool))
+    assert bad[is_car].all() and not bad[~is_car].any()
+    # the apparent height of its lowest decile: about half way up to the camera
+    assert 0.36 < np.quantile(plane.height(X[is_car]), 0.1) < 0.7
+    assert np.abs(np.median(plane.height(X[~is_car & (u0[:, 1] > 250)]))) < 0.05

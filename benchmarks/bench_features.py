@@ -160,18 +160,19 @@ def throughput(copies: int = 4) -> dict:
         images = [reader.read_image(i) for i in range(len(reader))]
         for preset, make, norm in (("sift", lambda: cv2.SIFT_create(2000), cv2.NORM_L2),
                                    ("orb", lambda: cv2.ORB_create(2000), cv2.NORM_HAMMING)):
-            conf, _ = load_preset(preset)
+            conf, chunk = load_preset(preset)
             res = {"bare_1_process": 1000 / bare_pipeline(images, reader.intrinsics.K, make(), norm)}
             for workers in (1, 2):
                 runs = []
                 for rep in range(2):
                     t0 = time.perf_counter()
                     extract_features(conf, [Source(f"kitti:{Path(tmp) / name}", "bench") for name in names],
-                                     Path(tmp) / f"{preset}{workers}{rep}", 26, workers=workers, progress=False)
+                                     Path(tmp) / f"{preset}{workers}{rep}", chunk, workers=workers, progress=False)
                     runs.append(n / (time.perf_counter() - t0))
                 res[f"extract_features_{workers}_workers"] = float(np.median(runs))
             out[preset] = res
-    out["note"] = (f"{n} frames ({copies} sequences of {len(reader)}), chunk_frames 26 (2 tasks each); frames/s "
+    out["note"] = (f"{n} frames ({copies} sequences of {len(reader)}), the preset's chunk_frames (one task per "
+                   "sequence); frames/s "
                    "of the whole job incl. process spawn, PNG decoding and Parquet writing; bare pipeline in this "
                    "process, one OpenCV thread, on the decoded frames")
     return out

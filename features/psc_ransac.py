@@ -18,7 +18,10 @@ published; every parameter and the reason for its value is in ``features/README.
    significantly non-zero (an independently moving object that passed the per-point RANSAC
    threshold still shifts all its points to one side), or most of its points triangulate
    behind a camera. Halo and isolated points are rejected.
-5. The essential matrix is re-estimated from the PSC inliers (same estimator, same seed).
+5. **Support stage** (ours): a RANSAC ground plane through the triangulated inliers of the lower
+   rows; a cluster below the horizon whose lowest points float above it is an object moving
+   along the line of sight (two-view consistent, seen at the wrong depth) and is rejected.
+6. The essential matrix is re-estimated from the PSC inliers (same estimator, same seed).
 
 All arrays are float64 inside; ``N`` is the number of putative matches.
 """

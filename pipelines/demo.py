@@ -39,8 +39,9 @@ def load_demo_config(path: str | os.PathLike) -> dict:
     return conf
 
 
-def run_demo(conf: dict, out: Path | None = None, progress: bool = True) -> Path:
-    """Run the chain; returns the path of ``report.html``."""
+def run_demo(conf: dict, out: Path | None = None, progress: bool = True, overwrite: bool = False) -> Path:
+    """Run the chain; returns the path of ``report.html``. Finished stages are reused; a stage
+    whose configuration changed (a new renderer or preset) is refused unless ``overwrite``."""
     from .extract_features import Source, extract_features, load_preset
     from .scenario_report import load_report_config, scenario_report
     from .synthesize import synthesize
@@ -53,7 +54,8 @@ def run_demo(conf: dict, out: Path | None = None, progress: bool = True) -> Path
     sources = []
     for run in conf["synth"]:
         folder = synthesize(run["scenario"], out / "synth", split=run["split"], sequences=int(run["sequences"]),
-                            frames=int(run["frames"]), seed=seed, workers=workers, progress=progress)
+                            frames=int(run["frames"]), seed=seed, workers=workers, overwrite=overwrite,
+                            progress=progress)
         sources.append(Source(f"synthetic:{folder}", run["scenario"], run["split"]))
     timings["render_s"] = time.perf_counter() - t0
     logger.info("rendered %d runs in %.0f s", len(conf["synth"]), timings["render_s"])
@@ -61,7 +63,7 @@ def run_demo(conf: dict, out: Path | None = None, progress: bool = True) -> Path
     t0 = time.perf_counter()
     fconf, chunk = load_preset(conf.get("preset", "sift"))
     features = extract_features(fconf, sources, out / "features", chunk_frames=chunk, workers=workers,
-                                progress=progress)
+                                overwrite=overwrite, progress=progress)
     timings["features_s"] = time.perf_counter() - t0
     logger.info("features in %.0f s", timings["features_s"])
 
@@ -79,7 +81,8 @@ def run_demo(conf: dict, out: Path | None = None, progress: bool = True) -> Path
 
 def _main(args: argparse.Namespace) -> int:
     setup_logging(args.verbose)
-    report = run_demo(load_demo_config(args.config), args.out, progress=not args.no_progress)
+    report = run_demo(load_demo_config(args.config), args.out, progress=not args.no_progress,
+                      overwrite=args.overwrite)
     print(f"demo finished: open {report}")
     return 0
 
@@ -88,6 +91,8 @@ def cli(argv=None) -> int:
     p = argparse.ArgumentParser(prog="pairvo-demo", description=__doc__.split("\n\n")[0])
     p.add_argument("--config", type=Path, default=DEFAULT_CONFIG, help="demo config (default configs/demo.yaml)")
     p.add_argument("--out", type=Path, help="output folder (default: the config's out)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="re-render and re-extract what a changed configuration (renderer, preset) refuses")
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("-v", "--verbose", action="store_true")
     return run_cli(p, _main, argv)

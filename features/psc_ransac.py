@@ -19,8 +19,9 @@ published; every parameter and the reason for its value is in ``features/README.
    threshold still shifts all its points to one side), or most of its points triangulate
    behind a camera. Halo and isolated points are rejected.
 5. **Support stage** (ours): a RANSAC ground plane through the triangulated inliers of the lower
-   rows; a cluster below the horizon whose lowest points float above it is an object moving
-   along the line of sight (two-view consistent, seen at the wrong depth) and is rejected.
+   rows; a cluster below the horizon whose lowest points float above it (oncoming, seen too
+   near) or sink under it (followed, seen too far) is an object moving along the line of sight
+   (two-view consistent, seen at the wrong depth) and is rejected.
 6. The essential matrix is re-estimated from the PSC inliers (same estimator, same seed).
 
 All arrays are float64 inside; ``N`` is the number of putative matches.
@@ -90,6 +91,8 @@ class PscConfig:
     ground_support: bool = True     # support stage: reject clusters floating above the fitted ground plane
     support_float: float = 0.36     # ... when their lowest decile is higher than this × the camera's height above it
     support_min_points: int = 5     # clusters smaller than this are not support-tested
+    support_sink: float = 0.15      # ... or sinks below −max(this, sink_k·σ_ground) camera heights (0: off)
+    support_sink_k: float = 4.0     # σ_ground: robust spread of the plane inliers' heights
     ground_tol: float = 0.05        # ground-plane RANSAC inlier band, × the camera's height above the plane
     ground_max_tilt_deg: float = 20.0  # the plane's normal within this of the camera's down axis
     ground_min_points: int = 12     # fewer ground candidates or plane inliers: no plane, no support test
@@ -472,6 +475,7 @@ class GroundPlane:
     n: np.ndarray
     d: float
     inliers: np.ndarray
+    spread: float = 0.0     # 1.4826 × MAD of the inliers' heights (camera heights): the ground's own noise
 
     def height(self, X: np.ndarray) -> np.ndarray:
         """(N,) height of points X (N, 3) above the plane, in units of the camera's height."""
@@ -513,24 +517,32 @@ def fit_ground_plane(X: np.ndarray, conf: PscConfig, seed: int, iters: int = 64)
         return None
     full = np.zeros(len(X), bool)
     full[inl] = True
-    return GroundPlane(normal, dist, full)
+    hp = 1.0 - (P @ normal) / dist
+    return GroundPlane(normal, dist, full, float(1.4826 * np.median(np.abs(hp - np.median(hp)))))
 
 
 def _floating_clusters(labels: np.ndarray, X: np.ndarray, v0: np.ndarray, cy: float, plane: GroundPlane,
                        conf: PscConfig, already: np.ndarray) -> np.ndarray:
     """(N,) bool: members of clusters below the horizon (median row > cy) whose lowest decile
-    floats more than ``support_float`` camera heights above the ground plane. A static object
-    stands on the ground; a vehicle or pedestrian moving along the line of sight is two-view
-    consistent but seen at the wrong depth — oncoming ones too near, i.e. floating. Obeys the
-    same majority budget as :func:`_test_clusters`."""
+    floats more than ``support_float`` camera heights above the ground plane, or sinks below
+    −max(``support_sink``, ``support_sink_k``·spread) under it (only on planes of at least
+    2·``ground_min_points`` inliers). A static object stands on the ground; a vehicle or
+    pedestrian moving along the line of sight is two-view consistent but seen at the wrong depth
+    — oncoming ones too near (floating), followed slower ones too far (sinking). Obeys the same
+    majority budget as :func:`_test_clusters`."""
     bad = np.zeros(len(labels), bool)
     h = plane.height(X)
+    spread = plane.spread
+    # the sink test needs a well-supported plane: a few-point plane (night) has no reliable spread
+    sink_ok = conf.support_sink > 0 and int(plane.inliers.sum()) >= 2 * conf.ground_min_points
     budget = (len(labels) - 1) // 2 - int(already.sum())
     for c in range(int(labels.max()) + 1 if len(labels) else 0):
         m = (labels == c) & ~already
         if m.sum() < conf.support_min_points or np.median(v0[m]) <= cy:
             continue
-        if np.quantile(h[m], 0.1) > conf.support_float and m.sum() <= budget:
+        low = np.quantile(h[m], 0.1)
+        sunk = sink_ok and low < -max(conf.support_sink, conf.support_sink_k * spread)
+        if (low > conf.support_float or sunk) and m.sum() <= budget:
             bad |= m
             budget -= int(m.sum())
     return bad

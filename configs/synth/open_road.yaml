@@ -41,8 +41,8 @@ scene:
   fences_per_100m: 2.0
   fence_setback: [0.5, 6.0]
   far_features_per_100m: 4.0
-  cars_oncoming_per_km: 14.0
-  cars_same_per_km: 8.0
+  cars_oncoming_per_km: 20.0   # a busy two-lane road: moving cars hold ~8 % of the matches (14 + 8: ~1.4 %)
+  cars_same_per_km: 12.0
   car_speed: [12.0, 28.0]
 photometry:
   lighting: day

@@ -113,7 +113,7 @@ def test_leave_one_out_refit_equals_a_refit_without_the_cluster():
     assert np.abs(E_lin * sign - E_true / np.linalg.norm(E_true) * np.linalg.norm(E_lin)).max() < 0.05
 
 
-def _oncoming_scene(seed: int = 0):
+def _oncoming_scene(seed: int = 0, car_motion: float = 1.0):
     """Forward motion 1 m over a textured road (y = +1.65 m), roadside walls, and a car-sized box
     standing on the road 12 m ahead that drives 1 m towards the camera: parallel to the camera's
     motion, so every one of its matches lies on its epipolar line (two-view consistent)."""
@@ -129,7 +129,7 @@ def _oncoming_scene(seed: int = 0):
     t = np.array([0.0, 0.0, -1.0])                    # X1 = X0 + t: the camera moved 1 m forward
     X0 = np.concatenate([static, car])
     X1 = X0 + t
-    X1[len(static):] += t                             # the car also moved 1 m towards the camera
+    X1[len(static):] += car_motion * t                # the car moved towards the camera (< 0: away)
     u0, u1 = project(X0), project(X1)
     u0 += rng.normal(0, 0.3, u0.shape)
     u1 += rng.normal(0, 0.3, u1.shape)
@@ -170,3 +170,24 @@ def test_support_stage_rejects_a_vehicle_moving_along_the_line_of_sight():
     # the apparent height of its lowest decile: about half way up to the camera
     assert 0.36 < np.quantile(plane.height(X[is_car]), 0.1) < 0.7
     assert np.abs(np.median(plane.height(X[~is_car & (u0[:, 1] > 250)]))) < 0.05
+
+
+def test_support_stage_rejects_a_followed_slower_vehicle_that_sinks_below_the_road():
+    # the car drives away at half the camera's speed: seen as static it is twice as far, and its
+    # lower half sinks under the road
+    u0, u1, is_car, _ = _oncoming_scene(car_motion=-0.5)
+    conf = PscConfig()
+    r = psc_ransac(u0, u1, KITTI_K, dataclasses.replace(conf, ground_support=False), 0)
+    Ki = np.linalg.inv(KITTI_K)
+    x0, x1 = (np.c_[u0, np.ones(len(u0))] @ Ki.T)[:, :2], (np.c_[u1, np.ones(len(u1))] @ Ki.T)[:, :2]
+    z0, _ = _depths(r.ransac_fit.R, r.ransac_fit.t, x0, x1)
+    X = np.c_[x0, np.ones(len(x0))] * z0[:, None]
+    plane = fit_ground_plane(X[(u0[:, 1] > 250) & ~is_car], conf, seed=0)
+    assert plane is not None and plane.spread < 0.05
+    labels = np.where(is_car, 1, 0).astype(np.int32)
+    labels[(~is_car) & (np.arange(len(u0)) % 7 == 0)] = 2
+    bad = _floating_clusters(labels, X, u0[:, 1], float(KITTI_K[1, 2]), plane, conf, np.zeros(len(u0), bool))
+    assert bad[is_car].all() and not bad[~is_car].any()
+    no_sink = dataclasses.replace(conf, support_sink=0.0)
+    assert not _floating_clusters(labels, X, u0[:, 1], float(KITTI_K[1, 2]), plane, no_sink,
+                                  np.zeros(len(u0), bool)).any()

@@ -141,7 +141,13 @@ def prepare_real_sets(conf: dict, features: Path, data_dir: Path) -> list[str]:
         sources.append(Source(f"kitti:{night}", "kitti_derived_night", "test"))
     manifest = read_manifest(features)
     fconf = FeatureConfig.from_dict(manifest["config"], features / "_manifest.json")
-    extract_features(fconf, sources, features, chunk_frames=int(manifest.get("chunk_frames", 200)), progress=False)
+    # the real sets are the report's own: extracted under the dataset's latest config, redone
+    # when an earlier config wrote them (a preset upgrade), reused otherwise
+    ours = {s.scenario for s in sources}
+    stale = any(e.get("fingerprint") != manifest.get("fingerprint")
+                for e in manifest.get("sequences", []) if e.get("scenario") in ours)
+    extract_features(fconf, sources, features, chunk_frames=int(manifest.get("chunk_frames", 200)),
+                     overwrite=stale, progress=False)
     return [s.scenario for s in sources]
 
 

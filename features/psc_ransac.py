@@ -104,6 +104,11 @@ class PscConfig:
             raise ConfigError("psc.threshold_px must be > 0 and psc.confidence in (0, 1)")
         if self.min_matches < 5 or self.min_inliers < 5:
             raise ConfigError("psc.min_matches and psc.min_inliers must be >= 5 (five-point solver)")
+        if self.support_float <= 0 or self.support_sink < 0 or self.ground_tol <= 0 or not 0 <= self.ground_rows < 1:
+            raise ConfigError("psc.support_float and psc.ground_tol must be > 0, psc.support_sink >= 0 and "
+                              "psc.ground_rows in [0, 1)")
+        if self.ground_min_points < 3 or self.support_min_points < 1:
+            raise ConfigError("psc.ground_min_points must be >= 3 and psc.support_min_points >= 1")
         if not 0 < self.dc_quantile < 0.5:
             raise ConfigError(f"psc.dc_quantile must be in (0, 0.5), got {self.dc_quantile}")
 
@@ -487,7 +492,8 @@ def fit_ground_plane(X: np.ndarray, conf: PscConfig, seed: int, iters: int = 64)
     within ``ground_max_tilt_deg`` of +y, inlier band ``ground_tol`` × d, least-squares refit on
     the inliers. None with fewer than ``ground_min_points`` candidates or inliers. Deterministic
     for ``seed``."""
-    X = X[np.all(np.isfinite(X), 1)]
+    finite = np.all(np.isfinite(X), 1)
+    X_in, X = X, X[finite]
     if len(X) < conf.ground_min_points:
         return None
     rng = np.random.default_rng(seed)
@@ -515,13 +521,13 @@ def fit_ground_plane(X: np.ndarray, conf: PscConfig, seed: int, iters: int = 64)
     dist = float(normal @ centre)
     if dist <= 0:
         return None
-    full = np.zeros(len(X), bool)
-    full[inl] = True
+    full = np.zeros(len(X_in), bool)             # over the caller's rows, non-finite ones excluded
+    full[np.nonzero(finite)[0][inl]] = True
     hp = 1.0 - (P @ normal) / dist
     return GroundPlane(normal, dist, full, float(1.4826 * np.median(np.abs(hp - np.median(hp)))))
 
 
-def _floating_clusters(labels: np.ndarray, X: np.ndarray, v0: np.ndarray, cy: float, plane: GroundPlane,
+def _unsupported_clusters(labels: np.ndarray, X: np.ndarray, v0: np.ndarray, cy: float, plane: GroundPlane,
                        conf: PscConfig, already: np.ndarray) -> np.ndarray:
     """(N,) bool: members of clusters below the horizon (median row > cy) whose lowest decile
     floats more than ``support_float`` camera heights above the ground plane, or sinks below
@@ -609,7 +615,7 @@ def psc_ransac(u0: np.ndarray, u1: np.ndarray, K: np.ndarray, conf: PscConfig, s
             plane = fit_ground_plane(X[cand], conf, seed)
             if plane is not None:
                 out.ground_plane = plane
-                bad |= _floating_clusters(s2.labels, X, v, float(K[1, 2]), plane, conf,
+                bad |= _unsupported_clusters(s2.labels, X, v, float(K[1, 2]), plane, conf,
                                           already=bad | (s2.labels < 0))
         reject = (s2.labels < 0) | bad
         if conf.reject_halo:

@@ -5,7 +5,7 @@ import dataclasses
 import numpy as np
 
 from features.psc_ransac import (PairStatus, PscConfig, _design_matrix, _essential_from_normal, _test_clusters,
-                                  _depths, _floating_clusters, density_peaks, essential_linear, fit_ground_plane,
+                                  _depths, _unsupported_clusters, density_peaks, essential_linear, fit_ground_plane,
                                   psc_ransac)
 from features.scenes import KITTI_K, make_scene
 from pipelines.geometry import rotation_angle, rotvec_to_matrix
@@ -165,7 +165,7 @@ def test_support_stage_rejects_a_vehicle_moving_along_the_line_of_sight():
     assert plane is not None and plane.n[1] > 0.99
     labels = np.where(is_car, 1, 0).astype(np.int32)
     labels[(~is_car) & (np.arange(len(u0)) % 7 == 0)] = 2     # a second static cluster
-    bad = _floating_clusters(labels, X, u0[:, 1], float(KITTI_K[1, 2]), plane, conf, np.zeros(len(u0), bool))
+    bad = _unsupported_clusters(labels, X, u0[:, 1], float(KITTI_K[1, 2]), plane, conf, np.zeros(len(u0), bool))
     assert bad[is_car].all() and not bad[~is_car].any()
     # the apparent height of its lowest decile: about half way up to the camera
     assert 0.36 < np.quantile(plane.height(X[is_car]), 0.1) < 0.7
@@ -186,8 +186,17 @@ def test_support_stage_rejects_a_followed_slower_vehicle_that_sinks_below_the_ro
     assert plane is not None and plane.spread < 0.05
     labels = np.where(is_car, 1, 0).astype(np.int32)
     labels[(~is_car) & (np.arange(len(u0)) % 7 == 0)] = 2
-    bad = _floating_clusters(labels, X, u0[:, 1], float(KITTI_K[1, 2]), plane, conf, np.zeros(len(u0), bool))
+    bad = _unsupported_clusters(labels, X, u0[:, 1], float(KITTI_K[1, 2]), plane, conf, np.zeros(len(u0), bool))
     assert bad[is_car].all() and not bad[~is_car].any()
     no_sink = dataclasses.replace(conf, support_sink=0.0)
-    assert not _floating_clusters(labels, X, u0[:, 1], float(KITTI_K[1, 2]), plane, no_sink,
+    assert not _unsupported_clusters(labels, X, u0[:, 1], float(KITTI_K[1, 2]), plane, no_sink,
                                   np.zeros(len(u0), bool)).any()
+
+
+def test_support_settings_are_validated():
+    import pytest
+    from pipelines.errors import ConfigError
+    for bad in ({"support_float": 0.0}, {"ground_tol": -1.0}, {"ground_rows": 1.0}, {"ground_min_points": 2},
+                {"support_sink": -0.1}):
+        with pytest.raises(ConfigError):
+            PscConfig(**bad)

@@ -12,8 +12,25 @@ PIP_FILTER := { grep -v -e "^WARNING: Location 'file:" -e "BuildBackendWarning" 
 
 setup: $(STAMP)
 
-# Reinstall only when the project's dependency files change.
+# A .venv copied or moved from another checkout still runs that checkout's code (the scripts'
+# absolute shebangs, the editable install's source paths): such a .venv is rebuilt here. Checked
+# without starting Python, so an unchanged checkout's `make setup` stays a no-op.
+VENV_ELSEWHERE := $(shell test -e $(BIN)/python || exit 0; \
+	sb=$$(head -n1 $(BIN)/pip 2>/dev/null | cut -c3-); \
+	case "$$sb" in (*/bin/python*) [ "$$(dirname "$$sb")" = "$(CURDIR)/$(BIN)" ] || { echo yes; exit 0; };; esac; \
+	for f in $(VENV)/lib/python*/site-packages/__editable___pairvo_*finder.py; do \
+	  [ -f "$$f" ] && ! grep -qF "'$(CURDIR)/pipelines'" "$$f" && { echo yes; exit 0; }; \
+	done; true)
+ifeq ($(VENV_ELSEWHERE),yes)
+$(STAMP): FORCE
+endif
+.PHONY: FORCE
+FORCE:
+
+# Reinstall only when the project's dependency files change (or the .venv belongs elsewhere).
 $(STAMP): pyproject.toml constraints.txt
+	@if [ "$(VENV_ELSEWHERE)" = yes ]; then echo "$(VENV) was built for another checkout: rebuilding it for $(CURDIR)"; \
+	  rm -rf $(VENV); fi
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip 2>&1 | $(PIP_FILTER)
 	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[test]' 2>&1 | $(PIP_FILTER)

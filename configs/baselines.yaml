@@ -5,6 +5,14 @@
 # Flagged pairs (status != ok) carry the previous pair's rotation and direction (constant velocity).
 geometric: {}
 
+# The same with the step from the road-plane cue (pairs table: road_inv_d, the step in camera heights)
+# × the camera height (the pair's camera_height column, else the caller's, e.g. report.yaml real:
+# camera_height_m): a causal running median of the last road_window valid values; a pair without a
+# valid plane keeps the previous step, and before the first one the training mean speed × dt is used.
+ground_plane:
+  road_window: 5                # valid road_inv_d values in the running median
+  road_min_inliers: 8           # a road plane with fewer inliers is not used (8: the extractor's road.min_points)
+
 # The same with the ground-truth step length: "oracle scale", a reference, not a competitor.
 geometric_oracle: {}
 

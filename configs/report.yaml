@@ -9,7 +9,8 @@ real:
   scale: 0.5                           # resized to the renderer's resolution (620x188 class)
   derived_night: true                  # also a darkened, gain-noised, blurred copy ("derived")
   model_from: all                      # which train scenario's models are scored on real data
+  camera_height_m: 1.65                # the real clip's camera height above the road (KITTI's car)
 lstm:                                  # overrides of configs/scenarios/<name>.yaml's train: section
   max_epochs: 40
-methods: [pairvo_lstm, geometric, geometric_oracle, flow_speed, deepvo]
+methods: [pairvo_lstm, geometric, ground_plane, geometric_oracle, flow_speed, deepvo]
 baselines: configs/baselines.yaml      # the baselines' own settings

@@ -96,11 +96,24 @@ def open_table(out: Path, table: str = "pairs") -> ds.Dataset:
 
 
 def read_manifest(out: Path) -> dict[str, Any] | None:
+    """The dataset's ``_manifest.json``, None when there is none; a damaged one is an InputError naming it."""
+    from pipelines.errors import InputError
+
     path = Path(out) / MANIFEST
     if not path.is_file():
         return None
-    with open(path, encoding="utf-8") as fh:
-        return json.load(fh)
+    try:
+        with open(path, encoding="utf-8") as fh:
+            manifest = json.load(fh)
+    except json.JSONDecodeError as exc:
+        raise InputError(path, f"not valid JSON ({exc.msg}); delete it and rerun extract-features",
+                         line=exc.lineno) from None
+    except UnicodeDecodeError:
+        raise InputError(path, "not a text file; delete it and rerun extract-features") from None
+    if not isinstance(manifest, dict):
+        raise InputError(path, f"expected a JSON object, got {type(manifest).__name__}; delete it and rerun "
+                               "extract-features")
+    return manifest
 
 
 def write_manifest(out: Path, manifest: dict[str, Any]) -> Path:

@@ -24,6 +24,7 @@ from .detect import DetectConfig, Keypoints, blur_score, brightness, detect_and_
     normalise_illumination
 from .match import MatchConfig, match_descriptors
 from .psc_ransac import PairStatus, PscConfig, psc_ransac
+from .road_plane import RoadPlaneConfig, fit_road_plane, moments_to_columns
 from .schema import MATCHES, PAIRS, SCHEMA_VERSION
 
 
@@ -35,6 +36,7 @@ class FeatureConfig:
     detect: DetectConfig = field(default_factory=DetectConfig)
     match: MatchConfig = field(default_factory=MatchConfig)
     psc: PscConfig = field(default_factory=PscConfig)
+    road: RoadPlaneConfig = field(default_factory=RoadPlaneConfig)
     seed: int = 0              # RANSAC seed; pair t uses seed · 1 000 003 + t
 
     @classmethod
@@ -42,12 +44,13 @@ class FeatureConfig:
         """Build from a preset mapping; unknown keys are a ConfigError naming ``source``."""
         if not isinstance(d, dict):
             raise ConfigError(f"{source}: expected a mapping, got {type(d).__name__}")
-        allowed = {"name", "detect", "match", "psc", "seed"}
+        allowed = {"name", "detect", "match", "psc", "road", "seed"}
         extra = set(d) - allowed - {"job"}
         if extra:
             raise ConfigError(f"{source}: unknown key(s) {sorted(extra)}, expected {sorted(allowed)}")
         parts = {}
-        for key, klass in (("detect", DetectConfig), ("match", MatchConfig), ("psc", PscConfig)):
+        for key, klass in (("detect", DetectConfig), ("match", MatchConfig), ("psc", PscConfig),
+                           ("road", RoadPlaneConfig)):
             sub = d.get(key) or {}
             names = {f.name for f in dataclasses.fields(klass)}
             bad = set(sub) - names
@@ -63,7 +66,7 @@ class FeatureConfig:
         def plain(v):
             return v.value if isinstance(v, Enum) else v
         out: dict[str, Any] = {"name": self.name, "seed": self.seed}
-        for key in ("detect", "match", "psc"):
+        for key in ("detect", "match", "psc", "road"):
             out[key] = {k: plain(v) for k, v in dataclasses.asdict(getattr(self, key)).items()}
         return out
 
@@ -142,13 +145,15 @@ def _empty_matches() -> dict[str, np.ndarray]:
 
 
 def match_pair(prev: FrameFeatures, cur: FrameFeatures, K: np.ndarray, conf: FeatureConfig,
-               split: str | None = None) -> PairResult:
-    """Match ``prev`` → ``cur`` and run PSC-RANSAC; never raises on degenerate input.
+               split: str | None = None, camera_height: float | None = None) -> PairResult:
+    """Match ``prev`` → ``cur``, run PSC-RANSAC and fit the road plane; never raises on degenerate input.
 
     Deterministic: OpenCV's RNG (FLANN trees and RANSAC) is seeded from the pair index
-    (``prev.index``). ``K`` (3, 3) is the camera matrix of both frames."""
+    (``prev.index``). ``K`` (3, 3) is the camera matrix of both frames; ``camera_height`` (m) the
+    source's true height above the road when it knows it (rendered sequences), stored as truth."""
     K = np.asarray(K, np.float64)
     row: dict[str, Any] = {f.name: None for f in PAIRS}
+    row.update(fx=float(K[0, 0]), camera_height=camera_height)
     row.update(pair=prev.index, frame0=prev.index, frame1=cur.index, t0=prev.timestamp, t1=cur.timestamp,
                split=split, n_kp0=len(prev.kp), n_kp1=len(cur.kp), n_matches=0, n_ransac_inliers=0,
                n_psc_inliers=0, n_clusters=0, n_rejected_clusters=0, brightness0=prev.brightness,
@@ -188,13 +193,23 @@ def match_pair(prev: FrameFeatures, cur: FrameFeatures, K: np.ndarray, conf: Fea
         "rot_cluster": res.rot_cluster, "cluster": res.cluster,
         "ransac_inlier": res.ransac_inlier, "psc_inlier": res.psc_inlier, "sampson": res.sampson,
         "is_static": None if s0 is None or s1 is None else (s0 & s1),
+        "road_inlier": np.zeros(n, bool),
     }
-    matches = {f.name: (None if cols[f.name] is None else np.asarray(cols[f.name]).astype(
-        f.type.to_pandas_dtype(), copy=False)) for f in MATCHES}
     row.update(status=res.status.value, n_matches=n, n_ransac_inliers=int(res.ransac_inlier.sum()),
                n_psc_inliers=int(res.psc_inlier.sum()), n_clusters=res.n_clusters,
                n_rejected_clusters=res.n_rejected_clusters,
                median_flow=float(np.median(np.linalg.norm(u1 - u0, axis=1))) if n else None)
+    if res.fit is not None:
+        keep = np.nonzero(res.psc_inlier)[0]
+        plane = fit_road_plane(x0[keep, :2], x1[keep, :2], res.fit.R, res.fit.t, float(K[0, 0]), conf.road, seed)
+        if plane is not None:
+            cols["road_inlier"][keep[plane.inliers]] = True
+            row.update(zip(("road_nx", "road_ny", "road_nz"), map(float, plane.normal)))
+            row.update(road_inv_d=plane.inv_d, road_n_inliers=int(plane.inliers.sum()),
+                       road_n_candidates=plane.n_candidates, road_spread=plane.spread,
+                       **moments_to_columns(plane.A, plane.b))
+    matches = {f.name: (None if cols[f.name] is None else np.asarray(cols[f.name]).astype(
+        f.type.to_pandas_dtype(), copy=False)) for f in MATCHES}
     R_rel = t_rel = None
     if res.fit is not None:
         # recoverPose gives X1 = R X0 + t; the pair's motion T_t⁻¹ T_{t+1} is its inverse

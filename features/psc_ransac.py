@@ -63,6 +63,7 @@ class PairStatus(str, Enum):
     DEGENERATE = "degenerate"             # the estimator failed (OpenCV assertion, no solution)
     TOO_FEW_INLIERS = "too_few_inliers"   # fewer than ``min_inliers`` survive RANSAC / PSC
     UNREADABLE_FRAME = "unreadable_frame" # one of the two images could not be decoded
+    FRAME_SIZE_MISMATCH = "frame_size_mismatch"  # one of the two images differs in size from the sequence's first
 
 
 @dataclass(frozen=True)

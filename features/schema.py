@@ -14,7 +14,7 @@ from __future__ import annotations
 import pyarrow as pa
 
 #: bumped whenever a column is added, removed or changes meaning
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2   # 2: road-plane cue columns, fx, camera_height, road_inlier
 
 F32, I16, I32 = pa.float32(), pa.int16(), pa.int32()
 
@@ -33,6 +33,7 @@ MATCHES = pa.schema([
     ("psc_inlier", pa.bool_()),
     ("sampson", F32),                   # Sampson error in pixels under the final E (NaN without a pose)
     ("is_static", pa.bool_()),          # synthetic sources: both keypoints on the static world; else null
+    ("road_inlier", pa.bool_()),        # an inlier of the pair's road plane (features.road_plane)
 ])
 
 PAIRS = pa.schema([
@@ -52,6 +53,17 @@ PAIRS = pa.schema([
     ("gt_tx", F32), ("gt_ty", F32), ("gt_tz", F32),   # ground-truth relative translation, m
     ("gt_rx", F32), ("gt_ry", F32), ("gt_rz", F32),   # ground-truth relative rotation vector, rad
     ("speed", F32),                     # ground-truth speed m/s (|gt_t| / (t1 − t0), or the source's label)
+    ("fx", F32),                        # focal length of the pair's images, px (pixel columns / fx are resolution-free)
+    ("camera_height", F32),             # true camera height above the road, m (rendered sources); null otherwise
+    # road-plane cue (features.road_plane), NaN/null without a plane: the plane n·X = d fitted to the
+    # PSC inliers, lengths in steps, so step / camera height = road_inv_d = 1 / d
+    ("road_nx", F32), ("road_ny", F32), ("road_nz", F32),   # unit normal, pointing down
+    ("road_inv_d", F32),
+    ("road_n_inliers", I32), ("road_n_candidates", I32),    # plane inliers; matches in the road region
+    ("road_spread", F32),               # robust spread of the inliers' relative depth residual
+    # weighted inlier moments A = Σ w²x̃x̃ᵀ (upper triangle), b = Σ w²s·x̃: refit for another normal
+    ("road_a_xx", F32), ("road_a_xy", F32), ("road_a_x1", F32), ("road_a_yy", F32), ("road_a_y1", F32),
+    ("road_a_11", F32), ("road_b_x", F32), ("road_b_y", F32), ("road_b_1", F32),
 ])
 
 TABLES = {"matches": MATCHES, "pairs": PAIRS}

@@ -15,38 +15,39 @@ import pyarrow.compute as pc
 
 from features.dataset import open_table, read_manifest
 from features.psc_ransac import PairStatus
+from features.road_plane import RoadCue, RoadNormalTracker, road_cue
 from features.schema import SCHEMA_VERSION
 from pipelines.errors import InputError
 
 
-#: token features, in order (computed in :func:`token_features`)
-TOKEN_FEATURES = ("x0", "y0", "dx", "dy", "distance", "ratio", "log_response0", "size0", "octave0",
-                  "ransac_inlier", "psc_inlier", "clustered", "sampson_clipped", "ground_step", "on_ground_ray")
+#: token features, in order (computed in :func:`token_features`); pixel-valued ones are divided by
+#: the focal length, so a model does not depend on the resolution it was trained at
+TOKEN_FEATURES = ("x0", "y0", "dx", "dy", "distance", "ratio", "log_response0", "size0_f",
+                  "ransac_inlier", "psc_inlier", "clustered", "sampson_f", "road_inlier", "road_depth_ratio")
 #: pair columns, in order; the first six are the geometry prior of :class:`models.net.MotionNet`
 PAIR_FEATURES = ("e_rx", "e_ry", "e_rz", "e_tx", "e_ty", "e_tz", "rot_valid", "dir_valid",
                  "log_n_kp0", "log_n_kp1", "log_n_matches", "log_n_ransac", "log_n_psc", "n_clusters",
-                 "n_rejected_clusters", "median_flow", "brightness0", "brightness1", "log_blur0",
-                 "log_blur1", "dt", "ground_step_median", "log_n_ground") + tuple(f"status_{s.value}" for s in PairStatus)
+                 "n_rejected_clusters", "median_flow_f", "brightness0", "brightness1", "log_blur0",
+                 "log_blur1", "dt", "road_step", "log_n_road", "road_spread", "road_pitch", "road_roll"
+                 ) + tuple(f"status_{s.value}" for s in PairStatus)
 TARGET = ("gt_tx", "gt_ty", "gt_tz", "gt_rx", "gt_ry", "gt_rz")
 GEOMETRY_COLUMNS = 8  # e_r, e_t, and their validity flags: what the "no geometry" ablation drops
 
-_MATCH_COLUMNS = ["pair", "rank", "x0", "y0", "x1", "y1", "distance", "ratio", "response0", "size0", "octave0",
-                  "ransac_inlier", "psc_inlier", "cluster", "sampson"]
+_MATCH_COLUMNS = ["pair", "rank", "x0", "y0", "x1", "y1", "distance", "ratio", "response0", "size0",
+                  "ransac_inlier", "psc_inlier", "cluster", "sampson", "road_inlier"]
 
 
-#: camera height above the ground (m) assumed by the ground-plane scale cue (KITTI: 1.65 m)
+#: camera height above the road (m) for pairs whose source does not know it (KITTI's car: 1.65 m)
 DEFAULT_CAMERA_HEIGHT = 1.65
-#: rows below this normalised image coordinate (about 2.3° under the optical axis) count as ground rays
-GROUND_MIN_Y = 0.04
-GROUND_STEP_CLIP = 5.0  # m per frame; beyond it a token is not a ground point (or not static)
+ROAD_DEPTH_RATIO_CLIP = 4.0
 
 
 def default_net_config() -> dict:
-    """The MotionNet options that point into :data:`PAIR_FEATURES` (the geometry and ground priors)."""
+    """The MotionNet options that point into :data:`PAIR_FEATURES` (the geometry and road priors)."""
     return {"prior_rot_idx": (0, 1, 2), "prior_dir_idx": (3, 4, 5),
             "rot_valid_idx": PAIR_FEATURES.index("rot_valid"), "dir_valid_idx": PAIR_FEATURES.index("dir_valid"),
-            "ground_step_idx": PAIR_FEATURES.index("ground_step_median"),
-            "ground_count_idx": PAIR_FEATURES.index("log_n_ground")}
+            "ground_step_idx": PAIR_FEATURES.index("road_step"),
+            "ground_count_idx": PAIR_FEATURES.index("log_n_road")}
 
 
 def code_version() -> str:
@@ -59,8 +60,10 @@ def code_version() -> str:
     return h.hexdigest()[:12]
 
 
-def feature_spec(tokens_per_pair: int, camera_height: float = DEFAULT_CAMERA_HEIGHT) -> dict:
-    return {"schema_version": SCHEMA_VERSION, "tokens_per_pair": tokens_per_pair, "camera_height_m": camera_height,
+def feature_spec(tokens_per_pair: int, camera: dict | None = None) -> dict:
+    """What a model was trained on: the columns, and the camera (``width``, ``height``, ``fx`` …)
+    of its training images, to which ``vo-infer`` resizes its input by default."""
+    return {"schema_version": SCHEMA_VERSION, "tokens_per_pair": tokens_per_pair, "camera": camera,
             "token_features": list(TOKEN_FEATURES), "pair_features": list(PAIR_FEATURES)}
 
 
@@ -74,41 +77,41 @@ def check_spec(spec: dict, dataset_schema_version: int, source: str) -> None:
         raise InputError(source, "the model was trained on other feature columns than this code computes")
 
 
-def ground_steps(m: dict[str, np.ndarray], e_r: np.ndarray, e_t: np.ndarray, camera_height: float) -> np.ndarray:
-    """Metric step length each match implies if it lies on a flat ground plane (NaN where it cannot).
+def road_depth_ratios(m: dict[str, np.ndarray], e_r: np.ndarray, e_t: np.ndarray, normal: np.ndarray,
+                      road_step: np.ndarray) -> np.ndarray:
+    """Each match's inverse depth over the road plane's at its pixel (1 on the road, > 1 nearer:
+    an obstacle or a raised point; 0 where undefined: above the horizon, no plane, no pose).
 
-    A point seen at normalised row ``y0 > 0`` below the optical axis of a camera ``h`` metres above
-    a flat road lies at depth ``Z = h / y0``. After removing the pair's rotation ``R`` (from the
-    essential matrix), its flow is that of a translation ``s · d`` along the essential-matrix
-    direction ``d``: ``R·x1 ∝ Z·x0 − s·d``, solved for ``s`` in least squares. Static road points
-    all give the true step; everything else scatters — the pair column takes a robust median.
-    ``m``: match columns (M,); ``e_r``, ``e_t``: (M, 3) the match's pair rotation and direction.
-    """
+    ``m``: match columns (M,); ``e_r``, ``e_t`` (M, 3): the match's pair rotation vector and
+    direction (``T_t⁻¹ T_{t+1}``); ``normal`` (M, 3) the tracked road normal and ``road_step`` (M,)
+    its step in camera heights for the match's pair (NaN: no plane). → (M,) float64."""
     from pipelines.geometry import rotvec_to_matrix
 
-    R = rotvec_to_matrix(e_r.astype(np.float64))
-    p1 = np.stack([m["x1"], m["y1"], np.ones_like(m["x1"])], 1).astype(np.float64)
-    q = np.einsum("mij,mj->mi", R, p1)
+    R_rel = rotvec_to_matrix(e_r.astype(np.float64))
+    R = np.transpose(R_rel, (0, 2, 1))                        # X1 = R X0 + t (the fit's convention)
+    t = -np.einsum("mij,mj->mi", R, e_t.astype(np.float64))
+    x0 = np.stack([m["x0"], m["y0"]], 1).astype(np.float64)
+    x1 = np.stack([m["x1"], m["y1"]], 1).astype(np.float64)
+    a = np.einsum("mij,mj->mi", R, np.c_[x0, np.ones(len(x0))])
+    ax, ay = t[:, 0] - x1[:, 0] * t[:, 2], t[:, 1] - x1[:, 1] * t[:, 2]
+    bx, by = x1[:, 0] * a[:, 2] - a[:, 0], x1[:, 1] * a[:, 2] - a[:, 1]
     with np.errstate(divide="ignore", invalid="ignore"):
-        x1r, y1r = q[:, 0] / q[:, 2], q[:, 1] / q[:, 2]
-        x0, y0 = m["x0"].astype(np.float64), m["y0"].astype(np.float64)
-        Z = camera_height / y0
-        u0, u1 = x0 - x1r, y0 - y1r
-        v0, v1 = e_t[:, 0] - x1r * e_t[:, 2], e_t[:, 1] - y1r * e_t[:, 2]
-        s = Z * (u0 * v0 + u1 * v1) / (v0 * v0 + v1 * v1)
-    ok = (y0 > GROUND_MIN_Y) & np.isfinite(s) & (np.abs(e_t).sum(1) > 0) & (s > 0) & (s < GROUND_STEP_CLIP)
-    return np.where(ok, s, np.nan)
+        s = (ax * bx + ay * by) / (ax * ax + ay * ay)           # inverse depth, 1 / step (road_plane.inverse_depths)
+        road = np.einsum("mi,mi->m", normal, np.c_[x0, np.ones(len(x0))]) * road_step
+        ratio = s / road
+    ok = np.isfinite(ratio) & (road > 1e-3) & (np.abs(e_t).sum(1) > 0)
+    return np.where(ok, np.clip(ratio, 0.0, ROAD_DEPTH_RATIO_CLIP), 0.0)
 
 
-def token_features(cols: dict[str, np.ndarray], ground: np.ndarray) -> np.ndarray:
-    """Match columns (M,) each and their ground steps (M,) → (M, len(TOKEN_FEATURES)) float32."""
-    sampson = np.nan_to_num(cols["sampson"].astype(np.float32), nan=10.0)
+def token_features(cols: dict[str, np.ndarray], fx: np.ndarray, depth_ratio: np.ndarray) -> np.ndarray:
+    """Match columns (M,) each, their pair's focal length (M,) and road depth ratios (M,) →
+    (M, len(TOKEN_FEATURES)) float32."""
+    sampson = np.nan_to_num(cols["sampson"].astype(np.float64), nan=1.0) / fx
     f = np.stack([
         cols["x0"], cols["y0"], cols["x1"] - cols["x0"], cols["y1"] - cols["y0"],
         cols["distance"], cols["ratio"], np.log1p(np.maximum(cols["response0"], 0) * 1e3),
-        cols["size0"], cols["octave0"].astype(np.float32) % 256,
-        cols["ransac_inlier"], cols["psc_inlier"], cols["cluster"] >= 0, np.minimum(sampson, 10.0),
-        np.nan_to_num(ground, nan=0.0), np.isfinite(ground),
+        cols["size0"] / fx, cols["ransac_inlier"], cols["psc_inlier"], cols["cluster"] >= 0,
+        1e3 * np.minimum(sampson, 0.01), cols["road_inlier"], depth_ratio,
     ], axis=1)
     return f.astype(np.float32)
 
@@ -125,33 +128,23 @@ def pair_geometry(cols: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray, 
     return e_r, e_t, rot_valid, dir_valid
 
 
-def _ground_summary(ground: np.ndarray, pair_idx: np.ndarray, inlier: np.ndarray, n_pairs: int) -> np.ndarray:
-    """Per pair: median ground step over PSC inliers with a ground step, and their count. → (P, 2)."""
-    out = np.zeros((n_pairs, 2), np.float64)
-    ok = np.isfinite(ground) & inlier
-    idx, vals = pair_idx[ok], ground[ok]
-    order = np.argsort(idx, kind="stable")
-    idx, vals = idx[order], vals[order]
-    bounds = np.searchsorted(idx, np.arange(n_pairs + 1))
-    for p in range(n_pairs):
-        part = vals[bounds[p]:bounds[p + 1]]
-        if part.size:
-            out[p] = np.median(part), part.size
-    return out
-
-
-def pair_features(cols: dict[str, np.ndarray], ground_summary: np.ndarray) -> np.ndarray:
-    """Pair columns (P,) each and (P, 2) ground summaries → (P, len(PAIR_FEATURES)) float32."""
+def pair_features(cols: dict[str, np.ndarray], road: RoadCue) -> np.ndarray:
+    """Pair columns (P,) each and their road cue → (P, len(PAIR_FEATURES)) float32."""
     status = cols["status"]
     e_r, e_t, rot_valid, dir_valid = pair_geometry(cols)
     log = lambda k: np.log1p(np.maximum(np.nan_to_num(cols[k].astype(np.float64)), 0))  # noqa: E731
     num = lambda k: np.nan_to_num(cols[k].astype(np.float64))  # noqa: E731
+    has = np.isfinite(road.step)
+    n = np.nan_to_num(road.normal, nan=0.0)
+    n[:, 1] = np.where(np.isfinite(road.normal[:, 1]), n[:, 1], 1.0)
     parts = [e_r, e_t, rot_valid[:, None], dir_valid[:, None]] + [
         v[:, None] for v in (log("n_kp0"), log("n_kp1"), log("n_matches"), log("n_ransac_inliers"),
                              log("n_psc_inliers"), num("n_clusters"), num("n_rejected_clusters"),
-                             num("median_flow"), num("brightness0"), num("brightness1"), log("blur0"),
-                             log("blur1"), cols["t1"] - cols["t0"], ground_summary[:, 0],
-                             np.log1p(ground_summary[:, 1]))]
+                             num("median_flow") / cols["fx"].astype(np.float64), num("brightness0"),
+                             num("brightness1"), log("blur0"), log("blur1"), cols["t1"] - cols["t0"],
+                             np.where(has, road.step, 0.0), np.where(has, log("road_n_inliers"), 0.0),
+                             np.where(has, num("road_spread"), 0.0),
+                             np.degrees(np.arctan2(n[:, 2], n[:, 1])), np.degrees(np.arctan2(n[:, 0], n[:, 1])))]
     parts += [(status == s.value)[:, None] for s in PairStatus]
     return np.concatenate([np.asarray(p, dtype=np.float32) for p in parts], 1)
 
@@ -186,24 +179,38 @@ def list_sequences(features_dir: Path) -> list[SequenceKey]:
 
 
 def sentence_tensors(m: dict[str, np.ndarray], cols: dict[str, np.ndarray], pair_idx: np.ndarray,
-                     tokens_per_pair: int, camera_height: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                     tokens_per_pair: int, tracker: RoadNormalTracker | None = None
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Typed match columns (M,) and pair columns (P,) → tokens (P, N, Ft), mask (P, N), pairs (P, Fp).
 
-    ``pair_idx`` (M,) maps each match to its pair's row. The one construction both the Parquet
-    loader and streaming inference use.
+    ``pair_idx`` (M,) maps each match to its pair's row; pairs are in sequence order (the road
+    normal is tracked over them, continuing ``tracker`` when given). The one construction both
+    the Parquet loader and streaming inference use.
     """
     n = len(cols["status"])
     e_r, e_t, _, _ = pair_geometry(cols)
-    ground = ground_steps(m, e_r[pair_idx], e_t[pair_idx], camera_height)
+    road = road_cue(cols, tracker)
+    ratio = road_depth_ratios(m, e_r[pair_idx], e_t[pair_idx], road.normal[pair_idx], road.step[pair_idx])
     priority = (~m["psc_inlier"].astype(bool)).astype(np.int64) * (1 << 32) + m["rank"].astype(np.int64)
-    tokens, mask = _select_tokens(pair_idx, token_features(m, ground), priority, n, tokens_per_pair)
-    summary = _ground_summary(ground, pair_idx, m["psc_inlier"].astype(bool), n)
-    return tokens, mask, pair_features(cols, summary)
+    fx = cols["fx"].astype(np.float64)[pair_idx]
+    tokens, mask = _select_tokens(pair_idx, token_features(m, fx, ratio), priority, n, tokens_per_pair)
+    return tokens, mask, pair_features(cols, road)
+
+
+def pair_heights(cols: dict[str, np.ndarray], camera_height: float | None) -> np.ndarray:
+    """(P,) camera height of each pair (m): the source's own (rendered sequences) where it has
+    one, else ``camera_height``. Raises InputError where neither is known."""
+    h = np.asarray(cols["camera_height"], np.float64) if "camera_height" in cols else np.full(len(cols["pair"]), np.nan)
+    if camera_height is not None:
+        h = np.where(np.isfinite(h), h, float(camera_height))
+    return h
 
 
 def load_sequence(features_dir: Path, key: SequenceKey, tokens_per_pair: int,
-                  camera_height: float = DEFAULT_CAMERA_HEIGHT):
-    """One sequence of the dataset as a :class:`models.windows.SequenceTensors` (pairs in order)."""
+                  camera_height: float | None = DEFAULT_CAMERA_HEIGHT):
+    """One sequence of the dataset as a :class:`models.windows.SequenceTensors` (pairs in order).
+
+    Pairs without a camera height of their own (real sources) get ``camera_height`` (m)."""
     flt = (pc.field("scenario") == key.scenario) & (pc.field("sequence") == key.sequence)
     pairs = open_table(features_dir, "pairs").to_table(filter=flt).sort_by("pair")
     cols = {c: pairs[c].to_numpy(zero_copy_only=False) for c in pairs.column_names}
@@ -215,7 +222,11 @@ def load_sequence(features_dir: Path, key: SequenceKey, tokens_per_pair: int,
     matches = open_table(features_dir, "matches").to_table(columns=_MATCH_COLUMNS, filter=flt)
     m = {c: matches[c].to_numpy(zero_copy_only=False) for c in _MATCH_COLUMNS}
     pair_idx = (m["pair"] - cols["pair"][0]).astype(np.int64)
-    tokens, mask, pair_cols = sentence_tensors(m, cols, pair_idx, tokens_per_pair, camera_height)
+    tokens, mask, pair_cols = sentence_tensors(m, cols, pair_idx, tokens_per_pair)
+    heights = pair_heights(cols, camera_height)
+    if not (heights > 0).all():
+        raise InputError(features_dir, f"sequence {key.scenario}/{key.sequence}: no camera height for its pairs "
+                                       "(give camera_height_m)")
     target = np.stack([cols[c] for c in TARGET], 1).astype(np.float32)
     has_target = not np.isnan(target).all()
     stamps = np.concatenate([cols["t0"][:1], cols["t1"]])
@@ -223,11 +234,12 @@ def load_sequence(features_dir: Path, key: SequenceKey, tokens_per_pair: int,
 
     return SequenceTensors(f"{key.scenario}/{key.sequence}", tokens, mask, pair_cols,
                            target if has_target else None, key.scenario, key.split or "", stamps,
-                           {"first_pair": int(cols["pair"][0]), "speed": cols["speed"].astype(np.float64)})
+                           {"first_pair": int(cols["pair"][0]), "speed": cols["speed"].astype(np.float64)},
+                           heights)
 
 
 def load_split(features_dir: Path, scenarios: list[str], split: str, tokens_per_pair: int,
-               camera_height: float = DEFAULT_CAMERA_HEIGHT) -> list:
+               camera_height: float | None = DEFAULT_CAMERA_HEIGHT) -> list:
     """All sequences of ``split`` in ``scenarios``. Refuses a dataset of another schema version."""
     features_dir = Path(features_dir)
     manifest = read_manifest(features_dir)
@@ -248,21 +260,24 @@ def _typed(values, field) -> np.ndarray:
         return values.astype(dtype)
     if dtype is object:
         return np.asarray(values, dtype=object)
-    return np.asarray([np.nan if v is None else v for v in values], dtype=np.float64).astype(dtype) \
-        if np.issubdtype(np.dtype(dtype), np.floating) else np.asarray(values).astype(dtype)
+    if np.issubdtype(np.dtype(dtype), np.floating) or any(v is None for v in values):
+        # a null integer reads back from Parquet as a float NaN: the same here
+        return np.asarray([np.nan if v is None else v for v in values], dtype=np.float64).astype(
+            dtype if np.issubdtype(np.dtype(dtype), np.floating) else np.float64)
+    return np.asarray(values).astype(dtype)
 
 
 def pair_tensors(result, tokens_per_pair: int,
-                 camera_height: float = DEFAULT_CAMERA_HEIGHT) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                 tracker: RoadNormalTracker) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """One :class:`features.pair.PairResult` → the model inputs of that pair, exactly as the
     Parquet path builds them (same float32 casts): tokens (N, Ft), mask (N,), pair columns (Fp,).
 
+    ``tracker`` carries the road normal from pair to pair (one per stream, started empty).
     This is what streaming inference calls; :func:`load_sequence` is the offline twin.
     """
     from features.schema import MATCHES, PAIRS
 
     m = {c: _typed(result.matches[c], MATCHES.field(c)) for c in _MATCH_COLUMNS}
     row = {f.name: _typed([result.row.get(f.name)], f) for f in PAIRS}
-    tokens, mask, pairs = sentence_tensors(m, row, np.zeros(len(m["pair"]), np.int64), tokens_per_pair,
-                                           camera_height)
+    tokens, mask, pairs = sentence_tensors(m, row, np.zeros(len(m["pair"]), np.int64), tokens_per_pair, tracker)
     return tokens[0], mask[0], pairs[0]

@@ -124,13 +124,17 @@ def export_onnx(run_dir: str | os.PathLike, out: str | os.PathLike, overwrite: b
     source = run_dir / "model.pt" if run_dir.is_dir() else run_dir
     if not source.is_file():
         raise InputError(run_dir, "not a run folder or model.pt (no model.pt); run train-lstm first")
-    if out.is_file() and not overwrite:
+    if out.is_dir():
+        raise InputError(out, "is a folder: the output is a .onnx file path")
+    if out.exists() and not overwrite:
         try:
-            if OnnxMotionModel(out).meta.get("source_sha256") == _sha256(source):
-                logger.info("%s is already the export of %s; overwrite=True redoes it", out, source)
-                return out
-        except InputError:
-            pass  # not a readable pairvo export: replace it
+            existing = OnnxMotionModel(out).meta
+        except InputError:   # someone's file, not an export: never replaced without overwrite
+            raise InputError(out, "exists and is not a pairvo export; use --overwrite to replace it") from None
+        if existing.get("source_sha256") == _sha256(source):
+            logger.info("%s is already the export of %s; overwrite=True redoes it", out, source)
+            return out
+        logger.info("%s is the export of another model (%s): replacing it", out, existing.get("source_model"))
     net, meta = load_model(source)
     if "feature_spec" not in meta:
         raise InputError(source, "model.pt has no feature_spec metadata; retrain with train-lstm")
@@ -141,7 +145,10 @@ def export_onnx(run_dir: str | os.PathLike, out: str | os.PathLike, overwrite: b
                "pairs": {0: "batch", 1: "pairs"}, "h": {1: "batch"}, "c": {1: "batch"},
                "motion": {0: "batch", 1: "pairs"}, "h_out": {1: "batch"}, "c_out": {1: "batch"}}
     out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent)
+    try:
+        fd, tmp_name = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent)
+    except OSError as exc:
+        raise _naming(exc, None, out) from None
     os.close(fd)
     tmp = Path(tmp_name)
     try:
@@ -169,7 +176,28 @@ def export_onnx(run_dir: str | os.PathLike, out: str | os.PathLike, overwrite: b
         if not diff <= tolerance:
             raise InputError(out, f"onnxruntime differs from torch by {diff:.3g} > {tolerance:g}; export refused")
         logger.info("exported %s → %s (max |torch − onnxruntime| = %.2g)", source, out, diff)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)   # mkstemp's 0600 would make the export unreadable to others
         os.replace(tmp, out)
+    except InputError as exc:   # errors name the file asked for, not the temporary one
+        if exc.path == str(tmp):
+            raise InputError(out, exc.what, exc.line) from None
+        raise
+    except OSError as exc:
+        raise _naming(exc, tmp, out) from None
     finally:
         tmp.unlink(missing_ok=True)
     return out
+
+
+def _naming(exc: OSError, tmp: Path | None, out: Path) -> OSError:
+    """``exc`` with the temporary file (or, for ``tmp=None``, any file in ``out``'s folder) named ``out``."""
+    def rename(name):
+        if name is None:
+            return None
+        if (tmp is not None and str(name) == str(tmp)) or (tmp is None and Path(name).parent == out.parent):
+            return str(out)
+        return name
+    return type(exc)(exc.errno, exc.strerror, rename(exc.filename), None, rename(exc.filename2)) \
+        if exc.errno is not None else exc

@@ -181,7 +181,8 @@ def fit(train: list[SequenceTensors], val: list[SequenceTensors], conf: TrainCon
 
 @torch.no_grad()
 def predict_sequence(net: MotionNet, seq: SequenceTensors, chunk: int = 256) -> np.ndarray:
-    """Run statefully over a whole sequence, ``chunk`` pairs at a time. → (P, 6) float64."""
+    """Run statefully over a whole sequence, ``chunk`` pairs at a time. → (P, 6) float64, metres:
+    the network's translation (camera heights) times ``seq.heights``."""
     net.eval()
     state, out = None, []
     for start in range(0, len(seq), chunk):
@@ -189,4 +190,6 @@ def predict_sequence(net: MotionNet, seq: SequenceTensors, chunk: int = 256) -> 
         motion, state = net(torch.from_numpy(seq.tokens[sl])[None], torch.from_numpy(seq.mask[sl])[None],
                             torch.from_numpy(seq.pairs[sl])[None], state)
         out.append(motion[0].double().numpy())
-    return np.concatenate(out) if out else np.zeros((0, 6))
+    motion = np.concatenate(out) if out else np.zeros((0, 6))
+    motion[:, :3] *= seq.height_scale()
+    return motion

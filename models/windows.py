@@ -22,7 +22,11 @@ class SequenceTensors:
     tokens: (P, N, Ft) float32 — up to N match tokens per pair, zero-padded
     mask:   (P, N) bool — True for real tokens (a pair may have none)
     pairs:  (P, Fp) float32 — the pair columns
-    target: (P, 6) float32 relative motion ``[t, rotvec]``, or None without ground truth
+    target: (P, 6) float32 relative motion ``[t, rotvec]`` (metres, radians), or None without ground truth
+    heights: (P,) float64 camera height above the road (m) of each pair, or None (all 1). The network
+        works in units of the camera height: it learns ``unit_target`` and its translation is
+        multiplied by ``heights`` only at the end (``models.train.predict_sequence``), so one model
+        serves any mount.
     """
 
     name: str
@@ -34,6 +38,7 @@ class SequenceTensors:
     split: str = ""
     timestamps: np.ndarray | None = None  # (P + 1,) frame times, when known
     meta: dict = field(default_factory=dict)
+    heights: np.ndarray | None = None
 
     def __post_init__(self):
         P = len(self.pairs)
@@ -42,6 +47,20 @@ class SequenceTensors:
                              f"and pairs {self.pairs.shape} disagree")
         if self.target is not None and self.target.shape != (P, 6):
             raise ValueError(f"{self.name}: target must be ({P}, 6), got {self.target.shape}")
+        if self.heights is not None and (self.heights.shape != (P,) or not (self.heights > 0).all()):
+            raise ValueError(f"{self.name}: heights must be ({P},) and > 0")
+
+    def height_scale(self) -> np.ndarray:
+        """(P, 1) camera heights (m), ones when unknown."""
+        return (np.ones(len(self)) if self.heights is None else self.heights)[:, None]
+
+    def unit_target(self) -> np.ndarray | None:
+        """(P, 6) float32 target with the translation in camera heights (what the network learns)."""
+        if self.target is None:
+            return None
+        t = self.target.astype(np.float64)
+        t[:, :3] /= self.height_scale()
+        return t.astype(np.float32)
 
     def __len__(self) -> int:
         return len(self.pairs)
@@ -56,7 +75,7 @@ def normalization_stats(sequences: list[SequenceTensors]) -> dict[str, np.ndarra
         raise ValueError("no training sequences to compute normalisation statistics from")
     toks = np.concatenate([s.tokens[s.mask] for s in sequences])
     pairs = np.concatenate([s.pairs for s in sequences])
-    with_target = [s.target for s in sequences if s.target is not None]
+    with_target = [s.unit_target() for s in sequences if s.target is not None]
     target = np.concatenate(with_target) if with_target else np.ones((1, 6))
     tok_mean = toks.mean(0) if len(toks) else np.zeros(sequences[0].tokens.shape[-1])
     tok_std = toks.std(0) if len(toks) else np.ones(sequences[0].tokens.shape[-1])
@@ -94,7 +113,7 @@ class WindowDataset(Dataset):
                 part = np.concatenate([part, np.full((pad,) + part.shape[1:], fill, dtype=part.dtype)])
             return torch.from_numpy(np.ascontiguousarray(part))
 
-        target = s.target if s.target is not None else np.zeros((len(s), 6), np.float32)
+        target = s.unit_target() if s.target is not None else np.zeros((len(s), 6), np.float32)
         valid = np.zeros(self.length, dtype=bool)
         valid[:n] = True
         return {"tokens": take(s.tokens), "mask": take(s.mask, False), "pairs": take(s.pairs),

@@ -52,14 +52,14 @@ CELLS = [
              "run = next(p for p in runs if (p / 'model.pt').is_file())  # the in-scenario model if there is one\n"
              "net, meta = load_model(run)\n"
              "spec = meta['feature_spec']\n"
-             "test = [s for s in load_split(FEATURES, [seq['scenario']], 'test', spec['tokens_per_pair'], spec['camera_height_m'])\n"
+             "test = [s for s in load_split(FEATURES, [seq['scenario']], 'test', spec['tokens_per_pair'])\n"
              "        if s.name.endswith(seq['sequence'])][0]\n"
              "est = compose_relative(predict_sequence(net, test))\n"
              "gt = compose_relative(test.target.astype(float))\n"
              "metrics = evaluate_poses(gt, est, 'se3', test.timestamps)\n"
              "plt.figure(figsize=(5, 4)); plt.plot(gt[:, 0, 3], gt[:, 2, 3], 'k', label='ground truth')\n"
              "plt.plot(est[:, 0, 3], est[:, 2, 3], 'tab:red', label='pairvo LSTM'); plt.axis('equal'); plt.legend()\n"
-             "plt.title(f'{test.name}: ATE {metrics.ate.rmse:.2f} m, drift {metrics.drift_pct:.1f} %');"),
+             "plt.title(f'{test.name}: ATE {metrics.ate.rmse:.2f} m, anchored drift {metrics.drift_pct:.1f} %');"),
     ("md", "## The scenario report's numbers"),
     ("code", "results = json.loads((DEMO / 'report' / 'results.json').read_text())\n"
              "for c in results['cells']:\n"

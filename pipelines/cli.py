@@ -2,8 +2,11 @@
 from __future__ import annotations
 
 import argparse
+import errno
 import logging
+import signal
 import sys
+import traceback
 from typing import Callable, Sequence
 
 from .errors import PairvoError
@@ -25,21 +28,85 @@ def quiet_third_party() -> None:
         logging.getLogger(name).setLevel(logging.DEBUG if verbose else logging.WARNING)
 
 
+def positive_float(text: str) -> float:
+    """argparse type: a finite number > 0 (a camera height, a scale), refused at parse time."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (value > 0 and value < float("inf")):
+        raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
+    return value
+
+
+#: OSError numbers that are the user's input or environment (a missing or unwritable path, a full
+#: disk), not a bug: one line naming the file
+KNOWN_OS_ERRORS = frozenset({errno.ENOENT, errno.EACCES, errno.EPERM, errno.EISDIR, errno.ENOTDIR, errno.EEXIST,
+                             errno.ENOTEMPTY, errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.ENAMETOOLONG,
+                             errno.ELOOP, errno.EFBIG, errno.EXDEV, errno.EBUSY, errno.ETXTBSY, errno.EPIPE})
+
+REPORT_HINT = ("this is a bug in pairvo, not a problem with your input: please report it with the command "
+               "line and the traceback above")
+
+
+def _notes(exc: BaseException) -> str:
+    notes = getattr(exc, "__notes__", None) or []
+    return "".join(f"; {n}" for n in notes)
+
+
+def describe_os_error(exc: OSError) -> str:
+    """``PATH: reason`` for an OSError (both paths of a failed rename)."""
+    where = " -> ".join(str(f) for f in (exc.filename, exc.filename2) if f is not None)
+    reason = exc.strerror or str(exc)
+    return f"{where}: {reason}" if where else reason
+
+
 def run(parser: argparse.ArgumentParser, main: Callable[[argparse.Namespace], int | None],
         argv: Sequence[str] | None = None) -> int:
     """Parse ``argv`` and call ``main(args)``; known bad input becomes one line on stderr, exit 2.
 
-    ``--debug`` (added here to every command) re-raises instead, for a full traceback.
+    Known bad input is a :class:`~pipelines.errors.PairvoError` (every reader, config and guard
+    raises one) or an OSError about a path (missing, unwritable, disk full). Ctrl-C, SIGTERM and
+    SIGHUP stop the job with one line saying what was saved, exit 128 + the signal number.
+    Anything else is a bug: its traceback is shown, with a hint to report it, exit 1. Options
+    refused at parse time (argparse's usage line and reason) return 2, ``--help`` 0.
+    ``--debug`` (added here to every command) re-raises everything instead, for a full traceback.
     """
+    from .guards import signals_as_interrupts
+
     parser.add_argument("--debug", action="store_true", help="show the full traceback on errors")
-    args = parser.parse_args(argv)
     try:
-        return int(main(args) or 0)
-    except (PairvoError, ValueError, OSError) as exc:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:   # a refused option (argparse printed why) or --help: its exit code
+        return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
+    try:
+        with signals_as_interrupts():
+            return int(main(args) or 0)
+    except PairvoError as exc:
         if args.debug:
             raise
-        print(f"{parser.prog}: error: {exc}", file=sys.stderr)
+        print(f"{parser.prog}: error: {exc}{_notes(exc)}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print(f"{parser.prog}: interrupted", file=sys.stderr)
-        return 130
+    except OSError as exc:
+        if args.debug:
+            raise
+        if exc.errno not in KNOWN_OS_ERRORS:
+            return _bug(parser.prog)
+        print(f"{parser.prog}: error: {describe_os_error(exc)}{_notes(exc)}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt as exc:
+        if args.debug:
+            raise
+        signum = int(getattr(exc, "signum", signal.SIGINT))
+        print(f"{parser.prog}: interrupted ({signal.Signals(signum).name}){_notes(exc)}", file=sys.stderr)
+        return 128 + signum
+    except Exception:
+        if args.debug:
+            raise
+        return _bug(parser.prog)
+
+
+def _bug(prog: str) -> int:
+    traceback.print_exc()
+    print(f"{prog}: internal error: {REPORT_HINT}", file=sys.stderr)
+    return 1

@@ -81,6 +81,9 @@ def run_demo(conf: dict, out: Path | None = None, progress: bool = True, overwri
 
 def _main(args: argparse.Namespace) -> int:
     setup_logging(args.verbose)
+    from .guards import refuse_output_among_inputs
+
+    refuse_output_among_inputs(args.out, [args.config])
     report = run_demo(load_demo_config(args.config), args.out, progress=not args.no_progress,
                       overwrite=args.overwrite)
     print(f"demo finished: open {report}")

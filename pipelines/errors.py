@@ -18,16 +18,33 @@ class InputError(PairvoError):
     def __init__(self, path: str | PathLike | None, what: str, line: int | None = None):
         self.path = None if path is None else str(path)
         self.line = line
-        self.what = what
+        self.what = " ".join(str(what).split())   # one line, whatever a library put in its message
         where = self.path if self.path is not None else "<input>"
         if line is not None:
             where = f"{where}:{line}"
-        super().__init__(f"{where}: {what}")
+        super().__init__(f"{where}: {self.what}")
 
 
 class FrameReadError(InputError):
     """One frame of a sequence could not be read or decoded (the job may go on without it)."""
 
 
+class FrameSizeError(FrameReadError):
+    """One frame's size differs from the sequence's first frame: it is not used, and the pairs it
+    is in are flagged ``frame_size_mismatch`` (a stretched or mixed-resolution frame gives wrong steps)."""
+
+
 class ConfigError(PairvoError):
     """A configuration value or a command-line choice that pairvo does not know."""
+
+
+class Interrupted(KeyboardInterrupt):
+    """SIGTERM or SIGHUP (a ``timeout``, a container stop, a closed terminal) as an exception, so a
+    job stops the way Ctrl-C stops it: cleanly, with one line saying what was saved and an exit
+    code of 128 + the signal number. Jobs attach what they saved with ``add_note``."""
+
+    def __init__(self, signum: int):
+        import signal
+
+        self.signum = int(signum)
+        super().__init__(signal.Signals(self.signum).name)

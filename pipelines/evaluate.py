@@ -17,9 +17,13 @@ from pathlib import Path
 
 import numpy as np
 
+from models.data import DEFAULT_CAMERA_HEIGHT
+
 from .cli import run as run_cli
-from .cli import setup_logging
+from .cli import positive_float, setup_logging
+from . import guards
 from .errors import InputError
+from .guards import check_model_file
 from .geometry import compose_relative
 from .metrics import Alignment, TrajectoryMetrics, evaluate_poses
 from .trajectory_io import Trajectory, write_kitti, write_tum
@@ -54,8 +58,8 @@ class EvaluationReport:
         return float(np.mean(vals)) if vals else None
 
     def to_dict(self) -> dict:
-        keys = ["t_err_pct", "r_err_deg_per_100m", "ate_rmse_m", "drift_pct", "speed_rmse_mps", "rpe_trans_m",
-                "rpe_rot_deg"]
+        keys = ["t_err_pct", "r_err_deg_per_100m", "ate_rmse_m", "drift_pct", "drift_aligned_pct", "speed_rmse_mps",
+                "rpe_trans_m", "rpe_rot_deg"]
         return {"run_dir": self.run_dir, "split": self.split, "mean": {k: self.mean(k) for k in keys},
                 "sequences": [s.to_dict() for s in self.sequences]}
 
@@ -63,6 +67,18 @@ class EvaluationReport:
 def ground_truth_poses(seq) -> np.ndarray:
     """(P+1, 4, 4) ground-truth trajectory rebuilt from the stored relative motions."""
     return compose_relative(seq.target.astype(np.float64))
+
+
+def _scored_pairs(seq) -> int:
+    """How many leading pairs of ``seq`` have ground truth (all of them, unless the source's
+    ground truth ended early); InputError when fewer than 2."""
+    valid = np.isfinite(seq.target).all(1)
+    n = len(valid) if valid.all() else int(np.argmin(valid))
+    if n < 2:
+        raise InputError(None, f"sequence {seq.name} has ground truth for {n} pair(s); scoring needs 2")
+    if n < len(valid):
+        logger.warning("%s: ground truth for the first %d of %d pairs only: scored over those", seq.name, n, len(valid))
+    return n
 
 
 def evaluate_sequences(net, sequences, out_dir: Path | None = None, alignment: Alignment = Alignment.SE3) -> list[SequenceResult]:
@@ -76,9 +92,11 @@ def evaluate_sequences(net, sequences, out_dir: Path | None = None, alignment: A
         t0 = time.perf_counter()
         motion = predict_sequence(net, seq)
         seconds = time.perf_counter() - t0
-        est = compose_relative(motion)
         gt = ground_truth_poses(seq)
         stamps = seq.timestamps if seq.timestamps is not None else np.arange(len(gt)) * 0.1
+        scored = _scored_pairs(seq)   # a ground truth shorter than the frames: score where it exists
+        motion, gt, stamps = motion[:scored], gt[:scored + 1], np.asarray(stamps)[:scored + 1]
+        est = compose_relative(motion)
         metrics = evaluate_poses(gt, est, alignment, stamps)
         files = {}
         if out_dir is not None:
@@ -96,15 +114,18 @@ def evaluate_sequences(net, sequences, out_dir: Path | None = None, alignment: A
 
 
 def evaluate_model(run_dir: str | os.PathLike, features: str | os.PathLike, split: str = "test",
-                   scenarios: list[str] | None = None, out_dir: str | os.PathLike | None = None) -> EvaluationReport:
-    """Score the model of ``run_dir`` on ``split`` of ``features`` (default: its training scenarios)."""
+                   scenarios: list[str] | None = None, out_dir: str | os.PathLike | None = None,
+                   camera_height: float = DEFAULT_CAMERA_HEIGHT) -> EvaluationReport:
+    """Score the model of ``run_dir`` on ``split`` of ``features`` (default: its training scenarios).
+    ``camera_height`` (m) is used for pairs whose source does not record its own (real footage)."""
     from features.dataset import read_manifest
-    from models.data import DEFAULT_CAMERA_HEIGHT, check_spec, load_split
+    from models.data import check_spec, load_split
     from models.train import load_model
 
     run_dir, features = Path(run_dir), Path(features)
     if not (run_dir / "model.pt").is_file():
         raise InputError(run_dir, "not a run folder (no model.pt); run train-lstm first")
+    check_model_file(run_dir)   # "not a pairvo model: …" for garbage, empty or foreign files
     net, meta = load_model(run_dir)
     manifest = read_manifest(features)
     if manifest is None:
@@ -116,8 +137,7 @@ def evaluate_model(run_dir: str | os.PathLike, features: str | os.PathLike, spli
                          f"features fingerprint {manifest.get('fingerprint')} differs from the one the model was "
                          f"trained on ({meta.get('features_fingerprint')}): extract with the same preset")
     scenarios = scenarios or meta.get("train_scenarios")
-    seqs = load_split(features, scenarios, split, spec["tokens_per_pair"],
-                      spec.get("camera_height_m", DEFAULT_CAMERA_HEIGHT))
+    seqs = load_split(features, scenarios, split, spec["tokens_per_pair"], camera_height)
     if not seqs:
         raise InputError(features, f"no {split!r} sequences of scenario(s) {scenarios}")
     out = Path(out_dir) if out_dir is not None else run_dir / f"eval-{split}"
@@ -137,6 +157,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--split", default="test")
     p.add_argument("--scenario", action="append", help="scenario(s) to evaluate on (default: the model's)")
     p.add_argument("--out", type=Path, help="output folder (default RUN_DIR/eval-SPLIT)")
+    p.add_argument("--camera-height", type=positive_float, default=DEFAULT_CAMERA_HEIGHT, metavar="M",
+                   help="camera height above the road (m) for sequences that do not record their own, e.g. "
+                        "real footage (default %(default)s, KITTI's car); rendered sequences carry theirs")
     p.add_argument("--json", action="store_true", help="print the metrics as JSON")
     p.add_argument("-v", "--verbose", action="store_true")
     return p
@@ -144,7 +167,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _main(args) -> int:
     setup_logging(args.verbose)
-    report = evaluate_model(args.run_dir, args.features, args.split, args.scenario, args.out)
+    guards.refuse_output_among_inputs(args.out, [args.run_dir, args.run_dir / "model.pt", args.features])
+    report = evaluate_model(args.run_dir, args.features, args.split, args.scenario, args.out, args.camera_height)
     if args.json:
         print(json.dumps(report.to_dict(), indent=2))
         return 0
@@ -154,6 +178,8 @@ def _main(args) -> int:
         t_err = "n/a" if m.kitti is None else f"{m.kitti.t_err_pct:.2f}"
         print(f"{s.name:<28} {s.pairs:>5} {m.ate.rmse:>8.3f} {m.drift_pct:>8.2f} {t_err:>8} "
               f"{m.speed_rmse_mps:>10.3f}")
+    print("drift %: final position error of the estimate anchored at the first ground-truth pose, no alignment, "
+          "in % of the ground-truth path length")
     print(f"trajectories and metrics.json in {Path(report.sequences[0].files['est_kitti']).parent}")
     return 0
 

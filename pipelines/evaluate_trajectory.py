@@ -12,7 +12,9 @@ from pathlib import Path
 
 import numpy as np
 
+from . import guards
 from .cli import run as run_cli
+from .cli import setup_logging
 from .errors import InputError
 from .metrics import Alignment, DeltaUnit, TrajectoryMetrics, evaluate_poses
 from .trajectory_io import Trajectory, TrajectoryFormat, associate, parse_format, read_trajectory
@@ -77,7 +79,8 @@ def format_table(m: TrajectoryMetrics) -> str:
         ("ATE mean / median / max", f"{m.ate.mean:.4f} / {m.ate.median:.4f} / {m.ate.max:.4f} m"),
         (f"RPE trans rmse (delta {m.rpe_delta:g} {m.rpe_unit})", f"{m.rpe_trans.rmse:.4f} m"),
         (f"RPE rot rmse (delta {m.rpe_delta:g} {m.rpe_unit})", f"{m.rpe_rot_deg.rmse:.4f} deg"),
-        ("final drift", f"{m.drift_pct:.3f} % of distance"),
+        ("final drift (anchored, unaligned)", f"{m.drift_pct:.3f} % of distance"),
+        (f"final drift after {m.aligned} alignment", f"{m.drift_aligned_pct:.3f} % of distance"),
         ("speed rmse", "n/a" if m.speed_rmse_mps is None else f"{m.speed_rmse_mps:.4f} m/s"),
     ]
     width = max(len(k) for k, _ in rows)
@@ -88,19 +91,21 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="evaluate-trajectory",
         description="Score an estimated trajectory against ground truth: KITTI devkit t_err/r_err "
-                    "(paths of 100 m or more), ATE, RPE, final drift and speed RMSE.")
+                    "(paths of 100 m or more), ATE, RPE, final drift (estimate anchored at the first "
+                    "ground-truth pose, unaligned; and after --align) and speed RMSE.")
     p.add_argument("--gt", required=True, type=Path, help="ground-truth trajectory file")
     p.add_argument("--est", required=True, type=Path, help="estimated trajectory file")
     p.add_argument("--format", required=True, choices=[f.value for f in TrajectoryFormat],
                    help="kitti: 12 numbers per row (3x4 pose); tum: 'timestamp tx ty tz qx qy qz qw'")
     p.add_argument("--align", default=Alignment.NONE.value, choices=[a.value for a in Alignment],
-                   help="Umeyama alignment of the estimate before position errors (default: none). "
+                   help="Umeyama alignment of the estimate before position errors (default: none); "
+                        "drift_pct is always unaligned, drift_aligned_pct uses it. "
                         "Use sim3 for monocular methods without metric scale.")
-    p.add_argument("--max-diff", type=float, default=0.01,
+    p.add_argument("--max-diff", type=guards.positive_float, default=0.01,
                    help="TUM: largest timestamp difference (s) for associating poses (default 0.01)")
     p.add_argument("--gt-times", type=Path, help="KITTI: times.txt of the ground truth")
     p.add_argument("--est-times", type=Path, help="KITTI: times.txt of the estimate")
-    p.add_argument("--rpe-delta", type=float, default=1.0, help="RPE pair distance (default 1)")
+    p.add_argument("--rpe-delta", type=guards.positive_float, default=1.0, help="RPE pair distance (default 1)")
     p.add_argument("--rpe-unit", default=DeltaUnit.FRAMES.value, choices=[u.value for u in DeltaUnit],
                    help="unit of --rpe-delta (default frames)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
@@ -109,8 +114,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _main(args: argparse.Namespace) -> int:
+    setup_logging()   # the readers' warnings (rows sorted, repeated timestamps dropped) reach stderr
+    guards.refuse_output_among_inputs(args.plot, [args.gt, args.est, args.gt_times, args.est_times], "--plot")
     gt, est = load_associated(args.gt, args.est, args.format, args.max_diff, args.gt_times, args.est_times)
-    metrics = evaluate_trajectories(gt, est, args.align, args.rpe_delta, args.rpe_unit)
+    try:
+        metrics = evaluate_trajectories(gt, est, args.align, args.rpe_delta, args.rpe_unit)
+    except ValueError as exc:   # what the associated poses cannot give (too few, all identical, …)
+        raise InputError(args.est, f"cannot be scored against {args.gt}: {exc}") from None
     if args.plot:
         from .plots import plot_trajectory_errors
 

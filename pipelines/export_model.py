@@ -11,6 +11,7 @@ from typing import Sequence
 
 from .cli import run as run_cli
 from .cli import setup_logging
+from .guards import check_model_file, refuse_output_among_inputs
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -27,6 +28,8 @@ def _main(args: argparse.Namespace) -> int:
     from models.onnx_runtime import OnnxMotionModel
 
     setup_logging(args.verbose)
+    source = check_model_file(args.run_dir)   # "not a pairvo model: …" for garbage, empty or foreign files
+    refuse_output_among_inputs(args.out, [args.run_dir, source])
     out = export_onnx(args.run_dir, args.out, overwrite=args.overwrite)
     meta = OnnxMotionModel(out).meta
     preset = (meta.get("feature_config") or {}).get("name", "unknown")

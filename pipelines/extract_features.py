@@ -9,6 +9,7 @@ fingerprint is skipped, so a killed job restarted finishes with the same dataset
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import hashlib
 import json
 import logging
@@ -30,10 +31,12 @@ from tqdm import tqdm
 
 from features import dataset as fds
 from features.detect import make_detector
-from features.pair import FeatureConfig, describe_frame, match_pair
+from features.pair import FeatureConfig, PairResult, describe_frame, match_pair
+from features.psc_ransac import PairStatus
 from features.schema import SCHEMA_VERSION
 from pipelines.cli import run, setup_logging
-from pipelines.errors import ConfigError, FrameReadError, InputError
+from pipelines import guards
+from pipelines.errors import ConfigError, FrameReadError, FrameSizeError, InputError
 from pipelines.readers import SourceKind, open_sequence, parse_spec
 from pipelines.synth import load_object_ids
 
@@ -152,6 +155,14 @@ def chunk_ranges(n_frames: int, chunk: int) -> list[tuple[int, int]]:
     return [(a, min(a + chunk, n_frames - 1)) for a in range(0, max(n_frames - 1, 0), chunk)]
 
 
+def flag_frame_size_mismatch(result: PairResult) -> PairResult:
+    """The pair of a frame whose size differs from the sequence's first frame (read as unusable by
+    :meth:`~pipelines.readers.SequenceReader.read_sized_image`): status ``frame_size_mismatch``.
+    One function for the batch job and the streaming ``vo-infer``, so both flag it alike."""
+    result.row["status"] = PairStatus.FRAME_SIZE_MISMATCH.value
+    return dataclasses.replace(result, status=PairStatus.FRAME_SIZE_MISMATCH, R=None, t=None)
+
+
 def process_chunk(task: dict[str, Any]) -> dict[str, Any]:
     """Extract one chunk (frames task['a']..task['b']) and write its two part files.
 
@@ -165,11 +176,15 @@ def process_chunk(task: dict[str, Any]) -> dict[str, Any]:
     detector = make_detector(conf.detect)
     seq_dir = Path(job.spec.split(":", 1)[1])
     poses, speeds = reader.poses, reader.speeds
-    frames = []
+    frames, wrong_size = [], set()
     for i in range(task["a"], task["b"] + 1):
         image, error = None, None
         try:
-            image = reader.read_image(i)
+            image = reader.read_sized_image(i)
+        except FrameSizeError as exc:
+            error = str(exc)
+            wrong_size.add(i)
+            logger.warning("frame %d not used: %s", i, exc)
         except FrameReadError as exc:
             error = str(exc)
             logger.warning("frame %d unreadable: %s", i, exc)
@@ -179,13 +194,15 @@ def process_chunk(task: dict[str, Any]) -> dict[str, Any]:
                 ids = load_object_ids(seq_dir, i)
             except InputError as exc:
                 logger.warning("frame %d: no object ids: %s", i, exc)
-        frames.append(describe_frame(image, conf, i, float(reader.timestamps[i]),
-                                     None if poses is None else poses[i],
+        pose = None if poses is None or not np.isfinite(poses[i]).all() else poses[i]   # NaN: no truth there
+        frames.append(describe_frame(image, conf, i, float(reader.timestamps[i]), pose,
                                      None if speeds is None else float(speeds[i]), ids, error, detector))
     match_cols: dict[str, list] = {}
     rows = []
     for prev, cur in zip(frames[:-1], frames[1:]):
-        res = match_pair(prev, cur, K, conf, job.split)
+        res = match_pair(prev, cur, K, conf, job.split, reader.camera_height)
+        if prev.index in wrong_size or cur.index in wrong_size:
+            res = flag_frame_size_mismatch(res)
         rows.append(res.row)
         for k, v in res.matches.items():
             match_cols.setdefault(k, []).append(np.full(len(res.matches["pair"]), None, object) if v is None else v)
@@ -238,23 +255,45 @@ def _check_existing(out: Path, jobs: list[SequenceJob], fingerprint: str, overwr
 
 
 def _run_tasks(tasks: list[dict], engine: Engine, workers: int, address: str | None) -> Iterable[dict]:
+    """Results of ``tasks`` as they finish. Closing the generator (an error, Ctrl-C, SIGTERM) stops
+    the work: local workers are terminated (they also die by themselves if this process is killed,
+    :func:`pipelines.guards.die_with_parent`), Ray tasks are cancelled and a Ray started here is shut down."""
     if engine is Engine.RAY:
         import ray
-        if not ray.is_initialized():
+        started = not ray.is_initialized()
+        if started:
             ray.init(address=address, include_dashboard=False, log_to_driver=False,
                      **({} if address else {"num_cpus": workers}))
         remote = ray.remote(num_cpus=1)(process_chunk)
         pending = [remote.remote(t) for t in tasks]
-        while pending:
-            done, pending = ray.wait(pending, num_returns=1)
-            yield ray.get(done[0])
+        try:
+            while pending:
+                done, pending = ray.wait(pending, num_returns=1)
+                yield ray.get(done[0])
+        except BaseException:
+            for ref in pending:
+                try:
+                    ray.cancel(ref, force=True)
+                except Exception:  # noqa: BLE001  (already finished, or the cluster is gone)
+                    pass
+            if started:
+                ray.shutdown()
+            raise
     elif workers <= 1:
         for t in tasks:
             yield process_chunk(t)
     else:
-        with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
+        pool = ProcessPoolExecutor(workers, mp_context=get_context("spawn"), initializer=guards.die_with_parent,
+                                   initargs=(os.getpid(),))
+        try:
             for fut in as_completed([pool.submit(process_chunk, t) for t in tasks]):
                 yield fut.result()
+        except BaseException:
+            # stop now: shutdown() alone would wait for every running task to finish
+            guards.stop_processes(list((getattr(pool, "_processes", None) or {}).values()))
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise
+        pool.shutdown()
 
 
 def _sequence_entry(out: Path, job: SequenceJob, fingerprint: str) -> dict[str, Any]:
@@ -280,6 +319,9 @@ def extract_features(conf: FeatureConfig, sources: Sequence[Source], out_dir: st
     engine = Engine(engine)
     out = Path(out_dir)
     jobs = resolve_sources(sources)
+    if out.exists():   # nothing that does not exist yet can be an input
+        for job in jobs:
+            guards.refuse_output_among_inputs(out, open_sequence(job.spec).input_files())
     fingerprint = conf.fingerprint(chunk_frames=chunk_frames)
     out.mkdir(parents=True, exist_ok=True)
     _check_existing(out, jobs, fingerprint, overwrite)
@@ -296,11 +338,19 @@ def extract_features(conf: FeatureConfig, sources: Sequence[Source], out_dir: st
     t0 = time.perf_counter()
     results = []
     bar = tqdm(total=len(tasks), unit="chunk", disable=not progress or not tasks, desc="extract-features")
-    for res in _run_tasks(tasks, engine, workers, address):
-        results.append(res)
-        bar.update(1)
-        bar.set_postfix(pairs=sum(r["n_pairs"] for r in results))
-    bar.close()
+    run = _run_tasks(tasks, engine, workers, address)
+    try:
+        for res in run:
+            results.append(res)
+            bar.update(1)
+            bar.set_postfix(pairs=sum(r["n_pairs"] for r in results))
+    except KeyboardInterrupt as exc:   # Ctrl-C, SIGTERM, SIGHUP
+        exc.add_note(f"{done_before + len(results)} of {done_before + len(tasks)} chunks are complete in {out}; "
+                     "rerun the same command to finish the rest")
+        raise
+    finally:
+        run.close()   # stops the workers now, whatever happened
+        bar.close()
     wall = time.perf_counter() - t0
     entries = [_sequence_entry(out, job, fingerprint) for job in jobs]
     old = fds.read_manifest(out) or {}
@@ -359,7 +409,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--config", type=Path, help="YAML job file listing many sources (and optionally preset)")
     p.add_argument("--preset", default=None, help="preset name in configs/extract/ or a YAML file (default sift)")
     p.add_argument("--out", type=Path, required=True)
-    p.add_argument("--workers", type=int, default=max(os.cpu_count() or 1, 1))
+    p.add_argument("--workers", type=guards.workers, default=max(os.cpu_count() or 1, 1))
     p.add_argument("--engine", choices=[e.value for e in Engine], default=Engine.LOCAL.value)
     p.add_argument("--address", default=None, help="Ray cluster address (engine ray)")
     p.add_argument("--overwrite", action="store_true", help="redo sequences, replacing other fingerprints")
@@ -378,6 +428,8 @@ def _main(args: argparse.Namespace) -> int:
         preset = preset or d.get("preset")
     if not sources:
         raise ConfigError("no sources: give --source KIND:PATH or --config FILE")
+    preset_file = Path(preset) if preset and Path(preset).suffix else None
+    guards.refuse_output_among_inputs(args.out, [args.config, preset_file])
     conf, chunk = load_preset(preset or "sift")
     extract_features(conf, sources, args.out, chunk, args.workers, args.engine, args.address, args.overwrite,
                      progress=not args.no_progress)

@@ -6,7 +6,9 @@ pair's model inputs (:func:`models.data.pair_tensors`, the streaming twin of the
 → one LSTM step with the carried state (``MotionNet.step`` on torch, or the exported graph on
 onnxruntime) → ``pose_{t+1} = pose_t · pose_from_6dof(motion_t)`` → one line appended to the
 output and flushed. The trajectory is therefore the one ``evaluate`` computes offline from the
-same frames, and a run killed at frame 900 leaves 900 complete poses on disk.
+same frames. The poses stream into ``OUT.partial`` (readable while it grows), renamed to ``OUT``
+when the run completes: a run killed at frame 900 leaves 900 complete poses in ``OUT.partial`` and
+an earlier complete ``OUT`` untouched.
 
 A frame that cannot be decoded, or a pair whose geometry fails (too few matches or inliers,
 degenerate), is reported once and still gets a pose: the model sees the pair's status
@@ -20,6 +22,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import functools
+import json
 import logging
 import os
 import sys
@@ -38,8 +41,10 @@ from features.pair import FeatureConfig, PairStream
 from features.psc_ransac import PairStatus
 
 from .cli import run as run_cli
-from .cli import setup_logging
-from .errors import ConfigError, FrameReadError, InputError
+from .cli import positive_float, setup_logging
+from .errors import ConfigError, FrameReadError, FrameSizeError, InputError
+from . import guards
+from .guards import check_model_file, partial_output, refuse_output_among_inputs
 from .geometry import pose_from_6dof
 from .readers import (ResizedReader, SequenceReader, SourceKind, image_size, intrinsics_from_args, list_images, open_sequence,
                       parse_spec)
@@ -49,6 +54,8 @@ logger = logging.getLogger("pairvo.infer")
 
 #: pair statuses worth a report: the geometry failed and the pose rests on the model's state alone
 FAILED = (PairStatus.TOO_FEW_MATCHES, PairStatus.TOO_FEW_INLIERS, PairStatus.DEGENERATE)
+#: what happens to the pose over a flagged pair (README "What pairvo does with bad input")
+FLAGGED_NOTE = "the pose moves by the model's motion for a flagged pair (the end-of-run summary says how far)"
 #: the stages timed per frame, in pipeline order
 STAGES = ("decode", "detect", "match", "psc_ransac", "pair_other", "tensors", "lstm", "output")
 
@@ -78,7 +85,12 @@ class TorchStepper:
         if threads is not None:
             torch.set_num_threads(int(threads))
         self._torch = torch
-        self.net, self.meta = load_model(path)
+        source = check_model_file(path)   # "not a pairvo model: …" for garbage, empty or foreign files
+        try:
+            self.net, self.meta = load_model(source)
+        except Exception as exc:  # noqa: BLE001  (torch raises many kinds for a damaged or foreign checkpoint)
+            raise InputError(source, f"not a pairvo model: its weights do not load ({type(exc).__name__}: {exc})") \
+                from None
         self.state = None
 
     def step(self, tokens: np.ndarray, mask: np.ndarray, pairs: np.ndarray) -> np.ndarray:
@@ -300,6 +312,13 @@ class InferResult:
     seconds: float
     frame_size: tuple[int, int] = (0, 0)
     meta: dict[str, Any] = field(default_factory=dict)
+    camera_height_m: float = float("nan")
+    scale: float = 1.0
+
+    @property
+    def record_path(self) -> Path:
+        """The run record beside the trajectory: ``<out>.json``."""
+        return self.out.with_name(self.out.name + ".json")
 
     @property
     def n_poses(self) -> int:
@@ -320,26 +339,64 @@ class InferResult:
 
     def to_dict(self) -> dict[str, Any]:
         return {"out": str(self.out), "format": self.fmt.value, "backend": self.backend.value, "preset": self.preset,
+                "camera_height_m": self.camera_height_m, "scale": self.scale,
                 "frames": self.n_poses, "frame_size": list(self.frame_size), "seconds": self.seconds,
                 "frames_per_s": self.fps, "stage_ms": self.stage_ms(), "status": self.status,
                 "issues": [i.__dict__ for i in self.issues]}
 
 
+def model_resolution(reader: SequenceReader, spec: dict, scale: float | None) -> tuple[SequenceReader, float]:
+    """``reader`` resized as the model needs: by ``scale`` when given, else to the width of the
+    model's training images (``spec['camera']``; models without one: unchanged). → (reader, scale)."""
+    if scale is None:
+        camera = spec.get("camera") or {}
+        width = reader.intrinsics.width
+        scale = float(camera["width"]) / width if camera.get("width") and width else 1.0
+        if abs(scale - 1.0) > 1e-9:
+            logger.info("resizing %dx%d frames by %.4f to the model's training width %d (--scale overrides)",
+                        width, reader.intrinsics.height, scale, int(camera["width"]))
+    if not (np.isfinite(scale) and scale > 0):
+        raise InputError(None, f"scale must be a positive number, got {scale}")
+    return (reader if abs(scale - 1.0) <= 1e-9 else ResizedReader(reader, scale)), float(scale)
+
+
+def write_run_record(res: "InferResult", model) -> Path:
+    """``<out>.json`` beside the trajectory: the camera height, scale, model and frame size it was
+    made with (a trajectory's metres mean nothing without its height)."""
+    record = {"trajectory": res.out.name, "model": str(model) if isinstance(model, (str, os.PathLike)) else None,
+              **{k: v for k, v in res.to_dict().items() if k not in ("out", "stage_ms", "issues")}}
+    tmp = res.record_path.with_name(res.record_path.name + ".tmp")
+    tmp.write_text(json.dumps(record, indent=2, default=str) + "\n", encoding="utf-8")
+    os.replace(tmp, res.record_path)
+    return res.record_path
+
+
 def infer(model: str | os.PathLike | MotionStepper, source: str | os.PathLike | SequenceReader,
           out: str | os.PathLike, fmt: TrajectoryFormat | str = TrajectoryFormat.TUM,
           backend: Backend | str | None = None, preset: str | os.PathLike | None = None,
-          threads: int | None = 1, progress: bool | None = None, max_frames: int | None = None) -> InferResult:
+          threads: int | None = 1, progress: bool | None = None, max_frames: int | None = None,
+          camera_height: float = 1.65, scale: float | None = None) -> InferResult:
     """Stream ``source`` through the feature stage and the model; write one pose per frame to ``out``.
+
+    ``camera_height``: the camera's height above the road (m; 1.65 is KITTI's car). The model
+    works in units of it, so it is the only metric input: twice the height, twice the path.
+    ``scale``: resize frames by this factor first; None (default) resizes them to the width of
+    the model's training images, as the model expects (1: leave them).
 
     ``model``: run folder, ``model.pt``, ``.onnx`` or a ready :class:`MotionStepper`;
     ``source``: a reader or what :func:`open_input` takes (``kind:PATH``; a bare video or
     folder needs intrinsics, so open it with :func:`open_input`). ``threads``: OpenCV and model
     threads (1, the default, is what ``extract-features`` uses per worker, so the features
     are the offline ones); None leaves the process settings. ``progress``: a live line on
-    stderr (default: when stderr is a terminal). ``out`` is rewritten from the start; each
-    pose is appended and flushed as soon as it exists.
+    stderr (default: when stderr is a terminal). Each pose is appended to ``out.partial`` and
+    flushed as soon as it exists; the file becomes ``out`` when the run completes (an error or
+    an interruption keeps it, and leaves an existing ``out`` as it was). ``out`` (and the run
+    record beside it) must not be one of the inputs.
     """
-    from models.data import DEFAULT_CAMERA_HEIGHT, check_spec, pair_tensors
+    from features.road_plane import RoadNormalTracker
+    from models.data import check_spec, pair_tensors
+
+    from .extract_features import flag_frame_size_mismatch
 
     from features.schema import SCHEMA_VERSION
 
@@ -353,8 +410,10 @@ def infer(model: str | os.PathLike | MotionStepper, source: str | os.PathLike | 
     check_spec(spec, SCHEMA_VERSION, str(model))
     conf = resolve_feature_config(meta, preset)
     n_tokens = int(spec["tokens_per_pair"])
-    camera_height = float(spec.get("camera_height_m", DEFAULT_CAMERA_HEIGHT))   # as evaluate's load_split
+    if not (np.isfinite(camera_height) and camera_height > 0):
+        raise InputError(None, f"camera height must be a positive number of metres, got {camera_height}")
     reader = source if isinstance(source, SequenceReader) else open_input(source)
+    reader, used_scale = model_resolution(reader, spec, scale)
     if threads is not None:
         cv2.setNumThreads(int(threads))
 
@@ -362,32 +421,45 @@ def infer(model: str | os.PathLike | MotionStepper, source: str | os.PathLike | 
     stamps = np.asarray(reader.timestamps[:n], np.float64)
     K = reader.intrinsics.K
     stream = PairStream(K, conf)
+    road = RoadNormalTracker()   # the road normal, tracked over the stream as offline over a sequence
     clock = _Clock()
     per_frame: list[dict[str, float]] = []
     poses, motions, issues = [], [], []
     status: Counter = Counter()
     pose = np.eye(4)
     out = Path(out)
+    inputs = [*reader.input_files(), *guards.model_files(model if isinstance(model, (str, os.PathLike)) else None)]
+    refuse_output_among_inputs(out, inputs)
+    refuse_output_among_inputs(out.with_name(out.name + ".json"), inputs, "the run record <out>.json")
     out.parent.mkdir(parents=True, exist_ok=True)
+    wrong_size: set[int] = set()   # frames of another size than the first: their pairs are flagged
     show = sys.stderr.isatty() if progress is None else progress
     bar = tqdm(total=n, unit="frame", desc="vo-infer", disable=not show, leave=False)
     logger.info("%s: %d frames, %dx%d, preset %r, %s backend → %s (%s)", reader.root, n, reader.intrinsics.width,
                 reader.intrinsics.height, conf.name, used_backend.value, out, fmt.value)
     t_start = time.perf_counter()
     try:
-        with open(out, "w", encoding="utf-8") as fh, _timed_feature_stages(clock):
+        with partial_output(out, "poses") as fh, _timed_feature_stages(clock):   # OUT.partial, renamed when done
             for i in range(n):
                 t0 = time.perf_counter()
                 image, error = None, None
                 try:
-                    image = reader.read_image(i)
+                    image = reader.read_sized_image(i)
+                except FrameSizeError as exc:
+                    error = str(exc)
+                    wrong_size.add(i)
+                    issues.append(FrameIssue(i, PairStatus.FRAME_SIZE_MISMATCH.value, error))
+                    logger.warning("frame %d not used: %s; %s", i, error, FLAGGED_NOTE)
                 except FrameReadError as exc:
                     error = str(exc)
                     issues.append(FrameIssue(i, PairStatus.UNREADABLE_FRAME.value, error))
-                    logger.warning("frame %d skipped: %s; its pose comes from the model's state", i, error)
+                    logger.warning("frame %d skipped: %s; its pairs are flagged unreadable_frame, %s", i, error,
+                                   FLAGGED_NOTE)
                 t1 = time.perf_counter()
                 clock.add("decode", t1 - t0)
                 result = stream.push(image, i, float(stamps[i]), error=error)
+                if result is not None and (i in wrong_size or i - 1 in wrong_size):
+                    result = flag_frame_size_mismatch(result)
                 t2 = time.perf_counter()
                 feature_time = sum(clock.now[s] for s in ("detect", "match", "psc_ransac"))
                 clock.add("pair_other", max(t2 - t1 - feature_time, 0.0))
@@ -397,10 +469,11 @@ def infer(model: str | os.PathLike | MotionStepper, source: str | os.PathLike | 
                         msg = (f"pair {i - 1}→{i}: {result.status.value} ({result.row['n_matches']} matches, "
                                f"{result.row['n_psc_inliers']} PSC inliers)")
                         issues.append(FrameIssue(i, result.status.value, msg))
-                        logger.warning("frame %d: %s; its pose comes from the model's state", i, msg)
-                    tokens, mask, pairs = pair_tensors(result, n_tokens, camera_height)
+                        logger.warning("frame %d: %s; %s", i, msg, FLAGGED_NOTE)
+                    tokens, mask, pairs = pair_tensors(result, n_tokens, road)
                     t3 = time.perf_counter()
-                    motion = stepper.step(tokens, mask, pairs)
+                    motion = stepper.step(tokens, mask, pairs).copy()
+                    motion[:3] *= camera_height    # the model's unit is the camera height
                     t4 = time.perf_counter()
                     clock.add("tensors", t3 - t2)
                     clock.add("lstm", t4 - t3)
@@ -425,7 +498,9 @@ def infer(model: str | os.PathLike | MotionStepper, source: str | os.PathLike | 
     stage_seconds = {s: np.array([f[s] for f in per_frame]) for s in STAGES}
     res = InferResult(out, fmt, used_backend, conf.name, np.array(poses).reshape(-1, 4, 4), stamps[:len(poses)],
                       np.array(motions).reshape(-1, 6), dict(sorted(status.items())), issues, stage_seconds, seconds,
-                      (reader.intrinsics.width, reader.intrinsics.height), meta)
+                      (reader.intrinsics.width, reader.intrinsics.height), meta,
+                      float(camera_height), used_scale)
+    write_run_record(res, model)
     logger.info("%d poses in %.2f s: %.1f frames/s; %d frame(s) reported", res.n_poses, seconds, res.fps, len(issues))
     return res
 
@@ -447,7 +522,22 @@ def format_report(res: InferResult) -> str:
     if res.issues:
         lines.append(f"{len(res.issues)} frame(s) reported: " + ", ".join(f"{i.index} ({i.kind})" for i in res.issues[:10])
                      + (" …" if len(res.issues) > 10 else ""))
+        n_flagged, metres = flagged_motion(res)
+        if n_flagged:
+            lines.append(f"{n_flagged} flagged pair(s): the model moved the pose {metres:.3f} m over them"
+                         + (" (zero: the pose held still there)" if metres < 1e-6 else ""))
     return "\n".join(lines)
+
+
+def flagged_motion(res: InferResult) -> tuple[int, float]:
+    """(number of flagged pairs, metres the model's motion moved the pose over them): a frame that
+    was not used flags both its pairs, a failed pair itself."""
+    frames_out = (PairStatus.UNREADABLE_FRAME.value, PairStatus.FRAME_SIZE_MISMATCH.value)
+    flagged: set[int] = set()
+    for issue in res.issues:
+        flagged |= {issue.index - 1, issue.index} if issue.kind in frames_out else {issue.index - 1}
+    idx = [k for k in sorted(flagged) if 0 <= k < len(res.motions)]
+    return len(idx), float(np.linalg.norm(res.motions[idx, :3], axis=1).sum()) if idx else 0.0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -457,20 +547,25 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--input", required=True, help="video file | image folder | KIND:PATH (kitti:, tum:, euroc:, …)")
     p.add_argument("--calib", help="calibration file (KITTI calib.txt with P0, a 3x3 K, or 'fx fy cx cy')")
     for k in ("fx", "fy", "cx", "cy"):
-        p.add_argument(f"--{k}", type=float, help="intrinsics in pixels (all four, instead of --calib)")
+        p.add_argument(f"--{k}", type=guards.positive_float if k in ("fx", "fy") else guards.finite_float,
+                       help="intrinsics in pixels (all four, instead of --calib)")
     p.add_argument("--times", help="image folder: one timestamp (s) per image (default: a times.txt beside "
                                    "or above the images, else i/fps)")
-    p.add_argument("--fps", type=float, help="frame rate when there are no timestamps (folder default 10; video: "
+    p.add_argument("--fps", type=guards.positive_float, help="frame rate when there are no timestamps (folder default 10; video: "
                                              "the container's)")
     p.add_argument("--out", required=True, type=Path, help="trajectory file to write")
     p.add_argument("--format", choices=[f.value for f in TrajectoryFormat], default=TrajectoryFormat.TUM.value)
     p.add_argument("--backend", choices=[b.value for b in Backend], help="default: onnx for .onnx, else torch")
     p.add_argument("--preset", help="extraction preset (sift, orb, … or a YAML file); default: the model's own")
-    p.add_argument("--threads", type=int, default=1, help="OpenCV and model threads (default 1: one core)")
-    p.add_argument("--scale", type=float, default=1.0,
-                   help="resize frames by this factor first (intrinsics follow); models trained on the demo's "
-                        "renders expect KITTI's camera halved, so 0.5 for full-size KITTI frames")
-    p.add_argument("--max-frames", type=int, help="stop after this many frames")
+    p.add_argument("--threads", type=guards.threads, default=1, help="OpenCV and model threads (default 1: one core)")
+    p.add_argument("--camera-height", type=positive_float, default=1.65, metavar="M",
+                   help="camera height above the road in metres (default %(default)s: KITTI's car); the model "
+                        "measures steps in camera heights, so this sets the trajectory's scale")
+    p.add_argument("--scale", type=guards.scale, default=None,
+                   help="resize frames by this factor first (intrinsics follow); default: to the width of the "
+                        "model's training images, which the model expects")
+    p.add_argument("--max-frames", type=guards.int_at_least(2, "two frames make the first pair"),
+                   help="stop after this many frames")
     p.add_argument("--no-progress", action="store_true", help="no live progress line")
     p.add_argument("-v", "--verbose", action="store_true")
     return p
@@ -478,11 +573,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _main(args: argparse.Namespace) -> int:
     setup_logging(args.verbose)
+    input_path = args.input.partition(":")[2] if args.input.partition(":")[0].lower() in {k.value for k in SourceKind} \
+        else args.input
+    for out in (args.out, args.out.with_name(args.out.name + ".json")):
+        guards.refuse_output_among_inputs(out, [input_path, *guards.model_files(args.model), args.calib, args.times])
     reader = open_input(args.input, args.calib, args.fx, args.fy, args.cx, args.cy, args.times, args.fps)
-    if args.scale != 1.0:
-        reader = ResizedReader(reader, args.scale)
     res = infer(args.model, reader, args.out, args.format, args.backend, args.preset, args.threads,
-                progress=False if args.no_progress else None, max_frames=args.max_frames)
+                progress=False if args.no_progress else None, max_frames=args.max_frames,
+                camera_height=args.camera_height, scale=args.scale)
     print(format_report(res))
     return 0
 

@@ -197,11 +197,29 @@ def speed_rmse(gt: np.ndarray, est: np.ndarray, timestamps: np.ndarray) -> float
     return float(np.sqrt(np.mean((step_speeds(gt, timestamps) - step_speeds(est, timestamps)) ** 2)))
 
 
-def final_drift_pct(gt: np.ndarray, est: np.ndarray) -> float:
-    """Final position error as % of the ground-truth distance travelled."""
+def anchor_to_first(gt: np.ndarray, est: np.ndarray) -> np.ndarray:
+    """The estimate re-expressed so its first pose is the ground truth's: ``gt_0 · est_0⁻¹ · est_i``.
+
+    A rigid change of the estimate's world frame, fixed by the first pose alone (no fit to the
+    rest of the path), so it removes only where and how the estimate started, never its drift.
+    """
+    gt, est = np.asarray(gt, dtype=np.float64), np.asarray(est, dtype=np.float64)
+    return gt[0] @ invert_pose(est[0]) @ est
+
+
+def final_drift_pct(gt: np.ndarray, est: np.ndarray, anchored: bool = True) -> float:
+    """Final position error as % of the ground-truth distance travelled (its path length).
+
+    With ``anchored`` (the default, the figure called *drift* everywhere) the estimate is first
+    re-expressed from the ground truth's first pose (:func:`anchor_to_first`), with no other
+    alignment; ``anchored=False`` takes ``est`` as given (e.g. an already aligned estimate).
+    """
+    gt, est = np.asarray(gt, dtype=np.float64), np.asarray(est, dtype=np.float64)
     travelled = path_lengths(gt)[-1]
     if travelled <= 0:
         return float("nan")
+    if anchored:
+        est = anchor_to_first(gt, est)
     return float(np.linalg.norm(gt[-1, :3, 3] - est[-1, :3, 3]) / travelled * 100.0)
 
 
@@ -219,8 +237,12 @@ class TrajectoryMetrics:
     rpe_delta: float
     rpe_unit: str
     kitti: KittiSegmentErrors | None
+    #: final position error, % of the GT path length, of the estimate anchored at the first GT
+    #: pose and otherwise unaligned (see :func:`final_drift_pct`)
     drift_pct: float
     speed_rmse_mps: float | None
+    #: the same after the ``aligned`` Umeyama alignment (hides drift the alignment absorbs)
+    drift_aligned_pct: float = float("nan")
 
     def to_dict(self) -> dict:
         """Flat JSON-ready dict: the headline keys first, then the detailed stats."""
@@ -231,6 +253,7 @@ class TrajectoryMetrics:
             "rpe_trans_m": self.rpe_trans.rmse,
             "rpe_rot_deg": self.rpe_rot_deg.rmse,
             "drift_pct": self.drift_pct,
+            "drift_aligned_pct": self.drift_aligned_pct,
             "speed_rmse_mps": self.speed_rmse_mps,
             "n_poses": self.n_poses,
             "aligned": self.aligned,
@@ -250,9 +273,11 @@ def evaluate_poses(gt: np.ndarray, est: np.ndarray, alignment: Alignment | str =
                    rpe_unit: DeltaUnit | str = DeltaUnit.FRAMES) -> TrajectoryMetrics:
     """All metrics for associated poses ``gt``, ``est`` (N, 4, 4).
 
-    Position errors (ATE, drift, speed) use the estimate after ``alignment``; the KITTI
-    segment errors and the RPE are relative, so SE(3) alignment leaves them unchanged and
-    Sim(3) alignment enters only through its scale.
+    Position errors (ATE, ``drift_aligned_pct``, speed) use the estimate after ``alignment``;
+    ``drift_pct`` never does: it is the final error of the estimate anchored at the first
+    ground-truth pose (:func:`anchor_to_first`), unaligned. The KITTI segment errors and the
+    RPE are relative, so SE(3) alignment leaves them unchanged and Sim(3) alignment enters only
+    through its scale.
     """
     gt, est = _check_pair(gt, est)
     alignment = Alignment(alignment)
@@ -272,7 +297,8 @@ def evaluate_poses(gt: np.ndarray, est: np.ndarray, alignment: Alignment | str =
         rpe_delta=float(rpe_delta),
         rpe_unit=DeltaUnit(rpe_unit).value,
         kitti=kitti_segment_errors(gt, aligned_est),
-        drift_pct=final_drift_pct(gt, aligned_est),
+        drift_pct=final_drift_pct(gt, est, anchored=True),
         speed_rmse_mps=None if timestamps is None else speed_rmse(gt, aligned_est, timestamps),
+        drift_aligned_pct=final_drift_pct(gt, aligned_est, anchored=False),
     )
 

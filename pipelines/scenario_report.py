@@ -91,7 +91,17 @@ class LstmMethod:
         return predict_sequence(self.net, seq.tensors)
 
 
-METHODS = ("pairvo_lstm", "geometric", "geometric_oracle", "flow_speed", "deepvo")
+METHODS = ("pairvo_lstm", "geometric", "ground_plane", "geometric_oracle", "flow_speed", "deepvo")
+#: one line per method, shown in the report's method table
+DESCRIPTIONS = {
+    "pairvo_lstm": "pairvo: the LSTM over FLANN_PSC-RANSAC matched-pair sentences, metric 6-DoF motion",
+    "geometric": "E rotation and direction, step = training-set mean speed × dt, no learning",
+    "ground_plane": "E rotation and direction, step from the road-plane cue × camera height, "
+                    "5-pair running median, no learning",
+    "geometric_oracle": "E rotation and direction, ground-truth step length (a reference, not a competitor)",
+    "flow_speed": "seed 000: road-flow speed regression, E rotation and direction",
+    "deepvo": "seed 002: DeepVO-style CNN-LSTM on raw frame pairs",
+}
 
 
 def _scenarios_of(train: str) -> list[str]:
@@ -155,11 +165,14 @@ def prepare_real_sets(conf: dict, features: Path, data_dir: Path) -> list[str]:
 
 
 def score(gt: np.ndarray, est: np.ndarray, stamps: np.ndarray) -> dict:
-    """The report's numbers for one sequence: metric (SE(3)) and Sim(3) ATE, drift, speed, KITTI."""
+    """The report's numbers for one sequence: metric (SE(3)) and Sim(3) ATE, drift, speed, KITTI.
+
+    ``drift_pct`` is anchored and unaligned (:func:`pipelines.metrics.final_drift_pct`); the
+    SE(3)-aligned final error is kept beside it as ``drift_se3_pct``."""
     m = evaluate_poses(gt, est, Alignment.SE3, stamps)
     sim, _ = align(gt, est, Alignment.SIM3)
     return {"ate_se3_m": m.ate.rmse, "ate_sim3_m": float(np.sqrt(np.mean(ate_errors(gt, sim) ** 2))),
-            "drift_pct": m.drift_pct, "speed_rmse_mps": m.speed_rmse_mps,
+            "drift_pct": m.drift_pct, "drift_se3_pct": m.drift_aligned_pct, "speed_rmse_mps": m.speed_rmse_mps,
             "speed_mse": None if m.speed_rmse_mps is None else m.speed_rmse_mps ** 2,
             "t_err_pct": None if m.kitti is None else m.kitti.t_err_pct,
             "r_err_deg_per_100m": None if m.kitti is None else m.kitti.r_err_deg_per_100m,
@@ -219,9 +232,21 @@ def scenario_report(conf: dict, out: str | os.PathLike) -> Path:
     from .train_lstm import load_scenario_config
 
     budget = int(load_scenario_config(conf["train_scenarios"][0])["tokens_per_pair"])
-    test_sets = {sc: load_baseline_sequences(features, [sc], "test", budget) for sc in conf["test_scenarios"]}
+    from models.data import DEFAULT_CAMERA_HEIGHT
+
+    def scenario_height(sc: str) -> float:
+        try:
+            return float(load_scenario_config(sc).get("camera_height_m", DEFAULT_CAMERA_HEIGHT))
+        except (ConfigError, InputError):
+            return DEFAULT_CAMERA_HEIGHT
+
+    # camera heights for pairs without their own camera_height column (ground_plane's scale):
+    # a scenario config's for the rendered sets, the real clip's configured one for the real sets
+    test_sets = {sc: load_baseline_sequences(features, [sc], "test", budget, camera_height_m=scenario_height(sc))
+                 for sc in conf["test_scenarios"]}
+    real_height = float((conf.get("real") or {}).get("camera_height_m", DEFAULT_CAMERA_HEIGHT))
     for name in real_sets:
-        test_sets[name] = load_baseline_sequences(features, [name], "test", budget)
+        test_sets[name] = load_baseline_sequences(features, [name], "test", budget, camera_height_m=real_height)
     kinds = {name: REAL_SETS.get(name, "synthetic") for name in test_sets}
     model_from_real = (conf.get("real") or {}).get("model_from", "all")
     if model_from_real not in conf["train_scenarios"]:  # e.g. a report trained on one scenario only
@@ -310,7 +335,8 @@ def _results(conf, cells, test_sets, kinds, manifest, wall, model_from_real) -> 
                           "met": bool(ok), "lstm": mine, "baselines": others})
         real = cell("pairvo_lstm", model_from_real, "kitti_real")
         if real is not None:
-            goals.append({"goal": f"real KITTI 06 clip: drift <= 3 % of distance (model trained on rendered "
+            goals.append({"goal": f"real KITTI 06 clip: drift (anchored at the first GT pose, no alignment) "
+                                  f"<= 3 % of distance (model trained on rendered "
                                   f"{model_from_real} data only)",
                           "met": bool(real["drift_pct"] is not None and real["drift_pct"] <= 3.0),
                           "value": real["drift_pct"]})
@@ -328,7 +354,7 @@ def _results(conf, cells, test_sets, kinds, manifest, wall, model_from_real) -> 
         "feature_preset": (manifest.get("config") or {}).get("name"),
         "test_sets": {name: {"data": kinds[name], "sequences": [s.tensors.name for s in seqs],
                              "pairs": int(sum(len(s.tensors) for s in seqs))} for name, seqs in test_sets.items()},
-        "methods": {m: {"oracle": m == "geometric_oracle"} for m in methods},
+        "methods": {m: {"oracle": m == "geometric_oracle", "description": DESCRIPTIONS.get(m, "")} for m in methods},
         "generalization_ate": gen,
         "goals": goals,
         "cells": cell_dicts,
@@ -336,7 +362,12 @@ def _results(conf, cells, test_sets, kinds, manifest, wall, model_from_real) -> 
             "ms_per_frame is each method's own prediction time per frame pair, measured in this run; the "
             "feature extraction that pairvo_lstm, geometric_* and flow_speed's rotation share is not included.",
             "geometric_oracle takes its step length from the ground truth: a reference, not a competitor.",
+            "ground_plane's step is the road-plane cue (road_inv_d, in camera heights) × the camera height: the "
+            "rendered sequence's true height (its camera_height column), real.camera_height_m for the real clip.",
             "Metric ATE uses SE(3) alignment only (the method must find scale itself); Sim(3) ATE is given beside it.",
+            "Drift is the final position error, in % of the ground-truth path length, of the estimate anchored at "
+            "the first ground-truth pose (gt_0 · est_0⁻¹ · est_i) with no alignment; results.json also keeps the "
+            "SE(3)-aligned final error as drift_se3_pct.",
             "kitti_real: real KITTI 06 frames 0-50, resized to the renderer's resolution; kitti_derived_night: the same "
             "real frames darkened, gain-noised and blurred (derived). All other test sets are rendered (synthetic).",
         ],
@@ -365,7 +396,7 @@ def _matrix_rows(results: dict, key: str) -> tuple[list[str], list[list[str]]]:
 
 
 TABLES = [("ate_se3_m", "Metric ATE, SE(3) alignment [m]"), ("ate_sim3_m", "ATE after Sim(3) alignment [m]"),
-          ("drift_pct", "Final drift [% of distance]"), ("speed_rmse_mps", "Speed RMSE [m/s]"),
+          ("drift_pct", "Final drift, anchored at the first GT pose, no alignment [% of GT distance]"), ("speed_rmse_mps", "Speed RMSE [m/s]"),
           ("t_err_pct", "KITTI t_err [%] (paths ≥ 100 m)"), ("r_err_deg_per_100m", "KITTI r_err [°/100 m]"),
           ("ms_per_frame", "Runtime per frame [ms] (prediction only)")]
 
@@ -378,6 +409,8 @@ def _markdown(results: dict) -> str:
         lines.append(f"- {'MET' if g['met'] else 'NOT MET'}: {g['goal']} — "
                      + ", ".join(f"{k} {_fmt(v) if not isinstance(v, dict) else {kk: _fmt(vv) for kk, vv in v.items()}}"
                                  for k, v in g.items() if k not in ("goal", "met")))
+    lines += ["", "## Methods", "", "| method | description |", "|---|---|"]
+    lines += [f"| {m} | {v.get('description', '')} |" for m, v in results["methods"].items()]
     lines += ["", "## Generalization (mean cross-scenario ATE / mean in-scenario ATE; lower is better)", "",
               "| method | figure |", "|---|---|"]
     lines += [f"| {m} | {_fmt(v)} |" for m, v in results["generalization_ate"].items()]
@@ -408,7 +441,10 @@ def _html(results: dict, figures: dict[str, list[Path]]) -> str:
     for g in results["goals"]:
         cls = "met" if g["met"] else "miss"
         parts.append(f"<li class='{cls}'><b>{'MET' if g['met'] else 'NOT MET'}</b>: {esc(g['goal'])}</li>")
-    parts.append("</ul><h2>Generalization figure</h2><table><tr><th>method</th><th>cross / in-scenario ATE</th></tr>")
+    parts.append("</ul><h2>Methods</h2><table><tr><th>method</th><th>description</th></tr>")
+    parts += [f"<tr><td>{esc(m)}</td><td style='text-align:left'>{esc(v.get('description', ''))}</td></tr>"
+              for m, v in results["methods"].items()]
+    parts.append("</table><h2>Generalization figure</h2><table><tr><th>method</th><th>cross / in-scenario ATE</th></tr>")
     parts += [f"<tr><td>{esc(m)}</td><td>{_fmt(v)}</td></tr>" for m, v in results["generalization_ate"].items()]
     parts.append("</table>")
     for key, title in TABLES:
@@ -443,6 +479,9 @@ def _main(args) -> int:
         conf["features"] = str(args.features.resolve())
     if args.runs:
         conf["runs"] = str(args.runs.resolve())
+    from .guards import refuse_output_among_inputs
+
+    refuse_output_among_inputs(args.out, [args.config, conf.get("features"), conf.get("runs")])
     path = scenario_report(copy.deepcopy(conf), args.out)
     print(f"report: {path.resolve()}")
     return 0

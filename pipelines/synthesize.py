@@ -20,9 +20,10 @@ from typing import Sequence
 
 from tqdm import tqdm
 
+from . import guards
 from .cli import run as run_cli
 from .cli import setup_logging
-from .errors import ConfigError
+from .errors import ConfigError, InputError
 from .synth.config import Scenario, Split, SynthConfig, TrajectorySource, load_preset
 from .synth.trajectory import load_kitti_library
 from .synth.writer import SequenceTask, check_writable, existing_state, render_sequence
@@ -30,8 +31,19 @@ from .synth.writer import SequenceTask, check_writable, existing_state, render_s
 logger = logging.getLogger("pairvo.synthesize")
 
 
-def _worker(task: SequenceTask, library, q) -> str:
-    return str(render_sequence(task, library, progress=lambda n: q.put(n)))
+_progress_queue = None   # a worker's queue of rendered-frame counts (set by _init_worker)
+
+
+def _init_worker(parent_pid: int, q) -> None:
+    """Pool initializer: die with the parent (:func:`pipelines.guards.die_with_parent`) and keep
+    the progress queue (inherited at start, which a Manager's server process is not needed for)."""
+    global _progress_queue
+    guards.die_with_parent(parent_pid)
+    _progress_queue = q
+
+
+def _worker(task: SequenceTask, library) -> str:
+    return str(render_sequence(task, library, progress=lambda n: _progress_queue.put(n)))
 
 
 def synthesize(conf: SynthConfig | str, out_dir: str | os.PathLike, split: Split | str = Split.TRAIN,
@@ -75,6 +87,9 @@ def synthesize(conf: SynthConfig | str, out_dir: str | os.PathLike, split: Split
     for t in tasks:
         if existing_state(t) == "different" and not overwrite:
             raise ConfigError(f"{t.final_dir} exists with a different configuration; use --overwrite to replace it")
+        if overwrite and t.final_dir.exists() and not guards.written_by_pairvo(t.final_dir):
+            raise InputError(t.final_dir, "was not written by synthesize (no pairvo scene.json), so --overwrite "
+                                          "does not remove it: move it away or choose another --out")
     bar = tqdm(total=len(tasks) * frames, unit="frame", desc=f"{conf.scenario}/{split.value}",
                disable=not progress)
     try:
@@ -83,9 +98,10 @@ def synthesize(conf: SynthConfig | str, out_dir: str | os.PathLike, split: Split
                 render_sequence(t, library, progress=bar.update)
         else:
             ctx = mp.get_context("spawn")  # a fresh process per worker: EGL contexts do not survive fork
-            with ctx.Manager() as manager, ctx.Pool(workers) as pool:
-                q = manager.Queue()
-                pending = [pool.apply_async(_worker, (t, library, q)) for t in tasks]
+            q = ctx.Queue()
+            # leaving the block (an error, Ctrl-C, SIGTERM) terminates the workers; they die with this process too
+            with ctx.Pool(workers, initializer=_init_worker, initargs=(os.getpid(), q)) as pool:
+                pending = [pool.apply_async(_worker, (t, library)) for t in tasks]
                 while pending:
                     try:
                         bar.update(q.get(timeout=0.2))
@@ -107,13 +123,14 @@ def synthesize(conf: SynthConfig | str, out_dir: str | os.PathLike, split: Split
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="synthesize", description=__doc__.split("\n\n")[0])
     p.add_argument("--scenario", required=True, help=f"one of: {', '.join(s.value for s in Scenario)}")
-    p.add_argument("--sequences", type=int, default=1)
-    p.add_argument("--frames", type=int, default=100)
+    p.add_argument("--sequences", type=guards.positive_int, default=1)
+    p.add_argument("--frames", type=guards.int_at_least(2, "two frames make the first pair"), default=100)
     p.add_argument("--split", default=Split.TRAIN.value, help="train | val | test")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=guards.nonnegative_int, default=0)
     p.add_argument("--out", required=True, help="output root; sequences go to OUT/<scenario>/<split>/NN")
-    p.add_argument("--workers", type=int, default=max(1, min(os.cpu_count() or 1, 4)))
-    p.add_argument("--overwrite", action="store_true", help="replace sequences rendered with another config")
+    p.add_argument("--workers", type=guards.workers, default=max(1, min(os.cpu_count() or 1, 4)))
+    p.add_argument("--overwrite", action="store_true", help="replace sequences rendered with another config "
+                   "(only folders synthesize wrote: they hold its scene.json)")
     p.add_argument("--trajectory", choices=[s.value for s in TrajectorySource],
                    help="override the preset's trajectory source")
     p.add_argument("--preset-dir", help="folder of scenario presets (default configs/synth)")
@@ -127,6 +144,7 @@ def _main(args: argparse.Namespace) -> int:
     overrides = {"trajectory": {"source": args.trajectory}} if args.trajectory else None
     kw = {"preset_dir": args.preset_dir} if args.preset_dir else {}
     conf = load_preset(args.scenario, overrides=overrides, **kw)
+    guards.refuse_output_among_inputs(args.out, [args.preset_dir, conf.trajectory.kitti_dir])
     out = synthesize(conf, args.out, args.split, args.sequences, args.frames, args.seed, args.workers,
                      args.overwrite, progress=not args.no_progress)
     print(out)

@@ -14,6 +14,7 @@ import hashlib
 import json
 import logging
 import os
+import signal
 from dataclasses import fields
 from enum import Enum
 from pathlib import Path
@@ -22,6 +23,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from . import guards
 from .atomic import atomic_dir
 from .cli import run as run_cli
 from .cli import setup_logging
@@ -94,6 +96,14 @@ def run_fingerprint(conf: dict, manifest: dict, train_names: list[str], val_name
     return hashlib.sha256(blob.encode()).hexdigest()[:12]
 
 
+def training_camera(manifest: dict, names: list[str]) -> dict | None:
+    """The intrinsics (``fx fy cx cy width height``) of the training sequences ``names``
+    (``scenario/sequence``), when they all share one camera; None when they differ."""
+    cams = {json.dumps(e.get("intrinsics"), sort_keys=True) for e in manifest.get("sequences", [])
+            if f"{e['scenario']}/{e['sequence']}" in set(names) and e.get("intrinsics")}
+    return json.loads(cams.pop()) if len(cams) == 1 else None
+
+
 def train_lstm(conf: dict, overwrite: bool = False, progress: bool = True) -> Path:
     """Train (or reuse) the run described by ``conf``; returns the run folder."""
     from features.dataset import read_manifest
@@ -101,12 +111,14 @@ def train_lstm(conf: dict, overwrite: bool = False, progress: bool = True) -> Pa
     from models.train import fit
 
     features = Path(conf["features"])
+    guards.refuse_output_among_inputs(conf["runs"], [features, conf.get("_source")], "the runs folder")
     manifest = read_manifest(features)
     if manifest is None:
         raise InputError(features, "no feature dataset here (no _manifest.json); run extract-features first")
     tconf = _train_config(conf)
     scenarios = list(conf["train_scenarios"])
     budget = int(conf["tokens_per_pair"])
+    # pairs of real sources have no camera height of their own: this one (rendered ones carry theirs)
     height = float(conf.get("camera_height_m", DEFAULT_CAMERA_HEIGHT))
     train = load_split(features, scenarios, conf["splits"]["train"], budget, height)
     val = load_split(features, scenarios, conf["splits"]["val"], budget, height)
@@ -129,10 +141,24 @@ def train_lstm(conf: dict, overwrite: bool = False, progress: bool = True) -> Pa
         return run_dir
     with atomic_dir(run_dir) as tmp:
         resolved = {k: v for k, v in conf.items() if k != "_source"}
-        meta = {"feature_spec": feature_spec(budget, height), "features_fingerprint": manifest.get("fingerprint"),
+        meta = {"feature_spec": feature_spec(budget, training_camera(manifest, [s.name for s in train])), "features_fingerprint": manifest.get("fingerprint"),
                 "run_fingerprint": fp, "scenario": conf["scenario"], "train_scenarios": scenarios,
                 "scenario_config": resolved, "feature_config": manifest.get("config")}
-        result = fit(train, val, tconf, tmp, extra_meta=meta, progress=progress)
+        try:
+            result = fit(train, val, tconf, tmp, extra_meta=meta, progress=progress)
+        except SystemExit as exc:
+            # Lightning answers Ctrl-C (and SIGTERM, which pairvo raises as an interrupt) by tearing the
+            # trainer down and calling sys.exit(1); give the interrupt back, saying what was kept
+            signal.signal(signal.SIGINT, signal.default_int_handler)   # Lightning left Ctrl-C ignored
+            if not isinstance(exc.__context__, KeyboardInterrupt):
+                raise
+            interrupt = exc.__context__
+            interrupt.add_note(f"nothing was saved: a run folder is written only when training completes "
+                               f"(finished runs in {runs} are untouched); rerun the command to train again")
+            raise interrupt from None
+        except KeyboardInterrupt as exc:   # before Lightning's loop took over
+            exc.add_note(f"nothing was saved (finished runs in {runs} are untouched); rerun the command to train again")
+            raise
         summary = {**result.summary, "scenario": conf["scenario"], "run_fingerprint": fp,
                    "features": str(features)}
         (tmp / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
@@ -175,12 +201,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help="open_road, park, night or all (configs/scenarios/<name>.yaml), or a YAML path")
     p.add_argument("--features", type=Path, help="feature dataset folder (overrides the config)")
     p.add_argument("--runs", type=Path, help="folder for run folders (overrides the config)")
-    p.add_argument("--epochs", type=int, help="maximum epochs (guard)")
-    p.add_argument("--threshold", type=float, help="stop once the monitored loss is below this")
-    p.add_argument("--patience", type=int, help="epochs without improvement before stopping (0: off)")
-    p.add_argument("--lr", type=float, help="Adam learning rate (default 0.003)")
-    p.add_argument("--batch-size", type=int)
-    p.add_argument("--seed", type=int)
+    p.add_argument("--epochs", type=guards.int_at_least(1, "training needs at least one epoch"),
+                   help="maximum epochs (guard)")
+    p.add_argument("--threshold", type=guards.nonnegative_float, help="stop once the monitored loss is below this")
+    p.add_argument("--patience", type=guards.nonnegative_int, help="epochs without improvement before stopping (0: off)")
+    p.add_argument("--lr", type=guards.positive_float, help="Adam learning rate (default 0.003)")
+    p.add_argument("--batch-size", type=guards.positive_int)
+    p.add_argument("--seed", type=guards.nonnegative_int)
     g = p.add_argument_group("Lightning trainer (the same command trains on a GPU or many)")
     g.add_argument("--accelerator", help="cpu, gpu, auto, …")
     g.add_argument("--devices", help="number of devices or a list")

@@ -6,6 +6,7 @@ reader never sees half a trajectory. Both formats are what evo and the KITTI dev
 """
 from __future__ import annotations
 
+import logging
 import os
 import tempfile
 from dataclasses import dataclass
@@ -16,6 +17,8 @@ import numpy as np
 
 from .errors import InputError
 from .geometry import ORTHONORMAL_TOL, QuatOrder, make_pose, matrix_to_quat, orthonormality_error, quat_to_matrix
+
+logger = logging.getLogger("pairvo.io")
 
 
 class TrajectoryFormat(str, Enum):
@@ -75,10 +78,12 @@ def _is_float(s: str) -> bool:
 
 
 def data_lines(path: str | os.PathLike):
-    """Yield (line number, stripped text) of lines that are neither blank nor ``#`` comments."""
+    """Yield (line number, stripped text) of lines that are neither blank nor ``#`` comments.
+
+    CRLF or CR line ends and a UTF-8 byte-order mark are accepted."""
     path = Path(path)
     try:
-        with open(path, encoding="utf-8") as fh:
+        with open(path, encoding="utf-8-sig") as fh:
             for lineno, line in enumerate(fh, 1):
                 text = line.strip()
                 if text and not text.startswith("#"):
@@ -89,6 +94,37 @@ def data_lines(path: str | os.PathLike):
         raise InputError(path, "is a directory, expected a text file") from None
     except UnicodeDecodeError:
         raise InputError(path, "not a text file") from None
+
+
+def time_order(stamps: np.ndarray, path: str | os.PathLike | None, lines: np.ndarray | None = None) -> np.ndarray:
+    """Row indices that put ``stamps`` (N,) in time order with repeated timestamps dropped.
+
+    This is how real files are read (evo reads them as they are; TUM RGB-D ground truth has
+    a timestamp repeated on consecutive rows): rows out of order are sorted (stable), and of
+    rows with the same timestamp the first one in the file is kept. Each repair is logged once
+    as a warning naming the file (and the first line concerned when ``lines`` (N,) is given).
+    Returns increasing-time indices (M,), M <= N.
+    """
+    stamps = np.asarray(stamps)
+    n = len(stamps)
+    if n < 2 or bool(np.all(np.diff(stamps) > 0)):
+        return np.arange(n)
+
+    def at(k: int) -> str:
+        return f"line {int(lines[k])}" if lines is not None else f"entry {k + 1}"
+
+    back = np.nonzero(np.diff(stamps) < 0)[0]
+    order = np.argsort(stamps, kind="stable")
+    if back.size:
+        logger.warning("%s: rows are not in time order (first at %s): sorted by timestamp", path, at(int(back[0]) + 1))
+    s = stamps[order]
+    keep = np.r_[True, np.diff(s) > 0]
+    dropped = int((~keep).sum())
+    if dropped:
+        first = int(order[np.nonzero(~keep)[0][0]])
+        logger.warning("%s: %d row(s) with a repeated timestamp dropped, the first row of each timestamp kept "
+                       "(first repeat at %s)", path, dropped, at(first))
+    return order[keep]
 
 
 def _check_rotation(path: Path, lineno: int, R: np.ndarray, tol: float) -> None:
@@ -114,21 +150,24 @@ def read_kitti_poses(path: str | os.PathLike, rot_tol: float = ORTHONORMAL_TOL) 
 
 
 def read_tum(path: str | os.PathLike, quat_tol: float = 1e-2) -> Trajectory:
-    """Read a TUM trajectory (``timestamp tx ty tz qx qy qz qw``, ``#`` comments allowed)."""
+    """Read a TUM trajectory (``timestamp tx ty tz qx qy qz qw``, ``#`` comments allowed).
+
+    Rows out of time order are sorted and rows repeating a timestamp dropped (the first kept),
+    each repair logged: see :func:`time_order`."""
     path = Path(path)
-    stamps, poses = [], []
+    stamps, poses, lines = [], [], []
     for lineno, text in data_lines(path):
         v = _numbers(path, lineno, text, 8, "timestamp tx ty tz qx qy qz qw")
         norm = float(np.linalg.norm(v[4:]))
         if abs(norm - 1.0) > quat_tol:
             raise InputError(path, f"quaternion norm is {norm:.4g}, expected a unit quaternion", line=lineno)
-        if stamps and v[0] <= stamps[-1]:
-            raise InputError(path, f"timestamp {v[0]:.9g} is not after the previous one {stamps[-1]:.9g}", line=lineno)
         stamps.append(v[0])
+        lines.append(lineno)
         poses.append(make_pose(quat_to_matrix(v[4:], QuatOrder.XYZW), v[1:4]))
     if not poses:
         raise InputError(path, "no poses in file")
-    return Trajectory(np.stack(poses), np.array(stamps))
+    idx = time_order(np.array(stamps), path, np.array(lines))
+    return Trajectory(np.stack(poses)[idx], np.array(stamps)[idx])
 
 
 def read_timestamps(path: str | os.PathLike) -> np.ndarray:

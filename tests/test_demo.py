@@ -34,8 +34,9 @@ def test_demo_writes_the_report(tiny_demo):
     results = json.loads((out / "results.json").read_text())
     assert set(results["test_sets"]) == {"park", "kitti_real", "kitti_derived_night"}
     assert {c["data"] for c in results["cells"]} == {"synthetic", "real", "derived"}
-    assert {c["method"] for c in results["cells"]} == {"pairvo_lstm", "geometric", "geometric_oracle",
-                                                        "flow_speed", "deepvo"}
+    assert {c["method"] for c in results["cells"]} == {"pairvo_lstm", "geometric", "ground_plane",
+                                                        "geometric_oracle", "flow_speed", "deepvo"}
+    assert "road-plane cue" in results["methods"]["ground_plane"]["description"]
     real = next(c for c in results["cells"] if c["method"] == "geometric_oracle" and c["test"] == "kitti_real")
     assert real["sequences"][0]["pairs"] == 50
     for c in results["cells"]:

@@ -23,7 +23,7 @@ def test_json_has_the_documented_keys(kitti_pair, capsys):
     assert cli(["--gt", str(gt), "--est", str(est), "--format", "kitti", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     for key in ["t_err_pct", "r_err_deg_per_100m", "ate_rmse_m", "rpe_trans_m", "rpe_rot_deg",
-                "drift_pct", "n_poses", "aligned"]:
+                "drift_pct", "drift_aligned_pct", "n_poses", "aligned"]:
         assert key in out
     assert out["n_poses"] == 151 and out["aligned"] == "none"
     assert out["t_err_pct"] > 0 and out["r_err_deg_per_100m"] > 0
@@ -80,9 +80,7 @@ def test_bad_input_is_one_line_without_traceback(kitti_pair, tmp_path, capsys, c
 
 def test_unknown_format_is_rejected_by_the_parser(kitti_pair, capsys):
     gt, est = kitti_pair
-    with pytest.raises(SystemExit) as exc:
-        cli(["--gt", str(gt), "--est", str(est), "--format", "euroc"])
-    assert exc.value.code == 2
+    assert cli(["--gt", str(gt), "--est", str(est), "--format", "euroc"]) == 2
     assert "invalid choice: 'euroc'" in capsys.readouterr().err
 
 

@@ -27,7 +27,8 @@ ROOT = Path(__file__).resolve().parents[1]
 FX, FY, CX, CY = 300.0, 300.0, 160.0, 120.0
 
 
-def save_untrained(run_dir: Path, preset: str = "orb", norm_from=None, fingerprint: str | None = None) -> Path:
+def save_untrained(run_dir: Path, preset: str = "orb", norm_from=None, fingerprint: str | None = None,
+                   camera: dict | None = None) -> Path:
     """An untrained MotionNet as a run folder whose metadata names ``preset`` (what train-lstm writes)."""
     conf, chunk = load_preset(preset)
     torch.manual_seed(0)
@@ -36,7 +37,7 @@ def save_untrained(run_dir: Path, preset: str = "orb", norm_from=None, fingerpri
         net.set_normalization(**normalization_stats(norm_from))
     run_dir.mkdir(parents=True, exist_ok=True)
     save_model(run_dir / "model.pt", net, {
-        "feature_spec": feature_spec(64), "train_scenarios": ["kitti"], "feature_config": conf.to_dict(),
+        "feature_spec": feature_spec(64, camera), "train_scenarios": ["kitti"], "feature_config": conf.to_dict(),
         "features_fingerprint": fingerprint or conf.fingerprint(chunk_frames=chunk)})
     return run_dir
 
@@ -131,12 +132,15 @@ def test_crash_leaves_the_poses_so_far(orb_run, frames, tmp_path):
         return original(index)
 
     reader.read_image = failing
-    with pytest.raises(RuntimeError, match="unplugged"):
+    full = infer(orb_run, folder_reader(frames), tmp_path / "t.txt", "tum", progress=False)
+    before = (tmp_path / "t.txt").read_bytes()
+    with pytest.raises(RuntimeError, match="unplugged") as err:   # an interrupted rerun over a complete output
         infer(orb_run, reader, tmp_path / "t.txt", "tum", progress=False)
-    full = infer(orb_run, folder_reader(frames), tmp_path / "full.txt", "tum", progress=False)
-    partial = read_tum(tmp_path / "t.txt")
+    assert (tmp_path / "t.txt").read_bytes() == before               # the earlier complete trajectory is kept
+    partial = read_tum(tmp_path / "t.txt.partial")                   # and the poses so far are beside it
     assert len(partial) == 7
     np.testing.assert_allclose(partial.poses, full.poses[:7], atol=1e-8)
+    assert any("t.txt.partial" in n and "unchanged" in n for n in err.value.__notes__)
 
 
 def _write_video(path: Path, frames: Path) -> int:
@@ -277,5 +281,33 @@ def test_scale_resizes_frames_and_intrinsics(orb_run, frames, tmp_path, capsys):
                 "--cy", str(CY), "--scale", "0.5", "--out", str(out), "--no-progress"]) == 0
     assert len(out.read_text().splitlines()) == 10
     assert cli(["--model", str(orb_run), "--input", str(frames), "--fx", str(FX), "--fy", str(FY), "--cx", str(CX),
-                "--cy", str(CY), "--scale", "0", "--out", str(out), "--no-progress"]) == 2
-    assert "scale must be a positive number" in capsys.readouterr().err
+                "--cy", str(CY), "--scale", "0", "--out", str(out), "--no-progress"]) == 2   # refused at parse time
+    assert "--scale: expected a finite number > 0" in capsys.readouterr().err
+
+
+def test_camera_height_scales_the_trajectory_exactly(orb_run, frames, tmp_path):
+    """The model works in camera heights: twice the height, every translation twice as long."""
+    base = infer(orb_run, folder_reader(frames), tmp_path / "h1.txt", "kitti", camera_height=1.3)
+    double = infer(orb_run, folder_reader(frames), tmp_path / "h2.txt", "kitti", camera_height=2.6)
+    np.testing.assert_allclose(double.poses[:, :3, 3], 2 * base.poses[:, :3, 3], rtol=1e-12, atol=1e-12)
+    np.testing.assert_array_equal(double.poses[:, :3, :3], base.poses[:, :3, :3])
+    assert np.linalg.norm(base.poses[-1, :3, 3]) > 0
+    record = json.loads((tmp_path / "h2.txt.json").read_text())     # the height goes with the trajectory
+    assert record["camera_height_m"] == 2.6 and record["trajectory"] == "h2.txt"
+
+
+def test_frames_are_resized_to_the_models_training_width(frames, tmp_path, caplog):
+    """A model trained on 160-px-wide images: full-size frames with no --scale equal --scale 0.5."""
+    run = save_untrained(tmp_path / "half-run", camera={"fx": FX / 2, "fy": FY / 2, "cx": CX / 2, "cy": CY / 2,
+                                                         "width": 160, "height": 120})
+    auto_out, explicit_out = tmp_path / "auto.txt", tmp_path / "explicit.txt"
+    args = ["--model", str(run), "--input", str(frames), "--fx", str(FX), "--fy", str(FY), "--cx", str(CX),
+            "--cy", str(CY), "--format", "kitti", "--no-progress"]
+    with caplog.at_level("INFO", logger="pairvo"):
+        assert cli(args + ["--out", str(auto_out)]) == 0
+    assert "to the model's training width 160" in caplog.text
+    assert cli(args + ["--scale", "0.5", "--out", str(explicit_out)]) == 0
+    auto, explicit = read_kitti_poses(auto_out), read_kitti_poses(explicit_out)
+    np.testing.assert_allclose(auto, explicit, atol=1e-6)
+    assert json.loads((tmp_path / "auto.txt.json").read_text())["scale"] == 0.5
+    assert json.loads((tmp_path / "auto.txt.json").read_text())["frame_size"] == [160, 120]

@@ -3,8 +3,8 @@ import pytest
 
 from pipelines.evaluate_trajectory import evaluate_files, load_associated
 from pipelines.geometry import compose_relative, pose_from_6dof
-from pipelines.metrics import (Alignment, align, evaluate_poses, final_drift_pct, kitti_segment_errors,
-                               rpe_pairs, speed_rmse, umeyama)
+from pipelines.metrics import (Alignment, align, anchor_to_first, evaluate_poses, final_drift_pct,
+                               kitti_segment_errors, rpe_pairs, speed_rmse, umeyama)
 
 evo_metrics = pytest.importorskip("evo.core.metrics")
 from evo.core import sync  # noqa: E402
@@ -102,6 +102,50 @@ def test_short_path_has_no_segments_but_a_drift():
     assert out["t_err_pct"] is None and out["r_err_deg_per_100m"] is None
     assert out["drift_pct"] == pytest.approx(10.0)
     assert out["speed_rmse_mps"] == pytest.approx(1.0)  # 10 m/s against 11 m/s
+
+
+def _curvy(n, step=1.0):
+    """A path that turns (yaw and a little pitch), so rotations of it are not degenerate."""
+    return compose_relative(np.tile([0.05, 0.01, step, 0.002, 0.01, 0.0], (n - 1, 1)))
+
+
+def test_scale_error_is_anchored_drift_that_sim3_alignment_hides():
+    gt = _straight(101, 1.0)                      # 100 m straight ahead
+    est = _straight(101, 1.1)                     # 10 % too long at every step
+    m = evaluate_poses(gt, est, "sim3")
+    assert m.drift_pct == pytest.approx(10.0, rel=1e-9)
+    assert m.drift_aligned_pct == pytest.approx(0.0, abs=1e-9)
+    assert m.scale == pytest.approx(1 / 1.1)
+    d = m.to_dict()
+    assert d["drift_pct"] == pytest.approx(10.0, rel=1e-9) and d["drift_aligned_pct"] < 1e-9
+    # the SE(3) fit splits the 10 m final error over the path; drift_pct does not move
+    se3 = evaluate_poses(gt, est, "se3")
+    assert se3.drift_pct == pytest.approx(10.0, rel=1e-9) and se3.drift_aligned_pct < 6.0
+
+
+def test_anchoring_removes_a_rotation_of_the_whole_estimate_about_its_first_pose():
+    gt = _curvy(120)
+    R = pose_from_6dof([0, 0, 0, 0.2, -0.5, 0.1])   # the same shape, rotated about the first pose
+    est = R @ gt
+    assert np.linalg.norm(est[-1, :3, 3] - gt[-1, :3, 3]) > 10.0   # raw: far apart
+    np.testing.assert_allclose(anchor_to_first(gt, est), gt, atol=1e-9)
+    assert final_drift_pct(gt, est) == pytest.approx(0.0, abs=1e-9)
+    assert final_drift_pct(gt, est, anchored=False) > 5.0
+    assert evaluate_poses(gt, est, "none").drift_pct == pytest.approx(0.0, abs=1e-9)
+
+
+def test_anchored_drift_does_not_depend_on_where_the_estimate_starts():
+    gt = _curvy(80)
+    est = compose_relative(np.tile([0.06, 0.0, 1.05, 0.0, 0.012, 0.001], (79, 1)))   # drifting
+    start = pose_from_6dof([12.0, -3.0, 40.0, 0.3, 1.2, -0.4])
+    moved = start @ est                            # the same estimate, begun from another first pose
+    expected = final_drift_pct(gt, est)
+    assert expected > 1.0
+    assert final_drift_pct(gt, moved) == pytest.approx(expected, rel=1e-9)
+    assert evaluate_poses(gt, moved, "se3").drift_pct == pytest.approx(expected, rel=1e-9)
+    # and the GT itself may start anywhere too: only relative motion and path length matter
+    gstart = pose_from_6dof([-5.0, 1.0, 2.0, 0.0, -0.7, 0.2])
+    assert final_drift_pct(gstart @ gt, moved) == pytest.approx(expected, rel=1e-9)
 
 
 def test_umeyama_recovers_a_similarity():

@@ -87,6 +87,7 @@ def test_streaming_inputs_equal_the_parquet_inputs(tiny_features):
 
     from features.dataset import read_manifest
     from features.pair import PairStream
+    from features.road_plane import RoadNormalTracker
     from models.data import load_split, pair_tensors
     from pipelines.extract_features import load_preset
     from pipelines.readers import open_sequence
@@ -95,12 +96,13 @@ def test_streaming_inputs_equal_the_parquet_inputs(tiny_features):
     source = next(s["source"] for s in read_manifest(tiny_features)["sequences"] if s["split"] == "test")
     reader = open_sequence(source)
     stream = PairStream(reader.intrinsics.K, load_preset("sift")[0])
+    road = RoadNormalTracker()
     for i in range(len(reader)):
         frame = reader.read_frame(i)
         result = stream.push(frame.image, i, frame.timestamp)
         if result is None:
             continue
-        tokens, mask, pairs = pair_tensors(result, 64)
+        tokens, mask, pairs = pair_tensors(result, 64, road)
         np.testing.assert_array_equal(tokens, seq.tokens[i - 1])
         np.testing.assert_array_equal(mask, seq.mask[i - 1])
         np.testing.assert_array_equal(pairs, seq.pairs[i - 1])

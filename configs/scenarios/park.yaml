@@ -6,7 +6,7 @@ features: outputs/demo/features      # the Parquet dataset written by extract-fe
 runs: outputs/runs                   # run folders go here, named <scenario>-<fingerprint>
 splits: {train: train, val: val}
 tokens_per_pair: 128                 # token budget per pair (PSC inliers first, then Lowe-ratio rank)
-camera_height_m: 1.65                 # the ground-plane scale cue: camera height above the road (KITTI 1.65 m)
+camera_height_m: 1.65                 # m, for pairs whose source does not record its own (real footage; KITTI 1.65 m)
 train:
   lr: 0.003                          # Adam, as in the paper
   kappa: 100.0                       # rotation weight of the loss (DeepVO's value)

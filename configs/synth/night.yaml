@@ -4,7 +4,10 @@
 camera:
   ground_aniso: 3         # taps of the ground's anisotropic filtering (4 by day): dark ground shows less
   downscale: 2.0
-  height_m: 1.65
+  height_m: 1.65          # the fixed mount, used where height_m_range is not given
+  height_m_range: [1.2, 2.0]        # each sequence draws its camera mount from its seed: height (m),
+  mount_pitch_deg_range: [-3.0, 3.0]  # pitch and roll on the vehicle body (degrees), recorded in
+  mount_roll_deg_range: [-2.0, 2.0]   # scene.json's camera_mount
   fps: 10.0
   supersample: 1
   msaa: 1
@@ -31,6 +34,7 @@ scene:
   poles_per_100m: 1.0
   signs_per_100m: 0.8
   parked_cars_per_100m: 2.0
+  parked_car_offset: [-1.4, -1.1]   # in the parking lane, at the kerb (pedestrians walk on the shoulder)
   walls_per_100m: 1.0
   delineators_per_100m: 3.0
   fences_per_100m: 1.0

@@ -9,7 +9,10 @@ camera:
   width: 1241
   height: 376
   downscale: 2.0
-  height_m: 1.65
+  height_m: 1.65          # the fixed mount, used where height_m_range is not given
+  height_m_range: [1.2, 2.0]        # each sequence draws its camera mount from its seed: height (m),
+  mount_pitch_deg_range: [-3.0, 3.0]  # pitch and roll on the vehicle body (degrees), recorded in
+  mount_roll_deg_range: [-2.0, 2.0]   # scene.json's camera_mount
   fps: 10.0
   supersample: 1
   msaa: 1
@@ -35,11 +38,23 @@ scene:
   tree_setback: [1.5, 25.0]
   poles_per_100m: 4.0
   signs_per_100m: 2.0
-  parked_cars_per_100m: 0.3
   walls_per_100m: 0.3
+  # close to the road, as on a suburban street (KITTI 06): parked cars on the shoulder, a kerb up to the
+  # verge, low walls, hedges, fences and shrubs a few metres from it - static structure below the horizon
+  # that is not the road plane
+  parked_cars_per_100m: 3.0   # per side, in rows of 1-4
+  parked_car_sides: 2
+  parked_car_offset: [1.0, 1.3]   # centre line beyond the road edge: on the shoulder, clear of the kerb
+  parked_car_row: [1, 4]
+  kerb_height: 0.13
+  low_walls_per_100m: 1.5
+  hedges_per_100m: 2.0
+  roadside_setback: [0.2, 2.5]
   delineators_per_100m: 5.0   # marker posts at the verge edge
   fences_per_100m: 2.0
-  fence_setback: [0.5, 6.0]
+  fence_setback: [0.3, 3.0]
+  bushes_per_100m: 3.0
+  bush_setback: [0.3, 3.0]
   far_features_per_100m: 4.0
   cars_oncoming_per_km: 20.0   # a busy two-lane road: moving cars hold ~8 % of the matches (14 + 8: ~1.4 %)
   cars_same_per_km: 12.0

@@ -2,7 +2,10 @@
 # vegetation, pedestrians and cyclists.
 camera:
   downscale: 2.0
-  height_m: 1.65
+  height_m: 1.65          # the fixed mount, used where height_m_range is not given
+  height_m_range: [1.2, 2.0]        # each sequence draws its camera mount from its seed: height (m),
+  mount_pitch_deg_range: [-3.0, 3.0]  # pitch and roll on the vehicle body (degrees), recorded in
+  mount_roll_deg_range: [-2.0, 2.0]   # scene.json's camera_mount
   fps: 10.0
   supersample: 1
   msaa: 1
@@ -36,6 +39,11 @@ scene:
   signs_per_100m: 1.5
   parked_cars_per_100m: 0.0
   walls_per_100m: 4.0
+  hedges_per_100m: 2.0     # hedges, low walls and shrubs right beside the path
+  low_walls_per_100m: 1.0
+  roadside_setback: [0.2, 2.0]
+  bushes_per_100m: 3.0
+  bush_setback: [0.2, 2.5]
   fences_per_100m: 1.5
   fence_setback: [0.5, 6.0]
   far_features_per_100m: 1.0

@@ -1,7 +1,8 @@
 """The baselines pairvo's LSTM is compared against, in the same harness (readers, splits, metrics).
 
 * :class:`GeometricVO` — the essential-matrix pose stored per pair, scale from the training
-  split's mean speed (``geometric``) or from the ground truth (``geometric_oracle``, a reference).
+  split's mean speed (``geometric``), from the road-plane cue × camera height (``ground_plane``,
+  no learning) or from the ground truth (``geometric_oracle``, a reference).
 * :class:`FlowSpeedRegression` — seed 000's road-flow speed regression + the stored rotation/direction.
 * :class:`DeepVO` — seed 002's CNN-LSTM on raw frame pairs, trained on the CPU.
 
@@ -37,12 +38,14 @@ DEFAULT_CONFIG = Path(__file__).resolve().parents[2] / "configs" / "baselines.ya
 class BaselineKind(str, Enum):
     GEOMETRIC = "geometric"
     GEOMETRIC_ORACLE = "geometric_oracle"
+    GROUND_PLANE = "ground_plane"
     FLOW_SPEED = "flow_speed"
     DEEPVO = "deepvo"
 
 
 _CLASSES = {BaselineKind.GEOMETRIC: GeometricVO, BaselineKind.GEOMETRIC_ORACLE: GeometricVO,
-            BaselineKind.FLOW_SPEED: FlowSpeedRegression, BaselineKind.DEEPVO: DeepVO}
+            BaselineKind.GROUND_PLANE: GeometricVO, BaselineKind.FLOW_SPEED: FlowSpeedRegression,
+            BaselineKind.DEEPVO: DeepVO}
 
 
 def build_baseline(kind: BaselineKind | str, options: dict | None = None) -> Baseline:
@@ -54,6 +57,8 @@ def build_baseline(kind: BaselineKind | str, options: dict | None = None) -> Bas
     options = dict(options or {})
     if kind is BaselineKind.GEOMETRIC_ORACLE:
         options["scale"] = ScaleSource.ORACLE
+    elif kind is BaselineKind.GROUND_PLANE:
+        options["scale"] = ScaleSource.ROAD_PLANE
     elif kind is BaselineKind.GEOMETRIC:
         options.setdefault("scale", ScaleSource.TRAIN_MEAN_SPEED)
     obj = _CLASSES[kind](options)

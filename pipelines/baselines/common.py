@@ -19,7 +19,7 @@ from typing import Any, Iterator
 import cv2
 import numpy as np
 
-from models.data import PAIR_FEATURES, load_split
+from models.data import DEFAULT_CAMERA_HEIGHT, PAIR_FEATURES, load_split
 from models.windows import SequenceTensors
 
 from ..errors import ConfigError, FrameReadError, InputError
@@ -39,6 +39,8 @@ class BaselineSequence:
     ``tensors``: from :func:`models.data.load_split` (P pairs, ``target`` (P, 6), ``timestamps`` (P+1,)).
     ``source``: the ``kind:PATH`` spec of its frames (the feature manifest's ``source``).
     ``intrinsics``: of the frames as the reader decodes them (manifest), or None (then the reader's).
+    The road-plane cue (``road_step``, ``log_n_road``) is among the tensors' pair columns and
+    the camera heights are ``tensors.heights``.
     """
 
     tensors: SequenceTensors
@@ -54,15 +56,17 @@ class BaselineSequence:
 
 
 def load_baseline_sequences(features_dir: str | os.PathLike, scenarios: list[str], split: str,
-                            tokens_per_pair: int = 1) -> list[BaselineSequence]:
+                            tokens_per_pair: int = 1, camera_height_m: float | None = None) -> list[BaselineSequence]:
     """Every sequence of ``split`` in ``scenarios`` of a feature dataset, with its frame source.
 
     The baselines use only the pair columns; ``tokens_per_pair`` is kept small to save memory.
+    ``camera_height_m`` (m) is the height for pairs without their own ``camera_height`` (real footage).
     """
     from features.dataset import read_manifest
 
     features_dir = Path(features_dir)
-    seqs = load_split(features_dir, scenarios, split, tokens_per_pair)
+    seqs = load_split(features_dir, scenarios, split, tokens_per_pair,
+                      DEFAULT_CAMERA_HEIGHT if camera_height_m is None else camera_height_m)
     manifest = read_manifest(features_dir) or {}
     entries = {f"{e['scenario']}/{e['sequence']}": e for e in manifest.get("sequences", [])}
     out = []

@@ -17,7 +17,9 @@ length by the re-centred location" (``Normalisation``):
   so the feature becomes ``t_z / h`` exactly for straight motion over flat ground; the fitted ``w``
   is then ≈ the camera height over dt. Points less than ``min_below_horizon_px`` below ``c_y`` are dropped.
 
-The feature is divided by the pair's dt, so ``w`` is in metres whatever the frame rate.
+The feature is divided by the pair's dt and multiplied by the camera height of the pair's
+sequence (known at inference, as for every method here: a rendered sequence's own, the configured
+one for real footage), so ``w`` is unitless (≈ 1) whatever the frame rate and the mount.
 ``derotate`` (our addition, off in the paper) first removes the flow a pure rotation by the stored
 essential-matrix rotation would cause (``p₁ ≈ K Rᵀ K⁻¹ p₀``), since yaw flow does not scale with speed.
 
@@ -104,7 +106,7 @@ class FlowSpeedRegression:
 
     def __init__(self, config: FlowSpeedConfig | dict | None = None):
         self.config = config if isinstance(config, FlowSpeedConfig) else config_from_dict(FlowSpeedConfig, config)
-        self.weight: float | None = None       # metres (speed = weight · feature, feature in 1/s)
+        self.weight: float | None = None       # unitless (speed = weight · feature, feature in m/s)
         self.mean_speed: float | None = None   # fallback for a first pair without a feature
         self.fit_summary: dict = {}
         self._mask_cache: dict[tuple, np.ndarray] = {}
@@ -174,12 +176,12 @@ class FlowSpeedRegression:
         """Fit ``w`` on every training pair with a feature; record train and val speed MSE."""
         if not train:
             raise ValueError("the training split has no sequences")
-        feats = [self.features(s) for s in train]
+        feats = [self.height_features(s) for s in train]
         x = np.concatenate(feats)
         y = np.concatenate([gt_speeds(s.tensors) for s in train])
         self.weight = fit_no_intercept(x, y)
         self.mean_speed = float(np.nanmean(y))
-        self.fit_summary = {"weight_m": self.weight, "train_pairs": int(np.isfinite(x).sum()),
+        self.fit_summary = {"weight": self.weight, "train_pairs": int(np.isfinite(x).sum()),
                             "train_pairs_without_feature": int((~np.isfinite(x)).sum()),
                             "mean_speed_mps": self.mean_speed, "train_sequences": [s.name for s in train],
                             "train_speed_mse": self._pooled_mse(train, feats),
@@ -202,9 +204,13 @@ class FlowSpeedRegression:
                 raw[i] = last
         return rolling_mean(raw, self.config.smooth_window)
 
+    def height_features(self, seq: BaselineSequence) -> np.ndarray:
+        """(P,) :meth:`features` × the pairs' camera heights (m): m/s up to the one parameter."""
+        return self.features(seq) * seq.tensors.height_scale()[:, 0]
+
     def predict_speed(self, seq: BaselineSequence) -> np.ndarray:
         """(P,) smoothed speed of each pair, m/s."""
-        return self._speeds_from_features(self.features(seq))
+        return self._speeds_from_features(self.height_features(seq))
 
     def predict(self, seq: BaselineSequence) -> np.ndarray:
         """(P, 6) float64 relative motions: speed · dt along the stored direction, stored rotation."""
@@ -224,7 +230,7 @@ class FlowSpeedRegression:
 
     def speed_mse_many(self, seqs: list[BaselineSequence]) -> float:
         """Pooled over every pair of ``seqs`` (the paper's train / val MSE)."""
-        return self._pooled_mse(seqs, [self.features(s) for s in seqs])
+        return self._pooled_mse(seqs, [self.height_features(s) for s in seqs])
 
     # ---------------------------------------------------------------- persistence
     def save(self, path: str | os.PathLike) -> Path:

@@ -5,7 +5,13 @@ Rotation and unit translation direction are the ones ``extract-features`` stored
 camera-t axes, ``T_t⁻¹ T_{t+1}``). Monocular geometry has no scale, so each step's length comes from
 
 * ``ScaleSource.TRAIN_MEAN_SPEED`` — the training split's mean speed × the pair's dt (a competitor);
-* ``ScaleSource.ORACLE`` — the ground-truth step length ("oracle scale": a reference, not a competitor).
+* ``ScaleSource.ORACLE`` — the ground-truth step length ("oracle scale": a reference, not a competitor);
+* ``ScaleSource.ROAD_PLANE`` — the road-plane cue (``ground_plane``, a competitor, no learning):
+  step = camera height × the causal running median of the last ``road_window`` valid road
+  steps (the ``road_step`` pair column: the pair's road inliers refitted with the running-median
+  road normal, in camera heights, ``features.road_plane.road_cue``; valid: > 0 from a plane
+  with ≥ ``road_min_inliers`` inliers). A pair without a valid cue keeps the
+  previous pair's step; before the first valid one the step is the training mean speed × dt.
 
 A flagged pair (status ≠ ok, or a non-finite pose) carries the previous ok pair's rotation and
 direction (constant velocity; identity and straight ahead before the first ok pair); its step
@@ -21,21 +27,56 @@ from pathlib import Path
 import numpy as np
 
 from ..atomic import atomic_dir
+from ..errors import ConfigError
 from .common import (BaselineSequence, carry_forward, check_saved, compose_motion, config_from_dict,
-                     geometry_prior, gt_speeds, gt_step_lengths, pair_dt, read_json, write_json)
+                     geometry_prior, pair_column, gt_speeds, gt_step_lengths, pair_dt, read_json, write_json)
+
+
 
 
 class ScaleSource(str, Enum):
     TRAIN_MEAN_SPEED = "train_mean_speed"
     ORACLE = "oracle"
+    ROAD_PLANE = "road_plane"
+
+
+#: the baseline's name for each scale source
+NAMES = {ScaleSource.TRAIN_MEAN_SPEED: "geometric", ScaleSource.ORACLE: "geometric_oracle",
+         ScaleSource.ROAD_PLANE: "ground_plane"}
 
 
 @dataclass
 class GeometricConfig:
     scale: ScaleSource = ScaleSource.TRAIN_MEAN_SPEED
+    road_window: int = 5          # ROAD_PLANE: valid road_inv_d values in the causal running median
+    road_min_inliers: int = 8     # ROAD_PLANE: fewer plane inliers and the pair's cue is unused (extractor's min)
 
     def __post_init__(self):
         self.scale = ScaleSource(self.scale)
+        if int(self.road_window) < 1:
+            raise ConfigError(f"road_window must be >= 1, got {self.road_window}")
+        if int(self.road_min_inliers) < 0:
+            raise ConfigError(f"road_min_inliers must be >= 0, got {self.road_min_inliers}")
+        self.road_window, self.road_min_inliers = int(self.road_window), int(self.road_min_inliers)
+
+
+def road_plane_steps(road_inv_d: np.ndarray, valid: np.ndarray, heights: np.ndarray, before: np.ndarray,
+                     window: int) -> np.ndarray:
+    """Step lengths (m) from the road-plane cue, causally. All (P,).
+
+    A valid pair's step is its camera height × the median of the last ``window`` valid
+    ``road_inv_d`` values (its own included); an invalid pair keeps the previous pair's step,
+    and takes ``before`` (e.g. mean speed × dt) until the first valid pair.
+    """
+    steps = np.empty(len(valid), np.float64)
+    recent: list[float] = []
+    last = None
+    for i in range(len(valid)):
+        if valid[i]:
+            recent = (recent + [float(road_inv_d[i])])[-window:]
+            last = float(heights[i]) * float(np.median(recent))
+        steps[i] = float(before[i]) if last is None else last
+    return steps
 
 
 class GeometricVO:
@@ -50,7 +91,7 @@ class GeometricVO:
 
     @property
     def name(self) -> str:
-        return "geometric_oracle" if self.oracle else "geometric"
+        return NAMES[self.config.scale]
 
     @property
     def oracle(self) -> bool:
@@ -75,7 +116,17 @@ class GeometricVO:
             return gt_step_lengths(seq.tensors)
         if self.mean_speed is None:
             raise ValueError(f"{self.name}: fit() before predict()")
-        return self.mean_speed * pair_dt(seq.tensors)
+        mean_steps = self.mean_speed * pair_dt(seq.tensors)
+        if self.config.scale is ScaleSource.ROAD_PLANE:
+            return road_plane_steps(*self.road_cue(seq), mean_steps, self.config.road_window)
+        return mean_steps
+
+    def road_cue(self, seq: BaselineSequence) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The tracked road-plane step (camera heights), ``valid`` and the camera heights (m), (P,) each."""
+        inv_d = pair_column(seq.tensors, "road_step")
+        n_inliers = np.rint(np.expm1(pair_column(seq.tensors, "log_n_road")))
+        valid = (inv_d > 0) & (n_inliers >= self.config.road_min_inliers)
+        return inv_d, valid, seq.tensors.height_scale()[:, 0]
 
     def predict(self, seq: BaselineSequence) -> np.ndarray:
         """(P, 6) float64 relative motions ``[t, rotvec]``."""

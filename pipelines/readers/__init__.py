@@ -15,6 +15,7 @@ from .common import (IntrinsicsLike, intrinsics_from_args, intrinsics_from_K, li
 from .euroc import EurocReader
 from .folder import ImageFolderReader
 from .kitti import KittiReader
+from .synthetic import SyntheticReader
 from .tum import TumReader
 from .video import VideoReader, read_speeds
 
@@ -38,7 +39,7 @@ _READERS: dict[SourceKind, type[SequenceReader]] = {
     SourceKind.AIRSIM: AirSimReader,
     SourceKind.VIDEO: VideoReader,
     SourceKind.FOLDER: ImageFolderReader,
-    SourceKind.SYNTHETIC: KittiReader,
+    SourceKind.SYNTHETIC: SyntheticReader,
 }
 
 
@@ -71,7 +72,8 @@ def open_sequence(spec: str, **kwargs) -> SequenceReader:
 
 __all__ = [
     "AirSimReader", "CameraIntrinsics", "EurocReader", "Frame", "ImageFolderReader", "IntrinsicsLike",
-    "KittiReader", "ResizedReader", "SequenceReader", "SourceKind", "TumReader", "VideoReader", "image_size",
+    "KittiReader", "ResizedReader", "SequenceReader", "SourceKind", "SyntheticReader", "TumReader", "VideoReader",
+    "image_size",
     "intrinsics_from_K", "intrinsics_from_args", "list_images", "load_intrinsics", "natural_key",
     "open_sequence", "parse_spec", "read_camera_matrix", "read_gray", "read_speeds", "require_file",
 ]

@@ -9,8 +9,8 @@ import numpy as np
 from ..errors import InputError
 from ..geometry import QuatOrder, make_pose, quat_to_matrix
 from .base import CameraIntrinsics, SequenceReader, image_size, read_gray, require_file
-from .common import (IntrinsicsLike, check_increasing, check_unit_quaternions, data_lines, intrinsics_source,
-                     parse_numbers, sized_intrinsics)
+from .common import (IntrinsicsLike, check_unit_quaternions, data_lines, intrinsics_source, parse_numbers,
+                     sized_intrinsics, time_order)
 
 #: Camera axes (x right, y down, z forward) in AirSim's NED body axes (x forward, y right,
 #: z down): the columns are camera x → body y, camera y → body z, camera z → body x.
@@ -69,10 +69,10 @@ class AirSimReader(SequenceReader):
             lines.append(lineno)
         if not stamps:
             raise InputError(rec, "no recorded frames")
-        self._timestamps = np.array(stamps)
-        check_increasing(self._timestamps, rec, np.array(lines))
         v = np.stack(values)
         check_unit_quaternions(v[:, 3:7], rec, np.array(lines))
+        order = time_order(np.array(stamps), rec, np.array(lines))   # sorted, repeats dropped (logged)
+        self._timestamps, v, files = np.array(stamps)[order], v[order], [files[i] for i in order]
         T_world_body = make_pose(quat_to_matrix(v[:, 3:7], QuatOrder.XYZW), v[:, :3])
         self._poses = T_world_body @ T_BODY_CAM
         self._files = files
@@ -98,3 +98,9 @@ class AirSimReader(SequenceReader):
 
     def read_image(self, index: int) -> np.ndarray:
         return read_gray(self._image_dir / self._files[index])
+
+    def frame_name(self, index: int) -> str:
+        return str(self._image_dir / self._files[index])
+
+    def input_files(self) -> list[Path]:
+        return [self.root, self.root / "airsim_rec.txt", self._image_dir, *(self._image_dir / f for f in self._files)]

@@ -14,7 +14,7 @@ from typing import Iterator
 import cv2
 import numpy as np
 
-from ..errors import FrameReadError, InputError
+from ..errors import FrameReadError, FrameSizeError, InputError
 
 
 @dataclass(frozen=True)
@@ -106,6 +106,12 @@ class SequenceReader(ABC):
         """(N,) ground-truth speed labels in m/s, or None."""
         return None
 
+    @property
+    def camera_height(self) -> float | None:
+        """The camera's height above the road in metres where the source knows it (rendered
+        sequences), else None (real sources do not)."""
+        return None
+
     def __len__(self) -> int:
         return len(self.timestamps)
 
@@ -113,16 +119,33 @@ class SequenceReader(ABC):
     def read_image(self, index: int) -> np.ndarray:
         """Decode frame ``index`` as (H, W) uint8; raise :class:`FrameReadError` if it cannot."""
 
+    def frame_name(self, index: int) -> str:
+        """What a message about frame ``index`` names: its image file, else the source and the index."""
+        return f"{self.root} (frame {index})"
+
+    def read_sized_image(self, index: int) -> np.ndarray:
+        """:meth:`read_image`, checked against the sequence's frame size (its first frame's, which
+        the intrinsics carry): a frame of another size raises :class:`FrameSizeError` naming it."""
+        img = self.read_image(index)
+        K = self.intrinsics
+        check_frame_size(img, K.width, K.height, self.frame_name(index))
+        return img
+
+    def input_files(self) -> list[Path]:
+        """The files and folders this source reads (an output must not be one of them)."""
+        return [self.root]
+
     def read_frame(self, index: int) -> Frame:
         n = len(self)
         if not 0 <= index < n:
             raise IndexError(f"frame {index} out of range for a sequence of {n} frames")
         poses, speeds = self.poses, self.speeds
+        pose = None if poses is None or not np.isfinite(poses[index]).all() else poses[index]   # NaN: no truth
         return Frame(
             index=index,
             timestamp=float(self.timestamps[index]),
             image=self.read_image(index),
-            pose=None if poses is None else poses[index],
+            pose=pose,
             speed=None if speeds is None else float(speeds[index]),
         )
 
@@ -146,6 +169,14 @@ def read_gray(path: Path) -> np.ndarray:
     if img.dtype != np.uint8:  # 16-bit PNGs
         img = cv2.convertScaleAbs(img, alpha=255.0 / max(int(img.max()), 1))
     return img
+
+
+def check_frame_size(image: np.ndarray, width: int, height: int, where: str | Path) -> None:
+    """Raise :class:`FrameSizeError` naming ``where`` unless ``image`` is ``width``×``height``."""
+    h, w = image.shape[:2]
+    if (w, h) != (width, height):
+        raise FrameSizeError(where, f"frame is {w}x{h}, the sequence's first frame is {width}x{height}: not used, "
+                                    "its pairs are flagged frame_size_mismatch")
 
 
 def image_size(path: Path) -> tuple[int, int]:
@@ -172,6 +203,12 @@ class ImageListReader(SequenceReader):
     def read_image(self, index: int) -> np.ndarray:
         return read_gray(self._images[index])
 
+    def frame_name(self, index: int) -> str:
+        return str(self._images[index])
+
+    def input_files(self) -> list[Path]:
+        return [self.root, *self._images]
+
 
 class ResizedReader(SequenceReader):
     """Another reader's frames resized by ``scale`` (``cv2.INTER_AREA``), intrinsics to match.
@@ -189,7 +226,11 @@ class ResizedReader(SequenceReader):
     @property
     def intrinsics(self) -> CameraIntrinsics:
         if self._scaled is None:
-            self._scaled = self.inner.intrinsics.scaled(self.scale)
+            from ..guards import check_scaled_size
+
+            K = self.inner.intrinsics
+            check_scaled_size(K.width, K.height, self.scale, self.root)
+            self._scaled = K.scaled(self.scale)
         return self._scaled
 
     @property
@@ -204,9 +245,21 @@ class ResizedReader(SequenceReader):
     def speeds(self) -> np.ndarray | None:
         return self.inner.speeds
 
+    @property
+    def camera_height(self) -> float | None:
+        return self.inner.camera_height
+
     def read_image(self, index: int) -> np.ndarray:
+        """The inner frame resized; one of another size than the first is never stretched to fit:
+        :class:`FrameSizeError`, as the inner reader's :meth:`read_sized_image` raises it."""
         K = self.intrinsics
-        return cv2.resize(self.inner.read_image(index), (K.width, K.height), interpolation=cv2.INTER_AREA)
+        return cv2.resize(self.inner.read_sized_image(index), (K.width, K.height), interpolation=cv2.INTER_AREA)
+
+    def frame_name(self, index: int) -> str:
+        return self.inner.frame_name(index)
+
+    def input_files(self) -> list[Path]:
+        return self.inner.input_files()
 
     def close(self) -> None:
         close = getattr(self.inner, "close", None)

@@ -9,7 +9,7 @@ from typing import Union
 import numpy as np
 
 from ..errors import InputError
-from ..trajectory_io import associate, data_lines  # noqa: F401  (data_lines: used by every reader)
+from ..trajectory_io import associate, data_lines, time_order  # noqa: F401  (data_lines, time_order: the readers)
 from .base import CameraIntrinsics, image_size
 
 #: What a reader accepts as intrinsics: ready ones, or a calibration file to read.
@@ -34,7 +34,11 @@ def parse_numbers(path: Path, lineno: int, fields: list[str], what: str) -> np.n
 
 
 def check_increasing(stamps: np.ndarray, path: Path, lines: np.ndarray | None = None) -> None:
-    """Raise unless ``stamps`` (N,) is strictly increasing; ``lines`` (N,) gives line numbers."""
+    """Raise unless ``stamps`` (N,) is strictly increasing; ``lines`` (N,) gives line numbers.
+
+    For files whose rows pair one to one with something ordered otherwise (KITTI ``times.txt``
+    and image names); files whose rows carry their own timestamp are repaired with
+    :func:`~pipelines.trajectory_io.time_order` instead."""
     bad = np.nonzero(np.diff(stamps) <= 0)[0]
     if bad.size:
         k = int(bad[0]) + 1

@@ -8,10 +8,10 @@ import cv2
 import numpy as np
 import yaml
 
-from ..errors import FrameReadError, InputError
+from ..errors import FrameSizeError, InputError
 from ..geometry import QuatOrder, is_rotation, make_pose, quat_to_matrix
 from .base import CameraIntrinsics, SequenceReader, read_gray, require_file
-from .common import check_increasing, check_unit_quaternions, data_lines, match_frames, parse_numbers
+from .common import check_unit_quaternions, data_lines, match_frames, parse_numbers, time_order
 
 #: Ground truth (200 Hz) is matched to camera stamps (20 Hz) within this many seconds.
 EUROC_MAX_DIFF = 0.005
@@ -19,7 +19,10 @@ EUROC_MAX_DIFF = 0.005
 
 def read_sensor_yaml(path: Path) -> dict:
     """Parse a EuRoC ``sensor.yaml``; the OpenCV ``%YAML:1.0`` directive pyyaml rejects is blanked."""
-    text = Path(path).read_text(encoding="utf-8")
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise InputError(path, "not a text file (expected sensor.yaml's YAML)") from None
     # Blank rather than drop the directive so YAML error line numbers stay those of the file.
     text = "\n".join("" if ln.startswith("%YAML") else ln for ln in text.split("\n"))
     try:
@@ -91,8 +94,9 @@ class EurocReader(SequenceReader):
             lines.append(lineno)
         if not ns:
             raise InputError(data_csv, "no images listed")
-        stamps = np.array(ns, dtype=np.int64) * 1e-9
-        check_increasing(np.array(ns), data_csv, np.array(lines))
+        order = time_order(np.array(ns, dtype=np.int64), data_csv, np.array(lines))  # sorted, repeats dropped
+        stamps = np.array(ns, dtype=np.int64)[order] * 1e-9
+        files = [files[i] for i in order]
 
         sensor = require_file(cam / "sensor.yaml", "camera calibration cam0/sensor.yaml")
         cfg = read_sensor_yaml(sensor)
@@ -131,12 +135,20 @@ class EurocReader(SequenceReader):
     def intrinsics(self) -> CameraIntrinsics:
         return self._intrinsics
 
+    def frame_name(self, index: int) -> str:
+        return str(self._image_dir / self._files[index])
+
+    def input_files(self) -> list[Path]:
+        cam, mav = self._image_dir.parent, self._image_dir.parent.parent
+        return [self.root, cam / "data.csv", cam / "sensor.yaml", mav / "state_groundtruth_estimate0" / "data.csv",
+                self._image_dir, *(self._image_dir / f for f in self._files)]
+
     def read_image(self, index: int) -> np.ndarray:
         path = self._image_dir / self._files[index]
         img = read_gray(path)
         k = self._intrinsics
         if img.shape != (k.height, k.width):
-            raise FrameReadError(path, f"image is {img.shape[1]}x{img.shape[0]}, "
+            raise FrameSizeError(path, f"image is {img.shape[1]}x{img.shape[0]}, "
                                        f"sensor.yaml says {k.width}x{k.height}")
         if not self._undistort:
             return img
@@ -167,8 +179,9 @@ def _read_groundtruth(path: Path) -> tuple[np.ndarray, np.ndarray]:
         lines.append(lineno)
     if not rows:
         raise InputError(path, "no ground-truth rows")
-    check_increasing(np.array(ns), path, np.array(lines))
     v = np.stack(rows)
     check_unit_quaternions(v[:, 3:7], path, np.array(lines))
+    order = time_order(np.array(ns, dtype=np.int64), path, np.array(lines))   # sorted, repeats dropped
+    v = v[order]
     T_world_body = make_pose(quat_to_matrix(v[:, 3:7], QuatOrder.WXYZ), v[:, :3])
-    return np.array(ns, dtype=np.int64) * 1e-9, T_world_body
+    return np.array(ns, dtype=np.int64)[order] * 1e-9, T_world_body

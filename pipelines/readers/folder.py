@@ -38,6 +38,9 @@ class ImageFolderReader(ImageListReader):
         n = len(self._images)
         self._intrinsics_src = intrinsics_source(intrinsics)
         self._intrinsics: CameraIntrinsics | None = None
+        self._extra_inputs = [Path(f) for f in (poses, times) if f is not None]
+        if not isinstance(intrinsics, CameraIntrinsics):
+            self._extra_inputs.append(Path(intrinsics))
 
         if not fps > 0:
             raise InputError(None, f"fps must be positive, got {fps}")
@@ -65,3 +68,6 @@ class ImageFolderReader(ImageListReader):
         if self._intrinsics is None:
             self._intrinsics = sized_intrinsics(self._intrinsics_src, self._images[0])
         return self._intrinsics
+
+    def input_files(self) -> list[Path]:
+        return [*super().input_files(), *self._extra_inputs]

@@ -1,6 +1,7 @@
 """KITTI odometry layout: ``sequences/NN/{image_0/*.png, calib.txt, times.txt}`` + ground truth."""
 from __future__ import annotations
 
+import logging
 import os
 from pathlib import Path
 
@@ -14,13 +15,18 @@ from .common import check_increasing, intrinsics_from_K, list_images, read_camer
 #: KITTI records at 10 Hz; used only when a sequence has no times.txt.
 KITTI_FPS = 10.0
 
+logger = logging.getLogger("pairvo.readers")
+
 
 class KittiReader(ImageListReader):
     """Left grayscale camera (``image_0``) of a KITTI odometry sequence.
 
     ``path`` is the sequence folder ``.../sequences/NN``, or the dataset root together with
     ``sequence`` (``"06"`` or ``6``). Ground truth is ``poses.txt`` inside the sequence
-    folder if present, else ``<root>/poses/NN.txt``, else none. ``calib.txt`` holds P0 either
+    folder if present, else ``<root>/poses/NN.txt``, else none; a ground truth shorter than the
+    images is warned about and covers the first frames only (the others' rows of :attr:`poses`
+    are NaN and their frames have no pose), since inference does not need it; a longer one is an
+    error. ``calib.txt`` holds P0 either
     as a ``P0:`` line or as the first of key-less 12-number rows. Without ``times.txt`` the
     timestamps are ``i / 10`` s. The image size is read from the first image, once, on first
     use of :attr:`intrinsics`.
@@ -57,9 +63,13 @@ class KittiReader(ImageListReader):
         self._poses = None
         if self.poses_path is not None:
             self._poses = read_kitti_poses(self.poses_path)
-            if len(self._poses) != n:
-                raise InputError(self.poses_path,
-                                 f"{self.poses_path.name} has {len(self._poses)} poses for {n} images")
+            m = len(self._poses)
+            if m > n:
+                raise InputError(self.poses_path, f"{self.poses_path.name} has {m} poses for {n} images")
+            if m < n:
+                logger.warning("%s: %d poses for %d images: frames %d-%d have no ground truth (only the first %d "
+                               "can be scored)", self.poses_path, m, n, m, n - 1, m)
+                self._poses = np.concatenate([self._poses, np.full((n - m, 4, 4), np.nan)])
 
     @staticmethod
     def _find_poses(seq_dir: Path) -> Path | None:
@@ -74,3 +84,7 @@ class KittiReader(ImageListReader):
         if self._intrinsics is None:
             self._intrinsics = intrinsics_from_K(self._K, *image_size(self._images[0]))
         return self._intrinsics
+
+    def input_files(self) -> list[Path]:
+        return [*super().input_files(), self.root / "image_0", self.root / "calib.txt", self.root / "times.txt",
+                self.poses_path]

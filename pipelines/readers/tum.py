@@ -10,8 +10,8 @@ import numpy as np
 from ..errors import InputError
 from ..trajectory_io import read_tum
 from .base import CameraIntrinsics, SequenceReader, read_gray, require_file
-from .common import (IntrinsicsLike, check_increasing, data_lines, intrinsics_source, match_frames,
-                     parse_numbers, sized_intrinsics)
+from .common import (IntrinsicsLike, data_lines, intrinsics_source, match_frames, parse_numbers, sized_intrinsics,
+                     time_order)
 
 #: Factory calibration of the three TUM RGB-D Kinects (fx, fy, cx, cy), from the dataset page.
 TUM_DEFAULT_INTRINSICS: dict[str, tuple[float, float, float, float]] = {
@@ -56,8 +56,8 @@ class TumReader(SequenceReader):
             lines.append(lineno)
         if not stamps:
             raise InputError(rgb_txt, "no images listed")
-        stamps = np.array(stamps)
-        check_increasing(stamps, rgb_txt, np.array(lines))
+        order = time_order(np.array(stamps), rgb_txt, np.array(lines))   # sorted, repeats dropped (logged)
+        stamps, files = np.array(stamps)[order], [files[i] for i in order]
 
         self.dropped = 0
         self._poses = None
@@ -95,3 +95,10 @@ class TumReader(SequenceReader):
 
     def read_image(self, index: int) -> np.ndarray:
         return read_gray(self._files[index])
+
+    def frame_name(self, index: int) -> str:
+        return str(self._files[index])
+
+    def input_files(self) -> list[Path]:
+        return [self.root, *(self.root / n for n in ("rgb.txt", "groundtruth.txt", "camera.txt", "calib.txt")),
+                *self._files]

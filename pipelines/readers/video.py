@@ -106,6 +106,9 @@ class VideoReader(SequenceReader):
     def speeds(self) -> np.ndarray | None:
         return self._speeds
 
+    def input_files(self) -> list[Path]:
+        return [self.root, self.speeds_path]
+
     def read_image(self, index: int) -> np.ndarray:
         if not 0 <= index < len(self):
             raise IndexError(f"frame {index} out of range for a video of {len(self)} frames")

@@ -6,12 +6,12 @@ procedural generator), :mod:`.textures` and :mod:`.meshes` (procedural look and 
 :mod:`.photometry` (sensor and night effects), :mod:`.writer` (one sequence on disk) and
 :mod:`.truth` (reading depth and object ids back, ground-truth flow).
 """
-from .config import (GENERATOR_VERSION, CameraConfig, Layout, Lighting, PhotometryConfig, Scenario, SceneConfig,
+from .config import (GENERATOR_VERSION, CameraConfig, CameraMount, Layout, Lighting, PhotometryConfig, Scenario, SceneConfig,
                      Split, SynthConfig, TrajectoryConfig, TrajectorySource, config_from_dict, load_preset)
 from .truth import DEPTH_SCALE, load_depth, load_object_ids, static_flow
 
 __all__ = [
-    "CameraConfig", "DEPTH_SCALE", "GENERATOR_VERSION", "Layout", "Lighting", "PhotometryConfig", "Scenario",
+    "CameraConfig", "CameraMount", "DEPTH_SCALE", "GENERATOR_VERSION", "Layout", "Lighting", "PhotometryConfig", "Scenario",
     "SceneConfig", "Split", "SynthConfig", "TrajectoryConfig", "TrajectorySource", "config_from_dict",
     "load_depth", "load_object_ids", "load_preset", "static_flow",
 ]

@@ -14,13 +14,14 @@ from enum import Enum
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 
 from ..errors import ConfigError, InputError
 from ..readers import CameraIntrinsics
 
 #: Bumped whenever the same config and seed would give different bytes.
-GENERATOR_VERSION = "pairvo-synth-3"
+GENERATOR_VERSION = "pairvo-synth-4"
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 PRESET_DIR = REPO_ROOT / "configs" / "synth"
@@ -67,7 +68,13 @@ class CameraConfig:
     width: int = 1241
     height: int = 376
     downscale: float = 2.0      # output = full size / downscale (intrinsics scaled with it)
-    height_m: float = 1.65      # camera height above the road surface
+    height_m: float = 1.65      # camera height above the road surface (the fixed mount, used without a range)
+    #: per-sequence camera mount, drawn uniformly from the sequence's seed: height above the road (m; empty:
+    #: ``height_m``) and a fixed pitch (+: nose up) and roll of the camera on the vehicle body (degrees;
+    #: on top of the trajectory's vibration). Equal ends give a fixed mount.
+    height_m_range: tuple[float, ...] = ()
+    mount_pitch_deg_range: tuple[float, float] = (0.0, 0.0)
+    mount_roll_deg_range: tuple[float, float] = (0.0, 0.0)
     fps: float = 10.0
     supersample: int = 1        # render at this multiple and area-average down (costly anti-aliasing)
     #: samples per pixel (edge anti-aliasing; ids and depth resolved per sample). llvmpipe shades every
@@ -83,6 +90,40 @@ class CameraConfig:
         """Intrinsics of the written images (after ``downscale``)."""
         return CameraIntrinsics(self.fx, self.fy, self.cx, self.cy, self.width, self.height).scaled(
             1.0 / self.downscale)
+
+    def draw_mount(self, seed: int) -> "CameraMount":
+        """The camera mount of the sequence with scene seed ``seed``: the same seed and ranges always give
+        the same numbers (an own random stream, so nothing else a sequence draws changes with it)."""
+        rng = np.random.default_rng([int(seed), 41])
+        lo, hi = self.height_m_range if len(self.height_m_range) == 2 else (self.height_m, self.height_m)
+        draw = (lambda a, b: float(a) if a == b else float(rng.uniform(a, b)))
+        return CameraMount(draw(lo, hi), draw(*self.mount_pitch_deg_range), draw(*self.mount_roll_deg_range))
+
+
+@dataclass(frozen=True)
+class CameraMount:
+    """One sequence's camera mount: height above the road (m), pitch (+: optical axis tilted up) and roll
+    (+: the camera's x axis dips towards +y, down) relative to the vehicle body."""
+
+    height_m: float
+    pitch_deg: float = 0.0
+    roll_deg: float = 0.0
+
+    @property
+    def rotation(self) -> np.ndarray:
+        """(3, 3) body-from-camera rotation: camera pose = body pose · [R 0; 0 1] (the same centre).
+
+        Pitch turns about the camera's x axis with the same sign as the trajectories' climb (a positive
+        angle tilts the forward axis towards −y, up), roll about its z axis.
+        """
+        p, r = np.deg2rad(self.pitch_deg), np.deg2rad(self.roll_deg)
+        cp, sp, cr, sr = np.cos(p), np.sin(p), np.cos(r), np.sin(r)
+        rx = np.array([[1.0, 0, 0], [0, cp, -sp], [0, sp, cp]])
+        rz = np.array([[cr, -sr, 0], [sr, cr, 0], [0, 0, 1.0]])
+        return rx @ rz
+
+    def to_dict(self) -> dict:
+        return {"height_m": self.height_m, "pitch_deg": self.pitch_deg, "roll_deg": self.roll_deg}
 
 
 @dataclass(frozen=True)
@@ -129,8 +170,22 @@ class SceneConfig:
     tree_height: tuple[float, float] = (5.0, 11.0)
     poles_per_100m: float = 3.0
     signs_per_100m: float = 0.8
-    parked_cars_per_100m: float = 0.5
+    parked_cars_per_100m: float = 0.5  # per parking side, in rows of parked_car_row cars
+    parked_car_sides: int = 1         # 1: along the right road edge; 2: along both
+    #: lateral place of a parked car's centre line beyond the road edge (m): positive on the shoulder,
+    #: negative inside a (parking) lane; never over a driven lane
+    parked_car_offset: tuple[float, float] = (1.1, 1.4)
+    parked_car_row: tuple[int, int] = (1, 1)  # cars per row (bumper to bumper, 5-6.5 m apart)
+    kerb_height: float = 0.0          # m; a kerb step along the outer shoulder edges (0 = none, a painted line)
+    kerb_width: float = 0.25
     walls_per_100m: float = 1.0
+    # close roadside clutter: runs along the verge, starting roadside_setback beyond the kerb (per side)
+    low_walls_per_100m: float = 0.0
+    low_wall_height: tuple[float, float] = (0.4, 1.1)
+    hedges_per_100m: float = 0.0
+    hedge_height: tuple[float, float] = (0.8, 1.8)
+    roadside_run_length: tuple[float, float] = (4.0, 16.0)
+    roadside_setback: tuple[float, float] = (0.2, 2.5)
     delineators_per_100m: float = 0.0  # white roadside marker posts with a dark band, at the verge edge
     fences_per_100m: float = 0.0      # post-and-rail fence runs beyond the verge
     fence_setback: tuple[float, float] = (1.0, 6.0)
@@ -214,6 +269,15 @@ class SynthConfig:
         for name in ("ground_aniso", "object_aniso"):
             if not 1 <= int(getattr(c, name)) <= 16:
                 raise ConfigError(f"camera.{name} must be 1..16 taps, got {getattr(c, name)}")
+        for name in ("height_m_range", "mount_pitch_deg_range", "mount_roll_deg_range"):
+            v = getattr(c, name)
+            if name == "height_m_range" and len(v) == 0:
+                continue
+            ok = len(v) == 2 and all(isinstance(x, (int, float)) and np.isfinite(x) for x in v) and v[0] <= v[1]
+            limit = 45.0 if name != "height_m_range" else None
+            if not ok or (limit is None and v[0] <= 0) or (limit is not None and max(abs(v[0]), abs(v[1])) > limit):
+                what = "positive heights" if limit is None else f"angles within ±{limit:g}°"
+                raise ConfigError(f"camera.{name} must be [lo, hi] with lo <= hi, {what}, got {list(v)!r}")
         if not c.far > c.near:
             raise ConfigError(f"camera.far ({c.far}) must exceed camera.near ({c.near})")
         if not 0.0 <= self.photometry.psf_sigma <= 1.0:
@@ -222,6 +286,17 @@ class SynthConfig:
         for name in ("ground_macro", "object_macro"):
             if not 0.0 <= getattr(self.scene, name) <= 1.0:
                 raise ConfigError(f"scene.{name} must be in 0..1, got {getattr(self.scene, name)}")
+        sc = self.scene
+        if int(sc.parked_car_sides) not in (1, 2):
+            raise ConfigError(f"scene.parked_car_sides must be 1 (right) or 2 (both), got {sc.parked_car_sides}")
+        if not 1 <= sc.parked_car_row[0] <= sc.parked_car_row[1]:
+            raise ConfigError(f"scene.parked_car_row must be [lo, hi] with 1 <= lo <= hi, got {list(sc.parked_car_row)}")
+        if sc.kerb_height < 0 or sc.kerb_width <= 0:
+            raise ConfigError(f"scene.kerb_height must be >= 0 and kerb_width > 0, got {sc.kerb_height}, {sc.kerb_width}")
+        for name in ("parked_car_offset", "low_wall_height", "hedge_height", "roadside_run_length", "roadside_setback"):
+            v = getattr(sc, name)
+            if len(v) != 2 or not v[0] <= v[1]:
+                raise ConfigError(f"scene.{name} must be [lo, hi] with lo <= hi, got {list(v)!r}")
         t = self.trajectory
         if not 0 < t.speed_min <= t.speed_max:
             raise ConfigError(f"trajectory speed range must satisfy 0 < min <= max, got "

@@ -30,7 +30,7 @@ import cv2
 import numpy as np
 
 from ..readers import CameraIntrinsics
-from .config import CameraConfig, Lighting, PhotometryConfig
+from .config import CameraConfig, CameraMount, Lighting, PhotometryConfig
 from .meshes import VERTEX_ATTRS, VERTEX_FORMAT, car_mesh
 from .scene import MESHES, Piece, Scene, moving_poses, object_macro_uv
 from .textures import TILE_METRES, Material
@@ -263,13 +263,14 @@ class Renderer:
     """Owns one EGL context; renders frames of a :class:`Scene` from camera poses."""
 
     def __init__(self, camera: CameraConfig, photometry: PhotometryConfig, textures: np.ndarray,
-                 threads: int | None = None):
+                 threads: int | None = None, mount: CameraMount | None = None):
         if threads is not None:
             os.environ["LP_NUM_THREADS"] = str(int(threads))  # read by llvmpipe when the context starts
         import moderngl  # imported here: a worker process creates its own context
 
         self._mgl = moderngl
         self.camera, self.photo = camera, photometry
+        self.mount = mount if mount is not None else CameraMount(camera.height_m)  # places the headlights
         self.K = camera.intrinsics()
         self.ss = int(camera.supersample)
         self.K_hi = self.K.scaled(self.ss) if self.ss > 1 else self.K
@@ -337,10 +338,11 @@ class Renderer:
         self._u("u_emit_gain", 4.0 if night else 0.9)
         self._u("u_head_k", ph.headlight)
         self._u("u_head_cos", float(np.cos(np.deg2rad(ph.headlight_cone_deg))))
-        h = self.camera.height_m
-        self._u("u_head_pos", [(-0.75, h - 0.7, 0.5), (0.75, h - 0.7, 0.5)])
+        # headlights sit on the body, 0.7 m above the road: into the camera's axes through the mount
+        h, Rm = self.mount.height_m, self.mount.rotation
+        self._u("u_head_pos", [tuple(Rm.T @ (x, h - 0.7, 0.5)) for x in (-0.75, 0.75)])
         d = np.array([0.0, 0.06, 1.0])
-        self._u("u_head_dir", tuple(d / np.linalg.norm(d)))
+        self._u("u_head_dir", tuple(Rm.T @ (d / np.linalg.norm(d))))
         self._mat("u_proj", self.proj)
 
     def set_ground(self, scene: Scene) -> None:

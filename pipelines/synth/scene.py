@@ -18,7 +18,7 @@ from scipy.spatial import cKDTree
 
 from .config import Layout, SceneConfig
 from .meshes import (VERTEX_FLOATS, blob, box, car_mesh, cyclist_mesh, pedestrian_mesh, prism, yaw_matrix)
-from .textures import Material
+from .textures import TILE_METRES, Material
 
 PATH_STEP = 1.0     # m between path samples
 PATH_EXTEND = 250.0  # m of straight path added before the start and after the end
@@ -320,11 +320,6 @@ class Scene:
                                    box(base + [0, -h + 0.3, -0.08], (rng.uniform(0.7, 1.4), rng.uniform(0.6, 1.0),
                                                                       0.05), R, Material.SIGN, unit_uv=True)])
 
-        def parked(base, yaw, side, rad):
-            flip = np.pi if rng.random() < 0.2 else 0.0
-            m = car_mesh(emit_front=0.0, emit_back=0.0)
-            return m_transform(m, base, yaw_matrix(yaw + flip + rng.normal(0, 0.03)))
-
         def wall(base, yaw, side, rad):
             layout_park = conf.layout is Layout.PARK
             mat = Material.HEDGE if layout_park else Material.BRICK
@@ -377,17 +372,137 @@ class Scene:
         place(conf.poles_per_100m, (0.3, 1.0), lambda: 0.2, pole)
         place(conf.signs_per_100m, (0.3, 1.0), lambda: 0.8, sign)
         place(conf.walls_per_100m, (1.0, 8.0), lambda: 7.0, wall)
-        place(conf.parked_cars_per_100m, (-prof.shoulder + 0.1, -prof.shoulder + 0.4), lambda: 1.0, parked,
-              min_side=1)
         place(conf.far_features_per_100m, conf.far_distance, lambda: 30.0, far)
         place(conf.delineators_per_100m, (0.2, 0.6), lambda: 0.15, delineator)
         place(conf.fences_per_100m, conf.fence_setback, lambda: 0.5, fence)
         place(conf.bushes_per_100m, conf.bush_setback, lambda: conf.bush_size[1], bush)
+        parts.extend(self._roadside(c, origin, uv_rng))
         for lamp in self._lamps_in_chunk(c):
             parts.append(prism(lamp + [0, self.lamp_height, 0] - origin, 0.1, self.lamp_height, 6,
                                Material.METAL, top=False))
             parts.append(box(lamp - origin + [0, 0.05, 0], (0.5, 0.25, 0.8), np.eye(3), Material.WHITE, emit=1.0))
         return Piece.from_parts(("chunk", c), origin, parts)
+
+    # ---------- close roadside clutter: parked cars, kerbs, low walls and hedges along the road edge
+    def _roadside(self, c: int, origin: np.ndarray, uv_rng: np.random.Generator) -> list[np.ndarray]:
+        """The objects of chunk ``c`` that line the road edge (vertices relative to ``origin``).
+
+        Parked cars stand in rows along the road edge (``parked_car_offset`` beyond it, never over a
+        driven lane or a pedestrians' walk line); a kerb (``kerb_height``) runs along the outer shoulder
+        edges; low walls and hedges run along the verge ``roadside_setback`` beyond the kerb. Runs follow
+        the path's curves and grade. An own random stream, so the other objects do not move with these.
+        """
+        conf, prof = self.conf, self.profile
+        rng = np.random.default_rng([self.seed, 17, c + 1_000_000])
+        L = conf.chunk_length
+        parts: list[np.ndarray] = []
+        lw = prof.lane_width
+        # parked cars: their footprint keeps off the driven lanes (the ego lane and everything left of it)
+        walks = []
+        if conf.layout is Layout.ROAD and conf.pedestrians_per_km > 0:
+            walks = [prof.road_hi + prof.shoulder / 2, prof.road_lo - prof.shoulder / 2]
+        lo, hi = int(conf.parked_car_row[0]), int(conf.parked_car_row[1])
+        mesh = car_mesh(emit_front=0.0, emit_back=0.0)
+        half_w, half_l = 0.92, 2.18  # the car mesh's footprint, lamps included
+        for side in ((1,) if int(conf.parked_car_sides) == 1 else (1, -1)):
+            for _ in range(rng.poisson(conf.parked_cars_per_100m * L / 100.0 / ((lo + hi) / 2))):
+                s0 = rng.uniform(c * L, (c + 1) * L)
+                k = int(rng.integers(lo, hi + 1))
+                off = rng.uniform(*conf.parked_car_offset)
+                s_cars = s0 + np.concatenate([[0.0], np.cumsum(rng.uniform(5.0, 6.5, k - 1))])
+                jitter = rng.normal(0.0, 0.08, k)
+                flips = rng.random(k) < 0.15
+                yaw_jitter = rng.normal(0.0, 0.03, k)
+                edge = prof.road_hi if side > 0 else prof.road_lo
+                for s, dj, flip, yj in zip(s_cars, jitter, flips, yaw_jitter):
+                    d = edge + side * (off + dj)
+                    if any(abs(w - d) < half_w + 0.3 for w in walks):
+                        continue
+                    p, t, r = self.path.frame_at(np.array([s]))
+                    pos = p[0] + d * r[0]
+                    # right-hand traffic: cars along the left kerb face the oncoming direction
+                    yaw = np.arctan2(t[0, 0], t[0, 2]) + (np.pi if side < 0 else 0.0) + (np.pi if flip else 0.0) + yj
+                    R = yaw_matrix(yaw)
+                    corners = pos + np.array([[a * half_w, 0.0, b * half_l] for a in (-1, 1) for b in (-1, 1)]) @ R.T
+                    _, dc, _ = self.path.sd(corners[:, [0, 2]])
+                    if not ((dc >= lw / 2).all() if side > 0 else (dc <= prof.road_lo).all()):
+                        continue
+                    if conf.kerb_height > 0 and not ((dc <= prof.clear_hi).all() and (dc >= prof.clear_lo).all()):
+                        continue
+                    pos[1] = self.path.ground_height(pos[None, [0, 2]])[0]
+                    parts.append(shift_uv(m_transform(mesh, pos - origin, R), uv_rng))
+        # the kerb: a step up from the shoulder to the verge, on both sides
+        kerb_w = conf.kerb_width if conf.kerb_height > 0 else 0.0
+        if conf.kerb_height > 0:
+            for side in (1, -1):
+                d = prof.clear_hi + kerb_w / 2 if side > 0 else prof.clear_lo - kerb_w / 2
+                parts.append(shift_uv(self._strip(c * L, (c + 1) * L, d, kerb_w, conf.kerb_height,
+                                                  Material.CONCRETE, origin, sink=0.1), uv_rng))
+        # low walls and hedges: runs along the verge, close to the road
+
+        def runs(per_100m, heights, thickness, materials):
+            for _ in range(rng.poisson(per_100m * L / 100.0 * 2)):
+                side = 1 if rng.random() < 0.5 else -1
+                s0 = rng.uniform(c * L, (c + 1) * L)
+                length = rng.uniform(*conf.roadside_run_length)
+                h = rng.uniform(*heights)
+                thick = rng.uniform(*thickness)
+                gap = rng.uniform(*conf.roadside_setback)
+                mat = materials[int(rng.integers(len(materials)))]
+                edge = (prof.clear_hi if side > 0 else -prof.clear_lo) + kerb_w
+                d = side * (edge + gap + thick / 2)
+                parts.append(shift_uv(self._strip(s0, s0 + length, d, thick, h, mat, origin), uv_rng))
+
+        runs(conf.low_walls_per_100m, conf.low_wall_height, (0.25, 0.4), (Material.BRICK, Material.CONCRETE))
+        runs(conf.hedges_per_100m, conf.hedge_height, (0.6, 1.2), (Material.HEDGE,))
+        return parts
+
+    def _strip(self, s0: float, s1: float, d: float, width: float, height: float, material: Material,
+               origin: np.ndarray, sink: float = 0.2) -> np.ndarray:
+        """A wall, hedge or kerb of ``width`` × ``height`` (m) whose centre line follows the path at lateral
+        offset ``d`` from arc length ``s0`` to ``s1``: one box per segment, each along the grade and
+        lengthened to close the joints at bends, sunk ``sink`` into the ground. The texture runs on along
+        the strip (boxes that each started it afresh would repeat every segment). Segments whose
+        footprint would reach the road or shoulders (a path that comes back near itself) are left out.
+        Returns (N, 12) vertices relative to ``origin`` (empty if no segment remains).
+        """
+        probe = np.linspace(s0, s1, max(2, int(np.ceil(s1 - s0)) + 1))
+        _, t, _ = self.path.frame_at(probe)
+        head = np.unwrap(np.arctan2(t[:, 0], t[:, 2]))
+        kappa = float(np.abs(np.diff(head)).max() / max(probe[1] - probe[0], 1e-9))
+        # chords leave the curve by kappa·step²/8: at most 2 cm
+        step = float(np.clip(np.sqrt(0.16 / max(kappa, 1e-9)), 1.0, 5.0))
+        ss = np.linspace(s0, s1, max(1, int(np.ceil((s1 - s0) / step))) + 1)
+        p, _, r = self.path.frame_at(ss)
+        pts = p + d * r
+        mid = (pts[:-1] + pts[1:]) / 2
+        ok = self._clear_of_path(mid[:, [0, 2]], np.full(len(mid), max(width / 2 - 0.03, 0.0)))
+        ok &= self._clear_of_path(pts[:-1, [0, 2]], np.full(len(mid), max(width / 2 - 0.03, 0.0)))
+        ok &= self._clear_of_path(pts[1:, [0, 2]], np.full(len(mid), max(width / 2 - 0.03, 0.0)))
+        seg = pts[1:] - pts[:-1]
+        lengths = np.linalg.norm(seg, axis=1)
+        ang = np.abs(np.diff(np.unwrap(np.arctan2(seg[:, 0], seg[:, 2]))))
+        bend = np.concatenate([[0.0], ang]) + np.concatenate([ang, [0.0]])  # at each segment's two joints
+        along = np.concatenate([[0.0], np.cumsum(lengths)[:-1]])
+        tile = TILE_METRES[material]
+        local = box(np.zeros(3), (1.0, 1.0, 1.0), np.eye(3), material)
+        out = []
+        for k in np.flatnonzero(ok & (lengths > 1e-6)):
+            z = seg[k] / lengths[k]
+            x = np.cross([0.0, 1.0, 0.0], z)
+            x /= np.linalg.norm(x)
+            R = np.stack([x, np.cross(z, x), z], 1)
+            ext = lengths[k] + width * bend[k] / 2 + 0.02
+            m = local.copy()
+            m[:, 0:3] *= np.array([width, height + sink, ext], np.float32)
+            m[:, 1] += np.float32(sink)
+            u = m[:, 2] + np.float32(along[k] + lengths[k] / 2)  # metres along the strip
+            n = m[:, 3:6]
+            side_face, top_face = np.abs(n[:, 0]) > 0.5, np.abs(n[:, 1]) > 0.5
+            m[:, 6] = np.where(side_face, u, m[:, 0]) / tile
+            m[:, 7] = np.where(top_face, u, m[:, 1]) / tile
+            out.append(m_transform(m, mid[k] - origin, R))
+        return np.concatenate(out) if out else np.zeros((0, VERTEX_FLOATS), np.float32)
 
     # ---------- street lamps (lights for the night shader; a pole and an emissive head)
     def _make_lamps(self) -> np.ndarray:

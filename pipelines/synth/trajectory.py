@@ -201,6 +201,20 @@ def procedural_window(frames: int, conf: TrajectoryConfig, fps: float,
         "sharp_turns": int(n_turns)})
 
 
+def mount_camera(body: np.ndarray, rotation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Camera poses of a camera mounted at the body's origin with body-from-camera ``rotation`` (3, 3).
+
+    ``body`` (F, 4, 4) are the trajectory's poses (the scene's world: gravity +y). Returns the
+    camera poses in that world, ``body · [R 0; 0 1]`` (what is rendered), and the same rebased so
+    that the first is the identity (what is written, as KITTI's ground truth starts). With the
+    identity rotation both are ``body`` bit for bit.
+    """
+    M = np.eye(4)
+    M[:3, :3] = rotation
+    world = body @ M
+    return world, rebase(world)
+
+
 def make_trajectory(frames: int, split: Split, conf: TrajectoryConfig, fps: float,
                     rng: np.random.Generator, library: dict[str, np.ndarray] | None) -> TrajectoryWindow:
     """The trajectory of one sequence according to ``conf.source``."""

@@ -7,6 +7,9 @@ Layout (KITTI odometry, so :class:`~pipelines.readers.KittiReader` reads it)::
     NN/object_id/000000.png  uint16, 0 = static world, k > 0 = moving object k
     NN/calib.txt  NN/times.txt  NN/poses.txt  NN/scene.json
 
+``poses.txt`` holds the camera's poses (mount pitch and roll included), the first the identity;
+``scene.json`` records the sequence's drawn mount under ``camera_mount`` (height_m, pitch_deg, roll_deg).
+
 The sequence is written into ``.tmp-NN-xxxx`` next to its final place and renamed when
 complete; ``scene.json`` (with the fingerprint) is the last file written.
 """
@@ -33,7 +36,7 @@ from .photometry import expose, lens_blur, motion_blur
 from .renderer import Renderer, RenderOutput
 from .scene import Scene
 from .textures import make_textures
-from .trajectory import make_trajectory
+from .trajectory import make_trajectory, mount_camera
 from .truth import encode_depth, static_flow
 
 logger = logging.getLogger("pairvo.synth")
@@ -169,10 +172,14 @@ def render_sequence(task: SequenceTask, library: dict[str, np.ndarray] | None,
         sseed = scene_seed(task.seed, conf.scenario, task.split, task.index)
         rng = np.random.default_rng([sseed, 5])
         traj = make_trajectory(task.frames, task.split, conf.trajectory, cam.fps, rng, library)
-        poses = traj.poses
+        # the camera's own mount: the scene's ground lies mount.height_m below the body's path, and the
+        # camera is turned by the mount's pitch and roll on the body (rendered in the scene's world,
+        # written rebased to the first camera)
+        mount = cam.draw_mount(sseed)
+        world_poses, poses = mount_camera(traj.poses, mount.rotation)
         ph = conf.photometry
         lamp_spacing = ph.lamp_spacing if ph.lighting.value == "night" else 0.0
-        scene = Scene(poses, conf.scene, cam.height_m, sseed, cam.fps, lamp_spacing, ph.lamp_height)
+        scene = Scene(traj.poses, conf.scene, mount.height_m, sseed, cam.fps, lamp_spacing, ph.lamp_height)
         K = cam.intrinsics()
         for sub in ("image_0", "depth", "object_id"):
             (tmp / sub).mkdir()
@@ -180,10 +187,10 @@ def render_sequence(task: SequenceTask, library: dict[str, np.ndarray] | None,
         times = np.arange(task.frames) / cam.fps
         (tmp / "times.txt").write_text("".join(f"{t:.6e}\n" for t in times), encoding="utf-8")
         write_kitti(tmp / "poses.txt", poses)
-        renderer = Renderer(cam, ph, make_textures(sseed), threads=task.threads)
+        renderer = Renderer(cam, ph, make_textures(sseed), threads=task.threads, mount=mount)
         renderer.set_ground(scene)
         for i in range(task.frames):
-            out = renderer.render(scene, poses[i], float(times[i]), moving=task.moving)
+            out = renderer.render(scene, world_poses[i], float(times[i]), moving=task.moving)
             img, depth, ids = develop(out, ph, K, poses, i, sseed)
             _write_png(tmp / "image_0" / f"{i:06d}.png", img, huffman_only=True)
             _write_png(tmp / "depth" / f"{i:06d}.png", depth)
@@ -193,7 +200,8 @@ def render_sequence(task: SequenceTask, library: dict[str, np.ndarray] | None,
         meta = {
             "scenario": conf.scenario, "split": task.split.value, "sequence": task.name, "seed": task.seed,
             "scene_seed": sseed, "frames": task.frames,
-            "camera": {**K.to_dict(), "height_m": cam.height_m, "fps": cam.fps},
+            "camera": {**K.to_dict(), "height_m": mount.height_m, "fps": cam.fps},
+            "camera_mount": mount.to_dict(),
             "trajectory": {"source": traj.source, **traj.info},
             "moving_objects": [{"id": o.oid, "kind": o.kind, "speed": o.speed, "lateral_offset": o.d}
                                for o in (scene.moving if task.moving else [])],

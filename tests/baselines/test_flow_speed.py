@@ -33,8 +33,8 @@ def test_road_mask_and_smoother():
 
 def test_predicts_speed_on_the_tiny_set(tiny_splits, tmp_path):
     model = FlowSpeedRegression().fit(tiny_splits["train"], tiny_splits["val"])
-    # ground-plane normalisation makes the one parameter ≈ the camera height (1.65 m in the renderer)
-    assert 1.3 < model.weight < 2.0
+    # ground-plane normalisation × each sequence's camera height makes the one parameter ≈ 1
+    assert 0.7 < model.weight < 1.6    # above 1 where roadside points nearer than the road bias the feature
     seq = tiny_splits["test"][0]
     speed = model.predict_speed(seq)
     truth = gt_speeds(seq.tensors)

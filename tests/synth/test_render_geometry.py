@@ -79,13 +79,19 @@ def test_ground_truth_flow_matches_tracked_flow(day_sequence):
         dmin = cv2.erode(depth, np.ones((5, 5)))
         dmax = cv2.dilate(depth, np.ones((5, 5)))
         ok = (depth > 0) & (ids == 0) & (cv2.dilate(ids, np.ones((5, 5))) == 0) & (dmax - dmin < 0.05 * depth)
+        flow = static_flow(depth, r.intrinsics, r.poses[i], r.poses[i + 1])
+        # and where the tracker's model holds: LK fits one shift per window, which close surfaces along
+        # the road (parked cars, hedges, walls: flow changing by many pixels across the window) break
+        win = np.ones((15, 15), np.uint8)
+        f = np.nan_to_num(flow, nan=1e4).astype(np.float32)
+        spread = np.max([cv2.dilate(f[..., k], win) - cv2.erode(f[..., k], win) for k in (0, 1)], axis=0)
+        ok &= spread < 6.0
         pts = cv2.goodFeaturesToTrack(img0, 400, 0.01, 5, mask=ok.astype(np.uint8))
         assert pts is not None and len(pts) > 50
-        lk = dict(winSize=(21, 21), maxLevel=4, criteria=(cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 50, 0.001))
+        lk = dict(winSize=(15, 15), maxLevel=4, criteria=(cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 50, 0.001))
         p1, st, _ = cv2.calcOpticalFlowPyrLK(img0, img1, pts, None, **lk)
         # the usual forward-backward check drops tracks the tracker itself cannot confirm
         back, st_b, _ = cv2.calcOpticalFlowPyrLK(img1, img0, p1, None, **lk)
-        flow = static_flow(depth, r.intrinsics, r.poses[i], r.poses[i + 1])
         p0 = pts[:, 0]
         u, v = np.round(p0[:, 0]).astype(int), np.round(p0[:, 1]).astype(int)
         # goodFeaturesToTrack returns integer pixel positions, so the lookup is exact

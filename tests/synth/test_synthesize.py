@@ -145,8 +145,18 @@ def test_kitti_trajectory_windows_follow_the_real_ground_truth(shared_data, tmp_
     real = load_kitti_library(gt_dir)[info["kitti_sequence"]]
     idx = np.linspace(info["kitti_start"], info["kitti_end"], 4)
     expected = rebase(interpolate_poses(real, idx))
+    # the camera rides on the KITTI body with the sequence's own mount: camera pose = body pose · mount,
+    # written from the first camera (so the window is seen in the mounted camera's axes)
+    from pipelines.synth import CameraMount
+    from pipelines.synth.trajectory import mount_camera
+
+    mount = CameraMount(**meta["camera_mount"])
+    assert mount == conf.camera.draw_mount(meta["scene_seed"])
     written = KittiReader(seq).poses
-    assert np.allclose(written, expected, atol=1e-6)
+    assert np.allclose(written, mount_camera(expected, mount.rotation)[1], atol=1e-6)
+    M = np.eye(4)
+    M[:3, :3] = mount.rotation
+    assert np.allclose(written, np.linalg.inv(M) @ expected @ M, atol=1e-6)
     assert conf.trajectory.speed_min - 1e-6 <= info["mean_speed"] <= conf.trajectory.speed_max + 1e-6
     # test-split windows stay in the last 15 % of their KITTI sequence (and off the real test clip)
     assert info["kitti_start"] >= 0.85 * len(real) - 1

@@ -1,0 +1,231 @@
+"""The road-plane scale cue: per pair, the road plane in units of the step length.
+
+Monocular geometry gives each pair's rotation ``R`` and unit translation ``t`` (``X1 = R·X0 + t``,
+so lengths are in units of the step). The road seen by the camera is a plane ``n·X = d``
+(``n`` unit, pointing down from the camera; ``d`` the camera's height above it, in steps). A
+camera ``h`` metres above the road has therefore moved ``h / d`` metres: the metric step is
+``camera_height × inv_d``, where ``inv_d = 1 / d`` is what this module measures. The normal
+gives the camera's pitch and roll over the road, so a camera that is not level is handled.
+
+The fit works in inverse depth, where it is linear: a point on the plane ``m·X = 1``
+(``m = n / d``) at normalised coordinates ``x̃ = (x, y, 1)`` has inverse depth ``s = m·x̃``,
+and each match's own inverse depth follows from its two rays in closed form. A three-point
+RANSAC over ``m`` (the normal within ``max_tilt_deg`` of the camera's down axis), scored by the
+reprojection residual in pixels, then a weighted least-squares refit on the inliers (each
+point weighted by how well its parallax measures its depth), gives ``m``.
+
+Unlike the old per-point rule (every point below the horizon taken to lie on a level road),
+a car, kerb, wall or bush beside the road does not fit the plane and is left out.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pipelines.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class RoadPlaneConfig:
+    """The road-plane cue's parameters (one preset section ``road:``); see features/README.md."""
+
+    enabled: bool = True
+    min_y: float = 0.08          # candidates: normalised row y = Y/Z above this (≈ 4.6° below the axis)
+    max_abs_x: float = 0.5       # ... and |x| below this (the road ahead, not the roadside)
+    max_tilt_deg: float = 15.0   # the plane's normal within this of the camera's down axis
+    tol_px: float = 0.75         # RANSAC inlier band: reprojection residual under the plane, px
+    min_points: int = 8          # fewer candidates or plane inliers: no plane
+    iters: int = 128             # RANSAC hypotheses (3 points each)
+    refits: int = 2              # inlier re-selection + weighted least-squares refits
+    max_inv_d: float = 2.0       # a step longer than 2 camera heights per pair is not a road fit
+
+    def __post_init__(self):
+        if not 0 < self.max_tilt_deg < 90 or self.tol_px <= 0 or self.max_abs_x <= 0 or self.max_inv_d <= 0:
+            raise ConfigError("road.max_tilt_deg must be in (0, 90), road.tol_px, road.max_abs_x and "
+                              "road.max_inv_d > 0")
+        if self.min_points < 3 or self.iters < 1 or self.refits < 0:
+            raise ConfigError("road.min_points must be >= 3, road.iters >= 1 and road.refits >= 0")
+
+
+@dataclass
+class RoadPlane:
+    """A fitted road plane ``m·X = 1`` in camera-0 axes (y down), lengths in steps.
+
+    ``inliers`` (N,) bool over the caller's matches; ``n_candidates``: matches in the road region;
+    ``spread``: 1.4826 × MAD of the inliers' relative depth residual (0.05 = 5 % of their depth)."""
+
+    m: np.ndarray
+    inliers: np.ndarray
+    n_candidates: int
+    spread: float
+    #: weighted moments of the inliers, ``A = Σ w² x̃x̃ᵀ`` (3, 3) and ``b = Σ w² s x̃`` (3,): with them
+    #: the plane's distance can be refitted for any other normal (:func:`inv_d_for_normal`)
+    A: np.ndarray | None = None
+    b: np.ndarray | None = None
+
+    @property
+    def inv_d(self) -> float:
+        """The step length in units of the camera's height above the road."""
+        return float(np.linalg.norm(self.m))
+
+    @property
+    def normal(self) -> np.ndarray:
+        """(3,) unit normal, pointing down from the camera."""
+        return self.m / np.linalg.norm(self.m)
+
+
+def inverse_depths(x0: np.ndarray, x1: np.ndarray, R: np.ndarray, t: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """Inverse depth in camera 0 of each match, in 1 / step, and its pixel sensitivity.
+
+    ``x0``, ``x1`` (N, 2) normalised coordinates; ``R`` (3, 3), ``t`` (3,) with ``X1 = R·X0 + t``.
+    Returns ``s`` (N,) — the least-squares ``s`` of ``x̃1 ∝ R·x̃0 + s·t`` — and ``g`` (N,), the
+    change of the reprojection in normalised units per unit ``s`` (0 at the epipole: no depth).
+    """
+    a = np.c_[x0, np.ones(len(x0))] @ R.T                 # R x̃0
+    u, v = x1[:, 0], x1[:, 1]
+    ax, ay = t[0] - u * t[2], t[1] - v * t[2]
+    bx, by = u * a[:, 2] - a[:, 0], v * a[:, 2] - a[:, 1]
+    den = ax * ax + ay * ay
+    s = (ax * bx + ay * by) / np.maximum(den, 1e-24)
+    g = np.sqrt(den) / np.maximum(np.abs(a[:, 2] + t[2] * s), 1e-6)
+    return s, g
+
+
+def fit_road_plane(x0: np.ndarray, x1: np.ndarray, R: np.ndarray, t: np.ndarray, f: float,
+                   conf: RoadPlaneConfig, seed: int = 0) -> RoadPlane | None:
+    """Fit the road plane to matches ``x0 → x1`` (N, 2, normalised; pass the PSC inliers).
+
+    ``R``, ``t``: the pair's pose (``X1 = R·X0 + t``, ``t`` unit); ``f``: focal length in pixels
+    (residuals are in pixels). None when the road region has fewer than ``min_points`` matches
+    or no plane within the tilt prior gets that many inliers. Deterministic for ``seed``.
+    """
+    x0, x1 = np.asarray(x0, np.float64).reshape(-1, 2), np.asarray(x1, np.float64).reshape(-1, 2)
+    n = len(x0)
+    if n == 0 or not conf.enabled:
+        return None
+    s, g = inverse_depths(x0, x1, np.asarray(R, np.float64), np.asarray(t, np.float64))
+    cand = (x0[:, 1] > conf.min_y) & (np.abs(x0[:, 0]) < conf.max_abs_x) & np.isfinite(s) & (s > 0) & (g > 0)
+    idx = np.nonzero(cand)[0]
+    if len(idx) < conf.min_points:
+        return None
+    P = np.c_[x0[idx], np.ones(len(idx))]                # x̃0 of the candidates (K, 3)
+    sc, w = s[idx], f * g[idx]                            # pixels per unit of inverse depth
+    rng = np.random.default_rng(seed)
+    tri = np.stack([rng.choice(len(idx), 3, replace=False) for _ in range(conf.iters)])
+    A = P[tri]                                            # (H, 3, 3)
+    ok = np.abs(np.linalg.det(A)) > 1e-9
+    if not ok.any():
+        return None
+    M = np.linalg.solve(A[ok], sc[tri[ok]][..., None])[..., 0]      # (H', 3) plane hypotheses m
+    norm = np.linalg.norm(M, axis=1)
+    cos_tilt = M[:, 1] / np.maximum(norm, 1e-12)
+    M = M[(cos_tilt >= np.cos(np.radians(conf.max_tilt_deg))) & (norm < conf.max_inv_d)]
+    if not len(M):
+        return None
+    resid = np.abs(P @ M.T - sc[:, None]) * w[:, None]    # (K, H') reprojection residual, px
+    inl = resid[:, int(np.argmax((resid < conf.tol_px).sum(0)))] < conf.tol_px
+    m = None
+    for _ in range(conf.refits + 1):
+        if inl.sum() < conf.min_points:
+            return None
+        # weighted least squares in pixels: rows scaled by w so every point counts by its parallax
+        m = np.linalg.lstsq(P[inl] * w[inl, None], sc[inl] * w[inl], rcond=None)[0]
+        inl = np.abs(P @ m - sc) * w < conf.tol_px
+    if m is None or inl.sum() < conf.min_points or m[1] <= 0 or not np.linalg.norm(m) < conf.max_inv_d:
+        return None
+    if m[1] / np.linalg.norm(m) < np.cos(np.radians(conf.max_tilt_deg)):
+        return None
+    rel = (P[inl] @ m) / sc[inl] - 1.0
+    full = np.zeros(n, bool)
+    full[idx[inl]] = True
+    # moments in normalised units (f cancels in inv_d_for_normal)
+    Pw = P[inl] * g[idx][inl, None]
+    A, b = Pw.T @ Pw, Pw.T @ (sc[inl] * g[idx][inl])
+    return RoadPlane(m, full, len(idx), float(1.4826 * np.median(np.abs(rel - np.median(rel)))), A, b)
+
+
+#: the pairs-table columns of the moments, in this order: A's upper triangle, then b
+MOMENT_COLUMNS = ("road_a_xx", "road_a_xy", "road_a_x1", "road_a_yy", "road_a_y1", "road_a_11",
+                  "road_b_x", "road_b_y", "road_b_1")
+_TRIU = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
+
+
+def moments_to_columns(A: np.ndarray, b: np.ndarray) -> dict[str, float]:
+    """(3, 3) and (3,) moments → the nine pairs-table values of :data:`MOMENT_COLUMNS`."""
+    vals = [A[i, j] for i, j in _TRIU] + list(b)
+    return {k: float(v) for k, v in zip(MOMENT_COLUMNS, vals)}
+
+
+def columns_to_moments(cols: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Pairs-table columns (P,) each → A (P, 3, 3), b (P, 3) (NaN where a pair has no plane)."""
+    v = np.stack([np.asarray(cols[k], np.float64) for k in MOMENT_COLUMNS], 1)
+    A = np.empty((len(v), 3, 3))
+    for k, (i, j) in enumerate(_TRIU):
+        A[:, i, j] = A[:, j, i] = v[:, k]
+    return A, v[:, 6:]
+
+
+def inv_d_for_normal(A: np.ndarray, b: np.ndarray, normal: np.ndarray) -> np.ndarray:
+    """The plane distance's inverse (step / camera height) refitted with a fixed unit ``normal``.
+
+    Weighted least squares of ``s = (n·x̃) · inv_d`` over the inliers: ``inv_d = nᵀb / nᵀAn``.
+    ``A`` (..., 3, 3), ``b`` (..., 3), ``normal`` (..., 3) → (...)."""
+    num = np.einsum("...i,...i->...", normal, b)
+    den = np.einsum("...i,...ij,...j->...", normal, A, normal)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(den > 0, num / den, np.nan)
+
+
+class RoadNormalTracker:
+    """The road's normal over a sequence: the component-wise median of the last ``window`` pairs'
+    fitted normals (causal, so streaming and offline give the same numbers).
+
+    A single pair's normal is uncertain by degrees (few road points, a short row span), and half
+    a degree of pitch moves the plane's distance by ~6 %; the mount's pitch and roll over the road
+    change slowly, so a running median pins them down and the per-pair distance is refitted with it.
+    """
+
+    def __init__(self, window: int = 100):
+        self.window = int(window)
+        self.normals: list[np.ndarray] = []
+
+    def update(self, normal: np.ndarray | None) -> np.ndarray | None:
+        """Add this pair's fitted normal (None: no plane) → the tracked normal (None before any)."""
+        if normal is not None and np.all(np.isfinite(normal)):
+            self.normals.append(np.asarray(normal, np.float64))
+            del self.normals[:-self.window]
+        if not self.normals:
+            return None
+        n = np.median(np.stack(self.normals), 0)
+        return n / np.linalg.norm(n)
+
+
+NORMAL_COLUMNS = ("road_nx", "road_ny", "road_nz")
+
+
+@dataclass
+class RoadCue:
+    """The road-plane cue of a sequence's pairs: ``step`` (P,) in camera heights (NaN: no plane),
+    from each pair's inliers refitted with the tracked ``normal`` (P, 3) (NaN before any plane)."""
+
+    step: np.ndarray
+    normal: np.ndarray
+
+
+def road_cue(cols: dict[str, np.ndarray], tracker: RoadNormalTracker | None = None) -> RoadCue:
+    """Pairs (P,) in order → their :class:`RoadCue`. Pass a ``tracker`` to carry the running
+    normal across calls (streaming, one pair per call); offline, one tracker spans the sequence."""
+    tracker = tracker if tracker is not None else RoadNormalTracker()
+    normals = np.stack([np.asarray(cols[k], np.float64) for k in NORMAL_COLUMNS], 1)
+    A, b = columns_to_moments(cols)
+    step, tracked = np.full(len(normals), np.nan), np.full((len(normals), 3), np.nan)
+    for p in range(len(normals)):
+        n = tracker.update(normals[p] if np.all(np.isfinite(normals[p])) else None)
+        if n is not None:
+            tracked[p] = n
+            if np.all(np.isfinite(b[p])):
+                step[p] = inv_d_for_normal(A[p], b[p], n)
+    step[~(step > 0)] = np.nan
+    return RoadCue(step, tracked)

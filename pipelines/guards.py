@@ -1,0 +1,259 @@
+"""Guards every pairvo command shares, so each refuses bad input the same way.
+
+- numeric options checked at parse time (argparse ``type=`` callables: the reason is in the error);
+- an output path that is one of the inputs is refused before anything is written;
+- model files are validated before use ("not a pairvo model: …");
+- worker processes die with their parent, and SIGTERM / SIGHUP stop a job like Ctrl-C does;
+- folders are removed only when they carry pairvo's own marker.
+"""
+from __future__ import annotations
+
+import argparse
+import contextlib
+import ctypes
+import json
+import math
+import os
+import signal
+import sys
+import threading
+import time
+import zipfile
+from pathlib import Path
+from typing import Any, Callable, Iterable, Iterator
+
+from .errors import InputError, Interrupted
+
+# ---------------------------------------------------------------------------------------------- numbers
+
+
+def _number(text: str, kind: type) -> Any:
+    try:
+        value = kind(text)
+    except (TypeError, ValueError):
+        raise argparse.ArgumentTypeError(f"expected {'an integer' if kind is int else 'a number'}, "
+                                         f"got {text!r}") from None
+    if kind is float and not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
+
+
+def int_at_least(low: int, why: str = "") -> Callable[[str], int]:
+    """argparse type: an integer >= ``low``; ``why`` is added to the refusal."""
+    def parse(text: str) -> int:
+        value = _number(text, int)
+        if value < low:
+            raise argparse.ArgumentTypeError(f"expected an integer >= {low}{f' ({why})' if why else ''}, "
+                                             f"got {text!r}")
+        return value
+    parse.__name__ = f"integer >= {low}"
+    return parse
+
+
+def float_in(low: float, high: float = math.inf, *, low_open: bool = True, why: str = "") -> Callable[[str], float]:
+    """argparse type: a finite number in ``(low, high]`` (``[low, high]`` with ``low_open=False``);
+    ``why`` explains the upper bound."""
+    def parse(text: str) -> float:
+        value = _number(text, float)
+        if value < low or (low_open and value == low):
+            raise argparse.ArgumentTypeError(f"expected a finite number {'>' if low_open else '>='} {low:g}, "
+                                             f"got {text!r}")
+        if value > high:
+            raise argparse.ArgumentTypeError(f"expected at most {high:g}{f' ({why})' if why else ''}, got {text!r}")
+        return value
+    parse.__name__ = "number"
+    return parse
+
+
+#: argparse types used across the commands
+positive_int = int_at_least(1)
+nonnegative_int = int_at_least(0)
+positive_float = float_in(0.0)
+nonnegative_float = float_in(0.0, low_open=False)
+finite_float = float_in(-math.inf, low_open=False)
+threads = int_at_least(1, "one or more threads")
+workers = int_at_least(1, "one or more worker processes")
+
+#: ``vo-infer --scale`` bounds: beyond 4x an upscale adds no detail and multiplies the work
+MAX_SCALE = 4.0
+#: the shorter side a frame must keep after ``--scale`` for features to be found at all
+MIN_FRAME_SIDE = 32
+scale = float_in(0.0, MAX_SCALE, why="upscaling beyond 4x adds no detail and multiplies the work")
+
+
+def check_scaled_size(width: int, height: int, factor: float, where: Any = None) -> tuple[int, int]:
+    """The frame size after resizing ``width``×``height`` by ``factor``, or InputError when too small."""
+    w, h = round(width * factor), round(height * factor)
+    if min(w, h) < MIN_FRAME_SIDE:
+        raise InputError(where, f"--scale {factor:g} makes {width}x{height} frames {w}x{h}: at least "
+                                f"{MIN_FRAME_SIDE} px a side are needed to find features")
+    return w, h
+
+
+# ---------------------------------------------------------------------------------------------- outputs
+
+
+def _identity(path: str | os.PathLike) -> tuple[int, int] | None:
+    try:
+        st = os.stat(path)          # follows symlinks
+    except (OSError, ValueError):
+        return None
+    return st.st_dev, st.st_ino
+
+
+def refuse_output_among_inputs(output: str | os.PathLike | None, inputs: Iterable[str | os.PathLike | None],
+                               option: str = "--out") -> None:
+    """Raise InputError when ``output`` is one of ``inputs`` (symlinks followed, hard links too).
+
+    A path that does not exist yet cannot be an input. Inputs are files or folders; an output
+    equal to an input folder is refused as well (it would write into, or over, the input).
+    """
+    if output is None:
+        return
+    ident = _identity(output)
+    if ident is None:
+        return
+    for inp in inputs:
+        if inp is not None and _identity(inp) == ident:
+            same = "" if os.path.realpath(output) == os.path.realpath(inp) else f" (it is {inp})"
+            raise InputError(output, f"{option} is one of the inputs{same}; writing it would destroy that "
+                                     "input: choose another output path")
+
+
+@contextlib.contextmanager
+def partial_output(path: str | os.PathLike, what: str = "lines") -> Iterator[Any]:
+    """Stream text into ``PATH.partial`` (readable while it grows); rename it to ``PATH`` on success.
+
+    On any error or interruption the partial file is kept, ``PATH`` (an earlier complete output,
+    say) is left as it was, and a note saying so is added to the exception.
+    """
+    path = Path(path)
+    partial = path.with_name(path.name + ".partial")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fh = open(partial, "w", encoding="utf-8")
+    try:
+        yield fh
+    except BaseException as exc:
+        fh.close()
+        before = "; an earlier complete one is unchanged" if path.exists() else ""
+        exc.add_note(f"the {what} written so far are in {partial}{before}")
+        raise
+    fh.close()
+    os.replace(partial, path)
+
+
+# ---------------------------------------------------------------------------------------------- models
+
+
+def model_files(model: str | os.PathLike | None) -> list[Path]:
+    """A model argument as inputs: the path, and for a run folder the ``model.pt`` it holds."""
+    if model is None:
+        return []
+    path = Path(model)
+    return [path, path / "model.pt"] if path.is_dir() else [path]
+
+
+#: keys every ``model.pt`` written by train-lstm holds
+MODEL_KEYS = ("config", "state_dict", "feature_spec")
+
+
+def check_model_file(path: str | os.PathLike) -> Path:
+    """A run folder or ``model.pt`` → the ``model.pt`` path; InputError "not a pairvo model: …"
+    for a missing, empty, garbage, truncated or foreign file (imports torch)."""
+    path = Path(path)
+    source = path / "model.pt" if path.is_dir() else path
+    if not source.is_file():
+        raise InputError(path, "not a pairvo model: expected a train-lstm run folder or its model.pt")
+    if source.stat().st_size == 0:
+        raise InputError(source, "not a pairvo model: the file is empty")
+    if not zipfile.is_zipfile(source):
+        raise InputError(source, "not a pairvo model: not a PyTorch checkpoint (garbage or truncated)")
+    import torch
+
+    try:
+        blob = torch.load(source, map_location="cpu", weights_only=False)
+    except Exception as exc:  # torch raises pickle, zip, EOF and runtime errors for a damaged file
+        raise InputError(source, f"not a pairvo model: the checkpoint cannot be read ({type(exc).__name__})") from None
+    missing = [k for k in MODEL_KEYS if not isinstance(blob, dict) or k not in blob]
+    if missing:
+        raise InputError(source, f"not a pairvo model: a PyTorch file without pairvo's {', '.join(missing)} "
+                                 "(train-lstm writes model.pt)")
+    return source
+
+
+# ---------------------------------------------------------------------------------------------- processes
+
+_PR_SET_PDEATHSIG = 1
+
+
+def die_with_parent(parent_pid: int) -> None:
+    """Worker-process initializer: the worker is killed when ``parent_pid`` dies, however it dies.
+
+    On Linux the kernel sends SIGKILL at the parent's death (``PR_SET_PDEATHSIG``); everywhere a
+    daemon thread also watches for the worker being re-parented. Ctrl-C is left to the parent,
+    which stops the pool. Picklable by reference (a module-level function).
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if sys.platform.startswith("linux"):
+        with contextlib.suppress(OSError, AttributeError):
+            ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+    if os.getppid() != parent_pid:      # the parent died before this worker got here
+        os._exit(1)
+    threading.Thread(target=_watch_parent, args=(parent_pid,), name="pairvo-parent-watch", daemon=True).start()
+
+
+def _watch_parent(parent_pid: int, interval: float = 0.5) -> None:
+    while True:
+        time.sleep(interval)
+        if os.getppid() != parent_pid:
+            os._exit(1)
+
+
+def stop_processes(processes: Iterable[Any], timeout: float = 5.0) -> None:
+    """Terminate ``multiprocessing`` processes, then kill the ones still alive after ``timeout`` s."""
+    procs = [p for p in processes if p is not None]
+    for p in procs:
+        with contextlib.suppress(Exception):
+            p.terminate()
+    deadline = time.monotonic() + timeout
+    for p in procs:
+        with contextlib.suppress(Exception):
+            p.join(max(deadline - time.monotonic(), 0.0))
+            if p.is_alive():
+                p.kill()
+                p.join(1.0)
+
+
+@contextlib.contextmanager
+def signals_as_interrupts(signums: tuple[int, ...] = (signal.SIGTERM, signal.SIGHUP)) -> Iterator[None]:
+    """While inside, SIGTERM and SIGHUP raise :class:`~pipelines.errors.Interrupted` in the main
+    thread (so ``finally`` blocks run and pools are stopped); a repeat of the signal during that
+    clean-up is ignored. Outside the main thread it does nothing."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        for s in signums:
+            signal.signal(s, signal.SIG_IGN)
+        raise Interrupted(signum)
+
+    old = {s: signal.signal(s, handler) for s in signums}
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+# ---------------------------------------------------------------------------------------------- markers
+
+
+def written_by_pairvo(folder: str | os.PathLike) -> bool:
+    """True when ``folder`` is a sequence ``synthesize`` wrote: its ``scene.json`` (the last file the
+    renderer writes) is a JSON object with pairvo's ``fingerprint`` and ``generator_version``."""
+    try:
+        scene = json.loads((Path(folder) / "scene.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return False
+    return isinstance(scene, dict) and "fingerprint" in scene and "generator_version" in scene

@@ -179,17 +179,21 @@ def inv_d_for_normal(A: np.ndarray, b: np.ndarray, normal: np.ndarray) -> np.nda
 
 
 class RoadNormalTracker:
-    """The road's normal over a sequence: the component-wise median of the last ``window`` pairs'
-    fitted normals (causal, so streaming and offline give the same numbers).
+    """The road over a sequence, causally (streaming and offline give the same numbers):
 
-    A single pair's normal is uncertain by degrees (few road points, a short row span), and half
-    a degree of pitch moves the plane's distance by ~6 %; the mount's pitch and roll over the road
-    change slowly, so a running median pins them down and the per-pair distance is refitted with it.
+    * the **normal**: the component-wise median of the last ``window`` pairs' fitted normals. A
+      single pair's normal is uncertain by degrees (few road points, a short band of rows) and half
+      a degree of pitch moves the plane's distance by ~6 %; the mount's pitch and roll over the
+      road change slowly, so a running median pins them down and each pair's distance is refitted
+      with it;
+    * the **smoothed step**: the median of the last ``step_window`` valid steps (and the number
+      of road inliers behind them), carried over pairs without a plane.
     """
 
-    def __init__(self, window: int = 100):
-        self.window = int(window)
+    def __init__(self, window: int = 100, step_window: int = 5):
+        self.window, self.step_window = int(window), int(step_window)
         self.normals: list[np.ndarray] = []
+        self.steps: list[tuple[float, int]] = []
 
     def update(self, normal: np.ndarray | None) -> np.ndarray | None:
         """Add this pair's fitted normal (None: no plane) → the tracked normal (None before any)."""
@@ -201,17 +205,31 @@ class RoadNormalTracker:
         n = np.median(np.stack(self.normals), 0)
         return n / np.linalg.norm(n)
 
+    def smooth(self, step: float, n_inliers: int) -> tuple[float, int]:
+        """Add this pair's step (NaN: none) → (median of the recent valid steps, their inliers in all);
+        (NaN, 0) before the first."""
+        if np.isfinite(step) and step > 0:
+            self.steps.append((float(step), int(n_inliers)))
+            del self.steps[:-self.step_window]
+        if not self.steps:
+            return float("nan"), 0
+        return float(np.median([s for s, _ in self.steps])), int(sum(k for _, k in self.steps))
+
 
 NORMAL_COLUMNS = ("road_nx", "road_ny", "road_nz")
 
 
 @dataclass
 class RoadCue:
-    """The road-plane cue of a sequence's pairs: ``step`` (P,) in camera heights (NaN: no plane),
-    from each pair's inliers refitted with the tracked ``normal`` (P, 3) (NaN before any plane)."""
+    """The road-plane cue of a sequence's pairs, all in camera heights: ``step`` (P,) from each
+    pair's inliers refitted with the tracked ``normal`` (P, 3) (NaN: no plane / before any plane);
+    ``smoothed`` (P,) the running median of the recent valid steps, ``support`` (P,) the road
+    inliers behind it (NaN and 0 before the first plane)."""
 
     step: np.ndarray
     normal: np.ndarray
+    smoothed: np.ndarray
+    support: np.ndarray
 
 
 def road_cue(cols: dict[str, np.ndarray], tracker: RoadNormalTracker | None = None) -> RoadCue:
@@ -220,12 +238,17 @@ def road_cue(cols: dict[str, np.ndarray], tracker: RoadNormalTracker | None = No
     tracker = tracker if tracker is not None else RoadNormalTracker()
     normals = np.stack([np.asarray(cols[k], np.float64) for k in NORMAL_COLUMNS], 1)
     A, b = columns_to_moments(cols)
-    step, tracked = np.full(len(normals), np.nan), np.full((len(normals), 3), np.nan)
-    for p in range(len(normals)):
+    n_inl = np.nan_to_num(np.asarray(cols["road_n_inliers"], np.float64), nan=0.0)
+    P = len(normals)
+    step, tracked = np.full(P, np.nan), np.full((P, 3), np.nan)
+    smoothed, support = np.full(P, np.nan), np.zeros(P, np.int64)
+    for p in range(P):
         n = tracker.update(normals[p] if np.all(np.isfinite(normals[p])) else None)
         if n is not None:
             tracked[p] = n
             if np.all(np.isfinite(b[p])):
                 step[p] = inv_d_for_normal(A[p], b[p], n)
-    step[~(step > 0)] = np.nan
-    return RoadCue(step, tracked)
+        if not step[p] > 0:
+            step[p] = np.nan
+        smoothed[p], support[p] = tracker.smooth(step[p], int(n_inl[p]))
+    return RoadCue(step, tracked, smoothed, support)

@@ -28,7 +28,8 @@ TOKEN_FEATURES = ("x0", "y0", "dx", "dy", "distance", "ratio", "log_response0", 
 PAIR_FEATURES = ("e_rx", "e_ry", "e_rz", "e_tx", "e_ty", "e_tz", "rot_valid", "dir_valid",
                  "log_n_kp0", "log_n_kp1", "log_n_matches", "log_n_ransac", "log_n_psc", "n_clusters",
                  "n_rejected_clusters", "median_flow_f", "brightness0", "brightness1", "log_blur0",
-                 "log_blur1", "dt", "road_step", "log_n_road", "road_spread", "road_pitch", "road_roll"
+                 "log_blur1", "dt", "road_step", "log_n_road", "road_spread", "road_pitch", "road_roll",
+                 "road_step_smooth", "log_road_support"
                  ) + tuple(f"status_{s.value}" for s in PairStatus)
 TARGET = ("gt_tx", "gt_ty", "gt_tz", "gt_rx", "gt_ry", "gt_rz")
 GEOMETRY_COLUMNS = 8  # e_r, e_t, and their validity flags: what the "no geometry" ablation drops
@@ -46,8 +47,8 @@ def default_net_config() -> dict:
     """The MotionNet options that point into :data:`PAIR_FEATURES` (the geometry and road priors)."""
     return {"prior_rot_idx": (0, 1, 2), "prior_dir_idx": (3, 4, 5),
             "rot_valid_idx": PAIR_FEATURES.index("rot_valid"), "dir_valid_idx": PAIR_FEATURES.index("dir_valid"),
-            "ground_step_idx": PAIR_FEATURES.index("road_step"),
-            "ground_count_idx": PAIR_FEATURES.index("log_n_road")}
+            "ground_step_idx": PAIR_FEATURES.index("road_step_smooth"),
+            "ground_count_idx": PAIR_FEATURES.index("log_road_support")}
 
 
 def code_version() -> str:
@@ -144,7 +145,8 @@ def pair_features(cols: dict[str, np.ndarray], road: RoadCue) -> np.ndarray:
                              num("brightness1"), log("blur0"), log("blur1"), cols["t1"] - cols["t0"],
                              np.where(has, road.step, 0.0), np.where(has, log("road_n_inliers"), 0.0),
                              np.where(has, num("road_spread"), 0.0),
-                             np.degrees(np.arctan2(n[:, 2], n[:, 1])), np.degrees(np.arctan2(n[:, 0], n[:, 1])))]
+                             np.degrees(np.arctan2(n[:, 2], n[:, 1])), np.degrees(np.arctan2(n[:, 0], n[:, 1])),
+                             np.nan_to_num(road.smoothed, nan=0.0), np.log1p(road.support))]
     parts += [(status == s.value)[:, None] for s in PairStatus]
     return np.concatenate([np.asarray(p, dtype=np.float32) for p in parts], 1)
 

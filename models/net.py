@@ -14,8 +14,10 @@ translation direction, median flow, brightness, blur, status). The network
 With ``geometry_prior`` the head is residual to the pair's own geometry: the rotation output
 is the essential-matrix rotation plus a learned correction, and the translation is a learned
 positive step length along the essential-matrix direction plus a correction. The LSTM then has
-to learn what geometry cannot give a monocular camera — metric scale, and what to trust when
-the geometry failed (flagged pairs, whose prior columns are zero).
+to learn what geometry cannot give a monocular camera — scale, and what to trust when the
+geometry failed (flagged pairs, whose prior columns are zero). Lengths are in units of the
+camera's height above the road (the road-plane cue's unit): metres enter only when the caller
+multiplies the translation by the height (``models.train.predict_sequence``, ``vo-infer``).
 
 Normalisation statistics are buffers of the module, so a checkpoint or an ONNX export carries
 them and inference needs nothing else.
@@ -54,9 +56,10 @@ class MotionNetConfig:
     rot_valid_idx: int = 6
     dir_valid_idx: int = 7
     trust_geometry: bool = True
-    #: ground-plane scale prior: where at least ``ground_min_count`` PSC inliers give a ground step,
-    #: the step is that median times a learned ratio (1 at the start) instead of a free output.
-    #: -1: off. Raw pair columns: the median ground step (m) and log(1 + its token count).
+    #: road-plane scale prior: where the road-plane cue has at least ``ground_min_count`` road inliers
+    #: behind it, the step is that cue times a learned ratio (1 at the start: the model starts as the
+    #: ``ground_plane`` rule) instead of a free output. -1: off. Raw pair columns: the smoothed
+    #: road-plane step (camera heights; features.road_plane) and log(1 + its road inliers).
     ground_step_idx: int = -1
     ground_count_idx: int = -1
     ground_min_count: int = 4

@@ -1,4 +1,5 @@
-"""What every pairvo command shares: logging set-up and one-line errors instead of tracebacks."""
+"""What every pairvo command shares: logging set-up, one line for known bad input (a traceback with a
+hint to report it for anything else), and Ctrl-C / SIGTERM stopping a job cleanly."""
 from __future__ import annotations
 
 import argparse
@@ -26,17 +27,6 @@ def quiet_third_party() -> None:
     verbose = logging.getLogger("pairvo").getEffectiveLevel() <= logging.DEBUG
     for name in ("lightning", "lightning.pytorch", "lightning.fabric", "numexpr"):
         logging.getLogger(name).setLevel(logging.DEBUG if verbose else logging.WARNING)
-
-
-def positive_float(text: str) -> float:
-    """argparse type: a finite number > 0 (a camera height, a scale), refused at parse time."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not (value > 0 and value < float("inf")):
-        raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
-    return value
 
 
 #: OSError numbers that are the user's input or environment (a missing or unwritable path, a full

@@ -19,9 +19,9 @@ import numpy as np
 
 from models.data import DEFAULT_CAMERA_HEIGHT
 
-from .cli import run as run_cli
-from .cli import positive_float, setup_logging
 from . import guards
+from .cli import run as run_cli
+from .cli import setup_logging
 from .errors import InputError
 from .guards import check_model_file
 from .geometry import compose_relative
@@ -157,7 +157,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--split", default="test")
     p.add_argument("--scenario", action="append", help="scenario(s) to evaluate on (default: the model's)")
     p.add_argument("--out", type=Path, help="output folder (default RUN_DIR/eval-SPLIT)")
-    p.add_argument("--camera-height", type=positive_float, default=DEFAULT_CAMERA_HEIGHT, metavar="M",
+    p.add_argument("--camera-height", type=guards.positive_float, default=DEFAULT_CAMERA_HEIGHT, metavar="M",
                    help="camera height above the road (m) for sequences that do not record their own, e.g. "
                         "real footage (default %(default)s, KITTI's car); rendered sequences carry theirs")
     p.add_argument("--json", action="store_true", help="print the metrics as JSON")

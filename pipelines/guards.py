@@ -163,7 +163,7 @@ def check_model_file(path: str | os.PathLike) -> Path:
     path = Path(path)
     source = path / "model.pt" if path.is_dir() else path
     if not source.is_file():
-        raise InputError(path, "not a pairvo model: expected a train-lstm run folder or its model.pt")
+        raise InputError(path, "not a run folder or a model.pt (no model.pt here); run train-lstm first")
     if source.stat().st_size == 0:
         raise InputError(source, "not a pairvo model: the file is empty")
     if not zipfile.is_zipfile(source):
@@ -225,7 +225,8 @@ def stop_processes(processes: Iterable[Any], timeout: float = 5.0) -> None:
 
 
 @contextlib.contextmanager
-def signals_as_interrupts(signums: tuple[int, ...] = (signal.SIGTERM, signal.SIGHUP)) -> Iterator[None]:
+def signals_as_interrupts(signums: tuple[int, ...] = tuple(getattr(signal, n) for n in ("SIGTERM", "SIGHUP")
+                                                           if hasattr(signal, n))) -> Iterator[None]:
     """While inside, SIGTERM and SIGHUP raise :class:`~pipelines.errors.Interrupted` in the main
     thread (so ``finally`` blocks run and pools are stopped); a repeat of the signal during that
     clean-up is ignored. Outside the main thread it does nothing."""

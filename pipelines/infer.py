@@ -41,7 +41,7 @@ from features.pair import FeatureConfig, PairStream
 from features.psc_ransac import PairStatus
 
 from .cli import run as run_cli
-from .cli import positive_float, setup_logging
+from .cli import setup_logging
 from .errors import ConfigError, FrameReadError, FrameSizeError, InputError
 from . import guards
 from .guards import check_model_file, partial_output, refuse_output_among_inputs
@@ -558,7 +558,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--backend", choices=[b.value for b in Backend], help="default: onnx for .onnx, else torch")
     p.add_argument("--preset", help="extraction preset (sift, orb, … or a YAML file); default: the model's own")
     p.add_argument("--threads", type=guards.threads, default=1, help="OpenCV and model threads (default 1: one core)")
-    p.add_argument("--camera-height", type=positive_float, default=1.65, metavar="M",
+    p.add_argument("--camera-height", type=guards.positive_float, default=1.65, metavar="M",
                    help="camera height above the road in metres (default %(default)s: KITTI's car); the model "
                         "measures steps in camera heights, so this sets the trajectory's scale")
     p.add_argument("--scale", type=guards.scale, default=None,

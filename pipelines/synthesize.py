@@ -15,6 +15,9 @@ import logging
 import multiprocessing as mp
 import os
 import queue
+import shutil
+import signal
+import sys
 from pathlib import Path
 from typing import Sequence
 
@@ -39,6 +42,8 @@ def _init_worker(parent_pid: int, q) -> None:
     the progress queue (inherited at start, which a Manager's server process is not needed for)."""
     global _progress_queue
     guards.die_with_parent(parent_pid)
+    # the pool is stopped with SIGTERM: exit through Python so the sequence's temp folder is removed
+    signal.signal(signal.SIGTERM, lambda signum, frame: sys.exit(128 + signum))
     _progress_queue = q
 
 
@@ -85,6 +90,8 @@ def synthesize(conf: SynthConfig | str, out_dir: str | os.PathLike, split: Split
     tasks = [SequenceTask(conf, split, i, int(seed), int(frames), str(split_dir), overwrite, threads, moving)
              for i in range(int(sequences))]
     for t in tasks:
+        for stale in split_dir.glob(f".tmp-{t.name}-*"):   # left by a killed run (a clean stop removes its own)
+            shutil.rmtree(stale, ignore_errors=True)
         if existing_state(t) == "different" and not overwrite:
             raise ConfigError(f"{t.final_dir} exists with a different configuration; use --overwrite to replace it")
         if overwrite and t.final_dir.exists() and not guards.written_by_pairvo(t.final_dir):
@@ -115,6 +122,9 @@ def synthesize(conf: SynthConfig | str, out_dir: str | os.PathLike, split: Split
                         bar.update(q.get_nowait())
                     except queue.Empty:
                         break
+    except KeyboardInterrupt as exc:   # Ctrl-C, SIGTERM, SIGHUP: the pool is terminated on the way out
+        exc.add_note(f"complete sequences are kept in {split_dir}; rerun the same command to render the rest")
+        raise
     finally:
         bar.close()
     return split_dir

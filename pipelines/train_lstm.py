@@ -159,10 +159,21 @@ def train_lstm(conf: dict, overwrite: bool = False, progress: bool = True) -> Pa
         except KeyboardInterrupt as exc:   # before Lightning's loop took over
             exc.add_note(f"nothing was saved (finished runs in {runs} are untouched); rerun the command to train again")
             raise
+        except Exception as exc:
+            if type(exc).__name__ == "MisconfigurationException":   # a --trainer/--accelerator/… Lightning refused
+                raise ConfigError(f"Lightning refuses the trainer options: {exc}") from None
+            raise
         summary = {**result.summary, "scenario": conf["scenario"], "run_fingerprint": fp,
                    "features": str(features)}
         (tmp / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     return run_dir
+
+
+def _yaml_value(option: str, item: str, value: str):
+    try:
+        return yaml.safe_load(value)
+    except yaml.YAMLError:
+        raise ConfigError(f"{option} {item!r}: the value is not a YAML scalar, list or mapping") from None
 
 
 def apply_overrides(conf: dict, args: argparse.Namespace) -> dict:
@@ -183,12 +194,12 @@ def apply_overrides(conf: dict, args: argparse.Namespace) -> dict:
         key, sep, value = item.partition("=")
         if not sep:
             raise ConfigError(f"--trainer expects KEY=VALUE, got {item!r}")
-        conf["trainer"][key] = yaml.safe_load(value)
+        conf["trainer"][key] = _yaml_value("--trainer", item, value)
     for item in args.net or []:
         key, sep, value = item.partition("=")
         if not sep:
             raise ConfigError(f"--net expects KEY=VALUE, got {item!r}")
-        conf["net"][key] = yaml.safe_load(value)
+        conf["net"][key] = _yaml_value("--net", item, value)
     return conf
 
 
@@ -212,7 +223,7 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--accelerator", help="cpu, gpu, auto, …")
     g.add_argument("--devices", help="number of devices or a list")
     g.add_argument("--strategy", help="ddp, …")
-    g.add_argument("--num-nodes", dest="num_nodes")
+    g.add_argument("--num-nodes", dest="num_nodes", type=guards.positive_int)
     g.add_argument("--precision", help="32-true, bf16-mixed, …")
     g.add_argument("--trainer", action="append", metavar="KEY=VALUE", help="any other Trainer argument")
     p.add_argument("--net", action="append", metavar="KEY=VALUE", help="a MotionNet option, e.g. lstm_hidden=96")

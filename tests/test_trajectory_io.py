@@ -41,10 +41,18 @@ def test_bad_kitti_rows_name_file_and_line(tmp_path, row, message):
         read_kitti_poses(path)
 
 
+def test_out_of_order_and_repeated_tum_rows_are_repaired(tmp_path):
+    """As evo reads real files (issue 12): rows sorted, a repeated timestamp's first row kept."""
+    path = tmp_path / "t.txt"
+    path.write_text("# comment\n0.9 0 0 0 0 0 0 1\n0.5 1 0 0 0 0 0 1\n0.9 2 0 0 0 0 0 1\n\n\n")
+    traj = read_tum(path)
+    np.testing.assert_array_equal(traj.timestamps, [0.5, 0.9])
+    np.testing.assert_array_equal(traj.positions[:, 0], [1, 0])
+
+
 @pytest.mark.parametrize("row, message", [
     ("1.0 0 0 0 0 0 0", r"t\.txt:3: expected 8 numbers"),
     ("1.0 0 0 0 0 0 0 0.5", r"t\.txt:3: quaternion norm is 0\.5"),
-    ("0.5 0 0 0 0 0 0 1", r"t\.txt:3: timestamp 0\.5 is not after"),
     ("1.0 0 nan 0 0 0 0 1", r"t\.txt:3: non-finite"),
 ])
 def test_bad_tum_rows(tmp_path, row, message):

@@ -290,9 +290,11 @@ class SynthConfig:
         if int(sc.parked_car_sides) not in (1, 2):
             raise ConfigError(f"scene.parked_car_sides must be 1 (right) or 2 (both), got {sc.parked_car_sides}")
         if not 1 <= sc.parked_car_row[0] <= sc.parked_car_row[1]:
-            raise ConfigError(f"scene.parked_car_row must be [lo, hi] with 1 <= lo <= hi, got {list(sc.parked_car_row)}")
+            raise ConfigError(f"scene.parked_car_row must be [lo, hi] with 1 <= lo <= hi, "
+                              f"got {list(sc.parked_car_row)}")
         if sc.kerb_height < 0 or sc.kerb_width <= 0:
-            raise ConfigError(f"scene.kerb_height must be >= 0 and kerb_width > 0, got {sc.kerb_height}, {sc.kerb_width}")
+            raise ConfigError(f"scene.kerb_height must be >= 0 and kerb_width > 0, "
+                              f"got {sc.kerb_height}, {sc.kerb_width}")
         for name in ("parked_car_offset", "low_wall_height", "hedge_height", "roadside_run_length", "roadside_setback"):
             v = getattr(sc, name)
             if len(v) != 2 or not v[0] <= v[1]:

@@ -85,13 +85,23 @@ def test_moment_columns_round_trip_and_the_tracked_cue():
     table = {k: np.array([v, np.nan, v]) for k, v in cols.items()}
     for i, k in enumerate(("road_nx", "road_ny", "road_nz")):
         table[k] = np.array([plane.normal[i], np.nan, plane.normal[i]])
+    table["road_n_inliers"] = np.array([40.0, np.nan, 40.0])
     cue = road_cue(table)
     assert np.isnan(cue.step[1]) and np.allclose(cue.normal[1], plane.normal)
     assert cue.step[0] == pytest.approx(plane.inv_d, rel=1e-3) and cue.step[2] == cue.step[0]
+    # the smoothed step carries over the pair without a plane, with the inliers behind it
+    assert np.allclose(cue.smoothed, cue.step[0]) and list(cue.support) == [40, 40, 80]
     # streaming, one pair per call with a carried tracker, gives the offline numbers
     tracker = RoadNormalTracker()
     steps = [road_cue({k: v[i:i + 1] for k, v in table.items()}, tracker).step[0] for i in range(3)]
     assert np.allclose(steps, cue.step, equal_nan=True)
+
+
+def test_smoothed_step_is_the_median_of_the_last_valid_steps():
+    tr = RoadNormalTracker(step_window=3)
+    assert np.isnan(tr.smooth(np.nan, 0)[0])
+    got = [tr.smooth(s, 10)[0] for s in (1.0, 3.0, np.nan, 2.0, 10.0, 0.0)]
+    assert got == [1.0, 2.0, 2.0, 2.0, 3.0, 3.0]     # windows [1], [1,3], -, [1,3,2], [3,2,10], -
 
 
 def test_tracker_is_a_running_median():

@@ -89,9 +89,8 @@ def test_errors(tmp_path):
     rec.write_text("1000 0 0 0 0 0 0 0 a.png\n")
     with pytest.raises(InputError, match=r"airsim_rec\.txt:1: quaternion norm"):
         AirSimReader(root)
-    rec.write_text("1000 0 0 0 0 0 0 1 a.png\n900 0 0 0 0 0 0 1 b.png\n")
-    with pytest.raises(InputError, match=r"airsim_rec\.txt:2: timestamp 0.9 is not after"):
-        AirSimReader(root)
+    rec.write_text("1000 0 0 0 0 0 0 1 a.png\n900 0 0 0 0 0 0 1 b.png\n")   # out of order: sorted (issue 12)
+    assert AirSimReader(root)._files == ["b.png", "a.png"]
     (root / "images").rename(root / "imgs")
     with pytest.raises(InputError, match="missing image folder images/"):
         AirSimReader(root)

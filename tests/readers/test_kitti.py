@@ -75,8 +75,17 @@ def test_no_ground_truth_and_no_times(tmp_path):
 
 
 def test_poses_count_mismatch_names_file(tmp_path):
-    with pytest.raises(InputError, match=r"poses\.txt.*poses\.txt has 4 poses for 5 images"):
-        KittiReader(make_sequence(tmp_path / "00", n_poses=4))
+    with pytest.raises(InputError, match=r"poses\.txt.*poses\.txt has 6 poses for 5 images"):
+        KittiReader(make_sequence(tmp_path / "00", n_poses=6))
+
+
+def test_a_short_ground_truth_covers_the_first_frames(tmp_path, caplog):
+    """Inference needs no ground truth (issue 12): a shorter poses.txt is warned about, not refused."""
+    caplog.set_level("WARNING", logger="pairvo")
+    reader = KittiReader(make_sequence(tmp_path / "00", n_poses=4))
+    assert np.isfinite(reader.poses[:4]).all() and np.isnan(reader.poses[4]).all()
+    assert reader.read_frame(4).pose is None and reader.read_frame(3).pose is not None
+    assert "poses.txt: 4 poses for 5 images" in caplog.text
 
 
 def test_times_count_mismatch(tmp_path):

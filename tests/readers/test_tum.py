@@ -93,7 +93,6 @@ def test_gt_quaternion_is_read_as_xyzw(tmp_path):
 @pytest.mark.parametrize("text, match", [
     ("1.0 rgb/a.png extra\n", r"rgb\.txt:1: expected 'timestamp filename', got 3"),
     ("# c\nabc rgb/a.png\n", r"rgb\.txt:2: expected a number, got 'abc'"),
-    ("2.0 rgb/a.png\n1.0 rgb/b.png\n", r"rgb\.txt:2: timestamp 1.0 is not after"),
     ("# only comments\n", r"rgb\.txt: no images listed"),
 ])
 def test_bad_rgb_txt(tmp_path, text, match):

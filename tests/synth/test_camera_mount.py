@@ -43,8 +43,8 @@ def test_fixed_mounts():
                                  mount_roll_deg_range=(0.0, 0.0))
     assert legacy.draw_mount(3) == CameraMount(1.73, 0.0, 0.0)
     np.testing.assert_array_equal(legacy.draw_mount(3).rotation, np.eye(3))
-    pinned = load_preset("open_road", overrides={"camera": {"height_m_range": [1.4, 1.4], "mount_pitch_deg_range": [1, 1],
-                                                            "mount_roll_deg_range": [-0.5, -0.5]}}).camera
+    pinned = load_preset("open_road", overrides={"camera": {
+        "height_m_range": [1.4, 1.4], "mount_pitch_deg_range": [1, 1], "mount_roll_deg_range": [-0.5, -0.5]}}).camera
     assert pinned.draw_mount(3) == pinned.draw_mount(99) == CameraMount(1.4, 1.0, -0.5)
 
 

@@ -7,6 +7,8 @@ find scale itself), speed RMSE — for
 * ``full``: the MotionNet as shipped (token-set encoder + pair columns + geometry head);
 * ``no_geometry``: without the essential-matrix columns and the geometry head (what the
   geometry buys);
+* ``no_road_prior``: without the road-plane scale prior (a free positive step: what the road
+  plane buys);
 * ``flow_grid``: another "features as text" encoding — no token encoder; each pair's matches
   become a fixed 4 × 8 grid histogram of mean flow (dx, dy) and log count, appended to the
   pair columns.
@@ -74,6 +76,7 @@ def drop_geometry(seq: SequenceTensors) -> SequenceTensors:
 VARIANTS = {
     "full": (lambda s: s, {}),
     "no_geometry": (drop_geometry, {"geometry_prior": False}),
+    "no_road_prior": (lambda s: s, {"ground_step_idx": -1, "ground_count_idx": -1}),   # free step only
     "flow_grid": (flow_grid, {"use_tokens": False}),
 }
 

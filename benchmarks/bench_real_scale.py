@@ -6,9 +6,13 @@ Writes benchmarks/results/real_scale.json. Needs `make demo` first (its features
   `lstm:` overrides), with seeds 0, 1 and 2 (`train-lstm --seed`; seed 0 is the demo's own run,
   the others are trained here on the same data and reused by fingerprint). Each is run with
   `vo-infer`'s library call on the real clip fed at its own 1226×370 and at 613×185 (six runs);
-  `vo-infer` resizes both to the model's training width by default.
+  `vo-infer` brings both to the model's training width by default (`pipelines.infer.resize_factor`:
+  the full-size frames by an exact ½ to 613 px, the half-size ones not at all), so both runs see
+  the same 613×185 frames: their agreement is by construction; the rule rows show what the
+  native full resolution does to the cue.
 - **ground_plane**: E rotation and direction, step = 1.65 m × the running-median road-plane step
-  (the `ground_plane` baseline of the report), on the clip extracted at 1226×370 and 613×185.
+  (the `ground_plane` baseline of the report), on the clip's features at native 1226×370 and at
+  613×185 (no further resize).
 - **true step**: the same E motion with the ground-truth step length: the floor of both.
 
 Drift is the final position error with the estimate anchored at the first true pose, no

@@ -63,6 +63,8 @@ class MotionNetConfig:
     ground_step_idx: int = -1
     ground_count_idx: int = -1
     ground_min_count: int = 4
+    #: bound of the learned log ratio on the road-plane step (ratio in [e^-b, e^b])
+    ground_log_ratio_max: float = 1.0
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -147,8 +149,8 @@ class MotionNet(nn.Module):
             if c.ground_step_idx >= 0 and c.ground_count_idx >= 0:
                 ground = pairs[..., c.ground_step_idx: c.ground_step_idx + 1]
                 enough = pairs[..., c.ground_count_idx: c.ground_count_idx + 1] >= math.log1p(c.ground_min_count)
-                # the ratio is bounded (×0.37…×2.7) so a wild output cannot blow a step up
-                ratio = torch.exp(torch.tanh(out[..., 6:7]))
+                # the ratio is bounded (×e^±ground_log_ratio_max) so a wild output cannot blow a step up
+                ratio = torch.exp(c.ground_log_ratio_max * torch.tanh(out[..., 6:7]))
                 step = torch.where(enough & (ground > 0), ground * ratio, step)
             if c.trust_geometry and c.rot_valid_idx >= 0 and c.dir_valid_idx >= 0:
                 # A 0.05°-accurate essential-matrix rotation beats anything learned from a few

@@ -345,15 +345,35 @@ class InferResult:
                 "issues": [i.__dict__ for i in self.issues]}
 
 
+#: how far (relative) the frame width may be from the model's training width without resizing:
+#: the model's pixel-valued inputs are divided by the focal length, so a few per cent do not
+#: matter, while resampling by such a factor only blurs and re-samples the keypoints
+RESIZE_TOLERANCE = 0.05
+
+
+def resize_factor(width: int, target: int, tol: float = RESIZE_TOLERANCE) -> float:
+    """The factor that brings a ``width``-pixel frame to a model trained at ``target`` pixels:
+    1 within ``tol``; else an exact 1/k (k = 2, 3, …: a clean box filter) when that lands within
+    ``tol`` of ``target``; else ``target / width``."""
+    ratio = target / width
+    if abs(ratio - 1.0) <= tol:
+        return 1.0
+    k = round(1.0 / ratio)
+    if k >= 2 and abs(width / k / target - 1.0) <= tol:
+        return 1.0 / k
+    return ratio
+
+
 def model_resolution(reader: SequenceReader, spec: dict, scale: float | None) -> tuple[SequenceReader, float]:
-    """``reader`` resized as the model needs: by ``scale`` when given, else to the width of the
-    model's training images (``spec['camera']``; models without one: unchanged). → (reader, scale)."""
+    """``reader`` resized as the model needs: by ``scale`` when given, else by :func:`resize_factor`
+    to the width of the model's training images (``spec['camera']``; models without one:
+    unchanged). → (reader, scale)."""
     if scale is None:
         camera = spec.get("camera") or {}
         width = reader.intrinsics.width
-        scale = float(camera["width"]) / width if camera.get("width") and width else 1.0
+        scale = resize_factor(width, int(camera["width"])) if camera.get("width") and width else 1.0
         if abs(scale - 1.0) > 1e-9:
-            logger.info("resizing %dx%d frames by %.4f to the model's training width %d (--scale overrides)",
+            logger.info("resizing %dx%d frames by %.4f towards the model's training width %d (--scale overrides)",
                         width, reader.intrinsics.height, scale, int(camera["width"]))
     if not (np.isfinite(scale) and scale > 0):
         raise InputError(None, f"scale must be a positive number, got {scale}")

@@ -305,9 +305,19 @@ def test_frames_are_resized_to_the_models_training_width(frames, tmp_path, caplo
             "--cy", str(CY), "--format", "kitti", "--no-progress"]
     with caplog.at_level("INFO", logger="pairvo"):
         assert cli(args + ["--out", str(auto_out)]) == 0
-    assert "to the model's training width 160" in caplog.text
+    assert "towards the model's training width 160" in caplog.text
     assert cli(args + ["--scale", "0.5", "--out", str(explicit_out)]) == 0
     auto, explicit = read_kitti_poses(auto_out), read_kitti_poses(explicit_out)
     np.testing.assert_allclose(auto, explicit, atol=1e-6)
     assert json.loads((tmp_path / "auto.txt.json").read_text())["scale"] == 0.5
     assert json.loads((tmp_path / "auto.txt.json").read_text())["frame_size"] == [160, 120]
+
+
+def test_resize_factor_prefers_no_resampling_and_exact_halves():
+    from pipelines.infer import resize_factor
+
+    assert resize_factor(613, 620) == 1.0            # within 5 %: the model is focal-length normalised
+    assert resize_factor(1226, 620) == 0.5           # 613 px: an exact box filter, within 5 % of 620
+    assert resize_factor(1920, 620) == pytest.approx(1 / 3)
+    assert resize_factor(1000, 620) == pytest.approx(0.62)   # no 1/k lands near: the plain ratio
+    assert resize_factor(300, 620) == pytest.approx(620 / 300)

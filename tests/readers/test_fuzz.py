@@ -117,6 +117,15 @@ def _png(path: Path, k: int = 0, size: tuple[int, int] = (W, H)) -> None:
     cv2.imwrite(str(path), img)
 
 
+def _mutate_and_read(root: Path, files: dict[str, str], which: str, data, open_reader) -> None:
+    """Write ``files`` under ``root`` with ``which`` mutated, then open and read: clean errors only."""
+    for name, text in files.items():
+        _write(root / name, data.draw(mutated(text)) if name == which else text)
+    reader = clean(open_reader)
+    if reader is not None:
+        clean(lambda: _exercise(reader))
+
+
 def _exercise(reader) -> None:
     """Everything a job touches on a reader; only PairvoErrors may come out (checked by clean)."""
     n = len(reader)
@@ -198,11 +207,7 @@ def test_kitti_reader(which, data):
         root = Path(d) / "06"
         for i in range(N):
             _png(root / "image_0" / f"{i:06d}.png", i, (W, H) if i != 2 else (2 * W, 2 * H))   # one odd frame
-        for name, text in files.items():
-            _write(root / name, data.draw(mutated(text)) if name == which else text)
-        reader = clean(lambda: KittiReader(root))
-        if reader is not None:
-            clean(lambda: _exercise(reader))
+        _mutate_and_read(root, files, which, data, lambda: KittiReader(root))
 
 
 @FUZZ
@@ -213,11 +218,7 @@ def test_tum_reader(which, data):
         root = Path(d) / "rgbd_dataset"
         for i in range(N):
             _png(root / "rgb" / f"{i}.png", i)
-        for name, text in files.items():
-            _write(root / name, data.draw(mutated(text)) if name == which else text)
-        reader = clean(lambda: TumReader(root))
-        if reader is not None:
-            clean(lambda: _exercise(reader))
+        _mutate_and_read(root, files, which, data, lambda: TumReader(root))
 
 
 @FUZZ
@@ -230,11 +231,7 @@ def test_euroc_reader(which, data):
         mav = Path(d) / "MH_01" / "mav0"
         for i in range(N):
             _png(mav / "cam0" / "data" / f"{i}.png", i)
-        for name, text in files.items():
-            _write(mav / name, data.draw(mutated(text)) if name == which else text)
-        reader = clean(lambda: EurocReader(mav.parent))
-        if reader is not None:
-            clean(lambda: _exercise(reader))
+        _mutate_and_read(mav, files, which, data, lambda: EurocReader(mav.parent))
 
 
 @FUZZ

@@ -51,6 +51,8 @@ class EvaluationReport:
     run_dir: str
     split: str
     sequences: list[SequenceResult]
+    #: metres per camera height for sequences without their own (real footage); rendered ones carry theirs
+    camera_height_m: float = DEFAULT_CAMERA_HEIGHT
 
     def mean(self, key: str) -> float | None:
         vals = [s.to_dict()[key] for s in self.sequences]
@@ -60,7 +62,8 @@ class EvaluationReport:
     def to_dict(self) -> dict:
         keys = ["t_err_pct", "r_err_deg_per_100m", "ate_rmse_m", "drift_pct", "drift_aligned_pct", "speed_rmse_mps",
                 "rpe_trans_m", "rpe_rot_deg"]
-        return {"run_dir": self.run_dir, "split": self.split, "mean": {k: self.mean(k) for k in keys},
+        return {"run_dir": self.run_dir, "split": self.split, "camera_height_m": self.camera_height_m,
+                "mean": {k: self.mean(k) for k in keys},
                 "sequences": [s.to_dict() for s in self.sequences]}
 
 
@@ -142,7 +145,7 @@ def evaluate_model(run_dir: str | os.PathLike, features: str | os.PathLike, spli
         raise InputError(features, f"no {split!r} sequences of scenario(s) {scenarios}")
     out = Path(out_dir) if out_dir is not None else run_dir / f"eval-{split}"
     out.mkdir(parents=True, exist_ok=True)
-    report = EvaluationReport(str(run_dir), split, evaluate_sequences(net, seqs, out))
+    report = EvaluationReport(str(run_dir), split, evaluate_sequences(net, seqs, out), float(camera_height))
     tmp = out / ".metrics.json.tmp"
     tmp.write_text(json.dumps(report.to_dict(), indent=2) + "\n")
     os.replace(tmp, out / "metrics.json")

@@ -1,8 +1,10 @@
 """train-lstm and evaluate on a tiny feature dataset made here (renderer → extract-features)."""
 import json
 
+import numpy as np
 import pytest
 
+from models.data import load_split
 from pipelines.errors import ConfigError, InputError
 from pipelines.evaluate import cli as evaluate_cli
 from pipelines.evaluate import evaluate_model
@@ -49,6 +51,11 @@ def test_train_reuse_and_evaluate(tiny_features, tmp_path, capsys):
     assert len(read_kitti_poses(res.files["est_kitti"])) == res.pairs + 1
     assert len(read_tum(res.files["gt_tum"])) == res.pairs + 1
     assert evaluate_cli([str(run_dirs[0]), "--features", str(tiny_features), "--json"]) == 0
+    metrics = json.loads((run_dirs[0] / "eval-test" / "metrics.json").read_text())
+    assert metrics["camera_height_m"] == 1.65      # the height real pairs would get; rendered ones carry theirs
+    # the network works in camera heights: the rendered sequence's own height turns it into metres
+    seq = load_split(tiny_features, ["park"], "test", 64)[0]
+    assert seq.heights is not None and 1.2 <= seq.heights[0] <= 2.0 and np.ptp(seq.heights) == 0
 
 
 def test_bad_training_input_before_training(tiny_features, tmp_path):

@@ -104,6 +104,14 @@ def plot_loss_curves(metrics_csv: Path, out: Path) -> Path:
     return save_figure(fig, out)
 
 
+def _validation_loss(lit: "LitMotionModel", data: "SentenceDataModule", conf: "TrainConfig") -> float:
+    """Mean ``conf.monitor`` of ``lit`` over the validation windows, without training (eval mode)."""
+    trainer = L.Trainer(accelerator="cpu", devices=1, logger=False, enable_progress_bar=False,
+                        enable_model_summary=False, enable_checkpointing=False)
+    out = trainer.validate(lit, datamodule=data, verbose=False)
+    return float(out[0][conf.monitor]) if out and conf.monitor in out[0] else float("inf")
+
+
 def fit(train: list[SequenceTensors], val: list[SequenceTensors], conf: TrainConfig, run_dir: Path,
         extra_meta: dict | None = None, progress: bool = True) -> TrainResult:
     """Train on ``train``, select and stop on ``val``, write the run folder. Deterministic on CPU."""
@@ -144,6 +152,10 @@ def fit(train: list[SequenceTensors], val: list[SequenceTensors], conf: TrainCon
     trainer = L.Trainer(max_epochs=conf.max_epochs, logger=csv_logger,
                         callbacks=[threshold, checkpoint] + ([patience] if patience else []),
                         **trainer_kwargs)
+    # the untrained model is the road-plane rule (zero-initialised corrections): it competes with
+    # every epoch on validation, so training can never leave a model worse there than its start
+    init_val = _validation_loss(lit, data, conf)
+    init_state = {k: v.detach().clone() for k, v in lit.state_dict().items()}
     trainer.fit(lit, datamodule=data)
     wall = time.perf_counter() - t0
     reason = stop_reason(trainer, threshold, patience)
@@ -151,8 +163,16 @@ def fit(train: list[SequenceTensors], val: list[SequenceTensors], conf: TrainCon
 
     best = LitMotionModel.load_from_checkpoint(checkpoint.best_model_path, map_location="cpu") \
         if checkpoint.best_model_path else lit
+    best_score = float(checkpoint.best_model_score) if checkpoint.best_model_score is not None else float("inf")
+    kept_initial = init_val <= best_score
     best_ckpt = run_dir / "best.ckpt"
-    if checkpoint.best_model_path:
+    if kept_initial:
+        logger.info("the untrained model (the road-plane rule) has the lowest validation loss: %.5f <= %.5f",
+                    init_val, best_score)
+        lit.load_state_dict(init_state)
+        trainer.save_checkpoint(best_ckpt)      # best.ckpt is always the model kept
+        best = lit
+    elif checkpoint.best_model_path:
         shutil.move(checkpoint.best_model_path, best_ckpt)
     shutil.rmtree(ckpt_dir, ignore_errors=True)
     metrics_csv = run_dir / "metrics.csv"
@@ -164,7 +184,9 @@ def fit(train: list[SequenceTensors], val: list[SequenceTensors], conf: TrainCon
     summary = {
         "stop": reason,
         "epochs_run": int(trainer.current_epoch),
-        "best_val_loss": float(checkpoint.best_model_score) if checkpoint.best_model_score is not None else None,
+        "best_val_loss": min(best_score, init_val),
+        "initial_val_loss": init_val,
+        "kept_initial_model": bool(kept_initial),
         "last_val_metrics": val_metrics,
         "wall_time_s": wall,
         "parameters": count_parameters(best.net),

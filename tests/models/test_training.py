@@ -138,3 +138,19 @@ def test_training_is_deterministic(tmp_path):
     nb, _ = load_model(b.run_dir)
     for (k, va), vb in zip(na.state_dict().items(), nb.state_dict().values()):
         assert torch.equal(va, vb), k
+
+
+def test_the_untrained_model_competes_on_validation(tmp_path):
+    """With no learning (lr → 0) no epoch beats the start: the untrained model — for MotionNet with
+    the road prior, the ground_plane rule — is the one kept; with learning, a better epoch wins."""
+    train, val = [make_sequence("a", seed=1)], [make_sequence("v", seed=2)]
+    frozen = fit(train, val, TrainConfig(max_epochs=2, patience=0, lr=1e-12, net=CONF_NET), tmp_path / "f",
+                 progress=False).summary
+    assert frozen["kept_initial_model"] and frozen["best_val_loss"] == frozen["initial_val_loss"]
+    from models.lit import LitMotionModel
+    net, _ = load_model(tmp_path / "f")
+    lit = LitMotionModel.load_from_checkpoint(tmp_path / "f" / "best.ckpt", map_location="cpu")
+    np.testing.assert_array_equal(predict_sequence(lit.net, val[0]), predict_sequence(net, val[0]))
+    learnt = fit(train, val, TrainConfig(max_epochs=30, patience=0, net=CONF_NET), tmp_path / "l",
+                 progress=False).summary
+    assert not learnt["kept_initial_model"] and learnt["best_val_loss"] < learnt["initial_val_loss"]

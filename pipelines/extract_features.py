@@ -36,7 +36,7 @@ from features.psc_ransac import PairStatus
 from features.schema import SCHEMA_VERSION
 from pipelines.cli import run, setup_logging
 from pipelines import guards
-from pipelines.errors import ConfigError, FrameReadError, FrameSizeError, InputError
+from pipelines.errors import ConfigError, InputError
 from pipelines.readers import SourceKind, open_sequence, parse_spec
 from pipelines.synth import load_object_ids
 
@@ -178,16 +178,12 @@ def process_chunk(task: dict[str, Any]) -> dict[str, Any]:
     poses, speeds = reader.poses, reader.speeds
     frames, wrong_size = [], set()
     for i in range(task["a"], task["b"] + 1):
-        image, error = None, None
-        try:
-            image = reader.read_sized_image(i)
-        except FrameSizeError as exc:
-            error = str(exc)
+        image, error, odd_size = reader.try_read_image(i)
+        if odd_size:
             wrong_size.add(i)
-            logger.warning("frame %d not used: %s", i, exc)
-        except FrameReadError as exc:
-            error = str(exc)
-            logger.warning("frame %d unreadable: %s", i, exc)
+            logger.warning("frame %d not used: %s", i, error)
+        elif error is not None:
+            logger.warning("frame %d unreadable: %s", i, error)
         ids = None
         if job.synthetic:   # truth map; a missing/broken one (like a broken image) leaves is_static null
             try:

@@ -42,7 +42,7 @@ from features.psc_ransac import PairStatus
 
 from .cli import run as run_cli
 from .cli import setup_logging
-from .errors import ConfigError, FrameReadError, FrameSizeError, InputError
+from .errors import ConfigError, InputError
 from . import guards
 from .guards import check_model_file, partial_output, refuse_output_among_inputs
 from .geometry import pose_from_6dof
@@ -462,16 +462,12 @@ def infer(model: str | os.PathLike | MotionStepper, source: str | os.PathLike | 
         with partial_output(out, "poses") as fh, _timed_feature_stages(clock):   # OUT.partial, renamed when done
             for i in range(n):
                 t0 = time.perf_counter()
-                image, error = None, None
-                try:
-                    image = reader.read_sized_image(i)
-                except FrameSizeError as exc:
-                    error = str(exc)
+                image, error, odd_size = reader.try_read_image(i)
+                if odd_size:
                     wrong_size.add(i)
                     issues.append(FrameIssue(i, PairStatus.FRAME_SIZE_MISMATCH.value, error))
                     logger.warning("frame %d not used: %s; %s", i, error, FLAGGED_NOTE)
-                except FrameReadError as exc:
-                    error = str(exc)
+                elif error is not None:
                     issues.append(FrameIssue(i, PairStatus.UNREADABLE_FRAME.value, error))
                     logger.warning("frame %d skipped: %s; its pairs are flagged unreadable_frame, %s", i, error,
                                    FLAGGED_NOTE)

@@ -131,6 +131,16 @@ class SequenceReader(ABC):
         check_frame_size(img, K.width, K.height, self.frame_name(index))
         return img
 
+    def try_read_image(self, index: int) -> tuple[np.ndarray | None, str | None, bool]:
+        """:meth:`read_sized_image` that does not raise: ``(image, None, False)``, or ``(None, why,
+        wrong_size)`` for a frame that cannot be used (``wrong_size``: it has another size)."""
+        try:
+            return self.read_sized_image(index), None, False
+        except FrameSizeError as exc:
+            return None, str(exc), True
+        except FrameReadError as exc:
+            return None, str(exc), False
+
     def input_files(self) -> list[Path]:
         """The files and folders this source reads (an output must not be one of them)."""
         return [self.root]

@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from . import guards
 from .cli import run as run_cli
 from .cli import setup_logging
 from .errors import ConfigError, InputError
@@ -352,6 +353,7 @@ def _results(conf, cells, test_sets, kinds, manifest, wall, model_from_real) -> 
         "wall_time_s": wall,
         "features_fingerprint": manifest.get("fingerprint"),
         "feature_preset": (manifest.get("config") or {}).get("name"),
+        "real_camera_height_m": float((conf.get("real") or {}).get("camera_height_m", 1.65)),
         "test_sets": {name: {"data": kinds[name], "sequences": [s.tensors.name for s in seqs],
                              "pairs": int(sum(len(s.tensors) for s in seqs))} for name, seqs in test_sets.items()},
         "methods": {m: {"oracle": m == "geometric_oracle", "description": DESCRIPTIONS.get(m, "")} for m in methods},
@@ -362,8 +364,10 @@ def _results(conf, cells, test_sets, kinds, manifest, wall, model_from_real) -> 
             "ms_per_frame is each method's own prediction time per frame pair, measured in this run; the "
             "feature extraction that pairvo_lstm, geometric_* and flow_speed's rotation share is not included.",
             "geometric_oracle takes its step length from the ground truth: a reference, not a competitor.",
-            "ground_plane's step is the road-plane cue (road_inv_d, in camera heights) × the camera height: the "
-            "rendered sequence's true height (its camera_height column), real.camera_height_m for the real clip.",
+            "Every model works in camera heights; metres come from the camera height: the rendered sequence's "
+            f"true height (its camera_height column), {float((conf.get('real') or {}).get('camera_height_m', 1.65))} m "
+            "(real.camera_height_m) for the real clips. ground_plane's step is the smoothed road-plane cue "
+            "(features.road_plane) × that height.",
             "Metric ATE uses SE(3) alignment only (the method must find scale itself); Sim(3) ATE is given beside it.",
             "Drift is the final position error, in % of the ground-truth path length, of the estimate anchored at "
             "the first ground-truth pose (gt_0 · est_0⁻¹ · est_i) with no alignment; results.json also keeps the "
@@ -468,6 +472,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--features", type=Path, help="override the config's feature dataset")
     p.add_argument("--runs", type=Path, help="override the config's runs folder")
+    p.add_argument("--camera-height", type=guards.positive_float, metavar="M",
+                   help="the real clip's camera height above the road in metres (overrides real.camera_height_m; "
+                        "rendered sequences carry their own)")
     p.add_argument("-v", "--verbose", action="store_true")
     return p
 
@@ -479,6 +486,8 @@ def _main(args) -> int:
         conf["features"] = str(args.features.resolve())
     if args.runs:
         conf["runs"] = str(args.runs.resolve())
+    if args.camera_height is not None:
+        conf["real"] = {**(conf.get("real") or {}), "camera_height_m": args.camera_height}
     from .guards import refuse_output_among_inputs
 
     refuse_output_among_inputs(args.out, [args.config, conf.get("features"), conf.get("runs")])

@@ -10,9 +10,10 @@ Writes benchmarks/results/real_scale.json. Needs `make demo` first (its features
   the full-size frames by an exact ½ to 613 px, the half-size ones not at all), so both runs see
   the same 613×185 frames: their agreement is by construction; the rule rows show what the
   native full resolution does to the cue.
-- **ground_plane**: E rotation and direction, step = 1.65 m × the running-median road-plane step
-  (the `ground_plane` baseline of the report), on the clip's features at native 1226×370 and at
-  613×185 (no further resize).
+- **ground_plane**: the report's `ground_plane` baseline (E rotation and direction, step = 1.65 m ×
+  the running-median road-plane step; fitted on the demo's training split, whose mean speed is
+  only the fallback before the first road plane), on the clip streamed through the feature stage
+  at native 1226×370 and at 613×185 (no further resize).
 - **true step**: the same E motion with the ground-truth step length: the floor of both.
 
 Drift is the final position error with the estimate anchored at the first true pose, no
@@ -22,7 +23,6 @@ Everything here is real data.
 from __future__ import annotations
 
 import json
-import os
 import sys
 import tempfile
 from pathlib import Path
@@ -31,7 +31,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-from benchmarks.common import machine  # noqa: E402
+from benchmarks.common import stream_pairs, write_results  # noqa: E402
 
 CLIP = ROOT.parent / "shared" / "data" / "kitti" / "06-clip"
 DEMO = ROOT / "outputs" / "demo"
@@ -70,44 +70,38 @@ def train_seeds() -> dict[int, Path]:
     return runs
 
 
-def rule_on(reader, conf) -> dict:
-    """The ground_plane rule (and the true-step floor) on ``reader``'s frames, streamed through the
-    feature stage: E motion, step = camera height × the running-median road-plane step."""
-    from features.pair import PairStream
-    from features.road_plane import road_cue
-    from pipelines.baselines.geometric import road_plane_steps
+def rule_baseline():
+    """The report's ``ground_plane`` baseline, fitted on the demo's training split (its only
+    parameter, the mean speed, is the fallback before the first road plane)."""
+    from pipelines.baselines import build_baseline, load_baseline_sequences
+
+    train = load_baseline_sequences(DEMO / "features", ["open_road", "park", "night"], "train")
+    return build_baseline("ground_plane").fit(train, [])
+
+
+def rule_on(reader, conf, rule) -> dict:
+    """``rule`` (the ground_plane baseline) and the true-step floor on ``reader``'s frames,
+    streamed through the feature stage as ``vo-infer`` streams them."""
+    from features.road_plane import RoadTracker, road_cue
+    from models.data import pair_tensors
+    from models.windows import SequenceTensors
+    from pipelines.baselines import BaselineSequence, build_baseline
     from pipelines.geometry import compose_relative
 
-    stream = PairStream(reader.intrinsics.K, conf)
-    rows = []
-    for i in range(len(reader)):
-        r = stream.push(reader.read_image(i), i, float(reader.timestamps[i]), pose=reader.poses[i])
-        if r is None:
-            continue
-        rows.append(r.row)
-    cols = {k: np.array([np.nan if r[k] is None else r[k] for r in rows], dtype=np.float64)
-            for k in rows[0] if k not in ("split", "status")}
-    cue = road_cue(cols)
-    gt_t = np.stack([cols["gt_tx"], cols["gt_ty"], cols["gt_tz"]], 1)
-    gt_r = np.stack([cols["gt_rx"], cols["gt_ry"], cols["gt_rz"]], 1)
-    e_t = np.stack([cols["e_tx"], cols["e_ty"], cols["e_tz"]], 1)
-    e_r = np.stack([cols["e_rx"], cols["e_ry"], cols["e_rz"]], 1)
-    ok = np.isfinite(e_t).all(1) & np.isfinite(e_r).all(1)
-    # flagged pairs carry the previous pair's motion (as the baselines do)
-    for p in range(len(ok)):
-        if not ok[p]:
-            e_t[p], e_r[p] = (e_t[p - 1], e_r[p - 1]) if p else ((0, 0, 1), (0, 0, 0))
-    true_len = np.linalg.norm(gt_t, axis=1)
-    dt = cols["t1"] - cols["t0"]
-    valid = np.isfinite(cue.step)
-    rule_len = road_plane_steps(cue.step, valid, np.full(len(dt), HEIGHT), true_len.mean() / dt.mean() * dt, 5)
-    gt = compose_relative(np.concatenate([gt_t, gt_r], 1))
-    stamps = np.concatenate([cols["t0"][:1], cols["t1"]])
-    res = {}
-    for name, length in (("ground_plane", rule_len), ("true_step", true_len)):
-        est = compose_relative(np.concatenate([e_t * length[:, None], e_r], 1))
-        res[name] = _score(gt, est, stamps)
-    res["cue_ratio_median"] = float(np.nanmedian(HEIGHT * cue.step / true_len))
+    results, cols = stream_pairs(reader, conf)
+    tracker = RoadTracker()
+    tensors = [pair_tensors(r, 1, tracker) for r in results]
+    target = np.stack([cols[c] for c in ("gt_tx", "gt_ty", "gt_tz", "gt_rx", "gt_ry", "gt_rz")], 1)
+    seq = SequenceTensors("kitti/06-clip", np.stack([t[0] for t in tensors]), np.stack([t[1] for t in tensors]),
+                          np.stack([t[2] for t in tensors]), target.astype(np.float32), "kitti", "test",
+                          np.concatenate([cols["t0"][:1], cols["t1"]]), heights=np.full(len(results), HEIGHT))
+    base = BaselineSequence(seq, f"kitti:{CLIP}")
+    gt = compose_relative(target)
+    oracle = build_baseline("geometric_oracle").fit([base], [])
+    res = {name: _score(gt, compose_relative(model.predict(base)), seq.timestamps)
+           for name, model in (("ground_plane", rule), ("true_step", oracle))}
+    true = np.linalg.norm(target[:, :3], axis=1)
+    res["cue_ratio_median"] = float(np.nanmedian(HEIGHT * road_cue(cols).step / true))   # the tracked cue
     return res
 
 
@@ -119,9 +113,10 @@ def main() -> dict:
     from pipelines.extract_features import load_preset
     from pipelines.infer import infer
 
-    results: dict = {"machine": machine(), "data": "real KITTI 06 clip, frames 0-50 (50 pairs)",
+    results: dict = {"data": "real KITTI 06 clip, frames 0-50 (50 pairs)",
                      "camera_height_m": HEIGHT, "lstm": {}, "rule": {}}
     runs = train_seeds()
+    rule = rule_baseline()
     gt_reader = _reader(1.0)
     gt = gt_reader.poses
     with tempfile.TemporaryDirectory() as tmp:
@@ -134,17 +129,14 @@ def main() -> dict:
                                                           **_score(gt, est, gt_reader.timestamps)}
                 print(f"lstm seed {seed} {label}:", json.dumps(results["lstm"][f"seed{seed}/{label}"]), flush=True)
         for label, scale in RESOLUTIONS.items():
-            results["rule"][label] = rule_on(_reader(scale), load_preset("sift")[0])
+            results["rule"][label] = rule_on(_reader(scale), load_preset("sift")[0], rule)
             print(f"rule {label}:", json.dumps(results["rule"][label]), flush=True)
     drifts = [v["drift_pct"] for v in results["lstm"].values()]
     speeds = [v["speed_rmse_mps"] for v in results["lstm"].values()]
     results["summary"] = {"lstm_drift_pct_max": max(drifts), "lstm_drift_pct_median": float(np.median(drifts)),
                           "lstm_speed_rmse_max": max(speeds),
                           "rule_drift_pct": {k: v["ground_plane"]["drift_pct"] for k, v in results["rule"].items()}}
-    out = ROOT / "benchmarks" / "results" / "real_scale.json"
-    tmp_path = out.with_suffix(".json.tmp")
-    tmp_path.write_text(json.dumps(results, indent=2, default=float) + "\n")
-    os.replace(tmp_path, out)
+    write_results("real_scale", results)
     return results
 
 

@@ -34,8 +34,8 @@ import yaml  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-from benchmarks.common import machine  # noqa: E402
-from features.pair import FeatureConfig, PairStream  # noqa: E402
+from benchmarks.common import stream_pairs, write_results  # noqa: E402
+from features.pair import FeatureConfig  # noqa: E402
 from features.road_plane import inverse_depths, road_cue  # noqa: E402
 from pipelines.readers import ResizedReader, open_sequence  # noqa: E402
 
@@ -45,20 +45,6 @@ RENDERED = {"open_road": 2, "park": 2}     # sequences per scenario
 FRAMES = 60
 ON_ROAD_TOL = 0.05                         # × camera height
 cv2.setNumThreads(1)
-
-
-def _pairs(reader, conf: FeatureConfig) -> tuple[list, dict[str, np.ndarray]]:
-    """PairResults of a whole sequence and its pairs table columns."""
-    stream = PairStream(reader.intrinsics.K, conf)
-    results = []
-    poses = reader.poses
-    for i in range(len(reader)):
-        r = stream.push(reader.read_image(i), i, float(reader.timestamps[i]), pose=None if poses is None else poses[i])
-        if r is not None:
-            results.append(r)
-    cols = {k: np.array([np.nan if r.row[k] is None else r.row[k] for r in results], dtype=np.float64)
-            for k in results[0].row if k not in ("split", "status")}
-    return results, cols
 
 
 def _per_point_level(x0, x1, R, t, h: float) -> float:
@@ -71,7 +57,7 @@ def _per_point_level(x0, x1, R, t, h: float) -> float:
 
 
 def measure(reader, conf: FeatureConfig, height: float) -> dict:
-    results, cols = _pairs(reader, conf)
+    results, cols = stream_pairs(reader, conf)
     cue = road_cue(cols)
     true = np.array([np.linalg.norm([r.row["gt_tx"], r.row["gt_ty"], r.row["gt_tz"]]) for r in results])
     ratios = {"plane_tracked": height * cue.step / true, "plane_free": height * cols["road_inv_d"] / true,
@@ -105,7 +91,7 @@ def measure(reader, conf: FeatureConfig, height: float) -> dict:
 
 def main() -> dict:
     conf = FeatureConfig.from_dict(yaml.safe_load((ROOT / "configs" / "extract" / "sift.yaml").read_text()))
-    results: dict = {"machine": machine(), "preset": "sift", "data": {}}
+    results: dict = {"preset": "sift", "data": {}}
     if CLIP.is_dir():
         for label, scale in (("real KITTI 06 clip, 1226x370", 1.0), ("real KITTI 06 clip, 613x185", 0.5)):
             reader = open_sequence(f"kitti:{CLIP}")
@@ -125,10 +111,7 @@ def main() -> dict:
                 results["data"][label] = {"kind": "synthetic", "camera_height_m": reader.camera_height,
                                           **measure(reader, conf, float(reader.camera_height))}
                 print(label, json.dumps(results["data"][label]["plane_tracked"]), flush=True)
-    out = ROOT / "benchmarks" / "results" / "road_plane.json"
-    tmp_path = out.with_suffix(".json.tmp")
-    tmp_path.write_text(json.dumps(results, indent=2) + "\n")
-    os.replace(tmp_path, out)
+    write_results("road_plane", results)
     return results
 
 

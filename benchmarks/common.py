@@ -53,3 +53,24 @@ def write_results(name: str, results: dict) -> Path:
     os.replace(tmp, path)
     print(f"wrote {path}")
     return path
+
+
+def stream_pairs(reader, conf) -> tuple[list, dict]:
+    """A whole sequence through the streaming feature stage (what ``vo-infer`` runs): its
+    :class:`features.pair.PairResult` list and the pairs-table columns as (P,) float arrays
+    (``status`` kept as strings)."""
+    import numpy as np
+
+    from features.pair import PairStream
+
+    stream = PairStream(reader.intrinsics.K, conf)
+    results = []
+    poses = reader.poses
+    for i in range(len(reader)):
+        r = stream.push(reader.read_image(i), i, float(reader.timestamps[i]), pose=None if poses is None else poses[i])
+        if r is not None:
+            results.append(r)
+    cols = {k: np.array([np.nan if r.row[k] is None else r.row[k] for r in results], dtype=np.float64)
+            for k in results[0].row if k not in ("split", "status")}
+    cols["status"] = np.array([r.row["status"] for r in results], dtype=object)
+    return results, cols

@@ -79,17 +79,19 @@ def inverse_depths(x0: np.ndarray, x1: np.ndarray, R: np.ndarray, t: np.ndarray
                    ) -> tuple[np.ndarray, np.ndarray]:
     """Inverse depth in camera 0 of each match, in 1 / step, and its pixel sensitivity.
 
-    ``x0``, ``x1`` (N, 2) normalised coordinates; ``R`` (3, 3), ``t`` (3,) with ``X1 = R·X0 + t``.
+    ``x0``, ``x1`` (N, 2) normalised coordinates; ``R`` (3, 3), ``t`` (3,) with ``X1 = R·X0 + t``,
+    or one pose per match: ``R`` (N, 3, 3), ``t`` (N, 3).
     Returns ``s`` (N,) — the least-squares ``s`` of ``x̃1 ∝ R·x̃0 + s·t`` — and ``g`` (N,), the
     change of the reprojection in normalised units per unit ``s`` (0 at the epipole: no depth).
     """
-    a = np.c_[x0, np.ones(len(x0))] @ R.T                 # R x̃0
+    t = np.broadcast_to(t, (len(x0), 3))
+    a = np.einsum("nij,nj->ni", np.broadcast_to(R, (len(x0), 3, 3)), np.c_[x0, np.ones(len(x0))])   # R x̃0
     u, v = x1[:, 0], x1[:, 1]
-    ax, ay = t[0] - u * t[2], t[1] - v * t[2]
+    ax, ay = t[:, 0] - u * t[:, 2], t[:, 1] - v * t[:, 2]
     bx, by = u * a[:, 2] - a[:, 0], v * a[:, 2] - a[:, 1]
     den = ax * ax + ay * ay
     s = (ax * bx + ay * by) / np.maximum(den, 1e-24)
-    g = np.sqrt(den) / np.maximum(np.abs(a[:, 2] + t[2] * s), 1e-6)
+    g = np.sqrt(den) / np.maximum(np.abs(a[:, 2] + t[:, 2] * s), 1e-6)
     return s, g
 
 
@@ -178,7 +180,7 @@ def inv_d_for_normal(A: np.ndarray, b: np.ndarray, normal: np.ndarray) -> np.nda
         return np.where(den > 0, num / den, np.nan)
 
 
-class RoadNormalTracker:
+class RoadTracker:
     """The road over a sequence, causally (streaming and offline give the same numbers):
 
     * the **normal**: the component-wise median of the last ``window`` pairs' fitted normals. A
@@ -232,10 +234,10 @@ class RoadCue:
     support: np.ndarray
 
 
-def road_cue(cols: dict[str, np.ndarray], tracker: RoadNormalTracker | None = None) -> RoadCue:
+def road_cue(cols: dict[str, np.ndarray], tracker: RoadTracker | None = None) -> RoadCue:
     """Pairs (P,) in order → their :class:`RoadCue`. Pass a ``tracker`` to carry the running
     normal across calls (streaming, one pair per call); offline, one tracker spans the sequence."""
-    tracker = tracker if tracker is not None else RoadNormalTracker()
+    tracker = tracker if tracker is not None else RoadTracker()
     normals = np.stack([np.asarray(cols[k], np.float64) for k in NORMAL_COLUMNS], 1)
     A, b = columns_to_moments(cols)
     n_inl = np.nan_to_num(np.asarray(cols["road_n_inliers"], np.float64), nan=0.0)

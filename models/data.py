@@ -15,7 +15,7 @@ import pyarrow.compute as pc
 
 from features.dataset import open_table, read_manifest
 from features.psc_ransac import PairStatus
-from features.road_plane import RoadCue, RoadNormalTracker, road_cue
+from features.road_plane import RoadCue, RoadTracker, inverse_depths, road_cue
 from features.schema import SCHEMA_VERSION
 from pipelines.errors import InputError
 
@@ -88,16 +88,12 @@ def road_depth_ratios(m: dict[str, np.ndarray], e_r: np.ndarray, e_t: np.ndarray
     its step in camera heights for the match's pair (NaN: no plane). → (M,) float64."""
     from pipelines.geometry import rotvec_to_matrix
 
-    R_rel = rotvec_to_matrix(e_r.astype(np.float64))
-    R = np.transpose(R_rel, (0, 2, 1))                        # X1 = R X0 + t (the fit's convention)
+    R = np.transpose(rotvec_to_matrix(e_r.astype(np.float64)), (0, 2, 1))   # X1 = R X0 + t (the fit's convention)
     t = -np.einsum("mij,mj->mi", R, e_t.astype(np.float64))
     x0 = np.stack([m["x0"], m["y0"]], 1).astype(np.float64)
     x1 = np.stack([m["x1"], m["y1"]], 1).astype(np.float64)
-    a = np.einsum("mij,mj->mi", R, np.c_[x0, np.ones(len(x0))])
-    ax, ay = t[:, 0] - x1[:, 0] * t[:, 2], t[:, 1] - x1[:, 1] * t[:, 2]
-    bx, by = x1[:, 0] * a[:, 2] - a[:, 0], x1[:, 1] * a[:, 2] - a[:, 1]
+    s, _ = inverse_depths(x0, x1, R, t)                       # 1 / depth, in 1 / step
     with np.errstate(divide="ignore", invalid="ignore"):
-        s = (ax * bx + ay * by) / (ax * ax + ay * ay)           # inverse depth, 1 / step (road_plane.inverse_depths)
         road = np.einsum("mi,mi->m", normal, np.c_[x0, np.ones(len(x0))]) * road_step
         ratio = s / road
     ok = np.isfinite(ratio) & (road > 1e-3) & (np.abs(e_t).sum(1) > 0)
@@ -181,7 +177,7 @@ def list_sequences(features_dir: Path) -> list[SequenceKey]:
 
 
 def sentence_tensors(m: dict[str, np.ndarray], cols: dict[str, np.ndarray], pair_idx: np.ndarray,
-                     tokens_per_pair: int, tracker: RoadNormalTracker | None = None
+                     tokens_per_pair: int, tracker: RoadTracker | None = None
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Typed match columns (M,) and pair columns (P,) → tokens (P, N, Ft), mask (P, N), pairs (P, Fp).
 
@@ -201,11 +197,9 @@ def sentence_tensors(m: dict[str, np.ndarray], cols: dict[str, np.ndarray], pair
 
 def pair_heights(cols: dict[str, np.ndarray], camera_height: float | None) -> np.ndarray:
     """(P,) camera height of each pair (m): the source's own (rendered sequences) where it has
-    one, else ``camera_height``. Raises InputError where neither is known."""
-    h = np.asarray(cols["camera_height"], np.float64) if "camera_height" in cols else np.full(len(cols["pair"]), np.nan)
-    if camera_height is not None:
-        h = np.where(np.isfinite(h), h, float(camera_height))
-    return h
+    one, else ``camera_height`` (NaN where neither is known)."""
+    h = np.asarray(cols["camera_height"], np.float64)
+    return h if camera_height is None else np.where(np.isfinite(h), h, float(camera_height))
 
 
 def load_sequence(features_dir: Path, key: SequenceKey, tokens_per_pair: int,
@@ -270,7 +264,7 @@ def _typed(values, field) -> np.ndarray:
 
 
 def pair_tensors(result, tokens_per_pair: int,
-                 tracker: RoadNormalTracker) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                 tracker: RoadTracker) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """One :class:`features.pair.PairResult` → the model inputs of that pair, exactly as the
     Parquet path builds them (same float32 casts): tokens (N, Ft), mask (N,), pair columns (Fp,).
 

@@ -40,6 +40,7 @@ from tqdm import tqdm
 from features.pair import FeatureConfig, PairStream
 from features.psc_ransac import PairStatus
 
+from .atomic import atomic_write_text
 from .cli import run as run_cli
 from .cli import setup_logging
 from .errors import ConfigError, InputError
@@ -385,10 +386,7 @@ def write_run_record(res: "InferResult", model) -> Path:
     made with (a trajectory's metres mean nothing without its height)."""
     record = {"trajectory": res.out.name, "model": str(model) if isinstance(model, (str, os.PathLike)) else None,
               **{k: v for k, v in res.to_dict().items() if k not in ("out", "stage_ms", "issues")}}
-    tmp = res.record_path.with_name(res.record_path.name + ".tmp")
-    tmp.write_text(json.dumps(record, indent=2, default=str) + "\n", encoding="utf-8")
-    os.replace(tmp, res.record_path)
-    return res.record_path
+    return atomic_write_text(res.record_path, json.dumps(record, indent=2, default=str) + "\n")
 
 
 def infer(model: str | os.PathLike | MotionStepper, source: str | os.PathLike | SequenceReader,
@@ -413,7 +411,7 @@ def infer(model: str | os.PathLike | MotionStepper, source: str | os.PathLike | 
     an interruption keeps it, and leaves an existing ``out`` as it was). ``out`` (and the run
     record beside it) must not be one of the inputs.
     """
-    from features.road_plane import RoadNormalTracker
+    from features.road_plane import RoadTracker
     from models.data import check_spec, pair_tensors
 
     from .extract_features import flag_frame_size_mismatch
@@ -441,7 +439,7 @@ def infer(model: str | os.PathLike | MotionStepper, source: str | os.PathLike | 
     stamps = np.asarray(reader.timestamps[:n], np.float64)
     K = reader.intrinsics.K
     stream = PairStream(K, conf)
-    road = RoadNormalTracker()   # the road normal, tracked over the stream as offline over a sequence
+    road = RoadTracker()   # the road normal and step, tracked over the stream as offline over a sequence
     clock = _Clock()
     per_frame: list[dict[str, float]] = []
     poses, motions, issues = [], [], []

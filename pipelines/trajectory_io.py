@@ -8,13 +8,13 @@ from __future__ import annotations
 
 import logging
 import os
-import tempfile
 from dataclasses import dataclass
 from enum import Enum
 from pathlib import Path
 
 import numpy as np
 
+from .atomic import atomic_write_text
 from .errors import InputError
 from .geometry import ORTHONORMAL_TOL, QuatOrder, make_pose, matrix_to_quat, orthonormality_error, quat_to_matrix
 
@@ -204,19 +204,6 @@ def parse_format(fmt: TrajectoryFormat | str) -> TrajectoryFormat:
         raise InputError(None, f"unknown trajectory format {fmt!r}, expected one of: {choices}") from None
 
 
-def _atomic_write_text(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
 def format_kitti_row(T: np.ndarray) -> str:
     """One KITTI row: the top 3×4 of ``T``, row-major, 9 significant digits."""
     return " ".join(f"{x:.9e}" for x in np.asarray(T, dtype=np.float64)[:3, :4].ravel())
@@ -234,7 +221,7 @@ def write_kitti(path: str | os.PathLike, poses: np.ndarray | Trajectory) -> Path
     """Write poses (N, 4, 4) as a KITTI file, atomically. Returns the path."""
     poses = poses.poses if isinstance(poses, Trajectory) else np.asarray(poses)
     path = Path(path)
-    _atomic_write_text(path, "".join(format_kitti_row(T) + "\n" for T in poses))
+    atomic_write_text(path, "".join(format_kitti_row(T) + "\n" for T in poses))
     return path
 
 
@@ -243,7 +230,7 @@ def write_tum(path: str | os.PathLike, traj: Trajectory) -> Path:
     if traj.timestamps is None:
         raise ValueError("a TUM file needs timestamps")
     path = Path(path)
-    _atomic_write_text(path, "".join(format_tum_row(t, T) + "\n" for t, T in zip(traj.timestamps, traj.poses)))
+    atomic_write_text(path, "".join(format_tum_row(t, T) + "\n" for t, T in zip(traj.timestamps, traj.poses)))
     return path
 
 

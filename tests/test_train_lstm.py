@@ -94,7 +94,7 @@ def test_streaming_inputs_equal_the_parquet_inputs(tiny_features):
 
     from features.dataset import read_manifest
     from features.pair import PairStream
-    from features.road_plane import RoadNormalTracker
+    from features.road_plane import RoadTracker
     from models.data import load_split, pair_tensors
     from pipelines.extract_features import load_preset
     from pipelines.readers import open_sequence
@@ -103,7 +103,7 @@ def test_streaming_inputs_equal_the_parquet_inputs(tiny_features):
     source = next(s["source"] for s in read_manifest(tiny_features)["sequences"] if s["split"] == "test")
     reader = open_sequence(source)
     stream = PairStream(reader.intrinsics.K, load_preset("sift")[0])
-    road = RoadNormalTracker()
+    road = RoadTracker()
     for i in range(len(reader)):
         frame = reader.read_frame(i)
         result = stream.push(frame.image, i, frame.timestamp)

@@ -26,6 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
+from features.road_plane import RoadTracker
+
 from ..atomic import atomic_dir
 from ..errors import ConfigError
 from .common import (BaselineSequence, carry_forward, check_saved, compose_motion, config_from_dict,
@@ -65,17 +67,15 @@ def road_plane_steps(road_inv_d: np.ndarray, valid: np.ndarray, heights: np.ndar
     """Step lengths (m) from the road-plane cue, causally. All (P,).
 
     A valid pair's step is its camera height × the median of the last ``window`` valid
-    ``road_inv_d`` values (its own included); an invalid pair keeps the previous pair's step,
+    ``road_inv_d`` values (its own included; :meth:`RoadTracker.smooth`); an invalid pair keeps
+    the previous pair's step,
     and takes ``before`` (e.g. mean speed × dt) until the first valid pair.
     """
+    tracker = RoadTracker(step_window=window)     # the running median the model's road prior uses
     steps = np.empty(len(valid), np.float64)
-    recent: list[float] = []
-    last = None
     for i in range(len(valid)):
-        if valid[i]:
-            recent = (recent + [float(road_inv_d[i])])[-window:]
-            last = float(heights[i]) * float(np.median(recent))
-        steps[i] = float(before[i]) if last is None else last
+        recent, _ = tracker.smooth(float(road_inv_d[i]) if valid[i] else float("nan"), 0)
+        steps[i] = float(before[i]) if not np.isfinite(recent) else float(heights[i]) * recent
     return steps
 
 

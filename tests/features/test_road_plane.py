@@ -3,7 +3,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from features.road_plane import (RoadNormalTracker, RoadPlaneConfig, columns_to_moments, fit_road_plane,
+from features.road_plane import (RoadTracker, RoadPlaneConfig, columns_to_moments, fit_road_plane,
                                  inv_d_for_normal, moments_to_columns, road_cue)
 from pipelines.errors import ConfigError
 from pipelines.geometry import rotvec_to_matrix
@@ -92,20 +92,20 @@ def test_moment_columns_round_trip_and_the_tracked_cue():
     # the smoothed step carries over the pair without a plane, with the inliers behind it
     assert np.allclose(cue.smoothed, cue.step[0]) and list(cue.support) == [40, 40, 80]
     # streaming, one pair per call with a carried tracker, gives the offline numbers
-    tracker = RoadNormalTracker()
+    tracker = RoadTracker()
     steps = [road_cue({k: v[i:i + 1] for k, v in table.items()}, tracker).step[0] for i in range(3)]
     assert np.allclose(steps, cue.step, equal_nan=True)
 
 
 def test_smoothed_step_is_the_median_of_the_last_valid_steps():
-    tr = RoadNormalTracker(step_window=3)
+    tr = RoadTracker(step_window=3)
     assert np.isnan(tr.smooth(np.nan, 0)[0])
     got = [tr.smooth(s, 10)[0] for s in (1.0, 3.0, np.nan, 2.0, 10.0, 0.0)]
     assert got == [1.0, 2.0, 2.0, 2.0, 3.0, 3.0]     # windows [1], [1,3], -, [1,3,2], [3,2,10], -
 
 
 def test_tracker_is_a_running_median():
-    tr = RoadNormalTracker(window=3)
+    tr = RoadTracker(window=3)
     assert tr.update(None) is None
     for tilt in (0.0, 0.02, 0.04, 0.30):
         n = tr.update(np.array([0.0, 1.0, tilt]) / np.hypot(1.0, tilt))

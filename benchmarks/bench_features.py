@@ -190,6 +190,21 @@ def _static_truth(ids0: np.ndarray, ids1: np.ndarray, u0: np.ndarray, u1: np.nda
     return at(ids0, u0) & at(ids1, u1)
 
 
+def _pair_flow(seq_dir: Path, reader, i: int) -> np.ndarray:
+    """(H, W, 2) flow of a static point at its true depth from frame ``i`` to ``i + 1`` of a rendered sequence."""
+    return static_flow(load_depth(seq_dir, i), reader.intrinsics, reader.poses[i], reader.poses[i + 1])
+
+
+def _match_truth(u0: np.ndarray, u1: np.ndarray, ids0: np.ndarray, ids1: np.ndarray, flow: np.ndarray) -> dict:
+    """Truth of matches ``u0`` → ``u1`` (M, 2): ``static`` (both ends on the static world, object-id
+    maps ``ids0``/``ids1``) and ``off_static_px``, how far each match is from where a static point at
+    its true depth would have gone (``flow`` from :func:`_pair_flow`; inf where there is no depth)."""
+    h, w = flow.shape[:2]
+    c = np.clip(np.rint(u0).astype(np.int64), 0, [w - 1, h - 1])
+    off_static = np.linalg.norm(u0 + flow[c[:, 1], c[:, 0]] - u1, axis=1)
+    return {"static": _static_truth(ids0, ids1, u0, u1), "off_static_px": np.nan_to_num(off_static, nan=np.inf)}
+
+
 def _rendered_pairs(seq_dir: Path, conf) -> list[dict]:
     """Matches of every pair of a rendered sequence with their truth (as extract-features makes them)."""
     reader = open_sequence(f"synthetic:{seq_dir}")
@@ -202,13 +217,7 @@ def _rendered_pairs(seq_dir: Path, conf) -> list[dict]:
         cv2.setRNGSeed(seed)
         m = match_descriptors(frames[i].kp.desc, frames[i + 1].kp.desc, conf.detect.detector.binary, conf.match)
         u0, u1 = frames[i].kp.pt[m.idx0].astype(np.float64), frames[i + 1].kp.pt[m.idx1].astype(np.float64)
-        # how far each match is from where a static point at its true depth would have gone
-        flow = static_flow(load_depth(seq_dir, i), reader.intrinsics, reader.poses[i], reader.poses[i + 1])
-        h, w = flow.shape[:2]
-        c = np.clip(np.rint(u0).astype(np.int64), 0, [w - 1, h - 1])
-        off_static = np.linalg.norm(u0 + flow[c[:, 1], c[:, 0]] - u1, axis=1)
-        out.append({"u0": u0, "u1": u1, "static": _static_truth(ids[i], ids[i + 1], u0, u1),
-                    "off_static_px": np.nan_to_num(off_static, nan=np.inf),
+        out.append({"u0": u0, "u1": u1, **_match_truth(u0, u1, ids[i], ids[i + 1], _pair_flow(seq_dir, reader, i)),
                     "K": reader.intrinsics.K, "T": invert_pose(reader.poses[i]) @ reader.poses[i + 1], "seed": seed})
     return out
 

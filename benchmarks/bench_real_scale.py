@@ -79,16 +79,17 @@ def rule_baseline():
     return build_baseline("ground_plane").fit(train, [])
 
 
-def rule_on(reader, conf, rule) -> dict:
-    """``rule`` (the ground_plane baseline) and the true-step floor on ``reader``'s frames,
-    streamed through the feature stage as ``vo-infer`` streams them."""
+def rule_on(reader, conf, rule, streamed: tuple | None = None) -> dict:
+    """``rule`` (the ground_plane baseline; None: the true-step floor only) and the true-step
+    floor on ``reader``'s frames, streamed through the feature stage as ``vo-infer`` streams them
+    (or ``streamed``, what :func:`benchmarks.common.stream_pairs` returned for them)."""
     from features.road_plane import RoadTracker, road_cue
     from models.data import pair_tensors
     from models.windows import SequenceTensors
     from pipelines.baselines import BaselineSequence, build_baseline
     from pipelines.geometry import compose_relative
 
-    results, cols = stream_pairs(reader, conf)
+    results, cols = stream_pairs(reader, conf) if streamed is None else streamed
     tracker = RoadTracker()
     tensors = [pair_tensors(r, 1, tracker) for r in results]
     target = np.stack([cols[c] for c in ("gt_tx", "gt_ty", "gt_tz", "gt_rx", "gt_ry", "gt_rz")], 1)
@@ -99,7 +100,7 @@ def rule_on(reader, conf, rule) -> dict:
     gt = compose_relative(target)
     oracle = build_baseline("geometric_oracle").fit([base], [])
     res = {name: _score(gt, compose_relative(model.predict(base)), seq.timestamps)
-           for name, model in (("ground_plane", rule), ("true_step", oracle))}
+           for name, model in (("ground_plane", rule), ("true_step", oracle)) if model is not None}
     true = np.linalg.norm(target[:, :3], axis=1)
     res["cue_ratio_median"] = float(np.nanmedian(HEIGHT * road_cue(cols).step / true))   # the tracked cue
     return res

@@ -58,7 +58,7 @@ def write_results(name: str, results: dict) -> Path:
 def stream_pairs(reader, conf) -> tuple[list, dict]:
     """A whole sequence through the streaming feature stage (what ``vo-infer`` runs): its
     :class:`features.pair.PairResult` list and the pairs-table columns as (P,) float arrays
-    (``status`` kept as strings)."""
+    (``status`` and the other text columns, e.g. ``norm0``/``norm1``, kept as object arrays of strings)."""
     import numpy as np
 
     from features.pair import PairStream
@@ -70,7 +70,9 @@ def stream_pairs(reader, conf) -> tuple[list, dict]:
         r = stream.push(reader.read_image(i), i, float(reader.timestamps[i]), pose=None if poses is None else poses[i])
         if r is not None:
             results.append(r)
+    text = {k for r in results for k, v in r.row.items() if isinstance(v, str)} | {"status"}
     cols = {k: np.array([np.nan if r.row[k] is None else r.row[k] for r in results], dtype=np.float64)
-            for k in results[0].row if k not in ("split", "status")}
-    cols["status"] = np.array([r.row["status"] for r in results], dtype=object)
+            for k in results[0].row if k not in text | {"split"}}
+    for k in sorted(text):   # status and the other text columns (norm0/norm1: the normalisation applied)
+        cols[k] = np.array([r.row.get(k) for r in results], dtype=object)
     return results, cols

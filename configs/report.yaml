@@ -7,7 +7,17 @@ test_scenarios: [open_road, park, night]         # synthetic test splits (the ma
 real:
   clip: ../shared/data/kitti/06-clip   # real KITTI 06, frames 0-50 (read in place, never copied)
   scale: 0.5                           # resized to the renderer's resolution (620x188 class)
-  derived_night: true                  # also a darkened, gain-noised, blurred copy ("derived")
+  derived_night: true                  # also derived-night copies ("derived"; pipelines.derived.NIGHT_VARIANTS):
+                                       # true = both, false = none, or a list of names:
+                                       # derived_night_dim (darkened, gain-noised, blurred) and
+                                       # derived_night_lit (headlight cone, street-lamp pools, saturated
+                                       # lamp heads with bloom, then the same sensor chain)
+  compare_normalisations: [none, auto, clahe, blur_clahe]
+                                       # illumination normalisations (features.detect.Normalise) compared
+                                       # on the real and derived sets: each set's frames streamed through
+                                       # the feature stage once per method and scored against the ground
+                                       # truth (the report's second Illumination table; the dataset's own
+                                       # setting is always added; ~30 s on 2 cores); false = off
   model_from: all                      # which train scenario's models are scored on real data
   camera_height_m: 1.65                # the real clip's camera height above the road (KITTI's car)
 lstm:                                  # overrides of configs/scenarios/<name>.yaml's train: section

@@ -20,8 +20,8 @@ import numpy as np
 from pipelines.errors import ConfigError
 from pipelines.geometry import invert_pose, matrix_to_rotvec, pose_to_6dof
 
-from .detect import DetectConfig, Keypoints, blur_score, brightness, detect_and_describe, make_detector, \
-    normalise_illumination
+from .detect import DetectConfig, FrameStats, IlluminationChooser, Keypoints, Normalise, blur_score, \
+    detect_and_describe, frame_stats, make_detector, normalise_illumination
 from .match import MatchConfig, match_descriptors
 from .psc_ransac import PairStatus, PscConfig, psc_ransac
 from .road_plane import RoadPlaneConfig, fit_road_plane, moments_to_columns
@@ -83,35 +83,56 @@ class FeatureConfig:
 class FrameFeatures:
     """One described frame. ``kp``: its keypoints and descriptors (empty when unreadable);
     ``pose`` (4, 4) camera-to-world or None; ``object_ids`` (H, W) uint16 truth map of a
-    synthetic source (0 = static world) or None; ``error``: why the image could not be read."""
+    synthetic source (0 = static world) or None; ``error``: why the image could not be read;
+    ``normalise``: the illumination normalisation applied before detection, ``stats`` the raw
+    frame's statistics that chose it (None when unreadable)."""
 
     index: int
     timestamp: float
     kp: Keypoints
-    brightness: float = float("nan")
     blur: float = float("nan")
     pose: np.ndarray | None = None
     speed: float | None = None
     object_ids: np.ndarray | None = None
     error: str | None = None
+    normalise: Normalise | None = None
+    stats: FrameStats | None = None
 
     @property
     def readable(self) -> bool:
         return self.error is None
 
+    @property
+    def brightness(self) -> float:
+        """Mean intensity of the raw frame, 0–255 (NaN when unreadable)."""
+        return float("nan") if self.stats is None else self.stats.brightness
+
+    def illumination_columns(self, suffix: str, conf: DetectConfig) -> dict[str, Any]:
+        """The pairs-table illumination columns of this frame (``suffix`` "0" or "1")."""
+        if self.normalise is None or self.stats is None:
+            return {}
+        clahe = self.normalise in (Normalise.CLAHE, Normalise.BLUR_CLAHE, Normalise.DENOISE_CLAHE)
+        return {f"norm{suffix}": self.normalise.value,
+                f"norm_clip{suffix}": conf.clahe_clip if clahe else 0.0,
+                f"norm_sigma{suffix}": conf.blur_sigma if self.normalise is Normalise.BLUR_CLAHE else 0.0,
+                f"noise{suffix}": self.stats.noise, f"range{suffix}": self.stats.dynamic_range}
+
 
 def describe_frame(image: np.ndarray | None, conf: FeatureConfig, index: int = 0, timestamp: float = 0.0,
                    pose: np.ndarray | None = None, speed: float | None = None,
                    object_ids: np.ndarray | None = None, error: str | None = None,
-                   detector: cv2.Feature2D | None = None) -> FrameFeatures:
+                   detector: cv2.Feature2D | None = None, chooser: IlluminationChooser | None = None
+                   ) -> FrameFeatures:
     """Describe (H, W) uint8 ``image``; ``image=None`` with ``error`` makes an unreadable frame.
-    Pass a reused ``detector`` (``features.detect.make_detector``) to save its construction."""
+    Pass a reused ``detector`` (``features.detect.make_detector``) to save its construction, and
+    the sequence's ``chooser`` so ``normalise: auto`` judges the frame with the ones before it."""
     if image is None:
         return FrameFeatures(index, timestamp, Keypoints.empty(conf.detect.detector.binary), pose=pose, speed=speed,
                              object_ids=object_ids, error=error or "no image")
-    norm = normalise_illumination(image, conf.detect)
+    norm, method, stats = normalise_illumination(image, conf.detect, chooser)
     kp = detect_and_describe(norm, conf.detect, detector)
-    return FrameFeatures(index, timestamp, kp, brightness(image), blur_score(image), pose, speed, object_ids)
+    return FrameFeatures(index, timestamp, kp, blur_score(image), pose, speed, object_ids, normalise=method,
+                         stats=stats)
 
 
 @dataclass
@@ -157,7 +178,8 @@ def match_pair(prev: FrameFeatures, cur: FrameFeatures, K: np.ndarray, conf: Fea
     row.update(pair=prev.index, frame0=prev.index, frame1=cur.index, t0=prev.timestamp, t1=cur.timestamp,
                split=split, n_kp0=len(prev.kp), n_kp1=len(cur.kp), n_matches=0, n_ransac_inliers=0,
                n_psc_inliers=0, n_clusters=0, n_rejected_clusters=0, brightness0=prev.brightness,
-               brightness1=cur.brightness, blur0=prev.blur, blur1=cur.blur)
+               brightness1=cur.brightness, blur0=prev.blur, blur1=cur.blur,
+               **prev.illumination_columns("0", conf.detect), **cur.illumination_columns("1", conf.detect))
     dt = cur.timestamp - prev.timestamp
     if prev.pose is not None and cur.pose is not None:
         gt = pose_to_6dof(invert_pose(prev.pose) @ cur.pose)
@@ -224,6 +246,17 @@ def match_pair(prev: FrameFeatures, cur: FrameFeatures, K: np.ndarray, conf: Fea
     return PairResult(res.status, matches, row, R_rel, t_rel)
 
 
+def warm_chooser(conf: FeatureConfig, images_before: list[np.ndarray | None]) -> IlluminationChooser:
+    """An :class:`IlluminationChooser` in the state a stream would have reached after
+    ``images_before`` (the frames before a batch chunk's first, oldest first; None = unreadable,
+    which a stream skips too): what makes a chunked batch job choose as streaming does."""
+    chooser = IlluminationChooser(conf.detect)
+    for image in images_before:
+        if image is not None:
+            chooser.push(frame_stats(image, conf.detect.auto_dark_level))
+    return chooser
+
+
 class PairStream:
     """Frame-by-frame use (streaming inference): ``push`` each frame, get the pair it closes.
 
@@ -234,11 +267,13 @@ class PairStream:
     def __init__(self, K: np.ndarray, conf: FeatureConfig):
         self.K, self.conf = np.asarray(K, np.float64), conf
         self.detector = make_detector(conf.detect)
+        self.chooser = IlluminationChooser(conf.detect)
         self.prev: FrameFeatures | None = None
 
     def push(self, image: np.ndarray | None, index: int, timestamp: float, **frame_kwargs) -> PairResult | None:
         """Describe ``image`` (None = unreadable) and match it to the previous frame (None first)."""
-        cur = describe_frame(image, self.conf, index, timestamp, detector=self.detector, **frame_kwargs)
+        cur = describe_frame(image, self.conf, index, timestamp, detector=self.detector, chooser=self.chooser,
+                             **frame_kwargs)
         out = None if self.prev is None else match_pair(self.prev, cur, self.K, self.conf)
         self.prev = cur
         return out

@@ -14,7 +14,7 @@ from __future__ import annotations
 import pyarrow as pa
 
 #: bumped whenever a column is added, removed or changes meaning
-SCHEMA_VERSION = 2   # 2: road-plane cue columns, fx, camera_height, road_inlier
+SCHEMA_VERSION = 3   # 2: road-plane cue columns, fx, camera_height, road_inlier; 3: per-frame illumination
 
 F32, I16, I32 = pa.float32(), pa.int16(), pa.int32()
 
@@ -50,6 +50,12 @@ PAIRS = pa.schema([
     ("median_flow", F32),               # median |u1 − u0| over the matches, px
     ("brightness0", F32), ("brightness1", F32),   # mean intensity 0–255
     ("blur0", F32), ("blur1", F32),     # variance of the Laplacian
+    # illumination normalisation each frame got before detection (features.detect; chosen per
+    # frame by ``normalise: auto``): the method, its CLAHE clip limit and pre-blur σ (0 when not
+    # applied), and the statistics the choice looked at: noise σ and 2–98 % range, DN
+    ("norm0", pa.string()), ("norm1", pa.string()),
+    ("norm_clip0", F32), ("norm_clip1", F32), ("norm_sigma0", F32), ("norm_sigma1", F32),
+    ("noise0", F32), ("noise1", F32), ("range0", F32), ("range1", F32),
     ("gt_tx", F32), ("gt_ty", F32), ("gt_tz", F32),   # ground-truth relative translation, m
     ("gt_rx", F32), ("gt_ry", F32), ("gt_rz", F32),   # ground-truth relative rotation vector, rad
     ("speed", F32),                     # ground-truth speed m/s (|gt_t| / (t1 − t0), or the source's label)

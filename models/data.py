@@ -27,7 +27,8 @@ TOKEN_FEATURES = ("x0", "y0", "dx", "dy", "distance", "ratio", "log_response0", 
 #: pair columns, in order; the first six are the geometry prior of :class:`models.net.MotionNet`
 PAIR_FEATURES = ("e_rx", "e_ry", "e_rz", "e_tx", "e_ty", "e_tz", "rot_valid", "dir_valid",
                  "log_n_kp0", "log_n_kp1", "log_n_matches", "log_n_ransac", "log_n_psc", "n_clusters",
-                 "n_rejected_clusters", "median_flow_f", "brightness0", "brightness1", "log_blur0",
+                 "n_rejected_clusters", "median_flow_f", "brightness0", "brightness1", "normalised0", "normalised1",
+                 "log_blur0",
                  "log_blur1", "dt", "road_step", "log_n_road", "road_spread", "road_pitch", "road_roll",
                  "road_step_smooth", "log_road_support"
                  ) + tuple(f"status_{s.value}" for s in PairStatus)
@@ -131,6 +132,8 @@ def pair_features(cols: dict[str, np.ndarray], road: RoadCue) -> np.ndarray:
     e_r, e_t, rot_valid, dir_valid = pair_geometry(cols)
     log = lambda k: np.log1p(np.maximum(np.nan_to_num(cols[k].astype(np.float64)), 0))  # noqa: E731
     num = lambda k: np.nan_to_num(cols[k].astype(np.float64))  # noqa: E731
+    # the frame was illumination-normalised before detection (features.detect; null: unreadable)
+    normalised = lambda k: np.array([v not in (None, "none") for v in cols[k]], np.float64)  # noqa: E731
     has = np.isfinite(road.step)
     n = np.nan_to_num(road.normal, nan=0.0)
     n[:, 1] = np.where(np.isfinite(road.normal[:, 1]), n[:, 1], 1.0)
@@ -138,7 +141,8 @@ def pair_features(cols: dict[str, np.ndarray], road: RoadCue) -> np.ndarray:
         v[:, None] for v in (log("n_kp0"), log("n_kp1"), log("n_matches"), log("n_ransac_inliers"),
                              log("n_psc_inliers"), num("n_clusters"), num("n_rejected_clusters"),
                              num("median_flow") / cols["fx"].astype(np.float64), num("brightness0"),
-                             num("brightness1"), log("blur0"), log("blur1"), cols["t1"] - cols["t0"],
+                             num("brightness1"), normalised("norm0"), normalised("norm1"),
+                             log("blur0"), log("blur1"), cols["t1"] - cols["t0"],
                              np.where(has, road.step, 0.0), np.where(has, log("road_n_inliers"), 0.0),
                              np.where(has, num("road_spread"), 0.0),
                              np.degrees(np.arctan2(n[:, 2], n[:, 1])), np.degrees(np.arctan2(n[:, 0], n[:, 1])),

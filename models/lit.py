@@ -41,21 +41,32 @@ def motion_loss(pred: torch.Tensor, target: torch.Tensor, valid: torch.Tensor, k
     return loss, t_mse, r_mse
 
 
+def rule_deviation(log_ratio: torch.Tensor, valid: torch.Tensor) -> torch.Tensor:
+    """Mean |log ratio| to the road-plane rule over valid pairs; ``log_ratio``, ``valid`` (B, L)."""
+    w = valid.to(log_ratio.dtype)
+    return (log_ratio.abs() * w).sum() / w.sum().clamp_min(1.0)
+
+
 class LitMotionModel(L.LightningModule):
     def __init__(self, net_config: dict, lr: float = 0.003, kappa: float = 100.0, weight_decay: float = 0.0,
-                 log_step_weight: float = 0.0):
+                 log_step_weight: float = 0.0, rule_deviation_weight: float = 0.0):
         super().__init__()
         self.save_hyperparameters()
         self.net = MotionNet(MotionNetConfig(**net_config))
         self.lr, self.kappa, self.weight_decay = lr, kappa, weight_decay
-        self.log_step_weight = log_step_weight
+        self.log_step_weight, self.rule_deviation_weight = log_step_weight, rule_deviation_weight
 
     def forward(self, tokens, mask, pairs, state=None):
         return self.net(tokens, mask, pairs, state)
 
     def _shared(self, batch, stage: str) -> torch.Tensor:
-        pred, _ = self.net(batch["tokens"], batch["mask"], batch["pairs"])
+        pred, _, log_ratio = self.net.forward_with_ratio(batch["tokens"], batch["mask"], batch["pairs"])
         loss, t_mse, r_mse = motion_loss(pred, batch["target"], batch["valid"], self.kappa, self.log_step_weight)
+        if self.rule_deviation_weight > 0:
+            # L1 on the learned log ratio to the road-plane rule: a correction is learned only
+            # where it gains more than the weight / 2 in log step; the small biases a renderer's
+            # cue has (2–5 % by day) are not, since real streets do not share them
+            loss = loss + self.rule_deviation_weight * rule_deviation(log_ratio, batch["valid"])
         bs = batch["tokens"].shape[0]
         self.log(f"{stage}_loss", loss, prog_bar=True, on_epoch=True, on_step=False, batch_size=bs)
         self.log(f"{stage}_t_mse", t_mse, on_epoch=True, on_step=False, batch_size=bs)

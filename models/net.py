@@ -137,6 +137,15 @@ class MotionNet(nn.Module):
 
     def forward(self, tokens: torch.Tensor, mask: torch.Tensor, pairs: torch.Tensor,
                 state: LSTMState | None = None) -> tuple[torch.Tensor, LSTMState]:
+        motion, state, _ = self.forward_with_ratio(tokens, mask, pairs, state)
+        return motion, state
+
+    def forward_with_ratio(self, tokens: torch.Tensor, mask: torch.Tensor, pairs: torch.Tensor,
+                           state: LSTMState | None = None) -> tuple[torch.Tensor, LSTMState, torch.Tensor]:
+        """:meth:`forward`, and the learned log ratio to the road-plane rule (B, L): what the
+        step deviates from ``road_step_smooth × height`` by (0 where the rule is not used), for
+        the training loss's penalty."""
+        log_ratio = torch.zeros(pairs.shape[:-1], dtype=pairs.dtype, device=pairs.device)
         x = self.encode(tokens, mask, pairs)
         y, state = self.lstm(x, state)
         out = self.head(y)
@@ -150,8 +159,10 @@ class MotionNet(nn.Module):
                 ground = pairs[..., c.ground_step_idx: c.ground_step_idx + 1]
                 enough = pairs[..., c.ground_count_idx: c.ground_count_idx + 1] >= math.log1p(c.ground_min_count)
                 # the ratio is bounded (×e^±ground_log_ratio_max) so a wild output cannot blow a step up
-                ratio = torch.exp(c.ground_log_ratio_max * torch.tanh(out[..., 6:7]))
-                step = torch.where(enough & (ground > 0), ground * ratio, step)
+                use_rule = enough & (ground > 0)
+                log_r = c.ground_log_ratio_max * torch.tanh(out[..., 6:7])
+                step = torch.where(use_rule, ground * torch.exp(log_r), step)
+                log_ratio = torch.where(use_rule, log_r, torch.zeros_like(log_r))[..., 0]
             if c.trust_geometry and c.rot_valid_idx >= 0 and c.dir_valid_idx >= 0:
                 # A 0.05°-accurate essential-matrix rotation beats anything learned from a few
                 # thousand pairs: keep it where valid and learn only scale and the flagged pairs.
@@ -161,7 +172,7 @@ class MotionNet(nn.Module):
                                     torch.where(rot_ok, rot, motion[..., 3:] + rot)], -1)
             else:
                 motion = motion + torch.cat([direction * step, rot], -1)
-        return motion, state
+        return motion, state, log_ratio
 
     @torch.no_grad()
     def step(self, tokens: torch.Tensor, mask: torch.Tensor, pairs: torch.Tensor,

@@ -39,6 +39,7 @@ class TrainConfig:
     lr: float = 0.003              # the paper's Adam learning rate
     kappa: float = 100.0           # rotation weight in the loss (DeepVO used 100)
     log_step_weight: float = 0.0   # weight of the log step-length error (see models.lit.motion_loss)
+    rule_deviation_weight: float = 0.0  # L1 weight on the learned log ratio to the road-plane rule (models.lit)
     weight_decay: float = 0.0
     max_epochs: int = 60           # guard
     threshold: float = 0.0         # the paper's rule: stop once the monitored loss is below this
@@ -135,7 +136,7 @@ def fit(train: list[SequenceTensors], val: list[SequenceTensors], conf: TrainCon
 
     net_cfg = {**conf.net, "token_dim": int(train[0].tokens.shape[-1]), "pair_dim": int(train[0].pairs.shape[-1])}
     lit = LitMotionModel(net_cfg, lr=conf.lr, kappa=conf.kappa, weight_decay=conf.weight_decay,
-                         log_step_weight=conf.log_step_weight)
+                         log_step_weight=conf.log_step_weight, rule_deviation_weight=conf.rule_deviation_weight)
     lit.net.set_normalization(**normalization_stats(train))
 
     data = SentenceDataModule(train, val, conf.window, conf.stride, conf.batch_size, conf.seed)

@@ -3,7 +3,7 @@
 1. render a small set of all three scenarios (``synthesize``), train/val/test splits;
 2. extract FLANN_PSC-RANSAC features from every rendered sequence (``extract-features``);
 3. the scenario report (``scenario-report``): trains the LSTM per scenario (and on all three)
-   and the baselines, prepares the real KITTI 06 clip and its derived-night copy, evaluates
+   and the baselines, prepares the real KITTI 06 clip and its derived-night copies, evaluates
    every method everywhere and writes ``report.html``.
 
 Every step is the library call its CLI makes, and every step reuses finished work, so a second
@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import logging
 import os
+import shutil
 import time
 from pathlib import Path
 
@@ -41,7 +42,10 @@ def load_demo_config(path: str | os.PathLike) -> dict:
 
 def run_demo(conf: dict, out: Path | None = None, progress: bool = True, overwrite: bool = False) -> Path:
     """Run the chain; returns the path of ``report.html``. Finished stages are reused; a stage
-    whose configuration changed (a new renderer or preset) is refused unless ``overwrite``."""
+    whose configuration changed (a new renderer or preset) is refused unless ``overwrite``, which
+    re-renders what changed and re-extracts the demo's feature dataset whole."""
+    from features.dataset import read_manifest
+
     from .extract_features import Source, extract_features, load_preset
     from .scenario_report import load_report_config, scenario_report
     from .synthesize import synthesize
@@ -62,6 +66,10 @@ def run_demo(conf: dict, out: Path | None = None, progress: bool = True, overwri
 
     t0 = time.perf_counter()
     fconf, chunk = load_preset(conf.get("preset", "sift"))
+    if overwrite and read_manifest(out / "features") is not None:
+        # the demo owns its dataset: re-extracted whole, so no sequence an earlier version wrote
+        # (a real set the report no longer makes, say) is left to mix fingerprints with the new ones
+        shutil.rmtree(out / "features")
     features = extract_features(fconf, sources, out / "features", chunk_frames=chunk, workers=workers,
                                 overwrite=overwrite, progress=progress)
     timings["features_s"] = time.perf_counter() - t0
@@ -95,7 +103,8 @@ def cli(argv=None) -> int:
     p.add_argument("--config", type=Path, default=DEFAULT_CONFIG, help="demo config (default configs/demo.yaml)")
     p.add_argument("--out", type=Path, help="output folder (default: the config's out)")
     p.add_argument("--overwrite", action="store_true",
-                   help="re-render and re-extract what a changed configuration (renderer, preset) refuses")
+                   help="re-render what a changed configuration (renderer) refuses and re-extract the feature "
+                        "dataset whole (needed after a preset or feature-code change)")
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("-v", "--verbose", action="store_true")
     return run_cli(p, _main, argv)

@@ -31,7 +31,7 @@ from tqdm import tqdm
 
 from features import dataset as fds
 from features.detect import make_detector
-from features.pair import FeatureConfig, PairResult, describe_frame, match_pair
+from features.pair import FeatureConfig, PairResult, describe_frame, match_pair, warm_chooser
 from features.psc_ransac import PairStatus
 from features.schema import SCHEMA_VERSION
 from pipelines.cli import run, setup_logging
@@ -163,6 +163,19 @@ def flag_frame_size_mismatch(result: PairResult) -> PairResult:
     return dataclasses.replace(result, status=PairStatus.FRAME_SIZE_MISMATCH, R=None, t=None)
 
 
+def _images_before(reader, first: int, count: int) -> list[np.ndarray]:
+    """The last ``count`` readable frames before frame ``first`` (oldest first): the frames whose
+    statistics a stream's illumination window would hold on reaching ``first``."""
+    images: list[np.ndarray] = []
+    i = first - 1
+    while i >= 0 and len(images) < count:
+        image, _, _ = reader.try_read_image(i)
+        if image is not None:
+            images.append(image)
+        i -= 1
+    return images[::-1]
+
+
 def process_chunk(task: dict[str, Any]) -> dict[str, Any]:
     """Extract one chunk (frames task['a']..task['b']) and write its two part files.
 
@@ -177,6 +190,7 @@ def process_chunk(task: dict[str, Any]) -> dict[str, Any]:
     seq_dir = Path(job.spec.split(":", 1)[1])
     poses, speeds = reader.poses, reader.speeds
     frames, wrong_size = [], set()
+    chooser = warm_chooser(conf, _images_before(reader, task["a"], conf.detect.auto_window - 1))
     for i in range(task["a"], task["b"] + 1):
         image, error, odd_size = reader.try_read_image(i)
         if odd_size:
@@ -192,7 +206,7 @@ def process_chunk(task: dict[str, Any]) -> dict[str, Any]:
                 logger.warning("frame %d: no object ids: %s", i, exc)
         pose = None if poses is None or not np.isfinite(poses[i]).all() else poses[i]   # NaN: no truth there
         frames.append(describe_frame(image, conf, i, float(reader.timestamps[i]), pose,
-                                     None if speeds is None else float(speeds[i]), ids, error, detector))
+                                     None if speeds is None else float(speeds[i]), ids, error, detector, chooser))
     match_cols: dict[str, list] = {}
     rows = []
     for prev, cur in zip(frames[:-1], frames[1:]):

@@ -4,10 +4,18 @@ real KITTI — the generalization report.
 Library entry point: :func:`scenario_report` (config in, ``report.html`` out; also ``report.md``
 and ``results.json`` beside it). It trains what is missing (every trained artefact is keyed by
 a fingerprint and reused), prepares the real test data (the KITTI 06 clip resized to the
-renderer's resolution, and a derived-night copy of it), then evaluates:
+renderer's resolution, and its derived-night copies: ``kitti_derived_night_dim``, darkened
+uniformly, and ``kitti_derived_night_lit``, lit by headlights and street lamps; see
+:mod:`pipelines.derived`), then evaluates:
 
 * rows: method × train scenario (``open_road``, ``park``, ``night``, ``all``);
-* columns: the synthetic test split of each scenario, ``kitti_real`` and ``kitti_derived_night``.
+* columns: the synthetic test split of each scenario, ``kitti_real``, ``kitti_derived_night_dim``
+  and ``kitti_derived_night_lit``.
+
+It also tabulates the illumination normalisation each test set's frames got and their median
+match and PSC-inlier counts per pair, and compares normalisations (``real.compare_normalisations``:
+raw frames, ``auto``, ...) on the real and derived sets through the streaming feature stage
+(:func:`pipelines.illumination.compare_normalisations`).
 
 Every number carries the kind of its test data: ``synthetic``, ``real`` or ``derived``.
 """
@@ -30,6 +38,7 @@ import yaml
 from . import guards
 from .cli import run as run_cli
 from .cli import setup_logging
+from .derived import NIGHT_VARIANTS
 from .errors import ConfigError, InputError
 from .geometry import compose_relative
 from .metrics import Alignment, align, ate_errors, evaluate_poses
@@ -38,7 +47,8 @@ logger = logging.getLogger("pairvo.report")
 
 REPO = Path(__file__).resolve().parents[1]
 SYNTHETIC_SCENARIOS = ("open_road", "park", "night")
-REAL_SETS = {"kitti_real": "real", "kitti_derived_night": "derived"}
+#: the real test sets and the kind of their data: the clip, and one derived copy per night variant
+REAL_SETS = {"kitti_real": "real", **{f"kitti_{v}": "derived" for v in NIGHT_VARIANTS}}
 HEADLINE = ("ate_se3_m", "ate_sim3_m", "drift_pct", "speed_rmse_mps", "t_err_pct", "r_err_deg_per_100m",
             "ms_per_frame")
 
@@ -131,12 +141,90 @@ def fit_baselines_for(conf: dict, train: str, features: Path, runs: Path) -> dic
 # ---------------------------------------------------------------- data
 
 
+def night_variants(real: dict) -> list[str]:
+    """The derived-night variants ``real.derived_night`` asks for: true (default) → all of
+    :data:`pipelines.derived.NIGHT_VARIANTS`, false → none, or a list of their names."""
+    wanted = real.get("derived_night", True)
+    if wanted is True or wanted is None:
+        return list(NIGHT_VARIANTS)
+    if wanted is False:
+        return []
+    if isinstance(wanted, str):
+        wanted = [wanted]
+    if not isinstance(wanted, (list, tuple)) or not all(isinstance(w, str) for w in wanted):
+        raise ConfigError(f"real.derived_night must be true, false or a list of {sorted(NIGHT_VARIANTS)}, "
+                          f"got {wanted!r}")
+    unknown = sorted(set(wanted) - set(NIGHT_VARIANTS))
+    if unknown:
+        raise ConfigError(f"real.derived_night: unknown variant(s) {unknown}, "
+                          f"expected some of {sorted(NIGHT_VARIANTS)}")
+    return list(dict.fromkeys(wanted))
+
+
+#: the normalisations the report compares on its real and derived sets unless the config says otherwise
+COMPARE_NORMALISATIONS = ("none", "auto", "clahe", "blur_clahe")
+
+
+def normalisation_methods(real: dict, preset: str) -> list[str]:
+    """The normalisations ``real.compare_normalisations`` asks for (``features.detect.Normalise``
+    values): true or absent → :data:`COMPARE_NORMALISATIONS`, false or [] → none (the comparison is
+    off), or a list. The feature dataset's own setting ``preset`` is always among them (added last
+    when the list lacks it)."""
+    from features.detect import Normalise
+
+    wanted = real.get("compare_normalisations", True)
+    if wanted is True or wanted is None:
+        wanted = list(COMPARE_NORMALISATIONS)
+    if wanted is False:
+        return []
+    if isinstance(wanted, str):
+        wanted = [wanted]
+    valid = [m.value for m in Normalise]
+    if not isinstance(wanted, (list, tuple)) or not all(isinstance(w, str) for w in wanted):
+        raise ConfigError(f"real.compare_normalisations must be true, false or a list of {valid}, got {wanted!r}")
+    unknown = sorted(set(wanted) - set(valid))
+    if unknown:
+        raise ConfigError(f"real.compare_normalisations: unknown method(s) {unknown}, expected some of {valid}")
+    if not wanted:
+        return []
+    return list(dict.fromkeys([*wanted, preset]))
+
+
+def illumination_comparison(conf: dict, manifest: dict, features: Path, data_dir: Path, real_sets: list[str],
+                            kinds: dict[str, str]) -> dict | None:
+    """:func:`pipelines.illumination.compare_normalisations` on each of ``real_sets`` (the KITTI-layout
+    folders :func:`prepare_real_sets` wrote under ``data_dir``) under the feature dataset's config;
+    None when there are none or the config turns it off."""
+    from features.pair import FeatureConfig
+
+    from .illumination import compare_normalisations
+    from .readers import open_sequence
+
+    fconf = FeatureConfig.from_dict(manifest["config"], features / "_manifest.json")
+    preset = fconf.detect.normalise.value
+    methods = normalisation_methods(conf.get("real") or {}, preset)
+    if not methods or not real_sets:
+        return None
+    t0 = time.perf_counter()
+    sets = {}
+    for name in real_sets:
+        try:
+            reader = open_sequence(f"kitti:{data_dir / name}")
+            sets[name] = {"data": kinds.get(name, REAL_SETS.get(name, "real")),
+                          **compare_normalisations(reader, fconf, methods)}
+        except InputError as exc:
+            logger.warning("%s: normalisations not compared: %s", name, exc)
+    seconds = time.perf_counter() - t0
+    logger.info("illumination normalisations %s compared on %d sets in %.1f s", methods, len(sets), seconds)
+    return {"methods": methods, "preset": preset, "feature_preset": fconf.name, "seconds": seconds, "sets": sets}
+
+
 def prepare_real_sets(conf: dict, features: Path, data_dir: Path) -> list[str]:
-    """Write the resized real clip and its derived-night copy, extract them into ``features``."""
+    """Write the resized real clip and its derived-night copies, extract them into ``features``."""
     from features.dataset import read_manifest
     from features.pair import FeatureConfig
 
-    from .derived import NightEffect, write_kitti_variant
+    from .derived import write_kitti_variant
     from .extract_features import Source, extract_features
 
     real = conf.get("real") or {}
@@ -147,9 +235,10 @@ def prepare_real_sets(conf: dict, features: Path, data_dir: Path) -> list[str]:
         raise InputError(clip, "the real KITTI clip is missing (expected ../shared/data/kitti/06-clip)")
     scale = float(real.get("scale", 0.5))
     sources = [Source(f"kitti:{write_kitti_variant(clip, data_dir / 'kitti_real', scale)}", "kitti_real", "test")]
-    if real.get("derived_night", True):
-        night = write_kitti_variant(clip, data_dir / "kitti_derived_night", scale, night=NightEffect())
-        sources.append(Source(f"kitti:{night}", "kitti_derived_night", "test"))
+    for variant in night_variants(real):
+        name = f"kitti_{variant}"
+        night = write_kitti_variant(clip, data_dir / name, scale, night=NIGHT_VARIANTS[variant])
+        sources.append(Source(f"kitti:{night}", name, "test"))
     manifest = read_manifest(features)
     fconf = FeatureConfig.from_dict(manifest["config"], features / "_manifest.json")
     # the real sets are the report's own: extracted under the dataset's latest config, redone
@@ -277,7 +366,11 @@ def scenario_report(conf: dict, out: str | os.PathLike) -> Path:
             logger.info("%s trained on %s: evaluated on %d test sets", method_name, train, len(test_sets))
 
     figures = _figures(conf, test_sets, predictions, cells, out / "figures", model_from_real)
+    comparison = illumination_comparison(conf, manifest, features, out / "data", real_sets, kinds)
     results = _results(conf, cells, test_sets, kinds, manifest, time.perf_counter() - t_start, model_from_real)
+    results["illumination"] = illumination(features, test_sets, kinds)
+    if comparison is not None:
+        results["illumination_comparison"] = comparison
     (out / "results.json").write_text(json.dumps(results, indent=2, default=float) + "\n")
     (out / "report.md").write_text(_markdown(results))
     path = out / "report.html"
@@ -372,10 +465,115 @@ def _results(conf, cells, test_sets, kinds, manifest, wall, model_from_real) -> 
             "Drift is the final position error, in % of the ground-truth path length, of the estimate anchored at "
             "the first ground-truth pose (gt_0 · est_0⁻¹ · est_i) with no alignment; results.json also keeps the "
             "SE(3)-aligned final error as drift_se3_pct.",
-            "kitti_real: real KITTI 06 frames 0-50, resized to the renderer's resolution; kitti_derived_night: the same "
-            "real frames darkened, gain-noised and blurred (derived). All other test sets are rendered (synthetic).",
+            "kitti_real: real KITTI 06 frames 0-50, resized to the renderer's resolution. Derived from the same "
+            "real frames (real geometry and motion, simulated night photometry): kitti_derived_night_dim, darkened "
+            "uniformly, gain-noised and blurred; kitti_derived_night_lit, the day image relit before the same "
+            "sensor chain by a headlight cone on the road ahead, pools under street lamps placed in the world "
+            "along the ground-truth path, and the lamp heads saturated with bloom (a road-plane photometric "
+            "approximation, pipelines.derived). All other test sets are rendered (synthetic).",
+            "Illumination: the share of each test set's frames by the normalisation they got before detection "
+            "(the pairs table's norm0/norm1; n/a where the dataset predates them), and the median matches and "
+            "PSC inliers per pair.",
         ],
     }
+
+
+NA = "n/a"
+
+
+def illumination(features: Path, test_sets: dict, kinds: dict[str, str]) -> dict[str, dict]:
+    """Per test set: the share of its frames by the illumination normalisation they got before
+    detection (the pairs table's ``norm0`` / ``norm1``: each pair's first frame, plus the last
+    pair's second), and the median ``n_matches`` and ``n_psc_inliers`` per pair.
+
+    A dataset written before the normalisation columns existed (or a pair without a value)
+    counts as ``"n/a"``."""
+    import pyarrow.compute as pc
+
+    from features.dataset import open_table
+
+    table = open_table(features, "pairs")
+    has_norm = {"norm0", "norm1"} <= set(table.schema.names)
+    columns = ["pair", "n_matches", "n_psc_inliers"] + (["norm0", "norm1"] if has_norm else [])
+    out = {}
+    for name, seqs in test_sets.items():
+        norms: list[str] = []
+        matches: list[np.ndarray] = []
+        inliers: list[np.ndarray] = []
+        for seq in seqs:
+            scenario, _, sequence = seq.tensors.name.partition("/")
+            flt = (pc.field("scenario") == scenario) & (pc.field("sequence") == sequence)
+            # part files older than the schema's norm columns read as nulls under its explicit schema
+            t = table.to_table(columns=columns, filter=flt).sort_by("pair")
+            if t.num_rows == 0:
+                continue
+            matches.append(t["n_matches"].to_numpy(zero_copy_only=False).astype(np.float64))
+            inliers.append(t["n_psc_inliers"].to_numpy(zero_copy_only=False).astype(np.float64))
+            if has_norm:
+                frame_norms = t["norm0"].to_pylist() + t["norm1"].to_pylist()[-1:]
+            else:
+                frame_norms = [None] * (t.num_rows + 1)
+            norms += [n if n else NA for n in frame_norms]
+        counts: dict[str, int] = {}
+        for n in norms:
+            counts[n] = counts.get(n, 0) + 1
+        m = np.concatenate(matches) if matches else np.zeros(0)
+        i = np.concatenate(inliers) if inliers else np.zeros(0)
+        out[name] = {"data": kinds.get(name, "synthetic"), "frames": len(norms), "pairs": int(len(m)),
+                     "normalisation": {k: counts[k] / len(norms) for k in sorted(counts)} if norms else {},
+                     "median_n_matches": float(np.nanmedian(m)) if len(m) else None,
+                     "median_n_psc_inliers": float(np.nanmedian(i)) if len(i) else None}
+    return out
+
+
+def _illumination_rows(results: dict) -> tuple[list[str], list[list[str]]]:
+    """The Illumination table: test set, frames, one share column per normalisation, medians."""
+    ill = results.get("illumination") or {}
+    seen = {k for v in ill.values() for k in v["normalisation"]}
+    methods = sorted(seen - {NA, "none"}, key=str)
+    methods = (["none"] if "none" in seen else []) + methods + ([NA] if NA in seen else [])
+    header = ["test set", "frames"] + [f"norm {m} [%]" for m in methods] + ["median matches / pair",
+                                                                            "median PSC inliers / pair"]
+    rows = []
+    for name, v in ill.items():
+        rows.append([f"{name} ({v['data']})", str(v["frames"])]
+                    + [_fmt(100.0 * v["normalisation"].get(m, 0.0), 0) for m in methods]
+                    + [_fmt(v["median_n_matches"], 1), _fmt(v["median_n_psc_inliers"], 1)])
+    return header, rows
+
+
+ILLUMINATION_TITLE = "Illumination: frames by normalisation, matches and PSC inliers per pair"
+COMPARISON_TITLE = "Illumination normalisation compared (real and derived sets)"
+
+
+def _comparison_rows(results: dict) -> tuple[list[str], list[list[str]]]:
+    """The comparison table: one row per real / derived test set × normalisation method."""
+    comp = results.get("illumination_comparison") or {}
+    header = ["test set", "normalisation", "median matches / pair", "median E inliers / pair", "pairs not OK",
+              "median rot err [°]", "median dir err [°]", "frames normalised [%]", "drift, true step [%]"]
+    rows = []
+    for name, v in (comp.get("sets") or {}).items():
+        for method, m in v["methods"].items():
+            rows.append([f"{name} ({v['data']})", method + (" (preset)" if method == comp.get("preset") else ""),
+                         _fmt(m["median_n_matches"], 1), _fmt(m["median_n_ransac_inliers"], 1),
+                         f"{m['pairs_not_ok']} / {m['pairs']}", _fmt(m["median_rot_err_deg"], 3),
+                         _fmt(m["median_tdir_err_deg"], 2), _fmt(100.0 * m["share_frames_normalised"], 0),
+                         _fmt(m["drift_true_step_pct"], 2)])
+    return header, rows
+
+
+def _comparison_caption(results: dict) -> str:
+    comp = results.get("illumination_comparison") or {}
+    return (f"Each real / derived test set streamed through the feature stage (features.pair.PairStream) once per "
+            f"normalisation, everything else as the feature dataset's preset ({comp.get('feature_preset')}; its own "
+            f"setting is marked \"(preset)\"); {comp.get('seconds', 0.0):.0f} s in all. Medians per pair; E inliers: "
+            "the essential matrix's RANSAC inliers; rotation and translation-direction error of each pair's E motion "
+            "against the ground truth; frames normalised: the share given anything but none. Drift: each pair's E "
+            "rotation and direction times the true step length, composed from the first true pose, no alignment, "
+            "final position error in % of the true distance; a pair without an E pose (not OK) counts as zero "
+            "rotation and straight ahead, as a plain geometric VO with no motion model would (the geometric "
+            "baselines above carry the previous pair's motion instead). A method that normalised every frame as "
+            "another did has that method's numbers (auto is none in daylight).")
 
 
 def _fmt(v, digits=3) -> str:
@@ -422,6 +620,15 @@ def _markdown(results: dict) -> str:
         header, rows = _matrix_rows(results, key)
         lines += ["", f"## {title}", "", "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
         lines += ["| " + " | ".join(r) + " |" for r in rows]
+    if results.get("illumination"):
+        header, rows = _illumination_rows(results)
+        lines += ["", f"## {ILLUMINATION_TITLE}", "", "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+        lines += ["| " + " | ".join(r) + " |" for r in rows]
+    if results.get("illumination_comparison"):
+        header, rows = _comparison_rows(results)
+        lines += ["", f"## {COMPARISON_TITLE}", "", "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+        lines += ["| " + " | ".join(r) + " |" for r in rows]
+        lines += ["", _comparison_caption(results)]
     lines += ["", "## Notes", ""] + [f"- {n}" for n in results["notes"]] + [""]
     return "\n".join(lines)
 
@@ -451,11 +658,18 @@ def _html(results: dict, figures: dict[str, list[Path]]) -> str:
     parts.append("</table><h2>Generalization figure</h2><table><tr><th>method</th><th>cross / in-scenario ATE</th></tr>")
     parts += [f"<tr><td>{esc(m)}</td><td>{_fmt(v)}</td></tr>" for m, v in results["generalization_ate"].items()]
     parts.append("</table>")
-    for key, title in TABLES:
-        header, rows = _matrix_rows(results, key)
+    def table(title: str, header: list, rows: list) -> None:
         parts.append(f"<h2>{esc(title)}</h2><table><tr>" + "".join(f"<th>{esc(h)}</th>" for h in header) + "</tr>")
-        parts += ["<tr>" + "".join(f"<td>{esc(c)}</td>" for c in r) + "</tr>" for r in rows]
+        parts.extend("<tr>" + "".join(f"<td>{esc(c)}</td>" for c in r) + "</tr>" for r in rows)
         parts.append("</table>")
+
+    for key, title in TABLES:
+        table(title, *_matrix_rows(results, key))
+    if results.get("illumination"):
+        table(ILLUMINATION_TITLE, *_illumination_rows(results))
+    if results.get("illumination_comparison"):
+        table(COMPARISON_TITLE, *_comparison_rows(results))
+        parts.append(f"<p>{esc(_comparison_caption(results))}</p>")
     parts.append("<h2>Metric ATE matrices</h2>")
     parts += [_img(p) for p in figures["matrices"]]
     parts.append("<h2>Trajectories and error along the path</h2>")

@@ -117,6 +117,10 @@ def synthesize(conf: SynthConfig | str, out_dir: str | os.PathLike, split: Split
                     for r in [r for r in pending if r.ready()]:
                         r.get()  # re-raises a worker's error here
                         pending.remove(r)
+                # all done: let the workers exit on their own, so the block's terminate() has
+                # nobody left to SIGTERM mid-shutdown (which printed tracebacks from their atexit)
+                pool.close()
+                pool.join()
                 while True:
                     try:
                         bar.update(q.get_nowait())

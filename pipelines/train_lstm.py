@@ -104,6 +104,33 @@ def training_camera(manifest: dict, names: list[str]) -> dict | None:
     return json.loads(cams.pop()) if len(cams) == 1 else None
 
 
+def check_dataset_preset(manifest: dict, preset: str, features: Path, scenarios: list[str],
+                         splits: list[str]) -> None:
+    """Refuse a feature dataset whose ``splits`` sequences of ``scenarios`` were not extracted with
+    ``preset`` (a preset name or YAML path, compared by content: the preset's name does not count)."""
+    from features.pair import FeatureConfig
+
+    from .extract_features import load_preset
+
+    def flat(d: dict) -> dict:
+        return {f"{k}.{kk}": vv for k, v in d.items() if k != "name"
+                for kk, vv in (v.items() if isinstance(v, dict) else [("", v)])}
+
+    want = flat(load_preset(preset)[0].to_dict())
+    configs = manifest.get("configs") or {manifest.get("fingerprint"): {"config": manifest.get("config")}}
+    for entry in manifest.get("sequences", []):
+        if entry.get("scenario") not in scenarios or entry.get("split") not in splits:
+            continue
+        got = (configs.get(entry.get("fingerprint")) or {}).get("config")
+        got_flat = {} if got is None else flat(FeatureConfig.from_dict(got, features).to_dict())
+        diff = sorted(k.rstrip(".") for k in set(want) | set(got_flat) if want.get(k) != got_flat.get(k))
+        if diff:
+            raise InputError(features, f"sequence {entry.get('scenario')}/{entry.get('sequence')} was extracted with "
+                                       f"other settings than preset {str(preset)!r} (differing: {', '.join(diff[:4])}), "
+                                       f"which the scenario config asks for: re-extract with "
+                                       f"extract-features --preset {preset}, or pass --preset any")
+
+
 def train_lstm(conf: dict, overwrite: bool = False, progress: bool = True) -> Path:
     """Train (or reuse) the run described by ``conf``; returns the run folder."""
     from features.dataset import read_manifest
@@ -115,6 +142,9 @@ def train_lstm(conf: dict, overwrite: bool = False, progress: bool = True) -> Pa
     manifest = read_manifest(features)
     if manifest is None:
         raise InputError(features, "no feature dataset here (no _manifest.json); run extract-features first")
+    if conf.get("preset") not in (None, "any"):
+        check_dataset_preset(manifest, conf["preset"], features, list(conf["train_scenarios"]),
+                             [conf["splits"]["train"], conf["splits"]["val"]])
     tconf = _train_config(conf)
     scenarios = list(conf["train_scenarios"])
     budget = int(conf["tokens_per_pair"])
@@ -182,6 +212,8 @@ def apply_overrides(conf: dict, args: argparse.Namespace) -> dict:
         conf["features"] = str(args.features)
     if args.runs:
         conf["runs"] = str(args.runs)
+    if args.preset:
+        conf["preset"] = args.preset
     for key, value in (("max_epochs", args.epochs), ("threshold", args.threshold), ("seed", args.seed),
                        ("lr", args.lr), ("patience", args.patience), ("batch_size", args.batch_size)):
         if value is not None:
@@ -212,6 +244,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="open_road, park, night or all (configs/scenarios/<name>.yaml), or a YAML path")
     p.add_argument("--features", type=Path, help="feature dataset folder (overrides the config)")
     p.add_argument("--runs", type=Path, help="folder for run folders (overrides the config)")
+    p.add_argument("--preset", help="feature preset the dataset must have been extracted with (overrides the "
+                                    "config's preset:; 'any' accepts whatever extracted it)")
     p.add_argument("--epochs", type=guards.int_at_least(1, "training needs at least one epoch"),
                    help="maximum epochs (guard)")
     p.add_argument("--threshold", type=guards.nonnegative_float, help="stop once the monitored loss is below this")

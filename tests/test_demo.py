@@ -32,7 +32,7 @@ def tiny_demo(tmp_path_factory, shared_data) -> Path:
 def test_demo_writes_the_report(tiny_demo):
     out = tiny_demo.parent
     results = json.loads((out / "results.json").read_text())
-    assert set(results["test_sets"]) == {"park", "kitti_real", "kitti_derived_night"}
+    assert set(results["test_sets"]) == {"park", "kitti_real", "kitti_derived_night_dim", "kitti_derived_night_lit"}
     assert {c["data"] for c in results["cells"]} == {"synthetic", "real", "derived"}
     assert {c["method"] for c in results["cells"]} == {"pairvo_lstm", "geometric", "ground_plane",
                                                         "geometric_oracle", "flow_speed", "deepvo"}
@@ -44,6 +44,20 @@ def test_demo_writes_the_report(tiny_demo):
     assert any("drift" in g["goal"] for g in results["goals"])
     md = (out / "report.md").read_text()
     assert "Metric ATE, SE(3) alignment" in md and "(real)" in md and "(derived)" in md
+    assert set(results["illumination"]) == set(results["test_sets"])
+    for name, ill in results["illumination"].items():
+        n_seq = len(results["test_sets"][name]["sequences"])
+        assert ill["frames"] == ill["pairs"] + n_seq and abs(sum(ill["normalisation"].values()) - 1) < 1e-9, name
+        assert ill["median_n_matches"] >= ill["median_n_psc_inliers"] >= 0
+    assert "## Illumination" in md and "kitti_derived_night_lit (derived)" in md
+    comparison = results["illumination_comparison"]
+    assert set(comparison["sets"]) == {"kitti_real", "kitti_derived_night_dim", "kitti_derived_night_lit"}
+    assert comparison["methods"][:2] == ["none", "auto"] and comparison["preset"] == "auto"
+    real = comparison["sets"]["kitti_real"]
+    assert real["methods"]["auto"] == real["methods"]["none"]        # auto leaves the day clip alone
+    assert comparison["sets"]["kitti_derived_night_dim"]["methods"]["auto"]["share_frames_normalised"] == 1.0
+    assert "## Illumination normalisation compared (real and derived sets)" in md
+    assert "| kitti_derived_night_dim (derived) | auto (preset) |" in md
 
 
 def _chromium() -> str | None:
@@ -70,7 +84,7 @@ def test_report_html_renders_every_image(tiny_demo, tmp_path):
     found = re.search(r"PROBE (\d+) (\d+)", res.stdout)
     assert found, res.stderr[-2000:]
     n_images, broken = int(found.group(1)), int(found.group(2))
-    assert n_images >= 5 and broken == 0  # 5 matrices + 3 trajectory figures here
+    assert n_images >= 5 and broken == 0  # 5 matrices + 4 trajectory figures here
 
 
 def test_walkthrough_notebook_runs_on_the_demo(tiny_demo, monkeypatch):

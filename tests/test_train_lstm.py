@@ -113,3 +113,26 @@ def test_streaming_inputs_equal_the_parquet_inputs(tiny_features):
         np.testing.assert_array_equal(tokens, seq.tokens[i - 1])
         np.testing.assert_array_equal(mask, seq.mask[i - 1])
         np.testing.assert_array_equal(pairs, seq.pairs[i - 1])
+
+
+def test_dataset_of_another_preset_is_refused(tiny_features, tmp_path):
+    """The scenario configs name their preset; a dataset extracted with another one (here: the
+    same preset with the illumination normalisation switched off) is refused before training,
+    unless the config (or --preset any) accepts any."""
+    import shutil
+
+    copy = tmp_path / "features"
+    shutil.copytree(tiny_features, copy)
+    manifest = json.loads((copy / "_manifest.json").read_text())
+    for entry in manifest["configs"].values():
+        entry["config"]["detect"]["normalise"] = "none"
+    (copy / "_manifest.json").write_text(json.dumps(manifest))
+    conf = load_scenario_config("park")
+    assert conf["preset"] == "sift"
+    conf.update(features=str(copy), runs=str(tmp_path / "runs"))
+    conf["train"]["max_epochs"] = 1
+    with pytest.raises(InputError, match=r"park/train-00 was extracted with other settings than preset 'sift' \(differing: detect.normalise\)"):
+        train_lstm(conf, progress=False)
+    assert not (tmp_path / "runs").exists() or not any((tmp_path / "runs").iterdir())
+    conf["preset"] = "any"
+    assert (train_lstm(conf, progress=False) / "summary.json").is_file()

@@ -1,7 +1,7 @@
 # ORB (binary) + FLANN LSH + PSC-RANSAC: about 10x cheaper detection than SIFT.
 name: orb
 seed: 0
-detect: {detector: orb, n_features: 2000, normalise: none}
+detect: {detector: orb, n_features: 2000, normalise: auto}
 match: {ratio: 0.8, mutual: false, lsh_tables: 4, lsh_key_size: 12, lsh_probe: 1, checks: 32}
 # 4 LSH tables: 10 ms per pair at 1241x376 (6 tables: 14 ms), 92 % of the exact ratio-test matches
 # PSC cluster tests loosened from the PscConfig defaults, which on rendered traffic rejected

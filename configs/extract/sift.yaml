@@ -1,7 +1,7 @@
 # SIFT (float descriptors) + FLANN randomized k-d forest + PSC-RANSAC. The default preset.
 name: sift
 seed: 0
-detect: {detector: sift, n_features: 2000, normalise: none}
+detect: {detector: sift, n_features: 2000, normalise: auto}
 match: {ratio: 0.8, mutual: false, kd_trees: 2, checks: 16}
 # 2 trees x 16 checks: 17 ms per pair at 1241x376 (4 x 32: 35 ms), 92 % of the exact ratio-test
 # matches, KITTI clip rotation error 0.022 deg against 0.020 deg with 2 x 32 (measured)

@@ -3,6 +3,8 @@
 scenario: night
 train_scenarios: [night]
 features: outputs/demo/features      # the Parquet dataset written by extract-features
+preset: sift                         # ... with this preset (configs/extract/sift.yaml: normalise auto,
+                                     # so night frames get CLAHE); train-lstm refuses another
 runs: outputs/runs                   # run folders go here, named <scenario>-<fingerprint>
 splits: {train: train, val: val}
 tokens_per_pair: 128                 # token budget per pair (PSC inliers first, then Lowe-ratio rank)
@@ -11,6 +13,8 @@ train:
   lr: 0.003                          # Adam, as in the paper
   kappa: 100.0                       # rotation weight of the loss (DeepVO's value)
   log_step_weight: 1.0               # log step-length error: unbiased scale from the noisy ground cue
+  rule_deviation_weight: 0.06        # L1 on the learned log ratio to the road-plane rule: corrections
+                                     # under ~3 % (a renderer's own cue bias) are not learned
   threshold: 0.0005                  # the paper's rule: stop once val_loss < threshold
   patience: 15                       # guard: epochs without improvement
   max_epochs: 80                     # guard

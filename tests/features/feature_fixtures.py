@@ -32,10 +32,11 @@ def render(k: int, step: float = 3.0, near_factor: float = 2.5, seed: int = 0) -
 
 
 def make_sequence(folder: Path, n: int = 6, step: float = 3.0, near_factor: float = 2.5,
-                  broken: dict[int, bytes] | None = None, scene: dict | None = None) -> Path:
+                  broken: dict[int, bytes] | None = None, scene: dict | None = None,
+                  gains: list[float] | None = None) -> Path:
     """Write a KITTI sequence folder (image_0/, calib.txt, times.txt, poses.txt); ``broken``
     maps a frame index to the bytes written instead of its PNG; ``scene`` adds scene.json,
-    object_id/ and depth/ as the renderer writes them."""
+    object_id/ and depth/ as the renderer writes them; ``gains`` (n,) darkens each frame (night)."""
     (folder / "image_0").mkdir(parents=True)
     (folder / "calib.txt").write_text(f"P0: {F} 0 {W / 2} 0 0 {F} {H / 2} 0 0 0 1 0\n")
     (folder / "times.txt").write_text("".join(f"{i / 10:.6f}\n" for i in range(n)))
@@ -47,6 +48,8 @@ def make_sequence(folder: Path, n: int = 6, step: float = 3.0, near_factor: floa
         (folder / "scene.json").write_text(json.dumps(scene))
     for i in range(n):
         img, ids = render(i, step, near_factor)
+        if gains is not None:
+            img = np.clip(img * gains[i], 0, 255).astype(np.uint8)
         path = folder / "image_0" / f"{i:06d}.png"
         if broken and i in broken:
             path.write_bytes(broken[i])

@@ -188,3 +188,25 @@ def test_two_workers_give_the_same_dataset_as_one(tmp_path, tiny_preset):
     assert _content(one) == _content(two)
     m1, m2 = read_manifest(one), read_manifest(two)
     assert m1["sequences"] == m2["sequences"] and m1["fingerprint"] == m2["fingerprint"]
+
+
+def test_auto_illumination_is_chosen_alike_in_chunks_and_in_a_stream(tmp_path, tiny_preset):
+    """``normalise: auto`` looks at the frames before each one: a chunked batch job (2-pair
+    chunks, each warmed up with the frames before it) chooses exactly as one stream does."""
+    from features.pair import PairStream
+    from pipelines.readers import open_sequence
+
+    gains = [1.0, 1.0, 0.1, 0.1, 0.1, 1.0, 0.1, 0.1, 1.0, 1.0, 1.0]      # dusk, a bright flash, dawn
+    seq = make_sequence(tmp_path / "s", n=len(gains), gains=gains)
+    conf, chunk = load_preset(tiny_preset)
+    assert conf.detect.normalise.value == "auto"
+    out = extract_features(conf, [Source(f"kitti:{seq}", "k")], tmp_path / "ds", chunk, progress=False)
+    batch = open_table(out, "pairs").to_table().sort_by("pair").to_pylist()
+    reader = open_sequence(f"kitti:{seq}")
+    stream = PairStream(reader.intrinsics.K, conf)
+    rows = [r.row for i in range(len(reader)) if (r := stream.push(reader.read_image(i), i, i / 10)) is not None]
+    keys = ("norm0", "norm1", "n_matches", "n_psc_inliers")
+    assert [{k: b[k] for k in keys} for b in batch] == [{k: r[k] for k in keys} for r in rows]
+    methods = [rows[0]["norm0"]] + [r["norm1"] for r in rows]
+    assert methods[0] == "none" and methods[5] != "none"      # the lone bright frame stays normalised
+    assert methods[-1] == "none"

@@ -154,3 +154,32 @@ def test_the_untrained_model_competes_on_validation(tmp_path):
     learnt = fit(train, val, TrainConfig(max_epochs=30, patience=0, net=CONF_NET), tmp_path / "l",
                  progress=False).summary
     assert not learnt["kept_initial_model"] and learnt["best_val_loss"] < learnt["initial_val_loss"]
+
+
+def _cue_sequence(name, bias, pairs=48, seed=0):
+    """make_sequence with a road-plane cue (pair column 6, support in column 7) that is ``bias``
+    off the true step: the rule's step is cue, the model learns a ratio to it."""
+    seq = make_sequence(name, pairs, seed)
+    seq.pairs[:, 6] = seq.target[:, 2] * (1.0 + bias)
+    seq.pairs[:, 7] = np.log1p(1000.0)
+    seq.pairs[:, 8:10] = 1.0      # valid rotation and direction: the step is the rule's times the ratio
+    return seq
+
+
+@pytest.mark.parametrize("bias, weight, learns", [(-0.02, 0.0, True), (-0.02, 0.06, False), (-0.15, 0.06, True)])
+def test_small_cue_biases_are_not_learned_with_the_rule_deviation_penalty(tmp_path, bias, weight, learns):
+    """A cue 2 % short is corrected without the L1 penalty and left alone with it (weight 0.06:
+    corrections under ~3 % cost more than they gain); a 15 % one is corrected either way."""
+    net_conf = {**CONF_NET, "ground_step_idx": 6, "ground_count_idx": 7, "rot_valid_idx": 8, "dir_valid_idx": 9}
+    train = [_cue_sequence("a", bias, seed=1), _cue_sequence("b", bias, seed=3)]
+    val = [_cue_sequence("v", bias, seed=2)]
+    conf = TrainConfig(max_epochs=25, patience=0, log_step_weight=1.0, rule_deviation_weight=weight, net=net_conf)
+    fit(train, val, conf, tmp_path, progress=False)
+    net, _ = load_model(tmp_path)
+    pred = predict_sequence(net, val[0])
+    ratio = float(np.median(pred[:, 2] / val[0].pairs[:, 6]))      # the learned ratio to the rule
+    correction = float(np.log(ratio))
+    if learns:
+        assert correction > 0.5 * -np.log1p(bias)
+    else:
+        assert abs(correction) < 0.005

@@ -49,7 +49,8 @@ from benchmarks.bench_real_scale import DEMO, rule_baseline, rule_on  # noqa: E4
 from benchmarks.common import SHARED_DATA, stream_pairs, write_results  # noqa: E402
 from features.detect import Normalise, frame_stats, normalise_illumination  # noqa: E402
 from features.pair import PairStream  # noqa: E402
-from pipelines.geometry import invert_pose, rotation_angle  # noqa: E402
+from pipelines.geometry import invert_pose  # noqa: E402
+from pipelines.illumination import median_of, pose_errors, with_normalisation  # noqa: E402
 from pipelines.readers import ResizedReader, open_sequence  # noqa: E402
 from pipelines.synth import load_object_ids  # noqa: E402
 
@@ -74,9 +75,6 @@ def _q(values) -> dict:
     return {"median": float(np.median(v)), "min": float(v.min()), "max": float(v.max())}
 
 
-def _med(values) -> float | None:
-    v = [x for x in values if x is not None and np.isfinite(x)]
-    return float(np.median(v)) if v else None
 
 
 # ---------------------------------------------------------------- datasets
@@ -165,16 +163,6 @@ def cue_rule() -> tuple[object | None, str]:
 # ---------------------------------------------------------------- one method on one dataset
 
 
-def _pose_errors(R, t, T) -> tuple[float | None, float | None]:
-    rot = tdir = None
-    if R is not None:
-        rot = float(np.degrees(rotation_angle(R.T @ T[:3, :3])))
-    g = T[:3, 3]
-    if t is not None and np.linalg.norm(g) > 1e-6:
-        tdir = float(np.degrees(np.arccos(np.clip(t @ g / np.linalg.norm(g) / np.linalg.norm(t), -1, 1))))
-    return rot, tdir
-
-
 def run(ds: Dataset, conf, rule=None, want_drift: bool = True) -> dict:
     """``conf`` on every sequence of ``ds``: the summary dict of one table cell."""
     rows, rot, tdir, methods = [], [], [], []
@@ -197,7 +185,7 @@ def run(ds: Dataset, conf, rule=None, want_drift: bool = True) -> dict:
             rows.append(row)
             f0, f1 = int(row["frame0"]), int(row["frame1"])
             T = invert_pose(s["poses"][f0]) @ s["poses"][f1]
-            e_rot, e_tdir = _pose_errors(r.R, r.t, T)
+            e_rot, e_tdir = pose_errors(r.R, r.t, T)
             if e_rot is not None:
                 rot.append(e_rot)
             if e_tdir is not None:
@@ -220,11 +208,11 @@ def run(ds: Dataset, conf, rule=None, want_drift: bool = True) -> dict:
                      "cue_ratio_median": d["cue_ratio_median"]}
     counts = {m: methods.count(m) for m in sorted(set(methods), key=str)}
     out = {"pairs": len(rows),
-           "matches_median": _med([r["n_matches"] for r in rows]),
-           "ransac_inliers_median": _med([r["n_ransac_inliers"] for r in rows]),
-           "psc_inliers_median": _med([r["n_psc_inliers"] for r in rows]),
+           "matches_median": median_of([r["n_matches"] for r in rows]),
+           "ransac_inliers_median": median_of([r["n_ransac_inliers"] for r in rows]),
+           "psc_inliers_median": median_of([r["n_psc_inliers"] for r in rows]),
            "pairs_not_ok": sum(r["status"] != "ok" for r in rows),
-           "rot_err_deg_median": _med(rot), "tdir_err_deg_median": _med(tdir),
+           "rot_err_deg_median": median_of(rot), "tdir_err_deg_median": median_of(tdir),
            "tdir_err_deg_mean": float(np.mean(tdir)) if tdir else None, "pairs_with_pose": len(tdir),
            "frames": len(methods), "frames_by_method": counts,
            "share_frames_normalised": sum(v for m, v in counts.items() if m not in (None, "none")) / max(len(methods), 1)}
@@ -339,7 +327,7 @@ def main(argv=None) -> dict:
         results["labels"][ds.name] = ds.kind
         results["frame_stats"][ds.name] = frame_statistics(ds)
         for name in methods:
-            conf = with_detect(base, normalise=METHODS[name])
+            conf = with_normalisation(base, METHODS[name])
             entry["methods"][name] = {**run(ds, conf, rule), **cost(ds, conf.detect, 40)}
             cell = entry["methods"][name]
             print(f"{ds.name:24s} {name:14s} " + " ".join(

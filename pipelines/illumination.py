@@ -52,7 +52,8 @@ def pose_errors(R: np.ndarray | None, t: np.ndarray | None, T: np.ndarray) -> tu
     return rot, tdir
 
 
-def _median(values: Sequence[float | None]) -> float | None:
+def median_of(values: Sequence[float | None]) -> float | None:
+    """Median of the finite values (None and NaN left out); None when there are none."""
     v = [x for x in values if x is not None and np.isfinite(x)]
     return float(np.median(v)) if v else None
 
@@ -107,13 +108,13 @@ def score_results(results: Sequence[PairResult], applied: Sequence[str | None], 
     rows = [r.row for r in results]
     return {
         "pairs": len(results),
-        "median_n_matches": _median([row["n_matches"] for row in rows]),
-        "median_n_ransac_inliers": _median([row["n_ransac_inliers"] for row in rows]),
-        "median_n_psc_inliers": _median([row["n_psc_inliers"] for row in rows]),
+        "median_n_matches": median_of([row["n_matches"] for row in rows]),
+        "median_n_ransac_inliers": median_of([row["n_ransac_inliers"] for row in rows]),
+        "median_n_psc_inliers": median_of([row["n_psc_inliers"] for row in rows]),
         "pairs_not_ok": int(sum(r.status is not PairStatus.OK for r in results)),
         "pairs_without_e": int(n_without_e),
-        "median_rot_err_deg": _median(rot_err),
-        "median_tdir_err_deg": _median(dir_err),
+        "median_rot_err_deg": median_of(rot_err),
+        "median_tdir_err_deg": median_of(dir_err),
         "frames": len(frames),
         "frames_by_normalisation": {k: counts[k] for k in sorted(counts)},
         "share_frames_normalised": normalised / len(frames) if frames else 0.0,

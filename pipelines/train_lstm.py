@@ -174,12 +174,14 @@ def train_lstm(conf: dict, overwrite: bool = False, progress: bool = True) -> Pa
         meta = {"feature_spec": feature_spec(budget, training_camera(manifest, [s.name for s in train])), "features_fingerprint": manifest.get("fingerprint"),
                 "run_fingerprint": fp, "scenario": conf["scenario"], "train_scenarios": scenarios,
                 "scenario_config": resolved, "feature_config": manifest.get("config")}
+        sigint = signal.getsignal(signal.SIGINT)
         try:
             result = fit(train, val, tconf, tmp, extra_meta=meta, progress=progress)
         except SystemExit as exc:
             # Lightning answers Ctrl-C (and SIGTERM, which pairvo raises as an interrupt) by tearing the
             # trainer down and calling sys.exit(1); give the interrupt back, saying what was kept
-            signal.signal(signal.SIGINT, signal.default_int_handler)   # Lightning left Ctrl-C ignored
+            # Lightning left Ctrl-C ignored: the caller's handler again (None: not set from Python)
+            signal.signal(signal.SIGINT, signal.default_int_handler if sigint is None else sigint)
             if not isinstance(exc.__context__, KeyboardInterrupt):
                 raise
             interrupt = exc.__context__

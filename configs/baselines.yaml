@@ -55,3 +55,49 @@ deepvo:
   seed: 0
   init_bias_to_mean: true       # head bias starts at the training mean motion (our addition)
   chunk: 64                     # pairs per forward pass at test time; the state is carried across chunks
+
+# Seed 001's CNN-VO: deepvo's encoder, input and training (the same keys, one module: head none),
+# no recurrence: conv features → Linear(fc_hidden) → LeakyReLU → Linear(6), each pair on its own.
+# The lstm_* keys do not apply; window / stride / batch_size only group pairs for training.
+cnn_vo:
+  width: 160
+  height: 48
+  channels: [8, 16, 32, 32, 48, 48, 64, 64, 96]
+  conv_dropout: 0.1
+  fc_hidden: 64                 # the per-pair hidden layer
+  kappa: 100.0
+  optimizer: adam
+  lr: 0.001
+  weight_decay: 0.0
+  grad_clip: 1.0
+  epochs: 8
+  window: 8
+  stride: 4
+  batch_size: 8
+  seed: 0
+  init_bias_to_mean: true
+  chunk: 64
+
+# Seed 001's CNN-BiLSTM-VO: deepvo's encoder, input and training with a bidirectional LSTM
+# (lstm_hidden per direction, head bilstm). Offline, not streaming: at test time windows of `window`
+# pairs at stride window // 2, each pair taken from the window where it is most central.
+cnn_bilstm_vo:
+  width: 160
+  height: 48
+  channels: [8, 16, 32, 32, 48, 48, 64, 64, 96]
+  conv_dropout: 0.1
+  lstm_hidden: 64
+  lstm_layers: 2
+  lstm_dropout: 0.2
+  kappa: 100.0
+  optimizer: adam
+  lr: 0.001
+  weight_decay: 0.0
+  grad_clip: 1.0
+  epochs: 8
+  window: 8                     # also the test-time window (its centre half is kept)
+  stride: 4
+  batch_size: 8
+  seed: 0
+  init_bias_to_mean: true
+  chunk: 64                     # unused: prediction is by windows

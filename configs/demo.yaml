@@ -15,5 +15,10 @@ synth:                            # one synthesize call per entry (disjoint traj
   - {scenario: night,     split: train, sequences: 2, frames: 120}
   - {scenario: night,     split: val,   sequences: 1, frames: 60}
   - {scenario: night,     split: test,  sequences: 1, frames: 120}
+  # paired night (night_route: true): scenario open_road_night, test split, sequence 00 drives open_road/test/00
+  # (same seed, frames, split): the same poses, times, camera mount, layout and traffic under the night
+  # preset's lighting (headlights, its street lamps, gain, noise, blur); the demo passes
+  # paired_routes: {open_road_night: open_road} into the report config
+  - {scenario: open_road, split: test,  sequences: 1, frames: 120, night_route: true}
 report: configs/report.yaml       # features and runs of that file are replaced by this demo's folders
 report_overrides: {}              # e.g. {methods: [pairvo_lstm, geometric_mean_speed], lstm: {max_epochs: 5}}

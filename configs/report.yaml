@@ -22,5 +22,12 @@ real:
   camera_height_m: 1.65                # the real clip's camera height above the road (KITTI's car)
 lstm:                                  # overrides of configs/scenarios/<name>.yaml's train: section
   max_epochs: 40
-methods: [pairvo_lstm, geometric, ground_plane, geometric_oracle, flow_speed, deepvo]
+methods: [pairvo_lstm, geometric, ground_plane, geometric_oracle, flow_speed, deepvo, cnn_vo, cnn_bilstm_vo]
 baselines: configs/baselines.yaml      # the baselines' own settings
+turn_threshold_deg_s: 2.0              # a pair is "turning" when |ground-truth yaw change| / dt exceeds this (°/s), else
+                                       # "straight" (the straight/turning table). 2 °/s sits above the ground truth's
+                                       # per-pair yaw noise on straight road (KITTI 04: 99th percentile 1.1 °/s; the
+                                       # 06 clip: at most 1.0 °/s) and below gentle curves; see README "Evaluating"
+paired_routes: {}                      # {night test set: day test set} rendered along the same route, e.g.
+                                       # {open_road_night: open_road}: adds the day → night table (the day set's
+                                       # models on both); a pair whose sets are not both tested is left out

@@ -1,6 +1,8 @@
 """``make demo``: the main job on the built-in default, end to end.
 
-1. render a small set of all three scenarios (``synthesize``), train/val/test splits;
+1. render a small set of all three scenarios (``synthesize``), train/val/test splits, and the
+   paired night of the open_road test sequence (``synthesize_paired_night``: scenario
+   ``open_road_night``, its route, timing, mount, layout and traffic, at night);
 2. extract FLANN_PSC-RANSAC features from every rendered sequence (``extract-features``);
 3. the scenario report (``scenario-report``): trains the LSTM per scenario (and on all three)
    and the baselines, prepares the real KITTI 06 clip and its derived-night copies, evaluates
@@ -48,7 +50,7 @@ def run_demo(conf: dict, out: Path | None = None, progress: bool = True, overwri
 
     from .extract_features import Source, extract_features, load_preset
     from .scenario_report import load_report_config, scenario_report
-    from .synthesize import synthesize
+    from .synthesize import synthesize, synthesize_paired_night
 
     out = Path(out or conf.get("out", "outputs/demo")).resolve()
     seed, workers = int(conf.get("seed", 0)), int(conf.get("workers", 1))
@@ -56,11 +58,16 @@ def run_demo(conf: dict, out: Path | None = None, progress: bool = True, overwri
 
     t0 = time.perf_counter()
     sources = []
+    paired_routes = {}   # paired night scenario -> the day scenario whose route it drives
     for run in conf["synth"]:
-        folder = synthesize(run["scenario"], out / "synth", split=run["split"], sequences=int(run["sequences"]),
-                            frames=int(run["frames"]), seed=seed, workers=workers, overwrite=overwrite,
-                            progress=progress)
-        sources.append(Source(f"synthetic:{folder}", run["scenario"], run["split"]))
+        render = synthesize_paired_night if run.get("night_route") else synthesize
+        folder = render(run["scenario"], out / "synth", split=run["split"], sequences=int(run["sequences"]),
+                        frames=int(run["frames"]), seed=seed, workers=workers, overwrite=overwrite,
+                        progress=progress)
+        scenario = folder.parent.name   # <scenario>_night for a paired night
+        if run.get("night_route"):
+            paired_routes[scenario] = run["scenario"]
+        sources.append(Source(f"synthetic:{folder}", scenario, run["split"]))
     timings["render_s"] = time.perf_counter() - t0
     logger.info("rendered %d runs in %.0f s", len(conf["synth"]), timings["render_s"])
 
@@ -78,6 +85,9 @@ def run_demo(conf: dict, out: Path | None = None, progress: bool = True, overwri
     t0 = time.perf_counter()
     report_conf = load_report_config(REPO / conf["report"] if not Path(conf["report"]).is_absolute()
                                       else conf["report"])
+    # the report's pairing contract: {night scenario: day scenario}, test split, sequence NN with NN
+    if paired_routes:
+        report_conf["paired_routes"] = {**paired_routes, **(report_conf.get("paired_routes") or {})}
     report_conf.update(conf.get("report_overrides") or {})
     report_conf.update(features=str(features), runs=str(out / "runs"), _dir=str(REPO))
     report = scenario_report(report_conf, out / "report")

@@ -16,7 +16,7 @@ from . import guards
 from .cli import run as run_cli
 from .cli import setup_logging
 from .errors import InputError
-from .metrics import Alignment, DeltaUnit, TrajectoryMetrics, evaluate_poses
+from .metrics import TURN_THRESHOLD_DEG_S, Alignment, DeltaUnit, TrajectoryMetrics, evaluate_poses
 from .trajectory_io import Trajectory, TrajectoryFormat, associate, parse_format, read_trajectory
 
 #: KITTI odometry is recorded at 10 Hz; used for speeds when a KITTI file comes without times.
@@ -49,19 +49,22 @@ def load_associated(gt_path: str | os.PathLike, est_path: str | os.PathLike, fmt
 
 
 def evaluate_trajectories(gt: Trajectory, est: Trajectory, alignment: Alignment | str = Alignment.NONE,
-                          rpe_delta: float = 1.0, rpe_unit: DeltaUnit | str = DeltaUnit.FRAMES) -> TrajectoryMetrics:
-    """Score associated trajectories. Without timestamps, 10 Hz (KITTI) is assumed for speeds."""
+                          rpe_delta: float = 1.0, rpe_unit: DeltaUnit | str = DeltaUnit.FRAMES,
+                          turn_threshold_deg_s: float = TURN_THRESHOLD_DEG_S) -> TrajectoryMetrics:
+    """Score associated trajectories. Without timestamps, 10 Hz (KITTI) is assumed for speeds
+    and yaw rates."""
     stamps = gt.timestamps if gt.timestamps is not None else np.arange(len(gt)) * KITTI_DEFAULT_DT
-    return evaluate_poses(gt.poses, est.poses, alignment, stamps, rpe_delta, rpe_unit)
+    return evaluate_poses(gt.poses, est.poses, alignment, stamps, rpe_delta, rpe_unit, turn_threshold_deg_s)
 
 
 def evaluate_files(gt_path: str | os.PathLike, est_path: str | os.PathLike, fmt: TrajectoryFormat | str,
                    alignment: Alignment | str = Alignment.NONE, max_diff: float = 0.01,
                    gt_times: str | os.PathLike | None = None, est_times: str | os.PathLike | None = None,
-                   rpe_delta: float = 1.0, rpe_unit: DeltaUnit | str = DeltaUnit.FRAMES) -> TrajectoryMetrics:
+                   rpe_delta: float = 1.0, rpe_unit: DeltaUnit | str = DeltaUnit.FRAMES,
+                   turn_threshold_deg_s: float = TURN_THRESHOLD_DEG_S) -> TrajectoryMetrics:
     """Read, associate and score two trajectory files."""
     gt, est = load_associated(gt_path, est_path, fmt, max_diff, gt_times, est_times)
-    return evaluate_trajectories(gt, est, alignment, rpe_delta, rpe_unit)
+    return evaluate_trajectories(gt, est, alignment, rpe_delta, rpe_unit, turn_threshold_deg_s)
 
 
 def format_table(m: TrajectoryMetrics) -> str:
@@ -69,12 +72,22 @@ def format_table(m: TrajectoryMetrics) -> str:
     def num(v, unit=""):
         return "n/a (path < 100 m)" if v is None else f"{v:.4f}{unit}"
 
+    def paper(p, what):
+        if p is None:
+            return "n/a"
+        t = "n/a" if p.t_rmse_pct is None else f"{p.t_rmse_pct:.3f} %"
+        r = "n/a" if p.r_rmse_deg is None else f"{p.r_rmse_deg:.4f} deg"
+        return f"{t} / {r} ({p.n_pairs} {what})"
+
     rows = [
         ("poses", str(m.n_poses)),
         ("alignment", m.aligned + (f" (scale {m.scale:.4f})" if m.aligned == "sim3" else "")),
         ("path length", f"{m.path_length_m:.2f} m"),
         ("KITTI t_err", num(m.kitti and m.kitti.t_err_pct, " %")),
         ("KITTI r_err", num(m.kitti and m.kitti.r_err_deg_per_100m, " deg/100m")),
+        ("paper RMSE translation / rotation per pair", paper(m.paper, "pairs")),
+        *[(f"  {k} pairs (yaw rate {'>' if k == 'turning' else '<='} {m.turn_threshold_deg_s:g} deg/s)",
+           paper(v, "pairs")) for k, v in (m.motion_subsets or {}).items()],
         ("ATE rmse", f"{m.ate.rmse:.4f} m"),
         ("ATE mean / median / max", f"{m.ate.mean:.4f} / {m.ate.median:.4f} / {m.ate.max:.4f} m"),
         (f"RPE trans rmse (delta {m.rpe_delta:g} {m.rpe_unit})", f"{m.rpe_trans.rmse:.4f} m"),
@@ -91,7 +104,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="evaluate-trajectory",
         description="Score an estimated trajectory against ground truth: KITTI devkit t_err/r_err "
-                    "(paths of 100 m or more), ATE, RPE, final drift (estimate anchored at the first "
+                    "(paths of 100 m or more), the paper's per-pair RMSE of translation (%) and rotation "
+                    "(deg), also on straight and turning pairs, ATE, RPE, final drift (estimate anchored at the first "
                     "ground-truth pose, unaligned; and after --align) and speed RMSE.")
     p.add_argument("--gt", required=True, type=Path, help="ground-truth trajectory file")
     p.add_argument("--est", required=True, type=Path, help="estimated trajectory file")
@@ -108,6 +122,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rpe-delta", type=guards.positive_float, default=1.0, help="RPE pair distance (default 1)")
     p.add_argument("--rpe-unit", default=DeltaUnit.FRAMES.value, choices=[u.value for u in DeltaUnit],
                    help="unit of --rpe-delta (default frames)")
+    p.add_argument("--turn-threshold", type=guards.positive_float, default=TURN_THRESHOLD_DEG_S, metavar="DEG_S",
+                   help="ground-truth yaw rate (deg/s) above which a pair counts as turning, for the paper's "
+                        f"figures on straight and turning pairs (default {TURN_THRESHOLD_DEG_S:g})")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
     p.add_argument("--plot", type=Path, help="also write a PNG: top-down trajectories and error along the path")
     return p
@@ -118,7 +135,7 @@ def _main(args: argparse.Namespace) -> int:
     guards.refuse_output_among_inputs(args.plot, [args.gt, args.est, args.gt_times, args.est_times], "--plot")
     gt, est = load_associated(args.gt, args.est, args.format, args.max_diff, args.gt_times, args.est_times)
     try:
-        metrics = evaluate_trajectories(gt, est, args.align, args.rpe_delta, args.rpe_unit)
+        metrics = evaluate_trajectories(gt, est, args.align, args.rpe_delta, args.rpe_unit, args.turn_threshold)
     except ValueError as exc:   # what the associated poses cannot give (too few, all identical, …)
         raise InputError(args.est, f"cannot be scored against {args.gt}: {exc}") from None
     if args.plot:

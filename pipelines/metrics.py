@@ -1,4 +1,6 @@
-"""Odometry metrics: the KITTI devkit segment errors, ATE with Umeyama alignment, RPE, speed and drift.
+"""Odometry metrics: the KITTI devkit segment errors, ATE with Umeyama alignment, RPE, speed, drift,
+and the paper's per-pair figures (RMSE of translation in %, RMSE of rotation in °), also per
+motion type (straight / turning pairs by the ground truth's yaw rate).
 
 Pure numerics on (N, 4, 4) camera-to-world poses that are already associated one to one
 (same N, pose i of the estimate belongs to pose i of the ground truth). No file I/O here.
@@ -223,6 +225,93 @@ def final_drift_pct(gt: np.ndarray, est: np.ndarray, anchored: bool = True) -> f
     return float(np.linalg.norm(gt[-1, :3, 3] - est[-1, :3, 3]) / travelled * 100.0)
 
 
+#: pairs whose true translation is shorter than this (m) are left out of the paper's translation
+#: figure (an error relative to an almost-zero step is meaningless): 5 cm, i.e. 0.5 m/s at 10 Hz
+MIN_STEP_M = 0.05
+#: default yaw-rate threshold (°/s) above which a pair counts as turning (configs/report.yaml's
+#: ``turn_threshold_deg_s``): above the ground truth's per-pair yaw noise on straight roads
+#: (KITTI 04: 99th percentile 1.1 °/s; the 06 clip: at most 1.0 °/s), below a gentle curve
+TURN_THRESHOLD_DEG_S = 2.0
+#: the motion-type subsets, in table order
+MOTION_TYPES = ("straight", "turning")
+
+
+@dataclass
+class PaperErrors:
+    """The paper's two figures over a set of consecutive pairs (see :func:`paper_errors`)."""
+
+    #: RMSE over pairs of 100 · ‖t_est − t_gt‖ / ‖t_gt‖ (pairs with ‖t_gt‖ ≥ ``min_step_m``)
+    t_rmse_pct: float | None
+    #: RMSE over pairs of angle(R_estᵀ R_gt) in degrees
+    r_rmse_deg: float | None
+    n_pairs: int            # pairs in the set (the rotation figure's count)
+    n_pairs_t: int          # of those, pairs long enough for the translation figure
+    min_step_m: float = MIN_STEP_M
+
+
+def pair_errors(gt: np.ndarray, est: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per consecutive pair ``T_i⁻¹ T_{i+1}``: the translation error ‖t_est − t_gt‖ (m), the rotation
+    error angle(R_estᵀ R_gt) (degrees) and the true translation length ‖t_gt‖ (m). → three (N−1,).
+
+    Relative motion needs no alignment; the estimate's scale is used as is (metric)."""
+    gt, est = _check_pair(gt, est)
+    i = np.arange(len(gt) - 1)
+    # ‖R_gtᵀ (t_est − t_gt)‖ = ‖t_est − t_gt‖, angle(R_gtᵀ R_est) = angle(R_estᵀ R_gt)
+    t_err, r_err = relative_errors(gt, est, i, i + 1)
+    t_len = np.linalg.norm((invert_pose(gt[:-1]) @ gt[1:])[:, :3, 3], axis=1)
+    return t_err, np.degrees(r_err), t_len
+
+
+def paper_errors(gt: np.ndarray, est: np.ndarray, mask: np.ndarray | None = None,
+                 min_step_m: float = MIN_STEP_M) -> PaperErrors:
+    """The paper's figures on the consecutive pairs of associated poses ``gt``, ``est`` (N, 4, 4),
+    or on the pairs ``mask`` (N−1,) selects.
+
+    * translation [%]: RMSE over pairs of ``100 · ‖t_est − t_gt‖ / ‖t_gt‖``, the translations of
+      ``T_i⁻¹ T_{i+1}``; pairs with ``‖t_gt‖ < min_step_m`` are skipped (None when none is left);
+    * rotation [°]: RMSE over pairs of the angle of ``R_estᵀ R_gt`` (None for an empty set).
+
+    No alignment (relative motion) and the estimate's scale as is: a metric figure."""
+    t_err, r_err, t_len = pair_errors(gt, est)
+    sel = np.ones(len(t_err), bool) if mask is None else np.asarray(mask, bool)
+    if sel.shape != t_err.shape:
+        raise ValueError(f"need a mask of {len(t_err)} pairs, got {sel.shape}")
+    long_enough = sel & (t_len >= min_step_m)
+    t_pct = 100.0 * t_err[long_enough] / t_len[long_enough]
+    return PaperErrors(float(np.sqrt(np.mean(t_pct**2))) if t_pct.size else None,
+                       float(np.sqrt(np.mean(r_err[sel]**2))) if sel.any() else None,
+                       int(sel.sum()), int(long_enough.sum()), float(min_step_m))
+
+
+def yaw_changes(poses: np.ndarray) -> np.ndarray:
+    """Heading change (rad) of each consecutive pair: the rotation of ``T_i⁻¹ T_{i+1}`` about the
+    camera's vertical axis (y, KITTI camera axes), ``atan2(R[0, 2], R[2, 2])``: the direction
+    camera i+1 looks in, seen from camera i and projected onto its x–z plane. → (N−1,)."""
+    R = (invert_pose(np.asarray(poses[:-1], np.float64)) @ np.asarray(poses[1:], np.float64))[:, :3, :3]
+    return np.arctan2(R[:, 0, 2], R[:, 2, 2])
+
+
+def turning_mask(gt: np.ndarray, timestamps: np.ndarray,
+                 threshold_deg_s: float = TURN_THRESHOLD_DEG_S) -> np.ndarray:
+    """Which consecutive pairs turn: |ground-truth yaw change| / dt above ``threshold_deg_s``
+    (°/s); the others are straight. → (N−1,) bool."""
+    dt = np.diff(np.asarray(timestamps, dtype=np.float64))
+    if len(dt) != len(gt) - 1:
+        raise ValueError(f"need {len(gt)} timestamps, got {len(dt) + 1}")
+    if np.any(dt <= 0):
+        raise ValueError("timestamps must be strictly increasing to compute yaw rates")
+    return np.degrees(np.abs(yaw_changes(gt))) / dt > threshold_deg_s
+
+
+def motion_subset_errors(gt: np.ndarray, est: np.ndarray, timestamps: np.ndarray,
+                         threshold_deg_s: float = TURN_THRESHOLD_DEG_S,
+                         min_step_m: float = MIN_STEP_M) -> dict[str, PaperErrors]:
+    """:func:`paper_errors` on the straight and on the turning pairs (:func:`turning_mask`)."""
+    turning = turning_mask(gt, timestamps, threshold_deg_s)
+    return {"straight": paper_errors(gt, est, ~turning, min_step_m),
+            "turning": paper_errors(gt, est, turning, min_step_m)}
+
+
 @dataclass
 class TrajectoryMetrics:
     """Everything ``evaluate-trajectory`` reports for one estimate against its ground truth."""
@@ -243,12 +332,19 @@ class TrajectoryMetrics:
     speed_rmse_mps: float | None
     #: the same after the ``aligned`` Umeyama alignment (hides drift the alignment absorbs)
     drift_aligned_pct: float = float("nan")
+    #: the paper's per-pair figures on the estimate as given (never aligned; :func:`paper_errors`)
+    paper: PaperErrors | None = None
+    #: the same on the straight and turning pairs (needs timestamps; :func:`motion_subset_errors`)
+    motion_subsets: dict | None = None
+    turn_threshold_deg_s: float = TURN_THRESHOLD_DEG_S
 
     def to_dict(self) -> dict:
         """Flat JSON-ready dict: the headline keys first, then the detailed stats."""
         return {
             "t_err_pct": None if self.kitti is None else self.kitti.t_err_pct,
             "r_err_deg_per_100m": None if self.kitti is None else self.kitti.r_err_deg_per_100m,
+            "t_rmse_pct": None if self.paper is None else self.paper.t_rmse_pct,
+            "r_rmse_deg": None if self.paper is None else self.paper.r_rmse_deg,
             "ate_rmse_m": self.ate.rmse,
             "rpe_trans_m": self.rpe_trans.rmse,
             "rpe_rot_deg": self.rpe_rot_deg.rmse,
@@ -265,19 +361,25 @@ class TrajectoryMetrics:
             "rpe_trans": asdict(self.rpe_trans),
             "rpe_rot_deg_stats": asdict(self.rpe_rot_deg),
             "kitti_segments": None if self.kitti is None else asdict(self.kitti),
+            "paper": None if self.paper is None else asdict(self.paper),
+            "motion_subsets": None if self.motion_subsets is None else {
+                "turn_threshold_deg_s": self.turn_threshold_deg_s,
+                **{k: asdict(v) for k, v in self.motion_subsets.items()}},
         }
 
 
 def evaluate_poses(gt: np.ndarray, est: np.ndarray, alignment: Alignment | str = Alignment.NONE,
                    timestamps: np.ndarray | None = None, rpe_delta: float = 1.0,
-                   rpe_unit: DeltaUnit | str = DeltaUnit.FRAMES) -> TrajectoryMetrics:
+                   rpe_unit: DeltaUnit | str = DeltaUnit.FRAMES,
+                   turn_threshold_deg_s: float = TURN_THRESHOLD_DEG_S) -> TrajectoryMetrics:
     """All metrics for associated poses ``gt``, ``est`` (N, 4, 4).
 
     Position errors (ATE, ``drift_aligned_pct``, speed) use the estimate after ``alignment``;
     ``drift_pct`` never does: it is the final error of the estimate anchored at the first
     ground-truth pose (:func:`anchor_to_first`), unaligned. The KITTI segment errors and the
     RPE are relative, so SE(3) alignment leaves them unchanged and Sim(3) alignment enters only
-    through its scale.
+    through its scale. The paper's figures (``paper``, and per motion type ``motion_subsets`` when
+    ``timestamps`` are given) score the estimate as given: metric, never aligned.
     """
     gt, est = _check_pair(gt, est)
     alignment = Alignment(alignment)
@@ -300,5 +402,9 @@ def evaluate_poses(gt: np.ndarray, est: np.ndarray, alignment: Alignment | str =
         drift_pct=final_drift_pct(gt, est, anchored=True),
         speed_rmse_mps=None if timestamps is None else speed_rmse(gt, aligned_est, timestamps),
         drift_aligned_pct=final_drift_pct(gt, aligned_est, anchored=False),
+        paper=paper_errors(gt, est),
+        motion_subsets=None if timestamps is None else motion_subset_errors(gt, est, timestamps,
+                                                                           turn_threshold_deg_s),
+        turn_threshold_deg_s=float(turn_threshold_deg_s),
     )
 

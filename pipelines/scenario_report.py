@@ -17,6 +17,13 @@ match and PSC-inlier counts per pair, and compares normalisations (``real.compar
 raw frames, ``auto``, ...) on the real and derived sets through the streaming feature stage
 (:func:`pipelines.illumination.compare_normalisations`).
 
+The paper-shaped tables (:func:`paper_sections`; results.json ``paper_by_sequence``,
+``motion_subsets``, ``day_night``, ``cost``): the paper's per-pair RMSE of translation [%] and
+rotation [°] (:func:`pipelines.metrics.paper_errors`) per test set × sequence with in-scenario
+models; the same on straight and turning pairs (``turn_threshold_deg_s``); day → night on the
+same route for each ``paired_routes`` entry {night set: day set} whose sets both exist; and each
+method's cost (its ``cost()``, and the feature stage timed here on the real clip).
+
 Every number carries the kind of its test data: ``synthetic``, ``real`` or ``derived``.
 """
 from __future__ import annotations
@@ -41,7 +48,8 @@ from .cli import setup_logging
 from .derived import NIGHT_VARIANTS
 from .errors import ConfigError, InputError
 from .geometry import compose_relative
-from .metrics import Alignment, align, ate_errors, evaluate_poses
+from .metrics import (MIN_STEP_M, MOTION_TYPES, TURN_THRESHOLD_DEG_S, Alignment, PaperErrors, align, ate_errors,
+                      evaluate_poses)
 
 logger = logging.getLogger("pairvo.report")
 
@@ -71,9 +79,13 @@ def load_report_config(path: str | os.PathLike) -> dict:
     for key in ("features", "runs", "train_scenarios", "test_scenarios", "methods"):
         if key not in conf:
             raise InputError(path, f"missing key {key!r}")
-    unknown = set(conf["methods"]) - set(METHODS)
+    known = known_methods()
+    unknown = set(conf["methods"]) - set(known)
     if unknown:
-        raise ConfigError(f"{path}: unknown method(s) {sorted(unknown)}, expected some of {sorted(METHODS)}")
+        raise ConfigError(f"{path}: unknown method(s) {sorted(unknown)}, expected some of {sorted(known)}")
+    paired = conf.get("paired_routes") or {}
+    if not isinstance(paired, dict) or not all(isinstance(k, str) and isinstance(v, str) for k, v in paired.items()):
+        raise ConfigError(f"{path}: paired_routes must map a night test set to its day test set, got {paired!r}")
     conf["_dir"] = str(Path.cwd())
     return conf
 
@@ -101,8 +113,62 @@ class LstmMethod:
                               f"{seq.tensors.tokens.shape[1]}; give every scenario config the same tokens_per_pair")
         return predict_sequence(self.net, seq.tensors)
 
+    def cost(self) -> dict:
+        """Parameters and training wall time from the run's summary.json, and the network's MACs for
+        one pair of ``tokens_per_pair`` tokens (``pipelines.baselines.common``'s counter; None
+        without it). The feature stage is not included (the report times it separately)."""
+        summary = {}
+        try:
+            summary = json.loads((self.run_dir / "summary.json").read_text())
+        except (OSError, ValueError):
+            pass
+        params = summary.get("parameters")
+        if params is None:
+            params = int(sum(p.numel() for p in self.net.parameters() if p.requires_grad))
+        return {"parameters": params, "macs_per_pair": lstm_macs_per_pair(self.net, self.meta),
+                "passes_per_pair": 1.0, "train_wall_time_s": summary.get("wall_time_s"),
+                "input": f"one matched-pair sentence ({self.meta['feature_spec']['tokens_per_pair']} tokens)"}
 
-METHODS = ("pairvo_lstm", "geometric", "ground_plane", "geometric_oracle", "flow_speed", "deepvo")
+
+def lstm_macs_per_pair(net, meta: dict) -> int | None:
+    """MACs of pairvo's network for one pair, by the baselines' counter where it exists; else None."""
+    try:
+        from .baselines import common
+    except ImportError:
+        return None
+    budget = int(meta["feature_spec"]["tokens_per_pair"])
+    try:
+        if hasattr(common, "motion_net_macs_per_pair"):
+            return int(common.motion_net_macs_per_pair(net, budget))
+        if hasattr(common, "count_macs"):
+            import torch
+
+            tokens = torch.zeros(1, 1, budget, net.cfg.token_dim)
+            mask = torch.ones(1, 1, budget, dtype=torch.bool)
+            return int(common.count_macs(net, tokens, mask, torch.zeros(1, 1, net.cfg.pair_dim)))
+    except Exception as exc:   # a counter that cannot read this network: the table shows "–"
+        logger.warning("pairvo_lstm: MACs not counted: %s", exc)
+    return None
+
+
+def known_methods() -> tuple[str, ...]:
+    """pairvo_lstm and every baseline :class:`pipelines.baselines.BaselineKind` names."""
+    from .baselines import BaselineKind
+
+    return ("pairvo_lstm", *[k.value for k in BaselineKind])
+
+
+def __getattr__(name: str):
+    # METHODS, the names a report config may list, follows the baselines package (imported lazily)
+    if name == "METHODS":
+        return known_methods()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+#: methods that read the feature dataset's matched pairs, so their per-frame cost includes the
+#: feature stage (the DeepVO family reads raw frames); a baseline's ``cost()["uses_feature_stage"]``
+#: overrides this
+FEATURE_STAGE_METHODS = frozenset({"pairvo_lstm", "geometric", "ground_plane", "geometric_oracle", "flow_speed"})
 #: one line per method, shown in the report's method table
 DESCRIPTIONS = {
     "pairvo_lstm": "pairvo: the LSTM over FLANN_PSC-RANSAC matched-pair sentences, metric 6-DoF motion",
@@ -254,19 +320,43 @@ def prepare_real_sets(conf: dict, features: Path, data_dir: Path) -> list[str]:
 # ---------------------------------------------------------------- scoring
 
 
-def score(gt: np.ndarray, est: np.ndarray, stamps: np.ndarray) -> dict:
-    """The report's numbers for one sequence: metric (SE(3)) and Sim(3) ATE, drift, speed, KITTI.
+def score(gt: np.ndarray, est: np.ndarray, stamps: np.ndarray,
+          turn_threshold_deg_s: float = TURN_THRESHOLD_DEG_S) -> dict:
+    """The report's numbers for one sequence: metric (SE(3)) and Sim(3) ATE, drift, speed, KITTI,
+    the paper's per-pair RMSE of translation [%] and rotation [°] (``t_rmse_pct``, ``r_rmse_deg``;
+    :func:`pipelines.metrics.paper_errors`, metric, unaligned) and the same on the straight and
+    the turning pairs (``motion_subsets``).
 
     ``drift_pct`` is anchored and unaligned (:func:`pipelines.metrics.final_drift_pct`); the
     SE(3)-aligned final error is kept beside it as ``drift_se3_pct``."""
-    m = evaluate_poses(gt, est, Alignment.SE3, stamps)
+    m = evaluate_poses(gt, est, Alignment.SE3, stamps, turn_threshold_deg_s=turn_threshold_deg_s)
     sim, _ = align(gt, est, Alignment.SIM3)
     return {"ate_se3_m": m.ate.rmse, "ate_sim3_m": float(np.sqrt(np.mean(ate_errors(gt, sim) ** 2))),
             "drift_pct": m.drift_pct, "drift_se3_pct": m.drift_aligned_pct, "speed_rmse_mps": m.speed_rmse_mps,
             "speed_mse": None if m.speed_rmse_mps is None else m.speed_rmse_mps ** 2,
             "t_err_pct": None if m.kitti is None else m.kitti.t_err_pct,
             "r_err_deg_per_100m": None if m.kitti is None else m.kitti.r_err_deg_per_100m,
-            "path_length_m": m.path_length_m}
+            "path_length_m": m.path_length_m,
+            "t_rmse_pct": m.paper.t_rmse_pct, "r_rmse_deg": m.paper.r_rmse_deg,
+            "n_pairs": m.paper.n_pairs, "n_pairs_t": m.paper.n_pairs_t,
+            "motion_subsets": {k: _paper_dict(v) for k, v in (m.motion_subsets or {}).items()}}
+
+
+def _paper_dict(p: PaperErrors) -> dict:
+    return {"t_rmse_pct": p.t_rmse_pct, "r_rmse_deg": p.r_rmse_deg, "n_pairs": p.n_pairs, "n_pairs_t": p.n_pairs_t}
+
+
+def pool_paper(parts: list[dict]) -> dict:
+    """The paper's RMSE figures over the pairs of several sequences (or subsets) pooled: each part's
+    mean square weighted by its pairs (``n_pairs_t`` for translation, ``n_pairs`` for rotation)."""
+    def pooled(key, count):
+        num = sum(p[count] * p[key] ** 2 for p in parts if p.get(key) is not None and p.get(count))
+        den = sum(p[count] for p in parts if p.get(key) is not None and p.get(count))
+        return float(np.sqrt(num / den)) if den else None
+
+    return {"t_rmse_pct": pooled("t_rmse_pct", "n_pairs_t"), "r_rmse_deg": pooled("r_rmse_deg", "n_pairs"),
+            "n_pairs": int(sum(p.get("n_pairs") or 0 for p in parts)),
+            "n_pairs_t": int(sum(p.get("n_pairs_t") or 0 for p in parts))}
 
 
 def _mean(rows: list[dict], key: str) -> float | None:
@@ -283,9 +373,14 @@ class Cell:
     sequences: list[dict]
 
     def to_dict(self) -> dict:
+        paper = pool_paper(self.sequences)
+        subsets = {k: pool_paper([s["motion_subsets"][k] for s in self.sequences if k in s.get("motion_subsets", {})])
+                   for k in MOTION_TYPES}
         return {"method": self.method, "train": self.train, "test": self.test, "data": self.data,
                 **{k: _mean(self.sequences, k) for k in HEADLINE + ("speed_mse",)},
-                "sequences": self.sequences}
+                # the paper's figures: RMSE over all the test set's pairs (not a mean of sequences)
+                "t_rmse_pct": paper["t_rmse_pct"], "r_rmse_deg": paper["r_rmse_deg"],
+                "motion_subsets": subsets, "sequences": self.sequences}
 
 
 def generalization(cells: list[Cell], method: str, key: str = "ate_se3_m") -> float | None:
@@ -333,7 +428,7 @@ def scenario_report(conf: dict, out: str | os.PathLike) -> Path:
     # camera heights for pairs without their own camera_height column (ground_plane's scale):
     # a scenario config's for the rendered sets, the real clip's configured one for the real sets
     test_sets = {sc: load_baseline_sequences(features, [sc], "test", budget, camera_height_m=scenario_height(sc))
-                 for sc in conf["test_scenarios"]}
+                 for sc in test_scenarios_of(conf, manifest)}
     real_height = float((conf.get("real") or {}).get("camera_height_m", DEFAULT_CAMERA_HEIGHT))
     for name in real_sets:
         test_sets[name] = load_baseline_sequences(features, [name], "test", budget, camera_height_m=real_height)
@@ -342,14 +437,20 @@ def scenario_report(conf: dict, out: str | os.PathLike) -> Path:
     if model_from_real not in conf["train_scenarios"]:  # e.g. a report trained on one scenario only
         model_from_real = conf["train_scenarios"][-1]
 
+    turn_threshold = turn_threshold_of(conf)
     cells: list[Cell] = []
     predictions: dict[tuple[str, str, str], np.ndarray] = {}
+    costs: dict[str, dict[str, dict]] = {}
+    descriptions: dict[str, str] = {}
     for train in conf["train_scenarios"]:
         methods = fit_baselines_for(conf, train, features, runs)
         if "pairvo_lstm" in conf["methods"]:
             methods["pairvo_lstm"] = LstmMethod(train_lstm_for(conf, train, features, runs))
         for method_name in conf["methods"]:
             method = methods[method_name]
+            costs.setdefault(method_name, {})[train] = method_cost(method_name, method)
+            if not DESCRIPTIONS.get(method_name) and getattr(method, "description", None):
+                descriptions[method_name] = str(method.description)
             for test, seqs in test_sets.items():
                 rows = []
                 for seq in seqs:
@@ -361,13 +462,17 @@ def scenario_report(conf: dict, out: str | os.PathLike) -> Path:
                     predictions[(method_name, train, seq.tensors.name)] = est
                     rows.append({"sequence": seq.tensors.name, "pairs": len(seq.tensors),
                                  "ms_per_frame": 1e3 * seconds / max(len(seq.tensors), 1),
-                                 **score(gt, est, seq.tensors.timestamps)})
+                                 **score(gt, est, seq.tensors.timestamps, turn_threshold)})
                 cells.append(Cell(method_name, train, test, kinds[test], rows))
             logger.info("%s trained on %s: evaluated on %d test sets", method_name, train, len(test_sets))
 
     figures = _figures(conf, test_sets, predictions, cells, out / "figures", model_from_real)
     comparison = illumination_comparison(conf, manifest, features, out / "data", real_sets, kinds)
+    feature_timing = feature_stage_timing(manifest, features, out / "data", real_sets)
     results = _results(conf, cells, test_sets, kinds, manifest, time.perf_counter() - t_start, model_from_real)
+    for m, d in descriptions.items():
+        results["methods"][m]["description"] = d
+    results.update(paper_sections(results, conf, model_from_real, costs, feature_timing))
     results["illumination"] = illumination(features, test_sets, kinds)
     if comparison is not None:
         results["illumination_comparison"] = comparison
@@ -476,6 +581,300 @@ def _results(conf, cells, test_sets, kinds, manifest, wall, model_from_real) -> 
             "PSC inliers per pair.",
         ],
     }
+
+
+# ---------------------------------------------------------------- the paper's tables
+
+
+def test_scenarios_of(conf: dict, manifest: dict) -> list[str]:
+    """``test_scenarios``, then each ``paired_routes`` night set not among them whose test split the
+    feature dataset holds (a paired night is a test set of its own, scored by every model)."""
+    held = {e.get("scenario") for e in (manifest or {}).get("sequences", []) if e.get("split") == "test"}
+    extra = [n for n in (conf.get("paired_routes") or {}) if n in held]
+    return list(dict.fromkeys([*conf["test_scenarios"], *extra]))
+
+
+def turn_threshold_of(conf: dict) -> float:
+    """``turn_threshold_deg_s`` of the report config (°/s; :data:`pipelines.metrics.TURN_THRESHOLD_DEG_S`)."""
+    v = conf.get("turn_threshold_deg_s", TURN_THRESHOLD_DEG_S)
+    try:
+        v = float(v)
+    except (TypeError, ValueError):
+        raise ConfigError(f"turn_threshold_deg_s must be a number of °/s, got {v!r}") from None
+    if not np.isfinite(v) or v <= 0:
+        raise ConfigError(f"turn_threshold_deg_s must be > 0 °/s, got {v}")
+    return v
+
+
+def method_cost(name: str, method) -> dict:
+    """A method's ``cost()`` (parameters, MACs per pair, training wall time, …) where it has one;
+    the keys it lacks are None. Never fails the report: a cost that cannot be had is "–"."""
+    out = {"parameters": None, "macs_per_pair": None, "passes_per_pair": None, "train_wall_time_s": None,
+           "input": None, "uses_feature_stage": name in FEATURE_STAGE_METHODS}
+    fn = getattr(method, "cost", None)
+    if callable(fn):
+        try:
+            got = dict(fn() or {})
+        except Exception as exc:
+            logger.warning("%s: cost() failed: %s", name, exc)
+            got = {}
+        for alias in ("train_seconds", "training_seconds", "train_s"):
+            if got.get("train_wall_time_s") is None and got.get(alias) is not None:
+                got["train_wall_time_s"] = got[alias]
+        out.update({k: got[k] for k in out if k in got})
+    return out
+
+
+def feature_stage_timing(manifest: dict, features: Path, data_dir: Path, real_sets: list[str]) -> dict | None:
+    """The streaming feature stage's time per frame (what ``vo-infer`` runs before the model:
+    :class:`features.pair.PairStream` under the feature dataset's config, detection, description,
+    matching, PSC-RANSAC, road plane), measured once here on the real clip ``kitti_real`` (without it,
+    on the first test sequence the dataset holds). Frames are decoded before the clock starts. None when no
+    sequence can be read."""
+    from features.pair import FeatureConfig
+
+    from .illumination import stream_results
+    from .readers import open_sequence
+
+    if "kitti_real" in real_sets:
+        name, source = "kitti_real", f"kitti:{data_dir / 'kitti_real'}"
+    else:
+        test = sorted((e for e in manifest.get("sequences", []) if e.get("split") == "test" and e.get("source")),
+                      key=lambda e: e.get("scenario") != "kitti_real")   # the real clip if the dataset has it
+        if not test:
+            return None
+        name, source = f"{test[0]['scenario']}/{test[0]['sequence']}", test[0]["source"]
+    try:
+        fconf = FeatureConfig.from_dict(manifest["config"], features / "_manifest.json")
+        reader = open_sequence(source)
+        images, errors = [], []
+        for i in range(len(reader)):
+            img, why, _ = reader.try_read_image(i)
+            images.append(img)
+            errors.append(why)
+        t0 = time.perf_counter()
+        stream_results(images, errors, np.asarray(reader.timestamps, np.float64), reader.intrinsics.K, fconf)
+        seconds = time.perf_counter() - t0
+    except (InputError, ConfigError, OSError, KeyError) as exc:
+        logger.warning("feature stage not timed on %s: %s", name, exc)
+        return None
+    return {"set": name, "frames": len(images), "seconds": seconds,
+            "ms_per_frame": 1e3 * seconds / max(len(images), 1), "feature_preset": fconf.name}
+
+
+#: the figures the day → night table compares
+DAY_NIGHT_KEYS = (("t_rmse_pct", "translation RMSE [%]"), ("r_rmse_deg", "rotation RMSE [°]"),
+                  ("ate_se3_m", "metric ATE, SE(3) [m]"), ("drift_pct", "drift [%]"))
+
+
+def paired_routes(conf: dict, test_sets) -> dict[str, str]:
+    """``paired_routes`` {night test set: day test set} where both test sets exist."""
+    return {n: d for n, d in (conf.get("paired_routes") or {}).items() if n in test_sets and d in test_sets}
+
+
+def model_for(test: str, conf: dict, model_from_real: str) -> str:
+    """The train scenario whose models score ``test`` in the paper's tables: its own (in-scenario),
+    else the day route's of a paired night set, else ``real.model_from``."""
+    trains = conf["train_scenarios"]
+    if test in trains:
+        return test
+    day = (conf.get("paired_routes") or {}).get(test)
+    if day in trains:
+        return day
+    return model_from_real
+
+
+def paper_sections(results: dict, conf: dict, model_from_real: str, costs: dict | None = None,
+                   feature_timing: dict | None = None) -> dict:
+    """results.json's ``paper_by_sequence`` (the seed's Tables 1–3), ``motion_subsets``, ``day_night``
+    and ``cost``, from ``results["cells"]``."""
+    methods = list(conf["methods"])
+    cells = {(c["method"], c["train"], c["test"]): c for c in results["cells"]}
+    threshold = turn_threshold_of(conf)
+    rows, subsets = [], {}
+    for test, info in results["test_sets"].items():
+        train = model_for(test, conf, model_from_real)
+        per_seq = {m: {s["sequence"]: s for s in cells[(m, train, test)]["sequences"]}
+                   for m in methods if (m, train, test) in cells}
+        for seq in info["sequences"]:
+            any_row = next((v[seq] for v in per_seq.values() if seq in v), {})
+            rows.append({"test": test, "data": info["data"], "sequence": seq, "train": train,
+                         "pairs": any_row.get("pairs"),
+                         "methods": {m: {k: v[seq].get(k) for k in ("t_rmse_pct", "r_rmse_deg")}
+                                     for m, v in per_seq.items() if seq in v}})
+        first = next((cells[(m, train, test)] for m in methods if (m, train, test) in cells), None)
+        subsets[test] = {
+            "data": info["data"], "train": train,
+            "pairs": {k: (first["motion_subsets"][k]["n_pairs"] if first else 0) for k in MOTION_TYPES},
+            "methods": {m: {k: cells[(m, train, test)]["motion_subsets"][k] for k in MOTION_TYPES}
+                        for m in methods if (m, train, test) in cells}}
+    day_night = {}
+    for night, day in paired_routes(conf, results["test_sets"]).items():
+        if day not in conf["train_scenarios"]:
+            logger.warning("paired_routes %s → %s: no model trained on %s, the day → night table is omitted",
+                           night, day, day)
+            continue
+        own = night if night in conf["train_scenarios"] else ("night" if "night" in conf["train_scenarios"]
+                                                               else None)
+        entry = {"day": day, "night": night, "model_from": day, "night_model_from": own, "methods": {}}
+        for m in methods:
+            d, n = cells.get((m, day, day)), cells.get((m, day, night))
+            if d is None or n is None:
+                continue
+            o = cells.get((m, own, night)) if own else None
+            fig = {"day": {k: d.get(k) for k, _ in DAY_NIGHT_KEYS}, "night": {k: n.get(k) for k, _ in DAY_NIGHT_KEYS}}
+            fig["night_minus_day"] = {k: None if fig["day"][k] is None or fig["night"][k] is None
+                                      else fig["night"][k] - fig["day"][k] for k, _ in DAY_NIGHT_KEYS}
+            fig["night_over_day"] = {k: None if not fig["day"][k] or fig["night"][k] is None
+                                     else fig["night"][k] / fig["day"][k] for k, _ in DAY_NIGHT_KEYS}
+            fig["night_own_model"] = None if o is None else {k: o.get(k) for k, _ in DAY_NIGHT_KEYS}
+            entry["methods"][m] = fig
+        day_night[night] = entry
+    cost_train = model_from_real
+    cost = {"model_from": cost_train, "feature_stage": feature_timing, "methods": {}}
+    feature_ms = None if not feature_timing else feature_timing.get("ms_per_frame")
+    for m in methods:
+        by_train = (costs or {}).get(m, {})
+        c = {"parameters": None, "macs_per_pair": None, "passes_per_pair": None, "train_wall_time_s": None,
+             "input": None, **(by_train.get(cost_train) or next(iter(by_train.values()), None) or {})}
+        ms = [x["ms_per_frame"] for x in results["cells"] if x["method"] == m and x.get("ms_per_frame") is not None]
+        c["ms_per_frame"] = float(np.mean(ms)) if ms else None
+        uses = c.get("uses_feature_stage", m in FEATURE_STAGE_METHODS)
+        c["uses_feature_stage"] = bool(uses)
+        c["feature_ms_per_frame"] = feature_ms if uses else None
+        c["total_ms_per_frame"] = (None if c["ms_per_frame"] is None or (uses and feature_ms is None)
+                                   else c["ms_per_frame"] + (feature_ms if uses else 0.0))
+        macs, passes = c.get("macs_per_pair"), c.get("passes_per_pair")
+        c["macs_per_pair_spent"] = None if macs is None else float(macs) * float(passes or 1.0)
+        c["by_train"] = {t: v.get("train_wall_time_s") for t, v in by_train.items()}
+        cost["methods"][m] = c
+    return {"paper_by_sequence": {"model": "in-scenario (the test set's own scenario; a paired night set without "
+                                           "its own model: its day route's; real and derived sets: "
+                                           f"real.model_from = {model_from_real})", "rows": rows},
+            "motion_subsets": {"turn_threshold_deg_s": threshold, "min_step_m": MIN_STEP_M, "sets": subsets},
+            "day_night": day_night, "cost": cost}
+
+
+PAPER_TITLE = "The paper's figures per sequence: RMSE of translation [%] and rotation [°] (in-scenario models)"
+SUBSETS_TITLE = "Straight and turning pairs: RMSE of translation [%] and rotation [°]"
+DAY_NIGHT_TITLE = "Day → night on the same route"
+COST_TITLE = "Cost per method"
+
+
+def _paper_rows(results: dict) -> tuple[list[str], list[list[str]]]:
+    """Tables 1–3 of the seed: one row per test set × sequence, translation % and rotation ° per method."""
+    methods = list(results["methods"])
+    header = ["test set", "sequence", "models from"] + [f"{m} {u}" for m in methods for u in ("t [%]", "r [°]")]
+    rows = []
+    for r in (results.get("paper_by_sequence") or {}).get("rows", []):
+        vals = []
+        for m in methods:
+            v = r["methods"].get(m) or {}
+            vals += [_fmt(v.get("t_rmse_pct"), 2), _fmt(v.get("r_rmse_deg"), 3)]
+        rows.append([f"{r['test']} ({r['data']})", r["sequence"], r["train"]] + vals)
+    return header, rows
+
+
+def _subset_rows(results: dict) -> tuple[list[str], list[list[str]]]:
+    """One row per test set × motion type, translation % and rotation ° per method."""
+    methods = list(results["methods"])
+    header = ["test set", "pairs", "models from"] + [f"{m} {u}" for m in methods for u in ("t [%]", "r [°]")]
+    rows = []
+    for test, v in ((results.get("motion_subsets") or {}).get("sets") or {}).items():
+        for kind in MOTION_TYPES:
+            vals = []
+            for m in methods:
+                f = (v["methods"].get(m) or {}).get(kind) or {}
+                vals += [_fmt(f.get("t_rmse_pct"), 2), _fmt(f.get("r_rmse_deg"), 3)]
+            rows.append([f"{test} ({v['data']})", f"{kind}: {v['pairs'].get(kind, 0)}", v["train"]] + vals)
+    return header, rows
+
+
+def _subsets_caption(results: dict) -> str:
+    ms = results.get("motion_subsets") or {}
+    return (f"A pair turns when the ground truth's yaw change over the pair, divided by its dt, exceeds "
+            f"{ms.get('turn_threshold_deg_s', TURN_THRESHOLD_DEG_S):g} °/s (turn_threshold_deg_s); the others are "
+            "straight. RMSE over the subset's pairs of all the test set's sequences; translation skips pairs "
+            f"shorter than {ms.get('min_step_m', MIN_STEP_M):g} m. \"–\": no such pair.")
+
+
+def _day_night_rows(entry: dict) -> tuple[list[str], list[list[str]]]:
+    header = ["method", "figure", f"day ({entry['day']})", f"night ({entry['night']})", "night − day", "night / day",
+              f"night, {entry['night_model_from']} model" if entry.get("night_model_from") else "night, night model"]
+    rows = []
+    for m, fig in entry["methods"].items():
+        for k, label in DAY_NIGHT_KEYS:
+            own = fig.get("night_own_model") or {}
+            rows.append([m, label, _fmt(fig["day"][k]), _fmt(fig["night"][k]), _fmt(fig["night_minus_day"][k]),
+                         _fmt(fig["night_over_day"][k], 2), _fmt(own.get(k))])
+    return header, rows
+
+
+def _day_night_caption(entry: dict) -> str:
+    own = entry.get("night_model_from")
+    return (f"{entry['night']} renders the route of {entry['day']} at night. Day and night columns use the models "
+            f"trained on {entry['model_from']} (day) on both; degradation is night − day and night / day. "
+            + (f"The last column scores the night set with the models trained on {own}." if own
+               else "No night model was trained, so the last column is empty."))
+
+
+def _int(v) -> str:
+    return "–" if v is None else f"{int(round(float(v))):,}"
+
+
+def _cost_rows(results: dict) -> tuple[list[str], list[list[str]]]:
+    cost = results.get("cost") or {}
+    header = ["method", "input", "parameters (trainable)", "MACs / pair (network)", "training wall time [s]",
+              "prediction [ms / frame]", "feature stage [ms / frame]", "total [ms / frame]"]
+    rows = []
+    for m, c in (cost.get("methods") or {}).items():
+        rows.append([m, c.get("input") or ("matched pairs (feature dataset)" if c.get("uses_feature_stage") else "–"),
+                     _int(c.get("parameters")), _int(c.get("macs_per_pair_spent")),
+                     _fmt(c.get("train_wall_time_s"), 1), _fmt(c.get("ms_per_frame"), 2),
+                     _fmt(c.get("feature_ms_per_frame"), 1), _fmt(c.get("total_ms_per_frame"), 1)])
+    return header, rows
+
+
+def _cost_caption(results: dict) -> str:
+    cost = results.get("cost") or {}
+    fs = cost.get("feature_stage") or {}
+    timing = (f"the streaming feature stage (features.pair.PairStream, preset {fs.get('feature_preset')}) timed once "
+              f"on {fs.get('set')} ({fs.get('frames')} frames, decoding excluded), {fs.get('ms_per_frame', 0.0):.1f} ms "
+              "per frame, counted for every method that reads matched pairs" if fs else
+              "the feature stage was not timed in this run")
+    return ("Parameters: trainable weights as each method's cost() counts them (a rule's fitted constants, such as "
+            "geometric's mean speed, count; pairvo_lstm's from its run's summary.json). MACs: "
+            "multiply-accumulates of the network for one pair, counted from the layer shapes (convolutions, linear "
+            "layers, recurrent gates; not the feature stage, RANSAC or image decoding), times the passes a method "
+            "spends per pair (cnn_bilstm_vo's overlapping windows). Training wall time: fitting the "
+            f"{cost.get('model_from')} model on this machine (recorded when it was trained; reused models keep "
+            "theirs). Prediction: each method's own time per frame pair in this run, averaged over every test set; "
+            f"feature stage: {timing}; total: the two added. \"–\": not applicable or not recorded.")
+
+
+def _md_table(title: str, header: list[str], rows: list[list[str]], caption: str | None = None) -> list[str]:
+    lines = ["", f"## {title}", "", "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(r) + " |" for r in rows]
+    return lines + (["", caption] if caption else [])
+
+
+def _paper_tables(results: dict) -> list[tuple[str, list[str], list[list[str]], str | None]]:
+    """The paper-shaped tables present in ``results``: (title, header, rows, caption)."""
+    out = []
+    if results.get("paper_by_sequence"):
+        out.append((PAPER_TITLE, *_paper_rows(results),
+                    "The paper's figures per pair T_i⁻¹T_{i+1}, metric (no alignment, scale as estimated): "
+                    "translation 100 · ‖t_est − t_gt‖ / ‖t_gt‖ (pairs of at least "
+                    f"{(results.get('motion_subsets') or {}).get('min_step_m', MIN_STEP_M):g} m), rotation "
+                    "angle(R_estᵀ R_gt), each an RMSE over the sequence's pairs. Models: "
+                    + results["paper_by_sequence"]["model"] + "."))
+    if results.get("motion_subsets"):
+        out.append((SUBSETS_TITLE, *_subset_rows(results), _subsets_caption(results)))
+    for night, entry in (results.get("day_night") or {}).items():
+        out.append((f"{DAY_NIGHT_TITLE}: {entry['day']} → {night}", *_day_night_rows(entry), _day_night_caption(entry)))
+    if results.get("cost"):
+        out.append((COST_TITLE, *_cost_rows(results), _cost_caption(results)))
+    return out
 
 
 NA = "n/a"
@@ -600,6 +999,7 @@ def _matrix_rows(results: dict, key: str) -> tuple[list[str], list[list[str]]]:
 TABLES = [("ate_se3_m", "Metric ATE, SE(3) alignment [m]"), ("ate_sim3_m", "ATE after Sim(3) alignment [m]"),
           ("drift_pct", "Final drift, anchored at the first GT pose, no alignment [% of GT distance]"), ("speed_rmse_mps", "Speed RMSE [m/s]"),
           ("t_err_pct", "KITTI t_err [%] (paths ≥ 100 m)"), ("r_err_deg_per_100m", "KITTI r_err [°/100 m]"),
+          ("t_rmse_pct", "Paper: RMSE of translation per pair [%]"), ("r_rmse_deg", "Paper: RMSE of rotation per pair [°]"),
           ("ms_per_frame", "Runtime per frame [ms] (prediction only)")]
 
 
@@ -620,6 +1020,8 @@ def _markdown(results: dict) -> str:
         header, rows = _matrix_rows(results, key)
         lines += ["", f"## {title}", "", "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
         lines += ["| " + " | ".join(r) + " |" for r in rows]
+    for title, header, rows, caption in _paper_tables(results):
+        lines += _md_table(title, header, rows, caption)
     if results.get("illumination"):
         header, rows = _illumination_rows(results)
         lines += ["", f"## {ILLUMINATION_TITLE}", "", "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
@@ -665,6 +1067,10 @@ def _html(results: dict, figures: dict[str, list[Path]]) -> str:
 
     for key, title in TABLES:
         table(title, *_matrix_rows(results, key))
+    for title, header, rows, caption in _paper_tables(results):
+        table(title, header, rows)
+        if caption:
+            parts.append(f"<p>{esc(caption)}</p>")
     if results.get("illumination"):
         table(ILLUMINATION_TITLE, *_illumination_rows(results))
     if results.get("illumination_comparison"):

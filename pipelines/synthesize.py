@@ -7,6 +7,13 @@ process; a complete sequence with the same fingerprint is skipped, a different o
 unless ``overwrite``.
 
     synthesize --scenario night --sequences 4 --frames 300 --split train --seed 0 --out data/synth
+
+:func:`synthesize_paired_night` (CLI ``--night-route``) renders a day scenario's *paired night*:
+``OUT/<day>_night/<split>/<NN>`` drives ``OUT/<day>/<split>/<NN>``'s route with its timing, camera
+mount, scene layout and traffic, under the night preset's lighting (see
+:func:`pipelines.synth.config.paired_night_config`).
+
+    synthesize --scenario open_road --night-route --split test --frames 120 --seed 0 --out data/synth
 """
 from __future__ import annotations
 
@@ -27,7 +34,8 @@ from . import guards
 from .cli import run as run_cli
 from .cli import setup_logging
 from .errors import ConfigError, InputError
-from .synth.config import Scenario, Split, SynthConfig, TrajectorySource, load_preset
+from .synth.config import (PRESET_DIR, Scenario, Split, SynthConfig, TrajectorySource, load_preset,
+                           paired_night_config)
 from .synth.trajectory import load_kitti_library
 from .synth.writer import SequenceTask, check_writable, existing_state, render_sequence
 
@@ -53,16 +61,29 @@ def _worker(task: SequenceTask, library) -> str:
 
 def synthesize(conf: SynthConfig | str, out_dir: str | os.PathLike, split: Split | str = Split.TRAIN,
                sequences: int = 1, frames: int = 100, seed: int = 0, workers: int = 1,
-               overwrite: bool = False, moving: bool = True, progress: bool = True) -> Path:
+               overwrite: bool = False, moving: bool = True, progress: bool = True,
+               paired_day: SynthConfig | None = None) -> Path:
     """Render ``sequences`` sequences of ``frames`` frames; returns ``out_dir/<scenario>/<split>``.
 
     ``conf`` is a :class:`SynthConfig` or a scenario name (its preset in ``configs/synth/``).
     Everything that can be checked is checked before the first frame: the configuration,
     the KITTI trajectory files, the output folder's permissions and existing sequences.
+
+    ``paired_day`` (a day scenario's config) makes each sequence drive that scenario's sequence of the
+    same split, index and seed (its scene seed): ``conf`` must then share its camera, trajectory and
+    scene sections and differ in name (see :func:`synthesize_paired_night`, which builds it).
     """
     if not isinstance(conf, SynthConfig):
         conf = load_preset(conf)
     conf.validate()
+    if paired_day is not None:
+        paired_day.validate()
+        if conf.scenario == paired_day.scenario:
+            raise ConfigError(f"a paired sequence needs its own scenario name, not the day's {conf.scenario!r}")
+        differ = [k for k in ("camera", "trajectory", "scene") if getattr(conf, k) != getattr(paired_day, k)]
+        if differ:
+            raise ConfigError(f"{conf.scenario} cannot drive {paired_day.scenario}'s route: its "
+                              f"{', '.join(differ)} section(s) differ (only the photometry may)")
     try:
         split = Split(split)
     except ValueError:
@@ -87,7 +108,8 @@ def synthesize(conf: SynthConfig | str, out_dir: str | os.PathLike, split: Split
     split_dir = check_writable(Path(out_dir) / conf.scenario / split.value)
     workers = min(int(workers), int(sequences))
     threads = max(1, (os.cpu_count() or 1) // workers)
-    tasks = [SequenceTask(conf, split, i, int(seed), int(frames), str(split_dir), overwrite, threads, moving)
+    tasks = [SequenceTask(conf, split, i, int(seed), int(frames), str(split_dir), overwrite, threads, moving,
+                          paired_day)
              for i in range(int(sequences))]
     for t in tasks:
         for stale in split_dir.glob(f".tmp-{t.name}-*"):   # left by a killed run (a clean stop removes its own)
@@ -134,6 +156,27 @@ def synthesize(conf: SynthConfig | str, out_dir: str | os.PathLike, split: Split
     return split_dir
 
 
+def synthesize_paired_night(day: SynthConfig | str, out_dir: str | os.PathLike, split: Split | str = Split.TEST,
+                            sequences: int = 1, frames: int = 100, seed: int = 0, workers: int = 1,
+                            overwrite: bool = False, moving: bool = True, progress: bool = True,
+                            night: SynthConfig | str = "night", lamps: bool = True,
+                            preset_dir: str | os.PathLike = PRESET_DIR) -> Path:
+    """Render the paired night of day scenario ``day``; returns ``out_dir/<day>_night/<split>``.
+
+    Sequence ``NN`` follows ``out_dir/<day>/<split>/NN`` (rendered by :func:`synthesize` with the
+    same ``day`` config, ``split``, ``frames``, ``seed`` and ``moving``; it need not exist): the same
+    poses (bit for bit), times, camera mount, textures, static layout and moving objects, with the
+    photometry of ``night`` (a config or preset name) and, unless ``lamps`` is False, its street
+    lamps. Its ``scene.json`` records the pair under ``paired_with``. Fingerprints, skip and
+    ``overwrite`` work as for any sequence (a change of the day config re-keys the night too).
+    """
+    if not isinstance(day, SynthConfig):
+        day = load_preset(day, preset_dir)
+    conf = paired_night_config(day, night, preset_dir, lamps=lamps)
+    return synthesize(conf, out_dir, split, sequences, frames, seed, workers, overwrite, moving, progress,
+                      paired_day=day)
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="synthesize", description=__doc__.split("\n\n")[0])
     p.add_argument("--scenario", required=True, help=f"one of: {', '.join(s.value for s in Scenario)}")
@@ -148,6 +191,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--trajectory", choices=[s.value for s in TrajectorySource],
                    help="override the preset's trajectory source")
     p.add_argument("--preset-dir", help="folder of scenario presets (default configs/synth)")
+    p.add_argument("--night-route", action="store_true",
+                   help="render the paired night of the day --scenario instead: OUT/<scenario>_night/<split>/NN "
+                        "drives OUT/<scenario>/<split>/NN (same --seed, --frames, --split) along the same "
+                        "route and timing, camera mount, scene layout and traffic, under --night-preset's "
+                        "lighting (headlights, street lamps, gain, noise, blur); scene.json records "
+                        "paired_with")
+    p.add_argument("--night-preset", default="night",
+                   help="with --night-route: the preset whose photometry lights the night (default night)")
+    p.add_argument("--no-lamps", action="store_true",
+                   help="with --night-route: no street lamps (headlights only; exactly the day's geometry)")
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("-v", "--verbose", action="store_true")
     return p
@@ -155,12 +208,19 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _main(args: argparse.Namespace) -> int:
     setup_logging(args.verbose)
+    if not args.night_route and (args.no_lamps or args.night_preset != "night"):
+        raise ConfigError("--night-preset and --no-lamps go with --night-route")
     overrides = {"trajectory": {"source": args.trajectory}} if args.trajectory else None
     kw = {"preset_dir": args.preset_dir} if args.preset_dir else {}
     conf = load_preset(args.scenario, overrides=overrides, **kw)
     guards.refuse_output_among_inputs(args.out, [args.preset_dir, conf.trajectory.kitti_dir])
-    out = synthesize(conf, args.out, args.split, args.sequences, args.frames, args.seed, args.workers,
-                     args.overwrite, progress=not args.no_progress)
+    if args.night_route:
+        out = synthesize_paired_night(conf, args.out, args.split, args.sequences, args.frames, args.seed,
+                                      args.workers, args.overwrite, progress=not args.no_progress,
+                                      night=args.night_preset, lamps=not args.no_lamps, **kw)
+    else:
+        out = synthesize(conf, args.out, args.split, args.sequences, args.frames, args.seed, args.workers,
+                         args.overwrite, progress=not args.no_progress)
     print(out)
     return 0
 

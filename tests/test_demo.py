@@ -19,7 +19,8 @@ REPO = Path(__file__).resolve().parents[1]
 def tiny_demo(tmp_path_factory, shared_data) -> Path:
     root = tmp_path_factory.mktemp("demo")
     baselines = yaml.safe_load((REPO / "configs/baselines.yaml").read_text())
-    baselines["deepvo"].update(epochs=1, width=96, height=32)
+    for name in ("deepvo", "cnn_vo", "cnn_bilstm_vo"):
+        baselines[name].update(epochs=1, width=96, height=32)
     (root / "baselines.yaml").write_text(yaml.safe_dump(baselines))
     conf = load_demo_config(REPO / "configs/demo.yaml")
     conf.update(out=str(root / "out"), workers=1,
@@ -35,7 +36,8 @@ def test_demo_writes_the_report(tiny_demo):
     assert set(results["test_sets"]) == {"park", "kitti_real", "kitti_derived_night_dim", "kitti_derived_night_lit"}
     assert {c["data"] for c in results["cells"]} == {"synthetic", "real", "derived"}
     assert {c["method"] for c in results["cells"]} == {"pairvo_lstm", "geometric", "ground_plane",
-                                                        "geometric_oracle", "flow_speed", "deepvo"}
+                                                        "geometric_oracle", "flow_speed", "deepvo", "cnn_vo",
+                                                        "cnn_bilstm_vo"}
     assert "road-plane cue" in results["methods"]["ground_plane"]["description"]
     real = next(c for c in results["cells"] if c["method"] == "geometric_oracle" and c["test"] == "kitti_real")
     assert real["sequences"][0]["pairs"] == 50

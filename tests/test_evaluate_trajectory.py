@@ -92,3 +92,23 @@ def test_installed_command_runs(kitti_pair):
     assert json.loads(res.stdout)["n_poses"] == 151
     help_text = subprocess.run(exe + ["--help"], capture_output=True, text=True, check=True).stdout
     assert "--align {none,se3,sim3}" in help_text
+
+
+def test_json_has_the_paper_figures_and_motion_subsets(tmp_path, capsys):
+    rel = np.tile([0.0, 0.0, 1.0, 0.0, 0.0, 0.0], (60, 1))
+    rel[20:40, 4] = np.radians(1.0)                       # 10°/s at KITTI's 10 Hz
+    gt = compose_relative(rel)
+    est_rel = rel.copy()
+    est_rel[:, 2] *= 1.05
+    g, e = write_kitti(tmp_path / "gt.txt", gt), write_kitti(tmp_path / "est.txt", compose_relative(est_rel))
+    assert cli(["--gt", str(g), "--est", str(e), "--format", "kitti", "--align", "sim3", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["t_rmse_pct"] == pytest.approx(5.0, rel=1e-4)      # metric: the sim3 alignment does not enter
+    assert out["r_rmse_deg"] == pytest.approx(0.0, abs=1e-4)
+    sub = out["motion_subsets"]
+    assert sub["turn_threshold_deg_s"] == 2.0
+    assert (sub["straight"]["n_pairs"], sub["turning"]["n_pairs"]) == (40, 20)
+    assert cli(["--gt", str(g), "--est", str(e), "--format", "kitti", "--json", "--turn-threshold", "15"]) == 0
+    assert json.loads(capsys.readouterr().out)["motion_subsets"]["turning"]["n_pairs"] == 0
+    assert cli(["--gt", str(g), "--est", str(e), "--format", "kitti"]) == 0
+    assert "paper RMSE translation / rotation" in capsys.readouterr().out

@@ -169,3 +169,90 @@ def test_rpe_pairs_by_distance_and_speed():
     assert speed_rmse(gt, gt, np.arange(11) * 0.1) == 0.0
     with pytest.raises(ValueError):
         rpe_pairs(gt, 0, "frames")
+
+
+# ---------------------------------------------------------------- the paper's per-pair figures
+
+
+def _steps(n, step, yaw_deg=0.0):
+    """n−1 equal pairs: ``step`` m forward and ``yaw_deg`` of yaw (about the camera's y axis)."""
+    return compose_relative(np.tile([0, 0, step, 0, np.radians(yaw_deg), 0], (n - 1, 1)))
+
+
+def test_paper_translation_figure_of_a_constant_overshoot():
+    from pipelines.metrics import paper_errors
+
+    gt = _curvy(60)
+    rel = np.tile([0.05, 0.01, 1.0, 0.002, 0.01, 0.0], (59, 1))
+    rel[:, :3] *= 1.1                                    # every step 10 % too long, rotations exact
+    p = paper_errors(gt, compose_relative(rel))
+    assert p.t_rmse_pct == pytest.approx(10.0, rel=1e-9)
+    assert p.r_rmse_deg == pytest.approx(0.0, abs=1e-9)
+    assert (p.n_pairs, p.n_pairs_t) == (59, 59)
+    # the figures are relative: no alignment, and where the estimate starts does not matter
+    moved = pose_from_6dof([3.0, -1.0, 8.0, 0.4, 1.0, -0.2]) @ compose_relative(rel)
+    assert paper_errors(gt, moved).t_rmse_pct == pytest.approx(10.0, rel=1e-9)
+    m = evaluate_poses(gt, compose_relative(rel), "sim3", np.arange(60) * 0.1)
+    assert m.to_dict()["t_rmse_pct"] == pytest.approx(10.0, rel=1e-9)   # scale as is, even under --align sim3
+
+
+def test_paper_rotation_figure_of_a_constant_extra_yaw():
+    from pipelines.metrics import paper_errors
+
+    gt = _steps(41, 1.0, yaw_deg=3.0)
+    est = _steps(41, 1.0, yaw_deg=4.0)                   # 1° of extra yaw in every pair
+    p = paper_errors(gt, est)
+    assert p.r_rmse_deg == pytest.approx(1.0, rel=1e-9)
+    assert p.t_rmse_pct == pytest.approx(0.0, abs=1e-9)   # the step itself is right in each camera's axes
+    # RMSE, not mean: half the pairs 2° off, half exact → sqrt(2) °
+    rel = np.tile([0, 0, 1.0, 0, np.radians(3.0), 0], (40, 1))
+    rel[::2, 4] += np.radians(2.0)
+    assert paper_errors(gt, compose_relative(rel)).r_rmse_deg == pytest.approx(np.sqrt(2.0), rel=1e-9)
+
+
+def test_paper_translation_skips_pairs_below_the_step_floor():
+    from pipelines.metrics import MIN_STEP_M, paper_errors
+
+    rel = np.tile([0, 0, 1.0, 0, 0, 0], (10, 1))
+    rel[4:6, 2] = 0.0                                    # standing still for two pairs
+    gt = compose_relative(rel)
+    est_rel = rel.copy()
+    est_rel[:, 2] *= 1.2
+    est_rel[4:6, 2] = 0.3                                # creeping where the car stands: no % there
+    p = paper_errors(gt, compose_relative(est_rel))
+    assert (p.n_pairs, p.n_pairs_t, p.min_step_m) == (10, 8, MIN_STEP_M)
+    assert p.t_rmse_pct == pytest.approx(20.0, rel=1e-9)
+    still = paper_errors(gt, compose_relative(est_rel), mask=np.arange(10) // 2 == 2)
+    assert still.t_rmse_pct is None and still.n_pairs == 2 and still.r_rmse_deg == pytest.approx(0.0)
+    empty = paper_errors(gt, gt, mask=np.zeros(10, bool))
+    assert empty.t_rmse_pct is None and empty.r_rmse_deg is None and empty.n_pairs == 0
+    with pytest.raises(ValueError, match="mask"):
+        paper_errors(gt, gt, mask=np.zeros(3, bool))
+
+
+def test_straight_and_turning_pairs_from_the_yaw_rate():
+    from pipelines.metrics import motion_subset_errors, turning_mask, yaw_changes
+
+    # 20 straight pairs, 10 pairs turning at 15°/s (1.5° a pair at 10 Hz), 10 straight again
+    yaw = np.r_[np.zeros(20), np.full(10, 1.5), np.zeros(10)]
+    rel = np.zeros((40, 6))
+    rel[:, 2], rel[:, 4], rel[:, 3] = 1.0, np.radians(yaw), 0.001   # a little pitch: not yaw
+    gt = compose_relative(rel)
+    stamps = np.arange(41) * 0.1
+    np.testing.assert_allclose(np.degrees(yaw_changes(gt)), yaw, atol=1e-3)
+    turning = turning_mask(gt, stamps, 2.0)
+    np.testing.assert_array_equal(turning, yaw > 0)
+    assert turning_mask(gt, stamps, 20.0).sum() == 0      # 15°/s is straight under a 20°/s threshold
+    # the estimate is 10 % long on straight pairs and 1° off in yaw on the turning ones
+    est_rel = rel.copy()
+    est_rel[~turning, 2] *= 1.1
+    est_rel[turning, 4] += np.radians(1.0)
+    sub = motion_subset_errors(gt, compose_relative(est_rel), stamps, 2.0)
+    assert sub["straight"].t_rmse_pct == pytest.approx(10.0, rel=1e-9) and sub["straight"].n_pairs == 30
+    assert sub["straight"].r_rmse_deg == pytest.approx(0.0, abs=1e-9)
+    assert sub["turning"].r_rmse_deg == pytest.approx(1.0, rel=1e-6) and sub["turning"].n_pairs == 10
+    assert sub["turning"].t_rmse_pct == pytest.approx(0.0, abs=1e-9)
+    d = evaluate_poses(gt, compose_relative(est_rel), "se3", stamps, turn_threshold_deg_s=2.0).to_dict()
+    assert d["motion_subsets"]["turn_threshold_deg_s"] == 2.0
+    assert d["motion_subsets"]["turning"]["n_pairs"] == 10 and d["paper"]["n_pairs"] == 40
+    assert evaluate_poses(gt, gt, "none").to_dict()["motion_subsets"] is None   # no timestamps, no yaw rate

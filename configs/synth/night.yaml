@@ -1,6 +1,9 @@
 # night: the road layout at night - headlight cones falling off with distance, street lamps,
 # oncoming headlights as bright moving blobs, sensor gain noise, motion blur, low contrast,
 # crushed shadows.
+# Its photometry: section also lights every paired night (synthesize --scenario open_road --night-route:
+# scenario open_road_night, the open_road sequences' routes, layouts and traffic under this lighting, plus
+# street lamps every lamp_spacing m); its camera, trajectory and scene sections are not used there.
 camera:
   ground_aniso: 3         # taps of the ground's anisotropic filtering (4 by day): dark ground shows less
   downscale: 2.0

@@ -1,6 +1,7 @@
 # open_road: rural road / highway, 8-25 m/s, sparse roadside structure, much of the image far away,
 # oncoming and overtaking traffic. Every number the renderer uses can be set here (see
-# pipelines/synth/config.py for all keys and their defaults).
+# pipelines/synth/config.py for all keys and their defaults). Its paired night (--night-route, scenario
+# open_road_night) keeps the camera, trajectory and scene sections below and takes night.yaml's photometry.
 camera:
   fx: 718.856
   fy: 718.856

@@ -4,11 +4,15 @@
   split's mean speed (``geometric``), from the road-plane cue × camera height (``ground_plane``,
   no learning) or from the ground truth (``geometric_oracle``, a reference).
 * :class:`FlowSpeedRegression` — seed 000's road-flow speed regression + the stored rotation/direction.
-* :class:`DeepVO` — seed 002's CNN-LSTM on raw frame pairs, trained on the CPU.
+* :class:`DeepVO` — seed 002's CNN-LSTM on raw frame pairs, trained on the CPU (``deepvo``), and
+  with the same encoder, input and training seed 001's CNN-VO (``cnn_vo``: no recurrence, each pair
+  on its own) and CNN-BiLSTM-VO (``cnn_bilstm_vo``: a bidirectional LSTM, windowed at test time).
 
 Every baseline has ``name``, ``oracle``, ``config`` (a dataclass with defaults),
 ``fit(train, val) -> self``, ``predict(seq) -> (P, 6)`` relative motions ``[t, rotvec]`` of
-``T_t⁻¹ T_{t+1}``, ``save(dir) -> Path`` and ``load(dir)``. Defaults: ``configs/baselines.yaml``.
+``T_t⁻¹ T_{t+1}``, ``save(dir) -> Path``, ``load(dir)``, ``description`` (one line for a report)
+and ``cost() -> dict`` (``parameters``, ``macs_per_pair``, ``passes_per_pair``, ``train_wall_time_s``,
+``input``, ``uses_feature_stage``; the MACs are None for the non-neural ones). Defaults: ``configs/baselines.yaml``.
 
 :func:`fit_baselines` is the stage: it fits every configured baseline on a feature dataset and
 saves each under ``<out>/<name>-<fingerprint>``, reusing a finished one with the same fingerprint.
@@ -24,8 +28,9 @@ from typing import Union
 import yaml
 
 from ..errors import ConfigError, InputError
-from .common import BaselineSequence, fingerprint, load_baseline_sequences, read_json
-from .deepvo import DeepVO, DeepVOConfig
+from .common import (BaselineSequence, count_macs, count_trainable, fingerprint, load_baseline_sequences,
+                     motion_net_macs_per_pair, read_json)
+from .deepvo import DeepVO, DeepVOConfig, TemporalHead
 from .flow_speed import FlowSpeedConfig, FlowSpeedRegression, Normalisation
 from .geometric import GeometricConfig, GeometricVO, ScaleSource
 
@@ -41,11 +46,16 @@ class BaselineKind(str, Enum):
     GROUND_PLANE = "ground_plane"
     FLOW_SPEED = "flow_speed"
     DEEPVO = "deepvo"
+    CNN_VO = "cnn_vo"
+    CNN_BILSTM_VO = "cnn_bilstm_vo"
 
 
 _CLASSES = {BaselineKind.GEOMETRIC: GeometricVO, BaselineKind.GEOMETRIC_ORACLE: GeometricVO,
             BaselineKind.GROUND_PLANE: GeometricVO, BaselineKind.FLOW_SPEED: FlowSpeedRegression,
-            BaselineKind.DEEPVO: DeepVO}
+            BaselineKind.DEEPVO: DeepVO, BaselineKind.CNN_VO: DeepVO, BaselineKind.CNN_BILSTM_VO: DeepVO}
+#: the temporal head each of the DeepVO family's names stands for
+_HEADS = {BaselineKind.DEEPVO: TemporalHead.LSTM, BaselineKind.CNN_VO: TemporalHead.NONE,
+          BaselineKind.CNN_BILSTM_VO: TemporalHead.BILSTM}
 
 
 def build_baseline(kind: BaselineKind | str, options: dict | None = None) -> Baseline:
@@ -61,9 +71,12 @@ def build_baseline(kind: BaselineKind | str, options: dict | None = None) -> Bas
         options["scale"] = ScaleSource.ROAD_PLANE
     elif kind is BaselineKind.GEOMETRIC:
         options.setdefault("scale", ScaleSource.TRAIN_MEAN_SPEED)
+    elif kind in _HEADS:
+        options.setdefault("head", _HEADS[kind])
     obj = _CLASSES[kind](options)
     if obj.name != kind.value:
-        raise ConfigError(f"baseline {kind.value}: options make it {obj.name!r} (scale belongs to the name)")
+        what = "head" if kind in _HEADS else "scale"
+        raise ConfigError(f"baseline {kind.value}: options make it {obj.name!r} ({what} belongs to the name)")
     return obj
 
 
@@ -138,6 +151,6 @@ def fit_baselines(conf: dict[str, dict], features_dir: str | os.PathLike, scenar
 
 
 __all__ = ["Baseline", "BaselineKind", "BaselineSequence", "DeepVO", "DeepVOConfig", "FlowSpeedConfig",
-           "FlowSpeedRegression", "GeometricConfig", "GeometricVO", "Normalisation", "ScaleSource",
-           "build_baseline", "fingerprint", "fit_baselines", "load_baseline", "load_baseline_sequences",
-           "load_baselines_config"]
+           "FlowSpeedRegression", "GeometricConfig", "GeometricVO", "Normalisation", "ScaleSource", "TemporalHead",
+           "build_baseline", "count_macs", "count_trainable", "fingerprint", "fit_baselines", "load_baseline",
+           "load_baseline_sequences", "load_baselines_config", "motion_net_macs_per_pair"]

@@ -1,5 +1,6 @@
-"""What the three baselines share: the sequence they read, the essential-matrix prior of the
-Parquet ``pairs`` table, the constant-velocity carry of flagged pairs, frame access and saving.
+"""What the baselines share: the sequence they read, the essential-matrix prior of the
+Parquet ``pairs`` table, the constant-velocity carry of flagged pairs, frame access, saving, and
+the cost of a network (:func:`count_macs`, :func:`count_trainable`, :func:`motion_net_macs_per_pair`).
 
 Motion convention everywhere: a pair's relative motion is ``T_t⁻¹ T_{t+1}`` in camera-t axes,
 as 6-DoF ``[tx, ty, tz, rx, ry, rz]`` (the order of :data:`models.data.TARGET`).
@@ -194,7 +195,10 @@ def config_from_dict(cls, d: dict | None):
 def plain(obj: Any) -> Any:
     """Dataclasses / enums / tuples → JSON-able builtins."""
     if dataclasses.is_dataclass(obj):
-        return {f.name: plain(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+        # a config may name fields that do not apply to it (``plain_omit``): they are left out of
+        # what is saved and fingerprinted, so adding an option keeps the older configs' form
+        skip = obj.plain_omit() if hasattr(obj, "plain_omit") else ()
+        return {f.name: plain(getattr(obj, f.name)) for f in dataclasses.fields(obj) if f.name not in skip}
     if isinstance(obj, dict):
         return {k: plain(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
@@ -229,3 +233,92 @@ def read_json(path: Path, what: str) -> dict:
 def check_saved(meta: dict, name: str, path: Path) -> None:
     if meta.get("name") != name:
         raise InputError(path, f"holds baseline {meta.get('name')!r}, expected {name!r}")
+
+
+# --------------------------------------------------------------------------- cost
+
+_GATES = {"LSTM": 4, "GRU": 3, "RNN": 1}
+
+
+def count_trainable(module) -> int:
+    """Trainable parameters of a ``torch.nn.Module``."""
+    return int(sum(p.numel() for p in module.parameters() if p.requires_grad))
+
+
+def _conv_macs(m, inputs, out) -> int:
+    import math
+    return int(out.numel() * (m.in_channels // m.groups) * math.prod(m.kernel_size))
+
+
+def _linear_macs(m, inputs, out) -> int:
+    return int(out.numel() * m.in_features)
+
+
+def _rnn_macs(m, inputs, out) -> int:
+    import torch
+    x = inputs[0]
+    if not isinstance(x, torch.Tensor):
+        raise TypeError(f"count_macs: {type(m).__name__} on a {type(x).__name__}, expected a padded tensor")
+    if x.dim() == 2:                               # unbatched (L, F)
+        steps = x.shape[0]
+    else:
+        steps = x.shape[0] * x.shape[1]            # B·L, whichever of them is first
+    if getattr(m, "proj_size", 0):
+        raise ValueError("count_macs: LSTM with proj_size is not counted")
+    gates, dirs, h = _GATES[m.mode.split("_")[0]], 2 if m.bidirectional else 1, m.hidden_size
+    total = 0
+    for layer in range(m.num_layers):
+        n_in = m.input_size if layer == 0 else h * dirs
+        total += dirs * steps * gates * h * (n_in + h)   # input and recurrent matrix products per step
+    return int(total)
+
+
+def count_macs(module, *inputs, per_layer: bool = False, **kwargs):
+    """Multiply-accumulates of one forward pass of ``module`` on ``inputs``, counted analytically
+    from the layer shapes by forward hooks on every ``Conv1d/2d/3d`` (outputs × in-channels/groups
+    × kernel), ``Linear`` (outputs × in-features) and ``LSTM``/``GRU``/``RNN`` (per step, layer and
+    direction: gates × hidden × (inputs + hidden)). Biases, normalisation, activations, pooling and
+    other element-wise work are not MACs and are not counted (eval-mode BatchNorm folds into the conv).
+
+    ``inputs`` are example tensors, or shapes (tuples of ints: zeros of that shape, float32);
+    ``kwargs`` go to ``forward``. The module runs once in eval mode without gradients, and its
+    train/eval mode is restored. → total MACs (int), or ``{layer name: MACs}`` with ``per_layer``.
+    For a per-pair figure run one pair (batch 1, sequence length 1), or divide by the pairs run.
+    """
+    import torch
+    from torch import nn
+
+    kinds = ((nn.Conv1d, nn.Conv2d, nn.Conv3d), _conv_macs), ((nn.Linear,), _linear_macs), \
+        ((nn.LSTM, nn.GRU, nn.RNN), _rnn_macs)
+    counts: dict[str, int] = {}
+    hooks = []
+    for name, m in module.named_modules():
+        for types, fn in kinds:
+            if isinstance(m, types):
+                def hook(mod, inp, out, name=name, fn=fn):
+                    y = out[0] if isinstance(out, tuple) else out
+                    counts[name] = counts.get(name, 0) + fn(mod, inp, y)
+                hooks.append(m.register_forward_hook(hook))
+                break
+    args = [torch.zeros(*x) if isinstance(x, (tuple, list)) else x for x in inputs]
+    was_training = module.training
+    try:
+        module.eval()
+        with torch.no_grad():
+            module(*args, **kwargs)
+    finally:
+        for h in hooks:
+            h.remove()
+        module.train(was_training)
+    return counts if per_layer else int(sum(counts.values()))
+
+
+def motion_net_macs_per_pair(net, tokens_per_pair: int) -> int:
+    """MACs of pairvo's ``models.net.MotionNet`` for one pair of ``tokens_per_pair`` match tokens
+    (all valid: the token MLP runs on every slot, padded or not), via :func:`count_macs`."""
+    import torch
+
+    cfg = net.cfg
+    tokens = torch.zeros(1, 1, int(tokens_per_pair), cfg.token_dim)
+    mask = torch.ones(1, 1, int(tokens_per_pair), dtype=torch.bool)
+    return count_macs(net, tokens, mask, torch.zeros(1, 1, cfg.pair_dim))

@@ -1,10 +1,25 @@
-"""DeepVO-style CNN-LSTM (seed 002, after Wang et al.): end-to-end monocular VO from raw frames.
+"""DeepVO-style CNN-LSTM (seed 002, after Wang et al.): end-to-end monocular VO from raw frames,
+and its two siblings of seed 001's comparison, the same encoder, input and training with another
+temporal head (``DeepVOConfig.head``, :class:`TemporalHead`):
+
+* ``lstm`` → ``deepvo`` (CNN-LSTM-VO): the stateful LSTM described below;
+* ``none`` → ``cnn_vo`` (CNN-VO): no recurrence, each pair on its own: conv features →
+  ``Linear(fc_hidden)`` → LeakyReLU → ``Linear(6)``; stateless, so a pair's motion does not depend
+  on any other pair;
+* ``bilstm`` → ``cnn_bilstm_vo`` (CNN-BiLSTM-VO): a bidirectional LSTM (``lstm_hidden`` per
+  direction) over the window. It needs the future, so it is windowed, not streaming: at test time
+  it runs over windows of ``window`` pairs at a stride of half a window (``window // 2``, at
+  least 1; the last window ends at the last pair), and each pair's motion is taken from the one
+  window whose centre is nearest to it (ties: the earlier window), so every pair is predicted
+  once, with at least a quarter window of context on each side except at the sequence's ends
+  (:func:`window_plan`). Averaging the overlaps was not chosen: the pairs near a window's edge
+  have one-sided context, and mixing them in would blur the better central estimate.
 
 Input: two consecutive grayscale frames, downscaled (INTER_AREA) to ``width × height`` and
 normalised to [−0.5, 0.5] as in the seed, stacked as 2 channels. A FlowNet-layout conv stack
 (conv1 7×7/2, conv2 5×5/2, conv3 5×5/2, conv3_1, conv4 /2, conv4_1, conv5 /2, conv5_1, conv6 /2;
 each Conv2d → BatchNorm2d → LeakyReLU → Dropout, as the seed) with far fewer channels than
-FlowNet's 64…1024 so it trains on a CPU, then a 2-layer LSTM and a linear head → 6-DoF
+FlowNet's 64…1024 so it trains on a CPU, then (``deepvo``) a 2-layer LSTM and a linear head → 6-DoF
 ``[t, rotvec]`` of ``T_t⁻¹ T_{t+1}``. Loss: translation MSE + κ · rotation MSE (κ = 100, DeepVO's).
 
 Training: Adam (the seed reproduction used Adagrad; ``optimizer: adagrad`` selects it) on windows of
@@ -14,6 +29,11 @@ training split's mean motion (our addition: minutes of CPU training otherwise go
 mean step). At test time the LSTM runs statefully over the whole sequence, ``chunk`` pairs at a
 time, each frame decoded once. No pretrained FlowNet weights (none at this width, and the seed
 found they made no difference).
+
+Cost (:meth:`DeepVO.cost`): trainable parameters, MACs of one pair at the input size
+(:func:`~pipelines.baselines.common.count_macs`) and the training wall time (``fit_summary``).
+A ``deepvo`` config saves exactly as before the head option (``head`` and ``fc_hidden`` are left
+out of its saved and fingerprinted form), and a saved folder without ``head`` loads as ``deepvo``.
 """
 from __future__ import annotations
 
@@ -34,8 +54,8 @@ from models.lit import motion_loss
 
 from ..errors import ConfigError, InputError
 from ..atomic import atomic_dir
-from .common import (BaselineSequence, check_saved, config_from_dict, iter_frames, plain, read_json,
-                     write_json)
+from .common import (BaselineSequence, check_saved, config_from_dict, count_macs, count_trainable,
+                     iter_frames, plain, read_json, write_json)
 
 logger = logging.getLogger("pairvo.baselines.deepvo")
 
@@ -47,6 +67,17 @@ LOSS_COLUMNS = ("epoch", "train_loss", "train_t_mse", "train_r_mse", "val_loss",
 class Optimizer(str, Enum):
     ADAM = "adam"
     ADAGRAD = "adagrad"
+
+
+class TemporalHead(str, Enum):
+    """What follows the conv encoder: DeepVO's LSTM, nothing (a per-pair MLP), or a bidirectional LSTM."""
+    LSTM = "lstm"
+    NONE = "none"
+    BILSTM = "bilstm"
+
+
+#: the baseline's name for each temporal head
+NAMES = {TemporalHead.LSTM: "deepvo", TemporalHead.NONE: "cnn_vo", TemporalHead.BILSTM: "cnn_bilstm_vo"}
 
 
 @dataclass
@@ -70,20 +101,31 @@ class DeepVOConfig:
     seed: int = 0
     init_bias_to_mean: bool = True
     chunk: int = 64                 # pairs per forward pass at test time (state carried across chunks)
+    head: TemporalHead = TemporalHead.LSTM   # lstm: deepvo, none: cnn_vo, bilstm: cnn_bilstm_vo
+    fc_hidden: int = 64             # head none: width of the per-pair hidden layer
 
     def __post_init__(self):
         self.optimizer = Optimizer(self.optimizer)
+        self.head = TemporalHead(self.head)
         self.channels = [int(c) for c in self.channels]
         if len(self.channels) != len(FLOWNET_LAYOUT):
             raise ConfigError(f"deepvo.channels needs {len(FLOWNET_LAYOUT)} entries (FlowNet's conv1…conv6), "
                               f"got {len(self.channels)}")
-        for k in ("width", "height", "lstm_hidden", "lstm_layers", "epochs", "window", "stride", "batch_size", "chunk"):
+        for k in ("width", "height", "lstm_hidden", "lstm_layers", "epochs", "window", "stride", "batch_size", "chunk",
+                  "fc_hidden"):
             if int(getattr(self, k)) < 1:
                 raise ConfigError(f"deepvo.{k} must be >= 1, got {getattr(self, k)}")
 
+    def plain_omit(self) -> set[str]:
+        """Options that do not apply to this head, left out of the saved / fingerprinted config
+        (so a ``deepvo`` config's form is the one from before the head option)."""
+        skip = {"head"} if self.head is TemporalHead.LSTM else set()
+        return skip | ({"fc_hidden"} if self.head is not TemporalHead.NONE else set())
+
 
 class DeepVONet(nn.Module):
-    """(B, L, 2, H, W) stacked frame pairs → (B, L, 6) motions, plus the LSTM state."""
+    """(B, L, 2, H, W) stacked frame pairs → (B, L, 6) motions, plus the LSTM state (None for the
+    heads ``none`` and ``bilstm``: nothing is carried to the next call)."""
 
     def __init__(self, cfg: DeepVOConfig):
         super().__init__()
@@ -95,13 +137,25 @@ class DeepVONet(nn.Module):
         self.cnn = nn.Sequential(*layers)
         with torch.no_grad():
             n_feat = self.cnn(torch.zeros(1, 2, cfg.height, cfg.width)).numel()
-        self.rnn = nn.LSTM(n_feat, cfg.lstm_hidden, cfg.lstm_layers, batch_first=True,
-                           dropout=cfg.lstm_dropout if cfg.lstm_layers > 1 else 0.0)
-        self.head = nn.Linear(cfg.lstm_hidden, 6)
+        self.kind = cfg.head
+        if cfg.head is TemporalHead.NONE:
+            self.rnn = None
+            self.fc = nn.Sequential(nn.Linear(n_feat, cfg.fc_hidden), nn.LeakyReLU(0.1, inplace=True))
+            self.head = nn.Linear(cfg.fc_hidden, 6)
+        else:
+            bi = cfg.head is TemporalHead.BILSTM
+            self.rnn = nn.LSTM(n_feat, cfg.lstm_hidden, cfg.lstm_layers, batch_first=True,
+                               dropout=cfg.lstm_dropout if cfg.lstm_layers > 1 else 0.0, bidirectional=bi)
+            self.head = nn.Linear(cfg.lstm_hidden * (2 if bi else 1), 6)
 
     def forward(self, x: torch.Tensor, state=None):
         B, L = x.shape[:2]
         f = self.cnn(x.reshape(B * L, *x.shape[2:])).reshape(B, L, -1)
+        if self.rnn is None:
+            return self.head(self.fc(f)), None
+        if self.kind is TemporalHead.BILSTM:
+            h, _ = self.rnn(f)          # the whole window both ways; no state across calls
+            return self.head(h), None
         h, state = self.rnn(f, state)
         return self.head(h), state
 
@@ -124,12 +178,51 @@ def _windows(n_pairs: int, length: int, stride: int) -> list[int]:
         ([n_pairs - length] if n_pairs > length and (n_pairs - length) % stride else [])
 
 
-class DeepVO:
-    """The CNN-LSTM baseline: ``fit`` trains, ``predict`` runs statefully over a sequence."""
+def window_plan(n_pairs: int, length: int, stride: int | None = None) -> tuple[list[int], np.ndarray, int]:
+    """The bidirectional head's test-time windows: ``(starts, owner, length)``.
 
-    name = "deepvo"
+    Windows of ``length`` pairs (shortened to ``n_pairs`` for a shorter sequence) start every
+    ``stride`` pairs (default ``length // 2``, at least 1, at most ``length``), the last ending at
+    the last pair; ``owner[i]`` is the window pair ``i`` is taken from: the one whose centre is
+    nearest (ties: the earlier), which always contains it. Every pair has exactly one owner.
+    """
+    if n_pairs <= 0:
+        return [], np.zeros(0, int), 0
+    length = min(int(length), n_pairs)
+    stride = max(1, length // 2) if stride is None else int(stride)
+    if not 1 <= stride <= length:
+        raise ConfigError(f"prediction stride must be in [1, window={length}], got {stride}")
+    starts = _windows(n_pairs, length, stride)
+    centres = np.asarray(starts, np.float64) + (length - 1) / 2
+    i = np.arange(n_pairs)
+    right = np.clip(np.searchsorted(centres, i), 0, len(starts) - 1)
+    left = np.clip(right - 1, 0, len(starts) - 1)
+    owner = np.where(np.abs(i - centres[left]) <= np.abs(centres[right] - i), left, right)
+    return starts, owner, length
+
+
+class DeepVO:
+    """The CNN-LSTM baseline and its siblings (``config.head``): ``fit`` trains, ``predict`` runs
+    statefully (``deepvo``), pair by pair (``cnn_vo``) or window by window (``cnn_bilstm_vo``)."""
+
     oracle = False
     config_cls = DeepVOConfig
+
+    @property
+    def name(self) -> str:
+        return NAMES[self.config.head]
+
+    @property
+    def description(self) -> str:
+        """One line for a report's method table."""
+        c = self.config
+        if c.head is TemporalHead.NONE:
+            return "seed 001: CNN-VO, DeepVO's conv encoder and an MLP per frame pair, no recurrence (stateless)"
+        if c.head is TemporalHead.BILSTM:
+            return (f"seed 001: CNN-BiLSTM-VO, DeepVO's conv encoder and a bidirectional LSTM; offline, not "
+                    f"streaming (needs future frames): windows of {c.window} pairs at stride {max(1, c.window // 2)}, "
+                    f"each pair from the window where it is most central")
+        return "seed 002: DeepVO-style CNN-LSTM on raw frame pairs"
 
     def __init__(self, config: DeepVOConfig | dict | None = None):
         self.config = config if isinstance(config, DeepVOConfig) else config_from_dict(DeepVOConfig, config)
@@ -207,13 +300,13 @@ class DeepVO:
         epochs = range(1, cfg.epochs + 1)
         if progress:
             from tqdm import tqdm
-            epochs = tqdm(epochs, desc="deepvo", unit="epoch")
+            epochs = tqdm(epochs, desc=self.name, unit="epoch")
         for epoch in epochs:
             train_m = self._epoch(tr, tr_starts, rng.permutation(len(tr_starts)), opt)
             val_m = self._epoch(va, va_starts, np.arange(len(va_starts))) if va_starts else (float("nan"),) * 3
             row = dict(zip(LOSS_COLUMNS, (epoch, *map(float, train_m), *map(float, val_m))))
             self.history.append(row)
-            logger.debug("deepvo epoch %d: train %.5f val %.5f", epoch, train_m[0], val_m[0])
+            logger.debug("%s epoch %d: train %.5f val %.5f", self.name, epoch, train_m[0], val_m[0])
             score = val_m[0] if va_starts else train_m[0]
             if score < best_loss:
                 best_loss, best_epoch, best = score, epoch, copy.deepcopy(self.net.state_dict())
@@ -222,7 +315,7 @@ class DeepVO:
         self.net.eval()
         self.fit_summary = {"best_epoch": best_epoch, "best_val_loss": best_loss, "epochs_run": cfg.epochs,
                             "train_pairs": int(sum(len(t) for _, t in tr)), "train_windows": len(tr_starts),
-                            "parameters": int(sum(p.numel() for p in self.net.parameters())),
+                            "parameters": count_trainable(self.net),
                             "wall_time_s": time.perf_counter() - t_start, "threads": torch.get_num_threads(),
                             "train_sequences": [s.name for s in train], "val_sequences": [s.name for s in val]}
         if out_dir is not None:
@@ -242,9 +335,13 @@ class DeepVO:
 
     # ---------------------------------------------------------------- inference
     @torch.no_grad()
-    def predict(self, seq: BaselineSequence, chunk: int | None = None) -> np.ndarray:
+    def predict(self, seq: BaselineSequence, chunk: int | None = None, stride: int | None = None) -> np.ndarray:
         """(P, 6) float64 relative motions, the LSTM state carried over the whole sequence; frames
-        are streamed (decoded once, ``chunk + 1`` held at a time)."""
+        are streamed (decoded once, ``chunk + 1`` held at a time). ``cnn_vo``: the same, each pair
+        on its own. ``cnn_bilstm_vo``: windowed (:func:`window_plan`, ``stride`` pairs between
+        window starts, default half a window; ``chunk`` unused), ``window + 1`` frames held."""
+        if self.config.head is TemporalHead.BILSTM:
+            return self._predict_windowed(seq, stride)
         self.net.eval()
         chunk = chunk or self.config.chunk
         size = (self.config.width, self.config.height)
@@ -260,10 +357,51 @@ class DeepVO:
             out.append(motion)
         return np.concatenate(out) if out else np.zeros((0, 6))
 
+    def _predict_windowed(self, seq: BaselineSequence, stride: int | None) -> np.ndarray:
+        self.net.eval()
+        n_pairs = len(seq)
+        starts, owner, length = window_plan(n_pairs, self.config.window, stride)
+        size = (self.config.width, self.config.height)
+        out = np.full((n_pairs, 6), np.nan)
+        buf, first, k = [], 0, 0           # buf holds frames first, first + 1, …
+        for img in iter_frames(seq, size):
+            if k == len(starts):
+                break
+            buf.append(normalise_frame(img, size))
+            while k < len(starts) and first + len(buf) >= starts[k] + length + 1:
+                s = starts[k]
+                motion, _ = self._step(buf[s - first: s - first + length + 1], None)
+                mine = np.nonzero(owner[s:s + length] == k)[0]
+                out[s + mine] = motion[mine]
+                k += 1
+                nxt = starts[k] if k < len(starts) else s + length
+                buf, first = buf[nxt - first:], nxt
+        if k < len(starts):
+            raise InputError(None, f"{seq.name}: the frame source ended before the sequence's {n_pairs + 1} frames")
+        return out
+
     def _step(self, buf: list[np.ndarray], state):
         f = torch.from_numpy(np.stack(buf))
         motion, state = self.net(torch.stack([f[:-1], f[1:]], 1)[None], state)
         return motion[0].double().numpy(), state
+
+    # ---------------------------------------------------------------- cost
+    def cost(self) -> dict:
+        """The paper-style cost of the method: ``parameters`` (trainable), ``macs_per_pair``
+        (multiply-accumulates of the network for one pair at its input size, one pass),
+        ``passes_per_pair`` (network passes :meth:`predict` spends per pair, for long sequences:
+        1, or window / stride for ``cnn_bilstm_vo``), ``train_wall_time_s`` (None if not fitted
+        here or before this was recorded), ``input`` (what one pair is), ``uses_feature_stage``
+        (whether it needs pairvo's matched-pair features first: no, it reads raw frames)."""
+        c = self.config
+        passes = 1.0
+        if c.head is TemporalHead.BILSTM:
+            passes = c.window / max(1, c.window // 2)
+        return {"parameters": count_trainable(self.net),
+                "macs_per_pair": count_macs(self.net, (1, 1, 2, c.height, c.width)),
+                "passes_per_pair": passes,
+                "train_wall_time_s": self.fit_summary.get("wall_time_s"),
+                "input": f"2 grayscale frames, {c.width}×{c.height}", "uses_feature_stage": False}
 
     # ---------------------------------------------------------------- persistence
     def save(self, path: str | os.PathLike) -> Path:
@@ -279,11 +417,13 @@ class DeepVO:
     def load(cls, path: str | os.PathLike) -> "DeepVO":
         path = Path(path)
         meta = read_json(path / "baseline.json", "baseline.json")
-        check_saved(meta, cls.name, path / "baseline.json")
+        if meta.get("name") not in NAMES.values():
+            check_saved(meta, NAMES[TemporalHead.LSTM], path / "baseline.json")
         if not (path / "model.pt").is_file():
             raise InputError(path / "model.pt", "missing DeepVO weights")
         blob = torch.load(path / "model.pt", map_location="cpu", weights_only=True)
         obj = cls(blob["config"])
+        check_saved(meta, obj.name, path / "baseline.json")
         obj.net.load_state_dict(blob["state_dict"])
         obj.net.eval()
         obj.fit_summary = meta.get("fit", {})

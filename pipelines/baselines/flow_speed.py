@@ -31,6 +31,7 @@ essential-matrix direction, with its rotation, flagged pairs carrying the previo
 from __future__ import annotations
 
 import os
+import time
 from dataclasses import dataclass, field
 from enum import Enum
 from pathlib import Path
@@ -112,6 +113,15 @@ class FlowSpeedRegression:
         self._mask_cache: dict[tuple, np.ndarray] = {}
 
     name = "flow_speed"
+    description = "seed 000: road-flow speed regression, E rotation and direction"
+
+    def cost(self) -> dict:
+        """The cost-table entry (keys as :meth:`DeepVO.cost`): two fitted scalars (the weight and the
+        mean-speed fallback), no network (MACs None: the work is corner detection and LK flow)."""
+        return {"parameters": 2, "macs_per_pair": None, "passes_per_pair": 1.0,
+                "train_wall_time_s": self.fit_summary.get("wall_time_s"),
+                "input": "the road-mask LK flow of a frame pair, the stored essential-matrix pose",
+                "uses_feature_stage": True}
 
     # ---------------------------------------------------------------- the feature
     def _mask(self, shape: tuple[int, int]) -> np.ndarray:
@@ -176,6 +186,7 @@ class FlowSpeedRegression:
         """Fit ``w`` on every training pair with a feature; record train and val speed MSE."""
         if not train:
             raise ValueError("the training split has no sequences")
+        t_start = time.perf_counter()
         feats = [self.height_features(s) for s in train]
         x = np.concatenate(feats)
         y = np.concatenate([gt_speeds(s.tensors) for s in train])
@@ -186,6 +197,7 @@ class FlowSpeedRegression:
                             "mean_speed_mps": self.mean_speed, "train_sequences": [s.name for s in train],
                             "train_speed_mse": self._pooled_mse(train, feats),
                             "val_speed_mse": self.speed_mse_many(val) if val else None}
+        self.fit_summary["wall_time_s"] = time.perf_counter() - t_start
         return self
 
     def _pooled_mse(self, seqs: list[BaselineSequence], feats: list[np.ndarray]) -> float:

@@ -20,6 +20,7 @@ length still comes from the scale source, so the oracle reproduces every ground-
 from __future__ import annotations
 
 import os
+import time
 from dataclasses import dataclass
 from enum import Enum
 from pathlib import Path
@@ -45,6 +46,13 @@ class ScaleSource(str, Enum):
 #: the baseline's name for each scale source
 NAMES = {ScaleSource.TRAIN_MEAN_SPEED: "geometric", ScaleSource.ORACLE: "geometric_oracle",
          ScaleSource.ROAD_PLANE: "ground_plane"}
+#: one line per scale source, for a report's method table
+DESCRIPTIONS = {
+    ScaleSource.TRAIN_MEAN_SPEED: "E rotation and direction, step = training-set mean speed × dt, no learning",
+    ScaleSource.ROAD_PLANE: "E rotation and direction, step from the road-plane cue × camera height, "
+                            "running median, no learning",
+    ScaleSource.ORACLE: "E rotation and direction, ground-truth step length (a reference, not a competitor)",
+}
 
 
 @dataclass
@@ -97,17 +105,32 @@ class GeometricVO:
     def oracle(self) -> bool:
         return self.config.scale is ScaleSource.ORACLE
 
+    @property
+    def description(self) -> str:
+        return DESCRIPTIONS[self.config.scale]
+
+    def cost(self) -> dict:
+        """The cost-table entry (keys as :meth:`DeepVO.cost`): the fitted scalars (the mean speed; the
+        oracle uses none), no network (MACs None: the pose is the stored essential matrix)."""
+        return {"parameters": 0 if self.oracle else 1, "macs_per_pair": None, "passes_per_pair": 1.0,
+                "train_wall_time_s": self.fit_summary.get("wall_time_s"),
+                "input": "the stored essential-matrix pose" + (", road-plane cue" if self.config.scale is
+                                                               ScaleSource.ROAD_PLANE else ""),
+                "uses_feature_stage": True}
+
     def fit(self, train: list[BaselineSequence], val: list[BaselineSequence]) -> "GeometricVO":
         """The training split's mean speed (the only parameter; the oracle needs none, but keeps it)."""
         if not train:
             raise ValueError("the training split has no sequences")
+        t_start = time.perf_counter()
         speeds = np.concatenate([gt_speeds(s.tensors) for s in train])
         speeds = speeds[np.isfinite(speeds)]
         if not len(speeds):
             raise ValueError("no training pair has a finite ground-truth speed")
         self.mean_speed = float(speeds.mean())
         self.fit_summary = {"train_pairs": int(len(speeds)), "mean_speed_mps": self.mean_speed,
-                            "train_sequences": [s.name for s in train]}
+                            "train_sequences": [s.name for s in train],
+                            "wall_time_s": time.perf_counter() - t_start}
         return self
 
     def step_lengths(self, seq: BaselineSequence) -> np.ndarray:

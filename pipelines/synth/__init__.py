@@ -7,11 +7,12 @@ procedural generator), :mod:`.textures` and :mod:`.meshes` (procedural look and 
 :mod:`.truth` (reading depth and object ids back, ground-truth flow).
 """
 from .config import (GENERATOR_VERSION, CameraConfig, CameraMount, Layout, Lighting, PhotometryConfig, Scenario, SceneConfig,
-                     Split, SynthConfig, TrajectoryConfig, TrajectorySource, config_from_dict, load_preset)
+                     Split, SynthConfig, TrajectoryConfig, TrajectorySource, config_from_dict, load_preset,
+                     paired_night_config)
 from .truth import DEPTH_SCALE, load_depth, load_object_ids, static_flow
 
 __all__ = [
     "CameraConfig", "CameraMount", "DEPTH_SCALE", "GENERATOR_VERSION", "Layout", "Lighting", "PhotometryConfig", "Scenario",
     "SceneConfig", "Split", "SynthConfig", "TrajectoryConfig", "TrajectorySource", "config_from_dict",
-    "load_depth", "load_object_ids", "load_preset", "static_flow",
+    "load_depth", "load_object_ids", "load_preset", "paired_night_config", "static_flow",
 ]

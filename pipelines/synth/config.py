@@ -386,3 +386,37 @@ def load_preset(scenario: str | Scenario, preset_dir: str | os.PathLike = PRESET
     for section, values in (overrides or {}).items():
         data[section] = {**(data.get(section) or {}), **values}
     return config_from_dict(data, scenario.value)
+
+
+#: suffix of a paired night's scenario name: ``open_road`` -> ``open_road_night`` (its own output folder)
+PAIRED_NIGHT_SUFFIX = "_night"
+
+
+def paired_night_config(day: SynthConfig | str, night: SynthConfig | str = "night",
+                        preset_dir: str | os.PathLike = PRESET_DIR, lamps: bool = True) -> SynthConfig:
+    """The configuration of ``day``'s paired night: ``day``'s camera, trajectory and scene sections with
+    ``night``'s photometry (the night preset's by default), named ``<day>_night``.
+
+    Rendered with :func:`pipelines.synthesize.synthesize_paired_night`, each sequence drives the day
+    sequence of the same split, index and seed: the same scene seed, so the same trajectory (poses and
+    times), camera mount, textures, static layout and traffic; only the lighting differs. The night
+    photometry's street lamps (a pole with an emissive head every ``lamp_spacing`` m along the right
+    kerb, placed from the path without a random draw) are added as the night's light sources: nothing
+    else of the day layout moves. ``lamps=False`` leaves them out (headlights only: exactly the day's
+    geometry).
+    """
+    if not isinstance(day, SynthConfig):
+        day = load_preset(day, preset_dir)
+    if not isinstance(night, SynthConfig):
+        night = load_preset(night, preset_dir)
+    ph = night.photometry
+    if ph.lighting is not Lighting.NIGHT:
+        raise ConfigError(f"paired night: the photometry of {night.scenario!r} is not night lighting "
+                          f"(lighting: {ph.lighting.value})")
+    if day.photometry.lighting is Lighting.NIGHT:
+        raise ConfigError(f"paired night: {day.scenario!r} is already a night scenario; pair a day scenario")
+    if not lamps:
+        ph = dataclasses.replace(ph, lamp_spacing=0.0)
+    conf = dataclasses.replace(day, scenario=day.scenario + PAIRED_NIGHT_SUFFIX, photometry=ph)
+    conf.validate()
+    return conf

@@ -10,6 +10,13 @@ Layout (KITTI odometry, so :class:`~pipelines.readers.KittiReader` reads it)::
 ``poses.txt`` holds the camera's poses (mount pitch and roll included), the first the identity;
 ``scene.json`` records the sequence's drawn mount under ``camera_mount`` (height_m, pitch_deg, roll_deg).
 
+A *paired night* sequence (:attr:`SequenceTask.paired_day` set) drives a day scenario's sequence: its
+scene seed is the day sequence's (drawn from the day scenario's name), so trajectory, times, camera mount,
+textures, static layout and traffic are the day sequence's; only the photometry differs (plus the street
+lamps the night photometry places: see :func:`pipelines.synth.config.paired_night_config`). Its
+``scene.json`` carries ``paired_with`` (the day sequence's scenario, split, sequence, scene seed and
+fingerprint).
+
 The sequence is written into ``.tmp-NN-xxxx`` next to its final place and renamed when
 complete; ``scene.json`` (with the fingerprint) is the last file written.
 """
@@ -58,6 +65,21 @@ class SequenceTask:
     overwrite: bool = False
     threads: int | None = None
     moving: bool = True  # False renders the same sequence without its moving objects (tests)
+    #: a paired night: the day scenario's config whose sequence ``index`` this one drives (its scene seed,
+    #: so its route, timing, mount, layout and traffic); ``conf`` then differs from it in photometry only
+    paired_day: SynthConfig | None = None
+
+    @property
+    def route_scenario(self) -> str:
+        """The scenario name the scene seed is drawn from: the day scenario's for a paired night."""
+        return self.paired_day.scenario if self.paired_day is not None else self.conf.scenario
+
+    def day_task(self) -> "SequenceTask":
+        """The day sequence a paired night drives (same split, index, seed, frames, moving objects)."""
+        if self.paired_day is None:
+            raise ValueError("not a paired sequence")
+        return SequenceTask(self.paired_day, self.split, self.index, self.seed, self.frames, self.split_dir,
+                            moving=self.moving)
 
     @property
     def name(self) -> str:
@@ -78,8 +100,10 @@ def scene_seed(seed: int, scenario: str, split: Split, index: int) -> int:
 def sequence_fingerprint(task: SequenceTask) -> str:
     import hashlib
 
-    blob = json.dumps([task.conf.fingerprint(), task.split.value, task.index, task.seed, task.frames,
-                       task.moving])
+    parts = [task.conf.fingerprint(), task.split.value, task.index, task.seed, task.frames, task.moving]
+    if task.paired_day is not None:  # only then: the fingerprints of unpaired sequences stay as they were
+        parts.append({"paired_day": sequence_fingerprint(task.day_task())})
+    blob = json.dumps(parts)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
@@ -169,7 +193,7 @@ def render_sequence(task: SequenceTask, library: dict[str, np.ndarray] | None,
     tmp = Path(tempfile.mkdtemp(prefix=f".tmp-{task.name}-", dir=split_dir))
     renderer = None
     try:
-        sseed = scene_seed(task.seed, conf.scenario, task.split, task.index)
+        sseed = scene_seed(task.seed, task.route_scenario, task.split, task.index)
         rng = np.random.default_rng([sseed, 5])
         traj = make_trajectory(task.frames, task.split, conf.trajectory, cam.fps, rng, library)
         # the camera's own mount: the scene's ground lies mount.height_m below the body's path, and the
@@ -209,6 +233,15 @@ def render_sequence(task: SequenceTask, library: dict[str, np.ndarray] | None,
             "generator_version": GENERATOR_VERSION, "fingerprint": sequence_fingerprint(task),
             "synthetic": True, "config": conf.to_dict(),
         }
+        if task.paired_day is not None:
+            meta["paired_with"] = {
+                "scenario": task.paired_day.scenario, "split": task.split.value, "sequence": task.name,
+                "scene_seed": sseed, "fingerprint": sequence_fingerprint(task.day_task()),
+                # the day sequence's folder relative to this one (both under the same output root)
+                "folder": f"../../../{task.paired_day.scenario}/{task.split.value}/{task.name}",
+                "same": ["trajectory", "times", "camera_mount", "scene_layout", "moving_objects"],
+                "differs": "photometry" + (" (+ street lamps)" if lamp_spacing > 0 else ""),
+            }
         (tmp / "scene.json").write_text(json.dumps(meta, indent=1, sort_keys=True), encoding="utf-8")
         final = task.final_dir
         if final.exists():  # --overwrite: swap in, then drop the old one

@@ -1,0 +1,97 @@
+"""Cost per method on one core → benchmarks/results/cost.json (issue 16: the seed's remark that
+stacked networks are expensive on its platform).
+
+Every method of the scenario report, as the demo's report trains it on `all` (reused by
+fingerprint from ``outputs/demo``; run ``make demo`` first): parameters and multiply-accumulates
+per pair (``scenario_report.method_cost``: each method's ``cost()``), the training wall time its
+fit recorded, and the CPU time per frame **on one core** (the process pinned to CPU 0, one torch
+and one OpenCV thread): the method's own prediction on the real KITTI 06 clip's 50 pairs (median
+of 3 passes), plus, for the methods that read matched pairs, the streaming feature stage
+(``features.pair.PairStream``, the dataset's preset, decoding excluded; median of 3 passes) —
+pairvo's own total. Real data (the clip); the models learned from rendered data.
+"""
+from __future__ import annotations
+
+import os
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+from benchmarks.common import write_results  # noqa: E402
+
+DEMO = ROOT / "outputs" / "demo"
+REPEATS = 3
+
+
+def _one_core() -> None:
+    import cv2
+    import torch
+
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+    torch.set_num_threads(1)
+    cv2.setNumThreads(1)
+
+
+def _median_ms_per_frame(fn, frames: int) -> float:
+    times = []
+    for _ in range(REPEATS):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return 1e3 * statistics.median(times) / max(frames, 1)
+
+
+def main() -> dict:
+    if not (DEMO / "features" / "_manifest.json").is_file():
+        raise FileNotFoundError(f"{DEMO}: run `make demo` first")
+    _one_core()
+    from features.dataset import read_manifest
+    from features.pair import FeatureConfig
+    from pipelines.baselines import load_baseline_sequences
+    from pipelines.illumination import stream_results
+    from pipelines.readers import open_sequence
+    from pipelines.scenario_report import (LstmMethod, fit_baselines_for, load_report_config, method_cost,
+                                           train_lstm_for)
+
+    conf = load_report_config(ROOT / "configs" / "report.yaml")
+    conf.update(features=str(DEMO / "features"), runs=str(DEMO / "runs"), _dir=str(ROOT))
+    features, runs = DEMO / "features", DEMO / "runs"
+    manifest = read_manifest(features)
+    methods = fit_baselines_for(conf, "all", features, runs)
+    methods["pairvo_lstm"] = LstmMethod(train_lstm_for(conf, "all", features, runs))
+    seq = load_baseline_sequences(features, ["kitti_real"], "test", 128, camera_height_m=1.65)[0]
+    pairs = len(seq.tensors)
+
+    reader = open_sequence(seq.source)
+    images = [reader.try_read_image(i)[0] for i in range(len(reader))]
+    fconf = FeatureConfig.from_dict(manifest["config"])
+    stamps, K = np.asarray(reader.timestamps, np.float64), reader.intrinsics.K
+    feature_ms = _median_ms_per_frame(lambda: stream_results(images, [None] * len(images), stamps, K, fconf),
+                                      len(images))
+    out: dict = {"data": f"real KITTI 06 clip as the report reads it ({pairs} pairs, "
+                         f"{reader.intrinsics.width}x{reader.intrinsics.height})",
+                 "setup": "one core (CPU affinity 0), torch and OpenCV one thread each; median of "
+                          f"{REPEATS} passes; models: the demo report's `all` ones",
+                 "feature_stage_ms_per_frame": feature_ms, "feature_preset": fconf.name, "methods": {}}
+    for name in conf["methods"]:
+        method = methods[name]
+        method.predict(seq)     # warm-up (first-call allocations, lazy imports)
+        ms = _median_ms_per_frame(lambda: method.predict(seq), pairs)
+        c = method_cost(name, method)
+        uses = bool(c.get("uses_feature_stage"))
+        out["methods"][name] = {**c, "prediction_ms_per_frame": ms,
+                                "total_ms_per_frame": ms + (feature_ms if uses else 0.0)}
+        print(f"{name:16s} params {c.get('parameters')} MACs/pair {c.get('macs_per_pair_spent', c.get('macs_per_pair'))} "
+              f"predict {ms:.2f} ms/frame total {out['methods'][name]['total_ms_per_frame']:.2f}", flush=True)
+    write_results("cost", out)
+    return out
+
+
+if __name__ == "__main__":
+    main()

@@ -74,9 +74,20 @@ def check_spec(spec: dict, dataset_schema_version: int, source: str) -> None:
     if spec.get("schema_version") != dataset_schema_version:
         raise InputError(source, f"feature schema version {dataset_schema_version} does not match the model's "
                                  f"{spec.get('schema_version')}; re-extract features or retrain")
-    if list(spec.get("pair_features", [])) != list(PAIR_FEATURES) or \
-            list(spec.get("token_features", [])) != list(TOKEN_FEATURES):
-        raise InputError(source, "the model was trained on other feature columns than this code computes")
+    differences = []
+    for kind, ours in (("token", TOKEN_FEATURES), ("pair", PAIR_FEATURES)):
+        theirs = list(spec.get(f"{kind}_features", []))
+        if theirs == list(ours):
+            continue
+        only_model = [c for c in theirs if c not in ours]
+        only_code = [c for c in ours if c not in theirs]
+        differences.append(f"{kind} columns " + ("; ".join(
+            part for part in (f"the model's {only_model} are not computed" if only_model else "",
+                              f"{only_code} are new" if only_code else "") if part) or "in another order"))
+    if differences:
+        raise InputError(source, "the model was trained on other feature columns than this code computes ("
+                                 + "; ".join(differences) + "): it comes from another version of pairvo; "
+                                 "retrain it with train-lstm (make demo retrains the demo's models)")
 
 
 def road_depth_ratios(m: dict[str, np.ndarray], e_r: np.ndarray, e_t: np.ndarray, normal: np.ndarray,

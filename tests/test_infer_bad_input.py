@@ -138,6 +138,22 @@ def test_garbage_empty_truncated_or_foreign_model_is_one_line(run_dir, frames, t
     assert not (tmp_path / "t.txt").exists() and not (tmp_path / "m.onnx").exists()
 
 
+def test_a_model_of_another_feature_version_names_the_columns(run_dir, frames, tmp_path, capsys):
+    """A run trained by a pairvo whose pair columns differ (one more, one fewer) is refused in one
+    line that says which columns and what to do, not a bare mismatch."""
+    blob = torch.load(run_dir / "model.pt", map_location="cpu", weights_only=False)
+    spec = blob["feature_spec"]
+    spec["pair_features"] = [c for c in spec["pair_features"] if c != "brightness0"] + ["road_step_joint"]
+    model = tmp_path / "other-version" / "model.pt"
+    model.parent.mkdir()
+    torch.save(blob, model)
+    rc = cli(["--model", str(model.parent), "--input", str(frames), *INTRINSICS, "--out", str(tmp_path / "t.txt"),
+              "--no-progress"])
+    one_line_error(capsys, rc, "other-version", "['road_step_joint'] are not computed", "['brightness0'] are new",
+                   "retrain it with train-lstm")
+    assert not (tmp_path / "t.txt").exists()
+
+
 # ------------------------------------------------------------------------------------------ options
 
 

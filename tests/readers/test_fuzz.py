@@ -111,6 +111,12 @@ def _write(path: Path, data: bytes | str) -> Path:
     return path
 
 
+def read_fuzzed(name: str, data: bytes | str, read):
+    """``read`` (a file reader) on ``data`` written to a temporary file ``name``: :func:`clean`'s value."""
+    with tempfile.TemporaryDirectory() as d:
+        return clean(lambda: read(_write(Path(d) / name, data)))
+
+
 def _png(path: Path, k: int = 0, size: tuple[int, int] = (W, H)) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     img = (np.random.default_rng(k).random((size[1], size[0])) * 255).astype(np.uint8)
@@ -147,53 +153,47 @@ def _exercise(reader) -> None:
 @FUZZ
 @given(data=mutated(KITTI_POSES))
 def test_kitti_pose_files(data):
-    with tempfile.TemporaryDirectory() as d:
-        poses = clean(lambda: read_kitti_poses(_write(Path(d) / "poses.txt", data)))
-        if poses is not None:
-            assert poses.ndim == 3 and poses.shape[1:] == (4, 4) and np.isfinite(poses).all()
+    poses = read_fuzzed("poses.txt", data, read_kitti_poses)
+    if poses is not None:
+        assert poses.ndim == 3 and poses.shape[1:] == (4, 4) and np.isfinite(poses).all()
 
 
 @FUZZ
 @given(data=mutated(TUM_TRAJ))
 def test_tum_trajectory_files(data):
-    with tempfile.TemporaryDirectory() as d:
-        traj = clean(lambda: read_tum(_write(Path(d) / "traj.txt", data)))
-        if traj is not None:   # the documented repair: sorted, repeated timestamps dropped
-            assert np.all(np.diff(traj.timestamps) > 0) and np.isfinite(traj.poses).all()
+    traj = read_fuzzed("traj.txt", data, read_tum)
+    if traj is not None:   # the documented repair: sorted, repeated timestamps dropped
+        assert np.all(np.diff(traj.timestamps) > 0) and np.isfinite(traj.poses).all()
 
 
 @FUZZ
 @given(data=mutated(TIMES))
 def test_timestamp_files(data):
-    with tempfile.TemporaryDirectory() as d:
-        t = clean(lambda: read_timestamps(_write(Path(d) / "times.txt", data)))
-        if t is not None:
-            assert t.ndim == 1 and np.isfinite(t).all()
+    t = read_fuzzed("times.txt", data, read_timestamps)
+    if t is not None:
+        assert t.ndim == 1 and np.isfinite(t).all()
 
 
 @FUZZ
 @given(data=mutated(CALIB))
 def test_calibration_files(data):
-    with tempfile.TemporaryDirectory() as d:
-        K = clean(lambda: read_camera_matrix(_write(Path(d) / "calib.txt", data)))
-        if K is not None:
-            assert K.shape == (3, 3) and K[0, 0] > 0 and K[1, 1] > 0
+    K = read_fuzzed("calib.txt", data, read_camera_matrix)
+    if K is not None:
+        assert K.shape == (3, 3) and K[0, 0] > 0 and K[1, 1] > 0
 
 
 @FUZZ
 @given(data=mutated(SPEEDS))
 def test_speed_label_files(data):
-    with tempfile.TemporaryDirectory() as d:
-        s = clean(lambda: read_speeds(_write(Path(d) / "train.txt", data)))
-        if s is not None:
-            assert np.isfinite(s).all()
+    s = read_fuzzed("train.txt", data, read_speeds)
+    if s is not None:
+        assert np.isfinite(s).all()
 
 
 @FUZZ
 @given(data=st.one_of(st.binary(max_size=300), mutated("\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR")))
 def test_image_files(data):
-    with tempfile.TemporaryDirectory() as d:
-        clean(lambda: read_gray(_write(Path(d) / "0.png", data)))
+    read_fuzzed("0.png", data, read_gray)
 
 
 # ------------------------------------------------------------------------------------------ readers

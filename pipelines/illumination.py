@@ -144,7 +144,8 @@ def compare_normalisations(reader: SequenceReader, conf: FeatureConfig,
         {"sequence": name, "frames": N, "pairs": N - 1, "path_length_m": float,
          "methods": {method: score_results(...)},   # in the order given, duplicates dropped
          "reused": {method: the method whose stream it shares},
-         "seconds": {method: wall time of its stream + scoring}}
+         "seconds": {method: wall time of its stream + scoring},
+         "stream_seconds": {method: the feature stage alone, decoding excluded (a reused method: its source's)}}
 
     ``score_results`` per method: median matches, E (RANSAC) and PSC inliers per pair, pairs not
     OK, median rotation and translation-direction error (degrees) of each pair's E motion
@@ -168,7 +169,7 @@ def compare_normalisations(reader: SequenceReader, conf: FeatureConfig,
     stats = [None if img is None else frame_stats(img, conf.detect.auto_dark_level) for img in images]
     K = reader.intrinsics.K
     out: dict = {"sequence": reader.name, "frames": n, "pairs": n - 1, "path_length_m": float(path_lengths(poses)[-1]),
-                 "methods": {}, "reused": {}, "seconds": {}}
+                 "methods": {}, "reused": {}, "seconds": {}, "stream_seconds": {}}
     streamed: dict[tuple, str] = {}     # the frames' planned normalisations → the method streamed with them
     for method in dict.fromkeys(Normalise(m).value for m in methods):
         t0 = time.perf_counter()
@@ -177,8 +178,11 @@ def compare_normalisations(reader: SequenceReader, conf: FeatureConfig,
         if plan in streamed:
             out["reused"][method] = streamed[plan]
             out["methods"][method] = copy.deepcopy(out["methods"][streamed[plan]])
+            out["stream_seconds"][method] = out["stream_seconds"][streamed[plan]]
         else:
+            t_stream = time.perf_counter()
             results, applied = stream_results(images, errors, timestamps, K, mconf)
+            out["stream_seconds"][method] = time.perf_counter() - t_stream
             if tuple(applied) != plan:   # the plan mirrors the stream's chooser; a mismatch is a bug
                 raise RuntimeError(f"{method}: the stream normalised {applied}, planned {list(plan)}")
             streamed[plan] = method

@@ -468,7 +468,7 @@ def scenario_report(conf: dict, out: str | os.PathLike) -> Path:
 
     figures = _figures(conf, test_sets, predictions, cells, out / "figures", model_from_real)
     comparison = illumination_comparison(conf, manifest, features, out / "data", real_sets, kinds)
-    feature_timing = feature_stage_timing(manifest, features, out / "data", real_sets)
+    feature_timing = feature_stage_timing(manifest, features, out / "data", real_sets, comparison)
     results = _results(conf, cells, test_sets, kinds, manifest, time.perf_counter() - t_start, model_from_real)
     for m, d in descriptions.items():
         results["methods"][m]["description"] = d
@@ -625,17 +625,25 @@ def method_cost(name: str, method) -> dict:
     return out
 
 
-def feature_stage_timing(manifest: dict, features: Path, data_dir: Path, real_sets: list[str]) -> dict | None:
+def feature_stage_timing(manifest: dict, features: Path, data_dir: Path, real_sets: list[str],
+                         comparison: dict | None = None) -> dict | None:
     """The streaming feature stage's time per frame (what ``vo-infer`` runs before the model:
     :class:`features.pair.PairStream` under the feature dataset's config, detection, description,
     matching, PSC-RANSAC, road plane), measured once here on the real clip ``kitti_real`` (without it,
     on the first test sequence the dataset holds). Frames are decoded before the clock starts. None when no
-    sequence can be read."""
+    sequence can be read. When the illumination ``comparison`` already streamed the real clip under
+    the dataset's own setting, its time is used instead of streaming the clip again."""
     from features.pair import FeatureConfig
 
     from .illumination import stream_results
     from .readers import open_sequence
 
+    done = ((comparison or {}).get("sets") or {}).get("kitti_real")
+    preset = (comparison or {}).get("preset")
+    if done and preset in done.get("stream_seconds", {}):
+        seconds = done["stream_seconds"][preset]
+        return {"set": "kitti_real", "frames": done["frames"], "seconds": seconds,
+                "ms_per_frame": 1e3 * seconds / max(done["frames"], 1), "feature_preset": comparison["feature_preset"]}
     if "kitti_real" in real_sets:
         name, source = "kitti_real", f"kitti:{data_dir / 'kitti_real'}"
     else:

@@ -127,6 +127,7 @@ def test_compare_normalisations_on_a_tiny_sequence(tmp_path):
     # auto leaves bright frames alone: the very pairs of raw frames (shared, and so when streamed alone)
     assert raw["frames_by_normalisation"] == {"none": 5} and raw["share_frames_normalised"] == 0.0
     assert auto == raw and out["reused"] == {"auto": "none"}
+    assert out["stream_seconds"]["auto"] == out["stream_seconds"]["none"] > 0    # one stream, timed once
     assert compare_normalisations(bright, conf, ["auto"])["methods"]["auto"] == raw
     # dark frames: auto normalises every one, raw none
     dark = compare_normalisations(_tiny_kitti(tmp_path / "dark", gains=[0.12] * 5), conf, ["none", "auto", "clahe"])
@@ -135,6 +136,18 @@ def test_compare_normalisations_on_a_tiny_sequence(tmp_path):
     assert dark["methods"]["auto"]["share_frames_normalised"] == 1.0
     assert set(dark["methods"]["auto"]["frames_by_normalisation"]) <= {"clahe", "blur_clahe"}
     assert dark["methods"]["clahe"]["frames_by_normalisation"] == {"clahe": 5}
+
+
+def test_the_feature_stage_is_timed_from_the_comparison_when_it_streamed_the_real_clip(tmp_path):
+    """The comparison has already streamed kitti_real under the preset: the report takes that
+    time instead of decoding and streaming the clip once more (here nothing is there to read)."""
+    from pipelines.scenario_report import feature_stage_timing
+
+    comparison = {"preset": "auto", "feature_preset": "sift",
+                  "sets": {"kitti_real": {"frames": 51, "stream_seconds": {"none": 2.0, "auto": 2.55}}}}
+    timing = feature_stage_timing({}, tmp_path / "features", tmp_path / "missing", ["kitti_real"], comparison)
+    assert timing == {"set": "kitti_real", "frames": 51, "seconds": 2.55, "ms_per_frame": 50.0,
+                      "feature_preset": "sift"}
 
 
 def test_the_normalisation_comparison_table(tmp_path):

@@ -13,16 +13,14 @@ pairvo's own total. Real data (the clip); the models learned from rendered data.
 from __future__ import annotations
 
 import os
-import statistics
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-from benchmarks.common import write_results  # noqa: E402
+from benchmarks.common import median_seconds, write_results  # noqa: E402
 
 DEMO = ROOT / "outputs" / "demo"
 REPEATS = 3
@@ -39,12 +37,7 @@ def _one_core() -> None:
 
 
 def _median_ms_per_frame(fn, frames: int) -> float:
-    times = []
-    for _ in range(REPEATS):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return 1e3 * statistics.median(times) / max(frames, 1)
+    return 1e3 * median_seconds(fn, REPEATS, warmup=1) / max(frames, 1)
 
 
 def main() -> dict:
@@ -81,7 +74,6 @@ def main() -> dict:
                  "feature_stage_ms_per_frame": feature_ms, "feature_preset": fconf.name, "methods": {}}
     for name in conf["methods"]:
         method = methods[name]
-        method.predict(seq)     # warm-up (first-call allocations, lazy imports)
         ms = _median_ms_per_frame(lambda: method.predict(seq), pairs)
         c = method_cost(name, method)
         uses = bool(c.get("uses_feature_stage"))

@@ -47,7 +47,7 @@ def main() -> dict:
     from features.dataset import read_manifest
     from features.pair import FeatureConfig
     from pipelines.baselines import load_baseline_sequences
-    from pipelines.illumination import stream_results
+    from pipelines.report.illumination import stream_results
     from pipelines.readers import open_sequence
     from pipelines.scenario_report import (LstmMethod, fit_baselines_for, load_report_config, method_cost,
                                            train_lstm_for)

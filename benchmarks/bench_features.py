@@ -38,12 +38,12 @@ from features.detect import make_detector  # noqa: E402
 from features.match import match_descriptors  # noqa: E402
 from features.pair import PairStream, describe_frame, pair_seed  # noqa: E402
 from features.psc_ransac import PscConfig, psc_ransac  # noqa: E402
-from pipelines.geometry import invert_pose  # noqa: E402
+from core.geometry import invert_pose  # noqa: E402
 from pipelines.synth import load_depth, load_object_ids, static_flow  # noqa: E402
 from pipelines.synthesize import synthesize  # noqa: E402
 from features.scenes import make_scene  # noqa: E402
 from pipelines.extract_features import Source, extract_features, load_preset  # noqa: E402
-from pipelines.geometry import rotation_angle  # noqa: E402
+from core.geometry import rotation_angle  # noqa: E402
 from pipelines.readers import open_sequence  # noqa: E402
 
 CLIP = ROOT.parent / "shared" / "data" / "kitti" / "06-clip"

@@ -7,7 +7,7 @@ stage (``features.pair.PairStream``, what ``vo-infer`` and ``benchmarks.common.s
 - **synthetic**: freshly rendered test sequences (``pipelines.synthesize``, split test, seed 0) of
   ``night``, and of the day scenarios ``open_road`` and ``park`` (where AUTO must do nothing);
 - **real**: the KITTI 06 clip ×0.5 (``ResizedReader``, 613×185);
-- **derived**: each ``pipelines.derived.NIGHT_VARIANTS`` entry, written with
+- **derived**: each ``pipelines.report.derived.NIGHT_VARIANTS`` entry, written with
   ``write_kitti_variant(clip, tmp, 0.5, night=..., seed=0)`` as the scenario report does.
 
 Per method × dataset: median matches, E (RANSAC) and PSC inliers per pair, pairs not OK, median
@@ -49,8 +49,8 @@ from benchmarks.bench_real_scale import DEMO, rule_baseline, rule_on  # noqa: E4
 from benchmarks.common import SHARED_DATA, stream_pairs, write_results  # noqa: E402
 from features.detect import Normalise, frame_stats, normalise_illumination  # noqa: E402
 from features.pair import PairStream  # noqa: E402
-from pipelines.geometry import invert_pose  # noqa: E402
-from pipelines.illumination import median_of, pose_errors, with_normalisation  # noqa: E402
+from core.geometry import invert_pose  # noqa: E402
+from pipelines.report.illumination import median_of, pose_errors, with_normalisation  # noqa: E402
 from pipelines.readers import ResizedReader, open_sequence  # noqa: E402
 from pipelines.synth import load_object_ids  # noqa: E402
 
@@ -119,13 +119,13 @@ def kitti(name: str, kind: str, reader, note: str) -> Dataset:
 
 
 def night_variants() -> tuple[dict, str]:
-    from pipelines import derived
+    from pipelines.report import derived
 
     variants = getattr(derived, "NIGHT_VARIANTS", None)
     if variants:
-        return dict(variants), "pipelines.derived.NIGHT_VARIANTS"
+        return dict(variants), "pipelines.report.derived.NIGHT_VARIANTS"
     return {"derived_night_dim": derived.NightEffect()}, (
-        "pipelines.derived.NIGHT_VARIANTS is not there yet: only the default NightEffect(), named derived_night_dim")
+        "pipelines.report.derived.NIGHT_VARIANTS is not there yet: only the default NightEffect(), named derived_night_dim")
 
 
 def cue_rule() -> tuple[object | None, str]:
@@ -133,7 +133,7 @@ def cue_rule() -> tuple[object | None, str]:
     Where the demo's features are of an older schema, its one parameter — the training split's
     mean ground-truth speed, the fallback before the first road plane — is read from their
     ``speed`` column instead; where they are missing, None."""
-    from pipelines.errors import InputError
+    from core.errors import InputError
 
     if not (DEMO / "features" / "_manifest.json").is_file():
         return None, f"{DEMO / 'features'} missing (run `make demo`): the ground_plane column is skipped"
@@ -349,7 +349,7 @@ def main(argv=None) -> dict:
         if ("real" in sets or "derived" in sets) and not CLIP.is_dir():
             notes.append(f"{CLIP} missing: real and derived sets skipped")
         else:
-            from pipelines.derived import write_kitti_variant
+            from pipelines.report.derived import write_kitti_variant
 
             if "real" in sets:
                 do(kitti("real_day_clip", "real", ResizedReader(open_sequence(f"kitti:{CLIP}"), SCALE),

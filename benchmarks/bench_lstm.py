@@ -33,8 +33,8 @@ from models.data import GEOMETRY_COLUMNS, default_net_config, load_split
 from models.net import MotionNet, MotionNetConfig
 from models.train import TrainConfig, fit, predict_sequence
 from models.windows import SequenceTensors
-from pipelines.geometry import compose_relative
-from pipelines.metrics import Alignment, evaluate_poses
+from core.geometry import compose_relative
+from core.metrics import Alignment, evaluate_poses
 from pipelines.train_lstm import load_scenario_config
 
 REPO = Path(__file__).resolve().parents[1]

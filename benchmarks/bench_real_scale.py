@@ -41,7 +41,7 @@ RESOLUTIONS = {"1226x370": 1.0, "613x185": 0.5}
 
 
 def _score(gt: np.ndarray, est: np.ndarray, stamps: np.ndarray) -> dict:
-    from pipelines.metrics import Alignment, evaluate_poses
+    from core.metrics import Alignment, evaluate_poses
 
     m = evaluate_poses(gt, est, Alignment.NONE, stamps)
     return {"drift_pct": m.drift_pct, "ate_m": m.ate.rmse, "speed_rmse_mps": m.speed_rmse_mps}
@@ -87,7 +87,7 @@ def rule_on(reader, conf, rule, streamed: tuple | None = None) -> dict:
     from models.data import pair_tensors
     from models.windows import SequenceTensors
     from pipelines.baselines import BaselineSequence, build_baseline
-    from pipelines.geometry import compose_relative
+    from core.geometry import compose_relative
 
     results, cols = stream_pairs(reader, conf) if streamed is None else streamed
     tracker = RoadTracker()

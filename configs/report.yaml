@@ -7,7 +7,7 @@ test_scenarios: [open_road, park, night]         # synthetic test splits (the ma
 real:
   clip: ../shared/data/kitti/06-clip   # real KITTI 06, frames 0-50 (read in place, never copied)
   scale: 0.5                           # resized to the renderer's resolution (620x188 class)
-  derived_night: true                  # also derived-night copies ("derived"; pipelines.derived.NIGHT_VARIANTS):
+  derived_night: true                  # also derived-night copies ("derived"; pipelines.report.derived.NIGHT_VARIANTS):
                                        # true = both, false = none, or a list of names:
                                        # derived_night_dim (darkened, gain-noised, blurred) and
                                        # derived_night_lit (headlight cone, street-lamp pools, saturated

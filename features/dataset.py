@@ -97,7 +97,7 @@ def open_table(out: Path, table: str = "pairs") -> ds.Dataset:
 
 def read_manifest(out: Path) -> dict[str, Any] | None:
     """The dataset's ``_manifest.json``, None when there is none; a damaged one is an InputError naming it."""
-    from pipelines.errors import InputError
+    from core.errors import InputError
 
     path = Path(out) / MANIFEST
     if not path.is_file():

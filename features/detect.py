@@ -11,7 +11,7 @@ from enum import Enum
 import cv2
 import numpy as np
 
-from pipelines.errors import ConfigError
+from core.errors import ConfigError
 
 
 class Detector(str, Enum):

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from pipelines.errors import ConfigError
+from core.errors import ConfigError
 
 #: FLANN index algorithm ids (cv2.flann has no Python enum for them).
 FLANN_INDEX_KDTREE = 1

@@ -17,8 +17,9 @@ from typing import Any
 import cv2
 import numpy as np
 
-from pipelines.errors import ConfigError
-from pipelines.geometry import invert_pose, matrix_to_rotvec, pose_to_6dof
+from core.errors import ConfigError
+from core.geometry import invert_pose, matrix_to_rotvec, pose_to_6dof
+from core.timing import StageClock, timed
 
 from .detect import DetectConfig, FrameStats, IlluminationChooser, Keypoints, Normalise, blur_score, \
     detect_and_describe, frame_stats, make_detector, normalise_illumination
@@ -121,16 +122,18 @@ class FrameFeatures:
 def describe_frame(image: np.ndarray | None, conf: FeatureConfig, index: int = 0, timestamp: float = 0.0,
                    pose: np.ndarray | None = None, speed: float | None = None,
                    object_ids: np.ndarray | None = None, error: str | None = None,
-                   detector: cv2.Feature2D | None = None, chooser: IlluminationChooser | None = None
-                   ) -> FrameFeatures:
+                   detector: cv2.Feature2D | None = None, chooser: IlluminationChooser | None = None,
+                   clock: StageClock | None = None) -> FrameFeatures:
     """Describe (H, W) uint8 ``image``; ``image=None`` with ``error`` makes an unreadable frame.
     Pass a reused ``detector`` (``features.detect.make_detector``) to save its construction, and
-    the sequence's ``chooser`` so ``normalise: auto`` judges the frame with the ones before it."""
+    the sequence's ``chooser`` so ``normalise: auto`` judges the frame with the ones before it.
+    ``clock`` times the work as stage ``detect`` (normalisation included)."""
     if image is None:
         return FrameFeatures(index, timestamp, Keypoints.empty(conf.detect.detector.binary), pose=pose, speed=speed,
                              object_ids=object_ids, error=error or "no image")
-    norm, method, stats = normalise_illumination(image, conf.detect, chooser)
-    kp = detect_and_describe(norm, conf.detect, detector)
+    with timed(clock, "detect"):
+        norm, method, stats = normalise_illumination(image, conf.detect, chooser)
+        kp = detect_and_describe(norm, conf.detect, detector)
     return FrameFeatures(index, timestamp, kp, blur_score(image), pose, speed, object_ids, normalise=method,
                          stats=stats)
 
@@ -166,12 +169,14 @@ def _empty_matches() -> dict[str, np.ndarray]:
 
 
 def match_pair(prev: FrameFeatures, cur: FrameFeatures, K: np.ndarray, conf: FeatureConfig,
-               split: str | None = None, camera_height: float | None = None) -> PairResult:
+               split: str | None = None, camera_height: float | None = None,
+               clock: StageClock | None = None) -> PairResult:
     """Match ``prev`` → ``cur``, run PSC-RANSAC and fit the road plane; never raises on degenerate input.
 
     Deterministic: OpenCV's RNG (FLANN trees and RANSAC) is seeded from the pair index
     (``prev.index``). ``K`` (3, 3) is the camera matrix of both frames; ``camera_height`` (m) the
-    source's true height above the road when it knows it (rendered sequences), stored as truth."""
+    source's true height above the road when it knows it (rendered sequences), stored as truth.
+    ``clock`` times the stages ``match`` (FLANN) and ``psc_ransac`` (outlier rejection and E)."""
     K = np.asarray(K, np.float64)
     row: dict[str, Any] = {f.name: None for f in PAIRS}
     row.update(fx=float(K[0, 0]), camera_height=camera_height)
@@ -194,10 +199,12 @@ def match_pair(prev: FrameFeatures, cur: FrameFeatures, K: np.ndarray, conf: Fea
         return PairResult(PairStatus.UNREADABLE_FRAME, _empty_matches(), row)
     seed = pair_seed(conf, prev.index)
     cv2.setRNGSeed(seed)   # FLANN's randomized trees draw from OpenCV's RNG
-    m = match_descriptors(prev.kp.desc, cur.kp.desc, conf.detect.detector.binary, conf.match)
+    with timed(clock, "match"):
+        m = match_descriptors(prev.kp.desc, cur.kp.desc, conf.detect.detector.binary, conf.match)
     u0 = prev.kp.pt[m.idx0].astype(np.float64)
     u1 = cur.kp.pt[m.idx1].astype(np.float64)
-    res = psc_ransac(u0, u1, K, conf.psc, seed)
+    with timed(clock, "psc_ransac"):
+        res = psc_ransac(u0, u1, K, conf.psc, seed)
     Ki = np.linalg.inv(K)
     x0 = np.c_[u0, np.ones(len(u0))] @ Ki.T
     x1 = np.c_[u1, np.ones(len(u1))] @ Ki.T
@@ -264,8 +271,9 @@ class PairStream:
     >>> for i, img in enumerate(frames): result = stream.push(img, i, i / 10)
     """
 
-    def __init__(self, K: np.ndarray, conf: FeatureConfig):
+    def __init__(self, K: np.ndarray, conf: FeatureConfig, clock: StageClock | None = None):
         self.K, self.conf = np.asarray(K, np.float64), conf
+        self.clock = clock      # times detect, match and psc_ransac of every push
         self.detector = make_detector(conf.detect)
         self.chooser = IlluminationChooser(conf.detect)
         self.prev: FrameFeatures | None = None
@@ -273,7 +281,7 @@ class PairStream:
     def push(self, image: np.ndarray | None, index: int, timestamp: float, **frame_kwargs) -> PairResult | None:
         """Describe ``image`` (None = unreadable) and match it to the previous frame (None first)."""
         cur = describe_frame(image, self.conf, index, timestamp, detector=self.detector, chooser=self.chooser,
-                             **frame_kwargs)
-        out = None if self.prev is None else match_pair(self.prev, cur, self.K, self.conf)
+                             clock=self.clock, **frame_kwargs)
+        out = None if self.prev is None else match_pair(self.prev, cur, self.K, self.conf, clock=self.clock)
         self.prev = cur
         return out

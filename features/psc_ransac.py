@@ -35,8 +35,8 @@ import cv2
 import numpy as np
 from scipy.spatial import cKDTree
 
-from pipelines.errors import ConfigError
-from pipelines.geometry import project_to_rotation
+from core.errors import ConfigError
+from core.geometry import project_to_rotation
 
 
 class EssentialMethod(str, Enum):

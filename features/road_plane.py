@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipelines.errors import ConfigError
+from core.errors import ConfigError
 
 
 @dataclass(frozen=True)

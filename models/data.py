@@ -17,7 +17,7 @@ from features.dataset import open_table, read_manifest
 from features.psc_ransac import PairStatus
 from features.road_plane import RoadCue, RoadTracker, inverse_depths, road_cue
 from features.schema import SCHEMA_VERSION
-from pipelines.errors import InputError
+from core.errors import InputError
 
 
 #: token features, in order (computed in :func:`token_features`); pixel-valued ones are divided by
@@ -98,7 +98,7 @@ def road_depth_ratios(m: dict[str, np.ndarray], e_r: np.ndarray, e_t: np.ndarray
     ``m``: match columns (M,); ``e_r``, ``e_t`` (M, 3): the match's pair rotation vector and
     direction (``T_t⁻¹ T_{t+1}``); ``normal`` (M, 3) the tracked road normal and ``road_step`` (M,)
     its step in camera heights for the match's pair (NaN: no plane). → (M,) float64."""
-    from pipelines.geometry import rotvec_to_matrix
+    from core.geometry import rotvec_to_matrix
 
     R = np.transpose(rotvec_to_matrix(e_r.astype(np.float64)), (0, 2, 1))   # X1 = R X0 + t (the fit's convention)
     t = -np.einsum("mij,mj->mi", R, e_t.astype(np.float64))

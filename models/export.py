@@ -21,7 +21,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from pipelines.errors import InputError
+from core.errors import InputError
 
 from .net import MotionNet
 from .onnx_runtime import INPUT_NAMES, METADATA_KEY, OUTPUT_NAMES, OnnxMotionModel

@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from pipelines.errors import InputError
+from core.errors import InputError
 
 #: the key of the metadata_props entry holding pairvo's JSON metadata
 METADATA_KEY = "pairvo"

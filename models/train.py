@@ -27,6 +27,9 @@ import yaml
 from lightning.pytorch.callbacks import EarlyStopping, ModelCheckpoint
 from lightning.pytorch.loggers import CSVLogger
 
+from core.atomic import atomic_file
+
+from .logs import quiet_third_party
 from .lit import LitMotionModel, ThresholdStopping, stop_reason
 from .net import MotionNet, MotionNetConfig, count_parameters
 from .windows import SentenceDataModule, SequenceTensors, normalization_stats
@@ -84,7 +87,9 @@ def load_model(path: str | os.PathLike) -> tuple[MotionNet, dict]:
 
 
 def plot_loss_curves(metrics_csv: Path, out: Path) -> Path:
-    from pipelines.plots import save_figure
+    import matplotlib
+
+    matplotlib.use("Agg")  # headless: files only, never a window
     import matplotlib.pyplot as plt
 
     series: dict[str, dict[int, float]] = {"train_loss": {}, "val_loss": {}}
@@ -102,7 +107,12 @@ def plot_loss_curves(metrics_csv: Path, out: Path) -> Path:
     ax.set_ylabel("loss (translation MSE + κ·rotation MSE)")
     ax.grid(alpha=0.3)
     ax.legend()
-    return save_figure(fig, out)
+    try:
+        with atomic_file(out) as tmp:
+            fig.savefig(tmp, dpi=110, bbox_inches="tight", format="png")
+    finally:
+        plt.close(fig)
+    return Path(out)
 
 
 def _validation_loss(lit: "LitMotionModel", data: "SentenceDataModule", conf: "TrainConfig") -> float:
@@ -126,8 +136,6 @@ def fit(train: list[SequenceTensors], val: list[SequenceTensors], conf: TrainCon
         if not np.isfinite(s.target).all():
             bad = int(np.nonzero(~np.isfinite(s.target).all(1))[0][0])
             raise ValueError(f"sequence {s.name}: ground-truth motion of pair {bad} is NaN or inf")
-    from pipelines.cli import quiet_third_party
-
     quiet_third_party()
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)

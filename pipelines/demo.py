@@ -22,9 +22,9 @@ from pathlib import Path
 
 import yaml
 
-from .cli import run as run_cli
-from .cli import setup_logging
-from .errors import InputError
+from pipelines.common.cli import run as run_cli
+from pipelines.common.cli import setup_logging
+from core.errors import InputError
 
 logger = logging.getLogger("pairvo.demo")
 
@@ -99,7 +99,7 @@ def run_demo(conf: dict, out: Path | None = None, progress: bool = True, overwri
 
 def _main(args: argparse.Namespace) -> int:
     setup_logging(args.verbose)
-    from .guards import refuse_output_among_inputs
+    from pipelines.common.guards import refuse_output_among_inputs
 
     refuse_output_among_inputs(args.out, [args.config])
     report = run_demo(load_demo_config(args.config), args.out, progress=not args.no_progress,

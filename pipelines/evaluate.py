@@ -19,14 +19,14 @@ import numpy as np
 
 from models.data import DEFAULT_CAMERA_HEIGHT
 
-from . import guards
-from .cli import run as run_cli
-from .cli import setup_logging
-from .errors import InputError
-from .guards import check_model_file
-from .geometry import compose_relative
-from .metrics import Alignment, TrajectoryMetrics, evaluate_poses
-from .trajectory_io import Trajectory, write_kitti, write_tum
+from pipelines.common import guards
+from pipelines.common.cli import run as run_cli
+from pipelines.common.cli import setup_logging
+from core.errors import InputError
+from pipelines.common.guards import check_model_file
+from core.geometry import compose_relative
+from core.metrics import Alignment, TrajectoryMetrics, evaluate_poses
+from core.trajectory_io import Trajectory, write_kitti, write_tum
 
 logger = logging.getLogger("pairvo.evaluate")
 

@@ -1,6 +1,6 @@
 """``evaluate-trajectory``: score an estimated trajectory file against ground truth.
 
-Library entry point: :func:`evaluate_files` returns a :class:`~pipelines.metrics.TrajectoryMetrics`;
+Library entry point: :func:`evaluate_files` returns a :class:`~core.metrics.TrajectoryMetrics`;
 the CLI only parses arguments, calls it, and prints a table or JSON.
 """
 from __future__ import annotations
@@ -12,12 +12,12 @@ from pathlib import Path
 
 import numpy as np
 
-from . import guards
-from .cli import run as run_cli
-from .cli import setup_logging
-from .errors import InputError
-from .metrics import TURN_THRESHOLD_DEG_S, Alignment, DeltaUnit, TrajectoryMetrics, evaluate_poses
-from .trajectory_io import Trajectory, TrajectoryFormat, associate, parse_format, read_trajectory
+from pipelines.common import guards
+from pipelines.common.cli import run as run_cli
+from pipelines.common.cli import setup_logging
+from core.errors import InputError
+from core.metrics import TURN_THRESHOLD_DEG_S, Alignment, DeltaUnit, TrajectoryMetrics, evaluate_poses
+from core.trajectory_io import Trajectory, TrajectoryFormat, associate, parse_format, read_trajectory
 
 #: KITTI odometry is recorded at 10 Hz; used for speeds when a KITTI file comes without times.
 KITTI_DEFAULT_DT = 0.1
@@ -139,7 +139,7 @@ def _main(args: argparse.Namespace) -> int:
     except ValueError as exc:   # what the associated poses cannot give (too few, all identical, …)
         raise InputError(args.est, f"cannot be scored against {args.gt}: {exc}") from None
     if args.plot:
-        from .plots import plot_trajectory_errors
+        from pipelines.common.plots import plot_trajectory_errors
 
         plot_trajectory_errors(gt.poses, est.poses, args.align, args.plot,
                                title=f"{args.est.name} vs {args.gt.name}")

@@ -9,9 +9,9 @@ import argparse
 from pathlib import Path
 from typing import Sequence
 
-from .cli import run as run_cli
-from .cli import setup_logging
-from .guards import check_model_file, refuse_output_among_inputs
+from pipelines.common.cli import run as run_cli
+from pipelines.common.cli import setup_logging
+from pipelines.common.guards import check_model_file, refuse_output_among_inputs
 
 
 def build_parser() -> argparse.ArgumentParser:

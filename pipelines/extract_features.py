@@ -34,9 +34,9 @@ from features.detect import make_detector
 from features.pair import FeatureConfig, PairResult, describe_frame, match_pair, warm_chooser
 from features.psc_ransac import PairStatus
 from features.schema import SCHEMA_VERSION
-from pipelines.cli import run, setup_logging
-from pipelines import guards
-from pipelines.errors import ConfigError, InputError
+from pipelines.common.cli import run, setup_logging
+from pipelines.common import guards
+from core.errors import ConfigError, InputError
 from pipelines.readers import SourceKind, open_sequence, parse_spec
 from pipelines.synth import load_object_ids
 
@@ -267,7 +267,7 @@ def _check_existing(out: Path, jobs: list[SequenceJob], fingerprint: str, overwr
 def _run_tasks(tasks: list[dict], engine: Engine, workers: int, address: str | None) -> Iterable[dict]:
     """Results of ``tasks`` as they finish. Closing the generator (an error, Ctrl-C, SIGTERM) stops
     the work: local workers are terminated (they also die by themselves if this process is killed,
-    :func:`pipelines.guards.die_with_parent`), Ray tasks are cancelled and a Ray started here is shut down."""
+    :func:`pipelines.common.guards.die_with_parent`), Ray tasks are cancelled and a Ray started here is shut down."""
     if engine is Engine.RAY:
         import ray
         started = not ray.is_initialized()

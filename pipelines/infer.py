@@ -40,16 +40,16 @@ from tqdm import tqdm
 from features.pair import FeatureConfig, PairStream
 from features.psc_ransac import PairStatus
 
-from .atomic import atomic_write_text
-from .cli import run as run_cli
-from .cli import setup_logging
-from .errors import ConfigError, InputError
-from . import guards
-from .guards import check_model_file, partial_output, refuse_output_among_inputs
-from .geometry import pose_from_6dof
+from core.atomic import atomic_write_text
+from pipelines.common.cli import run as run_cli
+from pipelines.common.cli import setup_logging
+from core.errors import ConfigError, InputError
+from pipelines.common import guards
+from pipelines.common.guards import check_model_file, partial_output, refuse_output_among_inputs
+from core.geometry import pose_from_6dof
 from .readers import (ResizedReader, SequenceReader, SourceKind, image_size, intrinsics_from_args, list_images, open_sequence,
                       parse_spec)
-from .trajectory_io import TrajectoryFormat, format_kitti_row, format_tum_row, parse_format
+from core.trajectory_io import TrajectoryFormat, format_kitti_row, format_tum_row, parse_format
 
 logger = logging.getLogger("pairvo.infer")
 
@@ -173,7 +173,7 @@ def resolve_feature_config(meta: dict[str, Any], preset: str | os.PathLike | Non
 def _find_times(folder: Path, n_images: int) -> Path | None:
     """``times.txt`` beside the images or one level up (KITTI's ``NN/image_0`` + ``NN/times.txt``)
     with one stamp per image, else None."""
-    from .trajectory_io import read_timestamps
+    from core.trajectory_io import read_timestamps
 
     for candidate in (folder / "times.txt", folder.parent / "times.txt"):
         if candidate.is_file():

@@ -6,7 +6,7 @@ and ``results.json`` beside it). It trains what is missing (every trained artefa
 a fingerprint and reused), prepares the real test data (the KITTI 06 clip resized to the
 renderer's resolution, and its derived-night copies: ``kitti_derived_night_dim``, darkened
 uniformly, and ``kitti_derived_night_lit``, lit by headlights and street lamps; see
-:mod:`pipelines.derived`), then evaluates:
+:mod:`pipelines.report.derived`), then evaluates:
 
 * rows: method × train scenario (``open_road``, ``park``, ``night``, ``all``);
 * columns: the synthetic test split of each scenario, ``kitti_real``, ``kitti_derived_night_dim``
@@ -15,11 +15,11 @@ uniformly, and ``kitti_derived_night_lit``, lit by headlights and street lamps; 
 It also tabulates the illumination normalisation each test set's frames got and their median
 match and PSC-inlier counts per pair, and compares normalisations (``real.compare_normalisations``:
 raw frames, ``auto``, ...) on the real and derived sets through the streaming feature stage
-(:func:`pipelines.illumination.compare_normalisations`).
+(:func:`pipelines.report.illumination.compare_normalisations`).
 
 The paper-shaped tables (:func:`paper_sections`; results.json ``paper_by_sequence``,
 ``motion_subsets``, ``day_night``, ``cost``): the paper's per-pair RMSE of translation [%] and
-rotation [°] (:func:`pipelines.metrics.paper_errors`) per test set × sequence with in-scenario
+rotation [°] (:func:`core.metrics.paper_errors`) per test set × sequence with in-scenario
 models; the same on straight and turning pairs (``turn_threshold_deg_s``); day → night on the
 same route for each ``paired_routes`` entry {night set: day set} whose sets both exist; and each
 method's cost (its ``cost()``, and the feature stage timed here on the real clip).
@@ -42,13 +42,13 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from . import guards
-from .cli import run as run_cli
-from .cli import setup_logging
-from .derived import NIGHT_VARIANTS
-from .errors import ConfigError, InputError
-from .geometry import compose_relative
-from .metrics import (MIN_STEP_M, MOTION_TYPES, TURN_THRESHOLD_DEG_S, Alignment, PaperErrors, align, ate_errors,
+from pipelines.common import guards
+from pipelines.common.cli import run as run_cli
+from pipelines.common.cli import setup_logging
+from pipelines.report.derived import NIGHT_VARIANTS
+from core.errors import ConfigError, InputError
+from core.geometry import compose_relative
+from core.metrics import (MIN_STEP_M, MOTION_TYPES, TURN_THRESHOLD_DEG_S, Alignment, PaperErrors, align, ate_errors,
                       evaluate_poses)
 
 logger = logging.getLogger("pairvo.report")
@@ -209,7 +209,7 @@ def fit_baselines_for(conf: dict, train: str, features: Path, runs: Path) -> dic
 
 def night_variants(real: dict) -> list[str]:
     """The derived-night variants ``real.derived_night`` asks for: true (default) → all of
-    :data:`pipelines.derived.NIGHT_VARIANTS`, false → none, or a list of their names."""
+    :data:`pipelines.report.derived.NIGHT_VARIANTS`, false → none, or a list of their names."""
     wanted = real.get("derived_night", True)
     if wanted is True or wanted is None:
         return list(NIGHT_VARIANTS)
@@ -258,12 +258,12 @@ def normalisation_methods(real: dict, preset: str) -> list[str]:
 
 def illumination_comparison(conf: dict, manifest: dict, features: Path, data_dir: Path, real_sets: list[str],
                             kinds: dict[str, str]) -> dict | None:
-    """:func:`pipelines.illumination.compare_normalisations` on each of ``real_sets`` (the KITTI-layout
+    """:func:`pipelines.report.illumination.compare_normalisations` on each of ``real_sets`` (the KITTI-layout
     folders :func:`prepare_real_sets` wrote under ``data_dir``) under the feature dataset's config;
     None when there are none or the config turns it off."""
     from features.pair import FeatureConfig
 
-    from .illumination import compare_normalisations
+    from pipelines.report.illumination import compare_normalisations
     from .readers import open_sequence
 
     fconf = FeatureConfig.from_dict(manifest["config"], features / "_manifest.json")
@@ -290,7 +290,7 @@ def prepare_real_sets(conf: dict, features: Path, data_dir: Path) -> list[str]:
     from features.dataset import read_manifest
     from features.pair import FeatureConfig
 
-    from .derived import write_kitti_variant
+    from pipelines.report.derived import write_kitti_variant
     from .extract_features import Source, extract_features
 
     real = conf.get("real") or {}
@@ -324,10 +324,10 @@ def score(gt: np.ndarray, est: np.ndarray, stamps: np.ndarray,
           turn_threshold_deg_s: float = TURN_THRESHOLD_DEG_S) -> dict:
     """The report's numbers for one sequence: metric (SE(3)) and Sim(3) ATE, drift, speed, KITTI,
     the paper's per-pair RMSE of translation [%] and rotation [°] (``t_rmse_pct``, ``r_rmse_deg``;
-    :func:`pipelines.metrics.paper_errors`, metric, unaligned) and the same on the straight and
+    :func:`core.metrics.paper_errors`, metric, unaligned) and the same on the straight and
     the turning pairs (``motion_subsets``).
 
-    ``drift_pct`` is anchored and unaligned (:func:`pipelines.metrics.final_drift_pct`); the
+    ``drift_pct`` is anchored and unaligned (:func:`core.metrics.final_drift_pct`); the
     SE(3)-aligned final error is kept beside it as ``drift_se3_pct``."""
     m = evaluate_poses(gt, est, Alignment.SE3, stamps, turn_threshold_deg_s=turn_threshold_deg_s)
     sim, _ = align(gt, est, Alignment.SIM3)
@@ -486,7 +486,7 @@ def scenario_report(conf: dict, out: str | os.PathLike) -> Path:
 
 
 def _figures(conf, test_sets, predictions, cells, fig_dir: Path, model_from_real: str) -> dict[str, list[Path]]:
-    from .plots import plot_heatmap, plot_methods_top_down
+    from pipelines.common.plots import plot_heatmap, plot_methods_top_down
 
     figs: dict[str, list[Path]] = {"trajectories": [], "matrices": []}
     for test, seqs in test_sets.items():
@@ -575,7 +575,7 @@ def _results(conf, cells, test_sets, kinds, manifest, wall, model_from_real) -> 
             "uniformly, gain-noised and blurred; kitti_derived_night_lit, the day image relit before the same "
             "sensor chain by a headlight cone on the road ahead, pools under street lamps placed in the world "
             "along the ground-truth path, and the lamp heads saturated with bloom (a road-plane photometric "
-            "approximation, pipelines.derived). All other test sets are rendered (synthetic).",
+            "approximation, pipelines.report.derived). All other test sets are rendered (synthetic).",
             "Illumination: the share of each test set's frames by the normalisation they got before detection "
             "(the pairs table's norm0/norm1; n/a where the dataset predates them), and the median matches and "
             "PSC inliers per pair.",
@@ -595,7 +595,7 @@ def test_scenarios_of(conf: dict, manifest: dict) -> list[str]:
 
 
 def turn_threshold_of(conf: dict) -> float:
-    """``turn_threshold_deg_s`` of the report config (°/s; :data:`pipelines.metrics.TURN_THRESHOLD_DEG_S`)."""
+    """``turn_threshold_deg_s`` of the report config (°/s; :data:`core.metrics.TURN_THRESHOLD_DEG_S`)."""
     v = conf.get("turn_threshold_deg_s", TURN_THRESHOLD_DEG_S)
     try:
         v = float(v)
@@ -635,7 +635,7 @@ def feature_stage_timing(manifest: dict, features: Path, data_dir: Path, real_se
     the dataset's own setting, its time is used instead of streaming the clip again."""
     from features.pair import FeatureConfig
 
-    from .illumination import stream_results
+    from pipelines.report.illumination import stream_results
     from .readers import open_sequence
 
     done = ((comparison or {}).get("sets") or {}).get("kitti_real")
@@ -1116,7 +1116,7 @@ def _main(args) -> int:
         conf["runs"] = str(args.runs.resolve())
     if args.camera_height is not None:
         conf["real"] = {**(conf.get("real") or {}), "camera_height_m": args.camera_height}
-    from .guards import refuse_output_among_inputs
+    from pipelines.common.guards import refuse_output_among_inputs
 
     refuse_output_among_inputs(args.out, [args.config, conf.get("features"), conf.get("runs")])
     path = scenario_report(copy.deepcopy(conf), args.out)

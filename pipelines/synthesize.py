@@ -30,10 +30,10 @@ from typing import Sequence
 
 from tqdm import tqdm
 
-from . import guards
-from .cli import run as run_cli
-from .cli import setup_logging
-from .errors import ConfigError, InputError
+from pipelines.common import guards
+from pipelines.common.cli import run as run_cli
+from pipelines.common.cli import setup_logging
+from core.errors import ConfigError, InputError
 from .synth.config import (PRESET_DIR, Scenario, Split, SynthConfig, TrajectorySource, load_preset,
                            paired_night_config)
 from .synth.trajectory import load_kitti_library
@@ -46,7 +46,7 @@ _progress_queue = None   # a worker's queue of rendered-frame counts (set by _in
 
 
 def _init_worker(parent_pid: int, q) -> None:
-    """Pool initializer: die with the parent (:func:`pipelines.guards.die_with_parent`) and keep
+    """Pool initializer: die with the parent (:func:`pipelines.common.guards.die_with_parent`) and keep
     the progress queue (inherited at start, which a Manager's server process is not needed for)."""
     global _progress_queue
     guards.die_with_parent(parent_pid)

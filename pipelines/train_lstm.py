@@ -23,11 +23,11 @@ from typing import Any
 import numpy as np
 import yaml
 
-from . import guards
-from .atomic import atomic_dir
-from .cli import run as run_cli
-from .cli import setup_logging
-from .errors import ConfigError, InputError
+from pipelines.common import guards
+from core.atomic import atomic_dir
+from pipelines.common.cli import run as run_cli
+from pipelines.common.cli import setup_logging
+from core.errors import ConfigError, InputError
 
 logger = logging.getLogger("pairvo.train_lstm")
 

@@ -16,11 +16,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pipelines import cli as cli_module
-from pipelines import guards
-from pipelines.errors import InputError, Interrupted
+from pipelines.common import cli as cli_module
+from pipelines.common import guards
+from core.errors import InputError, Interrupted
 from pipelines.evaluate_trajectory import cli as evaluate_trajectory
-from pipelines.trajectory_io import read_tum
+from core.trajectory_io import read_tum
 
 REPO = Path(__file__).resolve().parents[1]
 

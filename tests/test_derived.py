@@ -1,4 +1,4 @@
-"""pipelines.derived: the derived-night variants of real frames (dim and lit)."""
+"""pipelines.report.derived: the derived-night variants of real frames (dim and lit)."""
 from __future__ import annotations
 
 import dataclasses
@@ -7,10 +7,10 @@ import cv2
 import numpy as np
 import pytest
 
-from pipelines.derived import NIGHT_VARIANTS, NightEffect, write_kitti_variant
-from pipelines.errors import InputError
+from pipelines.report.derived import NIGHT_VARIANTS, NightEffect, write_kitti_variant
+from core.errors import InputError
 from pipelines.readers import CameraIntrinsics, KittiReader, ResizedReader
-from pipelines.trajectory_io import write_kitti
+from core.trajectory_io import write_kitti
 
 K_SMALL = CameraIntrinsics(fx=160.0, fy=160.0, cx=160.0, cy=60.0, width=320, height=120)
 LIT = NIGHT_VARIANTS["derived_night_lit"]

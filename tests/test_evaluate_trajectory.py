@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from pipelines.evaluate_trajectory import cli
-from pipelines.geometry import compose_relative
-from pipelines.trajectory_io import Trajectory, write_kitti, write_tum
+from core.geometry import compose_relative
+from core.trajectory_io import Trajectory, write_kitti, write_tum
 
 
 @pytest.fixture

@@ -4,7 +4,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from pipelines.geometry import (QuatOrder, compose_relative, euler_to_matrix, invert_pose, is_rotation,
+from core.geometry import (QuatOrder, compose_relative, euler_to_matrix, invert_pose, is_rotation,
                                 make_pose, matrix_to_euler, matrix_to_quat, matrix_to_rotvec,
                                 path_lengths, pose_from_6dof, pose_to_6dof, project_to_rotation,
                                 quat_to_matrix, relative_motion_6dof, relative_poses, rotvec_to_matrix)

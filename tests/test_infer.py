@@ -18,10 +18,10 @@ from models.export import export_onnx
 from models.net import MotionNet, MotionNetConfig
 from models.train import save_model
 from models.windows import normalization_stats
-from pipelines.errors import ConfigError, InputError
+from core.errors import ConfigError, InputError
 from pipelines.extract_features import Source, extract_features, load_preset
 from pipelines.infer import cli, infer, open_input
-from pipelines.trajectory_io import read_kitti_poses, read_tum
+from core.trajectory_io import read_kitti_poses, read_tum
 
 ROOT = Path(__file__).resolve().parents[1]
 FX, FY, CX, CY = 300.0, 300.0, 160.0, 120.0
@@ -203,7 +203,7 @@ def test_model_and_preset_mismatches_are_refused(orb_run, tmp_path, frames):
 def test_kitti_clip_as_image_folder_matches_offline_evaluate(shared_data, tmp_path, capsys):
     """Done-when of issue 7: the plain image folder streamed = extract-features + evaluate offline."""
     from pipelines.evaluate import evaluate_model
-    from pipelines.metrics import Alignment, evaluate_poses
+    from core.metrics import Alignment, evaluate_poses
 
     clip = shared_data / "kitti" / "06-clip"
     conf, chunk = load_preset("orb")

@@ -10,7 +10,7 @@ import torch
 
 from pipelines.export_model import cli as export_cli
 from pipelines.infer import cli, infer, open_input
-from pipelines.trajectory_io import read_tum
+from core.trajectory_io import read_tum
 
 from test_infer import CX, CY, FX, FY, _write_video, save_untrained, write_frames
 

@@ -2,8 +2,8 @@ import numpy as np
 import pytest
 
 from pipelines.evaluate_trajectory import evaluate_files, load_associated
-from pipelines.geometry import compose_relative, pose_from_6dof
-from pipelines.metrics import (Alignment, align, anchor_to_first, evaluate_poses, final_drift_pct,
+from core.geometry import compose_relative, pose_from_6dof
+from core.metrics import (Alignment, align, anchor_to_first, evaluate_poses, final_drift_pct,
                                kitti_segment_errors, rpe_pairs, speed_rmse, umeyama)
 
 evo_metrics = pytest.importorskip("evo.core.metrics")
@@ -180,7 +180,7 @@ def _steps(n, step, yaw_deg=0.0):
 
 
 def test_paper_translation_figure_of_a_constant_overshoot():
-    from pipelines.metrics import paper_errors
+    from core.metrics import paper_errors
 
     gt = _curvy(60)
     rel = np.tile([0.05, 0.01, 1.0, 0.002, 0.01, 0.0], (59, 1))
@@ -197,7 +197,7 @@ def test_paper_translation_figure_of_a_constant_overshoot():
 
 
 def test_paper_rotation_figure_of_a_constant_extra_yaw():
-    from pipelines.metrics import paper_errors
+    from core.metrics import paper_errors
 
     gt = _steps(41, 1.0, yaw_deg=3.0)
     est = _steps(41, 1.0, yaw_deg=4.0)                   # 1° of extra yaw in every pair
@@ -211,7 +211,7 @@ def test_paper_rotation_figure_of_a_constant_extra_yaw():
 
 
 def test_paper_translation_skips_pairs_below_the_step_floor():
-    from pipelines.metrics import MIN_STEP_M, paper_errors
+    from core.metrics import MIN_STEP_M, paper_errors
 
     rel = np.tile([0, 0, 1.0, 0, 0, 0], (10, 1))
     rel[4:6, 2] = 0.0                                    # standing still for two pairs
@@ -231,7 +231,7 @@ def test_paper_translation_skips_pairs_below_the_step_floor():
 
 
 def test_straight_and_turning_pairs_from_the_yaw_rate():
-    from pipelines.metrics import motion_subset_errors, turning_mask, yaw_changes
+    from core.metrics import motion_subset_errors, turning_mask, yaw_changes
 
     # 20 straight pairs, 10 pairs turning at 15°/s (1.5° a pair at 10 Hz), 10 straight again
     yaw = np.r_[np.zeros(20), np.full(10, 1.5), np.zeros(10)]

@@ -41,8 +41,8 @@ def test_both_derived_nights_are_real_sets_labelled_derived(tiny_features, share
     import pytest
 
     import pipelines.extract_features as ef
-    from pipelines.derived import NIGHT_VARIANTS
-    from pipelines.errors import ConfigError
+    from pipelines.report.derived import NIGHT_VARIANTS
+    from core.errors import ConfigError
     from pipelines.scenario_report import REAL_SETS, night_variants
 
     assert REAL_SETS == {"kitti_real": "real", "kitti_derived_night_dim": "derived",
@@ -111,7 +111,7 @@ def test_compare_normalisations_on_a_tiny_sequence(tmp_path):
     import numpy as np
 
     from pipelines.extract_features import load_preset
-    from pipelines.illumination import compare_normalisations
+    from pipelines.report.illumination import compare_normalisations
 
     conf, _ = load_preset("sift")
     assert conf.detect.normalise.value == "auto"
@@ -153,9 +153,9 @@ def test_the_feature_stage_is_timed_from_the_comparison_when_it_streamed_the_rea
 def test_the_normalisation_comparison_table(tmp_path):
     import pytest
 
-    from pipelines.errors import ConfigError
+    from core.errors import ConfigError
     from pipelines.extract_features import load_preset
-    from pipelines.illumination import compare_normalisations
+    from pipelines.report.illumination import compare_normalisations
     from pipelines.scenario_report import (COMPARE_NORMALISATIONS, COMPARISON_TITLE, _comparison_rows, _html,
                                            _markdown, normalisation_methods)
 
@@ -188,7 +188,7 @@ def test_the_normalisation_comparison_table(tmp_path):
 
 
 def test_the_comparison_runs_on_the_real_clip(tiny_features, shared_data, tmp_path):
-    from pipelines.derived import write_kitti_variant
+    from pipelines.report.derived import write_kitti_variant
     from pipelines.scenario_report import illumination_comparison
 
     write_kitti_variant(shared_data / "kitti" / "06-clip", tmp_path / "data" / "kitti_real", 0.5)
@@ -210,7 +210,7 @@ def _cells_for(methods, trains, tests, seqs_per_test=2):
     overshoots every step by its own factor, more on the ``*_night`` sets."""
     import numpy as np
 
-    from pipelines.geometry import compose_relative
+    from core.geometry import compose_relative
     from pipelines.scenario_report import Cell, score
 
     rel = np.zeros((40, 6))
@@ -301,7 +301,7 @@ def test_report_config_knows_every_baseline_and_the_new_keys(tmp_path):
     import yaml
 
     from pipelines.baselines import BaselineKind
-    from pipelines.errors import ConfigError
+    from core.errors import ConfigError
     from pipelines.scenario_report import REPO, known_methods, load_report_config, turn_threshold_of
 
     assert set(known_methods()) == {"pairvo_lstm", *(k.value for k in BaselineKind)}

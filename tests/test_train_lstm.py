@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from models.data import load_split
-from pipelines.errors import ConfigError, InputError
+from core.errors import ConfigError, InputError
 from pipelines.evaluate import cli as evaluate_cli
 from pipelines.evaluate import evaluate_model
 from pipelines.train_lstm import cli, load_scenario_config, train_lstm
@@ -47,7 +47,7 @@ def test_train_reuse_and_evaluate(tiny_features, tmp_path, capsys):
     assert [s.name for s in report.sequences] == ["park/test-00"]
     res = report.sequences[0]
     assert res.metrics.n_poses == res.pairs + 1 and res.metrics.aligned == "se3"
-    from pipelines.trajectory_io import read_kitti_poses, read_tum
+    from core.trajectory_io import read_kitti_poses, read_tum
     assert len(read_kitti_poses(res.files["est_kitti"])) == res.pairs + 1
     assert len(read_tum(res.files["gt_tum"])) == res.pairs + 1
     assert evaluate_cli([str(run_dirs[0]), "--features", str(tiny_features), "--json"]) == 0

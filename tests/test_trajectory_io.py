@@ -1,9 +1,9 @@
 import numpy as np
 import pytest
 
-from pipelines.errors import InputError
-from pipelines.geometry import pose_from_6dof
-from pipelines.trajectory_io import (Trajectory, associate, read_kitti_poses, read_trajectory, read_tum,
+from core.errors import InputError
+from core.geometry import pose_from_6dof
+from core.trajectory_io import (Trajectory, associate, read_kitti_poses, read_trajectory, read_tum,
                                      write_kitti, write_trajectory, write_tum)
 
 IDENTITY_ROW = "1 0 0 0 0 1 0 0 0 0 1 0"

@@ -27,7 +27,7 @@ from typing import Union
 
 import yaml
 
-from ..errors import ConfigError, InputError
+from core.errors import ConfigError, InputError
 from .common import (BaselineSequence, count_macs, count_trainable, fingerprint, load_baseline_sequences,
                      motion_net_macs_per_pair, read_json)
 from .deepvo import DeepVO, DeepVOConfig, TemporalHead

@@ -23,7 +23,7 @@ import numpy as np
 from models.data import DEFAULT_CAMERA_HEIGHT, PAIR_FEATURES, load_split
 from models.windows import SequenceTensors
 
-from ..errors import ConfigError, FrameReadError, InputError
+from core.errors import ConfigError, FrameReadError, InputError
 from ..readers import CameraIntrinsics, open_sequence
 
 logger = logging.getLogger("pairvo.baselines")

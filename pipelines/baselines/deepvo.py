@@ -52,8 +52,8 @@ from torch import nn
 
 from models.lit import motion_loss
 
-from ..errors import ConfigError, InputError
-from ..atomic import atomic_dir
+from core.errors import ConfigError, InputError
+from core.atomic import atomic_dir
 from .common import (BaselineSequence, check_saved, config_from_dict, count_macs, count_trainable,
                      iter_frames, plain, read_json, write_json)
 

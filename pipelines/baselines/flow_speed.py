@@ -39,9 +39,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from ..errors import ConfigError
-from ..geometry import rotvec_to_matrix
-from ..atomic import atomic_dir
+from core.errors import ConfigError
+from core.geometry import rotvec_to_matrix
+from core.atomic import atomic_dir
 from .common import (BaselineSequence, carry_forward, check_saved, compose_motion, config_from_dict,
                      geometry_prior, gt_speeds, iter_frames, pair_dt, read_json, rolling_mean, sequence_intrinsics,
                      write_json)

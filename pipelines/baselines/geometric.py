@@ -29,8 +29,8 @@ import numpy as np
 
 from features.road_plane import RoadTracker
 
-from ..atomic import atomic_dir
-from ..errors import ConfigError
+from core.atomic import atomic_dir
+from core.errors import ConfigError
 from .common import (BaselineSequence, carry_forward, check_saved, compose_motion, config_from_dict,
                      geometry_prior, pair_column, gt_speeds, gt_step_lengths, pair_dt, read_json, write_json)
 

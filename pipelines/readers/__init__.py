@@ -7,7 +7,7 @@ from __future__ import annotations
 from enum import Enum
 from pathlib import Path
 
-from ..errors import InputError
+from core.errors import InputError
 from .airsim import AirSimReader
 from .base import CameraIntrinsics, Frame, ResizedReader, SequenceReader, image_size, read_gray, require_file
 from .common import (IntrinsicsLike, intrinsics_from_args, intrinsics_from_K, list_images, load_intrinsics,

@@ -6,8 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
-from ..geometry import QuatOrder, make_pose, quat_to_matrix
+from core.errors import InputError
+from core.geometry import QuatOrder, make_pose, quat_to_matrix
 from .base import CameraIntrinsics, SequenceReader, image_size, read_gray, require_file
 from .common import (IntrinsicsLike, check_unit_quaternions, data_lines, intrinsics_source, parse_numbers,
                      sized_intrinsics, time_order)

@@ -14,7 +14,7 @@ from typing import Iterator
 import cv2
 import numpy as np
 
-from ..errors import FrameReadError, FrameSizeError, InputError
+from core.errors import FrameReadError, FrameSizeError, InputError
 
 
 @dataclass(frozen=True)
@@ -236,7 +236,7 @@ class ResizedReader(SequenceReader):
     @property
     def intrinsics(self) -> CameraIntrinsics:
         if self._scaled is None:
-            from ..guards import check_scaled_size
+            from pipelines.common.guards import check_scaled_size
 
             K = self.inner.intrinsics
             check_scaled_size(K.width, K.height, self.scale, self.root)

@@ -8,8 +8,8 @@ from typing import Union
 
 import numpy as np
 
-from ..errors import InputError
-from ..trajectory_io import associate, data_lines, time_order  # noqa: F401  (data_lines, time_order: the readers)
+from core.errors import InputError
+from core.trajectory_io import associate, data_lines, time_order  # noqa: F401  (data_lines, time_order: the readers)
 from .base import CameraIntrinsics, image_size
 
 #: What a reader accepts as intrinsics: ready ones, or a calibration file to read.
@@ -38,7 +38,7 @@ def check_increasing(stamps: np.ndarray, path: Path, lines: np.ndarray | None = 
 
     For files whose rows pair one to one with something ordered otherwise (KITTI ``times.txt``
     and image names); files whose rows carry their own timestamp are repaired with
-    :func:`~pipelines.trajectory_io.time_order` instead."""
+    :func:`~core.trajectory_io.time_order` instead."""
     bad = np.nonzero(np.diff(stamps) <= 0)[0]
     if bad.size:
         k = int(bad[0]) + 1

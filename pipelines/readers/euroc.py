@@ -8,8 +8,8 @@ import cv2
 import numpy as np
 import yaml
 
-from ..errors import FrameSizeError, InputError
-from ..geometry import QuatOrder, is_rotation, make_pose, quat_to_matrix
+from core.errors import FrameSizeError, InputError
+from core.geometry import QuatOrder, is_rotation, make_pose, quat_to_matrix
 from .base import CameraIntrinsics, SequenceReader, read_gray, require_file
 from .common import check_unit_quaternions, data_lines, match_frames, parse_numbers, time_order
 

@@ -6,8 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
-from ..trajectory_io import TrajectoryFormat, parse_format, read_kitti_poses, read_timestamps, read_tum
+from core.errors import InputError
+from core.trajectory_io import TrajectoryFormat, parse_format, read_kitti_poses, read_timestamps, read_tum
 from .base import CameraIntrinsics, ImageListReader
 from .common import IntrinsicsLike, check_increasing, intrinsics_source, list_images, sized_intrinsics
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 import json
 import os
 
-from ..errors import InputError
+from core.errors import InputError
 from .kitti import KittiReader
 
 

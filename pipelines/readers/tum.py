@@ -7,8 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
-from ..trajectory_io import read_tum
+from core.errors import InputError
+from core.trajectory_io import read_tum
 from .base import CameraIntrinsics, SequenceReader, read_gray, require_file
 from .common import (IntrinsicsLike, data_lines, intrinsics_source, match_frames, parse_numbers, sized_intrinsics,
                      time_order)

@@ -8,7 +8,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from ..errors import FrameReadError, InputError
+from core.errors import FrameReadError, InputError
 from .base import CameraIntrinsics, SequenceReader
 from .common import IntrinsicsLike, data_lines, intrinsics_from_K, intrinsics_source, parse_numbers
 

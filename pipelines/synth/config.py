@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from ..errors import ConfigError, InputError
+from core.errors import ConfigError, InputError
 from ..readers import CameraIntrinsics
 
 #: Bumped whenever the same config and seed would give different bytes.

@@ -12,9 +12,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ConfigError, InputError
-from ..geometry import invert_pose, make_pose, matrix_to_rotvec, path_lengths, rotvec_to_matrix
-from ..trajectory_io import read_kitti_poses
+from core.errors import ConfigError, InputError
+from core.geometry import invert_pose, make_pose, matrix_to_rotvec, path_lengths, rotvec_to_matrix
+from core.trajectory_io import read_kitti_poses
 from .config import Split, TrajectoryConfig, TrajectorySource
 
 logger = logging.getLogger("pairvo.synth")

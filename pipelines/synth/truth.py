@@ -7,7 +7,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from ..errors import InputError
+from core.errors import InputError
 from ..readers import CameraIntrinsics
 
 #: depth PNGs store metres × DEPTH_SCALE as uint16 (KITTI depth convention); 0 = no geometry

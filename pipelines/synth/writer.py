@@ -35,8 +35,8 @@ from typing import Callable
 
 import numpy as np
 
-from ..errors import ConfigError, InputError
-from ..trajectory_io import write_kitti
+from core.errors import ConfigError, InputError
+from core.trajectory_io import write_kitti
 from ..readers import CameraIntrinsics
 from .config import GENERATOR_VERSION, PhotometryConfig, Scenario, Split, SynthConfig
 from .photometry import expose, lens_blur, motion_blur

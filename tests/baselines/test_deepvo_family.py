@@ -10,7 +10,7 @@ from pipelines.baselines import (BaselineKind, DeepVO, TemporalHead, build_basel
                                  load_baseline, motion_net_macs_per_pair)
 from pipelines.baselines.common import plain
 from pipelines.baselines.deepvo import sequence_frames, window_plan
-from pipelines.errors import ConfigError
+from core.errors import ConfigError
 
 # as tests/baselines/test_deepvo.py: a few seconds on 2 cores
 CONF = {"epochs": 3, "window": 4, "stride": 2, "batch_size": 2, "lr": 0.002,

@@ -7,7 +7,7 @@ from sklearn.linear_model import LinearRegression
 from pipelines.baselines import FlowSpeedRegression, load_baseline
 from pipelines.baselines.common import geometry_prior, gt_speeds, pair_dt, rolling_mean
 from pipelines.baselines.flow_speed import fit_no_intercept, road_mask
-from pipelines.errors import ConfigError
+from core.errors import ConfigError
 
 
 def test_single_parameter_fits_a_linear_relation_exactly():

@@ -13,7 +13,7 @@ from models.windows import SequenceTensors
 from pipelines.baselines import BaselineSequence, GeometricVO, ScaleSource, build_baseline, load_baseline
 from pipelines.baselines import load_baseline_sequences, load_baselines_config
 from pipelines.baselines.geometric import road_plane_steps
-from pipelines.geometry import compose_relative, path_lengths
+from core.geometry import compose_relative, path_lengths
 
 H = 1.65
 DT = 0.1

@@ -5,7 +5,7 @@ import pytest
 
 from pipelines.baselines import BaselineKind, build_baseline, fit_baselines, load_baseline, load_baselines_config
 from pipelines.baselines.common import plain
-from pipelines.errors import InputError
+from core.errors import InputError
 
 
 def test_yaml_defaults_are_the_code_defaults():

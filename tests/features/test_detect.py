@@ -8,7 +8,7 @@ import pytest
 from features.detect import (DetectConfig, IlluminationChooser, Normalise, apply_normalisation,
                              choose_normalisation, frame_stats, normalise_illumination)
 from features.pair import FeatureConfig, PairStream
-from pipelines.errors import ConfigError
+from core.errors import ConfigError
 
 
 def textured(seed: int = 0, shape=(188, 620)) -> np.ndarray:

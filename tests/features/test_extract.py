@@ -12,9 +12,9 @@ import pytest
 
 from features.dataset import open_table, read_manifest
 from features.pair import FeatureConfig
-from pipelines.errors import ConfigError
+from core.errors import ConfigError
 from pipelines.extract_features import Source, cli, extract_features, load_preset
-from pipelines.geometry import relative_poses, rotation_angle, rotvec_to_matrix
+from core.geometry import relative_poses, rotation_angle, rotvec_to_matrix
 from pipelines.readers import open_sequence
 
 from feature_fixtures import make_sequence

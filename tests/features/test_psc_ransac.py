@@ -8,7 +8,7 @@ from features.psc_ransac import (PairStatus, PscConfig, _design_matrix, _essenti
                                   _depths, _unsupported_clusters, density_peaks, essential_linear, fit_ground_plane,
                                   psc_ransac)
 from features.scenes import KITTI_K, make_scene
-from pipelines.geometry import rotation_angle, rotvec_to_matrix
+from core.geometry import rotation_angle, rotvec_to_matrix
 
 
 def test_density_peaks_finds_two_blobs_and_the_isolated_point():
@@ -195,7 +195,7 @@ def test_support_stage_rejects_a_followed_slower_vehicle_that_sinks_below_the_ro
 
 def test_support_settings_are_validated():
     import pytest
-    from pipelines.errors import ConfigError
+    from core.errors import ConfigError
     for bad in ({"support_float": 0.0}, {"ground_tol": -1.0}, {"ground_rows": 1.0}, {"ground_min_points": 2},
                 {"support_sink": -0.1}):
         with pytest.raises(ConfigError):

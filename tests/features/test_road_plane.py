@@ -5,8 +5,8 @@ import pytest
 
 from features.road_plane import (RoadTracker, RoadPlaneConfig, columns_to_moments, fit_road_plane,
                                  inv_d_for_normal, moments_to_columns, road_cue)
-from pipelines.errors import ConfigError
-from pipelines.geometry import rotvec_to_matrix
+from core.errors import ConfigError
+from core.geometry import rotvec_to_matrix
 
 F = 700.0
 

@@ -15,7 +15,7 @@ from models.export import example_inputs, export_onnx
 from models.net import MotionNet, MotionNetConfig
 from models.onnx_runtime import OnnxMotionModel
 from models.train import load_model, save_model
-from pipelines.errors import InputError
+from core.errors import InputError
 from pipelines.export_model import cli
 
 ROOT = Path(__file__).resolve().parents[2]

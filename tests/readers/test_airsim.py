@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 import pipelines.readers.base as base
-from pipelines.errors import InputError
-from pipelines.geometry import matrix_to_rotvec, relative_poses
+from core.errors import InputError
+from core.geometry import matrix_to_rotvec, relative_poses
 from pipelines.readers import AirSimReader, CameraIntrinsics
 
 

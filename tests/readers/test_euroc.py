@@ -7,8 +7,8 @@ import cv2
 import numpy as np
 import pytest
 
-from pipelines.errors import FrameReadError, InputError
-from pipelines.geometry import make_pose, relative_poses
+from core.errors import FrameReadError, InputError
+from core.geometry import make_pose, relative_poses
 from pipelines.readers import EurocReader
 
 NS0 = 1403636579763555584

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 import pipelines.readers.base as base
-from pipelines.errors import FrameReadError, InputError
+from core.errors import FrameReadError, InputError
 from pipelines.readers import CameraIntrinsics, ImageFolderReader
-from pipelines.trajectory_io import Trajectory, write_kitti, write_tum
+from core.trajectory_io import Trajectory, write_kitti, write_tum
 
 K = CameraIntrinsics(100, 100, 15.5, 11.5, 32, 24)
 

@@ -14,10 +14,10 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from pipelines.errors import InputError, PairvoError
+from core.errors import InputError, PairvoError
 from pipelines.readers import (AirSimReader, EurocReader, ImageFolderReader, KittiReader, TumReader, VideoReader,
                                read_camera_matrix, read_gray, read_speeds)
-from pipelines.trajectory_io import read_kitti_poses, read_timestamps, read_tum
+from core.trajectory_io import read_kitti_poses, read_timestamps, read_tum
 
 FUZZ = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow], derandomize=True)
 

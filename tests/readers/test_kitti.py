@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 import pipelines.readers.base as base
-from pipelines.errors import FrameReadError, InputError
+from core.errors import FrameReadError, InputError
 from pipelines.readers import KittiReader
-from pipelines.trajectory_io import write_kitti
+from core.trajectory_io import write_kitti
 
 P0 = "7.070912e+02 0 6.018873e+02 0 0 7.070912e+02 1.831104e+02 0 0 0 1 0"
 

@@ -5,7 +5,7 @@ import cv2
 import numpy as np
 import pytest
 
-from pipelines.errors import InputError
+from core.errors import InputError
 from pipelines.readers import (CameraIntrinsics, ImageFolderReader, KittiReader, SourceKind, VideoReader,
                                intrinsics_from_args, load_intrinsics, open_sequence)
 

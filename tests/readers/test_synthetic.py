@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from pipelines.errors import InputError
+from core.errors import InputError
 from pipelines.readers import KittiReader, ResizedReader, SequenceReader, SyntheticReader, open_sequence
 
 from test_kitti import make_sequence

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 import pipelines.readers.base as base
-from pipelines.errors import InputError
-from pipelines.geometry import make_pose, rotvec_to_matrix
+from core.errors import InputError
+from core.geometry import make_pose, rotvec_to_matrix
 from pipelines.readers import CameraIntrinsics, TumReader
-from pipelines.trajectory_io import Trajectory, write_tum
+from core.trajectory_io import Trajectory, write_tum
 
 T0 = 1305031102.0
 

@@ -7,7 +7,7 @@ import cv2
 import numpy as np
 import pytest
 
-from pipelines.errors import FrameReadError, InputError
+from core.errors import FrameReadError, InputError
 from pipelines.readers import CameraIntrinsics, VideoReader
 
 W, H, N, FPS = 64, 48, 12, 15.0

@@ -8,7 +8,7 @@ import json
 import numpy as np
 import pytest
 
-from pipelines.errors import ConfigError
+from core.errors import ConfigError
 from pipelines.readers import KittiReader, ResizedReader, open_sequence
 from pipelines.synth import CameraMount, load_depth, load_preset
 from pipelines.synth.meshes import car_mesh

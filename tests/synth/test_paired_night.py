@@ -9,7 +9,7 @@ import cv2
 import numpy as np
 import pytest
 
-from pipelines.errors import ConfigError
+from core.errors import ConfigError
 from pipelines.synth import load_preset, paired_night_config
 from pipelines.synth.writer import SequenceTask, Split, existing_state
 from pipelines.synthesize import cli, synthesize, synthesize_paired_night

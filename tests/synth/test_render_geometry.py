@@ -6,7 +6,7 @@ import json
 import cv2
 import numpy as np
 
-from pipelines.geometry import invert_pose, rotation_angle
+from core.geometry import invert_pose, rotation_angle
 from pipelines.readers import KittiReader
 from pipelines.synth import load_depth, load_object_ids, static_flow
 

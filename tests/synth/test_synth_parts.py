@@ -5,7 +5,7 @@ import cv2
 import numpy as np
 import pytest
 
-from pipelines.errors import ConfigError
+from core.errors import ConfigError
 from pipelines.synth import load_preset, static_flow
 from pipelines.synth.meshes import blob, box, car_mesh, cyclist_mesh, pedestrian_mesh, prism, yaw_matrix
 from pipelines.synth.photometry import expose, lens_blur, tone_table

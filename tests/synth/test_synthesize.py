@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from pipelines.errors import ConfigError, InputError
+from core.errors import ConfigError, InputError
 from pipelines.synth import load_preset
 from pipelines.synth.trajectory import procedural_window
 from pipelines.synthesize import cli, synthesize

@@ -10,8 +10,9 @@ matplotlib.use("Agg")  # headless: files only, never a window
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .geometry import path_lengths  # noqa: E402
-from .metrics import Alignment, align, ate_errors  # noqa: E402
+from core.atomic import atomic_file  # noqa: E402
+from core.geometry import path_lengths  # noqa: E402
+from core.metrics import Alignment, align, ate_errors  # noqa: E402
 
 
 def top_down_axes(positions: np.ndarray) -> tuple[int, int]:
@@ -27,11 +28,11 @@ def top_down_axes(positions: np.ndarray) -> tuple[int, int]:
 def save_figure(fig, path: str | os.PathLike) -> Path:
     """Write atomically: a half-written PNG never appears under the final name."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    fig.savefig(tmp, dpi=110, bbox_inches="tight", format=path.suffix.lstrip(".") or "png")
-    plt.close(fig)
-    os.replace(tmp, path)
+    try:
+        with atomic_file(path) as tmp:
+            fig.savefig(tmp, dpi=110, bbox_inches="tight", format=path.suffix.lstrip(".") or "png")
+    finally:
+        plt.close(fig)
     return path
 
 

@@ -22,7 +22,7 @@ import zipfile
 from pathlib import Path
 from typing import Any, Callable, Iterable, Iterator
 
-from .errors import InputError, Interrupted
+from core.errors import InputError, Interrupted
 
 # ---------------------------------------------------------------------------------------------- numbers
 
@@ -227,7 +227,7 @@ def stop_processes(processes: Iterable[Any], timeout: float = 5.0) -> None:
 @contextlib.contextmanager
 def signals_as_interrupts(signums: tuple[int, ...] = tuple(getattr(signal, n) for n in ("SIGTERM", "SIGHUP")
                                                            if hasattr(signal, n))) -> Iterator[None]:
-    """While inside, SIGTERM and SIGHUP raise :class:`~pipelines.errors.Interrupted` in the main
+    """While inside, SIGTERM and SIGHUP raise :class:`~core.errors.Interrupted` in the main
     thread (so ``finally`` blocks run and pools are stopped); a repeat of the signal during that
     clean-up is ignored. Outside the main thread it does nothing."""
     if threading.current_thread() is not threading.main_thread():

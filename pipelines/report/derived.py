@@ -38,10 +38,10 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from .atomic import atomic_dir
-from .errors import InputError
-from .readers import CameraIntrinsics, KittiReader, ResizedReader
-from .trajectory_io import write_kitti
+from core.atomic import atomic_dir
+from core.errors import InputError
+from pipelines.readers import CameraIntrinsics, KittiReader, ResizedReader
+from core.trajectory_io import write_kitti
 
 #: the distance (m) at which ``NightEffect.headlights`` is the on-axis irradiance
 HEADLIGHT_REF_M = 10.0

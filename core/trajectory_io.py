@@ -1,6 +1,6 @@
 """Trajectory files: KITTI (12 numbers per row, 3×4 row-major) and TUM (``t tx ty tz qx qy qz qw``).
 
-Readers validate every row and raise :class:`~pipelines.errors.InputError` naming the file,
+Readers validate every row and raise :class:`~core.errors.InputError` naming the file,
 the line and what was expected. Writers are atomic (temporary file, then rename), so a
 reader never sees half a trajectory. Both formats are what evo and the KITTI devkit read.
 """
@@ -14,9 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .atomic import atomic_write_text
-from .errors import InputError
-from .geometry import ORTHONORMAL_TOL, QuatOrder, make_pose, matrix_to_quat, orthonormality_error, quat_to_matrix
+from core.atomic import atomic_write_text
+from core.errors import InputError
+from core.geometry import ORTHONORMAL_TOL, QuatOrder, make_pose, matrix_to_quat, orthonormality_error, quat_to_matrix
 
 logger = logging.getLogger("pairvo.io")
 

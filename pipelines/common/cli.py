@@ -10,7 +10,8 @@ import sys
 import traceback
 from typing import Callable, Sequence
 
-from .errors import PairvoError
+from core.errors import PairvoError
+from models.logs import quiet_third_party
 
 logger = logging.getLogger("pairvo")
 
@@ -19,14 +20,6 @@ def setup_logging(verbose: bool = False) -> None:
     logging.basicConfig(level=logging.DEBUG if verbose else logging.INFO,
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s", datefmt="%H:%M:%S")
     quiet_third_party()
-
-
-def quiet_third_party() -> None:
-    """Lightning's start-up notes (GPU available, tips) are noise for pairvo's users; keep its
-    warnings. Lightning resets its level when imported, so callers repeat this after importing it."""
-    verbose = logging.getLogger("pairvo").getEffectiveLevel() <= logging.DEBUG
-    for name in ("lightning", "lightning.pytorch", "lightning.fabric", "numexpr"):
-        logging.getLogger(name).setLevel(logging.DEBUG if verbose else logging.WARNING)
 
 
 #: OSError numbers that are the user's input or environment (a missing or unwritable path, a full
@@ -55,14 +48,14 @@ def run(parser: argparse.ArgumentParser, main: Callable[[argparse.Namespace], in
         argv: Sequence[str] | None = None) -> int:
     """Parse ``argv`` and call ``main(args)``; known bad input becomes one line on stderr, exit 2.
 
-    Known bad input is a :class:`~pipelines.errors.PairvoError` (every reader, config and guard
+    Known bad input is a :class:`~core.errors.PairvoError` (every reader, config and guard
     raises one) or an OSError about a path (missing, unwritable, disk full). Ctrl-C, SIGTERM and
     SIGHUP stop the job with one line saying what was saved, exit 128 + the signal number.
     Anything else is a bug: its traceback is shown, with a hint to report it, exit 1. Options
     refused at parse time (argparse's usage line and reason) return 2, ``--help`` 0.
     ``--debug`` (added here to every command) re-raises everything instead, for a full traceback.
     """
-    from .guards import signals_as_interrupts
+    from pipelines.common.guards import signals_as_interrupts
 
     parser.add_argument("--debug", action="store_true", help="show the full traceback on errors")
     try:

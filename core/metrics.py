@@ -12,7 +12,7 @@ from enum import Enum
 
 import numpy as np
 
-from .geometry import invert_pose, path_lengths, rotation_angle
+from core.geometry import invert_pose, path_lengths, rotation_angle
 
 #: KITTI devkit segment lengths (m) and the stride between segment start frames.
 KITTI_LENGTHS = (100.0, 200.0, 300.0, 400.0, 500.0, 600.0, 700.0, 800.0)

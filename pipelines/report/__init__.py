@@ -1,0 +1,1 @@
+"""The scenario generalization report: its grid, results, renderers and the studies it runs."""

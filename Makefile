@@ -8,7 +8,7 @@ STAMP := $(VENV)/.installed
 # pip's notes about this machine's local package indexes are noise; real errors still show.
 PIP_FILTER := { grep -v -e "^WARNING: Location 'file:" -e "BuildBackendWarning" || true; }
 
-.PHONY: setup browser demo test bench clean
+.PHONY: setup browser demo test bench lint clean
 
 setup: $(STAMP)
 
@@ -33,7 +33,7 @@ $(STAMP): pyproject.toml constraints.txt
 	  rm -rf $(VENV); fi
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip 2>&1 | $(PIP_FILTER)
-	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[test]' 2>&1 | $(PIP_FILTER)
+	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[test,lint]' 2>&1 | $(PIP_FILTER)
 	@touch $(STAMP)
 
 demo: setup
@@ -51,6 +51,12 @@ test: setup browser
 
 bench: setup
 	$(BIN)/python -m benchmarks.run $(BENCH)
+
+# ruff (lint and format check) and mypy, configured in pyproject.toml; clean on the tree
+lint: setup
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+	$(BIN)/mypy
 
 clean:
 	rm -rf $(VENV) build *.egg-info

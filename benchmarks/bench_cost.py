@@ -3,7 +3,7 @@ stacked networks are expensive on its platform).
 
 Every method of the scenario report, as the demo's report trains it on `all` (reused by
 fingerprint from ``outputs/demo``; run ``make demo`` first): parameters and multiply-accumulates
-per pair (``scenario_report.method_cost``: each method's ``cost()``), the training wall time its
+per pair (``pipelines.report.methods.method_cost``: each method's ``cost()``), the training wall time its
 fit recorded, and the CPU time per frame **on one core** (the process pinned to CPU 0, one torch
 and one OpenCV thread): the method's own prediction on the real KITTI 06 clip's 50 pairs (median
 of 3 passes), plus, for the methods that read matched pairs, the streaming feature stage
@@ -12,6 +12,7 @@ pairvo's own total. Real data (the clip); the models learned from rendered data.
 """
 from __future__ import annotations
 
+import dataclasses
 import os
 import sys
 from pathlib import Path
@@ -49,11 +50,11 @@ def main() -> dict:
     from pipelines.baselines import load_baseline_sequences
     from pipelines.report.illumination import stream_results
     from pipelines.readers import open_sequence
-    from pipelines.scenario_report import (LstmMethod, fit_baselines_for, load_report_config, method_cost,
-                                           train_lstm_for)
+    from pipelines.report.config import load_report_config
+    from pipelines.report.methods import LstmMethod, fit_baselines_for, method_cost, train_lstm_for
 
-    conf = load_report_config(ROOT / "configs" / "report.yaml")
-    conf.update(features=str(DEMO / "features"), runs=str(DEMO / "runs"), _dir=str(ROOT))
+    conf = dataclasses.replace(load_report_config("report", base=ROOT), features=DEMO / "features",
+                               runs=DEMO / "runs")
     features, runs = DEMO / "features", DEMO / "runs"
     manifest = read_manifest(features)
     methods = fit_baselines_for(conf, "all", features, runs)
@@ -72,7 +73,7 @@ def main() -> dict:
                  "setup": "one core (CPU affinity 0), torch and OpenCV one thread each; median of "
                           f"{REPEATS} passes; models: the demo report's `all` ones",
                  "feature_stage_ms_per_frame": feature_ms, "feature_preset": fconf.name, "methods": {}}
-    for name in conf["methods"]:
+    for name in conf.methods:
         method = methods[name]
         ms = _median_ms_per_frame(lambda: method.predict(seq), pairs)
         c = method_cost(name, method)

@@ -39,10 +39,13 @@ from features.match import match_descriptors  # noqa: E402
 from features.pair import PairStream, describe_frame, pair_seed  # noqa: E402
 from features.psc_ransac import PscConfig, psc_ransac  # noqa: E402
 from core.geometry import invert_pose  # noqa: E402
+from core.scenarios import SCENARIOS  # noqa: E402
 from pipelines.synth import load_depth, load_object_ids, static_flow  # noqa: E402
 from pipelines.synthesize import synthesize  # noqa: E402
 from features.scenes import make_scene  # noqa: E402
-from pipelines.extract_features import Source, extract_features, load_preset  # noqa: E402
+from pipelines.dataset.extract import extract_features  # noqa: E402
+from features.preset import load_preset  # noqa: E402
+from pipelines.dataset.sources import Source  # noqa: E402
 from core.geometry import rotation_angle  # noqa: E402
 from pipelines.readers import open_sequence  # noqa: E402
 
@@ -177,8 +180,6 @@ def throughput(copies: int = 4) -> dict:
                    "process, one OpenCV thread, on the decoded frames")
     return out
 
-
-SCENARIOS = ("open_road", "park", "night")
 
 
 def _static_truth(ids0: np.ndarray, ids1: np.ndarray, u0: np.ndarray, u1: np.ndarray) -> np.ndarray:

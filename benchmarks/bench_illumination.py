@@ -50,6 +50,7 @@ from benchmarks.common import SHARED_DATA, stream_pairs, write_results  # noqa: 
 from features.detect import Normalise, frame_stats, normalise_illumination  # noqa: E402
 from features.pair import PairStream  # noqa: E402
 from core.geometry import invert_pose  # noqa: E402
+from core.scenarios import SCENARIOS  # noqa: E402
 from pipelines.report.illumination import median_of, pose_errors, with_normalisation  # noqa: E402
 from pipelines.readers import ResizedReader, open_sequence  # noqa: E402
 from pipelines.synth import load_object_ids  # noqa: E402
@@ -148,7 +149,7 @@ def cue_rule() -> tuple[object | None, str]:
             columns=["speed", "split", "scenario"])
         d = table.to_pydict()
         speeds = np.array([s for s, sp, sc in zip(d["speed"], d["split"], d["scenario"])
-                           if sp == "train" and sc in ("open_road", "park", "night") and s is not None], np.float64)
+                           if sp == "train" and sc in SCENARIOS and s is not None], np.float64)
         speeds = speeds[np.isfinite(speeds)]
         if not len(speeds):
             return None, f"{exc}; no training speeds to fall back on: the ground_plane column is skipped"
@@ -303,7 +304,7 @@ def main(argv=None) -> dict:
         raise SystemExit(f"unknown method(s) {sorted(bad)}, expected some of {list(METHODS)}")
     sets = [s for s in args.sets.split(",") if s]
     cv2.setNumThreads(1)
-    from pipelines.extract_features import load_preset
+    from features.preset import load_preset
 
     base = load_preset("sift")[0]
     t_start = time.perf_counter()

@@ -66,7 +66,7 @@ def make_models(work: Path) -> dict[str, dict[str, Path]]:
     from models.export import export_onnx
     from models.net import MotionNet, MotionNetConfig
     from models.train import save_model
-    from pipelines.extract_features import load_preset
+    from features.preset import load_preset
 
     out = {}
     for preset in ("orb", "sift"):
@@ -97,7 +97,8 @@ def child(args: argparse.Namespace) -> None:
     import cv2
 
     from features.pair import PairStream
-    from pipelines.infer import infer, open_input
+    from pipelines.infer import infer
+    from pipelines.readers import open_input
 
     cv2.setNumThreads(1)
     reader = open_input(args.frames, calib=args.calib)
@@ -108,7 +109,7 @@ def child(args: argparse.Namespace) -> None:
     fps = statistics.median(r.fps for r in runs)
     stage = {s: statistics.median(r.stage_ms()[s]["median"] for r in runs) for s in runs[0].stage_ms()}
 
-    from pipelines.infer import resolve_feature_config
+    from models.session import resolve_feature_config
     conf = resolve_feature_config(runs[0].meta)
     base = []
     for _ in range(args.repeats if args.backend == "torch" else 0):   # backend-independent: measured once

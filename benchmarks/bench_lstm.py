@@ -29,13 +29,15 @@ import numpy as np
 import torch
 
 from benchmarks.common import median_seconds, write_results
-from models.data import GEOMETRY_COLUMNS, default_net_config, load_split
+from models.data import GEOMETRY_COLUMNS, load_split
 from models.net import MotionNet, MotionNetConfig
-from models.train import TrainConfig, fit, predict_sequence
+from models.train import fit, predict_sequence
 from models.windows import SequenceTensors
 from core.geometry import compose_relative
-from core.metrics import Alignment, evaluate_poses
-from pipelines.train_lstm import load_scenario_config
+from core.metrics import Alignment
+from core.evaluation import evaluate_poses
+from core.scenarios import SCENARIOS
+from pipelines.training.scenario import load_scenario_config
 
 REPO = Path(__file__).resolve().parents[1]
 FEATURES = Path(os.environ.get("PAIRVO_BENCH_FEATURES", REPO / "outputs/demo/features"))
@@ -101,15 +103,15 @@ def main() -> dict:
         raise FileNotFoundError(f"{FEATURES} has no feature dataset: run `make demo` first")
     torch.set_num_threads(1)
     results = {"data": f"synthetic (rendered), {FEATURES}", "scenarios": {}}
-    for scenario in ("open_road", "park", "night"):
+    for scenario in SCENARIOS:
         conf = load_scenario_config(scenario)
-        budget, height = conf["tokens_per_pair"], conf["camera_height_m"]
+        budget, height = conf.tokens_per_pair, conf.camera_height_m
         train = load_split(FEATURES, [scenario], "train", budget, height)
         val = load_split(FEATURES, [scenario], "val", budget, height)
         test = load_split(FEATURES, [scenario], "test", budget, height)
         res = {"train_pairs": int(sum(len(s) for s in train)), "test_pairs": int(sum(len(s) for s in test))}
         for name, (transform, net_over) in VARIANTS.items():
-            tconf = TrainConfig(**conf["train"], net={**default_net_config(), **conf["net"], **net_over})
+            tconf = conf.override(net=net_over).train_config()
             with tempfile.TemporaryDirectory() as tmp:
                 t0 = time.perf_counter()
                 out = fit([transform(s) for s in train], [transform(s) for s in val], tconf, Path(tmp),

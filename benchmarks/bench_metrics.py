@@ -10,7 +10,8 @@ import copy
 
 from benchmarks.common import SHARED_DATA, median_seconds, write_results
 from pipelines.evaluate_trajectory import load_associated
-from core.metrics import Alignment, evaluate_poses
+from core.metrics import Alignment
+from core.evaluation import evaluate_poses
 
 
 def main() -> dict:

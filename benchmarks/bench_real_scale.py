@@ -6,7 +6,7 @@ Writes benchmarks/results/real_scale.json. Needs `make demo` first (its features
   `lstm:` overrides), with seeds 0, 1 and 2 (`train-lstm --seed`; seed 0 is the demo's own run,
   the others are trained here on the same data and reused by fingerprint). Each is run with
   `vo-infer`'s library call on the real clip fed at its own 1226×370 and at 613×185 (six runs);
-  `vo-infer` brings both to the model's training width by default (`pipelines.infer.resize_factor`:
+  `vo-infer` brings both to the model's training width by default (`models.session.resize_factor`:
   the full-size frames by an exact ½ to 613 px, the half-size ones not at all), so both runs see
   the same 613×185 frames: their agreement is by construction; the rule rows show what the
   native full resolution does to the cue.
@@ -32,6 +32,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 from benchmarks.common import stream_pairs, write_results  # noqa: E402
+from core.scenarios import ALL, SCENARIOS  # noqa: E402
 
 CLIP = ROOT.parent / "shared" / "data" / "kitti" / "06-clip"
 DEMO = ROOT / "outputs" / "demo"
@@ -41,7 +42,8 @@ RESOLUTIONS = {"1226x370": 1.0, "613x185": 0.5}
 
 
 def _score(gt: np.ndarray, est: np.ndarray, stamps: np.ndarray) -> dict:
-    from core.metrics import Alignment, evaluate_poses
+    from core.metrics import Alignment
+    from core.evaluation import evaluate_poses
 
     m = evaluate_poses(gt, est, Alignment.NONE, stamps)
     return {"drift_pct": m.drift_pct, "ate_m": m.ate.rmse, "speed_rmse_mps": m.speed_rmse_mps}
@@ -56,16 +58,15 @@ def _reader(scale: float):
 
 def train_seeds() -> dict[int, Path]:
     """The demo's `all` run for each seed (trained when missing, reused by fingerprint)."""
-    from pipelines.scenario_report import load_report_config
-    from pipelines.train_lstm import load_scenario_config, train_lstm
+    from pipelines.report.config import load_report_config
+    from pipelines.training.lstm import train_lstm
+    from pipelines.training.scenario import load_scenario_config
 
-    report = load_report_config(ROOT / "configs" / "report.yaml")
+    report = load_report_config("report", base=ROOT)
     runs = {}
     for seed in SEEDS:
-        sc = load_scenario_config("all")
-        sc.update(features=str(DEMO / "features"), runs=str(DEMO / "runs"))
-        sc["train"].update(report.get("lstm") or {})
-        sc["train"]["seed"] = seed
+        sc = load_scenario_config(ALL).override(features=DEMO / "features", runs=DEMO / "runs",
+                                                train={**report.lstm, "seed": seed})
         runs[seed] = train_lstm(sc, progress=False)
     return runs
 
@@ -75,7 +76,7 @@ def rule_baseline():
     parameter, the mean speed, is the fallback before the first road plane)."""
     from pipelines.baselines import build_baseline, load_baseline_sequences
 
-    train = load_baseline_sequences(DEMO / "features", ["open_road", "park", "night"], "train")
+    train = load_baseline_sequences(DEMO / "features", list(SCENARIOS), "train")
     return build_baseline("ground_plane").fit(train, [])
 
 
@@ -111,7 +112,7 @@ def main() -> dict:
         raise FileNotFoundError(f"{CLIP}: the real KITTI clip is needed")
     if not (DEMO / "features" / "_manifest.json").is_file():
         raise FileNotFoundError(f"{DEMO}: run `make demo` first")
-    from pipelines.extract_features import load_preset
+    from features.preset import load_preset
     from pipelines.infer import infer
 
     results: dict = {"data": "real KITTI 06 clip, frames 0-50 (50 pairs)",

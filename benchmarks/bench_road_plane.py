@@ -30,13 +30,13 @@ from pathlib import Path
 os.environ.setdefault("LP_NUM_THREADS", "1")
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
-import yaml  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 from benchmarks.common import stream_pairs, write_results  # noqa: E402
 from features.pair import FeatureConfig  # noqa: E402
 from features.road_plane import inverse_depths, road_cue  # noqa: E402
+from features.preset import load_preset  # noqa: E402
 from pipelines.readers import ResizedReader, open_sequence  # noqa: E402
 
 CLIP = ROOT.parent / "shared" / "data" / "kitti" / "06-clip"
@@ -90,7 +90,7 @@ def measure(reader, conf: FeatureConfig, height: float) -> dict:
 
 
 def main() -> dict:
-    conf = FeatureConfig.from_dict(yaml.safe_load((ROOT / "configs" / "extract" / "sift.yaml").read_text()))
+    conf, _ = load_preset("sift")
     results: dict = {"preset": "sift", "data": {}}
     if CLIP.is_dir():
         for label, scale in (("real KITTI 06 clip, 1226x370", 1.0), ("real KITTI 06 clip, 613x185", 0.5)):

@@ -32,6 +32,7 @@ import numpy as np  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 from benchmarks.common import machine  # noqa: E402
+from core.scenarios import SCENARIOS  # noqa: E402
 from pipelines.readers import KittiReader  # noqa: E402
 from pipelines.synth import load_object_ids, load_preset  # noqa: E402
 from pipelines.synth.config import Split  # noqa: E402
@@ -127,7 +128,7 @@ def main() -> None:
         results["kitti06_full_res"] = sift_matches(real)
         results["kitti06_half_res"] = sift_matches(real, scale=0.5)  # same size as the renders
     with tempfile.TemporaryDirectory() as tmp:
-        for scenario in ("open_road", "park", "night"):
+        for scenario in SCENARIOS:
             conf = load_preset(scenario)
             seq, ms_write, wall = render_and_write(conf, Path(tmp), FRAMES)
             ms_render, gl = render_only(conf, FRAMES)

@@ -83,9 +83,10 @@ _LineLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _con
 
 def parse_yaml(text: str, source: str | os.PathLike = "<yaml>") -> Any:
     """YAML text → Python values, mappings :class:`~core.config.Located`; InputError with the line."""
-    loader = _LineLoader(text)
-    loader.name = str(source)
+    loader = None
     try:
+        loader = _LineLoader(text)      # the reader already refuses unprintable characters here
+        loader.name = str(source)
         return loader.get_single_data()
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None) or getattr(exc, "context_mark", None)
@@ -93,7 +94,8 @@ def parse_yaml(text: str, source: str | os.PathLike = "<yaml>") -> Any:
         raise InputError(source, f"not valid YAML: {problem}",
                          line=None if mark is None else mark.line + 1) from None
     finally:
-        loader.dispose()
+        if loader is not None:
+            loader.dispose()
 
 
 def load_yaml(path: str | os.PathLike, mapping: bool = True) -> Any:

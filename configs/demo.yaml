@@ -20,5 +20,6 @@ synth:                            # one synthesize call per entry (disjoint traj
   # preset's lighting (headlights, its street lamps, gain, noise, blur); the demo passes
   # paired_routes: {open_road_night: open_road} into the report config
   - {scenario: open_road, split: test,  sequences: 1, frames: 120, night_route: true}
-report: configs/report.yaml       # features and runs of that file are replaced by this demo's folders
+report: report                    # the report config (a name, or a YAML path relative to the checkout); its
+                                  # features and runs are replaced by this demo's folders
 report_overrides: {}              # e.g. {methods: [pairvo_lstm, geometric_mean_speed], lstm: {max_epochs: 5}}

@@ -1,4 +1,5 @@
-# scenario-report --config configs/report.yaml --out DIR
+# scenario-report --config report --out DIR   (or --config PATH.yaml; relative paths are taken from the
+# working directory; checked by pipelines/report/config.py: an unknown key names the closest valid one)
 # Every method on every scenario and on real KITTI: the generalization report.
 features: outputs/demo/features        # Parquet dataset with train/val/test sequences of each scenario
 runs: outputs/runs                     # trained models (reused when their fingerprint matches)
@@ -23,7 +24,7 @@ real:
 lstm:                                  # overrides of configs/scenarios/<name>.yaml's train: section
   max_epochs: 40
 methods: [pairvo_lstm, geometric, ground_plane, geometric_oracle, flow_speed, deepvo, cnn_vo, cnn_bilstm_vo]
-baselines: configs/baselines.yaml      # the baselines' own settings
+baselines: baselines                   # the baselines' own settings: a config name (configs/baselines.yaml) or a YAML path
 turn_threshold_deg_s: 2.0              # a pair is "turning" when |ground-truth yaw change| / dt exceeds this (°/s), else
                                        # "straight" (the straight/turning table). 2 °/s sits above the ground truth's
                                        # per-pair yaw noise on straight road (KITTI 04: 99th percentile 1.1 °/s; the
@@ -31,3 +32,7 @@ turn_threshold_deg_s: 2.0              # a pair is "turning" when |ground-truth 
 paired_routes: {}                      # {night test set: day test set} rendered along the same route, e.g.
                                        # {open_road_night: open_road}: adds the day → night table (the day set's
                                        # models on both); a pair whose sets are not both tested is left out
+goals:                                 # the thresholds of the report's goals on the real clip (kitti_real, models
+                                       # from real.model_from); the other goals compare the LSTM with the baselines
+  real_drift_pct_max: 3.0              # final drift, anchored at the first GT pose, no alignment [% of distance]
+  real_speed_rmse_mps_max: 1.0         # speed RMSE [m/s]

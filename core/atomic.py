@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import os
 import shutil
-import tempfile
 import uuid
 from contextlib import contextmanager
 from pathlib import Path
@@ -37,9 +36,8 @@ def atomic_file(path: str | os.PathLike) -> Iterator[Path]:
     ``path``, on error it is removed. For writers that want a file name (``torch.save``, ``savefig``)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, name = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix or ".tmp", dir=path.parent)
-    os.close(fd)
-    tmp = Path(name)
+    # a unique name, not a file: the writer creates it, so it gets the umask's mode (mkstemp's is 0600)
+    tmp = path.with_name(f".{path.stem}.{uuid.uuid4().hex[:8]}{path.suffix or '.tmp'}")
     try:
         yield tmp
         os.replace(tmp, path)
@@ -51,7 +49,8 @@ def atomic_file(path: str | os.PathLike) -> Iterator[Path]:
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
     """Write ``data`` to ``path`` through a temporary sibling and a rename."""
     with atomic_file(path) as tmp:
-        tmp.write_bytes(data)
+        with open(tmp, "xb") as fh:
+            fh.write(data)
     return Path(path)
 
 

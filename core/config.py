@@ -12,6 +12,7 @@ import dataclasses
 import difflib
 import hashlib
 import json
+import os
 import types
 import typing
 from enum import Enum
@@ -152,3 +153,32 @@ def fingerprint(obj: Any, digits: int = 16) -> str:
     (feature datasets, runs, baseline fits, renders)."""
     blob = json.dumps(to_plain(obj), sort_keys=True, default=str)
     return hashlib.sha256(blob.encode()).hexdigest()[:digits]
+
+
+def source_digest(paths: typing.Iterable[str | os.PathLike], digits: int = 64) -> str:
+    """``digits`` hex digits of SHA-256 over the bytes of ``paths``, read in the order given.
+
+    What pairvo keys an artifact's *code* by (a code version: the source files that decide its
+    content, e.g. :func:`models.data.code_version`) and what identifies one file (a single path
+    gives that file's plain SHA-256, e.g. an ONNX export's ``source_sha256``). A missing file is
+    an error, so a list naming a module that was renamed fails loudly instead of hashing less."""
+    h = hashlib.sha256()
+    for path in paths:
+        with open(path, "rb") as fh:
+            for block in iter(lambda: fh.read(1 << 20), b""):
+                h.update(block)
+    return h.hexdigest()[:digits]
+
+
+def code_digest(modules: typing.Iterable[str], digits: int = 64) -> str:
+    """:func:`source_digest` of the source files of ``modules`` (dotted names, found without importing
+    them): a code version over an explicit list of modules. A name that is not a module is an error."""
+    from importlib.util import find_spec
+
+    paths = []
+    for name in modules:
+        spec = find_spec(name)
+        if spec is None or spec.origin is None:
+            raise ImportError(f"code_digest: no module {name} (a module list names something that is gone)")
+        paths.append(spec.origin)
+    return source_digest(paths, digits)

@@ -9,12 +9,12 @@ Layout (one pyarrow dataset per table, Hive-partitioned across scenarios and seq
 ``part-<k>`` holds the pairs of chunk k of the sequence (``chunk_frames`` pairs each). Each
 file carries ``pairvo.fingerprint`` / ``pairvo.schema_version`` / ``pairvo.chunk`` in its
 Parquet key-value metadata. Files are written to a dot-prefixed temp file beside the target
-and renamed into place (dot- and underscore-prefixed files are invisible to pyarrow.dataset).
+and renamed into place (:func:`core.atomic.atomic_file`; dot- and underscore-prefixed files are
+invisible to pyarrow.dataset).
 """
 from __future__ import annotations
 
 import json
-import os
 import shutil
 from pathlib import Path
 from typing import Any
@@ -23,6 +23,8 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.dataset as ds
 import pyarrow.parquet as pq
+
+from core.atomic import atomic_file, atomic_write_text
 
 from .schema import SCHEMA_VERSION, TABLES
 
@@ -49,18 +51,11 @@ def to_table(table: str, columns: list[dict[str, Any]] | dict[str, list]) -> pa.
 
 def write_parquet_atomic(table: pa.Table, path: Path, metadata: dict[str, str]) -> None:
     """zstd Parquet at ``path`` via a temp file in the same folder + rename (never half-written)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     meta = dict(table.schema.metadata or {})
     meta.update({f"pairvo.{k}".encode(): str(v).encode() for k, v in metadata.items()})
     table = table.replace_schema_metadata(meta)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    try:
+    with atomic_file(path) as tmp:
         pq.write_table(table, tmp, compression="zstd", compression_level=3)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
 
 
 def part_metadata(path: Path) -> dict[str, str] | None:
@@ -73,10 +68,12 @@ def part_metadata(path: Path) -> dict[str, str] | None:
 
 
 def remove_temp_files(folder: Path) -> None:
-    """Drop temp files a killed writer left behind."""
+    """Drop temp files a killed writer left behind in a sequence folder."""
     if Path(folder).is_dir():
-        for p in Path(folder).glob(".*.tmp-*"):
-            p.unlink(missing_ok=True)
+        # atomic_file's temp siblings of part-*.parquet; then those of the writer before it
+        for pattern in (".part-*.parquet", ".*.tmp-*"):
+            for p in Path(folder).glob(pattern):
+                p.unlink(missing_ok=True)
 
 
 def remove_sequence(out: Path, scenario: str, sequence: str) -> None:
@@ -118,17 +115,13 @@ def read_manifest(out: Path) -> dict[str, Any] | None:
 
 def write_manifest(out: Path, manifest: dict[str, Any]) -> Path:
     """Write ``_manifest.json`` atomically (sorted keys: same content, same bytes)."""
-    path = Path(out) / MANIFEST
-    tmp = path.with_name(f".{MANIFEST}.tmp-{os.getpid()}")
-
     def default(o):
         if isinstance(o, np.generic):
             return o.item()
         raise TypeError(type(o).__name__)
 
-    tmp.write_text(json.dumps(manifest, indent=2, sort_keys=True, default=default) + "\n", encoding="utf-8")
-    os.replace(tmp, path)
-    return path
+    return atomic_write_text(Path(out) / MANIFEST, json.dumps(manifest, indent=2, sort_keys=True, default=default)
+                             + "\n")
 
 
 __all__ = ["MANIFEST", "SCHEMA_VERSION", "open_table", "part_metadata", "part_path", "read_manifest",

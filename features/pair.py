@@ -6,27 +6,24 @@ streaming caller keeps only the previous frame's features (:class:`PairStream`).
 """
 from __future__ import annotations
 
-import dataclasses
-import hashlib
-import json
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from enum import Enum
 from pathlib import Path
 from typing import Any
 
 import cv2
 import numpy as np
 
-from core.errors import ConfigError
+from core.config import Located, build, fingerprint as config_fingerprint, to_plain
 from core.geometry import invert_pose, matrix_to_rotvec, pose_to_6dof
 from core.timing import StageClock, timed
 
 from .detect import DetectConfig, FrameStats, IlluminationChooser, Keypoints, Normalise, blur_score, \
     detect_and_describe, frame_stats, make_detector, normalise_illumination
 from .match import MatchConfig, match_descriptors
-from .psc_ransac import PairStatus, PscConfig, psc_ransac
+from .psc_ransac import PscConfig, psc_ransac
 from .road_plane import RoadPlaneConfig, fit_road_plane, moments_to_columns
-from .schema import MATCHES, PAIRS, SCHEMA_VERSION
+from .schema import MATCHES, PAIRS, SCHEMA_VERSION, PairStatus
 
 
 @dataclass(frozen=True)
@@ -40,36 +37,26 @@ class FeatureConfig:
     road: RoadPlaneConfig = field(default_factory=RoadPlaneConfig)
     seed: int = 0              # RANSAC seed; pair t uses seed · 1 000 003 + t
 
+    def __post_init__(self):
+        # a preset may spell them loosely (a number as name, "3" as seed): one type downstream
+        object.__setattr__(self, "name", str(self.name))
+        object.__setattr__(self, "seed", int(self.seed))
+
     @classmethod
-    def from_dict(cls, d: dict[str, Any], source: str | Path = "<config>") -> "FeatureConfig":
-        """Build from a preset mapping; unknown keys are a ConfigError naming ``source``."""
-        if not isinstance(d, dict):
-            raise ConfigError(f"{source}: expected a mapping, got {type(d).__name__}")
-        allowed = {"name", "detect", "match", "psc", "road", "seed"}
-        extra = set(d) - allowed - {"job"}
-        if extra:
-            raise ConfigError(f"{source}: unknown key(s) {sorted(extra)}, expected {sorted(allowed)}")
-        parts = {}
-        for key, klass in (("detect", DetectConfig), ("match", MatchConfig), ("psc", PscConfig),
-                           ("road", RoadPlaneConfig)):
-            sub = d.get(key) or {}
-            names = {f.name for f in dataclasses.fields(klass)}
-            bad = set(sub) - names
-            if bad:
-                raise ConfigError(f"{source}: unknown key(s) {sorted(bad)} in {key}:, expected some of {sorted(names)}")
-            try:
-                parts[key] = klass(**sub)
-            except (TypeError, ValueError) as exc:
-                raise ConfigError(f"{source}: {key}: {exc}") from None
-        return cls(name=str(d.get("name", "custom")), seed=int(d.get("seed", 0)), **parts)
+    def from_dict(cls, d: Mapping[str, Any], source: str | Path = "<config>") -> "FeatureConfig":
+        """Build from a preset mapping: a :class:`~core.config.Located` one (``configs.load_config``)
+        or a plain one (a manifest's ``config``, a model's metadata). The preset's ``job:`` section
+        is not part of it; a missing ``name`` is "custom", an empty section takes its defaults.
+        Unknown keys and bad choices are a ConfigError naming ``source`` (with the line, for a
+        Located mapping) and the closest valid key."""
+        if isinstance(d, Mapping):
+            d = _preset_defaults(d)
+        return build(cls, d, str(source), ignore=("job",))
 
     def to_dict(self) -> dict[str, Any]:
-        def plain(v):
-            return v.value if isinstance(v, Enum) else v
-        out: dict[str, Any] = {"name": self.name, "seed": self.seed}
-        for key in ("detect", "match", "psc", "road"):
-            out[key] = {k: plain(v) for k, v in dataclasses.asdict(getattr(self, key)).items()}
-        return out
+        """JSON-ready mapping (enums as their values) that :meth:`from_dict` turns back into this config."""
+        plain = to_plain(self)
+        return {"name": plain.pop("name"), "seed": plain.pop("seed"), **plain}
 
     def fingerprint(self, **extra: Any) -> str:
         """16 hex digits over the content-deciding config, the schema version and ``extra``
@@ -77,7 +64,18 @@ class FeatureConfig:
         d = self.to_dict()
         d.pop("name")
         d.update(schema_version=SCHEMA_VERSION, **extra)
-        return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
+        return config_fingerprint(d, digits=16)
+
+
+_SECTIONS = ("detect", "match", "psc", "road")
+
+
+def _preset_defaults(d: Mapping[str, Any]) -> Located:
+    """``d`` with ``name`` defaulted to "custom" and empty (null) sections dropped, its file and lines kept."""
+    out = Located({k: v for k, v in d.items() if not (k in _SECTIONS and v is None)},
+                  getattr(d, "source", None), getattr(d, "lines", None), getattr(d, "line", None))
+    out.setdefault("name", "custom")
+    return out
 
 
 @dataclass
@@ -149,6 +147,14 @@ class PairResult:
     row: dict[str, Any]
     R: np.ndarray | None = None
     t: np.ndarray | None = None
+
+
+def flag_frame_size_mismatch(result: PairResult) -> PairResult:
+    """The pair of a frame whose size differs from the sequence's first frame (read as unusable by
+    :meth:`~pipelines.readers.SequenceReader.read_sized_image`): status ``frame_size_mismatch``,
+    no motion. One function for the batch job and the streaming session, so both flag it alike."""
+    result.row["status"] = PairStatus.FRAME_SIZE_MISMATCH.value
+    return PairResult(PairStatus.FRAME_SIZE_MISMATCH, result.matches, result.row)
 
 
 def pair_seed(conf: FeatureConfig, pair_index: int) -> int:

@@ -16,6 +16,13 @@ point weighted by how well its parallax measures its depth), gives ``m``.
 
 Unlike the old per-point rule (every point below the horizon taken to lie on a level road),
 a car, kerb, wall or bush beside the road does not fit the plane and is left out.
+
+The same plane is also fitted, coarsely, inside PSC-RANSAC's support stage
+(:func:`fit_ground_plane` → :class:`GroundPlane`, ``n·X = d``: ``n`` is :attr:`RoadPlane.normal`
+and ``d`` is ``1 / inv_d``). That fit runs before the outlier rejection is done, on triangulated
+points, with an inlier band in camera heights: it only asks whether a cluster stands on the
+ground. The scale cue above runs on the final inliers and weighs each point by its parallax,
+because its distance is the measurement. Two estimators of one plane, each tuned to its use.
 """
 from __future__ import annotations
 
@@ -146,6 +153,63 @@ def fit_road_plane(x0: np.ndarray, x1: np.ndarray, R: np.ndarray, t: np.ndarray,
     Pw = P[inl] * g[idx][inl, None]
     A, b = Pw.T @ Pw, Pw.T @ (sc[inl] * g[idx][inl])
     return RoadPlane(m, full, len(idx), float(1.4826 * np.median(np.abs(rel - np.median(rel)))), A, b)
+
+
+@dataclass
+class GroundPlane:
+    """The plane n·X = d (n (3,) unit, pointing down from the camera; d > 0 the camera's height
+    above it in baselines) fitted to triangulated matches; ``inliers`` (M,) bool over the fit's input."""
+
+    n: np.ndarray
+    d: float
+    inliers: np.ndarray
+    spread: float = 0.0     # 1.4826 × MAD of the inliers' heights (camera heights): the ground's own noise
+
+    def height(self, X: np.ndarray) -> np.ndarray:
+        """(N,) height of points X (N, 3) above the plane, in units of the camera's height."""
+        return 1.0 - (X @ self.n) / self.d
+
+
+def fit_ground_plane(X: np.ndarray, seed: int, tol: float = 0.05, max_tilt_deg: float = 20.0,
+                     min_points: int = 12, iters: int = 64) -> GroundPlane | None:
+    """RANSAC plane through candidate ground points X (M, 3) in camera-0 axes (y down): ``iters``
+    three-point hypotheses with the normal within ``max_tilt_deg`` of +y, inlier band ``tol`` × d,
+    least-squares refit on the inliers. None with fewer than ``min_points`` finite candidates or
+    inliers. Deterministic for ``seed``. (PSC-RANSAC passes ``ground_tol``,
+    ``ground_max_tilt_deg`` and ``ground_min_points``; the defaults are theirs.)"""
+    finite = np.all(np.isfinite(X), 1)
+    X_in, X = X, X[finite]
+    if len(X) < min_points:
+        return None
+    rng = np.random.default_rng(seed)
+    tri = rng.integers(0, len(X), (iters, 3))
+    a, b, c = X[tri[:, 0]], X[tri[:, 1]], X[tri[:, 2]]
+    n = np.cross(b - a, c - a)
+    norm = np.linalg.norm(n, axis=1)
+    ok = norm > 1e-12
+    n = n / np.where(ok, norm, 1.0)[:, None]
+    n *= np.where(n[:, 1] < 0, -1.0, 1.0)[:, None]     # point down (+y)
+    d = np.einsum("ij,ij->i", n, a)
+    ok &= (d > 0) & (n[:, 1] >= np.cos(np.radians(max_tilt_deg)))
+    if not ok.any():
+        return None
+    resid = np.abs(X @ n[ok].T - d[ok])                 # (M, hypotheses)
+    score = (resid < tol * d[ok]).sum(0)
+    best = int(np.argmax(score))
+    inl = resid[:, best] < tol * d[ok][best]
+    if inl.sum() < min_points:
+        return None
+    P = X[inl]
+    centre = P.mean(0)
+    normal = np.linalg.svd(P - centre, full_matrices=False)[2][-1]
+    normal = normal if normal[1] > 0 else -normal
+    dist = float(normal @ centre)
+    if dist <= 0:
+        return None
+    full = np.zeros(len(X_in), bool)             # over the caller's rows, non-finite ones excluded
+    full[np.nonzero(finite)[0][inl]] = True
+    hp = 1.0 - (P @ normal) / dist
+    return GroundPlane(normal, dist, full, float(1.4826 * np.median(np.abs(hp - np.median(hp)))))
 
 
 #: the pairs-table columns of the moments, in this order: A's upper triangle, then b

@@ -1,4 +1,5 @@
-"""The two Parquet tables of a feature dataset and their schema version.
+"""The two Parquet tables of a feature dataset, their schema version, and :class:`PairStatus`
+(what happened to a pair: the ``status`` column, used by every stage after extraction).
 
 ``matches``: one row per matched point (a token of a pair's "sentence").
 ``pairs``: one row per frame pair t → t+1 (a sentence).
@@ -11,12 +12,30 @@ Pose convention: the essential-matrix motion and the ground truth are both the r
 """
 from __future__ import annotations
 
+from enum import Enum
+
 import pyarrow as pa
 
 #: bumped whenever a column is added, removed or changes meaning
 SCHEMA_VERSION = 3   # 2: road-plane cue columns, fx, camera_height, road_inlier; 3: per-frame illumination
 
 F32, I16, I32 = pa.float32(), pa.int16(), pa.int32()
+
+
+class PairStatus(str, Enum):
+    """What happened to one frame pair (the pairs table's ``status``). Only ``OK`` has an
+    essential-matrix pose; ``PURE_ROTATION`` has a rotation (from the homography) and no
+    translation direction."""
+
+    OK = "ok"
+    TOO_FEW_MATCHES = "too_few_matches"   # fewer than ``min_matches`` putative matches
+    NO_MOTION = "no_motion"               # median flow below ``min_flow_px``: nothing to estimate
+    PURE_ROTATION = "pure_rotation"       # no parallax: translation direction unobservable
+    DEGENERATE = "degenerate"             # the estimator failed (OpenCV assertion, no solution)
+    TOO_FEW_INLIERS = "too_few_inliers"   # fewer than ``min_inliers`` survive RANSAC / PSC
+    UNREADABLE_FRAME = "unreadable_frame" # one of the two images could not be decoded
+    FRAME_SIZE_MISMATCH = "frame_size_mismatch"  # one of the two images differs in size from the sequence's first
+
 
 MATCHES = pa.schema([
     ("pair", I32),                      # index t of the pair t → t+1 (= frame index of the first frame)
@@ -41,7 +60,7 @@ PAIRS = pa.schema([
     ("frame0", I32), ("frame1", I32),
     ("t0", pa.float64()), ("t1", pa.float64()),   # timestamps, s (float64: epoch-sized values)
     ("split", pa.string()),             # train / val / test for synthetic sources, null otherwise
-    ("status", pa.string()),            # features.psc_ransac.PairStatus value
+    ("status", pa.string()),            # a PairStatus value (above)
     ("n_kp0", I32), ("n_kp1", I32),
     ("n_matches", I32), ("n_ransac_inliers", I32), ("n_psc_inliers", I32),
     ("n_clusters", I16), ("n_rejected_clusters", I16),

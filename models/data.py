@@ -14,9 +14,9 @@ import numpy as np
 import pyarrow.compute as pc
 
 from features.dataset import open_table, read_manifest
-from features.psc_ransac import PairStatus
 from features.road_plane import RoadCue, RoadTracker, inverse_depths, road_cue
-from features.schema import SCHEMA_VERSION
+from features.schema import SCHEMA_VERSION, PairStatus
+from core.config import code_digest
 from core.errors import InputError
 
 
@@ -52,14 +52,18 @@ def default_net_config() -> dict:
             "ground_count_idx": PAIR_FEATURES.index("log_road_support")}
 
 
-def code_version() -> str:
-    """Hash of the model and data code: a run trained by other code is not reused."""
-    import hashlib
+#: the modules whose code decides what a run trains: the tensors built from the dataset (this
+#: module, and the road cue it computes with :mod:`features.road_plane`), the windows, the network,
+#: its loss and the training loop with its options. :func:`code_version` hashes these and nothing
+#: else, so editing the export, the ONNX runtime, the streaming session or the logging does not
+#: retrain a model.
+TRAINING_MODULES = ("models.data", "models.windows", "models.net", "models.lit", "models.train",
+                    "models.train_config", "features.road_plane")
 
-    h = hashlib.sha256()
-    for path in sorted(Path(__file__).parent.glob("*.py")):
-        h.update(path.read_bytes())
-    return h.hexdigest()[:12]
+
+def code_version() -> str:
+    """12 hex digits over the source of :data:`TRAINING_MODULES`: a run trained by other code is not reused."""
+    return code_digest(TRAINING_MODULES, digits=12)
 
 
 def feature_spec(tokens_per_pair: int, camera: dict | None = None) -> dict:

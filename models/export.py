@@ -8,11 +8,9 @@ Every export is checked against torch on random inputs before it is put in place
 """
 from __future__ import annotations
 
-import hashlib
 import json
 import logging
 import os
-import tempfile
 import warnings
 from pathlib import Path
 from typing import Any
@@ -21,6 +19,8 @@ import numpy as np
 import torch
 from torch import nn
 
+from core.atomic import atomic_file
+from core.config import source_digest
 from core.errors import InputError
 
 from .net import MotionNet
@@ -46,11 +46,8 @@ class _StatefulGraph(nn.Module):
 
 
 def _sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
+    """The file's SHA-256 (hex): what says which ``model.pt`` an export was made from."""
+    return source_digest([path])
 
 
 def example_inputs(net: MotionNet, tokens_per_pair: int, batch: int = 1, length: int = 1,
@@ -116,8 +113,6 @@ def export_onnx(run_dir: str | os.PathLike, out: str | os.PathLike, overwrite: b
     ``out`` exported from the same ``model.pt`` (same SHA-256) is kept unless ``overwrite``.
     Raises InputError when onnxruntime's outputs differ from torch's by more than ``tolerance``.
     """
-    import onnx
-
     from .train import load_model
 
     run_dir, out = Path(run_dir), Path(out)
@@ -144,14 +139,21 @@ def export_onnx(run_dir: str | os.PathLike, out: str | os.PathLike, overwrite: b
     dynamic = {"tokens": {0: "batch", 1: "pairs"}, "mask": {0: "batch", 1: "pairs"},
                "pairs": {0: "batch", 1: "pairs"}, "h": {1: "batch"}, "c": {1: "batch"},
                "motion": {0: "batch", 1: "pairs"}, "h_out": {1: "batch"}, "c_out": {1: "batch"}}
-    out.parent.mkdir(parents=True, exist_ok=True)
     try:
-        fd, tmp_name = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent)
-    except OSError as exc:
+        with atomic_file(out) as tmp:   # renamed onto ``out`` only once the export passed its check
+            _export_checked(graph, example, dynamic, net, meta, source, tmp, out, n_tokens, tolerance)
+    except OSError as exc:   # the folder, or the final rename: named as the file asked for
         raise _naming(exc, None, out) from None
-    os.close(fd)
-    tmp = Path(tmp_name)
+    return out
+
+
+def _export_checked(graph: nn.Module, example: dict, dynamic: dict, net: MotionNet, meta: dict[str, Any],
+                    source: Path, tmp: Path, out: Path, n_tokens: int, tolerance: float) -> None:
+    """Export ``graph`` into ``tmp``, add pairvo's metadata and check it against torch; errors name ``out``."""
+    import onnx
+
     try:
+        open(tmp, "xb").close()   # fail now, before the export's work, where the folder is not writable
         with torch.no_grad(), warnings.catch_warnings():
             # the state *is* an input, which is what this warning asks for
             warnings.filterwarnings("ignore", message="Exporting a model to ONNX with a batch_size other than 1")
@@ -176,19 +178,12 @@ def export_onnx(run_dir: str | os.PathLike, out: str | os.PathLike, overwrite: b
         if not diff <= tolerance:
             raise InputError(out, f"onnxruntime differs from torch by {diff:.3g} > {tolerance:g}; export refused")
         logger.info("exported %s → %s (max |torch − onnxruntime| = %.2g)", source, out, diff)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)   # mkstemp's 0600 would make the export unreadable to others
-        os.replace(tmp, out)
     except InputError as exc:   # errors name the file asked for, not the temporary one
         if exc.path == str(tmp):
             raise InputError(out, exc.what, exc.line) from None
         raise
     except OSError as exc:
         raise _naming(exc, tmp, out) from None
-    finally:
-        tmp.unlink(missing_ok=True)
-    return out
 
 
 def _naming(exc: OSError, tmp: Path | None, out: Path) -> OSError:

@@ -17,7 +17,7 @@ import logging
 import os
 import shutil
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import lightning as L
@@ -32,28 +32,10 @@ from core.atomic import atomic_file
 from .logs import quiet_third_party
 from .lit import LitMotionModel, ThresholdStopping, stop_reason
 from .net import MotionNet, MotionNetConfig, count_parameters
+from .train_config import TrainConfig
 from .windows import SentenceDataModule, SequenceTensors, normalization_stats
 
 logger = logging.getLogger("pairvo.train")
-
-
-@dataclass
-class TrainConfig:
-    lr: float = 0.003              # the paper's Adam learning rate
-    kappa: float = 100.0           # rotation weight in the loss (DeepVO used 100)
-    log_step_weight: float = 0.0   # weight of the log step-length error (see models.lit.motion_loss)
-    rule_deviation_weight: float = 0.0  # L1 weight on the learned log ratio to the road-plane rule (models.lit)
-    weight_decay: float = 0.0
-    max_epochs: int = 60           # guard
-    threshold: float = 0.0         # the paper's rule: stop once the monitored loss is below this
-    patience: int = 12             # guard: epochs without improvement
-    monitor: str = "val_loss"
-    window: int = 16               # pairs per training window
-    stride: int = 8
-    batch_size: int = 16
-    seed: int = 0
-    net: dict = field(default_factory=dict)   # MotionNetConfig fields other than the input sizes
-    trainer: dict = field(default_factory=dict)  # any Lightning Trainer argument (accelerator, devices, …)
 
 
 @dataclass
@@ -65,10 +47,9 @@ class TrainResult:
 
 def save_model(path: Path, net: MotionNet, extra: dict) -> Path:
     """The plain module with everything inference needs (atomic write)."""
-    tmp = path.with_name(f".{path.name}.tmp")
-    torch.save({"config": net.cfg.to_dict(), "state_dict": net.state_dict(), **extra}, tmp)
-    os.replace(tmp, path)
-    return path
+    with atomic_file(path) as tmp:
+        torch.save({"config": net.cfg.to_dict(), "state_dict": net.state_dict(), **extra}, tmp)
+    return Path(path)
 
 
 def load_model(path: str | os.PathLike) -> tuple[MotionNet, dict]:

@@ -47,7 +47,7 @@ CELLS = [
     ("md", "## A trajectory from a trained model\nThe LSTM runs statefully over the whole test sequence; "
            "relative motions are composed by right-multiplication."),
     ("code", "from models.train import load_model, predict_sequence\nfrom models.data import load_split\n"
-             "from core.geometry import compose_relative\nfrom core.metrics import evaluate_poses\n"
+             "from core.geometry import compose_relative\nfrom core.evaluation import evaluate_poses\n"
              "runs = [p for name in (seq['scenario'], 'all') for p in sorted((DEMO / 'runs').glob(name + '-*'))]\n"
              "run = next(p for p in runs if (p / 'model.pt').is_file())  # the in-scenario model if there is one\n"
              "net, meta = load_model(run)\n"

@@ -18,79 +18,155 @@ import logging
 import os
 import shutil
 import time
+from dataclasses import dataclass, field
+from importlib import resources
 from pathlib import Path
+from typing import Any, Mapping
 
-import yaml
-
+import configs
+from core.config import Located, build, check_keys
+from core.errors import InputError
 from pipelines.common.cli import run as run_cli
 from pipelines.common.cli import setup_logging
-from core.errors import InputError
 
 logger = logging.getLogger("pairvo.demo")
 
-REPO = Path(__file__).resolve().parents[1]
-DEFAULT_CONFIG = REPO / "configs" / "demo.yaml"
+#: the demo config's name (``configs/demo.yaml``, or ``$PAIRVO_CONFIGS``' own)
+DEFAULT_CONFIG = "demo"
 
 
-def load_demo_config(path: str | os.PathLike) -> dict:
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(path, "demo config not found")
-    conf = yaml.safe_load(path.read_text())
-    if not isinstance(conf, dict) or "synth" not in conf or "report" not in conf:
+def checkout_root() -> Path:
+    """The one place the demo needs the repository root: the folder holding the ``configs``
+    package (the source checkout, installed editable by ``make setup``).
+
+    The report config's relative paths are taken from here when the demo runs it, so
+    ``real.clip: ../shared/data/kitti/06-clip`` is the data beside the checkout from any working
+    directory, and so is a relative ``report:`` path of the demo config. The demo's own ``out``
+    (``outputs/demo``) stays relative to the working directory, as ``--out`` is."""
+    return Path(str(resources.files(configs.__name__))).parent
+
+
+@dataclass(frozen=True)
+class SynthRun:
+    """One ``synth:`` entry: a synthesize call (``night_route``: the paired night of that route)."""
+
+    #: a rendered scenario (:data:`core.scenarios.SCENARIOS`) or a synth config, as ``synthesize`` takes it
+    scenario: str
+    split: str
+    sequences: int
+    frames: int
+    night_route: bool = False
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "sequences", int(self.sequences))
+        object.__setattr__(self, "frames", int(self.frames))
+
+
+@dataclass(frozen=True)
+class DemoConfig:
+    """``configs/demo.yaml``: what the demo renders, extracts and reports."""
+
+    #: one synthesize call per entry (disjoint trajectory windows and seeds per split)
+    synth: tuple[SynthRun, ...]
+    #: the report config: a name (``report``) or a YAML path (relative: to :func:`checkout_root`)
+    report: str
+    #: synth/, features/, report/ and runs/ go here (relative: to the working directory)
+    out: Path = Path("outputs/demo")
+    seed: int = 0
+    workers: int = 1
+    #: the feature preset (``configs/extract/<preset>.yaml``)
+    preset: str = "sift"
+    #: top-level keys of the report config replaced for the demo (checked against its keys)
+    report_overrides: Mapping[str, Any] | None = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "synth", tuple(self.synth))
+        object.__setattr__(self, "out", Path(self.out))
+        object.__setattr__(self, "seed", int(self.seed))
+        object.__setattr__(self, "workers", int(self.workers))
+        object.__setattr__(self, "report", str(self.report))
+        object.__setattr__(self, "report_overrides", self.report_overrides or {})
+
+
+def load_demo_config(name: str | os.PathLike = DEFAULT_CONFIG) -> DemoConfig:
+    """A demo config (a name in ``$PAIRVO_CONFIGS`` / configs/, or a YAML path), checked."""
+    text = str(name)
+    if (text.endswith((".yaml", ".yml")) or "/" in text or os.sep in text) and not Path(text).is_file():
+        raise InputError(text, "demo config not found")
+    path = configs.config_path(None, name)
+    data = configs.load_yaml(path)
+    if "synth" not in data or "report" not in data:
         raise InputError(path, "expected a mapping with 'synth' and 'report' keys")
-    return conf
+    return build(DemoConfig, data, str(path))
 
 
-def run_demo(conf: dict, out: Path | None = None, progress: bool = True, overwrite: bool = False) -> Path:
+def demo_report_config(conf: DemoConfig, features: Path, runs: Path, paired_routes: Mapping[str, str]):
+    """The report config the demo runs: ``conf.report`` with the demo's pairing ({night scenario:
+    day scenario}, merged under the file's own), ``report_overrides`` and its folders; relative
+    paths taken from :func:`checkout_root`."""
+    from pipelines.report.config import ReportConfig, read_report_mapping, report_config
+
+    root = checkout_root()
+    name = conf.report
+    if (name.endswith((".yaml", ".yml")) or "/" in name or os.sep in name) and not Path(name).is_absolute():
+        name = str(root / name)
+    data = read_report_mapping(name)
+    check_keys(conf.report_overrides, [f.name for f in ReportConfig.__dataclass_fields__.values()],
+               "report_overrides")
+    overridden = set(conf.report_overrides) | {"features", "runs"}
+    merged = Located({k: v for k, v in data.items()}, data.source,
+                     {k: v for k, v in data.lines.items() if k not in overridden}, data.line)
+    # the report's pairing contract: {night scenario: day scenario}, test split, sequence NN with NN
+    if paired_routes:
+        merged["paired_routes"] = {**paired_routes, **(data.get("paired_routes") or {})}
+    merged.update(conf.report_overrides)
+    merged.update(features=str(features), runs=str(runs))
+    return report_config(merged, root)
+
+
+def run_demo(conf: DemoConfig, out: Path | None = None, progress: bool = True, overwrite: bool = False) -> Path:
     """Run the chain; returns the path of ``report.html``. Finished stages are reused; a stage
     whose configuration changed (a new renderer or preset) is refused unless ``overwrite``, which
     re-renders what changed and re-extracts the demo's feature dataset whole."""
     from features.dataset import read_manifest
 
-    from .extract_features import Source, extract_features, load_preset
-    from .scenario_report import load_report_config, scenario_report
-    from .synthesize import synthesize, synthesize_paired_night
+    from pipelines.dataset.extract import extract_features
+    from features.preset import load_preset
+    from pipelines.dataset.sources import Source
+    from pipelines.report.build import scenario_report
+    from pipelines.synthesize import synthesize, synthesize_paired_night
 
-    out = Path(out or conf.get("out", "outputs/demo")).resolve()
-    seed, workers = int(conf.get("seed", 0)), int(conf.get("workers", 1))
+    out = Path(out or conf.out).resolve()
     timings = {}
 
     t0 = time.perf_counter()
     sources = []
     paired_routes = {}   # paired night scenario -> the day scenario whose route it drives
-    for run in conf["synth"]:
-        render = synthesize_paired_night if run.get("night_route") else synthesize
-        folder = render(run["scenario"], out / "synth", split=run["split"], sequences=int(run["sequences"]),
-                        frames=int(run["frames"]), seed=seed, workers=workers, overwrite=overwrite,
+    for run in conf.synth:
+        render = synthesize_paired_night if run.night_route else synthesize
+        folder = render(run.scenario, out / "synth", split=run.split, sequences=run.sequences,
+                        frames=run.frames, seed=conf.seed, workers=conf.workers, overwrite=overwrite,
                         progress=progress)
         scenario = folder.parent.name   # <scenario>_night for a paired night
-        if run.get("night_route"):
-            paired_routes[scenario] = run["scenario"]
-        sources.append(Source(f"synthetic:{folder}", scenario, run["split"]))
+        if run.night_route:
+            paired_routes[scenario] = run.scenario
+        sources.append(Source(f"synthetic:{folder}", scenario, run.split))
     timings["render_s"] = time.perf_counter() - t0
-    logger.info("rendered %d runs in %.0f s", len(conf["synth"]), timings["render_s"])
+    logger.info("rendered %d runs in %.0f s", len(conf.synth), timings["render_s"])
 
     t0 = time.perf_counter()
-    fconf, chunk = load_preset(conf.get("preset", "sift"))
+    fconf, chunk = load_preset(conf.preset)
     if overwrite and read_manifest(out / "features") is not None:
         # the demo owns its dataset: re-extracted whole, so no sequence an earlier version wrote
         # (a real set the report no longer makes, say) is left to mix fingerprints with the new ones
         shutil.rmtree(out / "features")
-    features = extract_features(fconf, sources, out / "features", chunk_frames=chunk, workers=workers,
+    features = extract_features(fconf, sources, out / "features", chunk_frames=chunk, workers=conf.workers,
                                 overwrite=overwrite, progress=progress)
     timings["features_s"] = time.perf_counter() - t0
     logger.info("features in %.0f s", timings["features_s"])
 
     t0 = time.perf_counter()
-    report_conf = load_report_config(REPO / conf["report"] if not Path(conf["report"]).is_absolute()
-                                      else conf["report"])
-    # the report's pairing contract: {night scenario: day scenario}, test split, sequence NN with NN
-    if paired_routes:
-        report_conf["paired_routes"] = {**paired_routes, **(report_conf.get("paired_routes") or {})}
-    report_conf.update(conf.get("report_overrides") or {})
-    report_conf.update(features=str(features), runs=str(out / "runs"), _dir=str(REPO))
-    report = scenario_report(report_conf, out / "report")
+    report = scenario_report(demo_report_config(conf, Path(features), out / "runs", paired_routes), out / "report")
     timings["report_s"] = time.perf_counter() - t0
     logger.info("render %.0f s, features %.0f s, training + report %.0f s", timings["render_s"],
                 timings["features_s"], timings["report_s"])
@@ -101,16 +177,17 @@ def _main(args: argparse.Namespace) -> int:
     setup_logging(args.verbose)
     from pipelines.common.guards import refuse_output_among_inputs
 
-    refuse_output_among_inputs(args.out, [args.config])
-    report = run_demo(load_demo_config(args.config), args.out, progress=not args.no_progress,
-                      overwrite=args.overwrite)
+    conf = load_demo_config(args.config)
+    refuse_output_among_inputs(args.out, [configs.config_path(None, args.config)])
+    report = run_demo(conf, args.out, progress=not args.no_progress, overwrite=args.overwrite)
     print(f"demo finished: open {report}")
     return 0
 
 
 def cli(argv=None) -> int:
     p = argparse.ArgumentParser(prog="pairvo-demo", description=__doc__.split("\n\n")[0])
-    p.add_argument("--config", type=Path, default=DEFAULT_CONFIG, help="demo config (default configs/demo.yaml)")
+    p.add_argument("--config", default=DEFAULT_CONFIG,
+                   help="demo config: a name in configs/ or a YAML path (default configs/demo.yaml)")
     p.add_argument("--out", type=Path, help="output folder (default: the config's out)")
     p.add_argument("--overwrite", action="store_true",
                    help="re-render what a changed configuration (renderer) refuses and re-extract the feature "

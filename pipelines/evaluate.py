@@ -22,10 +22,12 @@ from models.data import DEFAULT_CAMERA_HEIGHT
 from pipelines.common import guards
 from pipelines.common.cli import run as run_cli
 from pipelines.common.cli import setup_logging
+from core.atomic import atomic_write_text
 from core.errors import InputError
-from pipelines.common.guards import check_model_file
+from models.checkpoint import check_model_file
 from core.geometry import compose_relative
-from core.metrics import Alignment, TrajectoryMetrics, evaluate_poses
+from core.metrics import Alignment
+from core.evaluation import TrajectoryMetrics, evaluate_poses
 from core.trajectory_io import Trajectory, write_kitti, write_tum
 
 logger = logging.getLogger("pairvo.evaluate")
@@ -146,9 +148,7 @@ def evaluate_model(run_dir: str | os.PathLike, features: str | os.PathLike, spli
     out = Path(out_dir) if out_dir is not None else run_dir / f"eval-{split}"
     out.mkdir(parents=True, exist_ok=True)
     report = EvaluationReport(str(run_dir), split, evaluate_sequences(net, seqs, out), float(camera_height))
-    tmp = out / ".metrics.json.tmp"
-    tmp.write_text(json.dumps(report.to_dict(), indent=2) + "\n")
-    os.replace(tmp, out / "metrics.json")
+    atomic_write_text(out / "metrics.json", json.dumps(report.to_dict(), indent=2) + "\n")
     return report
 
 

@@ -1,6 +1,6 @@
 """``evaluate-trajectory``: score an estimated trajectory file against ground truth.
 
-Library entry point: :func:`evaluate_files` returns a :class:`~core.metrics.TrajectoryMetrics`;
+Library entry point: :func:`evaluate_files` returns a :class:`~core.evaluation.TrajectoryMetrics`;
 the CLI only parses arguments, calls it, and prints a table or JSON.
 """
 from __future__ import annotations
@@ -16,7 +16,8 @@ from pipelines.common import guards
 from pipelines.common.cli import run as run_cli
 from pipelines.common.cli import setup_logging
 from core.errors import InputError
-from core.metrics import TURN_THRESHOLD_DEG_S, Alignment, DeltaUnit, TrajectoryMetrics, evaluate_poses
+from core.metrics import TURN_THRESHOLD_DEG_S, Alignment, DeltaUnit
+from core.evaluation import TrajectoryMetrics, evaluate_poses
 from core.trajectory_io import Trajectory, TrajectoryFormat, associate, parse_format, read_trajectory
 
 #: KITTI odometry is recorded at 10 Hz; used for speeds when a KITTI file comes without times.

@@ -11,7 +11,8 @@ from typing import Sequence
 
 from pipelines.common.cli import run as run_cli
 from pipelines.common.cli import setup_logging
-from pipelines.common.guards import check_model_file, refuse_output_among_inputs
+from models.checkpoint import check_model_file
+from pipelines.common.guards import refuse_output_among_inputs
 
 
 def build_parser() -> argparse.ArgumentParser:

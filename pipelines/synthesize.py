@@ -11,7 +11,7 @@ unless ``overwrite``.
 :func:`synthesize_paired_night` (CLI ``--night-route``) renders a day scenario's *paired night*:
 ``OUT/<day>_night/<split>/<NN>`` drives ``OUT/<day>/<split>/<NN>``'s route with its timing, camera
 mount, scene layout and traffic, under the night preset's lighting (see
-:func:`pipelines.synth.config.paired_night_config`).
+:func:`pipelines.synth.presets.paired_night_config`).
 
     synthesize --scenario open_road --night-route --split test --frames 120 --seed 0 --out data/synth
 """
@@ -34,8 +34,9 @@ from pipelines.common import guards
 from pipelines.common.cli import run as run_cli
 from pipelines.common.cli import setup_logging
 from core.errors import ConfigError, InputError
-from .synth.config import (PRESET_DIR, Scenario, Split, SynthConfig, TrajectorySource, load_preset,
-                           paired_night_config)
+from core.scenarios import SCENARIOS
+from .synth.config import Split, SynthConfig, TrajectorySource
+from .synth.presets import load_preset, paired_night_config
 from .synth.trajectory import load_kitti_library
 from .synth.writer import SequenceTask, check_writable, existing_state, render_sequence
 
@@ -112,7 +113,8 @@ def synthesize(conf: SynthConfig | str, out_dir: str | os.PathLike, split: Split
                           paired_day)
              for i in range(int(sequences))]
     for t in tasks:
-        for stale in split_dir.glob(f".tmp-{t.name}-*"):   # left by a killed run (a clean stop removes its own)
+        # left by a killed run (a clean stop removes its own): core.atomic.atomic_dir's temporary siblings
+        for stale in [*split_dir.glob(f".{t.name}.tmp-*"), *split_dir.glob(f".{t.name}.old-*")]:
             shutil.rmtree(stale, ignore_errors=True)
         if existing_state(t) == "different" and not overwrite:
             raise ConfigError(f"{t.final_dir} exists with a different configuration; use --overwrite to replace it")
@@ -160,7 +162,7 @@ def synthesize_paired_night(day: SynthConfig | str, out_dir: str | os.PathLike, 
                             sequences: int = 1, frames: int = 100, seed: int = 0, workers: int = 1,
                             overwrite: bool = False, moving: bool = True, progress: bool = True,
                             night: SynthConfig | str = "night", lamps: bool = True,
-                            preset_dir: str | os.PathLike = PRESET_DIR) -> Path:
+                            preset_dir: str | os.PathLike | None = None) -> Path:
     """Render the paired night of day scenario ``day``; returns ``out_dir/<day>_night/<split>``.
 
     Sequence ``NN`` follows ``out_dir/<day>/<split>/NN`` (rendered by :func:`synthesize` with the
@@ -179,7 +181,7 @@ def synthesize_paired_night(day: SynthConfig | str, out_dir: str | os.PathLike, 
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="synthesize", description=__doc__.split("\n\n")[0])
-    p.add_argument("--scenario", required=True, help=f"one of: {', '.join(s.value for s in Scenario)}")
+    p.add_argument("--scenario", required=True, help=f"one of: {', '.join(SCENARIOS)}")
     p.add_argument("--sequences", type=guards.positive_int, default=1)
     p.add_argument("--frames", type=guards.int_at_least(2, "two frames make the first pair"), default=100)
     p.add_argument("--split", default=Split.TRAIN.value, help="train | val | test")

@@ -21,7 +21,9 @@ def shared_data() -> Path:
 @pytest.fixture(scope="session")
 def tiny_features(tmp_path_factory) -> Path:
     """A feature dataset of rendered park sequences (train, val, test; 14 frames each), made once."""
-    from pipelines.extract_features import Source, extract_features, load_preset
+    from pipelines.dataset.extract import extract_features
+    from features.preset import load_preset
+    from pipelines.dataset.sources import Source
     from pipelines.synthesize import synthesize
 
     root = tmp_path_factory.mktemp("tiny")

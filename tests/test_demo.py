@@ -1,5 +1,6 @@
 """The demo chain end to end on a tiny config: render → features → train → report, the report's
 HTML in headless Chromium, and the walk-through notebook on the demo's outputs."""
+import dataclasses
 import json
 import os
 import re
@@ -10,7 +11,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from pipelines.demo import cli, load_demo_config, run_demo
+from pipelines.demo import SynthRun, cli, load_demo_config, run_demo
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -22,11 +23,11 @@ def tiny_demo(tmp_path_factory, shared_data) -> Path:
     for name in ("deepvo", "cnn_vo", "cnn_bilstm_vo"):
         baselines[name].update(epochs=1, width=96, height=32)
     (root / "baselines.yaml").write_text(yaml.safe_dump(baselines))
-    conf = load_demo_config(REPO / "configs/demo.yaml")
-    conf.update(out=str(root / "out"), workers=1,
-                synth=[{"scenario": "park", "split": s, "sequences": 1, "frames": 12} for s in ("train", "val", "test")],
-                report_overrides={"train_scenarios": ["park"], "test_scenarios": ["park"], "lstm": {"max_epochs": 2},
-                                  "baselines": str(root / "baselines.yaml")})
+    conf = dataclasses.replace(
+        load_demo_config("demo"), out=root / "out", workers=1,
+        synth=[SynthRun(scenario="park", split=s, sequences=1, frames=12) for s in ("train", "val", "test")],
+        report_overrides={"train_scenarios": ["park"], "test_scenarios": ["park"], "lstm": {"max_epochs": 2},
+                          "baselines": str(root / "baselines.yaml")})
     return run_demo(conf, progress=False)
 
 

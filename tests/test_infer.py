@@ -19,8 +19,11 @@ from models.net import MotionNet, MotionNetConfig
 from models.train import save_model
 from models.windows import normalization_stats
 from core.errors import ConfigError, InputError
-from pipelines.extract_features import Source, extract_features, load_preset
-from pipelines.infer import cli, infer, open_input
+from pipelines.dataset.extract import extract_features
+from features.preset import load_preset
+from pipelines.dataset.sources import Source
+from pipelines.infer import cli, infer
+from pipelines.readers import open_input
 from core.trajectory_io import read_kitti_poses, read_tum
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -90,6 +93,21 @@ def test_torch_and_onnx_backends_agree(orb_run, orb_onnx, frames, tmp_path):
     np.testing.assert_allclose(b.motions, a.motions, atol=1e-5)
     np.testing.assert_allclose(b.poses, a.poses, atol=1e-5)
     assert not a.issues
+
+
+def test_session_pushes_give_the_poses_infer_writes(orb_run, frames, tmp_path):
+    """The library session frame by frame, with no reader, output file or clock: the same poses."""
+    from models.session import VOModel, VOSession
+
+    res = infer(orb_run, folder_reader(frames), tmp_path / "t.txt", progress=False)
+    reader = folder_reader(frames)
+    session = VOSession(VOModel.load(orb_run), reader.intrinsics.K)
+    steps = [session.push(reader.read_image(i), float(t)) for i, t in enumerate(reader.timestamps)]
+    assert steps[0].motion is None and steps[0].status is None and steps[1].status.value == "ok"
+    np.testing.assert_array_equal(np.array([s.pose for s in steps]), res.poses)
+    run = session.close()
+    np.testing.assert_array_equal(run.motions, res.motions)
+    assert run.status == res.status and run.n_poses == 10
 
 
 def test_formats_round_trip_and_evo_reads_them(orb_run, frames, tmp_path):
@@ -203,7 +221,8 @@ def test_model_and_preset_mismatches_are_refused(orb_run, tmp_path, frames):
 def test_kitti_clip_as_image_folder_matches_offline_evaluate(shared_data, tmp_path, capsys):
     """Done-when of issue 7: the plain image folder streamed = extract-features + evaluate offline."""
     from pipelines.evaluate import evaluate_model
-    from core.metrics import Alignment, evaluate_poses
+    from core.metrics import Alignment
+    from core.evaluation import evaluate_poses
 
     clip = shared_data / "kitti" / "06-clip"
     conf, chunk = load_preset("orb")
@@ -255,7 +274,8 @@ def test_onnx_runner_needs_no_torch(orb_onnx):
 ONNX_PIPELINE = r"""
 import sys, json
 sys.path.insert(0, sys.argv[1])
-from pipelines.infer import infer, open_input
+from pipelines.infer import infer
+from pipelines.readers import open_input
 res = infer(sys.argv[2], open_input(sys.argv[3], fx=300, fy=300, cx=160, cy=120), sys.argv[4], progress=False)
 print(json.dumps({"torch": "torch" in sys.modules, "lightning": "lightning" in sys.modules, "poses": res.n_poses}))
 """
@@ -314,7 +334,7 @@ def test_frames_are_resized_to_the_models_training_width(frames, tmp_path, caplo
 
 
 def test_resize_factor_prefers_no_resampling_and_exact_halves():
-    from pipelines.infer import resize_factor
+    from models.session import resize_factor
 
     assert resize_factor(613, 620) == 1.0            # within 5 %: the model is focal-length normalised
     assert resize_factor(1226, 620) == 0.5           # 613 px: an exact box filter, within 5 % of 620

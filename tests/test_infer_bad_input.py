@@ -9,7 +9,8 @@ import pytest
 import torch
 
 from pipelines.export_model import cli as export_cli
-from pipelines.infer import cli, infer, open_input
+from pipelines.infer import cli, infer
+from pipelines.readers import open_input
 from core.trajectory_io import read_tum
 
 from test_infer import CX, CY, FX, FY, _write_video, save_untrained, write_frames

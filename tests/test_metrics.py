@@ -3,8 +3,8 @@ import pytest
 
 from pipelines.evaluate_trajectory import evaluate_files, load_associated
 from core.geometry import compose_relative, pose_from_6dof
-from core.metrics import (Alignment, align, anchor_to_first, evaluate_poses, final_drift_pct,
-                               kitti_segment_errors, rpe_pairs, speed_rmse, umeyama)
+from core.metrics import Alignment, align, anchor_to_first, final_drift_pct, kitti_segment_errors, rpe_pairs, speed_rmse, umeyama
+from core.evaluation import evaluate_poses
 
 evo_metrics = pytest.importorskip("evo.core.metrics")
 from evo.core import sync  # noqa: E402

@@ -5,15 +5,18 @@ import json
 import shutil
 
 from features.dataset import read_manifest
-from pipelines.extract_features import Source, extract_features, load_preset
-from pipelines.scenario_report import prepare_real_sets
+from pipelines.dataset.extract import extract_features
+from features.preset import load_preset
+from pipelines.dataset.sources import Source
+from core.config import build
+from pipelines.report.config import RealConfig
+from pipelines.report.data import prepare_real_sets
 
 
 def test_real_sets_are_redone_after_a_preset_upgrade(tiny_features, shared_data, tmp_path):
     features = tmp_path / "features"
     shutil.copytree(tiny_features, features)
-    conf = {"_dir": str(tmp_path), "real": {"clip": str(shared_data / "kitti" / "06-clip"), "scale": 0.5,
-                                            "derived_night": False}}
+    conf = build(RealConfig, {"clip": str(shared_data / "kitti" / "06-clip"), "scale": 0.5, "derived_night": False})
     assert prepare_real_sets(conf, features, tmp_path / "data") == ["kitti_real"]
     first = read_manifest(features)
     # a preset upgrade: the synthetic sequences are re-extracted under another config
@@ -40,21 +43,24 @@ def test_both_derived_nights_are_real_sets_labelled_derived(tiny_features, share
 
     import pytest
 
-    import pipelines.extract_features as ef
+    import pipelines.dataset.extract as ef
     from pipelines.report.derived import NIGHT_VARIANTS
     from core.errors import ConfigError
-    from pipelines.scenario_report import REAL_SETS, night_variants
+    from pipelines.report.config import REAL_SETS, night_variants
+
+    def real(**kw):
+        return build(RealConfig, kw)
 
     assert REAL_SETS == {"kitti_real": "real", "kitti_derived_night_dim": "derived",
                          "kitti_derived_night_lit": "derived"}
-    assert night_variants({}) == night_variants({"derived_night": True}) == list(NIGHT_VARIANTS)
-    assert night_variants({"derived_night": False}) == []
-    assert night_variants({"derived_night": ["derived_night_lit"]}) == ["derived_night_lit"]
+    assert night_variants(real()) == night_variants(real(derived_night=True)) == list(NIGHT_VARIANTS)
+    assert night_variants(real(derived_night=False)) == []
+    assert night_variants(real(derived_night=["derived_night_lit"])) == ["derived_night_lit"]
     with pytest.raises(ConfigError, match="unknown variant"):
-        night_variants({"derived_night": ["derived_night_foggy"]})
+        night_variants(real(derived_night=["derived_night_foggy"]))
     calls = []
     monkeypatch.setattr(ef, "extract_features", lambda conf, sources, *a, **k: calls.append(sources))
-    conf = {"_dir": str(tmp_path), "real": {"clip": str(shared_data / "kitti" / "06-clip"), "scale": 0.5}}
+    conf = real(clip=str(shared_data / "kitti" / "06-clip"), scale=0.5)
     names = prepare_real_sets(conf, tiny_features, tmp_path / "data")
     assert names == ["kitti_real", "kitti_derived_night_dim", "kitti_derived_night_lit"]
     assert [s.scenario for s in calls[0]] == names and {s.split for s in calls[0]} == {"test"}
@@ -67,7 +73,10 @@ def test_both_derived_nights_are_real_sets_labelled_derived(tiny_features, share
 def test_the_illumination_table(tiny_features):
     from types import SimpleNamespace
 
-    from pipelines.scenario_report import NA, _illumination_rows, _markdown, illumination
+    from pipelines.report.data import NA, illumination
+    from pipelines.report.markdown import render_markdown
+    from pipelines.report.results import ReportResults
+    from pipelines.report.tables import illumination_rows
 
     test = [e for e in read_manifest(tiny_features)["sequences"] if e["split"] == "test"]
     sets = {"park": [SimpleNamespace(tensors=SimpleNamespace(name=f"park/{e['sequence']}")) for e in test]}
@@ -81,13 +90,13 @@ def test_the_illumination_table(tiny_features):
                   "median_n_matches": 10.0, "median_n_psc_inliers": 4.0}
     ill["new"] = {"data": "derived", "frames": 4, "pairs": 3, "normalisation": {"clahe": 0.25, "none": 0.75},
                   "median_n_matches": 12.0, "median_n_psc_inliers": 5.5}
-    header, rows = _illumination_rows({"illumination": ill})
+    header, rows = illumination_rows(ill)
     assert header[2] == "norm none [%]" and header[-3] == f"norm {NA} [%]" and "norm clahe [%]" in header
     assert rows[1][0] == "old (real)" and rows[1][header.index(f"norm {NA} [%]")] == "100"
     assert rows[2][header.index("norm clahe [%]")] == "25" and rows[2][-1] == "5.5"
     results = {"generated": "now", "feature_preset": "sift", "wall_time_s": 1.0, "goals": [], "methods": {},
                "generalization_ate": {}, "test_sets": {}, "cells": [], "notes": [], "illumination": ill}
-    assert "## Illumination" in _markdown(results)
+    assert "## Illumination" in render_markdown(ReportResults.from_dict(results))
 
 
 COMPARISON_KEYS = {"pairs", "median_n_matches", "median_n_ransac_inliers", "median_n_psc_inliers", "pairs_not_ok",
@@ -110,7 +119,7 @@ def _tiny_kitti(folder, gains=None):
 def test_compare_normalisations_on_a_tiny_sequence(tmp_path):
     import numpy as np
 
-    from pipelines.extract_features import load_preset
+    from features.preset import load_preset
     from pipelines.report.illumination import compare_normalisations
 
     conf, _ = load_preset("sift")
@@ -141,7 +150,7 @@ def test_compare_normalisations_on_a_tiny_sequence(tmp_path):
 def test_the_feature_stage_is_timed_from_the_comparison_when_it_streamed_the_real_clip(tmp_path):
     """The comparison has already streamed kitti_real under the preset: the report takes that
     time instead of decoding and streaming the clip once more (here nothing is there to read)."""
-    from pipelines.scenario_report import feature_stage_timing
+    from pipelines.report.data import feature_stage_timing
 
     comparison = {"preset": "auto", "feature_preset": "sift",
                   "sets": {"kitti_real": {"frames": 51, "stream_seconds": {"none": 2.0, "auto": 2.55}}}}
@@ -154,24 +163,30 @@ def test_the_normalisation_comparison_table(tmp_path):
     import pytest
 
     from core.errors import ConfigError
-    from pipelines.extract_features import load_preset
+    from features.preset import load_preset
     from pipelines.report.illumination import compare_normalisations
-    from pipelines.scenario_report import (COMPARE_NORMALISATIONS, COMPARISON_TITLE, _comparison_rows, _html,
-                                           _markdown, normalisation_methods)
+    from pipelines.report.config import COMPARE_NORMALISATIONS, normalisation_methods
+    from pipelines.report.html_page import render_html
+    from pipelines.report.markdown import render_markdown
+    from pipelines.report.results import ReportResults
+    from pipelines.report.tables import COMPARISON_TITLE, comparison_rows
 
-    assert normalisation_methods({}, "auto") == list(COMPARE_NORMALISATIONS)
-    assert normalisation_methods({"compare_normalisations": False}, "auto") == []
-    assert normalisation_methods({"compare_normalisations": []}, "auto") == []
-    assert normalisation_methods({"compare_normalisations": ["none"]}, "auto") == ["none", "auto"]
-    assert normalisation_methods({"compare_normalisations": ["none", "auto"]}, "clahe") == ["none", "auto", "clahe"]
+    def real(**kw):
+        return build(RealConfig, kw)
+
+    assert normalisation_methods(real(), "auto") == list(COMPARE_NORMALISATIONS)
+    assert normalisation_methods(real(compare_normalisations=False), "auto") == []
+    assert normalisation_methods(real(compare_normalisations=[]), "auto") == []
+    assert normalisation_methods(real(compare_normalisations=["none"]), "auto") == ["none", "auto"]
+    assert normalisation_methods(real(compare_normalisations=["none", "auto"]), "clahe") == ["none", "auto", "clahe"]
     with pytest.raises(ConfigError, match="unknown method"):
-        normalisation_methods({"compare_normalisations": ["sharpen"]}, "auto")
+        normalisation_methods(real(compare_normalisations=["sharpen"]), "auto")
     conf, _ = load_preset("sift")
     cmp = compare_normalisations(_tiny_kitti(tmp_path / "seq"), conf, ["none", "auto"])
     comparison = {"methods": ["none", "auto"], "preset": "auto", "feature_preset": "sift", "seconds": 1.0,
                   "sets": {"kitti_real": {"data": "real", **cmp},
                            "kitti_derived_night_dim": {"data": "derived", **cmp}}}
-    header, rows = _comparison_rows({"illumination_comparison": comparison})
+    header, rows = comparison_rows(comparison)
     assert len(rows) == 4 and len(header) == len(rows[0]) == 9
     assert rows[0][:2] == ["kitti_real (real)", "none"] and rows[1][1] == "auto (preset)"
     assert rows[2][0] == "kitti_derived_night_dim (derived)"
@@ -179,20 +194,22 @@ def test_the_normalisation_comparison_table(tmp_path):
     results = {"generated": "now", "feature_preset": "sift", "wall_time_s": 1.0, "goals": [], "methods": {},
                "generalization_ate": {}, "test_sets": {}, "cells": [], "notes": [],
                "illumination_comparison": comparison}
-    md = _markdown(results)
+    results = ReportResults.from_dict(results)
+    md = render_markdown(results)
     assert f"## {COMPARISON_TITLE}" in md and "| kitti_real (real) | auto (preset) |" in md
     assert "zero rotation and straight ahead" in md
-    page = _html(results, {"matrices": [], "trajectories": []})
+    page = render_html(results)
     assert COMPARISON_TITLE in page and "<td>auto (preset)</td>" in page
-    assert "## Illumination normalisation" not in _markdown({**results, "illumination_comparison": None})
+    assert "## Illumination normalisation" not in render_markdown(
+        dataclasses.replace(results, illumination_comparison=None))
 
 
 def test_the_comparison_runs_on_the_real_clip(tiny_features, shared_data, tmp_path):
     from pipelines.report.derived import write_kitti_variant
-    from pipelines.scenario_report import illumination_comparison
+    from pipelines.report.data import illumination_comparison
 
     write_kitti_variant(shared_data / "kitti" / "06-clip", tmp_path / "data" / "kitti_real", 0.5)
-    conf = {"real": {"compare_normalisations": ["none"]}}
+    conf = build(RealConfig, {"compare_normalisations": ["none"]})
     comp = illumination_comparison(conf, read_manifest(tiny_features), tiny_features, tmp_path / "data",
                                    ["kitti_real"], {"kitti_real": "real"})
     assert comp["methods"] == ["none", "auto"] and comp["preset"] == "auto" and comp["feature_preset"] == "sift"
@@ -201,8 +218,15 @@ def test_the_comparison_runs_on_the_real_clip(tiny_features, shared_data, tmp_pa
     raw = real["methods"]["none"]
     assert raw["pairs_not_ok"] == 0 and raw["median_n_ransac_inliers"] > 100
     assert raw["median_rot_err_deg"] < 0.2 and raw["median_tdir_err_deg"] < 2 and raw["drift_true_step_pct"] < 5
-    assert illumination_comparison({"real": {"compare_normalisations": False}}, read_manifest(tiny_features),
+    assert illumination_comparison(build(RealConfig, {"compare_normalisations": False}), read_manifest(tiny_features),
                                    tiny_features, tmp_path / "data", ["kitti_real"], {}) is None
+
+
+def _report_config(**fields):
+    """The packaged report config with ``fields`` replaced."""
+    from pipelines.report.config import load_report_config
+
+    return dataclasses.replace(load_report_config("report"), **fields)
 
 
 def _cells_for(methods, trains, tests, seqs_per_test=2):
@@ -211,7 +235,7 @@ def _cells_for(methods, trains, tests, seqs_per_test=2):
     import numpy as np
 
     from core.geometry import compose_relative
-    from pipelines.scenario_report import Cell, score
+    from pipelines.report.scoring import Cell, score
 
     rel = np.zeros((40, 6))
     rel[:, 2] = 1.0
@@ -234,8 +258,11 @@ def _cells_for(methods, trains, tests, seqs_per_test=2):
 def test_the_paper_tables_render():
     import pytest
 
-    from pipelines.scenario_report import (COST_TITLE, DAY_NIGHT_TITLE, PAPER_TITLE, SUBSETS_TITLE, _html, _markdown,
-                                           _paper_rows, _subset_rows, paper_sections)
+    from pipelines.report.html_page import render_html
+    from pipelines.report.markdown import render_markdown
+    from pipelines.report.paper import paper_sections
+    from pipelines.report.results import ReportResults
+    from pipelines.report.tables import COST_TITLE, DAY_NIGHT_TITLE, PAPER_TITLE, SUBSETS_TITLE, paper_rows, subset_rows
 
     methods = ["pairvo_lstm", "geometric", "cnn_vo"]          # any configured method, none hard-coded
     trains = ["open_road", "park", "all"]
@@ -243,27 +270,28 @@ def test_the_paper_tables_render():
     cells = [c.to_dict() for c in _cells_for(methods, trains, tests)]
     assert cells[0]["t_rmse_pct"] == pytest.approx(1.0, rel=1e-6)     # pooled over both sequences
     assert cells[0]["motion_subsets"]["turning"]["n_pairs"] == 2 * 10
-    conf = {"methods": methods, "train_scenarios": trains, "turn_threshold_deg_s": 2.0,
-            "paired_routes": {"open_road_night": "open_road", "absent_night": "open_road"}}
+    conf = _report_config(methods=methods, train_scenarios=trains, turn_threshold_deg_s=2.0,
+                          paired_routes={"open_road_night": "open_road", "absent_night": "open_road"})
     results = {"generated": "now", "feature_preset": "sift", "wall_time_s": 1.0, "goals": [], "notes": [],
                "methods": {m: {"oracle": False, "description": m} for m in methods}, "generalization_ate": {},
                "test_sets": {t: {"data": "real" if t.startswith("kitti") else "synthetic",
                                  "sequences": [f"{t}/00", f"{t}/01"], "pairs": 80} for t in tests},
                "cells": cells}
+    results = ReportResults.from_dict(results)
     costs = {"pairvo_lstm": {"all": {"parameters": 207783, "macs_per_pair": 1000, "passes_per_pair": 1.0,
                                      "train_wall_time_s": 30.6, "uses_feature_stage": True}},
              "cnn_vo": {"all": {"parameters": 5, "macs_per_pair": 10, "passes_per_pair": 2.0,
                                 "train_wall_time_s": None, "uses_feature_stage": False}}}
     timing = {"set": "kitti_real", "frames": 51, "seconds": 2.55, "ms_per_frame": 50.0, "feature_preset": "sift"}
     sections = paper_sections(results, conf, "all", costs, timing)
-    results.update(sections)
+    results = dataclasses.replace(results, **sections)
     # Tables 1–3: one row per test set × sequence, in-scenario models, model_from for the real set,
     # the day route's models for the paired night set
     rows = sections["paper_by_sequence"]["rows"]
     assert [(r["test"], r["train"]) for r in rows[::2]] == [("open_road", "open_road"), ("park", "park"),
                                                             ("open_road_night", "open_road"), ("kitti_real", "all")]
     assert rows[0]["methods"]["geometric"]["t_rmse_pct"] == pytest.approx(2.0, rel=1e-6)
-    header, table_rows = _paper_rows(results)
+    header, table_rows = paper_rows(results)
     assert header[3:5] == ["pairvo_lstm t [%]", "pairvo_lstm r [°]"] and len(header) == 3 + 2 * len(methods)
     assert table_rows[0][:3] == ["open_road (synthetic)", "open_road/00", "open_road"] and table_rows[0][3] == "1.00"
     # straight / turning: 30 and 10 pairs per sequence
@@ -271,7 +299,7 @@ def test_the_paper_tables_render():
     assert sub["turn_threshold_deg_s"] == 2.0
     assert sub["sets"]["park"]["pairs"] == {"straight": 60, "turning": 20}
     assert sub["sets"]["park"]["methods"]["cnn_vo"]["turning"]["t_rmse_pct"] == pytest.approx(3.0, rel=1e-6)
-    header, srows = _subset_rows(results)
+    header, srows = subset_rows(results)
     assert [r[1] for r in srows[:2]] == ["straight: 60", "turning: 20"] and len(srows) == 2 * len(tests)
     # day → night: only the pair whose both sets exist; night − day of translation % is the extra overshoot
     dn = sections["day_night"]
@@ -284,43 +312,46 @@ def test_the_paper_tables_render():
     assert cost["pairvo_lstm"]["total_ms_per_frame"] == pytest.approx(50.5)
     assert cost["cnn_vo"]["feature_ms_per_frame"] is None and cost["cnn_vo"]["macs_per_pair_spent"] == 20.0
     assert cost["geometric"]["parameters"] is None and cost["geometric"]["feature_ms_per_frame"] == 50.0
-    md = _markdown(results)
+    md = render_markdown(results)
     for title in (PAPER_TITLE, SUBSETS_TITLE, f"{DAY_NIGHT_TITLE}: open_road → open_road_night", COST_TITLE):
         assert f"## {title}" in md
     assert "| pairvo_lstm | matched pairs (feature dataset) | 207,783 | 1,000 | 30.6 | 0.50 | 50.0 | 50.5 |" in md
-    page = _html(results, {"matrices": [], "trajectories": []})
+    page = render_html(results)
     assert html.escape(PAPER_TITLE) in page and COST_TITLE in page and "<td>turning: 20</td>" in page
     # no pairing configured (or its sets absent): the day → night table is simply omitted
-    results.update(paper_sections(results, {**conf, "paired_routes": {}}, "all", costs, timing))
-    assert results["day_night"] == {} and DAY_NIGHT_TITLE not in _markdown(results)
-    json.dumps(results)                                    # results.json stays plain JSON
+    results = dataclasses.replace(results, **paper_sections(results, dataclasses.replace(conf, paired_routes={}),
+                                                            "all", costs, timing))
+    assert results.day_night == {} and DAY_NIGHT_TITLE not in render_markdown(results)
+    json.dumps(results.to_dict())                          # results.json stays plain JSON
 
 
 def test_report_config_knows_every_baseline_and_the_new_keys(tmp_path):
     import pytest
     import yaml
 
+    import configs
     from pipelines.baselines import BaselineKind
     from core.errors import ConfigError
-    from pipelines.scenario_report import REPO, known_methods, load_report_config, turn_threshold_of
+    from pipelines.report.config import known_methods, load_report_config
 
     assert set(known_methods()) == {"pairvo_lstm", *(k.value for k in BaselineKind)}
-    conf = load_report_config(REPO / "configs" / "report.yaml")
-    assert conf["paired_routes"] == {} and turn_threshold_of(conf) == 2.0
-    bad = {**yaml.safe_load((REPO / "configs" / "report.yaml").read_text()), "paired_routes": ["open_road"]}
+    conf = load_report_config("report")
+    assert conf.paired_routes == {} and conf.turn_threshold_deg_s == 2.0
+    bad = {**yaml.safe_load(configs.config_path(None, "report").read_text()), "paired_routes": ["open_road"]}
     (tmp_path / "r.yaml").write_text(yaml.safe_dump(bad))
     with pytest.raises(ConfigError, match="paired_routes"):
         load_report_config(tmp_path / "r.yaml")
+    (tmp_path / "t.yaml").write_text(yaml.safe_dump({**bad, "paired_routes": {}, "turn_threshold_deg_s": 0}))
     with pytest.raises(ConfigError, match="turn_threshold"):
-        turn_threshold_of({"turn_threshold_deg_s": 0})
+        load_report_config(tmp_path / "t.yaml")
 
 
 def test_a_paired_night_set_is_tested_when_the_dataset_holds_it():
-    from pipelines.scenario_report import test_scenarios_of
+    from pipelines.report.grid import test_scenarios_of
 
     manifest = {"sequences": [{"scenario": "open_road", "split": "test"}, {"scenario": "open_road_night", "split": "test"},
                               {"scenario": "park_night", "split": "train"}]}
-    conf = {"test_scenarios": ["open_road", "park"],
-            "paired_routes": {"open_road_night": "open_road", "park_night": "park"}}
+    conf = _report_config(test_scenarios=["open_road", "park"],
+                          paired_routes={"open_road_night": "open_road", "park_night": "park"})
     assert test_scenarios_of(conf, manifest) == ["open_road", "park", "open_road_night"]
-    assert test_scenarios_of({"test_scenarios": ["open_road"]}, manifest) == ["open_road"]
+    assert test_scenarios_of(_report_config(test_scenarios=["open_road"], paired_routes={}), manifest) == ["open_road"]

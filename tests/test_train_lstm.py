@@ -8,14 +8,16 @@ from models.data import load_split
 from core.errors import ConfigError, InputError
 from pipelines.evaluate import cli as evaluate_cli
 from pipelines.evaluate import evaluate_model
-from pipelines.train_lstm import cli, load_scenario_config, train_lstm
+from pipelines.train_lstm import cli
+from pipelines.training.lstm import train_lstm
+from pipelines.training.scenario import load_scenario_config
 
 
 def test_all_scenario_configs_load():
     for name in ["open_road", "park", "night", "all"]:
         conf = load_scenario_config(name)
-        assert conf["scenario"] == name and conf["train"]["lr"] == 0.003
-    assert load_scenario_config("all")["train_scenarios"] == ["open_road", "park", "night"]
+        assert conf.scenario == name and conf.train.lr == 0.003
+    assert list(load_scenario_config("all").train_scenarios) == ["open_road", "park", "night"]
 
 
 def test_unknown_scenario_is_one_line(capsys):
@@ -60,11 +62,11 @@ def test_train_reuse_and_evaluate(tiny_features, tmp_path, capsys):
 
 def test_bad_training_input_before_training(tiny_features, tmp_path):
     conf = load_scenario_config("night")  # the tiny dataset has only park sequences
-    conf.update(features=str(tiny_features), runs=str(tmp_path / "runs"))
+    conf = conf.override(features=str(tiny_features), runs=str(tmp_path / "runs"))
     with pytest.raises(InputError, match="no 'train' sequences of scenario"):
         train_lstm(conf)
     conf = load_scenario_config("park")
-    conf.update(features=str(tmp_path / "nothing"), runs=str(tmp_path / "runs"))
+    conf = conf.override(features=str(tmp_path / "nothing"), runs=str(tmp_path / "runs"))
     with pytest.raises(InputError, match="no feature dataset here"):
         train_lstm(conf)
     assert not (tmp_path / "runs").exists() or not any((tmp_path / "runs").iterdir())
@@ -74,8 +76,7 @@ def test_mismatched_dataset_is_refused(tiny_features, tmp_path):
     import shutil
 
     conf = load_scenario_config("park")
-    conf.update(features=str(tiny_features), runs=str(tmp_path / "runs"))
-    conf["train"]["max_epochs"] = 1
+    conf = conf.override(features=str(tiny_features), runs=str(tmp_path / "runs"), train={"max_epochs": 1})
     run_dir = train_lstm(conf, progress=False)
     for key, value, message in [("fingerprint", "0" * 16, "fingerprint .* differs"),
                                 ("schema_version", 999, "schema version 999")]:
@@ -96,7 +97,7 @@ def test_streaming_inputs_equal_the_parquet_inputs(tiny_features):
     from features.pair import PairStream
     from features.road_plane import RoadTracker
     from models.data import load_split, pair_tensors
-    from pipelines.extract_features import load_preset
+    from features.preset import load_preset
     from pipelines.readers import open_sequence
 
     seq = load_split(tiny_features, ["park"], "test", 64)[0]
@@ -128,11 +129,10 @@ def test_dataset_of_another_preset_is_refused(tiny_features, tmp_path):
         entry["config"]["detect"]["normalise"] = "none"
     (copy / "_manifest.json").write_text(json.dumps(manifest))
     conf = load_scenario_config("park")
-    assert conf["preset"] == "sift"
-    conf.update(features=str(copy), runs=str(tmp_path / "runs"))
-    conf["train"]["max_epochs"] = 1
+    assert conf.preset == "sift"
+    conf = conf.override(features=str(copy), runs=str(tmp_path / "runs"), train={"max_epochs": 1})
     with pytest.raises(InputError, match=r"park/train-00 was extracted with other settings than preset 'sift' \(differing: detect.normalise\)"):
         train_lstm(conf, progress=False)
     assert not (tmp_path / "runs").exists() or not any((tmp_path / "runs").iterdir())
-    conf["preset"] = "any"
+    conf = conf.override(preset="any")
     assert (train_lstm(conf, progress=False) / "summary.json").is_file()

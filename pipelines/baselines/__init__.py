@@ -21,23 +21,24 @@ from __future__ import annotations
 
 import logging
 import os
+import re
 from enum import Enum
 from pathlib import Path
-from typing import Union
+from typing import Any, Mapping, Union
 
-import yaml
-
+import configs
+from core.config import Located, closest
 from core.errors import ConfigError, InputError
 from .common import (BaselineSequence, count_macs, count_trainable, fingerprint, load_baseline_sequences,
                      motion_net_macs_per_pair, read_json)
-from .deepvo import DeepVO, DeepVOConfig, TemporalHead
+from .deepvo import DeepVO, DeepVOConfig
+from .deepvo_net import TemporalHead
 from .flow_speed import FlowSpeedConfig, FlowSpeedRegression, Normalisation
 from .geometric import GeometricConfig, GeometricVO, ScaleSource
 
 logger = logging.getLogger("pairvo.baselines")
 
 Baseline = Union[GeometricVO, FlowSpeedRegression, DeepVO]
-DEFAULT_CONFIG = Path(__file__).resolve().parents[2] / "configs" / "baselines.yaml"
 
 
 class BaselineKind(str, Enum):
@@ -58,13 +59,20 @@ _HEADS = {BaselineKind.DEEPVO: TemporalHead.LSTM, BaselineKind.CNN_VO: TemporalH
           BaselineKind.CNN_BILSTM_VO: TemporalHead.BILSTM}
 
 
-def build_baseline(kind: BaselineKind | str, options: dict | None = None) -> Baseline:
-    """An unfitted baseline of ``kind`` with ``options`` over its config defaults."""
+def build_baseline(kind: BaselineKind | str, options: Mapping[str, Any] | None = None) -> Baseline:
+    """An unfitted baseline of ``kind`` with ``options`` over its config defaults (built with
+    :func:`core.config.build`: an unknown option names the closest valid one, and the file and line
+    when ``options`` comes from a YAML file)."""
     try:
         kind = BaselineKind(kind)
     except ValueError:
-        raise ConfigError(f"unknown baseline {kind!r}, expected one of {[k.value for k in BaselineKind]}") from None
-    options = dict(options or {})
+        known = [k.value for k in BaselineKind]
+        raise ConfigError(f"unknown baseline {kind!r}{closest(str(kind), known)}, expected one of {known}") from None
+    if options is not None and not isinstance(options, Mapping):
+        raise ConfigError(f"baseline {kind.value}: options must be a mapping, got {type(options).__name__}")
+    # the name decides the scale source or temporal head; a copy keeps the options' file and lines
+    options = Located(options or {}, getattr(options, "source", None), getattr(options, "lines", None),
+                      getattr(options, "line", None))
     if kind is BaselineKind.GEOMETRIC_ORACLE:
         options["scale"] = ScaleSource.ORACLE
     elif kind is BaselineKind.GROUND_PLANE:
@@ -81,29 +89,32 @@ def build_baseline(kind: BaselineKind | str, options: dict | None = None) -> Bas
 
 
 def load_baselines_config(path: str | os.PathLike | None = None) -> dict[str, dict]:
-    """``{baseline name: options}`` from a YAML file (default ``configs/baselines.yaml``).
+    """``{baseline name: options}`` from a YAML file or config name (default ``baselines``:
+    ``configs/baselines.yaml``, or ``$PAIRVO_CONFIGS``' own).
 
     Each top-level key is a :class:`BaselineKind`; a missing key means "not run". Options are
-    checked here, so a typo fails with the file's name before anything trains.
+    checked here, so a typo fails with the file's name and line before anything trains.
     """
-    path = Path(path) if path is not None else DEFAULT_CONFIG
-    if not path.is_file():
-        raise InputError(path, "baselines config file does not exist")
-    try:
-        conf = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        raise InputError(path, f"not valid YAML: {exc}", line=mark.line + 1 if mark else None) from None
-    if not isinstance(conf, dict):
-        raise InputError(path, "expected a mapping of baseline name → options")
+    conf = configs.load_config(None, "baselines" if path is None else path)
     out = {}
     for name, options in conf.items():
         try:
             build_baseline(name, options)
         except (ConfigError, TypeError, ValueError) as exc:
-            raise InputError(path, f"baseline {name!r}: {exc}") from None
-        out[str(name)] = dict(options or {})
+            raise _in_file(exc, conf, str(name)) from None
+        out[str(name)] = options if options is not None else {}
     return out
+
+
+def _in_file(exc: Exception, conf: Located, name: str) -> InputError:
+    """``exc`` (building baseline ``name`` of ``conf``) as one InputError at its file and line: the
+    line the message names (an option's), else the baseline's."""
+    text, line = " ".join(str(exc).split()), conf.lines.get(name)
+    found = re.match(rf"{re.escape(str(conf.source))}(?::(\d+))?: (.*)", text)
+    if found:
+        line = int(found.group(1)) if found.group(1) else line
+        text = found.group(2)
+    return InputError(conf.source, f"baseline {name!r}: {text}", line=line)
 
 
 def load_baseline(path: str | os.PathLike) -> Baseline:

@@ -8,14 +8,12 @@ as 6-DoF ``[tx, ty, tz, rx, ry, rz]`` (the order of :data:`models.data.TARGET`).
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import json
 import logging
 import os
 from dataclasses import dataclass
-from enum import Enum
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any, Iterator, Mapping, TypeVar
 
 import cv2
 import numpy as np
@@ -23,10 +21,13 @@ import numpy as np
 from models.data import DEFAULT_CAMERA_HEIGHT, PAIR_FEATURES, load_split
 from models.windows import SequenceTensors
 
+from core.config import build, fingerprint as config_fingerprint, to_plain
 from core.errors import ConfigError, FrameReadError, InputError
 from ..readers import CameraIntrinsics, open_sequence
 
 logger = logging.getLogger("pairvo.baselines")
+
+T = TypeVar("T")
 
 _I = {name: i for i, name in enumerate(PAIR_FEATURES)}
 #: forward along the optical axis: the direction of a flagged first pair (nothing to carry yet)
@@ -182,38 +183,33 @@ def sequence_intrinsics(bseq: BaselineSequence) -> CameraIntrinsics:
 
 # --------------------------------------------------------------------------- configs and saving
 
-def config_from_dict(cls, d: dict | None):
-    """A config dataclass from a (YAML) dict; unknown keys are a ConfigError naming them."""
-    d = dict(d or {})
-    names = {f.name for f in dataclasses.fields(cls)}
-    unknown = sorted(set(d) - names)
-    if unknown:
-        raise ConfigError(f"{cls.__name__}: unknown option(s) {unknown}; known: {sorted(names)}")
-    return cls(**d)
+def options_config(cls: type[T], options: Mapping[str, Any] | None) -> T:
+    """A baseline's config dataclass from its options, built by :func:`core.config.build` (enums
+    from their values, lists as tuples; an unknown option names the closest valid one, and the
+    file and line for options read from YAML)."""
+    try:
+        return build(cls, options)
+    except ConfigError as exc:   # a baseline's settings are its options (configs/baselines.yaml's word)
+        raise ConfigError(str(exc).replace(": unknown key ", ": unknown option ", 1)) from None
 
 
 def plain(obj: Any) -> Any:
-    """Dataclasses / enums / tuples → JSON-able builtins."""
-    if dataclasses.is_dataclass(obj):
-        # a config may name fields that do not apply to it (``plain_omit``): they are left out of
-        # what is saved and fingerprinted, so adding an option keeps the older configs' form
+    """Dataclasses / enums / tuples → JSON-able builtins (:func:`core.config.to_plain`), except that a
+    config may name fields that do not apply to it (``plain_omit``): they are left out of what is
+    saved and fingerprinted, so adding an option keeps the older configs' form."""
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
         skip = obj.plain_omit() if hasattr(obj, "plain_omit") else ()
         return {f.name: plain(getattr(obj, f.name)) for f in dataclasses.fields(obj) if f.name not in skip}
-    if isinstance(obj, dict):
+    if isinstance(obj, Mapping):
         return {k: plain(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
         return [plain(v) for v in obj]
-    if isinstance(obj, Enum):
-        return obj.value
-    if isinstance(obj, np.generic):
-        return obj.item()
-    return obj
+    return to_plain(obj)
 
 
 def fingerprint(name: str, config: Any, **extra: Any) -> str:
     """16 hex digits over a baseline's name, config and ``extra`` (e.g. training sequences)."""
-    blob = json.dumps({"name": name, "config": plain(config), **plain(extra)}, sort_keys=True)
-    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+    return config_fingerprint({"name": name, "config": plain(config), **plain(extra)}, digits=16)
 
 
 def write_json(path: Path, obj: Any) -> Path:

@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import os
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from enum import Enum
 from pathlib import Path
 
@@ -42,7 +42,7 @@ import numpy as np
 from core.errors import ConfigError
 from core.geometry import rotvec_to_matrix
 from core.atomic import atomic_dir
-from .common import (BaselineSequence, carry_forward, check_saved, compose_motion, config_from_dict,
+from .common import (BaselineSequence, carry_forward, check_saved, compose_motion, options_config,
                      geometry_prior, gt_speeds, iter_frames, pair_dt, read_json, rolling_mean, sequence_intrinsics,
                      write_json)
 
@@ -52,10 +52,10 @@ class Normalisation(str, Enum):
     GROUND_PLANE = "ground_plane"
 
 
-@dataclass
+@dataclass(frozen=True)
 class FlowSpeedConfig:
     #: road polygon as (x, y) fractions of width and height, in order
-    road_polygon: list = field(default_factory=lambda: [[0.35, 0.62], [0.65, 0.62], [0.95, 0.98], [0.05, 0.98]])
+    road_polygon: tuple[tuple[float, float], ...] = ((0.35, 0.62), (0.65, 0.62), (0.95, 0.98), (0.05, 0.98))
     normalisation: Normalisation = Normalisation.GROUND_PLANE
     derotate: bool = True
     max_corners: int = 300
@@ -71,13 +71,18 @@ class FlowSpeedConfig:
     smooth_window: int = 5         # pairs in the trailing rolling mean (1: no smoothing)
 
     def __post_init__(self):
-        self.normalisation = Normalisation(self.normalisation)
+        object.__setattr__(self, "normalisation", Normalisation(self.normalisation))
         poly = np.asarray(self.road_polygon, dtype=np.float64)
         if poly.ndim != 2 or poly.shape[1] != 2 or len(poly) < 3 or not np.all((poly >= 0) & (poly <= 1)):
-            raise ConfigError(f"road_polygon must be >= 3 [x, y] fractions in [0, 1], got {self.road_polygon}")
-        self.road_polygon = poly.tolist()
+            raise ConfigError(f"road_polygon must be >= 3 [x, y] fractions in [0, 1], got {_listed(self.road_polygon)}")
+        object.__setattr__(self, "road_polygon", tuple(tuple(p) for p in poly.tolist()))
         if self.smooth_window < 1 or self.min_points < 1:
             raise ConfigError("smooth_window and min_points must be >= 1")
+
+
+def _listed(value):
+    """Tuples as lists, so a message shows the value as the YAML file wrote it."""
+    return [_listed(v) for v in value] if isinstance(value, (list, tuple)) else value
 
 
 def fit_no_intercept(x: np.ndarray, y: np.ndarray) -> float:
@@ -106,7 +111,7 @@ class FlowSpeedRegression:
     config_cls = FlowSpeedConfig
 
     def __init__(self, config: FlowSpeedConfig | dict | None = None):
-        self.config = config if isinstance(config, FlowSpeedConfig) else config_from_dict(FlowSpeedConfig, config)
+        self.config = config if isinstance(config, FlowSpeedConfig) else options_config(FlowSpeedConfig, config)
         self.weight: float | None = None       # unitless (speed = weight · feature, feature in m/s)
         self.mean_speed: float | None = None   # fallback for a first pair without a feature
         self.fit_summary: dict = {}

@@ -31,7 +31,7 @@ from features.road_plane import RoadTracker
 
 from core.atomic import atomic_dir
 from core.errors import ConfigError
-from .common import (BaselineSequence, carry_forward, check_saved, compose_motion, config_from_dict,
+from .common import (BaselineSequence, carry_forward, check_saved, compose_motion, options_config,
                      geometry_prior, pair_column, gt_speeds, gt_step_lengths, pair_dt, read_json, write_json)
 
 
@@ -55,19 +55,20 @@ DESCRIPTIONS = {
 }
 
 
-@dataclass
+@dataclass(frozen=True)
 class GeometricConfig:
     scale: ScaleSource = ScaleSource.TRAIN_MEAN_SPEED
     road_window: int = 5          # ROAD_PLANE: valid road_inv_d values in the causal running median
     road_min_inliers: int = 8     # ROAD_PLANE: fewer plane inliers and the pair's cue is unused (extractor's min)
 
     def __post_init__(self):
-        self.scale = ScaleSource(self.scale)
+        object.__setattr__(self, "scale", ScaleSource(self.scale))
         if int(self.road_window) < 1:
             raise ConfigError(f"road_window must be >= 1, got {self.road_window}")
         if int(self.road_min_inliers) < 0:
             raise ConfigError(f"road_min_inliers must be >= 0, got {self.road_min_inliers}")
-        self.road_window, self.road_min_inliers = int(self.road_window), int(self.road_min_inliers)
+        object.__setattr__(self, "road_window", int(self.road_window))
+        object.__setattr__(self, "road_min_inliers", int(self.road_min_inliers))
 
 
 def road_plane_steps(road_inv_d: np.ndarray, valid: np.ndarray, heights: np.ndarray, before: np.ndarray,
@@ -93,7 +94,7 @@ class GeometricVO:
     config_cls = GeometricConfig
 
     def __init__(self, config: GeometricConfig | dict | None = None):
-        self.config = config if isinstance(config, GeometricConfig) else config_from_dict(GeometricConfig, config)
+        self.config = config if isinstance(config, GeometricConfig) else options_config(GeometricConfig, config)
         self.mean_speed: float | None = None  # m/s over every training pair
         self.fit_summary: dict = {}
 

@@ -1,13 +1,19 @@
 """Sequence readers: every supported source behind one :class:`SequenceReader` interface.
 
-``open_sequence("kitti:/data/sequences/06")`` picks the reader from the ``kind:`` prefix.
+``open_sequence("kitti:/data/sequences/06")`` picks the reader from the ``kind:`` prefix;
+:func:`open_input` opens what a user names on the command line (a video, an image folder or
+``kind:PATH``, with intrinsics and timestamps from flags), through the same code path.
 """
 from __future__ import annotations
 
+import logging
+import os
 from enum import Enum
 from pathlib import Path
 
-from core.errors import InputError
+import cv2
+
+from core.errors import ConfigError, InputError
 from .airsim import AirSimReader
 from .base import CameraIntrinsics, Frame, ResizedReader, SequenceReader, image_size, read_gray, require_file
 from .common import (IntrinsicsLike, intrinsics_from_args, intrinsics_from_K, list_images, load_intrinsics,
@@ -18,6 +24,8 @@ from .kitti import KittiReader
 from .synthetic import SyntheticReader
 from .tum import TumReader
 from .video import VideoReader, read_speeds
+
+logger = logging.getLogger("pairvo.readers")
 
 
 class SourceKind(str, Enum):
@@ -59,15 +67,97 @@ def parse_spec(spec: str) -> tuple[SourceKind, Path]:
     return source, path
 
 
+def split_source(source: str | os.PathLike) -> tuple[SourceKind | None, str]:
+    """``kind:PATH`` with a known kind → (kind, ``"PATH"``); anything else → (None, the text as it
+    is: a bare path). Nothing is checked."""
+    text = str(source)
+    kind, sep, path = text.partition(":")
+    if sep and kind.lower() in {k.value for k in SourceKind}:
+        return SourceKind(kind.lower()), path
+    return None, text
+
+
+def _open(kind: SourceKind, path: Path, **kwargs) -> SequenceReader:
+    reader = _READERS[kind](path, **kwargs)
+    reader.kind = kind.value
+    return reader
+
+
 def open_sequence(spec: str, **kwargs) -> SequenceReader:
     """Open ``kind:PATH`` with the reader for ``kind``; ``kwargs`` go to its constructor.
 
     >>> open_sequence("video:/x.mp4", intrinsics="calib.txt")  # doctest: +SKIP
     """
-    source, path = parse_spec(spec)
-    reader = _READERS[source](path, **kwargs)
-    reader.kind = source.value
-    return reader
+    return _open(*parse_spec(spec), **kwargs)
+
+
+def _find_times(folder: Path, n_images: int) -> Path | None:
+    """``times.txt`` beside the images or one level up (KITTI's ``NN/image_0`` + ``NN/times.txt``)
+    with one stamp per image, else None."""
+    from core.trajectory_io import read_timestamps
+
+    for candidate in (folder / "times.txt", folder.parent / "times.txt"):
+        if candidate.is_file():
+            try:
+                if len(read_timestamps(candidate)) == n_images:
+                    return candidate
+            except InputError:
+                pass
+            logger.warning("ignoring %s: not one timestamp per image", candidate)
+    return None
+
+
+def _video_size(path: Path) -> tuple[int, int] | None:
+    """(width, height) of a video's frames from its container, or None when OpenCV cannot open it."""
+    cap = cv2.VideoCapture(str(path))
+    try:
+        if not cap.isOpened():
+            return None
+        return int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)), int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT))
+    finally:
+        cap.release()
+
+
+def open_input(source: str | os.PathLike, calib: str | os.PathLike | None = None, fx: float | None = None,
+               fy: float | None = None, cx: float | None = None, cy: float | None = None,
+               times: str | os.PathLike | None = None, fps: float | None = None) -> SequenceReader:
+    """``video.mp4`` | ``IMAGE_DIR`` | ``kind:PATH`` → a lazy :class:`SequenceReader`.
+
+    A video or an image folder needs intrinsics: ``calib`` (a calibration file) or all of
+    ``fx fy cx cy``. Image folders take timestamps from ``times``, else from a ``times.txt``
+    beside or above the images (KITTI layout), else ``i / fps`` (10 Hz by default). Other kinds
+    bring their own calibration and timestamps.
+    """
+    if split_source(source)[0] is not None:
+        kind, path = parse_spec(str(source))
+    else:
+        path = Path(str(source)).expanduser()
+        if not path.exists():
+            raise InputError(path, "input does not exist: expected a video file, an image folder or KIND:PATH")
+        kind = SourceKind.FOLDER if path.is_dir() else SourceKind.VIDEO
+    has_intrinsics = calib is not None or any(v is not None for v in (fx, fy, cx, cy))
+    if kind not in (SourceKind.FOLDER, SourceKind.VIDEO):
+        if has_intrinsics or times is not None or fps is not None:
+            raise ConfigError(f"{kind.value}: sources bring their own calibration and timestamps; "
+                              "drop --calib/--fx/--fy/--cx/--cy/--times/--fps")
+        return _open(kind, path)
+    intrinsics = None
+    if has_intrinsics:
+        size = image_size(list_images(path)[0]) if kind is SourceKind.FOLDER else _video_size(path)
+        if size is None:
+            raise InputError(path, "OpenCV cannot open this video")
+        intrinsics = intrinsics_from_args(calib, fx, fy, cx, cy, width=size[0], height=size[1])
+    if kind is SourceKind.VIDEO:
+        if times is not None:
+            raise ConfigError("--times is for image folders; a video's timestamps come from its frame rate (--fps)")
+        return _open(kind, path, intrinsics=intrinsics, fps=fps, speeds=False)
+    if intrinsics is None:
+        return _open(kind, path, intrinsics=None)   # raises the "needs intrinsics" error
+    if times is None:
+        times = _find_times(path, len(list_images(path)))
+        if times is not None:
+            logger.info("timestamps from %s", times)
+    return _open(kind, path, intrinsics=intrinsics, times=times, fps=10.0 if fps is None else fps)
 
 
 __all__ = [
@@ -75,5 +165,6 @@ __all__ = [
     "KittiReader", "ResizedReader", "SequenceReader", "SourceKind", "SyntheticReader", "TumReader", "VideoReader",
     "image_size",
     "intrinsics_from_K", "intrinsics_from_args", "list_images", "load_intrinsics", "natural_key",
-    "open_sequence", "parse_spec", "read_camera_matrix", "read_gray", "read_speeds", "require_file",
+    "open_input", "open_sequence", "parse_spec", "read_camera_matrix", "read_gray", "read_speeds", "require_file",
+    "split_source",
 ]

@@ -6,8 +6,8 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-import yaml
 
+from configs import parse_yaml
 from core.errors import FrameSizeError, InputError
 from core.geometry import QuatOrder, is_rotation, make_pose, quat_to_matrix
 from .base import CameraIntrinsics, SequenceReader, read_gray, require_file
@@ -25,12 +25,7 @@ def read_sensor_yaml(path: Path) -> dict:
         raise InputError(path, "not a text file (expected sensor.yaml's YAML)") from None
     # Blank rather than drop the directive so YAML error line numbers stay those of the file.
     text = "\n".join("" if ln.startswith("%YAML") else ln for ln in text.split("\n"))
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        raise InputError(path, f"not valid YAML: {getattr(exc, 'problem', exc)}",
-                         line=None if mark is None else mark.line + 1) from None
+    data = parse_yaml(text, path)   # data, not a config: the same loader for the same file:line errors
     if not isinstance(data, dict):
         raise InputError(path, "expected a YAML mapping of camera parameters")
     return data

@@ -19,11 +19,12 @@ import numpy as np
 
 from features.detect import FrameStats, IlluminationChooser, Normalise, frame_stats
 from features.pair import FeatureConfig, PairResult, PairStream
-from features.psc_ransac import PairStatus
+from features.schema import PairStatus
 
 from core.errors import InputError
 from core.geometry import compose_relative, invert_pose, make_pose, path_lengths, rotation_angle
-from core.metrics import Alignment, evaluate_poses
+from core.metrics import Alignment
+from core.evaluation import evaluate_poses
 from pipelines.readers import SequenceReader
 
 #: the methods compared when the caller names none: raw frames and the presets' default
@@ -82,7 +83,7 @@ def score_results(results: Sequence[PairResult], applied: Sequence[str | None], 
 
     ``drift_true_step_pct``: every pair's E rotation and unit direction scaled to the true step
     length (‖translation of T_t⁻¹ T_{t+1}‖), composed from the first true pose and scored
-    unaligned (:func:`core.metrics.evaluate_poses`, ``Alignment.NONE``: final position error
+    unaligned (:func:`core.evaluation.evaluate_poses`, ``Alignment.NONE``: final position error
     in % of the true path length); a pair without an E pose (status ≠ ok) gets zero rotation and
     the forward direction (+z), as a plain geometric VO with no history would."""
     true_rel = invert_pose(poses[:-1]) @ poses[1:]                      # (P, 4, 4)

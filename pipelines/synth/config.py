@@ -1,38 +1,27 @@
-"""Renderer configuration: typed dataclasses loaded from the YAML presets in ``configs/synth/``.
+"""Renderer configuration: typed dataclasses, read from the YAML presets in ``configs/synth/`` by
+:mod:`.presets`.
 
 Every number the renderer uses lives here, so a preset (or a test) can change it. A
 configuration is validated once, up front, so bad values fail before anything is written.
 """
 from __future__ import annotations
 
-import dataclasses
-import hashlib
-import json
-import os
 from dataclasses import dataclass, field
 from enum import Enum
 from pathlib import Path
-from typing import Any
 
 import numpy as np
-import yaml
 
-from core.errors import ConfigError, InputError
+from core.config import fingerprint, to_plain
+from core.errors import ConfigError
 from ..readers import CameraIntrinsics
 
 #: Bumped whenever the same config and seed would give different bytes.
 GENERATOR_VERSION = "pairvo-synth-4"
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
-PRESET_DIR = REPO_ROOT / "configs" / "synth"
 #: Real KITTI ground truth that drives the synthetic cameras (read-only, never copied).
 DEFAULT_KITTI_POSES = REPO_ROOT.parent / "shared" / "data" / "kitti" / "gt_poses"
-
-
-class Scenario(str, Enum):
-    OPEN_ROAD = "open_road"
-    PARK = "park"
-    NIGHT = "night"
 
 
 class Split(str, Enum):
@@ -244,12 +233,12 @@ class SynthConfig:
     photometry: PhotometryConfig = field(default_factory=PhotometryConfig)
 
     def to_dict(self) -> dict:
-        return _plain(dataclasses.asdict(self))
+        """JSON-ready mapping (enums as their values, tuples as lists): what ``scene.json`` records."""
+        return to_plain(self)
 
     def fingerprint(self) -> str:
-        """Hash of the configuration and generator version (keys finished output)."""
-        blob = json.dumps({"config": self.to_dict(), "generator": GENERATOR_VERSION}, sort_keys=True)
-        return hashlib.sha256(blob.encode()).hexdigest()[:16]
+        """16 hex digits over the configuration and generator version (keys finished output)."""
+        return fingerprint({"config": self.to_dict(), "generator": GENERATOR_VERSION}, digits=16)
 
     def validate(self) -> None:
         c = self.camera
@@ -305,118 +294,3 @@ class SynthConfig:
                               f"{t.speed_min}..{t.speed_max}")
         if len(t.split_fractions) != 3 or min(t.split_fractions) <= 0:
             raise ConfigError(f"trajectory.split_fractions must be 3 positive numbers, got {t.split_fractions}")
-
-
-def _plain(x: Any) -> Any:
-    if isinstance(x, Enum):
-        return x.value
-    if isinstance(x, dict):
-        return {k: _plain(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_plain(v) for v in x]
-    return x
-
-
-def _build(cls, data: dict, where: str):
-    """Dataclass ``cls`` from a mapping, with enums/tuples converted and unknown keys refused."""
-    if not isinstance(data, dict):
-        raise ConfigError(f"{where}: expected a mapping, got {type(data).__name__}")
-    fields = {f.name: f for f in dataclasses.fields(cls)}
-    unknown = sorted(set(data) - set(fields))
-    if unknown:
-        raise ConfigError(f"{where}: unknown key(s) {', '.join(unknown)}; known: {', '.join(fields)}")
-    kwargs = {}
-    for k, v in data.items():
-        default = getattr(cls(), k) if k != "scenario" else None  # type: ignore[call-arg]
-        try:
-            if isinstance(default, Enum):
-                v = type(default)(v)
-            elif isinstance(default, tuple):
-                v = tuple(tuple(x) if isinstance(x, list) else x for x in v)
-            elif isinstance(default, bool):
-                v = bool(v)
-            elif isinstance(default, int) and not isinstance(default, bool):
-                if float(v) != int(v):
-                    raise ValueError(f"expected an integer, got {v!r}")
-                v = int(v)
-            elif isinstance(default, float):
-                v = float(v)
-        except (TypeError, ValueError) as exc:
-            choices = f" (one of: {', '.join(e.value for e in type(default))})" if isinstance(default, Enum) else ""
-            raise ConfigError(f"{where}.{k}: bad value {v!r}{choices}: {exc}") from None
-        kwargs[k] = v
-    return cls(**kwargs)
-
-
-def config_from_dict(data: dict, scenario: str | None = None) -> SynthConfig:
-    """Build and validate a :class:`SynthConfig` from a (YAML) mapping."""
-    data = dict(data)
-    name = scenario or data.pop("scenario", None) or "custom"
-    data.pop("scenario", None)
-    parts = {"camera": CameraConfig, "trajectory": TrajectoryConfig, "scene": SceneConfig,
-             "photometry": PhotometryConfig}
-    unknown = sorted(set(data) - set(parts))
-    if unknown:
-        raise ConfigError(f"unknown config section(s) {', '.join(unknown)}; known: {', '.join(parts)}")
-    conf = SynthConfig(scenario=str(name), **{k: _build(cls, data.get(k) or {}, k) for k, cls in parts.items()})
-    conf.validate()
-    return conf
-
-
-def load_preset(scenario: str | Scenario, preset_dir: str | os.PathLike = PRESET_DIR,
-                overrides: dict | None = None) -> SynthConfig:
-    """The named scenario preset ``configs/synth/<scenario>.yaml``, with optional section overrides.
-
-    ``overrides`` is ``{"camera": {...}, ...}``, merged key by key into the preset.
-    """
-    try:
-        scenario = Scenario(scenario)
-    except ValueError:
-        choices = ", ".join(s.value for s in Scenario)
-        raise ConfigError(f"unknown scenario {scenario!r}, expected one of: {choices}") from None
-    path = Path(preset_dir) / f"{scenario.value}.yaml"
-    try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
-    except FileNotFoundError:
-        raise InputError(path, "scenario preset not found") from None
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        raise InputError(path, f"not valid YAML: {getattr(exc, 'problem', exc)}",
-                         line=None if mark is None else mark.line + 1) from None
-    for section, values in (overrides or {}).items():
-        data[section] = {**(data.get(section) or {}), **values}
-    return config_from_dict(data, scenario.value)
-
-
-#: suffix of a paired night's scenario name: ``open_road`` -> ``open_road_night`` (its own output folder)
-PAIRED_NIGHT_SUFFIX = "_night"
-
-
-def paired_night_config(day: SynthConfig | str, night: SynthConfig | str = "night",
-                        preset_dir: str | os.PathLike = PRESET_DIR, lamps: bool = True) -> SynthConfig:
-    """The configuration of ``day``'s paired night: ``day``'s camera, trajectory and scene sections with
-    ``night``'s photometry (the night preset's by default), named ``<day>_night``.
-
-    Rendered with :func:`pipelines.synthesize.synthesize_paired_night`, each sequence drives the day
-    sequence of the same split, index and seed: the same scene seed, so the same trajectory (poses and
-    times), camera mount, textures, static layout and traffic; only the lighting differs. The night
-    photometry's street lamps (a pole with an emissive head every ``lamp_spacing`` m along the right
-    kerb, placed from the path without a random draw) are added as the night's light sources: nothing
-    else of the day layout moves. ``lamps=False`` leaves them out (headlights only: exactly the day's
-    geometry).
-    """
-    if not isinstance(day, SynthConfig):
-        day = load_preset(day, preset_dir)
-    if not isinstance(night, SynthConfig):
-        night = load_preset(night, preset_dir)
-    ph = night.photometry
-    if ph.lighting is not Lighting.NIGHT:
-        raise ConfigError(f"paired night: the photometry of {night.scenario!r} is not night lighting "
-                          f"(lighting: {ph.lighting.value})")
-    if day.photometry.lighting is Lighting.NIGHT:
-        raise ConfigError(f"paired night: {day.scenario!r} is already a night scenario; pair a day scenario")
-    if not lamps:
-        ph = dataclasses.replace(ph, lamp_spacing=0.0)
-    conf = dataclasses.replace(day, scenario=day.scenario + PAIRED_NIGHT_SUFFIX, photometry=ph)
-    conf.validate()
-    return conf

@@ -184,3 +184,41 @@ def cyclist_mesh() -> np.ndarray:
 def _roll90() -> np.ndarray:
     # lay a prism's axis along x (a wheel seen from the side)
     return np.array([[0, 1.0, 0], [-1.0, 0, 0], [0, 0, 1.0]])
+
+
+# ---------- per-object placement of a mesh: pose and texture offsets
+
+#: variation-layer tiles per material tile on objects (irrational-ish, so the two patterns never line up)
+OBJECT_MACRO_SCALE = 0.2913
+
+#: materials whose uv maps one whole face (0..1) rather than tiling metres: never shifted
+_UNIT_UV = (Material.SIGN, Material.CAR, Material.WHITE)
+
+
+def shift_uv(m: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Vertices (N, 12) with one random texture offset for the whole object.
+
+    Without it every box starts its texture at the same corner, so every fence post, wall
+    and building shows the same patch: repeated descriptors that a ratio test rejects.
+    """
+    tiled = ~np.isin(m[:, 10], [float(x) for x in _UNIT_UV])
+    out = object_macro_uv(m, rng.uniform(0.0, 1.0, 2))
+    out[tiled, 6:8] += rng.uniform(0.0, 1.0, 2).astype(np.float32)
+    return out
+
+
+def object_macro_uv(m: np.ndarray, offset: np.ndarray = np.zeros(2)) -> np.ndarray:
+    """Vertices (N, 12) whose second uv samples the variation layer at a scale incommensurate
+    with the material's tile, from ``offset`` (2,), so that two objects of one material never
+    look alike (moving objects get their offset as a uniform instead)."""
+    out = m.copy()
+    out[:, 8:10] = m[:, 6:8] * np.float32(OBJECT_MACRO_SCALE) + np.asarray(offset, np.float32)
+    return out
+
+
+def m_transform(m: np.ndarray, base: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """Vertices (N, 12) rotated by ``R`` and moved to ``base`` (positions and normals)."""
+    out = m.copy()
+    out[:, 0:3] = m[:, 0:3] @ R.T + base
+    out[:, 3:6] = m[:, 3:6] @ R.T
+    return out

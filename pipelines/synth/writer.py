@@ -13,21 +13,20 @@ Layout (KITTI odometry, so :class:`~pipelines.readers.KittiReader` reads it)::
 A *paired night* sequence (:attr:`SequenceTask.paired_day` set) drives a day scenario's sequence: its
 scene seed is the day sequence's (drawn from the day scenario's name), so trajectory, times, camera mount,
 textures, static layout and traffic are the day sequence's; only the photometry differs (plus the street
-lamps the night photometry places: see :func:`pipelines.synth.config.paired_night_config`). Its
+lamps the night photometry places: see :func:`pipelines.synth.presets.paired_night_config`). Its
 ``scene.json`` carries ``paired_with`` (the day sequence's scenario, split, sequence, scene seed and
 fingerprint).
 
-The sequence is written into ``.tmp-NN-xxxx`` next to its final place and renamed when
-complete; ``scene.json`` (with the fingerprint) is the last file written.
+The sequence is written into a temporary sibling of its final place (``.NN.tmp-xxxx``,
+:func:`core.atomic.atomic_dir`) and renamed when complete; ``scene.json`` (with the fingerprint) is
+the last file written.
 """
 from __future__ import annotations
 
 import json
 import logging
 import os
-import shutil
 import struct
-import tempfile
 import zlib
 from dataclasses import dataclass
 from pathlib import Path
@@ -35,10 +34,12 @@ from typing import Callable
 
 import numpy as np
 
+from core.atomic import atomic_dir
+from core.config import fingerprint
 from core.errors import ConfigError, InputError
 from core.trajectory_io import write_kitti
 from ..readers import CameraIntrinsics
-from .config import GENERATOR_VERSION, PhotometryConfig, Scenario, Split, SynthConfig
+from .config import GENERATOR_VERSION, PhotometryConfig, Split, SynthConfig
 from .photometry import expose, lens_blur, motion_blur
 from .renderer import Renderer, RenderOutput
 from .scene import Scene
@@ -98,13 +99,12 @@ def scene_seed(seed: int, scenario: str, split: Split, index: int) -> int:
 
 
 def sequence_fingerprint(task: SequenceTask) -> str:
-    import hashlib
-
+    """16 hex digits over the config's fingerprint, the split, index, seed, frame count and moving
+    objects (and, for a paired night, its day sequence's fingerprint): what keys a finished folder."""
     parts = [task.conf.fingerprint(), task.split.value, task.index, task.seed, task.frames, task.moving]
     if task.paired_day is not None:  # only then: the fingerprints of unpaired sequences stay as they were
         parts.append({"paired_day": sequence_fingerprint(task.day_task())})
-    blob = json.dumps(parts)
-    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+    return fingerprint(parts, digits=16)
 
 
 def existing_state(task: SequenceTask) -> str:
@@ -188,73 +188,62 @@ def render_sequence(task: SequenceTask, library: dict[str, np.ndarray] | None,
     if state == "different" and not task.overwrite:
         raise ConfigError(f"{task.final_dir} exists with a different configuration; use --overwrite to replace it")
     conf, cam = task.conf, task.conf.camera
-    split_dir = Path(task.split_dir)
-    split_dir.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".tmp-{task.name}-", dir=split_dir))
     renderer = None
     try:
-        sseed = scene_seed(task.seed, task.route_scenario, task.split, task.index)
-        rng = np.random.default_rng([sseed, 5])
-        traj = make_trajectory(task.frames, task.split, conf.trajectory, cam.fps, rng, library)
-        # the camera's own mount: the scene's ground lies mount.height_m below the body's path, and the
-        # camera is turned by the mount's pitch and roll on the body (rendered in the scene's world,
-        # written rebased to the first camera)
-        mount = cam.draw_mount(sseed)
-        world_poses, poses = mount_camera(traj.poses, mount.rotation)
-        ph = conf.photometry
-        lamp_spacing = ph.lamp_spacing if ph.lighting.value == "night" else 0.0
-        scene = Scene(traj.poses, conf.scene, mount.height_m, sseed, cam.fps, lamp_spacing, ph.lamp_height)
-        K = cam.intrinsics()
-        for sub in ("image_0", "depth", "object_id"):
-            (tmp / sub).mkdir()
-        (tmp / "calib.txt").write_text(calib_text(conf), encoding="utf-8")
-        times = np.arange(task.frames) / cam.fps
-        (tmp / "times.txt").write_text("".join(f"{t:.6e}\n" for t in times), encoding="utf-8")
-        write_kitti(tmp / "poses.txt", poses)
-        renderer = Renderer(cam, ph, make_textures(sseed), threads=task.threads, mount=mount)
-        renderer.set_ground(scene)
-        for i in range(task.frames):
-            out = renderer.render(scene, world_poses[i], float(times[i]), moving=task.moving)
-            img, depth, ids = develop(out, ph, K, poses, i, sseed)
-            _write_png(tmp / "image_0" / f"{i:06d}.png", img, huffman_only=True)
-            _write_png(tmp / "depth" / f"{i:06d}.png", depth)
-            _write_png(tmp / "object_id" / f"{i:06d}.png", ids)
-            if progress:
-                progress(1)
-        meta = {
-            "scenario": conf.scenario, "split": task.split.value, "sequence": task.name, "seed": task.seed,
-            "scene_seed": sseed, "frames": task.frames,
-            "camera": {**K.to_dict(), "height_m": mount.height_m, "fps": cam.fps},
-            "camera_mount": mount.to_dict(),
-            "trajectory": {"source": traj.source, **traj.info},
-            "moving_objects": [{"id": o.oid, "kind": o.kind, "speed": o.speed, "lateral_offset": o.d}
-                               for o in (scene.moving if task.moving else [])],
-            "depth": {"png": "uint16", "scale": 256.0, "unit": "m", "kind": "z (camera axis)", "none": 0},
-            "generator_version": GENERATOR_VERSION, "fingerprint": sequence_fingerprint(task),
-            "synthetic": True, "config": conf.to_dict(),
-        }
-        if task.paired_day is not None:
-            meta["paired_with"] = {
-                "scenario": task.paired_day.scenario, "split": task.split.value, "sequence": task.name,
-                "scene_seed": sseed, "fingerprint": sequence_fingerprint(task.day_task()),
-                # the day sequence's folder relative to this one (both under the same output root)
-                "folder": f"../../../{task.paired_day.scenario}/{task.split.value}/{task.name}",
-                "same": ["trajectory", "times", "camera_mount", "scene_layout", "moving_objects"],
-                "differs": "photometry" + (" (+ street lamps)" if lamp_spacing > 0 else ""),
+        # a temporary sibling, renamed onto the final folder when complete (an --overwrite's old one is
+        # replaced whole); removed on any error, Ctrl-C or SIGTERM
+        with atomic_dir(task.final_dir) as tmp:
+            sseed = scene_seed(task.seed, task.route_scenario, task.split, task.index)
+            rng = np.random.default_rng([sseed, 5])
+            traj = make_trajectory(task.frames, task.split, conf.trajectory, cam.fps, rng, library)
+            # the camera's own mount: the scene's ground lies mount.height_m below the body's path, and the
+            # camera is turned by the mount's pitch and roll on the body (rendered in the scene's world,
+            # written rebased to the first camera)
+            mount = cam.draw_mount(sseed)
+            world_poses, poses = mount_camera(traj.poses, mount.rotation)
+            ph = conf.photometry
+            lamp_spacing = ph.lamp_spacing if ph.lighting.value == "night" else 0.0
+            scene = Scene(traj.poses, conf.scene, mount.height_m, sseed, cam.fps, lamp_spacing, ph.lamp_height)
+            K = cam.intrinsics()
+            for sub in ("image_0", "depth", "object_id"):
+                (tmp / sub).mkdir()
+            (tmp / "calib.txt").write_text(calib_text(conf), encoding="utf-8")
+            times = np.arange(task.frames) / cam.fps
+            (tmp / "times.txt").write_text("".join(f"{t:.6e}\n" for t in times), encoding="utf-8")
+            write_kitti(tmp / "poses.txt", poses)
+            renderer = Renderer(cam, ph, make_textures(sseed), threads=task.threads, mount=mount)
+            renderer.set_ground(scene)
+            for i in range(task.frames):
+                out = renderer.render(scene, world_poses[i], float(times[i]), moving=task.moving)
+                img, depth, ids = develop(out, ph, K, poses, i, sseed)
+                _write_png(tmp / "image_0" / f"{i:06d}.png", img, huffman_only=True)
+                _write_png(tmp / "depth" / f"{i:06d}.png", depth)
+                _write_png(tmp / "object_id" / f"{i:06d}.png", ids)
+                if progress:
+                    progress(1)
+            meta = {
+                "scenario": conf.scenario, "split": task.split.value, "sequence": task.name, "seed": task.seed,
+                "scene_seed": sseed, "frames": task.frames,
+                "camera": {**K.to_dict(), "height_m": mount.height_m, "fps": cam.fps},
+                "camera_mount": mount.to_dict(),
+                "trajectory": {"source": traj.source, **traj.info},
+                "moving_objects": [{"id": o.oid, "kind": o.kind, "speed": o.speed, "lateral_offset": o.d}
+                                   for o in (scene.moving if task.moving else [])],
+                "depth": {"png": "uint16", "scale": 256.0, "unit": "m", "kind": "z (camera axis)", "none": 0},
+                "generator_version": GENERATOR_VERSION, "fingerprint": sequence_fingerprint(task),
+                "synthetic": True, "config": conf.to_dict(),
             }
-        (tmp / "scene.json").write_text(json.dumps(meta, indent=1, sort_keys=True), encoding="utf-8")
-        final = task.final_dir
-        if final.exists():  # --overwrite: swap in, then drop the old one
-            old = Path(tempfile.mkdtemp(prefix=f".old-{task.name}-", dir=split_dir))
-            os.replace(final, old / "seq")
-            os.replace(tmp, final)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.replace(tmp, final)
-        return final
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+            if task.paired_day is not None:
+                meta["paired_with"] = {
+                    "scenario": task.paired_day.scenario, "split": task.split.value, "sequence": task.name,
+                    "scene_seed": sseed, "fingerprint": sequence_fingerprint(task.day_task()),
+                    # the day sequence's folder relative to this one (both under the same output root)
+                    "folder": f"../../../{task.paired_day.scenario}/{task.split.value}/{task.name}",
+                    "same": ["trajectory", "times", "camera_mount", "scene_layout", "moving_objects"],
+                    "differs": "photometry" + (" (+ street lamps)" if lamp_spacing > 0 else ""),
+                }
+            (tmp / "scene.json").write_text(json.dumps(meta, indent=1, sort_keys=True), encoding="utf-8")
+        return task.final_dir
     finally:
         if renderer is not None:
             renderer.release()
@@ -276,5 +265,5 @@ def check_writable(folder: Path) -> Path:
     return folder
 
 
-__all__ = ["SequenceTask", "Scenario", "check_writable", "existing_state", "render_sequence", "scene_seed",
+__all__ = ["SequenceTask", "check_writable", "existing_state", "render_sequence", "scene_seed",
            "sequence_fingerprint"]

@@ -5,7 +5,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from features.psc_ransac import PairStatus
+from features.schema import PairStatus
 from models.data import PAIR_FEATURES
 from pipelines.baselines import BaselineSequence, GeometricVO, build_baseline, load_baseline
 from pipelines.baselines.common import geometry_prior, gt_speeds

@@ -125,12 +125,13 @@ def test_doubled_camera_height_doubles_the_path(model):
 
 
 def test_the_report_lists_it():
-    from pipelines.scenario_report import DESCRIPTIONS, METHODS, load_report_config
+    from pipelines.report.config import known_methods, load_report_config
+    from pipelines.report.methods import DESCRIPTIONS
 
     conf = load_report_config("configs/report.yaml")
-    assert conf["methods"].index("ground_plane") == conf["methods"].index("geometric") + 1
-    assert conf["real"]["camera_height_m"] == 1.65
-    assert "ground_plane" in METHODS and "road-plane cue × camera height" in DESCRIPTIONS["ground_plane"]
+    assert conf.methods.index("ground_plane") == conf.methods.index("geometric") + 1
+    assert conf.real.camera_height_m == 1.65
+    assert "ground_plane" in known_methods() and "road-plane cue × camera height" in DESCRIPTIONS["ground_plane"]
 
 
 def test_load_baseline_sequences_carries_the_cue_and_the_heights(tiny_features):

@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from features.psc_ransac import density_peaks
+from features.clustering import density_peaks
 
 
 def reference_density_peaks(X, dc_quantile, center_delta, center_rho_quantile, isolated_rho):

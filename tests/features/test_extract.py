@@ -13,7 +13,10 @@ import pytest
 from features.dataset import open_table, read_manifest
 from features.pair import FeatureConfig
 from core.errors import ConfigError
-from pipelines.extract_features import Source, cli, extract_features, load_preset
+from pipelines.extract_features import cli
+from pipelines.dataset.extract import extract_features
+from features.preset import load_preset
+from pipelines.dataset.sources import Source
 from core.geometry import relative_poses, rotation_angle, rotvec_to_matrix
 from pipelines.readers import open_sequence
 

@@ -6,7 +6,10 @@ import logging
 import cv2
 
 from features.dataset import open_table
-from pipelines.extract_features import Source, cli, extract_features, load_preset
+from pipelines.extract_features import cli
+from pipelines.dataset.extract import extract_features
+from features.preset import load_preset
+from pipelines.dataset.sources import Source
 
 from feature_fixtures import H, W, make_sequence
 

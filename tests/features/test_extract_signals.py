@@ -11,7 +11,9 @@ from pathlib import Path
 
 import pytest
 
-from pipelines.extract_features import Source, extract_features, load_preset
+from pipelines.dataset.extract import extract_features
+from features.preset import load_preset
+from pipelines.dataset.sources import Source
 
 from feature_fixtures import make_sequence
 

@@ -4,10 +4,12 @@ import dataclasses
 
 import numpy as np
 
-from features.psc_ransac import (PairStatus, PscConfig, _design_matrix, _essential_from_normal, _test_clusters,
-                                  _depths, _unsupported_clusters, density_peaks, essential_linear, fit_ground_plane,
-                                  psc_ransac)
+from features.clustering import density_peaks
+from features.psc_ransac import PscConfig, _test_clusters, _unsupported_clusters, psc_ransac
+from features.road_plane import fit_ground_plane
 from features.scenes import KITTI_K, make_scene
+from features.schema import PairStatus
+from features.two_view import eight_point_design, essential_from_normal, essential_linear, triangulate_depths
 from core.geometry import rotation_angle, rotvec_to_matrix
 
 
@@ -100,9 +102,9 @@ def test_leave_one_out_refit_equals_a_refit_without_the_cluster():
     x0 = (np.c_[s.u0, np.ones(len(s.u0))] @ Ki.T)[:, :2]
     x1 = (np.c_[s.u1, np.ones(len(s.u1))] @ Ki.T)[:, :2]
     m = np.arange(len(x0)) < 60
-    A, T0, T1 = _design_matrix(x0, x1)
-    E_down = _essential_from_normal(A.T @ A - A[m].T @ A[m], T0, T1)
-    E_rest = _essential_from_normal(A[~m].T @ A[~m], T0, T1)
+    A, T0, T1 = eight_point_design(x0, x1)
+    E_down = essential_from_normal(A.T @ A - A[m].T @ A[m], T0, T1)
+    E_rest = essential_from_normal(A[~m].T @ A[~m], T0, T1)
     sign = np.sign(np.sum(E_down * E_rest))
     assert np.allclose(E_down, sign * E_rest, atol=1e-8)
     # and the linear estimate itself is close to the true essential matrix
@@ -139,16 +141,21 @@ def _oncoming_scene(seed: int = 0, car_motion: float = 1.0):
     return u0[ok], u1[ok], is_car[ok], X0[ok]
 
 
+def _support_plane(X, conf: PscConfig):
+    """The support stage's plane fit, with the preset's ground settings, seed 0."""
+    return fit_ground_plane(X, 0, conf.ground_tol, conf.ground_max_tilt_deg, conf.ground_min_points)
+
+
 def test_ground_plane_is_recovered_from_triangulated_points():
     rng = np.random.default_rng(1)
     pts = np.stack([rng.uniform(-5, 5, 200), np.full(200, 2.0), rng.uniform(3, 30, 200)], 1)
     pts[:, 1] += rng.normal(0, 0.01, 200)
     clutter = rng.uniform([-5, -2, 3], [5, 1.5, 30], (80, 3))
-    plane = fit_ground_plane(np.concatenate([pts, clutter]), PscConfig(), seed=0)
+    plane = _support_plane(np.concatenate([pts, clutter]), PscConfig())
     assert plane is not None and abs(plane.d - 2.0) < 0.02 and plane.n[1] > 0.999
     assert plane.inliers[:200].mean() > 0.95 and plane.inliers[200:].mean() < 0.2
     assert np.allclose(plane.height(np.array([[0.0, 2.0, 10.0], [0.0, 0.0, 10.0]])), [0.0, 1.0], atol=0.02)
-    assert fit_ground_plane(pts[:5], PscConfig(), seed=0) is None
+    assert _support_plane(pts[:5], PscConfig()) is None
 
 
 def test_support_stage_rejects_a_vehicle_moving_along_the_line_of_sight():
@@ -159,9 +166,9 @@ def test_support_stage_rejects_a_vehicle_moving_along_the_line_of_sight():
     # the support test on the triangulated points, with the car as one cluster: it floats
     Ki = np.linalg.inv(KITTI_K)
     x0, x1 = (np.c_[u0, np.ones(len(u0))] @ Ki.T)[:, :2], (np.c_[u1, np.ones(len(u1))] @ Ki.T)[:, :2]
-    z0, _ = _depths(r.ransac_fit.R, r.ransac_fit.t, x0, x1)
+    z0, _ = triangulate_depths(r.ransac_fit.R, r.ransac_fit.t, x0, x1)
     X = np.c_[x0, np.ones(len(x0))] * z0[:, None]
-    plane = fit_ground_plane(X[u0[:, 1] > 250], conf, seed=0)
+    plane = _support_plane(X[u0[:, 1] > 250], conf)
     assert plane is not None and plane.n[1] > 0.99
     labels = np.where(is_car, 1, 0).astype(np.int32)
     labels[(~is_car) & (np.arange(len(u0)) % 7 == 0)] = 2     # a second static cluster
@@ -180,9 +187,9 @@ def test_support_stage_rejects_a_followed_slower_vehicle_that_sinks_below_the_ro
     r = psc_ransac(u0, u1, KITTI_K, dataclasses.replace(conf, ground_support=False), 0)
     Ki = np.linalg.inv(KITTI_K)
     x0, x1 = (np.c_[u0, np.ones(len(u0))] @ Ki.T)[:, :2], (np.c_[u1, np.ones(len(u1))] @ Ki.T)[:, :2]
-    z0, _ = _depths(r.ransac_fit.R, r.ransac_fit.t, x0, x1)
+    z0, _ = triangulate_depths(r.ransac_fit.R, r.ransac_fit.t, x0, x1)
     X = np.c_[x0, np.ones(len(x0))] * z0[:, None]
-    plane = fit_ground_plane(X[(u0[:, 1] > 250) & ~is_car], conf, seed=0)
+    plane = _support_plane(X[(u0[:, 1] > 250) & ~is_car], conf)
     assert plane is not None and plane.spread < 0.05
     labels = np.where(is_car, 1, 0).astype(np.int32)
     labels[(~is_car) & (np.arange(len(u0)) % 7 == 0)] = 2

@@ -6,7 +6,8 @@ import pytest
 import torch
 
 from models.net import MotionNet, MotionNetConfig, count_parameters
-from models.train import TrainConfig, fit, load_model, predict_sequence
+from models.train import fit, load_model, predict_sequence
+from models.train_config import TrainConfig
 from models.windows import SequenceTensors, WindowDataset
 
 N_TOK, FT, FP = 24, 6, 10

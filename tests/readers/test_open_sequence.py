@@ -1,13 +1,13 @@
-"""open_sequence(kind:PATH), SourceKind and the calibration helpers shared by the CLIs."""
+"""open_sequence(kind:PATH), open_input (what a user names), SourceKind and the calibration helpers shared by the CLIs."""
 from __future__ import annotations
 
 import cv2
 import numpy as np
 import pytest
 
-from core.errors import InputError
+from core.errors import ConfigError, InputError
 from pipelines.readers import (CameraIntrinsics, ImageFolderReader, KittiReader, SourceKind, VideoReader,
-                               intrinsics_from_args, load_intrinsics, open_sequence)
+                               intrinsics_from_args, load_intrinsics, open_input, open_sequence, split_source)
 
 
 @pytest.fixture
@@ -62,6 +62,28 @@ def test_kwargs_reach_the_reader(tmp_path, kitti_seq):
 def test_bad_specs(spec, match):
     with pytest.raises(InputError, match=match):
         open_sequence(spec)
+
+
+def test_split_source():
+    assert split_source("kitti:/data/06") == (SourceKind.KITTI, "/data/06")
+    assert split_source("KITTI:/data/06") == (SourceKind.KITTI, "/data/06")
+    assert split_source("/data/clip.mp4") == (None, "/data/clip.mp4")
+    assert split_source("lidar:/x") == (None, "lidar:/x")      # not a kind: a bare path
+    assert split_source("kitti") == (None, "kitti")            # a folder named like a kind
+
+
+def test_open_input_takes_specs_and_bare_paths(kitti_seq):
+    r = open_input(f"kitti:{kitti_seq}")
+    assert isinstance(r, KittiReader) and r.kind == "kitti" and len(r) == 3
+    f = open_input(kitti_seq / "image_0", fx=10, fy=10, cx=8, cy=4, fps=5.0)
+    assert isinstance(f, ImageFolderReader) and f.kind == "folder" and f.timestamps[1] == pytest.approx(0.2)
+    assert f.intrinsics == CameraIntrinsics(10, 10, 8, 4, 16, 8)
+    with pytest.raises(InputError, match="input does not exist: expected a video file, an image folder"):
+        open_input(kitti_seq / "nothing")
+    with pytest.raises(InputError, match="needs camera intrinsics"):
+        open_input(kitti_seq / "image_0")
+    with pytest.raises(ConfigError, match="sources bring their own calibration"):
+        open_input(f"kitti:{kitti_seq}", fx=10)
 
 
 @pytest.mark.parametrize("text, expected", [

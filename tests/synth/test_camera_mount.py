@@ -154,7 +154,8 @@ def _roadside(scenario, chunks=range(0, 6), **scene):
     parts = []
     for c in chunks:
         p, _, _ = sc.path.frame_at(np.array([(c + 0.5) * conf.scene.chunk_length]))
-        parts += [m[:, 0:3].astype(np.float64) + p[0] for m in sc._roadside(c, p[0].copy(), np.random.default_rng(0))]
+        edge = sc.roadside.road_edge(c, p[0].copy(), np.random.default_rng(0))
+        parts += [m[:, 0:3].astype(np.float64) + p[0] for m in edge]
     return conf, sc, parts
 
 

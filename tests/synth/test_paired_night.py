@@ -132,19 +132,24 @@ def test_cli_night_route(tmp_path, capsys):
 def test_demo_renders_extracts_and_pairs_the_night_route(tmp_path, monkeypatch):
     """configs/demo.yaml's night_route entry: rendered as its own test scenario, extracted under that name,
     and the pairing handed to the report's config (the report itself is stubbed out here)."""
+    import dataclasses
+
     import yaml
 
-    import pipelines.scenario_report as sr
+    import configs
+    import pipelines.report.build as sr
     from features.dataset import read_manifest
     from pipelines.demo import DEFAULT_CONFIG, load_demo_config, run_demo
 
-    entries = [r for r in yaml.safe_load(DEFAULT_CONFIG.read_text())["synth"] if r.get("night_route")]
+    entries = [r for r in yaml.safe_load(configs.config_path(None, DEFAULT_CONFIG).read_text())["synth"]
+               if r.get("night_route")]
     assert entries == [{"scenario": "open_road", "split": "test", "sequences": 1, "frames": 120, "night_route": True}]
     seen = {}
-    monkeypatch.setattr(sr, "scenario_report", lambda conf, out: seen.update(conf) or tmp_path / "report.html")
+    monkeypatch.setattr(sr, "scenario_report", lambda conf, out: seen.update(vars(conf)) or tmp_path / "report.html")
     conf = load_demo_config(DEFAULT_CONFIG)
-    conf.update(out=str(tmp_path), workers=1,
-                synth=[{**r, "frames": 2} for r in conf["synth"] if r["scenario"] == "open_road" and r["split"] == "test"])
+    conf = dataclasses.replace(conf, out=tmp_path, workers=1,
+                               synth=[dataclasses.replace(r, frames=2) for r in conf.synth
+                                      if r.scenario == "open_road" and r.split == "test"])
     run_demo(conf, progress=False)
     assert seen["paired_routes"] == {"open_road_night": "open_road"}
     seqs = read_manifest(tmp_path / "features")["sequences"]

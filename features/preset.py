@@ -1,0 +1,48 @@
+"""An extraction preset (``configs/extract/<name>.yaml`` or a YAML file) → (FeatureConfig, chunk size).
+
+A preset is a :class:`features.pair.FeatureConfig` (every section but ``job:``) plus the job's
+own options (:class:`JobOptions`): the chunk size, which the features fingerprint covers. Both
+are checked when the file is read: unknown keys fail with ``file:line`` and the closest valid key.
+"""
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import configs
+from core.config import build, closest
+from core.errors import ConfigError
+from features.pair import FeatureConfig
+
+#: frames per chunk (a task of the job) for a preset without ``job.chunk_frames``
+DEFAULT_CHUNK = 200
+
+
+@dataclass(frozen=True)
+class JobOptions:
+    """A preset's ``job:`` section: how extract-features cuts a sequence into tasks."""
+
+    chunk_frames: int = DEFAULT_CHUNK   # frames per task; consecutive chunks share one frame
+
+    def __post_init__(self) -> None:
+        chunk = int(self.chunk_frames)
+        if chunk < 1:
+            raise ValueError(f"job.chunk_frames must be >= 1, got {self.chunk_frames}")
+        object.__setattr__(self, "chunk_frames", chunk)
+
+
+def preset_names() -> list[str]:
+    """The extraction presets there are (``$PAIRVO_CONFIGS`` first, then the packaged ones)."""
+    return configs.names("extract")
+
+
+def load_preset(preset: str | os.PathLike) -> tuple[FeatureConfig, int]:
+    """A preset name (``configs/extract/<name>.yaml``) or a YAML path → (config, chunk_frames)."""
+    text = str(preset)
+    if not text.endswith((".yaml", ".yml")) and os.sep not in text and "/" not in text:
+        known = preset_names()
+        if text not in known:
+            raise ConfigError(f"unknown preset {text!r}{closest(text, known)}, expected one of {known} or a YAML file")
+    data = configs.load_config("extract", preset)
+    job = build(JobOptions, data.get("job"), data.source, what="job")
+    return FeatureConfig.from_dict(data, data.source), job.chunk_frames

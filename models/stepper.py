@@ -1,0 +1,95 @@
+"""Motion models stepped one pair at a time: the torch ``MotionNet.step`` or the exported graph on onnxruntime.
+
+Both carry the LSTM state between calls, so a stream of pairs gives the motions the offline
+sequence model gives. :class:`OnnxStepper` needs neither torch nor Lightning.
+"""
+from __future__ import annotations
+
+import os
+from enum import Enum
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+
+from core.errors import ConfigError, InputError
+from .checkpoint import check_model_file
+
+
+class Backend(str, Enum):
+    TORCH = "torch"
+    ONNX = "onnx"
+
+
+class MotionStepper(Protocol):
+    """A motion model stepped one pair at a time, carrying its LSTM state."""
+
+    meta: dict[str, Any]
+
+    def step(self, tokens: np.ndarray, mask: np.ndarray, pairs: np.ndarray) -> np.ndarray:
+        """(N, Ft) float32, (N,) bool, (Fp,) float32 → (6,) float64 motion; advances the state."""
+
+
+class TorchStepper:
+    """``MotionNet.step`` of a run folder / ``model.pt`` (imports torch)."""
+
+    def __init__(self, path: str | os.PathLike, threads: int | None = 1):
+        import torch
+
+        from .train import load_model
+
+        if threads is not None:
+            torch.set_num_threads(int(threads))
+        self._torch = torch
+        source = check_model_file(path)   # "not a pairvo model: …" for garbage, empty or foreign files
+        try:
+            self.net, self.meta = load_model(source)
+        except Exception as exc:  # noqa: BLE001  (torch raises many kinds for a damaged or foreign checkpoint)
+            raise InputError(source, f"not a pairvo model: its weights do not load ({type(exc).__name__}: {exc})") \
+                from None
+        self.state = None
+
+    def step(self, tokens: np.ndarray, mask: np.ndarray, pairs: np.ndarray) -> np.ndarray:
+        t = self._torch
+        motion, self.state = self.net.step(t.from_numpy(tokens), t.from_numpy(mask), t.from_numpy(pairs), self.state)
+        return motion.double().numpy()   # the same cast as models.train.predict_sequence
+
+
+class OnnxStepper:
+    """The exported graph on onnxruntime (no torch)."""
+
+    def __init__(self, path: str | os.PathLike, threads: int | None = 1):
+        from .onnx_runtime import OnnxMotionModel
+
+        self.model = OnnxMotionModel(path, threads)
+        self.meta = self.model.meta
+        self.state = None
+
+    def step(self, tokens: np.ndarray, mask: np.ndarray, pairs: np.ndarray) -> np.ndarray:
+        motion, self.state = self.model.step(tokens, mask, pairs, self.state)
+        return motion.astype(np.float64)
+
+
+def stepper_backend(stepper: MotionStepper) -> Backend:
+    """The backend a stepper runs on: onnx for :class:`OnnxStepper`, torch for anything else."""
+    return Backend.ONNX if isinstance(stepper, OnnxStepper) else Backend.TORCH
+
+
+def load_stepper(model: str | os.PathLike, backend: Backend | str | None = None,
+                 threads: int | None = 1) -> MotionStepper:
+    """``model``: a run folder, a ``model.pt`` or an exported ``.onnx``; ``backend`` defaults to
+    onnx for ``.onnx`` files and torch otherwise. ``threads``: the model's threads (None: leave
+    the process settings)."""
+    path = Path(model)
+    is_onnx = path.suffix.lower() == ".onnx"
+    backend = Backend(backend) if backend is not None else (Backend.ONNX if is_onnx else Backend.TORCH)
+    if not path.exists():
+        raise InputError(path, "model does not exist: expected a train-lstm run folder, a model.pt or a .onnx file")
+    if backend is Backend.ONNX and not is_onnx:
+        raise ConfigError(f"--backend onnx needs an exported model: run `export-model {path} --out model.onnx` "
+                          "and pass --model model.onnx")
+    if backend is Backend.TORCH and is_onnx:
+        raise ConfigError(f"{path} is an ONNX export: use --backend onnx, or pass the run folder for --backend torch")
+    if backend is Backend.TORCH and path.is_dir() and not (path / "model.pt").is_file():
+        raise InputError(path, "not a run folder (no model.pt); run train-lstm first")
+    return OnnxStepper(path, threads) if backend is Backend.ONNX else TorchStepper(path, threads)

@@ -1,0 +1,239 @@
+"""The scenario report's configuration: ``configs/report.yaml`` (or a user's file) → a frozen
+:class:`ReportConfig`, checked when it is read.
+
+Unknown keys fail with ``file:line`` and the closest valid key (:func:`core.config.build`); so do
+bad values (an unknown method, night variant or normalisation, a turn threshold ≤ 0). Relative
+paths (``features``, ``runs``, ``real.clip``, a ``baselines`` path) are taken from a base folder:
+the folder the command runs in for ``scenario-report`` (relative to the working directory, as
+the packaged ``report.yaml`` expects when run from the checkout), the one the demo names for
+``make demo``. ``baselines`` may also be a config name (``baselines``: ``configs/baselines.yaml``
+or ``$PAIRVO_CONFIGS``' own).
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+import configs
+from core.config import Located, build, closest
+from core.errors import InputError
+from core.metrics import TURN_THRESHOLD_DEG_S
+from core.scenarios import ALL, TRAIN_SCENARIOS
+from models.data import DEFAULT_CAMERA_HEIGHT
+from pipelines.report.derived import NIGHT_VARIANTS
+
+#: the real test sets and the kind of their data: the clip, and one derived copy per night variant
+REAL_SETS = {"kitti_real": "real", **{f"kitti_{v}": "derived" for v in NIGHT_VARIANTS}}
+#: the normalisations the report compares on its real and derived sets unless the config says otherwise
+COMPARE_NORMALISATIONS = ("none", "auto", "clahe", "blur_clahe")
+#: the keys a report config must give (the others have defaults)
+REQUIRED_KEYS = ("features", "runs", "train_scenarios", "test_scenarios", "methods")
+
+
+def known_methods() -> tuple[str, ...]:
+    """The names a report config may list: pairvo_lstm and every :class:`pipelines.baselines.BaselineKind`."""
+    from pipelines.baselines import BaselineKind
+
+    return ("pairvo_lstm", *[k.value for k in BaselineKind])
+
+
+def _choices(value: Any, what: str, valid: list[str], unknown_word: str) -> bool | tuple[str, ...]:
+    """``true`` (or empty: all), ``false`` (none) or a list of names from ``valid`` (a single name
+    is a list of one), as :class:`RealConfig` keeps them. ValueError names what was wrong."""
+    if value is None or isinstance(value, bool):
+        return True if value is None else value
+    if isinstance(value, str):
+        value = [value]
+    if not isinstance(value, (list, tuple)) or not all(isinstance(v, str) for v in value):
+        raise ValueError(f"{what} must be true, false or a list of {valid}, got {value!r}")
+    unknown = sorted(set(value) - set(valid))
+    if unknown:
+        raise ValueError(f"{what}: unknown {unknown_word}(s) {unknown}, expected some of {valid}")
+    return tuple(value)
+
+
+@dataclass(frozen=True)
+class GoalsConfig:
+    """The thresholds of the report's goals on the real clip (the other goals compare methods)."""
+
+    #: the LSTM's final drift on ``kitti_real`` (anchored, unaligned) at most this [% of distance]
+    real_drift_pct_max: float = 3.0
+    #: the LSTM's speed RMSE on ``kitti_real`` at most this [m/s]
+    real_speed_rmse_mps_max: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in ("real_drift_pct_max", "real_speed_rmse_mps_max"):
+            object.__setattr__(self, name, float(getattr(self, name)))
+
+
+@dataclass(frozen=True)
+class RealConfig:
+    """``real:``: the real KITTI clip, its derived-night copies and what is measured on them."""
+
+    #: the real KITTI 06 clip (KITTI layout, read in place); none: no real test sets
+    clip: Path | None = None
+    #: resize factor to the renderer's resolution
+    scale: float = 0.5
+    #: derived-night copies (:data:`pipelines.report.derived.NIGHT_VARIANTS`): true = all, false = none, or names
+    derived_night: bool | tuple[str, ...] | None = True
+    #: illumination normalisations compared on the real and derived sets: true = :data:`COMPARE_NORMALISATIONS`,
+    #: false or [] = off, or ``features.detect.Normalise`` names
+    compare_normalisations: bool | tuple[str, ...] | None = True
+    #: the train scenario whose models are scored on real data (the last one trained when it is not)
+    model_from: str = ALL
+    #: the real clip's camera height above the road [m]
+    camera_height_m: float = DEFAULT_CAMERA_HEIGHT
+
+    def __post_init__(self) -> None:
+        from features.detect import Normalise
+
+        clip = None if self.clip in (None, "") else Path(self.clip)
+        object.__setattr__(self, "clip", clip)
+        object.__setattr__(self, "scale", float(self.scale))
+        object.__setattr__(self, "camera_height_m", float(self.camera_height_m))
+        object.__setattr__(self, "derived_night", _choices(self.derived_night, "real.derived_night",
+                                                           sorted(NIGHT_VARIANTS), "variant"))
+        object.__setattr__(self, "compare_normalisations", _choices(
+            self.compare_normalisations, "real.compare_normalisations", [m.value for m in Normalise], "method"))
+
+
+def night_variants(real: RealConfig) -> list[str]:
+    """The derived-night variants ``real.derived_night`` asks for: true (default) → all of
+    :data:`pipelines.report.derived.NIGHT_VARIANTS`, false → none, or the listed ones."""
+    if real.derived_night is True:
+        return list(NIGHT_VARIANTS)
+    if real.derived_night is False:
+        return []
+    return list(dict.fromkeys(real.derived_night))
+
+
+def normalisation_methods(real: RealConfig, preset: str) -> list[str]:
+    """The normalisations ``real.compare_normalisations`` asks for (``features.detect.Normalise``
+    values): true → :data:`COMPARE_NORMALISATIONS`, false or [] → none (the comparison is off), or
+    the list. The feature dataset's own setting ``preset`` is always among them (added last when the
+    list lacks it)."""
+    wanted = real.compare_normalisations
+    if wanted is False:
+        return []
+    wanted = list(COMPARE_NORMALISATIONS) if wanted is True else list(wanted)
+    if not wanted:
+        return []
+    return list(dict.fromkeys([*wanted, preset]))
+
+
+@dataclass(frozen=True)
+class ReportConfig:
+    """``configs/report.yaml``: the report's data, its train × test grid, methods and goals."""
+
+    #: the Parquet feature dataset with train/val/test sequences of each scenario
+    features: Path
+    #: trained models (reused when their fingerprint matches)
+    runs: Path
+    #: one model of each method per entry (:data:`core.scenarios.TRAIN_SCENARIOS`)
+    train_scenarios: tuple[str, ...]
+    #: the synthetic test splits (the matrices' columns)
+    test_scenarios: tuple[str, ...]
+    #: pairvo_lstm and baselines (:func:`known_methods`)
+    methods: tuple[str, ...]
+    real: RealConfig | None = field(default_factory=RealConfig)
+    #: overrides of ``configs/scenarios/<name>.yaml``'s ``train:`` section (checked by train-lstm)
+    lstm: Mapping[str, Any] | None = field(default_factory=dict)
+    #: the baselines' own settings: a config name or a YAML path; none: the packaged ``baselines``
+    baselines: Path | None = None
+    #: a pair turns when |ground-truth yaw change| / dt exceeds this [°/s]
+    turn_threshold_deg_s: float = TURN_THRESHOLD_DEG_S
+    #: {night test set: day test set} rendered along the same route (the day → night table)
+    paired_routes: Mapping[str, str] | None = field(default_factory=dict)
+    goals: GoalsConfig | None = field(default_factory=GoalsConfig)
+
+    def __post_init__(self) -> None:
+        for name in ("features", "runs"):
+            object.__setattr__(self, name, Path(getattr(self, name)))
+        if self.baselines is not None:
+            object.__setattr__(self, "baselines", Path(self.baselines))
+        for name in ("train_scenarios", "test_scenarios", "methods"):
+            value = getattr(self, name)
+            object.__setattr__(self, name, (value,) if isinstance(value, str) else tuple(value))
+        object.__setattr__(self, "real", self.real or RealConfig())
+        object.__setattr__(self, "goals", self.goals or GoalsConfig())
+        object.__setattr__(self, "lstm", dict(self.lstm or {}))
+        if not self.train_scenarios:
+            raise ValueError("train_scenarios is empty: give at least one of " + str(list(TRAIN_SCENARIOS)))
+        for train in self.train_scenarios:
+            if train not in TRAIN_SCENARIOS:
+                raise ValueError(f"unknown train scenario {train!r}{closest(train, TRAIN_SCENARIOS)}, "
+                                 f"expected some of {list(TRAIN_SCENARIOS)}")
+        known = known_methods()
+        unknown = set(self.methods) - set(known)
+        if unknown:
+            raise ValueError(f"unknown method(s) {sorted(unknown)}, expected some of {sorted(known)}")
+        paired = self.paired_routes or {}
+        if not isinstance(paired, Mapping) or not all(isinstance(k, str) and isinstance(v, str)
+                                                      for k, v in paired.items()):
+            raise ValueError(f"paired_routes must map a night test set to its day test set, got {paired!r}")
+        object.__setattr__(self, "paired_routes", dict(paired))
+        try:
+            v = float(self.turn_threshold_deg_s)
+        except (TypeError, ValueError):
+            raise ValueError("turn_threshold_deg_s must be a number of °/s, "
+                             f"got {self.turn_threshold_deg_s!r}") from None
+        if not math.isfinite(v) or v <= 0:
+            raise ValueError(f"turn_threshold_deg_s must be > 0 °/s, got {v}")
+        object.__setattr__(self, "turn_threshold_deg_s", v)
+
+    @property
+    def real_model_from(self) -> str:
+        """``real.model_from`` when it is trained here, else the last train scenario (e.g. a report
+        trained on one scenario only)."""
+        return self.real.model_from if self.real.model_from in self.train_scenarios else self.train_scenarios[-1]
+
+    def resolved(self, base: Path) -> ReportConfig:
+        """This config with its relative paths taken from ``base``, and ``baselines`` found by name."""
+        def under(p: Path | None) -> Path | None:
+            return None if p is None or p.is_absolute() else base / p
+
+        baselines = self.baselines
+        if baselines is not None:
+            text = str(baselines)
+            baselines = (under(baselines) or baselines if _is_path(text) else configs.config_path(None, text))
+        return dataclasses.replace(self, features=under(self.features) or self.features,
+                                   runs=under(self.runs) or self.runs, baselines=baselines,
+                                   real=dataclasses.replace(self.real, clip=under(self.real.clip) or self.real.clip))
+
+
+def _is_path(text: str) -> bool:
+    """A YAML path rather than a config name (the rule of :func:`configs.config_path`)."""
+    return text.endswith((".yaml", ".yml")) or os.sep in text or "/" in text
+
+
+def report_config_path(name: str | os.PathLike = "report") -> Path:
+    """The report config's file: a name in ``$PAIRVO_CONFIGS`` or the packaged configs, or a YAML path."""
+    text = str(name)
+    if _is_path(text) and not Path(text).expanduser().is_file():
+        raise InputError(text, "report config not found")
+    return configs.config_path(None, name)
+
+
+def read_report_mapping(name: str | os.PathLike = "report") -> Located:
+    """The report config's YAML as a :class:`~core.config.Located` mapping (before it is checked)."""
+    return configs.load_yaml(report_config_path(name))
+
+
+def report_config(data: Mapping[str, Any], base: Path, source: str | os.PathLike | None = None) -> ReportConfig:
+    """A report config mapping → :class:`ReportConfig`, its relative paths taken from ``base``."""
+    where = source or getattr(data, "source", None) or "<report config>"
+    for key in REQUIRED_KEYS:
+        if key not in data:
+            raise InputError(where, f"missing key {key!r}")
+    return build(ReportConfig, data, None if source is None else str(source)).resolved(Path(base))
+
+
+def load_report_config(name: str | os.PathLike = "report", base: str | os.PathLike | None = None) -> ReportConfig:
+    """Read and check a report config (a name or a YAML path); relative paths are taken from
+    ``base`` (default: the working directory)."""
+    data = read_report_mapping(name)
+    return report_config(data, Path.cwd() if base is None else Path(base))

@@ -1,0 +1,142 @@
+"""The renderer's presets (``configs/synth/<scenario>.yaml``) → a validated :class:`~.config.SynthConfig`,
+and the paired-night configuration built from two of them.
+
+A preset is read through :func:`configs.load_yaml` and built with :func:`core.config.build`, so an
+unknown section or key fails with ``file:line`` and the closest valid name. Numbers are taken as
+their field's type, as the renderer has always read them: a YAML ``2`` for a float field is ``2.0``,
+``3.0`` for an integer field is ``3`` (``3.5`` is refused), lists of lists are tuples of tuples.
+"""
+from __future__ import annotations
+
+import dataclasses
+import os
+from enum import Enum
+from pathlib import Path
+from typing import Any, Mapping
+
+import configs
+from core.config import Located, build, closest, where
+from core.errors import ConfigError, InputError
+from core.scenarios import Scenario
+
+from .config import CameraConfig, Lighting, PhotometryConfig, SceneConfig, SynthConfig, TrajectoryConfig
+
+#: a preset's sections and the dataclass each is read into
+SECTIONS = {"camera": CameraConfig, "trajectory": TrajectoryConfig, "scene": SceneConfig,
+            "photometry": PhotometryConfig}
+#: suffix of a paired night's scenario name: ``open_road`` -> ``open_road_night`` (its own output folder)
+PAIRED_NIGHT_SUFFIX = "_night"
+
+
+def _typed_value(default: Any, value: Any) -> Any:
+    """``value`` as the type of the field's ``default``; TypeError/ValueError when it cannot be."""
+    if isinstance(default, Enum):
+        return value                                   # build converts it, naming the closest choice
+    if isinstance(default, tuple):
+        return tuple(tuple(x) if isinstance(x, list) else x for x in value)
+    if isinstance(default, bool):
+        return bool(value)
+    if isinstance(default, int):
+        if float(value) != int(value):
+            raise ValueError(f"expected an integer, got {value!r}")
+        return int(value)
+    if isinstance(default, float):
+        return float(value)
+    return value
+
+
+def _typed_section(cls: type, data: Any, section: str, source: str | None) -> Any:
+    """A section's mapping with each known key's value typed as ``cls``' default for it (file and
+    lines kept); anything else is left for :func:`core.config.build` to refuse."""
+    if not isinstance(data, Mapping):
+        return data
+    defaults, fields = cls(), {f.name for f in dataclasses.fields(cls)}
+    out = Located(data, getattr(data, "source", None) or source, getattr(data, "lines", None),
+                  getattr(data, "line", None))
+    for key, value in data.items():
+        if key not in fields:
+            continue
+        try:
+            out[key] = _typed_value(getattr(defaults, key), value)
+        except (TypeError, ValueError) as exc:
+            raise ConfigError(f"{where(data, key, source)}: {section}.{key}: bad value {value!r}: {exc}") from None
+    return out
+
+
+def synth_config(data: Mapping[str, Any], scenario: str | None = None, source: str | None = None) -> SynthConfig:
+    """Build and validate a :class:`SynthConfig` from a (YAML) mapping; ``scenario`` names it
+    (default: the mapping's ``scenario`` key, else "custom")."""
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"{source or '<config>'}: a renderer config must be a mapping, got {type(data).__name__}")
+    source = getattr(data, "source", None) or source
+    name = scenario or data.get("scenario") or "custom"
+    top = Located({}, source, getattr(data, "lines", None), getattr(data, "line", None))
+    for key, value in data.items():
+        if key == "scenario" or (key in SECTIONS and value is None):   # an empty section keeps its defaults
+            continue
+        top[key] = _typed_section(SECTIONS[key], value, key, source) if key in SECTIONS else value
+    top["scenario"] = str(name)
+    conf = build(SynthConfig, top, source)
+    conf.validate()
+    return conf
+
+
+def preset_path(scenario: Scenario, preset_dir: str | os.PathLike | None = None) -> Path:
+    """The preset file of ``scenario``: in ``preset_dir`` when given, else ``configs/synth/``
+    (``$PAIRVO_CONFIGS/synth/`` first)."""
+    if preset_dir is None:
+        return configs.config_path("synth", scenario.value)
+    path = Path(preset_dir) / f"{scenario.value}.yaml"
+    if not path.is_file():
+        raise InputError(path, "scenario preset not found")
+    return path
+
+
+def load_preset(scenario: str | Scenario, preset_dir: str | os.PathLike | None = None,
+                overrides: Mapping[str, Mapping[str, Any]] | None = None) -> SynthConfig:
+    """The named scenario preset ``configs/synth/<scenario>.yaml``, with optional section overrides.
+
+    ``overrides`` is ``{"camera": {...}, ...}``, merged key by key into the preset.
+    """
+    try:
+        scenario = Scenario(scenario)
+    except ValueError:
+        known = [s.value for s in Scenario]
+        raise ConfigError(f"unknown scenario {scenario!r}{closest(str(scenario), known)}, "
+                          f"expected one of: {', '.join(known)}") from None
+    data = configs.load_yaml(preset_path(scenario, preset_dir))
+    for section, values in (overrides or {}).items():
+        base = data.get(section) or {}
+        data[section] = Located({**base, **values}, data.source, getattr(base, "lines", None),
+                                getattr(base, "line", None) or data.lines.get(section))
+    return synth_config(data, scenario.value)
+
+
+def paired_night_config(day: SynthConfig | str, night: SynthConfig | str = "night",
+                        preset_dir: str | os.PathLike | None = None, lamps: bool = True) -> SynthConfig:
+    """The configuration of ``day``'s paired night: ``day``'s camera, trajectory and scene sections with
+    ``night``'s photometry (the night preset's by default), named ``<day>_night``.
+
+    Rendered with :func:`pipelines.synthesize.synthesize_paired_night`, each sequence drives the day
+    sequence of the same split, index and seed: the same scene seed, so the same trajectory (poses and
+    times), camera mount, textures, static layout and traffic; only the lighting differs. The night
+    photometry's street lamps (a pole with an emissive head every ``lamp_spacing`` m along the right
+    kerb, placed from the path without a random draw) are added as the night's light sources: nothing
+    else of the day layout moves. ``lamps=False`` leaves them out (headlights only: exactly the day's
+    geometry).
+    """
+    if not isinstance(day, SynthConfig):
+        day = load_preset(day, preset_dir)
+    if not isinstance(night, SynthConfig):
+        night = load_preset(night, preset_dir)
+    ph = night.photometry
+    if ph.lighting is not Lighting.NIGHT:
+        raise ConfigError(f"paired night: the photometry of {night.scenario!r} is not night lighting "
+                          f"(lighting: {ph.lighting.value})")
+    if day.photometry.lighting is Lighting.NIGHT:
+        raise ConfigError(f"paired night: {day.scenario!r} is already a night scenario; pair a day scenario")
+    if not lamps:
+        ph = dataclasses.replace(ph, lamp_spacing=0.0)
+    conf = dataclasses.replace(day, scenario=day.scenario + PAIRED_NIGHT_SUFFIX, photometry=ph)
+    conf.validate()
+    return conf

@@ -1,0 +1,139 @@
+"""Train (or reuse) one LSTM run: :func:`train_lstm` (a :class:`~.scenario.ScenarioConfig` in, a run
+folder out).
+
+A run folder is keyed by the fingerprint of everything that decides its content — the resolved
+config, the model code (:func:`models.data.code_version`), the feature dataset's fingerprint and
+schema version, and the training sequences — so a second call with the same inputs reuses the
+finished run instead of training again (``overwrite`` retrains). Training happens in a temporary
+folder that is renamed when complete.
+"""
+from __future__ import annotations
+
+import json
+import logging
+import signal
+from pathlib import Path
+
+import numpy as np
+
+from core.atomic import atomic_dir
+from core.config import fingerprint
+from core.errors import ConfigError, InputError
+from pipelines.common import guards
+
+from .scenario import ScenarioConfig
+
+logger = logging.getLogger("pairvo.train_lstm")
+
+
+def run_fingerprint(conf: ScenarioConfig, manifest: dict, train_names: list[str], val_names: list[str]) -> str:
+    """12 hex digits over what decides a run's content (not where it is read from or written)."""
+    from models.data import code_version
+
+    keyed = {k: v for k, v in conf.resolved().items() if k not in ("features", "runs")}
+    return fingerprint({"conf": keyed, "code": code_version(), "features": manifest.get("fingerprint"),
+                        "schema": manifest.get("schema_version"), "train": train_names, "val": val_names},
+                       digits=12)
+
+
+def training_camera(manifest: dict, names: list[str]) -> dict | None:
+    """The intrinsics (``fx fy cx cy width height``) of the training sequences ``names``
+    (``scenario/sequence``), when they all share one camera; None when they differ."""
+    cams = {json.dumps(e.get("intrinsics"), sort_keys=True) for e in manifest.get("sequences", [])
+            if f"{e['scenario']}/{e['sequence']}" in set(names) and e.get("intrinsics")}
+    return json.loads(cams.pop()) if len(cams) == 1 else None
+
+
+def check_dataset_preset(manifest: dict, preset: str, features: Path, scenarios: list[str],
+                         splits: list[str]) -> None:
+    """Refuse a feature dataset whose ``splits`` sequences of ``scenarios`` were not extracted with
+    ``preset`` (a preset name or YAML path, compared by content: the preset's name does not count)."""
+    from features.pair import FeatureConfig
+    from features.preset import load_preset
+
+    def flat(d: dict) -> dict:
+        return {f"{k}.{kk}": vv for k, v in d.items() if k != "name"
+                for kk, vv in (v.items() if isinstance(v, dict) else [("", v)])}
+
+    want = flat(load_preset(preset)[0].to_dict())
+    configs = manifest.get("configs") or {manifest.get("fingerprint"): {"config": manifest.get("config")}}
+    for entry in manifest.get("sequences", []):
+        if entry.get("scenario") not in scenarios or entry.get("split") not in splits:
+            continue
+        got = (configs.get(entry.get("fingerprint")) or {}).get("config")
+        got_flat = {} if got is None else flat(FeatureConfig.from_dict(got, features).to_dict())
+        diff = sorted(k.rstrip(".") for k in set(want) | set(got_flat) if want.get(k) != got_flat.get(k))
+        if diff:
+            raise InputError(features, f"sequence {entry.get('scenario')}/{entry.get('sequence')} was extracted with "
+                                       f"other settings than preset {str(preset)!r} (differing: {', '.join(diff[:4])}), "
+                                       f"which the scenario config asks for: re-extract with "
+                                       f"extract-features --preset {preset}, or pass --preset any")
+
+
+def train_lstm(conf: ScenarioConfig, overwrite: bool = False, progress: bool = True) -> Path:
+    """Train (or reuse) the run described by ``conf``; returns the run folder."""
+    from features.dataset import read_manifest
+    from models.data import feature_spec, load_split
+    from models.train import fit
+
+    features = Path(conf.features)
+    guards.refuse_output_among_inputs(conf.runs, [features, conf.source], "the runs folder")
+    manifest = read_manifest(features)
+    if manifest is None:
+        raise InputError(features, "no feature dataset here (no _manifest.json); run extract-features first")
+    scenarios = list(conf.train_scenarios)
+    if conf.preset not in (None, "any"):
+        check_dataset_preset(manifest, conf.preset, features, scenarios, [conf.splits.train, conf.splits.val])
+    tconf = conf.train_config()
+    budget = conf.tokens_per_pair
+    # pairs of real sources have no camera height of their own: this one (rendered ones carry theirs)
+    height = conf.camera_height_m
+    train = load_split(features, scenarios, conf.splits.train, budget, height)
+    val = load_split(features, scenarios, conf.splits.val, budget, height)
+    if not train:
+        raise InputError(features, f"no {conf.splits.train!r} sequences of scenario(s) {scenarios}")
+    if not val:
+        raise InputError(features, f"no {conf.splits.val!r} sequences of scenario(s) {scenarios}")
+    for seq in train + val:
+        if seq.target is None:
+            raise InputError(features, f"sequence {seq.name} has no ground-truth motion to train on")
+        bad = np.nonzero(~np.isfinite(seq.target).all(1))[0]
+        if bad.size:
+            raise InputError(features, f"sequence {seq.name}: ground-truth motion of pair {int(bad[0])} is NaN")
+
+    fp = run_fingerprint(conf, manifest, [s.name for s in train], [s.name for s in val])
+    runs = Path(conf.runs)
+    run_dir = runs / f"{conf.scenario}-{fp}"
+    if (run_dir / "summary.json").is_file() and not overwrite:
+        logger.info("reusing finished run %s (same fingerprint); --overwrite retrains", run_dir)
+        return run_dir
+    with atomic_dir(run_dir) as tmp:
+        meta = {"feature_spec": feature_spec(budget, training_camera(manifest, [s.name for s in train])),
+                "features_fingerprint": manifest.get("fingerprint"),
+                "run_fingerprint": fp, "scenario": conf.scenario, "train_scenarios": scenarios,
+                "scenario_config": conf.resolved(), "feature_config": manifest.get("config")}
+        sigint = signal.getsignal(signal.SIGINT)
+        try:
+            result = fit(train, val, tconf, tmp, extra_meta=meta, progress=progress)
+        except SystemExit as exc:
+            # Lightning answers Ctrl-C (and SIGTERM, which pairvo raises as an interrupt) by tearing the
+            # trainer down and calling sys.exit(1); give the interrupt back, saying what was kept
+            # Lightning left Ctrl-C ignored: the caller's handler again (None: not set from Python)
+            signal.signal(signal.SIGINT, signal.default_int_handler if sigint is None else sigint)
+            if not isinstance(exc.__context__, KeyboardInterrupt):
+                raise
+            interrupt = exc.__context__
+            interrupt.add_note(f"nothing was saved: a run folder is written only when training completes "
+                               f"(finished runs in {runs} are untouched); rerun the command to train again")
+            raise interrupt from None
+        except KeyboardInterrupt as exc:   # before Lightning's loop took over
+            exc.add_note(f"nothing was saved (finished runs in {runs} are untouched); rerun the command to train again")
+            raise
+        except Exception as exc:
+            if type(exc).__name__ == "MisconfigurationException":   # a --trainer/--accelerator/… Lightning refused
+                raise ConfigError(f"Lightning refuses the trainer options: {exc}") from None
+            raise
+        summary = {**result.summary, "scenario": conf.scenario, "run_fingerprint": fp,
+                   "features": str(features)}
+        (tmp / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    return run_dir

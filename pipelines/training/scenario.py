@@ -1,0 +1,146 @@
+"""A scenario config of ``train-lstm`` (``configs/scenarios/<name>.yaml`` or a YAML file) → a frozen
+:class:`ScenarioConfig`, checked when it is read.
+
+The file's ``train:`` section is a :class:`models.train_config.TrainConfig`; its top-level ``net:``
+(MotionNet options) and ``trainer:`` (Lightning Trainer arguments) sections are that config's
+``net`` and ``trainer``. Unknown keys fail with ``file:line`` and the closest valid key
+(:func:`core.config.build`); a missing required key names the file.
+"""
+from __future__ import annotations
+
+import dataclasses
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+import configs
+from core.config import Located, build, check_keys, closest, to_plain, where
+from core.errors import ConfigError, InputError
+from core.scenarios import TRAIN_SCENARIOS
+from models.data import DEFAULT_CAMERA_HEIGHT, default_net_config
+from models.train_config import TrainConfig
+
+#: keys a scenario config must give (the others have defaults)
+REQUIRED_KEYS = ("scenario", "train_scenarios", "features", "runs", "train")
+#: the keys of a file's ``train:`` section: every TrainConfig option but the two top-level sections
+TRAIN_KEYS = tuple(f.name for f in dataclasses.fields(TrainConfig) if f.name not in ("net", "trainer"))
+
+
+@dataclass(frozen=True)
+class Splits:
+    """Which split labels of the feature dataset train and validate."""
+
+    train: str = "train"
+    val: str = "val"
+
+
+@dataclass(frozen=True)
+class ScenarioConfig:
+    """One LSTM training run: what it trains on (scenarios, splits, token budget, camera height),
+    where it reads and writes (``features``, ``runs``) and how it trains (``train``)."""
+
+    scenario: str                       # the run's name: run folders are <scenario>-<fingerprint>
+    train_scenarios: tuple[str, ...]    # the dataset scenarios whose splits it trains and validates on
+    features: str                       # the Parquet dataset written by extract-features
+    runs: str                           # the folder of run folders
+    train: TrainConfig
+    preset: str | None = None           # the extraction preset the dataset must have ("any"/None: any)
+    splits: Splits = field(default_factory=Splits)
+    tokens_per_pair: int = 128          # token budget per pair
+    camera_height_m: float = DEFAULT_CAMERA_HEIGHT   # m, for pairs whose source records none (real footage)
+    source: str | None = None           # the file it was read from (not part of the run's content)
+
+    def __post_init__(self) -> None:
+        # one type downstream, whatever the YAML or an override gave (a path, a number as a name)
+        for name in ("scenario", "features", "runs"):
+            object.__setattr__(self, name, str(getattr(self, name)))
+        object.__setattr__(self, "train_scenarios", tuple(str(s) for s in self.train_scenarios))
+        if self.preset is not None:
+            object.__setattr__(self, "preset", str(self.preset))
+        if not self.train_scenarios:
+            raise ValueError("train_scenarios is empty: name at least one scenario of the dataset")
+        if int(self.tokens_per_pair) < 1:
+            raise ValueError(f"tokens_per_pair must be >= 1, got {self.tokens_per_pair}")
+        object.__setattr__(self, "tokens_per_pair", int(self.tokens_per_pair))
+        if not float(self.camera_height_m) > 0:
+            raise ValueError(f"camera_height_m must be > 0 (metres), got {self.camera_height_m}")
+        object.__setattr__(self, "camera_height_m", float(self.camera_height_m))
+
+    def override(self, *, features: str | os.PathLike | None = None, runs: str | os.PathLike | None = None,
+                 preset: str | None = None, train: Mapping[str, Any] | None = None,
+                 net: Mapping[str, Any] | None = None, trainer: Mapping[str, Any] | None = None) -> "ScenarioConfig":
+        """A copy with ``features``, ``runs``, ``preset`` replaced where given and ``train`` options,
+        ``net`` and ``trainer`` entries set key by key (train keys are checked as the file's are)."""
+        changes: dict[str, Any] = {k: v for k, v in (("features", features), ("runs", runs), ("preset", preset))
+                                   if v is not None}
+        options: dict[str, Any] = {}
+        if train:
+            check_keys(train, TRAIN_KEYS, "train", source="train options")
+            options.update(train)
+        if net:
+            options["net"] = {**self.train.net, **net}
+        if trainer:
+            options["trainer"] = {**self.train.trainer, **trainer}
+        if options:
+            changes["train"] = dataclasses.replace(self.train, **options)
+        return dataclasses.replace(self, **changes)
+
+    def train_config(self) -> TrainConfig:
+        """What :func:`models.train.fit` is given: ``train`` with the net options over the defaults
+        that point into the pair columns (:func:`models.data.default_net_config`)."""
+        return dataclasses.replace(self.train, net={**default_net_config(), **to_plain(self.train.net)},
+                                   trainer=to_plain(self.train.trainer))
+
+    def resolved(self) -> dict[str, Any]:
+        """JSON- and YAML-ready mapping of the config (without ``source``): what a run records."""
+        plain = to_plain(self)
+        plain.pop("source")
+        return plain
+
+
+def scenario_config_path(scenario: str | os.PathLike) -> Path:
+    """A scenario name (``configs/scenarios/<name>.yaml``, ``$PAIRVO_CONFIGS`` first) or a YAML path → the file."""
+    text = str(scenario)
+    if text.endswith((".yaml", ".yml")) or os.sep in text or "/" in text:
+        return configs.config_path("scenarios", text)
+    names = configs.names("scenarios")
+    if text not in names:
+        known = [s for s in TRAIN_SCENARIOS if s in names] + [s for s in names if s not in TRAIN_SCENARIOS]
+        raise ConfigError(f"unknown scenario {text!r}{closest(text, known)}, expected one of: {', '.join(known)} "
+                          "(or a path to a scenario YAML file)")
+    return configs.config_path("scenarios", text)
+
+
+def scenario_config(data: Mapping[str, Any], source: str | None = None) -> ScenarioConfig:
+    """A scenario config's mapping (a :class:`~core.config.Located` one from its file) → ScenarioConfig."""
+    source = getattr(data, "source", None) or source
+    for key in REQUIRED_KEYS:
+        if key not in data:
+            raise InputError(source, f"missing key {key!r}", line=getattr(data, "line", None))
+    check_keys(data, [f.name for f in dataclasses.fields(ScenarioConfig) if f.name not in ("source",)]
+               + ["net", "trainer"], "the scenario config", source)
+    train = data["train"]
+    if not isinstance(train, Mapping):
+        raise ConfigError(f"{source}: train must be a mapping of training options, got {type(train).__name__}")
+    for key in ("net", "trainer"):
+        if key in train:
+            raise ConfigError(f"{where(train, key, source)}: {key}: is a top-level section of the scenario config, "
+                              "not a train option")
+    check_keys(train, TRAIN_KEYS, "train", source)
+    sections = {k: data.get(k) or {} for k in ("net", "trainer")}
+    for key, value in sections.items():
+        if not isinstance(value, Mapping):
+            raise ConfigError(f"{source}: {key} must be a mapping of options, got {type(value).__name__}")
+    lines = getattr(train, "lines", {})
+    train = Located({**train, **sections}, source, lines, getattr(train, "line", None))
+    rest = Located({k: v for k, v in data.items() if k not in ("net", "trainer")}, source,
+                   getattr(data, "lines", {}), getattr(data, "line", None))
+    rest["train"] = train
+    return dataclasses.replace(build(ScenarioConfig, rest, source), source=source)
+
+
+def load_scenario_config(scenario: str | os.PathLike) -> ScenarioConfig:
+    """``configs/scenarios/<name>.yaml`` (``open_road``, ``park``, ``night``, ``all``) or a YAML path → its config."""
+    path = scenario_config_path(scenario)
+    return scenario_config(configs.load_yaml(path), str(path))

@@ -10,6 +10,7 @@ of 3 passes), plus, for the methods that read matched pairs, the streaming featu
 (``features.pair.PairStream``, the dataset's preset, decoding excluded; median of 3 passes) —
 pairvo's own total. Real data (the clip); the models learned from rendered data.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -21,7 +22,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-from benchmarks.common import median_seconds, write_results  # noqa: E402
+from benchmarks.common import median_seconds, write_results
 
 DEMO = ROOT / "outputs" / "demo"
 REPEATS = 3
@@ -48,13 +49,12 @@ def main() -> dict:
     from features.dataset import read_manifest
     from features.pair import FeatureConfig
     from pipelines.baselines import load_baseline_sequences
-    from pipelines.report.illumination import stream_results
     from pipelines.readers import open_sequence
     from pipelines.report.config import load_report_config
+    from pipelines.report.illumination import stream_results
     from pipelines.report.methods import LstmMethod, fit_baselines_for, method_cost, train_lstm_for
 
-    conf = dataclasses.replace(load_report_config("report", base=ROOT), features=DEMO / "features",
-                               runs=DEMO / "runs")
+    conf = dataclasses.replace(load_report_config("report", base=ROOT), features=DEMO / "features", runs=DEMO / "runs")
     features, runs = DEMO / "features", DEMO / "runs"
     manifest = read_manifest(features)
     methods = fit_baselines_for(conf, "all", features, runs)
@@ -66,22 +66,33 @@ def main() -> dict:
     images = [reader.try_read_image(i)[0] for i in range(len(reader))]
     fconf = FeatureConfig.from_dict(manifest["config"])
     stamps, K = np.asarray(reader.timestamps, np.float64), reader.intrinsics.K
-    feature_ms = _median_ms_per_frame(lambda: stream_results(images, [None] * len(images), stamps, K, fconf),
-                                      len(images))
-    out: dict = {"data": f"real KITTI 06 clip as the report reads it ({pairs} pairs, "
-                         f"{reader.intrinsics.width}x{reader.intrinsics.height})",
-                 "setup": "one core (CPU affinity 0), torch and OpenCV one thread each; median of "
-                          f"{REPEATS} passes; models: the demo report's `all` ones",
-                 "feature_stage_ms_per_frame": feature_ms, "feature_preset": fconf.name, "methods": {}}
+    feature_ms = _median_ms_per_frame(
+        lambda: stream_results(images, [None] * len(images), stamps, K, fconf), len(images)
+    )
+    out: dict = {
+        "data": f"real KITTI 06 clip as the report reads it ({pairs} pairs, "
+        f"{reader.intrinsics.width}x{reader.intrinsics.height})",
+        "setup": "one core (CPU affinity 0), torch and OpenCV one thread each; median of "
+        f"{REPEATS} passes; models: the demo report's `all` ones",
+        "feature_stage_ms_per_frame": feature_ms,
+        "feature_preset": fconf.name,
+        "methods": {},
+    }
     for name in conf.methods:
         method = methods[name]
-        ms = _median_ms_per_frame(lambda: method.predict(seq), pairs)
+        ms = _median_ms_per_frame(lambda method=method: method.predict(seq), pairs)
         c = method_cost(name, method)
         uses = bool(c.get("uses_feature_stage"))
-        out["methods"][name] = {**c, "prediction_ms_per_frame": ms,
-                                "total_ms_per_frame": ms + (feature_ms if uses else 0.0)}
-        print(f"{name:16s} params {c.get('parameters')} MACs/pair {c.get('macs_per_pair_spent', c.get('macs_per_pair'))} "
-              f"predict {ms:.2f} ms/frame total {out['methods'][name]['total_ms_per_frame']:.2f}", flush=True)
+        out["methods"][name] = {
+            **c,
+            "prediction_ms_per_frame": ms,
+            "total_ms_per_frame": ms + (feature_ms if uses else 0.0),
+        }
+        print(
+            f"{name:16s} params {c.get('parameters')} MACs/pair {c.get('macs_per_pair_spent', c.get('macs_per_pair'))} "
+            f"predict {ms:.2f} ms/frame total {out['methods'][name]['total_ms_per_frame']:.2f}",
+            flush=True,
+        )
     write_results("cost", out)
     return out
 

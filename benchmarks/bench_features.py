@@ -14,6 +14,7 @@
 5. Parquet bytes per pair on the real clip (SIFT preset).
 Run timing under the shared lock: flock /tmp/pairvo-bench.lock .venv/bin/python benchmarks/bench_features.py
 """
+
 from __future__ import annotations
 
 import argparse
@@ -32,22 +33,24 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-import dataclasses  # noqa: E402
+import dataclasses
 
-from features.detect import make_detector  # noqa: E402
-from features.match import match_descriptors  # noqa: E402
-from features.pair import PairStream, describe_frame, pair_seed  # noqa: E402
-from features.psc_ransac import PscConfig, psc_ransac  # noqa: E402
-from core.geometry import invert_pose  # noqa: E402
-from core.scenarios import SCENARIOS  # noqa: E402
-from pipelines.synth import load_depth, load_object_ids, static_flow  # noqa: E402
-from pipelines.synthesize import synthesize  # noqa: E402
-from features.scenes import make_scene  # noqa: E402
-from pipelines.dataset.extract import extract_features  # noqa: E402
-from features.preset import load_preset  # noqa: E402
-from pipelines.dataset.sources import Source  # noqa: E402
-from core.geometry import rotation_angle  # noqa: E402
-from pipelines.readers import open_sequence  # noqa: E402
+from core.geometry import (
+    invert_pose,
+    rotation_angle,
+)
+from core.scenarios import SCENARIOS
+from features.detect import make_detector
+from features.match import match_descriptors
+from features.pair import PairStream, describe_frame, pair_seed
+from features.preset import load_preset
+from features.psc_ransac import PscConfig, psc_ransac
+from features.scenes import make_scene
+from pipelines.dataset.extract import extract_features
+from pipelines.dataset.sources import Source
+from pipelines.readers import open_sequence
+from pipelines.synth import load_depth, load_object_ids, static_flow
+from pipelines.synthesize import synthesize
 
 CLIP = ROOT.parent / "shared" / "data" / "kitti" / "06-clip"
 SIZE = (1241, 376)
@@ -103,8 +106,13 @@ def stages(images, K, conf) -> dict:
             t_psc.append(time.perf_counter() - t0)
         prev = cur
     med = lambda v: float(np.median(v) * 1000)  # noqa: E731
-    return {"detect_describe": med(t_det), "flann_match": med(t_match), "plain_ransac": med(t_plain),
-            "psc_ransac": med(t_psc), "psc_extra_over_plain": med(t_psc) - med(t_plain)}
+    return {
+        "detect_describe": med(t_det),
+        "flann_match": med(t_match),
+        "plain_ransac": med(t_plain),
+        "psc_ransac": med(t_psc),
+        "psc_extra_over_plain": med(t_psc) - med(t_plain),
+    }
 
 
 def speed(n_frames: int) -> dict:
@@ -113,8 +121,10 @@ def speed(n_frames: int) -> dict:
     images = [cv2.resize(reader.read_image(i), SIZE, interpolation=cv2.INTER_LINEAR) for i in range(n_frames)]
     K = reader.intrinsics.scaled(SIZE[0] / reader.intrinsics.width).K
     out = {}
-    for preset, make, norm in (("sift", lambda: cv2.SIFT_create(2000), cv2.NORM_L2),
-                               ("orb", lambda: cv2.ORB_create(2000), cv2.NORM_HAMMING)):
+    for preset, make, norm in (
+        ("sift", lambda: cv2.SIFT_create(2000), cv2.NORM_L2),
+        ("orb", lambda: cv2.ORB_create(2000), cv2.NORM_HAMMING),
+    ):
         conf, _ = load_preset(preset)
         runs = {"bare": [], "ours": [], "ours_plain_ransac": []}
         plain = type(conf)(conf.name, conf.detect, conf.match, PscConfig(**{**conf.psc.__dict__, "enabled": False}))
@@ -123,13 +133,15 @@ def speed(n_frames: int) -> dict:
             runs["ours"].append(ours(images, K, conf))
             runs["ours_plain_ransac"].append(ours(images, K, plain))
         med = {k: float(np.median(v)) for k, v in runs.items()}
-        out[preset] = {"ms_per_frame_median": med,
-                       "frames_per_s_1_process": {k: 1000 / v for k, v in med.items()},
-                       "ms_per_pair_by_stage": stages(images, K, conf),
-                       "ratio_ours_over_bare": med["ours"] / med["bare"],
-                       "ratio_psc_over_plain_ransac": med["ours"] / med["ours_plain_ransac"],
-                       # the goal's reading: what PSC adds to plain RANSAC, as a share of the bare pipeline
-                       "psc_extra_over_bare": (med["ours"] - med["ours_plain_ransac"]) / med["bare"]}
+        out[preset] = {
+            "ms_per_frame_median": med,
+            "frames_per_s_1_process": {k: 1000 / v for k, v in med.items()},
+            "ms_per_pair_by_stage": stages(images, K, conf),
+            "ratio_ours_over_bare": med["ours"] / med["bare"],
+            "ratio_psc_over_plain_ransac": med["ours"] / med["ours_plain_ransac"],
+            # the goal's reading: what PSC adds to plain RANSAC, as a share of the bare pipeline
+            "psc_extra_over_bare": (med["ours"] - med["ours_plain_ransac"]) / med["bare"],
+        }
     return out
 
 
@@ -142,8 +154,10 @@ def _resized_clip(folder: Path) -> Path:
     (folder / "calib.txt").write_text(f"P0: {k.fx} 0 {k.cx} 0 0 {k.fy} {k.cy} 0 0 0 1 0\n")
     (folder / "times.txt").write_text("".join(f"{t:.6f}\n" for t in reader.timestamps))
     for i in range(len(reader)):
-        cv2.imwrite(str(folder / "image_0" / f"{i:06d}.png"),
-                    cv2.resize(reader.read_image(i), SIZE, interpolation=cv2.INTER_LINEAR))
+        cv2.imwrite(
+            str(folder / "image_0" / f"{i:06d}.png"),
+            cv2.resize(reader.read_image(i), SIZE, interpolation=cv2.INTER_LINEAR),
+        )
     return folder
 
 
@@ -155,31 +169,40 @@ def throughput(copies: int = 4) -> dict:
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
         clip = _resized_clip(Path(tmp) / "clip")
-        for k in range(1, copies):   # hard links: same bytes, another sequence name
+        for k in range(1, copies):  # hard links: same bytes, another sequence name
             shutil.copytree(clip, Path(tmp) / f"clip{k}", copy_function=os.link)
         names = ["clip"] + [f"clip{k}" for k in range(1, copies)]
         reader = open_sequence(f"kitti:{clip}")
         n = len(reader) * copies
         images = [reader.read_image(i) for i in range(len(reader))]
-        for preset, make, norm in (("sift", lambda: cv2.SIFT_create(2000), cv2.NORM_L2),
-                                   ("orb", lambda: cv2.ORB_create(2000), cv2.NORM_HAMMING)):
+        for preset, make, norm in (
+            ("sift", lambda: cv2.SIFT_create(2000), cv2.NORM_L2),
+            ("orb", lambda: cv2.ORB_create(2000), cv2.NORM_HAMMING),
+        ):
             conf, chunk = load_preset(preset)
             res = {"bare_1_process": 1000 / bare_pipeline(images, reader.intrinsics.K, make(), norm)}
             for workers in (1, 2):
                 runs = []
                 for rep in range(2):
                     t0 = time.perf_counter()
-                    extract_features(conf, [Source(f"kitti:{Path(tmp) / name}", "bench") for name in names],
-                                     Path(tmp) / f"{preset}{workers}{rep}", chunk, workers=workers, progress=False)
+                    extract_features(
+                        conf,
+                        [Source(f"kitti:{Path(tmp) / name}", "bench") for name in names],
+                        Path(tmp) / f"{preset}{workers}{rep}",
+                        chunk,
+                        workers=workers,
+                        progress=False,
+                    )
                     runs.append(n / (time.perf_counter() - t0))
                 res[f"extract_features_{workers}_workers"] = float(np.median(runs))
             out[preset] = res
-    out["note"] = (f"{n} frames ({copies} sequences of {len(reader)}), the preset's chunk_frames (one task per "
-                   "sequence); frames/s "
-                   "of the whole job incl. process spawn, PNG decoding and Parquet writing; bare pipeline in this "
-                   "process, one OpenCV thread, on the decoded frames")
+    out["note"] = (
+        f"{n} frames ({copies} sequences of {len(reader)}), the preset's chunk_frames (one task per "
+        "sequence); frames/s "
+        "of the whole job incl. process spawn, PNG decoding and Parquet writing; bare pipeline in this "
+        "process, one OpenCV thread, on the decoded frames"
+    )
     return out
-
 
 
 def _static_truth(ids0: np.ndarray, ids1: np.ndarray, u0: np.ndarray, u1: np.ndarray) -> np.ndarray:
@@ -188,6 +211,7 @@ def _static_truth(ids0: np.ndarray, ids1: np.ndarray, u0: np.ndarray, u1: np.nda
         c = np.clip(np.rint(uv[:, 0]).astype(np.int64), 0, w - 1)
         r = np.clip(np.rint(uv[:, 1]).astype(np.int64), 0, h - 1)
         return ids[r, c] == 0
+
     return at(ids0, u0) & at(ids1, u1)
 
 
@@ -218,8 +242,16 @@ def _rendered_pairs(seq_dir: Path, conf) -> list[dict]:
         cv2.setRNGSeed(seed)
         m = match_descriptors(frames[i].kp.desc, frames[i + 1].kp.desc, conf.detect.detector.binary, conf.match)
         u0, u1 = frames[i].kp.pt[m.idx0].astype(np.float64), frames[i + 1].kp.pt[m.idx1].astype(np.float64)
-        out.append({"u0": u0, "u1": u1, **_match_truth(u0, u1, ids[i], ids[i + 1], _pair_flow(seq_dir, reader, i)),
-                    "K": reader.intrinsics.K, "T": invert_pose(reader.poses[i]) @ reader.poses[i + 1], "seed": seed})
+        out.append(
+            {
+                "u0": u0,
+                "u1": u1,
+                **_match_truth(u0, u1, ids[i], ids[i + 1], _pair_flow(seq_dir, reader, i)),
+                "K": reader.intrinsics.K,
+                "T": invert_pose(reader.poses[i]) @ reader.poses[i + 1],
+                "seed": seed,
+            }
+        )
     return out
 
 
@@ -232,7 +264,10 @@ def _score(pairs: list[dict], psc: PscConfig) -> dict:
     for p in pairs:
         r = psc_ransac(p["u0"], p["u1"], p["K"], psc, p["seed"])
         keep, s = r.psc_inlier, p["static"]
-        tp += int((keep & s).sum()); n_in += int(keep.sum()); n_static += int(s.sum()); moving += int((keep & ~s).sum())
+        tp += int((keep & s).sum())
+        n_in += int(keep.sum())
+        n_static += int(s.sum())
+        moving += int((keep & ~s).sum())
         separable += int((keep & ~s & (p["off_static_px"] > 1.0)).sum())
         if r.fit is None:
             continue
@@ -242,12 +277,18 @@ def _score(pairs: list[dict], psc: PscConfig) -> dict:
         g = p["T"][:3, 3]
         if np.linalg.norm(g) > 1e-6:
             tdir.append(np.degrees(np.arccos(np.clip(t_rel @ g / np.linalg.norm(g) / np.linalg.norm(t_rel), -1, 1))))
-    return {"precision": tp / max(n_in, 1), "recall": tp / max(n_static, 1), "inliers": n_in,
-            "moving_matches_kept": moving, "moving_kept_within_1px_of_static_flow": moving - separable,
-            "precision_bound_1px_oracle": tp / max(n_in - separable, 1),
-            "rot_err_deg_median": float(np.median(rot)),
-            "tdir_err_deg_median": float(np.median(tdir)), "tdir_err_deg_mean": float(np.mean(tdir)),
-            "pairs_with_pose": len(rot)}
+    return {
+        "precision": tp / max(n_in, 1),
+        "recall": tp / max(n_static, 1),
+        "inliers": n_in,
+        "moving_matches_kept": moving,
+        "moving_kept_within_1px_of_static_flow": moving - separable,
+        "precision_bound_1px_oracle": tp / max(n_in - separable, 1),
+        "rot_err_deg_median": float(np.median(rot)),
+        "tdir_err_deg_median": float(np.median(tdir)),
+        "tdir_err_deg_mean": float(np.mean(tdir)),
+        "pairs_with_pose": len(rot),
+    }
 
 
 def rendered(n_seq: int = 3, n_frames: int = 30, preset: str = "sift") -> dict:
@@ -257,15 +298,21 @@ def rendered(n_seq: int = 3, n_frames: int = 30, preset: str = "sift") -> dict:
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
         for scenario in SCENARIOS:
-            split_dir = synthesize(scenario, tmp, split="test", sequences=n_seq, frames=n_frames, seed=0,
-                                   workers=1, progress=False)
+            split_dir = synthesize(
+                scenario, tmp, split="test", sequences=n_seq, frames=n_frames, seed=0, workers=1, progress=False
+            )
             pairs = [p for d in sorted(split_dir.iterdir()) if d.is_dir() for p in _rendered_pairs(d, conf)]
-            out[scenario] = {"pairs": len(pairs), "matches": int(sum(len(p["u0"]) for p in pairs)),
-                             "moving_matches": int(sum((~p["static"]).sum() for p in pairs)),
-                             "plain_ransac": _score(pairs, dataclasses.replace(conf.psc, enabled=False)),
-                             "psc_ransac": _score(pairs, conf.psc)}
-    out["setup"] = (f"{n_seq} x {n_frames} frames per scenario (split test, seed 0, renderer presets), "
-                    f"preset {preset}; truth is_static from the object-id maps of both frames")
+            out[scenario] = {
+                "pairs": len(pairs),
+                "matches": int(sum(len(p["u0"]) for p in pairs)),
+                "moving_matches": int(sum((~p["static"]).sum() for p in pairs)),
+                "plain_ransac": _score(pairs, dataclasses.replace(conf.psc, enabled=False)),
+                "psc_ransac": _score(pairs, conf.psc),
+            }
+    out["setup"] = (
+        f"{n_seq} x {n_frames} frames per scenario (split test, seed 0, renderer presets), "
+        f"preset {preset}; truth is_static from the object-id maps of both frames"
+    )
     return out
 
 
@@ -284,9 +331,13 @@ def outliers(n_scenes: int = 30) -> dict:
             re.append(np.degrees(rotation_angle(r.fit.R.T @ sc.R)))
             tg = sc.t / np.linalg.norm(sc.t)
             te.append(np.degrees(np.arccos(np.clip(r.fit.t @ tg, -1, 1))))
-        res[name] = {"precision_mean": float(np.mean(P)), "recall_mean": float(np.mean(R)),
-                     "rot_err_deg_median": float(np.median(re)), "tdir_err_deg_median": float(np.median(te)),
-                     "ms_median": float(np.median(ms))}
+        res[name] = {
+            "precision_mean": float(np.mean(P)),
+            "recall_mean": float(np.mean(R)),
+            "rot_err_deg_median": float(np.median(re)),
+            "tdir_err_deg_median": float(np.median(te)),
+            "ms_median": float(np.median(ms)),
+        }
     res["scenes"] = f"{n_scenes} numpy scenes (features.scenes.make_scene, object_speed 0.6 m, 2 objects)"
     return res
 
@@ -294,11 +345,15 @@ def outliers(n_scenes: int = 30) -> dict:
 def parquet_size() -> dict:
     conf, _ = load_preset("sift")
     with tempfile.TemporaryDirectory() as tmp:
-        out = extract_features(conf, [Source(f"kitti:{CLIP}", "real")], Path(tmp) / "ds", 200, workers=1,
-                               progress=False)
+        out = extract_features(
+            conf, [Source(f"kitti:{CLIP}", "real")], Path(tmp) / "ds", 200, workers=1, progress=False
+        )
         sizes = {t: sum(p.stat().st_size for p in (out / t).rglob("*.parquet")) for t in ("matches", "pairs")}
-    return {"pairs": 50, "bytes_per_pair": {k: v / 50 for k, v in sizes.items()},
-            "total_bytes_per_pair": sum(sizes.values()) / 50}
+    return {
+        "pairs": 50,
+        "bytes_per_pair": {k: v / 50 for k, v in sizes.items()},
+        "total_bytes_per_pair": sum(sizes.values()) / 50,
+    }
 
 
 SECTIONS = ("speed", "throughput", "numpy", "rendered", "parquet")
@@ -309,24 +364,32 @@ def main() -> None:
     ap.add_argument("--frames", type=int, default=20)
     ap.add_argument("--rendered-frames", type=int, default=30)
     ap.add_argument("--rendered-sequences", type=int, default=3)
-    ap.add_argument("--sections", default=",".join(SECTIONS),
-                    help=f"comma-separated subset of {SECTIONS}; the others keep their stored results")
+    ap.add_argument(
+        "--sections",
+        default=",".join(SECTIONS),
+        help=f"comma-separated subset of {SECTIONS}; the others keep their stored results",
+    )
     args = ap.parse_args()
     wanted = [x for x in args.sections.split(",") if x]
     bad = set(wanted) - set(SECTIONS)
     if bad:
         raise SystemExit(f"unknown section(s) {sorted(bad)}, expected some of {SECTIONS}")
-    run = {"speed": ("speed_1241x376", lambda: speed(args.frames)),
-           "throughput": ("throughput_1241x376", throughput),
-           "numpy": ("outliers_numpy_scenes", outliers),
-           "rendered": ("outliers_rendered_scenes", lambda: rendered(args.rendered_sequences, args.rendered_frames)),
-           "parquet": ("parquet_kitti06_clip_sift", parquet_size)}
+    run = {
+        "speed": ("speed_1241x376", lambda: speed(args.frames)),
+        "throughput": ("throughput_1241x376", throughput),
+        "numpy": ("outliers_numpy_scenes", outliers),
+        "rendered": ("outliers_rendered_scenes", lambda: rendered(args.rendered_sequences, args.rendered_frames)),
+        "parquet": ("parquet_kitti06_clip_sift", parquet_size),
+    }
     path = ROOT / "benchmarks" / "results" / "features.json"
     result = json.loads(path.read_text()) if path.is_file() else {}
     result.pop("rendered_scenes", None)
-    result["machine"] = {"cpu": platform.processor() or platform.machine(), "opencv": cv2.__version__,
-                         "opencv_threads": 1}
-    for name in wanted:   # each section is saved as soon as it is done
+    result["machine"] = {
+        "cpu": platform.processor() or platform.machine(),
+        "opencv": cv2.__version__,
+        "opencv_threads": 1,
+    }
+    for name in wanted:  # each section is saved as soon as it is done
         key, fn = run[name]
         result[key] = fn()
         path.parent.mkdir(parents=True, exist_ok=True)

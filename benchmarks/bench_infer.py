@@ -17,6 +17,7 @@ The models are untrained MotionNets (speed does not depend on the weights).
 Goals (issue 7): ORB ≥ 20 frames/s, SIFT ≥ 5 frames/s, LSTM step ≤ 0.5 ms, onnx RSS ≤ 400 MB.
 Run under the shared lock: flock /tmp/pairvo-bench.lock .venv/bin/python benchmarks/bench_infer.py
 """
+
 from __future__ import annotations
 
 import argparse
@@ -62,11 +63,11 @@ def make_models(work: Path) -> dict[str, dict[str, Path]]:
     """Per preset: an untrained run folder (metadata naming the preset) and its ONNX export."""
     import torch
 
+    from features.preset import load_preset
     from models.data import PAIR_FEATURES, TOKEN_FEATURES, feature_spec
     from models.export import export_onnx
     from models.net import MotionNet, MotionNetConfig
     from models.train import save_model
-    from features.preset import load_preset
 
     out = {}
     for preset in ("orb", "sift"):
@@ -75,8 +76,15 @@ def make_models(work: Path) -> dict[str, dict[str, Path]]:
         net = MotionNet(MotionNetConfig(token_dim=len(TOKEN_FEATURES), pair_dim=len(PAIR_FEATURES))).eval()
         run = work / f"run-{preset}"
         run.mkdir()
-        save_model(run / "model.pt", net, {"feature_spec": feature_spec(TOKENS), "feature_config": conf.to_dict(),
-                                           "features_fingerprint": conf.fingerprint(chunk_frames=chunk)})
+        save_model(
+            run / "model.pt",
+            net,
+            {
+                "feature_spec": feature_spec(TOKENS),
+                "feature_config": conf.to_dict(),
+                "features_fingerprint": conf.fingerprint(chunk_frames=chunk),
+            },
+        )
         out[preset] = {"torch": run, "onnx": export_onnx(run, work / f"{preset}.onnx")}
     return out
 
@@ -89,6 +97,7 @@ def peak_rss_mb() -> float:
             if line.startswith("VmHWM:"):
                 return int(line.split()[1]) / 1024.0
     import resource
+
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
@@ -104,26 +113,39 @@ def child(args: argparse.Namespace) -> None:
     reader = open_input(args.frames, calib=args.calib)
     # warm-up (imports, first-call allocations) on a few frames, not counted
     infer(args.model, reader, Path(args.out), "tum", args.backend, threads=1, progress=False, max_frames=5)
-    runs = [infer(args.model, reader, Path(args.out), "tum", args.backend, threads=1, progress=False)
-            for _ in range(args.repeats)]
+    runs = [
+        infer(args.model, reader, Path(args.out), "tum", args.backend, threads=1, progress=False)
+        for _ in range(args.repeats)
+    ]
     fps = statistics.median(r.fps for r in runs)
     stage = {s: statistics.median(r.stage_ms()[s]["median"] for r in runs) for s in runs[0].stage_ms()}
 
     from models.session import resolve_feature_config
+
     conf = resolve_feature_config(runs[0].meta)
     base = []
-    for _ in range(args.repeats if args.backend == "torch" else 0):   # backend-independent: measured once
+    for _ in range(args.repeats if args.backend == "torch" else 0):  # backend-independent: measured once
         stream = PairStream(reader.intrinsics.K, conf)
         t0 = time.perf_counter()
         for i in range(len(reader)):
             stream.push(reader.read_image(i), i, float(reader.timestamps[i]))
         base.append(len(reader) / (time.perf_counter() - t0))
-    print(json.dumps({
-        "frames": runs[0].n_poses, "frame_size": list(runs[0].frame_size), "fps": fps,
-        "fps_runs": [r.fps for r in runs], "stage_median_ms": stage, "status": runs[0].status,
-        "features_only_fps": statistics.median(base) if base else None,
-        "peak_rss_mb": peak_rss_mb(),
-        "torch_imported": "torch" in sys.modules, "lightning_imported": "lightning" in sys.modules}))
+    print(
+        json.dumps(
+            {
+                "frames": runs[0].n_poses,
+                "frame_size": list(runs[0].frame_size),
+                "fps": fps,
+                "fps_runs": [r.fps for r in runs],
+                "stage_median_ms": stage,
+                "status": runs[0].status,
+                "features_only_fps": statistics.median(base) if base else None,
+                "peak_rss_mb": peak_rss_mb(),
+                "torch_imported": "torch" in sys.modules,
+                "lightning_imported": "lightning" in sys.modules,
+            }
+        )
+    )
 
 
 def lstm_step(models: dict[str, Path], steps: int = 2000) -> dict:
@@ -162,8 +184,13 @@ def lstm_step(models: dict[str, Path], steps: int = 2000) -> dict:
 
     t_us, o_us = time_steps(torch_step), time_steps(onnx_step)
     diff = float(np.abs(onnx_model.step(*args)[0] - net.step(*targs)[0].numpy()).max())
-    return {"tokens_per_pair": TOKENS, "torch_us": t_us, "onnx_us": o_us, "onnx_over_torch": o_us / t_us,
-            "max_abs_diff": diff}
+    return {
+        "tokens_per_pair": TOKENS,
+        "torch_us": t_us,
+        "onnx_us": o_us,
+        "onnx_over_torch": o_us / t_us,
+        "max_abs_diff": diff,
+    }
 
 
 def main(argv=None) -> None:
@@ -189,16 +216,33 @@ def main(argv=None) -> None:
         e2e = {}
         for preset in ("orb", "sift"):
             for backend in ("torch", "onnx"):
-                cmd = pin + [sys.executable, str(Path(__file__).resolve()), "--child", "--repeats", str(args.repeats),
-                             "--model", str(models[preset][backend]), "--frames", str(frames), "--calib", str(calib),
-                             "--out", str(work / f"{preset}-{backend}.txt"), "--backend", backend]
+                cmd = pin + [
+                    sys.executable,
+                    str(Path(__file__).resolve()),
+                    "--child",
+                    "--repeats",
+                    str(args.repeats),
+                    "--model",
+                    str(models[preset][backend]),
+                    "--frames",
+                    str(frames),
+                    "--calib",
+                    str(calib),
+                    "--out",
+                    str(work / f"{preset}-{backend}.txt"),
+                    "--backend",
+                    backend,
+                ]
                 proc = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=ROOT)
                 if proc.returncode:
                     raise RuntimeError(f"{preset}/{backend} child failed:\n{proc.stderr[-3000:]}")
                 e2e[f"{preset}/{backend}"] = res = json.loads(proc.stdout.strip().splitlines()[-1])
-                print(f"{preset:>4} {backend:>5}: {res['fps']:6.1f} frames/s end to end (features alone "
-                      f"{res['features_only_fps']}), peak RSS {res['peak_rss_mb']:.0f} MB, "
-                      f"stages {json.dumps({k: round(v, 2) for k, v in res['stage_median_ms'].items()})}", flush=True)
+                print(
+                    f"{preset:>4} {backend:>5}: {res['fps']:6.1f} frames/s end to end (features alone "
+                    f"{res['features_only_fps']}), peak RSS {res['peak_rss_mb']:.0f} MB, "
+                    f"stages {json.dumps({k: round(v, 2) for k, v in res['stage_median_ms'].items()})}",
+                    flush=True,
+                )
         step = lstm_step(models["orb"])
         print(f"LSTM step: torch {step['torch_us']:.0f} µs, onnx {step['onnx_us']:.0f} µs", flush=True)
     onnx_rss = max(e2e["orb/onnx"]["peak_rss_mb"], e2e["sift/onnx"]["peak_rss_mb"])
@@ -215,15 +259,26 @@ def main(argv=None) -> None:
         "lstm_step_ms": best_step_ms <= GOALS["lstm_step_ms"],
         "onnx_rss_mb": onnx_rss <= GOALS["onnx_rss_mb"],
     }
-    write_results("infer", {
-        "setup": {"clip": "KITTI 06 (real), 51 frames, resized 1226x370 -> 1241x376, intrinsics scaled",
-                  "cores": "one (taskset -c 0)" if pin else "threads limited to 1 (no taskset)",
-                  "threads": {"opencv": 1, "torch": 1, "onnxruntime_intra_op": 1, "OMP_NUM_THREADS": 1},
-                  "repeats": args.repeats, "statistic": "median of repeats (after a 5-frame warm-up)",
-                  "models": f"untrained MotionNet, default size, {TOKENS} tokens per pair",
-                  "baseline": "features_only_fps: PairStream alone over the same frames, in the torch child of each preset"},
-        "end_to_end": e2e, "lstm_step": step, "goals": checks, "goals_met": met,
-    })
+    write_results(
+        "infer",
+        {
+            "setup": {
+                "clip": "KITTI 06 (real), 51 frames, resized 1226x370 -> 1241x376, intrinsics scaled",
+                "cores": "one (taskset -c 0)" if pin else "threads limited to 1 (no taskset)",
+                "threads": {"opencv": 1, "torch": 1, "onnxruntime_intra_op": 1, "OMP_NUM_THREADS": 1},
+                "repeats": args.repeats,
+                "statistic": "median of repeats (after a 5-frame warm-up)",
+                "models": f"untrained MotionNet, default size, {TOKENS} tokens per pair",
+                "baseline": (
+                    "features_only_fps: PairStream alone over the same frames, in the torch child of each preset"
+                ),
+            },
+            "end_to_end": e2e,
+            "lstm_step": step,
+            "goals": checks,
+            "goals_met": met,
+        },
+    )
 
 
 if __name__ == "__main__":

@@ -17,6 +17,7 @@ Also the wall time of training and of a stateful pass over a 1,000-pair sequence
 Data: the feature dataset of ``make demo`` (``outputs/demo/features``) unless ``PAIRVO_BENCH_FEATURES``
 points elsewhere. All numbers are synthetic (rendered scenes).
 """
+
 from __future__ import annotations
 
 import copy
@@ -29,14 +30,14 @@ import numpy as np
 import torch
 
 from benchmarks.common import median_seconds, write_results
+from core.evaluation import evaluate_poses
+from core.geometry import compose_relative
+from core.metrics import Alignment
+from core.scenarios import SCENARIOS
 from models.data import GEOMETRY_COLUMNS, load_split
 from models.net import MotionNet, MotionNetConfig
 from models.train import fit, predict_sequence
 from models.windows import SequenceTensors
-from core.geometry import compose_relative
-from core.metrics import Alignment
-from core.evaluation import evaluate_poses
-from core.scenarios import SCENARIOS
 from pipelines.training.scenario import load_scenario_config
 
 REPO = Path(__file__).resolve().parents[1]
@@ -78,7 +79,7 @@ def drop_geometry(seq: SequenceTensors) -> SequenceTensors:
 VARIANTS = {
     "full": (lambda s: s, {}),
     "no_geometry": (drop_geometry, {"geometry_prior": False}),
-    "no_road_prior": (lambda s: s, {"ground_step_idx": -1, "ground_count_idx": -1}),   # free step only
+    "no_road_prior": (lambda s: s, {"ground_step_idx": -1, "ground_count_idx": -1}),  # free step only
     "flow_grid": (flow_grid, {"use_tokens": False}),
 }
 
@@ -89,13 +90,21 @@ def score(net, seqs) -> dict:
         est = compose_relative(predict_sequence(net, s))
         gt = compose_relative(s.target.astype(np.float64))
         m = evaluate_poses(gt, est, Alignment.SE3, s.timestamps)
-        rows.append({"t_err_pct": None if m.kitti is None else m.kitti.t_err_pct,
-                     "r_err_deg_per_100m": None if m.kitti is None else m.kitti.r_err_deg_per_100m,
-                     "ate_se3_m": m.ate.rmse, "drift_pct": m.drift_pct, "speed_rmse_mps": m.speed_rmse_mps,
-                     "path_length_m": m.path_length_m})
+        rows.append(
+            {
+                "t_err_pct": None if m.kitti is None else m.kitti.t_err_pct,
+                "r_err_deg_per_100m": None if m.kitti is None else m.kitti.r_err_deg_per_100m,
+                "ate_se3_m": m.ate.rmse,
+                "drift_pct": m.drift_pct,
+                "speed_rmse_mps": m.speed_rmse_mps,
+                "path_length_m": m.path_length_m,
+            }
+        )
     keys = rows[0].keys() if rows else []
-    return {k: (float(np.mean([r[k] for r in rows if r[k] is not None]))
-                if any(r[k] is not None for r in rows) else None) for k in keys}
+    return {
+        k: (float(np.mean([r[k] for r in rows if r[k] is not None])) if any(r[k] is not None for r in rows) else None)
+        for k in keys
+    }
 
 
 def main() -> dict:
@@ -114,14 +123,18 @@ def main() -> dict:
             tconf = conf.override(net=net_over).train_config()
             with tempfile.TemporaryDirectory() as tmp:
                 t0 = time.perf_counter()
-                out = fit([transform(s) for s in train], [transform(s) for s in val], tconf, Path(tmp),
-                          progress=False)
+                out = fit([transform(s) for s in train], [transform(s) for s in val], tconf, Path(tmp), progress=False)
                 wall = time.perf_counter() - t0
                 from models.train import load_model
+
                 net, _ = load_model(out.run_dir)
-            res[name] = {**score(net, [transform(s) for s in test]), "train_wall_s": wall,
-                         "epochs": out.summary["epochs_run"], "stop_rule": out.summary["stop"]["rule"],
-                         "parameters": out.summary["parameters"]}
+            res[name] = {
+                **score(net, [transform(s) for s in test]),
+                "train_wall_s": wall,
+                "epochs": out.summary["epochs_run"],
+                "stop_rule": out.summary["stop"]["rule"],
+                "parameters": out.summary["parameters"],
+            }
             print(scenario, name, {k: (round(v, 3) if isinstance(v, float) else v) for k, v in res[name].items()})
         results["scenarios"][scenario] = res
 
@@ -129,11 +142,21 @@ def main() -> dict:
     net = MotionNet(MotionNetConfig(token_dim=train[0].tokens.shape[-1], pair_dim=train[0].pairs.shape[-1])).eval()
     rng = np.random.default_rng(0)
     P, N = 1000, budget
-    long = SequenceTensors("long", rng.normal(size=(P, N, train[0].tokens.shape[-1])).astype(np.float32),
-                           np.ones((P, N), bool), rng.normal(size=(P, train[0].pairs.shape[-1])).astype(np.float32))
+    long = SequenceTensors(
+        "long",
+        rng.normal(size=(P, N, train[0].tokens.shape[-1])).astype(np.float32),
+        np.ones((P, N), bool),
+        rng.normal(size=(P, train[0].pairs.shape[-1])).astype(np.float32),
+    )
     results["eval_1000_pairs_s_median"] = median_seconds(lambda: predict_sequence(net, long), repeats=5)
-    results["goals"] = {"t_err_pct_day": 2.0, "r_err_deg_per_100m_day": 1.0, "t_err_pct_night": 4.0,
-                        "r_err_deg_per_100m_night": 2.0, "train_minutes_per_scenario": 10, "eval_1000_pairs_s": 0.2}
+    results["goals"] = {
+        "t_err_pct_day": 2.0,
+        "r_err_deg_per_100m_day": 1.0,
+        "t_err_pct_night": 4.0,
+        "r_err_deg_per_100m_night": 2.0,
+        "train_minutes_per_scenario": 10,
+        "eval_1000_pairs_s": 0.2,
+    }
     write_results("lstm", results)
     return results
 

@@ -4,14 +4,15 @@ Accuracy: the SE(3)-aligned ATE and the per-frame RPE must agree with evo's.
 Speed: median wall time of one full evaluation (ATE with SE(3) alignment + RPE translation and
 rotation), evo's APE+RPE being the baseline; pairvo also computes the KITTI segment errors in it.
 """
+
 from __future__ import annotations
 
 import copy
 
 from benchmarks.common import SHARED_DATA, median_seconds, write_results
-from pipelines.evaluate_trajectory import load_associated
-from core.metrics import Alignment
 from core.evaluation import evaluate_poses
+from core.metrics import Alignment
+from pipelines.evaluate_trajectory import load_associated
 
 
 def main() -> dict:
@@ -31,8 +32,10 @@ def main() -> dict:
         ape = evo_metrics.APE(evo_metrics.PoseRelation.translation_part)
         ape.process_data((ref, e))
         out["ate"] = ape.get_statistic(evo_metrics.StatisticsType.rmse)
-        for key, rel in [("rpe_t", evo_metrics.PoseRelation.translation_part),
-                         ("rpe_r", evo_metrics.PoseRelation.rotation_angle_deg)]:
+        for key, rel in [
+            ("rpe_t", evo_metrics.PoseRelation.translation_part),
+            ("rpe_r", evo_metrics.PoseRelation.rotation_angle_deg),
+        ]:
             rpe = evo_metrics.RPE(rel, delta=1, delta_unit=evo_metrics.Unit.frames)
             rpe.process_data((ref, e))
             out[key] = rpe.get_statistic(evo_metrics.StatisticsType.rmse)
@@ -51,10 +54,16 @@ def main() -> dict:
         "evo_seconds_median": t_evo,
         "speed_ratio_evo_over_pairvo": t_evo / t_ours,
         "ate_rmse_m": {"pairvo": m.ate.rmse, "evo": ref_vals["ate"], "rel_diff": rel(m.ate.rmse, ref_vals["ate"])},
-        "rpe_trans_m": {"pairvo": m.rpe_trans.rmse, "evo": ref_vals["rpe_t"],
-                        "rel_diff": rel(m.rpe_trans.rmse, ref_vals["rpe_t"])},
-        "rpe_rot_deg": {"pairvo": m.rpe_rot_deg.rmse, "evo": ref_vals["rpe_r"],
-                        "rel_diff": rel(m.rpe_rot_deg.rmse, ref_vals["rpe_r"])},
+        "rpe_trans_m": {
+            "pairvo": m.rpe_trans.rmse,
+            "evo": ref_vals["rpe_t"],
+            "rel_diff": rel(m.rpe_trans.rmse, ref_vals["rpe_t"]),
+        },
+        "rpe_rot_deg": {
+            "pairvo": m.rpe_rot_deg.rmse,
+            "evo": ref_vals["rpe_r"],
+            "rel_diff": rel(m.rpe_rot_deg.rmse, ref_vals["rpe_r"]),
+        },
         "kitti_t_err_pct": m.kitti.t_err_pct,
         "kitti_r_err_deg_per_100m": m.kitti.r_err_deg_per_100m,
     }

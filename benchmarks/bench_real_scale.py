@@ -20,6 +20,7 @@ Drift is the final position error with the estimate anchored at the first true p
 alignment, in % of the distance travelled; ATE here is unaligned too (anchored); speed RMSE in m/s.
 Everything here is real data.
 """
+
 from __future__ import annotations
 
 import json
@@ -31,8 +32,8 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-from benchmarks.common import stream_pairs, write_results  # noqa: E402
-from core.scenarios import ALL, SCENARIOS  # noqa: E402
+from benchmarks.common import stream_pairs, write_results
+from core.scenarios import ALL, SCENARIOS
 
 CLIP = ROOT.parent / "shared" / "data" / "kitti" / "06-clip"
 DEMO = ROOT / "outputs" / "demo"
@@ -42,8 +43,8 @@ RESOLUTIONS = {"1226x370": 1.0, "613x185": 0.5}
 
 
 def _score(gt: np.ndarray, est: np.ndarray, stamps: np.ndarray) -> dict:
-    from core.metrics import Alignment
     from core.evaluation import evaluate_poses
+    from core.metrics import Alignment
 
     m = evaluate_poses(gt, est, Alignment.NONE, stamps)
     return {"drift_pct": m.drift_pct, "ate_m": m.ate.rmse, "speed_rmse_mps": m.speed_rmse_mps}
@@ -65,8 +66,9 @@ def train_seeds() -> dict[int, Path]:
     report = load_report_config("report", base=ROOT)
     runs = {}
     for seed in SEEDS:
-        sc = load_scenario_config(ALL).override(features=DEMO / "features", runs=DEMO / "runs",
-                                                train={**report.lstm, "seed": seed})
+        sc = load_scenario_config(ALL).override(
+            features=DEMO / "features", runs=DEMO / "runs", train={**report.lstm, "seed": seed}
+        )
         runs[seed] = train_lstm(sc, progress=False)
     return runs
 
@@ -84,26 +86,37 @@ def rule_on(reader, conf, rule, streamed: tuple | None = None) -> dict:
     """``rule`` (the ground_plane baseline; None: the true-step floor only) and the true-step
     floor on ``reader``'s frames, streamed through the feature stage as ``vo-infer`` streams them
     (or ``streamed``, what :func:`benchmarks.common.stream_pairs` returned for them)."""
+    from core.geometry import compose_relative
     from features.road_plane import RoadTracker, road_cue
     from models.data import pair_tensors
     from models.windows import SequenceTensors
     from pipelines.baselines import BaselineSequence, build_baseline
-    from core.geometry import compose_relative
 
     results, cols = stream_pairs(reader, conf) if streamed is None else streamed
     tracker = RoadTracker()
     tensors = [pair_tensors(r, 1, tracker) for r in results]
     target = np.stack([cols[c] for c in ("gt_tx", "gt_ty", "gt_tz", "gt_rx", "gt_ry", "gt_rz")], 1)
-    seq = SequenceTensors("kitti/06-clip", np.stack([t[0] for t in tensors]), np.stack([t[1] for t in tensors]),
-                          np.stack([t[2] for t in tensors]), target.astype(np.float32), "kitti", "test",
-                          np.concatenate([cols["t0"][:1], cols["t1"]]), heights=np.full(len(results), HEIGHT))
+    seq = SequenceTensors(
+        "kitti/06-clip",
+        np.stack([t[0] for t in tensors]),
+        np.stack([t[1] for t in tensors]),
+        np.stack([t[2] for t in tensors]),
+        target.astype(np.float32),
+        "kitti",
+        "test",
+        np.concatenate([cols["t0"][:1], cols["t1"]]),
+        heights=np.full(len(results), HEIGHT),
+    )
     base = BaselineSequence(seq, f"kitti:{CLIP}")
     gt = compose_relative(target)
     oracle = build_baseline("geometric_oracle").fit([base], [])
-    res = {name: _score(gt, compose_relative(model.predict(base)), seq.timestamps)
-           for name, model in (("ground_plane", rule), ("true_step", oracle)) if model is not None}
+    res = {
+        name: _score(gt, compose_relative(model.predict(base)), seq.timestamps)
+        for name, model in (("ground_plane", rule), ("true_step", oracle))
+        if model is not None
+    }
     true = np.linalg.norm(target[:, :3], axis=1)
-    res["cue_ratio_median"] = float(np.nanmedian(HEIGHT * road_cue(cols).step / true))   # the tracked cue
+    res["cue_ratio_median"] = float(np.nanmedian(HEIGHT * road_cue(cols).step / true))  # the tracked cue
     return res
 
 
@@ -115,8 +128,12 @@ def main() -> dict:
     from features.preset import load_preset
     from pipelines.infer import infer
 
-    results: dict = {"data": "real KITTI 06 clip, frames 0-50 (50 pairs)",
-                     "camera_height_m": HEIGHT, "lstm": {}, "rule": {}}
+    results: dict = {
+        "data": "real KITTI 06 clip, frames 0-50 (50 pairs)",
+        "camera_height_m": HEIGHT,
+        "lstm": {},
+        "rule": {},
+    }
     runs = train_seeds()
     rule = rule_baseline()
     gt_reader = _reader(1.0)
@@ -124,20 +141,32 @@ def main() -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         for seed, run in runs.items():
             for label, scale in RESOLUTIONS.items():
-                res = infer(run, _reader(scale), Path(tmp) / f"s{seed}-{label}.txt", "kitti", camera_height=HEIGHT,
-                            progress=False)
-                est = gt[0] @ res.poses        # vo-infer starts at the identity: anchor at the first true pose
-                results["lstm"][f"seed{seed}/{label}"] = {"run": run.name, "scale": res.scale,
-                                                          **_score(gt, est, gt_reader.timestamps)}
+                res = infer(
+                    run,
+                    _reader(scale),
+                    Path(tmp) / f"s{seed}-{label}.txt",
+                    "kitti",
+                    camera_height=HEIGHT,
+                    progress=False,
+                )
+                est = gt[0] @ res.poses  # vo-infer starts at the identity: anchor at the first true pose
+                results["lstm"][f"seed{seed}/{label}"] = {
+                    "run": run.name,
+                    "scale": res.scale,
+                    **_score(gt, est, gt_reader.timestamps),
+                }
                 print(f"lstm seed {seed} {label}:", json.dumps(results["lstm"][f"seed{seed}/{label}"]), flush=True)
         for label, scale in RESOLUTIONS.items():
             results["rule"][label] = rule_on(_reader(scale), load_preset("sift")[0], rule)
             print(f"rule {label}:", json.dumps(results["rule"][label]), flush=True)
     drifts = [v["drift_pct"] for v in results["lstm"].values()]
     speeds = [v["speed_rmse_mps"] for v in results["lstm"].values()]
-    results["summary"] = {"lstm_drift_pct_max": max(drifts), "lstm_drift_pct_median": float(np.median(drifts)),
-                          "lstm_speed_rmse_max": max(speeds),
-                          "rule_drift_pct": {k: v["ground_plane"]["drift_pct"] for k, v in results["rule"].items()}}
+    results["summary"] = {
+        "lstm_drift_pct_max": max(drifts),
+        "lstm_drift_pct_median": float(np.median(drifts)),
+        "lstm_speed_rmse_max": max(speeds),
+        "rule_drift_pct": {k: v["ground_plane"]["drift_pct"] for k, v in results["rule"].items()},
+    }
     write_results("real_scale", results)
     return results
 

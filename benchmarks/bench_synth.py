@@ -15,6 +15,7 @@ measured two cores for render+write while render-only ran on one.) The previous 
 file is kept under "previous_run" for a before/after comparison. The baseline is the real
 KITTI 06 clip (read with KittiReader), matched with the same SIFT + 0.7 ratio test.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -26,21 +27,21 @@ import time
 from pathlib import Path
 
 os.environ["LP_NUM_THREADS"] = "1"
-import cv2  # noqa: E402
-import numpy as np  # noqa: E402
+import cv2
+import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-from benchmarks.common import machine  # noqa: E402
-from core.scenarios import SCENARIOS  # noqa: E402
-from pipelines.readers import KittiReader  # noqa: E402
-from pipelines.synth import load_object_ids, load_preset  # noqa: E402
-from pipelines.synth.config import Split  # noqa: E402
-from pipelines.synth.renderer import Renderer  # noqa: E402
-from pipelines.synth.scene import Scene  # noqa: E402
-from pipelines.synth.textures import make_textures  # noqa: E402
-from pipelines.synth.trajectory import load_kitti_library, make_trajectory  # noqa: E402
-from pipelines.synth.writer import SequenceTask, develop, render_sequence, scene_seed  # noqa: E402
+from benchmarks.common import machine
+from core.scenarios import SCENARIOS
+from pipelines.readers import KittiReader
+from pipelines.synth import load_object_ids, load_preset
+from pipelines.synth.config import Split
+from pipelines.synth.renderer import Renderer
+from pipelines.synth.scene import Scene
+from pipelines.synth.textures import make_textures
+from pipelines.synth.trajectory import load_kitti_library, make_trajectory
+from pipelines.synth.writer import SequenceTask, develop, render_sequence, scene_seed
 
 FRAMES = 30
 CLIP = ROOT.parent / "shared" / "data" / "kitti" / "06-clip"
@@ -70,8 +71,12 @@ def sift_matches(reader, seq_dir=None, scale=1.0):
             u = np.clip(np.round(pts[:, 0]).astype(int), 0, ids.shape[1] - 1)
             v = np.clip(np.round(pts[:, 1]).astype(int), 0, ids.shape[0] - 1)
             moving.append(float((ids[v, u] > 0).mean()))
-    out = {"median_matches_per_pair": float(np.median(counts)), "mean_matches_per_pair": float(np.mean(counts)),
-           "min_matches_per_pair": int(np.min(counts)), "pairs": len(counts)}
+    out = {
+        "median_matches_per_pair": float(np.median(counts)),
+        "mean_matches_per_pair": float(np.mean(counts)),
+        "min_matches_per_pair": int(np.min(counts)),
+        "pairs": len(counts),
+    }
     if moving:
         out["median_moving_share"] = float(np.median(moving))
         out["mean_moving_share"] = float(np.mean(moving))
@@ -87,8 +92,9 @@ def render_only(conf, frames: int) -> tuple[float, str]:
     seed 0 (the sequence render_and_write writes), and the GL renderer's name."""
     cam, ph = conf.camera, conf.photometry
     sseed = scene_seed(0, conf.scenario, Split.TEST, 0)
-    traj = make_trajectory(frames, Split.TEST, conf.trajectory, cam.fps, np.random.default_rng([sseed, 5]),
-                           _library(conf))
+    traj = make_trajectory(
+        frames, Split.TEST, conf.trajectory, cam.fps, np.random.default_rng([sseed, 5]), _library(conf)
+    )
     lamps = ph.lamp_spacing if ph.lighting.value == "night" else 0.0
     scene = Scene(traj.poses, conf.scene, cam.height_m, sseed, cam.fps, lamps, ph.lamp_height)
     r = Renderer(cam, ph, make_textures(sseed), threads=1)
@@ -119,10 +125,15 @@ def render_and_write(conf, out_dir: Path, frames: int) -> tuple[Path, float, flo
 def main() -> None:
     out = ROOT / "benchmarks" / "results" / "synth.json"
     previous = json.loads(out.read_text()) if out.is_file() else None
-    results = {"frames_per_sequence": FRAMES, "resolution": "620x188", "threads": 1, "machine": machine(),
-               "note": "synthetic numbers; KITTI 06 clip is the real baseline; frames/s are single-core "
-                       "(LP_NUM_THREADS=1, one OpenCV thread) medians on a shared 2-core machine, run under flock",
-               "scenarios": {}}
+    results = {
+        "frames_per_sequence": FRAMES,
+        "resolution": "620x188",
+        "threads": 1,
+        "machine": machine(),
+        "note": "synthetic numbers; KITTI 06 clip is the real baseline; frames/s are single-core "
+        "(LP_NUM_THREADS=1, one OpenCV thread) medians on a shared 2-core machine, run under flock",
+        "scenarios": {},
+    }
     if CLIP.is_dir():
         real = KittiReader(CLIP)
         results["kitti06_full_res"] = sift_matches(real)
@@ -141,8 +152,9 @@ def main() -> None:
                 "ms_per_frame_render_only": ms_render,
                 "ms_per_frame_render_and_write": ms_write,
                 "trajectory": meta["trajectory"]["source"],
-                "speed_m_per_frame": float(np.median(np.linalg.norm(np.diff(KittiReader(seq).poses[:, :3, 3], axis=0),
-                                                                    axis=1))),
+                "speed_m_per_frame": float(
+                    np.median(np.linalg.norm(np.diff(KittiReader(seq).poses[:, :3, 3], axis=0), axis=1))
+                ),
                 "sift": sift_matches(KittiReader(seq), seq),
             }
             print(scenario, json.dumps(results["scenarios"][scenario]), flush=True)
@@ -157,14 +169,17 @@ def main() -> None:
         # open_road benchmark sequence drives about twice the clip's; the same preset at the clip's speed
         conf = load_preset("open_road")
         speed = step * conf.camera.fps
-        at_speed = dataclasses.replace(conf, trajectory=dataclasses.replace(conf.trajectory, speed_min=speed,
-                                                                            speed_max=speed))
+        at_speed = dataclasses.replace(
+            conf, trajectory=dataclasses.replace(conf.trajectory, speed_min=speed, speed_max=speed)
+        )
         with tempfile.TemporaryDirectory() as tmp:
             seq, _, _ = render_and_write(at_speed, Path(tmp), FRAMES)
             sift = sift_matches(KittiReader(seq), seq)
         results["open_road_at_kitti06_speed"] = {
-            "speed_m_per_s": speed, "sift": sift,
-            "match_ratio_vs_kitti06_half_res": sift["median_matches_per_pair"] / base}
+            "speed_m_per_s": speed,
+            "sift": sift,
+            "match_ratio_vs_kitti06_half_res": sift["median_matches_per_pair"] / base,
+        }
     if previous is not None:
         previous.pop("previous_run", None)
         results["previous_run"] = previous

@@ -1,4 +1,5 @@
 """What every benchmark shares: timing medians, machine description, atomic JSON results."""
+
 from __future__ import annotations
 
 import json
@@ -7,9 +8,9 @@ import platform
 import statistics
 import subprocess
 import time
-from datetime import datetime, timezone
+from collections.abc import Callable
+from datetime import UTC, datetime
 from pathlib import Path
-from typing import Callable
 
 RESULTS = Path(__file__).resolve().parent / "results"
 SHARED_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
@@ -35,13 +36,19 @@ def machine() -> dict:
     except OSError:
         pass
     try:
-        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
-                                cwd=Path(__file__).parent).stdout.strip()
+        commit = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, cwd=Path(__file__).parent
+        ).stdout.strip()
     except OSError:
         commit = ""
-    return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(),
-            "platform": platform.platform(), "commit": commit,
-            "date": datetime.now(timezone.utc).strftime("%Y-%m-%d")}
+    return {
+        "cpu": cpu,
+        "cores": os.cpu_count(),
+        "python": platform.python_version(),
+        "platform": platform.platform(),
+        "commit": commit,
+        "date": datetime.now(UTC).strftime("%Y-%m-%d"),
+    }
 
 
 def write_results(name: str, results: dict) -> Path:
@@ -71,8 +78,11 @@ def stream_pairs(reader, conf) -> tuple[list, dict]:
         if r is not None:
             results.append(r)
     text = {k for r in results for k, v in r.row.items() if isinstance(v, str)} | {"status"}
-    cols = {k: np.array([np.nan if r.row[k] is None else r.row[k] for r in results], dtype=np.float64)
-            for k in results[0].row if k not in text | {"split"}}
-    for k in sorted(text):   # status and the other text columns (norm0/norm1: the normalisation applied)
+    cols = {
+        k: np.array([np.nan if r.row[k] is None else r.row[k] for r in results], dtype=np.float64)
+        for k in results[0].row
+        if k not in text | {"split"}
+    }
+    for k in sorted(text):  # status and the other text columns (norm0/norm1: the normalisation applied)
         cols[k] = np.array([r.row.get(k) for r in results], dtype=object)
     return results, cols

@@ -1,4 +1,5 @@
 """`make bench`: run every benchmarks/bench_*.py (or those named on the command line)."""
+
 from __future__ import annotations
 
 import argparse

@@ -6,6 +6,7 @@ through :mod:`importlib.resources`, so pairvo finds its presets from any folder.
 ``$PAIRVO_CONFIGS`` (same layout) is searched first: a user's own presets override the shipped ones.
 Every command also takes a path to a YAML file where it takes a preset name.
 """
+
 from __future__ import annotations
 
 import os
@@ -58,8 +59,9 @@ def config_path(kind: str | None, name: str | os.PathLike) -> Path:
             return path
     known = names(kind) if kind else sorted(p.stem for p in _roots()[-1].glob("*.yaml"))
     what = f"{kind} preset" if kind else "config"
-    raise ConfigError(f"unknown {what} {text!r}{closest(text, known)}, expected one of {known} "
-                      "or a path to a YAML file")
+    raise ConfigError(
+        f"unknown {what} {text!r}{closest(text, known)}, expected one of {known} or a path to a YAML file"
+    )
 
 
 class _LineLoader(yaml.SafeLoader):
@@ -85,14 +87,13 @@ def parse_yaml(text: str, source: str | os.PathLike = "<yaml>") -> Any:
     """YAML text → Python values, mappings :class:`~core.config.Located`; InputError with the line."""
     loader = None
     try:
-        loader = _LineLoader(text)      # the reader already refuses unprintable characters here
+        loader = _LineLoader(text)  # the reader already refuses unprintable characters here
         loader.name = str(source)
         return loader.get_single_data()
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None) or getattr(exc, "context_mark", None)
         problem = getattr(exc, "problem", None) or str(exc)
-        raise InputError(source, f"not valid YAML: {problem}",
-                         line=None if mark is None else mark.line + 1) from None
+        raise InputError(source, f"not valid YAML: {problem}", line=None if mark is None else mark.line + 1) from None
     finally:
         if loader is not None:
             loader.dispose()

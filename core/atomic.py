@@ -1,12 +1,13 @@
 """Writing so that nothing half-written is ever seen: a temporary sibling, then a rename."""
+
 from __future__ import annotations
 
 import os
 import shutil
 import uuid
+from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Iterator
 
 
 @contextmanager

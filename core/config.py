@@ -6,6 +6,7 @@ and rejects unknown keys naming the closest valid one. A :class:`Located` mappin
 :func:`configs.load_yaml` returns) carries its file and each key's line, so every error says
 ``file:line: what was expected``.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -15,9 +16,10 @@ import json
 import os
 import types
 import typing
+from collections.abc import Mapping
 from enum import Enum
 from pathlib import PurePath
-from typing import Any, Mapping, TypeVar
+from typing import Any, TypeVar
 
 from .errors import ConfigError
 
@@ -27,12 +29,17 @@ T = TypeVar("T")
 class Located(dict):
     """A dict that knows where it came from: ``source`` (a file name) and ``lines`` (key → 1-based line)."""
 
-    def __init__(self, data: Mapping = (), source: str | None = None, lines: Mapping[str, int] | None = None,
-                 line: int | None = None):
+    def __init__(
+        self,
+        data: Mapping = (),
+        source: str | None = None,
+        lines: Mapping[str, int] | None = None,
+        line: int | None = None,
+    ):
         super().__init__(data)
         self.source = source
         self.lines = dict(lines or {})
-        self.line = line      # where the mapping itself starts
+        self.line = line  # where the mapping itself starts
 
 
 def where(data: Any, key: str | None = None, source: str | None = None) -> str:
@@ -55,15 +62,17 @@ def check_keys(data: Mapping, valid: typing.Iterable[str], what: str, source: st
     valid = list(valid)
     for key in data:
         if key not in valid:
-            raise ConfigError(f"{where(data, key, source)}: unknown key {key!r} in {what}{closest(key, valid)}; "
-                              f"expected one of {sorted(valid)}")
+            raise ConfigError(
+                f"{where(data, key, source)}: unknown key {key!r} in {what}{closest(key, valid)}; "
+                f"expected one of {sorted(valid)}"
+            )
 
 
 def _strip_optional(tp: Any) -> tuple[Any, bool]:
     args = typing.get_args(tp)
     if typing.get_origin(tp) in (typing.Union, types.UnionType) and type(None) in args:
         rest = [a for a in args if a is not type(None)]
-        return (rest[0] if len(rest) == 1 else typing.Union[tuple(rest)]), True
+        return (rest[0] if len(rest) == 1 else typing.Union[tuple(rest)]), True  # noqa: UP007 (built at run time)
     return tp, False
 
 
@@ -83,8 +92,10 @@ def _convert(tp: Any, value: Any, data: Any, key: str, what: str, source: str | 
             return tp(value)
         except ValueError:
             choices = [m.value for m in tp]
-            raise ConfigError(f"{where(data, key, source)}: {what}.{key} is {value!r}{closest(value, map(str, choices))}; "
-                              f"expected one of {choices}") from None
+            raise ConfigError(
+                f"{where(data, key, source)}: {what}.{key} is {value!r}{closest(value, map(str, choices))}; "
+                f"expected one of {choices}"
+            ) from None
     if origin is tuple and isinstance(value, (list, tuple)):
         args = typing.get_args(tp)
         if len(args) == 2 and args[1] is Ellipsis:
@@ -93,8 +104,13 @@ def _convert(tp: Any, value: Any, data: Any, key: str, what: str, source: str | 
     return value
 
 
-def build(cls: type[T], data: Mapping[str, Any] | None, source: str | None = None, what: str | None = None,
-          ignore: typing.Iterable[str] = ()) -> T:
+def build(
+    cls: type[T],
+    data: Mapping[str, Any] | None,
+    source: str | None = None,
+    what: str | None = None,
+    ignore: typing.Iterable[str] = (),
+) -> T:
     """``cls(**data)``, checked: nested dataclasses built from nested mappings, enums from their values,
     tuples from lists. Unknown keys (other than ``ignore``), bad choices and values the dataclass
     refuses raise :class:`~core.errors.ConfigError` with ``file:line``.
@@ -117,8 +133,14 @@ def build(cls: type[T], data: Mapping[str, Any] | None, source: str | None = Non
     hints = typing.get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
     ignored = set(ignore)
-    check_keys({k: v for k, v in data.items() if k not in ignored} if not isinstance(data, Located)
-               else _subset(data, ignored), fields, what, source)
+    check_keys(
+        {k: v for k, v in data.items() if k not in ignored}
+        if not isinstance(data, Located)
+        else _subset(data, ignored),
+        fields,
+        what,
+        source,
+    )
     kwargs = {k: _convert(hints.get(k, Any), v, data, k, what, source) for k, v in data.items() if k not in ignored}
     try:
         return cls(**kwargs)
@@ -142,7 +164,7 @@ def to_plain(obj: Any) -> Any:
         return [to_plain(v) for v in obj]
     if isinstance(obj, PurePath):
         return str(obj)
-    if hasattr(obj, "item") and callable(obj.item):   # numpy scalars
+    if hasattr(obj, "item") and callable(obj.item):  # numpy scalars
         return obj.item()
     return obj
 

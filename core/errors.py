@@ -1,4 +1,5 @@
 """Errors pairvo raises for known bad input: one line each, naming the file and line."""
+
 from __future__ import annotations
 
 from os import PathLike
@@ -18,7 +19,7 @@ class InputError(PairvoError):
     def __init__(self, path: str | PathLike | None, what: str, line: int | None = None):
         self.path = None if path is None else str(path)
         self.line = line
-        self.what = " ".join(str(what).split())   # one line, whatever a library put in its message
+        self.what = " ".join(str(what).split())  # one line, whatever a library put in its message
         where = self.path if self.path is not None else "<input>"
         if line is not None:
             where = f"{where}:{line}"

@@ -1,5 +1,6 @@
 """One estimate against its ground truth: every metric ``evaluate-trajectory`` reports, as one
 result object (:class:`TrajectoryMetrics`). The metrics themselves are in :mod:`core.metrics`."""
+
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
@@ -7,7 +8,24 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from core.geometry import path_lengths
-from core.metrics import (Alignment, DeltaUnit, ErrorStats, KittiSegmentErrors, PaperErrors, TURN_THRESHOLD_DEG_S, align, anchor_to_first, ate_errors, check_pair, final_drift_pct, kitti_segment_errors, motion_subset_errors, paper_errors, relative_errors, rpe_pairs, speed_rmse)
+from core.metrics import (
+    TURN_THRESHOLD_DEG_S,
+    Alignment,
+    DeltaUnit,
+    ErrorStats,
+    KittiSegmentErrors,
+    PaperErrors,
+    align,
+    ate_errors,
+    check_pair,
+    final_drift_pct,
+    kitti_segment_errors,
+    motion_subset_errors,
+    paper_errors,
+    relative_errors,
+    rpe_pairs,
+    speed_rmse,
+)
 
 
 @dataclass
@@ -60,16 +78,24 @@ class TrajectoryMetrics:
             "rpe_rot_deg_stats": asdict(self.rpe_rot_deg),
             "kitti_segments": None if self.kitti is None else asdict(self.kitti),
             "paper": None if self.paper is None else asdict(self.paper),
-            "motion_subsets": None if self.motion_subsets is None else {
+            "motion_subsets": None
+            if self.motion_subsets is None
+            else {
                 "turn_threshold_deg_s": self.turn_threshold_deg_s,
-                **{k: asdict(v) for k, v in self.motion_subsets.items()}},
+                **{k: asdict(v) for k, v in self.motion_subsets.items()},
+            },
         }
 
 
-def evaluate_poses(gt: np.ndarray, est: np.ndarray, alignment: Alignment | str = Alignment.NONE,
-                   timestamps: np.ndarray | None = None, rpe_delta: float = 1.0,
-                   rpe_unit: DeltaUnit | str = DeltaUnit.FRAMES,
-                   turn_threshold_deg_s: float = TURN_THRESHOLD_DEG_S) -> TrajectoryMetrics:
+def evaluate_poses(
+    gt: np.ndarray,
+    est: np.ndarray,
+    alignment: Alignment | str = Alignment.NONE,
+    timestamps: np.ndarray | None = None,
+    rpe_delta: float = 1.0,
+    rpe_unit: DeltaUnit | str = DeltaUnit.FRAMES,
+    turn_threshold_deg_s: float = TURN_THRESHOLD_DEG_S,
+) -> TrajectoryMetrics:
     """All metrics for associated poses ``gt``, ``est`` (N, 4, 4).
 
     Position errors (ATE, ``drift_aligned_pct``, speed) use the estimate after ``alignment``;
@@ -101,8 +127,6 @@ def evaluate_poses(gt: np.ndarray, est: np.ndarray, alignment: Alignment | str =
         speed_rmse_mps=None if timestamps is None else speed_rmse(gt, aligned_est, timestamps),
         drift_aligned_pct=final_drift_pct(gt, aligned_est, anchored=False),
         paper=paper_errors(gt, est),
-        motion_subsets=None if timestamps is None else motion_subset_errors(gt, est, timestamps,
-                                                                           turn_threshold_deg_s),
+        motion_subsets=None if timestamps is None else motion_subset_errors(gt, est, timestamps, turn_threshold_deg_s),
         turn_threshold_deg_s=float(turn_threshold_deg_s),
     )
-

@@ -13,6 +13,7 @@ Conventions (used everywhere in pairvo):
 
 Every function accepts a batch: leading dimensions ``...`` are carried through.
 """
+
 from __future__ import annotations
 
 from enum import Enum
@@ -83,23 +84,27 @@ def matrix_to_quat(R: np.ndarray, order: QuatOrder = QuatOrder.XYZW) -> np.ndarr
         if case == 0:
             s = 2.0 * np.sqrt(1.0 + tr[sel])
             q[sel] = np.stack(
-                [0.25 * s, (r[:, 2, 1] - r[:, 1, 2]) / s, (r[:, 0, 2] - r[:, 2, 0]) / s,
-                 (r[:, 1, 0] - r[:, 0, 1]) / s], 1)
+                [0.25 * s, (r[:, 2, 1] - r[:, 1, 2]) / s, (r[:, 0, 2] - r[:, 2, 0]) / s, (r[:, 1, 0] - r[:, 0, 1]) / s],
+                1,
+            )
         elif case == 1:
             s = 2.0 * np.sqrt(np.maximum(1.0 + r[:, 0, 0] - r[:, 1, 1] - r[:, 2, 2], 0.0))
             q[sel] = np.stack(
-                [(r[:, 2, 1] - r[:, 1, 2]) / s, 0.25 * s, (r[:, 0, 1] + r[:, 1, 0]) / s,
-                 (r[:, 0, 2] + r[:, 2, 0]) / s], 1)
+                [(r[:, 2, 1] - r[:, 1, 2]) / s, 0.25 * s, (r[:, 0, 1] + r[:, 1, 0]) / s, (r[:, 0, 2] + r[:, 2, 0]) / s],
+                1,
+            )
         elif case == 2:
             s = 2.0 * np.sqrt(np.maximum(1.0 + r[:, 1, 1] - r[:, 0, 0] - r[:, 2, 2], 0.0))
             q[sel] = np.stack(
-                [(r[:, 0, 2] - r[:, 2, 0]) / s, (r[:, 0, 1] + r[:, 1, 0]) / s, 0.25 * s,
-                 (r[:, 1, 2] + r[:, 2, 1]) / s], 1)
+                [(r[:, 0, 2] - r[:, 2, 0]) / s, (r[:, 0, 1] + r[:, 1, 0]) / s, 0.25 * s, (r[:, 1, 2] + r[:, 2, 1]) / s],
+                1,
+            )
         else:
             s = 2.0 * np.sqrt(np.maximum(1.0 + r[:, 2, 2] - r[:, 0, 0] - r[:, 1, 1], 0.0))
             q[sel] = np.stack(
-                [(r[:, 1, 0] - r[:, 0, 1]) / s, (r[:, 0, 2] + r[:, 2, 0]) / s,
-                 (r[:, 1, 2] + r[:, 2, 1]) / s, 0.25 * s], 1)
+                [(r[:, 1, 0] - r[:, 0, 1]) / s, (r[:, 0, 2] + r[:, 2, 0]) / s, (r[:, 1, 2] + r[:, 2, 1]) / s, 0.25 * s],
+                1,
+            )
     q /= np.linalg.norm(q, axis=1, keepdims=True)
     q[q[:, 0] < 0] *= -1.0
     q = q.reshape(R.shape[:-2] + (4,))
@@ -205,11 +210,7 @@ def euler_to_matrix(angles: np.ndarray, seq: str = "zyx") -> np.ndarray:
     """
     i, j, k, _ = _parse_seq(seq)
     angles = _as_float(angles)
-    return (
-        _axis_rotation(i, angles[..., 0])
-        @ _axis_rotation(j, angles[..., 1])
-        @ _axis_rotation(k, angles[..., 2])
-    )
+    return _axis_rotation(i, angles[..., 0]) @ _axis_rotation(j, angles[..., 1]) @ _axis_rotation(k, angles[..., 2])
 
 
 def matrix_to_euler(R: np.ndarray, seq: str = "zyx") -> np.ndarray:

@@ -5,9 +5,10 @@ motion type (straight / turning pairs by the ground truth's yaw rate).
 Pure numerics on (N, 4, 4) camera-to-world poses that are already associated one to one
 (same N, pose i of the estimate belongs to pose i of the ground truth). No file I/O here.
 """
+
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from enum import Enum
 
 import numpy as np
@@ -100,10 +101,9 @@ class ErrorStats:
     max: float
 
     @classmethod
-    def of(cls, errors: np.ndarray) -> "ErrorStats":
+    def of(cls, errors: np.ndarray) -> ErrorStats:
         e = np.asarray(errors, dtype=np.float64)
-        return cls(float(np.sqrt(np.mean(e**2))), float(e.mean()), float(np.median(e)),
-                   float(e.std()), float(e.max()))
+        return cls(float(np.sqrt(np.mean(e**2))), float(e.mean()), float(np.median(e)), float(e.std()), float(e.max()))
 
 
 def ate_errors(gt: np.ndarray, aligned_est: np.ndarray) -> np.ndarray:
@@ -148,8 +148,9 @@ class KittiSegmentErrors:
     per_length: dict = field(default_factory=dict)  # length (m) → {"t_err_pct", "r_err_deg_per_100m", "n"}
 
 
-def kitti_segment_errors(gt: np.ndarray, est: np.ndarray, lengths=KITTI_LENGTHS,
-                         step_frames: int = KITTI_STEP_FRAMES) -> KittiSegmentErrors | None:
+def kitti_segment_errors(
+    gt: np.ndarray, est: np.ndarray, lengths=KITTI_LENGTHS, step_frames: int = KITTI_STEP_FRAMES
+) -> KittiSegmentErrors | None:
     """The KITTI odometry devkit protocol (``evaluate_odometry.cpp``, ``calcSequenceErrors``).
 
     Segments start every ``step_frames`` frames; a segment of length L ends at the first frame
@@ -182,8 +183,9 @@ def kitti_segment_errors(gt: np.ndarray, est: np.ndarray, lengths=KITTI_LENGTHS,
                 "r_err_deg_per_100m": float(np.degrees(r_errs[sel].mean()) * 100.0),
                 "n": int(sel.sum()),
             }
-    return KittiSegmentErrors(float(t_errs.mean() * 100.0), float(np.degrees(r_errs.mean()) * 100.0),
-                              int(len(t_errs)), per_length)
+    return KittiSegmentErrors(
+        float(t_errs.mean() * 100.0), float(np.degrees(r_errs.mean()) * 100.0), int(len(t_errs)), per_length
+    )
 
 
 def step_speeds(poses: np.ndarray, timestamps: np.ndarray) -> np.ndarray:
@@ -244,8 +246,8 @@ class PaperErrors:
     t_rmse_pct: float | None
     #: RMSE over pairs of angle(R_estᵀ R_gt) in degrees
     r_rmse_deg: float | None
-    n_pairs: int            # pairs in the set (the rotation figure's count)
-    n_pairs_t: int          # of those, pairs long enough for the translation figure
+    n_pairs: int  # pairs in the set (the rotation figure's count)
+    n_pairs_t: int  # of those, pairs long enough for the translation figure
     min_step_m: float = MIN_STEP_M
 
 
@@ -262,8 +264,9 @@ def pair_errors(gt: np.ndarray, est: np.ndarray) -> tuple[np.ndarray, np.ndarray
     return t_err, np.degrees(r_err), t_len
 
 
-def paper_errors(gt: np.ndarray, est: np.ndarray, mask: np.ndarray | None = None,
-                 min_step_m: float = MIN_STEP_M) -> PaperErrors:
+def paper_errors(
+    gt: np.ndarray, est: np.ndarray, mask: np.ndarray | None = None, min_step_m: float = MIN_STEP_M
+) -> PaperErrors:
     """The paper's figures on the consecutive pairs of associated poses ``gt``, ``est`` (N, 4, 4),
     or on the pairs ``mask`` (N−1,) selects.
 
@@ -278,9 +281,13 @@ def paper_errors(gt: np.ndarray, est: np.ndarray, mask: np.ndarray | None = None
         raise ValueError(f"need a mask of {len(t_err)} pairs, got {sel.shape}")
     long_enough = sel & (t_len >= min_step_m)
     t_pct = 100.0 * t_err[long_enough] / t_len[long_enough]
-    return PaperErrors(float(np.sqrt(np.mean(t_pct**2))) if t_pct.size else None,
-                       float(np.sqrt(np.mean(r_err[sel]**2))) if sel.any() else None,
-                       int(sel.sum()), int(long_enough.sum()), float(min_step_m))
+    return PaperErrors(
+        float(np.sqrt(np.mean(t_pct**2))) if t_pct.size else None,
+        float(np.sqrt(np.mean(r_err[sel] ** 2))) if sel.any() else None,
+        int(sel.sum()),
+        int(long_enough.sum()),
+        float(min_step_m),
+    )
 
 
 def yaw_changes(poses: np.ndarray) -> np.ndarray:
@@ -291,8 +298,7 @@ def yaw_changes(poses: np.ndarray) -> np.ndarray:
     return np.arctan2(R[:, 0, 2], R[:, 2, 2])
 
 
-def turning_mask(gt: np.ndarray, timestamps: np.ndarray,
-                 threshold_deg_s: float = TURN_THRESHOLD_DEG_S) -> np.ndarray:
+def turning_mask(gt: np.ndarray, timestamps: np.ndarray, threshold_deg_s: float = TURN_THRESHOLD_DEG_S) -> np.ndarray:
     """Which consecutive pairs turn: |ground-truth yaw change| / dt above ``threshold_deg_s``
     (°/s); the others are straight. → (N−1,) bool."""
     dt = np.diff(np.asarray(timestamps, dtype=np.float64))
@@ -303,10 +309,16 @@ def turning_mask(gt: np.ndarray, timestamps: np.ndarray,
     return np.degrees(np.abs(yaw_changes(gt))) / dt > threshold_deg_s
 
 
-def motion_subset_errors(gt: np.ndarray, est: np.ndarray, timestamps: np.ndarray,
-                         threshold_deg_s: float = TURN_THRESHOLD_DEG_S,
-                         min_step_m: float = MIN_STEP_M) -> dict[str, PaperErrors]:
+def motion_subset_errors(
+    gt: np.ndarray,
+    est: np.ndarray,
+    timestamps: np.ndarray,
+    threshold_deg_s: float = TURN_THRESHOLD_DEG_S,
+    min_step_m: float = MIN_STEP_M,
+) -> dict[str, PaperErrors]:
     """:func:`paper_errors` on the straight and on the turning pairs (:func:`turning_mask`)."""
     turning = turning_mask(gt, timestamps, threshold_deg_s)
-    return {"straight": paper_errors(gt, est, ~turning, min_step_m),
-            "turning": paper_errors(gt, est, turning, min_step_m)}
+    return {
+        "straight": paper_errors(gt, est, ~turning, min_step_m),
+        "turning": paper_errors(gt, est, turning, min_step_m),
+    }

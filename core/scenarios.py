@@ -1,4 +1,5 @@
 """The scenarios pairvo renders, trains and reports on: one definition for every layer."""
+
 from __future__ import annotations
 
 from enum import Enum

@@ -1,9 +1,10 @@
 """Stage timing through an explicit hook: code that has stages takes an optional :class:`StageClock`."""
+
 from __future__ import annotations
 
 import time
-from contextlib import contextmanager, nullcontext
-from typing import ContextManager, Iterable, Iterator
+from collections.abc import Iterable, Iterator
+from contextlib import AbstractContextManager, contextmanager, nullcontext
 
 
 class StageClock:
@@ -35,6 +36,6 @@ class StageClock:
         return out
 
 
-def timed(clock: StageClock | None, stage: str) -> ContextManager[None]:
+def timed(clock: StageClock | None, stage: str) -> AbstractContextManager[None]:
     """``clock.stage(stage)``, or nothing when there is no clock."""
     return clock.stage(stage) if clock is not None else nullcontext()

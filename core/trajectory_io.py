@@ -4,6 +4,7 @@ Readers validate every row and raise :class:`~core.errors.InputError` naming the
 the line and what was expected. Writers are atomic (temporary file, then rename), so a
 reader never sees half a trajectory. Both formats are what evo and the KITTI devkit read.
 """
+
 from __future__ import annotations
 
 import logging
@@ -40,8 +41,7 @@ class Trajectory:
         if self.timestamps is not None:
             self.timestamps = np.asarray(self.timestamps, dtype=np.float64)
             if self.timestamps.shape != (len(self.poses),):
-                raise ValueError(
-                    f"{len(self.poses)} poses but timestamps of shape {self.timestamps.shape}")
+                raise ValueError(f"{len(self.poses)} poses but timestamps of shape {self.timestamps.shape}")
 
     def __len__(self) -> int:
         return len(self.poses)
@@ -51,7 +51,7 @@ class Trajectory:
         """(N, 3) camera centres in world coordinates."""
         return self.poses[:, :3, 3]
 
-    def subset(self, idx: np.ndarray) -> "Trajectory":
+    def subset(self, idx: np.ndarray) -> Trajectory:
         return Trajectory(self.poses[idx], None if self.timestamps is None else self.timestamps[idx])
 
 
@@ -122,16 +122,20 @@ def time_order(stamps: np.ndarray, path: str | os.PathLike | None, lines: np.nda
     dropped = int((~keep).sum())
     if dropped:
         first = int(order[np.nonzero(~keep)[0][0]])
-        logger.warning("%s: %d row(s) with a repeated timestamp dropped, the first row of each timestamp kept "
-                       "(first repeat at %s)", path, dropped, at(first))
+        logger.warning(
+            "%s: %d row(s) with a repeated timestamp dropped, the first row of each timestamp kept "
+            "(first repeat at %s)",
+            path,
+            dropped,
+            at(first),
+        )
     return order[keep]
 
 
 def _check_rotation(path: Path, lineno: int, R: np.ndarray, tol: float) -> None:
     err = float(orthonormality_error(R))
     if not err <= tol:
-        raise InputError(
-            path, f"rotation is not orthonormal with det +1 (deviation {err:.2g} > {tol:g})", line=lineno)
+        raise InputError(path, f"rotation is not orthonormal with det +1 (deviation {err:.2g} > {tol:g})", line=lineno)
 
 
 def read_kitti_poses(path: str | os.PathLike, rot_tol: float = ORTHONORMAL_TOL) -> np.ndarray:
@@ -181,8 +185,9 @@ def read_timestamps(path: str | os.PathLike) -> np.ndarray:
     return np.array(out)
 
 
-def read_trajectory(path: str | os.PathLike, fmt: TrajectoryFormat | str,
-                    times: str | os.PathLike | None = None) -> Trajectory:
+def read_trajectory(
+    path: str | os.PathLike, fmt: TrajectoryFormat | str, times: str | os.PathLike | None = None
+) -> Trajectory:
     """Read a trajectory file in ``fmt``; for KITTI, ``times`` optionally gives timestamps."""
     fmt = parse_format(fmt)
     if fmt is TrajectoryFormat.TUM:
@@ -239,8 +244,9 @@ def write_trajectory(path: str | os.PathLike, traj: Trajectory, fmt: TrajectoryF
     return write_tum(path, traj) if fmt is TrajectoryFormat.TUM else write_kitti(path, traj)
 
 
-def associate(stamps_a: np.ndarray, stamps_b: np.ndarray, max_diff: float = 0.01,
-              offset_b: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+def associate(
+    stamps_a: np.ndarray, stamps_b: np.ndarray, max_diff: float = 0.01, offset_b: float = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
     """Match timestamps: for each stamp of the shorter series, the nearest of the other.
 
     Pairs further apart than ``max_diff`` seconds are dropped. Returns index arrays
@@ -262,4 +268,3 @@ def associate(stamps_a: np.ndarray, stamps_b: np.ndarray, max_diff: float = 0.01
     idx_short = np.nonzero(ok)[0]
     idx_long = nearest[ok]
     return (idx_long, idx_short) if swap else (idx_short, idx_long)
-

@@ -5,6 +5,7 @@ each point's density ρ, its distance δ to the nearest denser point, and the cl
 PSC-RANSAC (:mod:`features.psc_ransac`) clusters match displacements with it; the parameters
 and the reasons for their values are in ``features/README.md``.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -34,8 +35,13 @@ def _pair_dist(X: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.sqrt(np.square(X[a] - X[b]).sum(1))
 
 
-def density_peaks(X: np.ndarray, dc_quantile: float = 0.02, center_delta: float = 2.0,
-                  center_rho_quantile: float = 0.5, isolated_rho: float = 0.5) -> DensityPeaks:
+def density_peaks(
+    X: np.ndarray,
+    dc_quantile: float = 0.02,
+    center_delta: float = 2.0,
+    center_rho_quantile: float = 0.5,
+    isolated_rho: float = 0.5,
+) -> DensityPeaks:
     """Rodriguez & Laio (2014) clustering of X (N, D), in O(N log N + q·N²) with a k-d tree.
 
     d_c = the ``dc_quantile`` quantile of the N(N−1)/2 pairwise distances (exact order statistic);
@@ -58,9 +64,9 @@ def density_peaks(X: np.ndarray, dc_quantile: float = 0.02, center_delta: float 
     if n == 1:
         return DensityPeaks(np.zeros(1, np.int32), np.zeros(1), np.zeros(1), np.zeros(1, bool), 1.0)
     tree = cKDTree(X)
-    m = int(dc_quantile * (n * n - n - 1)) // 2   # index into the sorted unique pair distances
+    m = int(dc_quantile * (n * n - n - 1)) // 2  # index into the sorted unique pair distances
     k = min(n - 1, max(16, int(1.5 * dc_quantile * n) + 2))
-    _, nn = tree.query(X, k=k + 1)                 # includes the point itself (never "denser" than itself)
+    _, nn = tree.query(X, k=k + 1)  # includes the point itself (never "denser" than itself)
     rows = np.repeat(np.arange(n), nn.shape[1])
     cols = nn.ravel()
     okp = rows < cols
@@ -76,7 +82,7 @@ def density_peaks(X: np.ndarray, dc_quantile: float = 0.02, center_delta: float 
     dc = max(float(np.partition(pd_, m)[m]), 1e-9)
     close = pd_ <= dc
     rho = (np.bincount(pa_[close], minlength=n) + np.bincount(pb_[close], minlength=n)).astype(np.float64)
-    order = np.lexsort((np.arange(n), -rho))           # decreasing density, ties by index
+    order = np.lexsort((np.arange(n), -rho))  # decreasing density, ties by index
     rank = np.empty(n, np.int64)
     rank[order] = np.arange(n)
     # δ from the k neighbours: the closest one of lower rank, ties in distance by rank
@@ -94,7 +100,7 @@ def density_peaks(X: np.ndarray, dc_quantile: float = 0.02, center_delta: float 
     for i in np.nonzero(unsure)[0]:
         cand = order[: rank[i]]
         d = _pair_dist(X, np.full(len(cand), i), cand)
-        j = int(np.argmin(d))                          # first minimum = lowest rank
+        j = int(np.argmin(d))  # first minimum = lowest rank
         delta[i], nneigh[i] = d[j], cand[j]
     top = order[0]
     delta[top] = float(_pair_dist(X, np.full(n, top), np.arange(n)).max())
@@ -106,7 +112,7 @@ def density_peaks(X: np.ndarray, dc_quantile: float = 0.02, center_delta: float 
     isolated = high_delta & (rho < isolated_rho) & ~center
     labels = np.full(n, -1, np.int32)
     next_label = 0
-    for i in order:                                    # decreasing density: parents are labelled first
+    for i in order:  # decreasing density: parents are labelled first
         if center[i]:
             labels[i] = next_label
             next_label += 1
@@ -127,8 +133,14 @@ def density_peaks(X: np.ndarray, dc_quantile: float = 0.02, center_delta: float 
     return DensityPeaks(labels, rho, delta, halo, dc)
 
 
-def density_peaks_capped(X: np.ndarray, max_points: int, dc_quantile: float = 0.02, center_delta: float = 2.0,
-                         center_rho_quantile: float = 0.5, isolated_rho: float = 0.5) -> DensityPeaks:
+def density_peaks_capped(
+    X: np.ndarray,
+    max_points: int,
+    dc_quantile: float = 0.02,
+    center_delta: float = 2.0,
+    center_rho_quantile: float = 0.5,
+    isolated_rho: float = 0.5,
+) -> DensityPeaks:
     """:func:`density_peaks` of the first ``max_points`` rows of X (N, D) (the caller orders them
     best first); every later row joins its nearest clustered row: its label, ρ and halo flag, and
     its distance to that row as δ. Bounds the quadratic part of the cost at large N."""
@@ -138,7 +150,10 @@ def density_peaks_capped(X: np.ndarray, max_points: int, dc_quantile: float = 0.
     head = density_peaks(X[:max_points], dc_quantile, center_delta, center_rho_quantile, isolated_rho)
     tail = X[max_points:]
     dist, nearest = cKDTree(X[:max_points]).query(tail, k=1)
-    return DensityPeaks(np.concatenate([head.labels, head.labels[nearest]]),
-                        np.concatenate([head.rho, head.rho[nearest]]),
-                        np.concatenate([head.delta, dist]),
-                        np.concatenate([head.halo, head.halo[nearest]]), head.dc)
+    return DensityPeaks(
+        np.concatenate([head.labels, head.labels[nearest]]),
+        np.concatenate([head.rho, head.rho[nearest]]),
+        np.concatenate([head.delta, dist]),
+        np.concatenate([head.halo, head.halo[nearest]]),
+        head.dc,
+    )

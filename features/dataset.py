@@ -12,6 +12,7 @@ Parquet key-value metadata. Files are written to a dot-prefixed temp file beside
 and renamed into place (:func:`core.atomic.atomic_file`; dot- and underscore-prefixed files are
 invisible to pyarrow.dataset).
 """
+
 from __future__ import annotations
 
 import json
@@ -87,9 +88,12 @@ def open_table(out: Path, table: str = "pairs") -> ds.Dataset:
     if table not in TABLES:
         raise ValueError(f"unknown table {table!r}, expected one of {sorted(TABLES)}")
     root = Path(out) / table
-    return ds.dataset(root, format="parquet", partitioning=PARTITIONING,
-                      schema=TABLES[table].append(pa.field("scenario", pa.string()))
-                      .append(pa.field("sequence", pa.string())))
+    return ds.dataset(
+        root,
+        format="parquet",
+        partitioning=PARTITIONING,
+        schema=TABLES[table].append(pa.field("scenario", pa.string())).append(pa.field("sequence", pa.string())),
+    )
 
 
 def read_manifest(out: Path) -> dict[str, Any] | None:
@@ -103,27 +107,42 @@ def read_manifest(out: Path) -> dict[str, Any] | None:
         with open(path, encoding="utf-8") as fh:
             manifest = json.load(fh)
     except json.JSONDecodeError as exc:
-        raise InputError(path, f"not valid JSON ({exc.msg}); delete it and rerun extract-features",
-                         line=exc.lineno) from None
+        raise InputError(
+            path, f"not valid JSON ({exc.msg}); delete it and rerun extract-features", line=exc.lineno
+        ) from None
     except UnicodeDecodeError:
         raise InputError(path, "not a text file; delete it and rerun extract-features") from None
     if not isinstance(manifest, dict):
-        raise InputError(path, f"expected a JSON object, got {type(manifest).__name__}; delete it and rerun "
-                               "extract-features")
+        raise InputError(
+            path, f"expected a JSON object, got {type(manifest).__name__}; delete it and rerun extract-features"
+        )
     return manifest
 
 
 def write_manifest(out: Path, manifest: dict[str, Any]) -> Path:
     """Write ``_manifest.json`` atomically (sorted keys: same content, same bytes)."""
+
     def default(o):
         if isinstance(o, np.generic):
             return o.item()
         raise TypeError(type(o).__name__)
 
-    return atomic_write_text(Path(out) / MANIFEST, json.dumps(manifest, indent=2, sort_keys=True, default=default)
-                             + "\n")
+    return atomic_write_text(
+        Path(out) / MANIFEST, json.dumps(manifest, indent=2, sort_keys=True, default=default) + "\n"
+    )
 
 
-__all__ = ["MANIFEST", "SCHEMA_VERSION", "open_table", "part_metadata", "part_path", "read_manifest",
-           "remove_sequence", "remove_temp_files", "sequence_dir", "to_table", "write_manifest",
-           "write_parquet_atomic"]
+__all__ = [
+    "MANIFEST",
+    "SCHEMA_VERSION",
+    "open_table",
+    "part_metadata",
+    "part_path",
+    "read_manifest",
+    "remove_sequence",
+    "remove_temp_files",
+    "sequence_dir",
+    "to_table",
+    "write_manifest",
+    "write_parquet_atomic",
+]

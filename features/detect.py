@@ -3,6 +3,7 @@
 Every function takes one (H, W) uint8 grayscale image. OpenCV is used single-threaded by the
 batch job (one OpenCV per worker process); nothing here changes OpenCV's thread count.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -33,16 +34,21 @@ class Normalise(str, Enum):
     (:func:`choose_normalisation`, :class:`IlluminationChooser`)."""
 
     NONE = "none"
-    CLAHE = "clahe"                  # contrast-limited adaptive histogram equalisation (local contrast)
-    BLUR_CLAHE = "blur_clahe"        # Gaussian pre-blur (σ ``blur_sigma``), then CLAHE: noise is not stretched
-    GAMMA = "gamma"                  # global gamma chosen so that the mean intensity maps to ``gamma_target``
+    CLAHE = "clahe"  # contrast-limited adaptive histogram equalisation (local contrast)
+    BLUR_CLAHE = "blur_clahe"  # Gaussian pre-blur (σ ``blur_sigma``), then CLAHE: noise is not stretched
+    GAMMA = "gamma"  # global gamma chosen so that the mean intensity maps to ``gamma_target``
     DENOISE_CLAHE = "denoise_clahe"  # non-local-means denoising (strength ``denoise_h``), then CLAHE
     AUTO = "auto"
 
 
 #: a stable small integer per applied normalisation, for the model's inputs and the pairs table
-NORMALISE_CODES = {Normalise.NONE: 0, Normalise.CLAHE: 1, Normalise.BLUR_CLAHE: 2, Normalise.GAMMA: 3,
-                   Normalise.DENOISE_CLAHE: 4}
+NORMALISE_CODES = {
+    Normalise.NONE: 0,
+    Normalise.CLAHE: 1,
+    Normalise.BLUR_CLAHE: 2,
+    Normalise.GAMMA: 3,
+    Normalise.DENOISE_CLAHE: 4,
+}
 
 
 @dataclass(frozen=True)
@@ -50,23 +56,23 @@ class DetectConfig:
     """Detection parameters (one preset section ``detect:``)."""
 
     detector: Detector = Detector.SIFT
-    n_features: int = 2000          # cap on keypoints per frame (SIFT/ORB nfeatures; AKAZE keeps the strongest)
-    normalise: Normalise = Normalise.AUTO   # per frame: CLAHE where dark or flat, nothing in good light
-    clahe_clip: float = 3.0         # OpenCV's CLAHE clipLimit
-    clahe_tile: int = 8             # CLAHE tile grid (tiles per side)
-    blur_sigma: float = 0.7         # BLUR_CLAHE: Gaussian pre-blur σ, px
-    gamma_target: float = 0.45      # GAMMA: mean intensity / 255 after correction
-    denoise_h: float = 7.0          # DENOISE_CLAHE: fastNlMeansDenoising filter strength
+    n_features: int = 2000  # cap on keypoints per frame (SIFT/ORB nfeatures; AKAZE keeps the strongest)
+    normalise: Normalise = Normalise.AUTO  # per frame: CLAHE where dark or flat, nothing in good light
+    clahe_clip: float = 3.0  # OpenCV's CLAHE clipLimit
+    clahe_tile: int = 8  # CLAHE tile grid (tiles per side)
+    blur_sigma: float = 0.7  # BLUR_CLAHE: Gaussian pre-blur σ, px
+    gamma_target: float = 0.45  # GAMMA: mean intensity / 255 after correction
+    denoise_h: float = 7.0  # DENOISE_CLAHE: fastNlMeansDenoising filter strength
     # AUTO (features/README.md, "Illumination" has the measurements that chose these); each
     # statistic is the median over the last auto_window frames, so the choice does not flicker
-    auto_dark_level: float = 40.0   # a pixel below this (DN) is dark
+    auto_dark_level: float = 40.0  # a pixel below this (DN) is dark
     auto_dark_fraction: float = 0.35  # more dark pixels than this share: the frame is normalised (CLAHE)
-    auto_min_range: float = 80.0    # or a 2–98 % intensity range below this (fog, dusk, flat light)
-    auto_noise: float = 5.0         # and pre-blurred when its noise, stretched to the full range, exceeds this (DN)
-    auto_window: int = 5            # frames (this one and the readable ones before it)
-    sift_contrast: float = 0.04     # SIFT contrastThreshold (OpenCV default); lower finds more at night
-    sift_edge: float = 10.0         # SIFT edgeThreshold (OpenCV default)
-    orb_fast: int = 20              # ORB fastThreshold (OpenCV default)
+    auto_min_range: float = 80.0  # or a 2–98 % intensity range below this (fog, dusk, flat light)
+    auto_noise: float = 5.0  # and pre-blurred when its noise, stretched to the full range, exceeds this (DN)
+    auto_window: int = 5  # frames (this one and the readable ones before it)
+    sift_contrast: float = 0.04  # SIFT contrastThreshold (OpenCV default); lower finds more at night
+    sift_edge: float = 10.0  # SIFT edgeThreshold (OpenCV default)
+    orb_fast: int = 20  # ORB fastThreshold (OpenCV default)
     akaze_threshold: float = 0.001  # AKAZE detector response threshold (OpenCV default)
 
     def __post_init__(self):
@@ -160,7 +166,7 @@ class IlluminationChooser:
 
     def push(self, stats: FrameStats) -> None:
         """Add a frame's statistics (the window keeps the last ``auto_window``)."""
-        self.window = (self.window + [stats])[-self.conf.auto_window:]
+        self.window = (self.window + [stats])[-self.conf.auto_window :]
 
     def choose(self, stats: FrameStats) -> Normalise:
         """Push ``stats`` and choose for its frame from the window."""
@@ -190,8 +196,9 @@ def apply_normalisation(img: np.ndarray, method: Normalise, conf: DetectConfig) 
     return clahe.apply(img)
 
 
-def normalise_illumination(img: np.ndarray, conf: DetectConfig, chooser: IlluminationChooser | None = None
-                           ) -> tuple[np.ndarray, Normalise, FrameStats]:
+def normalise_illumination(
+    img: np.ndarray, conf: DetectConfig, chooser: IlluminationChooser | None = None
+) -> tuple[np.ndarray, Normalise, FrameStats]:
     """(H, W) uint8 → (the normalised (H, W) uint8 image, the method applied, the frame's statistics).
     ``chooser`` carries ``AUTO``'s window over a sequence; without one the frame is judged alone."""
     stats = frame_stats(img, conf.auto_dark_level)
@@ -208,8 +215,9 @@ def blur_score(img: np.ndarray) -> float:
 def make_detector(conf: DetectConfig) -> cv2.Feature2D:
     """An OpenCV Feature2D for ``conf`` (in OpenCV 5 AKAZE lives in ``cv2.xfeatures2d``)."""
     if conf.detector is Detector.SIFT:
-        return cv2.SIFT_create(nfeatures=conf.n_features, contrastThreshold=conf.sift_contrast,
-                               edgeThreshold=conf.sift_edge)
+        return cv2.SIFT_create(
+            nfeatures=conf.n_features, contrastThreshold=conf.sift_contrast, edgeThreshold=conf.sift_edge
+        )
     if conf.detector is Detector.ORB:
         return cv2.ORB_create(nfeatures=conf.n_features, fastThreshold=conf.orb_fast)
     akaze = getattr(cv2, "AKAZE_create", None) or cv2.xfeatures2d.AKAZE_create
@@ -236,7 +244,7 @@ class Keypoints:
         return len(self.pt)
 
     @classmethod
-    def empty(cls, binary: bool) -> "Keypoints":
+    def empty(cls, binary: bool) -> Keypoints:
         z = np.zeros(0, np.float32)
         desc = np.zeros((0, 32), np.uint8) if binary else np.zeros((0, 128), np.float32)
         return cls(np.zeros((0, 2), np.float32), z, z.copy(), z.copy(), np.zeros(0, np.int16), desc)
@@ -265,5 +273,6 @@ def detect_and_describe(img: np.ndarray, conf: DetectConfig, detector: cv2.Featu
     angle = np.array([k.angle for k in kps], np.float32)
     octave = _unpack_octave(np.array([k.octave for k in kps], np.int64), conf.detector)
     desc = desc.astype(np.uint8 if conf.detector.binary else np.float32, copy=False)
-    return Keypoints(pt[order], size[order], angle[order], response[order], octave[order],
-                     np.ascontiguousarray(desc[order]))
+    return Keypoints(
+        pt[order], size[order], angle[order], response[order], octave[order], np.ascontiguousarray(desc[order])
+    )

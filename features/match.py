@@ -4,6 +4,7 @@ test and an optional mutual (cross) check.
 FLANN's randomized trees draw from OpenCV's RNG; callers that need reproducible matches call
 ``cv2.setRNGSeed`` before :func:`match_descriptors` (``features.pair.match_pair`` does, per pair).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -22,13 +23,13 @@ FLANN_INDEX_LSH = 6
 class MatchConfig:
     """Matching parameters (one preset section ``match:``)."""
 
-    ratio: float = 0.8        # Lowe's ratio test: keep when d1 < ratio * d2 (Lowe 2004 uses 0.8)
-    mutual: bool = False      # also require the match to be the best in the reverse direction
-    kd_trees: int = 4         # randomized k-d trees (float descriptors)
-    checks: int = 32          # leaves visited per query; more is slower and closer to exact
-    lsh_tables: int = 6       # LSH hash tables (binary descriptors)
-    lsh_key_size: int = 12    # LSH key bits
-    lsh_probe: int = 1        # LSH multi-probe level
+    ratio: float = 0.8  # Lowe's ratio test: keep when d1 < ratio * d2 (Lowe 2004 uses 0.8)
+    mutual: bool = False  # also require the match to be the best in the reverse direction
+    kd_trees: int = 4  # randomized k-d trees (float descriptors)
+    checks: int = 32  # leaves visited per query; more is slower and closer to exact
+    lsh_tables: int = 6  # LSH hash tables (binary descriptors)
+    lsh_key_size: int = 12  # LSH key bits
+    lsh_probe: int = 1  # LSH multi-probe level
 
     def __post_init__(self):
         if not 0.0 < self.ratio <= 1.0:
@@ -52,14 +53,18 @@ class Matches:
         return len(self.idx0)
 
     @classmethod
-    def empty(cls) -> "Matches":
+    def empty(cls) -> Matches:
         return cls(np.zeros(0, np.int32), np.zeros(0, np.int32), np.zeros(0, np.float32), np.zeros(0, np.float32))
 
 
 def _index_params(binary: bool, conf: MatchConfig) -> dict:
     if binary:
-        return dict(algorithm=FLANN_INDEX_LSH, table_number=conf.lsh_tables, key_size=conf.lsh_key_size,
-                    multi_probe_level=conf.lsh_probe)
+        return dict(
+            algorithm=FLANN_INDEX_LSH,
+            table_number=conf.lsh_tables,
+            key_size=conf.lsh_key_size,
+            multi_probe_level=conf.lsh_probe,
+        )
     return dict(algorithm=FLANN_INDEX_KDTREE, trees=conf.kd_trees)
 
 
@@ -72,10 +77,13 @@ def _knn(q: np.ndarray, t: np.ndarray, binary: bool, conf: MatchConfig) -> tuple
     idx = np.asarray(idx, np.int64).reshape(n, 2)
     dist = np.asarray(dist, np.float64).reshape(n, 2)
     if not binary:
-        dist = np.sqrt(np.maximum(dist, 0.0))   # the k-d index returns squared L2 distances
+        dist = np.sqrt(np.maximum(dist, 0.0))  # the k-d index returns squared L2 distances
     dist = np.where(idx >= 0, dist, np.inf)
-    return (np.where(idx[:, 0] >= 0, idx[:, 0], -1).astype(np.int32), dist[:, 0].astype(np.float32),
-            dist[:, 1].astype(np.float32))
+    return (
+        np.where(idx[:, 0] >= 0, idx[:, 0], -1).astype(np.int32),
+        dist[:, 0].astype(np.float32),
+        dist[:, 1].astype(np.float32),
+    )
 
 
 def match_descriptors(desc0: np.ndarray, desc1: np.ndarray, binary: bool, conf: MatchConfig) -> Matches:

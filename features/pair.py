@@ -4,6 +4,7 @@ Each frame is decoded and described once (:func:`describe_frame` → :class:`Fra
 a pair is matched from two cached frames (:func:`match_pair` → :class:`PairResult`), so a
 streaming caller keeps only the previous frame's features (:class:`PairStream`).
 """
+
 from __future__ import annotations
 
 from collections.abc import Mapping
@@ -14,12 +15,23 @@ from typing import Any
 import cv2
 import numpy as np
 
-from core.config import Located, build, fingerprint as config_fingerprint, to_plain
+from core.config import Located, build, to_plain
+from core.config import fingerprint as config_fingerprint
 from core.geometry import invert_pose, matrix_to_rotvec, pose_to_6dof
 from core.timing import StageClock, timed
 
-from .detect import DetectConfig, FrameStats, IlluminationChooser, Keypoints, Normalise, blur_score, \
-    detect_and_describe, frame_stats, make_detector, normalise_illumination
+from .detect import (
+    DetectConfig,
+    FrameStats,
+    IlluminationChooser,
+    Keypoints,
+    Normalise,
+    blur_score,
+    detect_and_describe,
+    frame_stats,
+    make_detector,
+    normalise_illumination,
+)
 from .match import MatchConfig, match_descriptors
 from .psc_ransac import PscConfig, psc_ransac
 from .road_plane import RoadPlaneConfig, fit_road_plane, moments_to_columns
@@ -35,7 +47,7 @@ class FeatureConfig:
     match: MatchConfig = field(default_factory=MatchConfig)
     psc: PscConfig = field(default_factory=PscConfig)
     road: RoadPlaneConfig = field(default_factory=RoadPlaneConfig)
-    seed: int = 0              # RANSAC seed; pair t uses seed · 1 000 003 + t
+    seed: int = 0  # RANSAC seed; pair t uses seed · 1 000 003 + t
 
     def __post_init__(self):
         # a preset may spell them loosely (a number as name, "3" as seed): one type downstream
@@ -43,7 +55,7 @@ class FeatureConfig:
         object.__setattr__(self, "seed", int(self.seed))
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any], source: str | Path = "<config>") -> "FeatureConfig":
+    def from_dict(cls, d: Mapping[str, Any], source: str | Path = "<config>") -> FeatureConfig:
         """Build from a preset mapping: a :class:`~core.config.Located` one (``configs.load_config``)
         or a plain one (a manifest's ``config``, a model's metadata). The preset's ``job:`` section
         is not part of it; a missing ``name`` is "custom", an empty section takes its defaults.
@@ -72,8 +84,12 @@ _SECTIONS = ("detect", "match", "psc", "road")
 
 def _preset_defaults(d: Mapping[str, Any]) -> Located:
     """``d`` with ``name`` defaulted to "custom" and empty (null) sections dropped, its file and lines kept."""
-    out = Located({k: v for k, v in d.items() if not (k in _SECTIONS and v is None)},
-                  getattr(d, "source", None), getattr(d, "lines", None), getattr(d, "line", None))
+    out = Located(
+        {k: v for k, v in d.items() if not (k in _SECTIONS and v is None)},
+        getattr(d, "source", None),
+        getattr(d, "lines", None),
+        getattr(d, "line", None),
+    )
     out.setdefault("name", "custom")
     return out
 
@@ -111,29 +127,48 @@ class FrameFeatures:
         if self.normalise is None or self.stats is None:
             return {}
         clahe = self.normalise in (Normalise.CLAHE, Normalise.BLUR_CLAHE, Normalise.DENOISE_CLAHE)
-        return {f"norm{suffix}": self.normalise.value,
-                f"norm_clip{suffix}": conf.clahe_clip if clahe else 0.0,
-                f"norm_sigma{suffix}": conf.blur_sigma if self.normalise is Normalise.BLUR_CLAHE else 0.0,
-                f"noise{suffix}": self.stats.noise, f"range{suffix}": self.stats.dynamic_range}
+        return {
+            f"norm{suffix}": self.normalise.value,
+            f"norm_clip{suffix}": conf.clahe_clip if clahe else 0.0,
+            f"norm_sigma{suffix}": conf.blur_sigma if self.normalise is Normalise.BLUR_CLAHE else 0.0,
+            f"noise{suffix}": self.stats.noise,
+            f"range{suffix}": self.stats.dynamic_range,
+        }
 
 
-def describe_frame(image: np.ndarray | None, conf: FeatureConfig, index: int = 0, timestamp: float = 0.0,
-                   pose: np.ndarray | None = None, speed: float | None = None,
-                   object_ids: np.ndarray | None = None, error: str | None = None,
-                   detector: cv2.Feature2D | None = None, chooser: IlluminationChooser | None = None,
-                   clock: StageClock | None = None) -> FrameFeatures:
+def describe_frame(
+    image: np.ndarray | None,
+    conf: FeatureConfig,
+    index: int = 0,
+    timestamp: float = 0.0,
+    pose: np.ndarray | None = None,
+    speed: float | None = None,
+    object_ids: np.ndarray | None = None,
+    error: str | None = None,
+    detector: cv2.Feature2D | None = None,
+    chooser: IlluminationChooser | None = None,
+    clock: StageClock | None = None,
+) -> FrameFeatures:
     """Describe (H, W) uint8 ``image``; ``image=None`` with ``error`` makes an unreadable frame.
     Pass a reused ``detector`` (``features.detect.make_detector``) to save its construction, and
     the sequence's ``chooser`` so ``normalise: auto`` judges the frame with the ones before it.
     ``clock`` times the work as stage ``detect`` (normalisation included)."""
     if image is None:
-        return FrameFeatures(index, timestamp, Keypoints.empty(conf.detect.detector.binary), pose=pose, speed=speed,
-                             object_ids=object_ids, error=error or "no image")
+        return FrameFeatures(
+            index,
+            timestamp,
+            Keypoints.empty(conf.detect.detector.binary),
+            pose=pose,
+            speed=speed,
+            object_ids=object_ids,
+            error=error or "no image",
+        )
     with timed(clock, "detect"):
         norm, method, stats = normalise_illumination(image, conf.detect, chooser)
         kp = detect_and_describe(norm, conf.detect, detector)
-    return FrameFeatures(index, timestamp, kp, blur_score(image), pose, speed, object_ids, normalise=method,
-                         stats=stats)
+    return FrameFeatures(
+        index, timestamp, kp, blur_score(image), pose, speed, object_ids, normalise=method, stats=stats
+    )
 
 
 @dataclass
@@ -174,9 +209,15 @@ def _empty_matches() -> dict[str, np.ndarray]:
     return {f.name: np.zeros(0, f.type.to_pandas_dtype()) for f in MATCHES}
 
 
-def match_pair(prev: FrameFeatures, cur: FrameFeatures, K: np.ndarray, conf: FeatureConfig,
-               split: str | None = None, camera_height: float | None = None,
-               clock: StageClock | None = None) -> PairResult:
+def match_pair(
+    prev: FrameFeatures,
+    cur: FrameFeatures,
+    K: np.ndarray,
+    conf: FeatureConfig,
+    split: str | None = None,
+    camera_height: float | None = None,
+    clock: StageClock | None = None,
+) -> PairResult:
     """Match ``prev`` → ``cur``, run PSC-RANSAC and fit the road plane; never raises on degenerate input.
 
     Deterministic: OpenCV's RNG (FLANN trees and RANSAC) is seeded from the pair index
@@ -186,11 +227,27 @@ def match_pair(prev: FrameFeatures, cur: FrameFeatures, K: np.ndarray, conf: Fea
     K = np.asarray(K, np.float64)
     row: dict[str, Any] = {f.name: None for f in PAIRS}
     row.update(fx=float(K[0, 0]), camera_height=camera_height)
-    row.update(pair=prev.index, frame0=prev.index, frame1=cur.index, t0=prev.timestamp, t1=cur.timestamp,
-               split=split, n_kp0=len(prev.kp), n_kp1=len(cur.kp), n_matches=0, n_ransac_inliers=0,
-               n_psc_inliers=0, n_clusters=0, n_rejected_clusters=0, brightness0=prev.brightness,
-               brightness1=cur.brightness, blur0=prev.blur, blur1=cur.blur,
-               **prev.illumination_columns("0", conf.detect), **cur.illumination_columns("1", conf.detect))
+    row.update(
+        pair=prev.index,
+        frame0=prev.index,
+        frame1=cur.index,
+        t0=prev.timestamp,
+        t1=cur.timestamp,
+        split=split,
+        n_kp0=len(prev.kp),
+        n_kp1=len(cur.kp),
+        n_matches=0,
+        n_ransac_inliers=0,
+        n_psc_inliers=0,
+        n_clusters=0,
+        n_rejected_clusters=0,
+        brightness0=prev.brightness,
+        brightness1=cur.brightness,
+        blur0=prev.blur,
+        blur1=cur.blur,
+        **prev.illumination_columns("0", conf.detect),
+        **cur.illumination_columns("1", conf.detect),
+    )
     dt = cur.timestamp - prev.timestamp
     if prev.pose is not None and cur.pose is not None:
         gt = pose_to_6dof(invert_pose(prev.pose) @ cur.pose)
@@ -204,7 +261,7 @@ def match_pair(prev: FrameFeatures, cur: FrameFeatures, K: np.ndarray, conf: Fea
         row["status"] = PairStatus.UNREADABLE_FRAME.value
         return PairResult(PairStatus.UNREADABLE_FRAME, _empty_matches(), row)
     seed = pair_seed(conf, prev.index)
-    cv2.setRNGSeed(seed)   # FLANN's randomized trees draw from OpenCV's RNG
+    cv2.setRNGSeed(seed)  # FLANN's randomized trees draw from OpenCV's RNG
     with timed(clock, "match"):
         m = match_descriptors(prev.kp.desc, cur.kp.desc, conf.detect.detector.binary, conf.match)
     u0 = prev.kp.pt[m.idx0].astype(np.float64)
@@ -217,34 +274,62 @@ def match_pair(prev: FrameFeatures, cur: FrameFeatures, K: np.ndarray, conf: Fea
     s0, s1 = _static_at(prev.object_ids, u0), _static_at(cur.object_ids, u1)
     n = len(m)
     cols = {
-        "pair": np.full(n, prev.index, np.int32), "rank": np.arange(n, dtype=np.int32),
-        "u0": u0[:, 0], "v0": u0[:, 1], "u1": u1[:, 0], "v1": u1[:, 1],
-        "x0": x0[:, 0], "y0": x0[:, 1], "x1": x1[:, 0], "y1": x1[:, 1],
-        "distance": m.distance, "ratio": m.ratio,
-        "size0": prev.kp.size[m.idx0], "angle0": prev.kp.angle[m.idx0], "response0": prev.kp.response[m.idx0],
+        "pair": np.full(n, prev.index, np.int32),
+        "rank": np.arange(n, dtype=np.int32),
+        "u0": u0[:, 0],
+        "v0": u0[:, 1],
+        "u1": u1[:, 0],
+        "v1": u1[:, 1],
+        "x0": x0[:, 0],
+        "y0": x0[:, 1],
+        "x1": x1[:, 0],
+        "y1": x1[:, 1],
+        "distance": m.distance,
+        "ratio": m.ratio,
+        "size0": prev.kp.size[m.idx0],
+        "angle0": prev.kp.angle[m.idx0],
+        "response0": prev.kp.response[m.idx0],
         "octave0": prev.kp.octave[m.idx0],
-        "size1": cur.kp.size[m.idx1], "angle1": cur.kp.angle[m.idx1], "response1": cur.kp.response[m.idx1],
+        "size1": cur.kp.size[m.idx1],
+        "angle1": cur.kp.angle[m.idx1],
+        "response1": cur.kp.response[m.idx1],
         "octave1": cur.kp.octave[m.idx1],
-        "rot_cluster": res.rot_cluster, "cluster": res.cluster,
-        "ransac_inlier": res.ransac_inlier, "psc_inlier": res.psc_inlier, "sampson": res.sampson,
+        "rot_cluster": res.rot_cluster,
+        "cluster": res.cluster,
+        "ransac_inlier": res.ransac_inlier,
+        "psc_inlier": res.psc_inlier,
+        "sampson": res.sampson,
         "is_static": None if s0 is None or s1 is None else (s0 & s1),
         "road_inlier": np.zeros(n, bool),
     }
-    row.update(status=res.status.value, n_matches=n, n_ransac_inliers=int(res.ransac_inlier.sum()),
-               n_psc_inliers=int(res.psc_inlier.sum()), n_clusters=res.n_clusters,
-               n_rejected_clusters=res.n_rejected_clusters,
-               median_flow=float(np.median(np.linalg.norm(u1 - u0, axis=1))) if n else None)
+    row.update(
+        status=res.status.value,
+        n_matches=n,
+        n_ransac_inliers=int(res.ransac_inlier.sum()),
+        n_psc_inliers=int(res.psc_inlier.sum()),
+        n_clusters=res.n_clusters,
+        n_rejected_clusters=res.n_rejected_clusters,
+        median_flow=float(np.median(np.linalg.norm(u1 - u0, axis=1))) if n else None,
+    )
     if res.fit is not None:
         keep = np.nonzero(res.psc_inlier)[0]
         plane = fit_road_plane(x0[keep, :2], x1[keep, :2], res.fit.R, res.fit.t, float(K[0, 0]), conf.road, seed)
         if plane is not None:
             cols["road_inlier"][keep[plane.inliers]] = True
             row.update(zip(("road_nx", "road_ny", "road_nz"), map(float, plane.normal)))
-            row.update(road_inv_d=plane.inv_d, road_n_inliers=int(plane.inliers.sum()),
-                       road_n_candidates=plane.n_candidates, road_spread=plane.spread,
-                       **moments_to_columns(plane.A, plane.b))
-    matches = {f.name: (None if cols[f.name] is None else np.asarray(cols[f.name]).astype(
-        f.type.to_pandas_dtype(), copy=False)) for f in MATCHES}
+            row.update(
+                road_inv_d=plane.inv_d,
+                road_n_inliers=int(plane.inliers.sum()),
+                road_n_candidates=plane.n_candidates,
+                road_spread=plane.spread,
+                **moments_to_columns(plane.A, plane.b),
+            )
+    matches = {
+        f.name: (
+            None if cols[f.name] is None else np.asarray(cols[f.name]).astype(f.type.to_pandas_dtype(), copy=False)
+        )
+        for f in MATCHES
+    }
     R_rel = t_rel = None
     if res.fit is not None:
         # recoverPose gives X1 = R X0 + t; the pair's motion T_t⁻¹ T_{t+1} is its inverse
@@ -279,15 +364,23 @@ class PairStream:
 
     def __init__(self, K: np.ndarray, conf: FeatureConfig, clock: StageClock | None = None):
         self.K, self.conf = np.asarray(K, np.float64), conf
-        self.clock = clock      # times detect, match and psc_ransac of every push
+        self.clock = clock  # times detect, match and psc_ransac of every push
         self.detector = make_detector(conf.detect)
         self.chooser = IlluminationChooser(conf.detect)
         self.prev: FrameFeatures | None = None
 
     def push(self, image: np.ndarray | None, index: int, timestamp: float, **frame_kwargs) -> PairResult | None:
         """Describe ``image`` (None = unreadable) and match it to the previous frame (None first)."""
-        cur = describe_frame(image, self.conf, index, timestamp, detector=self.detector, chooser=self.chooser,
-                             clock=self.clock, **frame_kwargs)
+        cur = describe_frame(
+            image,
+            self.conf,
+            index,
+            timestamp,
+            detector=self.detector,
+            chooser=self.chooser,
+            clock=self.clock,
+            **frame_kwargs,
+        )
         out = None if self.prev is None else match_pair(self.prev, cur, self.K, self.conf, clock=self.clock)
         self.prev = cur
         return out

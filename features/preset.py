@@ -4,6 +4,7 @@ A preset is a :class:`features.pair.FeatureConfig` (every section but ``job:``) 
 own options (:class:`JobOptions`): the chunk size, which the features fingerprint covers. Both
 are checked when the file is read: unknown keys fail with ``file:line`` and the closest valid key.
 """
+
 from __future__ import annotations
 
 import os
@@ -22,7 +23,7 @@ DEFAULT_CHUNK = 200
 class JobOptions:
     """A preset's ``job:`` section: how extract-features cuts a sequence into tasks."""
 
-    chunk_frames: int = DEFAULT_CHUNK   # frames per task; consecutive chunks share one frame
+    chunk_frames: int = DEFAULT_CHUNK  # frames per task; consecutive chunks share one frame
 
     def __post_init__(self) -> None:
         chunk = int(self.chunk_frames)

@@ -31,6 +31,7 @@ support plane) and :class:`features.schema.PairStatus`.
 
 All arrays are float64 inside; ``N`` is the number of putative matches.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -42,9 +43,19 @@ from core.errors import ConfigError
 from .clustering import DensityPeaks, density_peaks_capped
 from .road_plane import GroundPlane, fit_ground_plane
 from .schema import PairStatus
-from .two_view import (EssentialFit, EssentialMethod, derotate, eight_point_design, essential_from_normal,
-                       fit_essential, homogeneous, rotation_only, sampson_px, signed_epipolar_px,
-                       triangulate_depths)
+from .two_view import (
+    EssentialFit,
+    EssentialMethod,
+    derotate,
+    eight_point_design,
+    essential_from_normal,
+    fit_essential,
+    homogeneous,
+    rotation_only,
+    sampson_px,
+    signed_epipolar_px,
+    triangulate_depths,
+)
 
 
 @dataclass(frozen=True)
@@ -52,33 +63,33 @@ class PscConfig:
     """Geometry and PSC parameters (one preset section ``psc:``); see features/README.md."""
 
     method: EssentialMethod = EssentialMethod.MAGSAC
-    threshold_px: float = 1.0       # RANSAC inlier threshold on the epipolar (Sampson) error, px
-    confidence: float = 0.999       # RANSAC confidence
-    max_iters: int = 1000           # RANSAC iteration cap
-    min_matches: int = 8            # below: too_few_matches (the 8-point minimum of a 2-view pose)
-    min_inliers: int = 8            # below: too_few_inliers
-    min_flow_px: float = 0.5        # median |u1 − u0| below: no_motion
-    min_parallax_px: float = 0.7    # median residual of the best pure-rotation model below: pure_rotation
-    enabled: bool = True            # False: plain RANSAC (psc_inlier = ransac_inlier), the baseline
-    dc_quantile: float = 0.02       # d_c = this quantile of pairwise distances (Rodriguez & Laio: 1–2 %)
-    center_delta: float = 5.0       # centre / isolated: δ ≥ center_delta · d_c
+    threshold_px: float = 1.0  # RANSAC inlier threshold on the epipolar (Sampson) error, px
+    confidence: float = 0.999  # RANSAC confidence
+    max_iters: int = 1000  # RANSAC iteration cap
+    min_matches: int = 8  # below: too_few_matches (the 8-point minimum of a 2-view pose)
+    min_inliers: int = 8  # below: too_few_inliers
+    min_flow_px: float = 0.5  # median |u1 − u0| below: no_motion
+    min_parallax_px: float = 0.7  # median residual of the best pure-rotation model below: pure_rotation
+    enabled: bool = True  # False: plain RANSAC (psc_inlier = ransac_inlier), the baseline
+    dc_quantile: float = 0.02  # d_c = this quantile of pairwise distances (Rodriguez & Laio: 1–2 %)
+    center_delta: float = 5.0  # centre / isolated: δ ≥ center_delta · d_c
     center_rho_quantile: float = 0.5  # centre when also ρ ≥ this quantile of ρ
-    isolated_rho: float = 0.1       # isolated when δ is high and ρ < isolated_rho (≈ no neighbour within d_c)
-    reject_halo: bool = False       # translation stage: also reject halo points (ρ below the border density)
-    flow_scale: float = 0.5         # translation stage: weight of log inverse depth against position (image widths)
-    min_cluster: int = 8            # clusters smaller than this are not tested (kept)
-    bias_z: float = 6.0             # cluster rejected when |mean signed epipolar distance| > bias_z · SE
-    bias_px: float = 0.5            # ... and > bias_px pixels
-    max_points: int = 500           # DPC on the best-ranked max_points; the rest join their nearest clustered point
-    ground_support: bool = True     # support stage: reject clusters floating above the fitted ground plane
-    support_float: float = 0.36     # ... when their lowest decile is higher than this × the camera's height above it
-    support_min_points: int = 5     # clusters smaller than this are not support-tested
-    support_sink: float = 0.15      # ... or sinks below −max(this, sink_k·σ_ground) camera heights (0: off)
-    support_sink_k: float = 4.0     # σ_ground: robust spread of the plane inliers' heights
-    ground_tol: float = 0.05        # ground-plane RANSAC inlier band, × the camera's height above the plane
+    isolated_rho: float = 0.1  # isolated when δ is high and ρ < isolated_rho (≈ no neighbour within d_c)
+    reject_halo: bool = False  # translation stage: also reject halo points (ρ below the border density)
+    flow_scale: float = 0.5  # translation stage: weight of log inverse depth against position (image widths)
+    min_cluster: int = 8  # clusters smaller than this are not tested (kept)
+    bias_z: float = 6.0  # cluster rejected when |mean signed epipolar distance| > bias_z · SE
+    bias_px: float = 0.5  # ... and > bias_px pixels
+    max_points: int = 500  # DPC on the best-ranked max_points; the rest join their nearest clustered point
+    ground_support: bool = True  # support stage: reject clusters floating above the fitted ground plane
+    support_float: float = 0.36  # ... when their lowest decile is higher than this × the camera's height above it
+    support_min_points: int = 5  # clusters smaller than this are not support-tested
+    support_sink: float = 0.15  # ... or sinks below −max(this, sink_k·σ_ground) camera heights (0: off)
+    support_sink_k: float = 4.0  # σ_ground: robust spread of the plane inliers' heights
+    ground_tol: float = 0.05  # ground-plane RANSAC inlier band, × the camera's height above the plane
     ground_max_tilt_deg: float = 20.0  # the plane's normal within this of the camera's down axis
-    ground_min_points: int = 12     # fewer ground candidates or plane inliers: no plane, no support test
-    ground_rows: float = 0.2        # candidates: rows below horizon + this × (bottom − horizon)
+    ground_min_points: int = 12  # fewer ground candidates or plane inliers: no plane, no support test
+    ground_rows: float = 0.2  # candidates: rows below horizon + this × (bottom − horizon)
 
     def __post_init__(self):
         object.__setattr__(self, "method", EssentialMethod(self.method))
@@ -87,8 +98,9 @@ class PscConfig:
         if self.min_matches < 5 or self.min_inliers < 5:
             raise ConfigError("psc.min_matches and psc.min_inliers must be >= 5 (five-point solver)")
         if self.support_float <= 0 or self.support_sink < 0 or self.ground_tol <= 0 or not 0 <= self.ground_rows < 1:
-            raise ConfigError("psc.support_float and psc.ground_tol must be > 0, psc.support_sink >= 0 and "
-                              "psc.ground_rows in [0, 1)")
+            raise ConfigError(
+                "psc.support_float and psc.ground_tol must be > 0, psc.support_sink >= 0 and psc.ground_rows in [0, 1)"
+            )
         if self.ground_min_points < 3 or self.support_min_points < 1:
             raise ConfigError("psc.ground_min_points must be >= 3 and psc.support_min_points >= 1")
         if not 0 < self.dc_quantile < 0.5:
@@ -97,8 +109,9 @@ class PscConfig:
 
 def _cluster(X: np.ndarray, conf: PscConfig) -> DensityPeaks:
     """DPC of X (N, D) with the preset's parameters, on the first ``max_points`` rows (best-ranked matches)."""
-    return density_peaks_capped(X, conf.max_points, conf.dc_quantile, conf.center_delta, conf.center_rho_quantile,
-                                conf.isolated_rho)
+    return density_peaks_capped(
+        X, conf.max_points, conf.dc_quantile, conf.center_delta, conf.center_rho_quantile, conf.isolated_rho
+    )
 
 
 def _fit_essential(u0: np.ndarray, u1: np.ndarray, K: np.ndarray, conf: PscConfig, seed: int) -> EssentialFit | None:
@@ -132,18 +145,25 @@ class PscResult:
 def _log_inverse_depth(u1: np.ndarray, flow: np.ndarray, E: np.ndarray, K: np.ndarray) -> np.ndarray:
     """(N,) log(|f| / |u1 − e|), centred on its median: the de-rotated flow length over the
     distance to the epipole e of image 1, ∝ t_z / Z for static points (scale-free)."""
-    e = np.linalg.svd(E.T)[2][-1]                      # left null vector: epipole in image 1
+    e = np.linalg.svd(E.T)[2][-1]  # left null vector: epipole in image 1
     e = K @ e
     if abs(e[2]) > 1e-9 * np.linalg.norm(e):
         r = np.linalg.norm(u1 - e[:2] / e[2], axis=1)
-    else:                                              # epipole at infinity (sideways motion)
+    else:  # epipole at infinity (sideways motion)
         r = np.ones(len(u1))
     q = np.log(np.maximum(np.linalg.norm(flow, axis=1), 1e-3) / np.maximum(r, 1.0))
     return q - np.median(q)
 
 
-def _test_clusters(labels: np.ndarray, x0: np.ndarray, x1: np.ndarray, behind: np.ndarray, f: float,
-                   conf: PscConfig, already: np.ndarray | None = None) -> np.ndarray:
+def _test_clusters(
+    labels: np.ndarray,
+    x0: np.ndarray,
+    x1: np.ndarray,
+    behind: np.ndarray,
+    f: float,
+    conf: PscConfig,
+    already: np.ndarray | None = None,
+) -> np.ndarray:
     """(N,) bool: members of clusters whose motion disagrees with the epipolar geometry of the rest.
 
     Leave-one-cluster-out: E is refitted (linear, all points are RANSAC inliers) without the
@@ -159,13 +179,16 @@ def _test_clusters(labels: np.ndarray, x0: np.ndarray, x1: np.ndarray, behind: n
     already = bad.copy() if already is None else already
     n_labels = int(labels.max()) + 1 if len(labels) else 0
     sizes = np.bincount(labels[labels >= 0], minlength=n_labels) if n_labels else np.zeros(0, np.int64)
-    tested = [c for c in range(n_labels) if conf.min_cluster <= sizes[c] and 2 * sizes[c] < len(labels)
-              and len(labels) - sizes[c] >= 8]
+    tested = [
+        c
+        for c in range(n_labels)
+        if conf.min_cluster <= sizes[c] and 2 * sizes[c] < len(labels) and len(labels) - sizes[c] >= 8
+    ]
     if not tested:
         return bad
     A, T0, T1 = eight_point_design(x0, x1)
     M = A.T @ A
-    failing = []   # (strength, cluster): strength > 1 means the cluster fails its test
+    failing = []  # (strength, cluster): strength > 1 means the cluster fails its test
     for c in tested:
         m = labels == c
         n = int(sizes[c])
@@ -174,7 +197,9 @@ def _test_clusters(labels: np.ndarray, x0: np.ndarray, x1: np.ndarray, behind: n
         d = signed_epipolar_px(E, x0, x1, f)
         r = d[m]
         mean, se = abs(float(r.mean() - np.median(d[~m]))), float(r.std(ddof=1)) / np.sqrt(n)
-        strength = max(min(mean / max(conf.bias_z * se, 1e-12), mean / max(conf.bias_px, 1e-12)), 2.0 * behind[m].mean())
+        strength = max(
+            min(mean / max(conf.bias_z * se, 1e-12), mean / max(conf.bias_px, 1e-12)), 2.0 * behind[m].mean()
+        )
         if strength > 1.0:
             failing.append((strength, c))
     budget = (len(labels) - 1) // 2 - int(already.sum())
@@ -186,8 +211,15 @@ def _test_clusters(labels: np.ndarray, x0: np.ndarray, x1: np.ndarray, behind: n
     return bad
 
 
-def _unsupported_clusters(labels: np.ndarray, X: np.ndarray, v0: np.ndarray, cy: float, plane: GroundPlane,
-                       conf: PscConfig, already: np.ndarray) -> np.ndarray:
+def _unsupported_clusters(
+    labels: np.ndarray,
+    X: np.ndarray,
+    v0: np.ndarray,
+    cy: float,
+    plane: GroundPlane,
+    conf: PscConfig,
+    already: np.ndarray,
+) -> np.ndarray:
     """(N,) bool: members of clusters below the horizon (median row > cy) whose lowest decile
     floats more than ``support_float`` camera heights above the ground plane, or sinks below
     −max(``support_sink``, ``support_sink_k``·spread) under it (only on planes of at least
@@ -220,8 +252,14 @@ def psc_ransac(u0: np.ndarray, u1: np.ndarray, K: np.ndarray, conf: PscConfig, s
     n = len(u0)
     f = float(K[0, 0])
     none = np.zeros(n, bool)
-    out = PscResult(PairStatus.OK, none.copy(), none.copy(), np.full(n, -1, np.int16), np.full(n, -1, np.int16),
-                    np.full(n, np.nan, np.float32))
+    out = PscResult(
+        PairStatus.OK,
+        none.copy(),
+        none.copy(),
+        np.full(n, -1, np.int16),
+        np.full(n, -1, np.int16),
+        np.full(n, np.nan, np.float32),
+    )
     if n < conf.min_matches:
         out.status = PairStatus.TOO_FEW_MATCHES
         return out
@@ -247,13 +285,16 @@ def psc_ransac(u0: np.ndarray, u1: np.ndarray, K: np.ndarray, conf: PscConfig, s
     if conf.enabled:
         idx = np.nonzero(fit.inliers)[0]
         rot_flow = derotate(u0[idx], fit.R, K)
-        flow = u1[idx] - rot_flow                        # de-rotated (translational) flow
-        rot_dominated = np.median(np.linalg.norm(rot_flow - u0[idx], axis=1)) > np.median(
-            np.linalg.norm(flow, axis=1))
+        flow = u1[idx] - rot_flow  # de-rotated (translational) flow
+        rot_dominated = np.median(np.linalg.norm(rot_flow - u0[idx], axis=1)) > np.median(np.linalg.norm(flow, axis=1))
         # translation stage: position and inverse-depth proxy |f| / |u1 − e| (∝ t_z / Z)
         width = max(float(np.ptp(u0[:, 0])), 1.0)
-        s2 = _cluster(np.concatenate(
-            [u0[idx] / width, conf.flow_scale * _log_inverse_depth(u1[idx], flow, fit.E, K)[:, None]], 1), conf)
+        s2 = _cluster(
+            np.concatenate(
+                [u0[idx] / width, conf.flow_scale * _log_inverse_depth(u1[idx], flow, fit.E, K)[:, None]], 1
+            ),
+            conf,
+        )
         z0, z1 = triangulate_depths(fit.R, fit.t, x0[idx], x1[idx])
         behind = (z0 <= 0) | (z1 <= 0)
         bad = _test_clusters(s2.labels, x0[idx], x1[idx], behind, f, conf, already=s2.labels < 0)
@@ -261,8 +302,9 @@ def psc_ransac(u0: np.ndarray, u1: np.ndarray, K: np.ndarray, conf: PscConfig, s
             # rotation stage: raw displacements; all static points share about one offset. Under
             # forward motion raw offsets spread with depth and the stage means nothing: skipped
             s1 = _cluster(u1[idx] - u0[idx], conf)
-            bad |= (s1.labels < 0) | _test_clusters(s1.labels, x0[idx], x1[idx], behind, f, conf,
-                                                    already=bad | (s2.labels < 0) | (s1.labels < 0))
+            bad |= (s1.labels < 0) | _test_clusters(
+                s1.labels, x0[idx], x1[idx], behind, f, conf, already=bad | (s2.labels < 0) | (s1.labels < 0)
+            )
             out.rot_cluster[idx] = s1.labels
         if conf.ground_support:
             # support stage: triangulated points (camera 0, unit baseline); ground candidates are
@@ -271,12 +313,12 @@ def psc_ransac(u0: np.ndarray, u1: np.ndarray, K: np.ndarray, conf: PscConfig, s
             v = u0[idx, 1]
             h_img = float(np.ptp(u0[:, 1])) + 1.0
             cand = (v > K[1, 2] + conf.ground_rows * (h_img - K[1, 2])) & ~behind & (z0 < 1e3)
-            plane = fit_ground_plane(X[cand], seed, conf.ground_tol, conf.ground_max_tilt_deg,
-                                     conf.ground_min_points)
+            plane = fit_ground_plane(X[cand], seed, conf.ground_tol, conf.ground_max_tilt_deg, conf.ground_min_points)
             if plane is not None:
                 out.ground_plane = plane
-                bad |= _unsupported_clusters(s2.labels, X, v, float(K[1, 2]), plane, conf,
-                                          already=bad | (s2.labels < 0))
+                bad |= _unsupported_clusters(
+                    s2.labels, X, v, float(K[1, 2]), plane, conf, already=bad | (s2.labels < 0)
+                )
         reject = (s2.labels < 0) | bad
         if conf.reject_halo:
             reject |= s2.halo
@@ -288,12 +330,12 @@ def psc_ransac(u0: np.ndarray, u1: np.ndarray, K: np.ndarray, conf: PscConfig, s
     if keep.sum() < conf.min_inliers:
         out.status = PairStatus.TOO_FEW_INLIERS
         return out
-    if conf.enabled:   # refit on the inliers even when PSC rejected none: cleaner than RANSAC's own model
+    if conf.enabled:  # refit on the inliers even when PSC rejected none: cleaner than RANSAC's own model
         final = _fit_essential(u0[keep], u1[keep], K, conf, seed)
         if final is None:
             out.status = PairStatus.DEGENERATE
             return out
-        final = EssentialFit(final.E, final.R, final.t, keep.copy())   # the refit is for the pose only
+        final = EssentialFit(final.E, final.R, final.t, keep.copy())  # the refit is for the pose only
     else:
         final = fit
     out.fit = final

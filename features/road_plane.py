@@ -24,6 +24,7 @@ points, with an inlier band in camera heights: it only asks whether a cluster st
 ground. The scale cue above runs on the final inliers and weighs each point by its parallax,
 because its distance is the measurement. Two estimators of one plane, each tuned to its use.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -38,19 +39,20 @@ class RoadPlaneConfig:
     """The road-plane cue's parameters (one preset section ``road:``); see features/README.md."""
 
     enabled: bool = True
-    min_y: float = 0.08          # candidates: normalised row y = Y/Z above this (≈ 4.6° below the axis)
-    max_abs_x: float = 0.5       # ... and |x| below this (the road ahead, not the roadside)
-    max_tilt_deg: float = 15.0   # the plane's normal within this of the camera's down axis
-    tol_px: float = 0.75         # RANSAC inlier band: reprojection residual under the plane, px
-    min_points: int = 8          # fewer candidates or plane inliers: no plane
-    iters: int = 128             # RANSAC hypotheses (3 points each)
-    refits: int = 2              # inlier re-selection + weighted least-squares refits
-    max_inv_d: float = 2.0       # a step longer than 2 camera heights per pair is not a road fit
+    min_y: float = 0.08  # candidates: normalised row y = Y/Z above this (≈ 4.6° below the axis)
+    max_abs_x: float = 0.5  # ... and |x| below this (the road ahead, not the roadside)
+    max_tilt_deg: float = 15.0  # the plane's normal within this of the camera's down axis
+    tol_px: float = 0.75  # RANSAC inlier band: reprojection residual under the plane, px
+    min_points: int = 8  # fewer candidates or plane inliers: no plane
+    iters: int = 128  # RANSAC hypotheses (3 points each)
+    refits: int = 2  # inlier re-selection + weighted least-squares refits
+    max_inv_d: float = 2.0  # a step longer than 2 camera heights per pair is not a road fit
 
     def __post_init__(self):
         if not 0 < self.max_tilt_deg < 90 or self.tol_px <= 0 or self.max_abs_x <= 0 or self.max_inv_d <= 0:
-            raise ConfigError("road.max_tilt_deg must be in (0, 90), road.tol_px, road.max_abs_x and "
-                              "road.max_inv_d > 0")
+            raise ConfigError(
+                "road.max_tilt_deg must be in (0, 90), road.tol_px, road.max_abs_x and road.max_inv_d > 0"
+            )
         if self.min_points < 3 or self.iters < 1 or self.refits < 0:
             raise ConfigError("road.min_points must be >= 3, road.iters >= 1 and road.refits >= 0")
 
@@ -82,8 +84,7 @@ class RoadPlane:
         return self.m / np.linalg.norm(self.m)
 
 
-def inverse_depths(x0: np.ndarray, x1: np.ndarray, R: np.ndarray, t: np.ndarray
-                   ) -> tuple[np.ndarray, np.ndarray]:
+def inverse_depths(x0: np.ndarray, x1: np.ndarray, R: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Inverse depth in camera 0 of each match, in 1 / step, and its pixel sensitivity.
 
     ``x0``, ``x1`` (N, 2) normalised coordinates; ``R`` (3, 3), ``t`` (3,) with ``X1 = R·X0 + t``,
@@ -92,7 +93,7 @@ def inverse_depths(x0: np.ndarray, x1: np.ndarray, R: np.ndarray, t: np.ndarray
     change of the reprojection in normalised units per unit ``s`` (0 at the epipole: no depth).
     """
     t = np.broadcast_to(t, (len(x0), 3))
-    a = np.einsum("nij,nj->ni", np.broadcast_to(R, (len(x0), 3, 3)), np.c_[x0, np.ones(len(x0))])   # R x̃0
+    a = np.einsum("nij,nj->ni", np.broadcast_to(R, (len(x0), 3, 3)), np.c_[x0, np.ones(len(x0))])  # R x̃0
     u, v = x1[:, 0], x1[:, 1]
     ax, ay = t[:, 0] - u * t[:, 2], t[:, 1] - v * t[:, 2]
     bx, by = u * a[:, 2] - a[:, 0], v * a[:, 2] - a[:, 1]
@@ -102,8 +103,9 @@ def inverse_depths(x0: np.ndarray, x1: np.ndarray, R: np.ndarray, t: np.ndarray
     return s, g
 
 
-def fit_road_plane(x0: np.ndarray, x1: np.ndarray, R: np.ndarray, t: np.ndarray, f: float,
-                   conf: RoadPlaneConfig, seed: int = 0) -> RoadPlane | None:
+def fit_road_plane(
+    x0: np.ndarray, x1: np.ndarray, R: np.ndarray, t: np.ndarray, f: float, conf: RoadPlaneConfig, seed: int = 0
+) -> RoadPlane | None:
     """Fit the road plane to matches ``x0 → x1`` (N, 2, normalised; pass the PSC inliers).
 
     ``R``, ``t``: the pair's pose (``X1 = R·X0 + t``, ``t`` unit); ``f``: focal length in pixels
@@ -119,21 +121,21 @@ def fit_road_plane(x0: np.ndarray, x1: np.ndarray, R: np.ndarray, t: np.ndarray,
     idx = np.nonzero(cand)[0]
     if len(idx) < conf.min_points:
         return None
-    P = np.c_[x0[idx], np.ones(len(idx))]                # x̃0 of the candidates (K, 3)
-    sc, w = s[idx], f * g[idx]                            # pixels per unit of inverse depth
+    P = np.c_[x0[idx], np.ones(len(idx))]  # x̃0 of the candidates (K, 3)
+    sc, w = s[idx], f * g[idx]  # pixels per unit of inverse depth
     rng = np.random.default_rng(seed)
     tri = np.stack([rng.choice(len(idx), 3, replace=False) for _ in range(conf.iters)])
-    A = P[tri]                                            # (H, 3, 3)
+    A = P[tri]  # (H, 3, 3)
     ok = np.abs(np.linalg.det(A)) > 1e-9
     if not ok.any():
         return None
-    M = np.linalg.solve(A[ok], sc[tri[ok]][..., None])[..., 0]      # (H', 3) plane hypotheses m
+    M = np.linalg.solve(A[ok], sc[tri[ok]][..., None])[..., 0]  # (H', 3) plane hypotheses m
     norm = np.linalg.norm(M, axis=1)
     cos_tilt = M[:, 1] / np.maximum(norm, 1e-12)
     M = M[(cos_tilt >= np.cos(np.radians(conf.max_tilt_deg))) & (norm < conf.max_inv_d)]
     if not len(M):
         return None
-    resid = np.abs(P @ M.T - sc[:, None]) * w[:, None]    # (K, H') reprojection residual, px
+    resid = np.abs(P @ M.T - sc[:, None]) * w[:, None]  # (K, H') reprojection residual, px
     inl = resid[:, int(np.argmax((resid < conf.tol_px).sum(0)))] < conf.tol_px
     m = None
     for _ in range(conf.refits + 1):
@@ -163,15 +165,16 @@ class GroundPlane:
     n: np.ndarray
     d: float
     inliers: np.ndarray
-    spread: float = 0.0     # 1.4826 × MAD of the inliers' heights (camera heights): the ground's own noise
+    spread: float = 0.0  # 1.4826 × MAD of the inliers' heights (camera heights): the ground's own noise
 
     def height(self, X: np.ndarray) -> np.ndarray:
         """(N,) height of points X (N, 3) above the plane, in units of the camera's height."""
         return 1.0 - (X @ self.n) / self.d
 
 
-def fit_ground_plane(X: np.ndarray, seed: int, tol: float = 0.05, max_tilt_deg: float = 20.0,
-                     min_points: int = 12, iters: int = 64) -> GroundPlane | None:
+def fit_ground_plane(
+    X: np.ndarray, seed: int, tol: float = 0.05, max_tilt_deg: float = 20.0, min_points: int = 12, iters: int = 64
+) -> GroundPlane | None:
     """RANSAC plane through candidate ground points X (M, 3) in camera-0 axes (y down): ``iters``
     three-point hypotheses with the normal within ``max_tilt_deg`` of +y, inlier band ``tol`` × d,
     least-squares refit on the inliers. None with fewer than ``min_points`` finite candidates or
@@ -188,12 +191,12 @@ def fit_ground_plane(X: np.ndarray, seed: int, tol: float = 0.05, max_tilt_deg: 
     norm = np.linalg.norm(n, axis=1)
     ok = norm > 1e-12
     n = n / np.where(ok, norm, 1.0)[:, None]
-    n *= np.where(n[:, 1] < 0, -1.0, 1.0)[:, None]     # point down (+y)
+    n *= np.where(n[:, 1] < 0, -1.0, 1.0)[:, None]  # point down (+y)
     d = np.einsum("ij,ij->i", n, a)
     ok &= (d > 0) & (n[:, 1] >= np.cos(np.radians(max_tilt_deg)))
     if not ok.any():
         return None
-    resid = np.abs(X @ n[ok].T - d[ok])                 # (M, hypotheses)
+    resid = np.abs(X @ n[ok].T - d[ok])  # (M, hypotheses)
     score = (resid < tol * d[ok]).sum(0)
     best = int(np.argmax(score))
     inl = resid[:, best] < tol * d[ok][best]
@@ -206,15 +209,24 @@ def fit_ground_plane(X: np.ndarray, seed: int, tol: float = 0.05, max_tilt_deg: 
     dist = float(normal @ centre)
     if dist <= 0:
         return None
-    full = np.zeros(len(X_in), bool)             # over the caller's rows, non-finite ones excluded
+    full = np.zeros(len(X_in), bool)  # over the caller's rows, non-finite ones excluded
     full[np.nonzero(finite)[0][inl]] = True
     hp = 1.0 - (P @ normal) / dist
     return GroundPlane(normal, dist, full, float(1.4826 * np.median(np.abs(hp - np.median(hp)))))
 
 
 #: the pairs-table columns of the moments, in this order: A's upper triangle, then b
-MOMENT_COLUMNS = ("road_a_xx", "road_a_xy", "road_a_x1", "road_a_yy", "road_a_y1", "road_a_11",
-                  "road_b_x", "road_b_y", "road_b_1")
+MOMENT_COLUMNS = (
+    "road_a_xx",
+    "road_a_xy",
+    "road_a_x1",
+    "road_a_yy",
+    "road_a_y1",
+    "road_a_11",
+    "road_b_x",
+    "road_b_y",
+    "road_b_1",
+)
 _TRIU = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
 
 
@@ -265,7 +277,7 @@ class RoadTracker:
         """Add this pair's fitted normal (None: no plane) → the tracked normal (None before any)."""
         if normal is not None and np.all(np.isfinite(normal)):
             self.normals.append(np.asarray(normal, np.float64))
-            del self.normals[:-self.window]
+            del self.normals[: -self.window]
         if not self.normals:
             return None
         n = np.median(np.stack(self.normals), 0)
@@ -276,7 +288,7 @@ class RoadTracker:
         (NaN, 0) before the first."""
         if np.isfinite(step) and step > 0:
             self.steps.append((float(step), int(n_inliers)))
-            del self.steps[:-self.step_window]
+            del self.steps[: -self.step_window]
         if not self.steps:
             return float("nan"), 0
         return float(np.median([s for s, _ in self.steps])), int(sum(k for _, k in self.steps))

@@ -3,6 +3,7 @@
 Static 3-D points seen by two cameras with a known relative pose, plus rigid groups of points
 that move on their own (independently moving objects) and a fraction of false matches.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -36,10 +37,19 @@ def _project(K: np.ndarray, X: np.ndarray) -> np.ndarray:
     return p[:, :2] / p[:, 2:]
 
 
-def make_scene(seed: int = 0, n_static: int = 400, n_objects: int = 2, object_points: int = 40,
-               object_speed: float = 0.5, false_fraction: float = 0.05, noise_px: float = 0.5,
-               forward: float = 1.0, yaw_deg: float = 1.0, K: np.ndarray = KITTI_K,
-               size: tuple[int, int] = KITTI_SIZE) -> TwoViewScene:
+def make_scene(
+    seed: int = 0,
+    n_static: int = 400,
+    n_objects: int = 2,
+    object_points: int = 40,
+    object_speed: float = 0.5,
+    false_fraction: float = 0.05,
+    noise_px: float = 0.5,
+    forward: float = 1.0,
+    yaw_deg: float = 1.0,
+    K: np.ndarray = KITTI_K,
+    size: tuple[int, int] = KITTI_SIZE,
+) -> TwoViewScene:
     """A forward-driving pair: camera 1 is ``forward`` m ahead of camera 0 and yawed by ``yaw_deg``.
 
     Each object is a 2 × 1.5 × 4 m box of points 8–25 m ahead that translates by
@@ -50,7 +60,7 @@ def make_scene(seed: int = 0, n_static: int = 400, n_objects: int = 2, object_po
     # camera 1 pose in camera 0: C1 = (small lateral, 0, forward); R_wc1 = yaw
     R_01 = rotvec_to_matrix(np.array([0.0, np.radians(yaw_deg), 0.0]))
     c1 = np.array([0.02 * forward, 0.0, forward])
-    R = R_01.T                        # X1 = R (X0 − c1)
+    R = R_01.T  # X1 = R (X0 − c1)
     t = -R @ c1
 
     def visible(X0, X1):
@@ -62,7 +72,7 @@ def make_scene(seed: int = 0, n_static: int = 400, n_objects: int = 2, object_po
 
     u0s, u1s, kinds = [], [], []
     got = 0
-    while got < n_static:   # static world: points on a corridor (ground, walls) up to 60 m
+    while got < n_static:  # static world: points on a corridor (ground, walls) up to 60 m
         m = 4 * n_static
         depth = rng.uniform(4.0, 60.0, m)
         x = rng.uniform(-12, 12, m)
@@ -70,7 +80,10 @@ def make_scene(seed: int = 0, n_static: int = 400, n_objects: int = 2, object_po
         X0 = np.stack([x, y, depth], 1)
         ok, p0, p1 = visible(X0, X0 @ R.T + t)
         k = min(int(ok.sum()), n_static - got)
-        u0s.append(p0[ok][:k]); u1s.append(p1[ok][:k]); kinds.append(np.zeros(k, np.int8)); got += k
+        u0s.append(p0[ok][:k])
+        u1s.append(p1[ok][:k])
+        kinds.append(np.zeros(k, np.int8))
+        got += k
     for _ in range(n_objects):
         centre = np.array([rng.uniform(-5, 5), 0.5, rng.uniform(8, 25)])
         pts = centre + rng.uniform([-1, -0.75, -2], [1, 0.75, 2], (object_points * 3, 3))
@@ -78,7 +91,9 @@ def make_scene(seed: int = 0, n_static: int = 400, n_objects: int = 2, object_po
         v = object_speed * np.array([np.sin(heading), 0.0, np.cos(heading)]) * rng.choice([-1.0, 1.0])
         ok, p0, p1 = visible(pts, (pts + v) @ R.T + t)
         k = min(int(ok.sum()), object_points)
-        u0s.append(p0[ok][:k]); u1s.append(p1[ok][:k]); kinds.append(np.ones(k, np.int8))
+        u0s.append(p0[ok][:k])
+        u1s.append(p1[ok][:k])
+        kinds.append(np.ones(k, np.int8))
     u0, u1 = np.concatenate(u0s), np.concatenate(u1s)
     kind = np.concatenate(kinds)
     n_false = int(round(false_fraction * len(u0)))

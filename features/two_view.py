@@ -5,6 +5,7 @@ Conventions: ``u0``, ``u1`` (N, 2) pixels in frames 0 and 1; ``x0``, ``x1`` (N, 
 camera coordinates K⁻¹·(u, v, 1); ``K`` (3, 3); the motion is ``X1 = R·X0 + t`` (camera-0 point
 in camera-1 axes) with ``t`` (3,) unit. All arrays are float64.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -19,14 +20,17 @@ from core.geometry import project_to_rotation
 class EssentialMethod(str, Enum):
     """Robust estimator behind ``cv2.findEssentialMat`` (all are RANSAC variants)."""
 
-    RANSAC = "ransac"          # classic RANSAC (Fischler & Bolles), five-point minimal solver
-    MAGSAC = "magsac"          # USAC MAGSAC++: threshold-free scoring, more accurate rotation
+    RANSAC = "ransac"  # classic RANSAC (Fischler & Bolles), five-point minimal solver
+    MAGSAC = "magsac"  # USAC MAGSAC++: threshold-free scoring, more accurate rotation
     USAC_ACCURATE = "usac_accurate"
 
     @property
     def cv_flag(self) -> int:
-        return {EssentialMethod.RANSAC: cv2.RANSAC, EssentialMethod.MAGSAC: cv2.USAC_MAGSAC,
-                EssentialMethod.USAC_ACCURATE: cv2.USAC_ACCURATE}[self]
+        return {
+            EssentialMethod.RANSAC: cv2.RANSAC,
+            EssentialMethod.MAGSAC: cv2.USAC_MAGSAC,
+            EssentialMethod.USAC_ACCURATE: cv2.USAC_ACCURATE,
+        }[self]
 
 
 def homogeneous(p: np.ndarray) -> np.ndarray:
@@ -49,26 +53,26 @@ def sampson_px(E: np.ndarray, x0: np.ndarray, x1: np.ndarray, f: float) -> np.nd
     return f * np.abs(num) / np.sqrt(np.maximum(den, 1e-24))
 
 
-def triangulate_depths(R: np.ndarray, t: np.ndarray, x0: np.ndarray, x1: np.ndarray
-                       ) -> tuple[np.ndarray, np.ndarray]:
+def triangulate_depths(R: np.ndarray, t: np.ndarray, x0: np.ndarray, x1: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Depths z0, z1 (N,) of normalised matches x0, x1 (N, 2) in both cameras, for the motion
     R (3, 3), t (3,) (X1 = R X0 + t; lengths in units of |t|): the least-squares z0, z1 of
     z1·x̃1 = z0·R x̃0 + t (midpoint triangulation, closed form per point). A negative depth is
     behind that camera. ±inf-free: rays that are parallel (no parallax) get a depth of 1e12
     along the ray's sign."""
-    a = homogeneous(x0) @ R.T                           # R x̃0
+    a = homogeneous(x0) @ R.T  # R x̃0
     b = homogeneous(x1)
     aa, bb, ab = np.einsum("ij,ij->i", a, a), np.einsum("ij,ij->i", b, b), np.einsum("ij,ij->i", a, b)
     at, bt = a @ t, b @ t
-    det = aa * bb - ab * ab                             # 0 when the two rays are parallel
+    det = aa * bb - ab * ab  # 0 when the two rays are parallel
     safe = np.where(np.abs(det) < 1e-18, 1e-18, det)
     z0 = (ab * bt - bb * at) / safe
     z1 = (aa * bt - ab * at) / safe
     return np.clip(z0, -1e12, 1e12), np.clip(z1, -1e12, 1e12)
 
 
-def _pose_from_essential(E: np.ndarray, x0: np.ndarray, x1: np.ndarray, max_dist: float = 50.0
-                         ) -> tuple[int, np.ndarray, np.ndarray]:
+def _pose_from_essential(
+    E: np.ndarray, x0: np.ndarray, x1: np.ndarray, max_dist: float = 50.0
+) -> tuple[int, np.ndarray, np.ndarray]:
     """(count, R, t) of the decomposition of E (3, 3) that puts most of the inlier matches x0, x1
     (N, 2, normalised) in front of both cameras, closer than ``max_dist`` baselines (farther
     points say nothing about the sign: OpenCV's recoverPose uses the same 50). t is unit."""
@@ -93,9 +97,17 @@ class EssentialFit:
     inliers: np.ndarray
 
 
-def fit_essential(u0: np.ndarray, u1: np.ndarray, K: np.ndarray, seed: int,
-                  method: EssentialMethod = EssentialMethod.MAGSAC, threshold_px: float = 1.0,
-                  confidence: float = 0.999, max_iters: int = 1000, max_vote: int = 300) -> EssentialFit | None:
+def fit_essential(
+    u0: np.ndarray,
+    u1: np.ndarray,
+    K: np.ndarray,
+    seed: int,
+    method: EssentialMethod = EssentialMethod.MAGSAC,
+    threshold_px: float = 1.0,
+    confidence: float = 0.999,
+    max_iters: int = 1000,
+    max_vote: int = 300,
+) -> EssentialFit | None:
     """Robust essential matrix from pixel matches u0, u1 (N, 2), best-ranked first. None when degenerate.
 
     ``method`` with inlier ``threshold_px`` (epipolar error, px), ``confidence`` and ``max_iters``
@@ -107,8 +119,9 @@ def fit_essential(u0: np.ndarray, u1: np.ndarray, K: np.ndarray, seed: int,
         return None
     cv2.setRNGSeed(int(seed))
     try:
-        E, mask = cv2.findEssentialMat(u0, u1, K, method=method.cv_flag, prob=confidence,
-                                       threshold=threshold_px, maxIters=max_iters)
+        E, mask = cv2.findEssentialMat(
+            u0, u1, K, method=method.cv_flag, prob=confidence, threshold=threshold_px, maxIters=max_iters
+        )
         if E is None or E.shape[0] < 3 or mask is None or not np.all(np.isfinite(E)):
             return None
         E = E[:3]
@@ -116,7 +129,7 @@ def fit_essential(u0: np.ndarray, u1: np.ndarray, K: np.ndarray, seed: int,
         # it must not drop the distant points that pin the rotation best)
         inl = mask.ravel() > 0
         Ki = np.linalg.inv(K)
-        sel = np.nonzero(inl)[0][:max_vote]             # best-ranked inliers: a vote, not an estimate
+        sel = np.nonzero(inl)[0][:max_vote]  # best-ranked inliers: a vote, not an estimate
         x0, x1 = (homogeneous(u0[sel]) @ Ki.T)[:, :2], (homogeneous(u1[sel]) @ Ki.T)[:, :2]
         good, R, t = _pose_from_essential(E, x0, x1)
     except cv2.error:
@@ -126,8 +139,9 @@ def fit_essential(u0: np.ndarray, u1: np.ndarray, K: np.ndarray, seed: int,
     return EssentialFit(E, R, t / max(np.linalg.norm(t), 1e-12), inl)
 
 
-def rotation_only(u0: np.ndarray, u1: np.ndarray, K: np.ndarray, seed: int,
-                  max_points: int = 300) -> tuple[np.ndarray, float] | None:
+def rotation_only(
+    u0: np.ndarray, u1: np.ndarray, K: np.ndarray, seed: int, max_points: int = 300
+) -> tuple[np.ndarray, float] | None:
     """Best pure-rotation model: R (3, 3) from the RANSAC homography H ≈ K R K⁻¹ projected onto
     SO(3), and the median pixel residual of u1 against π(K R K⁻¹ u0). None when no homography.
     Only the first ``max_points`` (best-ranked) matches are used: a test, not an estimate."""

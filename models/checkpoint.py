@@ -1,4 +1,5 @@
 """The check every command runs on a ``model.pt`` before it loads it, so a bad file is one clear line."""
+
 from __future__ import annotations
 
 import os
@@ -30,6 +31,8 @@ def check_model_file(path: str | os.PathLike) -> Path:
         raise InputError(source, f"not a pairvo model: the checkpoint cannot be read ({type(exc).__name__})") from None
     missing = [k for k in MODEL_KEYS if not isinstance(blob, dict) or k not in blob]
     if missing:
-        raise InputError(source, f"not a pairvo model: a PyTorch file without pairvo's {', '.join(missing)} "
-                                 "(train-lstm writes model.pt)")
+        raise InputError(
+            source,
+            f"not a pairvo model: a PyTorch file without pairvo's {', '.join(missing)} (train-lstm writes model.pt)",
+        )
     return source

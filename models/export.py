@@ -6,6 +6,7 @@ it. pairvo's metadata (feature spec, the extraction preset, the net config, the 
 hash) goes into the file's ``metadata_props``, so one ``.onnx`` file is a whole deployment.
 Every export is checked against torch on random inputs before it is put in place.
 """
+
 from __future__ import annotations
 
 import json
@@ -50,8 +51,9 @@ def _sha256(path: Path) -> str:
     return source_digest([path])
 
 
-def example_inputs(net: MotionNet, tokens_per_pair: int, batch: int = 1, length: int = 1,
-                   seed: int = 0) -> dict[str, np.ndarray]:
+def example_inputs(
+    net: MotionNet, tokens_per_pair: int, batch: int = 1, length: int = 1, seed: int = 0
+) -> dict[str, np.ndarray]:
     """Random inputs at the scale of the training data (its normalisation statistics).
 
     tokens (B, L, N, Ft), mask (B, L, N) with some padding, pairs (B, L, Fp), h and c
@@ -105,8 +107,9 @@ def export_metadata(meta: dict[str, Any], net: MotionNet, source: Path) -> dict[
     }
 
 
-def export_onnx(run_dir: str | os.PathLike, out: str | os.PathLike, overwrite: bool = False,
-                tolerance: float = TOLERANCE) -> Path:
+def export_onnx(
+    run_dir: str | os.PathLike, out: str | os.PathLike, overwrite: bool = False, tolerance: float = TOLERANCE
+) -> Path:
     """Export the model of ``run_dir`` (a run folder or its ``model.pt``) to ``out``; returns ``out``.
 
     Batch and sequence length stay dynamic; the token budget N is the model's. An existing
@@ -124,7 +127,7 @@ def export_onnx(run_dir: str | os.PathLike, out: str | os.PathLike, overwrite: b
     if out.exists() and not overwrite:
         try:
             existing = OnnxMotionModel(out).meta
-        except InputError:   # someone's file, not an export: never replaced without overwrite
+        except InputError:  # someone's file, not an export: never replaced without overwrite
             raise InputError(out, "exists and is not a pairvo export; use --overwrite to replace it") from None
         if existing.get("source_sha256") == _sha256(source):
             logger.info("%s is already the export of %s; overwrite=True redoes it", out, source)
@@ -136,24 +139,41 @@ def export_onnx(run_dir: str | os.PathLike, out: str | os.PathLike, overwrite: b
     n_tokens = int(meta["feature_spec"]["tokens_per_pair"])
     graph = _StatefulGraph(net).eval()
     example = {k: torch.from_numpy(v) for k, v in example_inputs(net, n_tokens).items()}
-    dynamic = {"tokens": {0: "batch", 1: "pairs"}, "mask": {0: "batch", 1: "pairs"},
-               "pairs": {0: "batch", 1: "pairs"}, "h": {1: "batch"}, "c": {1: "batch"},
-               "motion": {0: "batch", 1: "pairs"}, "h_out": {1: "batch"}, "c_out": {1: "batch"}}
+    dynamic = {
+        "tokens": {0: "batch", 1: "pairs"},
+        "mask": {0: "batch", 1: "pairs"},
+        "pairs": {0: "batch", 1: "pairs"},
+        "h": {1: "batch"},
+        "c": {1: "batch"},
+        "motion": {0: "batch", 1: "pairs"},
+        "h_out": {1: "batch"},
+        "c_out": {1: "batch"},
+    }
     try:
-        with atomic_file(out) as tmp:   # renamed onto ``out`` only once the export passed its check
+        with atomic_file(out) as tmp:  # renamed onto ``out`` only once the export passed its check
             _export_checked(graph, example, dynamic, net, meta, source, tmp, out, n_tokens, tolerance)
-    except OSError as exc:   # the folder, or the final rename: named as the file asked for
+    except OSError as exc:  # the folder, or the final rename: named as the file asked for
         raise _naming(exc, None, out) from None
     return out
 
 
-def _export_checked(graph: nn.Module, example: dict, dynamic: dict, net: MotionNet, meta: dict[str, Any],
-                    source: Path, tmp: Path, out: Path, n_tokens: int, tolerance: float) -> None:
+def _export_checked(
+    graph: nn.Module,
+    example: dict,
+    dynamic: dict,
+    net: MotionNet,
+    meta: dict[str, Any],
+    source: Path,
+    tmp: Path,
+    out: Path,
+    n_tokens: int,
+    tolerance: float,
+) -> None:
     """Export ``graph`` into ``tmp``, add pairvo's metadata and check it against torch; errors name ``out``."""
     import onnx
 
     try:
-        open(tmp, "xb").close()   # fail now, before the export's work, where the folder is not writable
+        open(tmp, "xb").close()  # fail now, before the export's work, where the folder is not writable
         with torch.no_grad(), warnings.catch_warnings():
             # the state *is* an input, which is what this warning asks for
             warnings.filterwarnings("ignore", message="Exporting a model to ONNX with a batch_size other than 1")
@@ -161,9 +181,17 @@ def _export_checked(graph: nn.Module, example: dict, dynamic: dict, net: MotionN
             warnings.filterwarnings("ignore", category=DeprecationWarning)
             warnings.filterwarnings("ignore", category=torch.jit.TracerWarning)
             # the legacy (TorchScript) exporter: exports nn.LSTM with explicit state as one ONNX LSTM op
-            torch.onnx.export(graph, tuple(example[k] for k in INPUT_NAMES), str(tmp), input_names=list(INPUT_NAMES),
-                              output_names=list(OUTPUT_NAMES), dynamic_axes=dynamic, opset_version=OPSET,
-                              do_constant_folding=True, dynamo=False)
+            torch.onnx.export(
+                graph,
+                tuple(example[k] for k in INPUT_NAMES),
+                str(tmp),
+                input_names=list(INPUT_NAMES),
+                output_names=list(OUTPUT_NAMES),
+                dynamic_axes=dynamic,
+                opset_version=OPSET,
+                do_constant_folding=True,
+                dynamo=False,
+            )
         model = onnx.load(str(tmp))
         onnx.checker.check_model(model)
         info = export_metadata(meta, net, source)
@@ -173,12 +201,14 @@ def _export_checked(graph: nn.Module, example: dict, dynamic: dict, net: MotionN
         onnx.save(model, str(tmp))
         session = OnnxMotionModel(tmp)
         # one pair (the streaming shape) and a window of several (the offline shape)
-        diff = max(max_difference(net, session, example_inputs(net, n_tokens, 1, 1, seed=1)),
-                   max_difference(net, session, example_inputs(net, n_tokens, 2, 5, seed=2)))
+        diff = max(
+            max_difference(net, session, example_inputs(net, n_tokens, 1, 1, seed=1)),
+            max_difference(net, session, example_inputs(net, n_tokens, 2, 5, seed=2)),
+        )
         if not diff <= tolerance:
             raise InputError(out, f"onnxruntime differs from torch by {diff:.3g} > {tolerance:g}; export refused")
         logger.info("exported %s → %s (max |torch − onnxruntime| = %.2g)", source, out, diff)
-    except InputError as exc:   # errors name the file asked for, not the temporary one
+    except InputError as exc:  # errors name the file asked for, not the temporary one
         if exc.path == str(tmp):
             raise InputError(out, exc.what, exc.line) from None
         raise
@@ -188,11 +218,16 @@ def _export_checked(graph: nn.Module, example: dict, dynamic: dict, net: MotionN
 
 def _naming(exc: OSError, tmp: Path | None, out: Path) -> OSError:
     """``exc`` with the temporary file (or, for ``tmp=None``, any file in ``out``'s folder) named ``out``."""
+
     def rename(name):
         if name is None:
             return None
         if (tmp is not None and str(name) == str(tmp)) or (tmp is None and Path(name).parent == out.parent):
             return str(out)
         return name
-    return type(exc)(exc.errno, exc.strerror, rename(exc.filename), None, rename(exc.filename2)) \
-        if exc.errno is not None else exc
+
+    return (
+        type(exc)(exc.errno, exc.strerror, rename(exc.filename), None, rename(exc.filename2))
+        if exc.errno is not None
+        else exc
+    )

@@ -2,6 +2,7 @@
 
 Inference and export use only the plain module (``LitMotionModel.net``).
 """
+
 from __future__ import annotations
 
 import lightning as L
@@ -10,13 +11,13 @@ from lightning.pytorch.callbacks import Callback
 
 from .net import MotionNet, MotionNetConfig
 
-
 #: pairs moving less than this (m) carry no scale information for the log-step term
 MIN_STEP_FOR_SCALE = 0.05
 
 
-def motion_loss(pred: torch.Tensor, target: torch.Tensor, valid: torch.Tensor, kappa: float,
-                log_step_weight: float = 0.0) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+def motion_loss(
+    pred: torch.Tensor, target: torch.Tensor, valid: torch.Tensor, kappa: float, log_step_weight: float = 0.0
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """Translation MSE + κ · rotation MSE (+ λ · MSE of the log step length) over valid pairs.
 
     The log-step term scores the step length's *ratio* to the truth: the MSE alone, fed a noisy
@@ -48,8 +49,15 @@ def rule_deviation(log_ratio: torch.Tensor, valid: torch.Tensor) -> torch.Tensor
 
 
 class LitMotionModel(L.LightningModule):
-    def __init__(self, net_config: dict, lr: float = 0.003, kappa: float = 100.0, weight_decay: float = 0.0,
-                 log_step_weight: float = 0.0, rule_deviation_weight: float = 0.0):
+    def __init__(
+        self,
+        net_config: dict,
+        lr: float = 0.003,
+        kappa: float = 100.0,
+        weight_decay: float = 0.0,
+        log_step_weight: float = 0.0,
+        rule_deviation_weight: float = 0.0,
+    ):
         super().__init__()
         self.save_hyperparameters()
         self.net = MotionNet(MotionNetConfig(**net_config))
@@ -120,11 +128,21 @@ class ThresholdStopping(Callback):
 def stop_reason(trainer: L.Trainer, threshold: ThresholdStopping, patience) -> dict:
     """Which rule ended training: ``threshold``, ``patience``, ``max_epochs`` (or ``max_time``)."""
     if threshold.fired_epoch is not None:
-        return {"rule": "threshold", "epoch": threshold.fired_epoch, "value": threshold.fired_value,
-                "threshold": threshold.threshold, "monitor": threshold.monitor}
+        return {
+            "rule": "threshold",
+            "epoch": threshold.fired_epoch,
+            "value": threshold.fired_value,
+            "threshold": threshold.threshold,
+            "monitor": threshold.monitor,
+        }
     if patience is not None and patience.stopped_epoch > 0:
-        return {"rule": "patience", "epoch": int(patience.stopped_epoch), "patience": patience.patience,
-                "best": float(patience.best_score), "monitor": patience.monitor}
+        return {
+            "rule": "patience",
+            "epoch": int(patience.stopped_epoch),
+            "patience": patience.patience,
+            "best": float(patience.best_score),
+            "monitor": patience.monitor,
+        }
     if trainer.max_epochs is not None and trainer.current_epoch >= trainer.max_epochs:
         return {"rule": "max_epochs", "epoch": trainer.current_epoch - 1, "max_epochs": trainer.max_epochs}
     return {"rule": "other", "epoch": trainer.current_epoch}

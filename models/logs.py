@@ -1,4 +1,5 @@
 """Logging levels for the libraries models/ trains with (no torch import: the CLIs call this at start-up)."""
+
 from __future__ import annotations
 
 import logging

@@ -22,6 +22,7 @@ multiplies the translation by the height (``models.train.predict_sequence``, ``v
 Normalisation statistics are buffers of the module, so a checkpoint or an ONNX export carries
 them and inference needs nothing else.
 """
+
 from __future__ import annotations
 
 import math
@@ -92,16 +93,24 @@ class MotionNet(nn.Module):
         in_dim = 0
         if cfg.use_tokens:
             self.token_mlp = nn.Sequential(
-                nn.Linear(cfg.token_dim, cfg.token_hidden), nn.ReLU(),
-                nn.Linear(cfg.token_hidden, cfg.token_out), nn.ReLU())
+                nn.Linear(cfg.token_dim, cfg.token_hidden),
+                nn.ReLU(),
+                nn.Linear(cfg.token_hidden, cfg.token_out),
+                nn.ReLU(),
+            )
             in_dim += 2 * cfg.token_out + 1  # mean pool, max pool, log token count
         if cfg.use_pair_columns:
             self.pair_mlp = nn.Sequential(nn.Linear(cfg.pair_dim, cfg.pair_hidden), nn.ReLU())
             in_dim += cfg.pair_hidden
         if in_dim == 0:
             raise ValueError("the model needs tokens or pair columns (or both)")
-        self.lstm = nn.LSTM(in_dim, cfg.lstm_hidden, num_layers=cfg.lstm_layers, batch_first=True,
-                            dropout=cfg.dropout if cfg.lstm_layers > 1 else 0.0)
+        self.lstm = nn.LSTM(
+            in_dim,
+            cfg.lstm_hidden,
+            num_layers=cfg.lstm_layers,
+            batch_first=True,
+            dropout=cfg.dropout if cfg.lstm_layers > 1 else 0.0,
+        )
         self.head = nn.Sequential(nn.Linear(cfg.lstm_hidden, 64), nn.ReLU(), nn.Linear(64, 7))
         if cfg.geometry_prior:
             # Start exactly at the geometry: zero corrections, so early training cannot add noise
@@ -111,8 +120,13 @@ class MotionNet(nn.Module):
 
     def set_normalization(self, token_mean, token_std, pair_mean, pair_std, target_std) -> None:
         """Store statistics of the training split (std clamped away from 0)."""
-        for name, value in [("token_mean", token_mean), ("token_std", token_std), ("pair_mean", pair_mean),
-                            ("pair_std", pair_std), ("target_std", target_std)]:
+        for name, value in [
+            ("token_mean", token_mean),
+            ("token_std", token_std),
+            ("pair_mean", pair_mean),
+            ("pair_std", pair_std),
+            ("target_std", target_std),
+        ]:
             value = torch.as_tensor(value, dtype=torch.float32)
             if name.endswith("std"):
                 # a column constant in training stays unscaled: dividing by ~0 would blow up any
@@ -135,13 +149,15 @@ class MotionNet(nn.Module):
             parts.append(self.pair_mlp((pairs - self.pair_mean) / self.pair_std))
         return torch.cat(parts, -1)
 
-    def forward(self, tokens: torch.Tensor, mask: torch.Tensor, pairs: torch.Tensor,
-                state: LSTMState | None = None) -> tuple[torch.Tensor, LSTMState]:
+    def forward(
+        self, tokens: torch.Tensor, mask: torch.Tensor, pairs: torch.Tensor, state: LSTMState | None = None
+    ) -> tuple[torch.Tensor, LSTMState]:
         motion, state, _ = self.forward_with_ratio(tokens, mask, pairs, state)
         return motion, state
 
-    def forward_with_ratio(self, tokens: torch.Tensor, mask: torch.Tensor, pairs: torch.Tensor,
-                           state: LSTMState | None = None) -> tuple[torch.Tensor, LSTMState, torch.Tensor]:
+    def forward_with_ratio(
+        self, tokens: torch.Tensor, mask: torch.Tensor, pairs: torch.Tensor, state: LSTMState | None = None
+    ) -> tuple[torch.Tensor, LSTMState, torch.Tensor]:
         """:meth:`forward`, and the learned log ratio to the road-plane rule (B, L): what the
         step deviates from ``road_step_smooth × height`` by (0 where the rule is not used), for
         the training loss's penalty."""
@@ -156,8 +172,8 @@ class MotionNet(nn.Module):
             direction = pairs[..., list(c.prior_dir_idx)]
             step = nn.functional.softplus(out[..., 6:7]) * self.target_std[:3].norm()
             if c.ground_step_idx >= 0 and c.ground_count_idx >= 0:
-                ground = pairs[..., c.ground_step_idx: c.ground_step_idx + 1]
-                enough = pairs[..., c.ground_count_idx: c.ground_count_idx + 1] >= math.log1p(c.ground_min_count)
+                ground = pairs[..., c.ground_step_idx : c.ground_step_idx + 1]
+                enough = pairs[..., c.ground_count_idx : c.ground_count_idx + 1] >= math.log1p(c.ground_min_count)
                 # the ratio is bounded (×e^±ground_log_ratio_max) so a wild output cannot blow a step up
                 use_rule = enough & (ground > 0)
                 log_r = c.ground_log_ratio_max * torch.tanh(out[..., 6:7])
@@ -166,17 +182,23 @@ class MotionNet(nn.Module):
             if c.trust_geometry and c.rot_valid_idx >= 0 and c.dir_valid_idx >= 0:
                 # A 0.05°-accurate essential-matrix rotation beats anything learned from a few
                 # thousand pairs: keep it where valid and learn only scale and the flagged pairs.
-                rot_ok = pairs[..., c.rot_valid_idx: c.rot_valid_idx + 1] > 0.5
-                dir_ok = pairs[..., c.dir_valid_idx: c.dir_valid_idx + 1] > 0.5
-                motion = torch.cat([torch.where(dir_ok, direction * step, motion[..., :3] + direction * step),
-                                    torch.where(rot_ok, rot, motion[..., 3:] + rot)], -1)
+                rot_ok = pairs[..., c.rot_valid_idx : c.rot_valid_idx + 1] > 0.5
+                dir_ok = pairs[..., c.dir_valid_idx : c.dir_valid_idx + 1] > 0.5
+                motion = torch.cat(
+                    [
+                        torch.where(dir_ok, direction * step, motion[..., :3] + direction * step),
+                        torch.where(rot_ok, rot, motion[..., 3:] + rot),
+                    ],
+                    -1,
+                )
             else:
                 motion = motion + torch.cat([direction * step, rot], -1)
         return motion, state, log_ratio
 
     @torch.no_grad()
-    def step(self, tokens: torch.Tensor, mask: torch.Tensor, pairs: torch.Tensor,
-             state: LSTMState | None = None) -> tuple[torch.Tensor, LSTMState]:
+    def step(
+        self, tokens: torch.Tensor, mask: torch.Tensor, pairs: torch.Tensor, state: LSTMState | None = None
+    ) -> tuple[torch.Tensor, LSTMState]:
         """One pair: (N, Ft), (N,), (Fp,) → ((6,), state). What streaming inference calls."""
         motion, state = self.forward(tokens[None, None], mask[None, None], pairs[None, None], state)
         return motion[0, 0], state

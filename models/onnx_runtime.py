@@ -11,6 +11,7 @@ Graph signature (float32 unless noted)::
     tokens (B, L, N, Ft), mask (B, L, N) bool, pairs (B, L, Fp), h (layers, B, H), c (layers, B, H)
     → motion (B, L, 6), h_out (layers, B, H), c_out (layers, B, H)
 """
+
 from __future__ import annotations
 
 import json
@@ -43,7 +44,9 @@ class OnnxMotionModel:
 
         self.path = Path(path)
         if not self.path.is_file():
-            raise InputError(self.path, "ONNX model file does not exist; write one with export-model RUN_DIR --out FILE")
+            raise InputError(
+                self.path, "ONNX model file does not exist; write one with export-model RUN_DIR --out FILE"
+            )
         opts = ort.SessionOptions()
         if threads is not None:
             opts.intra_op_num_threads = int(threads)
@@ -53,12 +56,16 @@ class OnnxMotionModel:
         try:
             self.session = ort.InferenceSession(str(self.path), sess_options=opts, providers=["CPUExecutionProvider"])
         except Exception as exc:  # onnxruntime raises its own exception types for a bad file
-            raise InputError(self.path, f"onnxruntime cannot load this model ({type(exc).__name__}: "
-                                        f"{str(exc).splitlines()[0][:200]})") from None
+            raise InputError(
+                self.path,
+                f"onnxruntime cannot load this model ({type(exc).__name__}: {str(exc).splitlines()[0][:200]})",
+            ) from None
         props = self.session.get_modelmeta().custom_metadata_map
         if METADATA_KEY not in props:
-            raise InputError(self.path, f"not a pairvo export: no {METADATA_KEY!r} metadata; "
-                                        "write it with export-model RUN_DIR --out FILE")
+            raise InputError(
+                self.path,
+                f"not a pairvo export: no {METADATA_KEY!r} metadata; write it with export-model RUN_DIR --out FILE",
+            )
         self.meta: dict[str, Any] = json.loads(props[METADATA_KEY])
         net = self.meta["net_config"]
         self.layers, self.hidden = int(net["lstm_layers"]), int(net["lstm_hidden"])
@@ -73,17 +80,26 @@ class OnnxMotionModel:
         z = np.zeros((self.layers, batch, self.hidden), np.float32)
         return z, z.copy()
 
-    def forward(self, tokens: np.ndarray, mask: np.ndarray, pairs: np.ndarray,
-                state: OnnxState | None = None) -> tuple[np.ndarray, OnnxState]:
+    def forward(
+        self, tokens: np.ndarray, mask: np.ndarray, pairs: np.ndarray, state: OnnxState | None = None
+    ) -> tuple[np.ndarray, OnnxState]:
         """(B, L, N, Ft), (B, L, N), (B, L, Fp), optional state → ((B, L, 6) float32, state)."""
         h, c = self.zero_state(tokens.shape[0]) if state is None else state
-        motion, h, c = self.session.run(OUTPUT_NAMES, {
-            "tokens": np.ascontiguousarray(tokens, np.float32), "mask": np.ascontiguousarray(mask, bool),
-            "pairs": np.ascontiguousarray(pairs, np.float32), "h": h, "c": c})
+        motion, h, c = self.session.run(
+            OUTPUT_NAMES,
+            {
+                "tokens": np.ascontiguousarray(tokens, np.float32),
+                "mask": np.ascontiguousarray(mask, bool),
+                "pairs": np.ascontiguousarray(pairs, np.float32),
+                "h": h,
+                "c": c,
+            },
+        )
         return motion, (h, c)
 
-    def step(self, tokens: np.ndarray, mask: np.ndarray, pairs: np.ndarray,
-             state: OnnxState | None = None) -> tuple[np.ndarray, OnnxState]:
+    def step(
+        self, tokens: np.ndarray, mask: np.ndarray, pairs: np.ndarray, state: OnnxState | None = None
+    ) -> tuple[np.ndarray, OnnxState]:
         """One pair: (N, Ft), (N,), (Fp,) → ((6,) float32, state), as ``MotionNet.step``."""
         motion, state = self.forward(tokens[None, None], mask[None, None], pairs[None, None], state)
         return motion[0, 0], state

@@ -14,6 +14,7 @@ pose: the model sees the pair's status columns and carries on from its state, as
 Stage timing goes through an optional :class:`core.timing.StageClock`: the session times
 ``detect``, ``match``, ``psc_ransac`` (inside the PairStream), ``pair_other``, ``tensors`` and ``lstm``.
 """
+
 from __future__ import annotations
 
 import logging
@@ -33,10 +34,11 @@ from features.pair import FeatureConfig, PairStream, flag_frame_size_mismatch
 from features.preset import load_preset
 from features.road_plane import RoadTracker
 from features.schema import SCHEMA_VERSION, PairStatus
+
 from .data import check_spec, pair_tensors
 from .stepper import Backend, MotionStepper, load_stepper, stepper_backend
 
-logger = logging.getLogger("pairvo.infer")   # what the session reports is vo-infer's report
+logger = logging.getLogger("pairvo.infer")  # what the session reports is vo-infer's report
 
 #: pair statuses worth a report: the geometry failed and the pose rests on the model's state alone
 FAILED = (PairStatus.TOO_FEW_MATCHES, PairStatus.TOO_FEW_INLIERS, PairStatus.DEGENERATE)
@@ -70,11 +72,15 @@ def resolve_feature_config(meta: dict[str, Any], preset: str | os.PathLike | Non
         conf, chunk = load_preset(preset)
         if stored_conf is not None:
             if conf.fingerprint() != stored_conf.fingerprint():
-                raise ConfigError(f"preset {conf.name!r} is not the one the model was trained on "
-                                  f"({stored_conf.name!r}): drop --preset or pass --preset {stored_conf.name}")
+                raise ConfigError(
+                    f"preset {conf.name!r} is not the one the model was trained on "
+                    f"({stored_conf.name!r}): drop --preset or pass --preset {stored_conf.name}"
+                )
         elif wanted is not None and conf.fingerprint(chunk_frames=chunk) != wanted:
-            raise ConfigError(f"preset {conf.name!r} (fingerprint {conf.fingerprint(chunk_frames=chunk)}) is not "
-                              f"the one the model was trained on (features fingerprint {wanted})")
+            raise ConfigError(
+                f"preset {conf.name!r} (fingerprint {conf.fingerprint(chunk_frames=chunk)}) is not "
+                f"the one the model was trained on (features fingerprint {wanted})"
+            )
         return conf
     if stored_conf is not None:
         return stored_conf
@@ -84,9 +90,11 @@ def resolve_feature_config(meta: dict[str, Any], preset: str | os.PathLike | Non
         if wanted is not None and conf.fingerprint(chunk_frames=chunk) == wanted:
             logger.info("features fingerprint %s is preset %r", wanted, conf.name)
             return conf
-    raise ConfigError(f"the model's metadata does not say which extraction preset it was trained on "
-                      f"(features fingerprint {wanted}, no extraction preset of {known} matches): "
-                      "pass --preset NAME|FILE")
+    raise ConfigError(
+        f"the model's metadata does not say which extraction preset it was trained on "
+        f"(features fingerprint {wanted}, no extraction preset of {known} matches): "
+        "pass --preset NAME|FILE"
+    )
 
 
 def resize_factor(width: int, target: int, tol: float = RESIZE_TOLERANCE) -> float:
@@ -112,8 +120,9 @@ class VOModel:
     ``spec`` (the feature spec it was trained on, checked against this pairvo's columns) and
     ``conf`` (the extraction preset it expects). ``source`` names the model in error messages."""
 
-    def __init__(self, stepper: MotionStepper, preset: str | os.PathLike | None = None,
-                 source: str | os.PathLike | None = None):
+    def __init__(
+        self, stepper: MotionStepper, preset: str | os.PathLike | None = None, source: str | os.PathLike | None = None
+    ):
         self.stepper = stepper
         self.backend: Backend = stepper_backend(stepper)
         self.meta: dict[str, Any] = stepper.meta
@@ -127,8 +136,13 @@ class VOModel:
         self.tokens_per_pair = int(spec["tokens_per_pair"])
 
     @classmethod
-    def load(cls, model: str | os.PathLike | MotionStepper, backend: Backend | str | None = None,
-             preset: str | os.PathLike | None = None, threads: int | None = 1) -> "VOModel":
+    def load(
+        cls,
+        model: str | os.PathLike | MotionStepper,
+        backend: Backend | str | None = None,
+        preset: str | os.PathLike | None = None,
+        threads: int | None = 1,
+    ) -> VOModel:
         """``model``: a run folder, ``model.pt``, ``.onnx`` (see :func:`~models.stepper.load_stepper`)
         or a ready :class:`~models.stepper.MotionStepper`."""
         is_path = isinstance(model, (str, os.PathLike))
@@ -142,8 +156,13 @@ class VOModel:
             camera = self.spec.get("camera") or {}
             scale = resize_factor(width, int(camera["width"])) if camera.get("width") and width else 1.0
             if not is_unit_scale(scale):
-                logger.info("resizing %dx%d frames by %.4f towards the model's training width %d (--scale overrides)",
-                            width, height, scale, int(camera["width"]))
+                logger.info(
+                    "resizing %dx%d frames by %.4f towards the model's training width %d (--scale overrides)",
+                    width,
+                    height,
+                    scale,
+                    int(camera["width"]),
+                )
         if not (np.isfinite(scale) and scale > 0):
             raise InputError(None, f"scale must be a positive number, got {scale}")
         return float(scale)
@@ -157,7 +176,7 @@ class FrameIssue:
     """A frame reported once: unreadable, or its pair with the previous frame failed."""
 
     index: int
-    kind: str          # "unreadable_frame" or a failed PairStatus value
+    kind: str  # "unreadable_frame" or a failed PairStatus value
     message: str
 
 
@@ -217,7 +236,7 @@ class VOSession:
             raise InputError(None, f"camera height must be a positive number of metres, got {camera_height}")
         self.model, self.camera_height, self.clock = model, float(camera_height), clock
         self.stream = PairStream(K, model.conf, clock=clock)
-        self.road = RoadTracker()   # the road normal and step, tracked over the stream as offline over a sequence
+        self.road = RoadTracker()  # the road normal and step, tracked over the stream as offline over a sequence
         self.pose = np.eye(4)
         self._poses: list[np.ndarray] = []
         self._stamps: list[float] = []
@@ -234,13 +253,15 @@ class VOSession:
             logger.warning("frame %d not used: %s; %s", index, error, FLAGGED_NOTE)
             return FrameIssue(index, PairStatus.FRAME_SIZE_MISMATCH.value, error)
         if error is not None:
-            logger.warning("frame %d skipped: %s; its pairs are flagged unreadable_frame, %s", index, error,
-                           FLAGGED_NOTE)
+            logger.warning(
+                "frame %d skipped: %s; its pairs are flagged unreadable_frame, %s", index, error, FLAGGED_NOTE
+            )
             return FrameIssue(index, PairStatus.UNREADABLE_FRAME.value, error)
         return None
 
-    def push(self, frame: np.ndarray | None, timestamp: float, error: str | None = None,
-             wrong_size: bool = False) -> PoseStep:
+    def push(
+        self, frame: np.ndarray | None, timestamp: float, error: str | None = None, wrong_size: bool = False
+    ) -> PoseStep:
         """Frame (H, W) uint8 at ``timestamp`` s → its pose. ``frame=None`` with ``error`` (why)
         is a frame that could not be read; ``wrong_size``: it has another size than the sequence's
         (as :meth:`~pipelines.readers.SequenceReader.try_read_image` reports): its pairs are
@@ -252,32 +273,40 @@ class VOSession:
         if result is not None and (wrong_size or self._prev_wrong_size):
             result = flag_frame_size_mismatch(result)
         self._prev_wrong_size = wrong_size
-        if self.clock is not None:   # the PairStream's own work beside the stages it times
+        if self.clock is not None:  # the PairStream's own work beside the stages it times
             spent = time.perf_counter() - t0 - (self._feature_seconds() - features_before)
             self.clock.add("pair_other", max(spent, 0.0))
         motion = None
         if result is not None:
             self._status[result.status.value] += 1
             if result.status in FAILED:
-                msg = (f"pair {index - 1}→{index}: {result.status.value} ({result.row['n_matches']} matches, "
-                       f"{result.row['n_psc_inliers']} PSC inliers)")
+                msg = (
+                    f"pair {index - 1}→{index}: {result.status.value} ({result.row['n_matches']} matches, "
+                    f"{result.row['n_psc_inliers']} PSC inliers)"
+                )
                 issues.append(FrameIssue(index, result.status.value, msg))
                 logger.warning("frame %d: %s; %s", index, msg, FLAGGED_NOTE)
             with timed(self.clock, "tensors"):
                 tokens, mask, pairs = pair_tensors(result, self.model.tokens_per_pair, self.road)
             with timed(self.clock, "lstm"):
                 motion = self.model.stepper.step(tokens, mask, pairs).copy()
-                motion[:3] *= self.camera_height    # the model's unit is the camera height
+                motion[:3] *= self.camera_height  # the model's unit is the camera height
             self._motions.append(motion)
             self.pose = self.pose @ pose_from_6dof(motion)
         self._poses.append(self.pose)
         self._stamps.append(float(timestamp))
         self._issues += issues
-        return PoseStep(index, float(timestamp), self.pose, motion, None if result is None else result.status,
-                        tuple(issues))
+        return PoseStep(
+            index, float(timestamp), self.pose, motion, None if result is None else result.status, tuple(issues)
+        )
 
     def close(self) -> SessionResult:
         """The stream so far: every pose, motion, status count and reported frame."""
-        return SessionResult(np.array(self._poses).reshape(-1, 4, 4), np.asarray(self._stamps, np.float64),
-                             np.array(self._motions).reshape(-1, 6), dict(sorted(self._status.items())),
-                             list(self._issues), self.camera_height)
+        return SessionResult(
+            np.array(self._poses).reshape(-1, 4, 4),
+            np.asarray(self._stamps, np.float64),
+            np.array(self._motions).reshape(-1, 6),
+            dict(sorted(self._status.items())),
+            list(self._issues),
+            self.camera_height,
+        )

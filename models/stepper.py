@@ -3,6 +3,7 @@
 Both carry the LSTM state between calls, so a stream of pairs gives the motions the offline
 sequence model gives. :class:`OnnxStepper` needs neither torch nor Lightning.
 """
+
 from __future__ import annotations
 
 import os
@@ -13,6 +14,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from core.errors import ConfigError, InputError
+
 from .checkpoint import check_model_file
 
 
@@ -41,18 +43,19 @@ class TorchStepper:
         if threads is not None:
             torch.set_num_threads(int(threads))
         self._torch = torch
-        source = check_model_file(path)   # "not a pairvo model: …" for garbage, empty or foreign files
+        source = check_model_file(path)  # "not a pairvo model: …" for garbage, empty or foreign files
         try:
             self.net, self.meta = load_model(source)
         except Exception as exc:  # noqa: BLE001  (torch raises many kinds for a damaged or foreign checkpoint)
-            raise InputError(source, f"not a pairvo model: its weights do not load ({type(exc).__name__}: {exc})") \
-                from None
+            raise InputError(
+                source, f"not a pairvo model: its weights do not load ({type(exc).__name__}: {exc})"
+            ) from None
         self.state = None
 
     def step(self, tokens: np.ndarray, mask: np.ndarray, pairs: np.ndarray) -> np.ndarray:
         t = self._torch
         motion, self.state = self.net.step(t.from_numpy(tokens), t.from_numpy(mask), t.from_numpy(pairs), self.state)
-        return motion.double().numpy()   # the same cast as models.train.predict_sequence
+        return motion.double().numpy()  # the same cast as models.train.predict_sequence
 
 
 class OnnxStepper:
@@ -75,8 +78,9 @@ def stepper_backend(stepper: MotionStepper) -> Backend:
     return Backend.ONNX if isinstance(stepper, OnnxStepper) else Backend.TORCH
 
 
-def load_stepper(model: str | os.PathLike, backend: Backend | str | None = None,
-                 threads: int | None = 1) -> MotionStepper:
+def load_stepper(
+    model: str | os.PathLike, backend: Backend | str | None = None, threads: int | None = 1
+) -> MotionStepper:
     """``model``: a run folder, a ``model.pt`` or an exported ``.onnx``; ``backend`` defaults to
     onnx for ``.onnx`` files and torch otherwise. ``threads``: the model's threads (None: leave
     the process settings)."""
@@ -86,8 +90,10 @@ def load_stepper(model: str | os.PathLike, backend: Backend | str | None = None,
     if not path.exists():
         raise InputError(path, "model does not exist: expected a train-lstm run folder, a model.pt or a .onnx file")
     if backend is Backend.ONNX and not is_onnx:
-        raise ConfigError(f"--backend onnx needs an exported model: run `export-model {path} --out model.onnx` "
-                          "and pass --model model.onnx")
+        raise ConfigError(
+            f"--backend onnx needs an exported model: run `export-model {path} --out model.onnx` "
+            "and pass --model model.onnx"
+        )
     if backend is Backend.TORCH and is_onnx:
         raise ConfigError(f"{path} is an ONNX export: use --backend onnx, or pass the run folder for --backend torch")
     if backend is Backend.TORCH and path.is_dir() and not (path / "model.pt").is_file():

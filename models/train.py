@@ -9,6 +9,7 @@ A run folder holds::
     loss_curve.png    train and validation loss per epoch
     summary.json      validation metrics, the stop rule that fired, wall time, parameter count
 """
+
 from __future__ import annotations
 
 import csv
@@ -29,8 +30,8 @@ from lightning.pytorch.loggers import CSVLogger
 
 from core.atomic import atomic_file
 
-from .logs import quiet_third_party
 from .lit import LitMotionModel, ThresholdStopping, stop_reason
+from .logs import quiet_third_party
 from .net import MotionNet, MotionNetConfig, count_parameters
 from .train_config import TrainConfig
 from .windows import SentenceDataModule, SequenceTensors, normalization_stats
@@ -96,16 +97,28 @@ def plot_loss_curves(metrics_csv: Path, out: Path) -> Path:
     return Path(out)
 
 
-def _validation_loss(lit: "LitMotionModel", data: "SentenceDataModule", conf: "TrainConfig") -> float:
+def _validation_loss(lit: LitMotionModel, data: SentenceDataModule, conf: TrainConfig) -> float:
     """Mean ``conf.monitor`` of ``lit`` over the validation windows, without training (eval mode)."""
-    trainer = L.Trainer(accelerator="cpu", devices=1, logger=False, enable_progress_bar=False,
-                        enable_model_summary=False, enable_checkpointing=False)
+    trainer = L.Trainer(
+        accelerator="cpu",
+        devices=1,
+        logger=False,
+        enable_progress_bar=False,
+        enable_model_summary=False,
+        enable_checkpointing=False,
+    )
     out = trainer.validate(lit, datamodule=data, verbose=False)
     return float(out[0][conf.monitor]) if out and conf.monitor in out[0] else float("inf")
 
 
-def fit(train: list[SequenceTensors], val: list[SequenceTensors], conf: TrainConfig, run_dir: Path,
-        extra_meta: dict | None = None, progress: bool = True) -> TrainResult:
+def fit(
+    train: list[SequenceTensors],
+    val: list[SequenceTensors],
+    conf: TrainConfig,
+    run_dir: Path,
+    extra_meta: dict | None = None,
+    progress: bool = True,
+) -> TrainResult:
     """Train on ``train``, select and stop on ``val``, write the run folder. Deterministic on CPU."""
     if not train:
         raise ValueError("the training split has no sequences")
@@ -124,8 +137,14 @@ def fit(train: list[SequenceTensors], val: list[SequenceTensors], conf: TrainCon
     t0 = time.perf_counter()
 
     net_cfg = {**conf.net, "token_dim": int(train[0].tokens.shape[-1]), "pair_dim": int(train[0].pairs.shape[-1])}
-    lit = LitMotionModel(net_cfg, lr=conf.lr, kappa=conf.kappa, weight_decay=conf.weight_decay,
-                         log_step_weight=conf.log_step_weight, rule_deviation_weight=conf.rule_deviation_weight)
+    lit = LitMotionModel(
+        net_cfg,
+        lr=conf.lr,
+        kappa=conf.kappa,
+        weight_decay=conf.weight_decay,
+        log_step_weight=conf.log_step_weight,
+        rule_deviation_weight=conf.rule_deviation_weight,
+    )
     lit.net.set_normalization(**normalization_stats(train))
 
     data = SentenceDataModule(train, val, conf.window, conf.stride, conf.batch_size, conf.seed)
@@ -133,15 +152,25 @@ def fit(train: list[SequenceTensors], val: list[SequenceTensors], conf: TrainCon
     threshold = ThresholdStopping(conf.monitor, conf.threshold)
     patience = EarlyStopping(conf.monitor, patience=conf.patience, mode="min") if conf.patience else None
     ckpt_dir = run_dir / "checkpoints"
-    checkpoint = ModelCheckpoint(dirpath=ckpt_dir, filename="best", monitor=conf.monitor, mode="min",
-                                 save_top_k=1, enable_version_counter=False)
+    checkpoint = ModelCheckpoint(
+        dirpath=ckpt_dir, filename="best", monitor=conf.monitor, mode="min", save_top_k=1, enable_version_counter=False
+    )
     csv_logger = CSVLogger(run_dir, name="", version="logs")
-    trainer_kwargs = {"accelerator": "cpu", "devices": 1, "deterministic": True,
-                      "enable_progress_bar": progress, "enable_model_summary": False,
-                      "log_every_n_steps": 1, **conf.trainer}
-    trainer = L.Trainer(max_epochs=conf.max_epochs, logger=csv_logger,
-                        callbacks=[threshold, checkpoint] + ([patience] if patience else []),
-                        **trainer_kwargs)
+    trainer_kwargs = {
+        "accelerator": "cpu",
+        "devices": 1,
+        "deterministic": True,
+        "enable_progress_bar": progress,
+        "enable_model_summary": False,
+        "log_every_n_steps": 1,
+        **conf.trainer,
+    }
+    trainer = L.Trainer(
+        max_epochs=conf.max_epochs,
+        logger=csv_logger,
+        callbacks=[threshold, checkpoint] + ([patience] if patience else []),
+        **trainer_kwargs,
+    )
     # the untrained model is the road-plane rule (zero-initialised corrections): it competes with
     # every epoch on validation, so training can never leave a model worse there than its start
     init_val = _validation_loss(lit, data, conf)
@@ -151,16 +180,22 @@ def fit(train: list[SequenceTensors], val: list[SequenceTensors], conf: TrainCon
     reason = stop_reason(trainer, threshold, patience)
     logger.info("training stopped by rule %r at epoch %s", reason["rule"], reason.get("epoch"))
 
-    best = LitMotionModel.load_from_checkpoint(checkpoint.best_model_path, map_location="cpu") \
-        if checkpoint.best_model_path else lit
+    best = (
+        LitMotionModel.load_from_checkpoint(checkpoint.best_model_path, map_location="cpu")
+        if checkpoint.best_model_path
+        else lit
+    )
     best_score = float(checkpoint.best_model_score) if checkpoint.best_model_score is not None else float("inf")
     kept_initial = init_val <= best_score
     best_ckpt = run_dir / "best.ckpt"
     if kept_initial:
-        logger.info("the untrained model (the road-plane rule) has the lowest validation loss: %.5f <= %.5f",
-                    init_val, best_score)
+        logger.info(
+            "the untrained model (the road-plane rule) has the lowest validation loss: %.5f <= %.5f",
+            init_val,
+            best_score,
+        )
         lit.load_state_dict(init_state)
-        trainer.save_checkpoint(best_ckpt)      # best.ckpt is always the model kept
+        trainer.save_checkpoint(best_ckpt)  # best.ckpt is always the model kept
         best = lit
     elif checkpoint.best_model_path:
         shutil.move(checkpoint.best_model_path, best_ckpt)
@@ -185,8 +220,9 @@ def fit(train: list[SequenceTensors], val: list[SequenceTensors], conf: TrainCon
         "train_pairs": int(sum(len(s) for s in train)),
     }
     model_path = save_model(run_dir / "model.pt", best.net, {"train_config": asdict(conf), **(extra_meta or {})})
-    (run_dir / "config.yaml").write_text(yaml.safe_dump({"train": asdict(conf), "net": best.net.cfg.to_dict(),
-                                                         **(extra_meta or {})}, sort_keys=False))
+    (run_dir / "config.yaml").write_text(
+        yaml.safe_dump({"train": asdict(conf), "net": best.net.cfg.to_dict(), **(extra_meta or {})}, sort_keys=False)
+    )
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     return TrainResult(run_dir, model_path, summary)
 
@@ -199,8 +235,12 @@ def predict_sequence(net: MotionNet, seq: SequenceTensors, chunk: int = 256) -> 
     state, out = None, []
     for start in range(0, len(seq), chunk):
         sl = slice(start, start + chunk)
-        motion, state = net(torch.from_numpy(seq.tokens[sl])[None], torch.from_numpy(seq.mask[sl])[None],
-                            torch.from_numpy(seq.pairs[sl])[None], state)
+        motion, state = net(
+            torch.from_numpy(seq.tokens[sl])[None],
+            torch.from_numpy(seq.mask[sl])[None],
+            torch.from_numpy(seq.pairs[sl])[None],
+            state,
+        )
         out.append(motion[0].double().numpy())
     motion = np.concatenate(out) if out else np.zeros((0, 6))
     motion[:, :3] *= seq.height_scale()

@@ -2,6 +2,7 @@
 config (``configs/scenarios/*.yaml``, :mod:`pipelines.training.scenario`) is checked against it when
 it is read, before Lightning is loaded. Not frozen: code that trains (the tests, the benchmarks)
 builds one and adjusts it; the scenario config that holds one copies it on every override."""
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -12,18 +13,18 @@ from typing import Any
 class TrainConfig:
     """How one MotionNet is trained: optimiser, loss weights, stop rules, windows, seed."""
 
-    lr: float = 0.003              # the paper's Adam learning rate
-    kappa: float = 100.0           # rotation weight in the loss (DeepVO used 100)
-    log_step_weight: float = 0.0   # weight of the log step-length error (see models.lit.motion_loss)
+    lr: float = 0.003  # the paper's Adam learning rate
+    kappa: float = 100.0  # rotation weight in the loss (DeepVO used 100)
+    log_step_weight: float = 0.0  # weight of the log step-length error (see models.lit.motion_loss)
     rule_deviation_weight: float = 0.0  # L1 weight on the learned log ratio to the road-plane rule (models.lit)
     weight_decay: float = 0.0
-    max_epochs: int = 60           # guard
-    threshold: float = 0.0         # the paper's rule: stop once the monitored loss is below this
-    patience: int = 12             # guard: epochs without improvement
+    max_epochs: int = 60  # guard
+    threshold: float = 0.0  # the paper's rule: stop once the monitored loss is below this
+    patience: int = 12  # guard: epochs without improvement
     monitor: str = "val_loss"
-    window: int = 16               # pairs per training window
+    window: int = 16  # pairs per training window
     stride: int = 8
     batch_size: int = 16
     seed: int = 0
-    net: dict[str, Any] = field(default_factory=dict)      # MotionNetConfig fields other than the input sizes
+    net: dict[str, Any] = field(default_factory=dict)  # MotionNetConfig fields other than the input sizes
     trainer: dict[str, Any] = field(default_factory=dict)  # any Lightning Trainer argument (accelerator, devices, …)

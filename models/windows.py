@@ -5,6 +5,7 @@ sequences into windows of ``L`` consecutive pairs (the last window of a sequence
 its padding marked invalid). Splits are by sequence, never by frame: a sequence belongs to
 exactly one of train / val / test.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -43,8 +44,9 @@ class SequenceTensors:
     def __post_init__(self):
         P = len(self.pairs)
         if self.tokens.shape[0] != P or self.mask.shape != self.tokens.shape[:2]:
-            raise ValueError(f"{self.name}: tokens {self.tokens.shape}, mask {self.mask.shape} "
-                             f"and pairs {self.pairs.shape} disagree")
+            raise ValueError(
+                f"{self.name}: tokens {self.tokens.shape}, mask {self.mask.shape} and pairs {self.pairs.shape} disagree"
+            )
         if self.target is not None and self.target.shape != (P, 6):
             raise ValueError(f"{self.name}: target must be ({P}, 6), got {self.target.shape}")
         if self.heights is not None and (self.heights.shape != (P,) or not (self.heights > 0).all()):
@@ -79,8 +81,13 @@ def normalization_stats(sequences: list[SequenceTensors]) -> dict[str, np.ndarra
     target = np.concatenate(with_target) if with_target else np.ones((1, 6))
     tok_mean = toks.mean(0) if len(toks) else np.zeros(sequences[0].tokens.shape[-1])
     tok_std = toks.std(0) if len(toks) else np.ones(sequences[0].tokens.shape[-1])
-    return {"token_mean": tok_mean, "token_std": tok_std, "pair_mean": pairs.mean(0),
-            "pair_std": pairs.std(0), "target_std": np.sqrt((target**2).mean(0))}
+    return {
+        "token_mean": tok_mean,
+        "token_std": tok_std,
+        "pair_mean": pairs.mean(0),
+        "pair_std": pairs.std(0),
+        "target_std": np.sqrt((target**2).mean(0)),
+    }
 
 
 class WindowDataset(Dataset):
@@ -116,22 +123,35 @@ class WindowDataset(Dataset):
         target = s.unit_target() if s.target is not None else np.zeros((len(s), 6), np.float32)
         valid = np.zeros(self.length, dtype=bool)
         valid[:n] = True
-        return {"tokens": take(s.tokens), "mask": take(s.mask, False), "pairs": take(s.pairs),
-                "target": take(target), "valid": torch.from_numpy(valid)}
+        return {
+            "tokens": take(s.tokens),
+            "mask": take(s.mask, False),
+            "pairs": take(s.pairs),
+            "target": take(target),
+            "valid": torch.from_numpy(valid),
+        }
 
 
 def window_loader(ds: WindowDataset, batch_size: int, shuffle: bool, seed: int) -> DataLoader:
     """A seeded, single-process loader: the same seed gives the same batches."""
-    return DataLoader(ds, batch_size=batch_size, shuffle=shuffle, generator=torch.Generator().manual_seed(seed),
-                      num_workers=0)
+    return DataLoader(
+        ds, batch_size=batch_size, shuffle=shuffle, generator=torch.Generator().manual_seed(seed), num_workers=0
+    )
 
 
 class SentenceDataModule(L.LightningDataModule):
     """Training windows (overlapping by ``window − stride``) and validation windows (disjoint)
     over sequences loaded by :func:`models.data.load_split`."""
 
-    def __init__(self, train: list[SequenceTensors], val: list[SequenceTensors], window: int, stride: int,
-                 batch_size: int, seed: int = 0):
+    def __init__(
+        self,
+        train: list[SequenceTensors],
+        val: list[SequenceTensors],
+        window: int,
+        stride: int,
+        batch_size: int,
+        seed: int = 0,
+    ):
         super().__init__()
         self.train_seqs, self.val_seqs = train, val
         self.window, self.stride, self.batch_size, self.seed = window, stride, batch_size, seed

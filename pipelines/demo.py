@@ -11,6 +11,7 @@
 Every step is the library call its CLI makes, and every step reuses finished work, so a second
 ``make demo`` only redoes what changed. The steps and their sizes are in ``configs/demo.yaml``.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -18,10 +19,11 @@ import logging
 import os
 import shutil
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import configs
 from core.config import Located, build, check_keys
@@ -111,11 +113,14 @@ def demo_report_config(conf: DemoConfig, features: Path, runs: Path, paired_rout
     if (name.endswith((".yaml", ".yml")) or "/" in name or os.sep in name) and not Path(name).is_absolute():
         name = str(root / name)
     data = read_report_mapping(name)
-    check_keys(conf.report_overrides, [f.name for f in ReportConfig.__dataclass_fields__.values()],
-               "report_overrides")
+    check_keys(conf.report_overrides, [f.name for f in ReportConfig.__dataclass_fields__.values()], "report_overrides")
     overridden = set(conf.report_overrides) | {"features", "runs"}
-    merged = Located({k: v for k, v in data.items()}, data.source,
-                     {k: v for k, v in data.lines.items() if k not in overridden}, data.line)
+    merged = Located(
+        {k: v for k, v in data.items()},
+        data.source,
+        {k: v for k, v in data.lines.items() if k not in overridden},
+        data.line,
+    )
     # the report's pairing contract: {night scenario: day scenario}, test split, sequence NN with NN
     if paired_routes:
         merged["paired_routes"] = {**paired_routes, **(data.get("paired_routes") or {})}
@@ -129,9 +134,8 @@ def run_demo(conf: DemoConfig, out: Path | None = None, progress: bool = True, o
     whose configuration changed (a new renderer or preset) is refused unless ``overwrite``, which
     re-renders what changed and re-extracts the demo's feature dataset whole."""
     from features.dataset import read_manifest
-
-    from pipelines.dataset.extract import extract_features
     from features.preset import load_preset
+    from pipelines.dataset.extract import extract_features
     from pipelines.dataset.sources import Source
     from pipelines.report.build import scenario_report
     from pipelines.synthesize import synthesize, synthesize_paired_night
@@ -141,13 +145,21 @@ def run_demo(conf: DemoConfig, out: Path | None = None, progress: bool = True, o
 
     t0 = time.perf_counter()
     sources = []
-    paired_routes = {}   # paired night scenario -> the day scenario whose route it drives
+    paired_routes = {}  # paired night scenario -> the day scenario whose route it drives
     for run in conf.synth:
         render = synthesize_paired_night if run.night_route else synthesize
-        folder = render(run.scenario, out / "synth", split=run.split, sequences=run.sequences,
-                        frames=run.frames, seed=conf.seed, workers=conf.workers, overwrite=overwrite,
-                        progress=progress)
-        scenario = folder.parent.name   # <scenario>_night for a paired night
+        folder = render(
+            run.scenario,
+            out / "synth",
+            split=run.split,
+            sequences=run.sequences,
+            frames=run.frames,
+            seed=conf.seed,
+            workers=conf.workers,
+            overwrite=overwrite,
+            progress=progress,
+        )
+        scenario = folder.parent.name  # <scenario>_night for a paired night
         if run.night_route:
             paired_routes[scenario] = run.scenario
         sources.append(Source(f"synthetic:{folder}", scenario, run.split))
@@ -160,16 +172,27 @@ def run_demo(conf: DemoConfig, out: Path | None = None, progress: bool = True, o
         # the demo owns its dataset: re-extracted whole, so no sequence an earlier version wrote
         # (a real set the report no longer makes, say) is left to mix fingerprints with the new ones
         shutil.rmtree(out / "features")
-    features = extract_features(fconf, sources, out / "features", chunk_frames=chunk, workers=conf.workers,
-                                overwrite=overwrite, progress=progress)
+    features = extract_features(
+        fconf,
+        sources,
+        out / "features",
+        chunk_frames=chunk,
+        workers=conf.workers,
+        overwrite=overwrite,
+        progress=progress,
+    )
     timings["features_s"] = time.perf_counter() - t0
     logger.info("features in %.0f s", timings["features_s"])
 
     t0 = time.perf_counter()
     report = scenario_report(demo_report_config(conf, Path(features), out / "runs", paired_routes), out / "report")
     timings["report_s"] = time.perf_counter() - t0
-    logger.info("render %.0f s, features %.0f s, training + report %.0f s", timings["render_s"],
-                timings["features_s"], timings["report_s"])
+    logger.info(
+        "render %.0f s, features %.0f s, training + report %.0f s",
+        timings["render_s"],
+        timings["features_s"],
+        timings["report_s"],
+    )
     return report
 
 
@@ -186,12 +209,18 @@ def _main(args: argparse.Namespace) -> int:
 
 def cli(argv=None) -> int:
     p = argparse.ArgumentParser(prog="pairvo-demo", description=__doc__.split("\n\n")[0])
-    p.add_argument("--config", default=DEFAULT_CONFIG,
-                   help="demo config: a name in configs/ or a YAML path (default configs/demo.yaml)")
+    p.add_argument(
+        "--config",
+        default=DEFAULT_CONFIG,
+        help="demo config: a name in configs/ or a YAML path (default configs/demo.yaml)",
+    )
     p.add_argument("--out", type=Path, help="output folder (default: the config's out)")
-    p.add_argument("--overwrite", action="store_true",
-                   help="re-render what a changed configuration (renderer) refuses and re-extract the feature "
-                        "dataset whole (needed after a preset or feature-code change)")
+    p.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="re-render what a changed configuration (renderer) refuses and re-extract the feature "
+        "dataset whole (needed after a preset or feature-code change)",
+    )
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("-v", "--verbose", action="store_true")
     return run_cli(p, _main, argv)

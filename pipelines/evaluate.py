@@ -5,6 +5,7 @@ sequence gets KITTI and TUM trajectory files of the estimate and of the ground t
 from the stored relative motions), scored with the foundation's metrics. The model must predict
 metric scale itself: ATE uses SE(3) alignment only.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -17,18 +18,17 @@ from pathlib import Path
 
 import numpy as np
 
+from core.atomic import atomic_write_text
+from core.errors import InputError
+from core.evaluation import TrajectoryMetrics, evaluate_poses
+from core.geometry import compose_relative
+from core.metrics import Alignment
+from core.trajectory_io import Trajectory, write_kitti, write_tum
+from models.checkpoint import check_model_file
 from models.data import DEFAULT_CAMERA_HEIGHT
-
 from pipelines.common import guards
 from pipelines.common.cli import run as run_cli
 from pipelines.common.cli import setup_logging
-from core.atomic import atomic_write_text
-from core.errors import InputError
-from models.checkpoint import check_model_file
-from core.geometry import compose_relative
-from core.metrics import Alignment
-from core.evaluation import TrajectoryMetrics, evaluate_poses
-from core.trajectory_io import Trajectory, write_kitti, write_tum
 
 logger = logging.getLogger("pairvo.evaluate")
 
@@ -43,9 +43,15 @@ class SequenceResult:
     files: dict[str, str] = field(default_factory=dict)
 
     def to_dict(self) -> dict:
-        return {"name": self.name, "scenario": self.scenario, "pairs": self.pairs,
-                "seconds": self.seconds, "ms_per_pair": 1e3 * self.seconds / max(self.pairs, 1),
-                "files": self.files, **self.metrics.to_dict()}
+        return {
+            "name": self.name,
+            "scenario": self.scenario,
+            "pairs": self.pairs,
+            "seconds": self.seconds,
+            "ms_per_pair": 1e3 * self.seconds / max(self.pairs, 1),
+            "files": self.files,
+            **self.metrics.to_dict(),
+        }
 
 
 @dataclass
@@ -62,11 +68,23 @@ class EvaluationReport:
         return float(np.mean(vals)) if vals else None
 
     def to_dict(self) -> dict:
-        keys = ["t_err_pct", "r_err_deg_per_100m", "ate_rmse_m", "drift_pct", "drift_aligned_pct", "speed_rmse_mps",
-                "rpe_trans_m", "rpe_rot_deg"]
-        return {"run_dir": self.run_dir, "split": self.split, "camera_height_m": self.camera_height_m,
-                "mean": {k: self.mean(k) for k in keys},
-                "sequences": [s.to_dict() for s in self.sequences]}
+        keys = [
+            "t_err_pct",
+            "r_err_deg_per_100m",
+            "ate_rmse_m",
+            "drift_pct",
+            "drift_aligned_pct",
+            "speed_rmse_mps",
+            "rpe_trans_m",
+            "rpe_rot_deg",
+        ]
+        return {
+            "run_dir": self.run_dir,
+            "split": self.split,
+            "camera_height_m": self.camera_height_m,
+            "mean": {k: self.mean(k) for k in keys},
+            "sequences": [s.to_dict() for s in self.sequences],
+        }
 
 
 def ground_truth_poses(seq) -> np.ndarray:
@@ -86,7 +104,9 @@ def _scored_pairs(seq) -> int:
     return n
 
 
-def evaluate_sequences(net, sequences, out_dir: Path | None = None, alignment: Alignment = Alignment.SE3) -> list[SequenceResult]:
+def evaluate_sequences(
+    net, sequences, out_dir: Path | None = None, alignment: Alignment = Alignment.SE3
+) -> list[SequenceResult]:
     """Predict every sequence statefully and score it; writes trajectory files when ``out_dir``."""
     from models.train import predict_sequence
 
@@ -99,8 +119,8 @@ def evaluate_sequences(net, sequences, out_dir: Path | None = None, alignment: A
         seconds = time.perf_counter() - t0
         gt = ground_truth_poses(seq)
         stamps = seq.timestamps if seq.timestamps is not None else np.arange(len(gt)) * 0.1
-        scored = _scored_pairs(seq)   # a ground truth shorter than the frames: score where it exists
-        motion, gt, stamps = motion[:scored], gt[:scored + 1], np.asarray(stamps)[:scored + 1]
+        scored = _scored_pairs(seq)  # a ground truth shorter than the frames: score where it exists
+        motion, gt, stamps = motion[:scored], gt[: scored + 1], np.asarray(stamps)[: scored + 1]
         est = compose_relative(motion)
         metrics = evaluate_poses(gt, est, alignment, stamps)
         files = {}
@@ -113,14 +133,24 @@ def evaluate_sequences(net, sequences, out_dir: Path | None = None, alignment: A
                 "gt_tum": str(write_tum(out_dir / f"{stem}.gt.tum.txt", Trajectory(gt, stamps))),
             }
         results.append(SequenceResult(seq.name, seq.scenario, len(seq), metrics, seconds, files))
-        logger.info("%s: ATE %.3f m, drift %.2f %%, speed RMSE %.3f m/s", seq.name, metrics.ate.rmse,
-                    metrics.drift_pct, metrics.speed_rmse_mps or float("nan"))
+        logger.info(
+            "%s: ATE %.3f m, drift %.2f %%, speed RMSE %.3f m/s",
+            seq.name,
+            metrics.ate.rmse,
+            metrics.drift_pct,
+            metrics.speed_rmse_mps or float("nan"),
+        )
     return results
 
 
-def evaluate_model(run_dir: str | os.PathLike, features: str | os.PathLike, split: str = "test",
-                   scenarios: list[str] | None = None, out_dir: str | os.PathLike | None = None,
-                   camera_height: float = DEFAULT_CAMERA_HEIGHT) -> EvaluationReport:
+def evaluate_model(
+    run_dir: str | os.PathLike,
+    features: str | os.PathLike,
+    split: str = "test",
+    scenarios: list[str] | None = None,
+    out_dir: str | os.PathLike | None = None,
+    camera_height: float = DEFAULT_CAMERA_HEIGHT,
+) -> EvaluationReport:
     """Score the model of ``run_dir`` on ``split`` of ``features`` (default: its training scenarios).
     ``camera_height`` (m) is used for pairs whose source does not record its own (real footage)."""
     from features.dataset import read_manifest
@@ -130,7 +160,7 @@ def evaluate_model(run_dir: str | os.PathLike, features: str | os.PathLike, spli
     run_dir, features = Path(run_dir), Path(features)
     if not (run_dir / "model.pt").is_file():
         raise InputError(run_dir, "not a run folder (no model.pt); run train-lstm first")
-    check_model_file(run_dir)   # "not a pairvo model: …" for garbage, empty or foreign files
+    check_model_file(run_dir)  # "not a pairvo model: …" for garbage, empty or foreign files
     net, meta = load_model(run_dir)
     manifest = read_manifest(features)
     if manifest is None:
@@ -138,9 +168,11 @@ def evaluate_model(run_dir: str | os.PathLike, features: str | os.PathLike, spli
     spec = meta["feature_spec"]
     check_spec(spec, manifest.get("schema_version"), str(features / "_manifest.json"))
     if manifest.get("fingerprint") != meta.get("features_fingerprint"):
-        raise InputError(features / "_manifest.json",
-                         f"features fingerprint {manifest.get('fingerprint')} differs from the one the model was "
-                         f"trained on ({meta.get('features_fingerprint')}): extract with the same preset")
+        raise InputError(
+            features / "_manifest.json",
+            f"features fingerprint {manifest.get('fingerprint')} differs from the one the model was "
+            f"trained on ({meta.get('features_fingerprint')}): extract with the same preset",
+        )
     scenarios = scenarios or meta.get("train_scenarios")
     seqs = load_split(features, scenarios, split, spec["tokens_per_pair"], camera_height)
     if not seqs:
@@ -153,16 +185,24 @@ def evaluate_model(run_dir: str | os.PathLike, features: str | os.PathLike, spli
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="evaluate", description="Evaluate a trained pairvo model on held-out "
-                                "sequences: trajectories (KITTI + TUM files) and their metrics.")
+    p = argparse.ArgumentParser(
+        prog="evaluate",
+        description="Evaluate a trained pairvo model on held-out "
+        "sequences: trajectories (KITTI + TUM files) and their metrics.",
+    )
     p.add_argument("run_dir", type=Path, help="a train-lstm run folder")
     p.add_argument("--features", type=Path, required=True, help="the feature dataset")
     p.add_argument("--split", default="test")
     p.add_argument("--scenario", action="append", help="scenario(s) to evaluate on (default: the model's)")
     p.add_argument("--out", type=Path, help="output folder (default RUN_DIR/eval-SPLIT)")
-    p.add_argument("--camera-height", type=guards.positive_float, default=DEFAULT_CAMERA_HEIGHT, metavar="M",
-                   help="camera height above the road (m) for sequences that do not record their own, e.g. "
-                        "real footage (default %(default)s, KITTI's car); rendered sequences carry theirs")
+    p.add_argument(
+        "--camera-height",
+        type=guards.positive_float,
+        default=DEFAULT_CAMERA_HEIGHT,
+        metavar="M",
+        help="camera height above the road (m) for sequences that do not record their own, e.g. "
+        "real footage (default %(default)s, KITTI's car); rendered sequences carry theirs",
+    )
     p.add_argument("--json", action="store_true", help="print the metrics as JSON")
     p.add_argument("-v", "--verbose", action="store_true")
     return p
@@ -179,10 +219,11 @@ def _main(args) -> int:
     for s in report.sequences:
         m = s.metrics
         t_err = "n/a" if m.kitti is None else f"{m.kitti.t_err_pct:.2f}"
-        print(f"{s.name:<28} {s.pairs:>5} {m.ate.rmse:>8.3f} {m.drift_pct:>8.2f} {t_err:>8} "
-              f"{m.speed_rmse_mps:>10.3f}")
-    print("drift %: final position error of the estimate anchored at the first ground-truth pose, no alignment, "
-          "in % of the ground-truth path length")
+        print(f"{s.name:<28} {s.pairs:>5} {m.ate.rmse:>8.3f} {m.drift_pct:>8.2f} {t_err:>8} {m.speed_rmse_mps:>10.3f}")
+    print(
+        "drift %: final position error of the estimate anchored at the first ground-truth pose, no alignment, "
+        "in % of the ground-truth path length"
+    )
     print(f"trajectories and metrics.json in {Path(report.sequences[0].files['est_kitti']).parent}")
     return 0
 

@@ -3,6 +3,7 @@
 Library entry point: :func:`evaluate_files` returns a :class:`~core.evaluation.TrajectoryMetrics`;
 the CLI only parses arguments, calls it, and prints a table or JSON.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -12,36 +13,46 @@ from pathlib import Path
 
 import numpy as np
 
+from core.errors import InputError
+from core.evaluation import TrajectoryMetrics, evaluate_poses
+from core.metrics import TURN_THRESHOLD_DEG_S, Alignment, DeltaUnit
+from core.trajectory_io import Trajectory, TrajectoryFormat, associate, parse_format, read_trajectory
 from pipelines.common import guards
 from pipelines.common.cli import run as run_cli
 from pipelines.common.cli import setup_logging
-from core.errors import InputError
-from core.metrics import TURN_THRESHOLD_DEG_S, Alignment, DeltaUnit
-from core.evaluation import TrajectoryMetrics, evaluate_poses
-from core.trajectory_io import Trajectory, TrajectoryFormat, associate, parse_format, read_trajectory
 
 #: KITTI odometry is recorded at 10 Hz; used for speeds when a KITTI file comes without times.
 KITTI_DEFAULT_DT = 0.1
 
 
-def associate_trajectories(gt: Trajectory, est: Trajectory, max_diff: float = 0.01,
-                           gt_name: str = "ground truth", est_name: str = "estimate") -> tuple[Trajectory, Trajectory]:
+def associate_trajectories(
+    gt: Trajectory, est: Trajectory, max_diff: float = 0.01, gt_name: str = "ground truth", est_name: str = "estimate"
+) -> tuple[Trajectory, Trajectory]:
     """Pair poses one to one: by timestamp when both have them, else by index (equal lengths)."""
     if gt.timestamps is not None and est.timestamps is not None:
         i_gt, i_est = associate(gt.timestamps, est.timestamps, max_diff)
         if len(i_gt) < 2:
-            raise InputError(est_name, f"only {len(i_gt)} of its timestamps lie within {max_diff} s of "
-                                       f"{gt_name}'s; need at least 2 (is --max-diff too small?)")
+            raise InputError(
+                est_name,
+                f"only {len(i_gt)} of its timestamps lie within {max_diff} s of "
+                f"{gt_name}'s; need at least 2 (is --max-diff too small?)",
+            )
         return gt.subset(i_gt), est.subset(i_est)
     if len(gt) != len(est):
-        raise InputError(est_name, f"has {len(est)} poses but {gt_name} has {len(gt)}; "
-                                   "without timestamps poses are paired by index")
+        raise InputError(
+            est_name, f"has {len(est)} poses but {gt_name} has {len(gt)}; without timestamps poses are paired by index"
+        )
     return gt, est
 
 
-def load_associated(gt_path: str | os.PathLike, est_path: str | os.PathLike, fmt: TrajectoryFormat | str,
-                    max_diff: float = 0.01, gt_times: str | os.PathLike | None = None,
-                    est_times: str | os.PathLike | None = None) -> tuple[Trajectory, Trajectory]:
+def load_associated(
+    gt_path: str | os.PathLike,
+    est_path: str | os.PathLike,
+    fmt: TrajectoryFormat | str,
+    max_diff: float = 0.01,
+    gt_times: str | os.PathLike | None = None,
+    est_times: str | os.PathLike | None = None,
+) -> tuple[Trajectory, Trajectory]:
     """Read both files and pair their poses one to one."""
     fmt = parse_format(fmt)
     gt = read_trajectory(gt_path, fmt, gt_times)
@@ -49,20 +60,32 @@ def load_associated(gt_path: str | os.PathLike, est_path: str | os.PathLike, fmt
     return associate_trajectories(gt, est, max_diff, str(gt_path), str(est_path))
 
 
-def evaluate_trajectories(gt: Trajectory, est: Trajectory, alignment: Alignment | str = Alignment.NONE,
-                          rpe_delta: float = 1.0, rpe_unit: DeltaUnit | str = DeltaUnit.FRAMES,
-                          turn_threshold_deg_s: float = TURN_THRESHOLD_DEG_S) -> TrajectoryMetrics:
+def evaluate_trajectories(
+    gt: Trajectory,
+    est: Trajectory,
+    alignment: Alignment | str = Alignment.NONE,
+    rpe_delta: float = 1.0,
+    rpe_unit: DeltaUnit | str = DeltaUnit.FRAMES,
+    turn_threshold_deg_s: float = TURN_THRESHOLD_DEG_S,
+) -> TrajectoryMetrics:
     """Score associated trajectories. Without timestamps, 10 Hz (KITTI) is assumed for speeds
     and yaw rates."""
     stamps = gt.timestamps if gt.timestamps is not None else np.arange(len(gt)) * KITTI_DEFAULT_DT
     return evaluate_poses(gt.poses, est.poses, alignment, stamps, rpe_delta, rpe_unit, turn_threshold_deg_s)
 
 
-def evaluate_files(gt_path: str | os.PathLike, est_path: str | os.PathLike, fmt: TrajectoryFormat | str,
-                   alignment: Alignment | str = Alignment.NONE, max_diff: float = 0.01,
-                   gt_times: str | os.PathLike | None = None, est_times: str | os.PathLike | None = None,
-                   rpe_delta: float = 1.0, rpe_unit: DeltaUnit | str = DeltaUnit.FRAMES,
-                   turn_threshold_deg_s: float = TURN_THRESHOLD_DEG_S) -> TrajectoryMetrics:
+def evaluate_files(
+    gt_path: str | os.PathLike,
+    est_path: str | os.PathLike,
+    fmt: TrajectoryFormat | str,
+    alignment: Alignment | str = Alignment.NONE,
+    max_diff: float = 0.01,
+    gt_times: str | os.PathLike | None = None,
+    est_times: str | os.PathLike | None = None,
+    rpe_delta: float = 1.0,
+    rpe_unit: DeltaUnit | str = DeltaUnit.FRAMES,
+    turn_threshold_deg_s: float = TURN_THRESHOLD_DEG_S,
+) -> TrajectoryMetrics:
     """Read, associate and score two trajectory files."""
     gt, est = load_associated(gt_path, est_path, fmt, max_diff, gt_times, est_times)
     return evaluate_trajectories(gt, est, alignment, rpe_delta, rpe_unit, turn_threshold_deg_s)
@@ -70,6 +93,7 @@ def evaluate_files(gt_path: str | os.PathLike, est_path: str | os.PathLike, fmt:
 
 def format_table(m: TrajectoryMetrics) -> str:
     """A readable summary table of the metrics."""
+
     def num(v, unit=""):
         return "n/a (path < 100 m)" if v is None else f"{v:.4f}{unit}"
 
@@ -87,8 +111,13 @@ def format_table(m: TrajectoryMetrics) -> str:
         ("KITTI t_err", num(m.kitti and m.kitti.t_err_pct, " %")),
         ("KITTI r_err", num(m.kitti and m.kitti.r_err_deg_per_100m, " deg/100m")),
         ("paper RMSE translation / rotation per pair", paper(m.paper, "pairs")),
-        *[(f"  {k} pairs (yaw rate {'>' if k == 'turning' else '<='} {m.turn_threshold_deg_s:g} deg/s)",
-           paper(v, "pairs")) for k, v in (m.motion_subsets or {}).items()],
+        *[
+            (
+                f"  {k} pairs (yaw rate {'>' if k == 'turning' else '<='} {m.turn_threshold_deg_s:g} deg/s)",
+                paper(v, "pairs"),
+            )
+            for k, v in (m.motion_subsets or {}).items()
+        ],
         ("ATE rmse", f"{m.ate.rmse:.4f} m"),
         ("ATE mean / median / max", f"{m.ate.mean:.4f} / {m.ate.median:.4f} / {m.ate.max:.4f} m"),
         (f"RPE trans rmse (delta {m.rpe_delta:g} {m.rpe_unit})", f"{m.rpe_trans.rmse:.4f} m"),
@@ -105,45 +134,66 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="evaluate-trajectory",
         description="Score an estimated trajectory against ground truth: KITTI devkit t_err/r_err "
-                    "(paths of 100 m or more), the paper's per-pair RMSE of translation (%) and rotation "
-                    "(deg), also on straight and turning pairs, ATE, RPE, final drift (estimate anchored at the first "
-                    "ground-truth pose, unaligned; and after --align) and speed RMSE.")
+        "(paths of 100 m or more), the paper's per-pair RMSE of translation (%) and rotation "
+        "(deg), also on straight and turning pairs, ATE, RPE, final drift (estimate anchored at the first "
+        "ground-truth pose, unaligned; and after --align) and speed RMSE.",
+    )
     p.add_argument("--gt", required=True, type=Path, help="ground-truth trajectory file")
     p.add_argument("--est", required=True, type=Path, help="estimated trajectory file")
-    p.add_argument("--format", required=True, choices=[f.value for f in TrajectoryFormat],
-                   help="kitti: 12 numbers per row (3x4 pose); tum: 'timestamp tx ty tz qx qy qz qw'")
-    p.add_argument("--align", default=Alignment.NONE.value, choices=[a.value for a in Alignment],
-                   help="Umeyama alignment of the estimate before position errors (default: none); "
-                        "drift_pct is always unaligned, drift_aligned_pct uses it. "
-                        "Use sim3 for monocular methods without metric scale.")
-    p.add_argument("--max-diff", type=guards.positive_float, default=0.01,
-                   help="TUM: largest timestamp difference (s) for associating poses (default 0.01)")
+    p.add_argument(
+        "--format",
+        required=True,
+        choices=[f.value for f in TrajectoryFormat],
+        help="kitti: 12 numbers per row (3x4 pose); tum: 'timestamp tx ty tz qx qy qz qw'",
+    )
+    p.add_argument(
+        "--align",
+        default=Alignment.NONE.value,
+        choices=[a.value for a in Alignment],
+        help="Umeyama alignment of the estimate before position errors (default: none); "
+        "drift_pct is always unaligned, drift_aligned_pct uses it. "
+        "Use sim3 for monocular methods without metric scale.",
+    )
+    p.add_argument(
+        "--max-diff",
+        type=guards.positive_float,
+        default=0.01,
+        help="TUM: largest timestamp difference (s) for associating poses (default 0.01)",
+    )
     p.add_argument("--gt-times", type=Path, help="KITTI: times.txt of the ground truth")
     p.add_argument("--est-times", type=Path, help="KITTI: times.txt of the estimate")
     p.add_argument("--rpe-delta", type=guards.positive_float, default=1.0, help="RPE pair distance (default 1)")
-    p.add_argument("--rpe-unit", default=DeltaUnit.FRAMES.value, choices=[u.value for u in DeltaUnit],
-                   help="unit of --rpe-delta (default frames)")
-    p.add_argument("--turn-threshold", type=guards.positive_float, default=TURN_THRESHOLD_DEG_S, metavar="DEG_S",
-                   help="ground-truth yaw rate (deg/s) above which a pair counts as turning, for the paper's "
-                        f"figures on straight and turning pairs (default {TURN_THRESHOLD_DEG_S:g})")
+    p.add_argument(
+        "--rpe-unit",
+        default=DeltaUnit.FRAMES.value,
+        choices=[u.value for u in DeltaUnit],
+        help="unit of --rpe-delta (default frames)",
+    )
+    p.add_argument(
+        "--turn-threshold",
+        type=guards.positive_float,
+        default=TURN_THRESHOLD_DEG_S,
+        metavar="DEG_S",
+        help="ground-truth yaw rate (deg/s) above which a pair counts as turning, for the paper's "
+        f"figures on straight and turning pairs (default {TURN_THRESHOLD_DEG_S:g})",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
     p.add_argument("--plot", type=Path, help="also write a PNG: top-down trajectories and error along the path")
     return p
 
 
 def _main(args: argparse.Namespace) -> int:
-    setup_logging()   # the readers' warnings (rows sorted, repeated timestamps dropped) reach stderr
+    setup_logging()  # the readers' warnings (rows sorted, repeated timestamps dropped) reach stderr
     guards.refuse_output_among_inputs(args.plot, [args.gt, args.est, args.gt_times, args.est_times], "--plot")
     gt, est = load_associated(args.gt, args.est, args.format, args.max_diff, args.gt_times, args.est_times)
     try:
         metrics = evaluate_trajectories(gt, est, args.align, args.rpe_delta, args.rpe_unit, args.turn_threshold)
-    except ValueError as exc:   # what the associated poses cannot give (too few, all identical, …)
+    except ValueError as exc:  # what the associated poses cannot give (too few, all identical, …)
         raise InputError(args.est, f"cannot be scored against {args.gt}: {exc}") from None
     if args.plot:
         from pipelines.common.plots import plot_trajectory_errors
 
-        plot_trajectory_errors(gt.poses, est.poses, args.align, args.plot,
-                               title=f"{args.est.name} vs {args.gt.name}")
+        plot_trajectory_errors(gt.poses, est.poses, args.align, args.plot, title=f"{args.est.name} vs {args.gt.name}")
     if args.json:
         print(json.dumps(metrics.to_dict(), indent=2))
     else:

@@ -3,15 +3,16 @@
 Thin shell over :func:`models.export.export_onnx` (weights, normalisation, feature spec and the
 extraction preset in one file; checked against torch within 1e-5 before it is written).
 """
+
 from __future__ import annotations
 
 import argparse
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
+from models.checkpoint import check_model_file
 from pipelines.common.cli import run as run_cli
 from pipelines.common.cli import setup_logging
-from models.checkpoint import check_model_file
 from pipelines.common.guards import refuse_output_among_inputs
 
 
@@ -29,13 +30,15 @@ def _main(args: argparse.Namespace) -> int:
     from models.onnx_runtime import OnnxMotionModel
 
     setup_logging(args.verbose)
-    source = check_model_file(args.run_dir)   # "not a pairvo model: …" for garbage, empty or foreign files
+    source = check_model_file(args.run_dir)  # "not a pairvo model: …" for garbage, empty or foreign files
     refuse_output_among_inputs(args.out, [args.run_dir, source])
     out = export_onnx(args.run_dir, args.out, overwrite=args.overwrite)
     meta = OnnxMotionModel(out).meta
     preset = (meta.get("feature_config") or {}).get("name", "unknown")
-    print(f"{out} ({out.stat().st_size / 1e6:.2f} MB; preset {preset}, "
-          f"{meta['feature_spec']['tokens_per_pair']} tokens per pair): vo-infer --model {out} --backend onnx …")
+    print(
+        f"{out} ({out.stat().st_size / 1e6:.2f} MB; preset {preset}, "
+        f"{meta['feature_spec']['tokens_per_pair']} tokens per pair): vo-infer --model {out} --backend onnx …"
+    )
     return 0
 
 

@@ -5,25 +5,31 @@ read the preset (:func:`features.preset.load_preset`) and call
 :func:`pipelines.dataset.extract.extract_features`, which splits the work into chunks, skips
 those already written with the same fingerprint and writes the manifest.
 """
+
 from __future__ import annotations
 
 import argparse
 import os
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 from core.errors import ConfigError
+from features.preset import load_preset
 from pipelines.common import guards
 from pipelines.common.cli import run, setup_logging
 from pipelines.dataset.extract import Engine, extract_features
-from features.preset import load_preset
 from pipelines.dataset.sources import Source, load_job_file
 
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="extract-features", description=__doc__.splitlines()[0])
-    p.add_argument("--source", action="append", default=[], metavar="KIND:PATH",
-                   help="kitti:|tum:|euroc:|airsim:|video:|folder:|synthetic:PATH (repeatable)")
+    p.add_argument(
+        "--source",
+        action="append",
+        default=[],
+        metavar="KIND:PATH",
+        help="kitti:|tum:|euroc:|airsim:|video:|folder:|synthetic:PATH (repeatable)",
+    )
     p.add_argument("--scenario", default="", help="scenario name (synthetic: default from scene.json)")
     p.add_argument("--split", default=None, help="split label for the sources (synthetic: from scene.json)")
     p.add_argument("--config", type=Path, help="YAML job file listing many sources (and optionally preset)")
@@ -51,8 +57,17 @@ def _main(args: argparse.Namespace) -> int:
     preset_file = Path(preset) if preset and Path(preset).suffix else None
     guards.refuse_output_among_inputs(args.out, [args.config, preset_file])
     conf, chunk = load_preset(preset or "sift")
-    extract_features(conf, sources, args.out, chunk, args.workers, args.engine, args.address, args.overwrite,
-                     progress=not args.no_progress)
+    extract_features(
+        conf,
+        sources,
+        args.out,
+        chunk,
+        args.workers,
+        args.engine,
+        args.address,
+        args.overwrite,
+        progress=not args.no_progress,
+    )
     return 0
 
 

@@ -19,6 +19,7 @@ The per-frame work is :class:`models.session.VOSession` (the model backends are
 drives a session over a reader: :func:`infer` → :class:`InferResult` (poses, per-stage timings,
 reported frames). The onnx backend (:mod:`models.onnx_runtime`) needs neither torch nor Lightning.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -27,9 +28,10 @@ import logging
 import os
 import sys
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import cv2
 import numpy as np
@@ -84,31 +86,54 @@ class InferResult(SessionResult):
         out = {}
         for stage, s in self.stage_seconds.items():
             vals = s[1:] if stage in PAIR_STAGES and len(s) > 1 else s
-            out[stage] = {"mean": float(1e3 * np.mean(vals)) if len(vals) else 0.0,
-                          "median": float(1e3 * np.median(vals)) if len(vals) else 0.0}
+            out[stage] = {
+                "mean": float(1e3 * np.mean(vals)) if len(vals) else 0.0,
+                "median": float(1e3 * np.median(vals)) if len(vals) else 0.0,
+            }
         return out
 
     def to_dict(self) -> dict[str, Any]:
-        return {"out": str(self.out), "format": self.fmt.value, "backend": self.backend.value, "preset": self.preset,
-                "camera_height_m": self.camera_height_m, "scale": self.scale,
-                "frames": self.n_poses, "frame_size": list(self.frame_size), "seconds": self.seconds,
-                "frames_per_s": self.fps, "stage_ms": self.stage_ms(), "status": self.status,
-                "issues": [i.__dict__ for i in self.issues]}
+        return {
+            "out": str(self.out),
+            "format": self.fmt.value,
+            "backend": self.backend.value,
+            "preset": self.preset,
+            "camera_height_m": self.camera_height_m,
+            "scale": self.scale,
+            "frames": self.n_poses,
+            "frame_size": list(self.frame_size),
+            "seconds": self.seconds,
+            "frames_per_s": self.fps,
+            "stage_ms": self.stage_ms(),
+            "status": self.status,
+            "issues": [i.__dict__ for i in self.issues],
+        }
 
 
 def write_run_record(res: InferResult, model: Any) -> Path:
     """``<out>.json`` beside the trajectory: the camera height, scale, model and frame size it was
     made with (a trajectory's metres mean nothing without its height)."""
-    record = {"trajectory": res.out.name, "model": str(model) if isinstance(model, (str, os.PathLike)) else None,
-              **{k: v for k, v in res.to_dict().items() if k not in ("out", "stage_ms", "issues")}}
+    record = {
+        "trajectory": res.out.name,
+        "model": str(model) if isinstance(model, (str, os.PathLike)) else None,
+        **{k: v for k, v in res.to_dict().items() if k not in ("out", "stage_ms", "issues")},
+    }
     return atomic_write_text(res.record_path, json.dumps(record, indent=2, default=str) + "\n")
 
 
-def infer(model: str | os.PathLike | MotionStepper, source: str | os.PathLike | SequenceReader,
-          out: str | os.PathLike, fmt: TrajectoryFormat | str = TrajectoryFormat.TUM,
-          backend: Backend | str | None = None, preset: str | os.PathLike | None = None,
-          threads: int | None = 1, progress: bool | None = None, max_frames: int | None = None,
-          camera_height: float = 1.65, scale: float | None = None) -> InferResult:
+def infer(
+    model: str | os.PathLike | MotionStepper,
+    source: str | os.PathLike | SequenceReader,
+    out: str | os.PathLike,
+    fmt: TrajectoryFormat | str = TrajectoryFormat.TUM,
+    backend: Backend | str | None = None,
+    preset: str | os.PathLike | None = None,
+    threads: int | None = 1,
+    progress: bool | None = None,
+    max_frames: int | None = None,
+    camera_height: float = 1.65,
+    scale: float | None = None,
+) -> InferResult:
     """Stream ``source`` through a :class:`~models.session.VOSession`; write one pose per frame to ``out``.
 
     ``camera_height``: the camera's height above the road (m; 1.65 is KITTI's car). The model
@@ -146,21 +171,33 @@ def infer(model: str | os.PathLike | MotionStepper, source: str | os.PathLike | 
     out.parent.mkdir(parents=True, exist_ok=True)
     show = sys.stderr.isatty() if progress is None else progress
     bar = tqdm(total=n, unit="frame", desc="vo-infer", disable=not show, leave=False)
-    logger.info("%s: %d frames, %dx%d, preset %r, %s backend → %s (%s)", reader.root, n, reader.intrinsics.width,
-                reader.intrinsics.height, vo.conf.name, vo.backend.value, out, fmt.value)
+    logger.info(
+        "%s: %d frames, %dx%d, preset %r, %s backend → %s (%s)",
+        reader.root,
+        n,
+        reader.intrinsics.width,
+        reader.intrinsics.height,
+        vo.conf.name,
+        vo.backend.value,
+        out,
+        fmt.value,
+    )
     per_frame: list[dict[str, float]] = []
     t_start = time.perf_counter()
     try:
-        with partial_output(out, "poses") as fh:   # OUT.partial, renamed when done
+        with partial_output(out, "poses") as fh:  # OUT.partial, renamed when done
             for i in range(n):
                 with clock.stage("decode"):
                     image, error, odd_size = reader.try_read_image(i)
                 step = session.push(image, float(stamps[i]), error=error, wrong_size=odd_size)
                 with clock.stage("output"):
-                    line = (format_tum_row(step.timestamp, step.pose) if fmt is TrajectoryFormat.TUM
-                            else format_kitti_row(step.pose))
+                    line = (
+                        format_tum_row(step.timestamp, step.pose)
+                        if fmt is TrajectoryFormat.TUM
+                        else format_kitti_row(step.pose)
+                    )
                     fh.write(line + "\n")
-                    fh.flush()   # a crash later leaves every pose so far on disk, each line whole
+                    fh.flush()  # a crash later leaves every pose so far on disk, each line whole
                 per_frame.append(clock.take())
                 bar.update(1)
                 if show and i % 10 == 0:
@@ -171,12 +208,22 @@ def infer(model: str | os.PathLike | MotionStepper, source: str | os.PathLike | 
         if callable(close):
             close()
     seconds = time.perf_counter() - t_start
-    res = InferResult(**vars(session.close()), out=out, fmt=fmt, backend=vo.backend, preset=vo.conf.name,
-                      stage_seconds={s: np.array([f[s] for f in per_frame]) for s in STAGES}, seconds=seconds,
-                      frame_size=(reader.intrinsics.width, reader.intrinsics.height), meta=vo.meta, scale=used_scale)
+    res = InferResult(
+        **vars(session.close()),
+        out=out,
+        fmt=fmt,
+        backend=vo.backend,
+        preset=vo.conf.name,
+        stage_seconds={s: np.array([f[s] for f in per_frame]) for s in STAGES},
+        seconds=seconds,
+        frame_size=(reader.intrinsics.width, reader.intrinsics.height),
+        meta=vo.meta,
+        scale=used_scale,
+    )
     write_run_record(res, model)
-    logger.info("%d poses in %.2f s: %.1f frames/s; %d frame(s) reported", res.n_poses, seconds, res.fps,
-                len(res.issues))
+    logger.info(
+        "%d poses in %.2f s: %.1f frames/s; %d frame(s) reported", res.n_poses, seconds, res.fps, len(res.issues)
+    )
     return res
 
 
@@ -186,50 +233,80 @@ def infer(model: str | os.PathLike | MotionStepper, source: str | os.PathLike | 
 def format_report(res: InferResult) -> str:
     """The end-of-run summary: frames/s and the per-stage latency table."""
     ms = res.stage_ms()
-    lines = [f"{res.n_poses} poses → {res.out} ({res.fmt.value}); {res.fps:.1f} frames/s end to end "
-             f"({res.backend.value} backend, preset {res.preset}, {res.frame_size[0]}x{res.frame_size[1]})",
-             f"{'stage':<12} {'mean ms':>8} {'median ms':>10}"]
+    lines = [
+        f"{res.n_poses} poses → {res.out} ({res.fmt.value}); {res.fps:.1f} frames/s end to end "
+        f"({res.backend.value} backend, preset {res.preset}, {res.frame_size[0]}x{res.frame_size[1]})",
+        f"{'stage':<12} {'mean ms':>8} {'median ms':>10}",
+    ]
     names = {"psc_ransac": "PSC-RANSAC", "lstm": "LSTM", "pair_other": "pair cols", "output": "pose+write"}
     for stage in STAGES:
         lines.append(f"{names.get(stage, stage):<12} {ms[stage]['mean']:>8.2f} {ms[stage]['median']:>10.2f}")
     total = sum(v["mean"] for v in ms.values())
     lines.append(f"{'total':<12} {total:>8.2f}")
     if res.issues:
-        lines.append(f"{len(res.issues)} frame(s) reported: " + ", ".join(f"{i.index} ({i.kind})" for i in res.issues[:10])
-                     + (" …" if len(res.issues) > 10 else ""))
+        lines.append(
+            f"{len(res.issues)} frame(s) reported: "
+            + ", ".join(f"{i.index} ({i.kind})" for i in res.issues[:10])
+            + (" …" if len(res.issues) > 10 else "")
+        )
         n_flagged, metres = res.flagged_motion()
         if n_flagged:
-            lines.append(f"{n_flagged} flagged pair(s): the model moved the pose {metres:.3f} m over them"
-                         + (" (zero: the pose held still there)" if metres < 1e-6 else ""))
+            lines.append(
+                f"{n_flagged} flagged pair(s): the model moved the pose {metres:.3f} m over them"
+                + (" (zero: the pose held still there)" if metres < 1e-6 else "")
+            )
     return "\n".join(lines)
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="vo-infer", description="Streaming visual odometry: a video or image folder "
-                                "→ a trajectory file, one pose appended per frame.")
+    p = argparse.ArgumentParser(
+        prog="vo-infer",
+        description="Streaming visual odometry: a video or image folder "
+        "→ a trajectory file, one pose appended per frame.",
+    )
     p.add_argument("--model", required=True, help="train-lstm run folder, model.pt, or an export-model .onnx file")
     p.add_argument("--input", required=True, help="video file | image folder | KIND:PATH (kitti:, tum:, euroc:, …)")
     p.add_argument("--calib", help="calibration file (KITTI calib.txt with P0, a 3x3 K, or 'fx fy cx cy')")
     for k in ("fx", "fy", "cx", "cy"):
-        p.add_argument(f"--{k}", type=guards.positive_float if k in ("fx", "fy") else guards.finite_float,
-                       help="intrinsics in pixels (all four, instead of --calib)")
-    p.add_argument("--times", help="image folder: one timestamp (s) per image (default: a times.txt beside "
-                                   "or above the images, else i/fps)")
-    p.add_argument("--fps", type=guards.positive_float, help="frame rate when there are no timestamps (folder default 10; video: "
-                                             "the container's)")
+        p.add_argument(
+            f"--{k}",
+            type=guards.positive_float if k in ("fx", "fy") else guards.finite_float,
+            help="intrinsics in pixels (all four, instead of --calib)",
+        )
+    p.add_argument(
+        "--times",
+        help="image folder: one timestamp (s) per image (default: a times.txt beside or above the images, else i/fps)",
+    )
+    p.add_argument(
+        "--fps",
+        type=guards.positive_float,
+        help="frame rate when there are no timestamps (folder default 10; video: the container's)",
+    )
     p.add_argument("--out", required=True, type=Path, help="trajectory file to write")
     p.add_argument("--format", choices=[f.value for f in TrajectoryFormat], default=TrajectoryFormat.TUM.value)
     p.add_argument("--backend", choices=[b.value for b in Backend], help="default: onnx for .onnx, else torch")
     p.add_argument("--preset", help="extraction preset (sift, orb, … or a YAML file); default: the model's own")
     p.add_argument("--threads", type=guards.threads, default=1, help="OpenCV and model threads (default 1: one core)")
-    p.add_argument("--camera-height", type=guards.positive_float, default=1.65, metavar="M",
-                   help="camera height above the road in metres (default %(default)s: KITTI's car); the model "
-                        "measures steps in camera heights, so this sets the trajectory's scale")
-    p.add_argument("--scale", type=guards.scale, default=None,
-                   help="resize frames by this factor first (intrinsics follow); default: to the width of the "
-                        "model's training images, which the model expects")
-    p.add_argument("--max-frames", type=guards.int_at_least(2, "two frames make the first pair"),
-                   help="stop after this many frames")
+    p.add_argument(
+        "--camera-height",
+        type=guards.positive_float,
+        default=1.65,
+        metavar="M",
+        help="camera height above the road in metres (default %(default)s: KITTI's car); the model "
+        "measures steps in camera heights, so this sets the trajectory's scale",
+    )
+    p.add_argument(
+        "--scale",
+        type=guards.scale,
+        default=None,
+        help="resize frames by this factor first (intrinsics follow); default: to the width of the "
+        "model's training images, which the model expects",
+    )
+    p.add_argument(
+        "--max-frames",
+        type=guards.int_at_least(2, "two frames make the first pair"),
+        help="stop after this many frames",
+    )
     p.add_argument("--no-progress", action="store_true", help="no live progress line")
     p.add_argument("-v", "--verbose", action="store_true")
     return p
@@ -241,9 +318,19 @@ def _main(args: argparse.Namespace) -> int:
     for out in (args.out, args.out.with_name(args.out.name + ".json")):
         guards.refuse_output_among_inputs(out, [input_path, *guards.model_files(args.model), args.calib, args.times])
     reader = open_input(args.input, args.calib, args.fx, args.fy, args.cx, args.cy, args.times, args.fps)
-    res = infer(args.model, reader, args.out, args.format, args.backend, args.preset, args.threads,
-                progress=False if args.no_progress else None, max_frames=args.max_frames,
-                camera_height=args.camera_height, scale=args.scale)
+    res = infer(
+        args.model,
+        reader,
+        args.out,
+        args.format,
+        args.backend,
+        args.preset,
+        args.threads,
+        progress=False if args.no_progress else None,
+        max_frames=args.max_frames,
+        camera_height=args.camera_height,
+        scale=args.scale,
+    )
     print(format_report(res))
     return 0
 

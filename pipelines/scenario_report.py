@@ -5,6 +5,7 @@ The job reads the report config (:mod:`pipelines.report.config`; relative paths 
 the working directory), applies the command line's overrides and calls
 :func:`pipelines.report.build.scenario_report` (the grid: :mod:`pipelines.report.grid`).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -17,16 +18,24 @@ from pipelines.common.cli import setup_logging
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="scenario-report", description="Train what is missing and write the "
-                                "scenario generalization report (report.html, report.md, results.json).")
-    p.add_argument("--config", default="report",
-                   help="report config: a name in configs/ (default: report) or a YAML path")
+    p = argparse.ArgumentParser(
+        prog="scenario-report",
+        description="Train what is missing and write the "
+        "scenario generalization report (report.html, report.md, results.json).",
+    )
+    p.add_argument(
+        "--config", default="report", help="report config: a name in configs/ (default: report) or a YAML path"
+    )
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--features", type=Path, help="override the config's feature dataset")
     p.add_argument("--runs", type=Path, help="override the config's runs folder")
-    p.add_argument("--camera-height", type=guards.positive_float, metavar="M",
-                   help="the real clip's camera height above the road in metres (overrides real.camera_height_m; "
-                        "rendered sequences carry their own)")
+    p.add_argument(
+        "--camera-height",
+        type=guards.positive_float,
+        metavar="M",
+        help="the real clip's camera height above the road in metres (overrides real.camera_height_m; "
+        "rendered sequences carry their own)",
+    )
     p.add_argument("-v", "--verbose", action="store_true")
     return p
 

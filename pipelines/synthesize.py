@@ -15,6 +15,7 @@ mount, scene layout and traffic, under the night preset's lighting (see
 
     synthesize --scenario open_road --night-route --split test --frames 120 --seed 0 --out data/synth
 """
+
 from __future__ import annotations
 
 import argparse
@@ -25,16 +26,17 @@ import queue
 import shutil
 import signal
 import sys
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 from tqdm import tqdm
 
+from core.errors import ConfigError, InputError
+from core.scenarios import SCENARIOS
 from pipelines.common import guards
 from pipelines.common.cli import run as run_cli
 from pipelines.common.cli import setup_logging
-from core.errors import ConfigError, InputError
-from core.scenarios import SCENARIOS
+
 from .synth.config import Split, SynthConfig, TrajectorySource
 from .synth.presets import load_preset, paired_night_config
 from .synth.trajectory import load_kitti_library
@@ -43,7 +45,7 @@ from .synth.writer import SequenceTask, check_writable, existing_state, render_s
 logger = logging.getLogger("pairvo.synthesize")
 
 
-_progress_queue = None   # a worker's queue of rendered-frame counts (set by _init_worker)
+_progress_queue = None  # a worker's queue of rendered-frame counts (set by _init_worker)
 
 
 def _init_worker(parent_pid: int, q) -> None:
@@ -60,10 +62,19 @@ def _worker(task: SequenceTask, library) -> str:
     return str(render_sequence(task, library, progress=lambda n: _progress_queue.put(n)))
 
 
-def synthesize(conf: SynthConfig | str, out_dir: str | os.PathLike, split: Split | str = Split.TRAIN,
-               sequences: int = 1, frames: int = 100, seed: int = 0, workers: int = 1,
-               overwrite: bool = False, moving: bool = True, progress: bool = True,
-               paired_day: SynthConfig | None = None) -> Path:
+def synthesize(
+    conf: SynthConfig | str,
+    out_dir: str | os.PathLike,
+    split: Split | str = Split.TRAIN,
+    sequences: int = 1,
+    frames: int = 100,
+    seed: int = 0,
+    workers: int = 1,
+    overwrite: bool = False,
+    moving: bool = True,
+    progress: bool = True,
+    paired_day: SynthConfig | None = None,
+) -> Path:
     """Render ``sequences`` sequences of ``frames`` frames; returns ``out_dir/<scenario>/<split>``.
 
     ``conf`` is a :class:`SynthConfig` or a scenario name (its preset in ``configs/synth/``).
@@ -83,8 +94,10 @@ def synthesize(conf: SynthConfig | str, out_dir: str | os.PathLike, split: Split
             raise ConfigError(f"a paired sequence needs its own scenario name, not the day's {conf.scenario!r}")
         differ = [k for k in ("camera", "trajectory", "scene") if getattr(conf, k) != getattr(paired_day, k)]
         if differ:
-            raise ConfigError(f"{conf.scenario} cannot drive {paired_day.scenario}'s route: its "
-                              f"{', '.join(differ)} section(s) differ (only the photometry may)")
+            raise ConfigError(
+                f"{conf.scenario} cannot drive {paired_day.scenario}'s route: its "
+                f"{', '.join(differ)} section(s) differ (only the photometry may)"
+            )
     try:
         split = Split(split)
     except ValueError:
@@ -104,14 +117,16 @@ def synthesize(conf: SynthConfig | str, out_dir: str | os.PathLike, split: Split
             # mixed without KITTI data falls back to procedural; a broken file is still an error
             if Path(conf.trajectory.kitti_dir).is_dir():
                 raise
-            logger.warning("no KITTI poses at %s: mixed trajectories fall back to procedural",
-                           conf.trajectory.kitti_dir)
+            logger.warning(
+                "no KITTI poses at %s: mixed trajectories fall back to procedural", conf.trajectory.kitti_dir
+            )
     split_dir = check_writable(Path(out_dir) / conf.scenario / split.value)
     workers = min(int(workers), int(sequences))
     threads = max(1, (os.cpu_count() or 1) // workers)
-    tasks = [SequenceTask(conf, split, i, int(seed), int(frames), str(split_dir), overwrite, threads, moving,
-                          paired_day)
-             for i in range(int(sequences))]
+    tasks = [
+        SequenceTask(conf, split, i, int(seed), int(frames), str(split_dir), overwrite, threads, moving, paired_day)
+        for i in range(int(sequences))
+    ]
     for t in tasks:
         # left by a killed run (a clean stop removes its own): core.atomic.atomic_dir's temporary siblings
         for stale in [*split_dir.glob(f".{t.name}.tmp-*"), *split_dir.glob(f".{t.name}.old-*")]:
@@ -119,10 +134,12 @@ def synthesize(conf: SynthConfig | str, out_dir: str | os.PathLike, split: Split
         if existing_state(t) == "different" and not overwrite:
             raise ConfigError(f"{t.final_dir} exists with a different configuration; use --overwrite to replace it")
         if overwrite and t.final_dir.exists() and not guards.written_by_pairvo(t.final_dir):
-            raise InputError(t.final_dir, "was not written by synthesize (no pairvo scene.json), so --overwrite "
-                                          "does not remove it: move it away or choose another --out")
-    bar = tqdm(total=len(tasks) * frames, unit="frame", desc=f"{conf.scenario}/{split.value}",
-               disable=not progress)
+            raise InputError(
+                t.final_dir,
+                "was not written by synthesize (no pairvo scene.json), so --overwrite "
+                "does not remove it: move it away or choose another --out",
+            )
+    bar = tqdm(total=len(tasks) * frames, unit="frame", desc=f"{conf.scenario}/{split.value}", disable=not progress)
     try:
         if workers == 1:
             for t in tasks:
@@ -150,7 +167,7 @@ def synthesize(conf: SynthConfig | str, out_dir: str | os.PathLike, split: Split
                         bar.update(q.get_nowait())
                     except queue.Empty:
                         break
-    except KeyboardInterrupt as exc:   # Ctrl-C, SIGTERM, SIGHUP: the pool is terminated on the way out
+    except KeyboardInterrupt as exc:  # Ctrl-C, SIGTERM, SIGHUP: the pool is terminated on the way out
         exc.add_note(f"complete sequences are kept in {split_dir}; rerun the same command to render the rest")
         raise
     finally:
@@ -158,11 +175,21 @@ def synthesize(conf: SynthConfig | str, out_dir: str | os.PathLike, split: Split
     return split_dir
 
 
-def synthesize_paired_night(day: SynthConfig | str, out_dir: str | os.PathLike, split: Split | str = Split.TEST,
-                            sequences: int = 1, frames: int = 100, seed: int = 0, workers: int = 1,
-                            overwrite: bool = False, moving: bool = True, progress: bool = True,
-                            night: SynthConfig | str = "night", lamps: bool = True,
-                            preset_dir: str | os.PathLike | None = None) -> Path:
+def synthesize_paired_night(
+    day: SynthConfig | str,
+    out_dir: str | os.PathLike,
+    split: Split | str = Split.TEST,
+    sequences: int = 1,
+    frames: int = 100,
+    seed: int = 0,
+    workers: int = 1,
+    overwrite: bool = False,
+    moving: bool = True,
+    progress: bool = True,
+    night: SynthConfig | str = "night",
+    lamps: bool = True,
+    preset_dir: str | os.PathLike | None = None,
+) -> Path:
     """Render the paired night of day scenario ``day``; returns ``out_dir/<day>_night/<split>``.
 
     Sequence ``NN`` follows ``out_dir/<day>/<split>/NN`` (rendered by :func:`synthesize` with the
@@ -175,8 +202,9 @@ def synthesize_paired_night(day: SynthConfig | str, out_dir: str | os.PathLike, 
     if not isinstance(day, SynthConfig):
         day = load_preset(day, preset_dir)
     conf = paired_night_config(day, night, preset_dir, lamps=lamps)
-    return synthesize(conf, out_dir, split, sequences, frames, seed, workers, overwrite, moving, progress,
-                      paired_day=day)
+    return synthesize(
+        conf, out_dir, split, sequences, frames, seed, workers, overwrite, moving, progress, paired_day=day
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -188,21 +216,34 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=guards.nonnegative_int, default=0)
     p.add_argument("--out", required=True, help="output root; sequences go to OUT/<scenario>/<split>/NN")
     p.add_argument("--workers", type=guards.workers, default=max(1, min(os.cpu_count() or 1, 4)))
-    p.add_argument("--overwrite", action="store_true", help="replace sequences rendered with another config "
-                   "(only folders synthesize wrote: they hold its scene.json)")
-    p.add_argument("--trajectory", choices=[s.value for s in TrajectorySource],
-                   help="override the preset's trajectory source")
+    p.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace sequences rendered with another config (only folders synthesize wrote: they hold its scene.json)",
+    )
+    p.add_argument(
+        "--trajectory", choices=[s.value for s in TrajectorySource], help="override the preset's trajectory source"
+    )
     p.add_argument("--preset-dir", help="folder of scenario presets (default configs/synth)")
-    p.add_argument("--night-route", action="store_true",
-                   help="render the paired night of the day --scenario instead: OUT/<scenario>_night/<split>/NN "
-                        "drives OUT/<scenario>/<split>/NN (same --seed, --frames, --split) along the same "
-                        "route and timing, camera mount, scene layout and traffic, under --night-preset's "
-                        "lighting (headlights, street lamps, gain, noise, blur); scene.json records "
-                        "paired_with")
-    p.add_argument("--night-preset", default="night",
-                   help="with --night-route: the preset whose photometry lights the night (default night)")
-    p.add_argument("--no-lamps", action="store_true",
-                   help="with --night-route: no street lamps (headlights only; exactly the day's geometry)")
+    p.add_argument(
+        "--night-route",
+        action="store_true",
+        help="render the paired night of the day --scenario instead: OUT/<scenario>_night/<split>/NN "
+        "drives OUT/<scenario>/<split>/NN (same --seed, --frames, --split) along the same "
+        "route and timing, camera mount, scene layout and traffic, under --night-preset's "
+        "lighting (headlights, street lamps, gain, noise, blur); scene.json records "
+        "paired_with",
+    )
+    p.add_argument(
+        "--night-preset",
+        default="night",
+        help="with --night-route: the preset whose photometry lights the night (default night)",
+    )
+    p.add_argument(
+        "--no-lamps",
+        action="store_true",
+        help="with --night-route: no street lamps (headlights only; exactly the day's geometry)",
+    )
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("-v", "--verbose", action="store_true")
     return p
@@ -217,12 +258,32 @@ def _main(args: argparse.Namespace) -> int:
     conf = load_preset(args.scenario, overrides=overrides, **kw)
     guards.refuse_output_among_inputs(args.out, [args.preset_dir, conf.trajectory.kitti_dir])
     if args.night_route:
-        out = synthesize_paired_night(conf, args.out, args.split, args.sequences, args.frames, args.seed,
-                                      args.workers, args.overwrite, progress=not args.no_progress,
-                                      night=args.night_preset, lamps=not args.no_lamps, **kw)
+        out = synthesize_paired_night(
+            conf,
+            args.out,
+            args.split,
+            args.sequences,
+            args.frames,
+            args.seed,
+            args.workers,
+            args.overwrite,
+            progress=not args.no_progress,
+            night=args.night_preset,
+            lamps=not args.no_lamps,
+            **kw,
+        )
     else:
-        out = synthesize(conf, args.out, args.split, args.sequences, args.frames, args.seed, args.workers,
-                         args.overwrite, progress=not args.no_progress)
+        out = synthesize(
+            conf,
+            args.out,
+            args.split,
+            args.sequences,
+            args.frames,
+            args.seed,
+            args.workers,
+            args.overwrite,
+            progress=not args.no_progress,
+        )
     print(out)
     return 0
 

@@ -4,6 +4,7 @@ The job: parse the options, read the scenario config (:func:`pipelines.training.
 lay the options over it and call :func:`pipelines.training.lstm.train_lstm` (config in, run folder out;
 a run with the same fingerprint is reused, ``--overwrite`` retrains).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -11,12 +12,12 @@ import json
 from pathlib import Path
 from typing import Any
 
-from pipelines.common import guards
-from pipelines.common.cli import run as run_cli
-from pipelines.common.cli import setup_logging
 from configs import parse_yaml
 from core.errors import ConfigError, InputError
 from core.scenarios import ALL, SCENARIOS
+from pipelines.common import guards
+from pipelines.common.cli import run as run_cli
+from pipelines.common.cli import setup_logging
 from pipelines.training.lstm import train_lstm
 from pipelines.training.scenario import ScenarioConfig, load_scenario_config
 
@@ -41,34 +42,59 @@ def _key_values(option: str, items: list[str] | None) -> dict[str, Any]:
 
 def apply_overrides(conf: ScenarioConfig, args: argparse.Namespace) -> ScenarioConfig:
     """The scenario config with the command line's options over it."""
-    train = {key: value for key, value in (("max_epochs", args.epochs), ("threshold", args.threshold),
-                                           ("seed", args.seed), ("lr", args.lr), ("patience", args.patience),
-                                           ("batch_size", args.batch_size)) if value is not None}
+    train = {
+        key: value
+        for key, value in (
+            ("max_epochs", args.epochs),
+            ("threshold", args.threshold),
+            ("seed", args.seed),
+            ("lr", args.lr),
+            ("patience", args.patience),
+            ("batch_size", args.batch_size),
+        )
+        if value is not None
+    }
     trainer = {}
     for key in ("accelerator", "devices", "strategy", "num_nodes", "precision"):
         value = getattr(args, key)
         if value is not None:
             trainer[key] = int(value) if key in ("num_nodes",) or (key == "devices" and value.isdigit()) else value
     trainer.update(_key_values("--trainer", args.trainer))
-    return conf.override(features=args.features, runs=args.runs, preset=args.preset or None, train=train,
-                         net=_key_values("--net", args.net), trainer=trainer)
+    return conf.override(
+        features=args.features,
+        runs=args.runs,
+        preset=args.preset or None,
+        train=train,
+        net=_key_values("--net", args.net),
+        trainer=trainer,
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="train-lstm",
         description="Train pairvo's LSTM motion model on one scenario's matched-pair sentences "
-                    "(Adam, lr 0.003, threshold early stopping with patience and max-epoch guards).")
-    p.add_argument("--scenario", required=True,
-                   help=f"{', '.join(SCENARIOS)} or {ALL} (configs/scenarios/<name>.yaml), or a YAML path")
+        "(Adam, lr 0.003, threshold early stopping with patience and max-epoch guards).",
+    )
+    p.add_argument(
+        "--scenario",
+        required=True,
+        help=f"{', '.join(SCENARIOS)} or {ALL} (configs/scenarios/<name>.yaml), or a YAML path",
+    )
     p.add_argument("--features", type=Path, help="feature dataset folder (overrides the config)")
     p.add_argument("--runs", type=Path, help="folder for run folders (overrides the config)")
-    p.add_argument("--preset", help="feature preset the dataset must have been extracted with (overrides the "
-                                    "config's preset:; 'any' accepts whatever extracted it)")
-    p.add_argument("--epochs", type=guards.int_at_least(1, "training needs at least one epoch"),
-                   help="maximum epochs (guard)")
+    p.add_argument(
+        "--preset",
+        help="feature preset the dataset must have been extracted with (overrides the "
+        "config's preset:; 'any' accepts whatever extracted it)",
+    )
+    p.add_argument(
+        "--epochs", type=guards.int_at_least(1, "training needs at least one epoch"), help="maximum epochs (guard)"
+    )
     p.add_argument("--threshold", type=guards.nonnegative_float, help="stop once the monitored loss is below this")
-    p.add_argument("--patience", type=guards.nonnegative_int, help="epochs without improvement before stopping (0: off)")
+    p.add_argument(
+        "--patience", type=guards.nonnegative_int, help="epochs without improvement before stopping (0: off)"
+    )
     p.add_argument("--lr", type=guards.positive_float, help="Adam learning rate (default 0.003)")
     p.add_argument("--batch-size", type=guards.positive_int)
     p.add_argument("--seed", type=guards.nonnegative_int)
@@ -92,9 +118,11 @@ def _main(args: argparse.Namespace) -> int:
     run_dir = train_lstm(conf, overwrite=args.overwrite, progress=not args.no_progress)
     summary = json.loads((run_dir / "summary.json").read_text())
     print(f"run folder: {run_dir}")
-    print(f"stopped by {summary['stop']['rule']} after {summary['epochs_run']} epochs, "
-          f"best val_loss {summary['best_val_loss']:.5g}, {summary['parameters']} parameters, "
-          f"{summary['wall_time_s']:.1f} s")
+    print(
+        f"stopped by {summary['stop']['rule']} after {summary['epochs_run']} epochs, "
+        f"best val_loss {summary['best_val_loss']:.5g}, {summary['parameters']} parameters, "
+        f"{summary['wall_time_s']:.1f} s"
+    )
     return 0
 
 

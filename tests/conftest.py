@@ -1,4 +1,5 @@
 """Shared fixtures: the real data in ../shared/data (skipped when absent, a failure under CI)."""
+
 from __future__ import annotations
 
 import os
@@ -21,8 +22,8 @@ def shared_data() -> Path:
 @pytest.fixture(scope="session")
 def tiny_features(tmp_path_factory) -> Path:
     """A feature dataset of rendered park sequences (train, val, test; 14 frames each), made once."""
-    from pipelines.dataset.extract import extract_features
     from features.preset import load_preset
+    from pipelines.dataset.extract import extract_features
     from pipelines.dataset.sources import Source
     from pipelines.synthesize import synthesize
 

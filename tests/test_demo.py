@@ -1,5 +1,6 @@
 """The demo chain end to end on a tiny config: render → features → train → report, the report's
 HTML in headless Chromium, and the walk-through notebook on the demo's outputs."""
+
 import dataclasses
 import json
 import os
@@ -24,10 +25,17 @@ def tiny_demo(tmp_path_factory, shared_data) -> Path:
         baselines[name].update(epochs=1, width=96, height=32)
     (root / "baselines.yaml").write_text(yaml.safe_dump(baselines))
     conf = dataclasses.replace(
-        load_demo_config("demo"), out=root / "out", workers=1,
+        load_demo_config("demo"),
+        out=root / "out",
+        workers=1,
         synth=[SynthRun(scenario="park", split=s, sequences=1, frames=12) for s in ("train", "val", "test")],
-        report_overrides={"train_scenarios": ["park"], "test_scenarios": ["park"], "lstm": {"max_epochs": 2},
-                          "baselines": str(root / "baselines.yaml")})
+        report_overrides={
+            "train_scenarios": ["park"],
+            "test_scenarios": ["park"],
+            "lstm": {"max_epochs": 2},
+            "baselines": str(root / "baselines.yaml"),
+        },
+    )
     return run_demo(conf, progress=False)
 
 
@@ -36,9 +44,16 @@ def test_demo_writes_the_report(tiny_demo):
     results = json.loads((out / "results.json").read_text())
     assert set(results["test_sets"]) == {"park", "kitti_real", "kitti_derived_night_dim", "kitti_derived_night_lit"}
     assert {c["data"] for c in results["cells"]} == {"synthetic", "real", "derived"}
-    assert {c["method"] for c in results["cells"]} == {"pairvo_lstm", "geometric", "ground_plane",
-                                                        "geometric_oracle", "flow_speed", "deepvo", "cnn_vo",
-                                                        "cnn_bilstm_vo"}
+    assert {c["method"] for c in results["cells"]} == {
+        "pairvo_lstm",
+        "geometric",
+        "ground_plane",
+        "geometric_oracle",
+        "flow_speed",
+        "deepvo",
+        "cnn_vo",
+        "cnn_bilstm_vo",
+    }
     assert "road-plane cue" in results["methods"]["ground_plane"]["description"]
     real = next(c for c in results["cells"] if c["method"] == "geometric_oracle" and c["test"] == "kitti_real")
     assert real["sequences"][0]["pairs"] == 50
@@ -57,7 +72,7 @@ def test_demo_writes_the_report(tiny_demo):
     assert set(comparison["sets"]) == {"kitti_real", "kitti_derived_night_dim", "kitti_derived_night_lit"}
     assert comparison["methods"][:2] == ["none", "auto"] and comparison["preset"] == "auto"
     real = comparison["sets"]["kitti_real"]
-    assert real["methods"]["auto"] == real["methods"]["none"]        # auto leaves the day clip alone
+    assert real["methods"]["auto"] == real["methods"]["none"]  # auto leaves the day clip alone
     assert comparison["sets"]["kitti_derived_night_dim"]["methods"]["auto"]["share_frames_normalised"] == 1.0
     assert "## Illumination normalisation compared (real and derived sets)" in md
     assert "| kitti_derived_night_dim (derived) | auto (preset) |" in md
@@ -67,9 +82,11 @@ def _chromium() -> str | None:
     return shutil.which("chromium") or shutil.which("chromium-browser")
 
 
-PROBE = ("<script>window.addEventListener('load',()=>{const im=[...document.images];"
-         "const bad=im.filter(i=>!(i.complete&&i.naturalWidth>0)).length;const d=document.createElement('pre');"
-         "d.id='probe';d.textContent='PROBE '+im.length+' '+bad;document.body.appendChild(d);});</script>")
+PROBE = (
+    "<script>window.addEventListener('load',()=>{const im=[...document.images];"
+    "const bad=im.filter(i=>!(i.complete&&i.naturalWidth>0)).length;const d=document.createElement('pre');"
+    "d.id='probe';d.textContent='PROBE '+im.length+' '+bad;document.body.appendChild(d);});</script>"
+)
 
 
 def test_report_html_renders_every_image(tiny_demo, tmp_path):
@@ -80,10 +97,26 @@ def test_report_html_renders_every_image(tiny_demo, tmp_path):
         pytest.skip("chromium is not installed (make setup installs it)")
     probe = tmp_path / "probe.html"
     probe.write_text(tiny_demo.read_text().replace("</body>", PROBE + "</body>"))
-    res = subprocess.run([chromium, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
-                          "--no-first-run", "--disable-background-networking", "--disable-component-update",
-                          "--disable-sync", f"--user-data-dir={tmp_path / 'profile'}", "--virtual-time-budget=15000",
-                          "--dump-dom", probe.as_uri()], capture_output=True, text=True, timeout=180)
+    res = subprocess.run(
+        [
+            chromium,
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--disable-quic",
+            "--no-first-run",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+            f"--user-data-dir={tmp_path / 'profile'}",
+            "--virtual-time-budget=15000",
+            "--dump-dom",
+            probe.as_uri(),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=180,
+    )
     found = re.search(r"PROBE (\d+) (\d+)", res.stdout)
     assert found, res.stderr[-2000:]
     n_images, broken = int(found.group(1)), int(found.group(2))
@@ -96,8 +129,9 @@ def test_walkthrough_notebook_runs_on_the_demo(tiny_demo, monkeypatch):
 
     monkeypatch.setenv("PAIRVO_DEMO", str(tiny_demo.parent.parent))
     nb = nbformat.read(REPO / "notebooks/walkthrough.ipynb", as_version=4)
-    NotebookClient(nb, timeout=300, kernel_name="python3",
-                   resources={"metadata": {"path": str(REPO / "notebooks")}}).execute()
+    NotebookClient(
+        nb, timeout=300, kernel_name="python3", resources={"metadata": {"path": str(REPO / "notebooks")}}
+    ).execute()
     outputs = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", [])]
     assert not [o for o in outputs if o.output_type == "error"]
     assert sum("image/png" in o.get("data", {}) for o in outputs) >= 2

@@ -1,4 +1,5 @@
 """pipelines.report.derived: the derived-night variants of real frames (dim and lit)."""
+
 from __future__ import annotations
 
 import dataclasses
@@ -7,10 +8,10 @@ import cv2
 import numpy as np
 import pytest
 
-from pipelines.report.derived import NIGHT_VARIANTS, NightEffect, write_kitti_variant
 from core.errors import InputError
-from pipelines.readers import CameraIntrinsics, KittiReader, ResizedReader
 from core.trajectory_io import write_kitti
+from pipelines.readers import CameraIntrinsics, KittiReader, ResizedReader
+from pipelines.report.derived import NIGHT_VARIANTS, NightEffect, write_kitti_variant
 
 K_SMALL = CameraIntrinsics(fx=160.0, fy=160.0, cx=160.0, cy=60.0, width=320, height=120)
 LIT = NIGHT_VARIANTS["derived_night_lit"]
@@ -52,8 +53,9 @@ def test_the_default_is_the_old_dim_effect_bit_for_bit():
     assert NIGHT_VARIANTS["derived_night_dim"] == NightEffect() and not NightEffect().lit
     assert np.array_equal(NightEffect().apply(img, np.random.default_rng(5)), expected)
     # what the lit variants need is ignored by the dim one
-    got = NightEffect().apply(img, np.random.default_rng(5), K=K_SMALL, pose=np.eye(4),
-                              lamps=np.array([[0.0, -5.0, 20.0]]))
+    got = NightEffect().apply(
+        img, np.random.default_rng(5), K=K_SMALL, pose=np.eye(4), lamps=np.array([[0.0, -5.0, 20.0]])
+    )
     assert np.array_equal(got, expected)
 
 
@@ -75,9 +77,9 @@ def test_a_folder_made_another_way_is_rebuilt_the_same_one_reused(tmp_path):
     frame = out / "image_0" / "000002.png"
     stamp = frame.stat().st_mtime_ns
     assert write_kitti_variant(src, out, scale=1.0, night=NightEffect(), seed=3) == out
-    assert frame.stat().st_mtime_ns == stamp                              # same recipe: reused
+    assert frame.stat().st_mtime_ns == stamp  # same recipe: reused
     dim = frame.read_bytes()
-    write_kitti_variant(src, out, scale=1.0, night=LIT, seed=3)            # another effect: rebuilt
+    write_kitti_variant(src, out, scale=1.0, night=LIT, seed=3)  # another effect: rebuilt
     assert frame.read_bytes() != dim
     assert '"headlights": 2.6' in (out / "variant.json").read_text()
 
@@ -165,7 +167,7 @@ def test_lamps_are_placed_along_the_trajectory(shared_data):
     K = ResizedReader(KittiReader(shared_data / "kitti" / "06-clip"), 0.5).intrinsics
     irr, _ = effect.lighting((K.height, K.width), K, poses[0], lamps)
     lamp = NightEffect.lamps_in_camera(poses[0], lamps)[2]  # 35 m ahead, on the right
-    foot = np.array([lamp[0], LIT.camera_height, lamp[2]])    # below it on frame 0's road plane
+    foot = np.array([lamp[0], LIT.camera_height, lamp[2]])  # below it on frame 0's road plane
     half = foot - np.array([0.0, 0.0, LIT.lamp_spacing / 2])
     (u, v), (uh, vh) = [(K.cx + K.fx * p[0] / p[2], K.cy + K.fy * p[1] / p[2]) for p in (foot, half)]
     assert 0 <= u < K.width and 0 <= v < K.height and 0 <= uh < K.width and 0 <= vh < K.height

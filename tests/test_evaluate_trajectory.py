@@ -6,9 +6,9 @@ import sys
 import numpy as np
 import pytest
 
-from pipelines.evaluate_trajectory import cli
 from core.geometry import compose_relative
 from core.trajectory_io import Trajectory, write_kitti, write_tum
+from pipelines.evaluate_trajectory import cli
 
 
 @pytest.fixture
@@ -22,8 +22,17 @@ def test_json_has_the_documented_keys(kitti_pair, capsys):
     gt, est = kitti_pair
     assert cli(["--gt", str(gt), "--est", str(est), "--format", "kitti", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
-    for key in ["t_err_pct", "r_err_deg_per_100m", "ate_rmse_m", "rpe_trans_m", "rpe_rot_deg",
-                "drift_pct", "drift_aligned_pct", "n_poses", "aligned"]:
+    for key in [
+        "t_err_pct",
+        "r_err_deg_per_100m",
+        "ate_rmse_m",
+        "rpe_trans_m",
+        "rpe_rot_deg",
+        "drift_pct",
+        "drift_aligned_pct",
+        "n_poses",
+        "aligned",
+    ]:
         assert key in out
     assert out["n_poses"] == 151 and out["aligned"] == "none"
     assert out["t_err_pct"] > 0 and out["r_err_deg_per_100m"] > 0
@@ -32,8 +41,7 @@ def test_json_has_the_documented_keys(kitti_pair, capsys):
 def test_table_and_plot(kitti_pair, tmp_path, capsys):
     gt, est = kitti_pair
     png = tmp_path / "plots" / "traj.png"
-    assert cli(["--gt", str(gt), "--est", str(est), "--format", "kitti", "--align", "se3",
-                "--plot", str(png)]) == 0
+    assert cli(["--gt", str(gt), "--est", str(est), "--format", "kitti", "--align", "se3", "--plot", str(png)]) == 0
     out = capsys.readouterr().out
     assert "KITTI t_err" in out and "ATE rmse" in out
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -51,13 +59,16 @@ def test_sim3_on_tum_without_metric_scale(tmp_path, capsys):
     assert out["ate_rmse_m"] < 1e-6 and out["scale"] == pytest.approx(1 / 0.3)
 
 
-@pytest.mark.parametrize("case, expected", [
-    ("short_row", r"est\.txt:3: expected 12 numbers \(a 3x4 row-major pose\), got 11"),
-    ("nan", r"est\.txt:2: non-finite value"),
-    ("not_rotation", r"est\.txt:1: rotation is not orthonormal"),
-    ("length", r"has 150 poses but .*gt\.txt has 151"),
-    ("missing", r"missing\.txt: file not found"),
-])
+@pytest.mark.parametrize(
+    "case, expected",
+    [
+        ("short_row", r"est\.txt:3: expected 12 numbers \(a 3x4 row-major pose\), got 11"),
+        ("nan", r"est\.txt:2: non-finite value"),
+        ("not_rotation", r"est\.txt:1: rotation is not orthonormal"),
+        ("length", r"has 150 poses but .*gt\.txt has 151"),
+        ("missing", r"missing\.txt: file not found"),
+    ],
+)
 def test_bad_input_is_one_line_without_traceback(kitti_pair, tmp_path, capsys, case, expected):
     gt, est = kitti_pair
     lines = est.read_text().splitlines()
@@ -87,8 +98,12 @@ def test_unknown_format_is_rejected_by_the_parser(kitti_pair, capsys):
 def test_installed_command_runs(kitti_pair):
     gt, est = kitti_pair
     exe = [sys.executable, "-m", "pipelines.evaluate_trajectory"]
-    res = subprocess.run(exe + ["--gt", str(gt), "--est", str(est), "--format", "kitti", "--json"],
-                         capture_output=True, text=True, check=True)
+    res = subprocess.run(
+        exe + ["--gt", str(gt), "--est", str(est), "--format", "kitti", "--json"],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     assert json.loads(res.stdout)["n_poses"] == 151
     help_text = subprocess.run(exe + ["--help"], capture_output=True, text=True, check=True).stdout
     assert "--align {none,se3,sim3}" in help_text
@@ -96,14 +111,14 @@ def test_installed_command_runs(kitti_pair):
 
 def test_json_has_the_paper_figures_and_motion_subsets(tmp_path, capsys):
     rel = np.tile([0.0, 0.0, 1.0, 0.0, 0.0, 0.0], (60, 1))
-    rel[20:40, 4] = np.radians(1.0)                       # 10°/s at KITTI's 10 Hz
+    rel[20:40, 4] = np.radians(1.0)  # 10°/s at KITTI's 10 Hz
     gt = compose_relative(rel)
     est_rel = rel.copy()
     est_rel[:, 2] *= 1.05
     g, e = write_kitti(tmp_path / "gt.txt", gt), write_kitti(tmp_path / "est.txt", compose_relative(est_rel))
     assert cli(["--gt", str(g), "--est", str(e), "--format", "kitti", "--align", "sim3", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert out["t_rmse_pct"] == pytest.approx(5.0, rel=1e-4)      # metric: the sim3 alignment does not enter
+    assert out["t_rmse_pct"] == pytest.approx(5.0, rel=1e-4)  # metric: the sim3 alignment does not enter
     assert out["r_rmse_deg"] == pytest.approx(0.0, abs=1e-4)
     sub = out["motion_subsets"]
     assert sub["turn_threshold_deg_s"] == 2.0

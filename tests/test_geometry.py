@@ -4,10 +4,25 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from core.geometry import (QuatOrder, compose_relative, euler_to_matrix, invert_pose, is_rotation,
-                                make_pose, matrix_to_euler, matrix_to_quat, matrix_to_rotvec,
-                                path_lengths, pose_from_6dof, pose_to_6dof, project_to_rotation,
-                                quat_to_matrix, relative_motion_6dof, relative_poses, rotvec_to_matrix)
+from core.geometry import (
+    QuatOrder,
+    compose_relative,
+    euler_to_matrix,
+    invert_pose,
+    is_rotation,
+    make_pose,
+    matrix_to_euler,
+    matrix_to_quat,
+    matrix_to_rotvec,
+    path_lengths,
+    pose_from_6dof,
+    pose_to_6dof,
+    project_to_rotation,
+    quat_to_matrix,
+    relative_motion_6dof,
+    relative_poses,
+    rotvec_to_matrix,
+)
 
 finite = st.floats(-50, 50, allow_nan=False, allow_infinity=False)
 # Rotation vectors of angle < π (the rotation vector of angle π is not unique).
@@ -86,8 +101,9 @@ def test_euler_gimbal_lock_still_reproduces_the_rotation():
 def test_rotvec_near_pi_and_near_zero():
     for angle in [np.pi - 1e-9, np.pi, 1e-12, 0.0]:
         v = np.array([0.0, angle, 0.0])
-        np.testing.assert_allclose(rotvec_to_matrix(matrix_to_rotvec(rotvec_to_matrix(v))),
-                                   rotvec_to_matrix(v), atol=1e-9)
+        np.testing.assert_allclose(
+            rotvec_to_matrix(matrix_to_rotvec(rotvec_to_matrix(v))), rotvec_to_matrix(v), atol=1e-9
+        )
 
 
 def test_invert_and_batches():

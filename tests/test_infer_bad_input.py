@@ -1,4 +1,5 @@
 """vo-infer and export-model on bad input (issue 12): one clear line, nothing destroyed."""
+
 from __future__ import annotations
 
 import shutil
@@ -7,13 +8,12 @@ import cv2
 import numpy as np
 import pytest
 import torch
+from test_infer import CX, CY, FX, FY, _write_video, save_untrained, write_frames
 
+from core.trajectory_io import read_tum
 from pipelines.export_model import cli as export_cli
 from pipelines.infer import cli, infer
 from pipelines.readers import open_input
-from core.trajectory_io import read_tum
-
-from test_infer import CX, CY, FX, FY, _write_video, save_untrained, write_frames
 
 INTRINSICS = ["--fx", str(FX), "--fy", str(FY), "--cx", str(CX), "--cy", str(CY)]
 
@@ -55,7 +55,7 @@ def test_output_that_is_the_input_video_is_refused_and_the_video_kept(run_dir, f
     rc = cli(["--model", str(run_dir), "--input", str(video), *INTRINSICS, "--out", str(video), "--no-progress"])
     one_line_error(capsys, rc, "v.avi", "one of the inputs")
     assert video.read_bytes() == data
-    link = tmp_path / "link.txt"                       # a symlink to the input is the input
+    link = tmp_path / "link.txt"  # a symlink to the input is the input
     link.symlink_to(video)
     rc = cli(["--model", str(run_dir), "--input", str(video), *INTRINSICS, "--out", str(link), "--no-progress"])
     one_line_error(capsys, rc, "one of the inputs")
@@ -73,7 +73,7 @@ def test_output_over_the_ground_truth_of_a_kitti_folder_is_refused(run_dir, fram
         rc = cli(["--model", str(run_dir), "--input", f"kitti:{seq}", "--out", str(out), "--no-progress"])
         one_line_error(capsys, rc, str(out), "one of the inputs")
         assert out.read_bytes() == before
-    with pytest.raises(Exception, match="one of the inputs"):    # the library refuses it as well
+    with pytest.raises(Exception, match="one of the inputs"):  # the library refuses it as well
         infer(run_dir, open_input(f"kitti:{seq}"), seq / "poses.txt", progress=False)
     assert (seq / "poses.txt").read_text() == gt
 
@@ -129,10 +129,20 @@ def _bad_models(tmp_path):
 def test_garbage_empty_truncated_or_foreign_model_is_one_line(run_dir, frames, tmp_path, capsys):
     models = _bad_models(tmp_path)
     data = (run_dir / "model.pt").read_bytes()
-    models["truncated"].write_bytes(data[:len(data) // 2])
-    for kind, model in models.items():
-        rc = cli(["--model", str(model), "--input", str(frames), *INTRINSICS, "--out", str(tmp_path / "t.txt"),
-                  "--no-progress"])
+    models["truncated"].write_bytes(data[: len(data) // 2])
+    for _kind, model in models.items():
+        rc = cli(
+            [
+                "--model",
+                str(model),
+                "--input",
+                str(frames),
+                *INTRINSICS,
+                "--out",
+                str(tmp_path / "t.txt"),
+                "--no-progress",
+            ]
+        )
         one_line_error(capsys, rc, "not a pairvo model", model.name)
         rc = export_cli([str(model), "--out", str(tmp_path / "m.onnx")])
         one_line_error(capsys, rc, "not a pairvo model", model.name)
@@ -148,33 +158,80 @@ def test_a_model_of_another_feature_version_names_the_columns(run_dir, frames, t
     model = tmp_path / "other-version" / "model.pt"
     model.parent.mkdir()
     torch.save(blob, model)
-    rc = cli(["--model", str(model.parent), "--input", str(frames), *INTRINSICS, "--out", str(tmp_path / "t.txt"),
-              "--no-progress"])
-    one_line_error(capsys, rc, "other-version", "['road_step_joint'] are not computed", "['brightness0'] are new",
-                   "retrain it with train-lstm")
+    rc = cli(
+        [
+            "--model",
+            str(model.parent),
+            "--input",
+            str(frames),
+            *INTRINSICS,
+            "--out",
+            str(tmp_path / "t.txt"),
+            "--no-progress",
+        ]
+    )
+    one_line_error(
+        capsys,
+        rc,
+        "other-version",
+        "['road_step_joint'] are not computed",
+        "['brightness0'] are new",
+        "retrain it with train-lstm",
+    )
     assert not (tmp_path / "t.txt").exists()
 
 
 # ------------------------------------------------------------------------------------------ options
 
 
-@pytest.mark.parametrize("option, value, reason", [
-    ("--threads", "0", "expected an integer >= 1"), ("--threads", "-1", "expected an integer >= 1"),
-    ("--max-frames", "0", "two frames make the first pair"), ("--max-frames", "-1", "two frames"),
-    ("--max-frames", "1", "two frames"), ("--scale", "10", "upscaling beyond 4x"), ("--scale", "nan", "finite"),
-    ("--fps", "0", "> 0"), ("--fx", "-300", "> 0"), ("--cx", "inf", "finite"),
-])
+@pytest.mark.parametrize(
+    "option, value, reason",
+    [
+        ("--threads", "0", "expected an integer >= 1"),
+        ("--threads", "-1", "expected an integer >= 1"),
+        ("--max-frames", "0", "two frames make the first pair"),
+        ("--max-frames", "-1", "two frames"),
+        ("--max-frames", "1", "two frames"),
+        ("--scale", "10", "upscaling beyond 4x"),
+        ("--scale", "nan", "finite"),
+        ("--fps", "0", "> 0"),
+        ("--fx", "-300", "> 0"),
+        ("--cx", "inf", "finite"),
+    ],
+)
 def test_numeric_options_are_refused_at_parse_time(run_dir, frames, tmp_path, capsys, option, value, reason):
     args = {"--fx": str(FX), "--fy": str(FY), "--cx": str(CX), "--cy": str(CY), option: value}
-    rc = cli(["--model", str(run_dir), "--input", str(frames), *[x for kv in args.items() for x in kv],
-              "--out", str(tmp_path / "t.txt"), "--no-progress"])
+    rc = cli(
+        [
+            "--model",
+            str(run_dir),
+            "--input",
+            str(frames),
+            *[x for kv in args.items() for x in kv],
+            "--out",
+            str(tmp_path / "t.txt"),
+            "--no-progress",
+        ]
+    )
     parse_error(capsys, rc, option, reason)
     assert not (tmp_path / "t.txt").exists()
 
 
 def test_a_scale_that_leaves_no_image_is_refused(run_dir, frames, tmp_path, capsys):
-    rc = cli(["--model", str(run_dir), "--input", str(frames), *INTRINSICS, "--scale", "0.001",
-              "--out", str(tmp_path / "t.txt"), "--no-progress"])
+    rc = cli(
+        [
+            "--model",
+            str(run_dir),
+            "--input",
+            str(frames),
+            *INTRINSICS,
+            "--scale",
+            "0.001",
+            "--out",
+            str(tmp_path / "t.txt"),
+            "--no-progress",
+        ]
+    )
     one_line_error(capsys, rc, "--scale 0.001", "320x240", "at least 32 px")
 
 
@@ -194,10 +251,11 @@ def odd_frames(frames, tmp_path_factory):
 @pytest.mark.parametrize("scale", [None, 0.5], ids=["native", "scaled"])
 def test_a_frame_of_another_size_flags_its_pairs(run_dir, odd_frames, tmp_path, caplog, capsys, scale):
     caplog.set_level("WARNING", logger="pairvo")
-    res = infer(run_dir, open_input(odd_frames, fx=FX, fy=FY, cx=CX, cy=CY), tmp_path / "t.txt", progress=False,
-                scale=scale)
+    res = infer(
+        run_dir, open_input(odd_frames, fx=FX, fy=FY, cx=CX, cy=CY), tmp_path / "t.txt", progress=False, scale=scale
+    )
     assert res.n_poses == 10
-    assert res.status["frame_size_mismatch"] == 2                # pairs 4→5 and 5→6, never stretched to fit
+    assert res.status["frame_size_mismatch"] == 2  # pairs 4→5 and 5→6, never stretched to fit
     assert [(i.index, i.kind) for i in res.issues] == [(5, "frame_size_mismatch")]
     warned = [r.getMessage() for r in caplog.records if "000005.png" in r.getMessage()]
     assert len(warned) == 1 and "640x480" in warned[0] and "320x240" in warned[0]
@@ -207,8 +265,18 @@ def test_the_summary_says_how_far_flagged_pairs_moved_the_pose(run_dir, frames, 
     folder = tmp_path / "images"
     shutil.copytree(frames, folder)
     (folder / "000004.png").write_bytes(b"\x89PNG\r\n\x1a\n not really")
-    rc = cli(["--model", str(run_dir), "--input", str(folder), *INTRINSICS, "--out", str(tmp_path / "t.txt"),
-              "--no-progress"])
+    rc = cli(
+        [
+            "--model",
+            str(run_dir),
+            "--input",
+            str(folder),
+            *INTRINSICS,
+            "--out",
+            str(tmp_path / "t.txt"),
+            "--no-progress",
+        ]
+    )
     out = capsys.readouterr().out
     assert rc == 0
     # an untrained model learned no motion for flagged pairs: the pose holds still, and the summary says so
@@ -230,7 +298,7 @@ def test_export_mode_unrelated_file_and_error_names(run_dir, tmp_path, capsys, m
     notes.write_text("my notes, not a model\n")
     rc = export_cli([str(run_dir), "--out", str(notes)])
     one_line_error(capsys, rc, "notes.onnx", "not a pairvo export", "--overwrite")
-    assert notes.read_text() == "my notes, not a model\n"          # never replaced without --overwrite
+    assert notes.read_text() == "my notes, not a model\n"  # never replaced without --overwrite
 
     rc = export_cli([str(run_dir), "--out", str(run_dir / "model.pt")])  # the output would be the input
     one_line_error(capsys, rc, "one of the inputs")
@@ -241,11 +309,11 @@ def test_export_mode_unrelated_file_and_error_names(run_dir, tmp_path, capsys, m
     monkeypatch.setattr(onnx, "save", disk_full)
     rc = export_cli([str(run_dir), "--out", str(tmp_path / "m.onnx")])
     line = one_line_error(capsys, rc, "m.onnx: No space left on device")
-    assert ".tmp" not in line                                       # the file asked for, not the temporary one
+    assert ".tmp" not in line  # the file asked for, not the temporary one
     assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.onnx"]
     monkeypatch.undo()
 
     assert export_cli([str(run_dir), "--out", str(notes), "--overwrite"]) == 0
     umask = os.umask(0)
     os.umask(umask)
-    assert notes.stat().st_mode & 0o777 == 0o666 & ~umask           # not mkstemp's 0600
+    assert notes.stat().st_mode & 0o777 == 0o666 & ~umask  # not mkstemp's 0600

@@ -6,6 +6,7 @@ The fresh environment gets the project's dependencies from this environment's si
 plain path line in a .pth file: such a line only extends sys.path, so the editable install's finder
 (itself started by a .pth over there) never runs, and ``pairvo`` can come from the wheel alone.
 """
+
 from __future__ import annotations
 
 import json
@@ -25,8 +26,19 @@ from features.dataset import read_manifest
 REPO = Path(__file__).resolve().parents[1]
 PACKAGES = ("core", "configs", "features", "models", "pipelines")
 #: what never belongs in a wheel's source tree (also what a copy of the checkout leaves out without git)
-NOT_SOURCE = (".git", ".venv", "build", "*.egg-info", "__pycache__", ".pytest_cache", ".hypothesis", ".mypy_cache",
-              "outputs", "*.ckpt", "*.onnx")
+NOT_SOURCE = (
+    ".git",
+    ".venv",
+    "build",
+    "*.egg-info",
+    "__pycache__",
+    ".pytest_cache",
+    ".hypothesis",
+    ".mypy_cache",
+    "outputs",
+    "*.ckpt",
+    "*.onnx",
+)
 
 
 def _missing(why: str) -> None:
@@ -43,13 +55,21 @@ def _copy_checkout(dest: Path) -> Path:
     into the checkout, and setuptools would package a stale build/lib left there by an earlier build.
     """
     git = shutil.which("git")
-    listed = subprocess.run([git, "ls-files", "-z", "--cached", "--others", "--exclude-standard"], cwd=REPO,
-                            capture_output=True, check=False) if git else None
+    listed = (
+        subprocess.run(
+            [git, "ls-files", "-z", "--cached", "--others", "--exclude-standard"],
+            cwd=REPO,
+            capture_output=True,
+            check=False,
+        )
+        if git
+        else None
+    )
     if listed is None or listed.returncode != 0:
         return Path(shutil.copytree(REPO, dest, ignore=shutil.ignore_patterns(*NOT_SOURCE)))
     for name in filter(None, listed.stdout.decode().split("\0")):
         src = REPO / name
-        if src.is_file():   # a tracked file deleted in the working tree is not part of it
+        if src.is_file():  # a tracked file deleted in the working tree is not part of it
             (dest / name).parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(src, dest / name)
     return dest
@@ -63,8 +83,9 @@ def _env() -> dict[str, str]:
 
 
 def _run(args: list, cwd: Path, timeout: float = 120) -> subprocess.CompletedProcess:
-    proc = subprocess.run([str(a) for a in args], cwd=cwd, env=_env(), capture_output=True, text=True, check=False,
-                          timeout=timeout)
+    proc = subprocess.run(
+        [str(a) for a in args], cwd=cwd, env=_env(), capture_output=True, text=True, check=False, timeout=timeout
+    )
     assert proc.returncode == 0, f"{args[0]} exited {proc.returncode}\n{proc.stdout}\n{proc.stderr}"
     return proc
 
@@ -80,17 +101,31 @@ def installed(tmp_path_factory) -> Path:
     src = _copy_checkout(root / "src")
     wheels = root / "wheels"
     # offline: no index, no build isolation (setuptools and wheel come from this environment)
-    _run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "--no-index", "-q",
-          "-w", wheels, src], cwd=root)
-    wheel, = wheels.glob("pairvo-*.whl")
+    _run(
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "wheel",
+            "--no-deps",
+            "--no-build-isolation",
+            "--no-index",
+            "-q",
+            "-w",
+            wheels,
+            src,
+        ],
+        cwd=root,
+    )
+    (wheel,) = wheels.glob("pairvo-*.whl")
     venv = root / "venv"
     _run([sys.executable, "-m", "venv", "--without-pip", venv], cwd=root)
     python = venv / "bin" / "python"
-    site = Path(_run([python, "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
-                     cwd=root).stdout.strip())
+    site = Path(
+        _run([python, "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"], cwd=root).stdout.strip()
+    )
     (site / "_pairvo_test_dependencies.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
-    _run([sys.executable, "-m", "pip", "--python", python, "install", "--no-deps", "--no-index", "-q", wheel],
-         cwd=root)
+    _run([sys.executable, "-m", "pip", "--python", python, "install", "--no-deps", "--no-index", "-q", wheel], cwd=root)
     return venv / "bin"
 
 
@@ -114,38 +149,92 @@ def write_clip(folder: Path, n: int = 8) -> Path:
 
 
 def test_the_installed_package_is_the_wheel_not_the_checkout(installed, outside):
-    site = Path(_run([installed / "python", "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
-                     cwd=outside).stdout.strip())
-    code = ("import json, sys\n"
-            f"import {', '.join(PACKAGES)}\n"
-            "from pipelines.synth.renderer import shader_source\n"
-            f"print(json.dumps({{'files': [m.__file__ for m in ({', '.join(PACKAGES)})],\n"
-            "                   'editable': sorted(m for m in sys.modules if 'editable' in m),\n"
-            "                   'presets': configs.names('extract'), 'shader': len(shader_source('scene.frag'))}))\n")
+    site = Path(
+        _run(
+            [installed / "python", "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"], cwd=outside
+        ).stdout.strip()
+    )
+    code = (
+        "import json, sys\n"
+        f"import {', '.join(PACKAGES)}\n"
+        "from pipelines.synth.renderer import shader_source\n"
+        f"print(json.dumps({{'files': [m.__file__ for m in ({', '.join(PACKAGES)})],\n"
+        "                   'editable': sorted(m for m in sys.modules if 'editable' in m),\n"
+        "                   'presets': configs.names('extract'), 'shader': len(shader_source('scene.frag'))}))\n"
+    )
     found = json.loads(_run([installed / "python", "-c", code], cwd=outside).stdout)
     for file in map(Path, found["files"]):
         assert site in file.parents and REPO not in file.parents, file
-    assert found["editable"] == []           # the editable finder of the checkout never ran
+    assert found["editable"] == []  # the editable finder of the checkout never ran
     assert "sift" in found["presets"] and found["shader"] > 1000
 
 
 def test_installed_extract_features_and_vo_infer_run_outside_the_checkout(installed, outside):
     clip = write_clip(outside / "clip", n=8)
-    _run([installed / "extract-features", "--source", f"kitti:{clip}", "--scenario", "k", "--preset", "sift",
-          "--out", outside / "ds", "--workers", "1", "--no-progress"], cwd=outside)
+    _run(
+        [
+            installed / "extract-features",
+            "--source",
+            f"kitti:{clip}",
+            "--scenario",
+            "k",
+            "--preset",
+            "sift",
+            "--out",
+            outside / "ds",
+            "--workers",
+            "1",
+            "--no-progress",
+        ],
+        cwd=outside,
+    )
     manifest = read_manifest(outside / "ds")
     assert [s["n_pairs"] for s in manifest["sequences"]] == [7]
     assert list((outside / "ds").rglob("*.parquet"))
 
     run = save_untrained(outside / "run", preset="orb")
-    _run([installed / "vo-infer", "--model", run, "--input", clip / "image_0", "--fx", FX, "--fy", FY,
-          "--cx", CX, "--cy", CY, "--out", outside / "traj.txt", "--format", "tum", "--no-progress"], cwd=outside)
+    _run(
+        [
+            installed / "vo-infer",
+            "--model",
+            run,
+            "--input",
+            clip / "image_0",
+            "--fx",
+            FX,
+            "--fy",
+            FY,
+            "--cx",
+            CX,
+            "--cy",
+            CY,
+            "--out",
+            outside / "traj.txt",
+            "--format",
+            "tum",
+            "--no-progress",
+        ],
+        cwd=outside,
+    )
     assert len(read_tum(outside / "traj.txt")) == 8
 
 
 def test_installed_synthesize_renders_with_the_packaged_shaders(installed, outside):
-    _run([installed / "synthesize", "--scenario", "park", "--frames", "2", "--trajectory", "procedural",
-          "--out", outside / "render", "--no-progress"], cwd=outside)
+    _run(
+        [
+            installed / "synthesize",
+            "--scenario",
+            "park",
+            "--frames",
+            "2",
+            "--trajectory",
+            "procedural",
+            "--out",
+            outside / "render",
+            "--no-progress",
+        ],
+        cwd=outside,
+    )
     seq = outside / "render" / "park" / "train" / "00"
     assert sorted(p.name for p in (seq / "image_0").glob("*.png")) == ["000000.png", "000001.png"]
     assert json.loads((seq / "scene.json").read_text())["frames"] == 2

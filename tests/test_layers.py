@@ -1,9 +1,12 @@
-"""The direction of dependency: core ← configs ← features ← models ← pipelines, checked on the source (ast).
+"""The direction of dependency, checked on the source (ast):
+core ← configs ← features ← models ← pipelines.
 
-core imports only the standard library and numpy; configs (the YAML loader and the packaged presets)
-imports core; features imports core and configs; models imports those and features; the jobs (files directly in pipelines/) sit on top, and the libraries under pipelines/
-(readers, synth, baselines, report, common) never import a job.
+core imports only the standard library and numpy; configs (the YAML loader and the packaged
+presets) imports core; features imports core and configs; models imports those and features; the
+jobs (files directly in pipelines/) sit on top, and the libraries under pipelines/ (readers, synth,
+dataset, training, baselines, report, common) never import a job.
 """
+
 from __future__ import annotations
 
 import ast
@@ -32,7 +35,7 @@ def imported_modules(path: Path, root: Path) -> list[tuple[int, str]]:
             found += [(node.lineno, a.name) for a in node.names]
         elif isinstance(node, ast.ImportFrom):
             if node.level:
-                base = ".".join(package[:len(package) - node.level + 1] + ([node.module] if node.module else []))
+                base = ".".join(package[: len(package) - node.level + 1] + ([node.module] if node.module else []))
             else:
                 base = node.module or ""
             found.append((node.lineno, base))
@@ -52,7 +55,7 @@ def import_violations(root: Path) -> list[str]:
     for package, rank in LAYERS.items():
         for path in sorted((root / package).rglob("*.py")):
             me = module_name(path, root)
-            seen: set[int] = set()   # one finding per import statement
+            seen: set[int] = set()  # one finding per import statement
             for line, target in imported_modules(path, root):
                 if line in seen:
                     continue
@@ -60,8 +63,12 @@ def import_violations(root: Path) -> list[str]:
                 where = f"{path.relative_to(root)}:{line}: {me} -> {target}"
                 if top in LAYERS and LAYERS[top] > rank:
                     why = f"upward: {package} may not import {top}"
-                elif package == "core" and top not in LAYERS and top not in sys.stdlib_module_names \
-                        and top not in CORE_THIRD_PARTY:
+                elif (
+                    package == "core"
+                    and top not in LAYERS
+                    and top not in sys.stdlib_module_names
+                    and top not in CORE_THIRD_PARTY
+                ):
                     why = "core imports only the standard library and numpy"
                 elif target in jobs and me not in jobs:
                     why = "a library imports a job"
@@ -86,13 +93,16 @@ def test_every_file_directly_in_pipelines_is_a_job():
         assert "cli" in names, f"{path.relative_to(REPO)} has no cli(): library code belongs in a subpackage"
 
 
-@pytest.mark.parametrize("planted, why", [
-    ("features/bad.py", "upward"),
-    ("core/bad.py", "upward"),
-    ("models/readers_user.py", "upward"),
-    ("pipelines/readers/bad.py", "a library imports a job"),
-    ("core/third.py", "standard library and numpy"),
-])
+@pytest.mark.parametrize(
+    "planted, why",
+    [
+        ("features/bad.py", "upward"),
+        ("core/bad.py", "upward"),
+        ("models/readers_user.py", "upward"),
+        ("pipelines/readers/bad.py", "a library imports a job"),
+        ("core/third.py", "standard library and numpy"),
+    ],
+)
 def test_a_planted_import_against_the_layers_is_found(tmp_path, planted, why):
     for package in LAYERS:
         (tmp_path / package).mkdir()
@@ -100,11 +110,13 @@ def test_a_planted_import_against_the_layers_is_found(tmp_path, planted, why):
     (tmp_path / "pipelines" / "readers").mkdir()
     (tmp_path / "pipelines" / "readers" / "__init__.py").write_text("")
     (tmp_path / "pipelines" / "a_job.py").write_text("def cli():\n    pass\n")
-    body = {"features/bad.py": "def f():\n    from models.net import MotionNet\n",
-            "core/bad.py": "from features import pair\n",
-            "models/readers_user.py": "from pipelines.readers import open_sequence\n",
-            "pipelines/readers/bad.py": "from pipelines import a_job\n",
-            "core/third.py": "import yaml\n"}[planted]
+    body = {
+        "features/bad.py": "def f():\n    from models.net import MotionNet\n",
+        "core/bad.py": "from features import pair\n",
+        "models/readers_user.py": "from pipelines.readers import open_sequence\n",
+        "pipelines/readers/bad.py": "from pipelines import a_job\n",
+        "core/third.py": "import yaml\n",
+    }[planted]
     (tmp_path / planted).write_text(body)
     bad = import_violations(tmp_path)
     assert len(bad) == 1 and why in bad[0] and planted in bad[0], bad

@@ -1,4 +1,5 @@
 """`make setup`: a no-op on an unchanged checkout, a rebuild for a .venv made by another checkout."""
+
 from __future__ import annotations
 
 import os
@@ -28,11 +29,12 @@ def fake_checkout(root: Path, venv_of: Path) -> Path:
     site = root / ".venv" / "lib" / "python3.11" / "site-packages"
     site.mkdir(parents=True)
     (site / "__editable___pairvo_0_1_0_finder.py").write_text(
-        f"MAPPING: dict[str, str] = {{'features': '{venv_of}/features', 'pipelines': '{venv_of}/pipelines'}}\n")
+        f"MAPPING: dict[str, str] = {{'features': '{venv_of}/features', 'pipelines': '{venv_of}/pipelines'}}\n"
+    )
     stamp = root / ".venv" / ".installed"
     stamp.touch()
     later = time.time() + 5
-    os.utime(stamp, (later, later))          # installed after the dependency files last changed
+    os.utime(stamp, (later, later))  # installed after the dependency files last changed
     return root
 
 
@@ -43,14 +45,14 @@ def make(root: Path, *args: str) -> subprocess.CompletedProcess:
 def test_setup_is_a_no_op_for_a_venv_of_this_checkout(tmp_path):
     root = tmp_path.resolve() / "here"
     fake_checkout(root, root)
-    assert make(root, "-q", "setup").returncode == 0      # up to date: nothing would run
+    assert make(root, "-q", "setup").returncode == 0  # up to date: nothing would run
 
 
 @pytest.mark.parametrize("what", ["moved", "copied-finder"])
 def test_a_venv_built_elsewhere_is_rebuilt(tmp_path, what):
     root = tmp_path.resolve() / "here"
     fake_checkout(root, tmp_path.resolve() / "old-checkout")
-    if what == "copied-finder":    # scripts rewritten, but the editable install still points at the old source
+    if what == "copied-finder":  # scripts rewritten, but the editable install still points at the old source
         (root / ".venv" / "bin" / "pip").write_text(f"#!{root}/.venv/bin/python\n")
     assert make(root, "-q", "setup").returncode != 0
     dry = make(root, "-n", "setup")

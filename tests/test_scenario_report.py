@@ -1,14 +1,15 @@
 """scenario_report's data preparation: the real sets follow the feature dataset's config."""
+
 import dataclasses
 import html
 import json
 import shutil
 
-from features.dataset import read_manifest
-from pipelines.dataset.extract import extract_features
-from features.preset import load_preset
-from pipelines.dataset.sources import Source
 from core.config import build
+from features.dataset import read_manifest
+from features.preset import load_preset
+from pipelines.dataset.extract import extract_features
+from pipelines.dataset.sources import Source
 from pipelines.report.config import RealConfig
 from pipelines.report.data import prepare_real_sets
 
@@ -22,8 +23,7 @@ def test_real_sets_are_redone_after_a_preset_upgrade(tiny_features, shared_data,
     # a preset upgrade: the synthetic sequences are re-extracted under another config
     old, chunk = load_preset("sift")
     new = dataclasses.replace(old, match=dataclasses.replace(old.match, ratio=0.75))
-    synthetic = [Source(e["source"], e["scenario"], e["split"]) for e in first["sequences"]
-                 if e["scenario"] == "park"]
+    synthetic = [Source(e["source"], e["scenario"], e["split"]) for e in first["sequences"] if e["scenario"] == "park"]
     extract_features(new, synthetic, features, chunk_frames=chunk, overwrite=True, progress=False)
     upgraded = read_manifest(features)
     assert upgraded["fingerprint"] != first["fingerprint"]
@@ -44,15 +44,18 @@ def test_both_derived_nights_are_real_sets_labelled_derived(tiny_features, share
     import pytest
 
     import pipelines.dataset.extract as ef
-    from pipelines.report.derived import NIGHT_VARIANTS
     from core.errors import ConfigError
     from pipelines.report.config import REAL_SETS, night_variants
+    from pipelines.report.derived import NIGHT_VARIANTS
 
     def real(**kw):
         return build(RealConfig, kw)
 
-    assert REAL_SETS == {"kitti_real": "real", "kitti_derived_night_dim": "derived",
-                         "kitti_derived_night_lit": "derived"}
+    assert REAL_SETS == {
+        "kitti_real": "real",
+        "kitti_derived_night_dim": "derived",
+        "kitti_derived_night_lit": "derived",
+    }
     assert night_variants(real()) == night_variants(real(derived_night=True)) == list(NIGHT_VARIANTS)
     assert night_variants(real(derived_night=False)) == []
     assert night_variants(real(derived_night=["derived_night_lit"])) == ["derived_night_lit"]
@@ -86,22 +89,55 @@ def test_the_illumination_table(tiny_features):
     assert abs(sum(park["normalisation"].values()) - 1.0) < 1e-9
     assert park["median_n_matches"] >= park["median_n_psc_inliers"] > 0
     # an old dataset without the normalisation columns, beside one with them
-    ill["old"] = {"data": "real", "frames": 3, "pairs": 2, "normalisation": {NA: 1.0},
-                  "median_n_matches": 10.0, "median_n_psc_inliers": 4.0}
-    ill["new"] = {"data": "derived", "frames": 4, "pairs": 3, "normalisation": {"clahe": 0.25, "none": 0.75},
-                  "median_n_matches": 12.0, "median_n_psc_inliers": 5.5}
+    ill["old"] = {
+        "data": "real",
+        "frames": 3,
+        "pairs": 2,
+        "normalisation": {NA: 1.0},
+        "median_n_matches": 10.0,
+        "median_n_psc_inliers": 4.0,
+    }
+    ill["new"] = {
+        "data": "derived",
+        "frames": 4,
+        "pairs": 3,
+        "normalisation": {"clahe": 0.25, "none": 0.75},
+        "median_n_matches": 12.0,
+        "median_n_psc_inliers": 5.5,
+    }
     header, rows = illumination_rows(ill)
     assert header[2] == "norm none [%]" and header[-3] == f"norm {NA} [%]" and "norm clahe [%]" in header
     assert rows[1][0] == "old (real)" and rows[1][header.index(f"norm {NA} [%]")] == "100"
     assert rows[2][header.index("norm clahe [%]")] == "25" and rows[2][-1] == "5.5"
-    results = {"generated": "now", "feature_preset": "sift", "wall_time_s": 1.0, "goals": [], "methods": {},
-               "generalization_ate": {}, "test_sets": {}, "cells": [], "notes": [], "illumination": ill}
+    results = {
+        "generated": "now",
+        "feature_preset": "sift",
+        "wall_time_s": 1.0,
+        "goals": [],
+        "methods": {},
+        "generalization_ate": {},
+        "test_sets": {},
+        "cells": [],
+        "notes": [],
+        "illumination": ill,
+    }
     assert "## Illumination" in render_markdown(ReportResults.from_dict(results))
 
 
-COMPARISON_KEYS = {"pairs", "median_n_matches", "median_n_ransac_inliers", "median_n_psc_inliers", "pairs_not_ok",
-                   "pairs_without_e", "median_rot_err_deg", "median_tdir_err_deg", "frames",
-                   "frames_by_normalisation", "share_frames_normalised", "drift_true_step_pct"}
+COMPARISON_KEYS = {
+    "pairs",
+    "median_n_matches",
+    "median_n_ransac_inliers",
+    "median_n_psc_inliers",
+    "pairs_not_ok",
+    "pairs_without_e",
+    "median_rot_err_deg",
+    "median_tdir_err_deg",
+    "frames",
+    "frames_by_normalisation",
+    "share_frames_normalised",
+    "drift_true_step_pct",
+}
 
 
 def _tiny_kitti(folder, gains=None):
@@ -136,11 +172,11 @@ def test_compare_normalisations_on_a_tiny_sequence(tmp_path):
     # auto leaves bright frames alone: the very pairs of raw frames (shared, and so when streamed alone)
     assert raw["frames_by_normalisation"] == {"none": 5} and raw["share_frames_normalised"] == 0.0
     assert auto == raw and out["reused"] == {"auto": "none"}
-    assert out["stream_seconds"]["auto"] == out["stream_seconds"]["none"] > 0    # one stream, timed once
+    assert out["stream_seconds"]["auto"] == out["stream_seconds"]["none"] > 0  # one stream, timed once
     assert compare_normalisations(bright, conf, ["auto"])["methods"]["auto"] == raw
     # dark frames: auto normalises every one, raw none
     dark = compare_normalisations(_tiny_kitti(tmp_path / "dark", gains=[0.12] * 5), conf, ["none", "auto", "clahe"])
-    assert dark["reused"] in ({}, {"clahe": "auto"})   # auto chose clahe on every frame: clahe shares its stream
+    assert dark["reused"] in ({}, {"clahe": "auto"})  # auto chose clahe on every frame: clahe shares its stream
     assert dark["methods"]["none"]["share_frames_normalised"] == 0.0
     assert dark["methods"]["auto"]["share_frames_normalised"] == 1.0
     assert set(dark["methods"]["auto"]["frames_by_normalisation"]) <= {"clahe", "blur_clahe"}
@@ -152,11 +188,19 @@ def test_the_feature_stage_is_timed_from_the_comparison_when_it_streamed_the_rea
     time instead of decoding and streaming the clip once more (here nothing is there to read)."""
     from pipelines.report.data import feature_stage_timing
 
-    comparison = {"preset": "auto", "feature_preset": "sift",
-                  "sets": {"kitti_real": {"frames": 51, "stream_seconds": {"none": 2.0, "auto": 2.55}}}}
+    comparison = {
+        "preset": "auto",
+        "feature_preset": "sift",
+        "sets": {"kitti_real": {"frames": 51, "stream_seconds": {"none": 2.0, "auto": 2.55}}},
+    }
     timing = feature_stage_timing({}, tmp_path / "features", tmp_path / "missing", ["kitti_real"], comparison)
-    assert timing == {"set": "kitti_real", "frames": 51, "seconds": 2.55, "ms_per_frame": 50.0,
-                      "feature_preset": "sift"}
+    assert timing == {
+        "set": "kitti_real",
+        "frames": 51,
+        "seconds": 2.55,
+        "ms_per_frame": 50.0,
+        "feature_preset": "sift",
+    }
 
 
 def test_the_normalisation_comparison_table(tmp_path):
@@ -164,9 +208,9 @@ def test_the_normalisation_comparison_table(tmp_path):
 
     from core.errors import ConfigError
     from features.preset import load_preset
-    from pipelines.report.illumination import compare_normalisations
     from pipelines.report.config import COMPARE_NORMALISATIONS, normalisation_methods
     from pipelines.report.html_page import render_html
+    from pipelines.report.illumination import compare_normalisations
     from pipelines.report.markdown import render_markdown
     from pipelines.report.results import ReportResults
     from pipelines.report.tables import COMPARISON_TITLE, comparison_rows
@@ -183,17 +227,30 @@ def test_the_normalisation_comparison_table(tmp_path):
         normalisation_methods(real(compare_normalisations=["sharpen"]), "auto")
     conf, _ = load_preset("sift")
     cmp = compare_normalisations(_tiny_kitti(tmp_path / "seq"), conf, ["none", "auto"])
-    comparison = {"methods": ["none", "auto"], "preset": "auto", "feature_preset": "sift", "seconds": 1.0,
-                  "sets": {"kitti_real": {"data": "real", **cmp},
-                           "kitti_derived_night_dim": {"data": "derived", **cmp}}}
+    comparison = {
+        "methods": ["none", "auto"],
+        "preset": "auto",
+        "feature_preset": "sift",
+        "seconds": 1.0,
+        "sets": {"kitti_real": {"data": "real", **cmp}, "kitti_derived_night_dim": {"data": "derived", **cmp}},
+    }
     header, rows = comparison_rows(comparison)
     assert len(rows) == 4 and len(header) == len(rows[0]) == 9
     assert rows[0][:2] == ["kitti_real (real)", "none"] and rows[1][1] == "auto (preset)"
     assert rows[2][0] == "kitti_derived_night_dim (derived)"
     assert rows[0][2:] == rows[1][2:] and rows[0][4] == "0 / 4" and rows[0][7] == "0"
-    results = {"generated": "now", "feature_preset": "sift", "wall_time_s": 1.0, "goals": [], "methods": {},
-               "generalization_ate": {}, "test_sets": {}, "cells": [], "notes": [],
-               "illumination_comparison": comparison}
+    results = {
+        "generated": "now",
+        "feature_preset": "sift",
+        "wall_time_s": 1.0,
+        "goals": [],
+        "methods": {},
+        "generalization_ate": {},
+        "test_sets": {},
+        "cells": [],
+        "notes": [],
+        "illumination_comparison": comparison,
+    }
     results = ReportResults.from_dict(results)
     md = render_markdown(results)
     assert f"## {COMPARISON_TITLE}" in md and "| kitti_real (real) | auto (preset) |" in md
@@ -201,25 +258,36 @@ def test_the_normalisation_comparison_table(tmp_path):
     page = render_html(results)
     assert COMPARISON_TITLE in page and "<td>auto (preset)</td>" in page
     assert "## Illumination normalisation" not in render_markdown(
-        dataclasses.replace(results, illumination_comparison=None))
+        dataclasses.replace(results, illumination_comparison=None)
+    )
 
 
 def test_the_comparison_runs_on_the_real_clip(tiny_features, shared_data, tmp_path):
-    from pipelines.report.derived import write_kitti_variant
     from pipelines.report.data import illumination_comparison
+    from pipelines.report.derived import write_kitti_variant
 
     write_kitti_variant(shared_data / "kitti" / "06-clip", tmp_path / "data" / "kitti_real", 0.5)
     conf = build(RealConfig, {"compare_normalisations": ["none"]})
-    comp = illumination_comparison(conf, read_manifest(tiny_features), tiny_features, tmp_path / "data",
-                                   ["kitti_real"], {"kitti_real": "real"})
+    comp = illumination_comparison(
+        conf, read_manifest(tiny_features), tiny_features, tmp_path / "data", ["kitti_real"], {"kitti_real": "real"}
+    )
     assert comp["methods"] == ["none", "auto"] and comp["preset"] == "auto" and comp["feature_preset"] == "sift"
     real = comp["sets"]["kitti_real"]
     assert real["data"] == "real" and real["pairs"] == 50 and real["reused"] == {"auto": "none"}
     raw = real["methods"]["none"]
     assert raw["pairs_not_ok"] == 0 and raw["median_n_ransac_inliers"] > 100
     assert raw["median_rot_err_deg"] < 0.2 and raw["median_tdir_err_deg"] < 2 and raw["drift_true_step_pct"] < 5
-    assert illumination_comparison(build(RealConfig, {"compare_normalisations": False}), read_manifest(tiny_features),
-                                   tiny_features, tmp_path / "data", ["kitti_real"], {}) is None
+    assert (
+        illumination_comparison(
+            build(RealConfig, {"compare_normalisations": False}),
+            read_manifest(tiny_features),
+            tiny_features,
+            tmp_path / "data",
+            ["kitti_real"],
+            {},
+        )
+        is None
+    )
 
 
 def _report_config(**fields):
@@ -239,7 +307,7 @@ def _cells_for(methods, trains, tests, seqs_per_test=2):
 
     rel = np.zeros((40, 6))
     rel[:, 2] = 1.0
-    rel[20:30, 4] = np.radians(1.0)                      # 10 °/s at 10 Hz
+    rel[20:30, 4] = np.radians(1.0)  # 10 °/s at 10 Hz
     gt = compose_relative(rel)
     stamps = np.arange(41) * 0.1
     cells = []
@@ -249,8 +317,15 @@ def _cells_for(methods, trains, tests, seqs_per_test=2):
                 over = 0.01 * (k + 1) * (2.0 if te.endswith("_night") else 1.0)
                 est_rel = rel.copy()
                 est_rel[:, 2] *= 1.0 + over
-                rows = [{"sequence": f"{te}/{i:02d}", "pairs": 40, "ms_per_frame": 0.5 + k,
-                         **score(gt, compose_relative(est_rel), stamps, 2.0)} for i in range(seqs_per_test)]
+                rows = [
+                    {
+                        "sequence": f"{te}/{i:02d}",
+                        "pairs": 40,
+                        "ms_per_frame": 0.5 + k,
+                        **score(gt, compose_relative(est_rel), stamps, 2.0),
+                    }
+                    for i in range(seqs_per_test)
+                ]
                 cells.append(Cell(m, tr, te, "real" if te.startswith("kitti") else "synthetic", rows))
     return cells
 
@@ -264,32 +339,69 @@ def test_the_paper_tables_render():
     from pipelines.report.results import ReportResults
     from pipelines.report.tables import COST_TITLE, DAY_NIGHT_TITLE, PAPER_TITLE, SUBSETS_TITLE, paper_rows, subset_rows
 
-    methods = ["pairvo_lstm", "geometric", "cnn_vo"]          # any configured method, none hard-coded
+    methods = ["pairvo_lstm", "geometric", "cnn_vo"]  # any configured method, none hard-coded
     trains = ["open_road", "park", "all"]
     tests = ["open_road", "park", "open_road_night", "kitti_real"]
     cells = [c.to_dict() for c in _cells_for(methods, trains, tests)]
-    assert cells[0]["t_rmse_pct"] == pytest.approx(1.0, rel=1e-6)     # pooled over both sequences
+    assert cells[0]["t_rmse_pct"] == pytest.approx(1.0, rel=1e-6)  # pooled over both sequences
     assert cells[0]["motion_subsets"]["turning"]["n_pairs"] == 2 * 10
-    conf = _report_config(methods=methods, train_scenarios=trains, turn_threshold_deg_s=2.0,
-                          paired_routes={"open_road_night": "open_road", "absent_night": "open_road"})
-    results = {"generated": "now", "feature_preset": "sift", "wall_time_s": 1.0, "goals": [], "notes": [],
-               "methods": {m: {"oracle": False, "description": m} for m in methods}, "generalization_ate": {},
-               "test_sets": {t: {"data": "real" if t.startswith("kitti") else "synthetic",
-                                 "sequences": [f"{t}/00", f"{t}/01"], "pairs": 80} for t in tests},
-               "cells": cells}
+    conf = _report_config(
+        methods=methods,
+        train_scenarios=trains,
+        turn_threshold_deg_s=2.0,
+        paired_routes={"open_road_night": "open_road", "absent_night": "open_road"},
+    )
+    results = {
+        "generated": "now",
+        "feature_preset": "sift",
+        "wall_time_s": 1.0,
+        "goals": [],
+        "notes": [],
+        "methods": {m: {"oracle": False, "description": m} for m in methods},
+        "generalization_ate": {},
+        "test_sets": {
+            t: {
+                "data": "real" if t.startswith("kitti") else "synthetic",
+                "sequences": [f"{t}/00", f"{t}/01"],
+                "pairs": 80,
+            }
+            for t in tests
+        },
+        "cells": cells,
+    }
     results = ReportResults.from_dict(results)
-    costs = {"pairvo_lstm": {"all": {"parameters": 207783, "macs_per_pair": 1000, "passes_per_pair": 1.0,
-                                     "train_wall_time_s": 30.6, "uses_feature_stage": True}},
-             "cnn_vo": {"all": {"parameters": 5, "macs_per_pair": 10, "passes_per_pair": 2.0,
-                                "train_wall_time_s": None, "uses_feature_stage": False}}}
+    costs = {
+        "pairvo_lstm": {
+            "all": {
+                "parameters": 207783,
+                "macs_per_pair": 1000,
+                "passes_per_pair": 1.0,
+                "train_wall_time_s": 30.6,
+                "uses_feature_stage": True,
+            }
+        },
+        "cnn_vo": {
+            "all": {
+                "parameters": 5,
+                "macs_per_pair": 10,
+                "passes_per_pair": 2.0,
+                "train_wall_time_s": None,
+                "uses_feature_stage": False,
+            }
+        },
+    }
     timing = {"set": "kitti_real", "frames": 51, "seconds": 2.55, "ms_per_frame": 50.0, "feature_preset": "sift"}
     sections = paper_sections(results, conf, "all", costs, timing)
     results = dataclasses.replace(results, **sections)
     # Tables 1–3: one row per test set × sequence, in-scenario models, model_from for the real set,
     # the day route's models for the paired night set
     rows = sections["paper_by_sequence"]["rows"]
-    assert [(r["test"], r["train"]) for r in rows[::2]] == [("open_road", "open_road"), ("park", "park"),
-                                                            ("open_road_night", "open_road"), ("kitti_real", "all")]
+    assert [(r["test"], r["train"]) for r in rows[::2]] == [
+        ("open_road", "open_road"),
+        ("park", "park"),
+        ("open_road_night", "open_road"),
+        ("kitti_real", "all"),
+    ]
     assert rows[0]["methods"]["geometric"]["t_rmse_pct"] == pytest.approx(2.0, rel=1e-6)
     header, table_rows = paper_rows(results)
     assert header[3:5] == ["pairvo_lstm t [%]", "pairvo_lstm r [°]"] and len(header) == 3 + 2 * len(methods)
@@ -319,10 +431,11 @@ def test_the_paper_tables_render():
     page = render_html(results)
     assert html.escape(PAPER_TITLE) in page and COST_TITLE in page and "<td>turning: 20</td>" in page
     # no pairing configured (or its sets absent): the day → night table is simply omitted
-    results = dataclasses.replace(results, **paper_sections(results, dataclasses.replace(conf, paired_routes={}),
-                                                            "all", costs, timing))
+    results = dataclasses.replace(
+        results, **paper_sections(results, dataclasses.replace(conf, paired_routes={}), "all", costs, timing)
+    )
     assert results.day_night == {} and DAY_NIGHT_TITLE not in render_markdown(results)
-    json.dumps(results.to_dict())                          # results.json stays plain JSON
+    json.dumps(results.to_dict())  # results.json stays plain JSON
 
 
 def test_report_config_knows_every_baseline_and_the_new_keys(tmp_path):
@@ -330,8 +443,8 @@ def test_report_config_knows_every_baseline_and_the_new_keys(tmp_path):
     import yaml
 
     import configs
-    from pipelines.baselines import BaselineKind
     from core.errors import ConfigError
+    from pipelines.baselines import BaselineKind
     from pipelines.report.config import known_methods, load_report_config
 
     assert set(known_methods()) == {"pairvo_lstm", *(k.value for k in BaselineKind)}
@@ -349,9 +462,15 @@ def test_report_config_knows_every_baseline_and_the_new_keys(tmp_path):
 def test_a_paired_night_set_is_tested_when_the_dataset_holds_it():
     from pipelines.report.grid import test_scenarios_of
 
-    manifest = {"sequences": [{"scenario": "open_road", "split": "test"}, {"scenario": "open_road_night", "split": "test"},
-                              {"scenario": "park_night", "split": "train"}]}
-    conf = _report_config(test_scenarios=["open_road", "park"],
-                          paired_routes={"open_road_night": "open_road", "park_night": "park"})
+    manifest = {
+        "sequences": [
+            {"scenario": "open_road", "split": "test"},
+            {"scenario": "open_road_night", "split": "test"},
+            {"scenario": "park_night", "split": "train"},
+        ]
+    }
+    conf = _report_config(
+        test_scenarios=["open_road", "park"], paired_routes={"open_road_night": "open_road", "park_night": "park"}
+    )
     assert test_scenarios_of(conf, manifest) == ["open_road", "park", "open_road_night"]
     assert test_scenarios_of(_report_config(test_scenarios=["open_road"], paired_routes={}), manifest) == ["open_road"]

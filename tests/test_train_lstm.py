@@ -1,11 +1,12 @@
 """train-lstm and evaluate on a tiny feature dataset made here (renderer → extract-features)."""
+
 import json
 
 import numpy as np
 import pytest
 
-from models.data import load_split
 from core.errors import ConfigError, InputError
+from models.data import load_split
 from pipelines.evaluate import cli as evaluate_cli
 from pipelines.evaluate import evaluate_model
 from pipelines.train_lstm import cli
@@ -32,8 +33,19 @@ def test_train_reuse_and_evaluate(tiny_features, tmp_path, capsys):
     runs = tmp_path / "runs"
     # --threshold 0: on the tiny set the geometry head can reach the paper's threshold in one
     # epoch; here the max-epoch guard is the path under test (the threshold rule: tests/models)
-    args = ["--scenario", "park", "--features", str(tiny_features), "--runs", str(runs), "--epochs", "2",
-            "--threshold", "0", "--no-progress"]
+    args = [
+        "--scenario",
+        "park",
+        "--features",
+        str(tiny_features),
+        "--runs",
+        str(runs),
+        "--epochs",
+        "2",
+        "--threshold",
+        "0",
+        "--no-progress",
+    ]
     assert cli(args) == 0
     out = capsys.readouterr().out
     assert "stopped by max_epochs after 2 epochs" in out
@@ -50,11 +62,12 @@ def test_train_reuse_and_evaluate(tiny_features, tmp_path, capsys):
     res = report.sequences[0]
     assert res.metrics.n_poses == res.pairs + 1 and res.metrics.aligned == "se3"
     from core.trajectory_io import read_kitti_poses, read_tum
+
     assert len(read_kitti_poses(res.files["est_kitti"])) == res.pairs + 1
     assert len(read_tum(res.files["gt_tum"])) == res.pairs + 1
     assert evaluate_cli([str(run_dirs[0]), "--features", str(tiny_features), "--json"]) == 0
     metrics = json.loads((run_dirs[0] / "eval-test" / "metrics.json").read_text())
-    assert metrics["camera_height_m"] == 1.65      # the height real pairs would get; rendered ones carry theirs
+    assert metrics["camera_height_m"] == 1.65  # the height real pairs would get; rendered ones carry theirs
     # the network works in camera heights: the rendered sequence's own height turns it into metres
     seq = load_split(tiny_features, ["park"], "test", 64)[0]
     assert seq.heights is not None and 1.2 <= seq.heights[0] <= 2.0 and np.ptp(seq.heights) == 0
@@ -78,8 +91,10 @@ def test_mismatched_dataset_is_refused(tiny_features, tmp_path):
     conf = load_scenario_config("park")
     conf = conf.override(features=str(tiny_features), runs=str(tmp_path / "runs"), train={"max_epochs": 1})
     run_dir = train_lstm(conf, progress=False)
-    for key, value, message in [("fingerprint", "0" * 16, "fingerprint .* differs"),
-                                ("schema_version", 999, "schema version 999")]:
+    for key, value, message in [
+        ("fingerprint", "0" * 16, "fingerprint .* differs"),
+        ("schema_version", 999, "schema version 999"),
+    ]:
         copy = tmp_path / f"features-{key}"
         shutil.copytree(tiny_features, copy)
         manifest = json.loads((copy / "_manifest.json").read_text())
@@ -95,9 +110,9 @@ def test_streaming_inputs_equal_the_parquet_inputs(tiny_features):
 
     from features.dataset import read_manifest
     from features.pair import PairStream
+    from features.preset import load_preset
     from features.road_plane import RoadTracker
     from models.data import load_split, pair_tensors
-    from features.preset import load_preset
     from pipelines.readers import open_sequence
 
     seq = load_split(tiny_features, ["park"], "test", 64)[0]
@@ -131,7 +146,10 @@ def test_dataset_of_another_preset_is_refused(tiny_features, tmp_path):
     conf = load_scenario_config("park")
     assert conf.preset == "sift"
     conf = conf.override(features=str(copy), runs=str(tmp_path / "runs"), train={"max_epochs": 1})
-    with pytest.raises(InputError, match=r"park/train-00 was extracted with other settings than preset 'sift' \(differing: detect.normalise\)"):
+    with pytest.raises(
+        InputError,
+        match=r"park/train-00 was extracted with other settings than preset 'sift' \(differing: detect.normalise\)",
+    ):
         train_lstm(conf, progress=False)
     assert not (tmp_path / "runs").exists() or not any((tmp_path / "runs").iterdir())
     conf = conf.override(preset="any")

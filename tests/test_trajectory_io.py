@@ -3,8 +3,16 @@ import pytest
 
 from core.errors import InputError
 from core.geometry import pose_from_6dof
-from core.trajectory_io import (Trajectory, associate, read_kitti_poses, read_trajectory, read_tum,
-                                     write_kitti, write_trajectory, write_tum)
+from core.trajectory_io import (
+    Trajectory,
+    associate,
+    read_kitti_poses,
+    read_trajectory,
+    read_tum,
+    write_kitti,
+    write_trajectory,
+    write_tum,
+)
 
 IDENTITY_ROW = "1 0 0 0 0 1 0 0 0 0 1 0"
 
@@ -27,13 +35,16 @@ def test_round_trip(tmp_path, fmt):
     assert not list(tmp_path.glob(".*")), "temporary files left behind"
 
 
-@pytest.mark.parametrize("row, message", [
-    (" ".join(["1"] * 11), r"bad\.txt:2: expected 12 numbers \(a 3x4 row-major pose\), got 11"),
-    ("1 0 0 0 0 1 0 0 0 0 1 nan", r"bad\.txt:2: non-finite value"),
-    ("1 0 0 0 0 2 0 0 0 0 1 0", r"bad\.txt:2: rotation is not orthonormal"),
-    ("1 0 0 0 0 1 0 0 0 0 -1 0", r"bad\.txt:2: rotation is not orthonormal"),  # a reflection
-    ("1 0 0 0 0 1 0 0 0 0 1 x", r"bad\.txt:2: expected a number, got 'x'"),
-])
+@pytest.mark.parametrize(
+    "row, message",
+    [
+        (" ".join(["1"] * 11), r"bad\.txt:2: expected 12 numbers \(a 3x4 row-major pose\), got 11"),
+        ("1 0 0 0 0 1 0 0 0 0 1 nan", r"bad\.txt:2: non-finite value"),
+        ("1 0 0 0 0 2 0 0 0 0 1 0", r"bad\.txt:2: rotation is not orthonormal"),
+        ("1 0 0 0 0 1 0 0 0 0 -1 0", r"bad\.txt:2: rotation is not orthonormal"),  # a reflection
+        ("1 0 0 0 0 1 0 0 0 0 1 x", r"bad\.txt:2: expected a number, got 'x'"),
+    ],
+)
 def test_bad_kitti_rows_name_file_and_line(tmp_path, row, message):
     path = tmp_path / "bad.txt"
     path.write_text(f"{IDENTITY_ROW}\n{row}\n{IDENTITY_ROW}\n")
@@ -50,11 +61,14 @@ def test_out_of_order_and_repeated_tum_rows_are_repaired(tmp_path):
     np.testing.assert_array_equal(traj.positions[:, 0], [1, 0])
 
 
-@pytest.mark.parametrize("row, message", [
-    ("1.0 0 0 0 0 0 0", r"t\.txt:3: expected 8 numbers"),
-    ("1.0 0 0 0 0 0 0 0.5", r"t\.txt:3: quaternion norm is 0\.5"),
-    ("1.0 0 nan 0 0 0 0 1", r"t\.txt:3: non-finite"),
-])
+@pytest.mark.parametrize(
+    "row, message",
+    [
+        ("1.0 0 0 0 0 0 0", r"t\.txt:3: expected 8 numbers"),
+        ("1.0 0 0 0 0 0 0 0.5", r"t\.txt:3: quaternion norm is 0\.5"),
+        ("1.0 0 nan 0 0 0 0 1", r"t\.txt:3: non-finite"),
+    ],
+)
 def test_bad_tum_rows(tmp_path, row, message):
     path = tmp_path / "t.txt"
     path.write_text(f"# comment\n0.9 0 0 0 0 0 0 1\n{row}\n")

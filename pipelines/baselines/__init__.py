@@ -17,20 +17,30 @@ and ``cost() -> dict`` (``parameters``, ``macs_per_pair``, ``passes_per_pair``, 
 :func:`fit_baselines` is the stage: it fits every configured baseline on a feature dataset and
 saves each under ``<out>/<name>-<fingerprint>``, reusing a finished one with the same fingerprint.
 """
+
 from __future__ import annotations
 
 import logging
 import os
 import re
+from collections.abc import Mapping
 from enum import Enum
 from pathlib import Path
-from typing import Any, Mapping, Union
+from typing import Any
 
 import configs
 from core.config import Located, closest
 from core.errors import ConfigError, InputError
-from .common import (BaselineSequence, count_macs, count_trainable, fingerprint, load_baseline_sequences,
-                     motion_net_macs_per_pair, read_json)
+
+from .common import (
+    BaselineSequence,
+    count_macs,
+    count_trainable,
+    fingerprint,
+    load_baseline_sequences,
+    motion_net_macs_per_pair,
+    read_json,
+)
 from .deepvo import DeepVO, DeepVOConfig
 from .deepvo_net import TemporalHead
 from .flow_speed import FlowSpeedConfig, FlowSpeedRegression, Normalisation
@@ -38,7 +48,7 @@ from .geometric import GeometricConfig, GeometricVO, ScaleSource
 
 logger = logging.getLogger("pairvo.baselines")
 
-Baseline = Union[GeometricVO, FlowSpeedRegression, DeepVO]
+Baseline = GeometricVO | FlowSpeedRegression | DeepVO
 
 
 class BaselineKind(str, Enum):
@@ -51,12 +61,21 @@ class BaselineKind(str, Enum):
     CNN_BILSTM_VO = "cnn_bilstm_vo"
 
 
-_CLASSES = {BaselineKind.GEOMETRIC: GeometricVO, BaselineKind.GEOMETRIC_ORACLE: GeometricVO,
-            BaselineKind.GROUND_PLANE: GeometricVO, BaselineKind.FLOW_SPEED: FlowSpeedRegression,
-            BaselineKind.DEEPVO: DeepVO, BaselineKind.CNN_VO: DeepVO, BaselineKind.CNN_BILSTM_VO: DeepVO}
+_CLASSES = {
+    BaselineKind.GEOMETRIC: GeometricVO,
+    BaselineKind.GEOMETRIC_ORACLE: GeometricVO,
+    BaselineKind.GROUND_PLANE: GeometricVO,
+    BaselineKind.FLOW_SPEED: FlowSpeedRegression,
+    BaselineKind.DEEPVO: DeepVO,
+    BaselineKind.CNN_VO: DeepVO,
+    BaselineKind.CNN_BILSTM_VO: DeepVO,
+}
 #: the temporal head each of the DeepVO family's names stands for
-_HEADS = {BaselineKind.DEEPVO: TemporalHead.LSTM, BaselineKind.CNN_VO: TemporalHead.NONE,
-          BaselineKind.CNN_BILSTM_VO: TemporalHead.BILSTM}
+_HEADS = {
+    BaselineKind.DEEPVO: TemporalHead.LSTM,
+    BaselineKind.CNN_VO: TemporalHead.NONE,
+    BaselineKind.CNN_BILSTM_VO: TemporalHead.BILSTM,
+}
 
 
 def build_baseline(kind: BaselineKind | str, options: Mapping[str, Any] | None = None) -> Baseline:
@@ -71,8 +90,9 @@ def build_baseline(kind: BaselineKind | str, options: Mapping[str, Any] | None =
     if options is not None and not isinstance(options, Mapping):
         raise ConfigError(f"baseline {kind.value}: options must be a mapping, got {type(options).__name__}")
     # the name decides the scale source or temporal head; a copy keeps the options' file and lines
-    options = Located(options or {}, getattr(options, "source", None), getattr(options, "lines", None),
-                      getattr(options, "line", None))
+    options = Located(
+        options or {}, getattr(options, "source", None), getattr(options, "lines", None), getattr(options, "line", None)
+    )
     if kind is BaselineKind.GEOMETRIC_ORACLE:
         options["scale"] = ScaleSource.ORACLE
     elif kind is BaselineKind.GROUND_PLANE:
@@ -128,9 +148,14 @@ def load_baseline(path: str | os.PathLike) -> Baseline:
     return _CLASSES[kind].load(path)
 
 
-def fit_baselines(conf: dict[str, dict], features_dir: str | os.PathLike, scenarios: list[str],
-                  out_dir: str | os.PathLike, splits: tuple[str, str] = ("train", "val"),
-                  overwrite: bool = False) -> dict[str, Path]:
+def fit_baselines(
+    conf: dict[str, dict],
+    features_dir: str | os.PathLike,
+    scenarios: list[str],
+    out_dir: str | os.PathLike,
+    splits: tuple[str, str] = ("train", "val"),
+    overwrite: bool = False,
+) -> dict[str, Path]:
     """Fit each baseline of ``conf`` on ``scenarios`` of a feature dataset; → {name: saved folder}.
 
     The folder is ``<out_dir>/<name>-<fingerprint>``; the fingerprint covers the options, the
@@ -148,8 +173,13 @@ def fit_baselines(conf: dict[str, dict], features_dir: str | os.PathLike, scenar
     done = {}
     for name, options in conf.items():
         model = build_baseline(name, options)
-        fp = fingerprint(name, model.config, features=manifest.get("fingerprint"),
-                         train=[s.name for s in train], val=[s.name for s in val])
+        fp = fingerprint(
+            name,
+            model.config,
+            features=manifest.get("fingerprint"),
+            train=[s.name for s in train],
+            val=[s.name for s in val],
+        )
         folder = out_dir / f"{name}-{fp}"
         if (folder / "baseline.json").is_file() and not overwrite:
             logger.info("reusing %s (same fingerprint)", folder)
@@ -161,7 +191,26 @@ def fit_baselines(conf: dict[str, dict], features_dir: str | os.PathLike, scenar
     return done
 
 
-__all__ = ["Baseline", "BaselineKind", "BaselineSequence", "DeepVO", "DeepVOConfig", "FlowSpeedConfig",
-           "FlowSpeedRegression", "GeometricConfig", "GeometricVO", "Normalisation", "ScaleSource", "TemporalHead",
-           "build_baseline", "count_macs", "count_trainable", "fingerprint", "fit_baselines", "load_baseline",
-           "load_baseline_sequences", "load_baselines_config", "motion_net_macs_per_pair"]
+__all__ = [
+    "Baseline",
+    "BaselineKind",
+    "BaselineSequence",
+    "DeepVO",
+    "DeepVOConfig",
+    "FlowSpeedConfig",
+    "FlowSpeedRegression",
+    "GeometricConfig",
+    "GeometricVO",
+    "Normalisation",
+    "ScaleSource",
+    "TemporalHead",
+    "build_baseline",
+    "count_macs",
+    "count_trainable",
+    "fingerprint",
+    "fit_baselines",
+    "load_baseline",
+    "load_baseline_sequences",
+    "load_baselines_config",
+    "motion_net_macs_per_pair",
+]

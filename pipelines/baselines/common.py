@@ -5,24 +5,27 @@ the cost of a network (:func:`count_macs`, :func:`count_trainable`, :func:`motio
 Motion convention everywhere: a pair's relative motion is ``T_t⁻¹ T_{t+1}`` in camera-t axes,
 as 6-DoF ``[tx, ty, tz, rx, ry, rz]`` (the order of :data:`models.data.TARGET`).
 """
+
 from __future__ import annotations
 
 import dataclasses
 import json
 import logging
 import os
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterator, Mapping, TypeVar
+from typing import Any, TypeVar
 
 import cv2
 import numpy as np
 
+from core.config import build, to_plain
+from core.config import fingerprint as config_fingerprint
+from core.errors import ConfigError, FrameReadError, InputError
 from models.data import DEFAULT_CAMERA_HEIGHT, PAIR_FEATURES, load_split
 from models.windows import SequenceTensors
 
-from core.config import build, fingerprint as config_fingerprint, to_plain
-from core.errors import ConfigError, FrameReadError, InputError
 from ..readers import CameraIntrinsics, open_sequence
 
 logger = logging.getLogger("pairvo.baselines")
@@ -57,8 +60,13 @@ class BaselineSequence:
         return len(self.tensors)
 
 
-def load_baseline_sequences(features_dir: str | os.PathLike, scenarios: list[str], split: str,
-                            tokens_per_pair: int = 1, camera_height_m: float | None = None) -> list[BaselineSequence]:
+def load_baseline_sequences(
+    features_dir: str | os.PathLike,
+    scenarios: list[str],
+    split: str,
+    tokens_per_pair: int = 1,
+    camera_height_m: float | None = None,
+) -> list[BaselineSequence]:
     """Every sequence of ``split`` in ``scenarios`` of a feature dataset, with its frame source.
 
     The baselines use only the pair columns; ``tokens_per_pair`` is kept small to save memory.
@@ -67,8 +75,13 @@ def load_baseline_sequences(features_dir: str | os.PathLike, scenarios: list[str
     from features.dataset import read_manifest
 
     features_dir = Path(features_dir)
-    seqs = load_split(features_dir, scenarios, split, tokens_per_pair,
-                      DEFAULT_CAMERA_HEIGHT if camera_height_m is None else camera_height_m)
+    seqs = load_split(
+        features_dir,
+        scenarios,
+        split,
+        tokens_per_pair,
+        DEFAULT_CAMERA_HEIGHT if camera_height_m is None else camera_height_m,
+    )
     manifest = read_manifest(features_dir) or {}
     entries = {f"{e['scenario']}/{e['sequence']}": e for e in manifest.get("sequences", [])}
     out = []
@@ -83,6 +96,7 @@ def load_baseline_sequences(features_dir: str | os.PathLike, scenarios: list[str
 
 # --------------------------------------------------------------------------- the Parquet prior
 
+
 def pair_column(seq: SequenceTensors, name: str) -> np.ndarray:
     """One column of :data:`models.data.PAIR_FEATURES` → (P,) float64."""
     return seq.pairs[:, _I[name]].astype(np.float64)
@@ -93,8 +107,11 @@ def geometry_prior(seq: SequenceTensors) -> tuple[np.ndarray, np.ndarray, np.nda
     ``ok`` (P,) bool — status ``ok`` with a finite rotation and direction (zeros elsewhere)."""
     rot = seq.pairs[:, 0:3].astype(np.float64)
     direction = seq.pairs[:, 3:6].astype(np.float64)
-    ok = (pair_column(seq, "status_ok") > 0.5) & (pair_column(seq, "rot_valid") > 0.5) & \
-         (pair_column(seq, "dir_valid") > 0.5)
+    ok = (
+        (pair_column(seq, "status_ok") > 0.5)
+        & (pair_column(seq, "rot_valid") > 0.5)
+        & (pair_column(seq, "dir_valid") > 0.5)
+    )
     norm = np.linalg.norm(direction, axis=1, keepdims=True)
     direction = np.where(norm > 0, direction / np.maximum(norm, 1e-12), 0.0)  # float32 → unit again
     return rot, direction, ok
@@ -149,6 +166,7 @@ def rolling_mean(x: np.ndarray, window: int) -> np.ndarray:
 
 # --------------------------------------------------------------------------- frames
 
+
 def frame_indices(reader, seq: SequenceTensors, tol: float = 1e-3) -> np.ndarray:
     """Reader frame index of each of the sequence's P+1 timestamps (pairs may skip frames)."""
     stamps = np.asarray(reader.timestamps, np.float64)
@@ -183,13 +201,14 @@ def sequence_intrinsics(bseq: BaselineSequence) -> CameraIntrinsics:
 
 # --------------------------------------------------------------------------- configs and saving
 
+
 def options_config(cls: type[T], options: Mapping[str, Any] | None) -> T:
     """A baseline's config dataclass from its options, built by :func:`core.config.build` (enums
     from their values, lists as tuples; an unknown option names the closest valid one, and the
     file and line for options read from YAML)."""
     try:
         return build(cls, options)
-    except ConfigError as exc:   # a baseline's settings are its options (configs/baselines.yaml's word)
+    except ConfigError as exc:  # a baseline's settings are its options (configs/baselines.yaml's word)
         raise ConfigError(str(exc).replace(": unknown key ", ": unknown option ", 1)) from None
 
 
@@ -243,6 +262,7 @@ def count_trainable(module) -> int:
 
 def _conv_macs(m, inputs, out) -> int:
     import math
+
     return int(out.numel() * (m.in_channels // m.groups) * math.prod(m.kernel_size))
 
 
@@ -252,20 +272,21 @@ def _linear_macs(m, inputs, out) -> int:
 
 def _rnn_macs(m, inputs, out) -> int:
     import torch
+
     x = inputs[0]
     if not isinstance(x, torch.Tensor):
         raise TypeError(f"count_macs: {type(m).__name__} on a {type(x).__name__}, expected a padded tensor")
-    if x.dim() == 2:                               # unbatched (L, F)
+    if x.dim() == 2:  # unbatched (L, F)
         steps = x.shape[0]
     else:
-        steps = x.shape[0] * x.shape[1]            # B·L, whichever of them is first
+        steps = x.shape[0] * x.shape[1]  # B·L, whichever of them is first
     if getattr(m, "proj_size", 0):
         raise ValueError("count_macs: LSTM with proj_size is not counted")
     gates, dirs, h = _GATES[m.mode.split("_")[0]], 2 if m.bidirectional else 1, m.hidden_size
     total = 0
     for layer in range(m.num_layers):
         n_in = m.input_size if layer == 0 else h * dirs
-        total += dirs * steps * gates * h * (n_in + h)   # input and recurrent matrix products per step
+        total += dirs * steps * gates * h * (n_in + h)  # input and recurrent matrix products per step
     return int(total)
 
 
@@ -284,16 +305,21 @@ def count_macs(module, *inputs, per_layer: bool = False, **kwargs):
     import torch
     from torch import nn
 
-    kinds = ((nn.Conv1d, nn.Conv2d, nn.Conv3d), _conv_macs), ((nn.Linear,), _linear_macs), \
-        ((nn.LSTM, nn.GRU, nn.RNN), _rnn_macs)
+    kinds = (
+        ((nn.Conv1d, nn.Conv2d, nn.Conv3d), _conv_macs),
+        ((nn.Linear,), _linear_macs),
+        ((nn.LSTM, nn.GRU, nn.RNN), _rnn_macs),
+    )
     counts: dict[str, int] = {}
     hooks = []
     for name, m in module.named_modules():
         for types, fn in kinds:
             if isinstance(m, types):
+
                 def hook(mod, inp, out, name=name, fn=fn):
                     y = out[0] if isinstance(out, tuple) else out
                     counts[name] = counts.get(name, 0) + fn(mod, inp, y)
+
                 hooks.append(m.register_forward_hook(hook))
                 break
     args = [torch.zeros(*x) if isinstance(x, (tuple, list)) else x for x in inputs]

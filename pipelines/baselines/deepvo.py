@@ -33,6 +33,7 @@ Cost (:meth:`DeepVO.cost`): trainable parameters, MACs of one pair at the input 
 A ``deepvo`` config saves exactly as before the head option (``head`` and ``fc_hidden`` are left
 out of its saved and fingerprinted form), and a saved folder without ``head`` loads as ``deepvo``.
 """
+
 from __future__ import annotations
 
 import copy
@@ -48,12 +49,21 @@ import numpy as np
 import torch
 from torch import nn
 
+from core.atomic import atomic_dir
+from core.errors import ConfigError, InputError
 from models.lit import motion_loss
 
-from core.errors import ConfigError, InputError
-from core.atomic import atomic_dir
-from .common import (BaselineSequence, check_saved, count_macs, count_trainable, options_config,
-                     iter_frames, plain, read_json, write_json)
+from .common import (
+    BaselineSequence,
+    check_saved,
+    count_macs,
+    count_trainable,
+    iter_frames,
+    options_config,
+    plain,
+    read_json,
+    write_json,
+)
 from .deepvo_net import FLOWNET_LAYOUT, DeepVONet, TemporalHead
 
 logger = logging.getLogger("pairvo.baselines.deepvo")
@@ -83,26 +93,37 @@ class DeepVOConfig:
     optimizer: Optimizer = Optimizer.ADAM
     lr: float = 0.001
     weight_decay: float = 0.0
-    grad_clip: float = 1.0          # max gradient norm; <= 0: none
-    epochs: int = 8                 # a few CPU minutes on the demo set (~600 train pairs); raise for the full run
-    window: int = 8                 # pairs per training window
+    grad_clip: float = 1.0  # max gradient norm; <= 0: none
+    epochs: int = 8  # a few CPU minutes on the demo set (~600 train pairs); raise for the full run
+    window: int = 8  # pairs per training window
     stride: int = 4
     batch_size: int = 8
     seed: int = 0
     init_bias_to_mean: bool = True
-    chunk: int = 64                 # pairs per forward pass at test time (state carried across chunks)
-    head: TemporalHead = TemporalHead.LSTM   # lstm: deepvo, none: cnn_vo, bilstm: cnn_bilstm_vo
-    fc_hidden: int = 64             # head none: width of the per-pair hidden layer
+    chunk: int = 64  # pairs per forward pass at test time (state carried across chunks)
+    head: TemporalHead = TemporalHead.LSTM  # lstm: deepvo, none: cnn_vo, bilstm: cnn_bilstm_vo
+    fc_hidden: int = 64  # head none: width of the per-pair hidden layer
 
     def __post_init__(self):
         self.optimizer = Optimizer(self.optimizer)
         self.head = TemporalHead(self.head)
         self.channels = [int(c) for c in self.channels]
         if len(self.channels) != len(FLOWNET_LAYOUT):
-            raise ConfigError(f"deepvo.channels needs {len(FLOWNET_LAYOUT)} entries (FlowNet's conv1…conv6), "
-                              f"got {len(self.channels)}")
-        for k in ("width", "height", "lstm_hidden", "lstm_layers", "epochs", "window", "stride", "batch_size", "chunk",
-                  "fc_hidden"):
+            raise ConfigError(
+                f"deepvo.channels needs {len(FLOWNET_LAYOUT)} entries (FlowNet's conv1…conv6), got {len(self.channels)}"
+            )
+        for k in (
+            "width",
+            "height",
+            "lstm_hidden",
+            "lstm_layers",
+            "epochs",
+            "window",
+            "stride",
+            "batch_size",
+            "chunk",
+            "fc_hidden",
+        ):
             if int(getattr(self, k)) < 1:
                 raise ConfigError(f"deepvo.{k} must be >= 1, got {getattr(self, k)}")
 
@@ -127,8 +148,9 @@ def sequence_frames(seq: BaselineSequence, cfg: DeepVOConfig) -> np.ndarray:
 
 
 def _windows(n_pairs: int, length: int, stride: int) -> list[int]:
-    return list(range(0, max(n_pairs - length, 0) + 1, stride)) + \
-        ([n_pairs - length] if n_pairs > length and (n_pairs - length) % stride else [])
+    return list(range(0, max(n_pairs - length, 0) + 1, stride)) + (
+        [n_pairs - length] if n_pairs > length and (n_pairs - length) % stride else []
+    )
 
 
 def window_plan(n_pairs: int, length: int, stride: int | None = None) -> tuple[list[int], np.ndarray, int]:
@@ -172,9 +194,11 @@ class DeepVO:
         if c.head is TemporalHead.NONE:
             return "seed 001: CNN-VO, DeepVO's conv encoder and an MLP per frame pair, no recurrence (stateless)"
         if c.head is TemporalHead.BILSTM:
-            return (f"seed 001: CNN-BiLSTM-VO, DeepVO's conv encoder and a bidirectional LSTM; offline, not "
-                    f"streaming (needs future frames): windows of {c.window} pairs at stride {max(1, c.window // 2)}, "
-                    f"each pair from the window where it is most central")
+            return (
+                f"seed 001: CNN-BiLSTM-VO, DeepVO's conv encoder and a bidirectional LSTM; offline, not "
+                f"streaming (needs future frames): windows of {c.window} pairs at stride {max(1, c.window // 2)}, "
+                f"each pair from the window where it is most central"
+            )
         return "seed 002: DeepVO-style CNN-LSTM on raw frame pairs"
 
     def __init__(self, config: DeepVOConfig | dict | None = None):
@@ -189,14 +213,14 @@ class DeepVO:
         L = self.config.window
         for b in range(0, len(order), self.config.batch_size):
             xs, ys, vs = [], [], []
-            for k in order[b:b + self.config.batch_size]:
+            for k in order[b : b + self.config.batch_size]:
                 si, s0 = starts[k]
                 frames, target = data[si]
                 n = min(L, len(target) - s0)
                 x = np.zeros((L, 2) + frames.shape[1:], np.float32)
-                x[:n, 0], x[:n, 1] = frames[s0:s0 + n], frames[s0 + 1:s0 + n + 1]
+                x[:n, 0], x[:n, 1] = frames[s0 : s0 + n], frames[s0 + 1 : s0 + n + 1]
                 y = np.zeros((L, 6), np.float32)
-                y[:n] = target[s0:s0 + n]
+                y[:n] = target[s0 : s0 + n]
                 v = np.zeros(L, bool)
                 v[:n] = True
                 xs.append(x), ys.append(y), vs.append(v)
@@ -230,8 +254,13 @@ class DeepVO:
             out.append((sequence_frames(s, cfg), s.tensors.target.astype(np.float32)))
         return out
 
-    def fit(self, train: list[BaselineSequence], val: list[BaselineSequence],
-            out_dir: str | os.PathLike | None = None, progress: bool = False) -> "DeepVO":
+    def fit(
+        self,
+        train: list[BaselineSequence],
+        val: list[BaselineSequence],
+        out_dir: str | os.PathLike | None = None,
+        progress: bool = False,
+    ) -> DeepVO:
         """Train ``epochs`` epochs, keep the best validation epoch; writes ``loss.csv`` to ``out_dir``."""
         if not train:
             raise ValueError("the training split has no sequences")
@@ -253,6 +282,7 @@ class DeepVO:
         epochs = range(1, cfg.epochs + 1)
         if progress:
             from tqdm import tqdm
+
             epochs = tqdm(epochs, desc=self.name, unit="epoch")
         for epoch in epochs:
             train_m = self._epoch(tr, tr_starts, rng.permutation(len(tr_starts)), opt)
@@ -266,11 +296,18 @@ class DeepVO:
         if best is not None:
             self.net.load_state_dict(best)
         self.net.eval()
-        self.fit_summary = {"best_epoch": best_epoch, "best_val_loss": best_loss, "epochs_run": cfg.epochs,
-                            "train_pairs": int(sum(len(t) for _, t in tr)), "train_windows": len(tr_starts),
-                            "parameters": count_trainable(self.net),
-                            "wall_time_s": time.perf_counter() - t_start, "threads": torch.get_num_threads(),
-                            "train_sequences": [s.name for s in train], "val_sequences": [s.name for s in val]}
+        self.fit_summary = {
+            "best_epoch": best_epoch,
+            "best_val_loss": best_loss,
+            "epochs_run": cfg.epochs,
+            "train_pairs": int(sum(len(t) for _, t in tr)),
+            "train_windows": len(tr_starts),
+            "parameters": count_trainable(self.net),
+            "wall_time_s": time.perf_counter() - t_start,
+            "threads": torch.get_num_threads(),
+            "train_sequences": [s.name for s in train],
+            "val_sequences": [s.name for s in val],
+        }
         if out_dir is not None:
             Path(out_dir).mkdir(parents=True, exist_ok=True)
             self.write_loss_csv(Path(out_dir) / "loss.csv")
@@ -316,19 +353,19 @@ class DeepVO:
         starts, owner, length = window_plan(n_pairs, self.config.window, stride)
         size = (self.config.width, self.config.height)
         out = np.full((n_pairs, 6), np.nan)
-        buf, first, k = [], 0, 0           # buf holds frames first, first + 1, …
+        buf, first, k = [], 0, 0  # buf holds frames first, first + 1, …
         for img in iter_frames(seq, size):
             if k == len(starts):
                 break
             buf.append(normalise_frame(img, size))
             while k < len(starts) and first + len(buf) >= starts[k] + length + 1:
                 s = starts[k]
-                motion, _ = self._step(buf[s - first: s - first + length + 1], None)
-                mine = np.nonzero(owner[s:s + length] == k)[0]
+                motion, _ = self._step(buf[s - first : s - first + length + 1], None)
+                mine = np.nonzero(owner[s : s + length] == k)[0]
                 out[s + mine] = motion[mine]
                 k += 1
                 nxt = starts[k] if k < len(starts) else s + length
-                buf, first = buf[nxt - first:], nxt
+                buf, first = buf[nxt - first :], nxt
         if k < len(starts):
             raise InputError(None, f"{seq.name}: the frame source ended before the sequence's {n_pairs + 1} frames")
         return out
@@ -350,24 +387,28 @@ class DeepVO:
         passes = 1.0
         if c.head is TemporalHead.BILSTM:
             passes = c.window / max(1, c.window // 2)
-        return {"parameters": count_trainable(self.net),
-                "macs_per_pair": count_macs(self.net, (1, 1, 2, c.height, c.width)),
-                "passes_per_pair": passes,
-                "train_wall_time_s": self.fit_summary.get("wall_time_s"),
-                "input": f"2 grayscale frames, {c.width}×{c.height}", "uses_feature_stage": False}
+        return {
+            "parameters": count_trainable(self.net),
+            "macs_per_pair": count_macs(self.net, (1, 1, 2, c.height, c.width)),
+            "passes_per_pair": passes,
+            "train_wall_time_s": self.fit_summary.get("wall_time_s"),
+            "input": f"2 grayscale frames, {c.width}×{c.height}",
+            "uses_feature_stage": False,
+        }
 
     # ---------------------------------------------------------------- persistence
     def save(self, path: str | os.PathLike) -> Path:
         path = Path(path)
         with atomic_dir(path) as tmp:
-            torch.save({"name": self.name, "config": plain(self.config), "state_dict": self.net.state_dict()},
-                       tmp / "model.pt")
+            torch.save(
+                {"name": self.name, "config": plain(self.config), "state_dict": self.net.state_dict()}, tmp / "model.pt"
+            )
             write_json(tmp / "baseline.json", {"name": self.name, "config": self.config, "fit": self.fit_summary})
             self.write_loss_csv(tmp / "loss.csv")
         return path
 
     @classmethod
-    def load(cls, path: str | os.PathLike) -> "DeepVO":
+    def load(cls, path: str | os.PathLike) -> DeepVO:
         path = Path(path)
         meta = read_json(path / "baseline.json", "baseline.json")
         if meta.get("name") not in NAMES.values():
@@ -383,6 +424,7 @@ class DeepVO:
         loss_csv = path / "loss.csv"
         if loss_csv.is_file():
             with open(loss_csv, newline="", encoding="utf-8") as fh:
-                obj.history = [{k: (int(v) if k == "epoch" else float(v)) for k, v in r.items()}
-                               for r in csv.DictReader(fh)]
+                obj.history = [
+                    {k: (int(v) if k == "epoch" else float(v)) for k, v in r.items()} for r in csv.DictReader(fh)
+                ]
         return obj

@@ -9,6 +9,7 @@ FlowNet's 64…1024 so it trains on a CPU, then (``deepvo``) a 2-layer LSTM and 
 features → ``Linear(fc_hidden)`` → LeakyReLU → ``Linear(6)`` per pair; ``bilstm``, a bidirectional
 LSTM (``lstm_hidden`` per direction) over the window.
 """
+
 from __future__ import annotations
 
 from enum import Enum
@@ -26,6 +27,7 @@ FLOWNET_LAYOUT = ((7, 2), (5, 2), (5, 2), (3, 1), (3, 2), (3, 1), (3, 2), (3, 1)
 
 class TemporalHead(str, Enum):
     """What follows the conv encoder: DeepVO's LSTM, nothing (a per-pair MLP), or a bidirectional LSTM."""
+
     LSTM = "lstm"
     NONE = "none"
     BILSTM = "bilstm"
@@ -39,8 +41,12 @@ class DeepVONet(nn.Module):
         super().__init__()
         layers, c_in = [], 2
         for (k, s), c in zip(FLOWNET_LAYOUT, cfg.channels):
-            layers += [nn.Conv2d(c_in, c, k, s, k // 2, bias=False), nn.BatchNorm2d(c),
-                       nn.LeakyReLU(0.1, inplace=True), nn.Dropout(cfg.conv_dropout)]
+            layers += [
+                nn.Conv2d(c_in, c, k, s, k // 2, bias=False),
+                nn.BatchNorm2d(c),
+                nn.LeakyReLU(0.1, inplace=True),
+                nn.Dropout(cfg.conv_dropout),
+            ]
             c_in = c
         self.cnn = nn.Sequential(*layers)
         with torch.no_grad():
@@ -52,18 +58,25 @@ class DeepVONet(nn.Module):
             self.head = nn.Linear(cfg.fc_hidden, 6)
         else:
             bi = cfg.head is TemporalHead.BILSTM
-            self.rnn = nn.LSTM(n_feat, cfg.lstm_hidden, cfg.lstm_layers, batch_first=True,
-                               dropout=cfg.lstm_dropout if cfg.lstm_layers > 1 else 0.0, bidirectional=bi)
+            self.rnn = nn.LSTM(
+                n_feat,
+                cfg.lstm_hidden,
+                cfg.lstm_layers,
+                batch_first=True,
+                dropout=cfg.lstm_dropout if cfg.lstm_layers > 1 else 0.0,
+                bidirectional=bi,
+            )
             self.head = nn.Linear(cfg.lstm_hidden * (2 if bi else 1), 6)
 
-    def forward(self, x: torch.Tensor, state: tuple[torch.Tensor, torch.Tensor] | None = None
-                ) -> tuple[torch.Tensor, tuple[torch.Tensor, torch.Tensor] | None]:
+    def forward(
+        self, x: torch.Tensor, state: tuple[torch.Tensor, torch.Tensor] | None = None
+    ) -> tuple[torch.Tensor, tuple[torch.Tensor, torch.Tensor] | None]:
         B, L = x.shape[:2]
         f = self.cnn(x.reshape(B * L, *x.shape[2:])).reshape(B, L, -1)
         if self.rnn is None:
             return self.head(self.fc(f)), None
         if self.kind is TemporalHead.BILSTM:
-            h, _ = self.rnn(f)          # the whole window both ways; no state across calls
+            h, _ = self.rnn(f)  # the whole window both ways; no state across calls
             return self.head(h), None
         h, state = self.rnn(f, state)
         return self.head(h), state

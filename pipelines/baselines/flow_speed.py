@@ -28,6 +28,7 @@ pair's (the training mean speed for the first). The trajectory is ``speed · dt`
 essential-matrix direction, with its rotation, flagged pairs carrying the previous ones as in
 :mod:`.geometric`. Its speed MSE (m/s)² — the paper's score — is :meth:`FlowSpeedRegression.speed_mse`.
 """
+
 from __future__ import annotations
 
 import os
@@ -39,12 +40,25 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from core.atomic import atomic_dir
 from core.errors import ConfigError
 from core.geometry import rotvec_to_matrix
-from core.atomic import atomic_dir
-from .common import (BaselineSequence, carry_forward, check_saved, compose_motion, options_config,
-                     geometry_prior, gt_speeds, iter_frames, pair_dt, read_json, rolling_mean, sequence_intrinsics,
-                     write_json)
+
+from .common import (
+    BaselineSequence,
+    carry_forward,
+    check_saved,
+    compose_motion,
+    geometry_prior,
+    gt_speeds,
+    iter_frames,
+    options_config,
+    pair_dt,
+    read_json,
+    rolling_mean,
+    sequence_intrinsics,
+    write_json,
+)
 
 
 class Normalisation(str, Enum):
@@ -62,13 +76,13 @@ class FlowSpeedConfig:
     quality_level: float = 0.005
     min_distance: int = 5
     block_size: int = 7
-    blur_ksize: int = 3            # Gaussian blur before detection and flow (the paper blurs); 0: none
+    blur_ksize: int = 3  # Gaussian blur before detection and flow (the paper blurs); 0: none
     lk_win: int = 21
     lk_levels: int = 3
-    fb_max_px: float = 1.0         # forward-backward consistency; <= 0 disables the check
+    fb_max_px: float = 1.0  # forward-backward consistency; <= 0 disables the check
     min_below_horizon_px: float = 4.0
     min_points: int = 5
-    smooth_window: int = 5         # pairs in the trailing rolling mean (1: no smoothing)
+    smooth_window: int = 5  # pairs in the trailing rolling mean (1: no smoothing)
 
     def __post_init__(self):
         object.__setattr__(self, "normalisation", Normalisation(self.normalisation))
@@ -112,8 +126,8 @@ class FlowSpeedRegression:
 
     def __init__(self, config: FlowSpeedConfig | dict | None = None):
         self.config = config if isinstance(config, FlowSpeedConfig) else options_config(FlowSpeedConfig, config)
-        self.weight: float | None = None       # unitless (speed = weight · feature, feature in m/s)
-        self.mean_speed: float | None = None   # fallback for a first pair without a feature
+        self.weight: float | None = None  # unitless (speed = weight · feature, feature in m/s)
+        self.mean_speed: float | None = None  # fallback for a first pair without a feature
         self.fit_summary: dict = {}
         self._mask_cache: dict[tuple, np.ndarray] = {}
 
@@ -123,10 +137,14 @@ class FlowSpeedRegression:
     def cost(self) -> dict:
         """The cost-table entry (keys as :meth:`DeepVO.cost`): two fitted scalars (the weight and the
         mean-speed fallback), no network (MACs None: the work is corner detection and LK flow)."""
-        return {"parameters": 2, "macs_per_pair": None, "passes_per_pair": 1.0,
-                "train_wall_time_s": self.fit_summary.get("wall_time_s"),
-                "input": "the road-mask LK flow of a frame pair, the stored essential-matrix pose",
-                "uses_feature_stage": True}
+        return {
+            "parameters": 2,
+            "macs_per_pair": None,
+            "passes_per_pair": 1.0,
+            "train_wall_time_s": self.fit_summary.get("wall_time_s"),
+            "input": "the road-mask LK flow of a frame pair, the stored essential-matrix pose",
+            "uses_feature_stage": True,
+        }
 
     # ---------------------------------------------------------------- the feature
     def _mask(self, shape: tuple[int, int]) -> np.ndarray:
@@ -140,12 +158,16 @@ class FlowSpeedRegression:
         if c.blur_ksize > 1:
             k = c.blur_ksize | 1
             img0, img1 = cv2.GaussianBlur(img0, (k, k), 0), cv2.GaussianBlur(img1, (k, k), 0)
-        p0 = cv2.goodFeaturesToTrack(img0, c.max_corners, c.quality_level, c.min_distance,
-                                     mask=self._mask(img0.shape), blockSize=c.block_size)
+        p0 = cv2.goodFeaturesToTrack(
+            img0, c.max_corners, c.quality_level, c.min_distance, mask=self._mask(img0.shape), blockSize=c.block_size
+        )
         if p0 is None or len(p0) < c.min_points:
             return float("nan")
-        lk = dict(winSize=(c.lk_win, c.lk_win), maxLevel=c.lk_levels,
-                  criteria=(cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 30, 0.01))
+        lk = dict(
+            winSize=(c.lk_win, c.lk_win),
+            maxLevel=c.lk_levels,
+            criteria=(cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 30, 0.01),
+        )
         p1, st, _ = cv2.calcOpticalFlowPyrLK(img0, img1, p0, None, **lk)
         good = st[:, 0] == 1
         if c.fb_max_px > 0:
@@ -187,7 +209,7 @@ class FlowSpeedRegression:
         return out
 
     # ---------------------------------------------------------------- fit / predict
-    def fit(self, train: list[BaselineSequence], val: list[BaselineSequence]) -> "FlowSpeedRegression":
+    def fit(self, train: list[BaselineSequence], val: list[BaselineSequence]) -> FlowSpeedRegression:
         """Fit ``w`` on every training pair with a feature; record train and val speed MSE."""
         if not train:
             raise ValueError("the training split has no sequences")
@@ -197,17 +219,21 @@ class FlowSpeedRegression:
         y = np.concatenate([gt_speeds(s.tensors) for s in train])
         self.weight = fit_no_intercept(x, y)
         self.mean_speed = float(np.nanmean(y))
-        self.fit_summary = {"weight": self.weight, "train_pairs": int(np.isfinite(x).sum()),
-                            "train_pairs_without_feature": int((~np.isfinite(x)).sum()),
-                            "mean_speed_mps": self.mean_speed, "train_sequences": [s.name for s in train],
-                            "train_speed_mse": self._pooled_mse(train, feats),
-                            "val_speed_mse": self.speed_mse_many(val) if val else None}
+        self.fit_summary = {
+            "weight": self.weight,
+            "train_pairs": int(np.isfinite(x).sum()),
+            "train_pairs_without_feature": int((~np.isfinite(x)).sum()),
+            "mean_speed_mps": self.mean_speed,
+            "train_sequences": [s.name for s in train],
+            "train_speed_mse": self._pooled_mse(train, feats),
+            "val_speed_mse": self.speed_mse_many(val) if val else None,
+        }
         self.fit_summary["wall_time_s"] = time.perf_counter() - t_start
         return self
 
     def _pooled_mse(self, seqs: list[BaselineSequence], feats: list[np.ndarray]) -> float:
         errs = np.concatenate([self._speeds_from_features(f) - gt_speeds(s.tensors) for s, f in zip(seqs, feats)])
-        return float(np.nanmean(errs ** 2))
+        return float(np.nanmean(errs**2))
 
     def _speeds_from_features(self, feats: np.ndarray) -> np.ndarray:
         if self.weight is None:
@@ -243,7 +269,7 @@ class FlowSpeedRegression:
         """Mean squared error of the smoothed speed against the ground truth, (m/s)²."""
         speed = self.predict_speed(seq) if speed is None else speed
         err = speed - gt_speeds(seq.tensors)
-        return float(np.nanmean(err ** 2))
+        return float(np.nanmean(err**2))
 
     def speed_mse_many(self, seqs: list[BaselineSequence]) -> float:
         """Pooled over every pair of ``seqs`` (the paper's train / val MSE)."""
@@ -253,12 +279,20 @@ class FlowSpeedRegression:
     def save(self, path: str | os.PathLike) -> Path:
         path = Path(path)
         with atomic_dir(path) as tmp:
-            write_json(tmp / "baseline.json", {"name": self.name, "config": self.config, "weight": self.weight,
-                                               "mean_speed": self.mean_speed, "fit": self.fit_summary})
+            write_json(
+                tmp / "baseline.json",
+                {
+                    "name": self.name,
+                    "config": self.config,
+                    "weight": self.weight,
+                    "mean_speed": self.mean_speed,
+                    "fit": self.fit_summary,
+                },
+            )
         return path
 
     @classmethod
-    def load(cls, path: str | os.PathLike) -> "FlowSpeedRegression":
+    def load(cls, path: str | os.PathLike) -> FlowSpeedRegression:
         path = Path(path)
         meta = read_json(path / "baseline.json", "baseline.json")
         check_saved(meta, cls.name, path / "baseline.json")

@@ -17,6 +17,7 @@ A flagged pair (status ≠ ok, or a non-finite pose) carries the previous ok pai
 direction (constant velocity; identity and straight ahead before the first ok pair); its step
 length still comes from the scale source, so the oracle reproduces every ground-truth step length.
 """
+
 from __future__ import annotations
 
 import os
@@ -27,14 +28,24 @@ from pathlib import Path
 
 import numpy as np
 
-from features.road_plane import RoadTracker
-
 from core.atomic import atomic_dir
 from core.errors import ConfigError
-from .common import (BaselineSequence, carry_forward, check_saved, compose_motion, options_config,
-                     geometry_prior, pair_column, gt_speeds, gt_step_lengths, pair_dt, read_json, write_json)
+from features.road_plane import RoadTracker
 
-
+from .common import (
+    BaselineSequence,
+    carry_forward,
+    check_saved,
+    compose_motion,
+    geometry_prior,
+    gt_speeds,
+    gt_step_lengths,
+    options_config,
+    pair_column,
+    pair_dt,
+    read_json,
+    write_json,
+)
 
 
 class ScaleSource(str, Enum):
@@ -44,13 +55,16 @@ class ScaleSource(str, Enum):
 
 
 #: the baseline's name for each scale source
-NAMES = {ScaleSource.TRAIN_MEAN_SPEED: "geometric", ScaleSource.ORACLE: "geometric_oracle",
-         ScaleSource.ROAD_PLANE: "ground_plane"}
+NAMES = {
+    ScaleSource.TRAIN_MEAN_SPEED: "geometric",
+    ScaleSource.ORACLE: "geometric_oracle",
+    ScaleSource.ROAD_PLANE: "ground_plane",
+}
 #: one line per scale source, for a report's method table
 DESCRIPTIONS = {
     ScaleSource.TRAIN_MEAN_SPEED: "E rotation and direction, step = training-set mean speed × dt, no learning",
     ScaleSource.ROAD_PLANE: "E rotation and direction, step from the road-plane cue × camera height, "
-                            "running median, no learning",
+    "running median, no learning",
     ScaleSource.ORACLE: "E rotation and direction, ground-truth step length (a reference, not a competitor)",
 }
 
@@ -58,8 +72,8 @@ DESCRIPTIONS = {
 @dataclass(frozen=True)
 class GeometricConfig:
     scale: ScaleSource = ScaleSource.TRAIN_MEAN_SPEED
-    road_window: int = 5          # ROAD_PLANE: valid road_inv_d values in the causal running median
-    road_min_inliers: int = 8     # ROAD_PLANE: fewer plane inliers and the pair's cue is unused (extractor's min)
+    road_window: int = 5  # ROAD_PLANE: valid road_inv_d values in the causal running median
+    road_min_inliers: int = 8  # ROAD_PLANE: fewer plane inliers and the pair's cue is unused (extractor's min)
 
     def __post_init__(self):
         object.__setattr__(self, "scale", ScaleSource(self.scale))
@@ -71,8 +85,9 @@ class GeometricConfig:
         object.__setattr__(self, "road_min_inliers", int(self.road_min_inliers))
 
 
-def road_plane_steps(road_inv_d: np.ndarray, valid: np.ndarray, heights: np.ndarray, before: np.ndarray,
-                     window: int) -> np.ndarray:
+def road_plane_steps(
+    road_inv_d: np.ndarray, valid: np.ndarray, heights: np.ndarray, before: np.ndarray, window: int
+) -> np.ndarray:
     """Step lengths (m) from the road-plane cue, causally. All (P,).
 
     A valid pair's step is its camera height × the median of the last ``window`` valid
@@ -80,7 +95,7 @@ def road_plane_steps(road_inv_d: np.ndarray, valid: np.ndarray, heights: np.ndar
     the previous pair's step,
     and takes ``before`` (e.g. mean speed × dt) until the first valid pair.
     """
-    tracker = RoadTracker(step_window=window)     # the running median the model's road prior uses
+    tracker = RoadTracker(step_window=window)  # the running median the model's road prior uses
     steps = np.empty(len(valid), np.float64)
     for i in range(len(valid)):
         recent, _ = tracker.smooth(float(road_inv_d[i]) if valid[i] else float("nan"), 0)
@@ -113,13 +128,17 @@ class GeometricVO:
     def cost(self) -> dict:
         """The cost-table entry (keys as :meth:`DeepVO.cost`): the fitted scalars (the mean speed; the
         oracle uses none), no network (MACs None: the pose is the stored essential matrix)."""
-        return {"parameters": 0 if self.oracle else 1, "macs_per_pair": None, "passes_per_pair": 1.0,
-                "train_wall_time_s": self.fit_summary.get("wall_time_s"),
-                "input": "the stored essential-matrix pose" + (", road-plane cue" if self.config.scale is
-                                                               ScaleSource.ROAD_PLANE else ""),
-                "uses_feature_stage": True}
+        return {
+            "parameters": 0 if self.oracle else 1,
+            "macs_per_pair": None,
+            "passes_per_pair": 1.0,
+            "train_wall_time_s": self.fit_summary.get("wall_time_s"),
+            "input": "the stored essential-matrix pose"
+            + (", road-plane cue" if self.config.scale is ScaleSource.ROAD_PLANE else ""),
+            "uses_feature_stage": True,
+        }
 
-    def fit(self, train: list[BaselineSequence], val: list[BaselineSequence]) -> "GeometricVO":
+    def fit(self, train: list[BaselineSequence], val: list[BaselineSequence]) -> GeometricVO:
         """The training split's mean speed (the only parameter; the oracle needs none, but keeps it)."""
         if not train:
             raise ValueError("the training split has no sequences")
@@ -129,9 +148,12 @@ class GeometricVO:
         if not len(speeds):
             raise ValueError("no training pair has a finite ground-truth speed")
         self.mean_speed = float(speeds.mean())
-        self.fit_summary = {"train_pairs": int(len(speeds)), "mean_speed_mps": self.mean_speed,
-                            "train_sequences": [s.name for s in train],
-                            "wall_time_s": time.perf_counter() - t_start}
+        self.fit_summary = {
+            "train_pairs": int(len(speeds)),
+            "mean_speed_mps": self.mean_speed,
+            "train_sequences": [s.name for s in train],
+            "wall_time_s": time.perf_counter() - t_start,
+        }
         return self
 
     def step_lengths(self, seq: BaselineSequence) -> np.ndarray:
@@ -161,12 +183,14 @@ class GeometricVO:
     def save(self, path: str | os.PathLike) -> Path:
         path = Path(path)
         with atomic_dir(path) as tmp:
-            write_json(tmp / "baseline.json", {"name": self.name, "config": self.config,
-                                               "mean_speed": self.mean_speed, "fit": self.fit_summary})
+            write_json(
+                tmp / "baseline.json",
+                {"name": self.name, "config": self.config, "mean_speed": self.mean_speed, "fit": self.fit_summary},
+            )
         return path
 
     @classmethod
-    def load(cls, path: str | os.PathLike) -> "GeometricVO":
+    def load(cls, path: str | os.PathLike) -> GeometricVO:
         path = Path(path)
         meta = read_json(path / "baseline.json", "baseline.json")
         obj = cls(meta["config"])

@@ -1,5 +1,6 @@
 """What every pairvo command shares: logging set-up, one line for known bad input (a traceback with a
 hint to report it for anything else), and Ctrl-C / SIGTERM stopping a job cleanly."""
+
 from __future__ import annotations
 
 import argparse
@@ -8,7 +9,7 @@ import logging
 import signal
 import sys
 import traceback
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
 
 from core.errors import PairvoError
 from models.logs import quiet_third_party
@@ -17,19 +18,42 @@ logger = logging.getLogger("pairvo")
 
 
 def setup_logging(verbose: bool = False) -> None:
-    logging.basicConfig(level=logging.DEBUG if verbose else logging.INFO,
-                        format="%(asctime)s %(levelname)s %(name)s: %(message)s", datefmt="%H:%M:%S")
+    logging.basicConfig(
+        level=logging.DEBUG if verbose else logging.INFO,
+        format="%(asctime)s %(levelname)s %(name)s: %(message)s",
+        datefmt="%H:%M:%S",
+    )
     quiet_third_party()
 
 
 #: OSError numbers that are the user's input or environment (a missing or unwritable path, a full
 #: disk), not a bug: one line naming the file
-KNOWN_OS_ERRORS = frozenset({errno.ENOENT, errno.EACCES, errno.EPERM, errno.EISDIR, errno.ENOTDIR, errno.EEXIST,
-                             errno.ENOTEMPTY, errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.ENAMETOOLONG,
-                             errno.ELOOP, errno.EFBIG, errno.EXDEV, errno.EBUSY, errno.ETXTBSY, errno.EPIPE})
+KNOWN_OS_ERRORS = frozenset(
+    {
+        errno.ENOENT,
+        errno.EACCES,
+        errno.EPERM,
+        errno.EISDIR,
+        errno.ENOTDIR,
+        errno.EEXIST,
+        errno.ENOTEMPTY,
+        errno.ENOSPC,
+        errno.EDQUOT,
+        errno.EROFS,
+        errno.ENAMETOOLONG,
+        errno.ELOOP,
+        errno.EFBIG,
+        errno.EXDEV,
+        errno.EBUSY,
+        errno.ETXTBSY,
+        errno.EPIPE,
+    }
+)
 
-REPORT_HINT = ("this is a bug in pairvo, not a problem with your input: please report it with the command "
-               "line and the traceback above")
+REPORT_HINT = (
+    "this is a bug in pairvo, not a problem with your input: please report it with the command "
+    "line and the traceback above"
+)
 
 
 def _notes(exc: BaseException) -> str:
@@ -44,8 +68,9 @@ def describe_os_error(exc: OSError) -> str:
     return f"{where}: {reason}" if where else reason
 
 
-def run(parser: argparse.ArgumentParser, main: Callable[[argparse.Namespace], int | None],
-        argv: Sequence[str] | None = None) -> int:
+def run(
+    parser: argparse.ArgumentParser, main: Callable[[argparse.Namespace], int | None], argv: Sequence[str] | None = None
+) -> int:
     """Parse ``argv`` and call ``main(args)``; known bad input becomes one line on stderr, exit 2.
 
     Known bad input is a :class:`~core.errors.PairvoError` (every reader, config and guard
@@ -60,7 +85,7 @@ def run(parser: argparse.ArgumentParser, main: Callable[[argparse.Namespace], in
     parser.add_argument("--debug", action="store_true", help="show the full traceback on errors")
     try:
         args = parser.parse_args(argv)
-    except SystemExit as exc:   # a refused option (argparse printed why) or --help: its exit code
+    except SystemExit as exc:  # a refused option (argparse printed why) or --help: its exit code
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
     try:
         with signals_as_interrupts():

@@ -5,6 +5,7 @@
 - worker processes die with their parent, and SIGTERM / SIGHUP stop a job like Ctrl-C does;
 - folders are removed only when they carry pairvo's own marker.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -17,8 +18,9 @@ import signal
 import sys
 import threading
 import time
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
-from typing import Any, Callable, Iterable, Iterator
+from typing import Any
 
 from core.errors import InputError, Interrupted
 
@@ -29,8 +31,9 @@ def _number(text: str, kind: type) -> Any:
     try:
         value = kind(text)
     except (TypeError, ValueError):
-        raise argparse.ArgumentTypeError(f"expected {'an integer' if kind is int else 'a number'}, "
-                                         f"got {text!r}") from None
+        raise argparse.ArgumentTypeError(
+            f"expected {'an integer' if kind is int else 'a number'}, got {text!r}"
+        ) from None
     if kind is float and not math.isfinite(value):
         raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
     return value
@@ -38,12 +41,13 @@ def _number(text: str, kind: type) -> Any:
 
 def int_at_least(low: int, why: str = "") -> Callable[[str], int]:
     """argparse type: an integer >= ``low``; ``why`` is added to the refusal."""
+
     def parse(text: str) -> int:
         value = _number(text, int)
         if value < low:
-            raise argparse.ArgumentTypeError(f"expected an integer >= {low}{f' ({why})' if why else ''}, "
-                                             f"got {text!r}")
+            raise argparse.ArgumentTypeError(f"expected an integer >= {low}{f' ({why})' if why else ''}, got {text!r}")
         return value
+
     parse.__name__ = f"integer >= {low}"
     return parse
 
@@ -51,14 +55,17 @@ def int_at_least(low: int, why: str = "") -> Callable[[str], int]:
 def float_in(low: float, high: float = math.inf, *, low_open: bool = True, why: str = "") -> Callable[[str], float]:
     """argparse type: a finite number in ``(low, high]`` (``[low, high]`` with ``low_open=False``);
     ``why`` explains the upper bound."""
+
     def parse(text: str) -> float:
         value = _number(text, float)
         if value < low or (low_open and value == low):
-            raise argparse.ArgumentTypeError(f"expected a finite number {'>' if low_open else '>='} {low:g}, "
-                                             f"got {text!r}")
+            raise argparse.ArgumentTypeError(
+                f"expected a finite number {'>' if low_open else '>='} {low:g}, got {text!r}"
+            )
         if value > high:
             raise argparse.ArgumentTypeError(f"expected at most {high:g}{f' ({why})' if why else ''}, got {text!r}")
         return value
+
     parse.__name__ = "number"
     return parse
 
@@ -83,8 +90,11 @@ def check_scaled_size(width: int, height: int, factor: float, where: Any = None)
     """The frame size after resizing ``width``×``height`` by ``factor``, or InputError when too small."""
     w, h = round(width * factor), round(height * factor)
     if min(w, h) < MIN_FRAME_SIDE:
-        raise InputError(where, f"--scale {factor:g} makes {width}x{height} frames {w}x{h}: at least "
-                                f"{MIN_FRAME_SIDE} px a side are needed to find features")
+        raise InputError(
+            where,
+            f"--scale {factor:g} makes {width}x{height} frames {w}x{h}: at least "
+            f"{MIN_FRAME_SIDE} px a side are needed to find features",
+        )
     return w, h
 
 
@@ -93,14 +103,15 @@ def check_scaled_size(width: int, height: int, factor: float, where: Any = None)
 
 def _identity(path: str | os.PathLike) -> tuple[int, int] | None:
     try:
-        st = os.stat(path)          # follows symlinks
+        st = os.stat(path)  # follows symlinks
     except (OSError, ValueError):
         return None
     return st.st_dev, st.st_ino
 
 
-def refuse_output_among_inputs(output: str | os.PathLike | None, inputs: Iterable[str | os.PathLike | None],
-                               option: str = "--out") -> None:
+def refuse_output_among_inputs(
+    output: str | os.PathLike | None, inputs: Iterable[str | os.PathLike | None], option: str = "--out"
+) -> None:
     """Raise InputError when ``output`` is one of ``inputs`` (symlinks followed, hard links too).
 
     A path that does not exist yet cannot be an input. Inputs are files or folders; an output
@@ -114,8 +125,10 @@ def refuse_output_among_inputs(output: str | os.PathLike | None, inputs: Iterabl
     for inp in inputs:
         if inp is not None and _identity(inp) == ident:
             same = "" if os.path.realpath(output) == os.path.realpath(inp) else f" (it is {inp})"
-            raise InputError(output, f"{option} is one of the inputs{same}; writing it would destroy that "
-                                     "input: choose another output path")
+            raise InputError(
+                output,
+                f"{option} is one of the inputs{same}; writing it would destroy that input: choose another output path",
+            )
 
 
 @contextlib.contextmanager
@@ -167,7 +180,7 @@ def die_with_parent(parent_pid: int) -> None:
     if sys.platform.startswith("linux"):
         with contextlib.suppress(OSError, AttributeError):
             ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
-    if os.getppid() != parent_pid:      # the parent died before this worker got here
+    if os.getppid() != parent_pid:  # the parent died before this worker got here
         os._exit(1)
     threading.Thread(target=_watch_parent, args=(parent_pid,), name="pairvo-parent-watch", daemon=True).start()
 
@@ -195,8 +208,9 @@ def stop_processes(processes: Iterable[Any], timeout: float = 5.0) -> None:
 
 
 @contextlib.contextmanager
-def signals_as_interrupts(signums: tuple[int, ...] = tuple(getattr(signal, n) for n in ("SIGTERM", "SIGHUP")
-                                                           if hasattr(signal, n))) -> Iterator[None]:
+def signals_as_interrupts(
+    signums: tuple[int, ...] = tuple(getattr(signal, n) for n in ("SIGTERM", "SIGHUP") if hasattr(signal, n)),
+) -> Iterator[None]:
     """While inside, SIGTERM and SIGHUP raise :class:`~core.errors.Interrupted` in the main
     thread (so ``finally`` blocks run and pools are stopped); a repeat of the signal during that
     clean-up is ignored. Outside the main thread it does nothing."""

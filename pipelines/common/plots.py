@@ -1,4 +1,5 @@
 """Figures people would rather look at than read: top-down trajectories and error along the path."""
+
 from __future__ import annotations
 
 import os
@@ -7,12 +8,12 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")  # headless: files only, never a window
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from core.atomic import atomic_file  # noqa: E402
-from core.geometry import path_lengths  # noqa: E402
-from core.metrics import Alignment, align, ate_errors  # noqa: E402
+from core.atomic import atomic_file
+from core.geometry import path_lengths
+from core.metrics import Alignment, align, ate_errors
 
 
 def top_down_axes(positions: np.ndarray) -> tuple[int, int]:
@@ -36,14 +37,20 @@ def save_figure(fig, path: str | os.PathLike) -> Path:
     return path
 
 
-def plot_trajectory_errors(gt: np.ndarray, est: np.ndarray, alignment: Alignment | str,
-                           out: str | os.PathLike, title: str = "") -> Path:
+def plot_trajectory_errors(
+    gt: np.ndarray, est: np.ndarray, alignment: Alignment | str, out: str | os.PathLike, title: str = ""
+) -> Path:
     """Top-down view of ``gt`` and the aligned ``est`` (N, 4, 4), beside position error vs distance."""
     return plot_methods_top_down(gt, {"estimate": est}, alignment, out, title)
 
 
-def plot_methods_top_down(gt: np.ndarray, estimates: dict[str, np.ndarray], alignment: Alignment | str,
-                          out: str | os.PathLike, title: str = "") -> Path:
+def plot_methods_top_down(
+    gt: np.ndarray,
+    estimates: dict[str, np.ndarray],
+    alignment: Alignment | str,
+    out: str | os.PathLike,
+    title: str = "",
+) -> Path:
     """Top-down view of the ground truth and every method's (aligned) estimate, beside each
     method's position error against distance travelled. ``gt`` and estimates: (N, 4, 4)."""
     a, b = top_down_axes(gt[:, :3, 3])
@@ -70,8 +77,15 @@ def plot_methods_top_down(gt: np.ndarray, estimates: dict[str, np.ndarray], alig
     return save_figure(fig, out)
 
 
-def plot_heatmap(values: np.ndarray, rows: list[str], cols: list[str], out: str | os.PathLike,
-                 title: str = "", fmt: str = "{:.2f}", label: str = "") -> Path:
+def plot_heatmap(
+    values: np.ndarray,
+    rows: list[str],
+    cols: list[str],
+    out: str | os.PathLike,
+    title: str = "",
+    fmt: str = "{:.2f}",
+    label: str = "",
+) -> Path:
     """A matrix (rows × cols; NaN = not measured) as an annotated heat map."""
     values = np.asarray(values, dtype=float)
     fig, ax = plt.subplots(figsize=(1.3 * len(cols) + 2.5, 0.55 * len(rows) + 1.6))
@@ -82,8 +96,15 @@ def plot_heatmap(values: np.ndarray, rows: list[str], cols: list[str], out: str 
     for i in range(values.shape[0]):
         for j in range(values.shape[1]):
             if np.isfinite(values[i, j]):
-                ax.text(j, i, fmt.format(values[i, j]), ha="center", va="center", fontsize=7,
-                        color="white" if masked[i, j] > np.nanmedian(values) else "black")
+                ax.text(
+                    j,
+                    i,
+                    fmt.format(values[i, j]),
+                    ha="center",
+                    va="center",
+                    fontsize=7,
+                    color="white" if masked[i, j] > np.nanmedian(values) else "black",
+                )
     fig.colorbar(im, ax=ax, label=label)
     if title:
         ax.set_title(title, fontsize=10)

@@ -8,18 +8,20 @@ fingerprint is skipped, so a killed job restarted finishes with the same dataset
 records, per sequence, the fingerprint it was written under, and the features code version
 (:func:`code_version`).
 """
+
 from __future__ import annotations
 
 import logging
 import os
 import time
 from collections import Counter
+from collections.abc import Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from enum import Enum
 from importlib import metadata
 from multiprocessing import get_context
 from pathlib import Path
-from typing import Any, Iterable, Sequence
+from typing import Any
 
 import cv2
 import numpy as np
@@ -30,12 +32,12 @@ from core.errors import ConfigError, InputError
 from features import dataset as fds
 from features.detect import make_detector
 from features.pair import FeatureConfig, describe_frame, flag_frame_size_mismatch, match_pair, warm_chooser
+from features.preset import DEFAULT_CHUNK
 from features.schema import SCHEMA_VERSION
 from pipelines.common import guards
 from pipelines.readers import open_sequence
 from pipelines.synth import load_object_ids
 
-from features.preset import DEFAULT_CHUNK
 from .sources import SequenceJob, Source, resolve_sources
 
 logger = logging.getLogger("pairvo.extract")
@@ -43,8 +45,16 @@ logger = logging.getLogger("pairvo.extract")
 #: the features modules whose code decides a pair's content (its detection, matching, geometry,
 #: clustering, road plane and columns): :func:`code_version` hashes these, not the Parquet I/O
 #: (:mod:`features.dataset`) nor the test scenes (:mod:`features.scenes`)
-CONTENT_MODULES = ("features.detect", "features.match", "features.two_view", "features.clustering",
-                   "features.psc_ransac", "features.road_plane", "features.pair", "features.schema")
+CONTENT_MODULES = (
+    "features.detect",
+    "features.match",
+    "features.two_view",
+    "features.clustering",
+    "features.psc_ransac",
+    "features.road_plane",
+    "features.pair",
+    "features.schema",
+)
 
 
 class Engine(str, Enum):
@@ -102,14 +112,26 @@ def process_chunk(task: dict[str, Any]) -> dict[str, Any]:
         elif error is not None:
             logger.warning("frame %d unreadable: %s", i, error)
         ids = None
-        if job.synthetic:   # truth map; a missing/broken one (like a broken image) leaves is_static null
+        if job.synthetic:  # truth map; a missing/broken one (like a broken image) leaves is_static null
             try:
                 ids = load_object_ids(seq_dir, i)
             except InputError as exc:
                 logger.warning("frame %d: no object ids: %s", i, exc)
-        pose = None if poses is None or not np.isfinite(poses[i]).all() else poses[i]   # NaN: no truth there
-        frames.append(describe_frame(image, conf, i, float(reader.timestamps[i]), pose,
-                                     None if speeds is None else float(speeds[i]), ids, error, detector, chooser))
+        pose = None if poses is None or not np.isfinite(poses[i]).all() else poses[i]  # NaN: no truth there
+        frames.append(
+            describe_frame(
+                image,
+                conf,
+                i,
+                float(reader.timestamps[i]),
+                pose,
+                None if speeds is None else float(speeds[i]),
+                ids,
+                error,
+                detector,
+                chooser,
+            )
+        )
     match_cols: dict[str, list] = {}
     rows = []
     for prev, cur in zip(frames[:-1], frames[1:]):
@@ -124,10 +146,17 @@ def process_chunk(task: dict[str, Any]) -> dict[str, Any]:
     mpath = fds.part_path(task["out"], "matches", job.scenario, job.sequence, task["chunk"])
     ppath = fds.part_path(task["out"], "pairs", job.scenario, job.sequence, task["chunk"])
     fds.write_parquet_atomic(fds.to_table("matches", cols) if rows else fds.to_table("matches", []), mpath, meta)
-    fds.write_parquet_atomic(fds.to_table("pairs", rows), ppath, meta)   # pairs last: it marks the chunk done
-    return {"scenario": job.scenario, "sequence": job.sequence, "chunk": task["chunk"], "n_pairs": len(rows),
-            "n_frames": len(frames), "n_matches": int(sum(r["n_matches"] for r in rows)),
-            "status": dict(Counter(r["status"] for r in rows)), "seconds": time.perf_counter() - t_start}
+    fds.write_parquet_atomic(fds.to_table("pairs", rows), ppath, meta)  # pairs last: it marks the chunk done
+    return {
+        "scenario": job.scenario,
+        "sequence": job.sequence,
+        "chunk": task["chunk"],
+        "n_pairs": len(rows),
+        "n_frames": len(frames),
+        "n_matches": int(sum(r["n_matches"] for r in rows)),
+        "status": dict(Counter(r["status"] for r in rows)),
+        "seconds": time.perf_counter() - t_start,
+    }
 
 
 def _chunk_done(out: Path, job: SequenceJob, chunk: int, fingerprint: str) -> bool:
@@ -150,9 +179,11 @@ def _check_existing(out: Path, jobs: list[SequenceJob], fingerprint: str, overwr
         present = {e.get("fingerprint") for e in manifest.get("sequences", [])} | {manifest.get("fingerprint")}
         other = sorted(present - {fingerprint, None})
         if other:
-            raise ConfigError(f"{out} holds features with fingerprint {other[0]} "
-                              f"(preset {manifest.get('config', {}).get('name')!r}), this config is {fingerprint}: "
-                              "use --overwrite (replaces this run's sequences) or another --out")
+            raise ConfigError(
+                f"{out} holds features with fingerprint {other[0]} "
+                f"(preset {manifest.get('config', {}).get('name')!r}), this config is {fingerprint}: "
+                "use --overwrite (replaces this run's sequences) or another --out"
+            )
     for job in jobs:
         for table in fds.TABLES:
             folder = fds.sequence_dir(out, table, job.scenario, job.sequence)
@@ -160,8 +191,10 @@ def _check_existing(out: Path, jobs: list[SequenceJob], fingerprint: str, overwr
             for part in sorted(folder.glob("part-*.parquet")) if folder.is_dir() else []:
                 meta = fds.part_metadata(part)
                 if meta is not None and meta.get("fingerprint") != fingerprint and not overwrite:
-                    raise ConfigError(f"{part} was written with fingerprint {meta.get('fingerprint')}, "
-                                      f"this config is {fingerprint}: use --overwrite or another --out")
+                    raise ConfigError(
+                        f"{part} was written with fingerprint {meta.get('fingerprint')}, "
+                        f"this config is {fingerprint}: use --overwrite or another --out"
+                    )
         if overwrite:
             logger.info("--overwrite: redoing %s/%s", job.scenario, job.sequence)
             fds.remove_sequence(out, job.scenario, job.sequence)
@@ -173,10 +206,15 @@ def _run_tasks(tasks: list[dict], engine: Engine, workers: int, address: str | N
     :func:`pipelines.common.guards.die_with_parent`), Ray tasks are cancelled and a Ray started here is shut down."""
     if engine is Engine.RAY:
         import ray
+
         started = not ray.is_initialized()
         if started:
-            ray.init(address=address, include_dashboard=False, log_to_driver=False,
-                     **({} if address else {"num_cpus": workers}))
+            ray.init(
+                address=address,
+                include_dashboard=False,
+                log_to_driver=False,
+                **({} if address else {"num_cpus": workers}),
+            )
         remote = ray.remote(num_cpus=1)(process_chunk)
         pending = [remote.remote(t) for t in tasks]
         try:
@@ -196,8 +234,9 @@ def _run_tasks(tasks: list[dict], engine: Engine, workers: int, address: str | N
         for t in tasks:
             yield process_chunk(t)
     else:
-        pool = ProcessPoolExecutor(workers, mp_context=get_context("spawn"), initializer=guards.die_with_parent,
-                                   initargs=(os.getpid(),))
+        pool = ProcessPoolExecutor(
+            workers, mp_context=get_context("spawn"), initializer=guards.die_with_parent, initargs=(os.getpid(),)
+        )
         try:
             for fut in as_completed([pool.submit(process_chunk, t) for t in tasks]):
                 yield fut.result()
@@ -213,17 +252,35 @@ def _sequence_entry(out: Path, job: SequenceJob, fingerprint: str) -> dict[str, 
     """Manifest entry of a finished sequence, read back from its pairs parts."""
     table = fds.open_table(out, "pairs").to_table(
         filter=(fds.ds.field("scenario") == job.scenario) & (fds.ds.field("sequence") == job.sequence),
-        columns=["status", "n_matches"])
+        columns=["status", "n_matches"],
+    )
     status = Counter(table.column("status").to_pylist())
-    return {"scenario": job.scenario, "sequence": job.sequence, "split": job.split, "source": job.spec,
-            "kind": job.kind, "n_frames": job.n_frames, "n_pairs": table.num_rows,
-            "n_matches": int(np.sum(table.column("n_matches").to_numpy())) if table.num_rows else 0,
-            "status": dict(sorted(status.items())), "intrinsics": job.intrinsics, "fingerprint": fingerprint}
+    return {
+        "scenario": job.scenario,
+        "sequence": job.sequence,
+        "split": job.split,
+        "source": job.spec,
+        "kind": job.kind,
+        "n_frames": job.n_frames,
+        "n_pairs": table.num_rows,
+        "n_matches": int(np.sum(table.column("n_matches").to_numpy())) if table.num_rows else 0,
+        "status": dict(sorted(status.items())),
+        "intrinsics": job.intrinsics,
+        "fingerprint": fingerprint,
+    }
 
 
-def extract_features(conf: FeatureConfig, sources: Sequence[Source], out_dir: str | os.PathLike,
-                     chunk_frames: int = DEFAULT_CHUNK, workers: int = 1, engine: Engine | str = Engine.LOCAL,
-                     address: str | None = None, overwrite: bool = False, progress: bool = True) -> Path:
+def extract_features(
+    conf: FeatureConfig,
+    sources: Sequence[Source],
+    out_dir: str | os.PathLike,
+    chunk_frames: int = DEFAULT_CHUNK,
+    workers: int = 1,
+    engine: Engine | str = Engine.LOCAL,
+    address: str | None = None,
+    overwrite: bool = False,
+    progress: bool = True,
+) -> Path:
     """Extract every sequence of ``sources`` into ``out_dir``; returns ``out_dir``.
 
     Skips chunks already written with this fingerprint; refuses another fingerprint unless
@@ -232,7 +289,7 @@ def extract_features(conf: FeatureConfig, sources: Sequence[Source], out_dir: st
     engine = Engine(engine)
     out = Path(out_dir)
     jobs = resolve_sources(sources)
-    if out.exists():   # nothing that does not exist yet can be an input
+    if out.exists():  # nothing that does not exist yet can be an input
         for job in jobs:
             guards.refuse_output_among_inputs(out, open_sequence(job.spec).input_files())
     fingerprint = conf.fingerprint(chunk_frames=chunk_frames)
@@ -244,10 +301,25 @@ def extract_features(conf: FeatureConfig, sources: Sequence[Source], out_dir: st
             if _chunk_done(out, job, k, fingerprint):
                 done_before += 1
                 continue
-            tasks.append({"conf": conf.to_dict(), "job": job.__dict__, "a": a, "b": b, "chunk": k,
-                          "out": str(out), "fingerprint": fingerprint})
-    logger.info("%d sequences, %d chunks to extract (%d already done), fingerprint %s, engine %s",
-                len(jobs), len(tasks), done_before, fingerprint, engine.value)
+            tasks.append(
+                {
+                    "conf": conf.to_dict(),
+                    "job": job.__dict__,
+                    "a": a,
+                    "b": b,
+                    "chunk": k,
+                    "out": str(out),
+                    "fingerprint": fingerprint,
+                }
+            )
+    logger.info(
+        "%d sequences, %d chunks to extract (%d already done), fingerprint %s, engine %s",
+        len(jobs),
+        len(tasks),
+        done_before,
+        fingerprint,
+        engine.value,
+    )
     t0 = time.perf_counter()
     results = []
     bar = tqdm(total=len(tasks), unit="chunk", disable=not progress or not tasks, desc="extract-features")
@@ -257,12 +329,14 @@ def extract_features(conf: FeatureConfig, sources: Sequence[Source], out_dir: st
             results.append(res)
             bar.update(1)
             bar.set_postfix(pairs=sum(r["n_pairs"] for r in results))
-    except KeyboardInterrupt as exc:   # Ctrl-C, SIGTERM, SIGHUP
-        exc.add_note(f"{done_before + len(results)} of {done_before + len(tasks)} chunks are complete in {out}; "
-                     "rerun the same command to finish the rest")
+    except KeyboardInterrupt as exc:  # Ctrl-C, SIGTERM, SIGHUP
+        exc.add_note(
+            f"{done_before + len(results)} of {done_before + len(tasks)} chunks are complete in {out}; "
+            "rerun the same command to finish the rest"
+        )
         raise
     finally:
-        run.close()   # stops the workers now, whatever happened
+        run.close()  # stops the workers now, whatever happened
         bar.close()
     wall = time.perf_counter() - t0
     entries = [_sequence_entry(out, job, fingerprint) for job in jobs]
@@ -276,20 +350,31 @@ def extract_features(conf: FeatureConfig, sources: Sequence[Source], out_dir: st
         configs.setdefault(old["fingerprint"], {"config": old["config"], "chunk_frames": old.get("chunk_frames")})
     configs[fingerprint] = {"config": conf.to_dict(), "chunk_frames": chunk_frames}
     present = {e["fingerprint"] for e in sequences}
-    fds.write_manifest(out, {
-        "schema_version": SCHEMA_VERSION, "fingerprint": fingerprint, "code_version": code_version(),
-        "config": conf.to_dict(), "chunk_frames": chunk_frames,
-        "configs": {fp: c for fp, c in sorted(configs.items()) if fp in present},
-        "layout": "<table>/scenario=<name>/sequence=<id>/part-<k>.parquet, table in {matches, pairs}",
-        "sequences": sequences,
-        "split": {f"{e['scenario']}/{e['sequence']}": e["split"] for e in sequences},
-    })
+    fds.write_manifest(
+        out,
+        {
+            "schema_version": SCHEMA_VERSION,
+            "fingerprint": fingerprint,
+            "code_version": code_version(),
+            "config": conf.to_dict(),
+            "chunk_frames": chunk_frames,
+            "configs": {fp: c for fp, c in sorted(configs.items()) if fp in present},
+            "layout": "<table>/scenario=<name>/sequence=<id>/part-<k>.parquet, table in {matches, pairs}",
+            "sequences": sequences,
+            "split": {f"{e['scenario']}/{e['sequence']}": e["split"] for e in sequences},
+        },
+    )
     status = Counter()
     for e in entries:
         status.update(e["status"])
     n_pairs = sum(e["n_pairs"] for e in entries)
     n_frames = sum(r["n_frames"] for r in results)
-    logger.info("done: %d sequences, %d pairs, %.0f matches/pair, status %s, %.1f frames/s this run",
-                len(entries), n_pairs, sum(e["n_matches"] for e in entries) / max(n_pairs, 1),
-                dict(sorted(status.items())), n_frames / wall if wall > 0 and n_frames else 0.0)
+    logger.info(
+        "done: %d sequences, %d pairs, %.0f matches/pair, status %s, %.1f frames/s this run",
+        len(entries),
+        n_pairs,
+        sum(e["n_matches"] for e in entries) / max(n_pairs, 1),
+        dict(sorted(status.items())),
+        n_frames / wall if wall > 0 and n_frames else 0.0,
+    )
     return out

@@ -1,13 +1,15 @@
 """What an extraction reads: ``kind:PATH`` sources (:class:`Source`, from the command line or a job
 file) expanded into the sequences they hold (:class:`SequenceJob`), every one checked up front."""
+
 from __future__ import annotations
 
 import json
 import os
 from collections import Counter
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any
 
 import configs
 from core.config import check_keys
@@ -64,15 +66,34 @@ def resolve_sources(sources: Iterable[Source]) -> list[SequenceJob]:
                 scenario = src.scenario or str(scene.get("scenario") or "")
                 if not scenario:
                     raise InputError(d / "scene.json", "no scenario: give --scenario or a 'scenario' key")
-                jobs.append(SequenceJob(f"synthetic:{d.resolve()}", scenario,
-                                        f"{split}-{d.name}" if split else d.name, split, True, len(reader),
-                                        reader.intrinsics.to_dict(), kind.value))
+                jobs.append(
+                    SequenceJob(
+                        f"synthetic:{d.resolve()}",
+                        scenario,
+                        f"{split}-{d.name}" if split else d.name,
+                        split,
+                        True,
+                        len(reader),
+                        reader.intrinsics.to_dict(),
+                        kind.value,
+                    )
+                )
         else:
             if not src.scenario:
                 raise ConfigError(f"source {src.spec!r} needs a scenario name")
             reader = open_sequence(f"{kind.value}:{path.resolve()}")
-            jobs.append(SequenceJob(f"{kind.value}:{path.resolve()}", src.scenario, reader.name, src.split, False,
-                                    len(reader), reader.intrinsics.to_dict(), kind.value))
+            jobs.append(
+                SequenceJob(
+                    f"{kind.value}:{path.resolve()}",
+                    src.scenario,
+                    reader.name,
+                    src.split,
+                    False,
+                    len(reader),
+                    reader.intrinsics.to_dict(),
+                    kind.value,
+                )
+            )
     keys = Counter((j.scenario, j.sequence) for j in jobs)
     dup = [k for k, c in keys.items() if c > 1]
     if dup:
@@ -93,8 +114,11 @@ def load_job_file(path: str | os.PathLike) -> tuple[list[Source], str | None]:
     out = []
     for k, s in enumerate(data["sources"]):
         if not isinstance(s, dict) or "source" not in s:
-            raise InputError(path, f"sources[{k}]: expected a mapping with 'source: KIND:PATH'",
-                             line=getattr(s, "line", None) or data.lines.get("sources"))
+            raise InputError(
+                path,
+                f"sources[{k}]: expected a mapping with 'source: KIND:PATH'",
+                line=getattr(s, "line", None) or data.lines.get("sources"),
+            )
         check_keys(s, ("source", "scenario", "split"), f"sources[{k}]", str(path))
         out.append(Source(str(s["source"]), str(s.get("scenario") or ""), _optional_str(s.get("split"))))
     preset = data.get("preset")
@@ -103,4 +127,3 @@ def load_job_file(path: str | os.PathLike) -> tuple[list[Source], str | None]:
 
 def _optional_str(value: Any) -> str | None:
     return None if value is None else str(value)
-

@@ -4,6 +4,7 @@
 :func:`open_input` opens what a user names on the command line (a video, an image folder or
 ``kind:PATH``, with intrinsics and timestamps from flags), through the same code path.
 """
+
 from __future__ import annotations
 
 import logging
@@ -14,10 +15,18 @@ from pathlib import Path
 import cv2
 
 from core.errors import ConfigError, InputError
+
 from .airsim import AirSimReader
 from .base import CameraIntrinsics, Frame, ResizedReader, SequenceReader, image_size, read_gray, require_file
-from .common import (IntrinsicsLike, intrinsics_from_args, intrinsics_from_K, list_images, load_intrinsics,
-                     natural_key, read_camera_matrix)
+from .common import (
+    IntrinsicsLike,
+    intrinsics_from_args,
+    intrinsics_from_K,
+    list_images,
+    load_intrinsics,
+    natural_key,
+    read_camera_matrix,
+)
 from .euroc import EurocReader
 from .folder import ImageFolderReader
 from .kitti import KittiReader
@@ -118,9 +127,16 @@ def _video_size(path: Path) -> tuple[int, int] | None:
         cap.release()
 
 
-def open_input(source: str | os.PathLike, calib: str | os.PathLike | None = None, fx: float | None = None,
-               fy: float | None = None, cx: float | None = None, cy: float | None = None,
-               times: str | os.PathLike | None = None, fps: float | None = None) -> SequenceReader:
+def open_input(
+    source: str | os.PathLike,
+    calib: str | os.PathLike | None = None,
+    fx: float | None = None,
+    fy: float | None = None,
+    cx: float | None = None,
+    cy: float | None = None,
+    times: str | os.PathLike | None = None,
+    fps: float | None = None,
+) -> SequenceReader:
     """``video.mp4`` | ``IMAGE_DIR`` | ``kind:PATH`` → a lazy :class:`SequenceReader`.
 
     A video or an image folder needs intrinsics: ``calib`` (a calibration file) or all of
@@ -138,8 +154,10 @@ def open_input(source: str | os.PathLike, calib: str | os.PathLike | None = None
     has_intrinsics = calib is not None or any(v is not None for v in (fx, fy, cx, cy))
     if kind not in (SourceKind.FOLDER, SourceKind.VIDEO):
         if has_intrinsics or times is not None or fps is not None:
-            raise ConfigError(f"{kind.value}: sources bring their own calibration and timestamps; "
-                              "drop --calib/--fx/--fy/--cx/--cy/--times/--fps")
+            raise ConfigError(
+                f"{kind.value}: sources bring their own calibration and timestamps; "
+                "drop --calib/--fx/--fy/--cx/--cy/--times/--fps"
+            )
         return _open(kind, path)
     intrinsics = None
     if has_intrinsics:
@@ -152,7 +170,7 @@ def open_input(source: str | os.PathLike, calib: str | os.PathLike | None = None
             raise ConfigError("--times is for image folders; a video's timestamps come from its frame rate (--fps)")
         return _open(kind, path, intrinsics=intrinsics, fps=fps, speeds=False)
     if intrinsics is None:
-        return _open(kind, path, intrinsics=None)   # raises the "needs intrinsics" error
+        return _open(kind, path, intrinsics=None)  # raises the "needs intrinsics" error
     if times is None:
         times = _find_times(path, len(list_images(path)))
         if times is not None:
@@ -161,10 +179,31 @@ def open_input(source: str | os.PathLike, calib: str | os.PathLike | None = None
 
 
 __all__ = [
-    "AirSimReader", "CameraIntrinsics", "EurocReader", "Frame", "ImageFolderReader", "IntrinsicsLike",
-    "KittiReader", "ResizedReader", "SequenceReader", "SourceKind", "SyntheticReader", "TumReader", "VideoReader",
+    "AirSimReader",
+    "CameraIntrinsics",
+    "EurocReader",
+    "Frame",
+    "ImageFolderReader",
+    "IntrinsicsLike",
+    "KittiReader",
+    "ResizedReader",
+    "SequenceReader",
+    "SourceKind",
+    "SyntheticReader",
+    "TumReader",
+    "VideoReader",
     "image_size",
-    "intrinsics_from_K", "intrinsics_from_args", "list_images", "load_intrinsics", "natural_key",
-    "open_input", "open_sequence", "parse_spec", "read_camera_matrix", "read_gray", "read_speeds", "require_file",
+    "intrinsics_from_K",
+    "intrinsics_from_args",
+    "list_images",
+    "load_intrinsics",
+    "natural_key",
+    "open_input",
+    "open_sequence",
+    "parse_spec",
+    "read_camera_matrix",
+    "read_gray",
+    "read_speeds",
+    "require_file",
     "split_source",
 ]

@@ -1,4 +1,5 @@
 """AirSim recordings: ``airsim_rec.txt`` (one pose per image) and ``images/``."""
+
 from __future__ import annotations
 
 import os
@@ -8,15 +9,21 @@ import numpy as np
 
 from core.errors import InputError
 from core.geometry import QuatOrder, make_pose, quat_to_matrix
+
 from .base import CameraIntrinsics, SequenceReader, image_size, read_gray, require_file
-from .common import (IntrinsicsLike, check_unit_quaternions, data_lines, intrinsics_source, parse_numbers,
-                     sized_intrinsics, time_order)
+from .common import (
+    IntrinsicsLike,
+    check_unit_quaternions,
+    data_lines,
+    intrinsics_source,
+    parse_numbers,
+    sized_intrinsics,
+    time_order,
+)
 
 #: Camera axes (x right, y down, z forward) in AirSim's NED body axes (x forward, y right,
 #: z down): the columns are camera x → body y, camera y → body z, camera z → body x.
-R_BODY_CAM = np.array([[0.0, 0.0, 1.0],
-                       [1.0, 0.0, 0.0],
-                       [0.0, 1.0, 0.0]])
+R_BODY_CAM = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
 T_BODY_CAM = make_pose(R_BODY_CAM, np.zeros(3))
 
 #: Column order when the file has no header naming its columns.
@@ -58,11 +65,13 @@ class AirSimReader(SequenceReader):
                 columns = self._header_columns(fields)
                 continue
             if len(fields) != len(columns):
-                raise InputError(rec, f"expected {len(columns)} fields ({' '.join(columns)}), "
-                                      f"got {len(fields)}", line=lineno)
+                raise InputError(
+                    rec, f"expected {len(columns)} fields ({' '.join(columns)}), got {len(fields)}", line=lineno
+                )
             row = dict(zip(columns, fields))
-            nums = parse_numbers(rec, lineno, [row[c] for c in DEFAULT_COLUMNS[:8]],
-                                 "timestamp [ms], position NED [m], quaternion")
+            nums = parse_numbers(
+                rec, lineno, [row[c] for c in DEFAULT_COLUMNS[:8]], "timestamp [ms], position NED [m], quaternion"
+            )
             stamps.append(nums[0] / 1000.0)
             values.append(nums[1:])
             files.append(row["ImageFile"].split(";")[0])
@@ -71,7 +80,7 @@ class AirSimReader(SequenceReader):
             raise InputError(rec, "no recorded frames")
         v = np.stack(values)
         check_unit_quaternions(v[:, 3:7], rec, np.array(lines))
-        order = time_order(np.array(stamps), rec, np.array(lines))   # sorted, repeats dropped (logged)
+        order = time_order(np.array(stamps), rec, np.array(lines))  # sorted, repeats dropped (logged)
         self._timestamps, v, files = np.array(stamps)[order], v[order], [files[i] for i in order]
         T_world_body = make_pose(quat_to_matrix(v[:, 3:7], QuatOrder.XYZW), v[:, :3])
         self._poses = T_world_body @ T_BODY_CAM

@@ -4,12 +4,13 @@ A reader is lazy: construction reads only the small text files (calibration, tim
 poses, file lists); images are decoded one at a time in :meth:`SequenceReader.read_frame`,
 so a 5,000-frame sequence never sits in memory.
 """
+
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterator
 
 import cv2
 import numpy as np
@@ -41,21 +42,21 @@ class CameraIntrinsics:
         return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
 
     @classmethod
-    def from_projection(cls, P: np.ndarray, width: int, height: int) -> "CameraIntrinsics":
+    def from_projection(cls, P: np.ndarray, width: int, height: int) -> CameraIntrinsics:
         """From a 3×4 projection matrix such as KITTI's ``P0``."""
         P = np.asarray(P, dtype=np.float64).reshape(3, 4)
         return cls(float(P[0, 0]), float(P[1, 1]), float(P[0, 2]), float(P[1, 2]), int(width), int(height))
 
-    def scaled(self, factor: float) -> "CameraIntrinsics":
+    def scaled(self, factor: float) -> CameraIntrinsics:
         """Intrinsics of the image resized by ``factor`` (pixel-centre convention)."""
         w, h = round(self.width * factor), round(self.height * factor)
         sx, sy = w / self.width, h / self.height
-        return CameraIntrinsics(self.fx * sx, self.fy * sy, (self.cx + 0.5) * sx - 0.5,
-                                (self.cy + 0.5) * sy - 0.5, w, h)
+        return CameraIntrinsics(
+            self.fx * sx, self.fy * sy, (self.cx + 0.5) * sx - 0.5, (self.cy + 0.5) * sy - 0.5, w, h
+        )
 
     def to_dict(self) -> dict:
-        return {"fx": self.fx, "fy": self.fy, "cx": self.cx, "cy": self.cy,
-                "width": self.width, "height": self.height}
+        return {"fx": self.fx, "fy": self.fy, "cx": self.cx, "cy": self.cy, "width": self.width, "height": self.height}
 
 
 @dataclass
@@ -150,7 +151,7 @@ class SequenceReader(ABC):
         if not 0 <= index < n:
             raise IndexError(f"frame {index} out of range for a sequence of {n} frames")
         poses, speeds = self.poses, self.speeds
-        pose = None if poses is None or not np.isfinite(poses[index]).all() else poses[index]   # NaN: no truth
+        pose = None if poses is None or not np.isfinite(poses[index]).all() else poses[index]  # NaN: no truth
         return Frame(
             index=index,
             timestamp=float(self.timestamps[index]),
@@ -185,8 +186,11 @@ def check_frame_size(image: np.ndarray, width: int, height: int, where: str | Pa
     """Raise :class:`FrameSizeError` naming ``where`` unless ``image`` is ``width``×``height``."""
     h, w = image.shape[:2]
     if (w, h) != (width, height):
-        raise FrameSizeError(where, f"frame is {w}x{h}, the sequence's first frame is {width}x{height}: not used, "
-                                    "its pairs are flagged frame_size_mismatch")
+        raise FrameSizeError(
+            where,
+            f"frame is {w}x{h}, the sequence's first frame is {width}x{height}: not used, "
+            "its pairs are flagged frame_size_mismatch",
+        )
 
 
 def image_size(path: Path) -> tuple[int, int]:

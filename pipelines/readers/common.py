@@ -1,19 +1,20 @@
 """Small parsers the readers share: calibration files, numbered text lines, natural sort."""
+
 from __future__ import annotations
 
 import os
 import re
 from pathlib import Path
-from typing import Union
 
 import numpy as np
 
 from core.errors import InputError
 from core.trajectory_io import associate, data_lines, time_order  # noqa: F401  (data_lines, time_order: the readers)
+
 from .base import CameraIntrinsics, image_size
 
 #: What a reader accepts as intrinsics: ready ones, or a calibration file to read.
-IntrinsicsLike = Union[CameraIntrinsics, str, os.PathLike]
+IntrinsicsLike = CameraIntrinsics | str | os.PathLike
 
 IMAGE_EXTENSIONS = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
 
@@ -44,8 +45,11 @@ def check_increasing(stamps: np.ndarray, path: Path, lines: np.ndarray | None = 
         k = int(bad[0]) + 1
         line = None if lines is None else int(lines[k])
         where = "" if lines is not None else f" (entry {k + 1})"
-        raise InputError(path, f"timestamp {stamps[k].item()!r}{where} is not after the previous one "
-                               f"{stamps[k - 1].item()!r}", line=line)
+        raise InputError(
+            path,
+            f"timestamp {stamps[k].item()!r}{where} is not after the previous one {stamps[k - 1].item()!r}",
+            line=line,
+        )
 
 
 def check_unit_quaternions(q: np.ndarray, path: Path, lines: np.ndarray, tol: float = 1e-2) -> None:
@@ -53,12 +57,12 @@ def check_unit_quaternions(q: np.ndarray, path: Path, lines: np.ndarray, tol: fl
     norms = np.linalg.norm(q, axis=1)
     bad = np.nonzero(~(np.abs(norms - 1.0) <= tol))[0]
     if bad.size:
-        raise InputError(path, f"quaternion norm is {norms[bad[0]]:.4g}, expected a unit quaternion",
-                         line=int(lines[bad[0]]))
+        raise InputError(
+            path, f"quaternion norm is {norms[bad[0]]:.4g}, expected a unit quaternion", line=int(lines[bad[0]])
+        )
 
 
-def match_frames(image_stamps: np.ndarray, gt_stamps: np.ndarray,
-                 max_diff: float) -> tuple[np.ndarray, np.ndarray]:
+def match_frames(image_stamps: np.ndarray, gt_stamps: np.ndarray, max_diff: float) -> tuple[np.ndarray, np.ndarray]:
     """Nearest ground truth per frame within ``max_diff`` s → (idx_frames, idx_gt), each frame once.
 
     Both (M,) int, increasing in ``idx_frames``.
@@ -79,8 +83,10 @@ def list_images(folder: Path, extensions: tuple[str, ...] = IMAGE_EXTENSIONS) ->
     folder = Path(folder)
     if not folder.is_dir():
         raise InputError(folder, "image folder does not exist")
-    files = sorted((p for p in folder.iterdir() if p.is_file() and p.suffix.lower() in extensions),
-                   key=lambda p: natural_key(p.name))
+    files = sorted(
+        (p for p in folder.iterdir() if p.is_file() and p.suffix.lower() in extensions),
+        key=lambda p: natural_key(p.name),
+    )
     if not files:
         raise InputError(folder, f"no images ({', '.join(extensions)}) in folder")
     return files
@@ -104,8 +110,7 @@ def read_camera_matrix(path: str | os.PathLike, projection_only: bool = False) -
         for n, (key, *rest) in keyed:
             if key == "P0:":
                 if len(rest) != 12:
-                    raise InputError(path, f"expected 12 numbers after 'P0:' (3x4 projection), "
-                                           f"got {len(rest)}", line=n)
+                    raise InputError(path, f"expected 12 numbers after 'P0:' (3x4 projection), got {len(rest)}", line=n)
                 return _checked_K(path, n, parse_numbers(path, n, rest, "P0").reshape(3, 4)[:, :3])
         raise InputError(path, "no 'P0:' line (KITTI calibration)")
     first_line, first = lines[0]
@@ -114,8 +119,7 @@ def read_camera_matrix(path: str | os.PathLike, projection_only: bool = False) -
         P0 = parse_numbers(path, first_line, fields, "P0").reshape(3, 4)
         return _checked_K(path, first_line, P0[:, :3])
     if projection_only:
-        raise InputError(path, f"expected a 3x4 projection P0 (12 numbers), got {len(fields)} numbers",
-                         line=first_line)
+        raise InputError(path, f"expected a 3x4 projection P0 (12 numbers), got {len(fields)} numbers", line=first_line)
     if len(fields) == 4 and len(lines) == 1:
         fx, fy, cx, cy = parse_numbers(path, first_line, fields, "fx fy cx cy")
         return _checked_K(path, first_line, np.array([[fx, 0, cx], [0, fy, cy], [0, 0, 1.0]]))
@@ -130,15 +134,13 @@ def read_camera_matrix(path: str | os.PathLike, projection_only: bool = False) -
 
 def _checked_K(path: Path, line: int, K: np.ndarray) -> np.ndarray:
     if not (K[0, 0] > 0 and K[1, 1] > 0):
-        raise InputError(path, f"focal lengths must be positive, got fx={K[0, 0]:g} fy={K[1, 1]:g}",
-                         line=line)
+        raise InputError(path, f"focal lengths must be positive, got fx={K[0, 0]:g} fy={K[1, 1]:g}", line=line)
     return K
 
 
 def intrinsics_from_K(K: np.ndarray, width: int, height: int) -> CameraIntrinsics:
     """(3, 3) K plus image size → :class:`CameraIntrinsics` (skew is dropped)."""
-    return CameraIntrinsics(float(K[0, 0]), float(K[1, 1]), float(K[0, 2]), float(K[1, 2]),
-                            int(width), int(height))
+    return CameraIntrinsics(float(K[0, 0]), float(K[1, 1]), float(K[0, 2]), float(K[1, 2]), int(width), int(height))
 
 
 def sized_intrinsics(src: CameraIntrinsics | np.ndarray, first_image: Path) -> CameraIntrinsics:
@@ -158,9 +160,16 @@ def intrinsics_source(spec: IntrinsicsLike | None) -> CameraIntrinsics | np.ndar
     return read_camera_matrix(spec)
 
 
-def intrinsics_from_args(calib: str | os.PathLike | None = None, fx: float | None = None,
-                         fy: float | None = None, cx: float | None = None, cy: float | None = None,
-                         *, width: int, height: int) -> CameraIntrinsics | None:
+def intrinsics_from_args(
+    calib: str | os.PathLike | None = None,
+    fx: float | None = None,
+    fy: float | None = None,
+    cx: float | None = None,
+    cy: float | None = None,
+    *,
+    width: int,
+    height: int,
+) -> CameraIntrinsics | None:
     """Intrinsics from command-line style arguments: ``calib`` file or all of fx fy cx cy.
 
     Returns None when nothing is given (the reader may have defaults); a partial or
@@ -170,8 +179,9 @@ def intrinsics_from_args(calib: str | os.PathLike | None = None, fx: float | Non
     given = [k for k, v in values.items() if v is not None]
     if calib is not None:
         if given:
-            raise InputError(None, f"give either --calib or --fx --fy --cx --cy, not both "
-                                   f"(got --calib and --{' --'.join(given)})")
+            raise InputError(
+                None, f"give either --calib or --fx --fy --cx --cy, not both (got --calib and --{' --'.join(given)})"
+            )
         return load_intrinsics(calib, width, height)
     if not given:
         return None

@@ -1,4 +1,5 @@
 """EuRoC MAV layout: ``mav0/cam0/{data.csv, data/, sensor.yaml}`` and ``mav0/state_groundtruth_estimate0``."""
+
 from __future__ import annotations
 
 import os
@@ -10,6 +11,7 @@ import numpy as np
 from configs import parse_yaml
 from core.errors import FrameSizeError, InputError
 from core.geometry import QuatOrder, is_rotation, make_pose, quat_to_matrix
+
 from .base import CameraIntrinsics, SequenceReader, read_gray, require_file
 from .common import check_unit_quaternions, data_lines, match_frames, parse_numbers, time_order
 
@@ -25,7 +27,7 @@ def read_sensor_yaml(path: Path) -> dict:
         raise InputError(path, "not a text file (expected sensor.yaml's YAML)") from None
     # Blank rather than drop the directive so YAML error line numbers stay those of the file.
     text = "\n".join("" if ln.startswith("%YAML") else ln for ln in text.split("\n"))
-    data = parse_yaml(text, path)   # data, not a config: the same loader for the same file:line errors
+    data = parse_yaml(text, path)  # data, not a config: the same loader for the same file:line errors
     if not isinstance(data, dict):
         raise InputError(path, "expected a YAML mapping of camera parameters")
     return data
@@ -41,8 +43,7 @@ def _yaml_numbers(path: Path, data: dict, key: str, count: int | tuple[int, ...]
     except (TypeError, ValueError):
         arr = None
     if value is None or arr is None or arr.size not in counts or not np.all(np.isfinite(arr)):
-        raise InputError(path, f"'{key}' must be a list of {' or '.join(map(str, counts))} numbers, "
-                               f"got {value!r}")
+        raise InputError(path, f"'{key}' must be a list of {' or '.join(map(str, counts))} numbers, got {value!r}")
     return arr
 
 
@@ -78,13 +79,13 @@ class EurocReader(SequenceReader):
         for lineno, text in data_lines(data_csv):
             fields = [f.strip() for f in text.split(",")]
             if len(fields) != 2:
-                raise InputError(data_csv, f"expected 'timestamp [ns],filename', got {len(fields)} fields",
-                                 line=lineno)
+                raise InputError(data_csv, f"expected 'timestamp [ns],filename', got {len(fields)} fields", line=lineno)
             try:
                 ns.append(int(fields[0]))
             except ValueError:
-                raise InputError(data_csv, f"expected an integer timestamp in ns, got {fields[0]!r}",
-                                 line=lineno) from None
+                raise InputError(
+                    data_csv, f"expected an integer timestamp in ns, got {fields[0]!r}", line=lineno
+                ) from None
             files.append(fields[1])
             lines.append(lineno)
         if not ns:
@@ -97,16 +98,18 @@ class EurocReader(SequenceReader):
         cfg = read_sensor_yaml(sensor)
         self.T_BS = _yaml_numbers(sensor, cfg, "T_BS", 16).reshape(4, 4)
         if not is_rotation(self.T_BS[:3, :3]) or not np.allclose(self.T_BS[3], [0, 0, 0, 1]):
-            raise InputError(sensor, "T_BS is not a rigid transform (rotation + translation, "
-                                     "last row 0 0 0 1)")
+            raise InputError(sensor, "T_BS is not a rigid transform (rotation + translation, last row 0 0 0 1)")
         fu, fv, cu, cv = _yaml_numbers(sensor, cfg, "intrinsics", 4)
         w, h = (int(x) for x in _yaml_numbers(sensor, cfg, "resolution", 2))
         self.distortion_model = str(cfg.get("distortion_model", "radial-tangential"))
         if self.distortion_model not in ("radial-tangential", "equidistant"):
-            raise InputError(sensor, f"unsupported distortion_model {self.distortion_model!r}, "
-                                     "expected radial-tangential or equidistant")
-        self.distortion = _yaml_numbers(sensor, cfg, "distortion_coefficients",
-                                        4 if self.distortion_model == "equidistant" else (4, 5))
+            raise InputError(
+                sensor,
+                f"unsupported distortion_model {self.distortion_model!r}, expected radial-tangential or equidistant",
+            )
+        self.distortion = _yaml_numbers(
+            sensor, cfg, "distortion_coefficients", 4 if self.distortion_model == "equidistant" else (4, 5)
+        )
         try:
             self._intrinsics = CameraIntrinsics(float(fu), float(fv), float(cu), float(cv), w, h)
         except ValueError as exc:
@@ -135,23 +138,27 @@ class EurocReader(SequenceReader):
 
     def input_files(self) -> list[Path]:
         cam, mav = self._image_dir.parent, self._image_dir.parent.parent
-        return [self.root, cam / "data.csv", cam / "sensor.yaml", mav / "state_groundtruth_estimate0" / "data.csv",
-                self._image_dir, *(self._image_dir / f for f in self._files)]
+        return [
+            self.root,
+            cam / "data.csv",
+            cam / "sensor.yaml",
+            mav / "state_groundtruth_estimate0" / "data.csv",
+            self._image_dir,
+            *(self._image_dir / f for f in self._files),
+        ]
 
     def read_image(self, index: int) -> np.ndarray:
         path = self._image_dir / self._files[index]
         img = read_gray(path)
         k = self._intrinsics
         if img.shape != (k.height, k.width):
-            raise FrameSizeError(path, f"image is {img.shape[1]}x{img.shape[0]}, "
-                                       f"sensor.yaml says {k.width}x{k.height}")
+            raise FrameSizeError(path, f"image is {img.shape[1]}x{img.shape[0]}, sensor.yaml says {k.width}x{k.height}")
         if not self._undistort:
             return img
         if self._maps is None:
             K, size = k.K, (k.width, k.height)
             if self.distortion_model == "equidistant":
-                self._maps = cv2.fisheye.initUndistortRectifyMap(K, self.distortion, np.eye(3), K, size,
-                                                                 cv2.CV_16SC2)
+                self._maps = cv2.fisheye.initUndistortRectifyMap(K, self.distortion, np.eye(3), K, size, cv2.CV_16SC2)
             else:
                 self._maps = cv2.initUndistortRectifyMap(K, self.distortion, None, K, size, cv2.CV_16SC2)
         return cv2.remap(img, *self._maps, cv2.INTER_LINEAR)
@@ -163,20 +170,20 @@ def _read_groundtruth(path: Path) -> tuple[np.ndarray, np.ndarray]:
     for lineno, text in data_lines(path):
         fields = [f.strip() for f in text.split(",")]
         if len(fields) < 8:
-            raise InputError(path, f"expected at least 8 columns (timestamp, p xyz, q wxyz), "
-                                   f"got {len(fields)}", line=lineno)
+            raise InputError(
+                path, f"expected at least 8 columns (timestamp, p xyz, q wxyz), got {len(fields)}", line=lineno
+            )
         try:
             ns.append(int(fields[0]))
         except ValueError:
-            raise InputError(path, f"expected an integer timestamp in ns, got {fields[0]!r}",
-                             line=lineno) from None
+            raise InputError(path, f"expected an integer timestamp in ns, got {fields[0]!r}", line=lineno) from None
         rows.append(parse_numbers(path, lineno, fields[1:8], "p_RS_R xyz, q_RS wxyz"))
         lines.append(lineno)
     if not rows:
         raise InputError(path, "no ground-truth rows")
     v = np.stack(rows)
     check_unit_quaternions(v[:, 3:7], path, np.array(lines))
-    order = time_order(np.array(ns, dtype=np.int64), path, np.array(lines))   # sorted, repeats dropped
+    order = time_order(np.array(ns, dtype=np.int64), path, np.array(lines))  # sorted, repeats dropped
     v = v[order]
     T_world_body = make_pose(quat_to_matrix(v[:, 3:7], QuatOrder.WXYZ), v[:, :3])
     return np.array(ns, dtype=np.int64)[order] * 1e-9, T_world_body

@@ -1,4 +1,5 @@
 """A plain folder of images, with intrinsics given and optional poses and timestamps."""
+
 from __future__ import annotations
 
 import os
@@ -8,6 +9,7 @@ import numpy as np
 
 from core.errors import InputError
 from core.trajectory_io import TrajectoryFormat, parse_format, read_kitti_poses, read_timestamps, read_tum
+
 from .base import CameraIntrinsics, ImageListReader
 from .common import IntrinsicsLike, check_increasing, intrinsics_source, list_images, sized_intrinsics
 
@@ -25,9 +27,15 @@ class ImageFolderReader(ImageListReader):
 
     kind = "folder"
 
-    def __init__(self, path: str | os.PathLike, intrinsics: IntrinsicsLike | None,
-                 poses: str | os.PathLike | None = None, times: str | os.PathLike | None = None,
-                 fps: float = 10.0, pose_format: TrajectoryFormat | str = "kitti"):
+    def __init__(
+        self,
+        path: str | os.PathLike,
+        intrinsics: IntrinsicsLike | None,
+        poses: str | os.PathLike | None = None,
+        times: str | os.PathLike | None = None,
+        fps: float = 10.0,
+        pose_format: TrajectoryFormat | str = "kitti",
+    ):
         path = Path(path)
         if not path.is_dir():
             raise InputError(path, "image folder does not exist")
@@ -54,13 +62,13 @@ class ImageFolderReader(ImageListReader):
             else:
                 self._poses = read_kitti_poses(poses)
             if len(self._poses) != n:
-                raise InputError(poses, f"poses file {Path(poses).name} has {len(self._poses)} poses "
-                                        f"for {n} images")
+                raise InputError(poses, f"poses file {Path(poses).name} has {len(self._poses)} poses for {n} images")
         if times is not None:
             self._timestamps = read_timestamps(times)
             if len(self._timestamps) != n:
-                raise InputError(times, f"times file {Path(times).name} has {len(self._timestamps)} "
-                                        f"timestamps for {n} images")
+                raise InputError(
+                    times, f"times file {Path(times).name} has {len(self._timestamps)} timestamps for {n} images"
+                )
             check_increasing(self._timestamps, Path(times))
 
     @property

@@ -1,4 +1,5 @@
 """KITTI odometry layout: ``sequences/NN/{image_0/*.png, calib.txt, times.txt}`` + ground truth."""
+
 from __future__ import annotations
 
 import logging
@@ -9,6 +10,7 @@ import numpy as np
 
 from core.errors import InputError
 from core.trajectory_io import read_kitti_poses, read_timestamps
+
 from .base import CameraIntrinsics, ImageListReader, image_size, require_file
 from .common import check_increasing, intrinsics_from_K, list_images, read_camera_matrix
 
@@ -46,8 +48,9 @@ class KittiReader(ImageListReader):
             raise InputError(image_dir, "missing image folder image_0/ (left grayscale camera)")
         self._images = list_images(image_dir, (".png",))
         n = len(self._images)
-        self._K = read_camera_matrix(require_file(path / "calib.txt", "calibration file calib.txt"),
-                                     projection_only=True)
+        self._K = read_camera_matrix(
+            require_file(path / "calib.txt", "calibration file calib.txt"), projection_only=True
+        )
         self._intrinsics: CameraIntrinsics | None = None
 
         times = path / "times.txt"
@@ -67,8 +70,15 @@ class KittiReader(ImageListReader):
             if m > n:
                 raise InputError(self.poses_path, f"{self.poses_path.name} has {m} poses for {n} images")
             if m < n:
-                logger.warning("%s: %d poses for %d images: frames %d-%d have no ground truth (only the first %d "
-                               "can be scored)", self.poses_path, m, n, m, n - 1, m)
+                logger.warning(
+                    "%s: %d poses for %d images: frames %d-%d have no ground truth (only the first %d can be scored)",
+                    self.poses_path,
+                    m,
+                    n,
+                    m,
+                    n - 1,
+                    m,
+                )
                 self._poses = np.concatenate([self._poses, np.full((n - m, 4, 4), np.nan)])
 
     @staticmethod
@@ -86,5 +96,10 @@ class KittiReader(ImageListReader):
         return self._intrinsics
 
     def input_files(self) -> list[Path]:
-        return [*super().input_files(), self.root / "image_0", self.root / "calib.txt", self.root / "times.txt",
-                self.poses_path]
+        return [
+            *super().input_files(),
+            self.root / "image_0",
+            self.root / "calib.txt",
+            self.root / "times.txt",
+            self.poses_path,
+        ]

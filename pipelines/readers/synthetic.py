@@ -1,10 +1,12 @@
 """Sequences written by the renderer (``synthetic:``): the KITTI layout plus ``scene.json``."""
+
 from __future__ import annotations
 
 import json
 import os
 
 from core.errors import InputError
+
 from .kitti import KittiReader
 
 

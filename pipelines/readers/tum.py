@@ -1,4 +1,5 @@
 """TUM RGB-D (and TUM-style mono) layout: ``rgb.txt``, ``rgb/*.png``, ``groundtruth.txt``."""
+
 from __future__ import annotations
 
 import os
@@ -9,9 +10,17 @@ import numpy as np
 
 from core.errors import InputError
 from core.trajectory_io import read_tum
+
 from .base import CameraIntrinsics, SequenceReader, read_gray, require_file
-from .common import (IntrinsicsLike, data_lines, intrinsics_source, match_frames, parse_numbers, sized_intrinsics,
-                     time_order)
+from .common import (
+    IntrinsicsLike,
+    data_lines,
+    intrinsics_source,
+    match_frames,
+    parse_numbers,
+    sized_intrinsics,
+    time_order,
+)
 
 #: Factory calibration of the three TUM RGB-D Kinects (fx, fy, cx, cy), from the dataset page.
 TUM_DEFAULT_INTRINSICS: dict[str, tuple[float, float, float, float]] = {
@@ -38,8 +47,7 @@ class TumReader(SequenceReader):
 
     kind = "tum"
 
-    def __init__(self, path: str | os.PathLike, max_diff: float = 0.02,
-                 intrinsics: IntrinsicsLike | None = None):
+    def __init__(self, path: str | os.PathLike, max_diff: float = 0.02, intrinsics: IntrinsicsLike | None = None):
         path = Path(path)
         if not path.is_dir():
             raise InputError(path, "TUM sequence folder does not exist")
@@ -49,14 +57,13 @@ class TumReader(SequenceReader):
         for lineno, text in data_lines(rgb_txt):
             fields = text.split()
             if len(fields) != 2:
-                raise InputError(rgb_txt, f"expected 'timestamp filename', got {len(fields)} fields",
-                                 line=lineno)
+                raise InputError(rgb_txt, f"expected 'timestamp filename', got {len(fields)} fields", line=lineno)
             stamps.append(parse_numbers(rgb_txt, lineno, fields[:1], "timestamp in seconds")[0])
             files.append(path / fields[1])
             lines.append(lineno)
         if not stamps:
             raise InputError(rgb_txt, "no images listed")
-        order = time_order(np.array(stamps), rgb_txt, np.array(lines))   # sorted, repeats dropped (logged)
+        order = time_order(np.array(stamps), rgb_txt, np.array(lines))  # sorted, repeats dropped (logged)
         stamps, files = np.array(stamps)[order], [files[i] for i in order]
 
         self.dropped = 0
@@ -71,8 +78,7 @@ class TumReader(SequenceReader):
                 self._poses = gt.poses[idx_gt]
         self._timestamps, self._files = stamps, files
 
-        self._intrinsics_src = intrinsics_source(intrinsics) if intrinsics is not None \
-            else self._find_intrinsics(path)
+        self._intrinsics_src = intrinsics_source(intrinsics) if intrinsics is not None else self._find_intrinsics(path)
         self._intrinsics: CameraIntrinsics | None = None
 
     @staticmethod
@@ -84,8 +90,11 @@ class TumReader(SequenceReader):
         if match:
             fx, fy, cx, cy = TUM_DEFAULT_INTRINSICS[match.group(0)]
             return np.array([[fx, 0, cx], [0, fy, cy], [0, 0, 1.0]])
-        raise InputError(path, "no intrinsics: add camera.txt ('fx fy cx cy'), name the folder after "
-                               "freiburg1/2/3, or pass intrinsics= (--calib or --fx --fy --cx --cy)")
+        raise InputError(
+            path,
+            "no intrinsics: add camera.txt ('fx fy cx cy'), name the folder after "
+            "freiburg1/2/3, or pass intrinsics= (--calib or --fx --fy --cx --cy)",
+        )
 
     @property
     def intrinsics(self) -> CameraIntrinsics:
@@ -100,5 +109,8 @@ class TumReader(SequenceReader):
         return str(self._files[index])
 
     def input_files(self) -> list[Path]:
-        return [self.root, *(self.root / n for n in ("rgb.txt", "groundtruth.txt", "camera.txt", "calib.txt")),
-                *self._files]
+        return [
+            self.root,
+            *(self.root / n for n in ("rgb.txt", "groundtruth.txt", "camera.txt", "calib.txt")),
+            *self._files,
+        ]

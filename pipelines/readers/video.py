@@ -1,4 +1,5 @@
 """Video files (anything ``cv2.VideoCapture`` decodes), optionally with comma.ai speed labels."""
+
 from __future__ import annotations
 
 import math
@@ -9,6 +10,7 @@ import cv2
 import numpy as np
 
 from core.errors import FrameReadError, InputError
+
 from .base import CameraIntrinsics, SequenceReader
 from .common import IntrinsicsLike, data_lines, intrinsics_from_K, intrinsics_source, parse_numbers
 
@@ -47,8 +49,13 @@ class VideoReader(SequenceReader):
 
     kind = "video"
 
-    def __init__(self, path: str | os.PathLike, intrinsics: IntrinsicsLike | None,
-                 fps: float | None = None, speeds: str | os.PathLike | bool | None = None):
+    def __init__(
+        self,
+        path: str | os.PathLike,
+        intrinsics: IntrinsicsLike | None,
+        fps: float | None = None,
+        speeds: str | os.PathLike | bool | None = None,
+    ):
         path = Path(path)
         if not path.is_file():
             raise InputError(path, "video file does not exist")
@@ -81,8 +88,11 @@ class VideoReader(SequenceReader):
         src = intrinsics_source(intrinsics)
         self._intrinsics = src if isinstance(src, CameraIntrinsics) else intrinsics_from_K(src, width, height)
         if (self._intrinsics.width, self._intrinsics.height) != (width, height):
-            raise InputError(path, f"intrinsics are for {self._intrinsics.width}x{self._intrinsics.height} "
-                                   f"images but the video is {width}x{height}")
+            raise InputError(
+                path,
+                f"intrinsics are for {self._intrinsics.width}x{self._intrinsics.height} "
+                f"images but the video is {width}x{height}",
+            )
 
         if speeds is None or speeds is True:
             auto = path.with_suffix(".txt")
@@ -92,8 +102,10 @@ class VideoReader(SequenceReader):
         if self.speeds_path is not None:
             self._speeds = read_speeds(self.speeds_path)
             if len(self._speeds) != n:
-                raise InputError(self.speeds_path, f"{self.speeds_path.name} has {len(self._speeds)} speed "
-                                                   f"labels for {n} video frames")
+                raise InputError(
+                    self.speeds_path,
+                    f"{self.speeds_path.name} has {len(self._speeds)} speed labels for {n} video frames",
+                )
 
         self._cap: cv2.VideoCapture | None = None
         self._next = 0  # index the open capture decodes next

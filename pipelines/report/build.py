@@ -1,6 +1,7 @@
 """The scenario report, config in, files out: :func:`scenario_report` runs the grid
 (:func:`pipelines.report.grid.run_grid`) and writes what it found, each file atomically:
 ``results.json``, ``report.md`` and ``report.html`` (beside ``figures/`` and ``data/``)."""
+
 from __future__ import annotations
 
 import os

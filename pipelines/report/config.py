@@ -9,14 +9,16 @@ the packaged ``report.yaml`` expects when run from the checkout), the one the de
 ``make demo``. ``baselines`` may also be a config name (``baselines``: ``configs/baselines.yaml``
 or ``$PAIRVO_CONFIGS``' own).
 """
+
 from __future__ import annotations
 
 import dataclasses
 import math
 import os
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import configs
 from core.config import Located, build, closest
@@ -95,10 +97,16 @@ class RealConfig:
         object.__setattr__(self, "clip", clip)
         object.__setattr__(self, "scale", float(self.scale))
         object.__setattr__(self, "camera_height_m", float(self.camera_height_m))
-        object.__setattr__(self, "derived_night", _choices(self.derived_night, "real.derived_night",
-                                                           sorted(NIGHT_VARIANTS), "variant"))
-        object.__setattr__(self, "compare_normalisations", _choices(
-            self.compare_normalisations, "real.compare_normalisations", [m.value for m in Normalise], "method"))
+        object.__setattr__(
+            self, "derived_night", _choices(self.derived_night, "real.derived_night", sorted(NIGHT_VARIANTS), "variant")
+        )
+        object.__setattr__(
+            self,
+            "compare_normalisations",
+            _choices(
+                self.compare_normalisations, "real.compare_normalisations", [m.value for m in Normalise], "method"
+            ),
+        )
 
 
 def night_variants(real: RealConfig) -> list[str]:
@@ -165,22 +173,26 @@ class ReportConfig:
             raise ValueError("train_scenarios is empty: give at least one of " + str(list(TRAIN_SCENARIOS)))
         for train in self.train_scenarios:
             if train not in TRAIN_SCENARIOS:
-                raise ValueError(f"unknown train scenario {train!r}{closest(train, TRAIN_SCENARIOS)}, "
-                                 f"expected some of {list(TRAIN_SCENARIOS)}")
+                raise ValueError(
+                    f"unknown train scenario {train!r}{closest(train, TRAIN_SCENARIOS)}, "
+                    f"expected some of {list(TRAIN_SCENARIOS)}"
+                )
         known = known_methods()
         unknown = set(self.methods) - set(known)
         if unknown:
             raise ValueError(f"unknown method(s) {sorted(unknown)}, expected some of {sorted(known)}")
         paired = self.paired_routes or {}
-        if not isinstance(paired, Mapping) or not all(isinstance(k, str) and isinstance(v, str)
-                                                      for k, v in paired.items()):
+        if not isinstance(paired, Mapping) or not all(
+            isinstance(k, str) and isinstance(v, str) for k, v in paired.items()
+        ):
             raise ValueError(f"paired_routes must map a night test set to its day test set, got {paired!r}")
         object.__setattr__(self, "paired_routes", dict(paired))
         try:
             v = float(self.turn_threshold_deg_s)
         except (TypeError, ValueError):
-            raise ValueError("turn_threshold_deg_s must be a number of °/s, "
-                             f"got {self.turn_threshold_deg_s!r}") from None
+            raise ValueError(
+                f"turn_threshold_deg_s must be a number of °/s, got {self.turn_threshold_deg_s!r}"
+            ) from None
         if not math.isfinite(v) or v <= 0:
             raise ValueError(f"turn_threshold_deg_s must be > 0 °/s, got {v}")
         object.__setattr__(self, "turn_threshold_deg_s", v)
@@ -193,16 +205,21 @@ class ReportConfig:
 
     def resolved(self, base: Path) -> ReportConfig:
         """This config with its relative paths taken from ``base``, and ``baselines`` found by name."""
+
         def under(p: Path | None) -> Path | None:
             return None if p is None or p.is_absolute() else base / p
 
         baselines = self.baselines
         if baselines is not None:
             text = str(baselines)
-            baselines = (under(baselines) or baselines if _is_path(text) else configs.config_path(None, text))
-        return dataclasses.replace(self, features=under(self.features) or self.features,
-                                   runs=under(self.runs) or self.runs, baselines=baselines,
-                                   real=dataclasses.replace(self.real, clip=under(self.real.clip) or self.real.clip))
+            baselines = under(baselines) or baselines if _is_path(text) else configs.config_path(None, text)
+        return dataclasses.replace(
+            self,
+            features=under(self.features) or self.features,
+            runs=under(self.runs) or self.runs,
+            baselines=baselines,
+            real=dataclasses.replace(self.real, clip=under(self.real.clip) or self.real.clip),
+        )
 
 
 def _is_path(text: str) -> bool:

@@ -2,6 +2,7 @@
 themselves: the real KITTI clip and its derived-night copies (written and extracted here), the
 illumination each test set's frames got, the normalisations compared on the real sets, and the
 feature stage's time per frame."""
+
 from __future__ import annotations
 
 import logging
@@ -25,7 +26,6 @@ def prepare_real_sets(real: RealConfig, features: Path, data_dir: Path) -> list[
     one folder per set) and extract them into ``features``; → the set names (none without a clip)."""
     from features.dataset import read_manifest
     from features.pair import FeatureConfig
-
     from pipelines.dataset.extract import extract_features
     from pipelines.dataset.sources import Source
     from pipelines.report.derived import write_kitti_variant
@@ -45,20 +45,24 @@ def prepare_real_sets(real: RealConfig, features: Path, data_dir: Path) -> list[
     # the real sets are the report's own: extracted under the dataset's latest config, redone
     # when an earlier config wrote them (a preset upgrade), reused otherwise
     ours = {s.scenario for s in sources}
-    stale = any(e.get("fingerprint") != manifest.get("fingerprint")
-                for e in manifest.get("sequences", []) if e.get("scenario") in ours)
-    extract_features(fconf, sources, features, chunk_frames=int(manifest.get("chunk_frames", 200)),
-                     overwrite=stale, progress=False)
+    stale = any(
+        e.get("fingerprint") != manifest.get("fingerprint")
+        for e in manifest.get("sequences", [])
+        if e.get("scenario") in ours
+    )
+    extract_features(
+        fconf, sources, features, chunk_frames=int(manifest.get("chunk_frames", 200)), overwrite=stale, progress=False
+    )
     return [s.scenario for s in sources]
 
 
-def illumination_comparison(real: RealConfig, manifest: dict, features: Path, data_dir: Path,
-                            real_sets: list[str], kinds: dict[str, str]) -> dict | None:
+def illumination_comparison(
+    real: RealConfig, manifest: dict, features: Path, data_dir: Path, real_sets: list[str], kinds: dict[str, str]
+) -> dict | None:
     """:func:`pipelines.report.illumination.compare_normalisations` on each of ``real_sets`` (the
     KITTI-layout folders :func:`prepare_real_sets` wrote under ``data_dir``) under the feature
     dataset's config; None when there are none or the config turns it off."""
     from features.pair import FeatureConfig
-
     from pipelines.readers import open_sequence
     from pipelines.report.illumination import compare_normalisations
 
@@ -72,8 +76,10 @@ def illumination_comparison(real: RealConfig, manifest: dict, features: Path, da
     for name in real_sets:
         try:
             reader = open_sequence(f"kitti:{data_dir / name}")
-            sets[name] = {"data": kinds.get(name, REAL_SETS.get(name, "real")),
-                          **compare_normalisations(reader, fconf, methods)}
+            sets[name] = {
+                "data": kinds.get(name, REAL_SETS.get(name, "real")),
+                **compare_normalisations(reader, fconf, methods),
+            }
         except InputError as exc:
             logger.warning("%s: normalisations not compared: %s", name, exc)
     seconds = time.perf_counter() - t0
@@ -81,8 +87,9 @@ def illumination_comparison(real: RealConfig, manifest: dict, features: Path, da
     return {"methods": methods, "preset": preset, "feature_preset": fconf.name, "seconds": seconds, "sets": sets}
 
 
-def feature_stage_timing(manifest: dict, features: Path, data_dir: Path, real_sets: list[str],
-                         comparison: dict | None = None) -> dict | None:
+def feature_stage_timing(
+    manifest: dict, features: Path, data_dir: Path, real_sets: list[str], comparison: dict | None = None
+) -> dict | None:
     """The streaming feature stage's time per frame (what ``vo-infer`` runs before the model:
     :class:`features.pair.PairStream` under the feature dataset's config, detection, description,
     matching, PSC-RANSAC, road plane), measured once here on the real clip ``kitti_real`` (without it,
@@ -90,7 +97,6 @@ def feature_stage_timing(manifest: dict, features: Path, data_dir: Path, real_se
     sequence can be read. When the illumination ``comparison`` already streamed the real clip under
     the dataset's own setting, its time is used instead of streaming the clip again."""
     from features.pair import FeatureConfig
-
     from pipelines.readers import open_sequence
     from pipelines.report.illumination import stream_results
 
@@ -98,13 +104,20 @@ def feature_stage_timing(manifest: dict, features: Path, data_dir: Path, real_se
     preset = (comparison or {}).get("preset")
     if done and preset in done.get("stream_seconds", {}):
         seconds = done["stream_seconds"][preset]
-        return {"set": "kitti_real", "frames": done["frames"], "seconds": seconds,
-                "ms_per_frame": 1e3 * seconds / max(done["frames"], 1), "feature_preset": comparison["feature_preset"]}
+        return {
+            "set": "kitti_real",
+            "frames": done["frames"],
+            "seconds": seconds,
+            "ms_per_frame": 1e3 * seconds / max(done["frames"], 1),
+            "feature_preset": comparison["feature_preset"],
+        }
     if "kitti_real" in real_sets:
         name, source = "kitti_real", f"kitti:{data_dir / 'kitti_real'}"
     else:
-        test = sorted((e for e in manifest.get("sequences", []) if e.get("split") == "test" and e.get("source")),
-                      key=lambda e: e.get("scenario") != "kitti_real")   # the real clip if the dataset has it
+        test = sorted(
+            (e for e in manifest.get("sequences", []) if e.get("split") == "test" and e.get("source")),
+            key=lambda e: e.get("scenario") != "kitti_real",
+        )  # the real clip if the dataset has it
         if not test:
             return None
         name, source = f"{test[0]['scenario']}/{test[0]['sequence']}", test[0]["source"]
@@ -122,8 +135,13 @@ def feature_stage_timing(manifest: dict, features: Path, data_dir: Path, real_se
     except (InputError, ConfigError, OSError, KeyError) as exc:
         logger.warning("feature stage not timed on %s: %s", name, exc)
         return None
-    return {"set": name, "frames": len(images), "seconds": seconds,
-            "ms_per_frame": 1e3 * seconds / max(len(images), 1), "feature_preset": fconf.name}
+    return {
+        "set": name,
+        "frames": len(images),
+        "seconds": seconds,
+        "ms_per_frame": 1e3 * seconds / max(len(images), 1),
+        "feature_preset": fconf.name,
+    }
 
 
 def illumination(features: Path, test_sets: dict, kinds: dict[str, str]) -> dict[str, dict]:
@@ -164,8 +182,12 @@ def illumination(features: Path, test_sets: dict, kinds: dict[str, str]) -> dict
             counts[n] = counts.get(n, 0) + 1
         m = np.concatenate(matches) if matches else np.zeros(0)
         i = np.concatenate(inliers) if inliers else np.zeros(0)
-        out[name] = {"data": kinds.get(name, "synthetic"), "frames": len(norms), "pairs": int(len(m)),
-                     "normalisation": {k: counts[k] / len(norms) for k in sorted(counts)} if norms else {},
-                     "median_n_matches": float(np.nanmedian(m)) if len(m) else None,
-                     "median_n_psc_inliers": float(np.nanmedian(i)) if len(i) else None}
+        out[name] = {
+            "data": kinds.get(name, "synthetic"),
+            "frames": len(norms),
+            "pairs": int(len(m)),
+            "normalisation": {k: counts[k] / len(norms) for k in sorted(counts)} if norms else {},
+            "median_n_matches": float(np.nanmedian(m)) if len(m) else None,
+            "median_n_psc_inliers": float(np.nanmedian(i)) if len(i) else None,
+        }
     return out

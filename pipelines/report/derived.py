@@ -27,6 +27,7 @@ no occlusion, no shadows, no reflections. The sensor chain (gain, gamma, blur, n
 level, clipping) then runs on the night radiance as it does for the dim copy, so the lamp heads
 (radiance far above white) saturate at 255 whatever the exposure.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -40,8 +41,8 @@ import numpy as np
 
 from core.atomic import atomic_dir
 from core.errors import InputError
-from pipelines.readers import CameraIntrinsics, KittiReader, ResizedReader
 from core.trajectory_io import write_kitti
+from pipelines.readers import CameraIntrinsics, KittiReader, ResizedReader
 
 #: the distance (m) at which ``NightEffect.headlights`` is the on-axis irradiance
 HEADLIGHT_REF_M = 10.0
@@ -79,34 +80,34 @@ class NightEffect:
     day image is its own irradiance (``ambient = 1``). Distances are metres, angles degrees.
     """
 
-    gain: float = 0.22          # exposure: scene radiance scaled down (low light)
-    gamma: float = 1.6          # crushed shadows: dark tones pushed further down
-    blur_px: int = 5            # horizontal motion blur length (long exposure)
-    read_noise: float = 2.0     # sensor read noise, grey levels (σ)
-    shot_noise: float = 0.9     # gain (shot) noise: σ = shot_noise · sqrt(signal)
-    black_level: float = 3.0    # grey levels subtracted before clipping
+    gain: float = 0.22  # exposure: scene radiance scaled down (low light)
+    gamma: float = 1.6  # crushed shadows: dark tones pushed further down
+    blur_px: int = 5  # horizontal motion blur length (long exposure)
+    read_noise: float = 2.0  # sensor read noise, grey levels (σ)
+    shot_noise: float = 0.9  # gain (shot) noise: σ = shot_noise · sqrt(signal)
+    black_level: float = 3.0  # grey levels subtracted before clipping
     # --- lighting: irradiance = ambient + headlights + lamps (× the day image's albedo)
-    ambient: float = 1.0        # sky / ambient irradiance (1: the day image as it is)
+    ambient: float = 1.0  # sky / ambient irradiance (1: the day image as it is)
     camera_height: float = 1.65  # the road plane below the camera (KITTI's car)
-    headlights: float = 0.0     # on-axis headlight irradiance at HEADLIGHT_REF_M (0: off)
-    headlight_half_angle_deg: float = 22.0           # horizontal half-angle at half intensity
-    headlight_vertical_half_angle_deg: float = 8.0   # vertical half-angle at half intensity
-    headlight_pitch_deg: float = 3.0                 # beam axis below the optical axis
-    headlight_near_m: float = 3.0                    # distance floor: 1 / (d² + near²)
-    above_horizon_m: float = 12.0   # assumed distance of what lies above the horizon
-    road_max_m: float = 80.0        # road depth cap near the horizon
-    lamps: float = 0.0          # irradiance straight below a street lamp (0: no lamps)
+    headlights: float = 0.0  # on-axis headlight irradiance at HEADLIGHT_REF_M (0: off)
+    headlight_half_angle_deg: float = 22.0  # horizontal half-angle at half intensity
+    headlight_vertical_half_angle_deg: float = 8.0  # vertical half-angle at half intensity
+    headlight_pitch_deg: float = 3.0  # beam axis below the optical axis
+    headlight_near_m: float = 3.0  # distance floor: 1 / (d² + near²)
+    above_horizon_m: float = 12.0  # assumed distance of what lies above the horizon
+    road_max_m: float = 80.0  # road depth cap near the horizon
+    lamps: float = 0.0  # irradiance straight below a street lamp (0: no lamps)
     lamp_spacing: float = 25.0  # along the ground-truth path
-    lamp_offset: float = 5.0    # lateral, from the path
-    lamp_height: float = 7.0    # lamp head above the road
-    lamp_side: str = "alternate"    # "left", "right" or "alternate"
-    lamp_phase: float = 10.0    # path length of the first lamp ahead of the first frame
-    lamp_lookahead: float = 100.0   # lamps are placed this far beyond the last frame
+    lamp_offset: float = 5.0  # lateral, from the path
+    lamp_height: float = 7.0  # lamp head above the road
+    lamp_side: str = "alternate"  # "left", "right" or "alternate"
+    lamp_phase: float = 10.0  # path length of the first lamp ahead of the first frame
+    lamp_lookahead: float = 100.0  # lamps are placed this far beyond the last frame
     lamp_exponent: float = 1.0  # emission ∝ cos^k of the angle from straight down
-    lamp_heads: bool = False    # draw the lamp heads as saturated discs
-    lamp_head_radius: float = 0.3   # m
-    bloom: float = 0.0          # peak radiance of the glow around a lamp head (0: none)
-    bloom_radius: float = 0.8   # glow σ in metres at the lamp (px = fx · radius / depth, clipped)
+    lamp_heads: bool = False  # draw the lamp heads as saturated discs
+    lamp_head_radius: float = 0.3  # m
+    bloom: float = 0.0  # peak radiance of the glow around a lamp head (0: none)
+    bloom_radius: float = 0.8  # glow σ in metres at the lamp (px = fx · radius / depth, clipped)
 
     def __post_init__(self):
         if self.lamp_side not in LAMP_SIDES:
@@ -183,8 +184,9 @@ class NightEffect:
 
     # ------------------------------------------------------------ photometry
 
-    def lighting(self, shape: tuple[int, int], K=None, pose: np.ndarray | None = None,
-                 lamps: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def lighting(
+        self, shape: tuple[int, int], K=None, pose: np.ndarray | None = None, lamps: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """The lighting stage → (irradiance, emission), each (H, W) float32.
 
         Night radiance = albedo (day image / 255) × irradiance + emission; both are 1 / 0 for
@@ -200,28 +202,35 @@ class NightEffect:
         if K is None:
             raise ValueError("this NightEffect lights the scene: apply() needs the image's intrinsics K")
         if self.needs_lamps and (pose is None or lamps is None):
-            raise ValueError("this NightEffect has street lamps: apply() needs the frame's pose and "
-                             "lamps=effect.place_lamps(poses) of the sequence")
+            raise ValueError(
+                "this NightEffect has street lamps: apply() needs the frame's pose and "
+                "lamps=effect.place_lamps(poses) of the sequence"
+            )
         fx, fy, cx, cy = _intrinsics(K)
         x = ((np.arange(W, dtype=np.float64) - cx) / fx)[None, :]
         y = ((np.arange(H, dtype=np.float64) - cy) / fy)[:, None]
         x, y = np.broadcast_to(x, (H, W)), np.broadcast_to(y, (H, W))
         h = self.camera_height
-        road = _smoothstep((y - HORIZON_EPS) / HORIZON_BAND)          # 0 above the horizon, 1 on the road
+        road = _smoothstep((y - HORIZON_EPS) / HORIZON_BAND)  # 0 above the horizon, 1 on the road
         z_road = np.minimum(h / np.maximum(y, HORIZON_EPS), self.road_max_m)
         ray = np.sqrt(1.0 + x * x + y * y)
         if self.headlights > 0:
             p = np.radians(self.headlight_pitch_deg)
-            along = y * np.sin(p) + np.cos(p)                          # ray in the beam's frame
+            along = y * np.sin(p) + np.cos(p)  # ray in the beam's frame
             vert = y * np.cos(p) - np.sin(p)
             th, tv = np.arctan2(x, along), np.arctan2(vert, along)
-            cone = np.exp(-np.log(2.0) * ((th / np.radians(self.headlight_half_angle_deg)) ** 2
-                                          + (tv / np.radians(self.headlight_vertical_half_angle_deg)) ** 2))
+            cone = np.exp(
+                -np.log(2.0)
+                * (
+                    (th / np.radians(self.headlight_half_angle_deg)) ** 2
+                    + (tv / np.radians(self.headlight_vertical_half_angle_deg)) ** 2
+                )
+            )
             cone = np.where(along > 0, cone, 0.0)
-            n2 = self.headlight_near_m ** 2
+            n2 = self.headlight_near_m**2
 
             def falloff(d):
-                return (HEADLIGHT_REF_M ** 2 + n2) / (d * d + n2)
+                return (HEADLIGHT_REF_M**2 + n2) / (d * d + n2)
 
             dist = road * falloff(z_road * ray) + (1.0 - road) * falloff(self.above_horizon_m)
             irradiance += (self.headlights * cone * dist).astype(np.float32)
@@ -230,13 +239,13 @@ class NightEffect:
             return irradiance, emission
         Lc = self.lamps_in_camera(pose, lamps)
         if self.lamps > 0:
-            X, Y, Z = z_road * x, z_road * y, z_road                   # road points, camera frame
+            X, Y, Z = z_road * x, z_road * y, z_road  # road points, camera frame
             pools = np.zeros((H, W))
             for lx, ly, lz in Lc:
                 d2 = (lx - X) ** 2 + (ly - Y) ** 2 + (lz - Z) ** 2
-                cos = np.clip((Y - ly) / np.sqrt(d2), 0.0, 1.0)      # road normal is −y; lamp above
+                cos = np.clip((Y - ly) / np.sqrt(d2), 0.0, 1.0)  # road normal is −y; lamp above
                 pools += cos ** (1.0 + self.lamp_exponent) / d2
-            irradiance += (self.lamps * self.lamp_height ** 2 * road * pools).astype(np.float32)
+            irradiance += (self.lamps * self.lamp_height**2 * road * pools).astype(np.float32)
         if self.lamp_heads or self.bloom > 0:
             uu = np.arange(W, dtype=np.float64)[None, :]
             vv = np.arange(H, dtype=np.float64)[:, None]
@@ -254,8 +263,14 @@ class NightEffect:
                     emission += (LAMP_HEAD_RADIANCE * cover).astype(np.float32)
         return irradiance, emission
 
-    def apply(self, image: np.ndarray, rng: np.random.Generator, K=None, pose: np.ndarray | None = None,
-              lamps: np.ndarray | None = None) -> np.ndarray:
+    def apply(
+        self,
+        image: np.ndarray,
+        rng: np.random.Generator,
+        K=None,
+        pose: np.ndarray | None = None,
+        lamps: np.ndarray | None = None,
+    ) -> np.ndarray:
         """(H, W) uint8 → (H, W) uint8 night version.
 
         The dim effect needs only ``image`` and ``rng``; a lit one needs ``K`` (headlights,
@@ -267,7 +282,7 @@ class NightEffect:
         else:
             irradiance, emission = self.lighting(image.shape[:2], K, pose, lamps)
             radiance = image.astype(np.float32) / 255.0 * irradiance + emission
-            x = radiance ** self.gamma * 255.0 * self.gain
+            x = radiance**self.gamma * 255.0 * self.gain
         if self.blur_px > 1:
             kernel = np.full((1, self.blur_px), 1.0 / self.blur_px, np.float32)
             x = cv2.filter2D(x, -1, kernel, borderType=cv2.BORDER_REFLECT)
@@ -280,10 +295,21 @@ class NightEffect:
 NIGHT_VARIANTS: dict[str, NightEffect] = {
     "derived_night_dim": NightEffect(),
     "derived_night_lit": NightEffect(
-        gain=0.5, ambient=0.2, headlights=2.6, headlight_half_angle_deg=20.0,
-        headlight_vertical_half_angle_deg=8.0, headlight_pitch_deg=3.0,
-        lamps=1.5, lamp_spacing=25.0, lamp_offset=5.0, lamp_height=7.0, lamp_side="alternate",
-        lamp_heads=True, bloom=1.2, bloom_radius=0.8),
+        gain=0.5,
+        ambient=0.2,
+        headlights=2.6,
+        headlight_half_angle_deg=20.0,
+        headlight_vertical_half_angle_deg=8.0,
+        headlight_pitch_deg=3.0,
+        lamps=1.5,
+        lamp_spacing=25.0,
+        lamp_offset=5.0,
+        lamp_height=7.0,
+        lamp_side="alternate",
+        lamp_heads=True,
+        bloom=1.2,
+        bloom_radius=0.8,
+    ),
 }
 
 
@@ -297,8 +323,14 @@ def _recipe_of(folder: Path) -> dict | None:
     return meta
 
 
-def write_kitti_variant(src: str | os.PathLike, out: str | os.PathLike, scale: float = 0.5,
-                        night: NightEffect | None = None, seed: int = 0, overwrite: bool = False) -> Path:
+def write_kitti_variant(
+    src: str | os.PathLike,
+    out: str | os.PathLike,
+    scale: float = 0.5,
+    night: NightEffect | None = None,
+    seed: int = 0,
+    overwrite: bool = False,
+) -> Path:
     """Write a resized (and optionally night) copy of a KITTI sequence in the KITTI layout.
 
     ``out`` gets ``image_0/``, ``calib.txt`` (P0 scaled), ``times.txt``, ``poses.txt`` and
@@ -310,16 +342,22 @@ def write_kitti_variant(src: str | os.PathLike, out: str | os.PathLike, scale: f
     """
     reader = ResizedReader(KittiReader(src), scale)
     out = Path(out)
-    recipe = {"source": str(src), "scale": float(scale), "seed": int(seed),
-              "data": "real" if night is None else "derived",
-              "night": None if night is None else dataclasses.asdict(night)}
+    recipe = {
+        "source": str(src),
+        "scale": float(scale),
+        "seed": int(seed),
+        "data": "real" if night is None else "derived",
+        "night": None if night is None else dataclasses.asdict(night),
+    }
     if out.exists() and not overwrite and _recipe_of(out) == recipe:
-        return out          # made the same way: reused (another effect or scale is rebuilt)
+        return out  # made the same way: reused (another effect or scale is rebuilt)
     lamps = None
     if night is not None and night.needs_lamps:
         if reader.poses is None:
-            raise InputError(Path(src), "this derived night places street lamps along the ground truth, "
-                                        "and the sequence has no poses")
+            raise InputError(
+                Path(src),
+                "this derived night places street lamps along the ground truth, and the sequence has no poses",
+            )
         lamps = night.place_lamps(reader.poses)
     with atomic_dir(out) as tmp:
         K = reader.intrinsics

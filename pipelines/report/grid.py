@@ -12,6 +12,7 @@ and returns a :class:`~pipelines.report.results.ReportResults` with the cells, t
 sections, the illumination tables, the figures and the timings. Every number carries the kind of
 its test data: ``synthetic``, ``real`` or ``derived``.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -61,11 +62,14 @@ def load_test_sets(config: ReportConfig, manifest: dict, real_sets: list[str]) -
             return DEFAULT_CAMERA_HEIGHT
 
     features = config.features
-    test_sets = {sc: load_baseline_sequences(features, [sc], "test", budget, camera_height_m=scenario_height(sc))
-                 for sc in test_scenarios_of(config, manifest)}
+    test_sets = {
+        sc: load_baseline_sequences(features, [sc], "test", budget, camera_height_m=scenario_height(sc))
+        for sc in test_scenarios_of(config, manifest)
+    }
     for name in real_sets:
-        test_sets[name] = load_baseline_sequences(features, [name], "test", budget,
-                                                  camera_height_m=config.real.camera_height_m)
+        test_sets[name] = load_baseline_sequences(
+            features, [name], "test", budget, camera_height_m=config.real.camera_height_m
+        )
     return test_sets
 
 
@@ -103,9 +107,14 @@ def evaluate(config: ReportConfig, test_sets: dict[str, list], kinds: dict[str, 
                     gt = compose_relative(seq.tensors.target.astype(np.float64))
                     est = compose_relative(np.asarray(motion, dtype=np.float64))
                     found.predictions[(method_name, train, seq.tensors.name)] = est
-                    rows.append({"sequence": seq.tensors.name, "pairs": len(seq.tensors),
-                                 "ms_per_frame": 1e3 * seconds / max(len(seq.tensors), 1),
-                                 **score(gt, est, seq.tensors.timestamps, config.turn_threshold_deg_s)})
+                    rows.append(
+                        {
+                            "sequence": seq.tensors.name,
+                            "pairs": len(seq.tensors),
+                            "ms_per_frame": 1e3 * seconds / max(len(seq.tensors), 1),
+                            **score(gt, est, seq.tensors.timestamps, config.turn_threshold_deg_s),
+                        }
+                    )
                 found.cells.append(Cell(method_name, train, test, kinds[test], rows))
             logger.info("%s trained on %s: evaluated on %d test sets", method_name, train, len(test_sets))
     return found
@@ -142,16 +151,29 @@ def run_grid(config: ReportConfig, out: Path) -> ReportResults:
     cells = [c.to_dict() for c in found.cells]
     gen = {m: generalization(found.cells, m) for m in config.methods}
     results = ReportResults(
-        generated=now_utc(), wall_time_s=time.perf_counter() - t_start,
+        generated=now_utc(),
+        wall_time_s=time.perf_counter() - t_start,
         features_fingerprint=manifest.get("fingerprint"),
         feature_preset=(manifest.get("config") or {}).get("name"),
         real_camera_height_m=config.real.camera_height_m,
-        test_sets={name: {"data": kinds[name], "sequences": [s.tensors.name for s in seqs],
-                          "pairs": int(sum(len(s.tensors) for s in seqs))} for name, seqs in test_sets.items()},
-        methods=method_table(config, found.descriptions), generalization_ate=gen,
-        goals=goals(config, cells, gen, model_from_real), cells=cells, notes=notes(config), figures=figures)
-    results = dataclasses.replace(results, **paper_sections(results, config, model_from_real, found.costs,
-                                                            feature_timing))
+        test_sets={
+            name: {
+                "data": kinds[name],
+                "sequences": [s.tensors.name for s in seqs],
+                "pairs": int(sum(len(s.tensors) for s in seqs)),
+            }
+            for name, seqs in test_sets.items()
+        },
+        methods=method_table(config, found.descriptions),
+        generalization_ate=gen,
+        goals=goals(config, cells, gen, model_from_real),
+        cells=cells,
+        notes=notes(config),
+        figures=figures,
+    )
+    results = dataclasses.replace(
+        results, **paper_sections(results, config, model_from_real, found.costs, feature_timing)
+    )
     with clock.stage("illumination"):
         ill = illumination(features, test_sets, kinds)
     stages = clock.take()

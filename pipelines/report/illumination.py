@@ -8,6 +8,7 @@ motion against the reader's ground-truth poses. The scenario report tabulates it
 and derived test sets; ``benchmarks/bench_illumination.py`` is the fuller study (more methods,
 rendered sets, match truth, a parameter sweep).
 """
+
 from __future__ import annotations
 
 import copy
@@ -17,14 +18,13 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from core.errors import InputError
+from core.evaluation import evaluate_poses
+from core.geometry import compose_relative, invert_pose, make_pose, path_lengths, rotation_angle
+from core.metrics import Alignment
 from features.detect import FrameStats, IlluminationChooser, Normalise, frame_stats
 from features.pair import FeatureConfig, PairResult, PairStream
 from features.schema import PairStatus
-
-from core.errors import InputError
-from core.geometry import compose_relative, invert_pose, make_pose, path_lengths, rotation_angle
-from core.metrics import Alignment
-from core.evaluation import evaluate_poses
 from pipelines.readers import SequenceReader
 
 #: the methods compared when the caller names none: raw frames and the presets' default
@@ -59,8 +59,13 @@ def median_of(values: Sequence[float | None]) -> float | None:
     return float(np.median(v)) if v else None
 
 
-def stream_results(images: Sequence[np.ndarray | None], errors: Sequence[str | None], timestamps: np.ndarray,
-                   K: np.ndarray, conf: FeatureConfig) -> tuple[list[PairResult], list[str | None]]:
+def stream_results(
+    images: Sequence[np.ndarray | None],
+    errors: Sequence[str | None],
+    timestamps: np.ndarray,
+    K: np.ndarray,
+    conf: FeatureConfig,
+) -> tuple[list[PairResult], list[str | None]]:
     """``images`` (N of (H, W) uint8, None = unreadable with its ``errors`` entry) streamed through
     a fresh :class:`PairStream` under ``conf``: the (N−1) pair results and the (N) normalisation
     each frame got (None where unreadable)."""
@@ -75,8 +80,9 @@ def stream_results(images: Sequence[np.ndarray | None], errors: Sequence[str | N
     return results, applied
 
 
-def score_results(results: Sequence[PairResult], applied: Sequence[str | None], poses: np.ndarray,
-                  timestamps: np.ndarray) -> dict:
+def score_results(
+    results: Sequence[PairResult], applied: Sequence[str | None], poses: np.ndarray, timestamps: np.ndarray
+) -> dict:
     """The numbers of one method on one sequence, from its pair ``results`` (P), the frames'
     ``applied`` normalisations (N = P + 1), the true camera-to-world ``poses`` (N, 4, 4) and the
     ``timestamps`` (N,).
@@ -86,8 +92,8 @@ def score_results(results: Sequence[PairResult], applied: Sequence[str | None], 
     unaligned (:func:`core.evaluation.evaluate_poses`, ``Alignment.NONE``: final position error
     in % of the true path length); a pair without an E pose (status ≠ ok) gets zero rotation and
     the forward direction (+z), as a plain geometric VO with no history would."""
-    true_rel = invert_pose(poses[:-1]) @ poses[1:]                      # (P, 4, 4)
-    steps = np.linalg.norm(true_rel[:, :3, 3], axis=1)                  # (P,) metres
+    true_rel = invert_pose(poses[:-1]) @ poses[1:]  # (P, 4, 4)
+    steps = np.linalg.norm(true_rel[:, :3, 3], axis=1)  # (P,) metres
     rot_err, dir_err, est_rel = [], [], np.empty_like(true_rel)
     n_without_e = 0
     for k, r in enumerate(results):
@@ -131,8 +137,9 @@ def planned_normalisations(stats: Sequence[FrameStats | None], conf: FeatureConf
     return [None if s is None else chooser.choose(s).value for s in stats]
 
 
-def compare_normalisations(reader: SequenceReader, conf: FeatureConfig,
-                           methods: Sequence[Normalise | str] = DEFAULT_METHODS) -> dict:
+def compare_normalisations(
+    reader: SequenceReader, conf: FeatureConfig, methods: Sequence[Normalise | str] = DEFAULT_METHODS
+) -> dict:
     """Each of ``methods`` on every frame of ``reader`` (a sequence with ground-truth poses, N ≥ 2
     frames), the feature stage otherwise as ``conf``.
 
@@ -169,9 +176,17 @@ def compare_normalisations(reader: SequenceReader, conf: FeatureConfig,
         errors.append(why)
     stats = [None if img is None else frame_stats(img, conf.detect.auto_dark_level) for img in images]
     K = reader.intrinsics.K
-    out: dict = {"sequence": reader.name, "frames": n, "pairs": n - 1, "path_length_m": float(path_lengths(poses)[-1]),
-                 "methods": {}, "reused": {}, "seconds": {}, "stream_seconds": {}}
-    streamed: dict[tuple, str] = {}     # the frames' planned normalisations → the method streamed with them
+    out: dict = {
+        "sequence": reader.name,
+        "frames": n,
+        "pairs": n - 1,
+        "path_length_m": float(path_lengths(poses)[-1]),
+        "methods": {},
+        "reused": {},
+        "seconds": {},
+        "stream_seconds": {},
+    }
+    streamed: dict[tuple, str] = {}  # the frames' planned normalisations → the method streamed with them
     for method in dict.fromkeys(Normalise(m).value for m in methods):
         t0 = time.perf_counter()
         mconf = with_normalisation(conf, method)
@@ -184,7 +199,7 @@ def compare_normalisations(reader: SequenceReader, conf: FeatureConfig,
             t_stream = time.perf_counter()
             results, applied = stream_results(images, errors, timestamps, K, mconf)
             out["stream_seconds"][method] = time.perf_counter() - t_stream
-            if tuple(applied) != plan:   # the plan mirrors the stream's chooser; a mismatch is a bug
+            if tuple(applied) != plan:  # the plan mirrors the stream's chooser; a mismatch is a bug
                 raise RuntimeError(f"{method}: the stream normalised {applied}, planned {list(plan)}")
             streamed[plan] = method
             out["methods"][method] = score_results(results, applied, poses, timestamps)

@@ -1,4 +1,5 @@
 """report.md: the results object rendered as Markdown (the tables of :mod:`pipelines.report.tables`)."""
+
 from __future__ import annotations
 
 from pipelines.report.results import ReportResults
@@ -12,21 +13,35 @@ def _table(table: Table) -> list[str]:
 
 
 def _goal_line(goal: dict) -> str:
-    figures = ", ".join(f"{k} {fmt(v) if not isinstance(v, dict) else {kk: fmt(vv) for kk, vv in v.items()}}"
-                        for k, v in goal.items() if k not in ("goal", "met"))
+    figures = ", ".join(
+        f"{k} {fmt(v) if not isinstance(v, dict) else {kk: fmt(vv) for kk, vv in v.items()}}"
+        for k, v in goal.items()
+        if k not in ("goal", "met")
+    )
     return f"- {'MET' if goal['met'] else 'NOT MET'}: {goal['goal']} — " + figures
 
 
 def render_markdown(results: ReportResults) -> str:
     """report.md's text."""
-    lines = ["# pairvo scenario generalization report", "",
-             f"Generated {results.generated}; feature preset `{results.feature_preset}`; "
-             f"wall time {results.wall_time_s:.0f} s.", "", "## Goals", ""]
+    lines = [
+        "# pairvo scenario generalization report",
+        "",
+        f"Generated {results.generated}; feature preset `{results.feature_preset}`; "
+        f"wall time {results.wall_time_s:.0f} s.",
+        "",
+        "## Goals",
+        "",
+    ]
     lines += [_goal_line(g) for g in results.goals]
     lines += ["", "## Methods", "", "| method | description |", "|---|---|"]
     lines += [f"| {m} | {d} |" for m, d in method_rows(results)]
-    lines += ["", "## Generalization (mean cross-scenario ATE / mean in-scenario ATE; lower is better)", "",
-              "| method | figure |", "|---|---|"]
+    lines += [
+        "",
+        "## Generalization (mean cross-scenario ATE / mean in-scenario ATE; lower is better)",
+        "",
+        "| method | figure |",
+        "|---|---|",
+    ]
     lines += [f"| {m} | {v} |" for m, v in generalization_rows(results)]
     for table in data_tables(results):
         lines += _table(table)

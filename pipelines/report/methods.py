@@ -1,6 +1,7 @@
 """The methods the report scores: pairvo's LSTM and the baselines, trained or fitted per train
 scenario through their own library functions (each artefact reused by its fingerprint), and what
 each one costs."""
+
 from __future__ import annotations
 
 import json
@@ -27,7 +28,7 @@ DESCRIPTIONS = {
     "pairvo_lstm": "pairvo: the LSTM over FLANN_PSC-RANSAC matched-pair sentences, metric 6-DoF motion",
     "geometric": "E rotation and direction, step = training-set mean speed × dt, no learning",
     "ground_plane": "E rotation and direction, step from the road-plane cue × camera height, "
-                    "5-pair running median, no learning",
+    "5-pair running median, no learning",
     "geometric_oracle": "E rotation and direction, ground-truth step length (a reference, not a competitor)",
     "flow_speed": "seed 000: road-flow speed regression, E rotation and direction",
     "deepvo": "seed 002: DeepVO-style CNN-LSTM on raw frame pairs",
@@ -51,8 +52,10 @@ class LstmMethod:
 
         budget = self.meta["feature_spec"]["tokens_per_pair"]
         if seq.tensors.tokens.shape[1] != budget:
-            raise ConfigError(f"{self.run_dir}: the model reads {budget} tokens per pair, the report loaded "
-                              f"{seq.tensors.tokens.shape[1]}; give every scenario config the same tokens_per_pair")
+            raise ConfigError(
+                f"{self.run_dir}: the model reads {budget} tokens per pair, the report loaded "
+                f"{seq.tensors.tokens.shape[1]}; give every scenario config the same tokens_per_pair"
+            )
         return predict_sequence(self.net, seq.tensors)
 
     def cost(self) -> dict:
@@ -67,9 +70,13 @@ class LstmMethod:
         params = summary.get("parameters")
         if params is None:
             params = int(sum(p.numel() for p in self.net.parameters() if p.requires_grad))
-        return {"parameters": params, "macs_per_pair": lstm_macs_per_pair(self.net, self.meta),
-                "passes_per_pair": 1.0, "train_wall_time_s": summary.get("wall_time_s"),
-                "input": f"one matched-pair sentence ({self.meta['feature_spec']['tokens_per_pair']} tokens)"}
+        return {
+            "parameters": params,
+            "macs_per_pair": lstm_macs_per_pair(self.net, self.meta),
+            "passes_per_pair": 1.0,
+            "train_wall_time_s": summary.get("wall_time_s"),
+            "input": f"one matched-pair sentence ({self.meta['feature_spec']['tokens_per_pair']} tokens)",
+        }
 
 
 def lstm_macs_per_pair(net, meta: dict) -> int | None:
@@ -88,7 +95,7 @@ def lstm_macs_per_pair(net, meta: dict) -> int | None:
             tokens = torch.zeros(1, 1, budget, net.cfg.token_dim)
             mask = torch.ones(1, 1, budget, dtype=torch.bool)
             return int(common.count_macs(net, tokens, mask, torch.zeros(1, 1, net.cfg.pair_dim)))
-    except Exception as exc:   # a counter that cannot read this network: the table shows "–"
+    except Exception as exc:  # a counter that cannot read this network: the table shows "–"
         logger.warning("pairvo_lstm: MACs not counted: %s", exc)
     return None
 
@@ -122,8 +129,14 @@ def fit_baselines_for(config: ReportConfig, train: str, features: Path, runs: Pa
 def method_cost(name: str, method) -> dict:
     """A method's ``cost()`` (parameters, MACs per pair, training wall time, …) where it has one;
     the keys it lacks are None. Never fails the report: a cost that cannot be had is "–"."""
-    out = {"parameters": None, "macs_per_pair": None, "passes_per_pair": None, "train_wall_time_s": None,
-           "input": None, "uses_feature_stage": name in FEATURE_STAGE_METHODS}
+    out = {
+        "parameters": None,
+        "macs_per_pair": None,
+        "passes_per_pair": None,
+        "train_wall_time_s": None,
+        "input": None,
+        "uses_feature_stage": name in FEATURE_STAGE_METHODS,
+    }
     fn = getattr(method, "cost", None)
     if callable(fn):
         try:

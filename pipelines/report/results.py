@@ -1,5 +1,6 @@
 """The report's results object: what the grid found, as results.json holds it, and what the
 renderers read (:mod:`pipelines.report.markdown`, :mod:`pipelines.report.html_page`)."""
+
 from __future__ import annotations
 
 import dataclasses
@@ -67,8 +68,9 @@ class ReportResults:
         return cls(**data)
 
 
-def goals(config: ReportConfig, cells: list[dict], generalization_ate: dict[str, float | None],
-          model_from_real: str) -> list[dict]:
+def goals(
+    config: ReportConfig, cells: list[dict], generalization_ate: dict[str, float | None], model_from_real: str
+) -> list[dict]:
     """The report's goals, each {"goal": text, "met": bool, and the figures it compares}; the
     thresholds on the real clip are ``config.goals``'."""
     methods = config.methods
@@ -86,24 +88,43 @@ def goals(config: ReportConfig, cells: list[dict], generalization_ate: dict[str,
         mine = cell("pairvo_lstm", sc, sc)["ate_se3_m"]
         others = {m: cell(m, sc, sc)["ate_se3_m"] for m in competitors}
         ok = all(v is None or mine < v for v in others.values())
-        out.append({"goal": f"LSTM beats every non-oracle baseline in metric ATE on {sc} (synthetic)",
-                    "met": bool(ok), "lstm": mine, "baselines": others})
+        out.append(
+            {
+                "goal": f"LSTM beats every non-oracle baseline in metric ATE on {sc} (synthetic)",
+                "met": bool(ok),
+                "lstm": mine,
+                "baselines": others,
+            }
+        )
     real = cell("pairvo_lstm", model_from_real, "kitti_real")
     if real is not None:
         drift_max, speed_max = config.goals.real_drift_pct_max, config.goals.real_speed_rmse_mps_max
-        out.append({"goal": f"real KITTI 06 clip: drift (anchored at the first GT pose, no alignment) "
-                            f"<= {drift_max:g} % of distance (model trained on rendered "
-                            f"{model_from_real} data only)",
-                    "met": bool(real["drift_pct"] is not None and real["drift_pct"] <= drift_max),
-                    "value": real["drift_pct"]})
-        out.append({"goal": f"real KITTI 06 clip: speed RMSE <= {speed_max:g} m/s",
-                    "met": bool(real["speed_rmse_mps"] is not None and real["speed_rmse_mps"] <= speed_max),
-                    "value": real["speed_rmse_mps"]})
+        out.append(
+            {
+                "goal": f"real KITTI 06 clip: drift (anchored at the first GT pose, no alignment) "
+                f"<= {drift_max:g} % of distance (model trained on rendered "
+                f"{model_from_real} data only)",
+                "met": bool(real["drift_pct"] is not None and real["drift_pct"] <= drift_max),
+                "value": real["drift_pct"],
+            }
+        )
+        out.append(
+            {
+                "goal": f"real KITTI 06 clip: speed RMSE <= {speed_max:g} m/s",
+                "met": bool(real["speed_rmse_mps"] is not None and real["speed_rmse_mps"] <= speed_max),
+                "value": real["speed_rmse_mps"],
+            }
+        )
     gen = generalization_ate
     if gen.get("pairvo_lstm") is not None and gen.get("deepvo") is not None:
-        out.append({"goal": "LSTM generalization figure lower than the CNN-LSTM's (DeepVO)",
-                    "met": bool(gen["pairvo_lstm"] < gen["deepvo"]),
-                    "lstm": gen["pairvo_lstm"], "deepvo": gen["deepvo"]})
+        out.append(
+            {
+                "goal": "LSTM generalization figure lower than the CNN-LSTM's (DeepVO)",
+                "met": bool(gen["pairvo_lstm"] < gen["deepvo"]),
+                "lstm": gen["pairvo_lstm"],
+                "deepvo": gen["deepvo"],
+            }
+        )
     return out
 
 

@@ -6,13 +6,40 @@ Pieces: :mod:`.config` (every number) and :mod:`.presets` (the YAML presets that
 :mod:`.renderer` (moderngl, EGL), :mod:`.photometry` (sensor and night effects), :mod:`.writer`
 (one sequence on disk) and :mod:`.truth` (reading depth and object ids back, ground-truth flow).
 """
-from .config import (GENERATOR_VERSION, CameraConfig, CameraMount, Layout, Lighting, PhotometryConfig, SceneConfig,
-                     Split, SynthConfig, TrajectoryConfig, TrajectorySource)
+
+from .config import (
+    GENERATOR_VERSION,
+    CameraConfig,
+    CameraMount,
+    Layout,
+    Lighting,
+    PhotometryConfig,
+    SceneConfig,
+    Split,
+    SynthConfig,
+    TrajectoryConfig,
+    TrajectorySource,
+)
 from .presets import load_preset, paired_night_config, synth_config
 from .truth import DEPTH_SCALE, load_depth, load_object_ids, static_flow
 
 __all__ = [
-    "CameraConfig", "CameraMount", "DEPTH_SCALE", "GENERATOR_VERSION", "Layout", "Lighting", "PhotometryConfig",
-    "SceneConfig", "Split", "SynthConfig", "TrajectoryConfig", "TrajectorySource", "synth_config",
-    "load_depth", "load_object_ids", "load_preset", "paired_night_config", "static_flow",
+    "CameraConfig",
+    "CameraMount",
+    "DEPTH_SCALE",
+    "GENERATOR_VERSION",
+    "Layout",
+    "Lighting",
+    "PhotometryConfig",
+    "SceneConfig",
+    "Split",
+    "SynthConfig",
+    "TrajectoryConfig",
+    "TrajectorySource",
+    "synth_config",
+    "load_depth",
+    "load_object_ids",
+    "load_preset",
+    "paired_night_config",
+    "static_flow",
 ]

@@ -4,6 +4,7 @@
 Every number the renderer uses lives here, so a preset (or a test) can change it. A
 configuration is validated once, up front, so bad values fail before anything is written.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -14,6 +15,7 @@ import numpy as np
 
 from core.config import fingerprint, to_plain
 from core.errors import ConfigError
+
 from ..readers import CameraIntrinsics
 
 #: Bumped whenever the same config and seed would give different bytes.
@@ -31,9 +33,9 @@ class Split(str, Enum):
 
 
 class TrajectorySource(str, Enum):
-    KITTI = "kitti"            # windows of the real KITTI ground truth, time-scaled to the speed range
+    KITTI = "kitti"  # windows of the real KITTI ground truth, time-scaled to the speed range
     PROCEDURAL = "procedural"  # smooth random curvature and speed profiles
-    MIXED = "mixed"            # each sequence draws one of the two
+    MIXED = "mixed"  # each sequence draws one of the two
 
 
 class Layout(str, Enum):
@@ -56,8 +58,8 @@ class CameraConfig:
     cy: float = 185.2157
     width: int = 1241
     height: int = 376
-    downscale: float = 2.0      # output = full size / downscale (intrinsics scaled with it)
-    height_m: float = 1.65      # camera height above the road surface (the fixed mount, used without a range)
+    downscale: float = 2.0  # output = full size / downscale (intrinsics scaled with it)
+    height_m: float = 1.65  # camera height above the road surface (the fixed mount, used without a range)
     #: per-sequence camera mount, drawn uniformly from the sequence's seed: height above the road (m; empty:
     #: ``height_m``) and a fixed pitch (+: nose up) and roll of the camera on the vehicle body (degrees;
     #: on top of the trajectory's vibration). Equal ends give a fixed mount.
@@ -65,7 +67,7 @@ class CameraConfig:
     mount_pitch_deg_range: tuple[float, float] = (0.0, 0.0)
     mount_roll_deg_range: tuple[float, float] = (0.0, 0.0)
     fps: float = 10.0
-    supersample: int = 1        # render at this multiple and area-average down (costly anti-aliasing)
+    supersample: int = 1  # render at this multiple and area-average down (costly anti-aliasing)
     #: samples per pixel (edge anti-aliasing; ids and depth resolved per sample). llvmpipe shades every
     #: sample, so 4 costs ~3x the frame; the presets use 1 and a lens PSF (photometry.psf_sigma)
     msaa: int = 1
@@ -78,14 +80,18 @@ class CameraConfig:
     def intrinsics(self) -> CameraIntrinsics:
         """Intrinsics of the written images (after ``downscale``)."""
         return CameraIntrinsics(self.fx, self.fy, self.cx, self.cy, self.width, self.height).scaled(
-            1.0 / self.downscale)
+            1.0 / self.downscale
+        )
 
-    def draw_mount(self, seed: int) -> "CameraMount":
+    def draw_mount(self, seed: int) -> CameraMount:
         """The camera mount of the sequence with scene seed ``seed``: the same seed and ranges always give
         the same numbers (an own random stream, so nothing else a sequence draws changes with it)."""
         rng = np.random.default_rng([int(seed), 41])
         lo, hi = self.height_m_range if len(self.height_m_range) == 2 else (self.height_m, self.height_m)
-        draw = (lambda a, b: float(a) if a == b else float(rng.uniform(a, b)))
+
+        def draw(a, b):
+            return float(a) if a == b else float(rng.uniform(a, b))
+
         return CameraMount(draw(lo, hi), draw(*self.mount_pitch_deg_range), draw(*self.mount_roll_deg_range))
 
 
@@ -119,7 +125,7 @@ class CameraMount:
 class TrajectoryConfig:
     source: TrajectorySource = TrajectorySource.KITTI
     kitti_dir: str = str(DEFAULT_KITTI_POSES)
-    speed_min: float = 8.0      # m/s; KITTI windows are time-scaled so their mean speed lies in range
+    speed_min: float = 8.0  # m/s; KITTI windows are time-scaled so their mean speed lies in range
     speed_max: float = 25.0
     min_kitti_speed: float = 2.0  # windows slower than this on average are skipped (standing still)
     #: frames of KITTI sequences no synthetic window may touch: our real test clip (06, 0..50) + margin
@@ -127,30 +133,30 @@ class TrajectoryConfig:
     #: each KITTI sequence is cut into train | val | test by these fractions of its length
     split_fractions: tuple[float, float, float] = (0.7, 0.15, 0.15)
     # procedural generator
-    curvature_max: float = 0.01   # 1/m
+    curvature_max: float = 0.01  # 1/m
     curvature_length: float = 80.0  # m, correlation length of the curvature profile
-    turn_rate: float = 0.004        # sharp turns per metre
-    turn_curvature: float = 0.03    # 1/m during a sharp turn
-    speed_time: float = 8.0         # s, correlation time of the speed profile
-    grade_max: float = 0.03         # road grade (rise/run)
-    vibration_deg: float = 0.05     # pitch/roll jitter of the body (std, degrees)
+    turn_rate: float = 0.004  # sharp turns per metre
+    turn_curvature: float = 0.03  # 1/m during a sharp turn
+    speed_time: float = 8.0  # s, correlation time of the speed profile
+    grade_max: float = 0.03  # road grade (rise/run)
+    vibration_deg: float = 0.05  # pitch/roll jitter of the body (std, degrees)
 
 
 @dataclass(frozen=True)
 class SceneConfig:
     layout: Layout = Layout.ROAD
     lane_width: float = 3.5
-    lanes_left: int = 2           # lanes left of the ego lane (overtaking + oncoming)
-    lanes_right: int = 0          # e.g. a parking lane
-    shoulder: float = 2.0         # paved shoulder / sidewalk beyond the outer lane edges
+    lanes_left: int = 2  # lanes left of the ego lane (overtaking + oncoming)
+    lanes_right: int = 0  # e.g. a parking lane
+    shoulder: float = 2.0  # paved shoulder / sidewalk beyond the outer lane edges
     ground_extent: float = 220.0  # m either side of the path with ground geometry
     tile_size: float = 64.0
     tile_step: float = 4.0
-    ground_macro: float = 0.0     # strength (0..1) of the 23 m ground variation layer multiplied into the ground
-    object_macro: float = 0.0     # strength (0..1) of the same layer on static objects, from a random place each
-    view_radius: float = 350.0    # geometry farther than this from the camera is not drawn
-    chunk_length: float = 40.0    # m of path per chunk of static objects
-    buildings_per_100m: float = 1.5   # per side
+    ground_macro: float = 0.0  # strength (0..1) of the 23 m ground variation layer multiplied into the ground
+    object_macro: float = 0.0  # strength (0..1) of the same layer on static objects, from a random place each
+    view_radius: float = 350.0  # geometry farther than this from the camera is not drawn
+    chunk_length: float = 40.0  # m of path per chunk of static objects
+    buildings_per_100m: float = 1.5  # per side
     building_setback: tuple[float, float] = (6.0, 30.0)
     building_size: tuple[float, float] = (8.0, 25.0)
     building_height: tuple[float, float] = (5.0, 15.0)
@@ -160,12 +166,12 @@ class SceneConfig:
     poles_per_100m: float = 3.0
     signs_per_100m: float = 0.8
     parked_cars_per_100m: float = 0.5  # per parking side, in rows of parked_car_row cars
-    parked_car_sides: int = 1         # 1: along the right road edge; 2: along both
+    parked_car_sides: int = 1  # 1: along the right road edge; 2: along both
     #: lateral place of a parked car's centre line beyond the road edge (m): positive on the shoulder,
     #: negative inside a (parking) lane; never over a driven lane
     parked_car_offset: tuple[float, float] = (1.1, 1.4)
     parked_car_row: tuple[int, int] = (1, 1)  # cars per row (bumper to bumper, 5-6.5 m apart)
-    kerb_height: float = 0.0          # m; a kerb step along the outer shoulder edges (0 = none, a painted line)
+    kerb_height: float = 0.0  # m; a kerb step along the outer shoulder edges (0 = none, a painted line)
     kerb_width: float = 0.25
     walls_per_100m: float = 1.0
     # close roadside clutter: runs along the verge, starting roadside_setback beyond the kerb (per side)
@@ -176,9 +182,9 @@ class SceneConfig:
     roadside_run_length: tuple[float, float] = (4.0, 16.0)
     roadside_setback: tuple[float, float] = (0.2, 2.5)
     delineators_per_100m: float = 0.0  # white roadside marker posts with a dark band, at the verge edge
-    fences_per_100m: float = 0.0      # post-and-rail fence runs beyond the verge
+    fences_per_100m: float = 0.0  # post-and-rail fence runs beyond the verge
     fence_setback: tuple[float, float] = (1.0, 6.0)
-    bushes_per_100m: float = 0.0      # clumps of shrubs beside the verge (close-range structure)
+    bushes_per_100m: float = 0.0  # clumps of shrubs beside the verge (close-range structure)
     bush_setback: tuple[float, float] = (0.3, 5.0)
     bush_size: tuple[float, float] = (0.6, 1.8)  # m, diameter of one shrub
     far_features_per_100m: float = 3.0  # big distant hills / tree lines
@@ -201,27 +207,27 @@ class PhotometryConfig:
     sun_azimuth_deg: float = 30.0
     sun: float = 0.75
     ambient: float = 0.45
-    sky: float = 0.85               # sky brightness (linear, 0..1)
-    haze_distance: float = 900.0    # m; distance at which haze reaches 63 %
+    sky: float = 0.85  # sky brightness (linear, 0..1)
+    haze_distance: float = 900.0  # m; distance at which haze reaches 63 %
     exposure: float = 1.0
     gamma: float = 2.2
-    noise_read: float = 0.6         # read noise, DN (8-bit) at unit gain
-    noise_shot: float = 0.02        # shot-noise variance per DN of signal
+    noise_read: float = 0.6  # read noise, DN (8-bit) at unit gain
+    noise_shot: float = 0.02  # shot-noise variance per DN of signal
     gain: float = 1.0
-    black_level: float = 0.0        # crush: linear values below this go to black
+    black_level: float = 0.0  # crush: linear values below this go to black
     contrast: float = 1.0
-    motion_blur: float = 0.0        # shutter time as a fraction of the frame interval
+    motion_blur: float = 0.0  # shutter time as a fraction of the frame interval
     #: lens blur (Gaussian PSF std, pixels; 0 = none): a real lens is never a point sampler, and it softens
     #: the geometric edges of one-sample-per-pixel rendering (object ids are dilated by the same 3×3 support)
     psf_sigma: float = 0.0
     # night
-    headlight: float = 60.0         # intensity (linear units × m²)
+    headlight: float = 60.0  # intensity (linear units × m²)
     headlight_cone_deg: float = 22.0
     lamp: float = 120.0
     lamp_spacing: float = 30.0
     lamp_height: float = 6.0
     max_lamps: int = 12
-    bloom: float = 0.0              # share of over-exposed light spread into a halo
+    bloom: float = 0.0  # share of over-exposed light spread into a halo
 
 
 @dataclass(frozen=True)
@@ -270,8 +276,9 @@ class SynthConfig:
         if not c.far > c.near:
             raise ConfigError(f"camera.far ({c.far}) must exceed camera.near ({c.near})")
         if not 0.0 <= self.photometry.psf_sigma <= 1.0:
-            raise ConfigError(f"photometry.psf_sigma must be in 0..1 pixels (a 3x3 kernel), got "
-                              f"{self.photometry.psf_sigma}")
+            raise ConfigError(
+                f"photometry.psf_sigma must be in 0..1 pixels (a 3x3 kernel), got {self.photometry.psf_sigma}"
+            )
         for name in ("ground_macro", "object_macro"):
             if not 0.0 <= getattr(self.scene, name) <= 1.0:
                 raise ConfigError(f"scene.{name} must be in 0..1, got {getattr(self.scene, name)}")
@@ -279,18 +286,19 @@ class SynthConfig:
         if int(sc.parked_car_sides) not in (1, 2):
             raise ConfigError(f"scene.parked_car_sides must be 1 (right) or 2 (both), got {sc.parked_car_sides}")
         if not 1 <= sc.parked_car_row[0] <= sc.parked_car_row[1]:
-            raise ConfigError(f"scene.parked_car_row must be [lo, hi] with 1 <= lo <= hi, "
-                              f"got {list(sc.parked_car_row)}")
+            raise ConfigError(
+                f"scene.parked_car_row must be [lo, hi] with 1 <= lo <= hi, got {list(sc.parked_car_row)}"
+            )
         if sc.kerb_height < 0 or sc.kerb_width <= 0:
-            raise ConfigError(f"scene.kerb_height must be >= 0 and kerb_width > 0, "
-                              f"got {sc.kerb_height}, {sc.kerb_width}")
+            raise ConfigError(
+                f"scene.kerb_height must be >= 0 and kerb_width > 0, got {sc.kerb_height}, {sc.kerb_width}"
+            )
         for name in ("parked_car_offset", "low_wall_height", "hedge_height", "roadside_run_length", "roadside_setback"):
             v = getattr(sc, name)
             if len(v) != 2 or not v[0] <= v[1]:
                 raise ConfigError(f"scene.{name} must be [lo, hi] with lo <= hi, got {list(v)!r}")
         t = self.trajectory
         if not 0 < t.speed_min <= t.speed_max:
-            raise ConfigError(f"trajectory speed range must satisfy 0 < min <= max, got "
-                              f"{t.speed_min}..{t.speed_max}")
+            raise ConfigError(f"trajectory speed range must satisfy 0 < min <= max, got {t.speed_min}..{t.speed_max}")
         if len(t.split_fractions) != 3 or min(t.split_fractions) <= 0:
             raise ConfigError(f"trajectory.split_fractions must be 3 positive numbers, got {t.split_fractions}")

@@ -5,6 +5,7 @@ emission. Positions are in the local frame of whatever owns the mesh (a tile, a 
 moving object): KITTI axes, x right, y down, z forward. ``uv`` is in texture tiles, i.e.
 metres divided by the material's tile size, or 0..1 per face for whole-face textures.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -17,12 +18,12 @@ VERTEX_ATTRS = ("in_pos", "in_nrm", "in_uv", "in_guv", "in_mat")
 
 # the six faces of a unit box: (normal, u axis, v axis); v points down the face (texture rows)
 _FACES = [
-    (np.array([0.0, 0, 1]), np.array([-1.0, 0, 0]), np.array([0.0, 1, 0])),   # front (+z)
-    (np.array([0.0, 0, -1]), np.array([1.0, 0, 0]), np.array([0.0, 1, 0])),   # back
-    (np.array([1.0, 0, 0]), np.array([0.0, 0, 1]), np.array([0.0, 1, 0])),    # right (+x)
+    (np.array([0.0, 0, 1]), np.array([-1.0, 0, 0]), np.array([0.0, 1, 0])),  # front (+z)
+    (np.array([0.0, 0, -1]), np.array([1.0, 0, 0]), np.array([0.0, 1, 0])),  # back
+    (np.array([1.0, 0, 0]), np.array([0.0, 0, 1]), np.array([0.0, 1, 0])),  # right (+x)
     (np.array([-1.0, 0, 0]), np.array([0.0, 0, -1]), np.array([0.0, 1, 0])),  # left
-    (np.array([0.0, -1, 0]), np.array([1.0, 0, 0]), np.array([0.0, 0, 1])),   # top (−y is up)
-    (np.array([0.0, 1, 0]), np.array([1.0, 0, 0]), np.array([0.0, 0, -1])),   # bottom
+    (np.array([0.0, -1, 0]), np.array([1.0, 0, 0]), np.array([0.0, 0, 1])),  # top (−y is up)
+    (np.array([0.0, 1, 0]), np.array([1.0, 0, 0]), np.array([0.0, 0, -1])),  # bottom
 ]
 
 
@@ -52,9 +53,16 @@ def _pack(pos, nrm, uv, mat, emit):
     return out
 
 
-def box(base: np.ndarray, size: tuple[float, float, float], R: np.ndarray, material: Material,
-        unit_uv: bool = False, emit: float = 0.0, faces: tuple[int, ...] = (0, 1, 2, 3, 4, 5),
-        face_materials: dict[int, Material] | None = None) -> np.ndarray:
+def box(
+    base: np.ndarray,
+    size: tuple[float, float, float],
+    R: np.ndarray,
+    material: Material,
+    unit_uv: bool = False,
+    emit: float = 0.0,
+    faces: tuple[int, ...] = (0, 1, 2, 3, 4, 5),
+    face_materials: dict[int, Material] | None = None,
+) -> np.ndarray:
     """A box standing on ``base`` (centre of its bottom face); ``size`` = (width x, height, length z).
 
     ``R`` (3, 3) orients the box's local axes. Returns (6·2·3 per face, 12) float32.
@@ -82,8 +90,16 @@ def box(base: np.ndarray, size: tuple[float, float, float], R: np.ndarray, mater
     return np.concatenate(chunks)
 
 
-def prism(base: np.ndarray, radius: float, height: float, sides: int, material: Material,
-          R: np.ndarray | None = None, emit: float = 0.0, top: bool = True) -> np.ndarray:
+def prism(
+    base: np.ndarray,
+    radius: float,
+    height: float,
+    sides: int,
+    material: Material,
+    R: np.ndarray | None = None,
+    emit: float = 0.0,
+    top: bool = True,
+) -> np.ndarray:
     """Upright ``sides``-gon prism (trunks, poles) standing on ``base``. Returns (N, 12)."""
     R = np.eye(3) if R is None else R
     t = TILE_METRES[material]
@@ -94,8 +110,17 @@ def prism(base: np.ndarray, radius: float, height: float, sides: int, material: 
     for i in range(sides):
         p0, p1 = ring[i], ring[i + 1]
         q = np.array([p0, p1, p1 + [0, -height, 0], p0 + [0, -height, 0]])
-        uv = np.array([[i / sides * circ, height], [(i + 1) / sides * circ, height],
-                       [(i + 1) / sides * circ, 0], [i / sides * circ, 0]]) / t
+        uv = (
+            np.array(
+                [
+                    [i / sides * circ, height],
+                    [(i + 1) / sides * circ, height],
+                    [(i + 1) / sides * circ, 0],
+                    [i / sides * circ, 0],
+                ]
+            )
+            / t
+        )
         n = (p0 + p1) / 2
         n = n / np.linalg.norm(n)
         tri = [0, 1, 2, 0, 2, 3]
@@ -103,26 +128,64 @@ def prism(base: np.ndarray, radius: float, height: float, sides: int, material: 
     if top:
         for i in range(sides):
             q = np.array([[0, -height, 0], ring[i] + [0, -height, 0], ring[i + 1] + [0, -height, 0]])
-            out.append(_pack(q @ R.T + base, np.tile(R @ np.array([0, -1.0, 0]), (3, 1)),
-                             q[:, [0, 2]] / t, material, emit))
+            out.append(
+                _pack(q @ R.T + base, np.tile(R @ np.array([0, -1.0, 0]), (3, 1)), q[:, [0, 2]] / t, material, emit)
+            )
     return np.concatenate(out)
 
 
 def _icosphere() -> tuple[np.ndarray, np.ndarray]:
-    t = (1 + 5 ** 0.5) / 2
-    v = np.array([[-1, t, 0], [1, t, 0], [-1, -t, 0], [1, -t, 0], [0, -1, t], [0, 1, t], [0, -1, -t],
-                  [0, 1, -t], [t, 0, -1], [t, 0, 1], [-t, 0, -1], [-t, 0, 1]], float)
-    f = np.array([[0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9], [5, 11, 4],
-                  [11, 10, 2], [10, 7, 6], [7, 1, 8], [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8],
-                  [3, 8, 9], [4, 9, 5], [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1]])
+    t = (1 + 5**0.5) / 2
+    v = np.array(
+        [
+            [-1, t, 0],
+            [1, t, 0],
+            [-1, -t, 0],
+            [1, -t, 0],
+            [0, -1, t],
+            [0, 1, t],
+            [0, -1, -t],
+            [0, 1, -t],
+            [t, 0, -1],
+            [t, 0, 1],
+            [-t, 0, -1],
+            [-t, 0, 1],
+        ],
+        float,
+    )
+    f = np.array(
+        [
+            [0, 11, 5],
+            [0, 5, 1],
+            [0, 1, 7],
+            [0, 7, 10],
+            [0, 10, 11],
+            [1, 5, 9],
+            [5, 11, 4],
+            [11, 10, 2],
+            [10, 7, 6],
+            [7, 1, 8],
+            [3, 9, 4],
+            [3, 4, 2],
+            [3, 2, 6],
+            [3, 6, 8],
+            [3, 8, 9],
+            [4, 9, 5],
+            [2, 4, 11],
+            [6, 2, 10],
+            [8, 6, 7],
+            [9, 8, 1],
+        ]
+    )
     return v / np.linalg.norm(v, axis=1, keepdims=True), f
 
 
 _ICO_V, _ICO_F = _icosphere()
 
 
-def blob(centre: np.ndarray, radii: np.ndarray, material: Material, rng: np.random.Generator,
-         roughness: float = 0.15) -> np.ndarray:
+def blob(
+    centre: np.ndarray, radii: np.ndarray, material: Material, rng: np.random.Generator, roughness: float = 0.15
+) -> np.ndarray:
     """A lumpy ellipsoid (foliage, bushes): an icosahedron with jittered radii. Returns (60, 12)."""
     v = _ICO_V * (1 + roughness * rng.uniform(-1, 1, (len(_ICO_V), 1))) * radii
     tri = v[_ICO_F.ravel()]
@@ -137,48 +200,73 @@ def blob(centre: np.ndarray, radii: np.ndarray, material: Material, rng: np.rand
     return _pack(tri + centre, nrm, (uv + centre[[0, 2]]) / t, material, 0.0)
 
 
-def car_mesh(length: float = 4.3, width: float = 1.8, height: float = 1.45, emit_front: float = 1.0,
-             emit_back: float = 0.4) -> np.ndarray:
+def car_mesh(
+    length: float = 4.3, width: float = 1.8, height: float = 1.45, emit_front: float = 1.0, emit_back: float = 0.4
+) -> np.ndarray:
     """A car in its own frame (origin on the ground under its centre, facing +z)."""
     I = np.eye(3)
     body_h = height * 0.55
     parts = [
         box(np.array([0, -0.3, 0]), (width, body_h, length), I, Material.CAR, unit_uv=True),
-        box(np.array([0, -0.3 - body_h, -0.1 * length]), (width * 0.9, height - body_h - 0.3, length * 0.55), I,
-            Material.CAR, unit_uv=True),
+        box(
+            np.array([0, -0.3 - body_h, -0.1 * length]),
+            (width * 0.9, height - body_h - 0.3, length * 0.55),
+            I,
+            Material.CAR,
+            unit_uv=True,
+        ),
     ]
     for sx in (-1, 1):
         for sz in (-1, 1):
-            parts.append(box(np.array([sx * (width / 2 - 0.15), 0, sz * length * 0.32]), (0.3, 0.62, 0.62), I,
-                             Material.ASPHALT))
+            parts.append(
+                box(np.array([sx * (width / 2 - 0.15), 0, sz * length * 0.32]), (0.3, 0.62, 0.62), I, Material.ASPHALT)
+            )
         # lamps: small emissive boxes just proud of the front and back faces
-        parts.append(box(np.array([sx * width * 0.33, -0.55, length / 2 + 0.01]), (0.3, 0.14, 0.02), I,
-                         Material.WHITE, emit=emit_front))
-        parts.append(box(np.array([sx * width * 0.36, -0.7, -length / 2 - 0.01]), (0.25, 0.12, 0.02), I,
-                         Material.WHITE, emit=emit_back))
+        parts.append(
+            box(
+                np.array([sx * width * 0.33, -0.55, length / 2 + 0.01]),
+                (0.3, 0.14, 0.02),
+                I,
+                Material.WHITE,
+                emit=emit_front,
+            )
+        )
+        parts.append(
+            box(
+                np.array([sx * width * 0.36, -0.7, -length / 2 - 0.01]),
+                (0.25, 0.12, 0.02),
+                I,
+                Material.WHITE,
+                emit=emit_back,
+            )
+        )
     return np.concatenate(parts)
 
 
 def pedestrian_mesh(height: float = 1.75) -> np.ndarray:
     I = np.eye(3)
     leg = height * 0.47
-    return np.concatenate([
-        box(np.array([-0.11, 0, 0]), (0.14, leg, 0.18), I, Material.CLOTH),
-        box(np.array([0.11, 0, 0]), (0.14, leg, 0.18), I, Material.CLOTH),
-        box(np.array([0, -leg, 0]), (0.44, height * 0.34, 0.24), I, Material.CLOTH),
-        box(np.array([0, -leg - height * 0.36, 0]), (0.2, height * 0.17, 0.22), I, Material.CONCRETE),
-    ])
+    return np.concatenate(
+        [
+            box(np.array([-0.11, 0, 0]), (0.14, leg, 0.18), I, Material.CLOTH),
+            box(np.array([0.11, 0, 0]), (0.14, leg, 0.18), I, Material.CLOTH),
+            box(np.array([0, -leg, 0]), (0.44, height * 0.34, 0.24), I, Material.CLOTH),
+            box(np.array([0, -leg - height * 0.36, 0]), (0.2, height * 0.17, 0.22), I, Material.CONCRETE),
+        ]
+    )
 
 
 def cyclist_mesh() -> np.ndarray:
     I = np.eye(3)
-    return np.concatenate([
-        prism(np.array([0.025, -0.34, 0.55]), 0.34, 0.05, 8, Material.METAL, R=_roll90()),
-        prism(np.array([0.025, -0.34, -0.55]), 0.34, 0.05, 8, Material.METAL, R=_roll90()),
-        box(np.array([0, -0.35, 0]), (0.08, 0.45, 1.1), I, Material.METAL),
-        box(np.array([0, -0.8, -0.1]), (0.4, 0.62, 0.3), I, Material.CLOTH),
-        box(np.array([0, -1.42, 0.0]), (0.2, 0.28, 0.22), I, Material.CONCRETE),
-    ])
+    return np.concatenate(
+        [
+            prism(np.array([0.025, -0.34, 0.55]), 0.34, 0.05, 8, Material.METAL, R=_roll90()),
+            prism(np.array([0.025, -0.34, -0.55]), 0.34, 0.05, 8, Material.METAL, R=_roll90()),
+            box(np.array([0, -0.35, 0]), (0.08, 0.45, 1.1), I, Material.METAL),
+            box(np.array([0, -0.8, -0.1]), (0.4, 0.62, 0.3), I, Material.CLOTH),
+            box(np.array([0, -1.42, 0.0]), (0.2, 0.28, 0.22), I, Material.CONCRETE),
+        ]
+    )
 
 
 def _roll90() -> np.ndarray:
@@ -207,12 +295,14 @@ def shift_uv(m: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     return out
 
 
-def object_macro_uv(m: np.ndarray, offset: np.ndarray = np.zeros(2)) -> np.ndarray:
+def object_macro_uv(m: np.ndarray, offset: np.ndarray | None = None) -> np.ndarray:
     """Vertices (N, 12) whose second uv samples the variation layer at a scale incommensurate
     with the material's tile, from ``offset`` (2,), so that two objects of one material never
     look alike (moving objects get their offset as a uniform instead)."""
     out = m.copy()
-    out[:, 8:10] = m[:, 6:8] * np.float32(OBJECT_MACRO_SCALE) + np.asarray(offset, np.float32)
+    out[:, 8:10] = m[:, 6:8] * np.float32(OBJECT_MACRO_SCALE) + np.asarray(
+        np.zeros(2) if offset is None else offset, np.float32
+    )
     return out
 
 

@@ -5,6 +5,7 @@ the flow (motion blur), high gain amplifies shot and read noise, the tone curve 
 shadows (black level) and compresses contrast, and light sources bloom. Noise comes from a
 generator seeded per frame, so the bytes are reproducible.
 """
+
 from __future__ import annotations
 
 from functools import lru_cache
@@ -35,8 +36,9 @@ def motion_blur(radiance: np.ndarray, flow_prev: np.ndarray | None, shutter: flo
     acc = radiance.copy()  # tap 0 is the pixel itself
     for k in range(1, BLUR_TAPS):
         a = np.float32(shutter * k / (BLUR_TAPS - 1))
-        acc += cv2.remap(radiance, u + a * f[..., 0], v + a * f[..., 1], cv2.INTER_LINEAR,
-                         borderMode=cv2.BORDER_REPLICATE)
+        acc += cv2.remap(
+            radiance, u + a * f[..., 0], v + a * f[..., 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
+        )
     return acc / BLUR_TAPS
 
 
@@ -87,7 +89,7 @@ def expose(radiance: np.ndarray, conf: PhotometryConfig, rng: np.random.Generato
     dn = np.clip(x, 0, 1, out=x)
     dn *= np.float32(255.0)
     if conf.noise_read > 0 or conf.noise_shot > 0:
-        sigma = np.sqrt(np.float32(conf.noise_shot) * dn + np.float32(conf.noise_read ** 2))
+        sigma = np.sqrt(np.float32(conf.noise_shot) * dn + np.float32(conf.noise_read**2))
         sigma *= np.float32(max(conf.gain, 1.0) ** 0.5)
         sigma *= rng.standard_normal(dn.shape, dtype=np.float32)
         dn += sigma

@@ -6,13 +6,15 @@ unknown section or key fails with ``file:line`` and the closest valid name. Numb
 their field's type, as the renderer has always read them: a YAML ``2`` for a float field is ``2.0``,
 ``3.0`` for an integer field is ``3`` (``3.5`` is refused), lists of lists are tuples of tuples.
 """
+
 from __future__ import annotations
 
 import dataclasses
 import os
+from collections.abc import Mapping
 from enum import Enum
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import configs
 from core.config import Located, build, closest, where
@@ -22,8 +24,12 @@ from core.scenarios import Scenario
 from .config import CameraConfig, Lighting, PhotometryConfig, SceneConfig, SynthConfig, TrajectoryConfig
 
 #: a preset's sections and the dataclass each is read into
-SECTIONS = {"camera": CameraConfig, "trajectory": TrajectoryConfig, "scene": SceneConfig,
-            "photometry": PhotometryConfig}
+SECTIONS = {
+    "camera": CameraConfig,
+    "trajectory": TrajectoryConfig,
+    "scene": SceneConfig,
+    "photometry": PhotometryConfig,
+}
 #: suffix of a paired night's scenario name: ``open_road`` -> ``open_road_night`` (its own output folder)
 PAIRED_NIGHT_SUFFIX = "_night"
 
@@ -31,7 +37,7 @@ PAIRED_NIGHT_SUFFIX = "_night"
 def _typed_value(default: Any, value: Any) -> Any:
     """``value`` as the type of the field's ``default``; TypeError/ValueError when it cannot be."""
     if isinstance(default, Enum):
-        return value                                   # build converts it, naming the closest choice
+        return value  # build converts it, naming the closest choice
     if isinstance(default, tuple):
         return tuple(tuple(x) if isinstance(x, list) else x for x in value)
     if isinstance(default, bool):
@@ -51,8 +57,9 @@ def _typed_section(cls: type, data: Any, section: str, source: str | None) -> An
     if not isinstance(data, Mapping):
         return data
     defaults, fields = cls(), {f.name for f in dataclasses.fields(cls)}
-    out = Located(data, getattr(data, "source", None) or source, getattr(data, "lines", None),
-                  getattr(data, "line", None))
+    out = Located(
+        data, getattr(data, "source", None) or source, getattr(data, "lines", None), getattr(data, "line", None)
+    )
     for key, value in data.items():
         if key not in fields:
             continue
@@ -72,7 +79,7 @@ def synth_config(data: Mapping[str, Any], scenario: str | None = None, source: s
     name = scenario or data.get("scenario") or "custom"
     top = Located({}, source, getattr(data, "lines", None), getattr(data, "line", None))
     for key, value in data.items():
-        if key == "scenario" or (key in SECTIONS and value is None):   # an empty section keeps its defaults
+        if key == "scenario" or (key in SECTIONS and value is None):  # an empty section keeps its defaults
             continue
         top[key] = _typed_section(SECTIONS[key], value, key, source) if key in SECTIONS else value
     top["scenario"] = str(name)
@@ -92,8 +99,11 @@ def preset_path(scenario: Scenario, preset_dir: str | os.PathLike | None = None)
     return path
 
 
-def load_preset(scenario: str | Scenario, preset_dir: str | os.PathLike | None = None,
-                overrides: Mapping[str, Mapping[str, Any]] | None = None) -> SynthConfig:
+def load_preset(
+    scenario: str | Scenario,
+    preset_dir: str | os.PathLike | None = None,
+    overrides: Mapping[str, Mapping[str, Any]] | None = None,
+) -> SynthConfig:
     """The named scenario preset ``configs/synth/<scenario>.yaml``, with optional section overrides.
 
     ``overrides`` is ``{"camera": {...}, ...}``, merged key by key into the preset.
@@ -102,18 +112,27 @@ def load_preset(scenario: str | Scenario, preset_dir: str | os.PathLike | None =
         scenario = Scenario(scenario)
     except ValueError:
         known = [s.value for s in Scenario]
-        raise ConfigError(f"unknown scenario {scenario!r}{closest(str(scenario), known)}, "
-                          f"expected one of: {', '.join(known)}") from None
+        raise ConfigError(
+            f"unknown scenario {scenario!r}{closest(str(scenario), known)}, expected one of: {', '.join(known)}"
+        ) from None
     data = configs.load_yaml(preset_path(scenario, preset_dir))
     for section, values in (overrides or {}).items():
         base = data.get(section) or {}
-        data[section] = Located({**base, **values}, data.source, getattr(base, "lines", None),
-                                getattr(base, "line", None) or data.lines.get(section))
+        data[section] = Located(
+            {**base, **values},
+            data.source,
+            getattr(base, "lines", None),
+            getattr(base, "line", None) or data.lines.get(section),
+        )
     return synth_config(data, scenario.value)
 
 
-def paired_night_config(day: SynthConfig | str, night: SynthConfig | str = "night",
-                        preset_dir: str | os.PathLike | None = None, lamps: bool = True) -> SynthConfig:
+def paired_night_config(
+    day: SynthConfig | str,
+    night: SynthConfig | str = "night",
+    preset_dir: str | os.PathLike | None = None,
+    lamps: bool = True,
+) -> SynthConfig:
     """The configuration of ``day``'s paired night: ``day``'s camera, trajectory and scene sections with
     ``night``'s photometry (the night preset's by default), named ``<day>_night``.
 
@@ -131,8 +150,9 @@ def paired_night_config(day: SynthConfig | str, night: SynthConfig | str = "nigh
         night = load_preset(night, preset_dir)
     ph = night.photometry
     if ph.lighting is not Lighting.NIGHT:
-        raise ConfigError(f"paired night: the photometry of {night.scenario!r} is not night lighting "
-                          f"(lighting: {ph.lighting.value})")
+        raise ConfigError(
+            f"paired night: the photometry of {night.scenario!r} is not night lighting (lighting: {ph.lighting.value})"
+        )
     if day.photometry.lighting is Lighting.NIGHT:
         raise ConfigError(f"paired night: {day.scenario!r} is already a night scenario; pair a day scenario")
     if not lamps:

@@ -23,6 +23,7 @@ pieces are drawn front to back so that the depth test rejects hidden fragments e
 
 The GLSL sources are package data in ``shaders/`` (read by :func:`shader_source`).
 """
+
 from __future__ import annotations
 
 import os
@@ -76,8 +77,14 @@ class RenderOutput:
 class Renderer:
     """Owns one EGL context; renders frames of a :class:`Scene` from camera poses."""
 
-    def __init__(self, camera: CameraConfig, photometry: PhotometryConfig, textures: np.ndarray,
-                 threads: int | None = None, mount: CameraMount | None = None):
+    def __init__(
+        self,
+        camera: CameraConfig,
+        photometry: PhotometryConfig,
+        textures: np.ndarray,
+        threads: int | None = None,
+        mount: CameraMount | None = None,
+    ):
         if threads is not None:
             os.environ["LP_NUM_THREADS"] = str(int(threads))  # read by llvmpipe when the context starts
         import moderngl  # imported here: a worker process creates its own context
@@ -94,10 +101,18 @@ class Renderer:
         aniso = {"tile": int(camera.ground_aniso), "object": int(camera.object_aniso)}
         vertex, fragment = shader_source("scene.vert"), shader_source("scene.frag")
         # one fragment source, specialised by defines after its #version line (see shaders/scene.frag.glsl)
-        self.progs = {kind: self.ctx.program(vertex_shader=vertex, fragment_shader=fragment.replace(
-            "#version 330\n", f"#version 330\n{night}#define MAX_ANISO {aniso[kind]}\n#define MACRO_LAYER {int(Material.MACRO)}\n"
-            f"#define NUM_LAMPS {self.n_lamps}\n"
-            + ("#define GROUND\n" if kind == "tile" else ""), 1)) for kind in ("tile", "object")}
+        self.progs = {
+            kind: self.ctx.program(
+                vertex_shader=vertex,
+                fragment_shader=fragment.replace(
+                    "#version 330\n",
+                    f"#version 330\n{night}#define MAX_ANISO {aniso[kind]}\n#define MACRO_LAYER {int(Material.MACRO)}\n"
+                    f"#define NUM_LAMPS {self.n_lamps}\n" + ("#define GROUND\n" if kind == "tile" else ""),
+                    1,
+                ),
+            )
+            for kind in ("tile", "object")
+        }
         L, S = textures.shape[0], textures.shape[1]
         self.tex = self.ctx.texture_array((S, S, L), 1, np.ascontiguousarray(textures).tobytes())
         self.tex.build_mipmaps()
@@ -109,8 +124,9 @@ class Renderer:
         if self.msaa > 1:
             self.ms_textures = self.fbo.color_attachments
             self.resolve_fbo = self._targets(size, 1)
-            self.resolve_prog = self.ctx.program(vertex_shader=shader_source("resolve.vert"),
-                                             fragment_shader=shader_source("resolve.frag"))
+            self.resolve_prog = self.ctx.program(
+                vertex_shader=shader_source("resolve.vert"), fragment_shader=shader_source("resolve.frag")
+            )
             for i, name in enumerate(("u_col", "u_depth", "u_ids")):
                 self.resolve_prog[name].value = 1 + i
             self.resolve_prog["u_samples"].value = self.msaa
@@ -165,10 +181,17 @@ class Renderer:
     def set_ground(self, scene: Scene) -> None:
         prof = scene.profile
         road = scene.conf.layout.value == "road"
-        mats = (Material.ASPHALT, Material.PAVING, Material.GRASS) if road else \
-               (Material.PAVING, Material.GRAVEL, Material.GRASS)
-        for name, val in (("u_road_lo", prof.road_lo), ("u_road_hi", prof.road_hi), ("u_shoulder", prof.shoulder),
-                          ("u_lane_w", prof.lane_width)):
+        mats = (
+            (Material.ASPHALT, Material.PAVING, Material.GRASS)
+            if road
+            else (Material.PAVING, Material.GRAVEL, Material.GRASS)
+        )
+        for name, val in (
+            ("u_road_lo", prof.road_lo),
+            ("u_road_hi", prof.road_hi),
+            ("u_shoulder", prof.shoulder),
+            ("u_lane_w", prof.lane_width),
+        ):
             self._u(name, float(val))
         self._u("u_lanes_left", prof.lanes_left)
         self._u("u_lanes_right", prof.lanes_right)
@@ -233,8 +256,11 @@ class Renderer:
         for k in keys:
             if k not in self._cache:
                 piece: Piece = scene.build(k)
-                vbo, vao = self._vao(piece.vertices, k[0] if k[0] == "tile" else "object") \
-                    if len(piece.vertices) else (None, None)
+                vbo, vao = (
+                    self._vao(piece.vertices, k[0] if k[0] == "tile" else "object")
+                    if len(piece.vertices)
+                    else (None, None)
+                )
                 self._cache[k] = (vbo, vao, piece)
             _, vao, piece = self._cache[k]
             if vao is None:
@@ -245,10 +271,19 @@ class Renderer:
             radius.append(piece.radius)
             first.append(piece.first)
             count.append(piece.count)
-        cat = (lambda a, shape: np.concatenate(a) if a else np.zeros(shape))
-        self._index = {"keys": list(keys), "pieces": pieces, "centre": cat(centre, (0, 3)), "radius": cat(radius, 0),
-                       "piece": cat(owner, 0).astype(np.int64), "first": cat(first, 0).astype(np.int64),
-                       "count": cat(count, 0).astype(np.int64)}
+
+        def cat(a, shape):
+            return np.concatenate(a) if a else np.zeros(shape)
+
+        self._index = {
+            "keys": list(keys),
+            "pieces": pieces,
+            "centre": cat(centre, (0, 3)),
+            "radius": cat(radius, 0),
+            "piece": cat(owner, 0).astype(np.int64),
+            "first": cat(first, 0).astype(np.int64),
+            "count": cat(count, 0).astype(np.int64),
+        }
         return self._index
 
     def render(self, scene: Scene, pose: np.ndarray, t: float, moving: bool = True) -> RenderOutput:
@@ -310,7 +345,9 @@ class Renderer:
                     self._u("u_id", objs[k].oid)
                     self._u("u_tone", objs[k].tone)
                     # a place of its own on the variation layer: two cars of one mesh never look alike
-                    self._u("u_guv_off", tuple(float(x) for x in np.modf(objs[k].oid * np.array([0.618034, 0.414214]))[0]))
+                    self._u(
+                        "u_guv_off", tuple(float(x) for x in np.modf(objs[k].oid * np.array([0.618034, 0.414214]))[0])
+                    )
                     self._object_vaos[objs[k].kind][1].render(mgl.TRIANGLES)
         self._u("u_id", 0)
         self._u("u_tone", 1.0)
@@ -331,8 +368,9 @@ class Renderer:
                 for p, f, c in zip(owner[starts].tolist(), run_first.tolist(), run_count.tolist()):
                     runs.setdefault(p, []).append((f, c))
                 # chunks before tiles, each nearest first (ties by key)
-                order = sorted(runs, key=lambda p: (index["pieces"][p][0][0] == "tile", float(near[p]),
-                                                    index["pieces"][p][0]))
+                order = sorted(
+                    runs, key=lambda p: (index["pieces"][p][0][0] == "tile", float(near[p]), index["pieces"][p][0])
+                )
                 for p in order:
                     key, vao, origin = index["pieces"][p]
                     M = np.eye(4)

@@ -4,6 +4,7 @@ Coordinates: the world frame of the trajectory (KITTI axes, y down, gravity +y).
 is the ground under the camera; ``s`` is arc length along it and ``d`` the signed lateral
 offset (positive to the right of the direction of travel).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -13,7 +14,7 @@ from scipy.spatial import cKDTree
 
 from .config import Layout, SceneConfig
 
-PATH_STEP = 1.0     # m between path samples
+PATH_STEP = 1.0  # m between path samples
 PATH_EXTEND = 250.0  # m of straight path added before the start and after the end
 
 
@@ -97,8 +98,15 @@ class RoadProfile:
     @classmethod
     def from_config(cls, conf: SceneConfig) -> RoadProfile:
         lw = conf.lane_width
-        return cls(-lw / 2 - conf.lanes_left * lw, lw / 2 + conf.lanes_right * lw, conf.shoulder, lw,
-                   conf.lanes_left, conf.lanes_right, conf.layout is Layout.ROAD)
+        return cls(
+            -lw / 2 - conf.lanes_left * lw,
+            lw / 2 + conf.lanes_right * lw,
+            conf.shoulder,
+            lw,
+            conf.lanes_left,
+            conf.lanes_right,
+            conf.layout is Layout.ROAD,
+        )
 
     @property
     def clear_lo(self) -> float:
@@ -107,7 +115,6 @@ class RoadProfile:
     @property
     def clear_hi(self) -> float:
         return self.road_hi + self.shoulder
-
 
 
 def clear_of_path(path: ScenePath, profile: RoadProfile, xz: np.ndarray, radius: np.ndarray) -> np.ndarray:

@@ -8,6 +8,7 @@ seed and the chunk, so a chunk's bytes depend only on those and the path, and ch
 kind of object leaves the others where they were. Vertices are (N, 12), relative to the chunk
 origin (:mod:`.meshes`' layout).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -85,9 +86,18 @@ class Roadside:
         def sign(base, yaw, side, rad):
             R = yaw_matrix(yaw + np.pi + rng.normal(0, 0.2))
             h = rng.uniform(2.0, 3.0)
-            return np.concatenate([prism(base + [0, 0.2, 0], 0.05, h + 0.2, 6, Material.METAL),
-                                   box(base + [0, -h + 0.3, -0.08], (rng.uniform(0.7, 1.4), rng.uniform(0.6, 1.0),
-                                                                      0.05), R, Material.SIGN, unit_uv=True)])
+            return np.concatenate(
+                [
+                    prism(base + [0, 0.2, 0], 0.05, h + 0.2, 6, Material.METAL),
+                    box(
+                        base + [0, -h + 0.3, -0.08],
+                        (rng.uniform(0.7, 1.4), rng.uniform(0.6, 1.0), 0.05),
+                        R,
+                        Material.SIGN,
+                        unit_uv=True,
+                    ),
+                ]
+            )
 
         def wall(base, yaw, side, rad):
             layout_park = conf.layout is Layout.PARK
@@ -98,8 +108,12 @@ class Roadside:
         def delineator(base, yaw, side, rad):
             h = rng.uniform(0.9, 1.1)
             R = yaw_matrix(yaw)
-            return np.concatenate([box(base + [0, 0.1, 0], (0.12, h + 0.1, 0.12), R, Material.WHITE),
-                                   box(base + [0, -h + 0.35, 0], (0.13, 0.18, 0.13), R, Material.ASPHALT)])
+            return np.concatenate(
+                [
+                    box(base + [0, 0.1, 0], (0.12, h + 0.1, 0.12), R, Material.WHITE),
+                    box(base + [0, -h + 0.35, 0], (0.13, 0.18, 0.13), R, Material.ASPHALT),
+                ]
+            )
 
         def fence(base, yaw, side, rad):
             n_posts = int(rng.integers(4, 12))
@@ -108,8 +122,10 @@ class Roadside:
             R = yaw_matrix(yaw)
             along = R @ np.array([0.0, 0.0, 1.0])
             mat = Material.BARK if rng.random() < 0.6 else Material.METAL
-            out = [box(base + along * (k - (n_posts - 1) / 2) * gap + [0, 0.2, 0], (0.12, h + 0.2, 0.12), R, mat)
-                   for k in range(n_posts)]
+            out = [
+                box(base + along * (k - (n_posts - 1) / 2) * gap + [0, 0.2, 0], (0.12, h + 0.2, 0.12), R, mat)
+                for k in range(n_posts)
+            ]
             length = (n_posts - 1) * gap
             for y in (h * 0.45, h * 0.9):
                 out.append(box(base + [0, -y + 0.05, 0], (0.05, 0.1, length), R, mat))
@@ -131,7 +147,7 @@ class Roadside:
             if rng.random() < 0.5:
                 return blob(base + [0, -h * 0.3, 0], np.array([w / 2, h, w / 3]), Material.HILL, rng, 0.25)
             out = []
-            for k in range(int(rng.integers(4, 9))):
+            for _k in range(int(rng.integers(4, 9))):
                 cen = base + np.array([rng.uniform(-w / 2, w / 2), -rng.uniform(4, 9), rng.uniform(-6, 6)])
                 out.append(blob(cen, rng.uniform(3, 6, 3), Material.FOLIAGE, rng))
             return np.concatenate(out)
@@ -168,7 +184,7 @@ class Roadside:
         lo, hi = int(conf.parked_car_row[0]), int(conf.parked_car_row[1])
         mesh = car_mesh(emit_front=0.0, emit_back=0.0)
         half_w, half_l = 0.92, 2.18  # the car mesh's footprint, lamps included
-        for side in ((1,) if int(conf.parked_car_sides) == 1 else (1, -1)):
+        for side in (1,) if int(conf.parked_car_sides) == 1 else (1, -1):
             for _ in range(rng.poisson(conf.parked_cars_per_100m * L / 100.0 / ((lo + hi) / 2))):
                 s0 = rng.uniform(c * L, (c + 1) * L)
                 k = int(rng.integers(lo, hi + 1))
@@ -200,8 +216,14 @@ class Roadside:
         if conf.kerb_height > 0:
             for side in (1, -1):
                 d = prof.clear_hi + kerb_w / 2 if side > 0 else prof.clear_lo - kerb_w / 2
-                parts.append(shift_uv(self.strip(c * L, (c + 1) * L, d, kerb_w, conf.kerb_height,
-                                                  Material.CONCRETE, origin, sink=0.1), uv_rng))
+                parts.append(
+                    shift_uv(
+                        self.strip(
+                            c * L, (c + 1) * L, d, kerb_w, conf.kerb_height, Material.CONCRETE, origin, sink=0.1
+                        ),
+                        uv_rng,
+                    )
+                )
         # low walls and hedges: runs along the verge, close to the road
 
         def runs(per_100m, heights, thickness, materials):
@@ -221,8 +243,17 @@ class Roadside:
         runs(conf.hedges_per_100m, conf.hedge_height, (0.6, 1.2), (Material.HEDGE,))
         return parts
 
-    def strip(self, s0: float, s1: float, d: float, width: float, height: float, material: Material,
-               origin: np.ndarray, sink: float = 0.2) -> np.ndarray:
+    def strip(
+        self,
+        s0: float,
+        s1: float,
+        d: float,
+        width: float,
+        height: float,
+        material: Material,
+        origin: np.ndarray,
+        sink: float = 0.2,
+    ) -> np.ndarray:
         """A wall, hedge or kerb of ``width`` × ``height`` (m) whose centre line follows the path at lateral
         offset ``d`` from arc length ``s0`` to ``s1``: one box per segment, each along the grade and
         lengthened to close the joints at bends, sunk ``sink`` into the ground. The texture runs on along

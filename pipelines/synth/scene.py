@@ -9,6 +9,7 @@ Coordinates: the world frame of the trajectory (KITTI axes, y down, gravity +y),
 along the path in path coordinates (:mod:`.road`). What a chunk holds comes from
 :mod:`.roadside` (plus the street lamps, here), what moves from :mod:`.traffic`.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -35,8 +36,8 @@ class Piece:
     key: tuple
     origin: np.ndarray
     vertices: np.ndarray
-    first: np.ndarray   # (P,) int
-    count: np.ndarray   # (P,) int
+    first: np.ndarray  # (P,) int
+    count: np.ndarray  # (P,) int
     centre: np.ndarray  # (P, 3)
     radius: np.ndarray  # (P,)
 
@@ -57,8 +58,16 @@ class Piece:
 class Scene:
     """Everything static and moving in one synthetic sequence."""
 
-    def __init__(self, poses: np.ndarray, conf: SceneConfig, camera_height: float, seed: int, fps: float,
-                 lamp_spacing: float = 0.0, lamp_height: float = 6.0):
+    def __init__(
+        self,
+        poses: np.ndarray,
+        conf: SceneConfig,
+        camera_height: float,
+        seed: int,
+        fps: float,
+        lamp_spacing: float = 0.0,
+        lamp_height: float = 6.0,
+    ):
         self.conf = conf
         self.lamp_spacing, self.lamp_height = float(lamp_spacing), float(lamp_height)
         self.seed = int(seed)
@@ -66,8 +75,9 @@ class Scene:
         self.profile = RoadProfile.from_config(conf)
         self.roadside = Roadside(self.path, self.profile, conf, self.seed)
         self.duration = (len(poses) - 1) / fps
-        self.moving = make_traffic(self.path, self.profile, conf, self.seed, self.duration) \
-            if conf.moving_objects else []
+        self.moving = (
+            make_traffic(self.path, self.profile, conf, self.seed, self.duration) if conf.moving_objects else []
+        )
         self._lamps = self._make_lamps()
 
     # ---------- static pieces
@@ -126,8 +136,9 @@ class Scene:
         parts = self.roadside.scattered(c, origin, uv_rng)
         parts.extend(self.roadside.road_edge(c, origin, uv_rng))
         for lamp in self._lamps_in_chunk(c):
-            parts.append(prism(lamp + [0, self.lamp_height, 0] - origin, 0.1, self.lamp_height, 6,
-                               Material.METAL, top=False))
+            parts.append(
+                prism(lamp + [0, self.lamp_height, 0] - origin, 0.1, self.lamp_height, 6, Material.METAL, top=False)
+            )
             parts.append(box(lamp - origin + [0, 0.05, 0], (0.5, 0.25, 0.8), np.eye(3), Material.WHITE, emit=1.0))
         return Piece.from_parts(("chunk", c), origin, parts)
 

@@ -4,6 +4,7 @@ Every texture is periodic (it tiles without seams) so that repeating it over a f
 road adds no artificial edges; noise is made periodic by filtering white noise in the Fourier
 domain, and drawn shapes are wrapped around the borders. Values are albedo in [0, 1].
 """
+
 from __future__ import annotations
 
 from enum import IntEnum
@@ -39,11 +40,24 @@ class Material(IntEnum):
 
 #: physical size (m) one texture tile covers, for world-space UVs
 TILE_METRES = {
-    Material.ASPHALT: 4.0, Material.GRASS: 3.0, Material.PAVING: 3.0, Material.BRICK: 2.0,
-    Material.FACADE: 6.0, Material.CONCRETE: 4.0, Material.BARK: 1.5, Material.FOLIAGE: 3.0,
-    Material.CAR: 1.0, Material.SIGN: 1.0, Material.CLOTH: 1.0, Material.HEDGE: 2.0,
-    Material.METAL: 2.0, Material.HILL: 60.0, Material.ROOF: 4.0, Material.GRAVEL: 2.0,
-    Material.WHITE: 1.0, Material.MACRO: 23.0,
+    Material.ASPHALT: 4.0,
+    Material.GRASS: 3.0,
+    Material.PAVING: 3.0,
+    Material.BRICK: 2.0,
+    Material.FACADE: 6.0,
+    Material.CONCRETE: 4.0,
+    Material.BARK: 1.5,
+    Material.FOLIAGE: 3.0,
+    Material.CAR: 1.0,
+    Material.SIGN: 1.0,
+    Material.CLOTH: 1.0,
+    Material.HEDGE: 2.0,
+    Material.METAL: 2.0,
+    Material.HILL: 60.0,
+    Material.ROOF: 4.0,
+    Material.GRAVEL: 2.0,
+    Material.WHITE: 1.0,
+    Material.MACRO: 23.0,
 }
 
 
@@ -52,7 +66,7 @@ def fbm(rng: np.random.Generator, beta: float = 1.0, size: int = TEX_SIZE, kmin:
     white = rng.standard_normal((size, size))
     fy = np.fft.fftfreq(size)[:, None] * size
     fx = np.fft.rfftfreq(size)[None, :] * size
-    k = np.sqrt(fx ** 2 + fy ** 2)
+    k = np.sqrt(fx**2 + fy**2)
     filt = np.where(k >= kmin, 1.0 / np.maximum(k, 1.0) ** beta, 0.0)
     out = np.fft.irfft2(np.fft.rfft2(white) * filt, s=(size, size))
     return (out - out.mean()) / (out.std() + 1e-12)
@@ -63,13 +77,19 @@ def aniso_noise(rng: np.random.Generator, sx: float, sy: float, size: int = TEX_
     white = rng.standard_normal((size, size))
     fy = np.fft.fftfreq(size)[:, None]
     fx = np.fft.rfftfreq(size)[None, :]
-    filt = np.exp(-2 * np.pi ** 2 * ((fx * sx) ** 2 + (fy * sy) ** 2))
+    filt = np.exp(-2 * np.pi**2 * ((fx * sx) ** 2 + (fy * sy) ** 2))
     out = np.fft.irfft2(np.fft.rfft2(white) * filt, s=(size, size))
     return (out - out.mean()) / (out.std() + 1e-12)
 
 
-def _wrapped_discs(rng: np.random.Generator, n: int, r_range: tuple[float, float], tones: tuple[float, float],
-                   base: np.ndarray, squash: float = 1.0) -> np.ndarray:
+def _wrapped_discs(
+    rng: np.random.Generator,
+    n: int,
+    r_range: tuple[float, float],
+    tones: tuple[float, float],
+    base: np.ndarray,
+    squash: float = 1.0,
+) -> np.ndarray:
     """Draw ``n`` filled ellipses with random tones over ``base``, wrapping around the borders."""
     s = base.shape[0]
     canvas = np.tile(base.astype(np.float32), (2, 2))
@@ -80,11 +100,20 @@ def _wrapped_discs(rng: np.random.Generator, n: int, r_range: tuple[float, float
         ang = float(rng.uniform(0, 180))
         for dx in (0, s):
             for dy in (0, s):
-                cv2.ellipse(canvas, (int((x + dx) * 16), int((y + dy) * 16)),
-                            (max(int(r * 16), 16), max(int(r * squash * 16), 16)), ang, 0, 360, tone,
-                            -1, cv2.LINE_AA, 4)
+                cv2.ellipse(
+                    canvas,
+                    (int((x + dx) * 16), int((y + dy) * 16)),
+                    (max(int(r * 16), 16), max(int(r * squash * 16), 16)),
+                    ang,
+                    0,
+                    360,
+                    tone,
+                    -1,
+                    cv2.LINE_AA,
+                    4,
+                )
     h = s // 2
-    return canvas[h:h + s, h:h + s]
+    return canvas[h : h + s, h : h + s]
 
 
 def _norm(x: np.ndarray, mean: float, std: float) -> np.ndarray:
@@ -127,17 +156,17 @@ def paving(rng):
     joint = np.zeros((s, s), bool)
     y = 0
     row_h = s // 8  # 37.5 cm courses on the 3 m tile (a whole number, so the tile still wraps)
-    for r in range(8):
+    for _r in range(8):
         x = int(rng.integers(0, s))
         x_end = x + s
         while x < x_end:
             w = int(rng.integers(row_h * 0.8, row_h * 2.2))
             w = min(w, x_end - x)
             xs = np.arange(x, x + w) % s
-            img[y:y + row_h, xs] += rng.uniform(-0.1, 0.1)
-            joint[y:y + row_h, xs[:int(rng.integers(2, 4))]] = True
+            img[y : y + row_h, xs] += rng.uniform(-0.1, 0.1)
+            joint[y : y + row_h, xs[: int(rng.integers(2, 4))]] = True
             x += w
-        joint[y:y + int(rng.integers(2, 4)), :] = True
+        joint[y : y + int(rng.integers(2, 4)), :] = True
         y += row_h
     img[joint] *= rng.uniform(0.35, 0.55)
     img = _wrapped_discs(rng, 30, (4.0, 16.0), (0.3, 0.55), np.clip(img, 0, 1), squash=0.6)  # stains, chips
@@ -155,7 +184,7 @@ def brick(rng):
         for c in range(s // bw + 1):
             x0 = (c * bw + off) % s
             xs = (np.arange(bw) + x0) % s
-            img[r * bh:(r + 1) * bh, xs] = tones[c]
+            img[r * bh : (r + 1) * bh, xs] = tones[c]
     img += 0.05 * fbm(rng, 0.8) + 0.04 * rng.standard_normal((s, s))
     y, x = np.mgrid[0:s, 0:s]
     mortar = (y % bh < 3) | (((x - (bw // 2) * ((y // bh) % 2)) % bw) < 3)
@@ -174,21 +203,21 @@ def facade(rng):
         for bx in range(2):
             x0, y0 = bx * cell + cell // 5, by * cell + cell // 4
             w, h = cell * 3 // 5, cell // 2
-            img[y0 - 6:y0 + h + 6, x0 - 6:x0 + w + 6] = 0.85  # frame
+            img[y0 - 6 : y0 + h + 6, x0 - 6 : x0 + w + 6] = 0.85  # frame
             glass = rng.uniform(0.08, 0.3) + 0.25 * np.linspace(0, 1, w)[None, :] * rng.uniform(-1, 1)
             refl = 0.06 * aniso_noise(rng, 6, 2)[:h, :w]
-            img[y0:y0 + h, x0:x0 + w] = np.clip(glass + refl, 0, 1)
-            img[y0:y0 + h, x0 + w // 2 - 2:x0 + w // 2 + 2] = 0.8  # mullion
-            img[y0 + h // 3 - 2:y0 + h // 3 + 2, x0:x0 + w] = 0.8  # transom
-            img[y0 + h + 6:y0 + h + 14, x0 - 10:x0 + w + 10] = 0.35  # sill shadow
+            img[y0 : y0 + h, x0 : x0 + w] = np.clip(glass + refl, 0, 1)
+            img[y0 : y0 + h, x0 + w // 2 - 2 : x0 + w // 2 + 2] = 0.8  # mullion
+            img[y0 + h // 3 - 2 : y0 + h // 3 + 2, x0 : x0 + w] = 0.8  # transom
+            img[y0 + h + 6 : y0 + h + 14, x0 - 10 : x0 + w + 10] = 0.35  # sill shadow
             if rng.random() < 0.5:  # curtains / blinds: bright slats behind part of the glass
                 k = int(rng.integers(2, 5))
-                img[y0:y0 + h // k, x0:x0 + w] = 0.7 - 0.2 * (np.arange(h // k)[:, None] % 6 < 2)
+                img[y0 : y0 + h // k, x0 : x0 + w] = 0.7 - 0.2 * (np.arange(h // k)[:, None] % 6 < 2)
             if rng.random() < 0.35:  # a shop sign or plate with lettering below the window
                 sy, sx = y0 + h + 18, x0 + int(rng.integers(0, w // 3))
-                img[sy:sy + 22, sx:sx + w // 2] = 0.1
+                img[sy : sy + 22, sx : sx + w // 2] = 0.1
                 for c in range(sx + 4, sx + w // 2 - 8, 10):
-                    img[sy + 5:sy + 17, c:c + 6] = rng.uniform(0.7, 0.95)
+                    img[sy + 5 : sy + 17, c : c + 6] = rng.uniform(0.7, 0.95)
     return np.clip(img, 0, 1)
 
 
@@ -220,19 +249,20 @@ def car(rng):
     """One car face: body below, glass band above, door seams, a light cluster and a plate."""
     s = TEX_SIZE
     img = np.full((s, s), 0.55) + 0.02 * fbm(rng, 1.5)
-    img[: int(s * 0.42)] = 0.12 + 0.2 * np.linspace(1, 0, int(s * 0.42))[:, None] \
-        + 0.05 * aniso_noise(rng, 8, 1.5)[: int(s * 0.42)]
-    img[int(s * 0.42):int(s * 0.46)] = 0.25
+    img[: int(s * 0.42)] = (
+        0.12 + 0.2 * np.linspace(1, 0, int(s * 0.42))[:, None] + 0.05 * aniso_noise(rng, 8, 1.5)[: int(s * 0.42)]
+    )
+    img[int(s * 0.42) : int(s * 0.46)] = 0.25
     for x in (s // 3, 2 * s // 3):
-        img[int(s * 0.46):int(s * 0.9), x - 2:x + 2] = 0.2  # door seams
-    img[int(s * 0.6):int(s * 0.62), s // 3 - 40:s // 3 - 10] = 0.85  # handles
-    img[int(s * 0.6):int(s * 0.62), 2 * s // 3 - 40:2 * s // 3 - 10] = 0.85
-    img[int(s * 0.52):int(s * 0.6), 10:70] = 0.9  # light cluster
-    img[int(s * 0.52):int(s * 0.6), s - 70:s - 10] = 0.9
-    img[int(s * 0.7):int(s * 0.78), s // 2 - 60:s // 2 + 60] = 0.95  # plate
+        img[int(s * 0.46) : int(s * 0.9), x - 2 : x + 2] = 0.2  # door seams
+    img[int(s * 0.6) : int(s * 0.62), s // 3 - 40 : s // 3 - 10] = 0.85  # handles
+    img[int(s * 0.6) : int(s * 0.62), 2 * s // 3 - 40 : 2 * s // 3 - 10] = 0.85
+    img[int(s * 0.52) : int(s * 0.6), 10:70] = 0.9  # light cluster
+    img[int(s * 0.52) : int(s * 0.6), s - 70 : s - 10] = 0.9
+    img[int(s * 0.7) : int(s * 0.78), s // 2 - 60 : s // 2 + 60] = 0.95  # plate
     for k in range(6):
-        img[int(s * 0.72):int(s * 0.76), s // 2 - 50 + 18 * k:s // 2 - 40 + 18 * k] = 0.1
-    img[int(s * 0.9):] = 0.08  # sill / tyres
+        img[int(s * 0.72) : int(s * 0.76), s // 2 - 50 + 18 * k : s // 2 - 40 + 18 * k] = 0.1
+    img[int(s * 0.9) :] = 0.08  # sill / tyres
     return np.clip(img + 0.015 * rng.standard_normal((s, s)), 0, 1)
 
 
@@ -243,7 +273,7 @@ def sign(rng):
     for _ in range(14):
         x, y = rng.integers(50, s - 120, 2)
         w, h = rng.integers(20, 90), rng.integers(25, 60)
-        img[y:y + h, x:x + w] = rng.uniform(0.05, 0.4)
+        img[y : y + h, x : x + w] = rng.uniform(0.05, 0.4)
     return img
 
 
@@ -279,12 +309,24 @@ def roof(rng):
 
 
 _MAKERS = {
-    Material.ASPHALT: asphalt, Material.GRASS: grass, Material.PAVING: paving, Material.BRICK: brick,
-    Material.FACADE: facade, Material.CONCRETE: concrete, Material.BARK: bark, Material.FOLIAGE: foliage,
-    Material.CAR: car, Material.SIGN: sign, Material.CLOTH: cloth,
+    Material.ASPHALT: asphalt,
+    Material.GRASS: grass,
+    Material.PAVING: paving,
+    Material.BRICK: brick,
+    Material.FACADE: facade,
+    Material.CONCRETE: concrete,
+    Material.BARK: bark,
+    Material.FOLIAGE: foliage,
+    Material.CAR: car,
+    Material.SIGN: sign,
+    Material.CLOTH: cloth,
     Material.HEDGE: lambda rng: foliage(rng, 6000, (1.5, 4.0)),
-    Material.METAL: metal, Material.HILL: hill, Material.ROOF: roof, Material.GRAVEL: gravel,
-    Material.WHITE: lambda rng: np.ones((TEX_SIZE, TEX_SIZE)), Material.MACRO: macro,
+    Material.METAL: metal,
+    Material.HILL: hill,
+    Material.ROOF: roof,
+    Material.GRAVEL: gravel,
+    Material.WHITE: lambda rng: np.ones((TEX_SIZE, TEX_SIZE)),
+    Material.MACRO: macro,
 }
 
 

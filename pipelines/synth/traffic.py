@@ -4,6 +4,7 @@ Each object keeps to one lateral offset ``d`` of the path and moves along it at 
 speed; objects of one stream share a speed, so none runs through another. Their poses at any
 time come from the path in one vectorised pass (:func:`moving_poses`).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -20,11 +21,11 @@ class MovingObject:
     """An independently moving object driven along the path: ``s(t) = s0 + speed·t`` at offset ``d``."""
 
     oid: int
-    kind: str         # car | pedestrian | cyclist
+    kind: str  # car | pedestrian | cyclist
     s0: float
-    speed: float      # m/s along the path; negative = against the camera's direction
+    speed: float  # m/s along the path; negative = against the camera's direction
     d: float
-    tone: float       # albedo multiplier (paint colour in gray)
+    tone: float  # albedo multiplier (paint colour in gray)
 
     def pose(self, path: ScenePath, t: float) -> np.ndarray | None:
         """World pose (4, 4) at time ``t`` s, or None once the object is off the path."""
@@ -60,8 +61,10 @@ def moving_poses(objects: list[MovingObject], path: ScenePath, t: float) -> tupl
 #: the mesh of each kind of moving object (in its own frame)
 MESHES = {"car": car_mesh, "pedestrian": pedestrian_mesh, "cyclist": cyclist_mesh}
 
-def make_traffic(path: ScenePath, profile: RoadProfile, conf: SceneConfig, seed: int,
-                 duration: float) -> list[MovingObject]:
+
+def make_traffic(
+    path: ScenePath, profile: RoadProfile, conf: SceneConfig, seed: int, duration: float
+) -> list[MovingObject]:
     """The moving objects of a sequence of ``duration`` s, drawn from ``seed``: cars in their lanes
     (road layout), pedestrians both ways, cyclists against the camera; ids 1, 2, … in drawing order."""
     rng = np.random.default_rng([seed, 23])
@@ -78,8 +81,11 @@ def make_traffic(path: ScenePath, profile: RoadProfile, conf: SceneConfig, seed:
         starts = starts[np.concatenate([[True], np.diff(starts) > spacing])]
         for s0 in starts:
             # start position so that the object is at s0 in the middle of the sequence
-            objects.append(MovingObject(0, kind, float(s0 - speed * duration / 2), float(speed),
-                                        float(d), float(rng.uniform(0.35, 1.0))))
+            objects.append(
+                MovingObject(
+                    0, kind, float(s0 - speed * duration / 2), float(speed), float(d), float(rng.uniform(0.35, 1.0))
+                )
+            )
 
     lw = profile.lane_width
     if conf.layout is Layout.ROAD:
@@ -105,4 +111,3 @@ def make_traffic(path: ScenePath, profile: RoadProfile, conf: SceneConfig, seed:
     for k, o in enumerate(objects):
         o.oid = k + 1
     return objects
-

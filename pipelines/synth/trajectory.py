@@ -4,6 +4,7 @@ Both return camera-to-world poses (F, 4, 4) in KITTI camera axes (x right, y dow
 with the first pose the identity, sampled at the camera rate. The world's gravity is +y
 (the KITTI camera is mounted level, so its y axis is vertical to within a degree or two).
 """
+
 from __future__ import annotations
 
 import logging
@@ -15,6 +16,7 @@ import numpy as np
 from core.errors import ConfigError, InputError
 from core.geometry import invert_pose, make_pose, matrix_to_rotvec, path_lengths, rotvec_to_matrix
 from core.trajectory_io import read_kitti_poses
+
 from .config import Split, TrajectoryConfig, TrajectorySource
 
 logger = logging.getLogger("pairvo.synth")
@@ -85,16 +87,25 @@ def load_kitti_library(kitti_dir: str | Path) -> dict[str, np.ndarray]:
     """
     root = Path(kitti_dir)
     if not root.is_dir():
-        raise InputError(root, "KITTI ground-truth pose folder does not exist "
-                               "(set trajectory.kitti_dir, or trajectory.source: procedural)")
+        raise InputError(
+            root,
+            "KITTI ground-truth pose folder does not exist "
+            "(set trajectory.kitti_dir, or trajectory.source: procedural)",
+        )
     files = sorted(root.glob("*.txt"))
     if not files:
         raise InputError(root, "no KITTI pose files (NN.txt) in folder")
     return {p.stem: read_kitti_poses(p) for p in files}
 
 
-def kitti_window(library: dict[str, np.ndarray], frames: int, split: Split, conf: TrajectoryConfig,
-                 fps: float, rng: np.random.Generator) -> TrajectoryWindow:
+def kitti_window(
+    library: dict[str, np.ndarray],
+    frames: int,
+    split: Split,
+    conf: TrajectoryConfig,
+    fps: float,
+    rng: np.random.Generator,
+) -> TrajectoryWindow:
     """A window of real KITTI motion, time-scaled so that its mean speed is in the speed range.
 
     The target speed is drawn uniformly from [speed_min, speed_max]; the window covers the
@@ -114,7 +125,7 @@ def kitti_window(library: dict[str, np.ndarray], frames: int, split: Split, conf
         poses = library[seq]
         target = rng.uniform(conf.speed_min, conf.speed_max)
         start = int(rng.integers(a, b))
-        s = path_lengths(poses[start:b + 1])
+        s = path_lengths(poses[start : b + 1])
         # KITTI frames are 0.1 s apart: mean KITTI speed over the needed window decides the time scale
         need = target * duration
         if s[-1] < need * 0.05:
@@ -133,12 +144,21 @@ def kitti_window(library: dict[str, np.ndarray], frames: int, split: Split, conf
         if kitti_idx[-1] > b:
             continue
         out = rebase(interpolate_poses(poses, kitti_idx))
-        return TrajectoryWindow(out, f"kitti:{seq} frames {kitti_idx[0]:.1f}..{kitti_idx[-1]:.1f}",
-                                {"kitti_sequence": seq, "kitti_start": float(kitti_idx[0]),
-                                 "kitti_end": float(kitti_idx[-1]), "time_scale": float(scale),
-                                 "mean_speed": float(path_lengths(out)[-1] / max(duration, 1e-9))})
-    raise ConfigError(f"no KITTI window of {frames} frames at {conf.speed_min}-{conf.speed_max} m/s fits "
-                      f"split {split.value}; use fewer frames or trajectory.source: procedural/mixed")
+        return TrajectoryWindow(
+            out,
+            f"kitti:{seq} frames {kitti_idx[0]:.1f}..{kitti_idx[-1]:.1f}",
+            {
+                "kitti_sequence": seq,
+                "kitti_start": float(kitti_idx[0]),
+                "kitti_end": float(kitti_idx[-1]),
+                "time_scale": float(scale),
+                "mean_speed": float(path_lengths(out)[-1] / max(duration, 1e-9)),
+            },
+        )
+    raise ConfigError(
+        f"no KITTI window of {frames} frames at {conf.speed_min}-{conf.speed_max} m/s fits "
+        f"split {split.value}; use fewer frames or trajectory.source: procedural/mixed"
+    )
 
 
 def _smooth_noise(rng: np.random.Generator, n: int, corr: float) -> np.ndarray:
@@ -146,12 +166,11 @@ def _smooth_noise(rng: np.random.Generator, n: int, corr: float) -> np.ndarray:
     pad = int(3 * corr) + 1
     x = rng.standard_normal(n + 2 * pad)
     k = np.exp(-0.5 * (np.arange(-pad, pad + 1) / max(corr, 1e-6)) ** 2)
-    y = np.convolve(x, k / np.sqrt((k ** 2).sum()), mode="same")[pad:pad + n]
+    y = np.convolve(x, k / np.sqrt((k**2).sum()), mode="same")[pad : pad + n]
     return y
 
 
-def procedural_window(frames: int, conf: TrajectoryConfig, fps: float,
-                      rng: np.random.Generator) -> TrajectoryWindow:
+def procedural_window(frames: int, conf: TrajectoryConfig, fps: float, rng: np.random.Generator) -> TrajectoryWindow:
     """Smooth random drive: speed and curvature profiles integrated on a gently graded ground.
 
     Speed: mean and fluctuation within [speed_min, speed_max], correlation time ``speed_time``.
@@ -196,9 +215,11 @@ def procedural_window(frames: int, conf: TrajectoryConfig, fps: float,
         rz = rotvec_to_matrix(np.array([0.0, 0.0, roll[j]]))
         poses[j] = make_pose(ry @ rx @ rz, pos[i])
     out = rebase(poses)
-    return TrajectoryWindow(out, "procedural", {
-        "mean_speed": float(path_lengths(out)[-1] / max((frames - 1) * dt, 1e-9)),
-        "sharp_turns": int(n_turns)})
+    return TrajectoryWindow(
+        out,
+        "procedural",
+        {"mean_speed": float(path_lengths(out)[-1] / max((frames - 1) * dt, 1e-9)), "sharp_turns": int(n_turns)},
+    )
 
 
 def mount_camera(body: np.ndarray, rotation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -215,8 +236,14 @@ def mount_camera(body: np.ndarray, rotation: np.ndarray) -> tuple[np.ndarray, np
     return world, rebase(world)
 
 
-def make_trajectory(frames: int, split: Split, conf: TrajectoryConfig, fps: float,
-                    rng: np.random.Generator, library: dict[str, np.ndarray] | None) -> TrajectoryWindow:
+def make_trajectory(
+    frames: int,
+    split: Split,
+    conf: TrajectoryConfig,
+    fps: float,
+    rng: np.random.Generator,
+    library: dict[str, np.ndarray] | None,
+) -> TrajectoryWindow:
     """The trajectory of one sequence according to ``conf.source``."""
     source = conf.source
     if source is TrajectorySource.MIXED:

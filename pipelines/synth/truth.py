@@ -1,4 +1,5 @@
 """Per-pixel ground truth of a written synthetic sequence: depth, object ids, and the flow they imply."""
+
 from __future__ import annotations
 
 import os
@@ -8,6 +9,7 @@ import cv2
 import numpy as np
 
 from core.errors import InputError
+
 from ..readers import CameraIntrinsics
 
 #: depth PNGs store metres × DEPTH_SCALE as uint16 (KITTI depth convention); 0 = no geometry
@@ -39,8 +41,9 @@ def encode_depth(depth: np.ndarray) -> np.ndarray:
     return np.clip(np.round(depth * DEPTH_SCALE), 0, 65535).astype(np.uint16)
 
 
-def static_flow(depth: np.ndarray, K: CameraIntrinsics, T_a: np.ndarray, T_b: np.ndarray,
-                precise: bool = True, step: int = 1) -> np.ndarray:
+def static_flow(
+    depth: np.ndarray, K: CameraIntrinsics, T_a: np.ndarray, T_b: np.ndarray, precise: bool = True, step: int = 1
+) -> np.ndarray:
     """Where each pixel of frame a moves in frame b if its point is static.
 
     ``depth`` (H, W) z of frame a (0 = none), ``T_a``, ``T_b`` (4, 4) camera-to-world.

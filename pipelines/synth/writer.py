@@ -21,6 +21,7 @@ The sequence is written into a temporary sibling of its final place (``.NN.tmp-x
 :func:`core.atomic.atomic_dir`) and renamed when complete; ``scene.json`` (with the fingerprint) is
 the last file written.
 """
+
 from __future__ import annotations
 
 import json
@@ -28,9 +29,9 @@ import logging
 import os
 import struct
 import zlib
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
@@ -38,6 +39,7 @@ from core.atomic import atomic_dir
 from core.config import fingerprint
 from core.errors import ConfigError, InputError
 from core.trajectory_io import write_kitti
+
 from ..readers import CameraIntrinsics
 from .config import GENERATOR_VERSION, PhotometryConfig, Split, SynthConfig
 from .photometry import expose, lens_blur, motion_blur
@@ -75,12 +77,13 @@ class SequenceTask:
         """The scenario name the scene seed is drawn from: the day scenario's for a paired night."""
         return self.paired_day.scenario if self.paired_day is not None else self.conf.scenario
 
-    def day_task(self) -> "SequenceTask":
+    def day_task(self) -> SequenceTask:
         """The day sequence a paired night drives (same split, index, seed, frames, moving objects)."""
         if self.paired_day is None:
             raise ValueError("not a paired sequence")
-        return SequenceTask(self.paired_day, self.split, self.index, self.seed, self.frames, self.split_dir,
-                            moving=self.moving)
+        return SequenceTask(
+            self.paired_day, self.split, self.index, self.seed, self.frames, self.split_dir, moving=self.moving
+        )
 
     @property
     def name(self) -> str:
@@ -93,9 +96,9 @@ class SequenceTask:
 
 def scene_seed(seed: int, scenario: str, split: Split, index: int) -> int:
     """Seed of one sequence's scene. Different splits can never share one: seed ≡ split (mod 3)."""
-    code = sum(ord(c) * 31 ** k for k, c in enumerate(scenario)) % (2 ** 31)
+    code = sum(ord(c) * 31**k for k, c in enumerate(scenario)) % (2**31)
     state = np.random.SeedSequence([int(seed), code, int(index)]).generate_state(1, np.uint32)[0]
-    return int(state % (2 ** 28)) * 3 + list(Split).index(split)
+    return int(state % (2**28)) * 3 + list(Split).index(split)
 
 
 def sequence_fingerprint(task: SequenceTask) -> str:
@@ -108,7 +111,7 @@ def sequence_fingerprint(task: SequenceTask) -> str:
 
 
 def existing_state(task: SequenceTask) -> str:
-    """"missing", "same" (complete, same fingerprint) or "different" for the final folder."""
+    """ "missing", "same" (complete, same fingerprint) or "different" for the final folder."""
     final = task.final_dir
     if not final.exists():
         return "missing"
@@ -142,26 +145,27 @@ def encode_png(img: np.ndarray, huffman_only: bool = False) -> bytes:
     raw = img.astype(">u2").view(np.uint8).reshape(H, W * 2) if bpp == 2 else img
     rows = np.empty((H, W * bpp + 1), np.uint8)
     rows[:, 0] = 1  # filter type Sub: each byte minus the byte one pixel to the left (mod 256)
-    rows[:, 1:1 + bpp] = raw[:, :bpp]
-    np.subtract(raw[:, bpp:], raw[:, :-bpp], out=rows[:, 1 + bpp:])
+    rows[:, 1 : 1 + bpp] = raw[:, :bpp]
+    np.subtract(raw[:, bpp:], raw[:, :-bpp], out=rows[:, 1 + bpp :])
 
     def chunk(kind: bytes, data: bytes) -> bytes:
         return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF)
 
     header = struct.pack(">IIBBBBB", W, H, 8 * bpp, 0, 0, 0, 0)  # grayscale, no interlace
-    z = zlib.compressobj(PNG_ZLIB_LEVEL, zlib.DEFLATED, 15, 9,
-                         zlib.Z_HUFFMAN_ONLY if huffman_only else zlib.Z_DEFAULT_STRATEGY)
+    z = zlib.compressobj(
+        PNG_ZLIB_LEVEL, zlib.DEFLATED, 15, 9, zlib.Z_HUFFMAN_ONLY if huffman_only else zlib.Z_DEFAULT_STRATEGY
+    )
     data = z.compress(rows.tobytes()) + z.flush()
-    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header)
-            + chunk(b"IDAT", data) + chunk(b"IEND", b""))
+    return b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header) + chunk(b"IDAT", data) + chunk(b"IEND", b"")
 
 
 def _write_png(path: Path, img: np.ndarray, huffman_only: bool = False) -> None:
     path.write_bytes(encode_png(img, huffman_only))
 
 
-def develop(out: RenderOutput, ph: PhotometryConfig, K: CameraIntrinsics, poses: np.ndarray, i: int,
-            sseed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def develop(
+    out: RenderOutput, ph: PhotometryConfig, K: CameraIntrinsics, poses: np.ndarray, i: int, sseed: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Frame ``i`` as written: (image (H, W) uint8, depth (H, W) uint16, object ids (H, W) uint16).
 
     Lens blur, motion blur along the static flow to the previous pose (``poses`` (N, 4, 4)),
@@ -176,8 +180,9 @@ def develop(out: RenderOutput, ph: PhotometryConfig, K: CameraIntrinsics, poses:
     return img, encode_depth(out.depth), ids
 
 
-def render_sequence(task: SequenceTask, library: dict[str, np.ndarray] | None,
-                    progress: Callable[[int], None] | None = None) -> Path:
+def render_sequence(
+    task: SequenceTask, library: dict[str, np.ndarray] | None, progress: Callable[[int], None] | None = None
+) -> Path:
     """Render and write one sequence; returns its final folder. Skips a complete identical one."""
     state = existing_state(task)
     if state == "same" and not task.overwrite:
@@ -222,21 +227,32 @@ def render_sequence(task: SequenceTask, library: dict[str, np.ndarray] | None,
                 if progress:
                     progress(1)
             meta = {
-                "scenario": conf.scenario, "split": task.split.value, "sequence": task.name, "seed": task.seed,
-                "scene_seed": sseed, "frames": task.frames,
+                "scenario": conf.scenario,
+                "split": task.split.value,
+                "sequence": task.name,
+                "seed": task.seed,
+                "scene_seed": sseed,
+                "frames": task.frames,
                 "camera": {**K.to_dict(), "height_m": mount.height_m, "fps": cam.fps},
                 "camera_mount": mount.to_dict(),
                 "trajectory": {"source": traj.source, **traj.info},
-                "moving_objects": [{"id": o.oid, "kind": o.kind, "speed": o.speed, "lateral_offset": o.d}
-                                   for o in (scene.moving if task.moving else [])],
+                "moving_objects": [
+                    {"id": o.oid, "kind": o.kind, "speed": o.speed, "lateral_offset": o.d}
+                    for o in (scene.moving if task.moving else [])
+                ],
                 "depth": {"png": "uint16", "scale": 256.0, "unit": "m", "kind": "z (camera axis)", "none": 0},
-                "generator_version": GENERATOR_VERSION, "fingerprint": sequence_fingerprint(task),
-                "synthetic": True, "config": conf.to_dict(),
+                "generator_version": GENERATOR_VERSION,
+                "fingerprint": sequence_fingerprint(task),
+                "synthetic": True,
+                "config": conf.to_dict(),
             }
             if task.paired_day is not None:
                 meta["paired_with"] = {
-                    "scenario": task.paired_day.scenario, "split": task.split.value, "sequence": task.name,
-                    "scene_seed": sseed, "fingerprint": sequence_fingerprint(task.day_task()),
+                    "scenario": task.paired_day.scenario,
+                    "split": task.split.value,
+                    "sequence": task.name,
+                    "scene_seed": sseed,
+                    "fingerprint": sequence_fingerprint(task.day_task()),
                     # the day sequence's folder relative to this one (both under the same output root)
                     "folder": f"../../../{task.paired_day.scenario}/{task.split.value}/{task.name}",
                     "same": ["trajectory", "times", "camera_mount", "scene_layout", "moving_objects"],
@@ -265,5 +281,4 @@ def check_writable(folder: Path) -> Path:
     return folder
 
 
-__all__ = ["SequenceTask", "check_writable", "existing_state", "render_sequence", "scene_seed",
-           "sequence_fingerprint"]
+__all__ = ["SequenceTask", "check_writable", "existing_state", "render_sequence", "scene_seed", "sequence_fingerprint"]

@@ -7,6 +7,7 @@ schema version, and the training sequences — so a second call with the same in
 finished run instead of training again (``overwrite`` retrains). Training happens in a temporary
 folder that is renamed when complete.
 """
+
 from __future__ import annotations
 
 import json
@@ -31,29 +32,43 @@ def run_fingerprint(conf: ScenarioConfig, manifest: dict, train_names: list[str]
     from models.data import code_version
 
     keyed = {k: v for k, v in conf.resolved().items() if k not in ("features", "runs")}
-    return fingerprint({"conf": keyed, "code": code_version(), "features": manifest.get("fingerprint"),
-                        "schema": manifest.get("schema_version"), "train": train_names, "val": val_names},
-                       digits=12)
+    return fingerprint(
+        {
+            "conf": keyed,
+            "code": code_version(),
+            "features": manifest.get("fingerprint"),
+            "schema": manifest.get("schema_version"),
+            "train": train_names,
+            "val": val_names,
+        },
+        digits=12,
+    )
 
 
 def training_camera(manifest: dict, names: list[str]) -> dict | None:
     """The intrinsics (``fx fy cx cy width height``) of the training sequences ``names``
     (``scenario/sequence``), when they all share one camera; None when they differ."""
-    cams = {json.dumps(e.get("intrinsics"), sort_keys=True) for e in manifest.get("sequences", [])
-            if f"{e['scenario']}/{e['sequence']}" in set(names) and e.get("intrinsics")}
+    cams = {
+        json.dumps(e.get("intrinsics"), sort_keys=True)
+        for e in manifest.get("sequences", [])
+        if f"{e['scenario']}/{e['sequence']}" in set(names) and e.get("intrinsics")
+    }
     return json.loads(cams.pop()) if len(cams) == 1 else None
 
 
-def check_dataset_preset(manifest: dict, preset: str, features: Path, scenarios: list[str],
-                         splits: list[str]) -> None:
+def check_dataset_preset(manifest: dict, preset: str, features: Path, scenarios: list[str], splits: list[str]) -> None:
     """Refuse a feature dataset whose ``splits`` sequences of ``scenarios`` were not extracted with
     ``preset`` (a preset name or YAML path, compared by content: the preset's name does not count)."""
     from features.pair import FeatureConfig
     from features.preset import load_preset
 
     def flat(d: dict) -> dict:
-        return {f"{k}.{kk}": vv for k, v in d.items() if k != "name"
-                for kk, vv in (v.items() if isinstance(v, dict) else [("", v)])}
+        return {
+            f"{k}.{kk}": vv
+            for k, v in d.items()
+            if k != "name"
+            for kk, vv in (v.items() if isinstance(v, dict) else [("", v)])
+        }
 
     want = flat(load_preset(preset)[0].to_dict())
     configs = manifest.get("configs") or {manifest.get("fingerprint"): {"config": manifest.get("config")}}
@@ -64,10 +79,13 @@ def check_dataset_preset(manifest: dict, preset: str, features: Path, scenarios:
         got_flat = {} if got is None else flat(FeatureConfig.from_dict(got, features).to_dict())
         diff = sorted(k.rstrip(".") for k in set(want) | set(got_flat) if want.get(k) != got_flat.get(k))
         if diff:
-            raise InputError(features, f"sequence {entry.get('scenario')}/{entry.get('sequence')} was extracted with "
-                                       f"other settings than preset {str(preset)!r} (differing: {', '.join(diff[:4])}), "
-                                       f"which the scenario config asks for: re-extract with "
-                                       f"extract-features --preset {preset}, or pass --preset any")
+            raise InputError(
+                features,
+                f"sequence {entry.get('scenario')}/{entry.get('sequence')} was extracted with "
+                f"other settings than preset {str(preset)!r} (differing: {', '.join(diff[:4])}), "
+                f"which the scenario config asks for: re-extract with "
+                f"extract-features --preset {preset}, or pass --preset any",
+            )
 
 
 def train_lstm(conf: ScenarioConfig, overwrite: bool = False, progress: bool = True) -> Path:
@@ -108,10 +126,15 @@ def train_lstm(conf: ScenarioConfig, overwrite: bool = False, progress: bool = T
         logger.info("reusing finished run %s (same fingerprint); --overwrite retrains", run_dir)
         return run_dir
     with atomic_dir(run_dir) as tmp:
-        meta = {"feature_spec": feature_spec(budget, training_camera(manifest, [s.name for s in train])),
-                "features_fingerprint": manifest.get("fingerprint"),
-                "run_fingerprint": fp, "scenario": conf.scenario, "train_scenarios": scenarios,
-                "scenario_config": conf.resolved(), "feature_config": manifest.get("config")}
+        meta = {
+            "feature_spec": feature_spec(budget, training_camera(manifest, [s.name for s in train])),
+            "features_fingerprint": manifest.get("fingerprint"),
+            "run_fingerprint": fp,
+            "scenario": conf.scenario,
+            "train_scenarios": scenarios,
+            "scenario_config": conf.resolved(),
+            "feature_config": manifest.get("config"),
+        }
         sigint = signal.getsignal(signal.SIGINT)
         try:
             result = fit(train, val, tconf, tmp, extra_meta=meta, progress=progress)
@@ -123,17 +146,18 @@ def train_lstm(conf: ScenarioConfig, overwrite: bool = False, progress: bool = T
             if not isinstance(exc.__context__, KeyboardInterrupt):
                 raise
             interrupt = exc.__context__
-            interrupt.add_note(f"nothing was saved: a run folder is written only when training completes "
-                               f"(finished runs in {runs} are untouched); rerun the command to train again")
+            interrupt.add_note(
+                f"nothing was saved: a run folder is written only when training completes "
+                f"(finished runs in {runs} are untouched); rerun the command to train again"
+            )
             raise interrupt from None
-        except KeyboardInterrupt as exc:   # before Lightning's loop took over
+        except KeyboardInterrupt as exc:  # before Lightning's loop took over
             exc.add_note(f"nothing was saved (finished runs in {runs} are untouched); rerun the command to train again")
             raise
         except Exception as exc:
-            if type(exc).__name__ == "MisconfigurationException":   # a --trainer/--accelerator/… Lightning refused
+            if type(exc).__name__ == "MisconfigurationException":  # a --trainer/--accelerator/… Lightning refused
                 raise ConfigError(f"Lightning refuses the trainer options: {exc}") from None
             raise
-        summary = {**result.summary, "scenario": conf.scenario, "run_fingerprint": fp,
-                   "features": str(features)}
+        summary = {**result.summary, "scenario": conf.scenario, "run_fingerprint": fp, "features": str(features)}
         (tmp / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     return run_dir

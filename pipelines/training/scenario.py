@@ -6,13 +6,15 @@ The file's ``train:`` section is a :class:`models.train_config.TrainConfig`; its
 ``net`` and ``trainer``. Unknown keys fail with ``file:line`` and the closest valid key
 (:func:`core.config.build`); a missing required key names the file.
 """
+
 from __future__ import annotations
 
 import dataclasses
 import os
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import configs
 from core.config import Located, build, check_keys, closest, to_plain, where
@@ -40,16 +42,16 @@ class ScenarioConfig:
     """One LSTM training run: what it trains on (scenarios, splits, token budget, camera height),
     where it reads and writes (``features``, ``runs``) and how it trains (``train``)."""
 
-    scenario: str                       # the run's name: run folders are <scenario>-<fingerprint>
-    train_scenarios: tuple[str, ...]    # the dataset scenarios whose splits it trains and validates on
-    features: str                       # the Parquet dataset written by extract-features
-    runs: str                           # the folder of run folders
+    scenario: str  # the run's name: run folders are <scenario>-<fingerprint>
+    train_scenarios: tuple[str, ...]  # the dataset scenarios whose splits it trains and validates on
+    features: str  # the Parquet dataset written by extract-features
+    runs: str  # the folder of run folders
     train: TrainConfig
-    preset: str | None = None           # the extraction preset the dataset must have ("any"/None: any)
+    preset: str | None = None  # the extraction preset the dataset must have ("any"/None: any)
     splits: Splits = field(default_factory=Splits)
-    tokens_per_pair: int = 128          # token budget per pair
-    camera_height_m: float = DEFAULT_CAMERA_HEIGHT   # m, for pairs whose source records none (real footage)
-    source: str | None = None           # the file it was read from (not part of the run's content)
+    tokens_per_pair: int = 128  # token budget per pair
+    camera_height_m: float = DEFAULT_CAMERA_HEIGHT  # m, for pairs whose source records none (real footage)
+    source: str | None = None  # the file it was read from (not part of the run's content)
 
     def __post_init__(self) -> None:
         # one type downstream, whatever the YAML or an override gave (a path, a number as a name)
@@ -67,13 +69,21 @@ class ScenarioConfig:
             raise ValueError(f"camera_height_m must be > 0 (metres), got {self.camera_height_m}")
         object.__setattr__(self, "camera_height_m", float(self.camera_height_m))
 
-    def override(self, *, features: str | os.PathLike | None = None, runs: str | os.PathLike | None = None,
-                 preset: str | None = None, train: Mapping[str, Any] | None = None,
-                 net: Mapping[str, Any] | None = None, trainer: Mapping[str, Any] | None = None) -> "ScenarioConfig":
+    def override(
+        self,
+        *,
+        features: str | os.PathLike | None = None,
+        runs: str | os.PathLike | None = None,
+        preset: str | None = None,
+        train: Mapping[str, Any] | None = None,
+        net: Mapping[str, Any] | None = None,
+        trainer: Mapping[str, Any] | None = None,
+    ) -> ScenarioConfig:
         """A copy with ``features``, ``runs``, ``preset`` replaced where given and ``train`` options,
         ``net`` and ``trainer`` entries set key by key (train keys are checked as the file's are)."""
-        changes: dict[str, Any] = {k: v for k, v in (("features", features), ("runs", runs), ("preset", preset))
-                                   if v is not None}
+        changes: dict[str, Any] = {
+            k: v for k, v in (("features", features), ("runs", runs), ("preset", preset)) if v is not None
+        }
         options: dict[str, Any] = {}
         if train:
             check_keys(train, TRAIN_KEYS, "train", source="train options")
@@ -89,8 +99,9 @@ class ScenarioConfig:
     def train_config(self) -> TrainConfig:
         """What :func:`models.train.fit` is given: ``train`` with the net options over the defaults
         that point into the pair columns (:func:`models.data.default_net_config`)."""
-        return dataclasses.replace(self.train, net={**default_net_config(), **to_plain(self.train.net)},
-                                   trainer=to_plain(self.train.trainer))
+        return dataclasses.replace(
+            self.train, net={**default_net_config(), **to_plain(self.train.net)}, trainer=to_plain(self.train.trainer)
+        )
 
     def resolved(self) -> dict[str, Any]:
         """JSON- and YAML-ready mapping of the config (without ``source``): what a run records."""
@@ -107,8 +118,10 @@ def scenario_config_path(scenario: str | os.PathLike) -> Path:
     names = configs.names("scenarios")
     if text not in names:
         known = [s for s in TRAIN_SCENARIOS if s in names] + [s for s in names if s not in TRAIN_SCENARIOS]
-        raise ConfigError(f"unknown scenario {text!r}{closest(text, known)}, expected one of: {', '.join(known)} "
-                          "(or a path to a scenario YAML file)")
+        raise ConfigError(
+            f"unknown scenario {text!r}{closest(text, known)}, expected one of: {', '.join(known)} "
+            "(or a path to a scenario YAML file)"
+        )
     return configs.config_path("scenarios", text)
 
 
@@ -118,15 +131,20 @@ def scenario_config(data: Mapping[str, Any], source: str | None = None) -> Scena
     for key in REQUIRED_KEYS:
         if key not in data:
             raise InputError(source, f"missing key {key!r}", line=getattr(data, "line", None))
-    check_keys(data, [f.name for f in dataclasses.fields(ScenarioConfig) if f.name not in ("source",)]
-               + ["net", "trainer"], "the scenario config", source)
+    check_keys(
+        data,
+        [f.name for f in dataclasses.fields(ScenarioConfig) if f.name not in ("source",)] + ["net", "trainer"],
+        "the scenario config",
+        source,
+    )
     train = data["train"]
     if not isinstance(train, Mapping):
         raise ConfigError(f"{source}: train must be a mapping of training options, got {type(train).__name__}")
     for key in ("net", "trainer"):
         if key in train:
-            raise ConfigError(f"{where(train, key, source)}: {key}: is a top-level section of the scenario config, "
-                              "not a train option")
+            raise ConfigError(
+                f"{where(train, key, source)}: {key}: is a top-level section of the scenario config, not a train option"
+            )
     check_keys(train, TRAIN_KEYS, "train", source)
     sections = {k: data.get(k) or {} for k in ("net", "trainer")}
     for key, value in sections.items():
@@ -134,8 +152,12 @@ def scenario_config(data: Mapping[str, Any], source: str | None = None) -> Scena
             raise ConfigError(f"{source}: {key} must be a mapping of options, got {type(value).__name__}")
     lines = getattr(train, "lines", {})
     train = Located({**train, **sections}, source, lines, getattr(train, "line", None))
-    rest = Located({k: v for k, v in data.items() if k not in ("net", "trainer")}, source,
-                   getattr(data, "lines", {}), getattr(data, "line", None))
+    rest = Located(
+        {k: v for k, v in data.items() if k not in ("net", "trainer")},
+        source,
+        getattr(data, "lines", {}),
+        getattr(data, "line", None),
+    )
     rest["train"] = train
     return dataclasses.replace(build(ScenarioConfig, rest, source), source=source)
 

@@ -1,4 +1,5 @@
 """The tiny rendered park set (tests/conftest.py's ``tiny_features``) as baseline sequences."""
+
 from __future__ import annotations
 
 import pytest

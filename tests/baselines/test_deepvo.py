@@ -8,8 +8,17 @@ import pytest
 from pipelines.baselines import DeepVO, load_baseline
 
 # small enough for a few seconds on 2 cores, big enough for several steps per epoch
-CONF = {"epochs": 4, "window": 4, "stride": 2, "batch_size": 2, "lr": 0.002, "channels": [4, 8, 8, 8, 16, 16, 16, 16, 32],
-        "lstm_hidden": 16, "conv_dropout": 0.0, "lstm_dropout": 0.0}
+CONF = {
+    "epochs": 4,
+    "window": 4,
+    "stride": 2,
+    "batch_size": 2,
+    "lr": 0.002,
+    "channels": [4, 8, 8, 8, 16, 16, 16, 16, 32],
+    "lstm_hidden": 16,
+    "conv_dropout": 0.0,
+    "lstm_dropout": 0.0,
+}
 
 
 @pytest.fixture(scope="module")

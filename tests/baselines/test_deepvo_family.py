@@ -1,4 +1,5 @@
 """Seed 001's CNN-VO and CNN-BiLSTM-VO (DeepVO's encoder with another temporal head) and the cost helpers."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -6,15 +7,33 @@ import pytest
 import torch
 from torch import nn
 
-from pipelines.baselines import (BaselineKind, DeepVO, TemporalHead, build_baseline, count_macs, count_trainable,
-                                 load_baseline, motion_net_macs_per_pair)
+from core.errors import ConfigError
+from pipelines.baselines import (
+    BaselineKind,
+    DeepVO,
+    TemporalHead,
+    build_baseline,
+    count_macs,
+    count_trainable,
+    load_baseline,
+    motion_net_macs_per_pair,
+)
 from pipelines.baselines.common import plain
 from pipelines.baselines.deepvo import sequence_frames, window_plan
-from core.errors import ConfigError
 
 # as tests/baselines/test_deepvo.py: a few seconds on 2 cores
-CONF = {"epochs": 3, "window": 4, "stride": 2, "batch_size": 2, "lr": 0.002,
-        "channels": [4, 8, 8, 8, 16, 16, 16, 16, 32], "lstm_hidden": 16, "fc_hidden": 16, "conv_dropout": 0.0, "lstm_dropout": 0.0}
+CONF = {
+    "epochs": 3,
+    "window": 4,
+    "stride": 2,
+    "batch_size": 2,
+    "lr": 0.002,
+    "channels": [4, 8, 8, 8, 16, 16, 16, 16, 32],
+    "lstm_hidden": 16,
+    "fc_hidden": 16,
+    "conv_dropout": 0.0,
+    "lstm_dropout": 0.0,
+}
 COST_KEYS = {"parameters", "macs_per_pair", "passes_per_pair", "train_wall_time_s", "input", "uses_feature_stage"}
 
 
@@ -56,7 +75,7 @@ def test_cnn_vo_trains_and_is_stateless(cnn_vo, tiny_splits, tmp_path):
     # a pair's motion does not depend on the other pairs: alone, or among the others reversed
     x = _pairs(model, seq)
     with torch.no_grad():
-        alone = torch.cat([model.net(x[i:i + 1][None])[0][0] for i in range(len(x))]).double().numpy()
+        alone = torch.cat([model.net(x[i : i + 1][None])[0][0] for i in range(len(x))]).double().numpy()
         rev = model.net(x.flip(0)[None])[0][0].flip(0).double().numpy()
     np.testing.assert_allclose(alone, whole, atol=1e-5)
     np.testing.assert_allclose(rev, whole, atol=1e-5)
@@ -65,16 +84,28 @@ def test_cnn_vo_trains_and_is_stateless(cnn_vo, tiny_splits, tmp_path):
     np.testing.assert_array_equal(again.predict(seq), whole)
 
 
-@pytest.mark.parametrize("n_pairs,length,stride", [(1, 4, None), (3, 4, None), (4, 4, None), (11, 4, None),
-                                                   (11, 4, 1), (11, 4, 3), (12, 4, 4), (30, 8, None), (9, 5, None)])
+@pytest.mark.parametrize(
+    "n_pairs,length,stride",
+    [
+        (1, 4, None),
+        (3, 4, None),
+        (4, 4, None),
+        (11, 4, None),
+        (11, 4, 1),
+        (11, 4, 3),
+        (12, 4, 4),
+        (30, 8, None),
+        (9, 5, None),
+    ],
+)
 def test_window_plan_covers_every_pair_once(n_pairs, length, stride):
     starts, owner, L = window_plan(n_pairs, length, stride)
     assert L == min(length, n_pairs) and starts[0] == 0 and starts[-1] == n_pairs - L
     assert owner.shape == (n_pairs,) and set(owner) == set(range(len(starts)))  # each window used
     s = np.asarray(starts)[owner]
     i = np.arange(n_pairs)
-    assert ((s <= i) & (i < s + L)).all()                        # the owner contains the pair
-    if stride is None and n_pairs >= 2 * L:                       # inner pairs: a quarter window each side
+    assert ((s <= i) & (i < s + L)).all()  # the owner contains the pair
+    if stride is None and n_pairs >= 2 * L:  # inner pairs: a quarter window each side
         inner = (i >= L // 4) & (i < n_pairs - L // 4)
         assert (np.minimum(i - s, s + L - 1 - i)[inner] >= L // 4).all()
     with pytest.raises(ConfigError):
@@ -92,7 +123,7 @@ def test_bilstm_windowed_prediction(bilstm, tiny_splits, tmp_path):
     starts, owner, L = window_plan(len(seq), CONF["window"])
     assert len(starts) > 1
     with torch.no_grad():
-        per_window = [model.net(x[s:s + L][None])[0][0].double().numpy() for s in starts]
+        per_window = [model.net(x[s : s + L][None])[0][0].double().numpy() for s in starts]
     want = np.stack([per_window[owner[i]][i - starts[owner[i]]] for i in range(len(seq))])
     np.testing.assert_allclose(out, want, atol=1e-6)
     assert np.isfinite(model.predict(seq, stride=1)).all()
@@ -122,7 +153,7 @@ def test_count_macs_by_hand():
     assert count_macs(net, torch.zeros(3, 2, 5, 6)) == 3 * 3000
     assert count_macs(net, (1, 2, 5, 6), per_layer=True) == {"0": 2160, "4": 840}
     assert net.training  # mode restored
-    strided = nn.Conv2d(4, 8, 3, stride=2, padding=1, groups=2)   # 8·3·4 outputs × 2 × 9
+    strided = nn.Conv2d(4, 8, 3, stride=2, padding=1, groups=2)  # 8·3·4 outputs × 2 × 9
     assert count_macs(strided, (1, 4, 5, 7)) == 8 * 3 * 4 * 2 * 9
     # LSTM per step: 4 gates × hidden × (inputs + hidden), per layer and direction
     lstm = nn.LSTM(10, 5, num_layers=2, batch_first=True)
@@ -134,8 +165,11 @@ def test_count_macs_by_hand():
 def test_macs_of_pairvos_motion_net():
     from models.net import MotionNet, MotionNetConfig
 
-    net = MotionNet(MotionNetConfig(token_dim=4, pair_dim=8, token_hidden=5, token_out=6, pair_hidden=7,
-                                    lstm_hidden=8, lstm_layers=1))
+    net = MotionNet(
+        MotionNetConfig(
+            token_dim=4, pair_dim=8, token_hidden=5, token_out=6, pair_hidden=7, lstm_hidden=8, lstm_layers=1
+        )
+    )
     # tokens: 10 × (4·5 + 5·6); pairs: 8·7; LSTM in 2·6 + 1 + 7 = 20: 4·8·(20 + 8); head: 8·64 + 64·7
     assert motion_net_macs_per_pair(net, 10) == 10 * (20 + 30) + 56 + 4 * 8 * 28 + 8 * 64 + 64 * 7
 

@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 from sklearn.linear_model import LinearRegression
 
+from core.errors import ConfigError
 from pipelines.baselines import FlowSpeedRegression, load_baseline
 from pipelines.baselines.common import geometry_prior, gt_speeds, pair_dt, rolling_mean
 from pipelines.baselines.flow_speed import fit_no_intercept, road_mask
-from core.errors import ConfigError
 
 
 def test_single_parameter_fits_a_linear_relation_exactly():
@@ -16,7 +16,7 @@ def test_single_parameter_fits_a_linear_relation_exactly():
     assert fit_no_intercept(x, 2.75 * x) == pytest.approx(2.75, rel=1e-12)
     x_nan = np.concatenate([x, [np.nan]])
     assert fit_no_intercept(x_nan, np.concatenate([2.75 * x, [1.0]])) == pytest.approx(2.75, rel=1e-12)
-    y = 1.3 * x + 0.4 + rng.normal(0, 0.1, len(x))   # an intercept in the data is not fitted
+    y = 1.3 * x + 0.4 + rng.normal(0, 0.1, len(x))  # an intercept in the data is not fitted
     ref = LinearRegression(fit_intercept=False).fit(x[:, None], y).coef_[0]
     assert fit_no_intercept(x, y) == pytest.approx(ref, rel=1e-10)
 
@@ -34,13 +34,13 @@ def test_road_mask_and_smoother():
 def test_predicts_speed_on_the_tiny_set(tiny_splits, tmp_path):
     model = FlowSpeedRegression().fit(tiny_splits["train"], tiny_splits["val"])
     # ground-plane normalisation × each sequence's camera height makes the one parameter ≈ 1
-    assert 0.7 < model.weight < 1.6    # above 1 where roadside points nearer than the road bias the feature
+    assert 0.7 < model.weight < 1.6  # above 1 where roadside points nearer than the road bias the feature
     seq = tiny_splits["test"][0]
     speed = model.predict_speed(seq)
     truth = gt_speeds(seq.tensors)
     assert np.isfinite(speed).all()
     mse = model.speed_mse(seq)
-    assert mse < 0.1 * np.var(truth) + 0.05           # (m/s)²; the truth is ≈ 4.6 m/s
+    assert mse < 0.1 * np.var(truth) + 0.05  # (m/s)²; the truth is ≈ 4.6 m/s
     assert mse < np.mean((model.mean_speed - truth) ** 2) + 0.05
     pred = model.predict(seq)
     np.testing.assert_allclose(np.linalg.norm(pred[:, :3], axis=1), speed * pair_dt(seq.tensors), rtol=1e-9)

@@ -33,7 +33,9 @@ def test_oracle_reproduces_step_lengths_and_rotation(tiny_splits):
         assert ok.sum() >= len(seq) // 2
         np.testing.assert_array_equal(pred[ok, 3:], seq.tensors.pairs[ok, :3].astype(np.float64))
         # the stored direction is the essential matrix's, close to (not equal to) the truth's
-        cos = np.sum(pred[:, :3] * gt[:, :3], 1) / np.linalg.norm(pred[:, :3], axis=1) / np.linalg.norm(gt[:, :3], axis=1)
+        cos = (
+            np.sum(pred[:, :3] * gt[:, :3], 1) / np.linalg.norm(pred[:, :3], axis=1) / np.linalg.norm(gt[:, :3], axis=1)
+        )
         assert np.median(cos[ok]) > 0.9
 
 
@@ -53,7 +55,7 @@ def test_flagged_pairs_carry_the_previous_motion(tiny_splits):
     model = build_baseline("geometric_oracle").fit(tiny_splits["train"], tiny_splits["val"])
     seq = tiny_splits["test"][0]
     _, _, ok = geometry_prior(seq.tensors)
-    j = int(np.nonzero(ok[:-2])[0][0])            # an ok pair followed by two we flag
+    j = int(np.nonzero(ok[:-2])[0][0])  # an ok pair followed by two we flag
     base = model.predict(seq)
     flagged = model.predict(_flag(_flag(seq, j + 1, PairStatus.PURE_ROTATION), j + 2, PairStatus.TOO_FEW_INLIERS))
     step = np.linalg.norm(base[:, :3], axis=1)

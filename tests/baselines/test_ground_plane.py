@@ -3,17 +3,25 @@
 The sequences here are hand-made pair columns (the stored E motion, the road-plane cue, the camera
 heights), so every expected step is known exactly.
 """
+
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
+from core.geometry import compose_relative, path_lengths
 from models.data import PAIR_FEATURES
 from models.windows import SequenceTensors
-from pipelines.baselines import BaselineSequence, GeometricVO, ScaleSource, build_baseline, load_baseline
-from pipelines.baselines import load_baseline_sequences, load_baselines_config
+from pipelines.baselines import (
+    BaselineSequence,
+    GeometricVO,
+    ScaleSource,
+    build_baseline,
+    load_baseline,
+    load_baseline_sequences,
+    load_baselines_config,
+)
 from pipelines.baselines.geometric import road_plane_steps
-from core.geometry import compose_relative, path_lengths
 
 H = 1.65
 DT = 0.1
@@ -35,18 +43,26 @@ def _sequence(steps, height=H, inv_d=None, n_inliers=None, name="synthetic/seq_0
     heights = np.broadcast_to(np.asarray(height, np.float64), (P,)).copy()
     inv_d = steps / heights if inv_d is None else np.asarray(inv_d, np.float64)
     n_inliers = np.full(P, 200) if n_inliers is None else np.asarray(n_inliers)
-    has = np.isfinite(inv_d)     # as models.data.pair_features writes them: 0 where there is no plane
+    has = np.isfinite(inv_d)  # as models.data.pair_features writes them: 0 where there is no plane
     pairs[:, PAIR_FEATURES.index("road_step")] = np.where(has, inv_d, 0.0)
     pairs[:, PAIR_FEATURES.index("log_n_road")] = np.where(has, np.log1p(n_inliers), 0.0)
-    tensors = SequenceTensors(name, np.zeros((P, 1, 1), np.float32), np.zeros((P, 1), bool),
-                              pairs.astype(np.float32), target.astype(np.float32), "synthetic", "test",
-                              np.arange(P + 1) * DT, heights=heights)
+    tensors = SequenceTensors(
+        name,
+        np.zeros((P, 1, 1), np.float32),
+        np.zeros((P, 1), bool),
+        pairs.astype(np.float32),
+        target.astype(np.float32),
+        "synthetic",
+        "test",
+        np.arange(P + 1) * DT,
+        heights=heights,
+    )
     return BaselineSequence(tensors, "synthetic:/nowhere")
 
 
 @pytest.fixture
 def model():
-    train = _sequence(np.full(30, 1.2))                     # mean training speed 12 m/s
+    train = _sequence(np.full(30, 1.2))  # mean training speed 12 m/s
     return build_baseline("ground_plane").fit([train], [])
 
 
@@ -69,7 +85,7 @@ def test_registered_and_round_trips(model, tmp_path):
 
 
 def test_exact_cue_gives_the_exact_trajectory(model):
-    seq = _sequence(np.full(40, 0.85))                       # constant speed: the median is the step itself
+    seq = _sequence(np.full(40, 0.85))  # constant speed: the median is the step itself
     pred = model.predict(seq)
     np.testing.assert_allclose(pred, seq.tensors.target.astype(np.float64), atol=1e-6)
     gt = compose_relative(seq.tensors.target.astype(np.float64))
@@ -87,18 +103,18 @@ def test_running_median_of_the_last_five_valid_values():
 def test_invalid_pairs_fall_back(model):
     steps = np.full(14, 0.8)
     inv_d = steps / H
-    inv_d[[0, 1, 2]] = np.nan                                 # no plane yet: training mean speed × dt
-    inv_d[7] = np.nan                                         # no plane: the previous step
+    inv_d[[0, 1, 2]] = np.nan  # no plane yet: training mean speed × dt
+    inv_d[7] = np.nan  # no plane: the previous step
     n_inl = np.full(14, 200)
-    n_inl[10] = 3                                             # too few inliers: the previous step
-    inv_d[10] = 5.0                                           # (and its wild value is never used)
+    n_inl[10] = 3  # too few inliers: the previous step
+    inv_d[10] = 5.0  # (and its wild value is never used)
     seq = _sequence(steps, inv_d=inv_d, n_inliers=n_inl)
     pred = model.predict(seq)
     got = np.linalg.norm(pred[:, :3], axis=1)
     expected = np.full(14, 0.8)
     expected[[0, 1, 2]] = model.mean_speed * DT
     np.testing.assert_allclose(got, expected, rtol=1e-6)
-    np.testing.assert_allclose(pred[:, 3:], _motion(seq)[:, :3], atol=0)   # rotation: the stored E's
+    np.testing.assert_allclose(pred[:, 3:], _motion(seq)[:, :3], atol=0)  # rotation: the stored E's
     np.testing.assert_allclose(pred[:, :3] / got[:, None], _motion(seq)[:, 3:], atol=1e-12)
     # a sequence without the cue at all: every step is the training mean speed × dt (like geometric)
     bare = _sequence(steps, inv_d=np.full(14, np.nan))
@@ -109,7 +125,7 @@ def test_min_inliers_is_configurable():
     train = _sequence(np.full(10, 1.0))
     lax = build_baseline("ground_plane", {"road_min_inliers": 0}).fit([train], [])
     strict = build_baseline("ground_plane", {"road_min_inliers": 500}).fit([train], [])
-    seq = _sequence(np.full(8, 0.5))                          # 200 inliers per pair
+    seq = _sequence(np.full(8, 0.5))  # 200 inliers per pair
     np.testing.assert_allclose(np.linalg.norm(lax.predict(seq)[:, :3], axis=1), 0.5, rtol=1e-6)
     np.testing.assert_allclose(np.linalg.norm(strict.predict(seq)[:, :3], axis=1), 1.0, rtol=1e-6)
 
@@ -118,7 +134,7 @@ def test_doubled_camera_height_doubles_the_path(model):
     steps = 0.6 + 0.2 * np.sin(np.arange(30) / 4.0)
     inv_d = steps / H
     base = model.predict(_sequence(steps, inv_d=inv_d))
-    double = model.predict(_sequence(steps, inv_d=inv_d, height=2 * H))   # the per-pair column
+    double = model.predict(_sequence(steps, inv_d=inv_d, height=2 * H))  # the per-pair column
     np.testing.assert_allclose(double[:, :3], 2 * base[:, :3], rtol=1e-12)
     np.testing.assert_array_equal(double[:, 3:], base[:, 3:])
     assert path_lengths(compose_relative(double))[-1] == pytest.approx(2 * path_lengths(compose_relative(base))[-1])

@@ -1,11 +1,10 @@
 from __future__ import annotations
 
-
 import pytest
 
+from core.errors import InputError
 from pipelines.baselines import BaselineKind, build_baseline, fit_baselines, load_baseline, load_baselines_config
 from pipelines.baselines.common import plain
-from core.errors import InputError
 
 
 def test_yaml_defaults_are_the_code_defaults():

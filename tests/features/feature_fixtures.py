@@ -1,5 +1,6 @@
 """Small KITTI-layout sequences the tests render themselves: two textured layers at two depths
 seen by a camera translating sideways (so the flow has parallax and an essential matrix)."""
+
 from __future__ import annotations
 
 import json
@@ -24,16 +25,22 @@ def render(k: int, step: float = 3.0, near_factor: float = 2.5, seed: int = 0) -
     Returns (image (H, W) uint8, object ids (H, W) uint16: 7 on a 'moving' block, else 0)."""
     far, near = texture(seed, W + 400, H), texture(seed + 1, W + 400, H)
     sx_far, sx_near = int(round(k * step)), int(round(k * step * near_factor))
-    img = far[:, sx_far:sx_far + W].copy()
-    img[90:150] = near[90:150, sx_near:sx_near + W]
+    img = far[:, sx_far : sx_far + W].copy()
+    img[90:150] = near[90:150, sx_near : sx_near + W]
     ids = np.zeros((H, W), np.uint16)
     ids[20:60, 200:260] = 7
     return img, ids
 
 
-def make_sequence(folder: Path, n: int = 6, step: float = 3.0, near_factor: float = 2.5,
-                  broken: dict[int, bytes] | None = None, scene: dict | None = None,
-                  gains: list[float] | None = None) -> Path:
+def make_sequence(
+    folder: Path,
+    n: int = 6,
+    step: float = 3.0,
+    near_factor: float = 2.5,
+    broken: dict[int, bytes] | None = None,
+    scene: dict | None = None,
+    gains: list[float] | None = None,
+) -> Path:
     """Write a KITTI sequence folder (image_0/, calib.txt, times.txt, poses.txt); ``broken``
     maps a frame index to the bytes written instead of its PNG; ``scene`` adds scene.json,
     object_id/ and depth/ as the renderer writes them; ``gains`` (n,) darkens each frame (night)."""
@@ -59,5 +66,3 @@ def make_sequence(folder: Path, n: int = 6, step: float = 3.0, near_factor: floa
             cv2.imwrite(str(folder / "object_id" / f"{i:06d}.png"), ids)
             cv2.imwrite(str(folder / "depth" / f"{i:06d}.png"), np.full((H, W), 10 * 256, np.uint16))
     return folder
-
-

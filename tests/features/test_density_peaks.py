@@ -1,4 +1,5 @@
 """The k-d-tree density-peak clustering against the O(N²) definition it implements."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -50,9 +51,13 @@ def test_same_clustering_as_the_quadratic_definition(seed, n, dim):
     rng = np.random.default_rng(seed)
     k = rng.integers(1, 5)
     centres = rng.uniform(-10, 10, (k, dim))
-    X = np.concatenate([centres[rng.integers(0, k, n - n // 10)] + rng.normal(0, rng.uniform(0.2, 1.5), (n - n // 10, dim)),
-                        rng.uniform(-15, 15, (n // 10, dim))])          # clusters + scattered outliers
-    X[5] = X[6]                                                          # an exact duplicate point
+    X = np.concatenate(
+        [
+            centres[rng.integers(0, k, n - n // 10)] + rng.normal(0, rng.uniform(0.2, 1.5), (n - n // 10, dim)),
+            rng.uniform(-15, 15, (n // 10, dim)),
+        ]
+    )  # clusters + scattered outliers
+    X[5] = X[6]  # an exact duplicate point
     params = (0.02, 5.0, 0.5, 0.1) if seed % 2 else (0.03, 2.0, 0.5, 0.5)
     dp = density_peaks(X, *params)
     labels, rho, delta, halo, dc = reference_density_peaks(X, *params)

@@ -1,14 +1,22 @@
 """Per-frame illumination handling: the frame statistics and the automatic choice."""
+
 import dataclasses
 
 import cv2
 import numpy as np
 import pytest
 
-from features.detect import (DetectConfig, IlluminationChooser, Normalise, apply_normalisation,
-                             choose_normalisation, frame_stats, normalise_illumination)
-from features.pair import FeatureConfig, PairStream
 from core.errors import ConfigError
+from features.detect import (
+    DetectConfig,
+    IlluminationChooser,
+    Normalise,
+    apply_normalisation,
+    choose_normalisation,
+    frame_stats,
+    normalise_illumination,
+)
+from features.pair import FeatureConfig, PairStream
 
 
 def textured(seed: int = 0, shape=(188, 620)) -> np.ndarray:
@@ -43,10 +51,10 @@ def test_stats_brightness_and_range():
 
 
 def test_bright_frame_left_alone_and_dark_frame_normalised():
-    conf = DetectConfig()   # AUTO is the default
+    conf = DetectConfig()  # AUTO is the default
     day = textured()
     out, method, _ = normalise_illumination(day, conf)
-    assert method is Normalise.NONE and out is day            # untouched, not even copied
+    assert method is Normalise.NONE and out is day  # untouched, not even copied
     night = darkened(day, 0.12, 2.5)
     out, method, stats = normalise_illumination(night, conf)
     assert stats.dark_fraction > conf.auto_dark_fraction
@@ -63,7 +71,7 @@ def test_noisy_dark_frame_is_pre_blurred_clean_one_is_not():
 
 def test_flat_bright_frame_gets_contrast():
     conf = DetectConfig()
-    fog = (textured() * 0.2 + 150).astype(np.uint8)     # bright, but a range of ~46 DN
+    fog = (textured() * 0.2 + 150).astype(np.uint8)  # bright, but a range of ~46 DN
     assert choose_normalisation(frame_stats(fog), conf) is Normalise.CLAHE
 
 
@@ -83,7 +91,7 @@ def test_a_few_bright_lamps_do_not_make_a_night_frame_day():
     """Saturated lamps lift a night frame's mean to day levels; its dark share stays night's."""
     conf = DetectConfig()
     night = darkened(textured(), 0.15, 2.0)
-    night[:, :140] = 255                      # lamps, headlights: 23 % of the frame saturated
+    night[:, :140] = 255  # lamps, headlights: 23 % of the frame saturated
     stats = frame_stats(night)
     assert stats.brightness > 70
     assert choose_normalisation(stats, conf) is not Normalise.NONE
@@ -94,14 +102,23 @@ def test_window_keeps_one_odd_frame_from_flipping_the_choice():
     chooser = IlluminationChooser(conf)
     night, day = darkened(textured(), 0.12, 2.5), textured()
     methods = [chooser.choose(frame_stats(img)) for img in [night] * 4 + [day] + [night] * 2]
-    assert all(m is Normalise.BLUR_CLAHE for m in methods)        # the lone bright frame too
+    assert all(m is Normalise.BLUR_CLAHE for m in methods)  # the lone bright frame too
     methods = [chooser.choose(frame_stats(day)) for _ in range(5)]
-    assert methods[0] is Normalise.BLUR_CLAHE and set(methods[1:]) == {Normalise.NONE}   # switches once
+    assert methods[0] is Normalise.BLUR_CLAHE and set(methods[1:]) == {Normalise.NONE}  # switches once
     assert len(chooser.window) == conf.auto_window
 
 
-@pytest.mark.parametrize("bad", [{"clahe_clip": 0.0}, {"blur_sigma": -1.0}, {"clahe_tile": 0}, {"denoise_h": 0},
-                                 {"auto_window": 0}, {"auto_dark_fraction": 1.5}])
+@pytest.mark.parametrize(
+    "bad",
+    [
+        {"clahe_clip": 0.0},
+        {"blur_sigma": -1.0},
+        {"clahe_tile": 0},
+        {"denoise_h": 0},
+        {"auto_window": 0},
+        {"auto_dark_fraction": 1.5},
+    ],
+)
 def test_bad_parameters_are_config_errors(bad):
     with pytest.raises(ConfigError):
         DetectConfig(**bad)
@@ -125,7 +142,7 @@ def test_dusk_switches_as_the_light_falls_and_the_pair_records_it():
     assert rows[-1]["norm_clip1"] == conf.detect.clahe_clip
     methods = [r["norm1"] for r in rows]
     first_normalised = next(i for i, m in enumerate(methods) if m != "none")
-    assert all(m != "none" for m in methods[first_normalised:])      # once dark, it stays normalised
+    assert all(m != "none" for m in methods[first_normalised:])  # once dark, it stays normalised
     assert all(np.isfinite(r["noise1"]) and r["range1"] > 0 for r in rows)
     none_conf = dataclasses.replace(conf, detect=dataclasses.replace(conf.detect, normalise=Normalise.NONE))
     assert none_conf.fingerprint() != conf.fingerprint()

@@ -9,18 +9,17 @@ from pathlib import Path
 import numpy as np
 import pyarrow.dataset as ds
 import pytest
+from feature_fixtures import make_sequence
 
+from core.errors import ConfigError
+from core.geometry import relative_poses, rotation_angle, rotvec_to_matrix
 from features.dataset import open_table, read_manifest
 from features.pair import FeatureConfig
-from core.errors import ConfigError
-from pipelines.extract_features import cli
-from pipelines.dataset.extract import extract_features
 from features.preset import load_preset
+from pipelines.dataset.extract import extract_features
 from pipelines.dataset.sources import Source
-from core.geometry import relative_poses, rotation_angle, rotvec_to_matrix
+from pipelines.extract_features import cli
 from pipelines.readers import open_sequence
-
-from feature_fixtures import make_sequence
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -28,7 +27,10 @@ REPO = Path(__file__).resolve().parents[2]
 def _content(out: Path) -> dict:
     """Dataset content, order-independent: sorted rows of both tables."""
     res = {}
-    for table, keys in (("pairs", ["scenario", "sequence", "pair"]), ("matches", ["scenario", "sequence", "pair", "rank"])):
+    for table, keys in (
+        ("pairs", ["scenario", "sequence", "pair"]),
+        ("matches", ["scenario", "sequence", "pair", "rank"]),
+    ):
         t = open_table(out, table).to_table().sort_by([(k, "ascending") for k in keys])
         res[table] = t.to_pydict()
     return res
@@ -53,14 +55,19 @@ def test_kitti_clip_rotation_matches_ground_truth(shared_data, tmp_path):
 
 
 def test_unreadable_frame_black_frame_and_synthetic_labels(tmp_path, tiny_preset):
-    seq = make_sequence(tmp_path / "render" / "open_road" / "train" / "00", n=7,
-                        broken={3: b"\x89PNG\r\n\x1a\n truncated"},
-                        scene={"scenario": "open_road", "split": "train", "sequence": 0, "seed": 1})
+    seq = make_sequence(
+        tmp_path / "render" / "open_road" / "train" / "00",
+        n=7,
+        broken={3: b"\x89PNG\r\n\x1a\n truncated"},
+        scene={"scenario": "open_road", "split": "train", "sequence": 0, "seed": 1},
+    )
     import cv2
-    cv2.imwrite(str(seq / "image_0" / "000006.png"), np.zeros((160, 320), np.uint8))   # black frame
+
+    cv2.imwrite(str(seq / "image_0" / "000006.png"), np.zeros((160, 320), np.uint8))  # black frame
     conf, chunk = load_preset(tiny_preset)
-    out = extract_features(conf, [Source(f"synthetic:{tmp_path / 'render'}", "")], tmp_path / "ds", chunk,
-                           progress=False)
+    out = extract_features(
+        conf, [Source(f"synthetic:{tmp_path / 'render'}", "")], tmp_path / "ds", chunk, progress=False
+    )
     pairs = open_table(out, "pairs").to_table().to_pandas().sort_values("pair")
     assert list(pairs.sequence.unique()) == ["train-00"] and list(pairs.scenario.unique()) == ["open_road"]
     assert list(pairs.split.unique()) == ["train"]
@@ -91,7 +98,7 @@ def test_resume_refuse_overwrite_and_two_scenario_round_trip(tmp_path, tiny_pres
     files = sorted((out / "matches").rglob("*.parquet"))
     mtimes = [f.stat().st_mtime_ns for f in files]
     before = _content(out)
-    extract_features(conf, srcs, out, chunk, progress=False)          # resumed: nothing redone
+    extract_features(conf, srcs, out, chunk, progress=False)  # resumed: nothing redone
     assert [f.stat().st_mtime_ns for f in files] == mtimes
     other = FeatureConfig.from_dict({"detect": {"detector": "orb"}})
     with pytest.raises(ConfigError, match="fingerprint"):
@@ -104,8 +111,20 @@ def test_resume_refuse_overwrite_and_two_scenario_round_trip(tmp_path, tiny_pres
 
 def test_sigkill_and_restart_gives_the_same_dataset(tmp_path, tiny_preset):
     seq = make_sequence(tmp_path / "s", n=13)
-    args = [sys.executable, "-m", "pipelines.extract_features", "--source", f"kitti:{seq}", "--scenario", "k",
-            "--preset", str(tiny_preset), "--workers", "1", "--no-progress"]
+    args = [
+        sys.executable,
+        "-m",
+        "pipelines.extract_features",
+        "--source",
+        f"kitti:{seq}",
+        "--scenario",
+        "k",
+        "--preset",
+        str(tiny_preset),
+        "--workers",
+        "1",
+        "--no-progress",
+    ]
     ref = tmp_path / "ref"
     subprocess.run(args + ["--out", str(ref)], cwd=REPO, check=True, capture_output=True)
     out = tmp_path / "killed"
@@ -115,7 +134,7 @@ def test_sigkill_and_restart_gives_the_same_dataset(tmp_path, tiny_preset):
         time.sleep(0.02)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
-    assert len(list(out.rglob("pairs/**/part-*.parquet"))) < 6      # it was killed mid-run
+    assert len(list(out.rglob("pairs/**/part-*.parquet"))) < 6  # it was killed mid-run
     subprocess.run(args + ["--out", str(out)], cwd=REPO, check=True, capture_output=True)
     assert _content(out) == _content(ref)
     assert not [p for p in out.rglob(".*") if p.is_file()]
@@ -143,7 +162,17 @@ def test_cli_errors_are_one_line(tmp_path, capsys, tiny_preset):
     assert cli(["--source", f"kitti:{seq}", "--scenario", "x", "--preset", "nosuch", "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip()
     assert "unknown preset 'nosuch'" in err and len(err.splitlines()) == 1
-    base = ["--source", f"kitti:{seq}", "--scenario", "x", "--out", str(tmp_path / "o"), "--workers", "1", "--no-progress"]
+    base = [
+        "--source",
+        f"kitti:{seq}",
+        "--scenario",
+        "x",
+        "--out",
+        str(tmp_path / "o"),
+        "--workers",
+        "1",
+        "--no-progress",
+    ]
     assert cli(base + ["--preset", str(tiny_preset)]) == 0
     capsys.readouterr()
     assert cli(base + ["--preset", "orb"]) == 2
@@ -152,22 +181,27 @@ def test_cli_errors_are_one_line(tmp_path, capsys, tiny_preset):
 
 
 def test_overwrite_replaces_only_this_runs_sequences(tmp_path, tiny_preset):
-    a, b, c = make_sequence(tmp_path / "a", n=4), make_sequence(tmp_path / "b", n=4, step=2.0), make_sequence(
-        tmp_path / "c", n=3)
+    a, b, c = (
+        make_sequence(tmp_path / "a", n=4),
+        make_sequence(tmp_path / "b", n=4, step=2.0),
+        make_sequence(tmp_path / "c", n=3),
+    )
     conf, chunk = load_preset(tiny_preset)
-    out = extract_features(conf, [Source(f"kitti:{a}", "park"), Source(f"kitti:{b}", "night")], tmp_path / "ds",
-                           chunk, progress=False)
+    out = extract_features(
+        conf, [Source(f"kitti:{a}", "park"), Source(f"kitti:{b}", "night")], tmp_path / "ds", chunk, progress=False
+    )
     before = _content(out)
     other = FeatureConfig.from_dict({"detect": {"detector": "orb"}})
-    with pytest.raises(ConfigError, match="fingerprint"):      # a new sequence would mix fingerprints
+    with pytest.raises(ConfigError, match="fingerprint"):  # a new sequence would mix fingerprints
         extract_features(other, [Source(f"kitti:{c}", "park")], out, chunk, progress=False)
     extract_features(other, [Source(f"kitti:{a}", "park")], out, chunk, overwrite=True, progress=False)
     after = _content(out)
     for table in ("pairs", "matches"):
         night = [i for i, s in enumerate(before[table]["scenario"]) if s == "night"]
         night2 = [i for i, s in enumerate(after[table]["scenario"]) if s == "night"]
-        assert night and {k: [v[i] for i in night] for k, v in before[table].items()} == \
-            {k: [v[i] for i in night2] for k, v in after[table].items()}     # b untouched
+        assert night and {k: [v[i] for i in night] for k, v in before[table].items()} == {
+            k: [v[i] for i in night2] for k, v in after[table].items()
+        }  # b untouched
     man = read_manifest(out)
     fps = {e["scenario"]: e["fingerprint"] for e in man["sequences"]}
     assert fps["park"] == other.fingerprint(chunk_frames=chunk) == man["fingerprint"]
@@ -176,14 +210,15 @@ def test_overwrite_replaces_only_this_runs_sequences(tmp_path, tiny_preset):
     assert man["configs"][fps["night"]]["config"]["detect"]["detector"] == "sift"
     parts = sorted((out / "pairs" / "scenario=park").rglob("part-*.parquet"))
     from features.dataset import part_metadata
+
     assert parts and all(part_metadata(p)["fingerprint"] == fps["park"] for p in parts)
-    with pytest.raises(ConfigError, match="fingerprint"):      # the mixed dataset refuses either config
+    with pytest.raises(ConfigError, match="fingerprint"):  # the mixed dataset refuses either config
         extract_features(conf, [Source(f"kitti:{b}", "night")], out, chunk, progress=False)
 
 
 def test_two_workers_give_the_same_dataset_as_one(tmp_path, tiny_preset):
     seq = make_sequence(tmp_path / "s", n=7)
-    conf, chunk = load_preset(tiny_preset)          # 2-pair chunks: 3 chunks over 6 pairs
+    conf, chunk = load_preset(tiny_preset)  # 2-pair chunks: 3 chunks over 6 pairs
     src = [Source(f"kitti:{seq}", "k")]
     one = extract_features(conf, src, tmp_path / "one", chunk, workers=1, progress=False)
     two = extract_features(conf, src, tmp_path / "two", chunk, workers=2, progress=False)
@@ -199,7 +234,7 @@ def test_auto_illumination_is_chosen_alike_in_chunks_and_in_a_stream(tmp_path, t
     from features.pair import PairStream
     from pipelines.readers import open_sequence
 
-    gains = [1.0, 1.0, 0.1, 0.1, 0.1, 1.0, 0.1, 0.1, 1.0, 1.0, 1.0]      # dusk, a bright flash, dawn
+    gains = [1.0, 1.0, 0.1, 0.1, 0.1, 1.0, 0.1, 0.1, 1.0, 1.0, 1.0]  # dusk, a bright flash, dawn
     seq = make_sequence(tmp_path / "s", n=len(gains), gains=gains)
     conf, chunk = load_preset(tiny_preset)
     assert conf.detect.normalise.value == "auto"
@@ -211,5 +246,5 @@ def test_auto_illumination_is_chosen_alike_in_chunks_and_in_a_stream(tmp_path, t
     keys = ("norm0", "norm1", "n_matches", "n_psc_inliers")
     assert [{k: b[k] for k in keys} for b in batch] == [{k: r[k] for k in keys} for r in rows]
     methods = [rows[0]["norm0"]] + [r["norm1"] for r in rows]
-    assert methods[0] == "none" and methods[5] != "none"      # the lone bright frame stays normalised
+    assert methods[0] == "none" and methods[5] != "none"  # the lone bright frame stays normalised
     assert methods[-1] == "none"

@@ -1,17 +1,17 @@
 """extract-features on odd input (issue 12): a frame of another size, a short ground truth, bad options."""
+
 from __future__ import annotations
 
 import logging
 
 import cv2
+from feature_fixtures import H, W, make_sequence
 
 from features.dataset import open_table
-from pipelines.extract_features import cli
-from pipelines.dataset.extract import extract_features
 from features.preset import load_preset
+from pipelines.dataset.extract import extract_features
 from pipelines.dataset.sources import Source
-
-from feature_fixtures import H, W, make_sequence
+from pipelines.extract_features import cli
 
 
 def test_a_frame_of_another_size_flags_its_pairs_and_is_named(tmp_path, tiny_preset, caplog):
@@ -23,7 +23,7 @@ def test_a_frame_of_another_size_flags_its_pairs_and_is_named(tmp_path, tiny_pre
     out = extract_features(conf, [Source(f"kitti:{seq}", "k")], tmp_path / "ds", chunk, progress=False)
     pairs = open_table(out, "pairs").to_table().to_pandas().sort_values("pair")
     st = dict(zip(pairs.pair, pairs.status))
-    assert st[2] == st[3] == "frame_size_mismatch"                 # the two pairs frame 3 is in
+    assert st[2] == st[3] == "frame_size_mismatch"  # the two pairs frame 3 is in
     assert st[0] == st[1] == st[4] == st[5] == "ok"
     assert pairs.set_index("pair").loc[[2, 3], "n_matches"].eq(0).all()
     warned = [r.getMessage() for r in caplog.records if "000003.png" in r.getMessage()]
@@ -46,7 +46,8 @@ def test_a_short_ground_truth_leaves_the_last_pairs_without_truth(tmp_path, tiny
 def test_workers_must_be_positive(tmp_path, capsys):
     seq = make_sequence(tmp_path / "s", n=3)
     for bad in ("0", "-2"):
-        assert cli(["--source", f"kitti:{seq}", "--scenario", "k", "--out", str(tmp_path / "ds"),
-                    "--workers", bad]) == 2
+        assert (
+            cli(["--source", f"kitti:{seq}", "--scenario", "k", "--out", str(tmp_path / "ds"), "--workers", bad]) == 2
+        )
         assert "argument --workers: expected an integer >= 1" in capsys.readouterr().err
     assert not (tmp_path / "ds").exists()

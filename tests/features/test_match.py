@@ -17,7 +17,7 @@ def _float_sets(rng, n=400):
 def _binary_sets(rng, n=400):
     d0 = rng.integers(0, 256, (n, 32), dtype=np.uint8)
     perm = rng.permutation(n)
-    flips = rng.random((n, 32 * 8)) < 0.02                     # ≈ 5 of 256 bits differ
+    flips = rng.random((n, 32 * 8)) < 0.02  # ≈ 5 of 256 bits differ
     d1 = np.bitwise_xor(d0[perm], np.packbits(flips, axis=1))
     return d0, d1, perm
 
@@ -29,14 +29,14 @@ def test_flann_recovers_a_known_permutation_with_ratios_and_distances(binary):
     cv2.setRNGSeed(3)
     m = match_descriptors(d0, d1, binary, MatchConfig())
     truth = np.empty_like(perm)
-    truth[perm] = np.arange(len(perm))                 # row i of d0 is row truth[i] of d1
+    truth[perm] = np.arange(len(perm))  # row i of d0 is row truth[i] of d1
     assert len(m) > 0.9 * len(d0)
     assert np.mean(m.idx1 == truth[m.idx0]) > 0.99
-    assert (m.ratio < 0.8).all() and np.all(np.diff(m.ratio) >= 0)   # sorted by ratio
+    assert (m.ratio < 0.8).all() and np.all(np.diff(m.ratio) >= 0)  # sorted by ratio
     norm = cv2.NORM_HAMMING if binary else cv2.NORM_L2
     exact = np.array([cv2.norm(d0[i], d1[j], norm) for i, j in zip(m.idx0[:20], m.idx1[:20])])
     assert np.allclose(m.distance[:20], exact, rtol=1e-4)
-    assert len(np.unique(m.idx1)) == len(m)            # one match per keypoint of frame 1
+    assert len(np.unique(m.idx1)) == len(m)  # one match per keypoint of frame 1
 
 
 def test_mutual_check_only_removes_and_matching_is_deterministic():

@@ -4,13 +4,13 @@ import dataclasses
 
 import numpy as np
 
+from core.geometry import rotation_angle, rotvec_to_matrix
 from features.clustering import density_peaks
 from features.psc_ransac import PscConfig, _test_clusters, _unsupported_clusters, psc_ransac
 from features.road_plane import fit_ground_plane
 from features.scenes import KITTI_K, make_scene
 from features.schema import PairStatus
 from features.two_view import eight_point_design, essential_from_normal, essential_linear, triangulate_depths
-from core.geometry import rotation_angle, rotvec_to_matrix
 
 
 def test_density_peaks_finds_two_blobs_and_the_isolated_point():
@@ -38,12 +38,12 @@ def test_psc_is_more_precise_than_plain_ransac_on_scenes_with_moving_objects():
         for name, conf in (("plain", plain), ("psc", psc)):
             r = psc_ransac(s.u0, s.u1, s.K, conf, seed)
             assert r.status is PairStatus.OK
-            assert not (r.psc_inlier & ~r.ransac_inlier).any()      # PSC only removes
+            assert not (r.psc_inlier & ~r.ransac_inlier).any()  # PSC only removes
             assert np.degrees(rotation_angle(r.fit.R.T @ s.R)) < 0.5
             stats[name].append(_precision_recall(r.psc_inlier, s.static))
     p_plain, r_plain = np.mean(stats["plain"], 0)
     p_psc, r_psc = np.mean(stats["psc"], 0)
-    assert p_plain < 0.95                 # the scenes do fool plain RANSAC
+    assert p_plain < 0.95  # the scenes do fool plain RANSAC
     assert p_psc > p_plain
     assert r_psc > 0.6 * r_plain
 
@@ -61,8 +61,11 @@ def test_degenerate_inputs_are_flagged_not_raised():
     assert psc_ransac(s.u0, s.u0, s.K, conf).status is PairStatus.NO_MOTION
     # every match on one pixel pair: nothing can be estimated
     same0, same1 = np.tile([[100.0, 100.0]], (50, 1)), np.tile([[110.0, 100.0]], (50, 1))
-    assert psc_ransac(same0, same1, s.K, conf).status in (PairStatus.DEGENERATE, PairStatus.PURE_ROTATION,
-                                                           PairStatus.TOO_FEW_INLIERS)
+    assert psc_ransac(same0, same1, s.K, conf).status in (
+        PairStatus.DEGENERATE,
+        PairStatus.PURE_ROTATION,
+        PairStatus.TOO_FEW_INLIERS,
+    )
     # collinear matches
     line0 = np.stack([np.linspace(10, 1000, 60), np.full(60, 200.0)], 1)
     r = psc_ransac(line0, line0 + [5.0, 0.0], s.K, conf)
@@ -91,8 +94,9 @@ def test_cluster_tests_never_reject_the_majority():
     bad = _test_clusters(labels, x0[:, :2], x1[:, :2], np.zeros(len(x0), bool), float(s.K[0, 0]), strict)
     assert 0 < bad.sum() < len(bad) / 2
     already = labels == 0
-    more = _test_clusters(labels, x0[:, :2], x1[:, :2], np.zeros(len(x0), bool), float(s.K[0, 0]), strict,
-                          already=already)
+    more = _test_clusters(
+        labels, x0[:, :2], x1[:, :2], np.zeros(len(x0), bool), float(s.K[0, 0]), strict, already=already
+    )
     assert not (more & already).any() and (more | already).sum() < len(bad) / 2 + 1
 
 
@@ -121,23 +125,33 @@ def _oncoming_scene(seed: int = 0, car_motion: float = 1.0):
     motion, so every one of its matches lies on its epipolar line (two-view consistent)."""
     rng = np.random.default_rng(seed)
     K = KITTI_K
+
     def project(X):
         p = X @ K.T
         return p[:, :2] / p[:, 2:]
+
     road = np.stack([rng.uniform(-6, 6, 500), np.full(500, 1.65), rng.uniform(4, 40, 500)], 1)
     walls = np.stack([rng.choice([-8.0, 8.0], 300), rng.uniform(-3, 1.6, 300), rng.uniform(6, 50, 300)], 1)
     static = np.concatenate([road, walls])
     car = np.stack([rng.uniform(-2.5, -0.7, 80), rng.uniform(0.25, 1.6, 80), rng.uniform(12, 16, 80)], 1)
-    t = np.array([0.0, 0.0, -1.0])                    # X1 = X0 + t: the camera moved 1 m forward
+    t = np.array([0.0, 0.0, -1.0])  # X1 = X0 + t: the camera moved 1 m forward
     X0 = np.concatenate([static, car])
     X1 = X0 + t
-    X1[len(static):] += car_motion * t                # the car moved towards the camera (< 0: away)
+    X1[len(static) :] += car_motion * t  # the car moved towards the camera (< 0: away)
     u0, u1 = project(X0), project(X1)
     u0 += rng.normal(0, 0.3, u0.shape)
     u1 += rng.normal(0, 0.3, u1.shape)
     is_car = np.r_[np.zeros(len(static), bool), np.ones(len(car), bool)]
-    ok = (u0[:, 0] > 0) & (u0[:, 0] < 1241) & (u0[:, 1] > 0) & (u0[:, 1] < 376) & \
-         (u1[:, 0] > 0) & (u1[:, 0] < 1241) & (u1[:, 1] > 0) & (u1[:, 1] < 376)
+    ok = (
+        (u0[:, 0] > 0)
+        & (u0[:, 0] < 1241)
+        & (u0[:, 1] > 0)
+        & (u0[:, 1] < 376)
+        & (u1[:, 0] > 0)
+        & (u1[:, 0] < 1241)
+        & (u1[:, 1] > 0)
+        & (u1[:, 1] < 376)
+    )
     return u0[ok], u1[ok], is_car[ok], X0[ok]
 
 
@@ -162,7 +176,7 @@ def test_support_stage_rejects_a_vehicle_moving_along_the_line_of_sight():
     u0, u1, is_car, _ = _oncoming_scene()
     conf = PscConfig()
     r = psc_ransac(u0, u1, KITTI_K, dataclasses.replace(conf, ground_support=False), 0)
-    assert r.ransac_inlier[is_car].mean() > 0.9              # RANSAC cannot see it
+    assert r.ransac_inlier[is_car].mean() > 0.9  # RANSAC cannot see it
     # the support test on the triangulated points, with the car as one cluster: it floats
     Ki = np.linalg.inv(KITTI_K)
     x0, x1 = (np.c_[u0, np.ones(len(u0))] @ Ki.T)[:, :2], (np.c_[u1, np.ones(len(u1))] @ Ki.T)[:, :2]
@@ -171,7 +185,7 @@ def test_support_stage_rejects_a_vehicle_moving_along_the_line_of_sight():
     plane = _support_plane(X[u0[:, 1] > 250], conf)
     assert plane is not None and plane.n[1] > 0.99
     labels = np.where(is_car, 1, 0).astype(np.int32)
-    labels[(~is_car) & (np.arange(len(u0)) % 7 == 0)] = 2     # a second static cluster
+    labels[(~is_car) & (np.arange(len(u0)) % 7 == 0)] = 2  # a second static cluster
     bad = _unsupported_clusters(labels, X, u0[:, 1], float(KITTI_K[1, 2]), plane, conf, np.zeros(len(u0), bool))
     assert bad[is_car].all() and not bad[~is_car].any()
     # the apparent height of its lowest decile: about half way up to the camera
@@ -196,14 +210,22 @@ def test_support_stage_rejects_a_followed_slower_vehicle_that_sinks_below_the_ro
     bad = _unsupported_clusters(labels, X, u0[:, 1], float(KITTI_K[1, 2]), plane, conf, np.zeros(len(u0), bool))
     assert bad[is_car].all() and not bad[~is_car].any()
     no_sink = dataclasses.replace(conf, support_sink=0.0)
-    assert not _unsupported_clusters(labels, X, u0[:, 1], float(KITTI_K[1, 2]), plane, no_sink,
-                                  np.zeros(len(u0), bool)).any()
+    assert not _unsupported_clusters(
+        labels, X, u0[:, 1], float(KITTI_K[1, 2]), plane, no_sink, np.zeros(len(u0), bool)
+    ).any()
 
 
 def test_support_settings_are_validated():
     import pytest
+
     from core.errors import ConfigError
-    for bad in ({"support_float": 0.0}, {"ground_tol": -1.0}, {"ground_rows": 1.0}, {"ground_min_points": 2},
-                {"support_sink": -0.1}):
+
+    for bad in (
+        {"support_float": 0.0},
+        {"ground_tol": -1.0},
+        {"ground_rows": 1.0},
+        {"ground_min_points": 2},
+        {"support_sink": -0.1},
+    ):
         with pytest.raises(ConfigError):
             PscConfig(**bad)

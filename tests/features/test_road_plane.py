@@ -3,16 +3,30 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from features.road_plane import (RoadTracker, RoadPlaneConfig, columns_to_moments, fit_road_plane,
-                                 inv_d_for_normal, moments_to_columns, road_cue)
 from core.errors import ConfigError
 from core.geometry import rotvec_to_matrix
+from features.road_plane import (
+    RoadPlaneConfig,
+    RoadTracker,
+    columns_to_moments,
+    fit_road_plane,
+    inv_d_for_normal,
+    moments_to_columns,
+    road_cue,
+)
 
 F = 700.0
 
 
-def _road_scene(seed: int, height_steps: float, pitch_deg: float = 0.0, roll_deg: float = 0.0,
-                clutter: int = 0, noise_px: float = 0.0, rot=(0.0, 0.01, 0.0)):
+def _road_scene(
+    seed: int,
+    height_steps: float,
+    pitch_deg: float = 0.0,
+    roll_deg: float = 0.0,
+    clutter: int = 0,
+    noise_px: float = 0.0,
+    rot=(0.0, 0.01, 0.0),
+):
     """Matches of a camera ``height_steps`` steps above a plane tilted by pitch/roll, moving
     forward one unit (``X1 = R X0 + t``), plus ``clutter`` points above the road (cars, kerbs)."""
     rng = np.random.default_rng(seed)
@@ -23,7 +37,9 @@ def _road_scene(seed: int, height_steps: float, pitch_deg: float = 0.0, roll_deg
     X[:, 1] = (height_steps - X[:, 0] * n[0] - X[:, 2] * n[2]) / n[1]
     if clutter:
         C = np.c_[rng.uniform(-4, 4, clutter), np.zeros(clutter), rng.uniform(4, 20, clutter)] * height_steps / 1.5
-        C[:, 1] = (height_steps - C[:, 0] * n[0] - C[:, 2] * n[2]) / n[1] - rng.uniform(0.2, 0.8, clutter) * height_steps
+        C[:, 1] = (height_steps - C[:, 0] * n[0] - C[:, 2] * n[2]) / n[1] - rng.uniform(
+            0.2, 0.8, clutter
+        ) * height_steps
         X = np.concatenate([X, C])
     R = rotvec_to_matrix(np.asarray(rot))
     t = np.array([0.02, -0.01, -1.0])
@@ -54,7 +70,7 @@ def test_clutter_above_the_road_is_left_out_and_noise_is_tolerated():
     assert plane.inliers[k:].mean() < 0.1 and plane.inliers[:k].mean() > 0.7
     # the old level-road rule is biased by the same clutter: its points are nearer than the road
     again = fit_road_plane(x0, x1, R, t, F, RoadPlaneConfig(max_abs_x=5.0, min_y=0.0), seed=3)
-    assert again.inv_d == plane.inv_d and np.array_equal(again.inliers, plane.inliers)   # deterministic
+    assert again.inv_d == plane.inv_d and np.array_equal(again.inliers, plane.inliers)  # deterministic
 
 
 def test_too_few_road_points_or_a_wall_give_no_plane():
@@ -64,8 +80,10 @@ def test_too_few_road_points_or_a_wall_give_no_plane():
     rng = np.random.default_rng(0)
     W = np.c_[rng.uniform(-2, 2, 80), rng.uniform(0.3, 1.5, 80), np.full(80, 8.0)]
     W1 = W @ R.T + t
-    assert fit_road_plane(W[:, :2] / W[:, 2:], W1[:, :2] / W1[:, 2:], R, t, F,
-                          RoadPlaneConfig(max_abs_x=5.0, min_y=0.0)) is None
+    assert (
+        fit_road_plane(W[:, :2] / W[:, 2:], W1[:, :2] / W1[:, 2:], R, t, F, RoadPlaneConfig(max_abs_x=5.0, min_y=0.0))
+        is None
+    )
 
 
 def test_config_is_validated():
@@ -93,7 +111,7 @@ def test_moment_columns_round_trip_and_the_tracked_cue():
     assert np.allclose(cue.smoothed, cue.step[0]) and list(cue.support) == [40, 40, 80]
     # streaming, one pair per call with a carried tracker, gives the offline numbers
     tracker = RoadTracker()
-    steps = [road_cue({k: v[i:i + 1] for k, v in table.items()}, tracker).step[0] for i in range(3)]
+    steps = [road_cue({k: v[i : i + 1] for k, v in table.items()}, tracker).step[0] for i in range(3)]
     assert np.allclose(steps, cue.step, equal_nan=True)
 
 
@@ -101,7 +119,7 @@ def test_smoothed_step_is_the_median_of_the_last_valid_steps():
     tr = RoadTracker(step_window=3)
     assert np.isnan(tr.smooth(np.nan, 0)[0])
     got = [tr.smooth(s, 10)[0] for s in (1.0, 3.0, np.nan, 2.0, 10.0, 0.0)]
-    assert got == [1.0, 2.0, 2.0, 2.0, 3.0, 3.0]     # windows [1], [1,3], -, [1,3,2], [3,2,10], -
+    assert got == [1.0, 2.0, 2.0, 2.0, 3.0, 3.0]  # windows [1], [1,3], -, [1,3,2], [3,2,10], -
 
 
 def test_tracker_is_a_running_median():
@@ -109,4 +127,4 @@ def test_tracker_is_a_running_median():
     assert tr.update(None) is None
     for tilt in (0.0, 0.02, 0.04, 0.30):
         n = tr.update(np.array([0.0, 1.0, tilt]) / np.hypot(1.0, tilt))
-    assert n[2] / n[1] == pytest.approx(0.04, abs=1e-3)    # median of the last three: 0.02, 0.04, 0.30
+    assert n[2] / n[1] == pytest.approx(0.04, abs=1e-3)  # median of the last three: 0.02, 0.04, 0.30

@@ -1,4 +1,5 @@
 """export-model: the ONNX graph equals MotionNet within 1e-5, statefully, and carries its metadata."""
+
 from __future__ import annotations
 
 import json
@@ -10,12 +11,12 @@ import numpy as np
 import pytest
 import torch
 
+from core.errors import InputError
 from models.data import PAIR_FEATURES, TOKEN_FEATURES, feature_spec
 from models.export import example_inputs, export_onnx
 from models.net import MotionNet, MotionNetConfig
 from models.onnx_runtime import OnnxMotionModel
 from models.train import load_model, save_model
-from core.errors import InputError
 from pipelines.export_model import cli
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -26,15 +27,28 @@ N_TOK = 32
 def run_dir(tmp_path_factory) -> Path:
     """A MotionNet with non-trivial normalisation and two LSTM layers, saved as train-lstm does."""
     torch.manual_seed(1)
-    net = MotionNet(MotionNetConfig(token_dim=len(TOKEN_FEATURES), pair_dim=len(PAIR_FEATURES), lstm_layers=2,
-                                    lstm_hidden=48)).eval()
+    net = MotionNet(
+        MotionNetConfig(token_dim=len(TOKEN_FEATURES), pair_dim=len(PAIR_FEATURES), lstm_layers=2, lstm_hidden=48)
+    ).eval()
     rng = np.random.default_rng(0)
-    net.set_normalization(rng.normal(size=len(TOKEN_FEATURES)), rng.uniform(0.5, 3, len(TOKEN_FEATURES)),
-                          rng.normal(size=len(PAIR_FEATURES)), rng.uniform(0.5, 3, len(PAIR_FEATURES)),
-                          rng.uniform(0.01, 1, 6))
+    net.set_normalization(
+        rng.normal(size=len(TOKEN_FEATURES)),
+        rng.uniform(0.5, 3, len(TOKEN_FEATURES)),
+        rng.normal(size=len(PAIR_FEATURES)),
+        rng.uniform(0.5, 3, len(PAIR_FEATURES)),
+        rng.uniform(0.01, 1, 6),
+    )
     d = tmp_path_factory.mktemp("run")
-    save_model(d / "model.pt", net, {"feature_spec": feature_spec(N_TOK), "features_fingerprint": "f" * 16,
-                                     "feature_config": {"name": "orb"}, "scenario": "park"})
+    save_model(
+        d / "model.pt",
+        net,
+        {
+            "feature_spec": feature_spec(N_TOK),
+            "features_fingerprint": "f" * 16,
+            "feature_config": {"name": "orb"},
+            "scenario": "park",
+        },
+    )
     return d
 
 
@@ -47,7 +61,7 @@ def test_onnx_equals_torch_step_by_step(run_dir, exported):
     net, _ = load_model(run_dir)
     onnx_model = OnnxMotionModel(exported)
     seq = example_inputs(net, N_TOK, 1, 12, seed=5)
-    seq["mask"][0, 3] = False               # a pair without a single match is a valid input
+    seq["mask"][0, 3] = False  # a pair without a single match is a valid input
     state_t, state_o = None, None
     for t in range(12):
         args = [seq[k][0, t] for k in ("tokens", "mask", "pairs")]
@@ -70,10 +84,10 @@ def test_metadata_and_reuse(run_dir, exported):
     assert meta["feature_config"] == {"name": "orb"} and meta["features_fingerprint"] == "f" * 16
     assert meta["net_config"]["lstm_layers"] == 2 and meta["net_config"]["lstm_hidden"] == 48
     mtime = exported.stat().st_mtime_ns
-    assert export_onnx(run_dir, exported) == exported and exported.stat().st_mtime_ns == mtime   # same model: kept
+    assert export_onnx(run_dir, exported) == exported and exported.stat().st_mtime_ns == mtime  # same model: kept
     export_onnx(run_dir / "model.pt", exported, overwrite=True)
     assert exported.stat().st_mtime_ns != mtime
-    assert not [p for p in exported.parent.iterdir() if p.name.startswith(".")]   # no temp files left
+    assert not [p for p in exported.parent.iterdir() if p.name.startswith(".")]  # no temp files left
 
 
 def test_cli_and_bad_input(run_dir, tmp_path, capsys):
@@ -89,9 +103,12 @@ def test_cli_and_bad_input(run_dir, tmp_path, capsys):
 
 
 def test_importing_the_runner_imports_no_torch():
-    code = ("import sys; sys.path.insert(0, sys.argv[1]); import models.onnx_runtime; "
-            "print(json.dumps(sorted(m for m in ('torch', 'lightning') if m in sys.modules)))")
-    proc = subprocess.run([sys.executable, "-c", "import json; " + code, str(ROOT)], capture_output=True, text=True,
-                          timeout=60)
+    code = (
+        "import sys; sys.path.insert(0, sys.argv[1]); import models.onnx_runtime; "
+        "print(json.dumps(sorted(m for m in ('torch', 'lightning') if m in sys.modules)))"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", "import json; " + code, str(ROOT)], capture_output=True, text=True, timeout=60
+    )
     assert proc.returncode == 0, proc.stderr
     assert json.loads(proc.stdout) == []

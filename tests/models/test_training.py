@@ -1,4 +1,5 @@
 """MotionNet and its training on small synthetic sentences (no features or renderer needed)."""
+
 import json
 
 import numpy as np
@@ -23,7 +24,7 @@ def make_sequence(name, pairs=48, seed=0, zero_match_every=0):
     tokens = rng.normal(0, 0.1, (pairs, N_TOK, FT)).astype(np.float32)
     tokens[..., 0] += speed[:, None]
     mask = np.ones((pairs, N_TOK), bool)
-    mask[:, N_TOK // 2:] = rng.random((pairs, N_TOK - N_TOK // 2)) < 0.5
+    mask[:, N_TOK // 2 :] = rng.random((pairs, N_TOK - N_TOK // 2)) < 0.5
     if zero_match_every:
         mask[::zero_match_every] = False
         tokens[::zero_match_every] = 0
@@ -76,13 +77,19 @@ def test_each_stop_rule_stops_and_says_so(tmp_path, rule):
 
 def test_checkpoint_reloads_to_identical_outputs(tmp_path):
     seq = make_sequence("t", seed=3)
-    res = fit([seq], [make_sequence("v", seed=4)], TrainConfig(max_epochs=2, patience=0, net=CONF_NET),
-              tmp_path / "r", progress=False)
+    res = fit(
+        [seq],
+        [make_sequence("v", seed=4)],
+        TrainConfig(max_epochs=2, patience=0, net=CONF_NET),
+        tmp_path / "r",
+        progress=False,
+    )
     net, meta = load_model(res.run_dir)
     again, _ = load_model(res.model_path)
     a, b = predict_sequence(net, seq), predict_sequence(again, seq)
     np.testing.assert_array_equal(a, b)
     from models.lit import LitMotionModel
+
     lit = LitMotionModel.load_from_checkpoint(res.run_dir / "best.ckpt", map_location="cpu")
     np.testing.assert_array_equal(predict_sequence(lit.net, seq), a)
     assert meta["train_config"]["lr"] == 0.003
@@ -96,8 +103,9 @@ def test_window_and_stateful_run_agree():
     np.testing.assert_allclose(predict_sequence(net, seq, chunk=7), whole, atol=1e-5)
     state, steps = None, []
     for t in range(len(seq)):
-        m, state = net.step(torch.from_numpy(seq.tokens[t]), torch.from_numpy(seq.mask[t]),
-                            torch.from_numpy(seq.pairs[t]), state)
+        m, state = net.step(
+            torch.from_numpy(seq.tokens[t]), torch.from_numpy(seq.mask[t]), torch.from_numpy(seq.pairs[t]), state
+        )
         steps.append(m.numpy())
     np.testing.assert_allclose(np.array(steps), whole, atol=1e-5)
     # a training window from the start of the sequence sees the same first pairs
@@ -113,8 +121,13 @@ def test_zero_match_pairs_are_valid_input(tmp_path):
     net = MotionNet(MotionNetConfig(token_dim=FT, pair_dim=FP, **CONF_NET))
     out = predict_sequence(net, seq)
     assert np.isfinite(out).all()
-    fit([seq], [make_sequence("v", seed=7, zero_match_every=2)], TrainConfig(max_epochs=1, patience=0, net=CONF_NET),
-        tmp_path / "z", progress=False)
+    fit(
+        [seq],
+        [make_sequence("v", seed=7, zero_match_every=2)],
+        TrainConfig(max_epochs=1, patience=0, net=CONF_NET),
+        tmp_path / "z",
+        progress=False,
+    )
 
 
 def test_bad_training_input_is_refused_before_training(tmp_path):
@@ -145,15 +158,18 @@ def test_the_untrained_model_competes_on_validation(tmp_path):
     """With no learning (lr → 0) no epoch beats the start: the untrained model — for MotionNet with
     the road prior, the ground_plane rule — is the one kept; with learning, a better epoch wins."""
     train, val = [make_sequence("a", seed=1)], [make_sequence("v", seed=2)]
-    frozen = fit(train, val, TrainConfig(max_epochs=2, patience=0, lr=1e-12, net=CONF_NET), tmp_path / "f",
-                 progress=False).summary
+    frozen = fit(
+        train, val, TrainConfig(max_epochs=2, patience=0, lr=1e-12, net=CONF_NET), tmp_path / "f", progress=False
+    ).summary
     assert frozen["kept_initial_model"] and frozen["best_val_loss"] == frozen["initial_val_loss"]
     from models.lit import LitMotionModel
+
     net, _ = load_model(tmp_path / "f")
     lit = LitMotionModel.load_from_checkpoint(tmp_path / "f" / "best.ckpt", map_location="cpu")
     np.testing.assert_array_equal(predict_sequence(lit.net, val[0]), predict_sequence(net, val[0]))
-    learnt = fit(train, val, TrainConfig(max_epochs=30, patience=0, net=CONF_NET), tmp_path / "l",
-                 progress=False).summary
+    learnt = fit(
+        train, val, TrainConfig(max_epochs=30, patience=0, net=CONF_NET), tmp_path / "l", progress=False
+    ).summary
     assert not learnt["kept_initial_model"] and learnt["best_val_loss"] < learnt["initial_val_loss"]
 
 
@@ -163,7 +179,7 @@ def _cue_sequence(name, bias, pairs=48, seed=0):
     seq = make_sequence(name, pairs, seed)
     seq.pairs[:, 6] = seq.target[:, 2] * (1.0 + bias)
     seq.pairs[:, 7] = np.log1p(1000.0)
-    seq.pairs[:, 8:10] = 1.0      # valid rotation and direction: the step is the rule's times the ratio
+    seq.pairs[:, 8:10] = 1.0  # valid rotation and direction: the step is the rule's times the ratio
     return seq
 
 
@@ -178,7 +194,7 @@ def test_small_cue_biases_are_not_learned_with_the_rule_deviation_penalty(tmp_pa
     fit(train, val, conf, tmp_path, progress=False)
     net, _ = load_model(tmp_path)
     pred = predict_sequence(net, val[0])
-    ratio = float(np.median(pred[:, 2] / val[0].pairs[:, 6]))      # the learned ratio to the rule
+    ratio = float(np.median(pred[:, 2] / val[0].pairs[:, 6]))  # the learned ratio to the rule
     correction = float(np.log(ratio))
     if learns:
         assert correction > 0.5 * -np.log1p(bias)

@@ -1,4 +1,5 @@
 """AirSimReader: NED body poses → camera-axes poses, on recordings written in tmp_path."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -13,8 +14,9 @@ from core.geometry import matrix_to_rotvec, relative_poses
 from pipelines.readers import AirSimReader, CameraIntrinsics
 
 
-def make_rec(root: Path, yaw_rate: float = 0.0, heading: float = 0.0, header: str | None = None,
-             wxyz: bool = False, n: int = 4) -> Path:
+def make_rec(
+    root: Path, yaw_rate: float = 0.0, heading: float = 0.0, header: str | None = None, wxyz: bool = False, n: int = 4
+) -> Path:
     """Body flies 2 m per frame along its heading (NED), yawing ``yaw_rate`` rad per frame."""
     (root / "images").mkdir(parents=True)
     lines = [] if header is None else [header]
@@ -49,8 +51,9 @@ def test_heading_and_yaw_map_to_camera_axes(tmp_path):
     np.testing.assert_allclose(rel[:, :3, 3], np.tile([0, 0, 2.0], (3, 1)), atol=1e-9)
     np.testing.assert_allclose(r.poses[0][:3, 2], [0, 1, 0], atol=1e-12)  # optical axis points east
     turning = AirSimReader(make_rec(tmp_path / "turn", yaw_rate=0.1))
-    np.testing.assert_allclose(matrix_to_rotvec(relative_poses(turning.poses)[:, :3, :3]),
-                               np.tile([0, 0.1, 0], (3, 1)), atol=1e-9)
+    np.testing.assert_allclose(
+        matrix_to_rotvec(relative_poses(turning.poses)[:, :3, :3]), np.tile([0, 0.1, 0], (3, 1)), atol=1e-9
+    )
 
 
 def test_airsim_header_with_named_columns(tmp_path):
@@ -58,8 +61,9 @@ def test_airsim_header_with_named_columns(tmp_path):
     header = "VehicleName\tTimeStamp\tPOS_X\tPOS_Y\tPOS_Z\tQ_W\tQ_X\tQ_Y\tQ_Z\tImageFile"
     named = AirSimReader(make_rec(tmp_path / "b", heading=0.7, yaw_rate=0.2, header=header, wxyz=True))
     np.testing.assert_allclose(named.poses, plain.poses, atol=1e-12)
-    skipped = AirSimReader(make_rec(tmp_path / "c", heading=0.7, yaw_rate=0.2,
-                                    header="TimeStamp x y z qx qy qz qw file"))
+    skipped = AirSimReader(
+        make_rec(tmp_path / "c", heading=0.7, yaw_rate=0.2, header="TimeStamp x y z qx qy qz qw file")
+    )
     np.testing.assert_allclose(skipped.poses, plain.poses, atol=1e-12)
 
 
@@ -71,7 +75,7 @@ def test_intrinsics_default_and_override(tmp_path, monkeypatch):
     r = AirSimReader(root)
     assert decodes == []  # lazy: the size is read from the first image on demand, once
     k = r.intrinsics
-    r.intrinsics
+    _ = r.intrinsics  # a second read decodes nothing more
     assert len(decodes) == 1
     assert (k.fx, k.fy, k.cx, k.cy, k.width, k.height) == (32, 32, 32, 18, 64, 36)
     mine = CameraIntrinsics(50, 50, 31.5, 17.5, 64, 36)
@@ -89,7 +93,7 @@ def test_errors(tmp_path):
     rec.write_text("1000 0 0 0 0 0 0 0 a.png\n")
     with pytest.raises(InputError, match=r"airsim_rec\.txt:1: quaternion norm"):
         AirSimReader(root)
-    rec.write_text("1000 0 0 0 0 0 0 1 a.png\n900 0 0 0 0 0 0 1 b.png\n")   # out of order: sorted (issue 12)
+    rec.write_text("1000 0 0 0 0 0 0 1 a.png\n900 0 0 0 0 0 0 1 b.png\n")  # out of order: sorted (issue 12)
     assert AirSimReader(root)._files == ["b.png", "a.png"]
     (root / "images").rename(root / "imgs")
     with pytest.raises(InputError, match="missing image folder images/"):

@@ -1,4 +1,5 @@
 """EurocReader on a small EuRoC MAV layout written in tmp_path."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -23,19 +24,22 @@ DIST = [-0.28340811, 0.07395907, 0.00019359, 1.76187114e-05]
 
 def sensor_yaml(dist=DIST, resolution=(40, 30), extra="") -> str:
     data = ", ".join(f"{x:.12g}" for x in T_BS.ravel())
-    return (f"%YAML:1.0\n# General sensor definitions.\nsensor_type: camera\n"
-            f"T_BS:\n  cols: 4\n  rows: 4\n  data: [{data}]\nrate_hz: 20\n"
-            f"resolution: [{resolution[0]}, {resolution[1]}]\ncamera_model: pinhole\n"
-            f"intrinsics: [30.0, 31.0, 20.0, 15.0] #fu, fv, cu, cv\n"
-            f"distortion_model: radial-tangential\ndistortion_coefficients: {list(dist)}\n{extra}")
+    return (
+        f"%YAML:1.0\n# General sensor definitions.\nsensor_type: camera\n"
+        f"T_BS:\n  cols: 4\n  rows: 4\n  data: [{data}]\nrate_hz: 20\n"
+        f"resolution: [{resolution[0]}, {resolution[1]}]\ncamera_model: pinhole\n"
+        f"intrinsics: [30.0, 31.0, 20.0, 15.0] #fu, fv, cu, cv\n"
+        f"distortion_model: radial-tangential\ndistortion_coefficients: {list(dist)}\n{extra}"
+    )
 
 
 def make_euroc(root: Path, n: int = 6, gt_start_ns: int = NS0 + STEP, dist=DIST) -> Path:
     """``n`` 40x30 checkerboard frames at 20 Hz; the body flies forward at 1 m/s, yawed 30 degrees."""
     cam = root / "mav0" / "cam0"
     (cam / "data").mkdir(parents=True)
-    board = cv2.resize(((np.indices((6, 8)).sum(0) % 2) * 255).astype(np.uint8), (40, 30),
-                       interpolation=cv2.INTER_NEAREST)
+    board = cv2.resize(
+        ((np.indices((6, 8)).sum(0) % 2) * 255).astype(np.uint8), (40, 30), interpolation=cv2.INTER_NEAREST
+    )
     rows = ["#timestamp [ns],filename"]
     for i in range(n):
         cv2.imwrite(str(cam / "data" / f"{NS0 + i * STEP}.png"), board)
@@ -45,8 +49,10 @@ def make_euroc(root: Path, n: int = 6, gt_start_ns: int = NS0 + STEP, dist=DIST)
     gt = root / "mav0" / "state_groundtruth_estimate0"
     gt.mkdir()
     qw, qz = np.cos(YAW / 2), np.sin(YAW / 2)
-    lines = ["#timestamp, p_RS_R_x [m], p_RS_R_y [m], p_RS_R_z [m], q_RS_w [], q_RS_x [], q_RS_y [], q_RS_z [], "
-             "v_RS_R_x [m s^-1], v_RS_R_y [m s^-1], v_RS_R_z [m s^-1]"]
+    lines = [
+        "#timestamp, p_RS_R_x [m], p_RS_R_y [m], p_RS_R_z [m], q_RS_w [], q_RS_x [], q_RS_y [], q_RS_z [], "
+        "v_RS_R_x [m s^-1], v_RS_R_y [m s^-1], v_RS_R_z [m s^-1]"
+    ]
     for ns in range(gt_start_ns, NS0 + n * STEP, 5_000_000):  # 200 Hz
         s = (ns - NS0) * 1e-9
         lines.append(f"{ns},{s * np.cos(YAW)},{s * np.sin(YAW)},1.5,{qw},0,0,{qz},1,0,0")

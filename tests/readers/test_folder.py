@@ -1,4 +1,5 @@
 """ImageFolderReader: natural order, intrinsics from a file or given, optional poses and times."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -9,8 +10,8 @@ import pytest
 
 import pipelines.readers.base as base
 from core.errors import FrameReadError, InputError
-from pipelines.readers import CameraIntrinsics, ImageFolderReader
 from core.trajectory_io import Trajectory, write_kitti, write_tum
+from pipelines.readers import CameraIntrinsics, ImageFolderReader
 
 K = CameraIntrinsics(100, 100, 15.5, 11.5, 32, 24)
 
@@ -37,12 +38,15 @@ def test_natural_order_and_default_timestamps(tmp_path, monkeypatch):
     assert r.poses is None and r.intrinsics == K
 
 
-@pytest.mark.parametrize("text", [
-    "P0: 100 0 15.5 0 0 100 11.5 0 0 0 1 0\nP1: 100 0 15.5 -50 0 100 11.5 0 0 0 1 0\n",
-    "100 0 15.5 0 0 100 11.5 0 0 0 1 0\n",
-    "100 0 15.5\n0 100 11.5\n0 0 1\n",
-    "100 100 15.5 11.5\n",
-])
+@pytest.mark.parametrize(
+    "text",
+    [
+        "P0: 100 0 15.5 0 0 100 11.5 0 0 0 1 0\nP1: 100 0 15.5 -50 0 100 11.5 0 0 0 1 0\n",
+        "100 0 15.5 0 0 100 11.5 0 0 0 1 0\n",
+        "100 0 15.5\n0 100 11.5\n0 0 1\n",
+        "100 100 15.5 11.5\n",
+    ],
+)
 def test_intrinsics_from_calibration_file(tmp_path, text):
     calib = tmp_path / "calib.txt"
     calib.write_text(text)

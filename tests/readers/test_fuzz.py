@@ -2,6 +2,7 @@
 out-of-order, repeated and otherwise damaged inputs give a clear error (a PairvoError naming the
 file) or a documented repair (rows sorted, repeats dropped, blank and comment lines skipped),
 never a traceback."""
+
 from __future__ import annotations
 
 import random
@@ -15,9 +16,18 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from core.errors import InputError, PairvoError
-from pipelines.readers import (AirSimReader, EurocReader, ImageFolderReader, KittiReader, TumReader, VideoReader,
-                               read_camera_matrix, read_gray, read_speeds)
 from core.trajectory_io import read_kitti_poses, read_timestamps, read_tum
+from pipelines.readers import (
+    AirSimReader,
+    EurocReader,
+    ImageFolderReader,
+    KittiReader,
+    TumReader,
+    VideoReader,
+    read_camera_matrix,
+    read_gray,
+    read_speeds,
+)
 
 FUZZ = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow], derandomize=True)
 
@@ -30,23 +40,44 @@ def _pose_row(i: int) -> list[float]:
 
 KITTI_POSES = "".join(" ".join(f"{v:g}" for v in _pose_row(i)) + "\n" for i in range(N))
 TUM_TRAJ = "# timestamp tx ty tz qx qy qz qw\n" + "".join(
-    f"{1305031102.0 + 0.1 * i:.4f} {0.1 * i} 0 {0.5 * i} 0 0 0 1\n" for i in range(N))
+    f"{1305031102.0 + 0.1 * i:.4f} {0.1 * i} 0 {0.5 * i} 0 0 0 1\n" for i in range(N)
+)
 TIMES = "".join(f"{0.1 * i:.6e}\n" for i in range(N))
 CALIB = "P0: 200 0 32 0 0 200 24 0 0 0 1 0\nP1: 200 0 32 -50 0 200 24 0 0 0 1 0\n"
 SPEEDS = "".join(f"{10 + 0.1 * i}\n" for i in range(N))
 RGB_TXT = "# timestamp filename\n" + "".join(f"{1305031102.0 + 0.1 * i:.4f} rgb/{i}.png\n" for i in range(N))
-EUROC_CSV = "#timestamp [ns],filename\n" + "".join(f"{1403636579763555584 + 50_000_000 * i},{i}.png\n"
-                                                   for i in range(N))
+EUROC_CSV = "#timestamp [ns],filename\n" + "".join(
+    f"{1403636579763555584 + 50_000_000 * i},{i}.png\n" for i in range(N)
+)
 EUROC_GT = "#timestamp,p_x,p_y,p_z,q_w,q_x,q_y,q_z,v_x,v_y,v_z\n" + "".join(
-    f"{1403636579763555584 + 50_000_000 * i},{0.1 * i},0,0,1,0,0,0,0,0,0\n" for i in range(N))
-SENSOR_YAML = ("%YAML:1.0\nsensor_type: camera\nT_BS:\n  cols: 4\n  rows: 4\n  data: [1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, "
-               "0, 0, 0, 1]\nresolution: [64, 48]\ncamera_model: pinhole\nintrinsics: [200, 200, 32, 24]\n"
-               "distortion_model: radial-tangential\ndistortion_coefficients: [0.01, -0.01, 0.0, 0.0]\n")
+    f"{1403636579763555584 + 50_000_000 * i},{0.1 * i},0,0,1,0,0,0,0,0,0\n" for i in range(N)
+)
+SENSOR_YAML = (
+    "%YAML:1.0\nsensor_type: camera\nT_BS:\n  cols: 4\n  rows: 4\n  data: [1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, "
+    "0, 0, 0, 1]\nresolution: [64, 48]\ncamera_model: pinhole\nintrinsics: [200, 200, 32, 24]\n"
+    "distortion_model: radial-tangential\ndistortion_coefficients: [0.01, -0.01, 0.0, 0.0]\n"
+)
 AIRSIM_REC = "TimeStamp\tPOS_X\tPOS_Y\tPOS_Z\tQ_W\tQ_X\tQ_Y\tQ_Z\tImageFile\n" + "".join(
-    f"{1000 + 100 * i}\t{0.1 * i}\t0\t0\t1\t0\t0\t0\timg_{i}.png\n" for i in range(N))
+    f"{1000 + 100 * i}\t{0.1 * i}\t0\t0\t1\t0\t0\t0\timg_{i}.png\n" for i in range(N)
+)
 
-KINDS = ("truncated", "empty", "binary", "crlf", "comma", "nan", "inf", "shuffled", "repeated", "token", "bom",
-         "blank_and_comments", "swap_columns", "drop_line", "extra_field")
+KINDS = (
+    "truncated",
+    "empty",
+    "binary",
+    "crlf",
+    "comma",
+    "nan",
+    "inf",
+    "shuffled",
+    "repeated",
+    "token",
+    "bom",
+    "blank_and_comments",
+    "swap_columns",
+    "drop_line",
+    "extra_field",
+)
 
 
 @st.composite
@@ -56,7 +87,7 @@ def mutated(draw, text: str) -> bytes:
     lines = text.splitlines(keepends=True)
     rnd = random.Random(draw(st.integers(0, 2**16)))
     if kind == "truncated":
-        return text.encode()[:draw(st.integers(0, len(text)))]
+        return text.encode()[: draw(st.integers(0, len(text)))]
     if kind == "empty":
         return b""
     if kind == "binary":
@@ -70,8 +101,11 @@ def mutated(draw, text: str) -> bytes:
         idx = [k for k, t in enumerate(tokens) if t.strip() and t.strip()[0] in "0123456789-."]
         if idx:
             k = rnd.choice(idx)
-            tokens[k] = {"nan": "nan", "inf": "-inf", "token": draw(st.sampled_from(["x", "1e999", "", "0x10", "--1",
-                                                                                     "1,5", "\x00"]))}[kind]
+            tokens[k] = {
+                "nan": "nan",
+                "inf": "-inf",
+                "token": draw(st.sampled_from(["x", "1e999", "", "0x10", "--1", "1,5", "\x00"])),
+            }[kind]
         return " ".join(tokens).replace(" \n ", "\n").encode()
     if kind == "shuffled":
         rnd.shuffle(lines)
@@ -100,7 +134,7 @@ def clean(fn):
     try:
         return fn()
     except PairvoError as exc:
-        assert str(exc).strip() and "\n" not in str(exc), repr(exc)   # one line
+        assert str(exc).strip() and "\n" not in str(exc), repr(exc)  # one line
         assert not isinstance(exc, InputError) or exc.path, repr(exc)  # naming the file
         return None
 
@@ -143,8 +177,8 @@ def _exercise(reader) -> None:
     K = reader.intrinsics
     assert K.width > 0 and K.height > 0
     for i in (0, n - 1):
-        clean(lambda: reader.read_frame(i))
-        clean(lambda: reader.read_sized_image(i))
+        clean(lambda i=i: reader.read_frame(i))
+        clean(lambda i=i: reader.read_sized_image(i))
 
 
 # ------------------------------------------------------------------------------------------ text formats
@@ -162,7 +196,7 @@ def test_kitti_pose_files(data):
 @given(data=mutated(TUM_TRAJ))
 def test_tum_trajectory_files(data):
     traj = read_fuzzed("traj.txt", data, read_tum)
-    if traj is not None:   # the documented repair: sorted, repeated timestamps dropped
+    if traj is not None:  # the documented repair: sorted, repeated timestamps dropped
         assert np.all(np.diff(traj.timestamps) > 0) and np.isfinite(traj.poses).all()
 
 
@@ -206,7 +240,7 @@ def test_kitti_reader(which, data):
     with tempfile.TemporaryDirectory() as d:
         root = Path(d) / "06"
         for i in range(N):
-            _png(root / "image_0" / f"{i:06d}.png", i, (W, H) if i != 2 else (2 * W, 2 * H))   # one odd frame
+            _png(root / "image_0" / f"{i:06d}.png", i, (W, H) if i != 2 else (2 * W, 2 * H))  # one odd frame
         _mutate_and_read(root, files, which, data, lambda: KittiReader(root))
 
 
@@ -222,11 +256,15 @@ def test_tum_reader(which, data):
 
 
 @FUZZ
-@given(which=st.sampled_from(["cam0/data.csv", "cam0/sensor.yaml", "state_groundtruth_estimate0/data.csv"]),
-       data=st.data())
+@given(
+    which=st.sampled_from(["cam0/data.csv", "cam0/sensor.yaml", "state_groundtruth_estimate0/data.csv"]), data=st.data()
+)
 def test_euroc_reader(which, data):
-    files = {"cam0/data.csv": EUROC_CSV, "cam0/sensor.yaml": SENSOR_YAML,
-             "state_groundtruth_estimate0/data.csv": EUROC_GT}
+    files = {
+        "cam0/data.csv": EUROC_CSV,
+        "cam0/sensor.yaml": SENSOR_YAML,
+        "state_groundtruth_estimate0/data.csv": EUROC_GT,
+    }
     with tempfile.TemporaryDirectory() as d:
         mav = Path(d) / "MH_01" / "mav0"
         for i in range(N):
@@ -255,10 +293,13 @@ def test_image_folder_reader(which, fmt, data):
         root = Path(d) / "images"
         for i in range(N):
             _png(root / f"{i}.png", i)
-        paths = {name: _write(Path(d) / f"{name}.txt", data.draw(mutated(text)) if name == which else text)
-                 for name, text in files.items()}
-        reader = clean(lambda: ImageFolderReader(root, paths["calib"], poses=paths["poses"], times=paths["times"],
-                                                 pose_format=fmt))
+        paths = {
+            name: _write(Path(d) / f"{name}.txt", data.draw(mutated(text)) if name == which else text)
+            for name, text in files.items()
+        }
+        reader = clean(
+            lambda: ImageFolderReader(root, paths["calib"], poses=paths["poses"], times=paths["times"], pose_format=fmt)
+        )
         if reader is not None:
             clean(lambda: _exercise(reader))
 
@@ -268,18 +309,16 @@ def video_bytes(tmp_path_factory) -> bytes:
     path = tmp_path_factory.mktemp("video") / "v.avi"
     writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 10.0, (W, H))
     for i in range(N):
-        writer.write(cv2.cvtColor((np.random.default_rng(i).random((H, W)) * 255).astype(np.uint8),
-                                  cv2.COLOR_GRAY2BGR))
+        writer.write(cv2.cvtColor((np.random.default_rng(i).random((H, W)) * 255).astype(np.uint8), cv2.COLOR_GRAY2BGR))
     writer.release()
     return path.read_bytes()
 
 
-@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture],
-          derandomize=True)
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture], derandomize=True)
 @given(cut=st.floats(0.0, 1.0), garbage=st.binary(max_size=64), speeds=mutated(SPEEDS))
 def test_video_reader(video_bytes, cut, garbage, speeds):
     with tempfile.TemporaryDirectory() as d:
-        video = _write(Path(d) / "v.avi", video_bytes[:int(len(video_bytes) * cut)] + garbage)
+        video = _write(Path(d) / "v.avi", video_bytes[: int(len(video_bytes) * cut)] + garbage)
         labels = _write(Path(d) / "v.txt", speeds)
         calib = _write(Path(d) / "c.txt", "200 200 32 24\n")
         reader = clean(lambda: VideoReader(video, calib, speeds=labels))

@@ -1,4 +1,5 @@
 """KittiReader on the real clip in ../shared/data and on small layouts written in tmp_path."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -9,14 +10,20 @@ import pytest
 
 import pipelines.readers.base as base
 from core.errors import FrameReadError, InputError
-from pipelines.readers import KittiReader
 from core.trajectory_io import write_kitti
+from pipelines.readers import KittiReader
 
 P0 = "7.070912e+02 0 6.018873e+02 0 0 7.070912e+02 1.831104e+02 0 0 0 1 0"
 
 
-def make_sequence(seq: Path, n: int = 5, n_poses: int | None = None, n_times: int | None = None,
-                  calib: str | None = f"P0: {P0}\nP1: {P0}\n", poses_beside: bool = True) -> Path:
+def make_sequence(
+    seq: Path,
+    n: int = 5,
+    n_poses: int | None = None,
+    n_times: int | None = None,
+    calib: str | None = f"P0: {P0}\nP1: {P0}\n",
+    poses_beside: bool = True,
+) -> Path:
     """A KITTI sequence folder with ``n`` 20x10 images; poses/times counts can differ."""
     (seq / "image_0").mkdir(parents=True)
     rng = np.random.default_rng(0)
@@ -42,7 +49,7 @@ def test_real_clip(shared_data, monkeypatch):
     k = r.intrinsics
     assert (k.width, k.height) == (1226, 370)
     assert k.fx == pytest.approx(707.0912) and k.cy == pytest.approx(183.1104)
-    r.intrinsics
+    _ = r.intrinsics  # a second read decodes nothing more
     assert len(decodes) == 1  # the size is read once, from the first image
     assert r.poses.shape == (51, 4, 4)
     np.testing.assert_allclose(r.poses[0], np.eye(4), atol=1e-6)
@@ -93,13 +100,16 @@ def test_times_count_mismatch(tmp_path):
         KittiReader(make_sequence(tmp_path / "00", n_times=6))
 
 
-@pytest.mark.parametrize("calib, match", [
-    (None, r"calib\.txt: missing calibration"),
-    (f"P1: {P0}\n", r"no 'P0:' line"),
-    ("P0: 1 2 3\n", r"calib\.txt:1: expected 12 numbers after 'P0:'"),
-    ("\nP0: 707 0 601 0 0 707 183 x 0 0 1 0\n", r"calib\.txt:2: expected a number, got 'x'"),
-    ("1 2 3 4 5\n", r"calib\.txt:1: expected a 3x4 projection"),
-])
+@pytest.mark.parametrize(
+    "calib, match",
+    [
+        (None, r"calib\.txt: missing calibration"),
+        (f"P1: {P0}\n", r"no 'P0:' line"),
+        ("P0: 1 2 3\n", r"calib\.txt:1: expected 12 numbers after 'P0:'"),
+        ("\nP0: 707 0 601 0 0 707 183 x 0 0 1 0\n", r"calib\.txt:2: expected a number, got 'x'"),
+        ("1 2 3 4 5\n", r"calib\.txt:1: expected a 3x4 projection"),
+    ],
+)
 def test_bad_calibration(tmp_path, calib, match):
     with pytest.raises(InputError, match=match):
         KittiReader(make_sequence(tmp_path / "00", calib=calib))

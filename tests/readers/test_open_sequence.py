@@ -1,4 +1,6 @@
-"""open_sequence(kind:PATH), open_input (what a user names), SourceKind and the calibration helpers shared by the CLIs."""
+"""open_sequence(kind:PATH), open_input (what a user names), SourceKind and the calibration helpers
+shared by the CLIs."""
+
 from __future__ import annotations
 
 import cv2
@@ -6,8 +8,18 @@ import numpy as np
 import pytest
 
 from core.errors import ConfigError, InputError
-from pipelines.readers import (CameraIntrinsics, ImageFolderReader, KittiReader, SourceKind, VideoReader,
-                               intrinsics_from_args, load_intrinsics, open_input, open_sequence, split_source)
+from pipelines.readers import (
+    CameraIntrinsics,
+    ImageFolderReader,
+    KittiReader,
+    SourceKind,
+    VideoReader,
+    intrinsics_from_args,
+    load_intrinsics,
+    open_input,
+    open_sequence,
+    split_source,
+)
 
 
 @pytest.fixture
@@ -53,12 +65,15 @@ def test_kwargs_reach_the_reader(tmp_path, kitti_seq):
     assert isinstance(v, VideoReader) and len(v) == 3
 
 
-@pytest.mark.parametrize("spec, match", [
-    ("lidar:/x", "unknown source kind 'lidar'.*kitti, tum, euroc, airsim, video, folder, synthetic"),
-    ("/data/sequences/06", "expected KIND:PATH"),
-    ("kitti:", "expected KIND:PATH"),
-    ("kitti:/definitely/not/here", r"/definitely/not/here: does not exist"),
-])
+@pytest.mark.parametrize(
+    "spec, match",
+    [
+        ("lidar:/x", "unknown source kind 'lidar'.*kitti, tum, euroc, airsim, video, folder, synthetic"),
+        ("/data/sequences/06", "expected KIND:PATH"),
+        ("kitti:", "expected KIND:PATH"),
+        ("kitti:/definitely/not/here", r"/definitely/not/here: does not exist"),
+    ],
+)
 def test_bad_specs(spec, match):
     with pytest.raises(InputError, match=match):
         open_sequence(spec)
@@ -68,8 +83,8 @@ def test_split_source():
     assert split_source("kitti:/data/06") == (SourceKind.KITTI, "/data/06")
     assert split_source("KITTI:/data/06") == (SourceKind.KITTI, "/data/06")
     assert split_source("/data/clip.mp4") == (None, "/data/clip.mp4")
-    assert split_source("lidar:/x") == (None, "lidar:/x")      # not a kind: a bare path
-    assert split_source("kitti") == (None, "kitti")            # a folder named like a kind
+    assert split_source("lidar:/x") == (None, "lidar:/x")  # not a kind: a bare path
+    assert split_source("kitti") == (None, "kitti")  # a folder named like a kind
 
 
 def test_open_input_takes_specs_and_bare_paths(kitti_seq):
@@ -86,12 +101,15 @@ def test_open_input_takes_specs_and_bare_paths(kitti_seq):
         open_input(f"kitti:{kitti_seq}", fx=10)
 
 
-@pytest.mark.parametrize("text, expected", [
-    ("P0: 700 0 600 0 0 710 180 0 0 0 1 0\n", (700, 710, 600, 180)),
-    ("700 0 600 0 0 710 180 0 0 0 1 0\n700 0 600 -380 0 710 180 0 0 0 1 0\n", (700, 710, 600, 180)),
-    ("700, 0, 600, 0, 710, 180, 0, 0, 1\n", (700, 710, 600, 180)),
-    ("# fx fy cx cy\n700 710 600 180\n", (700, 710, 600, 180)),
-])
+@pytest.mark.parametrize(
+    "text, expected",
+    [
+        ("P0: 700 0 600 0 0 710 180 0 0 0 1 0\n", (700, 710, 600, 180)),
+        ("700 0 600 0 0 710 180 0 0 0 1 0\n700 0 600 -380 0 710 180 0 0 0 1 0\n", (700, 710, 600, 180)),
+        ("700, 0, 600, 0, 710, 180, 0, 0, 1\n", (700, 710, 600, 180)),
+        ("# fx fy cx cy\n700 710 600 180\n", (700, 710, 600, 180)),
+    ],
+)
 def test_load_intrinsics(tmp_path, text, expected):
     calib = tmp_path / "calib.txt"
     calib.write_text(text)
@@ -99,12 +117,15 @@ def test_load_intrinsics(tmp_path, text, expected):
     assert (k.fx, k.fy, k.cx, k.cy, k.width, k.height) == (*expected, 1200, 370)
 
 
-@pytest.mark.parametrize("text, match", [
-    ("", "empty calibration file"),
-    ("1 2 3\n", r"calib\.txt:1: expected a KITTI 'P0:' line"),
-    ("700 0 600\n0 710 180\n1 0 1\n", "last row 0 0 1"),
-    ("-700 710 600 180\n", "focal lengths must be positive"),
-])
+@pytest.mark.parametrize(
+    "text, match",
+    [
+        ("", "empty calibration file"),
+        ("1 2 3\n", r"calib\.txt:1: expected a KITTI 'P0:' line"),
+        ("700 0 600\n0 710 180\n1 0 1\n", "last row 0 0 1"),
+        ("-700 710 600 180\n", "focal lengths must be positive"),
+    ],
+)
 def test_load_intrinsics_errors(tmp_path, text, match):
     calib = tmp_path / "calib.txt"
     calib.write_text(text)

@@ -1,15 +1,15 @@
 """SyntheticReader: a rendered sequence read as KITTI, plus what its scene.json knows (the camera height)."""
+
 from __future__ import annotations
 
 import json
 from pathlib import Path
 
 import pytest
+from test_kitti import make_sequence
 
 from core.errors import InputError
 from pipelines.readers import KittiReader, ResizedReader, SequenceReader, SyntheticReader, open_sequence
-
-from test_kitti import make_sequence
 
 
 def _with_scene(seq: Path, scene: dict | str | None) -> Path:
@@ -19,9 +19,13 @@ def _with_scene(seq: Path, scene: dict | str | None) -> Path:
 
 
 def test_drawn_mount_height_is_returned_and_passed_through_resizing(tmp_path):
-    seq = _with_scene(make_sequence(tmp_path / "00"), {
-        "camera": {"height_m": 1.83, "fps": 10.0},
-        "camera_mount": {"height_m": 1.83, "pitch_deg": -1.2, "roll_deg": 0.4}})
+    seq = _with_scene(
+        make_sequence(tmp_path / "00"),
+        {
+            "camera": {"height_m": 1.83, "fps": 10.0},
+            "camera_mount": {"height_m": 1.83, "pitch_deg": -1.2, "roll_deg": 0.4},
+        },
+    )
     r = open_sequence(f"synthetic:{seq}")
     assert isinstance(r, SyntheticReader) and isinstance(r, KittiReader) and r.kind == "synthetic"
     assert r.camera_height == pytest.approx(1.83)
@@ -43,19 +47,22 @@ def test_no_known_height_is_none(tmp_path, scene):
 
 def test_real_sources_do_not_know_the_height(tmp_path):
     seq = _with_scene(make_sequence(tmp_path / "00"), {"camera_mount": {"height_m": 1.5}})
-    assert KittiReader(seq).camera_height is None           # kitti: ignores scene.json
+    assert KittiReader(seq).camera_height is None  # kitti: ignores scene.json
     assert ResizedReader(KittiReader(seq), 0.5).camera_height is None
     assert SequenceReader.camera_height.fget(KittiReader(seq)) is None
 
 
-@pytest.mark.parametrize("scene,match", [
-    ("{not json", "unreadable scene.json"),
-    ("[1, 2]", "not a JSON object"),
-    ({"camera_mount": {"height_m": "tall"}}, "not a number"),
-    ({"camera_mount": {"height_m": -1.0}}, "positive"),
-])
+@pytest.mark.parametrize(
+    "scene,match",
+    [
+        ("{not json", "unreadable scene.json"),
+        ("[1, 2]", "not a JSON object"),
+        ({"camera_mount": {"height_m": "tall"}}, "not a number"),
+        ({"camera_mount": {"height_m": -1.0}}, "positive"),
+    ],
+)
 def test_bad_scene_json_names_the_file(tmp_path, scene, match):
     seq = _with_scene(make_sequence(tmp_path / "00"), scene)
     with pytest.raises(InputError, match=match) as err:
-        open_sequence(f"synthetic:{seq}").camera_height
+        _ = open_sequence(f"synthetic:{seq}").camera_height
     assert "scene.json" in str(err.value)

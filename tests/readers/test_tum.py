@@ -1,4 +1,5 @@
 """TumReader on small TUM RGB-D layouts written in tmp_path."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -10,8 +11,8 @@ import pytest
 import pipelines.readers.base as base
 from core.errors import InputError
 from core.geometry import make_pose, rotvec_to_matrix
-from pipelines.readers import CameraIntrinsics, TumReader
 from core.trajectory_io import Trajectory, write_tum
+from pipelines.readers import CameraIntrinsics, TumReader
 
 T0 = 1305031102.0
 
@@ -43,7 +44,7 @@ def test_freiburg_defaults_and_ground_truth(tmp_path, monkeypatch):
     assert len(r) == 5 and r.dropped == 0
     assert decodes == []  # lazy: nothing decoded until the size is needed
     k = r.intrinsics
-    r.intrinsics
+    _ = r.intrinsics  # a second read decodes nothing more
     assert len(decodes) == 1
     assert (k.fx, k.fy, k.cx, k.cy, k.width, k.height) == (517.3, 516.5, 318.6, 255.3, 32, 24)
     assert r.poses.shape == (5, 4, 4)
@@ -90,11 +91,14 @@ def test_gt_quaternion_is_read_as_xyzw(tmp_path):
     np.testing.assert_allclose(r.poses[2], [[0, -1, 0, 1], [1, 0, 0, 2], [0, 0, 1, 3], [0, 0, 0, 1]], atol=1e-9)
 
 
-@pytest.mark.parametrize("text, match", [
-    ("1.0 rgb/a.png extra\n", r"rgb\.txt:1: expected 'timestamp filename', got 3"),
-    ("# c\nabc rgb/a.png\n", r"rgb\.txt:2: expected a number, got 'abc'"),
-    ("# only comments\n", r"rgb\.txt: no images listed"),
-])
+@pytest.mark.parametrize(
+    "text, match",
+    [
+        ("1.0 rgb/a.png extra\n", r"rgb\.txt:1: expected 'timestamp filename', got 3"),
+        ("# c\nabc rgb/a.png\n", r"rgb\.txt:2: expected a number, got 'abc'"),
+        ("# only comments\n", r"rgb\.txt: no images listed"),
+    ],
+)
 def test_bad_rgb_txt(tmp_path, text, match):
     root = tmp_path / "freiburg1"
     root.mkdir()

@@ -1,4 +1,5 @@
 """VideoReader on a tiny MJPG .avi written with cv2.VideoWriter."""
+
 from __future__ import annotations
 
 from pathlib import Path

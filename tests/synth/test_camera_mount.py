@@ -1,5 +1,6 @@
 """The per-sequence camera mount: drawn in range from the seed, the ground rendered at the drawn height,
 recorded in scene.json and returned by the reader; and the roadside clutter close to the road."""
+
 from __future__ import annotations
 
 import dataclasses
@@ -39,12 +40,21 @@ def test_presets_draw_mounts_in_range_and_deterministically(scenario):
 
 def test_fixed_mounts():
     cam = load_preset("open_road").camera
-    legacy = dataclasses.replace(cam, height_m=1.73, height_m_range=(), mount_pitch_deg_range=(0.0, 0.0),
-                                 mount_roll_deg_range=(0.0, 0.0))
+    legacy = dataclasses.replace(
+        cam, height_m=1.73, height_m_range=(), mount_pitch_deg_range=(0.0, 0.0), mount_roll_deg_range=(0.0, 0.0)
+    )
     assert legacy.draw_mount(3) == CameraMount(1.73, 0.0, 0.0)
     np.testing.assert_array_equal(legacy.draw_mount(3).rotation, np.eye(3))
-    pinned = load_preset("open_road", overrides={"camera": {
-        "height_m_range": [1.4, 1.4], "mount_pitch_deg_range": [1, 1], "mount_roll_deg_range": [-0.5, -0.5]}}).camera
+    pinned = load_preset(
+        "open_road",
+        overrides={
+            "camera": {
+                "height_m_range": [1.4, 1.4],
+                "mount_pitch_deg_range": [1, 1],
+                "mount_roll_deg_range": [-0.5, -0.5],
+            }
+        },
+    ).camera
     assert pinned.draw_mount(3) == pinned.draw_mount(99) == CameraMount(1.4, 1.0, -0.5)
 
 
@@ -58,13 +68,16 @@ def test_mount_rotation_signs():
     assert np.isclose(np.linalg.det(R), 1.0)
 
 
-@pytest.mark.parametrize("camera,match", [
-    ({"height_m_range": [2.0, 1.2]}, "height_m_range"),
-    ({"height_m_range": [-1.0, 1.0]}, "height_m_range"),
-    ({"height_m_range": [1.5]}, "height_m_range"),
-    ({"mount_pitch_deg_range": [-60.0, 3.0]}, "mount_pitch_deg_range"),
-    ({"mount_roll_deg_range": [2.0, -2.0]}, "mount_roll_deg_range"),
-])
+@pytest.mark.parametrize(
+    "camera,match",
+    [
+        ({"height_m_range": [2.0, 1.2]}, "height_m_range"),
+        ({"height_m_range": [-1.0, 1.0]}, "height_m_range"),
+        ({"height_m_range": [1.5]}, "height_m_range"),
+        ({"mount_pitch_deg_range": [-60.0, 3.0]}, "mount_pitch_deg_range"),
+        ({"mount_roll_deg_range": [2.0, -2.0]}, "mount_roll_deg_range"),
+    ],
+)
 def test_bad_mount_ranges_are_refused(camera, match):
     with pytest.raises(ConfigError, match=match):
         load_preset("open_road", overrides={"camera": camera})
@@ -73,17 +86,20 @@ def test_bad_mount_ranges_are_refused(camera, match):
 @pytest.fixture(scope="module")
 def mounted_sequence(tmp_path_factory):
     """A short open-road sequence on a flat, vibration-free road, with a strong mount and no traffic."""
-    conf = load_preset("open_road", overrides={"camera": STRONG, "trajectory": {
-        "source": "procedural", "grade_max": 0.0, "vibration_deg": 0.0}})
-    return conf, synthesize(conf, tmp_path_factory.mktemp("mount"), "train", 1, 3, seed=4, moving=False,
-                            progress=False) / "00"
+    conf = load_preset(
+        "open_road",
+        overrides={"camera": STRONG, "trajectory": {"source": "procedural", "grade_max": 0.0, "vibration_deg": 0.0}},
+    )
+    return conf, synthesize(
+        conf, tmp_path_factory.mktemp("mount"), "train", 1, 3, seed=4, moving=False, progress=False
+    ) / "00"
 
 
 def _road_pixels(seq, i):
     """(u, v, depth) of the road straight ahead: the bottom rows of the central columns."""
     depth = load_depth(seq, i)
     H, W = depth.shape
-    v, u = np.mgrid[H - 40:H, W // 2 - 60:W // 2 + 60]
+    v, u = np.mgrid[H - 40 : H, W // 2 - 60 : W // 2 + 60]
     z = depth[v, u]
     ok = z > 0
     return u[ok].astype(float), v[ok].astype(float), z[ok].astype(float)
@@ -147,6 +163,7 @@ def test_same_seed_same_mount_different_seeds_differ(tmp_path):
 
 # ---------- roadside clutter
 
+
 def _roadside(scenario, chunks=range(0, 6), **scene):
     conf = load_preset(scenario, overrides={"trajectory": {"source": "procedural"}, "scene": scene})
     w = procedural_window(150, conf.trajectory, 10.0, np.random.default_rng(2))
@@ -183,13 +200,16 @@ def test_open_road_lines_the_road_with_parked_cars_kerbs_walls_and_hedges():
 
 
 def test_roadside_densities_come_from_the_config():
-    _, _, none = _roadside("open_road", parked_cars_per_100m=0.0, kerb_height=0.0, low_walls_per_100m=0.0,
-                           hedges_per_100m=0.0)
+    _, _, none = _roadside(
+        "open_road", parked_cars_per_100m=0.0, kerb_height=0.0, low_walls_per_100m=0.0, hedges_per_100m=0.0
+    )
     assert none == []
-    _, _, few = _roadside("open_road", parked_cars_per_100m=1.0, kerb_height=0.0, low_walls_per_100m=0.0,
-                          hedges_per_100m=0.0)
-    _, _, many = _roadside("open_road", parked_cars_per_100m=8.0, kerb_height=0.0, low_walls_per_100m=0.0,
-                           hedges_per_100m=0.0)
+    _, _, few = _roadside(
+        "open_road", parked_cars_per_100m=1.0, kerb_height=0.0, low_walls_per_100m=0.0, hedges_per_100m=0.0
+    )
+    _, _, many = _roadside(
+        "open_road", parked_cars_per_100m=8.0, kerb_height=0.0, low_walls_per_100m=0.0, hedges_per_100m=0.0
+    )
     assert len(many) > 3 * max(len(few), 1)
 
 

@@ -1,5 +1,6 @@
 """The paired night (paper 001's night on a day route): a day sequence's route, timing, mount, layout and
 traffic rendered under the night preset's lighting, as its own scenario ``<day>_night``."""
+
 from __future__ import annotations
 
 import dataclasses
@@ -19,8 +20,13 @@ FRAMES = 3
 
 def day_conf():
     # dense traffic so that a few frames surely show moving objects (as conftest's day sequence)
-    return load_preset("open_road", overrides={"trajectory": {"source": "procedural"},
-                                               "scene": {"cars_oncoming_per_km": 60.0, "cars_same_per_km": 40.0}})
+    return load_preset(
+        "open_road",
+        overrides={
+            "trajectory": {"source": "procedural"},
+            "scene": {"cars_oncoming_per_km": 60.0, "cars_same_per_km": 40.0},
+        },
+    )
 
 
 def _poses(seq):
@@ -42,8 +48,7 @@ def pair(tmp_path_factory):
     day = day_conf()
     d = synthesize(day, root, "test", 1, FRAMES, seed=4, progress=False) / "00"
     n = synthesize_paired_night(day, root, "test", 1, FRAMES, seed=4, progress=False) / "00"
-    bare = synthesize_paired_night(day, root / "nolamps", "test", 1, FRAMES, seed=4, lamps=False,
-                                   progress=False) / "00"
+    bare = synthesize_paired_night(day, root / "nolamps", "test", 1, FRAMES, seed=4, lamps=False, progress=False) / "00"
     return day, d, n, bare
 
 
@@ -87,7 +92,7 @@ def test_paired_night_resume_and_fingerprint(pair, tmp_path):
     day, d, n, _ = pair
     root = d.parents[2]
     stamp = (n / "scene.json").stat().st_mtime_ns
-    synthesize_paired_night(day, root, "test", 1, FRAMES, seed=4, progress=False)   # complete: skipped
+    synthesize_paired_night(day, root, "test", 1, FRAMES, seed=4, progress=False)  # complete: skipped
     assert (n / "scene.json").stat().st_mtime_ns == stamp
     conf = paired_night_config(day)
     task = SequenceTask(conf, Split.TEST, 0, 4, FRAMES, str(n.parent), paired_day=day)
@@ -105,11 +110,19 @@ def test_paired_night_refuses_mismatched_configs(tmp_path):
     day = day_conf()
     conf = paired_night_config(day)
     with pytest.raises(ConfigError, match="scene"):
-        synthesize(dataclasses.replace(conf, scene=load_preset("night").scene), tmp_path, "test", 1, 2,
-                   progress=False, paired_day=day)
+        synthesize(
+            dataclasses.replace(conf, scene=load_preset("night").scene),
+            tmp_path,
+            "test",
+            1,
+            2,
+            progress=False,
+            paired_day=day,
+        )
     with pytest.raises(ConfigError, match="own scenario name"):
-        synthesize(dataclasses.replace(conf, scenario="open_road"), tmp_path, "test", 1, 2, progress=False,
-                   paired_day=day)
+        synthesize(
+            dataclasses.replace(conf, scenario="open_road"), tmp_path, "test", 1, 2, progress=False, paired_day=day
+        )
     with pytest.raises(ConfigError, match="already a night"):
         paired_night_config("night")
     with pytest.raises(ConfigError, match="not night lighting"):
@@ -120,8 +133,24 @@ def test_paired_night_refuses_mismatched_configs(tmp_path):
 def test_cli_night_route(tmp_path, capsys):
     assert cli(["--scenario", "open_road", "--split", "test", "--out", str(tmp_path), "--no-lamps"]) != 0
     assert "--night-route" in capsys.readouterr().err
-    rc = cli(["--scenario", "open_road", "--night-route", "--trajectory", "procedural", "--split", "val",
-              "--frames", "2", "--out", str(tmp_path), "--workers", "1", "--no-progress"])
+    rc = cli(
+        [
+            "--scenario",
+            "open_road",
+            "--night-route",
+            "--trajectory",
+            "procedural",
+            "--split",
+            "val",
+            "--frames",
+            "2",
+            "--out",
+            str(tmp_path),
+            "--workers",
+            "1",
+            "--no-progress",
+        ]
+    )
     assert rc == 0
     out = capsys.readouterr().out.strip()
     assert out.endswith("open_road_night/val")
@@ -141,15 +170,21 @@ def test_demo_renders_extracts_and_pairs_the_night_route(tmp_path, monkeypatch):
     from features.dataset import read_manifest
     from pipelines.demo import DEFAULT_CONFIG, load_demo_config, run_demo
 
-    entries = [r for r in yaml.safe_load(configs.config_path(None, DEFAULT_CONFIG).read_text())["synth"]
-               if r.get("night_route")]
+    entries = [
+        r
+        for r in yaml.safe_load(configs.config_path(None, DEFAULT_CONFIG).read_text())["synth"]
+        if r.get("night_route")
+    ]
     assert entries == [{"scenario": "open_road", "split": "test", "sequences": 1, "frames": 120, "night_route": True}]
     seen = {}
     monkeypatch.setattr(sr, "scenario_report", lambda conf, out: seen.update(vars(conf)) or tmp_path / "report.html")
     conf = load_demo_config(DEFAULT_CONFIG)
-    conf = dataclasses.replace(conf, out=tmp_path, workers=1,
-                               synth=[dataclasses.replace(r, frames=2) for r in conf.synth
-                                      if r.scenario == "open_road" and r.split == "test"])
+    conf = dataclasses.replace(
+        conf,
+        out=tmp_path,
+        workers=1,
+        synth=[dataclasses.replace(r, frames=2) for r in conf.synth if r.scenario == "open_road" and r.split == "test"],
+    )
     run_demo(conf, progress=False)
     assert seen["paired_routes"] == {"open_road_night": "open_road"}
     seqs = read_manifest(tmp_path / "features")["sequences"]

@@ -1,4 +1,5 @@
 """Geometry of the renderer: essential matrix, ground-truth flow, moving-object labels, layout."""
+
 from __future__ import annotations
 
 import json

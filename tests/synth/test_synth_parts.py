@@ -1,4 +1,5 @@
 """The renderer's pieces that need no GL context: PNG encoding, flow, photometry, mesh winding, config."""
+
 from __future__ import annotations
 
 import cv2
@@ -76,12 +77,17 @@ def test_lens_blur_labels_every_pixel_an_object_reaches():
     assert same is rad and same_ids is ids
 
 
-@pytest.mark.parametrize("mesh", [
-    lambda rng: box(np.array([1.0, 0, 2]), (0.5, 2.0, 3.0), yaw_matrix(0.7), Material.BRICK),
-    lambda rng: prism(np.array([0.0, 0, 5]), 0.3, 4.0, 7, Material.BARK),
-    lambda rng: blob(np.array([2.0, -3, 1]), np.array([1.0, 0.8, 1.3]), Material.FOLIAGE, rng),
-    lambda rng: car_mesh(), lambda rng: pedestrian_mesh(), lambda rng: cyclist_mesh(),
-])
+@pytest.mark.parametrize(
+    "mesh",
+    [
+        lambda rng: box(np.array([1.0, 0, 2]), (0.5, 2.0, 3.0), yaw_matrix(0.7), Material.BRICK),
+        lambda rng: prism(np.array([0.0, 0, 5]), 0.3, 4.0, 7, Material.BARK),
+        lambda rng: blob(np.array([2.0, -3, 1]), np.array([1.0, 0.8, 1.3]), Material.FOLIAGE, rng),
+        lambda rng: car_mesh(),
+        lambda rng: pedestrian_mesh(),
+        lambda rng: cyclist_mesh(),
+    ],
+)
 def test_meshes_are_wound_one_way_for_back_face_culling(mesh):
     """Every triangle is wound clockwise seen from outside; the renderer culls the other side."""
     v = mesh(np.random.default_rng(2))
@@ -98,9 +104,14 @@ def test_blob_normals_point_outwards():
     assert (np.einsum("ij,ij->i", v[0::3, 3:6], p.mean(1) - centre) > 0).all()
 
 
-@pytest.mark.parametrize("section,key,value", [
-    ("photometry", "psf_sigma", 1.5), ("camera", "ground_aniso", 0), ("scene", "object_macro", 2.0),
-])
+@pytest.mark.parametrize(
+    "section,key,value",
+    [
+        ("photometry", "psf_sigma", 1.5),
+        ("camera", "ground_aniso", 0),
+        ("scene", "object_macro", 2.0),
+    ],
+)
 def test_new_settings_are_validated(section, key, value):
     with pytest.raises(ConfigError, match=key):
         load_preset("park", overrides={section: {key: value}})

@@ -1,19 +1,19 @@
 """The synthesize stage: determinism, skipping, refusing, and bad input leaving nothing behind."""
+
 from __future__ import annotations
 
 import hashlib
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from core.errors import ConfigError, InputError
 from pipelines.synth import load_preset
+from pipelines.synth.config import TrajectoryConfig
 from pipelines.synth.trajectory import procedural_window
 from pipelines.synthesize import cli, synthesize
-from pipelines.synth.config import TrajectoryConfig
-
-import numpy as np
 
 
 def _digest(folder: Path) -> str:
@@ -58,7 +58,7 @@ def test_unknown_scenario_is_one_line_error(tmp_path, capsys):
 def test_nan_in_trajectory_file_names_file_and_line(tmp_path):
     kitti = tmp_path / "poses"
     kitti.mkdir()
-    rows = ["1 0 0 0 0 1 0 0 0 0 1 %g" % z for z in range(5)]
+    rows = [f"1 0 0 0 0 1 0 0 0 0 1 {z:g}" for z in range(5)]
     rows[3] = "1 0 0 0 0 1 0 nan 0 0 1 3"
     (kitti / "00.txt").write_text("\n".join(rows) + "\n")
     conf = load_preset("open_road", overrides={"trajectory": {"source": "kitti", "kitti_dir": str(kitti)}})

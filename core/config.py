@@ -18,6 +18,7 @@ import types
 import typing
 from collections.abc import Mapping
 from enum import Enum
+from importlib.util import find_spec
 from pathlib import PurePath
 from typing import Any, TypeVar
 
@@ -31,7 +32,7 @@ class Located(dict):
 
     def __init__(
         self,
-        data: Mapping = (),
+        data: Mapping | typing.Iterable[tuple[Any, Any]] = (),
         source: str | None = None,
         lines: Mapping[str, int] | None = None,
         line: int | None = None,
@@ -131,6 +132,8 @@ def build(
     if not isinstance(data, Mapping):
         raise ConfigError(f"{where(data, None, source)}: {what} must be a mapping, got {type(data).__name__}")
     hints = typing.get_type_hints(cls)
+    if not dataclasses.is_dataclass(cls):  # the TypeError dataclasses.fields raises; narrows cls for it
+        raise TypeError("must be called with a dataclass type or instance")
     fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
     ignored = set(ignore)
     check_keys(
@@ -195,8 +198,6 @@ def source_digest(paths: typing.Iterable[str | os.PathLike], digits: int = 64) -
 def code_digest(modules: typing.Iterable[str], digits: int = 64) -> str:
     """:func:`source_digest` of the source files of ``modules`` (dotted names, found without importing
     them): a code version over an explicit list of modules. A name that is not a module is an error."""
-    from importlib.util import find_spec
-
     paths = []
     for name in modules:
         spec = find_spec(name)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import signal
 from os import PathLike
 
 
@@ -45,7 +46,5 @@ class Interrupted(KeyboardInterrupt):
     code of 128 + the signal number. Jobs attach what they saved with ``add_note``."""
 
     def __init__(self, signum: int):
-        import signal
-
         self.signum = int(signum)
         super().__init__(signal.Signals(self.signum).name)

@@ -75,7 +75,7 @@ def matrix_to_quat(R: np.ndarray, order: QuatOrder = QuatOrder.XYZW) -> np.ndarr
     tr = np.trace(m, axis1=1, axis2=2)
     diag = np.stack([tr, m[:, 0, 0], m[:, 1, 1], m[:, 2, 2]], axis=1)
     pick = np.argmax(diag, axis=1)
-    q = np.empty((m.shape[0], 4))  # w x y z
+    q: np.ndarray = np.empty((m.shape[0], 4))  # w x y z
     for case in range(4):
         sel = pick == case
         if not np.any(sel):

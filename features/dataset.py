@@ -26,6 +26,7 @@ import pyarrow.dataset as ds
 import pyarrow.parquet as pq
 
 from core.atomic import atomic_file, atomic_write_text
+from core.errors import InputError
 
 from .schema import SCHEMA_VERSION, TABLES
 
@@ -98,8 +99,6 @@ def open_table(out: Path, table: str = "pairs") -> ds.Dataset:
 
 def read_manifest(out: Path) -> dict[str, Any] | None:
     """The dataset's ``_manifest.json``, None when there is none; a damaged one is an InputError naming it."""
-    from core.errors import InputError
-
     path = Path(out) / MANIFEST
     if not path.is_file():
         return None

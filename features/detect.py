@@ -215,12 +215,12 @@ def blur_score(img: np.ndarray) -> float:
 def make_detector(conf: DetectConfig) -> cv2.Feature2D:
     """An OpenCV Feature2D for ``conf`` (in OpenCV 5 AKAZE lives in ``cv2.xfeatures2d``)."""
     if conf.detector is Detector.SIFT:
-        return cv2.SIFT_create(
+        return cv2.SIFT.create(
             nfeatures=conf.n_features, contrastThreshold=conf.sift_contrast, edgeThreshold=conf.sift_edge
         )
     if conf.detector is Detector.ORB:
-        return cv2.ORB_create(nfeatures=conf.n_features, fastThreshold=conf.orb_fast)
-    akaze = getattr(cv2, "AKAZE_create", None) or cv2.xfeatures2d.AKAZE_create
+        return cv2.ORB.create(nfeatures=conf.n_features, fastThreshold=conf.orb_fast)
+    akaze = getattr(cv2, "AKAZE_create", None) or cv2.xfeatures2d.AKAZE.create
     return akaze(threshold=conf.akaze_threshold)
 
 

@@ -70,10 +70,10 @@ def _index_params(binary: bool, conf: MatchConfig) -> dict:
 
 def _knn(q: np.ndarray, t: np.ndarray, binary: bool, conf: MatchConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """k=2 neighbours of each query row (Q, D) among the train rows t: train idx (Q,) int32,
-    d1, d2 (Q,) float32 (−1 / inf where missing). A ``cv2.flann_Index`` answers in arrays (the
+    d1, d2 (Q,) float32 (−1 / inf where missing). A ``cv2.flann.Index`` answers in arrays (the
     same neighbours as ``FlannBasedMatcher.knnMatch``, without one DMatch object per match)."""
     n = len(q)
-    idx, dist = cv2.flann_Index(t, _index_params(binary, conf)).knnSearch(q, 2, params=dict(checks=conf.checks))
+    idx, dist = cv2.flann.Index(t, _index_params(binary, conf)).knnSearch(q, 2, params=dict(checks=conf.checks))
     idx = np.asarray(idx, np.int64).reshape(n, 2)
     dist = np.asarray(dist, np.float64).reshape(n, 2)
     if not binary:

@@ -173,12 +173,13 @@ def describe_frame(
 
 @dataclass
 class PairResult:
-    """One pair. ``matches``: column name → (M,) array, the MATCHES schema's columns; ``row``:
-    the PAIRS schema's columns; ``R`` (3, 3), ``t`` (3,) unit: the estimated ``T_t⁻¹ T_{t+1}``
-    (None unless the status is OK; PURE_ROTATION has R only)."""
+    """One pair. ``matches``: column name → (M,) array, the MATCHES schema's columns (None for a
+    column with no values: ``is_static`` off synthetic sources); ``row``: the PAIRS schema's
+    columns; ``R`` (3, 3), ``t`` (3,) unit: the estimated ``T_t⁻¹ T_{t+1}`` (None unless the
+    status is OK; PURE_ROTATION has R only)."""
 
     status: PairStatus
-    matches: dict[str, np.ndarray]
+    matches: dict[str, np.ndarray | None]
     row: dict[str, Any]
     R: np.ndarray | None = None
     t: np.ndarray | None = None
@@ -205,7 +206,7 @@ def _static_at(ids: np.ndarray | None, uv: np.ndarray) -> np.ndarray | None:
     return ids[r, c] == 0
 
 
-def _empty_matches() -> dict[str, np.ndarray]:
+def _empty_matches() -> dict[str, np.ndarray | None]:
     return {f.name: np.zeros(0, f.type.to_pandas_dtype()) for f in MATCHES}
 
 
@@ -315,6 +316,7 @@ def match_pair(
         keep = np.nonzero(res.psc_inlier)[0]
         plane = fit_road_plane(x0[keep, :2], x1[keep, :2], res.fit.R, res.fit.t, float(K[0, 0]), conf.road, seed)
         if plane is not None:
+            assert plane.A is not None and plane.b is not None  # fit_road_plane always gives the moments
             cols["road_inlier"][keep[plane.inliers]] = True
             row.update(zip(("road_nx", "road_ny", "road_nz"), map(float, plane.normal)))
             row.update(

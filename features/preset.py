@@ -45,5 +45,6 @@ def load_preset(preset: str | os.PathLike) -> tuple[FeatureConfig, int]:
         if text not in known:
             raise ConfigError(f"unknown preset {text!r}{closest(text, known)}, expected one of {known} or a YAML file")
     data = configs.load_config("extract", preset)
+    assert data.source is not None  # load_yaml names the file it read
     job = build(JobOptions, data.get("job"), data.source, what="job")
     return FeatureConfig.from_dict(data, data.source), job.chunk_frames

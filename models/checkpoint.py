@@ -23,7 +23,7 @@ def check_model_file(path: str | os.PathLike) -> Path:
         raise InputError(source, "not a pairvo model: the file is empty")
     if not zipfile.is_zipfile(source):
         raise InputError(source, "not a pairvo model: not a PyTorch checkpoint (garbage or truncated)")
-    import torch
+    import torch  # only once a model file is checked: not in the CLIs' start-up
 
     try:
         blob = torch.load(source, map_location="cpu", weights_only=False)

@@ -16,9 +16,10 @@ import pyarrow.compute as pc
 
 from core.config import code_digest
 from core.errors import InputError
+from core.geometry import rotvec_to_matrix
 from features.dataset import open_table, read_manifest
 from features.road_plane import RoadCue, RoadTracker, inverse_depths, road_cue
-from features.schema import SCHEMA_VERSION, PairStatus
+from features.schema import MATCHES, PAIRS, SCHEMA_VERSION, PairStatus
 
 #: token features, in order (computed in :func:`token_features`); pixel-valued ones are divided by
 #: the focal length, so a model does not depend on the resolution it was trained at
@@ -143,8 +144,9 @@ def feature_spec(tokens_per_pair: int, camera: dict | None = None) -> dict:
     }
 
 
-def check_spec(spec: dict, dataset_schema_version: int, source: str) -> None:
-    """Refuse a dataset that a checkpoint was not trained for."""
+def check_spec(spec: dict, dataset_schema_version: int | None, source: str) -> None:
+    """Refuse a dataset that a checkpoint was not trained for (``dataset_schema_version`` None: the
+    dataset records none)."""
     if spec.get("schema_version") != dataset_schema_version:
         raise InputError(
             source,
@@ -191,8 +193,6 @@ def road_depth_ratios(
     ``m``: match columns (M,); ``e_r``, ``e_t`` (M, 3): the match's pair rotation vector and
     direction (``T_t⁻¹ T_{t+1}``); ``normal`` (M, 3) the tracked road normal and ``road_step`` (M,)
     its step in camera heights for the match's pair (NaN: no plane). → (M,) float64."""
-    from core.geometry import rotvec_to_matrix
-
     R = np.transpose(rotvec_to_matrix(e_r.astype(np.float64)), (0, 2, 1))  # X1 = R X0 + t (the fit's convention)
     t = -np.einsum("mij,mj->mi", R, e_t.astype(np.float64))
     x0 = np.stack([m["x0"], m["y0"]], 1).astype(np.float64)
@@ -237,6 +237,7 @@ def pair_geometry(cols: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray, 
     e_r = np.stack([cols["e_rx"], cols["e_ry"], cols["e_rz"]], 1).astype(np.float32)
     e_t = np.stack([cols["e_tx"], cols["e_ty"], cols["e_tz"]], 1).astype(np.float32)
     rot_valid = np.isfinite(e_r).all(1)
+    assert isinstance(rot_valid, np.ndarray)  # (P, 3) → (P,): numpy's stubs allow a scalar
     dir_valid = np.isfinite(e_t).all(1) & (cols["status"] == PairStatus.OK.value)
     e_r[~rot_valid] = 0.0
     e_t[~dir_valid] = 0.0
@@ -372,7 +373,7 @@ def load_sequence(
     target = np.stack([cols[c] for c in TARGET], 1).astype(np.float32)
     has_target = not np.isnan(target).all()
     stamps = np.concatenate([cols["t0"][:1], cols["t1"]])
-    from .windows import SequenceTensors  # here, so streaming inference (pair_tensors) needs no torch
+    from .windows import SequenceTensors  # here: models.windows imports torch and lightning; pair_tensors needs neither
 
     return SequenceTensors(
         f"{key.scenario}/{key.sequence}",
@@ -431,8 +432,6 @@ def pair_tensors(result, tokens_per_pair: int, tracker: RoadTracker) -> tuple[np
     ``tracker`` carries the road normal from pair to pair (one per stream, started empty).
     This is what streaming inference calls; :func:`load_sequence` is the offline twin.
     """
-    from features.schema import MATCHES, PAIRS
-
     m = {c: _typed(result.matches[c], MATCHES.field(c)) for c in _MATCH_COLUMNS}
     row = {f.name: _typed([result.row.get(f.name)], f) for f in PAIRS}
     tokens, mask, pairs = sentence_tensors(m, row, np.zeros(len(m["pair"]), np.int64), tokens_per_pair, tracker)

@@ -13,6 +13,7 @@ import json
 import logging
 import os
 import warnings
+from importlib import metadata as im
 from pathlib import Path
 from typing import Any
 
@@ -83,8 +84,6 @@ def max_difference(net: MotionNet, session: OnnxMotionModel, inputs: dict[str, n
 
 def export_metadata(meta: dict[str, Any], net: MotionNet, source: Path) -> dict[str, Any]:
     """The JSON stored in the ONNX file: what vo-infer needs to rebuild features and state."""
-    from importlib import metadata as im
-
     try:
         version = im.version("pairvo")
     except im.PackageNotFoundError:
@@ -116,7 +115,7 @@ def export_onnx(
     ``out`` exported from the same ``model.pt`` (same SHA-256) is kept unless ``overwrite``.
     Raises InputError when onnxruntime's outputs differ from torch's by more than ``tolerance``.
     """
-    from .train import load_model
+    from .train import load_model  # lightning (models.train) only once there is a model to export
 
     run_dir, out = Path(run_dir), Path(out)
     source = run_dir / "model.pt" if run_dir.is_dir() else run_dir
@@ -170,7 +169,7 @@ def _export_checked(
     tolerance: float,
 ) -> None:
     """Export ``graph`` into ``tmp``, add pairvo's metadata and check it against torch; errors name ``out``."""
-    import onnx
+    import onnx  # only when an export is written
 
     try:
         open(tmp, "xb").close()  # fail now, before the export's work, where the folder is not writable

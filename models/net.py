@@ -82,6 +82,13 @@ class MotionNet(nn.Module):
     Returns ``(motion (B, L, 6), state)`` with motion = ``[tx, ty, tz, rx, ry, rz]``.
     """
 
+    # the normalisation buffers (registered in __init__)
+    token_mean: torch.Tensor
+    token_std: torch.Tensor
+    pair_mean: torch.Tensor
+    pair_std: torch.Tensor
+    target_std: torch.Tensor
+
     def __init__(self, cfg: MotionNetConfig):
         super().__init__()
         self.cfg = cfg
@@ -115,8 +122,10 @@ class MotionNet(nn.Module):
         if cfg.geometry_prior:
             # Start exactly at the geometry: zero corrections, so early training cannot add noise
             # to the essential-matrix rotation (0.05° median) while it learns the scale.
-            nn.init.zeros_(self.head[-1].weight)
-            nn.init.zeros_(self.head[-1].bias)
+            last = self.head[-1]
+            assert isinstance(last, nn.Linear)  # the head ends in its output Linear
+            nn.init.zeros_(last.weight)
+            nn.init.zeros_(last.bias)
 
     def set_normalization(self, token_mean, token_std, pair_mean, pair_std, target_std) -> None:
         """Store statistics of the training split (std clamped away from 0)."""

@@ -40,7 +40,7 @@ class OnnxMotionModel:
     """
 
     def __init__(self, path: str | os.PathLike, threads: int | None = 1):
-        import onnxruntime as ort
+        import onnxruntime as ort  # only when a model is loaded: not in the CLIs' start-up
 
         self.path = Path(path)
         if not self.path.is_file():

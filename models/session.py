@@ -145,8 +145,8 @@ class VOModel:
     ) -> VOModel:
         """``model``: a run folder, ``model.pt``, ``.onnx`` (see :func:`~models.stepper.load_stepper`)
         or a ready :class:`~models.stepper.MotionStepper`."""
-        is_path = isinstance(model, (str, os.PathLike))
-        return cls(load_stepper(model, backend, threads) if is_path else model, preset, str(model))
+        stepper = load_stepper(model, backend, threads) if isinstance(model, (str, os.PathLike)) else model
+        return cls(stepper, preset, str(model))
 
     def frame_scale(self, width: int, height: int, scale: float | None = None) -> float:
         """The factor ``width``×``height`` frames are resized by before they reach the model:
@@ -177,7 +177,7 @@ class FrameIssue:
 
     index: int
     kind: str  # "unreadable_frame" or a failed PairStatus value
-    message: str
+    message: str | None  # None: a wrong-size frame pushed without a reason
 
 
 @dataclass(frozen=True)

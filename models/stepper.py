@@ -9,13 +9,17 @@ from __future__ import annotations
 import os
 from enum import Enum
 from pathlib import Path
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
 from core.errors import ConfigError, InputError
 
 from .checkpoint import check_model_file
+from .onnx_runtime import OnnxMotionModel, OnnxState
+
+if TYPE_CHECKING:
+    from .net import LSTMState
 
 
 class Backend(str, Enum):
@@ -36,7 +40,7 @@ class TorchStepper:
     """``MotionNet.step`` of a run folder / ``model.pt`` (imports torch)."""
 
     def __init__(self, path: str | os.PathLike, threads: int | None = 1):
-        import torch
+        import torch  # torch and lightning (models.train) only for the torch backend
 
         from .train import load_model
 
@@ -50,7 +54,7 @@ class TorchStepper:
             raise InputError(
                 source, f"not a pairvo model: its weights do not load ({type(exc).__name__}: {exc})"
             ) from None
-        self.state = None
+        self.state: LSTMState | None = None
 
     def step(self, tokens: np.ndarray, mask: np.ndarray, pairs: np.ndarray) -> np.ndarray:
         t = self._torch
@@ -62,11 +66,9 @@ class OnnxStepper:
     """The exported graph on onnxruntime (no torch)."""
 
     def __init__(self, path: str | os.PathLike, threads: int | None = 1):
-        from .onnx_runtime import OnnxMotionModel
-
         self.model = OnnxMotionModel(path, threads)
         self.meta = self.model.meta
-        self.state = None
+        self.state: OnnxState | None = None
 
     def step(self, tokens: np.ndarray, mask: np.ndarray, pairs: np.ndarray) -> np.ndarray:
         motion, self.state = self.model.step(tokens, mask, pairs, self.state)

@@ -69,7 +69,7 @@ def load_model(path: str | os.PathLike) -> tuple[MotionNet, dict]:
 
 
 def plot_loss_curves(metrics_csv: Path, out: Path) -> Path:
-    import matplotlib
+    import matplotlib  # only when plotting
 
     matplotlib.use("Agg")  # headless: files only, never a window
     import matplotlib.pyplot as plt

@@ -77,7 +77,7 @@ def normalization_stats(sequences: list[SequenceTensors]) -> dict[str, np.ndarra
         raise ValueError("no training sequences to compute normalisation statistics from")
     toks = np.concatenate([s.tokens[s.mask] for s in sequences])
     pairs = np.concatenate([s.pairs for s in sequences])
-    with_target = [s.unit_target() for s in sequences if s.target is not None]
+    with_target = [t for t in (s.unit_target() for s in sequences) if t is not None]  # None: no target
     target = np.concatenate(with_target) if with_target else np.ones((1, 6))
     tok_mean = toks.mean(0) if len(toks) else np.zeros(sequences[0].tokens.shape[-1])
     tok_std = toks.std(0) if len(toks) else np.ones(sequences[0].tokens.shape[-1])
@@ -120,7 +120,9 @@ class WindowDataset(Dataset):
                 part = np.concatenate([part, np.full((pad,) + part.shape[1:], fill, dtype=part.dtype)])
             return torch.from_numpy(np.ascontiguousarray(part))
 
-        target = s.unit_target() if s.target is not None else np.zeros((len(s), 6), np.float32)
+        target = s.unit_target()
+        if target is None:
+            target = np.zeros((len(s), 6), np.float32)
         valid = np.zeros(self.length, dtype=bool)
         valid[:n] = True
         return {

@@ -30,6 +30,7 @@ from core.config import Located, build, check_keys
 from core.errors import InputError
 from pipelines.common.cli import run as run_cli
 from pipelines.common.cli import setup_logging
+from pipelines.common.guards import refuse_output_among_inputs
 
 logger = logging.getLogger("pairvo.demo")
 
@@ -106,8 +107,10 @@ def demo_report_config(conf: DemoConfig, features: Path, runs: Path, paired_rout
     """The report config the demo runs: ``conf.report`` with the demo's pairing ({night scenario:
     day scenario}, merged under the file's own), ``report_overrides`` and its folders; relative
     paths taken from :func:`checkout_root`."""
+    # the report's config imports pyarrow.dataset and cv2: not for --help
     from pipelines.report.config import ReportConfig, read_report_mapping, report_config
 
+    assert conf.report_overrides is not None  # DemoConfig.__post_init__ fills it
     root = checkout_root()
     name = conf.report
     if (name.endswith((".yaml", ".yml")) or "/" in name or os.sep in name) and not Path(name).is_absolute():
@@ -133,6 +136,8 @@ def run_demo(conf: DemoConfig, out: Path | None = None, progress: bool = True, o
     """Run the chain; returns the path of ``report.html``. Finished stages are reused; a stage
     whose configuration changed (a new renderer or preset) is refused unless ``overwrite``, which
     re-renders what changed and re-extracts the demo's feature dataset whole."""
+    # pyarrow.dataset, cv2, scipy and the renderer only when the demo runs, not for --help; the
+    # report is looked up when called (a test replaces pipelines.report.build.scenario_report)
     from features.dataset import read_manifest
     from features.preset import load_preset
     from pipelines.dataset.extract import extract_features
@@ -198,8 +203,6 @@ def run_demo(conf: DemoConfig, out: Path | None = None, progress: bool = True, o
 
 def _main(args: argparse.Namespace) -> int:
     setup_logging(args.verbose)
-    from pipelines.common.guards import refuse_output_among_inputs
-
     conf = load_demo_config(args.config)
     refuse_output_among_inputs(args.out, [configs.config_path(None, args.config)])
     report = run_demo(conf, args.out, progress=not args.no_progress, overwrite=args.overwrite)

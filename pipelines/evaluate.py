@@ -24,8 +24,9 @@ from core.evaluation import TrajectoryMetrics, evaluate_poses
 from core.geometry import compose_relative
 from core.metrics import Alignment
 from core.trajectory_io import Trajectory, write_kitti, write_tum
+from features.dataset import read_manifest
 from models.checkpoint import check_model_file
-from models.data import DEFAULT_CAMERA_HEIGHT
+from models.data import DEFAULT_CAMERA_HEIGHT, check_spec, load_split
 from pipelines.common import guards
 from pipelines.common.cli import run as run_cli
 from pipelines.common.cli import setup_logging
@@ -108,7 +109,7 @@ def evaluate_sequences(
     net, sequences, out_dir: Path | None = None, alignment: Alignment = Alignment.SE3
 ) -> list[SequenceResult]:
     """Predict every sequence statefully and score it; writes trajectory files when ``out_dir``."""
-    from models.train import predict_sequence
+    from models.train import predict_sequence  # torch and lightning: not for --help
 
     results = []
     for seq in sequences:
@@ -153,9 +154,7 @@ def evaluate_model(
 ) -> EvaluationReport:
     """Score the model of ``run_dir`` on ``split`` of ``features`` (default: its training scenarios).
     ``camera_height`` (m) is used for pairs whose source does not record its own (real footage)."""
-    from features.dataset import read_manifest
-    from models.data import check_spec, load_split
-    from models.train import load_model
+    from models.train import load_model  # torch and lightning: not for --help
 
     run_dir, features = Path(run_dir), Path(features)
     if not (run_dir / "model.pt").is_file():
@@ -174,6 +173,10 @@ def evaluate_model(
             f"trained on ({meta.get('features_fingerprint')}): extract with the same preset",
         )
     scenarios = scenarios or meta.get("train_scenarios")
+    if scenarios is None:
+        raise InputError(
+            run_dir, "the model records no train_scenarios: name the scenarios to evaluate on (--scenario)"
+        )
     seqs = load_split(features, scenarios, split, spec["tokens_per_pair"], camera_height)
     if not seqs:
         raise InputError(features, f"no {split!r} sequences of scenario(s) {scenarios}")

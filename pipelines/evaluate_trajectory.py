@@ -191,7 +191,7 @@ def _main(args: argparse.Namespace) -> int:
     except ValueError as exc:  # what the associated poses cannot give (too few, all identical, …)
         raise InputError(args.est, f"cannot be scored against {args.gt}: {exc}") from None
     if args.plot:
-        from pipelines.common.plots import plot_trajectory_errors
+        from pipelines.common.plots import plot_trajectory_errors  # matplotlib only with --plot
 
         plot_trajectory_errors(gt.poses, est.poses, args.align, args.plot, title=f"{args.est.name} vs {args.gt.name}")
     if args.json:

@@ -26,8 +26,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _main(args: argparse.Namespace) -> int:
-    from models.export import export_onnx
-    from models.onnx_runtime import OnnxMotionModel
+    from models.export import export_onnx  # torch and onnx only when exporting, not for --help
+    from models.onnx_runtime import OnnxMotionModel  # onnxruntime likewise
 
     setup_logging(args.verbose)
     source = check_model_file(args.run_dir)  # "not a pairvo model: …" for garbage, empty or foreign files

@@ -41,6 +41,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _main(args: argparse.Namespace) -> int:
+    # the report's modules import pyarrow.dataset, cv2 and scipy: not for --help
     from pipelines.report.build import scenario_report
     from pipelines.report.config import load_report_config, report_config_path
 
@@ -51,6 +52,7 @@ def _main(args: argparse.Namespace) -> int:
     if args.runs:
         config = dataclasses.replace(config, runs=args.runs.resolve())
     if args.camera_height is not None:
+        assert config.real is not None  # ReportConfig.__post_init__ fills it
         config = dataclasses.replace(config, real=dataclasses.replace(config.real, camera_height_m=args.camera_height))
     guards.refuse_output_among_inputs(args.out, [report_config_path(args.config), config.features, config.runs])
     path = scenario_report(config, args.out)

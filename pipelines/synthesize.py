@@ -28,6 +28,7 @@ import signal
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from tqdm import tqdm
 
@@ -42,13 +43,16 @@ from .synth.presets import load_preset, paired_night_config
 from .synth.trajectory import load_kitti_library
 from .synth.writer import SequenceTask, check_writable, existing_state, render_sequence
 
+if TYPE_CHECKING:
+    from multiprocessing.queues import Queue
+
 logger = logging.getLogger("pairvo.synthesize")
 
 
-_progress_queue = None  # a worker's queue of rendered-frame counts (set by _init_worker)
+_progress_queue: Queue[int] | None = None  # a worker's queue of rendered-frame counts (set by _init_worker)
 
 
-def _init_worker(parent_pid: int, q) -> None:
+def _init_worker(parent_pid: int, q: Queue[int]) -> None:
     """Pool initializer: die with the parent (:func:`pipelines.common.guards.die_with_parent`) and keep
     the progress queue (inherited at start, which a Manager's server process is not needed for)."""
     global _progress_queue
@@ -59,7 +63,9 @@ def _init_worker(parent_pid: int, q) -> None:
 
 
 def _worker(task: SequenceTask, library) -> str:
-    return str(render_sequence(task, library, progress=lambda n: _progress_queue.put(n)))
+    q = _progress_queue
+    assert q is not None  # set by _init_worker, the pool's initializer
+    return str(render_sequence(task, library, progress=lambda n: q.put(n)))
 
 
 def synthesize(

@@ -31,6 +31,7 @@ from typing import Any
 import configs
 from core.config import Located, closest
 from core.errors import ConfigError, InputError
+from features.dataset import read_manifest
 
 from .common import (
     BaselineSequence,
@@ -61,7 +62,7 @@ class BaselineKind(str, Enum):
     CNN_BILSTM_VO = "cnn_bilstm_vo"
 
 
-_CLASSES = {
+_CLASSES: dict[BaselineKind, type[Baseline]] = {
     BaselineKind.GEOMETRIC: GeometricVO,
     BaselineKind.GEOMETRIC_ORACLE: GeometricVO,
     BaselineKind.GROUND_PLANE: GeometricVO,
@@ -162,8 +163,6 @@ def fit_baselines(
     feature dataset's fingerprint and the training/validation sequences. A folder that already
     holds a finished baseline is reused unless ``overwrite``.
     """
-    from features.dataset import read_manifest
-
     features_dir, out_dir = Path(features_dir), Path(out_dir)
     manifest = read_manifest(features_dir) or {}
     train = load_baseline_sequences(features_dir, scenarios, splits[0])

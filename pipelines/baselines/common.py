@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import logging
+import math
 import os
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
@@ -23,6 +24,7 @@ import numpy as np
 from core.config import build, to_plain
 from core.config import fingerprint as config_fingerprint
 from core.errors import ConfigError, FrameReadError, InputError
+from features.dataset import read_manifest
 from models.data import DEFAULT_CAMERA_HEIGHT, PAIR_FEATURES, load_split
 from models.windows import SequenceTensors
 
@@ -72,8 +74,6 @@ def load_baseline_sequences(
     The baselines use only the pair columns; ``tokens_per_pair`` is kept small to save memory.
     ``camera_height_m`` (m) is the height for pairs without their own ``camera_height`` (real footage).
     """
-    from features.dataset import read_manifest
-
     features_dir = Path(features_dir)
     seqs = load_split(
         features_dir,
@@ -261,8 +261,6 @@ def count_trainable(module) -> int:
 
 
 def _conv_macs(m, inputs, out) -> int:
-    import math
-
     return int(out.numel() * (m.in_channels // m.groups) * math.prod(m.kernel_size))
 
 
@@ -271,7 +269,7 @@ def _linear_macs(m, inputs, out) -> int:
 
 
 def _rnn_macs(m, inputs, out) -> int:
-    import torch
+    import torch  # torch only when a network is counted
 
     x = inputs[0]
     if not isinstance(x, torch.Tensor):
@@ -302,7 +300,7 @@ def count_macs(module, *inputs, per_layer: bool = False, **kwargs):
     train/eval mode is restored. → total MACs (int), or ``{layer name: MACs}`` with ``per_layer``.
     For a per-pair figure run one pair (batch 1, sequence length 1), or divide by the pairs run.
     """
-    import torch
+    import torch  # torch only when a network is counted
     from torch import nn
 
     kinds = (
@@ -338,7 +336,7 @@ def count_macs(module, *inputs, per_layer: bool = False, **kwargs):
 def motion_net_macs_per_pair(net, tokens_per_pair: int) -> int:
     """MACs of pairvo's ``models.net.MotionNet`` for one pair of ``tokens_per_pair`` match tokens
     (all valid: the token MLP runs on every slot, padded or not), via :func:`count_macs`."""
-    import torch
+    import torch  # torch only when a network is counted
 
     cfg = net.cfg
     tokens = torch.zeros(1, 1, int(tokens_per_pair), cfg.token_dim)

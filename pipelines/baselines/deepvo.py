@@ -48,6 +48,7 @@ from pathlib import Path
 import numpy as np
 import torch
 from torch import nn
+from tqdm import tqdm
 
 from core.atomic import atomic_dir
 from core.errors import ConfigError, InputError
@@ -223,7 +224,9 @@ class DeepVO:
                 y[:n] = target[s0 : s0 + n]
                 v = np.zeros(L, bool)
                 v[:n] = True
-                xs.append(x), ys.append(y), vs.append(v)
+                xs.append(x)
+                ys.append(y)
+                vs.append(v)
             yield torch.from_numpy(np.stack(xs)), torch.from_numpy(np.stack(ys)), torch.from_numpy(np.stack(vs))
 
     def _epoch(self, data, starts, order, opt=None) -> tuple[float, float, float]:
@@ -281,8 +284,6 @@ class DeepVO:
         self.history = []
         epochs = range(1, cfg.epochs + 1)
         if progress:
-            from tqdm import tqdm
-
             epochs = tqdm(epochs, desc=self.name, unit="epoch")
         for epoch in epochs:
             train_m = self._epoch(tr, tr_starts, rng.permutation(len(tr_starts)), opt)

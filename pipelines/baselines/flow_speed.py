@@ -33,9 +33,11 @@ from __future__ import annotations
 
 import os
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import Enum
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -109,7 +111,7 @@ def fit_no_intercept(x: np.ndarray, y: np.ndarray) -> float:
     return float(x[keep] @ y[keep]) / den
 
 
-def road_mask(shape: tuple[int, int], polygon: list) -> np.ndarray:
+def road_mask(shape: tuple[int, int], polygon: Sequence[Sequence[float]]) -> np.ndarray:
     """(H, W) uint8 mask, 255 inside the polygon of (x, y) fractions."""
     h, w = shape
     pts = np.round(np.asarray(polygon) * [w - 1, h - 1]).astype(np.int32)
@@ -163,7 +165,7 @@ class FlowSpeedRegression:
         )
         if p0 is None or len(p0) < c.min_points:
             return float("nan")
-        lk = dict(
+        lk: dict[str, Any] = dict(
             winSize=(c.lk_win, c.lk_win),
             maxLevel=c.lk_levels,
             criteria=(cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 30, 0.01),

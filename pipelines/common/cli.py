@@ -13,6 +13,7 @@ from collections.abc import Callable, Sequence
 
 from core.errors import PairvoError
 from models.logs import quiet_third_party
+from pipelines.common.guards import signals_as_interrupts
 
 logger = logging.getLogger("pairvo")
 
@@ -80,8 +81,6 @@ def run(
     refused at parse time (argparse's usage line and reason) return 2, ``--help`` 0.
     ``--debug`` (added here to every command) re-raises everything instead, for a full traceback.
     """
-    from pipelines.common.guards import signals_as_interrupts
-
     parser.add_argument("--debug", action="store_true", help="show the full traceback on errors")
     try:
         args = parser.parse_args(argv)

@@ -15,7 +15,7 @@ import logging
 import os
 import time
 from collections import Counter
-from collections.abc import Iterable, Sequence
+from collections.abc import Generator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from enum import Enum
 from importlib import metadata
@@ -76,10 +76,10 @@ def chunk_ranges(n_frames: int, chunk: int) -> list[tuple[int, int]]:
     return [(a, min(a + chunk, n_frames - 1)) for a in range(0, max(n_frames - 1, 0), chunk)]
 
 
-def _images_before(reader, first: int, count: int) -> list[np.ndarray]:
+def _images_before(reader, first: int, count: int) -> list[np.ndarray | None]:
     """The last ``count`` readable frames before frame ``first`` (oldest first): the frames whose
     statistics a stream's illumination window would hold on reaching ``first``."""
-    images: list[np.ndarray] = []
+    images: list[np.ndarray | None] = []  # all readable; typed as warm_chooser takes them
     i = first - 1
     while i >= 0 and len(images) < count:
         image, _, _ = reader.try_read_image(i)
@@ -140,8 +140,12 @@ def process_chunk(task: dict[str, Any]) -> dict[str, Any]:
             res = flag_frame_size_mismatch(res)
         rows.append(res.row)
         for k, v in res.matches.items():
-            match_cols.setdefault(k, []).append(np.full(len(res.matches["pair"]), None, object) if v is None else v)
-    cols = {k: np.concatenate(v) if v else [] for k, v in match_cols.items()}
+            if v is None:  # a column without values (is_static off synthetic sources): one null per match
+                pair_col = res.matches["pair"]
+                assert pair_col is not None  # the pair column always has values
+                v = np.full(len(pair_col), None, object)
+            match_cols.setdefault(k, []).append(v)
+    cols: dict[str, Any] = {k: np.concatenate(v) if v else [] for k, v in match_cols.items()}  # arrays, or []
     meta = {"fingerprint": task["fingerprint"], "schema_version": SCHEMA_VERSION, "chunk": task["chunk"]}
     mpath = fds.part_path(task["out"], "matches", job.scenario, job.sequence, task["chunk"])
     ppath = fds.part_path(task["out"], "pairs", job.scenario, job.sequence, task["chunk"])
@@ -177,7 +181,7 @@ def _check_existing(out: Path, jobs: list[SequenceJob], fingerprint: str, overwr
     manifest = fds.read_manifest(out)
     if manifest is not None and not overwrite:
         present = {e.get("fingerprint") for e in manifest.get("sequences", [])} | {manifest.get("fingerprint")}
-        other = sorted(present - {fingerprint, None})
+        other = sorted(fp for fp in present - {fingerprint} if fp is not None)
         if other:
             raise ConfigError(
                 f"{out} holds features with fingerprint {other[0]} "
@@ -200,21 +204,19 @@ def _check_existing(out: Path, jobs: list[SequenceJob], fingerprint: str, overwr
             fds.remove_sequence(out, job.scenario, job.sequence)
 
 
-def _run_tasks(tasks: list[dict], engine: Engine, workers: int, address: str | None) -> Iterable[dict]:
+def _run_tasks(
+    tasks: list[dict], engine: Engine, workers: int, address: str | None
+) -> Generator[dict[str, Any], None, None]:
     """Results of ``tasks`` as they finish. Closing the generator (an error, Ctrl-C, SIGTERM) stops
     the work: local workers are terminated (they also die by themselves if this process is killed,
     :func:`pipelines.common.guards.die_with_parent`), Ray tasks are cancelled and a Ray started here is shut down."""
     if engine is Engine.RAY:
-        import ray
+        import ray  # ray only for engine ray
 
         started = not ray.is_initialized()
         if started:
-            ray.init(
-                address=address,
-                include_dashboard=False,
-                log_to_driver=False,
-                **({} if address else {"num_cpus": workers}),
-            )
+            cpus: dict[str, Any] = {} if address else {"num_cpus": workers}
+            ray.init(address=address, include_dashboard=False, log_to_driver=False, **cpus)
         remote = ray.remote(num_cpus=1)(process_chunk)
         pending = [remote.remote(t) for t in tasks]
         try:
@@ -364,7 +366,7 @@ def extract_features(
             "split": {f"{e['scenario']}/{e['sequence']}": e["split"] for e in sequences},
         },
     )
-    status = Counter()
+    status: Counter[str] = Counter()
     for e in entries:
         status.update(e["status"])
     n_pairs = sum(e["n_pairs"] for e in entries)

@@ -15,6 +15,7 @@ from pathlib import Path
 import cv2
 
 from core.errors import ConfigError, InputError
+from core.trajectory_io import read_timestamps
 
 from .airsim import AirSimReader
 from .base import CameraIntrinsics, Frame, ResizedReader, SequenceReader, image_size, read_gray, require_file
@@ -63,14 +64,14 @@ _READERS: dict[SourceKind, type[SequenceReader]] = {
 def parse_spec(spec: str) -> tuple[SourceKind, Path]:
     """``"kind:PATH"`` → (kind, path); InputError for an unknown kind or a path that does not exist."""
     kinds = ", ".join(k.value for k in SourceKind)
-    kind, sep, path = spec.partition(":")
-    if not sep or not path:
+    kind, sep, text = spec.partition(":")
+    if not sep or not text:
         raise InputError(None, f"expected KIND:PATH (kind one of: {kinds}), got {spec!r}")
     try:
         source = SourceKind(kind.strip().lower())
     except ValueError:
         raise InputError(None, f"unknown source kind {kind!r} in {spec!r}, expected one of: {kinds}") from None
-    path = Path(path).expanduser()
+    path = Path(text).expanduser()
     if not path.exists():
         raise InputError(path, "does not exist")
     return source, path
@@ -103,8 +104,6 @@ def open_sequence(spec: str, **kwargs) -> SequenceReader:
 def _find_times(folder: Path, n_images: int) -> Path | None:
     """``times.txt`` beside the images or one level up (KITTI's ``NN/image_0`` + ``NN/times.txt``)
     with one stamp per image, else None."""
-    from core.trajectory_io import read_timestamps
-
     for candidate in (folder / "times.txt", folder.parent / "times.txt"):
         if candidate.is_file():
             try:

@@ -58,7 +58,8 @@ class AirSimReader(SequenceReader):
             raise InputError(self._image_dir, "missing image folder images/")
 
         columns = list(DEFAULT_COLUMNS)
-        stamps, values, files, lines = [], [], [], []
+        stamps: list[float] = []
+        values, files, lines = [], [], []
         for lineno, text in data_lines(rec):
             fields = text.split()
             if not stamps and fields[0].lower() in ("timestamp", "vehiclename"):
@@ -111,5 +112,5 @@ class AirSimReader(SequenceReader):
     def frame_name(self, index: int) -> str:
         return str(self._image_dir / self._files[index])
 
-    def input_files(self) -> list[Path]:
+    def input_files(self) -> list[Path | None]:
         return [self.root, self.root / "airsim_rec.txt", self._image_dir, *(self._image_dir / f for f in self._files)]

@@ -16,6 +16,7 @@ import cv2
 import numpy as np
 
 from core.errors import FrameReadError, FrameSizeError, InputError
+from pipelines.common.guards import check_scaled_size
 
 
 @dataclass(frozen=True)
@@ -142,8 +143,9 @@ class SequenceReader(ABC):
         except FrameReadError as exc:
             return None, str(exc), False
 
-    def input_files(self) -> list[Path]:
-        """The files and folders this source reads (an output must not be one of them)."""
+    def input_files(self) -> list[Path | None]:
+        """The files and folders this source reads (an output must not be one of them; None: an
+        optional input this source does not have)."""
         return [self.root]
 
     def read_frame(self, index: int) -> Frame:
@@ -220,7 +222,7 @@ class ImageListReader(SequenceReader):
     def frame_name(self, index: int) -> str:
         return str(self._images[index])
 
-    def input_files(self) -> list[Path]:
+    def input_files(self) -> list[Path | None]:
         return [self.root, *self._images]
 
 
@@ -240,8 +242,6 @@ class ResizedReader(SequenceReader):
     @property
     def intrinsics(self) -> CameraIntrinsics:
         if self._scaled is None:
-            from pipelines.common.guards import check_scaled_size
-
             K = self.inner.intrinsics
             check_scaled_size(K.width, K.height, self.scale, self.root)
             self._scaled = K.scaled(self.scale)
@@ -272,7 +272,7 @@ class ResizedReader(SequenceReader):
     def frame_name(self, index: int) -> str:
         return self.inner.frame_name(index)
 
-    def input_files(self) -> list[Path]:
+    def input_files(self) -> list[Path | None]:
         return self.inner.input_files()
 
     def close(self) -> None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import re
 from pathlib import Path
+from typing import overload
 
 import numpy as np
 
@@ -153,6 +154,14 @@ def load_intrinsics(path: str | os.PathLike, width: int, height: int) -> CameraI
     return intrinsics_from_K(read_camera_matrix(path), width, height)
 
 
+@overload
+def intrinsics_source(spec: None) -> None: ...
+@overload
+def intrinsics_source(spec: CameraIntrinsics) -> CameraIntrinsics: ...
+@overload
+def intrinsics_source(spec: str | os.PathLike) -> np.ndarray: ...
+@overload
+def intrinsics_source(spec: IntrinsicsLike) -> CameraIntrinsics | np.ndarray: ...
 def intrinsics_source(spec: IntrinsicsLike | None) -> CameraIntrinsics | np.ndarray | None:
     """Ready intrinsics as they are; a calibration path read now → (3, 3) K (size comes later)."""
     if spec is None or isinstance(spec, CameraIntrinsics):
@@ -188,6 +197,7 @@ def intrinsics_from_args(
     if len(given) < 4:
         missing = " ".join(f"--{k}" for k, v in values.items() if v is None)
         raise InputError(None, f"incomplete intrinsics: also pass {missing}")
+    assert fx is not None and fy is not None and cx is not None and cy is not None  # all four given (above)
     try:
         return CameraIntrinsics(float(fx), float(fy), float(cx), float(cy), int(width), int(height))
     except ValueError as exc:

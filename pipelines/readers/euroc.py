@@ -136,7 +136,7 @@ class EurocReader(SequenceReader):
     def frame_name(self, index: int) -> str:
         return str(self._image_dir / self._files[index])
 
-    def input_files(self) -> list[Path]:
+    def input_files(self) -> list[Path | None]:
         cam, mav = self._image_dir.parent, self._image_dir.parent.parent
         return [
             self.root,
@@ -161,7 +161,8 @@ class EurocReader(SequenceReader):
                 self._maps = cv2.fisheye.initUndistortRectifyMap(K, self.distortion, np.eye(3), K, size, cv2.CV_16SC2)
             else:
                 self._maps = cv2.initUndistortRectifyMap(K, self.distortion, None, K, size, cv2.CV_16SC2)
-        return cv2.remap(img, *self._maps, cv2.INTER_LINEAR)
+        map1, map2 = self._maps
+        return cv2.remap(img, map1, map2, cv2.INTER_LINEAR)
 
 
 def _read_groundtruth(path: Path) -> tuple[np.ndarray, np.ndarray]:

@@ -58,6 +58,7 @@ class ImageFolderReader(ImageListReader):
             fmt = parse_format(pose_format)
             if fmt is TrajectoryFormat.TUM:
                 traj = read_tum(poses)
+                assert traj.timestamps is not None  # read_tum always gives the timestamps
                 self._poses, self._timestamps = traj.poses, traj.timestamps
             else:
                 self._poses = read_kitti_poses(poses)
@@ -77,5 +78,5 @@ class ImageFolderReader(ImageListReader):
             self._intrinsics = sized_intrinsics(self._intrinsics_src, self._images[0])
         return self._intrinsics
 
-    def input_files(self) -> list[Path]:
+    def input_files(self) -> list[Path | None]:
         return [*super().input_files(), *self._extra_inputs]

@@ -95,7 +95,7 @@ class KittiReader(ImageListReader):
             self._intrinsics = intrinsics_from_K(self._K, *image_size(self._images[0]))
         return self._intrinsics
 
-    def input_files(self) -> list[Path]:
+    def input_files(self) -> list[Path | None]:
         return [
             *super().input_files(),
             self.root / "image_0",

@@ -71,6 +71,7 @@ class TumReader(SequenceReader):
         gt_path = path / "groundtruth.txt"
         if gt_path.is_file():
             gt = read_tum(gt_path)
+            assert gt.timestamps is not None  # read_tum always gives the timestamps
             idx_img, idx_gt = match_frames(stamps, gt.timestamps, max_diff)
             if len(idx_img):
                 self.dropped = len(stamps) - len(idx_img)
@@ -108,7 +109,7 @@ class TumReader(SequenceReader):
     def frame_name(self, index: int) -> str:
         return str(self._files[index])
 
-    def input_files(self) -> list[Path]:
+    def input_files(self) -> list[Path | None]:
         return [
             self.root,
             *(self.root / n for n in ("rgb.txt", "groundtruth.txt", "camera.txt", "calib.txt")),

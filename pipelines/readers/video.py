@@ -94,10 +94,14 @@ class VideoReader(SequenceReader):
                 f"images but the video is {width}x{height}",
             )
 
+        self.speeds_path: Path | None
         if speeds is None or speeds is True:
             auto = path.with_suffix(".txt")
-            speeds = auto if auto.is_file() else False
-        self.speeds_path = None if speeds is False else Path(speeds)
+            self.speeds_path = auto if auto.is_file() else None
+        elif speeds is False:
+            self.speeds_path = None
+        else:
+            self.speeds_path = Path(speeds)
         self._speeds = None
         if self.speeds_path is not None:
             self._speeds = read_speeds(self.speeds_path)
@@ -118,7 +122,7 @@ class VideoReader(SequenceReader):
     def speeds(self) -> np.ndarray | None:
         return self._speeds
 
-    def input_files(self) -> list[Path]:
+    def input_files(self) -> list[Path | None]:
         return [self.root, self.speeds_path]
 
     def read_image(self, index: int) -> np.ndarray:
@@ -148,8 +152,9 @@ class VideoReader(SequenceReader):
 
     def close(self) -> None:
         """Release the open capture (a later :meth:`read_image` reopens it)."""
-        if getattr(self, "_cap", None) is not None:
-            self._cap.release()
+        cap = getattr(self, "_cap", None)  # None too before __init__ got that far
+        if cap is not None:
+            cap.release()
             self._cap = None
 
     def __del__(self):

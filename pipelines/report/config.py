@@ -25,6 +25,7 @@ from core.config import Located, build, closest
 from core.errors import InputError
 from core.metrics import TURN_THRESHOLD_DEG_S
 from core.scenarios import ALL, TRAIN_SCENARIOS
+from features.detect import Normalise
 from models.data import DEFAULT_CAMERA_HEIGHT
 from pipelines.report.derived import NIGHT_VARIANTS
 
@@ -38,7 +39,7 @@ REQUIRED_KEYS = ("features", "runs", "train_scenarios", "test_scenarios", "metho
 
 def known_methods() -> tuple[str, ...]:
     """The names a report config may list: pairvo_lstm and every :class:`pipelines.baselines.BaselineKind`."""
-    from pipelines.baselines import BaselineKind
+    from pipelines.baselines import BaselineKind  # pipelines.baselines imports torch: not to read a config
 
     return ("pairvo_lstm", *[k.value for k in BaselineKind])
 
@@ -91,8 +92,6 @@ class RealConfig:
     camera_height_m: float = DEFAULT_CAMERA_HEIGHT
 
     def __post_init__(self) -> None:
-        from features.detect import Normalise
-
         clip = None if self.clip in (None, "") else Path(self.clip)
         object.__setattr__(self, "clip", clip)
         object.__setattr__(self, "scale", float(self.scale))
@@ -116,6 +115,7 @@ def night_variants(real: RealConfig) -> list[str]:
         return list(NIGHT_VARIANTS)
     if real.derived_night is False:
         return []
+    assert real.derived_night is not None  # RealConfig.__post_init__ turns none (empty) into true
     return list(dict.fromkeys(real.derived_night))
 
 
@@ -124,10 +124,11 @@ def normalisation_methods(real: RealConfig, preset: str) -> list[str]:
     values): true → :data:`COMPARE_NORMALISATIONS`, false or [] → none (the comparison is off), or
     the list. The feature dataset's own setting ``preset`` is always among them (added last when the
     list lacks it)."""
-    wanted = real.compare_normalisations
-    if wanted is False:
+    chosen = real.compare_normalisations
+    if chosen is False:
         return []
-    wanted = list(COMPARE_NORMALISATIONS) if wanted is True else list(wanted)
+    assert chosen is not None  # RealConfig.__post_init__ turns none (empty) into true
+    wanted = list(COMPARE_NORMALISATIONS) if chosen is True else list(chosen)
     if not wanted:
         return []
     return list(dict.fromkeys([*wanted, preset]))
@@ -147,6 +148,8 @@ class ReportConfig:
     test_scenarios: tuple[str, ...]
     #: pairvo_lstm and baselines (:func:`known_methods`)
     methods: tuple[str, ...]
+    # real, lstm, paired_routes and goals may be empty in YAML (None, hence their types); __post_init__
+    # gives them their defaults, so they are never None after it
     real: RealConfig | None = field(default_factory=RealConfig)
     #: overrides of ``configs/scenarios/<name>.yaml``'s ``train:`` section (checked by train-lstm)
     lstm: Mapping[str, Any] | None = field(default_factory=dict)
@@ -201,6 +204,7 @@ class ReportConfig:
     def real_model_from(self) -> str:
         """``real.model_from`` when it is trained here, else the last train scenario (e.g. a report
         trained on one scenario only)."""
+        assert self.real is not None  # __post_init__ fills it
         return self.real.model_from if self.real.model_from in self.train_scenarios else self.train_scenarios[-1]
 
     def resolved(self, base: Path) -> ReportConfig:
@@ -209,6 +213,7 @@ class ReportConfig:
         def under(p: Path | None) -> Path | None:
             return None if p is None or p.is_absolute() else base / p
 
+        assert self.real is not None  # __post_init__ fills it
         baselines = self.baselines
         if baselines is not None:
             text = str(baselines)

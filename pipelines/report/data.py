@@ -10,10 +10,17 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pyarrow.compute as pc
 
 from core.errors import ConfigError, InputError
+from features.dataset import open_table, read_manifest
+from features.pair import FeatureConfig
+from pipelines.dataset import extract
+from pipelines.dataset.sources import Source
+from pipelines.readers import open_sequence
 from pipelines.report.config import REAL_SETS, RealConfig, night_variants, normalisation_methods
-from pipelines.report.derived import NIGHT_VARIANTS
+from pipelines.report.derived import NIGHT_VARIANTS, write_kitti_variant
+from pipelines.report.illumination import compare_normalisations, stream_results
 
 logger = logging.getLogger("pairvo.report")
 
@@ -24,12 +31,6 @@ NA = "n/a"
 def prepare_real_sets(real: RealConfig, features: Path, data_dir: Path) -> list[str]:
     """Write the resized real clip and its derived-night copies under ``data_dir`` (KITTI layout,
     one folder per set) and extract them into ``features``; → the set names (none without a clip)."""
-    from features.dataset import read_manifest
-    from features.pair import FeatureConfig
-    from pipelines.dataset.extract import extract_features
-    from pipelines.dataset.sources import Source
-    from pipelines.report.derived import write_kitti_variant
-
     if real.clip is None:
         return []
     clip = real.clip
@@ -41,6 +42,8 @@ def prepare_real_sets(real: RealConfig, features: Path, data_dir: Path) -> list[
         night = write_kitti_variant(clip, data_dir / name, real.scale, night=NIGHT_VARIANTS[variant])
         sources.append(Source(f"kitti:{night}", name, "test"))
     manifest = read_manifest(features)
+    if manifest is None:
+        raise InputError(features, "no feature dataset here (no _manifest.json); run extract-features first")
     fconf = FeatureConfig.from_dict(manifest["config"], features / "_manifest.json")
     # the real sets are the report's own: extracted under the dataset's latest config, redone
     # when an earlier config wrote them (a preset upgrade), reused otherwise
@@ -50,7 +53,7 @@ def prepare_real_sets(real: RealConfig, features: Path, data_dir: Path) -> list[
         for e in manifest.get("sequences", [])
         if e.get("scenario") in ours
     )
-    extract_features(
+    extract.extract_features(  # looked up on its module at call time (a test replaces it there)
         fconf, sources, features, chunk_frames=int(manifest.get("chunk_frames", 200)), overwrite=stale, progress=False
     )
     return [s.scenario for s in sources]
@@ -62,10 +65,6 @@ def illumination_comparison(
     """:func:`pipelines.report.illumination.compare_normalisations` on each of ``real_sets`` (the
     KITTI-layout folders :func:`prepare_real_sets` wrote under ``data_dir``) under the feature
     dataset's config; None when there are none or the config turns it off."""
-    from features.pair import FeatureConfig
-    from pipelines.readers import open_sequence
-    from pipelines.report.illumination import compare_normalisations
-
     fconf = FeatureConfig.from_dict(manifest["config"], features / "_manifest.json")
     preset = fconf.detect.normalise.value
     methods = normalisation_methods(real, preset)
@@ -96,12 +95,9 @@ def feature_stage_timing(
     on the first test sequence the dataset holds). Frames are decoded before the clock starts. None when no
     sequence can be read. When the illumination ``comparison`` already streamed the real clip under
     the dataset's own setting, its time is used instead of streaming the clip again."""
-    from features.pair import FeatureConfig
-    from pipelines.readers import open_sequence
-    from pipelines.report.illumination import stream_results
-
-    done = ((comparison or {}).get("sets") or {}).get("kitti_real")
-    preset = (comparison or {}).get("preset")
+    comp = comparison or {}
+    done = (comp.get("sets") or {}).get("kitti_real")
+    preset = comp.get("preset")
     if done and preset in done.get("stream_seconds", {}):
         seconds = done["stream_seconds"][preset]
         return {
@@ -109,7 +105,7 @@ def feature_stage_timing(
             "frames": done["frames"],
             "seconds": seconds,
             "ms_per_frame": 1e3 * seconds / max(done["frames"], 1),
-            "feature_preset": comparison["feature_preset"],
+            "feature_preset": comp["feature_preset"],
         }
     if "kitti_real" in real_sets:
         name, source = "kitti_real", f"kitti:{data_dir / 'kitti_real'}"
@@ -151,10 +147,6 @@ def illumination(features: Path, test_sets: dict, kinds: dict[str, str]) -> dict
 
     A dataset written before the normalisation columns existed (or a pair without a value)
     counts as ``"n/a"``."""
-    import pyarrow.compute as pc
-
-    from features.dataset import open_table
-
     table = open_table(features, "pairs")
     has_norm = {"norm0", "norm1"} <= set(table.schema.names)
     columns = ["pair", "n_matches", "n_psc_inliers"] + (["norm0", "norm1"] if has_norm else [])

@@ -234,8 +234,11 @@ class NightEffect:
 
             dist = road * falloff(z_road * ray) + (1.0 - road) * falloff(self.above_horizon_m)
             irradiance += (self.headlights * cone * dist).astype(np.float32)
-        pose = np.asarray(pose, dtype=np.float64) if pose is not None else None
-        if not self.needs_lamps or not np.isfinite(pose).all() or len(lamps) == 0:
+        if not self.needs_lamps:
+            return irradiance, emission
+        assert pose is not None and lamps is not None  # refused above when the lamps lack them
+        pose = np.asarray(pose, dtype=np.float64)
+        if not np.isfinite(pose).all() or len(lamps) == 0:
             return irradiance, emission
         Lc = self.lamps_in_camera(pose, lamps)
         if self.lamps > 0:
@@ -277,6 +280,7 @@ class NightEffect:
         lamps) and ``pose`` + ``lamps`` (street lamps; see :meth:`lighting`). One normal draw
         of the image's size from ``rng`` per call either way.
         """
+        x: np.ndarray  # float32 (cv2's stubs type filter2D's result as any numeric array)
         if not self.lit:
             x = (image.astype(np.float32) / 255.0) ** self.gamma * 255.0 * self.gain
         else:

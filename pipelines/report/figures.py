@@ -24,7 +24,7 @@ def report_figures(
     """Write the figures into ``fig_dir``; → {"trajectories": [png], "matrices": [png]}.
 
     ``predictions``: (method, train scenario, sequence name) → its (N + 1, 4, 4) estimated poses."""
-    from pipelines.common.plots import plot_heatmap, plot_methods_top_down
+    from pipelines.common.plots import plot_heatmap, plot_methods_top_down  # matplotlib only when drawing
 
     figs: dict[str, list[Path]] = {"trajectories": [], "matrices": []}
     for test, seqs in test_sets.items():

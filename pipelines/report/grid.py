@@ -26,6 +26,8 @@ import numpy as np
 from core.errors import ConfigError, InputError
 from core.geometry import compose_relative
 from core.timing import StageClock
+from features.dataset import read_manifest
+from models.data import DEFAULT_CAMERA_HEIGHT
 from pipelines.report.config import REAL_SETS, ReportConfig
 from pipelines.report.data import feature_stage_timing, illumination, illumination_comparison, prepare_real_sets
 from pipelines.report.figures import report_figures
@@ -33,6 +35,7 @@ from pipelines.report.methods import DESCRIPTIONS, LstmMethod, fit_baselines_for
 from pipelines.report.paper import paper_sections
 from pipelines.report.results import ReportResults, goals, method_table, notes, now_utc
 from pipelines.report.scoring import Cell, generalization, score
+from pipelines.training.scenario import load_scenario_config
 
 logger = logging.getLogger("pairvo.report")
 
@@ -41,6 +44,7 @@ def test_scenarios_of(config: ReportConfig, manifest: dict) -> list[str]:
     """``test_scenarios``, then each ``paired_routes`` night set not among them whose test split the
     feature dataset holds (a paired night is a test set of its own, scored by every model)."""
     held = {e.get("scenario") for e in (manifest or {}).get("sequences", []) if e.get("split") == "test"}
+    assert config.paired_routes is not None  # ReportConfig.__post_init__ fills it
     extra = [n for n in config.paired_routes if n in held]
     return list(dict.fromkeys([*config.test_scenarios, *extra]))
 
@@ -49,10 +53,9 @@ def load_test_sets(config: ReportConfig, manifest: dict, real_sets: list[str]) -
     """{test set: its :class:`pipelines.baselines.BaselineSequence` list}: the rendered test splits,
     then the real sets. Pairs without their own camera_height column (ground_plane's scale) take a
     scenario config's height for the rendered sets, ``real.camera_height_m`` for the real ones."""
-    from models.data import DEFAULT_CAMERA_HEIGHT
-    from pipelines.baselines import load_baseline_sequences
-    from pipelines.training.scenario import load_scenario_config
+    from pipelines.baselines import load_baseline_sequences  # pipelines.baselines imports torch
 
+    assert config.real is not None  # ReportConfig.__post_init__ fills it
     budget = load_scenario_config(config.train_scenarios[0]).tokens_per_pair
 
     def scenario_height(sc: str) -> float:
@@ -123,8 +126,7 @@ def evaluate(config: ReportConfig, test_sets: dict[str, list], kinds: dict[str, 
 def run_grid(config: ReportConfig, out: Path) -> ReportResults:
     """Train what is missing, evaluate every method everywhere; the figures and the real sets'
     data go under ``out`` (``figures/``, ``data/``). → the results (nothing else is written)."""
-    from features.dataset import read_manifest
-
+    assert config.real is not None  # ReportConfig.__post_init__ fills it
     features, out = config.features, Path(out)
     if read_manifest(features) is None:
         raise InputError(features, "no feature dataset here (no _manifest.json); run extract-features first")
@@ -136,6 +138,7 @@ def run_grid(config: ReportConfig, out: Path) -> ReportResults:
     with clock.stage("real_sets"):
         real_sets = prepare_real_sets(config.real, features, out / "data")
     manifest = read_manifest(features)
+    assert manifest is not None  # checked above; prepare_real_sets only adds to the dataset
     test_sets = load_test_sets(config, manifest, real_sets)
     kinds = {name: REAL_SETS.get(name, "synthetic") for name in test_sets}
     model_from_real = config.real_model_from

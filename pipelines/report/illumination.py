@@ -74,7 +74,9 @@ def stream_results(
     applied: list[str | None] = []
     for i, img in enumerate(images):
         r = stream.push(img, i, float(timestamps[i]), error=errors[i])
-        applied.append(None if stream.prev.normalise is None else stream.prev.normalise.value)
+        prev = stream.prev
+        assert prev is not None  # push() keeps the frame it was given as the stream's previous one
+        applied.append(None if prev.normalise is None else prev.normalise.value)
         if r is not None:
             results.append(r)
     return results, applied
@@ -100,9 +102,11 @@ def score_results(
         e_rot, e_dir = pose_errors(r.R, r.t, true_rel[k])
         rot_err.append(e_rot)
         dir_err.append(e_dir)
-        valid = r.status is PairStatus.OK and r.R is not None and r.t is not None
-        n_without_e += not valid
-        R, t = (r.R, r.t) if valid else (np.eye(3), FORWARD)
+        if r.status is PairStatus.OK and r.R is not None and r.t is not None:
+            R, t = r.R, r.t
+        else:
+            R, t = np.eye(3), FORWARD
+            n_without_e += 1
         est_rel[k] = make_pose(R, t * steps[k])
     est = compose_relative(est_rel, first=poses[0])
     drift = evaluate_poses(poses, est, Alignment.NONE, timestamps).drift_pct

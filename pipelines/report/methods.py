@@ -14,6 +14,8 @@ import numpy as np
 from core.errors import ConfigError
 from core.scenarios import ALL, SCENARIOS
 from pipelines.report.config import ReportConfig
+from pipelines.training.lstm import train_lstm
+from pipelines.training.scenario import load_scenario_config
 
 logger = logging.getLogger("pairvo.report")
 
@@ -41,14 +43,14 @@ class LstmMethod:
     name, oracle = "pairvo_lstm", False
 
     def __init__(self, run_dir: Path):
-        from models.train import load_model
+        from models.train import load_model  # torch and lightning only when a model is loaded
 
         self.run_dir = run_dir
         self.net, self.meta = load_model(run_dir)
 
     def predict(self, seq) -> np.ndarray:
         """(N, 6) relative motion per pair of ``seq`` (a :class:`pipelines.baselines.BaselineSequence`)."""
-        from models.train import predict_sequence
+        from models.train import predict_sequence  # torch only with a model (loaded by __init__)
 
         budget = self.meta["feature_spec"]["tokens_per_pair"]
         if seq.tensors.tokens.shape[1] != budget:
@@ -82,7 +84,7 @@ class LstmMethod:
 def lstm_macs_per_pair(net, meta: dict) -> int | None:
     """MACs of pairvo's network for one pair, by the baselines' counter where it exists; else None."""
     try:
-        from pipelines.baselines import common
+        from pipelines.baselines import common  # imports torch; a missing counter is allowed (None)
     except ImportError:
         return None
     budget = int(meta["feature_spec"]["tokens_per_pair"])
@@ -90,7 +92,7 @@ def lstm_macs_per_pair(net, meta: dict) -> int | None:
         if hasattr(common, "motion_net_macs_per_pair"):
             return int(common.motion_net_macs_per_pair(net, budget))
         if hasattr(common, "count_macs"):
-            import torch
+            import torch  # torch only when MACs are counted
 
             tokens = torch.zeros(1, 1, budget, net.cfg.token_dim)
             mask = torch.ones(1, 1, budget, dtype=torch.bool)
@@ -108,9 +110,6 @@ def scenarios_of(train: str) -> list[str]:
 def train_lstm_for(config: ReportConfig, train: str, features: Path, runs: Path) -> Path:
     """pairvo's LSTM trained on ``train`` (``configs/scenarios/<train>.yaml`` with the report's
     ``lstm`` overrides); → its run folder (reused when its fingerprint matches)."""
-    from pipelines.training.lstm import train_lstm
-    from pipelines.training.scenario import load_scenario_config
-
     sc = load_scenario_config(train).override(features=features, runs=runs, train=config.lstm)
     return train_lstm(sc, progress=False)
 
@@ -118,7 +117,7 @@ def train_lstm_for(config: ReportConfig, train: str, features: Path, runs: Path)
 def fit_baselines_for(config: ReportConfig, train: str, features: Path, runs: Path) -> dict[str, Any]:
     """The configured baselines fitted on ``train``'s train/val splits (reused by fingerprint);
     → {name: fitted baseline}."""
-    from pipelines.baselines import fit_baselines, load_baseline, load_baselines_config
+    from pipelines.baselines import fit_baselines, load_baseline, load_baselines_config  # imports torch
 
     settings = load_baselines_config(config.baselines)
     wanted = {m: settings.get(m, {}) for m in config.methods if m != "pairvo_lstm"}

@@ -5,6 +5,7 @@ route) and ``cost`` (each method's, and the feature stage's)."""
 from __future__ import annotations
 
 import logging
+from typing import Any
 
 import numpy as np
 
@@ -26,6 +27,7 @@ DAY_NIGHT_KEYS = (
 
 def paired_routes(config: ReportConfig, test_sets) -> dict[str, str]:
     """``paired_routes`` {night test set: day test set} where both test sets exist."""
+    assert config.paired_routes is not None  # ReportConfig.__post_init__ fills it
     return {n: d for n, d in config.paired_routes.items() if n in test_sets and d in test_sets}
 
 
@@ -35,6 +37,7 @@ def model_for(test: str, config: ReportConfig, model_from_real: str) -> str:
     trains = config.train_scenarios
     if test in trains:
         return test
+    assert config.paired_routes is not None  # ReportConfig.__post_init__ fills it
     day = config.paired_routes.get(test)
     if day in trains:
         return day
@@ -54,7 +57,7 @@ def _by_sequence_and_subsets(
             if (m, train, test) in cells
         }
         for seq in info["sequences"]:
-            any_row = next((v[seq] for v in per_seq.values() if seq in v), {})
+            any_row: dict = next((v[seq] for v in per_seq.values() if seq in v), {})
             rows.append(
                 {
                     "test": test,
@@ -93,13 +96,16 @@ def _day_night(results: ReportResults, config: ReportConfig, cells: dict) -> dic
             )
             continue
         own = night if night in trains else ("night" if "night" in trains else None)
-        entry = {"day": day, "night": night, "model_from": day, "night_model_from": own, "methods": {}}
+        entry: dict[str, Any] = {"day": day, "night": night, "model_from": day, "night_model_from": own, "methods": {}}
         for m in config.methods:
             d, n = cells.get((m, day, day)), cells.get((m, day, night))
             if d is None or n is None:
                 continue
             o = cells.get((m, own, night)) if own else None
-            fig = {"day": {k: d.get(k) for k, _ in DAY_NIGHT_KEYS}, "night": {k: n.get(k) for k, _ in DAY_NIGHT_KEYS}}
+            fig: dict[str, Any] = {
+                "day": {k: d.get(k) for k, _ in DAY_NIGHT_KEYS},
+                "night": {k: n.get(k) for k, _ in DAY_NIGHT_KEYS},
+            }
             fig["night_minus_day"] = {
                 k: None if fig["day"][k] is None or fig["night"][k] is None else fig["night"][k] - fig["day"][k]
                 for k, _ in DAY_NIGHT_KEYS
@@ -117,7 +123,7 @@ def _day_night(results: ReportResults, config: ReportConfig, cells: dict) -> dic
 def _cost(
     results: ReportResults, config: ReportConfig, model_from_real: str, costs: dict | None, feature_timing: dict | None
 ) -> dict:
-    cost = {"model_from": model_from_real, "feature_stage": feature_timing, "methods": {}}
+    cost: dict[str, Any] = {"model_from": model_from_real, "feature_stage": feature_timing, "methods": {}}
     feature_ms = None if not feature_timing else feature_timing.get("ms_per_frame")
     for m in config.methods:
         by_train = (costs or {}).get(m, {})

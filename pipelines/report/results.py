@@ -78,7 +78,7 @@ def goals(
     def cell(m, tr, te):
         return next((c for c in cells if c["method"] == m and c["train"] == tr and c["test"] == te), None)
 
-    out = []
+    out: list[dict] = []
     if "pairvo_lstm" not in methods:
         return out
     competitors = [m for m in methods if m != "pairvo_lstm" and m not in ORACLES]
@@ -98,6 +98,7 @@ def goals(
         )
     real = cell("pairvo_lstm", model_from_real, "kitti_real")
     if real is not None:
+        assert config.goals is not None  # ReportConfig.__post_init__ fills it
         drift_max, speed_max = config.goals.real_drift_pct_max, config.goals.real_speed_rmse_mps_max
         out.append(
             {
@@ -115,14 +116,14 @@ def goals(
                 "value": real["speed_rmse_mps"],
             }
         )
-    gen = generalization_ate
-    if gen.get("pairvo_lstm") is not None and gen.get("deepvo") is not None:
+    gen_lstm, gen_deepvo = generalization_ate.get("pairvo_lstm"), generalization_ate.get("deepvo")
+    if gen_lstm is not None and gen_deepvo is not None:
         out.append(
             {
                 "goal": "LSTM generalization figure lower than the CNN-LSTM's (DeepVO)",
-                "met": bool(gen["pairvo_lstm"] < gen["deepvo"]),
-                "lstm": gen["pairvo_lstm"],
-                "deepvo": gen["deepvo"],
+                "met": bool(gen_lstm < gen_deepvo),
+                "lstm": gen_lstm,
+                "deepvo": gen_deepvo,
             }
         )
     return out
@@ -139,6 +140,7 @@ def method_table(config: ReportConfig, descriptions: dict[str, str]) -> dict[str
 
 def notes(config: ReportConfig) -> list[str]:
     """The report's notes: how each figure is measured and where the test data comes from."""
+    assert config.real is not None  # ReportConfig.__post_init__ fills it
     return [
         "ms_per_frame is each method's own prediction time per frame pair, measured in this run; the "
         "feature extraction that pairvo_lstm, geometric_* and flow_speed's rotation share is not included.",

@@ -27,6 +27,7 @@ def score(
     SE(3)-aligned final error is kept beside it as ``drift_se3_pct``."""
     m = evaluate_poses(gt, est, Alignment.SE3, stamps, turn_threshold_deg_s=turn_threshold_deg_s)
     sim, _ = align(gt, est, Alignment.SIM3)
+    assert m.paper is not None  # evaluate_poses always computes the paper's figures
     return {
         "ate_se3_m": m.ate.rmse,
         "ate_sim3_m": float(np.sqrt(np.mean(ate_errors(gt, sim) ** 2))),

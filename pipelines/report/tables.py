@@ -111,6 +111,7 @@ def subset_rows(results: ReportResults) -> tuple[list[str], list[list[str]]]:
 
 
 def _paper_caption(results: ReportResults) -> str:
+    assert results.paper_by_sequence is not None  # captioned only when the results hold the table
     return (
         "The paper's figures per pair T_i⁻¹T_{i+1}, metric (no alignment, scale as estimated): "
         "translation 100 · ‖t_est − t_gt‖ / ‖t_gt‖ (pairs of at least "

@@ -29,6 +29,7 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass
 from importlib import resources
+from typing import TYPE_CHECKING, cast
 
 import cv2
 import numpy as np
@@ -40,10 +41,19 @@ from .scene import Piece, Scene
 from .textures import TILE_METRES, Material
 from .traffic import MESHES, moving_poses
 
+if TYPE_CHECKING:  # for annotations only: moderngl itself is imported when a Renderer starts
+    import moderngl
+
 
 def shader_source(name: str) -> str:
     """The GLSL source ``shaders/<name>.glsl`` (package data, so an installed pairvo finds it too)."""
     return resources.files(__package__).joinpath("shaders", f"{name}.glsl").read_text(encoding="utf-8")
+
+
+def _uniform(prog: moderngl.Program, name: str) -> moderngl.Uniform:
+    """``prog[name]`` as the plain uniform every name used here is (moderngl types a program's
+    members as uniform, uniform block, attribute or varying)."""
+    return cast("moderngl.Uniform", prog[name])
 
 
 def projection_matrix(K: CameraIntrinsics, near: float, far: float) -> np.ndarray:
@@ -87,7 +97,7 @@ class Renderer:
     ):
         if threads is not None:
             os.environ["LP_NUM_THREADS"] = str(int(threads))  # read by llvmpipe when the context starts
-        import moderngl  # imported here: a worker process creates its own context
+        import moderngl  # moderngl only when rendering; each (worker) process creates its own context
 
         self._mgl = moderngl
         self.camera, self.photo = camera, photometry
@@ -95,7 +105,8 @@ class Renderer:
         self.K = camera.intrinsics()
         self.ss = int(camera.supersample)
         self.K_hi = self.K.scaled(self.ss) if self.ss > 1 else self.K
-        self.ctx = moderngl.create_standalone_context(backend="egl")
+        # moderngl stubs type every **settings value as a dict; backend is a str (moderngl's own docs)
+        self.ctx = moderngl.create_standalone_context(backend="egl")  # type: ignore[arg-type]
         night = "#define NIGHT\n" if photometry.lighting is Lighting.NIGHT else ""
         self.n_lamps = max(1, min(int(photometry.max_lamps), 16))  # street lamps lighting each frame
         aniso = {"tile": int(camera.ground_aniso), "object": int(camera.object_aniso)}
@@ -128,9 +139,9 @@ class Renderer:
                 vertex_shader=shader_source("resolve.vert"), fragment_shader=shader_source("resolve.frag")
             )
             for i, name in enumerate(("u_col", "u_depth", "u_ids")):
-                self.resolve_prog[name].value = 1 + i
-            self.resolve_prog["u_samples"].value = self.msaa
-            self.resolve_prog["u_sky"].value = float(photometry.sky)
+                _uniform(self.resolve_prog, name).value = 1 + i
+            _uniform(self.resolve_prog, "u_samples").value = self.msaa
+            _uniform(self.resolve_prog, "u_sky").value = float(photometry.sky)
             self.resolve_vao = self.ctx.vertex_array(self.resolve_prog, [])
         self._planes = self._frustum()
         self.proj = projection_matrix(self.K_hi, camera.near, camera.far)
@@ -143,6 +154,7 @@ class Renderer:
     # ---------- set-up
     def _targets(self, size: tuple[int, int], samples: int):
         """Framebuffer with the three outputs (radiance f4, z f4, id u2) and a depth buffer."""
+        cols: list[moderngl.Texture] | list[moderngl.Renderbuffer]
         if samples > 1:  # textures, so that the resolve pass can read every sample
             cols = [self.ctx.texture(size, 1, samples=samples, dtype=d) for d in ("f4", "f4", "u2")]
         else:
@@ -152,13 +164,13 @@ class Renderer:
     def _u(self, name: str, value) -> None:
         for prog in self.progs.values():
             if name in prog:
-                prog[name].value = value
+                _uniform(prog, name).value = value
 
     def _mat(self, name: str, M: np.ndarray, kind: str | None = None) -> None:
         data = np.ascontiguousarray(M.T, dtype=np.float32).tobytes()
         for k, prog in self.progs.items():
             if kind in (None, k) and name in prog:
-                prog[name].write(data)
+                _uniform(prog, name).write(data)
 
     def _set_static_uniforms(self) -> None:
         ph = self.photo
@@ -252,7 +264,8 @@ class Renderer:
             if vao is not None:
                 vao.release()
                 vbo.release()
-        pieces, centre, radius, owner, first, count = [], [], [], [], [], []
+        pieces: list[tuple[tuple, moderngl.VertexArray, np.ndarray]] = []  # (key, vao, origin)
+        centre, radius, owner, first, count = [], [], [], [], []
         for k in keys:
             if k not in self._cache:
                 piece: Piece = scene.build(k)
@@ -328,7 +341,7 @@ class Renderer:
         for name, data in (("u_lamps", pos), ("u_lamp_on", on)):
             for prog in self.progs.values():
                 if name in prog:
-                    prog[name].write(data.astype(np.float32).tobytes())
+                    _uniform(prog, name).write(data.astype(np.float32).tobytes())
         if moving:
             objs, T = moving_poses(scene.moving, scene.path, t)
             for o in objs:
@@ -368,10 +381,10 @@ class Renderer:
                 for p, f, c in zip(owner[starts].tolist(), run_first.tolist(), run_count.tolist()):
                     runs.setdefault(p, []).append((f, c))
                 # chunks before tiles, each nearest first (ties by key)
-                order = sorted(
+                draw_order = sorted(
                     runs, key=lambda p: (index["pieces"][p][0][0] == "tile", float(near[p]), index["pieces"][p][0])
                 )
-                for p in order:
+                for p in draw_order:
                     key, vao, origin = index["pieces"][p]
                     M = np.eye(4)
                     M[:3, 3] = origin

@@ -7,6 +7,7 @@ time come from the path in one vectorised pass (:func:`moving_poses`).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -59,7 +60,7 @@ def moving_poses(objects: list[MovingObject], path: ScenePath, t: float) -> tupl
 
 
 #: the mesh of each kind of moving object (in its own frame)
-MESHES = {"car": car_mesh, "pedestrian": pedestrian_mesh, "cyclist": cyclist_mesh}
+MESHES: dict[str, Callable[[], np.ndarray]] = {"car": car_mesh, "pedestrian": pedestrian_mesh, "cyclist": cyclist_mesh}
 
 
 def make_traffic(

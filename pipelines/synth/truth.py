@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -53,7 +54,7 @@ def static_flow(
     ``step`` > 1 evaluates only pixels (step·i, step·j): (⌈H/step⌉, ⌈W/step⌉, 2), still in pixels.
     """
     H, W = depth.shape
-    dt = np.float64 if precise else np.float32
+    dt: type[np.floating[Any]] = np.float64 if precise else np.float32
     z = depth[::step, ::step].astype(dt)
     u = np.arange(0, W, step, dtype=dt)[None, :]
     v = np.arange(0, H, step, dtype=dt)[:, None]

@@ -104,7 +104,7 @@ def scene_seed(seed: int, scenario: str, split: Split, index: int) -> int:
 def sequence_fingerprint(task: SequenceTask) -> str:
     """16 hex digits over the config's fingerprint, the split, index, seed, frame count and moving
     objects (and, for a paired night, its day sequence's fingerprint): what keys a finished folder."""
-    parts = [task.conf.fingerprint(), task.split.value, task.index, task.seed, task.frames, task.moving]
+    parts: list[object] = [task.conf.fingerprint(), task.split.value, task.index, task.seed, task.frames, task.moving]
     if task.paired_day is not None:  # only then: the fingerprints of unpaired sequences stay as they were
         parts.append({"paired_day": sequence_fingerprint(task.day_task())})
     return fingerprint(parts, digits=16)

@@ -20,6 +20,10 @@ import numpy as np
 from core.atomic import atomic_dir
 from core.config import fingerprint
 from core.errors import ConfigError, InputError
+from features.dataset import read_manifest
+from features.pair import FeatureConfig
+from features.preset import load_preset
+from models.data import code_version, feature_spec, load_split
 from pipelines.common import guards
 
 from .scenario import ScenarioConfig
@@ -29,8 +33,6 @@ logger = logging.getLogger("pairvo.train_lstm")
 
 def run_fingerprint(conf: ScenarioConfig, manifest: dict, train_names: list[str], val_names: list[str]) -> str:
     """12 hex digits over what decides a run's content (not where it is read from or written)."""
-    from models.data import code_version
-
     keyed = {k: v for k, v in conf.resolved().items() if k not in ("features", "runs")}
     return fingerprint(
         {
@@ -59,8 +61,6 @@ def training_camera(manifest: dict, names: list[str]) -> dict | None:
 def check_dataset_preset(manifest: dict, preset: str, features: Path, scenarios: list[str], splits: list[str]) -> None:
     """Refuse a feature dataset whose ``splits`` sequences of ``scenarios`` were not extracted with
     ``preset`` (a preset name or YAML path, compared by content: the preset's name does not count)."""
-    from features.pair import FeatureConfig
-    from features.preset import load_preset
 
     def flat(d: dict) -> dict:
         return {
@@ -90,9 +90,7 @@ def check_dataset_preset(manifest: dict, preset: str, features: Path, scenarios:
 
 def train_lstm(conf: ScenarioConfig, overwrite: bool = False, progress: bool = True) -> Path:
     """Train (or reuse) the run described by ``conf``; returns the run folder."""
-    from features.dataset import read_manifest
-    from models.data import feature_spec, load_split
-    from models.train import fit
+    from models.train import fit  # torch and lightning only when training
 
     features = Path(conf.features)
     guards.refuse_output_among_inputs(conf.runs, [features, conf.source], "the runs folder")

@@ -35,6 +35,7 @@ sys.path.insert(0, str(ROOT))
 
 import dataclasses
 
+from benchmarks.rendered_truth import match_truth, pair_flow
 from core.geometry import (
     invert_pose,
     rotation_angle,
@@ -49,7 +50,7 @@ from features.scenes import make_scene
 from pipelines.dataset.extract import extract_features
 from pipelines.dataset.sources import Source
 from pipelines.readers import open_sequence
-from pipelines.synth import load_depth, load_object_ids, static_flow
+from pipelines.synth import load_object_ids
 from pipelines.synthesize import synthesize
 
 CLIP = ROOT.parent / "shared" / "data" / "kitti" / "06-clip"
@@ -205,31 +206,6 @@ def throughput(copies: int = 4) -> dict:
     return out
 
 
-def _static_truth(ids0: np.ndarray, ids1: np.ndarray, u0: np.ndarray, u1: np.ndarray) -> np.ndarray:
-    def at(ids, uv):
-        h, w = ids.shape
-        c = np.clip(np.rint(uv[:, 0]).astype(np.int64), 0, w - 1)
-        r = np.clip(np.rint(uv[:, 1]).astype(np.int64), 0, h - 1)
-        return ids[r, c] == 0
-
-    return at(ids0, u0) & at(ids1, u1)
-
-
-def _pair_flow(seq_dir: Path, reader, i: int) -> np.ndarray:
-    """(H, W, 2) flow of a static point at its true depth from frame ``i`` to ``i + 1`` of a rendered sequence."""
-    return static_flow(load_depth(seq_dir, i), reader.intrinsics, reader.poses[i], reader.poses[i + 1])
-
-
-def _match_truth(u0: np.ndarray, u1: np.ndarray, ids0: np.ndarray, ids1: np.ndarray, flow: np.ndarray) -> dict:
-    """Truth of matches ``u0`` → ``u1`` (M, 2): ``static`` (both ends on the static world, object-id
-    maps ``ids0``/``ids1``) and ``off_static_px``, how far each match is from where a static point at
-    its true depth would have gone (``flow`` from :func:`_pair_flow`; inf where there is no depth)."""
-    h, w = flow.shape[:2]
-    c = np.clip(np.rint(u0).astype(np.int64), 0, [w - 1, h - 1])
-    off_static = np.linalg.norm(u0 + flow[c[:, 1], c[:, 0]] - u1, axis=1)
-    return {"static": _static_truth(ids0, ids1, u0, u1), "off_static_px": np.nan_to_num(off_static, nan=np.inf)}
-
-
 def _rendered_pairs(seq_dir: Path, conf) -> list[dict]:
     """Matches of every pair of a rendered sequence with their truth (as extract-features makes them)."""
     reader = open_sequence(f"synthetic:{seq_dir}")
@@ -246,7 +222,7 @@ def _rendered_pairs(seq_dir: Path, conf) -> list[dict]:
             {
                 "u0": u0,
                 "u1": u1,
-                **_match_truth(u0, u1, ids[i], ids[i + 1], _pair_flow(seq_dir, reader, i)),
+                **match_truth(u0, u1, ids[i], ids[i + 1], pair_flow(seq_dir, reader, i)),
                 "K": reader.intrinsics.K,
                 "T": invert_pose(reader.poses[i]) @ reader.poses[i + 1],
                 "seed": seed,

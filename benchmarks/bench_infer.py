@@ -64,8 +64,8 @@ def make_models(work: Path) -> dict[str, dict[str, Path]]:
     import torch
 
     from features.preset import load_preset
-    from models.data import PAIR_FEATURES, TOKEN_FEATURES, feature_spec
     from models.export import export_onnx
+    from models.feature_spec import PAIR_FEATURES, TOKEN_FEATURES, feature_spec
     from models.net import MotionNet, MotionNetConfig
     from models.train import save_model
 

@@ -34,7 +34,8 @@ from core.evaluation import evaluate_poses
 from core.geometry import compose_relative
 from core.metrics import Alignment
 from core.scenarios import SCENARIOS
-from models.data import GEOMETRY_COLUMNS, load_split
+from models.data import load_split
+from models.feature_spec import GEOMETRY_COLUMNS
 from models.net import MotionNet, MotionNetConfig
 from models.train import fit, predict_sequence
 from models.windows import SequenceTensors

@@ -88,7 +88,7 @@ def rule_on(reader, conf, rule, streamed: tuple | None = None) -> dict:
     (or ``streamed``, what :func:`benchmarks.common.stream_pairs` returned for them)."""
     from core.geometry import compose_relative
     from features.road_plane import RoadTracker, road_cue
-    from models.data import pair_tensors
+    from models.sentences import pair_tensors
     from models.windows import SequenceTensors
     from pipelines.baselines import BaselineSequence, build_baseline
 

@@ -32,6 +32,14 @@ def _roots() -> list[Path]:
     return roots
 
 
+def checkout_root() -> Path:
+    """The folder that holds the ``configs`` package: in a source checkout (``make setup`` installs it
+    editable) the repository root, beside which ``../shared/data`` lies. The one place pairvo
+    derives a path from its own location: the demo's and the renderer's defaults that point at the
+    shared data start from here (an installed wheel has no shared data beside it; pass paths)."""
+    return Path(str(resources.files(__name__))).parent
+
+
 def names(kind: str) -> list[str]:
     """The preset names of ``kind`` (``extract``, ``scenarios``, ``synth``), overrides included, sorted."""
     found = set()

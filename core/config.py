@@ -184,7 +184,7 @@ def source_digest(paths: typing.Iterable[str | os.PathLike], digits: int = 64) -
     """``digits`` hex digits of SHA-256 over the bytes of ``paths``, read in the order given.
 
     What pairvo keys an artifact's *code* by (a code version: the source files that decide its
-    content, e.g. :func:`models.data.code_version`) and what identifies one file (a single path
+    content, e.g. :func:`models.feature_spec.code_version`) and what identifies one file (a single path
     gives that file's plain SHA-256, e.g. an ONNX export's ``source_sha256``). A missing file is
     an error, so a list naming a module that was renamed fails loudly instead of hashing less."""
     h = hashlib.sha256()

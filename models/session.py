@@ -5,7 +5,7 @@ feature spec it was trained on and the extraction preset it expects (:func:`reso
 and the frame size it wants (:meth:`VOModel.frame_scale`). A :class:`VOSession` runs one sequence
 through it: each :meth:`VOSession.push` describes the frame and matches it to the previous one
 (:class:`features.pair.PairStream`, the code ``extract-features`` runs), turns the pair into the
-model's inputs (:func:`models.data.pair_tensors`, the streaming twin of the Parquet loader), steps
+model's inputs (:func:`models.sentences.pair_tensors`, the streaming twin of the Parquet loader), steps
 the LSTM with its carried state and composes ``pose_{t+1} = pose_t · pose_from_6dof(motion_t)``;
 :meth:`VOSession.close` hands over the whole trajectory (:class:`SessionResult`).
 
@@ -35,7 +35,8 @@ from features.preset import load_preset
 from features.road_plane import RoadTracker
 from features.schema import SCHEMA_VERSION, PairStatus
 
-from .data import check_spec, pair_tensors
+from .feature_spec import check_spec
+from .sentences import pair_tensors
 from .stepper import Backend, MotionStepper, load_stepper, stepper_backend
 
 logger = logging.getLogger("pairvo.infer")  # what the session reports is vo-infer's report

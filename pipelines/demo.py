@@ -21,7 +21,6 @@ import shutil
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -36,17 +35,6 @@ logger = logging.getLogger("pairvo.demo")
 
 #: the demo config's name (``configs/demo.yaml``, or ``$PAIRVO_CONFIGS``' own)
 DEFAULT_CONFIG = "demo"
-
-
-def checkout_root() -> Path:
-    """The one place the demo needs the repository root: the folder holding the ``configs``
-    package (the source checkout, installed editable by ``make setup``).
-
-    The report config's relative paths are taken from here when the demo runs it, so
-    ``real.clip: ../shared/data/kitti/06-clip`` is the data beside the checkout from any working
-    directory, and so is a relative ``report:`` path of the demo config. The demo's own ``out``
-    (``outputs/demo``) stays relative to the working directory, as ``--out`` is."""
-    return Path(str(resources.files(configs.__name__))).parent
 
 
 @dataclass(frozen=True)
@@ -71,7 +59,7 @@ class DemoConfig:
 
     #: one synthesize call per entry (disjoint trajectory windows and seeds per split)
     synth: tuple[SynthRun, ...]
-    #: the report config: a name (``report``) or a YAML path (relative: to :func:`checkout_root`)
+    #: the report config: a name (``report``) or a YAML path (relative: to :func:`configs.checkout_root`)
     report: str
     #: synth/, features/, report/ and runs/ go here (relative: to the working directory)
     out: Path = Path("outputs/demo")
@@ -106,12 +94,12 @@ def load_demo_config(name: str | os.PathLike = DEFAULT_CONFIG) -> DemoConfig:
 def demo_report_config(conf: DemoConfig, features: Path, runs: Path, paired_routes: Mapping[str, str]):
     """The report config the demo runs: ``conf.report`` with the demo's pairing ({night scenario:
     day scenario}, merged under the file's own), ``report_overrides`` and its folders; relative
-    paths taken from :func:`checkout_root`."""
+    paths taken from :func:`configs.checkout_root`."""
     # the report's config imports pyarrow.dataset and cv2: not for --help
     from pipelines.report.config import ReportConfig, read_report_mapping, report_config
 
     assert conf.report_overrides is not None  # DemoConfig.__post_init__ fills it
-    root = checkout_root()
+    root = configs.checkout_root()
     name = conf.report
     if (name.endswith((".yaml", ".yml")) or "/" in name or os.sep in name) and not Path(name).is_absolute():
         name = str(root / name)

@@ -26,7 +26,8 @@ from core.metrics import Alignment
 from core.trajectory_io import Trajectory, write_kitti, write_tum
 from features.dataset import read_manifest
 from models.checkpoint import check_model_file
-from models.data import DEFAULT_CAMERA_HEIGHT, check_spec, load_split
+from models.data import DEFAULT_CAMERA_HEIGHT, load_split
+from models.feature_spec import check_spec
 from pipelines.common import guards
 from pipelines.common.cli import run as run_cli
 from pipelines.common.cli import setup_logging

@@ -2,7 +2,7 @@
 
 For each new frame: decode → detect + describe → FLANN match against the previous frame →
 PSC-RANSAC (all :class:`features.pair.PairStream`, the code ``extract-features`` runs) → the
-pair's model inputs (:func:`models.data.pair_tensors`, the streaming twin of the Parquet loader)
+pair's model inputs (:func:`models.sentences.pair_tensors`, the streaming twin of the Parquet loader)
 → one LSTM step with the carried state (``MotionNet.step`` on torch, or the exported graph on
 onnxruntime) → ``pose_{t+1} = pose_t · pose_from_6dof(motion_t)`` → one line appended to the
 output and flushed. The trajectory is therefore the one ``evaluate`` computes offline from the

@@ -8,7 +8,7 @@ import cv2
 import numpy as np
 import pytest
 import torch
-from test_infer import CX, CY, FX, FY, _write_video, save_untrained, write_frames
+from infer_helpers import CX, CY, FX, FY, save_untrained, write_frames, write_video
 
 from core.trajectory_io import read_tum
 from pipelines.export_model import cli as export_cli
@@ -50,7 +50,7 @@ def parse_error(capsys, rc: int, option: str, reason: str) -> None:
 
 def test_output_that_is_the_input_video_is_refused_and_the_video_kept(run_dir, frames, tmp_path, capsys):
     video = tmp_path / "v.avi"
-    _write_video(video, frames)
+    write_video(video, frames)
     data = video.read_bytes()
     rc = cli(["--model", str(run_dir), "--input", str(video), *INTRINSICS, "--out", str(video), "--no-progress"])
     one_line_error(capsys, rc, "v.avi", "one of the inputs")

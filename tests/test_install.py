@@ -18,7 +18,7 @@ import sysconfig
 from pathlib import Path
 
 import pytest
-from test_infer import CX, CY, FX, FY, save_untrained, write_frames
+from infer_helpers import CX, CY, FX, FY, save_untrained, write_frames
 
 from core.trajectory_io import read_tum
 from features.dataset import read_manifest
@@ -140,7 +140,7 @@ def outside(tmp_path) -> Path:
 
 def write_clip(folder: Path, n: int = 8) -> Path:
     """A KITTI-layout clip (image_0/, calib.txt, times.txt, poses.txt) of ``n`` frames of
-    test_infer's moving camera, intrinsics FX FY CX CY."""
+    infer_helpers' moving camera, intrinsics FX FY CX CY."""
     write_frames(folder / "image_0", n)
     (folder / "calib.txt").write_text(f"P0: {FX} 0 {CX} 0 0 {FY} {CY} 0 0 0 1 0\n")
     (folder / "times.txt").write_text("".join(f"{i / 10:.6f}\n" for i in range(n)))
@@ -157,7 +157,7 @@ def test_the_installed_package_is_the_wheel_not_the_checkout(installed, outside)
     code = (
         "import json, sys\n"
         f"import {', '.join(PACKAGES)}\n"
-        "from pipelines.synth.renderer import shader_source\n"
+        "from pipelines.synth.gl import shader_source\n"
         f"print(json.dumps({{'files': [m.__file__ for m in ({', '.join(PACKAGES)})],\n"
         "                   'editable': sorted(m for m in sys.modules if 'editable' in m),\n"
         "                   'presets': configs.names('extract'), 'shader': len(shader_source('scene.frag'))}))\n"

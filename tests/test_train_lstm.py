@@ -112,7 +112,8 @@ def test_streaming_inputs_equal_the_parquet_inputs(tiny_features):
     from features.pair import PairStream
     from features.preset import load_preset
     from features.road_plane import RoadTracker
-    from models.data import load_split, pair_tensors
+    from models.data import load_split
+    from models.sentences import pair_tensors
     from pipelines.readers import open_sequence
 
     seq = load_split(tiny_features, ["park"], "test", 64)[0]

@@ -42,7 +42,8 @@ from .common import (
     motion_net_macs_per_pair,
     read_json,
 )
-from .deepvo import DeepVO, DeepVOConfig
+from .deepvo import DeepVO
+from .deepvo_config import DeepVOConfig
 from .deepvo_net import TemporalHead
 from .flow_speed import FlowSpeedConfig, FlowSpeedRegression, Normalisation
 from .geometric import GeometricConfig, GeometricVO, ScaleSource

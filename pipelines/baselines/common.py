@@ -3,7 +3,7 @@ Parquet ``pairs`` table, the constant-velocity carry of flagged pairs, frame acc
 the cost of a network (:func:`count_macs`, :func:`count_trainable`, :func:`motion_net_macs_per_pair`).
 
 Motion convention everywhere: a pair's relative motion is ``T_t⁻¹ T_{t+1}`` in camera-t axes,
-as 6-DoF ``[tx, ty, tz, rx, ry, rz]`` (the order of :data:`models.data.TARGET`).
+as 6-DoF ``[tx, ty, tz, rx, ry, rz]`` (the order of :data:`models.feature_spec.TARGET`).
 """
 
 from __future__ import annotations
@@ -25,7 +25,8 @@ from core.config import build, to_plain
 from core.config import fingerprint as config_fingerprint
 from core.errors import ConfigError, FrameReadError, InputError
 from features.dataset import read_manifest
-from models.data import DEFAULT_CAMERA_HEIGHT, PAIR_FEATURES, load_split
+from models.data import DEFAULT_CAMERA_HEIGHT, load_split
+from models.feature_spec import PAIR_FEATURES
 from models.windows import SequenceTensors
 
 from ..readers import CameraIntrinsics, open_sequence
@@ -98,7 +99,7 @@ def load_baseline_sequences(
 
 
 def pair_column(seq: SequenceTensors, name: str) -> np.ndarray:
-    """One column of :data:`models.data.PAIR_FEATURES` → (P,) float64."""
+    """One column of :data:`models.feature_spec.PAIR_FEATURES` → (P,) float64."""
     return seq.pairs[:, _I[name]].astype(np.float64)
 
 

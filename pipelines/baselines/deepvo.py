@@ -12,12 +12,13 @@ temporal head (``DeepVOConfig.head``, :class:`TemporalHead`):
   least 1; the last window ends at the last pair), and each pair's motion is taken from the one
   window whose centre is nearest to it (ties: the earlier window), so every pair is predicted
   once, with at least a quarter window of context on each side except at the sequence's ends
-  (:func:`window_plan`). Averaging the overlaps was not chosen: the pairs near a window's edge
+  (:func:`~.deepvo_data.window_plan`). Averaging the overlaps was not chosen: the pairs near a window's edge
   have one-sided context, and mixing them in would blur the better central estimate.
 
 Input: two consecutive grayscale frames, downscaled and normalised, stacked as 2 channels; the
 network (a FlowNet-layout conv encoder, then the temporal head, → 6-DoF ``[t, rotvec]`` of
-``T_t⁻¹ T_{t+1}``) is :class:`~.deepvo_net.DeepVONet`. Loss: translation MSE + κ · rotation MSE
+``T_t⁻¹ T_{t+1}``) is :class:`~.deepvo_net.DeepVONet`, its options :class:`~.deepvo_config.DeepVOConfig`
+and its input frames and windows :mod:`.deepvo_data`. Loss: translation MSE + κ · rotation MSE
 (κ = 100, DeepVO's).
 
 Training: Adam (the seed reproduction used Adagrad; ``optimizer: adagrad`` selects it) on windows of
@@ -41,8 +42,6 @@ import csv
 import logging
 import os
 import time
-from dataclasses import dataclass, field
-from enum import Enum
 from pathlib import Path
 
 import numpy as np
@@ -51,7 +50,7 @@ from torch import nn
 from tqdm import tqdm
 
 from core.atomic import atomic_dir
-from core.errors import ConfigError, InputError
+from core.errors import InputError
 from models.lit import motion_loss
 
 from .common import (
@@ -65,116 +64,13 @@ from .common import (
     read_json,
     write_json,
 )
-from .deepvo_net import FLOWNET_LAYOUT, DeepVONet, TemporalHead
+from .deepvo_config import NAMES, DeepVOConfig, Optimizer
+from .deepvo_data import normalise_frame, sequence_frames, window_plan, window_starts
+from .deepvo_net import DeepVONet, TemporalHead
 
 logger = logging.getLogger("pairvo.baselines.deepvo")
 
 LOSS_COLUMNS = ("epoch", "train_loss", "train_t_mse", "train_r_mse", "val_loss", "val_t_mse", "val_r_mse")
-
-
-class Optimizer(str, Enum):
-    ADAM = "adam"
-    ADAGRAD = "adagrad"
-
-
-#: the baseline's name for each temporal head
-NAMES = {TemporalHead.LSTM: "deepvo", TemporalHead.NONE: "cnn_vo", TemporalHead.BILSTM: "cnn_bilstm_vo"}
-
-
-@dataclass
-class DeepVOConfig:
-    width: int = 160
-    height: int = 48
-    channels: list = field(default_factory=lambda: [8, 16, 32, 32, 48, 48, 64, 64, 96])  # one per FLOWNET_LAYOUT
-    conv_dropout: float = 0.1
-    lstm_hidden: int = 64
-    lstm_layers: int = 2
-    lstm_dropout: float = 0.2
-    kappa: float = 100.0
-    optimizer: Optimizer = Optimizer.ADAM
-    lr: float = 0.001
-    weight_decay: float = 0.0
-    grad_clip: float = 1.0  # max gradient norm; <= 0: none
-    epochs: int = 8  # a few CPU minutes on the demo set (~600 train pairs); raise for the full run
-    window: int = 8  # pairs per training window
-    stride: int = 4
-    batch_size: int = 8
-    seed: int = 0
-    init_bias_to_mean: bool = True
-    chunk: int = 64  # pairs per forward pass at test time (state carried across chunks)
-    head: TemporalHead = TemporalHead.LSTM  # lstm: deepvo, none: cnn_vo, bilstm: cnn_bilstm_vo
-    fc_hidden: int = 64  # head none: width of the per-pair hidden layer
-
-    def __post_init__(self):
-        self.optimizer = Optimizer(self.optimizer)
-        self.head = TemporalHead(self.head)
-        self.channels = [int(c) for c in self.channels]
-        if len(self.channels) != len(FLOWNET_LAYOUT):
-            raise ConfigError(
-                f"deepvo.channels needs {len(FLOWNET_LAYOUT)} entries (FlowNet's conv1…conv6), got {len(self.channels)}"
-            )
-        for k in (
-            "width",
-            "height",
-            "lstm_hidden",
-            "lstm_layers",
-            "epochs",
-            "window",
-            "stride",
-            "batch_size",
-            "chunk",
-            "fc_hidden",
-        ):
-            if int(getattr(self, k)) < 1:
-                raise ConfigError(f"deepvo.{k} must be >= 1, got {getattr(self, k)}")
-
-    def plain_omit(self) -> set[str]:
-        """Options that do not apply to this head, left out of the saved / fingerprinted config
-        (so a ``deepvo`` config's form is the one from before the head option)."""
-        skip = {"head"} if self.head is TemporalHead.LSTM else set()
-        return skip | ({"fc_hidden"} if self.head is not TemporalHead.NONE else set())
-
-
-def normalise_frame(img: np.ndarray | None, size: tuple[int, int]) -> np.ndarray:
-    """Resized uint8 (h, w) → float32 in [−0.5, 0.5]; an unreadable frame (None) becomes all 0 (mid grey)."""
-    if img is None:
-        return np.zeros((size[1], size[0]), np.float32)
-    return img.astype(np.float32) / 255.0 - 0.5
-
-
-def sequence_frames(seq: BaselineSequence, cfg: DeepVOConfig) -> np.ndarray:
-    """(P+1, h, w) float32 frames of a sequence, each decoded once."""
-    size = (cfg.width, cfg.height)
-    return np.stack([normalise_frame(im, size) for im in iter_frames(seq, size)])
-
-
-def _windows(n_pairs: int, length: int, stride: int) -> list[int]:
-    return list(range(0, max(n_pairs - length, 0) + 1, stride)) + (
-        [n_pairs - length] if n_pairs > length and (n_pairs - length) % stride else []
-    )
-
-
-def window_plan(n_pairs: int, length: int, stride: int | None = None) -> tuple[list[int], np.ndarray, int]:
-    """The bidirectional head's test-time windows: ``(starts, owner, length)``.
-
-    Windows of ``length`` pairs (shortened to ``n_pairs`` for a shorter sequence) start every
-    ``stride`` pairs (default ``length // 2``, at least 1, at most ``length``), the last ending at
-    the last pair; ``owner[i]`` is the window pair ``i`` is taken from: the one whose centre is
-    nearest (ties: the earlier), which always contains it. Every pair has exactly one owner.
-    """
-    if n_pairs <= 0:
-        return [], np.zeros(0, int), 0
-    length = min(int(length), n_pairs)
-    stride = max(1, length // 2) if stride is None else int(stride)
-    if not 1 <= stride <= length:
-        raise ConfigError(f"prediction stride must be in [1, window={length}], got {stride}")
-    starts = _windows(n_pairs, length, stride)
-    centres = np.asarray(starts, np.float64) + (length - 1) / 2
-    i = np.arange(n_pairs)
-    right = np.clip(np.searchsorted(centres, i), 0, len(starts) - 1)
-    left = np.clip(right - 1, 0, len(starts) - 1)
-    owner = np.where(np.abs(i - centres[left]) <= np.abs(centres[right] - i), left, right)
-    return starts, owner, length
 
 
 class DeepVO:
@@ -275,8 +171,8 @@ class DeepVO:
         if cfg.init_bias_to_mean:
             with torch.no_grad():
                 self.net.head.bias.copy_(torch.from_numpy(np.concatenate([t for _, t in tr]).mean(0)))
-        tr_starts = [(i, s) for i, (_, t) in enumerate(tr) for s in _windows(len(t), cfg.window, cfg.stride)]
-        va_starts = [(i, s) for i, (_, t) in enumerate(va) for s in _windows(len(t), cfg.window, cfg.window)]
+        tr_starts = [(i, s) for i, (_, t) in enumerate(tr) for s in window_starts(len(t), cfg.window, cfg.stride)]
+        va_starts = [(i, s) for i, (_, t) in enumerate(va) for s in window_starts(len(t), cfg.window, cfg.window)]
         opt_cls = torch.optim.Adam if cfg.optimizer is Optimizer.ADAM else torch.optim.Adagrad
         opt = opt_cls(self.net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
         rng = np.random.default_rng(cfg.seed)
@@ -329,7 +225,7 @@ class DeepVO:
     def predict(self, seq: BaselineSequence, chunk: int | None = None, stride: int | None = None) -> np.ndarray:
         """(P, 6) float64 relative motions, the LSTM state carried over the whole sequence; frames
         are streamed (decoded once, ``chunk + 1`` held at a time). ``cnn_vo``: the same, each pair
-        on its own. ``cnn_bilstm_vo``: windowed (:func:`window_plan`, ``stride`` pairs between
+        on its own. ``cnn_bilstm_vo``: windowed (:func:`~.deepvo_data.window_plan`, ``stride`` pairs between
         window starts, default half a window; ``chunk`` unused), ``window + 1`` frames held."""
         if self.config.head is TemporalHead.BILSTM:
             return self._predict_windowed(seq, stride)

@@ -18,8 +18,8 @@ from typing import TYPE_CHECKING
 import torch
 from torch import nn
 
-if TYPE_CHECKING:  # the config lives with the baseline, which builds this network
-    from .deepvo import DeepVOConfig
+if TYPE_CHECKING:  # the config imports this module's layout and heads
+    from .deepvo_config import DeepVOConfig
 
 #: FlowNet's conv layout: (kernel, stride) of conv1, conv2, conv3, conv3_1, conv4, conv4_1, conv5, conv5_1, conv6
 FLOWNET_LAYOUT = ((7, 2), (5, 2), (5, 2), (3, 1), (3, 2), (3, 1), (3, 2), (3, 1), (3, 2))

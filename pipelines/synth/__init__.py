@@ -3,8 +3,9 @@
 Pieces: :mod:`.config` (every number) and :mod:`.presets` (the YAML presets that set them),
 :mod:`.trajectory` (KITTI windows and a procedural generator), :mod:`.textures` and :mod:`.meshes`
 (procedural look and geometry), :mod:`.scene` (the world along a path, built lazily),
-:mod:`.renderer` (moderngl, EGL), :mod:`.photometry` (sensor and night effects), :mod:`.writer`
-(one sequence on disk) and :mod:`.truth` (reading depth and object ids back, ground-truth flow).
+:mod:`.renderer` (moderngl, EGL; with :mod:`.gl` and :mod:`.readback`), :mod:`.photometry` (sensor and
+night effects), :mod:`.writer` (one sequence on disk) and :mod:`.truth` (reading depth and object ids
+back, ground-truth flow).
 """
 
 from .config import (

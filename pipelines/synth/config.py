@@ -9,10 +9,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from enum import Enum
-from pathlib import Path
 
 import numpy as np
 
+import configs
 from core.config import fingerprint, to_plain
 from core.errors import ConfigError
 
@@ -21,9 +21,8 @@ from ..readers import CameraIntrinsics
 #: Bumped whenever the same config and seed would give different bytes.
 GENERATOR_VERSION = "pairvo-synth-4"
 
-REPO_ROOT = Path(__file__).resolve().parents[2]
 #: Real KITTI ground truth that drives the synthetic cameras (read-only, never copied).
-DEFAULT_KITTI_POSES = REPO_ROOT.parent / "shared" / "data" / "kitti" / "gt_poses"
+DEFAULT_KITTI_POSES = configs.checkout_root().parent / "shared" / "data" / "kitti" / "gt_poses"
 
 
 class Split(str, Enum):

@@ -21,67 +21,27 @@ Objects are culled to the view frustum one by one (one vectorised test over ever
 the nearby pieces), back faces are culled (every mesh is closed and wound one way), and
 pieces are drawn front to back so that the depth test rejects hidden fragments early.
 
-The GLSL sources are package data in ``shaders/`` (read by :func:`shader_source`).
+The GLSL sources are package data in ``shaders/`` (read by :func:`.gl.shader_source`, with the
+projection and frustum); :mod:`.readback` brings a frame's buffers to output resolution.
 """
 
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
-from importlib import resources
-from typing import TYPE_CHECKING, cast
+from typing import TYPE_CHECKING
 
-import cv2
 import numpy as np
 
-from ..readers import CameraIntrinsics
 from .config import CameraConfig, CameraMount, Lighting, PhotometryConfig
-from .meshes import VERTEX_ATTRS, VERTEX_FORMAT, car_mesh, object_macro_uv
+from .gl import frustum_planes, projection_matrix, shader_source, uniform
+from .meshes import VERTEX_ATTRS, VERTEX_FORMAT, object_macro_uv
+from .readback import RenderOutput, read_back
 from .scene import Piece, Scene
 from .textures import TILE_METRES, Material
 from .traffic import MESHES, moving_poses
 
 if TYPE_CHECKING:  # for annotations only: moderngl itself is imported when a Renderer starts
     import moderngl
-
-
-def shader_source(name: str) -> str:
-    """The GLSL source ``shaders/<name>.glsl`` (package data, so an installed pairvo finds it too)."""
-    return resources.files(__package__).joinpath("shaders", f"{name}.glsl").read_text(encoding="utf-8")
-
-
-def _uniform(prog: moderngl.Program, name: str) -> moderngl.Uniform:
-    """``prog[name]`` as the plain uniform every name used here is (moderngl types a program's
-    members as uniform, uniform block, attribute or varying)."""
-    return cast("moderngl.Uniform", prog[name])
-
-
-def projection_matrix(K: CameraIntrinsics, near: float, far: float) -> np.ndarray:
-    """(4, 4) clip-from-camera for KITTI camera axes and OpenCV pixel centres.
-
-    Pixel (u, v) of the image lands on window pixel (u, v) of the read-back buffer: x right,
-    and window row 0 (the first row ``glReadPixels`` returns) is image row 0.
-    """
-    W, H = K.width, K.height
-    P = np.zeros((4, 4))
-    P[0, 0] = 2 * K.fx / W
-    P[0, 2] = 2 * (K.cx + 0.5) / W - 1
-    P[1, 1] = 2 * K.fy / H
-    P[1, 2] = 2 * (K.cy + 0.5) / H - 1
-    P[2, 2] = (far + near) / (far - near)
-    P[2, 3] = -2 * far * near / (far - near)
-    P[3, 2] = 1.0
-    return P
-
-
-@dataclass
-class RenderOutput:
-    """One frame at output resolution: ``radiance`` (H, W) float32 linear, ``depth`` (H, W) float32
-    metres (z, 0 = sky), ``object_id`` (H, W) uint16."""
-
-    radiance: np.ndarray
-    depth: np.ndarray
-    object_id: np.ndarray
 
 
 class Renderer:
@@ -139,11 +99,11 @@ class Renderer:
                 vertex_shader=shader_source("resolve.vert"), fragment_shader=shader_source("resolve.frag")
             )
             for i, name in enumerate(("u_col", "u_depth", "u_ids")):
-                _uniform(self.resolve_prog, name).value = 1 + i
-            _uniform(self.resolve_prog, "u_samples").value = self.msaa
-            _uniform(self.resolve_prog, "u_sky").value = float(photometry.sky)
+                uniform(self.resolve_prog, name).value = 1 + i
+            uniform(self.resolve_prog, "u_samples").value = self.msaa
+            uniform(self.resolve_prog, "u_sky").value = float(photometry.sky)
             self.resolve_vao = self.ctx.vertex_array(self.resolve_prog, [])
-        self._planes = self._frustum()
+        self._planes = frustum_planes(self.K_hi)  # at the render resolution
         self.proj = projection_matrix(self.K_hi, camera.near, camera.far)
         self._cache: dict[tuple, tuple] = {}
         self._object_vaos: dict[str, tuple] = {}
@@ -164,13 +124,13 @@ class Renderer:
     def _u(self, name: str, value) -> None:
         for prog in self.progs.values():
             if name in prog:
-                _uniform(prog, name).value = value
+                uniform(prog, name).value = value
 
     def _mat(self, name: str, M: np.ndarray, kind: str | None = None) -> None:
         data = np.ascontiguousarray(M.T, dtype=np.float32).tobytes()
         for k, prog in self.progs.items():
             if kind in (None, k) and name in prog:
-                _uniform(prog, name).write(data)
+                uniform(prog, name).write(data)
 
     def _set_static_uniforms(self) -> None:
         ph = self.photo
@@ -233,15 +193,6 @@ class Renderer:
         self.ctx.release()
 
     # ---------- frames
-    def _frustum(self) -> np.ndarray:
-        """(5, 3) inward unit normals of the view frustum's planes through the camera centre
-        (left, right, top, bottom, near) in camera axes; a sphere (c, r) is outside if n·c < −r."""
-        K = self.K_hi
-        aL, aR = (K.cx + 0.5) / K.fx, (K.width - K.cx) / K.fx
-        aT, aB = (K.cy + 0.5) / K.fy, (K.height - K.cy) / K.fy
-        n = np.array([[1, 0, aL], [-1, 0, aR], [0, 1, aT], [0, -1, aB], [0, 0, 1.0]])
-        return n / np.linalg.norm(n, axis=1, keepdims=True)
-
     def _visible(self, view: np.ndarray, centres: np.ndarray, radii: np.ndarray, radius: float) -> tuple:
         """Which spheres (world ``centres`` (P, 3), ``radii`` (P,)) touch the view, and their distances."""
         c = centres @ view[:3, :3].T + view[:3, 3]
@@ -341,7 +292,7 @@ class Renderer:
         for name, data in (("u_lamps", pos), ("u_lamp_on", on)):
             for prog in self.progs.values():
                 if name in prog:
-                    _uniform(prog, name).write(data.astype(np.float32).tobytes())
+                    uniform(prog, name).write(data.astype(np.float32).tobytes())
         if moving:
             objs, T = moving_poses(scene.moving, scene.path, t)
             for o in objs:
@@ -404,30 +355,8 @@ class Renderer:
         return np.array([np.cos(el) * np.sin(az), -np.sin(el), np.cos(el) * np.cos(az)])
 
     def _read(self) -> RenderOutput:
-        W, H = self.K_hi.width, self.K_hi.height
         fbo = self.resolve_fbo if self.msaa > 1 else self.fbo
-        col = np.frombuffer(fbo.read(components=1, attachment=0, dtype="f4"), np.float32).reshape(H, W)
-        z = np.frombuffer(fbo.read(components=1, attachment=1, dtype="f4"), np.float32).reshape(H, W)
-        ids = np.frombuffer(fbo.read(components=1, attachment=2, dtype="u2"), np.uint16).reshape(H, W)
-        sky = z <= 0
-        col = np.where(sky, np.float32(self.photo.sky), col)
-        s = self.ss
-        if s == 1:
-            return RenderOutput(col.copy(), np.where(sky, 0, z).astype(np.float32), ids.copy())
-        h, w = H // s, W // s
-        # an exact integer factor makes INTER_AREA a plain block mean
-        radiance = cv2.resize(col, (w, h), interpolation=cv2.INTER_AREA)
-        geo = (~sky).astype(np.float32)
-        inv = np.where(sky, np.float32(0), np.float32(1) / np.where(sky, np.float32(1), z))
-        inv_mean = cv2.resize(inv, (w, h), interpolation=cv2.INTER_AREA)
-        share = cv2.resize(geo, (w, h), interpolation=cv2.INTER_AREA)
-        has = share > 0
-        depth = np.where(has, share / np.where(has, inv_mean, 1), 0).astype(np.float32)
-        object_id = ids[0::s, 0::s].copy()
-        for i in range(s):
-            for j in range(s):
-                np.maximum(object_id, ids[i::s, j::s], out=object_id)
-        return RenderOutput(radiance, depth, object_id)
+        return read_back(fbo, self.K_hi, self.ss, self.photo.sky)
 
 
-__all__ = ["Renderer", "RenderOutput", "projection_matrix", "car_mesh"]
+__all__ = ["Renderer"]

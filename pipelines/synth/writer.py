@@ -43,7 +43,8 @@ from core.trajectory_io import write_kitti
 from ..readers import CameraIntrinsics
 from .config import GENERATOR_VERSION, PhotometryConfig, Split, SynthConfig
 from .photometry import expose, lens_blur, motion_blur
-from .renderer import Renderer, RenderOutput
+from .readback import RenderOutput
+from .renderer import Renderer
 from .scene import Scene
 from .textures import make_textures
 from .trajectory import make_trajectory, mount_camera

@@ -2,7 +2,7 @@
 folder out).
 
 A run folder is keyed by the fingerprint of everything that decides its content — the resolved
-config, the model code (:func:`models.data.code_version`), the feature dataset's fingerprint and
+config, the model code (:func:`models.feature_spec.code_version`), the feature dataset's fingerprint and
 schema version, and the training sequences — so a second call with the same inputs reuses the
 finished run instead of training again (``overwrite`` retrains). Training happens in a temporary
 folder that is renamed when complete.
@@ -23,7 +23,8 @@ from core.errors import ConfigError, InputError
 from features.dataset import read_manifest
 from features.pair import FeatureConfig
 from features.preset import load_preset
-from models.data import code_version, feature_spec, load_split
+from models.data import load_split
+from models.feature_spec import code_version, feature_spec
 from pipelines.common import guards
 
 from .scenario import ScenarioConfig

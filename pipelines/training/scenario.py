@@ -20,7 +20,8 @@ import configs
 from core.config import Located, build, check_keys, closest, to_plain, where
 from core.errors import ConfigError, InputError
 from core.scenarios import TRAIN_SCENARIOS
-from models.data import DEFAULT_CAMERA_HEIGHT, default_net_config
+from models.data import DEFAULT_CAMERA_HEIGHT
+from models.feature_spec import default_net_config
 from models.train_config import TrainConfig
 
 #: keys a scenario config must give (the others have defaults)
@@ -98,7 +99,7 @@ class ScenarioConfig:
 
     def train_config(self) -> TrainConfig:
         """What :func:`models.train.fit` is given: ``train`` with the net options over the defaults
-        that point into the pair columns (:func:`models.data.default_net_config`)."""
+        that point into the pair columns (:func:`models.feature_spec.default_net_config`)."""
         return dataclasses.replace(
             self.train, net={**default_net_config(), **to_plain(self.train.net)}, trainer=to_plain(self.train.trainer)
         )

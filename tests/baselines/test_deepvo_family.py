@@ -19,7 +19,7 @@ from pipelines.baselines import (
     motion_net_macs_per_pair,
 )
 from pipelines.baselines.common import plain
-from pipelines.baselines.deepvo import sequence_frames, window_plan
+from pipelines.baselines.deepvo_data import sequence_frames, window_plan
 
 # as tests/baselines/test_deepvo.py: a few seconds on 2 cores
 CONF = {

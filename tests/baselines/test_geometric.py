@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from features.schema import PairStatus
-from models.data import PAIR_FEATURES
+from models.feature_spec import PAIR_FEATURES
 from pipelines.baselines import BaselineSequence, GeometricVO, build_baseline, load_baseline
 from pipelines.baselines.common import geometry_prior, gt_speeds
 

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from core.geometry import compose_relative, path_lengths
-from models.data import PAIR_FEATURES
+from models.feature_spec import PAIR_FEATURES
 from models.windows import SequenceTensors
 from pipelines.baselines import (
     BaselineSequence,
@@ -43,7 +43,7 @@ def _sequence(steps, height=H, inv_d=None, n_inliers=None, name="synthetic/seq_0
     heights = np.broadcast_to(np.asarray(height, np.float64), (P,)).copy()
     inv_d = steps / heights if inv_d is None else np.asarray(inv_d, np.float64)
     n_inliers = np.full(P, 200) if n_inliers is None else np.asarray(n_inliers)
-    has = np.isfinite(inv_d)  # as models.data.pair_features writes them: 0 where there is no plane
+    has = np.isfinite(inv_d)  # as models.sentences.pair_features writes them: 0 where there is no plane
     pairs[:, PAIR_FEATURES.index("road_step")] = np.where(has, inv_d, 0.0)
     pairs[:, PAIR_FEATURES.index("log_n_road")] = np.where(has, np.log1p(n_inliers), 0.0)
     tensors = SequenceTensors(

@@ -12,8 +12,8 @@ import pytest
 import torch
 
 from core.errors import InputError
-from models.data import PAIR_FEATURES, TOKEN_FEATURES, feature_spec
 from models.export import example_inputs, export_onnx
+from models.feature_spec import PAIR_FEATURES, TOKEN_FEATURES, feature_spec
 from models.net import MotionNet, MotionNetConfig
 from models.onnx_runtime import OnnxMotionModel
 from models.train import load_model, save_model

@@ -1,0 +1,153 @@
+"""The model's *feature spec*: the token and pair columns it reads, and the code that trained it.
+
+The column lists below travel inside the checkpoint (:func:`feature_spec`); a model whose spec
+differs from this code's columns, or a dataset whose schema version differs from the model's, is
+refused (:func:`check_spec`). :func:`code_version` hashes the modules that decide what a run trains.
+"""
+
+from __future__ import annotations
+
+from core.config import code_digest
+from core.errors import InputError
+from features.schema import SCHEMA_VERSION, PairStatus
+
+#: token features, in order (computed in :func:`models.sentences.token_features`); pixel-valued
+#: ones are divided by the focal length, so a model does not depend on the resolution it was trained at
+TOKEN_FEATURES = (
+    "x0",
+    "y0",
+    "dx",
+    "dy",
+    "distance",
+    "ratio",
+    "log_response0",
+    "size0_f",
+    "ransac_inlier",
+    "psc_inlier",
+    "clustered",
+    "sampson_f",
+    "road_inlier",
+    "road_depth_ratio",
+)
+#: pair columns, in order; the first six are the geometry prior of :class:`models.net.MotionNet`
+PAIR_FEATURES = (
+    "e_rx",
+    "e_ry",
+    "e_rz",
+    "e_tx",
+    "e_ty",
+    "e_tz",
+    "rot_valid",
+    "dir_valid",
+    "log_n_kp0",
+    "log_n_kp1",
+    "log_n_matches",
+    "log_n_ransac",
+    "log_n_psc",
+    "n_clusters",
+    "n_rejected_clusters",
+    "median_flow_f",
+    "brightness0",
+    "brightness1",
+    "normalised0",
+    "normalised1",
+    "log_blur0",
+    "log_blur1",
+    "dt",
+    "road_step",
+    "log_n_road",
+    "road_spread",
+    "road_pitch",
+    "road_roll",
+    "road_step_smooth",
+    "log_road_support",
+) + tuple(f"status_{s.value}" for s in PairStatus)
+TARGET = ("gt_tx", "gt_ty", "gt_tz", "gt_rx", "gt_ry", "gt_rz")
+GEOMETRY_COLUMNS = 8  # e_r, e_t, and their validity flags: what the "no geometry" ablation drops
+
+
+def default_net_config() -> dict:
+    """The MotionNet options that point into :data:`PAIR_FEATURES` (the geometry and road priors)."""
+    return {
+        "prior_rot_idx": (0, 1, 2),
+        "prior_dir_idx": (3, 4, 5),
+        "rot_valid_idx": PAIR_FEATURES.index("rot_valid"),
+        "dir_valid_idx": PAIR_FEATURES.index("dir_valid"),
+        "ground_step_idx": PAIR_FEATURES.index("road_step_smooth"),
+        "ground_count_idx": PAIR_FEATURES.index("log_road_support"),
+    }
+
+
+#: the modules whose code decides what a run trains: the columns (this module), the tensors built
+#: from the dataset (:mod:`models.sentences`, :mod:`models.data`, and the road cue they compute with
+#: :mod:`features.road_plane`), the windows, the network, its loss and the training loop with its
+#: options. :func:`code_version` hashes these and nothing else, so editing the export, the ONNX
+#: runtime, the streaming session or the logging does not retrain a model.
+TRAINING_MODULES = (
+    "models.feature_spec",
+    "models.sentences",
+    "models.data",
+    "models.windows",
+    "models.net",
+    "models.lit",
+    "models.train",
+    "models.train_config",
+    "features.road_plane",
+)
+
+
+def code_version() -> str:
+    """12 hex digits over the source of :data:`TRAINING_MODULES`: a run trained by other code is not reused."""
+    return code_digest(TRAINING_MODULES, digits=12)
+
+
+def feature_spec(tokens_per_pair: int, camera: dict | None = None) -> dict:
+    """What a model was trained on: the columns, and the camera (``width``, ``height``, ``fx`` …)
+    of its training images, to which ``vo-infer`` resizes its input by default."""
+    return {
+        "schema_version": SCHEMA_VERSION,
+        "tokens_per_pair": tokens_per_pair,
+        "camera": camera,
+        "token_features": list(TOKEN_FEATURES),
+        "pair_features": list(PAIR_FEATURES),
+    }
+
+
+def check_spec(spec: dict, dataset_schema_version: int | None, source: str) -> None:
+    """Refuse a dataset that a checkpoint was not trained for (``dataset_schema_version`` None: the
+    dataset records none)."""
+    if spec.get("schema_version") != dataset_schema_version:
+        raise InputError(
+            source,
+            f"feature schema version {dataset_schema_version} does not match the model's "
+            f"{spec.get('schema_version')}; re-extract features or retrain",
+        )
+    differences = []
+    for kind, ours in (("token", TOKEN_FEATURES), ("pair", PAIR_FEATURES)):
+        theirs = list(spec.get(f"{kind}_features", []))
+        if theirs == list(ours):
+            continue
+        only_model = [c for c in theirs if c not in ours]
+        only_code = [c for c in ours if c not in theirs]
+        differences.append(
+            f"{kind} columns "
+            + (
+                "; ".join(
+                    part
+                    for part in (
+                        f"the model's {only_model} are not computed" if only_model else "",
+                        f"{only_code} are new" if only_code else "",
+                    )
+                    if part
+                )
+                or "in another order"
+            )
+        )
+    if differences:
+        raise InputError(
+            source,
+            "the model was trained on other feature columns than this code computes ("
+            + "; ".join(differences)
+            + "): it comes from another version of pairvo; "
+            "retrain it with train-lstm (make demo retrains the demo's models)",
+        )

@@ -6,6 +6,7 @@ import os
 from pathlib import Path
 
 import pytest
+from infer_helpers import save_untrained, write_frames
 
 SHARED_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 
@@ -34,3 +35,15 @@ def tiny_features(tmp_path_factory) -> Path:
         sources.append(Source(f"synthetic:{folder}", "park", split))
     conf, chunk = load_preset("sift")
     return extract_features(conf, sources, root / "features", chunk_frames=chunk, progress=False)
+
+
+@pytest.fixture(scope="module")
+def orb_run(tmp_path_factory) -> Path:
+    """An untrained ORB model's run folder (vo-infer and the install test run it)."""
+    return save_untrained(tmp_path_factory.mktemp("run") / "orb-run")
+
+
+@pytest.fixture(scope="module")
+def frames(tmp_path_factory) -> Path:
+    """A small folder of textured frames with camera motion (infer_helpers.write_frames)."""
+    return write_frames(tmp_path_factory.mktemp("frames") / "images")

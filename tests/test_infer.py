@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from infer_helpers import CX, CY, FX, FY, folder_reader, save_untrained, write_frames, write_video
+from infer_helpers import CX, CY, FX, FY, folder_reader, save_untrained, write_video
 
 from core.errors import ConfigError, InputError
 from core.trajectory_io import read_kitti_poses, read_tum
@@ -20,16 +20,6 @@ from models.data import load_split
 from pipelines.dataset.extract import extract_features
 from pipelines.dataset.sources import Source
 from pipelines.infer import cli, infer
-
-
-@pytest.fixture(scope="module")
-def orb_run(tmp_path_factory) -> Path:
-    return save_untrained(tmp_path_factory.mktemp("run") / "orb-run")
-
-
-@pytest.fixture(scope="module")
-def frames(tmp_path_factory) -> Path:
-    return write_frames(tmp_path_factory.mktemp("frames") / "images")
 
 
 def test_session_pushes_give_the_poses_infer_writes(orb_run, frames, tmp_path):

@@ -8,7 +8,7 @@ import cv2
 import numpy as np
 import pytest
 import torch
-from infer_helpers import CX, CY, FX, FY, save_untrained, write_frames, write_video
+from infer_helpers import CX, CY, FX, FY, save_untrained, write_video
 
 from core.trajectory_io import read_tum
 from pipelines.export_model import cli as export_cli
@@ -21,11 +21,6 @@ INTRINSICS = ["--fx", str(FX), "--fy", str(FY), "--cx", str(CX), "--cy", str(CY)
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory):
     return save_untrained(tmp_path_factory.mktemp("run") / "orb-run")
-
-
-@pytest.fixture(scope="module")
-def frames(tmp_path_factory):
-    return write_frames(tmp_path_factory.mktemp("frames") / "images")
 
 
 def one_line_error(capsys, rc: int, *needles: str) -> str:

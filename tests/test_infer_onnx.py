@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from infer_helpers import folder_reader, save_untrained, write_frames
+from infer_helpers import folder_reader
 
 from models.export import export_onnx
 from pipelines.infer import infer
@@ -19,18 +19,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="module")
-def orb_run(tmp_path_factory) -> Path:
-    return save_untrained(tmp_path_factory.mktemp("run") / "orb-run")
-
-
-@pytest.fixture(scope="module")
 def orb_onnx(orb_run, tmp_path_factory) -> Path:
     return export_onnx(orb_run, tmp_path_factory.mktemp("onnx") / "model.onnx")
-
-
-@pytest.fixture(scope="module")
-def frames(tmp_path_factory) -> Path:
-    return write_frames(tmp_path_factory.mktemp("frames") / "images")
 
 
 def test_torch_and_onnx_backends_agree(orb_run, orb_onnx, frames, tmp_path):

@@ -4,24 +4,13 @@ width, and the camera height scales the trajectory exactly."""
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
-from infer_helpers import CX, CY, FX, FY, folder_reader, save_untrained, write_frames
+from infer_helpers import CX, CY, FX, FY, folder_reader, save_untrained
 
 from core.trajectory_io import read_kitti_poses
 from pipelines.infer import cli, infer
-
-
-@pytest.fixture(scope="module")
-def orb_run(tmp_path_factory) -> Path:
-    return save_untrained(tmp_path_factory.mktemp("run") / "orb-run")
-
-
-@pytest.fixture(scope="module")
-def frames(tmp_path_factory) -> Path:
-    return write_frames(tmp_path_factory.mktemp("frames") / "images")
 
 
 def test_scale_resizes_frames_and_intrinsics(orb_run, frames, tmp_path, capsys):

@@ -49,7 +49,7 @@ import torch
 from torch import nn
 from tqdm import tqdm
 
-from core.atomic import atomic_dir
+from core.atomic import atomic_dir, atomic_file
 from core.errors import InputError
 from models.lit import motion_loss
 
@@ -212,12 +212,10 @@ class DeepVO:
 
     def write_loss_csv(self, path: Path) -> Path:
         """Per-epoch losses (``LOSS_COLUMNS``), written atomically."""
-        tmp = path.with_name(f".{path.name}.tmp")
-        with open(tmp, "w", newline="", encoding="utf-8") as fh:
+        with atomic_file(path) as tmp, open(tmp, "w", newline="", encoding="utf-8") as fh:
             w = csv.DictWriter(fh, fieldnames=LOSS_COLUMNS)
             w.writeheader()
             w.writerows(self.history)
-        os.replace(tmp, path)
         return path
 
     # ---------------------------------------------------------------- inference

@@ -49,11 +49,13 @@ def names(kind: str) -> list[str]:
     return sorted(found)
 
 
-def config_path(kind: str | None, name: str | os.PathLike) -> Path:
+def config_path(kind: str | None, name: str | os.PathLike, what: str | None = None) -> Path:
     """The file for preset ``name`` of ``kind`` (``None``: a top-level config such as ``report``).
 
     ``name`` with a YAML suffix or a path separator is a user's file, returned as it is (it must exist);
-    otherwise it is looked up in ``$PAIRVO_CONFIGS`` and then in the packaged configs.
+    otherwise it is looked up in ``$PAIRVO_CONFIGS`` and then in the packaged configs. An unknown
+    name is a ConfigError naming ``what`` it is (default ``"<kind> preset"``), the closest name and
+    the known ones.
     """
     text = str(name)
     if text.endswith((".yaml", ".yml")) or os.sep in text or "/" in text:
@@ -66,7 +68,7 @@ def config_path(kind: str | None, name: str | os.PathLike) -> Path:
         if path.is_file():
             return path
     known = names(kind) if kind else sorted(p.stem for p in _roots()[-1].glob("*.yaml"))
-    what = f"{kind} preset" if kind else "config"
+    what = what or (f"{kind} preset" if kind else "config")
     raise ConfigError(
         f"unknown {what} {text!r}{closest(text, known)}, expected one of {known} or a path to a YAML file"
     )

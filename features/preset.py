@@ -11,8 +11,7 @@ import os
 from dataclasses import dataclass
 
 import configs
-from core.config import build, closest
-from core.errors import ConfigError
+from core.config import build
 from features.pair import FeatureConfig
 
 #: frames per chunk (a task of the job) for a preset without ``job.chunk_frames``
@@ -32,19 +31,9 @@ class JobOptions:
         object.__setattr__(self, "chunk_frames", chunk)
 
 
-def preset_names() -> list[str]:
-    """The extraction presets there are (``$PAIRVO_CONFIGS`` first, then the packaged ones)."""
-    return configs.names("extract")
-
-
 def load_preset(preset: str | os.PathLike) -> tuple[FeatureConfig, int]:
     """A preset name (``configs/extract/<name>.yaml``) or a YAML path → (config, chunk_frames)."""
-    text = str(preset)
-    if not text.endswith((".yaml", ".yml")) and os.sep not in text and "/" not in text:
-        known = preset_names()
-        if text not in known:
-            raise ConfigError(f"unknown preset {text!r}{closest(text, known)}, expected one of {known} or a YAML file")
-    data = configs.load_config("extract", preset)
+    data = configs.load_yaml(configs.config_path("extract", preset, what="preset"))
     assert data.source is not None  # load_yaml names the file it read
     job = build(JobOptions, data.get("job"), data.source, what="job")
     return FeatureConfig.from_dict(data, data.source), job.chunk_frames

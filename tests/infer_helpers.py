@@ -17,6 +17,8 @@ from models.windows import normalization_stats
 from pipelines.readers import open_input
 
 FX, FY, CX, CY = 300.0, 300.0, 160.0, 120.0
+#: the intrinsics options of vo-infer for the frames write_frames makes
+INTRINSICS = ["--fx", str(FX), "--fy", str(FY), "--cx", str(CX), "--cy", str(CY)]
 
 
 def save_untrained(

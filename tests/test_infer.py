@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from infer_helpers import CX, CY, FX, FY, folder_reader, save_untrained, write_video
+from infer_helpers import INTRINSICS, folder_reader, save_untrained, write_video
 
 from core.errors import ConfigError, InputError
 from core.trajectory_io import read_kitti_poses, read_tum
@@ -100,14 +100,7 @@ def test_truncated_video_ends_cleanly(orb_run, frames, tmp_path, capsys):
             str(orb_run),
             "--input",
             str(video),
-            "--fx",
-            str(FX),
-            "--fy",
-            str(FY),
-            "--cx",
-            str(CX),
-            "--cy",
-            str(CY),
+            *INTRINSICS,
             "--out",
             str(out),
             "--format",

@@ -8,14 +8,12 @@ import cv2
 import numpy as np
 import pytest
 import torch
-from infer_helpers import CX, CY, FX, FY, save_untrained, write_video
+from infer_helpers import CX, CY, FX, FY, INTRINSICS, save_untrained, write_video
 
 from core.trajectory_io import read_tum
 from pipelines.export_model import cli as export_cli
 from pipelines.infer import cli, infer
 from pipelines.readers import open_input
-
-INTRINSICS = ["--fx", str(FX), "--fy", str(FY), "--cx", str(CX), "--cy", str(CY)]
 
 
 @pytest.fixture(scope="module")

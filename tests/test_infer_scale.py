@@ -7,7 +7,7 @@ import json
 
 import numpy as np
 import pytest
-from infer_helpers import CX, CY, FX, FY, folder_reader, save_untrained
+from infer_helpers import CX, CY, FX, FY, INTRINSICS, folder_reader, save_untrained
 
 from core.trajectory_io import read_kitti_poses
 from pipelines.infer import cli, infer
@@ -28,14 +28,7 @@ def test_scale_resizes_frames_and_intrinsics(orb_run, frames, tmp_path, capsys):
                 str(orb_run),
                 "--input",
                 str(frames),
-                "--fx",
-                str(FX),
-                "--fy",
-                str(FY),
-                "--cx",
-                str(CX),
-                "--cy",
-                str(CY),
+                *INTRINSICS,
                 "--scale",
                 "0.5",
                 "--out",
@@ -53,14 +46,7 @@ def test_scale_resizes_frames_and_intrinsics(orb_run, frames, tmp_path, capsys):
                 str(orb_run),
                 "--input",
                 str(frames),
-                "--fx",
-                str(FX),
-                "--fy",
-                str(FY),
-                "--cx",
-                str(CX),
-                "--cy",
-                str(CY),
+                *INTRINSICS,
                 "--scale",
                 "0",
                 "--out",
@@ -96,14 +82,7 @@ def test_frames_are_resized_to_the_models_training_width(frames, tmp_path, caplo
         str(run),
         "--input",
         str(frames),
-        "--fx",
-        str(FX),
-        "--fy",
-        str(FY),
-        "--cx",
-        str(CX),
-        "--cy",
-        str(CY),
+        *INTRINSICS,
         "--format",
         "kitti",
         "--no-progress",

@@ -17,9 +17,8 @@ from pathlib import Path
 from typing import Any
 
 import configs
-from core.config import Located, build, check_keys, closest, to_plain, where
+from core.config import Located, build, check_keys, to_plain, where
 from core.errors import ConfigError, InputError
-from core.scenarios import TRAIN_SCENARIOS
 from models.data import DEFAULT_CAMERA_HEIGHT
 from models.feature_spec import default_net_config
 from models.train_config import TrainConfig
@@ -113,17 +112,7 @@ class ScenarioConfig:
 
 def scenario_config_path(scenario: str | os.PathLike) -> Path:
     """A scenario name (``configs/scenarios/<name>.yaml``, ``$PAIRVO_CONFIGS`` first) or a YAML path → the file."""
-    text = str(scenario)
-    if text.endswith((".yaml", ".yml")) or os.sep in text or "/" in text:
-        return configs.config_path("scenarios", text)
-    names = configs.names("scenarios")
-    if text not in names:
-        known = [s for s in TRAIN_SCENARIOS if s in names] + [s for s in names if s not in TRAIN_SCENARIOS]
-        raise ConfigError(
-            f"unknown scenario {text!r}{closest(text, known)}, expected one of: {', '.join(known)} "
-            "(or a path to a scenario YAML file)"
-        )
-    return configs.config_path("scenarios", text)
+    return configs.config_path("scenarios", scenario, what="scenario")
 
 
 def scenario_config(data: Mapping[str, Any], source: str | None = None) -> ScenarioConfig:

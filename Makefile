@@ -8,7 +8,7 @@ STAMP := $(VENV)/.installed
 # pip's notes about this machine's local package indexes are noise; real errors still show.
 PIP_FILTER := { grep -v -e "^WARNING: Location 'file:" -e "BuildBackendWarning" || true; }
 
-.PHONY: setup browser demo test bench lint clean
+.PHONY: setup browser demo models test bench lint clean
 
 setup: $(STAMP)
 
@@ -38,6 +38,11 @@ $(STAMP): pyproject.toml constraints.txt
 
 demo: setup
 	$(BIN)/python -m pipelines.demo
+
+# the shipped models (models/pretrained/): render, extract, train and score configs/corpus.yaml's corpus, then
+# ship; resumable (finished stages are reused), about an hour on 2 cores
+models: setup
+	$(BIN)/python -m pipelines.build_models
 
 # The report test opens report.html in headless Chromium (Debian's package).
 browser:

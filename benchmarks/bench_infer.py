@@ -1,20 +1,24 @@
-"""Streaming inference benchmark (vo-infer) → benchmarks/results/infer.json.
+"""Streaming inference benchmark (vo-infer) at the model's resolution → benchmarks/results/infer.json.
 
-On one core (each run in a child process pinned with ``taskset -c 0`` where available, and
-OpenCV / torch / onnxruntime at one thread), on the real KITTI 06 clip (51 frames, 1226×370)
-resized to 1241×376 with the intrinsics scaled to match:
+On one core (each configuration in a child process pinned with ``taskset -c 0`` where available,
+OpenCV / torch / onnxruntime at one thread), on the real KITTI 06 clip (51 frames, 1226×370) read
+as it is and resized by vo-infer's own rule (:meth:`models.session.VOModel.frame_scale`) to the
+model's training resolution (the renderer's 620×188 class: an exact ½, 613×185):
 
-1. end-to-end frames/s of ``pipelines.infer.infer`` (decode → features → LSTM step → pose
-   appended to a TUM file) for the ORB and SIFT presets and both backends, median of repeats,
-   with the per-stage median ms; baseline in the same child: the feature stage alone
-   (``PairStream`` over the same frames, no model, no output);
-2. peak memory (RSS high-water mark, /proc/self/status VmHWM, in the child) of each backend's child, and whether
-   torch was imported by the onnx one;
-3. the LSTM step alone (``MotionNet.step`` vs the ONNX graph on onnxruntime), median µs over
-   many steps, at the default token budget (128 tokens per pair).
+1. end-to-end frames/s of ``pipelines.infer.infer`` (onnx backend, threads=1: read frame →
+   resize → detect → match → PSC-RANSAC → model step → pose appended to a TUM file) for the ORB
+   and SIFT presets, median of repeats, with the per-stage median ms;
+2. beside it, in the same child and on the same resized frames, the bare OpenCV pipeline: read +
+   resize, ``detectAndCompute`` (the preset's detector), brute-force 2-NN with the preset's ratio
+   test, ``findEssentialMat`` (RANSAC, 0.999, 1 px) and ``recoverPose``; median of repeats;
+3. peak memory of each child (VmHWM) and whether torch was imported there;
+4. the LSTM step alone (``MotionNet.step`` vs the ONNX graph), median µs, 128 tokens per pair.
 
-The models are untrained MotionNets (speed does not depend on the weights).
-Goals (issue 7): ORB ≥ 20 frames/s, SIFT ≥ 5 frames/s, LSTM step ≤ 0.5 ms, onnx RSS ≤ 400 MB.
+The model is the shipped ``all`` (models/pretrained/all) for the preset it was trained on when it
+is there, else an untrained MotionNet whose metadata names the preset and the renderer's camera
+(speed does not depend on the weights). Goals (issue 15): ORB ≥ 50 frames/s, SIFT ≥ 20 frames/s
+end to end; still from issue 7: LSTM step ≤ 0.5 ms, onnx RSS ≤ 400 MB.
+``--profile N``: also print each child's cProfile top N (cumulative) of one extra run.
 Run under the shared lock: flock /tmp/pairvo-bench.lock .venv/bin/python benchmarks/bench_infer.py
 """
 
@@ -30,47 +34,41 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 CLIP = ROOT.parent / "shared" / "data" / "kitti" / "06-clip"
-SIZE = (1241, 376)
 TOKENS = 128
-GOALS = {"orb_fps": 20.0, "sift_fps": 5.0, "lstm_step_ms": 0.5, "onnx_rss_mb": 400.0}
+#: the renderer's camera (configs/synth/*.yaml: 1241×376 rendered, downscale 2): what the models train on
+RENDER_CAMERA = {"fx": 359.428, "fy": 359.428, "cx": 303.3464, "cy": 92.35785, "width": 620, "height": 188}
+GOALS = {"orb_fps": 50.0, "sift_fps": 20.0, "lstm_step_ms": 0.5, "onnx_rss_mb": 400.0}
+#: the bare pipeline's RANSAC (OpenCV's defaults for findEssentialMat, at 1 px)
+RANSAC_PROB, RANSAC_PX = 0.999, 1.0
 
 
-def prepare(work: Path) -> tuple[Path, Path]:
-    """The clip resized to SIZE (PNG folder) and its scaled intrinsics as 'fx fy cx cy'."""
-    import cv2
-
-    from pipelines.readers import open_sequence
-
-    reader = open_sequence(f"kitti:{CLIP}")
-    k = reader.intrinsics
-    sx, sy = SIZE[0] / k.width, SIZE[1] / k.height
-    folder = work / "frames"
-    folder.mkdir()
-    for i in range(len(reader)):
-        cv2.imwrite(str(folder / f"{i:06d}.png"), cv2.resize(reader.read_image(i), SIZE, interpolation=cv2.INTER_AREA))
-    calib = work / "calib.txt"
-    # pixel-centre convention, as CameraIntrinsics.scaled
-    calib.write_text(f"{k.fx * sx} {k.fy * sy} {(k.cx + 0.5) * sx - 0.5} {(k.cy + 0.5) * sy - 0.5}\n")
-    return folder, calib
-
-
-def make_models(work: Path) -> dict[str, dict[str, Path]]:
-    """Per preset: an untrained run folder (metadata naming the preset) and its ONNX export."""
+def make_models(work: Path) -> dict[str, dict]:
+    """Per preset: {"torch": run folder, "onnx": .onnx, "source": shipped | untrained}."""
     import torch
 
+    from features.pair import FeatureConfig
     from features.preset import load_preset
     from models.export import export_onnx
     from models.feature_spec import PAIR_FEATURES, TOKEN_FEATURES, feature_spec
     from models.net import MotionNet, MotionNetConfig
-    from models.train import save_model
+    from models.pretrained import shipped_dir, shipped_names
+    from models.train import load_model, save_model
 
-    out = {}
+    out: dict[str, dict] = {}
+    if "all" in shipped_names():
+        folder = shipped_dir("all")
+        meta = load_model(folder)[1]
+        name = FeatureConfig.from_dict(meta["feature_config"]).name
+        out[name] = {"torch": folder, "onnx": folder / "model.onnx", "source": "shipped all"}
     for preset in ("orb", "sift"):
+        if preset in out:
+            continue
         conf, chunk = load_preset(preset)
         torch.manual_seed(0)
         net = MotionNet(MotionNetConfig(token_dim=len(TOKEN_FEATURES), pair_dim=len(PAIR_FEATURES))).eval()
@@ -80,12 +78,12 @@ def make_models(work: Path) -> dict[str, dict[str, Path]]:
             run / "model.pt",
             net,
             {
-                "feature_spec": feature_spec(TOKENS),
+                "feature_spec": feature_spec(TOKENS, RENDER_CAMERA),
                 "feature_config": conf.to_dict(),
                 "features_fingerprint": conf.fingerprint(chunk_frames=chunk),
             },
         )
-        out[preset] = {"torch": run, "onnx": export_onnx(run, work / f"{preset}.onnx")}
+        out[preset] = {"torch": run, "onnx": export_onnx(run, work / f"{preset}.onnx"), "source": "untrained"}
     return out
 
 
@@ -101,45 +99,98 @@ def peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
+def bare_opencv(reader, conf) -> tuple[float, dict[str, float], int]:
+    """One pass of the bare OpenCV pipeline over ``reader`` (the resized frames) with ``conf``'s
+    detector and ratio → (frames/s, median ms per stage, pairs with a pose)."""
+    import cv2
+    import numpy as np
+
+    from features.detect import make_detector
+
+    detector = make_detector(conf.detect)
+    matcher = cv2.BFMatcher(cv2.NORM_HAMMING if conf.detect.detector.binary else cv2.NORM_L2)
+    K = reader.intrinsics.K
+    stages: dict[str, list[float]] = {"read": [], "detect": [], "match": [], "essential": []}
+    prev, posed = None, 0
+    t_start = time.perf_counter()
+    for i in range(len(reader)):
+        t0 = time.perf_counter()
+        img = reader.read_image(i)
+        t1 = time.perf_counter()
+        kps, desc = detector.detectAndCompute(img, None)
+        t2 = time.perf_counter()
+        stages["read"].append(t1 - t0)
+        stages["detect"].append(t2 - t1)
+        if prev is not None and desc is not None and prev[1] is not None:
+            knn = matcher.knnMatch(prev[1], desc, k=2)
+            good = [m[0] for m in knn if len(m) == 2 and m[0].distance < conf.match.ratio * m[1].distance]
+            p0 = np.array([prev[0][m.queryIdx].pt for m in good], np.float64).reshape(-1, 2)
+            p1 = np.array([kps[m.trainIdx].pt for m in good], np.float64).reshape(-1, 2)
+            t3 = time.perf_counter()
+            if len(good) >= 5:
+                E, inl = cv2.findEssentialMat(p0, p1, K, cv2.RANSAC, RANSAC_PROB, RANSAC_PX)
+                if E is not None and E.shape == (3, 3):
+                    cv2.recoverPose(E, p0, p1, K, mask=inl)
+                    posed += 1
+            t4 = time.perf_counter()
+            stages["match"].append(t3 - t2)
+            stages["essential"].append(t4 - t3)
+        prev = (kps, desc)
+    fps = len(reader) / (time.perf_counter() - t_start)
+    return fps, {k: 1e3 * statistics.median(v) for k, v in stages.items() if v}, posed
+
+
 def child(args: argparse.Namespace) -> None:
-    """One (preset, backend) configuration: repeated end-to-end runs + the feature-stage baseline."""
+    """One preset: repeated end-to-end vo-infer runs (onnx) and the bare OpenCV pipeline, interleaved."""
     import cv2
 
-    from features.pair import PairStream
+    from models.session import VOModel
     from pipelines.infer import infer
-    from pipelines.readers import open_input
+    from pipelines.readers import ResizedReader, open_input
 
     cv2.setNumThreads(1)
-    reader = open_input(args.frames, calib=args.calib)
+    source = f"kitti:{CLIP}"
     # warm-up (imports, first-call allocations) on a few frames, not counted
-    infer(args.model, reader, Path(args.out), "tum", args.backend, threads=1, progress=False, max_frames=5)
-    runs = [
-        infer(args.model, reader, Path(args.out), "tum", args.backend, threads=1, progress=False)
-        for _ in range(args.repeats)
-    ]
-    fps = statistics.median(r.fps for r in runs)
-    stage = {s: statistics.median(r.stage_ms()[s]["median"] for r in runs) for s in runs[0].stage_ms()}
+    infer(args.model, open_input(source), Path(args.out), "tum", "onnx", threads=1, progress=False, max_frames=5)
+    vo = VOModel.load(args.model, "onnx")
+    inner = open_input(source)
+    scale = vo.frame_scale(inner.intrinsics.width, inner.intrinsics.height)  # vo-infer's own rule
+    resized = ResizedReader(inner, scale)
+    bare_opencv(resized, vo.conf)
+    runs, bare = [], []
+    for _ in range(args.repeats):  # interleaved, so a change in the machine's load hits both alike
+        runs.append(infer(args.model, open_input(source), Path(args.out), "tum", "onnx", threads=1, progress=False))
+        bare.append(bare_opencv(resized, vo.conf))
+    if args.profile:
+        import cProfile
+        import io
+        import pstats
 
-    from models.session import resolve_feature_config
-
-    conf = resolve_feature_config(runs[0].meta)
-    base = []
-    for _ in range(args.repeats if args.backend == "torch" else 0):  # backend-independent: measured once
-        stream = PairStream(reader.intrinsics.K, conf)
-        t0 = time.perf_counter()
-        for i in range(len(reader)):
-            stream.push(reader.read_image(i), i, float(reader.timestamps[i]))
-        base.append(len(reader) / (time.perf_counter() - t0))
+        prof = cProfile.Profile()
+        prof.enable()
+        infer(args.model, open_input(source), Path(args.out), "tum", "onnx", threads=1, progress=False)
+        prof.disable()
+        text = io.StringIO()
+        pstats.Stats(prof, stream=text).sort_stats("tottime").print_stats(args.profile)
+        print(text.getvalue(), file=sys.stderr)
+    i_mid = sorted(range(len(bare)), key=lambda k: bare[k][0])[len(bare) // 2]
     print(
         json.dumps(
             {
                 "frames": runs[0].n_poses,
+                "input_size": [inner.intrinsics.width, inner.intrinsics.height],
                 "frame_size": list(runs[0].frame_size),
-                "fps": fps,
+                "scale": runs[0].scale,
+                "fps": statistics.median(r.fps for r in runs),
                 "fps_runs": [r.fps for r in runs],
-                "stage_median_ms": stage,
+                "stage_median_ms": {
+                    s: statistics.median(r.stage_ms()[s]["median"] for r in runs) for s in runs[0].stage_ms()
+                },
                 "status": runs[0].status,
-                "features_only_fps": statistics.median(base) if base else None,
+                "bare_opencv_fps": statistics.median(b[0] for b in bare),
+                "bare_opencv_fps_runs": [b[0] for b in bare],
+                "bare_opencv_stage_median_ms": bare[i_mid][1],
+                "bare_opencv_pairs_posed": bare[i_mid][2],
                 "peak_rss_mb": peak_rss_mb(),
                 "torch_imported": "torch" in sys.modules,
                 "lightning_imported": "lightning" in sys.modules,
@@ -148,7 +199,7 @@ def child(args: argparse.Namespace) -> None:
     )
 
 
-def lstm_step(models: dict[str, Path], steps: int = 2000) -> dict:
+def lstm_step(models: dict, steps: int = 2000) -> dict:
     """Median µs of one LSTM step (a full pair: token encoder + LSTM + head) per backend, one thread."""
     import numpy as np
     import torch
@@ -161,8 +212,8 @@ def lstm_step(models: dict[str, Path], steps: int = 2000) -> dict:
     net, _ = load_model(models["torch"])
     onnx_model = OnnxMotionModel(models["onnx"], threads=1)
     x = example_inputs(net, TOKENS, 1, 1, seed=0)
-    args = [x[k][0, 0] for k in ("tokens", "mask", "pairs")]
-    targs = [torch.from_numpy(a) for a in args]
+    tokens, mask, pairs = (x[k][0, 0] for k in ("tokens", "mask", "pairs"))
+    t_tokens, t_mask, t_pairs = (torch.from_numpy(a) for a in (tokens, mask, pairs))
 
     def time_steps(fn) -> float:
         for _ in range(100):
@@ -174,30 +225,33 @@ def lstm_step(models: dict[str, Path], steps: int = 2000) -> dict:
             samples.append(time.perf_counter() - t0)
         return 1e6 * statistics.median(samples)
 
-    state = {"t": None, "o": None}
+    state: dict[str, Any] = {"t": None, "o": None}
 
     def torch_step():
-        _, state["t"] = net.step(*targs, state["t"])
+        _, state["t"] = net.step(t_tokens, t_mask, t_pairs, state["t"])
 
     def onnx_step():
-        _, state["o"] = onnx_model.step(*args, state["o"])
+        _, state["o"] = onnx_model.step(tokens, mask, pairs, state["o"])
 
     t_us, o_us = time_steps(torch_step), time_steps(onnx_step)
-    diff = float(np.abs(onnx_model.step(*args)[0] - net.step(*targs)[0].numpy()).max())
-    return {
-        "tokens_per_pair": TOKENS,
-        "torch_us": t_us,
-        "onnx_us": o_us,
-        "onnx_over_torch": o_us / t_us,
-        "max_abs_diff": diff,
-    }
+    diff = float(np.abs(onnx_model.step(tokens, mask, pairs)[0] - net.step(t_tokens, t_mask, t_pairs)[0].numpy()).max())
+    return {"tokens_per_pair": TOKENS, "torch_us": t_us, "onnx_us": o_us, "max_abs_diff": diff}
+
+
+def load_average() -> list[float] | None:
+    """The machine's 1/5/15-minute load average (the benchmark shares its cores), where known."""
+    try:
+        return [round(x, 2) for x in os.getloadavg()]
+    except OSError:
+        return None
 
 
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--repeats", type=int, default=5)
+    p.add_argument("--profile", type=int, default=0, metavar="N", help="print cProfile's top N of one run")
     p.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
-    for k in ("model", "frames", "calib", "out", "backend"):
+    for k in ("model", "out"):
         p.add_argument(f"--{k}", help=argparse.SUPPRESS)
     args = p.parse_args(argv)
     if args.child:
@@ -209,69 +263,61 @@ def main(argv=None) -> None:
         raise SystemExit(f"{CLIP} is absent: the benchmark needs the real KITTI clip")
     pin = ["taskset", "-c", "0"] if shutil.which("taskset") else []
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+    load_before = load_average()
     with tempfile.TemporaryDirectory(prefix="bench-infer-") as tmp:
         work = Path(tmp)
-        frames, calib = prepare(work)
         models = make_models(work)
         e2e = {}
         for preset in ("orb", "sift"):
-            for backend in ("torch", "onnx"):
-                cmd = pin + [
-                    sys.executable,
-                    str(Path(__file__).resolve()),
-                    "--child",
-                    "--repeats",
-                    str(args.repeats),
-                    "--model",
-                    str(models[preset][backend]),
-                    "--frames",
-                    str(frames),
-                    "--calib",
-                    str(calib),
-                    "--out",
-                    str(work / f"{preset}-{backend}.txt"),
-                    "--backend",
-                    backend,
-                ]
-                proc = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=ROOT)
-                if proc.returncode:
-                    raise RuntimeError(f"{preset}/{backend} child failed:\n{proc.stderr[-3000:]}")
-                e2e[f"{preset}/{backend}"] = res = json.loads(proc.stdout.strip().splitlines()[-1])
-                print(
-                    f"{preset:>4} {backend:>5}: {res['fps']:6.1f} frames/s end to end (features alone "
-                    f"{res['features_only_fps']}), peak RSS {res['peak_rss_mb']:.0f} MB, "
-                    f"stages {json.dumps({k: round(v, 2) for k, v in res['stage_median_ms'].items()})}",
-                    flush=True,
-                )
+            cmd = [*pin, sys.executable, str(Path(__file__).resolve()), "--child", "--repeats", str(args.repeats)]
+            cmd += ["--model", str(models[preset]["onnx"]), "--out", str(work / f"{preset}.txt")]
+            cmd += ["--profile", str(args.profile)]
+            proc = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=ROOT)
+            if proc.returncode:
+                raise RuntimeError(f"{preset} child failed:\n{proc.stderr[-3000:]}")
+            if args.profile:
+                print(proc.stderr, file=sys.stderr)
+            e2e[f"{preset}/onnx"] = res = json.loads(proc.stdout.strip().splitlines()[-1])
+            res["model"] = models[preset]["source"]
+            print(
+                f"{preset:>4} onnx at {res['frame_size'][0]}x{res['frame_size'][1]}: {res['fps']:6.1f} frames/s "
+                f"end to end, bare OpenCV {res['bare_opencv_fps']:6.1f}; peak RSS {res['peak_rss_mb']:.0f} MB; "
+                f"stages {json.dumps({k: round(v, 2) for k, v in res['stage_median_ms'].items()})}; bare "
+                f"{json.dumps({k: round(v, 2) for k, v in res['bare_opencv_stage_median_ms'].items()})}",
+                flush=True,
+            )
         step = lstm_step(models["orb"])
         print(f"LSTM step: torch {step['torch_us']:.0f} µs, onnx {step['onnx_us']:.0f} µs", flush=True)
-    onnx_rss = max(e2e["orb/onnx"]["peak_rss_mb"], e2e["sift/onnx"]["peak_rss_mb"])
-    best_step_ms = min(step["torch_us"], step["onnx_us"]) / 1e3
+    onnx_rss = max(r["peak_rss_mb"] for r in e2e.values())
     checks = {
-        "orb_fps": {"goal": GOALS["orb_fps"], "torch": e2e["orb/torch"]["fps"], "onnx": e2e["orb/onnx"]["fps"]},
-        "sift_fps": {"goal": GOALS["sift_fps"], "torch": e2e["sift/torch"]["fps"], "onnx": e2e["sift/onnx"]["fps"]},
+        "orb_fps": {"goal": GOALS["orb_fps"], "onnx": e2e["orb/onnx"]["fps"]},
+        "sift_fps": {"goal": GOALS["sift_fps"], "onnx": e2e["sift/onnx"]["fps"]},
         "lstm_step_ms": {"goal": GOALS["lstm_step_ms"], "torch": step["torch_us"] / 1e3, "onnx": step["onnx_us"] / 1e3},
         "onnx_rss_mb": {"goal": GOALS["onnx_rss_mb"], "onnx": onnx_rss},
     }
     met = {
-        "orb_fps": max(checks["orb_fps"]["torch"], checks["orb_fps"]["onnx"]) >= GOALS["orb_fps"],
-        "sift_fps": max(checks["sift_fps"]["torch"], checks["sift_fps"]["onnx"]) >= GOALS["sift_fps"],
-        "lstm_step_ms": best_step_ms <= GOALS["lstm_step_ms"],
+        "orb_fps": checks["orb_fps"]["onnx"] >= GOALS["orb_fps"],
+        "sift_fps": checks["sift_fps"]["onnx"] >= GOALS["sift_fps"],
+        "lstm_step_ms": min(step["torch_us"], step["onnx_us"]) / 1e3 <= GOALS["lstm_step_ms"],
         "onnx_rss_mb": onnx_rss <= GOALS["onnx_rss_mb"],
     }
+    for name, ok in met.items():
+        checks[name]["status"] = "met" if ok else "missed"
     write_results(
         "infer",
         {
             "setup": {
-                "clip": "KITTI 06 (real), 51 frames, resized 1226x370 -> 1241x376, intrinsics scaled",
+                "clip": "KITTI 06 (real), 51 frames, 1226x370, resized by vo-infer's rule to the model's "
+                f"training width {RENDER_CAMERA['width']} px (exact 1/2: 613x185)",
                 "cores": "one (taskset -c 0)" if pin else "threads limited to 1 (no taskset)",
-                "threads": {"opencv": 1, "torch": 1, "onnxruntime_intra_op": 1, "OMP_NUM_THREADS": 1},
+                "threads": {"opencv": 1, "onnxruntime_intra_op": 1, "OMP_NUM_THREADS": 1},
+                "backend": "onnx",
                 "repeats": args.repeats,
-                "statistic": "median of repeats (after a 5-frame warm-up)",
-                "models": f"untrained MotionNet, default size, {TOKENS} tokens per pair",
-                "baseline": (
-                    "features_only_fps: PairStream alone over the same frames, in the torch child of each preset"
-                ),
+                "statistic": "median of repeats (after a 5-frame warm-up); vo-infer and bare OpenCV interleaved",
+                "models": {p: m["source"] for p, m in models.items()},
+                "baseline": "bare_opencv: read + resize, detectAndCompute (the preset's detector), brute-force "
+                "2-NN + the preset's ratio test, findEssentialMat (RANSAC 0.999, 1 px) + recoverPose, same child",
+                "load_average": {"before": load_before, "after": load_average()},
             },
             "end_to_end": e2e,
             "lstm_step": step,

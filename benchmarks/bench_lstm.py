@@ -16,6 +16,12 @@ find scale itself), speed RMSE — for
 Also the wall time of training and of a stateful pass over a 1,000-pair sequence on one core.
 Data: the feature dataset of ``make demo`` (``outputs/demo/features``) unless ``PAIRVO_BENCH_FEATURES``
 points elsewhere. All numbers are synthetic (rendered scenes).
+
+``corpus``: the shipped corpus's results (``make models``' corpus report,
+``outputs/corpus/report/results.json``, or ``PAIRVO_BENCH_CORPUS_REPORT``): every method trained on
+the same corpus, the mean and standard deviation over its seeds of the headline figures on each
+in-scenario test set (and the ``all`` models on every set), the road-plane rule as a row, and the
+generalization figure; the training itself is ``make models``' (not repeated here).
 """
 
 from __future__ import annotations
@@ -44,6 +50,31 @@ from pipelines.training.scenario import load_scenario_config
 REPO = Path(__file__).resolve().parents[1]
 FEATURES = Path(os.environ.get("PAIRVO_BENCH_FEATURES", REPO / "outputs/demo/features"))
 GRID = (4, 8)
+CORPUS_REPORT = Path(os.environ.get("PAIRVO_BENCH_CORPUS_REPORT", REPO / "outputs/corpus/report/results.json"))
+#: the figures of the corpus section
+CORPUS_METRICS = ("t_err_pct", "r_err_deg_per_100m", "ate_se3_m", "drift_pct", "speed_rmse_mps")
+
+
+def corpus_spread(path: Path = CORPUS_REPORT) -> dict | None:
+    """The corpus report's spread over seeds: {method: {"train→test": {metric: {mean, std, n}}}} for
+    the in-scenario cells and the ``all`` models', plus each method's generalization figure; None
+    when ``make models`` has not written the report."""
+    if not path.is_file():
+        return None
+    import json
+
+    results = json.loads(path.read_text())
+    spread = results.get("seed_spread") or {}
+    out: dict = {"report": str(path), "seeds": spread.get("seeds"), "methods": {}}
+    for cell in spread.get("cells", []):
+        if cell["train"] != cell["test"] and cell["train"] != "all":
+            continue
+        metrics = cell.get("metrics") or {}
+        row = {k: {f: (metrics.get(k) or {}).get(f) for f in ("mean", "std", "n")} for k in CORPUS_METRICS}
+        row["deterministic"] = cell.get("deterministic")
+        out["methods"].setdefault(cell["method"], {})[f"{cell['train']}→{cell['test']}"] = row
+    out["generalization_ate"] = spread.get("generalization_ate")
+    return out
 
 
 def flow_grid(seq: SequenceTensors) -> SequenceTensors:
@@ -158,6 +189,7 @@ def main() -> dict:
         "train_minutes_per_scenario": 10,
         "eval_1000_pairs_s": 0.2,
     }
+    results["corpus"] = corpus_spread()
     write_results("lstm", results)
     return results
 

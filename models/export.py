@@ -82,8 +82,12 @@ def max_difference(net: MotionNet, session: OnnxMotionModel, inputs: dict[str, n
     return float(max(np.abs(r.numpy() - o).max() for r, o in zip(ref, (motion, h, c))))
 
 
-def export_metadata(meta: dict[str, Any], net: MotionNet, source: Path) -> dict[str, Any]:
-    """The JSON stored in the ONNX file: what vo-infer needs to rebuild features and state."""
+def export_metadata(
+    meta: dict[str, Any], net: MotionNet, source: Path, source_name: str | None = None
+) -> dict[str, Any]:
+    """The JSON stored in the ONNX file: what vo-infer needs to rebuild features and state.
+    ``source_name`` is recorded as the source instead of ``source``'s path (a shipped model names
+    its own file, so the bytes do not depend on the folder it was built in)."""
     try:
         version = im.version("pairvo")
     except im.PackageNotFoundError:
@@ -91,7 +95,7 @@ def export_metadata(meta: dict[str, Any], net: MotionNet, source: Path) -> dict[
     return {
         "format": "pairvo-motionnet-onnx/1",
         "pairvo_version": version,
-        "source_model": str(source),
+        "source_model": str(source) if source_name is None else source_name,
         "source_sha256": _sha256(source),
         "net_config": net.cfg.to_dict(),
         "feature_spec": meta["feature_spec"],
@@ -107,13 +111,18 @@ def export_metadata(meta: dict[str, Any], net: MotionNet, source: Path) -> dict[
 
 
 def export_onnx(
-    run_dir: str | os.PathLike, out: str | os.PathLike, overwrite: bool = False, tolerance: float = TOLERANCE
+    run_dir: str | os.PathLike,
+    out: str | os.PathLike,
+    overwrite: bool = False,
+    tolerance: float = TOLERANCE,
+    source_name: str | None = None,
 ) -> Path:
     """Export the model of ``run_dir`` (a run folder or its ``model.pt``) to ``out``; returns ``out``.
 
     Batch and sequence length stay dynamic; the token budget N is the model's. An existing
     ``out`` exported from the same ``model.pt`` (same SHA-256) is kept unless ``overwrite``.
     Raises InputError when onnxruntime's outputs differ from torch's by more than ``tolerance``.
+    ``source_name``: recorded as the source model instead of its path (see :func:`export_metadata`).
     """
     from .train import load_model  # lightning (models.train) only once there is a model to export
 
@@ -150,7 +159,7 @@ def export_onnx(
     }
     try:
         with atomic_file(out) as tmp:  # renamed onto ``out`` only once the export passed its check
-            _export_checked(graph, example, dynamic, net, meta, source, tmp, out, n_tokens, tolerance)
+            _export_checked(graph, example, dynamic, net, meta, source, tmp, out, n_tokens, tolerance, source_name)
     except OSError as exc:  # the folder, or the final rename: named as the file asked for
         raise _naming(exc, None, out) from None
     return out
@@ -167,6 +176,7 @@ def _export_checked(
     out: Path,
     n_tokens: int,
     tolerance: float,
+    source_name: str | None = None,
 ) -> None:
     """Export ``graph`` into ``tmp``, add pairvo's metadata and check it against torch; errors name ``out``."""
     import onnx  # only when an export is written
@@ -193,7 +203,7 @@ def _export_checked(
             )
         model = onnx.load(str(tmp))
         onnx.checker.check_model(model)
-        info = export_metadata(meta, net, source)
+        info = export_metadata(meta, net, source, source_name)
         entry = model.metadata_props.add()
         entry.key, entry.value = METADATA_KEY, json.dumps(info, sort_keys=True, default=str)
         model.producer_name = "pairvo"

@@ -10,6 +10,7 @@ import torch
 from lightning.pytorch.callbacks import Callback
 
 from .net import MotionNet, MotionNetConfig
+from .train_config import THRESHOLD_SCALES
 
 #: pairs moving less than this (m) carry no scale information for the log-step term
 MIN_STEP_FOR_SCALE = 0.05
@@ -94,20 +95,39 @@ class LitMotionModel(L.LightningModule):
 class ThresholdStopping(Callback):
     """The paper's rule: stop as soon as the monitored loss falls below ``threshold``.
 
-    Lightning's own ``EarlyStopping`` (patience) and ``max_epochs`` stay on as guards;
+    ``scale="initial"`` compares the loss divided by ``reference`` (the untrained model's loss, set
+    before training), ``scale="first_epoch"`` divided by the first epoch's (taken as the reference
+    when it is logged): an absolute threshold depends on the data's units and noise floor, so one
+    value either never fires or fires at once; a ratio to a starting point is reachable on any
+    corpus. Lightning's own ``EarlyStopping`` (patience) and ``max_epochs`` stay on as guards;
     :func:`stop_reason` says which rule ended a run.
     """
 
-    def __init__(self, monitor: str = "val_loss", threshold: float = 0.0):
-        self.monitor, self.threshold = monitor, threshold
+    def __init__(self, monitor: str = "val_loss", threshold: float = 0.0, scale: str = "absolute"):
+        if scale not in THRESHOLD_SCALES:
+            raise ValueError(f"threshold_scale must be one of {list(THRESHOLD_SCALES)}, got {scale!r}")
+        self.monitor, self.threshold, self.scale = monitor, threshold, scale
+        #: the divisor of ``scale="initial"`` (the untrained model's monitored loss)
+        self.reference: float | None = None
         self.fired_epoch: int | None = None
         self.fired_value: float | None = None
+
+    def scaled(self, value: float) -> float:
+        """``value`` on the rule's scale (the loss, or its ratio to :attr:`reference`)."""
+        if self.scale == "absolute":
+            return value
+        if not self.reference or not self.reference > 0:
+            return float("inf")  # no usable reference: the rule cannot fire, the guards stop the run
+        return value / self.reference
 
     def _check(self, trainer: L.Trainer) -> None:
         value = trainer.callback_metrics.get(self.monitor)
         if value is None or trainer.sanity_checking:
             return
-        if float(value) < self.threshold:
+        if self.scale == "first_epoch" and self.reference is None:
+            self.reference = float(value)
+            return  # the first epoch is the reference: the rule can fire from the second on
+        if self.scaled(float(value)) < self.threshold:
             self.fired_epoch, self.fired_value = trainer.current_epoch, float(value)
             trainer.should_stop = True
 
@@ -119,20 +139,25 @@ class ThresholdStopping(Callback):
             self._check(trainer)
 
     def state_dict(self):
-        return {"fired_epoch": self.fired_epoch, "fired_value": self.fired_value}
+        return {"fired_epoch": self.fired_epoch, "fired_value": self.fired_value, "reference": self.reference}
 
     def load_state_dict(self, state):
         self.fired_epoch, self.fired_value = state["fired_epoch"], state["fired_value"]
+        self.reference = state.get("reference")
 
 
 def stop_reason(trainer: L.Trainer, threshold: ThresholdStopping, patience) -> dict:
     """Which rule ended training: ``threshold``, ``patience``, ``max_epochs`` (or ``max_time``)."""
     if threshold.fired_epoch is not None:
+        assert threshold.fired_value is not None  # set with fired_epoch
         return {
             "rule": "threshold",
             "epoch": threshold.fired_epoch,
             "value": threshold.fired_value,
             "threshold": threshold.threshold,
+            "threshold_scale": threshold.scale,
+            "reference": threshold.reference,
+            "scaled_value": threshold.scaled(threshold.fired_value),
             "monitor": threshold.monitor,
         }
     if patience is not None and patience.stopped_epoch > 0:

@@ -22,6 +22,7 @@ import os
 import time
 from collections import Counter
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -36,8 +37,9 @@ from features.road_plane import RoadTracker
 from features.schema import SCHEMA_VERSION, PairStatus
 
 from .feature_spec import check_spec
+from .pretrained import read_card
 from .sentences import pair_tensors
-from .stepper import Backend, MotionStepper, load_stepper, stepper_backend
+from .stepper import Backend, MotionStepper, load_stepper, resolve_model, stepper_backend
 
 logger = logging.getLogger("pairvo.infer")  # what the session reports is vo-infer's report
 
@@ -119,12 +121,17 @@ def is_unit_scale(scale: float) -> bool:
 class VOModel:
     """A motion model ready to stream: ``stepper``, its ``backend``, ``meta`` (the model's metadata),
     ``spec`` (the feature spec it was trained on, checked against this pairvo's columns) and
-    ``conf`` (the extraction preset it expects). ``source`` names the model in error messages."""
+    ``conf`` (the extraction preset it expects). ``source`` names the model in error messages.
+    ``path``: the file or folder it was loaded from (None for a stepper handed in); ``shipped``:
+    for a shipped model (:mod:`models.pretrained`) its ``name`` and its card's ``run_fingerprint``,
+    else None."""
 
     def __init__(
         self, stepper: MotionStepper, preset: str | os.PathLike | None = None, source: str | os.PathLike | None = None
     ):
         self.stepper = stepper
+        self.path: Path | None = None
+        self.shipped: dict[str, Any] | None = None
         self.backend: Backend = stepper_backend(stepper)
         self.meta: dict[str, Any] = stepper.meta
         name = str(stepper if source is None else source)
@@ -139,15 +146,25 @@ class VOModel:
     @classmethod
     def load(
         cls,
-        model: str | os.PathLike | MotionStepper,
+        model: str | os.PathLike | MotionStepper | None,
         backend: Backend | str | None = None,
         preset: str | os.PathLike | None = None,
         threads: int | None = 1,
     ) -> VOModel:
-        """``model``: a run folder, ``model.pt``, ``.onnx`` (see :func:`~models.stepper.load_stepper`)
-        or a ready :class:`~models.stepper.MotionStepper`."""
-        stepper = load_stepper(model, backend, threads) if isinstance(model, (str, os.PathLike)) else model
-        return cls(stepper, preset, str(model))
+        """``model``: a run folder, ``model.pt``, ``.onnx``, a shipped model's name (see
+        :func:`~models.stepper.resolve_model`; None: the default shipped model) or a ready
+        :class:`~models.stepper.MotionStepper`."""
+        if not (model is None or isinstance(model, (str, os.PathLike))):
+            return cls(model, preset, str(model))
+        choice = resolve_model(model, backend)
+        vo = cls(load_stepper(choice.path, backend, threads), preset, str(choice.path))
+        vo.path = choice.path
+        if choice.shipped is not None:
+            card = read_card(choice.shipped)
+            # the card says which training run made the weights; the model's own metadata says the same
+            run_fp = card.get("run_fingerprint") or vo.meta.get("run_fingerprint")
+            vo.shipped = {"name": choice.shipped, "run_fingerprint": run_fp}
+        return vo
 
     def frame_scale(self, width: int, height: int, scale: float | None = None) -> float:
         """The factor ``width``×``height`` frames are resized by before they reach the model:

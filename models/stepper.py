@@ -2,24 +2,34 @@
 
 Both carry the LSTM state between calls, so a stream of pairs gives the motions the offline
 sequence model gives. :class:`OnnxStepper` needs neither torch nor Lightning.
+
+A model is named by a path (run folder, ``model.pt``, ``.onnx``) or by a shipped model's bare name
+(:mod:`models.pretrained`: ``open_road``, ``park``, ``night``, ``all``); :func:`resolve_model` turns
+either into the file to load.
 """
 
 from __future__ import annotations
 
+import logging
 import os
+from dataclasses import dataclass
 from enum import Enum
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
+from core.config import closest
 from core.errors import ConfigError, InputError
 
 from .checkpoint import check_model_file
 from .onnx_runtime import OnnxMotionModel, OnnxState
+from .pretrained import DEFAULT_MODEL, SHIPPED, is_shipped_name, shipped_dir
 
 if TYPE_CHECKING:
     from .net import LSTMState
+
+logger = logging.getLogger("pairvo.infer")
 
 
 class Backend(str, Enum):
@@ -80,17 +90,51 @@ def stepper_backend(stepper: MotionStepper) -> Backend:
     return Backend.ONNX if isinstance(stepper, OnnxStepper) else Backend.TORCH
 
 
+@dataclass(frozen=True)
+class ModelChoice:
+    """What a model argument names: ``path``, the run folder / ``model.pt`` / ``.onnx`` to load, and
+    ``shipped``, the shipped model's name when a bare name picked one (else None)."""
+
+    path: Path
+    shipped: str | None = None
+
+
+def resolve_model(
+    model: str | os.PathLike | None, backend: Backend | str | None = None, root: str | os.PathLike | None = None
+) -> ModelChoice:
+    """A model argument → the file to load. None: the default shipped model (``all``). A bare
+    shipped name (a ``str`` in :data:`models.pretrained.SHIPPED`) is that shipped model's folder
+    under ``root`` (default :func:`models.pretrained.pretrained_root`): its ``model.onnx`` for the
+    onnx backend, the folder (its ``model.pt``) otherwise; a folder of that name in the working
+    directory is ``./NAME``. Anything else is a path, which must exist; InputError naming the
+    shipped models (the closest first) when it does not."""
+    model = DEFAULT_MODEL if model is None else model
+    if isinstance(model, str) and is_shipped_name(model):
+        if Path(model).exists():
+            logger.warning("--model %s is the shipped model; pass ./%s for the folder of that name here", model, model)
+        folder = shipped_dir(model, None if root is None else Path(root))
+        onnx = backend is not None and Backend(backend) is Backend.ONNX
+        return ModelChoice(folder / "model.onnx" if onnx else folder, model)
+    path = Path(model)
+    if not path.exists():
+        bare = os.sep not in str(model) and "/" not in str(model) and not path.suffix
+        raise InputError(
+            path,
+            "model does not exist: expected a train-lstm run folder, a model.pt, a .onnx file or a shipped "
+            f"model name{closest(str(model), SHIPPED) if bare else ''}; shipped names: {', '.join(SHIPPED)}",
+        )
+    return ModelChoice(path)
+
+
 def load_stepper(
     model: str | os.PathLike, backend: Backend | str | None = None, threads: int | None = 1
 ) -> MotionStepper:
-    """``model``: a run folder, a ``model.pt`` or an exported ``.onnx``; ``backend`` defaults to
-    onnx for ``.onnx`` files and torch otherwise. ``threads``: the model's threads (None: leave
-    the process settings)."""
-    path = Path(model)
+    """``model``: a run folder, a ``model.pt``, an exported ``.onnx`` or a shipped model's name
+    (:func:`resolve_model`); ``backend`` defaults to onnx for ``.onnx`` files and torch otherwise.
+    ``threads``: the model's threads (None: leave the process settings)."""
+    path = resolve_model(model, backend).path
     is_onnx = path.suffix.lower() == ".onnx"
     backend = Backend(backend) if backend is not None else (Backend.ONNX if is_onnx else Backend.TORCH)
-    if not path.exists():
-        raise InputError(path, "model does not exist: expected a train-lstm run folder, a model.pt or a .onnx file")
     if backend is Backend.ONNX and not is_onnx:
         raise ConfigError(
             f"--backend onnx needs an exported model: run `export-model {path} --out model.onnx` "

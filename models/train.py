@@ -13,6 +13,7 @@ A run folder holds::
 from __future__ import annotations
 
 import csv
+import io
 import json
 import logging
 import os
@@ -28,7 +29,7 @@ import yaml
 from lightning.pytorch.callbacks import EarlyStopping, ModelCheckpoint
 from lightning.pytorch.loggers import CSVLogger
 
-from core.atomic import atomic_file
+from core.atomic import atomic_file, atomic_write_bytes
 
 from .lit import LitMotionModel, ThresholdStopping, stop_reason
 from .logs import quiet_third_party
@@ -47,9 +48,12 @@ class TrainResult:
 
 
 def save_model(path: Path, net: MotionNet, extra: dict) -> Path:
-    """The plain module with everything inference needs (atomic write)."""
-    with atomic_file(path) as tmp:
-        torch.save({"config": net.cfg.to_dict(), "state_dict": net.state_dict(), **extra}, tmp)
+    """The plain module with everything inference needs (atomic write). Saved through a buffer:
+    torch names the archive inside after the file it writes, and the temporary file's random name
+    would make two saves of the same model differ."""
+    buffer = io.BytesIO()
+    torch.save({"config": net.cfg.to_dict(), "state_dict": net.state_dict(), **extra}, buffer)
+    atomic_write_bytes(path, buffer.getvalue())
     return Path(path)
 
 
@@ -149,7 +153,7 @@ def fit(
 
     data = SentenceDataModule(train, val, conf.window, conf.stride, conf.batch_size, conf.seed)
 
-    threshold = ThresholdStopping(conf.monitor, conf.threshold)
+    threshold = ThresholdStopping(conf.monitor, conf.threshold, conf.threshold_scale)
     patience = EarlyStopping(conf.monitor, patience=conf.patience, mode="min") if conf.patience else None
     ckpt_dir = run_dir / "checkpoints"
     checkpoint = ModelCheckpoint(
@@ -174,6 +178,8 @@ def fit(
     # the untrained model is the road-plane rule (zero-initialised corrections): it competes with
     # every epoch on validation, so training can never leave a model worse there than its start
     init_val = _validation_loss(lit, data, conf)
+    if conf.threshold_scale == "initial":
+        threshold.reference = init_val
     init_state = {k: v.detach().clone() for k, v in lit.state_dict().items()}
     trainer.fit(lit, datamodule=data)
     wall = time.perf_counter() - t0
@@ -211,6 +217,13 @@ def fit(
         "epochs_run": int(trainer.current_epoch),
         "best_val_loss": min(best_score, init_val),
         "initial_val_loss": init_val,
+        # the threshold rule's scale and divisor, so a run the guards ended says how near it came
+        "threshold": {
+            "value": conf.threshold,
+            "scale": conf.threshold_scale,
+            "reference": threshold.reference,
+            "best_scaled": threshold.scaled(min(best_score, init_val)),
+        },
         "kept_initial_model": bool(kept_initial),
         "last_val_metrics": val_metrics,
         "wall_time_s": wall,

@@ -8,6 +8,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
+#: what ``TrainConfig.threshold`` is compared with (see :class:`models.lit.ThresholdStopping`)
+THRESHOLD_SCALES = ("absolute", "initial", "first_epoch")
+
 
 @dataclass
 class TrainConfig:
@@ -19,7 +22,11 @@ class TrainConfig:
     rule_deviation_weight: float = 0.0  # L1 weight on the learned log ratio to the road-plane rule (models.lit)
     weight_decay: float = 0.0
     max_epochs: int = 60  # guard
-    threshold: float = 0.0  # the paper's rule: stop once the monitored loss is below this
+    threshold: float = 0.0  # the paper's rule: stop once the monitored loss (on threshold_scale) is below this
+    #: what ``threshold`` is compared with: ``absolute`` (the monitored loss itself), ``initial`` (the
+    #: loss over the untrained model's, the road-plane rule's) or ``first_epoch`` (over the first
+    #: epoch's): ratios a run can reach whatever the data's units and noise floor
+    threshold_scale: str = "absolute"
     patience: int = 12  # guard: epochs without improvement
     monitor: str = "val_loss"
     window: int = 16  # pairs per training window
@@ -28,3 +35,7 @@ class TrainConfig:
     seed: int = 0
     net: dict[str, Any] = field(default_factory=dict)  # MotionNetConfig fields other than the input sizes
     trainer: dict[str, Any] = field(default_factory=dict)  # any Lightning Trainer argument (accelerator, devices, …)
+
+    def __post_init__(self) -> None:
+        if self.threshold_scale not in THRESHOLD_SCALES:
+            raise ValueError(f"threshold_scale must be one of {list(THRESHOLD_SCALES)}, got {self.threshold_scale!r}")

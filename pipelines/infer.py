@@ -14,6 +14,9 @@ A frame that cannot be decoded, or a pair whose geometry fails (too few matches 
 degenerate), is reported once and still gets a pose: the model sees the pair's status
 columns and carries on from its state, exactly as in training.
 
+``--model`` is a path or a shipped model's name (:mod:`models.pretrained`: ``open_road``, ``park``,
+``night``, ``all``; default ``all``), so a dashcam video needs only its intrinsics and camera height.
+
 The per-frame work is :class:`models.session.VOSession` (the model backends are
 :mod:`models.stepper`; the input is opened by :func:`pipelines.readers.open_input`). This job
 drives a session over a reader: :func:`infer` → :class:`InferResult` (poses, per-stage timings,
@@ -40,6 +43,7 @@ from tqdm import tqdm
 from core.atomic import atomic_write_text
 from core.timing import StageClock
 from core.trajectory_io import TrajectoryFormat, format_kitti_row, format_tum_row, parse_format
+from models.pretrained import DEFAULT_MODEL, SHIPPED
 from models.session import SESSION_STAGES, SessionResult, VOModel, VOSession, is_unit_scale
 from models.stepper import Backend, MotionStepper
 from pipelines.common import guards
@@ -60,7 +64,9 @@ PAIR_STAGES = ("match", "psc_ransac", "pair_other", "tensors", "lstm")
 class InferResult(SessionResult):
     """What one run produced: the session's trajectory (:class:`~models.session.SessionResult`:
     poses, timestamps, motions, status, issues) and where it went. ``stage_seconds`` stage →
-    (F,) seconds per frame; ``seconds``: wall time of the whole loop."""
+    (F,) seconds per frame; ``seconds``: wall time of the whole loop. ``model``: the file or folder
+    the model came from (None: a stepper handed in); ``shipped``: the shipped model's ``name`` and
+    its card's ``run_fingerprint`` when a shipped name was given (else None)."""
 
     out: Path
     fmt: TrajectoryFormat
@@ -71,6 +77,8 @@ class InferResult(SessionResult):
     frame_size: tuple[int, int] = (0, 0)
     meta: dict[str, Any] = field(default_factory=dict)
     scale: float = 1.0
+    model: str | None = None
+    shipped: dict[str, Any] | None = None
 
     @property
     def record_path(self) -> Path:
@@ -110,19 +118,24 @@ class InferResult(SessionResult):
         }
 
 
-def write_run_record(res: InferResult, model: Any) -> Path:
+def write_run_record(res: InferResult, model: Any = None) -> Path:
     """``<out>.json`` beside the trajectory: the camera height, scale, model and frame size it was
-    made with (a trajectory's metres mean nothing without its height)."""
+    made with (a trajectory's metres mean nothing without its height). ``model``: the path the
+    model came from (default: ``res.model``); ``shipped_model``: the shipped model's name and its
+    card's run fingerprint, when one was used (else null)."""
+    if model is None:
+        model = res.model
     record = {
         "trajectory": res.out.name,
         "model": str(model) if isinstance(model, (str, os.PathLike)) else None,
+        "shipped_model": res.shipped,
         **{k: v for k, v in res.to_dict().items() if k not in ("out", "stage_ms", "issues")},
     }
     return atomic_write_text(res.record_path, json.dumps(record, indent=2, default=str) + "\n")
 
 
 def infer(
-    model: str | os.PathLike | MotionStepper,
+    model: str | os.PathLike | MotionStepper | None,
     source: str | os.PathLike | SequenceReader,
     out: str | os.PathLike,
     fmt: TrajectoryFormat | str = TrajectoryFormat.TUM,
@@ -141,7 +154,9 @@ def infer(
     ``scale``: resize frames by this factor first; None (default) resizes them to the width of
     the model's training images, as the model expects (1: leave them).
 
-    ``model``: run folder, ``model.pt``, ``.onnx`` or a ready :class:`~models.stepper.MotionStepper`;
+    ``model``: run folder, ``model.pt``, ``.onnx``, a shipped model's name (``open_road``, ``park``,
+    ``night``, ``all``: :func:`models.stepper.resolve_model`; None: ``all``) or a ready
+    :class:`~models.stepper.MotionStepper`;
     ``source``: a reader or what :func:`~pipelines.readers.open_input` takes (``kind:PATH``; a bare
     video or folder needs intrinsics, so open it with ``open_input``). ``threads``: OpenCV and model
     threads (1, the default, is what ``extract-features`` uses per worker, so the features
@@ -165,7 +180,7 @@ def infer(
     n = len(reader) if max_frames is None else min(len(reader), int(max_frames))
     stamps = np.asarray(reader.timestamps[:n], np.float64)
     out = Path(out)
-    inputs = [*reader.input_files(), *guards.model_files(model if isinstance(model, (str, os.PathLike)) else None)]
+    inputs = [*reader.input_files(), *guards.model_files(vo.path)]
     refuse_output_among_inputs(out, inputs)
     refuse_output_among_inputs(out.with_name(out.name + ".json"), inputs, "the run record <out>.json")
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -219,8 +234,10 @@ def infer(
         frame_size=(reader.intrinsics.width, reader.intrinsics.height),
         meta=vo.meta,
         scale=used_scale,
+        model=None if vo.path is None else str(vo.path),
+        shipped=vo.shipped,
     )
-    write_run_record(res, model)
+    write_run_record(res)
     logger.info(
         "%d poses in %.2f s: %.1f frames/s; %d frame(s) reported", res.n_poses, seconds, res.fps, len(res.issues)
     )
@@ -264,7 +281,13 @@ def build_parser() -> argparse.ArgumentParser:
         description="Streaming visual odometry: a video or image folder "
         "→ a trajectory file, one pose appended per frame.",
     )
-    p.add_argument("--model", required=True, help="train-lstm run folder, model.pt, or an export-model .onnx file")
+    p.add_argument(
+        "--model",
+        default=DEFAULT_MODEL,
+        help=f"a shipped model ({', '.join(SHIPPED)}; default %(default)s: trained on every scenario) "
+        "or a train-lstm run folder, model.pt, or an export-model .onnx file; with --backend onnx a "
+        "shipped name runs its model.onnx",
+    )
     p.add_argument("--input", required=True, help="video file | image folder | KIND:PATH (kitti:, tum:, euroc:, …)")
     p.add_argument("--calib", help="calibration file (KITTI calib.txt with P0, a 3x3 K, or 'fx fy cx cy')")
     for k in ("fx", "fy", "cx", "cy"):
@@ -284,7 +307,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--out", required=True, type=Path, help="trajectory file to write")
     p.add_argument("--format", choices=[f.value for f in TrajectoryFormat], default=TrajectoryFormat.TUM.value)
-    p.add_argument("--backend", choices=[b.value for b in Backend], help="default: onnx for .onnx, else torch")
+    p.add_argument(
+        "--backend",
+        choices=[b.value for b in Backend],
+        help="default: onnx for .onnx, else torch (for a shipped name: its model.pt)",
+    )
     p.add_argument("--preset", help="extraction preset (sift, orb, … or a YAML file); default: the model's own")
     p.add_argument("--threads", type=guards.threads, default=1, help="OpenCV and model threads (default 1: one core)")
     p.add_argument(

@@ -91,7 +91,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--epochs", type=guards.int_at_least(1, "training needs at least one epoch"), help="maximum epochs (guard)"
     )
-    p.add_argument("--threshold", type=guards.nonnegative_float, help="stop once the monitored loss is below this")
+    p.add_argument(
+        "--threshold",
+        type=guards.nonnegative_float,
+        help="stop once the monitored loss is below this (on the scenario config's threshold_scale: "
+        "absolute, or initial = the loss over the untrained model's)",
+    )
     p.add_argument(
         "--patience", type=guards.nonnegative_int, help="epochs without improvement before stopping (0: off)"
     )

@@ -12,7 +12,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-from pipelines.demo import SynthRun, cli, load_demo_config, run_demo
+from pipelines.corpus.chain import SynthRun, load_chain_config, run_chain
+from pipelines.demo import cli
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -25,7 +26,7 @@ def tiny_demo(tmp_path_factory, shared_data) -> Path:
         baselines[name].update(epochs=1, width=96, height=32)
     (root / "baselines.yaml").write_text(yaml.safe_dump(baselines))
     conf = dataclasses.replace(
-        load_demo_config("demo"),
+        load_chain_config("demo"),
         out=root / "out",
         workers=1,
         synth=[SynthRun(scenario="park", split=s, sequences=1, frames=12) for s in ("train", "val", "test")],
@@ -36,7 +37,7 @@ def tiny_demo(tmp_path_factory, shared_data) -> Path:
             "baselines": str(root / "baselines.yaml"),
         },
     )
-    return run_demo(conf, progress=False)
+    return run_chain(conf, progress=False).report
 
 
 def test_demo_writes_the_report(tiny_demo):

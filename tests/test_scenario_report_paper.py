@@ -163,7 +163,7 @@ def test_report_config_knows_every_baseline_and_the_new_keys(tmp_path):
     from pipelines.baselines import BaselineKind
     from pipelines.report.config import known_methods, load_report_config
 
-    assert set(known_methods()) == {"pairvo_lstm", *(k.value for k in BaselineKind)}
+    assert set(known_methods()) == {"pairvo_lstm", "pairvo_shipped", *(k.value for k in BaselineKind)}
     conf = load_report_config("report")
     assert conf.paired_routes == {} and conf.turn_threshold_deg_s == 2.0
     bad = {**yaml.safe_load(configs.config_path(None, "report").read_text()), "paired_routes": ["open_road"]}

@@ -67,3 +67,12 @@ photometry:
   lamp_height: 6.0
   max_lamps: 8            # the nearest 8 lamps light a frame (~0.8 ms each); farther pools fade out
   bloom: 0.5
+  # Per-sequence lighting "from dusk to deep night" (off here: the demo keeps its fixed lighting; a corpus
+  # recipe turns it on with load_preset("night", overrides={"photometry": {"dusk_range": [0.0, 1.0]}})).
+  # Each sequence draws a dusk level u uniformly in dusk_range (within [0, 1]) from its scene seed; u = 0 is
+  # the ambient, sky and gain above (deep night), u = 1 the dusk_* values (ambient and sky rise, the gain
+  # falls, log-linearly in u). scene.json records the drawn level and values under "lighting".
+  # dusk_range: [0.0, 1.0]
+  # dusk_ambient: 0.15    # civil dusk on a road (the defaults)
+  # dusk_sky: 0.3
+  # dusk_gain: 1.5

@@ -38,10 +38,12 @@ REQUIRED_KEYS = ("features", "runs", "train_scenarios", "test_scenarios", "metho
 
 
 def known_methods() -> tuple[str, ...]:
-    """The names a report config may list: pairvo_lstm and every :class:`pipelines.baselines.BaselineKind`."""
+    """The names a report config may list: pairvo_lstm (trained here), pairvo_shipped (the shipped
+    model of each train scenario, :mod:`models.pretrained`, scored as shipped) and every
+    :class:`pipelines.baselines.BaselineKind`."""
     from pipelines.baselines import BaselineKind  # pipelines.baselines imports torch: not to read a config
 
-    return ("pairvo_lstm", *[k.value for k in BaselineKind])
+    return ("pairvo_lstm", "pairvo_shipped", *[k.value for k in BaselineKind])
 
 
 def _choices(value: Any, what: str, valid: list[str], unknown_word: str) -> bool | tuple[str, ...]:
@@ -160,6 +162,9 @@ class ReportConfig:
     #: {night test set: day test set} rendered along the same route (the day → night table)
     paired_routes: Mapping[str, str] | None = field(default_factory=dict)
     goals: GoalsConfig | None = field(default_factory=GoalsConfig)
+    #: training seeds: every seeded method (pairvo_lstm, the baselines whose config has a ``seed``) is
+    #: trained once per seed; the report's tables use the first seed's models, the spread all of them
+    seeds: tuple[int, ...] = (0,)
 
     def __post_init__(self) -> None:
         for name in ("features", "runs"):
@@ -199,6 +204,10 @@ class ReportConfig:
         if not math.isfinite(v) or v <= 0:
             raise ValueError(f"turn_threshold_deg_s must be > 0 °/s, got {v}")
         object.__setattr__(self, "turn_threshold_deg_s", v)
+        object.__setattr__(self, "seeds", _seeds(self.seeds))
+        lstm = self.lstm or {}
+        if "seed" in lstm:  # one place for the seed: the LSTM is trained once per entry of seeds
+            raise ValueError(f"lstm.seed is the report's seeds: give seeds: [{lstm['seed']}] instead")
 
     @property
     def real_model_from(self) -> str:
@@ -225,6 +234,21 @@ class ReportConfig:
             baselines=baselines,
             real=dataclasses.replace(self.real, clip=under(self.real.clip) or self.real.clip),
         )
+
+
+def _seeds(value: Any) -> tuple[int, ...]:
+    """``seeds`` as a tuple of distinct non-negative ints (an int alone is a list of one);
+    ValueError names what was wrong."""
+    seeds = [value] if isinstance(value, int) and not isinstance(value, bool) else value
+    if not isinstance(seeds, (list, tuple)) or not all(isinstance(s, int) and not isinstance(s, bool) for s in seeds):
+        raise ValueError(f"seeds must be a list of non-negative integers, got {value!r}")
+    if not seeds:
+        raise ValueError("seeds is empty: give at least one training seed, e.g. seeds: [0]")
+    if any(s < 0 for s in seeds):
+        raise ValueError(f"seeds must be non-negative, got {list(seeds)}")
+    if len(set(seeds)) != len(seeds):
+        raise ValueError(f"seeds must be distinct, got {list(seeds)}")
+    return tuple(int(s) for s in seeds)
 
 
 def _is_path(text: str) -> bool:

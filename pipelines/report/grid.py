@@ -31,10 +31,18 @@ from models.data import DEFAULT_CAMERA_HEIGHT
 from pipelines.report.config import REAL_SETS, ReportConfig
 from pipelines.report.data import feature_stage_timing, illumination, illumination_comparison, prepare_real_sets
 from pipelines.report.figures import report_figures
-from pipelines.report.methods import DESCRIPTIONS, LstmMethod, fit_baselines_for, method_cost, train_lstm_for
+from pipelines.report.methods import (
+    DESCRIPTIONS,
+    LstmMethod,
+    fit_baselines_for,
+    method_cost,
+    shipped_method_for,
+    train_lstm_for,
+)
 from pipelines.report.paper import paper_sections
 from pipelines.report.results import ReportResults, goals, method_table, notes, now_utc
 from pipelines.report.scoring import Cell, generalization, score
+from pipelines.report.spread import seed_spread
 from pipelines.training.scenario import load_scenario_config
 
 logger = logging.getLogger("pairvo.report")
@@ -79,7 +87,8 @@ def load_test_sets(config: ReportConfig, manifest: dict, real_sets: list[str]) -
 @dataclass
 class Evaluation:
     """What the train × test loop found: the cells, each sequence's estimated poses, each method's
-    cost per train scenario, and the descriptions methods give of themselves."""
+    cost per train scenario, and the descriptions methods give of themselves (all of the first
+    seed's models), and the cells of every seed (the spread over seeds)."""
 
     cells: list[Cell] = field(default_factory=list)
     #: (method, train scenario, sequence name) → (N + 1, 4, 4) estimated poses
@@ -87,40 +96,79 @@ class Evaluation:
     #: {method: {train scenario: method_cost()}}
     costs: dict[str, dict[str, dict]] = field(default_factory=dict)
     descriptions: dict[str, str] = field(default_factory=dict)
+    #: {seed: that seed's cells}; the first seed's are ``cells`` themselves, a later seed's hold the
+    #: seeded methods only (a deterministic method is fitted and scored once)
+    seed_cells: dict[int, list[Cell]] = field(default_factory=dict)
+    #: the methods trained once per seed (the others are deterministic)
+    seeded: set[str] = field(default_factory=set)
+    #: lines for the report's notes (a shipped model that was not scored, and why)
+    notes: list[str] = field(default_factory=list)
+
+
+def score_method(
+    config: ReportConfig, method, name: str, train: str, test_sets: dict[str, list], kinds: dict[str, str]
+) -> tuple[list[Cell], dict[tuple[str, str, str], np.ndarray]]:
+    """One fitted method scored on every test set → (its cells, {(name, train, sequence): (N + 1, 4, 4)
+    estimated poses})."""
+    cells, predictions = [], {}
+    for test, seqs in test_sets.items():
+        rows = []
+        for seq in seqs:
+            t0 = time.perf_counter()
+            motion = method.predict(seq)
+            seconds = time.perf_counter() - t0
+            gt = compose_relative(seq.tensors.target.astype(np.float64))
+            est = compose_relative(np.asarray(motion, dtype=np.float64))
+            predictions[(name, train, seq.tensors.name)] = est
+            rows.append(
+                {
+                    "sequence": seq.tensors.name,
+                    "pairs": len(seq.tensors),
+                    "ms_per_frame": 1e3 * seconds / max(len(seq.tensors), 1),
+                    **score(gt, est, seq.tensors.timestamps, config.turn_threshold_deg_s),
+                }
+            )
+        cells.append(Cell(name, train, test, kinds[test], rows))
+    return cells, predictions
 
 
 def evaluate(config: ReportConfig, test_sets: dict[str, list], kinds: dict[str, str]) -> Evaluation:
-    """Train or fit every method on every train scenario and score it on every test set."""
-    found = Evaluation()
+    """Train or fit every method on every train scenario and score it on every test set, once per
+    seed of ``config.seeds`` for the seeded methods (pairvo_lstm; the baselines whose config has a
+    seed), once for the deterministic ones. Everything but ``seed_cells`` is the first seed's."""
+    found = Evaluation(seed_cells={s: [] for s in config.seeds})
+    first = config.seeds[0]
     for train in config.train_scenarios:
-        methods = fit_baselines_for(config, train, config.features, config.runs)
-        if "pairvo_lstm" in config.methods:
-            methods["pairvo_lstm"] = LstmMethod(train_lstm_for(config, train, config.features, config.runs))
-        for method_name in config.methods:
-            method = methods[method_name]
-            found.costs.setdefault(method_name, {})[train] = method_cost(method_name, method)
-            if not DESCRIPTIONS.get(method_name) and getattr(method, "description", None):
-                found.descriptions[method_name] = str(method.description)
-            for test, seqs in test_sets.items():
-                rows = []
-                for seq in seqs:
-                    t0 = time.perf_counter()
-                    motion = method.predict(seq)
-                    seconds = time.perf_counter() - t0
-                    gt = compose_relative(seq.tensors.target.astype(np.float64))
-                    est = compose_relative(np.asarray(motion, dtype=np.float64))
-                    found.predictions[(method_name, train, seq.tensors.name)] = est
-                    rows.append(
-                        {
-                            "sequence": seq.tensors.name,
-                            "pairs": len(seq.tensors),
-                            "ms_per_frame": 1e3 * seconds / max(len(seq.tensors), 1),
-                            **score(gt, est, seq.tensors.timestamps, config.turn_threshold_deg_s),
-                        }
-                    )
-                found.cells.append(Cell(method_name, train, test, kinds[test], rows))
-            logger.info("%s trained on %s: evaluated on %d test sets", method_name, train, len(test_sets))
+        for seed in config.seeds:
+            later = seed != first
+            methods = fit_baselines_for(config, train, config.features, config.runs, seed=seed, seeded_only=later)
+            if "pairvo_lstm" in config.methods:
+                methods["pairvo_lstm"] = LstmMethod(train_lstm_for(config, train, config.features, config.runs, seed))
+            if "pairvo_shipped" in config.methods and not later:  # loaded as shipped, never trained
+                methods.update(shipped_method_for(config, train, found.notes))
+            for method_name in config.methods:
+                if method_name not in methods:
+                    continue  # deterministic (a later seed: its first seed's cells are all there is) or not scored
+                method = methods[method_name]
+                cells, predictions = score_method(config, method, method_name, train, test_sets, kinds)
+                found.seed_cells[seed] += cells
+                logger.info(
+                    "%s trained on %s (seed %d): evaluated on %d test sets", method_name, train, seed, len(test_sets)
+                )
+                if later:
+                    found.seeded.add(method_name)
+                    continue
+                found.cells += cells
+                found.predictions.update(predictions)
+                found.costs.setdefault(method_name, {})[train] = method_cost(method_name, method)
+                if not DESCRIPTIONS.get(method_name) and getattr(method, "description", None):
+                    found.descriptions[method_name] = str(method.description)
     return found
+
+
+def _without_shipped(methods: tuple[str, ...]) -> tuple[str, ...]:
+    """``methods`` less pairvo_shipped (the goals' methods)."""
+    return tuple(m for m in methods if m != "pairvo_shipped")
 
 
 def run_grid(config: ReportConfig, out: Path) -> ReportResults:
@@ -169,10 +217,12 @@ def run_grid(config: ReportConfig, out: Path) -> ReportResults:
         },
         methods=method_table(config, found.descriptions),
         generalization_ate=gen,
-        goals=goals(config, cells, gen, model_from_real),
+        # the goals compare the LSTM trained here with the baselines: the shipped model is neither
+        goals=goals(dataclasses.replace(config, methods=_without_shipped(config.methods)), cells, gen, model_from_real),
         cells=cells,
-        notes=notes(config),
+        notes=[*notes(config), *found.notes],
         figures=figures,
+        seed_spread=seed_spread(found.seed_cells, found.seeded, config.methods),
     )
     results = dataclasses.replace(
         results, **paper_sections(results, config, model_from_real, found.costs, feature_timing)

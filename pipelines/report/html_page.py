@@ -8,6 +8,7 @@ import html
 from pathlib import Path
 
 from pipelines.report.results import ReportResults
+from pipelines.report.spread import spread_tables
 from pipelines.report.tables import data_tables, generalization_rows, method_rows
 
 STYLE = (
@@ -53,7 +54,7 @@ def render_html(results: ReportResults) -> str:
     )
     parts += [f"<tr><td>{esc(m)}</td><td>{v}</td></tr>" for m, v in generalization_rows(results)]
     parts.append("</table>")
-    for table in data_tables(results):
+    for table in data_tables(results) + spread_tables(results):
         parts += _table(table.title, table.header, table.rows)
         if table.caption:
             parts.append(f"<p>{esc(table.caption)}</p>")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pipelines.report.results import ReportResults
+from pipelines.report.spread import spread_tables
 from pipelines.report.tables import Table, data_tables, fmt, generalization_rows, method_rows
 
 
@@ -43,7 +44,7 @@ def render_markdown(results: ReportResults) -> str:
         "|---|---|",
     ]
     lines += [f"| {m} | {v} |" for m, v in generalization_rows(results)]
-    for table in data_tables(results):
+    for table in data_tables(results) + spread_tables(results):
         lines += _table(table)
     lines += ["", "## Notes", ""] + [f"- {n}" for n in results.notes] + [""]
     return "\n".join(lines)

@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from core.errors import ConfigError
+from core.errors import ConfigError, InputError
 from core.scenarios import ALL, SCENARIOS
 from pipelines.report.config import ReportConfig
 from pipelines.training.lstm import train_lstm
@@ -22,12 +22,18 @@ logger = logging.getLogger("pairvo.report")
 #: methods that read the feature dataset's matched pairs, so their per-frame cost includes the
 #: feature stage (the DeepVO family reads raw frames); a baseline's ``cost()["uses_feature_stage"]``
 #: overrides this
-FEATURE_STAGE_METHODS = frozenset({"pairvo_lstm", "geometric", "ground_plane", "geometric_oracle", "flow_speed"})
+FEATURE_STAGE_METHODS = frozenset(
+    {"pairvo_lstm", "pairvo_shipped", "geometric", "ground_plane", "geometric_oracle", "flow_speed"}
+)
+#: pairvo's own methods (the rest are baselines, fitted by :func:`fit_baselines_for`)
+PAIRVO_METHODS = ("pairvo_lstm", "pairvo_shipped")
 #: methods that take the ground truth's step length: references, not competitors
 ORACLES = frozenset({"geometric_oracle"})
 #: one line per method, shown in the report's method table
 DESCRIPTIONS = {
     "pairvo_lstm": "pairvo: the LSTM over FLANN_PSC-RANSAC matched-pair sentences, metric 6-DoF motion",
+    "pairvo_shipped": "pairvo's shipped model for the train scenario (models/pretrained/; weights trained by "
+    "`make models` on the corpus), scored as shipped, not retrained here",
     "geometric": "E rotation and direction, step = training-set mean speed × dt, no learning",
     "ground_plane": "E rotation and direction, step from the road-plane cue × camera height, "
     "5-pair running median, no learning",
@@ -81,6 +87,96 @@ class LstmMethod:
         }
 
 
+class ShippedMethod(LstmMethod):
+    """pairvo's shipped model for one train scenario (``models/pretrained/<train>/``, trained by
+    ``make models`` on the corpus): :class:`LstmMethod` over its ``model.pt``, never trained here.
+    ``card``: its ``card.json``."""
+
+    name = "pairvo_shipped"
+
+    def __init__(self, folder: Path, card: dict):
+        super().__init__(folder)
+        self.card = card
+
+    def cost(self) -> dict:
+        """:meth:`LstmMethod.cost` with the parameters and training wall time from the card
+        (``parameters``, ``wall_time_s``: its training run's summary, :func:`pipelines.corpus.ship.model_card`):
+        a shipped folder has no summary.json."""
+        out = super().cost()
+        if self.card.get("parameters") is not None:
+            out["parameters"] = int(self.card["parameters"])
+        out["train_wall_time_s"] = self.card.get("wall_time_s")
+        return out
+
+
+def shipped_mismatch(meta: dict, manifest: dict, tokens_per_pair: int) -> str | None:
+    """Why a shipped model (its metadata ``meta``) cannot be scored on the report's dataset
+    (``manifest``, loaded at ``tokens_per_pair`` tokens), or None: its feature columns, its tokens per
+    pair, its extraction preset (by content) and its camera width (within
+    :data:`models.session.RESIZE_TOLERANCE` of every test sequence's) must be the dataset's."""
+    from features.pair import FeatureConfig
+    from features.schema import SCHEMA_VERSION
+    from models.feature_spec import check_spec
+    from models.session import RESIZE_TOLERANCE
+
+    spec = meta.get("feature_spec") or {}
+    try:
+        check_spec(spec, SCHEMA_VERSION, "the model")
+    except InputError as exc:
+        return str(exc)
+    if spec.get("tokens_per_pair") != tokens_per_pair:
+        return f"it reads {spec.get('tokens_per_pair')} tokens per pair, the report loads {tokens_per_pair}"
+    mine, theirs = meta.get("feature_config"), manifest.get("config")
+    if not mine or not theirs:
+        return "its metadata or the dataset's manifest names no extraction preset"
+    a, b = FeatureConfig.from_dict(mine, "the model"), FeatureConfig.from_dict(theirs, "the dataset")
+    if a.fingerprint() != b.fingerprint():
+        return (
+            f"it was trained on {a.name!r} features ({a.fingerprint()}), "
+            f"the dataset holds {b.name!r} ({b.fingerprint()})"
+        )
+    width = (spec.get("camera") or {}).get("width")
+    if not width:
+        return "its feature spec gives no camera width"
+    widths = sorted(
+        {
+            int(e["intrinsics"]["width"])
+            for e in manifest.get("sequences", [])
+            if e.get("split") == "test" and e.get("intrinsics")
+        }
+    )
+    off = [w for w in widths if abs(w / float(width) - 1.0) > RESIZE_TOLERANCE]
+    if off:
+        return f"it was trained on {int(width)} px wide images, the dataset's test sequences are {off} px wide"
+    return None
+
+
+def shipped_method_for(
+    config: ReportConfig, train: str, notes: list[str], root: Path | None = None
+) -> dict[str, ShippedMethod]:
+    """{"pairvo_shipped": the shipped model of ``train``} (``models/pretrained/<train>/``, or under
+    ``root`` / ``$PAIRVO_PRETRAINED``), nothing trained; {} when it is missing or its feature spec does
+    not match the report's dataset, with a warning logged and a line appended to ``notes`` (the
+    report's notes): a model is never scored on features it was not trained on."""
+    from features.dataset import read_manifest
+    from models.pretrained import read_card, shipped_dir
+
+    why = None
+    try:
+        folder, card = shipped_dir(train, root), read_card(train, root)
+        method = ShippedMethod(folder, card)
+    except InputError as exc:
+        why = str(exc)
+    else:
+        budget = load_scenario_config(config.train_scenarios[0]).tokens_per_pair  # as the test sets load
+        why = shipped_mismatch(method.meta, read_manifest(config.features) or {}, budget)
+    if why is None:
+        return {"pairvo_shipped": method}
+    logger.warning("pairvo_shipped trained on %s is not scored: %s", train, why)
+    notes.append(f"pairvo_shipped trained on {train}: not scored, {why}.")
+    return {}
+
+
 def lstm_macs_per_pair(net, meta: dict) -> int | None:
     """MACs of pairvo's network for one pair, by the baselines' counter where it exists; else None."""
     try:
@@ -107,20 +203,33 @@ def scenarios_of(train: str) -> list[str]:
     return list(SCENARIOS) if train == ALL else [train]
 
 
-def train_lstm_for(config: ReportConfig, train: str, features: Path, runs: Path) -> Path:
+def train_lstm_for(config: ReportConfig, train: str, features: Path, runs: Path, seed: int | None = None) -> Path:
     """pairvo's LSTM trained on ``train`` (``configs/scenarios/<train>.yaml`` with the report's
-    ``lstm`` overrides); → its run folder (reused when its fingerprint matches)."""
-    sc = load_scenario_config(train).override(features=features, runs=runs, train=config.lstm)
+    ``lstm`` overrides, and ``train.seed`` = ``seed`` where given); → its run folder (reused when
+    its fingerprint matches; the fingerprint covers the seed, so every seed has its own)."""
+    overrides = {**(config.lstm or {}), **({} if seed is None else {"seed": int(seed)})}
+    sc = load_scenario_config(train).override(features=features, runs=runs, train=overrides)
     return train_lstm(sc, progress=False)
 
 
-def fit_baselines_for(config: ReportConfig, train: str, features: Path, runs: Path) -> dict[str, Any]:
+def fit_baselines_for(
+    config: ReportConfig, train: str, features: Path, runs: Path, seed: int | None = None, seeded_only: bool = False
+) -> dict[str, Any]:
     """The configured baselines fitted on ``train``'s train/val splits (reused by fingerprint);
-    → {name: fitted baseline}."""
-    from pipelines.baselines import fit_baselines, load_baseline, load_baselines_config  # imports torch
+    → {name: fitted baseline}. ``seed``: every baseline whose config has a ``seed`` (the DeepVO
+    family) is fitted with this one instead of its own (the fingerprint covers the config, so each
+    seed keeps its own folder); ``seeded_only``: only those (the others are deterministic)."""
+    from pipelines.baselines import build_baseline, fit_baselines, load_baseline, load_baselines_config  # torch
 
     settings = load_baselines_config(config.baselines)
-    wanted = {m: settings.get(m, {}) for m in config.methods if m != "pairvo_lstm"}
+    wanted = {m: settings.get(m, {}) for m in config.methods if m not in PAIRVO_METHODS}
+    if seed is not None:
+        seeded = {m for m, options in wanted.items() if hasattr(build_baseline(m, options).config, "seed")}
+        wanted = {
+            m: {**options, "seed": int(seed)} if m in seeded else options
+            for m, options in wanted.items()
+            if m in seeded or not seeded_only
+        }
     folders = fit_baselines(wanted, features, scenarios_of(train), runs / "baselines" / train)
     return {name: load_baseline(folder) for name, folder in folders.items()}
 

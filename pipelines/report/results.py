@@ -14,12 +14,12 @@ from pipelines.report.config import ReportConfig
 from pipelines.report.methods import DESCRIPTIONS, ORACLES
 
 #: the optional sections, written to results.json only when the grid produced them
-_OPTIONAL = ("illumination_comparison",)
+_OPTIONAL = ("illumination_comparison", "seed_spread")
 
 
 @dataclass(frozen=True)
 class ReportResults:
-    """Everything the report shows. The fields up to ``illumination_comparison`` are results.json
+    """Everything the report shows. The fields up to ``seed_spread`` are results.json
     (:meth:`to_dict`, in this order); ``figures`` and ``stage_seconds`` are this run's own.
 
     ``cells``: one :meth:`pipelines.report.scoring.Cell.to_dict` per method × train × test;
@@ -42,6 +42,8 @@ class ReportResults:
     cost: dict | None = None
     illumination: dict | None = None
     illumination_comparison: dict | None = None
+    #: the spread over training seeds (:func:`pipelines.report.spread.seed_spread`); None: one seed
+    seed_spread: dict | None = None
     #: {"matrices": [png], "trajectories": [png]}: the figures the HTML page embeds
     figures: dict[str, list[Path]] = field(default_factory=lambda: {"matrices": [], "trajectories": []})
     #: seconds per stage of this run (logged; not in results.json)

@@ -7,6 +7,7 @@ configuration is validated once, up front, so bad values fail before anything is
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from enum import Enum
 
@@ -227,6 +228,57 @@ class PhotometryConfig:
     lamp_height: float = 6.0
     max_lamps: int = 12
     bloom: float = 0.0  # share of over-exposed light spread into a halo
+    #: per-sequence lighting "from dusk to deep night" (night lighting only; empty: off, the fixed values
+    #: above): a dusk level u drawn uniformly in [lo, hi] within [0, 1] from the sequence's seed. u = 0 is
+    #: the values above (deep night), u = 1 the dusk_* ends: linear ambient and sky radiance rise
+    #: log-linearly towards them and the gain falls the same way (a camera at dusk needs less of it).
+    dusk_range: tuple[float, ...] = ()
+    dusk_ambient: float = 0.15  # civil dusk on a road: the sky still lights the scene
+    dusk_sky: float = 0.3
+    dusk_gain: float = 1.5
+
+    def draw_lighting(self, seed: int) -> LightingLevel | None:
+        """The lighting level of the sequence with scene seed ``seed`` (None with the draw off): the
+        same seed and range always give the same level (an own random stream, so nothing else a
+        sequence draws changes with it)."""
+        if not self.dusk_range:
+            return None
+        lo, hi = (float(x) for x in self.dusk_range)
+        u = lo if lo == hi else float(np.random.default_rng([int(seed), 43]).uniform(lo, hi))
+
+        def log_lerp(night: float, dusk: float) -> float:
+            return float(night ** (1.0 - u) * dusk**u)  # exactly ``night`` at u = 0, ``dusk`` at u = 1
+
+        return LightingLevel(
+            u,
+            log_lerp(self.ambient, self.dusk_ambient),
+            log_lerp(self.sky, self.dusk_sky),
+            log_lerp(self.gain, self.dusk_gain),
+        )
+
+    def lit(self, level: LightingLevel | None) -> PhotometryConfig:
+        """This photometry with ``level``'s ambient, sky and gain (itself when ``level`` is None)."""
+        if level is None:
+            return self
+        return dataclasses.replace(self, ambient=level.ambient, sky=level.sky, gain=level.gain)
+
+
+#: the keys of the per-sequence lighting draw, left out of ``SynthConfig.to_dict`` while it is off
+DUSK_KEYS = ("dusk_range", "dusk_ambient", "dusk_sky", "dusk_gain")
+
+
+@dataclass(frozen=True)
+class LightingLevel:
+    """One sequence's drawn lighting: the dusk level u (0 = the preset's deep night, 1 = dusk) and the
+    photometry it gives: linear ambient and sky radiance (0..1) and the sensor gain."""
+
+    dusk_level: float
+    ambient: float
+    sky: float
+    gain: float
+
+    def to_dict(self) -> dict:
+        return {"dusk_level": self.dusk_level, "ambient": self.ambient, "sky": self.sky, "gain": self.gain}
 
 
 @dataclass(frozen=True)
@@ -238,8 +290,15 @@ class SynthConfig:
     photometry: PhotometryConfig = field(default_factory=PhotometryConfig)
 
     def to_dict(self) -> dict:
-        """JSON-ready mapping (enums as their values, tuples as lists): what ``scene.json`` records."""
-        return to_plain(self)
+        """JSON-ready mapping (enums as their values, tuples as lists): what ``scene.json`` records.
+
+        With the lighting draw off its keys are left out (they change nothing rendered), so such a
+        config keeps the dict and fingerprint it had before the draw existed."""
+        plain = to_plain(self)
+        if not self.photometry.dusk_range:
+            for key in DUSK_KEYS:
+                del plain["photometry"][key]
+        return plain
 
     def fingerprint(self) -> str:
         """16 hex digits over the configuration and generator version (keys finished output)."""
@@ -278,6 +337,7 @@ class SynthConfig:
             raise ConfigError(
                 f"photometry.psf_sigma must be in 0..1 pixels (a 3x3 kernel), got {self.photometry.psf_sigma}"
             )
+        self._validate_dusk()
         for name in ("ground_macro", "object_macro"):
             if not 0.0 <= getattr(self.scene, name) <= 1.0:
                 raise ConfigError(f"scene.{name} must be in 0..1, got {getattr(self.scene, name)}")
@@ -301,3 +361,20 @@ class SynthConfig:
             raise ConfigError(f"trajectory speed range must satisfy 0 < min <= max, got {t.speed_min}..{t.speed_max}")
         if len(t.split_fractions) != 3 or min(t.split_fractions) <= 0:
             raise ConfigError(f"trajectory.split_fractions must be 3 positive numbers, got {t.split_fractions}")
+
+    def _validate_dusk(self) -> None:
+        """The per-sequence lighting draw: a range within [0, 1], night lighting, positive ends."""
+        ph = self.photometry
+        if not ph.dusk_range:
+            return
+        r = ph.dusk_range
+        if not (len(r) == 2 and all(isinstance(x, (int, float)) and 0.0 <= x <= 1.0 for x in r) and r[0] <= r[1]):
+            raise ConfigError(f"photometry.dusk_range must be [lo, hi] with 0 <= lo <= hi <= 1, got {list(r)!r}")
+        if ph.lighting is not Lighting.NIGHT:
+            raise ConfigError(
+                f"photometry.dusk_range draws a night's lighting level: needs lighting: night, not {ph.lighting.value}"
+            )
+        for name in ("ambient", "sky", "gain", "dusk_ambient", "dusk_sky", "dusk_gain"):
+            v = getattr(ph, name)
+            if not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):  # log-linear in between
+                raise ConfigError(f"photometry.{name} must be a positive finite number with dusk_range, got {v!r}")

@@ -136,13 +136,14 @@ def paired_night_config(
     """The configuration of ``day``'s paired night: ``day``'s camera, trajectory and scene sections with
     ``night``'s photometry (the night preset's by default), named ``<day>_night``.
 
-    Rendered with :func:`pipelines.synthesize.synthesize_paired_night`, each sequence drives the day
+    Rendered with :func:`pipelines.synth.sequences.synthesize_paired_night`, each sequence drives the day
     sequence of the same split, index and seed: the same scene seed, so the same trajectory (poses and
     times), camera mount, textures, static layout and traffic; only the lighting differs. The night
     photometry's street lamps (a pole with an emissive head every ``lamp_spacing`` m along the right
     kerb, placed from the path without a random draw) are added as the night's light sources: nothing
     else of the day layout moves. ``lamps=False`` leaves them out (headlights only: exactly the day's
-    geometry).
+    geometry). With the night photometry's lighting draw on (``dusk_range``) each paired night draws its
+    dusk level from that same scene seed.
     """
     if not isinstance(day, SynthConfig):
         day = load_preset(day, preset_dir)

@@ -8,7 +8,9 @@ Layout (KITTI odometry, so :class:`~pipelines.readers.KittiReader` reads it)::
     NN/calib.txt  NN/times.txt  NN/poses.txt  NN/scene.json
 
 ``poses.txt`` holds the camera's poses (mount pitch and roll included), the first the identity;
-``scene.json`` records the sequence's drawn mount under ``camera_mount`` (height_m, pitch_deg, roll_deg).
+``scene.json`` records the sequence's drawn mount under ``camera_mount`` (height_m, pitch_deg, roll_deg)
+and, with the photometry's lighting draw on (``dusk_range``), its drawn lighting under ``lighting``
+(dusk_level, ambient, sky, gain: the values its frames were rendered with).
 
 A *paired night* sequence (:attr:`SequenceTask.paired_day` set) drives a day scenario's sequence: its
 scene seed is the day sequence's (drawn from the day scenario's name), so trajectory, times, camera mount,
@@ -207,7 +209,9 @@ def render_sequence(
             # written rebased to the first camera)
             mount = cam.draw_mount(sseed)
             world_poses, poses = mount_camera(traj.poses, mount.rotation)
-            ph = conf.photometry
+            # the sequence's own lighting level (the preset's fixed values with the draw off)
+            lighting = conf.photometry.draw_lighting(sseed)
+            ph = conf.photometry.lit(lighting)
             lamp_spacing = ph.lamp_spacing if ph.lighting.value == "night" else 0.0
             scene = Scene(traj.poses, conf.scene, mount.height_m, sseed, cam.fps, lamp_spacing, ph.lamp_height)
             K = cam.intrinsics()
@@ -247,6 +251,8 @@ def render_sequence(
                 "synthetic": True,
                 "config": conf.to_dict(),
             }
+            if lighting is not None:  # only then: scene.json of a fixed lighting stays as it was
+                meta["lighting"] = lighting.to_dict()
             if task.paired_day is not None:
                 meta["paired_with"] = {
                     "scenario": task.paired_day.scenario,

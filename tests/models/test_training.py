@@ -200,3 +200,23 @@ def test_small_cue_biases_are_not_learned_with_the_rule_deviation_penalty(tmp_pa
         assert correction > 0.5 * -np.log1p(bias)
     else:
         assert abs(correction) < 0.005
+
+
+def test_threshold_on_the_initial_scale_fires_on_the_ratio(tmp_path):
+    """threshold_scale: initial compares val_loss / the untrained model's val loss, a ratio every run
+    can reach; the stop record gives the ratio it fired at."""
+    train, val = [make_sequence("t", seed=1)], [make_sequence("v", seed=2)]
+    conf = TrainConfig(max_epochs=30, window=8, batch_size=8, net=CONF_NET, patience=0)
+    conf.threshold, conf.threshold_scale = 0.999, "initial"
+    res = fit(train, val, conf, tmp_path / "rel", progress=False)
+    stop = res.summary["stop"]
+    assert stop["rule"] == "threshold" and stop["threshold_scale"] == "initial"
+    assert stop["scaled_value"] == pytest.approx(stop["value"] / res.summary["initial_val_loss"])
+    assert stop["scaled_value"] < 0.999
+    conf.threshold_scale = "first_epoch"
+    res = fit(train, val, conf, tmp_path / "first", progress=False)
+    stop = res.summary["stop"]
+    assert stop["rule"] == "threshold" and stop["epoch"] >= 1  # epoch 0 is the reference
+    assert stop["scaled_value"] == pytest.approx(stop["value"] / stop["reference"])
+    with pytest.raises(ValueError, match="threshold_scale"):
+        TrainConfig(threshold_scale="percent")

@@ -168,7 +168,8 @@ def test_demo_renders_extracts_and_pairs_the_night_route(tmp_path, monkeypatch):
     import configs
     import pipelines.report.build as sr
     from features.dataset import read_manifest
-    from pipelines.demo import DEFAULT_CONFIG, load_demo_config, run_demo
+    from pipelines.corpus.chain import load_chain_config, run_chain
+    from pipelines.demo import DEFAULT_CONFIG
 
     entries = [
         r
@@ -178,14 +179,14 @@ def test_demo_renders_extracts_and_pairs_the_night_route(tmp_path, monkeypatch):
     assert entries == [{"scenario": "open_road", "split": "test", "sequences": 1, "frames": 120, "night_route": True}]
     seen = {}
     monkeypatch.setattr(sr, "scenario_report", lambda conf, out: seen.update(vars(conf)) or tmp_path / "report.html")
-    conf = load_demo_config(DEFAULT_CONFIG)
+    conf = load_chain_config(DEFAULT_CONFIG)
     conf = dataclasses.replace(
         conf,
         out=tmp_path,
         workers=1,
         synth=[dataclasses.replace(r, frames=2) for r in conf.synth if r.scenario == "open_road" and r.split == "test"],
     )
-    run_demo(conf, progress=False)
+    run_chain(conf, progress=False)
     assert seen["paired_routes"] == {"open_road_night": "open_road"}
     seqs = read_manifest(tmp_path / "features")["sequences"]
     keys = {(s["scenario"], s["split"]) for s in (seqs if isinstance(seqs, list) else seqs.values())}

@@ -1,0 +1,205 @@
+"""The shipping stage of ``make models``: the chosen seed's trained model of each train scenario →
+``models/pretrained/<name>/`` with ``model.pt``, ``model.onnx`` and ``card.json``.
+
+The shipped files hold no path of the machine that built them (the run's feature and runs folders
+are dropped from the metadata, the ONNX file names its source ``model.pt``), so the same recipe
+and code give the same bytes in any checkout. The card records what the model was trained on,
+how its training stopped, and what it measured: every test set of the corpus report for each seed
+and their mean ± standard deviation, and the real KITTI clip streamed through vo-infer's path.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import configs
+from core.atomic import atomic_dir, atomic_write_text
+from core.config import fingerprint, to_plain
+from features.dataset import read_manifest
+from models.feature_spec import code_version
+from pipelines.corpus.chain import ChainConfig, ChainResult
+from pipelines.report.scoring import score
+from pipelines.training.lstm import train_lstm
+from pipelines.training.scenario import load_scenario_config
+
+logger = logging.getLogger("pairvo.ship")
+
+#: card.json's format
+CARD_FORMAT = "pairvo-model-card/1"
+#: the figures a card gives per test set (the report's per-cell means over its sequences)
+CARD_METRICS = ("t_err_pct", "r_err_deg_per_100m", "ate_se3_m", "drift_pct", "speed_rmse_mps")
+#: card keys that are timings: they differ run to run, everything else is reproducible
+TIMING_KEYS = ("wall_time_s", "make_models_stage_s")
+
+
+def shipped_run(conf: ChainConfig, result: ChainResult, name: str) -> tuple[Path, Any]:
+    """The run folder of train scenario ``name`` at the shipped seed, as the corpus report trained it
+    (reused by its fingerprint, so nothing trains here when the report ran), and its scenario config."""
+    assert conf.ship is not None
+    rc = result.report_config
+    sc = load_scenario_config(name).override(
+        features=result.features, runs=rc.runs, train={**dict(rc.lstm or {}), "seed": conf.ship.seed}
+    )
+    return train_lstm(sc, progress=False), sc
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _portable_meta(meta: dict) -> dict:
+    """The model's metadata without the building machine's folders (features, runs)."""
+    out = dict(meta)
+    if isinstance(out.get("scenario_config"), dict):
+        out["scenario_config"] = {k: v for k, v in out["scenario_config"].items() if k not in ("features", "runs")}
+    return out
+
+
+def seed_results(results: dict, method: str, train: str) -> dict[str, dict]:
+    """{test set: {"mean": {metric: m}, "std": {metric: s}, "values": {metric: [per seed]}}} of
+    ``method`` trained on ``train``, from the report's results.json: its ``seed_spread`` where the
+    report ran several seeds, else its cells (one seed; std null)."""
+    out: dict[str, dict] = {}
+    for cell in (results.get("seed_spread") or {}).get("cells", []):
+        if cell["method"] == method and cell["train"] == train:
+            metrics = cell.get("metrics") or {}
+            out[cell["test"]] = {
+                part: {k: (metrics.get(k) or {}).get(field) for k in CARD_METRICS}
+                for part, field in (("mean", "mean"), ("std", "std"), ("values", "values"))
+            }
+    if out:
+        return out
+    for cell in results.get("cells", []):
+        if cell["method"] == method and cell["train"] == train:
+            out[cell["test"]] = {
+                "mean": {k: cell.get(k) for k in CARD_METRICS},
+                "std": dict.fromkeys(CARD_METRICS),
+                "values": {k: [cell.get(k)] for k in CARD_METRICS},
+            }
+    return out
+
+
+def stream_real_clip(model_dir: Path, clip: Path, scale: float, camera_height: float) -> dict:
+    """The real clip resized by ``scale`` and streamed through vo-infer's path (:class:`~models.session.VOSession`,
+    onnx backend, one thread; frames resized to the model's resolution by its own rule) → the report's
+    figures against the clip's ground truth (drift anchored at the first true pose, no alignment)."""
+    import cv2  # the streaming path only where the real clip is run
+
+    from models.session import VOModel, VOSession, is_unit_scale
+    from pipelines.readers import open_input
+    from pipelines.readers.base import ResizedReader
+
+    vo = VOModel.load(model_dir / "model.onnx", "onnx", None, 1)
+    reader = open_input(f"kitti:{clip}")
+    if not is_unit_scale(scale):
+        reader = ResizedReader(reader, scale)
+    size = (reader.intrinsics.width, reader.intrinsics.height)
+    model_scale = vo.frame_scale(*size)
+    if not is_unit_scale(model_scale):
+        reader = ResizedReader(reader, model_scale)
+    cv2.setNumThreads(1)
+    session = VOSession(vo, reader.intrinsics.K, camera_height)
+    for i in range(len(reader)):
+        image, error, odd = reader.try_read_image(i)
+        session.push(image, float(reader.timestamps[i]), error=error, wrong_size=odd)
+    res = session.close()
+    gt = np.asarray(reader.poses, np.float64)
+    est = gt[0] @ res.poses  # anchored at the first true pose
+    scored = score(gt, est, res.timestamps)
+    return {
+        "input_size": list(size),
+        "model_input_size": [reader.intrinsics.width, reader.intrinsics.height],
+        "camera_height_m": camera_height,
+        **{k: scored.get(k) for k in ("drift_pct", "ate_se3_m", "speed_rmse_mps", "path_length_m")},
+        "status": res.status,
+    }
+
+
+def model_card(
+    name: str, conf: ChainConfig, result: ChainResult, run_dir: Path, sc: Any, meta: dict, real: dict
+) -> dict:
+    """card.json of shipped model ``name`` (see the module docstring)."""
+    assert conf.ship is not None
+    summary = json.loads((run_dir / "summary.json").read_text())
+    results = json.loads((result.report.parent / "results.json").read_text())
+    manifest = read_manifest(result.features) or {}
+    spec = meta.get("feature_spec") or {}
+    camera = spec.get("camera") or {}
+    rc = result.report_config
+    return {
+        "format": CARD_FORMAT,
+        "name": name,
+        "description": f"pairvo's LSTM over FLANN_PSC-RANSAC sentences, trained on the {name} corpus "
+        f"({', '.join(meta.get('train_scenarios') or [name])}) by `make models`",
+        "files": {},  # filled by ship_models with each file's size and SHA-256
+        "parameters": summary.get("parameters"),
+        "seed": conf.ship.seed,
+        "preset": (meta.get("feature_config") or {}).get("name"),
+        "tokens_per_pair": spec.get("tokens_per_pair"),
+        "training_camera": camera,
+        "training_resolution": [camera.get("width"), camera.get("height")],
+        "training_data": {
+            "features_fingerprint": meta.get("features_fingerprint"),
+            "feature_code_version": manifest.get("code_version"),
+            "train_sequences": summary.get("train_sequences"),
+            "val_sequences": summary.get("val_sequences"),
+            "train_pairs": summary.get("train_pairs"),
+            "corpus_recipe": "configs/corpus.yaml",
+            "corpus_fingerprint": fingerprint(to_plain(conf), digits=12),
+        },
+        "code_version": code_version(),
+        "run_fingerprint": meta.get("run_fingerprint"),
+        "train_config": _portable_meta(meta).get("scenario_config", {}).get("train"),
+        "stop": summary.get("stop"),
+        "epochs_run": summary.get("epochs_run"),
+        "initial_val_loss": summary.get("initial_val_loss"),
+        "best_val_loss": summary.get("best_val_loss"),
+        "kept_initial_model": summary.get("kept_initial_model"),
+        "wall_time_s": summary.get("wall_time_s"),
+        "results": {
+            "seeds": list(getattr(rc, "seeds", (conf.ship.seed,))),
+            "test_sets": seed_results(results, "pairvo_lstm", name),
+            "real_stream": real,
+            "data": {t: v.get("data") for t, v in (results.get("test_sets") or {}).items()},
+        },
+        "make_models_stage_s": dict(result.timings),
+    }
+
+
+def ship_models(conf: ChainConfig, result: ChainResult, root: Path | None = None) -> list[Path]:
+    """Write ``<root>/<name>/`` for each ``ship.names`` (root: ``ship.to`` from the checkout); → the folders."""
+    from models.export import export_onnx
+    from models.train import load_model, save_model  # torch only when shipping
+
+    assert conf.ship is not None, "the config has no ship: section"
+    ship = conf.ship
+    root = Path(root) if root is not None else (ship.to if ship.to.is_absolute() else configs.checkout_root() / ship.to)
+    rc = result.report_config
+    clip = rc.real.clip if rc.real is not None else None
+    height = rc.real.camera_height_m if rc.real is not None else 1.65
+    folders = []
+    for name in ship.names:
+        run_dir, sc = shipped_run(conf, result, name)
+        net, meta = load_model(run_dir)
+        with atomic_dir(root / name) as tmp:
+            save_model(tmp / "model.pt", net, _portable_meta(meta))
+            export_onnx(tmp / "model.pt", tmp / "model.onnx", source_name="model.pt")
+            real = {}
+            if clip is not None and Path(clip).is_dir():
+                for s in ship.real_scales:
+                    real[f"scale_{s:g}"] = stream_real_clip(tmp, Path(clip), s, height)
+                    logger.info("%s on the real clip ×%g: drift %.2f %%", name, s, real[f"scale_{s:g}"]["drift_pct"])
+            card = model_card(name, conf, result, run_dir, sc, meta, real)
+            card["files"] = {
+                f: {"bytes": (tmp / f).stat().st_size, "sha256": _sha256(tmp / f)} for f in ("model.pt", "model.onnx")
+            }
+            atomic_write_text(tmp / "card.json", json.dumps(card, indent=2, sort_keys=False, default=str) + "\n")
+        folders.append(root / name)
+        logger.info("shipped %s (seed %d, run %s) → %s", name, ship.seed, run_dir.name, root / name)
+    return folders

@@ -1,0 +1,24 @@
+"""benchmarks/bench_infer.py's bare OpenCV baseline: it really matches and poses the frames it times."""
+
+from __future__ import annotations
+
+import pytest
+from infer_helpers import folder_reader
+
+from benchmarks.bench_infer import RENDER_CAMERA, bare_opencv
+from features.preset import load_preset
+from models.session import resize_factor
+
+
+@pytest.mark.parametrize("preset", ["orb", "sift"])
+def test_the_bare_pipeline_poses_every_pair(frames, preset):
+    conf, _ = load_preset(preset)
+    reader = folder_reader(frames)
+    fps, stage_ms, posed = bare_opencv(reader, conf)
+    assert posed == len(reader) - 1 == 9
+    assert fps > 0 and set(stage_ms) == {"read", "detect", "match", "essential"}
+    assert all(v > 0 for v in stage_ms.values())
+
+
+def test_the_clip_meets_the_model_at_an_exact_half():
+    assert resize_factor(1226, int(RENDER_CAMERA["width"])) == 0.5  # KITTI 06's 1226 px → 613 px, no resampling blur

@@ -47,6 +47,7 @@ def test_demo_writes_the_report(tiny_demo):
     assert {c["data"] for c in results["cells"]} == {"synthetic", "real", "derived"}
     assert {c["method"] for c in results["cells"]} == {
         "pairvo_lstm",
+        "pairvo_shipped",  # models/pretrained/park: scored, not retrained
         "geometric",
         "ground_plane",
         "geometric_oracle",

@@ -17,11 +17,13 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from tqdm import tqdm
 
 from core.errors import ConfigError, InputError
 from core.geometry import compose_relative
@@ -138,8 +140,17 @@ def evaluate(config: ReportConfig, test_sets: dict[str, list], kinds: dict[str, 
     seed), once for the deterministic ones. Everything but ``seed_cells`` is the first seed's."""
     found = Evaluation(seed_cells={s: [] for s in config.seeds})
     first = config.seeds[0]
+    # the longest stage of a report (and of make models): a live line on a terminal
+    bar = tqdm(
+        total=len(config.train_scenarios) * len(config.seeds),
+        desc="train and score",
+        unit="scenario×seed",
+        disable=not sys.stderr.isatty(),
+        leave=False,
+    )
     for train in config.train_scenarios:
         for seed in config.seeds:
+            bar.set_postfix_str(f"{train}, seed {seed}")
             later = seed != first
             methods = fit_baselines_for(config, train, config.features, config.runs, seed=seed, seeded_only=later)
             if "pairvo_lstm" in config.methods:
@@ -163,6 +174,8 @@ def evaluate(config: ReportConfig, test_sets: dict[str, list], kinds: dict[str, 
                 found.costs.setdefault(method_name, {})[train] = method_cost(method_name, method)
                 if not DESCRIPTIONS.get(method_name) and getattr(method, "description", None):
                     found.descriptions[method_name] = str(method.description)
+            bar.update(1)
+    bar.close()
     return found
 
 

@@ -14,7 +14,6 @@ import hashlib
 import json
 import logging
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -34,19 +33,17 @@ logger = logging.getLogger("pairvo.ship")
 CARD_FORMAT = "pairvo-model-card/1"
 #: the figures a card gives per test set (the report's per-cell means over its sequences)
 CARD_METRICS = ("t_err_pct", "r_err_deg_per_100m", "ate_se3_m", "drift_pct", "speed_rmse_mps")
-#: card keys that are timings: they differ run to run, everything else is reproducible
-TIMING_KEYS = ("wall_time_s", "make_models_stage_s")
 
 
-def shipped_run(conf: ChainConfig, result: ChainResult, name: str) -> tuple[Path, Any]:
+def shipped_run(conf: ChainConfig, result: ChainResult, name: str) -> Path:
     """The run folder of train scenario ``name`` at the shipped seed, as the corpus report trained it
-    (reused by its fingerprint, so nothing trains here when the report ran), and its scenario config."""
+    (reused by its fingerprint, so nothing trains here when the report ran)."""
     assert conf.ship is not None
     rc = result.report_config
     sc = load_scenario_config(name).override(
         features=result.features, runs=rc.runs, train={**dict(rc.lstm or {}), "seed": conf.ship.seed}
     )
-    return train_lstm(sc, progress=False), sc
+    return train_lstm(sc, progress=False)
 
 
 def _sha256(path: Path) -> str:
@@ -121,9 +118,7 @@ def stream_real_clip(model_dir: Path, clip: Path, scale: float, camera_height: f
     }
 
 
-def model_card(
-    name: str, conf: ChainConfig, result: ChainResult, run_dir: Path, sc: Any, meta: dict, real: dict
-) -> dict:
+def model_card(name: str, conf: ChainConfig, result: ChainResult, run_dir: Path, meta: dict, real: dict) -> dict:
     """card.json of shipped model ``name`` (see the module docstring)."""
     assert conf.ship is not None
     summary = json.loads((run_dir / "summary.json").read_text())
@@ -185,7 +180,7 @@ def ship_models(conf: ChainConfig, result: ChainResult, root: Path | None = None
     height = rc.real.camera_height_m if rc.real is not None else 1.65
     folders = []
     for name in ship.names:
-        run_dir, sc = shipped_run(conf, result, name)
+        run_dir = shipped_run(conf, result, name)
         net, meta = load_model(run_dir)
         with atomic_dir(root / name) as tmp:
             save_model(tmp / "model.pt", net, _portable_meta(meta))
@@ -195,7 +190,7 @@ def ship_models(conf: ChainConfig, result: ChainResult, root: Path | None = None
                 for s in ship.real_scales:
                     real[f"scale_{s:g}"] = stream_real_clip(tmp, Path(clip), s, height)
                     logger.info("%s on the real clip ×%g: drift %.2f %%", name, s, real[f"scale_{s:g}"]["drift_pct"])
-            card = model_card(name, conf, result, run_dir, sc, meta, real)
+            card = model_card(name, conf, result, run_dir, meta, real)
             card["files"] = {
                 f: {"bytes": (tmp / f).stat().st_size, "sha256": _sha256(tmp / f)} for f in ("model.pt", "model.onnx")
             }

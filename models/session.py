@@ -11,6 +11,8 @@ the LSTM with its carried state and composes ``pose_{t+1} = pose_t · pose_from_
 
 A frame that cannot be used, or a pair whose geometry fails, is reported once and still gets a
 pose: the model sees the pair's status columns and carries on from its state, as in training.
+Over a pair without image motion (``no_motion``) the pose holds still
+(:func:`models.motion_rules.trajectory_steps`, the rule offline prediction applies too).
 Stage timing goes through an optional :class:`core.timing.StageClock`: the session times
 ``detect``, ``match``, ``psc_ransac`` (inside the PairStream), ``pair_other``, ``tensors`` and ``lstm``.
 """
@@ -30,6 +32,7 @@ import numpy as np
 import configs
 from core.errors import ConfigError, InputError
 from core.geometry import pose_from_6dof
+from core.limits import DEFAULT_CAMERA_HEIGHT_M, MAX_SCALE, check_camera_height
 from core.timing import StageClock, timed
 from features.pair import FeatureConfig, PairStream, flag_frame_size_mismatch
 from features.preset import load_preset
@@ -37,6 +40,7 @@ from features.road_plane import RoadTracker
 from features.schema import SCHEMA_VERSION, PairStatus
 
 from .feature_spec import check_spec
+from .motion_rules import HELD_STILL, trajectory_steps
 from .pretrained import read_card
 from .sentences import pair_tensors
 from .stepper import Backend, MotionStepper, load_stepper, resolve_model, stepper_backend
@@ -135,6 +139,7 @@ class VOModel:
         self.backend: Backend = stepper_backend(stepper)
         self.meta: dict[str, Any] = stepper.meta
         name = str(stepper if source is None else source)
+        self.source = name
         spec = self.meta.get("feature_spec")
         if not spec:
             raise InputError(name, "the model has no feature_spec metadata; retrain with train-lstm")
@@ -166,13 +171,22 @@ class VOModel:
             vo.shipped = {"name": choice.shipped, "run_fingerprint": run_fp}
         return vo
 
-    def frame_scale(self, width: int, height: int, scale: float | None = None) -> float:
+    def frame_scale(self, width: int, height: int, scale: float | None = None, where: Any = None) -> float:
         """The factor ``width``×``height`` frames are resized by before they reach the model:
         ``scale`` when given, else :func:`resize_factor` towards the width of the model's training
-        images (``spec['camera']``; models without one: 1)."""
+        images (``spec['camera']``; models without one: 1). Frames that would need more than
+        :data:`core.limits.MAX_SCALE` for that are refused (InputError naming ``where``, the source)."""
         if scale is None:
             camera = self.spec.get("camera") or {}
             scale = resize_factor(width, int(camera["width"])) if camera.get("width") and width else 1.0
+            if scale > MAX_SCALE:  # the limit --scale has: an upscale that far invents every detail
+                raise InputError(
+                    where,
+                    f"the frames are {width}x{height} px, too small for this model: it expects frames about "
+                    f"{int(camera['width'])} px wide (its training images') and would have to upscale these "
+                    f"{scale:.1f}x, more than the {MAX_SCALE:g}x allowed; give frames at least "
+                    f"{int(np.ceil(int(camera['width']) / MAX_SCALE))} px wide",
+                )
             if not is_unit_scale(scale):
                 logger.info(
                     "resizing %dx%d frames by %.4f towards the model's training width %d (--scale overrides)",
@@ -215,8 +229,9 @@ class PoseStep:
 @dataclass
 class SessionResult:
     """A whole stream: ``poses`` (F, 4, 4) camera-to-world, one per frame (first = identity);
-    ``timestamps`` (F,); ``motions`` (F−1, 6) the model's outputs (metres: scaled by
-    ``camera_height_m``); ``status`` pair status → count; ``issues`` the frames reported."""
+    ``timestamps`` (F,); ``motions`` (F−1, 6) the steps composed: the model's outputs (metres:
+    scaled by ``camera_height_m``), zero over the pairs held still
+    (:data:`models.motion_rules.HELD_STILL`); ``status`` pair status → count; ``issues`` the frames reported."""
 
     poses: np.ndarray
     timestamps: np.ndarray
@@ -239,20 +254,35 @@ class SessionResult:
         idx = [k for k in sorted(flagged) if 0 <= k < len(self.motions)]
         return len(idx), float(np.linalg.norm(self.motions[idx, :3], axis=1).sum()) if idx else 0.0
 
+    @property
+    def held_still(self) -> int:
+        """How many pairs the pose held still over (no image motion: :data:`models.motion_rules.HELD_STILL`)."""
+        return sum(self.status.get(s.value, 0) for s in HELD_STILL)
+
+    @property
+    def n_pairs(self) -> int:
+        return len(self.motions)
+
 
 class VOSession:
     """One camera's frames through ``model``, in order.
 
     ``K`` (3, 3): the intrinsics of the frames as pushed (after any resize). ``camera_height``:
-    the camera's height above the road in metres (1.65 is KITTI's car); the model works in units of
-    it, so it is the only metric input: twice the height, twice the path. ``clock``: times the
-    :data:`SESSION_STAGES` of every push (the caller times its own stages on it and takes them).
+    the camera's height above the road in metres (1.65 is KITTI's car; the range is
+    :data:`core.limits.CAMERA_HEIGHT_RANGE`); the model works in units of it, so it is the only
+    metric input: twice the height, twice the path. ``clock``: times the :data:`SESSION_STAGES`
+    of every push (the caller times its own stages on it and takes them).
     """
 
-    def __init__(self, model: VOModel, K: np.ndarray, camera_height: float = 1.65, clock: StageClock | None = None):
-        if not (np.isfinite(camera_height) and camera_height > 0):
-            raise InputError(None, f"camera height must be a positive number of metres, got {camera_height}")
-        self.model, self.camera_height, self.clock = model, float(camera_height), clock
+    def __init__(
+        self,
+        model: VOModel,
+        K: np.ndarray,
+        camera_height: float = DEFAULT_CAMERA_HEIGHT_M,
+        clock: StageClock | None = None,
+    ):
+        self.model, self.clock = model, clock
+        self.camera_height = check_camera_height(camera_height, "camera_height")
         self.stream = PairStream(K, model.conf, clock=clock)
         self.road = RoadTracker()  # the road normal and step, tracked over the stream as offline over a sequence
         self.pose = np.eye(4)
@@ -309,6 +339,8 @@ class VOSession:
             with timed(self.clock, "lstm"):
                 motion = self.model.stepper.step(tokens, mask, pairs).copy()
                 motion[:3] *= self.camera_height  # the model's unit is the camera height
+            # held still without image motion; a non-finite motion stops the stream before its pose is written
+            motion = trajectory_steps(motion, pairs, self.model.source, first_pair=index - 1)
             self._motions.append(motion)
             self.pose = self.pose @ pose_from_6dof(motion)
         self._poses.append(self.pose)

@@ -22,12 +22,14 @@ from core.atomic import atomic_write_text
 from core.errors import InputError
 from core.evaluation import TrajectoryMetrics, evaluate_poses
 from core.geometry import compose_relative
+from core.limits import CAMERA_HEIGHT_RANGE, check_camera_height
 from core.metrics import Alignment
 from core.trajectory_io import Trajectory, write_kitti, write_tum
 from features.dataset import read_manifest
 from models.checkpoint import check_model_file
 from models.data import DEFAULT_CAMERA_HEIGHT, load_split
 from models.feature_spec import check_spec
+from models.motion_rules import trajectory_steps
 from pipelines.common import guards
 from pipelines.common.cli import run as run_cli
 from pipelines.common.cli import setup_logging
@@ -63,6 +65,8 @@ class EvaluationReport:
     sequences: list[SequenceResult]
     #: metres per camera height for sequences without their own (real footage); rendered ones carry theirs
     camera_height_m: float = DEFAULT_CAMERA_HEIGHT
+    #: where ``camera_height_m`` came from: "option" (--camera-height) or "default"
+    camera_height_from: str = "default"
 
     def mean(self, key: str) -> float | None:
         vals = [s.to_dict()[key] for s in self.sequences]
@@ -84,9 +88,27 @@ class EvaluationReport:
             "run_dir": self.run_dir,
             "split": self.split,
             "camera_height_m": self.camera_height_m,
+            "camera_height_from": self.camera_height_from,
             "mean": {k: self.mean(k) for k in keys},
             "sequences": [s.to_dict() for s in self.sequences],
         }
+
+
+def warn_recorded_heights(sequences, option: float) -> None:
+    """Warn for each sequence that records its own camera height (rendered ones: the pairs'
+    ``camera_height`` column) differing from ``--camera-height`` ``option``: the recorded one is
+    used there, since the sequence's ground truth is in its metres."""
+    for seq in sequences:
+        heights = seq.height_scale()[:, 0]
+        own = heights[np.abs(heights / option - 1.0) > 0.01]
+        if len(own):
+            logger.warning(
+                "%s records its own camera height (%g m): used instead of --camera-height %g, which applies "
+                "to sequences without one (real footage)",
+                seq.name,
+                float(np.median(own)),
+                option,
+            )
 
 
 def ground_truth_poses(seq) -> np.ndarray:
@@ -107,9 +129,11 @@ def _scored_pairs(seq) -> int:
 
 
 def evaluate_sequences(
-    net, sequences, out_dir: Path | None = None, alignment: Alignment = Alignment.SE3
+    net, sequences, out_dir: Path | None = None, alignment: Alignment = Alignment.SE3, model: str | None = None
 ) -> list[SequenceResult]:
-    """Predict every sequence statefully and score it; writes trajectory files when ``out_dir``."""
+    """Predict every sequence statefully and score it; writes trajectory files when ``out_dir``.
+    The motions become steps as streaming makes them (:func:`models.motion_rules.trajectory_steps`:
+    the pose holds still over pairs without image motion); ``model`` names the model in errors."""
     from models.train import predict_sequence  # torch and lightning: not for --help
 
     results = []
@@ -117,7 +141,7 @@ def evaluate_sequences(
         if seq.target is None:
             raise InputError(None, f"sequence {seq.name} has no ground truth to evaluate against")
         t0 = time.perf_counter()
-        motion = predict_sequence(net, seq)
+        motion = trajectory_steps(predict_sequence(net, seq), seq.pairs, model)
         seconds = time.perf_counter() - t0
         gt = ground_truth_poses(seq)
         stamps = seq.timestamps if seq.timestamps is not None else np.arange(len(gt)) * 0.1
@@ -151,10 +175,12 @@ def evaluate_model(
     split: str = "test",
     scenarios: list[str] | None = None,
     out_dir: str | os.PathLike | None = None,
-    camera_height: float = DEFAULT_CAMERA_HEIGHT,
+    camera_height: float | None = None,
 ) -> EvaluationReport:
     """Score the model of ``run_dir`` on ``split`` of ``features`` (default: its training scenarios).
-    ``camera_height`` (m) is used for pairs whose source does not record its own (real footage)."""
+    ``camera_height`` (m; None: 1.65, KITTI's car) is used for pairs whose source does not record its
+    own (real footage); a rendered sequence is scored at its own recorded height, the one its ground
+    truth is in (a warning says so when ``camera_height`` differs)."""
     from models.train import load_model  # torch and lightning: not for --help
 
     run_dir, features = Path(run_dir), Path(features)
@@ -178,12 +204,17 @@ def evaluate_model(
         raise InputError(
             run_dir, "the model records no train_scenarios: name the scenarios to evaluate on (--scenario)"
         )
-    seqs = load_split(features, scenarios, split, spec["tokens_per_pair"], camera_height)
+    fallback = DEFAULT_CAMERA_HEIGHT if camera_height is None else check_camera_height(camera_height, "--camera-height")
+    seqs = load_split(features, scenarios, split, spec["tokens_per_pair"], fallback)
+    if camera_height is not None:
+        warn_recorded_heights(seqs, fallback)
     if not seqs:
         raise InputError(features, f"no {split!r} sequences of scenario(s) {scenarios}")
     out = Path(out_dir) if out_dir is not None else run_dir / f"eval-{split}"
     out.mkdir(parents=True, exist_ok=True)
-    report = EvaluationReport(str(run_dir), split, evaluate_sequences(net, seqs, out), float(camera_height))
+    results = evaluate_sequences(net, seqs, out, model=str(run_dir))
+    origin = "default" if camera_height is None else "option"
+    report = EvaluationReport(str(run_dir), split, results, fallback, origin)
     atomic_write_text(out / "metrics.json", json.dumps(report.to_dict(), indent=2) + "\n")
     return report
 
@@ -201,11 +232,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, help="output folder (default RUN_DIR/eval-SPLIT)")
     p.add_argument(
         "--camera-height",
-        type=guards.positive_float,
-        default=DEFAULT_CAMERA_HEIGHT,
+        type=guards.camera_height,
+        default=None,
         metavar="M",
-        help="camera height above the road (m) for sequences that do not record their own, e.g. "
-        "real footage (default %(default)s, KITTI's car); rendered sequences carry theirs",
+        help=f"camera height above the road (m, {CAMERA_HEIGHT_RANGE}) for sequences that do not record "
+        f"their own, e.g. real footage (default {DEFAULT_CAMERA_HEIGHT}, KITTI's car); rendered sequences "
+        "are scored at their own",
     )
     p.add_argument("--json", action="store_true", help="print the metrics as JSON")
     p.add_argument("-v", "--verbose", action="store_true")

@@ -41,6 +41,7 @@ import numpy as np
 from tqdm import tqdm
 
 from core.atomic import atomic_write_text
+from core.limits import CAMERA_HEIGHT_RANGE, check_principal_point, choose_camera_height
 from core.timing import StageClock
 from core.trajectory_io import TrajectoryFormat, format_kitti_row, format_tum_row, parse_format
 from models.pretrained import DEFAULT_MODEL, SHIPPED
@@ -56,6 +57,8 @@ logger = logging.getLogger("pairvo.infer")
 
 #: the stages timed per frame, in pipeline order: the session's between this job's decode and output
 STAGES = ("decode", *SESSION_STAGES, "output")
+#: how the summary names where the camera height came from (:class:`core.limits.CameraHeight`)
+HEIGHT_ORIGINS = {"option": "--camera-height", "source": "the source's own", "default": "default, KITTI's car"}
 #: stages that exist only from the second frame on (a pair): their statistics skip the first frame
 PAIR_STAGES = ("match", "psc_ransac", "pair_other", "tensors", "lstm")
 
@@ -79,6 +82,8 @@ class InferResult(SessionResult):
     scale: float = 1.0
     model: str | None = None
     shipped: dict[str, Any] | None = None
+    #: where ``camera_height_m`` came from: "option", "source" (the input records it) or "default"
+    camera_height_from: str = "default"
 
     @property
     def record_path(self) -> Path:
@@ -107,6 +112,7 @@ class InferResult(SessionResult):
             "backend": self.backend.value,
             "preset": self.preset,
             "camera_height_m": self.camera_height_m,
+            "camera_height_from": self.camera_height_from,
             "scale": self.scale,
             "frames": self.n_poses,
             "frame_size": list(self.frame_size),
@@ -144,13 +150,16 @@ def infer(
     threads: int | None = 1,
     progress: bool | None = None,
     max_frames: int | None = None,
-    camera_height: float = 1.65,
+    camera_height: float | None = None,
     scale: float | None = None,
 ) -> InferResult:
     """Stream ``source`` through a :class:`~models.session.VOSession`; write one pose per frame to ``out``.
 
-    ``camera_height``: the camera's height above the road (m; 1.65 is KITTI's car). The model
-    works in units of it, so it is the only metric input: twice the height, twice the path.
+    ``camera_height``: the camera's height above the road (m, :data:`core.limits.CAMERA_HEIGHT_RANGE`).
+    The model works in units of it, so it is the only metric input: twice the height, twice the
+    path. None (default): the source's own when it records one (a rendered sequence's
+    ``scene.json``), else 1.65 m, KITTI's car (:func:`core.limits.choose_camera_height`; the run
+    record says which: ``camera_height_from``).
     ``scale``: resize frames by this factor first; None (default) resizes them to the width of
     the model's training images, as the model expects (1: leave them).
 
@@ -169,13 +178,16 @@ def infer(
     fmt = parse_format(fmt)
     vo = VOModel.load(model, backend, preset, threads)
     reader = source if isinstance(source, SequenceReader) else open_input(source)
-    used_scale = vo.frame_scale(reader.intrinsics.width, reader.intrinsics.height, scale)
+    K = reader.intrinsics
+    check_principal_point(K.cx, K.cy, K.width, K.height, f"{reader.root} (its calibration)")
+    height = choose_camera_height(camera_height, reader.camera_height, reader.root)
+    used_scale = vo.frame_scale(K.width, K.height, scale, reader.root)
     if not is_unit_scale(used_scale):
         reader = ResizedReader(reader, used_scale)
     if threads is not None:
         cv2.setNumThreads(int(threads))
     clock = StageClock(STAGES)
-    session = VOSession(vo, reader.intrinsics.K, camera_height, clock=clock)
+    session = VOSession(vo, reader.intrinsics.K, height.metres, clock=clock)
 
     n = len(reader) if max_frames is None else min(len(reader), int(max_frames))
     stamps = np.asarray(reader.timestamps[:n], np.float64)
@@ -236,10 +248,16 @@ def infer(
         scale=used_scale,
         model=None if vo.path is None else str(vo.path),
         shipped=vo.shipped,
+        camera_height_from=height.origin,
     )
     write_run_record(res)
     logger.info(
-        "%d poses in %.2f s: %.1f frames/s; %d frame(s) reported", res.n_poses, seconds, res.fps, len(res.issues)
+        "%d poses in %.2f s: %.1f frames/s; %d frame(s) reported; %d pair(s) without image motion held still",
+        res.n_poses,
+        seconds,
+        res.fps,
+        len(res.issues),
+        res.held_still,
     )
     return res
 
@@ -250,9 +268,11 @@ def infer(
 def format_report(res: InferResult) -> str:
     """The end-of-run summary: frames/s and the per-stage latency table."""
     ms = res.stage_ms()
+    origin = HEIGHT_ORIGINS.get(res.camera_height_from, res.camera_height_from)
     lines = [
         f"{res.n_poses} poses → {res.out} ({res.fmt.value}); {res.fps:.1f} frames/s end to end "
-        f"({res.backend.value} backend, preset {res.preset}, {res.frame_size[0]}x{res.frame_size[1]})",
+        f"({res.backend.value} backend, preset {res.preset}, {res.frame_size[0]}x{res.frame_size[1]}, "
+        f"camera height {res.camera_height_m:g} m: {origin})",
         f"{'stage':<12} {'mean ms':>8} {'median ms':>10}",
     ]
     names = {"psc_ransac": "PSC-RANSAC", "lstm": "LSTM", "pair_other": "pair cols", "output": "pose+write"}
@@ -272,7 +292,21 @@ def format_report(res: InferResult) -> str:
                 f"{n_flagged} flagged pair(s): the model moved the pose {metres:.3f} m over them"
                 + (" (zero: the pose held still there)" if metres < 1e-6 else "")
             )
+    lines += held_still_lines(res)
     return "\n".join(lines)
+
+
+def held_still_lines(res: SessionResult) -> list[str]:
+    """What the summary says about the pairs without image motion, over which the pose held still
+    (:mod:`models.motion_rules`): every pair → the camera did not move; some → how many."""
+    if not res.held_still:
+        return []
+    if res.held_still == res.n_pairs:
+        return [
+            f"the camera did not move: all {res.n_pairs} pair(s) are without image motion (no_motion), "
+            "so the pose held still at the start"
+        ]
+    return [f"{res.held_still} pair(s) without image motion (no_motion): the pose held still over them"]
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -313,14 +347,20 @@ def build_parser() -> argparse.ArgumentParser:
         help="default: onnx for .onnx, else torch (for a shipped name: its model.pt)",
     )
     p.add_argument("--preset", help="extraction preset (sift, orb, … or a YAML file); default: the model's own")
-    p.add_argument("--threads", type=guards.threads, default=1, help="OpenCV and model threads (default 1: one core)")
+    p.add_argument(
+        "--threads",
+        type=guards.threads,
+        default=1,
+        help=f"OpenCV and model threads, 1 to {guards.max_threads()} (four per core; default 1: one core)",
+    )
     p.add_argument(
         "--camera-height",
-        type=guards.positive_float,
-        default=1.65,
+        type=guards.camera_height,
+        default=None,
         metavar="M",
-        help="camera height above the road in metres (default %(default)s: KITTI's car); the model "
-        "measures steps in camera heights, so this sets the trajectory's scale",
+        help=f"camera height above the road in metres, {CAMERA_HEIGHT_RANGE} (default: the source's own when "
+        "it records one, as rendered sequences do, else 1.65, KITTI's car); the model measures steps in "
+        "camera heights, so this sets the trajectory's scale",
     )
     p.add_argument(
         "--scale",
@@ -345,6 +385,9 @@ def _main(args: argparse.Namespace) -> int:
     for out in (args.out, args.out.with_name(args.out.name + ".json")):
         guards.refuse_output_among_inputs(out, [input_path, *guards.model_files(args.model), args.calib, args.times])
     reader = open_input(args.input, args.calib, args.fx, args.fy, args.cx, args.cy, args.times, args.fps)
+    if args.calib is not None or args.cx is not None:  # name what gave the principal point
+        K = reader.intrinsics
+        check_principal_point(K.cx, K.cy, K.width, K.height, args.calib or "--cx/--cy")
     res = infer(
         args.model,
         reader,

@@ -12,6 +12,7 @@ import argparse
 import dataclasses
 from pathlib import Path
 
+from core.limits import CAMERA_HEIGHT_RANGE
 from pipelines.common import guards
 from pipelines.common.cli import run as run_cli
 from pipelines.common.cli import setup_logging
@@ -31,10 +32,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--runs", type=Path, help="override the config's runs folder")
     p.add_argument(
         "--camera-height",
-        type=guards.positive_float,
+        type=guards.camera_height,
         metavar="M",
-        help="the real clip's camera height above the road in metres (overrides real.camera_height_m; "
-        "rendered sequences carry their own)",
+        help=f"the real clip's camera height above the road in metres, {CAMERA_HEIGHT_RANGE} (overrides "
+        "real.camera_height_m; rendered sequences carry their own)",
     )
     p.add_argument("-v", "--verbose", action="store_true")
     return p

@@ -23,6 +23,13 @@ from pathlib import Path
 from typing import Any
 
 from core.errors import InputError, Interrupted
+from core.limits import (  # noqa: F401  (MIN_FRAME_SIDE: the readers' size check, re-exported)
+    MAX_SCALE,
+    MAX_THREADS,
+    MIN_FRAME_SIDE,
+    check_camera_height,
+    max_threads,
+)
 
 # ---------------------------------------------------------------------------------------------- numbers
 
@@ -76,14 +83,30 @@ nonnegative_int = int_at_least(0)
 positive_float = float_in(0.0)
 nonnegative_float = float_in(0.0, low_open=False)
 finite_float = float_in(-math.inf, low_open=False)
-threads = int_at_least(1, "one or more threads")
 workers = int_at_least(1, "one or more worker processes")
-
-#: ``vo-infer --scale`` bounds: beyond 4x an upscale adds no detail and multiplies the work
-MAX_SCALE = 4.0
-#: the shorter side a frame must keep after ``--scale`` for features to be found at all
-MIN_FRAME_SIDE = 32
 scale = float_in(0.0, MAX_SCALE, why="upscaling beyond 4x adds no detail and multiplies the work")
+
+
+def threads(text: str) -> int:
+    """argparse type: a thread count from 1 to :func:`core.limits.max_threads` (four per core, at
+    most 256): far more threads than cores only run out of memory creating them."""
+    value = int_at_least(1, "one or more threads")(text)
+    bound = max_threads()
+    if value > bound:
+        raise argparse.ArgumentTypeError(
+            f"expected at most {bound} threads (four per core of this machine's {os.cpu_count() or 1}, "
+            f"at most {MAX_THREADS}), got {text!r}"
+        )
+    return value
+
+
+def camera_height(text: str) -> float:
+    """argparse type: a camera height in metres, within :data:`core.limits.CAMERA_HEIGHT_RANGE`."""
+    value = _number(text, float)
+    try:
+        return check_camera_height(value)
+    except InputError as exc:
+        raise argparse.ArgumentTypeError(exc.what) from None
 
 
 def check_scaled_size(width: int, height: int, factor: float, where: Any = None) -> tuple[int, int]:

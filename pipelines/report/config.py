@@ -23,6 +23,7 @@ from typing import Any
 import configs
 from core.config import Located, build, closest
 from core.errors import InputError
+from core.limits import check_camera_height
 from core.metrics import TURN_THRESHOLD_DEG_S
 from core.scenarios import ALL, TRAIN_SCENARIOS
 from features.detect import Normalise
@@ -97,7 +98,11 @@ class RealConfig:
         clip = None if self.clip in (None, "") else Path(self.clip)
         object.__setattr__(self, "clip", clip)
         object.__setattr__(self, "scale", float(self.scale))
-        object.__setattr__(self, "camera_height_m", float(self.camera_height_m))
+        try:  # the range every reader of a camera height accepts (core.limits)
+            height = check_camera_height(self.camera_height_m, what="real.camera_height_m")
+        except InputError as exc:
+            raise ValueError(exc.what) from None
+        object.__setattr__(self, "camera_height_m", height)
         object.__setattr__(
             self, "derived_night", _choices(self.derived_night, "real.derived_night", sorted(NIGHT_VARIANTS), "variant")
         )

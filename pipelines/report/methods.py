@@ -13,6 +13,7 @@ import numpy as np
 
 from core.errors import ConfigError, InputError
 from core.scenarios import ALL, SCENARIOS
+from models.motion_rules import trajectory_steps
 from pipelines.report.config import ReportConfig
 from pipelines.training.lstm import train_lstm
 from pipelines.training.scenario import load_scenario_config
@@ -55,7 +56,8 @@ class LstmMethod:
         self.net, self.meta = load_model(run_dir)
 
     def predict(self, seq) -> np.ndarray:
-        """(N, 6) relative motion per pair of ``seq`` (a :class:`pipelines.baselines.BaselineSequence`)."""
+        """(N, 6) relative motion per pair of ``seq`` (a :class:`pipelines.baselines.BaselineSequence`),
+        as streaming composes it (:func:`models.motion_rules.trajectory_steps`: held still without image motion)."""
         from models.train import predict_sequence  # torch only with a model (loaded by __init__)
 
         budget = self.meta["feature_spec"]["tokens_per_pair"]
@@ -64,7 +66,7 @@ class LstmMethod:
                 f"{self.run_dir}: the model reads {budget} tokens per pair, the report loaded "
                 f"{seq.tensors.tokens.shape[1]}; give every scenario config the same tokens_per_pair"
             )
-        return predict_sequence(self.net, seq.tensors)
+        return trajectory_steps(predict_sequence(self.net, seq.tensors), seq.tensors.pairs, self.run_dir)
 
     def cost(self) -> dict:
         """Parameters and training wall time from the run's summary.json, and the network's MACs for

@@ -19,6 +19,7 @@ from typing import Any
 import configs
 from core.config import Located, build, check_keys, to_plain, where
 from core.errors import ConfigError, InputError
+from core.limits import check_camera_height
 from models.data import DEFAULT_CAMERA_HEIGHT
 from models.feature_spec import default_net_config
 from models.train_config import TrainConfig
@@ -65,9 +66,11 @@ class ScenarioConfig:
         if int(self.tokens_per_pair) < 1:
             raise ValueError(f"tokens_per_pair must be >= 1, got {self.tokens_per_pair}")
         object.__setattr__(self, "tokens_per_pair", int(self.tokens_per_pair))
-        if not float(self.camera_height_m) > 0:
-            raise ValueError(f"camera_height_m must be > 0 (metres), got {self.camera_height_m}")
-        object.__setattr__(self, "camera_height_m", float(self.camera_height_m))
+        try:  # the range every reader of a camera height accepts (core.limits)
+            height = check_camera_height(self.camera_height_m, what="camera_height_m")
+        except InputError as exc:
+            raise ValueError(exc.what) from None
+        object.__setattr__(self, "camera_height_m", height)
 
     def override(
         self,

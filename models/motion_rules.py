@@ -35,7 +35,7 @@ def held_still(pairs: np.ndarray) -> np.ndarray:
     """(P, Fp) pair inputs (the model's, as :func:`models.sentences.pair_features` makes them) →
     (P,) bool: True where the pair's status is one of :data:`HELD_STILL`. (Fp,) → a 0-d array."""
     pairs = np.asarray(pairs)
-    return (pairs[..., _HELD_STILL_COLUMNS] > 0.5).any(axis=-1)
+    return np.asarray((pairs[..., _HELD_STILL_COLUMNS] > 0.5).any(axis=-1))
 
 
 def trajectory_steps(

@@ -332,10 +332,10 @@ class SynthConfig:
             if not ok or (limit is None and v[0] <= 0) or (limit is not None and max(abs(v[0]), abs(v[1])) > limit):
                 what = "positive heights" if limit is None else f"angles within ±{limit:g}°"
                 raise ConfigError(f"camera.{name} must be [lo, hi] with lo <= hi, {what}, got {list(v)!r}")
-        for name, heights in (("height_m", (c.height_m,)), ("height_m_range", c.height_m_range)):
-            for h in heights:  # the range every reader of a camera height accepts (core.limits)
+        for name, values in (("height_m", (c.height_m,)), ("height_m_range", c.height_m_range)):
+            for metres in values:  # the range every reader of a camera height accepts (core.limits)
                 try:
-                    check_camera_height(h, what=f"camera.{name}")
+                    check_camera_height(metres, what=f"camera.{name}")
                 except InputError as exc:
                     raise ConfigError(exc.what) from None
         if not c.far > c.near:

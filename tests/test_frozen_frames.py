@@ -101,6 +101,19 @@ def test_frozen_frames_leave_the_pose_at_the_start(frozen, model, copies, backen
     assert record["status"] == {"no_motion": copies - 1} and record["frames"] == copies
 
 
+def test_the_issues_case_full_size_frames_resized_by_the_default_model(shared_data, tmp_path, capsys):
+    """The issue's run: ten full-size copies (1226x370, halved on the way to the model), default model."""
+    clip = shared_data / "kitti" / "06-clip"
+    folder = tmp_path / "images"
+    folder.mkdir()
+    for k in range(10):
+        (folder / f"{k:06d}.png").symlink_to(clip / "image_0" / f"{FROZEN:06d}.png")  # any filesystem
+    out = tmp_path / "frozen.txt"
+    text = run_vo(capsys, "all", str(folder), out, "--calib", str(clip / "calib.txt"))
+    assert_at_start(out)
+    assert "the camera did not move: all 9 pair(s)" in text
+
+
 def test_a_stop_holds_the_pose_and_the_drive_goes_on(shared_data, tmp_path, capsys):
     """Drive, stop for four frames, drive on: the pose does not move during the stop, moves before
     and after it, and the summary counts the pairs held still."""

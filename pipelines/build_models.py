@@ -19,7 +19,7 @@ import configs
 from core.errors import ConfigError
 from pipelines.common.cli import run as run_cli
 from pipelines.common.cli import setup_logging
-from pipelines.common.guards import refuse_output_among_inputs
+from pipelines.common.guards import Output, check_outputs
 
 #: the recipe's name (``configs/corpus.yaml``, or ``$PAIRVO_CONFIGS``' own)
 DEFAULT_CONFIG = "corpus"
@@ -44,13 +44,20 @@ def format_summary(folders: list[Path], seconds: float) -> str:
 
 def _main(args: argparse.Namespace) -> int:
     from pipelines.corpus.chain import load_chain_config, run_chain
-    from pipelines.corpus.ship import ship_models
+    from pipelines.corpus.ship import ship_models, ship_root
 
     setup_logging(args.verbose)
     conf = load_chain_config(args.config, "corpus")
     if conf.ship is None:
         raise ConfigError(f"{args.config}: the corpus recipe has no ship: section (nothing to ship)")
-    refuse_output_among_inputs(args.out, [configs.config_path(None, args.config)])
+    # every folder it writes, checked before the hour-long build: not an input, a folder, writable
+    to = ship_root(conf, args.to)
+    outputs = [
+        Output(Path(args.out or conf.out), folder=True),
+        Output(to, "--to", folder=True),
+        *(Output(to / name, f"--to's {name}", folder=True) for name in conf.ship.names),
+    ]
+    check_outputs(outputs, [configs.config_path(None, args.config)])
     t0 = time.perf_counter()
     result = run_chain(conf, args.out, progress=not args.no_progress, overwrite=args.overwrite)
     folders = ship_models(conf, result, args.to)

@@ -15,7 +15,7 @@ from pathlib import Path
 import configs
 from pipelines.common.cli import run as run_cli
 from pipelines.common.cli import setup_logging
-from pipelines.common.guards import refuse_output_among_inputs
+from pipelines.common.guards import Output, check_outputs
 from pipelines.corpus.chain import load_chain_config, run_chain
 
 #: the demo config's name (``configs/demo.yaml``, or ``$PAIRVO_CONFIGS``' own)
@@ -25,7 +25,7 @@ DEFAULT_CONFIG = "demo"
 def _main(args: argparse.Namespace) -> int:
     setup_logging(args.verbose)
     conf = load_chain_config(args.config, "demo")
-    refuse_output_among_inputs(args.out, [configs.config_path(None, args.config)])
+    check_outputs([Output(Path(args.out or conf.out), folder=True)], [configs.config_path(None, args.config)])
     result = run_chain(conf, args.out, progress=not args.no_progress, overwrite=args.overwrite)
     print(f"demo finished: open {result.report}")
     return 0

@@ -106,6 +106,28 @@ def _scored_pairs(seq) -> int:
     return n
 
 
+def trajectory_files(out_dir: Path, name: str) -> dict[str, Path]:
+    """The four trajectory files :func:`evaluate_sequences` writes for sequence ``name``."""
+    stem = name.replace("/", "__")
+    return {f"{w}_{f}": out_dir / f"{stem}.{w}.{f}.txt" for w in ("est", "gt") for f in ("kitti", "tum")}
+
+
+def default_out(run_dir: str | os.PathLike, split: str) -> Path:
+    """Where ``evaluate`` writes without ``--out``: ``RUN_DIR/eval-SPLIT``."""
+    return Path(run_dir) / f"eval-{split}"
+
+
+def evaluate_outputs(out: Path, sequences) -> list[guards.Output]:
+    """Every path an evaluation into ``out`` writes: the folder, metrics.json, each sequence's trajectories."""
+    files = [out / "metrics.json", *(p for seq in sequences for p in trajectory_files(out, seq.name).values())]
+    return [guards.Output(out, folder=True), *(guards.Output(p, f"--out's {p.name}") for p in files)]
+
+
+def _dataset_files(features: Path) -> list[Path]:
+    """The feature dataset's files (its manifest and Parquet parts): inputs no output may replace."""
+    return [features / "_manifest.json", *features.glob("*/*/*/*.parquet")]
+
+
 def evaluate_sequences(
     net, sequences, out_dir: Path | None = None, alignment: Alignment = Alignment.SE3
 ) -> list[SequenceResult]:
@@ -127,12 +149,12 @@ def evaluate_sequences(
         metrics = evaluate_poses(gt, est, alignment, stamps)
         files = {}
         if out_dir is not None:
-            stem = seq.name.replace("/", "__")
+            paths = trajectory_files(out_dir, seq.name)
             files = {
-                "est_kitti": str(write_kitti(out_dir / f"{stem}.est.kitti.txt", est)),
-                "est_tum": str(write_tum(out_dir / f"{stem}.est.tum.txt", Trajectory(est, stamps))),
-                "gt_kitti": str(write_kitti(out_dir / f"{stem}.gt.kitti.txt", gt)),
-                "gt_tum": str(write_tum(out_dir / f"{stem}.gt.tum.txt", Trajectory(gt, stamps))),
+                "est_kitti": str(write_kitti(paths["est_kitti"], est)),
+                "est_tum": str(write_tum(paths["est_tum"], Trajectory(est, stamps))),
+                "gt_kitti": str(write_kitti(paths["gt_kitti"], gt)),
+                "gt_tum": str(write_tum(paths["gt_tum"], Trajectory(gt, stamps))),
             }
         results.append(SequenceResult(seq.name, seq.scenario, len(seq), metrics, seconds, files))
         logger.info(
@@ -181,7 +203,9 @@ def evaluate_model(
     seqs = load_split(features, scenarios, split, spec["tokens_per_pair"], camera_height)
     if not seqs:
         raise InputError(features, f"no {split!r} sequences of scenario(s) {scenarios}")
-    out = Path(out_dir) if out_dir is not None else run_dir / f"eval-{split}"
+    out = Path(out_dir) if out_dir is not None else default_out(run_dir, split)
+    inputs = [*guards.model_files(run_dir), features, *_dataset_files(features)]
+    guards.check_outputs(evaluate_outputs(out, seqs), inputs)
     out.mkdir(parents=True, exist_ok=True)
     report = EvaluationReport(str(run_dir), split, evaluate_sequences(net, seqs, out), float(camera_height))
     atomic_write_text(out / "metrics.json", json.dumps(report.to_dict(), indent=2) + "\n")
@@ -214,7 +238,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _main(args) -> int:
     setup_logging(args.verbose)
-    guards.refuse_output_among_inputs(args.out, [args.run_dir, args.run_dir / "model.pt", args.features])
+    out = args.out if args.out is not None else default_out(args.run_dir, args.split)
+    guards.check_outputs([guards.Output(out, folder=True)], [*guards.model_files(args.run_dir), args.features])
     report = evaluate_model(args.run_dir, args.features, args.split, args.scenario, args.out, args.camera_height)
     if args.json:
         print(json.dumps(report.to_dict(), indent=2))

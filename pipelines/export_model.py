@@ -13,7 +13,7 @@ from pathlib import Path
 from models.checkpoint import check_model_file
 from pipelines.common.cli import run as run_cli
 from pipelines.common.cli import setup_logging
-from pipelines.common.guards import refuse_output_among_inputs
+from pipelines.common.guards import Output, check_outputs, model_files
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -31,7 +31,7 @@ def _main(args: argparse.Namespace) -> int:
 
     setup_logging(args.verbose)
     source = check_model_file(args.run_dir)  # "not a pairvo model: …" for garbage, empty or foreign files
-    refuse_output_among_inputs(args.out, [args.run_dir, source])
+    check_outputs([Output(args.out)], [args.run_dir, source, *model_files(args.run_dir)])
     out = export_onnx(args.run_dir, args.out, overwrite=args.overwrite)
     meta = OnnxMotionModel(out).meta
     preset = (meta.get("feature_config") or {}).get("name", "unknown")

@@ -55,7 +55,7 @@ def _main(args: argparse.Namespace) -> int:
     if not sources:
         raise ConfigError("no sources: give --source KIND:PATH or --config FILE")
     preset_file = Path(preset) if preset and Path(preset).suffix else None
-    guards.refuse_output_among_inputs(args.out, [args.config, preset_file])
+    guards.check_outputs([guards.Output(args.out, folder=True)], [args.config, preset_file])
     conf, chunk = load_preset(preset or "sift")
     extract_features(
         conf,

@@ -49,7 +49,7 @@ from models.stepper import Backend, MotionStepper
 from pipelines.common import guards
 from pipelines.common.cli import run as run_cli
 from pipelines.common.cli import setup_logging
-from pipelines.common.guards import partial_output, refuse_output_among_inputs
+from pipelines.common.guards import partial_output
 from pipelines.readers import ResizedReader, SequenceReader, open_input, split_source
 
 logger = logging.getLogger("pairvo.infer")
@@ -83,7 +83,7 @@ class InferResult(SessionResult):
     @property
     def record_path(self) -> Path:
         """The run record beside the trajectory: ``<out>.json``."""
-        return self.out.with_name(self.out.name + ".json")
+        return record_path(self.out)
 
     @property
     def fps(self) -> float:
@@ -116,6 +116,20 @@ class InferResult(SessionResult):
             "status": self.status,
             "issues": [i.__dict__ for i in self.issues],
         }
+
+
+def record_path(out: str | os.PathLike) -> Path:
+    """The run record beside the trajectory ``out``: ``<out>.json``."""
+    return Path(out).with_name(Path(out).name + ".json")
+
+
+def infer_outputs(out: str | os.PathLike) -> list[guards.Output]:
+    """Every file a run writes: the trajectory, ``<out>.partial`` while it streams, the run record."""
+    return [
+        guards.Output(Path(out)),
+        guards.Output(guards.partial_path(out), "the partial output <out>.partial"),
+        guards.Output(record_path(out), "the run record <out>.json"),
+    ]
 
 
 def write_run_record(res: InferResult, model: Any = None) -> Path:
@@ -180,9 +194,7 @@ def infer(
     n = len(reader) if max_frames is None else min(len(reader), int(max_frames))
     stamps = np.asarray(reader.timestamps[:n], np.float64)
     out = Path(out)
-    inputs = [*reader.input_files(), *guards.model_files(vo.path)]
-    refuse_output_among_inputs(out, inputs)
-    refuse_output_among_inputs(out.with_name(out.name + ".json"), inputs, "the run record <out>.json")
+    guards.check_outputs(infer_outputs(out), [*reader.input_files(), *guards.model_files(vo.path)])
     out.parent.mkdir(parents=True, exist_ok=True)
     show = sys.stderr.isatty() if progress is None else progress
     bar = tqdm(total=n, unit="frame", desc="vo-infer", disable=not show, leave=False)
@@ -200,7 +212,9 @@ def infer(
     per_frame: list[dict[str, float]] = []
     t_start = time.perf_counter()
     try:
-        with partial_output(out, "poses") as fh:  # OUT.partial, renamed when done
+        # OUT.partial, locked against a second run and renamed when done; the run record is
+        # written under the same lock, so trajectory and record are always one run's
+        with partial_output(out, "poses") as fh:
             for i in range(n):
                 with clock.stage("decode"):
                     image, error, odd_size = reader.try_read_image(i)
@@ -217,27 +231,27 @@ def infer(
                 bar.update(1)
                 if show and i % 10 == 0:
                     bar.set_postfix(fps=f"{(i + 1) / (time.perf_counter() - t_start):.1f}")
+            seconds = time.perf_counter() - t_start
+            res = InferResult(
+                **vars(session.close()),
+                out=out,
+                fmt=fmt,
+                backend=vo.backend,
+                preset=vo.conf.name,
+                stage_seconds={s: np.array([f[s] for f in per_frame]) for s in STAGES},
+                seconds=seconds,
+                frame_size=(reader.intrinsics.width, reader.intrinsics.height),
+                meta=vo.meta,
+                scale=used_scale,
+                model=None if vo.path is None else str(vo.path),
+                shipped=vo.shipped,
+            )
+            write_run_record(res)
     finally:
         bar.close()
         close = getattr(reader, "close", None)
         if callable(close):
             close()
-    seconds = time.perf_counter() - t_start
-    res = InferResult(
-        **vars(session.close()),
-        out=out,
-        fmt=fmt,
-        backend=vo.backend,
-        preset=vo.conf.name,
-        stage_seconds={s: np.array([f[s] for f in per_frame]) for s in STAGES},
-        seconds=seconds,
-        frame_size=(reader.intrinsics.width, reader.intrinsics.height),
-        meta=vo.meta,
-        scale=used_scale,
-        model=None if vo.path is None else str(vo.path),
-        shipped=vo.shipped,
-    )
-    write_run_record(res)
     logger.info(
         "%d poses in %.2f s: %.1f frames/s; %d frame(s) reported", res.n_poses, seconds, res.fps, len(res.issues)
     )
@@ -342,8 +356,7 @@ def build_parser() -> argparse.ArgumentParser:
 def _main(args: argparse.Namespace) -> int:
     setup_logging(args.verbose)
     input_path = split_source(args.input)[1]
-    for out in (args.out, args.out.with_name(args.out.name + ".json")):
-        guards.refuse_output_among_inputs(out, [input_path, *guards.model_files(args.model), args.calib, args.times])
+    guards.check_outputs(infer_outputs(args.out), [input_path, *guards.model_files(args.model), args.calib, args.times])
     reader = open_input(args.input, args.calib, args.fx, args.fy, args.cx, args.cy, args.times, args.fps)
     res = infer(
         args.model,

@@ -42,6 +42,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _main(args: argparse.Namespace) -> int:
     # the report's modules import pyarrow.dataset, cv2 and scipy: not for --help
+    from pipelines.report.build import REPORT_FILES as FILES
     from pipelines.report.build import scenario_report
     from pipelines.report.config import load_report_config, report_config_path
 
@@ -54,7 +55,9 @@ def _main(args: argparse.Namespace) -> int:
     if args.camera_height is not None:
         assert config.real is not None  # ReportConfig.__post_init__ fills it
         config = dataclasses.replace(config, real=dataclasses.replace(config.real, camera_height_m=args.camera_height))
-    guards.refuse_output_among_inputs(args.out, [report_config_path(args.config), config.features, config.runs])
+    report = [guards.Output(args.out, folder=True), *(guards.Output(args.out / f, f"--out's {f}") for f in FILES)]
+    guards.check_outputs(report, [report_config_path(args.config), config.features, config.runs])
+    guards.check_output_path(config.runs, "the runs folder (what is missing is trained there)", folder=True)
     path = scenario_report(config, args.out)
     print(f"report: {path.resolve()}")
     return 0

@@ -75,7 +75,7 @@ def _main(args: argparse.Namespace) -> int:
     overrides = {"trajectory": {"source": args.trajectory}} if args.trajectory else None
     kw = {"preset_dir": args.preset_dir} if args.preset_dir else {}
     conf = load_preset(args.scenario, overrides=overrides, **kw)
-    guards.refuse_output_among_inputs(args.out, [args.preset_dir, conf.trajectory.kitti_dir])
+    guards.check_outputs([guards.Output(args.out, folder=True)], [args.preset_dir, conf.trajectory.kitti_dir])
     if args.night_route:
         out = synthesize_paired_night(
             conf,

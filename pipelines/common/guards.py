@@ -1,7 +1,9 @@
 """Guards every pairvo command shares, so each refuses bad input the same way.
 
 - numeric options checked at parse time (argparse ``type=`` callables: the reason is in the error);
-- an output path that is one of the inputs is refused before anything is written;
+- every file a command writes is checked before anything is written: not one of the inputs, not a
+  device, FIFO, socket or folder under a file's name, in a writable folder; a streamed output is
+  locked, so a second run writing the same file is refused;
 - worker processes die with their parent, and SIGTERM / SIGHUP stop a job like Ctrl-C does;
 - folders are removed only when they carry pairvo's own marker.
 """
@@ -11,10 +13,13 @@ from __future__ import annotations
 import argparse
 import contextlib
 import ctypes
+import dataclasses
+import fcntl
 import json
 import math
 import os
 import signal
+import stat
 import sys
 import threading
 import time
@@ -22,6 +27,7 @@ from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
+from core import atomic
 from core.errors import InputError, Interrupted
 
 # ---------------------------------------------------------------------------------------------- numbers
@@ -131,37 +137,178 @@ def refuse_output_among_inputs(
             )
 
 
+@dataclasses.dataclass(frozen=True)
+class Output:
+    """One path a command writes: ``option`` is how the user named it (``--out``, ``the run record
+    <out>.json``); ``folder``: the output is a folder (files are written inside it)."""
+
+    path: Path
+    option: str = "--out"
+    folder: bool = False
+
+
+def _nearest_existing(path: Path) -> Path:
+    path = Path(os.path.abspath(path))
+    while not os.path.lexists(path) and path != path.parent:
+        path = path.parent
+    return path
+
+
+def _refuse_unwritable(folder: Path, output: Path, option: str) -> None:
+    """InputError unless files can be created in ``folder`` (checked up front, not after the run)."""
+    if os.access(folder, os.W_OK | os.X_OK):
+        return
+    try:
+        read_only = bool(os.statvfs(folder).f_flag & os.ST_RDONLY)
+    except OSError:
+        read_only = False
+    why = "is on a read-only file system" if read_only else "is not writable (permission denied)"
+    raise InputError(output, f"{option} cannot be written: {folder} {why}")
+
+
+def check_output_path(path: str | os.PathLike, option: str = "--out", folder: bool = False) -> Path:
+    """Refuse, before anything is written, an output pairvo cannot write safely; returns the path.
+
+    A file output must be a regular file or not exist yet: a folder, a device, a FIFO or a socket
+    is refused (outputs are written to a temporary file and renamed, which would replace it; pairvo
+    never writes to a device or a pipe). A folder output must be a folder or not exist yet. The
+    folder the output goes in, or the nearest existing one above it, must be writable.
+    """
+    path = Path(path)
+    try:
+        found = atomic.existing_kind(path)
+    except OSError as exc:  # a symlink loop, a folder that cannot be searched, …
+        raise InputError(path, f"{option} cannot be used: {exc.strerror}") from None
+    if found is None:
+        above = _nearest_existing(path.parent)
+        if not above.exists():
+            raise InputError(path, f"{option} cannot be created: {above} is a dangling symlink")
+        if not above.is_dir():
+            kind = atomic.path_kind(os.stat(above).st_mode)
+            raise InputError(path, f"{option} cannot be created: {above} is {kind}, not a folder")
+        _refuse_unwritable(above, path, option)
+        return path
+    mode, kind = found
+    if folder and not stat.S_ISDIR(mode):
+        raise InputError(path, f"{option} is {kind}, not a folder: this output is a folder, give a folder path")
+    if not folder and stat.S_ISDIR(mode):
+        raise InputError(path, f"{option} is a folder: this output is a file, give a file path (e.g. {path}/NAME)")
+    if not folder and not stat.S_ISREG(mode):
+        raise InputError(
+            path,
+            f"{option} is {kind}, not a regular file: pairvo never writes to devices, pipes or sockets "
+            "(an output is a temporary file renamed over its path, which would replace it); give a file path",
+        )
+    _refuse_unwritable(path if folder else Path(os.path.abspath(path)).parent, path, option)
+    return path
+
+
+def check_outputs(outputs: Iterable[Output], inputs: Iterable[str | os.PathLike | None] = ()) -> None:
+    """Refuse up front every output of a command that is one of its ``inputs`` or that it cannot
+    write safely (:func:`check_output_path`); a command lists all it writes, side files included."""
+    inputs = list(inputs)
+    for out in outputs:
+        refuse_output_among_inputs(out.path, inputs, out.option)
+        check_output_path(out.path, out.option, out.folder)
+
+
+def _lock_holder(fd: int) -> int | None:
+    """The pid holding a lock on ``fd``'s file, from /proc/locks (Linux); None where unknown."""
+    st = os.fstat(fd)
+    where = f"{os.major(st.st_dev):02x}:{os.minor(st.st_dev):02x}:{st.st_ino}"
+    with contextlib.suppress(OSError, ValueError):
+        for line in Path("/proc/locks").read_text().splitlines():
+            fields = line.split()
+            if len(fields) >= 6 and fields[1] == "FLOCK" and fields[5] == where:
+                return int(fields[4])
+    return None
+
+
+def _open_locked(partial: Path, path: Path, what: str) -> int:
+    """Open ``partial`` for writing, exclusively locked, WITHOUT truncating it first: another run
+    writing the same output is refused, its file untouched."""
+    for _ in range(10):
+        # O_NONBLOCK: a FIFO put there meanwhile must not hang the open (it is refused below)
+        fd = os.open(partial, os.O_WRONLY | os.O_CREAT | os.O_NONBLOCK, 0o666)
+        try:
+            if not stat.S_ISREG(os.fstat(fd).st_mode):
+                raise InputError(partial, f"is {atomic.path_kind(os.fstat(fd).st_mode)}, not a regular file")
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                pid = _lock_holder(fd)
+                raise InputError(
+                    path,
+                    f"another run{f' (pid {pid})' if pid else ''} is writing this output (its {what} go to "
+                    f"{partial}); wait for it to finish, or choose another output path",
+                ) from None
+            # a lock on a file another run has just renamed onto PATH is no lock on PATH.partial
+            if _identity(partial) == (os.fstat(fd).st_dev, os.fstat(fd).st_ino):
+                fcntl.fcntl(fd, fcntl.F_SETFL, fcntl.fcntl(fd, fcntl.F_GETFL) & ~os.O_NONBLOCK)
+                return fd
+        except BaseException:
+            os.close(fd)
+            raise
+        os.close(fd)
+    raise InputError(path, f"{partial} keeps being replaced: is another run writing this output?")
+
+
+def partial_path(path: str | os.PathLike) -> Path:
+    """Where :func:`partial_output` streams ``path`` while it grows: ``PATH.partial``."""
+    return Path(path).with_name(Path(path).name + ".partial")
+
+
 @contextlib.contextmanager
 def partial_output(path: str | os.PathLike, what: str = "lines") -> Iterator[Any]:
     """Stream text into ``PATH.partial`` (readable while it grows); rename it to ``PATH`` on success.
 
-    On any error or interruption the partial file is kept, ``PATH`` (an earlier complete output,
-    say) is left as it was, and a note saying so is added to the exception.
+    The partial file is locked for the whole run (``flock``), the final rename included, so a
+    second run with the same ``PATH`` is refused at once without touching it, and whatever the
+    caller writes beside ``PATH`` inside the block (a run record) is this run's as well. On any
+    error or interruption the partial file is kept, ``PATH`` (an earlier complete output, say) is
+    left as it was, and a note saying so is added to the exception; an OSError that names no file
+    (a full disk) names the partial file.
     """
     path = Path(path)
-    partial = path.with_name(path.name + ".partial")
+    partial = partial_path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fh = open(partial, "w", encoding="utf-8")
+    fh = open(_open_locked(partial, path, what), "w", encoding="utf-8")
     try:
+        fh.truncate(0)
         yield fh
+        fh.flush()
+        atomic.refuse_replacing(path)  # never renamed over a device, FIFO or folder put there meanwhile
+        os.replace(partial, path)
     except BaseException as exc:
-        fh.close()
+        if isinstance(exc, OSError) and exc.filename is None:
+            exc.filename = str(partial)
+        with contextlib.suppress(OSError):  # a full disk fails the close's flush again
+            fh.close()
         before = "; an earlier complete one is unchanged" if path.exists() else ""
         exc.add_note(f"the {what} written so far are in {partial}{before}")
         raise
-    fh.close()
-    os.replace(partial, path)
+    finally:
+        with contextlib.suppress(OSError):
+            fh.close()  # releases the lock, after the rename
 
 
 # ---------------------------------------------------------------------------------------------- models
 
+#: the files of a run folder (train-lstm) or a shipped model's folder that are the model: inputs
+#: no output may replace (an output written beside them, under a new name, is fine)
+MODEL_FOLDER_FILES = ("model.pt", "model.onnx", "card.json", "summary.json", "config.yaml", "metrics.csv")
+
 
 def model_files(model: str | os.PathLike | None) -> list[Path]:
-    """A model argument as inputs: the path, and for a run folder the ``model.pt`` it holds."""
+    """A model argument as inputs: the path, and the model files of the folder it is or is in
+    (``model.pt``, ``model.onnx``, ``card.json``, …: :data:`MODEL_FOLDER_FILES`)."""
     if model is None:
         return []
     path = Path(model)
-    return [path, path / "model.pt"] if path.is_dir() else [path]
+    folder = path if path.is_dir() else path.parent
+    if path.is_dir() or any((folder / name).is_file() for name in MODEL_FOLDER_FILES[:3]):
+        return [path, *(folder / name for name in MODEL_FOLDER_FILES)]
+    return [path]
 
 
 # ---------------------------------------------------------------------------------------------- processes

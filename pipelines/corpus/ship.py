@@ -167,6 +167,13 @@ def model_card(name: str, conf: ChainConfig, result: ChainResult, run_dir: Path,
     }
 
 
+def ship_root(conf: ChainConfig, root: Path | None = None) -> Path:
+    """Where the shipped folders go: ``root``, else ``ship.to`` (relative: to the checkout)."""
+    assert conf.ship is not None, "the config has no ship: section"
+    to = conf.ship.to
+    return Path(root) if root is not None else (to if to.is_absolute() else configs.checkout_root() / to)
+
+
 def ship_models(conf: ChainConfig, result: ChainResult, root: Path | None = None) -> list[Path]:
     """Write ``<root>/<name>/`` for each ``ship.names`` (root: ``ship.to`` from the checkout); → the folders."""
     from models.export import export_onnx
@@ -174,7 +181,7 @@ def ship_models(conf: ChainConfig, result: ChainResult, root: Path | None = None
 
     assert conf.ship is not None, "the config has no ship: section"
     ship = conf.ship
-    root = Path(root) if root is not None else (ship.to if ship.to.is_absolute() else configs.checkout_root() / ship.to)
+    root = ship_root(conf, root)
     rc = result.report_config
     clip = rc.real.clip if rc.real is not None else None
     height = rc.real.camera_height_m if rc.real is not None else 1.65

@@ -294,6 +294,7 @@ def extract_features(
     if out.exists():  # nothing that does not exist yet can be an input
         for job in jobs:
             guards.refuse_output_among_inputs(out, open_sequence(job.spec).input_files())
+    guards.check_output_path(out, folder=True)  # a file, a FIFO, a read-only place: refused before any work
     fingerprint = conf.fingerprint(chunk_frames=chunk_frames)
     out.mkdir(parents=True, exist_ok=True)
     _check_existing(out, jobs, fingerprint, overwrite)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+from pathlib import Path
 
 from core.errors import InputError
 
@@ -31,6 +32,9 @@ class SyntheticReader(KittiReader):
                 raise InputError(self.scene_path, f"unreadable scene.json: {exc}") from None
             if not isinstance(self.scene, dict):
                 raise InputError(self.scene_path, "scene.json is not a JSON object")
+
+    def input_files(self) -> list[Path | None]:
+        return [*super().input_files(), self.scene_path]
 
     @property
     def camera_height(self) -> float | None:

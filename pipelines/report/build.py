@@ -14,6 +14,9 @@ from pipelines.report.html_page import render_html
 from pipelines.report.markdown import render_markdown
 from pipelines.report.results import ReportResults
 
+#: the files :func:`write_report` writes in the report folder
+REPORT_FILES = ("results.json", "report.md", "report.html")
+
 
 def write_report(results: ReportResults, out: str | os.PathLike) -> Path:
     """Write ``results`` into ``out``: results.json, report.md, report.html; → report.html."""

@@ -94,7 +94,7 @@ def train_lstm(conf: ScenarioConfig, overwrite: bool = False, progress: bool = T
     from models.train import fit  # torch and lightning only when training
 
     features = Path(conf.features)
-    guards.refuse_output_among_inputs(conf.runs, [features, conf.source], "the runs folder")
+    guards.check_outputs([guards.Output(Path(conf.runs), "the runs folder", folder=True)], [features, conf.source])
     manifest = read_manifest(features)
     if manifest is None:
         raise InputError(features, "no feature dataset here (no _manifest.json); run extract-features first")

@@ -34,7 +34,9 @@ class SyntheticReader(KittiReader):
                 raise InputError(self.scene_path, "scene.json is not a JSON object")
 
     def input_files(self) -> list[Path | None]:
-        return [*super().input_files(), self.scene_path]
+        # the renderer's ground truth (depth, object ids: the static-scene flags) is input too
+        truth = [p for sub in ("depth", "object_id") for p in (self.root / sub, *sorted((self.root / sub).glob("*")))]
+        return [*super().input_files(), self.scene_path, *truth]
 
     @property
     def camera_height(self) -> float | None:

@@ -55,7 +55,10 @@ def refuse_replacing(path: str | os.PathLike, folder: bool = False) -> None:
 
 
 def _rename_in(exc: OSError, tmp: Path, path: Path) -> None:
-    """Name ``path`` in ``exc`` where it names ``tmp`` (or something inside it) or no file at all."""
+    """Name ``path`` in ``exc`` where it names ``tmp`` (or something inside it) or no file at all
+    (an OSError without an errno is a message of its own: left alone)."""
+    if exc.errno is None:
+        return
 
     def rename(name):
         text = None if name is None else os.fsdecode(name)

@@ -395,7 +395,19 @@ def test_extract_features_out_file_says_what_it_is(world, tmp_path, capsys):
 
     out = tmp_path / "features.txt"
     out.write_text("mine\n")
-    rc = extract(["--source", f"synthetic:{world['seq']}", "--out", str(out), "--no-progress", "--workers", "1"])
+    rc = extract(
+        [
+            "--source",
+            f"synthetic:{world['seq']}",
+            "--scenario",
+            "park",
+            "--out",
+            str(out),
+            "--no-progress",
+            "--workers",
+            "1",
+        ]
+    )
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and f"{out}: --out is a regular file, not a folder" in err[-1], err
     assert out.read_text() == "mine\n"

@@ -280,7 +280,7 @@ def partial_output(path: str | os.PathLike, what: str = "lines") -> Iterator[Any
         atomic.refuse_replacing(path)  # never renamed over a device, FIFO or folder put there meanwhile
         os.replace(partial, path)
     except BaseException as exc:
-        if isinstance(exc, OSError) and exc.filename is None:
+        if isinstance(exc, OSError) and exc.errno is not None and exc.filename is None:
             exc.filename = str(partial)
         with contextlib.suppress(OSError):  # a full disk fails the close's flush again
             fh.close()

@@ -8,7 +8,8 @@ onnxruntime) → ``pose_{t+1} = pose_t · pose_from_6dof(motion_t)`` → one lin
 output and flushed. The trajectory is therefore the one ``evaluate`` computes offline from the
 same frames. The poses stream into ``OUT.partial`` (readable while it grows), renamed to ``OUT``
 when the run completes: a run killed at frame 900 leaves 900 complete poses in ``OUT.partial`` and
-an earlier complete ``OUT`` untouched.
+an earlier complete ``OUT`` untouched. ``OUT.partial`` is locked while the run writes it (the run
+record ``OUT.json`` included), so a second run with the same ``--out`` is refused at once.
 
 A frame that cannot be decoded, or a pair whose geometry fails (too few matches or inliers,
 degenerate), is reported once and still gets a pose: the model sees the pair's status
@@ -232,20 +233,7 @@ def infer(
                 if show and i % 10 == 0:
                     bar.set_postfix(fps=f"{(i + 1) / (time.perf_counter() - t_start):.1f}")
             seconds = time.perf_counter() - t_start
-            res = InferResult(
-                **vars(session.close()),
-                out=out,
-                fmt=fmt,
-                backend=vo.backend,
-                preset=vo.conf.name,
-                stage_seconds={s: np.array([f[s] for f in per_frame]) for s in STAGES},
-                seconds=seconds,
-                frame_size=(reader.intrinsics.width, reader.intrinsics.height),
-                meta=vo.meta,
-                scale=used_scale,
-                model=None if vo.path is None else str(vo.path),
-                shipped=vo.shipped,
-            )
+            res = _result(session, vo, reader, out, fmt, per_frame, seconds, used_scale)
             write_run_record(res)
     finally:
         bar.close()
@@ -256,6 +244,33 @@ def infer(
         "%d poses in %.2f s: %.1f frames/s; %d frame(s) reported", res.n_poses, seconds, res.fps, len(res.issues)
     )
     return res
+
+
+def _result(
+    session: VOSession,
+    vo: VOModel,
+    reader: SequenceReader,
+    out: Path,
+    fmt: TrajectoryFormat,
+    per_frame: list[dict[str, float]],
+    seconds: float,
+    used_scale: float,
+) -> InferResult:
+    """The finished run's :class:`InferResult` (closes ``session``)."""
+    return InferResult(
+        **vars(session.close()),
+        out=out,
+        fmt=fmt,
+        backend=vo.backend,
+        preset=vo.conf.name,
+        stage_seconds={s: np.array([f[s] for f in per_frame]) for s in STAGES},
+        seconds=seconds,
+        frame_size=(reader.intrinsics.width, reader.intrinsics.height),
+        meta=vo.meta,
+        scale=used_scale,
+        model=None if vo.path is None else str(vo.path),
+        shipped=vo.shipped,
+    )
 
 
 # ---------------------------------------------------------------------------------------------- CLI

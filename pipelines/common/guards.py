@@ -14,6 +14,7 @@ import argparse
 import contextlib
 import ctypes
 import dataclasses
+import errno
 import fcntl
 import json
 import math
@@ -229,7 +230,12 @@ def _open_locked(partial: Path, path: Path, what: str) -> int:
     writing the same output is refused, its file untouched."""
     for _ in range(10):
         # O_NONBLOCK: a FIFO put there meanwhile must not hang the open (it is refused below)
-        fd = os.open(partial, os.O_WRONLY | os.O_CREAT | os.O_NONBLOCK, 0o666)
+        try:
+            fd = os.open(partial, os.O_WRONLY | os.O_CREAT | os.O_NONBLOCK, 0o666)
+        except OSError as exc:
+            if exc.errno != errno.ENXIO:  # ENXIO: a FIFO without a reader
+                raise
+            raise InputError(partial, "is a FIFO (named pipe), not a regular file") from None
         try:
             if not stat.S_ISREG(os.fstat(fd).st_mode):
                 raise InputError(partial, f"is {atomic.path_kind(os.fstat(fd).st_mode)}, not a regular file")

@@ -8,7 +8,8 @@ onnxruntime) → ``pose_{t+1} = pose_t · pose_from_6dof(motion_t)`` → one lin
 output and flushed. The trajectory is therefore the one ``evaluate`` computes offline from the
 same frames. The poses stream into ``OUT.partial`` (readable while it grows), renamed to ``OUT``
 when the run completes: a run killed at frame 900 leaves 900 complete poses in ``OUT.partial`` and
-an earlier complete ``OUT`` untouched.
+an earlier complete ``OUT`` untouched. ``OUT.partial`` is locked while the run writes it (the run
+record ``OUT.json`` included), so a second run with the same ``--out`` is refused at once.
 
 A frame that cannot be decoded, or a pair whose geometry fails (too few matches or inliers,
 degenerate), is reported once and still gets a pose: the model sees the pair's status
@@ -50,7 +51,7 @@ from models.stepper import Backend, MotionStepper
 from pipelines.common import guards
 from pipelines.common.cli import run as run_cli
 from pipelines.common.cli import setup_logging
-from pipelines.common.guards import partial_output, refuse_output_among_inputs
+from pipelines.common.guards import partial_output
 from pipelines.readers import ResizedReader, SequenceReader, open_input, split_source
 
 logger = logging.getLogger("pairvo.infer")
@@ -88,7 +89,7 @@ class InferResult(SessionResult):
     @property
     def record_path(self) -> Path:
         """The run record beside the trajectory: ``<out>.json``."""
-        return self.out.with_name(self.out.name + ".json")
+        return record_path(self.out)
 
     @property
     def fps(self) -> float:
@@ -122,6 +123,20 @@ class InferResult(SessionResult):
             "status": self.status,
             "issues": [i.__dict__ for i in self.issues],
         }
+
+
+def record_path(out: str | os.PathLike) -> Path:
+    """The run record beside the trajectory ``out``: ``<out>.json``."""
+    return Path(out).with_name(Path(out).name + ".json")
+
+
+def infer_outputs(out: str | os.PathLike) -> list[guards.Output]:
+    """Every file a run writes: the trajectory, ``<out>.partial`` while it streams, the run record."""
+    return [
+        guards.Output(Path(out)),
+        guards.Output(guards.partial_path(out), "the partial output <out>.partial"),
+        guards.Output(record_path(out), "the run record <out>.json"),
+    ]
 
 
 def write_run_record(res: InferResult, model: Any = None) -> Path:
@@ -192,9 +207,7 @@ def infer(
     n = len(reader) if max_frames is None else min(len(reader), int(max_frames))
     stamps = np.asarray(reader.timestamps[:n], np.float64)
     out = Path(out)
-    inputs = [*reader.input_files(), *guards.model_files(vo.path)]
-    refuse_output_among_inputs(out, inputs)
-    refuse_output_among_inputs(out.with_name(out.name + ".json"), inputs, "the run record <out>.json")
+    guards.check_outputs(infer_outputs(out), [*reader.input_files(), *guards.model_files(vo.path)])
     out.parent.mkdir(parents=True, exist_ok=True)
     show = sys.stderr.isatty() if progress is None else progress
     bar = tqdm(total=n, unit="frame", desc="vo-infer", disable=not show, leave=False)
@@ -212,7 +225,9 @@ def infer(
     per_frame: list[dict[str, float]] = []
     t_start = time.perf_counter()
     try:
-        with partial_output(out, "poses") as fh:  # OUT.partial, renamed when done
+        # OUT.partial, locked against a second run and renamed when done; the run record is
+        # written under the same lock, so trajectory and record are always one run's
+        with partial_output(out, "poses") as fh:
             for i in range(n):
                 with clock.stage("decode"):
                     image, error, odd_size = reader.try_read_image(i)
@@ -229,13 +244,39 @@ def infer(
                 bar.update(1)
                 if show and i % 10 == 0:
                     bar.set_postfix(fps=f"{(i + 1) / (time.perf_counter() - t_start):.1f}")
+            seconds = time.perf_counter() - t_start
+            res = _result(session, vo, reader, out, fmt, per_frame, seconds, used_scale, height.origin)
+            write_run_record(res)
     finally:
         bar.close()
         close = getattr(reader, "close", None)
         if callable(close):
             close()
-    seconds = time.perf_counter() - t_start
-    res = InferResult(
+    logger.info(
+        "%d poses in %.2f s: %.1f frames/s; %d frame(s) reported; %d pair(s) without image motion held still",
+        res.n_poses,
+        seconds,
+        res.fps,
+        len(res.issues),
+        res.held_still,
+    )
+    return res
+
+
+def _result(
+    session: VOSession,
+    vo: VOModel,
+    reader: SequenceReader,
+    out: Path,
+    fmt: TrajectoryFormat,
+    per_frame: list[dict[str, float]],
+    seconds: float,
+    used_scale: float,
+    height_from: str,
+) -> InferResult:
+    """The finished run's :class:`InferResult` (closes ``session``); ``height_from``: where the
+    camera height came from (:class:`core.limits.CameraHeight` ``origin``)."""
+    return InferResult(
         **vars(session.close()),
         out=out,
         fmt=fmt,
@@ -248,18 +289,8 @@ def infer(
         scale=used_scale,
         model=None if vo.path is None else str(vo.path),
         shipped=vo.shipped,
-        camera_height_from=height.origin,
+        camera_height_from=height_from,
     )
-    write_run_record(res)
-    logger.info(
-        "%d poses in %.2f s: %.1f frames/s; %d frame(s) reported; %d pair(s) without image motion held still",
-        res.n_poses,
-        seconds,
-        res.fps,
-        len(res.issues),
-        res.held_still,
-    )
-    return res
 
 
 # ---------------------------------------------------------------------------------------------- CLI
@@ -382,8 +413,7 @@ def build_parser() -> argparse.ArgumentParser:
 def _main(args: argparse.Namespace) -> int:
     setup_logging(args.verbose)
     input_path = split_source(args.input)[1]
-    for out in (args.out, args.out.with_name(args.out.name + ".json")):
-        guards.refuse_output_among_inputs(out, [input_path, *guards.model_files(args.model), args.calib, args.times])
+    guards.check_outputs(infer_outputs(args.out), [input_path, *guards.model_files(args.model), args.calib, args.times])
     reader = open_input(args.input, args.calib, args.fx, args.fy, args.cx, args.cy, args.times, args.fps)
     if args.calib is not None or args.cx is not None:  # name what gave the principal point
         K = reader.intrinsics

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+from pathlib import Path
 
 from core.errors import InputError
 
@@ -31,6 +32,11 @@ class SyntheticReader(KittiReader):
                 raise InputError(self.scene_path, f"unreadable scene.json: {exc}") from None
             if not isinstance(self.scene, dict):
                 raise InputError(self.scene_path, "scene.json is not a JSON object")
+
+    def input_files(self) -> list[Path | None]:
+        # the renderer's ground truth (depth, object ids: the static-scene flags) is input too
+        truth = [p for sub in ("depth", "object_id") for p in (self.root / sub, *sorted((self.root / sub).glob("*")))]
+        return [*super().input_files(), self.scene_path, *truth]
 
     @property
     def camera_height(self) -> float | None:

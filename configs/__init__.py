@@ -18,6 +18,7 @@ import yaml
 
 from core.config import Located, closest
 from core.errors import ConfigError, InputError
+from core.inputs import Expect, check_input
 
 #: the environment variable naming a folder of configs searched before the packaged ones
 OVERRIDE_ENV = "PAIRVO_CONFIGS"
@@ -59,10 +60,7 @@ def config_path(kind: str | None, name: str | os.PathLike, what: str | None = No
     """
     text = str(name)
     if text.endswith((".yaml", ".yml")) or os.sep in text or "/" in text:
-        path = Path(text).expanduser()
-        if not path.is_file():
-            raise InputError(path, "config file does not exist")
-        return path
+        return check_input(Path(text).expanduser(), Expect.FILE, "config file", missing="config file does not exist")
     for root in _roots():
         path = (root / kind / f"{text}.yaml") if kind else (root / f"{text}.yaml")
         if path.is_file():
@@ -112,7 +110,7 @@ def parse_yaml(text: str, source: str | os.PathLike = "<yaml>") -> Any:
 def load_yaml(path: str | os.PathLike, mapping: bool = True) -> Any:
     """Read a YAML file (see :func:`parse_yaml`); ``mapping``: the top level must be a mapping
     (an empty file is an empty one)."""
-    path = Path(path)
+    path = check_input(path, Expect.FILE, "YAML file", missing="YAML file does not exist")
     try:
         text = path.read_text(encoding="utf-8")
     except UnicodeDecodeError:

@@ -18,6 +18,7 @@ import numpy as np
 from core.atomic import atomic_write_text
 from core.errors import InputError
 from core.geometry import ORTHONORMAL_TOL, QuatOrder, make_pose, matrix_to_quat, orthonormality_error, quat_to_matrix
+from core.inputs import Expect, check_input
 
 logger = logging.getLogger("pairvo.io")
 
@@ -80,18 +81,17 @@ def _is_float(s: str) -> bool:
 def data_lines(path: str | os.PathLike):
     """Yield (line number, stripped text) of lines that are neither blank nor ``#`` comments.
 
-    CRLF or CR line ends and a UTF-8 byte-order mark are accepted."""
-    path = Path(path)
+    CRLF or CR line ends and a UTF-8 byte-order mark are accepted. A FIFO, a device, a folder or a
+    symlink loop is refused before it is opened (:func:`core.inputs.check_input`)."""
+    path = check_input(path, Expect.FILE, "text file", missing="file not found")
     try:
         with open(path, encoding="utf-8-sig") as fh:
             for lineno, line in enumerate(fh, 1):
                 text = line.strip()
                 if text and not text.startswith("#"):
                     yield lineno, text
-    except FileNotFoundError:
+    except FileNotFoundError:  # removed since the check
         raise InputError(path, "file not found") from None
-    except IsADirectoryError:
-        raise InputError(path, "is a directory, expected a text file") from None
     except UnicodeDecodeError:
         raise InputError(path, "not a text file") from None
 

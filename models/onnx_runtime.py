@@ -16,12 +16,12 @@ from __future__ import annotations
 
 import json
 import os
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from core.errors import InputError
+from core.inputs import Expect, check_input
 
 #: the key of the metadata_props entry holding pairvo's JSON metadata
 METADATA_KEY = "pairvo"
@@ -42,11 +42,12 @@ class OnnxMotionModel:
     def __init__(self, path: str | os.PathLike, threads: int | None = 1):
         import onnxruntime as ort  # only when a model is loaded: not in the CLIs' start-up
 
-        self.path = Path(path)
-        if not self.path.is_file():
-            raise InputError(
-                self.path, "ONNX model file does not exist; write one with export-model RUN_DIR --out FILE"
-            )
+        self.path = check_input(
+            path,
+            Expect.FILE,
+            "ONNX model file",
+            missing="ONNX model file does not exist; write one with export-model RUN_DIR --out FILE",
+        )
         opts = ort.SessionOptions()
         if threads is not None:
             opts.intra_op_num_threads = int(threads)

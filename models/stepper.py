@@ -21,8 +21,9 @@ import numpy as np
 
 from core.config import closest
 from core.errors import ConfigError, InputError
+from core.inputs import Expect, check_input
 
-from .checkpoint import check_model_file
+from .checkpoint import check_model_file, looks_like_onnx
 from .onnx_runtime import OnnxMotionModel, OnnxState
 from .pretrained import DEFAULT_MODEL, SHIPPED, is_shipped_name, shipped_dir
 
@@ -116,14 +117,14 @@ def resolve_model(
         onnx = backend is not None and Backend(backend) is Backend.ONNX
         return ModelChoice(folder / "model.onnx" if onnx else folder, model)
     path = Path(model)
-    if not path.exists():
+    if not os.path.lexists(path):
         bare = os.sep not in str(model) and "/" not in str(model) and not path.suffix
         raise InputError(
             path,
             "model does not exist: expected a train-lstm run folder, a model.pt, a .onnx file or a shipped "
             f"model name{closest(str(model), SHIPPED) if bare else ''}; shipped names: {', '.join(SHIPPED)}",
         )
-    return ModelChoice(path)
+    return ModelChoice(check_input(path, Expect.FILE_OR_FOLDER, "model"))  # a FIFO, a device, a symlink loop
 
 
 def load_stepper(
@@ -133,7 +134,7 @@ def load_stepper(
     (:func:`resolve_model`); ``backend`` defaults to onnx for ``.onnx`` files and torch otherwise.
     ``threads``: the model's threads (None: leave the process settings)."""
     path = resolve_model(model, backend).path
-    is_onnx = path.suffix.lower() == ".onnx"
+    is_onnx = path.suffix.lower() == ".onnx" or looks_like_onnx(path)  # an export under another name too
     backend = Backend(backend) if backend is not None else (Backend.ONNX if is_onnx else Backend.TORCH)
     if backend is Backend.ONNX and not is_onnx:
         raise ConfigError(
@@ -141,7 +142,10 @@ def load_stepper(
             "and pass --model model.onnx"
         )
     if backend is Backend.TORCH and is_onnx:
-        raise ConfigError(f"{path} is an ONNX export: use --backend onnx, or pass the run folder for --backend torch")
+        raise ConfigError(
+            f"{path} is an ONNX export: use --backend onnx (or name it .onnx), "
+            "or pass the run folder for --backend torch"
+        )
     if backend is Backend.TORCH and path.is_dir() and not (path / "model.pt").is_file():
         raise InputError(path, "not a run folder (no model.pt); run train-lstm first")
     return OnnxStepper(path, threads) if backend is Backend.ONNX else TorchStepper(path, threads)

@@ -54,16 +54,27 @@ def is_shipped_name(text: str) -> bool:
 def shipped_dir(name: str, root: Path | None = None) -> Path:
     """The folder of shipped model ``name`` under ``root`` (default: :func:`pretrained_root`);
     InputError naming the shipped ones when it is not there."""
+    from_env = root is None and bool(os.environ.get(PRETRAINED_ENV))
     root = pretrained_root(root)
     if name not in SHIPPED:
         raise InputError(
             None, f"no shipped model {name!r}{closest(name, SHIPPED)}; shipped names: {', '.join(SHIPPED)}"
         )
+    if from_env and not root.is_dir():
+        raise InputError(
+            root,
+            f"${PRETRAINED_ENV} names this folder of shipped models, which "
+            f"{'is not a folder' if os.path.lexists(root) else 'does not exist'}: "
+            f"fix or unset {PRETRAINED_ENV} (unset, the models installed with pairvo are used)",
+        )
     folder = root / name
     missing = [f for f in MODEL_FILES if not (folder / f).is_file()]
     if missing:
         raise InputError(
-            folder, f"shipped model {name!r} lacks {', '.join(missing)}: run `make models` to build the shipped models"
+            folder,
+            f"shipped model {name!r} lacks {', '.join(missing)}"
+            + (f" (this folder is under ${PRETRAINED_ENV})" if from_env else "")
+            + ": run `make models` to build the shipped models",
         )
     return folder
 

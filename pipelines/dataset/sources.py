@@ -14,6 +14,7 @@ from typing import Any
 import configs
 from core.config import check_keys
 from core.errors import ConfigError, InputError
+from core.inputs import Expect, check_input
 from pipelines.readers import SourceKind, open_sequence, parse_spec
 
 
@@ -104,9 +105,7 @@ def resolve_sources(sources: Iterable[Source]) -> list[SequenceJob]:
 def load_job_file(path: str | os.PathLike) -> tuple[list[Source], str | None]:
     """A job file ``{preset: sift, sources: [{source: kitti:PATH, scenario: x, split: y}, ...]}`` →
     (its sources, its preset or None). Unknown keys and a malformed entry name the file and line."""
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(path, "job config file does not exist")
+    path = check_input(path, Expect.FILE, "job config file", missing="job config file does not exist")
     data = configs.load_yaml(path)
     check_keys(data, ("preset", "sources"), "the job file", str(path))
     if not isinstance(data.get("sources"), list):

@@ -14,7 +14,9 @@ from pathlib import Path
 
 import cv2
 
+from core.config import closest
 from core.errors import ConfigError, InputError
+from core.inputs import Expect, check_input
 from core.trajectory_io import read_timestamps
 
 from .airsim import AirSimReader
@@ -61,20 +63,40 @@ _READERS: dict[SourceKind, type[SequenceReader]] = {
 }
 
 
+#: the kinds, as messages list them
+KINDS = ", ".join(k.value for k in SourceKind)
+
+
+def unknown_kind(kind: str, spec: str) -> InputError:
+    """The refusal of ``kind`` in ``spec``: the kinds there are, the closest first."""
+    return InputError(
+        None,
+        f"unknown source kind {kind!r} in {spec!r}{closest(kind, [k.value for k in SourceKind])}; "
+        f"expected one of: {KINDS}",
+    )
+
+
 def parse_spec(spec: str) -> tuple[SourceKind, Path]:
-    """``"kind:PATH"`` → (kind, path); InputError for an unknown kind or a path that does not exist."""
-    kinds = ", ".join(k.value for k in SourceKind)
+    """``"kind:PATH"`` → (kind, path); InputError for an unknown kind, or a path that does not exist
+    or is not a file or folder (a FIFO, a device: :func:`core.inputs.check_input`)."""
     kind, sep, text = spec.partition(":")
     if not sep or not text:
-        raise InputError(None, f"expected KIND:PATH (kind one of: {kinds}), got {spec!r}")
+        raise InputError(None, f"expected KIND:PATH (kind one of: {KINDS}), got {spec!r}")
     try:
         source = SourceKind(kind.strip().lower())
     except ValueError:
-        raise InputError(None, f"unknown source kind {kind!r} in {spec!r}, expected one of: {kinds}") from None
-    path = Path(text).expanduser()
-    if not path.exists():
-        raise InputError(path, "does not exist")
+        raise unknown_kind(kind, spec) from None
+    path = check_input(
+        Path(text).expanduser(), Expect.FILE_OR_FOLDER, f"{source.value} source", missing="does not exist"
+    )
     return source, path
+
+
+def _looks_like_kind(text: str) -> str | None:
+    """The ``kind`` of a ``kind:PATH``-shaped text whose kind is not one pairvo knows (a word of
+    two or more letters before the colon; ``C:`` is a drive), else None."""
+    kind, sep, _ = text.partition(":")
+    return kind if sep and len(kind) >= 2 and kind.replace("_", "").isalnum() else None
 
 
 def split_source(source: str | os.PathLike) -> tuple[SourceKind | None, str]:
@@ -147,8 +169,15 @@ def open_input(
         kind, path = parse_spec(str(source))
     else:
         path = Path(str(source)).expanduser()
-        if not path.exists():
-            raise InputError(path, "input does not exist: expected a video file, an image folder or KIND:PATH")
+        bogus = _looks_like_kind(str(source))
+        if bogus is not None and not os.path.lexists(path):
+            raise unknown_kind(bogus, str(source))
+        check_input(
+            path,
+            Expect.FILE_OR_FOLDER,
+            "input",
+            missing="input does not exist: expected a video file, an image folder or KIND:PATH",
+        )
         kind = SourceKind.FOLDER if path.is_dir() else SourceKind.VIDEO
     has_intrinsics = calib is not None or any(v is not None for v in (fx, fy, cx, cy))
     if kind not in (SourceKind.FOLDER, SourceKind.VIDEO):

@@ -15,7 +15,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from core.errors import FrameReadError, FrameSizeError, InputError
+from core.errors import FrameReadError, FrameSizeError
+from core.inputs import Expect, check_input
 from pipelines.common.guards import check_scaled_size
 
 
@@ -202,9 +203,9 @@ def image_size(path: Path) -> tuple[int, int]:
 
 
 def require_file(path: Path, what: str) -> Path:
-    if not Path(path).is_file():
-        raise InputError(path, f"missing {what}")
-    return Path(path)
+    """``path`` when it is a regular file; InputError "missing WHAT" or saying what it is instead
+    (a folder, a FIFO, a device, a symlink loop: :func:`core.inputs.check_input`)."""
+    return check_input(path, Expect.FILE, what, missing=f"missing {what}")
 
 
 class ImageListReader(SequenceReader):

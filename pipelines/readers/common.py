@@ -10,6 +10,7 @@ from typing import overload
 import numpy as np
 
 from core.errors import InputError
+from core.inputs import Expect, check_input
 from core.trajectory_io import associate, data_lines, time_order  # noqa: F401  (data_lines, time_order: the readers)
 
 from .base import CameraIntrinsics, image_size
@@ -100,9 +101,7 @@ def read_camera_matrix(path: str | os.PathLike, projection_only: bool = False) -
     row is P0), a 3×3 K as 9 numbers (one line or three), or one line ``fx fy cx cy``.
     ``projection_only`` accepts only the KITTI forms.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(path, "missing calibration file")
+    path = check_input(path, Expect.FILE, "calibration file", missing="missing calibration file", inside="calib.txt")
     lines = list(data_lines(path))
     if not lines:
         raise InputError(path, "empty calibration file")
@@ -114,6 +113,8 @@ def read_camera_matrix(path: str | os.PathLike, projection_only: bool = False) -
                     raise InputError(path, f"expected 12 numbers after 'P0:' (3x4 projection), got {len(rest)}", line=n)
                 return _checked_K(path, n, parse_numbers(path, n, rest, "P0").reshape(3, 4)[:, :3])
         raise InputError(path, "no 'P0:' line (KITTI calibration)")
+    for n, text in lines:
+        _check_calibration_row(path, n, text)
     first_line, first = lines[0]
     fields = first.replace(",", " ").split()
     if len(fields) == 12:
@@ -131,6 +132,27 @@ def read_camera_matrix(path: str | os.PathLike, projection_only: bool = False) -
             raise InputError(path, "a 3x3 K must have last row 0 0 1 and K[1,0] = 0", line=first_line)
         return _checked_K(path, first_line, K)
     raise InputError(path, f"expected {_CALIB_FORMS}, got {len(fields)} numbers", line=first_line)
+
+
+def _check_calibration_row(path: Path, line: int, text: str) -> None:
+    """InputError unless every field of a key-less calibration line is a number (a text header is
+    not a row of numbers: counting its words as numbers would mislead)."""
+    word = next((f for f in text.replace(",", " ").split() if not _is_number(f)), None)
+    if word is not None:
+        raise InputError(
+            path,
+            f"not a calibration row ({word!r} is not a number): expected {_CALIB_FORMS}; "
+            "start a header or note with '#'",
+            line=line,
+        )
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
 
 
 def _checked_K(path: Path, line: int, K: np.ndarray) -> np.ndarray:

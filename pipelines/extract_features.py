@@ -17,8 +17,10 @@ from core.errors import ConfigError
 from features.preset import load_preset
 from pipelines.common import guards
 from pipelines.common.cli import run, setup_logging
+from pipelines.common.input_options import FOLDER_ONLY, add_input_options, input_options
 from pipelines.dataset.extract import Engine, extract_features
 from pipelines.dataset.sources import Source, load_job_file
+from pipelines.readers import SourceKind, split_source
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -28,8 +30,10 @@ def build_parser() -> argparse.ArgumentParser:
         action="append",
         default=[],
         metavar="KIND:PATH",
-        help="kitti:|tum:|euroc:|airsim:|video:|folder:|synthetic:PATH (repeatable)",
+        help="kitti:|tum:|euroc:|airsim:|video:|folder:|synthetic:PATH (repeatable; video: and folder: "
+        "need --calib or --fx --fy --cx --cy)",
     )
+    add_input_options(p, poses=True, applies_to=" (the video: and folder: sources of --source)")
     p.add_argument("--scenario", default="", help="scenario name (synthetic: default from scene.json)")
     p.add_argument("--split", default=None, help="split label for the sources (synthetic: from scene.json)")
     p.add_argument("--config", type=Path, help="YAML job file listing many sources (and optionally preset)")
@@ -44,9 +48,30 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def command_line_sources(args: argparse.Namespace) -> list[Source]:
+    """The ``--source`` items; the reading options go with each ``video:`` and ``folder:`` one
+    (``--times``, ``--poses`` with the folders only), and one that no source takes is refused."""
+    options = input_options(args)
+    sources = []
+    for spec in args.source:
+        kind = split_source(spec)[0]
+        takes = {
+            SourceKind.FOLDER: options,
+            SourceKind.VIDEO: {k: v for k, v in options.items() if k not in FOLDER_ONLY},
+        }
+        sources.append(Source(spec, args.scenario, args.split, takes.get(kind, {}) if kind else {}))
+    unused = [k for k in options if k != "pose_format" and not any(k in s.options for s in sources)]
+    if unused:
+        raise ConfigError(
+            f"{' '.join('--' + k for k in unused)}: no --source takes it (the intrinsics, --fps: video: and "
+            "folder: sources; --times, --poses: folder: sources; a job file gives them per source)"
+        )
+    return sources
+
+
 def _main(args: argparse.Namespace) -> int:
     setup_logging(args.verbose)
-    sources = [Source(s, args.scenario, args.split) for s in args.source]
+    sources = command_line_sources(args)
     preset = args.preset
     if args.config is not None:
         more, job_preset = load_job_file(args.config)
@@ -55,7 +80,9 @@ def _main(args: argparse.Namespace) -> int:
     if not sources:
         raise ConfigError("no sources: give --source KIND:PATH or --config FILE")
     preset_file = Path(preset) if preset and Path(preset).suffix else None
-    guards.refuse_output_among_inputs(args.out, [args.config, preset_file])
+    guards.refuse_output_among_inputs(
+        args.out, [args.config, preset_file, *(input_options(args).get(k) for k in ("calib", "times", "poses"))]
+    )
     conf, chunk = load_preset(preset or "sift")
     extract_features(
         conf,

@@ -50,6 +50,7 @@ from pipelines.common import guards
 from pipelines.common.cli import run as run_cli
 from pipelines.common.cli import setup_logging
 from pipelines.common.guards import partial_output, refuse_output_among_inputs
+from pipelines.common.input_options import add_input_options, input_options
 from pipelines.readers import ResizedReader, SequenceReader, open_input, split_source
 
 logger = logging.getLogger("pairvo.infer")
@@ -289,22 +290,7 @@ def build_parser() -> argparse.ArgumentParser:
         "shipped name runs its model.onnx",
     )
     p.add_argument("--input", required=True, help="video file | image folder | KIND:PATH (kitti:, tum:, euroc:, …)")
-    p.add_argument("--calib", help="calibration file (KITTI calib.txt with P0, a 3x3 K, or 'fx fy cx cy')")
-    for k in ("fx", "fy", "cx", "cy"):
-        p.add_argument(
-            f"--{k}",
-            type=guards.positive_float if k in ("fx", "fy") else guards.finite_float,
-            help="intrinsics in pixels (all four, instead of --calib)",
-        )
-    p.add_argument(
-        "--times",
-        help="image folder: one timestamp (s) per image (default: a times.txt beside or above the images, else i/fps)",
-    )
-    p.add_argument(
-        "--fps",
-        type=guards.positive_float,
-        help="frame rate when there are no timestamps (folder default 10; video: the container's)",
-    )
+    add_input_options(p)
     p.add_argument("--out", required=True, type=Path, help="trajectory file to write")
     p.add_argument("--format", choices=[f.value for f in TrajectoryFormat], default=TrajectoryFormat.TUM.value)
     p.add_argument(
@@ -344,7 +330,7 @@ def _main(args: argparse.Namespace) -> int:
     input_path = split_source(args.input)[1]
     for out in (args.out, args.out.with_name(args.out.name + ".json")):
         guards.refuse_output_among_inputs(out, [input_path, *guards.model_files(args.model), args.calib, args.times])
-    reader = open_input(args.input, args.calib, args.fx, args.fy, args.cx, args.cy, args.times, args.fps)
+    reader = open_input(args.input, **input_options(args))
     res = infer(
         args.model,
         reader,

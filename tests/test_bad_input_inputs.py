@@ -86,9 +86,7 @@ def test_a_fifo_as_calib_or_times_of_an_image_folder_is_refused(frames, fifo):
     assert "calibration file is a FIFO" in str(exc)
     exc = refused_without_blocking(lambda: open_input(frames, *[None] * 5, times=fifo), fifo)
     assert "FIFO" in str(exc) or "intrinsics" in str(exc)  # without intrinsics the folder is refused first
-    exc = refused_without_blocking(
-        lambda: open_input(frames, fx=300.0, fy=300.0, cx=160.0, cy=120.0, times=fifo), fifo
-    )
+    exc = refused_without_blocking(lambda: open_input(frames, fx=300.0, fy=300.0, cx=160.0, cy=120.0, times=fifo), fifo)
     assert "text file is a FIFO" in str(exc)
 
 
@@ -143,7 +141,9 @@ def test_a_dangling_symlink_says_where_it_points(tmp_path):
 
 def test_calib_as_a_folder_is_called_a_folder_and_its_calib_txt_suggested(tmp_path, frames):
     (tmp_path / "calib.txt").write_text("300 300 160 120\n")
-    with pytest.raises(InputError, match=rf"calibration file is a folder, expected a file \(did you mean {tmp_path}/calib\.txt\?\)"):
+    with pytest.raises(
+        InputError, match=rf"calibration file is a folder, expected a file \(did you mean {tmp_path}/calib\.txt\?\)"
+    ):
         open_input(frames, calib=tmp_path)
     empty = tmp_path / "empty"
     empty.mkdir()
@@ -199,7 +199,9 @@ def test_a_missing_pretrained_folder_names_the_variable(tmp_path, monkeypatch):
     assert msg.startswith(f"{tmp_path / 'nowhere'}: $PAIRVO_PRETRAINED names this folder") and "does not exist" in msg
     (tmp_path / "empty").mkdir()
     monkeypatch.setenv(PRETRAINED_ENV, str(tmp_path / "empty"))
-    with pytest.raises(InputError, match=r"lacks model\.pt, model\.onnx, card\.json \(this folder is under \$PAIRVO_PRETRAINED\)"):
+    with pytest.raises(
+        InputError, match=r"lacks model\.pt, model\.onnx, card\.json \(this folder is under \$PAIRVO_PRETRAINED\)"
+    ):
         shipped_dir("all")
 
 
@@ -209,7 +211,9 @@ def test_an_onnx_export_under_another_name_is_called_an_onnx_export(tmp_path):
     shutil.copyfile(onnx, renamed)
     assert looks_like_onnx(onnx) and looks_like_onnx(renamed)
     assert not looks_like_onnx(PRETRAINED_DIR / "all" / "model.pt")
-    with pytest.raises(InputError, match="this is an ONNX export, not a PyTorch checkpoint: run it with --backend onnx"):
+    with pytest.raises(
+        InputError, match="this is an ONNX export, not a PyTorch checkpoint: run it with --backend onnx"
+    ):
         check_model_file(renamed)
     with pytest.raises(ConfigError, match=r"is an ONNX export: use --backend onnx \(or name it \.onnx\)"):
         load_stepper(renamed, "torch")

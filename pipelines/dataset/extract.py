@@ -35,10 +35,9 @@ from features.pair import FeatureConfig, describe_frame, flag_frame_size_mismatc
 from features.preset import DEFAULT_CHUNK
 from features.schema import SCHEMA_VERSION
 from pipelines.common import guards
-from pipelines.readers import open_sequence
 from pipelines.synth import load_object_ids
 
-from .sources import SequenceJob, Source, resolve_sources
+from .sources import SequenceJob, Source, open_job, resolve_sources
 
 logger = logging.getLogger("pairvo.extract")
 
@@ -97,7 +96,7 @@ def process_chunk(task: dict[str, Any]) -> dict[str, Any]:
     t_start = time.perf_counter()
     conf = FeatureConfig.from_dict(task["conf"])
     job = SequenceJob(**task["job"])
-    reader = open_sequence(job.spec)
+    reader = open_job(job)
     K = reader.intrinsics.K
     detector = make_detector(conf.detect)
     seq_dir = Path(job.spec.split(":", 1)[1])
@@ -293,7 +292,7 @@ def extract_features(
     jobs = resolve_sources(sources)
     if out.exists():  # nothing that does not exist yet can be an input
         for job in jobs:
-            guards.refuse_output_among_inputs(out, open_sequence(job.spec).input_files())
+            guards.refuse_output_among_inputs(out, open_job(job).input_files())
     fingerprint = conf.fingerprint(chunk_frames=chunk_frames)
     out.mkdir(parents=True, exist_ok=True)
     _check_existing(out, jobs, fingerprint, overwrite)

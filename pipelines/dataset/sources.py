@@ -4,10 +4,11 @@ file) expanded into the sequences they hold (:class:`SequenceJob`), every one ch
 from __future__ import annotations
 
 import json
+import math
 import os
 from collections import Counter
 from collections.abc import Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -15,16 +16,24 @@ import configs
 from core.config import check_keys
 from core.errors import ConfigError, InputError
 from core.inputs import Expect, check_input
-from pipelines.readers import SourceKind, open_sequence, parse_spec
+from pipelines.readers import SequenceReader, SourceKind, open_input, open_sequence, parse_spec
+
+#: what a ``video:`` or ``folder:`` source may say about how to read it: the keyword arguments of
+#: :func:`pipelines.readers.open_input` (intrinsics, timestamps, ground truth), in a job file too
+READ_OPTIONS = ("calib", "fx", "fy", "cx", "cy", "times", "fps", "poses", "pose_format")
+#: the options that name files (made absolute, so a worker in another folder reads the same)
+_PATH_OPTIONS = ("calib", "times", "poses")
 
 
 @dataclass(frozen=True)
 class Source:
-    """One ``kind:PATH`` source with its scenario and (optional) split."""
+    """One ``kind:PATH`` source with its scenario, (optional) split and, for a video or an image
+    folder, how to read it (``options``: :data:`READ_OPTIONS`)."""
 
     spec: str
     scenario: str
     split: str | None = None
+    options: dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -39,6 +48,12 @@ class SequenceJob:
     n_frames: int
     intrinsics: dict
     kind: str
+    options: dict[str, Any] = field(default_factory=dict)
+
+
+def open_job(job: SequenceJob) -> SequenceReader:
+    """The reader of one sequence to extract, opened as :func:`resolve_sources` opened it."""
+    return open_input(job.spec, **job.options)
 
 
 def _synthetic_dirs(path: Path) -> list[Path]:
@@ -56,6 +71,11 @@ def resolve_sources(sources: Iterable[Source]) -> list[SequenceJob]:
     jobs: list[SequenceJob] = []
     for src in sources:
         kind, path = parse_spec(src.spec)
+        if src.options and kind not in (SourceKind.VIDEO, SourceKind.FOLDER):
+            raise ConfigError(
+                f"source {src.spec!r}: {', '.join(sorted(src.options))} are for video: and folder: sources; "
+                f"{kind.value}: sources bring their own calibration, timestamps and ground truth"
+            )
         if kind is SourceKind.SYNTHETIC:
             for d in _synthetic_dirs(path):
                 try:
@@ -82,10 +102,12 @@ def resolve_sources(sources: Iterable[Source]) -> list[SequenceJob]:
         else:
             if not src.scenario:
                 raise ConfigError(f"source {src.spec!r} needs a scenario name")
-            reader = open_sequence(f"{kind.value}:{path.resolve()}")
+            options = {k: str(Path(v).resolve()) if k in _PATH_OPTIONS else v for k, v in src.options.items()}
+            spec = f"{kind.value}:{path.resolve()}"
+            reader = open_input(spec, **options)
             jobs.append(
                 SequenceJob(
-                    f"{kind.value}:{path.resolve()}",
+                    spec,
                     src.scenario,
                     reader.name,
                     src.split,
@@ -93,6 +115,7 @@ def resolve_sources(sources: Iterable[Source]) -> list[SequenceJob]:
                     len(reader),
                     reader.intrinsics.to_dict(),
                     kind.value,
+                    options,
                 )
             )
     keys = Counter((j.scenario, j.sequence) for j in jobs)
@@ -118,10 +141,34 @@ def load_job_file(path: str | os.PathLike) -> tuple[list[Source], str | None]:
                 f"sources[{k}]: expected a mapping with 'source: KIND:PATH'",
                 line=getattr(s, "line", None) or data.lines.get("sources"),
             )
-        check_keys(s, ("source", "scenario", "split"), f"sources[{k}]", str(path))
-        out.append(Source(str(s["source"]), str(s.get("scenario") or ""), _optional_str(s.get("split"))))
+        check_keys(s, ("source", "scenario", "split", *READ_OPTIONS), f"sources[{k}]", str(path))
+        options = {key: _read_option(s, key, path) for key in READ_OPTIONS if s.get(key) is not None}
+        out.append(Source(str(s["source"]), str(s.get("scenario") or ""), _optional_str(s.get("split")), options))
     preset = data.get("preset")
     return out, None if preset is None else str(preset)
+
+
+#: the numeric read options, and whether they must be > 0 (focal lengths, frame rate)
+_NUMERIC_OPTIONS = {"fx": True, "fy": True, "cx": False, "cy": False, "fps": True}
+
+
+def _read_option(entry: Any, key: str, path: Path) -> Any:
+    """A job file source's read option ``key``, checked: numbers finite (fx, fy, fps > 0), paths
+    and the pose format strings; InputError naming the file and line."""
+    value = entry[key]
+    line = getattr(entry, "lines", {}).get(key)
+    if key in _NUMERIC_OPTIONS:
+        positive = _NUMERIC_OPTIONS[key]
+        ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+        if not ok or (positive and value <= 0):
+            need = "a finite number > 0" if positive else "a finite number"
+            raise InputError(path, f"{key}: expected {need}, got {value!r}", line=line)
+        return float(value)
+    if key == "pose_format" and value not in ("kitti", "tum"):
+        raise InputError(path, f"pose_format: expected kitti or tum, got {value!r}", line=line)
+    if not isinstance(value, str):
+        raise InputError(path, f"{key}: expected a path, got {value!r}", line=line)
+    return value
 
 
 def _optional_str(value: Any) -> str | None:

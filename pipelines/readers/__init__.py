@@ -157,13 +157,16 @@ def open_input(
     cy: float | None = None,
     times: str | os.PathLike | None = None,
     fps: float | None = None,
+    poses: str | os.PathLike | None = None,
+    pose_format: str = "kitti",
 ) -> SequenceReader:
     """``video.mp4`` | ``IMAGE_DIR`` | ``kind:PATH`` → a lazy :class:`SequenceReader`.
 
     A video or an image folder needs intrinsics: ``calib`` (a calibration file) or all of
     ``fx fy cx cy``. Image folders take timestamps from ``times``, else from a ``times.txt``
-    beside or above the images (KITTI layout), else ``i / fps`` (10 Hz by default). Other kinds
-    bring their own calibration and timestamps.
+    beside or above the images (KITTI layout), else ``i / fps`` (10 Hz by default), and ground
+    truth from ``poses`` (``pose_format`` kitti or tum, one row per image). Other kinds
+    bring their own calibration, timestamps and ground truth.
     """
     if split_source(source)[0] is not None:
         kind, path = parse_spec(str(source))
@@ -181,10 +184,10 @@ def open_input(
         kind = SourceKind.FOLDER if path.is_dir() else SourceKind.VIDEO
     has_intrinsics = calib is not None or any(v is not None for v in (fx, fy, cx, cy))
     if kind not in (SourceKind.FOLDER, SourceKind.VIDEO):
-        if has_intrinsics or times is not None or fps is not None:
+        if has_intrinsics or times is not None or fps is not None or poses is not None:
             raise ConfigError(
-                f"{kind.value}: sources bring their own calibration and timestamps; "
-                "drop --calib/--fx/--fy/--cx/--cy/--times/--fps"
+                f"{kind.value}: sources bring their own calibration, timestamps and ground truth; "
+                "drop --calib/--fx/--fy/--cx/--cy/--times/--fps/--poses"
             )
         return _open(kind, path)
     intrinsics = None
@@ -194,8 +197,10 @@ def open_input(
             raise InputError(path, "OpenCV cannot open this video")
         intrinsics = intrinsics_from_args(calib, fx, fy, cx, cy, width=size[0], height=size[1])
     if kind is SourceKind.VIDEO:
-        if times is not None:
-            raise ConfigError("--times is for image folders; a video's timestamps come from its frame rate (--fps)")
+        if times is not None or poses is not None:
+            raise ConfigError(
+                "--times and --poses are for image folders; a video's timestamps come from its frame rate (--fps)"
+            )
         return _open(kind, path, intrinsics=intrinsics, fps=fps, speeds=False)
     if intrinsics is None:
         return _open(kind, path, intrinsics=None)  # raises the "needs intrinsics" error
@@ -203,7 +208,15 @@ def open_input(
         times = _find_times(path, len(list_images(path)))
         if times is not None:
             logger.info("timestamps from %s", times)
-    return _open(kind, path, intrinsics=intrinsics, times=times, fps=10.0 if fps is None else fps)
+    return _open(
+        kind,
+        path,
+        intrinsics=intrinsics,
+        times=times,
+        fps=10.0 if fps is None else fps,
+        poses=poses,
+        pose_format=pose_format,
+    )
 
 
 __all__ = [

@@ -1,0 +1,56 @@
+"""The options that say how to read a video or an image folder (intrinsics, timestamps, ground
+truth), shared by the commands that read one: ``vo-infer --input`` and ``extract-features
+--source``. Their values go to :func:`pipelines.readers.open_input` as they are."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+from core.trajectory_io import TrajectoryFormat
+from pipelines.common import guards
+
+#: the open_input arguments these options fill
+INTRINSICS_KEYS = ("calib", "fx", "fy", "cx", "cy")
+READ_KEYS = (*INTRINSICS_KEYS, "times", "fps")
+#: the options only an image folder takes (a video's timestamps come from its frame rate)
+FOLDER_ONLY = ("times", "poses", "pose_format")
+
+
+def add_input_options(parser: argparse.ArgumentParser, poses: bool = False, applies_to: str = "") -> None:
+    """``--calib | --fx --fy --cx --cy``, ``--times``, ``--fps`` (and with ``poses``: ``--poses``,
+    ``--pose-format``) on ``parser``; ``applies_to`` says which inputs they are for."""
+    g = parser.add_argument_group(f"reading a video or an image folder{applies_to}")
+    g.add_argument("--calib", help="calibration file (KITTI calib.txt with P0, a 3x3 K, or 'fx fy cx cy')")
+    for k in ("fx", "fy", "cx", "cy"):
+        g.add_argument(
+            f"--{k}",
+            type=guards.positive_float if k in ("fx", "fy") else guards.finite_float,
+            help="intrinsics in pixels (all four, instead of --calib)",
+        )
+    g.add_argument(
+        "--times",
+        help="image folder: one timestamp (s) per image (default: a times.txt beside or above the images, else i/fps)",
+    )
+    g.add_argument(
+        "--fps",
+        type=guards.positive_float,
+        help="frame rate when there are no timestamps (folder default 10; video: the container's)",
+    )
+    if poses:
+        g.add_argument("--poses", help="image folder: ground-truth poses, one per image, in image order")
+        g.add_argument(
+            "--pose-format",
+            choices=[f.value for f in TrajectoryFormat],
+            default=TrajectoryFormat.KITTI.value,
+            help="format of --poses (default %(default)s; tum rows also give the timestamps)",
+        )
+
+
+def input_options(args: argparse.Namespace) -> dict[str, Any]:
+    """The given options of :func:`add_input_options` as :func:`~pipelines.readers.open_input`
+    keyword arguments (options not given are left out; so is ``pose_format`` without ``poses``)."""
+    out = {k: getattr(args, k) for k in (*READ_KEYS, "poses") if getattr(args, k, None) is not None}
+    if "poses" in out:
+        out["pose_format"] = args.pose_format
+    return out

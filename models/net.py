@@ -26,49 +26,13 @@ them and inference needs nothing else.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
 
 import torch
 from torch import nn
 
+from .net_config import MotionNetConfig
+
 LSTMState = tuple[torch.Tensor, torch.Tensor]
-
-
-@dataclass
-class MotionNetConfig:
-    token_dim: int
-    pair_dim: int
-    token_hidden: int = 64
-    token_out: int = 96
-    pair_hidden: int = 48
-    lstm_hidden: int = 128
-    lstm_layers: int = 1
-    dropout: float = 0.0
-    use_tokens: bool = True
-    use_pair_columns: bool = True
-    geometry_prior: bool = True
-    #: indices into the *raw* pair columns of the essential-matrix rotation vector and translation
-    #: direction; the data stage writes zeros there when the geometry failed, which switches the prior off
-    prior_rot_idx: tuple[int, int, int] = (0, 1, 2)
-    prior_dir_idx: tuple[int, int, int] = (3, 4, 5)
-    #: with ``trust_geometry``, where these raw 0/1 columns say the geometry is valid the output *is*
-    #: the essential-matrix rotation (and direction × learned step); the learned corrections act only
-    #: on flagged pairs. -1: no such column (corrections everywhere).
-    rot_valid_idx: int = 6
-    dir_valid_idx: int = 7
-    trust_geometry: bool = True
-    #: road-plane scale prior: where the road-plane cue has at least ``ground_min_count`` road inliers
-    #: behind it, the step is that cue times a learned ratio (1 at the start: the model starts as the
-    #: ``ground_plane`` rule) instead of a free output. -1: off. Raw pair columns: the smoothed
-    #: road-plane step (camera heights; features.road_plane) and log(1 + its road inliers).
-    ground_step_idx: int = -1
-    ground_count_idx: int = -1
-    ground_min_count: int = 4
-    #: bound of the learned log ratio on the road-plane step (ratio in [e^-b, e^b])
-    ground_log_ratio_max: float = 1.0
-
-    def to_dict(self) -> dict:
-        return asdict(self)
 
 
 class MotionNet(nn.Module):

@@ -8,18 +8,21 @@ a run with the same fingerprint is reused, ``--overwrite`` retrains).
 from __future__ import annotations
 
 import argparse
+import inspect
 import json
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 from configs import parse_yaml
+from core.config import closest, where
 from core.errors import ConfigError, InputError
 from core.scenarios import ALL, SCENARIOS
 from pipelines.common import guards
 from pipelines.common.cli import run as run_cli
 from pipelines.common.cli import setup_logging
 from pipelines.training.lstm import train_lstm
-from pipelines.training.scenario import ScenarioConfig, load_scenario_config
+from pipelines.training.scenario import ScenarioConfig, check_net_options, load_scenario_config
 
 
 def _yaml_value(option: str, item: str, value: str):
@@ -30,14 +33,43 @@ def _yaml_value(option: str, item: str, value: str):
 
 
 def _key_values(option: str, items: list[str] | None) -> dict[str, Any]:
-    """``--trainer``/``--net`` ``KEY=VALUE`` items → {key: YAML value}."""
+    """``--trainer``/``--net`` ``KEY=VALUE`` items → {key: YAML value}, each checked as a config
+    file's key is (unknown key with the closest one, wrong type, out of range), naming the item."""
     out = {}
+    check = check_net_options if option == "--net" else check_trainer_options
     for item in items or []:
         key, sep, value = item.partition("=")
-        if not sep:
+        if not sep or not key.strip():
             raise ConfigError(f"{option} expects KEY=VALUE, got {item!r}")
         out[key] = _yaml_value(option, item, value)
+        check({key: out[key]}, f"{option} {item}")
     return out
+
+
+#: Trainer arguments train-lstm sets itself, and the option that sets each (None: none)
+OWN_TRAINER_ARGS = {"max_epochs": "--epochs", "logger": None, "callbacks": None}
+
+
+def check_trainer_options(trainer: Mapping[str, Any], source: str | None = None) -> None:
+    """ConfigError for a key that is not a Lightning ``Trainer`` argument (naming the closest) or
+    one train-lstm sets itself; ``source``: where the keys came from. Imports Lightning (only
+    when there is a key to check)."""
+    if not trainer:
+        return
+    import lightning  # the signature is the list of what a Trainer takes
+
+    valid = [k for k in inspect.signature(lightning.Trainer.__init__).parameters if k != "self"]
+    for key in trainer:
+        if key in OWN_TRAINER_ARGS:
+            use = OWN_TRAINER_ARGS[key]
+            raise ConfigError(
+                f"{where(trainer, key, source)}: trainer {key!r} is set by train-lstm" + (f": use {use}" if use else "")
+            )
+        if key not in valid:
+            raise ConfigError(
+                f"{where(trainer, key, source)}: unknown Lightning Trainer argument {key!r}{closest(key, valid)}; "
+                "see lightning.Trainer for the arguments"
+            )
 
 
 def apply_overrides(conf: ScenarioConfig, args: argparse.Namespace) -> ScenarioConfig:
@@ -119,7 +151,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _main(args: argparse.Namespace) -> int:
     setup_logging(args.verbose)
-    conf = apply_overrides(load_scenario_config(args.scenario), args)
+    conf = load_scenario_config(args.scenario)
+    check_trainer_options(conf.train.trainer, conf.source)  # the file's; apply_overrides checks the options'
+    conf = apply_overrides(conf, args)
     run_dir = train_lstm(conf, overwrite=args.overwrite, progress=not args.no_progress)
     summary = json.loads((run_dir / "summary.json").read_text())
     print(f"run folder: {run_dir}")

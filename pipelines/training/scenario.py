@@ -20,9 +20,12 @@ import configs
 from core.config import Located, build, check_keys, to_plain, where
 from core.errors import ConfigError, InputError
 from models.data import DEFAULT_CAMERA_HEIGHT
-from models.feature_spec import default_net_config
+from models.feature_spec import PAIR_FEATURES, TOKEN_FEATURES, default_net_config
+from models.net_config import MotionNetConfig
 from models.train_config import TrainConfig
 
+#: MotionNet options the feature dataset sets (its column counts), never a config's
+DATASET_NET_KEYS = ("token_dim", "pair_dim")
 #: keys a scenario config must give (the others have defaults)
 REQUIRED_KEYS = ("scenario", "train_scenarios", "features", "runs", "train")
 #: the keys of a file's ``train:`` section: every TrainConfig option but the two top-level sections
@@ -90,6 +93,7 @@ class ScenarioConfig:
             options.update(train)
         if net:
             options["net"] = {**self.train.net, **net}
+            check_net_options(options["net"], "the net options")
         if trainer:
             options["trainer"] = {**self.train.trainer, **trainer}
         if options:
@@ -108,6 +112,26 @@ class ScenarioConfig:
         plain = to_plain(self)
         plain.pop("source")
         return plain
+
+
+def check_net_options(net: Mapping[str, Any], source: str | None = None) -> None:
+    """ConfigError for a MotionNet option that does not exist (naming the closest), has the wrong
+    type or is out of range, as :func:`core.config.build` says it for any config: the options
+    over the defaults, built into a :class:`~models.net_config.MotionNetConfig` for this
+    dataset's columns. ``source``: where they came from (a file; ``--net KEY=VALUE``)."""
+    for key in DATASET_NET_KEYS:
+        if key in net:
+            raise ConfigError(
+                f"{where(net, key, source)}: net.{key} is set from the feature dataset's columns, not an option"
+            )
+    sizes = {"token_dim": len(TOKEN_FEATURES), "pair_dim": len(PAIR_FEATURES)}
+    located = Located(
+        {**default_net_config(), **net, **sizes},
+        getattr(net, "source", None) or source,
+        getattr(net, "lines", {}),
+        getattr(net, "line", None),
+    )
+    build(MotionNetConfig, located, what="net")
 
 
 def scenario_config_path(scenario: str | os.PathLike) -> Path:
@@ -140,6 +164,7 @@ def scenario_config(data: Mapping[str, Any], source: str | None = None) -> Scena
     for key, value in sections.items():
         if not isinstance(value, Mapping):
             raise ConfigError(f"{source}: {key} must be a mapping of options, got {type(value).__name__}")
+    check_net_options(sections["net"], source)
     lines = getattr(train, "lines", {})
     train = Located({**train, **sections}, source, lines, getattr(train, "line", None))
     rest = Located(

@@ -1,0 +1,96 @@
+"""The options of :class:`models.net.MotionNet`, checked when they are set: a dataclass with no torch
+import, so a scenario config's ``net:`` section and ``train-lstm --net KEY=VALUE`` are checked when
+they are read (:func:`core.config.build`), before torch and Lightning are loaded."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields
+
+#: the options that are layer sizes or counts (at least 1)
+SIZES = ("token_dim", "pair_dim", "token_hidden", "token_out", "pair_hidden", "lstm_hidden", "lstm_layers")
+#: the options that are indices into the raw pair columns (-1: none)
+COLUMN_INDICES = ("rot_valid_idx", "dir_valid_idx", "ground_step_idx", "ground_count_idx")
+
+
+@dataclass
+class MotionNetConfig:
+    token_dim: int
+    pair_dim: int
+    token_hidden: int = 64
+    token_out: int = 96
+    pair_hidden: int = 48
+    lstm_hidden: int = 128
+    lstm_layers: int = 1
+    dropout: float = 0.0
+    use_tokens: bool = True
+    use_pair_columns: bool = True
+    geometry_prior: bool = True
+    #: indices into the *raw* pair columns of the essential-matrix rotation vector and translation
+    #: direction; the data stage writes zeros there when the geometry failed, which switches the prior off
+    prior_rot_idx: tuple[int, int, int] = (0, 1, 2)
+    prior_dir_idx: tuple[int, int, int] = (3, 4, 5)
+    #: with ``trust_geometry``, where these raw 0/1 columns say the geometry is valid the output *is*
+    #: the essential-matrix rotation (and direction × learned step); the learned corrections act only
+    #: on flagged pairs. -1: no such column (corrections everywhere).
+    rot_valid_idx: int = 6
+    dir_valid_idx: int = 7
+    trust_geometry: bool = True
+    #: road-plane scale prior: where the road-plane cue has at least ``ground_min_count`` road inliers
+    #: behind it, the step is that cue times a learned ratio (1 at the start: the model starts as the
+    #: ``ground_plane`` rule) instead of a free output. -1: off. Raw pair columns: the smoothed
+    #: road-plane step (camera heights; features.road_plane) and log(1 + its road inliers).
+    ground_step_idx: int = -1
+    ground_count_idx: int = -1
+    ground_min_count: int = 4
+    #: bound of the learned log ratio on the road-plane step (ratio in [e^-b, e^b])
+    ground_log_ratio_max: float = 1.0
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            _check_type(f.name, getattr(self, f.name), f.type)
+        for name in SIZES:
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be an integer >= 1, got {getattr(self, name)!r}")
+        columns = f"a pair column index in 0..{self.pair_dim - 1}"
+        for name in COLUMN_INDICES:
+            if not -1 <= getattr(self, name) < self.pair_dim:
+                raise ValueError(f"{name} must be {columns}, or -1 for none, got {getattr(self, name)!r}")
+        for name in ("prior_rot_idx", "prior_dir_idx"):
+            value = tuple(getattr(self, name))
+            if len(value) != 3 or any(isinstance(i, bool) or not isinstance(i, int) for i in value):
+                raise ValueError(f"{name} must be three pair column indices, got {list(value)!r}")
+            if not all(0 <= i < self.pair_dim for i in value):
+                raise ValueError(f"{name} must be three of {columns}, got {list(value)!r}")
+            object.__setattr__(self, name, value)
+        if not 0.0 <= self.dropout < 1.0:
+            raise ValueError(f"dropout must be in [0, 1), got {self.dropout!r}")
+        if self.ground_min_count < 0:
+            raise ValueError(f"ground_min_count must be >= 0, got {self.ground_min_count!r}")
+        if not (math.isfinite(self.ground_log_ratio_max) and self.ground_log_ratio_max > 0):
+            raise ValueError(f"ground_log_ratio_max must be a finite number > 0, got {self.ground_log_ratio_max!r}")
+        if not (self.use_tokens or self.use_pair_columns):
+            raise ValueError("use_tokens and use_pair_columns are both false: the model needs one of them")
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def _check_type(name: str, value: object, annotation: object) -> None:
+    """TypeError unless ``value`` is of the option's type (``int`` / ``float`` / ``bool``; a float
+    option takes an integer; a tuple option a list). Booleans are not integers here."""
+    kind = str(annotation)
+    if kind == "bool":
+        ok = isinstance(value, bool)
+        need = "true or false"
+    elif kind == "int":
+        ok = isinstance(value, int) and not isinstance(value, bool)
+        need = "an integer"
+    elif kind == "float":
+        ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+        need = "a number"
+    else:  # the index triples
+        ok = isinstance(value, (tuple, list))
+        need = "a list of three column indices"
+    if not ok:
+        raise TypeError(f"{name} must be {need}, got {value!r}")

@@ -8,18 +8,21 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import os
 from pathlib import Path
 
 import numpy as np
 
-from core.errors import InputError
+from core.errors import ConfigError, InputError
 from core.evaluation import TrajectoryMetrics, evaluate_poses
 from core.metrics import TURN_THRESHOLD_DEG_S, Alignment, DeltaUnit
 from core.trajectory_io import Trajectory, TrajectoryFormat, associate, parse_format, read_trajectory
 from pipelines.common import guards
 from pipelines.common.cli import run as run_cli
 from pipelines.common.cli import setup_logging
+
+logger = logging.getLogger("pairvo.evaluate")
 
 #: KITTI odometry is recorded at 10 Hz; used for speeds when a KITTI file comes without times.
 KITTI_DEFAULT_DT = 0.1
@@ -28,21 +31,62 @@ KITTI_DEFAULT_DT = 0.1
 def associate_trajectories(
     gt: Trajectory, est: Trajectory, max_diff: float = 0.01, gt_name: str = "ground truth", est_name: str = "estimate"
 ) -> tuple[Trajectory, Trajectory]:
-    """Pair poses one to one: by timestamp when both have them, else by index (equal lengths)."""
+    """Pair poses one to one: by timestamp when both have them, else by index (equal lengths).
+
+    By timestamp each pose is used at most once: where several poses of one file have the same
+    nearest pose in the other (a ``max_diff`` wider than the gaps), only the closest pair is
+    kept, with a warning, so a pose is never scored twice against another."""
     if gt.timestamps is not None and est.timestamps is not None:
         i_gt, i_est = associate(gt.timestamps, est.timestamps, max_diff)
-        if len(i_gt) < 2:
-            raise InputError(
+        i_gt, i_est, shared = _one_to_one(i_gt, i_est, np.abs(gt.timestamps[i_gt] - est.timestamps[i_est]))
+        if shared:
+            logger.warning(
+                "%s: %d pose(s) have the same nearest pose in %s as a closer one (within --max-diff %g s): "
+                "each pose is paired once, those are left out",
                 est_name,
-                f"only {len(i_gt)} of its timestamps lie within {max_diff} s of "
-                f"{gt_name}'s; need at least 2 (is --max-diff too small?)",
+                shared,
+                gt_name,
+                max_diff,
             )
+        if len(i_gt) < 2:
+            raise InputError(est_name, _too_few_pairs(len(i_gt), gt.timestamps, est.timestamps, max_diff, gt_name))
         return gt.subset(i_gt), est.subset(i_est)
     if len(gt) != len(est):
         raise InputError(
             est_name, f"has {len(est)} poses but {gt_name} has {len(gt)}; without timestamps poses are paired by index"
         )
     return gt, est
+
+
+def _one_to_one(i_a: np.ndarray, i_b: np.ndarray, dt: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+    """The pairs ``(i_a[k], i_b[k])`` with each index used once, the closest (smallest ``dt``)
+    kept; in their original order. Returns both index arrays and how many pairs were dropped."""
+    used_a: set[int] = set()
+    used_b: set[int] = set()
+    keep = []
+    for k in np.argsort(dt, kind="stable"):
+        a, b = int(i_a[k]), int(i_b[k])
+        if a not in used_a and b not in used_b:
+            used_a.add(a)
+            used_b.add(b)
+            keep.append(k)
+    kept = np.sort(np.array(keep, dtype=np.int64))
+    return i_a[kept], i_b[kept], len(i_a) - len(kept)
+
+
+def _too_few_pairs(n: int, gt_t: np.ndarray, est_t: np.ndarray, max_diff: float, gt_name: str) -> str:
+    """Why fewer than two poses were paired: the time spans do not overlap (another clock), or the
+    spans overlap and ``max_diff`` is below the gaps between the two files' stamps."""
+    spans = (
+        f"its timestamps span {est_t.min():.6f}–{est_t.max():.6f} s, {gt_name}'s {gt_t.min():.6f}–{gt_t.max():.6f} s"
+    )
+    overlap = min(gt_t.max(), est_t.max()) - max(gt_t.min(), est_t.min())
+    why = (
+        "is --max-diff too small?"
+        if overlap > 0
+        else "the two do not overlap in time (timestamps on another clock, or in other units?)"
+    )
+    return f"only {n} of its poses pair with one of {gt_name}'s within {max_diff:g} s ({spans}); need at least 2: {why}"
 
 
 def load_associated(
@@ -182,8 +226,24 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def check_plot_format(path: Path) -> str:
+    """The image format of ``path`` (its suffix; none: png), or ConfigError listing the formats
+    matplotlib writes: checked before the run, not at the end of it."""
+    from matplotlib.backend_bases import FigureCanvasBase  # matplotlib only with --plot
+
+    fmt = path.suffix.lstrip(".").lower() or "png"
+    known = sorted(FigureCanvasBase.get_supported_filetypes())
+    if fmt not in known:
+        raise ConfigError(
+            f"--plot {path}: matplotlib cannot write {fmt!r} images; name it with one of: .{', .'.join(known)}"
+        )
+    return fmt
+
+
 def _main(args: argparse.Namespace) -> int:
     setup_logging()  # the readers' warnings (rows sorted, repeated timestamps dropped) reach stderr
+    if args.plot:
+        check_plot_format(args.plot)
     guards.refuse_output_among_inputs(args.plot, [args.gt, args.est, args.gt_times, args.est_times], "--plot")
     gt, est = load_associated(args.gt, args.est, args.format, args.max_diff, args.gt_times, args.est_times)
     try:

@@ -138,7 +138,11 @@ def export_onnx(
         except InputError:  # someone's file, not an export: never replaced without overwrite
             raise InputError(out, "exists and is not a pairvo export; use --overwrite to replace it") from None
         if existing.get("source_sha256") == _sha256(source):
-            logger.info("%s is already the export of %s; overwrite=True redoes it", out, source)
+            logger.info(
+                "%s is already the export of %s: kept (export-model --overwrite redoes it; overwrite=True in Python)",
+                out,
+                source,
+            )
             return out
         logger.info("%s is the export of another model (%s): replacing it", out, existing.get("source_model"))
     net, meta = load_model(source)

@@ -151,3 +151,37 @@ def check_spec(spec: dict, dataset_schema_version: int | None, source: str) -> N
             + "): it comes from another version of pairvo; "
             "retrain it with train-lstm (make demo retrains the demo's models)",
         )
+
+
+def features_mismatch(meta: dict, manifest: dict, sequences: list[dict] | None = None) -> str | None:
+    """Why a model (its metadata ``meta``) was not trained on the features of ``sequences``
+    (entries of the dataset's ``manifest``; None: the dataset's latest extraction), or None.
+
+    The one compatibility check of a model and a dataset, by content: the extraction settings
+    that decide a pair (:meth:`features.pair.FeatureConfig.fingerprint` without arguments), not
+    the preset's name nor the job's chunk size (chunks split the work; a pair is the same in any
+    chunk). A model without ``feature_config`` (older metadata) is compared by its fingerprint."""
+    from features.pair import FeatureConfig  # OpenCV only when a dataset is checked
+
+    latest = manifest.get("fingerprint")
+    configs = {fp: c.get("config") for fp, c in (manifest.get("configs") or {}).items() if isinstance(c, dict)}
+    configs.setdefault(latest, manifest.get("config"))
+    entries = [(None, latest)] if sequences is None else [(e, e.get("fingerprint", latest)) for e in sequences]
+    mine = meta.get("feature_config")
+    want = FeatureConfig.from_dict(mine, "the model") if mine else None
+    for entry, fp in entries:
+        holder = "the dataset" if entry is None else f"sequence {entry.get('scenario')}/{entry.get('sequence')}"
+        if want is None:
+            if fp != meta.get("features_fingerprint"):
+                return f"it was trained on features {meta.get('features_fingerprint')}, {holder} holds {fp}"
+            continue
+        theirs = configs.get(fp)
+        if not theirs:
+            return f"{holder} records no extraction preset (fingerprint {fp})"
+        have = FeatureConfig.from_dict(theirs, "the dataset")
+        if have.fingerprint() != want.fingerprint():
+            return (
+                f"it was trained on {want.name!r} features ({want.fingerprint()}), "
+                f"{holder} holds {have.name!r} ({have.fingerprint()})"
+            )
+    return None

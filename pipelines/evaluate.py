@@ -27,7 +27,7 @@ from core.trajectory_io import Trajectory, write_kitti, write_tum
 from features.dataset import read_manifest
 from models.checkpoint import check_model_file
 from models.data import DEFAULT_CAMERA_HEIGHT, load_split
-from models.feature_spec import check_spec
+from models.feature_spec import check_spec, features_mismatch
 from pipelines.common import guards
 from pipelines.common.cli import run as run_cli
 from pipelines.common.cli import setup_logging
@@ -167,16 +167,19 @@ def evaluate_model(
         raise InputError(features, "no feature dataset here (no _manifest.json)")
     spec = meta["feature_spec"]
     check_spec(spec, manifest.get("schema_version"), str(features / "_manifest.json"))
-    if manifest.get("fingerprint") != meta.get("features_fingerprint"):
-        raise InputError(
-            features / "_manifest.json",
-            f"features fingerprint {manifest.get('fingerprint')} differs from the one the model was "
-            f"trained on ({meta.get('features_fingerprint')}): extract with the same preset",
-        )
     scenarios = scenarios or meta.get("train_scenarios")
     if scenarios is None:
         raise InputError(
             run_dir, "the model records no train_scenarios: name the scenarios to evaluate on (--scenario)"
+        )
+    scored = [e for e in manifest.get("sequences", []) if e.get("scenario") in scenarios and e.get("split") == split]
+    why = features_mismatch(meta, manifest, scored)
+    if why is not None:
+        preset = (meta.get("feature_config") or {}).get("name")
+        raise InputError(
+            features / "_manifest.json",
+            f"the model cannot be scored on these features: {why}; extract with the model's preset"
+            + (f" (extract-features --preset {preset})" if preset else ""),
         )
     seqs = load_split(features, scenarios, split, spec["tokens_per_pair"], camera_height)
     if not seqs:

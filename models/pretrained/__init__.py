@@ -65,7 +65,8 @@ def shipped_dir(name: str, root: Path | None = None) -> Path:
             root,
             f"${PRETRAINED_ENV} names this folder of shipped models, which "
             f"{'is not a folder' if os.path.lexists(root) else 'does not exist'}: "
-            f"fix or unset {PRETRAINED_ENV} (unset, the models installed with pairvo are used)",
+            f"fix or unset {PRETRAINED_ENV} (unset, the models installed with pairvo are used; "
+            "`make models` builds them)",
         )
     folder = root / name
     missing = [f for f in MODEL_FILES if not (folder / f).is_file()]

@@ -114,9 +114,8 @@ def shipped_mismatch(meta: dict, manifest: dict, tokens_per_pair: int) -> str | 
     (``manifest``, loaded at ``tokens_per_pair`` tokens), or None: its feature columns, its tokens per
     pair, its extraction preset (by content) and its camera width (within
     :data:`models.session.RESIZE_TOLERANCE` of every test sequence's) must be the dataset's."""
-    from features.pair import FeatureConfig
     from features.schema import SCHEMA_VERSION
-    from models.feature_spec import check_spec
+    from models.feature_spec import check_spec, features_mismatch
     from models.session import RESIZE_TOLERANCE
 
     spec = meta.get("feature_spec") or {}
@@ -126,15 +125,11 @@ def shipped_mismatch(meta: dict, manifest: dict, tokens_per_pair: int) -> str | 
         return str(exc)
     if spec.get("tokens_per_pair") != tokens_per_pair:
         return f"it reads {spec.get('tokens_per_pair')} tokens per pair, the report loads {tokens_per_pair}"
-    mine, theirs = meta.get("feature_config"), manifest.get("config")
-    if not mine or not theirs:
+    if not meta.get("feature_config") or not manifest.get("config"):
         return "its metadata or the dataset's manifest names no extraction preset"
-    a, b = FeatureConfig.from_dict(mine, "the model"), FeatureConfig.from_dict(theirs, "the dataset")
-    if a.fingerprint() != b.fingerprint():
-        return (
-            f"it was trained on {a.name!r} features ({a.fingerprint()}), "
-            f"the dataset holds {b.name!r} ({b.fingerprint()})"
-        )
+    why = features_mismatch(meta, manifest)  # the check evaluate runs: by content
+    if why is not None:
+        return why
     width = (spec.get("camera") or {}).get("width")
     if not width:
         return "its feature spec gives no camera width"

@@ -102,7 +102,9 @@ def resolve_sources(sources: Iterable[Source]) -> list[SequenceJob]:
         else:
             if not src.scenario:
                 raise ConfigError(f"source {src.spec!r} needs a scenario name")
-            options = {k: str(Path(v).resolve()) if k in _PATH_OPTIONS else v for k, v in src.options.items()}
+            options: dict[str, Any] = {
+                k: str(Path(v).resolve()) if k in _PATH_OPTIONS else v for k, v in src.options.items()
+            }
             spec = f"{kind.value}:{path.resolve()}"
             reader = open_input(spec, **options)
             jobs.append(

@@ -242,9 +242,9 @@ def check_plot_format(path: Path) -> str:
 
 def _main(args: argparse.Namespace) -> int:
     setup_logging()  # the readers' warnings (rows sorted, repeated timestamps dropped) reach stderr
+    guards.refuse_output_among_inputs(args.plot, [args.gt, args.est, args.gt_times, args.est_times], "--plot")
     if args.plot:
         check_plot_format(args.plot)
-    guards.refuse_output_among_inputs(args.plot, [args.gt, args.est, args.gt_times, args.est_times], "--plot")
     gt, est = load_associated(args.gt, args.est, args.format, args.max_diff, args.gt_times, args.est_times)
     try:
         metrics = evaluate_trajectories(gt, est, args.align, args.rpe_delta, args.rpe_unit, args.turn_threshold)

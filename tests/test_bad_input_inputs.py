@@ -17,9 +17,8 @@ from infer_helpers import INTRINSICS
 
 import configs
 from core.errors import ConfigError, InputError
-from core.inputs import Expect, check_input
 from core.trajectory_io import read_timestamps, read_trajectory
-from models.checkpoint import check_model_file, looks_like_onnx
+from models.checkpoint import check_model_file
 from models.pretrained import PRETRAINED_DIR, PRETRAINED_ENV, shipped_dir
 from models.stepper import load_stepper, resolve_model
 from pipelines.dataset.sources import load_job_file
@@ -108,11 +107,13 @@ def test_vo_infer_refuses_a_fifo_input_at_once(fifo, tmp_path):
 @pytest.mark.parametrize(
     "expect, needle",
     [
-        (Expect.FILE, "calibration file is a character device, not a regular file"),
-        (Expect.FOLDER, "calibration file is a character device, not a folder"),
+        ("file", "calibration file is a character device, not a regular file"),
+        ("folder", "calibration file is a character device, not a folder"),
     ],
 )
 def test_a_device_is_named(expect, needle):
+    from core.inputs import check_input  # new in issue 24
+
     with pytest.raises(InputError, match=needle):
         check_input("/dev/null", expect, "calibration file")
 
@@ -206,6 +207,8 @@ def test_a_missing_pretrained_folder_names_the_variable(tmp_path, monkeypatch):
 
 
 def test_an_onnx_export_under_another_name_is_called_an_onnx_export(tmp_path):
+    from models.checkpoint import looks_like_onnx  # new in issue 24
+
     onnx = PRETRAINED_DIR / "all" / "model.onnx"
     renamed = tmp_path / "model.pt"
     shutil.copyfile(onnx, renamed)

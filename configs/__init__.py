@@ -24,10 +24,18 @@ OVERRIDE_ENV = "PAIRVO_CONFIGS"
 
 
 def _roots() -> list[Path]:
+    """The folders searched for configs: ``$PAIRVO_CONFIGS`` (when set) first, then the packaged ones.
+
+    A set variable that names no folder is refused: ignoring it would silently use the shipped
+    presets where the user meant their own."""
     roots = []
     override = os.environ.get(OVERRIDE_ENV)
     if override:
-        roots.append(Path(override).expanduser())
+        folder = Path(override).expanduser()
+        if not folder.is_dir():
+            what = "is not a folder" if folder.exists() else "does not exist"
+            raise InputError(folder, f"${OVERRIDE_ENV} names this folder, which {what}: fix or unset ${OVERRIDE_ENV}")
+        roots.append(folder)
     roots.append(Path(str(resources.files(__name__))))
     return roots
 

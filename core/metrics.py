@@ -8,8 +8,10 @@ Pure numerics on (N, 4, 4) camera-to-world poses that are already associated one
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from enum import Enum
+from typing import Any
 
 import numpy as np
 
@@ -66,8 +68,11 @@ def umeyama(src: np.ndarray, dst: np.ndarray, with_scale: bool) -> Similarity:
     n = len(src)
     mu_s, mu_d = src.mean(0), dst.mean(0)
     xs, xd = src - mu_s, dst - mu_d
-    var_s = (xs**2).sum() / n
-    cov = xd.T @ xs / n
+    with np.errstate(over="ignore", invalid="ignore"):  # overflow is refused just below, not warned
+        var_s = (xs**2).sum() / n
+        cov = xd.T @ xs / n
+    if not (np.isfinite(var_s) and np.isfinite(cov).all() and np.isfinite(xd).all()):
+        raise ValueError("positions too large to align (their squares overflow): implausible coordinates")
     U, d, Vt = np.linalg.svd(cov)
     S = np.eye(3)
     if np.linalg.det(U) * np.linalg.det(Vt) < 0:
@@ -322,3 +327,20 @@ def motion_subset_errors(
         "straight": paper_errors(gt, est, ~turning, min_step_m),
         "turning": paper_errors(gt, est, turning, min_step_m),
     }
+
+
+def finite_or_none(value: Any, where: str = "") -> tuple[Any, list[str]]:
+    """``value`` (nested dicts, lists, numbers) with every NaN or infinity replaced by None, and the
+    dotted keys of those replaced: JSON has no NaN or Infinity, and a reader of bare ``NaN`` fails."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None, [where]
+    if isinstance(value, dict):
+        out, bad = {}, []
+        for k, v in value.items():
+            out[k], b = finite_or_none(v, f"{where}.{k}" if where else str(k))
+            bad += b
+        return out, bad
+    if isinstance(value, (list, tuple)):
+        pairs = [finite_or_none(v, f"{where}[{i}]") for i, v in enumerate(value)]
+        return [v for v, _ in pairs], [b for _, bs in pairs for b in bs]
+    return value, []

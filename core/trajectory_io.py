@@ -55,7 +55,20 @@ class Trajectory:
         return Trajectory(self.poses[idx], None if self.timestamps is None else self.timestamps[idx])
 
 
-def _numbers(path: Path, lineno: int, text: str, expected: int, what: str) -> np.ndarray:
+#: the largest magnitude of a pose's number (positions in metres; rotation entries are at most 1):
+#: UTM northings reach 1e7 m and Earth-centred coordinates 6.4e6 m, so anything beyond is a
+#: broken row, and its square, which the metrics take, would overflow (1e308 from a bad writer)
+MAX_POSE_VALUE = 1e8
+#: the largest timestamp (s): 1e12 s is 31,700 years after the epoch; nanosecond clocks (1.7e18)
+#: lie beyond it, and TUM and KITTI timestamps are seconds
+MAX_TIMESTAMP_S = 1e12
+
+
+def _numbers(
+    path: Path, lineno: int, text: str, expected: int, what: str, limits: tuple[float, ...] = (MAX_POSE_VALUE,)
+) -> np.ndarray:
+    """The ``expected`` numbers of a row, each finite; ``limits``: the largest magnitude of each
+    column (the last one repeats for the columns after it)."""
     fields = text.replace(",", " ").split()
     if len(fields) != expected:
         raise InputError(path, f"expected {expected} numbers ({what}), got {len(fields)}", line=lineno)
@@ -66,6 +79,16 @@ def _numbers(path: Path, lineno: int, text: str, expected: int, what: str) -> np
         raise InputError(path, f"expected a number, got {bad!r} ({what})", line=lineno) from None
     if not np.all(np.isfinite(values)):
         raise InputError(path, f"non-finite value (NaN or inf) in {what}", line=lineno)
+    limit = np.array([limits[min(k, len(limits) - 1)] for k in range(expected)])
+    big = np.nonzero(np.abs(values) > limit)[0]
+    if big.size:
+        k = int(big[0])
+        unit = "timestamps are seconds" if limit[k] == MAX_TIMESTAMP_S else "positions are metres"
+        raise InputError(
+            path,
+            f"implausible value {fields[k]} in {what}: more than {limit[k]:g} in magnitude ({unit})",
+            line=lineno,
+        )
     return values
 
 
@@ -161,7 +184,7 @@ def read_tum(path: str | os.PathLike, quat_tol: float = 1e-2) -> Trajectory:
     path = Path(path)
     stamps, poses, lines = [], [], []
     for lineno, text in data_lines(path):
-        v = _numbers(path, lineno, text, 8, "timestamp tx ty tz qx qy qz qw")
+        v = _numbers(path, lineno, text, 8, "timestamp tx ty tz qx qy qz qw", (MAX_TIMESTAMP_S, MAX_POSE_VALUE))
         norm = float(np.linalg.norm(v[4:]))
         if abs(norm - 1.0) > quat_tol:
             raise InputError(path, f"quaternion norm is {norm:.4g}, expected a unit quaternion", line=lineno)
@@ -179,7 +202,7 @@ def read_timestamps(path: str | os.PathLike) -> np.ndarray:
     path = Path(path)
     out = []
     for lineno, text in data_lines(path):
-        out.append(_numbers(path, lineno, text, 1, "a timestamp in seconds")[0])
+        out.append(_numbers(path, lineno, text, 1, "a timestamp in seconds", (MAX_TIMESTAMP_S,))[0])
     if not out:
         raise InputError(path, "no timestamps in file")
     return np.array(out)

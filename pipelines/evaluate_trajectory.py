@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import os
 from pathlib import Path
 
@@ -15,11 +16,13 @@ import numpy as np
 
 from core.errors import InputError
 from core.evaluation import TrajectoryMetrics, evaluate_poses
-from core.metrics import TURN_THRESHOLD_DEG_S, Alignment, DeltaUnit
+from core.metrics import TURN_THRESHOLD_DEG_S, Alignment, DeltaUnit, finite_or_none
 from core.trajectory_io import Trajectory, TrajectoryFormat, associate, parse_format, read_trajectory
 from pipelines.common import guards
 from pipelines.common.cli import run as run_cli
 from pipelines.common.cli import setup_logging
+
+logger = logging.getLogger("pairvo.evaluate_trajectory")
 
 #: KITTI odometry is recorded at 10 Hz; used for speeds when a KITTI file comes without times.
 KITTI_DEFAULT_DT = 0.1
@@ -89,6 +92,16 @@ def evaluate_files(
     """Read, associate and score two trajectory files."""
     gt, est = load_associated(gt_path, est_path, fmt, max_diff, gt_times, est_times)
     return evaluate_trajectories(gt, est, alignment, rpe_delta, rpe_unit, turn_threshold_deg_s)
+
+
+def metrics_json(m: TrajectoryMetrics) -> str:
+    """The metrics as one JSON object, never with a bare NaN or Infinity (not JSON): a value that
+    is not a finite number is null, and ``non_finite`` lists those keys (absent when there are none)."""
+    record, non_finite = finite_or_none(m.to_dict())
+    if non_finite:
+        logger.warning("not a finite number, written as null: %s", ", ".join(non_finite))
+        record["non_finite"] = non_finite
+    return json.dumps(record, indent=2, allow_nan=False)
 
 
 def format_table(m: TrajectoryMetrics) -> str:
@@ -195,7 +208,7 @@ def _main(args: argparse.Namespace) -> int:
 
         plot_trajectory_errors(gt.poses, est.poses, args.align, args.plot, title=f"{args.est.name} vs {args.gt.name}")
     if args.json:
-        print(json.dumps(metrics.to_dict(), indent=2))
+        print(metrics_json(metrics))
     else:
         print(format_table(metrics))
         if args.plot:

@@ -174,7 +174,7 @@ def read_gray(path: Path) -> np.ndarray:
     """Decode an image file as 8-bit grayscale, or raise :class:`FrameReadError` naming it."""
     path = Path(path)
     if not path.is_file():
-        raise FrameReadError(path, "image file is missing")
+        raise FrameReadError(path, "image is a symlink to a missing file" if path.is_symlink() else "image file is missing")
     data = np.fromfile(path, dtype=np.uint8)
     img = cv2.imdecode(data, cv2.IMREAD_GRAYSCALE) if data.size else None
     if img is None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import os
 import re
 from pathlib import Path
@@ -18,6 +19,8 @@ from .base import CameraIntrinsics, image_size
 IntrinsicsLike = CameraIntrinsics | str | os.PathLike
 
 IMAGE_EXTENSIONS = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
+
+logger = logging.getLogger("pairvo.readers")
 
 _CALIB_FORMS = "a KITTI 'P0:' line (12 numbers), a 3x3 K (9 numbers) or 'fx fy cx cy'"
 
@@ -79,15 +82,40 @@ def natural_key(name: str) -> list:
     return [int(p) if p.isdigit() else p.lower() for p in re.split(r"(\d+)", name)]
 
 
+#: broken image links already warned about in this process
+_REPORTED_LINKS: set[str] = set()
+
+
+def _broken_link(path: Path) -> bool:
+    """A symlink whose target is missing (or a loop)."""
+    return path.is_symlink() and not path.exists()
+
+
 def list_images(folder: Path, extensions: tuple[str, ...] = IMAGE_EXTENSIONS) -> list[Path]:
-    """Image files directly in ``folder``, naturally sorted; InputError if missing or empty."""
+    """Image files directly in ``folder``, naturally sorted; InputError if missing or empty.
+
+    A symlink with an image name whose target is missing stays in the list, with a warning naming
+    it: it is a frame of the sequence, and dropping it would shift every later frame's index
+    (and its pairing with ``times.txt`` or a poses file). Reading it fails like an unreadable
+    image does, so its pairs are flagged ``unreadable_frame``."""
     folder = Path(folder)
     if not folder.is_dir():
         raise InputError(folder, "image folder does not exist")
     files = sorted(
-        (p for p in folder.iterdir() if p.is_file() and p.suffix.lower() in extensions),
+        (
+            p
+            for p in folder.iterdir()
+            if p.suffix.lower() in extensions and (p.is_file() or _broken_link(p))
+        ),
         key=lambda p: natural_key(p.name),
     )
+    broken = [p for p in files if _broken_link(p)]
+    if broken and len(broken) == len(files):
+        raise InputError(folder, f"every image is a symlink to a missing file (first: {broken[0].name})")
+    for p in broken:
+        if str(p) not in _REPORTED_LINKS:  # a folder is listed more than once per job: say it once
+            _REPORTED_LINKS.add(str(p))
+            logger.warning("%s: symlink to a missing file (%s): kept as an unreadable frame", p, os.readlink(p))
     if not files:
         raise InputError(folder, f"no images ({', '.join(extensions)}) in folder")
     return files

@@ -31,6 +31,7 @@ from models.feature_spec import check_spec
 from pipelines.common import guards
 from pipelines.common.cli import run as run_cli
 from pipelines.common.cli import setup_logging
+from pipelines.dataset.presets import refuse_mixed_presets
 
 logger = logging.getLogger("pairvo.evaluate")
 
@@ -167,6 +168,8 @@ def evaluate_model(
         raise InputError(features, "no feature dataset here (no _manifest.json)")
     spec = meta["feature_spec"]
     check_spec(spec, manifest.get("schema_version"), str(features / "_manifest.json"))
+    scored = scenarios or meta.get("train_scenarios") or []
+    refuse_mixed_presets(manifest, features, scored, [split], "evaluated")  # one model, one preset's features
     if manifest.get("fingerprint") != meta.get("features_fingerprint"):
         raise InputError(
             features / "_manifest.json",

@@ -359,6 +359,8 @@ def _main(args: argparse.Namespace) -> int:
         scale=args.scale,
     )
     print(format_report(res))
+    for notice in reader.notices:  # said at the start too, but a long run's first lines scroll away
+        print(f"note: {notice}")
     return 0
 
 

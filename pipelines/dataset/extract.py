@@ -38,6 +38,7 @@ from pipelines.common import guards
 from pipelines.readers import open_sequence
 from pipelines.synth import load_object_ids
 
+from .presets import mix_after_extraction
 from .sources import SequenceJob, Source, resolve_sources
 
 logger = logging.getLogger("pairvo.extract")
@@ -269,6 +270,7 @@ def _sequence_entry(out: Path, job: SequenceJob, fingerprint: str) -> dict[str, 
         "status": dict(sorted(status.items())),
         "intrinsics": job.intrinsics,
         "fingerprint": fingerprint,
+        **({"notices": list(job.notices)} if job.notices else {}),
     }
 
 
@@ -296,7 +298,10 @@ def extract_features(
             guards.refuse_output_among_inputs(out, open_sequence(job.spec).input_files())
     fingerprint = conf.fingerprint(chunk_frames=chunk_frames)
     out.mkdir(parents=True, exist_ok=True)
-    _check_existing(out, jobs, fingerprint, overwrite)
+    mix = mix_after_extraction(fds.read_manifest(out), out, conf, [(j.scenario, j.sequence) for j in jobs])
+    _check_existing(out, jobs, fingerprint, overwrite)  # without --overwrite, refuses another preset
+    if mix is not None:
+        logger.warning("%s", mix)
     tasks, done_before = [], 0
     for job in jobs:
         for k, (a, b) in enumerate(chunk_ranges(job.n_frames, chunk_frames)):
@@ -366,6 +371,11 @@ def extract_features(
             "split": {f"{e['scenario']}/{e['sequence']}": e["split"] for e in sequences},
         },
     )
+    for job in jobs:  # said when the source was opened too: a long job's first lines scroll away
+        for notice in job.notices:
+            logger.warning("%s/%s: %s", job.scenario, job.sequence, notice)
+    if mix is not None:
+        logger.warning("%s", mix)
     status: Counter[str] = Counter()
     for e in entries:
         status.update(e["status"])

@@ -3,7 +3,6 @@ file) expanded into the sequences they hold (:class:`SequenceJob`), every one ch
 
 from __future__ import annotations
 
-import json
 import os
 from collections import Counter
 from collections.abc import Iterable
@@ -14,7 +13,7 @@ from typing import Any
 import configs
 from core.config import check_keys
 from core.errors import ConfigError, InputError
-from pipelines.readers import SourceKind, open_sequence, parse_spec
+from pipelines.readers import SourceKind, SyntheticReader, open_sequence, parse_spec
 
 
 @dataclass(frozen=True)
@@ -38,6 +37,8 @@ class SequenceJob:
     n_frames: int
     intrinsics: dict
     kind: str
+    #: what the reader said about its input, repeated when the job ends (a video that ended early)
+    notices: tuple[str, ...] = ()
 
 
 def _synthetic_dirs(path: Path) -> list[Path]:
@@ -57,12 +58,10 @@ def resolve_sources(sources: Iterable[Source]) -> list[SequenceJob]:
         kind, path = parse_spec(src.spec)
         if kind is SourceKind.SYNTHETIC:
             for d in _synthetic_dirs(path):
-                try:
-                    scene = json.loads((d / "scene.json").read_text(encoding="utf-8"))
-                except json.JSONDecodeError as exc:
-                    raise InputError(d / "scene.json", f"not valid JSON ({exc.msg})", line=exc.lineno) from None
-                split = str(scene.get("split", src.split or "")) or None
                 reader = open_sequence(f"synthetic:{d}")
+                assert isinstance(reader, SyntheticReader)  # what synthetic: opens
+                scene = reader.scene  # read and checked by the reader (pipelines.readers.synthetic.read_scene)
+                split = str(scene.get("split", src.split or "")) or None
                 scenario = src.scenario or str(scene.get("scenario") or "")
                 if not scenario:
                     raise InputError(d / "scene.json", "no scenario: give --scenario or a 'scenario' key")
@@ -76,6 +75,7 @@ def resolve_sources(sources: Iterable[Source]) -> list[SequenceJob]:
                         len(reader),
                         reader.intrinsics.to_dict(),
                         kind.value,
+                        reader.notices,
                     )
                 )
         else:
@@ -92,6 +92,7 @@ def resolve_sources(sources: Iterable[Source]) -> list[SequenceJob]:
                     len(reader),
                     reader.intrinsics.to_dict(),
                     kind.value,
+                    reader.notices,
                 )
             )
     keys = Counter((j.scenario, j.sequence) for j in jobs)

@@ -89,6 +89,9 @@ class SequenceReader(ABC):
     @abstractmethod
     def intrinsics(self) -> CameraIntrinsics: ...
 
+    #: what a job's final summary repeats about this input, one line each (a video that ended early)
+    notices: tuple[str, ...] = ()
+
     #: set by each reader's constructor: (N,) timestamps and (N, 4, 4) poses or None
     _timestamps: np.ndarray
     _poses: np.ndarray | None = None
@@ -174,7 +177,9 @@ def read_gray(path: Path) -> np.ndarray:
     """Decode an image file as 8-bit grayscale, or raise :class:`FrameReadError` naming it."""
     path = Path(path)
     if not path.is_file():
-        raise FrameReadError(path, "image is a symlink to a missing file" if path.is_symlink() else "image file is missing")
+        raise FrameReadError(
+            path, "image is a symlink to a missing file" if path.is_symlink() else "image file is missing"
+        )
     data = np.fromfile(path, dtype=np.uint8)
     img = cv2.imdecode(data, cv2.IMREAD_GRAYSCALE) if data.size else None
     if img is None:
@@ -236,7 +241,7 @@ class ResizedReader(SequenceReader):
         if not (np.isfinite(scale) and scale > 0):
             raise ValueError(f"scale must be a positive number, got {scale}")
         super().__init__(inner.root, inner.name)
-        self.inner, self.scale, self.kind = inner, float(scale), inner.kind
+        self.inner, self.scale, self.kind, self.notices = inner, float(scale), inner.kind, inner.notices
         self._scaled: CameraIntrinsics | None = None
 
     @property

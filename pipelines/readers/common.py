@@ -102,11 +102,7 @@ def list_images(folder: Path, extensions: tuple[str, ...] = IMAGE_EXTENSIONS) ->
     if not folder.is_dir():
         raise InputError(folder, "image folder does not exist")
     files = sorted(
-        (
-            p
-            for p in folder.iterdir()
-            if p.suffix.lower() in extensions and (p.is_file() or _broken_link(p))
-        ),
+        (p for p in folder.iterdir() if p.suffix.lower() in extensions and (p.is_file() or _broken_link(p))),
         key=lambda p: natural_key(p.name),
     )
     broken = [p for p in files if _broken_link(p)]

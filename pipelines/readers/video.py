@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import math
 import os
 from pathlib import Path
@@ -13,6 +14,8 @@ from core.errors import FrameReadError, InputError
 
 from .base import CameraIntrinsics, SequenceReader
 from .common import IntrinsicsLike, data_lines, intrinsics_from_K, intrinsics_source, parse_numbers
+
+logger = logging.getLogger("pairvo.readers")
 
 #: Forward gaps up to this many frames are skipped by grabbing; larger ones seek.
 MAX_GRAB_GAP = 64
@@ -69,6 +72,7 @@ class VideoReader(SequenceReader):
             width = int(cap.get(cv2.CAP_PROP_FRAME_WIDTH))
             height = int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT))
             container_fps = cap.get(cv2.CAP_PROP_FPS)
+            container_frames = cap.get(cv2.CAP_PROP_FRAME_COUNT)
             n = 0
             while cap.grab():
                 n += 1
@@ -76,6 +80,13 @@ class VideoReader(SequenceReader):
             cap.release()
         if n == 0:
             raise InputError(path, "no decodable frames in video")
+        expected = int(container_frames) if math.isfinite(container_frames) else 0
+        if expected > n:  # a truncated or damaged file: the frames past the damage are gone
+            self.notices = (
+                f"{path}: the video ended early: its container lists {expected} frames, only the first {n} "
+                f"decode (truncated or damaged file?); the job uses those {n}",
+            )
+            logger.warning("%s", self.notices[0])
         if fps is None:
             if not (math.isfinite(container_fps) and container_fps > 0):
                 raise InputError(path, "the container gives no frame rate: pass fps")

@@ -26,6 +26,7 @@ from features.preset import load_preset
 from models.data import load_split
 from models.feature_spec import code_version, feature_spec
 from pipelines.common import guards
+from pipelines.dataset.presets import refuse_mixed_presets, used_features
 
 from .scenario import ScenarioConfig
 
@@ -99,6 +100,8 @@ def train_lstm(conf: ScenarioConfig, overwrite: bool = False, progress: bool = T
     if manifest is None:
         raise InputError(features, "no feature dataset here (no _manifest.json); run extract-features first")
     scenarios = list(conf.train_scenarios)
+    # whatever --preset says (also "any"): one model, one preset's features
+    refuse_mixed_presets(manifest, features, scenarios, [conf.splits.train, conf.splits.val], "training")
     if conf.preset not in (None, "any"):
         check_dataset_preset(manifest, conf.preset, features, scenarios, [conf.splits.train, conf.splits.val])
     tconf = conf.train_config()
@@ -118,7 +121,9 @@ def train_lstm(conf: ScenarioConfig, overwrite: bool = False, progress: bool = T
         if bad.size:
             raise InputError(features, f"sequence {seq.name}: ground-truth motion of pair {int(bad[0])} is NaN")
 
-    fp = run_fingerprint(conf, manifest, [s.name for s in train], [s.name for s in val])
+    # the preset that extracted these sequences, which the dataset's latest extraction may not be
+    features_fp, feature_config = used_features(manifest, [s.name for s in train + val])
+    fp = run_fingerprint(conf, {**manifest, "fingerprint": features_fp}, [s.name for s in train], [s.name for s in val])
     runs = Path(conf.runs)
     run_dir = runs / f"{conf.scenario}-{fp}"
     if (run_dir / "summary.json").is_file() and not overwrite:
@@ -127,12 +132,12 @@ def train_lstm(conf: ScenarioConfig, overwrite: bool = False, progress: bool = T
     with atomic_dir(run_dir) as tmp:
         meta = {
             "feature_spec": feature_spec(budget, training_camera(manifest, [s.name for s in train])),
-            "features_fingerprint": manifest.get("fingerprint"),
+            "features_fingerprint": features_fp,
             "run_fingerprint": fp,
             "scenario": conf.scenario,
             "train_scenarios": scenarios,
             "scenario_config": conf.resolved(),
-            "feature_config": manifest.get("config"),
+            "feature_config": feature_config,
         }
         sigint = signal.getsignal(signal.SIGINT)
         try:

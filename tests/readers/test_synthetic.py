@@ -55,7 +55,7 @@ def test_real_sources_do_not_know_the_height(tmp_path):
 @pytest.mark.parametrize(
     "scene,match",
     [
-        ("{not json", "unreadable scene.json"),
+        ("{not json", r"scene.json:1: not valid JSON"),
         ("[1, 2]", "not a JSON object"),
         ({"camera_mount": {"height_m": "tall"}}, "not a number"),
         ({"camera_mount": {"height_m": -1.0}}, "positive"),

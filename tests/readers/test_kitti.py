@@ -141,3 +141,15 @@ def test_truncated_image_raises_frame_read_error(tmp_path):
     assert r.read_image(1).shape == (10, 20)
     with pytest.raises(FrameReadError, match="000002.png"):
         r.read_image(2)
+
+
+def test_a_dangling_image_symlink_keeps_times_paired_with_the_images(tmp_path):
+    # issue 24: the dangling frame was dropped, so 5 times met 4 images; it stays, unreadable
+    seq = make_sequence(tmp_path / "00", n=5)
+    (seq / "image_0" / "000002.png").unlink()
+    (seq / "image_0" / "000002.png").symlink_to(tmp_path / "nowhere.png")
+    reader = KittiReader(seq)
+    assert len(reader) == 5 and reader.image_paths[2].name == "000002.png"
+    image, why, _ = reader.try_read_image(2)
+    assert image is None and "symlink to a missing file" in why
+    assert reader.read_image(3).shape == (10, 20)

@@ -66,3 +66,58 @@ def test_bad_scene_json_names_the_file(tmp_path, scene, match):
     with pytest.raises(InputError, match=match) as err:
         _ = open_sequence(f"synthetic:{seq}").camera_height
     assert "scene.json" in str(err.value)
+
+
+# ------------------------------------------------------------------- a damaged scene.json (issue 24)
+
+#: the scene.json synthesize writes for make_sequence's 5 frames and calib.txt (the keys that matter here)
+GOOD_SCENE = {
+    "scenario": "park",
+    "split": "test",
+    "sequence": "00",
+    "frames": 5,
+    "camera": {"fx": 707.0912, "fy": 707.0912, "cx": 601.8873, "cy": 183.1104, "width": 20, "height": 10},
+    "camera_mount": {"height_m": 1.297, "pitch_deg": 0.0, "roll_deg": 0.0},
+    "generator_version": "pairvo-synth-4",
+    "fingerprint": "0123456789abcdef",
+    "synthetic": True,
+}
+
+
+def test_a_complete_scene_json_reads(tmp_path):
+    seq = _with_scene(make_sequence(tmp_path / "00"), json.dumps(GOOD_SCENE, indent=1))
+    assert open_sequence(f"synthetic:{seq}").scene["frames"] == 5
+
+
+@pytest.mark.parametrize(
+    "edit,line,match",
+    [
+        # what `vo-infer --out <sequence>/scene` left before outputs were guarded: the run record
+        (lambda s: {"trajectory": "scene", "model": "run", "n_poses": 5}, 2, "unknown key 'model'"),
+        (lambda s: {**s, "frames": 7}, None, "frames is 7 but image_0/ holds 5 images"),
+        (lambda s: {**s, "frames": "5"}, None, "frames must be a JSON int"),
+        (lambda s: {**s, "split": 3}, None, "split must be a JSON string"),
+        (lambda s: {**s, "camera": {**s["camera"], "fx": 500.0}}, None, "camera.fx is 500 but calib.txt gives 707.091"),
+        (lambda s: {**s, "camera": {**s["camera"], "width": 20.5}}, None, "camera.width must be a whole number"),
+        (lambda s: {**s, "camera": {**s["camera"], "height_m": True}}, None, "camera.height_m must be a number"),
+        (lambda s: {**s, "camera": [1, 2]}, None, "camera must be a JSON object"),
+        (lambda s: {**s, "fram": 5}, None, r"unknown key 'fram' \(did you mean 'frames'\?\)"),
+    ],
+)
+def test_a_damaged_scene_json_is_refused_naming_file_and_line(tmp_path, edit, line, match):
+    text = json.dumps(edit(GOOD_SCENE), indent=1, sort_keys=True)
+    seq = _with_scene(make_sequence(tmp_path / "00"), text)
+    with pytest.raises(InputError, match=match) as err:
+        open_sequence(f"synthetic:{seq}")
+    assert err.value.path == str(seq / "scene.json")
+    assert err.value.line is not None  # every check names the line of its key
+    if line is not None:
+        assert err.value.line == line
+
+
+def test_a_scene_json_with_broken_syntax_names_its_line(tmp_path):
+    text = json.dumps(GOOD_SCENE, indent=1).replace('"frames": 5,', '"frames": 5,,')
+    seq = _with_scene(make_sequence(tmp_path / "00"), text)
+    with pytest.raises(InputError, match="not valid JSON") as err:
+        open_sequence(f"synthetic:{seq}")
+    assert err.value.line == text.splitlines().index(' "frames": 5,,') + 1

@@ -25,7 +25,7 @@ from pipelines.dataset.presets import mix_after_extraction, refuse_mixed_presets
 from pipelines.dataset.sources import Source
 from pipelines.evaluate_trajectory import cli as evaluate_trajectory_cli
 from pipelines.infer import cli as infer_cli
-from pipelines.readers import CameraIntrinsics, ImageFolderReader, KittiReader, VideoReader
+from pipelines.readers import CameraIntrinsics, ImageFolderReader, VideoReader
 from pipelines.train_lstm import cli as train_cli
 
 

@@ -33,6 +33,7 @@ from models.motion_rules import trajectory_steps
 from pipelines.common import guards
 from pipelines.common.cli import run as run_cli
 from pipelines.common.cli import setup_logging
+from pipelines.dataset.presets import refuse_mixed_presets
 
 logger = logging.getLogger("pairvo.evaluate")
 
@@ -215,6 +216,9 @@ def evaluate_model(
         raise InputError(features, "no feature dataset here (no _manifest.json)")
     spec = meta["feature_spec"]
     check_spec(spec, manifest.get("schema_version"), str(features / "_manifest.json"))
+    scored_scenarios = scenarios or meta.get("train_scenarios") or []
+    # one model, one preset's features
+    refuse_mixed_presets(manifest, features, scored_scenarios, [split], "evaluated")
     scenarios = scenarios or meta.get("train_scenarios")
     if scenarios is None:
         raise InputError(

@@ -3,7 +3,6 @@ file) expanded into the sequences they hold (:class:`SequenceJob`), every one ch
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from collections import Counter
@@ -16,7 +15,7 @@ import configs
 from core.config import check_keys
 from core.errors import ConfigError, InputError
 from core.inputs import Expect, check_input
-from pipelines.readers import SequenceReader, SourceKind, open_input, open_sequence, parse_spec
+from pipelines.readers import SequenceReader, SourceKind, SyntheticReader, open_input, open_sequence, parse_spec
 
 #: what a ``video:`` or ``folder:`` source may say about how to read it: the keyword arguments of
 #: :func:`pipelines.readers.open_input` (intrinsics, timestamps, ground truth), in a job file too
@@ -49,6 +48,8 @@ class SequenceJob:
     intrinsics: dict
     kind: str
     options: dict[str, Any] = field(default_factory=dict)
+    #: what the reader said about its input, repeated when the job ends (a video that ended early)
+    notices: tuple[str, ...] = ()
 
 
 def open_job(job: SequenceJob) -> SequenceReader:
@@ -78,12 +79,10 @@ def resolve_sources(sources: Iterable[Source]) -> list[SequenceJob]:
             )
         if kind is SourceKind.SYNTHETIC:
             for d in _synthetic_dirs(path):
-                try:
-                    scene = json.loads((d / "scene.json").read_text(encoding="utf-8"))
-                except json.JSONDecodeError as exc:
-                    raise InputError(d / "scene.json", f"not valid JSON ({exc.msg})", line=exc.lineno) from None
-                split = str(scene.get("split", src.split or "")) or None
                 reader = open_sequence(f"synthetic:{d}")
+                assert isinstance(reader, SyntheticReader)  # what synthetic: opens
+                scene = reader.scene  # read and checked by the reader (pipelines.readers.synthetic.read_scene)
+                split = str(scene.get("split", src.split or "")) or None
                 scenario = src.scenario or str(scene.get("scenario") or "")
                 if not scenario:
                     raise InputError(d / "scene.json", "no scenario: give --scenario or a 'scenario' key")
@@ -97,6 +96,7 @@ def resolve_sources(sources: Iterable[Source]) -> list[SequenceJob]:
                         len(reader),
                         reader.intrinsics.to_dict(),
                         kind.value,
+                        notices=reader.notices,
                     )
                 )
         else:
@@ -118,6 +118,7 @@ def resolve_sources(sources: Iterable[Source]) -> list[SequenceJob]:
                     reader.intrinsics.to_dict(),
                     kind.value,
                     options,
+                    reader.notices,
                 )
             )
     keys = Counter((j.scenario, j.sequence) for j in jobs)

@@ -91,14 +91,22 @@ def test_mismatched_dataset_is_refused(tiny_features, tmp_path):
     conf = load_scenario_config("park")
     conf = conf.override(features=str(tiny_features), runs=str(tmp_path / "runs"), train={"max_epochs": 1})
     run_dir = train_lstm(conf, progress=False)
-    for key, value, message in [
-        ("fingerprint", "0" * 16, "fingerprint .* differs"),
-        ("schema_version", 999, "schema version 999"),
+    from features.preset import load_preset
+
+    def other_preset(manifest):  # every sequence's features made with other settings than the model's
+        orb = load_preset("orb")[0].to_dict()
+        manifest["config"] = orb
+        for entry in manifest["configs"].values():
+            entry["config"] = orb
+
+    for key, change, message in [
+        ("config", other_preset, "cannot be scored on these features: it was trained on .* holds 'orb'"),
+        ("schema_version", lambda m: m.update(schema_version=999), "schema version 999"),
     ]:
         copy = tmp_path / f"features-{key}"
         shutil.copytree(tiny_features, copy)
         manifest = json.loads((copy / "_manifest.json").read_text())
-        manifest[key] = value
+        change(manifest)
         (copy / "_manifest.json").write_text(json.dumps(manifest))
         with pytest.raises(InputError, match=message):
             evaluate_model(run_dir, copy, "test")

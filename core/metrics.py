@@ -8,6 +8,8 @@ Pure numerics on (N, 4, 4) camera-to-world poses that are already associated one
 
 from __future__ import annotations
 
+import json
+import logging
 import math
 from dataclasses import dataclass, field
 from enum import Enum
@@ -344,3 +346,14 @@ def finite_or_none(value: Any, where: str = "") -> tuple[Any, list[str]]:
         pairs = [finite_or_none(v, f"{where}[{i}]") for i, v in enumerate(value)]
         return [v for v, _ in pairs], [b for _, bs in pairs for b in bs]
     return value, []
+
+
+def finite_json(record: dict[str, Any], indent: int | None = 2) -> str:
+    """``record`` as JSON text that is JSON: a value that is not a finite number is ``null``, and
+    ``non_finite`` lists those keys (absent when there are none); a warning names them. Python's
+    ``json.dumps`` would write bare ``NaN`` / ``Infinity``, which other readers refuse."""
+    clean, non_finite = finite_or_none(record)
+    if non_finite:
+        logging.getLogger("pairvo").warning("not a finite number, written as null: %s", ", ".join(non_finite))
+        clean["non_finite"] = non_finite
+    return json.dumps(clean, indent=indent, allow_nan=False, default=str)

@@ -9,7 +9,6 @@ metric scale itself: ATE uses SE(3) alignment only.
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import os
 import time
@@ -23,7 +22,7 @@ from core.errors import InputError
 from core.evaluation import TrajectoryMetrics, evaluate_poses
 from core.geometry import compose_relative
 from core.limits import CAMERA_HEIGHT_RANGE, check_camera_height
-from core.metrics import Alignment
+from core.metrics import Alignment, finite_json
 from core.trajectory_io import Trajectory, write_kitti, write_tum
 from features.dataset import read_manifest
 from models.checkpoint import check_model_file
@@ -246,7 +245,7 @@ def evaluate_model(
     results = evaluate_sequences(net, seqs, out, model=str(run_dir))
     origin = "default" if camera_height is None else "option"
     report = EvaluationReport(str(run_dir), split, results, fallback, origin)
-    atomic_write_text(out / "metrics.json", json.dumps(report.to_dict(), indent=2) + "\n")
+    atomic_write_text(out / "metrics.json", finite_json(report.to_dict()) + "\n")
     return report
 
 
@@ -281,7 +280,7 @@ def _main(args) -> int:
     guards.check_outputs([guards.Output(out, folder=True)], [*guards.model_files(args.run_dir), args.features])
     report = evaluate_model(args.run_dir, args.features, args.split, args.scenario, args.out, args.camera_height)
     if args.json:
-        print(json.dumps(report.to_dict(), indent=2))
+        print(finite_json(report.to_dict()))
         return 0
     print(f"{'sequence':<28} {'pairs':>5} {'ATE m':>8} {'drift %':>8} {'t_err %':>8} {'speed RMSE':>10}")
     for s in report.sequences:

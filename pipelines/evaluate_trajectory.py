@@ -7,7 +7,6 @@ the CLI only parses arguments, calls it, and prints a table or JSON.
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import os
 from pathlib import Path
@@ -16,7 +15,7 @@ import numpy as np
 
 from core.errors import ConfigError, InputError
 from core.evaluation import TrajectoryMetrics, evaluate_poses
-from core.metrics import TURN_THRESHOLD_DEG_S, Alignment, DeltaUnit, finite_or_none
+from core.metrics import TURN_THRESHOLD_DEG_S, Alignment, DeltaUnit, finite_json
 from core.trajectory_io import Trajectory, TrajectoryFormat, associate, parse_format, read_trajectory
 from pipelines.common import guards
 from pipelines.common.cli import run as run_cli
@@ -136,13 +135,8 @@ def evaluate_files(
 
 
 def metrics_json(m: TrajectoryMetrics) -> str:
-    """The metrics as one JSON object, never with a bare NaN or Infinity (not JSON): a value that
-    is not a finite number is null, and ``non_finite`` lists those keys (absent when there are none)."""
-    record, non_finite = finite_or_none(m.to_dict())
-    if non_finite:
-        logger.warning("not a finite number, written as null: %s", ", ".join(non_finite))
-        record["non_finite"] = non_finite
-    return json.dumps(record, indent=2, allow_nan=False)
+    """The metrics as one JSON object, never with a bare NaN or Infinity (:func:`core.metrics.finite_json`)."""
+    return finite_json(m.to_dict())
 
 
 def format_table(m: TrajectoryMetrics) -> str:

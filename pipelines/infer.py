@@ -27,7 +27,6 @@ reported frames). The onnx backend (:mod:`models.onnx_runtime`) needs neither to
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import os
 import sys
@@ -43,6 +42,7 @@ from tqdm import tqdm
 
 from core.atomic import atomic_write_text
 from core.limits import CAMERA_HEIGHT_RANGE, check_principal_point, choose_camera_height
+from core.metrics import finite_json
 from core.timing import StageClock
 from core.trajectory_io import TrajectoryFormat, format_kitti_row, format_tum_row, parse_format
 from models.pretrained import DEFAULT_MODEL, SHIPPED
@@ -86,6 +86,8 @@ class InferResult(SessionResult):
     shipped: dict[str, Any] | None = None
     #: where ``camera_height_m`` came from: "option", "source" (the input records it) or "default"
     camera_height_from: str = "default"
+    #: what the source said about itself, repeated at the end (a video that ended early)
+    notices: tuple[str, ...] = ()
 
     @property
     def record_path(self) -> Path:
@@ -123,6 +125,7 @@ class InferResult(SessionResult):
             "stage_ms": self.stage_ms(),
             "status": self.status,
             "issues": [i.__dict__ for i in self.issues],
+            "notices": list(self.notices),
         }
 
 
@@ -153,7 +156,7 @@ def write_run_record(res: InferResult, model: Any = None) -> Path:
         "shipped_model": res.shipped,
         **{k: v for k, v in res.to_dict().items() if k not in ("out", "stage_ms", "issues")},
     }
-    return atomic_write_text(res.record_path, json.dumps(record, indent=2, default=str) + "\n")
+    return atomic_write_text(res.record_path, finite_json(record) + "\n")
 
 
 def infer(
@@ -291,6 +294,7 @@ def _result(
         model=None if vo.path is None else str(vo.path),
         shipped=vo.shipped,
         camera_height_from=height_from,
+        notices=tuple(reader.notices),
     )
 
 
@@ -325,6 +329,8 @@ def format_report(res: InferResult) -> str:
                 + (" (zero: the pose held still there)" if metres < 1e-6 else "")
             )
     lines += held_still_lines(res)
+    # said when the source was opened too, but a long run's first lines scroll away
+    lines += [f"note: {notice}" for notice in res.notices]
     return "\n".join(lines)
 
 
@@ -418,8 +424,6 @@ def _main(args: argparse.Namespace) -> int:
         scale=args.scale,
     )
     print(format_report(res))
-    for notice in reader.notices:  # said at the start too, but a long run's first lines scroll away
-        print(f"note: {notice}")
     return 0
 
 

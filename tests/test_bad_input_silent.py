@@ -137,6 +137,8 @@ def test_vo_infer_ends_saying_the_video_ended_early(run_dir, frames, tmp_path, c
     assert last.startswith("note: ") and "v.avi: the video ended early" in last and f"lists {n} frames" in last
     assert "ended early" in caplog.text  # said at the start as well
     assert len(read_tum(out)) < n
+    record = json.loads((tmp_path / "t.txt.json").read_text())
+    assert len(record["notices"]) == 1 and "v.avi: the video ended early" in record["notices"][0]
 
 
 # ------------------------------------------------------------------------------ $PAIRVO_CONFIGS
@@ -281,6 +283,21 @@ def test_json_never_holds_bare_nan_or_infinity(tmp_path, capsys):
 
     record = json.loads(out, parse_constant=refuse)
     assert record["drift_pct"] is None and "drift_pct" in record["non_finite"]
+
+
+def test_every_json_record_is_json_without_bare_nan(caplog):
+    """evaluate's metrics.json and vo-infer's run record go through the same writer as --json."""
+    from core.metrics import finite_json
+
+    text = finite_json({"a": float("nan"), "b": {"c": float("inf"), "d": 1.5}, "e": [1.0, float("-inf")]})
+
+    def refuse(constant):
+        raise AssertionError(f"bare {constant} in the record")
+
+    record = json.loads(text, parse_constant=refuse)
+    assert record["a"] is None and record["b"] == {"c": None, "d": 1.5} and record["e"] == [1.0, None]
+    assert record["non_finite"] == ["a", "b.c", "e[1]"] and "b.c" in caplog.text
+    assert "non_finite" not in json.loads(finite_json({"x": 1.0}))
 
 
 def test_a_1e308_trajectory_is_one_line_in_evaluate_trajectory(tmp_path, capsys):

@@ -196,6 +196,18 @@ def test_thread_counts_are_capped(orb_run, frames, tmp_path, capsys):
     assert cli(["--help"]) == 0 and f"1 to {max_threads()}" in capsys.readouterr().out
 
 
+@pytest.mark.parametrize("command", ["extract-features", "synthesize"])
+def test_worker_counts_are_capped(command, tmp_path, capsys):
+    """Landed code: --workers had no upper bound (100000 processes would be started)."""
+    from pipelines.extract_features import cli as extract_cli
+    from pipelines.synthesize import cli as synthesize_cli
+
+    run = extract_cli if command == "extract-features" else synthesize_cli
+    rc = run(["--workers", "100000", "--out", str(tmp_path / "out"), "--scenario", "park"])
+    parse_error(capsys, rc, "--workers", f"expected at most {max_threads()} worker processes")
+    assert not (tmp_path / "out").exists()
+
+
 # ------------------------------------------------------------------------------------------ non-finite poses
 
 

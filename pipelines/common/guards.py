@@ -90,21 +90,31 @@ nonnegative_int = int_at_least(0)
 positive_float = float_in(0.0)
 nonnegative_float = float_in(0.0, low_open=False)
 finite_float = float_in(-math.inf, low_open=False)
-workers = int_at_least(1, "one or more worker processes")
 scale = float_in(0.0, MAX_SCALE, why="upscaling beyond 4x adds no detail and multiplies the work")
 
 
-def threads(text: str) -> int:
-    """argparse type: a thread count from 1 to :func:`core.limits.max_threads` (four per core, at
-    most 256): far more threads than cores only run out of memory creating them."""
-    value = int_at_least(1, "one or more threads")(text)
-    bound = max_threads()
-    if value > bound:
-        raise argparse.ArgumentTypeError(
-            f"expected at most {bound} threads (four per core of this machine's {os.cpu_count() or 1}, "
-            f"at most {MAX_THREADS}), got {text!r}"
-        )
-    return value
+def count_per_core(what: str) -> Callable[[str], int]:
+    """argparse type: a count of ``what`` (threads, worker processes) from 1 to
+    :func:`core.limits.max_threads` (four per core, at most 256): far more than there are cores
+    only runs out of memory creating them (``libgomp: Out of memory``)."""
+    at_least_one = int_at_least(1, f"one or more {what}")
+
+    def parse(text: str) -> int:
+        value = at_least_one(text)
+        bound = max_threads()
+        if value > bound:
+            raise argparse.ArgumentTypeError(
+                f"expected at most {bound} {what} (four per core of this machine's {os.cpu_count() or 1}, "
+                f"at most {MAX_THREADS}), got {text!r}"
+            )
+        return value
+
+    parse.__name__ = f"number of {what}"
+    return parse
+
+
+threads = count_per_core("threads")
+workers = count_per_core("worker processes")
 
 
 def camera_height(text: str) -> float:

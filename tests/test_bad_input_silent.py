@@ -13,6 +13,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+from cli_assertions import one_line_error
 from infer_helpers import INTRINSICS, write_frames, write_video
 
 import configs
@@ -32,17 +33,6 @@ from pipelines.train_lstm import cli as train_cli
 def camera(width: int, height: int) -> CameraIntrinsics:
     """Intrinsics of ``width``×``height`` frames (write_frames' focal length)."""
     return CameraIntrinsics(300.0, 300.0, width / 2, height / 2, width, height)
-
-
-def one_line_error(capsys, rc: int, *needles: str) -> str:
-    err = capsys.readouterr().err
-    assert rc == 2, err
-    assert "Traceback" not in err
-    lines = [ln for ln in err.strip().splitlines() if ln]
-    assert len(lines) == 1, err
-    for needle in needles:
-        assert needle in lines[0], lines[0]
-    return lines[0]
 
 
 # ------------------------------------------------------------------------------ dangling symlinks

@@ -8,6 +8,7 @@ import cv2
 import numpy as np
 import pytest
 import torch
+from cli_assertions import one_line_error, parse_error
 from infer_helpers import CX, CY, FX, FY, INTRINSICS, save_untrained, write_video
 
 from core.trajectory_io import read_tum
@@ -19,23 +20,6 @@ from pipelines.readers import open_input
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory):
     return save_untrained(tmp_path_factory.mktemp("run") / "orb-run")
-
-
-def one_line_error(capsys, rc: int, *needles: str) -> str:
-    err = capsys.readouterr().err
-    assert rc == 2, err
-    assert "Traceback" not in err
-    lines = [ln for ln in err.strip().splitlines() if ln]
-    assert len(lines) == 1, err
-    for needle in needles:
-        assert needle in lines[0], lines[0]
-    return lines[0]
-
-
-def parse_error(capsys, rc: int, option: str, reason: str) -> None:
-    err = capsys.readouterr().err
-    assert rc == 2 and "Traceback" not in err
-    assert f"argument {option}: " in err and reason in err, err
 
 
 # ------------------------------------------------------------------------------------------ outputs

@@ -13,6 +13,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+from cli_assertions import one_line_error, parse_error
 from infer_helpers import CX, CY, FX, FY, INTRINSICS, folder_reader, save_untrained
 
 from core.errors import InputError
@@ -25,22 +26,6 @@ from pipelines.infer import cli, infer
 from pipelines.scenario_report import cli as report_cli
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def one_line_error(capsys, rc: int, *needles: str) -> str:
-    err = capsys.readouterr().err
-    assert rc == 2 and "Traceback" not in err, err
-    lines = [ln for ln in err.strip().splitlines() if ln]
-    assert len(lines) == 1, err
-    for needle in needles:
-        assert needle in lines[0], lines[0]
-    return lines[0]
-
-
-def parse_error(capsys, rc: int, option: str, reason: str) -> None:
-    err = capsys.readouterr().err
-    assert rc == 2 and "Traceback" not in err
-    assert f"argument {option}: " in err and reason in err, err
 
 
 def kitti_layout(frames: Path, seq: Path, cx: float = CX, scene: dict | None = None) -> Path:

@@ -14,24 +14,29 @@ the cue's step (1.65 m × step in camera heights) over the true step, at two sta
 Each ablation re-computes both with ONE candidate cause removed, using ground truth where needed
 (an oracle), on the same PSC inliers and seeds (``fit_road_plane`` on them reproduces the stored
 fit to 1e-14), and reports per clip the median ratio, the median |ratio − 1| per pair, and the
-*share* of the baseline's bias it removes, ``(ratio − base) / (1 − base)`` (1: all of it, > 1:
-overshoots, < 0: worse; null where the baseline is within 2 % of 1). The causes:
+*share* of the baseline's bias it removes, ``(ratio − base) / (1 − base)`` with ``base`` the
+baseline's median over the same pairs (1: all of it, > 1: overshoots, < 0: worse; null where
+that baseline is within 2 % of 1). The causes:
 
 - (a) the normal: the refit with a fixed normal (``inv_d_for_normal`` on the pair's moments):
-  the run's median normal (non-causal), the pair's own normal with its component along the true
-  motion direction removed (a car's camera moves parallel to the road under it: the pitch from the
-  truth, the roll from the fit), the run's median of those, and, where the car turns (> 1° per
-  pair), the true rotation axis (the normal of the plane the car drives on);
+  the run's median normal (non-causal; all pairs, and the pairs with at least the median inlier
+  count), the pair's own normal with its component along the true motion direction removed (a
+  car's camera moves parallel to the road under it: the pitch from the truth, the roll from the
+  fit), the run's median of those (the *mount normal*) made perpendicular to each pair's true
+  motion, the pair's own normal made perpendicular to the E direction instead (no oracle), and, where the car
+  turns (> 1° per pair), the true rotation axis (the normal of the plane the car drives on);
 - the pose: the fit with the true rotation and translation direction instead of the E pose;
 - (b) non-road points: a tighter / looser inlier band (``tol_px``), a narrower ROI (|x| < 0.25);
 - (d) the slope / crest ahead: points nearer / farther than 10.5 m only (the road inliers' median
-  depth; depth from the E triangulation × the true step), and the *road-ahead oracle*: the true
+  depth; depth from the E triangulation × the true step), with their own normal and with the
+  mount normal (so that only the distance is fitted), and the *road-ahead oracle*: the true
   distance from the camera to the plane of the road under the camera's next positions across the
   pair's road-inlier depths (from the future poses, the mount normal of the previous item), used in
   place of the camera height (pairs with those future frames in the clip only, with their own
   baseline);
 - (e) the rule's parts: no 5-step median, the 5-step median's lag (the true step smoothed the
-  same way), the 100-pair normal median (a whole-run median instead), a minimum inlier count;
+  same way), the 100-pair normal median (each pair's own normal instead; the whole-run median
+  is in (a)), a minimum road-inlier count;
   and the ratio per bin of true step length and of road-inlier parallax;
 - (c) the ratio per bin of road-inlier count;
 - (f) the keypoint cap: re-extracted with ``n_features`` doubled (4,000).
@@ -482,7 +487,8 @@ def main() -> dict:
     for clip, path in CLIPS.items():
         for size, scale in SCALES.items():
             res = measure(path, scale, conf)
-            w, h = open_sequence(f"kitti:{path}").intrinsics.width, open_sequence(f"kitti:{path}").intrinsics.height
+            intr = open_sequence(f"kitti:{path}").intrinsics
+            w, h = intr.width, intr.height
             label = f"real KITTI {clip} clip, {round(w * scale)}x{round(h * scale)} ({size})"
             results["data"][label] = res
             print(label, json.dumps({k: v for k, v in res["baseline"].items()}), flush=True)

@@ -13,6 +13,7 @@ import dataclasses
 import difflib
 import hashlib
 import json
+import math
 import os
 import types
 import typing
@@ -100,9 +101,43 @@ def _convert(tp: Any, value: Any, data: Any, key: str, what: str, source: str | 
     if origin is tuple and isinstance(value, (list, tuple)):
         args = typing.get_args(tp)
         if len(args) == 2 and args[1] is Ellipsis:
+            # elements of a plain type are checked by the dataclass (a list of seeds says so as a whole)
+            if args[0] in _SCALARS:
+                return tuple(value)
             return tuple(_convert(args[0], v, data, key, what, source) for v in value)
         return tuple(value)
+    if tp in _SCALARS:
+        scalar = _scalar(tp, value)
+        if scalar is None:
+            raise ConfigError(f"{where(data, key, source)}: {what}.{key} must be {_SCALARS[tp]}, got {value!r}")
+        return scalar
     return value
+
+
+#: the plain field types a config value is checked against, and how an error names them
+_SCALARS: dict[Any, str] = {bool: "true or false", int: "an integer", float: "a finite number", str: "a string"}
+
+
+def _scalar(tp: type, value: Any) -> Any:
+    """``value`` as a ``tp`` field (bool, int, float, str), or None when it is not one: a library
+    would otherwise get ``2000.7`` features, NaN, or ``"no"`` (a true string) for false. Spellings
+    that mean one value are taken, as preset files write them (``"3"`` or ``3.0`` for an integer,
+    a number as a name); a valid value is returned as it is (fingerprints do not change)."""
+    if tp is bool:
+        return value if isinstance(value, bool) else None
+    if isinstance(value, bool) or not isinstance(value, (str, int, float)):  # True is no number here
+        return None
+    if tp is str:
+        return str(value)
+    try:
+        number = int(value) if tp is int and isinstance(value, str) else float(value)
+    except (ValueError, OverflowError):
+        return None
+    if not math.isfinite(number):
+        return None
+    if tp is int:
+        return int(number) if float(number).is_integer() else None
+    return number if isinstance(value, str) else value
 
 
 def build(
@@ -149,6 +184,8 @@ def build(
         return cls(**kwargs)
     except (TypeError, ValueError) as exc:
         raise ConfigError(f"{where(data, None, source)}: {what}: {' '.join(str(exc).split())}") from None
+    except ConfigError as exc:  # a range check of the dataclass: it names the key, this adds the file
+        raise ConfigError(f"{where(data, None, source)}: {exc}") from None
 
 
 def _subset(data: Located, ignored: set[str]) -> Located:

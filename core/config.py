@@ -98,6 +98,8 @@ def _convert(tp: Any, value: Any, data: Any, key: str, what: str, source: str | 
                 f"{where(data, key, source)}: {what}.{key} is {value!r}{closest(value, map(str, choices))}; "
                 f"expected one of {choices}"
             ) from None
+    if origin is tuple and isinstance(value, (str, int, float)) and typing.get_args(tp)[-1:] == (Ellipsis,):
+        value = [value]  # one value is a list of one (a string is no list of its letters)
     if origin is tuple and isinstance(value, (list, tuple)):
         args = typing.get_args(tp)
         if len(args) == 2 and args[1] is Ellipsis:
@@ -109,7 +111,7 @@ def _convert(tp: Any, value: Any, data: Any, key: str, what: str, source: str | 
     if tp in _SCALARS:
         scalar = _scalar(tp, value)
         if scalar is None:
-            raise ConfigError(f"{where(data, key, source)}: {what}.{key} must be {_SCALARS[tp]}, got {value!r}")
+            raise ConfigError(f"{where(data, key, source)}: {what}: {key} must be {_SCALARS[tp]}, got {value!r}")
         return scalar
     return value
 

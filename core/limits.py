@@ -6,7 +6,9 @@ refused with the same line wherever it enters, instead of turning into NaN poses
 
 - the camera height above the road (:func:`check_camera_height`; :func:`choose_camera_height`
   picks the height a run uses: the caller's, else the source's own, else KITTI's);
-- the principal point, which lies on the image (:func:`check_principal_point`);
+- the principal point, which lies on the image, and the focal lengths, which give a field of view a
+  pinhole camera can have (:func:`check_principal_point`, :func:`check_camera_matrix`);
+- a frame rate (:func:`check_fps`);
 - how far frames may be upscaled (:data:`MAX_SCALE`) and the smallest frame side (:data:`MIN_FRAME_SIDE`);
 - how many threads one job may ask for (:func:`max_threads`).
 """
@@ -14,6 +16,7 @@ refused with the same line wherever it enters, instead of turning into NaN poses
 from __future__ import annotations
 
 import logging
+import math
 import os
 from dataclasses import dataclass
 from typing import Any
@@ -36,6 +39,15 @@ CAMERA_HEIGHT_RANGE = f"{MIN_CAMERA_HEIGHT_M:g}–{MAX_CAMERA_HEIGHT_M:g} m"
 MAX_SCALE = 4.0
 #: the shorter side a frame must keep after resizing for features to be found at all
 MIN_FRAME_SIDE = 32
+
+#: the horizontal and vertical fields of view (degrees) a pinhole calibration may give: a focal
+#: length outside (from 115x the image side down to 0.044x) is in other units (mm, metres) or a typo,
+#: and every pair's geometry fails on it without a word
+MIN_FOV_DEG, MAX_FOV_DEG = 0.5, 170.0
+#: the frame rates (frames/s) pairvo accepts: one frame per 100 s (a time-lapse) up to a high-speed
+#: camera; outside, the steps' time differences overflow the model's float32 inputs (NaN motion)
+MIN_FPS, MAX_FPS = 0.01, 10000.0
+FPS_RANGE = f"{MIN_FPS:g}–{MAX_FPS:g} frames/s"
 
 #: the most threads a job may ask for, whatever the machine: beyond, OpenMP runs out of memory
 #: creating them (``libgomp: Out of memory``) long before they could help
@@ -113,6 +125,30 @@ def check_principal_point(cx: float, cy: float, width: int, height: int, where: 
             f"principal point cx={cx:g}, cy={cy:g} is outside the {width}x{height} image: cx must be in "
             f"[0, {width}] and cy in [0, {height}] (a calibration for another resolution, or cx and cy swapped?)",
         )
+
+
+def check_camera_matrix(fx: float, fy: float, cx: float, cy: float, width: int, height: int, where: Any = None) -> None:
+    """InputError naming ``where`` unless the focal lengths give fields of view of
+    :data:`MIN_FOV_DEG`–:data:`MAX_FOV_DEG` on the ``width``×``height`` image and the principal
+    point lies on it (:func:`check_principal_point`)."""
+    for name, focal, side in (("fx", fx, width), ("fy", fy, height)):
+        fov = math.degrees(2.0 * math.atan2(side / 2.0, focal)) if focal > 0 else math.nan
+        if not MIN_FOV_DEG <= fov <= MAX_FOV_DEG:
+            low, high = (side / 2.0 / math.tan(math.radians(f / 2.0)) for f in (MAX_FOV_DEG, MIN_FOV_DEG))
+            raise InputError(
+                where,
+                f"focal length {name}={focal:g} px gives a field of view of {fov:.3g}° over the {side} px image: "
+                f"expected {MIN_FOV_DEG:g}–{MAX_FOV_DEG:g}° ({name} {low:.4g}–{high:.4g} px; a calibration in "
+                "other units, or for another resolution?)",
+            )
+    check_principal_point(cx, cy, width, height, where)
+
+
+def check_fps(value: float, where: Any = None) -> float:
+    """``value`` as a frame rate, or InputError naming ``where`` when it is outside :data:`FPS_RANGE`."""
+    if not MIN_FPS <= value <= MAX_FPS:  # NaN fails too
+        raise InputError(where, f"frame rate must be {FPS_RANGE}, got {value:g}")
+    return float(value)
 
 
 def max_threads() -> int:

@@ -7,6 +7,7 @@ reader never sees half a trajectory. Both formats are what evo and the KITTI dev
 
 from __future__ import annotations
 
+import codecs
 import logging
 import os
 from dataclasses import dataclass
@@ -104,19 +105,27 @@ def _is_float(s: str) -> bool:
 def data_lines(path: str | os.PathLike):
     """Yield (line number, stripped text) of lines that are neither blank nor ``#`` comments.
 
-    CRLF or CR line ends and a UTF-8 byte-order mark are accepted. A FIFO, a device, a folder or a
-    symlink loop is refused before it is opened (:func:`core.inputs.check_input`)."""
+    CRLF or CR line ends and a UTF-8 byte-order mark are accepted. A comment may be in any
+    encoding (a Latin-1 ``# caméra`` is skipped like any comment); a data line must be UTF-8,
+    else InputError with its line and the byte. A FIFO, a device, a folder or a symlink loop is
+    refused before it is opened (:func:`core.inputs.check_input`)."""
     path = check_input(path, Expect.FILE, "text file", missing="file not found")
     try:
-        with open(path, encoding="utf-8-sig") as fh:
-            for lineno, line in enumerate(fh, 1):
-                text = line.strip()
-                if text and not text.startswith("#"):
-                    yield lineno, text
+        data = path.read_bytes()
     except FileNotFoundError:  # removed since the check
         raise InputError(path, "file not found") from None
-    except UnicodeDecodeError:
-        raise InputError(path, "not a text file") from None
+    for lineno, raw in enumerate(data.removeprefix(codecs.BOM_UTF8).splitlines(), 1):
+        if b"\0" in raw:
+            raise InputError(path, "not a text file (binary data)", line=lineno)
+        stripped = raw.strip()
+        if not stripped or stripped.startswith(b"#"):
+            continue
+        try:
+            yield lineno, stripped.decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise InputError(
+                path, f"not UTF-8 text (byte 0x{stripped[exc.start]:02x}): save the file as UTF-8", line=lineno
+            ) from None
 
 
 def time_order(stamps: np.ndarray, path: str | os.PathLike | None, lines: np.ndarray | None = None) -> np.ndarray:

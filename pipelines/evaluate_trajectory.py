@@ -226,7 +226,9 @@ def build_parser() -> argparse.ArgumentParser:
         f"figures on straight and turning pairs (default {TURN_THRESHOLD_DEG_S:g})",
     )
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
-    p.add_argument("--plot", type=Path, help="also write a PNG: top-down trajectories and error along the path")
+    p.add_argument(
+        "--plot", type=guards.output_file, help="also write a PNG: top-down trajectories and error along the path"
+    )
     return p
 
 

@@ -13,13 +13,13 @@ from pathlib import Path
 from models.checkpoint import check_model_file
 from pipelines.common.cli import run as run_cli
 from pipelines.common.cli import setup_logging
-from pipelines.common.guards import Output, check_outputs, model_files
+from pipelines.common.guards import Output, check_outputs, model_files, output_file
 
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="export-model", description=__doc__.splitlines()[0].split(": ", 1)[1])
     p.add_argument("run_dir", type=Path, help="a train-lstm run folder (or its model.pt)")
-    p.add_argument("--out", type=Path, required=True, help="the .onnx file to write")
+    p.add_argument("--out", type=output_file, required=True, help="the .onnx file to write")
     p.add_argument("--overwrite", action="store_true", help="re-export even if OUT is already this model's export")
     p.add_argument("-v", "--verbose", action="store_true")
     return p

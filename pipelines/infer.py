@@ -41,7 +41,7 @@ import numpy as np
 from tqdm import tqdm
 
 from core.atomic import atomic_write_text
-from core.limits import CAMERA_HEIGHT_RANGE, check_principal_point, choose_camera_height
+from core.limits import CAMERA_HEIGHT_RANGE, check_camera_matrix, choose_camera_height
 from core.metrics import finite_json
 from core.timing import StageClock
 from core.trajectory_io import TrajectoryFormat, format_kitti_row, format_tum_row, parse_format
@@ -198,7 +198,7 @@ def infer(
     vo = VOModel.load(model, backend, preset, threads)
     reader = source if isinstance(source, SequenceReader) else open_input(source)
     K = reader.intrinsics
-    check_principal_point(K.cx, K.cy, K.width, K.height, f"{reader.root} (its calibration)")
+    check_camera_matrix(K.fx, K.fy, K.cx, K.cy, K.width, K.height, f"{reader.root} (its calibration)")
     height = choose_camera_height(camera_height, reader.camera_height, reader.root)
     used_scale = vo.frame_scale(K.width, K.height, scale, reader.root)
     if not is_unit_scale(used_scale):
@@ -362,7 +362,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--input", required=True, help="video file | image folder | KIND:PATH (kitti:, tum:, euroc:, …)")
     add_input_options(p)
-    p.add_argument("--out", required=True, type=Path, help="trajectory file to write")
+    p.add_argument("--out", required=True, type=guards.output_file, help="trajectory file to write")
     p.add_argument("--format", choices=[f.value for f in TrajectoryFormat], default=TrajectoryFormat.TUM.value)
     p.add_argument(
         "--backend",
@@ -407,9 +407,9 @@ def _main(args: argparse.Namespace) -> int:
     input_path = split_source(args.input)[1]
     guards.check_outputs(infer_outputs(args.out), [input_path, *guards.model_files(args.model), args.calib, args.times])
     reader = open_input(args.input, **input_options(args))
-    if args.calib is not None or args.cx is not None:  # name what gave the principal point
+    if args.calib is not None or args.cx is not None:  # name what gave the camera matrix
         K = reader.intrinsics
-        check_principal_point(K.cx, K.cy, K.width, K.height, args.calib or "--cx/--cy")
+        check_camera_matrix(K.fx, K.fy, K.cx, K.cy, K.width, K.height, args.calib or "--fx/--fy/--cx/--cy")
     res = infer(
         args.model,
         reader,

@@ -82,7 +82,9 @@ def run(
     ``--debug`` (added here to every command) re-raises everything instead, for a full traceback.
     """
     parser.add_argument("--debug", action="store_true", help="show the full traceback on errors")
+    argv = list(sys.argv[1:] if argv is None else argv)
     try:
+        refuse_empty_values(parser, argv)
         args = parser.parse_args(argv)
     except SystemExit as exc:  # a refused option (argparse printed why) or --help: its exit code
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
@@ -111,6 +113,21 @@ def run(
         if args.debug:
             raise
         return _bug(parser.prog)
+
+
+def refuse_empty_values(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
+    """argparse's error (exit 2) for an empty value (``--out ""``, ``--calib=``, an empty positional):
+    as a path it would be ``.``, the current folder, which no option means (``--out ""`` was a
+    traceback, ``--input ""`` read the current folder)."""
+    for i, token in enumerate(argv):
+        if token == "":
+            before = parser._option_string_actions.get(argv[i - 1]) if i > 0 else None
+            name = argv[i - 1] if before is not None and before.nargs != 0 else "a positional argument"
+        elif token.startswith("--") and token.endswith("=") and len(token) > 3:
+            name = token[:-1]
+        else:
+            continue
+        parser.error(f"argument {name}: expected a value, got an empty string")
 
 
 def _bug(prog: str) -> int:

@@ -31,8 +31,10 @@ from typing import Any
 from core import atomic
 from core.errors import InputError, Interrupted
 from core.limits import (  # noqa: F401  (MIN_FRAME_SIDE: the readers' size check, re-exported)
+    MAX_FPS,
     MAX_SCALE,
     MAX_THREADS,
+    MIN_FPS,
     MIN_FRAME_SIDE,
     check_camera_height,
     max_threads,
@@ -91,6 +93,7 @@ positive_float = float_in(0.0)
 nonnegative_float = float_in(0.0, low_open=False)
 finite_float = float_in(-math.inf, low_open=False)
 scale = float_in(0.0, MAX_SCALE, why="upscaling beyond 4x adds no detail and multiplies the work")
+fps = float_in(MIN_FPS, MAX_FPS, low_open=False, why="frames per second")
 
 
 def count_per_core(what: str) -> Callable[[str], int]:
@@ -139,6 +142,16 @@ def check_scaled_size(width: int, height: int, factor: float, where: Any = None)
 
 
 # ---------------------------------------------------------------------------------------------- outputs
+
+
+def output_file(text: str) -> Path:
+    """argparse type: a file to write. A path ending in ``/`` names a folder, which ``Path`` would
+    silently drop (``--out runs/`` wrote a file named ``runs``): refused, asking for a file name."""
+    if text.endswith(("/", os.sep)):
+        raise argparse.ArgumentTypeError(
+            f"{text!r} ends with '/', which names a folder; this output is a file: give a file path (e.g. {text}NAME)"
+        )
+    return Path(text)
 
 
 def _identity(path: str | os.PathLike) -> tuple[int, int] | None:

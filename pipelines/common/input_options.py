@@ -7,6 +7,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
+from core.limits import FPS_RANGE
 from core.trajectory_io import TrajectoryFormat
 from pipelines.common import guards
 
@@ -34,8 +35,8 @@ def add_input_options(parser: argparse.ArgumentParser, poses: bool = False, appl
     )
     g.add_argument(
         "--fps",
-        type=guards.positive_float,
-        help="frame rate when there are no timestamps (folder default 10; video: the container's)",
+        type=guards.fps,
+        help=f"frame rate when there are no timestamps, {FPS_RANGE} (folder default 10; video: the container's)",
     )
     if poses:
         g.add_argument("--poses", help="image folder: ground-truth poses, one per image, in image order")

@@ -35,7 +35,7 @@ from .folder import ImageFolderReader
 from .kitti import KittiReader
 from .synthetic import SyntheticReader
 from .tum import TumReader
-from .video import VideoReader, read_speeds
+from .video import CANNOT_OPEN, VideoReader, frame_size, read_speeds
 
 logger = logging.getLogger("pairvo.readers")
 
@@ -141,9 +141,7 @@ def _video_size(path: Path) -> tuple[int, int] | None:
     """(width, height) of a video's frames from its container, or None when OpenCV cannot open it."""
     cap = cv2.VideoCapture(str(path))
     try:
-        if not cap.isOpened():
-            return None
-        return int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)), int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT))
+        return frame_size(cap)
     finally:
         cap.release()
 
@@ -194,7 +192,7 @@ def open_input(
     if has_intrinsics:
         size = image_size(list_images(path)[0]) if kind is SourceKind.FOLDER else _video_size(path)
         if size is None:
-            raise InputError(path, "OpenCV cannot open this video")
+            raise InputError(path, CANNOT_OPEN)
         intrinsics = intrinsics_from_args(calib, fx, fy, cx, cy, width=size[0], height=size[1])
     if kind is SourceKind.VIDEO:
         if times is not None or poses is not None:

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from core.errors import InputError
+from core.limits import check_fps
 from core.trajectory_io import TrajectoryFormat, parse_format, read_kitti_poses, read_timestamps, read_tum
 
 from .base import CameraIntrinsics, ImageListReader
@@ -50,9 +51,7 @@ class ImageFolderReader(ImageListReader):
         if not isinstance(intrinsics, CameraIntrinsics):
             self._extra_inputs.append(Path(intrinsics))
 
-        if not fps > 0:
-            raise InputError(None, f"fps must be positive, got {fps}")
-        self._timestamps = np.arange(n) / float(fps)
+        self._timestamps = np.arange(n) / check_fps(fps, path)
         self._poses = None
         if poses is not None:
             fmt = parse_format(pose_format)

@@ -11,6 +11,7 @@ import cv2
 import numpy as np
 
 from core.errors import FrameReadError, InputError
+from core.limits import check_fps
 
 from .base import CameraIntrinsics, SequenceReader
 from .common import IntrinsicsLike, data_lines, intrinsics_from_K, intrinsics_source, parse_numbers
@@ -21,6 +22,20 @@ logger = logging.getLogger("pairvo.readers")
 MAX_GRAB_GAP = 64
 
 NEEDS_INTRINSICS = "a video needs camera intrinsics: pass --calib FILE or --fx --fy --cx --cy"
+
+
+#: why a file is not used as a video: OpenCV cannot open it, or opens it with no frame size (a
+#: damaged image or an unknown format under an image's name: OpenCV's image-sequence reader)
+CANNOT_OPEN = "OpenCV cannot open this video (or it has no frame size)"
+
+
+def frame_size(cap: cv2.VideoCapture) -> tuple[int, int] | None:
+    """(width, height) of an opened capture's frames, or None when it is not open or reports a
+    size of zero (later, a 0x0 frame size is no error message but a traceback)."""
+    if not cap.isOpened():
+        return None
+    width, height = int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)), int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT))
+    return (width, height) if width > 0 and height > 0 else None
 
 
 def read_speeds(path: str | os.PathLike) -> np.ndarray:
@@ -67,10 +82,10 @@ class VideoReader(SequenceReader):
             raise InputError(path, NEEDS_INTRINSICS)
         cap = cv2.VideoCapture(str(path))
         try:
-            if not cap.isOpened():
-                raise InputError(path, "OpenCV cannot open this video")
-            width = int(cap.get(cv2.CAP_PROP_FRAME_WIDTH))
-            height = int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT))
+            size = frame_size(cap)
+            if size is None:
+                raise InputError(path, CANNOT_OPEN)
+            width, height = size
             container_fps = cap.get(cv2.CAP_PROP_FPS)
             container_frames = cap.get(cv2.CAP_PROP_FRAME_COUNT)
             n = 0
@@ -91,9 +106,7 @@ class VideoReader(SequenceReader):
             if not (math.isfinite(container_fps) and container_fps > 0):
                 raise InputError(path, "the container gives no frame rate: pass fps")
             fps = container_fps
-        if not fps > 0:
-            raise InputError(path, f"fps must be positive, got {fps}")
-        self.fps = float(fps)
+        self.fps = check_fps(fps, path)
         self._timestamps = np.arange(n) / self.fps
 
         src = intrinsics_source(intrinsics)
@@ -144,7 +157,7 @@ class VideoReader(SequenceReader):
                 self._cap = cv2.VideoCapture(str(self.root))
                 self._next = 0
                 if not self._cap.isOpened():
-                    raise FrameReadError(self.root, "OpenCV cannot open this video")
+                    raise FrameReadError(self.root, CANNOT_OPEN)
             gap = index - self._next
             if gap < 0 or gap > MAX_GRAB_GAP:
                 self._cap.set(cv2.CAP_PROP_POS_FRAMES, index)

@@ -137,7 +137,7 @@ def check_camera_matrix(fx: float, fy: float, cx: float, cy: float, width: int, 
             low, high = (side / 2.0 / math.tan(math.radians(f / 2.0)) for f in (MAX_FOV_DEG, MIN_FOV_DEG))
             raise InputError(
                 where,
-                f"focal length {name}={focal:g} px gives a field of view of {fov:.3g}° over the {side} px image: "
+                f"focal length {name}={focal:g} px gives a field of view of {fov:.2f}° over the {side} px image: "
                 f"expected {MIN_FOV_DEG:g}–{MAX_FOV_DEG:g}° ({name} {low:.4g}–{high:.4g} px; a calibration in "
                 "other units, or for another resolution?)",
             )

@@ -49,6 +49,10 @@ MIN_FOV_DEG, MAX_FOV_DEG = 0.5, 170.0
 MIN_FPS, MAX_FPS = 0.01, 10000.0
 FPS_RANGE = f"{MIN_FPS:g}–{MAX_FPS:g} frames/s"
 
+#: the most frames and sequences one synthesize call renders: more is a typo (1e11 frames asked
+#: numpy for 7 TiB), and a longer drive is many sequences
+MAX_SYNTH_FRAMES, MAX_SYNTH_SEQUENCES = 100_000, 10_000
+
 #: the most threads a job may ask for, whatever the machine: beyond, OpenMP runs out of memory
 #: creating them (``libgomp: Out of memory``) long before they could help
 MAX_THREADS = 256

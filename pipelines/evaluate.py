@@ -21,6 +21,7 @@ from core.atomic import atomic_write_text
 from core.errors import InputError
 from core.evaluation import TrajectoryMetrics, evaluate_poses
 from core.geometry import compose_relative
+from core.inputs import Expect, check_input
 from core.limits import CAMERA_HEIGHT_RANGE, check_camera_height
 from core.metrics import Alignment, finite_json
 from core.trajectory_io import Trajectory, write_kitti, write_tum
@@ -276,6 +277,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _main(args) -> int:
     setup_logging(args.verbose)
+    if os.path.lexists(args.run_dir):  # a file is no run folder (the default --out goes inside it)
+        check_input(args.run_dir, Expect.FOLDER, "RUN_DIR (a train-lstm run folder)")
     out = args.out if args.out is not None else default_out(args.run_dir, args.split)
     guards.check_outputs([guards.Output(out, folder=True)], [*guards.model_files(args.run_dir), args.features])
     report = evaluate_model(args.run_dir, args.features, args.split, args.scenario, args.out, args.camera_height)

@@ -15,6 +15,7 @@ import os
 from collections.abc import Sequence
 
 from core.errors import ConfigError
+from core.limits import MAX_SYNTH_FRAMES, MAX_SYNTH_SEQUENCES
 from core.scenarios import SCENARIOS
 from pipelines.common import guards
 from pipelines.common.cli import run as run_cli
@@ -29,8 +30,20 @@ __all__ = ["cli", "synthesize", "synthesize_paired_night"]
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="synthesize", description=__doc__.split("\n\n")[0])
     p.add_argument("--scenario", required=True, help=f"one of: {', '.join(SCENARIOS)}")
-    p.add_argument("--sequences", type=guards.positive_int, default=1)
-    p.add_argument("--frames", type=guards.int_at_least(2, "two frames make the first pair"), default=100)
+    p.add_argument(
+        "--sequences",
+        type=guards.int_at_least(1, high=MAX_SYNTH_SEQUENCES),
+        default=1,
+        help=f"1 to {MAX_SYNTH_SEQUENCES}",
+    )
+    p.add_argument(
+        "--frames",
+        type=guards.int_at_least(
+            2, "two frames make the first pair", MAX_SYNTH_FRAMES, "render more sequences instead"
+        ),
+        default=100,
+        help=f"frames per sequence, 2 to {MAX_SYNTH_FRAMES}",
+    )
     p.add_argument("--split", default=Split.TRAIN.value, help="train | val | test")
     p.add_argument("--seed", type=guards.nonnegative_int, default=0)
     p.add_argument("--out", required=True, help="output root; sequences go to OUT/<scenario>/<split>/NN")

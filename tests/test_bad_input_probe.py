@@ -163,3 +163,39 @@ def test_a_data_line_that_is_not_utf8_names_its_line_and_byte(tmp_path):
     shutil.copy(REPO / "models" / "pretrained" / "park" / "model.pt", path)
     with pytest.raises(InputError, match=r":\d+: not a text file \(binary data\)"):
         read_timestamps(path)
+
+
+# ------------------------------------------------------------------------------------------ commands
+
+
+def test_a_one_frame_source_is_refused_before_the_dataset_is_made(frames, tmp_path, capsys):
+    from pipelines.extract_features import cli as extract_cli
+
+    one = tmp_path / "one"
+    one.mkdir()
+    shutil.copy(sorted(frames.glob("*.png"))[0], one / "000000.png")
+    out = tmp_path / "ds"
+    argv = ["--source", f"folder:{one}", *INTRINSICS, "--scenario", "s", "--split", "train", "--out", str(out)]
+    rc = extract_cli([*argv, "--no-progress"])  # was FileNotFoundError: ds/pairs, with ds left behind
+    one_line_error(capsys, rc, str(one), "1 frame(s): a sequence needs at least 2 frames")
+    assert not out.exists()
+
+
+def test_synthesize_bounds_its_frame_and_sequence_counts(tmp_path, capsys):
+    from pipelines.synthesize import cli as synth_cli
+
+    base = ["--scenario", "park", "--out", str(tmp_path / "s")]
+    parse_error(capsys, synth_cli([*base, "--frames", "100000000000"]), "--frames", "at most 100000")  # was 7 TiB
+    parse_error(capsys, synth_cli([*base, "--sequences", "100000000000"]), "--sequences", "at most 10000")
+
+
+def test_a_file_for_a_folder_is_said_to_be_a_file(tmp_path, capsys):
+    from pipelines.evaluate import cli as evaluate_cli
+    from pipelines.synthesize import cli as synth_cli
+
+    a_file = tmp_path / "notes.txt"
+    a_file.write_text("x\n")
+    rc = synth_cli(["--scenario", "park", "--frames", "3", "--preset-dir", str(a_file), "--out", str(tmp_path / "s")])
+    one_line_error(capsys, rc, str(a_file), "(--preset-dir) is a file, expected a folder")  # was notes.txt/park.yaml
+    rc = evaluate_cli(["--features", str(tmp_path), str(a_file)])  # was "--out cannot be created: … not a folder"
+    one_line_error(capsys, rc, str(a_file), "RUN_DIR (a train-lstm run folder) is a file")

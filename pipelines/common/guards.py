@@ -55,13 +55,18 @@ def _number(text: str, kind: type) -> Any:
     return value
 
 
-def int_at_least(low: int, why: str = "") -> Callable[[str], int]:
-    """argparse type: an integer >= ``low``; ``why`` is added to the refusal."""
+def int_at_least(low: int, why: str = "", high: int | None = None, why_high: str = "") -> Callable[[str], int]:
+    """argparse type: an integer >= ``low`` (and <= ``high``); ``why``, ``why_high`` are added to
+    the refusals."""
 
     def parse(text: str) -> int:
         value = _number(text, int)
         if value < low:
             raise argparse.ArgumentTypeError(f"expected an integer >= {low}{f' ({why})' if why else ''}, got {text!r}")
+        if high is not None and value > high:
+            raise argparse.ArgumentTypeError(
+                f"expected at most {high}{f' ({why_high})' if why_high else ''}, got {text!r}"
+            )
         return value
 
     parse.__name__ = f"integer >= {low}"

@@ -15,7 +15,15 @@ import configs
 from core.config import check_keys
 from core.errors import ConfigError, InputError
 from core.inputs import Expect, check_input
-from pipelines.readers import SequenceReader, SourceKind, SyntheticReader, open_input, open_sequence, parse_spec
+from pipelines.readers import (
+    SequenceReader,
+    SourceKind,
+    SyntheticReader,
+    open_input,
+    open_sequence,
+    parse_spec,
+    split_source,
+)
 
 #: what a ``video:`` or ``folder:`` source may say about how to read it: the keyword arguments of
 #: :func:`pipelines.readers.open_input` (intrinsics, timestamps, ground truth), in a job file too
@@ -120,6 +128,12 @@ def resolve_sources(sources: Iterable[Source]) -> list[SequenceJob]:
                     options,
                     reader.notices,
                 )
+            )
+    for job in jobs:  # a single frame makes no pair: nothing to write, and no dataset to describe
+        if job.n_frames < 2:
+            raise InputError(
+                split_source(job.spec)[1],
+                f"{job.n_frames} frame(s): a sequence needs at least 2 frames (one pair) to extract",
             )
     keys = Counter((j.scenario, j.sequence) for j in jobs)
     dup = [k for k, c in keys.items() if c > 1]

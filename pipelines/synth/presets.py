@@ -19,6 +19,7 @@ from typing import Any
 import configs
 from core.config import Located, build, closest, where
 from core.errors import ConfigError, InputError
+from core.inputs import Expect, check_input
 from core.scenarios import Scenario
 
 from .config import CameraConfig, Lighting, PhotometryConfig, SceneConfig, SynthConfig, TrajectoryConfig
@@ -93,7 +94,8 @@ def preset_path(scenario: Scenario, preset_dir: str | os.PathLike | None = None)
     (``$PAIRVO_CONFIGS/synth/`` first)."""
     if preset_dir is None:
         return configs.config_path("synth", scenario.value)
-    path = Path(preset_dir) / f"{scenario.value}.yaml"
+    folder = check_input(preset_dir, Expect.FOLDER, "the preset folder (--preset-dir)")
+    path = folder / f"{scenario.value}.yaml"
     if not path.is_file():
         raise InputError(path, "scenario preset not found")
     return path

@@ -199,3 +199,32 @@ def test_a_file_for_a_folder_is_said_to_be_a_file(tmp_path, capsys):
     one_line_error(capsys, rc, str(a_file), "(--preset-dir) is a file, expected a folder")  # was notes.txt/park.yaml
     rc = evaluate_cli(["--features", str(tmp_path), str(a_file)])  # was "--out cannot be created: … not a folder"
     one_line_error(capsys, rc, str(a_file), "RUN_DIR (a train-lstm run folder) is a file")
+
+
+def test_two_images_of_one_frame_are_refused(frames, tmp_path, capsys):
+    import cv2
+
+    both = tmp_path / "both"
+    shutil.copytree(frames, both)
+    first = sorted(both.glob("*.png"))[0]
+    cv2.imwrite(str(first.with_suffix(".jpg")), cv2.imread(str(first)))
+    rc = infer_cli(["--input", str(both), *INTRINSICS, "--out", str(tmp_path / "o.txt"), "--no-progress"])
+    # was every frame twice, the pairs between the copies held still as no_motion
+    one_line_error(capsys, rc, str(both), f"{first.stem}.jpg and {first.name} are both frame {first.stem}")
+
+
+@pytest.mark.parametrize(
+    ("text", "needle"),
+    [
+        ("sources:\n  - {source: 5, scenario: s, split: train}\n", ":2: source: expected KIND:PATH, got 5"),
+        ("preset: [sift]\nsources:\n  - {source: 'kitti:/x', scenario: s}\n", ":1: preset: expected a preset name"),
+    ],
+)
+def test_job_file_names_must_be_text(tmp_path, text, needle):
+    from pipelines.dataset.sources import load_job_file
+
+    path = tmp_path / "job.yaml"
+    path.write_text(text)
+    with pytest.raises(InputError) as err:  # was the str() of the value looked up, without the file
+        load_job_file(path)
+    assert str(err.value).startswith(str(path)) and needle in str(err.value)

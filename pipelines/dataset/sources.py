@@ -160,9 +160,19 @@ def load_job_file(path: str | os.PathLike) -> tuple[list[Source], str | None]:
             )
         check_keys(s, ("source", "scenario", "split", *READ_OPTIONS), f"sources[{k}]", str(path))
         options = {key: _read_option(s, key, path) for key in READ_OPTIONS if s.get(key) is not None}
-        out.append(Source(str(s["source"]), str(s.get("scenario") or ""), _optional_str(s.get("split")), options))
+        spec = _text(s, "source", path, "KIND:PATH")
+        out.append(Source(spec, str(s.get("scenario") or ""), _optional_str(s.get("split")), options))
     preset = data.get("preset")
-    return out, None if preset is None else str(preset)
+    return out, None if preset is None else _text(data, "preset", path, "a preset name or a YAML path")
+
+
+def _text(entry: Any, key: str, path: Path, what: str) -> str:
+    """A job file's text value ``key`` (a source spec, a preset), or InputError naming the file
+    and line: ``source: 5`` or ``preset: [sift]`` are no names (their str() was looked up)."""
+    value = entry[key]
+    if not isinstance(value, str):
+        raise InputError(path, f"{key}: expected {what}, got {value!r}", line=getattr(entry, "lines", {}).get(key))
+    return value
 
 
 #: the numeric read options, and whether they must be > 0 (focal lengths, frame rate)

@@ -115,7 +115,23 @@ def list_images(folder: Path, extensions: tuple[str, ...] = IMAGE_EXTENSIONS) ->
             logger.warning("%s: symlink to a missing file (%s): kept as an unreadable frame", p, os.readlink(p))
     if not files:
         raise InputError(folder, f"no images ({', '.join(extensions)}) in folder")
+    _refuse_two_images_per_frame(folder, files)
     return files
+
+
+def _refuse_two_images_per_frame(folder: Path, files: list[Path]) -> None:
+    """InputError when two images share a name but for the extension (``000000.png`` and
+    ``000000.jpg``): each would be a frame, every pair between them a frozen one, and every later
+    frame off its ``times.txt`` row."""
+    seen: dict[str, Path] = {}
+    for p in files:
+        other = seen.setdefault(p.stem, p)
+        if other is not p:
+            raise InputError(
+                folder,
+                f"{other.name} and {p.name} are both frame {p.stem}: an image folder holds one image per frame "
+                "(keep one format)",
+            )
 
 
 def read_camera_matrix(path: str | os.PathLike, projection_only: bool = False) -> np.ndarray:

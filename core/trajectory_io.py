@@ -114,9 +114,9 @@ def data_lines(path: str | os.PathLike):
         data = path.read_bytes()
     except FileNotFoundError:  # removed since the check
         raise InputError(path, "file not found") from None
+    if b"\0" in data:  # an image, a checkpoint, … (no text holds a NUL byte)
+        raise InputError(path, "not a text file (binary data)")
     for lineno, raw in enumerate(data.removeprefix(codecs.BOM_UTF8).splitlines(), 1):
-        if b"\0" in raw:
-            raise InputError(path, "not a text file (binary data)", line=lineno)
         stripped = raw.strip()
         if not stripped or stripped.startswith(b"#"):
             continue
@@ -223,6 +223,8 @@ def read_trajectory(
     """Read a trajectory file in ``fmt``; for KITTI, ``times`` optionally gives timestamps."""
     fmt = parse_format(fmt)
     if fmt is TrajectoryFormat.TUM:
+        if times is not None:  # ignored, it would look used
+            raise InputError(times, f"a times file is for KITTI poses; the TUM rows of {path} carry their timestamps")
         return read_tum(path)
     poses = read_kitti_poses(path)
     stamps = None

@@ -161,7 +161,7 @@ def test_a_data_line_that_is_not_utf8_names_its_line_and_byte(tmp_path):
         read_timestamps(path)
     assert str(err.value) == f"{path}:3: not UTF-8 text (byte 0xe9): save the file as UTF-8"
     shutil.copy(REPO / "models" / "pretrained" / "park" / "model.pt", path)
-    with pytest.raises(InputError, match=r":\d+: not a text file \(binary data\)"):
+    with pytest.raises(InputError, match=r"times.txt: not a text file \(binary data\)"):
         read_timestamps(path)
 
 
@@ -228,3 +228,10 @@ def test_job_file_names_must_be_text(tmp_path, text, needle):
     with pytest.raises(InputError) as err:  # was the str() of the value looked up, without the file
         load_job_file(path)
     assert str(err.value).startswith(str(path)) and needle in str(err.value)
+
+
+def test_a_times_file_for_tum_rows_is_refused_not_ignored(shared_data, capsys):
+    tum = str(shared_data / "trajectories" / "freiburg1_xyz-groundtruth.txt")
+    times = str(shared_data / "kitti" / "06-clip" / "times.txt")
+    rc = evaluate_trajectory_cli(["--gt", tum, "--est", tum, "--format", "tum", "--gt-times", times])
+    one_line_error(capsys, rc, times, "a times file is for KITTI poses")  # was exit 0, the file unused

@@ -30,6 +30,7 @@ from lightning.pytorch.callbacks import EarlyStopping, ModelCheckpoint
 from lightning.pytorch.loggers import CSVLogger
 
 from core.atomic import atomic_file, atomic_write_bytes
+from core.errors import ConfigError
 
 from .lit import LitMotionModel, ThresholdStopping, stop_reason
 from .logs import quiet_third_party
@@ -169,12 +170,15 @@ def fit(
         "log_every_n_steps": 1,
         **conf.trainer,
     }
-    trainer = L.Trainer(
-        max_epochs=conf.max_epochs,
-        logger=csv_logger,
-        callbacks=[threshold, checkpoint] + ([patience] if patience else []),
-        **trainer_kwargs,
-    )
+    try:
+        trainer = L.Trainer(
+            max_epochs=conf.max_epochs,
+            logger=csv_logger,
+            callbacks=[threshold, checkpoint] + ([patience] if patience else []),
+            **trainer_kwargs,
+        )
+    except (TypeError, ValueError) as exc:  # `--devices banana`, `--precision 7`: the user's options
+        raise ConfigError(f"Lightning refuses the trainer options {conf.trainer}: {exc}") from None
     # the untrained model is the road-plane rule (zero-initialised corrections): it competes with
     # every epoch on validation, so training can never leave a model worse there than its start
     init_val = _validation_loss(lit, data, conf)

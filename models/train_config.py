@@ -8,6 +8,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
+#: the largest Adam learning rate and batch size (windows) a run may ask for
+MAX_LR, MAX_BATCH_SIZE = 1.0, 1_000_000
 #: what ``TrainConfig.threshold`` is compared with (see :class:`models.lit.ThresholdStopping`)
 THRESHOLD_SCALES = ("absolute", "initial", "first_epoch")
 
@@ -37,5 +39,9 @@ class TrainConfig:
     trainer: dict[str, Any] = field(default_factory=dict)  # any Lightning Trainer argument (accelerator, devices, …)
 
     def __post_init__(self) -> None:
+        if not 0.0 < self.lr <= MAX_LR:  # 1e300 overflowed torch's float (a traceback), NaN fails too
+            raise ValueError(f"lr must be in (0, {MAX_LR:g}] (Adam diverges above), got {self.lr!r}")
+        if not 1 <= self.batch_size <= MAX_BATCH_SIZE:  # 1e20 was a traceback in itertools.islice
+            raise ValueError(f"batch_size must be 1 to {MAX_BATCH_SIZE} windows, got {self.batch_size!r}")
         if self.threshold_scale not in THRESHOLD_SCALES:
             raise ValueError(f"threshold_scale must be one of {list(THRESHOLD_SCALES)}, got {self.threshold_scale!r}")

@@ -18,6 +18,7 @@ from configs import parse_yaml
 from core.config import closest, where
 from core.errors import ConfigError, InputError
 from core.scenarios import ALL, SCENARIOS
+from models.train_config import MAX_BATCH_SIZE, MAX_LR
 from pipelines.common import guards
 from pipelines.common.cli import run as run_cli
 from pipelines.common.cli import setup_logging
@@ -132,8 +133,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--patience", type=guards.nonnegative_int, help="epochs without improvement before stopping (0: off)"
     )
-    p.add_argument("--lr", type=guards.positive_float, help="Adam learning rate (default 0.003)")
-    p.add_argument("--batch-size", type=guards.positive_int)
+    p.add_argument(
+        "--lr", type=guards.float_in(0.0, MAX_LR, why="Adam diverges above"), help="Adam learning rate (default 0.003)"
+    )
+    p.add_argument("--batch-size", type=guards.int_at_least(1, high=MAX_BATCH_SIZE), help=f"1 to {MAX_BATCH_SIZE}")
     p.add_argument("--seed", type=guards.nonnegative_int)
     g = p.add_argument_group("Lightning trainer (the same command trains on a GPU or many)")
     g.add_argument("--accelerator", help="cpu, gpu, auto, …")

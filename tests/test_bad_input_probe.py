@@ -235,3 +235,43 @@ def test_a_times_file_for_tum_rows_is_refused_not_ignored(shared_data, capsys):
     times = str(shared_data / "kitti" / "06-clip" / "times.txt")
     rc = evaluate_trajectory_cli(["--gt", tum, "--est", tum, "--format", "tum", "--gt-times", times])
     one_line_error(capsys, rc, times, "a times file is for KITTI poses")  # was exit 0, the file unused
+
+
+# ------------------------------------------------------------------------------------------ train-lstm
+
+
+@pytest.mark.parametrize(
+    ("argv", "option", "reason"),
+    [
+        (["--lr", "1e300"], "--lr", "expected at most 1"),  # was RuntimeError: cannot be converted to float
+        (["--batch-size", "100000000000000000000"], "--batch-size", "expected at most 1000000"),  # islice
+    ],
+)
+def test_learning_rate_and_batch_size_are_bounded(tmp_path, capsys, argv, option, reason):
+    from pipelines.train_lstm import cli as train_cli
+
+    parse_error(capsys, train_cli(["--scenario", "park", "--features", str(tmp_path), *argv]), option, reason)
+
+
+def test_a_scenario_file_bounds_them_too(tmp_path):
+    path = tmp_path / "scenario.yaml"
+    text = (REPO / "configs" / "scenarios" / "park.yaml").read_text()
+    path.write_text(text.replace("  batch_size: 16", "  batch_size: 100000000000000000000"))
+    with pytest.raises(ConfigError, match=f"{path}:.*batch_size must be 1 to 1000000 windows"):
+        load_scenario_config(path)
+
+
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["--devices", "banana"], "{'devices': 'banana'}: `devices` selected with `CPUAccelerator`"),
+        (["--precision", "7"], "Precision '7' is invalid"),
+        (["--trainer", "gradient_clip_val=nan"], "`gradient_clip_val` should be an int or a float"),
+    ],
+)
+def test_trainer_values_lightning_refuses_are_one_line(tiny_features, tmp_path, capsys, argv, needle):
+    from pipelines.train_lstm import cli as train_cli
+
+    base = ["--scenario", "park", "--features", str(tiny_features), "--runs", str(tmp_path), "--epochs", "1"]
+    rc = train_cli([*base, "--no-progress", *argv])  # were TypeError / ValueError tracebacks
+    one_line_error(capsys, rc, "Lightning refuses the trainer options", needle)

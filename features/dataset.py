@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import json
 import shutil
+from collections import Counter
 from pathlib import Path
 from typing import Any
 
@@ -26,6 +27,7 @@ import pyarrow.dataset as ds
 import pyarrow.parquet as pq
 
 from core.atomic import atomic_file, atomic_write_text
+from core.config import closest
 from core.errors import InputError
 
 from .schema import SCHEMA_VERSION, TABLES
@@ -95,6 +97,20 @@ def open_table(out: Path, table: str = "pairs") -> ds.Dataset:
         partitioning=PARTITIONING,
         schema=TABLES[table].append(pa.field("scenario", pa.string())).append(pa.field("sequence", pa.string())),
     )
+
+
+def no_sequences(features: str | Path, split: str, scenarios: list[str]) -> InputError:
+    """The error for a dataset without ``split`` sequences of ``scenarios``, saying what it holds
+    (``park/train ×2, park/val``) and the closest scenario or split name: ``--scenario prak`` or
+    ``--split tset`` said only that nothing was found."""
+    held = Counter(
+        f"{e.get('scenario')}/{e.get('split')}" for e in (read_manifest(Path(features)) or {}).get("sequences", [])
+    )
+    have = ", ".join(f"{k} ×{n}" if n > 1 else k for k, n in sorted(held.items())) or "no sequences"
+    names = {k.split("/")[0] for k in held}
+    hints = "".join(closest(s, names) for s in scenarios if s not in names)
+    hints += closest(split, {k.split("/")[1] for k in held}) if not any(k.endswith(f"/{split}") for k in held) else ""
+    return InputError(features, f"no {split!r} sequences of scenario(s) {scenarios}{hints}; the dataset holds: {have}")
 
 
 def read_manifest(out: Path) -> dict[str, Any] | None:

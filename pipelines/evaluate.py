@@ -25,7 +25,7 @@ from core.inputs import Expect, check_input
 from core.limits import CAMERA_HEIGHT_RANGE, check_camera_height
 from core.metrics import Alignment, finite_json
 from core.trajectory_io import Trajectory, write_kitti, write_tum
-from features.dataset import read_manifest
+from features.dataset import no_sequences, read_manifest
 from models.checkpoint import check_model_file
 from models.data import DEFAULT_CAMERA_HEIGHT, load_split
 from models.feature_spec import check_spec, features_mismatch
@@ -238,7 +238,7 @@ def evaluate_model(
     if camera_height is not None:
         warn_recorded_heights(seqs, fallback)
     if not seqs:
-        raise InputError(features, f"no {split!r} sequences of scenario(s) {scenarios}")
+        raise no_sequences(features, split, list(scenarios))
     out = Path(out_dir) if out_dir is not None else default_out(run_dir, split)
     inputs = [*guards.model_files(run_dir), features, *_dataset_files(features)]
     guards.check_outputs(evaluate_outputs(out, seqs), inputs)

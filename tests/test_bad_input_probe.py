@@ -275,3 +275,11 @@ def test_trainer_values_lightning_refuses_are_one_line(tiny_features, tmp_path, 
     base = ["--scenario", "park", "--features", str(tiny_features), "--runs", str(tmp_path), "--epochs", "1"]
     rc = train_cli([*base, "--no-progress", *argv])  # were TypeError / ValueError tracebacks
     one_line_error(capsys, rc, "Lightning refuses the trainer options", needle)
+
+
+def test_no_sequences_says_what_the_dataset_holds_and_the_closest_name(tiny_features, tmp_path, capsys):
+    from pipelines.evaluate import cli as evaluate_cli
+
+    run = REPO / "models" / "pretrained" / "park"
+    rc = evaluate_cli(["--features", str(tiny_features), "--scenario", "prak", "--out", str(tmp_path / "e"), str(run)])
+    one_line_error(capsys, rc, "(did you mean 'park'?)", "the dataset holds: park/test, park/train, park/val")

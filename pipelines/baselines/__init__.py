@@ -31,7 +31,7 @@ from typing import Any
 import configs
 from core.config import Located, closest
 from core.errors import ConfigError, InputError
-from features.dataset import read_manifest
+from features.dataset import no_sequences, read_manifest
 
 from .common import (
     BaselineSequence,
@@ -169,7 +169,7 @@ def fit_baselines(
     train = load_baseline_sequences(features_dir, scenarios, splits[0])
     val = load_baseline_sequences(features_dir, scenarios, splits[1])
     if not train:
-        raise InputError(features_dir, f"no {splits[0]!r} sequences of scenario(s) {scenarios}")
+        raise no_sequences(features_dir, splits[0], list(scenarios))
     done = {}
     for name, options in conf.items():
         model = build_baseline(name, options)

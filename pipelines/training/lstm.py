@@ -20,7 +20,7 @@ import numpy as np
 from core.atomic import atomic_dir
 from core.config import fingerprint
 from core.errors import ConfigError, InputError
-from features.dataset import read_manifest
+from features.dataset import no_sequences, read_manifest
 from features.pair import FeatureConfig
 from features.preset import load_preset
 from models.data import load_split
@@ -111,9 +111,9 @@ def train_lstm(conf: ScenarioConfig, overwrite: bool = False, progress: bool = T
     train = load_split(features, scenarios, conf.splits.train, budget, height)
     val = load_split(features, scenarios, conf.splits.val, budget, height)
     if not train:
-        raise InputError(features, f"no {conf.splits.train!r} sequences of scenario(s) {scenarios}")
+        raise no_sequences(features, conf.splits.train, scenarios)
     if not val:
-        raise InputError(features, f"no {conf.splits.val!r} sequences of scenario(s) {scenarios}")
+        raise no_sequences(features, conf.splits.val, scenarios)
     for seq in train + val:
         if seq.target is None:
             raise InputError(features, f"sequence {seq.name} has no ground-truth motion to train on")

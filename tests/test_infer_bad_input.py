@@ -171,7 +171,7 @@ def test_a_model_of_another_feature_version_names_the_columns(run_dir, frames, t
         ("--max-frames", "1", "two frames"),
         ("--scale", "10", "upscaling beyond 4x"),
         ("--scale", "nan", "finite"),
-        ("--fps", "0", "> 0"),
+        ("--fps", "0", ">= 0.01"),  # the frame rate range, core.limits.FPS_RANGE
         ("--fx", "-300", "> 0"),
         ("--cx", "inf", "finite"),
     ],

@@ -283,3 +283,37 @@ def test_no_sequences_says_what_the_dataset_holds_and_the_closest_name(tiny_feat
     run = REPO / "models" / "pretrained" / "park"
     rc = evaluate_cli(["--features", str(tiny_features), "--scenario", "prak", "--out", str(tmp_path / "e"), str(run)])
     one_line_error(capsys, rc, "(did you mean 'park'?)", "the dataset holds: park/test, park/train, park/val")
+
+
+# ------------------------------------------------------------------------------------------ synth and corpus configs
+
+
+def test_a_synth_preset_frame_rate_is_bounded_naming_the_file(tmp_path):
+    from core.scenarios import Scenario
+    from pipelines.synth.presets import load_preset
+
+    (tmp_path / "park.yaml").write_text(
+        (REPO / "configs" / "synth" / "park.yaml").read_text().replace("  fps: 10.0", "  fps: 1e-300")
+    )
+    with pytest.raises(ConfigError) as err:  # was ValueError: Maximum allowed size exceeded, from numpy
+        load_preset(Scenario.PARK, preset_dir=tmp_path)
+    assert str(err.value) == f"{tmp_path / 'park.yaml'}: camera.fps must be 0.01–10000 frames/s, got 1e-300"
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "needle"),
+    [
+        ("workers: 2", "workers: 100000", "workers must be 1 to"),  # was a build started with them
+        ("sequences: 12, frames: 400}", "sequences: 12, frames: 4000000}", "frames must be 2 to 100000"),
+    ],
+)
+def test_a_corpus_recipe_has_the_bounds_of_the_commands(tmp_path, old, new, needle):
+    from pipelines.corpus.chain import load_chain_config
+
+    text = (REPO / "configs" / "corpus.yaml").read_text()
+    assert old in text
+    path = tmp_path / "corpus.yaml"
+    path.write_text(text.replace(old, new))
+    with pytest.raises(ConfigError) as err:
+        load_chain_config(path)
+    assert str(err.value).startswith(f"{path}:") and needle in str(err.value)

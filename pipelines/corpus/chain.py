@@ -27,6 +27,7 @@ from typing import Any
 import configs
 from core.config import Located, build, check_keys
 from core.errors import InputError
+from core.limits import MAX_SYNTH_FRAMES, MAX_SYNTH_SEQUENCES, max_threads
 from core.scenarios import TRAIN_SCENARIOS
 
 logger = logging.getLogger("pairvo.chain")
@@ -49,6 +50,11 @@ class SynthRun:
     def __post_init__(self) -> None:
         object.__setattr__(self, "sequences", int(self.sequences))
         object.__setattr__(self, "frames", int(self.frames))
+        # synthesize's own bounds (its --sequences and --frames)
+        if not 1 <= self.sequences <= MAX_SYNTH_SEQUENCES:
+            raise ValueError(f"sequences must be 1 to {MAX_SYNTH_SEQUENCES}, got {self.sequences}")
+        if not 2 <= self.frames <= MAX_SYNTH_FRAMES:
+            raise ValueError(f"frames must be 2 to {MAX_SYNTH_FRAMES}, got {self.frames}")
         object.__setattr__(self, "overrides", {k: dict(v) for k, v in (self.overrides or {}).items()})
 
 
@@ -104,6 +110,8 @@ class ChainConfig:
         object.__setattr__(self, "out", Path(self.out))
         object.__setattr__(self, "seed", int(self.seed))
         object.__setattr__(self, "workers", int(self.workers))
+        if not 1 <= self.workers <= max_threads():  # the bound of every command's --workers
+            raise ValueError(f"workers must be 1 to {max_threads()} (four per core, at most 256), got {self.workers}")
         object.__setattr__(self, "report", str(self.report))
         object.__setattr__(self, "report_overrides", self.report_overrides or {})
 

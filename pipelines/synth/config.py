@@ -16,7 +16,7 @@ import numpy as np
 import configs
 from core.config import fingerprint, to_plain
 from core.errors import ConfigError, InputError
-from core.limits import check_camera_height
+from core.limits import FPS_RANGE, MAX_FPS, MIN_FPS, check_camera_height
 
 from ..readers import CameraIntrinsics
 
@@ -311,6 +311,8 @@ class SynthConfig:
             v = getattr(c, name)
             if not (isinstance(v, (int, float)) and v == v and v > 0 and v != float("inf")):
                 raise ConfigError(f"camera.{name} must be a positive finite number, got {v!r}")
+        if not MIN_FPS <= c.fps <= MAX_FPS:  # 1e-300 asked numpy for an array of 1e300 samples
+            raise ConfigError(f"camera.fps must be {FPS_RANGE}, got {c.fps!r}")
         if int(c.width) <= 0 or int(c.height) <= 0:
             raise ConfigError(f"camera resolution must be positive, got {c.width}x{c.height}")
         w, h = round(c.width / c.downscale), round(c.height / c.downscale)

@@ -85,7 +85,10 @@ def synth_config(data: Mapping[str, Any], scenario: str | None = None, source: s
         top[key] = _typed_section(SECTIONS[key], value, key, source) if key in SECTIONS else value
     top["scenario"] = str(name)
     conf = build(SynthConfig, top, source)
-    conf.validate()
+    try:
+        conf.validate()
+    except ConfigError as exc:  # the checks across sections: name the file they came from
+        raise ConfigError(f"{source}: {exc}" if source else str(exc)) from None
     return conf
 
 

@@ -21,10 +21,11 @@ from core.atomic import atomic_write_text
 from core.errors import InputError
 from core.evaluation import TrajectoryMetrics, evaluate_poses
 from core.geometry import compose_relative
+from core.inputs import Expect, check_input
 from core.limits import CAMERA_HEIGHT_RANGE, check_camera_height
 from core.metrics import Alignment, finite_json
 from core.trajectory_io import Trajectory, write_kitti, write_tum
-from features.dataset import read_manifest
+from features.dataset import no_sequences, read_manifest
 from models.checkpoint import check_model_file
 from models.data import DEFAULT_CAMERA_HEIGHT, load_split
 from models.feature_spec import check_spec, features_mismatch
@@ -237,7 +238,7 @@ def evaluate_model(
     if camera_height is not None:
         warn_recorded_heights(seqs, fallback)
     if not seqs:
-        raise InputError(features, f"no {split!r} sequences of scenario(s) {scenarios}")
+        raise no_sequences(features, split, list(scenarios))
     out = Path(out_dir) if out_dir is not None else default_out(run_dir, split)
     inputs = [*guards.model_files(run_dir), features, *_dataset_files(features)]
     guards.check_outputs(evaluate_outputs(out, seqs), inputs)
@@ -276,6 +277,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _main(args) -> int:
     setup_logging(args.verbose)
+    if os.path.lexists(args.run_dir):  # a file is no run folder (the default --out goes inside it)
+        check_input(args.run_dir, Expect.FOLDER, "RUN_DIR (a train-lstm run folder)")
     out = args.out if args.out is not None else default_out(args.run_dir, args.split)
     guards.check_outputs([guards.Output(out, folder=True)], [*guards.model_files(args.run_dir), args.features])
     report = evaluate_model(args.run_dir, args.features, args.split, args.scenario, args.out, args.camera_height)

@@ -31,8 +31,10 @@ from typing import Any
 from core import atomic
 from core.errors import InputError, Interrupted
 from core.limits import (  # noqa: F401  (MIN_FRAME_SIDE: the readers' size check, re-exported)
+    MAX_FPS,
     MAX_SCALE,
     MAX_THREADS,
+    MIN_FPS,
     MIN_FRAME_SIDE,
     check_camera_height,
     max_threads,
@@ -53,13 +55,18 @@ def _number(text: str, kind: type) -> Any:
     return value
 
 
-def int_at_least(low: int, why: str = "") -> Callable[[str], int]:
-    """argparse type: an integer >= ``low``; ``why`` is added to the refusal."""
+def int_at_least(low: int, why: str = "", high: int | None = None, why_high: str = "") -> Callable[[str], int]:
+    """argparse type: an integer >= ``low`` (and <= ``high``); ``why``, ``why_high`` are added to
+    the refusals."""
 
     def parse(text: str) -> int:
         value = _number(text, int)
         if value < low:
             raise argparse.ArgumentTypeError(f"expected an integer >= {low}{f' ({why})' if why else ''}, got {text!r}")
+        if high is not None and value > high:
+            raise argparse.ArgumentTypeError(
+                f"expected at most {high}{f' ({why_high})' if why_high else ''}, got {text!r}"
+            )
         return value
 
     parse.__name__ = f"integer >= {low}"
@@ -91,6 +98,7 @@ positive_float = float_in(0.0)
 nonnegative_float = float_in(0.0, low_open=False)
 finite_float = float_in(-math.inf, low_open=False)
 scale = float_in(0.0, MAX_SCALE, why="upscaling beyond 4x adds no detail and multiplies the work")
+fps = float_in(MIN_FPS, MAX_FPS, low_open=False, why="frames per second")
 
 
 def count_per_core(what: str) -> Callable[[str], int]:
@@ -139,6 +147,16 @@ def check_scaled_size(width: int, height: int, factor: float, where: Any = None)
 
 
 # ---------------------------------------------------------------------------------------------- outputs
+
+
+def output_file(text: str) -> Path:
+    """argparse type: a file to write. A path ending in ``/`` names a folder, which ``Path`` would
+    silently drop (``--out runs/`` wrote a file named ``runs``): refused, asking for a file name."""
+    if text.endswith(("/", os.sep)):
+        raise argparse.ArgumentTypeError(
+            f"{text!r} ends with '/', which names a folder; this output is a file: give a file path (e.g. {text}NAME)"
+        )
+    return Path(text)
 
 
 def _identity(path: str | os.PathLike) -> tuple[int, int] | None:

@@ -15,7 +15,15 @@ import configs
 from core.config import check_keys
 from core.errors import ConfigError, InputError
 from core.inputs import Expect, check_input
-from pipelines.readers import SequenceReader, SourceKind, SyntheticReader, open_input, open_sequence, parse_spec
+from pipelines.readers import (
+    SequenceReader,
+    SourceKind,
+    SyntheticReader,
+    open_input,
+    open_sequence,
+    parse_spec,
+    split_source,
+)
 
 #: what a ``video:`` or ``folder:`` source may say about how to read it: the keyword arguments of
 #: :func:`pipelines.readers.open_input` (intrinsics, timestamps, ground truth), in a job file too
@@ -121,6 +129,12 @@ def resolve_sources(sources: Iterable[Source]) -> list[SequenceJob]:
                     reader.notices,
                 )
             )
+    for job in jobs:  # a single frame makes no pair: nothing to write, and no dataset to describe
+        if job.n_frames < 2:
+            raise InputError(
+                split_source(job.spec)[1],
+                f"{job.n_frames} frame(s): a sequence needs at least 2 frames (one pair) to extract",
+            )
     keys = Counter((j.scenario, j.sequence) for j in jobs)
     dup = [k for k, c in keys.items() if c > 1]
     if dup:
@@ -146,9 +160,19 @@ def load_job_file(path: str | os.PathLike) -> tuple[list[Source], str | None]:
             )
         check_keys(s, ("source", "scenario", "split", *READ_OPTIONS), f"sources[{k}]", str(path))
         options = {key: _read_option(s, key, path) for key in READ_OPTIONS if s.get(key) is not None}
-        out.append(Source(str(s["source"]), str(s.get("scenario") or ""), _optional_str(s.get("split")), options))
+        spec = _text(s, "source", path, "KIND:PATH")
+        out.append(Source(spec, str(s.get("scenario") or ""), _optional_str(s.get("split")), options))
     preset = data.get("preset")
-    return out, None if preset is None else str(preset)
+    return out, None if preset is None else _text(data, "preset", path, "a preset name or a YAML path")
+
+
+def _text(entry: Any, key: str, path: Path, what: str) -> str:
+    """A job file's text value ``key`` (a source spec, a preset), or InputError naming the file
+    and line: ``source: 5`` or ``preset: [sift]`` are no names (their str() was looked up)."""
+    value = entry[key]
+    if not isinstance(value, str):
+        raise InputError(path, f"{key}: expected {what}, got {value!r}", line=getattr(entry, "lines", {}).get(key))
+    return value
 
 
 #: the numeric read options, and whether they must be > 0 (focal lengths, frame rate)

@@ -19,6 +19,7 @@ from typing import Any
 import configs
 from core.config import Located, build, closest, where
 from core.errors import ConfigError, InputError
+from core.inputs import Expect, check_input
 from core.scenarios import Scenario
 
 from .config import CameraConfig, Lighting, PhotometryConfig, SceneConfig, SynthConfig, TrajectoryConfig
@@ -84,7 +85,10 @@ def synth_config(data: Mapping[str, Any], scenario: str | None = None, source: s
         top[key] = _typed_section(SECTIONS[key], value, key, source) if key in SECTIONS else value
     top["scenario"] = str(name)
     conf = build(SynthConfig, top, source)
-    conf.validate()
+    try:
+        conf.validate()
+    except ConfigError as exc:  # the checks across sections: name the file they came from
+        raise ConfigError(f"{source}: {exc}" if source else str(exc)) from None
     return conf
 
 
@@ -93,7 +97,8 @@ def preset_path(scenario: Scenario, preset_dir: str | os.PathLike | None = None)
     (``$PAIRVO_CONFIGS/synth/`` first)."""
     if preset_dir is None:
         return configs.config_path("synth", scenario.value)
-    path = Path(preset_dir) / f"{scenario.value}.yaml"
+    folder = check_input(preset_dir, Expect.FOLDER, "the preset folder (--preset-dir)")
+    path = folder / f"{scenario.value}.yaml"
     if not path.is_file():
         raise InputError(path, "scenario preset not found")
     return path

@@ -14,6 +14,7 @@ import stat
 from enum import Enum
 from pathlib import Path
 
+from core.atomic import path_kind
 from core.errors import InputError
 
 
@@ -23,25 +24,6 @@ class Expect(str, Enum):
     FILE = "file"
     FOLDER = "folder"
     FILE_OR_FOLDER = "file or folder"
-
-
-#: what a path that is neither a regular file nor a folder is, by ``stat`` mode test
-_SPECIAL = (
-    (stat.S_ISFIFO, "a FIFO (named pipe)"),
-    (stat.S_ISSOCK, "a socket"),
-    (stat.S_ISCHR, "a character device"),
-    (stat.S_ISBLK, "a block device"),
-)
-
-
-def special_kind(path: str | os.PathLike) -> str | None:
-    """``"a FIFO (named pipe)"``, ``"a socket"``, … for a path (symlinks followed) that is neither a
-    regular file nor a folder; None for those, and for a path that cannot be stat'ed."""
-    try:
-        mode = os.stat(path).st_mode
-    except (OSError, ValueError):
-        return None
-    return next((name for test, name in _SPECIAL if test(mode)), None)
 
 
 def check_input(
@@ -64,8 +46,8 @@ def check_input(
         raise InputError(path, _unreachable(path, exc, what, missing)) from None
     except ValueError:  # an embedded NUL byte
         raise InputError(path, f"{what}: not a valid path") from None
-    special = next((name for test, name in _SPECIAL if test(mode)), None)
-    if special is not None:
+    if not (stat.S_ISREG(mode) or stat.S_ISDIR(mode)):  # a FIFO, socket or device
+        special = path_kind(mode)
         wanted = {Expect.FILE: "a regular file", Expect.FOLDER: "a folder"}.get(expect, "a regular file or a folder")
         raise InputError(
             path, f"{what} is {special}, not {wanted}: pairvo reads inputs from files (save a stream to a file first)"

@@ -113,6 +113,20 @@ def no_sequences(features: str | Path, split: str, scenarios: list[str]) -> Inpu
     return InputError(features, f"no {split!r} sequences of scenario(s) {scenarios}{hints}; the dataset holds: {have}")
 
 
+def sequence_config(
+    manifest: dict[str, Any], entry: dict[str, Any] | None = None
+) -> tuple[str | None, dict[str, Any] | None]:
+    """The fingerprint and the preset config that extracted the manifest's sequence ``entry``
+    (None: the dataset's latest extraction). A sequence without a fingerprint of its own (an older
+    manifest) is the latest's; a fingerprint the manifest records no config for gives None."""
+    latest = manifest.get("fingerprint")
+    fp = latest if entry is None else entry.get("fingerprint", latest)
+    record = (manifest.get("configs") or {}).get(fp)
+    if isinstance(record, dict) and record.get("config") is not None:
+        return fp, record["config"]
+    return fp, manifest.get("config") if fp == latest else None
+
+
 def read_manifest(out: Path) -> dict[str, Any] | None:
     """The dataset's ``_manifest.json``, None when there is none; a damaged one is an InputError naming it."""
     path = Path(out) / MANIFEST

@@ -161,21 +161,18 @@ def features_mismatch(meta: dict, manifest: dict, sequences: list[dict] | None =
     that decide a pair (:meth:`features.pair.FeatureConfig.fingerprint` without arguments), not
     the preset's name nor the job's chunk size (chunks split the work; a pair is the same in any
     chunk). A model without ``feature_config`` (older metadata) is compared by its fingerprint."""
-    from features.pair import FeatureConfig  # OpenCV only when a dataset is checked
+    from features.dataset import sequence_config  # pyarrow and OpenCV only when a dataset is checked
+    from features.pair import FeatureConfig
 
-    latest = manifest.get("fingerprint")
-    configs = {fp: c.get("config") for fp, c in (manifest.get("configs") or {}).items() if isinstance(c, dict)}
-    configs.setdefault(latest, manifest.get("config"))
-    entries = [(None, latest)] if sequences is None else [(e, e.get("fingerprint", latest)) for e in sequences]
     mine = meta.get("feature_config")
     want = FeatureConfig.from_dict(mine, "the model") if mine else None
-    for entry, fp in entries:
+    for entry in [None] if sequences is None else sequences:
         holder = "the dataset" if entry is None else f"sequence {entry.get('scenario')}/{entry.get('sequence')}"
+        fp, theirs = sequence_config(manifest, entry)
         if want is None:
             if fp != meta.get("features_fingerprint"):
                 return f"it was trained on features {meta.get('features_fingerprint')}, {holder} holds {fp}"
             continue
-        theirs = configs.get(fp)
         if not theirs:
             return f"{holder} records no extraction preset (fingerprint {fp})"
         have = FeatureConfig.from_dict(theirs, "the dataset")

@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from core.errors import InputError
-from features.dataset import MANIFEST
+from features.dataset import MANIFEST, sequence_config
 from features.pair import FeatureConfig
 
 
@@ -51,12 +51,11 @@ def preset_groups(
     """The manifest's sequences that ``keep`` selects, grouped by their preset's settings
     (:func:`preset_content` → group), in manifest order."""
     source = Path(features) / MANIFEST
-    configs = manifest.get("configs") or {manifest.get("fingerprint"): {"config": manifest.get("config")}}
     groups: dict[str, PresetGroup] = {}
     for entry in manifest.get("sequences", []):
         if not keep(entry):
             continue
-        config = (configs.get(entry.get("fingerprint")) or {}).get("config")
+        config = sequence_config(manifest, entry)[1]
         group = groups.setdefault(preset_content(config, source), PresetGroup(str((config or {}).get("name"))))
         group.sequences.append(f"{entry.get('scenario')}/{entry.get('sequence')}")
     return groups
@@ -112,14 +111,10 @@ def used_features(manifest: dict[str, Any], names: Iterable[str]) -> tuple[str |
     :func:`refuse_mixed_presets` ran) were extracted with: the dataset's latest when it is theirs,
     else the first one's; the dataset's latest for a manifest without per-sequence fingerprints."""
     wanted = set(names)
-    fps = [
-        e.get("fingerprint")
+    used = [
+        sequence_config(manifest, e)
         for e in manifest.get("sequences", [])
-        if f"{e.get('scenario')}/{e.get('sequence')}" in wanted and e.get("fingerprint")
+        if f"{e.get('scenario')}/{e.get('sequence')}" in wanted
     ]
-    if not fps:
-        return manifest.get("fingerprint"), manifest.get("config")
-    fp = manifest.get("fingerprint") if manifest.get("fingerprint") in fps else fps[0]
-    configs = manifest.get("configs") or {}
-    config = (configs.get(fp) or {}).get("config") if fp != manifest.get("fingerprint") else manifest.get("config")
-    return fp, config
+    latest = sequence_config(manifest)
+    return latest if not used or latest[0] in (fp for fp, _ in used) else used[0]

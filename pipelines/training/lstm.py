@@ -20,7 +20,7 @@ import numpy as np
 from core.atomic import atomic_dir
 from core.config import fingerprint
 from core.errors import ConfigError, InputError
-from features.dataset import no_sequences, read_manifest
+from features.dataset import no_sequences, read_manifest, sequence_config
 from features.pair import FeatureConfig
 from features.preset import load_preset
 from models.data import load_split
@@ -73,11 +73,10 @@ def check_dataset_preset(manifest: dict, preset: str, features: Path, scenarios:
         }
 
     want = flat(load_preset(preset)[0].to_dict())
-    configs = manifest.get("configs") or {manifest.get("fingerprint"): {"config": manifest.get("config")}}
     for entry in manifest.get("sequences", []):
         if entry.get("scenario") not in scenarios or entry.get("split") not in splits:
             continue
-        got = (configs.get(entry.get("fingerprint")) or {}).get("config")
+        got = sequence_config(manifest, entry)[1]
         got_flat = {} if got is None else flat(FeatureConfig.from_dict(got, features).to_dict())
         diff = sorted(k.rstrip(".") for k in set(want) | set(got_flat) if want.get(k) != got_flat.get(k))
         if diff:

@@ -108,11 +108,12 @@ def choose_camera_height(option: float | None, recorded: float | None, where: An
         chosen = CameraHeight(recorded, "source")
     else:
         chosen = CameraHeight(DEFAULT_CAMERA_HEIGHT_M, "default")
-    logger.info("camera height %g m (%s)", chosen.metres, _ORIGIN_NOTE[chosen.origin])
+    logger.info("camera height %g m (%s)", chosen.metres, HEIGHT_ORIGIN_NOTES[chosen.origin])
     return chosen
 
 
-_ORIGIN_NOTE = {
+#: where a camera height came from (:class:`CameraHeight` ``origin``), in words for logs and summaries
+HEIGHT_ORIGIN_NOTES = {
     "option": "given by --camera-height",
     "source": "recorded by the source",
     "default": "the default, KITTI's car; pass --camera-height for another mount",

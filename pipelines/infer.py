@@ -41,7 +41,7 @@ import numpy as np
 from tqdm import tqdm
 
 from core.atomic import atomic_write_text
-from core.limits import CAMERA_HEIGHT_RANGE, check_camera_matrix, choose_camera_height
+from core.limits import CAMERA_HEIGHT_RANGE, HEIGHT_ORIGIN_NOTES, check_camera_matrix, choose_camera_height
 from core.metrics import finite_json
 from core.timing import StageClock
 from core.trajectory_io import TrajectoryFormat, format_kitti_row, format_tum_row, parse_format
@@ -59,8 +59,6 @@ logger = logging.getLogger("pairvo.infer")
 
 #: the stages timed per frame, in pipeline order: the session's between this job's decode and output
 STAGES = ("decode", *SESSION_STAGES, "output")
-#: how the summary names where the camera height came from (:class:`core.limits.CameraHeight`)
-HEIGHT_ORIGINS = {"option": "--camera-height", "source": "the source's own", "default": "default, KITTI's car"}
 #: stages that exist only from the second frame on (a pair): their statistics skip the first frame
 PAIR_STAGES = ("match", "psc_ransac", "pair_other", "tensors", "lstm")
 
@@ -304,7 +302,7 @@ def _result(
 def format_report(res: InferResult) -> str:
     """The end-of-run summary: frames/s and the per-stage latency table."""
     ms = res.stage_ms()
-    origin = HEIGHT_ORIGINS.get(res.camera_height_from, res.camera_height_from)
+    origin = HEIGHT_ORIGIN_NOTES.get(res.camera_height_from, res.camera_height_from)
     lines = [
         f"{res.n_poses} poses → {res.out} ({res.fmt.value}); {res.fps:.1f} frames/s end to end "
         f"({res.backend.value} backend, preset {res.preset}, {res.frame_size[0]}x{res.frame_size[1]}, "
@@ -406,10 +404,7 @@ def _main(args: argparse.Namespace) -> int:
     setup_logging(args.verbose)
     input_path = split_source(args.input)[1]
     guards.check_outputs(infer_outputs(args.out), [input_path, *guards.model_files(args.model), args.calib, args.times])
-    reader = open_input(args.input, **input_options(args))
-    if args.calib is not None or args.cx is not None:  # name what gave the camera matrix
-        K = reader.intrinsics
-        check_camera_matrix(K.fx, K.fy, K.cx, K.cy, K.width, K.height, args.calib or "--fx/--fy/--cx/--cy")
+    reader = open_input(args.input, **input_options(args))  # the options' camera matrix is checked there
     res = infer(
         args.model,
         reader,

@@ -58,7 +58,6 @@ def _main(args: argparse.Namespace) -> int:
         config = dataclasses.replace(config, real=dataclasses.replace(config.real, camera_height_m=args.camera_height))
     report = [guards.Output(args.out, folder=True), *(guards.Output(args.out / f, f"--out's {f}") for f in FILES)]
     guards.check_outputs(report, [report_config_path(args.config), config.features, config.runs])
-    guards.check_output_path(config.runs, "the runs folder (what is missing is trained there)", folder=True)
     path = scenario_report(config, args.out)
     print(f"report: {path.resolve()}")
     return 0

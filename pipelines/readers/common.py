@@ -6,12 +6,13 @@ import logging
 import os
 import re
 from pathlib import Path
-from typing import overload
+from typing import Any, overload
 
 import numpy as np
 
 from core.errors import InputError
 from core.inputs import Expect, check_input
+from core.limits import check_camera_matrix
 from core.trajectory_io import associate, data_lines, time_order  # noqa: F401  (data_lines, time_order: the readers)
 
 from .base import CameraIntrinsics, image_size
@@ -253,7 +254,7 @@ def intrinsics_from_args(
             raise InputError(
                 None, f"give either --calib or --fx --fy --cx --cy, not both (got --calib and --{' --'.join(given)})"
             )
-        return load_intrinsics(calib, width, height)
+        return checked_intrinsics(load_intrinsics(calib, width, height), calib)
     if not given:
         return None
     if len(given) < 4:
@@ -261,6 +262,15 @@ def intrinsics_from_args(
         raise InputError(None, f"incomplete intrinsics: also pass {missing}")
     assert fx is not None and fy is not None and cx is not None and cy is not None  # all four given (above)
     try:
-        return CameraIntrinsics(float(fx), float(fy), float(cx), float(cy), int(width), int(height))
+        K = CameraIntrinsics(float(fx), float(fy), float(cx), float(cy), int(width), int(height))
     except ValueError as exc:
         raise InputError(None, str(exc)) from None
+    return checked_intrinsics(K, "--fx/--fy/--cx/--cy")
+
+
+def checked_intrinsics(K: CameraIntrinsics, where: Any) -> CameraIntrinsics:
+    """``K`` when it is a camera matrix of its image (:func:`core.limits.check_camera_matrix`:
+    principal point on the image, a plausible field of view), else InputError naming ``where``
+    (the file or options that gave it): checked where the user's intrinsics enter, for every command."""
+    check_camera_matrix(K.fx, K.fy, K.cx, K.cy, K.width, K.height, where)
+    return K

@@ -41,9 +41,15 @@ CAMERA_NUMBERS = ("fx", "fy", "cx", "cy", "width", "height", "height_m", "fps")
 
 
 def _line_of(text: str, key: str, start: int = 0) -> int | None:
-    """The line of ``"key":`` in ``text`` (at or after offset ``start``), for a message."""
-    m = re.compile(rf'"{re.escape(key)}"\s*:').search(text, start)
-    return None if m is None else text.count("\n", 0, m.start()) + 1
+    """The line of ``"key":`` in ``text``, for a message: from offset ``start`` on, the first (a key
+    inside the object found there); from the top, the least indented (a top-level key, not the
+    same name nested in ``config``, which sorts earlier)."""
+    found = list(re.compile(rf'^([ \t]*)"{re.escape(key)}"\s*:', re.M).finditer(text, start))
+    if not found:
+        m = re.compile(rf'"{re.escape(key)}"\s*:').search(text, start)  # one-line JSON
+        return None if m is None else text.count("\n", 0, m.start()) + 1
+    m = found[0] if start else min(found, key=lambda f: len(f.group(1)))
+    return text.count("\n", 0, m.start()) + 1
 
 
 def _is(value: object, types: tuple[type, ...]) -> bool:
@@ -60,6 +66,8 @@ def read_scene(path: Path) -> dict:
         scene = json.loads(text)
     except UnicodeDecodeError:
         raise InputError(path, "scene.json is not UTF-8 text") from None
+    except OSError as exc:  # permission denied, a folder named scene.json, …
+        raise InputError(path, f"scene.json cannot be read: {exc.strerror or exc}") from None
     except json.JSONDecodeError as exc:
         raise InputError(path, f"not valid JSON: {exc.msg} (column {exc.colno})", line=exc.lineno) from None
     if not isinstance(scene, dict):

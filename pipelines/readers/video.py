@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
 import os
+from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
@@ -52,6 +54,46 @@ def read_speeds(path: str | os.PathLike) -> np.ndarray:
     return np.array(out)
 
 
+@dataclass(frozen=True)
+class _VideoProbe:
+    width: int
+    height: int
+    container_fps: float
+    n_frames: int
+    notices: tuple[str, ...]
+
+
+@functools.lru_cache(maxsize=32)
+def _probe_video(path: str, size: int, mtime_ns: int) -> _VideoProbe:
+    """Frame size, container frame rate and the frames that really decode (every frame is grabbed:
+    containers' counts are estimates, and a truncated file lists frames it no longer has). Kept per
+    file version (size, mtime) for the process: extract-features opens a video once per chunk, and
+    one pass over it, with one warning, is enough."""
+    cap = cv2.VideoCapture(path)
+    try:
+        found = frame_size(cap)
+        if found is None:
+            raise InputError(path, CANNOT_OPEN)
+        container_fps = cap.get(cv2.CAP_PROP_FPS)
+        container_frames = cap.get(cv2.CAP_PROP_FRAME_COUNT)
+        n = 0
+        while cap.grab():
+            n += 1
+    finally:
+        cap.release()
+    if n == 0:
+        raise InputError(path, "no decodable frames in video")
+    notices: tuple[str, ...] = ()
+    expected = int(container_frames) if math.isfinite(container_frames) else 0
+    if expected > n:  # a truncated or damaged file: the frames past the damage are gone
+        notices = (
+            f"{path}: the video ended early: its container lists {expected} frames, only the first {n} "
+            f"decode (truncated or damaged file?); the job uses those {n}",
+        )
+        logger.warning("%s", notices[0])
+    return _VideoProbe(found[0], found[1], container_fps, n, notices)
+
+
 class VideoReader(SequenceReader):
     """Frames of a video file, decoded on demand, as (H, W) uint8 grayscale.
 
@@ -80,28 +122,10 @@ class VideoReader(SequenceReader):
         super().__init__(path, path.stem)
         if intrinsics is None:
             raise InputError(path, NEEDS_INTRINSICS)
-        cap = cv2.VideoCapture(str(path))
-        try:
-            size = frame_size(cap)
-            if size is None:
-                raise InputError(path, CANNOT_OPEN)
-            width, height = size
-            container_fps = cap.get(cv2.CAP_PROP_FPS)
-            container_frames = cap.get(cv2.CAP_PROP_FRAME_COUNT)
-            n = 0
-            while cap.grab():
-                n += 1
-        finally:
-            cap.release()
-        if n == 0:
-            raise InputError(path, "no decodable frames in video")
-        expected = int(container_frames) if math.isfinite(container_frames) else 0
-        if expected > n:  # a truncated or damaged file: the frames past the damage are gone
-            self.notices = (
-                f"{path}: the video ended early: its container lists {expected} frames, only the first {n} "
-                f"decode (truncated or damaged file?); the job uses those {n}",
-            )
-            logger.warning("%s", self.notices[0])
+        st = path.stat()
+        probe = _probe_video(str(path), st.st_size, st.st_mtime_ns)
+        width, height, container_fps, n = probe.width, probe.height, probe.container_fps, probe.n_frames
+        self.notices = probe.notices
         if fps is None:
             if not (math.isfinite(container_fps) and container_fps > 0):
                 raise InputError(path, "the container gives no frame rate: pass fps")

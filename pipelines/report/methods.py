@@ -127,21 +127,14 @@ def shipped_mismatch(meta: dict, manifest: dict, tokens_per_pair: int) -> str | 
         return str(exc)
     if spec.get("tokens_per_pair") != tokens_per_pair:
         return f"it reads {spec.get('tokens_per_pair')} tokens per pair, the report loads {tokens_per_pair}"
-    if not meta.get("feature_config") or not manifest.get("config"):
-        return "its metadata or the dataset's manifest names no extraction preset"
-    why = features_mismatch(meta, manifest)  # the check evaluate runs: by content
+    test = [e for e in manifest.get("sequences", []) if e.get("split") == "test"]
+    why = features_mismatch(meta, manifest, test)  # the check evaluate runs: by content, per scored sequence
     if why is not None:
         return why
     width = (spec.get("camera") or {}).get("width")
     if not width:
         return "its feature spec gives no camera width"
-    widths = sorted(
-        {
-            int(e["intrinsics"]["width"])
-            for e in manifest.get("sequences", [])
-            if e.get("split") == "test" and e.get("intrinsics")
-        }
-    )
+    widths = sorted({int(e["intrinsics"]["width"]) for e in test if e.get("intrinsics")})
     off = [w for w in widths if abs(w / float(width) - 1.0) > RESIZE_TOLERANCE]
     if off:
         return f"it was trained on {int(width)} px wide images, the dataset's test sequences are {off} px wide"

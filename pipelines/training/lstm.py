@@ -94,7 +94,8 @@ def train_lstm(conf: ScenarioConfig, overwrite: bool = False, progress: bool = T
     from models.train import fit  # torch and lightning only when training
 
     features = Path(conf.features)
-    guards.check_outputs([guards.Output(Path(conf.runs), "the runs folder", folder=True)], [features, conf.source])
+    runs_folder = guards.Output(Path(conf.runs), "the runs folder", folder=True)
+    guards.refuse_output_among_inputs(runs_folder.path, [features, conf.source], runs_folder.option)
     manifest = read_manifest(features)
     if manifest is None:
         raise InputError(features, "no feature dataset here (no _manifest.json); run extract-features first")
@@ -128,6 +129,8 @@ def train_lstm(conf: ScenarioConfig, overwrite: bool = False, progress: bool = T
     if (run_dir / "summary.json").is_file() and not overwrite:
         logger.info("reusing finished run %s (same fingerprint); --overwrite retrains", run_dir)
         return run_dir
+    # writable only now it is needed: finished runs are reused from a read-only folder too
+    guards.check_outputs([runs_folder])
     with atomic_dir(run_dir) as tmp:
         meta = {
             "feature_spec": feature_spec(budget, training_camera(manifest, [s.name for s in train])),

@@ -81,6 +81,7 @@ def test_one_name_for_a_list_is_a_list_of_one_not_its_letters(tmp_path):
         (["--input", "IN", "--out", ""], "--out"),  # was a traceback (PosixPath('.') has an empty name)
         (["--input", "", "--out", "o.txt"], "--input"),  # was the current folder read as the images
         (["--input", "IN", "--out", "o.txt", "--calib="], "--calib"),
+        (["--input", "IN", "--out", "o.txt", "--cal", ""], "--cal"),  # an abbreviation is named as typed
     ],
 )
 def test_an_empty_option_value_is_refused_at_parse_time(frames, tmp_path, capsys, argv, option):

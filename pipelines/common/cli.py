@@ -121,8 +121,10 @@ def refuse_empty_values(parser: argparse.ArgumentParser, argv: Sequence[str]) ->
     traceback, ``--input ""`` read the current folder)."""
     for i, token in enumerate(argv):
         if token == "":
-            before = parser._option_string_actions.get(argv[i - 1]) if i > 0 else None
-            name = argv[i - 1] if before is not None and before.nargs != 0 else "a positional argument"
+            prev = argv[i - 1] if i > 0 else ""
+            flag = parser._option_string_actions.get(prev)  # None for an abbreviation (--cal for --calib) too
+            takes_value = prev.startswith("-") and len(prev) > 1 and prev != "--" and (flag is None or flag.nargs != 0)
+            name = prev if takes_value else "a positional argument"
         elif token.startswith("--") and token.endswith("=") and len(token) > 3:
             name = token[:-1]
         else:

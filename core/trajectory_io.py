@@ -102,6 +102,10 @@ def _is_float(s: str) -> bool:
         return False
 
 
+#: how much of a text file is looked at for binary data before the whole of it is read
+_SNIFF_BYTES = 8192
+
+
 def data_lines(path: str | os.PathLike):
     """Yield (line number, stripped text) of lines that are neither blank nor ``#`` comments.
 
@@ -111,10 +115,18 @@ def data_lines(path: str | os.PathLike):
     refused before it is opened (:func:`core.inputs.check_input`)."""
     path = check_input(path, Expect.FILE, "text file", missing="file not found")
     try:
-        data = path.read_bytes()
+        with open(path, "rb") as fh:
+            # an image, a video, a checkpoint … (no text holds a NUL byte): refused from its first
+            # bytes, before a multi-GB file is read whole
+            if b"\0" in fh.read(_SNIFF_BYTES):
+                raise InputError(path, "not a text file (binary data)")
+            fh.seek(0)
+            data = fh.read()
     except FileNotFoundError:  # removed since the check
         raise InputError(path, "file not found") from None
-    if b"\0" in data:  # an image, a checkpoint, … (no text holds a NUL byte)
+    except PermissionError:
+        raise InputError(path, "permission denied") from None
+    if b"\0" in data:
         raise InputError(path, "not a text file (binary data)")
     for lineno, raw in enumerate(data.removeprefix(codecs.BOM_UTF8).splitlines(), 1):
         stripped = raw.strip()

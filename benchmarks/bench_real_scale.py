@@ -32,7 +32,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-from benchmarks.common import stream_pairs, write_results
+from benchmarks.common import stream_pairs, streamed_road_cue, write_results
 from core.scenarios import ALL, SCENARIOS
 
 CLIP = ROOT.parent / "shared" / "data" / "kitti" / "06-clip"
@@ -87,7 +87,7 @@ def rule_on(reader, conf, rule, streamed: tuple | None = None) -> dict:
     floor on ``reader``'s frames, streamed through the feature stage as ``vo-infer`` streams them
     (or ``streamed``, what :func:`benchmarks.common.stream_pairs` returned for them)."""
     from core.geometry import compose_relative
-    from features.road_plane import RoadTracker, road_cue
+    from features.road_plane import RoadTracker
     from models.sentences import pair_tensors
     from models.windows import SequenceTensors
     from pipelines.baselines import BaselineSequence, build_baseline
@@ -116,7 +116,7 @@ def rule_on(reader, conf, rule, streamed: tuple | None = None) -> dict:
         if model is not None
     }
     true = np.linalg.norm(target[:, :3], axis=1)
-    res["cue_ratio_median"] = float(np.nanmedian(HEIGHT * road_cue(cols).step / true))  # the tracked cue
+    res["cue_ratio_median"] = float(np.nanmedian(HEIGHT * streamed_road_cue(results, cols).step / true))
     return res
 
 

@@ -34,10 +34,10 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-from benchmarks.common import stream_pairs, write_results
+from benchmarks.common import stream_pairs, streamed_road_cue, write_results
 from features.pair import FeatureConfig
 from features.preset import load_preset
-from features.road_plane import inverse_depths, road_cue
+from features.road_plane import inverse_depths
 from pipelines.readers import ResizedReader, open_sequence
 
 CLIP = ROOT.parent / "shared" / "data" / "kitti" / "06-clip"
@@ -59,7 +59,7 @@ def _per_point_level(x0, x1, R, t, h: float) -> float:
 
 def measure(reader, conf: FeatureConfig, height: float) -> dict:
     results, cols = stream_pairs(reader, conf)
-    cue = road_cue(cols)
+    cue = streamed_road_cue(results, cols)
     true = np.array([np.linalg.norm([r.row["gt_tx"], r.row["gt_ty"], r.row["gt_tz"]]) for r in results])
     ratios = {
         "plane_tracked": height * cue.step / true,

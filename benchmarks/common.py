@@ -86,3 +86,17 @@ def stream_pairs(reader, conf) -> tuple[list, dict]:
     for k in sorted(text):  # status and the other text columns (norm0/norm1: the normalisation applied)
         cols[k] = np.array([r.row.get(k) for r in results], dtype=object)
     return results, cols
+
+
+def streamed_road_cue(results: list, cols: dict):
+    """The road cue (:func:`features.road_plane.road_cue`) of what :func:`stream_pairs` returned,
+    from the pairs' own matches as the model's inputs build it."""
+    import numpy as np
+
+    from features.road_plane import road_cue
+
+    m = {
+        k: np.concatenate([np.asarray(r.matches[k]) for r in results]) for k in ("x0", "y0", "x1", "y1", "road_inlier")
+    }
+    idx = np.concatenate([np.full(len(r.matches["x0"]), i, np.int64) for i, r in enumerate(results)])
+    return road_cue(cols, m, idx)

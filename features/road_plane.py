@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from core.errors import ConfigError
+from core.geometry import rotvec_to_matrix
 
 
 @dataclass(frozen=True)
@@ -256,32 +257,38 @@ def inv_d_for_normal(A: np.ndarray, b: np.ndarray, normal: np.ndarray) -> np.nda
         return np.where(den > 0, num / den, np.nan)
 
 
-class RoadTracker:
-    """The road over a sequence, causally (streaming and offline give the same numbers):
+#: the road's vertical curvature is tracked over this many pairs (a causal median): one pair's
+#: curvature is noisy (its road inliers span 5-25 m), the road's changes over tens of metres.
+#: Chosen on renders (``benchmarks/bench_road_bias.py``, features/README.md).
+CURVATURE_WINDOW = 5
+#: the largest vertical curvature the cue believes, as κ·h (camera heights / radius): a crest or sag
+#: of radius 50 camera heights (≈ 80 m at 1.65 m), tighter than any road's vertical curve
+MAX_CURVATURE = 0.02
+#: a curvature is measured only when its regressor is not almost collinear with the plane's
+#: (1 − r² above this): the road inliers must span a range of distances
+MIN_CURVATURE_INDEPENDENCE = 0.02
 
-    * the **normal**: the component-wise median of the last ``window`` pairs' fitted normals. A
-      single pair's normal is uncertain by degrees (few road points, a short band of rows) and half
-      a degree of pitch moves the plane's distance by ~6 %; the mount's pitch and roll over the
-      road change slowly, so a running median pins them down and each pair's distance is refitted
-      with it;
+
+class RoadTracker:
+    """The road cue's causal state over a sequence (streaming and offline give the same numbers):
+
+    * the road's **vertical curvature** (κ·h): the median of the last ``curvature_window``
+      measured curvatures (0 before the first), with which each pair's distance is fitted;
     * the **smoothed step**: the median of the last ``step_window`` valid steps (and the number
       of road inliers behind them), carried over pairs without a plane.
     """
 
-    def __init__(self, window: int = 100, step_window: int = 5):
-        self.window, self.step_window = int(window), int(step_window)
-        self.normals: list[np.ndarray] = []
+    def __init__(self, step_window: int = 5, curvature_window: int = CURVATURE_WINDOW):
+        self.step_window, self.curvature_window = int(step_window), int(curvature_window)
+        self.curvatures: list[float] = []
         self.steps: list[tuple[float, int]] = []
 
-    def update(self, normal: np.ndarray | None) -> np.ndarray | None:
-        """Add this pair's fitted normal (None: no plane) → the tracked normal (None before any)."""
-        if normal is not None and np.all(np.isfinite(normal)):
-            self.normals.append(np.asarray(normal, np.float64))
-            del self.normals[: -self.window]
-        if not self.normals:
-            return None
-        n = np.median(np.stack(self.normals), 0)
-        return n / np.linalg.norm(n)
+    def curvature(self, measured: float) -> float:
+        """Add this pair's measured curvature (NaN: none) → the tracked curvature (0 before any)."""
+        if np.isfinite(measured):
+            self.curvatures.append(float(np.clip(measured, -MAX_CURVATURE, MAX_CURVATURE)))
+            del self.curvatures[: -self.curvature_window]
+        return float(np.median(self.curvatures)) if self.curvatures else 0.0
 
     def smooth(self, step: float, n_inliers: int) -> tuple[float, int]:
         """Add this pair's step (NaN: none) → (median of the recent valid steps, their inliers in all);
@@ -297,36 +304,175 @@ class RoadTracker:
 NORMAL_COLUMNS = ("road_nx", "road_ny", "road_nz")
 
 
+def motion_normals(fitted: np.ndarray, motion: np.ndarray) -> np.ndarray:
+    """The road normal under the camera: the fitted normal (..., 3) with its component along the
+    camera's motion direction (..., 3) removed, renormalised (NaN where undefined or not pointing down).
+
+    A camera on a vehicle moves parallel to the road under it, so that road's normal is
+    perpendicular to the motion. The fitted plane is the road 5-25 m ahead, whose slope can differ
+    (an on-ramp, a crest), and one pair's fit is uncertain in pitch by degrees. The motion is each
+    pair's own E direction, in the same reconstruction as its road points, so an error of that
+    direction tilts both alike; a fixed mount pitch does not follow the body's pitch on its suspension
+    (features/README.md, "Road cue bias")."""
+    d = motion / np.linalg.norm(motion, axis=-1, keepdims=True)
+    n = fitted - np.einsum("...i,...i->...", fitted, d)[..., None] * d
+    with np.errstate(invalid="ignore", divide="ignore"):
+        n = n / np.linalg.norm(n, axis=-1, keepdims=True)
+    return np.where((n[..., 1:2] > 0) & np.isfinite(n).all(-1, keepdims=True), n, np.nan)
+
+
+@dataclass
+class RoadPoints:
+    """The road inliers of a sequence's pairs, in the road frame of their pair's motion normal.
+
+    A road with vertical curvature κ (a sag: κ > 0, the road rises ahead; a crest: κ < 0) is
+    ``h(a) = d − κ a² / 2`` below the camera, at distance ``a`` along the road (``f``, the
+    forward direction perpendicular to the normal ``n``). A point at ``x̃ = (x, y, 1)`` with
+    inverse depth ``s`` lies on it where ``n·x̃ / s = d − κ (f·x̃)² / (2 s²)``, whose root is
+    ``s = inv_d · r(k)``, ``r(k) = u (1 + √(1 + 2 k w / u²)) / 2`` with ``u = n·x̃``,
+    ``w = (f·x̃)²`` and ``k = κ·d`` (κ·h: camera heights over the radius, independent of the
+    step). So for a given ``k`` the step ``inv_d`` is linear: a weighted least squares over the
+    points (weights: the squared parallax sensitivity, as :func:`fit_road_plane`).
+
+    ``pair`` (K,) each point's pair row, ``u``, ``w``, ``s``, ``weight`` (K,); ``count`` (P,)
+    points per pair; ``normal`` (P, 3) the motion normal used (NaN: none)."""
+
+    pair: np.ndarray
+    u: np.ndarray
+    w: np.ndarray
+    s: np.ndarray
+    weight: np.ndarray
+    count: np.ndarray
+    normal: np.ndarray
+
+    def _sums(self, curvature: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(P,) Σ weight·s·r and Σ weight·r² for each pair's curvature (P,)."""
+        k = np.asarray(curvature, np.float64)[self.pair]
+        r = 0.5 * self.u * (1.0 + np.sqrt(np.maximum(1.0 + 2.0 * k * self.w / self.u**2, 0.0)))
+        n = len(self.count)
+        return (
+            np.bincount(self.pair, weights=self.weight * self.s * r, minlength=n),
+            np.bincount(self.pair, weights=self.weight * r * r, minlength=n),
+        )
+
+    def step(self, curvature: np.ndarray) -> np.ndarray:
+        """(P,) the step in camera heights (``inv_d``) for each pair's curvature κ·h (P,); NaN: no points."""
+        sr, rr = self._sums(curvature)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            a = sr / rr
+        return np.where((rr > 0) & (a > 0) & np.isfinite(a), a, np.nan)
+
+    def measured_curvature(self, min_points: int, iters: int = 4) -> np.ndarray:
+        """(P,) each pair's own κ·h, clipped to ±:data:`MAX_CURVATURE`: Gauss-Newton on the exact
+        root from the first-order fit (``r ≈ u + k w / (2u)``: linear, ``s = a·u + c·(w / u)``,
+        ``k = 2c / a``). A point beyond a crest's horizon has no root for a ``k`` (the ray misses
+        the road): it sits out that iteration. NaN with fewer than ``min_points`` points, or where
+        their distances do not separate a curvature from the plane (the two first-order
+        regressors almost collinear: 1 − r² below :data:`MIN_CURVATURE_INDEPENDENCE`)."""
+        P = len(self.count)
+
+        def total(x: np.ndarray) -> np.ndarray:
+            return np.bincount(self.pair, weights=self.weight * x, minlength=P)
+
+        v = self.w / self.u
+        uu, uv, vv, su, sv = (
+            total(self.u**2),
+            total(self.u * v),
+            total(v * v),
+            total(self.s * self.u),
+            total(self.s * v),
+        )
+        with np.errstate(invalid="ignore", divide="ignore"):
+            independent = 1.0 - uv * uv / (uu * vv)
+            a = (vv * su - uv * sv) / (uu * vv - uv * uv)
+            k = np.clip(2 * (uu * sv - uv * su) / (uu * vv - uv * uv) / a, -MAX_CURVATURE, MAX_CURVATURE)
+        ok = (self.count >= min_points) & (independent > MIN_CURVATURE_INDEPENDENCE) & (a > 0) & np.isfinite(k)
+        a, k = np.where(ok, a, 1.0), np.where(ok, k, 0.0)
+        for _ in range(iters):
+            arg = 1.0 + 2.0 * k[self.pair] * self.w / self.u**2
+            hit = arg > 0.25  # the ray meets the curved road well before grazing it
+            q = np.sqrt(np.maximum(arg, 0.25))
+            r = 0.5 * self.u * (1.0 + q)
+            jr, jk = np.where(hit, r, 0.0), np.where(hit, a[self.pair] * self.w / (2.0 * self.u * q), 0.0)
+            e = np.where(hit, self.s - a[self.pair] * r, 0.0)
+            A11, A12, A22, g1, g2 = total(jr * jr), total(jr * jk), total(jk * jk), total(jr * e), total(jk * e)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                det = A11 * A22 - A12 * A12
+                da, dk = (A22 * g1 - A12 * g2) / det, (A11 * g2 - A12 * g1) / det
+            good = np.isfinite(da) & np.isfinite(dk)
+            a = np.where(good, a + da, a)
+            k = np.where(good, np.clip(k + dk, -MAX_CURVATURE, MAX_CURVATURE), k)
+        ok &= a > 0
+        return np.where(ok, k, np.nan)
+
+
+def road_points(
+    m: dict[str, np.ndarray], pair_idx: np.ndarray, n_pairs: int, e_r: np.ndarray, e_t: np.ndarray, fitted: np.ndarray
+) -> RoadPoints:
+    """The :class:`RoadPoints` of ``n_pairs`` pairs from their matches.
+
+    ``m``: match columns (M,) ``x0, y0, x1, y1`` (normalised) and ``road_inlier``; ``pair_idx``
+    (M,) each match's pair row; ``e_r``, ``e_t`` (P, 3) the pairs' rotation vectors and unit
+    directions (``T_t⁻¹ T_{t+1}``, NaN where invalid); ``fitted`` (P, 3) the pairs' fitted road
+    normals (NaN: no plane)."""
+    normal = motion_normals(np.asarray(fitted, np.float64), np.asarray(e_t, np.float64))
+    road = np.asarray(m["road_inlier"], bool) & np.isfinite(normal[pair_idx]).all(1)
+    idx, at = np.nonzero(road)[0], pair_idx[road]
+    R = np.transpose(rotvec_to_matrix(np.asarray(e_r, np.float64)[at]), (0, 2, 1))  # X1 = R X0 + t
+    t = -np.einsum("mij,mj->mi", R, np.asarray(e_t, np.float64)[at])
+    x0 = np.stack([m["x0"][idx], m["y0"][idx]], 1).astype(np.float64)
+    x1 = np.stack([m["x1"][idx], m["y1"][idx]], 1).astype(np.float64)
+    s, g = inverse_depths(x0, x1, R, t)
+    n = normal[at]
+    forward = np.array([0.0, 0.0, 1.0]) - n[:, 2:3] * n
+    forward /= np.linalg.norm(forward, axis=1, keepdims=True)
+    P = np.c_[x0, np.ones(len(x0))]
+    u = np.einsum("mi,mi->m", P, n)
+    w = np.einsum("mi,mi->m", P, forward) ** 2
+    ok = np.isfinite(s) & (s > 0) & (g > 0) & (u > 0)
+    at = at[ok]
+    return RoadPoints(at, u[ok], w[ok], s[ok], g[ok] ** 2, np.bincount(at, minlength=n_pairs), normal)
+
+
 @dataclass
 class RoadCue:
-    """The road-plane cue of a sequence's pairs, all in camera heights: ``step`` (P,) from each
-    pair's inliers refitted with the tracked ``normal`` (P, 3) (NaN: no plane / before any plane);
-    ``smoothed`` (P,) the running median of the recent valid steps, ``support`` (P,) the road
-    inliers behind it (NaN and 0 before the first plane)."""
+    """The road-plane cue of a sequence's pairs, all in camera heights: ``step`` (P,) each pair's
+    distance to the road under the camera, fitted with the motion ``normal`` (P, 3) and the tracked
+    vertical ``curvature`` (P,, κ·h) (NaN: no plane); ``smoothed`` (P,) the running median of the
+    recent valid steps, ``support`` (P,) the road inliers behind it (NaN and 0 before the first plane)."""
 
     step: np.ndarray
     normal: np.ndarray
+    curvature: np.ndarray
     smoothed: np.ndarray
     support: np.ndarray
 
 
-def road_cue(cols: dict[str, np.ndarray], tracker: RoadTracker | None = None) -> RoadCue:
-    """Pairs (P,) in order → their :class:`RoadCue`. Pass a ``tracker`` to carry the running
-    normal across calls (streaming, one pair per call); offline, one tracker spans the sequence."""
+def road_cue(
+    cols: dict[str, np.ndarray],
+    m: dict[str, np.ndarray],
+    pair_idx: np.ndarray,
+    tracker: RoadTracker | None = None,
+    min_points: int = RoadPlaneConfig.min_points,
+) -> RoadCue:
+    """Pairs (P,) in order and their matches (``m``, ``pair_idx`` as :func:`road_points`)
+    → their :class:`RoadCue`. Pass a ``tracker`` to carry the state across calls (streaming, one
+    pair per call); offline, one tracker spans the sequence. ``cols`` needs the fitted normal
+    (``road_n*``), the pose (``e_r*``, ``e_t*``, ``status``) and ``road_n_inliers``."""
     tracker = tracker if tracker is not None else RoadTracker()
-    normals = np.stack([np.asarray(cols[k], np.float64) for k in NORMAL_COLUMNS], 1)
-    A, b = columns_to_moments(cols)
+    P = len(cols["status"])
+    ok = np.asarray(cols["status"]) == "ok"
+    e_r = np.stack([np.asarray(cols[k], np.float64) for k in ("e_rx", "e_ry", "e_rz")], 1)
+    e_t = np.stack([np.asarray(cols[k], np.float64) for k in ("e_tx", "e_ty", "e_tz")], 1)
+    valid = ok & np.isfinite(e_r).all(1) & np.isfinite(e_t).all(1)
+    e_r, e_t = np.where(valid[:, None], e_r, 0.0), np.where(valid[:, None], e_t, np.nan)
+    fitted = np.stack([np.asarray(cols[k], np.float64) for k in NORMAL_COLUMNS], 1)
+    points = road_points(m, np.asarray(pair_idx, np.int64), P, e_r, e_t, fitted)
+    measured = points.measured_curvature(min_points)
     n_inl = np.nan_to_num(np.asarray(cols["road_n_inliers"], np.float64), nan=0.0)
-    P = len(normals)
-    step, tracked = np.full(P, np.nan), np.full((P, 3), np.nan)
+    curvature = np.array([tracker.curvature(k) for k in measured])
+    step = np.where(points.count >= min_points, points.step(curvature), np.nan)
     smoothed, support = np.full(P, np.nan), np.zeros(P, np.int64)
     for p in range(P):
-        n = tracker.update(normals[p] if np.all(np.isfinite(normals[p])) else None)
-        if n is not None:
-            tracked[p] = n
-            if np.all(np.isfinite(b[p])):
-                step[p] = inv_d_for_normal(A[p], b[p], n)
-        if not step[p] > 0:
-            step[p] = np.nan
         smoothed[p], support[p] = tracker.smooth(step[p], int(n_inl[p]))
-    return RoadCue(step, tracked, smoothed, support)
+    return RoadCue(step, points.normal, curvature, smoothed, support)

@@ -38,21 +38,32 @@ ROAD_DEPTH_RATIO_CLIP = 4.0
 
 
 def road_depth_ratios(
-    m: dict[str, np.ndarray], e_r: np.ndarray, e_t: np.ndarray, normal: np.ndarray, road_step: np.ndarray
+    m: dict[str, np.ndarray],
+    e_r: np.ndarray,
+    e_t: np.ndarray,
+    normal: np.ndarray,
+    road_step: np.ndarray,
+    curvature: np.ndarray,
 ) -> np.ndarray:
-    """Each match's inverse depth over the road plane's at its pixel (1 on the road, > 1 nearer:
+    """Each match's inverse depth over the road's at its pixel (1 on the road, > 1 nearer:
     an obstacle or a raised point; 0 where undefined: above the horizon, no plane, no pose).
 
     ``m``: match columns (M,); ``e_r``, ``e_t`` (M, 3): the match's pair rotation vector and
-    direction (``T_t⁻¹ T_{t+1}``); ``normal`` (M, 3) the tracked road normal and ``road_step`` (M,)
-    its step in camera heights for the match's pair (NaN: no plane). → (M,) float64."""
+    direction (``T_t⁻¹ T_{t+1}``); ``normal`` (M, 3) the road normal under the camera, ``road_step``
+    (M,) its step in camera heights and ``curvature`` (M,) the road's vertical curvature (κ·h) for
+    the match's pair (NaN: no plane), as :class:`features.road_plane.RoadCue` has them. → (M,) float64."""
     R = np.transpose(rotvec_to_matrix(e_r.astype(np.float64)), (0, 2, 1))  # X1 = R X0 + t (the fit's convention)
     t = -np.einsum("mij,mj->mi", R, e_t.astype(np.float64))
     x0 = np.stack([m["x0"], m["y0"]], 1).astype(np.float64)
     x1 = np.stack([m["x1"], m["y1"]], 1).astype(np.float64)
     s, _ = inverse_depths(x0, x1, R, t)  # 1 / depth, in 1 / step
+    P = np.c_[x0, np.ones(len(x0))]
+    forward = np.array([0.0, 0.0, 1.0]) - normal[:, 2:3] * normal
     with np.errstate(divide="ignore", invalid="ignore"):
-        road = np.einsum("mi,mi->m", normal, np.c_[x0, np.ones(len(x0))]) * road_step
+        forward /= np.linalg.norm(forward, axis=1, keepdims=True)
+        u = np.einsum("mi,mi->m", normal, P)
+        along = np.einsum("mi,mi->m", forward, P)
+        road = road_step * (u + 0.5 * curvature * along * along / u)  # the curved road (road_plane)
         ratio = s / road
     ok = np.isfinite(ratio) & (road > 1e-3) & (np.abs(e_t).sum(1) > 0)
     return np.where(ok, np.clip(ratio, 0.0, ROAD_DEPTH_RATIO_CLIP), 0.0)
@@ -165,13 +176,15 @@ def sentence_tensors(
     """Typed match columns (M,) and pair columns (P,) → tokens (P, N, Ft), mask (P, N), pairs (P, Fp).
 
     ``pair_idx`` (M,) maps each match to its pair's row; pairs are in sequence order (the road
-    normal is tracked over them, continuing ``tracker`` when given). The one construction both
+    cue's state is tracked over them, continuing ``tracker`` when given). The one construction both
     the Parquet loader and streaming inference use.
     """
     n = len(cols["status"])
     e_r, e_t, _, _ = pair_geometry(cols)
-    road = road_cue(cols, tracker)
-    ratio = road_depth_ratios(m, e_r[pair_idx], e_t[pair_idx], road.normal[pair_idx], road.step[pair_idx])
+    road = road_cue(cols, m, pair_idx, tracker)
+    ratio = road_depth_ratios(
+        m, e_r[pair_idx], e_t[pair_idx], road.normal[pair_idx], road.step[pair_idx], road.curvature[pair_idx]
+    )
     priority = (~m["psc_inlier"].astype(bool)).astype(np.int64) * (1 << 32) + m["rank"].astype(np.int64)
     fx = cols["fx"].astype(np.float64)[pair_idx]
     tokens, mask = _select_tokens(pair_idx, token_features(m, fx, ratio), priority, n, tokens_per_pair)
@@ -197,7 +210,7 @@ def pair_tensors(result, tokens_per_pair: int, tracker: RoadTracker) -> tuple[np
     """One :class:`features.pair.PairResult` → the model inputs of that pair, exactly as the
     Parquet path builds them (same float32 casts): tokens (N, Ft), mask (N,), pair columns (Fp,).
 
-    ``tracker`` carries the road normal from pair to pair (one per stream, started empty).
+    ``tracker`` carries the road cue's state from pair to pair (one per stream, started empty).
     This is what streaming inference calls; :func:`models.data.load_sequence` is the offline twin.
     """
     m = {c: _typed(result.matches[c], MATCHES.field(c)) for c in MATCH_COLUMNS}

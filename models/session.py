@@ -284,7 +284,7 @@ class VOSession:
         self.model, self.clock = model, clock
         self.camera_height = check_camera_height(camera_height, "camera_height")
         self.stream = PairStream(K, model.conf, clock=clock)
-        self.road = RoadTracker()  # the road normal and step, tracked over the stream as offline over a sequence
+        self.road = RoadTracker()  # the road cue's state, tracked over the stream as offline over a sequence
         self.pose = np.eye(4)
         self._poses: list[np.ndarray] = []
         self._stamps: list[float] = []

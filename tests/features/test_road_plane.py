@@ -7,11 +7,13 @@ from core.errors import ConfigError
 from core.geometry import rotvec_to_matrix
 from features.road_plane import (
     RoadPlaneConfig,
+    MAX_CURVATURE,
     RoadTracker,
     columns_to_moments,
     fit_road_plane,
     inv_d_for_normal,
     moments_to_columns,
+    motion_normals,
     road_cue,
 )
 
@@ -93,26 +95,86 @@ def test_config_is_validated():
         RoadPlaneConfig(min_points=2)
 
 
-def test_moment_columns_round_trip_and_the_tracked_cue():
+def test_moment_columns_round_trip():
     x0, x1, R, t, n, _ = _road_scene(4, 1.3, 2.0, 1.0, noise_px=0.2)
     plane = fit_road_plane(x0, x1, R, t, F, RoadPlaneConfig(max_abs_x=5.0), seed=0)
     cols = moments_to_columns(plane.A, plane.b)
     A, b = columns_to_moments({k: np.array([v]) for k, v in cols.items()})
     assert np.allclose(A[0], plane.A) and np.allclose(b[0], plane.b)
-    # a sequence of three pairs, the middle one without a plane: NaN there, the tracker carries on
-    table = {k: np.array([v, np.nan, v]) for k, v in cols.items()}
-    for i, k in enumerate(("road_nx", "road_ny", "road_nz")):
-        table[k] = np.array([plane.normal[i], np.nan, plane.normal[i]])
-    table["road_n_inliers"] = np.array([40.0, np.nan, 40.0])
-    cue = road_cue(table)
-    assert np.isnan(cue.step[1]) and np.allclose(cue.normal[1], plane.normal)
-    assert cue.step[0] == pytest.approx(plane.inv_d, rel=1e-3) and cue.step[2] == cue.step[0]
-    # the smoothed step carries over the pair without a plane, with the inliers behind it
-    assert np.allclose(cue.smoothed, cue.step[0]) and list(cue.support) == [40, 40, 80]
-    # streaming, one pair per call with a carried tracker, gives the offline numbers
+
+
+def _curved_road_pair(seed: int, height: float, curvature: float, pitch_deg: float, roll_deg: float, yaw=0.004):
+    """One pair on a road with vertical curvature κ (1 / step; > 0: the road rises ahead, a sag): the
+    camera ``height`` steps above it, its mount pitched/rolled on a body that moves one unit along the
+    road under it. → match columns, the pair's columns (``T_t⁻¹ T_{t+1}``) and the road normal."""
+    rng = np.random.default_rng(seed)
+    mount = rotvec_to_matrix(np.radians([pitch_deg, 0.0, roll_deg]))  # camera axes → body axes
+    normal, forward = mount.T @ np.array([0.0, 1.0, 0.0]), mount.T @ np.array([0.0, 0.0, 1.0])
+    right = np.cross(normal, forward)
+    k = 120
+    a, b = rng.uniform(4, 25, k) * height / 1.5, rng.uniform(-3, 3, k) * height / 1.5
+    X0 = a[:, None] * forward + b[:, None] * right + (height - 0.5 * curvature * a * a)[:, None] * normal
+    R_rel = rotvec_to_matrix(np.array([0.0, yaw, 0.0]))  # X0 = R_rel X1 + c1
+    c1 = forward  # the motion, parallel to the road under the camera
+    X1 = (X0 - c1) @ R_rel  # R_relᵀ (X0 − c1), row-wise
+    x0, x1 = X0[:, :2] / X0[:, 2:], X1[:, :2] / X1[:, 2:]
+    m = {"x0": x0[:, 0], "y0": x0[:, 1], "x1": x1[:, 0], "y1": x1[:, 1], "road_inlier": np.ones(k, bool)}
+    plane = fit_road_plane(x0, x1, R_rel.T, -R_rel.T @ c1, F, RoadPlaneConfig(max_abs_x=5.0), seed=0)
+    assert plane is not None
+    cols = {"status": np.array(["ok"], object), "road_n_inliers": np.array([float(k)])}
+    for i, axis in enumerate("xyz"):
+        cols[f"e_r{axis}"] = np.array([[0.0, yaw, 0.0][i]])
+        cols[f"e_t{axis}"] = np.array([c1[i]])
+        cols[f"road_n{axis}"] = np.array([plane.normal[i]])
+    return m, cols, normal, plane
+
+
+@pytest.mark.parametrize("curvature", [0.0, 0.004, -0.004])
+def test_curved_road_cue_gives_the_step_where_the_plane_fit_does_not(curvature):
+    # κ = ±0.004 per step is a vertical curve of radius 250 steps: an on-ramp's sag, a crest
+    m, cols, normal, plane = _curved_road_pair(5, 1.4, curvature, pitch_deg=1.5, roll_deg=-1.0)
     tracker = RoadTracker()
-    steps = [road_cue({k: v[i : i + 1] for k, v in table.items()}, tracker).step[0] for i in range(3)]
-    assert np.allclose(steps, cue.step, equal_nan=True)
+    cue = road_cue(cols, m, np.zeros(len(m["x0"]), np.int64), tracker)
+    # exact on a flat road; on a curved one the fitted plane's roll (kept: the motion says nothing
+    # of it) is 0.1° off, which costs 0.02 %
+    exact = curvature == 0
+    assert cue.step[0] == pytest.approx(1 / 1.4, rel=1e-6 if exact else 5e-4)
+    assert cue.curvature[0] == pytest.approx(curvature * 1.4, rel=0.01, abs=1e-9)  # κ·h
+    assert np.degrees(np.arccos(np.clip(cue.normal[0] @ normal, -1, 1))) < (1e-4 if exact else 0.2)
+    if curvature:  # the plane through the road ahead reads the step 5 % off or more
+        assert abs(plane.inv_d * 1.4 - 1) > 0.05
+
+
+def test_road_cue_streams_as_offline_and_tracks_the_curvature():
+    pairs = [_curved_road_pair(s, 1.3, c, 1.0, 0.5) for s, c in enumerate((0.002, 0.004, 0.006, 0.006))]
+    m = {k: np.concatenate([p[0][k] for p in pairs]) for k in pairs[0][0]}
+    idx = np.concatenate([np.full(len(p[0]["x0"]), i) for i, p in enumerate(pairs)])
+    cols = {k: np.concatenate([p[1][k] for p in pairs]) for k in pairs[0][1]}
+    cols["status"][2] = "degenerate"  # no pose: no step, the smoothed step carries on
+    cue = road_cue(cols, m, idx)
+    assert np.isnan(cue.step[2]) and cue.smoothed[2] == cue.smoothed[1]
+    # the tracked curvature: the median of the measured ones so far (κ·h = 1.3 κ)
+    assert np.allclose(cue.curvature, 1.3 * np.array([0.002, 0.003, 0.003, 0.004]), rtol=0.01)
+    tracker = RoadTracker()
+    one = [
+        road_cue(
+            {k: v[i : i + 1] for k, v in cols.items()},
+            {k: v[idx == i] for k, v in m.items()},
+            np.zeros((idx == i).sum(), np.int64),
+            tracker,
+        )
+        for i in range(4)
+    ]
+    assert np.allclose([c.step[0] for c in one], cue.step, equal_nan=True)
+    assert np.allclose([c.smoothed[0] for c in one], cue.smoothed)
+
+
+def test_motion_normal_is_perpendicular_to_the_motion_and_points_down():
+    fitted = np.array([[0.0, 0.999, 0.045], [0.0, -1.0, 0.0]])
+    motion = np.array([[0.0, -0.02, 1.0], [0.0, 0.0, 1.0]])
+    n = motion_normals(fitted, motion)
+    assert abs(n[0] @ motion[0]) < 1e-12 and n[0, 1] > 0 and np.linalg.norm(n[0]) == pytest.approx(1)
+    assert np.isnan(n[1]).all()  # pointing up: not a road under the camera
 
 
 def test_smoothed_step_is_the_median_of_the_last_valid_steps():
@@ -122,9 +184,9 @@ def test_smoothed_step_is_the_median_of_the_last_valid_steps():
     assert got == [1.0, 2.0, 2.0, 2.0, 3.0, 3.0]  # windows [1], [1,3], -, [1,3,2], [3,2,10], -
 
 
-def test_tracker_is_a_running_median():
-    tr = RoadTracker(window=3)
-    assert tr.update(None) is None
-    for tilt in (0.0, 0.02, 0.04, 0.30):
-        n = tr.update(np.array([0.0, 1.0, tilt]) / np.hypot(1.0, tilt))
-    assert n[2] / n[1] == pytest.approx(0.04, abs=1e-3)  # median of the last three: 0.02, 0.04, 0.30
+def test_tracked_curvature_is_a_clipped_running_median():
+    tr = RoadTracker(curvature_window=3)
+    assert tr.curvature(np.nan) == 0.0
+    got = [tr.curvature(k) for k in (0.001, 0.003, np.nan, 0.002, 1.0)]
+    assert got == pytest.approx([0.001, 0.002, 0.002, 0.002, 0.003])  # 1.0 is clipped to MAX_CURVATURE
+    assert tr.curvatures[-1] == MAX_CURVATURE

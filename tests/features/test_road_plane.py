@@ -6,8 +6,8 @@ import pytest
 from core.errors import ConfigError
 from core.geometry import rotvec_to_matrix
 from features.road_plane import (
-    RoadPlaneConfig,
     MAX_CURVATURE,
+    RoadPlaneConfig,
     RoadTracker,
     columns_to_moments,
     fit_road_plane,

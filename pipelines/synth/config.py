@@ -39,6 +39,16 @@ class TrajectorySource(str, Enum):
     MIXED = "mixed"  # each sequence draws one of the two
 
 
+class Motion(str, Enum):
+    """What the procedural trajectory does (:func:`pipelines.synth.trajectory.procedural_window`)."""
+
+    DRIVE = "drive"  # smooth random speed within [speed_min, speed_max] (the default)
+    STOP_AND_GO = "stop_and_go"  # cruise, brake to a standstill, stand, pull away from rest, again
+    CREEP = "creep"  # a queue: creep_speed with stops
+    JUNCTION_TURN = "junction_turn"  # stand, pull away, a tight turn at a junction, drive on
+    PAN_IN_PLACE = "pan_in_place"  # no translation at all: sinusoidal yaw and pitch about the optical centre
+
+
 class Layout(str, Enum):
     ROAD = "road"  # carriageway with lanes, kerbs, verges, roadside buildings
     PARK = "park"  # narrow paved path, lawns, dense trees, hedges, low buildings
@@ -140,7 +150,91 @@ class TrajectoryConfig:
     turn_curvature: float = 0.03  # 1/m during a sharp turn
     speed_time: float = 8.0  # s, correlation time of the speed profile
     grade_max: float = 0.03  # road grade (rise/run)
-    vibration_deg: float = 0.05  # pitch/roll jitter of the body (std, degrees)
+    vibration_deg: float = 0.05  # pitch/roll jitter of the body (std, degrees); scaled to 0 below 1 m/s
+    grade_length: float = 60.0  # m, correlation length of the random grade
+    #: the road's grade as [[s_m, grade], ...] over the camera's arc length, piecewise linear (a vertical
+    #: curve: the grade changes linearly; held beyond the ends); empty: the random grade above
+    grade_profile: tuple[tuple[float, float], ...] = ()
+    #: the road's cross-slope (banking) as [[s_m, degrees], ...] (+: the right side lower), piecewise linear;
+    #: the body rolls with it and the camera stays mount-height above the road along its normal
+    bank_profile: tuple[tuple[float, float], ...] = ()
+    # motions (procedural source): what the speed and heading do
+    motion: Motion = Motion.DRIVE
+    #: each sequence draws its motion from its seed with these weights, [[motion, weight], ...]; empty: ``motion``
+    motion_mix: tuple[tuple[str, float], ...] = ()
+    stop_speed: tuple[float, float] = (6.0, 12.0)  # m/s, cruising between stops (and after a junction turn)
+    stop_decel: tuple[float, float] = (1.5, 3.0)  # m/s², braking to a stop
+    stop_time: tuple[float, float] = (2.0, 4.0)  # s standing still at each stop
+    pull_away_accel: tuple[float, float] = (1.0, 2.5)  # m/s², pulling away from rest
+    cruise_time: tuple[float, float] = (3.0, 8.0)  # s between a pull-away and the next brake
+    creep_speed: tuple[float, float] = (0.2, 2.0)  # m/s, the top speed of each creep in a queue
+    creep_accel: tuple[float, float] = (0.3, 1.0)  # m/s², a creep's acceleration and braking
+    turn_angle_deg: tuple[float, float] = (80.0, 95.0)  # a junction turn (left or right, drawn)
+    turn_radius: tuple[float, float] = (6.0, 10.0)  # m
+    turn_speed: tuple[float, float] = (2.0, 5.0)  # m/s through the turn
+    pan_yaw_rate_deg: tuple[float, float] = (0.5, 2.0)  # peak yaw per frame of a pan in place
+    pan_pitch_deg: tuple[float, float] = (1.0, 4.0)  # pitch amplitude of a pan in place
+    pan_period: tuple[float, float] = (4.0, 8.0)  # s, period of the pan's yaw (pitch: 1.7x it)
+
+    @property
+    def uses_motions(self) -> bool:
+        """Whether any sequence does something other than :attr:`Motion.DRIVE`."""
+        return self.motion is not Motion.DRIVE or any(Motion(m) is not Motion.DRIVE for m, _ in self.motion_mix)
+
+    def draw_motion(self, seed: int) -> Motion:
+        """The motion of the sequence with scene seed ``seed``: ``motion``, or a draw from ``motion_mix``
+        (an own random stream, so nothing else a sequence draws changes with it)."""
+        if not self.motion_mix:
+            return self.motion
+        weights = np.array([float(w) for _, w in self.motion_mix])
+        k = int(np.random.default_rng([int(seed), 47]).choice(len(weights), p=weights / weights.sum()))
+        return Motion(self.motion_mix[k][0])
+
+    def validate(self) -> None:
+        """The motions' and road profiles' keys (the speed range and splits: :meth:`SynthConfig.validate`)."""
+        known = ", ".join(m.value for m in Motion)
+        for entry in self.motion_mix:
+            if len(entry) != 2 or entry[0] not in {m.value for m in Motion} or not _finite(entry[1]) or entry[1] < 0:
+                raise ConfigError(
+                    f"trajectory.motion_mix entries must be [motion, weight >= 0] with a motion of {known}, "
+                    f"got {list(entry)!r}"
+                )
+        if self.motion_mix and sum(w for _, w in self.motion_mix) <= 0:
+            raise ConfigError("trajectory.motion_mix needs a positive weight")
+        if self.uses_motions and self.source is TrajectorySource.KITTI:
+            raise ConfigError(
+                "trajectory.motion: the motions other than drive are procedural; "
+                "use trajectory.source: procedural or mixed (its drives keep KITTI windows)"
+            )
+        positive = ("stop_speed", "stop_decel", "pull_away_accel", "creep_speed", "creep_accel", "turn_radius")
+        positive += ("turn_speed", "pan_period", "turn_angle_deg")
+        nonneg = ("stop_time", "cruise_time", "pan_yaw_rate_deg", "pan_pitch_deg")
+        for name in positive + nonneg:
+            v = getattr(self, name)
+            ok = len(v) == 2 and all(_finite(x) for x in v) and v[0] <= v[1]
+            if not ok or (v[0] <= 0 if name in positive else v[0] < 0):
+                what = "positive" if name in positive else "non-negative"
+                raise ConfigError(f"trajectory.{name} must be [lo, hi] with lo <= hi, {what}, got {list(v)!r}")
+        if max(self.turn_angle_deg) > 180 or max(self.pan_pitch_deg) > 30:
+            raise ConfigError(
+                "trajectory.turn_angle_deg must be at most 180 and pan_pitch_deg at most 30 degrees, got "
+                f"{list(self.turn_angle_deg)!r}, {list(self.pan_pitch_deg)!r}"
+            )
+        if not (_finite(self.grade_length) and self.grade_length > 0):
+            raise ConfigError(f"trajectory.grade_length must be a positive number of metres, got {self.grade_length!r}")
+        for name, limit in (("grade_profile", 0.2), ("bank_profile", 10.0)):
+            points = getattr(self, name)
+            ok = all(len(p) == 2 and _finite(p[0]) and _finite(p[1]) and abs(p[1]) <= limit for p in points)
+            if not ok or any(b[0] <= a[0] for a, b in zip(points, points[1:])):
+                unit = "grade (rise/run)" if name == "grade_profile" else "degrees"
+                raise ConfigError(
+                    f"trajectory.{name} must be [[s_m, value], ...] with s increasing and |value| <= {limit:g} "
+                    f"({unit}), got {[list(p) for p in points]!r}"
+                )
+
+
+def _finite(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and bool(np.isfinite(x))
 
 
 @dataclass(frozen=True)
@@ -199,6 +293,13 @@ class SceneConfig:
     pedestrian_speed: tuple[float, float] = (0.8, 1.6)
     cyclist_speed: tuple[float, float] = (3.0, 6.0)
     moving_objects: bool = True
+    #: cars crossing in front of the ego car while it stands at a stop (per stop, Poisson), on a cross road
+    #: ``crossing_distance`` m ahead of where it stands
+    crossing_cars_per_stop: float = 0.0
+    crossing_distance: float = 9.0
+    #: the asphalt texture's mean albedo and contrast (1 = the texture's own): dark, low-texture asphalt
+    asphalt_albedo: float = 0.32
+    asphalt_contrast: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -266,6 +367,16 @@ class PhotometryConfig:
 
 #: the keys of the per-sequence lighting draw, left out of ``SynthConfig.to_dict`` while it is off
 DUSK_KEYS = ("dusk_range", "dusk_ambient", "dusk_sky", "dusk_gain")
+#: the trajectory keys of the motions, left out of ``SynthConfig.to_dict`` while every sequence drives
+MOTION_KEYS = tuple(f.name for f in dataclasses.fields(TrajectoryConfig))[
+    [f.name for f in dataclasses.fields(TrajectoryConfig)].index("motion") :
+]
+#: keys added after renders were keyed by fingerprint: left out of ``to_dict`` while they have these
+#: values (they change nothing rendered), so such a config keeps the fingerprint it had before them
+LATE_DEFAULTS = {
+    "trajectory": {"grade_length": 60.0, "grade_profile": [], "bank_profile": []},
+    "scene": {"crossing_cars_per_stop": 0.0, "asphalt_albedo": 0.32, "asphalt_contrast": 1.0},
+}
 
 
 @dataclass(frozen=True)
@@ -299,6 +410,15 @@ class SynthConfig:
         if not self.photometry.dusk_range:
             for key in DUSK_KEYS:
                 del plain["photometry"][key]
+        if not self.trajectory.uses_motions:
+            for key in MOTION_KEYS:
+                del plain["trajectory"][key]
+        if self.scene.crossing_cars_per_stop == 0:
+            del plain["scene"]["crossing_distance"]
+        for section, defaults in LATE_DEFAULTS.items():
+            for key, default in defaults.items():
+                if plain[section][key] == default:
+                    del plain[section][key]
         return plain
 
     def fingerprint(self) -> str:
@@ -365,7 +485,18 @@ class SynthConfig:
             v = getattr(sc, name)
             if len(v) != 2 or not v[0] <= v[1]:
                 raise ConfigError(f"scene.{name} must be [lo, hi] with lo <= hi, got {list(v)!r}")
+        if not (_finite(sc.crossing_cars_per_stop) and sc.crossing_cars_per_stop >= 0):
+            raise ConfigError(f"scene.crossing_cars_per_stop must be >= 0, got {sc.crossing_cars_per_stop!r}")
+        if not (_finite(sc.crossing_distance) and sc.crossing_distance >= 4.0):
+            raise ConfigError(
+                f"scene.crossing_distance must be at least 4 m (clear of the ego car), got {sc.crossing_distance!r}"
+            )
+        if not (_finite(sc.asphalt_albedo) and 0 < sc.asphalt_albedo < 1):
+            raise ConfigError(f"scene.asphalt_albedo must be in (0, 1), got {sc.asphalt_albedo!r}")
+        if not (_finite(sc.asphalt_contrast) and 0 <= sc.asphalt_contrast <= 2):
+            raise ConfigError(f"scene.asphalt_contrast must be in 0..2, got {sc.asphalt_contrast!r}")
         t = self.trajectory
+        t.validate()
         if not 0 < t.speed_min <= t.speed_max:
             raise ConfigError(f"trajectory speed range must satisfy 0 < min <= max, got {t.speed_min}..{t.speed_max}")
         if len(t.split_fractions) != 3 or min(t.split_fractions) <= 0:

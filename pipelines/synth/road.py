@@ -23,11 +23,25 @@ class ScenePath:
 
     ``s`` (M,), ``p`` (M, 3) ground points, ``t`` (M, 3) horizontal unit tangents,
     ``r`` (M, 3) horizontal unit right vectors. ``s`` = 0 at the first camera frame.
+
+    The ground point of a pose is ``camera_height`` straight below it, or along ``normals`` (F, 3),
+    the road's down normal under each pose, where the trajectory gives them (a road profile: grade
+    changes and banking). Then the road's height is exact between samples (linear in ``s``, not the
+    nearest sample's) and ``bank`` (F,) radians tilts it across (+: the right side lower).
     """
 
-    def __init__(self, poses: np.ndarray, camera_height: float):
+    def __init__(
+        self,
+        poses: np.ndarray,
+        camera_height: float,
+        normals: np.ndarray | None = None,
+        bank: np.ndarray | None = None,
+    ):
         centres = poses[:, :3, 3]
-        ground = centres + np.array([0.0, camera_height, 0.0])
+        if normals is None:
+            ground = centres + np.array([0.0, camera_height, 0.0])
+        else:
+            ground = centres + camera_height * np.asarray(normals, dtype=np.float64)
         step = np.linalg.norm(np.diff(ground[:, [0, 2]], axis=0), axis=1)
         keep = np.concatenate([[True], step > 1e-6])
         ground = ground[keep]
@@ -38,11 +52,17 @@ class ScenePath:
         f0[1] = f1[1] = 0
         f0 /= np.linalg.norm(f0)
         f1 /= np.linalg.norm(f1)
+        exact = normals is not None
         if s_raw[-1] > PATH_STEP:
             s_in = np.arange(0.0, s_raw[-1], PATH_STEP)
+            if exact and s_raw[-1] - s_in[-1] > 1e-6:  # up to the last pose's road point, not a metre short
+                s_in = np.append(s_in, s_raw[-1])
             mid = np.stack([np.interp(s_in, s_raw, ground[:, k]) for k in range(3)], 1)
         else:
             s_in, mid = np.zeros(1), ground[:1]
+        if exact and len(s_raw) > 1:  # the road goes on at its end grades beyond the path (np.interp holds them)
+            f0[1] = (ground[1, 1] - ground[0, 1]) / max(s_raw[1] - s_raw[0], 1e-9)
+            f1[1] = (ground[-1, 1] - ground[-2, 1]) / max(s_raw[-1] - s_raw[-2], 1e-9)
         pre_s = np.arange(-PATH_EXTEND, 0.0, PATH_STEP)
         post_s = s_in[-1] + np.arange(PATH_STEP, PATH_EXTEND + PATH_STEP, PATH_STEP)
         pre = mid[0] + pre_s[:, None] * f0
@@ -55,6 +75,22 @@ class ScenePath:
         self.r = np.stack([self.t[:, 2], np.zeros(len(t)), -self.t[:, 0]], 1)
         self.tree = cKDTree(self.p[:, [0, 2]])
         self.length = float(s_in[-1])
+        self.exact = exact
+        #: cross-slope (M,) radians at the samples (None: a level road across)
+        self.bank = None
+        if bank is not None:
+            bank = np.asarray(bank, dtype=np.float64)[keep]
+            self.bank = np.interp(self.s, s_raw, bank) if len(s_raw) > 1 else np.full(len(self.s), bank[0])
+
+    def bank_at(self, s: np.ndarray) -> np.ndarray:
+        """Cross-slope (K,) radians at arc lengths ``s`` (zeros on a level road)."""
+        s = np.atleast_1d(np.asarray(s, dtype=np.float64))
+        return np.zeros(len(s)) if self.bank is None else np.interp(s, self.s, self.bank)
+
+    def _surface_y(self, s: np.ndarray, d: np.ndarray) -> np.ndarray:
+        """The exact road's height at path coordinates (s, d): linear in s, tilted by the bank across."""
+        y = np.interp(s, self.s, self.p[:, 1])
+        return y if self.bank is None else y + d * np.tan(self.bank_at(s))
 
     def nearest(self, xz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Distance (K,) and index (K,) of the nearest path sample to points ``xz`` (K, 2)."""
@@ -70,7 +106,10 @@ class ScenePath:
         return p, t, r
 
     def ground_height(self, xz: np.ndarray) -> np.ndarray:
-        """Ground y (K,) at points ``xz`` (K, 2): the height of the nearest path sample."""
+        """Ground y (K,) at points ``xz`` (K, 2): the height of the nearest path sample (exact: of the road
+        at the point's path coordinates)."""
+        if self.exact:
+            return self.sd(xz)[2]
         _, idx = self.nearest(xz)
         return self.p[idx, 1]
 
@@ -80,7 +119,7 @@ class ScenePath:
         rel = np.stack([xz[:, 0] - self.p[idx, 0], xz[:, 1] - self.p[idx, 2]], 1)
         s = self.s[idx] + (rel * self.t[idx][:, [0, 2]]).sum(1)
         d = (rel * self.r[idx][:, [0, 2]]).sum(1)
-        return s, d, self.p[idx, 1]
+        return s, d, (self._surface_y(s, d) if self.exact else self.p[idx, 1])
 
 
 @dataclass

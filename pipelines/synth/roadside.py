@@ -270,6 +270,8 @@ class Roadside:
         ss = np.linspace(s0, s1, max(1, int(np.ceil((s1 - s0) / step))) + 1)
         p, _, r = self.path.frame_at(ss)
         pts = p + d * r
+        if self.path.bank is not None:  # on the banked road, not level with its centre line
+            pts[:, 1] += d * np.tan(self.path.bank_at(ss))
         mid = (pts[:-1] + pts[1:]) / 2
         ok = self.clear_of_path(mid[:, [0, 2]], np.full(len(mid), max(width / 2 - 0.03, 0.0)))
         ok &= self.clear_of_path(pts[:-1, [0, 2]], np.full(len(mid), max(width / 2 - 0.03, 0.0)))

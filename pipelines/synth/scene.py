@@ -67,16 +67,24 @@ class Scene:
         fps: float,
         lamp_spacing: float = 0.0,
         lamp_height: float = 6.0,
+        road_normals: np.ndarray | None = None,
+        bank: np.ndarray | None = None,
+        stands: list[list[float]] | None = None,
     ):
+        """``road_normals``, ``bank``: the trajectory's road profile (:class:`.trajectory.TrajectoryWindow`);
+        ``stands``: its standing intervals [[t_from, t_to], ...] s, where cars may cross ahead."""
         self.conf = conf
         self.lamp_spacing, self.lamp_height = float(lamp_spacing), float(lamp_height)
         self.seed = int(seed)
-        self.path = ScenePath(poses, camera_height)
+        self.path = ScenePath(poses, camera_height, road_normals, bank)
         self.profile = RoadProfile.from_config(conf)
         self.roadside = Roadside(self.path, self.profile, conf, self.seed)
         self.duration = (len(poses) - 1) / fps
+        # where the camera stands: its horizontal arc length at the stand's first frame
+        walked = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(poses[:, :3, 3][:, [0, 2]], axis=0), axis=1))])
+        stops = [(t0, t1, float(walked[min(int(np.ceil(t0 * fps - 1e-9)), len(poses) - 1)])) for t0, t1 in stands or []]
         self.moving = (
-            make_traffic(self.path, self.profile, conf, self.seed, self.duration) if conf.moving_objects else []
+            make_traffic(self.path, self.profile, conf, self.seed, self.duration, stops) if conf.moving_objects else []
         )
         self._lamps = self._make_lamps()
 

@@ -330,10 +330,18 @@ _MAKERS = {
 }
 
 
-def make_textures(seed: int) -> np.ndarray:
-    """All material textures for one scene seed: (len(Material), 512, 512) uint8."""
+#: the asphalt texture's own mean albedo (scene.asphalt_albedo's default)
+ASPHALT_ALBEDO = 0.32
+
+
+def make_textures(seed: int, asphalt_albedo: float = ASPHALT_ALBEDO, asphalt_contrast: float = 1.0) -> np.ndarray:
+    """All material textures for one scene seed: (len(Material), 512, 512) uint8. ``asphalt_albedo`` and
+    ``asphalt_contrast`` re-tone the asphalt (mean and deviations from it; the defaults leave it as made)."""
     out = np.empty((len(Material), TEX_SIZE, TEX_SIZE), np.uint8)
     for m in Material:
         rng = np.random.default_rng([int(seed), int(m)])
-        out[m] = np.round(np.clip(_MAKERS[m](rng), 0, 1) * 255).astype(np.uint8)
+        img = _MAKERS[m](rng)
+        if m is Material.ASPHALT and (asphalt_albedo, asphalt_contrast) != (ASPHALT_ALBEDO, 1.0):
+            img = asphalt_albedo + asphalt_contrast * (img - img.mean()) * (asphalt_albedo / ASPHALT_ALBEDO)
+        out[m] = np.round(np.clip(img, 0, 1) * 255).astype(np.uint8)
     return out

@@ -203,7 +203,8 @@ def render_sequence(
         with atomic_dir(task.final_dir) as tmp:
             sseed = scene_seed(task.seed, task.route_scenario, task.split, task.index)
             rng = np.random.default_rng([sseed, 5])
-            traj = make_trajectory(task.frames, task.split, conf.trajectory, cam.fps, rng, library)
+            motion = conf.trajectory.draw_motion(sseed)
+            traj = make_trajectory(task.frames, task.split, conf.trajectory, cam.fps, rng, library, motion)
             # the camera's own mount: the scene's ground lies mount.height_m below the body's path, and the
             # camera is turned by the mount's pitch and roll on the body (rendered in the scene's world,
             # written rebased to the first camera)
@@ -213,7 +214,18 @@ def render_sequence(
             lighting = conf.photometry.draw_lighting(sseed)
             ph = conf.photometry.lit(lighting)
             lamp_spacing = ph.lamp_spacing if ph.lighting.value == "night" else 0.0
-            scene = Scene(traj.poses, conf.scene, mount.height_m, sseed, cam.fps, lamp_spacing, ph.lamp_height)
+            scene = Scene(
+                traj.poses,
+                conf.scene,
+                mount.height_m,
+                sseed,
+                cam.fps,
+                lamp_spacing,
+                ph.lamp_height,
+                traj.road_normals,
+                traj.bank,
+                traj.info.get("stands"),
+            )
             K = cam.intrinsics()
             for sub in ("image_0", "depth", "object_id"):
                 (tmp / sub).mkdir()
@@ -221,7 +233,8 @@ def render_sequence(
             times = np.arange(task.frames) / cam.fps
             (tmp / "times.txt").write_text("".join(f"{t:.6e}\n" for t in times), encoding="utf-8")
             write_kitti(tmp / "poses.txt", poses)
-            renderer = Renderer(cam, ph, make_textures(sseed), threads=task.threads, mount=mount)
+            textures = make_textures(sseed, conf.scene.asphalt_albedo, conf.scene.asphalt_contrast)
+            renderer = Renderer(cam, ph, textures, threads=task.threads, mount=mount)
             renderer.set_ground(scene)
             for i in range(task.frames):
                 out = renderer.render(scene, world_poses[i], float(times[i]), moving=task.moving)
@@ -243,6 +256,7 @@ def render_sequence(
                 "trajectory": {"source": traj.source, **traj.info},
                 "moving_objects": [
                     {"id": o.oid, "kind": o.kind, "speed": o.speed, "lateral_offset": o.d}
+                    | ({"crossing_at_m": o.s0} if o.crossing else {})
                     for o in (scene.moving if task.moving else [])
                 ],
                 "depth": {"png": "uint16", "scale": 256.0, "unit": "m", "kind": "z (camera axis)", "none": 0},

@@ -9,7 +9,9 @@ preset: sift                      # configs/extract/<preset>.yaml
 synth:                            # per scenario 12 training sequences x 400 frames, 2 validation, 2 test
   # every sequence draws its camera mount (height 1.2-2.0 m, pitch +-3 deg, roll +-2 deg), its trajectory
   # (KITTI ground-truth windows or procedural), its traffic and its roadside clutter from its own seed
-  - {scenario: open_road, split: train, sequences: 12, frames: 400}
+  # open_road train: each sequence draws its motion from its seed (pipelines/synth/config.py motion_mix):
+  # seed 0 gives 6 drives, 2 stop-and-go (cars crossing ahead while it stands), 3 junction turns, 1 creep
+  - {scenario: open_road, split: train, sequences: 12, frames: 400, overrides: {trajectory: {motion_mix: [[stop_and_go, 0.25], [drive, 0.55], [junction_turn, 0.1], [creep, 0.1]]}, scene: {crossing_cars_per_stop: 2.0}}}
   - {scenario: open_road, split: val,   sequences: 2,  frames: 400}
   - {scenario: open_road, split: test,  sequences: 2,  frames: 400}
   - {scenario: park,      split: train, sequences: 12, frames: 400}

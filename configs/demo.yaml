@@ -6,7 +6,10 @@ seed: 0
 workers: 2
 preset: sift                      # configs/extract/<preset>.yaml
 synth:                            # one synthesize call per entry (disjoint trajectory windows and seeds per split)
-  - {scenario: open_road, split: train, sequences: 2, frames: 120}
+  # open_road train: each sequence draws its motion from its seed (pipelines/synth/config.py motion_mix):
+  # a stop at a junction with cars crossing ahead, a junction turn from standstill, a creeping queue, or
+  # the plain drive (seed 0: sequence 00 drives, 01 stops and pulls away)
+  - {scenario: open_road, split: train, sequences: 2, frames: 120, overrides: {trajectory: {motion_mix: [[stop_and_go, 0.25], [drive, 0.55], [junction_turn, 0.1], [creep, 0.1]]}, scene: {crossing_cars_per_stop: 2.0}}}
   - {scenario: open_road, split: val,   sequences: 1, frames: 60}
   - {scenario: open_road, split: test,  sequences: 1, frames: 120}
   - {scenario: park,      split: train, sequences: 2, frames: 120}

@@ -206,8 +206,8 @@ class TrajectoryConfig:
                 "trajectory.motion: the motions other than drive are procedural; "
                 "use trajectory.source: procedural or mixed (its drives keep KITTI windows)"
             )
-        positive = ("stop_speed", "stop_decel", "pull_away_accel", "creep_speed", "creep_accel", "turn_radius")
-        positive += ("turn_speed", "pan_period", "turn_angle_deg")
+        positive: tuple[str, ...] = ("stop_speed", "stop_decel", "pull_away_accel", "creep_speed", "creep_accel")
+        positive = (*positive, "turn_radius", "turn_speed", "pan_period", "turn_angle_deg")
         nonneg = ("stop_time", "cruise_time", "pan_yaw_rate_deg", "pan_pitch_deg")
         for name in positive + nonneg:
             v = getattr(self, name)
@@ -373,7 +373,7 @@ MOTION_KEYS = tuple(f.name for f in dataclasses.fields(TrajectoryConfig))[
 ]
 #: keys added after renders were keyed by fingerprint: left out of ``to_dict`` while they have these
 #: values (they change nothing rendered), so such a config keeps the fingerprint it had before them
-LATE_DEFAULTS = {
+LATE_DEFAULTS: dict[str, dict[str, object]] = {
     "trajectory": {"grade_length": 60.0, "grade_profile": [], "bank_profile": []},
     "scene": {"crossing_cars_per_stop": 0.0, "asphalt_albedo": 0.32, "asphalt_contrast": 1.0},
 }

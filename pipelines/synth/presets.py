@@ -132,6 +132,27 @@ def load_preset(
     return synth_config(data, scenario.value)
 
 
+def load_cases(path: str | os.PathLike) -> dict[str, SynthConfig]:
+    """The named cases of an overlay file (``configs/synth/motion_tests.yaml``): ``{name: {base: <scenario>,
+    <section>: {...}, ...}}``, each the ``base`` preset with its sections' keys merged in, named ``name`` (its
+    own output folder and scene seeds). Every case is validated; an error names the file and the case."""
+    data: Any = configs.load_yaml(Path(path))
+    known = {s.value for s in Scenario}
+    cases = {}
+    for name, case in data.items():
+        if not isinstance(case, Mapping) or "base" not in case:
+            raise ConfigError(f"{where(data, name, data.source)}: case {name!r} must be a mapping with a base scenario")
+        if name in known:
+            raise ConfigError(f"{where(data, name, data.source)}: case {name!r} is a scenario's name; choose another")
+        overrides = {k: v for k, v in case.items() if k != "base"}
+        try:
+            conf = load_preset(case["base"], overrides=overrides)
+        except ConfigError as exc:
+            raise ConfigError(f"{path}: case {name}: {exc}") from None
+        cases[str(name)] = dataclasses.replace(conf, scenario=str(name))
+    return cases
+
+
 def paired_night_config(
     day: SynthConfig | str,
     night: SynthConfig | str = "night",

@@ -10,11 +10,11 @@ import pytest
 
 from core.errors import ConfigError
 from pipelines.synth import load_preset
-from pipelines.synth.config import Motion, SceneConfig, TrajectoryConfig
+from pipelines.synth.config import CameraMount, Motion, SceneConfig, TrajectoryConfig
 from pipelines.synth.road import ScenePath
 from pipelines.synth.scene import Scene
-from pipelines.synth.trajectory import mount_camera, procedural_window
 from pipelines.synth.traffic import moving_poses
+from pipelines.synth.trajectory import mount_camera, procedural_window
 from pipelines.synthesize import synthesize
 
 FPS = 10.0
@@ -88,7 +88,6 @@ def test_pan_in_place_turns_about_a_fixed_optical_centre():
     w = _window(Motion.PAN_IN_PLACE, frames=120)
     assert np.abs(w.poses[:, :3, 3]).max() <= 1e-9
     # with a mount pitch and roll too: the camera's centre stays where it was
-    from pipelines.synth.config import CameraMount
 
     _, cam = mount_camera(w.poses, CameraMount(1.5, 2.0, -1.0).rotation)
     assert np.abs(cam[:, :3, 3]).max() <= 1e-9

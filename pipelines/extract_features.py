@@ -17,10 +17,10 @@ from core.errors import ConfigError
 from features.preset import load_preset
 from pipelines.common import guards
 from pipelines.common.cli import run, setup_logging
-from pipelines.common.input_options import FOLDER_ONLY, add_input_options, input_options
+from pipelines.common.input_options import add_input_options, input_options
 from pipelines.dataset.extract import Engine, extract_features
-from pipelines.dataset.sources import Source, load_job_file
-from pipelines.readers import SourceKind, split_source
+from pipelines.dataset.sources import KIND_OPTIONS, Source, load_job_file
+from pipelines.readers import split_source
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -31,9 +31,9 @@ def build_parser() -> argparse.ArgumentParser:
         default=[],
         metavar="KIND:PATH",
         help="kitti:|tum:|euroc:|airsim:|video:|folder:|synthetic:PATH (repeatable; video: and folder: "
-        "need --calib or --fx --fy --cx --cy)",
+        "need --calib or --fx --fy --cx --cy; tum: takes them too)",
     )
-    add_input_options(p, poses=True, applies_to=" (the video: and folder: sources of --source)")
+    add_input_options(p, poses=True, applies_to=" (the video: and folder: sources of --source; the camera: tum: too)")
     p.add_argument("--scenario", default="", help="scenario name (synthetic: default from scene.json)")
     p.add_argument("--split", default=None, help="split label for the sources (synthetic: from scene.json)")
     p.add_argument("--config", type=Path, help="YAML job file listing many sources (and optionally preset)")
@@ -50,21 +50,20 @@ def build_parser() -> argparse.ArgumentParser:
 
 def command_line_sources(args: argparse.Namespace) -> list[Source]:
     """The ``--source`` items; the reading options go with each ``video:`` and ``folder:`` one
-    (``--times``, ``--poses`` with the folders only), and one that no source takes is refused."""
+    (``--times``, ``--poses`` with the folders only), the camera options with the ``tum:`` ones too,
+    and one that no source takes is refused."""
     options = input_options(args)
     sources = []
     for spec in args.source:
         kind = split_source(spec)[0]
-        takes = {
-            SourceKind.FOLDER: options,
-            SourceKind.VIDEO: {k: v for k, v in options.items() if k not in FOLDER_ONLY},
-        }
-        sources.append(Source(spec, args.scenario, args.split, takes.get(kind, {}) if kind else {}))
+        takes = KIND_OPTIONS.get(kind, ()) if kind else ()
+        sources.append(Source(spec, args.scenario, args.split, {k: v for k, v in options.items() if k in takes}))
     unused = [k for k in options if k != "pose_format" and not any(k in s.options for s in sources)]
     if unused:
         raise ConfigError(
-            f"{' '.join('--' + k for k in unused)}: no --source takes it (the intrinsics, --fps: video: and "
-            "folder: sources; --times, --poses: folder: sources; a job file gives them per source)"
+            f"{' '.join('--' + k for k in unused)}: no --source takes it (the intrinsics: video:, folder: and "
+            "tum: sources; --fps: video: and folder: sources; --times, --poses: folder: sources; a job file "
+            "gives them per source)"
         )
     return sources
 

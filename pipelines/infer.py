@@ -86,6 +86,9 @@ class InferResult(SessionResult):
     camera_height_from: str = "default"
     #: what the source said about itself, repeated at the end (a video that ended early)
     notices: tuple[str, ...] = ()
+    #: where the intrinsics came from and what was undone for them (a tum: folder's lens
+    #: distortion: :attr:`~pipelines.readers.SequenceReader.intrinsics_from`); None: the source's own
+    intrinsics_from: str | None = None
 
     @property
     def record_path(self) -> Path:
@@ -118,6 +121,7 @@ class InferResult(SessionResult):
             "scale": self.scale,
             "frames": self.n_poses,
             "frame_size": list(self.frame_size),
+            "intrinsics_from": self.intrinsics_from,
             "seconds": self.seconds,
             "frames_per_s": self.fps,
             "stage_ms": self.stage_ms(),
@@ -224,6 +228,8 @@ def infer(
         out,
         fmt.value,
     )
+    if reader.intrinsics_from is not None:
+        logger.info("intrinsics: %s", reader.intrinsics_from)
     per_frame: list[dict[str, float]] = []
     t_start = time.perf_counter()
     try:
@@ -293,6 +299,7 @@ def _result(
         shipped=vo.shipped,
         camera_height_from=height_from,
         notices=tuple(reader.notices),
+        intrinsics_from=reader.intrinsics_from,
     )
 
 
@@ -327,6 +334,8 @@ def format_report(res: InferResult) -> str:
                 + (" (zero: the pose held still there)" if metres < 1e-6 else "")
             )
     lines += held_still_lines(res)
+    if res.intrinsics_from is not None:
+        lines.append(f"intrinsics: {res.intrinsics_from}")
     # said when the source was opened too, but a long run's first lines scroll away
     lines += [f"note: {notice}" for notice in res.notices]
     return "\n".join(lines)

@@ -1,18 +1,21 @@
 """The options that say how to read a video or an image folder (intrinsics, timestamps, ground
-truth), shared by the commands that read one: ``vo-infer --input`` and ``extract-features
---source``. Their values go to :func:`pipelines.readers.open_input` as they are."""
+truth) or give a ``tum:`` folder its camera, shared by the commands that read one: ``vo-infer
+--input`` and ``extract-features --source``. Their values go to
+:func:`pipelines.readers.open_input` as they are."""
 
 from __future__ import annotations
 
 import argparse
 from typing import Any
 
+from core.errors import InputError
 from core.limits import FPS_RANGE
 from core.trajectory_io import TrajectoryFormat
 from pipelines.common import guards
+from pipelines.readers.common import distortion_values
 
-#: the open_input arguments these options fill
-INTRINSICS_KEYS = ("calib", "fx", "fy", "cx", "cy")
+#: the open_input arguments these options fill (the intrinsics: what a tum: folder takes too)
+INTRINSICS_KEYS = ("calib", "fx", "fy", "cx", "cy", "dist")
 READ_KEYS = (*INTRINSICS_KEYS, "times", "fps")
 #: the options only an image folder takes (a video's timestamps come from its frame rate)
 FOLDER_ONLY = ("times", "poses", "pose_format")
@@ -22,13 +25,24 @@ def add_input_options(parser: argparse.ArgumentParser, poses: bool = False, appl
     """``--calib | --fx --fy --cx --cy``, ``--times``, ``--fps`` (and with ``poses``: ``--poses``,
     ``--pose-format``) on ``parser``; ``applies_to`` says which inputs they are for."""
     g = parser.add_argument_group(f"reading a video or an image folder{applies_to}")
-    g.add_argument("--calib", help="calibration file (KITTI calib.txt with P0, a 3x3 K, or 'fx fy cx cy')")
+    g.add_argument(
+        "--calib",
+        help="calibration file (KITTI calib.txt with P0, a 3x3 K, or 'fx fy cx cy'; for tum: folders also "
+        "'fx fy cx cy k1 k2 p1 p2 [k3]', whose distortion is undone)",
+    )
     for k in ("fx", "fy", "cx", "cy"):
         g.add_argument(
             f"--{k}",
             type=guards.positive_float if k in ("fx", "fy") else guards.finite_float,
-            help="intrinsics in pixels (all four, instead of --calib)",
+            help="intrinsics in pixels (all four, instead of --calib; tum: folders too, over their own)",
         )
+    g.add_argument(
+        "--dist",
+        type=distortion,
+        metavar="K1,K2,P1,P2[,K3]",
+        help="tum: folders: lens distortion of --fx --fy --cx --cy (OpenCV's model), undone before the "
+        "frames are used (default: none; a freiburg1/2 folder's own camera has the factory distortion)",
+    )
     g.add_argument(
         "--times",
         help="image folder: one timestamp (s) per image (default: a times.txt beside or above the images, else i/fps)",
@@ -46,6 +60,17 @@ def add_input_options(parser: argparse.ArgumentParser, poses: bool = False, appl
             default=TrajectoryFormat.KITTI.value,
             help="format of --poses (default %(default)s; tum rows also give the timestamps)",
         )
+
+
+def distortion(text: str) -> tuple[float, ...]:
+    """argparse type: ``k1,k2,p1,p2[,k3]``, four or five finite numbers."""
+    try:
+        return tuple(float(v) for v in distortion_values(text, None))
+    except InputError as exc:
+        raise argparse.ArgumentTypeError(exc.what) from None
+
+
+distortion.__name__ = "distortion coefficients"
 
 
 def input_options(args: argparse.Namespace) -> dict[str, Any]:

@@ -268,6 +268,7 @@ def _sequence_entry(out: Path, job: SequenceJob, fingerprint: str) -> dict[str, 
         "n_matches": int(np.sum(table.column("n_matches").to_numpy())) if table.num_rows else 0,
         "status": dict(sorted(status.items())),
         "intrinsics": job.intrinsics,
+        **({"intrinsics_from": job.intrinsics_from} if job.intrinsics_from is not None else {}),
         "fingerprint": fingerprint,
         **({"notices": list(job.notices)} if job.notices else {}),
     }

@@ -15,10 +15,12 @@ import configs
 from core.config import check_keys
 from core.errors import ConfigError, InputError
 from core.inputs import Expect, check_input
+from pipelines.common.input_options import FOLDER_ONLY, INTRINSICS_KEYS
 from pipelines.readers import (
     SequenceReader,
     SourceKind,
     SyntheticReader,
+    distortion_values,
     open_input,
     open_sequence,
     parse_spec,
@@ -27,7 +29,13 @@ from pipelines.readers import (
 
 #: what a ``video:`` or ``folder:`` source may say about how to read it: the keyword arguments of
 #: :func:`pipelines.readers.open_input` (intrinsics, timestamps, ground truth), in a job file too
-READ_OPTIONS = ("calib", "fx", "fy", "cx", "cy", "times", "fps", "poses", "pose_format")
+READ_OPTIONS = (*INTRINSICS_KEYS, "times", "fps", "poses", "pose_format")
+#: the read options a source of each kind takes (a tum: folder: a camera; the others none)
+KIND_OPTIONS: dict[SourceKind, tuple[str, ...]] = {
+    SourceKind.FOLDER: READ_OPTIONS,
+    SourceKind.VIDEO: tuple(k for k in READ_OPTIONS if k not in FOLDER_ONLY),
+    SourceKind.TUM: INTRINSICS_KEYS,
+}
 #: the options that name files (made absolute, so a worker in another folder reads the same)
 _PATH_OPTIONS = ("calib", "times", "poses")
 
@@ -58,6 +66,8 @@ class SequenceJob:
     options: dict[str, Any] = field(default_factory=dict)
     #: what the reader said about its input, repeated when the job ends (a video that ended early)
     notices: tuple[str, ...] = ()
+    #: where the intrinsics came from, what was undone for them (SequenceReader.intrinsics_from)
+    intrinsics_from: str | None = None
 
 
 def open_job(job: SequenceJob) -> SequenceReader:
@@ -80,9 +90,16 @@ def resolve_sources(sources: Iterable[Source]) -> list[SequenceJob]:
     jobs: list[SequenceJob] = []
     for src in sources:
         kind, path = parse_spec(src.spec)
-        if src.options and kind not in (SourceKind.VIDEO, SourceKind.FOLDER):
+        refused = sorted(k for k in src.options if k not in KIND_OPTIONS.get(kind, ()))
+        if refused and kind is SourceKind.TUM:
             raise ConfigError(
-                f"source {src.spec!r}: {', '.join(sorted(src.options))} are for video: and folder: sources; "
+                f"source {src.spec!r}: {', '.join(refused)} are for video: and folder: sources; "
+                "tum: sources take a camera (calib, or fx fy cx cy [dist]) and bring their own timestamps and "
+                "ground truth"
+            )
+        if refused:
+            raise ConfigError(
+                f"source {src.spec!r}: {', '.join(refused)} are for video: and folder: sources; "
                 f"{kind.value}: sources bring their own calibration, timestamps and ground truth"
             )
         if kind is SourceKind.SYNTHETIC:
@@ -127,6 +144,7 @@ def resolve_sources(sources: Iterable[Source]) -> list[SequenceJob]:
                     kind.value,
                     options,
                     reader.notices,
+                    reader.intrinsics_from,
                 )
             )
     for job in jobs:  # a single frame makes no pair: nothing to write, and no dataset to describe
@@ -175,7 +193,7 @@ def _text(entry: Any, key: str, path: Path, what: str) -> str:
     return value
 
 
-#: the numeric read options, and whether they must be > 0 (focal lengths, frame rate)
+#: the numeric read options, and whether they must be > 0 (focal lengths, frame rate); ``dist`` is a list
 _NUMERIC_OPTIONS = {"fx": True, "fy": True, "cx": False, "cy": False, "fps": True}
 
 
@@ -184,6 +202,8 @@ def _read_option(entry: Any, key: str, path: Path) -> Any:
     and the pose format strings; InputError naming the file and line."""
     value = entry[key]
     line = getattr(entry, "lines", {}).get(key)
+    if key == "dist":  # [k1, k2, p1, p2(, k3)] or their text
+        return tuple(float(v) for v in distortion_values(value, path, line))
     if key in _NUMERIC_OPTIONS:
         positive = _NUMERIC_OPTIONS[key]
         ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)

@@ -11,6 +11,7 @@ import logging
 import os
 from enum import Enum
 from pathlib import Path
+from typing import Any
 
 import cv2
 
@@ -22,12 +23,16 @@ from core.trajectory_io import read_timestamps
 from .airsim import AirSimReader
 from .base import CameraIntrinsics, Frame, ResizedReader, SequenceReader, image_size, read_gray, require_file
 from .common import (
+    Calibration,
     IntrinsicsLike,
+    calibration_from_args,
+    distortion_values,
     intrinsics_from_args,
     intrinsics_from_K,
     list_images,
     load_intrinsics,
     natural_key,
+    read_calibration,
     read_camera_matrix,
 )
 from .euroc import EurocReader
@@ -153,6 +158,7 @@ def open_input(
     fy: float | None = None,
     cx: float | None = None,
     cy: float | None = None,
+    dist: Any = None,
     times: str | os.PathLike | None = None,
     fps: float | None = None,
     poses: str | os.PathLike | None = None,
@@ -163,8 +169,10 @@ def open_input(
     A video or an image folder needs intrinsics: ``calib`` (a calibration file) or all of
     ``fx fy cx cy``. Image folders take timestamps from ``times``, else from a ``times.txt``
     beside or above the images (KITTI layout), else ``i / fps`` (10 Hz by default), and ground
-    truth from ``poses`` (``pose_format`` kitti or tum, one row per image). Other kinds
-    bring their own calibration, timestamps and ground truth.
+    truth from ``poses`` (``pose_format`` kitti or tum, one row per image). A ``tum:`` folder
+    takes a camera the same way, with lens distortion (``dist`` k1 k2 p1 p2 [k3], or in the
+    ``calib`` file), which its reader undoes; without one it has its own (:class:`TumReader`).
+    Other kinds bring their own calibration, timestamps and ground truth.
     """
     if split_source(source)[0] is not None:
         kind, path = parse_spec(str(source))
@@ -180,12 +188,23 @@ def open_input(
             missing="input does not exist: expected a video file, an image folder or KIND:PATH",
         )
         kind = SourceKind.FOLDER if path.is_dir() else SourceKind.VIDEO
-    has_intrinsics = calib is not None or any(v is not None for v in (fx, fy, cx, cy))
+    has_intrinsics = calib is not None or any(v is not None for v in (fx, fy, cx, cy, dist))
+    if kind is SourceKind.TUM:
+        if times is not None or fps is not None or poses is not None:
+            raise ConfigError(
+                "tum: sources bring their own timestamps and ground truth (rgb.txt, groundtruth.txt); "
+                "drop --times/--fps/--poses"
+            )
+        camera = calibration_from_args(calib, fx, fy, cx, cy, dist)
+        reader = _open(kind, path, intrinsics=camera)
+        if camera is not None:
+            _ = reader.intrinsics  # the user's camera checked where it enters, as a folder's is
+        return reader
     if kind not in (SourceKind.FOLDER, SourceKind.VIDEO):
         if has_intrinsics or times is not None or fps is not None or poses is not None:
             raise ConfigError(
                 f"{kind.value}: sources bring their own calibration, timestamps and ground truth; "
-                "drop --calib/--fx/--fy/--cx/--cy/--times/--fps/--poses"
+                "drop --calib/--fx/--fy/--cx/--cy/--dist/--times/--fps/--poses"
             )
         return _open(kind, path)
     intrinsics = None
@@ -193,7 +212,7 @@ def open_input(
         size = image_size(list_images(path)[0]) if kind is SourceKind.FOLDER else _video_size(path)
         if size is None:
             raise InputError(path, CANNOT_OPEN)
-        intrinsics = intrinsics_from_args(calib, fx, fy, cx, cy, width=size[0], height=size[1])
+        intrinsics = intrinsics_from_args(calib, fx, fy, cx, cy, dist, width=size[0], height=size[1])
     if kind is SourceKind.VIDEO:
         if times is not None or poses is not None:
             raise ConfigError(
@@ -219,6 +238,7 @@ def open_input(
 
 __all__ = [
     "AirSimReader",
+    "Calibration",
     "CameraIntrinsics",
     "EurocReader",
     "Frame",
@@ -231,6 +251,8 @@ __all__ = [
     "SyntheticReader",
     "TumReader",
     "VideoReader",
+    "calibration_from_args",
+    "distortion_values",
     "image_size",
     "intrinsics_from_K",
     "intrinsics_from_args",
@@ -240,6 +262,7 @@ __all__ = [
     "open_input",
     "open_sequence",
     "parse_spec",
+    "read_calibration",
     "read_camera_matrix",
     "read_gray",
     "read_speeds",

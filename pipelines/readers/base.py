@@ -93,6 +93,12 @@ class SequenceReader(ABC):
     #: what a job's final summary repeats about this input, one line each (a video that ended early)
     notices: tuple[str, ...] = ()
 
+    @property
+    def intrinsics_from(self) -> str | None:
+        """Where :attr:`intrinsics` came from and what was done to the frames for them (a lens
+        distortion undone), as the run record says it; None: the source's own layout says it."""
+        return None
+
     #: set by each reader's constructor: (N,) timestamps and (N, 4, 4) poses or None
     _timestamps: np.ndarray
     _poses: np.ndarray | None = None
@@ -268,6 +274,10 @@ class ResizedReader(SequenceReader):
     @property
     def camera_height(self) -> float | None:
         return self.inner.camera_height
+
+    @property
+    def intrinsics_from(self) -> str | None:
+        return self.inner.intrinsics_from
 
     def read_image(self, index: int) -> np.ndarray:
         """The inner frame resized; one of another size than the first is never stretched to fit:

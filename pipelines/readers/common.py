@@ -5,6 +5,7 @@ from __future__ import annotations
 import logging
 import os
 import re
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, overload
 
@@ -24,7 +25,33 @@ IMAGE_EXTENSIONS = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
 
 logger = logging.getLogger("pairvo.readers")
 
-_CALIB_FORMS = "a KITTI 'P0:' line (12 numbers), a 3x3 K (9 numbers) or 'fx fy cx cy'"
+_CALIB_FORMS = (
+    "a KITTI 'P0:' line (12 numbers), a 3x3 K (9 numbers ending 0 0 1), 'fx fy cx cy' or, for tum: sources, "
+    "'fx fy cx cy k1 k2 p1 p2 [k3]' on one line"
+)
+#: how many lens distortion coefficients a calibration may give: OpenCV's k1 k2 p1 p2 [k3]
+DISTORTION_COUNTS = (4, 5)
+#: a distortion a reader cannot undo (every reader but tum:'s reads frames as they are)
+_NO_UNDISTORT = (
+    "lens distortion (k1 k2 p1 p2 [k3]) is undone for tum: sources only; give this source a distortion-free "
+    "calibration (fx fy cx cy, a 3x3 K or KITTI P0) of undistorted frames"
+)
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """A camera as a calibration gives it, before its frames are undistorted: ``K`` (3, 3),
+    ``distortion`` OpenCV's k1 k2 p1 p2 [k3] ((0,): none) and ``origin``, what gave it (a file,
+    the options, factory values) as messages and the run record name it."""
+
+    K: np.ndarray
+    origin: str
+    distortion: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    @property
+    def distorted(self) -> bool:
+        """Whether the frames need undistorting (some coefficient is not zero)."""
+        return bool(np.any(self.distortion))
 
 
 def parse_numbers(path: Path, lineno: int, fields: list[str], what: str) -> np.ndarray:
@@ -136,11 +163,23 @@ def _refuse_two_images_per_frame(folder: Path, files: list[Path]) -> None:
 
 
 def read_camera_matrix(path: str | os.PathLike, projection_only: bool = False) -> np.ndarray:
-    """Read a calibration file → (3, 3) K.
+    """Read a calibration file → (3, 3) K (see :func:`read_calibration`); ``projection_only``
+    accepts only the KITTI forms. A file with lens distortion is refused: only the TUM reader
+    undoes it (:func:`read_calibration`)."""
+    cal = read_calibration(path, projection_only)
+    if cal.distorted:
+        raise InputError(cal.origin, _NO_UNDISTORT)
+    return cal.K
+
+
+def read_calibration(path: str | os.PathLike, projection_only: bool = False) -> Calibration:
+    """Read a calibration file → :class:`Calibration` (``origin``: the file).
 
     Accepted: KITTI ``calib.txt`` (``P0: 12 numbers``, or key-less rows of 12 numbers whose first
-    row is P0), a 3×3 K as 9 numbers (one line or three), or one line ``fx fy cx cy``.
-    ``projection_only`` accepts only the KITTI forms.
+    row is P0), a 3×3 K as 9 numbers (one line or three), one line ``fx fy cx cy``, or one line
+    ``fx fy cx cy k1 k2 p1 p2 [k3]`` (the camera file of TUM-style datasets and DPVO/DROID-SLAM:
+    OpenCV's radial-tangential distortion). Nine numbers on one line are a 3×3 K when they end
+    ``0 0 1``, else ``fx fy cx cy k1 k2 p1 p2 k3``. ``projection_only`` accepts only the KITTI forms.
     """
     path = check_input(path, Expect.FILE, "calibration file", missing="missing calibration file", inside="calib.txt")
     lines = list(data_lines(path))
@@ -152,7 +191,7 @@ def read_camera_matrix(path: str | os.PathLike, projection_only: bool = False) -
             if key == "P0:":
                 if len(rest) != 12:
                     raise InputError(path, f"expected 12 numbers after 'P0:' (3x4 projection), got {len(rest)}", line=n)
-                return _checked_K(path, n, parse_numbers(path, n, rest, "P0").reshape(3, 4)[:, :3])
+                return _checked(path, n, parse_numbers(path, n, rest, "P0").reshape(3, 4)[:, :3])
         raise InputError(path, "no 'P0:' line (KITTI calibration)")
     for n, text in lines:
         _check_calibration_row(path, n, text)
@@ -160,19 +199,27 @@ def read_camera_matrix(path: str | os.PathLike, projection_only: bool = False) -
     fields = first.replace(",", " ").split()
     if len(fields) == 12:
         P0 = parse_numbers(path, first_line, fields, "P0").reshape(3, 4)
-        return _checked_K(path, first_line, P0[:, :3])
+        return _checked(path, first_line, P0[:, :3])
     if projection_only:
         raise InputError(path, f"expected a 3x4 projection P0 (12 numbers), got {len(fields)} numbers", line=first_line)
-    if len(fields) == 4 and len(lines) == 1:
-        fx, fy, cx, cy = parse_numbers(path, first_line, fields, "fx fy cx cy")
-        return _checked_K(path, first_line, np.array([[fx, 0, cx], [0, fy, cy], [0, 0, 1.0]]))
+    one_line = len(lines) == 1
+    if one_line and (len(fields) in (4, 8) or (len(fields) == 9 and not _ends_001(fields))):
+        what = "fx fy cx cy" if len(fields) == 4 else "fx fy cx cy k1 k2 p1 p2 [k3]"
+        fx, fy, cx, cy, *dist = parse_numbers(path, first_line, fields, what)
+        return _checked(path, first_line, np.array([[fx, 0, cx], [0, fy, cy], [0, 0, 1.0]]), np.array(dist))
     all_fields = [(n, f) for n, t in lines for f in t.replace(",", " ").split()]
     if len(all_fields) == 9:
         K = np.array([parse_numbers(path, n, [f], "3x3 K")[0] for n, f in all_fields]).reshape(3, 3)
         if not np.allclose(K[2], [0, 0, 1]) or K[1, 0] != 0:
             raise InputError(path, "a 3x3 K must have last row 0 0 1 and K[1,0] = 0", line=first_line)
-        return _checked_K(path, first_line, K)
+        return _checked(path, first_line, K)
     raise InputError(path, f"expected {_CALIB_FORMS}, got {len(fields)} numbers", line=first_line)
+
+
+def _ends_001(fields: list[str]) -> bool:
+    """Nine numbers ending ``0 0 1``: a 3×3 K's last row (a camera line would need k3 = 1 with
+    p1 = p2 = 0 exactly)."""
+    return all(_is_number(f) for f in fields[6:]) and [float(f) for f in fields[6:]] == [0.0, 0.0, 1.0]
 
 
 def _check_calibration_row(path: Path, line: int, text: str) -> None:
@@ -196,10 +243,29 @@ def _is_number(text: str) -> bool:
     return True
 
 
-def _checked_K(path: Path, line: int, K: np.ndarray) -> np.ndarray:
+def _checked(path: Path, line: int, K: np.ndarray, distortion: np.ndarray | None = None) -> Calibration:
     if not (K[0, 0] > 0 and K[1, 1] > 0):
         raise InputError(path, f"focal lengths must be positive, got fx={K[0, 0]:g} fy={K[1, 1]:g}", line=line)
-    return K
+    return Calibration(K, str(path), np.zeros(0) if distortion is None else distortion)
+
+
+def distortion_values(values: Any, where: Any, line: int | None = None) -> np.ndarray:
+    """``values`` (numbers, or their text ``"k1,k2,p1,p2[,k3]"``) as OpenCV distortion
+    coefficients (4,) or (5,); InputError naming ``where`` (and ``line``) for another count, a
+    word or a non-finite value."""
+    items = values.replace(",", " ").split() if isinstance(values, str) else values
+    try:
+        dist = np.array([float(v) for v in items], dtype=np.float64)
+        ok = all(not isinstance(v, bool) for v in items)
+    except (TypeError, ValueError):
+        dist, ok = np.zeros(0), False
+    if not ok or dist.size not in DISTORTION_COUNTS or not np.all(np.isfinite(dist)):
+        raise InputError(
+            None if where is None else str(where),
+            f"expected 4 or 5 finite distortion coefficients k1,k2,p1,p2[,k3], got {values!r}",
+            line=line,
+        )
+    return dist
 
 
 def intrinsics_from_K(K: np.ndarray, width: int, height: int) -> CameraIntrinsics:
@@ -232,40 +298,76 @@ def intrinsics_source(spec: IntrinsicsLike | None) -> CameraIntrinsics | np.ndar
     return read_camera_matrix(spec)
 
 
+def calibration_from_args(
+    calib: str | os.PathLike | None = None,
+    fx: float | None = None,
+    fy: float | None = None,
+    cx: float | None = None,
+    cy: float | None = None,
+    dist: Any = None,
+) -> Calibration | None:
+    """A camera from command-line style arguments: the ``calib`` file (:func:`read_calibration`),
+    or all of fx fy cx cy with the optional distortion ``dist`` (k1 k2 p1 p2 [k3]:
+    :func:`distortion_values`). None when nothing is given (the reader may have defaults); a
+    partial or conflicting set is an InputError. The image size comes later, from the reader."""
+    values = {"fx": fx, "fy": fy, "cx": cx, "cy": cy}
+    given = [k for k, v in values.items() if v is not None]
+    if calib is not None:
+        if given or dist is not None:
+            options = " --".join([*given, *(["dist"] if dist is not None else [])])
+            raise InputError(
+                None,
+                f"give either --calib or --fx --fy --cx --cy [--dist], not both (got --calib and --{options}); "
+                "a --calib file gives its distortion as 'fx fy cx cy k1 k2 p1 p2 [k3]'",
+            )
+        return read_calibration(calib)
+    if not given:
+        if dist is not None:
+            raise InputError(None, "--dist goes with the camera matrix: also pass --fx --fy --cx --cy")
+        return None
+    if len(given) < 4:
+        missing = " ".join(f"--{k}" for k, v in values.items() if v is None)
+        raise InputError(None, f"incomplete intrinsics: also pass {missing}")
+    assert fx is not None and fy is not None and cx is not None and cy is not None  # all four given (above)
+    K = np.array([[float(fx), 0.0, float(cx)], [0.0, float(fy), float(cy)], [0.0, 0.0, 1.0]])
+    origin = "--fx/--fy/--cx/--cy" + ("/--dist" if dist is not None else "")
+    distortion = np.zeros(0) if dist is None else distortion_values(dist, "--dist")
+    return Calibration(K, origin, distortion)
+
+
+def sized_calibration(cal: Calibration, width: int, height: int) -> CameraIntrinsics:
+    """``cal``'s camera matrix on a ``width``×``height`` image, checked there
+    (:func:`checked_intrinsics`, naming ``cal.origin``)."""
+    try:
+        K = intrinsics_from_K(cal.K, width, height)
+    except ValueError as exc:
+        raise InputError(cal.origin, str(exc)) from None
+    return checked_intrinsics(K, cal.origin)
+
+
 def intrinsics_from_args(
     calib: str | os.PathLike | None = None,
     fx: float | None = None,
     fy: float | None = None,
     cx: float | None = None,
     cy: float | None = None,
+    dist: Any = None,
     *,
     width: int,
     height: int,
 ) -> CameraIntrinsics | None:
-    """Intrinsics from command-line style arguments: ``calib`` file or all of fx fy cx cy.
+    """Intrinsics from command-line style arguments (:func:`calibration_from_args`) for a
+    source that reads its frames as they are (a video, an image folder): a distortion is refused.
 
     Returns None when nothing is given (the reader may have defaults); a partial or
     conflicting set is an InputError.
     """
-    values = {"fx": fx, "fy": fy, "cx": cx, "cy": cy}
-    given = [k for k, v in values.items() if v is not None]
-    if calib is not None:
-        if given:
-            raise InputError(
-                None, f"give either --calib or --fx --fy --cx --cy, not both (got --calib and --{' --'.join(given)})"
-            )
-        return checked_intrinsics(load_intrinsics(calib, width, height), calib)
-    if not given:
+    cal = calibration_from_args(calib, fx, fy, cx, cy, dist)
+    if cal is None:
         return None
-    if len(given) < 4:
-        missing = " ".join(f"--{k}" for k, v in values.items() if v is None)
-        raise InputError(None, f"incomplete intrinsics: also pass {missing}")
-    assert fx is not None and fy is not None and cx is not None and cy is not None  # all four given (above)
-    try:
-        K = CameraIntrinsics(float(fx), float(fy), float(cx), float(cy), int(width), int(height))
-    except ValueError as exc:
-        raise InputError(None, str(exc)) from None
-    return checked_intrinsics(K, "--fx/--fy/--cx/--cy")
+    if cal.distorted:
+        raise InputError(cal.origin, _NO_UNDISTORT)
+    return sized_calibration(cal, width, height)
 
 
 def checked_intrinsics(K: CameraIntrinsics, where: Any) -> CameraIntrinsics:

@@ -6,28 +6,41 @@ import os
 import re
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 from core.errors import InputError
+from core.limits import check_camera_matrix
 from core.trajectory_io import read_tum
 
-from .base import CameraIntrinsics, SequenceReader, read_gray, require_file
+from .base import CameraIntrinsics, SequenceReader, image_size, read_gray, require_file
 from .common import (
+    Calibration,
     IntrinsicsLike,
     data_lines,
-    intrinsics_source,
+    intrinsics_from_K,
     match_frames,
     parse_numbers,
-    sized_intrinsics,
+    read_calibration,
+    sized_calibration,
     time_order,
 )
 
-#: Factory calibration of the three TUM RGB-D Kinects (fx, fy, cx, cy), from the dataset page.
+#: Factory calibration of the three TUM RGB-D Kinects' colour cameras (fx, fy, cx, cy), from the
+#: dataset page ("File Formats", intrinsic camera calibration)
 TUM_DEFAULT_INTRINSICS: dict[str, tuple[float, float, float, float]] = {
     "freiburg1": (517.3, 516.5, 318.6, 255.3),
     "freiburg2": (520.9, 521.0, 325.1, 249.7),
     "freiburg3": (535.4, 539.2, 320.1, 247.6),
 }
+#: their lens distortion, OpenCV's k1 k2 p1 p2 k3 (the page's d0..d4; freiburg3's is zero)
+TUM_DEFAULT_DISTORTION: dict[str, tuple[float, ...]] = {
+    "freiburg1": (0.2624, -0.9531, -0.0054, 0.0026, 1.1633),
+    "freiburg2": (0.2312, -0.7849, -0.0033, -0.0001, 0.9172),
+    "freiburg3": (0.0, 0.0, 0.0, 0.0, 0.0),
+}
+#: the options that give a tum: folder its camera, as the "no intrinsics" error names them
+CAMERA_OPTIONS = "--calib FILE or --fx --fy --cx --cy [--dist k1,k2,p1,p2[,k3]]"
 
 
 class TumReader(SequenceReader):
@@ -39,15 +52,32 @@ class TumReader(SequenceReader):
     :attr:`dropped` counts the others) so every frame has a pose; when none match, all frames
     are kept and :attr:`poses` is None.
 
-    Intrinsics, first found wins: the ``intrinsics`` argument (CameraIntrinsics or a calibration
-    file), ``camera.txt`` / ``calib.txt`` in the folder (``fx fy cx cy``, 9-number K or KITTI P0),
-    the freiburg1/2/3 factory values picked from the folder name. The image size comes from
-    the first image.
+    The camera, first found wins: the ``intrinsics`` argument (CameraIntrinsics, taken as it
+    is; a :class:`~pipelines.readers.common.Calibration`; or a calibration file), ``camera.txt`` /
+    ``calib.txt`` in the folder (:func:`~pipelines.readers.common.read_calibration`: ``fx fy cx
+    cy [k1 k2 p1 p2 [k3]]``, a 3x3 K or KITTI P0), the freiburg1/2/3 factory values (with their
+    lens distortion) picked from the folder name. A camera handed in (argument) is checked against
+    the image (:func:`core.limits.check_camera_matrix`, naming where it came from). The image size
+    comes from the first image.
+
+    Lens distortion is undone in :meth:`read_image` (``undistort``, default on), so every consumer
+    sees pinhole frames: ``cv2.initUndistortRectifyMap`` once per sequence, ``cv2.remap`` per frame,
+    onto ``cv2.getOptimalNewCameraMatrix(alpha=0)``, the camera matrix whose every pixel has a
+    source pixel (with the same K, 6 % of a freiburg1 frame would be a black fill, whose edge a
+    detector finds in the same place in every frame: matches that say "no motion").
+    :attr:`intrinsics` are those of the undistorted frames; :attr:`intrinsics_from` says where the
+    camera came from and what was undone.
     """
 
     kind = "tum"
 
-    def __init__(self, path: str | os.PathLike, max_diff: float = 0.02, intrinsics: IntrinsicsLike | None = None):
+    def __init__(
+        self,
+        path: str | os.PathLike,
+        max_diff: float = 0.02,
+        intrinsics: IntrinsicsLike | Calibration | None = None,
+        undistort: bool = True,
+    ):
         path = Path(path)
         if not path.is_dir():
             raise InputError(path, "TUM sequence folder does not exist")
@@ -79,32 +109,90 @@ class TumReader(SequenceReader):
                 self._poses = gt.poses[idx_gt]
         self._timestamps, self._files = stamps, files
 
-        self._intrinsics_src = intrinsics_source(intrinsics) if intrinsics is not None else self._find_intrinsics(path)
+        self._camera, self._check = self._find_camera(path, intrinsics)
+        self._undistort = undistort and isinstance(self._camera, Calibration) and self._camera.distorted
         self._intrinsics: CameraIntrinsics | None = None
+        self._maps: tuple[np.ndarray, np.ndarray] | None = None
 
     @staticmethod
-    def _find_intrinsics(path: Path) -> np.ndarray:
+    def _find_camera(
+        path: Path, given: IntrinsicsLike | Calibration | None
+    ) -> tuple[CameraIntrinsics | Calibration, bool]:
+        """The camera (see the class) and whether to check it against the image (one handed in)."""
+        if isinstance(given, (CameraIntrinsics, Calibration)):
+            return given, isinstance(given, Calibration)
+        if given is not None:
+            return read_calibration(given), True
         for name in ("camera.txt", "calib.txt"):
             if (path / name).is_file():
-                return intrinsics_source(path / name)
+                return read_calibration(path / name), False
         match = re.search(r"freiburg[123]", path.resolve().name)
         if match:
             fx, fy, cx, cy = TUM_DEFAULT_INTRINSICS[match.group(0)]
-            return np.array([[fx, 0, cx], [0, fy, cy], [0, 0, 1.0]])
+            K = np.array([[fx, 0, cx], [0, fy, cy], [0, 0, 1.0]])
+            dist = np.array(TUM_DEFAULT_DISTORTION[match.group(0)])
+            origin = f"{match.group(0)} factory calibration (TUM RGB-D, from the folder name)"
+            return Calibration(K, origin, dist), False
         raise InputError(
             path,
-            "no intrinsics: add camera.txt ('fx fy cx cy'), name the folder after "
-            "freiburg1/2/3, or pass intrinsics= (--calib or --fx --fy --cx --cy)",
+            f"no intrinsics: pass {CAMERA_OPTIONS} (a job file: the same keys), add camera.txt "
+            "('fx fy cx cy [k1 k2 p1 p2 [k3]]') to the folder, or name it after freiburg1/2/3",
         )
 
     @property
     def intrinsics(self) -> CameraIntrinsics:
+        """The pinhole camera of the frames :meth:`read_image` gives (undistorted ones' when
+        the calibration has distortion)."""
         if self._intrinsics is None:
-            self._intrinsics = sized_intrinsics(self._intrinsics_src, self._files[0])
+            self._intrinsics = self._frame_intrinsics()
         return self._intrinsics
 
+    def _frame_intrinsics(self) -> CameraIntrinsics:
+        cam = self._camera
+        if isinstance(cam, CameraIntrinsics):
+            return cam
+        width, height = image_size(self._files[0])
+        raw = sized_calibration(cam, width, height) if self._check else intrinsics_from_K(cam.K, width, height)
+        if not self._undistort:
+            return raw
+        size = (width, height)
+        new_K = cv2.getOptimalNewCameraMatrix(cam.K, cam.distortion, size, 0.0, size)[0]
+        try:
+            undistorted = intrinsics_from_K(new_K, width, height)
+        except ValueError:  # NaN or a focal length <= 0: coefficients no lens has
+            what = f"lens distortion {_coefficients(cam)} cannot be undone on this image"
+            raise InputError(cam.origin, what) from None
+        if self._check:
+            where = f"{cam.origin} (after undoing lens distortion {_coefficients(cam)})"
+            check_camera_matrix(undistorted.fx, undistorted.fy, undistorted.cx, undistorted.cy, width, height, where)
+        self._maps = cv2.initUndistortRectifyMap(cam.K, cam.distortion, None, new_K, size, cv2.CV_16SC2)
+        return undistorted
+
+    @property
+    def intrinsics_from(self) -> str:
+        """Where the camera came from and what was undone, as the run record says it."""
+        cam = self._camera
+        if isinstance(cam, CameraIntrinsics):
+            return "intrinsics handed to the reader"
+        if not cam.distorted:
+            return f"{cam.origin}; no lens distortion"
+        if not self._undistort:
+            return f"{cam.origin}; lens distortion {_coefficients(cam)} left in the frames"
+        K = self.intrinsics
+        return (
+            f"{cam.origin}; lens distortion {_coefficients(cam)} undone: frames undistorted onto "
+            f"fx {K.fx:.1f} fy {K.fy:.1f} cx {K.cx:.1f} cy {K.cy:.1f}"
+        )
+
     def read_image(self, index: int) -> np.ndarray:
-        return read_gray(self._files[index])
+        img = read_gray(self._files[index])
+        if not self._undistort:
+            return img
+        K = self.intrinsics  # builds the maps, once per sequence
+        if img.shape != (K.height, K.width):
+            return img  # another size than the first frame: read_sized_image refuses it
+        assert self._maps is not None  # built with the intrinsics (above)
+        return cv2.remap(img, *self._maps, cv2.INTER_LINEAR)
 
     def frame_name(self, index: int) -> str:
         return str(self._files[index])
@@ -115,3 +203,9 @@ class TumReader(SequenceReader):
             *(self.root / n for n in ("rgb.txt", "groundtruth.txt", "camera.txt", "calib.txt")),
             *self._files,
         ]
+
+
+def _coefficients(cam: Calibration) -> str:
+    """``k1 k2 p1 p2 [k3] = ...`` as messages and the run record write them."""
+    names = "k1 k2 p1 p2 k3".split()[: cam.distortion.size]
+    return f"{' '.join(names)} = {' '.join(f'{v:g}' for v in cam.distortion)}"

@@ -43,9 +43,11 @@ def test_freiburg_defaults_and_ground_truth(tmp_path, monkeypatch):
     r = TumReader(root)
     assert len(r) == 5 and r.dropped == 0
     assert decodes == []  # lazy: nothing decoded until the size is needed
-    k = r.intrinsics
+    _ = r.intrinsics
     _ = r.intrinsics  # a second read decodes nothing more
     assert len(decodes) == 1
+    assert "freiburg1 factory calibration" in r.intrinsics_from  # undistorted: tests/readers/test_tum_calibration.py
+    k = TumReader(root, undistort=False).intrinsics
     assert (k.fx, k.fy, k.cx, k.cy, k.width, k.height) == (517.3, 516.5, 318.6, 255.3, 32, 24)
     assert r.poses.shape == (5, 4, 4)
     # frame i is at i/30 s; the nearest 100 Hz ground truth is within 5 ms of it
@@ -61,7 +63,7 @@ def test_partial_ground_truth_keeps_matched_frames(tmp_path):
     assert len(r) == 4 and r.dropped == 2  # frames at 0 and 1/30 s have no pose within 20 ms
     np.testing.assert_allclose(r.timestamps - T0, np.arange(2, 6) / 30, atol=1e-6)
     assert r.poses.shape == (4, 4, 4)
-    assert r.intrinsics.fx == 520.9
+    assert TumReader(r.root, undistort=False).intrinsics.fx == 520.9
     assert abs(int(r.read_image(0)[0, 0]) - 0.299 * 20) <= 1.5  # the first kept frame is frame 2
 
 

@@ -203,7 +203,10 @@ def _read_option(entry: Any, key: str, path: Path) -> Any:
     value = entry[key]
     line = getattr(entry, "lines", {}).get(key)
     if key == "dist":  # [k1, k2, p1, p2(, k3)] or their text
-        return tuple(float(v) for v in distortion_values(value, path, line))
+        try:
+            return tuple(float(v) for v in distortion_values(value, path, line))
+        except InputError as exc:
+            raise InputError(path, f"dist: {exc.what}", line=line) from None
     if key in _NUMERIC_OPTIONS:
         positive = _NUMERIC_OPTIONS[key]
         ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)

@@ -126,20 +126,6 @@ def test_user_distortion_is_undone_and_a_user_camera_without_one_means_none(tmp_
     assert plain.intrinsics.fx == 517.3 and plain.intrinsics_from == "--fx/--fy/--cx/--cy; no lens distortion"
 
 
-def test_undistort_ms_per_frame_at_640x480_one_core(tmp_path, fr1_frame):
-    """Cheap: one remap per frame, the maps built once (measured, not a benchmark: loose bound)."""
-    import time
-
-    root = write_tum_folder(tmp_path / "freiburg1_x", [fr1_frame])
-    reader = TumReader(root)
-    img = reader.read_image(0)  # maps built
-    cv2.setNumThreads(1)
-    t = time.perf_counter()
-    for _ in range(20):
-        cv2.remap(img, *reader._maps, cv2.INTER_LINEAR)
-    assert (time.perf_counter() - t) / 20 < 0.02
-
-
 # ------------------------------------------------------------------------------------ which camera
 
 

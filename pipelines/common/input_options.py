@@ -24,7 +24,7 @@ FOLDER_ONLY = ("times", "poses", "pose_format")
 def add_input_options(parser: argparse.ArgumentParser, poses: bool = False, applies_to: str = "") -> None:
     """``--calib | --fx --fy --cx --cy``, ``--times``, ``--fps`` (and with ``poses``: ``--poses``,
     ``--pose-format``) on ``parser``; ``applies_to`` says which inputs they are for."""
-    g = parser.add_argument_group(f"reading a video or an image folder{applies_to}")
+    g = parser.add_argument_group(f"reading a video, an image folder or a tum: folder's camera{applies_to}")
     g.add_argument(
         "--calib",
         help="calibration file (KITTI calib.txt with P0, a 3x3 K, or 'fx fy cx cy'; for tum: folders also "

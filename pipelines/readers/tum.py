@@ -152,9 +152,11 @@ class TumReader(SequenceReader):
         if isinstance(cam, CameraIntrinsics):
             return cam
         width, height = image_size(self._files[0])
+        # a camera handed in is checked on the image as given, before undistortion moves it
         raw = sized_calibration(cam, width, height) if self._check else intrinsics_from_K(cam.K, width, height)
         if not self._undistort:
             return raw
+        _check_unfolded(cam, width, height)
         size = (width, height)
         new_K = cv2.getOptimalNewCameraMatrix(cam.K, cam.distortion, size, 0.0, size)[0]
         try:
@@ -209,3 +211,26 @@ def _coefficients(cam: Calibration) -> str:
     """``k1 k2 p1 p2 [k3] = ...`` as messages and the run record write them."""
     names = "k1 k2 p1 p2 k3".split()[: cam.distortion.size]
     return f"{' '.join(names)} = {' '.join(f'{v:g}' for v in cam.distortion)}"
+
+
+def _check_unfolded(cam: Calibration, width: int, height: int) -> None:
+    """InputError naming ``cam.origin`` when its radial distortion folds the frame: the distorted
+    radius ``r (1 + k1 r² + k2 r⁴ + k3 r⁶)`` stops growing before it reaches the nearest edge of
+    the ``width``×``height`` image (coefficients of another model, or a sign lost). Near the
+    corners a fitted polynomial may turn over and is left alone."""
+    k1, k2, k3 = cam.distortion[0], cam.distortion[1], (*cam.distortion, 0.0)[4]
+    (fx, _, cx), (_, fy, cy) = cam.K[0], cam.K[1]
+    edge = min(cx / fx, (width - cx) / fx, cy / fy, (height - cy) / fy)  # normalized, distorted
+    r = np.linspace(0.0, 10.0 * max(edge, 1e-6), 20001)
+    r2 = r * r
+    with np.errstate(over="ignore", invalid="ignore"):  # absurd coefficients: the camera check refuses them
+        grown = np.maximum.accumulate(r * (1 + k1 * r2 + k2 * r2**2 + k3 * r2**3))
+    turn = np.flatnonzero(np.diff(grown) <= 0)
+    peak = grown[turn[0]] if turn.size else grown[-1]
+    if peak < edge:
+        raise InputError(
+            cam.origin,
+            f"lens distortion {_coefficients(cam)} folds the image: the distorted radius stops growing at "
+            f"{peak:.3g} (normalized), inside the frame (edge at {edge:.3g}); coefficients of another camera "
+            "model, or a sign lost?",
+        )

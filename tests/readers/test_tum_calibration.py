@@ -229,6 +229,8 @@ def test_conflicting_or_partial_camera_options_are_one_line(tmp_path):
         open_input(f"tum:{root}", fx=60, fy=61)
     with pytest.raises(InputError, match=r"--fx/--fy/--cx/--cy: focal length fx=60000 px"):
         open_input(f"tum:{root}", fx=60000, fy=61, cx=32, cy=24)  # checked where it enters, not at the first pair
+    with pytest.raises(InputError, match=r"--dist: lens distortion k1 k2 p1 p2 = -5 0 0 0 folds the image"):
+        open_input(f"tum:{root}", fx=60, fy=61, cx=32, cy=24, dist=(-5, 0, 0, 0)).read_image(0)
     with pytest.raises(ConfigError, match="tum: sources bring their own timestamps and ground truth"):
         open_input(f"tum:{root}", fx=60, fy=61, cx=32, cy=24, fps=30.0)
 

@@ -13,6 +13,11 @@ ground_plane:
   road_window: 5                # valid road_inv_d values in the running median
   road_min_inliers: 8           # a road plane with fewer inliers is not used (8: the extractor's road.min_points)
 
+# The same with the road cue fused with the scale carried through tracked points (features/carried_scale.py:
+# the three-view relative scale of consecutive pairs predicts, the road cue corrects; pairs table
+# road_step_fused), × the camera height; before the first road plane the training mean speed × dt.
+ground_plane_tracked: {}
+
 # The same with the ground-truth step length: "oracle scale", a reference, not a competitor.
 geometric_oracle: {}
 

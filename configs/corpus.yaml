@@ -25,7 +25,7 @@ synth:                            # per scenario 12 training sequences x 400 fra
 report: report                    # configs/report.yaml, with these replacements (its features and runs: this
 report_overrides:                 # corpus's folders)
   seeds: [0, 1, 2]                # every trained method, every seed: the report gives mean +- std
-  methods: [pairvo_lstm, ground_plane, geometric, geometric_oracle, flow_speed, deepvo]
+  methods: [pairvo_lstm, ground_plane, ground_plane_tracked, geometric, geometric_oracle, flow_speed, deepvo]
   baselines: corpus_baselines     # configs/corpus_baselines.yaml: the baselines sized for this corpus
   lstm:                           # over configs/scenarios/<name>.yaml's train: section
     stride: 16                    # windows of 16 pairs side by side: 4,800 pairs a scenario make 300 windows

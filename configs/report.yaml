@@ -26,7 +26,7 @@ lstm:                                  # overrides of configs/scenarios/<name>.y
 seeds: [0]                             # training seeds: pairvo_lstm and the seeded baselines (deepvo, cnn_vo, cnn_bilstm_vo) are
                                        # trained once per seed (e.g. [0, 1, 2]: the "Spread over seeds" tables, mean ± std);
                                        # the other tables use the first seed's models; replaces lstm.seed and the baselines' seed
-methods: [pairvo_lstm, pairvo_shipped, geometric, ground_plane, geometric_oracle, flow_speed, deepvo, cnn_vo, cnn_bilstm_vo]
+methods: [pairvo_lstm, pairvo_shipped, geometric, ground_plane, ground_plane_tracked, geometric_oracle, flow_speed, deepvo, cnn_vo, cnn_bilstm_vo]
                                        # pairvo_shipped: the shipped models (models/pretrained/<train>/, `make models`), scored
                                        # as they are, never retrained; a row is left out (with a note) where none matches the dataset
 baselines: baselines                   # the baselines' own settings: a config name (configs/baselines.yaml) or a YAML path

@@ -34,6 +34,8 @@ import numpy as np
 from core.errors import ConfigError
 from core.geometry import rotvec_to_matrix
 
+from .carried_scale import CarriedScale, ScaleFilter, carried_scale
+
 
 @dataclass(frozen=True)
 class RoadPlaneConfig:
@@ -275,13 +277,16 @@ class RoadTracker:
     * the road's **vertical curvature** (κ·h): the median of the last ``curvature_window``
       measured curvatures (0 before the first), with which each pair's distance is fitted;
     * the **smoothed step**: the median of the last ``step_window`` valid steps (and the number
-      of road inliers behind them), carried over pairs without a plane.
+      of road inliers behind them), carried over pairs without a plane;
+    * the **carried scale**: the last pair's tracked points and the fused step
+      (:class:`features.carried_scale.ScaleFilter`).
     """
 
     def __init__(self, step_window: int = 5, curvature_window: int = CURVATURE_WINDOW):
         self.step_window, self.curvature_window = int(step_window), int(curvature_window)
         self.curvatures: list[float] = []
         self.steps: list[tuple[float, int]] = []
+        self.scale = ScaleFilter()  # the carried scale and its fusion with the step
 
     def curvature(self, measured: float) -> float:
         """Add this pair's measured curvature (NaN: none) → the tracked curvature (0 before any)."""
@@ -439,13 +444,16 @@ class RoadCue:
     """The road-plane cue of a sequence's pairs, all in camera heights: ``step`` (P,) each pair's
     distance to the road under the camera, fitted with the motion ``normal`` (P, 3) and the tracked
     vertical ``curvature`` (P,, κ·h) (NaN: no plane); ``smoothed`` (P,) the running median of the
-    recent valid steps, ``support`` (P,) the road inliers behind it (NaN and 0 before the first plane)."""
+    recent valid steps, ``support`` (P,) the road inliers behind it (NaN and 0 before the first
+    plane); ``carried`` the scale carried through tracked points and fused with ``step``
+    (:class:`features.carried_scale.CarriedScale`)."""
 
     step: np.ndarray
     normal: np.ndarray
     curvature: np.ndarray
     smoothed: np.ndarray
     support: np.ndarray
+    carried: CarriedScale
 
 
 def road_cue(
@@ -475,4 +483,5 @@ def road_cue(
     smoothed, support = np.full(P, np.nan), np.zeros(P, np.int64)
     for p in range(P):
         smoothed[p], support[p] = tracker.smooth(step[p], int(n_inl[p]))
-    return RoadCue(step, points.normal, curvature, smoothed, support)
+    carried = carried_scale(m, np.asarray(pair_idx, np.int64), e_r, e_t, valid, step, tracker.scale)
+    return RoadCue(step, points.normal, curvature, smoothed, support, carried)

@@ -61,6 +61,12 @@ PAIR_FEATURES = (
     "road_roll",
     "road_step_smooth",
     "log_road_support",
+    "road_curvature",
+    "carried_log_ratio",
+    "carried_sigma",
+    "log_carried_links",
+    "road_step_fused",
+    "road_step_fused_sigma",
 ) + tuple(f"status_{s.value}" for s in PairStatus)
 TARGET = ("gt_tx", "gt_ty", "gt_tz", "gt_rx", "gt_ry", "gt_rz")
 GEOMETRY_COLUMNS = 8  # e_r, e_t, and their validity flags: what the "no geometry" ablation drops
@@ -73,7 +79,9 @@ def default_net_config() -> dict:
         "prior_dir_idx": (3, 4, 5),
         "rot_valid_idx": PAIR_FEATURES.index("rot_valid"),
         "dir_valid_idx": PAIR_FEATURES.index("dir_valid"),
-        "ground_step_idx": PAIR_FEATURES.index("road_step_smooth"),
+        # the step the learned ratio multiplies: the road cue fused with the scale carried through
+        # tracked points (features.carried_scale), so the untrained model is the tracked rule
+        "ground_step_idx": PAIR_FEATURES.index("road_step_fused"),
         "ground_count_idx": PAIR_FEATURES.index("log_road_support"),
     }
 

@@ -132,7 +132,7 @@ class MotionNet(nn.Module):
         self, tokens: torch.Tensor, mask: torch.Tensor, pairs: torch.Tensor, state: LSTMState | None = None
     ) -> tuple[torch.Tensor, LSTMState, torch.Tensor]:
         """:meth:`forward`, and the learned log ratio to the road-plane rule (B, L): what the
-        step deviates from ``road_step_smooth × height`` by (0 where the rule is not used), for
+        step deviates from ``road_step_fused × height`` (the ground step column) by (0 where the rule is not used), for
         the training loss's penalty."""
         log_ratio = torch.zeros(pairs.shape[:-1], dtype=pairs.dtype, device=pairs.device)
         x = self.encode(tokens, mask, pairs)

@@ -144,6 +144,12 @@ def pair_features(cols: dict[str, np.ndarray], road: RoadCue) -> np.ndarray:
             np.degrees(np.arctan2(n[:, 0], n[:, 1])),
             np.nan_to_num(road.smoothed, nan=0.0),
             np.log1p(road.support),
+            road.curvature,
+            np.nan_to_num(road.carried.log_ratio, nan=0.0),
+            np.nan_to_num(road.carried.sigma, nan=0.0),
+            np.log1p(road.carried.links),
+            np.nan_to_num(road.carried.fused, nan=0.0),
+            np.nan_to_num(road.carried.fused_sigma, nan=0.0),
         )
     ]
     parts += [(status == s.value)[:, None] for s in PairStatus]

@@ -2,7 +2,8 @@
 
 * :class:`GeometricVO` — the essential-matrix pose stored per pair, scale from the training
   split's mean speed (``geometric``), from the road-plane cue × camera height (``ground_plane``,
-  no learning) or from the ground truth (``geometric_oracle``, a reference).
+  no learning), from that cue fused with the scale carried through tracked points
+  (``ground_plane_tracked``, no learning) or from the ground truth (``geometric_oracle``, a reference).
 * :class:`FlowSpeedRegression` — seed 000's road-flow speed regression + the stored rotation/direction.
 * :class:`DeepVO` — seed 002's CNN-LSTM on raw frame pairs, trained on the CPU (``deepvo``), and
   with the same encoder, input and training seed 001's CNN-VO (``cnn_vo``: no recurrence, each pair
@@ -57,6 +58,7 @@ class BaselineKind(str, Enum):
     GEOMETRIC = "geometric"
     GEOMETRIC_ORACLE = "geometric_oracle"
     GROUND_PLANE = "ground_plane"
+    GROUND_PLANE_TRACKED = "ground_plane_tracked"
     FLOW_SPEED = "flow_speed"
     DEEPVO = "deepvo"
     CNN_VO = "cnn_vo"
@@ -67,6 +69,7 @@ _CLASSES: dict[BaselineKind, type[Baseline]] = {
     BaselineKind.GEOMETRIC: GeometricVO,
     BaselineKind.GEOMETRIC_ORACLE: GeometricVO,
     BaselineKind.GROUND_PLANE: GeometricVO,
+    BaselineKind.GROUND_PLANE_TRACKED: GeometricVO,
     BaselineKind.FLOW_SPEED: FlowSpeedRegression,
     BaselineKind.DEEPVO: DeepVO,
     BaselineKind.CNN_VO: DeepVO,
@@ -99,6 +102,8 @@ def build_baseline(kind: BaselineKind | str, options: Mapping[str, Any] | None =
         options["scale"] = ScaleSource.ORACLE
     elif kind is BaselineKind.GROUND_PLANE:
         options["scale"] = ScaleSource.ROAD_PLANE
+    elif kind is BaselineKind.GROUND_PLANE_TRACKED:
+        options["scale"] = ScaleSource.ROAD_TRACKED
     elif kind is BaselineKind.GEOMETRIC:
         options.setdefault("scale", ScaleSource.TRAIN_MEAN_SPEED)
     elif kind in _HEADS:

@@ -52,6 +52,7 @@ class ScaleSource(str, Enum):
     TRAIN_MEAN_SPEED = "train_mean_speed"
     ORACLE = "oracle"
     ROAD_PLANE = "road_plane"
+    ROAD_TRACKED = "road_tracked"
 
 
 #: the baseline's name for each scale source
@@ -59,12 +60,15 @@ NAMES = {
     ScaleSource.TRAIN_MEAN_SPEED: "geometric",
     ScaleSource.ORACLE: "geometric_oracle",
     ScaleSource.ROAD_PLANE: "ground_plane",
+    ScaleSource.ROAD_TRACKED: "ground_plane_tracked",
 }
 #: one line per scale source, for a report's method table
 DESCRIPTIONS = {
     ScaleSource.TRAIN_MEAN_SPEED: "E rotation and direction, step = training-set mean speed × dt, no learning",
     ScaleSource.ROAD_PLANE: "E rotation and direction, step from the road-plane cue × camera height, "
     "running median, no learning",
+    ScaleSource.ROAD_TRACKED: "E rotation and direction, step from the road-plane cue fused with the scale "
+    "carried through tracked points × camera height, no learning",
     ScaleSource.ORACLE: "E rotation and direction, ground-truth step length (a reference, not a competitor)",
 }
 
@@ -101,6 +105,13 @@ def road_plane_steps(
         recent, _ = tracker.smooth(float(road_inv_d[i]) if valid[i] else float("nan"), 0)
         steps[i] = float(before[i]) if not np.isfinite(recent) else float(heights[i]) * recent
     return steps
+
+
+def tracked_road_steps(fused: np.ndarray, heights: np.ndarray, before: np.ndarray) -> np.ndarray:
+    """Step lengths (m) from the fused road step (camera heights, 0 before the first road plane;
+    :class:`features.carried_scale.ScaleFilter`, already causal) × the camera heights, ``before``
+    (e.g. mean speed × dt) until it starts. All (P,)."""
+    return np.where(fused > 0, heights * fused, before).astype(np.float64)
 
 
 class GeometricVO:
@@ -165,6 +176,10 @@ class GeometricVO:
         mean_steps = self.mean_speed * pair_dt(seq.tensors)
         if self.config.scale is ScaleSource.ROAD_PLANE:
             return road_plane_steps(*self.road_cue(seq), mean_steps, self.config.road_window)
+        if self.config.scale is ScaleSource.ROAD_TRACKED:
+            return tracked_road_steps(
+                pair_column(seq.tensors, "road_step_fused"), seq.tensors.height_scale()[:, 0], mean_steps
+            )
         return mean_steps
 
     def road_cue(self, seq: BaselineSequence) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

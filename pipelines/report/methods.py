@@ -24,7 +24,15 @@ logger = logging.getLogger("pairvo.report")
 #: feature stage (the DeepVO family reads raw frames); a baseline's ``cost()["uses_feature_stage"]``
 #: overrides this
 FEATURE_STAGE_METHODS = frozenset(
-    {"pairvo_lstm", "pairvo_shipped", "geometric", "ground_plane", "geometric_oracle", "flow_speed"}
+    {
+        "pairvo_lstm",
+        "pairvo_shipped",
+        "geometric",
+        "ground_plane",
+        "ground_plane_tracked",
+        "geometric_oracle",
+        "flow_speed",
+    }
 )
 #: pairvo's own methods (the rest are baselines, fitted by :func:`fit_baselines_for`)
 PAIRVO_METHODS = ("pairvo_lstm", "pairvo_shipped")
@@ -38,6 +46,8 @@ DESCRIPTIONS = {
     "geometric": "E rotation and direction, step = training-set mean speed × dt, no learning",
     "ground_plane": "E rotation and direction, step from the road-plane cue × camera height, "
     "5-pair running median, no learning",
+    "ground_plane_tracked": "E rotation and direction, step from the road-plane cue fused with the scale carried "
+    "through tracked points (three-view relative scale) × camera height, no learning",
     "geometric_oracle": "E rotation and direction, ground-truth step length (a reference, not a competitor)",
     "flow_speed": "seed 000: road-flow speed regression, E rotation and direction",
     "deepvo": "seed 002: DeepVO-style CNN-LSTM on raw frame pairs",

@@ -119,6 +119,7 @@ def _curved_road_pair(seed: int, height: float, curvature: float, pitch_deg: flo
     X1 = (X0 - c1) @ R_rel  # R_relᵀ (X0 − c1), row-wise
     x0, x1 = X0[:, :2] / X0[:, 2:], X1[:, :2] / X1[:, 2:]
     m = {"x0": x0[:, 0], "y0": x0[:, 1], "x1": x1[:, 0], "y1": x1[:, 1], "road_inlier": np.ones(k, bool)}
+    m["psc_inlier"] = m["road_inlier"]
     plane = fit_road_plane(x0, x1, R_rel.T, -R_rel.T @ c1, F, RoadPlaneConfig(max_abs_x=5.0), seed=0)
     assert plane is not None
     cols = {"status": np.array(["ok"], object), "road_n_inliers": np.array([float(k)])}

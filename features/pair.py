@@ -33,7 +33,7 @@ from .detect import (
     normalise_illumination,
 )
 from .match import MatchConfig, match_descriptors
-from .psc_ransac import PscConfig, psc_ransac
+from .psc_ransac import MotionPrior, PscConfig, psc_ransac
 from .road_plane import RoadPlaneConfig, fit_road_plane, moments_to_columns
 from .schema import MATCHES, PAIRS, SCHEMA_VERSION, PairStatus
 
@@ -176,13 +176,15 @@ class PairResult:
     """One pair. ``matches``: column name → (M,) array, the MATCHES schema's columns (None for a
     column with no values: ``is_static`` off synthetic sources); ``row``: the PAIRS schema's
     columns; ``R`` (3, 3), ``t`` (3,) unit: the estimated ``T_t⁻¹ T_{t+1}`` (None unless the
-    status is OK; PURE_ROTATION has R only)."""
+    status is OK; PURE_ROTATION has R only). ``evidence``: the pair's own two-view evidence, the
+    next pair's motion prior (:class:`~features.psc_ransac.MotionPrior`; None without a model)."""
 
     status: PairStatus
     matches: dict[str, np.ndarray | None]
     row: dict[str, Any]
     R: np.ndarray | None = None
     t: np.ndarray | None = None
+    evidence: MotionPrior | None = None
 
 
 def flag_frame_size_mismatch(result: PairResult) -> PairResult:
@@ -218,8 +220,10 @@ def match_pair(
     split: str | None = None,
     camera_height: float | None = None,
     clock: StageClock | None = None,
+    prior: MotionPrior | None = None,
 ) -> PairResult:
     """Match ``prev`` → ``cur``, run PSC-RANSAC and fit the road plane; never raises on degenerate input.
+    ``prior``: the previous pair's ``evidence`` (its motion prior; None for a first pair).
 
     Deterministic: OpenCV's RNG (FLANN trees and RANSAC) is seeded from the pair index
     (``prev.index``). ``K`` (3, 3) is the camera matrix of both frames; ``camera_height`` (m) the
@@ -268,7 +272,7 @@ def match_pair(
     u0 = prev.kp.pt[m.idx0].astype(np.float64)
     u1 = cur.kp.pt[m.idx1].astype(np.float64)
     with timed(clock, "psc_ransac"):
-        res = psc_ransac(u0, u1, K, conf.psc, seed)
+        res = psc_ransac(u0, u1, K, conf.psc, seed, prior)
     Ki = np.linalg.inv(K)
     x0 = np.c_[u0, np.ones(len(u0))] @ Ki.T
     x1 = np.c_[u1, np.ones(len(u1))] @ Ki.T
@@ -311,6 +315,10 @@ def match_pair(
         n_clusters=res.n_clusters,
         n_rejected_clusters=res.n_rejected_clusters,
         median_flow=float(np.median(np.linalg.norm(u1 - u0, axis=1))) if n else None,
+        model=None if res.model is None else res.model.value,
+        model_reason=None if res.model_reason is None else res.model_reason.value,
+        model_score=res.model_score,
+        dir_prior=None if res.fit is None else res.fit.dir_prior,
     )
     if res.fit is not None:
         keep = np.nonzero(res.psc_inlier)[0]
@@ -343,7 +351,7 @@ def match_pair(
         R_rel = res.rotation.T
     if R_rel is not None:
         row.update(zip(("e_rx", "e_ry", "e_rz"), map(float, matrix_to_rotvec(R_rel))))
-    return PairResult(res.status, matches, row, R_rel, t_rel)
+    return PairResult(res.status, matches, row, R_rel, t_rel, res.evidence)
 
 
 def warm_chooser(conf: FeatureConfig, images_before: list[np.ndarray | None]) -> IlluminationChooser:
@@ -370,6 +378,7 @@ class PairStream:
         self.detector = make_detector(conf.detect)
         self.chooser = IlluminationChooser(conf.detect)
         self.prev: FrameFeatures | None = None
+        self.prior: MotionPrior | None = None  # the last pair's evidence: the next pair's motion prior
 
     def push(self, image: np.ndarray | None, index: int, timestamp: float, **frame_kwargs) -> PairResult | None:
         """Describe ``image`` (None = unreadable) and match it to the previous frame (None first)."""
@@ -383,6 +392,9 @@ class PairStream:
             clock=self.clock,
             **frame_kwargs,
         )
-        out = None if self.prev is None else match_pair(self.prev, cur, self.K, self.conf, clock=self.clock)
+        out = None
+        if self.prev is not None:
+            out = match_pair(self.prev, cur, self.K, self.conf, clock=self.clock, prior=self.prior)
+            self.prior = out.evidence
         self.prev = cur
         return out

@@ -3,7 +3,13 @@
 Our reconstruction of the method of seed paper 001 (after Ma et al.), whose thresholds are not
 published; every parameter and the reason for its value is in ``features/README.md``.
 
-1. **RANSAC** on the essential matrix (OpenCV, seeded); R, t from its decomposition by cheirality.
+0. **Model selection** (:func:`select_model`): RANSAC on the essential matrix (OpenCV, seeded)
+   and on the rotation-only model u1 ≈ π(K R K⁻¹ u0); GRIC (Torr 1998) chooses between them,
+   with a motion prior from the previous pair (hysteresis on the model, the previous direction
+   among E's decompositions). When the rotation wins, the pair is ``pure_rotation``: its
+   clustering works on the rotation model's residuals (:func:`_rotation_result`) and stages 2–6
+   below do not run.
+1. **RANSAC** on the essential matrix; R, t from its decomposition by cheirality (and the prior).
 2. **Rotation stage**: density-peak clustering (Rodriguez & Laio, Science 2014) of the raw pixel
    displacements ``u1 − u0`` of the RANSAC inliers. Under a rotation-dominated motion every
    static point moves by about the same offset, so mismatches that slipped through RANSAC are
@@ -34,6 +40,7 @@ All arrays are float64 inside; ``N`` is the number of putative matches.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -42,16 +49,22 @@ from core.errors import ConfigError
 
 from .clustering import DensityPeaks, density_peaks_capped
 from .road_plane import GroundPlane, fit_ground_plane
-from .schema import PairStatus
+from .schema import ModelReason, PairStatus, TwoViewModel
 from .two_view import (
     EssentialFit,
     EssentialMethod,
+    RotationFit,
+    bearings,
     derotate,
     eight_point_design,
     essential_from_normal,
+    essential_pose,
+    essential_ransac,
     fit_essential,
+    fit_rotation,
+    gric_rotation_vs_essential,
     homogeneous,
-    rotation_only,
+    rotation_from_rays,
     sampson_px,
     signed_epipolar_px,
     triangulate_depths,
@@ -69,7 +82,10 @@ class PscConfig:
     min_matches: int = 8  # below: too_few_matches (the 8-point minimum of a 2-view pose)
     min_inliers: int = 8  # below: too_few_inliers
     min_flow_px: float = 0.5  # median |u1 − u0| below: no_motion
-    min_parallax_px: float = 0.7  # median residual of the best pure-rotation model below: pure_rotation
+    rotation_threshold_px: float = 2.0  # rotation-only model: inlier threshold on the transfer error, px
+    min_sigma_px: float = 0.2  # floor of the match noise σ (px) the GRIC score divides by
+    prior_margin: float = 0.2  # GRIC per match: the previous pair's model stays unless the score is this far against it
+    prior_count_margin: float = 0.2  # E: the prior's decomposition wins within this fraction of the top cheirality
     enabled: bool = True  # False: plain RANSAC (psc_inlier = ransac_inlier), the baseline
     dc_quantile: float = 0.02  # d_c = this quantile of pairwise distances (Rodriguez & Laio: 1–2 %)
     center_delta: float = 5.0  # centre / isolated: δ ≥ center_delta · d_c
@@ -103,6 +119,10 @@ class PscConfig:
             )
         if self.ground_min_points < 3 or self.support_min_points < 1:
             raise ConfigError("psc.ground_min_points must be >= 3 and psc.support_min_points >= 1")
+        if self.rotation_threshold_px <= 0 or self.min_sigma_px <= 0 or self.prior_margin < 0:
+            raise ConfigError("psc.rotation_threshold_px and psc.min_sigma_px must be > 0, psc.prior_margin >= 0")
+        if not 0 <= self.prior_count_margin < 1:
+            raise ConfigError(f"psc.prior_count_margin must be in [0, 1), got {self.prior_count_margin}")
         if not 0 < self.dc_quantile < 0.5:
             raise ConfigError(f"psc.dc_quantile must be in (0, 0.5), got {self.dc_quantile}")
 
@@ -114,9 +134,91 @@ def _cluster(X: np.ndarray, conf: PscConfig) -> DensityPeaks:
     )
 
 
-def _fit_essential(u0: np.ndarray, u1: np.ndarray, K: np.ndarray, conf: PscConfig, seed: int) -> EssentialFit | None:
+def _fit_essential(
+    u0: np.ndarray, u1: np.ndarray, K: np.ndarray, conf: PscConfig, seed: int, prior_t: np.ndarray | None = None
+) -> EssentialFit | None:
     """:func:`~features.two_view.fit_essential` with the preset's estimator settings."""
-    return fit_essential(u0, u1, K, seed, conf.method, conf.threshold_px, conf.confidence, conf.max_iters)
+    return fit_essential(
+        u0,
+        u1,
+        K,
+        seed,
+        conf.method,
+        conf.threshold_px,
+        conf.confidence,
+        conf.max_iters,
+        prior_t=prior_t,
+        prior_margin=conf.prior_count_margin,
+    )
+
+
+@dataclass(frozen=True)
+class MotionPrior:
+    """A pair's own two-view evidence, before any prior: the model its GRIC score chose (or the
+    only one it had) and, for E, the direction t (3,) its cheirality count chose (E's convention,
+    X1 = R·X0 + t). The next pair's prior (:func:`select_model`). Built only from the pair's
+    matches and seed, never from the prior the pair itself got, so a batch chunk that starts
+    mid-sequence recomputes it from one pair (streaming equals offline)."""
+
+    model: TwoViewModel
+    t: np.ndarray | None = None
+
+
+@dataclass
+class ModelSelection:
+    """What :func:`select_model` chose: ``model`` (None: neither model has a solution), ``reason``,
+    ``score`` (GRIC_E − GRIC_R per counted match, NaN without both models), the E ``fit`` (its pose
+    under the prior; None without one), the ``rotation`` fit and ``evidence`` (the next pair's prior)."""
+
+    model: TwoViewModel | None
+    reason: ModelReason | None
+    score: float
+    fit: EssentialFit | None
+    rotation: RotationFit | None
+    evidence: MotionPrior | None
+
+
+def select_model(
+    u0: np.ndarray, u1: np.ndarray, K: np.ndarray, conf: PscConfig, seed: int, prior: MotionPrior | None = None
+) -> ModelSelection:
+    """Fit E and the rotation-only model to the matches u0, u1 (N, 2) and choose one.
+
+    Score: Torr's GRIC (:func:`~features.two_view.gric_rotation_vs_essential`) with the noise σ
+    estimated from E's Sampson errors (1.4826 · median, floored at ``min_sigma_px``); rotation
+    wins when the score is > 0. With a ``prior`` the previous pair's model is kept unless the score
+    is against it by more than ``prior_margin`` (hysteresis: a creeping or panning camera does not
+    flip model every pair), and E's decomposition nearest the prior's direction is taken within
+    ``prior_count_margin`` of the best cheirality count. A model without a solution (no E, or E
+    with fewer than 5 points in front: no parallax; a rotation fit with fewer than ``min_inliers``
+    inliers) leaves the other as the only model."""
+    f = float(K[0, 0])
+    found = essential_ransac(u0, u1, K, seed, conf.method, conf.threshold_px, conf.confidence, conf.max_iters)
+    rot = fit_rotation(u0, u1, K, seed, conf.rotation_threshold_px)
+    if rot is not None and rot.inliers.sum() < conf.min_inliers:
+        rot = None
+    prior_t = prior.t if prior is not None and prior.model is TwoViewModel.ESSENTIAL else None
+    fit = None
+    if found is not None:
+        fit = essential_pose(found[0], found[1], u0, u1, K, prior_t=prior_t, prior_margin=conf.prior_count_margin)
+    score = float("nan")
+    if found is not None and rot is not None:
+        Ki = np.linalg.inv(K)
+        x0, x1 = (homogeneous(u0) @ Ki.T)[:, :2], (homogeneous(u1) @ Ki.T)[:, :2]
+        sampson = sampson_px(found[0], x0, x1, f)
+        sigma = max(conf.min_sigma_px, 1.4826 * float(np.median(sampson)))
+        score = gric_rotation_vs_essential(sampson, rot.residual_px, sigma)[0]
+    t_raw = None if fit is None else fit.t_by_count
+    if fit is None and rot is None:
+        return ModelSelection(None, None, score, None, None, None)
+    if fit is None or rot is None or not np.isfinite(score):
+        model = TwoViewModel.ROTATION if fit is None else TwoViewModel.ESSENTIAL
+        return ModelSelection(model, ModelReason.ONLY_MODEL, score, fit, rot, MotionPrior(model, t_raw))
+    raw = TwoViewModel.ROTATION if score > 0 else TwoViewModel.ESSENTIAL
+    threshold = 0.0 if prior is None else (-1 if prior.model is TwoViewModel.ROTATION else 1) * conf.prior_margin
+    model = TwoViewModel.ROTATION if score > threshold else TwoViewModel.ESSENTIAL
+    reason = ModelReason.SCORE if model is raw else ModelReason.PRIOR
+    evidence = MotionPrior(raw, t_raw if raw is TwoViewModel.ESSENTIAL else None)
+    return ModelSelection(model, reason, score, fit, rot, evidence)
 
 
 @dataclass
@@ -126,7 +228,10 @@ class PscResult:
     ``ransac_inlier``, ``psc_inlier`` bool; ``rot_cluster`` (rotation stage) and ``cluster``
     (translation stage) int16, −1 for isolated/halo/not clustered; ``sampson`` float32 px under
     the final E. ``fit``: the pose from the PSC inliers (None when the status is not OK);
-    ``ransac_fit``: the pose from plain RANSAC; ``rotation``: R of a PURE_ROTATION pair."""
+    ``ransac_fit``: the pose from plain RANSAC; ``rotation``: R of a PURE_ROTATION pair (E's
+    convention, X1 = R·X0), whose ``ransac_inlier`` are the rotation model's inliers.
+    ``model``, ``model_reason``, ``model_score``: the model selection (:func:`select_model`; None
+    and NaN before it ran); ``evidence``: the next pair's motion prior (None without a model)."""
 
     status: PairStatus
     ransac_inlier: np.ndarray
@@ -140,6 +245,10 @@ class PscResult:
     ransac_fit: EssentialFit | None = None
     rotation: np.ndarray | None = None
     ground_plane: GroundPlane | None = None
+    model: TwoViewModel | None = None
+    model_reason: ModelReason | None = None
+    model_score: float = float("nan")
+    evidence: MotionPrior | None = None
 
 
 def _log_inverse_depth(u1: np.ndarray, flow: np.ndarray, E: np.ndarray, K: np.ndarray) -> np.ndarray:
@@ -245,12 +354,117 @@ def _unsupported_clusters(
     return bad
 
 
-def psc_ransac(u0: np.ndarray, u1: np.ndarray, K: np.ndarray, conf: PscConfig, seed: int = 0) -> PscResult:
-    """Classify N pixel matches u0 → u1 (N, 2) and estimate the pose. Never raises on
-    degenerate input: the status says what went wrong."""
+def _biased_clusters(labels: np.ndarray, residual: np.ndarray, conf: PscConfig, already: np.ndarray) -> np.ndarray:
+    """(N,) bool: members of clusters of the rotation model's residual vectors ``residual`` (N, 2)
+    px whose mean residual is significantly off the rest's median (> ``bias_z`` · SE and >
+    ``bias_px``): an object moving by a few pixels that passed the rotation model's threshold.
+    Obeys the same majority budget as :func:`_test_clusters`."""
+    bad = np.zeros(len(labels), bool)
+    budget = (len(labels) - 1) // 2 - int(already.sum())
+    failing = []
+    for c in range(int(labels.max()) + 1 if len(labels) else 0):
+        m = labels == c
+        n = int(m.sum())
+        if n < conf.min_cluster or 2 * n >= len(labels):
+            continue
+        off = float(np.linalg.norm(residual[m].mean(0) - np.median(residual[~m], 0)))
+        se = float(np.linalg.norm(residual[m].std(0, ddof=1))) / np.sqrt(n)
+        strength = min(off / max(conf.bias_z * se, 1e-12), off / max(conf.bias_px, 1e-12))
+        if strength > 1.0:
+            failing.append((strength, c))
+    for _, c in sorted(failing, key=lambda sc: (-sc[0], sc[1])):
+        m = (labels == c) & ~already
+        if m.sum() <= budget:
+            bad |= m
+            budget -= int(m.sum())
+    return bad
+
+
+def _rotation_result(
+    out: PscResult, u0: np.ndarray, u1: np.ndarray, K: np.ndarray, rot: RotationFit, conf: PscConfig
+) -> PscResult:
+    """Finish ``out`` as a ``pure_rotation`` pair: the rotation model's inliers, density-peak
+    clustering of their residual vectors u1 − π(K R K⁻¹ u0) (isolated points and clusters off
+    the rest: :func:`_biased_clusters`, rejected), then R refitted on the PSC inliers (the
+    least-squares rotation of their rays)."""
+    out.ransac_inlier = rot.inliers.copy()
+    keep = rot.inliers.copy()
+    if conf.enabled:
+        idx = np.nonzero(rot.inliers)[0]
+        residual = u1[idx] - derotate(u0[idx], rot.R, K)
+        s1 = _cluster(residual, conf)
+        bad = (s1.labels < 0) | _biased_clusters(s1.labels, residual, conf, already=s1.labels < 0)
+        keep[idx[bad]] = False
+        out.rot_cluster[idx] = s1.labels
+        out.n_clusters = s1.n_clusters
+        out.n_rejected_clusters = len(np.unique(s1.labels[bad & (s1.labels >= 0)]))
+    out.psc_inlier = keep
+    if keep.sum() < conf.min_inliers:
+        out.status = PairStatus.TOO_FEW_INLIERS
+        return out
+    out.status = PairStatus.PURE_ROTATION
+    out.rotation = rotation_from_rays(bearings(u0[keep], K), bearings(u1[keep], K))
+    return out
+
+
+def _psc_stages(
+    out: PscResult, u0: np.ndarray, u1: np.ndarray, K: np.ndarray, fit: EssentialFit, conf: PscConfig, seed: int
+) -> np.ndarray:
+    """Stages 2–5 on the RANSAC inliers of ``fit``: the (N,) PSC inliers; fills ``out``'s clusters."""
+    Ki = np.linalg.inv(K)
+    x0, x1 = (homogeneous(u0) @ Ki.T)[:, :2], (homogeneous(u1) @ Ki.T)[:, :2]
+    f = float(K[0, 0])
+    keep = fit.inliers.copy()
+    idx = np.nonzero(fit.inliers)[0]
+    rot_flow = derotate(u0[idx], fit.R, K)
+    flow = u1[idx] - rot_flow  # de-rotated (translational) flow
+    rot_dominated = np.median(np.linalg.norm(rot_flow - u0[idx], axis=1)) > np.median(np.linalg.norm(flow, axis=1))
+    # translation stage: position and inverse-depth proxy |f| / |u1 − e| (∝ t_z / Z)
+    width = max(float(np.ptp(u0[:, 0])), 1.0)
+    s2 = _cluster(
+        np.concatenate([u0[idx] / width, conf.flow_scale * _log_inverse_depth(u1[idx], flow, fit.E, K)[:, None]], 1),
+        conf,
+    )
+    z0, z1 = triangulate_depths(fit.R, fit.t, x0[idx], x1[idx])
+    behind = (z0 <= 0) | (z1 <= 0)
+    bad = _test_clusters(s2.labels, x0[idx], x1[idx], behind, f, conf, already=s2.labels < 0)
+    if rot_dominated:
+        # rotation stage: raw displacements; all static points share about one offset. Under
+        # forward motion raw offsets spread with depth and the stage means nothing: skipped
+        s1 = _cluster(u1[idx] - u0[idx], conf)
+        bad |= (s1.labels < 0) | _test_clusters(
+            s1.labels, x0[idx], x1[idx], behind, f, conf, already=bad | (s2.labels < 0) | (s1.labels < 0)
+        )
+        out.rot_cluster[idx] = s1.labels
+    if conf.ground_support:
+        # support stage: triangulated points (camera 0, unit baseline); ground candidates are
+        # the lower rows below the horizon (``ground_rows``), in front of both cameras
+        X = np.concatenate([x0[idx], np.ones((len(idx), 1))], 1) * z0[:, None]
+        v = u0[idx, 1]
+        h_img = float(np.ptp(u0[:, 1])) + 1.0
+        cand = (v > K[1, 2] + conf.ground_rows * (h_img - K[1, 2])) & ~behind & (z0 < 1e3)
+        plane = fit_ground_plane(X[cand], seed, conf.ground_tol, conf.ground_max_tilt_deg, conf.ground_min_points)
+        if plane is not None:
+            out.ground_plane = plane
+            bad |= _unsupported_clusters(s2.labels, X, v, float(K[1, 2]), plane, conf, already=bad | (s2.labels < 0))
+    reject = (s2.labels < 0) | bad
+    if conf.reject_halo:
+        reject |= s2.halo
+    keep[idx[reject]] = False
+    out.cluster[idx] = np.where(s2.halo | (s2.labels < 0), -1, s2.labels)
+    out.n_clusters = s2.n_clusters
+    out.n_rejected_clusters = len(np.unique(s2.labels[bad & (s2.labels >= 0)]))
+    return keep
+
+
+def psc_ransac(
+    u0: np.ndarray, u1: np.ndarray, K: np.ndarray, conf: PscConfig, seed: int = 0, prior: MotionPrior | None = None
+) -> PscResult:
+    """Classify N pixel matches u0 → u1 (N, 2) and estimate the pose, with the previous pair's
+    ``prior`` (:class:`MotionPrior`, None for the first pair). Never raises on degenerate input:
+    the status says what went wrong."""
     u0, u1 = np.asarray(u0, np.float64).reshape(-1, 2), np.asarray(u1, np.float64).reshape(-1, 2)
     n = len(u0)
-    f = float(K[0, 0])
     none = np.zeros(n, bool)
     out = PscResult(
         PairStatus.OK,
@@ -266,11 +480,12 @@ def psc_ransac(u0: np.ndarray, u1: np.ndarray, K: np.ndarray, conf: PscConfig, s
     if np.median(np.linalg.norm(u1 - u0, axis=1)) < conf.min_flow_px:
         out.status = PairStatus.NO_MOTION
         return out
-    rot = rotation_only(u0, u1, K, seed)
-    if rot is not None and rot[1] < conf.min_parallax_px:
-        out.status, out.rotation = PairStatus.PURE_ROTATION, rot[0]
-        return out
-    fit = _fit_essential(u0, u1, K, conf, seed)
+    sel = select_model(u0, u1, K, conf, seed, prior)
+    out.model, out.model_reason, out.model_score, out.evidence = sel.model, sel.reason, sel.score, sel.evidence
+    if sel.model is TwoViewModel.ROTATION:
+        assert sel.rotation is not None  # select_model chooses rotation only with a rotation fit
+        return _rotation_result(out, u0, u1, K, sel.rotation, conf)
+    fit = sel.fit
     if fit is None:
         out.status = PairStatus.DEGENERATE
         return out
@@ -279,65 +494,27 @@ def psc_ransac(u0: np.ndarray, u1: np.ndarray, K: np.ndarray, conf: PscConfig, s
     if fit.inliers.sum() < conf.min_inliers:
         out.status = PairStatus.TOO_FEW_INLIERS
         return out
-    Ki = np.linalg.inv(K)
-    x0, x1 = (homogeneous(u0) @ Ki.T)[:, :2], (homogeneous(u1) @ Ki.T)[:, :2]
-    keep = fit.inliers.copy()
-    if conf.enabled:
-        idx = np.nonzero(fit.inliers)[0]
-        rot_flow = derotate(u0[idx], fit.R, K)
-        flow = u1[idx] - rot_flow  # de-rotated (translational) flow
-        rot_dominated = np.median(np.linalg.norm(rot_flow - u0[idx], axis=1)) > np.median(np.linalg.norm(flow, axis=1))
-        # translation stage: position and inverse-depth proxy |f| / |u1 − e| (∝ t_z / Z)
-        width = max(float(np.ptp(u0[:, 0])), 1.0)
-        s2 = _cluster(
-            np.concatenate(
-                [u0[idx] / width, conf.flow_scale * _log_inverse_depth(u1[idx], flow, fit.E, K)[:, None]], 1
-            ),
-            conf,
-        )
-        z0, z1 = triangulate_depths(fit.R, fit.t, x0[idx], x1[idx])
-        behind = (z0 <= 0) | (z1 <= 0)
-        bad = _test_clusters(s2.labels, x0[idx], x1[idx], behind, f, conf, already=s2.labels < 0)
-        if rot_dominated:
-            # rotation stage: raw displacements; all static points share about one offset. Under
-            # forward motion raw offsets spread with depth and the stage means nothing: skipped
-            s1 = _cluster(u1[idx] - u0[idx], conf)
-            bad |= (s1.labels < 0) | _test_clusters(
-                s1.labels, x0[idx], x1[idx], behind, f, conf, already=bad | (s2.labels < 0) | (s1.labels < 0)
-            )
-            out.rot_cluster[idx] = s1.labels
-        if conf.ground_support:
-            # support stage: triangulated points (camera 0, unit baseline); ground candidates are
-            # the lower rows below the horizon (``ground_rows``), in front of both cameras
-            X = np.concatenate([x0[idx], np.ones((len(idx), 1))], 1) * z0[:, None]
-            v = u0[idx, 1]
-            h_img = float(np.ptp(u0[:, 1])) + 1.0
-            cand = (v > K[1, 2] + conf.ground_rows * (h_img - K[1, 2])) & ~behind & (z0 < 1e3)
-            plane = fit_ground_plane(X[cand], seed, conf.ground_tol, conf.ground_max_tilt_deg, conf.ground_min_points)
-            if plane is not None:
-                out.ground_plane = plane
-                bad |= _unsupported_clusters(
-                    s2.labels, X, v, float(K[1, 2]), plane, conf, already=bad | (s2.labels < 0)
-                )
-        reject = (s2.labels < 0) | bad
-        if conf.reject_halo:
-            reject |= s2.halo
-        keep[idx[reject]] = False
-        out.cluster[idx] = np.where(s2.halo | (s2.labels < 0), -1, s2.labels)
-        out.n_clusters = s2.n_clusters
-        out.n_rejected_clusters = len(np.unique(s2.labels[bad & (s2.labels >= 0)]))
+    keep = _psc_stages(out, u0, u1, K, fit, conf, seed) if conf.enabled else fit.inliers.copy()
     out.psc_inlier = keep
     if keep.sum() < conf.min_inliers:
         out.status = PairStatus.TOO_FEW_INLIERS
         return out
     if conf.enabled:  # refit on the inliers even when PSC rejected none: cleaner than RANSAC's own model
-        final = _fit_essential(u0[keep], u1[keep], K, conf, seed)
+        prior_t = fit.t if prior is not None and prior.model is TwoViewModel.ESSENTIAL else None
+        final = _fit_essential(u0[keep], u1[keep], K, conf, seed, prior_t)
         if final is None:
-            out.status = PairStatus.DEGENERATE
-            return out
-        final = EssentialFit(final.E, final.R, final.t, keep.copy())  # the refit is for the pose only
+            if sel.rotation is None:
+                out.status = PairStatus.DEGENERATE
+                return out
+            # E's refit has no pose (no parallax on the inliers): the rotation model is what is left
+            out.model, out.model_reason = TwoViewModel.ROTATION, ModelReason.ONLY_MODEL
+            out.psc_inlier, out.rot_cluster[:], out.cluster[:], out.n_clusters = none.copy(), -1, -1, 0
+            return _rotation_result(out, u0, u1, K, sel.rotation, conf)
+        final = dataclasses.replace(final, inliers=keep.copy())  # the refit is for the pose only
     else:
         final = fit
     out.fit = final
-    out.sampson = sampson_px(final.E, x0, x1, f).astype(np.float32)
+    Ki = np.linalg.inv(K)
+    x0, x1 = (homogeneous(u0) @ Ki.T)[:, :2], (homogeneous(u1) @ Ki.T)[:, :2]
+    out.sampson = sampson_px(final.E, x0, x1, float(K[0, 0])).astype(np.float32)
     return out

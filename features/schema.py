@@ -18,21 +18,38 @@ from enum import Enum
 import pyarrow as pa
 
 #: bumped whenever a column is added, removed or changes meaning
-SCHEMA_VERSION = 3  # 2: road-plane cue columns, fx, camera_height, road_inlier; 3: per-frame illumination
+SCHEMA_VERSION = 4  # 2: road-plane cue columns, fx, camera_height, road_inlier; 3: per-frame illumination;
+# 4: two-view model selection (model, model_score, model_reason, dir_prior; pure_rotation pairs carry
+# the rotation-only model's inliers)
 
 F32, I16, I32 = pa.float32(), pa.int16(), pa.int32()
 
 
+class TwoViewModel(str, Enum):
+    """The two-view model a pair's geometry comes from (the pairs table's ``model``)."""
+
+    ESSENTIAL = "essential"  # E (5 dof): rotation and translation direction
+    ROTATION = "rotation"  # rotation only (3 dof), u1 ≈ π(K R K⁻¹ u0): no parallax, no direction
+
+
+class ModelReason(str, Enum):
+    """Why a pair's ``model`` won (the pairs table's ``model_reason``; features/README.md)."""
+
+    SCORE = "score"  # the GRIC score alone
+    PRIOR = "prior"  # the score was within the prior margin and the previous pair's model was kept
+    ONLY_MODEL = "only_model"  # the other model had no solution (no E, or E without a pose)
+
+
 class PairStatus(str, Enum):
     """What happened to one frame pair (the pairs table's ``status``). Only ``OK`` has an
-    essential-matrix pose; ``PURE_ROTATION`` has a rotation (from the homography) and no
-    translation direction."""
+    essential-matrix pose; ``PURE_ROTATION`` has a rotation (the rotation-only model's) and no
+    translation direction (the pairs table's ``model`` / ``model_reason`` say why)."""
 
     OK = "ok"
     TOO_FEW_MATCHES = "too_few_matches"  # fewer than ``min_matches`` putative matches
     NO_MOTION = "no_motion"  # median flow below ``min_flow_px``: nothing to estimate
-    PURE_ROTATION = "pure_rotation"  # no parallax: translation direction unobservable
-    DEGENERATE = "degenerate"  # the estimator failed (OpenCV assertion, no solution)
+    PURE_ROTATION = "pure_rotation"  # the rotation-only model was chosen: translation direction unobservable
+    DEGENERATE = "degenerate"  # the estimators failed (OpenCV assertion, no solution, no model)
     TOO_FEW_INLIERS = "too_few_inliers"  # fewer than ``min_inliers`` survive RANSAC / PSC
     UNREADABLE_FRAME = "unreadable_frame"  # one of the two images could not be decoded
     FRAME_SIZE_MISMATCH = "frame_size_mismatch"  # one of the two images differs in size from the sequence's first
@@ -93,6 +110,14 @@ PAIRS = pa.schema(
         ("e_ty", F32),
         ("e_tz", F32),  # unit translation direction from the PSC inliers
         ("median_flow", F32),  # median |u1 − u0| over the matches, px
+        # two-view model selection (features.psc_ransac; null/NaN before it: too few matches, no motion):
+        # the model chosen (TwoViewModel), why (ModelReason), GRIC_E − GRIC_R per counted match
+        # (> 0 favours rotation only) and whether E's decomposition was the motion prior's
+        # choice over the cheirality count's winner
+        ("model", pa.string()),
+        ("model_reason", pa.string()),
+        ("model_score", F32),
+        ("dir_prior", pa.bool_()),
         ("brightness0", F32),
         ("brightness1", F32),  # mean intensity 0–255
         ("blur0", F32),

@@ -14,8 +14,6 @@ from enum import Enum
 import cv2
 import numpy as np
 
-from core.geometry import project_to_rotation
-
 
 class EssentialMethod(str, Enum):
     """Robust estimator behind ``cv2.findEssentialMat`` (all are RANSAC variants)."""
@@ -71,30 +69,106 @@ def triangulate_depths(R: np.ndarray, t: np.ndarray, x0: np.ndarray, x1: np.ndar
 
 
 def _pose_from_essential(
-    E: np.ndarray, x0: np.ndarray, x1: np.ndarray, max_dist: float = 50.0
-) -> tuple[int, np.ndarray, np.ndarray]:
-    """(count, R, t) of the decomposition of E (3, 3) that puts most of the inlier matches x0, x1
-    (N, 2, normalised) in front of both cameras, closer than ``max_dist`` baselines (farther
-    points say nothing about the sign: OpenCV's recoverPose uses the same 50). t is unit."""
+    E: np.ndarray,
+    x0: np.ndarray,
+    x1: np.ndarray,
+    max_dist: float = 50.0,
+    prior_t: np.ndarray | None = None,
+    prior_margin: float = 0.2,
+) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, bool]:
+    """(count, R, t, t_by_count, prior_used) of the decomposition of E (3, 3) chosen for the inlier
+    matches x0, x1 (N, 2, normalised). The count of a decomposition: the matches in front of both
+    cameras, closer than ``max_dist`` baselines (farther points say nothing about the sign:
+    OpenCV's recoverPose uses the same 50). Without ``prior_t`` the highest count wins; with it
+    (3,) unit, the previous pair's direction), the decomposition whose t is closest to it wins
+    among those within ``prior_margin`` (a fraction) of the highest count. ``t_by_count``: the
+    highest count's t, whatever the prior; ``prior_used``: the prior changed the choice."""
     R1, R2, t = cv2.decomposeEssentialMat(E)
     t = t.ravel()
-    best = (-1, R1, t)
+    hyps = []
     for R, tt in ((R1, t), (R1, -t), (R2, t), (R2, -t)):
         z0, z1 = triangulate_depths(R, tt, x0, x1)
-        count = int(((z0 > 0) & (z1 > 0) & (z0 < max_dist) & (z1 < max_dist)).sum())
-        if count > best[0]:
-            best = (count, R, tt)
-    return best
+        hyps.append((int(((z0 > 0) & (z1 > 0) & (z0 < max_dist) & (z1 < max_dist)).sum()), R, tt))
+    best = max(range(4), key=lambda i: (hyps[i][0], -i))  # first of equal counts, as before
+    chosen = best
+    if prior_t is not None:
+        floor = max((1.0 - prior_margin) * hyps[best][0], 5)
+        near = [i for i in range(4) if hyps[i][0] >= floor]
+        if near:
+            chosen = max(near, key=lambda i: (float(hyps[i][2] @ prior_t), hyps[i][0], -i))
+    count, R, tt = hyps[chosen]
+    return count, R, tt, hyps[best][2], chosen != best
 
 
 @dataclass
 class EssentialFit:
-    """E (3, 3), R (3, 3), t (3,) unit with X1 = R·X0 + t, ``inliers`` (N,) bool (epipolar)."""
+    """E (3, 3), R (3, 3), t (3,) unit with X1 = R·X0 + t, ``inliers`` (N,) bool (epipolar).
+    ``t_by_count``: the cheirality count's t (differs from ``t`` when ``dir_prior``: the motion
+    prior chose another decomposition)."""
 
     E: np.ndarray
     R: np.ndarray
     t: np.ndarray
     inliers: np.ndarray
+    t_by_count: np.ndarray | None = None
+    dir_prior: bool = False
+
+
+def essential_ransac(
+    u0: np.ndarray,
+    u1: np.ndarray,
+    K: np.ndarray,
+    seed: int,
+    method: EssentialMethod = EssentialMethod.MAGSAC,
+    threshold_px: float = 1.0,
+    confidence: float = 0.999,
+    max_iters: int = 1000,
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """Robust essential matrix (3, 3) and its epipolar inliers (N,) bool of pixel matches u0, u1
+    (N, 2): ``cv2.findEssentialMat`` with ``method``, ``threshold_px``, ``confidence`` and
+    ``max_iters``, its RNG seeded with ``seed``. None when it finds none or asserts (e.g.
+    ``solvePoly`` on degenerate input)."""
+    if len(u0) < 5:
+        return None
+    cv2.setRNGSeed(int(seed))
+    try:
+        E, mask = cv2.findEssentialMat(
+            u0, u1, K, method=method.cv_flag, prob=confidence, threshold=threshold_px, maxIters=max_iters
+        )
+    except cv2.error:
+        return None
+    if E is None or E.shape[0] < 3 or mask is None or not np.all(np.isfinite(E)):
+        return None
+    return E[:3], mask.ravel() > 0
+
+
+def essential_pose(
+    E: np.ndarray,
+    inliers: np.ndarray,
+    u0: np.ndarray,
+    u1: np.ndarray,
+    K: np.ndarray,
+    max_vote: int = 300,
+    prior_t: np.ndarray | None = None,
+    prior_margin: float = 0.2,
+) -> EssentialFit | None:
+    """The pose of E (3, 3) with epipolar ``inliers`` (N,) of u0, u1 (N, 2): the decomposition
+    voted by the first ``max_vote`` inliers (best-ranked: a vote, not an estimate), with the
+    motion prior ``prior_t`` as :func:`_pose_from_essential`. None when fewer than 5 inliers
+    lie in front of both cameras (no parallax: no pose)."""
+    Ki = np.linalg.inv(K)
+    # inliers: the epipolar mask (the cheirality vote only picks the decomposition; it must not
+    # drop the distant points that pin the rotation best)
+    sel = np.nonzero(inliers)[0][:max_vote]
+    x0, x1 = (homogeneous(u0[sel]) @ Ki.T)[:, :2], (homogeneous(u1[sel]) @ Ki.T)[:, :2]
+    try:
+        good, R, t, t_count, used = _pose_from_essential(E, x0, x1, prior_t=prior_t, prior_margin=prior_margin)
+    except cv2.error:
+        return None
+    if good < 5 or not np.all(np.isfinite(R)) or not np.all(np.isfinite(t)):
+        return None
+    unit = lambda v: v / max(np.linalg.norm(v), 1e-12)  # noqa: E731
+    return EssentialFit(E, R, unit(t), inliers, unit(t_count), used)
 
 
 def fit_essential(
@@ -107,59 +181,108 @@ def fit_essential(
     confidence: float = 0.999,
     max_iters: int = 1000,
     max_vote: int = 300,
+    prior_t: np.ndarray | None = None,
+    prior_margin: float = 0.2,
 ) -> EssentialFit | None:
-    """Robust essential matrix from pixel matches u0, u1 (N, 2), best-ranked first. None when degenerate.
-
-    ``method`` with inlier ``threshold_px`` (epipolar error, px), ``confidence`` and ``max_iters``
-    drive ``cv2.findEssentialMat``, whose RNG is seeded with ``seed``. R, t: the decomposition of
-    E with the most of the first ``max_vote`` inliers in front of both cameras (as
-    ``cv2.recoverPose``, which triangulates every point). OpenCV assertions on degenerate input
-    (e.g. ``solvePoly``) are caught and give None."""
-    if len(u0) < 5:
+    """Robust essential matrix and pose from pixel matches u0, u1 (N, 2), best-ranked first:
+    :func:`essential_ransac` then :func:`essential_pose` (as ``cv2.recoverPose``, which
+    triangulates every point). None when degenerate."""
+    found = essential_ransac(u0, u1, K, seed, method, threshold_px, confidence, max_iters)
+    if found is None:
         return None
-    cv2.setRNGSeed(int(seed))
-    try:
-        E, mask = cv2.findEssentialMat(
-            u0, u1, K, method=method.cv_flag, prob=confidence, threshold=threshold_px, maxIters=max_iters
-        )
-        if E is None or E.shape[0] < 3 or mask is None or not np.all(np.isfinite(E)):
+    return essential_pose(found[0], found[1], u0, u1, K, max_vote, prior_t, prior_margin)
+
+
+@dataclass
+class RotationFit:
+    """The rotation-only model u1 ≈ π(K R K⁻¹ u0): R (3, 3) in E's convention (X1 = R·X0, no t),
+    ``inliers`` (N,) bool and ``residual_px`` (N,) |u1 − π(K R K⁻¹ u0)| for every match."""
+
+    R: np.ndarray
+    inliers: np.ndarray
+    residual_px: np.ndarray
+
+
+def bearings(u: np.ndarray, K: np.ndarray) -> np.ndarray:
+    """(N, 3) unit rays K⁻¹·(u, v, 1) of pixels u (N, 2)."""
+    b = homogeneous(u) @ np.linalg.inv(K).T
+    return b / np.linalg.norm(b, axis=1, keepdims=True)
+
+
+def rotation_from_rays(b0: np.ndarray, b1: np.ndarray) -> np.ndarray:
+    """The least-squares rotation R (3, 3) of b1 ≈ R·b0, unit rays (..., N, 3) each (Kabsch: the
+    orthogonal Procrustes solution, a proper rotation); batched over leading axes."""
+    U, _, Vt = np.linalg.svd(np.swapaxes(b1, -1, -2) @ b0)
+    d = np.sign(np.linalg.det(U @ Vt))
+    D = np.zeros(d.shape + (3, 3))
+    D[..., 0, 0], D[..., 1, 1], D[..., 2, 2] = 1.0, 1.0, np.where(d == 0, 1.0, d)
+    return U @ D @ Vt
+
+
+def fit_rotation(
+    u0: np.ndarray,
+    u1: np.ndarray,
+    K: np.ndarray,
+    seed: int,
+    threshold_px: float = 2.0,
+    samples: int = 100,
+    sample_from: int = 300,
+    refits: int = 2,
+) -> RotationFit | None:
+    """The rotation-only model of matches u0, u1 (N, 2), best-ranked first: RANSAC with the
+    two-ray minimal solver (``samples`` pairs drawn from the first ``sample_from`` matches with a
+    numpy RNG seeded by ``seed``; the most matches with a transfer residual below ``threshold_px``
+    wins), then ``refits`` rounds of the least-squares rotation of the current inliers' rays. A
+    3-dof model fitted directly: R from a homography (8 dof) projected onto SO(3) is biased when
+    the matches cover a small part of the image. None with fewer than 3 inliers."""
+    n = len(u0)
+    if n < 3:
+        return None
+    b0, b1 = bearings(u0, K), bearings(u1, K)
+    rng = np.random.default_rng(int(seed))
+    pick = rng.integers(0, min(n, sample_from), (samples, 2))
+    pick = pick[pick[:, 0] != pick[:, 1]]
+    if not len(pick):
+        return None
+    Rs = rotation_from_rays(b0[pick], b1[pick])  # (S, 3, 3)
+    p = np.einsum("ij,sjk,kl,nl->sni", K, Rs, np.linalg.inv(K), homogeneous(u0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        residual = np.linalg.norm(p[..., :2] / p[..., 2:] - u1, axis=-1)
+    counts = (residual < threshold_px).sum(1)
+    R = Rs[int(np.argmax(counts))]  # first of the best counts: deterministic
+    for _ in range(refits + 1):
+        inliers = np.linalg.norm(u1 - derotate(u0, R, K), axis=1) < threshold_px
+        if inliers.sum() < 3:
             return None
-        E = E[:3]
-        # inliers: the epipolar mask (the cheirality vote below only picks the decomposition;
-        # it must not drop the distant points that pin the rotation best)
-        inl = mask.ravel() > 0
-        Ki = np.linalg.inv(K)
-        sel = np.nonzero(inl)[0][:max_vote]  # best-ranked inliers: a vote, not an estimate
-        x0, x1 = (homogeneous(u0[sel]) @ Ki.T)[:, :2], (homogeneous(u1[sel]) @ Ki.T)[:, :2]
-        good, R, t = _pose_from_essential(E, x0, x1)
-    except cv2.error:
-        return None
-    if good < 5 or not np.all(np.isfinite(R)) or not np.all(np.isfinite(t)):
-        return None
-    return EssentialFit(E, R, t / max(np.linalg.norm(t), 1e-12), inl)
+        R = rotation_from_rays(b0[inliers], b1[inliers])
+    residual = np.linalg.norm(u1 - derotate(u0, R, K), axis=1)
+    return RotationFit(R, residual < threshold_px, residual)
 
 
-def rotation_only(
-    u0: np.ndarray, u1: np.ndarray, K: np.ndarray, seed: int, max_points: int = 300
-) -> tuple[np.ndarray, float] | None:
-    """Best pure-rotation model: R (3, 3) from the RANSAC homography H ≈ K R K⁻¹ projected onto
-    SO(3), and the median pixel residual of u1 against π(K R K⁻¹ u0). None when no homography.
-    Only the first ``max_points`` (best-ranked) matches are used: a test, not an estimate."""
-    u0, u1 = u0[:max_points], u1[:max_points]
-    cv2.setRNGSeed(int(seed))
-    try:
-        H, _ = cv2.findHomography(u0, u1, cv2.RANSAC, 2.0)
-    except cv2.error:
-        return None
-    if H is None or not np.all(np.isfinite(H)):
-        return None
-    Ki = np.linalg.inv(K)
-    M = Ki @ H @ K
-    det = np.linalg.det(M)
-    if abs(det) < 1e-12:
-        return None
-    R = project_to_rotation(M / np.cbrt(det))
-    return R, float(np.median(np.linalg.norm(u1 - derotate(u0, R, K), axis=1)))
+def gric_rotation_vs_essential(
+    sampson: np.ndarray, rot_residual_px: np.ndarray, sigma_px: float
+) -> tuple[float, np.ndarray]:
+    """Torr's GRIC (geometric robust information criterion, Torr 1998) of the essential matrix
+    against the rotation-only model over N matches: (GRIC_E − GRIC_R) / n and the (N,) mask of
+    the n matches it counts. Positive: the rotation explains the matches at least as well once
+    each model is charged for its dimension, i.e. the translation is not observed.
+
+    GRIC = Σ min(e²/σ², λ₃(r − d)) + λ₁·d·n + λ₂·k with r = 4 (a match is a point in 4-D),
+    λ₁ = ln 4, λ₂ = ln 4n, λ₃ = 2; E: d = 3, k = 5, e = its Sampson distance ``sampson`` (N,) px;
+    rotation: d = 2, k = 3, e² = |u1 − π(K R K⁻¹ u0)|² / 2 (the transfer residual
+    ``rot_residual_px`` (N,) split over both images). ``sigma_px``: the per-coordinate noise.
+    Matches that fit neither model (beyond both caps: mismatches, moving objects) say nothing
+    about which model is right and are not counted."""
+    eE = np.square(sampson) / sigma_px**2
+    eR = 0.5 * np.square(rot_residual_px) / sigma_px**2
+    counted = np.isfinite(eE) & np.isfinite(eR) & ((eE < 2.0) | (eR < 4.0))
+    n = int(counted.sum())
+    if n == 0:
+        return float("nan"), counted
+    lam1, lam2 = np.log(4.0), np.log(4.0 * n)
+    gric_e = float(np.minimum(eE[counted], 2.0).sum()) + lam1 * 3 * n + lam2 * 5
+    gric_r = float(np.minimum(eR[counted], 4.0).sum()) + lam1 * 2 * n + lam2 * 3
+    return (gric_e - gric_r) / n, counted
 
 
 def derotate(u0: np.ndarray, R: np.ndarray, K: np.ndarray) -> np.ndarray:

@@ -40,7 +40,7 @@ from features.road_plane import RoadTracker
 from features.schema import SCHEMA_VERSION, PairStatus
 
 from .feature_spec import check_spec
-from .motion_rules import HELD_STILL, trajectory_steps
+from .motion_rules import HELD_STILL, ROTATION_ONLY, trajectory_steps
 from .pretrained import read_card
 from .sentences import pair_tensors
 from .stepper import Backend, MotionStepper, load_stepper, resolve_model, stepper_backend
@@ -239,6 +239,8 @@ class SessionResult:
     status: dict[str, int]
     issues: list[FrameIssue]
     camera_height_m: float = float("nan")
+    #: each pair's status, in order (F−1,)
+    pair_status: tuple[str, ...] = ()
 
     @property
     def n_poses(self) -> int:
@@ -253,6 +255,20 @@ class SessionResult:
             flagged |= {issue.index - 1, issue.index} if issue.kind in frames_out else {issue.index - 1}
         idx = [k for k in sorted(flagged) if 0 <= k < len(self.motions)]
         return len(idx), float(np.linalg.norm(self.motions[idx, :3], axis=1).sum()) if idx else 0.0
+
+    def unobservable_motion(self) -> tuple[int, float, float]:
+        """(pairs whose translation is unobservable (:data:`models.motion_rules.ROTATION_ONLY`),
+        metres and degrees the pose moved and turned over them)."""
+        kinds = {s.value for s in ROTATION_ONLY}
+        idx = [k for k, s in enumerate(self.pair_status) if s in kinds and k < len(self.motions)]
+        if not idx:
+            return 0, 0.0, 0.0
+        steps = self.motions[idx]
+        return (
+            len(idx),
+            float(np.linalg.norm(steps[:, :3], axis=1).sum()),
+            float(np.degrees(np.linalg.norm(steps[:, 3:], axis=1)).sum()),
+        )
 
     @property
     def held_still(self) -> int:
@@ -291,6 +307,7 @@ class VOSession:
         self._motions: list[np.ndarray] = []
         self._issues: list[FrameIssue] = []
         self._status: Counter = Counter()
+        self._pair_status: list[str] = []
         self._prev_wrong_size = False
 
     def _feature_seconds(self) -> float:
@@ -327,6 +344,7 @@ class VOSession:
         motion = None
         if result is not None:
             self._status[result.status.value] += 1
+            self._pair_status.append(result.status.value)
             if result.status in FAILED:
                 msg = (
                     f"pair {index - 1}→{index}: {result.status.value} ({result.row['n_matches']} matches, "
@@ -359,4 +377,5 @@ class VOSession:
             dict(sorted(self._status.items())),
             list(self._issues),
             self.camera_height,
+            tuple(self._pair_status),
         )

@@ -122,6 +122,7 @@ class InferResult(SessionResult):
             "frames_per_s": self.fps,
             "stage_ms": self.stage_ms(),
             "status": self.status,
+            "unobservable": dict(zip(("pairs", "metres", "degrees"), self.unobservable_motion())),
             "issues": [i.__dict__ for i in self.issues],
             "notices": list(self.notices),
         }
@@ -326,7 +327,7 @@ def format_report(res: InferResult) -> str:
                 f"{n_flagged} flagged pair(s): the model moved the pose {metres:.3f} m over them"
                 + (" (zero: the pose held still there)" if metres < 1e-6 else "")
             )
-    lines += held_still_lines(res)
+    lines += held_still_lines(res) + unobservable_lines(res)
     # said when the source was opened too, but a long run's first lines scroll away
     lines += [f"note: {notice}" for notice in res.notices]
     return "\n".join(lines)
@@ -343,6 +344,20 @@ def held_still_lines(res: SessionResult) -> list[str]:
             "so the pose held still at the start"
         ]
     return [f"{res.held_still} pair(s) without image motion (no_motion): the pose held still over them"]
+
+
+def unobservable_lines(res: SessionResult) -> list[str]:
+    """What the summary says about the pairs whose translation is unobservable (``pure_rotation``:
+    :mod:`models.motion_rules` steps them by their own rotation and no translation): how many, and
+    how far the pose moved and turned over them."""
+    n, metres, degrees = res.unobservable_motion()
+    if not n:
+        return []
+    return [
+        f"{n} pair(s) with the translation unobservable (pure_rotation): the pose moved {metres:.3f} m "
+        f"and turned {degrees:.2f}° over them"
+        + (" (no translation: the image motion is explained by rotation alone)" if metres < 1e-6 else "")
+    ]
 
 
 def build_parser() -> argparse.ArgumentParser:

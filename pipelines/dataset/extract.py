@@ -31,8 +31,16 @@ from core.config import code_digest
 from core.errors import ConfigError, InputError
 from features import dataset as fds
 from features.detect import make_detector
-from features.pair import FeatureConfig, describe_frame, flag_frame_size_mismatch, match_pair, warm_chooser
+from features.pair import (
+    FeatureConfig,
+    FrameFeatures,
+    describe_frame,
+    flag_frame_size_mismatch,
+    match_pair,
+    warm_chooser,
+)
 from features.preset import DEFAULT_CHUNK
+from features.psc_ransac import MotionPrior
 from features.schema import SCHEMA_VERSION
 from pipelines.common import guards
 from pipelines.synth import load_object_ids
@@ -89,6 +97,21 @@ def _images_before(reader, first: int, count: int) -> list[np.ndarray | None]:
     return images[::-1]
 
 
+def _prior_before(reader, conf: FeatureConfig, detector, first: FrameFeatures, a: int) -> MotionPrior | None:
+    """The motion prior a stream carries into pair ``a`` → ``a + 1``: the evidence of pair
+    ``a − 1`` → ``a`` (None for the sequence's first chunk). Evidence depends on its own pair alone
+    (:class:`features.psc_ransac.MotionPrior`), so one extra pair makes a chunk start as a stream
+    does: frame ``a − 1`` described with the illumination window a stream would hold there."""
+    if a == 0:
+        return None
+    image, error, _ = reader.try_read_image(a - 1)
+    chooser = warm_chooser(conf, _images_before(reader, a - 1, conf.detect.auto_window - 1))
+    before = describe_frame(
+        image, conf, a - 1, float(reader.timestamps[a - 1]), error=error, detector=detector, chooser=chooser
+    )
+    return match_pair(before, first, reader.intrinsics.K, conf).evidence
+
+
 def process_chunk(task: dict[str, Any]) -> dict[str, Any]:
     """Extract one chunk (frames task['a']..task['b']) and write its two part files.
 
@@ -134,8 +157,10 @@ def process_chunk(task: dict[str, Any]) -> dict[str, Any]:
         )
     match_cols: dict[str, list] = {}
     rows = []
+    prior = _prior_before(reader, conf, detector, frames[0], task["a"]) if frames else None
     for prev, cur in zip(frames[:-1], frames[1:]):
-        res = match_pair(prev, cur, K, conf, job.split, reader.camera_height)
+        res = match_pair(prev, cur, K, conf, job.split, reader.camera_height, prior=prior)
+        prior = res.evidence  # before any frame-size flag, as features.pair.PairStream keeps it
         if prev.index in wrong_size or cur.index in wrong_size:
             res = flag_frame_size_mismatch(res)
         rows.append(res.row)

@@ -319,6 +319,7 @@ def match_pair(
         model_reason=None if res.model_reason is None else res.model_reason.value,
         model_score=res.model_score,
         dir_prior=None if res.fit is None else res.fit.dir_prior,
+        prior_model=None if prior is None else prior.model.value,
     )
     if res.fit is not None:
         keep = np.nonzero(res.psc_inlier)[0]

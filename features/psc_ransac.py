@@ -500,7 +500,7 @@ def psc_ransac(
         out.status = PairStatus.TOO_FEW_INLIERS
         return out
     if conf.enabled:  # refit on the inliers even when PSC rejected none: cleaner than RANSAC's own model
-        prior_t = fit.t if prior is not None and prior.model is TwoViewModel.ESSENTIAL else None
+        prior_t = prior.t if prior is not None and prior.model is TwoViewModel.ESSENTIAL else None
         final = _fit_essential(u0[keep], u1[keep], K, conf, seed, prior_t)
         if final is None:
             if sel.rotation is None:

@@ -19,7 +19,7 @@ import pyarrow as pa
 
 #: bumped whenever a column is added, removed or changes meaning
 SCHEMA_VERSION = 4  # 2: road-plane cue columns, fx, camera_height, road_inlier; 3: per-frame illumination;
-# 4: two-view model selection (model, model_score, model_reason, dir_prior; pure_rotation pairs carry
+# 4: two-view model selection (model, model_reason, model_score, dir_prior, prior_model; pure_rotation pairs carry
 # the rotation-only model's inliers)
 
 F32, I16, I32 = pa.float32(), pa.int16(), pa.int32()
@@ -112,12 +112,13 @@ PAIRS = pa.schema(
         ("median_flow", F32),  # median |u1 − u0| over the matches, px
         # two-view model selection (features.psc_ransac; null/NaN before it: too few matches, no motion):
         # the model chosen (TwoViewModel), why (ModelReason), GRIC_E − GRIC_R per counted match
-        # (> 0 favours rotation only) and whether E's decomposition was the motion prior's
-        # choice over the cheirality count's winner
+        # (> 0 favours rotation only), whether E's decomposition was the motion prior's choice over
+        # the cheirality count's winner, and the prior's model (the previous pair's own evidence)
         ("model", pa.string()),
         ("model_reason", pa.string()),
         ("model_score", F32),
         ("dir_prior", pa.bool_()),
+        ("prior_model", pa.string()),
         ("brightness0", F32),
         ("brightness1", F32),  # mean intensity 0–255
         ("blur0", F32),

@@ -225,14 +225,15 @@ def fit_rotation(
     K: np.ndarray,
     seed: int,
     threshold_px: float = 2.0,
-    samples: int = 100,
+    samples: int = 64,
     sample_from: int = 300,
     refits: int = 2,
 ) -> RotationFit | None:
     """The rotation-only model of matches u0, u1 (N, 2), best-ranked first: RANSAC with the
     two-ray minimal solver (``samples`` pairs drawn from the first ``sample_from`` matches with a
-    numpy RNG seeded by ``seed``; the most matches with a transfer residual below ``threshold_px``
-    wins), then ``refits`` rounds of the least-squares rotation of the current inliers' rays. A
+    numpy RNG seeded by ``seed``; the most of those matches with a transfer residual below
+    ``threshold_px`` wins; 64 samples miss an all-inlier pair with probability 1e-8 at half
+    inliers), then ``refits`` rounds of the least-squares rotation of the current inliers' rays. A
     3-dof model fitted directly: R from a homography (8 dof) projected onto SO(3) is biased when
     the matches cover a small part of the image. None with fewer than 3 inliers."""
     n = len(u0)
@@ -240,15 +241,21 @@ def fit_rotation(
         return None
     b0, b1 = bearings(u0, K), bearings(u1, K)
     rng = np.random.default_rng(int(seed))
-    pick = rng.integers(0, min(n, sample_from), (samples, 2))
+    pick = rng.integers(0, min(n, sample_from), (samples, 2))  # PROSAC-like: from the best-ranked
     pick = pick[pick[:, 0] != pick[:, 1]]
     if not len(pick):
         return None
     Rs = rotation_from_rays(b0[pick], b1[pick])  # (S, 3, 3)
-    p = np.einsum("ij,sjk,kl,nl->sni", K, Rs, np.linalg.inv(K), homogeneous(u0))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        residual = np.linalg.norm(p[..., :2] / p[..., 2:] - u1, axis=-1)
-    counts = (residual < threshold_px).sum(1)
+    # the hypotheses' transfer residuals: rays rotated and projected; a ray turned behind the camera
+    # (z ≤ 0) is no inlier. Scored on the first ``sample_from`` matches: a vote, not an estimate
+    head = min(n, sample_from)
+    q = b0[:head] @ Rs.transpose(0, 2, 1)  # (S, head, 3)
+    z = q[..., 2]
+    front = z > 1e-9
+    z = np.where(front, z, 1.0)
+    du = K[0, 0] * q[..., 0] / z + K[0, 1] * q[..., 1] / z + K[0, 2] - u1[:head, 0]
+    dv = K[1, 1] * q[..., 1] / z + K[1, 2] - u1[:head, 1]
+    counts = (front & (du * du + dv * dv < threshold_px**2)).sum(1)
     R = Rs[int(np.argmax(counts))]  # first of the best counts: deterministic
     for _ in range(refits + 1):
         inliers = np.linalg.norm(u1 - derotate(u0, R, K), axis=1) < threshold_px

@@ -210,13 +210,15 @@ def select_model(
     t_raw = None if fit is None else fit.t_by_count
     if fit is None and rot is None:
         return ModelSelection(None, None, score, None, None, None)
-    if fit is None or rot is None or not np.isfinite(score):
+    if rot is None or not np.isfinite(score):  # one model only: E with a pose, or the rotation
         model = TwoViewModel.ROTATION if fit is None else TwoViewModel.ESSENTIAL
         return ModelSelection(model, ModelReason.ONLY_MODEL, score, fit, rot, MotionPrior(model, t_raw))
-    raw = TwoViewModel.ROTATION if score > 0 else TwoViewModel.ESSENTIAL
+    raw = TwoViewModel.ROTATION if score > 0 or fit is None else TwoViewModel.ESSENTIAL
     threshold = 0.0 if prior is None else (-1 if prior.model is TwoViewModel.ROTATION else 1) * conf.prior_margin
     model = TwoViewModel.ROTATION if score > threshold else TwoViewModel.ESSENTIAL
     reason = ModelReason.SCORE if model is raw else ModelReason.PRIOR
+    if fit is None and model is TwoViewModel.ESSENTIAL:  # E has no pose (no parallax): the rotation is left
+        model, reason = TwoViewModel.ROTATION, ModelReason.ONLY_MODEL
     evidence = MotionPrior(raw, t_raw if raw is TwoViewModel.ESSENTIAL else None)
     return ModelSelection(model, reason, score, fit, rot, evidence)
 

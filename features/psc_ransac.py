@@ -86,6 +86,7 @@ class PscConfig:
     min_sigma_px: float = 0.2  # floor of the match noise σ (px) the GRIC score divides by
     prior_margin: float = 0.2  # GRIC per match: the previous pair's model stays unless the score is this far against it
     prior_count_margin: float = 0.2  # E: the prior's decomposition wins within this fraction of the top cheirality
+    prior_inlier_margin: float = 0.05  # E: the prior-guided E wins within this fraction of RANSAC's inlier count
     enabled: bool = True  # False: plain RANSAC (psc_inlier = ransac_inlier), the baseline
     dc_quantile: float = 0.02  # d_c = this quantile of pairwise distances (Rodriguez & Laio: 1–2 %)
     center_delta: float = 5.0  # centre / isolated: δ ≥ center_delta · d_c
@@ -121,8 +122,8 @@ class PscConfig:
             raise ConfigError("psc.ground_min_points must be >= 3 and psc.support_min_points >= 1")
         if self.rotation_threshold_px <= 0 or self.min_sigma_px <= 0 or self.prior_margin < 0:
             raise ConfigError("psc.rotation_threshold_px and psc.min_sigma_px must be > 0, psc.prior_margin >= 0")
-        if not 0 <= self.prior_count_margin < 1:
-            raise ConfigError(f"psc.prior_count_margin must be in [0, 1), got {self.prior_count_margin}")
+        if not (0 <= self.prior_count_margin < 1 and 0 <= self.prior_inlier_margin < 1):
+            raise ConfigError("psc.prior_count_margin and psc.prior_inlier_margin must be in [0, 1)")
         if not 0 < self.dc_quantile < 0.5:
             raise ConfigError(f"psc.dc_quantile must be in (0, 0.5), got {self.dc_quantile}")
 
@@ -155,13 +156,15 @@ def _fit_essential(
 @dataclass(frozen=True)
 class MotionPrior:
     """A pair's own two-view evidence, before any prior: the model its GRIC score chose (or the
-    only one it had) and, for E, the direction t (3,) its cheirality count chose (E's convention,
-    X1 = R·X0 + t). The next pair's prior (:func:`select_model`). Built only from the pair's
-    matches and seed, never from the prior the pair itself got, so a batch chunk that starts
-    mid-sequence recomputes it from one pair (streaming equals offline)."""
+    only one it had) and, for E, the decomposition R (3, 3), t (3,) its cheirality count chose
+    for its RANSAC essential matrix (E's convention, X1 = R·X0 + t). The next pair's prior
+    (:func:`select_model`). Built only from the pair's matches and seed, never from the prior the
+    pair itself got, so a batch chunk that starts mid-sequence recomputes it from one pair
+    (streaming equals offline)."""
 
     model: TwoViewModel
     t: np.ndarray | None = None
+    R: np.ndarray | None = None
 
 
 @dataclass
@@ -176,6 +179,40 @@ class ModelSelection:
     fit: EssentialFit | None
     rotation: RotationFit | None
     evidence: MotionPrior | None
+
+
+def _prior_guided_essential(
+    u0: np.ndarray,
+    u1: np.ndarray,
+    K: np.ndarray,
+    conf: PscConfig,
+    seed: int,
+    found: tuple[np.ndarray, np.ndarray],
+    prior: MotionPrior,
+) -> tuple[tuple[np.ndarray, np.ndarray], bool]:
+    """RANSAC's essential matrix ``found`` (E, inliers) or the prior's: E_p = [t]×R of the previous
+    pair selects its inliers (Sampson < ``threshold_px``), E is re-estimated on them (same
+    estimator and seed), and that E is taken when its inliers on all matches are within
+    ``prior_inlier_margin`` of RANSAC's. Near-degenerate motion (slow forward driving with yaw)
+    has a second basin, sideways translation plus a compensating yaw, that RANSAC sometimes falls
+    into; the previous pair's motion starts in the right one. → ((E, inliers), prior_used)."""
+    assert prior.R is not None and prior.t is not None
+    Ki = np.linalg.inv(K)
+    x0, x1 = (homogeneous(u0) @ Ki.T)[:, :2], (homogeneous(u1) @ Ki.T)[:, :2]
+    f, thr = float(K[0, 0]), conf.threshold_px
+    n_ransac = int((sampson_px(found[0], x0, x1, f) < thr).sum())
+    seeds = sampson_px(np.cross(np.eye(3), prior.t) @ prior.R, x0, x1, f) < thr
+    if seeds.sum() < max(conf.min_inliers, (1 - conf.prior_inlier_margin) * n_ransac):
+        return found, False
+    guided = essential_ransac(
+        u0[seeds], u1[seeds], K, seed, conf.method, conf.threshold_px, conf.confidence, conf.max_iters
+    )
+    if guided is None:
+        return found, False
+    inliers = sampson_px(guided[0], x0, x1, f) < thr
+    if inliers.sum() < (1 - conf.prior_inlier_margin) * n_ransac:
+        return found, False
+    return (guided[0], inliers), True
 
 
 def select_model(
@@ -197,9 +234,17 @@ def select_model(
     if rot is not None and rot.inliers.sum() < conf.min_inliers:
         rot = None
     prior_t = prior.t if prior is not None and prior.model is TwoViewModel.ESSENTIAL else None
-    fit = None
+    fit = raw_fit = None
     if found is not None:
-        fit = essential_pose(found[0], found[1], u0, u1, K, prior_t=prior_t, prior_margin=conf.prior_count_margin)
+        raw_fit = essential_pose(found[0], found[1], u0, u1, K)  # the evidence: no prior
+        chosen, guided = found, False
+        if prior_t is not None and prior is not None and prior.R is not None:
+            chosen, guided = _prior_guided_essential(u0, u1, K, conf, seed, found, prior)
+        fit = essential_pose(chosen[0], chosen[1], u0, u1, K, prior_t=prior_t, prior_margin=conf.prior_count_margin)
+        if fit is not None and guided:
+            fit = dataclasses.replace(fit, dir_prior=True)
+        elif guided:  # the guided E has no pose: RANSAC's
+            fit = essential_pose(found[0], found[1], u0, u1, K, prior_t=prior_t, prior_margin=conf.prior_count_margin)
     score = float("nan")
     if found is not None and rot is not None:
         Ki = np.linalg.inv(K)
@@ -207,20 +252,25 @@ def select_model(
         sampson = sampson_px(found[0], x0, x1, f)
         sigma = max(conf.min_sigma_px, 1.4826 * float(np.median(sampson)))
         score = gric_rotation_vs_essential(sampson, rot.residual_px, sigma)[0]
-    t_raw = None if fit is None else fit.t_by_count
+
+    def own(model: TwoViewModel) -> MotionPrior:  # the pair's evidence, prior-free: RANSAC's E and the score
+        if model is TwoViewModel.ROTATION or raw_fit is None:
+            return MotionPrior(model)
+        return MotionPrior(model, raw_fit.t, raw_fit.R)
+
     if fit is None and rot is None:
         return ModelSelection(None, None, score, None, None, None)
     if rot is None or not np.isfinite(score):  # one model only: E with a pose, or the rotation
         model = TwoViewModel.ROTATION if fit is None else TwoViewModel.ESSENTIAL
-        return ModelSelection(model, ModelReason.ONLY_MODEL, score, fit, rot, MotionPrior(model, t_raw))
-    raw = TwoViewModel.ROTATION if score > 0 or fit is None else TwoViewModel.ESSENTIAL
+        raw = TwoViewModel.ROTATION if raw_fit is None else TwoViewModel.ESSENTIAL
+        return ModelSelection(model, ModelReason.ONLY_MODEL, score, fit, rot, own(raw))
+    raw = TwoViewModel.ROTATION if score > 0 or raw_fit is None else TwoViewModel.ESSENTIAL
     threshold = 0.0 if prior is None else (-1 if prior.model is TwoViewModel.ROTATION else 1) * conf.prior_margin
     model = TwoViewModel.ROTATION if score > threshold else TwoViewModel.ESSENTIAL
     reason = ModelReason.SCORE if model is raw else ModelReason.PRIOR
     if fit is None and model is TwoViewModel.ESSENTIAL:  # E has no pose (no parallax): the rotation is left
         model, reason = TwoViewModel.ROTATION, ModelReason.ONLY_MODEL
-    evidence = MotionPrior(raw, t_raw if raw is TwoViewModel.ESSENTIAL else None)
-    return ModelSelection(model, reason, score, fit, rot, evidence)
+    return ModelSelection(model, reason, score, fit, rot, own(raw))
 
 
 @dataclass

@@ -75,14 +75,14 @@ def _pose_from_essential(
     max_dist: float = 50.0,
     prior_t: np.ndarray | None = None,
     prior_margin: float = 0.2,
-) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, bool]:
-    """(count, R, t, t_by_count, prior_used) of the decomposition of E (3, 3) chosen for the inlier
+) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool]:
+    """(count, R, t, R_by_count, t_by_count, prior_used) of the decomposition of E (3, 3) chosen for the inlier
     matches x0, x1 (N, 2, normalised). The count of a decomposition: the matches in front of both
     cameras, closer than ``max_dist`` baselines (farther points say nothing about the sign:
     OpenCV's recoverPose uses the same 50). Without ``prior_t`` the highest count wins; with it
     (3,) unit, the previous pair's direction), the decomposition whose t is closest to it wins
-    among those within ``prior_margin`` (a fraction) of the highest count. ``t_by_count``: the
-    highest count's t, whatever the prior; ``prior_used``: the prior changed the choice."""
+    among those within ``prior_margin`` (a fraction) of the highest count. ``R_by_count``,
+    ``t_by_count``: the highest count's, whatever the prior; ``prior_used``: the prior changed the choice."""
     R1, R2, t = cv2.decomposeEssentialMat(E)
     t = t.ravel()
     hyps = []
@@ -97,19 +97,20 @@ def _pose_from_essential(
         if near:
             chosen = max(near, key=lambda i: (float(hyps[i][2] @ prior_t), hyps[i][0], -i))
     count, R, tt = hyps[chosen]
-    return count, R, tt, hyps[best][2], chosen != best
+    return count, R, tt, hyps[best][1], hyps[best][2], chosen != best
 
 
 @dataclass
 class EssentialFit:
     """E (3, 3), R (3, 3), t (3,) unit with X1 = R·X0 + t, ``inliers`` (N,) bool (epipolar).
-    ``t_by_count``: the cheirality count's t (differs from ``t`` when ``dir_prior``: the motion
-    prior chose another decomposition)."""
+    ``R_by_count``, ``t_by_count``: the cheirality count's decomposition (differs from R, t when
+    ``dir_prior``: the motion prior chose another one)."""
 
     E: np.ndarray
     R: np.ndarray
     t: np.ndarray
     inliers: np.ndarray
+    R_by_count: np.ndarray | None = None
     t_by_count: np.ndarray | None = None
     dir_prior: bool = False
 
@@ -162,13 +163,13 @@ def essential_pose(
     sel = np.nonzero(inliers)[0][:max_vote]
     x0, x1 = (homogeneous(u0[sel]) @ Ki.T)[:, :2], (homogeneous(u1[sel]) @ Ki.T)[:, :2]
     try:
-        good, R, t, t_count, used = _pose_from_essential(E, x0, x1, prior_t=prior_t, prior_margin=prior_margin)
+        good, R, t, R_count, t_count, used = _pose_from_essential(E, x0, x1, prior_t=prior_t, prior_margin=prior_margin)
     except cv2.error:
         return None
     if good < 5 or not np.all(np.isfinite(R)) or not np.all(np.isfinite(t)):
         return None
     unit = lambda v: v / max(np.linalg.norm(v), 1e-12)  # noqa: E731
-    return EssentialFit(E, R, unit(t), inliers, unit(t_count), used)
+    return EssentialFit(E, R, unit(t), inliers, R_count, unit(t_count), used)
 
 
 def fit_essential(

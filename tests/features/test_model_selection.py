@@ -90,15 +90,15 @@ def test_the_prior_picks_the_previous_direction_among_close_decompositions():
     against a clear count (60 to 30) the evidence wins."""
     x0, x1, R, t = _split_cheirality(60, 55)
     E = np.cross(np.eye(3), t) @ R  # [t]x R
-    count, _, t_best, t_count, used = _pose_from_essential(E, x0, x1)
+    count, _, t_best, _, t_count, used = _pose_from_essential(E, x0, x1)
     assert t_best @ t > 0.99 and not used and count == 60
-    count, R_p, t_p, t_count, used = _pose_from_essential(E, x0, x1, prior_t=-t)
+    count, R_p, t_p, _, t_count, used = _pose_from_essential(E, x0, x1, prior_t=-t)
     assert t_p @ t < -0.99 and used and count == 55 and t_count @ t > 0.99
     assert np.degrees(rotation_angle(R_p.T @ R)) < 1e-6
     z0, z1 = triangulate_depths(R_p, t_p, x0, x1)
     assert ((z0 > 0) & (z1 > 0)).sum() == 55
     x0, x1, R, t = _split_cheirality(60, 30)
-    _, _, t_c, _, used = _pose_from_essential(E, x0, x1, prior_t=-t)
+    _, _, t_c, _, _, used = _pose_from_essential(E, x0, x1, prior_t=-t)
     assert t_c @ t > 0.99 and not used
 
 

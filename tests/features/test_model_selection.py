@@ -13,9 +13,9 @@ import pytest
 from feature_fixtures import make_sequence
 
 from core.geometry import rotation_angle, rotvec_to_matrix
-from features.psc_ransac import MotionPrior, PscConfig, psc_ransac, select_model
+from features.psc_ransac import MotionPrior, PscConfig, _prior_guided_essential, psc_ransac, select_model
 from features.schema import PAIRS, SCHEMA_VERSION, ModelReason, PairStatus, TwoViewModel
-from features.two_view import _pose_from_essential, triangulate_depths
+from features.two_view import _pose_from_essential, essential_pose, essential_ransac, triangulate_depths
 
 K = np.array([[525.0, 0.0, 319.5], [0.0, 525.0, 239.5], [0.0, 0.0, 1.0]])
 W, H = 640, 480
@@ -100,6 +100,28 @@ def test_the_prior_picks_the_previous_direction_among_close_decompositions():
     x0, x1, R, t = _split_cheirality(60, 30)
     _, _, t_c, _, _, used = _pose_from_essential(E, x0, x1, prior_t=-t)
     assert t_c @ t > 0.99 and not used
+
+
+def test_the_previous_pairs_essential_matrix_guides_ransac_out_of_the_wrong_basin():
+    """Slow forward driving with a little yaw has a second solution, sideways translation plus a
+    compensating yaw (rendered night pair 75: 4.2° off). Given that wrong E as RANSAC's, the
+    previous pair's E selects the inliers E is re-estimated on, and the re-estimate wins (more
+    inliers, the true rotation); a wrong prior does not displace RANSAC's right E."""
+    R_true, t_true = rotvec_to_matrix(np.array([0, np.radians(0.5), 0])), np.array([0, 0, -0.05])
+    u0, u1, _ = _pair(3, [0, np.radians(0.5), 0], t_true)
+    R_side, t_side = rotvec_to_matrix(np.array([0, np.radians(4.0), 0])), np.array([-1.0, 0, 0])
+    wrong_E = np.cross(np.eye(3), t_side) @ R_side
+    wrong = (wrong_E, np.ones(len(u0), bool))
+    right_prior = MotionPrior(TwoViewModel.ESSENTIAL, t_true / 0.05, R_true)
+    conf = PscConfig()
+    (E, inliers), used = _prior_guided_essential(u0, u1, K, conf, 3, wrong, right_prior)
+    assert used and inliers.sum() > 0.8 * len(u0)
+    fit = essential_pose(E, inliers, u0, u1, K, prior_t=right_prior.t)
+    assert np.degrees(rotation_angle(fit.R.T @ R_true)) < 0.1
+    found = essential_ransac(u0, u1, K, 3)
+    wrong_prior = MotionPrior(TwoViewModel.ESSENTIAL, t_side, R_side)
+    (E, _), used = _prior_guided_essential(u0, u1, K, conf, 3, found, wrong_prior)
+    assert not used and E is found[0]
 
 
 def test_the_prior_keeps_the_previous_model_within_the_margin():

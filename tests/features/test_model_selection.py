@@ -192,3 +192,17 @@ def test_a_pure_rotation_step_turns_by_the_pairs_rotation_and_does_not_move():
     assert steps[0].tolist() == [0.5] * 6 and steps[2].tolist() == [0.0] * 6
     np.testing.assert_allclose(steps[1], [0, 0, 0, 0.0, 0.035, 0.0], atol=1e-7)
     np.testing.assert_allclose(trajectory_steps(motion[1], pairs[1]), steps[1])
+
+
+def test_the_run_summary_says_how_far_the_pose_moved_over_unobservable_pairs():
+    from models.session import SessionResult
+    from pipelines.infer import unobservable_lines
+
+    motions = np.array([[1.0, 0, 0, 0, 0, 0], [0, 0, 0, 0, np.radians(2.0), 0], [0, 0, 0, 0, np.radians(1.0), 0]])
+    res = SessionResult(np.repeat(np.eye(4)[None], 4, 0), np.arange(4.0), motions, {}, [], 1.65,
+                        ("ok", "pure_rotation", "pure_rotation"))  # fmt: skip
+    n, metres, degrees = res.unobservable_motion()
+    assert (n, metres) == (2, 0.0) and abs(degrees - 3.0) < 1e-9
+    (line,) = unobservable_lines(res)
+    assert "2 pair(s)" in line and "moved 0.000 m" in line and "turned 3.00°" in line and "rotation alone" in line
+    assert unobservable_lines(SessionResult(res.poses, res.timestamps, motions, {}, [])) == []

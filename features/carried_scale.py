@@ -149,9 +149,8 @@ def carried_scale(
     ``road_step`` (P,) → their :class:`CarriedScale`, continuing ``scale_filter`` (streaming:
     one pair per call; offline: one filter spans the sequence)."""
     P = len(valid)
-    out = CarriedScale(
-        *(np.full(P, np.nan) for _ in range(2)), np.zeros(P, np.int64), np.full(P, np.nan), np.full(P, np.nan)
-    )
+    nan = np.full(P, np.nan)
+    out = CarriedScale(nan.copy(), nan.copy(), np.zeros(P, np.int64), nan.copy(), nan.copy())
     order = np.argsort(pair_idx, kind="stable")
     bounds = np.searchsorted(pair_idx[order], np.arange(P + 1))
     for p in range(P):

@@ -82,10 +82,13 @@ def rule_baseline():
     return build_baseline("ground_plane").fit(train, [])
 
 
-def rule_on(reader, conf, rule, streamed: tuple | None = None) -> dict:
+def rule_on(
+    reader, conf, rule, streamed: tuple | None = None, name: str = "kitti/06-clip", rules: dict | None = None
+) -> dict:
     """``rule`` (the ground_plane baseline; None: the true-step floor only) and the true-step
     floor on ``reader``'s frames, streamed through the feature stage as ``vo-infer`` streams them
-    (or ``streamed``, what :func:`benchmarks.common.stream_pairs` returned for them)."""
+    (or ``streamed``, what :func:`benchmarks.common.stream_pairs` returned for them). ``rules``:
+    more fitted baselines by name, scored alike."""
     from core.geometry import compose_relative
     from features.road_plane import RoadTracker
     from models.sentences import pair_tensors
@@ -97,7 +100,7 @@ def rule_on(reader, conf, rule, streamed: tuple | None = None) -> dict:
     tensors = [pair_tensors(r, 1, tracker) for r in results]
     target = np.stack([cols[c] for c in ("gt_tx", "gt_ty", "gt_tz", "gt_rx", "gt_ry", "gt_rz")], 1)
     seq = SequenceTensors(
-        "kitti/06-clip",
+        name,
         np.stack([t[0] for t in tensors]),
         np.stack([t[1] for t in tensors]),
         np.stack([t[2] for t in tensors]),
@@ -107,12 +110,12 @@ def rule_on(reader, conf, rule, streamed: tuple | None = None) -> dict:
         np.concatenate([cols["t0"][:1], cols["t1"]]),
         heights=np.full(len(results), HEIGHT),
     )
-    base = BaselineSequence(seq, f"kitti:{CLIP}")
+    base = BaselineSequence(seq, f"kitti:{name}")
     gt = compose_relative(target)
     oracle = build_baseline("geometric_oracle").fit([base], [])
     res = {
         name: _score(gt, compose_relative(model.predict(base)), seq.timestamps)
-        for name, model in (("ground_plane", rule), ("true_step", oracle))
+        for name, model in (("ground_plane", rule), *(rules or {}).items(), ("true_step", oracle))
         if model is not None
     }
     true = np.linalg.norm(target[:, :3], axis=1)

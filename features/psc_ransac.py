@@ -363,13 +363,7 @@ def _test_clusters(
         )
         if strength > 1.0:
             failing.append((strength, c))
-    budget = (len(labels) - 1) // 2 - int(already.sum())
-    for _, c in sorted(failing, key=lambda sc: (-sc[0], sc[1])):
-        m = (labels == c) & ~already
-        if m.sum() <= budget:
-            bad |= m
-            budget -= int(m.sum())
-    return bad
+    return bad | _reject_strongest(labels, failing, already)
 
 
 def _unsupported_clusters(
@@ -406,13 +400,25 @@ def _unsupported_clusters(
     return bad
 
 
+def _reject_strongest(labels: np.ndarray, failing: list[tuple[float, int]], already: np.ndarray) -> np.ndarray:
+    """(N,) bool: the ``failing`` clusters' members ((strength, cluster label) pairs), strongest
+    first, while the rejected points (``already`` (N,) ones included) stay under half: the
+    dominant-motion assumption (in a sharp turn every cluster may fail its test)."""
+    bad = np.zeros(len(labels), bool)
+    budget = (len(labels) - 1) // 2 - int(already.sum())
+    for _, c in sorted(failing, key=lambda sc: (-sc[0], sc[1])):
+        m = (labels == c) & ~already
+        if m.sum() <= budget:
+            bad |= m
+            budget -= int(m.sum())
+    return bad
+
+
 def _biased_clusters(labels: np.ndarray, residual: np.ndarray, conf: PscConfig, already: np.ndarray) -> np.ndarray:
     """(N,) bool: members of clusters of the rotation model's residual vectors ``residual`` (N, 2)
     px whose mean residual is significantly off the rest's median (> ``bias_z`` · SE and >
     ``bias_px``): an object moving by a few pixels that passed the rotation model's threshold.
     Obeys the same majority budget as :func:`_test_clusters`."""
-    bad = np.zeros(len(labels), bool)
-    budget = (len(labels) - 1) // 2 - int(already.sum())
     failing = []
     for c in range(int(labels.max()) + 1 if len(labels) else 0):
         m = labels == c
@@ -424,12 +430,7 @@ def _biased_clusters(labels: np.ndarray, residual: np.ndarray, conf: PscConfig, 
         strength = min(off / max(conf.bias_z * se, 1e-12), off / max(conf.bias_px, 1e-12))
         if strength > 1.0:
             failing.append((strength, c))
-    for _, c in sorted(failing, key=lambda sc: (-sc[0], sc[1])):
-        m = (labels == c) & ~already
-        if m.sum() <= budget:
-            bad |= m
-            budget -= int(m.sum())
-    return bad
+    return _reject_strongest(labels, failing, already)
 
 
 def _rotation_result(

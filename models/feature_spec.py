@@ -101,6 +101,7 @@ TRAINING_MODULES = (
     "models.train",
     "models.train_config",
     "features.road_plane",
+    "features.carried_scale",
 )
 
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from core.errors import ConfigError
 from core.geometry import compose_relative, path_lengths
 from models.feature_spec import PAIR_FEATURES
 from models.windows import SequenceTensors
@@ -21,6 +22,7 @@ from pipelines.baselines import (
     load_baseline_sequences,
     load_baselines_config,
 )
+from pipelines.baselines.common import pair_column
 from pipelines.baselines.geometric import road_plane_steps
 
 H = 1.65
@@ -161,3 +163,26 @@ def test_load_baseline_sequences_carries_the_cue_and_the_heights(tiny_features):
         inv_d, valid, heights = model.road_cue(s)
         assert valid.mean() > 0.5 and np.array_equal(heights, h)
         assert np.isfinite(model.predict(s)).all()
+
+
+def test_the_tracked_variant_steps_by_the_fused_cue_and_falls_back_before_it():
+    from pipelines.baselines.geometric import tracked_road_steps
+
+    steps = tracked_road_steps(np.array([0.0, 0.5, 0.6]), np.full(3, 2.0), np.full(3, 7.0))
+    assert steps.tolist() == [7.0, 1.0, 1.2]  # before the first road plane: the fallback (mean speed × dt)
+    tracked = build_baseline("ground_plane_tracked")
+    assert tracked.name == "ground_plane_tracked" and "carried through tracked points" in tracked.description
+    with pytest.raises(ConfigError, match="scale belongs to the name"):
+        build_baseline("geometric", {"scale": "road_tracked"})
+
+
+def test_the_tracked_variant_reads_the_fused_column(tiny_features):
+    seqs = load_baseline_sequences(tiny_features, ["park"], "test", camera_height_m=1.0)
+    model = build_baseline("ground_plane_tracked")
+    model.mean_speed = 1.0
+    for s in seqs:
+        fused = pair_column(s.tensors, "road_step_fused")
+        assert (fused > 0).mean() > 0.5
+        steps = model.step_lengths(s)
+        ok = fused > 0
+        assert np.allclose(steps[ok], s.tensors.heights[ok] * fused[ok])

@@ -1,0 +1,108 @@
+"""The shipped models and the two road rules on both real KITTI dev clips (06 and 01), both sizes.
+
+Writes benchmarks/results/real_clips.json. Real data only.
+
+For each clip (``../shared/data/kitti/06-clip`` and ``01-clip``, 51 frames each, one car and one
+camera mount) fed as recorded (1226×370 / 1241×376) and halved:
+
+- **shipped models** (``models/pretrained/{all,open_road,park,night}``): streamed through vo-infer's
+  path (:func:`pipelines.corpus.ship.stream_real_clip`: onnx, one thread, frames brought to the
+  model's resolution by vo-infer's own rule, so both sizes see the same frames);
+- **the rules** ``ground_plane`` (the road cue, 5-pair running median) and ``ground_plane_tracked``
+  (the road cue fused with the scale carried through tracked points), and the E motion with the
+  true step (the floor), on the clip streamed through the feature stage at the size given (no
+  further resize: the recorded size shows what the native resolution does to the cue);
+- **the cue ratios**: 1.65 m × the cue's step / the true step, median over pairs and median |ratio −
+  1|, per pair (``step``) and fused (``fused``).
+
+Drift: the final position error with the estimate anchored at the first true pose, no alignment,
+in % of the distance travelled. The rules' one parameter, the mean speed (the step before the
+first road plane), is set to 10 m/s: on these clips every first pair has a road plane, so it is
+never used (``fallback_pairs`` says so).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+from benchmarks.bench_real_scale import rule_on
+from benchmarks.common import SHARED_DATA, stream_pairs, streamed_road_cue, write_results
+
+CLIPS = {"06": SHARED_DATA / "kitti" / "06-clip", "01": SHARED_DATA / "kitti" / "01-clip"}
+SIZES = {"recorded": 1.0, "half": 0.5}
+MODELS = ("all", "open_road", "park", "night")
+HEIGHT = 1.65
+FALLBACK_SPEED = 10.0  # m/s, see the docstring
+
+
+def _ratio(step: np.ndarray, true: np.ndarray) -> dict:
+    r = HEIGHT * step / true
+    ok = np.isfinite(r) & (r > 0)
+    return {
+        "pairs": int(ok.sum()),
+        "median_ratio": float(np.median(r[ok])),
+        "median_abs_error": float(np.median(np.abs(r[ok] - 1))),
+    }
+
+
+def rules() -> tuple:
+    from pipelines.baselines import build_baseline
+
+    plain, tracked = build_baseline("ground_plane"), build_baseline("ground_plane_tracked")
+    for rule in (plain, tracked):
+        rule.mean_speed = FALLBACK_SPEED
+    return plain, tracked
+
+
+def measure_clip(clip: Path, scale: float) -> dict:
+    from features.preset import load_preset
+    from pipelines.corpus.ship import stream_real_clip
+    from pipelines.readers import ResizedReader, open_sequence
+
+    reader = open_sequence(f"kitti:{clip}")
+    reader = reader if scale == 1.0 else ResizedReader(reader, scale)
+    conf = load_preset("sift")[0]
+    streamed = stream_pairs(reader, conf)
+    results, cols = streamed
+    true = np.linalg.norm(np.c_[cols["gt_tx"], cols["gt_ty"], cols["gt_tz"]], axis=1)
+    cue = streamed_road_cue(results, cols)
+    plain, tracked = rules()
+    out: dict = {
+        "cue": {"step": _ratio(cue.step, true), "fused": _ratio(cue.carried.fused, true)},
+        "rules": rule_on(reader, conf, plain, streamed, f"kitti/{clip.name}", {"ground_plane_tracked": tracked}),
+        "fallback_pairs": int((~(cue.carried.fused > 0)).sum()),
+        "models": {},
+    }
+    for name in MODELS:
+        folder = ROOT / "models" / "pretrained" / name
+        out["models"][name] = stream_real_clip(folder, clip, scale, HEIGHT)
+    return out
+
+
+def main() -> dict:
+    missing = [str(p) for p in CLIPS.values() if not p.is_dir()]
+    if missing:
+        raise FileNotFoundError(f"{missing}: the real KITTI clips are needed")
+    t0 = time.perf_counter()
+    results: dict = {"camera_height_m": HEIGHT, "data": {}}
+    for clip, path in CLIPS.items():
+        for size, scale in SIZES.items():
+            res = measure_clip(path, scale)
+            results["data"][f"{clip}/{size}"] = res
+            brief = {k: round(v["drift_pct"], 3) for k, v in res["models"].items()}
+            brief.update({k: round(v["drift_pct"], 3) for k, v in res["rules"].items() if isinstance(v, dict)})
+            print(f"{clip} {size}:", json.dumps(brief), json.dumps(res["cue"]), flush=True)
+    results["wall_time_s"] = time.perf_counter() - t0
+    write_results("real_clips", results)
+    return results
+
+
+if __name__ == "__main__":
+    main()

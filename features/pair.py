@@ -33,7 +33,7 @@ from .detect import (
     normalise_illumination,
 )
 from .match import MatchConfig, match_descriptors
-from .psc_ransac import MotionPrior, PscConfig, psc_ransac
+from .psc_ransac import MotionPrior, PscConfig, PscResult, psc_ransac
 from .road_plane import RoadPlaneConfig, fit_road_plane, moments_to_columns
 from .schema import MATCHES, PAIRS, SCHEMA_VERSION, PairStatus
 
@@ -212,24 +212,16 @@ def _empty_matches() -> dict[str, np.ndarray | None]:
     return {f.name: np.zeros(0, f.type.to_pandas_dtype()) for f in MATCHES}
 
 
-def match_pair(
+def _pair_row(
     prev: FrameFeatures,
     cur: FrameFeatures,
     K: np.ndarray,
     conf: FeatureConfig,
-    split: str | None = None,
-    camera_height: float | None = None,
-    clock: StageClock | None = None,
-    prior: MotionPrior | None = None,
-) -> PairResult:
-    """Match ``prev`` → ``cur``, run PSC-RANSAC and fit the road plane; never raises on degenerate input.
-    ``prior``: the previous pair's ``evidence`` (its motion prior; None for a first pair).
-
-    Deterministic: OpenCV's RNG (FLANN trees and RANSAC) is seeded from the pair index
-    (``prev.index``). ``K`` (3, 3) is the camera matrix of both frames; ``camera_height`` (m) the
-    source's true height above the road when it knows it (rendered sequences), stored as truth.
-    ``clock`` times the stages ``match`` (FLANN) and ``psc_ransac`` (outlier rejection and E)."""
-    K = np.asarray(K, np.float64)
+    split: str | None,
+    camera_height: float | None,
+) -> dict[str, Any]:
+    """The pairs-table row of ``prev`` → ``cur`` before matching: the frames' own columns and the
+    ground truth (relative pose, speed) where the source has it; the rest None."""
     row: dict[str, Any] = {f.name: None for f in PAIRS}
     row.update(fx=float(K[0, 0]), camera_height=camera_height)
     row.update(
@@ -262,6 +254,56 @@ def match_pair(
     elif prev.speed is not None and cur.speed is not None:
         row["speed"] = 0.5 * (prev.speed + cur.speed)
 
+    return row
+
+
+def _add_road_plane(
+    row: dict[str, Any],
+    cols: dict[str, Any],
+    x0: np.ndarray,
+    x1: np.ndarray,
+    res: PscResult,
+    K: np.ndarray,
+    conf: FeatureConfig,
+    seed: int,
+) -> None:
+    """Fit the road plane to the pose's PSC inliers (``x0``, ``x1`` (N, 3) homogeneous normalised)
+    and write its columns into ``row`` and its inliers into ``cols["road_inlier"]``."""
+    assert res.fit is not None  # called for a pair with a pose
+    keep = np.nonzero(res.psc_inlier)[0]
+    plane = fit_road_plane(x0[keep, :2], x1[keep, :2], res.fit.R, res.fit.t, float(K[0, 0]), conf.road, seed)
+    if plane is not None:
+        assert plane.A is not None and plane.b is not None  # fit_road_plane always gives the moments
+        cols["road_inlier"][keep[plane.inliers]] = True
+        row.update(zip(("road_nx", "road_ny", "road_nz"), map(float, plane.normal)))
+        row.update(
+            road_inv_d=plane.inv_d,
+            road_n_inliers=int(plane.inliers.sum()),
+            road_n_candidates=plane.n_candidates,
+            road_spread=plane.spread,
+            **moments_to_columns(plane.A, plane.b),
+        )
+
+
+def match_pair(
+    prev: FrameFeatures,
+    cur: FrameFeatures,
+    K: np.ndarray,
+    conf: FeatureConfig,
+    split: str | None = None,
+    camera_height: float | None = None,
+    clock: StageClock | None = None,
+    prior: MotionPrior | None = None,
+) -> PairResult:
+    """Match ``prev`` → ``cur``, run PSC-RANSAC and fit the road plane; never raises on degenerate input.
+    ``prior``: the previous pair's ``evidence`` (its motion prior; None for a first pair).
+
+    Deterministic: OpenCV's RNG (FLANN trees and RANSAC) is seeded from the pair index
+    (``prev.index``). ``K`` (3, 3) is the camera matrix of both frames; ``camera_height`` (m) the
+    source's true height above the road when it knows it (rendered sequences), stored as truth.
+    ``clock`` times the stages ``match`` (FLANN) and ``psc_ransac`` (outlier rejection and E)."""
+    K = np.asarray(K, np.float64)
+    row = _pair_row(prev, cur, K, conf, split, camera_height)
     if not (prev.readable and cur.readable):
         row["status"] = PairStatus.UNREADABLE_FRAME.value
         return PairResult(PairStatus.UNREADABLE_FRAME, _empty_matches(), row)
@@ -322,19 +364,7 @@ def match_pair(
         prior_model=None if prior is None else prior.model.value,
     )
     if res.fit is not None:
-        keep = np.nonzero(res.psc_inlier)[0]
-        plane = fit_road_plane(x0[keep, :2], x1[keep, :2], res.fit.R, res.fit.t, float(K[0, 0]), conf.road, seed)
-        if plane is not None:
-            assert plane.A is not None and plane.b is not None  # fit_road_plane always gives the moments
-            cols["road_inlier"][keep[plane.inliers]] = True
-            row.update(zip(("road_nx", "road_ny", "road_nz"), map(float, plane.normal)))
-            row.update(
-                road_inv_d=plane.inv_d,
-                road_n_inliers=int(plane.inliers.sum()),
-                road_n_candidates=plane.n_candidates,
-                road_spread=plane.spread,
-                **moments_to_columns(plane.A, plane.b),
-            )
+        _add_road_plane(row, cols, x0, x1, res, K, conf, seed)
     matches = {
         f.name: (
             None if cols[f.name] is None else np.asarray(cols[f.name]).astype(f.type.to_pandas_dtype(), copy=False)

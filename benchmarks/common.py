@@ -96,7 +96,8 @@ def streamed_road_cue(results: list, cols: dict):
     from features.road_plane import road_cue
 
     m = {
-        k: np.concatenate([np.asarray(r.matches[k]) for r in results]) for k in ("x0", "y0", "x1", "y1", "road_inlier")
+        k: np.concatenate([np.asarray(r.matches[k]) for r in results])
+        for k in ("x0", "y0", "x1", "y1", "road_inlier", "psc_inlier")
     }
     idx = np.concatenate([np.full(len(r.matches["x0"]), i, np.int64) for i, r in enumerate(results)])
     return road_cue(cols, m, idx)

@@ -86,7 +86,7 @@ class PscConfig:
     min_sigma_px: float = 0.2  # floor of the match noise σ (px) the GRIC score divides by
     prior_margin: float = 0.2  # GRIC per match: the previous pair's model stays unless the score is this far against it
     prior_count_margin: float = 0.2  # E: the prior's decomposition wins within this fraction of the top cheirality
-    prior_inlier_margin: float = 0.05  # E: the prior-guided E wins within this fraction of RANSAC's inlier count
+    prior_inlier_gain: float = 0.05  # E: the prior-guided E wins with at least this fraction more inliers than RANSAC's
     enabled: bool = True  # False: plain RANSAC (psc_inlier = ransac_inlier), the baseline
     dc_quantile: float = 0.02  # d_c = this quantile of pairwise distances (Rodriguez & Laio: 1–2 %)
     center_delta: float = 5.0  # centre / isolated: δ ≥ center_delta · d_c
@@ -122,8 +122,8 @@ class PscConfig:
             raise ConfigError("psc.ground_min_points must be >= 3 and psc.support_min_points >= 1")
         if self.rotation_threshold_px <= 0 or self.min_sigma_px <= 0 or self.prior_margin < 0:
             raise ConfigError("psc.rotation_threshold_px and psc.min_sigma_px must be > 0, psc.prior_margin >= 0")
-        if not (0 <= self.prior_count_margin < 1 and 0 <= self.prior_inlier_margin < 1):
-            raise ConfigError("psc.prior_count_margin and psc.prior_inlier_margin must be in [0, 1)")
+        if not (0 <= self.prior_count_margin < 1 and 0 <= self.prior_inlier_gain < 1):
+            raise ConfigError("psc.prior_count_margin and psc.prior_inlier_gain must be in [0, 1)")
         if not 0 < self.dc_quantile < 0.5:
             raise ConfigError(f"psc.dc_quantile must be in (0, 0.5), got {self.dc_quantile}")
 
@@ -192,17 +192,21 @@ def _prior_guided_essential(
 ) -> tuple[tuple[np.ndarray, np.ndarray], bool]:
     """RANSAC's essential matrix ``found`` (E, inliers) or the prior's: E_p = [t]×R of the previous
     pair selects its inliers (Sampson < ``threshold_px``), E is re-estimated on them (same
-    estimator and seed), and that E is taken when its inliers on all matches are within
-    ``prior_inlier_margin`` of RANSAC's. Near-degenerate motion (slow forward driving with yaw)
-    has a second basin, sideways translation plus a compensating yaw, that RANSAC sometimes falls
-    into; the previous pair's motion starts in the right one. → ((E, inliers), prior_used)."""
+    estimator and seed), and that E is taken when its inliers on all matches are at least
+    ``prior_inlier_gain`` more than RANSAC's (the previous E must already explain that many). Near-
+    degenerate motion (slow forward driving with yaw) has a second basin, sideways translation
+    plus a compensating yaw, that RANSAC sometimes falls into; the previous pair's motion starts in
+    the right one. Only where the evidence says so: taken within a margin *below* RANSAC's count
+    (5 %), the guided E won on most pairs and carried each pair's rotation error into the next,
+    doubling the accumulated yaw error on rendered park and night test sequences (r_err 2.96 →
+    4.56 and 3.56 → 4.64 °/100 m). → ((E, inliers), prior_used)."""
     assert prior.R is not None and prior.t is not None
     Ki = np.linalg.inv(K)
     x0, x1 = (homogeneous(u0) @ Ki.T)[:, :2], (homogeneous(u1) @ Ki.T)[:, :2]
     f, thr = float(K[0, 0]), conf.threshold_px
     n_ransac = int((sampson_px(found[0], x0, x1, f) < thr).sum())
     seeds = sampson_px(np.cross(np.eye(3), prior.t) @ prior.R, x0, x1, f) < thr
-    if seeds.sum() < max(conf.min_inliers, (1 - conf.prior_inlier_margin) * n_ransac):
+    if seeds.sum() < max(conf.min_inliers, (1 + conf.prior_inlier_gain) * n_ransac):
         return found, False
     guided = essential_ransac(
         u0[seeds], u1[seeds], K, seed, conf.method, conf.threshold_px, conf.confidence, conf.max_iters
@@ -210,7 +214,7 @@ def _prior_guided_essential(
     if guided is None:
         return found, False
     inliers = sampson_px(guided[0], x0, x1, f) < thr
-    if inliers.sum() < (1 - conf.prior_inlier_margin) * n_ransac:
+    if inliers.sum() < (1 + conf.prior_inlier_gain) * n_ransac:
         return found, False
     return (guided[0], inliers), True
 

@@ -50,6 +50,7 @@ def test_demo_writes_the_report(tiny_demo):
         "pairvo_shipped",  # models/pretrained/park: scored, not retrained
         "geometric",
         "ground_plane",
+        "ground_plane_tracked",
         "geometric_oracle",
         "flow_speed",
         "deepvo",

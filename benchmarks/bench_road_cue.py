@@ -38,18 +38,11 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-from benchmarks.common import SHARED_DATA, stream_pairs, write_results
+from benchmarks.common import SHARED_DATA, match_columns, stream_pairs, write_results
 
 CLIPS = {"06": SHARED_DATA / "kitti" / "06-clip", "01": SHARED_DATA / "kitti" / "01-clip"}
 RENDER_SEED, RENDER_SEQUENCES, RENDER_FRAMES, CASE_FRAMES = 7, 4, 80, 100
 CASES = ("stop_and_go", "creep", "junction_turn", "crest", "narrow_parked_street")
-MATCH_KEYS = ("x0", "y0", "x1", "y1", "road_inlier", "psc_inlier")
-
-
-def matches_of(results: list) -> tuple[dict, np.ndarray]:
-    m = {k: np.concatenate([np.asarray(r.matches[k]) for r in results]) for k in MATCH_KEYS}
-    idx = np.concatenate([np.full(len(r.matches["x0"]), i, np.int64) for i, r in enumerate(results)])
-    return m, idx
 
 
 def before_cue(cols: dict) -> np.ndarray:
@@ -90,7 +83,7 @@ def measure(reader, height: float) -> dict:
     results, cols = stream_pairs(reader, load_preset("sift")[0])
     true = np.linalg.norm(np.c_[cols["gt_tx"], cols["gt_ty"], cols["gt_tz"]], axis=1)
     moving = (cols["status"] == "ok") & (true > 0.05)
-    m, idx = matches_of(results)
+    m, idx = match_columns(results)
     cue = road_cue(cols, m, idx)
     return {
         "height_m": height,
@@ -112,7 +105,7 @@ def cost(reader) -> dict:
     tracker, new, old = RoadTracker(), [], []
     for p, r in enumerate(results):
         one = {k: v[p : p + 1] for k, v in cols.items()}
-        m, idx = matches_of([r])
+        m, idx = match_columns([r])
         t0 = time.perf_counter()
         road_cue(one, m, idx, tracker)
         new.append(time.perf_counter() - t0)

@@ -11,6 +11,7 @@ import time
 from collections.abc import Callable
 from datetime import UTC, datetime
 from pathlib import Path
+from typing import Any
 
 RESULTS = Path(__file__).resolve().parent / "results"
 SHARED_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
@@ -88,16 +89,18 @@ def stream_pairs(reader, conf) -> tuple[list, dict]:
     return results, cols
 
 
+def match_columns(results: list, keys=("x0", "y0", "x1", "y1", "road_inlier", "psc_inlier")) -> tuple[dict, Any]:
+    """The match columns ``keys`` of what :func:`stream_pairs` returned, concatenated over its
+    pairs, and each match's pair row (M,): the inputs of :func:`features.road_plane.road_cue`."""
+    import numpy as np
+
+    m = {k: np.concatenate([np.asarray(r.matches[k]) for r in results]) for k in keys}
+    return m, np.concatenate([np.full(len(r.matches["x0"]), i, np.int64) for i, r in enumerate(results)])
+
+
 def streamed_road_cue(results: list, cols: dict):
     """The road cue (:func:`features.road_plane.road_cue`) of what :func:`stream_pairs` returned,
     from the pairs' own matches as the model's inputs build it."""
-    import numpy as np
-
     from features.road_plane import road_cue
 
-    m = {
-        k: np.concatenate([np.asarray(r.matches[k]) for r in results])
-        for k in ("x0", "y0", "x1", "y1", "road_inlier", "psc_inlier")
-    }
-    idx = np.concatenate([np.full(len(r.matches["x0"]), i, np.int64) for i, r in enumerate(results)])
-    return road_cue(cols, m, idx)
+    return road_cue(cols, *match_columns(results))

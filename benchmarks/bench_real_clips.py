@@ -33,23 +33,13 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 from benchmarks.bench_real_scale import rule_on
-from benchmarks.common import SHARED_DATA, stream_pairs, streamed_road_cue, write_results
+from benchmarks.common import SHARED_DATA, step_ratio_stats, stream_pairs, streamed_road_cue, write_results
 
 CLIPS = {"06": SHARED_DATA / "kitti" / "06-clip", "01": SHARED_DATA / "kitti" / "01-clip"}
 SIZES = {"recorded": 1.0, "half": 0.5}
 MODELS = ("all", "open_road", "park", "night")
 HEIGHT = 1.65
 FALLBACK_SPEED = 10.0  # m/s, see the docstring
-
-
-def _ratio(step: np.ndarray, true: np.ndarray) -> dict:
-    r = HEIGHT * step / true
-    ok = np.isfinite(r) & (r > 0)
-    return {
-        "pairs": int(ok.sum()),
-        "median_ratio": float(np.median(r[ok])),
-        "median_abs_error": float(np.median(np.abs(r[ok] - 1))),
-    }
 
 
 def rules() -> tuple:
@@ -75,7 +65,10 @@ def measure_clip(clip: Path, scale: float) -> dict:
     cue = streamed_road_cue(results, cols)
     plain, tracked = rules()
     out: dict = {
-        "cue": {"step": _ratio(cue.step, true), "fused": _ratio(cue.carried.fused, true)},
+        "cue": {
+            "step": step_ratio_stats(cue.step, true, HEIGHT),
+            "fused": step_ratio_stats(cue.carried.fused, true, HEIGHT),
+        },
         "rules": rule_on(reader, conf, plain, streamed, f"kitti/{clip.name}", {"ground_plane_tracked": tracked}),
         "fallback_pairs": int((~(cue.carried.fused > 0)).sum()),
         "models": {},

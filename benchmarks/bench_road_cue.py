@@ -38,7 +38,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-from benchmarks.common import SHARED_DATA, match_columns, stream_pairs, write_results
+from benchmarks.common import SHARED_DATA, match_columns, step_ratio_stats, stream_pairs, write_results
 
 CLIPS = {"06": SHARED_DATA / "kitti" / "06-clip", "01": SHARED_DATA / "kitti" / "01-clip"}
 RENDER_SEED, RENDER_SEQUENCES, RENDER_FRAMES, CASE_FRAMES = 7, 4, 80, 100
@@ -64,18 +64,6 @@ def before_cue(cols: dict) -> np.ndarray:
     return out
 
 
-def cell(step: np.ndarray, true: np.ndarray, height: float, moving: np.ndarray) -> dict:
-    r = height * step / true
-    ok = moving & np.isfinite(r) & (r > 0)
-    if not ok.any():
-        return {"pairs": 0, "median_ratio": None, "median_abs_error": None}
-    return {
-        "pairs": int(ok.sum()),
-        "median_ratio": float(np.median(r[ok])),
-        "median_abs_error": float(np.median(np.abs(r[ok] - 1))),
-    }
-
-
 def measure(reader, height: float) -> dict:
     from features.preset import load_preset
     from features.road_plane import road_cue
@@ -87,10 +75,10 @@ def measure(reader, height: float) -> dict:
     cue = road_cue(cols, m, idx)
     return {
         "height_m": height,
-        "before": cell(before_cue(cols), true, height, moving),
-        "pair": cell(cue.step, true, height, moving),
-        "rule": cell(cue.smoothed, true, height, moving),
-        "fused": cell(cue.carried.fused, true, height, moving),
+        "before": step_ratio_stats(before_cue(cols), true, height, moving),
+        "pair": step_ratio_stats(cue.step, true, height, moving),
+        "rule": step_ratio_stats(cue.smoothed, true, height, moving),
+        "fused": step_ratio_stats(cue.carried.fused, true, height, moving),
         "curvature_median": float(np.median(cue.curvature)),
         "carried_links_median": float(np.median(cue.carried.links)),
     }

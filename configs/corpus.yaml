@@ -29,14 +29,13 @@ report_overrides:                 # corpus's folders)
   baselines: corpus_baselines     # configs/corpus_baselines.yaml: the baselines sized for this corpus
   lstm:                           # over configs/scenarios/<name>.yaml's train: section
     stride: 16                    # windows of 16 pairs side by side: 4,800 pairs a scenario make 300 windows
-    max_epochs: 15                # guard (the corpus's validation curves bottom out by epoch 1-3)
-    patience: 3                   # guard: epochs without improvement
-    # the paper's threshold rule, on the validation loss over the untrained model's (the road-plane
-    # rule's): stop once the model is 10 % below the rule. Chosen from the corpus's validation curves
-    # (seed 0, ratio per epoch): park 0.04 0.026 0.019 0.020; night 0.85 1.47 1.32 1.38; open_road
-    # 1.007 1.004 1.037 1.027 (never below the rule: its runs end by the patience guard and keep the rule)
-    threshold_scale: initial
-    threshold: 0.9
+    max_epochs: 15                # guard
+    patience: 3                   # guard: epochs without improvement; the corpus runs end here (8-15 epochs)
+    # the threshold rule is the scenario configs' own (val_loss < 0.0005), which these runs never reach.
+    # A threshold of 0.9 x the untrained model's loss (the previous value) stopped `all` and `park` after
+    # one epoch, with the learned ratio unsettled: seeds 0 / 1 / 2 of `all` drifted 2.6 / 1.1 / 1.7 % on
+    # the real 06 clip (half size), trained to the patience guard 1.5 / 1.1 / 1.1 %, and validation loss
+    # on the renders halved (all 0.076 -> 0.037, park 0.020 -> 0.009, open_road 0.0016 -> 0.0008)
 ship:
   seed: 0                         # whose weights ship (chosen before training: seed 0, not the best of three)
   to: models/pretrained

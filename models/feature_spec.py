@@ -83,6 +83,9 @@ def default_net_config() -> dict:
         # tracked points (features.carried_scale), so the untrained model is the tracked rule
         "ground_step_idx": PAIR_FEATURES.index("road_step_fused"),
         "ground_count_idx": PAIR_FEATURES.index("log_road_support"),
+        # the learned ratio moves the step by at most 3 of the fused cue's sigmas
+        "ground_sigma_idx": PAIR_FEATURES.index("road_step_fused_sigma"),
+        "ground_ratio_sigmas": 3.0,
     }
 
 

@@ -147,9 +147,14 @@ class MotionNet(nn.Module):
             if c.ground_step_idx >= 0 and c.ground_count_idx >= 0:
                 ground = pairs[..., c.ground_step_idx : c.ground_step_idx + 1]
                 enough = pairs[..., c.ground_count_idx : c.ground_count_idx + 1] >= math.log1p(c.ground_min_count)
-                # the ratio is bounded (×e^±ground_log_ratio_max) so a wild output cannot blow a step up
+                # the ratio is bounded (×e^±ground_log_ratio_max) so a wild output cannot blow a step up,
+                # and by the cue's own uncertainty where the config says so (see ground_ratio_sigmas)
                 use_rule = enough & (ground > 0)
-                log_r = c.ground_log_ratio_max * torch.tanh(out[..., 6:7])
+                bound = torch.full_like(ground, c.ground_log_ratio_max)
+                if c.ground_sigma_idx >= 0 and c.ground_ratio_sigmas > 0:
+                    sigma = pairs[..., c.ground_sigma_idx : c.ground_sigma_idx + 1]
+                    bound = torch.minimum(bound, c.ground_ratio_sigmas * sigma)
+                log_r = bound * torch.tanh(out[..., 6:7])
                 step = torch.where(use_rule, ground * torch.exp(log_r), step)
                 log_ratio = torch.where(use_rule, log_r, torch.zeros_like(log_r))[..., 0]
             if c.trust_geometry and c.rot_valid_idx >= 0 and c.dir_valid_idx >= 0:

@@ -10,7 +10,7 @@ from dataclasses import asdict, dataclass, fields
 #: the options that are layer sizes or counts (at least 1)
 SIZES = ("token_dim", "pair_dim", "token_hidden", "token_out", "pair_hidden", "lstm_hidden", "lstm_layers")
 #: the options that are indices into the raw pair columns (-1: none)
-COLUMN_INDICES = ("rot_valid_idx", "dir_valid_idx", "ground_step_idx", "ground_count_idx")
+COLUMN_INDICES = ("rot_valid_idx", "dir_valid_idx", "ground_step_idx", "ground_count_idx", "ground_sigma_idx")
 
 
 @dataclass
@@ -45,6 +45,13 @@ class MotionNetConfig:
     ground_min_count: int = 4
     #: bound of the learned log ratio on the road-plane step (ratio in [e^-b, e^b])
     ground_log_ratio_max: float = 1.0
+    #: the cue's own log uncertainty (raw pair column: features.carried_scale's fused sigma) and how
+    #: many of it the learned ratio may move the step: |log ratio| <= min(ground_log_ratio_max,
+    #: ground_ratio_sigmas × sigma). A correction the cue's reliability does not allow (a reliable
+    #: road under the camera, read by a model on footage unlike its renders) cannot be learned.
+    #: -1 / 0: no such bound.
+    ground_sigma_idx: int = -1
+    ground_ratio_sigmas: float = 0.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -67,6 +74,8 @@ class MotionNetConfig:
             raise ValueError(f"dropout must be in [0, 1), got {self.dropout!r}")
         if self.ground_min_count < 0:
             raise ValueError(f"ground_min_count must be >= 0, got {self.ground_min_count!r}")
+        if not (math.isfinite(self.ground_ratio_sigmas) and self.ground_ratio_sigmas >= 0):
+            raise ValueError(f"ground_ratio_sigmas must be a finite number >= 0, got {self.ground_ratio_sigmas!r}")
         if not (math.isfinite(self.ground_log_ratio_max) and self.ground_log_ratio_max > 0):
             raise ValueError(f"ground_log_ratio_max must be a finite number > 0, got {self.ground_log_ratio_max!r}")
         if not (self.use_tokens or self.use_pair_columns):

@@ -54,7 +54,8 @@ def test_shipped_folder_and_card(shipped):
     card = json.loads((folder / "card.json").read_text())
     assert card["name"] == "park" and card["seed"] == 0 and card["preset"] == "sift"
     assert card["stop"]["rule"] in {"threshold", "patience", "max_epochs"}
-    assert card["train_config"]["threshold_scale"] == "initial"
+    # the recipe's lstm: block over the scenario config's train: section
+    assert card["train_config"]["patience"] == 3 and card["train_config"]["max_epochs"] == 2
     assert card["training_resolution"] == [620, 188]
     for name, entry in card["files"].items():
         assert entry["bytes"] == (folder / name).stat().st_size

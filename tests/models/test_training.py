@@ -202,6 +202,29 @@ def test_small_cue_biases_are_not_learned_with_the_rule_deviation_penalty(tmp_pa
         assert abs(correction) < 0.005
 
 
+@pytest.mark.parametrize("sigma, bound", [(0.01, 0.03), (0.2, None)])
+def test_the_learned_ratio_stays_within_the_cues_sigmas(tmp_path, sigma, bound):
+    """With ground_ratio_sigmas 3, a cue that says it is good to 1 % (fused sigma, pair column 10)
+    is moved by at most 3 % however far off it is (15 % here); one that says 20 % is corrected."""
+    net_conf = {
+        **CONF_NET,
+        **{"ground_step_idx": 6, "ground_count_idx": 7, "rot_valid_idx": 8, "dir_valid_idx": 9},
+        **{"ground_sigma_idx": 10, "ground_ratio_sigmas": 3.0},
+    }
+    seqs = [_cue_sequence(name, -0.15, seed=seed) for name, seed in (("a", 1), ("b", 3), ("v", 2))]
+    for seq in seqs:  # an 11th pair column: the cue's sigma
+        seq.pairs = np.concatenate([seq.pairs, np.full((len(seq.pairs), 1), sigma, np.float32)], 1)
+    conf = TrainConfig(max_epochs=25, patience=0, log_step_weight=1.0, net=net_conf)
+    fit(seqs[:2], seqs[2:], conf, tmp_path, progress=False)
+    net, _ = load_model(tmp_path)
+    correction = np.log(predict_sequence(net, seqs[2])[:, 2] / seqs[2].pairs[:, 6])
+    if bound is None:
+        assert np.median(correction) > 0.5 * -np.log1p(-0.15)
+    else:
+        assert np.abs(correction).max() <= bound + 1e-6
+        assert np.median(correction) > 0.5 * bound  # it moves as far as it may
+
+
 def test_threshold_on_the_initial_scale_fires_on_the_ratio(tmp_path):
     """threshold_scale: initial compares val_loss / the untrained model's val loss, a ratio every run
     can reach; the stop record gives the ratio it fired at."""

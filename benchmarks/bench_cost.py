@@ -59,7 +59,8 @@ def main() -> dict:
     manifest = read_manifest(features)
     methods = fit_baselines_for(conf, "all", features, runs)
     methods["pairvo_lstm"] = LstmMethod(train_lstm_for(conf, "all", features, runs))
-    seq = load_baseline_sequences(features, ["kitti_real"], "test", 128, camera_height_m=1.65)[0]
+    real_set = conf.real.real_sets[0]  # the report's first real clip (KITTI 06), as the demo extracted it
+    seq = load_baseline_sequences(features, [real_set], "test", 128, camera_height_m=1.65)[0]
     pairs = len(seq.tensors)
 
     reader = open_sequence(seq.source)

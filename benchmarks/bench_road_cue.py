@@ -38,7 +38,8 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-from benchmarks.common import SHARED_DATA, match_columns, step_ratio_stats, stream_pairs, write_results
+from benchmarks.common import SHARED_DATA, match_columns, stream_pairs, write_results
+from pipelines.report.road_cue import step_ratio_stats
 
 CLIPS = {"06": SHARED_DATA / "kitti" / "06-clip", "01": SHARED_DATA / "kitti" / "01-clip"}
 RENDER_SEED, RENDER_SEQUENCES, RENDER_FRAMES, CASE_FRAMES = 7, 4, 80, 100

@@ -104,21 +104,3 @@ def streamed_road_cue(results: list, cols: dict):
     from features.road_plane import road_cue
 
     return road_cue(cols, *match_columns(results))
-
-
-def step_ratio_stats(step: Any, true: Any, height: float, use: Any = None) -> dict:
-    """The road cue's ratio ``height × step / true`` (all (P,), ``use`` (P,) bool: the pairs to
-    count, default all) over the pairs where it is finite and positive: their count, the median
-    ratio and the median |ratio − 1| (None without any)."""
-    import numpy as np
-
-    with np.errstate(divide="ignore", invalid="ignore"):
-        r = height * np.asarray(step, np.float64) / np.asarray(true, np.float64)
-    ok = np.isfinite(r) & (r > 0) & (True if use is None else np.asarray(use, bool))
-    if not ok.any():
-        return {"pairs": 0, "median_ratio": None, "median_abs_error": None}
-    return {
-        "pairs": int(ok.sum()),
-        "median_ratio": float(np.median(r[ok])),
-        "median_abs_error": float(np.median(np.abs(r[ok] - 1))),
-    }

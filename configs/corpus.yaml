@@ -23,7 +23,7 @@ synth:                            # per scenario 12 training sequences x 400 fra
   - {scenario: night, split: val,   sequences: 2,  frames: 400, overrides: {photometry: {dusk_range: [0.0, 1.0]}}}
   - {scenario: night, split: test,  sequences: 2,  frames: 400, overrides: {photometry: {dusk_range: [0.0, 1.0]}}}
 report: report                    # configs/report.yaml, with these replacements (its features and runs: this
-report_overrides:                 # corpus's folders)
+report_overrides:                 # corpus's folders; its real: section, both real KITTI clips, as it is)
   seeds: [0, 1, 2]                # every trained method, every seed: the report gives mean +- std
   methods: [pairvo_lstm, ground_plane, ground_plane_tracked, geometric, geometric_oracle, flow_speed, deepvo]
   baselines: corpus_baselines     # configs/corpus_baselines.yaml: the baselines sized for this corpus
@@ -41,4 +41,5 @@ ship:
   seed: 0                         # whose weights ship (chosen before training: seed 0, not the best of three)
   to: models/pretrained
   names: [open_road, park, night, all]
-  real_scales: [1.0, 0.5]           # the real KITTI 06 clip through vo-infer's path as recorded (1226x370) and halved
+  real_scales: [1.0, 0.5]           # every real clip of the report's real.clips (KITTI 06 and 01) through vo-infer's path
+                                    # as recorded (1226x370, 1241x376) and halved: card key <set>/scale_<s>, e.g. kitti_06/scale_0.5

@@ -6,9 +6,14 @@ runs: outputs/runs                     # trained models (reused when their finge
 train_scenarios: [open_road, park, night, all]   # one model of each method per entry
 test_scenarios: [open_road, park, night]         # synthetic test splits (the matrix's columns)
 real:
-  clip: ../shared/data/kitti/06-clip   # real KITTI 06, frames 0-50 (read in place, never copied)
+  clips:                               # {test set name: real KITTI clip folder}: each a test set ("real") scored by
+                                       # every method, with its road-cue ratio and its own real-data goals (read in
+                                       # place, never copied; a name: lower-case letters, digits and _)
+    kitti_06: ../shared/data/kitti/06-clip   # real KITTI 06, frames 0-50: a suburban street, about 60 m
+    kitti_01: ../shared/data/kitti/01-clip   # real KITTI 01, frames 0-50: a highway on-ramp at about 20 m/s
   scale: 0.5                           # resized to the renderer's resolution (620x188 class)
-  derived_night: true                  # also derived-night copies ("derived"; pipelines.report.derived.NIGHT_VARIANTS):
+  derived_night: true                  # also derived-night copies of the FIRST clip only (kitti_06; "derived";
+                                       # pipelines.report.derived.NIGHT_VARIANTS):
                                        # true = both, false = none, or a list of names:
                                        # derived_night_dim (darkened, gain-noised, blurred) and
                                        # derived_night_lit (headlight cone, street-lamp pools, saturated
@@ -18,9 +23,9 @@ real:
                                        # on the real and derived sets: each set's frames streamed through
                                        # the feature stage once per method and scored against the ground
                                        # truth (the report's second Illumination table; the dataset's own
-                                       # setting is always added; ~30 s on 2 cores); false = off
+                                       # setting is always added; ~30 s on 2 cores for 06 and its copies); false = off
   model_from: all                      # which train scenario's models are scored on real data
-  camera_height_m: 1.65                # the real clip's camera height above the road (KITTI's car)
+  camera_height_m: 1.65                # the real clips' camera height above the road (KITTI's car, both clips)
 lstm:                                  # overrides of configs/scenarios/<name>.yaml's train: section
   max_epochs: 40
 seeds: [0]                             # training seeds: pairvo_lstm and the seeded baselines (deepvo, cnn_vo, cnn_bilstm_vo) are
@@ -37,7 +42,8 @@ turn_threshold_deg_s: 2.0              # a pair is "turning" when |ground-truth 
 paired_routes: {}                      # {night test set: day test set} rendered along the same route, e.g.
                                        # {open_road_night: open_road}: adds the day → night table (the day set's
                                        # models on both); a pair whose sets are not both tested is left out
-goals:                                 # the thresholds of the report's goals on the real clip (kitti_real, models
-                                       # from real.model_from); the other goals compare the LSTM with the baselines
+goals:                                 # the thresholds of the report's goals on each real clip (each of real.clips, a
+                                       # pass or fail per clip; models from real.model_from); the other goals compare
+                                       # the LSTM with the baselines
   real_drift_pct_max: 3.0              # final drift, anchored at the first GT pose, no alignment [% of distance]
   real_speed_rmse_mps_max: 1.0         # speed RMSE [m/s]

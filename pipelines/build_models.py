@@ -37,7 +37,7 @@ def format_summary(folders: list[Path], seconds: float) -> str:
             if mean is not None:
                 parts.append(f"{key} {mean:.2f}" + (f" ± {std:.2f}" if std is not None else "") + f" {unit}")
         for size, real in card["results"].get("real_stream", {}).items():
-            parts.append(f"real clip {size}: drift {real['drift_pct']:.2f} %")
+            parts.append(f"real clip {size}: drift {real['drift_pct']:.2f} %")  # size: <set>/scale_<s>
         lines.append(", ".join(parts))
     return "\n".join(lines)
 

@@ -15,6 +15,9 @@ import yaml
 import configs
 from pipelines.build_models import cli
 
+#: the real clips the tiny recipe's report scores and ships streams of: {set name: KITTI sequence}
+REAL_CLIPS = {"kitti_06": "06", "kitti_01": "01"}
+
 
 def tiny_recipe(root: Path, shared_data: Path) -> Path:
     """configs/corpus.yaml cut down: the park scenario, 12 frames a split, two seeds, two methods."""
@@ -28,7 +31,7 @@ def tiny_recipe(root: Path, shared_data: Path) -> Path:
         methods=["pairvo_lstm", "ground_plane"],
         lstm={**recipe["report_overrides"]["lstm"], "max_epochs": 2},
         real={
-            "clip": str(shared_data / "kitti" / "06-clip"),
+            "clips": {name: str(shared_data / "kitti" / f"{clip}-clip") for name, clip in REAL_CLIPS.items()},
             "derived_night": False,
             "compare_normalisations": False,
         },
@@ -62,8 +65,11 @@ def test_shipped_folder_and_card(shipped):
     assert card["results"]["seeds"] == [0, 1]
     assert len(park["values"]["ate_se3_m"]) == 2
     assert park["mean"]["ate_se3_m"] == pytest.approx(np.mean(park["values"]["ate_se3_m"]))
-    real = card["results"]["real_stream"]["scale_0.5"]
-    assert real["input_size"] == [613, 185] and np.isfinite(real["drift_pct"])
+    streams = card["results"]["real_stream"]
+    assert sorted(streams) == ["kitti_01/scale_0.5", "kitti_06/scale_0.5"]  # every real clip, every scale
+    assert streams["kitti_06/scale_0.5"]["input_size"] == [613, 185]
+    assert streams["kitti_01/scale_0.5"]["input_size"] == [620, 188]
+    assert all(np.isfinite(s["drift_pct"]) for s in streams.values())
     # no path of the machine that built it
     assert str(root) not in (folder / "model.onnx").read_bytes().decode("latin-1")
     assert str(root) not in (folder / "model.pt").read_bytes().decode("latin-1")

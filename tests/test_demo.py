@@ -43,7 +43,13 @@ def tiny_demo(tmp_path_factory, shared_data) -> Path:
 def test_demo_writes_the_report(tiny_demo):
     out = tiny_demo.parent
     results = json.loads((out / "results.json").read_text())
-    assert set(results["test_sets"]) == {"park", "kitti_real", "kitti_derived_night_dim", "kitti_derived_night_lit"}
+    assert set(results["test_sets"]) == {
+        "park",
+        "kitti_06",
+        "kitti_01",
+        "kitti_derived_night_dim",
+        "kitti_derived_night_lit",
+    }
     assert {c["data"] for c in results["cells"]} == {"synthetic", "real", "derived"}
     assert {c["method"] for c in results["cells"]} == {
         "pairvo_lstm",
@@ -58,11 +64,13 @@ def test_demo_writes_the_report(tiny_demo):
         "cnn_bilstm_vo",
     }
     assert "road-plane cue" in results["methods"]["ground_plane"]["description"]
-    real = next(c for c in results["cells"] if c["method"] == "geometric_oracle" and c["test"] == "kitti_real")
-    assert real["sequences"][0]["pairs"] == 50
+    for clip in ("kitti_06", "kitti_01"):  # both real clips, each scored by every method
+        real = next(c for c in results["cells"] if c["method"] == "geometric_oracle" and c["test"] == clip)
+        assert real["data"] == "real" and real["sequences"][0]["pairs"] == 50
+    assert set(results["road_cue"]) == {"kitti_06", "kitti_01"}
+    assert {g.get("set") for g in results["goals"] if "drift" in g["goal"]} == {"kitti_06", "kitti_01"}
     for c in results["cells"]:
         assert c["ate_se3_m"] is not None and c["ms_per_frame"] > 0
-    assert any("drift" in g["goal"] for g in results["goals"])
     md = (out / "report.md").read_text()
     assert "Metric ATE, SE(3) alignment" in md and "(real)" in md and "(derived)" in md
     assert set(results["illumination"]) == set(results["test_sets"])
@@ -72,9 +80,9 @@ def test_demo_writes_the_report(tiny_demo):
         assert ill["median_n_matches"] >= ill["median_n_psc_inliers"] >= 0
     assert "## Illumination" in md and "kitti_derived_night_lit (derived)" in md
     comparison = results["illumination_comparison"]
-    assert set(comparison["sets"]) == {"kitti_real", "kitti_derived_night_dim", "kitti_derived_night_lit"}
+    assert set(comparison["sets"]) == {"kitti_06", "kitti_01", "kitti_derived_night_dim", "kitti_derived_night_lit"}
     assert comparison["methods"][:2] == ["none", "auto"] and comparison["preset"] == "auto"
-    real = comparison["sets"]["kitti_real"]
+    real = comparison["sets"]["kitti_06"]
     assert real["methods"]["auto"] == real["methods"]["none"]  # auto leaves the day clip alone
     assert comparison["sets"]["kitti_derived_night_dim"]["methods"]["auto"]["share_frames_normalised"] == 1.0
     assert "## Illumination normalisation compared (real and derived sets)" in md

@@ -119,18 +119,18 @@ def test_compare_normalisations_on_a_tiny_sequence(tmp_path):
 
 
 def test_the_feature_stage_is_timed_from_the_comparison_when_it_streamed_the_real_clip(tmp_path):
-    """The comparison has already streamed kitti_real under the preset: the report takes that
+    """The comparison has already streamed kitti_06 under the preset: the report takes that
     time instead of decoding and streaming the clip once more (here nothing is there to read)."""
     from pipelines.report.data import feature_stage_timing
 
     comparison = {
         "preset": "auto",
         "feature_preset": "sift",
-        "sets": {"kitti_real": {"frames": 51, "stream_seconds": {"none": 2.0, "auto": 2.55}}},
+        "sets": {"kitti_06": {"frames": 51, "stream_seconds": {"none": 2.0, "auto": 2.55}}},
     }
-    timing = feature_stage_timing({}, tmp_path / "features", tmp_path / "missing", ["kitti_real"], comparison)
+    timing = feature_stage_timing({}, tmp_path / "features", tmp_path / "missing", ["kitti_06"], comparison)
     assert timing == {
-        "set": "kitti_real",
+        "set": "kitti_06",
         "frames": 51,
         "seconds": 2.55,
         "ms_per_frame": 50.0,
@@ -167,11 +167,11 @@ def test_the_normalisation_comparison_table(tmp_path):
         "preset": "auto",
         "feature_preset": "sift",
         "seconds": 1.0,
-        "sets": {"kitti_real": {"data": "real", **cmp}, "kitti_derived_night_dim": {"data": "derived", **cmp}},
+        "sets": {"kitti_06": {"data": "real", **cmp}, "kitti_derived_night_dim": {"data": "derived", **cmp}},
     }
     header, rows = comparison_rows(comparison)
     assert len(rows) == 4 and len(header) == len(rows[0]) == 9
-    assert rows[0][:2] == ["kitti_real (real)", "none"] and rows[1][1] == "auto (preset)"
+    assert rows[0][:2] == ["kitti_06 (real)", "none"] and rows[1][1] == "auto (preset)"
     assert rows[2][0] == "kitti_derived_night_dim (derived)"
     assert rows[0][2:] == rows[1][2:] and rows[0][4] == "0 / 4" and rows[0][7] == "0"
     results = {
@@ -188,7 +188,7 @@ def test_the_normalisation_comparison_table(tmp_path):
     }
     results = ReportResults.from_dict(results)
     md = render_markdown(results)
-    assert f"## {COMPARISON_TITLE}" in md and "| kitti_real (real) | auto (preset) |" in md
+    assert f"## {COMPARISON_TITLE}" in md and "| kitti_06 (real) | auto (preset) |" in md
     assert "zero rotation and straight ahead" in md
     page = render_html(results)
     assert COMPARISON_TITLE in page and "<td>auto (preset)</td>" in page
@@ -201,13 +201,13 @@ def test_the_comparison_runs_on_the_real_clip(tiny_features, shared_data, tmp_pa
     from pipelines.report.data import illumination_comparison
     from pipelines.report.derived import write_kitti_variant
 
-    write_kitti_variant(shared_data / "kitti" / "06-clip", tmp_path / "data" / "kitti_real", 0.5)
+    write_kitti_variant(shared_data / "kitti" / "06-clip", tmp_path / "data" / "kitti_06", 0.5)
     conf = build(RealConfig, {"compare_normalisations": ["none"]})
     comp = illumination_comparison(
-        conf, read_manifest(tiny_features), tiny_features, tmp_path / "data", ["kitti_real"], {"kitti_real": "real"}
+        conf, read_manifest(tiny_features), tiny_features, tmp_path / "data", ["kitti_06"], {"kitti_06": "real"}
     )
     assert comp["methods"] == ["none", "auto"] and comp["preset"] == "auto" and comp["feature_preset"] == "sift"
-    real = comp["sets"]["kitti_real"]
+    real = comp["sets"]["kitti_06"]
     assert real["data"] == "real" and real["pairs"] == 50 and real["reused"] == {"auto": "none"}
     raw = real["methods"]["none"]
     assert raw["pairs_not_ok"] == 0 and raw["median_n_ransac_inliers"] > 100
@@ -218,7 +218,7 @@ def test_the_comparison_runs_on_the_real_clip(tiny_features, shared_data, tmp_pa
             read_manifest(tiny_features),
             tiny_features,
             tmp_path / "data",
-            ["kitti_real"],
+            ["kitti_06"],
             {},
         )
         is None

@@ -57,7 +57,7 @@ def test_the_paper_tables_render():
 
     methods = ["pairvo_lstm", "geometric", "cnn_vo"]  # any configured method, none hard-coded
     trains = ["open_road", "park", "all"]
-    tests = ["open_road", "park", "open_road_night", "kitti_real"]
+    tests = ["open_road", "park", "open_road_night", "kitti_06"]
     cells = [c.to_dict() for c in _cells_for(methods, trains, tests)]
     assert cells[0]["t_rmse_pct"] == pytest.approx(1.0, rel=1e-6)  # pooled over both sequences
     assert cells[0]["motion_subsets"]["turning"]["n_pairs"] == 2 * 10
@@ -106,7 +106,7 @@ def test_the_paper_tables_render():
             }
         },
     }
-    timing = {"set": "kitti_real", "frames": 51, "seconds": 2.55, "ms_per_frame": 50.0, "feature_preset": "sift"}
+    timing = {"set": "kitti_06", "frames": 51, "seconds": 2.55, "ms_per_frame": 50.0, "feature_preset": "sift"}
     sections = paper_sections(results, conf, "all", costs, timing)
     results = dataclasses.replace(results, **sections)
     # Tables 1–3: one row per test set × sequence, in-scenario models, model_from for the real set,
@@ -116,7 +116,7 @@ def test_the_paper_tables_render():
         ("open_road", "open_road"),
         ("park", "park"),
         ("open_road_night", "open_road"),
-        ("kitti_real", "all"),
+        ("kitti_06", "all"),
     ]
     assert rows[0]["methods"]["geometric"]["t_rmse_pct"] == pytest.approx(2.0, rel=1e-6)
     header, table_rows = paper_rows(results)

@@ -4,8 +4,9 @@
    ``synthesize_paired_night``), train/val/test splits;
 2. extract FLANN_PSC-RANSAC features from every rendered sequence (``extract-features``);
 3. the scenario report (``scenario-report``): trains the LSTM per scenario (and on all three) and
-   the baselines (per seed when the report config lists several), prepares the real KITTI 06 clip
-   and its derived-night copies, evaluates every method everywhere and writes ``report.html``.
+   the baselines (per seed when the report config lists several), prepares the real KITTI clips
+   (``real.clips``: 06 and 01) and the derived-night copies of the first, evaluates every method
+   everywhere and writes ``report.html``.
 
 Every step is the library call its CLI makes, and every step reuses finished work (by fingerprint),
 so a second run only redoes what changed. The sizes are in the config: ``configs/demo.yaml`` (a few
@@ -68,9 +69,9 @@ class ShipConfig:
     to: Path = Path("models/pretrained")
     #: the train scenarios shipped, one model each
     names: tuple[str, ...] = TRAIN_SCENARIOS
-    #: the real clip is also run through the streaming session (vo-infer's path: frames resized to the
-    #: model's resolution by its own rule) after a resize by each of these factors (1: as recorded,
-    #: 1226×370; 0.5: the half-size camera a user may have)
+    #: each real clip of the report (``real.clips``) is also run through the streaming session (vo-infer's
+    #: path: frames resized to the model's resolution by its own rule) after a resize by each of these
+    #: factors (1: as recorded, 1226×370 / 1241×376; 0.5: the half-size camera a user may have)
     real_scales: tuple[float, ...] = (1.0, 0.5)
 
     def __post_init__(self) -> None:

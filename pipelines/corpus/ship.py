@@ -5,7 +5,8 @@ The shipped files hold no path of the machine that built them (the run's feature
 are dropped from the metadata, the ONNX file names its source ``model.pt``), so the same recipe
 and code give the same bytes in any checkout. The card records what the model was trained on,
 how its training stopped, and what it measured: every test set of the corpus report for each seed
-and their mean ± standard deviation, and the real KITTI clip streamed through vo-infer's path.
+and their mean ± standard deviation, and each real KITTI clip of the report (``real.clips``) streamed
+through vo-infer's path at each of ``ship.real_scales`` (``real_stream``: {"<set>/scale_<s>": figures}).
 """
 
 from __future__ import annotations
@@ -118,6 +119,22 @@ def stream_real_clip(model_dir: Path, clip: Path, scale: float, camera_height: f
     }
 
 
+def real_streams(
+    model_dir: Path, clips: dict[str, Path], scales: tuple[float, ...], camera_height: float, name: str
+) -> dict[str, dict]:
+    """:func:`stream_real_clip` of every real clip (``real.clips``: {set: folder}; one not there is
+    left out) at every scale → the card's ``real_stream``: {"<set>/scale_<s>": figures}."""
+    real = {}
+    for set_name, clip in clips.items():
+        if not Path(clip).is_dir():
+            continue
+        for s in scales:
+            key = f"{set_name}/scale_{s:g}"
+            real[key] = stream_real_clip(model_dir, Path(clip), s, camera_height)
+            logger.info("%s on the real clip %s: drift %.2f %%", name, key, real[key]["drift_pct"])
+    return real
+
+
 def model_card(name: str, conf: ChainConfig, result: ChainResult, run_dir: Path, meta: dict, real: dict) -> dict:
     """card.json of shipped model ``name`` (see the module docstring)."""
     assert conf.ship is not None
@@ -183,7 +200,7 @@ def ship_models(conf: ChainConfig, result: ChainResult, root: Path | None = None
     ship = conf.ship
     root = ship_root(conf, root)
     rc = result.report_config
-    clip = rc.real.clip if rc.real is not None else None
+    clips = dict(rc.real.clips or {}) if rc.real is not None else {}
     height = rc.real.camera_height_m if rc.real is not None else 1.65
     folders = []
     for name in ship.names:
@@ -192,11 +209,7 @@ def ship_models(conf: ChainConfig, result: ChainResult, root: Path | None = None
         with atomic_dir(root / name) as tmp:
             save_model(tmp / "model.pt", net, _portable_meta(meta))
             export_onnx(tmp / "model.pt", tmp / "model.onnx", source_name="model.pt")
-            real = {}
-            if clip is not None and Path(clip).is_dir():
-                for s in ship.real_scales:
-                    real[f"scale_{s:g}"] = stream_real_clip(tmp, Path(clip), s, height)
-                    logger.info("%s on the real clip ×%g: drift %.2f %%", name, s, real[f"scale_{s:g}"]["drift_pct"])
+            real = real_streams(tmp, clips, ship.real_scales, height, name)
             card = model_card(name, conf, result, run_dir, meta, real)
             card["files"] = {
                 f: {"bytes": (tmp / f).stat().st_size, "sha256": _sha256(tmp / f)} for f in ("model.pt", "model.onnx")

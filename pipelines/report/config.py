@@ -2,8 +2,9 @@
 :class:`ReportConfig`, checked when it is read.
 
 Unknown keys fail with ``file:line`` and the closest valid key (:func:`core.config.build`); so do
-bad values (an unknown method, night variant or normalisation, a turn threshold ≤ 0). Relative
-paths (``features``, ``runs``, ``real.clip``, a ``baselines`` path) are taken from a base folder:
+bad values (an unknown method, night variant or normalisation, a turn threshold ≤ 0, a real set
+name that is not a plain name or clashes with another test set's). Relative paths (``features``,
+``runs``, each ``real.clips`` folder, a ``baselines`` path) are taken from a base folder:
 the folder the command runs in for ``scenario-report`` (relative to the working directory, as
 the packaged ``report.yaml`` expects when run from the checkout), the one the demo names for
 ``make demo``. ``baselines`` may also be a config name (``baselines``: ``configs/baselines.yaml``
@@ -15,6 +16,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -25,13 +27,15 @@ from core.config import Located, build, closest
 from core.errors import InputError
 from core.limits import check_camera_height
 from core.metrics import TURN_THRESHOLD_DEG_S
-from core.scenarios import ALL, TRAIN_SCENARIOS
+from core.scenarios import ALL, SCENARIOS, TRAIN_SCENARIOS
 from features.detect import Normalise
 from models.data import DEFAULT_CAMERA_HEIGHT
 from pipelines.report.derived import NIGHT_VARIANTS
 
-#: the real test sets and the kind of their data: the clip, and one derived copy per night variant
-REAL_SETS = {"kitti_real": "real", **{f"kitti_{v}": "derived" for v in NIGHT_VARIANTS}}
+#: the derived-night test sets (kind "derived"), one per night variant, made from the first real clip
+DERIVED_SETS = {f"kitti_{v}": "derived" for v in NIGHT_VARIANTS}
+#: a real set's name: it names a scenario of the feature dataset (a Parquet partition) and a folder
+REAL_SET_NAME = re.compile(r"[a-z][a-z0-9_]*")
 #: the normalisations the report compares on its real and derived sets unless the config says otherwise
 COMPARE_NORMALISATIONS = ("none", "auto", "clahe", "blur_clahe")
 #: the keys a report config must give (the others have defaults)
@@ -62,13 +66,50 @@ def _choices(value: Any, what: str, valid: list[str], unknown_word: str) -> bool
     return tuple(value)
 
 
+def _refuse_clip(clips: Any, name: Any, what: str) -> None:
+    """Refuse ``real.clips``' entry ``name``: InputError at its line when ``clips`` came from a file
+    (a :class:`Located` mapping), else ValueError (:func:`core.config.build` adds the file)."""
+    source = getattr(clips, "source", None)
+    if source:
+        raise InputError(source, what, line=getattr(clips, "lines", {}).get(name))
+    raise ValueError(what)
+
+
+def _clip_folders(value: Any) -> Located:
+    """``real.clips`` as {set name: folder Path}, a :class:`Located` mapping that keeps each name's
+    line (a bad entry, or later a missing folder, is reported there: :func:`check_real_clips`)."""
+    if value is None:
+        return Located()
+    if not isinstance(value, Mapping):
+        raise ValueError(f"real.clips must map a test set name to a real KITTI clip folder, got {value!r}")
+    folders: dict[str, str] = {}
+    for name, folder in value.items():
+        if not isinstance(name, str) or not REAL_SET_NAME.fullmatch(name):
+            _refuse_clip(value, name, f"real.clips: set name {name!r} must be lower-case letters, digits and _")
+        if name in DERIVED_SETS or name in TRAIN_SCENARIOS:
+            taken = "a derived-night set" if name in DERIVED_SETS else "a train scenario"
+            _refuse_clip(value, name, f"real.clips: set name {name!r} is {taken}'s name; give the clip another name")
+        if not isinstance(folder, (str, os.PathLike)) or not str(folder):
+            _refuse_clip(value, name, f"real.clips.{name} must be a folder (a real KITTI clip), got {folder!r}")
+        key = os.path.normpath(str(folder))
+        if key in folders:
+            _refuse_clip(value, name, f"real.clips: {folders[key]} and {name} are the same folder {str(folder)!r}")
+        folders[key] = name
+    return Located(
+        {k: Path(v) for k, v in value.items()},
+        getattr(value, "source", None),
+        getattr(value, "lines", None),
+        getattr(value, "line", None),
+    )
+
+
 @dataclass(frozen=True)
 class GoalsConfig:
-    """The thresholds of the report's goals on the real clip (the other goals compare methods)."""
+    """The thresholds of the report's goals on each real clip (the other goals compare methods)."""
 
-    #: the LSTM's final drift on ``kitti_real`` (anchored, unaligned) at most this [% of distance]
+    #: the LSTM's final drift on each real clip (anchored, unaligned) at most this [% of distance]
     real_drift_pct_max: float = 3.0
-    #: the LSTM's speed RMSE on ``kitti_real`` at most this [m/s]
+    #: the LSTM's speed RMSE on each real clip at most this [m/s]
     real_speed_rmse_mps_max: float = 1.0
 
     def __post_init__(self) -> None:
@@ -78,25 +119,26 @@ class GoalsConfig:
 
 @dataclass(frozen=True)
 class RealConfig:
-    """``real:``: the real KITTI clip, its derived-night copies and what is measured on them."""
+    """``real:``: the real KITTI clips, the derived-night copies of the first and what is measured on them."""
 
-    #: the real KITTI 06 clip (KITTI layout, read in place); none: no real test sets
-    clip: Path | None = None
+    #: {test set name: real KITTI clip folder (KITTI layout, read in place)}, each a test set of kind
+    #: "real" scored by every method, in this order; none or empty: no real test sets
+    clips: Mapping[str, Any] | None = None
     #: resize factor to the renderer's resolution
     scale: float = 0.5
-    #: derived-night copies (:data:`pipelines.report.derived.NIGHT_VARIANTS`): true = all, false = none, or names
+    #: derived-night copies of the first clip (:data:`pipelines.report.derived.NIGHT_VARIANTS`): true = all,
+    #: false = none, or names
     derived_night: bool | tuple[str, ...] | None = True
     #: illumination normalisations compared on the real and derived sets: true = :data:`COMPARE_NORMALISATIONS`,
     #: false or [] = off, or ``features.detect.Normalise`` names
     compare_normalisations: bool | tuple[str, ...] | None = True
     #: the train scenario whose models are scored on real data (the last one trained when it is not)
     model_from: str = ALL
-    #: the real clip's camera height above the road [m]
+    #: the real clips' camera height above the road [m] (one car, one camera mount)
     camera_height_m: float = DEFAULT_CAMERA_HEIGHT
 
     def __post_init__(self) -> None:
-        clip = None if self.clip in (None, "") else Path(self.clip)
-        object.__setattr__(self, "clip", clip)
+        object.__setattr__(self, "clips", _clip_folders(self.clips))
         object.__setattr__(self, "scale", float(self.scale))
         try:  # the range every reader of a camera height accepts (core.limits)
             height = check_camera_height(self.camera_height_m, what="real.camera_height_m")
@@ -113,6 +155,35 @@ class RealConfig:
                 self.compare_normalisations, "real.compare_normalisations", [m.value for m in Normalise], "method"
             ),
         )
+
+    @property
+    def real_sets(self) -> list[str]:
+        """The real clips' set names, in the config's order."""
+        return list(self.clips or {})
+
+    @property
+    def derived_from(self) -> str | None:
+        """The real set the derived-night copies are made from: the first clip (None without clips)."""
+        return next(iter(self.clips or {}), None)
+
+    def set_kinds(self) -> dict[str, str]:
+        """{set name: "real" or "derived"} of every test set the real clips make (the derived ones
+        only where ``derived_night`` asks for them and there is a clip to derive them from)."""
+        derived = [f"kitti_{v}" for v in night_variants(self)] if self.clips else []
+        return {**dict.fromkeys(self.real_sets, "real"), **{d: DERIVED_SETS[d] for d in derived}}
+
+
+def check_real_clips(real: RealConfig) -> None:
+    """Every ``real.clips`` folder is there, else InputError at its line of the config (the folder
+    itself when the config did not come from a file)."""
+    clips = real.clips or Located()
+    for name, folder in clips.items():
+        if not Path(folder).is_dir():
+            source, line = getattr(clips, "source", None), getattr(clips, "lines", {}).get(name)
+            what = f"real.clips.{name}: the real KITTI clip {str(folder)!r} is not a folder (see ../shared/data)"
+            if source is None:
+                raise InputError(folder, f"real.clips.{name}: the real KITTI clip is missing")
+            raise InputError(source, what, line=line)
 
 
 def night_variants(real: RealConfig) -> list[str]:
@@ -200,6 +271,11 @@ class ReportConfig:
         ):
             raise ValueError(f"paired_routes must map a night test set to its day test set, got {paired!r}")
         object.__setattr__(self, "paired_routes", dict(paired))
+        synthetic = {*self.test_scenarios, *SCENARIOS, *paired, *paired.values()}
+        assert self.real is not None  # filled above
+        for name in self.real.real_sets:
+            if name in synthetic:
+                _refuse_clip(self.real.clips, name, f"real.clips: set name {name!r} is also a synthetic test set's")
         try:
             v = float(self.turn_threshold_deg_s)
         except (TypeError, ValueError):
@@ -237,8 +313,18 @@ class ReportConfig:
             features=under(self.features) or self.features,
             runs=under(self.runs) or self.runs,
             baselines=baselines,
-            real=dataclasses.replace(self.real, clip=under(self.real.clip) or self.real.clip),
+            real=dataclasses.replace(self.real, clips=_resolved_clips(self.real.clips or Located(), under)),
         )
+
+
+def _resolved_clips(clips: Mapping[str, Any], under) -> Located:
+    """``clips`` with each relative folder taken from the base (``under``), keeping their lines."""
+    return Located(
+        {k: under(Path(v)) or Path(v) for k, v in clips.items()},
+        getattr(clips, "source", None),
+        getattr(clips, "lines", None),
+        getattr(clips, "line", None),
+    )
 
 
 def _seeds(value: Any) -> tuple[int, ...]:

@@ -18,7 +18,7 @@ from features.pair import FeatureConfig
 from pipelines.dataset import extract
 from pipelines.dataset.sources import Source
 from pipelines.readers import open_sequence
-from pipelines.report.config import REAL_SETS, RealConfig, night_variants, normalisation_methods
+from pipelines.report.config import RealConfig, check_real_clips, night_variants, normalisation_methods
 from pipelines.report.derived import NIGHT_VARIANTS, write_kitti_variant
 from pipelines.report.illumination import compare_normalisations, stream_results
 
@@ -29,17 +29,20 @@ NA = "n/a"
 
 
 def prepare_real_sets(real: RealConfig, features: Path, data_dir: Path) -> list[str]:
-    """Write the resized real clip and its derived-night copies under ``data_dir`` (KITTI layout,
-    one folder per set) and extract them into ``features``; → the set names (none without a clip)."""
-    if real.clip is None:
+    """Write each resized real clip and the derived-night copies of the first under ``data_dir``
+    (KITTI layout, one folder per set) and extract them into ``features``; → the set names (none
+    without a clip). A missing clip folder is an InputError at its line of the config."""
+    if not real.clips:
         return []
-    clip = real.clip
-    if not clip.is_dir():
-        raise InputError(clip, "the real KITTI clip is missing (expected ../shared/data/kitti/06-clip)")
-    sources = [Source(f"kitti:{write_kitti_variant(clip, data_dir / 'kitti_real', real.scale)}", "kitti_real", "test")]
+    check_real_clips(real)
+    sources = [
+        Source(f"kitti:{write_kitti_variant(Path(clip), data_dir / name, real.scale)}", name, "test")
+        for name, clip in real.clips.items()
+    ]
+    first = Path(next(iter(real.clips.values())))  # the derived nights: the first clip's only (their cost)
     for variant in night_variants(real):
         name = f"kitti_{variant}"
-        night = write_kitti_variant(clip, data_dir / name, real.scale, night=NIGHT_VARIANTS[variant])
+        night = write_kitti_variant(first, data_dir / name, real.scale, night=NIGHT_VARIANTS[variant])
         sources.append(Source(f"kitti:{night}", name, "test"))
     manifest = read_manifest(features)
     if manifest is None:
@@ -76,7 +79,7 @@ def illumination_comparison(
         try:
             reader = open_sequence(f"kitti:{data_dir / name}")
             sets[name] = {
-                "data": kinds.get(name, REAL_SETS.get(name, "real")),
+                "data": kinds.get(name, "real"),
                 **compare_normalisations(reader, fconf, methods),
             }
         except InputError as exc:
@@ -91,29 +94,28 @@ def feature_stage_timing(
 ) -> dict | None:
     """The streaming feature stage's time per frame (what ``vo-infer`` runs before the model:
     :class:`features.pair.PairStream` under the feature dataset's config, detection, description,
-    matching, PSC-RANSAC, road plane), measured once here on the real clip ``kitti_real`` (without it,
-    on the first test sequence the dataset holds). Frames are decoded before the clock starts. None when no
-    sequence can be read. When the illumination ``comparison`` already streamed the real clip under
-    the dataset's own setting, its time is used instead of streaming the clip again."""
+    matching, PSC-RANSAC, road plane), measured once here on the first of ``real_sets`` (the first
+    real clip; without one, on the first test sequence the dataset holds). Frames are decoded before
+    the clock starts. None when no sequence can be read. When the illumination ``comparison``
+    already streamed that set under the dataset's own setting, its time is used instead of
+    streaming it again."""
     comp = comparison or {}
-    done = (comp.get("sets") or {}).get("kitti_real")
+    timed = real_sets[0] if real_sets else None
+    done = (comp.get("sets") or {}).get(timed) if timed else None
     preset = comp.get("preset")
     if done and preset in done.get("stream_seconds", {}):
         seconds = done["stream_seconds"][preset]
         return {
-            "set": "kitti_real",
+            "set": timed,
             "frames": done["frames"],
             "seconds": seconds,
             "ms_per_frame": 1e3 * seconds / max(done["frames"], 1),
             "feature_preset": comp["feature_preset"],
         }
-    if "kitti_real" in real_sets:
-        name, source = "kitti_real", f"kitti:{data_dir / 'kitti_real'}"
+    if timed is not None:
+        name, source = timed, f"kitti:{data_dir / timed}"
     else:
-        test = sorted(
-            (e for e in manifest.get("sequences", []) if e.get("split") == "test" and e.get("source")),
-            key=lambda e: e.get("scenario") != "kitti_real",
-        )  # the real clip if the dataset has it
+        test = [e for e in manifest.get("sequences", []) if e.get("split") == "test" and e.get("source")]
         if not test:
             return None
         name, source = f"{test[0]['scenario']}/{test[0]['sequence']}", test[0]["source"]

@@ -9,7 +9,7 @@ import numpy as np
 
 from core.geometry import compose_relative
 from core.metrics import Alignment
-from pipelines.report.config import REAL_SETS, ReportConfig
+from pipelines.report.config import ReportConfig
 from pipelines.report.scoring import Cell
 
 
@@ -27,6 +27,8 @@ def report_figures(
     from pipelines.common.plots import plot_heatmap, plot_methods_top_down  # matplotlib only when drawing
 
     figs: dict[str, list[Path]] = {"trajectories": [], "matrices": []}
+    assert config.real is not None  # ReportConfig.__post_init__ fills it
+    kinds = config.real.set_kinds()
     for test, seqs in test_sets.items():
         train = test if test in config.train_scenarios else model_from_real
         for seq in seqs:
@@ -43,7 +45,7 @@ def report_figures(
                     ests,
                     Alignment.SE3,
                     fig_dir / f"traj-{stem}.png",
-                    title=f"{seq.tensors.name} ({REAL_SETS.get(test, 'synthetic')}), models trained on {train}",
+                    title=f"{seq.tensors.name} ({kinds.get(test, 'synthetic')}), models trained on {train}",
                 )
             )
     cols = list(test_sets)
@@ -58,7 +60,7 @@ def report_figures(
             plot_heatmap(
                 mat,
                 [f"train {t}" for t in trains],
-                [f"{c} ({REAL_SETS.get(c, 'synthetic')})" for c in cols],
+                [f"{c} ({kinds.get(c, 'synthetic')})" for c in cols],
                 fig_dir / f"matrix-{method}.png",
                 title=f"{method}: metric ATE (SE(3)) [m]",
                 label="ATE [m]",

@@ -1,16 +1,18 @@
 """The report's grid: every method trained on every train scenario, scored on every test set.
 
 :func:`run_grid` trains what is missing (every trained artefact is keyed by a fingerprint and
-reused), prepares the real test data (the KITTI 06 clip resized to the renderer's resolution, and
-its derived-night copies; :mod:`pipelines.report.data`), then evaluates
+reused), prepares the real test data (each real KITTI clip of ``real.clips`` resized to the
+renderer's resolution, and the derived-night copies of the first; :mod:`pipelines.report.data`),
+then evaluates
 
 * rows: method × train scenario (``open_road``, ``park``, ``night``, ``all``);
 * columns: the synthetic test split of each scenario (and each paired night set the dataset
-  holds), ``kitti_real``, ``kitti_derived_night_dim`` and ``kitti_derived_night_lit``;
+  holds), each real clip (``kitti_06``, ``kitti_01`` in the packaged config),
+  ``kitti_derived_night_dim`` and ``kitti_derived_night_lit``;
 
 and returns a :class:`~pipelines.report.results.ReportResults` with the cells, the paper-shaped
-sections, the illumination tables, the figures and the timings. Every number carries the kind of
-its test data: ``synthetic``, ``real`` or ``derived``.
+sections, the illumination tables, each real clip's road-cue ratio, the figures and the timings.
+Every number carries the kind of its test data: ``synthetic``, ``real`` or ``derived``.
 """
 
 from __future__ import annotations
@@ -30,7 +32,7 @@ from core.geometry import compose_relative
 from core.timing import StageClock
 from features.dataset import read_manifest
 from models.data import DEFAULT_CAMERA_HEIGHT
-from pipelines.report.config import REAL_SETS, ReportConfig
+from pipelines.report.config import ReportConfig
 from pipelines.report.data import feature_stage_timing, illumination, illumination_comparison, prepare_real_sets
 from pipelines.report.figures import report_figures
 from pipelines.report.methods import (
@@ -43,6 +45,7 @@ from pipelines.report.methods import (
 )
 from pipelines.report.paper import paper_sections
 from pipelines.report.results import ReportResults, goals, method_table, notes, now_utc
+from pipelines.report.road_cue import road_cue_ratios
 from pipelines.report.scoring import Cell, generalization, score
 from pipelines.report.spread import seed_spread
 from pipelines.training.scenario import load_scenario_config
@@ -201,7 +204,8 @@ def run_grid(config: ReportConfig, out: Path) -> ReportResults:
     manifest = read_manifest(features)
     assert manifest is not None  # checked above; prepare_real_sets only adds to the dataset
     test_sets = load_test_sets(config, manifest, real_sets)
-    kinds = {name: REAL_SETS.get(name, "synthetic") for name in test_sets}
+    real_kinds = config.real.set_kinds()
+    kinds = {name: real_kinds.get(name, "synthetic") for name in test_sets}
     model_from_real = config.real_model_from
     with clock.stage("train_and_score"):
         found = evaluate(config, test_sets, kinds)
@@ -236,6 +240,7 @@ def run_grid(config: ReportConfig, out: Path) -> ReportResults:
         notes=[*notes(config), *found.notes],
         figures=figures,
         seed_spread=seed_spread(found.seed_cells, found.seeded, config.methods),
+        road_cue=road_cue_ratios(test_sets, kinds, config.real.camera_height_m) or None,
     )
     results = dataclasses.replace(
         results, **paper_sections(results, config, model_from_real, found.costs, feature_timing)

@@ -17,7 +17,7 @@ def _goal_line(goal: dict) -> str:
     figures = ", ".join(
         f"{k} {fmt(v) if not isinstance(v, dict) else {kk: fmt(vv) for kk, vv in v.items()}}"
         for k, v in goal.items()
-        if k not in ("goal", "met")
+        if k not in ("goal", "met", "set")  # the set is named in the goal's text
     )
     return f"- {'MET' if goal['met'] else 'NOT MET'}: {goal['goal']} — " + figures
 

@@ -14,12 +14,12 @@ from pipelines.report.config import ReportConfig
 from pipelines.report.methods import DESCRIPTIONS, ORACLES
 
 #: the optional sections, written to results.json only when the grid produced them
-_OPTIONAL = ("illumination_comparison", "seed_spread")
+_OPTIONAL = ("illumination_comparison", "seed_spread", "road_cue")
 
 
 @dataclass(frozen=True)
 class ReportResults:
-    """Everything the report shows. The fields up to ``seed_spread`` are results.json
+    """Everything the report shows. The fields up to ``road_cue`` are results.json
     (:meth:`to_dict`, in this order); ``figures`` and ``stage_seconds`` are this run's own.
 
     ``cells``: one :meth:`pipelines.report.scoring.Cell.to_dict` per method × train × test;
@@ -44,6 +44,8 @@ class ReportResults:
     illumination_comparison: dict | None = None
     #: the spread over training seeds (:func:`pipelines.report.spread.seed_spread`); None: one seed
     seed_spread: dict | None = None
+    #: each real clip's road-cue ratio (:func:`pipelines.report.road_cue.road_cue_ratios`); None: no real clip
+    road_cue: dict | None = None
     #: {"matrices": [png], "trajectories": [png]}: the figures the HTML page embeds
     figures: dict[str, list[Path]] = field(default_factory=lambda: {"matrices": [], "trajectories": []})
     #: seconds per stage of this run (logged; not in results.json)
@@ -74,7 +76,7 @@ def goals(
     config: ReportConfig, cells: list[dict], generalization_ate: dict[str, float | None], model_from_real: str
 ) -> list[dict]:
     """The report's goals, each {"goal": text, "met": bool, and the figures it compares}; the
-    thresholds on the real clip are ``config.goals``'."""
+    thresholds on each real clip are ``config.goals``' (those goals name their clip under ``set``)."""
     methods = config.methods
 
     def cell(m, tr, te):
@@ -98,26 +100,7 @@ def goals(
                 "baselines": others,
             }
         )
-    real = cell("pairvo_lstm", model_from_real, "kitti_real")
-    if real is not None:
-        assert config.goals is not None  # ReportConfig.__post_init__ fills it
-        drift_max, speed_max = config.goals.real_drift_pct_max, config.goals.real_speed_rmse_mps_max
-        out.append(
-            {
-                "goal": f"real KITTI 06 clip: drift (anchored at the first GT pose, no alignment) "
-                f"<= {drift_max:g} % of distance (model trained on rendered "
-                f"{model_from_real} data only)",
-                "met": bool(real["drift_pct"] is not None and real["drift_pct"] <= drift_max),
-                "value": real["drift_pct"],
-            }
-        )
-        out.append(
-            {
-                "goal": f"real KITTI 06 clip: speed RMSE <= {speed_max:g} m/s",
-                "met": bool(real["speed_rmse_mps"] is not None and real["speed_rmse_mps"] <= speed_max),
-                "value": real["speed_rmse_mps"],
-            }
-        )
+    out += _real_goals(config, cell, model_from_real)
     gen_lstm, gen_deepvo = generalization_ate.get("pairvo_lstm"), generalization_ate.get("deepvo")
     if gen_lstm is not None and gen_deepvo is not None:
         out.append(
@@ -126,6 +109,36 @@ def goals(
                 "met": bool(gen_lstm < gen_deepvo),
                 "lstm": gen_lstm,
                 "deepvo": gen_deepvo,
+            }
+        )
+    return out
+
+
+def _real_goals(config: ReportConfig, cell, model_from_real: str) -> list[dict]:
+    """The goals on each real clip (``real.clips``): the LSTM's drift and speed RMSE, each against
+    its threshold of ``config.goals``, a pass or fail per clip."""
+    assert config.goals is not None and config.real is not None  # ReportConfig.__post_init__ fills them
+    drift_max, speed_max = config.goals.real_drift_pct_max, config.goals.real_speed_rmse_mps_max
+    out = []
+    for name in config.real.real_sets:
+        real = cell("pairvo_lstm", model_from_real, name)
+        if real is None:
+            continue
+        out.append(
+            {
+                "goal": f"real KITTI clip {name} (real): drift (anchored at the first GT pose, no alignment) "
+                f"<= {drift_max:g} % of distance (model trained on rendered {model_from_real} data only)",
+                "met": bool(real["drift_pct"] is not None and real["drift_pct"] <= drift_max),
+                "set": name,
+                "value": real["drift_pct"],
+            }
+        )
+        out.append(
+            {
+                "goal": f"real KITTI clip {name} (real): speed RMSE <= {speed_max:g} m/s",
+                "met": bool(real["speed_rmse_mps"] is not None and real["speed_rmse_mps"] <= speed_max),
+                "set": name,
+                "value": real["speed_rmse_mps"],
             }
         )
     return out
@@ -155,16 +168,28 @@ def notes(config: ReportConfig) -> list[str]:
         "Drift is the final position error, in % of the ground-truth path length, of the estimate anchored at "
         "the first ground-truth pose (gt_0 · est_0⁻¹ · est_i) with no alignment; results.json also keeps the "
         "SE(3)-aligned final error as drift_se3_pct.",
-        "kitti_real: real KITTI 06 frames 0-50, resized to the renderer's resolution. Derived from the same "
-        "real frames (real geometry and motion, simulated night photometry): kitti_derived_night_dim, darkened "
-        "uniformly, gain-noised and blurred; kitti_derived_night_lit, the day image relit before the same "
-        "sensor chain by a headlight cone on the road ahead, pools under street lamps placed in the world "
-        "along the ground-truth path, and the lamp heads saturated with bloom (a road-plane photometric "
-        "approximation, pipelines.report.derived). All other test sets are rendered (synthetic).",
+        _real_note(config),
         "Illumination: the share of each test set's frames by the normalisation they got before detection "
         "(the pairs table's norm0/norm1; n/a where the dataset predates them), and the median matches and "
         "PSC inliers per pair.",
     ]
+
+
+def _real_note(config: ReportConfig) -> str:
+    """The note on where the real and derived test sets come from."""
+    assert config.real is not None  # ReportConfig.__post_init__ fills it
+    clips = config.real.clips or {}
+    listed = ", ".join(f"{name} ({Path(folder).name})" for name, folder in clips.items()) or "none"
+    return (
+        f"Real test sets (real): the real KITTI clips {listed}, resized by {config.real.scale:g} to the "
+        f"renderer's resolution; each is scored by every method, with its road-cue ratio. Derived from the "
+        f"real frames of the first, {config.real.derived_from} (real geometry and motion, simulated night "
+        "photometry): kitti_derived_night_dim, darkened uniformly, gain-noised and blurred; "
+        "kitti_derived_night_lit, the day image relit before the same sensor chain by a headlight cone on the "
+        "road ahead, pools under street lamps placed in the world along the ground-truth path, and the lamp "
+        "heads saturated with bloom (a road-plane photometric approximation, pipelines.report.derived). All "
+        "other test sets are rendered (synthetic)."
+    )
 
 
 def now_utc() -> str:

@@ -12,6 +12,7 @@ from core.scenarios import TRAIN_SCENARIOS
 from pipelines.report.data import NA
 from pipelines.report.paper import DAY_NIGHT_KEYS
 from pipelines.report.results import ReportResults
+from pipelines.report.road_cue import CUE_COLUMNS
 
 
 class Table(NamedTuple):
@@ -39,6 +40,7 @@ DAY_NIGHT_TITLE = "Day → night on the same route"
 COST_TITLE = "Cost per method"
 ILLUMINATION_TITLE = "Illumination: frames by normalisation, matches and PSC inliers per pair"
 COMPARISON_TITLE = "Illumination normalisation compared (real and derived sets)"
+ROAD_CUE_TITLE = "Road cue on the real clips: camera height × cue step / true step"
 
 
 def fmt(v, digits=3) -> str:
@@ -298,9 +300,39 @@ def _comparison_caption(comparison: dict) -> str:
     )
 
 
+def road_cue_rows(road_cue: dict) -> tuple[list[str], list[list[str]]]:
+    """The road-cue table from results.json's ``road_cue``: one row per real clip, the per-pair
+    and the fused cue's median ratio and median |ratio − 1|."""
+    header = ["test set", "pairs"] + [
+        f"{column} {figure}"
+        for column in CUE_COLUMNS
+        for figure in ("pairs with a cue", "median ratio", "median |ratio − 1|")
+    ]
+    rows = []
+    for name, v in (road_cue or {}).items():
+        cells = []
+        for column in CUE_COLUMNS:
+            s = v.get(column) or {}
+            cells += [str(s.get("pairs", 0)), fmt(s.get("median_ratio")), fmt(s.get("median_abs_error"))]
+        rows.append([f"{name} ({v['data']})", str(v["pairs"])] + cells)
+    return header, rows
+
+
+def _road_cue_caption(road_cue: dict) -> str:
+    heights = sorted({v["camera_height_m"] for v in (road_cue or {}).values()})
+    return (
+        f"Each real clip's road cue in metres: {', '.join(f'{h:g}' for h in heights)} m (real.camera_height_m) × "
+        "the cue's step / the true step, over the clip's pairs where the cue is finite and positive, from the "
+        "clip's own feature tables (real data). road_step: the road plane under the camera, pair by pair; "
+        "road_step_fused: that cue fused with the scale carried through tracked points (the step "
+        "ground_plane_tracked and the LSTM's prior take). 1 is a cue that is metric once multiplied by the "
+        'camera height. "–": no pair with a cue.'
+    )
+
+
 def data_tables(results: ReportResults) -> list[Table]:
     """Every data table the results hold, in the report's order: the matrices, the paper-shaped
-    tables, the illumination table and the normalisation comparison."""
+    tables, the illumination table, the normalisation comparison and the real clips' road cue."""
     out = [Table(title, *matrix_rows(results, key)) for key, title in MATRICES]
     if results.paper_by_sequence:
         out.append(Table(PAPER_TITLE, *paper_rows(results), _paper_caption(results)))
@@ -322,4 +354,6 @@ def data_tables(results: ReportResults) -> list[Table]:
                 _comparison_caption(results.illumination_comparison),
             )
         )
+    if results.road_cue:
+        out.append(Table(ROAD_CUE_TITLE, *road_cue_rows(results.road_cue), _road_cue_caption(results.road_cue)))
     return out

@@ -141,7 +141,7 @@ def two_seed_report(tiny_features, tmp_path_factory):
         train_scenarios=("park",),
         test_scenarios=("park",),
         methods=("pairvo_lstm", "geometric", "deepvo"),
-        real=RealConfig(clip=None, compare_normalisations=False),
+        real=RealConfig(clips=None, compare_normalisations=False),
         lstm={"max_epochs": 2},
         baselines=root / "baselines.yaml",
         seeds=(0, 1),

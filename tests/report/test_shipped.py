@@ -24,7 +24,7 @@ def _report(features, runs, **fields):
         train_scenarios=("park",),
         test_scenarios=("park",),
         methods=("pairvo_lstm", "pairvo_shipped"),
-        real=RealConfig(clip=None, compare_normalisations=False),
+        real=RealConfig(clips=None, compare_normalisations=False),
         lstm={"max_epochs": 1},
         **fields,
     )

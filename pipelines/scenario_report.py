@@ -34,7 +34,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--camera-height",
         type=guards.camera_height,
         metavar="M",
-        help=f"the real clip's camera height above the road in metres, {CAMERA_HEIGHT_RANGE} (overrides "
+        help=f"the real clips' camera height above the road in metres, {CAMERA_HEIGHT_RANGE} (overrides "
         "real.camera_height_m; rendered sequences carry their own)",
     )
     p.add_argument("-v", "--verbose", action="store_true")

@@ -90,3 +90,20 @@ def test_retraining_from_scratch_gives_the_same_bytes(shipped):
     assert cli(["--config", str(recipe), "--to", str(root / "again"), "--no-progress"]) == 0
     for f, data in before.items():
         assert (root / "again" / "park" / f).read_bytes() == data, f
+
+
+def test_every_real_clip_is_streamed_at_every_scale(tmp_path, monkeypatch):
+    """The card's real_stream: one entry per real clip of the report × ship.real_scales, keyed
+    <set>/scale_<s>; a clip whose folder is not there is left out."""
+    import pipelines.corpus.ship as ship
+
+    calls = []
+    monkeypatch.setattr(
+        ship, "stream_real_clip", lambda model, clip, s, h: calls.append((clip.name, s, h)) or {"drift_pct": s}
+    )
+    (tmp_path / "06-clip").mkdir()
+    (tmp_path / "01-clip").mkdir()
+    clips = {"kitti_06": tmp_path / "06-clip", "kitti_01": tmp_path / "01-clip", "gone": tmp_path / "no-clip"}
+    real = ship.real_streams(tmp_path / "model", clips, (1.0, 0.5), 1.65, "park")
+    assert list(real) == ["kitti_06/scale_1", "kitti_06/scale_0.5", "kitti_01/scale_1", "kitti_01/scale_0.5"]
+    assert calls == [("06-clip", 1.0, 1.65), ("06-clip", 0.5, 1.65), ("01-clip", 1.0, 1.65), ("01-clip", 0.5, 1.65)]

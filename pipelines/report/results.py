@@ -179,7 +179,9 @@ def _real_note(config: ReportConfig) -> str:
     """The note on where the real and derived test sets come from."""
     assert config.real is not None  # ReportConfig.__post_init__ fills it
     clips = config.real.clips or {}
-    listed = ", ".join(f"{name} ({Path(folder).name})" for name, folder in clips.items()) or "none"
+    if not clips:
+        return "No real test set (real.clips is empty): every test set is rendered (synthetic)."
+    listed = ", ".join(f"{name} ({Path(folder).name})" for name, folder in clips.items())
     return (
         f"Real test sets (real): the real KITTI clips {listed}, resized by {config.real.scale:g} to the "
         f"renderer's resolution; each is scored by every method, with its road-cue ratio. Derived from the "

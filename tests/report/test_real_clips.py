@@ -155,8 +155,8 @@ def test_each_real_clip_is_a_test_set_with_its_road_cue_ratio(two_clip_report):
         for column in ("road_step", "road_step_fused"):
             s = cue[column]
             assert 40 <= s["pairs"] <= 50, (name, column)  # a road plane under the camera in most pairs
-            assert 0.5 < s["median_ratio"] < 1.5, (name, column)  # metres within a factor of the truth
-            assert s["median_abs_error"] == pytest.approx(s["median_abs_error"]) and s["median_abs_error"] < 0.5
+            # real, halved: the benchmark (bench_real_clips, half size) measures 0.99-1.01, |r − 1| 0.02-0.06
+            assert 0.8 < s["median_ratio"] < 1.2 and 0 <= s["median_abs_error"] < 0.2, (name, column, s)
     html = write_report(results, results.figures["matrices"][0].parent.parent).read_text()
     md = (results.figures["matrices"][0].parent.parent / "report.md").read_text()
     for text in (md, html):

@@ -23,7 +23,7 @@ real:
                                        # on the real and derived sets: each set's frames streamed through
                                        # the feature stage once per method and scored against the ground
                                        # truth (the report's second Illumination table; the dataset's own
-                                       # setting is always added; ~30 s on 2 cores for 06 and its copies); false = off
+                                       # setting is always added; ~13-15 s a set on 2 shared cores); false = off
   model_from: all                      # which train scenario's models are scored on real data
   camera_height_m: 1.65                # the real clips' camera height above the road (KITTI's car, both clips)
 lstm:                                  # overrides of configs/scenarios/<name>.yaml's train: section

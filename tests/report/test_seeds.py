@@ -125,7 +125,8 @@ def test_the_spread_is_mean_and_sample_std_of_each_seed(tmp_path):
 
 @pytest.fixture(scope="module")
 def two_seed_report(tiny_features, tmp_path_factory):
-    """A 2-seed report on the tiny park dataset (pairvo_lstm 2 epochs, geometric, a 1-epoch deepvo)."""
+    """A 2-seed report on the tiny park dataset (pairvo_lstm 3 epochs without the rule-deviation
+    penalty, so both seeds beat the untrained model and differ; geometric; a 1-epoch deepvo)."""
     from pipelines.report.config import RealConfig, load_report_config
     from pipelines.report.grid import run_grid
 
@@ -142,7 +143,7 @@ def two_seed_report(tiny_features, tmp_path_factory):
         test_scenarios=("park",),
         methods=("pairvo_lstm", "geometric", "deepvo"),
         real=RealConfig(clips=None, compare_normalisations=False),
-        lstm={"max_epochs": 2},
+        lstm={"max_epochs": 3, "rule_deviation_weight": 0.0},
         baselines=root / "baselines.yaml",
         seeds=(0, 1),
     )
@@ -172,9 +173,8 @@ def test_a_two_seed_report_has_the_spread_of_each_seeded_method(two_seed_report)
     ate = lstm["metrics"]["ate_se3_m"]["values"]
     runs = root / "runs"
     summaries = [json.loads(p.read_text()) for p in sorted(runs.glob("park-*/summary.json"))]
-    # another seed, another model — unless both runs kept the untrained model, which is the road
-    # rule itself whatever the seed (on this tiny set no epoch beats the fused road prior)
-    assert len(ate) == 2 and (ate[0] != ate[1] or all(s["kept_initial_model"] for s in summaries))
+    assert len(summaries) == 2 and not any(s["kept_initial_model"] for s in summaries)
+    assert len(ate) == 2 and ate[0] != ate[1]  # another seed, another model
     assert lstm["metrics"]["ate_se3_m"]["std"] == pytest.approx(float(np.std(ate, ddof=1)))
     assert not deepvo["deterministic"] and deepvo["metrics"]["ate_se3_m"]["n"] == 2
     assert geometric["deterministic"] and geometric["metrics"]["ate_se3_m"]["n"] == 1

@@ -238,6 +238,43 @@ def lstm_step(models: dict, steps: int = 2000) -> dict:
     return {"tokens_per_pair": TOKENS, "torch_us": t_us, "onnx_us": o_us, "max_abs_diff": diff}
 
 
+def run_baseline(rev: str, repeats: int) -> dict:
+    """``rev``'s own bench_infer, run from ``git archive`` of it (its code, its shipped models, the
+    same real clip through a ``shared`` link beside it) → its ``end_to_end`` section."""
+    with tempfile.TemporaryDirectory(prefix="bench-infer-baseline-") as tmp:
+        tree = Path(tmp) / "pairvo"
+        tree.mkdir()
+        archive = subprocess.run(["git", "-C", str(ROOT), "archive", rev], capture_output=True, check=True)
+        subprocess.run(["tar", "-x", "-C", str(tree)], input=archive.stdout, check=True)
+        (Path(tmp) / "shared").symlink_to(ROOT.parent / "shared")
+        env = {**os.environ, "PYTHONPATH": str(tree)}
+        cmd = [sys.executable, str(tree / "benchmarks" / "bench_infer.py"), "--repeats", str(repeats)]
+        proc = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=tree)
+        if proc.returncode:
+            raise RuntimeError(f"the baseline {rev}'s bench_infer failed:\n{proc.stderr[-3000:]}")
+        print(f"baseline {rev}:", proc.stdout.strip().splitlines()[:2], flush=True)
+        return json.loads((tree / "benchmarks" / "results" / "infer.json").read_text())["end_to_end"]
+
+
+def baseline_summary(rev: str, runs: list[dict], e2e: dict) -> dict:
+    """Per preset: the baseline's frames/s (median over its runs' repeats, before and after
+    today's), today's, and today's over the baseline."""
+    out: dict[str, Any] = {"revision": rev}
+    for key, today in e2e.items():
+        fps = [f for run in runs for f in run[key]["fps_runs"]]
+        names = runs[0][key]["stage_median_ms"]
+        stages = {s: statistics.median(run[key]["stage_median_ms"][s] for run in runs) for s in names}
+        out[key] = {
+            "baseline_fps": statistics.median(fps),
+            "baseline_fps_runs": fps,
+            "baseline_stage_median_ms": stages,
+            "fps": today["fps"],
+            "fps_ratio": today["fps"] / statistics.median(fps),
+        }
+        print(f"{key}: {today['fps']:.1f} frames/s against {rev}'s {statistics.median(fps):.1f}", flush=True)
+    return out
+
+
 def load_average() -> list[float] | None:
     """The machine's 1/5/15-minute load average (the benchmark shares its cores), where known."""
     try:
@@ -250,6 +287,12 @@ def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--profile", type=int, default=0, metavar="N", help="print cProfile's top N of one run")
+    p.add_argument(
+        "--baseline",
+        metavar="REV",
+        help="also run this git revision's own bench_infer (its code and shipped models, exported to a "
+        "temporary folder) before and after today's, and give today's frames/s over it",
+    )
     p.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     for k in ("model", "out"):
         p.add_argument(f"--{k}", help=argparse.SUPPRESS)
@@ -264,6 +307,7 @@ def main(argv=None) -> None:
     pin = ["taskset", "-c", "0"] if shutil.which("taskset") else []
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
     load_before = load_average()
+    baseline_runs = [run_baseline(args.baseline, args.repeats)] if args.baseline else []
     with tempfile.TemporaryDirectory(prefix="bench-infer-") as tmp:
         work = Path(tmp)
         models = make_models(work)
@@ -288,6 +332,8 @@ def main(argv=None) -> None:
             )
         step = lstm_step(models["orb"])
         print(f"LSTM step: torch {step['torch_us']:.0f} µs, onnx {step['onnx_us']:.0f} µs", flush=True)
+    if args.baseline:  # before and after today's, so a drift of the machine's load hits both alike
+        baseline_runs.append(run_baseline(args.baseline, args.repeats))
     onnx_rss = max(r["peak_rss_mb"] for r in e2e.values())
     checks = {
         "orb_fps": {"goal": GOALS["orb_fps"], "onnx": e2e["orb/onnx"]["fps"]},
@@ -320,6 +366,7 @@ def main(argv=None) -> None:
                 "load_average": {"before": load_before, "after": load_average()},
             },
             "end_to_end": e2e,
+            **({"baseline": baseline_summary(args.baseline, baseline_runs, e2e)} if args.baseline else {}),
             "lstm_step": step,
             "goals": checks,
             "goals_met": met,

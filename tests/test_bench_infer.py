@@ -22,3 +22,16 @@ def test_the_bare_pipeline_poses_every_pair(frames, preset):
 
 def test_the_clip_meets_the_model_at_an_exact_half():
     assert resize_factor(1226, int(RENDER_CAMERA["width"])) == 0.5  # KITTI 06's 1226 px → 613 px, no resampling blur
+
+
+def test_the_baseline_summary_pools_the_runs_before_and_after():
+    from benchmarks.bench_infer import baseline_summary
+
+    def run(fps):
+        return {"sift/onnx": {"fps_runs": fps, "stage_median_ms": {"detect": fps[0]}}}
+
+    out = baseline_summary("abc123", [run([10.0, 12.0]), run([11.0, 13.0])], {"sift/onnx": {"fps": 13.75}})
+    cell = out["sift/onnx"]
+    assert out["revision"] == "abc123" and cell["baseline_fps_runs"] == [10.0, 12.0, 11.0, 13.0]
+    assert cell["baseline_fps"] == 11.5 and cell["fps_ratio"] == 13.75 / 11.5
+    assert cell["baseline_stage_median_ms"] == {"detect": 10.5}

@@ -264,12 +264,17 @@ def baseline_summary(rev: str, runs: list[dict], e2e: dict) -> dict:
         fps = [f for run in runs for f in run[key]["fps_runs"]]
         names = runs[0][key]["stage_median_ms"]
         stages = {s: statistics.median(run[key]["stage_median_ms"][s] for run in runs) for s in names}
+        bare = [f for run in runs for f in run[key]["bare_opencv_fps_runs"]]
         out[key] = {
             "baseline_fps": statistics.median(fps),
             "baseline_fps_runs": fps,
             "baseline_stage_median_ms": stages,
             "fps": today["fps"],
             "fps_ratio": today["fps"] / statistics.median(fps),
+            # the same bare OpenCV pipeline runs beside each: over it, the machine's load cancels out
+            "baseline_bare_opencv_fps": statistics.median(bare),
+            "fps_over_bare_ratio": (today["fps"] / today["bare_opencv_fps"])
+            / (statistics.median(fps) / statistics.median(bare)),
         }
         print(f"{key}: {today['fps']:.1f} frames/s against {rev}'s {statistics.median(fps):.1f}", flush=True)
     return out

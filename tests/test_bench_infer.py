@@ -28,10 +28,13 @@ def test_the_baseline_summary_pools_the_runs_before_and_after():
     from benchmarks.bench_infer import baseline_summary
 
     def run(fps):
-        return {"sift/onnx": {"fps_runs": fps, "stage_median_ms": {"detect": fps[0]}}}
+        bare = [2 * f for f in fps]
+        return {"sift/onnx": {"fps_runs": fps, "bare_opencv_fps_runs": bare, "stage_median_ms": {"detect": fps[0]}}}
 
-    out = baseline_summary("abc123", [run([10.0, 12.0]), run([11.0, 13.0])], {"sift/onnx": {"fps": 13.75}})
+    today = {"sift/onnx": {"fps": 13.75, "bare_opencv_fps": 27.5}}
+    out = baseline_summary("abc123", [run([10.0, 12.0]), run([11.0, 13.0])], today)
     cell = out["sift/onnx"]
     assert out["revision"] == "abc123" and cell["baseline_fps_runs"] == [10.0, 12.0, 11.0, 13.0]
     assert cell["baseline_fps"] == 11.5 and cell["fps_ratio"] == 13.75 / 11.5
     assert cell["baseline_stage_median_ms"] == {"detect": 10.5}
+    assert cell["baseline_bare_opencv_fps"] == 23.0 and cell["fps_over_bare_ratio"] == pytest.approx(1.0)

@@ -88,6 +88,9 @@ class PscConfig:
     prior_count_margin: float = 0.2  # E: the prior's decomposition wins within this fraction of the top cheirality
     prior_inlier_gain: float = 0.05  # E: the prior-guided E wins with at least this fraction more inliers than RANSAC's
     enabled: bool = True  # False: plain RANSAC (psc_inlier = ransac_inlier), the baseline
+    #: the refit on the PSC inliers is dropped when its median Sampson error there exceeds RANSAC's E's
+    #: by more than this fraction (:func:`refit_holds`)
+    refit_margin: float = 0.2
     dc_quantile: float = 0.02  # d_c = this quantile of pairwise distances (Rodriguez & Laio: 1–2 %)
     center_delta: float = 5.0  # centre / isolated: δ ≥ center_delta · d_c
     center_rho_quantile: float = 0.5  # centre when also ρ ≥ this quantile of ρ
@@ -122,6 +125,8 @@ class PscConfig:
             raise ConfigError("psc.ground_min_points must be >= 3 and psc.support_min_points >= 1")
         if self.rotation_threshold_px <= 0 or self.min_sigma_px <= 0 or self.prior_margin < 0:
             raise ConfigError("psc.rotation_threshold_px and psc.min_sigma_px must be > 0, psc.prior_margin >= 0")
+        if not self.refit_margin >= 0:
+            raise ConfigError(f"psc.refit_margin must be >= 0, got {self.refit_margin}")
         if not (0 <= self.prior_count_margin < 1 and 0 <= self.prior_inlier_gain < 1):
             raise ConfigError("psc.prior_count_margin and psc.prior_inlier_gain must be in [0, 1)")
         if not 0 < self.dc_quantile < 0.5:
@@ -514,6 +519,19 @@ def _psc_stages(
     return keep
 
 
+def refit_holds(
+    E_refit: np.ndarray, E_ransac: np.ndarray, x0: np.ndarray, x1: np.ndarray, f: float, margin: float
+) -> bool:
+    """Whether the refit essential matrix (3, 3) explains the points it was fitted to, x0 → x1
+    (N, 2, normalised), about as well as RANSAC's: its median Sampson error (px at focal length
+    ``f``) at most (1 + ``margin``) × RANSAC's. A refit on the PSC inliers should only polish
+    RANSAC's model; on rendered park and night it now and then lands on another solution instead
+    (1.8–3.9° of rotation error where RANSAC's had 0.03–0.12°, with a median Sampson error 1.4–2.7×
+    RANSAC's on the same points; features/README.md)."""
+    refit = float(np.median(sampson_px(E_refit, x0, x1, f)))
+    return refit <= (1.0 + margin) * float(np.median(sampson_px(E_ransac, x0, x1, f)))
+
+
 def psc_ransac(
     u0: np.ndarray, u1: np.ndarray, K: np.ndarray, conf: PscConfig, seed: int = 0, prior: MotionPrior | None = None
 ) -> PscResult:
@@ -567,6 +585,10 @@ def psc_ransac(
             out.model, out.model_reason = TwoViewModel.ROTATION, ModelReason.ONLY_MODEL
             out.psc_inlier, out.rot_cluster[:], out.cluster[:], out.n_clusters = none.copy(), -1, -1, 0
             return _rotation_result(out, u0, u1, K, sel.rotation, conf)
+        Ki = np.linalg.inv(K)
+        x0, x1 = (homogeneous(u0) @ Ki.T)[:, :2], (homogeneous(u1) @ Ki.T)[:, :2]
+        if not refit_holds(final.E, fit.E, x0[keep], x1[keep], float(K[0, 0]), conf.refit_margin):
+            final = fit  # the refit found another solution, one that explains its own points worse
         final = dataclasses.replace(final, inliers=keep.copy())  # the refit is for the pose only
     else:
         final = fit

@@ -3,6 +3,7 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+import pytest
 
 from core.geometry import rotation_angle, rotvec_to_matrix
 from features.clustering import density_peaks
@@ -229,3 +230,29 @@ def test_support_settings_are_validated():
     ):
         with pytest.raises(ConfigError):
             PscConfig(**bad)
+
+
+def test_a_refit_that_explains_its_points_worse_than_ransacs_e_is_dropped():
+    """refit_holds keeps a refit at least about as good as RANSAC's E on the same points and
+    refuses one that took another solution (here 2° of rotation off, the size seen on renders)."""
+    from features.psc_ransac import refit_holds
+    from features.two_view import homogeneous
+
+    s = make_scene(3, n_objects=0, false_fraction=0.0, noise_px=0.3)
+    Ki = np.linalg.inv(s.K)
+    x0, x1 = (homogeneous(s.u0) @ Ki.T)[:, :2], (homogeneous(s.u1) @ Ki.T)[:, :2]
+    skew = lambda v: np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])  # noqa: E731
+    true = skew(s.t / np.linalg.norm(s.t)) @ s.R
+    off = skew(s.t / np.linalg.norm(s.t)) @ rotvec_to_matrix(np.radians([0.0, 2.0, 0.0])) @ s.R
+    f = float(s.K[0, 0])
+    assert refit_holds(true, true, x0, x1, f, 0.2)
+    assert refit_holds(true, off, x0, x1, f, 0.2)  # a refit better than RANSAC's: kept
+    assert not refit_holds(off, true, x0, x1, f, 0.2)  # worse: RANSAC's E stays
+    assert refit_holds(off, true, x0, x1, f, 1e9)  # margin off: the refit always wins (as before)
+
+
+def test_refit_margin_must_not_be_negative():
+    from core.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="refit_margin"):
+        PscConfig(refit_margin=-0.1)

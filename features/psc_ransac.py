@@ -574,6 +574,8 @@ def psc_ransac(
     if keep.sum() < conf.min_inliers:
         out.status = PairStatus.TOO_FEW_INLIERS
         return out
+    Ki = np.linalg.inv(K)
+    x0, x1 = (homogeneous(u0) @ Ki.T)[:, :2], (homogeneous(u1) @ Ki.T)[:, :2]
     if conf.enabled:  # refit on the inliers even when PSC rejected none: cleaner than RANSAC's own model
         prior_t = prior.t if prior is not None and prior.model is TwoViewModel.ESSENTIAL else None
         final = _fit_essential(u0[keep], u1[keep], K, conf, seed, prior_t)
@@ -585,15 +587,11 @@ def psc_ransac(
             out.model, out.model_reason = TwoViewModel.ROTATION, ModelReason.ONLY_MODEL
             out.psc_inlier, out.rot_cluster[:], out.cluster[:], out.n_clusters = none.copy(), -1, -1, 0
             return _rotation_result(out, u0, u1, K, sel.rotation, conf)
-        Ki = np.linalg.inv(K)
-        x0, x1 = (homogeneous(u0) @ Ki.T)[:, :2], (homogeneous(u1) @ Ki.T)[:, :2]
         if not refit_holds(final.E, fit.E, x0[keep], x1[keep], float(K[0, 0]), conf.refit_margin):
             final = fit  # the refit found another solution, one that explains its own points worse
         final = dataclasses.replace(final, inliers=keep.copy())  # the refit is for the pose only
     else:
         final = fit
     out.fit = final
-    Ki = np.linalg.inv(K)
-    x0, x1 = (homogeneous(u0) @ Ki.T)[:, :2], (homogeneous(u1) @ Ki.T)[:, :2]
     out.sampson = sampson_px(final.E, x0, x1, float(K[0, 0])).astype(np.float32)
     return out

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from models.feature_spec import PAIR_FEATURES
+from pipelines.baselines.common import pair_column
 
 #: the cue columns the report summarises (pair columns of :data:`models.feature_spec.PAIR_FEATURES`)
 CUE_COLUMNS = ("road_step", "road_step_fused")
@@ -46,7 +46,7 @@ def road_cue_ratios(test_sets: dict[str, list], kinds: dict[str, str], height: f
         true = np.concatenate([np.linalg.norm(s.tensors.target[:, :3].astype(np.float64), axis=1) for s in seqs])
         entry: dict[str, Any] = {"data": "real", "camera_height_m": float(height), "pairs": int(len(true))}
         for column in CUE_COLUMNS:
-            step = np.concatenate([s.tensors.pairs[:, PAIR_FEATURES.index(column)] for s in seqs])
+            step = np.concatenate([pair_column(s.tensors, column) for s in seqs])
             entry[column] = step_ratio_stats(step, true, height)
         out[name] = entry
     return out

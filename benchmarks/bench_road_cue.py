@@ -2,9 +2,10 @@
 reproduce what failed; and what the new cue costs per pair.
 
 Writes benchmarks/results/road_cue.json. Real data (KITTI 06 and 01 clips, as recorded and
-halved) and synthetic (the open_road test preset, 4 sequences × 80 frames, seed 7, and the
-motion/street cases of ``configs/synth/motion_tests.yaml``, 100 frames each: stop-and-go, creep,
-junction turn, crest, narrow parked street; rendered here into a temporary folder).
+halved) and synthetic (the open_road test preset, 4 sequences × 80 frames, park and night 2 × 80,
+seed 7, and the motion/street cases of ``configs/synth/motion_tests.yaml``, 100 frames each:
+stop-and-go, creep, junction turn, crest, narrow parked street; rendered here into a temporary
+folder).
 
 Each sequence is streamed once through the feature stage (``sift``). Ratio = camera height × the
 cue's step / the true step (the renders' own mount height, 1.65 m on KITTI), per pair with image
@@ -13,7 +14,11 @@ motion and a pose; cells: median ratio / median |ratio − 1|. The cues:
 - **before**: the rule of 2026-12-17, rebuilt here from the pairs table: each pair's road inliers
   refitted with the causal 100-pair median of the fitted normals (``inv_d_for_normal`` on the
   stored moments), then the 5-step median (what the ``ground_plane`` rule and the model read);
-- **pair** / **rule**: the road under the camera (``features.road_plane.road_cue``: normal
+- **sparse** / **photometric**: the two per-pair steps of ``road_cue`` apart — the plane fitted to
+  the PSC inliers, and the photometric sweep of the road patch (``features.road_photometric``;
+  ``photometric_share``: the pairs where it measured one);
+- **pair** / **rule**: the road step used (the photometric one where measured, else the sparse
+  one): the road under the camera (``features.road_plane.road_cue``: normal
   perpendicular to the pair's motion, vertical curvature tracked over 5 pairs), per pair and its
   5-step median (the ``ground_plane`` rule now);
 - **fused**: that step fused with the scale carried through tracked points
@@ -77,6 +82,9 @@ def measure(reader, height: float) -> dict:
     return {
         "height_m": height,
         "before": step_ratio_stats(before_cue(cols), true, height, moving),
+        "sparse": step_ratio_stats(cue.sparse_step, true, height, moving),
+        "photometric": step_ratio_stats(cue.photo_step, true, height, moving),
+        "photometric_share": float(np.mean(cue.photometric[moving])) if moving.any() else None,
         "pair": step_ratio_stats(cue.step, true, height, moving),
         "rule": step_ratio_stats(cue.smoothed, true, height, moving),
         "fused": step_ratio_stats(cue.carried.fused, true, height, moving),
@@ -106,24 +114,26 @@ def cost(reader) -> dict:
 
 
 def renders(tmp: Path) -> dict[str, tuple[Path, float]]:
-    """Render the open_road test sequences and the motion cases → {name: (folder, mount height)}."""
+    """Render the open_road, park and night test sequences and the motion cases → {name: (folder,
+    mount height)}."""
     from benchmarks.render_motion_cases import render_cases
     from pipelines.synth.presets import load_preset as load_synth
     from pipelines.synth.sequences import synthesize
 
     out = {}
-    root = synthesize(
-        load_synth("open_road"),
-        tmp / "preset",
-        "test",
-        RENDER_SEQUENCES,
-        RENDER_FRAMES,
-        seed=RENDER_SEED,
-        workers=1,
-        progress=False,
-    )
-    for k in range(RENDER_SEQUENCES):
-        out[f"open_road test {k:02d}"] = root / f"{k:02d}"
+    for scenario, count in (("open_road", RENDER_SEQUENCES), ("park", 2), ("night", 2)):
+        root = synthesize(
+            load_synth(scenario),
+            tmp / scenario,
+            "test",
+            count,
+            RENDER_FRAMES,
+            seed=RENDER_SEED,
+            workers=1,
+            progress=False,
+        )
+        for k in range(count):
+            out[f"{scenario} test {k:02d}"] = root / f"{k:02d}"
     for name, folder in render_cases(tmp / "cases", CASE_FRAMES, list(CASES)).items():
         out[name] = folder
     return {k: (v, json.loads((v / "scene.json").read_text())["camera_mount"]["height_m"]) for k, v in out.items()}

@@ -36,6 +36,10 @@ ROAD_SIGMA = 0.05
 CARRY_SIGMA = 0.005
 #: growth of the log-step uncertainty over a pair with no carried ratio (standstill, a failed pair)
 GAP_SIGMA = 0.1
+#: the carried ratio's bias per pair (log): its prior sigma, and its random walk per pair (it
+#: changes with the street, slowly); see :class:`ScaleFilter`
+BIAS_SIGMA = 0.005
+BIAS_WALK = 0.0005
 
 
 def point_keys(x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -90,35 +94,54 @@ def carried_ratio(previous: LinkedDepths, keys0: np.ndarray, z0: np.ndarray) -> 
 
 @dataclass
 class ScaleFilter:
-    """The causal fusion of the carried ratio and the road cue in log step (camera heights).
+    """The causal fusion of the carried ratio and the road cue in log step (camera heights): a
+    Kalman filter over the log step and the carried ratio's own bias per pair.
 
-    ``log_step`` and ``variance``: the state (NaN before the first road step); ``previous``:
-    the last pair's :class:`LinkedDepths` (None after a pair without a pose)."""
+    The carried ratio is precise from pair to pair but can run biased along a street (+0.33 % per
+    pair on the real KITTI 01 clip, +0.05 % on 06): a one-state filter turns such a bias into a
+    steady error of bias / gain (+2 % on 01 against the road step's +1 %). So the state is the log
+    step and that bias: the ratio predicts (less the bias), the road step corrects both.
+    ``log_step`` and ``variance``: the log step and its variance (NaN before the first road step);
+    ``bias`` the carried ratio's estimated bias per pair (log); ``previous``: the last pair's
+    :class:`LinkedDepths` (None after a pair without a pose)."""
 
     log_step: float = float("nan")
     variance: float = float("nan")
+    bias: float = 0.0
+    #: the state's covariance (2, 2) over (log step, bias); None before the first road step
+    covariance: np.ndarray | None = field(default=None, repr=False)
     previous: LinkedDepths | None = field(default=None, repr=False)
 
-    def update(self, log_ratio: float, ratio_sigma: float, road_step: float) -> tuple[float, float]:
+    def update(
+        self, log_ratio: float, ratio_sigma: float, road_step: float, road_sigma: float = ROAD_SIGMA
+    ) -> tuple[float, float]:
         """One pair: its carried log ratio and uncertainty (NaN: none) and its road step (camera
-        heights; NaN: none) → (the fused step in camera heights, its log uncertainty); NaN before
-        the first road step."""
-        if np.isfinite(self.log_step):
+        heights; NaN: none) with its log uncertainty → (the fused step in camera heights, its log
+        uncertainty); NaN before the first road step."""
+        road_sigma = float(road_sigma) if np.isfinite(road_sigma) and road_sigma > 0 else ROAD_SIGMA
+        P = self.covariance
+        if P is not None:
             if np.isfinite(log_ratio):
-                self.log_step += log_ratio
-                self.variance += ratio_sigma**2 + CARRY_SIGMA**2
+                self.log_step += log_ratio - self.bias
+                F = np.array([[1.0, -1.0], [0.0, 1.0]])
+                P = F @ P @ F.T + np.diag([ratio_sigma**2 + CARRY_SIGMA**2, BIAS_WALK**2])
             else:
-                self.variance += GAP_SIGMA**2
+                P = P + np.diag([GAP_SIGMA**2, BIAS_WALK**2])
         if np.isfinite(road_step) and road_step > 0:
             z = float(np.log(road_step))
-            if not np.isfinite(self.log_step):
-                self.log_step, self.variance = z, ROAD_SIGMA**2
+            if P is None:
+                self.log_step, self.bias = z, 0.0
+                P = np.diag([road_sigma**2, BIAS_SIGMA**2])
             else:
-                gain = self.variance / (self.variance + ROAD_SIGMA**2)
-                self.log_step += gain * (z - self.log_step)
-                self.variance *= 1.0 - gain
-        if not np.isfinite(self.log_step):
+                gain = P[:, 0] / (P[0, 0] + road_sigma**2)
+                innovation = z - self.log_step
+                self.log_step += gain[0] * innovation
+                self.bias += gain[1] * innovation  # gain[1] < 0: a road below the prediction raises the bias
+                P = P - np.outer(gain, P[0])
+        self.covariance = P
+        if P is None:
             return float("nan"), float("nan")
+        self.variance = float(P[0, 0])
         return float(np.exp(self.log_step)), float(np.sqrt(self.variance))
 
 
@@ -143,11 +166,13 @@ def carried_scale(
     valid: np.ndarray,
     road_step: np.ndarray,
     scale_filter: ScaleFilter,
+    road_sigma: np.ndarray | None = None,
 ) -> CarriedScale:
     """Pairs (P,) in order: match columns (M,) ``x0 y0 x1 y1 psc_inlier`` with ``pair_idx`` (M,),
     the poses ``e_r``, ``e_t`` (P, 3) and their validity ``valid`` (P,), the road cue's per-pair
-    ``road_step`` (P,) → their :class:`CarriedScale`, continuing ``scale_filter`` (streaming:
-    one pair per call; offline: one filter spans the sequence)."""
+    ``road_step`` (P,) with its log uncertainty ``road_sigma`` (P,; None: :data:`ROAD_SIGMA`) → their
+    :class:`CarriedScale`, continuing ``scale_filter`` (streaming: one pair per call; offline: one
+    filter spans the sequence)."""
     P = len(valid)
     nan = np.full(P, np.nan)
     out = CarriedScale(nan.copy(), nan.copy(), np.zeros(P, np.int64), nan.copy(), nan.copy())
@@ -161,5 +186,6 @@ def carried_scale(
             scale_filter.previous = linked
         else:
             scale_filter.previous = None
-        out.fused[p], out.fused_sigma[p] = scale_filter.update(out.log_ratio[p], out.sigma[p], road_step[p])
+        sigma = ROAD_SIGMA if road_sigma is None else road_sigma[p]
+        out.fused[p], out.fused_sigma[p] = scale_filter.update(out.log_ratio[p], out.sigma[p], road_step[p], sigma)
     return out

@@ -34,7 +34,8 @@ from .detect import (
 )
 from .match import MatchConfig, match_descriptors
 from .psc_ransac import MotionPrior, PscConfig, PscResult, psc_ransac
-from .road_plane import RoadPlaneConfig, fit_road_plane, moments_to_columns
+from .road_photometric import photometric_road
+from .road_plane import RoadPlaneConfig, fit_road_plane, moments_to_columns, motion_normals
 from .schema import MATCHES, PAIRS, SCHEMA_VERSION, PairStatus
 
 
@@ -112,6 +113,8 @@ class FrameFeatures:
     error: str | None = None
     normalise: Normalise | None = None
     stats: FrameStats | None = None
+    #: the raw (H, W) uint8 frame, kept for the photometric road sweep (None when unreadable)
+    image: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def readable(self) -> bool:
@@ -167,7 +170,7 @@ def describe_frame(
         norm, method, stats = normalise_illumination(image, conf.detect, chooser)
         kp = detect_and_describe(norm, conf.detect, detector)
     return FrameFeatures(
-        index, timestamp, kp, blur_score(image), pose, speed, object_ids, normalise=method, stats=stats
+        index, timestamp, kp, blur_score(image), pose, speed, object_ids, normalise=method, stats=stats, image=image
     )
 
 
@@ -285,6 +288,26 @@ def _add_road_plane(
         )
 
 
+def _add_photometric_road(
+    row: dict[str, Any], prev: FrameFeatures, cur: FrameFeatures, res: PscResult, K, conf
+) -> None:
+    """Sweep the road patch between the pair's frames (``features.road_photometric``) with the road
+    normal under the camera: the sparse plane's normal (else the camera's down axis) made
+    perpendicular to the pair's E direction (``motion_normals``), searching around the sparse step."""
+    assert res.fit is not None
+    if not conf.road.photo or prev.image is None or cur.image is None or prev.image.shape != cur.image.shape:
+        return
+    fitted = np.array([np.nan if row.get(k) is None else row[k] for k in ("road_nx", "road_ny", "road_nz")], float)
+    if not np.isfinite(fitted).all():
+        fitted = np.array([0.0, 1.0, 0.0])
+    normal = motion_normals(fitted, -res.fit.R.T @ res.fit.t)  # the camera's motion in camera-0 axes
+    if not np.isfinite(normal).all():
+        return
+    road = photometric_road(prev.image, cur.image, K, res.fit.R, res.fit.t, normal, row.get("road_inv_d"), conf.road)
+    if road is not None:
+        row.update(road.columns())
+
+
 def match_pair(
     prev: FrameFeatures,
     cur: FrameFeatures,
@@ -365,6 +388,8 @@ def match_pair(
     )
     if res.fit is not None:
         _add_road_plane(row, cols, x0, x1, res, K, conf, seed)
+        with timed(clock, "road"):
+            _add_photometric_road(row, prev, cur, res, K, conf)
     matches = {
         f.name: (
             None if cols[f.name] is None else np.asarray(cols[f.name]).astype(f.type.to_pandas_dtype(), copy=False)

@@ -34,7 +34,8 @@ import numpy as np
 from core.errors import ConfigError
 from core.geometry import rotvec_to_matrix
 
-from .carried_scale import CarriedScale, ScaleFilter, carried_scale
+from .carried_scale import ROAD_SIGMA, CarriedScale, ScaleFilter, carried_scale
+from .road_photometric import N_BINS, PHOTO_COLUMNS, photometric_curvature, photometric_step
 
 
 @dataclass(frozen=True)
@@ -50,11 +51,31 @@ class RoadPlaneConfig:
     iters: int = 128  # RANSAC hypotheses (3 points each)
     refits: int = 2  # inlier re-selection + weighted least-squares refits
     max_inv_d: float = 2.0  # a step longer than 2 camera heights per pair is not a road fit
+    # the photometric sweep of the road patch (features.road_photometric); lengths in camera heights
+    photo: bool = True
+    photo_lateral: float = 1.3  # |lateral offset| on the road under this (≈ 2.1 m at 1.65 m)
+    photo_near: float = 3.0  # ground distances from here ...
+    photo_far: float = 13.0  # ... to here (≈ 5-21 m)
+    photo_span: float = 0.3  # the sweep: ± this in log step around the sparse plane's step ...
+    photo_samples: int = 15  # ... in this many candidates (4.4 % apart)
+    photo_grid: float = 0.0084  # pixel sampling, normalised units (3 px at f = 359 px)
+    photo_blur: float = 0.0028  # Gaussian blur σ, normalised units (1 px at f = 359 px)
+    photo_highpass: float = 4.0  # less the local mean over this × photo_blur (smooth light, headlights)
+    photo_min_pixels: int = 40  # a distance bin with fewer sampled pixels measures nothing
 
     def __post_init__(self):
         if not 0 < self.max_tilt_deg < 90 or self.tol_px <= 0 or self.max_abs_x <= 0 or self.max_inv_d <= 0:
             raise ConfigError(
                 "road.max_tilt_deg must be in (0, 90), road.tol_px, road.max_abs_x and road.max_inv_d > 0"
+            )
+        if not 0 < self.photo_near < self.photo_far or min(self.photo_lateral, self.photo_span, self.photo_grid) <= 0:
+            raise ConfigError(
+                "road.photo_near must be in (0, photo_far), road.photo_lateral, photo_span and photo_grid > 0"
+            )
+        if self.photo_samples < 5 or self.photo_blur <= 0 or self.photo_min_pixels < 10 or self.photo_highpass <= 1:
+            raise ConfigError(
+                "road.photo_samples must be >= 5, road.photo_min_pixels >= 10, road.photo_blur > 0 and "
+                "road.photo_highpass > 1"
             )
         if self.min_points < 3 or self.iters < 1 or self.refits < 0:
             raise ConfigError("road.min_points must be >= 3, road.iters >= 1 and road.refits >= 0")
@@ -285,15 +306,18 @@ class RoadTracker:
     def __init__(self, step_window: int = 5, curvature_window: int = CURVATURE_WINDOW):
         self.step_window, self.curvature_window = int(step_window), int(curvature_window)
         self.curvatures: list[float] = []
+        self.photo_curvatures: list[float] = []  # the photometric sweep's own, tracked the same way
         self.steps: list[tuple[float, int]] = []
         self.scale = ScaleFilter()  # the carried scale and its fusion with the step
 
-    def curvature(self, measured: float) -> float:
-        """Add this pair's measured curvature (NaN: none) → the tracked curvature (0 before any)."""
+    def curvature(self, measured: float, photometric: bool = False) -> float:
+        """Add this pair's measured curvature (NaN: none) → the tracked curvature (0 before any);
+        ``photometric``: the photometric sweep's, tracked apart from the sparse fit's."""
+        kept = self.photo_curvatures if photometric else self.curvatures
         if np.isfinite(measured):
-            self.curvatures.append(float(np.clip(measured, -MAX_CURVATURE, MAX_CURVATURE)))
-            del self.curvatures[: -self.curvature_window]
-        return float(np.median(self.curvatures)) if self.curvatures else 0.0
+            kept.append(float(np.clip(measured, -MAX_CURVATURE, MAX_CURVATURE)))
+            del kept[: -self.curvature_window]
+        return float(np.median(kept)) if kept else 0.0
 
     def smooth(self, step: float, n_inliers: int) -> tuple[float, int]:
         """Add this pair's step (NaN: none) → (median of the recent valid steps, their inliers in all);
@@ -442,11 +466,13 @@ def road_points(
 @dataclass
 class RoadCue:
     """The road-plane cue of a sequence's pairs, all in camera heights: ``step`` (P,) each pair's
-    distance to the road under the camera, fitted with the motion ``normal`` (P, 3) and the tracked
-    vertical ``curvature`` (P,, κ·h) (NaN: no plane); ``smoothed`` (P,) the running median of the
-    recent valid steps, ``support`` (P,) the road inliers behind it (NaN and 0 before the first
-    plane); ``carried`` the scale carried through tracked points and fused with ``step``
-    (:class:`features.carried_scale.CarriedScale`)."""
+    distance to the road under the camera, the photometric sweep's where it measured one
+    (``photometric`` (P,) bool), else the sparse plane's; ``sigma`` (P,) its log uncertainty; the
+    motion ``normal`` (P, 3) and the tracked vertical ``curvature`` (P,, κ·h) it was fitted with
+    (NaN: no road); ``sparse_step`` and ``photo_step`` (P,) the two cues apart; ``smoothed`` (P,)
+    the running median of the recent valid steps, ``support`` (P,) the sparse road inliers behind
+    it (NaN and 0 before the first road step); ``carried`` the scale carried through tracked points
+    and fused with ``step`` (:class:`features.carried_scale.CarriedScale`)."""
 
     step: np.ndarray
     normal: np.ndarray
@@ -454,6 +480,10 @@ class RoadCue:
     smoothed: np.ndarray
     support: np.ndarray
     carried: CarriedScale
+    sigma: np.ndarray
+    photometric: np.ndarray
+    sparse_step: np.ndarray
+    photo_step: np.ndarray
 
 
 def road_cue(
@@ -479,9 +509,33 @@ def road_cue(
     measured = points.measured_curvature(min_points)
     n_inl = np.nan_to_num(np.asarray(cols["road_n_inliers"], np.float64), nan=0.0)
     curvature = np.array([tracker.curvature(k) for k in measured])
-    step = np.where(points.count >= min_points, points.step(curvature), np.nan)
+    sparse = np.where(points.count >= min_points, points.step(curvature), np.nan)
+    photo, photo_sigma, photo_curvature = _photometric_cue(cols, valid, tracker)
+    use = np.isfinite(photo)
+    step = np.where(use, photo, sparse)
+    sigma = np.where(use, photo_sigma, np.where(np.isfinite(sparse), ROAD_SIGMA, np.nan))
+    curvature = np.where(use, photo_curvature, curvature)
     smoothed, support = np.full(P, np.nan), np.zeros(P, np.int64)
     for p in range(P):
         smoothed[p], support[p] = tracker.smooth(step[p], int(n_inl[p]))
-    carried = carried_scale(m, np.asarray(pair_idx, np.int64), e_r, e_t, valid, step, tracker.scale)
-    return RoadCue(step, points.normal, curvature, smoothed, support, carried)
+    carried = carried_scale(m, np.asarray(pair_idx, np.int64), e_r, e_t, valid, step, tracker.scale, sigma)
+    return RoadCue(step, points.normal, curvature, smoothed, support, carried, sigma, use, sparse, photo)
+
+
+def _photometric_cue(
+    cols: dict[str, np.ndarray], valid: np.ndarray, tracker: RoadTracker
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The pairs' photometric step, its log sigma and the tracked curvature it was corrected with
+    (P,) each, from the ``road_photo_*`` columns (NaN step where a pair has none)."""
+    P = len(valid)
+    if not all(c in cols for c in PHOTO_COLUMNS):
+        return np.full(P, np.nan), np.full(P, np.nan), np.zeros(P)
+    get = lambda what: np.stack(  # noqa: E731
+        [np.asarray(cols[f"road_photo_{what}{b}"], np.float64) for b in range(N_BINS)], 1
+    )
+    step, dist, sig = get("step"), get("dist"), get("sigma")
+    step = np.where(valid[:, None], step, np.nan)
+    measured = photometric_curvature(step, dist, MAX_CURVATURE)
+    curvature = np.array([tracker.curvature(k, photometric=True) for k in measured])
+    photo, photo_sigma = photometric_step(step, dist, sig, curvature)
+    return photo, photo_sigma, curvature

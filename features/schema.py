@@ -18,9 +18,9 @@ from enum import Enum
 import pyarrow as pa
 
 #: bumped whenever a column is added, removed or changes meaning
-SCHEMA_VERSION = 4  # 2: road-plane cue columns, fx, camera_height, road_inlier; 3: per-frame illumination;
+SCHEMA_VERSION = 5  # 2: road-plane cue columns, fx, camera_height, road_inlier; 3: per-frame illumination;
 # 4: two-view model selection (model, model_reason, model_score, dir_prior, prior_model; pure_rotation pairs carry
-# the rotation-only model's inliers)
+# the rotation-only model's inliers); 5: the photometric road sweep (road_photo_step/dist/sigma 0-2)
 
 F32, I16, I32 = pa.float32(), pa.int16(), pa.int32()
 
@@ -164,6 +164,10 @@ PAIRS = pa.schema(
         ("road_b_x", F32),
         ("road_b_y", F32),
         ("road_b_1", F32),
+        # the photometric sweep of the road patch (features.road_photometric), per ground-distance bin:
+        # the planar step in camera heights, the bin's median ground distance (camera heights), the
+        # step's log uncertainty; NaN/null where a bin measured nothing
+        *((f"road_photo_{what}{b}", F32) for b in range(3) for what in ("step", "dist", "sigma")),
     ]
 )
 

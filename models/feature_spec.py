@@ -104,6 +104,7 @@ TRAINING_MODULES = (
     "models.train",
     "models.train_config",
     "features.road_plane",
+    "features.road_photometric",
     "features.carried_scale",
 )
 

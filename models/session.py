@@ -14,7 +14,8 @@ pose: the model sees the pair's status columns and carries on from its state, as
 Over a pair without image motion (``no_motion``) the pose holds still
 (:func:`models.motion_rules.trajectory_steps`, the rule offline prediction applies too).
 Stage timing goes through an optional :class:`core.timing.StageClock`: the session times
-``detect``, ``match``, ``psc_ransac`` (inside the PairStream), ``pair_other``, ``tensors`` and ``lstm``.
+``detect``, ``match``, ``psc_ransac``, ``road`` (the photometric road sweep; these four inside the
+PairStream), ``pair_other``, ``tensors`` and ``lstm``.
 """
 
 from __future__ import annotations
@@ -52,7 +53,7 @@ FAILED = (PairStatus.TOO_FEW_MATCHES, PairStatus.TOO_FEW_INLIERS, PairStatus.DEG
 #: what happens to the pose over a flagged pair (README "What pairvo does with bad input")
 FLAGGED_NOTE = "the pose moves by the model's motion for a flagged pair (the end-of-run summary says how far)"
 #: the stages the PairStream times itself (``pair_other`` is the rest of its work)
-FEATURE_STAGES = ("detect", "match", "psc_ransac")
+FEATURE_STAGES = ("detect", "match", "psc_ransac", "road")
 #: the stages a session times, in pipeline order
 SESSION_STAGES = (*FEATURE_STAGES, "pair_other", "tensors", "lstm")
 

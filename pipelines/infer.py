@@ -60,7 +60,7 @@ logger = logging.getLogger("pairvo.infer")
 #: the stages timed per frame, in pipeline order: the session's between this job's decode and output
 STAGES = ("decode", *SESSION_STAGES, "output")
 #: stages that exist only from the second frame on (a pair): their statistics skip the first frame
-PAIR_STAGES = ("match", "psc_ransac", "pair_other", "tensors", "lstm")
+PAIR_STAGES = ("match", "psc_ransac", "road", "pair_other", "tensors", "lstm")
 
 
 @dataclass(kw_only=True)
@@ -317,7 +317,13 @@ def format_report(res: InferResult) -> str:
         f"camera height {res.camera_height_m:g} m: {origin})",
         f"{'stage':<12} {'mean ms':>8} {'median ms':>10}",
     ]
-    names = {"psc_ransac": "PSC-RANSAC", "lstm": "LSTM", "pair_other": "pair cols", "output": "pose+write"}
+    names = {
+        "psc_ransac": "PSC-RANSAC",
+        "road": "road sweep",
+        "lstm": "LSTM",
+        "pair_other": "pair cols",
+        "output": "pose+write",
+    }
     for stage in STAGES:
         lines.append(f"{names.get(stage, stage):<12} {ms[stage]['mean']:>8.2f} {ms[stage]['median']:>10.2f}")
     total = sum(v["mean"] for v in ms.values())

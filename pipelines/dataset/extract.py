@@ -60,6 +60,7 @@ CONTENT_MODULES = (
     "features.clustering",
     "features.psc_ransac",
     "features.road_plane",
+    "features.road_photometric",
     "features.pair",
     "features.schema",
 )

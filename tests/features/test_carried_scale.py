@@ -5,6 +5,8 @@ import pytest
 
 from core.geometry import rotvec_to_matrix
 from features.carried_scale import (
+    BIAS_SIGMA,
+    BIAS_WALK,
     CARRY_SIGMA,
     GAP_SIGMA,
     MIN_LINKS,
@@ -72,18 +74,35 @@ def test_the_filter_starts_at_the_road_carries_the_ratio_and_is_causal():
     assert np.isnan(f.update(np.log(1.1), 0.0, np.nan)[0])  # before any road step: nothing
     step, sigma = f.update(np.nan, np.nan, 0.8)
     assert step == pytest.approx(0.8) and sigma == pytest.approx(ROAD_SIGMA)
-    # a carried ratio without a road step moves the step by the ratio and widens it
+    # a carried ratio without a road step moves the step by the ratio (less the bias, 0 so far) and
+    # widens it by its own uncertainty and the bias's
     step, sigma = f.update(np.log(1.25), 0.0, np.nan)
-    assert step == pytest.approx(1.0) and sigma == pytest.approx(np.hypot(ROAD_SIGMA, CARRY_SIGMA))
-    # a road step pulls it in by the Kalman gain
-    var = sigma**2
+    assert step == pytest.approx(1.0)
+    assert sigma == pytest.approx(np.sqrt(ROAD_SIGMA**2 + CARRY_SIGMA**2 + BIAS_SIGMA**2))
+    # a road step pulls it in by the Kalman gain of the log step
+    P = f.covariance
+    assert P is not None
+    F = np.array([[1.0, -1.0], [0.0, 1.0]])
+    P = F @ P @ F.T + np.diag([CARRY_SIGMA**2, BIAS_WALK**2])
     step2, _ = f.update(0.0, 0.0, 1.2)
-    gain = (var + CARRY_SIGMA**2) / (var + CARRY_SIGMA**2 + ROAD_SIGMA**2)
+    gain = P[0, 0] / (P[0, 0] + ROAD_SIGMA**2)
     assert np.log(step2) == pytest.approx(gain * np.log(1.2), rel=1e-9)
+    assert f.bias < 0  # the road read longer than the ratios carried: they ran low
     # a gap (no ratio) widens the uncertainty by GAP_SIGMA
     _, s_before = f.update(0.0, 0.0, np.nan)
     _, s_gap = f.update(np.nan, np.nan, np.nan)
     assert s_gap == pytest.approx(np.sqrt(s_before**2 + GAP_SIGMA**2))
+
+
+def test_the_filter_learns_a_biased_carried_ratio():
+    """A carried ratio that runs 1 % high per pair on a constant road step: a one-state filter
+    would settle at bias / gain above the road; this one learns the bias and follows the road."""
+    f = ScaleFilter()
+    rng = np.random.default_rng(0)
+    for _ in range(300):
+        step, _ = f.update(np.log(1.01), 0.002, float(np.exp(rng.normal(0.0, ROAD_SIGMA))))
+    assert f.bias == pytest.approx(0.01, abs=0.002)
+    assert abs(np.log(step)) < 0.02
 
 
 def test_streaming_one_pair_at_a_time_equals_the_sequence():

@@ -169,7 +169,7 @@ def test_chunks_carry_the_prior_as_a_stream_does(tmp_path, tiny_preset):
 
 
 def test_schema_4_has_the_model_selection_columns():
-    assert SCHEMA_VERSION == 4
+    assert SCHEMA_VERSION == 5
     assert {"model", "model_reason", "model_score", "dir_prior", "prior_model"} <= set(PAIRS.names)
     assert {m.value for m in TwoViewModel} == {"essential", "rotation"}
 

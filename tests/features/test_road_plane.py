@@ -191,3 +191,29 @@ def test_tracked_curvature_is_a_clipped_running_median():
     got = [tr.curvature(k) for k in (0.001, 0.003, np.nan, 0.002, 1.0)]
     assert got == pytest.approx([0.001, 0.002, 0.002, 0.002, 0.003])  # 1.0 is clipped to MAX_CURVATURE
     assert tr.curvatures[-1] == MAX_CURVATURE
+
+
+def test_the_photometric_step_is_used_where_measured_with_its_own_curvature_and_sigma():
+    """Pair 0 has photometric bins (a sag: they read longer with distance), pair 1 none: the cue
+    takes the sweep's curvature-corrected step at pair 0 and the sparse plane's at pair 1, and the
+    scale filter weighs each by its own sigma."""
+    from features.road_photometric import N_BINS, PHOTO_SIGMA_SCALE
+
+    pairs = [_curved_road_pair(s, 1.4, 0.0, 1.0, 0.5) for s in range(2)]
+    m = {k: np.concatenate([p[0][k] for p in pairs]) for k in pairs[0][0]}
+    idx = np.concatenate([np.full(len(p[0]["x0"]), i) for i, p in enumerate(pairs)])
+    cols = {k: np.concatenate([p[1][k] for p in pairs]) for k in pairs[0][1]}
+    k, inv_d, dist = 0.003, 0.75, np.array([3.8, 6.2, 10.0])
+    for b in range(N_BINS):
+        cols[f"road_photo_step{b}"] = np.array([inv_d / (1 - 0.5 * k * dist[b] ** 2), np.nan])
+        cols[f"road_photo_dist{b}"] = np.array([dist[b], np.nan])
+        cols[f"road_photo_sigma{b}"] = np.array([0.002, np.nan])
+    cue = road_cue(cols, m, idx)
+    assert list(cue.photometric) == [True, False]
+    assert cue.photo_step[0] == pytest.approx(inv_d, rel=0.01)  # the first-order curvature, corrected
+    assert cue.step[0] == cue.photo_step[0] and cue.step[1] == pytest.approx(1 / 1.4, rel=1e-6)
+    assert cue.sparse_step[0] == pytest.approx(1 / 1.4, rel=1e-6)  # kept apart for the benchmarks
+    assert cue.curvature[0] == pytest.approx(k, rel=0.2) and cue.curvature[1] == pytest.approx(0.0, abs=1e-9)
+    assert cue.sigma[0] == pytest.approx(PHOTO_SIGMA_SCALE * 0.002 / np.sqrt(3), rel=1e-6)
+    assert cue.carried.fused[0] == pytest.approx(cue.step[0])
+    assert cue.carried.fused_sigma[0] == pytest.approx(cue.sigma[0])

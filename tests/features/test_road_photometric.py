@@ -1,0 +1,98 @@
+"""The photometric road sweep: a textured road rendered in two views with a known pose."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from features.road_photometric import PHOTO_SIGMA, photometric_curvature, photometric_road, photometric_step
+from features.road_plane import RoadPlaneConfig
+
+W, H, F = 620, 188, 360.0
+K = np.array([[F, 0, W / 2], [0, F, 60.0], [0, 0, 1]])  # KITTI half size; principal point high: most rows see the road
+
+
+def _texture(seed: int = 0) -> np.ndarray:
+    """A road texture over X ∈ [−8, 8], Z ∈ [0, 48] (steps) in 5 cm cells, smoothed over two: grain
+    that the far bin (≈ 20 steps ahead, 0.5 px per cell) still resolves without aliasing."""
+    rng = np.random.default_rng(seed)
+    return cv2.GaussianBlur(rng.uniform(0, 255, (960, 320)).astype(np.float32), (0, 0), 2.0)
+
+
+def _render(tex: np.ndarray, centre: np.ndarray, R_wc: np.ndarray, height: float, gain: float = 1.0) -> np.ndarray:
+    """The road plane y = ``height`` (world = camera-0 axes, y down) seen by a camera at ``centre``
+    (3,) with camera-to-world rotation ``R_wc``; the sky (rays that miss) a flat gray. Rendered at
+    4× and averaged down, as a sensor integrates over its pixels (no aliasing of far texture)."""
+    ss = 4
+    v, u = np.mgrid[0 : H * ss, 0 : W * ss].astype(np.float64)
+    u, v = (u + 0.5) / ss - 0.5, (v + 0.5) / ss - 0.5
+    rays = np.stack([(u - K[0, 2]) / F, (v - K[1, 2]) / F, np.ones_like(u)], -1) @ R_wc.T
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lam = (height - centre[1]) / rays[..., 1]
+        X, Z = centre[0] + lam * rays[..., 0], centre[2] + lam * rays[..., 2]
+    hit = (lam > 0) & np.isfinite(lam)
+    mx = np.where(hit, (X + 8.0) / 0.05, -1).astype(np.float32)
+    mz = np.where(hit, Z / 0.05, -1).astype(np.float32)
+    img = cv2.remap(tex, mx, mz, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=128.0)
+    img = cv2.resize(img, (W, H), interpolation=cv2.INTER_AREA)
+    return np.clip(gain * img, 0, 255).astype(np.uint8)
+
+
+def _pair(height: float = 1.65, yaw_deg: float = 0.0):
+    """Two frames one step apart (forward, with a yaw), the pose ``X1 = R·X0 + t`` and the true step
+    in camera heights (1 / height)."""
+    tex = _texture()
+    c = np.cos(np.radians(yaw_deg)), np.sin(np.radians(yaw_deg))
+    R_wc1 = np.array([[c[0], 0, c[1]], [0, 1, 0], [-c[1], 0, c[0]]])  # camera 1 to camera-0 axes
+    C1 = np.array([0.0, 0.0, 1.0])
+    img0 = _render(tex, np.zeros(3), np.eye(3), height)
+    img1 = _render(tex, C1, R_wc1, height, gain=1.3)  # exposure changed: ZNCC does not mind
+    R = R_wc1.T
+    return img0, img1, R, -R @ C1, 1.0 / height
+
+
+@pytest.mark.parametrize("yaw_deg", [0.0, 2.0])
+def test_the_sweep_finds_the_step_of_a_textured_road(yaw_deg):
+    img0, img1, R, t, truth = _pair(yaw_deg=yaw_deg)
+    conf = RoadPlaneConfig()
+    for centre in (truth * 1.15, None):  # around a sparse estimate, and the coarse sweep without one
+        road = photometric_road(img0, img1, K, R, t, np.array([0.0, 1.0, 0.0]), centre, conf)
+        assert road is not None
+        ok = np.isfinite(road.step)
+        assert ok.sum() >= 2
+        assert np.all(np.abs(road.step[ok] / truth - 1) < 0.01), road.step / truth
+        assert np.all(np.diff(road.dist[ok]) > 0) and np.all(road.sigma[ok] > 0)
+        step, sigma = photometric_step(road.step[None], road.dist[None], road.sigma[None], np.zeros(1))
+        assert abs(step[0] / truth - 1) < 0.01 and sigma[0] >= PHOTO_SIGMA
+
+
+def test_a_road_the_patch_cannot_see_gives_nothing():
+    img0, img1, R, t, _ = _pair()
+    conf = RoadPlaneConfig(photo_near=60.0, photo_far=80.0)  # beyond the horizon of this camera
+    assert photometric_road(img0, img1, K, R, t, np.array([0.0, 1.0, 0.0]), 0.6, conf) is None
+
+
+def test_the_curvature_correction_undoes_a_sag():
+    """A sag k = κ·h reads each bin's planar step 1 / (1 − k·a²/2) long; the bins' own curvature
+    recovers k and the corrected step is the road's under the camera."""
+    k, inv_d = 0.004, 0.6
+    dist = np.array([[3.8, 6.2, 10.0]])
+    step = inv_d / (1 - 0.5 * k * dist**2)
+    measured = photometric_curvature(step, dist, 0.02)
+    assert measured[0] == pytest.approx(k, rel=0.2)  # first order in k·a²
+    exact, _ = photometric_step(step, dist, np.full((1, 3), 0.01), np.array([k]))
+    assert exact[0] == pytest.approx(inv_d, rel=1e-9)
+    flat, _ = photometric_step(step, dist, np.full((1, 3), 0.01), np.zeros(1))
+    assert flat[0] > 1.05 * inv_d  # uncorrected, the sag reads long
+    none = photometric_curvature(np.array([[0.6, np.nan, np.nan]]), dist, 0.02)
+    assert np.isnan(none[0])
+
+
+def test_the_photometric_fields_are_checked():
+    from core.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="photo_near"):
+        RoadPlaneConfig(photo_near=20.0, photo_far=10.0)
+    with pytest.raises(ConfigError, match="photo_samples"):
+        RoadPlaneConfig(photo_samples=3)

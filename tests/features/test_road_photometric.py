@@ -96,3 +96,31 @@ def test_the_photometric_fields_are_checked():
         RoadPlaneConfig(photo_near=20.0, photo_far=10.0)
     with pytest.raises(ConfigError, match="photo_samples"):
         RoadPlaneConfig(photo_samples=3)
+
+
+def test_the_feature_stage_writes_the_sweep_and_it_reads_the_step(tiny_features):
+    """Extracted rendered park pairs carry the sweep's columns (the stage keeps each frame's image
+    for it), and their step × the true camera height is the true step (a break anywhere fails)."""
+    from features.dataset import open_table
+    from features.road_photometric import N_BINS, PHOTO_COLUMNS
+
+    pairs = open_table(tiny_features, "pairs").to_table().to_pydict()
+    assert set(PHOTO_COLUMNS) <= set(pairs)
+    rows = [i for i, s in enumerate(pairs["status"]) if s == "ok"]
+    col = lambda what: np.array(  # noqa: E731
+        [
+            [
+                np.nan if pairs[f"road_photo_{what}{b}"][i] is None else pairs[f"road_photo_{what}{b}"][i]
+                for b in range(N_BINS)
+            ]
+            for i in rows
+        ],
+        float,
+    )
+    step, _ = photometric_step(col("step"), col("dist"), col("sigma"), np.zeros(len(rows)))
+    measured = np.isfinite(step)
+    assert measured.sum() >= 0.8 * len(rows) > 0
+    true = np.array([np.linalg.norm([pairs[f"gt_t{a}"][i] for a in "xyz"]) for i in rows])
+    height = np.array([pairs["camera_height"][i] for i in rows])
+    ratio = height[measured] * step[measured] / true[measured]
+    assert abs(np.median(ratio) - 1) < 0.05, ratio

@@ -52,13 +52,21 @@ def main() -> dict:
     from pipelines.readers import open_sequence
     from pipelines.report.config import load_report_config
     from pipelines.report.illumination import stream_results
-    from pipelines.report.methods import LstmMethod, fit_baselines_for, method_cost, train_lstm_for
+    from pipelines.report.methods import (
+        LstmMethod,
+        fit_baselines_for,
+        method_cost,
+        shipped_method_for,
+        train_lstm_for,
+    )
 
     conf = dataclasses.replace(load_report_config("report", base=ROOT), features=DEMO / "features", runs=DEMO / "runs")
     features, runs = DEMO / "features", DEMO / "runs"
     manifest = read_manifest(features)
     methods = fit_baselines_for(conf, "all", features, runs)
     methods["pairvo_lstm"] = LstmMethod(train_lstm_for(conf, "all", features, runs))
+    if "pairvo_shipped" in conf.methods:  # loaded as the report loads it ({} when it does not fit the data)
+        methods.update(shipped_method_for(conf, "all", []))
     real_set = conf.real.real_sets[0]  # the report's first real clip (KITTI 06), as the demo extracted it
     seq = load_baseline_sequences(features, [real_set], "test", 128, camera_height_m=1.65)[0]
     pairs = len(seq.tensors)
@@ -79,7 +87,7 @@ def main() -> dict:
         "feature_preset": fconf.name,
         "methods": {},
     }
-    for name in conf.methods:
+    for name in (m for m in conf.methods if m in methods):
         method = methods[name]
         ms = _median_ms_per_frame(lambda method=method: method.predict(seq), pairs)
         c = method_cost(name, method)

@@ -8,8 +8,9 @@ through the feature stage (``benchmarks.common.stream_pairs``, the ``sift`` pres
 the cue's step (1.65 m × step in camera heights) over the true step, at two stages:
 
 - **pair**: the pair's own plane fit (``road_inv_d``, before tracking), and
-- **rule**: the shipped road-plane rule (``ground_plane``): each pair's inliers refitted with the
-  causal 100-pair median normal, then the median of the last 5 steps (``road_cue(...).smoothed``).
+- **rule**: the road-plane rule of 2026-12-17, whose bias this breakdown is of (``ground_plane``
+  then): each pair's inliers refitted with the causal 100-pair median normal, then the median of
+  the last 5 steps (``bench_road_cue.before_cue``; the cue of today is ``bench_road_cue``'s).
 
 Each ablation re-computes both with ONE candidate cause removed, using ground truth where needed
 (an oracle), on the same PSC inliers and seeds (``fit_road_plane`` on them reproduces the stored
@@ -57,6 +58,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+from benchmarks.bench_road_cue import before_cue
 from benchmarks.common import SHARED_DATA, stream_pairs, write_results
 from core.geometry import invert_pose, rotvec_to_matrix
 from features.pair import FeatureConfig, pair_seed
@@ -71,7 +73,6 @@ from features.road_plane import (
     inv_d_for_normal,
     inverse_depths,
     moments_to_columns,
-    road_cue,
 )
 from pipelines.readers import ResizedReader, open_sequence
 
@@ -308,7 +309,7 @@ def normal_ablations(clip: Clip) -> dict:
 def ablations(clip: Clip, conf: FeatureConfig) -> dict:
     """Every ablation → {name: {description, pair: ratio (P,) | None, rule: ratio (P,) | None}}."""
     cols, true = clip.cols, clip.true
-    cue = road_cue(cols)
+    before_step, before_rule = before_cue(cols)  # the rule this breakdown is of
     out: dict = {}
 
     def add(name, description, pair=None, rule=None):
@@ -333,7 +334,7 @@ def ablations(clip: Clip, conf: FeatureConfig) -> dict:
     mount = mount_normal(clip)
     for name, (desc, kw) in refits.items():
         c2 = refit(clip, conf, **kw)
-        add(name, desc, HEIGHT * c2["road_inv_d"] / true, HEIGHT * road_cue(c2).smoothed / true)
+        add(name, desc, HEIGHT * c2["road_inv_d"] / true, HEIGHT * before_cue(c2)[1] / true)
         if name in ("near_only", "far_only"):  # the same points, the pitch fixed from the truth
             step = fixed_normal(c2, perp(np.broadcast_to(mount, (len(true), 3)), clip.true_dir))
             add(
@@ -347,20 +348,20 @@ def ablations(clip: Clip, conf: FeatureConfig) -> dict:
         "road_ahead_oracle",
         "the true distance to the road ahead (future poses) in place of the camera height",
         h_ahead * cols["road_inv_d"] / true,
-        h_ahead * cue.smoothed / true,
+        h_ahead * before_rule / true,
     )
     add(
         "rule_no_step_median",
         "the rule without the 5-step median (tracked normal, per pair)",
         None,
-        HEIGHT * cue.step / true,
+        HEIGHT * before_step / true,
     )
-    valid_true = np.where(np.isfinite(cue.step), true, np.nan)
+    valid_true = np.where(np.isfinite(before_step), true, np.nan)
     add(
         "rule_step_median_lag_removed",
         "the 5-step median over the true steps smoothed alike",
         None,
-        HEIGHT * cue.smoothed / smoothed(valid_true),
+        HEIGHT * before_rule / smoothed(valid_true),
     )
     add(
         "rule_own_normal",
@@ -374,7 +375,7 @@ def ablations(clip: Clip, conf: FeatureConfig) -> dict:
             f"min_inliers_{k}",
             f"pairs with >= {k} road inliers only (the rule carries the last step over the others)",
             np.where(use, HEIGHT * cols["road_inv_d"] / true, np.nan),
-            HEIGHT * smoothed(np.where(use, cue.step, np.nan)) / true,
+            HEIGHT * smoothed(np.where(use, before_step, np.nan)) / true,
         )
     out["_h_ahead"] = h_ahead
     return out
@@ -434,9 +435,9 @@ def diagnostics(clip: Clip) -> dict:
 
 def measure(path: Path, scale: float, conf: FeatureConfig) -> dict:
     clip = load_clip(path, scale, conf)
-    cue = road_cue(clip.cols)
+    rule_step, rule = before_cue(clip.cols)
     base_pair = HEIGHT * clip.cols["road_inv_d"] / clip.true
-    base_rule = HEIGHT * cue.smoothed / clip.true
+    base_rule = HEIGHT * rule / clip.true
     rows = ablations(clip, conf)
     h_ahead = rows.pop("_h_ahead")
     out = {
@@ -445,10 +446,8 @@ def measure(path: Path, scale: float, conf: FeatureConfig) -> dict:
         "baseline": {
             "pair": stats(base_pair),
             "rule": stats(base_rule),
-            "rule_tracked_normal_per_pair": stats(HEIGHT * cue.step / clip.true),
-            "rule_distance_ratio": float(
-                np.nansum(HEIGHT * cue.smoothed) / np.sum(clip.true[np.isfinite(cue.smoothed)])
-            ),
+            "rule_tracked_normal_per_pair": stats(HEIGHT * rule_step / clip.true),
+            "rule_distance_ratio": float(np.nansum(HEIGHT * rule) / np.sum(clip.true[np.isfinite(rule)])),
             "rule_ratio_first_last_10": [float(np.nanmedian(base_rule[:10])), float(np.nanmedian(base_rule[-10:]))],
         },
         "ablations": {
@@ -468,7 +467,7 @@ def measure(path: Path, scale: float, conf: FeatureConfig) -> dict:
     out["ablations"]["n_features_x2"] = {
         "description": f"re-extracted with n_features {wide.detect.n_features} (shipped {conf.detect.n_features})",
         "pair": stats(HEIGHT * clip2.cols["road_inv_d"] / clip2.true, base_pair),
-        "rule": stats(HEIGHT * road_cue(clip2.cols).smoothed / clip2.true, base_rule),
+        "rule": stats(HEIGHT * before_cue(clip2.cols)[1] / clip2.true, base_rule),
         "road_inliers_median": float(np.nanmedian(clip2.cols["road_n_inliers"])),
         "keypoints_median": float(np.nanmedian(clip2.cols["n_kp0"])),
     }

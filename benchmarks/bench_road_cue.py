@@ -51,14 +51,15 @@ RENDER_SEED, RENDER_SEQUENCES, RENDER_FRAMES, CASE_FRAMES = 7, 4, 80, 100
 CASES = ("stop_and_go", "creep", "junction_turn", "crest", "narrow_parked_street")
 
 
-def before_cue(cols: dict) -> np.ndarray:
-    """The rule of before (5-step median of each pair refitted with the 100-pair median normal)."""
+def before_cue(cols: dict) -> tuple[np.ndarray, np.ndarray]:
+    """The rule of 2026-12-17 from a pairs table → (each pair's step refitted with the causal
+    100-pair median normal, its 5-step median) (P,) each, camera heights."""
     from features.road_plane import NORMAL_COLUMNS, RoadTracker, columns_to_moments, inv_d_for_normal
 
     normals = np.stack([np.asarray(cols[k], np.float64) for k in NORMAL_COLUMNS], 1)
     A, b = columns_to_moments(cols)
     tracker, recent = RoadTracker(), []
-    out = np.full(len(normals), np.nan)
+    steps, out = np.full(len(normals), np.nan), np.full(len(normals), np.nan)
     for p, n in enumerate(normals):
         if np.all(np.isfinite(n)):
             recent = (recent + [n])[-100:]
@@ -66,8 +67,9 @@ def before_cue(cols: dict) -> np.ndarray:
         if recent and np.all(np.isfinite(b[p])):
             med = np.median(np.stack(recent), 0)
             step = float(inv_d_for_normal(A[p], b[p], med / np.linalg.norm(med)))
-        out[p] = tracker.smooth(step if step > 0 else np.nan, 0)[0]
-    return out
+        steps[p] = step if step > 0 else np.nan
+        out[p] = tracker.smooth(steps[p], 0)[0]
+    return steps, out
 
 
 def measure(reader, height: float) -> dict:
@@ -81,7 +83,7 @@ def measure(reader, height: float) -> dict:
     cue = road_cue(cols, m, idx)
     return {
         "height_m": height,
-        "before": step_ratio_stats(before_cue(cols), true, height, moving),
+        "before": step_ratio_stats(before_cue(cols)[1], true, height, moving),
         "sparse": step_ratio_stats(cue.sparse_step, true, height, moving),
         "photometric": step_ratio_stats(cue.photo_step, true, height, moving),
         "photometric_share": float(np.mean(cue.photometric[moving])) if moving.any() else None,

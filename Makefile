@@ -8,7 +8,7 @@ STAMP := $(VENV)/.installed
 # pip's notes about this machine's local package indexes are noise; real errors still show.
 PIP_FILTER := { grep -v -e "^WARNING: Location 'file:" -e "BuildBackendWarning" || true; }
 
-.PHONY: setup browser demo models test bench lint clean
+.PHONY: setup browser demo models test test-fast bench lint clean
 
 setup: $(STAMP)
 
@@ -53,6 +53,11 @@ browser:
 
 test: setup browser
 	$(BIN)/python -m pytest -q
+
+# the edit-test loop: every test but the slow tier (those that render, train, build a wheel, run
+# the notebook or start a browser: tests/conftest.py); `make test` (CI) still runs them all
+test-fast: setup
+	$(BIN)/python -m pytest -q -m "not slow"
 
 bench: setup
 	$(BIN)/python -m benchmarks.run $(BENCH)

@@ -42,7 +42,11 @@ PHOTO_SIGMA = 0.02
 #: the least log sigma of a pair whose sweep measured one bin only (nothing to check it against)
 SINGLE_BIN_SIGMA = 0.05
 #: candidates of the coarse sweep (no sparse plane to centre on): log-spaced over the plausible steps
+#: (0.13 apart in log step, well inside the fine sweep's ± photo_span around the best of them)
 COARSE_SAMPLES = 41
+#: the coarse sweep reads every COARSE_STRIDE-th sample in each direction of the grid: it runs on
+#: an image blurred 2× more, whose texture that sparser grid still samples (a quarter of the cost)
+COARSE_STRIDE = 2
 COARSE_MIN_STEP = 0.01  # camera heights per pair (1.6 cm at KITTI's 1.65 m)
 #: rows above the patch kept for frame 1's samples, × f (≈ 2.9°: more pitch than a pair turns)
 CROP_MARGIN = 0.05
@@ -85,12 +89,15 @@ def _sample_grid(shape: tuple[int, int], K: tuple[float, ...], grid: int) -> tup
 
 
 def _band_pass(image: np.ndarray, sigma: float, wide: float) -> np.ndarray:
-    """(H, W) float32: ``image`` blurred by ``sigma`` px less its local mean over ``wide`` px (plus
-    512, so every value stays apart from the −1 of samples outside the image). What the sweep matches is the road's
-    texture; the smooth light over it — a car's own headlight beams, which move with the camera,
-    vignetting, the gradients of large shadows — is taken out."""
+    """(H, W) float32: ``image`` blurred by ``sigma`` px less its local mean over a box as wide as
+    a Gaussian of σ = ``wide`` px (√12 σ; a box costs the same at any width, a wide Gaussian
+    several times the fine blur), plus 512, so every value stays apart from the −1 of samples
+    outside the image. What the sweep matches is the road's texture; the smooth light over it — a
+    car's own headlight beams, which move with the camera, vignetting, the gradients of large
+    shadows — is taken out."""
     fine = cv2.GaussianBlur(image.astype(np.float32), (0, 0), sigma)
-    return fine - cv2.GaussianBlur(fine, (0, 0), wide) + np.float32(512.0)
+    box = 2 * int(round(np.sqrt(12.0) * wide / 2.0)) + 1
+    return fine - cv2.blur(fine, (box, box), borderType=cv2.BORDER_REFLECT_101) + np.float32(512.0)
 
 
 def _remap_points(image: np.ndarray, q: np.ndarray) -> np.ndarray:
@@ -164,7 +171,8 @@ def photometric_road(
     K = np.asarray(K, np.float64)
     f = float(K[0, 0])
     n = np.asarray(normal, np.float64)
-    pix, P = _sample_grid(img0.shape[:2], tuple(K.ravel()), max(1, int(round(conf.photo_grid * f))))
+    grid = max(1, int(round(conf.photo_grid * f)))
+    pix, P = _sample_grid(img0.shape[:2], tuple(K.ravel()), grid)
     u = P @ n
     with np.errstate(divide="ignore", invalid="ignore"):
         dist = np.where(u > 0, 1.0 / u, np.inf)  # ground distance in camera heights (depth / height)
@@ -186,19 +194,24 @@ def photometric_road(
     a = (P @ (Kc @ np.asarray(R, np.float64)).T).astype(np.float32)
     b = (u[:, None] * (Kc @ np.asarray(t, np.float64))[None, :]).astype(np.float32)
 
-    def costs(log_k: np.ndarray, image: np.ndarray) -> np.ndarray:
+    def costs(log_k: np.ndarray, image: np.ndarray, keep=slice(None), min_pixels=conf.photo_min_pixels) -> np.ndarray:
+        """ZNCC cost (S, B) of the samples ``keep`` for the candidates ``log_k`` (S,) on ``image``."""
         k = np.exp(log_k).astype(np.float32)[:, None, None]
-        num, den = a[None, :, :2] + k * b[None, :, :2], a[None, :, 2:] + k * b[None, :, 2:]
+        ak, bk = a[keep], b[keep]
+        num, den = ak[None, :, :2] + k * bk[None, :, :2], ak[None, :, 2:] + k * bk[None, :, 2:]
         with np.errstate(divide="ignore", invalid="ignore"):
             q = np.where(den > 1e-6, num / den, np.float32(-1e4))
         v1 = _remap_points(image, q.reshape(-1, 2)).reshape(len(log_k), -1)
-        return _bin_costs(v0, v1.astype(np.float64), cell, N_BINS, conf.photo_min_pixels)
+        return _bin_costs(v0[keep], v1.astype(np.float64), cell[keep], N_BINS, min_pixels)
 
     if centre is None or not (np.isfinite(centre) and centre > 0):
         # no sparse plane: the best summed cost over every plausible step, on a blurrier image
+        # and a sparser grid (COARSE_STRIDE), so the bins keep their share of the minimum count
         coarse = np.linspace(np.log(COARSE_MIN_STEP), np.log(conf.max_inv_d), COARSE_SAMPLES)
         blurry = cv2.GaussianBlur(a1, (0, 0), 2.0 * sigma_px)
-        total = np.nansum(costs(coarse, blurry), 1)
+        sparse = ((pix[:, 0] // grid) % COARSE_STRIDE == 0) & ((pix[:, 1] // grid) % COARSE_STRIDE == 0)
+        few = max(10, conf.photo_min_pixels // COARSE_STRIDE**2)
+        total = np.nansum(costs(coarse, blurry, sparse, few), 1)
         centre = float(np.exp(coarse[int(np.argmin(total))]))
     log_k = np.log(centre) + np.linspace(-conf.photo_span, conf.photo_span, conf.photo_samples)
     cost = costs(log_k, a1)

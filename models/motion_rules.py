@@ -17,9 +17,20 @@ invent a path (a panning camera "walking" metres). The network's motion is still
 LSTM state carries on. When the pair has no rotation (never for a ``pure_rotation`` pair; guarded
 for a damaged input) the step is held still like ``no_motion``.
 
+Over a pair whose geometry failed (:data:`UNSUPPORTED`: too few matches or inliers, no
+two-view solution, a frame that could not be used) the image moves but the pair says nothing
+about how far, so the translation is not the network's either: it is the last supported step (the
+last ``ok`` pair's translation, zero after a stop or a turn in place, or before any ``ok`` pair)
+decaying with the time since, by half every :data:`UNSUPPORTED_HALF_LIFE_S` seconds (the pairs'
+own ``dt``). A short failure (a blurred frame, a burst of glare) keeps the car's speed; a long one
+(a covered lens, a dark tunnel) moves the pose by at most the last speed × 1.44 half-lives, where
+a learned constant step would walk on forever. The rotation stays the network's: the pair's own
+where it has one, else learned from the LSTM's state, which holds a turn that was going on.
+
 Streaming (:class:`models.session.VOSession`, torch and onnx alike) and offline
 (``evaluate``, the scenario report) both turn motions into steps with :func:`trajectory_steps`,
-so their trajectories agree. It also refuses a non-finite motion, so no NaN pose is ever written.
+so their trajectories agree (:class:`StepRule` carries the last supported step from one pair to
+the next for a stream). It also refuses a non-finite motion, so no NaN pose is ever written.
 Statuses that may join :data:`HELD_STILL` or :data:`ROTATION_ONLY` later (other unobservable
 steps) only need adding there.
 """
@@ -39,9 +50,26 @@ from .feature_spec import PAIR_FEATURES
 HELD_STILL = (PairStatus.NO_MOTION,)
 #: pair statuses whose step is the pair's own rotation and no translation: the translation is unobservable
 ROTATION_ONLY = (PairStatus.PURE_ROTATION,)
+#: pair statuses whose translation is the last supported step, decaying: the geometry failed
+UNSUPPORTED = (
+    PairStatus.TOO_FEW_MATCHES,
+    PairStatus.TOO_FEW_INLIERS,
+    PairStatus.DEGENERATE,
+    PairStatus.UNREADABLE_FRAME,
+    PairStatus.FRAME_SIZE_MISMATCH,
+)
+#: the pair status whose translation is evidence (E's direction, the road cue's or the network's length)
+SUPPORTED = PairStatus.OK
+#: seconds over which the last supported step halves across pairs whose geometry failed
+UNSUPPORTED_HALF_LIFE_S = 1.0
+#: the time a pair spans when its ``dt`` is missing or not positive (KITTI's frame interval)
+FALLBACK_DT_S = 0.1
 #: their one-hot columns among the model's pair inputs (:data:`models.feature_spec.PAIR_FEATURES`)
 _HELD_STILL_COLUMNS = [PAIR_FEATURES.index(f"status_{s.value}") for s in HELD_STILL]
 _ROTATION_ONLY_COLUMNS = [PAIR_FEATURES.index(f"status_{s.value}") for s in ROTATION_ONLY]
+_UNSUPPORTED_COLUMNS = [PAIR_FEATURES.index(f"status_{s.value}") for s in UNSUPPORTED]
+_SUPPORTED_COLUMN = PAIR_FEATURES.index(f"status_{SUPPORTED.value}")
+_DT_COLUMN = PAIR_FEATURES.index("dt")
 #: the pair inputs holding the pair's rotation vector (rad) and whether it is valid
 _ROTATION_COLUMNS = [PAIR_FEATURES.index(c) for c in ("e_rx", "e_ry", "e_rz")]
 _ROT_VALID_COLUMN = PAIR_FEATURES.index("rot_valid")
@@ -61,18 +89,62 @@ def rotation_only(pairs: np.ndarray) -> np.ndarray:
     return np.asarray((pairs[..., _ROTATION_ONLY_COLUMNS] > 0.5).any(axis=-1))
 
 
+def unsupported(pairs: np.ndarray) -> np.ndarray:
+    """(P, Fp) pair inputs → (P,) bool: True where the pair's status is one of :data:`UNSUPPORTED`
+    (the geometry failed). (Fp,) → a 0-d array."""
+    pairs = np.asarray(pairs)
+    return np.asarray((pairs[..., _UNSUPPORTED_COLUMNS] > 0.5).any(axis=-1))
+
+
+class StepRule:
+    """:func:`trajectory_steps` over a stream, pair after pair: it carries the last supported
+    translation and the time since it, so a sequence stepped in pieces gets the steps it gets whole."""
+
+    def __init__(self) -> None:
+        self.last = np.zeros(3)  # the last supported translation (m), zero before any
+        self.since = 0.0  # seconds of unsupported pairs since it
+
+    def steps(
+        self, motion: np.ndarray, pairs: np.ndarray, model: str | os.PathLike | None = None, first_pair: int = 0
+    ) -> np.ndarray:
+        """:func:`trajectory_steps` of the next pairs, continuing from the pairs stepped before."""
+        steps = _observed_steps(motion, pairs, model, first_pair)
+        flat, inputs = steps.reshape(-1, 6), np.asarray(pairs, np.float64).reshape(-1, len(PAIR_FEATURES))
+        failed = unsupported(inputs)
+        for k in range(len(flat)):
+            if failed[k]:
+                dt = float(inputs[k, _DT_COLUMN])
+                self.since += dt if np.isfinite(dt) and dt > 0 else FALLBACK_DT_S
+                flat[k, :3] = self.last * 0.5 ** (self.since / UNSUPPORTED_HALF_LIFE_S)
+            else:
+                # an ok pair is the new support; a stop or a turn in place says the camera stands
+                self.last = flat[k, :3].copy() if inputs[k, _SUPPORTED_COLUMN] > 0.5 else np.zeros(3)
+                self.since = 0.0
+        return steps
+
+
 def trajectory_steps(
     motion: np.ndarray, pairs: np.ndarray, model: str | os.PathLike | None = None, first_pair: int = 0
 ) -> np.ndarray:
     """The model's ``motion`` (P, 6) — or (6,) for one pair — in metres and radians, for the
-    pairs whose inputs are ``pairs`` (P, Fp) or (Fp,) → the steps the trajectory composes: a
-    copy, zero over the pairs :func:`held_still` marks, and over the pairs :func:`rotation_only`
-    marks zero translation with the pair's own rotation (its inputs' ``e_r``; zero if it has none).
+    pairs whose inputs are ``pairs`` (P, Fp) or (Fp,), in order from a sequence's start → the
+    steps the trajectory composes: a copy, zero over the pairs :func:`held_still` marks, over the
+    pairs :func:`rotation_only` marks zero translation with the pair's own rotation (its inputs'
+    ``e_r``; zero if it has none), and over the pairs :func:`unsupported` marks the last
+    supported translation decaying (:class:`StepRule`; a stream keeps one).
 
     InputError naming ``model`` (and the pair, numbered from ``first_pair``) when a motion is NaN
     or infinite: the inputs are finite and the camera height is range-checked, so only the model
     (damaged or diverged weights) can produce one, and a NaN step would make every later pose NaN.
     """
+    return StepRule().steps(motion, pairs, model, first_pair)
+
+
+def _observed_steps(
+    motion: np.ndarray, pairs: np.ndarray, model: str | os.PathLike | None, first_pair: int
+) -> np.ndarray:
+    """:func:`trajectory_steps` without the unsupported pairs' rule: the held-still and
+    rotation-only pairs' steps, and the finiteness check."""
     steps = np.array(motion, dtype=np.float64, copy=True)
     bad = ~np.isfinite(steps.reshape(-1, 6)).all(axis=1)
     if bad.any():

@@ -12,6 +12,7 @@ the LSTM with its carried state and composes ``pose_{t+1} = pose_t · pose_from_
 A frame that cannot be used, or a pair whose geometry fails, is reported once and still gets a
 pose: the model sees the pair's status columns and carries on from its state, as in training.
 Over a pair without image motion (``no_motion``) the pose holds still
+and over a pair whose geometry failed it moves by the last supported step, decaying
 (:func:`models.motion_rules.trajectory_steps`, the rule offline prediction applies too).
 Stage timing goes through an optional :class:`core.timing.StageClock`: the session times
 ``detect``, ``match``, ``psc_ransac``, ``road`` (the photometric road sweep; these four inside the
@@ -41,7 +42,7 @@ from features.road_plane import RoadTracker
 from features.schema import SCHEMA_VERSION, PairStatus
 
 from .feature_spec import check_spec
-from .motion_rules import HELD_STILL, ROTATION_ONLY, trajectory_steps
+from .motion_rules import HELD_STILL, ROTATION_ONLY, StepRule
 from .pretrained import read_card
 from .sentences import pair_tensors
 from .stepper import Backend, MotionStepper, load_stepper, resolve_model, stepper_backend
@@ -51,7 +52,9 @@ logger = logging.getLogger("pairvo.infer")  # what the session reports is vo-inf
 #: pair statuses worth a report: the geometry failed and the pose rests on the model's state alone
 FAILED = (PairStatus.TOO_FEW_MATCHES, PairStatus.TOO_FEW_INLIERS, PairStatus.DEGENERATE)
 #: what happens to the pose over a flagged pair (README "What pairvo does with bad input")
-FLAGGED_NOTE = "the pose moves by the model's motion for a flagged pair (the end-of-run summary says how far)"
+FLAGGED_NOTE = (
+    "the pose moves by the last supported step, decaying, for a flagged pair (the end-of-run summary says how far)"
+)
 #: the stages the PairStream times itself (``pair_other`` is the rest of its work)
 FEATURE_STAGES = ("detect", "match", "psc_ransac", "road")
 #: the stages a session times, in pipeline order
@@ -248,7 +251,8 @@ class SessionResult:
         return len(self.poses)
 
     def flagged_motion(self) -> tuple[int, float]:
-        """(number of flagged pairs, metres the model's motion moved the pose over them): a frame that
+        """(number of flagged pairs, metres the pose moved over them, by the decaying last supported
+        step of :mod:`models.motion_rules`): a frame that
         was not used flags both its pairs, a failed pair itself."""
         frames_out = (PairStatus.UNREADABLE_FRAME.value, PairStatus.FRAME_SIZE_MISMATCH.value)
         flagged: set[int] = set()
@@ -302,6 +306,7 @@ class VOSession:
         self.camera_height = check_camera_height(camera_height, "camera_height")
         self.stream = PairStream(K, model.conf, clock=clock)
         self.road = RoadTracker()  # the road cue's state, tracked over the stream as offline over a sequence
+        self.rule = StepRule()  # motions → steps, carrying the last supported step over failed pairs
         self.pose = np.eye(4)
         self._poses: list[np.ndarray] = []
         self._stamps: list[float] = []
@@ -358,8 +363,9 @@ class VOSession:
             with timed(self.clock, "lstm"):
                 motion = self.model.stepper.step(tokens, mask, pairs).copy()
                 motion[:3] *= self.camera_height  # the model's unit is the camera height
-            # held still without image motion; a non-finite motion stops the stream before its pose is written
-            motion = trajectory_steps(motion, pairs, self.model.source, first_pair=index - 1)
+            # held still without image motion, the last supported step over failed geometry; a
+            # non-finite motion stops the stream before its pose is written
+            motion = self.rule.steps(motion, pairs, self.model.source, first_pair=index - 1)
             self._motions.append(motion)
             self.pose = self.pose @ pose_from_6dof(motion)
         self._poses.append(self.pose)

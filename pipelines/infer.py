@@ -337,8 +337,8 @@ def format_report(res: InferResult) -> str:
         n_flagged, metres = res.flagged_motion()
         if n_flagged:
             lines.append(
-                f"{n_flagged} flagged pair(s): the model moved the pose {metres:.3f} m over them"
-                + (" (zero: the pose held still there)" if metres < 1e-6 else "")
+                f"{n_flagged} flagged pair(s): the pose moved {metres:.3f} m over them "
+                "(the last supported step, decaying)" + (" (zero: the pose held still there)" if metres < 1e-6 else "")
             )
     lines += held_still_lines(res) + unobservable_lines(res)
     if res.intrinsics_from is not None:

@@ -1,4 +1,7 @@
-"""Shared fixtures: the real data in ../shared/data (skipped when absent, a failure under CI)."""
+"""Shared fixtures: the real data in ../shared/data (skipped when absent, a failure under CI), and
+the ``slow`` tier: the tests that render, train, build a wheel, run the notebook or start a
+browser. ``make test`` runs every test (CI); ``make test-fast`` leaves the slow ones out.
+"""
 
 from __future__ import annotations
 
@@ -9,6 +12,41 @@ import pytest
 from infer_helpers import save_untrained, write_frames
 
 SHARED_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+TESTS = Path(__file__).resolve().parent
+
+#: modules whose every test renders, trains, extracts a dataset, builds a wheel, runs the notebook
+#: or starts a browser (through their own module fixtures, mostly)
+SLOW_MODULES = {
+    "test_build_models.py",
+    "test_demo.py",
+    "test_frozen_frames.py",
+    "test_install.py",
+    "test_scenario_report.py",
+    "test_scenario_report_illumination.py",
+    "test_scenario_report_paper.py",
+    "test_train_lstm.py",
+    "baselines/test_deepvo.py",
+    "features/test_extract.py",
+    "features/test_extract_signals.py",
+    "models/test_training.py",
+    "report/test_real_clips.py",
+    "report/test_seeds.py",
+    "report/test_shipped.py",
+    "synth/test_camera_mount.py",
+    "synth/test_dusk_lighting.py",
+    "synth/test_paired_night.py",
+    "synth/test_render_geometry.py",
+    "synth/test_synthesize.py",
+}
+#: fixtures that render and extract: any test using one (directly or through another) is slow
+SLOW_FIXTURES = {"tiny_features"}
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        module = Path(str(item.fspath)).resolve().relative_to(TESTS).as_posix()
+        if module in SLOW_MODULES or SLOW_FIXTURES & set(getattr(item, "fixturenames", ())):
+            item.add_marker(pytest.mark.slow)
 
 
 @pytest.fixture(scope="session")

@@ -39,6 +39,7 @@ def _children(pid: int) -> set[int]:
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+@pytest.mark.slow  # renders
 def test_synthesize_workers_die_with_a_killed_parent(tmp_path):
     args = [
         sys.executable,

@@ -12,6 +12,7 @@ from cli_assertions import one_line_error, parse_error
 from infer_helpers import CX, CY, FX, FY, INTRINSICS, save_untrained, write_video
 
 from core.trajectory_io import read_tum
+from models.motion_rules import UNSUPPORTED_HALF_LIFE_S
 from pipelines.export_model import cli as export_cli
 from pipelines.infer import cli, infer
 from pipelines.readers import open_input
@@ -238,7 +239,7 @@ def test_a_frame_of_another_size_flags_its_pairs(run_dir, odd_frames, tmp_path, 
     assert len(warned) == 1 and "640x480" in warned[0] and "320x240" in warned[0]
 
 
-def test_the_summary_says_how_far_flagged_pairs_moved_the_pose(run_dir, frames, tmp_path, capsys):
+def test_flagged_pairs_move_by_the_last_supported_step_decaying(run_dir, frames, tmp_path, capsys):
     folder = tmp_path / "images"
     shutil.copytree(frames, folder)
     (folder / "000004.png").write_bytes(b"\x89PNG\r\n\x1a\n not really")
@@ -256,10 +257,17 @@ def test_the_summary_says_how_far_flagged_pairs_moved_the_pose(run_dir, frames, 
     )
     out = capsys.readouterr().out
     assert rc == 0
-    # an untrained model learned no motion for flagged pairs: the pose holds still, and the summary says so
-    assert "2 flagged pair(s): the model moved the pose 0.000 m over them (zero: the pose held still there)" in out
-    poses = read_tum(tmp_path / "t.txt").poses
-    np.testing.assert_allclose(poses[3], poses[5], atol=1e-9)
+    # over the two pairs of the unreadable frame the pose moves by the last ok pair's step (2→3),
+    # halving every UNSUPPORTED_HALF_LIFE_S seconds since, and the summary says how far
+    traj = read_tum(tmp_path / "t.txt")
+    rel = [np.linalg.inv(a) @ b for a, b in zip(traj.poses[:-1], traj.poses[1:])]
+    last = rel[2][:3, 3]
+    assert np.linalg.norm(last) > 0.01  # the untrained model still steps the ok pairs
+    since = np.cumsum(np.diff(traj.timestamps)[3:5])
+    for k, seconds in zip((3, 4), since):
+        np.testing.assert_allclose(rel[k][:3, 3], last * 0.5 ** (seconds / UNSUPPORTED_HALF_LIFE_S), atol=1e-6)
+    moved = sum(np.linalg.norm(rel[k][:3, 3]) for k in (3, 4))
+    assert f"2 flagged pair(s): the pose moved {moved:.3f} m over them (the last supported step, decaying)" in out
 
 
 # ------------------------------------------------------------------------------------------ export-model

@@ -65,3 +65,30 @@ def test_this_checkouts_venv_is_not_taken_for_another_ones():
         pytest.skip("the tests do not run from this checkout's .venv")
     dry = make(REPO, "-n", "setup")
     assert dry.returncode == 0 and "another checkout" not in dry.stdout and "rm -rf" not in dry.stdout
+
+
+def test_make_test_runs_every_tier_and_test_fast_leaves_out_the_slow_one():
+    """CI's `make test` runs the whole suite; `make test-fast` only deselects the `slow` marker,
+    which tests/conftest.py puts on the tests that render, train, build wheels and the like."""
+    recipes = make(REPO, "-n", "test", "test-fast").stdout.splitlines()
+    pytest_lines = [line for line in recipes if "-m pytest" in line]
+    assert len(pytest_lines) == 2
+    full, fast = pytest_lines
+    assert " -m " not in full.replace("-m pytest", "") and full.rstrip().endswith("pytest -q")
+    assert fast.rstrip().endswith('-m "not slow"')
+
+
+def test_the_slow_tier_holds_what_renders_and_the_fast_tier_holds_the_rest():
+    from conftest import SLOW_MODULES
+
+    assert all((REPO / "tests" / m).is_file() for m in SLOW_MODULES)  # no stale entry
+    listed = subprocess.run(
+        [os.sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "--collect-only", "-m", "slow"],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+    ).stdout
+    slow = {line.split("::")[0] for line in listed.splitlines() if "::" in line}
+    assert "tests/test_demo.py" in slow and "tests/test_build_models.py" in slow and "tests/test_install.py" in slow
+    assert any("test_road_photometric.py" in line and "feature_stage" in line for line in listed.splitlines())
+    assert "tests/test_geometry.py" not in slow and "tests/test_metrics.py" not in slow

@@ -96,6 +96,7 @@ def test_config_files_refuse_them_with_file_and_line(tmp_path):
 # ------------------------------------------------------------------------------------------ the source's height
 
 
+@pytest.mark.slow  # renders
 def test_a_rendered_sequence_supplies_its_recorded_camera_height(orb_run, frames, tmp_path, caplog):
     """Landed code: scene.json's 1.297 m was ignored for the default 1.65 m (a 27 % longer path)."""
     scene = {"camera_mount": {"height_m": 1.297, "pitch_deg": 0.0, "roll_deg": 0.0}}

@@ -218,6 +218,7 @@ def test_bad_motion_and_road_keys_name_the_key(section, values, key):
         load_preset("park", overrides={section: values})
 
 
+@pytest.mark.slow  # renders
 def test_rendered_standstill_writes_identical_poses_and_depth(tmp_path):
     """A junction turn stands for its first 2 s: the written poses and rendered depth are identical."""
     conf = load_preset(

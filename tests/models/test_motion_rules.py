@@ -1,0 +1,49 @@
+"""models.motion_rules: the steps a trajectory composes over pairs whose geometry failed."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from features.schema import PairStatus
+from models.feature_spec import PAIR_FEATURES
+from models.motion_rules import UNSUPPORTED, UNSUPPORTED_HALF_LIFE_S, StepRule, trajectory_steps, unsupported
+
+
+def _pairs(statuses: list[PairStatus], dt: float = 0.1) -> np.ndarray:
+    pairs = np.zeros((len(statuses), len(PAIR_FEATURES)), np.float32)
+    pairs[:, PAIR_FEATURES.index("dt")] = dt
+    for k, s in enumerate(statuses):
+        pairs[k, PAIR_FEATURES.index(f"status_{s.value}")] = 1.0
+    return pairs
+
+
+def test_a_failed_pair_moves_by_the_last_supported_step_halving_with_time():
+    ok, bad = PairStatus.OK, PairStatus.DEGENERATE
+    pairs = _pairs([ok, ok, bad, bad, bad, ok, bad], dt=0.25)
+    motion = np.tile([0.0, 0.0, 1.0, 0.01, 0.02, 0.03], (7, 1))
+    motion[1, :3] = [0.1, 0.0, 2.0]  # the last supported step before the failure
+    motion[2:5, :3] = 9.0  # what the network says over the failed pairs: not used
+    steps = trajectory_steps(motion, pairs)
+    for k, n in zip((2, 3, 4), (1, 2, 3)):
+        np.testing.assert_allclose(steps[k, :3], motion[1, :3] * 0.5 ** (n * 0.25 / UNSUPPORTED_HALF_LIFE_S))
+    np.testing.assert_allclose(steps[:, 3:], motion[:, 3:])  # the rotation stays the network's
+    np.testing.assert_allclose(steps[6, :3], motion[5, :3] * 0.5 ** (0.25 / UNSUPPORTED_HALF_LIFE_S))
+
+
+@pytest.mark.parametrize("before", [PairStatus.NO_MOTION, PairStatus.PURE_ROTATION, None])
+def test_after_a_stop_a_turn_in_place_or_from_the_start_a_failed_pair_does_not_move(before):
+    statuses = [PairStatus.OK, before, PairStatus.TOO_FEW_INLIERS] if before else [PairStatus.TOO_FEW_MATCHES]
+    motion = np.full((len(statuses), 6), 0.5)
+    assert trajectory_steps(motion, _pairs(statuses))[-1, :3].tolist() == [0.0, 0.0, 0.0]
+
+
+def test_a_stream_stepped_pair_by_pair_gets_the_steps_of_the_whole_sequence():
+    rng = np.random.default_rng(0)
+    statuses = [PairStatus.OK, *UNSUPPORTED, PairStatus.OK, PairStatus.NO_MOTION, PairStatus.DEGENERATE]
+    pairs = _pairs(statuses, dt=0.1)
+    motion = rng.normal(size=(len(statuses), 6))
+    assert unsupported(pairs).sum() == len(UNSUPPORTED) + 1
+    rule = StepRule()
+    streamed = np.array([rule.steps(m, p) for m, p in zip(motion, pairs)])
+    np.testing.assert_array_equal(streamed, trajectory_steps(motion, pairs))

@@ -144,18 +144,17 @@ def child(args: argparse.Namespace) -> None:
     """One preset: repeated end-to-end vo-infer runs (onnx) and the bare OpenCV pipeline, interleaved."""
     import cv2
 
-    from models.session import VOModel
+    from pipelines.common.streaming import open_stream
     from pipelines.infer import infer
-    from pipelines.readers import ResizedReader, open_input
+    from pipelines.readers import open_input
 
     cv2.setNumThreads(1)
     source = f"kitti:{CLIP}"
     # warm-up (imports, first-call allocations) on a few frames, not counted
     infer(args.model, open_input(source), Path(args.out), "tum", "onnx", threads=1, progress=False, max_frames=5)
-    vo = VOModel.load(args.model, "onnx")
     inner = open_input(source)
-    scale = vo.frame_scale(inner.intrinsics.width, inner.intrinsics.height)  # vo-infer's own rule
-    resized = ResizedReader(inner, scale)
+    stream = open_stream(args.model, inner, "onnx")  # the frames vo-infer's own rule gives the model
+    vo, resized = stream.vo, stream.reader
     bare_opencv(resized, vo.conf)
     runs, bare = [], []
     for _ in range(args.repeats):  # interleaved, so a change in the machine's load hits both alike

@@ -48,13 +48,8 @@ def stream_case(folder: Path) -> tuple[dict, np.ndarray, np.ndarray, np.ndarray,
     """The rendered sequence ``folder`` through the shipped model → (the session's statuses,
     estimated poses (F, 4, 4) anchored at the first true pose, true poses (F, 4, 4), timestamps (F,),
     the network's own motions (F−1, 6) before the step rules)."""
-    import cv2
-
-    from core.limits import choose_camera_height
     from models.motion_rules import StepRule
-    from models.session import VOModel, VOSession, is_unit_scale
-    from pipelines.readers import open_input
-    from pipelines.readers.base import ResizedReader
+    from pipelines.common.streaming import frames, open_stream
 
     class RecordingRule(StepRule):
         """The session's step rule, keeping the network's motions it is given."""
@@ -67,20 +62,12 @@ def stream_case(folder: Path) -> tuple[dict, np.ndarray, np.ndarray, np.ndarray,
             self.network.append(np.array(motion, np.float64))
             return super().steps(motion, pairs, model, first_pair)
 
-    vo = VOModel.load(MODEL / "model.onnx", "onnx", None, 1)
-    reader = open_input(f"synthetic:{folder}")
-    scale = vo.frame_scale(reader.intrinsics.width, reader.intrinsics.height)
-    if not is_unit_scale(scale):
-        reader = ResizedReader(reader, scale)
-    cv2.setNumThreads(1)
-    height = choose_camera_height(None, reader.camera_height, folder).metres
-    session = VOSession(vo, reader.intrinsics.K, height)
-    session.rule = rule = RecordingRule()
-    for i in range(len(reader)):
-        image, error, odd = reader.try_read_image(i)
-        session.push(image, float(reader.timestamps[i]), error=error, wrong_size=odd)
-    res = session.close()
-    gt = np.asarray(reader.poses, np.float64)
+    stream = open_stream(MODEL / "model.onnx", f"synthetic:{folder}", "onnx", threads=1)  # its own height
+    stream.session.rule = rule = RecordingRule()
+    for _ in stream.session.run(frames(stream.reader)):
+        pass
+    res = stream.session.close()
+    gt = np.asarray(stream.reader.poses, np.float64)
     return res.status, gt[0] @ res.poses, gt, np.asarray(res.timestamps), np.array(rule.network).reshape(-1, 6)
 
 

@@ -25,6 +25,7 @@ import logging
 import os
 import time
 from collections import Counter
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -374,6 +375,13 @@ class VOSession:
         return PoseStep(
             index, float(timestamp), self.pose, motion, None if result is None else result.status, tuple(issues)
         )
+
+    def run(self, frames: Iterable[tuple[np.ndarray | None, float, str | None, bool]]) -> Iterator[PoseStep]:
+        """:meth:`push` each of ``frames``, ``(image or None, timestamp, error, wrong_size)`` in
+        order (:func:`pipelines.common.streaming.frames` reads them from a source), yielding each
+        pose as it is made."""
+        for image, timestamp, error, wrong_size in frames:
+            yield self.push(image, timestamp, error=error, wrong_size=wrong_size)
 
     def close(self) -> SessionResult:
         """The stream so far: every pose, motion, status count and reported frame."""

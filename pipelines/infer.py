@@ -36,24 +36,24 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import cv2
 import numpy as np
 from tqdm import tqdm
 
 from core.atomic import atomic_write_text
-from core.limits import CAMERA_HEIGHT_RANGE, HEIGHT_ORIGIN_NOTES, check_camera_matrix, choose_camera_height
+from core.limits import CAMERA_HEIGHT_RANGE, HEIGHT_ORIGIN_NOTES
 from core.metrics import finite_json
 from core.timing import StageClock
 from core.trajectory_io import TrajectoryFormat, format_kitti_row, format_tum_row, parse_format
 from models.pretrained import DEFAULT_MODEL, SHIPPED
-from models.session import SESSION_STAGES, SessionResult, VOModel, VOSession, is_unit_scale
+from models.session import SESSION_STAGES, SessionResult, VOModel, VOSession
 from models.stepper import Backend, MotionStepper
 from pipelines.common import guards
 from pipelines.common.cli import run as run_cli
 from pipelines.common.cli import setup_logging
 from pipelines.common.guards import partial_output
 from pipelines.common.input_options import add_input_options, input_options
-from pipelines.readers import ResizedReader, SequenceReader, open_input, split_source
+from pipelines.common.streaming import frames, open_stream
+from pipelines.readers import SequenceReader, open_input, split_source
 
 logger = logging.getLogger("pairvo.infer")
 
@@ -198,21 +198,10 @@ def infer(
     record beside it) must not be one of the inputs.
     """
     fmt = parse_format(fmt)
-    vo = VOModel.load(model, backend, preset, threads)
-    reader = source if isinstance(source, SequenceReader) else open_input(source)
-    K = reader.intrinsics
-    check_camera_matrix(K.fx, K.fy, K.cx, K.cy, K.width, K.height, f"{reader.root} (its calibration)")
-    height = choose_camera_height(camera_height, reader.camera_height, reader.root)
-    used_scale = vo.frame_scale(K.width, K.height, scale, reader.root)
-    if not is_unit_scale(used_scale):
-        reader = ResizedReader(reader, used_scale)
-    if threads is not None:
-        cv2.setNumThreads(int(threads))
     clock = StageClock(STAGES)
-    session = VOSession(vo, reader.intrinsics.K, height.metres, clock=clock)
-
+    stream = open_stream(model, source, backend, preset, threads, camera_height, scale, clock)
+    vo, reader, session, height, used_scale = stream.vo, stream.reader, stream.session, stream.height, stream.scale
     n = len(reader) if max_frames is None else min(len(reader), int(max_frames))
-    stamps = np.asarray(reader.timestamps[:n], np.float64)
     out = Path(out)
     guards.check_outputs(infer_outputs(out), [*reader.input_files(), *guards.model_files(vo.path)])
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -237,10 +226,7 @@ def infer(
         # OUT.partial, locked against a second run and renamed when done; the run record is
         # written under the same lock, so trajectory and record are always one run's
         with partial_output(out, "poses") as fh:
-            for i in range(n):
-                with clock.stage("decode"):
-                    image, error, odd_size = reader.try_read_image(i)
-                step = session.push(image, float(stamps[i]), error=error, wrong_size=odd_size)
+            for i, step in enumerate(session.run(frames(reader, n, clock))):
                 with clock.stage("output"):
                     line = (
                         format_tum_row(step.timestamp, step.pose)

@@ -87,26 +87,20 @@ def stream_real_clip(model_dir: Path, clip: Path, scale: float, camera_height: f
     """The real clip resized by ``scale`` and streamed through vo-infer's path (:class:`~models.session.VOSession`,
     onnx backend, one thread; frames resized to the model's resolution by its own rule) → the report's
     figures against the clip's ground truth (drift anchored at the first true pose, no alignment)."""
-    import cv2  # the streaming path only where the real clip is run
-
-    from models.session import VOModel, VOSession, is_unit_scale
+    from models.session import is_unit_scale
+    from pipelines.common.streaming import frames, open_stream
     from pipelines.readers import open_input
     from pipelines.readers.base import ResizedReader
 
-    vo = VOModel.load(model_dir / "model.onnx", "onnx", None, 1)
     reader = open_input(f"kitti:{clip}")
     if not is_unit_scale(scale):
         reader = ResizedReader(reader, scale)
     size = (reader.intrinsics.width, reader.intrinsics.height)
-    model_scale = vo.frame_scale(*size)
-    if not is_unit_scale(model_scale):
-        reader = ResizedReader(reader, model_scale)
-    cv2.setNumThreads(1)
-    session = VOSession(vo, reader.intrinsics.K, camera_height)
-    for i in range(len(reader)):
-        image, error, odd = reader.try_read_image(i)
-        session.push(image, float(reader.timestamps[i]), error=error, wrong_size=odd)
-    res = session.close()
+    stream = open_stream(model_dir / "model.onnx", reader, "onnx", threads=1, camera_height=camera_height)
+    for _ in stream.session.run(frames(stream.reader)):
+        pass
+    res = stream.session.close()
+    reader = stream.reader
     gt = np.asarray(reader.poses, np.float64)
     est = gt[0] @ res.poses  # anchored at the first true pose
     scored = score(gt, est, res.timestamps)

@@ -79,7 +79,7 @@ def test_make_test_runs_every_tier_and_test_fast_leaves_out_the_slow_one():
 
 
 def test_the_slow_tier_holds_what_renders_and_the_fast_tier_holds_the_rest():
-    from conftest import SLOW_MODULES
+    from slow_tier import SLOW_MODULES
 
     assert all((REPO / "tests" / m).is_file() for m in SLOW_MODULES)  # no stale entry
     listed = subprocess.run(

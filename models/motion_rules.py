@@ -75,25 +75,27 @@ _ROTATION_COLUMNS = [PAIR_FEATURES.index(c) for c in ("e_rx", "e_ry", "e_rz")]
 _ROT_VALID_COLUMN = PAIR_FEATURES.index("rot_valid")
 
 
+def _has_status(pairs: np.ndarray, columns: list[int]) -> np.ndarray:
+    """(P, Fp) or (Fp,) pair inputs → (P,) or 0-d bool: the pair's status one-hot is set in one of ``columns``."""
+    return np.asarray((np.asarray(pairs)[..., columns] > 0.5).any(axis=-1))
+
+
 def held_still(pairs: np.ndarray) -> np.ndarray:
     """(P, Fp) pair inputs (the model's, as :func:`models.sentences.pair_features` makes them) →
     (P,) bool: True where the pair's status is one of :data:`HELD_STILL`. (Fp,) → a 0-d array."""
-    pairs = np.asarray(pairs)
-    return np.asarray((pairs[..., _HELD_STILL_COLUMNS] > 0.5).any(axis=-1))
+    return _has_status(pairs, _HELD_STILL_COLUMNS)
 
 
 def rotation_only(pairs: np.ndarray) -> np.ndarray:
     """(P, Fp) pair inputs → (P,) bool: True where the pair's status is one of :data:`ROTATION_ONLY`
     (translation unobservable). (Fp,) → a 0-d array."""
-    pairs = np.asarray(pairs)
-    return np.asarray((pairs[..., _ROTATION_ONLY_COLUMNS] > 0.5).any(axis=-1))
+    return _has_status(pairs, _ROTATION_ONLY_COLUMNS)
 
 
 def unsupported(pairs: np.ndarray) -> np.ndarray:
     """(P, Fp) pair inputs → (P,) bool: True where the pair's status is one of :data:`UNSUPPORTED`
     (the geometry failed). (Fp,) → a 0-d array."""
-    pairs = np.asarray(pairs)
-    return np.asarray((pairs[..., _UNSUPPORTED_COLUMNS] > 0.5).any(axis=-1))
+    return _has_status(pairs, _UNSUPPORTED_COLUMNS)
 
 
 class StepRule:

@@ -235,8 +235,9 @@ class PoseStep:
 class SessionResult:
     """A whole stream: ``poses`` (F, 4, 4) camera-to-world, one per frame (first = identity);
     ``timestamps`` (F,); ``motions`` (F−1, 6) the steps composed: the model's outputs (metres:
-    scaled by ``camera_height_m``), zero over the pairs held still
-    (:data:`models.motion_rules.HELD_STILL`); ``status`` pair status → count; ``issues`` the frames reported."""
+    scaled by ``camera_height_m``) as :class:`models.motion_rules.StepRule` makes them steps (zero over
+    the pairs held still, rotation only over the unobservable ones, the last supported step decaying
+    over the failed ones); ``status`` pair status → count; ``issues`` the frames reported."""
 
     poses: np.ndarray
     timestamps: np.ndarray

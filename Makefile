@@ -37,12 +37,12 @@ $(STAMP): pyproject.toml constraints.txt
 	@touch $(STAMP)
 
 demo: setup
-	$(BIN)/python -m pipelines.demo
+	$(BIN)/python -m pairvo.pipelines.demo
 
 # the shipped models (models/pretrained/): render, extract, train and score configs/corpus.yaml's corpus, then
 # ship; resumable (finished stages are reused), about an hour on 2 cores
 models: setup
-	$(BIN)/python -m pipelines.build_models
+	$(BIN)/python -m pairvo.pipelines.build_models
 
 # The report test opens report.html in headless Chromium (Debian's package).
 browser:
@@ -63,10 +63,15 @@ bench: setup
 	$(BIN)/python -m benchmarks.run $(BENCH)
 
 # ruff (lint and format check) and mypy, configured in pyproject.toml; clean on the tree
+# mypy cannot follow the editable install's finder, so it checks the package `pairvo` through a tree of
+# links (build/typecheck/pairvo/<folder> -> <folder>) that spells the installed names
+TYPECHECK := build/typecheck
 lint: setup
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
-	$(BIN)/mypy
+	@mkdir -p $(TYPECHECK)/pairvo && for p in core configs features models pipelines; do \
+	  ln -sfn ../../../$$p $(TYPECHECK)/pairvo/$$p; done
+	cd $(TYPECHECK) && MYPYPATH=. $(CURDIR)/$(BIN)/mypy --config-file $(CURDIR)/pyproject.toml -p pairvo
 
 clean:
 	rm -rf $(VENV) build *.egg-info

@@ -3,11 +3,11 @@ stacked networks are expensive on its platform).
 
 Every method of the scenario report, as the demo's report trains it on `all` (reused by
 fingerprint from ``outputs/demo``; run ``make demo`` first): parameters and multiply-accumulates
-per pair (``pipelines.report.methods.method_cost``: each method's ``cost()``), the training wall time its
+per pair (``pairvo.pipelines.report.methods.method_cost``: each method's ``cost()``), the training wall time its
 fit recorded, and the CPU time per frame **on one core** (the process pinned to CPU 0, one torch
 and one OpenCV thread): the method's own prediction on the real KITTI 06 clip's 50 pairs (median
 of 3 passes), plus, for the methods that read matched pairs, the streaming feature stage
-(``features.pair.PairStream``, the dataset's preset, decoding excluded; median of 3 passes) —
+(``pairvo.features.pair.PairStream``, the dataset's preset, decoding excluded; median of 3 passes) —
 pairvo's own total. Real data (the clip); the models learned from rendered data.
 """
 
@@ -46,13 +46,13 @@ def main() -> dict:
     if not (DEMO / "features" / "_manifest.json").is_file():
         raise FileNotFoundError(f"{DEMO}: run `make demo` first")
     _one_core()
-    from features.dataset import read_manifest
-    from features.pair import FeatureConfig
-    from pipelines.baselines import load_baseline_sequences
-    from pipelines.readers import open_sequence
-    from pipelines.report.config import load_report_config
-    from pipelines.report.illumination import stream_results
-    from pipelines.report.methods import (
+    from pairvo.features.dataset import read_manifest
+    from pairvo.features.pair import FeatureConfig
+    from pairvo.pipelines.baselines import load_baseline_sequences
+    from pairvo.pipelines.readers import open_sequence
+    from pairvo.pipelines.report.config import load_report_config
+    from pairvo.pipelines.report.illumination import stream_results
+    from pairvo.pipelines.report.methods import (
         LstmMethod,
         fit_baselines_for,
         method_cost,

@@ -6,8 +6,8 @@
    by stage (detect+describe, FLANN match, plain RANSAC, PSC-RANSAC).
 2. Throughput of ``extract_features`` (the batch job, Parquet included) at 1241×376 with 1 and 2
    worker processes (one single-threaded OpenCV each), frames/s, beside the bare pipeline.
-3. Outlier rejection on numpy two-view scenes with moving objects (features.scenes).
-4. Outlier rejection on rendered traffic scenes of every scenario (pipelines.synthesize, rendered
+3. Outlier rejection on numpy two-view scenes with moving objects (pairvo.features.scenes).
+4. Outlier rejection on rendered traffic scenes of every scenario (pairvo.pipelines.synthesize, rendered
    into a temp folder each run): precision / recall of the inlier flag against ``is_static``
    (object-id truth) for plain RANSAC and PSC-RANSAC, rotation and translation-direction error
    of E from each inlier set against the ground-truth relative pose.
@@ -36,22 +36,22 @@ sys.path.insert(0, str(ROOT))
 import dataclasses
 
 from benchmarks.rendered_truth import match_truth, pair_flow
-from core.geometry import (
+from pairvo.core.geometry import (
     invert_pose,
     rotation_angle,
 )
-from core.scenarios import SCENARIOS
-from features.detect import make_detector
-from features.match import match_descriptors
-from features.pair import PairStream, describe_frame, pair_seed
-from features.preset import load_preset
-from features.psc_ransac import PscConfig, psc_ransac
-from features.scenes import make_scene
-from pipelines.dataset.extract import extract_features
-from pipelines.dataset.sources import Source
-from pipelines.readers import open_sequence
-from pipelines.synth import load_object_ids
-from pipelines.synthesize import synthesize
+from pairvo.core.scenarios import SCENARIOS
+from pairvo.features.detect import make_detector
+from pairvo.features.match import match_descriptors
+from pairvo.features.pair import PairStream, describe_frame, pair_seed
+from pairvo.features.preset import load_preset
+from pairvo.features.psc_ransac import PscConfig, psc_ransac
+from pairvo.features.scenes import make_scene
+from pairvo.pipelines.dataset.extract import extract_features
+from pairvo.pipelines.dataset.sources import Source
+from pairvo.pipelines.readers import open_sequence
+from pairvo.pipelines.synth import load_object_ids
+from pairvo.pipelines.synthesize import synthesize
 
 CLIP = ROOT.parent / "shared" / "data" / "kitti" / "06-clip"
 SIZE = (1241, 376)
@@ -314,7 +314,7 @@ def outliers(n_scenes: int = 30) -> dict:
             "tdir_err_deg_median": float(np.median(te)),
             "ms_median": float(np.median(ms)),
         }
-    res["scenes"] = f"{n_scenes} numpy scenes (features.scenes.make_scene, object_speed 0.6 m, 2 objects)"
+    res["scenes"] = f"{n_scenes} numpy scenes (pairvo.features.scenes.make_scene, object_speed 0.6 m, 2 objects)"
     return res
 
 

@@ -1,13 +1,13 @@
 """Illumination normalisation before detection (issue 13) → benchmarks/results/illumination.json.
 
-Every method of ``features.detect.Normalise`` (none = "raw", clahe, blur_clahe, gamma,
+Every method of ``pairvo.features.detect.Normalise`` (none = "raw", clahe, blur_clahe, gamma,
 denoise_clahe, auto) with the ``sift`` preset, the frames streamed through the real feature
-stage (``features.pair.PairStream``, what ``vo-infer`` and ``benchmarks.common.stream_pairs`` run), on:
+stage (``pairvo.features.pair.PairStream``, what ``vo-infer`` and ``benchmarks.common.stream_pairs`` run), on:
 
-- **synthetic**: freshly rendered test sequences (``pipelines.synthesize``, split test, seed 0) of
+- **synthetic**: freshly rendered test sequences (``pairvo.pipelines.synthesize``, split test, seed 0) of
   ``night``, and of the day scenarios ``open_road`` and ``park`` (where AUTO must do nothing);
 - **real**: the KITTI 06 clip ×0.5 (``ResizedReader``, 613×185);
-- **derived**: each ``pipelines.report.derived.NIGHT_VARIANTS`` entry, written with
+- **derived**: each ``pairvo.pipelines.report.derived.NIGHT_VARIANTS`` entry, written with
   ``write_kitti_variant(clip, tmp, 0.5, night=..., seed=0)`` as the scenario report does.
 
 Per method × dataset: median matches, E (RANSAC) and PSC inliers per pair, pairs not OK, median
@@ -47,9 +47,9 @@ sys.path.insert(0, str(ROOT))
 from benchmarks.common import write_results
 from benchmarks.illumination_measure import LOOSE_PX, TRUE_PX, cost, frame_statistics, run, sweep
 from benchmarks.illumination_sets import CLIP, SCALE, Dataset, cue_rule, kitti, night_variants, rendered
-from features.detect import Normalise
-from pipelines.readers import ResizedReader, open_sequence
-from pipelines.report.illumination import with_normalisation
+from pairvo.features.detect import Normalise
+from pairvo.pipelines.readers import ResizedReader, open_sequence
+from pairvo.pipelines.report.illumination import with_normalisation
 
 METHODS = {
     "raw": Normalise.NONE,
@@ -123,7 +123,7 @@ def main(argv=None) -> dict:
         raise SystemExit(f"unknown method(s) {sorted(bad)}, expected some of {list(METHODS)}")
     sets = [s for s in args.sets.split(",") if s]
     cv2.setNumThreads(1)
-    from features.preset import load_preset
+    from pairvo.features.preset import load_preset
 
     base = load_preset("sift")[0]
     t_start = time.perf_counter()
@@ -187,7 +187,7 @@ def main(argv=None) -> dict:
         if ("real" in sets or "derived" in sets) and not CLIP.is_dir():
             notes.append(f"{CLIP} missing: real and derived sets skipped")
         else:
-            from pipelines.report.derived import write_kitti_variant
+            from pairvo.pipelines.report.derived import write_kitti_variant
 
             if "real" in sets:
                 do(

@@ -2,10 +2,10 @@
 
 On one core (each configuration in a child process pinned with ``taskset -c 0`` where available,
 OpenCV / torch / onnxruntime at one thread), on the real KITTI 06 clip (51 frames, 1226×370) read
-as it is and resized by vo-infer's own rule (:meth:`models.session.VOModel.frame_scale`) to the
+as it is and resized by vo-infer's own rule (:meth:`pairvo.models.session.VOModel.frame_scale`) to the
 model's training resolution (the renderer's 620×188 class: an exact ½, 613×185):
 
-1. end-to-end frames/s of ``pipelines.infer.infer`` (onnx backend, threads=1: read frame →
+1. end-to-end frames/s of ``pairvo.pipelines.infer.infer`` (onnx backend, threads=1: read frame →
    resize → detect → match → PSC-RANSAC → model step → pose appended to a TUM file) for the ORB
    and SIFT presets, median of repeats, with the per-stage median ms;
 2. beside it, in the same child and on the same resized frames, the bare OpenCV pipeline: read +
@@ -52,13 +52,13 @@ def make_models(work: Path) -> dict[str, dict]:
     """Per preset: {"torch": run folder, "onnx": .onnx, "source": shipped | untrained}."""
     import torch
 
-    from features.pair import FeatureConfig
-    from features.preset import load_preset
-    from models.export import export_onnx
-    from models.feature_spec import PAIR_FEATURES, TOKEN_FEATURES, feature_spec
-    from models.net import MotionNet, MotionNetConfig
-    from models.pretrained import shipped_dir, shipped_names
-    from models.train import load_model, save_model
+    from pairvo.features.pair import FeatureConfig
+    from pairvo.features.preset import load_preset
+    from pairvo.models.export import export_onnx
+    from pairvo.models.feature_spec import PAIR_FEATURES, TOKEN_FEATURES, feature_spec
+    from pairvo.models.net import MotionNet, MotionNetConfig
+    from pairvo.models.pretrained import shipped_dir, shipped_names
+    from pairvo.models.train import load_model, save_model
 
     out: dict[str, dict] = {}
     if "all" in shipped_names():
@@ -105,7 +105,7 @@ def bare_opencv(reader, conf) -> tuple[float, dict[str, float], int]:
     import cv2
     import numpy as np
 
-    from features.detect import make_detector
+    from pairvo.features.detect import make_detector
 
     detector = make_detector(conf.detect)
     matcher = cv2.BFMatcher(cv2.NORM_HAMMING if conf.detect.detector.binary else cv2.NORM_L2)
@@ -144,9 +144,9 @@ def child(args: argparse.Namespace) -> None:
     """One preset: repeated end-to-end vo-infer runs (onnx) and the bare OpenCV pipeline, interleaved."""
     import cv2
 
-    from pipelines.common.streaming import open_stream
-    from pipelines.infer import infer
-    from pipelines.readers import open_input
+    from pairvo.pipelines.common.streaming import open_stream
+    from pairvo.pipelines.infer import infer
+    from pairvo.pipelines.readers import open_input
 
     cv2.setNumThreads(1)
     source = f"kitti:{CLIP}"
@@ -203,9 +203,9 @@ def lstm_step(models: dict, steps: int = 2000) -> dict:
     import numpy as np
     import torch
 
-    from models.export import example_inputs
-    from models.onnx_runtime import OnnxMotionModel
-    from models.train import load_model
+    from pairvo.models.export import example_inputs
+    from pairvo.models.onnx_runtime import OnnxMotionModel
+    from pairvo.models.train import load_model
 
     torch.set_num_threads(1)
     net, _ = load_model(models["torch"])
@@ -246,7 +246,15 @@ def run_baseline(rev: str, repeats: int) -> dict:
         archive = subprocess.run(["git", "-C", str(ROOT), "archive", rev], capture_output=True, check=True)
         subprocess.run(["tar", "-x", "-C", str(tree)], input=archive.stdout, check=True)
         (Path(tmp) / "shared").symlink_to(ROOT.parent / "shared")
-        env = {**os.environ, "PYTHONPATH": str(tree)}
+        # the rev's code under the one import name too (pairvo.core -> its core/ …), as a regular package
+        # found on PYTHONPATH before this checkout's editable install could stand in for it; a rev from
+        # before the rename imports its top-level names from the tree itself
+        links = Path(tmp) / "import" / "pairvo"
+        links.mkdir(parents=True)
+        (links / "__init__.py").write_text("")
+        for package in ("core", "configs", "features", "models", "pipelines"):
+            (links / package).symlink_to(tree / package)
+        env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tree), str(links.parent)])}
         cmd = [sys.executable, str(tree / "benchmarks" / "bench_infer.py"), "--repeats", str(repeats)]
         proc = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=tree)
         if proc.returncode:

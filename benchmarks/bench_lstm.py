@@ -36,16 +36,16 @@ import numpy as np
 import torch
 
 from benchmarks.common import median_seconds, write_results
-from core.evaluation import evaluate_poses
-from core.geometry import compose_relative
-from core.metrics import Alignment
-from core.scenarios import SCENARIOS
-from models.data import load_split
-from models.feature_spec import GEOMETRY_COLUMNS
-from models.net import MotionNet, MotionNetConfig
-from models.train import fit, predict_sequence
-from models.windows import SequenceTensors
-from pipelines.training.scenario import load_scenario_config
+from pairvo.core.evaluation import evaluate_poses
+from pairvo.core.geometry import compose_relative
+from pairvo.core.metrics import Alignment
+from pairvo.core.scenarios import SCENARIOS
+from pairvo.models.data import load_split
+from pairvo.models.feature_spec import GEOMETRY_COLUMNS
+from pairvo.models.net import MotionNet, MotionNetConfig
+from pairvo.models.train import fit, predict_sequence
+from pairvo.models.windows import SequenceTensors
+from pairvo.pipelines.training.scenario import load_scenario_config
 
 REPO = Path(__file__).resolve().parents[1]
 FEATURES = Path(os.environ.get("PAIRVO_BENCH_FEATURES", REPO / "outputs/demo/features"))
@@ -157,7 +157,7 @@ def main() -> dict:
                 t0 = time.perf_counter()
                 out = fit([transform(s) for s in train], [transform(s) for s in val], tconf, Path(tmp), progress=False)
                 wall = time.perf_counter() - t0
-                from models.train import load_model
+                from pairvo.models.train import load_model
 
                 net, _ = load_model(out.run_dir)
             res[name] = {

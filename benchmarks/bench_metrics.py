@@ -10,9 +10,9 @@ from __future__ import annotations
 import copy
 
 from benchmarks.common import SHARED_DATA, median_seconds, write_results
-from core.evaluation import evaluate_poses
-from core.metrics import Alignment
-from pipelines.evaluate_trajectory import load_associated
+from pairvo.core.evaluation import evaluate_poses
+from pairvo.core.metrics import Alignment
+from pairvo.pipelines.evaluate_trajectory import load_associated
 
 
 def main() -> dict:

@@ -5,12 +5,12 @@ Writes benchmarks/results/motion_cases.json. Synthetic data only (rendered here,
 case at 620×188: ``configs/synth/motion_tests.yaml``'s ``pan_in_place``, ``stop_and_go``,
 ``creep`` and ``junction_turn``, seed 0, :mod:`benchmarks.render_motion_cases`).
 
-Each case streams through vo-infer's path (:class:`models.session.VOSession`, onnx, one thread, the
+Each case streams through vo-infer's path (:class:`pairvo.models.session.VOSession`, onnx, one thread, the
 sequence's own camera height) and is scored against its rendered poses:
 
 - ``rotation_rpe_deg``: per consecutive frame, the angle of ``R_trueᵀ·R_est`` (RMSE and median);
 - ``path_m``: the estimated path (sum of the step lengths), the true path, and ``network_path_m``,
-  the path of the network's own motions composed without :mod:`models.motion_rules` (what the
+  the path of the network's own motions composed without :mod:`pairvo.models.motion_rules` (what the
   learned fallback walks where the rules hold the pose or step it by evidence);
 - ``standing``: the pairs whose true step is under 1 mm and how far the pose moved over them;
 - ``recovery_s``: after each pull-away from a stand (the first pair moving ≥ 1 mm after one that
@@ -48,8 +48,8 @@ def stream_case(folder: Path) -> tuple[dict, np.ndarray, np.ndarray, np.ndarray,
     """The rendered sequence ``folder`` through the shipped model → (the session's statuses,
     estimated poses (F, 4, 4) anchored at the first true pose, true poses (F, 4, 4), timestamps (F,),
     the network's own motions (F−1, 6) before the step rules)."""
-    from models.motion_rules import StepRule
-    from pipelines.common.streaming import frames, open_stream
+    from pairvo.models.motion_rules import StepRule
+    from pairvo.pipelines.common.streaming import frames, open_stream
 
     class RecordingRule(StepRule):
         """The session's step rule, keeping the network's motions it is given."""
@@ -77,7 +77,7 @@ def _relative(poses: np.ndarray) -> np.ndarray:
 
 def score_case(est: np.ndarray, gt: np.ndarray, stamps: np.ndarray, network: np.ndarray) -> dict:
     """The figures of the module docstring for one case."""
-    from core.geometry import pose_from_6dof
+    from pairvo.core.geometry import pose_from_6dof
 
     rel_est, rel_gt = _relative(est), _relative(gt)
     cos = (np.einsum("kij,kij->k", rel_gt[:, :3, :3], rel_est[:, :3, :3]) - 1.0) / 2.0

@@ -6,7 +6,7 @@ For each clip (``../shared/data/kitti/06-clip`` and ``01-clip``, 51 frames each,
 camera mount) fed as recorded (1226×370 / 1241×376) and halved:
 
 - **shipped models** (``models/pretrained/{all,open_road,park,night}``): streamed through vo-infer's
-  path (:func:`pipelines.corpus.ship.stream_real_clip`: onnx, one thread, frames brought to the
+  path (:func:`pairvo.pipelines.corpus.ship.stream_real_clip`: onnx, one thread, frames brought to the
   model's resolution by vo-infer's own rule, so both sizes see the same frames);
 - **the rules** ``ground_plane`` (the road cue, 5-pair running median) and ``ground_plane_tracked``
   (the road cue fused with the scale carried through tracked points), and the E motion with the
@@ -34,7 +34,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 from benchmarks.bench_real_scale import rule_on
 from benchmarks.common import SHARED_DATA, stream_pairs, streamed_road_cue, write_results
-from pipelines.report.road_cue import step_ratio_stats
+from pairvo.pipelines.report.road_cue import step_ratio_stats
 
 CLIPS = {"06": SHARED_DATA / "kitti" / "06-clip", "01": SHARED_DATA / "kitti" / "01-clip"}
 SIZES = {"recorded": 1.0, "half": 0.5}
@@ -44,7 +44,7 @@ FALLBACK_SPEED = 10.0  # m/s, see the docstring
 
 
 def rules() -> tuple:
-    from pipelines.baselines import build_baseline
+    from pairvo.pipelines.baselines import build_baseline
 
     plain, tracked = build_baseline("ground_plane"), build_baseline("ground_plane_tracked")
     for rule in (plain, tracked):
@@ -53,9 +53,9 @@ def rules() -> tuple:
 
 
 def measure_clip(clip: Path, scale: float) -> dict:
-    from features.preset import load_preset
-    from pipelines.corpus.ship import stream_real_clip
-    from pipelines.readers import ResizedReader, open_sequence
+    from pairvo.features.preset import load_preset
+    from pairvo.pipelines.corpus.ship import stream_real_clip
+    from pairvo.pipelines.readers import ResizedReader, open_sequence
 
     reader = open_sequence(f"kitti:{clip}")
     reader = reader if scale == 1.0 else ResizedReader(reader, scale)

@@ -6,7 +6,7 @@ Writes benchmarks/results/real_scale.json. Needs `make demo` first (its features
   `lstm:` overrides), with seeds 0, 1 and 2 (`train-lstm --seed`; seed 0 is the demo's own run,
   the others are trained here on the same data and reused by fingerprint). Each is run with
   `vo-infer`'s library call on the real clip fed at its own 1226×370 and at 613×185 (six runs);
-  `vo-infer` brings both to the model's training width by default (`models.session.resize_factor`:
+  `vo-infer` brings both to the model's training width by default (`pairvo.models.session.resize_factor`:
   the full-size frames by an exact ½ to 613 px, the half-size ones not at all), so both runs see
   the same 613×185 frames: their agreement is by construction; the rule rows show what the
   native full resolution does to the cue.
@@ -33,7 +33,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 from benchmarks.common import stream_pairs, streamed_road_cue, write_results
-from core.scenarios import ALL, SCENARIOS
+from pairvo.core.scenarios import ALL, SCENARIOS
 
 CLIP = ROOT.parent / "shared" / "data" / "kitti" / "06-clip"
 DEMO = ROOT / "outputs" / "demo"
@@ -43,15 +43,15 @@ RESOLUTIONS = {"1226x370": 1.0, "613x185": 0.5}
 
 
 def _score(gt: np.ndarray, est: np.ndarray, stamps: np.ndarray) -> dict:
-    from core.evaluation import evaluate_poses
-    from core.metrics import Alignment
+    from pairvo.core.evaluation import evaluate_poses
+    from pairvo.core.metrics import Alignment
 
     m = evaluate_poses(gt, est, Alignment.NONE, stamps)
     return {"drift_pct": m.drift_pct, "ate_m": m.ate.rmse, "speed_rmse_mps": m.speed_rmse_mps}
 
 
 def _reader(scale: float):
-    from pipelines.readers import ResizedReader, open_sequence
+    from pairvo.pipelines.readers import ResizedReader, open_sequence
 
     reader = open_sequence(f"kitti:{CLIP}")
     return reader if scale == 1.0 else ResizedReader(reader, scale)
@@ -59,9 +59,9 @@ def _reader(scale: float):
 
 def train_seeds() -> dict[int, Path]:
     """The demo's `all` run for each seed (trained when missing, reused by fingerprint)."""
-    from pipelines.report.config import load_report_config
-    from pipelines.training.lstm import train_lstm
-    from pipelines.training.scenario import load_scenario_config
+    from pairvo.pipelines.report.config import load_report_config
+    from pairvo.pipelines.training.lstm import train_lstm
+    from pairvo.pipelines.training.scenario import load_scenario_config
 
     report = load_report_config("report", base=ROOT)
     runs = {}
@@ -76,7 +76,7 @@ def train_seeds() -> dict[int, Path]:
 def rule_baseline():
     """The report's ``ground_plane`` baseline, fitted on the demo's training split (its only
     parameter, the mean speed, is the fallback before the first road plane)."""
-    from pipelines.baselines import build_baseline, load_baseline_sequences
+    from pairvo.pipelines.baselines import build_baseline, load_baseline_sequences
 
     train = load_baseline_sequences(DEMO / "features", list(SCENARIOS), "train")
     return build_baseline("ground_plane").fit(train, [])
@@ -89,11 +89,11 @@ def rule_on(
     floor on ``reader``'s frames, streamed through the feature stage as ``vo-infer`` streams them
     (or ``streamed``, what :func:`benchmarks.common.stream_pairs` returned for them). ``rules``:
     more fitted baselines by name, scored alike."""
-    from core.geometry import compose_relative
-    from features.road_plane import RoadTracker
-    from models.sentences import pair_tensors
-    from models.windows import SequenceTensors
-    from pipelines.baselines import BaselineSequence, build_baseline
+    from pairvo.core.geometry import compose_relative
+    from pairvo.features.road_plane import RoadTracker
+    from pairvo.models.sentences import pair_tensors
+    from pairvo.models.windows import SequenceTensors
+    from pairvo.pipelines.baselines import BaselineSequence, build_baseline
 
     results, cols = stream_pairs(reader, conf) if streamed is None else streamed
     tracker = RoadTracker()
@@ -128,8 +128,8 @@ def main() -> dict:
         raise FileNotFoundError(f"{CLIP}: the real KITTI clip is needed")
     if not (DEMO / "features" / "_manifest.json").is_file():
         raise FileNotFoundError(f"{DEMO}: run `make demo` first")
-    from features.preset import load_preset
-    from pipelines.infer import infer
+    from pairvo.features.preset import load_preset
+    from pairvo.pipelines.infer import infer
 
     results: dict = {
         "data": "real KITTI 06 clip, frames 0-50 (50 pairs)",

@@ -60,10 +60,10 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 from benchmarks.bench_road_cue import before_cue
 from benchmarks.common import SHARED_DATA, stream_pairs, write_results
-from core.geometry import invert_pose, rotvec_to_matrix
-from features.pair import FeatureConfig, pair_seed
-from features.preset import load_preset
-from features.road_plane import (
+from pairvo.core.geometry import invert_pose, rotvec_to_matrix
+from pairvo.features.pair import FeatureConfig, pair_seed
+from pairvo.features.preset import load_preset
+from pairvo.features.road_plane import (
     MOMENT_COLUMNS,
     NORMAL_COLUMNS,
     RoadPlaneConfig,
@@ -74,7 +74,7 @@ from features.road_plane import (
     inverse_depths,
     moments_to_columns,
 )
-from pipelines.readers import ResizedReader, open_sequence
+from pairvo.pipelines.readers import ResizedReader, open_sequence
 
 CLIPS = {"06": SHARED_DATA / "kitti" / "06-clip", "01": SHARED_DATA / "kitti" / "01-clip"}
 SCALES = {"half": 0.5, "recorded": 1.0}

@@ -15,14 +15,14 @@ motion and a pose; cells: median ratio / median |ratio − 1|. The cues:
   refitted with the causal 100-pair median of the fitted normals (``inv_d_for_normal`` on the
   stored moments), then the 5-step median (what the ``ground_plane`` rule and the model read);
 - **sparse** / **photometric**: the two per-pair steps of ``road_cue`` apart — the plane fitted to
-  the PSC inliers, and the photometric sweep of the road patch (``features.road_photometric``;
+  the PSC inliers, and the photometric sweep of the road patch (``pairvo.features.road_photometric``;
   ``photometric_share``: the pairs where it measured one);
 - **pair** / **rule**: the road step used (the photometric one where measured, else the sparse
-  one): the road under the camera (``features.road_plane.road_cue``: normal
+  one): the road under the camera (``pairvo.features.road_plane.road_cue``: normal
   perpendicular to the pair's motion, vertical curvature tracked over 5 pairs), per pair and its
   5-step median (the ``ground_plane`` rule now);
 - **fused**: that step fused with the scale carried through tracked points
-  (``features.carried_scale``: the ``ground_plane_tracked`` rule and the model's prior).
+  (``pairvo.features.carried_scale``: the ``ground_plane_tracked`` rule and the model's prior).
 
 Cost: ``road_cue`` called once per pair with a carried tracker, as streaming inference calls it,
 on the real 06 clip at 613×185, one thread: the median ms per pair of the new cue and of the
@@ -44,7 +44,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 from benchmarks.common import SHARED_DATA, match_columns, stream_pairs, write_results
-from pipelines.report.road_cue import step_ratio_stats
+from pairvo.pipelines.report.road_cue import step_ratio_stats
 
 CLIPS = {"06": SHARED_DATA / "kitti" / "06-clip", "01": SHARED_DATA / "kitti" / "01-clip"}
 RENDER_SEED, RENDER_SEQUENCES, RENDER_FRAMES, CASE_FRAMES = 7, 4, 80, 100
@@ -54,7 +54,7 @@ CASES = ("stop_and_go", "creep", "junction_turn", "crest", "narrow_parked_street
 def before_cue(cols: dict) -> tuple[np.ndarray, np.ndarray]:
     """The rule of 2026-12-17 from a pairs table → (each pair's step refitted with the causal
     100-pair median normal, its 5-step median) (P,) each, camera heights."""
-    from features.road_plane import NORMAL_COLUMNS, RoadTracker, columns_to_moments, inv_d_for_normal
+    from pairvo.features.road_plane import NORMAL_COLUMNS, RoadTracker, columns_to_moments, inv_d_for_normal
 
     normals = np.stack([np.asarray(cols[k], np.float64) for k in NORMAL_COLUMNS], 1)
     A, b = columns_to_moments(cols)
@@ -73,8 +73,8 @@ def before_cue(cols: dict) -> tuple[np.ndarray, np.ndarray]:
 
 
 def measure(reader, height: float) -> dict:
-    from features.preset import load_preset
-    from features.road_plane import road_cue
+    from pairvo.features.preset import load_preset
+    from pairvo.features.road_plane import road_cue
 
     results, cols = stream_pairs(reader, load_preset("sift")[0])
     true = np.linalg.norm(np.c_[cols["gt_tx"], cols["gt_ty"], cols["gt_tz"]], axis=1)
@@ -97,8 +97,8 @@ def measure(reader, height: float) -> dict:
 
 def cost(reader) -> dict:
     """Median ms per pair of the streaming road cue (one call per pair), new and before."""
-    from features.preset import load_preset
-    from features.road_plane import RoadTracker, road_cue
+    from pairvo.features.preset import load_preset
+    from pairvo.features.road_plane import RoadTracker, road_cue
 
     results, cols = stream_pairs(reader, load_preset("sift")[0])
     tracker, new, old = RoadTracker(), [], []
@@ -119,8 +119,8 @@ def renders(tmp: Path) -> dict[str, tuple[Path, float]]:
     """Render the open_road, park and night test sequences and the motion cases → {name: (folder,
     mount height)}."""
     from benchmarks.render_motion_cases import render_cases
-    from pipelines.synth.presets import load_preset as load_synth
-    from pipelines.synth.sequences import synthesize
+    from pairvo.pipelines.synth.presets import load_preset as load_synth
+    from pairvo.pipelines.synth.sequences import synthesize
 
     out = {}
     for scenario, count in (("open_road", RENDER_SEQUENCES), ("park", 2), ("night", 2)):
@@ -142,7 +142,7 @@ def renders(tmp: Path) -> dict[str, tuple[Path, float]]:
 
 
 def main() -> dict:
-    from pipelines.readers import ResizedReader, open_sequence
+    from pairvo.pipelines.readers import ResizedReader, open_sequence
 
     missing = [str(p) for p in CLIPS.values() if not p.is_dir()]
     if missing:

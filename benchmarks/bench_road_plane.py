@@ -4,7 +4,7 @@ Writes benchmarks/results/road_plane.json. For every pair with an essential-matr
 cue's step (camera height × ``road_step``) over the true step length, for
 
 - ``plane_tracked``: the pair's road inliers refitted with the running-median road normal
-  (``features.road_plane.road_cue``): what the model and the ``ground_plane`` rule use;
+  (``pairvo.features.road_plane.road_cue``): what the model and the ``ground_plane`` rule use;
 - ``plane_free``: the pair's own plane fit (normal and distance), before tracking;
 - ``per_point_level``: the old rule (schema 1): every PSC inlier below the optical axis taken to
   lie on a level road at depth h / y, the median over the pair's points — the reference that
@@ -35,10 +35,10 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 from benchmarks.common import stream_pairs, streamed_road_cue, write_results
-from features.pair import FeatureConfig
-from features.preset import load_preset
-from features.road_plane import inverse_depths
-from pipelines.readers import ResizedReader, open_sequence
+from pairvo.features.pair import FeatureConfig
+from pairvo.features.preset import load_preset
+from pairvo.features.road_plane import inverse_depths
+from pairvo.pipelines.readers import ResizedReader, open_sequence
 
 CLIP = ROOT.parent / "shared" / "data" / "kitti" / "06-clip"
 KITTI_HEIGHT = 1.65
@@ -109,7 +109,7 @@ def main() -> dict:
                 **measure(reader, conf, KITTI_HEIGHT),
             }
             print(label, json.dumps(results["data"][label]["plane_tracked"]), flush=True)
-    from pipelines.synthesize import synthesize
+    from pairvo.pipelines.synthesize import synthesize
 
     with tempfile.TemporaryDirectory() as tmp:
         for scenario, n in RENDERED.items():

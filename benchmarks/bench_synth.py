@@ -33,15 +33,15 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 from benchmarks.common import machine
-from core.scenarios import SCENARIOS
-from pipelines.readers import KittiReader
-from pipelines.synth import load_object_ids, load_preset
-from pipelines.synth.config import Split
-from pipelines.synth.renderer import Renderer
-from pipelines.synth.scene import Scene
-from pipelines.synth.textures import make_textures
-from pipelines.synth.trajectory import load_kitti_library, make_trajectory
-from pipelines.synth.writer import SequenceTask, develop, render_sequence, scene_seed
+from pairvo.core.scenarios import SCENARIOS
+from pairvo.pipelines.readers import KittiReader
+from pairvo.pipelines.synth import load_object_ids, load_preset
+from pairvo.pipelines.synth.config import Split
+from pairvo.pipelines.synth.renderer import Renderer
+from pairvo.pipelines.synth.scene import Scene
+from pairvo.pipelines.synth.textures import make_textures
+from pairvo.pipelines.synth.trajectory import load_kitti_library, make_trajectory
+from pairvo.pipelines.synth.writer import SequenceTask, develop, render_sequence, scene_seed
 
 FRAMES = 30
 CLIP = ROOT.parent / "shared" / "data" / "kitti" / "06-clip"

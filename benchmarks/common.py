@@ -65,11 +65,11 @@ def write_results(name: str, results: dict) -> Path:
 
 def stream_pairs(reader, conf) -> tuple[list, dict]:
     """A whole sequence through the streaming feature stage (what ``vo-infer`` runs): its
-    :class:`features.pair.PairResult` list and the pairs-table columns as (P,) float arrays
+    :class:`pairvo.features.pair.PairResult` list and the pairs-table columns as (P,) float arrays
     (``status`` and the other text columns, e.g. ``norm0``/``norm1``, kept as object arrays of strings)."""
     import numpy as np
 
-    from features.pair import PairStream
+    from pairvo.features.pair import PairStream
 
     stream = PairStream(reader.intrinsics.K, conf)
     results = []
@@ -91,7 +91,7 @@ def stream_pairs(reader, conf) -> tuple[list, dict]:
 
 def match_columns(results: list, keys=("x0", "y0", "x1", "y1", "road_inlier", "psc_inlier")) -> tuple[dict, Any]:
     """The match columns ``keys`` of what :func:`stream_pairs` returned, concatenated over its
-    pairs, and each match's pair row (M,): the inputs of :func:`features.road_plane.road_cue`."""
+    pairs, and each match's pair row (M,): the inputs of :func:`pairvo.features.road_plane.road_cue`."""
     import numpy as np
 
     m = {k: np.concatenate([np.asarray(r.matches[k]) for r in results]) for k in keys}
@@ -99,8 +99,8 @@ def match_columns(results: list, keys=("x0", "y0", "x1", "y1", "road_inlier", "p
 
 
 def streamed_road_cue(results: list, cols: dict):
-    """The road cue (:func:`features.road_plane.road_cue`) of what :func:`stream_pairs` returned,
+    """The road cue (:func:`pairvo.features.road_plane.road_cue`) of what :func:`stream_pairs` returned,
     from the pairs' own matches as the model's inputs build it."""
-    from features.road_plane import road_cue
+    from pairvo.features.road_plane import road_cue
 
     return road_cue(cols, *match_columns(results))

@@ -14,10 +14,10 @@ from benchmarks.bench_real_scale import rule_on
 from benchmarks.common import stream_pairs
 from benchmarks.illumination_sets import Dataset
 from benchmarks.rendered_truth import match_truth
-from core.geometry import invert_pose
-from features.detect import Normalise, frame_stats, normalise_illumination
-from features.pair import PairStream
-from pipelines.report.illumination import median_of, pose_errors
+from pairvo.core.geometry import invert_pose
+from pairvo.features.detect import Normalise, frame_stats, normalise_illumination
+from pairvo.features.pair import PairStream
+from pairvo.pipelines.report.illumination import median_of, pose_errors
 
 SWEEP_CLIPS = (2.0, 3.0, 4.0)
 SWEEP_SIGMAS = (0.5, 0.7, 1.0)

@@ -1,5 +1,5 @@
 """The data sets of ``bench_illumination``: rendered test sequences (with their match truth), the
-KITTI 06 clip ×0.5 and its derived nights (``pipelines.report.derived``), preloaded as a
+KITTI 06 clip ×0.5 and its derived nights (``pairvo.pipelines.report.derived``), preloaded as a
 :class:`Dataset`; and the ``ground_plane`` rule the real and derived sets' drift is read with."""
 
 from __future__ import annotations
@@ -12,9 +12,9 @@ import numpy as np
 from benchmarks.bench_real_scale import DEMO, rule_baseline
 from benchmarks.common import SHARED_DATA
 from benchmarks.rendered_truth import pair_flow
-from core.scenarios import SCENARIOS
-from pipelines.readers import open_sequence
-from pipelines.synth import load_object_ids
+from pairvo.core.scenarios import SCENARIOS
+from pairvo.pipelines.readers import open_sequence
+from pairvo.pipelines.synth import load_object_ids
 
 CLIP = SHARED_DATA / "kitti" / "06-clip"
 SCALE = 0.5
@@ -36,7 +36,7 @@ class Dataset:
 
 
 def rendered(scenario: str, tmp: Path, n_seq: int, n_frames: int) -> Dataset:
-    from pipelines.synthesize import synthesize
+    from pairvo.pipelines.synthesize import synthesize
 
     split_dir = synthesize(
         scenario, tmp, split="test", sequences=n_seq, frames=n_frames, seed=0, workers=1, progress=False
@@ -78,13 +78,13 @@ def kitti(name: str, kind: str, reader, note: str) -> Dataset:
 
 
 def night_variants() -> tuple[dict, str]:
-    from pipelines.report import derived
+    from pairvo.pipelines.report import derived
 
     variants = getattr(derived, "NIGHT_VARIANTS", None)
     if variants:
-        return dict(variants), "pipelines.report.derived.NIGHT_VARIANTS"
+        return dict(variants), "pairvo.pipelines.report.derived.NIGHT_VARIANTS"
     return {"derived_night_dim": derived.NightEffect()}, (
-        "pipelines.report.derived.NIGHT_VARIANTS is not there yet: "
+        "pairvo.pipelines.report.derived.NIGHT_VARIANTS is not there yet: "
         "only the default NightEffect(), named derived_night_dim"
     )
 
@@ -94,7 +94,7 @@ def cue_rule() -> tuple[object | None, str]:
     Where the demo's features are of an older schema, its one parameter — the training split's
     mean ground-truth speed, the fallback before the first road plane — is read from their
     ``speed`` column instead; where they are missing, None."""
-    from core.errors import InputError
+    from pairvo.core.errors import InputError
 
     if not (DEMO / "features" / "_manifest.json").is_file():
         return None, f"{DEMO / 'features'} missing (run `make demo`): the ground_plane column is skipped"
@@ -103,7 +103,7 @@ def cue_rule() -> tuple[object | None, str]:
     except InputError as exc:
         import pyarrow.dataset as pads
 
-        from pipelines.baselines import build_baseline
+        from pairvo.pipelines.baselines import build_baseline
 
         table = pads.dataset(DEMO / "features" / "pairs", format="parquet", partitioning="hive").to_table(
             columns=["speed", "split", "scenario"]

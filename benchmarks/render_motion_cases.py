@@ -3,7 +3,7 @@
     python benchmarks/render_motion_cases.py /tmp/pairvo_renders [--frames 100] [--cases stop_and_go creep]
 
 Each case goes to ``OUT/<case>/test/00`` (KITTI layout with depth, object ids and ``scene.json``; see
-:mod:`pipelines.synth.writer`), rendered at the presets' 620x188 with ``synthesize`` (a finished case with
+:mod:`pairvo.pipelines.synth.writer`), rendered at the presets' 620x188 with ``synthesize`` (a finished case with
 the same fingerprint is kept). Prints one line per case: its folder and what its trajectory did (motion,
 standing intervals, turn, mean speed). No timing claims: the render time it prints is this machine's.
 """
@@ -18,8 +18,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-from pipelines.synth.presets import load_cases  # noqa: E402
-from pipelines.synth.sequences import synthesize  # noqa: E402
+from pairvo.pipelines.synth.presets import load_cases  # noqa: E402
+from pairvo.pipelines.synth.sequences import synthesize  # noqa: E402
 
 CASES_FILE = ROOT / "configs" / "synth" / "motion_tests.yaml"
 

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pipelines.synth import load_depth, static_flow
+from pairvo.pipelines.synth import load_depth, static_flow
 
 
 def static_truth(ids0: np.ndarray, ids1: np.ndarray, u0: np.ndarray, u1: np.ndarray) -> np.ndarray:

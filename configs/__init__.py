@@ -16,9 +16,9 @@ from typing import Any
 
 import yaml
 
-from core.config import Located, closest
-from core.errors import ConfigError, InputError
-from core.inputs import Expect, check_input
+from pairvo.core.config import Located, closest
+from pairvo.core.errors import ConfigError, InputError
+from pairvo.core.inputs import Expect, check_input
 
 #: the environment variable naming a folder of configs searched before the packaged ones
 OVERRIDE_ENV = "PAIRVO_CONFIGS"
@@ -81,7 +81,7 @@ def config_path(kind: str | None, name: str | os.PathLike, what: str | None = No
 
 
 class _LineLoader(yaml.SafeLoader):
-    """A SafeLoader whose mappings are :class:`~core.config.Located`: each key's line is kept."""
+    """A SafeLoader whose mappings are :class:`~pairvo.core.config.Located`: each key's line is kept."""
 
 
 def _construct_mapping(loader: _LineLoader, node: yaml.MappingNode) -> Located:
@@ -100,7 +100,7 @@ _LineLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _con
 
 
 def parse_yaml(text: str, source: str | os.PathLike = "<yaml>") -> Any:
-    """YAML text → Python values, mappings :class:`~core.config.Located`; InputError with the line."""
+    """YAML text → Python values, mappings :class:`~pairvo.core.config.Located`; InputError with the line."""
     loader = None
     try:
         loader = _LineLoader(text)  # the reader already refuses unprintable characters here

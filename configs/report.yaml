@@ -13,13 +13,13 @@ real:
     kitti_01: ../shared/data/kitti/01-clip   # real KITTI 01, frames 0-50: a highway on-ramp at about 20 m/s
   scale: 0.5                           # resized to the renderer's resolution (620x188 class)
   derived_night: true                  # also derived-night copies of the FIRST clip only (kitti_06; "derived";
-                                       # pipelines.report.derived.NIGHT_VARIANTS):
+                                       # pairvo.pipelines.report.derived.NIGHT_VARIANTS):
                                        # true = both, false = none, or a list of names:
                                        # derived_night_dim (darkened, gain-noised, blurred) and
                                        # derived_night_lit (headlight cone, street-lamp pools, saturated
                                        # lamp heads with bloom, then the same sensor chain)
   compare_normalisations: [none, auto, clahe, blur_clahe]
-                                       # illumination normalisations (features.detect.Normalise) compared
+                                       # illumination normalisations (pairvo.features.detect.Normalise) compared
                                        # on the real and derived sets: each set's frames streamed through
                                        # the feature stage once per method and scored against the ground
                                        # truth (the report's second Illumination table; the dataset's own

@@ -2,7 +2,7 @@
 
 The rename never replaces what is not the kind of thing written (a device, a FIFO, a socket or a
 folder under a file's name; a file under a folder's name): that is refused with an
-:class:`~core.errors.InputError`. An OSError from the writer or the rename names the final path,
+:class:`~pairvo.core.errors.InputError`. An OSError from the writer or the rename names the final path,
 never the temporary one (a full disk gives ``OUT: No space left on device``).
 """
 
@@ -16,7 +16,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from core.errors import InputError
+from pairvo.core.errors import InputError
 
 _KINDS = (
     (stat.S_ISREG, "a regular file"),

@@ -151,7 +151,7 @@ def build(
 ) -> T:
     """``cls(**data)``, checked: nested dataclasses built from nested mappings, enums from their values,
     tuples from lists. Unknown keys (other than ``ignore``), bad choices and values the dataclass
-    refuses raise :class:`~core.errors.ConfigError` with ``file:line``.
+    refuses raise :class:`~pairvo.core.errors.ConfigError` with ``file:line``.
 
     >>> from dataclasses import dataclass
     >>> @dataclass(frozen=True)
@@ -161,7 +161,7 @@ def build(
     Opt(lr=0.01)
     >>> build(Opt, {"l_r": 0.01}, "train.yaml")
     Traceback (most recent call last):
-    core.errors.ConfigError: train.yaml: unknown key 'l_r' in Opt (did you mean 'lr'?); expected one of ['lr']
+    pairvo.core.errors.ConfigError: train.yaml: unknown key 'l_r' in Opt (did you mean 'lr'?); expected one of ['lr']
     """
     what = what or cls.__name__
     if data is None:
@@ -223,7 +223,7 @@ def source_digest(paths: typing.Iterable[str | os.PathLike], digits: int = 64) -
     """``digits`` hex digits of SHA-256 over the bytes of ``paths``, read in the order given.
 
     What pairvo keys an artifact's *code* by (a code version: the source files that decide its
-    content, e.g. :func:`models.feature_spec.code_version`) and what identifies one file (a single path
+    content, e.g. :func:`pairvo.models.feature_spec.code_version`) and what identifies one file (a single path
     gives that file's plain SHA-256, e.g. an ONNX export's ``source_sha256``). A missing file is
     an error, so a list naming a module that was renamed fails loudly instead of hashing less."""
     h = hashlib.sha256()

@@ -1,5 +1,5 @@
 """One estimate against its ground truth: every metric ``evaluate-trajectory`` reports, as one
-result object (:class:`TrajectoryMetrics`). The metrics themselves are in :mod:`core.metrics`."""
+result object (:class:`TrajectoryMetrics`). The metrics themselves are in :mod:`pairvo.core.metrics`."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from core.geometry import path_lengths
-from core.metrics import (
+from pairvo.core.geometry import path_lengths
+from pairvo.core.metrics import (
     TURN_THRESHOLD_DEG_S,
     Alignment,
     DeltaUnit,

@@ -14,8 +14,8 @@ import stat
 from enum import Enum
 from pathlib import Path
 
-from core.atomic import path_kind
-from core.errors import InputError
+from pairvo.core.atomic import path_kind
+from pairvo.core.errors import InputError
 
 
 class Expect(str, Enum):

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from core.geometry import invert_pose, path_lengths, rotation_angle
+from pairvo.core.geometry import invert_pose, path_lengths, rotation_angle
 
 #: KITTI devkit segment lengths (m) and the stride between segment start frames.
 KITTI_LENGTHS = (100.0, 200.0, 300.0, 400.0, 500.0, 600.0, 700.0, 800.0)

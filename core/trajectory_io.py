@@ -1,6 +1,6 @@
 """Trajectory files: KITTI (12 numbers per row, 3×4 row-major) and TUM (``t tx ty tz qx qy qz qw``).
 
-Readers validate every row and raise :class:`~core.errors.InputError` naming the file,
+Readers validate every row and raise :class:`~pairvo.core.errors.InputError` naming the file,
 the line and what was expected. Writers are atomic (temporary file, then rename), so a
 reader never sees half a trajectory. Both formats are what evo and the KITTI devkit read.
 """
@@ -16,10 +16,17 @@ from pathlib import Path
 
 import numpy as np
 
-from core.atomic import atomic_write_text
-from core.errors import InputError
-from core.geometry import ORTHONORMAL_TOL, QuatOrder, make_pose, matrix_to_quat, orthonormality_error, quat_to_matrix
-from core.inputs import Expect, check_input
+from pairvo.core.atomic import atomic_write_text
+from pairvo.core.errors import InputError
+from pairvo.core.geometry import (
+    ORTHONORMAL_TOL,
+    QuatOrder,
+    make_pose,
+    matrix_to_quat,
+    orthonormality_error,
+    quat_to_matrix,
+)
+from pairvo.core.inputs import Expect, check_input
 
 logger = logging.getLogger("pairvo.io")
 
@@ -112,7 +119,7 @@ def data_lines(path: str | os.PathLike):
     CRLF or CR line ends and a UTF-8 byte-order mark are accepted. A comment may be in any
     encoding (a Latin-1 ``# caméra`` is skipped like any comment); a data line must be UTF-8,
     else InputError with its line and the byte. A FIFO, a device, a folder or a symlink loop is
-    refused before it is opened (:func:`core.inputs.check_input`)."""
+    refused before it is opened (:func:`pairvo.core.inputs.check_input`)."""
     path = check_input(path, Expect.FILE, "text file", missing="file not found")
     try:
         with open(path, "rb") as fh:

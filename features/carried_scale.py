@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from core.geometry import rotvec_to_matrix
+from pairvo.core.geometry import rotvec_to_matrix
 
 from .two_view import triangulate_depths
 

@@ -2,7 +2,7 @@
 
 Generic: N points in D dimensions in, one label per point out (−1 for isolated points), with
 each point's density ρ, its distance δ to the nearest denser point, and the cluster halos.
-PSC-RANSAC (:mod:`features.psc_ransac`) clusters match displacements with it; the parameters
+PSC-RANSAC (:mod:`pairvo.features.psc_ransac`) clusters match displacements with it; the parameters
 and the reasons for their values are in ``features/README.md``.
 """
 

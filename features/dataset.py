@@ -9,7 +9,7 @@ Layout (one pyarrow dataset per table, Hive-partitioned across scenarios and seq
 ``part-<k>`` holds the pairs of chunk k of the sequence (``chunk_frames`` pairs each). Each
 file carries ``pairvo.fingerprint`` / ``pairvo.schema_version`` / ``pairvo.chunk`` in its
 Parquet key-value metadata. Files are written to a dot-prefixed temp file beside the target
-and renamed into place (:func:`core.atomic.atomic_file`; dot- and underscore-prefixed files are
+and renamed into place (:func:`pairvo.core.atomic.atomic_file`; dot- and underscore-prefixed files are
 invisible to pyarrow.dataset).
 """
 
@@ -26,9 +26,9 @@ import pyarrow as pa
 import pyarrow.dataset as ds
 import pyarrow.parquet as pq
 
-from core.atomic import atomic_file, atomic_write_text
-from core.config import closest
-from core.errors import InputError
+from pairvo.core.atomic import atomic_file, atomic_write_text
+from pairvo.core.config import closest
+from pairvo.core.errors import InputError
 
 from .schema import SCHEMA_VERSION, TABLES
 

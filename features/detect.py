@@ -12,7 +12,7 @@ from enum import Enum
 import cv2
 import numpy as np
 
-from core.errors import ConfigError
+from pairvo.core.errors import ConfigError
 
 
 class Detector(str, Enum):

@@ -2,7 +2,7 @@
 test and an optional mutual (cross) check.
 
 FLANN's randomized trees draw from OpenCV's RNG; callers that need reproducible matches call
-``cv2.setRNGSeed`` before :func:`match_descriptors` (``features.pair.match_pair`` does, per pair).
+``cv2.setRNGSeed`` before :func:`match_descriptors` (``pairvo.features.pair.match_pair`` does, per pair).
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from core.errors import ConfigError
+from pairvo.core.errors import ConfigError
 
 #: FLANN index algorithm ids (cv2.flann has no Python enum for them).
 FLANN_INDEX_KDTREE = 1

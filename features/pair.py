@@ -15,10 +15,10 @@ from typing import Any
 import cv2
 import numpy as np
 
-from core.config import Located, build, to_plain
-from core.config import fingerprint as config_fingerprint
-from core.geometry import invert_pose, matrix_to_rotvec, pose_to_6dof
-from core.timing import StageClock, timed
+from pairvo.core.config import Located, build, to_plain
+from pairvo.core.config import fingerprint as config_fingerprint
+from pairvo.core.geometry import invert_pose, matrix_to_rotvec, pose_to_6dof
+from pairvo.core.timing import StageClock, timed
 
 from .detect import (
     DetectConfig,
@@ -57,7 +57,7 @@ class FeatureConfig:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], source: str | Path = "<config>") -> FeatureConfig:
-        """Build from a preset mapping: a :class:`~core.config.Located` one (``configs.load_config``)
+        """Build from a preset mapping: a :class:`~pairvo.core.config.Located` one (``configs.load_config``)
         or a plain one (a manifest's ``config``, a model's metadata). The preset's ``job:`` section
         is not part of it; a missing ``name`` is "custom", an empty section takes its defaults.
         Unknown keys and bad choices are a ConfigError naming ``source`` (with the line, for a
@@ -153,7 +153,7 @@ def describe_frame(
     clock: StageClock | None = None,
 ) -> FrameFeatures:
     """Describe (H, W) uint8 ``image``; ``image=None`` with ``error`` makes an unreadable frame.
-    Pass a reused ``detector`` (``features.detect.make_detector``) to save its construction, and
+    Pass a reused ``detector`` (``pairvo.features.detect.make_detector``) to save its construction, and
     the sequence's ``chooser`` so ``normalise: auto`` judges the frame with the ones before it.
     ``clock`` times the work as stage ``detect`` (normalisation included)."""
     if image is None:
@@ -180,7 +180,7 @@ class PairResult:
     column with no values: ``is_static`` off synthetic sources); ``row``: the PAIRS schema's
     columns; ``R`` (3, 3), ``t`` (3,) unit: the estimated ``T_t⁻¹ T_{t+1}`` (None unless the
     status is OK; PURE_ROTATION has R only). ``evidence``: the pair's own two-view evidence, the
-    next pair's motion prior (:class:`~features.psc_ransac.MotionPrior`; None without a model)."""
+    next pair's motion prior (:class:`~pairvo.features.psc_ransac.MotionPrior`; None without a model)."""
 
     status: PairStatus
     matches: dict[str, np.ndarray | None]
@@ -192,7 +192,7 @@ class PairResult:
 
 def flag_frame_size_mismatch(result: PairResult) -> PairResult:
     """The pair of a frame whose size differs from the sequence's first frame (read as unusable by
-    :meth:`~pipelines.readers.SequenceReader.read_sized_image`): status ``frame_size_mismatch``,
+    :meth:`~pairvo.pipelines.readers.SequenceReader.read_sized_image`): status ``frame_size_mismatch``,
     no motion. One function for the batch job and the streaming session, so both flag it alike."""
     result.row["status"] = PairStatus.FRAME_SIZE_MISMATCH.value
     return PairResult(PairStatus.FRAME_SIZE_MISMATCH, result.matches, result.row)
@@ -291,7 +291,7 @@ def _add_road_plane(
 def _add_photometric_road(
     row: dict[str, Any], prev: FrameFeatures, cur: FrameFeatures, res: PscResult, K, conf
 ) -> None:
-    """Sweep the road patch between the pair's frames (``features.road_photometric``) with the road
+    """Sweep the road patch between the pair's frames (``pairvo.features.road_photometric``) with the road
     normal under the camera: the sparse plane's normal (else the camera's down axis) made
     perpendicular to the pair's E direction (``motion_normals``), searching around the sparse step."""
     assert res.fit is not None

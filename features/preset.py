@@ -1,6 +1,6 @@
 """An extraction preset (``configs/extract/<name>.yaml`` or a YAML file) → (FeatureConfig, chunk size).
 
-A preset is a :class:`features.pair.FeatureConfig` (every section but ``job:``) plus the job's
+A preset is a :class:`pairvo.features.pair.FeatureConfig` (every section but ``job:``) plus the job's
 own options (:class:`JobOptions`): the chunk size, which the features fingerprint covers. Both
 are checked when the file is read: unknown keys fail with ``file:line`` and the closest valid key.
 """
@@ -10,9 +10,9 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass
 
-import configs
-from core.config import build
-from features.pair import FeatureConfig
+from pairvo import configs
+from pairvo.core.config import build
+from pairvo.features.pair import FeatureConfig
 
 #: frames per chunk (a task of the job) for a preset without ``job.chunk_frames``
 DEFAULT_CHUNK = 200

@@ -31,9 +31,9 @@ published; every parameter and the reason for its value is in ``features/README.
 6. The essential matrix is re-estimated from the PSC inliers (same estimator, same seed).
 
 This module is the orchestration and the PSC-specific stages; the building blocks live beside
-it: :mod:`features.two_view` (essential matrix, pose, epipolar distances, depths),
-:mod:`features.clustering` (density peaks), :func:`features.road_plane.fit_ground_plane` (the
-support plane) and :class:`features.schema.PairStatus`.
+it: :mod:`pairvo.features.two_view` (essential matrix, pose, epipolar distances, depths),
+:mod:`pairvo.features.clustering` (density peaks), :func:`pairvo.features.road_plane.fit_ground_plane` (the
+support plane) and :class:`pairvo.features.schema.PairStatus`.
 
 All arrays are float64 inside; ``N`` is the number of putative matches.
 """
@@ -45,7 +45,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from core.errors import ConfigError
+from pairvo.core.errors import ConfigError
 
 from .clustering import DensityPeaks, density_peaks_capped
 from .road_plane import GroundPlane, fit_ground_plane
@@ -143,7 +143,7 @@ def _cluster(X: np.ndarray, conf: PscConfig) -> DensityPeaks:
 def _fit_essential(
     u0: np.ndarray, u1: np.ndarray, K: np.ndarray, conf: PscConfig, seed: int, prior_t: np.ndarray | None = None
 ) -> EssentialFit | None:
-    """:func:`~features.two_view.fit_essential` with the preset's estimator settings."""
+    """:func:`~pairvo.features.two_view.fit_essential` with the preset's estimator settings."""
     return fit_essential(
         u0,
         u1,
@@ -229,7 +229,7 @@ def select_model(
 ) -> ModelSelection:
     """Fit E and the rotation-only model to the matches u0, u1 (N, 2) and choose one.
 
-    Score: Torr's GRIC (:func:`~features.two_view.gric_rotation_vs_essential`) with the noise σ
+    Score: Torr's GRIC (:func:`~pairvo.features.two_view.gric_rotation_vs_essential`) with the noise σ
     estimated from E's Sampson errors (1.4826 · median, floored at ``min_sigma_px``); rotation
     wins when the score is > 0. With a ``prior`` the previous pair's model is kept unless the score
     is against it by more than ``prior_margin`` (hysteresis: a creeping or panning camera does not

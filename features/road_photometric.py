@@ -1,6 +1,6 @@
 """The road's distance from every road pixel: a plane sweep of the road patch between two frames.
 
-The sparse road cue (:mod:`features.road_plane`) fits the plane to the PSC inliers in the road
+The sparse road cue (:mod:`pairvo.features.road_plane`) fits the plane to the PSC inliers in the road
 region. On a real street those are rarely on the asphalt, which has little texture at keypoint
 scale: they sit on kerb stones, raised pavements, gutters and verges, 5–15 cm above the road, and
 which of them win depends on the image size (on the real KITTI 06 clip the sparse cue reads the
@@ -11,7 +11,7 @@ road induces the homography ``H(k) = K (R + k·t·nᵀ) K⁻¹`` between the fra
 frame 0's road patch for each candidate and scores the zero-normalised cross-correlation (ZNCC:
 blind to a change of exposure), separately in :data:`N_BINS` bins of ground distance, so that the
 read-time cue can correct each bin for the road's vertical curvature (a sag or crest ahead,
-:class:`features.road_plane.RoadPoints`) and weigh it by its own uncertainty.
+:class:`pairvo.features.road_plane.RoadPoints`) and weigh it by its own uncertainty.
 
 The patch is the road ahead of the camera, in camera heights on the road plane: lateral offset
 within ``photo_lateral`` (the lane the camera drives in and the edges of the lanes beside it) and
@@ -165,7 +165,7 @@ def photometric_road(
     with ``t`` unit; ``normal`` (3,) the road's unit normal in camera-0 axes, pointing down;
     ``centre``: the step (camera heights) to search around (the sparse cue's), None or NaN for a
     coarse sweep over every plausible step first; ``conf``: the preset's
-    :class:`features.road_plane.RoadPlaneConfig` (its ``photo_*`` fields). None when the patch
+    :class:`pairvo.features.road_plane.RoadPlaneConfig` (its ``photo_*`` fields). None when the patch
     holds no bin with enough pixels.
     """
     K = np.asarray(K, np.float64)
@@ -254,7 +254,7 @@ def photometric_step(
     """The pairs' photometric step from their bins, corrected for the road's vertical curvature.
 
     ``step``, ``dist``, ``sigma`` (P, B) the pairs-table bins (:data:`PHOTO_COLUMNS`);
-    ``curvature`` (P,) the tracked κ·h (:class:`features.road_plane.RoadTracker`). A bin at ground
+    ``curvature`` (P,) the tracked κ·h (:class:`pairvo.features.road_plane.RoadTracker`). A bin at ground
     distance ``a`` sees the road ``κa²/2`` above the plane under the camera, so its planar step
     reads ``1 / (1 − k·a²/2)`` too long (``k = κ·h``, ``a`` in camera heights); bins where that
     factor passes 1 ± 0.3 sit out. The bins combine in log step by inverse variance. The pair's log

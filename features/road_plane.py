@@ -31,8 +31,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from core.errors import ConfigError
-from core.geometry import rotvec_to_matrix
+from pairvo.core.errors import ConfigError
+from pairvo.core.geometry import rotvec_to_matrix
 
 from .carried_scale import ROAD_SIGMA, CarriedScale, ScaleFilter, carried_scale
 from .road_photometric import N_BINS, PHOTO_COLUMNS, photometric_curvature, photometric_step
@@ -51,7 +51,7 @@ class RoadPlaneConfig:
     iters: int = 128  # RANSAC hypotheses (3 points each)
     refits: int = 2  # inlier re-selection + weighted least-squares refits
     max_inv_d: float = 2.0  # a step longer than 2 camera heights per pair is not a road fit
-    # the photometric sweep of the road patch (features.road_photometric); lengths in camera heights
+    # the photometric sweep of the road patch (pairvo.features.road_photometric); lengths in camera heights
     photo: bool = True
     photo_lateral: float = 1.3  # |lateral offset| on the road under this (≈ 2.1 m at 1.65 m)
     photo_near: float = 3.0  # ground distances from here ...
@@ -300,7 +300,7 @@ class RoadTracker:
     * the **smoothed step**: the median of the last ``step_window`` valid steps (and the number
       of road inliers behind them), carried over pairs without a plane;
     * the **carried scale**: the last pair's tracked points and the fused step
-      (:class:`features.carried_scale.ScaleFilter`).
+      (:class:`pairvo.features.carried_scale.ScaleFilter`).
     """
 
     def __init__(self, step_window: int = 5, curvature_window: int = CURVATURE_WINDOW):
@@ -472,7 +472,7 @@ class RoadCue:
     (NaN: no road); ``sparse_step`` and ``photo_step`` (P,) the two cues apart; ``smoothed`` (P,)
     the running median of the recent valid steps, ``support`` (P,) the sparse road inliers behind
     it (NaN and 0 before the first road step); ``carried`` the scale carried through tracked points
-    and fused with ``step`` (:class:`features.carried_scale.CarriedScale`)."""
+    and fused with ``step`` (:class:`pairvo.features.carried_scale.CarriedScale`)."""
 
     step: np.ndarray
     normal: np.ndarray

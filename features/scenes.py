@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from core.geometry import rotvec_to_matrix
+from pairvo.core.geometry import rotvec_to_matrix
 
 #: KITTI-like camera (fx = fy = 707 px, 1241 × 376).
 KITTI_K = np.array([[707.0912, 0.0, 601.8873], [0.0, 707.0912, 183.1104], [0.0, 0.0, 1.0]])

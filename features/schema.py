@@ -5,7 +5,7 @@
 ``pairs``: one row per frame pair t → t+1 (a sentence).
 ``scenario`` and ``sequence`` are not stored in the files: they are the Hive partition keys
 of the path (``.../scenario=<s>/sequence=<q>/part-<k>.parquet``) and come back as columns when
-the table is opened with :func:`features.dataset.open_table`.
+the table is opened with :func:`pairvo.features.dataset.open_table`.
 Pose convention: the essential-matrix motion and the ground truth are both the relative motion
 ``T_t⁻¹ · T_{t+1}`` (frame t+1 expressed in frame t's camera axes: x right, y down, z forward);
 ``e_t*`` is a unit vector (monocular scale is unknown), ``gt_t*`` is in metres.
@@ -83,7 +83,7 @@ MATCHES = pa.schema(
         ("psc_inlier", pa.bool_()),
         ("sampson", F32),  # Sampson error in pixels under the final E (NaN without a pose)
         ("is_static", pa.bool_()),  # synthetic sources: both keypoints on the static world; else null
-        ("road_inlier", pa.bool_()),  # an inlier of the pair's road plane (features.road_plane)
+        ("road_inlier", pa.bool_()),  # an inlier of the pair's road plane (pairvo.features.road_plane)
     ]
 )
 
@@ -110,7 +110,7 @@ PAIRS = pa.schema(
         ("e_ty", F32),
         ("e_tz", F32),  # unit translation direction from the PSC inliers
         ("median_flow", F32),  # median |u1 − u0| over the matches, px
-        # two-view model selection (features.psc_ransac; null/NaN before it: too few matches, no motion):
+        # two-view model selection (pairvo.features.psc_ransac; null/NaN before it: too few matches, no motion):
         # the model chosen (TwoViewModel), why (ModelReason), GRIC_E − GRIC_R per counted match
         # (> 0 favours rotation only), whether E's decomposition was the motion prior's choice over
         # the cheirality count's winner, and the prior's model (the previous pair's own evidence)
@@ -123,7 +123,7 @@ PAIRS = pa.schema(
         ("brightness1", F32),  # mean intensity 0–255
         ("blur0", F32),
         ("blur1", F32),  # variance of the Laplacian
-        # illumination normalisation each frame got before detection (features.detect; chosen per
+        # illumination normalisation each frame got before detection (pairvo.features.detect; chosen per
         # frame by ``normalise: auto``): the method, its CLAHE clip limit and pre-blur σ (0 when not
         # applied), and the statistics the choice looked at: noise σ and 2–98 % range, DN
         ("norm0", pa.string()),
@@ -145,7 +145,7 @@ PAIRS = pa.schema(
         ("speed", F32),  # ground-truth speed m/s (|gt_t| / (t1 − t0), or the source's label)
         ("fx", F32),  # focal length of the pair's images, px (pixel columns / fx are resolution-free)
         ("camera_height", F32),  # true camera height above the road, m (rendered sources); null otherwise
-        # road-plane cue (features.road_plane), NaN/null without a plane: the plane n·X = d fitted to the
+        # road-plane cue (pairvo.features.road_plane), NaN/null without a plane: the plane n·X = d fitted to the
         # PSC inliers, lengths in steps, so step / camera height = road_inv_d = 1 / d
         ("road_nx", F32),
         ("road_ny", F32),
@@ -164,7 +164,7 @@ PAIRS = pa.schema(
         ("road_b_x", F32),
         ("road_b_y", F32),
         ("road_b_1", F32),
-        # the photometric sweep of the road patch (features.road_photometric), per ground-distance bin:
+        # the photometric sweep of the road patch (pairvo.features.road_photometric), per ground-distance bin:
         # the planar step in camera heights, the bin's median ground distance (camera heights), the
         # step's log uncertainty; NaN/null where a bin measured nothing
         *((f"road_photo_{what}{b}", F32) for b in range(3) for what in ("step", "dist", "sigma")),

@@ -6,8 +6,8 @@ import os
 import zipfile
 from pathlib import Path
 
-from core.errors import InputError
-from core.inputs import Expect, check_input
+from pairvo.core.errors import InputError
+from pairvo.core.inputs import Expect, check_input
 
 #: keys every ``model.pt`` written by train-lstm holds
 MODEL_KEYS = ("config", "state_dict", "feature_spec")

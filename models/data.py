@@ -1,7 +1,7 @@
-"""The Parquet feature dataset → :class:`~models.windows.SequenceTensors`.
+"""The Parquet feature dataset → :class:`~pairvo.models.windows.SequenceTensors`.
 
 A sequence's pairs and matches are read from the dataset and turned into sentences by
-:func:`models.sentences.sentence_tensors` (the construction streaming inference shares); a dataset
+:func:`pairvo.models.sentences.sentence_tensors` (the construction streaming inference shares); a dataset
 of another schema version is refused.
 """
 
@@ -13,9 +13,9 @@ from pathlib import Path
 import numpy as np
 import pyarrow.compute as pc
 
-from core.errors import InputError
-from features.dataset import open_table, read_manifest
-from features.schema import SCHEMA_VERSION
+from pairvo.core.errors import InputError
+from pairvo.features.dataset import open_table, read_manifest
+from pairvo.features.schema import SCHEMA_VERSION
 
 from .feature_spec import TARGET
 from .sentences import MATCH_COLUMNS, sentence_tensors
@@ -48,7 +48,7 @@ def pair_heights(cols: dict[str, np.ndarray], camera_height: float | None) -> np
 def load_sequence(
     features_dir: Path, key: SequenceKey, tokens_per_pair: int, camera_height: float | None = DEFAULT_CAMERA_HEIGHT
 ):
-    """One sequence of the dataset as a :class:`models.windows.SequenceTensors` (pairs in order).
+    """One sequence of the dataset as a :class:`pairvo.models.windows.SequenceTensors` (pairs in order).
 
     Pairs without a camera height of their own (real sources) get ``camera_height`` (m)."""
     flt = (pc.field("scenario") == key.scenario) & (pc.field("sequence") == key.sequence)
@@ -72,7 +72,7 @@ def load_sequence(
     target = np.stack([cols[c] for c in TARGET], 1).astype(np.float32)
     has_target = not np.isnan(target).all()
     stamps = np.concatenate([cols["t0"][:1], cols["t1"]])
-    from .windows import SequenceTensors  # here: models.windows imports torch and lightning
+    from .windows import SequenceTensors  # here: pairvo.models.windows imports torch and lightning
 
     return SequenceTensors(
         f"{key.scenario}/{key.sequence}",

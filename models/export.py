@@ -1,7 +1,7 @@
-"""Export a trained :class:`~models.net.MotionNet` to ONNX for torch-free inference.
+"""Export a trained :class:`~pairvo.models.net.MotionNet` to ONNX for torch-free inference.
 
 The graph is the plain module's ``forward`` with the LSTM state as explicit inputs and outputs
-(see :mod:`models.onnx_runtime` for the signature); the normalisation buffers are constants in
+(see :mod:`pairvo.models.onnx_runtime` for the signature); the normalisation buffers are constants in
 it. pairvo's metadata (feature spec, the extraction preset, the net config, the source model's
 hash) goes into the file's ``metadata_props``, so one ``.onnx`` file is a whole deployment.
 Every export is checked against torch on random inputs before it is put in place.
@@ -21,9 +21,9 @@ import numpy as np
 import torch
 from torch import nn
 
-from core.atomic import atomic_file
-from core.config import source_digest
-from core.errors import InputError
+from pairvo.core.atomic import atomic_file
+from pairvo.core.config import source_digest
+from pairvo.core.errors import InputError
 
 from .net import MotionNet
 from .onnx_runtime import INPUT_NAMES, METADATA_KEY, OUTPUT_NAMES, OnnxMotionModel
@@ -124,7 +124,7 @@ def export_onnx(
     Raises InputError when onnxruntime's outputs differ from torch's by more than ``tolerance``.
     ``source_name``: recorded as the source model instead of its path (see :func:`export_metadata`).
     """
-    from .train import load_model  # lightning (models.train) only once there is a model to export
+    from .train import load_model  # lightning (pairvo.models.train) only once there is a model to export
 
     run_dir, out = Path(run_dir), Path(out)
     source = run_dir / "model.pt" if run_dir.is_dir() else run_dir

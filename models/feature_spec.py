@@ -7,11 +7,11 @@ refused (:func:`check_spec`). :func:`code_version` hashes the modules that decid
 
 from __future__ import annotations
 
-from core.config import code_digest
-from core.errors import InputError
-from features.schema import SCHEMA_VERSION, PairStatus
+from pairvo.core.config import code_digest
+from pairvo.core.errors import InputError
+from pairvo.features.schema import SCHEMA_VERSION, PairStatus
 
-#: token features, in order (computed in :func:`models.sentences.token_features`); pixel-valued
+#: token features, in order (computed in :func:`pairvo.models.sentences.token_features`); pixel-valued
 #: ones are divided by the focal length, so a model does not depend on the resolution it was trained at
 TOKEN_FEATURES = (
     "x0",
@@ -29,7 +29,7 @@ TOKEN_FEATURES = (
     "road_inlier",
     "road_depth_ratio",
 )
-#: pair columns, in order; the first six are the geometry prior of :class:`models.net.MotionNet`
+#: pair columns, in order; the first six are the geometry prior of :class:`pairvo.models.net.MotionNet`
 PAIR_FEATURES = (
     "e_rx",
     "e_ry",
@@ -80,7 +80,7 @@ def default_net_config() -> dict:
         "rot_valid_idx": PAIR_FEATURES.index("rot_valid"),
         "dir_valid_idx": PAIR_FEATURES.index("dir_valid"),
         # the step the learned ratio multiplies: the road cue fused with the scale carried through
-        # tracked points (features.carried_scale), so the untrained model is the tracked rule
+        # tracked points (pairvo.features.carried_scale), so the untrained model is the tracked rule
         "ground_step_idx": PAIR_FEATURES.index("road_step_fused"),
         "ground_count_idx": PAIR_FEATURES.index("log_road_support"),
         # the learned ratio moves the step by at most 3 of the fused cue's sigmas
@@ -90,22 +90,22 @@ def default_net_config() -> dict:
 
 
 #: the modules whose code decides what a run trains: the columns (this module), the tensors built
-#: from the dataset (:mod:`models.sentences`, :mod:`models.data`, and the road cue they compute with
-#: :mod:`features.road_plane`), the windows, the network, its loss and the training loop with its
+#: from the dataset (:mod:`pairvo.models.sentences`, :mod:`pairvo.models.data`, and the road cue they compute with
+#: :mod:`pairvo.features.road_plane`), the windows, the network, its loss and the training loop with its
 #: options. :func:`code_version` hashes these and nothing else, so editing the export, the ONNX
 #: runtime, the streaming session or the logging does not retrain a model.
 TRAINING_MODULES = (
-    "models.feature_spec",
-    "models.sentences",
-    "models.data",
-    "models.windows",
-    "models.net",
-    "models.lit",
-    "models.train",
-    "models.train_config",
-    "features.road_plane",
-    "features.road_photometric",
-    "features.carried_scale",
+    "pairvo.models.feature_spec",
+    "pairvo.models.sentences",
+    "pairvo.models.data",
+    "pairvo.models.windows",
+    "pairvo.models.net",
+    "pairvo.models.lit",
+    "pairvo.models.train",
+    "pairvo.models.train_config",
+    "pairvo.features.road_plane",
+    "pairvo.features.road_photometric",
+    "pairvo.features.carried_scale",
 )
 
 
@@ -171,11 +171,11 @@ def features_mismatch(meta: dict, manifest: dict, sequences: list[dict] | None =
     (entries of the dataset's ``manifest``; None: the dataset's latest extraction), or None.
 
     The one compatibility check of a model and a dataset, by content: the extraction settings
-    that decide a pair (:meth:`features.pair.FeatureConfig.fingerprint` without arguments), not
+    that decide a pair (:meth:`pairvo.features.pair.FeatureConfig.fingerprint` without arguments), not
     the preset's name nor the job's chunk size (chunks split the work; a pair is the same in any
     chunk). A model without ``feature_config`` (older metadata) is compared by its fingerprint."""
-    from features.dataset import sequence_config  # pyarrow and OpenCV only when a dataset is checked
-    from features.pair import FeatureConfig
+    from pairvo.features.dataset import sequence_config  # pyarrow and OpenCV only when a dataset is checked
+    from pairvo.features.pair import FeatureConfig
 
     mine = meta.get("feature_config")
     want = FeatureConfig.from_dict(mine, "the model") if mine else None

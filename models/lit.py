@@ -1,4 +1,4 @@
-"""Training wrapper: a LightningModule around :class:`~models.net.MotionNet`, and the stop rules.
+"""Training wrapper: a LightningModule around :class:`~pairvo.models.net.MotionNet`, and the stop rules.
 
 Inference and export use only the plain module (``LitMotionModel.net``).
 """

@@ -1,7 +1,7 @@
 """From the model's motions to the trajectory's steps: the one rule both paths apply.
 
 The network outputs a motion for every pair, whatever its inputs. Over a pair whose status is
-``no_motion`` (:mod:`features.psc_ransac`: the median flow is below ``min_flow_px``, the two frames
+``no_motion`` (:mod:`pairvo.features.psc_ransac`: the median flow is below ``min_flow_px``, the two frames
 are the same picture) there is nothing to estimate: the output there is the model's learned prior
 (the speed it saw most in training), not evidence, and composing it moves a camera that stands
 still (a frozen feed, a stop at the lights) by metres. So the pose holds still over those pairs:
@@ -9,7 +9,7 @@ their step is exactly zero, translation and rotation. The LSTM still steps over 
 its state, so the pairs after a stop are estimated as before.
 
 Over a ``pure_rotation`` pair (the two-view model selection chose the rotation-only model:
-:func:`features.psc_ransac.select_model`) the image motion is explained by a rotation alone, so
+:func:`pairvo.features.psc_ransac.select_model`) the image motion is explained by a rotation alone, so
 the translation is not observed and the learned output there is again a prior, not evidence.
 The step takes the pair's own rotation (the rotation-only model's, the pair inputs' ``e_r``) and
 zero translation: the evidence says the camera turned in place, and a constant learned step would
@@ -27,7 +27,7 @@ own ``dt``). A short failure (a blurred frame, a burst of glare) keeps the car's
 a learned constant step would walk on forever. The rotation stays the network's: the pair's own
 where it has one, else learned from the LSTM's state, which holds a turn that was going on.
 
-Streaming (:class:`models.session.VOSession`, torch and onnx alike) and offline
+Streaming (:class:`pairvo.models.session.VOSession`, torch and onnx alike) and offline
 (``evaluate``, the scenario report) both turn motions into steps with :func:`trajectory_steps`,
 so their trajectories agree (:class:`StepRule` carries the last supported step from one pair to
 the next for a stream). It also refuses a non-finite motion, so no NaN pose is ever written.
@@ -41,8 +41,8 @@ import os
 
 import numpy as np
 
-from core.errors import InputError
-from features.schema import PairStatus
+from pairvo.core.errors import InputError
+from pairvo.features.schema import PairStatus
 
 from .feature_spec import PAIR_FEATURES
 
@@ -64,7 +64,7 @@ SUPPORTED = PairStatus.OK
 UNSUPPORTED_HALF_LIFE_S = 1.0
 #: the time a pair spans when its ``dt`` is missing or not positive (KITTI's frame interval)
 FALLBACK_DT_S = 0.1
-#: their one-hot columns among the model's pair inputs (:data:`models.feature_spec.PAIR_FEATURES`)
+#: their one-hot columns among the model's pair inputs (:data:`pairvo.models.feature_spec.PAIR_FEATURES`)
 _HELD_STILL_COLUMNS = [PAIR_FEATURES.index(f"status_{s.value}") for s in HELD_STILL]
 _ROTATION_ONLY_COLUMNS = [PAIR_FEATURES.index(f"status_{s.value}") for s in ROTATION_ONLY]
 _UNSUPPORTED_COLUMNS = [PAIR_FEATURES.index(f"status_{s.value}") for s in UNSUPPORTED]
@@ -81,7 +81,7 @@ def _has_status(pairs: np.ndarray, columns: list[int]) -> np.ndarray:
 
 
 def held_still(pairs: np.ndarray) -> np.ndarray:
-    """(P, Fp) pair inputs (the model's, as :func:`models.sentences.pair_features` makes them) →
+    """(P, Fp) pair inputs (the model's, as :func:`pairvo.models.sentences.pair_features` makes them) →
     (P,) bool: True where the pair's status is one of :data:`HELD_STILL`. (Fp,) → a 0-d array."""
     return _has_status(pairs, _HELD_STILL_COLUMNS)
 

@@ -17,7 +17,7 @@ positive step length along the essential-matrix direction plus a correction. The
 to learn what geometry cannot give a monocular camera — scale, and what to trust when the
 geometry failed (flagged pairs, whose prior columns are zero). Lengths are in units of the
 camera's height above the road (the road-plane cue's unit): metres enter only when the caller
-multiplies the translation by the height (``models.train.predict_sequence``, ``vo-infer``).
+multiplies the translation by the height (``pairvo.models.train.predict_sequence``, ``vo-infer``).
 
 Normalisation statistics are buffers of the module, so a checkpoint or an ONNX export carries
 them and inference needs nothing else.

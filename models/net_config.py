@@ -1,6 +1,6 @@
-"""The options of :class:`models.net.MotionNet`, checked when they are set: a dataclass with no torch
+"""The options of :class:`pairvo.models.net.MotionNet`, checked when they are set: a dataclass with no torch
 import, so a scenario config's ``net:`` section and ``train-lstm --net KEY=VALUE`` are checked when
-they are read (:func:`core.config.build`), before torch and Lightning are loaded."""
+they are read (:func:`pairvo.core.config.build`), before torch and Lightning are loaded."""
 
 from __future__ import annotations
 
@@ -39,13 +39,13 @@ class MotionNetConfig:
     #: road-plane scale prior: where the road-plane cue has at least ``ground_min_count`` road inliers
     #: behind it, the step is that cue times a learned ratio (1 at the start: the model starts as the
     #: ``ground_plane`` rule) instead of a free output. -1: off. Raw pair columns: the smoothed
-    #: road-plane step (camera heights; features.road_plane) and log(1 + its road inliers).
+    #: road-plane step (camera heights; pairvo.features.road_plane) and log(1 + its road inliers).
     ground_step_idx: int = -1
     ground_count_idx: int = -1
     ground_min_count: int = 4
     #: bound of the learned log ratio on the road-plane step (ratio in [e^-b, e^b])
     ground_log_ratio_max: float = 1.0
-    #: the cue's own log uncertainty (raw pair column: features.carried_scale's fused sigma) and how
+    #: the cue's own log uncertainty (raw pair column: pairvo.features.carried_scale's fused sigma) and how
     #: many of it the learned ratio may move the step: |log ratio| <= min(ground_log_ratio_max,
     #: ground_ratio_sigmas × sigma). A correction the cue's reliability does not allow (a reliable
     #: road under the camera, read by a model on footage unlike its renders) cannot be learned.

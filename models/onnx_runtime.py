@@ -1,6 +1,6 @@
-"""Run an exported :class:`~models.net.MotionNet` on onnxruntime — without torch or Lightning.
+"""Run an exported :class:`~pairvo.models.net.MotionNet` on onnxruntime — without torch or Lightning.
 
-The ONNX file written by :func:`models.export.export_onnx` carries everything inference needs:
+The ONNX file written by :func:`pairvo.models.export.export_onnx` carries everything inference needs:
 the weights and the normalisation statistics in the graph, and in its ``metadata_props`` (key
 :data:`METADATA_KEY`, a JSON object) the feature spec, the extraction preset the model was
 trained on and the LSTM's size. Importing this module imports numpy and onnxruntime only
@@ -20,8 +20,8 @@ from typing import Any
 
 import numpy as np
 
-from core.errors import InputError
-from core.inputs import Expect, check_input
+from pairvo.core.errors import InputError
+from pairvo.core.inputs import Expect, check_input
 
 #: the key of the metadata_props entry holding pairvo's JSON metadata
 METADATA_KEY = "pairvo"

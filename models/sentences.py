@@ -2,8 +2,8 @@
 
 Each pair becomes a fixed budget of ``tokens_per_pair`` match tokens, chosen deterministically
 (PSC inliers first, then by the match's rank — its Lowe ratio order), with a mask, plus the
-pair's columns (in the order of :mod:`models.feature_spec`). :func:`sentence_tensors` is the one
-construction both the Parquet loader (:func:`models.data.load_sequence`) and streaming inference
+pair's columns (in the order of :mod:`pairvo.models.feature_spec`). :func:`sentence_tensors` is the one
+construction both the Parquet loader (:func:`pairvo.models.data.load_sequence`) and streaming inference
 (:func:`pair_tensors`) use.
 """
 
@@ -11,9 +11,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from core.geometry import rotvec_to_matrix
-from features.road_plane import RoadCue, RoadTracker, inverse_depths, road_cue
-from features.schema import MATCHES, PAIRS, PairStatus
+from pairvo.core.geometry import rotvec_to_matrix
+from pairvo.features.road_plane import RoadCue, RoadTracker, inverse_depths, road_cue
+from pairvo.features.schema import MATCHES, PAIRS, PairStatus
 
 #: the match columns a sentence is built from (as the ``matches`` table stores them)
 MATCH_COLUMNS = [
@@ -51,7 +51,7 @@ def road_depth_ratios(
     ``m``: match columns (M,); ``e_r``, ``e_t`` (M, 3): the match's pair rotation vector and
     direction (``T_t⁻¹ T_{t+1}``); ``normal`` (M, 3) the road normal under the camera, ``road_step``
     (M,) its step in camera heights and ``curvature`` (M,) the road's vertical curvature (κ·h) for
-    the match's pair (NaN: no plane), as :class:`features.road_plane.RoadCue` has them. → (M,) float64."""
+    the match's pair (NaN: no plane), as :class:`pairvo.features.road_plane.RoadCue` has them. → (M,) float64."""
     R = np.transpose(rotvec_to_matrix(e_r.astype(np.float64)), (0, 2, 1))  # X1 = R X0 + t (the fit's convention)
     t = -np.einsum("mij,mj->mi", R, e_t.astype(np.float64))
     x0 = np.stack([m["x0"], m["y0"]], 1).astype(np.float64)
@@ -114,7 +114,7 @@ def pair_features(cols: dict[str, np.ndarray], road: RoadCue) -> np.ndarray:
     e_r, e_t, rot_valid, dir_valid = pair_geometry(cols)
     log = lambda k: np.log1p(np.maximum(np.nan_to_num(cols[k].astype(np.float64)), 0))  # noqa: E731
     num = lambda k: np.nan_to_num(cols[k].astype(np.float64))  # noqa: E731
-    # the frame was illumination-normalised before detection (features.detect; null: unreadable)
+    # the frame was illumination-normalised before detection (pairvo.features.detect; null: unreadable)
     normalised = lambda k: np.array([v not in (None, "none") for v in cols[k]], np.float64)  # noqa: E731
     has = np.isfinite(road.step)
     n = np.nan_to_num(road.normal, nan=0.0)
@@ -213,11 +213,11 @@ def _typed(values, field) -> np.ndarray:
 
 
 def pair_tensors(result, tokens_per_pair: int, tracker: RoadTracker) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """One :class:`features.pair.PairResult` → the model inputs of that pair, exactly as the
+    """One :class:`pairvo.features.pair.PairResult` → the model inputs of that pair, exactly as the
     Parquet path builds them (same float32 casts): tokens (N, Ft), mask (N,), pair columns (Fp,).
 
     ``tracker`` carries the road cue's state from pair to pair (one per stream, started empty).
-    This is what streaming inference calls; :func:`models.data.load_sequence` is the offline twin.
+    This is what streaming inference calls; :func:`pairvo.models.data.load_sequence` is the offline twin.
     """
     m = {c: _typed(result.matches[c], MATCHES.field(c)) for c in MATCH_COLUMNS}
     row = {f.name: _typed([result.row.get(f.name)], f) for f in PAIRS}

@@ -1,11 +1,11 @@
 """Streaming visual odometry over one camera: push a frame, get its pose.
 
-A :class:`VOModel` is a motion model ready to stream: its stepper (:mod:`models.stepper`), the
+A :class:`VOModel` is a motion model ready to stream: its stepper (:mod:`pairvo.models.stepper`), the
 feature spec it was trained on and the extraction preset it expects (:func:`resolve_feature_config`),
 and the frame size it wants (:meth:`VOModel.frame_scale`). A :class:`VOSession` runs one sequence
 through it: each :meth:`VOSession.push` describes the frame and matches it to the previous one
-(:class:`features.pair.PairStream`, the code ``extract-features`` runs), turns the pair into the
-model's inputs (:func:`models.sentences.pair_tensors`, the streaming twin of the Parquet loader), steps
+(:class:`pairvo.features.pair.PairStream`, the code ``extract-features`` runs), turns the pair into the
+model's inputs (:func:`pairvo.models.sentences.pair_tensors`, the streaming twin of the Parquet loader), steps
 the LSTM with its carried state and composes ``pose_{t+1} = pose_t · pose_from_6dof(motion_t)``;
 :meth:`VOSession.close` hands over the whole trajectory (:class:`SessionResult`).
 
@@ -13,8 +13,8 @@ A frame that cannot be used, or a pair whose geometry fails, is reported once an
 pose: the model sees the pair's status columns and carries on from its state, as in training.
 Over a pair without image motion (``no_motion``) the pose holds still
 and over a pair whose geometry failed it moves by the last supported step, decaying
-(:func:`models.motion_rules.trajectory_steps`, the rule offline prediction applies too).
-Stage timing goes through an optional :class:`core.timing.StageClock`: the session times
+(:func:`pairvo.models.motion_rules.trajectory_steps`, the rule offline prediction applies too).
+Stage timing goes through an optional :class:`pairvo.core.timing.StageClock`: the session times
 ``detect``, ``match``, ``psc_ransac``, ``road`` (the photometric road sweep; these four inside the
 PairStream), ``pair_other``, ``tensors`` and ``lstm``.
 """
@@ -32,15 +32,15 @@ from typing import Any
 
 import numpy as np
 
-import configs
-from core.errors import ConfigError, InputError
-from core.geometry import pose_from_6dof
-from core.limits import DEFAULT_CAMERA_HEIGHT_M, MAX_SCALE, check_camera_height
-from core.timing import StageClock, timed
-from features.pair import FeatureConfig, PairStream, flag_frame_size_mismatch
-from features.preset import load_preset
-from features.road_plane import RoadTracker
-from features.schema import SCHEMA_VERSION, PairStatus
+from pairvo import configs
+from pairvo.core.errors import ConfigError, InputError
+from pairvo.core.geometry import pose_from_6dof
+from pairvo.core.limits import DEFAULT_CAMERA_HEIGHT_M, MAX_SCALE, check_camera_height
+from pairvo.core.timing import StageClock, timed
+from pairvo.features.pair import FeatureConfig, PairStream, flag_frame_size_mismatch
+from pairvo.features.preset import load_preset
+from pairvo.features.road_plane import RoadTracker
+from pairvo.features.schema import SCHEMA_VERSION, PairStatus
 
 from .feature_spec import check_spec
 from .motion_rules import HELD_STILL, ROTATION_ONLY, StepRule
@@ -132,7 +132,7 @@ class VOModel:
     ``spec`` (the feature spec it was trained on, checked against this pairvo's columns) and
     ``conf`` (the extraction preset it expects). ``source`` names the model in error messages.
     ``path``: the file or folder it was loaded from (None for a stepper handed in); ``shipped``:
-    for a shipped model (:mod:`models.pretrained`) its ``name`` and its card's ``run_fingerprint``,
+    for a shipped model (:mod:`pairvo.models.pretrained`) its ``name`` and its card's ``run_fingerprint``,
     else None."""
 
     def __init__(
@@ -162,8 +162,8 @@ class VOModel:
         threads: int | None = 1,
     ) -> VOModel:
         """``model``: a run folder, ``model.pt``, ``.onnx``, a shipped model's name (see
-        :func:`~models.stepper.resolve_model`; None: the default shipped model) or a ready
-        :class:`~models.stepper.MotionStepper`."""
+        :func:`~pairvo.models.stepper.resolve_model`; None: the default shipped model) or a ready
+        :class:`~pairvo.models.stepper.MotionStepper`."""
         if not (model is None or isinstance(model, (str, os.PathLike))):
             return cls(model, preset, str(model))
         choice = resolve_model(model, backend)
@@ -180,7 +180,7 @@ class VOModel:
         """The factor ``width``×``height`` frames are resized by before they reach the model:
         ``scale`` when given, else :func:`resize_factor` towards the width of the model's training
         images (``spec['camera']``; models without one: 1). Frames that would need more than
-        :data:`core.limits.MAX_SCALE` for that are refused (InputError naming ``where``, the source)."""
+        :data:`pairvo.core.limits.MAX_SCALE` for that are refused (InputError naming ``where``, the source)."""
         if scale is None:
             camera = self.spec.get("camera") or {}
             scale = resize_factor(width, int(camera["width"])) if camera.get("width") and width else 1.0
@@ -235,7 +235,7 @@ class PoseStep:
 class SessionResult:
     """A whole stream: ``poses`` (F, 4, 4) camera-to-world, one per frame (first = identity);
     ``timestamps`` (F,); ``motions`` (F−1, 6) the steps composed: the model's outputs (metres:
-    scaled by ``camera_height_m``) as :class:`models.motion_rules.StepRule` makes them steps (zero over
+    scaled by ``camera_height_m``) as :class:`pairvo.models.motion_rules.StepRule` makes them steps (zero over
     the pairs held still, rotation only over the unobservable ones, the last supported step decaying
     over the failed ones); ``status`` pair status → count; ``issues`` the frames reported."""
 
@@ -254,7 +254,7 @@ class SessionResult:
 
     def flagged_motion(self) -> tuple[int, float]:
         """(number of flagged pairs, metres the pose moved over them, by the decaying last supported
-        step of :mod:`models.motion_rules`): a frame that
+        step of :mod:`pairvo.models.motion_rules`): a frame that
         was not used flags both its pairs, a failed pair itself."""
         frames_out = (PairStatus.UNREADABLE_FRAME.value, PairStatus.FRAME_SIZE_MISMATCH.value)
         flagged: set[int] = set()
@@ -264,7 +264,7 @@ class SessionResult:
         return len(idx), float(np.linalg.norm(self.motions[idx, :3], axis=1).sum()) if idx else 0.0
 
     def unobservable_motion(self) -> tuple[int, float, float]:
-        """(pairs whose translation is unobservable (:data:`models.motion_rules.ROTATION_ONLY`),
+        """(pairs whose translation is unobservable (:data:`pairvo.models.motion_rules.ROTATION_ONLY`),
         metres and degrees the pose moved and turned over them)."""
         kinds = {s.value for s in ROTATION_ONLY}
         idx = [k for k, s in enumerate(self.pair_status) if s in kinds and k < len(self.motions)]
@@ -279,7 +279,7 @@ class SessionResult:
 
     @property
     def held_still(self) -> int:
-        """How many pairs the pose held still over (no image motion: :data:`models.motion_rules.HELD_STILL`)."""
+        """How many pairs the pose held still over (no image motion: :data:`pairvo.models.motion_rules.HELD_STILL`)."""
         return sum(self.status.get(s.value, 0) for s in HELD_STILL)
 
     @property
@@ -292,7 +292,7 @@ class VOSession:
 
     ``K`` (3, 3): the intrinsics of the frames as pushed (after any resize). ``camera_height``:
     the camera's height above the road in metres (1.65 is KITTI's car; the range is
-    :data:`core.limits.CAMERA_HEIGHT_RANGE`); the model works in units of it, so it is the only
+    :data:`pairvo.core.limits.CAMERA_HEIGHT_RANGE`); the model works in units of it, so it is the only
     metric input: twice the height, twice the path. ``clock``: times the :data:`SESSION_STAGES`
     of every push (the caller times its own stages on it and takes them).
     """
@@ -337,7 +337,7 @@ class VOSession:
     ) -> PoseStep:
         """Frame (H, W) uint8 at ``timestamp`` s → its pose. ``frame=None`` with ``error`` (why)
         is a frame that could not be read; ``wrong_size``: it has another size than the sequence's
-        (as :meth:`~pipelines.readers.SequenceReader.try_read_image` reports): its pairs are
+        (as :meth:`~pairvo.pipelines.readers.SequenceReader.try_read_image` reports): its pairs are
         flagged ``frame_size_mismatch``."""
         index = len(self._poses)
         issues = [i for i in (self._frame_issue(index, error, wrong_size),) if i is not None]
@@ -379,7 +379,7 @@ class VOSession:
 
     def run(self, frames: Iterable[tuple[np.ndarray | None, float, str | None, bool]]) -> Iterator[PoseStep]:
         """:meth:`push` each of ``frames``, ``(image or None, timestamp, error, wrong_size)`` in
-        order (:func:`pipelines.common.streaming.frames` reads them from a source), yielding each
+        order (:func:`pairvo.pipelines.common.streaming.frames` reads them from a source), yielding each
         pose as it is made."""
         for image, timestamp, error, wrong_size in frames:
             yield self.push(image, timestamp, error=error, wrong_size=wrong_size)

@@ -4,7 +4,7 @@ Both carry the LSTM state between calls, so a stream of pairs gives the motions 
 sequence model gives. :class:`OnnxStepper` needs neither torch nor Lightning.
 
 A model is named by a path (run folder, ``model.pt``, ``.onnx``) or by a shipped model's bare name
-(:mod:`models.pretrained`: ``open_road``, ``park``, ``night``, ``all``); :func:`resolve_model` turns
+(:mod:`pairvo.models.pretrained`: ``open_road``, ``park``, ``night``, ``all``); :func:`resolve_model` turns
 either into the file to load.
 """
 
@@ -19,9 +19,9 @@ from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
-from core.config import closest
-from core.errors import ConfigError, InputError
-from core.inputs import Expect, check_input
+from pairvo.core.config import closest
+from pairvo.core.errors import ConfigError, InputError
+from pairvo.core.inputs import Expect, check_input
 
 from .checkpoint import check_model_file, looks_like_onnx
 from .onnx_runtime import OnnxMotionModel, OnnxState
@@ -51,7 +51,7 @@ class TorchStepper:
     """``MotionNet.step`` of a run folder / ``model.pt`` (imports torch)."""
 
     def __init__(self, path: str | os.PathLike, threads: int | None = 1):
-        import torch  # torch and lightning (models.train) only for the torch backend
+        import torch  # torch and lightning (pairvo.models.train) only for the torch backend
 
         from .train import load_model
 
@@ -70,7 +70,7 @@ class TorchStepper:
     def step(self, tokens: np.ndarray, mask: np.ndarray, pairs: np.ndarray) -> np.ndarray:
         t = self._torch
         motion, self.state = self.net.step(t.from_numpy(tokens), t.from_numpy(mask), t.from_numpy(pairs), self.state)
-        return motion.double().numpy()  # the same cast as models.train.predict_sequence
+        return motion.double().numpy()  # the same cast as pairvo.models.train.predict_sequence
 
 
 class OnnxStepper:
@@ -104,8 +104,8 @@ def resolve_model(
     model: str | os.PathLike | None, backend: Backend | str | None = None, root: str | os.PathLike | None = None
 ) -> ModelChoice:
     """A model argument → the file to load. None: the default shipped model (``all``). A bare
-    shipped name (a ``str`` in :data:`models.pretrained.SHIPPED`) is that shipped model's folder
-    under ``root`` (default :func:`models.pretrained.pretrained_root`): its ``model.onnx`` for the
+    shipped name (a ``str`` in :data:`pairvo.models.pretrained.SHIPPED`) is that shipped model's folder
+    under ``root`` (default :func:`pairvo.models.pretrained.pretrained_root`): its ``model.onnx`` for the
     onnx backend, the folder (its ``model.pt``) otherwise; a folder of that name in the working
     directory is ``./NAME``. Anything else is a path, which must exist; InputError naming the
     shipped models (the closest first) when it does not."""

@@ -1,4 +1,4 @@
-"""Fit a :class:`~models.net.MotionNet` on sequences of sentences and write a run folder.
+"""Fit a :class:`~pairvo.models.net.MotionNet` on sequences of sentences and write a run folder.
 
 A run folder holds::
 
@@ -29,8 +29,8 @@ import yaml
 from lightning.pytorch.callbacks import EarlyStopping, ModelCheckpoint
 from lightning.pytorch.loggers import CSVLogger
 
-from core.atomic import atomic_file, atomic_write_bytes
-from core.errors import ConfigError
+from pairvo.core.atomic import atomic_file, atomic_write_bytes
+from pairvo.core.errors import ConfigError
 
 from .lit import LitMotionModel, ThresholdStopping, stop_reason
 from .logs import quiet_third_party

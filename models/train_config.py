@@ -1,5 +1,5 @@
-"""The training options of :func:`models.train.fit`: a dataclass with no torch import, so a scenario
-config (``configs/scenarios/*.yaml``, :mod:`pipelines.training.scenario`) is checked against it when
+"""The training options of :func:`pairvo.models.train.fit`: a dataclass with no torch import, so a scenario
+config (``configs/scenarios/*.yaml``, :mod:`pairvo.pipelines.training.scenario`) is checked against it when
 it is read, before Lightning is loaded. Not frozen: code that trains (the tests, the benchmarks)
 builds one and adjusts it; the scenario config that holds one copies it on every override."""
 
@@ -10,7 +10,7 @@ from typing import Any
 
 #: the largest Adam learning rate and batch size (windows) a run may ask for
 MAX_LR, MAX_BATCH_SIZE = 1.0, 1_000_000
-#: what ``TrainConfig.threshold`` is compared with (see :class:`models.lit.ThresholdStopping`)
+#: what ``TrainConfig.threshold`` is compared with (see :class:`pairvo.models.lit.ThresholdStopping`)
 THRESHOLD_SCALES = ("absolute", "initial", "first_epoch")
 
 
@@ -20,8 +20,8 @@ class TrainConfig:
 
     lr: float = 0.003  # the paper's Adam learning rate
     kappa: float = 100.0  # rotation weight in the loss (DeepVO used 100)
-    log_step_weight: float = 0.0  # weight of the log step-length error (see models.lit.motion_loss)
-    rule_deviation_weight: float = 0.0  # L1 weight on the learned log ratio to the road-plane rule (models.lit)
+    log_step_weight: float = 0.0  # weight of the log step-length error (see pairvo.models.lit.motion_loss)
+    rule_deviation_weight: float = 0.0  # L1 weight on the learned log ratio to the road-plane rule (pairvo.models.lit)
     weight_decay: float = 0.0
     max_epochs: int = 60  # guard
     threshold: float = 0.0  # the paper's rule: stop once the monitored loss (on threshold_scale) is below this

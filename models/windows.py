@@ -26,7 +26,7 @@ class SequenceTensors:
     target: (P, 6) float32 relative motion ``[t, rotvec]`` (metres, radians), or None without ground truth
     heights: (P,) float64 camera height above the road (m) of each pair, or None (all 1). The network
         works in units of the camera height: it learns ``unit_target`` and its translation is
-        multiplied by ``heights`` only at the end (``models.train.predict_sequence``), so one model
+        multiplied by ``heights`` only at the end (``pairvo.models.train.predict_sequence``), so one model
         serves any mount.
     """
 
@@ -143,7 +143,7 @@ def window_loader(ds: WindowDataset, batch_size: int, shuffle: bool, seed: int) 
 
 class SentenceDataModule(L.LightningDataModule):
     """Training windows (overlapping by ``window − stride``) and validation windows (disjoint)
-    over sequences loaded by :func:`models.data.load_split`."""
+    over sequences loaded by :func:`pairvo.models.data.load_split`."""
 
     def __init__(
         self,

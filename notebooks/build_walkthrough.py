@@ -19,8 +19,8 @@ CELLS = [
         "code",
         "import json, os\nfrom pathlib import Path\nimport numpy as np\nimport matplotlib.pyplot as plt\n"
         "import pyarrow.compute as pc\n"
-        "from features.dataset import open_table, read_manifest\n"
-        "from pipelines.readers import open_sequence\n"
+        "from pairvo.features.dataset import open_table, read_manifest\n"
+        "from pairvo.pipelines.readers import open_sequence\n"
         "DEMO = Path(os.environ.get('PAIRVO_DEMO', '../outputs/demo')).resolve()\n"
         "FEATURES = DEMO / 'features'\n"
         "assert (FEATURES / '_manifest.json').is_file(), f'run make demo first ({FEATURES})'\n"
@@ -71,8 +71,8 @@ CELLS = [
     ),
     (
         "code",
-        "from models.train import load_model, predict_sequence\nfrom models.data import load_split\n"
-        "from core.geometry import compose_relative\nfrom core.evaluation import evaluate_poses\n"
+        "from pairvo.models.train import load_model, predict_sequence\nfrom pairvo.models.data import load_split\n"
+        "from pairvo.core.geometry import compose_relative\nfrom pairvo.core.evaluation import evaluate_poses\n"
         "runs = [p for name in (seq['scenario'], 'all') for p in sorted((DEMO / 'runs').glob(name + '-*'))]\n"
         "run = next(p for p in runs if (p / 'model.pt').is_file())  # the in-scenario model if there is one\n"
         "net, meta = load_model(run)\n"

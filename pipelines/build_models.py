@@ -5,7 +5,7 @@ validation and test sequences), extracts its FLANN_PSC-RANSAC features, trains e
 recipe on every train scenario with each seed and scores it everywhere (the corpus report), then
 ships the chosen seed's LSTM of each scenario to ``models/pretrained/<name>/`` (``model.pt``,
 ``model.onnx``, ``card.json``). Every stage is keyed by fingerprint: an interrupted run resumes,
-and a finished one is reused (:mod:`pipelines.corpus`).
+and a finished one is reused (:mod:`pairvo.pipelines.corpus`).
 """
 
 from __future__ import annotations
@@ -15,11 +15,11 @@ import json
 import time
 from pathlib import Path
 
-import configs
-from core.errors import ConfigError
-from pipelines.common.cli import run as run_cli
-from pipelines.common.cli import setup_logging
-from pipelines.common.guards import Output, check_outputs
+from pairvo import configs
+from pairvo.core.errors import ConfigError
+from pairvo.pipelines.common.cli import run as run_cli
+from pairvo.pipelines.common.cli import setup_logging
+from pairvo.pipelines.common.guards import Output, check_outputs
 
 #: the recipe's name (``configs/corpus.yaml``, or ``$PAIRVO_CONFIGS``' own)
 DEFAULT_CONFIG = "corpus"
@@ -43,8 +43,8 @@ def format_summary(folders: list[Path], seconds: float) -> str:
 
 
 def _main(args: argparse.Namespace) -> int:
-    from pipelines.corpus.chain import load_chain_config, run_chain
-    from pipelines.corpus.ship import ship_models, ship_root
+    from pairvo.pipelines.corpus.chain import load_chain_config, run_chain
+    from pairvo.pipelines.corpus.ship import ship_models, ship_root
 
     setup_logging(args.verbose)
     conf = load_chain_config(args.config, "corpus")

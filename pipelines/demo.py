@@ -2,7 +2,7 @@
 
 Renders a small set of all three scenarios (train/val/test, and the paired night of the open_road
 test sequence), extracts FLANN_PSC-RANSAC features, trains the LSTM per scenario and the
-baselines briefly, and writes the scenario generalization report (:mod:`pipelines.corpus.chain`;
+baselines briefly, and writes the scenario generalization report (:mod:`pairvo.pipelines.corpus.chain`;
 the steps and their sizes are in ``configs/demo.yaml``). Finished work is reused, so a second
 ``make demo`` only redoes what changed.
 """
@@ -12,11 +12,11 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-import configs
-from pipelines.common.cli import run as run_cli
-from pipelines.common.cli import setup_logging
-from pipelines.common.guards import Output, check_outputs
-from pipelines.corpus.chain import load_chain_config, run_chain
+from pairvo import configs
+from pairvo.pipelines.common.cli import run as run_cli
+from pairvo.pipelines.common.cli import setup_logging
+from pairvo.pipelines.common.guards import Output, check_outputs
+from pairvo.pipelines.corpus.chain import load_chain_config, run_chain
 
 #: the demo config's name (``configs/demo.yaml``, or ``$PAIRVO_CONFIGS``' own)
 DEFAULT_CONFIG = "demo"

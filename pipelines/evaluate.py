@@ -17,23 +17,23 @@ from pathlib import Path
 
 import numpy as np
 
-from core.atomic import atomic_write_text
-from core.errors import InputError
-from core.evaluation import TrajectoryMetrics, evaluate_poses
-from core.geometry import compose_relative
-from core.inputs import Expect, check_input
-from core.limits import CAMERA_HEIGHT_RANGE, check_camera_height
-from core.metrics import Alignment, finite_json
-from core.trajectory_io import Trajectory, write_kitti, write_tum
-from features.dataset import no_sequences, read_manifest
-from models.checkpoint import check_model_file
-from models.data import DEFAULT_CAMERA_HEIGHT, load_split
-from models.feature_spec import check_spec, features_mismatch
-from models.motion_rules import trajectory_steps
-from pipelines.common import guards
-from pipelines.common.cli import run as run_cli
-from pipelines.common.cli import setup_logging
-from pipelines.dataset.presets import refuse_mixed_presets
+from pairvo.core.atomic import atomic_write_text
+from pairvo.core.errors import InputError
+from pairvo.core.evaluation import TrajectoryMetrics, evaluate_poses
+from pairvo.core.geometry import compose_relative
+from pairvo.core.inputs import Expect, check_input
+from pairvo.core.limits import CAMERA_HEIGHT_RANGE, check_camera_height
+from pairvo.core.metrics import Alignment, finite_json
+from pairvo.core.trajectory_io import Trajectory, write_kitti, write_tum
+from pairvo.features.dataset import no_sequences, read_manifest
+from pairvo.models.checkpoint import check_model_file
+from pairvo.models.data import DEFAULT_CAMERA_HEIGHT, load_split
+from pairvo.models.feature_spec import check_spec, features_mismatch
+from pairvo.models.motion_rules import trajectory_steps
+from pairvo.pipelines.common import guards
+from pairvo.pipelines.common.cli import run as run_cli
+from pairvo.pipelines.common.cli import setup_logging
+from pairvo.pipelines.dataset.presets import refuse_mixed_presets
 
 logger = logging.getLogger("pairvo.evaluate")
 
@@ -155,9 +155,9 @@ def evaluate_sequences(
     net, sequences, out_dir: Path | None = None, alignment: Alignment = Alignment.SE3, model: str | None = None
 ) -> list[SequenceResult]:
     """Predict every sequence statefully and score it; writes trajectory files when ``out_dir``.
-    The motions become steps as streaming makes them (:func:`models.motion_rules.trajectory_steps`:
+    The motions become steps as streaming makes them (:func:`pairvo.models.motion_rules.trajectory_steps`:
     the pose holds still over pairs without image motion); ``model`` names the model in errors."""
-    from models.train import predict_sequence  # torch and lightning: not for --help
+    from pairvo.models.train import predict_sequence  # torch and lightning: not for --help
 
     results = []
     for seq in sequences:
@@ -204,7 +204,7 @@ def evaluate_model(
     ``camera_height`` (m; None: 1.65, KITTI's car) is used for pairs whose source does not record its
     own (real footage); a rendered sequence is scored at its own recorded height, the one its ground
     truth is in (a warning says so when ``camera_height`` differs)."""
-    from models.train import load_model  # torch and lightning: not for --help
+    from pairvo.models.train import load_model  # torch and lightning: not for --help
 
     run_dir, features = Path(run_dir), Path(features)
     if not (run_dir / "model.pt").is_file():

@@ -1,6 +1,6 @@
 """``evaluate-trajectory``: score an estimated trajectory file against ground truth.
 
-Library entry point: :func:`evaluate_files` returns a :class:`~core.evaluation.TrajectoryMetrics`;
+Library entry point: :func:`evaluate_files` returns a :class:`~pairvo.core.evaluation.TrajectoryMetrics`;
 the CLI only parses arguments, calls it, and prints a table or JSON.
 """
 
@@ -13,13 +13,13 @@ from pathlib import Path
 
 import numpy as np
 
-from core.errors import ConfigError, InputError
-from core.evaluation import TrajectoryMetrics, evaluate_poses
-from core.metrics import TURN_THRESHOLD_DEG_S, Alignment, DeltaUnit, finite_json
-from core.trajectory_io import Trajectory, TrajectoryFormat, associate, parse_format, read_trajectory
-from pipelines.common import guards
-from pipelines.common.cli import run as run_cli
-from pipelines.common.cli import setup_logging
+from pairvo.core.errors import ConfigError, InputError
+from pairvo.core.evaluation import TrajectoryMetrics, evaluate_poses
+from pairvo.core.metrics import TURN_THRESHOLD_DEG_S, Alignment, DeltaUnit, finite_json
+from pairvo.core.trajectory_io import Trajectory, TrajectoryFormat, associate, parse_format, read_trajectory
+from pairvo.pipelines.common import guards
+from pairvo.pipelines.common.cli import run as run_cli
+from pairvo.pipelines.common.cli import setup_logging
 
 logger = logging.getLogger("pairvo.evaluate_trajectory")
 
@@ -135,7 +135,7 @@ def evaluate_files(
 
 
 def metrics_json(m: TrajectoryMetrics) -> str:
-    """The metrics as one JSON object, never with a bare NaN or Infinity (:func:`core.metrics.finite_json`)."""
+    """The metrics as one JSON object, never with a bare NaN or Infinity (:func:`pairvo.core.metrics.finite_json`)."""
     return finite_json(m.to_dict())
 
 
@@ -257,7 +257,7 @@ def _main(args: argparse.Namespace) -> int:
     except ValueError as exc:  # what the associated poses cannot give (too few, all identical, …)
         raise InputError(args.est, f"cannot be scored against {args.gt}: {exc}") from None
     if args.plot:
-        from pipelines.common.plots import plot_trajectory_errors  # matplotlib only with --plot
+        from pairvo.pipelines.common.plots import plot_trajectory_errors  # matplotlib only with --plot
 
         plot_trajectory_errors(gt.poses, est.poses, args.align, args.plot, title=f"{args.est.name} vs {args.gt.name}")
     if args.json:

@@ -1,6 +1,6 @@
 """``export-model RUN_DIR --out model.onnx``: a trained model as one ONNX file for ``vo-infer --backend onnx``.
 
-Thin shell over :func:`models.export.export_onnx` (weights, normalisation, feature spec and the
+Thin shell over :func:`pairvo.models.export.export_onnx` (weights, normalisation, feature spec and the
 extraction preset in one file; checked against torch within 1e-5 before it is written).
 """
 
@@ -10,10 +10,10 @@ import argparse
 from collections.abc import Sequence
 from pathlib import Path
 
-from models.checkpoint import check_model_file
-from pipelines.common.cli import run as run_cli
-from pipelines.common.cli import setup_logging
-from pipelines.common.guards import Output, check_outputs, model_files, output_file
+from pairvo.models.checkpoint import check_model_file
+from pairvo.pipelines.common.cli import run as run_cli
+from pairvo.pipelines.common.cli import setup_logging
+from pairvo.pipelines.common.guards import Output, check_outputs, model_files, output_file
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -26,8 +26,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _main(args: argparse.Namespace) -> int:
-    from models.export import export_onnx  # torch and onnx only when exporting, not for --help
-    from models.onnx_runtime import OnnxMotionModel  # onnxruntime likewise
+    from pairvo.models.export import export_onnx  # torch and onnx only when exporting, not for --help
+    from pairvo.models.onnx_runtime import OnnxMotionModel  # onnxruntime likewise
 
     setup_logging(args.verbose)
     source = check_model_file(args.run_dir)  # "not a pairvo model: …" for garbage, empty or foreign files

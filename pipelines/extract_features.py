@@ -1,8 +1,8 @@
 """extract-features: frame sequences → the Parquet feature dataset (matches + pairs tables).
 
 The job: parse the options (``--source`` items and/or a ``--config`` job file, a ``--preset``),
-read the preset (:func:`features.preset.load_preset`) and call
-:func:`pipelines.dataset.extract.extract_features`, which splits the work into chunks, skips
+read the preset (:func:`pairvo.features.preset.load_preset`) and call
+:func:`pairvo.pipelines.dataset.extract.extract_features`, which splits the work into chunks, skips
 those already written with the same fingerprint and writes the manifest.
 """
 
@@ -13,14 +13,14 @@ import os
 from collections.abc import Sequence
 from pathlib import Path
 
-from core.errors import ConfigError
-from features.preset import load_preset
-from pipelines.common import guards
-from pipelines.common.cli import run, setup_logging
-from pipelines.common.input_options import add_input_options, input_options
-from pipelines.dataset.extract import Engine, extract_features
-from pipelines.dataset.sources import KIND_OPTIONS, Source, load_job_file
-from pipelines.readers import split_source
+from pairvo.core.errors import ConfigError
+from pairvo.features.preset import load_preset
+from pairvo.pipelines.common import guards
+from pairvo.pipelines.common.cli import run, setup_logging
+from pairvo.pipelines.common.input_options import add_input_options, input_options
+from pairvo.pipelines.dataset.extract import Engine, extract_features
+from pairvo.pipelines.dataset.sources import KIND_OPTIONS, Source, load_job_file
+from pairvo.pipelines.readers import split_source
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,8 +1,8 @@
 """``vo-infer``: streaming monocular VO — frames in, one pose per frame appended as it goes.
 
 For each new frame: decode → detect + describe → FLANN match against the previous frame →
-PSC-RANSAC (all :class:`features.pair.PairStream`, the code ``extract-features`` runs) → the
-pair's model inputs (:func:`models.sentences.pair_tensors`, the streaming twin of the Parquet loader)
+PSC-RANSAC (all :class:`pairvo.features.pair.PairStream`, the code ``extract-features`` runs) → the
+pair's model inputs (:func:`pairvo.models.sentences.pair_tensors`, the streaming twin of the Parquet loader)
 → one LSTM step with the carried state (``MotionNet.step`` on torch, or the exported graph on
 onnxruntime) → ``pose_{t+1} = pose_t · pose_from_6dof(motion_t)`` → one line appended to the
 output and flushed. The trajectory is therefore the one ``evaluate`` computes offline from the
@@ -15,13 +15,13 @@ A frame that cannot be decoded, or a pair whose geometry fails (too few matches 
 degenerate), is reported once and still gets a pose: the model sees the pair's status
 columns and carries on from its state, exactly as in training.
 
-``--model`` is a path or a shipped model's name (:mod:`models.pretrained`: ``open_road``, ``park``,
+``--model`` is a path or a shipped model's name (:mod:`pairvo.models.pretrained`: ``open_road``, ``park``,
 ``night``, ``all``; default ``all``), so a dashcam video needs only its intrinsics and camera height.
 
-The per-frame work is :class:`models.session.VOSession` (the model backends are
-:mod:`models.stepper`; the input is opened by :func:`pipelines.readers.open_input`). This job
+The per-frame work is :class:`pairvo.models.session.VOSession` (the model backends are
+:mod:`pairvo.models.stepper`; the input is opened by :func:`pairvo.pipelines.readers.open_input`). This job
 drives a session over a reader: :func:`infer` → :class:`InferResult` (poses, per-stage timings,
-reported frames). The onnx backend (:mod:`models.onnx_runtime`) needs neither torch nor Lightning.
+reported frames). The onnx backend (:mod:`pairvo.models.onnx_runtime`) needs neither torch nor Lightning.
 """
 
 from __future__ import annotations
@@ -39,21 +39,21 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from core.atomic import atomic_write_text
-from core.limits import CAMERA_HEIGHT_RANGE, HEIGHT_ORIGIN_NOTES
-from core.metrics import finite_json
-from core.timing import StageClock
-from core.trajectory_io import TrajectoryFormat, format_kitti_row, format_tum_row, parse_format
-from models.pretrained import DEFAULT_MODEL, SHIPPED
-from models.session import SESSION_STAGES, SessionResult, VOModel, VOSession
-from models.stepper import Backend, MotionStepper
-from pipelines.common import guards
-from pipelines.common.cli import run as run_cli
-from pipelines.common.cli import setup_logging
-from pipelines.common.guards import partial_output
-from pipelines.common.input_options import add_input_options, input_options
-from pipelines.common.streaming import frames, open_stream
-from pipelines.readers import SequenceReader, open_input, split_source
+from pairvo.core.atomic import atomic_write_text
+from pairvo.core.limits import CAMERA_HEIGHT_RANGE, HEIGHT_ORIGIN_NOTES
+from pairvo.core.metrics import finite_json
+from pairvo.core.timing import StageClock
+from pairvo.core.trajectory_io import TrajectoryFormat, format_kitti_row, format_tum_row, parse_format
+from pairvo.models.pretrained import DEFAULT_MODEL, SHIPPED
+from pairvo.models.session import SESSION_STAGES, SessionResult, VOModel, VOSession
+from pairvo.models.stepper import Backend, MotionStepper
+from pairvo.pipelines.common import guards
+from pairvo.pipelines.common.cli import run as run_cli
+from pairvo.pipelines.common.cli import setup_logging
+from pairvo.pipelines.common.guards import partial_output
+from pairvo.pipelines.common.input_options import add_input_options, input_options
+from pairvo.pipelines.common.streaming import frames, open_stream
+from pairvo.pipelines.readers import SequenceReader, open_input, split_source
 
 logger = logging.getLogger("pairvo.infer")
 
@@ -65,7 +65,7 @@ PAIR_STAGES = ("match", "psc_ransac", "road", "pair_other", "tensors", "lstm")
 
 @dataclass(kw_only=True)
 class InferResult(SessionResult):
-    """What one run produced: the session's trajectory (:class:`~models.session.SessionResult`:
+    """What one run produced: the session's trajectory (:class:`~pairvo.models.session.SessionResult`:
     poses, timestamps, motions, status, issues) and where it went. ``stage_seconds`` stage →
     (F,) seconds per frame; ``seconds``: wall time of the whole loop. ``model``: the file or folder
     the model came from (None: a stepper handed in); ``shipped``: the shipped model's ``name`` and
@@ -87,7 +87,7 @@ class InferResult(SessionResult):
     #: what the source said about itself, repeated at the end (a video that ended early)
     notices: tuple[str, ...] = ()
     #: where the intrinsics came from and what was undone for them (a tum: folder's lens
-    #: distortion: :attr:`~pipelines.readers.SequenceReader.intrinsics_from`); None: the source's own
+    #: distortion: :attr:`~pairvo.pipelines.readers.SequenceReader.intrinsics_from`); None: the source's own
     intrinsics_from: str | None = None
 
     @property
@@ -175,20 +175,20 @@ def infer(
     camera_height: float | None = None,
     scale: float | None = None,
 ) -> InferResult:
-    """Stream ``source`` through a :class:`~models.session.VOSession`; write one pose per frame to ``out``.
+    """Stream ``source`` through a :class:`~pairvo.models.session.VOSession`; write one pose per frame to ``out``.
 
-    ``camera_height``: the camera's height above the road (m, :data:`core.limits.CAMERA_HEIGHT_RANGE`).
+    ``camera_height``: the camera's height above the road (m, :data:`pairvo.core.limits.CAMERA_HEIGHT_RANGE`).
     The model works in units of it, so it is the only metric input: twice the height, twice the
     path. None (default): the source's own when it records one (a rendered sequence's
-    ``scene.json``), else 1.65 m, KITTI's car (:func:`core.limits.choose_camera_height`; the run
+    ``scene.json``), else 1.65 m, KITTI's car (:func:`pairvo.core.limits.choose_camera_height`; the run
     record says which: ``camera_height_from``).
     ``scale``: resize frames by this factor first; None (default) resizes them to the width of
     the model's training images, as the model expects (1: leave them).
 
     ``model``: run folder, ``model.pt``, ``.onnx``, a shipped model's name (``open_road``, ``park``,
-    ``night``, ``all``: :func:`models.stepper.resolve_model`; None: ``all``) or a ready
-    :class:`~models.stepper.MotionStepper`;
-    ``source``: a reader or what :func:`~pipelines.readers.open_input` takes (``kind:PATH``; a bare
+    ``night``, ``all``: :func:`pairvo.models.stepper.resolve_model`; None: ``all``) or a ready
+    :class:`~pairvo.models.stepper.MotionStepper`;
+    ``source``: a reader or what :func:`~pairvo.pipelines.readers.open_input` takes (``kind:PATH``; a bare
     video or folder needs intrinsics, so open it with ``open_input``). ``threads``: OpenCV and model
     threads (1, the default, is what ``extract-features`` uses per worker, so the features
     are the offline ones); None leaves the process settings. ``progress``: a live line on
@@ -270,7 +270,7 @@ def _result(
     height_from: str,
 ) -> InferResult:
     """The finished run's :class:`InferResult` (closes ``session``); ``height_from``: where the
-    camera height came from (:class:`core.limits.CameraHeight` ``origin``)."""
+    camera height came from (:class:`pairvo.core.limits.CameraHeight` ``origin``)."""
     return InferResult(
         **vars(session.close()),
         out=out,
@@ -336,7 +336,7 @@ def format_report(res: InferResult) -> str:
 
 def held_still_lines(res: SessionResult) -> list[str]:
     """What the summary says about the pairs without image motion, over which the pose held still
-    (:mod:`models.motion_rules`): every pair → the camera did not move; some → how many."""
+    (:mod:`pairvo.models.motion_rules`): every pair → the camera did not move; some → how many."""
     if not res.held_still:
         return []
     if res.held_still == res.n_pairs:
@@ -349,7 +349,7 @@ def held_still_lines(res: SessionResult) -> list[str]:
 
 def unobservable_lines(res: SessionResult) -> list[str]:
     """What the summary says about the pairs whose translation is unobservable (``pure_rotation``:
-    :mod:`models.motion_rules` steps them by their own rotation and no translation): how many, and
+    :mod:`pairvo.models.motion_rules` steps them by their own rotation and no translation): how many, and
     how far the pose moved and turned over them."""
     n, metres, degrees = res.unobservable_motion()
     if not n:

@@ -1,9 +1,9 @@
 """``scenario-report``: every method trained on every scenario, scored on every scenario and on
 real KITTI — the generalization report (``report.html``, ``report.md`` and ``results.json``).
 
-The job reads the report config (:mod:`pipelines.report.config`; relative paths are taken from
+The job reads the report config (:mod:`pairvo.pipelines.report.config`; relative paths are taken from
 the working directory), applies the command line's overrides and calls
-:func:`pipelines.report.build.scenario_report` (the grid: :mod:`pipelines.report.grid`).
+:func:`pairvo.pipelines.report.build.scenario_report` (the grid: :mod:`pairvo.pipelines.report.grid`).
 """
 
 from __future__ import annotations
@@ -12,10 +12,10 @@ import argparse
 import dataclasses
 from pathlib import Path
 
-from core.limits import CAMERA_HEIGHT_RANGE
-from pipelines.common import guards
-from pipelines.common.cli import run as run_cli
-from pipelines.common.cli import setup_logging
+from pairvo.core.limits import CAMERA_HEIGHT_RANGE
+from pairvo.pipelines.common import guards
+from pairvo.pipelines.common.cli import run as run_cli
+from pairvo.pipelines.common.cli import setup_logging
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -43,9 +43,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _main(args: argparse.Namespace) -> int:
     # the report's modules import pyarrow.dataset, cv2 and scipy: not for --help
-    from pipelines.report.build import REPORT_FILES as FILES
-    from pipelines.report.build import scenario_report
-    from pipelines.report.config import load_report_config, report_config_path
+    from pairvo.pipelines.report.build import REPORT_FILES as FILES
+    from pairvo.pipelines.report.build import scenario_report
+    from pairvo.pipelines.report.config import load_report_config, report_config_path
 
     setup_logging(args.verbose)
     config = load_report_config(args.config)

@@ -1,7 +1,7 @@
 """``synthesize``: render synthetic monocular sequences with exact ground truth.
 
 Writes ``OUT/<scenario>/<split>/<NN>/`` per sequence (KITTI layout plus depth, object ids and
-``scene.json``); the library is :mod:`pipelines.synth.sequences` (:func:`synthesize`,
+``scene.json``); the library is :mod:`pairvo.pipelines.synth.sequences` (:func:`synthesize`,
 :func:`synthesize_paired_night`).
 
     synthesize --scenario night --sequences 4 --frames 300 --split train --seed 0 --out data/synth
@@ -14,15 +14,15 @@ import argparse
 import os
 from collections.abc import Sequence
 
-from core.errors import ConfigError
-from core.limits import MAX_SYNTH_FRAMES, MAX_SYNTH_SEQUENCES
-from core.scenarios import SCENARIOS
-from pipelines.common import guards
-from pipelines.common.cli import run as run_cli
-from pipelines.common.cli import setup_logging
-from pipelines.synth.config import Split, TrajectorySource
-from pipelines.synth.presets import load_preset
-from pipelines.synth.sequences import synthesize, synthesize_paired_night
+from pairvo.core.errors import ConfigError
+from pairvo.core.limits import MAX_SYNTH_FRAMES, MAX_SYNTH_SEQUENCES
+from pairvo.core.scenarios import SCENARIOS
+from pairvo.pipelines.common import guards
+from pairvo.pipelines.common.cli import run as run_cli
+from pairvo.pipelines.common.cli import setup_logging
+from pairvo.pipelines.synth.config import Split, TrajectorySource
+from pairvo.pipelines.synth.presets import load_preset
+from pairvo.pipelines.synth.sequences import synthesize, synthesize_paired_night
 
 __all__ = ["cli", "synthesize", "synthesize_paired_night"]
 

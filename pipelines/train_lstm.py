@@ -1,7 +1,7 @@
 """``train-lstm --scenario night``: train one LSTM motion model per scenario on the feature dataset.
 
-The job: parse the options, read the scenario config (:func:`pipelines.training.scenario.load_scenario_config`),
-lay the options over it and call :func:`pipelines.training.lstm.train_lstm` (config in, run folder out;
+The job: parse the options, read the scenario config (:func:`pairvo.pipelines.training.scenario.load_scenario_config`),
+lay the options over it and call :func:`pairvo.pipelines.training.lstm.train_lstm` (config in, run folder out;
 a run with the same fingerprint is reused, ``--overwrite`` retrains).
 """
 
@@ -14,16 +14,16 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from configs import parse_yaml
-from core.config import closest, where
-from core.errors import ConfigError, InputError
-from core.scenarios import ALL, SCENARIOS
-from models.train_config import MAX_BATCH_SIZE, MAX_LR
-from pipelines.common import guards
-from pipelines.common.cli import run as run_cli
-from pipelines.common.cli import setup_logging
-from pipelines.training.lstm import train_lstm
-from pipelines.training.scenario import ScenarioConfig, check_net_options, load_scenario_config
+from pairvo.configs import parse_yaml
+from pairvo.core.config import closest, where
+from pairvo.core.errors import ConfigError, InputError
+from pairvo.core.scenarios import ALL, SCENARIOS
+from pairvo.models.train_config import MAX_BATCH_SIZE, MAX_LR
+from pairvo.pipelines.common import guards
+from pairvo.pipelines.common.cli import run as run_cli
+from pairvo.pipelines.common.cli import setup_logging
+from pairvo.pipelines.training.lstm import train_lstm
+from pairvo.pipelines.training.scenario import ScenarioConfig, check_net_options, load_scenario_config
 
 
 def _yaml_value(option: str, item: str, value: str):

@@ -35,10 +35,10 @@ def shared_data() -> Path:
 @pytest.fixture(scope="session")
 def tiny_features(tmp_path_factory) -> Path:
     """A feature dataset of rendered park sequences (train, val, test; 14 frames each), made once."""
-    from features.preset import load_preset
-    from pipelines.dataset.extract import extract_features
-    from pipelines.dataset.sources import Source
-    from pipelines.synthesize import synthesize
+    from pairvo.features.preset import load_preset
+    from pairvo.pipelines.dataset.extract import extract_features
+    from pairvo.pipelines.dataset.sources import Source
+    from pairvo.pipelines.synthesize import synthesize
 
     root = tmp_path_factory.mktemp("tiny")
     sources = []

@@ -9,12 +9,12 @@ import cv2
 import numpy as np
 import torch
 
-from features.preset import load_preset
-from models.feature_spec import PAIR_FEATURES, TOKEN_FEATURES, feature_spec
-from models.net import MotionNet, MotionNetConfig
-from models.train import save_model
-from models.windows import normalization_stats
-from pipelines.readers import open_input
+from pairvo.features.preset import load_preset
+from pairvo.models.feature_spec import PAIR_FEATURES, TOKEN_FEATURES, feature_spec
+from pairvo.models.net import MotionNet, MotionNetConfig
+from pairvo.models.train import save_model
+from pairvo.models.windows import normalization_stats
+from pairvo.pipelines.readers import open_input
 
 FX, FY, CX, CY = 300.0, 300.0, 160.0, 120.0
 #: the intrinsics options of vo-infer for the frames write_frames makes

@@ -8,11 +8,11 @@ from pathlib import Path
 
 import torch
 
-from features.preset import load_preset
-from models.export import export_onnx
-from models.feature_spec import PAIR_FEATURES, TOKEN_FEATURES, feature_spec
-from models.net import MotionNet, MotionNetConfig
-from models.train import save_model
+from pairvo.features.preset import load_preset
+from pairvo.models.export import export_onnx
+from pairvo.models.feature_spec import PAIR_FEATURES, TOKEN_FEATURES, feature_spec
+from pairvo.models.net import MotionNet, MotionNetConfig
+from pairvo.models.train import save_model
 
 
 def save_shipped(
@@ -41,7 +41,7 @@ def save_shipped(
     }
     save_model(folder / "model.pt", net, meta)
     export_onnx(folder, folder / "model.onnx")
-    # the keys vo-infer and the report read from pipelines.corpus.ship.model_card's card
+    # the keys vo-infer and the report read from pairvo.pipelines.corpus.ship.model_card's card
     card = {"format": "pairvo-model-card/1", "name": name, "run_fingerprint": fp, "wall_time_s": 12.5}
     (folder / "card.json").write_text(json.dumps(card, indent=2) + "\n")
     return folder

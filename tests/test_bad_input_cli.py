@@ -12,8 +12,8 @@ import signal
 import numpy as np
 import pytest
 
-from core.errors import InputError, Interrupted
-from pipelines.common import cli as cli_module
+from pairvo.core.errors import InputError, Interrupted
+from pairvo.pipelines.common import cli as cli_module
 
 
 @pytest.mark.parametrize(
@@ -71,7 +71,7 @@ def test_anything_else_is_a_bug_with_its_traceback_and_a_hint(capsys, exc):
     ],
 )
 def test_train_lstm_numeric_options_are_refused_at_parse_time(capsys, argv, option):
-    from pipelines.train_lstm import cli as train
+    from pairvo.pipelines.train_lstm import cli as train
 
     assert train(["--scenario", "park", *argv]) == 2
     err = capsys.readouterr().err
@@ -87,15 +87,15 @@ def test_train_lstm_numeric_options_are_refused_at_parse_time(capsys, argv, opti
     ],
 )
 def test_synthesize_numeric_options_are_refused_at_parse_time(tmp_path, capsys, argv, option):
-    from pipelines.synthesize import cli as synthesize
+    from pairvo.pipelines.synthesize import cli as synthesize
 
     assert synthesize(["--scenario", "park", "--out", str(tmp_path), *argv]) == 2
     assert f"argument {option}: expected an integer >=" in capsys.readouterr().err
 
 
 def test_a_corrupt_manifest_is_named(tmp_path, capsys):
-    from features.dataset import read_manifest
-    from pipelines.train_lstm import cli as train
+    from pairvo.features.dataset import read_manifest
+    from pairvo.pipelines.train_lstm import cli as train
 
     (tmp_path / "_manifest.json").write_text('{"schema_version": 3, "sequences": [')
     with pytest.raises(InputError, match=r"_manifest\.json:1: not valid JSON"):
@@ -108,7 +108,7 @@ def test_a_corrupt_manifest_is_named(tmp_path, capsys):
 def test_evaluation_scores_only_the_pairs_with_ground_truth(caplog):
     from types import SimpleNamespace
 
-    from pipelines.evaluate import _scored_pairs
+    from pairvo.pipelines.evaluate import _scored_pairs
 
     target = np.zeros((10, 6))
     target[7:] = np.nan

@@ -15,14 +15,14 @@ from pathlib import Path
 import pytest
 from infer_helpers import INTRINSICS
 
-import configs
-from core.errors import ConfigError, InputError
-from core.trajectory_io import read_timestamps, read_trajectory
-from models.checkpoint import check_model_file
-from models.pretrained import PRETRAINED_DIR, PRETRAINED_ENV, shipped_dir
-from models.stepper import load_stepper, resolve_model
-from pipelines.dataset.sources import load_job_file
-from pipelines.readers import open_input, read_camera_matrix
+from pairvo import configs
+from pairvo.core.errors import ConfigError, InputError
+from pairvo.core.trajectory_io import read_timestamps, read_trajectory
+from pairvo.models.checkpoint import check_model_file
+from pairvo.models.pretrained import PRETRAINED_DIR, PRETRAINED_ENV, shipped_dir
+from pairvo.models.stepper import load_stepper, resolve_model
+from pairvo.pipelines.dataset.sources import load_job_file
+from pairvo.pipelines.readers import open_input, read_camera_matrix
 
 ROOT = Path(__file__).resolve().parents[1]
 #: seconds a refusal may take; the landed code blocked in open() for ever
@@ -92,7 +92,16 @@ def test_a_fifo_as_calib_or_times_of_an_image_folder_is_refused(frames, fifo):
 def test_vo_infer_refuses_a_fifo_input_at_once(fifo, tmp_path):
     """The command as a user runs it: one line and exit 2, in seconds, not a hang."""
     proc = subprocess.run(
-        [sys.executable, "-m", "pipelines.infer", "--input", str(fifo), *INTRINSICS, "--out", str(tmp_path / "o.txt")],
+        [
+            sys.executable,
+            "-m",
+            "pairvo.pipelines.infer",
+            "--input",
+            str(fifo),
+            *INTRINSICS,
+            "--out",
+            str(tmp_path / "o.txt"),
+        ],
         capture_output=True,
         text=True,
         timeout=60,
@@ -112,7 +121,7 @@ def test_vo_infer_refuses_a_fifo_input_at_once(fifo, tmp_path):
     ],
 )
 def test_a_device_is_named(expect, needle):
-    from core.inputs import check_input  # new in issue 24
+    from pairvo.core.inputs import check_input  # new in issue 24
 
     with pytest.raises(InputError, match=needle):
         check_input("/dev/null", expect, "calibration file")
@@ -207,7 +216,7 @@ def test_a_missing_pretrained_folder_names_the_variable(tmp_path, monkeypatch):
 
 
 def test_an_onnx_export_under_another_name_is_called_an_onnx_export(tmp_path):
-    from models.checkpoint import looks_like_onnx  # new in issue 24
+    from pairvo.models.checkpoint import looks_like_onnx  # new in issue 24
 
     onnx = PRETRAINED_DIR / "all" / "model.onnx"
     renamed = tmp_path / "model.pt"

@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 from infer_helpers import FX, save_untrained, write_frames
 
-from core.trajectory_io import Trajectory
-from pipelines.evaluate_trajectory import associate_trajectories
-from pipelines.evaluate_trajectory import cli as evaluate_trajectory
-from pipelines.train_lstm import cli as train_lstm
+from pairvo.core.trajectory_io import Trajectory
+from pairvo.pipelines.evaluate_trajectory import associate_trajectories
+from pairvo.pipelines.evaluate_trajectory import cli as evaluate_trajectory
+from pairvo.pipelines.train_lstm import cli as train_lstm
 
 TUM_DATA = ("trajectories/freiburg1_xyz-groundtruth.txt", "trajectories/freiburg1_xyz-ORB_kf_mono.txt")
 
@@ -55,7 +55,7 @@ def test_train_lstm_overrides_are_checked_like_config_files(tmp_path, capsys, ar
     ],
 )
 def test_a_scenario_files_net_and_trainer_sections_are_checked_with_the_line(tmp_path, capsys, section, needle):
-    from configs import config_path
+    from pairvo.configs import config_path
 
     text = config_path("scenarios", "park").read_text()
     key = section.split(":")[0]
@@ -107,10 +107,10 @@ def test_a_huge_max_diff_does_not_blame_the_timestamps(shared_data, tmp_path, ca
 
 
 def test_evaluate_takes_features_of_the_models_own_preset_at_another_chunk_size(tmp_path):
-    from features.preset import load_preset
-    from pipelines.dataset.extract import extract_features
-    from pipelines.dataset.sources import Source
-    from pipelines.evaluate import evaluate_model
+    from pairvo.features.preset import load_preset
+    from pairvo.pipelines.dataset.extract import extract_features
+    from pairvo.pipelines.dataset.sources import Source
+    from pairvo.pipelines.evaluate import evaluate_model
 
     frames = write_frames(tmp_path / "seq", 6)
     poses = tmp_path / "poses.txt"
@@ -130,7 +130,7 @@ def test_evaluate_takes_features_of_the_models_own_preset_at_another_chunk_size(
 
 
 def test_export_model_names_the_option_not_the_argument(orb_run, tmp_path, caplog):
-    from pipelines.export_model import cli as export_model
+    from pairvo.pipelines.export_model import cli as export_model
 
     out = tmp_path / "m.onnx"
     assert export_model([str(orb_run), "--out", str(out)]) == 0

@@ -27,10 +27,10 @@ import pytest
 from infer_helpers import INTRINSICS, save_untrained, write_frames
 from trajectory_fixtures import tum_rows
 
-from core import atomic
-from core.errors import InputError
-from pipelines.common import guards
-from pipelines.common.cli import describe_os_error
+from pairvo.core import atomic
+from pairvo.core.errors import InputError
+from pairvo.pipelines.common import guards
+from pairvo.pipelines.common.cli import describe_os_error
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -80,7 +80,7 @@ def _same_node(before: os.stat_result, path) -> bool:
 def world(tmp_path_factory) -> dict[str, Path]:
     """Inputs of every kind: an image folder, a rendered sequence (with scene.json), a run folder
     with card.json and model.onnx, TUM trajectories, a feature folder and a runs folder."""
-    from pipelines.synthesize import synthesize
+    from pairvo.pipelines.synthesize import synthesize
 
     root = tmp_path_factory.mktemp("world")
     run = save_untrained(root / "run")
@@ -117,7 +117,7 @@ def _hashes(*roots: Path) -> dict[str, bytes]:
 
 
 def test_vo_infer_refuses_devices_and_fifos_before_writing(world, tmp_path, no_device_harm, capsys):
-    from pipelines.infer import cli as vo_infer
+    from pairvo.pipelines.infer import cli as vo_infer
 
     fifo = tmp_path / "poses.fifo"
     os.mkfifo(fifo)
@@ -135,7 +135,7 @@ def test_vo_infer_refuses_devices_and_fifos_before_writing(world, tmp_path, no_d
 
 
 def test_evaluate_trajectory_plot_refuses_devices_fifos_and_folders(world, tmp_path, no_device_harm, capsys):
-    from pipelines.evaluate_trajectory import cli as evaluate_trajectory
+    from pairvo.pipelines.evaluate_trajectory import cli as evaluate_trajectory
 
     fifo = tmp_path / "plot.png"
     os.mkfifo(fifo)
@@ -170,7 +170,7 @@ def test_atomic_writers_never_rename_over_a_special_file(tmp_path):
 
 
 def test_a_second_run_is_refused_while_another_writes_the_same_out(world, tmp_path, capsys):
-    from pipelines.infer import cli as vo_infer
+    from pairvo.pipelines.infer import cli as vo_infer
 
     out = tmp_path / "conc.txt"
     out.write_text("an earlier complete run\n")
@@ -213,13 +213,13 @@ def test_two_concurrent_runs_leave_exactly_one_runs_output(world, tmp_path, caps
     """Two real runs, one --out: the first (another process) is paused with SIGSTOP while it
     streams, holding its lock; the second is refused and says so; the first then completes, and
     its output is byte-identical to a solo run's."""
-    from pipelines.infer import cli as vo_infer
+    from pairvo.pipelines.infer import cli as vo_infer
 
     frames = write_frames(tmp_path / "frames", 40)
     out, solo = tmp_path / "conc.txt", tmp_path / "solo.txt"
     argv = ["--model", str(world["run"]), "--input", str(frames), *INTRINSICS, "--no-progress", "--out"]
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(REPO), str(REPO / "tests")])}
-    command = [sys.executable, "-m", "pipelines.infer", *argv, str(out)]
+    command = [sys.executable, "-m", "pairvo.pipelines.infer", *argv, str(out)]
     first = subprocess.Popen(command, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     partial = Path(f"{out}.partial")
     try:
@@ -244,7 +244,7 @@ def test_two_concurrent_runs_leave_exactly_one_runs_output(world, tmp_path, caps
 
 
 def test_vo_infer_side_file_never_replaces_scene_json_or_card_json(world, capsys):
-    from pipelines.infer import cli as vo_infer
+    from pairvo.pipelines.infer import cli as vo_infer
 
     before = _hashes(world["seq"], world["run"])
     for source, out, victim in (
@@ -305,7 +305,7 @@ class _FullDisk(io.RawIOBase):
 
 
 def test_vo_infer_on_a_full_disk_names_the_file_and_keeps_the_poses(world, tmp_path, monkeypatch, capsys):
-    from pipelines.infer import cli as vo_infer
+    from pairvo.pipelines.infer import cli as vo_infer
 
     def full_disk_open(file, mode="r", *args, **kwargs):
         fd = file if isinstance(file, int) else os.open(file, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o666)
@@ -338,7 +338,7 @@ def test_atomic_writes_on_a_full_disk_name_the_final_file(tmp_path):
 def test_evaluate_trajectory_plot_on_a_full_disk_names_the_plot(world, tmp_path, monkeypatch, capsys):
     import matplotlib.figure
 
-    from pipelines.evaluate_trajectory import cli as evaluate_trajectory
+    from pairvo.pipelines.evaluate_trajectory import cli as evaluate_trajectory
 
     def full(self, *args, **kwargs):
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
@@ -354,8 +354,8 @@ def test_evaluate_trajectory_plot_on_a_full_disk_names_the_plot(world, tmp_path,
 
 
 def test_vo_infer_out_folder_is_refused_before_the_run(world, tmp_path, monkeypatch, capsys):
-    from models.session import VOModel
-    from pipelines.infer import cli as vo_infer
+    from pairvo.models.session import VOModel
+    from pairvo.pipelines.infer import cli as vo_infer
 
     monkeypatch.setattr(VOModel, "load", classmethod(lambda *a, **k: pytest.fail("the run started")))
     rc = vo_infer(["--model", str(world["run"]), "--input", str(world["frames"]), *INTRINSICS, "--out", str(tmp_path)])
@@ -365,8 +365,8 @@ def test_vo_infer_out_folder_is_refused_before_the_run(world, tmp_path, monkeypa
 
 
 def test_build_models_refuses_an_unwritable_to_before_the_build(tmp_path, monkeypatch, capsys):
-    import pipelines.corpus.chain as chain
-    from pipelines.build_models import cli as build_models
+    import pairvo.pipelines.corpus.chain as chain
+    from pairvo.pipelines.build_models import cli as build_models
 
     monkeypatch.setattr(chain, "run_chain", lambda *a, **k: pytest.fail("the hour-long build started"))
     blocker = tmp_path / "file.txt"
@@ -391,7 +391,7 @@ def test_build_models_refuses_an_unwritable_to_before_the_build(tmp_path, monkey
 
 
 def test_extract_features_out_file_says_what_it_is(world, tmp_path, capsys):
-    from pipelines.extract_features import cli as extract
+    from pairvo.pipelines.extract_features import cli as extract
 
     out = tmp_path / "features.txt"
     out.write_text("mine\n")
@@ -493,11 +493,11 @@ def test_no_output_option_of_any_command_changes_an_input_a_model_or_a_special_f
     node's type, device number and inode)."""
     import importlib
 
-    import pipelines.corpus.chain as chain
+    import pairvo.pipelines.corpus.chain as chain
 
     monkeypatch.setattr(chain, "run_chain", lambda *a, **k: pytest.fail("build-models started its build"))
     clis = {
-        name: importlib.import_module(f"pipelines.{module}").cli
+        name: importlib.import_module(f"pairvo.pipelines.{module}").cli
         for name, module in {
             "vo-infer": "infer",
             "evaluate-trajectory": "evaluate_trajectory",

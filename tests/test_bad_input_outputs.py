@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from trajectory_fixtures import tum_rows
 
-from core.errors import InputError
-from pipelines.common import guards
-from pipelines.evaluate_trajectory import cli as evaluate_trajectory
+from pairvo.core.errors import InputError
+from pairvo.pipelines.common import guards
+from pairvo.pipelines.evaluate_trajectory import cli as evaluate_trajectory
 
 
 def test_evaluate_trajectory_plot_over_an_input_is_refused(tmp_path, capsys):
@@ -38,7 +38,7 @@ def test_refuse_output_among_inputs_follows_links(tmp_path):
 
 
 def test_extract_features_out_over_its_source_is_refused(tmp_path, capsys):
-    from pipelines.extract_features import cli as extract
+    from pairvo.pipelines.extract_features import cli as extract
 
     seq = tmp_path / "seq"
     (seq / "image_0").mkdir(parents=True)
@@ -55,7 +55,7 @@ def test_extract_features_out_over_its_source_is_refused(tmp_path, capsys):
 
 
 def test_synthesize_overwrite_never_removes_a_folder_it_did_not_write(tmp_path, capsys):
-    from pipelines.synthesize import cli as synthesize
+    from pairvo.pipelines.synthesize import cli as synthesize
 
     mine = tmp_path / "out" / "park" / "train" / "00"
     mine.mkdir(parents=True)

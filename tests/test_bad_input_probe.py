@@ -11,15 +11,15 @@ import pytest
 from cli_assertions import one_line_error, parse_error
 from infer_helpers import CX, CY, FX, FY, INTRINSICS
 
-import configs
-from core.errors import ConfigError, InputError
-from core.trajectory_io import read_kitti_poses, read_timestamps
-from features.pair import FeatureConfig
-from pipelines.evaluate_trajectory import cli as evaluate_trajectory_cli
-from pipelines.export_model import cli as export_cli
-from pipelines.infer import cli as infer_cli
-from pipelines.readers import CameraIntrinsics, ImageFolderReader, open_input
-from pipelines.training.scenario import load_scenario_config
+from pairvo import configs
+from pairvo.core.errors import ConfigError, InputError
+from pairvo.core.trajectory_io import read_kitti_poses, read_timestamps
+from pairvo.features.pair import FeatureConfig
+from pairvo.pipelines.evaluate_trajectory import cli as evaluate_trajectory_cli
+from pairvo.pipelines.export_model import cli as export_cli
+from pairvo.pipelines.infer import cli as infer_cli
+from pairvo.pipelines.readers import CameraIntrinsics, ImageFolderReader, open_input
+from pairvo.pipelines.training.scenario import load_scenario_config
 
 REPO = configs.checkout_root()  # the checkout whose code runs
 SIFT = REPO / "configs" / "extract" / "sift.yaml"
@@ -139,7 +139,7 @@ def test_implausible_focal_lengths_are_refused_naming_what_gave_them(frames, tmp
 
 
 def test_ordinary_focal_lengths_pass():
-    from core.limits import check_camera_matrix
+    from pairvo.core.limits import check_camera_matrix
 
     check_camera_matrix(707.0912, 707.0912, 601.8873, 183.1104, 1226, 370)  # KITTI 06
     check_camera_matrix(FX, FY, CX, CY, 320, 240)
@@ -170,7 +170,7 @@ def test_a_data_line_that_is_not_utf8_names_its_line_and_byte(tmp_path):
 
 
 def test_a_one_frame_source_is_refused_before_the_dataset_is_made(frames, tmp_path, capsys):
-    from pipelines.extract_features import cli as extract_cli
+    from pairvo.pipelines.extract_features import cli as extract_cli
 
     one = tmp_path / "one"
     one.mkdir()
@@ -183,7 +183,7 @@ def test_a_one_frame_source_is_refused_before_the_dataset_is_made(frames, tmp_pa
 
 
 def test_synthesize_bounds_its_frame_and_sequence_counts(tmp_path, capsys):
-    from pipelines.synthesize import cli as synth_cli
+    from pairvo.pipelines.synthesize import cli as synth_cli
 
     base = ["--scenario", "park", "--out", str(tmp_path / "s")]
     parse_error(capsys, synth_cli([*base, "--frames", "100000000000"]), "--frames", "at most 100000")  # was 7 TiB
@@ -191,8 +191,8 @@ def test_synthesize_bounds_its_frame_and_sequence_counts(tmp_path, capsys):
 
 
 def test_a_file_for_a_folder_is_said_to_be_a_file(tmp_path, capsys):
-    from pipelines.evaluate import cli as evaluate_cli
-    from pipelines.synthesize import cli as synth_cli
+    from pairvo.pipelines.evaluate import cli as evaluate_cli
+    from pairvo.pipelines.synthesize import cli as synth_cli
 
     a_file = tmp_path / "notes.txt"
     a_file.write_text("x\n")
@@ -222,7 +222,7 @@ def test_two_images_of_one_frame_are_refused(frames, tmp_path, capsys):
     ],
 )
 def test_job_file_names_must_be_text(tmp_path, text, needle):
-    from pipelines.dataset.sources import load_job_file
+    from pairvo.pipelines.dataset.sources import load_job_file
 
     path = tmp_path / "job.yaml"
     path.write_text(text)
@@ -249,7 +249,7 @@ def test_a_times_file_for_tum_rows_is_refused_not_ignored(shared_data, capsys):
     ],
 )
 def test_learning_rate_and_batch_size_are_bounded(tmp_path, capsys, argv, option, reason):
-    from pipelines.train_lstm import cli as train_cli
+    from pairvo.pipelines.train_lstm import cli as train_cli
 
     parse_error(capsys, train_cli(["--scenario", "park", "--features", str(tmp_path), *argv]), option, reason)
 
@@ -271,7 +271,7 @@ def test_a_scenario_file_bounds_them_too(tmp_path):
     ],
 )
 def test_trainer_values_lightning_refuses_are_one_line(tiny_features, tmp_path, capsys, argv, needle):
-    from pipelines.train_lstm import cli as train_cli
+    from pairvo.pipelines.train_lstm import cli as train_cli
 
     base = ["--scenario", "park", "--features", str(tiny_features), "--runs", str(tmp_path), "--epochs", "1"]
     rc = train_cli([*base, "--no-progress", *argv])  # were TypeError / ValueError tracebacks
@@ -279,7 +279,7 @@ def test_trainer_values_lightning_refuses_are_one_line(tiny_features, tmp_path, 
 
 
 def test_no_sequences_says_what_the_dataset_holds_and_the_closest_name(tiny_features, tmp_path, capsys):
-    from pipelines.evaluate import cli as evaluate_cli
+    from pairvo.pipelines.evaluate import cli as evaluate_cli
 
     run = REPO / "models" / "pretrained" / "park"
     rc = evaluate_cli(["--features", str(tiny_features), "--scenario", "prak", "--out", str(tmp_path / "e"), str(run)])
@@ -290,8 +290,8 @@ def test_no_sequences_says_what_the_dataset_holds_and_the_closest_name(tiny_feat
 
 
 def test_a_synth_preset_frame_rate_is_bounded_naming_the_file(tmp_path):
-    from core.scenarios import Scenario
-    from pipelines.synth.presets import load_preset
+    from pairvo.core.scenarios import Scenario
+    from pairvo.pipelines.synth.presets import load_preset
 
     (tmp_path / "park.yaml").write_text(
         (REPO / "configs" / "synth" / "park.yaml").read_text().replace("  fps: 10.0", "  fps: 1e-300")
@@ -309,7 +309,7 @@ def test_a_synth_preset_frame_rate_is_bounded_naming_the_file(tmp_path):
     ],
 )
 def test_a_corpus_recipe_has_the_bounds_of_the_commands(tmp_path, old, new, needle):
-    from pipelines.corpus.chain import load_chain_config
+    from pairvo.pipelines.corpus.chain import load_chain_config
 
     text = (REPO / "configs" / "corpus.yaml").read_text()
     assert old in text

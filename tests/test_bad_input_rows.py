@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 from trajectory_fixtures import tum_rows
 
-from core.trajectory_io import read_tum
-from pipelines.evaluate_trajectory import cli as evaluate_trajectory
+from pairvo.core.trajectory_io import read_tum
+from pairvo.pipelines.evaluate_trajectory import cli as evaluate_trajectory
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -46,7 +46,7 @@ def test_evaluate_trajectory_reads_a_ground_truth_with_a_repeated_timestamp(tmp_
         [
             sys.executable,
             "-m",
-            "pipelines.evaluate_trajectory",
+            "pairvo.pipelines.evaluate_trajectory",
             "--gt",
             str(gt),
             "--est",
@@ -83,7 +83,7 @@ def test_real_tum_ground_truth_with_a_repeated_row_scores_as_without_it(shared_d
 def test_sequence_readers_sort_and_drop_repeated_frames(tmp_path, caplog):
     import cv2
 
-    from pipelines.readers import TumReader
+    from pairvo.pipelines.readers import TumReader
 
     root = tmp_path / "rgbd_dataset_freiburg1_xyz"
     (root / "rgb").mkdir(parents=True)

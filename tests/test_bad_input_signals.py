@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from pipelines.common import cli as cli_module
+from pairvo.pipelines.common import cli as cli_module
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -44,7 +44,7 @@ def test_synthesize_workers_die_with_a_killed_parent(tmp_path):
     args = [
         sys.executable,
         "-m",
-        "pipelines.synthesize",
+        "pairvo.pipelines.synthesize",
         "--scenario",
         "park",
         "--sequences",
@@ -96,8 +96,8 @@ def test_sigterm_becomes_an_interrupt_with_one_line(capsys):
 
 
 def test_train_lstm_ctrl_c_says_nothing_was_saved(tiny_features, tmp_path, capsys, monkeypatch):
-    from models.lit import LitMotionModel
-    from pipelines.train_lstm import cli as train
+    from pairvo.models.lit import LitMotionModel
+    from pairvo.pipelines.train_lstm import cli as train
 
     def ctrl_c(self, *args, **kwargs):
         raise KeyboardInterrupt

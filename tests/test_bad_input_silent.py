@@ -16,18 +16,18 @@ import pytest
 from cli_assertions import one_line_error
 from infer_helpers import INTRINSICS, write_frames, write_video
 
-import configs
-from core.errors import InputError
-from core.metrics import umeyama
-from core.trajectory_io import read_kitti_poses, read_timestamps, read_tum
-from features.preset import load_preset
-from pipelines.dataset.extract import extract_features
-from pipelines.dataset.presets import mix_after_extraction, refuse_mixed_presets
-from pipelines.dataset.sources import Source
-from pipelines.evaluate_trajectory import cli as evaluate_trajectory_cli
-from pipelines.infer import cli as infer_cli
-from pipelines.readers import CameraIntrinsics, ImageFolderReader, VideoReader
-from pipelines.train_lstm import cli as train_cli
+from pairvo import configs
+from pairvo.core.errors import InputError
+from pairvo.core.metrics import umeyama
+from pairvo.core.trajectory_io import read_kitti_poses, read_timestamps, read_tum
+from pairvo.features.preset import load_preset
+from pairvo.pipelines.dataset.extract import extract_features
+from pairvo.pipelines.dataset.presets import mix_after_extraction, refuse_mixed_presets
+from pairvo.pipelines.dataset.sources import Source
+from pairvo.pipelines.evaluate_trajectory import cli as evaluate_trajectory_cli
+from pairvo.pipelines.infer import cli as infer_cli
+from pairvo.pipelines.readers import CameraIntrinsics, ImageFolderReader, VideoReader
+from pairvo.pipelines.train_lstm import cli as train_cli
 
 
 def camera(width: int, height: int) -> CameraIntrinsics:
@@ -196,8 +196,8 @@ def test_extracting_one_split_with_another_preset_warns_and_training_refuses(tin
 
 
 def test_the_run_records_the_preset_of_its_own_sequences(tiny_features, tmp_path):
-    from pipelines.training.lstm import train_lstm
-    from pipelines.training.scenario import load_scenario_config
+    from pairvo.pipelines.training.lstm import train_lstm
+    from pairvo.pipelines.training.scenario import load_scenario_config
 
     features = tmp_path / "features"
     shutil.copytree(tiny_features, features)
@@ -208,7 +208,7 @@ def test_the_run_records_the_preset_of_its_own_sequences(tiny_features, tmp_path
     assert manifest["config"]["name"] == "orb"  # the dataset's latest extraction: not the training one's
     conf = load_scenario_config("park").override(features=str(features), runs=str(tmp_path / "runs"))
     run = train_lstm(conf.override(train={"max_epochs": 1}), progress=False)
-    from models.train import load_model
+    from pairvo.models.train import load_model
 
     meta = load_model(run)[1]
     assert meta["feature_config"]["name"] == "sift"
@@ -277,7 +277,7 @@ def test_json_never_holds_bare_nan_or_infinity(tmp_path, capsys):
 
 def test_every_json_record_is_json_without_bare_nan(caplog):
     """evaluate's metrics.json and vo-infer's run record go through the same writer as --json."""
-    from core.metrics import finite_json
+    from pairvo.core.metrics import finite_json
 
     text = finite_json({"a": float("nan"), "b": {"c": float("inf"), "d": 1.5}, "e": [1.0, float("-inf")]})
 

@@ -6,8 +6,8 @@ import pytest
 from infer_helpers import folder_reader
 
 from benchmarks.bench_infer import RENDER_CAMERA, bare_opencv
-from features.preset import load_preset
-from models.session import resize_factor
+from pairvo.features.preset import load_preset
+from pairvo.models.session import resize_factor
 
 
 @pytest.mark.parametrize("preset", ["orb", "sift"])

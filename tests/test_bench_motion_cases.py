@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from benchmarks.bench_motion_cases import score_case
-from core.geometry import pose_from_6dof
+from pairvo.core.geometry import pose_from_6dof
 
 
 def _trajectory(steps: np.ndarray) -> np.ndarray:

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 import yaml
 
-import configs
-from pipelines.build_models import cli
+from pairvo import configs
+from pairvo.pipelines.build_models import cli
 
 #: the real clips the tiny recipe's report scores and ships streams of: {set name: KITTI sequence}
 REAL_CLIPS = {"kitti_06": "06", "kitti_01": "01"}
@@ -77,7 +77,7 @@ def test_shipped_folder_and_card(shipped):
 
 
 def test_shipped_model_streams(shipped):
-    from models.session import VOModel
+    from pairvo.models.session import VOModel
 
     root, _ = shipped
     vo = VOModel.load(root / "pretrained" / "park" / "model.onnx", "onnx", None, 1)
@@ -96,7 +96,7 @@ def test_retraining_from_scratch_gives_the_same_bytes(shipped):
 def test_every_real_clip_is_streamed_at_every_scale(tmp_path, monkeypatch):
     """The card's real_stream: one entry per real clip of the report × ship.real_scales, keyed
     <set>/scale_<s>; a clip whose folder is not there is left out."""
-    import pipelines.corpus.ship as ship
+    import pairvo.pipelines.corpus.ship as ship
 
     calls = []
     monkeypatch.setattr(

@@ -12,8 +12,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-from pipelines.corpus.chain import SynthRun, load_chain_config, run_chain
-from pipelines.demo import cli
+from pairvo.pipelines.corpus.chain import SynthRun, load_chain_config, run_chain
+from pairvo.pipelines.demo import cli
 
 REPO = Path(__file__).resolve().parents[1]
 

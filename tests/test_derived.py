@@ -1,4 +1,4 @@
-"""pipelines.report.derived: the derived-night variants of real frames (dim and lit)."""
+"""pairvo.pipelines.report.derived: the derived-night variants of real frames (dim and lit)."""
 
 from __future__ import annotations
 
@@ -8,10 +8,10 @@ import cv2
 import numpy as np
 import pytest
 
-from core.errors import InputError
-from core.trajectory_io import write_kitti
-from pipelines.readers import CameraIntrinsics, KittiReader, ResizedReader
-from pipelines.report.derived import NIGHT_VARIANTS, NightEffect, write_kitti_variant
+from pairvo.core.errors import InputError
+from pairvo.core.trajectory_io import write_kitti
+from pairvo.pipelines.readers import CameraIntrinsics, KittiReader, ResizedReader
+from pairvo.pipelines.report.derived import NIGHT_VARIANTS, NightEffect, write_kitti_variant
 
 K_SMALL = CameraIntrinsics(fx=160.0, fy=160.0, cx=160.0, cy=60.0, width=320, height=120)
 LIT = NIGHT_VARIANTS["derived_night_lit"]

@@ -6,9 +6,9 @@ import sys
 import numpy as np
 import pytest
 
-from core.geometry import compose_relative
-from core.trajectory_io import Trajectory, write_kitti, write_tum
-from pipelines.evaluate_trajectory import cli
+from pairvo.core.geometry import compose_relative
+from pairvo.core.trajectory_io import Trajectory, write_kitti, write_tum
+from pairvo.pipelines.evaluate_trajectory import cli
 
 
 @pytest.fixture
@@ -97,7 +97,7 @@ def test_unknown_format_is_rejected_by_the_parser(kitti_pair, capsys):
 
 def test_installed_command_runs(kitti_pair):
     gt, est = kitti_pair
-    exe = [sys.executable, "-m", "pipelines.evaluate_trajectory"]
+    exe = [sys.executable, "-m", "pairvo.pipelines.evaluate_trajectory"]
     res = subprocess.run(
         exe + ["--gt", str(gt), "--est", str(est), "--format", "kitti", "--json"],
         capture_output=True,

@@ -1,7 +1,7 @@
 """Frozen frames (issue 24): a camera that does not move stays put, whatever the model.
 
 Copies of one real KITTI 06 frame give pairs without image motion (``no_motion``): the model's
-output there is its learned prior, so the pose must hold still over them (models.motion_rules),
+output there is its learned prior, so the pose must hold still over them (pairvo.models.motion_rules),
 streaming (both backends, every shipped model) and offline (evaluate) alike, and vo-infer's summary
 must say so. The frames are halved once (613x185, the shipped models' width within 5 %, so nothing
 is resized again) and the copies are hard links, which keeps 100 copies fast.
@@ -17,13 +17,13 @@ import cv2
 import numpy as np
 import pytest
 
-from core.geometry import rotation_angle
-from core.trajectory_io import read_kitti_poses, read_tum
-from features.preset import load_preset
-from models.motion_rules import held_still, trajectory_steps
-from models.pretrained import SHIPPED, shipped_dir
-from pipelines.infer import cli
-from pipelines.readers import KittiReader
+from pairvo.core.geometry import rotation_angle
+from pairvo.core.trajectory_io import read_kitti_poses, read_tum
+from pairvo.features.preset import load_preset
+from pairvo.models.motion_rules import held_still, trajectory_steps
+from pairvo.models.pretrained import SHIPPED, shipped_dir
+from pairvo.pipelines.infer import cli
+from pairvo.pipelines.readers import KittiReader
 
 pytestmark = pytest.mark.shared_data
 
@@ -129,12 +129,12 @@ def test_a_stop_holds_the_pose_and_the_drive_goes_on(shared_data, tmp_path, caps
 
 def test_offline_evaluate_holds_still_as_streaming_does(shared_data, tmp_path, capsys):
     """The offline path (extract-features + evaluate) composes the same held-still trajectory as
-    vo-infer: the rule is applied once, in models.motion_rules, by both."""
-    from models.data import load_split
-    from models.train import load_model, predict_sequence
-    from pipelines.dataset.extract import extract_features
-    from pipelines.dataset.sources import Source
-    from pipelines.evaluate import evaluate_model
+    vo-infer: the rule is applied once, in pairvo.models.motion_rules, by both."""
+    from pairvo.models.data import load_split
+    from pairvo.models.train import load_model, predict_sequence
+    from pairvo.pipelines.dataset.extract import extract_features
+    from pairvo.pipelines.dataset.sources import Source
+    from pairvo.pipelines.evaluate import evaluate_model
 
     seq = halved_kitti(shared_data / "kitti" / "06-clip", tmp_path / "seq", [0, 1, 2, 3, 3, 3, 3, 4, 5])
     conf, chunk = load_preset("sift")  # the shipped models' preset
@@ -161,7 +161,7 @@ def test_offline_evaluate_holds_still_as_streaming_does(shared_data, tmp_path, c
 
 def test_held_still_reads_the_status_column_of_the_model_inputs():
     """The rule keys on the pair's no_motion one-hot, in one pair's (Fp,) inputs as in a sequence's (P, Fp)."""
-    from models.feature_spec import PAIR_FEATURES
+    from pairvo.models.feature_spec import PAIR_FEATURES
 
     pairs = np.zeros((3, len(PAIR_FEATURES)), np.float32)
     pairs[1, PAIR_FEATURES.index("status_no_motion")] = 1.0

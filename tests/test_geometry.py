@@ -4,7 +4,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from core.geometry import (
+from pairvo.core.geometry import (
     QuatOrder,
     compose_relative,
     euler_to_matrix,

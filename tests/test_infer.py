@@ -12,19 +12,19 @@ import pytest
 import torch
 from infer_helpers import INTRINSICS, folder_reader, save_untrained, write_video
 
-from core.errors import ConfigError, InputError
-from core.trajectory_io import read_kitti_poses, read_tum
-from features.dataset import read_manifest
-from features.preset import load_preset
-from models.data import load_split
-from pipelines.dataset.extract import extract_features
-from pipelines.dataset.sources import Source
-from pipelines.infer import cli, infer
+from pairvo.core.errors import ConfigError, InputError
+from pairvo.core.trajectory_io import read_kitti_poses, read_tum
+from pairvo.features.dataset import read_manifest
+from pairvo.features.preset import load_preset
+from pairvo.models.data import load_split
+from pairvo.pipelines.dataset.extract import extract_features
+from pairvo.pipelines.dataset.sources import Source
+from pairvo.pipelines.infer import cli, infer
 
 
 def test_session_pushes_give_the_poses_infer_writes(orb_run, frames, tmp_path):
     """The library session frame by frame, with no reader, output file or clock: the same poses."""
-    from models.session import VOModel, VOSession
+    from pairvo.models.session import VOModel, VOSession
 
     res = infer(orb_run, folder_reader(frames), tmp_path / "t.txt", progress=False)
     reader = folder_reader(frames)
@@ -148,9 +148,9 @@ def test_model_and_preset_mismatches_are_refused(orb_run, tmp_path, frames):
 @pytest.mark.shared_data
 def test_kitti_clip_as_image_folder_matches_offline_evaluate(shared_data, tmp_path, capsys):
     """Done-when of issue 7: the plain image folder streamed = extract-features + evaluate offline."""
-    from core.evaluation import evaluate_poses
-    from core.metrics import Alignment
-    from pipelines.evaluate import evaluate_model
+    from pairvo.core.evaluation import evaluate_poses
+    from pairvo.core.metrics import Alignment
+    from pairvo.pipelines.evaluate import evaluate_model
 
     clip = shared_data / "kitti" / "06-clip"
     conf, chunk = load_preset("orb")

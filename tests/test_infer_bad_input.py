@@ -11,11 +11,11 @@ import torch
 from cli_assertions import one_line_error, parse_error
 from infer_helpers import CX, CY, FX, FY, INTRINSICS, save_untrained, write_video
 
-from core.trajectory_io import read_tum
-from models.motion_rules import UNSUPPORTED_HALF_LIFE_S
-from pipelines.export_model import cli as export_cli
-from pipelines.infer import cli, infer
-from pipelines.readers import open_input
+from pairvo.core.trajectory_io import read_tum
+from pairvo.models.motion_rules import UNSUPPORTED_HALF_LIFE_S
+from pairvo.pipelines.export_model import cli as export_cli
+from pairvo.pipelines.infer import cli, infer
+from pairvo.pipelines.readers import open_input
 
 
 @pytest.fixture(scope="module")
@@ -72,7 +72,7 @@ def test_kitti_folder_with_a_short_ground_truth_still_runs(run_dir, frames, tmp_
 
 
 def test_interrupted_run_keeps_the_partial_file_and_says_where(run_dir, frames, tmp_path, capsys, monkeypatch):
-    from pipelines.readers.base import ImageListReader
+    from pairvo.pipelines.readers.base import ImageListReader
 
     out = tmp_path / "t.txt"
     original = ImageListReader.read_image
@@ -172,7 +172,7 @@ def test_a_model_of_another_feature_version_names_the_columns(run_dir, frames, t
         ("--max-frames", "1", "two frames"),
         ("--scale", "10", "upscaling beyond 4x"),
         ("--scale", "nan", "finite"),
-        ("--fps", "0", ">= 0.01"),  # the frame rate range, core.limits.FPS_RANGE
+        ("--fps", "0", ">= 0.01"),  # the frame rate range, pairvo.core.limits.FPS_RANGE
         ("--fx", "-300", "> 0"),
         ("--cx", "inf", "finite"),
     ],

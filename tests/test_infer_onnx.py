@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 from infer_helpers import folder_reader
 
-from models.export import export_onnx
-from pipelines.infer import infer
+from pairvo.models.export import export_onnx
+from pairvo.pipelines.infer import infer
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -37,7 +37,7 @@ def test_torch_and_onnx_backends_agree(orb_run, orb_onnx, frames, tmp_path):
 ONNX_ONLY = r"""
 import sys, json
 sys.path.insert(0, sys.argv[1])
-from models.onnx_runtime import OnnxMotionModel
+from pairvo.models.onnx_runtime import OnnxMotionModel
 import numpy as np
 m = OnnxMotionModel(sys.argv[2])
 spec = m.feature_spec
@@ -59,8 +59,8 @@ def test_onnx_runner_needs_no_torch(orb_onnx):
 ONNX_PIPELINE = r"""
 import sys, json
 sys.path.insert(0, sys.argv[1])
-from pipelines.infer import infer
-from pipelines.readers import open_input
+from pairvo.pipelines.infer import infer
+from pairvo.pipelines.readers import open_input
 res = infer(sys.argv[2], open_input(sys.argv[3], fx=300, fy=300, cx=160, cy=120), sys.argv[4], progress=False)
 print(json.dumps({"torch": "torch" in sys.modules, "lightning": "lightning" in sys.modules, "poses": res.n_poses}))
 """

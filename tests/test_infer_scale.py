@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 from infer_helpers import CX, CY, FX, FY, INTRINSICS, folder_reader, save_untrained
 
-from core.trajectory_io import read_kitti_poses
-from pipelines.infer import cli, infer
+from pairvo.core.trajectory_io import read_kitti_poses
+from pairvo.pipelines.infer import cli, infer
 
 
 def test_scale_resizes_frames_and_intrinsics(orb_run, frames, tmp_path, capsys):
-    from pipelines.readers import ResizedReader
+    from pairvo.pipelines.readers import ResizedReader
 
     reader = folder_reader(frames)
     half = ResizedReader(reader, 0.5)
@@ -98,7 +98,7 @@ def test_frames_are_resized_to_the_models_training_width(frames, tmp_path, caplo
 
 
 def test_resize_factor_prefers_no_resampling_and_exact_halves():
-    from models.session import resize_factor
+    from pairvo.models.session import resize_factor
 
     assert resize_factor(613, 620) == 1.0  # within 5 %: the model is focal-length normalised
     assert resize_factor(1226, 620) == 0.5  # 613 px: an exact box filter, within 5 % of 620

@@ -10,9 +10,9 @@ import pytest
 from infer_helpers import INTRINSICS, folder_reader
 from shipped_helpers import save_shipped
 
-from models.pretrained import DEFAULT_MODEL, PRETRAINED_ENV, SHIPPED, pretrained_root, shipped_names
-from models.stepper import resolve_model
-from pipelines.infer import build_parser, cli, infer
+from pairvo.models.pretrained import DEFAULT_MODEL, PRETRAINED_ENV, SHIPPED, pretrained_root, shipped_names
+from pairvo.models.stepper import resolve_model
+from pairvo.pipelines.infer import build_parser, cli, infer
 
 
 @pytest.fixture(scope="module")

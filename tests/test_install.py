@@ -15,13 +15,15 @@ import shutil
 import subprocess
 import sys
 import sysconfig
+import tomllib
+import zipfile
 from pathlib import Path
 
 import pytest
 from infer_helpers import CX, CY, FX, FY, save_untrained, write_frames
 
-from core.trajectory_io import read_tum
-from features.dataset import read_manifest
+from pairvo.core.trajectory_io import read_tum
+from pairvo.features.dataset import read_manifest
 
 REPO = Path(__file__).resolve().parents[1]
 PACKAGES = ("core", "configs", "features", "models", "pipelines")
@@ -118,6 +120,7 @@ def installed(tmp_path_factory) -> Path:
         cwd=root,
     )
     (wheel,) = wheels.glob("pairvo-*.whl")
+    shutil.copy(wheel, root / "built.whl")  # for the top-level test
     venv = root / "venv"
     _run([sys.executable, "-m", "venv", "--without-pip", venv], cwd=root)
     python = venv / "bin" / "python"
@@ -127,6 +130,30 @@ def installed(tmp_path_factory) -> Path:
     (site / "_pairvo_test_dependencies.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
     _run([sys.executable, "-m", "pip", "--python", python, "install", "--no-deps", "--no-index", "-q", wheel], cwd=root)
     return venv / "bin"
+
+
+def test_the_wheel_installs_one_top_level_name_pairvo(installed):
+    """Nothing but ``pairvo`` (and its dist-info) at the top of the wheel: no ``core`` or ``models`` to
+    shadow, or be shadowed by, another package's."""
+    with zipfile.ZipFile(installed.parent.parent / "built.whl") as whl:
+        top = {name.split("/")[0] for name in whl.namelist()}
+    assert {t for t in top if not t.endswith(".dist-info")} == {"pairvo"}, sorted(top)
+    with zipfile.ZipFile(installed.parent.parent / "built.whl") as whl:
+        below = {name.split("/")[1] for name in whl.namelist() if name.startswith("pairvo/")}
+    assert below == set(PACKAGES), sorted(below)
+
+
+def test_pyproject_lists_every_package_folder():
+    """setuptools' package-dir mapping needs the packages listed: a new folder with an ``__init__.py``
+    that is not in pyproject.toml would be left out of the wheel."""
+    listed = set(tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
+    found = {
+        "pairvo." + ".".join(init.parent.relative_to(REPO).parts)
+        for package in PACKAGES
+        for init in (REPO / package).rglob("__init__.py")
+        if "__pycache__" not in init.parts
+    }
+    assert listed == found, f"pyproject.toml lists {sorted(listed - found)} and misses {sorted(found - listed)}"
 
 
 @pytest.fixture
@@ -156,8 +183,8 @@ def test_the_installed_package_is_the_wheel_not_the_checkout(installed, outside)
     )
     code = (
         "import json, sys\n"
-        f"import {', '.join(PACKAGES)}\n"
-        "from pipelines.synth.gl import shader_source\n"
+        f"from pairvo import {', '.join(PACKAGES)}\n"
+        "from pairvo.pipelines.synth.gl import shader_source\n"
         f"print(json.dumps({{'files': [m.__file__ for m in ({', '.join(PACKAGES)})],\n"
         "                   'editable': sorted(m for m in sys.modules if 'editable' in m),\n"
         "                   'presets': configs.names('extract'), 'shader': len(shader_source('scene.frag'))}))\n"

@@ -1,4 +1,4 @@
-"""The direction of dependency, checked on the source (ast):
+"""The direction of dependency, checked on the source (ast), below the one import name ``pairvo``:
 core ← configs ← features ← models ← pipelines.
 
 core imports only the standard library and numpy; configs (the YAML loader and the packaged
@@ -21,8 +21,17 @@ CORE_THIRD_PARTY = {"numpy"}
 
 
 def module_name(path: Path, root: Path) -> str:
+    """The module's name below ``pairvo`` (``features/pair.py`` → ``features.pair``)."""
     parts = list(path.relative_to(root).with_suffix("").parts)
     return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def below_pairvo(target: str) -> str:
+    """``pairvo.features.pair`` → ``features.pair``; a bare ``features.pair`` (the old top-level names,
+    which an install no longer has) → ``<bare>.features.pair``, reported as such."""
+    if target == "pairvo" or target.startswith("pairvo."):
+        return target[len("pairvo.") :]
+    return f"<bare>.{target}" if target.split(".")[0] in LAYERS else target
 
 
 def imported_modules(path: Path, root: Path) -> list[tuple[int, str]]:
@@ -32,12 +41,12 @@ def imported_modules(path: Path, root: Path) -> list[tuple[int, str]]:
     found = []
     for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"), str(path))):
         if isinstance(node, ast.Import):
-            found += [(node.lineno, a.name) for a in node.names]
+            found += [(node.lineno, below_pairvo(a.name)) for a in node.names]
         elif isinstance(node, ast.ImportFrom):
             if node.level:
                 base = ".".join(package[: len(package) - node.level + 1] + ([node.module] if node.module else []))
             else:
-                base = node.module or ""
+                base = below_pairvo(node.module or "")
             found.append((node.lineno, base))
             # ``from pipelines import train_lstm`` imports the submodule
             found += [(node.lineno, f"{base}.{a.name}") for a in node.names]
@@ -61,7 +70,9 @@ def import_violations(root: Path) -> list[str]:
                     continue
                 top = target.split(".")[0]
                 where = f"{path.relative_to(root)}:{line}: {me} -> {target}"
-                if top in LAYERS and LAYERS[top] > rank:
+                if top == "<bare>":
+                    why = "the old top-level name: import it as pairvo." + target.split(".", 1)[1]
+                elif top in LAYERS and LAYERS[top] > rank:
                     why = f"upward: {package} may not import {top}"
                 elif (
                     package == "core"
@@ -101,6 +112,7 @@ def test_every_file_directly_in_pipelines_is_a_job():
         ("models/readers_user.py", "upward"),
         ("pipelines/readers/bad.py", "a library imports a job"),
         ("core/third.py", "standard library and numpy"),
+        ("models/bare.py", "the old top-level name"),
     ],
 )
 def test_a_planted_import_against_the_layers_is_found(tmp_path, planted, why):
@@ -111,11 +123,12 @@ def test_a_planted_import_against_the_layers_is_found(tmp_path, planted, why):
     (tmp_path / "pipelines" / "readers" / "__init__.py").write_text("")
     (tmp_path / "pipelines" / "a_job.py").write_text("def cli():\n    pass\n")
     body = {
-        "features/bad.py": "def f():\n    from models.net import MotionNet\n",
-        "core/bad.py": "from features import pair\n",
-        "models/readers_user.py": "from pipelines.readers import open_sequence\n",
-        "pipelines/readers/bad.py": "from pipelines import a_job\n",
+        "features/bad.py": "def f():\n    from pairvo.models.net import MotionNet\n",
+        "core/bad.py": "from pairvo.features import pair\n",
+        "models/readers_user.py": "from pairvo.pipelines.readers import open_sequence\n",
+        "pipelines/readers/bad.py": "from pairvo.pipelines import a_job\n",
         "core/third.py": "import yaml\n",
+        "models/bare.py": "from features.pair import PairStream\n",
     }[planted]
     (tmp_path / planted).write_text(body)
     bad = import_violations(tmp_path)

@@ -1,9 +1,9 @@
 import numpy as np
 import pytest
 
-from core.evaluation import evaluate_poses
-from core.geometry import compose_relative, pose_from_6dof
-from core.metrics import (
+from pairvo.core.evaluation import evaluate_poses
+from pairvo.core.geometry import compose_relative, pose_from_6dof
+from pairvo.core.metrics import (
     Alignment,
     align,
     anchor_to_first,
@@ -13,7 +13,7 @@ from core.metrics import (
     speed_rmse,
     umeyama,
 )
-from pipelines.evaluate_trajectory import evaluate_files, load_associated
+from pairvo.pipelines.evaluate_trajectory import evaluate_files, load_associated
 
 evo_metrics = pytest.importorskip("evo.core.metrics")
 from evo.core import sync
@@ -197,7 +197,7 @@ def _steps(n, step, yaw_deg=0.0):
 
 
 def test_paper_translation_figure_of_a_constant_overshoot():
-    from core.metrics import paper_errors
+    from pairvo.core.metrics import paper_errors
 
     gt = _curvy(60)
     rel = np.tile([0.05, 0.01, 1.0, 0.002, 0.01, 0.0], (59, 1))
@@ -214,7 +214,7 @@ def test_paper_translation_figure_of_a_constant_overshoot():
 
 
 def test_paper_rotation_figure_of_a_constant_extra_yaw():
-    from core.metrics import paper_errors
+    from pairvo.core.metrics import paper_errors
 
     gt = _steps(41, 1.0, yaw_deg=3.0)
     est = _steps(41, 1.0, yaw_deg=4.0)  # 1° of extra yaw in every pair
@@ -228,7 +228,7 @@ def test_paper_rotation_figure_of_a_constant_extra_yaw():
 
 
 def test_paper_translation_skips_pairs_below_the_step_floor():
-    from core.metrics import MIN_STEP_M, paper_errors
+    from pairvo.core.metrics import MIN_STEP_M, paper_errors
 
     rel = np.tile([0, 0, 1.0, 0, 0, 0], (10, 1))
     rel[4:6, 2] = 0.0  # standing still for two pairs
@@ -248,7 +248,7 @@ def test_paper_translation_skips_pairs_below_the_step_floor():
 
 
 def test_straight_and_turning_pairs_from_the_yaw_rate():
-    from core.metrics import motion_subset_errors, turning_mask, yaw_changes
+    from pairvo.core.metrics import motion_subset_errors, turning_mask, yaw_changes
 
     # 20 straight pairs, 10 pairs turning at 15°/s (1.5° a pair at 10 Hz), 10 straight again
     yaw = np.r_[np.zeros(20), np.full(10, 1.5), np.zeros(10)]

@@ -16,14 +16,14 @@ import pytest
 from cli_assertions import one_line_error, parse_error
 from infer_helpers import CX, CY, FX, FY, INTRINSICS, folder_reader, save_untrained
 
-from core.errors import InputError
-from core.limits import MAX_THREADS, check_camera_height, max_threads
-from core.trajectory_io import read_tum
-from models.session import VOModel, VOSession
-from pipelines.evaluate import cli as evaluate_cli
-from pipelines.evaluate import warn_recorded_heights
-from pipelines.infer import cli, infer
-from pipelines.scenario_report import cli as report_cli
+from pairvo.core.errors import InputError
+from pairvo.core.limits import MAX_THREADS, check_camera_height, max_threads
+from pairvo.core.trajectory_io import read_tum
+from pairvo.models.session import VOModel, VOSession
+from pairvo.pipelines.evaluate import cli as evaluate_cli
+from pairvo.pipelines.evaluate import warn_recorded_heights
+from pairvo.pipelines.infer import cli, infer
+from pairvo.pipelines.scenario_report import cli as report_cli
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -74,10 +74,10 @@ def test_the_library_refuses_them_too(orb_run, frames, tmp_path):
 
 
 def test_config_files_refuse_them_with_file_and_line(tmp_path):
-    from core.errors import ConfigError
-    from pipelines.report.config import load_report_config
-    from pipelines.synth.presets import synth_config
-    from pipelines.training.scenario import load_scenario_config
+    from pairvo.core.errors import ConfigError
+    from pairvo.pipelines.report.config import load_report_config
+    from pairvo.pipelines.synth.presets import synth_config
+    from pairvo.pipelines.training.scenario import load_scenario_config
 
     text = (ROOT / "configs" / "scenarios" / "park.yaml").read_text()
     (tmp_path / "s.yaml").write_text(re.sub(r"camera_height_m: 1\.65", "camera_height_m: 1.0e+9", text))
@@ -185,8 +185,8 @@ def test_thread_counts_are_capped(orb_run, frames, tmp_path, capsys):
 @pytest.mark.parametrize("command", ["extract-features", "synthesize"])
 def test_worker_counts_are_capped(command, tmp_path, capsys):
     """Landed code: --workers had no upper bound (100000 processes would be started)."""
-    from pipelines.extract_features import cli as extract_cli
-    from pipelines.synthesize import cli as synthesize_cli
+    from pairvo.pipelines.extract_features import cli as extract_cli
+    from pairvo.pipelines.synthesize import cli as synthesize_cli
 
     run = extract_cli if command == "extract-features" else synthesize_cli
     rc = run(["--workers", "100000", "--out", str(tmp_path / "out"), "--scenario", "park"])
@@ -199,7 +199,7 @@ def test_worker_counts_are_capped(command, tmp_path, capsys):
 
 def test_a_model_giving_nan_stops_before_any_nan_pose_is_written(orb_run, frames, tmp_path, capsys, monkeypatch):
     """A damaged model's NaN motion: one line naming the model and the pair, exit 2, only finite poses kept."""
-    from models.stepper import TorchStepper
+    from pairvo.models.stepper import TorchStepper
 
     real_step = TorchStepper.step
     calls = {"n": 0}

@@ -3,13 +3,13 @@
 import dataclasses
 import shutil
 
-from core.config import build
-from features.dataset import read_manifest
-from features.preset import load_preset
-from pipelines.dataset.extract import extract_features
-from pipelines.dataset.sources import Source
-from pipelines.report.config import RealConfig
-from pipelines.report.data import prepare_real_sets
+from pairvo.core.config import build
+from pairvo.features.dataset import read_manifest
+from pairvo.features.preset import load_preset
+from pairvo.pipelines.dataset.extract import extract_features
+from pairvo.pipelines.dataset.sources import Source
+from pairvo.pipelines.report.config import RealConfig
+from pairvo.pipelines.report.data import prepare_real_sets
 
 
 def test_real_sets_are_redone_after_a_preset_upgrade(tiny_features, shared_data, tmp_path):
@@ -42,10 +42,10 @@ def test_both_derived_nights_are_real_sets_labelled_derived(tiny_features, share
 
     import pytest
 
-    import pipelines.dataset.extract as ef
-    from core.errors import ConfigError
-    from pipelines.report.config import DERIVED_SETS, night_variants
-    from pipelines.report.derived import NIGHT_VARIANTS
+    import pairvo.pipelines.dataset.extract as ef
+    from pairvo.core.errors import ConfigError
+    from pairvo.pipelines.report.config import DERIVED_SETS, night_variants
+    from pairvo.pipelines.report.derived import NIGHT_VARIANTS
 
     def real(**kw):
         return build(RealConfig, kw)

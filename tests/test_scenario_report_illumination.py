@@ -3,18 +3,18 @@ normalisation methods on real and derived sets, and the feature-stage timing it 
 
 import dataclasses
 
-from core.config import build
-from features.dataset import read_manifest
-from pipelines.report.config import RealConfig
+from pairvo.core.config import build
+from pairvo.features.dataset import read_manifest
+from pairvo.pipelines.report.config import RealConfig
 
 
 def test_the_illumination_table(tiny_features):
     from types import SimpleNamespace
 
-    from pipelines.report.data import NA, illumination
-    from pipelines.report.markdown import render_markdown
-    from pipelines.report.results import ReportResults
-    from pipelines.report.tables import illumination_rows
+    from pairvo.pipelines.report.data import NA, illumination
+    from pairvo.pipelines.report.markdown import render_markdown
+    from pairvo.pipelines.report.results import ReportResults
+    from pairvo.pipelines.report.tables import illumination_rows
 
     test = [e for e in read_manifest(tiny_features)["sequences"] if e["split"] == "test"]
     sets = {"park": [SimpleNamespace(tensors=SimpleNamespace(name=f"park/{e['sequence']}")) for e in test]}
@@ -82,7 +82,7 @@ def _tiny_kitti(folder, gains=None):
     sys.path.insert(0, str(Path(__file__).parent / "features"))
     from feature_fixtures import make_sequence
 
-    from pipelines.readers import open_sequence
+    from pairvo.pipelines.readers import open_sequence
 
     return open_sequence(f"kitti:{make_sequence(folder, n=5, gains=gains)}")
 
@@ -90,8 +90,8 @@ def _tiny_kitti(folder, gains=None):
 def test_compare_normalisations_on_a_tiny_sequence(tmp_path):
     import numpy as np
 
-    from features.preset import load_preset
-    from pipelines.report.illumination import compare_normalisations
+    from pairvo.features.preset import load_preset
+    from pairvo.pipelines.report.illumination import compare_normalisations
 
     conf, _ = load_preset("sift")
     assert conf.detect.normalise.value == "auto"
@@ -121,7 +121,7 @@ def test_compare_normalisations_on_a_tiny_sequence(tmp_path):
 def test_the_feature_stage_is_timed_from_the_comparison_when_it_streamed_the_real_clip(tmp_path):
     """The comparison has already streamed kitti_06 under the preset: the report takes that
     time instead of decoding and streaming the clip once more (here nothing is there to read)."""
-    from pipelines.report.data import feature_stage_timing
+    from pairvo.pipelines.report.data import feature_stage_timing
 
     comparison = {
         "preset": "auto",
@@ -141,14 +141,14 @@ def test_the_feature_stage_is_timed_from_the_comparison_when_it_streamed_the_rea
 def test_the_normalisation_comparison_table(tmp_path):
     import pytest
 
-    from core.errors import ConfigError
-    from features.preset import load_preset
-    from pipelines.report.config import COMPARE_NORMALISATIONS, normalisation_methods
-    from pipelines.report.html_page import render_html
-    from pipelines.report.illumination import compare_normalisations
-    from pipelines.report.markdown import render_markdown
-    from pipelines.report.results import ReportResults
-    from pipelines.report.tables import COMPARISON_TITLE, comparison_rows
+    from pairvo.core.errors import ConfigError
+    from pairvo.features.preset import load_preset
+    from pairvo.pipelines.report.config import COMPARE_NORMALISATIONS, normalisation_methods
+    from pairvo.pipelines.report.html_page import render_html
+    from pairvo.pipelines.report.illumination import compare_normalisations
+    from pairvo.pipelines.report.markdown import render_markdown
+    from pairvo.pipelines.report.results import ReportResults
+    from pairvo.pipelines.report.tables import COMPARISON_TITLE, comparison_rows
 
     def real(**kw):
         return build(RealConfig, kw)
@@ -198,8 +198,8 @@ def test_the_normalisation_comparison_table(tmp_path):
 
 
 def test_the_comparison_runs_on_the_real_clip(tiny_features, shared_data, tmp_path):
-    from pipelines.report.data import illumination_comparison
-    from pipelines.report.derived import write_kitti_variant
+    from pairvo.pipelines.report.data import illumination_comparison
+    from pairvo.pipelines.report.derived import write_kitti_variant
 
     write_kitti_variant(shared_data / "kitti" / "06-clip", tmp_path / "data" / "kitti_06", 0.5)
     conf = build(RealConfig, {"compare_normalisations": ["none"]})

@@ -8,7 +8,7 @@ import json
 
 def _report_config(**fields):
     """The packaged report config with ``fields`` replaced."""
-    from pipelines.report.config import load_report_config
+    from pairvo.pipelines.report.config import load_report_config
 
     return dataclasses.replace(load_report_config("report"), **fields)
 
@@ -18,8 +18,8 @@ def _cells_for(methods, trains, tests, seqs_per_test=2):
     overshoots every step by its own factor, more on the ``*_night`` sets."""
     import numpy as np
 
-    from core.geometry import compose_relative
-    from pipelines.report.scoring import Cell, score
+    from pairvo.core.geometry import compose_relative
+    from pairvo.pipelines.report.scoring import Cell, score
 
     rel = np.zeros((40, 6))
     rel[:, 2] = 1.0
@@ -49,11 +49,18 @@ def _cells_for(methods, trains, tests, seqs_per_test=2):
 def test_the_paper_tables_render():
     import pytest
 
-    from pipelines.report.html_page import render_html
-    from pipelines.report.markdown import render_markdown
-    from pipelines.report.paper import paper_sections
-    from pipelines.report.results import ReportResults
-    from pipelines.report.tables import COST_TITLE, DAY_NIGHT_TITLE, PAPER_TITLE, SUBSETS_TITLE, paper_rows, subset_rows
+    from pairvo.pipelines.report.html_page import render_html
+    from pairvo.pipelines.report.markdown import render_markdown
+    from pairvo.pipelines.report.paper import paper_sections
+    from pairvo.pipelines.report.results import ReportResults
+    from pairvo.pipelines.report.tables import (
+        COST_TITLE,
+        DAY_NIGHT_TITLE,
+        PAPER_TITLE,
+        SUBSETS_TITLE,
+        paper_rows,
+        subset_rows,
+    )
 
     methods = ["pairvo_lstm", "geometric", "cnn_vo"]  # any configured method, none hard-coded
     trains = ["open_road", "park", "all"]
@@ -158,10 +165,10 @@ def test_report_config_knows_every_baseline_and_the_new_keys(tmp_path):
     import pytest
     import yaml
 
-    import configs
-    from core.errors import ConfigError
-    from pipelines.baselines import BaselineKind
-    from pipelines.report.config import known_methods, load_report_config
+    from pairvo import configs
+    from pairvo.core.errors import ConfigError
+    from pairvo.pipelines.baselines import BaselineKind
+    from pairvo.pipelines.report.config import known_methods, load_report_config
 
     assert set(known_methods()) == {"pairvo_lstm", "pairvo_shipped", *(k.value for k in BaselineKind)}
     conf = load_report_config("report")
@@ -176,7 +183,7 @@ def test_report_config_knows_every_baseline_and_the_new_keys(tmp_path):
 
 
 def test_a_paired_night_set_is_tested_when_the_dataset_holds_it():
-    from pipelines.report.grid import test_scenarios_of
+    from pairvo.pipelines.report.grid import test_scenarios_of
 
     manifest = {
         "sequences": [

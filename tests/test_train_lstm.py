@@ -5,13 +5,13 @@ import json
 import numpy as np
 import pytest
 
-from core.errors import ConfigError, InputError
-from models.data import load_split
-from pipelines.evaluate import cli as evaluate_cli
-from pipelines.evaluate import evaluate_model
-from pipelines.train_lstm import cli
-from pipelines.training.lstm import train_lstm
-from pipelines.training.scenario import load_scenario_config
+from pairvo.core.errors import ConfigError, InputError
+from pairvo.models.data import load_split
+from pairvo.pipelines.evaluate import cli as evaluate_cli
+from pairvo.pipelines.evaluate import evaluate_model
+from pairvo.pipelines.train_lstm import cli
+from pairvo.pipelines.training.lstm import train_lstm
+from pairvo.pipelines.training.scenario import load_scenario_config
 
 
 def test_all_scenario_configs_load():
@@ -61,7 +61,7 @@ def test_train_reuse_and_evaluate(tiny_features, tmp_path, capsys):
     assert [s.name for s in report.sequences] == ["park/test-00"]
     res = report.sequences[0]
     assert res.metrics.n_poses == res.pairs + 1 and res.metrics.aligned == "se3"
-    from core.trajectory_io import read_kitti_poses, read_tum
+    from pairvo.core.trajectory_io import read_kitti_poses, read_tum
 
     assert len(read_kitti_poses(res.files["est_kitti"])) == res.pairs + 1
     assert len(read_tum(res.files["gt_tum"])) == res.pairs + 1
@@ -91,7 +91,7 @@ def test_mismatched_dataset_is_refused(tiny_features, tmp_path):
     conf = load_scenario_config("park")
     conf = conf.override(features=str(tiny_features), runs=str(tmp_path / "runs"), train={"max_epochs": 1})
     run_dir = train_lstm(conf, progress=False)
-    from features.preset import load_preset
+    from pairvo.features.preset import load_preset
 
     def other_preset(manifest):  # every sequence's features made with other settings than the model's
         orb = load_preset("orb")[0].to_dict()
@@ -116,13 +116,13 @@ def test_streaming_inputs_equal_the_parquet_inputs(tiny_features):
     """PairStream + pair_tensors (what vo-infer uses) rebuild exactly what load_split reads."""
     import numpy as np
 
-    from features.dataset import read_manifest
-    from features.pair import PairStream
-    from features.preset import load_preset
-    from features.road_plane import RoadTracker
-    from models.data import load_split
-    from models.sentences import pair_tensors
-    from pipelines.readers import open_sequence
+    from pairvo.features.dataset import read_manifest
+    from pairvo.features.pair import PairStream
+    from pairvo.features.preset import load_preset
+    from pairvo.features.road_plane import RoadTracker
+    from pairvo.models.data import load_split
+    from pairvo.models.sentences import pair_tensors
+    from pairvo.pipelines.readers import open_sequence
 
     seq = load_split(tiny_features, ["park"], "test", 64)[0]
     source = next(s["source"] for s in read_manifest(tiny_features)["sequences"] if s["split"] == "test")

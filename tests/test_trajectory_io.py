@@ -1,9 +1,9 @@
 import numpy as np
 import pytest
 
-from core.errors import InputError
-from core.geometry import pose_from_6dof
-from core.trajectory_io import (
+from pairvo.core.errors import InputError
+from pairvo.core.geometry import pose_from_6dof
+from pairvo.core.trajectory_io import (
     Trajectory,
     associate,
     read_kitti_poses,

@@ -1,6 +1,6 @@
 """The models pairvo ships: ``models/pretrained/<name>/`` with ``model.pt``, ``model.onnx`` and
 ``card.json`` (what it was trained on, how it stopped, what it measured), written by ``make models``
-(:mod:`pipelines.build_models`) and installed as package data, so ``vo-infer --model open_road``
+(:mod:`pairvo.pipelines.build_models`) and installed as package data, so ``vo-infer --model open_road``
 works from any folder straight after ``make setup``.
 
 ``$PAIRVO_PRETRAINED``, when set, is the folder searched instead of this package's (a folder of
@@ -15,9 +15,9 @@ import json
 import os
 from pathlib import Path
 
-from core.config import closest
-from core.errors import InputError
-from core.scenarios import TRAIN_SCENARIOS
+from pairvo.core.config import closest
+from pairvo.core.errors import InputError
+from pairvo.core.scenarios import TRAIN_SCENARIOS
 
 #: where the shipped models live (this package's folder)
 PRETRAINED_DIR = Path(__file__).resolve().parent

@@ -29,10 +29,10 @@ from enum import Enum
 from pathlib import Path
 from typing import Any
 
-import configs
-from core.config import Located, closest
-from core.errors import ConfigError, InputError
-from features.dataset import no_sequences, read_manifest
+from pairvo import configs
+from pairvo.core.config import Located, closest
+from pairvo.core.errors import ConfigError, InputError
+from pairvo.features.dataset import no_sequences, read_manifest
 
 from .common import (
     BaselineSequence,
@@ -85,7 +85,7 @@ _HEADS = {
 
 def build_baseline(kind: BaselineKind | str, options: Mapping[str, Any] | None = None) -> Baseline:
     """An unfitted baseline of ``kind`` with ``options`` over its config defaults (built with
-    :func:`core.config.build`: an unknown option names the closest valid one, and the file and line
+    :func:`pairvo.core.config.build`: an unknown option names the closest valid one, and the file and line
     when ``options`` comes from a YAML file)."""
     try:
         kind = BaselineKind(kind)

@@ -3,7 +3,7 @@ Parquet ``pairs`` table, the constant-velocity carry of flagged pairs, frame acc
 the cost of a network (:func:`count_macs`, :func:`count_trainable`, :func:`motion_net_macs_per_pair`).
 
 Motion convention everywhere: a pair's relative motion is ``T_t⁻¹ T_{t+1}`` in camera-t axes,
-as 6-DoF ``[tx, ty, tz, rx, ry, rz]`` (the order of :data:`models.feature_spec.TARGET`).
+as 6-DoF ``[tx, ty, tz, rx, ry, rz]`` (the order of :data:`pairvo.models.feature_spec.TARGET`).
 """
 
 from __future__ import annotations
@@ -21,13 +21,13 @@ from typing import Any, TypeVar
 import cv2
 import numpy as np
 
-from core.config import build, to_plain
-from core.config import fingerprint as config_fingerprint
-from core.errors import ConfigError, FrameReadError, InputError
-from features.dataset import read_manifest
-from models.data import DEFAULT_CAMERA_HEIGHT, load_split
-from models.feature_spec import PAIR_FEATURES
-from models.windows import SequenceTensors
+from pairvo.core.config import build, to_plain
+from pairvo.core.config import fingerprint as config_fingerprint
+from pairvo.core.errors import ConfigError, FrameReadError, InputError
+from pairvo.features.dataset import read_manifest
+from pairvo.models.data import DEFAULT_CAMERA_HEIGHT, load_split
+from pairvo.models.feature_spec import PAIR_FEATURES
+from pairvo.models.windows import SequenceTensors
 
 from ..readers import CameraIntrinsics, open_sequence
 
@@ -44,7 +44,7 @@ FORWARD = np.array([0.0, 0.0, 1.0])
 class BaselineSequence:
     """One sequence as the baselines see it: the Parquet tensors plus where its frames are.
 
-    ``tensors``: from :func:`models.data.load_split` (P pairs, ``target`` (P, 6), ``timestamps`` (P+1,)).
+    ``tensors``: from :func:`pairvo.models.data.load_split` (P pairs, ``target`` (P, 6), ``timestamps`` (P+1,)).
     ``source``: the ``kind:PATH`` spec of its frames (the feature manifest's ``source``).
     ``intrinsics``: of the frames as the reader decodes them (manifest), or None (then the reader's).
     The road-plane cue (``road_step``, ``log_n_road``) is among the tensors' pair columns and
@@ -99,7 +99,7 @@ def load_baseline_sequences(
 
 
 def pair_column(seq: SequenceTensors, name: str) -> np.ndarray:
-    """One column of :data:`models.feature_spec.PAIR_FEATURES` → (P,) float64."""
+    """One column of :data:`pairvo.models.feature_spec.PAIR_FEATURES` → (P,) float64."""
     return seq.pairs[:, _I[name]].astype(np.float64)
 
 
@@ -204,7 +204,7 @@ def sequence_intrinsics(bseq: BaselineSequence) -> CameraIntrinsics:
 
 
 def options_config(cls: type[T], options: Mapping[str, Any] | None) -> T:
-    """A baseline's config dataclass from its options, built by :func:`core.config.build` (enums
+    """A baseline's config dataclass from its options, built by :func:`pairvo.core.config.build` (enums
     from their values, lists as tuples; an unknown option names the closest valid one, and the
     file and line for options read from YAML)."""
     try:
@@ -214,7 +214,7 @@ def options_config(cls: type[T], options: Mapping[str, Any] | None) -> T:
 
 
 def plain(obj: Any) -> Any:
-    """Dataclasses / enums / tuples → JSON-able builtins (:func:`core.config.to_plain`), except that a
+    """Dataclasses / enums / tuples → JSON-able builtins (:func:`pairvo.core.config.to_plain`), except that a
     config may name fields that do not apply to it (``plain_omit``): they are left out of what is
     saved and fingerprinted, so adding an option keeps the older configs' form."""
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
@@ -335,7 +335,7 @@ def count_macs(module, *inputs, per_layer: bool = False, **kwargs):
 
 
 def motion_net_macs_per_pair(net, tokens_per_pair: int) -> int:
-    """MACs of pairvo's ``models.net.MotionNet`` for one pair of ``tokens_per_pair`` match tokens
+    """MACs of pairvo's ``pairvo.models.net.MotionNet`` for one pair of ``tokens_per_pair`` match tokens
     (all valid: the token MLP runs on every slot, padded or not), via :func:`count_macs`."""
     import torch  # torch only when a network is counted
 

@@ -30,7 +30,7 @@ time, each frame decoded once. No pretrained FlowNet weights (none at this width
 found they made no difference).
 
 Cost (:meth:`DeepVO.cost`): trainable parameters, MACs of one pair at the input size
-(:func:`~pipelines.baselines.common.count_macs`) and the training wall time (``fit_summary``).
+(:func:`~pairvo.pipelines.baselines.common.count_macs`) and the training wall time (``fit_summary``).
 A ``deepvo`` config saves exactly as before the head option (``head`` and ``fc_hidden`` are left
 out of its saved and fingerprinted form), and a saved folder without ``head`` loads as ``deepvo``.
 """
@@ -49,9 +49,9 @@ import torch
 from torch import nn
 from tqdm import tqdm
 
-from core.atomic import atomic_dir, atomic_file
-from core.errors import InputError
-from models.lit import motion_loss
+from pairvo.core.atomic import atomic_dir, atomic_file
+from pairvo.core.errors import InputError
+from pairvo.models.lit import motion_loss
 
 from .common import (
     BaselineSequence,

@@ -12,7 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from enum import Enum
 
-from core.errors import ConfigError
+from pairvo.core.errors import ConfigError
 
 from .deepvo_net import FLOWNET_LAYOUT, TemporalHead
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from core.errors import ConfigError
+from pairvo.core.errors import ConfigError
 
 from .common import BaselineSequence, iter_frames
 from .deepvo_config import DeepVOConfig

@@ -42,9 +42,9 @@ from typing import Any
 import cv2
 import numpy as np
 
-from core.atomic import atomic_dir
-from core.errors import ConfigError
-from core.geometry import rotvec_to_matrix
+from pairvo.core.atomic import atomic_dir
+from pairvo.core.errors import ConfigError
+from pairvo.core.geometry import rotvec_to_matrix
 
 from .common import (
     BaselineSequence,

@@ -9,7 +9,7 @@ camera-t axes, ``T_t⁻¹ T_{t+1}``). Monocular geometry has no scale, so each s
 * ``ScaleSource.ROAD_PLANE`` — the road-plane cue (``ground_plane``, a competitor, no learning):
   step = camera height × the causal running median of the last ``road_window`` valid road
   steps (the ``road_step`` pair column: the pair's road inliers refitted with the running-median
-  road normal, in camera heights, ``features.road_plane.road_cue``; valid: > 0 from a plane
+  road normal, in camera heights, ``pairvo.features.road_plane.road_cue``; valid: > 0 from a plane
   with ≥ ``road_min_inliers`` inliers). A pair without a valid cue keeps the
   previous pair's step; before the first valid one the step is the training mean speed × dt.
 
@@ -28,9 +28,9 @@ from pathlib import Path
 
 import numpy as np
 
-from core.atomic import atomic_dir
-from core.errors import ConfigError
-from features.road_plane import RoadTracker
+from pairvo.core.atomic import atomic_dir
+from pairvo.core.errors import ConfigError
+from pairvo.features.road_plane import RoadTracker
 
 from .common import (
     BaselineSequence,
@@ -109,7 +109,7 @@ def road_plane_steps(
 
 def tracked_road_steps(fused: np.ndarray, heights: np.ndarray, before: np.ndarray) -> np.ndarray:
     """Step lengths (m) from the fused road step (camera heights, 0 before the first road plane;
-    :class:`features.carried_scale.ScaleFilter`, already causal) × the camera heights, ``before``
+    :class:`pairvo.features.carried_scale.ScaleFilter`, already causal) × the camera heights, ``before``
     (e.g. mean speed × dt) until it starts. All (P,)."""
     return np.where(fused > 0, heights * fused, before).astype(np.float64)
 

@@ -11,9 +11,9 @@ import sys
 import traceback
 from collections.abc import Callable, Sequence
 
-from core.errors import PairvoError
-from models.logs import quiet_third_party
-from pipelines.common.guards import signals_as_interrupts
+from pairvo.core.errors import PairvoError
+from pairvo.models.logs import quiet_third_party
+from pairvo.pipelines.common.guards import signals_as_interrupts
 
 logger = logging.getLogger("pairvo")
 
@@ -74,7 +74,7 @@ def run(
 ) -> int:
     """Parse ``argv`` and call ``main(args)``; known bad input becomes one line on stderr, exit 2.
 
-    Known bad input is a :class:`~core.errors.PairvoError` (every reader, config and guard
+    Known bad input is a :class:`~pairvo.core.errors.PairvoError` (every reader, config and guard
     raises one) or an OSError about a path (missing, unwritable, disk full). Ctrl-C, SIGTERM and
     SIGHUP stop the job with one line saying what was saved, exit 128 + the signal number.
     Anything else is a bug: its traceback is shown, with a hint to report it, exit 1. Options

@@ -28,9 +28,9 @@ from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
-from core import atomic
-from core.errors import InputError, Interrupted
-from core.limits import (  # noqa: F401  (MIN_FRAME_SIDE: the readers' size check, re-exported)
+from pairvo.core import atomic
+from pairvo.core.errors import InputError, Interrupted
+from pairvo.core.limits import (  # noqa: F401  (MIN_FRAME_SIDE: the readers' size check, re-exported)
     MAX_FPS,
     MAX_SCALE,
     MAX_THREADS,
@@ -103,7 +103,7 @@ fps = float_in(MIN_FPS, MAX_FPS, low_open=False, why="frames per second")
 
 def count_per_core(what: str) -> Callable[[str], int]:
     """argparse type: a count of ``what`` (threads, worker processes) from 1 to
-    :func:`core.limits.max_threads` (four per core, at most 256): far more than there are cores
+    :func:`pairvo.core.limits.max_threads` (four per core, at most 256): far more than there are cores
     only runs out of memory creating them (``libgomp: Out of memory``)."""
     at_least_one = int_at_least(1, f"one or more {what}")
 
@@ -126,7 +126,7 @@ workers = count_per_core("worker processes")
 
 
 def camera_height(text: str) -> float:
-    """argparse type: a camera height in metres, within :data:`core.limits.CAMERA_HEIGHT_RANGE`."""
+    """argparse type: a camera height in metres, within :data:`pairvo.core.limits.CAMERA_HEIGHT_RANGE`."""
     value = _number(text, float)
     try:
         return check_camera_height(value)
@@ -415,7 +415,7 @@ def stop_processes(processes: Iterable[Any], timeout: float = 5.0) -> None:
 def signals_as_interrupts(
     signums: tuple[int, ...] = tuple(getattr(signal, n) for n in ("SIGTERM", "SIGHUP") if hasattr(signal, n)),
 ) -> Iterator[None]:
-    """While inside, SIGTERM and SIGHUP raise :class:`~core.errors.Interrupted` in the main
+    """While inside, SIGTERM and SIGHUP raise :class:`~pairvo.core.errors.Interrupted` in the main
     thread (so ``finally`` blocks run and pools are stopped); a repeat of the signal during that
     clean-up is ignored. Outside the main thread it does nothing."""
     if threading.current_thread() is not threading.main_thread():

@@ -1,18 +1,18 @@
 """The options that say how to read a video or an image folder (intrinsics, timestamps, ground
 truth) or give a ``tum:`` folder its camera, shared by the commands that read one: ``vo-infer
 --input`` and ``extract-features --source``. Their values go to
-:func:`pipelines.readers.open_input` as they are."""
+:func:`pairvo.pipelines.readers.open_input` as they are."""
 
 from __future__ import annotations
 
 import argparse
 from typing import Any
 
-from core.errors import InputError
-from core.limits import FPS_RANGE
-from core.trajectory_io import TrajectoryFormat
-from pipelines.common import guards
-from pipelines.readers.common import distortion_values
+from pairvo.core.errors import InputError
+from pairvo.core.limits import FPS_RANGE
+from pairvo.core.trajectory_io import TrajectoryFormat
+from pairvo.pipelines.common import guards
+from pairvo.pipelines.readers.common import distortion_values
 
 #: the open_input arguments these options fill (the intrinsics: what a tum: folder takes too)
 INTRINSICS_KEYS = ("calib", "fx", "fy", "cx", "cy", "dist")
@@ -74,7 +74,7 @@ distortion.__name__ = "distortion coefficients"
 
 
 def input_options(args: argparse.Namespace) -> dict[str, Any]:
-    """The given options of :func:`add_input_options` as :func:`~pipelines.readers.open_input`
+    """The given options of :func:`add_input_options` as :func:`~pairvo.pipelines.readers.open_input`
     keyword arguments (options not given are left out; so is ``pose_format`` without ``poses``)."""
     out = {k: getattr(args, k) for k in (*READ_KEYS, "poses") if getattr(args, k, None) is not None}
     if "poses" in out:

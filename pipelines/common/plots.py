@@ -11,9 +11,9 @@ matplotlib.use("Agg")  # headless: files only, never a window
 import matplotlib.pyplot as plt
 import numpy as np
 
-from core.atomic import atomic_file
-from core.geometry import path_lengths
-from core.metrics import Alignment, align, ate_errors
+from pairvo.core.atomic import atomic_file
+from pairvo.core.geometry import path_lengths
+from pairvo.core.metrics import Alignment, align, ate_errors
 
 
 def top_down_axes(positions: np.ndarray) -> tuple[int, int]:

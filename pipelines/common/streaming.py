@@ -1,8 +1,8 @@
 """One streaming path: a model and a source made ready to stream, and the frames pushed through it.
 
-``vo-infer`` (:func:`pipelines.infer.infer`), the shipping stage's real-clip scores
-(:func:`pipelines.corpus.ship.stream_real_clip`) and the benchmarks all open a stream here, so they
-resize, thread and set the camera height alike, and step a :class:`~models.session.VOSession`
+``vo-infer`` (:func:`pairvo.pipelines.infer.infer`), the shipping stage's real-clip scores
+(:func:`pairvo.pipelines.corpus.ship.stream_real_clip`) and the benchmarks all open a stream here, so they
+resize, thread and set the camera height alike, and step a :class:`~pairvo.models.session.VOSession`
 over :func:`frames`: the same frames give the same trajectory whichever job runs them.
 """
 
@@ -15,11 +15,11 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from core.limits import CameraHeight, check_camera_matrix, choose_camera_height
-from core.timing import StageClock, timed
-from models.session import VOModel, VOSession, is_unit_scale
-from models.stepper import Backend, MotionStepper
-from pipelines.readers import ResizedReader, SequenceReader, open_input
+from pairvo.core.limits import CameraHeight, check_camera_matrix, choose_camera_height
+from pairvo.core.timing import StageClock, timed
+from pairvo.models.session import VOModel, VOSession, is_unit_scale
+from pairvo.models.stepper import Backend, MotionStepper
+from pairvo.pipelines.readers import ResizedReader, SequenceReader, open_input
 
 
 @dataclass
@@ -45,12 +45,12 @@ def open_stream(
     scale: float | None = None,
     clock: StageClock | None = None,
 ) -> Stream:
-    """``model`` (a loaded :class:`~models.session.VOModel`, or what :meth:`VOModel.load` takes
+    """``model`` (a loaded :class:`~pairvo.models.session.VOModel`, or what :meth:`VOModel.load` takes
     with ``backend``, ``preset``, ``threads``) and ``source`` (a reader or what
-    :func:`~pipelines.readers.open_input` takes) → a :class:`Stream`.
+    :func:`~pairvo.pipelines.readers.open_input` takes) → a :class:`Stream`.
 
     The camera matrix is checked; the camera height is ``camera_height``, else the source's own,
-    else KITTI's (:func:`core.limits.choose_camera_height`); frames are resized by ``scale``, else
+    else KITTI's (:func:`pairvo.core.limits.choose_camera_height`); frames are resized by ``scale``, else
     towards the model's training width (:meth:`VOModel.frame_scale`); ``threads`` sets OpenCV's
     (None: the process's settings stay); ``clock`` times the session's stages."""
     vo = model if isinstance(model, VOModel) else VOModel.load(model, backend, preset, threads)

@@ -11,7 +11,7 @@
 Every step is the library call its CLI makes, and every step reuses finished work (by fingerprint),
 so a second run only redoes what changed. The sizes are in the config: ``configs/demo.yaml`` (a few
 minutes) or ``configs/corpus.yaml`` (the shipped models' corpus, whose ``ship:`` section
-:mod:`pipelines.corpus.ship` carries out).
+:mod:`pairvo.pipelines.corpus.ship` carries out).
 """
 
 from __future__ import annotations
@@ -25,11 +25,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import configs
-from core.config import Located, build, check_keys
-from core.errors import InputError
-from core.limits import MAX_SYNTH_FRAMES, MAX_SYNTH_SEQUENCES, max_threads
-from core.scenarios import TRAIN_SCENARIOS
+from pairvo import configs
+from pairvo.core.config import Located, build, check_keys
+from pairvo.core.errors import InputError
+from pairvo.core.limits import MAX_SYNTH_FRAMES, MAX_SYNTH_SEQUENCES, max_threads
+from pairvo.core.scenarios import TRAIN_SCENARIOS
 
 logger = logging.getLogger("pairvo.chain")
 
@@ -38,14 +38,14 @@ logger = logging.getLogger("pairvo.chain")
 class SynthRun:
     """One ``synth:`` entry: a synthesize call (``night_route``: the paired night of that route)."""
 
-    #: a rendered scenario (:data:`core.scenarios.SCENARIOS`) or a synth config, as ``synthesize`` takes it
+    #: a rendered scenario (:data:`pairvo.core.scenarios.SCENARIOS`) or a synth config, as ``synthesize`` takes it
     scenario: str
     split: str
     sequences: int
     frames: int
     night_route: bool = False
     #: section overrides of the scenario's preset, ``{photometry: {dusk_range: [0, 1]}, …}``
-    #: (:func:`pipelines.synth.presets.load_preset`); they enter the render fingerprint
+    #: (:func:`pairvo.pipelines.synth.presets.load_preset`); they enter the render fingerprint
     overrides: Mapping[str, Mapping[str, Any]] | None = None
 
     def __post_init__(self) -> None:
@@ -123,7 +123,7 @@ class ChainResult:
     seconds each stage took."""
 
     report: Path
-    report_config: Any  # pipelines.report.config.ReportConfig (imported when the chain runs)
+    report_config: Any  # pairvo.pipelines.report.config.ReportConfig (imported when the chain runs)
     features: Path
     timings: dict[str, float]
 
@@ -146,7 +146,7 @@ def chain_report_config(conf: ChainConfig, features: Path, runs: Path, paired_ro
     day scenario}, merged under the file's own), ``report_overrides`` and its folders; relative
     paths taken from :func:`configs.checkout_root`."""
     # the report's config imports pyarrow.dataset and cv2: not for --help
-    from pipelines.report.config import ReportConfig, read_report_mapping, report_config
+    from pairvo.pipelines.report.config import ReportConfig, read_report_mapping, report_config
 
     assert conf.report_overrides is not None  # ChainConfig.__post_init__ fills it
     root = configs.checkout_root()
@@ -177,14 +177,14 @@ def run_chain(
     reused; a stage whose configuration changed (a new renderer or preset) is refused unless
     ``overwrite``, which re-renders what changed and re-extracts the chain's feature dataset whole."""
     # pyarrow.dataset, cv2, scipy and the renderer only when the demo runs, not for --help; the
-    # report is looked up when called (a test replaces pipelines.report.build.scenario_report)
-    from features.dataset import read_manifest
-    from features.preset import load_preset
-    from pipelines.dataset.extract import extract_features
-    from pipelines.dataset.sources import Source
-    from pipelines.report.build import scenario_report
-    from pipelines.synth.presets import load_preset as load_synth_preset
-    from pipelines.synth.sequences import synthesize, synthesize_paired_night
+    # report is looked up when called (a test replaces pairvo.pipelines.report.build.scenario_report)
+    from pairvo.features.dataset import read_manifest
+    from pairvo.features.preset import load_preset
+    from pairvo.pipelines.dataset.extract import extract_features
+    from pairvo.pipelines.dataset.sources import Source
+    from pairvo.pipelines.report.build import scenario_report
+    from pairvo.pipelines.synth.presets import load_preset as load_synth_preset
+    from pairvo.pipelines.synth.sequences import synthesize, synthesize_paired_night
 
     out = Path(out or conf.out).resolve()
     timings = {}

@@ -18,15 +18,15 @@ from pathlib import Path
 
 import numpy as np
 
-import configs
-from core.atomic import atomic_dir, atomic_write_text
-from core.config import fingerprint, to_plain
-from features.dataset import read_manifest
-from models.feature_spec import code_version
-from pipelines.corpus.chain import ChainConfig, ChainResult
-from pipelines.report.scoring import score
-from pipelines.training.lstm import train_lstm
-from pipelines.training.scenario import load_scenario_config
+from pairvo import configs
+from pairvo.core.atomic import atomic_dir, atomic_write_text
+from pairvo.core.config import fingerprint, to_plain
+from pairvo.features.dataset import read_manifest
+from pairvo.models.feature_spec import code_version
+from pairvo.pipelines.corpus.chain import ChainConfig, ChainResult
+from pairvo.pipelines.report.scoring import score
+from pairvo.pipelines.training.lstm import train_lstm
+from pairvo.pipelines.training.scenario import load_scenario_config
 
 logger = logging.getLogger("pairvo.ship")
 
@@ -84,13 +84,14 @@ def seed_results(results: dict, method: str, train: str) -> dict[str, dict]:
 
 
 def stream_real_clip(model_dir: Path, clip: Path, scale: float, camera_height: float) -> dict:
-    """The real clip resized by ``scale`` and streamed through vo-infer's path (:class:`~models.session.VOSession`,
-    onnx backend, one thread; frames resized to the model's resolution by its own rule) → the report's
-    figures against the clip's ground truth (drift anchored at the first true pose, no alignment)."""
-    from models.session import is_unit_scale
-    from pipelines.common.streaming import frames, open_stream
-    from pipelines.readers import open_input
-    from pipelines.readers.base import ResizedReader
+    """The real clip resized by ``scale`` and streamed through vo-infer's path
+    (:class:`~pairvo.models.session.VOSession`, onnx backend, one thread; frames resized to the model's
+    resolution by its own rule) → the report's figures against the clip's ground truth (drift anchored
+    at the first true pose, no alignment)."""
+    from pairvo.models.session import is_unit_scale
+    from pairvo.pipelines.common.streaming import frames, open_stream
+    from pairvo.pipelines.readers import open_input
+    from pairvo.pipelines.readers.base import ResizedReader
 
     reader = open_input(f"kitti:{clip}")
     if not is_unit_scale(scale):
@@ -187,8 +188,8 @@ def ship_root(conf: ChainConfig, root: Path | None = None) -> Path:
 
 def ship_models(conf: ChainConfig, result: ChainResult, root: Path | None = None) -> list[Path]:
     """Write ``<root>/<name>/`` for each ``ship.names`` (root: ``ship.to`` from the checkout); → the folders."""
-    from models.export import export_onnx
-    from models.train import load_model, save_model  # torch only when shipping
+    from pairvo.models.export import export_onnx
+    from pairvo.models.train import load_model, save_model  # torch only when shipping
 
     assert conf.ship is not None, "the config has no ship: section"
     ship = conf.ship

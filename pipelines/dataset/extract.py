@@ -27,11 +27,11 @@ import cv2
 import numpy as np
 from tqdm import tqdm
 
-from core.config import code_digest
-from core.errors import ConfigError, InputError
-from features import dataset as fds
-from features.detect import make_detector
-from features.pair import (
+from pairvo.core.config import code_digest
+from pairvo.core.errors import ConfigError, InputError
+from pairvo.features import dataset as fds
+from pairvo.features.detect import make_detector
+from pairvo.features.pair import (
     FeatureConfig,
     FrameFeatures,
     describe_frame,
@@ -39,11 +39,11 @@ from features.pair import (
     match_pair,
     warm_chooser,
 )
-from features.preset import DEFAULT_CHUNK
-from features.psc_ransac import MotionPrior
-from features.schema import SCHEMA_VERSION
-from pipelines.common import guards
-from pipelines.synth import load_object_ids
+from pairvo.features.preset import DEFAULT_CHUNK
+from pairvo.features.psc_ransac import MotionPrior
+from pairvo.features.schema import SCHEMA_VERSION
+from pairvo.pipelines.common import guards
+from pairvo.pipelines.synth import load_object_ids
 
 from .presets import mix_after_extraction
 from .sources import SequenceJob, Source, open_job, resolve_sources
@@ -52,17 +52,17 @@ logger = logging.getLogger("pairvo.extract")
 
 #: the features modules whose code decides a pair's content (its detection, matching, geometry,
 #: clustering, road plane and columns): :func:`code_version` hashes these, not the Parquet I/O
-#: (:mod:`features.dataset`) nor the test scenes (:mod:`features.scenes`)
+#: (:mod:`pairvo.features.dataset`) nor the test scenes (:mod:`pairvo.features.scenes`)
 CONTENT_MODULES = (
-    "features.detect",
-    "features.match",
-    "features.two_view",
-    "features.clustering",
-    "features.psc_ransac",
-    "features.road_plane",
-    "features.road_photometric",
-    "features.pair",
-    "features.schema",
+    "pairvo.features.detect",
+    "pairvo.features.match",
+    "pairvo.features.two_view",
+    "pairvo.features.clustering",
+    "pairvo.features.psc_ransac",
+    "pairvo.features.road_plane",
+    "pairvo.features.road_photometric",
+    "pairvo.features.pair",
+    "pairvo.features.schema",
 )
 
 
@@ -101,7 +101,7 @@ def _images_before(reader, first: int, count: int) -> list[np.ndarray | None]:
 def _prior_before(reader, conf: FeatureConfig, detector, first: FrameFeatures, a: int) -> MotionPrior | None:
     """The motion prior a stream carries into pair ``a`` → ``a + 1``: the evidence of pair
     ``a − 1`` → ``a`` (None for the sequence's first chunk). Evidence depends on its own pair alone
-    (:class:`features.psc_ransac.MotionPrior`), so one extra pair makes a chunk start as a stream
+    (:class:`pairvo.features.psc_ransac.MotionPrior`), so one extra pair makes a chunk start as a stream
     does: frame ``a − 1`` described with the illumination window a stream would hold there."""
     if a == 0:
         return None
@@ -161,7 +161,7 @@ def process_chunk(task: dict[str, Any]) -> dict[str, Any]:
     prior = _prior_before(reader, conf, detector, frames[0], task["a"]) if frames else None
     for prev, cur in zip(frames[:-1], frames[1:]):
         res = match_pair(prev, cur, K, conf, job.split, reader.camera_height, prior=prior)
-        prior = res.evidence  # before any frame-size flag, as features.pair.PairStream keeps it
+        prior = res.evidence  # before any frame-size flag, as pairvo.features.pair.PairStream keeps it
         if prev.index in wrong_size or cur.index in wrong_size:
             res = flag_frame_size_mismatch(res)
         rows.append(res.row)
@@ -235,7 +235,8 @@ def _run_tasks(
 ) -> Generator[dict[str, Any], None, None]:
     """Results of ``tasks`` as they finish. Closing the generator (an error, Ctrl-C, SIGTERM) stops
     the work: local workers are terminated (they also die by themselves if this process is killed,
-    :func:`pipelines.common.guards.die_with_parent`), Ray tasks are cancelled and a Ray started here is shut down."""
+    :func:`pairvo.pipelines.common.guards.die_with_parent`), Ray tasks are cancelled and a Ray started
+    here is shut down."""
     if engine is Engine.RAY:
         import ray  # ray only for engine ray
 

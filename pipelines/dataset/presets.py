@@ -16,14 +16,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from core.errors import InputError
-from features.dataset import MANIFEST, sequence_config
-from features.pair import FeatureConfig
+from pairvo.core.errors import InputError
+from pairvo.features.dataset import MANIFEST, sequence_config
+from pairvo.features.pair import FeatureConfig
 
 
 def preset_content(config: dict[str, Any] | None, source: str | os.PathLike = "<manifest>") -> str:
-    """A preset's settings as one key: :meth:`~features.pair.FeatureConfig.fingerprint` without the
-    job's chunk size, the key :func:`models.feature_spec.features_mismatch` compares a model by; two
+    """A preset's settings as one key: :meth:`~pairvo.features.pair.FeatureConfig.fingerprint` without the
+    job's chunk size, the key :func:`pairvo.models.feature_spec.features_mismatch` compares a model by; two
     presets are the same when their settings are (a renamed copy of ``sift`` extracts ``sift``'s
     features). ``"null"`` for a sequence whose manifest records no preset."""
     if config is None:

@@ -11,12 +11,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import configs
-from core.config import check_keys
-from core.errors import ConfigError, InputError
-from core.inputs import Expect, check_input
-from pipelines.common.input_options import FOLDER_ONLY, INTRINSICS_KEYS
-from pipelines.readers import (
+from pairvo import configs
+from pairvo.core.config import check_keys
+from pairvo.core.errors import ConfigError, InputError
+from pairvo.core.inputs import Expect, check_input
+from pairvo.pipelines.common.input_options import FOLDER_ONLY, INTRINSICS_KEYS
+from pairvo.pipelines.readers import (
     SequenceReader,
     SourceKind,
     SyntheticReader,
@@ -28,7 +28,7 @@ from pipelines.readers import (
 )
 
 #: what a ``video:`` or ``folder:`` source may say about how to read it: the keyword arguments of
-#: :func:`pipelines.readers.open_input` (intrinsics, timestamps, ground truth), in a job file too
+#: :func:`pairvo.pipelines.readers.open_input` (intrinsics, timestamps, ground truth), in a job file too
 READ_OPTIONS = (*INTRINSICS_KEYS, "times", "fps", "poses", "pose_format")
 #: the read options a source of each kind takes (a tum: folder: a camera; the others none)
 KIND_OPTIONS: dict[SourceKind, tuple[str, ...]] = {
@@ -106,7 +106,7 @@ def resolve_sources(sources: Iterable[Source]) -> list[SequenceJob]:
             for d in _synthetic_dirs(path):
                 reader = open_sequence(f"synthetic:{d}")
                 assert isinstance(reader, SyntheticReader)  # what synthetic: opens
-                scene = reader.scene  # read and checked by the reader (pipelines.readers.synthetic.read_scene)
+                scene = reader.scene  # read and checked by the reader (pairvo.pipelines.readers.synthetic.read_scene)
                 split = str(scene.get("split", src.split or "")) or None
                 scenario = src.scenario or str(scene.get("scenario") or "")
                 if not scenario:

@@ -15,10 +15,10 @@ from typing import Any
 
 import cv2
 
-from core.config import closest
-from core.errors import ConfigError, InputError
-from core.inputs import Expect, check_input
-from core.trajectory_io import read_timestamps
+from pairvo.core.config import closest
+from pairvo.core.errors import ConfigError, InputError
+from pairvo.core.inputs import Expect, check_input
+from pairvo.core.trajectory_io import read_timestamps
 
 from .airsim import AirSimReader
 from .base import CameraIntrinsics, Frame, ResizedReader, SequenceReader, image_size, read_gray, require_file
@@ -83,7 +83,7 @@ def unknown_kind(kind: str, spec: str) -> InputError:
 
 def parse_spec(spec: str) -> tuple[SourceKind, Path]:
     """``"kind:PATH"`` → (kind, path); InputError for an unknown kind, or a path that does not exist
-    or is not a file or folder (a FIFO, a device: :func:`core.inputs.check_input`)."""
+    or is not a file or folder (a FIFO, a device: :func:`pairvo.core.inputs.check_input`)."""
     kind, sep, text = spec.partition(":")
     if not sep or not text:
         raise InputError(None, f"expected KIND:PATH (kind one of: {KINDS}), got {spec!r}")

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from core.errors import InputError
-from core.geometry import QuatOrder, make_pose, quat_to_matrix
+from pairvo.core.errors import InputError
+from pairvo.core.geometry import QuatOrder, make_pose, quat_to_matrix
 
 from .base import CameraIntrinsics, SequenceReader, image_size, read_gray, require_file
 from .common import (

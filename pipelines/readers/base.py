@@ -15,9 +15,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from core.errors import FrameReadError, FrameSizeError
-from core.inputs import Expect, check_input
-from pipelines.common.guards import check_scaled_size
+from pairvo.core.errors import FrameReadError, FrameSizeError
+from pairvo.core.inputs import Expect, check_input
+from pairvo.pipelines.common.guards import check_scaled_size
 
 
 @dataclass(frozen=True)
@@ -215,7 +215,7 @@ def image_size(path: Path) -> tuple[int, int]:
 
 def require_file(path: Path, what: str) -> Path:
     """``path`` when it is a regular file; InputError "missing WHAT" or saying what it is instead
-    (a folder, a FIFO, a device, a symlink loop: :func:`core.inputs.check_input`)."""
+    (a folder, a FIFO, a device, a symlink loop: :func:`pairvo.core.inputs.check_input`)."""
     return check_input(path, Expect.FILE, what, missing=f"missing {what}")
 
 

@@ -11,10 +11,10 @@ from typing import Any, overload
 
 import numpy as np
 
-from core.errors import InputError
-from core.inputs import Expect, check_input
-from core.limits import check_camera_matrix
-from core.trajectory_io import associate, data_lines, time_order  # noqa: F401  (data_lines, time_order: the readers)
+from pairvo.core.errors import InputError
+from pairvo.core.inputs import Expect, check_input
+from pairvo.core.limits import check_camera_matrix
+from pairvo.core.trajectory_io import associate, data_lines, time_order  # noqa: F401  (data_lines, time_order: the readers)
 
 from .base import CameraIntrinsics, image_size
 
@@ -72,7 +72,7 @@ def check_increasing(stamps: np.ndarray, path: Path, lines: np.ndarray | None = 
 
     For files whose rows pair one to one with something ordered otherwise (KITTI ``times.txt``
     and image names); files whose rows carry their own timestamp are repaired with
-    :func:`~core.trajectory_io.time_order` instead."""
+    :func:`~pairvo.core.trajectory_io.time_order` instead."""
     bad = np.nonzero(np.diff(stamps) <= 0)[0]
     if bad.size:
         k = int(bad[0]) + 1
@@ -371,7 +371,7 @@ def intrinsics_from_args(
 
 
 def checked_intrinsics(K: CameraIntrinsics, where: Any) -> CameraIntrinsics:
-    """``K`` when it is a camera matrix of its image (:func:`core.limits.check_camera_matrix`:
+    """``K`` when it is a camera matrix of its image (:func:`pairvo.core.limits.check_camera_matrix`:
     principal point on the image, a plausible field of view), else InputError naming ``where``
     (the file or options that gave it): checked where the user's intrinsics enter, for every command."""
     check_camera_matrix(K.fx, K.fy, K.cx, K.cy, K.width, K.height, where)

@@ -8,9 +8,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from configs import parse_yaml
-from core.errors import FrameSizeError, InputError
-from core.geometry import QuatOrder, is_rotation, make_pose, quat_to_matrix
+from pairvo.configs import parse_yaml
+from pairvo.core.errors import FrameSizeError, InputError
+from pairvo.core.geometry import QuatOrder, is_rotation, make_pose, quat_to_matrix
 
 from .base import CameraIntrinsics, SequenceReader, read_gray, require_file
 from .common import check_unit_quaternions, data_lines, match_frames, parse_numbers, time_order

@@ -7,9 +7,9 @@ from pathlib import Path
 
 import numpy as np
 
-from core.errors import InputError
-from core.limits import check_fps
-from core.trajectory_io import TrajectoryFormat, parse_format, read_kitti_poses, read_timestamps, read_tum
+from pairvo.core.errors import InputError
+from pairvo.core.limits import check_fps
+from pairvo.core.trajectory_io import TrajectoryFormat, parse_format, read_kitti_poses, read_timestamps, read_tum
 
 from .base import CameraIntrinsics, ImageListReader
 from .common import IntrinsicsLike, check_increasing, intrinsics_source, list_images, sized_intrinsics

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from core.errors import InputError
-from core.trajectory_io import read_kitti_poses, read_timestamps
+from pairvo.core.errors import InputError
+from pairvo.core.trajectory_io import read_kitti_poses, read_timestamps
 
 from .base import CameraIntrinsics, ImageListReader, image_size, require_file
 from .common import check_increasing, intrinsics_from_K, list_images, read_camera_matrix

@@ -10,12 +10,12 @@ from pathlib import Path
 
 import numpy as np
 
-from core.config import closest
-from core.errors import InputError
+from pairvo.core.config import closest
+from pairvo.core.errors import InputError
 
 from .kitti import KittiReader
 
-#: the top-level keys synthesize writes in scene.json (pipelines.synth.writer, every version) and
+#: the top-level keys synthesize writes in scene.json (pairvo.pipelines.synth.writer, every version) and
 #: the JSON type of each: any other key, or another type, is a damaged or foreign file
 SCENE_KEYS: dict[str, tuple[type, ...]] = {
     "scenario": (str,),
@@ -124,7 +124,7 @@ def check_scene_matches(scene: dict, path: Path, n_images: int, K: np.ndarray) -
 
 
 class SyntheticReader(KittiReader):
-    """A rendered sequence folder (``pipelines.synth.writer``): read as KITTI, and its ``scene.json``
+    """A rendered sequence folder (``pairvo.pipelines.synth.writer``): read as KITTI, and its ``scene.json``
     gives what only a renderer knows, such as the camera's height above the road.
 
     ``scene.json`` is read once, at construction; a sequence without one reads like plain KITTI

@@ -9,9 +9,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from core.errors import InputError
-from core.limits import check_camera_matrix
-from core.trajectory_io import read_tum
+from pairvo.core.errors import InputError
+from pairvo.core.limits import check_camera_matrix
+from pairvo.core.trajectory_io import read_tum
 
 from .base import CameraIntrinsics, SequenceReader, image_size, read_gray, require_file
 from .common import (
@@ -53,11 +53,11 @@ class TumReader(SequenceReader):
     are kept and :attr:`poses` is None.
 
     The camera, first found wins: the ``intrinsics`` argument (CameraIntrinsics, taken as it
-    is; a :class:`~pipelines.readers.common.Calibration`; or a calibration file), ``camera.txt`` /
-    ``calib.txt`` in the folder (:func:`~pipelines.readers.common.read_calibration`: ``fx fy cx
+    is; a :class:`~pairvo.pipelines.readers.common.Calibration`; or a calibration file), ``camera.txt`` /
+    ``calib.txt`` in the folder (:func:`~pairvo.pipelines.readers.common.read_calibration`: ``fx fy cx
     cy [k1 k2 p1 p2 [k3]]``, a 3x3 K or KITTI P0), the freiburg1/2/3 factory values (with their
     lens distortion) picked from the folder name. A camera handed in (argument) is checked against
-    the image (:func:`core.limits.check_camera_matrix`, naming where it came from). The image size
+    the image (:func:`pairvo.core.limits.check_camera_matrix`, naming where it came from). The image size
     comes from the first image.
 
     Lens distortion is undone in :meth:`read_image` (``undistort``, default on), so every consumer

@@ -12,8 +12,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from core.errors import FrameReadError, InputError
-from core.limits import check_fps
+from pairvo.core.errors import FrameReadError, InputError
+from pairvo.core.limits import check_fps
 
 from .base import CameraIntrinsics, SequenceReader
 from .common import IntrinsicsLike, data_lines, intrinsics_from_K, intrinsics_source, parse_numbers

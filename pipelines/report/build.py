@@ -1,5 +1,5 @@
 """The scenario report, config in, files out: :func:`scenario_report` runs the grid
-(:func:`pipelines.report.grid.run_grid`) and writes what it found, each file atomically:
+(:func:`pairvo.pipelines.report.grid.run_grid`) and writes what it found, each file atomically:
 ``results.json``, ``report.md`` and ``report.html`` (beside ``figures/`` and ``data/``)."""
 
 from __future__ import annotations
@@ -7,12 +7,12 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from core.atomic import atomic_write_text
-from pipelines.report.config import ReportConfig
-from pipelines.report.grid import run_grid
-from pipelines.report.html_page import render_html
-from pipelines.report.markdown import render_markdown
-from pipelines.report.results import ReportResults
+from pairvo.core.atomic import atomic_write_text
+from pairvo.pipelines.report.config import ReportConfig
+from pairvo.pipelines.report.grid import run_grid
+from pairvo.pipelines.report.html_page import render_html
+from pairvo.pipelines.report.markdown import render_markdown
+from pairvo.pipelines.report.results import ReportResults
 
 #: the files :func:`write_report` writes in the report folder
 REPORT_FILES = ("results.json", "report.md", "report.html")

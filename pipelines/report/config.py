@@ -1,7 +1,7 @@
 """The scenario report's configuration: ``configs/report.yaml`` (or a user's file) → a frozen
 :class:`ReportConfig`, checked when it is read.
 
-Unknown keys fail with ``file:line`` and the closest valid key (:func:`core.config.build`); so do
+Unknown keys fail with ``file:line`` and the closest valid key (:func:`pairvo.core.config.build`); so do
 bad values (an unknown method, night variant or normalisation, a turn threshold ≤ 0, a real set
 name that is not a plain name or clashes with another test set's). Relative paths (``features``,
 ``runs``, each ``real.clips`` folder, a ``baselines`` path) are taken from a base folder:
@@ -22,15 +22,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import configs
-from core.config import Located, build, closest
-from core.errors import InputError
-from core.limits import check_camera_height
-from core.metrics import TURN_THRESHOLD_DEG_S
-from core.scenarios import ALL, SCENARIOS, TRAIN_SCENARIOS
-from features.detect import Normalise
-from models.data import DEFAULT_CAMERA_HEIGHT
-from pipelines.report.derived import NIGHT_VARIANTS
+from pairvo import configs
+from pairvo.core.config import Located, build, closest
+from pairvo.core.errors import InputError
+from pairvo.core.limits import check_camera_height
+from pairvo.core.metrics import TURN_THRESHOLD_DEG_S
+from pairvo.core.scenarios import ALL, SCENARIOS, TRAIN_SCENARIOS
+from pairvo.features.detect import Normalise
+from pairvo.models.data import DEFAULT_CAMERA_HEIGHT
+from pairvo.pipelines.report.derived import NIGHT_VARIANTS
 
 #: the derived-night test sets (kind "derived"), one per night variant, made from the first real clip
 DERIVED_SETS = {f"kitti_{v}": "derived" for v in NIGHT_VARIANTS}
@@ -44,9 +44,11 @@ REQUIRED_KEYS = ("features", "runs", "train_scenarios", "test_scenarios", "metho
 
 def known_methods() -> tuple[str, ...]:
     """The names a report config may list: pairvo_lstm (trained here), pairvo_shipped (the shipped
-    model of each train scenario, :mod:`models.pretrained`, scored as shipped) and every
-    :class:`pipelines.baselines.BaselineKind`."""
-    from pipelines.baselines import BaselineKind  # pipelines.baselines imports torch: not to read a config
+    model of each train scenario, :mod:`pairvo.models.pretrained`, scored as shipped) and every
+    :class:`pairvo.pipelines.baselines.BaselineKind`."""
+    from pairvo.pipelines.baselines import (
+        BaselineKind,  # pairvo.pipelines.baselines imports torch: not to read a config
+    )
 
     return ("pairvo_lstm", "pairvo_shipped", *[k.value for k in BaselineKind])
 
@@ -68,7 +70,7 @@ def _choices(value: Any, what: str, valid: list[str], unknown_word: str) -> bool
 
 def _refuse_clip(clips: Any, name: Any, what: str) -> None:
     """Refuse ``real.clips``' entry ``name``: InputError at its line when ``clips`` came from a file
-    (a :class:`Located` mapping), else ValueError (:func:`core.config.build` adds the file)."""
+    (a :class:`Located` mapping), else ValueError (:func:`pairvo.core.config.build` adds the file)."""
     source = getattr(clips, "source", None)
     if source:
         raise InputError(source, what, line=getattr(clips, "lines", {}).get(name))
@@ -126,11 +128,11 @@ class RealConfig:
     clips: Mapping[str, Any] | None = None
     #: resize factor to the renderer's resolution
     scale: float = 0.5
-    #: derived-night copies of the first clip (:data:`pipelines.report.derived.NIGHT_VARIANTS`): true = all,
+    #: derived-night copies of the first clip (:data:`pairvo.pipelines.report.derived.NIGHT_VARIANTS`): true = all,
     #: false = none, or names
     derived_night: bool | tuple[str, ...] | None = True
     #: illumination normalisations compared on the real and derived sets: true = :data:`COMPARE_NORMALISATIONS`,
-    #: false or [] = off, or ``features.detect.Normalise`` names
+    #: false or [] = off, or ``pairvo.features.detect.Normalise`` names
     compare_normalisations: bool | tuple[str, ...] | None = True
     #: the train scenario whose models are scored on real data (the last one trained when it is not)
     model_from: str = ALL
@@ -140,7 +142,7 @@ class RealConfig:
     def __post_init__(self) -> None:
         object.__setattr__(self, "clips", _clip_folders(self.clips))
         object.__setattr__(self, "scale", float(self.scale))
-        try:  # the range every reader of a camera height accepts (core.limits)
+        try:  # the range every reader of a camera height accepts (pairvo.core.limits)
             height = check_camera_height(self.camera_height_m, what="real.camera_height_m")
         except InputError as exc:
             raise ValueError(exc.what) from None
@@ -188,7 +190,7 @@ def check_real_clips(real: RealConfig) -> None:
 
 def night_variants(real: RealConfig) -> list[str]:
     """The derived-night variants ``real.derived_night`` asks for: true (default) → all of
-    :data:`pipelines.report.derived.NIGHT_VARIANTS`, false → none, or the listed ones."""
+    :data:`pairvo.pipelines.report.derived.NIGHT_VARIANTS`, false → none, or the listed ones."""
     if real.derived_night is True:
         return list(NIGHT_VARIANTS)
     if real.derived_night is False:
@@ -198,7 +200,7 @@ def night_variants(real: RealConfig) -> list[str]:
 
 
 def normalisation_methods(real: RealConfig, preset: str) -> list[str]:
-    """The normalisations ``real.compare_normalisations`` asks for (``features.detect.Normalise``
+    """The normalisations ``real.compare_normalisations`` asks for (``pairvo.features.detect.Normalise``
     values): true → :data:`COMPARE_NORMALISATIONS`, false or [] → none (the comparison is off), or
     the list. The feature dataset's own setting ``preset`` is always among them (added last when the
     list lacks it)."""
@@ -220,7 +222,7 @@ class ReportConfig:
     features: Path
     #: trained models (reused when their fingerprint matches)
     runs: Path
-    #: one model of each method per entry (:data:`core.scenarios.TRAIN_SCENARIOS`)
+    #: one model of each method per entry (:data:`pairvo.core.scenarios.TRAIN_SCENARIOS`)
     train_scenarios: tuple[str, ...]
     #: the synthetic test splits (the matrices' columns)
     test_scenarios: tuple[str, ...]
@@ -356,7 +358,7 @@ def report_config_path(name: str | os.PathLike = "report") -> Path:
 
 
 def read_report_mapping(name: str | os.PathLike = "report") -> Located:
-    """The report config's YAML as a :class:`~core.config.Located` mapping (before it is checked)."""
+    """The report config's YAML as a :class:`~pairvo.core.config.Located` mapping (before it is checked)."""
     return configs.load_yaml(report_config_path(name))
 
 

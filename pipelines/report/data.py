@@ -12,15 +12,15 @@ from pathlib import Path
 import numpy as np
 import pyarrow.compute as pc
 
-from core.errors import ConfigError, InputError
-from features.dataset import open_table, read_manifest
-from features.pair import FeatureConfig
-from pipelines.dataset import extract
-from pipelines.dataset.sources import Source
-from pipelines.readers import open_sequence
-from pipelines.report.config import RealConfig, check_real_clips, night_variants, normalisation_methods
-from pipelines.report.derived import NIGHT_VARIANTS, write_kitti_variant
-from pipelines.report.illumination import compare_normalisations, stream_results
+from pairvo.core.errors import ConfigError, InputError
+from pairvo.features.dataset import open_table, read_manifest
+from pairvo.features.pair import FeatureConfig
+from pairvo.pipelines.dataset import extract
+from pairvo.pipelines.dataset.sources import Source
+from pairvo.pipelines.readers import open_sequence
+from pairvo.pipelines.report.config import RealConfig, check_real_clips, night_variants, normalisation_methods
+from pairvo.pipelines.report.derived import NIGHT_VARIANTS, write_kitti_variant
+from pairvo.pipelines.report.illumination import compare_normalisations, stream_results
 
 logger = logging.getLogger("pairvo.report")
 
@@ -65,7 +65,7 @@ def prepare_real_sets(real: RealConfig, features: Path, data_dir: Path) -> list[
 def illumination_comparison(
     real: RealConfig, manifest: dict, features: Path, data_dir: Path, real_sets: list[str], kinds: dict[str, str]
 ) -> dict | None:
-    """:func:`pipelines.report.illumination.compare_normalisations` on each of ``real_sets`` (the
+    """:func:`pairvo.pipelines.report.illumination.compare_normalisations` on each of ``real_sets`` (the
     KITTI-layout folders :func:`prepare_real_sets` wrote under ``data_dir``) under the feature
     dataset's config; None when there are none or the config turns it off."""
     fconf = FeatureConfig.from_dict(manifest["config"], features / "_manifest.json")
@@ -93,7 +93,7 @@ def feature_stage_timing(
     manifest: dict, features: Path, data_dir: Path, real_sets: list[str], comparison: dict | None = None
 ) -> dict | None:
     """The streaming feature stage's time per frame (what ``vo-infer`` runs before the model:
-    :class:`features.pair.PairStream` under the feature dataset's config, detection, description,
+    :class:`pairvo.features.pair.PairStream` under the feature dataset's config, detection, description,
     matching, PSC-RANSAC, road plane), measured once here on the first of ``real_sets`` (the first
     real clip; without one, on the first test sequence the dataset holds). Frames are decoded before
     the clock starts. None when no sequence can be read. When the illumination ``comparison``

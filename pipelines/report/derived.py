@@ -39,10 +39,10 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from core.atomic import atomic_dir
-from core.errors import InputError
-from core.trajectory_io import write_kitti
-from pipelines.readers import CameraIntrinsics, KittiReader, ResizedReader
+from pairvo.core.atomic import atomic_dir
+from pairvo.core.errors import InputError
+from pairvo.core.trajectory_io import write_kitti
+from pairvo.pipelines.readers import CameraIntrinsics, KittiReader, ResizedReader
 
 #: the distance (m) at which ``NightEffect.headlights`` is the on-axis irradiance
 HEADLIGHT_REF_M = 10.0

@@ -7,10 +7,10 @@ from pathlib import Path
 
 import numpy as np
 
-from core.geometry import compose_relative
-from core.metrics import Alignment
-from pipelines.report.config import ReportConfig
-from pipelines.report.scoring import Cell
+from pairvo.core.geometry import compose_relative
+from pairvo.core.metrics import Alignment
+from pairvo.pipelines.report.config import ReportConfig
+from pairvo.pipelines.report.scoring import Cell
 
 
 def report_figures(
@@ -24,7 +24,7 @@ def report_figures(
     """Write the figures into ``fig_dir``; → {"trajectories": [png], "matrices": [png]}.
 
     ``predictions``: (method, train scenario, sequence name) → its (N + 1, 4, 4) estimated poses."""
-    from pipelines.common.plots import plot_heatmap, plot_methods_top_down  # matplotlib only when drawing
+    from pairvo.pipelines.common.plots import plot_heatmap, plot_methods_top_down  # matplotlib only when drawing
 
     figs: dict[str, list[Path]] = {"trajectories": [], "matrices": []}
     assert config.real is not None  # ReportConfig.__post_init__ fills it

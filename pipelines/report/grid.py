@@ -2,7 +2,7 @@
 
 :func:`run_grid` trains what is missing (every trained artefact is keyed by a fingerprint and
 reused), prepares the real test data (each real KITTI clip of ``real.clips`` resized to the
-renderer's resolution, and the derived-night copies of the first; :mod:`pipelines.report.data`),
+renderer's resolution, and the derived-night copies of the first; :mod:`pairvo.pipelines.report.data`),
 then evaluates
 
 * rows: method × train scenario (``open_road``, ``park``, ``night``, ``all``);
@@ -10,7 +10,7 @@ then evaluates
   holds), each real clip (``kitti_06``, ``kitti_01`` in the packaged config),
   ``kitti_derived_night_dim`` and ``kitti_derived_night_lit``;
 
-and returns a :class:`~pipelines.report.results.ReportResults` with the cells, the paper-shaped
+and returns a :class:`~pairvo.pipelines.report.results.ReportResults` with the cells, the paper-shaped
 sections, the illumination tables, each real clip's road-cue ratio, the figures and the timings.
 Every number carries the kind of its test data: ``synthetic``, ``real`` or ``derived``.
 """
@@ -27,15 +27,15 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from core.errors import ConfigError, InputError
-from core.geometry import compose_relative
-from core.timing import StageClock
-from features.dataset import read_manifest
-from models.data import DEFAULT_CAMERA_HEIGHT
-from pipelines.report.config import ReportConfig
-from pipelines.report.data import feature_stage_timing, illumination, illumination_comparison, prepare_real_sets
-from pipelines.report.figures import report_figures
-from pipelines.report.methods import (
+from pairvo.core.errors import ConfigError, InputError
+from pairvo.core.geometry import compose_relative
+from pairvo.core.timing import StageClock
+from pairvo.features.dataset import read_manifest
+from pairvo.models.data import DEFAULT_CAMERA_HEIGHT
+from pairvo.pipelines.report.config import ReportConfig
+from pairvo.pipelines.report.data import feature_stage_timing, illumination, illumination_comparison, prepare_real_sets
+from pairvo.pipelines.report.figures import report_figures
+from pairvo.pipelines.report.methods import (
     DESCRIPTIONS,
     LstmMethod,
     fit_baselines_for,
@@ -43,12 +43,12 @@ from pipelines.report.methods import (
     shipped_method_for,
     train_lstm_for,
 )
-from pipelines.report.paper import paper_sections
-from pipelines.report.results import ReportResults, goals, method_table, notes, now_utc
-from pipelines.report.road_cue import road_cue_ratios
-from pipelines.report.scoring import Cell, generalization, score
-from pipelines.report.spread import seed_spread
-from pipelines.training.scenario import load_scenario_config
+from pairvo.pipelines.report.paper import paper_sections
+from pairvo.pipelines.report.results import ReportResults, goals, method_table, notes, now_utc
+from pairvo.pipelines.report.road_cue import road_cue_ratios
+from pairvo.pipelines.report.scoring import Cell, generalization, score
+from pairvo.pipelines.report.spread import seed_spread
+from pairvo.pipelines.training.scenario import load_scenario_config
 
 logger = logging.getLogger("pairvo.report")
 
@@ -63,10 +63,10 @@ def test_scenarios_of(config: ReportConfig, manifest: dict) -> list[str]:
 
 
 def load_test_sets(config: ReportConfig, manifest: dict, real_sets: list[str]) -> dict[str, list]:
-    """{test set: its :class:`pipelines.baselines.BaselineSequence` list}: the rendered test splits,
+    """{test set: its :class:`pairvo.pipelines.baselines.BaselineSequence` list}: the rendered test splits,
     then the real sets. Pairs without their own camera_height column (ground_plane's scale) take a
     scenario config's height for the rendered sets, ``real.camera_height_m`` for the real ones."""
-    from pipelines.baselines import load_baseline_sequences  # pipelines.baselines imports torch
+    from pairvo.pipelines.baselines import load_baseline_sequences  # pairvo.pipelines.baselines imports torch
 
     assert config.real is not None  # ReportConfig.__post_init__ fills it
     budget = load_scenario_config(config.train_scenarios[0]).tokens_per_pair

@@ -1,5 +1,5 @@
 """report.html: the results object rendered as one self-contained page (the tables of
-:mod:`pipelines.report.tables`, the figures embedded as PNG data)."""
+:mod:`pairvo.pipelines.report.tables`, the figures embedded as PNG data)."""
 
 from __future__ import annotations
 
@@ -7,9 +7,9 @@ import base64
 import html
 from pathlib import Path
 
-from pipelines.report.results import ReportResults
-from pipelines.report.spread import spread_tables
-from pipelines.report.tables import data_tables, generalization_rows, method_rows
+from pairvo.pipelines.report.results import ReportResults
+from pairvo.pipelines.report.spread import spread_tables
+from pairvo.pipelines.report.tables import data_tables, generalization_rows, method_rows
 
 STYLE = (
     "body{font-family:system-ui,sans-serif;margin:2em;max-width:1200px}table{border-collapse:collapse;"

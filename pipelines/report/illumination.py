@@ -1,9 +1,9 @@
 """Illumination normalisations compared on one sequence with ground truth (issue 13).
 
 :func:`compare_normalisations` streams a sequence's frames through the real feature stage
-(:class:`features.pair.PairStream`, what ``vo-infer`` runs) once per normalisation method
-(``features.detect.Normalise``: ``none`` = raw frames, ``auto``, ``clahe``, ...), everything
-else as the given :class:`~features.pair.FeatureConfig`, and scores each pair's essential-matrix
+(:class:`pairvo.features.pair.PairStream`, what ``vo-infer`` runs) once per normalisation method
+(``pairvo.features.detect.Normalise``: ``none`` = raw frames, ``auto``, ``clahe``, ...), everything
+else as the given :class:`~pairvo.features.pair.FeatureConfig`, and scores each pair's essential-matrix
 motion against the reader's ground-truth poses. The scenario report tabulates it for its real
 and derived test sets; ``benchmarks/bench_illumination.py`` is the fuller study (more methods,
 rendered sets, match truth, a parameter sweep).
@@ -18,14 +18,14 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from core.errors import InputError
-from core.evaluation import evaluate_poses
-from core.geometry import compose_relative, invert_pose, make_pose, path_lengths, rotation_angle
-from core.metrics import Alignment
-from features.detect import FrameStats, IlluminationChooser, Normalise, frame_stats
-from features.pair import FeatureConfig, PairResult, PairStream
-from features.schema import PairStatus
-from pipelines.readers import SequenceReader
+from pairvo.core.errors import InputError
+from pairvo.core.evaluation import evaluate_poses
+from pairvo.core.geometry import compose_relative, invert_pose, make_pose, path_lengths, rotation_angle
+from pairvo.core.metrics import Alignment
+from pairvo.features.detect import FrameStats, IlluminationChooser, Normalise, frame_stats
+from pairvo.features.pair import FeatureConfig, PairResult, PairStream
+from pairvo.features.schema import PairStatus
+from pairvo.pipelines.readers import SequenceReader
 
 #: the methods compared when the caller names none: raw frames and the presets' default
 DEFAULT_METHODS: tuple[str, ...] = ("none", "auto")
@@ -91,7 +91,7 @@ def score_results(
 
     ``drift_true_step_pct``: every pair's E rotation and unit direction scaled to the true step
     length (‖translation of T_t⁻¹ T_{t+1}‖), composed from the first true pose and scored
-    unaligned (:func:`core.evaluation.evaluate_poses`, ``Alignment.NONE``: final position error
+    unaligned (:func:`pairvo.core.evaluation.evaluate_poses`, ``Alignment.NONE``: final position error
     in % of the true path length); a pair without an E pose (status ≠ ok) gets zero rotation and
     the forward direction (+z), as a plain geometric VO with no history would."""
     true_rel = invert_pose(poses[:-1]) @ poses[1:]  # (P, 4, 4)
@@ -135,8 +135,8 @@ def score_results(
 
 def planned_normalisations(stats: Sequence[FrameStats | None], conf: FeatureConfig) -> list[str | None]:
     """The normalisation a stream under ``conf`` gives each frame, from the frames' raw
-    statistics (``features.detect.frame_stats``; None = unreadable, which a stream skips), as
-    :func:`features.detect.normalise_illumination` chooses it with the stream's chooser: (N,)."""
+    statistics (``pairvo.features.detect.frame_stats``; None = unreadable, which a stream skips), as
+    :func:`pairvo.features.detect.normalise_illumination` chooses it with the stream's chooser: (N,)."""
     chooser = IlluminationChooser(conf.detect)
     return [None if s is None else chooser.choose(s).value for s in stats]
 

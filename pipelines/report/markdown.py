@@ -1,10 +1,10 @@
-"""report.md: the results object rendered as Markdown (the tables of :mod:`pipelines.report.tables`)."""
+"""report.md: the results object rendered as Markdown (the tables of :mod:`pairvo.pipelines.report.tables`)."""
 
 from __future__ import annotations
 
-from pipelines.report.results import ReportResults
-from pipelines.report.spread import spread_tables
-from pipelines.report.tables import Table, data_tables, fmt, generalization_rows, method_rows
+from pairvo.pipelines.report.results import ReportResults
+from pairvo.pipelines.report.spread import spread_tables
+from pairvo.pipelines.report.tables import Table, data_tables, fmt, generalization_rows, method_rows
 
 
 def _table(table: Table) -> list[str]:

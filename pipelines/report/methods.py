@@ -11,12 +11,12 @@ from typing import Any
 
 import numpy as np
 
-from core.errors import ConfigError, InputError
-from core.scenarios import ALL, SCENARIOS
-from models.motion_rules import trajectory_steps
-from pipelines.report.config import ReportConfig
-from pipelines.training.lstm import train_lstm
-from pipelines.training.scenario import load_scenario_config
+from pairvo.core.errors import ConfigError, InputError
+from pairvo.core.scenarios import ALL, SCENARIOS
+from pairvo.models.motion_rules import trajectory_steps
+from pairvo.pipelines.report.config import ReportConfig
+from pairvo.pipelines.training.lstm import train_lstm
+from pairvo.pipelines.training.scenario import load_scenario_config
 
 logger = logging.getLogger("pairvo.report")
 
@@ -60,15 +60,16 @@ class LstmMethod:
     name, oracle = "pairvo_lstm", False
 
     def __init__(self, run_dir: Path):
-        from models.train import load_model  # torch and lightning only when a model is loaded
+        from pairvo.models.train import load_model  # torch and lightning only when a model is loaded
 
         self.run_dir = run_dir
         self.net, self.meta = load_model(run_dir)
 
     def predict(self, seq) -> np.ndarray:
-        """(N, 6) relative motion per pair of ``seq`` (a :class:`pipelines.baselines.BaselineSequence`),
-        as streaming composes it (:func:`models.motion_rules.trajectory_steps`: held still without image motion)."""
-        from models.train import predict_sequence  # torch only with a model (loaded by __init__)
+        """(N, 6) relative motion per pair of ``seq`` (a :class:`pairvo.pipelines.baselines.BaselineSequence`),
+        as streaming composes it (:func:`pairvo.models.motion_rules.trajectory_steps`: held still without
+        image motion)."""
+        from pairvo.models.train import predict_sequence  # torch only with a model (loaded by __init__)
 
         budget = self.meta["feature_spec"]["tokens_per_pair"]
         if seq.tensors.tokens.shape[1] != budget:
@@ -80,7 +81,7 @@ class LstmMethod:
 
     def cost(self) -> dict:
         """Parameters and training wall time from the run's summary.json, and the network's MACs for
-        one pair of ``tokens_per_pair`` tokens (``pipelines.baselines.common``'s counter; None
+        one pair of ``tokens_per_pair`` tokens (``pairvo.pipelines.baselines.common``'s counter; None
         without it). The feature stage is not included (the report times it separately)."""
         summary = {}
         try:
@@ -112,7 +113,7 @@ class ShippedMethod(LstmMethod):
 
     def cost(self) -> dict:
         """:meth:`LstmMethod.cost` with the parameters and training wall time from the card
-        (``parameters``, ``wall_time_s``: its training run's summary, :func:`pipelines.corpus.ship.model_card`):
+        (``parameters``, ``wall_time_s``: its training run's summary, :func:`pairvo.pipelines.corpus.ship.model_card`):
         a shipped folder has no summary.json."""
         out = super().cost()
         if self.card.get("parameters") is not None:
@@ -125,10 +126,10 @@ def shipped_mismatch(meta: dict, manifest: dict, tokens_per_pair: int) -> str | 
     """Why a shipped model (its metadata ``meta``) cannot be scored on the report's dataset
     (``manifest``, loaded at ``tokens_per_pair`` tokens), or None: its feature columns, its tokens per
     pair, its extraction preset (by content) and its camera width (within
-    :data:`models.session.RESIZE_TOLERANCE` of every test sequence's) must be the dataset's."""
-    from features.schema import SCHEMA_VERSION
-    from models.feature_spec import check_spec, features_mismatch
-    from models.session import RESIZE_TOLERANCE
+    :data:`pairvo.models.session.RESIZE_TOLERANCE` of every test sequence's) must be the dataset's."""
+    from pairvo.features.schema import SCHEMA_VERSION
+    from pairvo.models.feature_spec import check_spec, features_mismatch
+    from pairvo.models.session import RESIZE_TOLERANCE
 
     spec = meta.get("feature_spec") or {}
     try:
@@ -158,8 +159,8 @@ def shipped_method_for(
     ``root`` / ``$PAIRVO_PRETRAINED``), nothing trained; {} when it is missing or its feature spec does
     not match the report's dataset, with a warning logged and a line appended to ``notes`` (the
     report's notes): a model is never scored on features it was not trained on."""
-    from features.dataset import read_manifest
-    from models.pretrained import read_card, shipped_dir
+    from pairvo.features.dataset import read_manifest
+    from pairvo.models.pretrained import read_card, shipped_dir
 
     why = None
     try:
@@ -180,7 +181,7 @@ def shipped_method_for(
 def lstm_macs_per_pair(net, meta: dict) -> int | None:
     """MACs of pairvo's network for one pair, by the baselines' counter where it exists; else None."""
     try:
-        from pipelines.baselines import common  # imports torch; a missing counter is allowed (None)
+        from pairvo.pipelines.baselines import common  # imports torch; a missing counter is allowed (None)
     except ImportError:
         return None
     budget = int(meta["feature_spec"]["tokens_per_pair"])
@@ -219,7 +220,7 @@ def fit_baselines_for(
     → {name: fitted baseline}. ``seed``: every baseline whose config has a ``seed`` (the DeepVO
     family) is fitted with this one instead of its own (the fingerprint covers the config, so each
     seed keeps its own folder); ``seeded_only``: only those (the others are deterministic)."""
-    from pipelines.baselines import build_baseline, fit_baselines, load_baseline, load_baselines_config  # torch
+    from pairvo.pipelines.baselines import build_baseline, fit_baselines, load_baseline, load_baselines_config  # torch
 
     settings = load_baselines_config(config.baselines)
     wanted = {m: settings.get(m, {}) for m in config.methods if m not in PAIRVO_METHODS}

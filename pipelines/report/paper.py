@@ -9,10 +9,10 @@ from typing import Any
 
 import numpy as np
 
-from core.metrics import MIN_STEP_M, MOTION_TYPES
-from pipelines.report.config import ReportConfig
-from pipelines.report.methods import FEATURE_STAGE_METHODS
-from pipelines.report.results import ReportResults
+from pairvo.core.metrics import MIN_STEP_M, MOTION_TYPES
+from pairvo.pipelines.report.config import ReportConfig
+from pairvo.pipelines.report.methods import FEATURE_STAGE_METHODS
+from pairvo.pipelines.report.results import ReportResults
 
 logger = logging.getLogger("pairvo.report")
 
@@ -160,10 +160,10 @@ def paper_sections(
     feature_timing: dict | None = None,
 ) -> dict:
     """results.json's ``paper_by_sequence``, ``motion_subsets``, ``day_night`` and ``cost`` (keyword
-    arguments of :class:`~pipelines.report.results.ReportResults`), from ``results.cells``.
+    arguments of :class:`~pairvo.pipelines.report.results.ReportResults`), from ``results.cells``.
 
-    ``costs``: {method: {train scenario: :func:`~pipelines.report.methods.method_cost`}};
-    ``feature_timing``: :func:`~pipelines.report.data.feature_stage_timing`."""
+    ``costs``: {method: {train scenario: :func:`~pairvo.pipelines.report.methods.method_cost`}};
+    ``feature_timing``: :func:`~pairvo.pipelines.report.data.feature_stage_timing`."""
     cells = {(c["method"], c["train"], c["test"]): c for c in results.cells}
     rows, subsets = _by_sequence_and_subsets(results, config, cells, model_from_real)
     return {

@@ -1,5 +1,5 @@
 """The report's results object: what the grid found, as results.json holds it, and what the
-renderers read (:mod:`pipelines.report.markdown`, :mod:`pipelines.report.html_page`)."""
+renderers read (:mod:`pairvo.pipelines.report.markdown`, :mod:`pairvo.pipelines.report.html_page`)."""
 
 from __future__ import annotations
 
@@ -10,8 +10,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from pipelines.report.config import ReportConfig
-from pipelines.report.methods import DESCRIPTIONS, ORACLES
+from pairvo.pipelines.report.config import ReportConfig
+from pairvo.pipelines.report.methods import DESCRIPTIONS, ORACLES
 
 #: the optional sections, written to results.json only when the grid produced them
 _OPTIONAL = ("illumination_comparison", "seed_spread", "road_cue")
@@ -22,7 +22,7 @@ class ReportResults:
     """Everything the report shows. The fields up to ``road_cue`` are results.json
     (:meth:`to_dict`, in this order); ``figures`` and ``stage_seconds`` are this run's own.
 
-    ``cells``: one :meth:`pipelines.report.scoring.Cell.to_dict` per method × train × test;
+    ``cells``: one :meth:`pairvo.pipelines.report.scoring.Cell.to_dict` per method × train × test;
     ``test_sets``: {name: {"data": synthetic | real | derived, "sequences": [names], "pairs": n}}."""
 
     generated: str = ""
@@ -42,9 +42,9 @@ class ReportResults:
     cost: dict | None = None
     illumination: dict | None = None
     illumination_comparison: dict | None = None
-    #: the spread over training seeds (:func:`pipelines.report.spread.seed_spread`); None: one seed
+    #: the spread over training seeds (:func:`pairvo.pipelines.report.spread.seed_spread`); None: one seed
     seed_spread: dict | None = None
-    #: each real clip's road-cue ratio (:func:`pipelines.report.road_cue.road_cue_ratios`); None: no real clip
+    #: each real clip's road-cue ratio (:func:`pairvo.pipelines.report.road_cue.road_cue_ratios`); None: no real clip
     road_cue: dict | None = None
     #: {"matrices": [png], "trajectories": [png]}: the figures the HTML page embeds
     figures: dict[str, list[Path]] = field(default_factory=lambda: {"matrices": [], "trajectories": []})
@@ -146,7 +146,7 @@ def _real_goals(config: ReportConfig, cell, model_from_real: str) -> list[dict]:
 
 def method_table(config: ReportConfig, descriptions: dict[str, str]) -> dict[str, dict]:
     """results.json's ``methods``: {name: {"oracle", "description"}}; ``descriptions`` (a method's
-    own, for one :data:`~pipelines.report.methods.DESCRIPTIONS` lacks) fill the gaps."""
+    own, for one :data:`~pairvo.pipelines.report.methods.DESCRIPTIONS` lacks) fill the gaps."""
     out = {m: {"oracle": m in ORACLES, "description": DESCRIPTIONS.get(m, "")} for m in config.methods}
     for m, d in descriptions.items():
         out[m]["description"] = d
@@ -163,7 +163,7 @@ def notes(config: ReportConfig) -> list[str]:
         "Every model works in camera heights; metres come from the camera height: the rendered sequence's "
         f"true height (its camera_height column), {config.real.camera_height_m} m "
         "(real.camera_height_m) for the real clips. ground_plane's step is the smoothed road-plane cue "
-        "(features.road_plane) × that height.",
+        "(pairvo.features.road_plane) × that height.",
         "Metric ATE uses SE(3) alignment only (the method must find scale itself); Sim(3) ATE is given beside it.",
         "Drift is the final position error, in % of the ground-truth path length, of the estimate anchored at "
         "the first ground-truth pose (gt_0 · est_0⁻¹ · est_i) with no alignment; results.json also keeps the "
@@ -189,7 +189,7 @@ def _real_note(config: ReportConfig) -> str:
         "photometry): kitti_derived_night_dim, darkened uniformly, gain-noised and blurred; "
         "kitti_derived_night_lit, the day image relit before the same sensor chain by a headlight cone on the "
         "road ahead, pools under street lamps placed in the world along the ground-truth path, and the lamp "
-        "heads saturated with bloom (a road-plane photometric approximation, pipelines.report.derived). All "
+        "heads saturated with bloom (a road-plane photometric approximation, pairvo.pipelines.report.derived). All "
         "other test sets are rendered (synthetic)."
     )
 

@@ -4,7 +4,7 @@ tracked points (``road_step_fused``, what ground_plane_tracked and the LSTM's pr
 
 A ratio of 1 is a cue that gives metres once multiplied by the camera height; the report states
 each real clip's median ratio and median |ratio − 1| from the clip's own feature tables (the pair
-columns :mod:`models.sentences` builds from them). :func:`step_ratio_stats` is the one summary of
+columns :mod:`pairvo.models.sentences` builds from them). :func:`step_ratio_stats` is the one summary of
 the ratio (the road cue benchmarks use it too)."""
 
 from __future__ import annotations
@@ -13,9 +13,9 @@ from typing import Any
 
 import numpy as np
 
-from pipelines.baselines.common import pair_column
+from pairvo.pipelines.baselines.common import pair_column
 
-#: the cue columns the report summarises (pair columns of :data:`models.feature_spec.PAIR_FEATURES`)
+#: the cue columns the report summarises (pair columns of :data:`pairvo.models.feature_spec.PAIR_FEATURES`)
 CUE_COLUMNS = ("road_step", "road_step_fused")
 
 
@@ -38,7 +38,7 @@ def step_ratio_stats(step: Any, true: Any, height: float, use: Any = None) -> di
 def road_cue_ratios(test_sets: dict[str, list], kinds: dict[str, str], height: float) -> dict[str, dict]:
     """{real set: {"data": "real", "camera_height_m", "pairs", and :func:`step_ratio_stats` of each
     of :data:`CUE_COLUMNS`}} over every sequence of each test set of kind "real" (``test_sets``:
-    {name: [:class:`pipelines.baselines.BaselineSequence`]}, their pair columns and metric targets)."""
+    {name: [:class:`pairvo.pipelines.baselines.BaselineSequence`]}, their pair columns and metric targets)."""
     out = {}
     for name, seqs in test_sets.items():
         if kinds.get(name) != "real" or not seqs:

@@ -7,9 +7,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from core.evaluation import evaluate_poses
-from core.metrics import MOTION_TYPES, TURN_THRESHOLD_DEG_S, Alignment, PaperErrors, align, ate_errors
-from core.scenarios import SCENARIOS
+from pairvo.core.evaluation import evaluate_poses
+from pairvo.core.metrics import MOTION_TYPES, TURN_THRESHOLD_DEG_S, Alignment, PaperErrors, align, ate_errors
+from pairvo.core.scenarios import SCENARIOS
 
 #: the per-sequence figures a cell averages over its sequences
 HEADLINE = ("ate_se3_m", "ate_sim3_m", "drift_pct", "speed_rmse_mps", "t_err_pct", "r_err_deg_per_100m", "ms_per_frame")
@@ -20,10 +20,10 @@ def score(
 ) -> dict:
     """The report's numbers for one sequence of (N, 4, 4) ground-truth and estimated poses and (N,)
     timestamps [s]: metric (SE(3)) and Sim(3) ATE, drift, speed, KITTI, the paper's per-pair RMSE of
-    translation [%] and rotation [°] (``t_rmse_pct``, ``r_rmse_deg``; :func:`core.metrics.paper_errors`,
+    translation [%] and rotation [°] (``t_rmse_pct``, ``r_rmse_deg``; :func:`pairvo.core.metrics.paper_errors`,
     metric, unaligned) and the same on the straight and the turning pairs (``motion_subsets``).
 
-    ``drift_pct`` is anchored and unaligned (:func:`core.metrics.final_drift_pct`); the
+    ``drift_pct`` is anchored and unaligned (:func:`pairvo.core.metrics.final_drift_pct`); the
     SE(3)-aligned final error is kept beside it as ``drift_se3_pct``."""
     m = evaluate_poses(gt, est, Alignment.SE3, stamps, turn_threshold_deg_s=turn_threshold_deg_s)
     sim, _ = align(gt, est, Alignment.SIM3)

@@ -12,10 +12,10 @@ from collections.abc import Iterable, Sequence
 
 import numpy as np
 
-from core.scenarios import TRAIN_SCENARIOS
-from pipelines.report.results import ReportResults
-from pipelines.report.scoring import Cell, generalization
-from pipelines.report.tables import Table, fmt
+from pairvo.core.scenarios import TRAIN_SCENARIOS
+from pairvo.pipelines.report.results import ReportResults
+from pairvo.pipelines.report.scoring import Cell, generalization
+from pairvo.pipelines.report.tables import Table, fmt
 
 SPREAD_TITLE = "Spread over seeds: headline figures, mean ± std"
 SPREAD_GENERALIZATION_TITLE = "Spread over seeds: generalization figure (cross / in-scenario ATE), mean ± std"
@@ -82,7 +82,7 @@ def seed_spread(seed_cells: dict[int, list[Cell]], seeded: set[str], methods: It
 
     → {"seeds": [...], "cells": [:func:`cell_spread` per method × train × test, the first seed's
     order], "generalization_ate": {method: :func:`stats` of the per-seed
-    :func:`~pipelines.report.scoring.generalization` figure + "seeds", "deterministic"}}."""
+    :func:`~pairvo.pipelines.report.scoring.generalization` figure + "seeds", "deterministic"}}."""
     if len(seed_cells) < 2:
         return None
     seeds = list(seed_cells)

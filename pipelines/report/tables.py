@@ -1,5 +1,5 @@
 """The report's tables as rows of text, built once from the results object for both renderers
-(:mod:`pipelines.report.markdown`, :mod:`pipelines.report.html_page`): each a :class:`Table`."""
+(:mod:`pairvo.pipelines.report.markdown`, :mod:`pairvo.pipelines.report.html_page`): each a :class:`Table`."""
 
 from __future__ import annotations
 
@@ -7,12 +7,12 @@ from typing import NamedTuple
 
 import numpy as np
 
-from core.metrics import MIN_STEP_M, MOTION_TYPES, TURN_THRESHOLD_DEG_S
-from core.scenarios import TRAIN_SCENARIOS
-from pipelines.report.data import NA
-from pipelines.report.paper import DAY_NIGHT_KEYS
-from pipelines.report.results import ReportResults
-from pipelines.report.road_cue import CUE_COLUMNS
+from pairvo.core.metrics import MIN_STEP_M, MOTION_TYPES, TURN_THRESHOLD_DEG_S
+from pairvo.core.scenarios import TRAIN_SCENARIOS
+from pairvo.pipelines.report.data import NA
+from pairvo.pipelines.report.paper import DAY_NIGHT_KEYS
+from pairvo.pipelines.report.results import ReportResults
+from pairvo.pipelines.report.road_cue import CUE_COLUMNS
 
 
 class Table(NamedTuple):
@@ -210,7 +210,7 @@ def _cost_caption(results: ReportResults) -> str:
     cost = results.cost or {}
     fs = cost.get("feature_stage") or {}
     timing = (
-        f"the streaming feature stage (features.pair.PairStream, preset {fs.get('feature_preset')}) timed once "
+        f"the streaming feature stage (pairvo.features.pair.PairStream, preset {fs.get('feature_preset')}) timed once "
         f"on {fs.get('set')} ({fs.get('frames')} frames, decoding excluded), {fs.get('ms_per_frame', 0.0):.1f} ms "
         "per frame, counted for every method that reads matched pairs"
         if fs
@@ -287,7 +287,7 @@ def comparison_rows(comparison: dict) -> tuple[list[str], list[list[str]]]:
 def _comparison_caption(comparison: dict) -> str:
     comp = comparison or {}
     return (
-        f"Each real / derived test set streamed through the feature stage (features.pair.PairStream) once per "
+        f"Each real / derived test set streamed through the feature stage (pairvo.features.pair.PairStream) once per "
         f"normalisation, everything else as the feature dataset's preset ({comp.get('feature_preset')}; its own "
         f'setting is marked "(preset)"); {comp.get("seconds", 0.0):.0f} s in all. Medians per pair; E inliers: '
         "the essential matrix's RANSAC inliers; rotation and translation-direction error of each pair's E motion "

@@ -13,10 +13,10 @@ from enum import Enum
 
 import numpy as np
 
-import configs
-from core.config import fingerprint, to_plain
-from core.errors import ConfigError, InputError
-from core.limits import FPS_RANGE, MAX_FPS, MIN_FPS, check_camera_height
+from pairvo import configs
+from pairvo.core.config import fingerprint, to_plain
+from pairvo.core.errors import ConfigError, InputError
+from pairvo.core.limits import FPS_RANGE, MAX_FPS, MIN_FPS, check_camera_height
 
 from ..readers import CameraIntrinsics
 
@@ -40,7 +40,7 @@ class TrajectorySource(str, Enum):
 
 
 class Motion(str, Enum):
-    """What the procedural trajectory does (:func:`pipelines.synth.trajectory.procedural_window`)."""
+    """What the procedural trajectory does (:func:`pairvo.pipelines.synth.trajectory.procedural_window`)."""
 
     DRIVE = "drive"  # smooth random speed within [speed_min, speed_max] (the default)
     STOP_AND_GO = "stop_and_go"  # cruise, brake to a standstill, stand, pull away from rest, again
@@ -455,7 +455,7 @@ class SynthConfig:
                 what = "positive heights" if limit is None else f"angles within ±{limit:g}°"
                 raise ConfigError(f"camera.{name} must be [lo, hi] with lo <= hi, {what}, got {list(v)!r}")
         for name, values in (("height_m", (c.height_m,)), ("height_m_range", c.height_m_range)):
-            for metres in values:  # the range every reader of a camera height accepts (core.limits)
+            for metres in values:  # the range every reader of a camera height accepts (pairvo.core.limits)
                 try:
                     check_camera_height(metres, what=f"camera.{name}")
                 except InputError as exc:

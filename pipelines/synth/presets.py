@@ -1,7 +1,7 @@
 """The renderer's presets (``configs/synth/<scenario>.yaml``) → a validated :class:`~.config.SynthConfig`,
 and the paired-night configuration built from two of them.
 
-A preset is read through :func:`configs.load_yaml` and built with :func:`core.config.build`, so an
+A preset is read through :func:`configs.load_yaml` and built with :func:`pairvo.core.config.build`, so an
 unknown section or key fails with ``file:line`` and the closest valid name. Numbers are taken as
 their field's type, as the renderer has always read them: a YAML ``2`` for a float field is ``2.0``,
 ``3.0`` for an integer field is ``3`` (``3.5`` is refused), lists of lists are tuples of tuples.
@@ -16,11 +16,11 @@ from enum import Enum
 from pathlib import Path
 from typing import Any
 
-import configs
-from core.config import Located, build, closest, where
-from core.errors import ConfigError, InputError
-from core.inputs import Expect, check_input
-from core.scenarios import Scenario
+from pairvo import configs
+from pairvo.core.config import Located, build, closest, where
+from pairvo.core.errors import ConfigError, InputError
+from pairvo.core.inputs import Expect, check_input
+from pairvo.core.scenarios import Scenario
 
 from .config import CameraConfig, Lighting, PhotometryConfig, SceneConfig, SynthConfig, TrajectoryConfig
 
@@ -54,7 +54,7 @@ def _typed_value(default: Any, value: Any) -> Any:
 
 def _typed_section(cls: type, data: Any, section: str, source: str | None) -> Any:
     """A section's mapping with each known key's value typed as ``cls``' default for it (file and
-    lines kept); anything else is left for :func:`core.config.build` to refuse."""
+    lines kept); anything else is left for :func:`pairvo.core.config.build` to refuse."""
     if not isinstance(data, Mapping):
         return data
     defaults, fields = cls(), {f.name for f in dataclasses.fields(cls)}
@@ -162,7 +162,7 @@ def paired_night_config(
     """The configuration of ``day``'s paired night: ``day``'s camera, trajectory and scene sections with
     ``night``'s photometry (the night preset's by default), named ``<day>_night``.
 
-    Rendered with :func:`pipelines.synth.sequences.synthesize_paired_night`, each sequence drives the day
+    Rendered with :func:`pairvo.pipelines.synth.sequences.synthesize_paired_night`, each sequence drives the day
     sequence of the same split, index and seed: the same scene seed, so the same trajectory (poses and
     times), camera mount, textures, static layout and traffic; only the lighting differs. The night
     photometry's street lamps (a pole with an emissive head every ``lamp_spacing`` m along the right

@@ -1,7 +1,7 @@
 """Render synthetic monocular sequences with exact ground truth: the library of the ``synthesize`` job.
 
 :func:`synthesize` writes ``OUT/<scenario>/<split>/<NN>/`` per sequence
-(KITTI layout plus depth, object ids and ``scene.json``; see :mod:`pipelines.synth.writer`)
+(KITTI layout plus depth, object ids and ``scene.json``; see :mod:`pairvo.pipelines.synth.writer`)
 and returns the split folder. Sequences render in parallel, one EGL context per worker
 process; a complete sequence with the same fingerprint is skipped, a different one refused
 unless ``overwrite``.
@@ -11,7 +11,7 @@ unless ``overwrite``.
 :func:`synthesize_paired_night` (CLI ``--night-route``) renders a day scenario's *paired night*:
 ``OUT/<day>_night/<split>/<NN>`` drives ``OUT/<day>/<split>/<NN>``'s route with its timing, camera
 mount, scene layout and traffic, under the night preset's lighting (see
-:func:`pipelines.synth.presets.paired_night_config`).
+:func:`pairvo.pipelines.synth.presets.paired_night_config`).
 
     synthesize --scenario open_road --night-route --split test --frames 120 --seed 0 --out data/synth
 """
@@ -30,8 +30,8 @@ from typing import TYPE_CHECKING
 
 from tqdm import tqdm
 
-from core.errors import ConfigError, InputError
-from pipelines.common import guards
+from pairvo.core.errors import ConfigError, InputError
+from pairvo.pipelines.common import guards
 
 from .config import Split, SynthConfig, TrajectorySource
 from .presets import load_preset, paired_night_config
@@ -48,7 +48,7 @@ _progress_queue: Queue[int] | None = None  # a worker's queue of rendered-frame 
 
 
 def _init_worker(parent_pid: int, q: Queue[int]) -> None:
-    """Pool initializer: die with the parent (:func:`pipelines.common.guards.die_with_parent`) and keep
+    """Pool initializer: die with the parent (:func:`pairvo.pipelines.common.guards.die_with_parent`) and keep
     the progress queue (inherited at start, which a Manager's server process is not needed for)."""
     global _progress_queue
     guards.die_with_parent(parent_pid)
@@ -129,7 +129,7 @@ def synthesize(
         for i in range(int(sequences))
     ]
     for t in tasks:
-        # left by a killed run (a clean stop removes its own): core.atomic.atomic_dir's temporary siblings
+        # left by a killed run (a clean stop removes its own): pairvo.core.atomic.atomic_dir's temporary siblings
         for stale in [*split_dir.glob(f".{t.name}.tmp-*"), *split_dir.glob(f".{t.name}.old-*")]:
             shutil.rmtree(stale, ignore_errors=True)
         if existing_state(t) == "different" and not overwrite:

@@ -16,9 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
-from core.errors import ConfigError, InputError
-from core.geometry import invert_pose, make_pose, matrix_to_rotvec, path_lengths, rotvec_to_matrix
-from core.trajectory_io import read_kitti_poses
+from pairvo.core.errors import ConfigError, InputError
+from pairvo.core.geometry import invert_pose, make_pose, matrix_to_rotvec, path_lengths, rotvec_to_matrix
+from pairvo.core.trajectory_io import read_kitti_poses
 
 from .config import Motion, Split, TrajectoryConfig, TrajectorySource
 

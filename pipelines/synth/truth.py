@@ -9,7 +9,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from core.errors import InputError
+from pairvo.core.errors import InputError
 
 from ..readers import CameraIntrinsics
 

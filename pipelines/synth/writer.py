@@ -1,6 +1,6 @@
 """One synthetic sequence from seed to folder: trajectory, scene, frames, truth, atomically written.
 
-Layout (KITTI odometry, so :class:`~pipelines.readers.KittiReader` reads it)::
+Layout (KITTI odometry, so :class:`~pairvo.pipelines.readers.KittiReader` reads it)::
 
     NN/image_0/000000.png    8-bit grayscale
     NN/depth/000000.png      uint16, z in metres × 256, 0 = no geometry (sky)
@@ -15,12 +15,12 @@ and, with the photometry's lighting draw on (``dusk_range``), its drawn lighting
 A *paired night* sequence (:attr:`SequenceTask.paired_day` set) drives a day scenario's sequence: its
 scene seed is the day sequence's (drawn from the day scenario's name), so trajectory, times, camera mount,
 textures, static layout and traffic are the day sequence's; only the photometry differs (plus the street
-lamps the night photometry places: see :func:`pipelines.synth.presets.paired_night_config`). Its
+lamps the night photometry places: see :func:`pairvo.pipelines.synth.presets.paired_night_config`). Its
 ``scene.json`` carries ``paired_with`` (the day sequence's scenario, split, sequence, scene seed and
 fingerprint).
 
 The sequence is written into a temporary sibling of its final place (``.NN.tmp-xxxx``,
-:func:`core.atomic.atomic_dir`) and renamed when complete; ``scene.json`` (with the fingerprint) is
+:func:`pairvo.core.atomic.atomic_dir`) and renamed when complete; ``scene.json`` (with the fingerprint) is
 the last file written.
 """
 
@@ -37,10 +37,10 @@ from pathlib import Path
 
 import numpy as np
 
-from core.atomic import atomic_dir
-from core.config import fingerprint
-from core.errors import ConfigError, InputError
-from core.trajectory_io import write_kitti
+from pairvo.core.atomic import atomic_dir
+from pairvo.core.config import fingerprint
+from pairvo.core.errors import ConfigError, InputError
+from pairvo.core.trajectory_io import write_kitti
 
 from ..readers import CameraIntrinsics
 from .config import GENERATOR_VERSION, PhotometryConfig, Split, SynthConfig

@@ -2,7 +2,7 @@
 folder out).
 
 A run folder is keyed by the fingerprint of everything that decides its content — the resolved
-config, the model code (:func:`models.feature_spec.code_version`), the feature dataset's fingerprint and
+config, the model code (:func:`pairvo.models.feature_spec.code_version`), the feature dataset's fingerprint and
 schema version, and the training sequences — so a second call with the same inputs reuses the
 finished run instead of training again (``overwrite`` retrains). Training happens in a temporary
 folder that is renamed when complete.
@@ -17,16 +17,16 @@ from pathlib import Path
 
 import numpy as np
 
-from core.atomic import atomic_dir
-from core.config import fingerprint
-from core.errors import ConfigError, InputError
-from features.dataset import no_sequences, read_manifest, sequence_config
-from features.pair import FeatureConfig
-from features.preset import load_preset
-from models.data import load_split
-from models.feature_spec import code_version, feature_spec
-from pipelines.common import guards
-from pipelines.dataset.presets import refuse_mixed_presets, used_features
+from pairvo.core.atomic import atomic_dir
+from pairvo.core.config import fingerprint
+from pairvo.core.errors import ConfigError, InputError
+from pairvo.features.dataset import no_sequences, read_manifest, sequence_config
+from pairvo.features.pair import FeatureConfig
+from pairvo.features.preset import load_preset
+from pairvo.models.data import load_split
+from pairvo.models.feature_spec import code_version, feature_spec
+from pairvo.pipelines.common import guards
+from pairvo.pipelines.dataset.presets import refuse_mixed_presets, used_features
 
 from .scenario import ScenarioConfig
 
@@ -91,7 +91,7 @@ def check_dataset_preset(manifest: dict, preset: str, features: Path, scenarios:
 
 def train_lstm(conf: ScenarioConfig, overwrite: bool = False, progress: bool = True) -> Path:
     """Train (or reuse) the run described by ``conf``; returns the run folder."""
-    from models.train import fit  # torch and lightning only when training
+    from pairvo.models.train import fit  # torch and lightning only when training
 
     features = Path(conf.features)
     runs_folder = guards.Output(Path(conf.runs), "the runs folder", folder=True)

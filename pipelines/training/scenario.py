@@ -1,10 +1,10 @@
 """A scenario config of ``train-lstm`` (``configs/scenarios/<name>.yaml`` or a YAML file) → a frozen
 :class:`ScenarioConfig`, checked when it is read.
 
-The file's ``train:`` section is a :class:`models.train_config.TrainConfig`; its top-level ``net:``
+The file's ``train:`` section is a :class:`pairvo.models.train_config.TrainConfig`; its top-level ``net:``
 (MotionNet options) and ``trainer:`` (Lightning Trainer arguments) sections are that config's
 ``net`` and ``trainer``. Unknown keys fail with ``file:line`` and the closest valid key
-(:func:`core.config.build`); a missing required key names the file.
+(:func:`pairvo.core.config.build`); a missing required key names the file.
 """
 
 from __future__ import annotations
@@ -16,14 +16,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import configs
-from core.config import Located, build, check_keys, to_plain, where
-from core.errors import ConfigError, InputError
-from core.limits import check_camera_height
-from models.data import DEFAULT_CAMERA_HEIGHT
-from models.feature_spec import PAIR_FEATURES, TOKEN_FEATURES, default_net_config
-from models.net_config import MotionNetConfig
-from models.train_config import TrainConfig
+from pairvo import configs
+from pairvo.core.config import Located, build, check_keys, to_plain, where
+from pairvo.core.errors import ConfigError, InputError
+from pairvo.core.limits import check_camera_height
+from pairvo.models.data import DEFAULT_CAMERA_HEIGHT
+from pairvo.models.feature_spec import PAIR_FEATURES, TOKEN_FEATURES, default_net_config
+from pairvo.models.net_config import MotionNetConfig
+from pairvo.models.train_config import TrainConfig
 
 #: MotionNet options the feature dataset sets (its column counts), never a config's
 DATASET_NET_KEYS = ("token_dim", "pair_dim")
@@ -69,7 +69,7 @@ class ScenarioConfig:
         if int(self.tokens_per_pair) < 1:
             raise ValueError(f"tokens_per_pair must be >= 1, got {self.tokens_per_pair}")
         object.__setattr__(self, "tokens_per_pair", int(self.tokens_per_pair))
-        try:  # the range every reader of a camera height accepts (core.limits)
+        try:  # the range every reader of a camera height accepts (pairvo.core.limits)
             height = check_camera_height(self.camera_height_m, what="camera_height_m")
         except InputError as exc:
             raise ValueError(exc.what) from None
@@ -104,8 +104,8 @@ class ScenarioConfig:
         return dataclasses.replace(self, **changes)
 
     def train_config(self) -> TrainConfig:
-        """What :func:`models.train.fit` is given: ``train`` with the net options over the defaults
-        that point into the pair columns (:func:`models.feature_spec.default_net_config`)."""
+        """What :func:`pairvo.models.train.fit` is given: ``train`` with the net options over the defaults
+        that point into the pair columns (:func:`pairvo.models.feature_spec.default_net_config`)."""
         return dataclasses.replace(
             self.train, net={**default_net_config(), **to_plain(self.train.net)}, trainer=to_plain(self.train.trainer)
         )
@@ -119,8 +119,8 @@ class ScenarioConfig:
 
 def check_net_options(net: Mapping[str, Any], source: str | None = None) -> None:
     """ConfigError for a MotionNet option that does not exist (naming the closest), has the wrong
-    type or is out of range, as :func:`core.config.build` says it for any config: the options
-    over the defaults, built into a :class:`~models.net_config.MotionNetConfig` for this
+    type or is out of range, as :func:`pairvo.core.config.build` says it for any config: the options
+    over the defaults, built into a :class:`~pairvo.models.net_config.MotionNetConfig` for this
     dataset's columns. ``source``: where they came from (a file; ``--net KEY=VALUE``)."""
     for key in DATASET_NET_KEYS:
         if key in net:
@@ -143,7 +143,7 @@ def scenario_config_path(scenario: str | os.PathLike) -> Path:
 
 
 def scenario_config(data: Mapping[str, Any], source: str | None = None) -> ScenarioConfig:
-    """A scenario config's mapping (a :class:`~core.config.Located` one from its file) → ScenarioConfig."""
+    """A scenario config's mapping (a :class:`~pairvo.core.config.Located` one from its file) → ScenarioConfig."""
     source = getattr(data, "source", None) or source
     for key in REQUIRED_KEYS:
         if key not in data:

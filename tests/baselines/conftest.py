@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from pipelines.baselines import load_baseline_sequences
+from pairvo.pipelines.baselines import load_baseline_sequences
 
 
 @pytest.fixture(scope="session")

@@ -5,7 +5,7 @@ import csv
 import numpy as np
 import pytest
 
-from pipelines.baselines import DeepVO, load_baseline
+from pairvo.pipelines.baselines import DeepVO, load_baseline
 
 # small enough for a few seconds on 2 cores, big enough for several steps per epoch
 CONF = {

@@ -7,8 +7,8 @@ import pytest
 import torch
 from torch import nn
 
-from core.errors import ConfigError
-from pipelines.baselines import (
+from pairvo.core.errors import ConfigError
+from pairvo.pipelines.baselines import (
     BaselineKind,
     DeepVO,
     TemporalHead,
@@ -18,8 +18,8 @@ from pipelines.baselines import (
     load_baseline,
     motion_net_macs_per_pair,
 )
-from pipelines.baselines.common import plain
-from pipelines.baselines.deepvo_data import sequence_frames, window_plan
+from pairvo.pipelines.baselines.common import plain
+from pairvo.pipelines.baselines.deepvo_data import sequence_frames, window_plan
 
 # as tests/baselines/test_deepvo.py: a few seconds on 2 cores
 CONF = {
@@ -163,7 +163,7 @@ def test_count_macs_by_hand():
 
 
 def test_macs_of_pairvos_motion_net():
-    from models.net import MotionNet, MotionNetConfig
+    from pairvo.models.net import MotionNet, MotionNetConfig
 
     net = MotionNet(
         MotionNetConfig(

@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 from sklearn.linear_model import LinearRegression
 
-from core.errors import ConfigError
-from pipelines.baselines import FlowSpeedRegression, load_baseline
-from pipelines.baselines.common import geometry_prior, gt_speeds, pair_dt, rolling_mean
-from pipelines.baselines.flow_speed import fit_no_intercept, road_mask
+from pairvo.core.errors import ConfigError
+from pairvo.pipelines.baselines import FlowSpeedRegression, load_baseline
+from pairvo.pipelines.baselines.common import geometry_prior, gt_speeds, pair_dt, rolling_mean
+from pairvo.pipelines.baselines.flow_speed import fit_no_intercept, road_mask
 
 
 def test_single_parameter_fits_a_linear_relation_exactly():

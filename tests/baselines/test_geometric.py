@@ -5,10 +5,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-from features.schema import PairStatus
-from models.feature_spec import PAIR_FEATURES
-from pipelines.baselines import BaselineSequence, GeometricVO, build_baseline, load_baseline
-from pipelines.baselines.common import geometry_prior, gt_speeds
+from pairvo.features.schema import PairStatus
+from pairvo.models.feature_spec import PAIR_FEATURES
+from pairvo.pipelines.baselines import BaselineSequence, GeometricVO, build_baseline, load_baseline
+from pairvo.pipelines.baselines.common import geometry_prior, gt_speeds
 
 
 def _flag(seq: BaselineSequence, k: int, status: PairStatus) -> BaselineSequence:

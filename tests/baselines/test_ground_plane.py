@@ -9,11 +9,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from core.errors import ConfigError
-from core.geometry import compose_relative, path_lengths
-from models.feature_spec import PAIR_FEATURES
-from models.windows import SequenceTensors
-from pipelines.baselines import (
+from pairvo.core.errors import ConfigError
+from pairvo.core.geometry import compose_relative, path_lengths
+from pairvo.models.feature_spec import PAIR_FEATURES
+from pairvo.models.windows import SequenceTensors
+from pairvo.pipelines.baselines import (
     BaselineSequence,
     GeometricVO,
     ScaleSource,
@@ -22,8 +22,8 @@ from pipelines.baselines import (
     load_baseline_sequences,
     load_baselines_config,
 )
-from pipelines.baselines.common import pair_column
-from pipelines.baselines.geometric import road_plane_steps
+from pairvo.pipelines.baselines.common import pair_column
+from pairvo.pipelines.baselines.geometric import road_plane_steps
 
 H = 1.65
 DT = 0.1
@@ -45,7 +45,7 @@ def _sequence(steps, height=H, inv_d=None, n_inliers=None, name="synthetic/seq_0
     heights = np.broadcast_to(np.asarray(height, np.float64), (P,)).copy()
     inv_d = steps / heights if inv_d is None else np.asarray(inv_d, np.float64)
     n_inliers = np.full(P, 200) if n_inliers is None else np.asarray(n_inliers)
-    has = np.isfinite(inv_d)  # as models.sentences.pair_features writes them: 0 where there is no plane
+    has = np.isfinite(inv_d)  # as pairvo.models.sentences.pair_features writes them: 0 where there is no plane
     pairs[:, PAIR_FEATURES.index("road_step")] = np.where(has, inv_d, 0.0)
     pairs[:, PAIR_FEATURES.index("log_n_road")] = np.where(has, np.log1p(n_inliers), 0.0)
     tensors = SequenceTensors(
@@ -143,8 +143,8 @@ def test_doubled_camera_height_doubles_the_path(model):
 
 
 def test_the_report_lists_it():
-    from pipelines.report.config import known_methods, load_report_config
-    from pipelines.report.methods import DESCRIPTIONS
+    from pairvo.pipelines.report.config import known_methods, load_report_config
+    from pairvo.pipelines.report.methods import DESCRIPTIONS
 
     conf = load_report_config("configs/report.yaml")
     assert conf.methods.index("ground_plane") == conf.methods.index("geometric") + 1
@@ -166,7 +166,7 @@ def test_load_baseline_sequences_carries_the_cue_and_the_heights(tiny_features):
 
 
 def test_the_tracked_variant_steps_by_the_fused_cue_and_falls_back_before_it():
-    from pipelines.baselines.geometric import tracked_road_steps
+    from pairvo.pipelines.baselines.geometric import tracked_road_steps
 
     steps = tracked_road_steps(np.array([0.0, 0.5, 0.6]), np.full(3, 2.0), np.full(3, 7.0))
     assert steps.tolist() == [7.0, 1.0, 1.2]  # before the first road plane: the fallback (mean speed × dt)

@@ -2,9 +2,9 @@ from __future__ import annotations
 
 import pytest
 
-from core.errors import InputError
-from pipelines.baselines import BaselineKind, build_baseline, fit_baselines, load_baseline, load_baselines_config
-from pipelines.baselines.common import plain
+from pairvo.core.errors import InputError
+from pairvo.pipelines.baselines import BaselineKind, build_baseline, fit_baselines, load_baseline, load_baselines_config
+from pairvo.pipelines.baselines.common import plain
 
 
 def test_yaml_defaults_are_the_code_defaults():

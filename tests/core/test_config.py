@@ -1,4 +1,4 @@
-"""core.config (build, fingerprint) and configs (the YAML loader, package data, the override folder)."""
+"""pairvo.core.config (build, fingerprint) and configs (the YAML loader, package data, the override folder)."""
 
 from __future__ import annotations
 
@@ -7,9 +7,9 @@ from enum import Enum
 
 import pytest
 
-import configs
-from core.config import build, fingerprint, to_plain
-from core.errors import ConfigError, InputError
+from pairvo import configs
+from pairvo.core.config import build, fingerprint, to_plain
+from pairvo.core.errors import ConfigError, InputError
 
 
 class Colour(str, Enum):

@@ -3,8 +3,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from core.geometry import rotvec_to_matrix
-from features.carried_scale import (
+from pairvo.core.geometry import rotvec_to_matrix
+from pairvo.features.carried_scale import (
     BIAS_SIGMA,
     BIAS_WALK,
     CARRY_SIGMA,

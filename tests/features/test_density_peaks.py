@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from features.clustering import density_peaks
+from pairvo.features.clustering import density_peaks
 
 
 def reference_density_peaks(X, dc_quantile, center_delta, center_rho_quantile, isolated_rho):

@@ -6,8 +6,8 @@ import cv2
 import numpy as np
 import pytest
 
-from core.errors import ConfigError
-from features.detect import (
+from pairvo.core.errors import ConfigError
+from pairvo.features.detect import (
     DetectConfig,
     IlluminationChooser,
     Normalise,
@@ -16,7 +16,7 @@ from features.detect import (
     frame_stats,
     normalise_illumination,
 )
-from features.pair import FeatureConfig, PairStream
+from pairvo.features.pair import FeatureConfig, PairStream
 
 
 def textured(seed: int = 0, shape=(188, 620)) -> np.ndarray:

@@ -11,15 +11,15 @@ import pyarrow.dataset as ds
 import pytest
 from feature_fixtures import make_sequence
 
-from core.errors import ConfigError
-from core.geometry import relative_poses, rotation_angle, rotvec_to_matrix
-from features.dataset import open_table, read_manifest
-from features.pair import FeatureConfig
-from features.preset import load_preset
-from pipelines.dataset.extract import extract_features
-from pipelines.dataset.sources import Source
-from pipelines.extract_features import cli
-from pipelines.readers import open_sequence
+from pairvo.core.errors import ConfigError
+from pairvo.core.geometry import relative_poses, rotation_angle, rotvec_to_matrix
+from pairvo.features.dataset import open_table, read_manifest
+from pairvo.features.pair import FeatureConfig
+from pairvo.features.preset import load_preset
+from pairvo.pipelines.dataset.extract import extract_features
+from pairvo.pipelines.dataset.sources import Source
+from pairvo.pipelines.extract_features import cli
+from pairvo.pipelines.readers import open_sequence
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -114,7 +114,7 @@ def test_sigkill_and_restart_gives_the_same_dataset(tmp_path, tiny_preset):
     args = [
         sys.executable,
         "-m",
-        "pipelines.extract_features",
+        "pairvo.pipelines.extract_features",
         "--source",
         f"kitti:{seq}",
         "--scenario",
@@ -209,7 +209,7 @@ def test_overwrite_replaces_only_this_runs_sequences(tmp_path, tiny_preset):
     assert set(man["configs"]) == set(fps.values())
     assert man["configs"][fps["night"]]["config"]["detect"]["detector"] == "sift"
     parts = sorted((out / "pairs" / "scenario=park").rglob("part-*.parquet"))
-    from features.dataset import part_metadata
+    from pairvo.features.dataset import part_metadata
 
     assert parts and all(part_metadata(p)["fingerprint"] == fps["park"] for p in parts)
     with pytest.raises(ConfigError, match="fingerprint"):  # the mixed dataset refuses either config
@@ -231,8 +231,8 @@ def test_two_workers_give_the_same_dataset_as_one(tmp_path, tiny_preset):
 def test_auto_illumination_is_chosen_alike_in_chunks_and_in_a_stream(tmp_path, tiny_preset):
     """``normalise: auto`` looks at the frames before each one: a chunked batch job (2-pair
     chunks, each warmed up with the frames before it) chooses exactly as one stream does."""
-    from features.pair import PairStream
-    from pipelines.readers import open_sequence
+    from pairvo.features.pair import PairStream
+    from pairvo.pipelines.readers import open_sequence
 
     gains = [1.0, 1.0, 0.1, 0.1, 0.1, 1.0, 0.1, 0.1, 1.0, 1.0, 1.0]  # dusk, a bright flash, dawn
     seq = make_sequence(tmp_path / "s", n=len(gains), gains=gains)

@@ -7,11 +7,11 @@ import logging
 import cv2
 from feature_fixtures import H, W, make_sequence
 
-from features.dataset import open_table
-from features.preset import load_preset
-from pipelines.dataset.extract import extract_features
-from pipelines.dataset.sources import Source
-from pipelines.extract_features import cli
+from pairvo.features.dataset import open_table
+from pairvo.features.preset import load_preset
+from pairvo.pipelines.dataset.extract import extract_features
+from pairvo.pipelines.dataset.sources import Source
+from pairvo.pipelines.extract_features import cli
 
 
 def test_a_frame_of_another_size_flags_its_pairs_and_is_named(tmp_path, tiny_preset, caplog):

@@ -13,9 +13,9 @@ from pathlib import Path
 import pytest
 from feature_fixtures import make_sequence
 
-from features.preset import load_preset
-from pipelines.dataset.extract import extract_features
-from pipelines.dataset.sources import Source
+from pairvo.features.preset import load_preset
+from pairvo.pipelines.dataset.extract import extract_features
+from pairvo.pipelines.dataset.sources import Source
 
 REPO = Path(__file__).resolve().parents[2]
 N_FRAMES = 61  # 30 chunks of 2 pairs: still running when the first parts appear
@@ -50,7 +50,7 @@ def _descendants(root: int) -> set[int]:
 
 def _content(out: Path) -> dict:
     """Both tables as sorted data frames (``DataFrame.equals`` holds NaN equal to NaN)."""
-    from features.dataset import open_table
+    from pairvo.features.dataset import open_table
 
     res = {}
     for table, keys in (
@@ -80,7 +80,7 @@ def test_killed_workers_die_and_a_resumed_run_is_complete(long_sequence, tmp_pat
     args = [
         sys.executable,
         "-m",
-        "pipelines.extract_features",
+        "pairvo.pipelines.extract_features",
         "--source",
         f"kitti:{seq}",
         "--scenario",

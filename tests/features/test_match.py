@@ -4,7 +4,7 @@ import cv2
 import numpy as np
 import pytest
 
-from features.match import MatchConfig, match_descriptors
+from pairvo.features.match import MatchConfig, match_descriptors
 
 
 def _float_sets(rng, n=400):

@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 from feature_fixtures import make_sequence
 
-from core.geometry import rotation_angle, rotvec_to_matrix
-from features.psc_ransac import MotionPrior, PscConfig, _prior_guided_essential, psc_ransac, select_model
-from features.schema import PAIRS, SCHEMA_VERSION, ModelReason, PairStatus, TwoViewModel
-from features.two_view import _pose_from_essential, essential_pose, essential_ransac, triangulate_depths
+from pairvo.core.geometry import rotation_angle, rotvec_to_matrix
+from pairvo.features.psc_ransac import MotionPrior, PscConfig, _prior_guided_essential, psc_ransac, select_model
+from pairvo.features.schema import PAIRS, SCHEMA_VERSION, ModelReason, PairStatus, TwoViewModel
+from pairvo.features.two_view import _pose_from_essential, essential_pose, essential_ransac, triangulate_depths
 
 K = np.array([[525.0, 0.0, 319.5], [0.0, 525.0, 239.5], [0.0, 0.0, 1.0]])
 W, H = 640, 480
@@ -147,12 +147,12 @@ def test_the_prior_keeps_the_previous_model_within_the_margin():
 def test_chunks_carry_the_prior_as_a_stream_does(tmp_path, tiny_preset):
     """Each 2-pair chunk starts with the prior of the pair before it (one extra pair), so the
     batch job's pairs equal the stream's, prior included."""
-    from features.dataset import open_table
-    from features.pair import PairStream
-    from features.preset import load_preset
-    from pipelines.dataset.extract import extract_features
-    from pipelines.dataset.sources import Source
-    from pipelines.readers import open_sequence
+    from pairvo.features.dataset import open_table
+    from pairvo.features.pair import PairStream
+    from pairvo.features.preset import load_preset
+    from pairvo.pipelines.dataset.extract import extract_features
+    from pairvo.pipelines.dataset.sources import Source
+    from pairvo.pipelines.readers import open_sequence
 
     seq = make_sequence(tmp_path / "s", n=9)
     conf, chunk = load_preset(tiny_preset)
@@ -177,8 +177,8 @@ def test_schema_4_has_the_model_selection_columns():
 def test_a_pure_rotation_step_turns_by_the_pairs_rotation_and_does_not_move():
     """Translation unobservable: the step is the pair's own rotation (its e_r inputs) and zero
     translation, whatever the model says; other pairs keep the model's motion."""
-    from models.feature_spec import PAIR_FEATURES
-    from models.motion_rules import rotation_only, trajectory_steps
+    from pairvo.models.feature_spec import PAIR_FEATURES
+    from pairvo.models.motion_rules import rotation_only, trajectory_steps
 
     pairs = np.zeros((3, len(PAIR_FEATURES)), np.float32)
     pairs[:, PAIR_FEATURES.index("rot_valid")] = 1.0
@@ -195,8 +195,8 @@ def test_a_pure_rotation_step_turns_by_the_pairs_rotation_and_does_not_move():
 
 
 def test_the_run_summary_says_how_far_the_pose_moved_over_unobservable_pairs():
-    from models.session import SessionResult
-    from pipelines.infer import unobservable_lines
+    from pairvo.models.session import SessionResult
+    from pairvo.pipelines.infer import unobservable_lines
 
     motions = np.array([[1.0, 0, 0, 0, 0, 0], [0, 0, 0, 0, np.radians(2.0), 0], [0, 0, 0, 0, np.radians(1.0), 0]])
     res = SessionResult(np.repeat(np.eye(4)[None], 4, 0), np.arange(4.0), motions, {}, [], 1.65,

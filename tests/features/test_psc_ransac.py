@@ -5,13 +5,13 @@ import dataclasses
 import numpy as np
 import pytest
 
-from core.geometry import rotation_angle, rotvec_to_matrix
-from features.clustering import density_peaks
-from features.psc_ransac import PscConfig, _test_clusters, _unsupported_clusters, psc_ransac
-from features.road_plane import fit_ground_plane
-from features.scenes import KITTI_K, make_scene
-from features.schema import PairStatus
-from features.two_view import eight_point_design, essential_from_normal, essential_linear, triangulate_depths
+from pairvo.core.geometry import rotation_angle, rotvec_to_matrix
+from pairvo.features.clustering import density_peaks
+from pairvo.features.psc_ransac import PscConfig, _test_clusters, _unsupported_clusters, psc_ransac
+from pairvo.features.road_plane import fit_ground_plane
+from pairvo.features.scenes import KITTI_K, make_scene
+from pairvo.features.schema import PairStatus
+from pairvo.features.two_view import eight_point_design, essential_from_normal, essential_linear, triangulate_depths
 
 
 def test_density_peaks_finds_two_blobs_and_the_isolated_point():
@@ -219,7 +219,7 @@ def test_support_stage_rejects_a_followed_slower_vehicle_that_sinks_below_the_ro
 def test_support_settings_are_validated():
     import pytest
 
-    from core.errors import ConfigError
+    from pairvo.core.errors import ConfigError
 
     for bad in (
         {"support_float": 0.0},
@@ -235,8 +235,8 @@ def test_support_settings_are_validated():
 def test_a_refit_that_explains_its_points_worse_than_ransacs_e_is_dropped():
     """refit_holds keeps a refit at least about as good as RANSAC's E on the same points and
     refuses one that took another solution (here 2° of rotation off, the size seen on renders)."""
-    from features.psc_ransac import refit_holds
-    from features.two_view import homogeneous
+    from pairvo.features.psc_ransac import refit_holds
+    from pairvo.features.two_view import homogeneous
 
     s = make_scene(3, n_objects=0, false_fraction=0.0, noise_px=0.3)
     Ki = np.linalg.inv(s.K)
@@ -252,7 +252,7 @@ def test_a_refit_that_explains_its_points_worse_than_ransacs_e_is_dropped():
 
 
 def test_refit_margin_must_not_be_negative():
-    from core.errors import ConfigError
+    from pairvo.core.errors import ConfigError
 
     with pytest.raises(ConfigError, match="refit_margin"):
         PscConfig(refit_margin=-0.1)

@@ -6,8 +6,8 @@ import cv2
 import numpy as np
 import pytest
 
-from features.road_photometric import PHOTO_SIGMA, photometric_curvature, photometric_road, photometric_step
-from features.road_plane import RoadPlaneConfig
+from pairvo.features.road_photometric import PHOTO_SIGMA, photometric_curvature, photometric_road, photometric_step
+from pairvo.features.road_plane import RoadPlaneConfig
 
 W, H, F = 620, 188, 360.0
 K = np.array([[F, 0, W / 2], [0, F, 60.0], [0, 0, 1]])  # KITTI half size; principal point high: most rows see the road
@@ -90,7 +90,7 @@ def test_the_curvature_correction_undoes_a_sag():
 
 
 def test_the_photometric_fields_are_checked():
-    from core.errors import ConfigError
+    from pairvo.core.errors import ConfigError
 
     with pytest.raises(ConfigError, match="photo_near"):
         RoadPlaneConfig(photo_near=20.0, photo_far=10.0)
@@ -101,8 +101,8 @@ def test_the_photometric_fields_are_checked():
 def test_the_feature_stage_writes_the_sweep_and_it_reads_the_step(tiny_features):
     """Extracted rendered park pairs carry the sweep's columns (the stage keeps each frame's image
     for it), and their step × the true camera height is the true step (a break anywhere fails)."""
-    from features.dataset import open_table
-    from features.road_photometric import N_BINS, PHOTO_COLUMNS
+    from pairvo.features.dataset import open_table
+    from pairvo.features.road_photometric import N_BINS, PHOTO_COLUMNS
 
     pairs = open_table(tiny_features, "pairs").to_table().to_pydict()
     assert set(PHOTO_COLUMNS) <= set(pairs)

@@ -3,9 +3,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from core.errors import ConfigError
-from core.geometry import rotvec_to_matrix
-from features.road_plane import (
+from pairvo.core.errors import ConfigError
+from pairvo.core.geometry import rotvec_to_matrix
+from pairvo.features.road_plane import (
     MAX_CURVATURE,
     RoadPlaneConfig,
     RoadTracker,
@@ -197,7 +197,7 @@ def test_the_photometric_step_is_used_where_measured_with_its_own_curvature_and_
     """Pair 0 has photometric bins (a sag: they read longer with distance), pair 1 none: the cue
     takes the sweep's curvature-corrected step at pair 0 and the sparse plane's at pair 1, and the
     scale filter weighs each by its own sigma."""
-    from features.road_photometric import N_BINS, PHOTO_SIGMA_SCALE
+    from pairvo.features.road_photometric import N_BINS, PHOTO_SIGMA_SCALE
 
     pairs = [_curved_road_pair(s, 1.4, 0.0, 1.0, 0.5) for s in range(2)]
     m = {k: np.concatenate([p[0][k] for p in pairs]) for k in pairs[0][0]}

@@ -11,13 +11,13 @@ import numpy as np
 import pytest
 import torch
 
-from core.errors import InputError
-from models.export import example_inputs, export_onnx
-from models.feature_spec import PAIR_FEATURES, TOKEN_FEATURES, feature_spec
-from models.net import MotionNet, MotionNetConfig
-from models.onnx_runtime import OnnxMotionModel
-from models.train import load_model, save_model
-from pipelines.export_model import cli
+from pairvo.core.errors import InputError
+from pairvo.models.export import example_inputs, export_onnx
+from pairvo.models.feature_spec import PAIR_FEATURES, TOKEN_FEATURES, feature_spec
+from pairvo.models.net import MotionNet, MotionNetConfig
+from pairvo.models.onnx_runtime import OnnxMotionModel
+from pairvo.models.train import load_model, save_model
+from pairvo.pipelines.export_model import cli
 
 ROOT = Path(__file__).resolve().parents[2]
 N_TOK = 32
@@ -104,7 +104,7 @@ def test_cli_and_bad_input(run_dir, tmp_path, capsys):
 
 def test_importing_the_runner_imports_no_torch():
     code = (
-        "import sys; sys.path.insert(0, sys.argv[1]); import models.onnx_runtime; "
+        "import sys; sys.path.insert(0, sys.argv[1]); import pairvo.models.onnx_runtime; "
         "print(json.dumps(sorted(m for m in ('torch', 'lightning') if m in sys.modules)))"
     )
     proc = subprocess.run(

@@ -1,13 +1,13 @@
-"""models.motion_rules: the steps a trajectory composes over pairs whose geometry failed."""
+"""pairvo.models.motion_rules: the steps a trajectory composes over pairs whose geometry failed."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from features.schema import PairStatus
-from models.feature_spec import PAIR_FEATURES
-from models.motion_rules import UNSUPPORTED, UNSUPPORTED_HALF_LIFE_S, StepRule, trajectory_steps, unsupported
+from pairvo.features.schema import PairStatus
+from pairvo.models.feature_spec import PAIR_FEATURES
+from pairvo.models.motion_rules import UNSUPPORTED, UNSUPPORTED_HALF_LIFE_S, StepRule, trajectory_steps, unsupported
 
 
 def _pairs(statuses: list[PairStatus], dt: float = 0.1) -> np.ndarray:

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 import torch
 
-from models.net import MotionNet, MotionNetConfig, count_parameters
-from models.train import fit, load_model, predict_sequence
-from models.train_config import TrainConfig
-from models.windows import SequenceTensors, WindowDataset
+from pairvo.models.net import MotionNet, MotionNetConfig, count_parameters
+from pairvo.models.train import fit, load_model, predict_sequence
+from pairvo.models.train_config import TrainConfig
+from pairvo.models.windows import SequenceTensors, WindowDataset
 
 N_TOK, FT, FP = 24, 6, 10
 
@@ -88,7 +88,7 @@ def test_checkpoint_reloads_to_identical_outputs(tmp_path):
     again, _ = load_model(res.model_path)
     a, b = predict_sequence(net, seq), predict_sequence(again, seq)
     np.testing.assert_array_equal(a, b)
-    from models.lit import LitMotionModel
+    from pairvo.models.lit import LitMotionModel
 
     lit = LitMotionModel.load_from_checkpoint(res.run_dir / "best.ckpt", map_location="cpu")
     np.testing.assert_array_equal(predict_sequence(lit.net, seq), a)
@@ -162,7 +162,7 @@ def test_the_untrained_model_competes_on_validation(tmp_path):
         train, val, TrainConfig(max_epochs=2, patience=0, lr=1e-12, net=CONF_NET), tmp_path / "f", progress=False
     ).summary
     assert frozen["kept_initial_model"] and frozen["best_val_loss"] == frozen["initial_val_loss"]
-    from models.lit import LitMotionModel
+    from pairvo.models.lit import LitMotionModel
 
     net, _ = load_model(tmp_path / "f")
     lit = LitMotionModel.load_from_checkpoint(tmp_path / "f" / "best.ckpt", map_location="cpu")

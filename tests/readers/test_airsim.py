@@ -8,10 +8,10 @@ import cv2
 import numpy as np
 import pytest
 
-import pipelines.readers.base as base
-from core.errors import InputError
-from core.geometry import matrix_to_rotvec, relative_poses
-from pipelines.readers import AirSimReader, CameraIntrinsics
+import pairvo.pipelines.readers.base as base
+from pairvo.core.errors import InputError
+from pairvo.core.geometry import matrix_to_rotvec, relative_poses
+from pairvo.pipelines.readers import AirSimReader, CameraIntrinsics
 
 
 def make_rec(

@@ -8,9 +8,9 @@ import cv2
 import numpy as np
 import pytest
 
-from core.errors import FrameReadError, InputError
-from core.geometry import make_pose, relative_poses
-from pipelines.readers import EurocReader
+from pairvo.core.errors import FrameReadError, InputError
+from pairvo.core.geometry import make_pose, relative_poses
+from pairvo.pipelines.readers import EurocReader
 
 NS0 = 1403636579763555584
 STEP = 50_000_000  # 20 Hz

@@ -8,10 +8,10 @@ import cv2
 import numpy as np
 import pytest
 
-import pipelines.readers.base as base
-from core.errors import FrameReadError, InputError
-from core.trajectory_io import Trajectory, write_kitti, write_tum
-from pipelines.readers import CameraIntrinsics, ImageFolderReader
+import pairvo.pipelines.readers.base as base
+from pairvo.core.errors import FrameReadError, InputError
+from pairvo.core.trajectory_io import Trajectory, write_kitti, write_tum
+from pairvo.pipelines.readers import CameraIntrinsics, ImageFolderReader
 
 K = CameraIntrinsics(100, 100, 15.5, 11.5, 32, 24)
 

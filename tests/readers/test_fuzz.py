@@ -15,9 +15,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from core.errors import InputError, PairvoError
-from core.trajectory_io import read_kitti_poses, read_timestamps, read_tum
-from pipelines.readers import (
+from pairvo.core.errors import InputError, PairvoError
+from pairvo.core.trajectory_io import read_kitti_poses, read_timestamps, read_tum
+from pairvo.pipelines.readers import (
     AirSimReader,
     EurocReader,
     ImageFolderReader,

@@ -8,10 +8,10 @@ import cv2
 import numpy as np
 import pytest
 
-import pipelines.readers.base as base
-from core.errors import FrameReadError, InputError
-from core.trajectory_io import write_kitti
-from pipelines.readers import KittiReader
+import pairvo.pipelines.readers.base as base
+from pairvo.core.errors import FrameReadError, InputError
+from pairvo.core.trajectory_io import write_kitti
+from pairvo.pipelines.readers import KittiReader
 
 P0 = "7.070912e+02 0 6.018873e+02 0 0 7.070912e+02 1.831104e+02 0 0 0 1 0"
 

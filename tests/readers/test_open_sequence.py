@@ -7,8 +7,8 @@ import cv2
 import numpy as np
 import pytest
 
-from core.errors import ConfigError, InputError
-from pipelines.readers import (
+from pairvo.core.errors import ConfigError, InputError
+from pairvo.pipelines.readers import (
     CameraIntrinsics,
     ImageFolderReader,
     KittiReader,

@@ -8,8 +8,8 @@ from pathlib import Path
 import pytest
 from test_kitti import make_sequence
 
-from core.errors import InputError
-from pipelines.readers import KittiReader, ResizedReader, SequenceReader, SyntheticReader, open_sequence
+from pairvo.core.errors import InputError
+from pairvo.pipelines.readers import KittiReader, ResizedReader, SequenceReader, SyntheticReader, open_sequence
 
 
 def _with_scene(seq: Path, scene: dict | str | None) -> Path:

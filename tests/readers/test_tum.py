@@ -8,11 +8,11 @@ import cv2
 import numpy as np
 import pytest
 
-import pipelines.readers.base as base
-from core.errors import InputError
-from core.geometry import make_pose, rotvec_to_matrix
-from core.trajectory_io import Trajectory, write_tum
-from pipelines.readers import CameraIntrinsics, TumReader
+import pairvo.pipelines.readers.base as base
+from pairvo.core.errors import InputError
+from pairvo.core.geometry import make_pose, rotvec_to_matrix
+from pairvo.core.trajectory_io import Trajectory, write_tum
+from pairvo.pipelines.readers import CameraIntrinsics, TumReader
 
 T0 = 1305031102.0
 

@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 from cli_assertions import one_line_error, parse_error
 
-from core.errors import ConfigError, InputError
-from core.geometry import make_pose
-from core.trajectory_io import Trajectory, write_tum
-from pipelines.readers import TumReader, open_input, read_calibration, read_camera_matrix
-from pipelines.readers.tum import TUM_DEFAULT_DISTORTION, TUM_DEFAULT_INTRINSICS
+from pairvo.core.errors import ConfigError, InputError
+from pairvo.core.geometry import make_pose
+from pairvo.core.trajectory_io import Trajectory, write_tum
+from pairvo.pipelines.readers import TumReader, open_input, read_calibration, read_camera_matrix
+from pairvo.pipelines.readers.tum import TUM_DEFAULT_DISTORTION, TUM_DEFAULT_INTRINSICS
 
 T0 = 1305031102.0
 FR1_K = np.array([[517.3, 0, 318.6], [0, 516.5, 255.3], [0, 0, 1.0]])
@@ -192,7 +192,7 @@ def test_camera_txt_in_the_folder_may_carry_distortion(tmp_path, fr1_frame):
     ],
 )
 def test_a_bad_calibration_file_is_one_line(tmp_path, capsys, text, needle):
-    from pipelines.infer import cli
+    from pairvo.pipelines.infer import cli
 
     root = plain_folder(tmp_path / "room", size=(640, 480))
     calib = tmp_path / "cam.txt"
@@ -211,7 +211,7 @@ def test_a_bad_calibration_file_is_one_line(tmp_path, capsys, text, needle):
     ],
 )
 def test_a_bad_dist_option_is_refused_at_parse_time(tmp_path, capsys, value, reason):
-    from pipelines.infer import cli
+    from pairvo.pipelines.infer import cli
 
     rc = cli(["--input", "tum:x", "--out", str(tmp_path / "t.txt"), "--dist", value])
     parse_error(capsys, rc, "--dist", reason)
@@ -257,7 +257,7 @@ def test_distortion_for_a_source_that_cannot_undo_it_is_refused(tmp_path):
 def test_vo_infer_runs_a_tum_folder_with_the_options_and_records_them(frames, tmp_path, capsys):
     from infer_helpers import INTRINSICS, save_untrained
 
-    from pipelines.infer import cli
+    from pairvo.pipelines.infer import cli
 
     images = sorted(frames.glob("*.png"))[:4]
     root = write_tum_folder(tmp_path / "office", [cv2.imread(str(p), cv2.IMREAD_GRAYSCALE) for p in images])
@@ -272,8 +272,8 @@ def test_vo_infer_runs_a_tum_folder_with_the_options_and_records_them(frames, tm
 
 
 def test_extract_features_takes_a_tum_camera_on_the_command_line_and_in_a_job_file(tmp_path, fr1_frame):
-    from pipelines.dataset.sources import load_job_file, resolve_sources
-    from pipelines.extract_features import build_parser, command_line_sources
+    from pairvo.pipelines.dataset.sources import load_job_file, resolve_sources
+    from pairvo.pipelines.extract_features import build_parser, command_line_sources
 
     root = write_tum_folder(tmp_path / "hall", [fr1_frame, fr1_frame])
     args = build_parser().parse_args(

@@ -8,8 +8,8 @@ import cv2
 import numpy as np
 import pytest
 
-from core.errors import FrameReadError, InputError
-from pipelines.readers import CameraIntrinsics, VideoReader
+from pairvo.core.errors import FrameReadError, InputError
+from pairvo.pipelines.readers import CameraIntrinsics, VideoReader
 
 W, H, N, FPS = 64, 48, 12, 15.0
 K = CameraIntrinsics(50, 50, 32, 24, W, H)

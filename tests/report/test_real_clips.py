@@ -12,7 +12,7 @@ import shutil
 import numpy as np
 import pytest
 
-import configs
+from pairvo import configs
 
 PACKAGED_CLIPS = re.compile(r"  clips:.*\n(?: +#.*\n)*(?:    kitti_\d\d: .*\n)+")
 
@@ -38,7 +38,7 @@ def _clips(**folders) -> str:
 
 
 def test_the_packaged_report_scores_both_real_clips(shared_data):
-    from pipelines.report.config import DERIVED_SETS, load_report_config
+    from pairvo.pipelines.report.config import DERIVED_SETS, load_report_config
 
     for name in ("report", "configs/report.yaml"):
         real = load_report_config(name, base=configs.checkout_root()).real
@@ -49,7 +49,7 @@ def test_the_packaged_report_scores_both_real_clips(shared_data):
 
 @pytest.mark.parametrize("names", [["kitti_06", "kitti_01"], ["kitti_01", "kitti_06"], ["only_06"]])
 def test_real_clips_take_any_names_in_order(tmp_path, shared_data, names):
-    from pipelines.report.config import check_real_clips, load_report_config
+    from pairvo.pipelines.report.config import check_real_clips, load_report_config
 
     folders = {"kitti_06": "06-clip", "kitti_01": "01-clip", "only_06": "06-clip"}
     path, _ = _report_yaml(tmp_path, _clips(**{n: shared_data / "kitti" / folders[n] for n in names}))
@@ -84,8 +84,8 @@ def test_real_clips_take_any_names_in_order(tmp_path, shared_data, names):
     ],
 )
 def test_bad_real_clips_are_one_line_at_the_file(tmp_path, shared_data, clips, error, message, at):
-    from core.errors import ConfigError, InputError
-    from pipelines.report.config import check_real_clips, load_report_config
+    from pairvo.core.errors import ConfigError, InputError
+    from pairvo.pipelines.report.config import check_real_clips, load_report_config
 
     # a paired night set is a synthetic test set of the report (the demo's open_road_night)
     path, text = _report_yaml(tmp_path, clips.format(kitti=shared_data / "kitti"), "{open_road_night: open_road}")
@@ -98,9 +98,9 @@ def test_bad_real_clips_are_one_line_at_the_file(tmp_path, shared_data, clips, e
 
 
 def test_a_missing_clip_stops_the_report_before_any_set_is_written(tmp_path, shared_data, tiny_features):
-    from core.errors import InputError
-    from pipelines.report.config import load_report_config
-    from pipelines.report.data import prepare_real_sets
+    from pairvo.core.errors import InputError
+    from pairvo.pipelines.report.config import load_report_config
+    from pairvo.pipelines.report.data import prepare_real_sets
 
     path, text = _report_yaml(tmp_path, _clips(kitti_06=shared_data / "kitti" / "06-clip", kitti_09=tmp_path / "no"))
     with pytest.raises(InputError, match=f"^{re.escape(str(path))}:{_line_of(text, 'kitti_09:')}: real.clips.kitti_09"):
@@ -112,8 +112,8 @@ def test_a_missing_clip_stops_the_report_before_any_set_is_written(tmp_path, sha
 def two_clip_report(tiny_features, shared_data, tmp_path_factory):
     """The report on the tiny park dataset and both real KITTI clips (two road rules, the oracle; no
     derived nights, no normalisation comparison: the real sets are what is tested)."""
-    from pipelines.report.config import RealConfig, load_report_config
-    from pipelines.report.grid import run_grid
+    from pairvo.pipelines.report.config import RealConfig, load_report_config
+    from pairvo.pipelines.report.grid import run_grid
 
     root = tmp_path_factory.mktemp("clips")
     features = shutil.copytree(tiny_features, root / "features")  # the shared dataset stays as it is
@@ -135,8 +135,8 @@ def two_clip_report(tiny_features, shared_data, tmp_path_factory):
 
 
 def test_each_real_clip_is_a_test_set_with_its_road_cue_ratio(two_clip_report):
-    from pipelines.report.build import write_report
-    from pipelines.report.tables import ROAD_CUE_TITLE
+    from pairvo.pipelines.report.build import write_report
+    from pairvo.pipelines.report.tables import ROAD_CUE_TITLE
 
     results, _ = two_clip_report
     assert {n: v["data"] for n, v in results.test_sets.items()} == {
@@ -169,9 +169,9 @@ def test_each_real_clip_is_a_test_set_with_its_road_cue_ratio(two_clip_report):
 def test_the_road_cue_ratio_is_the_benchmarks_summary_of_the_sets_own_pairs(two_clip_report):
     """The report's ratio is step_ratio_stats (the one copy the benchmarks import) over the clip's
     own pair columns and metric targets, as the feature dataset holds them."""
-    from models.feature_spec import PAIR_FEATURES
-    from pipelines.baselines import load_baseline_sequences
-    from pipelines.report.road_cue import step_ratio_stats
+    from pairvo.models.feature_spec import PAIR_FEATURES
+    from pairvo.pipelines.baselines import load_baseline_sequences
+    from pairvo.pipelines.report.road_cue import step_ratio_stats
 
     results, features = two_clip_report
     seq = load_baseline_sequences(features, ["kitti_01"], "test", 64, camera_height_m=1.65)[0]
@@ -187,8 +187,8 @@ def test_the_road_cue_ratio_is_the_benchmarks_summary_of_the_sets_own_pairs(two_
 
 
 def test_the_real_goals_are_evaluated_per_clip():
-    from pipelines.report.config import RealConfig, load_report_config
-    from pipelines.report.results import goals
+    from pairvo.pipelines.report.config import RealConfig, load_report_config
+    from pairvo.pipelines.report.results import goals
 
     conf = dataclasses.replace(
         load_report_config("report", base=configs.checkout_root()),

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import yaml
 
-import configs
+from pairvo import configs
 
 
 def _write_report_yaml(folder, **keys):
@@ -39,8 +39,8 @@ def _write_report_yaml(folder, **keys):
     ],
 )
 def test_bad_seeds_are_one_line_at_the_file(tmp_path, seeds, message):
-    from core.errors import ConfigError
-    from pipelines.report.config import load_report_config
+    from pairvo.core.errors import ConfigError
+    from pairvo.pipelines.report.config import load_report_config
 
     path = _write_report_yaml(tmp_path, seeds=seeds)
     with pytest.raises(ConfigError, match=message) as err:
@@ -49,8 +49,8 @@ def test_bad_seeds_are_one_line_at_the_file(tmp_path, seeds, message):
 
 
 def test_seeds_default_to_one_and_an_int_is_a_list_of_one(tmp_path):
-    from core.errors import ConfigError
-    from pipelines.report.config import load_report_config
+    from pairvo.core.errors import ConfigError
+    from pairvo.pipelines.report.config import load_report_config
 
     assert load_report_config("report").seeds == (0,)  # the packaged report: one seed, today's numbers
     assert load_report_config(_write_report_yaml(tmp_path, seeds=None)).seeds == (0,)
@@ -64,8 +64,8 @@ def _constructed_seed_cells(seeds):
     """{seed: cells} on a straight constructed path: pairvo_lstm overshoots each step by a factor
     that depends on the seed (and more off its own scenario), geometric (deterministic) only in
     the first seed's cells, as the grid scores it."""
-    from core.geometry import compose_relative
-    from pipelines.report.scoring import Cell, score
+    from pairvo.core.geometry import compose_relative
+    from pairvo.pipelines.report.scoring import Cell, score
 
     rel = np.zeros((30, 6))
     rel[:, 2] = 1.0
@@ -89,8 +89,8 @@ def _constructed_seed_cells(seeds):
 
 
 def test_the_spread_is_mean_and_sample_std_of_each_seed(tmp_path):
-    from pipelines.report.scoring import generalization
-    from pipelines.report.spread import seed_spread, stats
+    from pairvo.pipelines.report.scoring import generalization
+    from pairvo.pipelines.report.spread import seed_spread, stats
 
     assert stats([1.0, 2.0, None, 4.0]) == {
         "mean": pytest.approx(7 / 3),
@@ -128,8 +128,8 @@ def test_the_spread_is_mean_and_sample_std_of_each_seed(tmp_path):
 def two_seed_report(tiny_features, tmp_path_factory):
     """A 2-seed report on the tiny park dataset (pairvo_lstm 3 epochs without the rule-deviation
     penalty, each seed its own training; geometric; a 1-epoch deepvo)."""
-    from pipelines.report.config import RealConfig, load_report_config
-    from pipelines.report.grid import run_grid
+    from pairvo.pipelines.report.config import RealConfig, load_report_config
+    from pairvo.pipelines.report.grid import run_grid
 
     root = tmp_path_factory.mktemp("seeds")
     baselines = yaml.safe_load(configs.config_path(None, "baselines").read_text())
@@ -156,9 +156,9 @@ def _spread_cell(spread, method):
 
 
 def test_a_two_seed_report_has_the_spread_of_each_seeded_method(two_seed_report):
-    from pipelines.report.html_page import render_html
-    from pipelines.report.markdown import render_markdown
-    from pipelines.report.spread import SPREAD_GENERALIZATION_TITLE, SPREAD_TITLE
+    from pairvo.pipelines.report.html_page import render_html
+    from pairvo.pipelines.report.markdown import render_markdown
+    from pairvo.pipelines.report.spread import SPREAD_GENERALIZATION_TITLE, SPREAD_TITLE
 
     conf, results, root = two_seed_report
     spread = results.to_dict()["seed_spread"]
@@ -204,9 +204,9 @@ def test_a_two_seed_report_has_the_spread_of_each_seeded_method(two_seed_report)
 
 
 def test_a_second_run_reuses_every_seed_and_one_seed_is_todays_report(two_seed_report):
-    from pipelines.report.grid import run_grid
-    from pipelines.report.markdown import render_markdown
-    from pipelines.report.methods import fit_baselines_for, train_lstm_for
+    from pairvo.pipelines.report.grid import run_grid
+    from pairvo.pipelines.report.markdown import render_markdown
+    from pairvo.pipelines.report.methods import fit_baselines_for, train_lstm_for
 
     conf, results, root = two_seed_report
     stamps = {p: p.stat().st_mtime_ns for p in (root / "runs").rglob("*") if p.is_file()}

@@ -10,12 +10,12 @@ import json
 import pytest
 from shipped_helpers import save_shipped
 
-from features.dataset import read_manifest
-from models.pretrained import PRETRAINED_ENV
+from pairvo.features.dataset import read_manifest
+from pairvo.models.pretrained import PRETRAINED_ENV
 
 
 def _report(features, runs, **fields):
-    from pipelines.report.config import RealConfig, load_report_config
+    from pairvo.pipelines.report.config import RealConfig, load_report_config
 
     return dataclasses.replace(
         load_report_config("report"),
@@ -31,7 +31,7 @@ def _report(features, runs, **fields):
 
 
 def _camera(features) -> dict:
-    from pipelines.training.lstm import training_camera
+    from pairvo.pipelines.training.lstm import training_camera
 
     manifest = read_manifest(features)
     assert manifest is not None
@@ -45,8 +45,8 @@ def _camera(features) -> dict:
 def shipped_report(tiny_features, tmp_path_factory):
     """A report with pairvo_lstm and pairvo_shipped on the tiny park dataset, a shipped ``park``
     matching it (sift, 128 tokens, its camera); → (config, results, root, train_lstm calls)."""
-    import pipelines.report.methods as methods
-    from pipelines.report.grid import run_grid
+    import pairvo.pipelines.report.methods as methods
+    from pairvo.pipelines.report.grid import run_grid
 
     root = tmp_path_factory.mktemp("shipped")
     save_shipped(root / "pretrained", "park", "sift", _camera(tiny_features), 128, "card-fp-park")
@@ -66,8 +66,8 @@ def shipped_report(tiny_features, tmp_path_factory):
 
 
 def test_the_shipped_rows_appear_and_nothing_is_trained_for_them(shipped_report):
-    from pipelines.report.markdown import render_markdown
-    from pipelines.report.methods import FEATURE_STAGE_METHODS, LstmMethod
+    from pairvo.pipelines.report.markdown import render_markdown
+    from pairvo.pipelines.report.methods import FEATURE_STAGE_METHODS, LstmMethod
 
     conf, results, root, calls = shipped_report
     assert calls == ["park"]  # one training run: pairvo_lstm's
@@ -89,10 +89,10 @@ def test_the_shipped_rows_appear_and_nothing_is_trained_for_them(shipped_report)
 def test_a_missing_or_mismatched_shipped_model_is_skipped_with_a_note(
     shipped_report, tiny_features, tmp_path, monkeypatch, caplog
 ):
-    from pipelines.report.grid import run_grid
-    from pipelines.report.html_page import render_html
-    from pipelines.report.markdown import render_markdown
-    from pipelines.report.methods import shipped_method_for
+    from pairvo.pipelines.report.grid import run_grid
+    from pairvo.pipelines.report.html_page import render_html
+    from pairvo.pipelines.report.markdown import render_markdown
+    from pairvo.pipelines.report.methods import shipped_method_for
 
     conf, _, root, _ = shipped_report
     caplog.set_level("WARNING", logger="pairvo.report")

@@ -6,8 +6,8 @@ import dataclasses
 
 import pytest
 
-from pipelines.synth import load_preset
-from pipelines.synthesize import synthesize
+from pairvo.pipelines.synth import load_preset
+from pairvo.pipelines.synthesize import synthesize
 
 FRAMES = 8
 

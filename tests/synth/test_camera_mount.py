@@ -9,13 +9,13 @@ import json
 import numpy as np
 import pytest
 
-from core.errors import ConfigError
-from pipelines.readers import KittiReader, ResizedReader, open_sequence
-from pipelines.synth import CameraMount, load_depth, load_preset
-from pipelines.synth.meshes import car_mesh
-from pipelines.synth.scene import Scene
-from pipelines.synth.trajectory import procedural_window
-from pipelines.synthesize import synthesize
+from pairvo.core.errors import ConfigError
+from pairvo.pipelines.readers import KittiReader, ResizedReader, open_sequence
+from pairvo.pipelines.synth import CameraMount, load_depth, load_preset
+from pairvo.pipelines.synth.meshes import car_mesh
+from pairvo.pipelines.synth.scene import Scene
+from pairvo.pipelines.synth.trajectory import procedural_window
+from pairvo.pipelines.synthesize import synthesize
 
 #: a mount far from level, so that a sign error or a missing rotation cannot pass unnoticed
 STRONG = {"height_m_range": [1.2, 2.0], "mount_pitch_deg_range": [2.0, 3.0], "mount_roll_deg_range": [-2.0, -1.0]}

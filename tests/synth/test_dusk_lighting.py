@@ -11,10 +11,10 @@ import cv2
 import numpy as np
 import pytest
 
-from core.errors import ConfigError
-from pipelines.synth import LightingLevel, PhotometryConfig, load_preset
-from pipelines.synth.config import DUSK_KEYS
-from pipelines.synthesize import synthesize, synthesize_paired_night
+from pairvo.core.errors import ConfigError
+from pairvo.pipelines.synth import LightingLevel, PhotometryConfig, load_preset
+from pairvo.pipelines.synth.config import DUSK_KEYS
+from pairvo.pipelines.synthesize import synthesize, synthesize_paired_night
 
 FRAMES = 2
 #: a small, fast night: a procedural path at a quarter of KITTI's resolution

@@ -8,14 +8,14 @@ import json
 import numpy as np
 import pytest
 
-from core.errors import ConfigError
-from pipelines.synth import load_preset
-from pipelines.synth.config import CameraMount, Motion, SceneConfig, TrajectoryConfig
-from pipelines.synth.road import ScenePath
-from pipelines.synth.scene import Scene
-from pipelines.synth.traffic import moving_poses
-from pipelines.synth.trajectory import mount_camera, procedural_window
-from pipelines.synthesize import synthesize
+from pairvo.core.errors import ConfigError
+from pairvo.pipelines.synth import load_preset
+from pairvo.pipelines.synth.config import CameraMount, Motion, SceneConfig, TrajectoryConfig
+from pairvo.pipelines.synth.road import ScenePath
+from pairvo.pipelines.synth.scene import Scene
+from pairvo.pipelines.synth.traffic import moving_poses
+from pairvo.pipelines.synth.trajectory import mount_camera, procedural_window
+from pairvo.pipelines.synthesize import synthesize
 
 FPS = 10.0
 

@@ -10,10 +10,10 @@ import cv2
 import numpy as np
 import pytest
 
-from core.errors import ConfigError
-from pipelines.synth import load_preset, paired_night_config
-from pipelines.synth.writer import SequenceTask, Split, existing_state
-from pipelines.synthesize import cli, synthesize, synthesize_paired_night
+from pairvo.core.errors import ConfigError
+from pairvo.pipelines.synth import load_preset, paired_night_config
+from pairvo.pipelines.synth.writer import SequenceTask, Split, existing_state
+from pairvo.pipelines.synthesize import cli, synthesize, synthesize_paired_night
 
 FRAMES = 3
 
@@ -165,11 +165,11 @@ def test_demo_renders_extracts_and_pairs_the_night_route(tmp_path, monkeypatch):
 
     import yaml
 
-    import configs
-    import pipelines.report.build as sr
-    from features.dataset import read_manifest
-    from pipelines.corpus.chain import load_chain_config, run_chain
-    from pipelines.demo import DEFAULT_CONFIG
+    import pairvo.pipelines.report.build as sr
+    from pairvo import configs
+    from pairvo.features.dataset import read_manifest
+    from pairvo.pipelines.corpus.chain import load_chain_config, run_chain
+    from pairvo.pipelines.demo import DEFAULT_CONFIG
 
     entries = [
         r

@@ -7,9 +7,9 @@ import json
 import cv2
 import numpy as np
 
-from core.geometry import invert_pose, rotation_angle
-from pipelines.readers import KittiReader
-from pipelines.synth import load_depth, load_object_ids, static_flow
+from pairvo.core.geometry import invert_pose, rotation_angle
+from pairvo.pipelines.readers import KittiReader
+from pairvo.pipelines.synth import load_depth, load_object_ids, static_flow
 
 
 def _sift_pairs(reader, ids):

@@ -6,12 +6,12 @@ import cv2
 import numpy as np
 import pytest
 
-from core.errors import ConfigError
-from pipelines.synth import load_preset, static_flow
-from pipelines.synth.meshes import blob, box, car_mesh, cyclist_mesh, pedestrian_mesh, prism, yaw_matrix
-from pipelines.synth.photometry import expose, lens_blur, tone_table
-from pipelines.synth.textures import Material
-from pipelines.synth.writer import encode_png
+from pairvo.core.errors import ConfigError
+from pairvo.pipelines.synth import load_preset, static_flow
+from pairvo.pipelines.synth.meshes import blob, box, car_mesh, cyclist_mesh, pedestrian_mesh, prism, yaw_matrix
+from pairvo.pipelines.synth.photometry import expose, lens_blur, tone_table
+from pairvo.pipelines.synth.textures import Material
+from pairvo.pipelines.synth.writer import encode_png
 
 
 @pytest.mark.parametrize("dtype", [np.uint8, np.uint16])

@@ -9,11 +9,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from core.errors import ConfigError, InputError
-from pipelines.synth import load_preset
-from pipelines.synth.config import TrajectoryConfig
-from pipelines.synth.trajectory import procedural_window
-from pipelines.synthesize import cli, synthesize
+from pairvo.core.errors import ConfigError, InputError
+from pairvo.pipelines.synth import load_preset
+from pairvo.pipelines.synth.config import TrajectoryConfig
+from pairvo.pipelines.synth.trajectory import procedural_window
+from pairvo.pipelines.synthesize import cli, synthesize
 
 
 def _digest(folder: Path) -> str:
@@ -80,7 +80,7 @@ def test_unwritable_output_leaves_nothing(tmp_path, monkeypatch):
     with pytest.raises(InputError, match="parent is a file"):
         synthesize(_small(), blocker / "out", "train", 1, 2, progress=False)
     # tests run as root, where chmod does not stop writes: simulate the permission check failing
-    monkeypatch.setattr("pipelines.synth.writer.os.access", lambda *a, **k: False)
+    monkeypatch.setattr("pairvo.pipelines.synth.writer.os.access", lambda *a, **k: False)
     with pytest.raises(InputError, match="not writable"):
         synthesize(_small(), tmp_path / "ro", "train", 1, 2, progress=False)
     assert _leftovers(tmp_path / "ro" / "park" / "train") == []
@@ -88,7 +88,7 @@ def test_unwritable_output_leaves_nothing(tmp_path, monkeypatch):
 
 def test_failure_mid_sequence_leaves_no_half_written_folder(tmp_path, monkeypatch):
     calls = {"n": 0}
-    import pipelines.synth.writer as writer
+    import pairvo.pipelines.synth.writer as writer
 
     real = writer.expose
 
@@ -116,8 +116,8 @@ def test_procedural_trajectory_is_smooth_and_in_speed_range():
 
 
 def test_kitti_windows_of_splits_are_disjoint_and_avoid_the_real_test_clip():
-    from pipelines.synth.config import Split
-    from pipelines.synth.trajectory import split_ranges
+    from pairvo.pipelines.synth.config import Split
+    from pairvo.pipelines.synth.trajectory import split_ranges
 
     conf = TrajectoryConfig()
     used = {}
@@ -133,8 +133,8 @@ def test_kitti_trajectory_windows_follow_the_real_ground_truth(shared_data, tmp_
     """A `trajectory: kitti` sequence replays (time-scaled) a window of a real KITTI GT file."""
     import json
 
-    from pipelines.readers import KittiReader
-    from pipelines.synth.trajectory import interpolate_poses, load_kitti_library, rebase
+    from pairvo.pipelines.readers import KittiReader
+    from pairvo.pipelines.synth.trajectory import interpolate_poses, load_kitti_library, rebase
 
     gt_dir = shared_data / "kitti" / "gt_poses"
     conf = load_preset("open_road", overrides={"trajectory": {"source": "kitti", "kitti_dir": str(gt_dir)}})
@@ -147,8 +147,8 @@ def test_kitti_trajectory_windows_follow_the_real_ground_truth(shared_data, tmp_
     expected = rebase(interpolate_poses(real, idx))
     # the camera rides on the KITTI body with the sequence's own mount: camera pose = body pose · mount,
     # written from the first camera (so the window is seen in the mounted camera's axes)
-    from pipelines.synth import CameraMount
-    from pipelines.synth.trajectory import mount_camera
+    from pairvo.pipelines.synth import CameraMount
+    from pairvo.pipelines.synth.trajectory import mount_camera
 
     mount = CameraMount(**meta["camera_mount"])
     assert mount == conf.camera.draw_mount(meta["scene_seed"])

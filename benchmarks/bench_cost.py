@@ -46,8 +46,8 @@ def main() -> dict:
     if not (DEMO / "features" / "_manifest.json").is_file():
         raise FileNotFoundError(f"{DEMO}: run `make demo` first")
     _one_core()
-    from pairvo.features.dataset import read_manifest
     from pairvo.features.pair import FeatureConfig
+    from pairvo.features.pair_tables import read_manifest
     from pairvo.pipelines.baselines import load_baseline_sequences
     from pairvo.pipelines.readers import open_sequence
     from pairvo.pipelines.report.config import load_report_config

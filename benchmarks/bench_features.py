@@ -44,11 +44,11 @@ from pairvo.core.scenarios import SCENARIOS
 from pairvo.features.detect import make_detector
 from pairvo.features.match import match_descriptors
 from pairvo.features.pair import PairStream, describe_frame, pair_seed
-from pairvo.features.preset import load_preset
+from pairvo.features.preset import load_feature_preset
 from pairvo.features.psc_ransac import PscConfig, psc_ransac
 from pairvo.features.scenes import make_scene
-from pairvo.pipelines.dataset.extract import extract_features
-from pairvo.pipelines.dataset.sources import Source
+from pairvo.pipelines.extraction.extract import extract_features
+from pairvo.pipelines.extraction.sources import Source
 from pairvo.pipelines.readers import open_sequence
 from pairvo.pipelines.synth import load_object_ids
 from pairvo.pipelines.synthesize import synthesize
@@ -126,7 +126,7 @@ def speed(n_frames: int) -> dict:
         ("sift", lambda: cv2.SIFT_create(2000), cv2.NORM_L2),
         ("orb", lambda: cv2.ORB_create(2000), cv2.NORM_HAMMING),
     ):
-        conf, _ = load_preset(preset)
+        conf, _ = load_feature_preset(preset)
         runs = {"bare": [], "ours": [], "ours_plain_ransac": []}
         plain = type(conf)(conf.name, conf.detect, conf.match, PscConfig(**{**conf.psc.__dict__, "enabled": False}))
         for _ in range(3):
@@ -180,7 +180,7 @@ def throughput(copies: int = 4) -> dict:
             ("sift", lambda: cv2.SIFT_create(2000), cv2.NORM_L2),
             ("orb", lambda: cv2.ORB_create(2000), cv2.NORM_HAMMING),
         ):
-            conf, chunk = load_preset(preset)
+            conf, chunk = load_feature_preset(preset)
             res = {"bare_1_process": 1000 / bare_pipeline(images, reader.intrinsics.K, make(), norm)}
             for workers in (1, 2):
                 runs = []
@@ -270,7 +270,7 @@ def _score(pairs: list[dict], psc: PscConfig) -> dict:
 def rendered(n_seq: int = 3, n_frames: int = 30, preset: str = "sift") -> dict:
     """Plain RANSAC vs PSC-RANSAC on freshly rendered sequences of every scenario (pooled
     precision / recall over all matches of a scenario)."""
-    conf, _ = load_preset(preset)
+    conf, _ = load_feature_preset(preset)
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
         for scenario in SCENARIOS:
@@ -319,7 +319,7 @@ def outliers(n_scenes: int = 30) -> dict:
 
 
 def parquet_size() -> dict:
-    conf, _ = load_preset("sift")
+    conf, _ = load_feature_preset("sift")
     with tempfile.TemporaryDirectory() as tmp:
         out = extract_features(
             conf, [Source(f"kitti:{CLIP}", "real")], Path(tmp) / "ds", 200, workers=1, progress=False

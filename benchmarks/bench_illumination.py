@@ -123,9 +123,9 @@ def main(argv=None) -> dict:
         raise SystemExit(f"unknown method(s) {sorted(bad)}, expected some of {list(METHODS)}")
     sets = [s for s in args.sets.split(",") if s]
     cv2.setNumThreads(1)
-    from pairvo.features.preset import load_preset
+    from pairvo.features.preset import load_feature_preset
 
-    base = load_preset("sift")[0]
+    base = load_feature_preset("sift")[0]
     t_start = time.perf_counter()
     notes = []
     variants, vnote = night_variants()
@@ -134,7 +134,7 @@ def main(argv=None) -> dict:
     notes.append(rnote)
     results: dict = {
         "setup": {
-            "preset": "sift (load_preset), normalise varied",
+            "preset": "sift (load_feature_preset), normalise varied",
             "opencv_threads": 1,
             "opencv": cv2.__version__,
             "scale_real": SCALE,

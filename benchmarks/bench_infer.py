@@ -53,7 +53,7 @@ def make_models(work: Path) -> dict[str, dict]:
     import torch
 
     from pairvo.features.pair import FeatureConfig
-    from pairvo.features.preset import load_preset
+    from pairvo.features.preset import load_feature_preset
     from pairvo.models.export import export_onnx
     from pairvo.models.feature_spec import PAIR_FEATURES, TOKEN_FEATURES, feature_spec
     from pairvo.models.net import MotionNet, MotionNetConfig
@@ -69,7 +69,7 @@ def make_models(work: Path) -> dict[str, dict]:
     for preset in ("orb", "sift"):
         if preset in out:
             continue
-        conf, chunk = load_preset(preset)
+        conf, chunk = load_feature_preset(preset)
         torch.manual_seed(0)
         net = MotionNet(MotionNetConfig(token_dim=len(TOKEN_FEATURES), pair_dim=len(PAIR_FEATURES))).eval()
         run = work / f"run-{preset}"

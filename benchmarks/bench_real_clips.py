@@ -53,13 +53,13 @@ def rules() -> tuple:
 
 
 def measure_clip(clip: Path, scale: float) -> dict:
-    from pairvo.features.preset import load_preset
+    from pairvo.features.preset import load_feature_preset
     from pairvo.pipelines.corpus.ship import stream_real_clip
     from pairvo.pipelines.readers import ResizedReader, open_sequence
 
     reader = open_sequence(f"kitti:{clip}")
     reader = reader if scale == 1.0 else ResizedReader(reader, scale)
-    conf = load_preset("sift")[0]
+    conf = load_feature_preset("sift")[0]
     streamed = stream_pairs(reader, conf)
     results, cols = streamed
     true = np.linalg.norm(np.c_[cols["gt_tx"], cols["gt_ty"], cols["gt_tz"]], axis=1)

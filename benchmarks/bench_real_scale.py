@@ -128,7 +128,7 @@ def main() -> dict:
         raise FileNotFoundError(f"{CLIP}: the real KITTI clip is needed")
     if not (DEMO / "features" / "_manifest.json").is_file():
         raise FileNotFoundError(f"{DEMO}: run `make demo` first")
-    from pairvo.features.preset import load_preset
+    from pairvo.features.preset import load_feature_preset
     from pairvo.pipelines.infer import infer
 
     results: dict = {
@@ -160,7 +160,7 @@ def main() -> dict:
                 }
                 print(f"lstm seed {seed} {label}:", json.dumps(results["lstm"][f"seed{seed}/{label}"]), flush=True)
         for label, scale in RESOLUTIONS.items():
-            results["rule"][label] = rule_on(_reader(scale), load_preset("sift")[0], rule)
+            results["rule"][label] = rule_on(_reader(scale), load_feature_preset("sift")[0], rule)
             print(f"rule {label}:", json.dumps(results["rule"][label]), flush=True)
     drifts = [v["drift_pct"] for v in results["lstm"].values()]
     speeds = [v["speed_rmse_mps"] for v in results["lstm"].values()]

@@ -62,7 +62,7 @@ from benchmarks.bench_road_cue import before_cue
 from benchmarks.common import SHARED_DATA, stream_pairs, write_results
 from pairvo.core.geometry import invert_pose, rotvec_to_matrix
 from pairvo.features.pair import FeatureConfig, pair_seed
-from pairvo.features.preset import load_preset
+from pairvo.features.preset import load_feature_preset
 from pairvo.features.road_plane import (
     MOMENT_COLUMNS,
     NORMAL_COLUMNS,
@@ -480,7 +480,7 @@ def main() -> dict:
     missing = [str(p) for p in CLIPS.values() if not p.is_dir()]
     if missing:
         raise FileNotFoundError(f"{missing}: the real KITTI clips are needed")
-    conf, _ = load_preset("sift")
+    conf, _ = load_feature_preset("sift")
     results: dict = {"preset": "sift", "camera_height_m": HEIGHT, "data": {}}
     t0 = time.perf_counter()
     for clip, path in CLIPS.items():

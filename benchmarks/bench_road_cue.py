@@ -73,10 +73,10 @@ def before_cue(cols: dict) -> tuple[np.ndarray, np.ndarray]:
 
 
 def measure(reader, height: float) -> dict:
-    from pairvo.features.preset import load_preset
+    from pairvo.features.preset import load_feature_preset
     from pairvo.features.road_plane import road_cue
 
-    results, cols = stream_pairs(reader, load_preset("sift")[0])
+    results, cols = stream_pairs(reader, load_feature_preset("sift")[0])
     true = np.linalg.norm(np.c_[cols["gt_tx"], cols["gt_ty"], cols["gt_tz"]], axis=1)
     moving = (cols["status"] == "ok") & (true > 0.05)
     m, idx = match_columns(results)
@@ -97,10 +97,10 @@ def measure(reader, height: float) -> dict:
 
 def cost(reader) -> dict:
     """Median ms per pair of the streaming road cue (one call per pair), new and before."""
-    from pairvo.features.preset import load_preset
+    from pairvo.features.preset import load_feature_preset
     from pairvo.features.road_plane import RoadTracker, road_cue
 
-    results, cols = stream_pairs(reader, load_preset("sift")[0])
+    results, cols = stream_pairs(reader, load_feature_preset("sift")[0])
     tracker, new, old = RoadTracker(), [], []
     for p, r in enumerate(results):
         one = {k: v[p : p + 1] for k, v in cols.items()}
@@ -119,7 +119,7 @@ def renders(tmp: Path) -> dict[str, tuple[Path, float]]:
     """Render the open_road, park and night test sequences and the motion cases → {name: (folder,
     mount height)}."""
     from benchmarks.render_motion_cases import render_cases
-    from pairvo.pipelines.synth.presets import load_preset as load_synth
+    from pairvo.pipelines.synth.presets import load_synth_preset as load_synth
     from pairvo.pipelines.synth.sequences import synthesize
 
     out = {}

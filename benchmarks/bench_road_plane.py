@@ -36,7 +36,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 from benchmarks.common import stream_pairs, streamed_road_cue, write_results
 from pairvo.features.pair import FeatureConfig
-from pairvo.features.preset import load_preset
+from pairvo.features.preset import load_feature_preset
 from pairvo.features.road_plane import inverse_depths
 from pairvo.pipelines.readers import ResizedReader, open_sequence
 
@@ -97,7 +97,7 @@ def measure(reader, conf: FeatureConfig, height: float) -> dict:
 
 
 def main() -> dict:
-    conf, _ = load_preset("sift")
+    conf, _ = load_feature_preset("sift")
     results: dict = {"preset": "sift", "data": {}}
     if CLIP.is_dir():
         for label, scale in (("real KITTI 06 clip, 1226x370", 1.0), ("real KITTI 06 clip, 613x185", 0.5)):

@@ -35,7 +35,7 @@ sys.path.insert(0, str(ROOT))
 from benchmarks.common import machine
 from pairvo.core.scenarios import SCENARIOS
 from pairvo.pipelines.readers import KittiReader
-from pairvo.pipelines.synth import load_object_ids, load_preset
+from pairvo.pipelines.synth import load_object_ids, load_synth_preset
 from pairvo.pipelines.synth.config import Split
 from pairvo.pipelines.synth.renderer import Renderer
 from pairvo.pipelines.synth.scene import Scene
@@ -140,7 +140,7 @@ def main() -> None:
         results["kitti06_half_res"] = sift_matches(real, scale=0.5)  # same size as the renders
     with tempfile.TemporaryDirectory() as tmp:
         for scenario in SCENARIOS:
-            conf = load_preset(scenario)
+            conf = load_synth_preset(scenario)
             seq, ms_write, wall = render_and_write(conf, Path(tmp), FRAMES)
             ms_render, gl = render_only(conf, FRAMES)
             meta = json.loads((seq / "scene.json").read_text())
@@ -167,7 +167,7 @@ def main() -> None:
         results["kitti06_speed_m_per_frame"] = step
         # like with like: the match count falls with the distance driven between frames, and the
         # open_road benchmark sequence drives about twice the clip's; the same preset at the clip's speed
-        conf = load_preset("open_road")
+        conf = load_synth_preset("open_road")
         speed = step * conf.camera.fps
         at_speed = dataclasses.replace(
             conf, trajectory=dataclasses.replace(conf.trajectory, speed_min=speed, speed_max=speed)

@@ -31,7 +31,7 @@ class JobOptions:
         object.__setattr__(self, "chunk_frames", chunk)
 
 
-def load_preset(preset: str | os.PathLike) -> tuple[FeatureConfig, int]:
+def load_feature_preset(preset: str | os.PathLike) -> tuple[FeatureConfig, int]:
     """A preset name (``configs/extract/<name>.yaml``) or a YAML path → (config, chunk_frames)."""
     data = configs.load_yaml(configs.config_path("extract", preset, what="preset"))
     assert data.source is not None  # load_yaml names the file it read

@@ -5,7 +5,7 @@
 ``pairs``: one row per frame pair t → t+1 (a sentence).
 ``scenario`` and ``sequence`` are not stored in the files: they are the Hive partition keys
 of the path (``.../scenario=<s>/sequence=<q>/part-<k>.parquet``) and come back as columns when
-the table is opened with :func:`pairvo.features.dataset.open_table`.
+the table is opened with :func:`pairvo.features.pair_tables.open_table`.
 Pose convention: the essential-matrix motion and the ground truth are both the relative motion
 ``T_t⁻¹ · T_{t+1}`` (frame t+1 expressed in frame t's camera axes: x right, y down, z forward);
 ``e_t*`` is a unit vector (monocular scale is unknown), ``gt_t*`` is in metres.

@@ -14,7 +14,7 @@ import numpy as np
 import pyarrow.compute as pc
 
 from pairvo.core.errors import InputError
-from pairvo.features.dataset import open_table, read_manifest
+from pairvo.features.pair_tables import open_table, read_manifest
 from pairvo.features.schema import SCHEMA_VERSION
 
 from .feature_spec import TARGET

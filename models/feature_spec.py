@@ -174,8 +174,8 @@ def features_mismatch(meta: dict, manifest: dict, sequences: list[dict] | None =
     that decide a pair (:meth:`pairvo.features.pair.FeatureConfig.fingerprint` without arguments), not
     the preset's name nor the job's chunk size (chunks split the work; a pair is the same in any
     chunk). A model without ``feature_config`` (older metadata) is compared by its fingerprint."""
-    from pairvo.features.dataset import sequence_config  # pyarrow and OpenCV only when a dataset is checked
     from pairvo.features.pair import FeatureConfig
+    from pairvo.features.pair_tables import sequence_config  # pyarrow and OpenCV only when a dataset is checked
 
     mine = meta.get("feature_config")
     want = FeatureConfig.from_dict(mine, "the model") if mine else None

@@ -38,7 +38,7 @@ from pairvo.core.geometry import pose_from_6dof
 from pairvo.core.limits import DEFAULT_CAMERA_HEIGHT_M, MAX_SCALE, check_camera_height
 from pairvo.core.timing import StageClock, timed
 from pairvo.features.pair import FeatureConfig, PairStream, flag_frame_size_mismatch
-from pairvo.features.preset import load_preset
+from pairvo.features.preset import load_feature_preset
 from pairvo.features.road_plane import RoadTracker
 from pairvo.features.schema import SCHEMA_VERSION, PairStatus
 
@@ -81,7 +81,7 @@ def resolve_feature_config(meta: dict[str, Any], preset: str | os.PathLike | Non
     stored_conf = FeatureConfig.from_dict(stored, "model metadata feature_config") if stored else None
     wanted = meta.get("features_fingerprint")
     if preset is not None:
-        conf, chunk = load_preset(preset)
+        conf, chunk = load_feature_preset(preset)
         if stored_conf is not None:
             if conf.fingerprint() != stored_conf.fingerprint():
                 raise ConfigError(
@@ -98,7 +98,7 @@ def resolve_feature_config(meta: dict[str, Any], preset: str | os.PathLike | Non
         return stored_conf
     known = configs.names("extract")
     for name in known:
-        conf, chunk = load_preset(name)
+        conf, chunk = load_feature_preset(name)
         if wanted is not None and conf.fingerprint(chunk_frames=chunk) == wanted:
             logger.info("features fingerprint %s is preset %r", wanted, conf.name)
             return conf

@@ -19,7 +19,7 @@ CELLS = [
         "code",
         "import json, os\nfrom pathlib import Path\nimport numpy as np\nimport matplotlib.pyplot as plt\n"
         "import pyarrow.compute as pc\n"
-        "from pairvo.features.dataset import open_table, read_manifest\n"
+        "from pairvo.features.pair_tables import open_table, read_manifest\n"
         "from pairvo.pipelines.readers import open_sequence\n"
         "DEMO = Path(os.environ.get('PAIRVO_DEMO', '../outputs/demo')).resolve()\n"
         "FEATURES = DEMO / 'features'\n"

@@ -25,7 +25,7 @@ from pairvo.core.inputs import Expect, check_input
 from pairvo.core.limits import CAMERA_HEIGHT_RANGE, check_camera_height
 from pairvo.core.metrics import Alignment, finite_json
 from pairvo.core.trajectory_io import Trajectory, write_kitti, write_tum
-from pairvo.features.dataset import no_sequences, read_manifest
+from pairvo.features.pair_tables import no_sequences, read_manifest
 from pairvo.models.checkpoint import check_model_file
 from pairvo.models.data import DEFAULT_CAMERA_HEIGHT, load_split
 from pairvo.models.feature_spec import check_spec, features_mismatch
@@ -33,7 +33,7 @@ from pairvo.models.motion_rules import trajectory_steps
 from pairvo.pipelines.common import guards
 from pairvo.pipelines.common.cli import run as run_cli
 from pairvo.pipelines.common.cli import setup_logging
-from pairvo.pipelines.dataset.presets import refuse_mixed_presets
+from pairvo.pipelines.extraction.presets import refuse_mixed_presets
 
 logger = logging.getLogger("pairvo.evaluate")
 

@@ -1,8 +1,8 @@
 """extract-features: frame sequences → the Parquet feature dataset (matches + pairs tables).
 
 The job: parse the options (``--source`` items and/or a ``--config`` job file, a ``--preset``),
-read the preset (:func:`pairvo.features.preset.load_preset`) and call
-:func:`pairvo.pipelines.dataset.extract.extract_features`, which splits the work into chunks, skips
+read the preset (:func:`pairvo.features.preset.load_feature_preset`) and call
+:func:`pairvo.pipelines.extraction.extract.extract_features`, which splits the work into chunks, skips
 those already written with the same fingerprint and writes the manifest.
 """
 
@@ -14,12 +14,12 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from pairvo.core.errors import ConfigError
-from pairvo.features.preset import load_preset
+from pairvo.features.preset import load_feature_preset
 from pairvo.pipelines.common import guards
 from pairvo.pipelines.common.cli import run, setup_logging
 from pairvo.pipelines.common.input_options import add_input_options, input_options
-from pairvo.pipelines.dataset.extract import Engine, extract_features
-from pairvo.pipelines.dataset.sources import KIND_OPTIONS, Source, load_job_file
+from pairvo.pipelines.extraction.extract import Engine, extract_features
+from pairvo.pipelines.extraction.sources import KIND_OPTIONS, Source, load_job_file
 from pairvo.pipelines.readers import split_source
 
 
@@ -83,7 +83,7 @@ def _main(args: argparse.Namespace) -> int:
         [guards.Output(args.out, folder=True)],
         [args.config, preset_file, *(input_options(args).get(k) for k in ("calib", "times", "poses"))],
     )
-    conf, chunk = load_preset(preset or "sift")
+    conf, chunk = load_feature_preset(preset or "sift")
     extract_features(
         conf,
         sources,

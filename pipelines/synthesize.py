@@ -21,7 +21,7 @@ from pairvo.pipelines.common import guards
 from pairvo.pipelines.common.cli import run as run_cli
 from pairvo.pipelines.common.cli import setup_logging
 from pairvo.pipelines.synth.config import Split, TrajectorySource
-from pairvo.pipelines.synth.presets import load_preset
+from pairvo.pipelines.synth.presets import load_synth_preset
 from pairvo.pipelines.synth.sequences import synthesize, synthesize_paired_night
 
 __all__ = ["cli", "synthesize", "synthesize_paired_night"]
@@ -87,7 +87,7 @@ def _main(args: argparse.Namespace) -> int:
         raise ConfigError("--night-preset and --no-lamps go with --night-route")
     overrides = {"trajectory": {"source": args.trajectory}} if args.trajectory else None
     kw = {"preset_dir": args.preset_dir} if args.preset_dir else {}
-    conf = load_preset(args.scenario, overrides=overrides, **kw)
+    conf = load_synth_preset(args.scenario, overrides=overrides, **kw)
     guards.check_outputs([guards.Output(args.out, folder=True)], [args.preset_dir, conf.trajectory.kitti_dir])
     if args.night_route:
         out = synthesize_paired_night(

@@ -35,9 +35,9 @@ def shared_data() -> Path:
 @pytest.fixture(scope="session")
 def tiny_features(tmp_path_factory) -> Path:
     """A feature dataset of rendered park sequences (train, val, test; 14 frames each), made once."""
-    from pairvo.features.preset import load_preset
-    from pairvo.pipelines.dataset.extract import extract_features
-    from pairvo.pipelines.dataset.sources import Source
+    from pairvo.features.preset import load_feature_preset
+    from pairvo.pipelines.extraction.extract import extract_features
+    from pairvo.pipelines.extraction.sources import Source
     from pairvo.pipelines.synthesize import synthesize
 
     root = tmp_path_factory.mktemp("tiny")
@@ -45,7 +45,7 @@ def tiny_features(tmp_path_factory) -> Path:
     for split in ("train", "val", "test"):
         folder = synthesize("park", root / "synth", split=split, sequences=1, frames=14, seed=3, progress=False)
         sources.append(Source(f"synthetic:{folder}", "park", split))
-    conf, chunk = load_preset("sift")
+    conf, chunk = load_feature_preset("sift")
     return extract_features(conf, sources, root / "features", chunk_frames=chunk, progress=False)
 
 

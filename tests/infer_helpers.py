@@ -9,7 +9,7 @@ import cv2
 import numpy as np
 import torch
 
-from pairvo.features.preset import load_preset
+from pairvo.features.preset import load_feature_preset
 from pairvo.models.feature_spec import PAIR_FEATURES, TOKEN_FEATURES, feature_spec
 from pairvo.models.net import MotionNet, MotionNetConfig
 from pairvo.models.train import save_model
@@ -25,7 +25,7 @@ def save_untrained(
     run_dir: Path, preset: str = "orb", norm_from=None, fingerprint: str | None = None, camera: dict | None = None
 ) -> Path:
     """An untrained MotionNet as a run folder whose metadata names ``preset`` (what train-lstm writes)."""
-    conf, chunk = load_preset(preset)
+    conf, chunk = load_feature_preset(preset)
     torch.manual_seed(0)
     net = MotionNet(MotionNetConfig(token_dim=len(TOKEN_FEATURES), pair_dim=len(PAIR_FEATURES))).eval()
     if norm_from is not None:  # as fit() does: statistics of the data the model sees

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import torch
 
-from pairvo.features.preset import load_preset
+from pairvo.features.preset import load_feature_preset
 from pairvo.models.export import export_onnx
 from pairvo.models.feature_spec import PAIR_FEATURES, TOKEN_FEATURES, feature_spec
 from pairvo.models.net import MotionNet, MotionNetConfig
@@ -25,7 +25,7 @@ def save_shipped(
 ) -> Path:
     """``root/name/`` with model.pt (an untrained MotionNet, torch seed 0, whose metadata names
     ``preset``, ``camera`` and ``tokens_per_pair`` as train-lstm's would), model.onnx and card.json."""
-    conf, chunk = load_preset(preset)
+    conf, chunk = load_feature_preset(preset)
     torch.manual_seed(0)
     net = MotionNet(MotionNetConfig(token_dim=len(TOKEN_FEATURES), pair_dim=len(PAIR_FEATURES))).eval()
     folder = root / name

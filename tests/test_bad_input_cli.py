@@ -94,7 +94,7 @@ def test_synthesize_numeric_options_are_refused_at_parse_time(tmp_path, capsys, 
 
 
 def test_a_corrupt_manifest_is_named(tmp_path, capsys):
-    from pairvo.features.dataset import read_manifest
+    from pairvo.features.pair_tables import read_manifest
     from pairvo.pipelines.train_lstm import cli as train
 
     (tmp_path / "_manifest.json").write_text('{"schema_version": 3, "sequences": [')

@@ -21,7 +21,7 @@ from pairvo.core.trajectory_io import read_timestamps, read_trajectory
 from pairvo.models.checkpoint import check_model_file
 from pairvo.models.pretrained import PRETRAINED_DIR, PRETRAINED_ENV, shipped_dir
 from pairvo.models.stepper import load_stepper, resolve_model
-from pairvo.pipelines.dataset.sources import load_job_file
+from pairvo.pipelines.extraction.sources import load_job_file
 from pairvo.pipelines.readers import open_input, read_camera_matrix
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -107,10 +107,10 @@ def test_a_huge_max_diff_does_not_blame_the_timestamps(shared_data, tmp_path, ca
 
 
 def test_evaluate_takes_features_of_the_models_own_preset_at_another_chunk_size(tmp_path):
-    from pairvo.features.preset import load_preset
-    from pairvo.pipelines.dataset.extract import extract_features
-    from pairvo.pipelines.dataset.sources import Source
+    from pairvo.features.preset import load_feature_preset
     from pairvo.pipelines.evaluate import evaluate_model
+    from pairvo.pipelines.extraction.extract import extract_features
+    from pairvo.pipelines.extraction.sources import Source
 
     frames = write_frames(tmp_path / "seq", 6)
     poses = tmp_path / "poses.txt"
@@ -119,7 +119,7 @@ def test_evaluate_takes_features_of_the_models_own_preset_at_another_chunk_size(
         f"folder:{frames}", "park", "test", {"fx": FX, "fy": FX, "cx": 160.0, "cy": 120.0, "poses": str(poses)}
     )
     run = save_untrained(tmp_path / "run", preset="sift")  # trained (as it says) on sift at its chunk size
-    conf, chunk = load_preset("sift")
+    conf, chunk = load_feature_preset("sift")
     assert chunk != 3
     ds = extract_features(conf, [seq], tmp_path / "ds", 3, progress=False)
     report = evaluate_model(run, ds, scenarios=["park"], out_dir=tmp_path / "eval")

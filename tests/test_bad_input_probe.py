@@ -222,7 +222,7 @@ def test_two_images_of_one_frame_are_refused(frames, tmp_path, capsys):
     ],
 )
 def test_job_file_names_must_be_text(tmp_path, text, needle):
-    from pairvo.pipelines.dataset.sources import load_job_file
+    from pairvo.pipelines.extraction.sources import load_job_file
 
     path = tmp_path / "job.yaml"
     path.write_text(text)
@@ -291,13 +291,13 @@ def test_no_sequences_says_what_the_dataset_holds_and_the_closest_name(tiny_feat
 
 def test_a_synth_preset_frame_rate_is_bounded_naming_the_file(tmp_path):
     from pairvo.core.scenarios import Scenario
-    from pairvo.pipelines.synth.presets import load_preset
+    from pairvo.pipelines.synth.presets import load_synth_preset
 
     (tmp_path / "park.yaml").write_text(
         (REPO / "configs" / "synth" / "park.yaml").read_text().replace("  fps: 10.0", "  fps: 1e-300")
     )
     with pytest.raises(ConfigError) as err:  # was ValueError: Maximum allowed size exceeded, from numpy
-        load_preset(Scenario.PARK, preset_dir=tmp_path)
+        load_synth_preset(Scenario.PARK, preset_dir=tmp_path)
     assert str(err.value) == f"{tmp_path / 'park.yaml'}: camera.fps must be 0.01–10000 frames/s, got 1e-300"
 
 

@@ -20,11 +20,11 @@ from pairvo import configs
 from pairvo.core.errors import InputError
 from pairvo.core.metrics import umeyama
 from pairvo.core.trajectory_io import read_kitti_poses, read_timestamps, read_tum
-from pairvo.features.preset import load_preset
-from pairvo.pipelines.dataset.extract import extract_features
-from pairvo.pipelines.dataset.presets import mix_after_extraction, refuse_mixed_presets
-from pairvo.pipelines.dataset.sources import Source
+from pairvo.features.preset import load_feature_preset
 from pairvo.pipelines.evaluate_trajectory import cli as evaluate_trajectory_cli
+from pairvo.pipelines.extraction.extract import extract_features
+from pairvo.pipelines.extraction.presets import mix_after_extraction, refuse_mixed_presets
+from pairvo.pipelines.extraction.sources import Source
 from pairvo.pipelines.infer import cli as infer_cli
 from pairvo.pipelines.readers import CameraIntrinsics, ImageFolderReader, VideoReader
 from pairvo.pipelines.train_lstm import cli as train_cli
@@ -153,7 +153,7 @@ def test_a_missing_configs_folder_is_refused_naming_the_variable(tmp_path, monke
 
 
 def two_preset_manifest() -> dict:
-    sift, orb = load_preset("sift")[0], load_preset("orb")[0]
+    sift, orb = load_feature_preset("sift")[0], load_feature_preset("orb")[0]
     seq = [("train-00", "train", "a"), ("val-00", "val", "b"), ("test-00", "test", "b")]
     return {
         "fingerprint": "b",
@@ -181,7 +181,7 @@ def test_extracting_one_split_with_another_preset_warns_and_training_refuses(tin
     features = tmp_path / "features"
     shutil.copytree(tiny_features, features)
     val = next(p.parent for p in (tiny_features.parent / "synth").rglob("scene.json") if "val" in str(p))
-    orb, chunk = load_preset("orb")
+    orb, chunk = load_feature_preset("orb")
     assert mix_after_extraction(json.loads((features / "_manifest.json").read_text()), features, orb, []) is not None
     with caplog.at_level(logging.WARNING, logger="pairvo.extract"):
         extract_features(orb, [Source(f"synthetic:{val}", "park")], features, chunk, overwrite=True, progress=False)
@@ -202,7 +202,7 @@ def test_the_run_records_the_preset_of_its_own_sequences(tiny_features, tmp_path
     features = tmp_path / "features"
     shutil.copytree(tiny_features, features)
     test = next(p.parent for p in (tiny_features.parent / "synth").rglob("scene.json") if "test" in str(p))
-    orb, chunk = load_preset("orb")
+    orb, chunk = load_feature_preset("orb")
     extract_features(orb, [Source(f"synthetic:{test}", "park")], features, chunk, overwrite=True, progress=False)
     manifest = json.loads((features / "_manifest.json").read_text())
     assert manifest["config"]["name"] == "orb"  # the dataset's latest extraction: not the training one's

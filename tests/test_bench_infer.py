@@ -6,13 +6,13 @@ import pytest
 from infer_helpers import folder_reader
 
 from benchmarks.bench_infer import RENDER_CAMERA, bare_opencv
-from pairvo.features.preset import load_preset
+from pairvo.features.preset import load_feature_preset
 from pairvo.models.session import resize_factor
 
 
 @pytest.mark.parametrize("preset", ["orb", "sift"])
 def test_the_bare_pipeline_poses_every_pair(frames, preset):
-    conf, _ = load_preset(preset)
+    conf, _ = load_feature_preset(preset)
     reader = folder_reader(frames)
     fps, stage_ms, posed = bare_opencv(reader, conf)
     assert posed == len(reader) - 1 == 9

@@ -19,7 +19,7 @@ import pytest
 
 from pairvo.core.geometry import rotation_angle
 from pairvo.core.trajectory_io import read_kitti_poses, read_tum
-from pairvo.features.preset import load_preset
+from pairvo.features.preset import load_feature_preset
 from pairvo.models.motion_rules import held_still, trajectory_steps
 from pairvo.models.pretrained import SHIPPED, shipped_dir
 from pairvo.pipelines.infer import cli
@@ -132,12 +132,12 @@ def test_offline_evaluate_holds_still_as_streaming_does(shared_data, tmp_path, c
     vo-infer: the rule is applied once, in pairvo.models.motion_rules, by both."""
     from pairvo.models.data import load_split
     from pairvo.models.train import load_model, predict_sequence
-    from pairvo.pipelines.dataset.extract import extract_features
-    from pairvo.pipelines.dataset.sources import Source
     from pairvo.pipelines.evaluate import evaluate_model
+    from pairvo.pipelines.extraction.extract import extract_features
+    from pairvo.pipelines.extraction.sources import Source
 
     seq = halved_kitti(shared_data / "kitti" / "06-clip", tmp_path / "seq", [0, 1, 2, 3, 3, 3, 3, 4, 5])
-    conf, chunk = load_preset("sift")  # the shipped models' preset
+    conf, chunk = load_feature_preset("sift")  # the shipped models' preset
     features = extract_features(
         conf, [Source(f"kitti:{seq}", "kitti", "test")], tmp_path / "features", chunk, workers=1, progress=False
     )

@@ -14,11 +14,11 @@ from infer_helpers import INTRINSICS, folder_reader, save_untrained, write_video
 
 from pairvo.core.errors import ConfigError, InputError
 from pairvo.core.trajectory_io import read_kitti_poses, read_tum
-from pairvo.features.dataset import read_manifest
-from pairvo.features.preset import load_preset
+from pairvo.features.pair_tables import read_manifest
+from pairvo.features.preset import load_feature_preset
 from pairvo.models.data import load_split
-from pairvo.pipelines.dataset.extract import extract_features
-from pairvo.pipelines.dataset.sources import Source
+from pairvo.pipelines.extraction.extract import extract_features
+from pairvo.pipelines.extraction.sources import Source
 from pairvo.pipelines.infer import cli, infer
 
 
@@ -153,7 +153,7 @@ def test_kitti_clip_as_image_folder_matches_offline_evaluate(shared_data, tmp_pa
     from pairvo.pipelines.evaluate import evaluate_model
 
     clip = shared_data / "kitti" / "06-clip"
-    conf, chunk = load_preset("orb")
+    conf, chunk = load_feature_preset("orb")
     features = extract_features(
         conf, [Source(f"kitti:{clip}", "kitti", "test")], tmp_path / "features", chunk, workers=1, progress=False
     )

@@ -23,7 +23,7 @@ import pytest
 from infer_helpers import CX, CY, FX, FY, save_untrained, write_frames
 
 from pairvo.core.trajectory_io import read_tum
-from pairvo.features.dataset import read_manifest
+from pairvo.features.pair_tables import read_manifest
 
 REPO = Path(__file__).resolve().parents[1]
 PACKAGES = ("core", "configs", "features", "models", "pipelines")

@@ -4,7 +4,7 @@ core ← configs ← features ← models ← pipelines.
 core imports only the standard library and numpy; configs (the YAML loader and the packaged
 presets) imports core; features imports core and configs; models imports those and features; the
 jobs (files directly in pipelines/) sit on top, and the libraries under pipelines/ (readers, synth,
-dataset, training, baselines, report, common) never import a job.
+extraction, training, baselines, report, common) never import a job.
 """
 
 from __future__ import annotations

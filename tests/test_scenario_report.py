@@ -4,10 +4,10 @@ import dataclasses
 import shutil
 
 from pairvo.core.config import build
-from pairvo.features.dataset import read_manifest
-from pairvo.features.preset import load_preset
-from pairvo.pipelines.dataset.extract import extract_features
-from pairvo.pipelines.dataset.sources import Source
+from pairvo.features.pair_tables import read_manifest
+from pairvo.features.preset import load_feature_preset
+from pairvo.pipelines.extraction.extract import extract_features
+from pairvo.pipelines.extraction.sources import Source
 from pairvo.pipelines.report.config import RealConfig
 from pairvo.pipelines.report.data import prepare_real_sets
 
@@ -20,7 +20,7 @@ def test_real_sets_are_redone_after_a_preset_upgrade(tiny_features, shared_data,
     assert prepare_real_sets(conf, features, tmp_path / "data") == ["kitti_06"]
     first = read_manifest(features)
     # a preset upgrade: the synthetic sequences are re-extracted under another config
-    old, chunk = load_preset("sift")
+    old, chunk = load_feature_preset("sift")
     new = dataclasses.replace(old, match=dataclasses.replace(old.match, ratio=0.75))
     synthetic = [Source(e["source"], e["scenario"], e["split"]) for e in first["sequences"] if e["scenario"] == "park"]
     extract_features(new, synthetic, features, chunk_frames=chunk, overwrite=True, progress=False)
@@ -42,7 +42,7 @@ def test_both_derived_nights_are_real_sets_labelled_derived(tiny_features, share
 
     import pytest
 
-    import pairvo.pipelines.dataset.extract as ef
+    import pairvo.pipelines.extraction.extract as ef
     from pairvo.core.errors import ConfigError
     from pairvo.pipelines.report.config import DERIVED_SETS, night_variants
     from pairvo.pipelines.report.derived import NIGHT_VARIANTS

@@ -4,7 +4,7 @@ normalisation methods on real and derived sets, and the feature-stage timing it 
 import dataclasses
 
 from pairvo.core.config import build
-from pairvo.features.dataset import read_manifest
+from pairvo.features.pair_tables import read_manifest
 from pairvo.pipelines.report.config import RealConfig
 
 
@@ -90,10 +90,10 @@ def _tiny_kitti(folder, gains=None):
 def test_compare_normalisations_on_a_tiny_sequence(tmp_path):
     import numpy as np
 
-    from pairvo.features.preset import load_preset
+    from pairvo.features.preset import load_feature_preset
     from pairvo.pipelines.report.illumination import compare_normalisations
 
-    conf, _ = load_preset("sift")
+    conf, _ = load_feature_preset("sift")
     assert conf.detect.normalise.value == "auto"
     bright = _tiny_kitti(tmp_path / "bright")
     out = compare_normalisations(bright, conf, ["none", "auto", "none"])
@@ -142,7 +142,7 @@ def test_the_normalisation_comparison_table(tmp_path):
     import pytest
 
     from pairvo.core.errors import ConfigError
-    from pairvo.features.preset import load_preset
+    from pairvo.features.preset import load_feature_preset
     from pairvo.pipelines.report.config import COMPARE_NORMALISATIONS, normalisation_methods
     from pairvo.pipelines.report.html_page import render_html
     from pairvo.pipelines.report.illumination import compare_normalisations
@@ -160,7 +160,7 @@ def test_the_normalisation_comparison_table(tmp_path):
     assert normalisation_methods(real(compare_normalisations=["none", "auto"]), "clahe") == ["none", "auto", "clahe"]
     with pytest.raises(ConfigError, match="unknown method"):
         normalisation_methods(real(compare_normalisations=["sharpen"]), "auto")
-    conf, _ = load_preset("sift")
+    conf, _ = load_feature_preset("sift")
     cmp = compare_normalisations(_tiny_kitti(tmp_path / "seq"), conf, ["none", "auto"])
     comparison = {
         "methods": ["none", "auto"],

@@ -91,10 +91,10 @@ def test_mismatched_dataset_is_refused(tiny_features, tmp_path):
     conf = load_scenario_config("park")
     conf = conf.override(features=str(tiny_features), runs=str(tmp_path / "runs"), train={"max_epochs": 1})
     run_dir = train_lstm(conf, progress=False)
-    from pairvo.features.preset import load_preset
+    from pairvo.features.preset import load_feature_preset
 
     def other_preset(manifest):  # every sequence's features made with other settings than the model's
-        orb = load_preset("orb")[0].to_dict()
+        orb = load_feature_preset("orb")[0].to_dict()
         manifest["config"] = orb
         for entry in manifest["configs"].values():
             entry["config"] = orb
@@ -116,9 +116,9 @@ def test_streaming_inputs_equal_the_parquet_inputs(tiny_features):
     """PairStream + pair_tensors (what vo-infer uses) rebuild exactly what load_split reads."""
     import numpy as np
 
-    from pairvo.features.dataset import read_manifest
     from pairvo.features.pair import PairStream
-    from pairvo.features.preset import load_preset
+    from pairvo.features.pair_tables import read_manifest
+    from pairvo.features.preset import load_feature_preset
     from pairvo.features.road_plane import RoadTracker
     from pairvo.models.data import load_split
     from pairvo.models.sentences import pair_tensors
@@ -127,7 +127,7 @@ def test_streaming_inputs_equal_the_parquet_inputs(tiny_features):
     seq = load_split(tiny_features, ["park"], "test", 64)[0]
     source = next(s["source"] for s in read_manifest(tiny_features)["sequences"] if s["split"] == "test")
     reader = open_sequence(source)
-    stream = PairStream(reader.intrinsics.K, load_preset("sift")[0])
+    stream = PairStream(reader.intrinsics.K, load_feature_preset("sift")[0])
     road = RoadTracker()
     for i in range(len(reader)):
         frame = reader.read_frame(i)

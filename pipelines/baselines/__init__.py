@@ -32,7 +32,7 @@ from typing import Any
 from pairvo import configs
 from pairvo.core.config import Located, closest
 from pairvo.core.errors import ConfigError, InputError
-from pairvo.features.dataset import no_sequences, read_manifest
+from pairvo.features.pair_tables import no_sequences, read_manifest
 
 from .common import (
     BaselineSequence,

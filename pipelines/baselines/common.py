@@ -24,7 +24,7 @@ import numpy as np
 from pairvo.core.config import build, to_plain
 from pairvo.core.config import fingerprint as config_fingerprint
 from pairvo.core.errors import ConfigError, FrameReadError, InputError
-from pairvo.features.dataset import read_manifest
+from pairvo.features.pair_tables import read_manifest
 from pairvo.models.data import DEFAULT_CAMERA_HEIGHT, load_split
 from pairvo.models.feature_spec import PAIR_FEATURES
 from pairvo.models.windows import SequenceTensors

@@ -45,7 +45,7 @@ class SynthRun:
     frames: int
     night_route: bool = False
     #: section overrides of the scenario's preset, ``{photometry: {dusk_range: [0, 1]}, …}``
-    #: (:func:`pairvo.pipelines.synth.presets.load_preset`); they enter the render fingerprint
+    #: (:func:`pairvo.pipelines.synth.presets.load_synth_preset`); they enter the render fingerprint
     overrides: Mapping[str, Mapping[str, Any]] | None = None
 
     def __post_init__(self) -> None:
@@ -178,12 +178,12 @@ def run_chain(
     ``overwrite``, which re-renders what changed and re-extracts the chain's feature dataset whole."""
     # pyarrow.dataset, cv2, scipy and the renderer only when the demo runs, not for --help; the
     # report is looked up when called (a test replaces pairvo.pipelines.report.build.scenario_report)
-    from pairvo.features.dataset import read_manifest
-    from pairvo.features.preset import load_preset
-    from pairvo.pipelines.dataset.extract import extract_features
-    from pairvo.pipelines.dataset.sources import Source
+    from pairvo.features.pair_tables import read_manifest
+    from pairvo.features.preset import load_feature_preset
+    from pairvo.pipelines.extraction.extract import extract_features
+    from pairvo.pipelines.extraction.sources import Source
     from pairvo.pipelines.report.build import scenario_report
-    from pairvo.pipelines.synth.presets import load_preset as load_synth_preset
+    from pairvo.pipelines.synth.presets import load_synth_preset
     from pairvo.pipelines.synth.sequences import synthesize, synthesize_paired_night
 
     out = Path(out or conf.out).resolve()
@@ -214,7 +214,7 @@ def run_chain(
     logger.info("rendered %d runs in %.0f s", len(conf.synth), timings["render_s"])
 
     t0 = time.perf_counter()
-    fconf, chunk = load_preset(conf.preset)
+    fconf, chunk = load_feature_preset(conf.preset)
     if overwrite and read_manifest(out / "features") is not None:
         # the demo owns its dataset: re-extracted whole, so no sequence an earlier version wrote
         # (a real set the report no longer makes, say) is left to mix fingerprints with the new ones

@@ -21,7 +21,7 @@ import numpy as np
 from pairvo import configs
 from pairvo.core.atomic import atomic_dir, atomic_write_text
 from pairvo.core.config import fingerprint, to_plain
-from pairvo.features.dataset import read_manifest
+from pairvo.features.pair_tables import read_manifest
 from pairvo.models.feature_spec import code_version
 from pairvo.pipelines.corpus.chain import ChainConfig, ChainResult
 from pairvo.pipelines.report.scoring import score

@@ -13,10 +13,10 @@ import numpy as np
 import pyarrow.compute as pc
 
 from pairvo.core.errors import ConfigError, InputError
-from pairvo.features.dataset import open_table, read_manifest
 from pairvo.features.pair import FeatureConfig
-from pairvo.pipelines.dataset import extract
-from pairvo.pipelines.dataset.sources import Source
+from pairvo.features.pair_tables import open_table, read_manifest
+from pairvo.pipelines.extraction import extract
+from pairvo.pipelines.extraction.sources import Source
 from pairvo.pipelines.readers import open_sequence
 from pairvo.pipelines.report.config import RealConfig, check_real_clips, night_variants, normalisation_methods
 from pairvo.pipelines.report.derived import NIGHT_VARIANTS, write_kitti_variant

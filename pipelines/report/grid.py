@@ -30,7 +30,7 @@ from tqdm import tqdm
 from pairvo.core.errors import ConfigError, InputError
 from pairvo.core.geometry import compose_relative
 from pairvo.core.timing import StageClock
-from pairvo.features.dataset import read_manifest
+from pairvo.features.pair_tables import read_manifest
 from pairvo.models.data import DEFAULT_CAMERA_HEIGHT
 from pairvo.pipelines.report.config import ReportConfig
 from pairvo.pipelines.report.data import feature_stage_timing, illumination, illumination_comparison, prepare_real_sets

@@ -159,7 +159,7 @@ def shipped_method_for(
     ``root`` / ``$PAIRVO_PRETRAINED``), nothing trained; {} when it is missing or its feature spec does
     not match the report's dataset, with a warning logged and a line appended to ``notes`` (the
     report's notes): a model is never scored on features it was not trained on."""
-    from pairvo.features.dataset import read_manifest
+    from pairvo.features.pair_tables import read_manifest
     from pairvo.models.pretrained import read_card, shipped_dir
 
     why = None

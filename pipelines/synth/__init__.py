@@ -22,7 +22,7 @@ from .config import (
     TrajectoryConfig,
     TrajectorySource,
 )
-from .presets import load_preset, paired_night_config, synth_config
+from .presets import load_synth_preset, paired_night_config, synth_config
 from .truth import DEPTH_SCALE, load_depth, load_object_ids, static_flow
 
 __all__ = [
@@ -42,7 +42,7 @@ __all__ = [
     "synth_config",
     "load_depth",
     "load_object_ids",
-    "load_preset",
+    "load_synth_preset",
     "paired_night_config",
     "static_flow",
 ]

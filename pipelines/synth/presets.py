@@ -104,7 +104,7 @@ def preset_path(scenario: Scenario, preset_dir: str | os.PathLike | None = None)
     return path
 
 
-def load_preset(
+def load_synth_preset(
     scenario: str | Scenario,
     preset_dir: str | os.PathLike | None = None,
     overrides: Mapping[str, Mapping[str, Any]] | None = None,
@@ -146,7 +146,7 @@ def load_cases(path: str | os.PathLike) -> dict[str, SynthConfig]:
             raise ConfigError(f"{where(data, name, data.source)}: case {name!r} is a scenario's name; choose another")
         overrides = {k: v for k, v in case.items() if k != "base"}
         try:
-            conf = load_preset(case["base"], overrides=overrides)
+            conf = load_synth_preset(case["base"], overrides=overrides)
         except ConfigError as exc:
             raise ConfigError(f"{path}: case {name}: {exc}") from None
         cases[str(name)] = dataclasses.replace(conf, scenario=str(name))
@@ -172,9 +172,9 @@ def paired_night_config(
     dusk level from that same scene seed.
     """
     if not isinstance(day, SynthConfig):
-        day = load_preset(day, preset_dir)
+        day = load_synth_preset(day, preset_dir)
     if not isinstance(night, SynthConfig):
-        night = load_preset(night, preset_dir)
+        night = load_synth_preset(night, preset_dir)
     ph = night.photometry
     if ph.lighting is not Lighting.NIGHT:
         raise ConfigError(

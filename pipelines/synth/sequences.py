@@ -34,7 +34,7 @@ from pairvo.core.errors import ConfigError, InputError
 from pairvo.pipelines.common import guards
 
 from .config import Split, SynthConfig, TrajectorySource
-from .presets import load_preset, paired_night_config
+from .presets import load_synth_preset, paired_night_config
 from .trajectory import load_kitti_library
 from .writer import SequenceTask, check_writable, existing_state, render_sequence
 
@@ -87,7 +87,7 @@ def synthesize(
     scene sections and differ in name (see :func:`synthesize_paired_night`, which builds it).
     """
     if not isinstance(conf, SynthConfig):
-        conf = load_preset(conf)
+        conf = load_synth_preset(conf)
     conf.validate()
     if paired_day is not None:
         paired_day.validate()
@@ -201,7 +201,7 @@ def synthesize_paired_night(
     ``overwrite`` work as for any sequence (a change of the day config re-keys the night too).
     """
     if not isinstance(day, SynthConfig):
-        day = load_preset(day, preset_dir)
+        day = load_synth_preset(day, preset_dir)
     conf = paired_night_config(day, night, preset_dir, lamps=lamps)
     return synthesize(
         conf, out_dir, split, sequences, frames, seed, workers, overwrite, moving, progress, paired_day=day

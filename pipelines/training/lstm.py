@@ -20,13 +20,13 @@ import numpy as np
 from pairvo.core.atomic import atomic_dir
 from pairvo.core.config import fingerprint
 from pairvo.core.errors import ConfigError, InputError
-from pairvo.features.dataset import no_sequences, read_manifest, sequence_config
 from pairvo.features.pair import FeatureConfig
-from pairvo.features.preset import load_preset
+from pairvo.features.pair_tables import no_sequences, read_manifest, sequence_config
+from pairvo.features.preset import load_feature_preset
 from pairvo.models.data import load_split
 from pairvo.models.feature_spec import code_version, feature_spec
 from pairvo.pipelines.common import guards
-from pairvo.pipelines.dataset.presets import refuse_mixed_presets, used_features
+from pairvo.pipelines.extraction.presets import refuse_mixed_presets, used_features
 
 from .scenario import ScenarioConfig
 
@@ -72,7 +72,7 @@ def check_dataset_preset(manifest: dict, preset: str, features: Path, scenarios:
             for kk, vv in (v.items() if isinstance(v, dict) else [("", v)])
         }
 
-    want = flat(load_preset(preset)[0].to_dict())
+    want = flat(load_feature_preset(preset)[0].to_dict())
     for entry in manifest.get("sequences", []):
         if entry.get("scenario") not in scenarios or entry.get("split") not in splits:
             continue

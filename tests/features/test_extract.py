@@ -13,12 +13,12 @@ from feature_fixtures import make_sequence
 
 from pairvo.core.errors import ConfigError
 from pairvo.core.geometry import relative_poses, rotation_angle, rotvec_to_matrix
-from pairvo.features.dataset import open_table, read_manifest
 from pairvo.features.pair import FeatureConfig
-from pairvo.features.preset import load_preset
-from pairvo.pipelines.dataset.extract import extract_features
-from pairvo.pipelines.dataset.sources import Source
+from pairvo.features.pair_tables import open_table, read_manifest
+from pairvo.features.preset import load_feature_preset
 from pairvo.pipelines.extract_features import cli
+from pairvo.pipelines.extraction.extract import extract_features
+from pairvo.pipelines.extraction.sources import Source
 from pairvo.pipelines.readers import open_sequence
 
 REPO = Path(__file__).resolve().parents[2]
@@ -39,7 +39,7 @@ def _content(out: Path) -> dict:
 @pytest.mark.shared_data
 def test_kitti_clip_rotation_matches_ground_truth(shared_data, tmp_path):
     clip = shared_data / "kitti" / "06-clip"
-    conf, chunk = load_preset("sift")
+    conf, chunk = load_feature_preset("sift")
     out = extract_features(conf, [Source(f"kitti:{clip}", "real")], tmp_path / "ds", 25, workers=2, progress=False)
     pairs = open_table(out, "pairs").to_table().to_pandas().sort_values("pair")
     assert len(pairs) == 50 and (pairs.status == "ok").all()
@@ -64,7 +64,7 @@ def test_unreadable_frame_black_frame_and_synthetic_labels(tmp_path, tiny_preset
     import cv2
 
     cv2.imwrite(str(seq / "image_0" / "000006.png"), np.zeros((160, 320), np.uint8))  # black frame
-    conf, chunk = load_preset(tiny_preset)
+    conf, chunk = load_feature_preset(tiny_preset)
     out = extract_features(
         conf, [Source(f"synthetic:{tmp_path / 'render'}", "")], tmp_path / "ds", chunk, progress=False
     )
@@ -86,7 +86,7 @@ def test_unreadable_frame_black_frame_and_synthetic_labels(tmp_path, tiny_preset
 def test_resume_refuse_overwrite_and_two_scenario_round_trip(tmp_path, tiny_preset):
     a = make_sequence(tmp_path / "a", n=5)
     b = make_sequence(tmp_path / "b", n=4, step=2.0)
-    conf, chunk = load_preset(tiny_preset)
+    conf, chunk = load_feature_preset(tiny_preset)
     srcs = [Source(f"kitti:{a}", "park"), Source(f"kitti:{b}", "night")]
     out = extract_features(conf, srcs, tmp_path / "ds", chunk, progress=False)
     dset = open_table(out, "pairs")
@@ -143,7 +143,7 @@ def test_sigkill_and_restart_gives_the_same_dataset(tmp_path, tiny_preset):
 def test_ray_engine_writes_the_same_content(tmp_path, tiny_preset):
     ray = pytest.importorskip("ray")
     seq = make_sequence(tmp_path / "s", n=5)
-    conf, chunk = load_preset(tiny_preset)
+    conf, chunk = load_feature_preset(tiny_preset)
     src = [Source(f"kitti:{seq}", "k")]
     local = extract_features(conf, src, tmp_path / "local", chunk, progress=False)
     ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False)
@@ -186,7 +186,7 @@ def test_overwrite_replaces_only_this_runs_sequences(tmp_path, tiny_preset):
         make_sequence(tmp_path / "b", n=4, step=2.0),
         make_sequence(tmp_path / "c", n=3),
     )
-    conf, chunk = load_preset(tiny_preset)
+    conf, chunk = load_feature_preset(tiny_preset)
     out = extract_features(
         conf, [Source(f"kitti:{a}", "park"), Source(f"kitti:{b}", "night")], tmp_path / "ds", chunk, progress=False
     )
@@ -209,7 +209,7 @@ def test_overwrite_replaces_only_this_runs_sequences(tmp_path, tiny_preset):
     assert set(man["configs"]) == set(fps.values())
     assert man["configs"][fps["night"]]["config"]["detect"]["detector"] == "sift"
     parts = sorted((out / "pairs" / "scenario=park").rglob("part-*.parquet"))
-    from pairvo.features.dataset import part_metadata
+    from pairvo.features.pair_tables import part_metadata
 
     assert parts and all(part_metadata(p)["fingerprint"] == fps["park"] for p in parts)
     with pytest.raises(ConfigError, match="fingerprint"):  # the mixed dataset refuses either config
@@ -218,7 +218,7 @@ def test_overwrite_replaces_only_this_runs_sequences(tmp_path, tiny_preset):
 
 def test_two_workers_give_the_same_dataset_as_one(tmp_path, tiny_preset):
     seq = make_sequence(tmp_path / "s", n=7)
-    conf, chunk = load_preset(tiny_preset)  # 2-pair chunks: 3 chunks over 6 pairs
+    conf, chunk = load_feature_preset(tiny_preset)  # 2-pair chunks: 3 chunks over 6 pairs
     src = [Source(f"kitti:{seq}", "k")]
     one = extract_features(conf, src, tmp_path / "one", chunk, workers=1, progress=False)
     two = extract_features(conf, src, tmp_path / "two", chunk, workers=2, progress=False)
@@ -236,7 +236,7 @@ def test_auto_illumination_is_chosen_alike_in_chunks_and_in_a_stream(tmp_path, t
 
     gains = [1.0, 1.0, 0.1, 0.1, 0.1, 1.0, 0.1, 0.1, 1.0, 1.0, 1.0]  # dusk, a bright flash, dawn
     seq = make_sequence(tmp_path / "s", n=len(gains), gains=gains)
-    conf, chunk = load_preset(tiny_preset)
+    conf, chunk = load_feature_preset(tiny_preset)
     assert conf.detect.normalise.value == "auto"
     out = extract_features(conf, [Source(f"kitti:{seq}", "k")], tmp_path / "ds", chunk, progress=False)
     batch = open_table(out, "pairs").to_table().sort_by("pair").to_pylist()

@@ -7,18 +7,18 @@ import logging
 import cv2
 from feature_fixtures import H, W, make_sequence
 
-from pairvo.features.dataset import open_table
-from pairvo.features.preset import load_preset
-from pairvo.pipelines.dataset.extract import extract_features
-from pairvo.pipelines.dataset.sources import Source
+from pairvo.features.pair_tables import open_table
+from pairvo.features.preset import load_feature_preset
 from pairvo.pipelines.extract_features import cli
+from pairvo.pipelines.extraction.extract import extract_features
+from pairvo.pipelines.extraction.sources import Source
 
 
 def test_a_frame_of_another_size_flags_its_pairs_and_is_named(tmp_path, tiny_preset, caplog):
     seq = make_sequence(tmp_path / "s", n=7)
     odd = seq / "image_0" / "000003.png"
     cv2.imwrite(str(odd), cv2.resize(cv2.imread(str(odd), cv2.IMREAD_GRAYSCALE), (2 * W, 2 * H)))
-    conf, chunk = load_preset(tiny_preset)
+    conf, chunk = load_feature_preset(tiny_preset)
     caplog.set_level(logging.WARNING, logger="pairvo")
     out = extract_features(conf, [Source(f"kitti:{seq}", "k")], tmp_path / "ds", chunk, progress=False)
     pairs = open_table(out, "pairs").to_table().to_pandas().sort_values("pair")
@@ -34,7 +34,7 @@ def test_a_short_ground_truth_leaves_the_last_pairs_without_truth(tmp_path, tiny
     seq = make_sequence(tmp_path / "s", n=6)
     lines = (seq / "poses.txt").read_text().splitlines(keepends=True)
     (seq / "poses.txt").write_text("".join(lines[:4]))
-    conf, chunk = load_preset(tiny_preset)
+    conf, chunk = load_feature_preset(tiny_preset)
     caplog.set_level(logging.WARNING, logger="pairvo")
     out = extract_features(conf, [Source(f"kitti:{seq}", "k")], tmp_path / "ds", chunk, progress=False)
     pairs = open_table(out, "pairs").to_table().to_pandas().sort_values("pair")

@@ -13,9 +13,9 @@ from pathlib import Path
 import pytest
 from feature_fixtures import make_sequence
 
-from pairvo.features.preset import load_preset
-from pairvo.pipelines.dataset.extract import extract_features
-from pairvo.pipelines.dataset.sources import Source
+from pairvo.features.preset import load_feature_preset
+from pairvo.pipelines.extraction.extract import extract_features
+from pairvo.pipelines.extraction.sources import Source
 
 REPO = Path(__file__).resolve().parents[2]
 N_FRAMES = 61  # 30 chunks of 2 pairs: still running when the first parts appear
@@ -50,7 +50,7 @@ def _descendants(root: int) -> set[int]:
 
 def _content(out: Path) -> dict:
     """Both tables as sorted data frames (``DataFrame.equals`` holds NaN equal to NaN)."""
-    from pairvo.features.dataset import open_table
+    from pairvo.features.pair_tables import open_table
 
     res = {}
     for table, keys in (
@@ -68,7 +68,7 @@ def long_sequence(tmp_path_factory) -> tuple[Path, Path, Path]:
     seq = make_sequence(root / "seq", n=N_FRAMES, step=1.0)  # the texture is 400 px wider than a frame
     preset = root / "tiny.yaml"
     preset.write_text("name: tiny\ndetect: {detector: orb, n_features: 300}\njob: {chunk_frames: 2}\n")
-    conf, chunk = load_preset(preset)
+    conf, chunk = load_feature_preset(preset)
     ref = extract_features(conf, [Source(f"kitti:{seq}", "k")], root / "ref", chunk, workers=1, progress=False)
     return seq, preset, ref
 

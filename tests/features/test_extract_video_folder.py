@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from infer_helpers import INTRINSICS, write_frames, write_video
 
-from pairvo.features.dataset import open_table, read_manifest
+from pairvo.features.pair_tables import open_table, read_manifest
 from pairvo.pipelines.extract_features import cli
 
 N = 5  # frames: four pairs each

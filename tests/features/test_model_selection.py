@@ -147,15 +147,15 @@ def test_the_prior_keeps_the_previous_model_within_the_margin():
 def test_chunks_carry_the_prior_as_a_stream_does(tmp_path, tiny_preset):
     """Each 2-pair chunk starts with the prior of the pair before it (one extra pair), so the
     batch job's pairs equal the stream's, prior included."""
-    from pairvo.features.dataset import open_table
     from pairvo.features.pair import PairStream
-    from pairvo.features.preset import load_preset
-    from pairvo.pipelines.dataset.extract import extract_features
-    from pairvo.pipelines.dataset.sources import Source
+    from pairvo.features.pair_tables import open_table
+    from pairvo.features.preset import load_feature_preset
+    from pairvo.pipelines.extraction.extract import extract_features
+    from pairvo.pipelines.extraction.sources import Source
     from pairvo.pipelines.readers import open_sequence
 
     seq = make_sequence(tmp_path / "s", n=9)
-    conf, chunk = load_preset(tiny_preset)
+    conf, chunk = load_feature_preset(tiny_preset)
     out = extract_features(conf, [Source(f"kitti:{seq}", "k")], tmp_path / "ds", chunk, progress=False)
     batch = open_table(out, "pairs").to_table().sort_by("pair").to_pylist()
     reader = open_sequence(f"kitti:{seq}")

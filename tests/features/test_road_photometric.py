@@ -101,7 +101,7 @@ def test_the_photometric_fields_are_checked():
 def test_the_feature_stage_writes_the_sweep_and_it_reads_the_step(tiny_features):
     """Extracted rendered park pairs carry the sweep's columns (the stage keeps each frame's image
     for it), and their step × the true camera height is the true step (a break anywhere fails)."""
-    from pairvo.features.dataset import open_table
+    from pairvo.features.pair_tables import open_table
     from pairvo.features.road_photometric import N_BINS, PHOTO_COLUMNS
 
     pairs = open_table(tiny_features, "pairs").to_table().to_pydict()

@@ -272,8 +272,8 @@ def test_vo_infer_runs_a_tum_folder_with_the_options_and_records_them(frames, tm
 
 
 def test_extract_features_takes_a_tum_camera_on_the_command_line_and_in_a_job_file(tmp_path, fr1_frame):
-    from pairvo.pipelines.dataset.sources import load_job_file, resolve_sources
     from pairvo.pipelines.extract_features import build_parser, command_line_sources
+    from pairvo.pipelines.extraction.sources import load_job_file, resolve_sources
 
     root = write_tum_folder(tmp_path / "hall", [fr1_frame, fr1_frame])
     args = build_parser().parse_args(

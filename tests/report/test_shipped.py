@@ -10,7 +10,7 @@ import json
 import pytest
 from shipped_helpers import save_shipped
 
-from pairvo.features.dataset import read_manifest
+from pairvo.features.pair_tables import read_manifest
 from pairvo.models.pretrained import PRETRAINED_ENV
 
 

@@ -6,7 +6,7 @@ import dataclasses
 
 import pytest
 
-from pairvo.pipelines.synth import load_preset
+from pairvo.pipelines.synth import load_synth_preset
 from pairvo.pipelines.synthesize import synthesize
 
 FRAMES = 8
@@ -14,7 +14,7 @@ FRAMES = 8
 
 def day_conf(**traj):
     # dense traffic so that 8 frames surely show moving objects
-    return load_preset(
+    return load_synth_preset(
         "open_road",
         overrides={
             "trajectory": {"source": "procedural", **traj},
@@ -37,7 +37,7 @@ def day_sequence(tmp_path_factory):
 def park_sequence(tmp_path_factory):
     """A short park day sequence (procedural path, pedestrians and cyclists) at the top of the park's
     speed range: at 2 m/s a 0.2 m baseline leaves the translation direction ill-conditioned for any camera."""
-    conf = load_preset(
+    conf = load_synth_preset(
         "park",
         overrides={
             "trajectory": {"source": "procedural", "speed_min": 5.0, "speed_max": 6.0},
@@ -52,8 +52,8 @@ def park_sequence(tmp_path_factory):
 @pytest.fixture(scope="session")
 def night_and_day(tmp_path_factory):
     """The same night sequence (scene, path, traffic) rendered at night and with day photometry."""
-    night = load_preset("night", overrides={"trajectory": {"source": "procedural"}})
-    day = dataclasses.replace(night, photometry=load_preset("open_road").photometry)
+    night = load_synth_preset("night", overrides={"trajectory": {"source": "procedural"}})
+    day = dataclasses.replace(night, photometry=load_synth_preset("open_road").photometry)
     root = tmp_path_factory.mktemp("night")
     return tuple(
         synthesize(c, root / name, "val", 1, 4, seed=2, progress=False) / "00"

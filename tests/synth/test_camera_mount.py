@@ -11,7 +11,7 @@ import pytest
 
 from pairvo.core.errors import ConfigError
 from pairvo.pipelines.readers import KittiReader, ResizedReader, open_sequence
-from pairvo.pipelines.synth import CameraMount, load_depth, load_preset
+from pairvo.pipelines.synth import CameraMount, load_depth, load_synth_preset
 from pairvo.pipelines.synth.meshes import car_mesh
 from pairvo.pipelines.synth.scene import Scene
 from pairvo.pipelines.synth.trajectory import procedural_window
@@ -23,7 +23,7 @@ STRONG = {"height_m_range": [1.2, 2.0], "mount_pitch_deg_range": [2.0, 3.0], "mo
 
 @pytest.mark.parametrize("scenario", ["open_road", "park", "night"])
 def test_presets_draw_mounts_in_range_and_deterministically(scenario):
-    cam = load_preset(scenario).camera
+    cam = load_synth_preset(scenario).camera
     assert cam.height_m_range == (1.2, 2.0)
     assert cam.mount_pitch_deg_range == (-3.0, 3.0) and cam.mount_roll_deg_range == (-2.0, 2.0)
     mounts = [cam.draw_mount(s) for s in range(300)]
@@ -35,17 +35,17 @@ def test_presets_draw_mounts_in_range_and_deterministically(scenario):
     assert -2.0 <= r.min() and r.max() <= 2.0 and r.max() - r.min() > 3.0
     assert abs(np.corrcoef(h, p)[0, 1]) < 0.2  # independent draws
     assert [cam.draw_mount(s) for s in range(300)] == mounts  # same seed, same mount
-    assert load_preset(scenario).camera.draw_mount(7) == mounts[7]
+    assert load_synth_preset(scenario).camera.draw_mount(7) == mounts[7]
 
 
 def test_fixed_mounts():
-    cam = load_preset("open_road").camera
+    cam = load_synth_preset("open_road").camera
     legacy = dataclasses.replace(
         cam, height_m=1.73, height_m_range=(), mount_pitch_deg_range=(0.0, 0.0), mount_roll_deg_range=(0.0, 0.0)
     )
     assert legacy.draw_mount(3) == CameraMount(1.73, 0.0, 0.0)
     np.testing.assert_array_equal(legacy.draw_mount(3).rotation, np.eye(3))
-    pinned = load_preset(
+    pinned = load_synth_preset(
         "open_road",
         overrides={
             "camera": {
@@ -80,13 +80,13 @@ def test_mount_rotation_signs():
 )
 def test_bad_mount_ranges_are_refused(camera, match):
     with pytest.raises(ConfigError, match=match):
-        load_preset("open_road", overrides={"camera": camera})
+        load_synth_preset("open_road", overrides={"camera": camera})
 
 
 @pytest.fixture(scope="module")
 def mounted_sequence(tmp_path_factory):
     """A short open-road sequence on a flat, vibration-free road, with a strong mount and no traffic."""
-    conf = load_preset(
+    conf = load_synth_preset(
         "open_road",
         overrides={"camera": STRONG, "trajectory": {"source": "procedural", "grade_max": 0.0, "vibration_deg": 0.0}},
     )
@@ -152,7 +152,7 @@ def test_scene_json_and_reader_record_the_mount(mounted_sequence):
 
 
 def test_same_seed_same_mount_different_seeds_differ(tmp_path):
-    conf = load_preset("park", overrides={"trajectory": {"source": "procedural"}})
+    conf = load_synth_preset("park", overrides={"trajectory": {"source": "procedural"}})
     a = synthesize(conf, tmp_path / "a", "train", 3, 2, seed=1, moving=False, progress=False)
     b = synthesize(conf, tmp_path / "b", "train", 1, 2, seed=1, moving=False, progress=False)
     mounts = [json.loads((a / f"{k:02d}" / "scene.json").read_text())["camera_mount"] for k in range(3)]
@@ -165,7 +165,7 @@ def test_same_seed_same_mount_different_seeds_differ(tmp_path):
 
 
 def _roadside(scenario, chunks=range(0, 6), **scene):
-    conf = load_preset(scenario, overrides={"trajectory": {"source": "procedural"}, "scene": scene})
+    conf = load_synth_preset(scenario, overrides={"trajectory": {"source": "procedural"}, "scene": scene})
     w = procedural_window(150, conf.trajectory, 10.0, np.random.default_rng(2))
     sc = Scene(w.poses, conf.scene, 1.65, 9, 10.0)
     parts = []

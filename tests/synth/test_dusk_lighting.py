@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from pairvo.core.errors import ConfigError
-from pairvo.pipelines.synth import LightingLevel, PhotometryConfig, load_preset
+from pairvo.pipelines.synth import LightingLevel, PhotometryConfig, load_synth_preset
 from pairvo.pipelines.synth.config import DUSK_KEYS
 from pairvo.pipelines.synthesize import synthesize, synthesize_paired_night
 
@@ -23,7 +23,7 @@ SMALL: dict[str, dict[str, Any]] = {"trajectory": {"source": "procedural"}, "cam
 
 def night(dusk_range=None, **photometry):
     ph = {**photometry, **({"dusk_range": list(dusk_range)} if dusk_range is not None else {})}
-    return load_preset("night", overrides={**SMALL, "photometry": ph})
+    return load_synth_preset("night", overrides={**SMALL, "photometry": ph})
 
 
 def _meta(seq):
@@ -66,7 +66,7 @@ def test_the_ends_and_the_log_linear_middle():
 
 @pytest.mark.parametrize("scenario", ["open_road", "park", "night"])
 def test_the_draw_off_keeps_the_config_dict_and_fingerprint(scenario):
-    conf = load_preset(scenario)
+    conf = load_synth_preset(scenario)
     assert conf.photometry.dusk_range == ()
     fields = {f.name for f in dataclasses.fields(PhotometryConfig)}
     assert set(conf.to_dict()["photometry"]) == fields - set(DUSK_KEYS)  # the keys there were before the draw
@@ -125,7 +125,7 @@ def test_scene_json_records_the_drawn_level(lit_sequences):
 
 
 def test_a_paired_night_draws_its_level_from_the_day_sequences_seed(tmp_path):
-    day = load_preset("open_road", overrides=SMALL)
+    day = load_synth_preset("open_road", overrides=SMALL)
     lit = night((0.0, 1.0))
     d = synthesize(day, tmp_path, "test", 1, FRAMES, seed=4, progress=False) / "00"
     n = synthesize_paired_night(day, tmp_path, "test", 1, FRAMES, seed=4, night=lit, progress=False) / "00"
@@ -150,9 +150,9 @@ def test_a_paired_night_draws_its_level_from_the_day_sequences_seed(tmp_path):
 )
 def test_bad_dusk_settings_are_refused(photometry: dict[str, Any], match: str):
     with pytest.raises(ConfigError, match=match):
-        load_preset("night", overrides={"photometry": photometry})
+        load_synth_preset("night", overrides={"photometry": photometry})
 
 
 def test_the_draw_needs_night_lighting():
     with pytest.raises(ConfigError, match="dusk_range"):
-        load_preset("open_road", overrides={"photometry": {"dusk_range": [0.0, 1.0]}})
+        load_synth_preset("open_road", overrides={"photometry": {"dusk_range": [0.0, 1.0]}})

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from pairvo.core.errors import ConfigError
-from pairvo.pipelines.synth import load_preset
+from pairvo.pipelines.synth import load_synth_preset
 from pairvo.pipelines.synth.config import CameraMount, Motion, SceneConfig, TrajectoryConfig
 from pairvo.pipelines.synth.road import ScenePath
 from pairvo.pipelines.synth.scene import Scene
@@ -193,10 +193,10 @@ def test_motion_mix_draw_is_deterministic_and_per_sequence():
 
 def test_drive_configs_keep_their_fingerprint_keys():
     """The new keys are left out of scene.json's config (and the fingerprint) while they are off."""
-    plain = load_preset("park").to_dict()
+    plain = load_synth_preset("park").to_dict()
     assert "motion" not in plain["trajectory"] and "grade_profile" not in plain["trajectory"]
     assert "crossing_cars_per_stop" not in plain["scene"] and "asphalt_albedo" not in plain["scene"]
-    on = load_preset("park", overrides={"trajectory": {"motion": "creep"}}).to_dict()
+    on = load_synth_preset("park", overrides={"trajectory": {"motion": "creep"}}).to_dict()
     assert on["trajectory"]["motion"] == "creep" and on["trajectory"]["creep_speed"] == [0.2, 2.0]
 
 
@@ -215,13 +215,13 @@ def test_drive_configs_keep_their_fingerprint_keys():
 )
 def test_bad_motion_and_road_keys_name_the_key(section, values, key):
     with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
-        load_preset("park", overrides={section: values})
+        load_synth_preset("park", overrides={section: values})
 
 
 @pytest.mark.slow  # renders
 def test_rendered_standstill_writes_identical_poses_and_depth(tmp_path):
     """A junction turn stands for its first 2 s: the written poses and rendered depth are identical."""
-    conf = load_preset(
+    conf = load_synth_preset(
         "park",
         overrides={
             "trajectory": {"source": "procedural", "motion": "junction_turn"},

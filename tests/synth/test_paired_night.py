@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from pairvo.core.errors import ConfigError
-from pairvo.pipelines.synth import load_preset, paired_night_config
+from pairvo.pipelines.synth import load_synth_preset, paired_night_config
 from pairvo.pipelines.synth.writer import SequenceTask, Split, existing_state
 from pairvo.pipelines.synthesize import cli, synthesize, synthesize_paired_night
 
@@ -20,7 +20,7 @@ FRAMES = 3
 
 def day_conf():
     # dense traffic so that a few frames surely show moving objects (as conftest's day sequence)
-    return load_preset(
+    return load_synth_preset(
         "open_road",
         overrides={
             "trajectory": {"source": "procedural"},
@@ -65,7 +65,7 @@ def test_paired_night_drives_the_day_route(pair):
     for part in ("camera", "trajectory", "scene"):
         assert mn["config"][part] == md["config"][part]
     assert mn["scenario"] == "open_road_night" and mn["config"]["photometry"]["lighting"] == "night"
-    assert mn["config"]["photometry"] == load_preset("night").to_dict()["photometry"]
+    assert mn["config"]["photometry"] == load_synth_preset("night").to_dict()["photometry"]
     pw = mn["paired_with"]
     assert pw["scenario"] == "open_road" and pw["split"] == "test" and pw["sequence"] == "00"
     assert pw["scene_seed"] == md["scene_seed"] and pw["fingerprint"] == md["fingerprint"]
@@ -111,7 +111,7 @@ def test_paired_night_refuses_mismatched_configs(tmp_path):
     conf = paired_night_config(day)
     with pytest.raises(ConfigError, match="scene"):
         synthesize(
-            dataclasses.replace(conf, scene=load_preset("night").scene),
+            dataclasses.replace(conf, scene=load_synth_preset("night").scene),
             tmp_path,
             "test",
             1,
@@ -167,7 +167,7 @@ def test_demo_renders_extracts_and_pairs_the_night_route(tmp_path, monkeypatch):
 
     import pairvo.pipelines.report.build as sr
     from pairvo import configs
-    from pairvo.features.dataset import read_manifest
+    from pairvo.features.pair_tables import read_manifest
     from pairvo.pipelines.corpus.chain import load_chain_config, run_chain
     from pairvo.pipelines.demo import DEFAULT_CONFIG
 

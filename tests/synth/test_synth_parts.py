@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from pairvo.core.errors import ConfigError
-from pairvo.pipelines.synth import load_preset, static_flow
+from pairvo.pipelines.synth import load_synth_preset, static_flow
 from pairvo.pipelines.synth.meshes import blob, box, car_mesh, cyclist_mesh, pedestrian_mesh, prism, yaw_matrix
 from pairvo.pipelines.synth.photometry import expose, lens_blur, tone_table
 from pairvo.pipelines.synth.textures import Material
@@ -40,7 +40,7 @@ def _poses():
 
 
 def test_fast_static_flow_agrees_with_the_precise_one():
-    K = load_preset("open_road").camera.intrinsics()
+    K = load_synth_preset("open_road").camera.intrinsics()
     rng = np.random.default_rng(1)
     depth = rng.uniform(4.0, 80.0, (K.height, K.width)).astype(np.float32)
     depth[:30] = 0  # sky
@@ -55,7 +55,7 @@ def test_fast_static_flow_agrees_with_the_precise_one():
 
 
 def test_expose_tone_table_matches_the_curve():
-    conf = load_preset("night").photometry
+    conf = load_synth_preset("night").photometry
     x = np.linspace(0.0, 1.0, 2001)
     curve = np.clip((x - conf.black_level) / (1 - conf.black_level), 0, 1) ** (1 / conf.gamma)
     want = np.round(255 * (conf.contrast * curve + (1 - conf.contrast) * 0.04))
@@ -114,4 +114,4 @@ def test_blob_normals_point_outwards():
 )
 def test_new_settings_are_validated(section, key, value):
     with pytest.raises(ConfigError, match=key):
-        load_preset("park", overrides={section: {key: value}})
+        load_synth_preset("park", overrides={section: {key: value}})

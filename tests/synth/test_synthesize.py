@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from pairvo.core.errors import ConfigError, InputError
-from pairvo.pipelines.synth import load_preset
+from pairvo.pipelines.synth import load_synth_preset
 from pairvo.pipelines.synth.config import TrajectoryConfig
 from pairvo.pipelines.synth.trajectory import procedural_window
 from pairvo.pipelines.synthesize import cli, synthesize
@@ -26,7 +26,7 @@ def _digest(folder: Path) -> str:
 
 
 def _small(scenario="park", **over):
-    return load_preset(scenario, overrides={"trajectory": {"source": "procedural"}, **over})
+    return load_synth_preset(scenario, overrides={"trajectory": {"source": "procedural"}, **over})
 
 
 def _leftovers(split_dir: Path) -> list[str]:
@@ -61,7 +61,7 @@ def test_nan_in_trajectory_file_names_file_and_line(tmp_path):
     rows = [f"1 0 0 0 0 1 0 0 0 0 1 {z:g}" for z in range(5)]
     rows[3] = "1 0 0 0 0 1 0 nan 0 0 1 3"
     (kitti / "00.txt").write_text("\n".join(rows) + "\n")
-    conf = load_preset("open_road", overrides={"trajectory": {"source": "kitti", "kitti_dir": str(kitti)}})
+    conf = load_synth_preset("open_road", overrides={"trajectory": {"source": "kitti", "kitti_dir": str(kitti)}})
     with pytest.raises(InputError, match=r"00\.txt:4: non-finite"):
         synthesize(conf, tmp_path / "out", "train", 1, 3, progress=False)
     assert not (tmp_path / "out").exists()
@@ -137,7 +137,7 @@ def test_kitti_trajectory_windows_follow_the_real_ground_truth(shared_data, tmp_
     from pairvo.pipelines.synth.trajectory import interpolate_poses, load_kitti_library, rebase
 
     gt_dir = shared_data / "kitti" / "gt_poses"
-    conf = load_preset("open_road", overrides={"trajectory": {"source": "kitti", "kitti_dir": str(gt_dir)}})
+    conf = load_synth_preset("open_road", overrides={"trajectory": {"source": "kitti", "kitti_dir": str(gt_dir)}})
     seq = synthesize(conf, tmp_path, "test", 1, 4, seed=1, progress=False) / "00"
     meta = json.loads((seq / "scene.json").read_text())
     info = meta["trajectory"]

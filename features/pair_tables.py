@@ -1,4 +1,4 @@
-"""Parquet IO of a feature dataset.
+"""Parquet IO of the pair tables (the feature dataset: a `matches` and a `pairs` table per sequence).
 
 Layout (one pyarrow dataset per table, Hive-partitioned across scenarios and sequences)::
 

@@ -17,8 +17,8 @@ from pathlib import Path
 from typing import Any
 
 from pairvo.core.errors import InputError
-from pairvo.features.dataset import MANIFEST, sequence_config
 from pairvo.features.pair import FeatureConfig
+from pairvo.features.pair_tables import MANIFEST, sequence_config
 
 
 def preset_content(config: dict[str, Any] | None, source: str | os.PathLike = "<manifest>") -> str:

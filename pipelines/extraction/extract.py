@@ -29,7 +29,7 @@ from tqdm import tqdm
 
 from pairvo.core.config import code_digest
 from pairvo.core.errors import ConfigError, InputError
-from pairvo.features import dataset as fds
+from pairvo.features import pair_tables as fds
 from pairvo.features.detect import make_detector
 from pairvo.features.pair import (
     FeatureConfig,
@@ -52,7 +52,7 @@ logger = logging.getLogger("pairvo.extract")
 
 #: the features modules whose code decides a pair's content (its detection, matching, geometry,
 #: clustering, road plane and columns): :func:`code_version` hashes these, not the Parquet I/O
-#: (:mod:`pairvo.features.dataset`) nor the test scenes (:mod:`pairvo.features.scenes`)
+#: (:mod:`pairvo.features.pair_tables`) nor the test scenes (:mod:`pairvo.features.scenes`)
 CONTENT_MODULES = (
     "pairvo.features.detect",
     "pairvo.features.match",

@@ -21,12 +21,11 @@ import os
 from dataclasses import dataclass
 from typing import Any
 
+from .constants import DEFAULT_CAMERA_HEIGHT_M
 from .errors import InputError
 
 logger = logging.getLogger("pairvo")
 
-#: the camera height (m) used when neither the caller nor the source gives one: KITTI's car
-DEFAULT_CAMERA_HEIGHT_M = 1.65
 #: the camera heights (m) pairvo accepts: a toy robot's camera a few centimetres above the floor up
 #: to a mast or a low drone; outside, the value is a typo or a unit slip (mm, km), and the model,
 #: which measures every step in camera heights, would turn it into a meaningless (or NaN) trajectory

@@ -13,15 +13,13 @@ from pathlib import Path
 import numpy as np
 import pyarrow.compute as pc
 
+from pairvo.core.constants import DEFAULT_CAMERA_HEIGHT_M
 from pairvo.core.errors import InputError
 from pairvo.features.pair_tables import open_table, read_manifest
 from pairvo.features.schema import SCHEMA_VERSION
 
 from .feature_spec import TARGET
 from .sentences import MATCH_COLUMNS, sentence_tensors
-
-#: camera height above the road (m) for pairs whose source does not know it (KITTI's car: 1.65 m)
-DEFAULT_CAMERA_HEIGHT = 1.65
 
 
 @dataclass(frozen=True)
@@ -46,7 +44,7 @@ def pair_heights(cols: dict[str, np.ndarray], camera_height: float | None) -> np
 
 
 def load_sequence(
-    features_dir: Path, key: SequenceKey, tokens_per_pair: int, camera_height: float | None = DEFAULT_CAMERA_HEIGHT
+    features_dir: Path, key: SequenceKey, tokens_per_pair: int, camera_height: float | None = DEFAULT_CAMERA_HEIGHT_M
 ):
     """One sequence of the dataset as a :class:`pairvo.models.windows.SequenceTensors` (pairs in order).
 
@@ -93,7 +91,7 @@ def load_split(
     scenarios: list[str],
     split: str,
     tokens_per_pair: int,
-    camera_height: float | None = DEFAULT_CAMERA_HEIGHT,
+    camera_height: float | None = DEFAULT_CAMERA_HEIGHT_M,
 ) -> list:
     """All sequences of ``split`` in ``scenarios``. Refuses a dataset of another schema version."""
     features_dir = Path(features_dir)

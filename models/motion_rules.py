@@ -41,6 +41,7 @@ import os
 
 import numpy as np
 
+from pairvo.core.constants import KITTI_FRAME_INTERVAL_S
 from pairvo.core.errors import InputError
 from pairvo.features.schema import PairStatus
 
@@ -62,8 +63,6 @@ UNSUPPORTED = (
 SUPPORTED = PairStatus.OK
 #: seconds over which the last supported step halves across pairs whose geometry failed
 UNSUPPORTED_HALF_LIFE_S = 1.0
-#: the time a pair spans when its ``dt`` is missing or not positive (KITTI's frame interval)
-FALLBACK_DT_S = 0.1
 #: their one-hot columns among the model's pair inputs (:data:`pairvo.models.feature_spec.PAIR_FEATURES`)
 _HELD_STILL_COLUMNS = [PAIR_FEATURES.index(f"status_{s.value}") for s in HELD_STILL]
 _ROTATION_ONLY_COLUMNS = [PAIR_FEATURES.index(f"status_{s.value}") for s in ROTATION_ONLY]
@@ -116,7 +115,7 @@ class StepRule:
         for k in range(len(flat)):
             if failed[k]:
                 dt = float(inputs[k, _DT_COLUMN])
-                self.since += dt if np.isfinite(dt) and dt > 0 else FALLBACK_DT_S
+                self.since += dt if np.isfinite(dt) and dt > 0 else KITTI_FRAME_INTERVAL_S  # no dt recorded
                 flat[k, :3] = self.last * 0.5 ** (self.since / UNSUPPORTED_HALF_LIFE_S)
             else:
                 # an ok pair is the new support; a stop or a turn in place says the camera stands

@@ -33,9 +33,10 @@ from typing import Any
 import numpy as np
 
 from pairvo import configs
+from pairvo.core.constants import DEFAULT_CAMERA_HEIGHT_M
 from pairvo.core.errors import ConfigError, InputError
 from pairvo.core.geometry import pose_from_6dof
-from pairvo.core.limits import DEFAULT_CAMERA_HEIGHT_M, MAX_SCALE, check_camera_height
+from pairvo.core.limits import MAX_SCALE, check_camera_height
 from pairvo.core.timing import StageClock, timed
 from pairvo.features.pair import FeatureConfig, PairStream, flag_frame_size_mismatch
 from pairvo.features.preset import load_feature_preset

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from pairvo.core.atomic import atomic_write_text
+from pairvo.core.constants import DEFAULT_CAMERA_HEIGHT_M, KITTI_FRAME_INTERVAL_S
 from pairvo.core.errors import InputError
 from pairvo.core.evaluation import TrajectoryMetrics, evaluate_poses
 from pairvo.core.geometry import compose_relative
@@ -27,7 +28,7 @@ from pairvo.core.metrics import Alignment, finite_json
 from pairvo.core.trajectory_io import Trajectory, write_kitti, write_tum
 from pairvo.features.pair_tables import no_sequences, read_manifest
 from pairvo.models.checkpoint import check_model_file
-from pairvo.models.data import DEFAULT_CAMERA_HEIGHT, load_split
+from pairvo.models.data import load_split
 from pairvo.models.feature_spec import check_spec, features_mismatch
 from pairvo.models.motion_rules import trajectory_steps
 from pairvo.pipelines.common import guards
@@ -65,7 +66,7 @@ class EvaluationReport:
     split: str
     sequences: list[SequenceResult]
     #: metres per camera height for sequences without their own (real footage); rendered ones carry theirs
-    camera_height_m: float = DEFAULT_CAMERA_HEIGHT
+    camera_height_m: float = DEFAULT_CAMERA_HEIGHT_M
     #: where ``camera_height_m`` came from: "option" (--camera-height) or "default"
     camera_height_from: str = "default"
 
@@ -167,7 +168,7 @@ def evaluate_sequences(
         motion = trajectory_steps(predict_sequence(net, seq), seq.pairs, model)
         seconds = time.perf_counter() - t0
         gt = ground_truth_poses(seq)
-        stamps = seq.timestamps if seq.timestamps is not None else np.arange(len(gt)) * 0.1
+        stamps = seq.timestamps if seq.timestamps is not None else np.arange(len(gt)) * KITTI_FRAME_INTERVAL_S
         scored = _scored_pairs(seq)  # a ground truth shorter than the frames: score where it exists
         motion, gt, stamps = motion[:scored], gt[: scored + 1], np.asarray(stamps)[: scored + 1]
         est = compose_relative(motion)
@@ -233,7 +234,9 @@ def evaluate_model(
             f"the model cannot be scored on these features: {why}; extract with the model's preset"
             + (f" (extract-features --preset {preset})" if preset else ""),
         )
-    fallback = DEFAULT_CAMERA_HEIGHT if camera_height is None else check_camera_height(camera_height, "--camera-height")
+    fallback = (
+        DEFAULT_CAMERA_HEIGHT_M if camera_height is None else check_camera_height(camera_height, "--camera-height")
+    )
     seqs = load_split(features, scenarios, split, spec["tokens_per_pair"], fallback)
     if camera_height is not None:
         warn_recorded_heights(seqs, fallback)
@@ -267,7 +270,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         metavar="M",
         help=f"camera height above the road (m, {CAMERA_HEIGHT_RANGE}) for sequences that do not record "
-        f"their own, e.g. real footage (default {DEFAULT_CAMERA_HEIGHT}, KITTI's car); rendered sequences "
+        f"their own, e.g. real footage (default {DEFAULT_CAMERA_HEIGHT_M}, KITTI's car); rendered sequences "
         "are scored at their own",
     )
     p.add_argument("--json", action="store_true", help="print the metrics as JSON")

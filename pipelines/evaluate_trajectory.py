@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pairvo.core.constants import KITTI_FRAME_INTERVAL_S
 from pairvo.core.errors import ConfigError, InputError
 from pairvo.core.evaluation import TrajectoryMetrics, evaluate_poses
 from pairvo.core.metrics import TURN_THRESHOLD_DEG_S, Alignment, DeltaUnit, finite_json
@@ -22,9 +23,6 @@ from pairvo.pipelines.common.cli import run as run_cli
 from pairvo.pipelines.common.cli import setup_logging
 
 logger = logging.getLogger("pairvo.evaluate_trajectory")
-
-#: KITTI odometry is recorded at 10 Hz; used for speeds when a KITTI file comes without times.
-KITTI_DEFAULT_DT = 0.1
 
 
 def associate_trajectories(
@@ -113,7 +111,7 @@ def evaluate_trajectories(
 ) -> TrajectoryMetrics:
     """Score associated trajectories. Without timestamps, 10 Hz (KITTI) is assumed for speeds
     and yaw rates."""
-    stamps = gt.timestamps if gt.timestamps is not None else np.arange(len(gt)) * KITTI_DEFAULT_DT
+    stamps = gt.timestamps if gt.timestamps is not None else np.arange(len(gt)) * KITTI_FRAME_INTERVAL_S
     return evaluate_poses(gt.poses, est.poses, alignment, stamps, rpe_delta, rpe_unit, turn_threshold_deg_s)
 
 

@@ -23,9 +23,10 @@ import numpy as np
 
 from pairvo.core.config import build, to_plain
 from pairvo.core.config import fingerprint as config_fingerprint
+from pairvo.core.constants import DEFAULT_CAMERA_HEIGHT_M
 from pairvo.core.errors import ConfigError, FrameReadError, InputError
 from pairvo.features.pair_tables import read_manifest
-from pairvo.models.data import DEFAULT_CAMERA_HEIGHT, load_split
+from pairvo.models.data import load_split
 from pairvo.models.feature_spec import PAIR_FEATURES
 from pairvo.models.windows import SequenceTensors
 
@@ -81,7 +82,7 @@ def load_baseline_sequences(
         scenarios,
         split,
         tokens_per_pair,
-        DEFAULT_CAMERA_HEIGHT if camera_height_m is None else camera_height_m,
+        DEFAULT_CAMERA_HEIGHT_M if camera_height_m is None else camera_height_m,
     )
     manifest = read_manifest(features_dir) or {}
     entries = {f"{e['scenario']}/{e['sequence']}": e for e in manifest.get("sequences", [])}

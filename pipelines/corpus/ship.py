@@ -21,6 +21,7 @@ import numpy as np
 from pairvo import configs
 from pairvo.core.atomic import atomic_dir, atomic_write_text
 from pairvo.core.config import fingerprint, to_plain
+from pairvo.core.constants import DEFAULT_CAMERA_HEIGHT_M
 from pairvo.features.pair_tables import read_manifest
 from pairvo.models.feature_spec import code_version
 from pairvo.pipelines.corpus.chain import ChainConfig, ChainResult
@@ -196,7 +197,7 @@ def ship_models(conf: ChainConfig, result: ChainResult, root: Path | None = None
     root = ship_root(conf, root)
     rc = result.report_config
     clips = dict(rc.real.clips or {}) if rc.real is not None else {}
-    height = rc.real.camera_height_m if rc.real is not None else 1.65
+    height = rc.real.camera_height_m if rc.real is not None else DEFAULT_CAMERA_HEIGHT_M
     folders = []
     for name in ship.names:
         run_dir = shipped_run(conf, result, name)

@@ -16,6 +16,7 @@ from typing import Any
 import cv2
 
 from pairvo.core.config import closest
+from pairvo.core.constants import KITTI_FRAME_INTERVAL_S
 from pairvo.core.errors import ConfigError, InputError
 from pairvo.core.inputs import Expect, check_input
 from pairvo.core.trajectory_io import read_timestamps
@@ -230,7 +231,7 @@ def open_input(
         path,
         intrinsics=intrinsics,
         times=times,
-        fps=10.0 if fps is None else fps,
+        fps=1 / KITTI_FRAME_INTERVAL_S if fps is None else fps,
         poses=poses,
         pose_format=pose_format,
     )

@@ -8,14 +8,12 @@ from pathlib import Path
 
 import numpy as np
 
+from pairvo.core.constants import KITTI_FRAME_INTERVAL_S
 from pairvo.core.errors import InputError
 from pairvo.core.trajectory_io import read_kitti_poses, read_timestamps
 
 from .base import CameraIntrinsics, ImageListReader, image_size, require_file
 from .common import check_increasing, intrinsics_from_K, list_images, read_camera_matrix
-
-#: KITTI records at 10 Hz; used only when a sequence has no times.txt.
-KITTI_FPS = 10.0
 
 logger = logging.getLogger("pairvo.readers")
 
@@ -60,7 +58,7 @@ class KittiReader(ImageListReader):
                 raise InputError(times, f"times.txt has {len(self._timestamps)} timestamps for {n} images")
             check_increasing(self._timestamps, times)
         else:
-            self._timestamps = np.arange(n) / KITTI_FPS
+            self._timestamps = np.arange(n) * KITTI_FRAME_INTERVAL_S  # no times.txt
 
         self.poses_path = self._find_poses(path)
         self._poses = None

@@ -24,12 +24,12 @@ from typing import Any
 
 from pairvo import configs
 from pairvo.core.config import Located, build, closest
+from pairvo.core.constants import DEFAULT_CAMERA_HEIGHT_M
 from pairvo.core.errors import InputError
 from pairvo.core.limits import check_camera_height
 from pairvo.core.metrics import TURN_THRESHOLD_DEG_S
 from pairvo.core.scenarios import ALL, SCENARIOS, TRAIN_SCENARIOS
 from pairvo.features.detect import Normalise
-from pairvo.models.data import DEFAULT_CAMERA_HEIGHT
 from pairvo.pipelines.report.derived import NIGHT_VARIANTS
 
 #: the derived-night test sets (kind "derived"), one per night variant, made from the first real clip
@@ -137,7 +137,7 @@ class RealConfig:
     #: the train scenario whose models are scored on real data (the last one trained when it is not)
     model_from: str = ALL
     #: the real clips' camera height above the road [m] (one car, one camera mount)
-    camera_height_m: float = DEFAULT_CAMERA_HEIGHT
+    camera_height_m: float = DEFAULT_CAMERA_HEIGHT_M
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "clips", _clip_folders(self.clips))

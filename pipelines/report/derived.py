@@ -40,6 +40,7 @@ import cv2
 import numpy as np
 
 from pairvo.core.atomic import atomic_dir
+from pairvo.core.constants import DEFAULT_CAMERA_HEIGHT_M
 from pairvo.core.errors import InputError
 from pairvo.core.trajectory_io import write_kitti
 from pairvo.pipelines.readers import CameraIntrinsics, KittiReader, ResizedReader
@@ -88,7 +89,7 @@ class NightEffect:
     black_level: float = 3.0  # grey levels subtracted before clipping
     # --- lighting: irradiance = ambient + headlights + lamps (× the day image's albedo)
     ambient: float = 1.0  # sky / ambient irradiance (1: the day image as it is)
-    camera_height: float = 1.65  # the road plane below the camera (KITTI's car)
+    camera_height: float = DEFAULT_CAMERA_HEIGHT_M  # the road plane below the camera
     headlights: float = 0.0  # on-axis headlight irradiance at HEADLIGHT_REF_M (0: off)
     headlight_half_angle_deg: float = 22.0  # horizontal half-angle at half intensity
     headlight_vertical_half_angle_deg: float = 8.0  # vertical half-angle at half intensity

@@ -27,11 +27,11 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from pairvo.core.constants import DEFAULT_CAMERA_HEIGHT_M
 from pairvo.core.errors import ConfigError, InputError
 from pairvo.core.geometry import compose_relative
 from pairvo.core.timing import StageClock
 from pairvo.features.pair_tables import read_manifest
-from pairvo.models.data import DEFAULT_CAMERA_HEIGHT
 from pairvo.pipelines.report.config import ReportConfig
 from pairvo.pipelines.report.data import feature_stage_timing, illumination, illumination_comparison, prepare_real_sets
 from pairvo.pipelines.report.figures import report_figures
@@ -75,7 +75,7 @@ def load_test_sets(config: ReportConfig, manifest: dict, real_sets: list[str]) -
         try:
             return load_scenario_config(sc).camera_height_m
         except (ConfigError, InputError):
-            return DEFAULT_CAMERA_HEIGHT
+            return DEFAULT_CAMERA_HEIGHT_M
 
     features = config.features
     test_sets = {

@@ -15,6 +15,7 @@ import numpy as np
 
 from pairvo import configs
 from pairvo.core.config import fingerprint, to_plain
+from pairvo.core.constants import DEFAULT_CAMERA_HEIGHT_M
 from pairvo.core.errors import ConfigError, InputError
 from pairvo.core.limits import FPS_RANGE, MAX_FPS, MIN_FPS, check_camera_height
 
@@ -70,7 +71,9 @@ class CameraConfig:
     width: int = 1241
     height: int = 376
     downscale: float = 2.0  # output = full size / downscale (intrinsics scaled with it)
-    height_m: float = 1.65  # camera height above the road surface (the fixed mount, used without a range)
+    height_m: float = (
+        DEFAULT_CAMERA_HEIGHT_M  # camera height above the road surface (the fixed mount, used without a range)
+    )
     #: per-sequence camera mount, drawn uniformly from the sequence's seed: height above the road (m; empty:
     #: ``height_m``) and a fixed pitch (+: nose up) and roll of the camera on the vehicle body (degrees;
     #: on top of the trajectory's vibration). Equal ends give a fixed mount.

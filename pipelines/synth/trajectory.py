@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pairvo.core.constants import KITTI_FRAME_INTERVAL_S
 from pairvo.core.errors import ConfigError, InputError
 from pairvo.core.geometry import invert_pose, make_pose, matrix_to_rotvec, path_lengths, rotvec_to_matrix
 from pairvo.core.trajectory_io import read_kitti_poses
@@ -140,9 +141,9 @@ def kitti_window(
             continue
         # grow the window in KITTI frames until the time-scaled mean speed is the target
         for n_k in range(2, len(s)):
-            v_kitti = s[n_k - 1] / ((n_k - 1) * 0.1)
+            v_kitti = s[n_k - 1] / ((n_k - 1) * KITTI_FRAME_INTERVAL_S)
             scale = target / max(v_kitti, 1e-9)  # KITTI seconds per output second
-            if (n_k - 1) * 0.1 >= duration * scale:
+            if (n_k - 1) * KITTI_FRAME_INTERVAL_S >= duration * scale:
                 break
         else:
             continue

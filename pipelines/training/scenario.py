@@ -18,9 +18,9 @@ from typing import Any
 
 from pairvo import configs
 from pairvo.core.config import Located, build, check_keys, to_plain, where
+from pairvo.core.constants import DEFAULT_CAMERA_HEIGHT_M
 from pairvo.core.errors import ConfigError, InputError
 from pairvo.core.limits import check_camera_height
-from pairvo.models.data import DEFAULT_CAMERA_HEIGHT
 from pairvo.models.feature_spec import PAIR_FEATURES, TOKEN_FEATURES, default_net_config
 from pairvo.models.net_config import MotionNetConfig
 from pairvo.models.train_config import TrainConfig
@@ -54,7 +54,7 @@ class ScenarioConfig:
     preset: str | None = None  # the extraction preset the dataset must have ("any"/None: any)
     splits: Splits = field(default_factory=Splits)
     tokens_per_pair: int = 128  # token budget per pair
-    camera_height_m: float = DEFAULT_CAMERA_HEIGHT  # m, for pairs whose source records none (real footage)
+    camera_height_m: float = DEFAULT_CAMERA_HEIGHT_M  # m, for pairs whose source records none (real footage)
     source: str | None = None  # the file it was read from (not part of the run's content)
 
     def __post_init__(self) -> None:

@@ -40,6 +40,22 @@ class ConfigError(PairvoError):
     """A configuration value or a command-line choice that pairvo does not know."""
 
 
+class FieldError(ConfigError, ValueError):
+    """A config field's value that its dataclass refuses (a declared range, or a check across fields):
+    ``key`` names the field (dotted for a field of a section, ``camera.far``), ``what`` what was
+    expected. :func:`pairvo.core.config.build` puts it at that key's ``file:line``; raised from code
+    that made the dataclass itself, it reads ``key what``.
+
+    >>> str(FieldError("n_features", "must be >= 8, got 4"))
+    'n_features must be >= 8, got 4'
+    """
+
+    def __init__(self, key: str, what: str):
+        self.key = key
+        self.what = " ".join(str(what).split())
+        super().__init__(f"{key} {self.what}")
+
+
 class Interrupted(KeyboardInterrupt):
     """SIGTERM or SIGHUP (a ``timeout``, a container stop, a closed terminal) as an exception, so a
     job stops the way Ctrl-C stops it: cleanly, with one line saying what was saved and an exit

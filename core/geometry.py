@@ -12,13 +12,18 @@ Conventions (used everywhere in pairvo):
   EuRoC writes w x y z.
 
 Every function accepts a batch: leading dimensions ``...`` are carried through.
+
+Rotation conversions (matrix, quaternion, rotation vector, Euler angles) are scipy's
+:class:`scipy.spatial.transform.Rotation`; the SE(3) helpers are thin numpy over them.
 """
 
 from __future__ import annotations
 
+import warnings
 from enum import Enum
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 #: Default tolerance for ``R·Rᵀ = I`` checks. KITTI ground truth is orthonormal to ~1e-6;
 #: estimates written with 6 significant digits drift to ~1e-5.
@@ -33,104 +38,57 @@ class QuatOrder(str, Enum):
 
 
 def _as_float(a) -> np.ndarray:
-    return np.asarray(a, dtype=np.float64)
+    # writeable and C-ordered: scipy's Cython conversions refuse a read-only buffer (a memory-mapped
+    # or frozen array), and copy only where the input is neither
+    return np.require(a, dtype=np.float64, requirements=["C", "W"])
 
 
-def skew(v: np.ndarray) -> np.ndarray:
-    """Cross-product matrix. ``v``: (..., 3) → (..., 3, 3)."""
-    v = _as_float(v)
-    z = np.zeros(v.shape[:-1])
-    return np.stack(
-        [
-            np.stack([z, -v[..., 2], v[..., 1]], -1),
-            np.stack([v[..., 2], z, -v[..., 0]], -1),
-            np.stack([-v[..., 1], v[..., 0], z], -1),
-        ],
-        -2,
-    )
+# Conversions go through scipy's Rotation, whose Cython backend takes one flat batch: inputs are
+# reshaped to (n, 3, 3) / (n, 4) / (n, 3) and the leading dimensions restored afterwards (more than
+# one leading dimension would select scipy's slower pure-array backend).
+#
+# Matrices are taken as given (Markley's quaternion-from-matrix, then normalised), as pairvo always
+# did: by default, recent scipy first replaces a matrix that is not orthonormal to 1e-12 by its SVD
+# projection, which moves pairvo's numbers (by up to 5e-8 in a quaternion on KITTI 00, whose
+# rotations deviate by up to 1.3e-6), raises on NaN or det <= 0, and makes one call ~5x slower.
+# Rotations read from files are checked against ORTHONORMAL_TOL where they are read (trajectory_io).
+# (``assume_valid``: scipy >= 1.17, pyproject's floor, so every install gives the same numbers.)
+_AS_GIVEN = {"assume_valid": True}
+
+
+def _rotation_from_matrix(R: np.ndarray) -> Rotation:
+    return Rotation.from_matrix(R.reshape(-1, 3, 3), **_AS_GIVEN)
 
 
 def rotvec_to_matrix(rotvec: np.ndarray) -> np.ndarray:
-    """Rodrigues' formula. ``rotvec``: (..., 3) radians → (..., 3, 3)."""
+    """Rotation vector (axis × angle, radians) → matrix. ``rotvec``: (..., 3) → (..., 3, 3)."""
     rotvec = _as_float(rotvec)
-    theta = np.linalg.norm(rotvec, axis=-1)[..., None, None]
-    K = skew(rotvec)
-    small = theta < 1e-6
-    safe = np.where(small, 1.0, theta)
-    # Taylor series below 1e-6 rad keeps full precision where sin(θ)/θ would cancel.
-    a = np.where(small, 1.0 - theta**2 / 6.0, np.sin(safe) / safe)
-    b = np.where(small, 0.5 - theta**2 / 24.0, (1.0 - np.cos(safe)) / safe**2)
-    eye = np.broadcast_to(np.eye(3), K.shape)
-    return eye + a * K + b * (K @ K)
+    return Rotation.from_rotvec(rotvec.reshape(-1, 3)).as_matrix().reshape(rotvec.shape[:-1] + (3, 3))
 
 
 def matrix_to_quat(R: np.ndarray, order: QuatOrder = QuatOrder.XYZW) -> np.ndarray:
     """Rotation matrix → unit quaternion with non-negative scalar part.
 
-    Shepperd's method: picks the numerically largest of w, x, y, z, so it is exact near 180°.
+    The largest of w, x, y, z is solved for first (Shepperd / Markley), so it is exact near 180°.
+    At exactly 180° (w = 0) that largest component is the positive one.
     ``R``: (..., 3, 3) → (..., 4) in ``order``.
     """
     R = _as_float(R)
-    m = R.reshape(-1, 3, 3)
-    tr = np.trace(m, axis1=1, axis2=2)
-    diag = np.stack([tr, m[:, 0, 0], m[:, 1, 1], m[:, 2, 2]], axis=1)
-    pick = np.argmax(diag, axis=1)
-    q: np.ndarray = np.empty((m.shape[0], 4))  # w x y z
-    for case in range(4):
-        sel = pick == case
-        if not np.any(sel):
-            continue
-        r = m[sel]
-        if case == 0:
-            s = 2.0 * np.sqrt(1.0 + tr[sel])
-            q[sel] = np.stack(
-                [0.25 * s, (r[:, 2, 1] - r[:, 1, 2]) / s, (r[:, 0, 2] - r[:, 2, 0]) / s, (r[:, 1, 0] - r[:, 0, 1]) / s],
-                1,
-            )
-        elif case == 1:
-            s = 2.0 * np.sqrt(np.maximum(1.0 + r[:, 0, 0] - r[:, 1, 1] - r[:, 2, 2], 0.0))
-            q[sel] = np.stack(
-                [(r[:, 2, 1] - r[:, 1, 2]) / s, 0.25 * s, (r[:, 0, 1] + r[:, 1, 0]) / s, (r[:, 0, 2] + r[:, 2, 0]) / s],
-                1,
-            )
-        elif case == 2:
-            s = 2.0 * np.sqrt(np.maximum(1.0 + r[:, 1, 1] - r[:, 0, 0] - r[:, 2, 2], 0.0))
-            q[sel] = np.stack(
-                [(r[:, 0, 2] - r[:, 2, 0]) / s, (r[:, 0, 1] + r[:, 1, 0]) / s, 0.25 * s, (r[:, 1, 2] + r[:, 2, 1]) / s],
-                1,
-            )
-        else:
-            s = 2.0 * np.sqrt(np.maximum(1.0 + r[:, 2, 2] - r[:, 0, 0] - r[:, 1, 1], 0.0))
-            q[sel] = np.stack(
-                [(r[:, 1, 0] - r[:, 0, 1]) / s, (r[:, 0, 2] + r[:, 2, 0]) / s, (r[:, 1, 2] + r[:, 2, 1]) / s, 0.25 * s],
-                1,
-            )
-    q /= np.linalg.norm(q, axis=1, keepdims=True)
-    q[q[:, 0] < 0] *= -1.0
+    q = _rotation_from_matrix(R).as_quat()  # x y z w
+    # Not as_quat(canonical=True), which at w = 0 makes the first non-zero of x, y, z positive instead.
+    q[q[:, 3] < 0] *= -1.0
     q = q.reshape(R.shape[:-2] + (4,))
-    return q if order is QuatOrder.WXYZ else q[..., [1, 2, 3, 0]]
+    return q if order is QuatOrder.XYZW else q[..., [3, 0, 1, 2]]
 
 
 def quat_to_matrix(q: np.ndarray, order: QuatOrder = QuatOrder.XYZW) -> np.ndarray:
     """Quaternion (any non-zero norm; it is normalised) → rotation matrix.
 
-    ``q``: (..., 4) in ``order`` → (..., 3, 3).
+    ``q``: (..., 4) in ``order`` → (..., 3, 3). A zero (or NaN) quaternion raises ``ValueError``.
     """
     q = _as_float(q)
-    if order is QuatOrder.XYZW:
-        x, y, z, w = np.moveaxis(q, -1, 0)
-    else:
-        w, x, y, z = np.moveaxis(q, -1, 0)
-    n = np.sqrt(w * w + x * x + y * y + z * z)
-    w, x, y, z = w / n, x / n, y / n, z / n
-    return np.stack(
-        [
-            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
-            np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
-            np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
-        ],
-        -2,
-    )
+    xyzw = q if order is QuatOrder.XYZW else q[..., [1, 2, 3, 0]]
+    return Rotation.from_quat(xyzw.reshape(-1, 4)).as_matrix().reshape(q.shape[:-1] + (3, 3))
 
 
 def matrix_to_rotvec(R: np.ndarray) -> np.ndarray:
@@ -139,20 +97,23 @@ def matrix_to_rotvec(R: np.ndarray) -> np.ndarray:
     Goes through the quaternion, which stays accurate at 0 and at π where the
     trace-and-skew formula loses all precision.
     """
-    q = matrix_to_quat(R, QuatOrder.WXYZ)
-    w = q[..., 0]
-    xyz = q[..., 1:]
-    s = np.linalg.norm(xyz, axis=-1)
-    angle = 2.0 * np.arctan2(s, w)
-    small = s < 1e-12
-    # angle/s → 2/w as s → 0 (w ≥ 0, so w ≈ 1 there).
-    scale = np.where(small, 2.0 / np.where(w == 0, 1.0, w), angle / np.where(small, 1.0, s))
-    return xyz * scale[..., None]
+    R = _as_float(R)
+    rot = _rotation_from_matrix(R)
+    rotvec = rot.as_rotvec()
+    # At exactly 180° (w = 0) scipy makes the first non-zero component positive; keep the sign of
+    # matrix_to_quat (its largest component positive), as pairvo always did.
+    q = rot.as_quat()
+    at_pi = q[:, 3] == 0
+    if at_pi.any():
+        xyz = q[at_pi, :3]
+        rotvec[at_pi] = xyz * (np.pi / np.linalg.norm(xyz, axis=1, keepdims=True))
+    return rotvec.reshape(R.shape[:-2] + (3,))
 
 
 def rotation_angle(R: np.ndarray) -> np.ndarray:
     """Angle of a rotation in radians, in [0, π]. ``R``: (..., 3, 3) → (...)."""
-    return np.linalg.norm(matrix_to_rotvec(R), axis=-1)
+    R = _as_float(R)
+    return _rotation_from_matrix(R).magnitude().reshape(R.shape[:-2])
 
 
 def orthonormality_error(R: np.ndarray) -> np.ndarray:
@@ -177,28 +138,11 @@ def project_to_rotation(R: np.ndarray) -> np.ndarray:
     return U @ Vt
 
 
-_AXIS = {"x": 0, "y": 1, "z": 2}
-
-
-def _parse_seq(seq: str) -> tuple[int, int, int, float]:
-    seq = seq.lower()
-    if len(seq) != 3 or set(seq) != {"x", "y", "z"}:
+def _intrinsic(seq: str) -> str:
+    """``"zyx"`` → scipy's ``"ZYX"`` (upper case: intrinsic, about the rotated axes)."""
+    if len(seq) != 3 or set(seq.lower()) != {"x", "y", "z"}:
         raise ValueError(f"Euler sequence must be a permutation of 'xyz', got {seq!r}")
-    i, j, k = (_AXIS[c] for c in seq)
-    parity = 1.0 if (j - i) % 3 == 1 else -1.0  # +1 for cyclic xyz/yzx/zxy
-    return i, j, k, parity
-
-
-def _axis_rotation(axis: int, angle: np.ndarray) -> np.ndarray:
-    c, s = np.cos(angle), np.sin(angle)
-    o, z = np.ones_like(angle), np.zeros_like(angle)
-    if axis == 0:
-        rows = [[o, z, z], [z, c, -s], [z, s, c]]
-    elif axis == 1:
-        rows = [[c, z, s], [z, o, z], [-s, z, c]]
-    else:
-        rows = [[c, -s, z], [s, c, z], [z, z, o]]
-    return np.stack([np.stack(r, -1) for r in rows], -2)
+    return seq.upper()
 
 
 def euler_to_matrix(angles: np.ndarray, seq: str = "zyx") -> np.ndarray:
@@ -208,30 +152,24 @@ def euler_to_matrix(angles: np.ndarray, seq: str = "zyx") -> np.ndarray:
     ``"zyx"`` is yaw–pitch–roll for a z-up body frame; for KITTI camera axes
     (y down) heading is about y, so use ``"yxz"`` to keep heading as the first angle.
     """
-    i, j, k, _ = _parse_seq(seq)
+    seq = _intrinsic(seq)
     angles = _as_float(angles)
-    return _axis_rotation(i, angles[..., 0]) @ _axis_rotation(j, angles[..., 1]) @ _axis_rotation(k, angles[..., 2])
+    return Rotation.from_euler(seq, angles.reshape(-1, 3)).as_matrix().reshape(angles.shape[:-1] + (3, 3))
 
 
 def matrix_to_euler(R: np.ndarray, seq: str = "zyx") -> np.ndarray:
     """Inverse of :func:`euler_to_matrix`. ``R``: (..., 3, 3) → (..., 3) radians.
 
-    The first and last angles come from ``atan2`` and cover the full (−π, π]: a heading of
-    120° stays 120° (a naive ``asin`` decomposition folds it back to 60°). The middle angle
-    lies in [−π/2, π/2]; at gimbal lock (|β| = 90°) the last angle is set to 0.
+    The first and last angles cover the full [−π, π]: a heading of 120° stays 120° (a naive
+    ``asin`` decomposition folds it back to 60°). The middle angle lies in [−π/2, π/2]; at
+    gimbal lock (|β| within ~1e-7 rad of 90°) the last angle is set to 0, silently.
     """
-    i, j, k, e = _parse_seq(seq)
+    seq = _intrinsic(seq)
     R = _as_float(R)
-    sin_b = np.clip(e * R[..., i, k], -1.0, 1.0)
-    b = np.arcsin(sin_b)
-    cos_b = np.sqrt(np.maximum(1.0 - sin_b**2, 0.0))
-    locked = cos_b < 1e-9
-    a = np.arctan2(-e * R[..., j, k], R[..., k, k])
-    c = np.arctan2(-e * R[..., i, j], R[..., i, i])
-    a_locked = np.arctan2(e * R[..., k, j], R[..., j, j])
-    a = np.where(locked, a_locked, a)
-    c = np.where(locked, 0.0, c)
-    return np.stack([a, b, c], -1)
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", "Gimbal lock detected", UserWarning)
+        angles = _rotation_from_matrix(R).as_euler(seq)
+    return angles.reshape(R.shape[:-2] + (3,))
 
 
 def make_pose(R: np.ndarray, t: np.ndarray) -> np.ndarray:

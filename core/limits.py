@@ -21,6 +21,7 @@ import os
 from dataclasses import dataclass
 from typing import Any
 
+from .config import Range
 from .constants import DEFAULT_CAMERA_HEIGHT_M
 from .errors import InputError
 
@@ -32,6 +33,14 @@ logger = logging.getLogger("pairvo")
 MIN_CAMERA_HEIGHT_M, MAX_CAMERA_HEIGHT_M = 0.05, 50.0
 #: the camera height range as the help texts print it
 CAMERA_HEIGHT_RANGE = f"{MIN_CAMERA_HEIGHT_M:g}–{MAX_CAMERA_HEIGHT_M:g} m"
+#: the camera heights as a config field declares them (``Annotated[float, CAMERA_HEIGHT]``), worded
+#: as :func:`check_camera_height` words them
+CAMERA_HEIGHT = Range(
+    ge=MIN_CAMERA_HEIGHT_M,
+    le=MAX_CAMERA_HEIGHT_M,
+    unit="m above the road",
+    why=f"KITTI's car: {DEFAULT_CAMERA_HEIGHT_M} m",
+)
 
 #: the largest resize factor, chosen (``--scale``) or automatic: beyond 4x an upscale adds no
 #: detail and multiplies the work
@@ -47,6 +56,8 @@ MIN_FOV_DEG, MAX_FOV_DEG = 0.5, 170.0
 #: camera; outside, the steps' time differences overflow the model's float32 inputs (NaN motion)
 MIN_FPS, MAX_FPS = 0.01, 10000.0
 FPS_RANGE = f"{MIN_FPS:g}–{MAX_FPS:g} frames/s"
+#: the frame rates as a config field declares them (``Annotated[float, FPS]``)
+FPS = Range(ge=MIN_FPS, le=MAX_FPS, unit="frames/s")
 
 #: the most frames and sequences one synthesize call renders: more is a typo (1e11 frames asked
 #: numpy for 7 TiB), and a longer drive is many sequences
@@ -64,12 +75,8 @@ def check_camera_height(value: Any, where: Any = None, what: str = "camera heigh
         height = float(value)
     except (TypeError, ValueError):
         raise InputError(where, f"{what} must be a number of metres, got {value!r}") from None
-    if not MIN_CAMERA_HEIGHT_M <= height <= MAX_CAMERA_HEIGHT_M:  # NaN fails too
-        raise InputError(
-            where,
-            f"{what} must be {CAMERA_HEIGHT_RANGE} above the road (KITTI's car: {DEFAULT_CAMERA_HEIGHT_M} m), "
-            f"got {value!r}",
-        )
+    if not CAMERA_HEIGHT.admits(height):  # NaN fails too
+        raise InputError(where, f"{what} must be {CAMERA_HEIGHT}, got {value!r}")
     return height
 
 

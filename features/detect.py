@@ -8,11 +8,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from enum import Enum
+from typing import Annotated
 
 import cv2
 import numpy as np
 
-from pairvo.core.errors import ConfigError
+from pairvo.core.config import Range, check_ranges
 
 
 class Detector(str, Enum):
@@ -56,20 +57,22 @@ class DetectConfig:
     """Detection parameters (one preset section ``detect:``)."""
 
     detector: Detector = Detector.SIFT
-    n_features: int = 2000  # cap on keypoints per frame (SIFT/ORB nfeatures; AKAZE keeps the strongest)
+    #: cap on keypoints per frame (SIFT/ORB nfeatures; AKAZE keeps the strongest)
+    n_features: Annotated[int, Range(ge=8)] = 2000
     normalise: Normalise = Normalise.AUTO  # per frame: CLAHE where dark or flat, nothing in good light
-    clahe_clip: float = 3.0  # OpenCV's CLAHE clipLimit
-    clahe_tile: int = 8  # CLAHE tile grid (tiles per side)
-    blur_sigma: float = 0.7  # BLUR_CLAHE: Gaussian pre-blur σ, px
-    gamma_target: float = 0.45  # GAMMA: mean intensity / 255 after correction
-    denoise_h: float = 7.0  # DENOISE_CLAHE: fastNlMeansDenoising filter strength
+    clahe_clip: Annotated[float, Range(gt=0)] = 3.0  # OpenCV's CLAHE clipLimit
+    clahe_tile: Annotated[int, Range(ge=1)] = 8  # CLAHE tile grid (tiles per side)
+    blur_sigma: Annotated[float, Range(gt=0)] = 0.7  # BLUR_CLAHE: Gaussian pre-blur σ, px
+    gamma_target: Annotated[float, Range(gt=0, lt=1)] = 0.45  # GAMMA: mean intensity / 255 after correction
+    denoise_h: Annotated[float, Range(gt=0)] = 7.0  # DENOISE_CLAHE: fastNlMeansDenoising filter strength
     # AUTO (features/README.md, "Illumination" has the measurements that chose these); each
     # statistic is the median over the last auto_window frames, so the choice does not flicker
     auto_dark_level: float = 40.0  # a pixel below this (DN) is dark
-    auto_dark_fraction: float = 0.35  # more dark pixels than this share: the frame is normalised (CLAHE)
+    #: more dark pixels than this share: the frame is normalised (CLAHE)
+    auto_dark_fraction: Annotated[float, Range(ge=0, le=1)] = 0.35
     auto_min_range: float = 80.0  # or a 2–98 % intensity range below this (fog, dusk, flat light)
     auto_noise: float = 5.0  # and pre-blurred when its noise, stretched to the full range, exceeds this (DN)
-    auto_window: int = 5  # frames (this one and the readable ones before it)
+    auto_window: Annotated[int, Range(ge=1)] = 5  # frames (this one and the readable ones before it)
     sift_contrast: float = 0.04  # SIFT contrastThreshold (OpenCV default); lower finds more at night
     sift_edge: float = 10.0  # SIFT edgeThreshold (OpenCV default)
     orb_fast: int = 20  # ORB fastThreshold (OpenCV default)
@@ -78,19 +81,7 @@ class DetectConfig:
     def __post_init__(self):
         object.__setattr__(self, "detector", Detector(self.detector))
         object.__setattr__(self, "normalise", Normalise(self.normalise))
-        if self.n_features < 8:
-            raise ConfigError(f"detect.n_features must be >= 8, got {self.n_features}")
-        if not 0.0 < self.gamma_target < 1.0:
-            raise ConfigError(f"detect.gamma_target must be in (0, 1), got {self.gamma_target}")
-        for name in ("clahe_clip", "blur_sigma", "denoise_h"):
-            if not getattr(self, name) > 0.0:
-                raise ConfigError(f"detect.{name} must be > 0, got {getattr(self, name)}")
-        if self.clahe_tile < 1:
-            raise ConfigError(f"detect.clahe_tile must be >= 1, got {self.clahe_tile}")
-        if self.auto_window < 1:
-            raise ConfigError(f"detect.auto_window must be >= 1, got {self.auto_window}")
-        if not 0.0 <= self.auto_dark_fraction <= 1.0:
-            raise ConfigError(f"detect.auto_dark_fraction must be in [0, 1], got {self.auto_dark_fraction}")
+        check_ranges(self)
 
 
 @dataclass(frozen=True)

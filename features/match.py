@@ -8,11 +8,12 @@ FLANN's randomized trees draw from OpenCV's RNG; callers that need reproducible 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Annotated
 
 import cv2
 import numpy as np
 
-from pairvo.core.errors import ConfigError
+from pairvo.core.config import Range, check_ranges
 
 #: FLANN index algorithm ids (cv2.flann has no Python enum for them).
 FLANN_INDEX_KDTREE = 1
@@ -23,19 +24,17 @@ FLANN_INDEX_LSH = 6
 class MatchConfig:
     """Matching parameters (one preset section ``match:``)."""
 
-    ratio: float = 0.8  # Lowe's ratio test: keep when d1 < ratio * d2 (Lowe 2004 uses 0.8)
+    #: Lowe's ratio test: keep when d1 < ratio * d2 (Lowe 2004 uses 0.8)
+    ratio: Annotated[float, Range(gt=0, le=1)] = 0.8
     mutual: bool = False  # also require the match to be the best in the reverse direction
-    kd_trees: int = 4  # randomized k-d trees (float descriptors)
-    checks: int = 32  # leaves visited per query; more is slower and closer to exact
-    lsh_tables: int = 6  # LSH hash tables (binary descriptors)
+    kd_trees: Annotated[int, Range(ge=1)] = 4  # randomized k-d trees (float descriptors)
+    checks: Annotated[int, Range(ge=1)] = 32  # leaves visited per query; more is slower and closer to exact
+    lsh_tables: Annotated[int, Range(ge=1)] = 6  # LSH hash tables (binary descriptors)
     lsh_key_size: int = 12  # LSH key bits
     lsh_probe: int = 1  # LSH multi-probe level
 
     def __post_init__(self):
-        if not 0.0 < self.ratio <= 1.0:
-            raise ConfigError(f"match.ratio must be in (0, 1], got {self.ratio}")
-        if self.kd_trees < 1 or self.checks < 1 or self.lsh_tables < 1:
-            raise ConfigError("match.kd_trees, match.checks and match.lsh_tables must be >= 1")
+        check_ranges(self)
 
 
 @dataclass

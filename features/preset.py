@@ -9,9 +9,10 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass
+from typing import Annotated
 
 from pairvo import configs
-from pairvo.core.config import build
+from pairvo.core.config import Range, build, check_ranges
 from pairvo.features.pair import FeatureConfig
 
 #: frames per chunk (a task of the job) for a preset without ``job.chunk_frames``
@@ -22,13 +23,11 @@ DEFAULT_CHUNK = 200
 class JobOptions:
     """A preset's ``job:`` section: how extract-features cuts a sequence into tasks."""
 
-    chunk_frames: int = DEFAULT_CHUNK  # frames per task; consecutive chunks share one frame
+    chunk_frames: Annotated[int, Range(ge=1)] = DEFAULT_CHUNK  # frames per task; consecutive chunks share one frame
 
     def __post_init__(self) -> None:
-        chunk = int(self.chunk_frames)
-        if chunk < 1:
-            raise ValueError(f"job.chunk_frames must be >= 1, got {self.chunk_frames}")
-        object.__setattr__(self, "chunk_frames", chunk)
+        check_ranges(self)
+        object.__setattr__(self, "chunk_frames", int(self.chunk_frames))
 
 
 def load_feature_preset(preset: str | os.PathLike) -> tuple[FeatureConfig, int]:

@@ -42,10 +42,11 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from typing import Annotated
 
 import numpy as np
 
-from pairvo.core.errors import ConfigError
+from pairvo.core.config import Range, check_ranges
 
 from .clustering import DensityPeaks, density_peaks_capped
 from .road_plane import GroundPlane, fit_ground_plane
@@ -76,22 +77,28 @@ class PscConfig:
     """Geometry and PSC parameters (one preset section ``psc:``); see features/README.md."""
 
     method: EssentialMethod = EssentialMethod.MAGSAC
-    threshold_px: float = 1.0  # RANSAC inlier threshold on the epipolar (Sampson) error, px
-    confidence: float = 0.999  # RANSAC confidence
+    threshold_px: Annotated[float, Range(gt=0)] = 1.0  # RANSAC inlier threshold on the epipolar (Sampson) error, px
+    confidence: Annotated[float, Range(gt=0, lt=1)] = 0.999  # RANSAC confidence
     max_iters: int = 1000  # RANSAC iteration cap
-    min_matches: int = 8  # below: too_few_matches (the 8-point minimum of a 2-view pose)
-    min_inliers: int = 8  # below: too_few_inliers
+    #: below: too_few_matches (the 8-point minimum of a 2-view pose)
+    min_matches: Annotated[int, Range(ge=5, why="five-point solver")] = 8
+    min_inliers: Annotated[int, Range(ge=5, why="five-point solver")] = 8  # below: too_few_inliers
     min_flow_px: float = 0.5  # median |u1 − u0| below: no_motion
-    rotation_threshold_px: float = 2.0  # rotation-only model: inlier threshold on the transfer error, px
-    min_sigma_px: float = 0.2  # floor of the match noise σ (px) the GRIC score divides by
-    prior_margin: float = 0.2  # GRIC per match: the previous pair's model stays unless the score is this far against it
-    prior_count_margin: float = 0.2  # E: the prior's decomposition wins within this fraction of the top cheirality
-    prior_inlier_gain: float = 0.05  # E: the prior-guided E wins with at least this fraction more inliers than RANSAC's
+    #: rotation-only model: inlier threshold on the transfer error, px
+    rotation_threshold_px: Annotated[float, Range(gt=0)] = 2.0
+    min_sigma_px: Annotated[float, Range(gt=0)] = 0.2  # floor of the match noise σ (px) the GRIC score divides by
+    #: GRIC per match: the previous pair's model stays unless the score is this far against it
+    prior_margin: Annotated[float, Range(ge=0)] = 0.2
+    #: E: the prior's decomposition wins within this fraction of the top cheirality
+    prior_count_margin: Annotated[float, Range(ge=0, lt=1)] = 0.2
+    #: E: the prior-guided E wins with at least this fraction more inliers than RANSAC's
+    prior_inlier_gain: Annotated[float, Range(ge=0, lt=1)] = 0.05
     enabled: bool = True  # False: plain RANSAC (psc_inlier = ransac_inlier), the baseline
     #: the refit on the PSC inliers is dropped when its median Sampson error there exceeds RANSAC's E's
     #: by more than this fraction (:func:`refit_holds`)
-    refit_margin: float = 0.2
-    dc_quantile: float = 0.02  # d_c = this quantile of pairwise distances (Rodriguez & Laio: 1–2 %)
+    refit_margin: Annotated[float, Range(ge=0)] = 0.2
+    #: d_c = this quantile of pairwise distances (Rodriguez & Laio: 1–2 %)
+    dc_quantile: Annotated[float, Range(gt=0, lt=0.5)] = 0.02
     center_delta: float = 5.0  # centre / isolated: δ ≥ center_delta · d_c
     center_rho_quantile: float = 0.5  # centre when also ρ ≥ this quantile of ρ
     isolated_rho: float = 0.1  # isolated when δ is high and ρ < isolated_rho (≈ no neighbour within d_c)
@@ -102,35 +109,22 @@ class PscConfig:
     bias_px: float = 0.5  # ... and > bias_px pixels
     max_points: int = 500  # DPC on the best-ranked max_points; the rest join their nearest clustered point
     ground_support: bool = True  # support stage: reject clusters floating above the fitted ground plane
-    support_float: float = 0.36  # ... when their lowest decile is higher than this × the camera's height above it
-    support_min_points: int = 5  # clusters smaller than this are not support-tested
-    support_sink: float = 0.15  # ... or sinks below −max(this, sink_k·σ_ground) camera heights (0: off)
+    #: ... when their lowest decile is higher than this × the camera's height above it
+    support_float: Annotated[float, Range(gt=0)] = 0.36
+    support_min_points: Annotated[int, Range(ge=1)] = 5  # clusters smaller than this are not support-tested
+    #: ... or sinks below −max(this, sink_k·σ_ground) camera heights (0: off)
+    support_sink: Annotated[float, Range(ge=0)] = 0.15
     support_sink_k: float = 4.0  # σ_ground: robust spread of the plane inliers' heights
-    ground_tol: float = 0.05  # ground-plane RANSAC inlier band, × the camera's height above the plane
+    #: ground-plane RANSAC inlier band, × the camera's height above the plane
+    ground_tol: Annotated[float, Range(gt=0)] = 0.05
     ground_max_tilt_deg: float = 20.0  # the plane's normal within this of the camera's down axis
-    ground_min_points: int = 12  # fewer ground candidates or plane inliers: no plane, no support test
-    ground_rows: float = 0.2  # candidates: rows below horizon + this × (bottom − horizon)
+    #: fewer ground candidates or plane inliers: no plane, no support test
+    ground_min_points: Annotated[int, Range(ge=3)] = 12
+    ground_rows: Annotated[float, Range(ge=0, lt=1)] = 0.2  # candidates: rows below horizon + this × (bottom − horizon)
 
     def __post_init__(self):
         object.__setattr__(self, "method", EssentialMethod(self.method))
-        if self.threshold_px <= 0 or not 0 < self.confidence < 1:
-            raise ConfigError("psc.threshold_px must be > 0 and psc.confidence in (0, 1)")
-        if self.min_matches < 5 or self.min_inliers < 5:
-            raise ConfigError("psc.min_matches and psc.min_inliers must be >= 5 (five-point solver)")
-        if self.support_float <= 0 or self.support_sink < 0 or self.ground_tol <= 0 or not 0 <= self.ground_rows < 1:
-            raise ConfigError(
-                "psc.support_float and psc.ground_tol must be > 0, psc.support_sink >= 0 and psc.ground_rows in [0, 1)"
-            )
-        if self.ground_min_points < 3 or self.support_min_points < 1:
-            raise ConfigError("psc.ground_min_points must be >= 3 and psc.support_min_points >= 1")
-        if self.rotation_threshold_px <= 0 or self.min_sigma_px <= 0 or self.prior_margin < 0:
-            raise ConfigError("psc.rotation_threshold_px and psc.min_sigma_px must be > 0, psc.prior_margin >= 0")
-        if not self.refit_margin >= 0:
-            raise ConfigError(f"psc.refit_margin must be >= 0, got {self.refit_margin}")
-        if not (0 <= self.prior_count_margin < 1 and 0 <= self.prior_inlier_gain < 1):
-            raise ConfigError("psc.prior_count_margin and psc.prior_inlier_gain must be in [0, 1)")
-        if not 0 < self.dc_quantile < 0.5:
-            raise ConfigError(f"psc.dc_quantile must be in (0, 0.5), got {self.dc_quantile}")
+        check_ranges(self)
 
 
 def _cluster(X: np.ndarray, conf: PscConfig) -> DensityPeaks:

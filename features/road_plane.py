@@ -28,10 +28,12 @@ because its distance is the measurement. Two estimators of one plane, each tuned
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Annotated
 
 import numpy as np
 
-from pairvo.core.errors import ConfigError
+from pairvo.core.config import Range, check_ranges
+from pairvo.core.errors import FieldError
 from pairvo.core.geometry import rotvec_to_matrix
 
 from .carried_scale import ROAD_SIGMA, CarriedScale, ScaleFilter, carried_scale
@@ -44,41 +46,31 @@ class RoadPlaneConfig:
 
     enabled: bool = True
     min_y: float = 0.08  # candidates: normalised row y = Y/Z above this (≈ 4.6° below the axis)
-    max_abs_x: float = 0.5  # ... and |x| below this (the road ahead, not the roadside)
-    max_tilt_deg: float = 15.0  # the plane's normal within this of the camera's down axis
-    tol_px: float = 0.75  # RANSAC inlier band: reprojection residual under the plane, px
-    min_points: int = 8  # fewer candidates or plane inliers: no plane
-    iters: int = 128  # RANSAC hypotheses (3 points each)
-    refits: int = 2  # inlier re-selection + weighted least-squares refits
-    max_inv_d: float = 2.0  # a step longer than 2 camera heights per pair is not a road fit
+    max_abs_x: Annotated[float, Range(gt=0)] = 0.5  # ... and |x| below this (the road ahead, not the roadside)
+    #: the plane's normal within this of the camera's down axis
+    max_tilt_deg: Annotated[float, Range(gt=0, lt=90)] = 15.0
+    tol_px: Annotated[float, Range(gt=0)] = 0.75  # RANSAC inlier band: reprojection residual under the plane, px
+    min_points: Annotated[int, Range(ge=3)] = 8  # fewer candidates or plane inliers: no plane
+    iters: Annotated[int, Range(ge=1)] = 128  # RANSAC hypotheses (3 points each)
+    refits: Annotated[int, Range(ge=0)] = 2  # inlier re-selection + weighted least-squares refits
+    max_inv_d: Annotated[float, Range(gt=0)] = 2.0  # a step longer than 2 camera heights per pair is not a road fit
     # the photometric sweep of the road patch (pairvo.features.road_photometric); lengths in camera heights
     photo: bool = True
-    photo_lateral: float = 1.3  # |lateral offset| on the road under this (≈ 2.1 m at 1.65 m)
-    photo_near: float = 3.0  # ground distances from here ...
+    photo_lateral: Annotated[float, Range(gt=0)] = 1.3  # |lateral offset| on the road under this (≈ 2.1 m at 1.65 m)
+    photo_near: Annotated[float, Range(gt=0)] = 3.0  # ground distances from here ...
     photo_far: float = 13.0  # ... to here (≈ 5-21 m)
-    photo_span: float = 0.3  # the sweep: ± this in log step around the sparse plane's step ...
-    photo_samples: int = 15  # ... in this many candidates (4.4 % apart)
-    photo_grid: float = 0.0084  # pixel sampling, normalised units (3 px at f = 359 px)
-    photo_blur: float = 0.0028  # Gaussian blur σ, normalised units (1 px at f = 359 px)
-    photo_highpass: float = 4.0  # less the local mean over this × photo_blur (smooth light, headlights)
-    photo_min_pixels: int = 40  # a distance bin with fewer sampled pixels measures nothing
+    photo_span: Annotated[float, Range(gt=0)] = 0.3  # the sweep: ± this in log step around the sparse plane's step ...
+    photo_samples: Annotated[int, Range(ge=5)] = 15  # ... in this many candidates (4.4 % apart)
+    photo_grid: Annotated[float, Range(gt=0)] = 0.0084  # pixel sampling, normalised units (3 px at f = 359 px)
+    photo_blur: Annotated[float, Range(gt=0)] = 0.0028  # Gaussian blur σ, normalised units (1 px at f = 359 px)
+    #: less the local mean over this × photo_blur (smooth light, headlights)
+    photo_highpass: Annotated[float, Range(gt=1)] = 4.0
+    photo_min_pixels: Annotated[int, Range(ge=10)] = 40  # a distance bin with fewer sampled pixels measures nothing
 
     def __post_init__(self):
-        if not 0 < self.max_tilt_deg < 90 or self.tol_px <= 0 or self.max_abs_x <= 0 or self.max_inv_d <= 0:
-            raise ConfigError(
-                "road.max_tilt_deg must be in (0, 90), road.tol_px, road.max_abs_x and road.max_inv_d > 0"
-            )
-        if not 0 < self.photo_near < self.photo_far or min(self.photo_lateral, self.photo_span, self.photo_grid) <= 0:
-            raise ConfigError(
-                "road.photo_near must be in (0, photo_far), road.photo_lateral, photo_span and photo_grid > 0"
-            )
-        if self.photo_samples < 5 or self.photo_blur <= 0 or self.photo_min_pixels < 10 or self.photo_highpass <= 1:
-            raise ConfigError(
-                "road.photo_samples must be >= 5, road.photo_min_pixels >= 10, road.photo_blur > 0 and "
-                "road.photo_highpass > 1"
-            )
-        if self.min_points < 3 or self.iters < 1 or self.refits < 0:
-            raise ConfigError("road.min_points must be >= 3, road.iters >= 1 and road.refits >= 0")
+        check_ranges(self)
+        if not self.photo_near < self.photo_far:
+            raise FieldError("photo_near", f"must be below photo_far ({self.photo_far}), got {self.photo_near}")
 
 
 @dataclass

@@ -7,9 +7,14 @@ refused (:func:`check_spec`). :func:`code_version` hashes the modules that decid
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, NamedTuple
+
 from pairvo.core.config import code_digest
 from pairvo.core.errors import InputError
 from pairvo.features.schema import SCHEMA_VERSION, PairStatus
+
+if TYPE_CHECKING:  # pyarrow and OpenCV only when a dataset is checked
+    from pairvo.features.pair import FeatureConfig
 
 #: token features, in order (computed in :func:`pairvo.models.sentences.token_features`); pixel-valued
 #: ones are divided by the focal length, so a model does not depend on the resolution it was trained at
@@ -166,32 +171,86 @@ def check_spec(spec: dict, dataset_schema_version: int | None, source: str) -> N
         )
 
 
+class Mismatch(NamedTuple):
+    """Why a dataset's sequence is not what a model (or a scenario config's preset) wants:
+    ``holder`` (``sequence park/test-00``, or ``the dataset``), the config that extracted it
+    (``have``; None: the manifest records none, ``fingerprint`` its key) and the ``differing``
+    settings (``detect.normalise``, ...)."""
+
+    holder: str
+    have: FeatureConfig | None
+    fingerprint: str | None
+    differing: tuple[str, ...]
+
+
+def settings_differ(want: FeatureConfig, have: FeatureConfig) -> tuple[str, ...]:
+    """The extraction settings (``section.key``) in which ``have`` differs from ``want``; empty when
+    they extract the same pairs. **The one compatibility rule** of a model and a dataset, used by
+    every job (train-lstm, evaluate, the scenario report's shipped models, vo-infer's ``--preset``):
+    every setting that decides a pair must be equal, that is :meth:`FeatureConfig.to_dict
+    <pairvo.features.pair.FeatureConfig.to_dict>` without ``name`` (what :meth:`FeatureConfig.fingerprint
+    <pairvo.features.pair.FeatureConfig.fingerprint>` without arguments hashes). The preset's name and the
+    job's chunk size (``job.chunk_frames``) do not count: chunks only split the work, and a pair is
+    the same in any chunk."""
+
+    def flat(conf: FeatureConfig) -> dict[str, object]:
+        return {
+            f"{k}.{kk}" if kk else k: vv
+            for k, v in conf.to_dict().items()
+            if k != "name"
+            for kk, vv in (v.items() if isinstance(v, dict) else [("", v)])
+        }
+
+    a, b = flat(want), flat(have)
+    return tuple(sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k)))
+
+
+def dataset_mismatch(want: FeatureConfig, manifest: dict, sequences: list[dict] | None = None) -> Mismatch | None:
+    """The first of ``sequences`` (entries of the dataset's ``manifest``; None: the dataset's latest
+    extraction) not extracted with ``want``'s settings (:func:`settings_differ`), or None."""
+    from pairvo.features.pair import FeatureConfig
+    from pairvo.features.pair_tables import sequence_config  # pyarrow and OpenCV only when a dataset is checked
+
+    for entry in [None] if sequences is None else sequences:
+        holder = "the dataset" if entry is None else f"sequence {entry.get('scenario')}/{entry.get('sequence')}"
+        fp, theirs = sequence_config(manifest, entry)
+        if not theirs:
+            return Mismatch(holder, None, fp, ())
+        have = FeatureConfig.from_dict(theirs, "the dataset")
+        differing = settings_differ(want, have)
+        if differing:
+            return Mismatch(holder, have, fp, differing)
+    return None
+
+
 def features_mismatch(meta: dict, manifest: dict, sequences: list[dict] | None = None) -> str | None:
     """Why a model (its metadata ``meta``) was not trained on the features of ``sequences``
     (entries of the dataset's ``manifest``; None: the dataset's latest extraction), or None.
 
-    The one compatibility check of a model and a dataset, by content: the extraction settings
-    that decide a pair (:meth:`pairvo.features.pair.FeatureConfig.fingerprint` without arguments), not
-    the preset's name nor the job's chunk size (chunks split the work; a pair is the same in any
-    chunk). A model without ``feature_config`` (older metadata) is compared by its fingerprint."""
+    The model's side of :func:`dataset_mismatch` (evaluate and the scenario report use it; train-lstm
+    checks its scenario config's preset with :func:`dataset_mismatch`, vo-infer its ``--preset``
+    with :func:`settings_differ`): by content, not by the preset's name nor the job's chunk size.
+    A model without ``feature_config`` (older metadata) is compared by its ``features_fingerprint``,
+    which covered the chunk size."""
     from pairvo.features.pair import FeatureConfig
     from pairvo.features.pair_tables import sequence_config  # pyarrow and OpenCV only when a dataset is checked
 
     mine = meta.get("feature_config")
-    want = FeatureConfig.from_dict(mine, "the model") if mine else None
-    for entry in [None] if sequences is None else sequences:
-        holder = "the dataset" if entry is None else f"sequence {entry.get('scenario')}/{entry.get('sequence')}"
-        fp, theirs = sequence_config(manifest, entry)
-        if want is None:
+    if not mine:
+        for entry in [None] if sequences is None else sequences:
+            holder = "the dataset" if entry is None else f"sequence {entry.get('scenario')}/{entry.get('sequence')}"
+            fp, _ = sequence_config(manifest, entry)
             if fp != meta.get("features_fingerprint"):
                 return f"it was trained on features {meta.get('features_fingerprint')}, {holder} holds {fp}"
-            continue
-        if not theirs:
-            return f"{holder} records no extraction preset (fingerprint {fp})"
-        have = FeatureConfig.from_dict(theirs, "the dataset")
-        if have.fingerprint() != want.fingerprint():
-            return (
-                f"it was trained on {want.name!r} features ({want.fingerprint()}), "
-                f"{holder} holds {have.name!r} ({have.fingerprint()})"
-            )
-    return None
+        return None
+    want = FeatureConfig.from_dict(mine, "the model")
+    found = dataset_mismatch(want, manifest, sequences)
+    if found is None:
+        return None
+    if found.have is None:
+        return f"{found.holder} records no extraction preset (fingerprint {found.fingerprint})"
+    return (
+        f"it was trained on {want.name!r} features ({want.fingerprint()}), "
+        f"{found.holder} holds {found.have.name!r} ({found.have.fingerprint()}; "
+        f"differing: {', '.join(found.differing[:4])})"
+    )

@@ -9,6 +9,8 @@ import lightning as L
 import torch
 from lightning.pytorch.callbacks import Callback
 
+from pairvo.core.config import build
+
 from .net import MotionNet, MotionNetConfig
 from .train_config import THRESHOLD_SCALES
 
@@ -61,7 +63,7 @@ class LitMotionModel(L.LightningModule):
     ):
         super().__init__()
         self.save_hyperparameters()
-        self.net = MotionNet(MotionNetConfig(**net_config))
+        self.net = MotionNet(build(MotionNetConfig, net_config, what="net"))  # checked as a config file's net:
         self.lr, self.kappa, self.weight_decay = lr, kappa, weight_decay
         self.log_step_weight, self.rule_deviation_weight = log_step_weight, rule_deviation_weight
 

@@ -4,10 +4,15 @@ they are read (:func:`pairvo.core.config.build`), before torch and Lightning are
 
 from __future__ import annotations
 
-import math
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
+from typing import Annotated
 
-#: the options that are layer sizes or counts (at least 1)
+from pairvo.core.config import Range, check_ranges
+from pairvo.core.errors import FieldError
+
+#: a layer size or count (at least 1)
+Size = Annotated[int, Range(ge=1)]
+#: the options that are layer sizes or counts
 SIZES = ("token_dim", "pair_dim", "token_hidden", "token_out", "pair_hidden", "lstm_hidden", "lstm_layers")
 #: the options that are indices into the raw pair columns (-1: none)
 COLUMN_INDICES = ("rot_valid_idx", "dir_valid_idx", "ground_step_idx", "ground_count_idx", "ground_sigma_idx")
@@ -15,14 +20,14 @@ COLUMN_INDICES = ("rot_valid_idx", "dir_valid_idx", "ground_step_idx", "ground_c
 
 @dataclass
 class MotionNetConfig:
-    token_dim: int
-    pair_dim: int
-    token_hidden: int = 64
-    token_out: int = 96
-    pair_hidden: int = 48
-    lstm_hidden: int = 128
-    lstm_layers: int = 1
-    dropout: float = 0.0
+    token_dim: Size
+    pair_dim: Size
+    token_hidden: Size = 64
+    token_out: Size = 96
+    pair_hidden: Size = 48
+    lstm_hidden: Size = 128
+    lstm_layers: Size = 1
+    dropout: Annotated[float, Range(ge=0, lt=1)] = 0.0
     use_tokens: bool = True
     use_pair_columns: bool = True
     geometry_prior: bool = True
@@ -42,64 +47,30 @@ class MotionNetConfig:
     #: road-plane step (camera heights; pairvo.features.road_plane) and log(1 + its road inliers).
     ground_step_idx: int = -1
     ground_count_idx: int = -1
-    ground_min_count: int = 4
+    ground_min_count: Annotated[int, Range(ge=0)] = 4
     #: bound of the learned log ratio on the road-plane step (ratio in [e^-b, e^b])
-    ground_log_ratio_max: float = 1.0
+    ground_log_ratio_max: Annotated[float, Range(gt=0)] = 1.0
     #: the cue's own log uncertainty (raw pair column: pairvo.features.carried_scale's fused sigma) and how
     #: many of it the learned ratio may move the step: |log ratio| <= min(ground_log_ratio_max,
     #: ground_ratio_sigmas × sigma). A correction the cue's reliability does not allow (a reliable
     #: road under the camera, read by a model on footage unlike its renders) cannot be learned.
     #: -1 / 0: no such bound.
     ground_sigma_idx: int = -1
-    ground_ratio_sigmas: float = 0.0
+    ground_ratio_sigmas: Annotated[float, Range(ge=0)] = 0.0
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            _check_type(f.name, getattr(self, f.name), f.type)
-        for name in SIZES:
-            if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be an integer >= 1, got {getattr(self, name)!r}")
+        check_ranges(self)
         columns = f"a pair column index in 0..{self.pair_dim - 1}"
         for name in COLUMN_INDICES:
             if not -1 <= getattr(self, name) < self.pair_dim:
-                raise ValueError(f"{name} must be {columns}, or -1 for none, got {getattr(self, name)!r}")
+                raise FieldError(name, f"must be {columns}, or -1 for none, got {getattr(self, name)!r}")
         for name in ("prior_rot_idx", "prior_dir_idx"):
-            value = tuple(getattr(self, name))
-            if len(value) != 3 or any(isinstance(i, bool) or not isinstance(i, int) for i in value):
-                raise ValueError(f"{name} must be three pair column indices, got {list(value)!r}")
+            value = tuple(getattr(self, name))  # a model's metadata (JSON) gives a list
             if not all(0 <= i < self.pair_dim for i in value):
-                raise ValueError(f"{name} must be three of {columns}, got {list(value)!r}")
+                raise FieldError(name, f"must be three of {columns}, got {list(value)!r}")
             object.__setattr__(self, name, value)
-        if not 0.0 <= self.dropout < 1.0:
-            raise ValueError(f"dropout must be in [0, 1), got {self.dropout!r}")
-        if self.ground_min_count < 0:
-            raise ValueError(f"ground_min_count must be >= 0, got {self.ground_min_count!r}")
-        if not (math.isfinite(self.ground_ratio_sigmas) and self.ground_ratio_sigmas >= 0):
-            raise ValueError(f"ground_ratio_sigmas must be a finite number >= 0, got {self.ground_ratio_sigmas!r}")
-        if not (math.isfinite(self.ground_log_ratio_max) and self.ground_log_ratio_max > 0):
-            raise ValueError(f"ground_log_ratio_max must be a finite number > 0, got {self.ground_log_ratio_max!r}")
         if not (self.use_tokens or self.use_pair_columns):
-            raise ValueError("use_tokens and use_pair_columns are both false: the model needs one of them")
+            raise FieldError("use_pair_columns", "and use_tokens are both false: the model needs one of them")
 
     def to_dict(self) -> dict:
         return asdict(self)
-
-
-def _check_type(name: str, value: object, annotation: object) -> None:
-    """TypeError unless ``value`` is of the option's type (``int`` / ``float`` / ``bool``; a float
-    option takes an integer; a tuple option a list). Booleans are not integers here."""
-    kind = str(annotation)
-    if kind == "bool":
-        ok = isinstance(value, bool)
-        need = "true or false"
-    elif kind == "int":
-        ok = isinstance(value, int) and not isinstance(value, bool)
-        need = "an integer"
-    elif kind == "float":
-        ok = isinstance(value, (int, float)) and not isinstance(value, bool)
-        need = "a number"
-    else:  # the index triples
-        ok = isinstance(value, (tuple, list))
-        need = "a list of three column indices"
-    if not ok:
-        raise TypeError(f"{name} must be {need}, got {value!r}")

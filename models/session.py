@@ -25,7 +25,7 @@ import logging
 import os
 import time
 from collections import Counter
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -38,12 +38,12 @@ from pairvo.core.errors import ConfigError, InputError
 from pairvo.core.geometry import pose_from_6dof
 from pairvo.core.limits import MAX_SCALE, check_camera_height
 from pairvo.core.timing import StageClock, timed
-from pairvo.features.pair import FeatureConfig, PairStream, flag_frame_size_mismatch
+from pairvo.features.pair import FeatureConfig, PairResult, PairStream, flag_frame_size_mismatch
 from pairvo.features.preset import load_feature_preset
 from pairvo.features.road_plane import RoadTracker
 from pairvo.features.schema import SCHEMA_VERSION, PairStatus
 
-from .feature_spec import check_spec
+from .feature_spec import check_spec, settings_differ
 from .motion_rules import HELD_STILL, ROTATION_ONLY, StepRule
 from .pretrained import read_card
 from .sentences import pair_tensors
@@ -84,7 +84,7 @@ def resolve_feature_config(meta: dict[str, Any], preset: str | os.PathLike | Non
     if preset is not None:
         conf, chunk = load_feature_preset(preset)
         if stored_conf is not None:
-            if conf.fingerprint() != stored_conf.fingerprint():
+            if settings_differ(stored_conf, conf):  # the one compatibility rule: by content, any chunk size
                 raise ConfigError(
                     f"preset {conf.name!r} is not the one the model was trained on "
                     f"({stored_conf.name!r}): drop --preset or pass --preset {stored_conf.name}"
@@ -318,6 +318,9 @@ class VOSession:
         self._status: Counter = Counter()
         self._pair_status: list[str] = []
         self._prev_wrong_size = False
+        #: called once a push with (the step, the frame as pushed, the pair it closed or None), after
+        #: the pose is made (a viewer: :mod:`pairvo.pipelines.common.viewer`); it must only read them
+        self.observer: Callable[[PoseStep, np.ndarray | None, PairResult | None], None] | None = None
 
     def _feature_seconds(self) -> float:
         return sum(self.clock.now.get(s, 0.0) for s in FEATURE_STAGES) if self.clock is not None else 0.0
@@ -374,9 +377,12 @@ class VOSession:
         self._poses.append(self.pose)
         self._stamps.append(float(timestamp))
         self._issues += issues
-        return PoseStep(
+        step = PoseStep(
             index, float(timestamp), self.pose, motion, None if result is None else result.status, tuple(issues)
         )
+        if self.observer is not None:
+            self.observer(step, frame, result)
+        return step
 
     def run(self, frames: Iterable[tuple[np.ndarray | None, float, str | None, bool]]) -> Iterator[PoseStep]:
         """:meth:`push` each of ``frames``, ``(image or None, timestamp, error, wrong_size)`` in

@@ -116,15 +116,8 @@ def _validation_loss(lit: LitMotionModel, data: SentenceDataModule, conf: TrainC
     return float(out[0][conf.monitor]) if out and conf.monitor in out[0] else float("inf")
 
 
-def fit(
-    train: list[SequenceTensors],
-    val: list[SequenceTensors],
-    conf: TrainConfig,
-    run_dir: Path,
-    extra_meta: dict | None = None,
-    progress: bool = True,
-) -> TrainResult:
-    """Train on ``train``, select and stop on ``val``, write the run folder. Deterministic on CPU."""
+def _check_splits(train: list[SequenceTensors], val: list[SequenceTensors]) -> None:
+    """Raise ValueError for an empty split or a sequence without finite ground-truth motion; returns None."""
     if not train:
         raise ValueError("the training split has no sequences")
     if not val:
@@ -135,12 +128,10 @@ def fit(
         if not np.isfinite(s.target).all():
             bad = int(np.nonzero(~np.isfinite(s.target).all(1))[0][0])
             raise ValueError(f"sequence {s.name}: ground-truth motion of pair {bad} is NaN or inf")
-    quiet_third_party()
-    run_dir = Path(run_dir)
-    run_dir.mkdir(parents=True, exist_ok=True)
-    L.seed_everything(conf.seed, workers=True, verbose=False)
-    t0 = time.perf_counter()
 
+
+def _untrained_model(train: list[SequenceTensors], conf: TrainConfig) -> LitMotionModel:
+    """The untrained model for ``train``'s token and pair widths, its inputs normalised on ``train``."""
     net_cfg = {**conf.net, "token_dim": int(train[0].tokens.shape[-1]), "pair_dim": int(train[0].pairs.shape[-1])}
     lit = LitMotionModel(
         net_cfg,
@@ -151,9 +142,24 @@ def fit(
         rule_deviation_weight=conf.rule_deviation_weight,
     )
     lit.net.set_normalization(**normalization_stats(train))
+    return lit
 
-    data = SentenceDataModule(train, val, conf.window, conf.stride, conf.batch_size, conf.seed)
 
+@dataclass
+class _Fitting:
+    """The Lightning trainer of one run and the callbacks and logger whose state :func:`fit` reads afterwards."""
+
+    trainer: L.Trainer
+    threshold: ThresholdStopping
+    patience: EarlyStopping | None
+    checkpoint: ModelCheckpoint
+    ckpt_dir: Path
+    csv_logger: CSVLogger
+
+
+def _make_trainer(conf: TrainConfig, run_dir: Path, progress: bool) -> _Fitting:
+    """The trainer with the three stop rules, the best-checkpoint keeper (in ``run_dir/checkpoints``) and
+    the CSV logger (in ``run_dir/logs``). ConfigError when Lightning refuses the user's ``conf.trainer`` options."""
     threshold = ThresholdStopping(conf.monitor, conf.threshold, conf.threshold_scale)
     patience = EarlyStopping(conf.monitor, patience=conf.patience, mode="min") if conf.patience else None
     ckpt_dir = run_dir / "checkpoints"
@@ -179,17 +185,17 @@ def fit(
         )
     except (TypeError, ValueError) as exc:  # `--devices banana`, `--precision 7`: the user's options
         raise ConfigError(f"Lightning refuses the trainer options {conf.trainer}: {exc}") from None
-    # the untrained model is the road-plane rule (zero-initialised corrections): it competes with
-    # every epoch on validation, so training can never leave a model worse there than its start
-    init_val = _validation_loss(lit, data, conf)
-    if conf.threshold_scale == "initial":
-        threshold.reference = init_val
-    init_state = {k: v.detach().clone() for k, v in lit.state_dict().items()}
-    trainer.fit(lit, datamodule=data)
-    wall = time.perf_counter() - t0
-    reason = stop_reason(trainer, threshold, patience)
-    logger.info("training stopped by rule %r at epoch %s", reason["rule"], reason.get("epoch"))
+    return _Fitting(trainer, threshold, patience, checkpoint, ckpt_dir, csv_logger)
 
+
+def _keep_best(
+    lit: LitMotionModel, init_state: dict, init_val: float, run: _Fitting, run_dir: Path
+) -> tuple[LitMotionModel, float, bool]:
+    """The model to keep → (it, the best epoch's validation score, whether it is the untrained model).
+
+    The untrained model (``init_state``, validation loss ``init_val``) wins ties. Writes the kept model
+    as ``run_dir/best.ckpt`` and removes Lightning's checkpoint folder."""
+    checkpoint = run.checkpoint
     best = (
         LitMotionModel.load_from_checkpoint(checkpoint.best_model_path, map_location="cpu")
         if checkpoint.best_model_path
@@ -205,18 +211,43 @@ def fit(
             best_score,
         )
         lit.load_state_dict(init_state)
-        trainer.save_checkpoint(best_ckpt)  # best.ckpt is always the model kept
+        run.trainer.save_checkpoint(best_ckpt)  # best.ckpt is always the model kept
         best = lit
     elif checkpoint.best_model_path:
         shutil.move(checkpoint.best_model_path, best_ckpt)
-    shutil.rmtree(ckpt_dir, ignore_errors=True)
+    shutil.rmtree(run.ckpt_dir, ignore_errors=True)
+    return best, best_score, kept_initial
+
+
+def _collect_metrics(csv_logger: CSVLogger, run_dir: Path) -> Path:
+    """Move the logger's per-epoch ``metrics.csv`` into ``run_dir`` (its folder removed) and plot it as
+    ``loss_curve.png``; returns the moved ``metrics.csv``."""
     metrics_csv = run_dir / "metrics.csv"
     shutil.move(str(Path(csv_logger.log_dir) / "metrics.csv"), metrics_csv)
     shutil.rmtree(csv_logger.log_dir, ignore_errors=True)
     plot_loss_curves(metrics_csv, run_dir / "loss_curve.png")
+    return metrics_csv
 
+
+def _summary(
+    run: _Fitting,
+    conf: TrainConfig,
+    *,
+    reason: dict,
+    best: LitMotionModel,
+    best_score: float,
+    init_val: float,
+    kept_initial: bool,
+    wall: float,
+    train: list[SequenceTensors],
+    val: list[SequenceTensors],
+) -> dict:
+    """The content of ``summary.json``: the stop rule, epochs run, the best (of ``best_score``, the best
+    epoch's, and ``init_val``, the untrained model's) and initial validation losses, the threshold rule's
+    scale, whether the untrained model was kept, wall time, the kept model's size and the splits."""
+    trainer, threshold = run.trainer, run.threshold
     val_metrics = {k: float(v) for k, v in trainer.callback_metrics.items() if k.startswith("val")}
-    summary = {
+    return {
         "stop": reason,
         "epochs_run": int(trainer.current_epoch),
         "best_val_loss": min(best_score, init_val),
@@ -236,11 +267,65 @@ def fit(
         "val_sequences": [s.name for s in val],
         "train_pairs": int(sum(len(s) for s in train)),
     }
+
+
+def _write_run_files(
+    run_dir: Path, best: LitMotionModel, conf: TrainConfig, extra_meta: dict | None, summary: dict
+) -> Path:
+    """Write ``model.pt``, ``config.yaml`` and ``summary.json`` into ``run_dir``; returns ``model.pt``'s path."""
     model_path = save_model(run_dir / "model.pt", best.net, {"train_config": asdict(conf), **(extra_meta or {})})
     (run_dir / "config.yaml").write_text(
         yaml.safe_dump({"train": asdict(conf), "net": best.net.cfg.to_dict(), **(extra_meta or {})}, sort_keys=False)
     )
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    return model_path
+
+
+def fit(
+    train: list[SequenceTensors],
+    val: list[SequenceTensors],
+    conf: TrainConfig,
+    run_dir: Path,
+    extra_meta: dict | None = None,
+    progress: bool = True,
+) -> TrainResult:
+    """Train on ``train``, select and stop on ``val``, write the run folder. Deterministic on CPU."""
+    _check_splits(train, val)
+    quiet_third_party()
+    run_dir = Path(run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    L.seed_everything(conf.seed, workers=True, verbose=False)
+    t0 = time.perf_counter()
+
+    lit = _untrained_model(train, conf)
+    data = SentenceDataModule(train, val, conf.window, conf.stride, conf.batch_size, conf.seed)
+    run = _make_trainer(conf, run_dir, progress)
+    # the untrained model is the road-plane rule (zero-initialised corrections): it competes with
+    # every epoch on validation, so training can never leave a model worse there than its start
+    init_val = _validation_loss(lit, data, conf)
+    if conf.threshold_scale == "initial":
+        run.threshold.reference = init_val
+    init_state = {k: v.detach().clone() for k, v in lit.state_dict().items()}
+    run.trainer.fit(lit, datamodule=data)
+    wall = time.perf_counter() - t0
+    reason = stop_reason(run.trainer, run.threshold, run.patience)
+    logger.info("training stopped by rule %r at epoch %s", reason["rule"], reason.get("epoch"))
+
+    best, best_score, kept_initial = _keep_best(lit, init_state, init_val, run, run_dir)
+    _collect_metrics(run.csv_logger, run_dir)
+    summary = _summary(
+        run,
+        conf,
+        reason=reason,
+        best=best,
+        best_score=best_score,
+        init_val=init_val,
+        kept_initial=kept_initial,
+        wall=wall,
+        train=train,
+        val=val,
+    )
+    model_path = _write_run_files(run_dir, best, conf, extra_meta, summary)
     return TrainResult(run_dir, model_path, summary)
 
 

@@ -30,10 +30,12 @@ def build_parser() -> argparse.ArgumentParser:
         action="append",
         default=[],
         metavar="KIND:PATH",
-        help="kitti:|tum:|euroc:|airsim:|video:|folder:|synthetic:PATH (repeatable; video: and folder: "
-        "need --calib or --fx --fy --cx --cy; tum: takes them too)",
+        help="kitti:|tum:|euroc:|airsim:|video:|folder:|synthetic:|bag:PATH (repeatable; video: and folder: "
+        "need --calib or --fx --fy --cx --cy; tum: and bag: take them too; bag: takes --topic)",
     )
-    add_input_options(p, poses=True, applies_to=" (the video: and folder: sources of --source; the camera: tum: too)")
+    add_input_options(
+        p, poses=True, applies_to=" (the video: and folder: sources of --source; the camera: tum: and bag: too)"
+    )
     p.add_argument("--scenario", default="", help="scenario name (synthetic: default from scene.json)")
     p.add_argument("--split", default=None, help="split label for the sources (synthetic: from scene.json)")
     p.add_argument("--config", type=Path, help="YAML job file listing many sources (and optionally preset)")
@@ -50,8 +52,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def command_line_sources(args: argparse.Namespace) -> list[Source]:
     """The ``--source`` items; the reading options go with each ``video:`` and ``folder:`` one
-    (``--times``, ``--poses`` with the folders only), the camera options with the ``tum:`` ones too,
-    and one that no source takes is refused."""
+    (``--times``, ``--poses`` with the folders only), the camera options with the ``tum:`` and ``bag:``
+    ones too (``--topic`` with the bags only), and one that no source takes is refused."""
     options = input_options(args)
     sources = []
     for spec in args.source:
@@ -61,9 +63,9 @@ def command_line_sources(args: argparse.Namespace) -> list[Source]:
     unused = [k for k in options if k != "pose_format" and not any(k in s.options for s in sources)]
     if unused:
         raise ConfigError(
-            f"{' '.join('--' + k for k in unused)}: no --source takes it (the intrinsics: video:, folder: and "
-            "tum: sources; --fps: video: and folder: sources; --times, --poses: folder: sources; a job file "
-            "gives them per source)"
+            f"{' '.join('--' + k for k in unused)}: no --source takes it (the intrinsics: video:, folder:, "
+            "tum: and bag: sources; --fps: video: and folder: sources; --times, --poses: folder: sources; "
+            "--topic: bag: sources; a job file gives them per source)"
         )
     return sources
 

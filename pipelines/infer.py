@@ -22,16 +22,19 @@ The per-frame work is :class:`pairvo.models.session.VOSession` (the model backen
 :mod:`pairvo.models.stepper`; the input is opened by :func:`pairvo.pipelines.readers.open_input`). This job
 drives a session over a reader: :func:`infer` → :class:`InferResult` (poses, per-stage timings,
 reported frames). The onnx backend (:mod:`pairvo.models.onnx_runtime`) needs neither torch nor Lightning.
+``--view`` / ``--view-save`` show or record the run in Rerun as it goes (:mod:`pairvo.pipelines.common.viewer`,
+the optional ``view`` extra).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
 import os
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -40,14 +43,16 @@ import numpy as np
 from tqdm import tqdm
 
 from pairvo.core.atomic import atomic_write_text
+from pairvo.core.errors import InputError
 from pairvo.core.limits import CAMERA_HEIGHT_RANGE, HEIGHT_ORIGIN_NOTES
 from pairvo.core.metrics import finite_json
 from pairvo.core.timing import StageClock
 from pairvo.core.trajectory_io import TrajectoryFormat, format_kitti_row, format_tum_row, parse_format
 from pairvo.models.pretrained import DEFAULT_MODEL, SHIPPED
-from pairvo.models.session import SESSION_STAGES, SessionResult, VOModel, VOSession
+from pairvo.models.session import SESSION_STAGES, PoseStep, SessionResult, VOModel, VOSession
 from pairvo.models.stepper import Backend, MotionStepper
 from pairvo.pipelines.common import guards
+from pairvo.pipelines.common import viewer as viewer_lib
 from pairvo.pipelines.common.cli import run as run_cli
 from pairvo.pipelines.common.cli import setup_logging
 from pairvo.pipelines.common.guards import partial_output
@@ -146,6 +151,21 @@ def infer_outputs(out: str | os.PathLike) -> list[guards.Output]:
     ]
 
 
+def view_outputs(out: str | os.PathLike, view_save: str | os.PathLike | None) -> list[guards.Output]:
+    """The files ``--view-save`` writes (none without it): the recording and its ``.partial``.
+    InputError when one is also a file of the trajectory ``out`` (:func:`infer_outputs`)."""
+    if view_save is None:
+        return []
+    outputs = viewer_lib.recording_outputs(view_save)
+    for mine in outputs:
+        for theirs in infer_outputs(out):
+            if os.path.abspath(mine.path) == os.path.abspath(theirs.path):
+                raise InputError(
+                    mine.path, f"{mine.option} is also {theirs.option}: give the recording its own path (e.g. run.rrd)"
+                )
+    return outputs
+
+
 def write_run_record(res: InferResult, model: Any = None) -> Path:
     """``<out>.json`` beside the trajectory: the camera height, scale, model and frame size it was
     made with (a trajectory's metres mean nothing without its height). ``model``: the path the
@@ -174,6 +194,8 @@ def infer(
     max_frames: int | None = None,
     camera_height: float | None = None,
     scale: float | None = None,
+    view: bool = False,
+    view_save: str | os.PathLike | None = None,
 ) -> InferResult:
     """Stream ``source`` through a :class:`~pairvo.models.session.VOSession`; write one pose per frame to ``out``.
 
@@ -196,49 +218,34 @@ def infer(
     flushed as soon as it exists; the file becomes ``out`` when the run completes (an error or
     an interruption keeps it, and leaves an existing ``out`` as it was). ``out`` (and the run
     record beside it) must not be one of the inputs.
+
+    ``view``: stream every frame, its matches, the pose, the path and the speed to a spawned Rerun
+    viewer as they are computed; ``view_save``: write the same to this ``.rrd`` file (through
+    ``view_save.partial``, as ``out``); both need the ``view`` extra (rerun-sdk:
+    :mod:`pairvo.pipelines.common.viewer`) and leave the trajectory as it is without them.
     """
+    if view or view_save is not None:  # before any work: a missing extra is one line, at once
+        viewer_lib.require_rerun("--view" if view else "--view-save")
     fmt = parse_format(fmt)
     clock = StageClock(STAGES)
     stream = open_stream(model, source, backend, preset, threads, camera_height, scale, clock)
     vo, reader, session, height, used_scale = stream.vo, stream.reader, stream.session, stream.height, stream.scale
     n = len(reader) if max_frames is None else min(len(reader), int(max_frames))
     out = Path(out)
-    guards.check_outputs(infer_outputs(out), [*reader.input_files(), *guards.model_files(vo.path)])
+    guards.check_outputs(
+        [*infer_outputs(out), *view_outputs(out, view_save)], [*reader.input_files(), *guards.model_files(vo.path)]
+    )
     out.parent.mkdir(parents=True, exist_ok=True)
     show = sys.stderr.isatty() if progress is None else progress
     bar = tqdm(total=n, unit="frame", desc="vo-infer", disable=not show, leave=False)
-    logger.info(
-        "%s: %d frames, %dx%d, preset %r, %s backend → %s (%s)",
-        reader.root,
-        n,
-        reader.intrinsics.width,
-        reader.intrinsics.height,
-        vo.conf.name,
-        vo.backend.value,
-        out,
-        fmt.value,
-    )
-    if reader.intrinsics_from is not None:
-        logger.info("intrinsics: %s", reader.intrinsics_from)
-    per_frame: list[dict[str, float]] = []
+    _log_start(reader, n, vo, out, fmt)
     t_start = time.perf_counter()
     try:
         # OUT.partial, locked against a second run and renamed when done; the run record is
-        # written under the same lock, so trajectory and record are always one run's
-        with partial_output(out, "poses") as fh:
-            for i, step in enumerate(session.run(frames(reader, n, clock))):
-                with clock.stage("output"):
-                    line = (
-                        format_tum_row(step.timestamp, step.pose)
-                        if fmt is TrajectoryFormat.TUM
-                        else format_kitti_row(step.pose)
-                    )
-                    fh.write(line + "\n")
-                    fh.flush()  # a crash later leaves every pose so far on disk, each line whole
-                per_frame.append(clock.take())
-                bar.update(1)
-                if show and i % 10 == 0:
-                    bar.set_postfix(fps=f"{(i + 1) / (time.perf_counter() - t_start):.1f}")
+        # written under the same lock, so trajectory and record are always one run's. A viewer
+        # opens first (one that cannot start leaves no OUT.partial) and closes after the trajectory
+        with _viewer(session, view, view_save, reader.root), partial_output(out, "poses") as fh:
+            per_frame = _write_poses(session.run(frames(reader, n, clock)), fh, fmt, clock, bar if show else None)
             seconds = time.perf_counter() - t_start
             res = _result(session, vo, reader, out, fmt, per_frame, seconds, used_scale, height.origin)
             write_run_record(res)
@@ -256,6 +263,57 @@ def infer(
         res.held_still,
     )
     return res
+
+
+def _log_start(reader: SequenceReader, n: int, vo: VOModel, out: Path, fmt: TrajectoryFormat) -> None:
+    logger.info(
+        "%s: %d frames, %dx%d, preset %r, %s backend → %s (%s)",
+        reader.root,
+        n,
+        reader.intrinsics.width,
+        reader.intrinsics.height,
+        vo.conf.name,
+        vo.backend.value,
+        out,
+        fmt.value,
+    )
+    if reader.intrinsics_from is not None:
+        logger.info("intrinsics: %s", reader.intrinsics_from)
+
+
+def _write_poses(
+    steps: Iterator[PoseStep], fh: Any, fmt: TrajectoryFormat, clock: StageClock, bar: tqdm | None
+) -> list[dict[str, float]]:
+    """Each of ``steps``' poses appended to ``fh`` as one ``fmt`` line and flushed at once (a crash
+    later leaves every pose so far on disk, each line whole) → the clock's stage times per frame.
+    ``bar``: a progress bar to advance (with the frames/s so far), or None."""
+    per_frame: list[dict[str, float]] = []
+    t_start = time.perf_counter()
+    for i, step in enumerate(steps):
+        with clock.stage("output"):
+            tum = fmt is TrajectoryFormat.TUM
+            fh.write((format_tum_row(step.timestamp, step.pose) if tum else format_kitti_row(step.pose)) + "\n")
+            fh.flush()
+        per_frame.append(clock.take())
+        if bar is not None:
+            bar.update(1)
+            if i % 10 == 0:
+                bar.set_postfix(fps=f"{(i + 1) / (time.perf_counter() - t_start):.1f}")
+    return per_frame
+
+
+@contextlib.contextmanager
+def _viewer(
+    session: VOSession, view: bool, view_save: str | os.PathLike | None, name: Any
+) -> Iterator[viewer_lib.RerunViewer | None]:
+    """The Rerun viewer observing ``session`` while inside (:func:`pairvo.pipelines.common.viewer.open_viewer`);
+    yields None, and leaves the session without an observer, when neither ``view`` nor ``view_save`` asks for one."""
+    if not view and view_save is None:
+        yield None
+        return
+    with viewer_lib.open_viewer(view, view_save, f"vo-infer {name}") as viewer:
+        viewer.attach(session)
+        yield viewer
 
 
 def _result(
@@ -374,7 +432,11 @@ def build_parser() -> argparse.ArgumentParser:
         "or a train-lstm run folder, model.pt, or an export-model .onnx file; with --backend onnx a "
         "shipped name runs its model.onnx",
     )
-    p.add_argument("--input", required=True, help="video file | image folder | KIND:PATH (kitti:, tum:, euroc:, …)")
+    p.add_argument(
+        "--input",
+        required=True,
+        help="video file | image folder | ROS bag | KIND:PATH (kitti:, tum:, euroc:, bag:, …)",
+    )
     add_input_options(p)
     p.add_argument("--out", required=True, type=guards.output_file, help="trajectory file to write")
     p.add_argument("--format", choices=[f.value for f in TrajectoryFormat], default=TrajectoryFormat.TUM.value)
@@ -411,6 +473,20 @@ def build_parser() -> argparse.ArgumentParser:
         type=guards.int_at_least(2, "two frames make the first pair"),
         help="stop after this many frames",
     )
+    p.add_argument(
+        "--view",
+        action="store_true",
+        help="show the run live in the Rerun viewer (spawned): each frame with its matched points (inliers "
+        "green, rejected red), the camera and its path, the speed and each pair's status; needs "
+        f"{viewer_lib.INSTALL_HINT}",
+    )
+    p.add_argument(
+        "--view-save",
+        type=guards.output_file,
+        metavar="PATH",
+        help="write what --view shows to this Rerun recording (.rrd; open it with: rerun PATH), through PATH.partial "
+        "renamed when the run completes; with --view as well, both",
+    )
     p.add_argument("--no-progress", action="store_true", help="no live progress line")
     p.add_argument("-v", "--verbose", action="store_true")
     return p
@@ -418,8 +494,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _main(args: argparse.Namespace) -> int:
     setup_logging(args.verbose)
+    if args.view or args.view_save is not None:  # a missing extra says so before anything is opened
+        viewer_lib.require_rerun("--view" if args.view else "--view-save")
     input_path = split_source(args.input)[1]
-    guards.check_outputs(infer_outputs(args.out), [input_path, *guards.model_files(args.model), args.calib, args.times])
+    guards.check_outputs(
+        [*infer_outputs(args.out), *view_outputs(args.out, args.view_save)],
+        [input_path, *guards.model_files(args.model), args.calib, args.times],
+    )
     reader = open_input(args.input, **input_options(args))  # the options' camera matrix is checked there
     res = infer(
         args.model,
@@ -433,6 +514,8 @@ def _main(args: argparse.Namespace) -> int:
         max_frames=args.max_frames,
         camera_height=args.camera_height,
         scale=args.scale,
+        view=args.view,
+        view_save=args.view_save,
     )
     print(format_report(res))
     return 0

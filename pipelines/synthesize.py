@@ -89,33 +89,21 @@ def _main(args: argparse.Namespace) -> int:
     kw = {"preset_dir": args.preset_dir} if args.preset_dir else {}
     conf = load_synth_preset(args.scenario, overrides=overrides, **kw)
     guards.check_outputs([guards.Output(args.out, folder=True)], [args.preset_dir, conf.trajectory.kitti_dir])
-    if args.night_route:
-        out = synthesize_paired_night(
-            conf,
-            args.out,
-            args.split,
-            args.sequences,
-            args.frames,
-            args.seed,
-            args.workers,
-            args.overwrite,
-            progress=not args.no_progress,
-            night=args.night_preset,
-            lamps=not args.no_lamps,
-            **kw,
-        )
-    else:
-        out = synthesize(
-            conf,
-            args.out,
-            args.split,
-            args.sequences,
-            args.frames,
-            args.seed,
-            args.workers,
-            args.overwrite,
-            progress=not args.no_progress,
-        )
+    # the paired night renders the day's routes again at night: the same job, its own photometry
+    night = {"night": args.night_preset, "lamps": not args.no_lamps, **kw} if args.night_route else {}
+    render = synthesize_paired_night if args.night_route else synthesize
+    out = render(
+        conf,
+        args.out,
+        args.split,
+        args.sequences,
+        args.frames,
+        args.seed,
+        args.workers,
+        args.overwrite,
+        progress=not args.no_progress,
+        **night,
+    )
     print(out)
     return 0
 

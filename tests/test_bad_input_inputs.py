@@ -194,10 +194,10 @@ def test_an_unknown_source_kind_lists_the_kinds(spec):
         assert "(did you mean 'kitti'?)" in msg
 
 
-def test_a_file_whose_name_has_a_colon_is_still_a_path(tmp_path, frames):
+def test_a_file_whose_name_has_a_colon_is_still_a_path(tmp_path, frames, monkeypatch):
     odd = tmp_path / "take:1"
     shutil.copytree(frames, odd)
-    os.chdir(tmp_path)
+    monkeypatch.chdir(tmp_path)  # restored after the test: later ones read relative paths
     assert len(open_input("take:1", fx=300.0, fy=300.0, cx=160.0, cy=120.0)) == 10
 
 

@@ -24,9 +24,9 @@ TUM_DATA = ("trajectories/freiburg1_xyz-groundtruth.txt", "trajectories/freiburg
 @pytest.mark.parametrize(
     "argv, needle",
     [
-        (["--net", "lstm_hidden=-5"], "--net lstm_hidden=-5: net: lstm_hidden must be an integer >= 1, got -5"),
-        (["--net", "lstm_hidden=abc"], "--net lstm_hidden=abc: net: lstm_hidden must be an integer, got 'abc'"),
-        (["--net", "dropout=1.5"], "--net dropout=1.5: net: dropout must be in [0, 1), got 1.5"),
+        (["--net", "lstm_hidden=-5"], "--net lstm_hidden=-5: net.lstm_hidden must be >= 1, got -5"),
+        (["--net", "lstm_hidden=abc"], "--net lstm_hidden=abc: net.lstm_hidden must be an integer, got 'abc'"),
+        (["--net", "dropout=1.5"], "--net dropout=1.5: net.dropout must be in [0, 1), got 1.5"),
         (["--net", "bogus_key=3"], "--net bogus_key=3: unknown key 'bogus_key' in net; expected one of"),
         (["--net", "lstm_hiden=96"], "unknown key 'lstm_hiden' in net (did you mean 'lstm_hidden'?)"),
         (["--net", "pair_dim=4"], "--net pair_dim=4: net.pair_dim is set from the feature dataset's columns"),
@@ -49,7 +49,7 @@ def test_train_lstm_overrides_are_checked_like_config_files(tmp_path, capsys, ar
 @pytest.mark.parametrize(
     "section, needle",
     [
-        ("net: {lstm_hidden: -5}", "net: lstm_hidden must be an integer >= 1, got -5"),
+        ("net: {lstm_hidden: -5}", "net.lstm_hidden must be >= 1, got -5"),
         ("net: {lstm_hiden: 96}", "unknown key 'lstm_hiden' in net (did you mean 'lstm_hidden'?)"),
         ("trainer: {bogus: 1}", "unknown Lightning Trainer argument 'bogus'"),
     ],

@@ -31,10 +31,10 @@ SIFT = REPO / "configs" / "extract" / "sift.yaml"
     ("old", "new", "needle"),
     [
         # each was taken as it was: OpenCV's traceback for the first two, PSC stayed on for "no"
-        ("n_features: 2000", "n_features: 2000.7", "detect: n_features must be an integer, got 2000.7"),
-        ("n_features: 2000", "n_features: .nan", "detect: n_features must be an integer, got nan"),
-        ("enabled: true", 'enabled: "no"', "psc: enabled must be true or false, got 'no'"),
-        ("ratio: 0.8", "ratio: .inf", "match: ratio must be a finite number, got inf"),
+        ("n_features: 2000", "n_features: 2000.7", "detect.n_features must be an integer, got 2000.7"),
+        ("n_features: 2000", "n_features: .nan", "detect.n_features must be an integer, got nan"),
+        ("enabled: true", 'enabled: "no"', "psc.enabled must be true or false, got 'no'"),
+        ("ratio: 0.8", "ratio: .inf", "match.ratio must be a finite number, got inf"),
     ],
 )
 def test_preset_values_are_checked_against_their_types_with_file_and_line(tmp_path, old, new, needle):
@@ -258,7 +258,7 @@ def test_a_scenario_file_bounds_them_too(tmp_path):
     path = tmp_path / "scenario.yaml"
     text = (REPO / "configs" / "scenarios" / "park.yaml").read_text()
     path.write_text(text.replace("  batch_size: 16", "  batch_size: 100000000000000000000"))
-    with pytest.raises(ConfigError, match=f"{path}:.*batch_size must be 1 to 1000000 windows"):
+    with pytest.raises(ConfigError, match=f"{path}:.*batch_size must be 1–1000000 windows"):
         load_scenario_config(path)
 
 
@@ -298,14 +298,14 @@ def test_a_synth_preset_frame_rate_is_bounded_naming_the_file(tmp_path):
     )
     with pytest.raises(ConfigError) as err:  # was ValueError: Maximum allowed size exceeded, from numpy
         load_synth_preset(Scenario.PARK, preset_dir=tmp_path)
-    assert str(err.value) == f"{tmp_path / 'park.yaml'}: camera.fps must be 0.01–10000 frames/s, got 1e-300"
+    assert str(err.value) == f"{tmp_path / 'park.yaml'}:9: camera.fps must be 0.01–10000 frames/s, got 1e-300"
 
 
 @pytest.mark.parametrize(
     ("old", "new", "needle"),
     [
-        ("workers: 2", "workers: 100000", "workers must be 1 to"),  # was a build started with them
-        ("sequences: 12, frames: 400}", "sequences: 12, frames: 4000000}", "frames must be 2 to 100000"),
+        ("workers: 2", "workers: 100000", "workers must be 1–"),  # was a build started with them
+        ("sequences: 12, frames: 400}", "sequences: 12, frames: 4000000}", "synth[3].frames must be 2–100000"),
     ],
 )
 def test_a_corpus_recipe_has_the_bounds_of_the_commands(tmp_path, old, new, needle):

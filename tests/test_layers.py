@@ -1,7 +1,7 @@
 """The direction of dependency, checked on the source (ast), below the one import name ``pairvo``:
 core ← configs ← features ← models ← pipelines.
 
-core imports only the standard library and numpy; configs (the YAML loader and the packaged
+core imports only the standard library, numpy and scipy (its rotations); configs (the YAML loader and the packaged
 presets) imports core; features imports core and configs; models imports those and features; the
 jobs (files directly in pipelines/) sit on top, and the libraries under pipelines/ (readers, synth,
 extraction, training, baselines, report, common) never import a job.
@@ -17,7 +17,7 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 LAYERS = {"core": 0, "configs": 1, "features": 2, "models": 3, "pipelines": 4}
-CORE_THIRD_PARTY = {"numpy"}
+CORE_THIRD_PARTY = {"numpy", "scipy"}
 
 
 def module_name(path: Path, root: Path) -> str:
@@ -80,7 +80,7 @@ def import_violations(root: Path) -> list[str]:
                     and top not in sys.stdlib_module_names
                     and top not in CORE_THIRD_PARTY
                 ):
-                    why = "core imports only the standard library and numpy"
+                    why = "core imports only the standard library, numpy and scipy"
                 elif target in jobs and me not in jobs:
                     why = "a library imports a job"
                 else:
@@ -111,7 +111,7 @@ def test_every_file_directly_in_pipelines_is_a_job():
         ("core/bad.py", "upward"),
         ("models/readers_user.py", "upward"),
         ("pipelines/readers/bad.py", "a library imports a job"),
-        ("core/third.py", "standard library and numpy"),
+        ("core/third.py", "standard library, numpy and scipy"),
         ("models/bare.py", "the old top-level name"),
     ],
 )

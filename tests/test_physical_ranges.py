@@ -89,7 +89,7 @@ def test_config_files_refuse_them_with_file_and_line(tmp_path):
         load_report_config(tmp_path / "r.yaml")
     with pytest.raises(ConfigError, match="camera.height_m must be 0.05–50 m"):
         synth_config({"camera": {"height_m": 100}}, "park")
-    with pytest.raises(ConfigError, match="camera.height_m_range must be 0.05–50 m"):
+    with pytest.raises(ConfigError, match=r"camera.height_m_range\[0\] must be 0.05–50 m"):
         synth_config({"camera": {"height_m_range": [0.01, 2.0]}}, "park")
 
 

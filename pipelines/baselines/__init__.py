@@ -23,14 +23,13 @@ from __future__ import annotations
 
 import logging
 import os
-import re
 from collections.abc import Mapping
 from enum import Enum
 from pathlib import Path
 from typing import Any
 
 from pairvo import configs
-from pairvo.core.config import Located, closest
+from pairvo.core.config import Located, closest, where
 from pairvo.core.errors import ConfigError, InputError
 from pairvo.features.pair_tables import no_sequences, read_manifest
 
@@ -41,6 +40,7 @@ from .common import (
     fingerprint,
     load_baseline_sequences,
     motion_net_macs_per_pair,
+    options_config,
     read_json,
 )
 from .deepvo import DeepVO
@@ -83,17 +83,23 @@ _HEADS = {
 }
 
 
-def build_baseline(kind: BaselineKind | str, options: Mapping[str, Any] | None = None) -> Baseline:
+def build_baseline(
+    kind: BaselineKind | str, options: Mapping[str, Any] | None = None, at: str | None = None
+) -> Baseline:
     """An unfitted baseline of ``kind`` with ``options`` over its config defaults (built with
-    :func:`pairvo.core.config.build`: an unknown option names the closest valid one, and the file and line
-    when ``options`` comes from a YAML file)."""
+    :func:`pairvo.core.config.build`: each option checked against its type and range, an unknown one
+    naming the closest valid one, at its file and line when ``options`` comes from a YAML file;
+    ``at``: where the baseline's key is, for the errors of the name itself)."""
+    prefix = f"{at}: " if at else ""
     try:
         kind = BaselineKind(kind)
     except ValueError:
         known = [k.value for k in BaselineKind]
-        raise ConfigError(f"unknown baseline {kind!r}{closest(str(kind), known)}, expected one of {known}") from None
+        raise ConfigError(
+            f"{prefix}unknown baseline {kind!r}{closest(str(kind), known)}, expected one of {known}"
+        ) from None
     if options is not None and not isinstance(options, Mapping):
-        raise ConfigError(f"baseline {kind.value}: options must be a mapping, got {type(options).__name__}")
+        raise ConfigError(f"{prefix}baseline {kind.value}: options must be a mapping, got {type(options).__name__}")
     # the name decides the scale source or temporal head; a copy keeps the options' file and lines
     options = Located(
         options or {}, getattr(options, "source", None), getattr(options, "lines", None), getattr(options, "line", None)
@@ -108,10 +114,12 @@ def build_baseline(kind: BaselineKind | str, options: Mapping[str, Any] | None =
         options.setdefault("scale", ScaleSource.TRAIN_MEAN_SPEED)
     elif kind in _HEADS:
         options.setdefault("head", _HEADS[kind])
-    obj = _CLASSES[kind](options)
+    cls = _CLASSES[kind]
+    config: Any = options_config(cls.config_cls, options, what=kind.value)
+    obj = cls(config)
     if obj.name != kind.value:
         what = "head" if kind in _HEADS else "scale"
-        raise ConfigError(f"baseline {kind.value}: options make it {obj.name!r} ({what} belongs to the name)")
+        raise ConfigError(f"{prefix}baseline {kind.value}: options make it {obj.name!r} ({what} belongs to the name)")
     return obj
 
 
@@ -120,28 +128,15 @@ def load_baselines_config(path: str | os.PathLike | None = None) -> dict[str, di
     ``configs/baselines.yaml``, or ``$PAIRVO_CONFIGS``' own).
 
     Each top-level key is a :class:`BaselineKind`; a missing key means "not run". Options are
-    checked here, so a typo fails with the file's name and line before anything trains.
+    checked here (:func:`build_baseline`), so a typo fails with the file's name and line (the
+    option's, else the baseline's) before anything trains.
     """
     conf = configs.load_config(None, "baselines" if path is None else path)
     out = {}
     for name, options in conf.items():
-        try:
-            build_baseline(name, options)
-        except (ConfigError, TypeError, ValueError) as exc:
-            raise _in_file(exc, conf, str(name)) from None
+        build_baseline(name, options, at=where(conf, name))
         out[str(name)] = options if options is not None else {}
     return out
-
-
-def _in_file(exc: Exception, conf: Located, name: str) -> InputError:
-    """``exc`` (building baseline ``name`` of ``conf``) as one InputError at its file and line: the
-    line the message names (an option's), else the baseline's."""
-    text, line = " ".join(str(exc).split()), conf.lines.get(name)
-    found = re.match(rf"{re.escape(str(conf.source))}(?::(\d+))?: (.*)", text)
-    if found:
-        line = int(found.group(1)) if found.group(1) else line
-        text = found.group(2)
-    return InputError(conf.source, f"baseline {name!r}: {text}", line=line)
 
 
 def load_baseline(path: str | os.PathLike) -> Baseline:

@@ -204,14 +204,11 @@ def sequence_intrinsics(bseq: BaselineSequence) -> CameraIntrinsics:
 # --------------------------------------------------------------------------- configs and saving
 
 
-def options_config(cls: type[T], options: Mapping[str, Any] | None) -> T:
-    """A baseline's config dataclass from its options, built by :func:`pairvo.core.config.build` (enums
-    from their values, lists as tuples; an unknown option names the closest valid one, and the
-    file and line for options read from YAML)."""
-    try:
-        return build(cls, options)
-    except ConfigError as exc:  # a baseline's settings are its options (configs/baselines.yaml's word)
-        raise ConfigError(str(exc).replace(": unknown key ", ": unknown option ", 1)) from None
+def options_config(cls: type[T], options: Mapping[str, Any] | None, what: str | None = None) -> T:
+    """A baseline's config dataclass from its options, built by :func:`pairvo.core.config.build` (each
+    option checked against its type and range; an unknown option names the closest valid one, and
+    the file and line for options read from YAML). ``what``: the baseline's name in messages."""
+    return build(cls, options, what=what, noun="option")  # a baseline's settings are its options
 
 
 def plain(obj: Any) -> Any:

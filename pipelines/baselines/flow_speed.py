@@ -37,13 +37,14 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import Enum
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import cv2
 import numpy as np
 
 from pairvo.core.atomic import atomic_dir
-from pairvo.core.errors import ConfigError
+from pairvo.core.config import Range, check_ranges
+from pairvo.core.errors import ConfigError, FieldError
 from pairvo.core.geometry import rotvec_to_matrix
 
 from .common import (
@@ -68,10 +69,14 @@ class Normalisation(str, Enum):
     GROUND_PLANE = "ground_plane"
 
 
+#: a fraction of the image's width or height
+Fraction = Annotated[float, Range(ge=0, le=1)]
+
+
 @dataclass(frozen=True)
 class FlowSpeedConfig:
     #: road polygon as (x, y) fractions of width and height, in order
-    road_polygon: tuple[tuple[float, float], ...] = ((0.35, 0.62), (0.65, 0.62), (0.95, 0.98), (0.05, 0.98))
+    road_polygon: tuple[tuple[Fraction, Fraction], ...] = ((0.35, 0.62), (0.65, 0.62), (0.95, 0.98), (0.05, 0.98))
     normalisation: Normalisation = Normalisation.GROUND_PLANE
     derotate: bool = True
     max_corners: int = 300
@@ -83,17 +88,18 @@ class FlowSpeedConfig:
     lk_levels: int = 3
     fb_max_px: float = 1.0  # forward-backward consistency; <= 0 disables the check
     min_below_horizon_px: float = 4.0
-    min_points: int = 5
-    smooth_window: int = 5  # pairs in the trailing rolling mean (1: no smoothing)
+    min_points: Annotated[int, Range(ge=1)] = 5
+    smooth_window: Annotated[int, Range(ge=1)] = 5  # pairs in the trailing rolling mean (1: no smoothing)
 
     def __post_init__(self):
         object.__setattr__(self, "normalisation", Normalisation(self.normalisation))
+        check_ranges(self)
         poly = np.asarray(self.road_polygon, dtype=np.float64)
-        if poly.ndim != 2 or poly.shape[1] != 2 or len(poly) < 3 or not np.all((poly >= 0) & (poly <= 1)):
-            raise ConfigError(f"road_polygon must be >= 3 [x, y] fractions in [0, 1], got {_listed(self.road_polygon)}")
+        if poly.ndim != 2 or poly.shape[1] != 2 or len(poly) < 3:
+            raise FieldError(
+                "road_polygon", f"must be >= 3 [x, y] fractions in [0, 1], got {_listed(self.road_polygon)}"
+            )
         object.__setattr__(self, "road_polygon", tuple(tuple(p) for p in poly.tolist()))
-        if self.smooth_window < 1 or self.min_points < 1:
-            raise ConfigError("smooth_window and min_points must be >= 1")
 
 
 def _listed(value):

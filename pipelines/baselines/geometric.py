@@ -25,11 +25,12 @@ import time
 from dataclasses import dataclass
 from enum import Enum
 from pathlib import Path
+from typing import Annotated
 
 import numpy as np
 
 from pairvo.core.atomic import atomic_dir
-from pairvo.core.errors import ConfigError
+from pairvo.core.config import Range, check_ranges
 from pairvo.features.road_plane import RoadTracker
 
 from .common import (
@@ -76,15 +77,14 @@ DESCRIPTIONS = {
 @dataclass(frozen=True)
 class GeometricConfig:
     scale: ScaleSource = ScaleSource.TRAIN_MEAN_SPEED
-    road_window: int = 5  # ROAD_PLANE: valid road_inv_d values in the causal running median
-    road_min_inliers: int = 8  # ROAD_PLANE: fewer plane inliers and the pair's cue is unused (extractor's min)
+    #: ROAD_PLANE: valid road_inv_d values in the causal running median
+    road_window: Annotated[int, Range(ge=1)] = 5
+    #: ROAD_PLANE: fewer plane inliers and the pair's cue is unused (extractor's min)
+    road_min_inliers: Annotated[int, Range(ge=0)] = 8
 
     def __post_init__(self):
         object.__setattr__(self, "scale", ScaleSource(self.scale))
-        if int(self.road_window) < 1:
-            raise ConfigError(f"road_window must be >= 1, got {self.road_window}")
-        if int(self.road_min_inliers) < 0:
-            raise ConfigError(f"road_min_inliers must be >= 0, got {self.road_min_inliers}")
+        check_ranges(self)
         object.__setattr__(self, "road_window", int(self.road_window))
         object.__setattr__(self, "road_min_inliers", int(self.road_min_inliers))
 

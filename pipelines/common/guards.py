@@ -276,7 +276,7 @@ def _lock_holder(fd: int) -> int | None:
     return None
 
 
-def _open_locked(partial: Path, path: Path, what: str) -> int:
+def open_locked(partial: Path, path: Path, what: str) -> int:
     """Open ``partial`` for writing, exclusively locked, WITHOUT truncating it first: another run
     writing the same output is refused, its file untouched."""
     for _ in range(10):
@@ -329,7 +329,7 @@ def partial_output(path: str | os.PathLike, what: str = "lines") -> Iterator[Any
     path = Path(path)
     partial = partial_path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fh = open(_open_locked(partial, path, what), "w", encoding="utf-8")
+    fh = open(open_locked(partial, path, what), "w", encoding="utf-8")
     try:
         fh.truncate(0)
         yield fh

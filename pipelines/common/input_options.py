@@ -1,6 +1,6 @@
 """The options that say how to read a video or an image folder (intrinsics, timestamps, ground
-truth) or give a ``tum:`` folder its camera, shared by the commands that read one: ``vo-infer
---input`` and ``extract-features --source``. Their values go to
+truth), give a ``tum:`` folder or a ``bag:`` its camera (over its own) or pick a bag's image topic,
+shared by the commands that read one: ``vo-infer --input`` and ``extract-features --source``. Their values go to
 :func:`pairvo.pipelines.readers.open_input` as they are."""
 
 from __future__ import annotations
@@ -16,31 +16,35 @@ from pairvo.pipelines.readers.common import distortion_values
 
 #: the open_input arguments these options fill (the intrinsics: what a tum: folder takes too)
 INTRINSICS_KEYS = ("calib", "fx", "fy", "cx", "cy", "dist")
-READ_KEYS = (*INTRINSICS_KEYS, "times", "fps")
+#: what a bag: source takes: a camera (over its CameraInfo) and the image topic
+BAG_KEYS = (*INTRINSICS_KEYS, "topic")
+READ_KEYS = (*INTRINSICS_KEYS, "times", "fps", "topic")
 #: the options only an image folder takes (a video's timestamps come from its frame rate)
 FOLDER_ONLY = ("times", "poses", "pose_format")
 
 
 def add_input_options(parser: argparse.ArgumentParser, poses: bool = False, applies_to: str = "") -> None:
-    """``--calib | --fx --fy --cx --cy``, ``--times``, ``--fps`` (and with ``poses``: ``--poses``,
-    ``--pose-format``) on ``parser``; ``applies_to`` says which inputs they are for."""
-    g = parser.add_argument_group(f"reading a video, an image folder or a tum: folder's camera{applies_to}")
+    """``--calib | --fx --fy --cx --cy``, ``--times``, ``--fps``, ``--topic`` (and with ``poses``:
+    ``--poses``, ``--pose-format``) on ``parser``; ``applies_to`` says which inputs they are for."""
+    g = parser.add_argument_group(
+        f"reading a video, an image folder, a ROS bag, or a tum: folder's or bag's camera{applies_to}"
+    )
     g.add_argument(
         "--calib",
-        help="calibration file (KITTI calib.txt with P0, a 3x3 K, or 'fx fy cx cy'; for tum: folders also "
-        "'fx fy cx cy k1 k2 p1 p2 [k3]', whose distortion is undone)",
+        help="calibration file (KITTI calib.txt with P0, a 3x3 K, or 'fx fy cx cy'; for tum: and bag: "
+        "sources also 'fx fy cx cy k1 k2 p1 p2 [k3]', whose distortion is undone)",
     )
     for k in ("fx", "fy", "cx", "cy"):
         g.add_argument(
             f"--{k}",
             type=guards.positive_float if k in ("fx", "fy") else guards.finite_float,
-            help="intrinsics in pixels (all four, instead of --calib; tum: folders too, over their own)",
+            help="intrinsics in pixels (all four, instead of --calib; tum: and bag: sources too, over their own)",
         )
     g.add_argument(
         "--dist",
         type=distortion,
         metavar="K1,K2,P1,P2[,K3]",
-        help="tum: folders: lens distortion of --fx --fy --cx --cy (OpenCV's model), undone before the "
+        help="tum: and bag: sources: lens distortion of --fx --fy --cx --cy (OpenCV's model), undone before the "
         "frames are used (default: none; a freiburg1/2 folder's own camera has the factory distortion)",
     )
     g.add_argument(
@@ -51,6 +55,12 @@ def add_input_options(parser: argparse.ArgumentParser, poses: bool = False, appl
         "--fps",
         type=guards.fps,
         help=f"frame rate when there are no timestamps, {FPS_RANGE} (folder default 10; video: the container's)",
+    )
+    g.add_argument(
+        "--topic",
+        help="bag: the sensor_msgs/Image or CompressedImage topic to read (needed when the bag holds more than "
+        "one); its camera comes from the CameraInfo beside it (/cam/image_raw: /cam/camera_info) unless "
+        "--calib or --fx --fy --cx --cy [--dist] give one",
     )
     if poses:
         g.add_argument("--poses", help="image folder: ground-truth poses, one per image, in image order")

@@ -23,12 +23,12 @@ import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any, Literal
 
 from pairvo import configs
-from pairvo.core.config import Located, build, check_keys
-from pairvo.core.errors import InputError
-from pairvo.core.limits import MAX_SYNTH_FRAMES, MAX_SYNTH_SEQUENCES, max_threads
+from pairvo.core.config import Located, Range, build, check_keys, check_ranges
+from pairvo.core.errors import FieldError, InputError
+from pairvo.core.limits import MAX_SCALE, MAX_SYNTH_FRAMES, MAX_SYNTH_SEQUENCES, max_threads
 from pairvo.core.scenarios import TRAIN_SCENARIOS
 
 logger = logging.getLogger("pairvo.chain")
@@ -40,22 +40,19 @@ class SynthRun:
 
     #: a rendered scenario (:data:`pairvo.core.scenarios.SCENARIOS`) or a synth config, as ``synthesize`` takes it
     scenario: str
-    split: str
-    sequences: int
-    frames: int
+    split: Literal["train", "val", "test"]
+    #: synthesize's own bounds (its --sequences and --frames)
+    sequences: Annotated[int, Range(ge=1, le=MAX_SYNTH_SEQUENCES)]
+    frames: Annotated[int, Range(ge=2, le=MAX_SYNTH_FRAMES)]
     night_route: bool = False
     #: section overrides of the scenario's preset, ``{photometry: {dusk_range: [0, 1]}, …}``
     #: (:func:`pairvo.pipelines.synth.presets.load_synth_preset`); they enter the render fingerprint
     overrides: Mapping[str, Mapping[str, Any]] | None = None
 
     def __post_init__(self) -> None:
+        check_ranges(self)
         object.__setattr__(self, "sequences", int(self.sequences))
         object.__setattr__(self, "frames", int(self.frames))
-        # synthesize's own bounds (its --sequences and --frames)
-        if not 1 <= self.sequences <= MAX_SYNTH_SEQUENCES:
-            raise ValueError(f"sequences must be 1 to {MAX_SYNTH_SEQUENCES}, got {self.sequences}")
-        if not 2 <= self.frames <= MAX_SYNTH_FRAMES:
-            raise ValueError(f"frames must be 2 to {MAX_SYNTH_FRAMES}, got {self.frames}")
         object.__setattr__(self, "overrides", {k: dict(v) for k, v in (self.overrides or {}).items()})
 
 
@@ -64,7 +61,7 @@ class ShipConfig:
     """``ship:`` of ``configs/corpus.yaml``: which trained models become ``models/pretrained/<name>/``."""
 
     #: the training seed whose weights ship (every seed is scored; the card gives their spread)
-    seed: int = 0
+    seed: Annotated[int, Range(ge=0)] = 0
     #: where the shipped folders go (relative: to :func:`configs.checkout_root`)
     to: Path = Path("models/pretrained")
     #: the train scenarios shipped, one model each
@@ -72,17 +69,18 @@ class ShipConfig:
     #: each real clip of the report (``real.clips``) is also run through the streaming session (vo-infer's
     #: path: frames resized to the model's resolution by its own rule) after a resize by each of these
     #: factors (1: as recorded, 1226×370 / 1241×376; 0.5: the half-size camera a user may have)
-    real_scales: tuple[float, ...] = (1.0, 0.5)
+    real_scales: tuple[Annotated[float, Range(gt=0, le=MAX_SCALE)], ...] = (1.0, 0.5)
 
     def __post_init__(self) -> None:
+        check_ranges(self)
         object.__setattr__(self, "seed", int(self.seed))
         object.__setattr__(self, "to", Path(self.to))
         object.__setattr__(self, "names", tuple(self.names))
         object.__setattr__(self, "real_scales", tuple(float(x) for x in self.real_scales))
         unknown = sorted(set(self.names) - set(TRAIN_SCENARIOS))
         if unknown:
-            raise ValueError(
-                f"ship.names: unknown train scenario(s) {unknown}, expected some of {list(TRAIN_SCENARIOS)}"
+            raise FieldError(
+                "names", f"names unknown train scenario(s) {unknown}, expected some of {list(TRAIN_SCENARIOS)}"
             )
 
 
@@ -97,7 +95,7 @@ class ChainConfig:
     report: str
     #: synth/, features/, report/ and runs/ go here (relative: to the working directory)
     out: Path = Path("outputs/demo")
-    seed: int = 0
+    seed: Annotated[int, Range(ge=0)] = 0  # the render seed
     workers: int = 1
     #: the feature preset (``configs/extract/<preset>.yaml``)
     preset: str = "sift"
@@ -107,12 +105,13 @@ class ChainConfig:
     ship: ShipConfig | None = None
 
     def __post_init__(self) -> None:
+        check_ranges(self)
         object.__setattr__(self, "synth", tuple(self.synth))
         object.__setattr__(self, "out", Path(self.out))
         object.__setattr__(self, "seed", int(self.seed))
         object.__setattr__(self, "workers", int(self.workers))
-        if not 1 <= self.workers <= max_threads():  # the bound of every command's --workers
-            raise ValueError(f"workers must be 1 to {max_threads()} (four per core, at most 256), got {self.workers}")
+        if not 1 <= self.workers <= max_threads():  # the bound of every command's --workers (this machine's)
+            raise FieldError("workers", f"must be 1–{max_threads()} (four per core, at most 256), got {self.workers}")
         object.__setattr__(self, "report", str(self.report))
         object.__setattr__(self, "report_overrides", self.report_overrides or {})
 
@@ -138,13 +137,22 @@ def load_chain_config(name: str | os.PathLike, what: str = "demo") -> ChainConfi
     data = configs.load_yaml(path)
     if "synth" not in data or "report" not in data:
         raise InputError(path, "expected a mapping with 'synth' and 'report' keys")
-    return build(ChainConfig, data, str(path))
+    conf = build(ChainConfig, data, str(path))
+    from pairvo.pipelines.synth.presets import load_synth_preset  # the renderer's config, not for --help
+
+    for entry in data["synth"]:  # each entry's preset overrides, checked now (at their lines) as the run will
+        if entry.get("overrides"):
+            load_synth_preset(entry["scenario"], overrides=entry["overrides"])
+    out = Path(conf.out)  # the report config with report_overrides, checked now as the report will
+    chain_report_config(conf, out / "features", out / "report" / "runs", {})
+    return conf
 
 
 def chain_report_config(conf: ChainConfig, features: Path, runs: Path, paired_routes: Mapping[str, str]):
     """The report config the chain runs: ``conf.report`` with the chain's pairing ({night scenario:
     day scenario}, merged under the file's own), ``report_overrides`` and its folders; relative
-    paths taken from :func:`configs.checkout_root`."""
+    paths taken from :func:`configs.checkout_root`. An override's error names its own file and line
+    (the chain config's)."""
     # the report's config imports pyarrow.dataset and cv2: not for --help
     from pairvo.pipelines.report.config import ReportConfig, read_report_mapping, report_config
 
@@ -155,12 +163,15 @@ def chain_report_config(conf: ChainConfig, features: Path, runs: Path, paired_ro
         name = str(root / name)
     data = read_report_mapping(name)
     check_keys(conf.report_overrides, [f.name for f in ReportConfig.__dataclass_fields__.values()], "report_overrides")
-    overridden = set(conf.report_overrides) | {"features", "runs"}
+    overrides = conf.report_overrides
+    overridden = set(overrides) | {"features", "runs"}
     merged = Located(
         {k: v for k, v in data.items()},
         data.source,
-        {k: v for k, v in data.lines.items() if k not in overridden},
+        {**{k: v for k, v in data.lines.items() if k not in overridden}, **getattr(overrides, "lines", {})},
         data.line,
+        # the overrides' own file for their keys, where the chain's YAML gave them (a Located mapping)
+        {k: overrides.source for k in overrides} if isinstance(overrides, Located) and overrides.source else None,
     )
     # the report's pairing contract: {night scenario: day scenario}, test split, sequence NN with NN
     if paired_routes:

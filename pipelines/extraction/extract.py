@@ -301,35 +301,23 @@ def _sequence_entry(out: Path, job: SequenceJob, fingerprint: str) -> dict[str, 
     }
 
 
-def extract_features(
-    conf: FeatureConfig,
-    sources: Sequence[Source],
-    out_dir: str | os.PathLike,
-    chunk_frames: int = DEFAULT_CHUNK,
-    workers: int = 1,
-    engine: Engine | str = Engine.LOCAL,
-    address: str | None = None,
-    overwrite: bool = False,
-    progress: bool = True,
-) -> Path:
-    """Extract every sequence of ``sources`` into ``out_dir``; returns ``out_dir``.
-
-    Skips chunks already written with this fingerprint; refuses another fingerprint unless
-    ``overwrite``. ``engine="ray"`` runs the same tasks on Ray (``address`` of a cluster, or a
-    local instance with ``workers`` CPUs)."""
-    engine = Engine(engine)
-    out = Path(out_dir)
-    jobs = resolve_sources(sources)
-    if out.exists():  # nothing that does not exist yet can be an input
-        for job in jobs:
-            guards.refuse_output_among_inputs(out, open_job(job).input_files())
-    guards.check_output_path(out, folder=True)  # a file, a FIFO, a read-only place: refused before any work
-    fingerprint = conf.fingerprint(chunk_frames=chunk_frames)
+def _open_output(
+    conf: FeatureConfig, jobs: list[SequenceJob], out: Path, fingerprint: str, overwrite: bool
+) -> str | None:
+    """Create ``out`` and check what it holds; returns the warning that this run mixes presets in it
+    (None if it does not). Without ``overwrite`` a dataset of another fingerprint is a ConfigError,
+    with it this run's sequences are removed (:func:`_check_existing`)."""
     out.mkdir(parents=True, exist_ok=True)
     mix = mix_after_extraction(fds.read_manifest(out), out, conf, [(j.scenario, j.sequence) for j in jobs])
     _check_existing(out, jobs, fingerprint, overwrite)  # without --overwrite, refuses another preset
-    if mix is not None:
-        logger.warning("%s", mix)
+    return mix
+
+
+def _plan_tasks(
+    conf: FeatureConfig, jobs: list[SequenceJob], out: Path, chunk_frames: int, fingerprint: str
+) -> tuple[list[dict[str, Any]], int]:
+    """The tasks of the chunks not yet written under ``fingerprint`` (sequence by sequence, chunk by
+    chunk) → (tasks, number of chunks already done)."""
     tasks, done_before = [], 0
     for job in jobs:
         for k, (a, b) in enumerate(chunk_ranges(job.n_frames, chunk_frames)):
@@ -347,16 +335,22 @@ def extract_features(
                     "fingerprint": fingerprint,
                 }
             )
-    logger.info(
-        "%d sequences, %d chunks to extract (%d already done), fingerprint %s, engine %s",
-        len(jobs),
-        len(tasks),
-        done_before,
-        fingerprint,
-        engine.value,
-    )
-    t0 = time.perf_counter()
-    results = []
+    return tasks, done_before
+
+
+def _run_with_progress(
+    tasks: list[dict],
+    engine: Engine,
+    workers: int,
+    address: str | None,
+    progress: bool,
+    out: Path,
+    done_before: int,
+) -> list[dict[str, Any]]:
+    """Run ``tasks`` (:func:`_run_tasks`) under a progress bar → their results, in the order they finished.
+
+    A KeyboardInterrupt (Ctrl-C, SIGTERM, SIGHUP) goes on with a note of how many chunks are complete."""
+    results: list[dict[str, Any]] = []
     bar = tqdm(total=len(tasks), unit="chunk", disable=not progress or not tasks, desc="extract-features")
     run = _run_tasks(tasks, engine, workers, address)
     try:
@@ -373,8 +367,14 @@ def extract_features(
     finally:
         run.close()  # stops the workers now, whatever happened
         bar.close()
-    wall = time.perf_counter() - t0
-    entries = [_sequence_entry(out, job, fingerprint) for job in jobs]
+    return results
+
+
+def _write_dataset_manifest(
+    out: Path, conf: FeatureConfig, fingerprint: str, chunk_frames: int, entries: list[dict[str, Any]]
+) -> None:
+    """Write the manifest of ``out``: this run's sequence ``entries`` merged over the ones it held (by
+    scenario and sequence), with the config of every fingerprint still present; returns None."""
     old = fds.read_manifest(out) or {}
     keep = {(e["scenario"], e["sequence"]): e for e in old.get("sequences", [])}
     keep.update({(e["scenario"], e["sequence"]): e for e in entries})
@@ -399,11 +399,10 @@ def extract_features(
             "split": {f"{e['scenario']}/{e['sequence']}": e["split"] for e in sequences},
         },
     )
-    for job in jobs:  # said when the source was opened too: a long job's first lines scroll away
-        for notice in job.notices:
-            logger.warning("%s/%s: %s", job.scenario, job.sequence, notice)
-    if mix is not None:
-        logger.warning("%s", mix)
+
+
+def _log_done(entries: list[dict[str, Any]], results: list[dict[str, Any]], wall: float) -> None:
+    """Log the run's totals: sequences, pairs, matches per pair, statuses, and this run's frame rate."""
     status: Counter[str] = Counter()
     for e in entries:
         status.update(e["status"])
@@ -417,4 +416,53 @@ def extract_features(
         dict(sorted(status.items())),
         n_frames / wall if wall > 0 and n_frames else 0.0,
     )
+
+
+def extract_features(
+    conf: FeatureConfig,
+    sources: Sequence[Source],
+    out_dir: str | os.PathLike,
+    chunk_frames: int = DEFAULT_CHUNK,
+    workers: int = 1,
+    engine: Engine | str = Engine.LOCAL,
+    address: str | None = None,
+    overwrite: bool = False,
+    progress: bool = True,
+) -> Path:
+    """Extract every sequence of ``sources`` into ``out_dir``; returns ``out_dir``.
+
+    Skips chunks already written with this fingerprint; refuses another fingerprint unless
+    ``overwrite``. ``engine="ray"`` runs the same tasks on Ray (``address`` of a cluster, or a
+    local instance with ``workers`` CPUs)."""
+    engine = Engine(engine)
+    out = Path(out_dir)
+    jobs = resolve_sources(sources)
+    if out.exists():  # nothing that does not exist yet can be an input
+        for job in jobs:
+            guards.refuse_output_among_inputs(out, open_job(job).input_files())
+    guards.check_output_path(out, folder=True)  # a file, a FIFO, a read-only place: refused before any work
+    fingerprint = conf.fingerprint(chunk_frames=chunk_frames)
+    mix = _open_output(conf, jobs, out, fingerprint, overwrite)
+    if mix is not None:
+        logger.warning("%s", mix)
+    tasks, done_before = _plan_tasks(conf, jobs, out, chunk_frames, fingerprint)
+    logger.info(
+        "%d sequences, %d chunks to extract (%d already done), fingerprint %s, engine %s",
+        len(jobs),
+        len(tasks),
+        done_before,
+        fingerprint,
+        engine.value,
+    )
+    t0 = time.perf_counter()
+    results = _run_with_progress(tasks, engine, workers, address, progress, out, done_before)
+    wall = time.perf_counter() - t0
+    entries = [_sequence_entry(out, job, fingerprint) for job in jobs]
+    _write_dataset_manifest(out, conf, fingerprint, chunk_frames, entries)
+    for job in jobs:  # said when the source was opened too: a long job's first lines scroll away
+        for notice in job.notices:
+            logger.warning("%s/%s: %s", job.scenario, job.sequence, notice)
+    if mix is not None:
+        logger.warning("%s", mix)
+    _log_done(entries, results, wall)
     return out

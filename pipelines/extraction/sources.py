@@ -15,7 +15,7 @@ from pairvo import configs
 from pairvo.core.config import check_keys
 from pairvo.core.errors import ConfigError, InputError
 from pairvo.core.inputs import Expect, check_input
-from pairvo.pipelines.common.input_options import FOLDER_ONLY, INTRINSICS_KEYS
+from pairvo.pipelines.common.input_options import BAG_KEYS, FOLDER_ONLY, INTRINSICS_KEYS
 from pairvo.pipelines.readers import (
     SequenceReader,
     SourceKind,
@@ -27,14 +27,17 @@ from pairvo.pipelines.readers import (
     split_source,
 )
 
-#: what a ``video:`` or ``folder:`` source may say about how to read it: the keyword arguments of
-#: :func:`pairvo.pipelines.readers.open_input` (intrinsics, timestamps, ground truth), in a job file too
-READ_OPTIONS = (*INTRINSICS_KEYS, "times", "fps", "poses", "pose_format")
-#: the read options a source of each kind takes (a tum: folder: a camera; the others none)
+#: what a ``video:``, ``folder:`` or ``bag:`` source may say about how to read it: the keyword arguments
+#: of :func:`pairvo.pipelines.readers.open_input` (intrinsics, timestamps, ground truth, a bag's image
+#: topic), in a job file too
+READ_OPTIONS = (*INTRINSICS_KEYS, "times", "fps", "poses", "pose_format", "topic")
+#: the read options a source of each kind takes (a tum: folder: a camera; a bag: a camera and a topic;
+#: the others none)
 KIND_OPTIONS: dict[SourceKind, tuple[str, ...]] = {
-    SourceKind.FOLDER: READ_OPTIONS,
-    SourceKind.VIDEO: tuple(k for k in READ_OPTIONS if k not in FOLDER_ONLY),
+    SourceKind.FOLDER: tuple(k for k in READ_OPTIONS if k != "topic"),
+    SourceKind.VIDEO: tuple(k for k in READ_OPTIONS if k not in (*FOLDER_ONLY, "topic")),
     SourceKind.TUM: INTRINSICS_KEYS,
+    SourceKind.BAG: BAG_KEYS,
 }
 #: the options that name files (made absolute, so a worker in another folder reads the same)
 _PATH_OPTIONS = ("calib", "times", "poses")
@@ -91,6 +94,14 @@ def resolve_sources(sources: Iterable[Source]) -> list[SequenceJob]:
     for src in sources:
         kind, path = parse_spec(src.spec)
         refused = sorted(k for k in src.options if k not in KIND_OPTIONS.get(kind, ()))
+        if "topic" in refused:
+            raise ConfigError(f"source {src.spec!r}: topic is for bag: sources (ROS bags)")
+        if refused and kind is SourceKind.BAG:
+            raise ConfigError(
+                f"source {src.spec!r}: {', '.join(refused)} are for video: and folder: sources; "
+                "bag: sources take a topic and a camera (calib, or fx fy cx cy [dist]) and bring their own "
+                "timestamps"
+            )
         if refused and kind is SourceKind.TUM:
             raise ConfigError(
                 f"source {src.spec!r}: {', '.join(refused)} are for video: and folder: sources; "
@@ -214,6 +225,8 @@ def _read_option(entry: Any, key: str, path: Path) -> Any:
             need = "a finite number > 0" if positive else "a finite number"
             raise InputError(path, f"{key}: expected {need}, got {value!r}", line=line)
         return float(value)
+    if key == "topic" and not (isinstance(value, str) and value):
+        raise InputError(path, f"topic: expected a topic name (/cam/image_raw), got {value!r}", line=line)
     if key == "pose_format" and value not in ("kitti", "tum"):
         raise InputError(path, f"pose_format: expected kitti or tum, got {value!r}", line=line)
     if not isinstance(value, str):

@@ -22,6 +22,7 @@ from pairvo.core.inputs import Expect, check_input
 from pairvo.core.trajectory_io import read_timestamps
 
 from .airsim import AirSimReader
+from .bag import BAG_SUFFIXES, BagReader
 from .base import CameraIntrinsics, Frame, ResizedReader, SequenceReader, image_size, read_gray, require_file
 from .common import (
     Calibration,
@@ -56,6 +57,7 @@ class SourceKind(str, Enum):
     VIDEO = "video"
     FOLDER = "folder"
     SYNTHETIC = "synthetic"
+    BAG = "bag"
 
 
 _READERS: dict[SourceKind, type[SequenceReader]] = {
@@ -66,6 +68,7 @@ _READERS: dict[SourceKind, type[SequenceReader]] = {
     SourceKind.VIDEO: VideoReader,
     SourceKind.FOLDER: ImageFolderReader,
     SourceKind.SYNTHETIC: SyntheticReader,
+    SourceKind.BAG: BagReader,
 }
 
 
@@ -152,6 +155,35 @@ def _video_size(path: Path) -> tuple[int, int] | None:
         cap.release()
 
 
+#: the kinds that take a camera as a folder does (over their own, which they may lack) but bring their
+#: own timestamps: what they bring instead, as the refusal of --times/--fps/--poses says it
+_OWN_TIMES = {
+    SourceKind.TUM: "timestamps and ground truth (rgb.txt, groundtruth.txt)",
+    SourceKind.BAG: "timestamps (the messages' header stamps) and have no ground truth",
+}
+
+
+def _kind_and_path(source: str | os.PathLike) -> tuple[SourceKind, Path]:
+    """``kind:PATH`` → its kind and checked path; a bare path → a folder, a ROS bag (by its suffix)
+    or else a video. InputError for a path that is not there or a ``kind:`` pairvo does not know."""
+    if split_source(source)[0] is not None:
+        return parse_spec(str(source))
+    path = Path(str(source)).expanduser()
+    bogus = _looks_like_kind(str(source))
+    if bogus is not None and not os.path.lexists(path):
+        raise unknown_kind(bogus, str(source))
+    check_input(
+        path,
+        Expect.FILE_OR_FOLDER,
+        "input",
+        missing="input does not exist: expected a video file, an image folder or KIND:PATH",
+    )
+    if path.is_dir():
+        return SourceKind.FOLDER, path
+    # no video container ends so
+    return (SourceKind.BAG if path.suffix.lower() in BAG_SUFFIXES else SourceKind.VIDEO), path
+
+
 def open_input(
     source: str | os.PathLike,
     calib: str | os.PathLike | None = None,
@@ -164,6 +196,7 @@ def open_input(
     fps: float | None = None,
     poses: str | os.PathLike | None = None,
     pose_format: str = "kitti",
+    topic: str | None = None,
 ) -> SequenceReader:
     """``video.mp4`` | ``IMAGE_DIR`` | ``kind:PATH`` → a lazy :class:`SequenceReader`.
 
@@ -173,34 +206,24 @@ def open_input(
     truth from ``poses`` (``pose_format`` kitti or tum, one row per image). A ``tum:`` folder
     takes a camera the same way, with lens distortion (``dist`` k1 k2 p1 p2 [k3], or in the
     ``calib`` file), which its reader undoes; without one it has its own (:class:`TumReader`).
-    Other kinds bring their own calibration, timestamps and ground truth.
+    A ``bag:`` (a ROS 1 ``.bag``, a ROS 2 ``.db3``/``.mcap`` file or bag folder; a bare path
+    with one of these suffixes too) reads the image ``topic`` (needed when it holds more than
+    one) with its messages' timestamps; a camera given as for ``tum:`` wins over the topic's
+    CameraInfo (:class:`BagReader`). Other kinds bring their own calibration, timestamps and
+    ground truth.
     """
-    if split_source(source)[0] is not None:
-        kind, path = parse_spec(str(source))
-    else:
-        path = Path(str(source)).expanduser()
-        bogus = _looks_like_kind(str(source))
-        if bogus is not None and not os.path.lexists(path):
-            raise unknown_kind(bogus, str(source))
-        check_input(
-            path,
-            Expect.FILE_OR_FOLDER,
-            "input",
-            missing="input does not exist: expected a video file, an image folder or KIND:PATH",
-        )
-        kind = SourceKind.FOLDER if path.is_dir() else SourceKind.VIDEO
-    has_intrinsics = calib is not None or any(v is not None for v in (fx, fy, cx, cy, dist))
-    if kind is SourceKind.TUM:
+    kind, path = _kind_and_path(source)
+    if topic is not None and kind is not SourceKind.BAG:
+        raise ConfigError(f"--topic is for bag: sources (ROS bags), not {kind.value}: ones; drop it")
+    if kind in _OWN_TIMES:
         if times is not None or fps is not None or poses is not None:
-            raise ConfigError(
-                "tum: sources bring their own timestamps and ground truth (rgb.txt, groundtruth.txt); "
-                "drop --times/--fps/--poses"
-            )
+            raise ConfigError(f"{kind.value}: sources bring their own {_OWN_TIMES[kind]}; drop --times/--fps/--poses")
         camera = calibration_from_args(calib, fx, fy, cx, cy, dist)
-        reader = _open(kind, path, intrinsics=camera)
+        reader = _open(kind, path, intrinsics=camera, **({"topic": topic} if kind is SourceKind.BAG else {}))
         if camera is not None:
             _ = reader.intrinsics  # the user's camera checked where it enters, as a folder's is
         return reader
+    has_intrinsics = calib is not None or any(v is not None for v in (fx, fy, cx, cy, dist))
     if kind not in (SourceKind.FOLDER, SourceKind.VIDEO):
         if has_intrinsics or times is not None or fps is not None or poses is not None:
             raise ConfigError(
@@ -239,6 +262,7 @@ def open_input(
 
 __all__ = [
     "AirSimReader",
+    "BagReader",
     "Calibration",
     "CameraIntrinsics",
     "EurocReader",

@@ -26,14 +26,14 @@ IMAGE_EXTENSIONS = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
 logger = logging.getLogger("pairvo.readers")
 
 _CALIB_FORMS = (
-    "a KITTI 'P0:' line (12 numbers), a 3x3 K (9 numbers ending 0 0 1), 'fx fy cx cy' or, for tum: sources, "
+    "a KITTI 'P0:' line (12 numbers), a 3x3 K (9 numbers ending 0 0 1), 'fx fy cx cy' or, for tum: and bag: sources, "
     "'fx fy cx cy k1 k2 p1 p2 [k3]' on one line"
 )
 #: how many lens distortion coefficients a calibration may give: OpenCV's k1 k2 p1 p2 [k3]
 DISTORTION_COUNTS = (4, 5)
 #: a distortion a reader cannot undo (every reader but tum:'s reads frames as they are)
 _NO_UNDISTORT = (
-    "lens distortion (k1 k2 p1 p2 [k3]) is undone for tum: sources only; give this source a distortion-free "
+    "lens distortion (k1 k2 p1 p2 [k3]) is undone for tum: and bag: sources only; give this source a distortion-free "
     "calibration (fx fy cx cy, a 3x3 K or KITTI P0) of undistorted frames"
 )
 

@@ -6,11 +6,9 @@ import os
 import re
 from pathlib import Path
 
-import cv2
 import numpy as np
 
 from pairvo.core.errors import InputError
-from pairvo.core.limits import check_camera_matrix
 from pairvo.core.trajectory_io import read_tum
 
 from .base import CameraIntrinsics, SequenceReader, image_size, read_gray, require_file
@@ -18,13 +16,12 @@ from .common import (
     Calibration,
     IntrinsicsLike,
     data_lines,
-    intrinsics_from_K,
     match_frames,
     parse_numbers,
     read_calibration,
-    sized_calibration,
     time_order,
 )
+from .lens import Lens
 
 #: Factory calibration of the three TUM RGB-D Kinects' colour cameras (fx, fy, cx, cy), from the
 #: dataset page ("File Formats", intrinsic camera calibration)
@@ -109,10 +106,8 @@ class TumReader(SequenceReader):
                 self._poses = gt.poses[idx_gt]
         self._timestamps, self._files = stamps, files
 
-        self._camera, self._check = self._find_camera(path, intrinsics)
-        self._undistort = undistort and isinstance(self._camera, Calibration) and self._camera.distorted
+        self._lens = Lens(*self._find_camera(path, intrinsics), undistort)
         self._intrinsics: CameraIntrinsics | None = None
-        self._maps: tuple[np.ndarray, np.ndarray] | None = None
 
     @staticmethod
     def _find_camera(
@@ -148,53 +143,19 @@ class TumReader(SequenceReader):
         return self._intrinsics
 
     def _frame_intrinsics(self) -> CameraIntrinsics:
-        cam = self._camera
-        if isinstance(cam, CameraIntrinsics):
-            return cam
-        width, height = image_size(self._files[0])
-        # a camera handed in is checked on the image as given, before undistortion moves it
-        raw = sized_calibration(cam, width, height) if self._check else intrinsics_from_K(cam.K, width, height)
-        if not self._undistort:
-            return raw
-        _check_unfolded(cam, width, height)
-        size = (width, height)
-        new_K = cv2.getOptimalNewCameraMatrix(cam.K, cam.distortion, size, 0.0, size)[0]
-        try:
-            undistorted = intrinsics_from_K(new_K, width, height)
-        except ValueError:  # NaN or a focal length <= 0: coefficients no lens has
-            what = f"lens distortion {_coefficients(cam)} cannot be undone on this image"
-            raise InputError(cam.origin, what) from None
-        if self._check:
-            where = f"{cam.origin} (after undoing lens distortion {_coefficients(cam)})"
-            check_camera_matrix(undistorted.fx, undistorted.fy, undistorted.cx, undistorted.cy, width, height, where)
-        self._maps = cv2.initUndistortRectifyMap(cam.K, cam.distortion, None, new_K, size, cv2.CV_16SC2)
-        return undistorted
+        if isinstance(self._lens.camera, CameraIntrinsics):
+            return self._lens.camera
+        return self._lens.intrinsics(*image_size(self._files[0]))
 
     @property
     def intrinsics_from(self) -> str:
         """Where the camera came from and what was undone, as the run record says it."""
-        cam = self._camera
-        if isinstance(cam, CameraIntrinsics):
-            return "intrinsics handed to the reader"
-        if not cam.distorted:
-            return f"{cam.origin}; no lens distortion"
-        if not self._undistort:
-            return f"{cam.origin}; lens distortion {_coefficients(cam)} left in the frames"
-        K = self.intrinsics
-        return (
-            f"{cam.origin}; lens distortion {_coefficients(cam)} undone: frames undistorted onto "
-            f"fx {K.fx:.1f} fy {K.fy:.1f} cx {K.cx:.1f} cy {K.cy:.1f}"
-        )
+        return self._lens.describe(self.intrinsics if self._lens.undistort else None)
 
     def read_image(self, index: int) -> np.ndarray:
         img = read_gray(self._files[index])
-        if not self._undistort:
-            return img
-        K = self.intrinsics  # builds the maps, once per sequence
-        if img.shape != (K.height, K.width):
-            return img  # another size than the first frame: read_sized_image refuses it
-        assert self._maps is not None  # built with the intrinsics (above)
-        return cv2.remap(img, *self._maps, cv2.INTER_LINEAR)
+        # self.intrinsics builds the undistortion maps, once per sequence
+        return self._lens.apply(img, self.intrinsics) if self._lens.undistort else img
 
     def frame_name(self, index: int) -> str:
         return str(self._files[index])
@@ -205,32 +166,3 @@ class TumReader(SequenceReader):
             *(self.root / n for n in ("rgb.txt", "groundtruth.txt", "camera.txt", "calib.txt")),
             *self._files,
         ]
-
-
-def _coefficients(cam: Calibration) -> str:
-    """``k1 k2 p1 p2 [k3] = ...`` as messages and the run record write them."""
-    names = "k1 k2 p1 p2 k3".split()[: cam.distortion.size]
-    return f"{' '.join(names)} = {' '.join(f'{v:g}' for v in cam.distortion)}"
-
-
-def _check_unfolded(cam: Calibration, width: int, height: int) -> None:
-    """InputError naming ``cam.origin`` when its radial distortion folds the frame: the distorted
-    radius ``r (1 + k1 r² + k2 r⁴ + k3 r⁶)`` stops growing before it reaches the nearest edge of
-    the ``width``×``height`` image (coefficients of another model, or a sign lost). Near the
-    corners a fitted polynomial may turn over and is left alone."""
-    k1, k2, k3 = cam.distortion[0], cam.distortion[1], (*cam.distortion, 0.0)[4]
-    (fx, _, cx), (_, fy, cy) = cam.K[0], cam.K[1]
-    edge = min(cx / fx, (width - cx) / fx, cy / fy, (height - cy) / fy)  # normalized, distorted
-    r = np.linspace(0.0, 10.0 * max(edge, 1e-6), 20001)
-    r2 = r * r
-    with np.errstate(over="ignore", invalid="ignore"):  # absurd coefficients: the camera check refuses them
-        grown = np.maximum.accumulate(r * (1 + k1 * r2 + k2 * r2**2 + k3 * r2**3))
-    turn = np.flatnonzero(np.diff(grown) <= 0)
-    peak = grown[turn[0]] if turn.size else grown[-1]
-    if peak < edge:
-        raise InputError(
-            cam.origin,
-            f"lens distortion {_coefficients(cam)} folds the image: the distorted radius stops growing at "
-            f"{peak:.3g} (normalized), inside the frame (edge at {edge:.3g}); coefficients of another camera "
-            "model, or a sign lost?",
-        )

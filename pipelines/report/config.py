@@ -14,23 +14,24 @@ or ``$PAIRVO_CONFIGS``' own).
 from __future__ import annotations
 
 import dataclasses
-import math
 import os
 import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 from pairvo import configs
-from pairvo.core.config import Located, build, closest
+from pairvo.core.config import Located, Range, build, check_keys, check_ranges, closest
 from pairvo.core.constants import DEFAULT_CAMERA_HEIGHT_M
-from pairvo.core.errors import InputError
-from pairvo.core.limits import check_camera_height
+from pairvo.core.errors import FieldError, InputError
+from pairvo.core.limits import CAMERA_HEIGHT, MAX_SCALE
 from pairvo.core.metrics import TURN_THRESHOLD_DEG_S
 from pairvo.core.scenarios import ALL, SCENARIOS, TRAIN_SCENARIOS
 from pairvo.features.detect import Normalise
+from pairvo.models.train_config import TrainConfig
 from pairvo.pipelines.report.derived import NIGHT_VARIANTS
+from pairvo.pipelines.training.scenario import TRAIN_KEYS
 
 #: the derived-night test sets (kind "derived"), one per night variant, made from the first real clip
 DERIVED_SETS = {f"kitti_{v}": "derived" for v in NIGHT_VARIANTS}
@@ -53,18 +54,18 @@ def known_methods() -> tuple[str, ...]:
     return ("pairvo_lstm", "pairvo_shipped", *[k.value for k in BaselineKind])
 
 
-def _choices(value: Any, what: str, valid: list[str], unknown_word: str) -> bool | tuple[str, ...]:
+def _choices(value: Any, key: str, valid: list[str], unknown_word: str) -> bool | tuple[str, ...]:
     """``true`` (or empty: all), ``false`` (none) or a list of names from ``valid`` (a single name
-    is a list of one), as :class:`RealConfig` keeps them. ValueError names what was wrong."""
+    is a list of one), as :class:`RealConfig` keeps them. A FieldError of ``key`` says what was wrong."""
     if value is None or isinstance(value, bool):
         return True if value is None else value
     if isinstance(value, str):
         value = [value]
     if not isinstance(value, (list, tuple)) or not all(isinstance(v, str) for v in value):
-        raise ValueError(f"{what} must be true, false or a list of {valid}, got {value!r}")
+        raise FieldError(key, f"must be true, false or a list of {valid}, got {value!r}")
     unknown = sorted(set(value) - set(valid))
     if unknown:
-        raise ValueError(f"{what}: unknown {unknown_word}(s) {unknown}, expected some of {valid}")
+        raise FieldError(key, f"names unknown {unknown_word}(s) {unknown}, expected some of {valid}")
     return tuple(value)
 
 
@@ -83,7 +84,7 @@ def _clip_folders(value: Any) -> Located:
     if value is None:
         return Located()
     if not isinstance(value, Mapping):
-        raise ValueError(f"real.clips must map a test set name to a real KITTI clip folder, got {value!r}")
+        raise FieldError("clips", f"must map a test set name to a real KITTI clip folder, got {value!r}")
     folders: dict[str, str] = {}
     for name, folder in value.items():
         if not isinstance(name, str) or not REAL_SET_NAME.fullmatch(name):
@@ -110,11 +111,12 @@ class GoalsConfig:
     """The thresholds of the report's goals on each real clip (the other goals compare methods)."""
 
     #: the LSTM's final drift on each real clip (anchored, unaligned) at most this [% of distance]
-    real_drift_pct_max: float = 3.0
+    real_drift_pct_max: Annotated[float, Range(ge=0)] = 3.0
     #: the LSTM's speed RMSE on each real clip at most this [m/s]
-    real_speed_rmse_mps_max: float = 1.0
+    real_speed_rmse_mps_max: Annotated[float, Range(ge=0)] = 1.0
 
     def __post_init__(self) -> None:
+        check_ranges(self)
         for name in ("real_drift_pct_max", "real_speed_rmse_mps_max"):
             object.__setattr__(self, name, float(getattr(self, name)))
 
@@ -127,7 +129,7 @@ class RealConfig:
     #: "real" scored by every method, in this order; none or empty: no real test sets
     clips: Mapping[str, Any] | None = None
     #: resize factor to the renderer's resolution
-    scale: float = 0.5
+    scale: Annotated[float, Range(gt=0, le=MAX_SCALE)] = 0.5
     #: derived-night copies of the first clip (:data:`pairvo.pipelines.report.derived.NIGHT_VARIANTS`): true = all,
     #: false = none, or names
     derived_night: bool | tuple[str, ...] | None = True
@@ -136,26 +138,22 @@ class RealConfig:
     compare_normalisations: bool | tuple[str, ...] | None = True
     #: the train scenario whose models are scored on real data (the last one trained when it is not)
     model_from: str = ALL
-    #: the real clips' camera height above the road [m] (one car, one camera mount)
-    camera_height_m: float = DEFAULT_CAMERA_HEIGHT_M
+    #: the real clips' camera height above the road [m] (one car, one camera mount; the range every
+    #: reader of a camera height accepts)
+    camera_height_m: Annotated[float, CAMERA_HEIGHT] = DEFAULT_CAMERA_HEIGHT_M
 
     def __post_init__(self) -> None:
+        check_ranges(self)
         object.__setattr__(self, "clips", _clip_folders(self.clips))
         object.__setattr__(self, "scale", float(self.scale))
-        try:  # the range every reader of a camera height accepts (pairvo.core.limits)
-            height = check_camera_height(self.camera_height_m, what="real.camera_height_m")
-        except InputError as exc:
-            raise ValueError(exc.what) from None
-        object.__setattr__(self, "camera_height_m", height)
+        object.__setattr__(self, "camera_height_m", float(self.camera_height_m))
         object.__setattr__(
-            self, "derived_night", _choices(self.derived_night, "real.derived_night", sorted(NIGHT_VARIANTS), "variant")
+            self, "derived_night", _choices(self.derived_night, "derived_night", sorted(NIGHT_VARIANTS), "variant")
         )
         object.__setattr__(
             self,
             "compare_normalisations",
-            _choices(
-                self.compare_normalisations, "real.compare_normalisations", [m.value for m in Normalise], "method"
-            ),
+            _choices(self.compare_normalisations, "compare_normalisations", [m.value for m in Normalise], "method"),
         )
 
     @property
@@ -236,13 +234,13 @@ class ReportConfig:
     #: the baselines' own settings: a config name or a YAML path; none: the packaged ``baselines``
     baselines: Path | None = None
     #: a pair turns when |ground-truth yaw change| / dt exceeds this [°/s]
-    turn_threshold_deg_s: float = TURN_THRESHOLD_DEG_S
+    turn_threshold_deg_s: Annotated[float, Range(gt=0, unit="°/s")] = TURN_THRESHOLD_DEG_S
     #: {night test set: day test set} rendered along the same route (the day → night table)
     paired_routes: Mapping[str, str] | None = field(default_factory=dict)
     goals: GoalsConfig | None = field(default_factory=GoalsConfig)
     #: training seeds: every seeded method (pairvo_lstm, the baselines whose config has a ``seed``) is
     #: trained once per seed; the report's tables use the first seed's models, the spread all of them
-    seeds: tuple[int, ...] = (0,)
+    seeds: tuple[Annotated[int, Range(ge=0)], ...] = (0,)
 
     def __post_init__(self) -> None:
         for name in ("features", "runs"):
@@ -256,41 +254,35 @@ class ReportConfig:
         object.__setattr__(self, "goals", self.goals or GoalsConfig())
         object.__setattr__(self, "lstm", dict(self.lstm or {}))
         if not self.train_scenarios:
-            raise ValueError("train_scenarios is empty: give at least one of " + str(list(TRAIN_SCENARIOS)))
+            raise FieldError("train_scenarios", f"is empty: give at least one of {list(TRAIN_SCENARIOS)}")
         for train in self.train_scenarios:
             if train not in TRAIN_SCENARIOS:
-                raise ValueError(
-                    f"unknown train scenario {train!r}{closest(train, TRAIN_SCENARIOS)}, "
-                    f"expected some of {list(TRAIN_SCENARIOS)}"
+                raise FieldError(
+                    "train_scenarios",
+                    f"names an unknown train scenario {train!r}{closest(train, TRAIN_SCENARIOS)}, "
+                    f"expected some of {list(TRAIN_SCENARIOS)}",
                 )
         known = known_methods()
         unknown = set(self.methods) - set(known)
         if unknown:
-            raise ValueError(f"unknown method(s) {sorted(unknown)}, expected some of {sorted(known)}")
+            raise FieldError("methods", f"names unknown method(s) {sorted(unknown)}, expected some of {sorted(known)}")
         paired = self.paired_routes or {}
         if not isinstance(paired, Mapping) or not all(
             isinstance(k, str) and isinstance(v, str) for k, v in paired.items()
         ):
-            raise ValueError(f"paired_routes must map a night test set to its day test set, got {paired!r}")
+            raise FieldError("paired_routes", f"must map a night test set to its day test set, got {paired!r}")
         object.__setattr__(self, "paired_routes", dict(paired))
         synthetic = {*self.test_scenarios, *SCENARIOS, *paired, *paired.values()}
         assert self.real is not None  # filled above
         for name in self.real.real_sets:
             if name in synthetic:
                 _refuse_clip(self.real.clips, name, f"real.clips: set name {name!r} is also a synthetic test set's")
-        try:
-            v = float(self.turn_threshold_deg_s)
-        except (TypeError, ValueError):
-            raise ValueError(
-                f"turn_threshold_deg_s must be a number of °/s, got {self.turn_threshold_deg_s!r}"
-            ) from None
-        if not math.isfinite(v) or v <= 0:
-            raise ValueError(f"turn_threshold_deg_s must be > 0 °/s, got {v}")
-        object.__setattr__(self, "turn_threshold_deg_s", v)
+        check_ranges(self)
+        object.__setattr__(self, "turn_threshold_deg_s", float(self.turn_threshold_deg_s))
         object.__setattr__(self, "seeds", _seeds(self.seeds))
         lstm = self.lstm or {}
         if "seed" in lstm:  # one place for the seed: the LSTM is trained once per entry of seeds
-            raise ValueError(f"lstm.seed is the report's seeds: give seeds: [{lstm['seed']}] instead")
+            raise FieldError("lstm.seed", f"is the report's seeds: give seeds: [{lstm['seed']}] instead")
 
     @property
     def real_model_from(self) -> str:
@@ -330,17 +322,17 @@ def _resolved_clips(clips: Mapping[str, Any], under) -> Located:
 
 
 def _seeds(value: Any) -> tuple[int, ...]:
-    """``seeds`` as a tuple of distinct non-negative ints (an int alone is a list of one);
-    ValueError names what was wrong."""
+    """``seeds`` as a tuple of distinct non-negative ints (an int alone is a list of one); a
+    FieldError says what was wrong (a file's seeds are typed and bounded by :func:`pairvo.core.config.build`)."""
     seeds = [value] if isinstance(value, int) and not isinstance(value, bool) else value
     if not isinstance(seeds, (list, tuple)) or not all(isinstance(s, int) and not isinstance(s, bool) for s in seeds):
-        raise ValueError(f"seeds must be a list of non-negative integers, got {value!r}")
+        raise FieldError("seeds", f"must be a list of non-negative integers, got {value!r}")
     if not seeds:
-        raise ValueError("seeds is empty: give at least one training seed, e.g. seeds: [0]")
+        raise FieldError("seeds", "is empty: give at least one training seed, e.g. seeds: [0]")
     if any(s < 0 for s in seeds):
-        raise ValueError(f"seeds must be non-negative, got {list(seeds)}")
+        raise FieldError("seeds", f"must be non-negative, got {list(seeds)}")
     if len(set(seeds)) != len(seeds):
-        raise ValueError(f"seeds must be distinct, got {list(seeds)}")
+        raise FieldError("seeds", f"must be distinct, got {list(seeds)}")
     return tuple(int(s) for s in seeds)
 
 
@@ -363,12 +355,19 @@ def read_report_mapping(name: str | os.PathLike = "report") -> Located:
 
 
 def report_config(data: Mapping[str, Any], base: Path, source: str | os.PathLike | None = None) -> ReportConfig:
-    """A report config mapping → :class:`ReportConfig`, its relative paths taken from ``base``."""
+    """A report config mapping → :class:`ReportConfig`, its relative paths taken from ``base``. Its
+    ``lstm:`` overrides are checked as the scenario configs' ``train:`` section is (train-lstm's)."""
     where = source or getattr(data, "source", None) or "<report config>"
     for key in REQUIRED_KEYS:
         if key not in data:
             raise InputError(where, f"missing key {key!r}")
-    return build(ReportConfig, data, None if source is None else str(source)).resolved(Path(base))
+    src = None if source is None else str(source)
+    conf = build(ReportConfig, data, src)
+    lstm = data.get("lstm")
+    if isinstance(lstm, Mapping) and lstm:
+        check_keys(lstm, TRAIN_KEYS, "lstm", src)
+        build(TrainConfig, lstm, src, what="lstm")
+    return conf.resolved(Path(base))
 
 
 def load_report_config(name: str | os.PathLike = "report", base: str | os.PathLike | None = None) -> ReportConfig:

@@ -10,14 +10,15 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 from enum import Enum
+from typing import Annotated, Literal
 
 import numpy as np
 
 from pairvo import configs
-from pairvo.core.config import fingerprint, to_plain
+from pairvo.core.config import Range, check_ranges, fingerprint, to_plain
 from pairvo.core.constants import DEFAULT_CAMERA_HEIGHT_M
-from pairvo.core.errors import ConfigError, InputError
-from pairvo.core.limits import FPS_RANGE, MAX_FPS, MIN_FPS, check_camera_height
+from pairvo.core.errors import FieldError
+from pairvo.core.limits import CAMERA_HEIGHT, FPS
 
 from ..readers import CameraIntrinsics
 
@@ -60,36 +61,47 @@ class Lighting(str, Enum):
     NIGHT = "night"
 
 
+#: the ranges the sections declare (a list field's range holds for each of its numbers)
+Positive = Annotated[float, Range(gt=0)]
+NonNegative = Annotated[float, Range(ge=0)]
+Fraction = Annotated[float, Range(ge=0, le=1)]
+Pixels = Annotated[int, Range(ge=1, unit="px", why="a resolution is positive")]
+TAPS = Range(ge=1, le=16, unit="taps")
+MOUNT_ANGLE = Range(ge=-45, le=45, unit="degrees")
+#: a [lo, hi] range of positive / non-negative numbers (lo <= hi: :meth:`SynthConfig.validate`)
+PositiveSpan = Annotated[tuple[float, float], Range(gt=0)]
+NonNegativeSpan = Annotated[tuple[float, float], Range(ge=0)]
+
+
 @dataclass(frozen=True)
 class CameraConfig:
     """KITTI-like camera 0 (numbers of KITTI 00-02 ``P0``) and its mounting."""
 
-    fx: float = 718.856
-    fy: float = 718.856
+    fx: Positive = 718.856
+    fy: Positive = 718.856
     cx: float = 607.1928
     cy: float = 185.2157
-    width: int = 1241
-    height: int = 376
-    downscale: float = 2.0  # output = full size / downscale (intrinsics scaled with it)
-    height_m: float = (
-        DEFAULT_CAMERA_HEIGHT_M  # camera height above the road surface (the fixed mount, used without a range)
-    )
+    width: Pixels = 1241
+    height: Pixels = 376
+    downscale: Positive = 2.0  # output = full size / downscale (intrinsics scaled with it)
+    #: camera height above the road surface (the fixed mount, used without a range)
+    height_m: Annotated[float, CAMERA_HEIGHT] = DEFAULT_CAMERA_HEIGHT_M
     #: per-sequence camera mount, drawn uniformly from the sequence's seed: height above the road (m; empty:
     #: ``height_m``) and a fixed pitch (+: nose up) and roll of the camera on the vehicle body (degrees;
     #: on top of the trajectory's vibration). Equal ends give a fixed mount.
-    height_m_range: tuple[float, ...] = ()
-    mount_pitch_deg_range: tuple[float, float] = (0.0, 0.0)
-    mount_roll_deg_range: tuple[float, float] = (0.0, 0.0)
-    fps: float = 10.0
-    supersample: int = 1  # render at this multiple and area-average down (costly anti-aliasing)
+    height_m_range: Annotated[tuple[float, ...], CAMERA_HEIGHT] = ()
+    mount_pitch_deg_range: Annotated[tuple[float, float], MOUNT_ANGLE] = (0.0, 0.0)
+    mount_roll_deg_range: Annotated[tuple[float, float], MOUNT_ANGLE] = (0.0, 0.0)
+    fps: Annotated[float, FPS] = 10.0  # 1e-300 asked numpy for an array of 1e300 samples
+    supersample: Annotated[int, Range(ge=1)] = 1  # render at this multiple and area-average down (costly anti-aliasing)
     #: samples per pixel (edge anti-aliasing; ids and depth resolved per sample). llvmpipe shades every
     #: sample, so 4 costs ~3x the frame; the presets use 1 and a lens PSF (photometry.psf_sigma)
-    msaa: int = 1
+    msaa: Literal[1, 2, 4, 8] = 1
     #: most trilinear taps per fragment along a grazing footprint (hand-made anisotropic filtering)
-    ground_aniso: int = 4
-    object_aniso: int = 1
-    near: float = 0.3
-    far: float = 1500.0
+    ground_aniso: Annotated[int, TAPS] = 4
+    object_aniso: Annotated[int, TAPS] = 1
+    near: Positive = 0.3
+    far: Positive = 1500.0
 
     def intrinsics(self) -> CameraIntrinsics:
         """Intrinsics of the written images (after ``downscale``)."""
@@ -139,13 +151,13 @@ class CameraMount:
 class TrajectoryConfig:
     source: TrajectorySource = TrajectorySource.KITTI
     kitti_dir: str = str(DEFAULT_KITTI_POSES)
-    speed_min: float = 8.0  # m/s; KITTI windows are time-scaled so their mean speed lies in range
+    speed_min: Positive = 8.0  # m/s; KITTI windows are time-scaled so their mean speed lies in range
     speed_max: float = 25.0
     min_kitti_speed: float = 2.0  # windows slower than this on average are skipped (standing still)
     #: frames of KITTI sequences no synthetic window may touch: our real test clip (06, 0..50) + margin
     exclude: tuple[tuple[str, int, int], ...] = (("06", 0, 60),)
     #: each KITTI sequence is cut into train | val | test by these fractions of its length
-    split_fractions: tuple[float, float, float] = (0.7, 0.15, 0.15)
+    split_fractions: Annotated[tuple[float, float, float], Range(gt=0)] = (0.7, 0.15, 0.15)
     # procedural generator
     curvature_max: float = 0.01  # 1/m
     curvature_length: float = 80.0  # m, correlation length of the curvature profile
@@ -154,30 +166,32 @@ class TrajectoryConfig:
     speed_time: float = 8.0  # s, correlation time of the speed profile
     grade_max: float = 0.03  # road grade (rise/run)
     vibration_deg: float = 0.05  # pitch/roll jitter of the body (std, degrees); scaled to 0 below 1 m/s
-    grade_length: float = 60.0  # m, correlation length of the random grade
+    grade_length: Annotated[float, Range(gt=0, unit="m")] = 60.0  # m, correlation length of the random grade
     #: the road's grade as [[s_m, grade], ...] over the camera's arc length, piecewise linear (a vertical
     #: curve: the grade changes linearly; held beyond the ends); empty: the random grade above
-    grade_profile: tuple[tuple[float, float], ...] = ()
+    grade_profile: tuple[tuple[float, Annotated[float, Range(ge=-0.2, le=0.2, unit="(rise/run)")]], ...] = ()
     #: the road's cross-slope (banking) as [[s_m, degrees], ...] (+: the right side lower), piecewise linear;
     #: the body rolls with it and the camera stays mount-height above the road along its normal
-    bank_profile: tuple[tuple[float, float], ...] = ()
+    bank_profile: tuple[tuple[float, Annotated[float, Range(ge=-10, le=10, unit="degrees")]], ...] = ()
     # motions (procedural source): what the speed and heading do
     motion: Motion = Motion.DRIVE
     #: each sequence draws its motion from its seed with these weights, [[motion, weight], ...]; empty: ``motion``
-    motion_mix: tuple[tuple[str, float], ...] = ()
-    stop_speed: tuple[float, float] = (6.0, 12.0)  # m/s, cruising between stops (and after a junction turn)
-    stop_decel: tuple[float, float] = (1.5, 3.0)  # m/s², braking to a stop
-    stop_time: tuple[float, float] = (2.0, 4.0)  # s standing still at each stop
-    pull_away_accel: tuple[float, float] = (1.0, 2.5)  # m/s², pulling away from rest
-    cruise_time: tuple[float, float] = (3.0, 8.0)  # s between a pull-away and the next brake
-    creep_speed: tuple[float, float] = (0.2, 2.0)  # m/s, the top speed of each creep in a queue
-    creep_accel: tuple[float, float] = (0.3, 1.0)  # m/s², a creep's acceleration and braking
-    turn_angle_deg: tuple[float, float] = (80.0, 95.0)  # a junction turn (left or right, drawn)
-    turn_radius: tuple[float, float] = (6.0, 10.0)  # m
-    turn_speed: tuple[float, float] = (2.0, 5.0)  # m/s through the turn
-    pan_yaw_rate_deg: tuple[float, float] = (0.5, 2.0)  # peak yaw per frame of a pan in place
-    pan_pitch_deg: tuple[float, float] = (1.0, 4.0)  # pitch amplitude of a pan in place
-    pan_period: tuple[float, float] = (4.0, 8.0)  # s, period of the pan's yaw (pitch: 1.7x it)
+    motion_mix: tuple[tuple[str, NonNegative], ...] = ()
+    stop_speed: PositiveSpan = (6.0, 12.0)  # m/s, cruising between stops (and after a junction turn)
+    stop_decel: PositiveSpan = (1.5, 3.0)  # m/s², braking to a stop
+    stop_time: NonNegativeSpan = (2.0, 4.0)  # s standing still at each stop
+    pull_away_accel: PositiveSpan = (1.0, 2.5)  # m/s², pulling away from rest
+    cruise_time: NonNegativeSpan = (3.0, 8.0)  # s between a pull-away and the next brake
+    creep_speed: PositiveSpan = (0.2, 2.0)  # m/s, the top speed of each creep in a queue
+    creep_accel: PositiveSpan = (0.3, 1.0)  # m/s², a creep's acceleration and braking
+    #: a junction turn (left or right, drawn)
+    turn_angle_deg: Annotated[tuple[float, float], Range(gt=0, le=180, unit="degrees")] = (80.0, 95.0)
+    turn_radius: PositiveSpan = (6.0, 10.0)  # m
+    turn_speed: PositiveSpan = (2.0, 5.0)  # m/s through the turn
+    pan_yaw_rate_deg: NonNegativeSpan = (0.5, 2.0)  # peak yaw per frame of a pan in place
+    #: pitch amplitude of a pan in place
+    pan_pitch_deg: Annotated[tuple[float, float], Range(ge=0, le=30, unit="degrees")] = (1.0, 4.0)
+    pan_period: PositiveSpan = (4.0, 8.0)  # s, period of the pan's yaw (pitch: 1.7x it)
 
     @property
     def uses_motions(self) -> bool:
@@ -194,46 +208,54 @@ class TrajectoryConfig:
         return Motion(self.motion_mix[k][0])
 
     def validate(self) -> None:
-        """The motions' and road profiles' keys (the speed range and splits: :meth:`SynthConfig.validate`)."""
+        """The checks across the trajectory's fields (each field's own range: its declaration). A
+        :class:`~pairvo.core.errors.FieldError` names the key as ``trajectory.<key>``."""
+        check_ranges(self)
         known = ", ".join(m.value for m in Motion)
         for entry in self.motion_mix:
             if len(entry) != 2 or entry[0] not in {m.value for m in Motion} or not _finite(entry[1]) or entry[1] < 0:
-                raise ConfigError(
-                    f"trajectory.motion_mix entries must be [motion, weight >= 0] with a motion of {known}, "
-                    f"got {list(entry)!r}"
+                raise FieldError(
+                    "motion_mix",
+                    f"entries must be [motion, weight >= 0] with a motion of {known}, got {list(entry)!r}",
                 )
         if self.motion_mix and sum(w for _, w in self.motion_mix) <= 0:
-            raise ConfigError("trajectory.motion_mix needs a positive weight")
+            raise FieldError("motion_mix", "needs a positive weight")
         if self.uses_motions and self.source is TrajectorySource.KITTI:
-            raise ConfigError(
-                "trajectory.motion: the motions other than drive are procedural; "
-                "use trajectory.source: procedural or mixed (its drives keep KITTI windows)"
+            raise FieldError(
+                "motion" if self.motion is not Motion.DRIVE else "motion_mix",
+                "asks for motions other than drive, which are procedural; "
+                "use trajectory.source: procedural or mixed (its drives keep KITTI windows)",
             )
-        positive: tuple[str, ...] = ("stop_speed", "stop_decel", "pull_away_accel", "creep_speed", "creep_accel")
-        positive = (*positive, "turn_radius", "turn_speed", "pan_period", "turn_angle_deg")
-        nonneg = ("stop_time", "cruise_time", "pan_yaw_rate_deg", "pan_pitch_deg")
-        for name in positive + nonneg:
+        for name in SPANS:
             v = getattr(self, name)
-            ok = len(v) == 2 and all(_finite(x) for x in v) and v[0] <= v[1]
-            if not ok or (v[0] <= 0 if name in positive else v[0] < 0):
-                what = "positive" if name in positive else "non-negative"
-                raise ConfigError(f"trajectory.{name} must be [lo, hi] with lo <= hi, {what}, got {list(v)!r}")
-        if max(self.turn_angle_deg) > 180 or max(self.pan_pitch_deg) > 30:
-            raise ConfigError(
-                "trajectory.turn_angle_deg must be at most 180 and pan_pitch_deg at most 30 degrees, got "
-                f"{list(self.turn_angle_deg)!r}, {list(self.pan_pitch_deg)!r}"
-            )
-        if not (_finite(self.grade_length) and self.grade_length > 0):
-            raise ConfigError(f"trajectory.grade_length must be a positive number of metres, got {self.grade_length!r}")
-        for name, limit in (("grade_profile", 0.2), ("bank_profile", 10.0)):
+            if not v[0] <= v[1]:
+                raise FieldError(name, f"must be [lo, hi] with lo <= hi, got {list(v)!r}")
+        if not self.speed_min <= self.speed_max:
+            raise FieldError("speed_max", f"must be at least speed_min ({self.speed_min}), got {self.speed_max}")
+        for name in ("grade_profile", "bank_profile"):
             points = getattr(self, name)
-            ok = all(len(p) == 2 and _finite(p[0]) and _finite(p[1]) and abs(p[1]) <= limit for p in points)
-            if not ok or any(b[0] <= a[0] for a, b in zip(points, points[1:])):
-                unit = "grade (rise/run)" if name == "grade_profile" else "degrees"
-                raise ConfigError(
-                    f"trajectory.{name} must be [[s_m, value], ...] with s increasing and |value| <= {limit:g} "
-                    f"({unit}), got {[list(p) for p in points]!r}"
+            if any(b[0] <= a[0] for a, b in zip(points, points[1:])):
+                raise FieldError(
+                    name, f"must be [[s_m, value], ...] with s increasing, got {[list(p) for p in points]!r}"
                 )
+
+
+#: the trajectory's [lo, hi] fields
+SPANS = (
+    "stop_speed",
+    "stop_decel",
+    "pull_away_accel",
+    "creep_speed",
+    "creep_accel",
+    "turn_radius",
+    "turn_speed",
+    "pan_period",
+    "turn_angle_deg",
+    "stop_time",
+    "cruise_time",
+    "pan_yaw_rate_deg",
+    "pan_pitch_deg",
+)
 
 
 def _finite(x) -> bool:
@@ -250,8 +272,8 @@ class SceneConfig:
     ground_extent: float = 220.0  # m either side of the path with ground geometry
     tile_size: float = 64.0
     tile_step: float = 4.0
-    ground_macro: float = 0.0  # strength (0..1) of the 23 m ground variation layer multiplied into the ground
-    object_macro: float = 0.0  # strength (0..1) of the same layer on static objects, from a random place each
+    ground_macro: Fraction = 0.0  # strength (0..1) of the 23 m ground variation layer multiplied into the ground
+    object_macro: Fraction = 0.0  # strength (0..1) of the same layer on static objects, from a random place each
     view_radius: float = 350.0  # geometry farther than this from the camera is not drawn
     chunk_length: float = 40.0  # m of path per chunk of static objects
     buildings_per_100m: float = 1.5  # per side
@@ -264,13 +286,14 @@ class SceneConfig:
     poles_per_100m: float = 3.0
     signs_per_100m: float = 0.8
     parked_cars_per_100m: float = 0.5  # per parking side, in rows of parked_car_row cars
-    parked_car_sides: int = 1  # 1: along the right road edge; 2: along both
+    parked_car_sides: Literal[1, 2] = 1  # 1: along the right road edge; 2: along both
     #: lateral place of a parked car's centre line beyond the road edge (m): positive on the shoulder,
     #: negative inside a (parking) lane; never over a driven lane
     parked_car_offset: tuple[float, float] = (1.1, 1.4)
-    parked_car_row: tuple[int, int] = (1, 1)  # cars per row (bumper to bumper, 5-6.5 m apart)
-    kerb_height: float = 0.0  # m; a kerb step along the outer shoulder edges (0 = none, a painted line)
-    kerb_width: float = 0.25
+    #: cars per row (bumper to bumper, 5-6.5 m apart)
+    parked_car_row: Annotated[tuple[int, int], Range(ge=1)] = (1, 1)
+    kerb_height: NonNegative = 0.0  # m; a kerb step along the outer shoulder edges (0 = none, a painted line)
+    kerb_width: Positive = 0.25
     walls_per_100m: float = 1.0
     # close roadside clutter: runs along the verge, starting roadside_setback beyond the kerb (per side)
     low_walls_per_100m: float = 0.0
@@ -298,11 +321,11 @@ class SceneConfig:
     moving_objects: bool = True
     #: cars crossing in front of the ego car while it stands at a stop (per stop, Poisson), on a cross road
     #: ``crossing_distance`` m ahead of where it stands
-    crossing_cars_per_stop: float = 0.0
-    crossing_distance: float = 9.0
+    crossing_cars_per_stop: NonNegative = 0.0
+    crossing_distance: Annotated[float, Range(ge=4, unit="m", why="clear of the ego car")] = 9.0
     #: the asphalt texture's mean albedo and contrast (1 = the texture's own): dark, low-texture asphalt
-    asphalt_albedo: float = 0.32
-    asphalt_contrast: float = 1.0
+    asphalt_albedo: Annotated[float, Range(gt=0, lt=1)] = 0.32
+    asphalt_contrast: Annotated[float, Range(ge=0, le=2)] = 1.0
 
 
 @dataclass(frozen=True)
@@ -324,7 +347,7 @@ class PhotometryConfig:
     motion_blur: float = 0.0  # shutter time as a fraction of the frame interval
     #: lens blur (Gaussian PSF std, pixels; 0 = none): a real lens is never a point sampler, and it softens
     #: the geometric edges of one-sample-per-pixel rendering (object ids are dilated by the same 3×3 support)
-    psf_sigma: float = 0.0
+    psf_sigma: Annotated[float, Range(ge=0, le=1, unit="pixels", why="a 3x3 kernel")] = 0.0
     # night
     headlight: float = 60.0  # intensity (linear units × m²)
     headlight_cone_deg: float = 22.0
@@ -337,7 +360,7 @@ class PhotometryConfig:
     #: above): a dusk level u drawn uniformly in [lo, hi] within [0, 1] from the sequence's seed. u = 0 is
     #: the values above (deep night), u = 1 the dusk_* ends: linear ambient and sky radiance rise
     #: log-linearly towards them and the gain falls the same way (a camera at dusk needs less of it).
-    dusk_range: tuple[float, ...] = ()
+    dusk_range: Annotated[tuple[float, ...], Range(ge=0, le=1)] = ()
     dusk_ambient: float = 0.15  # civil dusk on a road: the sky still lights the scene
     dusk_sky: float = 0.3
     dusk_gain: float = 1.5
@@ -429,81 +452,39 @@ class SynthConfig:
         return fingerprint({"config": self.to_dict(), "generator": GENERATOR_VERSION}, digits=16)
 
     def validate(self) -> None:
+        """The checks across fields and sections (each field's own range: its declaration, checked
+        here too for a config made in code). A :class:`~pairvo.core.errors.FieldError` names its key
+        with the section (``camera.far``); :func:`pairvo.pipelines.synth.presets.synth_config` puts it
+        at that key's line of the preset."""
+        for section in ("camera", "scene", "photometry", "trajectory"):
+            try:
+                check_ranges(getattr(self, section))
+                if section == "trajectory":
+                    self.trajectory.validate()
+            except FieldError as exc:
+                raise FieldError(f"{section}.{exc.key}", exc.what) from None
         c = self.camera
-        for name in ("fx", "fy", "downscale", "height_m", "fps", "near", "far"):
-            v = getattr(c, name)
-            if not (isinstance(v, (int, float)) and v == v and v > 0 and v != float("inf")):
-                raise ConfigError(f"camera.{name} must be a positive finite number, got {v!r}")
-        if not MIN_FPS <= c.fps <= MAX_FPS:  # 1e-300 asked numpy for an array of 1e300 samples
-            raise ConfigError(f"camera.fps must be {FPS_RANGE}, got {c.fps!r}")
-        if int(c.width) <= 0 or int(c.height) <= 0:
-            raise ConfigError(f"camera resolution must be positive, got {c.width}x{c.height}")
         w, h = round(c.width / c.downscale), round(c.height / c.downscale)
         if w <= 0 or h <= 0:
-            raise ConfigError(f"camera.downscale {c.downscale} leaves a resolution of {w}x{h}")
-        if int(c.supersample) < 1:
-            raise ConfigError(f"camera.supersample must be >= 1, got {c.supersample}")
-        if int(c.msaa) not in (1, 2, 4, 8):
-            raise ConfigError(f"camera.msaa must be 1, 2, 4 or 8 samples, got {c.msaa}")
-        for name in ("ground_aniso", "object_aniso"):
-            if not 1 <= int(getattr(c, name)) <= 16:
-                raise ConfigError(f"camera.{name} must be 1..16 taps, got {getattr(c, name)}")
+            raise FieldError("camera.downscale", f"{c.downscale} leaves a resolution of {w}x{h}")
+        if len(c.height_m_range) not in (0, 2):
+            raise FieldError("camera.height_m_range", f"must be [lo, hi] or empty, got {list(c.height_m_range)!r}")
         for name in ("height_m_range", "mount_pitch_deg_range", "mount_roll_deg_range"):
             v = getattr(c, name)
-            if name == "height_m_range" and len(v) == 0:
-                continue
-            ok = len(v) == 2 and all(isinstance(x, (int, float)) and np.isfinite(x) for x in v) and v[0] <= v[1]
-            limit = 45.0 if name != "height_m_range" else None
-            if not ok or (limit is None and v[0] <= 0) or (limit is not None and max(abs(v[0]), abs(v[1])) > limit):
-                what = "positive heights" if limit is None else f"angles within ±{limit:g}°"
-                raise ConfigError(f"camera.{name} must be [lo, hi] with lo <= hi, {what}, got {list(v)!r}")
-        for name, values in (("height_m", (c.height_m,)), ("height_m_range", c.height_m_range)):
-            for metres in values:  # the range every reader of a camera height accepts (pairvo.core.limits)
-                try:
-                    check_camera_height(metres, what=f"camera.{name}")
-                except InputError as exc:
-                    raise ConfigError(exc.what) from None
+            if v and not v[0] <= v[1]:
+                raise FieldError(f"camera.{name}", f"must be [lo, hi] with lo <= hi, got {list(v)!r}")
         if not c.far > c.near:
-            raise ConfigError(f"camera.far ({c.far}) must exceed camera.near ({c.near})")
-        if not 0.0 <= self.photometry.psf_sigma <= 1.0:
-            raise ConfigError(
-                f"photometry.psf_sigma must be in 0..1 pixels (a 3x3 kernel), got {self.photometry.psf_sigma}"
-            )
+            raise FieldError("camera.far", f"must exceed camera.near ({c.near}), got {c.far}")
         self._validate_dusk()
-        for name in ("ground_macro", "object_macro"):
-            if not 0.0 <= getattr(self.scene, name) <= 1.0:
-                raise ConfigError(f"scene.{name} must be in 0..1, got {getattr(self.scene, name)}")
         sc = self.scene
-        if int(sc.parked_car_sides) not in (1, 2):
-            raise ConfigError(f"scene.parked_car_sides must be 1 (right) or 2 (both), got {sc.parked_car_sides}")
-        if not 1 <= sc.parked_car_row[0] <= sc.parked_car_row[1]:
-            raise ConfigError(
-                f"scene.parked_car_row must be [lo, hi] with 1 <= lo <= hi, got {list(sc.parked_car_row)}"
-            )
-        if sc.kerb_height < 0 or sc.kerb_width <= 0:
-            raise ConfigError(
-                f"scene.kerb_height must be >= 0 and kerb_width > 0, got {sc.kerb_height}, {sc.kerb_width}"
+        if not sc.parked_car_row[0] <= sc.parked_car_row[1]:
+            raise FieldError(
+                "scene.parked_car_row", f"must be [lo, hi] with 1 <= lo <= hi, got {list(sc.parked_car_row)}"
             )
         for name in ("parked_car_offset", "low_wall_height", "hedge_height", "roadside_run_length", "roadside_setback"):
             v = getattr(sc, name)
-            if len(v) != 2 or not v[0] <= v[1]:
-                raise ConfigError(f"scene.{name} must be [lo, hi] with lo <= hi, got {list(v)!r}")
-        if not (_finite(sc.crossing_cars_per_stop) and sc.crossing_cars_per_stop >= 0):
-            raise ConfigError(f"scene.crossing_cars_per_stop must be >= 0, got {sc.crossing_cars_per_stop!r}")
-        if not (_finite(sc.crossing_distance) and sc.crossing_distance >= 4.0):
-            raise ConfigError(
-                f"scene.crossing_distance must be at least 4 m (clear of the ego car), got {sc.crossing_distance!r}"
-            )
-        if not (_finite(sc.asphalt_albedo) and 0 < sc.asphalt_albedo < 1):
-            raise ConfigError(f"scene.asphalt_albedo must be in (0, 1), got {sc.asphalt_albedo!r}")
-        if not (_finite(sc.asphalt_contrast) and 0 <= sc.asphalt_contrast <= 2):
-            raise ConfigError(f"scene.asphalt_contrast must be in 0..2, got {sc.asphalt_contrast!r}")
-        t = self.trajectory
-        t.validate()
-        if not 0 < t.speed_min <= t.speed_max:
-            raise ConfigError(f"trajectory speed range must satisfy 0 < min <= max, got {t.speed_min}..{t.speed_max}")
-        if len(t.split_fractions) != 3 or min(t.split_fractions) <= 0:
-            raise ConfigError(f"trajectory.split_fractions must be 3 positive numbers, got {t.split_fractions}")
+            if not v[0] <= v[1]:
+                raise FieldError(f"scene.{name}", f"must be [lo, hi] with lo <= hi, got {list(v)!r}")
 
     def _validate_dusk(self) -> None:
         """The per-sequence lighting draw: a range within [0, 1], night lighting, positive ends."""
@@ -511,13 +492,14 @@ class SynthConfig:
         if not ph.dusk_range:
             return
         r = ph.dusk_range
-        if not (len(r) == 2 and all(isinstance(x, (int, float)) and 0.0 <= x <= 1.0 for x in r) and r[0] <= r[1]):
-            raise ConfigError(f"photometry.dusk_range must be [lo, hi] with 0 <= lo <= hi <= 1, got {list(r)!r}")
+        if not (len(r) == 2 and r[0] <= r[1]):
+            raise FieldError("photometry.dusk_range", f"must be [lo, hi] with 0 <= lo <= hi <= 1, got {list(r)!r}")
         if ph.lighting is not Lighting.NIGHT:
-            raise ConfigError(
-                f"photometry.dusk_range draws a night's lighting level: needs lighting: night, not {ph.lighting.value}"
+            raise FieldError(
+                "photometry.dusk_range",
+                f"draws a night's lighting level: needs lighting: night, not {ph.lighting.value}",
             )
         for name in ("ambient", "sky", "gain", "dusk_ambient", "dusk_sky", "dusk_gain"):
             v = getattr(ph, name)
             if not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):  # log-linear in between
-                raise ConfigError(f"photometry.{name} must be a positive finite number with dusk_range, got {v!r}")
+                raise FieldError(f"photometry.{name}", f"must be a positive finite number with dusk_range, got {v!r}")

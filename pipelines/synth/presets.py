@@ -2,9 +2,11 @@
 and the paired-night configuration built from two of them.
 
 A preset is read through :func:`configs.load_yaml` and built with :func:`pairvo.core.config.build`, so an
-unknown section or key fails with ``file:line`` and the closest valid name. Numbers are taken as
-their field's type, as the renderer has always read them: a YAML ``2`` for a float field is ``2.0``,
-``3.0`` for an integer field is ``3`` (``3.5`` is refused), lists of lists are tuples of tuples.
+unknown section or key, a value of the wrong type or out of its declared range fails with ``file:line``
+(and the closest valid name); so do the checks across fields (:meth:`~.config.SynthConfig.validate`),
+at the line of the key they name. Numbers are taken as their field's type, as the renderer has always
+read them: a YAML ``2`` for a float field is ``2.0``, ``3.0`` for an integer field is ``3`` (``3.5`` is
+refused), lists of lists are tuples of tuples.
 """
 
 from __future__ import annotations
@@ -12,13 +14,12 @@ from __future__ import annotations
 import dataclasses
 import os
 from collections.abc import Mapping
-from enum import Enum
 from pathlib import Path
 from typing import Any
 
 from pairvo import configs
-from pairvo.core.config import Located, build, closest, where
-from pairvo.core.errors import ConfigError, InputError
+from pairvo.core.config import Located, build, closest, locate, where
+from pairvo.core.errors import ConfigError, FieldError, InputError
 from pairvo.core.inputs import Expect, check_input
 from pairvo.core.scenarios import Scenario
 
@@ -35,26 +36,10 @@ SECTIONS = {
 PAIRED_NIGHT_SUFFIX = "_night"
 
 
-def _typed_value(default: Any, value: Any) -> Any:
-    """``value`` as the type of the field's ``default``; TypeError/ValueError when it cannot be."""
-    if isinstance(default, Enum):
-        return value  # build converts it, naming the closest choice
-    if isinstance(default, tuple):
-        return tuple(tuple(x) if isinstance(x, list) else x for x in value)
-    if isinstance(default, bool):
-        return bool(value)
-    if isinstance(default, int):
-        if float(value) != int(value):
-            raise ValueError(f"expected an integer, got {value!r}")
-        return int(value)
-    if isinstance(default, float):
-        return float(value)
-    return value
-
-
-def _typed_section(cls: type, data: Any, section: str, source: str | None) -> Any:
-    """A section's mapping with each known key's value typed as ``cls``' default for it (file and
-    lines kept); anything else is left for :func:`pairvo.core.config.build` to refuse."""
+def _floats(cls: type, data: Any, source: str | None) -> Any:
+    """A section's mapping with each integer given for a float field as that float, as the renderer
+    has always read its numbers (``scene.json`` and the fingerprint record ``2.0``, not ``2``); file
+    and lines kept. Every check is :func:`pairvo.core.config.build`'s."""
     if not isinstance(data, Mapping):
         return data
     defaults, fields = cls(), {f.name for f in dataclasses.fields(cls)}
@@ -62,12 +47,8 @@ def _typed_section(cls: type, data: Any, section: str, source: str | None) -> An
         data, getattr(data, "source", None) or source, getattr(data, "lines", None), getattr(data, "line", None)
     )
     for key, value in data.items():
-        if key not in fields:
-            continue
-        try:
-            out[key] = _typed_value(getattr(defaults, key), value)
-        except (TypeError, ValueError) as exc:
-            raise ConfigError(f"{where(data, key, source)}: {section}.{key}: bad value {value!r}: {exc}") from None
+        if key in fields and type(getattr(defaults, key)) is float and type(value) is int:
+            out[key] = float(value)
     return out
 
 
@@ -82,13 +63,13 @@ def synth_config(data: Mapping[str, Any], scenario: str | None = None, source: s
     for key, value in data.items():
         if key == "scenario" or (key in SECTIONS and value is None):  # an empty section keeps its defaults
             continue
-        top[key] = _typed_section(SECTIONS[key], value, key, source) if key in SECTIONS else value
+        top[key] = _floats(SECTIONS[key], value, source) if key in SECTIONS else value
     top["scenario"] = str(name)
     conf = build(SynthConfig, top, source)
     try:
         conf.validate()
-    except ConfigError as exc:  # the checks across sections: name the file they came from
-        raise ConfigError(f"{source}: {exc}" if source else str(exc)) from None
+    except FieldError as exc:  # the checks across fields: at the line of the key they name
+        raise ConfigError(f"{locate(top, exc.key, source)}: {exc}") from None
     return conf
 
 
@@ -111,7 +92,8 @@ def load_synth_preset(
 ) -> SynthConfig:
     """The named scenario preset ``configs/synth/<scenario>.yaml``, with optional section overrides.
 
-    ``overrides`` is ``{"camera": {...}, ...}``, merged key by key into the preset.
+    ``overrides`` is ``{"camera": {...}, ...}``, merged key by key into the preset; their own types and
+    ranges are checked first, so an error names their file and line (a case file's, a chain config's).
     """
     try:
         scenario = Scenario(scenario)
@@ -122,6 +104,8 @@ def load_synth_preset(
         ) from None
     data = configs.load_yaml(preset_path(scenario, preset_dir))
     for section, values in (overrides or {}).items():
+        if section in SECTIONS and isinstance(values, Mapping):  # their own types and ranges, at their lines
+            build(SECTIONS[section], _floats(SECTIONS[section], values, None), what=section)
         base = data.get(section) or {}
         data[section] = Located(
             {**base, **values},
@@ -135,7 +119,7 @@ def load_synth_preset(
 def load_cases(path: str | os.PathLike) -> dict[str, SynthConfig]:
     """The named cases of an overlay file (``configs/synth/motion_tests.yaml``): ``{name: {base: <scenario>,
     <section>: {...}, ...}}``, each the ``base`` preset with its sections' keys merged in, named ``name`` (its
-    own output folder and scene seeds). Every case is validated; an error names the file and the case."""
+    own output folder and scene seeds). Every case is validated; an error names the file and line, and the case."""
     data: Any = configs.load_yaml(Path(path))
     known = {s.value for s in Scenario}
     cases = {}
@@ -147,8 +131,8 @@ def load_cases(path: str | os.PathLike) -> dict[str, SynthConfig]:
         overrides = {k: v for k, v in case.items() if k != "base"}
         try:
             conf = load_synth_preset(case["base"], overrides=overrides)
-        except ConfigError as exc:
-            raise ConfigError(f"{path}: case {name}: {exc}") from None
+        except ConfigError as exc:  # it names its file and line (the case's own, or its base preset's)
+            raise ConfigError(f"{exc} (case {name} of {path})") from None
         cases[str(name)] = dataclasses.replace(conf, scenario=str(name))
     return cases
 

@@ -11,6 +11,7 @@ origin (:mod:`.meshes`' layout).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -19,6 +20,123 @@ from .config import Layout, SceneConfig
 from .meshes import VERTEX_FLOATS, blob, box, car_mesh, m_transform, prism, shift_uv, yaw_matrix
 from .road import RoadProfile, ScenePath, clear_of_path
 from .textures import TILE_METRES, Material
+
+#: one scattered object's mesh from ``(rng, conf, base, yaw)``: ``base`` its foot point relative to the
+#: chunk origin, ``yaw`` the path's heading there; its draws come from ``rng``; returns (N, 12) vertices
+Maker = Callable[[np.random.Generator, SceneConfig, np.ndarray, float], np.ndarray]
+
+
+def _building(rng: np.random.Generator, conf: SceneConfig, base: np.ndarray, yaw: float) -> np.ndarray:
+    """A building: a box of ``building_size`` × ``building_height`` in facade, brick or concrete, roofed,
+    turned a little off the path's heading. Returns (N, 12) vertices."""
+    w = rng.uniform(*conf.building_size)
+    l = rng.uniform(*conf.building_size)
+    h = rng.uniform(*conf.building_height)
+    wall = [Material.FACADE, Material.BRICK, Material.CONCRETE][int(rng.integers(3))]
+    R = yaw_matrix(yaw + rng.normal(0, 0.05))
+    return box(base + [0, 0.3, 0], (w, h + 0.3, l), R, wall, face_materials={4: Material.ROOF})
+
+
+def _tree(rng: np.random.Generator, conf: SceneConfig, base: np.ndarray, yaw: float) -> np.ndarray:
+    """A tree of ``tree_height``: a bark trunk and a crown of two to four foliage blobs. Returns (N, 12) vertices."""
+    h = rng.uniform(*conf.tree_height)
+    trunk_h = h * rng.uniform(0.35, 0.5)
+    r_trunk = rng.uniform(0.15, 0.3)
+    out = [prism(base + [0, 0.2, 0], r_trunk, trunk_h + 0.2, 7, Material.BARK, top=False)]
+    crown = h - trunk_h
+    for _ in range(int(rng.integers(2, 5))):
+        off = rng.normal(0, crown * 0.15, 3)
+        cen = base + np.array([off[0], -trunk_h - crown * rng.uniform(0.35, 0.6), off[2]])
+        rr = crown * rng.uniform(0.35, 0.55) * np.array([1, rng.uniform(0.8, 1.1), 1])
+        out.append(blob(cen, rr, Material.FOLIAGE, rng))
+    return np.concatenate(out)
+
+
+def _pole(rng: np.random.Generator, conf: SceneConfig, base: np.ndarray, yaw: float) -> np.ndarray:
+    """A metal pole 5-8 m tall. Returns (N, 12) vertices."""
+    h = rng.uniform(5.0, 8.0)
+    return prism(base + [0, 0.2, 0], 0.09, h + 0.2, 6, Material.METAL)
+
+
+def _sign(rng: np.random.Generator, conf: SceneConfig, base: np.ndarray, yaw: float) -> np.ndarray:
+    """A road sign: a metal post 2-3 m tall with a panel facing the traffic. Returns (N, 12) vertices."""
+    R = yaw_matrix(yaw + np.pi + rng.normal(0, 0.2))
+    h = rng.uniform(2.0, 3.0)
+    return np.concatenate(
+        [
+            prism(base + [0, 0.2, 0], 0.05, h + 0.2, 6, Material.METAL),
+            box(
+                base + [0, -h + 0.3, -0.08],
+                (rng.uniform(0.7, 1.4), rng.uniform(0.6, 1.0), 0.05),
+                R,
+                Material.SIGN,
+                unit_uv=True,
+            ),
+        ]
+    )
+
+
+def _wall(rng: np.random.Generator, conf: SceneConfig, base: np.ndarray, yaw: float) -> np.ndarray:
+    """A wall 6-14 m long along the path: a hedge in a park, brick elsewhere. Returns (N, 12) vertices."""
+    layout_park = conf.layout is Layout.PARK
+    mat = Material.HEDGE if layout_park else Material.BRICK
+    h = rng.uniform(0.8, 1.6) if layout_park else rng.uniform(1.0, 2.5)
+    return box(base + [0, 0.2, 0], (0.5, h + 0.2, rng.uniform(6, 14)), yaw_matrix(yaw), mat)
+
+
+def _delineator(rng: np.random.Generator, conf: SceneConfig, base: np.ndarray, yaw: float) -> np.ndarray:
+    """A white marker post about 1 m tall with a dark band. Returns (N, 12) vertices."""
+    h = rng.uniform(0.9, 1.1)
+    R = yaw_matrix(yaw)
+    return np.concatenate(
+        [
+            box(base + [0, 0.1, 0], (0.12, h + 0.1, 0.12), R, Material.WHITE),
+            box(base + [0, -h + 0.35, 0], (0.13, 0.18, 0.13), R, Material.ASPHALT),
+        ]
+    )
+
+
+def _fence(rng: np.random.Generator, conf: SceneConfig, base: np.ndarray, yaw: float) -> np.ndarray:
+    """A wooden or metal fence along the path: four to eleven posts and two rails. Returns (N, 12) vertices."""
+    n_posts = int(rng.integers(4, 12))
+    gap = rng.uniform(2.0, 3.0)
+    h = rng.uniform(0.9, 1.4)
+    R = yaw_matrix(yaw)
+    along = R @ np.array([0.0, 0.0, 1.0])
+    mat = Material.BARK if rng.random() < 0.6 else Material.METAL
+    out = [
+        box(base + along * (k - (n_posts - 1) / 2) * gap + [0, 0.2, 0], (0.12, h + 0.2, 0.12), R, mat)
+        for k in range(n_posts)
+    ]
+    length = (n_posts - 1) * gap
+    for y in (h * 0.45, h * 0.9):
+        out.append(box(base + [0, -y + 0.05, 0], (0.05, 0.1, length), R, mat))
+    return np.concatenate(out)
+
+
+def _bush(rng: np.random.Generator, conf: SceneConfig, base: np.ndarray, yaw: float) -> np.ndarray:
+    """A bush of ``bush_size``: one to three hedge or foliage blobs. Returns (N, 12) vertices."""
+    mat = Material.HEDGE if rng.random() < 0.5 else Material.FOLIAGE
+    out = []
+    for _ in range(int(rng.integers(1, 4))):
+        r = rng.uniform(*conf.bush_size) / 2
+        off = rng.normal(0, r * 0.6, 3)
+        cen = base + np.array([off[0], -r * rng.uniform(0.5, 0.8), off[2]])
+        out.append(blob(cen, r * np.array([1.0, rng.uniform(0.6, 0.9), rng.uniform(0.8, 1.3)]), mat, rng))
+    return np.concatenate(out)
+
+
+def _far(rng: np.random.Generator, conf: SceneConfig, base: np.ndarray, yaw: float) -> np.ndarray:
+    """A far feature, 30-80 m wide: a hill, or a copse of four to eight foliage blobs. Returns (N, 12) vertices."""
+    w = rng.uniform(30, 80)
+    h = rng.uniform(8, 30)
+    if rng.random() < 0.5:
+        return blob(base + [0, -h * 0.3, 0], np.array([w / 2, h, w / 3]), Material.HILL, rng, 0.25)
+    out = []
+    for _k in range(int(rng.integers(4, 9))):
+        cen = base + np.array([rng.uniform(-w / 2, w / 2), -rng.uniform(4, 9), rng.uniform(-6, 6)])
+        out.append(blob(cen, rng.uniform(3, 6, 3), Material.FOLIAGE, rng))
+    return np.concatenate(out)
 
 
 @dataclass
@@ -37,130 +155,57 @@ class Roadside:
     def scattered(self, c: int, origin: np.ndarray, uv_rng: np.random.Generator) -> list[np.ndarray]:
         """The objects scattered beside the road in chunk ``c`` (vertices relative to ``origin``),
         placed with the stream ``(seed, 11, c)``; texture offsets come from ``uv_rng``."""
-        conf, prof = self.conf, self.profile
+        conf = self.conf
         rng = np.random.default_rng([self.seed, 11, c + 1_000_000])
-        L = conf.chunk_length
+        # (count per 100 m of each side, setback range beyond the shoulder, footprint radius, mesh), in draw order
+        kinds: list[tuple[float, tuple[float, float], float, Maker]] = [
+            (conf.buildings_per_100m, conf.building_setback, conf.building_size[1] * 0.6, _building),
+            (conf.trees_per_100m, conf.tree_setback, 1.5, _tree),
+            (conf.poles_per_100m, (0.3, 1.0), 0.2, _pole),
+            (conf.signs_per_100m, (0.3, 1.0), 0.8, _sign),
+            (conf.walls_per_100m, (1.0, 8.0), 7.0, _wall),
+            (conf.far_features_per_100m, conf.far_distance, 30.0, _far),
+            (conf.delineators_per_100m, (0.2, 0.6), 0.15, _delineator),
+            (conf.fences_per_100m, conf.fence_setback, 0.5, _fence),
+            (conf.bushes_per_100m, conf.bush_setback, conf.bush_size[1], _bush),
+        ]
         parts: list[np.ndarray] = []
+        for count_per_100m, setback_range, radius, make in kinds:
+            parts.extend(self._place(c, origin, rng, uv_rng, count_per_100m, setback_range, radius, make))
+        return parts
 
-        def place(count_per_100m, setback_range, radius_fn, make, min_side=None):
-            n = rng.poisson(count_per_100m * L / 100.0 * 2)
-            for _ in range(n):
-                s = rng.uniform(c * L, (c + 1) * L)
-                side = rng.choice([-1, 1]) if min_side is None else min_side
-                rad = radius_fn()
-                edge = prof.clear_hi if side > 0 else -prof.clear_lo
-                off = edge + rad + rng.uniform(*setback_range)
-                p, t, r = self.path.frame_at(np.array([s]))
-                pos = p[0] + side * off * r[0]
-                if not self.clear_of_path(pos[None, [0, 2]], np.array([rad]))[0]:
-                    continue
-                pos[1] = self.path.ground_height(pos[None, [0, 2]])[0]
-                yaw = np.arctan2(t[0, 0], t[0, 2])
-                parts.append(shift_uv(make(pos - origin, yaw, side, rad), uv_rng))
+    def _place(
+        self,
+        c: int,
+        origin: np.ndarray,
+        rng: np.random.Generator,
+        uv_rng: np.random.Generator,
+        count_per_100m: float,
+        setback_range: tuple[float, float],
+        radius: float,
+        make: Maker,
+    ) -> list[np.ndarray]:
+        """The objects of one kind in chunk ``c`` → their meshes (vertices relative to ``origin``).
 
-        def building(base, yaw, side, rad):
-            w = rng.uniform(*conf.building_size)
-            l = rng.uniform(*conf.building_size)
-            h = rng.uniform(*conf.building_height)
-            wall = [Material.FACADE, Material.BRICK, Material.CONCRETE][int(rng.integers(3))]
-            R = yaw_matrix(yaw + rng.normal(0, 0.05))
-            return box(base + [0, 0.3, 0], (w, h + 0.3, l), R, wall, face_materials={4: Material.ROOF})
-
-        def tree(base, yaw, side, rad):
-            h = rng.uniform(*conf.tree_height)
-            trunk_h = h * rng.uniform(0.35, 0.5)
-            r_trunk = rng.uniform(0.15, 0.3)
-            out = [prism(base + [0, 0.2, 0], r_trunk, trunk_h + 0.2, 7, Material.BARK, top=False)]
-            crown = h - trunk_h
-            for _ in range(int(rng.integers(2, 5))):
-                off = rng.normal(0, crown * 0.15, 3)
-                cen = base + np.array([off[0], -trunk_h - crown * rng.uniform(0.35, 0.6), off[2]])
-                rr = crown * rng.uniform(0.35, 0.55) * np.array([1, rng.uniform(0.8, 1.1), 1])
-                out.append(blob(cen, rr, Material.FOLIAGE, rng))
-            return np.concatenate(out)
-
-        def pole(base, yaw, side, rad):
-            h = rng.uniform(5.0, 8.0)
-            return prism(base + [0, 0.2, 0], 0.09, h + 0.2, 6, Material.METAL)
-
-        def sign(base, yaw, side, rad):
-            R = yaw_matrix(yaw + np.pi + rng.normal(0, 0.2))
-            h = rng.uniform(2.0, 3.0)
-            return np.concatenate(
-                [
-                    prism(base + [0, 0.2, 0], 0.05, h + 0.2, 6, Material.METAL),
-                    box(
-                        base + [0, -h + 0.3, -0.08],
-                        (rng.uniform(0.7, 1.4), rng.uniform(0.6, 1.0), 0.05),
-                        R,
-                        Material.SIGN,
-                        unit_uv=True,
-                    ),
-                ]
-            )
-
-        def wall(base, yaw, side, rad):
-            layout_park = conf.layout is Layout.PARK
-            mat = Material.HEDGE if layout_park else Material.BRICK
-            h = rng.uniform(0.8, 1.6) if layout_park else rng.uniform(1.0, 2.5)
-            return box(base + [0, 0.2, 0], (0.5, h + 0.2, rng.uniform(6, 14)), yaw_matrix(yaw), mat)
-
-        def delineator(base, yaw, side, rad):
-            h = rng.uniform(0.9, 1.1)
-            R = yaw_matrix(yaw)
-            return np.concatenate(
-                [
-                    box(base + [0, 0.1, 0], (0.12, h + 0.1, 0.12), R, Material.WHITE),
-                    box(base + [0, -h + 0.35, 0], (0.13, 0.18, 0.13), R, Material.ASPHALT),
-                ]
-            )
-
-        def fence(base, yaw, side, rad):
-            n_posts = int(rng.integers(4, 12))
-            gap = rng.uniform(2.0, 3.0)
-            h = rng.uniform(0.9, 1.4)
-            R = yaw_matrix(yaw)
-            along = R @ np.array([0.0, 0.0, 1.0])
-            mat = Material.BARK if rng.random() < 0.6 else Material.METAL
-            out = [
-                box(base + along * (k - (n_posts - 1) / 2) * gap + [0, 0.2, 0], (0.12, h + 0.2, 0.12), R, mat)
-                for k in range(n_posts)
-            ]
-            length = (n_posts - 1) * gap
-            for y in (h * 0.45, h * 0.9):
-                out.append(box(base + [0, -y + 0.05, 0], (0.05, 0.1, length), R, mat))
-            return np.concatenate(out)
-
-        def bush(base, yaw, side, rad):
-            mat = Material.HEDGE if rng.random() < 0.5 else Material.FOLIAGE
-            out = []
-            for _ in range(int(rng.integers(1, 4))):
-                r = rng.uniform(*conf.bush_size) / 2
-                off = rng.normal(0, r * 0.6, 3)
-                cen = base + np.array([off[0], -r * rng.uniform(0.5, 0.8), off[2]])
-                out.append(blob(cen, r * np.array([1.0, rng.uniform(0.6, 0.9), rng.uniform(0.8, 1.3)]), mat, rng))
-            return np.concatenate(out)
-
-        def far(base, yaw, side, rad):
-            w = rng.uniform(30, 80)
-            h = rng.uniform(8, 30)
-            if rng.random() < 0.5:
-                return blob(base + [0, -h * 0.3, 0], np.array([w / 2, h, w / 3]), Material.HILL, rng, 0.25)
-            out = []
-            for _k in range(int(rng.integers(4, 9))):
-                cen = base + np.array([rng.uniform(-w / 2, w / 2), -rng.uniform(4, 9), rng.uniform(-6, 6)])
-                out.append(blob(cen, rng.uniform(3, 6, 3), Material.FOLIAGE, rng))
-            return np.concatenate(out)
-
-        place(conf.buildings_per_100m, conf.building_setback, lambda: conf.building_size[1] * 0.6, building)
-        place(conf.trees_per_100m, conf.tree_setback, lambda: 1.5, tree)
-        place(conf.poles_per_100m, (0.3, 1.0), lambda: 0.2, pole)
-        place(conf.signs_per_100m, (0.3, 1.0), lambda: 0.8, sign)
-        place(conf.walls_per_100m, (1.0, 8.0), lambda: 7.0, wall)
-        place(conf.far_features_per_100m, conf.far_distance, lambda: 30.0, far)
-        place(conf.delineators_per_100m, (0.2, 0.6), lambda: 0.15, delineator)
-        place(conf.fences_per_100m, conf.fence_setback, lambda: 0.5, fence)
-        place(conf.bushes_per_100m, conf.bush_setback, lambda: conf.bush_size[1], bush)
+        A Poisson count of ``count_per_100m`` per 100 m of each side, each at a uniform arc length on a
+        random side, ``radius`` (its footprint) plus a setback drawn from
+        ``setback_range`` beyond the shoulder, on the ground; one whose footprint would reach the road
+        (a path that comes back near itself) is left out. Draws from ``rng``, texture offsets from ``uv_rng``."""
+        prof, L = self.profile, self.conf.chunk_length
+        parts: list[np.ndarray] = []
+        n = rng.poisson(count_per_100m * L / 100.0 * 2)
+        for _ in range(n):
+            s = rng.uniform(c * L, (c + 1) * L)
+            side = rng.choice([-1, 1])
+            edge = prof.clear_hi if side > 0 else -prof.clear_lo
+            off = edge + radius + rng.uniform(*setback_range)
+            p, t, r = self.path.frame_at(np.array([s]))
+            pos = p[0] + side * off * r[0]
+            if not self.clear_of_path(pos[None, [0, 2]], np.array([radius]))[0]:
+                continue
+            pos[1] = self.path.ground_height(pos[None, [0, 2]])[0]
+            yaw = np.arctan2(t[0, 0], t[0, 2])
+            parts.append(shift_uv(make(rng, self.conf, pos - origin, yaw), uv_rng))
         return parts
 
     # ---------- close roadside clutter: parked cars, kerbs, low walls and hedges along the road edge

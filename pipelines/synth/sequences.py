@@ -41,6 +41,8 @@ from .writer import SequenceTask, check_writable, existing_state, render_sequenc
 if TYPE_CHECKING:
     from multiprocessing.queues import Queue
 
+    import numpy as np
+
 logger = logging.getLogger("pairvo.synthesize")
 
 
@@ -61,6 +63,108 @@ def _worker(task: SequenceTask, library) -> str:
     q = _progress_queue
     assert q is not None  # set by _init_worker, the pool's initializer
     return str(render_sequence(task, library, progress=lambda n: q.put(n)))
+
+
+def _checked_request(
+    conf: SynthConfig | str,
+    split: Split | str,
+    sequences: int,
+    frames: int,
+    workers: int,
+    paired_day: SynthConfig | None,
+) -> tuple[SynthConfig, Split]:
+    """The validated request → (its config, a scenario name loaded from its preset; its split).
+
+    ConfigError for an invalid config, a ``paired_day`` this config cannot drive (the same scenario
+    name, or other camera, trajectory or scene sections), an unknown split, fewer than one sequence
+    or worker, or fewer than two frames."""
+    if not isinstance(conf, SynthConfig):
+        conf = load_synth_preset(conf)
+    conf.validate()
+    if paired_day is not None:
+        paired_day.validate()
+        if conf.scenario == paired_day.scenario:
+            raise ConfigError(f"a paired sequence needs its own scenario name, not the day's {conf.scenario!r}")
+        differ = [k for k in ("camera", "trajectory", "scene") if getattr(conf, k) != getattr(paired_day, k)]
+        if differ:
+            raise ConfigError(
+                f"{conf.scenario} cannot drive {paired_day.scenario}'s route: its "
+                f"{', '.join(differ)} section(s) differ (only the photometry may)"
+            )
+    try:
+        split = Split(split)
+    except ValueError:
+        raise ConfigError(f"unknown split {split!r}, expected one of: {', '.join(s.value for s in Split)}") from None
+    for name, v in (("sequences", sequences), ("frames", frames), ("workers", workers)):
+        if int(v) < 1:
+            raise ConfigError(f"{name} must be at least 1, got {v}")
+    if frames < 2:
+        raise ConfigError(f"frames must be at least 2 (a pair), got {frames}")
+    return conf, split
+
+
+def _trajectory_library(conf: SynthConfig) -> dict[str, np.ndarray] | None:
+    """The KITTI ground-truth poses the trajectories are drawn from (None for procedural ones).
+
+    A mixed source without a KITTI folder falls back to procedural (with a warning); a KITTI source
+    without one, or a broken file in one, raises."""
+    if conf.trajectory.source is TrajectorySource.PROCEDURAL:
+        return None
+    try:
+        return load_kitti_library(conf.trajectory.kitti_dir)
+    except Exception:
+        if conf.trajectory.source is TrajectorySource.KITTI:
+            raise
+        # mixed without KITTI data falls back to procedural; a broken file is still an error
+        if Path(conf.trajectory.kitti_dir).is_dir():
+            raise
+        logger.warning("no KITTI poses at %s: mixed trajectories fall back to procedural", conf.trajectory.kitti_dir)
+    return None
+
+
+def _check_existing(tasks: list[SequenceTask], split_dir: Path, overwrite: bool) -> None:
+    """Remove what killed runs left beside each task's folder, and refuse (before any frame) a folder of
+    another configuration without ``overwrite`` (ConfigError) or, with it, one synthesize did not write
+    (InputError); returns None."""
+    for t in tasks:
+        # left by a killed run (a clean stop removes its own): pairvo.core.atomic.atomic_dir's temporary siblings
+        for stale in [*split_dir.glob(f".{t.name}.tmp-*"), *split_dir.glob(f".{t.name}.old-*")]:
+            shutil.rmtree(stale, ignore_errors=True)
+        if existing_state(t) == "different" and not overwrite:
+            raise ConfigError(f"{t.final_dir} exists with a different configuration; use --overwrite to replace it")
+        if overwrite and t.final_dir.exists() and not guards.written_by_pairvo(t.final_dir):
+            raise InputError(
+                t.final_dir,
+                "was not written by synthesize (no pairvo scene.json), so --overwrite "
+                "does not remove it: move it away or choose another --out",
+            )
+
+
+def _render_in_pool(tasks: list[SequenceTask], library: dict[str, np.ndarray] | None, workers: int, bar: tqdm) -> None:
+    """Render ``tasks`` in ``workers`` spawned processes, counting their frames on ``bar``; returns None
+    once all are written, and re-raises the first error of a worker."""
+    ctx = mp.get_context("spawn")  # a fresh process per worker: EGL contexts do not survive fork
+    q = ctx.Queue()
+    # leaving the block (an error, Ctrl-C, SIGTERM) terminates the workers; they die with this process too
+    with ctx.Pool(workers, initializer=_init_worker, initargs=(os.getpid(), q)) as pool:
+        pending = [pool.apply_async(_worker, (t, library)) for t in tasks]
+        while pending:
+            try:
+                bar.update(q.get(timeout=0.2))
+            except queue.Empty:
+                pass
+            for r in [r for r in pending if r.ready()]:
+                r.get()  # re-raises a worker's error here
+                pending.remove(r)
+        # all done: let the workers exit on their own, so the block's terminate() has
+        # nobody left to SIGTERM mid-shutdown (which printed tracebacks from their atexit)
+        pool.close()
+        pool.join()
+        while True:
+            try:
+                bar.update(q.get_nowait())
+            except queue.Empty:
+                break
 
 
 def synthesize(
@@ -86,41 +190,8 @@ def synthesize(
     same split, index and seed (its scene seed): ``conf`` must then share its camera, trajectory and
     scene sections and differ in name (see :func:`synthesize_paired_night`, which builds it).
     """
-    if not isinstance(conf, SynthConfig):
-        conf = load_synth_preset(conf)
-    conf.validate()
-    if paired_day is not None:
-        paired_day.validate()
-        if conf.scenario == paired_day.scenario:
-            raise ConfigError(f"a paired sequence needs its own scenario name, not the day's {conf.scenario!r}")
-        differ = [k for k in ("camera", "trajectory", "scene") if getattr(conf, k) != getattr(paired_day, k)]
-        if differ:
-            raise ConfigError(
-                f"{conf.scenario} cannot drive {paired_day.scenario}'s route: its "
-                f"{', '.join(differ)} section(s) differ (only the photometry may)"
-            )
-    try:
-        split = Split(split)
-    except ValueError:
-        raise ConfigError(f"unknown split {split!r}, expected one of: {', '.join(s.value for s in Split)}") from None
-    for name, v in (("sequences", sequences), ("frames", frames), ("workers", workers)):
-        if int(v) < 1:
-            raise ConfigError(f"{name} must be at least 1, got {v}")
-    if frames < 2:
-        raise ConfigError(f"frames must be at least 2 (a pair), got {frames}")
-    library = None
-    if conf.trajectory.source is not TrajectorySource.PROCEDURAL:
-        try:
-            library = load_kitti_library(conf.trajectory.kitti_dir)
-        except Exception:
-            if conf.trajectory.source is TrajectorySource.KITTI:
-                raise
-            # mixed without KITTI data falls back to procedural; a broken file is still an error
-            if Path(conf.trajectory.kitti_dir).is_dir():
-                raise
-            logger.warning(
-                "no KITTI poses at %s: mixed trajectories fall back to procedural", conf.trajectory.kitti_dir
-            )
+    conf, split = _checked_request(conf, split, sequences, frames, workers, paired_day)
+    library = _trajectory_library(conf)
     split_dir = check_writable(Path(out_dir) / conf.scenario / split.value)
     workers = min(int(workers), int(sequences))
     threads = max(1, (os.cpu_count() or 1) // workers)
@@ -128,46 +199,14 @@ def synthesize(
         SequenceTask(conf, split, i, int(seed), int(frames), str(split_dir), overwrite, threads, moving, paired_day)
         for i in range(int(sequences))
     ]
-    for t in tasks:
-        # left by a killed run (a clean stop removes its own): pairvo.core.atomic.atomic_dir's temporary siblings
-        for stale in [*split_dir.glob(f".{t.name}.tmp-*"), *split_dir.glob(f".{t.name}.old-*")]:
-            shutil.rmtree(stale, ignore_errors=True)
-        if existing_state(t) == "different" and not overwrite:
-            raise ConfigError(f"{t.final_dir} exists with a different configuration; use --overwrite to replace it")
-        if overwrite and t.final_dir.exists() and not guards.written_by_pairvo(t.final_dir):
-            raise InputError(
-                t.final_dir,
-                "was not written by synthesize (no pairvo scene.json), so --overwrite "
-                "does not remove it: move it away or choose another --out",
-            )
+    _check_existing(tasks, split_dir, overwrite)
     bar = tqdm(total=len(tasks) * frames, unit="frame", desc=f"{conf.scenario}/{split.value}", disable=not progress)
     try:
         if workers == 1:
             for t in tasks:
                 render_sequence(t, library, progress=bar.update)
         else:
-            ctx = mp.get_context("spawn")  # a fresh process per worker: EGL contexts do not survive fork
-            q = ctx.Queue()
-            # leaving the block (an error, Ctrl-C, SIGTERM) terminates the workers; they die with this process too
-            with ctx.Pool(workers, initializer=_init_worker, initargs=(os.getpid(), q)) as pool:
-                pending = [pool.apply_async(_worker, (t, library)) for t in tasks]
-                while pending:
-                    try:
-                        bar.update(q.get(timeout=0.2))
-                    except queue.Empty:
-                        pass
-                    for r in [r for r in pending if r.ready()]:
-                        r.get()  # re-raises a worker's error here
-                        pending.remove(r)
-                # all done: let the workers exit on their own, so the block's terminate() has
-                # nobody left to SIGTERM mid-shutdown (which printed tracebacks from their atexit)
-                pool.close()
-                pool.join()
-                while True:
-                    try:
-                        bar.update(q.get_nowait())
-                    except queue.Empty:
-                        break
+            _render_in_pool(tasks, library, workers, bar)
     except KeyboardInterrupt as exc:  # Ctrl-C, SIGTERM, SIGHUP: the pool is terminated on the way out
         exc.add_note(f"complete sequences are kept in {split_dir}; rerun the same command to render the rest")
         raise

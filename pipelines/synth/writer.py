@@ -43,13 +43,13 @@ from pairvo.core.errors import ConfigError, InputError
 from pairvo.core.trajectory_io import write_kitti
 
 from ..readers import CameraIntrinsics
-from .config import GENERATOR_VERSION, PhotometryConfig, Split, SynthConfig
+from .config import GENERATOR_VERSION, CameraMount, LightingLevel, PhotometryConfig, Split, SynthConfig
 from .photometry import expose, lens_blur, motion_blur
 from .readback import RenderOutput
 from .renderer import Renderer
 from .scene import Scene
 from .textures import make_textures
-from .trajectory import make_trajectory, mount_camera
+from .trajectory import TrajectoryWindow, make_trajectory, mount_camera
 from .truth import encode_depth, static_flow
 
 logger = logging.getLogger("pairvo.synth")
@@ -183,6 +183,68 @@ def develop(
     return img, encode_depth(out.depth), ids
 
 
+def _write_sequence_files(tmp: Path, conf: SynthConfig, times: np.ndarray, poses: np.ndarray) -> None:
+    """Create the frame folders (image_0, depth, object_id) in ``tmp`` and write its ``calib.txt``,
+    ``times.txt`` (``times`` (F,) s) and ``poses.txt`` (``poses`` (F, 4, 4)); returns None."""
+    for sub in ("image_0", "depth", "object_id"):
+        (tmp / sub).mkdir()
+    (tmp / "calib.txt").write_text(calib_text(conf), encoding="utf-8")
+    (tmp / "times.txt").write_text("".join(f"{t:.6e}\n" for t in times), encoding="utf-8")
+    write_kitti(tmp / "poses.txt", poses)
+
+
+def _scene_meta(
+    task: SequenceTask,
+    sseed: int,
+    K: CameraIntrinsics,
+    mount: CameraMount,
+    traj: TrajectoryWindow,
+    scene: Scene,
+    lighting: LightingLevel | None,
+    lamp_spacing: float,
+) -> dict:
+    """The content of ``scene.json`` of ``task``'s sequence (scene seed ``sseed``): its camera, mount,
+    trajectory, moving objects, depth encoding, fingerprint and config, plus its drawn ``lighting``
+    (when drawn) and, for a paired night, the day sequence it drives (``paired_with``)."""
+    conf, cam = task.conf, task.conf.camera
+    meta = {
+        "scenario": conf.scenario,
+        "split": task.split.value,
+        "sequence": task.name,
+        "seed": task.seed,
+        "scene_seed": sseed,
+        "frames": task.frames,
+        "camera": {**K.to_dict(), "height_m": mount.height_m, "fps": cam.fps},
+        "camera_mount": mount.to_dict(),
+        "trajectory": {"source": traj.source, **traj.info},
+        "moving_objects": [
+            {"id": o.oid, "kind": o.kind, "speed": o.speed, "lateral_offset": o.d}
+            | ({"crossing_at_m": o.s0} if o.crossing else {})
+            for o in (scene.moving if task.moving else [])
+        ],
+        "depth": {"png": "uint16", "scale": 256.0, "unit": "m", "kind": "z (camera axis)", "none": 0},
+        "generator_version": GENERATOR_VERSION,
+        "fingerprint": sequence_fingerprint(task),
+        "synthetic": True,
+        "config": conf.to_dict(),
+    }
+    if lighting is not None:  # only then: scene.json of a fixed lighting stays as it was
+        meta["lighting"] = lighting.to_dict()
+    if task.paired_day is not None:
+        meta["paired_with"] = {
+            "scenario": task.paired_day.scenario,
+            "split": task.split.value,
+            "sequence": task.name,
+            "scene_seed": sseed,
+            "fingerprint": sequence_fingerprint(task.day_task()),
+            # the day sequence's folder relative to this one (both under the same output root)
+            "folder": f"../../../{task.paired_day.scenario}/{task.split.value}/{task.name}",
+            "same": ["trajectory", "times", "camera_mount", "scene_layout", "moving_objects"],
+            "differs": "photometry" + (" (+ street lamps)" if lamp_spacing > 0 else ""),
+        }
+    return meta
+
+
 def render_sequence(
     task: SequenceTask, library: dict[str, np.ndarray] | None, progress: Callable[[int], None] | None = None
 ) -> Path:
@@ -227,12 +289,8 @@ def render_sequence(
                 traj.info.get("stands"),
             )
             K = cam.intrinsics()
-            for sub in ("image_0", "depth", "object_id"):
-                (tmp / sub).mkdir()
-            (tmp / "calib.txt").write_text(calib_text(conf), encoding="utf-8")
             times = np.arange(task.frames) / cam.fps
-            (tmp / "times.txt").write_text("".join(f"{t:.6e}\n" for t in times), encoding="utf-8")
-            write_kitti(tmp / "poses.txt", poses)
+            _write_sequence_files(tmp, conf, times, poses)
             textures = make_textures(sseed, conf.scene.asphalt_albedo, conf.scene.asphalt_contrast)
             renderer = Renderer(cam, ph, textures, threads=task.threads, mount=mount)
             renderer.set_ground(scene)
@@ -244,41 +302,7 @@ def render_sequence(
                 _write_png(tmp / "object_id" / f"{i:06d}.png", ids)
                 if progress:
                     progress(1)
-            meta = {
-                "scenario": conf.scenario,
-                "split": task.split.value,
-                "sequence": task.name,
-                "seed": task.seed,
-                "scene_seed": sseed,
-                "frames": task.frames,
-                "camera": {**K.to_dict(), "height_m": mount.height_m, "fps": cam.fps},
-                "camera_mount": mount.to_dict(),
-                "trajectory": {"source": traj.source, **traj.info},
-                "moving_objects": [
-                    {"id": o.oid, "kind": o.kind, "speed": o.speed, "lateral_offset": o.d}
-                    | ({"crossing_at_m": o.s0} if o.crossing else {})
-                    for o in (scene.moving if task.moving else [])
-                ],
-                "depth": {"png": "uint16", "scale": 256.0, "unit": "m", "kind": "z (camera axis)", "none": 0},
-                "generator_version": GENERATOR_VERSION,
-                "fingerprint": sequence_fingerprint(task),
-                "synthetic": True,
-                "config": conf.to_dict(),
-            }
-            if lighting is not None:  # only then: scene.json of a fixed lighting stays as it was
-                meta["lighting"] = lighting.to_dict()
-            if task.paired_day is not None:
-                meta["paired_with"] = {
-                    "scenario": task.paired_day.scenario,
-                    "split": task.split.value,
-                    "sequence": task.name,
-                    "scene_seed": sseed,
-                    "fingerprint": sequence_fingerprint(task.day_task()),
-                    # the day sequence's folder relative to this one (both under the same output root)
-                    "folder": f"../../../{task.paired_day.scenario}/{task.split.value}/{task.name}",
-                    "same": ["trajectory", "times", "camera_mount", "scene_layout", "moving_objects"],
-                    "differs": "photometry" + (" (+ street lamps)" if lamp_spacing > 0 else ""),
-                }
+            meta = _scene_meta(task, sseed, K, mount, traj, scene, lighting, lamp_spacing)
             (tmp / "scene.json").write_text(json.dumps(meta, indent=1, sort_keys=True), encoding="utf-8")
         return task.final_dir
     finally:

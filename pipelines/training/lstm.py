@@ -20,11 +20,10 @@ import numpy as np
 from pairvo.core.atomic import atomic_dir
 from pairvo.core.config import fingerprint
 from pairvo.core.errors import ConfigError, InputError
-from pairvo.features.pair import FeatureConfig
-from pairvo.features.pair_tables import no_sequences, read_manifest, sequence_config
+from pairvo.features.pair_tables import no_sequences, read_manifest
 from pairvo.features.preset import load_feature_preset
 from pairvo.models.data import load_split
-from pairvo.models.feature_spec import code_version, feature_spec
+from pairvo.models.feature_spec import code_version, dataset_mismatch, feature_spec
 from pairvo.pipelines.common import guards
 from pairvo.pipelines.extraction.presets import refuse_mixed_presets, used_features
 
@@ -62,31 +61,24 @@ def training_camera(manifest: dict, names: list[str]) -> dict | None:
 
 def check_dataset_preset(manifest: dict, preset: str, features: Path, scenarios: list[str], splits: list[str]) -> None:
     """Refuse a feature dataset whose ``splits`` sequences of ``scenarios`` were not extracted with
-    ``preset`` (a preset name or YAML path, compared by content: the preset's name does not count)."""
-
-    def flat(d: dict) -> dict:
-        return {
-            f"{k}.{kk}": vv
-            for k, v in d.items()
-            if k != "name"
-            for kk, vv in (v.items() if isinstance(v, dict) else [("", v)])
-        }
-
-    want = flat(load_feature_preset(preset)[0].to_dict())
-    for entry in manifest.get("sequences", []):
-        if entry.get("scenario") not in scenarios or entry.get("split") not in splits:
-            continue
-        got = sequence_config(manifest, entry)[1]
-        got_flat = {} if got is None else flat(FeatureConfig.from_dict(got, features).to_dict())
-        diff = sorted(k.rstrip(".") for k in set(want) | set(got_flat) if want.get(k) != got_flat.get(k))
-        if diff:
-            raise InputError(
-                features,
-                f"sequence {entry.get('scenario')}/{entry.get('sequence')} was extracted with "
-                f"other settings than preset {str(preset)!r} (differing: {', '.join(diff[:4])}), "
-                f"which the scenario config asks for: re-extract with "
-                f"extract-features --preset {preset}, or pass --preset any",
-            )
+    ``preset`` (a preset name or YAML path), by the one compatibility rule
+    (:func:`pairvo.models.feature_spec.settings_differ`: by content; the preset's name and its chunk
+    size do not count)."""
+    want = load_feature_preset(preset)[0]
+    entries = [e for e in manifest.get("sequences", []) if e.get("scenario") in scenarios and e.get("split") in splits]
+    found = dataset_mismatch(want, manifest, entries)
+    if found is not None:
+        what = (
+            f"differing: {', '.join(found.differing[:4])}"
+            if found.have is not None
+            else f"it records no extraction preset, fingerprint {found.fingerprint}"
+        )
+        raise InputError(
+            features,
+            f"{found.holder} was extracted with other settings than preset {str(preset)!r} ({what}), "
+            f"which the scenario config asks for: re-extract with "
+            f"extract-features --preset {preset}, or pass --preset any",
+        )
 
 
 def train_lstm(conf: ScenarioConfig, overwrite: bool = False, progress: bool = True) -> Path:

@@ -14,13 +14,13 @@ import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 from pairvo import configs
-from pairvo.core.config import Located, build, check_keys, to_plain, where
+from pairvo.core.config import Located, Range, build, check_keys, check_ranges, to_plain, where
 from pairvo.core.constants import DEFAULT_CAMERA_HEIGHT_M
-from pairvo.core.errors import ConfigError, InputError
-from pairvo.core.limits import check_camera_height
+from pairvo.core.errors import ConfigError, FieldError, InputError
+from pairvo.core.limits import CAMERA_HEIGHT
 from pairvo.models.feature_spec import PAIR_FEATURES, TOKEN_FEATURES, default_net_config
 from pairvo.models.net_config import MotionNetConfig
 from pairvo.models.train_config import TrainConfig
@@ -53,8 +53,9 @@ class ScenarioConfig:
     train: TrainConfig
     preset: str | None = None  # the extraction preset the dataset must have ("any"/None: any)
     splits: Splits = field(default_factory=Splits)
-    tokens_per_pair: int = 128  # token budget per pair
-    camera_height_m: float = DEFAULT_CAMERA_HEIGHT_M  # m, for pairs whose source records none (real footage)
+    tokens_per_pair: Annotated[int, Range(ge=1)] = 128  # token budget per pair
+    #: m, for pairs whose source records none (real footage); the range every reader of a camera height accepts
+    camera_height_m: Annotated[float, CAMERA_HEIGHT] = DEFAULT_CAMERA_HEIGHT_M
     source: str | None = None  # the file it was read from (not part of the run's content)
 
     def __post_init__(self) -> None:
@@ -65,15 +66,10 @@ class ScenarioConfig:
         if self.preset is not None:
             object.__setattr__(self, "preset", str(self.preset))
         if not self.train_scenarios:
-            raise ValueError("train_scenarios is empty: name at least one scenario of the dataset")
-        if int(self.tokens_per_pair) < 1:
-            raise ValueError(f"tokens_per_pair must be >= 1, got {self.tokens_per_pair}")
+            raise FieldError("train_scenarios", "is empty: name at least one scenario of the dataset")
+        check_ranges(self)
         object.__setattr__(self, "tokens_per_pair", int(self.tokens_per_pair))
-        try:  # the range every reader of a camera height accepts (pairvo.core.limits)
-            height = check_camera_height(self.camera_height_m, what="camera_height_m")
-        except InputError as exc:
-            raise ValueError(exc.what) from None
-        object.__setattr__(self, "camera_height_m", height)
+        object.__setattr__(self, "camera_height_m", float(self.camera_height_m))
 
     def override(
         self,

@@ -2,7 +2,7 @@ from __future__ import annotations
 
 import pytest
 
-from pairvo.core.errors import InputError
+from pairvo.core.errors import ConfigError
 from pairvo.pipelines.baselines import BaselineKind, build_baseline, fit_baselines, load_baseline, load_baselines_config
 from pairvo.pipelines.baselines.common import plain
 
@@ -16,11 +16,11 @@ def test_yaml_defaults_are_the_code_defaults():
 
 def test_bad_config_names_the_file(tmp_path):
     bad = tmp_path / "b.yaml"
-    bad.write_text("deepvo: {epochz: 3}\n")
-    with pytest.raises(InputError, match="b.yaml.*epochz"):
+    bad.write_text("deepvo: {epochz: 3}\n")  # a config file's error, as every config's: ConfigError at file:line
+    with pytest.raises(ConfigError, match=r"b.yaml:1: unknown option 'epochz' in deepvo"):
         load_baselines_config(bad)
     bad.write_text("lstm: {}\n")
-    with pytest.raises(InputError, match="unknown baseline"):
+    with pytest.raises(ConfigError, match="b.yaml:1: unknown baseline"):
         load_baselines_config(bad)
 
 

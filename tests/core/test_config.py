@@ -40,12 +40,12 @@ def test_unknown_key_names_file_line_and_the_closest_key():
     data = configs.parse_yaml("lr: 0.01\ninner:\n  colur: green\n", "conf.yaml")
     with pytest.raises(ConfigError) as err:
         build(Outer, data)
-    assert str(err.value).startswith("conf.yaml:3: unknown key 'colur' in Outer.inner (did you mean 'colour'?)")
+    assert str(err.value).startswith("conf.yaml:3: unknown key 'colur' in inner (did you mean 'colour'?)")
 
 
 def test_a_bad_choice_names_the_choices():
     data = configs.parse_yaml("inner:\n  colour: gren\n", "conf.yaml")
-    with pytest.raises(ConfigError, match=r"conf.yaml:2: Outer.inner.colour is 'gren' \(did you mean 'green'\?\)"):
+    with pytest.raises(ConfigError, match=r"conf.yaml:2: inner.colour is 'gren' \(did you mean 'green'\?\)"):
         build(Outer, data)
 
 

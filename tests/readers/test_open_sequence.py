@@ -33,7 +33,7 @@ def kitti_seq(tmp_path):
 
 
 def test_kinds():
-    assert [k.value for k in SourceKind] == ["kitti", "tum", "euroc", "airsim", "video", "folder", "synthetic"]
+    assert [k.value for k in SourceKind] == ["kitti", "tum", "euroc", "airsim", "video", "folder", "synthetic", "bag"]
     assert SourceKind("video") is SourceKind.VIDEO and SourceKind.KITTI == "kitti"
 
 

@@ -241,11 +241,11 @@ def test_distortion_for_a_source_that_cannot_undo_it_is_refused(tmp_path):
     cv2.imwrite(str(images / "0.png"), np.zeros((48, 64), np.uint8))
     calib = tmp_path / "c.txt"
     calib.write_text("60 61 32 24 0.1 0 0 0\n")
-    with pytest.raises(InputError, match=r"c\.txt: lens distortion \(k1 k2 p1 p2 \[k3\]\) is undone for tum: sources"):
+    with pytest.raises(InputError, match=r"c\.txt: lens distortion \(k1 k2 p1 p2 \[k3\]\) is undone for tum: and bag:"):
         open_input(images, calib=calib)
-    with pytest.raises(InputError, match=r"--dist: lens distortion .* is undone for tum: sources only"):
+    with pytest.raises(InputError, match=r"--dist: lens distortion .* is undone for tum: and bag: sources only"):
         open_input(images, fx=60, fy=61, cx=32, cy=24, dist=(0.1, 0, 0, 0))
-    with pytest.raises(InputError, match="is undone for tum: sources only"):
+    with pytest.raises(InputError, match="is undone for tum: and bag: sources only"):
         read_camera_matrix(calib)
     calib.write_text("60 61 32 24 0 0 0 0 0\n")  # zero distortion: nothing to undo
     assert open_input(images, calib=calib).intrinsics.fx == 60

@@ -32,10 +32,10 @@ def _write_report_yaml(folder, **keys):
     [
         ([], "seeds is empty"),
         ([0, 1, 0], "seeds must be distinct"),
-        ([0, -1], "seeds must be non-negative"),
-        ([0, 1.5], "seeds must be a list of non-negative integers"),
-        (["a"], "seeds must be a list of non-negative integers"),
-        (True, "seeds must be a list of non-negative integers"),
+        ([0, -1], r"seeds\[1\] must be >= 0, got -1"),
+        ([0, 1.5], r"seeds\[1\] must be an integer, got 1.5"),
+        (["a"], r"seeds\[0\] must be an integer, got 'a'"),
+        (True, r"seeds\[0\] must be an integer, got True"),
     ],
 )
 def test_bad_seeds_are_one_line_at_the_file(tmp_path, seeds, message):

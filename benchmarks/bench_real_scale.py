@@ -149,7 +149,7 @@ def main() -> dict:
                     _reader(scale),
                     Path(tmp) / f"s{seed}-{label}.txt",
                     "kitti",
-                    camera_height=HEIGHT,
+                    camera_height_m=HEIGHT,
                     progress=False,
                 )
                 est = gt[0] @ res.poses  # vo-infer starts at the identity: anchor at the first true pose

@@ -121,8 +121,8 @@ def main() -> dict:
                 label = f"rendered {scenario} {d.name}, {reader.intrinsics.width}x{reader.intrinsics.height}"
                 results["data"][label] = {
                     "kind": "synthetic",
-                    "camera_height_m": reader.camera_height,
-                    **measure(reader, conf, float(reader.camera_height)),
+                    "camera_height_m": reader.camera_height_m,
+                    **measure(reader, conf, float(reader.camera_height_m)),
                 }
                 print(label, json.dumps(results["data"][label]["plane_tracked"]), flush=True)
     write_results("road_plane", results)

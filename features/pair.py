@@ -221,12 +221,12 @@ def _pair_row(
     K: np.ndarray,
     conf: FeatureConfig,
     split: str | None,
-    camera_height: float | None,
+    camera_height_m: float | None,
 ) -> dict[str, Any]:
     """The pairs-table row of ``prev`` → ``cur`` before matching: the frames' own columns and the
     ground truth (relative pose, speed) where the source has it; the rest None."""
     row: dict[str, Any] = {f.name: None for f in PAIRS}
-    row.update(fx=float(K[0, 0]), camera_height=camera_height)
+    row.update(fx=float(K[0, 0]), camera_height=camera_height_m)
     row.update(
         pair=prev.index,
         frame0=prev.index,
@@ -314,7 +314,7 @@ def match_pair(
     K: np.ndarray,
     conf: FeatureConfig,
     split: str | None = None,
-    camera_height: float | None = None,
+    camera_height_m: float | None = None,
     clock: StageClock | None = None,
     prior: MotionPrior | None = None,
 ) -> PairResult:
@@ -322,11 +322,11 @@ def match_pair(
     ``prior``: the previous pair's ``evidence`` (its motion prior; None for a first pair).
 
     Deterministic: OpenCV's RNG (FLANN trees and RANSAC) is seeded from the pair index
-    (``prev.index``). ``K`` (3, 3) is the camera matrix of both frames; ``camera_height`` (m) the
+    (``prev.index``). ``K`` (3, 3) is the camera matrix of both frames; ``camera_height_m`` (m) the
     source's true height above the road when it knows it (rendered sequences), stored as truth.
     ``clock`` times the stages ``match`` (FLANN) and ``psc_ransac`` (outlier rejection and E)."""
     K = np.asarray(K, np.float64)
-    row = _pair_row(prev, cur, K, conf, split, camera_height)
+    row = _pair_row(prev, cur, K, conf, split, camera_height_m)
     if not (prev.readable and cur.readable):
         row["status"] = PairStatus.UNREADABLE_FRAME.value
         return PairResult(PairStatus.UNREADABLE_FRAME, _empty_matches(), row)

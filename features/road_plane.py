@@ -4,7 +4,7 @@ Monocular geometry gives each pair's rotation ``R`` and unit translation ``t`` (
 so lengths are in units of the step). The road seen by the camera is a plane ``n·X = d``
 (``n`` unit, pointing down from the camera; ``d`` the camera's height above it, in steps). A
 camera ``h`` metres above the road has therefore moved ``h / d`` metres: the metric step is
-``camera_height × inv_d``, where ``inv_d = 1 / d`` is what this module measures. The normal
+``camera_height_m × inv_d``, where ``inv_d = 1 / d`` is what this module measures. The normal
 gives the camera's pitch and roll over the road, so a camera that is not level is handled.
 
 The fit works in inverse depth, where it is linear: a point on the plane ``m·X = 1``

@@ -36,19 +36,19 @@ def list_sequences(features_dir: Path) -> list[SequenceKey]:
     return [SequenceKey(*r) for r in sorted(rows, key=lambda r: (r[0], r[1], r[2] or ""))]
 
 
-def pair_heights(cols: dict[str, np.ndarray], camera_height: float | None) -> np.ndarray:
+def pair_heights(cols: dict[str, np.ndarray], camera_height_m: float | None) -> np.ndarray:
     """(P,) camera height of each pair (m): the source's own (rendered sequences) where it has
-    one, else ``camera_height`` (NaN where neither is known)."""
+    one, else ``camera_height_m`` (NaN where neither is known)."""
     h = np.asarray(cols["camera_height"], np.float64)
-    return h if camera_height is None else np.where(np.isfinite(h), h, float(camera_height))
+    return h if camera_height_m is None else np.where(np.isfinite(h), h, float(camera_height_m))
 
 
 def load_sequence(
-    features_dir: Path, key: SequenceKey, tokens_per_pair: int, camera_height: float | None = DEFAULT_CAMERA_HEIGHT_M
+    features_dir: Path, key: SequenceKey, tokens_per_pair: int, camera_height_m: float | None = DEFAULT_CAMERA_HEIGHT_M
 ):
     """One sequence of the dataset as a :class:`pairvo.models.windows.SequenceTensors` (pairs in order).
 
-    Pairs without a camera height of their own (real sources) get ``camera_height`` (m)."""
+    Pairs without a camera height of their own (real sources) get ``camera_height_m`` (m)."""
     flt = (pc.field("scenario") == key.scenario) & (pc.field("sequence") == key.sequence)
     pairs = open_table(features_dir, "pairs").to_table(filter=flt).sort_by("pair")
     cols = {c: pairs[c].to_numpy(zero_copy_only=False) for c in pairs.column_names}
@@ -61,7 +61,7 @@ def load_sequence(
     m = {c: matches[c].to_numpy(zero_copy_only=False) for c in MATCH_COLUMNS}
     pair_idx = (m["pair"] - cols["pair"][0]).astype(np.int64)
     tokens, mask, pair_cols = sentence_tensors(m, cols, pair_idx, tokens_per_pair)
-    heights = pair_heights(cols, camera_height)
+    heights = pair_heights(cols, camera_height_m)
     if not (heights > 0).all():
         raise InputError(
             features_dir,
@@ -91,7 +91,7 @@ def load_split(
     scenarios: list[str],
     split: str,
     tokens_per_pair: int,
-    camera_height: float | None = DEFAULT_CAMERA_HEIGHT_M,
+    camera_height_m: float | None = DEFAULT_CAMERA_HEIGHT_M,
 ) -> list:
     """All sequences of ``split`` in ``scenarios``. Refuses a dataset of another schema version."""
     features_dir = Path(features_dir)
@@ -104,4 +104,4 @@ def load_split(
             features_dir / "_manifest.json", f"schema version {version}, this pairvo reads version {SCHEMA_VERSION}"
         )
     keys = [k for k in list_sequences(features_dir) if k.scenario in scenarios and (k.split or "") == split]
-    return [load_sequence(features_dir, k, tokens_per_pair, camera_height) for k in keys]
+    return [load_sequence(features_dir, k, tokens_per_pair, camera_height_m) for k in keys]

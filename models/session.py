@@ -291,7 +291,7 @@ class SessionResult:
 class VOSession:
     """One camera's frames through ``model``, in order.
 
-    ``K`` (3, 3): the intrinsics of the frames as pushed (after any resize). ``camera_height``:
+    ``K`` (3, 3): the intrinsics of the frames as pushed (after any resize). ``camera_height_m``:
     the camera's height above the road in metres (1.65 is KITTI's car; the range is
     :data:`pairvo.core.limits.CAMERA_HEIGHT_RANGE`); the model works in units of it, so it is the only
     metric input: twice the height, twice the path. ``clock``: times the :data:`SESSION_STAGES`
@@ -302,11 +302,11 @@ class VOSession:
         self,
         model: VOModel,
         K: np.ndarray,
-        camera_height: float = DEFAULT_CAMERA_HEIGHT_M,
+        camera_height_m: float = DEFAULT_CAMERA_HEIGHT_M,
         clock: StageClock | None = None,
     ):
         self.model, self.clock = model, clock
-        self.camera_height = check_camera_height(camera_height, "camera_height")
+        self.camera_height_m = check_camera_height(camera_height_m, "camera_height")
         self.stream = PairStream(K, model.conf, clock=clock)
         self.road = RoadTracker()  # the road cue's state, tracked over the stream as offline over a sequence
         self.rule = StepRule()  # motions → steps, carrying the last supported step over failed pairs
@@ -368,7 +368,7 @@ class VOSession:
                 tokens, mask, pairs = pair_tensors(result, self.model.tokens_per_pair, self.road)
             with timed(self.clock, "lstm"):
                 motion = self.model.stepper.step(tokens, mask, pairs).copy()
-                motion[:3] *= self.camera_height  # the model's unit is the camera height
+                motion[:3] *= self.camera_height_m  # the model's unit is the camera height
             # held still without image motion, the last supported step over failed geometry; a
             # non-finite motion stops the stream before its pose is written
             motion = self.rule.steps(motion, pairs, self.model.source, first_pair=index - 1)
@@ -399,6 +399,6 @@ class VOSession:
             np.array(self._motions).reshape(-1, 6),
             dict(sorted(self._status.items())),
             list(self._issues),
-            self.camera_height,
+            self.camera_height_m,
             tuple(self._pair_status),
         )

@@ -23,7 +23,7 @@ from pairvo.core.errors import InputError
 from pairvo.core.evaluation import TrajectoryMetrics, evaluate_poses
 from pairvo.core.geometry import compose_relative
 from pairvo.core.inputs import Expect, check_input
-from pairvo.core.limits import CAMERA_HEIGHT_RANGE, check_camera_height
+from pairvo.core.limits import check_camera_height
 from pairvo.core.metrics import Alignment, finite_json
 from pairvo.core.trajectory_io import Trajectory, write_kitti, write_tum
 from pairvo.features.pair_tables import no_sequences, read_manifest
@@ -34,6 +34,7 @@ from pairvo.models.motion_rules import trajectory_steps
 from pairvo.pipelines.common import guards
 from pairvo.pipelines.common.cli import run as run_cli
 from pairvo.pipelines.common.cli import setup_logging
+from pairvo.pipelines.common.input_options import HEIGHT_DEFAULT_HELP, add_camera_height_option
 from pairvo.pipelines.extraction.presets import refuse_mixed_presets
 
 logger = logging.getLogger("pairvo.evaluate")
@@ -199,12 +200,12 @@ def evaluate_model(
     split: str = "test",
     scenarios: list[str] | None = None,
     out_dir: str | os.PathLike | None = None,
-    camera_height: float | None = None,
+    camera_height_m: float | None = None,
 ) -> EvaluationReport:
     """Score the model of ``run_dir`` on ``split`` of ``features`` (default: its training scenarios).
-    ``camera_height`` (m; None: 1.65, KITTI's car) is used for pairs whose source does not record its
+    ``camera_height_m`` (m; None: 1.65, KITTI's car) is used for pairs whose source does not record its
     own (real footage); a rendered sequence is scored at its own recorded height, the one its ground
-    truth is in (a warning says so when ``camera_height`` differs)."""
+    truth is in (a warning says so when ``camera_height_m`` differs)."""
     from pairvo.models.train import load_model  # torch and lightning: not for --help
 
     run_dir, features = Path(run_dir), Path(features)
@@ -235,10 +236,10 @@ def evaluate_model(
             + (f" (extract-features --preset {preset})" if preset else ""),
         )
     fallback = (
-        DEFAULT_CAMERA_HEIGHT_M if camera_height is None else check_camera_height(camera_height, "--camera-height")
+        DEFAULT_CAMERA_HEIGHT_M if camera_height_m is None else check_camera_height(camera_height_m, "--camera-height")
     )
     seqs = load_split(features, scenarios, split, spec["tokens_per_pair"], fallback)
-    if camera_height is not None:
+    if camera_height_m is not None:
         warn_recorded_heights(seqs, fallback)
     if not seqs:
         raise no_sequences(features, split, list(scenarios))
@@ -247,7 +248,7 @@ def evaluate_model(
     guards.check_outputs(evaluate_outputs(out, seqs), inputs)
     out.mkdir(parents=True, exist_ok=True)
     results = evaluate_sequences(net, seqs, out, model=str(run_dir))
-    origin = "default" if camera_height is None else "option"
+    origin = "default" if camera_height_m is None else "option"
     report = EvaluationReport(str(run_dir), split, results, fallback, origin)
     atomic_write_text(out / "metrics.json", finite_json(report.to_dict()) + "\n")
     return report
@@ -264,14 +265,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--split", default="test")
     p.add_argument("--scenario", action="append", help="scenario(s) to evaluate on (default: the model's)")
     p.add_argument("--out", type=Path, help="output folder (default RUN_DIR/eval-SPLIT)")
-    p.add_argument(
-        "--camera-height",
-        type=guards.camera_height,
-        default=None,
-        metavar="M",
-        help=f"camera height above the road (m, {CAMERA_HEIGHT_RANGE}) for sequences that do not record "
-        f"their own, e.g. real footage (default {DEFAULT_CAMERA_HEIGHT_M}, KITTI's car); rendered sequences "
-        "are scored at their own",
+    add_camera_height_option(
+        p,
+        f"for sequences that do not record their own, e.g. real footage (default {HEIGHT_DEFAULT_HELP}); "
+        "rendered sequences are scored at their own",
     )
     p.add_argument("--json", action="store_true", help="print the metrics as JSON")
     p.add_argument("-v", "--verbose", action="store_true")
@@ -284,7 +281,7 @@ def _main(args) -> int:
         check_input(args.run_dir, Expect.FOLDER, "RUN_DIR (a train-lstm run folder)")
     out = args.out if args.out is not None else default_out(args.run_dir, args.split)
     guards.check_outputs([guards.Output(out, folder=True)], [*guards.model_files(args.run_dir), args.features])
-    report = evaluate_model(args.run_dir, args.features, args.split, args.scenario, args.out, args.camera_height)
+    report = evaluate_model(args.run_dir, args.features, args.split, args.scenario, args.out, args.camera_height_m)
     if args.json:
         print(finite_json(report.to_dict()))
         return 0

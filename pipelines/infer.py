@@ -44,7 +44,7 @@ from tqdm import tqdm
 
 from pairvo.core.atomic import atomic_write_text
 from pairvo.core.errors import InputError
-from pairvo.core.limits import CAMERA_HEIGHT_RANGE, HEIGHT_ORIGIN_NOTES
+from pairvo.core.limits import HEIGHT_ORIGIN_NOTES
 from pairvo.core.metrics import finite_json
 from pairvo.core.timing import StageClock
 from pairvo.core.trajectory_io import TrajectoryFormat, format_kitti_row, format_tum_row, parse_format
@@ -56,7 +56,12 @@ from pairvo.pipelines.common import viewer as viewer_lib
 from pairvo.pipelines.common.cli import run as run_cli
 from pairvo.pipelines.common.cli import setup_logging
 from pairvo.pipelines.common.guards import partial_output
-from pairvo.pipelines.common.input_options import add_input_options, input_options
+from pairvo.pipelines.common.input_options import (
+    HEIGHT_DEFAULT_HELP,
+    add_camera_height_option,
+    add_input_options,
+    input_options,
+)
 from pairvo.pipelines.common.streaming import frames, open_stream
 from pairvo.pipelines.readers import SequenceReader, open_input, split_source
 
@@ -192,14 +197,14 @@ def infer(
     threads: int | None = 1,
     progress: bool | None = None,
     max_frames: int | None = None,
-    camera_height: float | None = None,
+    camera_height_m: float | None = None,
     scale: float | None = None,
     view: bool = False,
     view_save: str | os.PathLike | None = None,
 ) -> InferResult:
     """Stream ``source`` through a :class:`~pairvo.models.session.VOSession`; write one pose per frame to ``out``.
 
-    ``camera_height``: the camera's height above the road (m, :data:`pairvo.core.limits.CAMERA_HEIGHT_RANGE`).
+    ``camera_height_m``: the camera's height above the road (m, :data:`pairvo.core.limits.CAMERA_HEIGHT_RANGE`).
     The model works in units of it, so it is the only metric input: twice the height, twice the
     path. None (default): the source's own when it records one (a rendered sequence's
     ``scene.json``), else 1.65 m, KITTI's car (:func:`pairvo.core.limits.choose_camera_height`; the run
@@ -228,7 +233,7 @@ def infer(
         viewer_lib.require_rerun("--view" if view else "--view-save")
     fmt = parse_format(fmt)
     clock = StageClock(STAGES)
-    stream = open_stream(model, source, backend, preset, threads, camera_height, scale, clock)
+    stream = open_stream(model, source, backend, preset, threads, camera_height_m, scale, clock)
     vo, reader, session, height, used_scale = stream.vo, stream.reader, stream.session, stream.height, stream.scale
     n = len(reader) if max_frames is None else min(len(reader), int(max_frames))
     out = Path(out)
@@ -452,14 +457,8 @@ def build_parser() -> argparse.ArgumentParser:
         default=1,
         help=f"OpenCV and model threads, 1 to {guards.max_threads()} (four per core; default 1: one core)",
     )
-    p.add_argument(
-        "--camera-height",
-        type=guards.camera_height,
-        default=None,
-        metavar="M",
-        help=f"camera height above the road in metres, {CAMERA_HEIGHT_RANGE} (default: the source's own when "
-        "it records one, as rendered sequences do, else 1.65, KITTI's car); the model measures steps in "
-        "camera heights, so this sets the trajectory's scale",
+    add_camera_height_option(
+        p, f"default: the source's own when it records one, as rendered sequences do, else {HEIGHT_DEFAULT_HELP}"
     )
     p.add_argument(
         "--scale",
@@ -512,7 +511,7 @@ def _main(args: argparse.Namespace) -> int:
         args.threads,
         progress=False if args.no_progress else None,
         max_frames=args.max_frames,
-        camera_height=args.camera_height,
+        camera_height_m=args.camera_height_m,
         scale=args.scale,
         view=args.view,
         view_save=args.view_save,

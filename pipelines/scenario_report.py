@@ -12,10 +12,10 @@ import argparse
 import dataclasses
 from pathlib import Path
 
-from pairvo.core.limits import CAMERA_HEIGHT_RANGE
 from pairvo.pipelines.common import guards
 from pairvo.pipelines.common.cli import run as run_cli
 from pairvo.pipelines.common.cli import setup_logging
+from pairvo.pipelines.common.input_options import add_camera_height_option
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -30,12 +30,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--features", type=Path, help="override the config's feature dataset")
     p.add_argument("--runs", type=Path, help="override the config's runs folder")
-    p.add_argument(
-        "--camera-height",
-        type=guards.camera_height,
-        metavar="M",
-        help=f"the real clips' camera height above the road in metres, {CAMERA_HEIGHT_RANGE} (overrides "
-        "real.camera_height_m; rendered sequences carry their own)",
+    add_camera_height_option(
+        p, "for the real clips (overrides real.camera_height_m; rendered sequences carry their own)"
     )
     p.add_argument("-v", "--verbose", action="store_true")
     return p
@@ -53,9 +49,11 @@ def _main(args: argparse.Namespace) -> int:
         config = dataclasses.replace(config, features=args.features.resolve())
     if args.runs:
         config = dataclasses.replace(config, runs=args.runs.resolve())
-    if args.camera_height is not None:
+    if args.camera_height_m is not None:
         assert config.real is not None  # ReportConfig.__post_init__ fills it
-        config = dataclasses.replace(config, real=dataclasses.replace(config.real, camera_height_m=args.camera_height))
+        config = dataclasses.replace(
+            config, real=dataclasses.replace(config.real, camera_height_m=args.camera_height_m)
+        )
     report = [guards.Output(args.out, folder=True), *(guards.Output(args.out / f, f"--out's {f}") for f in FILES)]
     guards.check_outputs(report, [report_config_path(args.config), config.features, config.runs])
     path = scenario_report(config, args.out)

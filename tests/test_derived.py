@@ -159,7 +159,7 @@ def test_lamps_are_placed_along_the_trajectory(shared_data):
         cam = NightEffect.lamps_in_camera(poses[near], lamp[None])[0]
         if 0 < near < len(poses) - 1:  # beside the path, at the lamp's height above the road
             assert abs(abs(cam[0]) - LIT.lamp_offset) < 0.5 and abs(cam[2]) < 2.0
-            assert abs(-cam[1] - (LIT.lamp_height - LIT.camera_height)) < 0.5
+            assert abs(-cam[1] - (LIT.lamp_height - LIT.camera_height_m)) < 0.5
         sides.append(np.sign(cam[0]))
     assert all(a != b for a, b in zip(sides, sides[1:]))  # alternately left and right
     # the pool under a lamp beside the path: brighter at its foot than halfway to the next
@@ -167,7 +167,7 @@ def test_lamps_are_placed_along_the_trajectory(shared_data):
     K = ResizedReader(KittiReader(shared_data / "kitti" / "06-clip"), 0.5).intrinsics
     irr, _ = effect.lighting((K.height, K.width), K, poses[0], lamps)
     lamp = NightEffect.lamps_in_camera(poses[0], lamps)[2]  # 35 m ahead, on the right
-    foot = np.array([lamp[0], LIT.camera_height, lamp[2]])  # below it on frame 0's road plane
+    foot = np.array([lamp[0], LIT.camera_height_m, lamp[2]])  # below it on frame 0's road plane
     half = foot - np.array([0.0, 0.0, LIT.lamp_spacing / 2])
     (u, v), (uh, vh) = [(K.cx + K.fx * p[0] / p[2], K.cy + K.fy * p[1] / p[2]) for p in (foot, half)]
     assert 0 <= u < K.width and 0 <= v < K.height and 0 <= uh < K.width and 0 <= vh < K.height

@@ -61,8 +61,8 @@ def test_scale_resizes_frames_and_intrinsics(orb_run, frames, tmp_path, capsys):
 
 def test_camera_height_scales_the_trajectory_exactly(orb_run, frames, tmp_path):
     """The model works in camera heights: twice the height, every translation twice as long."""
-    base = infer(orb_run, folder_reader(frames), tmp_path / "h1.txt", "kitti", camera_height=1.3)
-    double = infer(orb_run, folder_reader(frames), tmp_path / "h2.txt", "kitti", camera_height=2.6)
+    base = infer(orb_run, folder_reader(frames), tmp_path / "h1.txt", "kitti", camera_height_m=1.3)
+    double = infer(orb_run, folder_reader(frames), tmp_path / "h2.txt", "kitti", camera_height_m=2.6)
     np.testing.assert_allclose(double.poses[:, :3, 3], 2 * base.poses[:, :3, 3], rtol=1e-12, atol=1e-12)
     np.testing.assert_array_equal(double.poses[:, :3, :3], base.poses[:, :3, :3])
     assert np.linalg.norm(base.poses[-1, :3, 3]) > 0

@@ -69,7 +69,7 @@ def test_the_library_refuses_them_too(orb_run, frames, tmp_path):
         with pytest.raises(InputError, match="0.05–50 m"):
             VOSession(vo, K, bad)
         with pytest.raises(InputError, match="0.05–50 m"):
-            infer(orb_run, folder_reader(frames), tmp_path / "t.txt", camera_height=bad, progress=False)
+            infer(orb_run, folder_reader(frames), tmp_path / "t.txt", camera_height_m=bad, progress=False)
     assert not (tmp_path / "t.txt").exists()
 
 
@@ -108,7 +108,7 @@ def test_a_rendered_sequence_supplies_its_recorded_camera_height(orb_run, frames
     assert (own.camera_height_m, own.camera_height_from) == (1.297, "source")
     record = json.loads((tmp_path / "own.txt.json").read_text())
     assert (record["camera_height_m"], record["camera_height_from"]) == (1.297, "source")
-    same = infer(orb_run, f"kitti:{plain}", tmp_path / "same.txt", camera_height=1.297, progress=False)
+    same = infer(orb_run, f"kitti:{plain}", tmp_path / "same.txt", camera_height_m=1.297, progress=False)
     np.testing.assert_array_equal(own.poses, same.poses)
     assert same.camera_height_from == "option"
     default = infer(orb_run, f"kitti:{plain}", tmp_path / "default.txt", progress=False)
@@ -116,7 +116,7 @@ def test_a_rendered_sequence_supplies_its_recorded_camera_height(orb_run, frames
 
     caplog.clear()
     with caplog.at_level("WARNING", logger="pairvo"):
-        forced = infer(orb_run, f"synthetic:{rendered}", tmp_path / "forced.txt", camera_height=1.65, progress=False)
+        forced = infer(orb_run, f"synthetic:{rendered}", tmp_path / "forced.txt", camera_height_m=1.65, progress=False)
     assert "camera height 1.65 m (--camera-height) differs from the 1.297 m" in caplog.text
     assert (forced.camera_height_m, forced.camera_height_from) == (1.65, "option")
 

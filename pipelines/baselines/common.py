@@ -74,7 +74,7 @@ def load_baseline_sequences(
     """Every sequence of ``split`` in ``scenarios`` of a feature dataset, with its frame source.
 
     The baselines use only the pair columns; ``tokens_per_pair`` is kept small to save memory.
-    ``camera_height_m`` (m) is the height for pairs without their own ``camera_height`` (real footage).
+    ``camera_height_m`` (m) is the height for pairs without their own ``camera_height_m`` (real footage).
     """
     features_dir = Path(features_dir)
     seqs = load_split(

@@ -125,7 +125,7 @@ threads = count_per_core("threads")
 workers = count_per_core("worker processes")
 
 
-def camera_height(text: str) -> float:
+def camera_height_m(text: str) -> float:
     """argparse type: a camera height in metres, within :data:`pairvo.core.limits.CAMERA_HEIGHT_RANGE`."""
     value = _number(text, float)
     try:

@@ -8,8 +8,9 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
+from pairvo.core.constants import DEFAULT_CAMERA_HEIGHT_M
 from pairvo.core.errors import InputError
-from pairvo.core.limits import FPS_RANGE
+from pairvo.core.limits import CAMERA_HEIGHT_RANGE, FPS_RANGE
 from pairvo.core.trajectory_io import TrajectoryFormat
 from pairvo.pipelines.common import guards
 from pairvo.pipelines.readers.common import distortion_values
@@ -90,3 +91,22 @@ def input_options(args: argparse.Namespace) -> dict[str, Any]:
     if "poses" in out:
         out["pose_format"] = args.pose_format
     return out
+
+
+def add_camera_height_option(parser: argparse.ArgumentParser, which: str) -> None:
+    """``--camera-height M`` on ``parser``: metres above the road, checked against
+    :data:`~pairvo.core.limits.CAMERA_HEIGHT_RANGE`, default None (the caller's rule); ``which`` says
+    which sequences it is for and what they get without it."""
+    parser.add_argument(
+        "--camera-height",
+        dest="camera_height_m",
+        type=guards.camera_height_m,
+        default=None,
+        metavar="M",
+        help=f"camera height above the road in metres, {CAMERA_HEIGHT_RANGE}, {which}; the model measures "
+        "steps in camera heights, so this sets the metres",
+    )
+
+
+#: what a sequence without a recorded camera height gets, as the help texts say it
+HEIGHT_DEFAULT_HELP = f"{DEFAULT_CAMERA_HEIGHT_M} m, KITTI's car"

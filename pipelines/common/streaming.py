@@ -41,7 +41,7 @@ def open_stream(
     backend: Backend | str | None = None,
     preset: str | os.PathLike | None = None,
     threads: int | None = 1,
-    camera_height: float | None = None,
+    camera_height_m: float | None = None,
     scale: float | None = None,
     clock: StageClock | None = None,
 ) -> Stream:
@@ -49,7 +49,7 @@ def open_stream(
     with ``backend``, ``preset``, ``threads``) and ``source`` (a reader or what
     :func:`~pairvo.pipelines.readers.open_input` takes) → a :class:`Stream`.
 
-    The camera matrix is checked; the camera height is ``camera_height``, else the source's own,
+    The camera matrix is checked; the camera height is ``camera_height_m``, else the source's own,
     else KITTI's (:func:`pairvo.core.limits.choose_camera_height`); frames are resized by ``scale``, else
     towards the model's training width (:meth:`VOModel.frame_scale`); ``threads`` sets OpenCV's
     (None: the process's settings stay); ``clock`` times the session's stages."""
@@ -57,7 +57,7 @@ def open_stream(
     reader = source if isinstance(source, SequenceReader) else open_input(source)
     K = reader.intrinsics
     check_camera_matrix(K.fx, K.fy, K.cx, K.cy, K.width, K.height, f"{reader.root} (its calibration)")
-    height = choose_camera_height(camera_height, reader.camera_height, reader.root)
+    height = choose_camera_height(camera_height_m, reader.camera_height_m, reader.root)
     used = vo.frame_scale(K.width, K.height, scale, reader.root)
     if not is_unit_scale(used):
         reader = ResizedReader(reader, used)

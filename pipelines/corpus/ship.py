@@ -84,7 +84,7 @@ def seed_results(results: dict, method: str, train: str) -> dict[str, dict]:
     return out
 
 
-def stream_real_clip(model_dir: Path, clip: Path, scale: float, camera_height: float) -> dict:
+def stream_real_clip(model_dir: Path, clip: Path, scale: float, camera_height_m: float) -> dict:
     """The real clip resized by ``scale`` and streamed through vo-infer's path
     (:class:`~pairvo.models.session.VOSession`, onnx backend, one thread; frames resized to the model's
     resolution by its own rule) → the report's figures against the clip's ground truth (drift anchored
@@ -98,7 +98,7 @@ def stream_real_clip(model_dir: Path, clip: Path, scale: float, camera_height: f
     if not is_unit_scale(scale):
         reader = ResizedReader(reader, scale)
     size = (reader.intrinsics.width, reader.intrinsics.height)
-    stream = open_stream(model_dir / "model.onnx", reader, "onnx", threads=1, camera_height=camera_height)
+    stream = open_stream(model_dir / "model.onnx", reader, "onnx", threads=1, camera_height_m=camera_height_m)
     for _ in stream.session.run(frames(stream.reader)):
         pass
     res = stream.session.close()
@@ -109,14 +109,14 @@ def stream_real_clip(model_dir: Path, clip: Path, scale: float, camera_height: f
     return {
         "input_size": list(size),
         "model_input_size": [reader.intrinsics.width, reader.intrinsics.height],
-        "camera_height_m": camera_height,
+        "camera_height_m": camera_height_m,
         **{k: scored.get(k) for k in ("drift_pct", "ate_se3_m", "speed_rmse_mps", "path_length_m")},
         "status": res.status,
     }
 
 
 def real_streams(
-    model_dir: Path, clips: dict[str, Path], scales: tuple[float, ...], camera_height: float, name: str
+    model_dir: Path, clips: dict[str, Path], scales: tuple[float, ...], camera_height_m: float, name: str
 ) -> dict[str, dict]:
     """:func:`stream_real_clip` of every real clip (``real.clips``: {set: folder}; one not there is
     left out) at every scale → the card's ``real_stream``: {"<set>/scale_<s>": figures}."""
@@ -126,7 +126,7 @@ def real_streams(
             continue
         for s in scales:
             key = f"{set_name}/scale_{s:g}"
-            real[key] = stream_real_clip(model_dir, Path(clip), s, camera_height)
+            real[key] = stream_real_clip(model_dir, Path(clip), s, camera_height_m)
             logger.info("%s on the real clip %s: drift %.2f %%", name, key, real[key]["drift_pct"])
     return real
 

@@ -160,7 +160,7 @@ def process_chunk(task: dict[str, Any]) -> dict[str, Any]:
     rows = []
     prior = _prior_before(reader, conf, detector, frames[0], task["a"]) if frames else None
     for prev, cur in zip(frames[:-1], frames[1:]):
-        res = match_pair(prev, cur, K, conf, job.split, reader.camera_height, prior=prior)
+        res = match_pair(prev, cur, K, conf, job.split, reader.camera_height_m, prior=prior)
         prior = res.evidence  # before any frame-size flag, as pairvo.features.pair.PairStream keeps it
         if prev.index in wrong_size or cur.index in wrong_size:
             res = flag_frame_size_mismatch(res)

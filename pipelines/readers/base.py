@@ -119,7 +119,7 @@ class SequenceReader(ABC):
         return None
 
     @property
-    def camera_height(self) -> float | None:
+    def camera_height_m(self) -> float | None:
         """The camera's height above the road in metres where the source knows it (rendered
         sequences), else None (real sources do not)."""
         return None
@@ -272,8 +272,8 @@ class ResizedReader(SequenceReader):
         return self.inner.speeds
 
     @property
-    def camera_height(self) -> float | None:
-        return self.inner.camera_height
+    def camera_height_m(self) -> float | None:
+        return self.inner.camera_height_m
 
     @property
     def intrinsics_from(self) -> str | None:

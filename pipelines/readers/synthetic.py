@@ -128,7 +128,7 @@ class SyntheticReader(KittiReader):
     gives what only a renderer knows, such as the camera's height above the road.
 
     ``scene.json`` is read once, at construction; a sequence without one reads like plain KITTI
-    (:attr:`camera_height` is then None).
+    (:attr:`camera_height_m` is then None).
     """
 
     kind = "synthetic"
@@ -147,7 +147,7 @@ class SyntheticReader(KittiReader):
         return [*super().input_files(), self.scene_path, *truth]
 
     @property
-    def camera_height(self) -> float | None:
+    def camera_height_m(self) -> float | None:
         """The sequence's drawn camera height (``camera_mount.height_m``); for sequences rendered
         before mounts were drawn, the fixed ``camera.height_m``; else None."""
         for section in ("camera_mount", "camera"):

@@ -15,7 +15,7 @@ photometry of a derived set is simulated on top of real daylight images. Two var
 The lighting is a photometric approximation, not a renderer. The day image / 255 stands in for
 the scene's albedo (sunlight shading and shadows included); the night radiance of a pixel is
 ``albedo × irradiance + emission`` in units where 1 is the day image's own white. Geometry
-comes from one assumption: a level road plane ``camera_height`` below the camera. A pixel below
+comes from one assumption: a level road plane ``camera_height_m`` below the camera. A pixel below
 the horizon (normalised ``y = (v − cy) / fy > 0``) is taken to lie on that plane at depth
 ``Z = h / y`` (capped at ``road_max``); a pixel above it is a surface ``above_horizon`` metres
 away; a band of about a degree blends the two, and walls, cars and trees below the horizon are
@@ -89,7 +89,7 @@ class NightEffect:
     black_level: float = 3.0  # grey levels subtracted before clipping
     # --- lighting: irradiance = ambient + headlights + lamps (× the day image's albedo)
     ambient: float = 1.0  # sky / ambient irradiance (1: the day image as it is)
-    camera_height: float = DEFAULT_CAMERA_HEIGHT_M  # the road plane below the camera
+    camera_height_m: float = DEFAULT_CAMERA_HEIGHT_M  # the road plane below the camera
     headlights: float = 0.0  # on-axis headlight irradiance at HEADLIGHT_REF_M (0: off)
     headlight_half_angle_deg: float = 22.0  # horizontal half-angle at half intensity
     headlight_vertical_half_angle_deg: float = 8.0  # vertical half-angle at half intensity
@@ -113,7 +113,7 @@ class NightEffect:
     def __post_init__(self):
         if self.lamp_side not in LAMP_SIDES:
             raise ValueError(f"lamp_side must be one of {LAMP_SIDES}, got {self.lamp_side!r}")
-        if self.camera_height <= 0 or self.lamp_spacing <= 0 or self.lamp_height <= 0:
+        if self.camera_height_m <= 0 or self.lamp_spacing <= 0 or self.lamp_height <= 0:
             raise ValueError("camera_height, lamp_spacing and lamp_height must be positive")
 
     # ------------------------------------------------------------ what it needs
@@ -143,7 +143,7 @@ class NightEffect:
         up to ``lamp_lookahead`` m beyond the last frame (the path is extended straight along
         the first / last frame's optical axis); each at ``lamp_offset`` m to the side (``right``
         is +x of the camera at that point) and ``lamp_height`` m above the road, which lies
-        ``camera_height`` below the camera.
+        ``camera_height_m`` below the camera.
         """
         P = np.asarray(poses, dtype=np.float64)
         P = P[np.isfinite(P.reshape(len(P), -1)).all(1)]
@@ -165,7 +165,7 @@ class NightEffect:
                 frac = (sk - s[i]) / max(s[i + 1] - s[i], 1e-12)
                 R, p = P[i, :3, :3], t[i] + frac * (t[i + 1] - t[i])
             side = {"right": 1.0, "left": -1.0}.get(self.lamp_side, 1.0 if k % 2 == 0 else -1.0)
-            offset = np.array([side * self.lamp_offset, self.camera_height - self.lamp_height, 0.0])
+            offset = np.array([side * self.lamp_offset, self.camera_height_m - self.lamp_height, 0.0])
             out.append(p + R @ offset)
         return np.asarray(out).reshape(-1, 3)
 
@@ -211,7 +211,7 @@ class NightEffect:
         x = ((np.arange(W, dtype=np.float64) - cx) / fx)[None, :]
         y = ((np.arange(H, dtype=np.float64) - cy) / fy)[:, None]
         x, y = np.broadcast_to(x, (H, W)), np.broadcast_to(y, (H, W))
-        h = self.camera_height
+        h = self.camera_height_m
         road = _smoothstep((y - HORIZON_EPS) / HORIZON_BAND)  # 0 above the horizon, 1 on the road
         z_road = np.minimum(h / np.maximum(y, HORIZON_EPS), self.road_max_m)
         ray = np.sqrt(1.0 + x * x + y * y)

@@ -24,7 +24,7 @@ class ScenePath:
     ``s`` (M,), ``p`` (M, 3) ground points, ``t`` (M, 3) horizontal unit tangents,
     ``r`` (M, 3) horizontal unit right vectors. ``s`` = 0 at the first camera frame.
 
-    The ground point of a pose is ``camera_height`` straight below it, or along ``normals`` (F, 3),
+    The ground point of a pose is ``camera_height_m`` straight below it, or along ``normals`` (F, 3),
     the road's down normal under each pose, where the trajectory gives them (a road profile: grade
     changes and banking). Then the road's height is exact between samples (linear in ``s``, not the
     nearest sample's) and ``bank`` (F,) radians tilts it across (+: the right side lower).
@@ -33,15 +33,15 @@ class ScenePath:
     def __init__(
         self,
         poses: np.ndarray,
-        camera_height: float,
+        camera_height_m: float,
         normals: np.ndarray | None = None,
         bank: np.ndarray | None = None,
     ):
         centres = poses[:, :3, 3]
         if normals is None:
-            ground = centres + np.array([0.0, camera_height, 0.0])
+            ground = centres + np.array([0.0, camera_height_m, 0.0])
         else:
-            ground = centres + camera_height * np.asarray(normals, dtype=np.float64)
+            ground = centres + camera_height_m * np.asarray(normals, dtype=np.float64)
         step = np.linalg.norm(np.diff(ground[:, [0, 2]], axis=0), axis=1)
         keep = np.concatenate([[True], step > 1e-6])
         ground = ground[keep]

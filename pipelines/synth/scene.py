@@ -62,7 +62,7 @@ class Scene:
         self,
         poses: np.ndarray,
         conf: SceneConfig,
-        camera_height: float,
+        camera_height_m: float,
         seed: int,
         fps: float,
         lamp_spacing: float = 0.0,
@@ -76,7 +76,7 @@ class Scene:
         self.conf = conf
         self.lamp_spacing, self.lamp_height = float(lamp_spacing), float(lamp_height)
         self.seed = int(seed)
-        self.path = ScenePath(poses, camera_height, road_normals, bank)
+        self.path = ScenePath(poses, camera_height_m, road_normals, bank)
         self.profile = RoadProfile.from_config(conf)
         self.roadside = Roadside(self.path, self.profile, conf, self.seed)
         self.duration = (len(poses) - 1) / fps

@@ -146,9 +146,9 @@ def test_scene_json_and_reader_record_the_mount(mounted_sequence):
     assert set(meta["camera_mount"]) == {"height_m", "pitch_deg", "roll_deg"}
     assert meta["camera"]["height_m"] == meta["camera_mount"]["height_m"]
     reader = open_sequence(f"synthetic:{seq}")
-    assert reader.camera_height == meta["camera_mount"]["height_m"]
-    assert ResizedReader(reader, 0.5).camera_height == meta["camera_mount"]["height_m"]
-    assert KittiReader(seq).camera_height is None
+    assert reader.camera_height_m == meta["camera_mount"]["height_m"]
+    assert ResizedReader(reader, 0.5).camera_height_m == meta["camera_mount"]["height_m"]
+    assert KittiReader(seq).camera_height_m is None
 
 
 def test_same_seed_same_mount_different_seeds_differ(tmp_path):

@@ -100,14 +100,20 @@ def _band_pass(image: np.ndarray, sigma: float, wide: float) -> np.ndarray:
     return fine - cv2.blur(fine, (box, box), borderType=cv2.BORDER_REFLECT_101) + np.float32(512.0)
 
 
-def _remap_points(image: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """Bilinear samples of ``image`` (H, W) float32 at pixel positions ``q`` (N, 2); −1 outside.
-    (cv2.remap needs maps under 32767 in each dimension: the points go in rows of 1024.)"""
-    n, width = len(q), 1024
-    rows = -(-n // width)
-    flat = np.full((rows * width, 2), -1e4, np.float32)
-    flat[:n] = q
-    grid = flat.reshape(rows, width, 2)
+#: points per row of the maps handed to cv2.remap, which needs maps under 32767 in each dimension
+REMAP_ROW = 1024
+
+
+def _point_maps(n: int) -> np.ndarray:
+    """A (rows, REMAP_ROW, 2) float32 buffer for ``n`` pixel positions, filled with a position far
+    outside any image (samples −1): :func:`_remap_points` reads the first ``n`` as they are written."""
+    rows = -(-n // REMAP_ROW)
+    return np.full((rows, REMAP_ROW, 2), -1e4, np.float32)
+
+
+def _remap_points(image: np.ndarray, grid: np.ndarray, n: int) -> np.ndarray:
+    """Bilinear samples (n,) of ``image`` (H, W) float32 at the first ``n`` pixel positions of the
+    :func:`_point_maps` buffer ``grid``; −1 outside the image."""
     out = cv2.remap(
         image, grid[..., 0], grid[..., 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=-1.0
     )
@@ -198,10 +204,17 @@ def photometric_road(
         """ZNCC cost (S, B) of the samples ``keep`` for the candidates ``log_k`` (S,) on ``image``."""
         k = np.exp(log_k).astype(np.float32)[:, None, None]
         ak, bk = a[keep], b[keep]
-        num, den = ak[None, :, :2] + k * bk[None, :, :2], ak[None, :, 2:] + k * bk[None, :, 2:]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            q = np.where(den > 1e-6, num / den, np.float32(-1e4))
-        v1 = _remap_points(image, q.reshape(-1, 2)).reshape(len(log_k), -1)
+        # frame 1's positions written straight into the maps cv2.remap reads; a + k·b, then the
+        # division where the point is in front of the camera (elsewhere the buffer's far position)
+        num = k * bk[None, :, :2]
+        num += ak[None, :, :2]
+        den = k * bk[None, :, 2:]
+        den += ak[None, :, 2:]
+        n = num.shape[0] * num.shape[1]
+        grid = _point_maps(n)
+        q = grid.reshape(-1, 2)[:n].reshape(num.shape)
+        np.divide(num, den, out=q, where=den > 1e-6)
+        v1 = _remap_points(image, grid, n).reshape(len(log_k), -1)
         return _bin_costs(v0[keep], v1.astype(np.float64), cell[keep], N_BINS, min_pixels)
 
     if centre is None or not (np.isfinite(centre) and centre > 0):

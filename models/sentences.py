@@ -197,17 +197,29 @@ def sentence_tensors(
     return tokens, mask, pair_features(cols, road)
 
 
-def _typed(values, field) -> np.ndarray:
-    """Values cast as the Parquet schema stores them (so both paths see the same numbers)."""
+def _storage(field) -> tuple[object, bool]:
+    """A Parquet field's numpy dtype as pandas reads it back, and whether it is a float."""
     dtype = field.type.to_pandas_dtype()
+    return dtype, dtype is not object and np.issubdtype(np.dtype(dtype), np.floating)
+
+
+#: each column's storage, looked up once (streaming converts every pair's ~80 columns)
+_MATCH_STORAGE = {c: _storage(MATCHES.field(c)) for c in MATCH_COLUMNS}
+_PAIR_STORAGE = {f.name: _storage(f) for f in PAIRS}
+
+
+def _typed(values, storage: tuple[object, bool]) -> np.ndarray:
+    """Values cast as the Parquet schema stores them (so both paths see the same numbers);
+    ``storage``: the column's :func:`_storage`."""
+    dtype, floating = storage
     if isinstance(values, np.ndarray) and values.dtype != object and dtype is not object:
         return values.astype(dtype)
     if dtype is object:
         return np.asarray(values, dtype=object)
-    if np.issubdtype(np.dtype(dtype), np.floating) or any(v is None for v in values):
+    if floating or any(v is None for v in values):
         # a null integer reads back from Parquet as a float NaN: the same here
         return np.asarray([np.nan if v is None else v for v in values], dtype=np.float64).astype(
-            dtype if np.issubdtype(np.dtype(dtype), np.floating) else np.float64
+            dtype if floating else np.float64
         )
     return np.asarray(values).astype(dtype)
 
@@ -219,7 +231,7 @@ def pair_tensors(result, tokens_per_pair: int, tracker: RoadTracker) -> tuple[np
     ``tracker`` carries the road cue's state from pair to pair (one per stream, started empty).
     This is what streaming inference calls; :func:`pairvo.models.data.load_sequence` is the offline twin.
     """
-    m = {c: _typed(result.matches[c], MATCHES.field(c)) for c in MATCH_COLUMNS}
-    row = {f.name: _typed([result.row.get(f.name)], f) for f in PAIRS}
+    m = {c: _typed(result.matches[c], _MATCH_STORAGE[c]) for c in MATCH_COLUMNS}
+    row = {name: _typed([result.row.get(name)], storage) for name, storage in _PAIR_STORAGE.items()}
     tokens, mask, pairs = sentence_tensors(m, row, np.zeros(len(m["pair"]), np.int64), tokens_per_pair, tracker)
     return tokens[0], mask[0], pairs[0]

@@ -6,6 +6,7 @@ from __future__ import annotations
 import fcntl
 import os
 import shutil
+import socket
 import subprocess
 import sys
 from pathlib import Path
@@ -137,6 +138,7 @@ def test_view_is_the_same_stream_sent_to_a_spawned_viewer(orb_run, frames, tmp_p
     import rerun as rr
 
     spawned, live = [], tmp_path / "live.rrd"
+    monkeypatch.setenv("DISPLAY", ":0")  # the spawn is faked; without a display --view stops first
     monkeypatch.setattr(rr, "spawn", lambda **kw: spawned.append(kw))
     monkeypatch.setattr(rr, "GrpcSink", lambda url: rr.FileSink(live))
     res = infer(orb_run, folder_reader(frames), tmp_path / "t.txt", progress=False, max_frames=3, view=True)
@@ -146,12 +148,37 @@ def test_view_is_the_same_stream_sent_to_a_spawned_viewer(orb_run, frames, tmp_p
     assert res.n_poses == 3
 
 
+def test_view_without_a_screen_or_a_listening_viewer_says_to_record(orb_run, frames, tmp_path, monkeypatch, capsys):
+    """On a headless Linux box with no viewer listening, --view stops at once with one line that
+    says to record instead (the spawned viewer would fail to open a window and the run would talk
+    to nobody); nothing is written."""
+    import rerun as rr
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    monkeypatch.setattr(sys, "platform", "linux")
+    monkeypatch.setattr(viewer, "VIEWER_PORT", _free_port())
+    monkeypatch.setattr(rr, "spawn", lambda **kw: pytest.fail("a viewer was spawned"))
+    out = tmp_path / "traj.txt"
+    rc = cli(["--model", str(orb_run), "--input", str(frames), *INTRINSICS, "--out", str(out), "--view"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "no screen here" in err[0] and "--view-save" in err[0], err
+    assert not out.exists() and not (tmp_path / "traj.txt.partial").exists()
+
+
+def _free_port() -> int:
+    """A TCP port nothing listens on (bound and released at once)."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
 def test_a_viewer_that_cannot_start_is_one_line(orb_run, frames, tmp_path, monkeypatch, capsys):
     import rerun as rr
 
     def no_viewer(**kw):
         raise RuntimeError("Failed to find Rerun Viewer executable in PATH.\n\n    You can install …")
 
+    monkeypatch.setenv("DISPLAY", ":0")  # a screen, but no viewer executable
     monkeypatch.setattr(rr, "spawn", no_viewer)
     out = tmp_path / "t.txt"
     rc = cli(["--model", str(orb_run), "--input", str(frames), *INTRINSICS, "--out", str(out), "--view"])

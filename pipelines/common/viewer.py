@@ -31,6 +31,7 @@ import importlib
 import logging
 import os
 import shutil
+import socket
 import sys
 import uuid
 from collections.abc import Iterator
@@ -63,6 +64,8 @@ JPEG_QUALITY = 90
 INLIER_RGB = (40, 200, 60)
 REJECTED_RGB = (230, 50, 40)
 PATH_RGB = (60, 140, 255)
+#: the port a spawned viewer listens on (rerun's default)
+VIEWER_PORT = 9876
 #: how long closing waits for a spawned viewer to take the last frames (s); a file sink is waited for fully
 VIEWER_FLUSH_S = 30.0
 
@@ -251,7 +254,13 @@ def open_viewer(
     partial = None if path is None else guards.partial_path(path)
     sinks: list[Any] = []
     if spawn:
-        port = 9876  # rerun's default: a viewer already open there is reused
+        port = VIEWER_PORT  # rerun's default: a viewer already open there is reused
+        if not _can_show(port):
+            raise ConfigError(
+                f"--view: no screen here (DISPLAY and WAYLAND_DISPLAY are unset) and no Rerun viewer is listening "
+                f"on port {port}; write the recording with --view-save PATH and open it with: rerun PATH "
+                f"(or forward a viewer's port {port} to this machine)"
+            )
         try:
             rr.spawn(port=port, connect=False, executable_path=_viewer_executable(), recording=rec)
         except RuntimeError as exc:  # no viewer executable, or it could not start
@@ -294,6 +303,17 @@ def open_viewer(
     finally:
         if fd is not None:
             os.close(fd)  # releases the lock, after the rename
+
+
+def _can_show(port: int) -> bool:
+    """Whether a spawned viewer could show anything: a viewer already listens on ``port`` (on this
+    machine, or forwarded to it), or this is not a Linux box without a display (where the viewer
+    would start, fail to open a window and leave the run talking to nobody)."""
+    if not sys.platform.startswith("linux") or os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"):
+        return True
+    with contextlib.suppress(OSError), socket.create_connection(("127.0.0.1", port), timeout=0.2):
+        return True
+    return False
 
 
 def _viewer_executable() -> str | None:

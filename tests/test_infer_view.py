@@ -153,6 +153,7 @@ def test_view_without_a_screen_or_a_listening_viewer_says_to_record(orb_run, fra
     says to record instead (the spawned viewer would fail to open a window and the run would talk
     to nobody); nothing is written."""
     import rerun as rr
+
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     monkeypatch.setattr(sys, "platform", "linux")

@@ -9,6 +9,8 @@ construction both the Parquet loader (:func:`pairvo.models.data.load_sequence`) 
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from pairvo.core.geometry import rotvec_to_matrix
@@ -197,7 +199,7 @@ def sentence_tensors(
     return tokens, mask, pair_features(cols, road)
 
 
-def _storage(field) -> tuple[object, bool]:
+def _storage(field) -> tuple[Any, bool]:
     """A Parquet field's numpy dtype as pandas reads it back, and whether it is a float."""
     dtype = field.type.to_pandas_dtype()
     return dtype, dtype is not object and np.issubdtype(np.dtype(dtype), np.floating)
@@ -208,7 +210,7 @@ _MATCH_STORAGE = {c: _storage(MATCHES.field(c)) for c in MATCH_COLUMNS}
 _PAIR_STORAGE = {f.name: _storage(f) for f in PAIRS}
 
 
-def _typed(values, storage: tuple[object, bool]) -> np.ndarray:
+def _typed(values, storage: tuple[Any, bool]) -> np.ndarray:
     """Values cast as the Parquet schema stores them (so both paths see the same numbers);
     ``storage``: the column's :func:`_storage`."""
     dtype, floating = storage

@@ -43,7 +43,6 @@ import numpy as np
 from tqdm import tqdm
 
 from pairvo.core.atomic import atomic_write_text
-from pairvo.core.errors import InputError
 from pairvo.core.limits import HEIGHT_ORIGIN_NOTES
 from pairvo.core.metrics import finite_json
 from pairvo.core.timing import StageClock
@@ -156,19 +155,10 @@ def infer_outputs(out: str | os.PathLike) -> list[guards.Output]:
     ]
 
 
-def view_outputs(out: str | os.PathLike, view_save: str | os.PathLike | None) -> list[guards.Output]:
-    """The files ``--view-save`` writes (none without it): the recording and its ``.partial``.
-    InputError when one is also a file of the trajectory ``out`` (:func:`infer_outputs`)."""
-    if view_save is None:
-        return []
-    outputs = viewer_lib.recording_outputs(view_save)
-    for mine in outputs:
-        for theirs in infer_outputs(out):
-            if os.path.abspath(mine.path) == os.path.abspath(theirs.path):
-                raise InputError(
-                    mine.path, f"{mine.option} is also {theirs.option}: give the recording its own path (e.g. run.rrd)"
-                )
-    return outputs
+def view_outputs(view_save: str | os.PathLike | None) -> list[guards.Output]:
+    """The files ``--view-save`` writes (none without it): the recording and its ``.partial``
+    (:func:`guards.check_outputs` refuses one that is also a file of the trajectory)."""
+    return [] if view_save is None else viewer_lib.recording_outputs(view_save)
 
 
 def write_run_record(res: InferResult, model: Any = None) -> Path:
@@ -238,7 +228,7 @@ def infer(
     n = len(reader) if max_frames is None else min(len(reader), int(max_frames))
     out = Path(out)
     guards.check_outputs(
-        [*infer_outputs(out), *view_outputs(out, view_save)], [*reader.input_files(), *guards.model_files(vo.path)]
+        [*infer_outputs(out), *view_outputs(view_save)], [*reader.input_files(), *guards.model_files(vo.path)]
     )
     out.parent.mkdir(parents=True, exist_ok=True)
     show = sys.stderr.isatty() if progress is None else progress
@@ -497,7 +487,7 @@ def _main(args: argparse.Namespace) -> int:
         viewer_lib.require_rerun("--view" if args.view else "--view-save")
     input_path = split_source(args.input)[1]
     guards.check_outputs(
-        [*infer_outputs(args.out), *view_outputs(args.out, args.view_save)],
+        [*infer_outputs(args.out), *view_outputs(args.view_save)],
         [input_path, *guards.model_files(args.model), args.calib, args.times],
     )
     reader = open_input(args.input, **input_options(args))  # the options' camera matrix is checked there

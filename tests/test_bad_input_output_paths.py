@@ -533,3 +533,14 @@ def test_no_output_option_of_any_command_changes_an_input_a_model_or_a_special_f
     for side in ("/dev/null.json", "/dev/null.partial"):
         assert not os.path.lexists(side)
     shutil.rmtree(tmp_path, ignore_errors=True)
+
+
+def test_two_outputs_of_one_command_at_one_path_are_refused(tmp_path):
+    """Any command's outputs, not only vo-infer's: the second option naming a file another option
+    already writes is refused before anything is written (relative and absolute spellings alike)."""
+    first = guards.Output(tmp_path / "run.txt", "--out")
+    again = guards.Output(Path(os.path.relpath(tmp_path / "run.txt")), "--plot")
+    with pytest.raises(InputError, match=r"--plot is also --out: give each output its own path"):
+        guards.check_outputs([first, again])
+    guards.check_outputs([first, guards.Output(tmp_path / "run.png", "--plot")])  # apart: fine
+    assert not any(tmp_path.iterdir())

@@ -256,10 +256,18 @@ def check_output_path(path: str | os.PathLike, option: str = "--out", folder: bo
 
 
 def check_outputs(outputs: Iterable[Output], inputs: Iterable[str | os.PathLike | None] = ()) -> None:
-    """Refuse up front every output of a command that is one of its ``inputs`` or that it cannot
-    write safely (:func:`check_output_path`); a command lists all it writes, side files included."""
+    """Refuse up front every output of a command that is one of its ``inputs``, that is another of
+    its outputs (two options naming one file: the second write would replace the first), or that it
+    cannot write safely (:func:`check_output_path`); a command lists all it writes, side files included."""
     inputs = list(inputs)
+    seen: dict[str, Output] = {}
     for out in outputs:
+        here = os.path.abspath(out.path)
+        if here in seen:
+            raise InputError(
+                out.path, f"{out.option} is also {seen[here].option}: give each output its own path (e.g. run.rrd)"
+            )
+        seen[here] = out
         refuse_output_among_inputs(out.path, inputs, out.option)
         check_output_path(out.path, out.option, out.folder)
 

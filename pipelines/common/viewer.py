@@ -45,7 +45,7 @@ import numpy as np
 from pairvo.core import atomic
 from pairvo.core.errors import ConfigError
 from pairvo.features.pair import PairResult
-from pairvo.features.schema import PairStatus
+from pairvo.models.motion_rules import UNSUPPORTED
 from pairvo.models.session import FAILED, PoseStep, VOSession
 from pairvo.pipelines.common import guards
 
@@ -69,8 +69,6 @@ VIEWER_PORT = 9876
 #: how long closing waits for a spawned viewer to take the last frames (s); a file sink is waited for fully
 VIEWER_FLUSH_S = 30.0
 
-#: pair statuses logged as warnings: the geometry failed, or a frame of the pair was not used
-FLAGGED = (*FAILED, PairStatus.UNREADABLE_FRAME, PairStatus.FRAME_SIZE_MISMATCH)
 
 #: entity paths, as the tests read them back
 IMAGE = "world/camera/image"
@@ -175,9 +173,8 @@ class RerunViewer:
             if dt > 0:  # repeated timestamps give no speed
                 rec.log(SPEED, rr.Scalars(float(np.linalg.norm(step.motion[:3])) / dt))
         if step.status is not None:
-            rec.log(
-                STATUS, rr.TextLog(self._status_line(step, pair), level="WARN" if step.status in FLAGGED else "INFO")
-            )
+            level = "WARN" if step.status in UNSUPPORTED else "INFO"  # flagged: its step is the decaying rule's
+            rec.log(STATUS, rr.TextLog(self._status_line(step, pair), level=level))
         for issue in step.issues:
             if issue.kind not in {s.value for s in FAILED}:  # a failed pair's own line is the status above
                 rec.log(STATUS, rr.TextLog(f"frame {issue.index}: {issue.kind}: {issue.message}", level="WARN"))

@@ -8,6 +8,7 @@ and the reasons for their values are in ``features/README.md``.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,8 +32,52 @@ class DensityPeaks:
 
 
 def _pair_dist(X: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Euclidean distances (P,) of the row pairs X[a], X[b] (one formula everywhere: exact ties)."""
-    return np.sqrt(np.square(X[a] - X[b]).sum(1))
+    """Euclidean distances (P,) of the row pairs X[a], X[b] (one formula everywhere: exact ties).
+
+    Column by column, the squares added in column order: the same sum, bit for bit, as numpy's
+    row sum of fewer than 8 terms, at a quarter of its cost."""
+    if X.shape[1] >= 8:  # numpy sums 8 or more terms pairwise
+        return np.sqrt(np.square(X[a] - X[b]).sum(1))
+    total = np.zeros(len(a))
+    for c in range(X.shape[1]):
+        column = X[:, c]
+        d = column[a] - column[b]
+        d *= d
+        total += d
+    return np.sqrt(total)
+
+
+#: below this many pairs every pair is measured: the radius search costs more than it saves
+ALL_PAIRS_BELOW = 20_000
+#: the radius search's growth per round (its pairs grow about RADIUS_GROWTH ** D times)
+RADIUS_GROWTH = 1.5
+#: the neighbours searched first for a point with no denser point within the radius
+NEAREST_SCAN = 16
+
+
+def _close_pairs(X: np.ndarray, m: int) -> tuple[np.ndarray, np.ndarray, float, cKDTree | None]:
+    """Pairs (P, 2) of rows of X (N, D) closer than a radius r, their distances (P,) and r
+    (inf: every pair) and the k-d tree searched (None: every pair), with more than ``m`` pairs, so the (m+1)-th smallest pair distance of all
+    pairs is among them. r starts at the guess of points spread evenly over X's bounding box and
+    grows until the pairs suffice (it ends at X's diameter, where every pair is in)."""
+    n, dim = X.shape
+    if n * (n - 1) // 2 < ALL_PAIRS_BELOW:
+        pairs = np.stack(np.triu_indices(n, 1), 1)
+        return pairs, _pair_dist(X, pairs[:, 0], pairs[:, 1]), np.inf, None
+    tree = cKDTree(X)
+    # the radius holding m + 1 pairs were the central 80 % of the points spread evenly in a box:
+    # low for clustered points (the loop grows it, and short radii are cheap), never an outlier's
+    lo, hi = np.percentile(X, [10.0, 90.0], axis=0)
+    box = np.prod(np.maximum((hi - lo) / 0.8, 1e-12))
+    ball = np.pi ** (dim / 2) / math.gamma(dim / 2 + 1)  # the unit ball's volume
+    r = max(float(2.0 * (m + 1) * box / (ball * n * n)) ** (1.0 / dim), 1e-12)
+    while True:
+        pairs = tree.query_pairs(r, output_type="ndarray")
+        d = _pair_dist(X, pairs[:, 0], pairs[:, 1])
+        # the cut-off well inside r: a pair the tree left out at r (its own rounding) is longer
+        if len(d) > m and float(np.partition(d, m)[m]) < r * (1 - 1e-9):
+            return pairs, d, r, tree
+        r *= RADIUS_GROWTH
 
 
 def density_peaks(
@@ -42,7 +87,7 @@ def density_peaks(
     center_rho_quantile: float = 0.5,
     isolated_rho: float = 0.5,
 ) -> DensityPeaks:
-    """Rodriguez & Laio (2014) clustering of X (N, D), in O(N log N + q·N²) with a k-d tree.
+    """Rodriguez & Laio (2014) clustering of X (N, D), in about O(N log N + q·N²) with a k-d tree.
 
     d_c = the ``dc_quantile`` quantile of the N(N−1)/2 pairwise distances (exact order statistic);
     ρ_i = #{j ≠ i : d_ij ≤ d_c} (R&L's cut-off kernel: with q = 2 % a point has 0.02·N
@@ -53,9 +98,9 @@ def density_peaks(
     denser point. Halo: ρ below its cluster's border density (the highest mean ρ of two points
     of different clusters closer than d_c). Deterministic.
 
-    Only the pairs closer than d_c are enumerated (query_pairs); δ comes from the k nearest
-    neighbours, with an exact scan over the denser points for the few points (local maxima)
-    whose k neighbours hold no denser one. Same result as the O(N²) definition (tested)."""
+    Only the pairs closer than a radius r ≥ d_c are enumerated (:func:`_close_pairs`); δ comes
+    from them, with an exact scan over the denser points for the few points (local maxima) with
+    no denser point within r. Same result as the O(N²) definition (tested)."""
     X = np.ascontiguousarray(X, np.float64)
     n = len(X)
     if n == 0:
@@ -63,45 +108,55 @@ def density_peaks(
         return DensityPeaks(np.zeros(0, np.int32), z, z, np.zeros(0, bool), 0.0)
     if n == 1:
         return DensityPeaks(np.zeros(1, np.int32), np.zeros(1), np.zeros(1), np.zeros(1, bool), 1.0)
-    tree = cKDTree(X)
-    m = int(dc_quantile * (n * n - n - 1)) // 2  # index into the sorted unique pair distances
-    k = min(n - 1, max(16, int(1.5 * dc_quantile * n) + 2))
-    _, nn = tree.query(X, k=k + 1)  # includes the point itself (never "denser" than itself)
-    rows = np.repeat(np.arange(n), nn.shape[1])
-    cols = nn.ravel()
-    okp = rows < cols
-    dk = _pair_dist(X, rows[okp], cols[okp])
-    # the m-th smallest of a subset of the pairs bounds the m-th smallest of all pairs from above
-    if len(dk) > m:
-        r_up = float(np.partition(dk, m)[m]) * (1 + 1e-9) + 1e-300
-        pairs = tree.query_pairs(r_up, output_type="ndarray")
-    else:
-        pairs = np.stack(np.triu_indices(n, 1), 1)
+    m = int(dc_quantile * (n * n - n - 1)) // 2  # index into the sorted pair distances
+    pairs, pd_, radius, tree = _close_pairs(X, m)
     pa_, pb_ = pairs[:, 0], pairs[:, 1]
-    pd_ = _pair_dist(X, pa_, pb_)
     dc = max(float(np.partition(pd_, m)[m]), 1e-9)
     close = pd_ <= dc
     rho = (np.bincount(pa_[close], minlength=n) + np.bincount(pb_[close], minlength=n)).astype(np.float64)
     order = np.lexsort((np.arange(n), -rho))  # decreasing density, ties by index
     rank = np.empty(n, np.int64)
     rank[order] = np.arange(n)
-    # δ from the k neighbours: the closest one of lower rank, ties in distance by rank
-    dnn = np.sqrt(np.square(X[nn] - X[:, None, :]).sum(-1))
-    denser = rank[nn] < rank[:, None]
-    key = np.where(denser, dnn, np.inf)
-    best_d = key.min(1)
-    cand_rank = np.where(denser & (key == best_d[:, None]), rank[nn], n)
-    nneigh = order[np.minimum(cand_rank.min(1), n - 1)]
+    # δ from the pairs within r: each point's closest denser partner, ties in distance by rank
+    a_denser = rank[pa_] < rank[pb_]
+    lower, upper = np.where(a_denser, pb_, pa_), np.where(a_denser, pa_, pb_)  # less dense, denser
+    by_point = np.argsort(lower, kind="stable")
+    lower, d_sorted, upper_rank = lower[by_point], pd_[by_point], rank[upper[by_point]]
+    starts = np.searchsorted(lower, np.arange(n))
+    has = np.zeros(n, bool)
+    has[lower] = True
+    best_d = np.full(n, np.inf)
+    nneigh = np.zeros(n, np.int64)
+    if len(lower):
+        group = starts[has]
+        best_d[has] = np.minimum.reduceat(d_sorted, group)
+        tied_rank = np.where(d_sorted == best_d[lower], upper_rank, n)
+        nneigh[has] = order[np.minimum.reduceat(tied_rank, group)]
     delta = best_d.copy()
-    # points whose k neighbours hold no denser one, or whose best one ties the k-th distance
-    # (a point outside the list could tie it): exact scan over all denser points
-    unsure = ~np.isfinite(best_d) | ((best_d >= dnn.max(1)) & (nn.shape[1] < n))
+    # points with no denser point within r, or whose closest one is at r (one outside could tie
+    # it): exact scan over all denser points
+    unsure = ~(best_d < radius * (1 - 1e-9))
     unsure[order[0]] = False
-    for i in np.nonzero(unsure)[0]:
-        cand = order[: rank[i]]
-        d = _pair_dist(X, np.full(len(cand), i), cand)
-        j = int(np.argmin(d))  # first minimum = lowest rank
-        delta[i], nneigh[i] = d[j], cand[j]
+    scan = np.nonzero(unsure)[0]
+    if len(scan) and tree is not None:
+        # first their k nearest neighbours; a denser one well inside the k-th distance is the answer
+        k = min(n, NEAREST_SCAN)
+        nn = tree.query(X[scan], k=k)[1]
+        dnn = _pair_dist(X, np.repeat(scan, k), nn.ravel()).reshape(len(scan), k)
+        key = np.where(rank[nn] < rank[scan][:, None], dnn, np.inf)
+        near = key.min(1)
+        cand_rank = np.where(key == near[:, None], rank[nn], n).min(1)
+        found = near < dnn.max(1) * (1 - 1e-9)
+        delta[scan[found]], nneigh[scan[found]] = near[found], order[cand_rank[found]]
+        scan = scan[~found]
+    if len(scan):
+        # the rest (mostly the clusters' densest points: few are denser) against the denser points
+        # in rank order, the less dense masked off; argmin takes the first minimum = the lowest rank
+        r = int(rank[scan].max())
+        d = _pair_dist(X, np.repeat(scan, r), np.tile(order[:r], len(scan))).reshape(len(scan), r)
+        d[np.arange(r)[None, :] >= rank[scan][:, None]] = np.inf
+        j = np.argmin(d, 1)
+        delta[scan], nneigh[scan] = d[np.arange(len(scan)), j], order[j]
     top = order[0]
     delta[top] = float(_pair_dist(X, np.full(n, top), np.arange(n)).max())
     nneigh[top] = top
@@ -110,14 +165,20 @@ def density_peaks(
     center = high_delta & dense
     center[top] = True
     isolated = high_delta & (rho < isolated_rho) & ~center
-    labels = np.full(n, -1, np.int32)
-    next_label = 0
-    for i in order:  # decreasing density: parents are labelled first
-        if center[i]:
-            labels[i] = next_label
-            next_label += 1
-        elif not isolated[i]:
-            labels[i] = labels[nneigh[i]]
+    # every other point takes its nearest denser point's label: follow nneigh (always denser, so
+    # every chain ends) to a centre or an isolated point by pointer doubling; centres are
+    # numbered in decreasing density
+    root = np.where(center | isolated, np.arange(n), nneigh)
+    while True:
+        up = root[root]
+        if np.array_equal(up, root):
+            break
+        root = up
+    ranked_centres = order[center[order]]
+    centre_label = np.full(n, -1, np.int32)
+    centre_label[ranked_centres] = np.arange(len(ranked_centres), dtype=np.int32)
+    labels = centre_label[root]
+    next_label = len(ranked_centres)
     halo = np.zeros(n, bool)
     if next_label > 1:
         a, b = pa_[pd_ < dc], pb_[pd_ < dc]

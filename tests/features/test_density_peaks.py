@@ -46,6 +46,17 @@ def reference_density_peaks(X, dc_quantile, center_delta, center_rho_quantile, i
     return labels, rho, delta, halo, dc
 
 
+def _assert_same_as_reference(X, params):
+    dp = density_peaks(X, *params)
+    labels, rho, delta, halo, dc = reference_density_peaks(X, *params)
+    assert dp.dc == dc
+    assert np.array_equal(dp.rho, rho)
+    assert np.array_equal(dp.labels, labels)
+    assert np.allclose(dp.delta, delta, rtol=0, atol=1e-12)
+    assert np.array_equal(dp.halo, halo)
+    return dp
+
+
 @pytest.mark.parametrize("seed,n,dim", [(0, 150, 2), (1, 300, 3), (2, 400, 2), (3, 60, 3), (4, 250, 3)])
 def test_same_clustering_as_the_quadratic_definition(seed, n, dim):
     rng = np.random.default_rng(seed)
@@ -59,11 +70,29 @@ def test_same_clustering_as_the_quadratic_definition(seed, n, dim):
     )  # clusters + scattered outliers
     X[5] = X[6]  # an exact duplicate point
     params = (0.02, 5.0, 0.5, 0.1) if seed % 2 else (0.03, 2.0, 0.5, 0.5)
-    dp = density_peaks(X, *params)
-    labels, rho, delta, halo, dc = reference_density_peaks(X, *params)
-    assert dp.dc == dc
-    assert np.array_equal(dp.rho, rho)
-    assert np.array_equal(dp.labels, labels)
-    assert np.allclose(dp.delta, delta, rtol=0, atol=1e-12)
-    assert np.array_equal(dp.halo, halo)
-    assert dp.n_clusters >= 1 and (dp.labels == -1).any() == (labels == -1).any()
+    dp = _assert_same_as_reference(X, params)
+    assert dp.n_clusters >= 1
+
+
+@pytest.mark.parametrize(
+    "case",
+    [
+        "lattice",  # many exactly equal distances: every tie rule is exercised
+        "collinear",  # zero extent in two of three dimensions: the radius search starts far too small
+        "identical",  # every distance 0
+        "two_far_blobs",  # the clusters' densest points have their denser point far away
+    ],
+)
+def test_same_clustering_as_the_quadratic_definition_on_awkward_sets(case):
+    rng = np.random.default_rng(7)
+    if case == "lattice":
+        X = np.stack(np.meshgrid(np.arange(21.0), np.arange(12.0)), -1).reshape(-1, 2)
+        X = np.concatenate([X, X[:30] + 0.5])
+    elif case == "collinear":
+        X = np.c_[rng.normal(0, 1, 260), np.zeros(260), np.zeros(260)]
+    elif case == "identical":
+        X = np.ones((230, 3))
+    else:
+        X = np.concatenate([rng.normal(0, 0.3, (150, 3)), rng.normal(40, 0.3, (120, 3))])
+    for params in ((0.02, 5.0, 0.5, 0.1), (0.03, 2.0, 0.5, 0.5)):
+        _assert_same_as_reference(X, params)

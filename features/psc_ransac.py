@@ -60,6 +60,7 @@ from .two_view import (
     eight_point_design,
     essential_from_normal,
     essential_pose,
+    essential_poses,
     essential_ransac,
     fit_essential,
     fit_rotation,
@@ -239,15 +240,18 @@ def select_model(
     prior_t = prior.t if prior is not None and prior.model is TwoViewModel.ESSENTIAL else None
     fit = raw_fit = None
     if found is not None:
-        raw_fit = essential_pose(found[0], found[1], u0, u1, K)  # the evidence: no prior
-        chosen, guided = found, False
+        # the evidence (no prior) and RANSAC's E under the prior, from one triangulation
+        raw_fit, fit = essential_poses(
+            found[0], found[1], u0, u1, K, (None, prior_t), prior_margin=conf.prior_count_margin
+        )
         if prior_t is not None and prior is not None and prior.R is not None:
             chosen, guided = _prior_guided_essential(u0, u1, K, conf, seed, found, prior)
-        fit = essential_pose(chosen[0], chosen[1], u0, u1, K, prior_t=prior_t, prior_margin=conf.prior_count_margin)
-        if fit is not None and guided:
-            fit = dataclasses.replace(fit, dir_prior=True)
-        elif guided:  # the guided E has no pose: RANSAC's
-            fit = essential_pose(found[0], found[1], u0, u1, K, prior_t=prior_t, prior_margin=conf.prior_count_margin)
+            if guided:  # the guided E's pose, when it has one (else RANSAC's)
+                guided_fit = essential_pose(
+                    chosen[0], chosen[1], u0, u1, K, prior_t=prior_t, prior_margin=conf.prior_count_margin
+                )
+                if guided_fit is not None:
+                    fit = dataclasses.replace(guided_fit, dir_prior=True)
     score = float("nan")
     if found is not None and rot is not None:
         Ki = np.linalg.inv(K)

@@ -68,27 +68,30 @@ def triangulate_depths(R: np.ndarray, t: np.ndarray, x0: np.ndarray, x1: np.ndar
     return np.clip(z0, -1e12, 1e12), np.clip(z1, -1e12, 1e12)
 
 
-def _pose_from_essential(
-    E: np.ndarray,
-    x0: np.ndarray,
-    x1: np.ndarray,
-    max_dist: float = 50.0,
-    prior_t: np.ndarray | None = None,
-    prior_margin: float = 0.2,
-) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool]:
-    """(count, R, t, R_by_count, t_by_count, prior_used) of the decomposition of E (3, 3) chosen for the inlier
-    matches x0, x1 (N, 2, normalised). The count of a decomposition: the matches in front of both
-    cameras, closer than ``max_dist`` baselines (farther points say nothing about the sign:
-    OpenCV's recoverPose uses the same 50). Without ``prior_t`` the highest count wins; with it
-    (3,) unit, the previous pair's direction), the decomposition whose t is closest to it wins
-    among those within ``prior_margin`` (a fraction) of the highest count. ``R_by_count``,
-    ``t_by_count``: the highest count's, whatever the prior; ``prior_used``: the prior changed the choice."""
+Decomposition = tuple[int, np.ndarray, np.ndarray]  # (count, R (3, 3), t (3,)) of one of E's four poses
+
+
+def _decompositions(E: np.ndarray, x0: np.ndarray, x1: np.ndarray, max_dist: float = 50.0) -> list[Decomposition]:
+    """E's (3, 3) four decompositions (R, ±t) with their counts for the matches x0, x1 (N, 2,
+    normalised): the matches in front of both cameras, closer than ``max_dist`` baselines
+    (farther points say nothing about the sign: OpenCV's recoverPose uses the same 50)."""
     R1, R2, t = cv2.decomposeEssentialMat(E)
     t = t.ravel()
     hyps = []
     for R, tt in ((R1, t), (R1, -t), (R2, t), (R2, -t)):
         z0, z1 = triangulate_depths(R, tt, x0, x1)
         hyps.append((int(((z0 > 0) & (z1 > 0) & (z0 < max_dist) & (z1 < max_dist)).sum()), R, tt))
+    return hyps
+
+
+def _choose_decomposition(
+    hyps: list[Decomposition], prior_t: np.ndarray | None = None, prior_margin: float = 0.2
+) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool]:
+    """(count, R, t, R_by_count, t_by_count, prior_used) of the decomposition chosen among
+    :func:`_decompositions`' ``hyps``. Without ``prior_t`` the highest count wins; with it ((3,)
+    unit, the previous pair's direction), the decomposition whose t is closest to it wins among
+    those within ``prior_margin`` (a fraction) of the highest count. ``R_by_count``,
+    ``t_by_count``: the highest count's, whatever the prior; ``prior_used``: the prior changed the choice."""
     best = max(range(4), key=lambda i: (hyps[i][0], -i))  # first of equal counts, as before
     chosen = best
     if prior_t is not None:
@@ -98,6 +101,19 @@ def _pose_from_essential(
             chosen = max(near, key=lambda i: (float(hyps[i][2] @ prior_t), hyps[i][0], -i))
     count, R, tt = hyps[chosen]
     return count, R, tt, hyps[best][1], hyps[best][2], chosen != best
+
+
+def _pose_from_essential(
+    E: np.ndarray,
+    x0: np.ndarray,
+    x1: np.ndarray,
+    max_dist: float = 50.0,
+    prior_t: np.ndarray | None = None,
+    prior_margin: float = 0.2,
+) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool]:
+    """(count, R, t, R_by_count, t_by_count, prior_used) of the decomposition of E (3, 3) chosen for the inlier
+    matches x0, x1 (N, 2, normalised): :func:`_decompositions` then :func:`_choose_decomposition`."""
+    return _choose_decomposition(_decompositions(E, x0, x1, max_dist), prior_t, prior_margin)
 
 
 @dataclass
@@ -143,6 +159,39 @@ def essential_ransac(
     return E[:3], mask.ravel() > 0
 
 
+def essential_poses(
+    E: np.ndarray,
+    inliers: np.ndarray,
+    u0: np.ndarray,
+    u1: np.ndarray,
+    K: np.ndarray,
+    priors: tuple[np.ndarray | None, ...],
+    max_vote: int = 300,
+    prior_margin: float = 0.2,
+) -> list[EssentialFit | None]:
+    """The pose of E (3, 3) with epipolar ``inliers`` (N,) of u0, u1 (N, 2) under each of
+    ``priors`` (a direction (3,) or None), from one triangulation: the decomposition voted by
+    the first ``max_vote`` inliers (best-ranked: a vote, not an estimate), with the motion prior
+    as :func:`_choose_decomposition`. None where fewer than 5 inliers lie in front of both cameras
+    (no parallax: no pose)."""
+    Ki = np.linalg.inv(K)
+    # inliers: the epipolar mask (the cheirality vote only picks the decomposition; it must not
+    # drop the distant points that pin the rotation best)
+    sel = np.nonzero(inliers)[0][:max_vote]
+    x0, x1 = (homogeneous(u0[sel]) @ Ki.T)[:, :2], (homogeneous(u1[sel]) @ Ki.T)[:, :2]
+    try:
+        hyps = _decompositions(E, x0, x1)
+    except cv2.error:
+        return [None] * len(priors)
+    unit = lambda v: v / max(np.linalg.norm(v), 1e-12)  # noqa: E731
+    fits: list[EssentialFit | None] = []
+    for prior_t in priors:
+        good, R, t, R_count, t_count, used = _choose_decomposition(hyps, prior_t, prior_margin)
+        ok = good >= 5 and np.all(np.isfinite(R)) and np.all(np.isfinite(t))
+        fits.append(EssentialFit(E, R, unit(t), inliers, R_count, unit(t_count), used) if ok else None)
+    return fits
+
+
 def essential_pose(
     E: np.ndarray,
     inliers: np.ndarray,
@@ -153,23 +202,9 @@ def essential_pose(
     prior_t: np.ndarray | None = None,
     prior_margin: float = 0.2,
 ) -> EssentialFit | None:
-    """The pose of E (3, 3) with epipolar ``inliers`` (N,) of u0, u1 (N, 2): the decomposition
-    voted by the first ``max_vote`` inliers (best-ranked: a vote, not an estimate), with the
-    motion prior ``prior_t`` as :func:`_pose_from_essential`. None when fewer than 5 inliers
-    lie in front of both cameras (no parallax: no pose)."""
-    Ki = np.linalg.inv(K)
-    # inliers: the epipolar mask (the cheirality vote only picks the decomposition; it must not
-    # drop the distant points that pin the rotation best)
-    sel = np.nonzero(inliers)[0][:max_vote]
-    x0, x1 = (homogeneous(u0[sel]) @ Ki.T)[:, :2], (homogeneous(u1[sel]) @ Ki.T)[:, :2]
-    try:
-        good, R, t, R_count, t_count, used = _pose_from_essential(E, x0, x1, prior_t=prior_t, prior_margin=prior_margin)
-    except cv2.error:
-        return None
-    if good < 5 or not np.all(np.isfinite(R)) or not np.all(np.isfinite(t)):
-        return None
-    unit = lambda v: v / max(np.linalg.norm(v), 1e-12)  # noqa: E731
-    return EssentialFit(E, R, unit(t), inliers, R_count, unit(t_count), used)
+    """The pose of E (3, 3) with epipolar ``inliers`` (N,) of u0, u1 (N, 2) under the motion
+    prior ``prior_t``: :func:`essential_poses` for one prior."""
+    return essential_poses(E, inliers, u0, u1, K, (prior_t,), max_vote, prior_margin)[0]
 
 
 def fit_essential(

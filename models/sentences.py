@@ -39,6 +39,15 @@ MATCH_COLUMNS = [
 ROAD_DEPTH_RATIO_CLIP = 4.0
 
 
+def _nan_to(x: np.ndarray, nan: float = 0.0) -> np.ndarray:
+    """``np.nan_to_num(x, nan=nan)`` of a float array, the same values (±inf → the dtype's largest
+    finite), at a third of its cost on a streamed pair's one-element columns."""
+    info = np.finfo(x.dtype)
+    out = np.clip(x, info.min, info.max)
+    out[np.isnan(out)] = nan
+    return out
+
+
 def road_depth_ratios(
     m: dict[str, np.ndarray],
     e_r: np.ndarray,
@@ -74,7 +83,7 @@ def road_depth_ratios(
 def token_features(cols: dict[str, np.ndarray], fx: np.ndarray, depth_ratio: np.ndarray) -> np.ndarray:
     """Match columns (M,) each, their pair's focal length (M,) and road depth ratios (M,) →
     (M, len(TOKEN_FEATURES)) float32."""
-    sampson = np.nan_to_num(cols["sampson"].astype(np.float64), nan=1.0) / fx
+    sampson = _nan_to(cols["sampson"].astype(np.float64), nan=1.0) / fx
     f = np.stack(
         [
             cols["x0"],
@@ -114,12 +123,12 @@ def pair_features(cols: dict[str, np.ndarray], road: RoadCue) -> np.ndarray:
     """Pair columns (P,) each and their road cue → (P, len(PAIR_FEATURES)) float32."""
     status = cols["status"]
     e_r, e_t, rot_valid, dir_valid = pair_geometry(cols)
-    log = lambda k: np.log1p(np.maximum(np.nan_to_num(cols[k].astype(np.float64)), 0))  # noqa: E731
-    num = lambda k: np.nan_to_num(cols[k].astype(np.float64))  # noqa: E731
+    log = lambda k: np.log1p(np.maximum(_nan_to(cols[k].astype(np.float64)), 0))  # noqa: E731
+    num = lambda k: _nan_to(cols[k].astype(np.float64))  # noqa: E731
     # the frame was illumination-normalised before detection (pairvo.features.detect; null: unreadable)
     normalised = lambda k: np.array([v not in (None, "none") for v in cols[k]], np.float64)  # noqa: E731
     has = np.isfinite(road.step)
-    n = np.nan_to_num(road.normal, nan=0.0)
+    n = _nan_to(road.normal)
     n[:, 1] = np.where(np.isfinite(road.normal[:, 1]), n[:, 1], 1.0)
     parts = [e_r, e_t, rot_valid[:, None], dir_valid[:, None]] + [
         v[:, None]
@@ -144,14 +153,14 @@ def pair_features(cols: dict[str, np.ndarray], road: RoadCue) -> np.ndarray:
             np.where(has, num("road_spread"), 0.0),
             np.degrees(np.arctan2(n[:, 2], n[:, 1])),
             np.degrees(np.arctan2(n[:, 0], n[:, 1])),
-            np.nan_to_num(road.smoothed, nan=0.0),
+            _nan_to(road.smoothed),
             np.log1p(road.support),
             road.curvature,
-            np.nan_to_num(road.carried.log_ratio, nan=0.0),
-            np.nan_to_num(road.carried.sigma, nan=0.0),
+            _nan_to(road.carried.log_ratio),
+            _nan_to(road.carried.sigma),
             np.log1p(road.carried.links),
-            np.nan_to_num(road.carried.fused, nan=0.0),
-            np.nan_to_num(road.carried.fused_sigma, nan=0.0),
+            _nan_to(road.carried.fused),
+            _nan_to(road.carried.fused_sigma),
         )
     ]
     parts += [(status == s.value)[:, None] for s in PairStatus]

@@ -56,16 +56,16 @@ NEAREST_SCAN = 16
 
 
 def _close_pairs(X: np.ndarray, m: int) -> tuple[np.ndarray, np.ndarray, float, cKDTree | None]:
-    """Pairs (P, 2) of rows of X (N, D) closer than a radius r, their distances (P,) and r
-    (inf: every pair) and the k-d tree searched (None: every pair), with more than ``m`` pairs, so the (m+1)-th smallest pair distance of all
-    pairs is among them. r starts at the guess of points spread evenly over X's bounding box and
-    grows until the pairs suffice (it ends at X's diameter, where every pair is in)."""
+    """Pairs (P, 2) of rows of X (N, D) closer than a radius r, their distances (P,), r (inf:
+    every pair) and the k-d tree searched (None: every pair). More than ``m`` pairs, so the
+    (m+1)-th smallest distance of all pairs is among them: r starts where the central 80 % of the
+    points, spread evenly, would hold that many and grows until the pairs suffice (at X's
+    diameter every pair is in)."""
     n, dim = X.shape
     if n * (n - 1) // 2 < ALL_PAIRS_BELOW:
         pairs = np.stack(np.triu_indices(n, 1), 1)
         return pairs, _pair_dist(X, pairs[:, 0], pairs[:, 1]), np.inf, None
     tree = cKDTree(X)
-    # the radius holding m + 1 pairs were the central 80 % of the points spread evenly in a box:
     # low for clustered points (the loop grows it, and short radii are cheap), never an outlier's
     lo, hi = np.percentile(X, [10.0, 90.0], axis=0)
     box = np.prod(np.maximum((hi - lo) / 0.8, 1e-12))
@@ -78,6 +78,65 @@ def _close_pairs(X: np.ndarray, m: int) -> tuple[np.ndarray, np.ndarray, float, 
         if len(d) > m and float(np.partition(d, m)[m]) < r * (1 - 1e-9):
             return pairs, d, r, tree
         r *= RADIUS_GROWTH
+
+
+def _nearest_denser(
+    X: np.ndarray,
+    pairs: np.ndarray,
+    pair_d: np.ndarray,
+    radius: float,
+    tree: cKDTree | None,
+    order: np.ndarray,
+    rank: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """δ (N,) and the nearest denser point (N,) of every point of X (N, D) but the densest
+    (``order[0]``, left to the caller), ties in distance by rank: from the ``pairs`` (P, 2)
+    within ``radius`` of :func:`_close_pairs` and their distances ``pair_d`` (P,), then for the points
+    with no denser point well inside the radius, their k nearest neighbours in ``tree`` and last a
+    scan over the denser points. ``order``: the points by decreasing density, ``rank`` its inverse."""
+    n = len(X)
+    # δ from the pairs within r: each point's closest denser partner, ties in distance by rank
+    a, b = pairs[:, 0], pairs[:, 1]
+    a_denser = rank[a] < rank[b]
+    lower, upper = np.where(a_denser, b, a), np.where(a_denser, a, b)  # the less dense, the denser
+    by_point = np.argsort(lower, kind="stable")
+    lower, d_sorted, upper_rank = lower[by_point], pair_d[by_point], rank[upper[by_point]]
+    starts = np.searchsorted(lower, np.arange(n))
+    has = np.zeros(n, bool)
+    has[lower] = True
+    best_d = np.full(n, np.inf)
+    nneigh = np.zeros(n, np.int64)
+    if len(lower):
+        group = starts[has]
+        best_d[has] = np.minimum.reduceat(d_sorted, group)
+        tied_rank = np.where(d_sorted == best_d[lower], upper_rank, n)
+        nneigh[has] = order[np.minimum.reduceat(tied_rank, group)]
+    delta = best_d.copy()
+    # points with no denser point within r, or whose closest one is at r (one outside could tie
+    # it): exact scan over all denser points
+    unsure = ~(best_d < radius * (1 - 1e-9))
+    unsure[order[0]] = False
+    scan = np.nonzero(unsure)[0]
+    if len(scan) and tree is not None:
+        # first their k nearest neighbours; a denser one well inside the k-th distance is the answer
+        k = min(n, NEAREST_SCAN)
+        nn = tree.query(X[scan], k=k)[1]
+        dnn = _pair_dist(X, np.repeat(scan, k), nn.ravel()).reshape(len(scan), k)
+        key = np.where(rank[nn] < rank[scan][:, None], dnn, np.inf)
+        near = key.min(1)
+        cand_rank = np.where(key == near[:, None], rank[nn], n).min(1)
+        found = near < dnn.max(1) * (1 - 1e-9)
+        delta[scan[found]], nneigh[scan[found]] = near[found], order[cand_rank[found]]
+        scan = scan[~found]
+    if len(scan):
+        # the rest (mostly the clusters' densest points: few are denser) against the denser points
+        # in rank order, the less dense masked off; argmin takes the first minimum = the lowest rank
+        r = int(rank[scan].max())
+        d = _pair_dist(X, np.repeat(scan, r), np.tile(order[:r], len(scan))).reshape(len(scan), r)
+        d[np.arange(r)[None, :] >= rank[scan][:, None]] = np.inf
+        j = np.argmin(d, 1)
+        delta[scan], nneigh[scan] = d[np.arange(len(scan)), j], order[j]
+    return delta, nneigh
 
 
 def density_peaks(
@@ -117,46 +176,7 @@ def density_peaks(
     order = np.lexsort((np.arange(n), -rho))  # decreasing density, ties by index
     rank = np.empty(n, np.int64)
     rank[order] = np.arange(n)
-    # δ from the pairs within r: each point's closest denser partner, ties in distance by rank
-    a_denser = rank[pa_] < rank[pb_]
-    lower, upper = np.where(a_denser, pb_, pa_), np.where(a_denser, pa_, pb_)  # less dense, denser
-    by_point = np.argsort(lower, kind="stable")
-    lower, d_sorted, upper_rank = lower[by_point], pd_[by_point], rank[upper[by_point]]
-    starts = np.searchsorted(lower, np.arange(n))
-    has = np.zeros(n, bool)
-    has[lower] = True
-    best_d = np.full(n, np.inf)
-    nneigh = np.zeros(n, np.int64)
-    if len(lower):
-        group = starts[has]
-        best_d[has] = np.minimum.reduceat(d_sorted, group)
-        tied_rank = np.where(d_sorted == best_d[lower], upper_rank, n)
-        nneigh[has] = order[np.minimum.reduceat(tied_rank, group)]
-    delta = best_d.copy()
-    # points with no denser point within r, or whose closest one is at r (one outside could tie
-    # it): exact scan over all denser points
-    unsure = ~(best_d < radius * (1 - 1e-9))
-    unsure[order[0]] = False
-    scan = np.nonzero(unsure)[0]
-    if len(scan) and tree is not None:
-        # first their k nearest neighbours; a denser one well inside the k-th distance is the answer
-        k = min(n, NEAREST_SCAN)
-        nn = tree.query(X[scan], k=k)[1]
-        dnn = _pair_dist(X, np.repeat(scan, k), nn.ravel()).reshape(len(scan), k)
-        key = np.where(rank[nn] < rank[scan][:, None], dnn, np.inf)
-        near = key.min(1)
-        cand_rank = np.where(key == near[:, None], rank[nn], n).min(1)
-        found = near < dnn.max(1) * (1 - 1e-9)
-        delta[scan[found]], nneigh[scan[found]] = near[found], order[cand_rank[found]]
-        scan = scan[~found]
-    if len(scan):
-        # the rest (mostly the clusters' densest points: few are denser) against the denser points
-        # in rank order, the less dense masked off; argmin takes the first minimum = the lowest rank
-        r = int(rank[scan].max())
-        d = _pair_dist(X, np.repeat(scan, r), np.tile(order[:r], len(scan))).reshape(len(scan), r)
-        d[np.arange(r)[None, :] >= rank[scan][:, None]] = np.inf
-        j = np.argmin(d, 1)
-        delta[scan], nneigh[scan] = d[np.arange(len(scan)), j], order[j]
+    delta, nneigh = _nearest_denser(X, pairs, pd_, radius, tree, order, rank)
     top = order[0]
     delta[top] = float(_pair_dist(X, np.full(n, top), np.arange(n)).max())
     nneigh[top] = top

@@ -51,7 +51,8 @@ class RoadPlaneConfig:
     max_tilt_deg: Annotated[float, Range(gt=0, lt=90)] = 15.0
     tol_px: Annotated[float, Range(gt=0)] = 0.75  # RANSAC inlier band: reprojection residual under the plane, px
     min_points: Annotated[int, Range(ge=3)] = 8  # fewer candidates or plane inliers: no plane
-    iters: Annotated[int, Range(ge=1)] = 128  # RANSAC hypotheses (3 points each)
+    #: RANSAC hypotheses (3 points each); with 128 a pair's plane moved with the draw (features/README.md)
+    iters: Annotated[int, Range(ge=1)] = 1024
     refits: Annotated[int, Range(ge=0)] = 2  # inlier re-selection + weighted least-squares refits
     max_inv_d: Annotated[float, Range(gt=0)] = 2.0  # a step longer than 2 camera heights per pair is not a road fit
     # the photometric sweep of the road patch (pairvo.features.road_photometric); lengths in camera heights
@@ -119,6 +120,21 @@ def inverse_depths(x0: np.ndarray, x1: np.ndarray, R: np.ndarray, t: np.ndarray)
     return s, g
 
 
+def distinct_triples(rng: np.random.Generator, k: int, n: int) -> np.ndarray:
+    """(n, 3) int64: n draws of three distinct indices of ``range(k)`` (k ≥ 3), each triple
+    uniform over the ordered triples. One draw per column from the shrinking ranges k, k − 1,
+    k − 2, each shifted past the indices already taken (in increasing order): a RANSAC sampler
+    at a fraction of the cost of ``rng.choice(k, 3, replace=False)`` n times."""
+    r = rng.integers(0, [k, k - 1, k - 2], (n, 3))
+    a = r[:, 0]
+    b = r[:, 1] + (r[:, 1] >= a)
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    c = r[:, 2]
+    c = c + (c >= lo)
+    c = c + (c >= hi)
+    return np.stack([a, b, c], 1)
+
+
 def fit_road_plane(
     x0: np.ndarray, x1: np.ndarray, R: np.ndarray, t: np.ndarray, f: float, conf: RoadPlaneConfig, seed: int = 0
 ) -> RoadPlane | None:
@@ -140,7 +156,7 @@ def fit_road_plane(
     P = np.c_[x0[idx], np.ones(len(idx))]  # x̃0 of the candidates (K, 3)
     sc, w = s[idx], f * g[idx]  # pixels per unit of inverse depth
     rng = np.random.default_rng(seed)
-    tri = np.stack([rng.choice(len(idx), 3, replace=False) for _ in range(conf.iters)])
+    tri = distinct_triples(rng, len(idx), conf.iters)
     A = P[tri]  # (H, 3, 3)
     ok = np.abs(np.linalg.det(A)) > 1e-9
     if not ok.any():

@@ -10,6 +10,7 @@ from pairvo.features.road_plane import (
     RoadPlaneConfig,
     RoadTracker,
     columns_to_moments,
+    distinct_triples,
     fit_road_plane,
     inv_d_for_normal,
     moments_to_columns,
@@ -137,11 +138,12 @@ def test_curved_road_cue_gives_the_step_where_the_plane_fit_does_not(curvature):
     tracker = RoadTracker()
     cue = road_cue(cols, m, np.zeros(len(m["x0"]), np.int64), tracker)
     # exact on a flat road; on a curved one the fitted plane's roll (kept: the motion says nothing
-    # of it) is 0.1° off, which costs 0.02 %
+    # of it) is off by as much as the road ahead curves under the chosen inliers (0.4° here, 0.1°
+    # with 128 hypotheses), which costs under 0.05 %
     exact = curvature == 0
     assert cue.step[0] == pytest.approx(1 / 1.4, rel=1e-6 if exact else 5e-4)
     assert cue.curvature[0] == pytest.approx(curvature * 1.4, rel=0.01, abs=1e-9)  # κ·h
-    assert np.degrees(np.arccos(np.clip(cue.normal[0] @ normal, -1, 1))) < (1e-4 if exact else 0.2)
+    assert np.degrees(np.arccos(np.clip(cue.normal[0] @ normal, -1, 1))) < (1e-4 if exact else 0.5)
     if curvature:  # the plane through the road ahead reads the step 5 % off or more
         assert abs(plane.inv_d * 1.4 - 1) > 0.05
 
@@ -217,3 +219,32 @@ def test_the_photometric_step_is_used_where_measured_with_its_own_curvature_and_
     assert cue.sigma[0] == pytest.approx(PHOTO_SIGMA_SCALE * 0.002 / np.sqrt(3), rel=1e-6)
     assert cue.carried.fused[0] == pytest.approx(cue.step[0])
     assert cue.carried.fused_sigma[0] == pytest.approx(cue.sigma[0])
+
+
+def test_distinct_triples_are_distinct_in_range_and_uniform():
+    rng = np.random.default_rng(0)
+    t = distinct_triples(rng, 5, 60000)
+    assert t.shape == (60000, 3) and t.min() == 0 and t.max() == 4
+    assert (t[:, 0] != t[:, 1]).all() and (t[:, 0] != t[:, 2]).all() and (t[:, 1] != t[:, 2]).all()
+    _, counts = np.unique(t, axis=0, return_counts=True)
+    assert len(counts) == 60  # every ordered triple of 5, each about 1000 times
+    assert counts.min() > 850 and counts.max() < 1150
+    again = distinct_triples(np.random.default_rng(3), 3, 8)
+    assert np.array_equal(distinct_triples(np.random.default_rng(3), 3, 8), again)  # deterministic
+
+
+def test_a_road_among_many_mismatches_is_found_whatever_the_draw():
+    """20 road matches among 60 mismatches: an all-road triple is 1 draw in 30, so 128 hypotheses
+    missed the road now and then (median error 3.3 %, 21 of 40 scenes off by more than 3 %);
+    the 1024 of the default do not."""
+    conf = RoadPlaneConfig(max_abs_x=5.0, min_y=0.0)
+    errors = []
+    for s in range(40):
+        x0, x1, R, t, _, k = _road_scene(100 + s, 1.3, 1.0, 0.5, noise_px=0.3)
+        rng = np.random.default_rng(100 + s)
+        road, bad = rng.choice(k, 20, replace=False), rng.choice(k, 60, replace=False)
+        x1_bad = x1[bad] + rng.normal(0, 8 / F, (60, 2))  # mismatches: scattered about their frame-0 point
+        plane = fit_road_plane(np.r_[x0[road], x0[bad]], np.r_[x1[road], x1_bad], R, t, F, conf, seed=s)
+        errors.append(abs(plane.inv_d * 1.3 - 1) if plane is not None else np.inf)
+    errors = np.array(errors)
+    assert np.median(errors) < 0.025 and (errors > 0.03).sum() <= 16

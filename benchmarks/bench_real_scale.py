@@ -82,20 +82,16 @@ def rule_baseline():
     return build_baseline("ground_plane").fit(train, [])
 
 
-def rule_on(
-    reader, conf, rule, streamed: tuple | None = None, name: str = "kitti/06-clip", rules: dict | None = None
-) -> dict:
-    """``rule`` (the ground_plane baseline; None: the true-step floor only) and the true-step
-    floor on ``reader``'s frames, streamed through the feature stage as ``vo-infer`` streams them
-    (or ``streamed``, what :func:`benchmarks.common.stream_pairs` returned for them). ``rules``:
-    more fitted baselines by name, scored alike."""
-    from pairvo.core.geometry import compose_relative
+def baseline_sequence(streamed: tuple, name: str = "kitti/06-clip"):
+    """What :func:`benchmarks.common.stream_pairs` returned for a clip → its
+    :class:`pairvo.pipelines.baselines.BaselineSequence` (the model's inputs, as ``vo-infer`` builds
+    them) and its true relative motions (P, 6) ``[t, rotvec]``."""
     from pairvo.features.road_plane import RoadTracker
     from pairvo.models.sentences import pair_tensors
     from pairvo.models.windows import SequenceTensors
-    from pairvo.pipelines.baselines import BaselineSequence, build_baseline
+    from pairvo.pipelines.baselines import BaselineSequence
 
-    results, cols = stream_pairs(reader, conf) if streamed is None else streamed
+    results, cols = streamed
     tracker = RoadTracker()
     tensors = [pair_tensors(r, 1, tracker) for r in results]
     target = np.stack([cols[c] for c in ("gt_tx", "gt_ty", "gt_tz", "gt_rx", "gt_ry", "gt_rz")], 1)
@@ -110,11 +106,25 @@ def rule_on(
         np.concatenate([cols["t0"][:1], cols["t1"]]),
         heights=np.full(len(results), HEIGHT),
     )
-    base = BaselineSequence(seq, f"kitti:{name}")
+    return BaselineSequence(seq, f"kitti:{name}"), target
+
+
+def rule_on(
+    reader, conf, rule, streamed: tuple | None = None, name: str = "kitti/06-clip", rules: dict | None = None
+) -> dict:
+    """``rule`` (the ground_plane baseline; None: the true-step floor only) and the true-step
+    floor on ``reader``'s frames, streamed through the feature stage as ``vo-infer`` streams them
+    (or ``streamed``, what :func:`benchmarks.common.stream_pairs` returned for them). ``rules``:
+    more fitted baselines by name, scored alike."""
+    from pairvo.core.geometry import compose_relative
+    from pairvo.pipelines.baselines import build_baseline
+
+    results, cols = stream_pairs(reader, conf) if streamed is None else streamed
+    base, target = baseline_sequence((results, cols), name)
     gt = compose_relative(target)
     oracle = build_baseline("geometric_oracle").fit([base], [])
     res = {
-        name: _score(gt, compose_relative(model.predict(base)), seq.timestamps)
+        name: _score(gt, compose_relative(model.predict(base)), base.tensors.timestamps)
         for name, model in (("ground_plane", rule), *(rules or {}).items(), ("true_step", oracle))
         if model is not None
     }

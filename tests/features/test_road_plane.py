@@ -234,9 +234,9 @@ def test_distinct_triples_are_distinct_in_range_and_uniform():
 
 
 def test_a_road_among_many_mismatches_is_found_whatever_the_draw():
-    """20 road matches among 60 mismatches: an all-road triple is 1 draw in 30, so 128 hypotheses
-    missed the road now and then (median error 3.3 %, 21 of 40 scenes off by more than 3 %);
-    the 1024 of the default do not."""
+    """20 road matches among 60 mismatches: an all-road triple is 1 draw in 70, so 128 hypotheses
+    missed the road now and then (median error 3.3 %, 21 of 40 scenes off by more than 3 %); with
+    the default's 1024 the median is 1.6 % (13 of 40 off by more than 3 %)."""
     conf = RoadPlaneConfig(max_abs_x=5.0, min_y=0.0)
     errors = []
     for s in range(40):

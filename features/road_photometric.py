@@ -22,6 +22,7 @@ normalised image units, so the cue reads the same at any image size.
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass
 
 import cv2
@@ -97,62 +98,81 @@ def _band_pass(image: np.ndarray, sigma: float, wide: float) -> np.ndarray:
     shadows — is taken out."""
     fine = cv2.GaussianBlur(image.astype(np.float32), (0, 0), sigma)
     box = 2 * int(round(np.sqrt(12.0) * wide / 2.0)) + 1
-    return fine - cv2.blur(fine, (box, box), borderType=cv2.BORDER_REFLECT_101) + np.float32(512.0)
+    out = cv2.blur(fine, (box, box), borderType=cv2.BORDER_REFLECT_101)
+    np.subtract(fine, out, out=out)
+    out += np.float32(512.0)
+    return out
 
 
 #: points per row of the maps handed to cv2.remap, which needs maps under 32767 in each dimension
 REMAP_ROW = 1024
 
 
-def _point_maps(n: int) -> np.ndarray:
-    """A (rows, REMAP_ROW, 2) float32 buffer for ``n`` pixel positions, filled with a position far
-    outside any image (samples −1): :func:`_remap_points` reads the first ``n`` as they are written."""
+def _remap_points(image: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Bilinear samples (n,) of ``image`` (H, W) float32 at the pixel positions ``x``, ``y`` (n,)
+    float32; −1 outside the image. The positions are laid out in rows of :data:`REMAP_ROW`, the
+    last row padded with a position far outside any image."""
+    n = len(x)
     rows = -(-n // REMAP_ROW)
-    return np.full((rows, REMAP_ROW, 2), -1e4, np.float32)
-
-
-def _remap_points(image: np.ndarray, grid: np.ndarray, n: int) -> np.ndarray:
-    """Bilinear samples (n,) of ``image`` (H, W) float32 at the first ``n`` pixel positions of the
-    :func:`_point_maps` buffer ``grid``; −1 outside the image."""
+    maps = np.full((2, rows * REMAP_ROW), -1e4, np.float32)
+    maps[0, :n] = x
+    maps[1, :n] = y
     out = cv2.remap(
-        image, grid[..., 0], grid[..., 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=-1.0
+        image,
+        maps[0].reshape(rows, REMAP_ROW),
+        maps[1].reshape(rows, REMAP_ROW),
+        cv2.INTER_LINEAR,
+        borderMode=cv2.BORDER_CONSTANT,
+        borderValue=-1.0,
     )
     return out.reshape(-1)[:n]
 
 
 def _bin_costs(v0: np.ndarray, v1: np.ndarray, cell: np.ndarray, n_bins: int, min_pixels: int) -> np.ndarray:
-    """ZNCC cost ``1 − ρ`` (S, B) of frame 0's values ``v0`` (N,) against each candidate's ``v1``
-    (S, N), per bin ``cell`` (N,); NaN where a bin has fewer than ``min_pixels`` pixels seen in
+    """ZNCC cost ``1 − ρ`` (S, B) of frame 0's values ``v0`` (N,) float64 against each candidate's
+    ``v1`` (S, N) float32 (summed in float64), per bin ``cell`` (N,); NaN where a bin has fewer than ``min_pixels`` pixels seen in
     every candidate."""
     seen = (v1 >= 0).all(0)
     cost = np.full((len(v1), n_bins), np.nan)
     for b in range(n_bins):
         s = seen & (cell == b)
-        if s.sum() < min_pixels:
+        if np.count_nonzero(s) < min_pixels:
             continue
-        x = v0[s] - v0[s].mean()
-        y = v1[:, s] - v1[:, s].mean(1, keepdims=True)
+        x = v0[s]
+        x = x - x.mean()
+        y = v1[:, s].astype(np.float64)
+        y -= y.mean(1, keepdims=True)
         den = np.sqrt((x @ x) * np.einsum("ij,ij->i", y, y))
         cost[:, b] = 1.0 - (y @ x) / np.maximum(den, 1e-12)
     return cost
 
 
 def _minimum(log_k: np.ndarray, cost: np.ndarray, n_pixels: int) -> tuple[float, float]:
-    """The parabolic minimum of ``cost`` (S,) over evenly spaced ``log_k`` (S,) → (step, log
+    """The parabolic minimum of ``cost`` (S,) finite over evenly spaced ``log_k`` (S,) → (step, log
     sigma); NaN at an edge of the sweep or without curvature. The sigma is least squares' (the
     ZNCC cost is the SSD of the normalised patch over 2N, so var(log k) = 2·cost / (N·cost''))."""
-    i = int(np.nanargmin(cost)) if np.isfinite(cost).any() else -1
+    i = int(np.argmin(cost))
     if i <= 0 or i >= len(cost) - 1:
         return float("nan"), float("nan")
-    c0, c1, c2 = cost[i - 1], cost[i], cost[i + 1]
+    c0, c1, c2 = cost[i - 1 : i + 2].tolist()  # Python floats: the same double arithmetic, no numpy scalars
     h = float(log_k[1] - log_k[0])
     curv = (c0 - 2.0 * c1 + c2) / h**2
     if not curv > 0:
         return float("nan"), float("nan")
     shift = 0.5 * (c0 - c2) / (c0 - 2.0 * c1 + c2)
     best = c1 - 0.25 * (c0 - c2) * shift
-    sigma = np.sqrt(2.0 * max(best, 1e-6) / (n_pixels * curv))
-    return float(np.exp(log_k[i] + shift * h)), float(sigma)
+    sigma = math.sqrt(2.0 * max(best, 1e-6) / (n_pixels * curv))
+    return float(np.exp(log_k[i] + shift * h)), sigma
+
+
+def _median(values: np.ndarray) -> float:
+    """np.median of ``values`` (n,) finite, n ≥ 1, without its checks: the middle value, or the mean
+    of the two middle ones."""
+    m = len(values)
+    if m % 2:
+        return float(np.partition(values, m // 2)[m // 2])
+    part = np.partition(values, (m // 2 - 1, m // 2))
+    return float((part[m // 2 - 1] + part[m // 2]) / 2.0)
 
 
 def photometric_road(
@@ -199,23 +219,29 @@ def photometric_road(
     Kc = K - np.array([[0.0, 0, 0], [0, 0, top], [0, 0, 0]])  # the crop's camera: rows from ``top``
     a = (P @ (Kc @ np.asarray(R, np.float64)).T).astype(np.float32)
     b = (u[:, None] * (Kc @ np.asarray(t, np.float64))[None, :]).astype(np.float32)
+    # each coordinate's own contiguous row: the products below then run at full speed
+    ax, ay, az = np.ascontiguousarray(a.T)
+    bx, by, bz = np.ascontiguousarray(b.T)
 
     def costs(log_k: np.ndarray, image: np.ndarray, keep=slice(None), min_pixels=conf.photo_min_pixels) -> np.ndarray:
         """ZNCC cost (S, B) of the samples ``keep`` for the candidates ``log_k`` (S,) on ``image``."""
-        k = np.exp(log_k).astype(np.float32)[:, None, None]
-        ak, bk = a[keep], b[keep]
-        # frame 1's positions written straight into the maps cv2.remap reads; a + k·b, then the
-        # division where the point is in front of the camera (elsewhere the buffer's far position)
-        num = k * bk[None, :, :2]
-        num += ak[None, :, :2]
-        den = k * bk[None, :, 2:]
-        den += ak[None, :, 2:]
-        n = num.shape[0] * num.shape[1]
-        grid = _point_maps(n)
-        q = grid.reshape(-1, 2)[:n].reshape(num.shape)
-        np.divide(num, den, out=q, where=den > 1e-6)
-        v1 = _remap_points(image, grid, n).reshape(len(log_k), -1)
-        return _bin_costs(v0[keep], v1.astype(np.float64), cell[keep], N_BINS, min_pixels)
+        k = np.exp(log_k).astype(np.float32)[:, None]
+        # frame 1's pixel: (a + k·b) divided by its z where the point is in front of the camera;
+        # elsewhere a position far outside the image (samples −1)
+        den = k * bz[keep]
+        den += az[keep]
+        front = den > 1e-6
+        x = k * bx[keep]
+        x += ax[keep]
+        y = k * by[keep]
+        y += ay[keep]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            x /= den
+            y /= den
+        x[~front] = -1e4
+        y[~front] = -1e4
+        v1 = _remap_points(image, x.ravel(), y.ravel()).reshape(len(log_k), -1)
+        return _bin_costs(v0[keep], v1, cell[keep], N_BINS, min_pixels)
 
     if centre is None or not (np.isfinite(centre) and centre > 0):
         # no sparse plane: the best summed cost over every plausible step, on a blurrier image
@@ -230,11 +256,11 @@ def photometric_road(
     cost = costs(log_k, a1)
     step, med, sig = np.full(N_BINS, np.nan), np.full(N_BINS, np.nan), np.full(N_BINS, np.nan)
     for b in range(N_BINS):
-        in_bin = cell == b
         if not np.isfinite(cost[:, b]).all():
             continue
-        step[b], sig[b] = _minimum(log_k, cost[:, b], int(in_bin.sum()))
-        med[b] = float(np.median(dist[in_bin]))
+        in_bin = dist[cell == b]
+        step[b], sig[b] = _minimum(log_k, cost[:, b], len(in_bin))
+        med[b] = _median(in_bin)
     if not np.isfinite(step).any():
         return None
     return PhotometricRoad(step, med, sig)

@@ -6,7 +6,15 @@ import cv2
 import numpy as np
 import pytest
 
-from pairvo.features.road_photometric import PHOTO_SIGMA, photometric_curvature, photometric_road, photometric_step
+from pairvo.features.road_photometric import (
+    PHOTO_SIGMA,
+    REMAP_ROW,
+    _median,
+    _remap_points,
+    photometric_curvature,
+    photometric_road,
+    photometric_step,
+)
 from pairvo.features.road_plane import RoadPlaneConfig
 
 W, H, F = 620, 188, 360.0
@@ -124,3 +132,30 @@ def test_the_feature_stage_writes_the_sweep_and_it_reads_the_step(tiny_features)
     height = np.array([pairs["camera_height"][i] for i in rows])
     ratio = height[measured] * step[measured] / true[measured]
     assert abs(np.median(ratio) - 1) < 0.05, ratio
+
+
+@pytest.mark.parametrize("n", [1, 2, 7, 40, 41])
+def test_the_bins_median_is_numpys(n):
+    """The sweep's bin median skips np.median's checks, not its value: odd and even counts, ties."""
+    rng = np.random.default_rng(n)
+    for values in (rng.normal(size=n), np.round(rng.uniform(0, 3, n), 1)):
+        assert _median(values.copy()) == np.median(values)
+
+
+def test_remapped_points_past_a_map_row_and_outside_the_image():
+    """Positions laid out over several map rows sample bilinearly; those outside read −1."""
+    img = (np.arange(40 * 30, dtype=np.float32).reshape(40, 30) % 97) + 1.0
+    rng = np.random.default_rng(3)
+    n = REMAP_ROW + 37
+    x = rng.uniform(-5, 34, n).astype(np.float32)
+    y = rng.uniform(-5, 44, n).astype(np.float32)
+    got = _remap_points(img, x, y)
+    assert got.shape == (n,)
+    inside = (x >= 0) & (x <= 29) & (y >= 0) & (y <= 39)
+    x0, y0 = np.floor(x[inside]).astype(int), np.floor(y[inside]).astype(int)
+    fx, fy = x[inside] - x0, y[inside] - y0
+    x1, y1 = np.minimum(x0 + 1, 29), np.minimum(y0 + 1, 39)
+    expected = (img[y0, x0] * (1 - fx) + img[y0, x1] * fx) * (1 - fy) + (img[y1, x0] * (1 - fx) + img[y1, x1] * fx) * fy
+    np.testing.assert_allclose(got[inside], expected, rtol=1e-5, atol=1e-3)
+    far = (x < -1) | (x > 30) | (y < -1) | (y > 40)
+    assert far.any() and (got[far] == -1.0).all()

@@ -130,8 +130,8 @@ def _remap_points(image: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray
 
 def _bin_costs(v0: np.ndarray, v1: np.ndarray, cell: np.ndarray, n_bins: int, min_pixels: int) -> np.ndarray:
     """ZNCC cost ``1 − ρ`` (S, B) of frame 0's values ``v0`` (N,) float64 against each candidate's
-    ``v1`` (S, N) float32 (summed in float64), per bin ``cell`` (N,); NaN where a bin has fewer than ``min_pixels`` pixels seen in
-    every candidate."""
+    ``v1`` (S, N) float32 (summed in float64), per bin ``cell`` (N,); NaN where a bin has fewer
+    than ``min_pixels`` pixels seen in every candidate."""
     seen = (v1 >= 0).all(0)
     cost = np.full((len(v1), n_bins), np.nan)
     for b in range(n_bins):

@@ -103,19 +103,6 @@ def _choose_decomposition(
     return count, R, tt, hyps[best][1], hyps[best][2], chosen != best
 
 
-def _pose_from_essential(
-    E: np.ndarray,
-    x0: np.ndarray,
-    x1: np.ndarray,
-    max_dist: float = 50.0,
-    prior_t: np.ndarray | None = None,
-    prior_margin: float = 0.2,
-) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool]:
-    """(count, R, t, R_by_count, t_by_count, prior_used) of the decomposition of E (3, 3) chosen for the inlier
-    matches x0, x1 (N, 2, normalised): :func:`_decompositions` then :func:`_choose_decomposition`."""
-    return _choose_decomposition(_decompositions(E, x0, x1, max_dist), prior_t, prior_margin)
-
-
 @dataclass
 class EssentialFit:
     """E (3, 3), R (3, 3), t (3,) unit with X1 = R·X0 + t, ``inliers`` (N,) bool (epipolar).

@@ -15,7 +15,13 @@ from feature_fixtures import make_sequence
 from pairvo.core.geometry import rotation_angle, rotvec_to_matrix
 from pairvo.features.psc_ransac import MotionPrior, PscConfig, _prior_guided_essential, psc_ransac, select_model
 from pairvo.features.schema import PAIRS, SCHEMA_VERSION, ModelReason, PairStatus, TwoViewModel
-from pairvo.features.two_view import _pose_from_essential, essential_pose, essential_ransac, triangulate_depths
+from pairvo.features.two_view import (
+    _choose_decomposition,
+    _decompositions,
+    essential_pose,
+    essential_ransac,
+    triangulate_depths,
+)
 
 K = np.array([[525.0, 0.0, 319.5], [0.0, 525.0, 239.5], [0.0, 0.0, 1.0]])
 W, H = 640, 480
@@ -84,21 +90,27 @@ def _split_cheirality(n_front: int, n_behind: int):
     return x0, X1[:, :2] / X1[:, 2:], R, t
 
 
+def _pose_of(E, x0, x1, prior_t=None):
+    """The decomposition of E the pipeline chooses for the matches x0, x1 (``essential_poses``'
+    two steps)."""
+    return _choose_decomposition(_decompositions(E, x0, x1), prior_t)
+
+
 def test_the_prior_picks_the_previous_direction_among_close_decompositions():
     """A flip case: 60 matches put (R, t) in front, 55 put (R, −t). Without a prior the count wins
     (t); a prior of −t (the previous pairs drove that way) takes −t, within 20 % of the best count;
     against a clear count (60 to 30) the evidence wins."""
     x0, x1, R, t = _split_cheirality(60, 55)
     E = np.cross(np.eye(3), t) @ R  # [t]x R
-    count, _, t_best, _, t_count, used = _pose_from_essential(E, x0, x1)
+    count, _, t_best, _, t_count, used = _pose_of(E, x0, x1)
     assert t_best @ t > 0.99 and not used and count == 60
-    count, R_p, t_p, _, t_count, used = _pose_from_essential(E, x0, x1, prior_t=-t)
+    count, R_p, t_p, _, t_count, used = _pose_of(E, x0, x1, prior_t=-t)
     assert t_p @ t < -0.99 and used and count == 55 and t_count @ t > 0.99
     assert np.degrees(rotation_angle(R_p.T @ R)) < 1e-6
     z0, z1 = triangulate_depths(R_p, t_p, x0, x1)
     assert ((z0 > 0) & (z1 > 0)).sum() == 55
     x0, x1, R, t = _split_cheirality(60, 30)
-    _, _, t_c, _, _, used = _pose_from_essential(E, x0, x1, prior_t=-t)
+    _, _, t_c, _, _, used = _pose_of(E, x0, x1, prior_t=-t)
     assert t_c @ t > 0.99 and not used
 
 

@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pairvo.core.geometry import rotvec_to_matrix
+from pairvo.core.stats import median
 
 from .two_view import triangulate_depths
 
@@ -88,8 +89,8 @@ def carried_ratio(previous: LinkedDepths, keys0: np.ndarray, z0: np.ndarray) -> 
     if n < MIN_LINKS:
         return float("nan"), float("nan"), n
     logs = np.log(za[good] / zb[good])
-    med = float(np.median(logs))
-    return med, float(1.4826 * np.median(np.abs(logs - med)) / np.sqrt(n)), n
+    med = float(median(logs))
+    return med, float(1.4826 * median(np.abs(logs - med)) / np.sqrt(n)), n
 
 
 @dataclass

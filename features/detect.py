@@ -14,6 +14,7 @@ import cv2
 import numpy as np
 
 from pairvo.core.config import Range, check_ranges
+from pairvo.core.stats import median
 
 
 class Detector(str, Enum):
@@ -134,11 +135,11 @@ def choose_normalisation(stats: FrameStats | list[FrameStats], conf: DetectConfi
     window = stats if isinstance(stats, list) else [stats]
     if not window:
         raise ValueError("choose_normalisation needs at least one frame's statistics")
-    dark = float(np.median([s.dark_fraction for s in window]))
-    dynamic_range = float(np.median([s.dynamic_range for s in window]))
+    dark = float(median([s.dark_fraction for s in window]))
+    dynamic_range = float(median([s.dynamic_range for s in window]))
     if dark <= conf.auto_dark_fraction and dynamic_range >= conf.auto_min_range:
         return Normalise.NONE
-    noise = float(np.median([s.stretched_noise for s in window]))
+    noise = float(median([s.stretched_noise for s in window]))
     return Normalise.BLUR_CLAHE if noise > conf.auto_noise else Normalise.CLAHE
 
 

@@ -18,6 +18,7 @@ import numpy as np
 from pairvo.core.config import Located, build, to_plain
 from pairvo.core.config import fingerprint as config_fingerprint
 from pairvo.core.geometry import invert_pose, matrix_to_rotvec, pose_to_6dof
+from pairvo.core.stats import median
 from pairvo.core.timing import StageClock, timed
 
 from .detect import (
@@ -379,7 +380,7 @@ def match_pair(
         n_psc_inliers=int(res.psc_inlier.sum()),
         n_clusters=res.n_clusters,
         n_rejected_clusters=res.n_rejected_clusters,
-        median_flow=float(np.median(np.linalg.norm(u1 - u0, axis=1))) if n else None,
+        median_flow=float(median(np.linalg.norm(u1 - u0, axis=1))) if n else None,
         model=None if res.model is None else res.model.value,
         model_reason=None if res.model_reason is None else res.model_reason.value,
         model_score=res.model_score,

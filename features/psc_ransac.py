@@ -47,6 +47,7 @@ from typing import Annotated
 import numpy as np
 
 from pairvo.core.config import Range, check_ranges
+from pairvo.core.stats import median
 
 from .clustering import DensityPeaks, density_peaks_capped
 from .road_plane import GroundPlane, fit_ground_plane
@@ -257,7 +258,7 @@ def select_model(
         Ki = np.linalg.inv(K)
         x0, x1 = (homogeneous(u0) @ Ki.T)[:, :2], (homogeneous(u1) @ Ki.T)[:, :2]
         sampson = sampson_px(found[0], x0, x1, f)
-        sigma = max(conf.min_sigma_px, 1.4826 * float(np.median(sampson)))
+        sigma = max(conf.min_sigma_px, 1.4826 * float(median(sampson)))
         score = gric_rotation_vs_essential(sampson, rot.residual_px, sigma)[0]
 
     def own(model: TwoViewModel) -> MotionPrior:  # the pair's evidence, prior-free: RANSAC's E and the score
@@ -320,7 +321,7 @@ def _log_inverse_depth(u1: np.ndarray, flow: np.ndarray, E: np.ndarray, K: np.nd
     else:  # epipole at infinity (sideways motion)
         r = np.ones(len(u1))
     q = np.log(np.maximum(np.linalg.norm(flow, axis=1), 1e-3) / np.maximum(r, 1.0))
-    return q - np.median(q)
+    return q - median(q)
 
 
 def _test_clusters(
@@ -364,7 +365,7 @@ def _test_clusters(
         E = essential_from_normal(M - Ac.T @ Ac, T0, T1)
         d = signed_epipolar_px(E, x0, x1, f)
         r = d[m]
-        mean, se = abs(float(r.mean() - np.median(d[~m]))), float(r.std(ddof=1)) / np.sqrt(n)
+        mean, se = abs(float(r.mean() - median(d[~m]))), float(r.std(ddof=1)) / np.sqrt(n)
         strength = max(
             min(mean / max(conf.bias_z * se, 1e-12), mean / max(conf.bias_px, 1e-12)), 2.0 * behind[m].mean()
         )
@@ -397,7 +398,7 @@ def _unsupported_clusters(
     budget = (len(labels) - 1) // 2 - int(already.sum())
     for c in range(int(labels.max()) + 1 if len(labels) else 0):
         m = (labels == c) & ~already
-        if m.sum() < conf.support_min_points or np.median(v0[m]) <= cy:
+        if m.sum() < conf.support_min_points or median(v0[m]) <= cy:
             continue
         low = np.quantile(h[m], 0.1)
         sunk = sink_ok and low < -max(conf.support_sink, conf.support_sink_k * spread)
@@ -478,7 +479,7 @@ def _psc_stages(
     idx = np.nonzero(fit.inliers)[0]
     rot_flow = derotate(u0[idx], fit.R, K)
     flow = u1[idx] - rot_flow  # de-rotated (translational) flow
-    rot_dominated = np.median(np.linalg.norm(rot_flow - u0[idx], axis=1)) > np.median(np.linalg.norm(flow, axis=1))
+    rot_dominated = median(np.linalg.norm(rot_flow - u0[idx], axis=1)) > median(np.linalg.norm(flow, axis=1))
     # translation stage: position and inverse-depth proxy |f| / |u1 − e| (∝ t_z / Z)
     width = max(float(np.ptp(u0[:, 0])), 1.0)
     s2 = _cluster(
@@ -526,8 +527,8 @@ def refit_holds(
     RANSAC's model; on rendered park and night it now and then lands on another solution instead
     (1.8–3.9° of rotation error where RANSAC's had 0.03–0.12°, with a median Sampson error 1.4–2.7×
     RANSAC's on the same points; features/README.md)."""
-    refit = float(np.median(sampson_px(E_refit, x0, x1, f)))
-    return refit <= (1.0 + margin) * float(np.median(sampson_px(E_ransac, x0, x1, f)))
+    refit = float(median(sampson_px(E_refit, x0, x1, f)))
+    return refit <= (1.0 + margin) * float(median(sampson_px(E_ransac, x0, x1, f)))
 
 
 def psc_ransac(
@@ -550,7 +551,7 @@ def psc_ransac(
     if n < conf.min_matches:
         out.status = PairStatus.TOO_FEW_MATCHES
         return out
-    if np.median(np.linalg.norm(u1 - u0, axis=1)) < conf.min_flow_px:
+    if median(np.linalg.norm(u1 - u0, axis=1)) < conf.min_flow_px:
         out.status = PairStatus.NO_MOTION
         return out
     sel = select_model(u0, u1, K, conf, seed, prior)

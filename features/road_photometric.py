@@ -28,6 +28,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from pairvo.core.stats import median
+
 #: ground-distance bins of the sweep (log-spaced from the road cue's ``photo_near`` to ``photo_far``)
 N_BINS = 3
 #: the pairs-table columns, per bin b: the planar step (camera heights), the bin's median ground
@@ -165,16 +167,6 @@ def _minimum(log_k: np.ndarray, cost: np.ndarray, n_pixels: int) -> tuple[float,
     return float(np.exp(log_k[i] + shift * h)), sigma
 
 
-def _median(values: np.ndarray) -> float:
-    """np.median of ``values`` (n,) finite, n ≥ 1, without its checks: the middle value, or the mean
-    of the two middle ones."""
-    m = len(values)
-    if m % 2:
-        return float(np.partition(values, m // 2)[m // 2])
-    part = np.partition(values, (m // 2 - 1, m // 2))
-    return float((part[m // 2 - 1] + part[m // 2]) / 2.0)
-
-
 def photometric_road(
     img0: np.ndarray,
     img1: np.ndarray,
@@ -260,7 +252,7 @@ def photometric_road(
             continue
         in_bin = dist[cell == b]
         step[b], sig[b] = _minimum(log_k, cost[:, b], len(in_bin))
-        med[b] = _median(in_bin)
+        med[b] = float(median(in_bin))
     if not np.isfinite(step).any():
         return None
     return PhotometricRoad(step, med, sig)

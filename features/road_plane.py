@@ -35,6 +35,7 @@ import numpy as np
 from pairvo.core.config import Range, check_ranges
 from pairvo.core.errors import FieldError
 from pairvo.core.geometry import rotvec_to_matrix
+from pairvo.core.stats import median
 
 from .carried_scale import ROAD_SIGMA, CarriedScale, ScaleFilter, carried_scale
 from .road_photometric import N_BINS, PHOTO_COLUMNS, photometric_curvature, photometric_step
@@ -186,7 +187,7 @@ def fit_road_plane(
     # moments in normalised units (f cancels in inv_d_for_normal)
     Pw = P[inl] * g[idx][inl, None]
     A, b = Pw.T @ Pw, Pw.T @ (sc[inl] * g[idx][inl])
-    return RoadPlane(m, full, len(idx), float(1.4826 * np.median(np.abs(rel - np.median(rel)))), A, b)
+    return RoadPlane(m, full, len(idx), float(1.4826 * median(np.abs(rel - median(rel)))), A, b)
 
 
 @dataclass
@@ -244,7 +245,7 @@ def fit_ground_plane(
     full = np.zeros(len(X_in), bool)  # over the caller's rows, non-finite ones excluded
     full[np.nonzero(finite)[0][inl]] = True
     hp = 1.0 - (P @ normal) / dist
-    return GroundPlane(normal, dist, full, float(1.4826 * np.median(np.abs(hp - np.median(hp)))))
+    return GroundPlane(normal, dist, full, float(1.4826 * median(np.abs(hp - median(hp)))))
 
 
 #: the pairs-table columns of the moments, in this order: A's upper triangle, then b
@@ -325,7 +326,7 @@ class RoadTracker:
         if np.isfinite(measured):
             kept.append(float(np.clip(measured, -MAX_CURVATURE, MAX_CURVATURE)))
             del kept[: -self.curvature_window]
-        return float(np.median(kept)) if kept else 0.0
+        return float(median(kept)) if kept else 0.0
 
     def smooth(self, step: float, n_inliers: int) -> tuple[float, int]:
         """Add this pair's step (NaN: none) → (median of the recent valid steps, their inliers in all);
@@ -335,7 +336,7 @@ class RoadTracker:
             del self.steps[: -self.step_window]
         if not self.steps:
             return float("nan"), 0
-        return float(np.median([s for s, _ in self.steps])), int(sum(k for _, k in self.steps))
+        return float(median([s for s, _ in self.steps])), int(sum(k for _, k in self.steps))
 
 
 NORMAL_COLUMNS = ("road_nx", "road_ny", "road_nz")

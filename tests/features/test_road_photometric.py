@@ -9,7 +9,6 @@ import pytest
 from pairvo.features.road_photometric import (
     PHOTO_SIGMA,
     REMAP_ROW,
-    _median,
     _remap_points,
     photometric_curvature,
     photometric_road,
@@ -132,14 +131,6 @@ def test_the_feature_stage_writes_the_sweep_and_it_reads_the_step(tiny_features)
     height = np.array([pairs["camera_height"][i] for i in rows])
     ratio = height[measured] * step[measured] / true[measured]
     assert abs(np.median(ratio) - 1) < 0.05, ratio
-
-
-@pytest.mark.parametrize("n", [1, 2, 7, 40, 41])
-def test_the_bins_median_is_numpys(n):
-    """The sweep's bin median skips np.median's checks, not its value: odd and even counts, ties."""
-    rng = np.random.default_rng(n)
-    for values in (rng.normal(size=n), np.round(rng.uniform(0, 3, n), 1)):
-        assert _median(values.copy()) == np.median(values)
 
 
 def test_remapped_points_past_a_map_row_and_outside_the_image():

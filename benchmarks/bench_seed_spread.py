@@ -15,6 +15,10 @@ and 620×188) once per seed, and scores on each run
   same frames through its own preset with the run's seed, as ``vo-infer`` does;
 - ``cue_ratio_median``: the road step over the true step, median over pairs.
 
+``--draw`` varies one stage's draw only, the others kept at seed 0 (:class:`Draw`): which
+random choice makes the spread. The stage's seed is shifted by wrapping the function that takes
+it where the feature stage calls it (``unittest.mock.patch.object``), for the run only.
+
 Drift: the final position error, the estimate anchored at the first true pose, no alignment, in %
 of the distance travelled. The table gives each clip's mean ± standard deviation over the seeds:
 a difference between two methods or two versions of the code smaller than that spread on one
@@ -24,9 +28,14 @@ seed is the draw, not the method. Everything here is real data.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
+import functools
+import importlib
 import sys
+from enum import Enum
 from pathlib import Path
+from unittest import mock
 
 import numpy as np
 
@@ -38,6 +47,69 @@ from benchmarks.common import SHARED_DATA, stream_pairs, write_results
 CLIPS = {"06": SHARED_DATA / "kitti" / "06-clip", "01": SHARED_DATA / "kitti" / "01-clip"}
 METHODS = ("ground_plane", "ground_plane_tracked", "true_step", "shipped_all")
 DEFAULT_SEEDS = 6
+
+
+class Draw(str, Enum):
+    """Whose random choices a run varies: every stage's (the preset's seed) or one stage's."""
+
+    ALL = "all"
+    MATCHES = "matches"  # FLANN's randomized trees (OpenCV's RNG, seeded just before matching)
+    ESSENTIAL = "essential"  # MAGSAC's essential matrix (RANSAC's, the prior-guided and the refit)
+    ROTATION = "rotation"  # the rotation-only model's RANSAC
+    SUPPORT_PLANE = "support_plane"  # PSC-RANSAC's ground-support plane
+    ROAD_PLANE = "road_plane"  # the road cue's sparse plane
+
+
+#: per one-stage draw: (module, function, index of its seed argument) where the feature stage calls it
+_SEEDED = {
+    Draw.ESSENTIAL: ("pairvo.features.psc_ransac", "essential_ransac", 3),
+    Draw.ROTATION: ("pairvo.features.psc_ransac", "fit_rotation", 3),
+    Draw.SUPPORT_PLANE: ("pairvo.features.psc_ransac", "fit_ground_plane", 1),
+    Draw.ROAD_PLANE: ("pairvo.features.pair", "fit_road_plane", 6),
+}
+
+
+def _shifted(seed: int, shift: int) -> int:
+    return (int(seed) + 7919 * shift) % (2**31 - 1)
+
+
+class _ReseededCV2:
+    """``cv2`` as ``pairvo.features.pair`` sees it, its ``setRNGSeed`` (FLANN's seed, set just
+    before matching) shifted."""
+
+    def __init__(self, shift: int):
+        import cv2
+
+        self._cv2, self._shift = cv2, shift
+
+    def __getattr__(self, name: str):
+        return getattr(self._cv2, name)
+
+    def setRNGSeed(self, seed: int) -> None:  # noqa: N802 (OpenCV's name)
+        self._cv2.setRNGSeed(_shifted(seed, self._shift))
+
+
+@contextlib.contextmanager
+def _one_draw(draw: Draw, shift: int):
+    """While open, the feature stage's ``draw`` stage runs with its seeds shifted by ``shift``
+    (nothing changes for ALL, whose runs change the preset's seed, or a shift of 0). The essential
+    matrix is wrapped in ``two_view`` too, whose ``fit_essential`` refits on the PSC inliers."""
+    with contextlib.ExitStack() as stack:
+        if draw is Draw.MATCHES and shift:
+            stack.enter_context(mock.patch("pairvo.features.pair.cv2", _ReseededCV2(shift)))
+        elif draw is not Draw.ALL and shift:
+            module, name, arg = _SEEDED[draw]
+            mods = [module] + (["pairvo.features.two_view"] if draw is Draw.ESSENTIAL else [])
+            for mod in map(importlib.import_module, mods):
+                f = getattr(mod, name)
+
+                @functools.wraps(f)
+                def call(*args, _f=f, _arg=arg, **kwargs):
+                    args = (*args[:_arg], _shifted(args[_arg], shift), *args[_arg + 1 :])
+                    return _f(*args, **kwargs)
+
+                stack.enter_context(mock.patch.object(mod, name, call))
+        yield
 
 
 def _reader(clip: Path):
@@ -73,8 +145,33 @@ def _fitted_rules(streamed: tuple, name: str) -> dict:
     return {rule: build_baseline(rule).fit([base], []) for rule in ("ground_plane", "ground_plane_tracked")}
 
 
-def spread(seeds: int, preset: str = "sift") -> dict:
-    """Per clip and seed: each method's drift and the cue ratio; per clip: mean and std over seeds."""
+def _score_seed(conf, model) -> dict[str, dict]:
+    """One run over both clips with the feature preset ``conf``: per clip, each method's drift
+    and the cue ratio (the rules fitted on the other clip)."""
+    streamed = {clip: stream_pairs(_reader(path), conf) for clip, path in CLIPS.items()}
+    rows = {}
+    for clip in CLIPS:
+        other = next(c for c in CLIPS if c != clip)
+        rules = _fitted_rules(streamed[other], f"kitti/{other}-clip")
+        res = rule_on(
+            None,
+            conf,
+            rules["ground_plane"],
+            streamed[clip],
+            f"kitti/{clip}-clip",
+            {"ground_plane_tracked": rules["ground_plane_tracked"]},
+        )
+        row = {m: res[m]["drift_pct"] for m in METHODS if m in res}
+        rows[clip] = row | {
+            "shipped_all": _model_drift(model, CLIPS[clip], conf.seed),
+            "cue_ratio_median": res["cue_ratio_median"],
+        }
+    return rows
+
+
+def spread(seeds: int, preset: str = "sift", draw: Draw = Draw.ALL) -> dict:
+    """Per clip and seed (of the ``draw``: the preset's, or one stage's with the preset's at 0):
+    each method's drift and the cue ratio; per clip: mean and std over seeds."""
     from pairvo.features.preset import load_feature_preset
     from pairvo.models.session import VOModel
 
@@ -82,23 +179,15 @@ def spread(seeds: int, preset: str = "sift") -> dict:
     model = VOModel.load("all", "torch")
     runs: dict[str, list[dict]] = {clip: [] for clip in CLIPS}
     for seed in range(seeds):
-        conf = dataclasses.replace(base_conf, seed=seed)
-        streamed = {clip: stream_pairs(_reader(path), conf) for clip, path in CLIPS.items()}
-        for clip in CLIPS:
-            other = next(c for c in CLIPS if c != clip)
-            rules = _fitted_rules(streamed[other], f"kitti/{other}-clip")
-            res = rule_on(
-                None,
-                conf,
-                rules["ground_plane"],
-                streamed[clip],
-                f"kitti/{clip}-clip",
-                {"ground_plane_tracked": rules["ground_plane_tracked"]},
-            )
-            row = {m: res[m]["drift_pct"] for m in METHODS if m in res}
-            row |= {"shipped_all": _model_drift(model, CLIPS[clip], seed), "cue_ratio_median": res["cue_ratio_median"]}
+        conf = dataclasses.replace(base_conf, seed=seed if draw is Draw.ALL else 0)
+        with _one_draw(draw, seed):
+            runs_of_seed = _score_seed(conf, model)
+        for clip, row in runs_of_seed.items():
             runs[clip].append({"seed": seed, **row})
-            print(f"seed {seed} kitti {clip}: " + ", ".join(f"{k} {v:.3f}" for k, v in row.items()), flush=True)
+            print(
+                f"{draw.value} seed {seed} kitti {clip}: " + ", ".join(f"{k} {v:.3f}" for k, v in row.items()),
+                flush=True,
+            )
     summary = {
         clip: {
             key: {"mean": float(np.mean([r[key] for r in rows])), "std": float(np.std([r[key] for r in rows]))}
@@ -106,28 +195,42 @@ def spread(seeds: int, preset: str = "sift") -> dict:
         }
         for clip, rows in runs.items()
     }
-    return {"preset": preset, "seeds": seeds, "runs": runs, "summary": summary}
+    return {"preset": preset, "draw": draw.value, "seeds": seeds, "runs": runs, "summary": summary}
 
 
 def main(argv: list[str] | None = None) -> dict:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--seeds", type=int, default=DEFAULT_SEEDS, help="feature-stage seeds 0 … N−1 (default 6)")
+    p.add_argument("--seeds", type=int, default=DEFAULT_SEEDS, help="seeds 0 … N−1 of each draw (default 6)")
+    p.add_argument(
+        "--draw",
+        type=Draw,
+        nargs="+",
+        default=[Draw.ALL],
+        metavar="DRAW",
+        help="whose random choices vary: all (the preset's seed; results/seed_spread.json) or one stage's, "
+        f"the others at seed 0 (results/seed_spread_<draw>.json): {', '.join(d.value for d in Draw)}",
+    )
     args = p.parse_args(argv)
     missing = [str(path) for path in CLIPS.values() if not path.is_dir()]
     if missing:
         raise FileNotFoundError(f"{missing[0]}: the real KITTI clips are needed")
-    res = spread(args.seeds)
-    for clip, rows in res["summary"].items():
-        print(f"kitti {clip}: " + ", ".join(f"{k} {v['mean']:.2f} ± {v['std']:.2f}" for k, v in rows.items()))
-    write_results(
-        "seed_spread",
-        {
-            "clips": {clip: str(path) for clip, path in CLIPS.items()},
-            "resolution": "half (vo-infer's resize for the shipped SIFT models)",
-            **res,
-        },
-    )
-    return res
+    out = {}
+    for draw in args.draw:
+        res = out[draw.value] = spread(args.seeds, draw=draw)
+        for clip, rows in res["summary"].items():
+            print(
+                f"{draw.value}, kitti {clip}: "
+                + ", ".join(f"{k} {v['mean']:.2f} ± {v['std']:.2f}" for k, v in rows.items())
+            )
+        write_results(
+            "seed_spread" if draw is Draw.ALL else f"seed_spread_{draw.value}",
+            {
+                "clips": {clip: str(path) for clip, path in CLIPS.items()},
+                "resolution": "half (vo-infer's resize for the shipped SIFT models)",
+                **res,
+            },
+        )
+    return out
 
 
 if __name__ == "__main__":

@@ -235,6 +235,26 @@ def _typed(values, storage: tuple[Any, bool]) -> np.ndarray:
     return np.asarray(values).astype(dtype)
 
 
+def _typed_row(row) -> dict[str, np.ndarray]:
+    """A pair's row as the one-element columns :func:`_typed` makes of each value, in
+    :data:`_PAIR_STORAGE`'s order: the values bound for one float dtype converted in one call
+    (the same numbers; _typed column by column costs about 0.4 ms a pair, most of streaming's)."""
+    out: dict[str, np.ndarray] = {}
+    blocks: dict[Any, list[tuple[str, Any]]] = {}
+    for name, (dtype, floating) in _PAIR_STORAGE.items():
+        v = row.get(name)
+        if dtype is object:
+            out[name] = np.asarray([v], dtype=object)
+        elif floating or v is None:  # as _typed: a null integer is a float64 NaN
+            blocks.setdefault(dtype if floating else np.float64, []).append((name, np.nan if v is None else v))
+        else:
+            out[name] = np.asarray([v]).astype(dtype)
+    for dtype, items in blocks.items():
+        block = np.asarray([v for _, v in items], dtype=np.float64).astype(dtype)
+        out.update((name, block[i : i + 1]) for i, (name, _) in enumerate(items))
+    return {name: out[name] for name in _PAIR_STORAGE}
+
+
 def pair_tensors(result, tokens_per_pair: int, tracker: RoadTracker) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """One :class:`pairvo.features.pair.PairResult` → the model inputs of that pair, exactly as the
     Parquet path builds them (same float32 casts): tokens (N, Ft), mask (N,), pair columns (Fp,).
@@ -243,6 +263,6 @@ def pair_tensors(result, tokens_per_pair: int, tracker: RoadTracker) -> tuple[np
     This is what streaming inference calls; :func:`pairvo.models.data.load_sequence` is the offline twin.
     """
     m = {c: _typed(result.matches[c], _MATCH_STORAGE[c]) for c in MATCH_COLUMNS}
-    row = {name: _typed([result.row.get(name)], storage) for name, storage in _PAIR_STORAGE.items()}
+    row = _typed_row(result.row)
     tokens, mask, pairs = sentence_tensors(m, row, np.zeros(len(m["pair"]), np.int64), tokens_per_pair, tracker)
     return tokens[0], mask[0], pairs[0]

@@ -130,8 +130,9 @@ def essential_ransac(
 ) -> tuple[np.ndarray, np.ndarray] | None:
     """Robust essential matrix (3, 3) and its epipolar inliers (N,) bool of pixel matches u0, u1
     (N, 2): ``cv2.findEssentialMat`` with ``method``, ``threshold_px``, ``confidence`` and
-    ``max_iters``, its RNG seeded with ``seed``. None when it finds none or asserts (e.g.
-    ``solvePoly`` on degenerate input)."""
+    ``max_iters``, OpenCV's RNG seeded with ``seed`` (OpenCV 5's estimator keeps its own fixed
+    generator: the same E for any seed). None when it finds none or asserts (e.g. ``solvePoly``
+    on degenerate input)."""
     if len(u0) < 5:
         return None
     cv2.setRNGSeed(int(seed))

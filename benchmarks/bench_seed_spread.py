@@ -14,6 +14,9 @@ and 620×188) once per seed, and scores on each run
 - ``shipped_all``: the shipped ``all`` model (``models/pretrained/all``, torch) streaming the
   same frames through its own preset with the run's seed, as ``vo-infer`` does;
 - ``cue_ratio_median``: the road step over the true step, median over pairs.
+- ``all_over_fused_median`` / ``_iqr``: the shipped model's step over the tracked rule's (its fused
+  step at 1.65 m), median and interquartile range over pairs: how far the learned step departs
+  from the rule it is given.
 
 ``--draw`` varies one stage's draw only, the others kept at seed 0 (:class:`Draw`): which
 random choice makes the spread. The stage's seed is shifted by wrapping the function that takes
@@ -41,8 +44,8 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-from benchmarks.bench_real_scale import baseline_sequence, rule_on
-from benchmarks.common import SHARED_DATA, stream_pairs, write_results
+from benchmarks.bench_real_scale import HEIGHT, baseline_sequence, rule_on
+from benchmarks.common import SHARED_DATA, stream_pairs, streamed_road_cue, write_results
 
 CLIPS = {"06": SHARED_DATA / "kitti" / "06-clip", "01": SHARED_DATA / "kitti" / "01-clip"}
 METHODS = ("ground_plane", "ground_plane_tracked", "true_step", "shipped_all")
@@ -118,9 +121,9 @@ def _reader(clip: Path):
     return ResizedReader(open_sequence(f"kitti:{clip}"), 0.5)
 
 
-def _model_drift(model, clip: Path, seed: int) -> float:
+def _model_run(model, clip: Path, seed: int) -> tuple[float, np.ndarray]:
     """Drift (%) of ``model`` (a :class:`pairvo.models.session.VOModel`) on ``clip``, its preset's
-    seed set to ``seed``, frames resized as ``vo-infer`` resizes them."""
+    seed set to ``seed``, frames resized as ``vo-infer`` resizes them, and its step per pair (m)."""
     from pairvo.core.evaluation import evaluate_poses
     from pairvo.core.metrics import Alignment
     from pairvo.models.session import VOSession
@@ -134,7 +137,9 @@ def _model_drift(model, clip: Path, seed: int) -> float:
     for i in range(len(frames)):
         session.push(frames.read_image(i), float(frames.timestamps[i]))
     res = session.close()
-    return float(evaluate_poses(reader.poses, res.poses, Alignment.NONE, reader.timestamps).drift_pct)
+    poses = np.asarray(res.poses, np.float64)
+    steps = np.linalg.norm((np.linalg.inv(poses[:-1]) @ poses[1:])[:, :3, 3], axis=1)
+    return float(evaluate_poses(reader.poses, res.poses, Alignment.NONE, reader.timestamps).drift_pct), steps
 
 
 def _fitted_rules(streamed: tuple, name: str) -> dict:
@@ -162,9 +167,14 @@ def _score_seed(conf, model) -> dict[str, dict]:
             {"ground_plane_tracked": rules["ground_plane_tracked"]},
         )
         row = {m: res[m]["drift_pct"] for m in METHODS if m in res}
+        drift, steps = _model_run(model, CLIPS[clip], conf.seed)
+        # the model's step over the tracked rule's (the fused step, in metres at KITTI's height)
+        over_fused = steps / (HEIGHT * streamed_road_cue(*streamed[clip]).carried.fused)
         rows[clip] = row | {
-            "shipped_all": _model_drift(model, CLIPS[clip], conf.seed),
+            "shipped_all": drift,
             "cue_ratio_median": res["cue_ratio_median"],
+            "all_over_fused_median": float(np.nanmedian(over_fused)),
+            "all_over_fused_iqr": float(np.subtract(*np.nanpercentile(over_fused, [75, 25]))),
         }
     return rows
 
@@ -191,7 +201,7 @@ def spread(seeds: int, preset: str = "sift", draw: Draw = Draw.ALL) -> dict:
     summary = {
         clip: {
             key: {"mean": float(np.mean([r[key] for r in rows])), "std": float(np.std([r[key] for r in rows]))}
-            for key in (*METHODS, "cue_ratio_median")
+            for key in (*METHODS, "cue_ratio_median", "all_over_fused_median", "all_over_fused_iqr")
         }
         for clip, rows in runs.items()
     }

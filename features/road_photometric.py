@@ -100,7 +100,7 @@ def _band_pass(image: np.ndarray, sigma: float, wide: float) -> np.ndarray:
     shadows — is taken out."""
     fine = cv2.GaussianBlur(image.astype(np.float32), (0, 0), sigma)
     box = 2 * int(round(np.sqrt(12.0) * wide / 2.0)) + 1
-    out = cv2.blur(fine, (box, box), borderType=cv2.BORDER_REFLECT_101)
+    out = np.asarray(cv2.blur(fine, (box, box), borderType=cv2.BORDER_REFLECT_101), np.float32)
     np.subtract(fine, out, out=out)
     out += np.float32(512.0)
     return out

@@ -221,6 +221,8 @@ def main(argv: list[str] | None = None) -> dict:
         f"the others at seed 0 (results/seed_spread_<draw>.json): {', '.join(d.value for d in Draw)}",
     )
     args = p.parse_args(argv)
+    if args.seeds < 1:
+        p.error(f"--seeds: at least 1, got {args.seeds}")
     missing = [str(path) for path in CLIPS.values() if not path.is_dir()]
     if missing:
         raise FileNotFoundError(f"{missing[0]}: the real KITTI clips are needed")

@@ -238,7 +238,7 @@ def _typed(values, storage: tuple[Any, bool]) -> np.ndarray:
 def _typed_row(row) -> dict[str, np.ndarray]:
     """A pair's row as the one-element columns :func:`_typed` makes of each value, in
     :data:`_PAIR_STORAGE`'s order: the values bound for one float dtype converted in one call
-    (the same numbers; _typed column by column costs about 0.4 ms a pair, most of streaming's)."""
+    (the same numbers; _typed column by column cost 0.2 ms a pair, twice this, on real 06)."""
     out: dict[str, np.ndarray] = {}
     blocks: dict[Any, list[tuple[str, Any]]] = {}
     for name, (dtype, floating) in _PAIR_STORAGE.items():

@@ -216,6 +216,36 @@ def _empty_matches() -> dict[str, np.ndarray | None]:
     return {f.name: np.zeros(0, f.type.to_pandas_dtype()) for f in MATCHES}
 
 
+#: the pairs-table columns of one frame of the pair (suffix "0": the first frame, "1": the second),
+#: written from its :class:`FrameFeatures` (:meth:`FrameFeatures.illumination_columns` for the last five)
+FRAME_COLUMNS = ("n_kp", "brightness", "blur", "norm", "norm_clip", "norm_sigma", "noise", "range")
+#: the pairs-table columns the source gives whatever its images: indices, times, calibration, truth
+SOURCE_COLUMNS = (
+    *("pair", "frame0", "frame1", "t0", "t1", "split", "fx", "camera_height", "speed"),
+    *("gt_tx", "gt_ty", "gt_tz", "gt_rx", "gt_ry", "gt_rz"),
+)
+#: the counts of a pair's matches and inliers: 0 until matching runs
+COUNT_COLUMNS = ("n_matches", "n_ransac_inliers", "n_psc_inliers", "n_clusters", "n_rejected_clusters")
+
+
+def unreadable_row(row: Mapping[str, Any], sides: tuple[str, ...]) -> dict[str, Any]:
+    """The pairs-table row :func:`match_pair` writes when the frames on ``sides`` ("0": the first,
+    "1": the second) could not be used, from ``row``, the same pair's row with both frames read:
+    status ``unreadable_frame``, the source's columns and the used frame's own, no keypoints on an
+    unused frame, zero counts, everything else null. Columns outside the pairs schema (a dataset's
+    partition columns) are kept. What training reads for a dropped frame (``unreadable_frames``
+    in :class:`pairvo.models.train_config.TrainConfig`)."""
+    out: dict[str, Any] = {**row, **{f.name: None for f in PAIRS}}
+    out.update({c: row[c] for c in SOURCE_COLUMNS}, status=PairStatus.UNREADABLE_FRAME.value)
+    out.update(dict.fromkeys(COUNT_COLUMNS, 0))
+    for side in ("0", "1"):
+        if side in sides:
+            out.update({f"n_kp{side}": 0, f"brightness{side}": float("nan"), f"blur{side}": float("nan")})
+        else:
+            out.update({f"{c}{side}": row[f"{c}{side}"] for c in FRAME_COLUMNS})
+    return out
+
+
 def _pair_row(
     prev: FrameFeatures,
     cur: FrameFeatures,
@@ -237,11 +267,7 @@ def _pair_row(
         split=split,
         n_kp0=len(prev.kp),
         n_kp1=len(cur.kp),
-        n_matches=0,
-        n_ransac_inliers=0,
-        n_psc_inliers=0,
-        n_clusters=0,
-        n_rejected_clusters=0,
+        **dict.fromkeys(COUNT_COLUMNS, 0),
         brightness0=prev.brightness,
         brightness1=cur.brightness,
         blur0=prev.blur,

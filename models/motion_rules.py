@@ -24,8 +24,13 @@ last ``ok`` pair's translation, zero after a stop or a turn in place, or before 
 decaying with the time since, by half every :data:`UNSUPPORTED_HALF_LIFE_S` seconds (the pairs'
 own ``dt``). A short failure (a blurred frame, a burst of glare) keeps the car's speed; a long one
 (a covered lens, a dark tunnel) moves the pose by at most the last speed × 1.44 half-lives, where
-a learned constant step would walk on forever. The rotation stays the network's: the pair's own
-where it has one, else learned from the LSTM's state, which holds a turn that was going on.
+a learned constant step would walk on forever. The rotation is the pair's own where it has one;
+where it has none it is the last supported rotation (the last ``ok`` or ``pure_rotation`` pair's,
+zero after a stop), decaying alike, so a turn that was going on goes on. The network's own rotation
+there was no better than none: trained with frames read as unreadable
+(:class:`pairvo.models.data.FrameDrop`) it still missed the true rotation by as much as a zero
+rotation does, and the last supported one by 3–15× less (rendered test sequences,
+``benchmarks/bench_dropped_frames.py``).
 
 Streaming (:class:`pairvo.models.session.VOSession`, torch and onnx alike) and offline
 (``evaluate``, the scenario report) both turn motions into steps with :func:`trajectory_steps`,
@@ -99,10 +104,12 @@ def unsupported(pairs: np.ndarray) -> np.ndarray:
 
 class StepRule:
     """:func:`trajectory_steps` over a stream, pair after pair: it carries the last supported
-    translation and the time since it, so a sequence stepped in pieces gets the steps it gets whole."""
+    step (translation and rotation) and the time since it, so a sequence stepped in pieces gets
+    the steps it gets whole."""
 
     def __init__(self) -> None:
-        self.last = np.zeros(3)  # the last supported translation (m), zero before any
+        #: the last supported step [t (m), rotation vector (rad)], zero before any
+        self.last = np.zeros(6)
         self.since = 0.0  # seconds of unsupported pairs since it
 
     def steps(
@@ -112,14 +119,21 @@ class StepRule:
         steps = _observed_steps(motion, pairs, model, first_pair)
         flat, inputs = steps.reshape(-1, 6), np.asarray(pairs, np.float64).reshape(-1, len(PAIR_FEATURES))
         failed = unsupported(inputs)
+        own_rotation = inputs[:, _ROT_VALID_COLUMN] > 0.5
         for k in range(len(flat)):
             if failed[k]:
                 dt = float(inputs[k, _DT_COLUMN])
                 self.since += dt if np.isfinite(dt) and dt > 0 else KITTI_FRAME_INTERVAL_S  # no dt recorded
-                flat[k, :3] = self.last * 0.5 ** (self.since / UNSUPPORTED_HALF_LIFE_S)
+                decayed = self.last * 0.5 ** (self.since / UNSUPPORTED_HALF_LIFE_S)
+                flat[k, :3] = decayed[:3]
+                if not own_rotation[k]:
+                    flat[k, 3:] = decayed[3:]
             else:
-                # an ok pair is the new support; a stop or a turn in place says the camera stands
-                self.last = flat[k, :3].copy() if inputs[k, _SUPPORTED_COLUMN] > 0.5 else np.zeros(3)
+                # an ok pair is the new support; a turn in place supports its rotation and no
+                # translation; a stop says the camera stands
+                self.last = flat[k].copy()
+                if inputs[k, _SUPPORTED_COLUMN] <= 0.5:
+                    self.last[:3] = 0.0
                 self.since = 0.0
         return steps
 
@@ -132,7 +146,8 @@ def trajectory_steps(
     steps the trajectory composes: a copy, zero over the pairs :func:`held_still` marks, over the
     pairs :func:`rotation_only` marks zero translation with the pair's own rotation (its inputs'
     ``e_r``; zero if it has none), and over the pairs :func:`unsupported` marks the last
-    supported translation decaying (:class:`StepRule`; a stream keeps one).
+    supported step decaying (:class:`StepRule`; a stream keeps one): its translation, and its
+    rotation where the pair has none of its own.
 
     InputError naming ``model`` (and the pair, numbered from ``first_pair``) when a motion is NaN
     or infinite: the inputs are finite and the camera height is range-checked, so only the model

@@ -253,22 +253,8 @@ class SessionResult:
     def n_poses(self) -> int:
         return len(self.poses)
 
-    def flagged_motion(self) -> tuple[int, float]:
-        """(number of flagged pairs, metres the pose moved over them, by the decaying last supported
-        step of :mod:`pairvo.models.motion_rules`): a frame that
-        was not used flags both its pairs, a failed pair itself."""
-        frames_out = (PairStatus.UNREADABLE_FRAME.value, PairStatus.FRAME_SIZE_MISMATCH.value)
-        flagged: set[int] = set()
-        for issue in self.issues:
-            flagged |= {issue.index - 1, issue.index} if issue.kind in frames_out else {issue.index - 1}
-        idx = [k for k in sorted(flagged) if 0 <= k < len(self.motions)]
-        return len(idx), float(np.linalg.norm(self.motions[idx, :3], axis=1).sum()) if idx else 0.0
-
-    def unobservable_motion(self) -> tuple[int, float, float]:
-        """(pairs whose translation is unobservable (:data:`pairvo.models.motion_rules.ROTATION_ONLY`),
-        metres and degrees the pose moved and turned over them)."""
-        kinds = {s.value for s in ROTATION_ONLY}
-        idx = [k for k, s in enumerate(self.pair_status) if s in kinds and k < len(self.motions)]
+    def _moved(self, idx: list[int]) -> tuple[int, float, float]:
+        """(len(idx), metres and degrees the pose moved and turned over the pairs ``idx``)."""
         if not idx:
             return 0, 0.0, 0.0
         steps = self.motions[idx]
@@ -277,6 +263,22 @@ class SessionResult:
             float(np.linalg.norm(steps[:, :3], axis=1).sum()),
             float(np.degrees(np.linalg.norm(steps[:, 3:], axis=1)).sum()),
         )
+
+    def flagged_motion(self) -> tuple[int, float, float]:
+        """(number of flagged pairs, metres and degrees the pose moved and turned over them, by the
+        decaying last supported step of :mod:`pairvo.models.motion_rules`): a frame that
+        was not used flags both its pairs, a failed pair itself."""
+        frames_out = (PairStatus.UNREADABLE_FRAME.value, PairStatus.FRAME_SIZE_MISMATCH.value)
+        flagged: set[int] = set()
+        for issue in self.issues:
+            flagged |= {issue.index - 1, issue.index} if issue.kind in frames_out else {issue.index - 1}
+        return self._moved([k for k in sorted(flagged) if 0 <= k < len(self.motions)])
+
+    def unobservable_motion(self) -> tuple[int, float, float]:
+        """(pairs whose translation is unobservable (:data:`pairvo.models.motion_rules.ROTATION_ONLY`),
+        metres and degrees the pose moved and turned over them)."""
+        kinds = {s.value for s in ROTATION_ONLY}
+        return self._moved([k for k, s in enumerate(self.pair_status) if s in kinds and k < len(self.motions)])
 
     @property
     def held_still(self) -> int:

@@ -30,6 +30,11 @@ class TrainConfig:
     #: L1 weight on the learned log ratio to the road-plane rule (pairvo.models.lit)
     rule_deviation_weight: Annotated[float, Range(ge=0)] = 0.0
     weight_decay: Annotated[float, Range(ge=0)] = 0.0
+    #: share of each training sequence's frames read as unreadable (runs of 1 to ``unreadable_run``
+    #: frames, drawn from ``seed``; pairvo.models.data.FrameDrop), so the network's rotation over
+    #: flagged pairs is trained on such pairs; validation reads every frame
+    unreadable_frames: Annotated[float, Range(ge=0, le=0.5)] = 0.0
+    unreadable_run: Annotated[int, Range(ge=1)] = 3
     max_epochs: Annotated[int, Range(ge=1)] = 60  # guard
     threshold: float = 0.0  # the paper's rule: stop once the monitored loss (on threshold_scale) is below this
     #: what ``threshold`` is compared with: ``absolute`` (the monitored loss itself), ``initial`` (the

@@ -136,6 +136,7 @@ class InferResult(SessionResult):
             "stage_ms": self.stage_ms(),
             "status": self.status,
             "unobservable": dict(zip(("pairs", "metres", "degrees"), self.unobservable_motion())),
+            "flagged": dict(zip(("pairs", "metres", "degrees"), self.flagged_motion())),
             "issues": [i.__dict__ for i in self.issues],
             "notices": list(self.notices),
         }
@@ -373,10 +374,10 @@ def format_report(res: InferResult) -> str:
             + ", ".join(f"{i.index} ({i.kind})" for i in res.issues[:10])
             + (" …" if len(res.issues) > 10 else "")
         )
-        n_flagged, metres = res.flagged_motion()
+        n_flagged, metres, degrees = res.flagged_motion()
         if n_flagged:
             lines.append(
-                f"{n_flagged} flagged pair(s): the pose moved {metres:.3f} m over them "
+                f"{n_flagged} flagged pair(s): the pose moved {metres:.3f} m and turned {degrees:.2f}° over them "
                 "(the last supported step, decaying)" + (" (zero: the pose held still there)" if metres < 1e-6 else "")
             )
     lines += held_still_lines(res) + unobservable_lines(res)

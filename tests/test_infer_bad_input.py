@@ -10,6 +10,7 @@ import pytest
 import torch
 from cli_assertions import one_line_error, parse_error
 from infer_helpers import CX, CY, FX, FY, INTRINSICS, save_untrained, write_video
+from scipy.spatial.transform import Rotation
 
 from pairvo.core.trajectory_io import read_tum
 from pairvo.models.motion_rules import UNSUPPORTED_HALF_LIFE_S
@@ -266,8 +267,16 @@ def test_flagged_pairs_move_by_the_last_supported_step_decaying(run_dir, frames,
     since = np.cumsum(np.diff(traj.timestamps)[3:5])
     for k, seconds in zip((3, 4), since):
         np.testing.assert_allclose(rel[k][:3, 3], last * 0.5 ** (seconds / UNSUPPORTED_HALF_LIFE_S), atol=1e-6)
+        # and its rotation where the pair has none (an unreadable frame's pairs): the last one's, decaying
+        decay = 0.5 ** (seconds / UNSUPPORTED_HALF_LIFE_S)
+        want = Rotation.from_rotvec(Rotation.from_matrix(rel[2][:3, :3]).as_rotvec() * decay)
+        np.testing.assert_allclose(rel[k][:3, :3], want.as_matrix(), atol=1e-6)
     moved = sum(np.linalg.norm(rel[k][:3, 3]) for k in (3, 4))
-    assert f"2 flagged pair(s): the pose moved {moved:.3f} m over them (the last supported step, decaying)" in out
+    turned = sum(np.degrees(Rotation.from_matrix(rel[k][:3, :3]).magnitude()) for k in (3, 4))
+    assert (
+        f"2 flagged pair(s): the pose moved {moved:.3f} m and turned {turned:.2f}° over them "
+        "(the last supported step, decaying)" in out
+    )
 
 
 # ------------------------------------------------------------------------------------------ export-model

@@ -22,7 +22,7 @@ from pairvo.core.config import fingerprint
 from pairvo.core.errors import ConfigError, InputError
 from pairvo.features.pair_tables import no_sequences, read_manifest
 from pairvo.features.preset import load_feature_preset
-from pairvo.models.data import load_split
+from pairvo.models.data import FrameDrop, load_split
 from pairvo.models.feature_spec import code_version, dataset_mismatch, feature_spec
 from pairvo.pipelines.common import guards
 from pairvo.pipelines.extraction.presets import refuse_mixed_presets, used_features
@@ -100,7 +100,8 @@ def train_lstm(conf: ScenarioConfig, overwrite: bool = False, progress: bool = T
     budget = conf.tokens_per_pair
     # pairs of real sources have no camera height of their own: this one (rendered ones carry theirs)
     height = conf.camera_height_m
-    train = load_split(features, scenarios, conf.splits.train, budget, height)
+    drop = FrameDrop(tconf.unreadable_frames, tconf.unreadable_run, tconf.seed) if tconf.unreadable_frames > 0 else None
+    train = load_split(features, scenarios, conf.splits.train, budget, height, drop)
     val = load_split(features, scenarios, conf.splits.val, budget, height)
     if not train:
         raise no_sequences(features, conf.splits.train, scenarios)

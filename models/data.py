@@ -41,10 +41,12 @@ def list_sequences(features_dir: Path) -> list[SequenceKey]:
 
 @dataclass(frozen=True)
 class FrameDrop:
-    """Frames of a training sequence read as unreadable, so the model learns what to do over the
-    pairs a dropped, corrupt or covered frame flags (their rotation comes from the network,
-    :mod:`pairvo.models.motion_rules`): ``fraction`` of the frames on average, in runs of 1 to
-    ``max_run`` frames, drawn from ``seed`` and the sequence's name (the same frames every time)."""
+    """Frames of a sequence read as unreadable: ``fraction`` of them on average, in runs of 1 to
+    ``max_run`` frames, drawn from ``seed`` and the sequence's name (the same frames every time).
+    Training can so see the pairs a dropped, corrupt or covered frame flags
+    (``TrainConfig.unreadable_frames``; it did not teach the network a rotation for them, so the
+    step rule gives it, :mod:`pairvo.models.motion_rules`), and ``benchmarks/bench_dropped_frames.py``
+    measures a trajectory over them."""
 
     fraction: float
     max_run: int = 3

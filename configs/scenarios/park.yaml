@@ -23,5 +23,7 @@ train:
   stride: 4
   batch_size: 16
   seed: 0
+  unreadable_frames: 0.0             # share of training frames read as unreadable (runs of 1-3): off; trained so,
+                                     # the network still did not learn their rotation (benchmarks/README.md)
 net: {}                              # MotionNet options (token_hidden, lstm_hidden, geometry_prior, …)
 trainer: {}                          # any Lightning Trainer argument: accelerator, devices, strategy, num_nodes

@@ -58,7 +58,7 @@ def score_model(model: Path, features: Path, drop) -> dict:
     """One model on every test sequence of ``features``, as extracted and with ``drop`` →
     {scenario: figures} (see the module docstring)."""
     from pairvo.models.data import load_split
-    from pairvo.models.motion_rules import trajectory_steps, unsupported
+    from pairvo.models.motion_rules import rotation_by_rule, trajectory_steps
     from pairvo.models.train import load_model, predict_sequence
 
     net, extra = load_model(model)
@@ -77,7 +77,7 @@ def score_model(model: Path, features: Path, drop) -> dict:
             rows["clean"].append(_scores(c, trajectory_steps(predict_sequence(net, c), c.pairs)))
             motion = predict_sequence(net, d)
             steps = trajectory_steps(motion, d.pairs)
-            flagged = unsupported(d.pairs) & ~(d.pairs[:, _rot_valid()] > 0.5)
+            flagged = rotation_by_rule(d.pairs)  # the pairs whose rotation the rule gives
             network = steps.copy()
             network[flagged, 3:] = motion[flagged, 3:]
             rows["dropped_rule"].append(_scores(d, steps))
@@ -97,12 +97,6 @@ def score_model(model: Path, features: Path, drop) -> dict:
     return out
 
 
-def _rot_valid() -> int:
-    from pairvo.models.feature_spec import PAIR_FEATURES
-
-    return PAIR_FEATURES.index("rot_valid")
-
-
 def main(argv=None) -> int:
     from pairvo.models.data import FrameDrop
 
@@ -113,10 +107,13 @@ def main(argv=None) -> int:
     ap.add_argument("--max-run", type=int, default=3, help="longest run of dropped frames (default 3)")
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)
+    try:
+        drop = FrameDrop(args.fraction, args.max_run, args.seed)
+    except ValueError as exc:
+        ap.error(str(exc))
     if not (args.features / "_manifest.json").is_file():
         print(f"{args.features}: no feature dataset (make models writes outputs/corpus/features)", file=sys.stderr)
         return 1
-    drop = FrameDrop(args.fraction, args.max_run, args.seed)
     models = args.model or [MODEL]
     results = {
         str(m.relative_to(ROOT) if m.is_relative_to(ROOT) else m): score_model(m, args.features, drop) for m in models

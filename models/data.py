@@ -52,6 +52,12 @@ class FrameDrop:
     max_run: int = 3
     seed: int = 0
 
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.fraction <= 0.5:
+            raise ValueError(f"fraction {self.fraction}: a share of the frames from 0 to 0.5")
+        if self.max_run < 1:
+            raise ValueError(f"max_run {self.max_run}: runs of at least 1 frame")
+
     def frames(self, name: str, n_frames: int) -> np.ndarray:
         """The dropped frame indices (sorted, ≥ 1) of sequence ``name`` with ``n_frames`` frames;
         runs are separated by at least two readable frames, so a pair between runs stays."""

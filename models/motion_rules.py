@@ -102,6 +102,14 @@ def unsupported(pairs: np.ndarray) -> np.ndarray:
     return _has_status(pairs, _UNSUPPORTED_COLUMNS)
 
 
+def rotation_by_rule(pairs: np.ndarray) -> np.ndarray:
+    """(P, Fp) pair inputs → (P,) bool: True where :class:`StepRule` gives the pair's rotation (the
+    last supported one, decaying): an :func:`unsupported` pair without a rotation of its own. (Fp,)
+    → a 0-d array."""
+    pairs = np.asarray(pairs)
+    return np.asarray(unsupported(pairs) & ~(pairs[..., _ROT_VALID_COLUMN] > 0.5))
+
+
 class StepRule:
     """:func:`trajectory_steps` over a stream, pair after pair: it carries the last supported
     step (translation and rotation) and the time since it, so a sequence stepped in pieces gets
@@ -118,15 +126,14 @@ class StepRule:
         """:func:`trajectory_steps` of the next pairs, continuing from the pairs stepped before."""
         steps = _observed_steps(motion, pairs, model, first_pair)
         flat, inputs = steps.reshape(-1, 6), np.asarray(pairs, np.float64).reshape(-1, len(PAIR_FEATURES))
-        failed = unsupported(inputs)
-        own_rotation = inputs[:, _ROT_VALID_COLUMN] > 0.5
+        failed, borrowed = unsupported(inputs), rotation_by_rule(inputs)
         for k in range(len(flat)):
             if failed[k]:
                 dt = float(inputs[k, _DT_COLUMN])
                 self.since += dt if np.isfinite(dt) and dt > 0 else KITTI_FRAME_INTERVAL_S  # no dt recorded
                 decayed = self.last * 0.5 ** (self.since / UNSUPPORTED_HALF_LIFE_S)
                 flat[k, :3] = decayed[:3]
-                if not own_rotation[k]:
+                if borrowed[k]:
                     flat[k, 3:] = decayed[3:]
             else:
                 # an ok pair is the new support; a turn in place supports its rotation and no

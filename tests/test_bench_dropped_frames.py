@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from infer_helpers import save_untrained
 
-from benchmarks.bench_dropped_frames import score_model
+from benchmarks.bench_dropped_frames import main, score_model
 from pairvo.models.data import FrameDrop
 
 
@@ -24,3 +24,12 @@ def test_flagged_pairs_are_scored_for_the_rule_the_network_and_no_rotation(tiny_
     for key in ("clean", "dropped_rule", "dropped_network"):
         assert np.isfinite(park[key]["drift_pct"])  # 14 frames: no 100 m segment, t_err / r_err NaN
         assert np.isnan(park[key]["r_err_deg_per_100m"])
+
+
+@pytest.mark.parametrize("args", [["--fraction", "0.9"], ["--max-run", "0"]])
+def test_a_share_or_run_out_of_range_is_one_line(args, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(args)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert "fraction" in err or "max_run" in err

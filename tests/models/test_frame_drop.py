@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
+import pytest
 
 from pairvo.features.pair_tables import open_table
 from pairvo.features.preset import load_feature_preset
@@ -83,3 +84,9 @@ def test_dropped_frames_reach_the_tensors_as_flagged_pairs(tiny_features):
     assert np.array_equal(dropped.target, clean.target)  # the truth stays: what the network learns
     col = PAIR_FEATURES.index("status_unreadable_frame")
     assert np.array_equal(dropped.pairs[:, col] > 0.5, flagged)
+
+
+@pytest.mark.parametrize("fraction, max_run", [(-0.1, 3), (0.6, 3), (0.05, 0)])
+def test_frame_drop_refuses_a_share_or_run_out_of_range(fraction, max_run):
+    with pytest.raises(ValueError, match="fraction|max_run"):
+        FrameDrop(fraction, max_run)

@@ -7,7 +7,14 @@ import pytest
 
 from pairvo.features.schema import PairStatus
 from pairvo.models.feature_spec import PAIR_FEATURES
-from pairvo.models.motion_rules import UNSUPPORTED, UNSUPPORTED_HALF_LIFE_S, StepRule, trajectory_steps, unsupported
+from pairvo.models.motion_rules import (
+    UNSUPPORTED,
+    UNSUPPORTED_HALF_LIFE_S,
+    StepRule,
+    rotation_by_rule,
+    trajectory_steps,
+    unsupported,
+)
 
 
 def _pairs(statuses: list[PairStatus], dt: float = 0.1) -> np.ndarray:
@@ -65,3 +72,10 @@ def test_a_stream_stepped_pair_by_pair_gets_the_steps_of_the_whole_sequence():
     rule = StepRule()
     streamed = np.array([rule.steps(m, p) for m, p in zip(motion, pairs)])
     np.testing.assert_array_equal(streamed, trajectory_steps(motion, pairs))
+
+
+def test_the_rule_gives_the_rotation_of_failed_pairs_without_one_of_their_own():
+    pairs = _pairs([PairStatus.OK, PairStatus.DEGENERATE, PairStatus.UNREADABLE_FRAME, PairStatus.PURE_ROTATION])
+    pairs[[0, 2, 3], PAIR_FEATURES.index("rot_valid")] = 1.0
+    assert rotation_by_rule(pairs).tolist() == [False, True, False, False]
+    assert rotation_by_rule(pairs[1]).item() is True

@@ -33,7 +33,8 @@ def add_input_options(parser: argparse.ArgumentParser, poses: bool = False, appl
     g.add_argument(
         "--calib",
         help="calibration file (KITTI calib.txt with P0, a 3x3 K, or 'fx fy cx cy'; for tum: and bag: "
-        "sources also 'fx fy cx cy k1 k2 p1 p2 [k3]', whose distortion is undone)",
+        "sources also 'fx fy cx cy k1 k2 p1 p2 [k3]', whose distortion is undone; an image folder "
+        "without one takes a calib.txt beside or above its images)",
     )
     for k in ("fx", "fy", "cx", "cy"):
         g.add_argument(

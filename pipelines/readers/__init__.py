@@ -25,6 +25,7 @@ from .airsim import AirSimReader
 from .bag import BAG_SUFFIXES, BagReader
 from .base import CameraIntrinsics, Frame, ResizedReader, SequenceReader, image_size, read_gray, require_file
 from .common import (
+    IMAGE_EXTENSIONS,
     Calibration,
     IntrinsicsLike,
     calibration_from_args,
@@ -146,6 +147,24 @@ def _find_times(folder: Path, n_images: int) -> Path | None:
     return None
 
 
+def _find_calib(folder: Path) -> Path | None:
+    """``calib.txt`` beside the images or one level up (KITTI's ``NN/image_0`` + ``NN/calib.txt``),
+    else None; what it holds is checked where it is read."""
+    for candidate in (folder / "calib.txt", folder.parent / "calib.txt"):
+        if candidate.is_file():
+            return candidate
+    return None
+
+
+def _is_kitti_sequence(folder: Path) -> bool:
+    """A folder in KITTI's sequence layout (``image_0/`` and ``calib.txt``, no images of its own)."""
+    return (
+        (folder / "image_0").is_dir()
+        and (folder / "calib.txt").is_file()
+        and not any(p.suffix.lower() in IMAGE_EXTENSIONS for p in folder.iterdir())
+    )
+
+
 def _video_size(path: Path) -> tuple[int, int] | None:
     """(width, height) of a video's frames from its container, or None when OpenCV cannot open it."""
     cap = cv2.VideoCapture(str(path))
@@ -179,6 +198,9 @@ def _kind_and_path(source: str | os.PathLike) -> tuple[SourceKind, Path]:
         missing="input does not exist: expected a video file, an image folder or KIND:PATH",
     )
     if path.is_dir():
+        if _is_kitti_sequence(path):
+            logger.info("%s holds image_0/ and calib.txt: read as kitti:%s", path, path)
+            return SourceKind.KITTI, path
         return SourceKind.FOLDER, path
     # no video container ends so
     return (SourceKind.BAG if path.suffix.lower() in BAG_SUFFIXES else SourceKind.VIDEO), path
@@ -201,7 +223,9 @@ def open_input(
     """``video.mp4`` | ``IMAGE_DIR`` | ``kind:PATH`` → a lazy :class:`SequenceReader`.
 
     A video or an image folder needs intrinsics: ``calib`` (a calibration file) or all of
-    ``fx fy cx cy``. Image folders take timestamps from ``times``, else from a ``times.txt``
+    ``fx fy cx cy``; an image folder without them takes a ``calib.txt`` beside or above the
+    images (KITTI layout), and a bare folder holding ``image_0/`` and ``calib.txt`` is read as
+    ``kitti:``. Image folders take timestamps from ``times``, else from a ``times.txt``
     beside or above the images (KITTI layout), else ``i / fps`` (10 Hz by default), and ground
     truth from ``poses`` (``pose_format`` kitti or tum, one row per image). A ``tum:`` folder
     takes a camera the same way, with lens distortion (``dist`` k1 k2 p1 p2 [k3], or in the
@@ -232,6 +256,11 @@ def open_input(
             )
         return _open(kind, path)
     intrinsics = None
+    if kind is SourceKind.FOLDER and not has_intrinsics:
+        calib = _find_calib(path)
+        if calib is not None:
+            logger.info("camera intrinsics from %s", calib)
+            has_intrinsics = True
     if has_intrinsics:
         size = image_size(list_images(path)[0]) if kind is SourceKind.FOLDER else _video_size(path)
         if size is None:

@@ -14,7 +14,10 @@ from pairvo.core.trajectory_io import TrajectoryFormat, parse_format, read_kitti
 from .base import CameraIntrinsics, ImageListReader
 from .common import IntrinsicsLike, check_increasing, intrinsics_source, list_images, sized_intrinsics
 
-NEEDS_INTRINSICS = "an image folder needs camera intrinsics: pass --calib FILE or --fx --fy --cx --cy"
+NEEDS_INTRINSICS = (
+    "an image folder needs camera intrinsics: pass --calib FILE or --fx --fy --cx --cy, "
+    "or put a calib.txt beside the images"
+)
 
 
 class ImageFolderReader(ImageListReader):

@@ -95,10 +95,33 @@ def test_open_input_takes_specs_and_bare_paths(kitti_seq):
     assert f.intrinsics == CameraIntrinsics(10, 10, 8, 4, 16, 8)
     with pytest.raises(InputError, match="input does not exist: expected a video file, an image folder"):
         open_input(kitti_seq / "nothing")
-    with pytest.raises(InputError, match="needs camera intrinsics"):
-        open_input(kitti_seq / "image_0")
     with pytest.raises(ConfigError, match="sources bring their own calibration"):
         open_input(f"kitti:{kitti_seq}", fx=10)
+
+
+def test_open_input_finds_a_kitti_layout(tmp_path, kitti_seq):
+    """A bare sequence folder (image_0/ + calib.txt) is read as kitti:; an image folder without a
+    camera takes the calib.txt beside or above it, and without one it is refused."""
+    seq = open_input(kitti_seq)
+    assert isinstance(seq, KittiReader) and seq.kind == "kitti" and len(seq) == 3
+    with pytest.raises(ConfigError, match="sources bring their own calibration"):
+        open_input(kitti_seq, fx=10)
+    above = open_input(kitti_seq / "image_0")
+    assert isinstance(above, ImageFolderReader) and above.intrinsics == CameraIntrinsics(10, 10, 8, 4, 16, 8)
+    assert above.timestamps[1] == pytest.approx(0.1)
+    given = open_input(kitti_seq / "image_0", fx=20, fy=20, cx=8, cy=4)  # the user's camera wins
+    assert given.intrinsics.fx == 20
+    bare = tmp_path / "bare"
+    bare.mkdir()
+    for i in range(2):
+        cv2.imwrite(str(bare / f"{i}.png"), np.zeros((8, 16), np.uint8))
+    with pytest.raises(InputError, match="needs camera intrinsics: .* or put a calib.txt beside the images"):
+        open_input(bare)
+    (bare / "calib.txt").write_text("12 0 8 0 12 4 0 0 1\n")
+    assert open_input(bare).intrinsics == CameraIntrinsics(12, 12, 8, 4, 16, 8)
+    (kitti_seq / "calib.txt").write_text("not a calibration\n")
+    with pytest.raises(InputError, match="calib.txt"):
+        _ = open_input(kitti_seq / "image_0").intrinsics
 
 
 @pytest.mark.parametrize(

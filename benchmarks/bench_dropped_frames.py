@@ -74,9 +74,10 @@ def score_model(model: Path, features: Path, drop) -> dict:
         yaw: dict[str, list] = {"rule": [], "network": [], "zero": []}
         n_flagged = 0
         for c, d in zip(clean, dropped):
-            rows["clean"].append(_scores(c, trajectory_steps(predict_sequence(net, c), c.pairs)))
+            clean_steps = trajectory_steps(predict_sequence(net, c), c.pairs, heights=c.height_scale()[:, 0])
+            rows["clean"].append(_scores(c, clean_steps))
             motion = predict_sequence(net, d)
-            steps = trajectory_steps(motion, d.pairs)
+            steps = trajectory_steps(motion, d.pairs, heights=d.height_scale()[:, 0])
             flagged = rotation_by_rule(d.pairs)  # the pairs whose rotation the rule gives
             network = steps.copy()
             network[flagged, 3:] = motion[flagged, 3:]

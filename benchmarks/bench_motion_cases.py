@@ -36,7 +36,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 from benchmarks.common import write_results  # noqa: E402
 
-CASES = ("pan_in_place", "stop_and_go", "creep", "junction_turn")
+CASES = ("pan_in_place", "stop_and_go", "creep", "junction_turn", "handheld")
 FRAMES = 100
 MODEL = ROOT / "models" / "pretrained" / "all"
 STANDING_M = 1e-3  # a true step shorter than this is standing
@@ -58,9 +58,9 @@ def stream_case(folder: Path) -> tuple[dict, np.ndarray, np.ndarray, np.ndarray,
             super().__init__()
             self.network: list[np.ndarray] = []
 
-        def steps(self, motion, pairs, model=None, first_pair=0):
+        def steps(self, motion, pairs, model=None, first_pair=0, *, heights):
             self.network.append(np.array(motion, np.float64))
-            return super().steps(motion, pairs, model, first_pair)
+            return super().steps(motion, pairs, model, first_pair, heights=heights)
 
     stream = open_stream(MODEL / "model.onnx", f"synthetic:{folder}", "onnx", threads=1)  # its own height
     stream.session.rule = rule = RecordingRule()

@@ -32,6 +32,21 @@ there was no better than none: trained with frames read as unreadable
 rotation does, and the last supported one by 3–15× less (rendered test sequences,
 ``benchmarks/bench_dropped_frames.py``).
 
+Over an ``ok`` pair (:data:`SUPPORTED`) the translation's direction is E's, and its length is
+bounded by the road cue's metric evidence: the fused road step (``road_step_fused``: the road plane
+fused with the scale carried through tracked points, :mod:`pairvo.features.carried_scale`) × the
+camera height. Where that cue exists the step stays within ``e^±b`` of it, ``b = min(1, 3 σ)`` with
+σ the cue's own log uncertainty (:data:`FUSED_BOUND_SIGMAS`, :data:`FUSED_BOUND_LOG_MAX`): the bound
+the shipped models already put on the learned ratio they apply to the cue, now also on the free step
+a model outputs where the sparse road support behind the cue is low (its ``ground_min_count``
+gate). That free step was never trained away from driving: a handheld camera turning in a park,
+1 cm a frame, got 0.3–0.6 m steps from it while the road cue read 1–2 cm, and a model trained on
+day scenes read night steps 20–50 % short (``benchmarks/README.md``, *Motions without parallax*).
+Where no metric cue exists at all (no road seen yet, and nothing carried) the length is not
+observed either: it is the last bounded step's, decaying as over a failed pair (zero before any),
+along the pair's own direction. ``heights`` (the camera height, m, per pair or one for all) turns
+the cue's camera heights into metres.
+
 Streaming (:class:`pairvo.models.session.VOSession`, torch and onnx alike) and offline
 (``evaluate``, the scenario report) both turn motions into steps with :func:`trajectory_steps`,
 so their trajectories agree (:class:`StepRule` carries the last supported step from one pair to
@@ -68,6 +83,13 @@ UNSUPPORTED = (
 SUPPORTED = PairStatus.OK
 #: seconds over which the last supported step halves across pairs whose geometry failed
 UNSUPPORTED_HALF_LIFE_S = 1.0
+#: an ``ok`` pair's step stays within e^±min(FUSED_BOUND_LOG_MAX, FUSED_BOUND_SIGMAS · σ) of the fused road
+#: step: the shipped models' own bound on their learned ratio (``ground_ratio_sigmas`` of
+#: :func:`pairvo.models.feature_spec.default_net_config`, ``ground_log_ratio_max`` of its NetConfig)
+FUSED_BOUND_SIGMAS = 3.0
+FUSED_BOUND_LOG_MAX = 1.0
+#: a step this close to the bound (relative) is inside it: the network computes its ratio in float32
+_BOUND_TOLERANCE = 1e-6
 #: their one-hot columns among the model's pair inputs (:data:`pairvo.models.feature_spec.PAIR_FEATURES`)
 _HELD_STILL_COLUMNS = [PAIR_FEATURES.index(f"status_{s.value}") for s in HELD_STILL]
 _ROTATION_ONLY_COLUMNS = [PAIR_FEATURES.index(f"status_{s.value}") for s in ROTATION_ONLY]
@@ -77,6 +99,9 @@ _DT_COLUMN = PAIR_FEATURES.index("dt")
 #: the pair inputs holding the pair's rotation vector (rad) and whether it is valid
 _ROTATION_COLUMNS = [PAIR_FEATURES.index(c) for c in ("e_rx", "e_ry", "e_rz")]
 _ROT_VALID_COLUMN = PAIR_FEATURES.index("rot_valid")
+#: the fused road step (camera heights; 0 where there is none) and its log uncertainty
+_FUSED_STEP_COLUMN = PAIR_FEATURES.index("road_step_fused")
+_FUSED_SIGMA_COLUMN = PAIR_FEATURES.index("road_step_fused_sigma")
 
 
 def _has_status(pairs: np.ndarray, columns: list[int]) -> np.ndarray:
@@ -110,6 +135,18 @@ def rotation_by_rule(pairs: np.ndarray) -> np.ndarray:
     return np.asarray(unsupported(pairs) & ~(pairs[..., _ROT_VALID_COLUMN] > 0.5))
 
 
+def fused_step_bounds(pairs: np.ndarray, heights: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(P, Fp) pair inputs and the camera heights (m; (P,) or one) → the (P,) lower and upper
+    bound (m) an ``ok`` pair's step length keeps to (the module docstring), NaN where the pair has
+    no fused road step."""
+    pairs = np.asarray(pairs, np.float64).reshape(-1, len(PAIR_FEATURES))
+    cue = pairs[:, _FUSED_STEP_COLUMN] * np.asarray(heights, np.float64)
+    cue = np.where(np.isfinite(cue) & (cue > 0), cue, np.nan)
+    sigma = np.nan_to_num(pairs[:, _FUSED_SIGMA_COLUMN], nan=FUSED_BOUND_LOG_MAX / FUSED_BOUND_SIGMAS)
+    b = np.minimum(FUSED_BOUND_LOG_MAX, FUSED_BOUND_SIGMAS * np.maximum(sigma, 0.0))
+    return cue * np.exp(-b), cue * np.exp(b)
+
+
 class StepRule:
     """:func:`trajectory_steps` over a stream, pair after pair: it carries the last supported
     step (translation and rotation) and the time since it, so a sequence stepped in pieces gets
@@ -119,48 +156,85 @@ class StepRule:
         #: the last supported step [t (m), rotation vector (rad)], zero before any
         self.last = np.zeros(6)
         self.since = 0.0  # seconds of unsupported pairs since it
+        self.n_pairs = 0  # pairs stepped so far
+        #: the ok pairs (numbered from the first stepped) whose length had no metric cue, and those
+        #: whose step the fused road cue's bound moved
+        self.no_scale: list[int] = []
+        self.bounded: list[int] = []
+
+    def _decayed(self, dt: float) -> np.ndarray:
+        """The last supported step decayed by one more pair of ``dt`` seconds without support."""
+        self.since += dt if np.isfinite(dt) and dt > 0 else KITTI_FRAME_INTERVAL_S  # no dt recorded
+        return self.last * 0.5 ** (self.since / UNSUPPORTED_HALF_LIFE_S)
 
     def steps(
-        self, motion: np.ndarray, pairs: np.ndarray, model: str | os.PathLike | None = None, first_pair: int = 0
+        self,
+        motion: np.ndarray,
+        pairs: np.ndarray,
+        model: str | os.PathLike | None = None,
+        first_pair: int = 0,
+        *,
+        heights: float | np.ndarray,
     ) -> np.ndarray:
         """:func:`trajectory_steps` of the next pairs, continuing from the pairs stepped before."""
         steps = _observed_steps(motion, pairs, model, first_pair)
         flat, inputs = steps.reshape(-1, 6), np.asarray(pairs, np.float64).reshape(-1, len(PAIR_FEATURES))
         failed, borrowed = unsupported(inputs), rotation_by_rule(inputs)
+        supported = inputs[:, _SUPPORTED_COLUMN] > 0.5
+        lo, hi = fused_step_bounds(inputs, np.broadcast_to(np.asarray(heights, np.float64), (len(flat),)))
         for k in range(len(flat)):
+            length = float(np.linalg.norm(flat[k, :3]))
             if failed[k]:
-                dt = float(inputs[k, _DT_COLUMN])
-                self.since += dt if np.isfinite(dt) and dt > 0 else KITTI_FRAME_INTERVAL_S  # no dt recorded
-                decayed = self.last * 0.5 ** (self.since / UNSUPPORTED_HALF_LIFE_S)
+                decayed = self._decayed(float(inputs[k, _DT_COLUMN]))
                 flat[k, :3] = decayed[:3]
                 if borrowed[k]:
                     flat[k, 3:] = decayed[3:]
+            elif supported[k] and not np.isfinite(lo[k]):
+                # moving along E's direction, but no metric cue says how far: the last length, decaying
+                carried = float(np.linalg.norm(self._decayed(float(inputs[k, _DT_COLUMN]))[:3]))
+                flat[k, :3] = flat[k, :3] * (carried / length) if length > 0 else 0.0
+                self.no_scale.append(self.n_pairs + k)
             else:
+                if (
+                    supported[k]
+                    and length > 0
+                    and not lo[k] * (1 - _BOUND_TOLERANCE) <= length <= hi[k] * (1 + _BOUND_TOLERANCE)
+                ):
+                    flat[k, :3] *= min(max(length, lo[k]), hi[k]) / length
+                    self.bounded.append(self.n_pairs + k)
                 # an ok pair is the new support; a turn in place supports its rotation and no
                 # translation; a stop says the camera stands
                 self.last = flat[k].copy()
-                if inputs[k, _SUPPORTED_COLUMN] <= 0.5:
+                if not supported[k]:
                     self.last[:3] = 0.0
                 self.since = 0.0
+        self.n_pairs += len(flat)
         return steps
 
 
 def trajectory_steps(
-    motion: np.ndarray, pairs: np.ndarray, model: str | os.PathLike | None = None, first_pair: int = 0
+    motion: np.ndarray,
+    pairs: np.ndarray,
+    model: str | os.PathLike | None = None,
+    first_pair: int = 0,
+    *,
+    heights: float | np.ndarray,
 ) -> np.ndarray:
     """The model's ``motion`` (P, 6) — or (6,) for one pair — in metres and radians, for the
-    pairs whose inputs are ``pairs`` (P, Fp) or (Fp,), in order from a sequence's start → the
-    steps the trajectory composes: a copy, zero over the pairs :func:`held_still` marks, over the
-    pairs :func:`rotation_only` marks zero translation with the pair's own rotation (its inputs'
-    ``e_r``; zero if it has none), and over the pairs :func:`unsupported` marks the last
-    supported step decaying (:class:`StepRule`; a stream keeps one): its translation, and its
-    rotation where the pair has none of its own.
+    pairs whose inputs are ``pairs`` (P, Fp) or (Fp,), in order from a sequence's start, with the
+    camera ``heights`` (m, (P,) or one) → the steps the trajectory composes: a copy, zero over the
+    pairs :func:`held_still` marks, over the pairs :func:`rotation_only` marks zero translation
+    with the pair's own rotation (its inputs' ``e_r``; zero if it has none), over the pairs
+    :func:`unsupported` marks the last supported step decaying (:class:`StepRule`; a stream keeps
+    one): its translation, and its rotation where the pair has none of its own; over an ``ok``
+    pair the length within the fused road cue's bound (:func:`fused_step_bounds`), or, without a
+    cue, the last supported length decaying.
 
     InputError naming ``model`` (and the pair, numbered from ``first_pair``) when a motion is NaN
     or infinite: the inputs are finite and the camera height is range-checked, so only the model
     (damaged or diverged weights) can produce one, and a NaN step would make every later pose NaN.
     """
-    return StepRule().steps(motion, pairs, model, first_pair)
+    return StepRule().steps(motion, pairs, model, first_pair, heights=heights)
 
 
 def _observed_steps(

@@ -248,6 +248,10 @@ class SessionResult:
     camera_height_m: float = float("nan")
     #: each pair's status, in order (F−1,)
     pair_status: tuple[str, ...] = ()
+    #: the ok pairs without a metric cue (their length the last supported one, decaying) and those
+    #: whose step the road cue's bound moved (:class:`pairvo.models.motion_rules.StepRule`)
+    no_scale: tuple[int, ...] = ()
+    bounded: tuple[int, ...] = ()
 
     @property
     def n_poses(self) -> int:
@@ -279,6 +283,10 @@ class SessionResult:
         metres and degrees the pose moved and turned over them)."""
         kinds = {s.value for s in ROTATION_ONLY}
         return self._moved([k for k, s in enumerate(self.pair_status) if s in kinds and k < len(self.motions)])
+
+    def no_scale_motion(self) -> tuple[int, float, float]:
+        """(ok pairs without a metric cue, metres and degrees the pose moved and turned over them)."""
+        return self._moved([k for k in self.no_scale if k < len(self.motions)])
 
     @property
     def held_still(self) -> int:
@@ -373,7 +381,9 @@ class VOSession:
                 motion[:3] *= self.camera_height_m  # the model's unit is the camera height
             # held still without image motion, the last supported step over failed geometry; a
             # non-finite motion stops the stream before its pose is written
-            motion = self.rule.steps(motion, pairs, self.model.source, first_pair=index - 1)
+            motion = self.rule.steps(
+                motion, pairs, self.model.source, first_pair=index - 1, heights=self.camera_height_m
+            )
             self._motions.append(motion)
             self.pose = self.pose @ pose_from_6dof(motion)
         self._poses.append(self.pose)
@@ -403,4 +413,6 @@ class VOSession:
             list(self._issues),
             self.camera_height_m,
             tuple(self._pair_status),
+            tuple(self.rule.no_scale),
+            tuple(self.rule.bounded),
         )

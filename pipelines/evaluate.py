@@ -166,7 +166,7 @@ def evaluate_sequences(
         if seq.target is None:
             raise InputError(None, f"sequence {seq.name} has no ground truth to evaluate against")
         t0 = time.perf_counter()
-        motion = trajectory_steps(predict_sequence(net, seq), seq.pairs, model)
+        motion = trajectory_steps(predict_sequence(net, seq), seq.pairs, model, heights=seq.height_scale()[:, 0])
         seconds = time.perf_counter() - t0
         gt = ground_truth_poses(seq)
         stamps = seq.timestamps if seq.timestamps is not None else np.arange(len(gt)) * KITTI_FRAME_INTERVAL_S

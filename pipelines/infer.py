@@ -137,6 +137,8 @@ class InferResult(SessionResult):
             "status": self.status,
             "unobservable": dict(zip(("pairs", "metres", "degrees"), self.unobservable_motion())),
             "flagged": dict(zip(("pairs", "metres", "degrees"), self.flagged_motion())),
+            "no_scale": dict(zip(("pairs", "metres", "degrees"), self.no_scale_motion())),
+            "bounded_by_road_cue": len(self.bounded),
             "issues": [i.__dict__ for i in self.issues],
             "notices": list(self.notices),
         }
@@ -380,7 +382,7 @@ def format_report(res: InferResult) -> str:
                 f"{n_flagged} flagged pair(s): the pose moved {metres:.3f} m and turned {degrees:.2f}° over them "
                 "(the last supported step, decaying)" + (" (zero: the pose held still there)" if metres < 1e-6 else "")
             )
-    lines += held_still_lines(res) + unobservable_lines(res)
+    lines += held_still_lines(res) + unobservable_lines(res) + scale_lines(res)
     if res.intrinsics_from is not None:
         lines.append(f"intrinsics: {res.intrinsics_from}")
     # said when the source was opened too, but a long run's first lines scroll away
@@ -413,6 +415,26 @@ def unobservable_lines(res: SessionResult) -> list[str]:
         f"and turned {degrees:.2f}° over them"
         + (" (no translation: the image motion is explained by rotation alone)" if metres < 1e-6 else "")
     ]
+
+
+def scale_lines(res: SessionResult) -> list[str]:
+    """What the summary says about the ``ok`` pairs whose step the road cue did not give
+    (:mod:`pairvo.models.motion_rules`): those without any metric cue (the last length, decaying; no
+    road seen: the path there is not metric) and those whose learned step the cue's bound moved."""
+    lines = []
+    n, metres, _ = res.no_scale_motion()
+    if n:
+        lines.append(
+            f"{n} pair(s) without a metric scale (no road plane seen yet, none carried): the pose moved "
+            f"{metres:.3f} m over them (the last measured step, decaying; is the road in view, and "
+            "--camera-height right?)"
+        )
+    if res.bounded:
+        lines.append(
+            f"{len(res.bounded)} pair(s) whose learned step strayed from the road cue by more than its "
+            "uncertainty: bounded to it"
+        )
+    return lines
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -152,7 +152,7 @@ def test_offline_evaluate_holds_still_as_streaming_does(shared_data, tmp_path, c
     raw = predict_sequence(net, tensors)
     assert held_still(tensors.pairs).tolist() == [False] * 3 + [True] * 3 + [False] * 2
     assert np.linalg.norm(raw[3:6, :3], axis=1).min() > 1e-3
-    np.testing.assert_array_equal(trajectory_steps(raw, tensors.pairs)[3:6], 0.0)
+    np.testing.assert_array_equal(trajectory_steps(raw, tensors.pairs, heights=tensors.height_scale()[:, 0])[3:6], 0.0)
 
     out = tmp_path / "stream.txt"
     run_vo(capsys, "park", f"kitti:{seq}", out, "--format", "kitti")
@@ -166,10 +166,12 @@ def test_held_still_reads_the_status_column_of_the_model_inputs():
     pairs = np.zeros((3, len(PAIR_FEATURES)), np.float32)
     pairs[1, PAIR_FEATURES.index("status_no_motion")] = 1.0
     pairs[2, PAIR_FEATURES.index("status_ok")] = 1.0
+    pairs[2, PAIR_FEATURES.index("road_step_fused")] = 1.5  # a road cue the step lies within
+    pairs[2, PAIR_FEATURES.index("road_step_fused_sigma")] = 0.5
     assert held_still(pairs).tolist() == [False, True, False]
     assert bool(held_still(pairs[1])) and not bool(held_still(pairs[2]))
     motion = np.ones((3, 6))
-    steps = trajectory_steps(motion, pairs)
+    steps = trajectory_steps(motion, pairs, heights=1.0)
     assert steps[1].tolist() == [0.0] * 6 and steps[0].tolist() == steps[2].tolist() == [1.0] * 6
     assert motion[1].tolist() == [1.0] * 6  # a copy: the model's output is left as it was
-    assert trajectory_steps(motion[1], pairs[1]).tolist() == [0.0] * 6
+    assert trajectory_steps(motion[1], pairs[1], heights=1.0).tolist() == [0.0] * 6

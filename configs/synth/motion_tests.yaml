@@ -57,3 +57,7 @@ narrow_parked_street:  # one lane each way, cars parked bumper to bumper on both
     cars_oncoming_per_km: 15.0
     cars_same_per_km: 0.0
     car_speed: [6.0, 10.0]
+handheld:              # a camera carried by hand along a park path: the real motion of TUM RGB-D fr1/xyz
+  base: park           # (../shared/data/trajectories), 1 cm and 0.5 deg a frame at 30 Hz, its gravity unknown
+  camera: {fps: 30.0}
+  trajectory: {source: tum, tum_start: 0.0}

@@ -77,7 +77,12 @@ class LstmMethod:
                 f"{self.run_dir}: the model reads {budget} tokens per pair, the report loaded "
                 f"{seq.tensors.tokens.shape[1]}; give every scenario config the same tokens_per_pair"
             )
-        return trajectory_steps(predict_sequence(self.net, seq.tensors), seq.tensors.pairs, self.run_dir)
+        return trajectory_steps(
+            predict_sequence(self.net, seq.tensors),
+            seq.tensors.pairs,
+            self.run_dir,
+            heights=seq.tensors.height_scale()[:, 0],
+        )
 
     def cost(self) -> dict:
         """Parameters and training wall time from the run's summary.json, and the network's MACs for

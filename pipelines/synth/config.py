@@ -27,6 +27,10 @@ GENERATOR_VERSION = "pairvo-synth-4"
 
 #: Real KITTI ground truth that drives the synthetic cameras (read-only, never copied).
 DEFAULT_KITTI_POSES = configs.checkout_root().parent / "shared" / "data" / "kitti" / "gt_poses"
+#: real handheld motion: the TUM RGB-D fr1/xyz ground truth (a camera moved by hand, 1 cm and 0.5° a frame at 30 Hz)
+DEFAULT_TUM_POSES = (
+    configs.checkout_root().parent / "shared" / "data" / "trajectories" / "freiburg1_xyz-groundtruth.txt"
+)
 
 
 class Split(str, Enum):
@@ -39,6 +43,7 @@ class TrajectorySource(str, Enum):
     KITTI = "kitti"  # windows of the real KITTI ground truth, time-scaled to the speed range
     PROCEDURAL = "procedural"  # smooth random curvature and speed profiles
     MIXED = "mixed"  # each sequence draws one of the two
+    TUM = "tum"  # a TUM RGB-D ground truth's real (handheld) motion, from tum_file at tum_start
 
 
 class Motion(str, Enum):
@@ -158,6 +163,10 @@ class TrajectoryConfig:
     exclude: tuple[tuple[str, int, int], ...] = (("06", 0, 60),)
     #: each KITTI sequence is cut into train | val | test by these fractions of its length
     split_fractions: Annotated[tuple[float, float, float], Range(gt=0)] = (0.7, 0.15, 0.15)
+    #: source tum: the ground-truth file (TUM format: timestamp, position, quaternion of the camera's optical
+    #: axes) and the seconds into it where a sequence starts; its motion is played at the camera's fps
+    tum_file: str = str(DEFAULT_TUM_POSES)
+    tum_start: Annotated[float, Range(ge=0, unit="s")] = 0.0
     # procedural generator
     curvature_max: float = 0.01  # 1/m
     curvature_length: float = 80.0  # m, correlation length of the curvature profile
@@ -397,6 +406,8 @@ DUSK_KEYS = ("dusk_range", "dusk_ambient", "dusk_sky", "dusk_gain")
 MOTION_KEYS = tuple(f.name for f in dataclasses.fields(TrajectoryConfig))[
     [f.name for f in dataclasses.fields(TrajectoryConfig)].index("motion") :
 ]
+#: the keys of a TUM source, left out of ``to_dict`` for the others
+TUM_KEYS = ("tum_file", "tum_start")
 #: keys added after renders were keyed by fingerprint: left out of ``to_dict`` while they have these
 #: values (they change nothing rendered), so such a config keeps the fingerprint it had before them
 LATE_DEFAULTS: dict[str, dict[str, object]] = {
@@ -438,6 +449,9 @@ class SynthConfig:
                 del plain["photometry"][key]
         if not self.trajectory.uses_motions:
             for key in MOTION_KEYS:
+                del plain["trajectory"][key]
+        if self.trajectory.source is not TrajectorySource.TUM:  # added later; they change nothing otherwise
+            for key in TUM_KEYS:
                 del plain["trajectory"][key]
         if self.scene.crossing_cars_per_stop == 0:
             del plain["scene"]["crossing_distance"]

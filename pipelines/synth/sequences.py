@@ -104,11 +104,11 @@ def _checked_request(
 
 
 def _trajectory_library(conf: SynthConfig) -> dict[str, np.ndarray] | None:
-    """The KITTI ground-truth poses the trajectories are drawn from (None for procedural ones).
+    """The KITTI ground-truth poses the trajectories are drawn from (None for procedural and TUM ones).
 
     A mixed source without a KITTI folder falls back to procedural (with a warning); a KITTI source
     without one, or a broken file in one, raises."""
-    if conf.trajectory.source is TrajectorySource.PROCEDURAL:
+    if conf.trajectory.source in (TrajectorySource.PROCEDURAL, TrajectorySource.TUM):
         return None
     try:
         return load_kitti_library(conf.trajectory.kitti_dir)

@@ -19,7 +19,7 @@ import numpy as np
 from pairvo.core.constants import KITTI_FRAME_INTERVAL_S
 from pairvo.core.errors import ConfigError, InputError
 from pairvo.core.geometry import invert_pose, make_pose, matrix_to_rotvec, path_lengths, rotvec_to_matrix
-from pairvo.core.trajectory_io import read_kitti_poses
+from pairvo.core.trajectory_io import read_kitti_poses, read_tum
 
 from .config import Motion, Split, TrajectoryConfig, TrajectorySource
 
@@ -168,6 +168,29 @@ def kitti_window(
         f"no KITTI window of {frames} frames at {conf.speed_min}-{conf.speed_max} m/s fits "
         f"split {split.value}; use fewer frames or trajectory.source: procedural/mixed"
     )
+
+
+def tum_window(path: str | Path, frames: int, fps: float, start: float = 0.0) -> TrajectoryWindow:
+    """A camera moved as a TUM RGB-D recording's ground truth moved (real handheld motion): its poses
+    at ``start`` + j / ``fps`` seconds after the file's first stamp, j < ``frames``, interpolated
+    (linear in position, geodesic in rotation: :func:`interpolate_poses`) and rebased to the first.
+    The file's camera axes are optical (x right, y down, z forward), as KITTI's; the recording's
+    gravity is not in it, so the scene's world is level along the first camera's heading.
+    ConfigError when the file is shorter than the window."""
+    traj = read_tum(path)
+    assert traj.timestamps is not None  # read_tum always gives them
+    t = traj.timestamps - traj.timestamps[0]
+    want = start + np.arange(frames) / fps
+    if want[-1] > t[-1]:
+        raise ConfigError(
+            f"{path}: its poses cover {t[-1]:.1f} s; {frames} frames at {fps:g} frames/s from "
+            f"{start:g} s need {want[-1]:.1f} s (fewer frames, or an earlier trajectory.tum_start)"
+        )
+    poses = rebase(interpolate_poses(traj.poses, np.interp(want, t, np.arange(len(t)))))
+    duration = (frames - 1) / fps
+    info = {"motion": "handheld", "tum_file": Path(path).name, "tum_start": float(start)}
+    info["mean_speed"] = float(path_lengths(poses)[-1] / max(duration, 1e-9))
+    return TrajectoryWindow(poses, f"tum:{Path(path).name} {start:.2f}..{want[-1]:.2f} s", info)
 
 
 def _smooth_noise(rng: np.random.Generator, n: int, corr: float) -> np.ndarray:
@@ -396,7 +419,10 @@ def make_trajectory(
     motion: Motion | None = None,
 ) -> TrajectoryWindow:
     """The trajectory of one sequence according to ``conf.source`` and ``motion`` (default
-    ``conf.motion``): a motion other than drive is procedural whatever the source."""
+    ``conf.motion``): a TUM file's own motion for source tum, else a motion other than drive is
+    procedural whatever the source."""
+    if conf.source is TrajectorySource.TUM:
+        return tum_window(conf.tum_file, frames, fps, conf.tum_start)
     motion = conf.motion if motion is None else Motion(motion)
     if motion is not Motion.DRIVE:
         return procedural_window(frames, conf, fps, rng, motion)

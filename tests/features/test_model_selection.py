@@ -198,12 +198,14 @@ def test_a_pure_rotation_step_turns_by_the_pairs_rotation_and_does_not_move():
     pairs[0, PAIR_FEATURES.index("status_ok")] = 1.0
     pairs[1, PAIR_FEATURES.index("status_pure_rotation")] = 1.0
     pairs[2, PAIR_FEATURES.index("status_no_motion")] = 1.0
+    pairs[0, PAIR_FEATURES.index("road_step_fused")] = 1.0  # a road cue the ok pair's step lies within
+    pairs[0, PAIR_FEATURES.index("road_step_fused_sigma")] = 0.5
     assert rotation_only(pairs).tolist() == [False, True, False]
     motion = np.full((3, 6), 0.5)
-    steps = trajectory_steps(motion, pairs)
+    steps = trajectory_steps(motion, pairs, heights=1.0)
     assert steps[0].tolist() == [0.5] * 6 and steps[2].tolist() == [0.0] * 6
     np.testing.assert_allclose(steps[1], [0, 0, 0, 0.0, 0.035, 0.0], atol=1e-7)
-    np.testing.assert_allclose(trajectory_steps(motion[1], pairs[1]), steps[1])
+    np.testing.assert_allclose(trajectory_steps(motion[1], pairs[1], heights=1.0), steps[1])
 
 
 def test_the_run_summary_says_how_far_the_pose_moved_over_unobservable_pairs():

@@ -10,11 +10,11 @@ import pytest
 
 from pairvo.core.errors import ConfigError
 from pairvo.pipelines.synth import load_synth_preset
-from pairvo.pipelines.synth.config import CameraMount, Motion, SceneConfig, TrajectoryConfig
+from pairvo.pipelines.synth.config import CameraMount, Motion, SceneConfig, Split, TrajectoryConfig, TrajectorySource
 from pairvo.pipelines.synth.road import ScenePath
 from pairvo.pipelines.synth.scene import Scene
 from pairvo.pipelines.synth.traffic import moving_poses
-from pairvo.pipelines.synth.trajectory import mount_camera, procedural_window
+from pairvo.pipelines.synth.trajectory import make_trajectory, mount_camera, procedural_window, tum_window
 from pairvo.pipelines.synthesize import synthesize
 
 FPS = 10.0
@@ -191,11 +191,45 @@ def test_motion_mix_draw_is_deterministic_and_per_sequence():
     assert set(draws) == {Motion.DRIVE, Motion.STOP_AND_GO, Motion.CREEP}
 
 
+def _write_tum(path, stamps, positions, yaws):
+    """A TUM ground truth: the camera at ``positions`` (N, 3), turned by ``yaws`` (rad) about its y axis."""
+    rows = [
+        f"{t:.4f} {p[0]:.6f} {p[1]:.6f} {p[2]:.6f} 0 {np.sin(a / 2):.9f} 0 {np.cos(a / 2):.9f}"
+        for t, p, a in zip(stamps, positions, yaws)
+    ]
+    path.write_text("# timestamp tx ty tz qx qy qz qw\n" + "\n".join(rows) + "\n")
+    return path
+
+
+def test_a_tum_source_plays_the_recorded_motion_at_the_camera_rate(tmp_path):
+    """Real handheld motion: the file's poses at start + j / fps, rebased; a window past its end is refused."""
+    t = 1305031102.0 + 0.01 * np.arange(301)  # 3 s at 100 Hz, as TUM's motion capture
+    s = t - t[0]
+    f = _write_tum(tmp_path / "gt.txt", t, np.stack([0.1 * s, 0.02 * s, 0.3 * s], 1) + [1.0, 2.0, 3.0], 0.2 * s)
+    w = tum_window(f, 31, 30.0, start=1.0)
+    assert w.info["motion"] == "handheld" and w.source.startswith("tum:gt.txt 1.00..2.00")
+    np.testing.assert_array_equal(w.poses[0], np.eye(4))
+    # from 1 s to 2 s: the camera turned 0.2 rad about y and moved (0.1, 0.02, 0.3) m in the first camera's axes
+    R0 = np.array([[np.cos(0.2), 0, np.sin(0.2)], [0, 1, 0], [-np.sin(0.2), 0, np.cos(0.2)]])
+    np.testing.assert_allclose(w.poses[-1, :3, 3], R0.T @ [0.1, 0.02, 0.3], atol=1e-6)
+    np.testing.assert_allclose(
+        np.degrees(np.arccos((np.trace(w.poses[-1, :3, :3]) - 1) / 2)), np.degrees(0.2), atol=1e-4
+    )
+    assert w.info["mean_speed"] == pytest.approx(np.linalg.norm([0.1, 0.02, 0.3]), rel=1e-4)
+    conf = TrajectoryConfig(source=TrajectorySource.TUM, tum_file=str(f), tum_start=1.0)
+    played = make_trajectory(31, Split.TEST, conf, 30.0, np.random.default_rng(0), None)
+    np.testing.assert_array_equal(played.poses, w.poses)
+    too_long = r"gt.txt: its poses cover 3.0 s; 62 frames at 30 frames/s from 1 s need 3.0 s"
+    with pytest.raises(ConfigError, match=too_long):
+        tum_window(f, 62, 30.0, start=1.0)
+
+
 def test_drive_configs_keep_their_fingerprint_keys():
     """The new keys are left out of scene.json's config (and the fingerprint) while they are off."""
     plain = load_synth_preset("park").to_dict()
     assert "motion" not in plain["trajectory"] and "grade_profile" not in plain["trajectory"]
     assert "crossing_cars_per_stop" not in plain["scene"] and "asphalt_albedo" not in plain["scene"]
+    assert "tum_file" not in plain["trajectory"] and "tum_start" not in plain["trajectory"]
     on = load_synth_preset("park", overrides={"trajectory": {"motion": "creep"}}).to_dict()
     assert on["trajectory"]["motion"] == "creep" and on["trajectory"]["creep_speed"] == [0.2, 2.0]
 

@@ -12,6 +12,7 @@ SLOW_MODULES = {
     "test_build_models.py",
     "test_demo.py",
     "test_frozen_frames.py",
+    "test_handheld.py",
     "test_install.py",
     "test_scenario_report.py",
     "test_scenario_report_illumination.py",

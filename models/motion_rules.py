@@ -181,7 +181,7 @@ class StepRule:
         flat, inputs = steps.reshape(-1, 6), np.asarray(pairs, np.float64).reshape(-1, len(PAIR_FEATURES))
         failed, borrowed = unsupported(inputs), rotation_by_rule(inputs)
         supported = inputs[:, _SUPPORTED_COLUMN] > 0.5
-        lo, hi = fused_step_bounds(inputs, np.broadcast_to(np.asarray(heights, np.float64), (len(flat),)))
+        lo, hi = fused_step_bounds(inputs, heights)
         for k in range(len(flat)):
             length = float(np.linalg.norm(flat[k, :3]))
             if failed[k]:

@@ -133,26 +133,21 @@ def open_sequence(spec: str, **kwargs) -> SequenceReader:
     return _open(*parse_spec(spec), **kwargs)
 
 
+def _beside_or_above(folder: Path, name: str) -> list[Path]:
+    """The files ``name`` beside an image folder's images and one level up (KITTI's ``NN/image_0``
+    beside ``NN/times.txt`` and ``NN/calib.txt``), nearest first."""
+    return [p for p in (folder / name, folder.parent / name) if p.is_file()]
+
+
 def _find_times(folder: Path, n_images: int) -> Path | None:
-    """``times.txt`` beside the images or one level up (KITTI's ``NN/image_0`` + ``NN/times.txt``)
-    with one stamp per image, else None."""
-    for candidate in (folder / "times.txt", folder.parent / "times.txt"):
-        if candidate.is_file():
-            try:
-                if len(read_timestamps(candidate)) == n_images:
-                    return candidate
-            except InputError:
-                pass
-            logger.warning("ignoring %s: not one timestamp per image", candidate)
-    return None
-
-
-def _find_calib(folder: Path) -> Path | None:
-    """``calib.txt`` beside the images or one level up (KITTI's ``NN/image_0`` + ``NN/calib.txt``),
-    else None; what it holds is checked where it is read."""
-    for candidate in (folder / "calib.txt", folder.parent / "calib.txt"):
-        if candidate.is_file():
-            return candidate
+    """``times.txt`` beside the images or one level up with one stamp per image, else None."""
+    for candidate in _beside_or_above(folder, "times.txt"):
+        try:
+            if len(read_timestamps(candidate)) == n_images:
+                return candidate
+        except InputError:
+            pass
+        logger.warning("ignoring %s: not one timestamp per image", candidate)
     return None
 
 
@@ -257,10 +252,10 @@ def open_input(
         return _open(kind, path)
     intrinsics = None
     if kind is SourceKind.FOLDER and not has_intrinsics:
-        calib = _find_calib(path)
-        if calib is not None:
+        found = _beside_or_above(path, "calib.txt")  # what it holds is checked where it is read
+        if found:
+            calib, has_intrinsics = found[0], True
             logger.info("camera intrinsics from %s", calib)
-            has_intrinsics = True
     if has_intrinsics:
         size = image_size(list_images(path)[0]) if kind is SourceKind.FOLDER else _video_size(path)
         if size is None:

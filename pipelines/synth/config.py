@@ -229,11 +229,12 @@ class TrajectoryConfig:
                 )
         if self.motion_mix and sum(w for _, w in self.motion_mix) <= 0:
             raise FieldError("motion_mix", "needs a positive weight")
-        if self.uses_motions and self.source is TrajectorySource.KITTI:
+        if self.uses_motions and self.source in (TrajectorySource.KITTI, TrajectorySource.TUM):
             raise FieldError(
                 "motion" if self.motion is not Motion.DRIVE else "motion_mix",
                 "asks for motions other than drive, which are procedural; "
-                "use trajectory.source: procedural or mixed (its drives keep KITTI windows)",
+                "use trajectory.source: procedural or mixed (its drives keep KITTI windows)"
+                + ("; a tum source plays its file's own motion" if self.source is TrajectorySource.TUM else ""),
             )
         for name in SPANS:
             v = getattr(self, name)

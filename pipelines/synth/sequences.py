@@ -31,6 +31,7 @@ from typing import TYPE_CHECKING
 from tqdm import tqdm
 
 from pairvo.core.errors import ConfigError, InputError
+from pairvo.core.trajectory_io import read_tum
 from pairvo.pipelines.common import guards
 
 from .config import Split, SynthConfig, TrajectorySource
@@ -107,8 +108,12 @@ def _trajectory_library(conf: SynthConfig) -> dict[str, np.ndarray] | None:
     """The KITTI ground-truth poses the trajectories are drawn from (None for procedural and TUM ones).
 
     A mixed source without a KITTI folder falls back to procedural (with a warning); a KITTI source
-    without one, or a broken file in one, raises."""
-    if conf.trajectory.source in (TrajectorySource.PROCEDURAL, TrajectorySource.TUM):
+    without one, or a broken file in one, raises. A TUM source's file is read here too, so a missing
+    or broken one (named with its line) stops the job before anything is rendered."""
+    if conf.trajectory.source is TrajectorySource.TUM:
+        read_tum(conf.trajectory.tum_file)
+        return None
+    if conf.trajectory.source is TrajectorySource.PROCEDURAL:
         return None
     try:
         return load_kitti_library(conf.trajectory.kitti_dir)

@@ -8,7 +8,7 @@ import json
 import numpy as np
 import pytest
 
-from pairvo.core.errors import ConfigError
+from pairvo.core.errors import ConfigError, InputError
 from pairvo.pipelines.synth import load_synth_preset
 from pairvo.pipelines.synth.config import CameraMount, Motion, SceneConfig, Split, TrajectoryConfig, TrajectorySource
 from pairvo.pipelines.synth.road import ScenePath
@@ -219,6 +219,17 @@ def test_a_tum_source_plays_the_recorded_motion_at_the_camera_rate(tmp_path):
     conf = TrajectoryConfig(source=TrajectorySource.TUM, tum_file=str(f), tum_start=1.0)
     played = make_trajectory(31, Split.TEST, conf, 30.0, np.random.default_rng(0), None)
     np.testing.assert_array_equal(played.poses, w.poses)
+    with pytest.raises(InputError, match=r"missing.txt"):  # before anything is rendered
+        synthesize(
+            load_synth_preset(
+                "park", overrides={"trajectory": {"source": "tum", "tum_file": str(tmp_path / "missing.txt")}}
+            ),
+            tmp_path / "out",
+            "test",
+            1,
+            5,
+        )
+    assert not (tmp_path / "out").exists() or not any((tmp_path / "out").rglob("*.png"))
     too_long = r"gt.txt: its poses cover 3.0 s; 62 frames at 30 frames/s from 1 s need 3.0 s"
     with pytest.raises(ConfigError, match=too_long):
         tum_window(f, 62, 30.0, start=1.0)
@@ -239,6 +250,7 @@ def test_drive_configs_keep_their_fingerprint_keys():
     [
         ("trajectory", {"motion_mix": [["stopp", 1.0]]}, "trajectory.motion_mix"),
         ("trajectory", {"motion": "creep", "source": "kitti"}, "trajectory.motion"),
+        ("trajectory", {"motion": "creep", "source": "tum"}, "trajectory.motion"),
         ("trajectory", {"stop_time": [3.0, 1.0]}, "trajectory.stop_time"),
         ("trajectory", {"pull_away_accel": [0.0, 2.0]}, "trajectory.pull_away_accel"),
         ("trajectory", {"grade_profile": [[0, 0.0], [0, 0.05]]}, "trajectory.grade_profile"),

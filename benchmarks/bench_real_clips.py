@@ -15,6 +15,11 @@ camera mount) fed as recorded (1226×370 / 1241×376) and halved:
 - **the cue ratios**: 1.65 m × the cue's step / the true step, median over pairs and median |ratio −
   1|, per pair (``step``) and fused (``fused``).
 
+**Derived: the same clips with the camera's own car in view** (``BonnetOverlay``: a static bonnet
+over the bottom 13.5 % of every frame, pasted on at the recorded size, ``derived``), measured
+alike, and again with the body mask of the road sweep off (``road.photo_body: false``, the shipped
+models' own feature config otherwise): what ``pairvo.features.body_mask`` changes, in the same run.
+
 Drift: the final position error with the estimate anchored at the first true pose, no alignment,
 in % of the distance travelled. The rules' one parameter, the mean speed (the step before the
 first road plane), is set to 10 m/s: on these clips every first pair has a road plane, so it is
@@ -23,8 +28,10 @@ never used (``fallback_pairs`` says so).
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -52,14 +59,23 @@ def rules() -> tuple:
     return plain, tracked
 
 
-def measure_clip(clip: Path, scale: float) -> dict:
+def without_body_mask(conf):
+    """``conf`` (a FeatureConfig) with the road sweep's body mask off."""
+    import dataclasses
+
+    return dataclasses.replace(conf, road=dataclasses.replace(conf.road, photo_body=False))
+
+
+def measure_clip(clip: Path, scale: float, body_mask: bool = True, models: tuple[str, ...] = MODELS) -> dict:
     from pairvo.features.preset import load_feature_preset
+    from pairvo.models.session import VOModel
     from pairvo.pipelines.corpus.ship import stream_real_clip
     from pairvo.pipelines.readers import ResizedReader, open_sequence
 
     reader = open_sequence(f"kitti:{clip}")
     reader = reader if scale == 1.0 else ResizedReader(reader, scale)
     conf = load_feature_preset("sift")[0]
+    conf = conf if body_mask else without_body_mask(conf)
     streamed = stream_pairs(reader, conf)
     results, cols = streamed
     true = np.linalg.norm(np.c_[cols["gt_tx"], cols["gt_ty"], cols["gt_tz"]], axis=1)
@@ -74,9 +90,38 @@ def measure_clip(clip: Path, scale: float) -> dict:
         "fallback_pairs": int((~(cue.carried.fused > 0)).sum()),
         "models": {},
     }
-    for name in MODELS:
-        folder = ROOT / "models" / "pretrained" / name
-        out["models"][name] = stream_real_clip(folder, clip, scale, HEIGHT)
+    for name in models:
+        model = VOModel.load(ROOT / "models" / "pretrained" / name / "model.onnx", "onnx", threads=1)
+        if not body_mask:
+            model.conf = without_body_mask(model.conf)
+        out["models"][name] = stream_real_clip(model, clip, scale, HEIGHT)
+    return out
+
+
+def brief(res: dict) -> dict:
+    """The drifts of one :func:`measure_clip` result, rounded, by method."""
+    out = {k: round(v["drift_pct"], 3) for k, v in res["models"].items()}
+    out.update({k: round(v["drift_pct"], 3) for k, v in res["rules"].items() if isinstance(v, dict)})
+    return out
+
+
+def with_bonnet() -> dict:
+    """Both clips with a static bonnet in view (derived), body mask on and off, both sizes."""
+    from pairvo.pipelines.report.derived import BonnetOverlay, write_kitti_variant
+
+    bonnet, out = BonnetOverlay(), {"bonnet": dataclasses.asdict(BonnetOverlay())}
+    with tempfile.TemporaryDirectory() as tmp:
+        for clip, path in CLIPS.items():
+            folder = write_kitti_variant(path, Path(tmp) / f"{clip}-bonnet", scale=1.0, bonnet=bonnet)
+            for size, scale in SIZES.items():
+                for mask in (True, False):
+                    res = measure_clip(folder, scale, body_mask=mask, models=("all",))
+                    out[f"{clip}/{size}/{'mask' if mask else 'no_mask'}"] = res
+                    print(
+                        f"{clip} with a bonnet, {size}, body mask {'on' if mask else 'off'}:",
+                        json.dumps(brief(res)),
+                        flush=True,
+                    )
     return out
 
 
@@ -90,9 +135,8 @@ def main() -> dict:
         for size, scale in SIZES.items():
             res = measure_clip(path, scale)
             results["data"][f"{clip}/{size}"] = res
-            brief = {k: round(v["drift_pct"], 3) for k, v in res["models"].items()}
-            brief.update({k: round(v["drift_pct"], 3) for k, v in res["rules"].items() if isinstance(v, dict)})
-            print(f"{clip} {size}:", json.dumps(brief), json.dumps(res["cue"]), flush=True)
+            print(f"{clip} {size}:", json.dumps(brief(res)), json.dumps(res["cue"]), flush=True)
+    results["derived_bonnet"] = with_bonnet()
     results["wall_time_s"] = time.perf_counter() - t0
     write_results("real_clips", results)
     return results

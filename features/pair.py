@@ -21,6 +21,7 @@ from pairvo.core.geometry import invert_pose, matrix_to_rotvec, pose_to_6dof
 from pairvo.core.stats import median
 from pairvo.core.timing import StageClock, timed
 
+from .body_mask import BodyMask
 from .detect import (
     DetectConfig,
     FrameStats,
@@ -316,11 +317,12 @@ def _add_road_plane(
 
 
 def _add_photometric_road(
-    row: dict[str, Any], prev: FrameFeatures, cur: FrameFeatures, res: PscResult, K, conf
+    row: dict[str, Any], prev: FrameFeatures, cur: FrameFeatures, res: PscResult, K, conf, body_rows=None
 ) -> None:
     """Sweep the road patch between the pair's frames (``pairvo.features.road_photometric``) with the road
     normal under the camera: the sparse plane's normal (else the camera's down axis) made
-    perpendicular to the pair's E direction (``motion_normals``), searching around the sparse step."""
+    perpendicular to the pair's E direction (``motion_normals``), searching around the sparse step;
+    ``body_rows``: the camera's own vehicle in view (:meth:`pairvo.features.body_mask.BodyMask.first_rows`)."""
     assert res.fit is not None
     if not conf.road.photo or prev.image is None or cur.image is None or prev.image.shape != cur.image.shape:
         return
@@ -330,7 +332,9 @@ def _add_photometric_road(
     normal = motion_normals(fitted, -res.fit.R.T @ res.fit.t)  # the camera's motion in camera-0 axes
     if not np.isfinite(normal).all():
         return
-    road = photometric_road(prev.image, cur.image, K, res.fit.R, res.fit.t, normal, row.get("road_inv_d"), conf.road)
+    road = photometric_road(
+        prev.image, cur.image, K, res.fit.R, res.fit.t, normal, row.get("road_inv_d"), conf.road, body_rows
+    )
     if road is not None:
         row.update(road.columns())
 
@@ -344,9 +348,11 @@ def match_pair(
     camera_height_m: float | None = None,
     clock: StageClock | None = None,
     prior: MotionPrior | None = None,
+    body_rows: np.ndarray | None = None,
 ) -> PairResult:
     """Match ``prev`` → ``cur``, run PSC-RANSAC and fit the road plane; never raises on degenerate input.
-    ``prior``: the previous pair's ``evidence`` (its motion prior; None for a first pair).
+    ``prior``: the previous pair's ``evidence`` (its motion prior; None for a first pair), ``body_rows``
+    the camera's own vehicle, kept out of the road sweep (:func:`body_rows_after`).
 
     Deterministic: OpenCV's RNG (FLANN trees and RANSAC) is seeded from the pair index
     (``prev.index``). ``K`` (3, 3) is the camera matrix of both frames; ``camera_height_m`` (m) the
@@ -416,13 +422,20 @@ def match_pair(
     if res.fit is not None:
         _add_road_plane(row, cols, x0, x1, res, K, conf, seed)
         with timed(clock, "road"):
-            _add_photometric_road(row, prev, cur, res, K, conf)
+            _add_photometric_road(row, prev, cur, res, K, conf, body_rows)
     matches = {
         f.name: (
             None if cols[f.name] is None else np.asarray(cols[f.name]).astype(f.type.to_pandas_dtype(), copy=False)
         )
         for f in MATCHES
     }
+    R_rel, t_rel = _relative_motion(res, row)
+    return PairResult(res.status, matches, row, R_rel, t_rel, res.evidence)
+
+
+def _relative_motion(res: PscResult, row: dict[str, Any]) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """The pair's estimated ``T_t⁻¹ T_{t+1}``: R (3, 3) and unit t (3,) (None where it has none),
+    written into ``row``'s ``e_r*`` / ``e_t*``."""
     R_rel = t_rel = None
     if res.fit is not None:
         # recoverPose gives X1 = R X0 + t; the pair's motion T_t⁻¹ T_{t+1} is its inverse
@@ -434,7 +447,7 @@ def match_pair(
         R_rel = res.rotation.T
     if R_rel is not None:
         row.update(zip(("e_rx", "e_ry", "e_rz"), map(float, matrix_to_rotvec(R_rel))))
-    return PairResult(res.status, matches, row, R_rel, t_rel, res.evidence)
+    return R_rel, t_rel
 
 
 def warm_chooser(conf: FeatureConfig, images_before: list[np.ndarray | None]) -> IlluminationChooser:
@@ -446,6 +459,15 @@ def warm_chooser(conf: FeatureConfig, images_before: list[np.ndarray | None]) ->
         if image is not None:
             chooser.push(frame_stats(image, conf.detect.auto_dark_level))
     return chooser
+
+
+def body_rows_after(body: BodyMask, prev: FrameFeatures, cur: FrameFeatures, conf: FeatureConfig) -> np.ndarray | None:
+    """Add the pair's frames to ``body`` → the body's rows for its road sweep (None: no body, or
+    the sweep or its body mask off in ``conf``)."""
+    if not (conf.road.enabled and conf.road.photo and conf.road.photo_body):
+        return None
+    body.push(prev.image, cur.image)
+    return body.first_rows()
 
 
 class PairStream:
@@ -462,6 +484,9 @@ class PairStream:
         self.chooser = IlluminationChooser(conf.detect)
         self.prev: FrameFeatures | None = None
         self.prior: MotionPrior | None = None  # the last pair's evidence: the next pair's motion prior
+        self.body = BodyMask(float(self.K[0, 0]))  # the camera's own vehicle in view (image-only, causal)
+        self.body_pairs: list[int] = []  # the pairs whose road sweep kept that vehicle out
+        self.body_share = 0.0  # the most of the frame's height it has covered, in any column
 
     def push(self, image: np.ndarray | None, index: int, timestamp: float, **frame_kwargs) -> PairResult | None:
         """Describe ``image`` (None = unreadable) and match it to the previous frame (None first)."""
@@ -477,7 +502,11 @@ class PairStream:
         )
         out = None
         if self.prev is not None:
-            out = match_pair(self.prev, cur, self.K, self.conf, clock=self.clock, prior=self.prior)
+            body_rows = body_rows_after(self.body, self.prev, cur, self.conf)
+            if body_rows is not None and self.body.shape is not None:
+                self.body_pairs.append(self.prev.index)
+                self.body_share = max(self.body_share, 1.0 - float(body_rows.min()) / self.body.shape[0])
+            out = match_pair(self.prev, cur, self.K, self.conf, clock=self.clock, prior=self.prior, body_rows=body_rows)
             self.prior = out.evidence
         self.prev = cur
         return out

@@ -167,6 +167,29 @@ def _minimum(log_k: np.ndarray, cost: np.ndarray, n_pixels: int) -> tuple[float,
     return float(np.exp(log_k[i] + shift * h)), sigma
 
 
+def _road_samples(
+    shape: tuple[int, int], K: np.ndarray, n: np.ndarray, conf, body_rows: np.ndarray | None, edge_px: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+    """The sweep's frame-0 samples of an image of ``shape`` (H, W) under ``K`` (3, 3) on the road of
+    normal ``n`` (3,): x̃ (N, 3), u = n·x̃ (N,), ground distance (N,, camera heights), pixel (N, 2)
+    and distance bin (N,), off ``body_rows`` (W,; None: no body) by ``edge_px``. None: too few."""
+    pix, P = _sample_grid(shape, tuple(K.ravel()), max(1, int(round(conf.photo_grid * float(K[0, 0])))))
+    u = P @ n
+    with np.errstate(divide="ignore", invalid="ignore"):
+        dist = np.where(u > 0, 1.0 / u, np.inf)  # ground distance in camera heights (depth / height)
+        lateral = np.where(u > 0, P[:, 0] / u, np.inf)
+    edges = conf.photo_near * (conf.photo_far / conf.photo_near) ** (np.arange(N_BINS + 1) / N_BINS)
+    sel = (u > 0) & (dist >= edges[0]) & (dist < edges[-1]) & (np.abs(lateral) < conf.photo_lateral)
+    if body_rows is not None:
+        # the blur spreads the body's edge: frame-0 samples that near it sit out as well
+        sel &= pix[:, 1] < np.asarray(body_rows, np.float64)[pix[:, 0]] - edge_px
+    if sel.sum() < conf.photo_min_pixels:
+        return None
+    P, u, dist, pix = P[sel], u[sel], dist[sel], pix[sel]
+    cell = np.clip(np.searchsorted(edges, dist, side="right") - 1, 0, N_BINS - 1)
+    return P, u, dist, pix, cell
+
+
 def photometric_road(
     img0: np.ndarray,
     img1: np.ndarray,
@@ -176,6 +199,7 @@ def photometric_road(
     normal: np.ndarray,
     centre: float | None,
     conf,
+    body_rows: np.ndarray | None = None,
 ) -> PhotometricRoad | None:
     """Sweep the road plane's distance between gray frames ``img0``, ``img1`` (H, W) uint8.
 
@@ -184,24 +208,18 @@ def photometric_road(
     ``centre``: the step (camera heights) to search around (the sparse cue's), None or NaN for a
     coarse sweep over every plausible step first; ``conf``: the preset's
     :class:`pairvo.features.road_plane.RoadPlaneConfig` (its ``photo_*`` fields). None when the patch
-    holds no bin with enough pixels.
+    holds no bin with enough pixels. ``body_rows`` (W,) int: per pixel column the first row of the
+    camera's own vehicle (:class:`pairvo.features.body_mask.BodyMask`; None: none in view): samples on
+    it in frame 0, or whose frame-1 position falls on it, sit out.
     """
     K = np.asarray(K, np.float64)
     f = float(K[0, 0])
-    n = np.asarray(normal, np.float64)
-    grid = max(1, int(round(conf.photo_grid * f)))
-    pix, P = _sample_grid(img0.shape[:2], tuple(K.ravel()), grid)
-    u = P @ n
-    with np.errstate(divide="ignore", invalid="ignore"):
-        dist = np.where(u > 0, 1.0 / u, np.inf)  # ground distance in camera heights (depth / height)
-        lateral = np.where(u > 0, P[:, 0] / u, np.inf)
-    edges = conf.photo_near * (conf.photo_far / conf.photo_near) ** (np.arange(N_BINS + 1) / N_BINS)
-    sel = (u > 0) & (dist >= edges[0]) & (dist < edges[-1]) & (np.abs(lateral) < conf.photo_lateral)
-    if sel.sum() < conf.photo_min_pixels:
-        return None
-    P, u, dist, pix = P[sel], u[sel], dist[sel], pix[sel]
-    cell = np.clip(np.searchsorted(edges, dist, side="right") - 1, 0, N_BINS - 1)
     sigma_px = conf.photo_blur * f
+    grid = max(1, int(round(conf.photo_grid * f)))
+    samples = _road_samples(img0.shape[:2], K, np.asarray(normal, np.float64), conf, body_rows, 3.0 * sigma_px)
+    if samples is None:
+        return None
+    P, u, dist, pix, cell = samples
     # only the rows from a little above the patch down are blurred and sampled: the road moves
     # down in frame 1 as the camera advances, and up by under CROP_MARGIN × f where it pitches
     top = max(0, int(pix[:, 1].min() - CROP_MARGIN * f - 3.0 * sigma_px))
@@ -214,6 +232,7 @@ def photometric_road(
     # each coordinate's own contiguous row: the products below then run at full speed
     ax, ay, az = np.ascontiguousarray(a.T)
     bx, by, bz = np.ascontiguousarray(b.T)
+    body_limit = None if body_rows is None else np.asarray(body_rows, np.float32) - np.float32(top + 3.0 * sigma_px)
 
     def costs(log_k: np.ndarray, image: np.ndarray, keep=slice(None), min_pixels=conf.photo_min_pixels) -> np.ndarray:
         """ZNCC cost (S, B) of the samples ``keep`` for the candidates ``log_k`` (S,) on ``image``."""
@@ -230,6 +249,9 @@ def photometric_road(
         with np.errstate(divide="ignore", invalid="ignore"):
             x /= den
             y /= den
+        if body_limit is not None:  # a frame-1 position on the body: as if outside the image
+            columns = np.clip(np.where(front, x, 0.0), 0, len(body_limit) - 1).astype(np.int64)
+            front &= y < body_limit[columns]
         x[~front] = -1e4
         y[~front] = -1e4
         v1 = _remap_points(image, x.ravel(), y.ravel()).reshape(len(log_k), -1)

@@ -68,6 +68,8 @@ class RoadPlaneConfig:
     #: less the local mean over this × photo_blur (smooth light, headlights)
     photo_highpass: Annotated[float, Range(gt=1)] = 4.0
     photo_min_pixels: Annotated[int, Range(ge=10)] = 40  # a distance bin with fewer sampled pixels measures nothing
+    #: keep the camera's own vehicle in view (a bonnet) out of the sweep (pairvo.features.body_mask)
+    photo_body: bool = True
 
     def __post_init__(self):
         check_ranges(self)

@@ -252,6 +252,10 @@ class SessionResult:
     #: whose step the road cue's bound moved (:class:`pairvo.models.motion_rules.StepRule`)
     no_scale: tuple[int, ...] = ()
     bounded: tuple[int, ...] = ()
+    #: the pairs whose road sweep kept the camera's own vehicle out (:mod:`pairvo.features.body_mask`),
+    #: and the most of the frame's height it covered (with its margin), in any column
+    body_pairs: tuple[int, ...] = ()
+    body_share: float = 0.0
 
     @property
     def n_poses(self) -> int:
@@ -415,4 +419,6 @@ class VOSession:
             tuple(self._pair_status),
             tuple(self.rule.no_scale),
             tuple(self.rule.bounded),
+            tuple(self.stream.body_pairs),
+            self.stream.body_share,
         )

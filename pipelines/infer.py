@@ -139,6 +139,11 @@ class InferResult(SessionResult):
             "flagged": dict(zip(("pairs", "metres", "degrees"), self.flagged_motion())),
             "no_scale": dict(zip(("pairs", "metres", "degrees"), self.no_scale_motion())),
             "bounded_by_road_cue": len(self.bounded),
+            "body_in_view": {
+                "pairs": len(self.body_pairs),
+                "first_pair": self.body_pairs[0] if self.body_pairs else None,
+                "height_share": self.body_share,
+            },
             "issues": [i.__dict__ for i in self.issues],
             "notices": list(self.notices),
         }
@@ -420,7 +425,8 @@ def unobservable_lines(res: SessionResult) -> list[str]:
 def scale_lines(res: SessionResult) -> list[str]:
     """What the summary says about the ``ok`` pairs whose step the road cue did not give
     (:mod:`pairvo.models.motion_rules`): those without any metric cue (the last length, decaying; no
-    road seen: the path there is not metric) and those whose learned step the cue's bound moved."""
+    road seen: the path there is not metric), those whose learned step the cue's bound moved, and
+    the camera's own vehicle in view, which the road cue kept out."""
     lines = []
     n, metres, _ = res.no_scale_motion()
     if n:
@@ -433,6 +439,12 @@ def scale_lines(res: SessionResult) -> list[str]:
         lines.append(
             f"{len(res.bounded)} pair(s) whose learned step strayed from the road cue by more than its "
             "uncertainty: bounded to it"
+        )
+    if res.body_pairs:
+        lines.append(
+            f"the camera's own vehicle is in view (a bonnet or dashboard, up to {100 * res.body_share:.0f} % of "
+            f"the frame's height): kept out of the road cue over {len(res.body_pairs)} pair(s), from pair "
+            f"{res.body_pairs[0]} on"
         )
     return lines
 

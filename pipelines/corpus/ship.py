@@ -24,6 +24,7 @@ from pairvo.core.config import fingerprint, to_plain
 from pairvo.core.constants import DEFAULT_CAMERA_HEIGHT_M
 from pairvo.features.pair_tables import read_manifest
 from pairvo.models.feature_spec import code_version
+from pairvo.models.session import VOModel
 from pairvo.pipelines.corpus.chain import ChainConfig, ChainResult
 from pairvo.pipelines.report.scoring import score
 from pairvo.pipelines.training.lstm import train_lstm
@@ -84,11 +85,12 @@ def seed_results(results: dict, method: str, train: str) -> dict[str, dict]:
     return out
 
 
-def stream_real_clip(model_dir: Path, clip: Path, scale: float, camera_height_m: float) -> dict:
+def stream_real_clip(model_dir: Path | VOModel, clip: Path, scale: float, camera_height_m: float) -> dict:
     """The real clip resized by ``scale`` and streamed through vo-infer's path
     (:class:`~pairvo.models.session.VOSession`, onnx backend, one thread; frames resized to the model's
     resolution by its own rule) → the report's figures against the clip's ground truth (drift anchored
-    at the first true pose, no alignment)."""
+    at the first true pose, no alignment). ``model_dir``: a model folder, or a model loaded with
+    the backend wanted (a benchmark's variant of its feature config)."""
     from pairvo.models.session import is_unit_scale
     from pairvo.pipelines.common.streaming import frames, open_stream
     from pairvo.pipelines.readers import open_input
@@ -98,7 +100,8 @@ def stream_real_clip(model_dir: Path, clip: Path, scale: float, camera_height_m:
     if not is_unit_scale(scale):
         reader = ResizedReader(reader, scale)
     size = (reader.intrinsics.width, reader.intrinsics.height)
-    stream = open_stream(model_dir / "model.onnx", reader, "onnx", threads=1, camera_height_m=camera_height_m)
+    model = model_dir if isinstance(model_dir, VOModel) else model_dir / "model.onnx"
+    stream = open_stream(model, reader, "onnx", threads=1, camera_height_m=camera_height_m)
     for _ in stream.session.run(frames(stream.reader)):
         pass
     res = stream.session.close()

@@ -30,10 +30,13 @@ from tqdm import tqdm
 from pairvo.core.config import code_digest
 from pairvo.core.errors import ConfigError, InputError
 from pairvo.features import pair_tables as fds
+from pairvo.features.body_mask import WINDOW as BODY_WINDOW
+from pairvo.features.body_mask import BodyMask
 from pairvo.features.detect import make_detector
 from pairvo.features.pair import (
     FeatureConfig,
     FrameFeatures,
+    body_rows_after,
     describe_frame,
     flag_frame_size_mismatch,
     match_pair,
@@ -61,6 +64,7 @@ CONTENT_MODULES = (
     "pairvo.features.psc_ransac",
     "pairvo.features.road_plane",
     "pairvo.features.road_photometric",
+    "pairvo.features.body_mask",
     "pairvo.features.pair",
     "pairvo.features.schema",
 )
@@ -113,6 +117,25 @@ def _prior_before(reader, conf: FeatureConfig, detector, first: FrameFeatures, a
     return match_pair(before, first, reader.intrinsics.K, conf).evidence
 
 
+def _body_before(reader, conf: FeatureConfig, a: int) -> BodyMask:
+    """The body mask a stream holds on reaching pair ``a`` → ``a + 1``: its state is the last
+    :data:`~pairvo.features.body_mask.WINDOW` pairs of readable frames alone, so those up to frame
+    ``a`` are pushed (fewer at the sequence's start)."""
+    body = BodyMask(float(reader.intrinsics.K[0, 0]))
+    if a == 0 or not (conf.road.enabled and conf.road.photo and conf.road.photo_body):
+        return body
+    images = [reader.try_read_image(a)[0]]  # frame a, then back
+    pairs, i = 0, a - 1
+    while i >= 0 and pairs < BODY_WINDOW:
+        images.append(reader.try_read_image(i)[0])
+        pairs += images[-1] is not None and images[-2] is not None
+        i -= 1
+    images.reverse()
+    for img0, img1 in zip(images[:-1], images[1:]):
+        body.push(img0, img1)
+    return body
+
+
 def process_chunk(task: dict[str, Any]) -> dict[str, Any]:
     """Extract one chunk (frames task['a']..task['b']) and write its two part files.
 
@@ -159,8 +182,10 @@ def process_chunk(task: dict[str, Any]) -> dict[str, Any]:
     match_cols: dict[str, list] = {}
     rows = []
     prior = _prior_before(reader, conf, detector, frames[0], task["a"]) if frames else None
+    body = _body_before(reader, conf, task["a"])
     for prev, cur in zip(frames[:-1], frames[1:]):
-        res = match_pair(prev, cur, K, conf, job.split, reader.camera_height_m, prior=prior)
+        body_rows = body_rows_after(body, prev, cur, conf)
+        res = match_pair(prev, cur, K, conf, job.split, reader.camera_height_m, prior=prior, body_rows=body_rows)
         prior = res.evidence  # before any frame-size flag, as pairvo.features.pair.PairStream keeps it
         if prev.index in wrong_size or cur.index in wrong_size:
             res = flag_frame_size_mismatch(res)

@@ -318,6 +318,56 @@ NIGHT_VARIANTS: dict[str, NightEffect] = {
 }
 
 
+@dataclass(frozen=True)
+class BonnetOverlay:
+    """The camera's own car in view: a static bonnet pasted over the bottom of every frame (derived
+    data; KITTI's camera sees none, many dashcams do). Its top edge is highest at the frame's middle
+    and falls towards the sides; the paint carries a soft reflection of the sky and a fine texture
+    (dust, clear coat), both fixed to the car, and a bright line just below the edge. Only sensor
+    noise changes from frame to frame. Sizes are shares of the frame, so any resolution gets the
+    same body."""
+
+    height: float = 0.135  # share of the frame's height the body covers at its middle
+    curve: float = 0.6  # how far its edge falls at the frame's sides, × the middle height
+    paint: float = 40.0  # grey level of the paint at its edge ...
+    shade: float = 25.0  # ... brighter by this at the frame's bottom
+    reflection: float = 60.0  # amplitude of the blurred sky reflection, grey levels per unit noise
+    reflection_blur: float = 0.005  # its blur σ, × the frame's width
+    texture: float = 6.0  # amplitude of the fine texture (a 1 px blur of white noise)
+    highlight: float = 40.0  # the bright line below the edge ...
+    highlight_width: float = 0.008  # ... σ × the frame's height, its centre 2 σ below the edge
+    noise: float = 1.5  # sensor noise on the body, grey levels (σ), fresh each frame
+
+    def layer(self, shape: tuple[int, int], seed: int) -> tuple[np.ndarray, np.ndarray]:
+        """The body's pixels ``mask`` (H, W) bool and its noise-free grey levels (H, W) float32, the
+        same for every frame of a sequence of frames of ``shape`` made with ``seed``."""
+        H, W = shape
+        rng = np.random.default_rng(seed)
+        x = np.linspace(-1.0, 1.0, W)
+        top = H * (1.0 - self.height) + H * self.height * self.curve * x**2
+        below = np.arange(H, dtype=np.float64)[:, None] - top[None, :]
+        mask = below >= 0
+        noise = lambda sigma: cv2.GaussianBlur(rng.normal(0, 1, (H, W)).astype(np.float32), (0, 0), sigma)  # noqa: E731
+        band = self.highlight_width * H
+        body = (
+            self.paint
+            + self.shade * np.clip(below, 0, None) / (H * self.height)
+            + self.reflection * noise(self.reflection_blur * W)
+            + self.texture * noise(1.0)
+            + self.highlight * np.exp(-(((below - 2.0 * band) / band) ** 2))
+        )
+        return mask, np.clip(body, 0, 255).astype(np.float32)
+
+    def apply(self, image: np.ndarray, rng: np.random.Generator, layer: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+        """(H, W) uint8 → the frame with the body of ``layer`` (:meth:`layer`) over it; one normal
+        draw of the image's size from ``rng``."""
+        mask, body = layer
+        noisy = body + rng.normal(0, self.noise, body.shape)
+        out = image.astype(np.float32)
+        out[mask] = noisy[mask]
+        return np.clip(np.rint(out), 0, 255).astype(np.uint8)
+
+
 def _recipe_of(folder: Path) -> dict | None:
     """How ``folder`` was made (its ``variant.json`` without the lamp positions), None if unknown."""
     try:
@@ -335,8 +385,11 @@ def write_kitti_variant(
     night: NightEffect | None = None,
     seed: int = 0,
     overwrite: bool = False,
+    bonnet: BonnetOverlay | None = None,
 ) -> Path:
-    """Write a resized (and optionally night) copy of a KITTI sequence in the KITTI layout.
+    """Write a resized (and optionally night, and optionally with a ``bonnet`` in view) copy of a
+    KITTI sequence in the KITTI layout (the bonnet is pasted on before the night effect: it is
+    part of the scene).
 
     ``out`` gets ``image_0/``, ``calib.txt`` (P0 scaled), ``times.txt``, ``poses.txt`` and
     ``variant.json`` (how it was made); it is built in a temporary folder and renamed, so it
@@ -351,9 +404,11 @@ def write_kitti_variant(
         "source": str(src),
         "scale": float(scale),
         "seed": int(seed),
-        "data": "real" if night is None else "derived",
+        "data": "real" if night is None and bonnet is None else "derived",
         "night": None if night is None else dataclasses.asdict(night),
     }
+    if bonnet is not None:  # only then: the recipes of folders made before bonnets existed still match
+        recipe["bonnet"] = dataclasses.asdict(bonnet)
     if out.exists() and not overwrite and _recipe_of(out) == recipe:
         return out  # made the same way: reused (another effect or scale is rebuilt)
     lamps = None
@@ -368,8 +423,11 @@ def write_kitti_variant(
         K = reader.intrinsics
         (tmp / "image_0").mkdir()
         rng = np.random.default_rng(seed)
+        body = None if bonnet is None else bonnet.layer((K.height, K.width), seed)
         for i in range(len(reader)):
             img = reader.read_image(i)
+            if bonnet is not None and body is not None:
+                img = bonnet.apply(img, rng, body)
             if night is not None:
                 pose = None if reader.poses is None else reader.poses[i]
                 img = night.apply(img, rng, K=K, pose=pose, lamps=lamps)

@@ -248,3 +248,39 @@ def test_auto_illumination_is_chosen_alike_in_chunks_and_in_a_stream(tmp_path, t
     methods = [rows[0]["norm0"]] + [r["norm1"] for r in rows]
     assert methods[0] == "none" and methods[5] != "none"  # the lone bright frame stays normalised
     assert methods[-1] == "none"
+
+
+@pytest.mark.shared_data
+def test_the_body_mask_is_alike_in_chunks_and_in_a_stream(shared_data, tmp_path):
+    """The real 06 clip at half size with a static bonnet in view (derived): a chunked batch job
+    (10-frame chunks, each warmed on the pairs before it) keeps the body out of the road sweep
+    exactly as one stream does, and the sweep's columns differ from those with the mask off."""
+    import dataclasses
+
+    from pairvo.features.body_mask import MIN_MOVING
+    from pairvo.features.pair import PairStream
+    from pairvo.features.road_photometric import PHOTO_COLUMNS
+    from pairvo.pipelines.report.derived import BonnetOverlay, write_kitti_variant
+
+    clip = write_kitti_variant(shared_data / "kitti" / "06-clip", tmp_path / "b", 0.5, bonnet=BonnetOverlay())
+    preset = tmp_path / "p.yaml"
+    preset.write_text("name: chunks\ndetect: {detector: sift, n_features: 800}\njob: {chunk_frames: 10}\n")
+    conf, chunk = load_feature_preset(preset)
+    out = extract_features(conf, [Source(f"kitti:{clip}", "k")], tmp_path / "ds", chunk, progress=False)
+    batch = open_table(out, "pairs").to_table().sort_by("pair").to_pylist()
+    reader = open_sequence(f"kitti:{clip}")
+
+    def streamed(c):
+        stream = PairStream(reader.intrinsics.K, c)
+        pushed = (stream.push(reader.read_image(i), i, i / 10) for i in range(len(reader)))
+        return [r.row for r in pushed if r is not None]
+
+    rows = streamed(conf)
+    assert len(batch) == len(rows) == 50
+    as_stored = lambda v: None if v is None else float(np.float32(v))  # noqa: E731 - the table keeps float32
+    assert [[b[k] for k in PHOTO_COLUMNS] for b in batch] == [[as_stored(r[k]) for k in PHOTO_COLUMNS] for r in rows]
+    off = streamed(dataclasses.replace(conf, road=dataclasses.replace(conf.road, photo_body=False)))
+    changed = [any(r[k] != o[k] for k in PHOTO_COLUMNS) for r, o in zip(rows, off)]
+    swept = [any(p[k] is not None for k in PHOTO_COLUMNS for p in (r, o)) for r, o in zip(rows, off)]
+    assert not any(changed[: MIN_MOVING - 1])  # judged from the MIN_MOVING-th moving pair on ...
+    assert all(c for c, s in zip(changed[20:], swept[20:]) if s) and sum(swept[20:]) >= 25  # ... on every sweep after

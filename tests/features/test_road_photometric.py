@@ -150,3 +150,26 @@ def test_remapped_points_past_a_map_row_and_outside_the_image():
     np.testing.assert_allclose(got[inside], expected, rtol=1e-5, atol=1e-3)
     far = (x < -1) | (x > 30) | (y < -1) | (y > 40)
     assert far.any() and (got[far] == -1.0).all()
+
+
+def test_a_static_bonnet_pulls_the_sweep_and_its_body_rows_keep_it_out():
+    """The camera's own bonnet over the bottom of both frames (derived overlay): its static texture
+    and edge pull the near bins; with the body's rows (pairvo.features.body_mask) they sit out."""
+    from pairvo.pipelines.report.derived import BonnetOverlay
+
+    img0, img1, R, t, truth = _pair()
+    bonnet = BonnetOverlay(height=0.3, texture=30.0)  # over the near bins; this road's texture is strong
+    layer = bonnet.layer((H, W), 0)
+    rng = np.random.default_rng(0)
+    img0, img1 = bonnet.apply(img0, rng, layer), bonnet.apply(img1, rng, layer)
+    rows = np.argmax(layer[0], axis=0) - int(round(0.04 * F))  # as BodyMask.first_rows: a cell of margin
+    conf, n = RoadPlaneConfig(), np.array([0.0, 1.0, 0.0])
+
+    def error(body_rows):
+        road = photometric_road(img0, img1, K, R, t, n, truth * 1.1, conf, body_rows)
+        assert road is not None
+        step, _ = photometric_step(road.step[None], road.dist[None], road.sigma[None], np.zeros(1))
+        return abs(step[0] / truth - 1)
+
+    assert error(None) > 0.03
+    assert error(rows) < 0.01

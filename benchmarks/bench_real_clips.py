@@ -17,8 +17,9 @@ camera mount) fed as recorded (1226×370 / 1241×376) and halved:
 
 **Derived: the same clips with the camera's own car in view** (``BonnetOverlay``: a static bonnet
 over the bottom 13.5 % of every frame, pasted on at the recorded size, ``derived``), measured
-alike, and again with the body mask of the road sweep off (``road.photo_body: false``, the shipped
-models' own feature config otherwise): what ``pairvo.features.body_mask`` changes, in the same run.
+alike (at half size over the feature stage's seeds 0-3, means), and again with the body mask of the
+road sweep off (``road.photo_body: false``, the shipped models' own feature config otherwise): what
+``pairvo.features.body_mask`` changes, in the same run.
 
 Drift: the final position error with the estimate anchored at the first true pose, no alignment,
 in % of the distance travelled. The rules' one parameter, the mean speed (the step before the
@@ -48,6 +49,7 @@ SIZES = {"recorded": 1.0, "half": 0.5}
 MODELS = ("all", "open_road", "park", "night")
 HEIGHT = 1.65
 FALLBACK_SPEED = 10.0  # m/s, see the docstring
+BONNET_SEEDS = (0, 1, 2, 3)  # the feature stage's seeds of the half-size runs with a bonnet
 
 
 def rules() -> tuple:
@@ -66,7 +68,9 @@ def without_body_mask(conf):
     return dataclasses.replace(conf, road=dataclasses.replace(conf.road, photo_body=False))
 
 
-def measure_clip(clip: Path, scale: float, body_mask: bool = True, models: tuple[str, ...] = MODELS) -> dict:
+def measure_clip(
+    clip: Path, scale: float, body_mask: bool = True, models: tuple[str, ...] = MODELS, seed: int = 0
+) -> dict:
     from pairvo.features.preset import load_feature_preset
     from pairvo.models.session import VOModel
     from pairvo.pipelines.corpus.ship import stream_real_clip
@@ -74,7 +78,7 @@ def measure_clip(clip: Path, scale: float, body_mask: bool = True, models: tuple
 
     reader = open_sequence(f"kitti:{clip}")
     reader = reader if scale == 1.0 else ResizedReader(reader, scale)
-    conf = load_feature_preset("sift")[0]
+    conf = dataclasses.replace(load_feature_preset("sift")[0], seed=seed)
     conf = conf if body_mask else without_body_mask(conf)
     streamed = stream_pairs(reader, conf)
     results, cols = streamed
@@ -92,6 +96,7 @@ def measure_clip(clip: Path, scale: float, body_mask: bool = True, models: tuple
     }
     for name in models:
         model = VOModel.load(ROOT / "models" / "pretrained" / name / "model.onnx", "onnx", threads=1)
+        model.conf = dataclasses.replace(model.conf, seed=seed)
         if not body_mask:
             model.conf = without_body_mask(model.conf)
         out["models"][name] = stream_real_clip(model, clip, scale, HEIGHT)
@@ -106,22 +111,32 @@ def brief(res: dict) -> dict:
 
 
 def with_bonnet() -> dict:
-    """Both clips with a static bonnet in view (derived), body mask on and off, both sizes."""
+    """Both clips with a static bonnet in view (derived), body mask on and off: at the recorded size
+    with the preset's seed, at half size (the models' input) over the feature stage's seeds
+    :data:`BONNET_SEEDS` (one run's drift is a draw: ``bench_seed_spread``)."""
     from pairvo.pipelines.report.derived import BonnetOverlay, write_kitti_variant
 
-    bonnet, out = BonnetOverlay(), {"bonnet": dataclasses.asdict(BonnetOverlay())}
+    bonnet = BonnetOverlay()
+    out: dict = {"bonnet": dataclasses.asdict(bonnet), "seeds_half": list(BONNET_SEEDS), "runs": {}, "half_mean": {}}
     with tempfile.TemporaryDirectory() as tmp:
         for clip, path in CLIPS.items():
             folder = write_kitti_variant(path, Path(tmp) / f"{clip}-bonnet", scale=1.0, bonnet=bonnet)
-            for size, scale in SIZES.items():
-                for mask in (True, False):
-                    res = measure_clip(folder, scale, body_mask=mask, models=("all",))
-                    out[f"{clip}/{size}/{'mask' if mask else 'no_mask'}"] = res
-                    print(
-                        f"{clip} with a bonnet, {size}, body mask {'on' if mask else 'off'}:",
-                        json.dumps(brief(res)),
-                        flush=True,
-                    )
+            for mask in (True, False):
+                tag = "mask" if mask else "no_mask"
+                for size, scale, seeds in (("recorded", 1.0, (0,)), ("half", 0.5, BONNET_SEEDS)):
+                    for seed in seeds:
+                        res = measure_clip(folder, scale, body_mask=mask, models=("all",), seed=seed)
+                        out["runs"][f"{clip}/{size}/{tag}/seed_{seed}"] = res
+                        print(
+                            f"{clip} with a bonnet, {size}, body mask {tag}, seed {seed}:",
+                            json.dumps(brief(res)),
+                            flush=True,
+                        )
+                drifts = [brief(out["runs"][f"{clip}/half/{tag}/seed_{s}"]) for s in BONNET_SEEDS]
+                out["half_mean"][f"{clip}/{tag}"] = {
+                    k: {"mean": float(np.mean([d[k] for d in drifts])), "std": float(np.std([d[k] for d in drifts]))}
+                    for k in drifts[0]
+                }
     return out
 
 

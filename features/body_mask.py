@@ -10,8 +10,8 @@ drifted 5.2 % instead of 1.0 % (``features/README.md``, "The vehicle's own body 
 Per pair, each cell of a grid laid flush with the bottom edge over the frame's lower half
 (:data:`CELL` × f wide, so the same at any image size) is *static* where its blurred texture
 correlates with the same pixels of the other frame (ZNCC ≥ :data:`STATIC_ZNCC`). A pair is
-*moving* where at least :data:`MOVING_SHARE` of the textured cells are not static; only moving
-pairs judge (a car that stands sees its whole view static). A cell is body where it was static in
+*moving* where at least :data:`MOVING_SHARE` of the textured cells 50-75 % down the frame are not
+static; only moving pairs judge (a car that stands sees its whole view static). A cell is body where it was static in
 at least :data:`BODY_SHARE` of the moving pairs, among the last :data:`WINDOW` pairs, in which it
 was textured (at least :data:`MIN_MOVING` of them). The body is the cells joined to the bottom
 edge through body cells below them; its height per column is the median of :data:`EDGE_COLUMNS`
@@ -36,10 +36,10 @@ BLUR = 0.003
 TEXTURE = 2.0
 #: a cell is static in a pair where its texture correlates with the same pixels of the other frame
 STATIC_ZNCC = 0.9
-#: a pair is moving where at least this share of the lower half's textured cells is not static
+#: a pair is moving where at least this share of the textured cells 50-75 % down the frame is not static
 MOVING_SHARE = 0.6
 WINDOW = 20  # pairs of history
-MIN_MOVING = 4  # moving pairs in the window before any cell is judged
+MIN_MOVING = 8  # moving pairs in the window before any cell is judged
 BODY_SHARE = 0.8  # share of a cell's textured moving pairs in which it was static
 #: the body is looked for in the bottom half of the frame only (a bonnet, a dashboard)
 LOWEST_TOP = 0.5
@@ -111,38 +111,41 @@ class BodyMask:
         if self.history and self.history[-1][0].shape != textured.shape:
             return  # not the sequence's size (a reader passes such frames as None anyway)
         self.shape = img0.shape
-        # judged without the body found so far, so the state is the last WINDOW pairs' alone (what
-        # a batch chunk is warmed on); a bonnet over the bottom 13 % of KITTI's frames holds 15 %
-        # of these cells, and a crawling car's moving road 30-40 % (a render, nearly standing)
-        moving = bool(textured.any()) and float(np.mean(~static[textured])) >= MOVING_SHARE
+        # judged on the upper half of these rows (50-75 % down the frame), which a bonnet leaves
+        # alone, and without the body found so far, so the state is the last WINDOW pairs' alone (what
+        # a batch chunk is warmed on): the real KITTI clips leave 66-85 % of those cells not static,
+        # with a bonnet over their bottom 13.5 % the same, a nearly standing render's road 19-49 %
+        judge = textured[: textured.shape[0] // 2]
+        moving = bool(judge.any()) and float(np.mean(~static[: len(judge)][judge])) >= MOVING_SHARE
         if self._counts is None:
             self._counts = (np.zeros(textured.shape, np.int64), np.zeros(textured.shape, np.int64))
+        changed = moving
         if len(self.pairs) == WINDOW and self.pairs[0]:
             old_t, old_s = self.history.popleft()  # the window's oldest pair leaves; it was a moving one
             self._counts[0][:] -= old_t
             self._counts[1][:] -= old_s
+            changed = True
         self.pairs.append(moving)
         if moving:
             self.history.append((textured, static))
             self._counts[0][:] += textured
             self._counts[1][:] += static
-        self.heights = self._heights()
+        if changed:  # else the moving pairs are those of the last push
+            self.heights = self._heights()
 
     def _heights(self) -> np.ndarray | None:
         if len(self.history) < MIN_MOVING or self._counts is None:
             return None
         textured, static = self._counts
         cand = (textured >= MIN_MOVING) & (static >= BODY_SHARE * np.maximum(textured, 1))
-        h = cand.shape[0]
-        heights = np.zeros(cand.shape[1], np.int64)  # per column: body cells joined to the bottom edge
-        run = np.ones(cand.shape[1], bool)
-        for r in range(h - 1, -1, -1):
-            run &= cand[r]
-            heights += run
+        # per column: the body cells joined to the bottom edge (a run upward from the last row)
+        heights = np.cumprod(cand[::-1], axis=0).sum(0)
         # a body's edge is smooth across the frame: a column or two reaching higher than their
         # neighbours is a kerb or a lane line running along the flow (it keeps its value too)
-        padded = np.pad(heights, EDGE_COLUMNS // 2, mode="edge")
-        heights = np.median(np.lib.stride_tricks.sliding_window_view(padded, EDGE_COLUMNS), 1).astype(np.int64)
+        k = EDGE_COLUMNS // 2
+        padded = np.concatenate([np.repeat(heights[:1], k), heights, np.repeat(heights[-1:], k)])
+        w = len(heights)
+        heights = np.sort(np.stack([padded[i : i + w] for i in range(EDGE_COLUMNS)]), axis=0)[EDGE_COLUMNS // 2]
         return heights if np.mean(heights > 0) >= MIN_WIDTH else None
 
     def first_rows(self) -> np.ndarray | None:

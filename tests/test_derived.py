@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 
 import cv2
 import numpy as np
@@ -172,3 +173,24 @@ def test_lamps_are_placed_along_the_trajectory(shared_data):
     (u, v), (uh, vh) = [(K.cx + K.fx * p[0] / p[2], K.cy + K.fy * p[1] / p[2]) for p in (foot, half)]
     assert 0 <= u < K.width and 0 <= v < K.height and 0 <= uh < K.width and 0 <= vh < K.height
     assert irr[round(v), round(u)] > 0.3 and irr[round(v), round(u)] > 3 * irr[round(vh), round(uh)]
+
+
+def test_a_bonnet_covers_the_bottom_of_every_frame_alike_and_is_recorded(tmp_path):
+    """The derived bonnet: the same static body in every frame (only its sensor noise changes), the
+    road above it untouched, the recipe saying ``derived`` with the overlay, and a folder made
+    without it rebuilt."""
+    from pairvo.pipelines.report.derived import BonnetOverlay
+
+    src = _tiny_kitti(tmp_path / "src")
+    plain = write_kitti_variant(src, tmp_path / "v", scale=1.0)
+    assert "bonnet" not in json.loads((plain / "variant.json").read_text())  # as folders made before bonnets
+    bonnet = BonnetOverlay(noise=0.0)
+    out = write_kitti_variant(src, tmp_path / "v", scale=1.0, bonnet=bonnet)
+    frames = [cv2.imread(str(p), cv2.IMREAD_GRAYSCALE) for p in sorted((out / "image_0").glob("*.png"))]
+    source = [cv2.imread(str(p), cv2.IMREAD_GRAYSCALE) for p in sorted((src / "image_0").glob("*.png"))]
+    mask, _ = bonnet.layer(frames[0].shape, 0)
+    assert mask.any() and not mask[: int(0.8 * mask.shape[0])].any()
+    assert all(np.array_equal(f[mask], frames[0][mask]) for f in frames)  # static body
+    assert all(np.array_equal(f[~mask], s[~mask]) for f, s in zip(frames, source))  # the scene untouched
+    recipe = json.loads((out / "variant.json").read_text())
+    assert recipe["data"] == "derived" and recipe["bonnet"] == dataclasses.asdict(bonnet)

@@ -5,7 +5,8 @@ frame. It stays put while the road beside it moves, so the road sweep
 (:mod:`pairvo.features.road_photometric`), which compares frame 0's road patch with frame 1 warped
 by the road plane, reads its static texture and its sharp edge as road that did not move. On the
 real KITTI 06 clip with a static bonnet pasted over its bottom (derived) the shipped ``all`` model
-drifted 5.2 % instead of 1.0 % (``features/README.md``, "The vehicle's own body in view").
+drifts 4.0 % instead of 1.0 % (mean over the feature stage's seeds 0-3; ``features/README.md``,
+"The vehicle's own body in view").
 
 Per pair, each cell of a grid laid flush with the bottom edge over the frame's lower half
 (:data:`CELL` × f wide, so the same at any image size) is *static* where its blurred texture
@@ -39,7 +40,7 @@ STATIC_ZNCC = 0.9
 #: a pair is moving where at least this share of the textured cells 50-75 % down the frame is not static
 MOVING_SHARE = 0.6
 WINDOW = 20  # pairs of history
-MIN_MOVING = 8  # moving pairs in the window before any cell is judged
+MIN_MOVING = 4  # moving pairs in the window before any cell is judged
 BODY_SHARE = 0.8  # share of a cell's textured moving pairs in which it was static
 #: the body is looked for in the bottom half of the frame only (a bonnet, a dashboard)
 LOWEST_TOP = 0.5
@@ -87,6 +88,16 @@ def static_cells(img0: np.ndarray, img1: np.ndarray, f: float) -> tuple[np.ndarr
     return _pair_cells(_frame_cells(img0, f), _frame_cells(img1, f))
 
 
+def is_moving(textured: np.ndarray, static: np.ndarray) -> bool:
+    """Whether a pair's cells (h, w) show the world moving: at least :data:`MOVING_SHARE` of the
+    textured cells of the grid's upper half (50-75 % down the frame), rows a bonnet leaves alone,
+    not static. Judged without the body found so far, so a mask's state is the last WINDOW pairs'
+    alone (what a batch chunk is warmed on). The real KITTI clips leave 66-85 % of those cells not
+    static, with a bonnet over their bottom 13.5 % the same; a nearly standing render's road 19-49 %."""
+    judge = textured[: textured.shape[0] // 2]
+    return bool(judge.any()) and float(np.mean(~static[: len(judge)][judge])) >= MOVING_SHARE
+
+
 class BodyMask:
     """The causal body estimate of one camera's sequence: ``push`` each consecutive pair of raw
     frames, read :meth:`first_rows` for the mask after it."""
@@ -111,12 +122,7 @@ class BodyMask:
         if self.history and self.history[-1][0].shape != textured.shape:
             return  # not the sequence's size (a reader passes such frames as None anyway)
         self.shape = img0.shape
-        # judged on the upper half of these rows (50-75 % down the frame), which a bonnet leaves
-        # alone, and without the body found so far, so the state is the last WINDOW pairs' alone (what
-        # a batch chunk is warmed on): the real KITTI clips leave 66-85 % of those cells not static,
-        # with a bonnet over their bottom 13.5 % the same, a nearly standing render's road 19-49 %
-        judge = textured[: textured.shape[0] // 2]
-        moving = bool(judge.any()) and float(np.mean(~static[: len(judge)][judge])) >= MOVING_SHARE
+        moving = is_moving(textured, static)
         if self._counts is None:
             self._counts = (np.zeros(textured.shape, np.int64), np.zeros(textured.shape, np.int64))
         changed = moving

@@ -461,10 +461,15 @@ def warm_chooser(conf: FeatureConfig, images_before: list[np.ndarray | None]) ->
     return chooser
 
 
+def body_mask_on(conf: FeatureConfig) -> bool:
+    """Whether ``conf`` sweeps the road with the camera's own vehicle kept out (``road.photo_body``)."""
+    return conf.road.enabled and conf.road.photo and conf.road.photo_body
+
+
 def body_rows_after(body: BodyMask, prev: FrameFeatures, cur: FrameFeatures, conf: FeatureConfig) -> np.ndarray | None:
     """Add the pair's frames to ``body`` → the body's rows for its road sweep (None: no body, or
     the sweep or its body mask off in ``conf``)."""
-    if not (conf.road.enabled and conf.road.photo and conf.road.photo_body):
+    if not body_mask_on(conf):
         return None
     body.push(prev.image, cur.image)
     return body.first_rows()

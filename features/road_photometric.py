@@ -168,12 +168,13 @@ def _minimum(log_k: np.ndarray, cost: np.ndarray, n_pixels: int) -> tuple[float,
 
 
 def _road_samples(
-    shape: tuple[int, int], K: np.ndarray, n: np.ndarray, conf, body_rows: np.ndarray | None, edge_px: float
+    shape: tuple[int, int], K: np.ndarray, grid: int, n: np.ndarray, conf, body_rows: np.ndarray | None, edge_px: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
-    """The sweep's frame-0 samples of an image of ``shape`` (H, W) under ``K`` (3, 3) on the road of
-    normal ``n`` (3,): x̃ (N, 3), u = n·x̃ (N,), ground distance (N,, camera heights), pixel (N, 2)
-    and distance bin (N,), off ``body_rows`` (W,; None: no body) by ``edge_px``. None: too few."""
-    pix, P = _sample_grid(shape, tuple(K.ravel()), max(1, int(round(conf.photo_grid * float(K[0, 0])))))
+    """The sweep's frame-0 samples, every ``grid`` px, of an image of ``shape`` (H, W) under ``K``
+    (3, 3) on the road of normal ``n`` (3,): x̃ (N, 3), u = n·x̃ (N,), ground distance (N,, camera
+    heights), pixel (N, 2) and distance bin (N,), off ``body_rows`` (W,; None: no body) by
+    ``edge_px``. None: too few."""
+    pix, P = _sample_grid(shape, tuple(K.ravel()), grid)
     u = P @ n
     with np.errstate(divide="ignore", invalid="ignore"):
         dist = np.where(u > 0, 1.0 / u, np.inf)  # ground distance in camera heights (depth / height)
@@ -215,14 +216,15 @@ def photometric_road(
     K = np.asarray(K, np.float64)
     f = float(K[0, 0])
     sigma_px = conf.photo_blur * f
+    edge_px = 3.0 * sigma_px  # how far the blur spreads an edge (the body's, the crop's)
     grid = max(1, int(round(conf.photo_grid * f)))
-    samples = _road_samples(img0.shape[:2], K, np.asarray(normal, np.float64), conf, body_rows, 3.0 * sigma_px)
+    samples = _road_samples(img0.shape[:2], K, grid, np.asarray(normal, np.float64), conf, body_rows, edge_px)
     if samples is None:
         return None
     P, u, dist, pix, cell = samples
     # only the rows from a little above the patch down are blurred and sampled: the road moves
     # down in frame 1 as the camera advances, and up by under CROP_MARGIN × f where it pitches
-    top = max(0, int(pix[:, 1].min() - CROP_MARGIN * f - 3.0 * sigma_px))
+    top = max(0, int(pix[:, 1].min() - CROP_MARGIN * f - edge_px))
     a0, a1 = (_band_pass(img[top:], sigma_px, conf.photo_highpass * sigma_px) for img in (img0, img1))
     v0 = a0[pix[:, 1] - top, pix[:, 0]].astype(np.float64)
     # frame 1's pixel of x̃0 on the plane k: K (R·x̃0 + k·t·(n·x̃0)) = a + k·b, then divided by z
@@ -232,7 +234,7 @@ def photometric_road(
     # each coordinate's own contiguous row: the products below then run at full speed
     ax, ay, az = np.ascontiguousarray(a.T)
     bx, by, bz = np.ascontiguousarray(b.T)
-    body_limit = None if body_rows is None else np.asarray(body_rows, np.float32) - np.float32(top + 3.0 * sigma_px)
+    body_limit = None if body_rows is None else np.asarray(body_rows, np.float32) - np.float32(top + edge_px)
 
     def costs(log_k: np.ndarray, image: np.ndarray, keep=slice(None), min_pixels=conf.photo_min_pixels) -> np.ndarray:
         """ZNCC cost (S, B) of the samples ``keep`` for the candidates ``log_k`` (S,) on ``image``."""

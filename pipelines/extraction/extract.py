@@ -36,6 +36,7 @@ from pairvo.features.detect import make_detector
 from pairvo.features.pair import (
     FeatureConfig,
     FrameFeatures,
+    body_mask_on,
     body_rows_after,
     describe_frame,
     flag_frame_size_mismatch,
@@ -89,6 +90,24 @@ def chunk_ranges(n_frames: int, chunk: int) -> list[tuple[int, int]]:
     return [(a, min(a + chunk, n_frames - 1)) for a in range(0, max(n_frames - 1, 0), chunk)]
 
 
+class _ChunkReads:
+    """A chunk's reader that decodes each frame once: the warm-ups of the illumination window, the
+    motion prior and the body mask read the same frames before the chunk, and the chunk its first
+    frame again (every other attribute is the reader's)."""
+
+    def __init__(self, reader):
+        self.reader = reader
+        self.read: dict[int, tuple[np.ndarray | None, str | None, bool]] = {}
+
+    def try_read_image(self, index: int) -> tuple[np.ndarray | None, str | None, bool]:
+        if index not in self.read:
+            self.read[index] = self.reader.try_read_image(index)
+        return self.read[index]
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.reader, name)
+
+
 def _images_before(reader, first: int, count: int) -> list[np.ndarray | None]:
     """The last ``count`` readable frames before frame ``first`` (oldest first): the frames whose
     statistics a stream's illumination window would hold on reaching ``first``."""
@@ -122,7 +141,7 @@ def _body_before(reader, conf: FeatureConfig, a: int) -> BodyMask:
     :data:`~pairvo.features.body_mask.WINDOW` pairs of readable frames alone, so those up to frame
     ``a`` are pushed (fewer at the sequence's start)."""
     body = BodyMask(float(reader.intrinsics.K[0, 0]))
-    if a == 0 or not (conf.road.enabled and conf.road.photo and conf.road.photo_body):
+    if a == 0 or not body_mask_on(conf):
         return body
     images = [reader.try_read_image(a)[0]]  # frame a, then back
     pairs, i = 0, a - 1
@@ -144,7 +163,7 @@ def process_chunk(task: dict[str, Any]) -> dict[str, Any]:
     t_start = time.perf_counter()
     conf = FeatureConfig.from_dict(task["conf"])
     job = SequenceJob(**task["job"])
-    reader = open_job(job)
+    reader = _ChunkReads(open_job(job))
     K = reader.intrinsics.K
     detector = make_detector(conf.detect)
     seq_dir = Path(job.spec.split(":", 1)[1])

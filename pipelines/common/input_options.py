@@ -28,26 +28,27 @@ def add_input_options(parser: argparse.ArgumentParser, poses: bool = False, appl
     """``--calib | --fx --fy --cx --cy``, ``--times``, ``--fps``, ``--topic`` (and with ``poses``:
     ``--poses``, ``--pose-format``) on ``parser``; ``applies_to`` says which inputs they are for."""
     g = parser.add_argument_group(
-        f"reading a video, an image folder, a ROS bag, or a tum: folder's or bag's camera{applies_to}"
+        f"reading a video, an image folder, a ROS bag, or a kitti:, tum: folder's or bag's camera{applies_to}"
     )
     g.add_argument(
         "--calib",
-        help="calibration file (KITTI calib.txt with P0, a 3x3 K, or 'fx fy cx cy'; for tum: and bag: "
-        "sources also 'fx fy cx cy k1 k2 p1 p2 [k3]', whose distortion is undone; an image folder "
-        "without one takes a calib.txt beside or above its images)",
+        help="calibration file (KITTI calib.txt with P0, a 3x3 K, or 'fx fy cx cy'; for kitti:, tum: and bag: "
+        "sources, over their own, also 'fx fy cx cy k1 k2 p1 p2 [k3]', whose distortion is undone; an image "
+        "folder without one takes a calib.txt beside or above its images)",
     )
     for k in ("fx", "fy", "cx", "cy"):
         g.add_argument(
             f"--{k}",
             type=guards.positive_float if k in ("fx", "fy") else guards.finite_float,
-            help="intrinsics in pixels (all four, instead of --calib; tum: and bag: sources too, over their own)",
+            help="intrinsics in pixels (all four, instead of --calib; kitti:, tum: and bag: sources too, "
+            "over their own)",
         )
     g.add_argument(
         "--dist",
         type=distortion,
         metavar="K1,K2,P1,P2[,K3]",
-        help="tum: and bag: sources: lens distortion of --fx --fy --cx --cy (OpenCV's model), undone before the "
-        "frames are used (default: none; a freiburg1/2 folder's own camera has the factory distortion)",
+        help="kitti:, tum: and bag: sources: lens distortion of --fx --fy --cx --cy (OpenCV's model), undone "
+        "before the frames are used (default: none; a freiburg1/2 folder's own camera has the factory distortion)",
     )
     g.add_argument(
         "--times",

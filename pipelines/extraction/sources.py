@@ -31,11 +31,12 @@ from pairvo.pipelines.readers import (
 #: of :func:`pairvo.pipelines.readers.open_input` (intrinsics, timestamps, ground truth, a bag's image
 #: topic), in a job file too
 READ_OPTIONS = (*INTRINSICS_KEYS, "times", "fps", "poses", "pose_format", "topic")
-#: the read options a source of each kind takes (a tum: folder: a camera; a bag: a camera and a topic;
+#: the read options a source of each kind takes (a kitti: or tum: folder: a camera; a bag: a camera and a topic;
 #: the others none)
 KIND_OPTIONS: dict[SourceKind, tuple[str, ...]] = {
     SourceKind.FOLDER: tuple(k for k in READ_OPTIONS if k != "topic"),
     SourceKind.VIDEO: tuple(k for k in READ_OPTIONS if k not in (*FOLDER_ONLY, "topic")),
+    SourceKind.KITTI: INTRINSICS_KEYS,
     SourceKind.TUM: INTRINSICS_KEYS,
     SourceKind.BAG: BAG_KEYS,
 }
@@ -102,11 +103,11 @@ def resolve_sources(sources: Iterable[Source]) -> list[SequenceJob]:
                 "bag: sources take a topic and a camera (calib, or fx fy cx cy [dist]) and bring their own "
                 "timestamps"
             )
-        if refused and kind is SourceKind.TUM:
+        if refused and kind in (SourceKind.TUM, SourceKind.KITTI):
             raise ConfigError(
                 f"source {src.spec!r}: {', '.join(refused)} are for video: and folder: sources; "
-                "tum: sources take a camera (calib, or fx fy cx cy [dist]) and bring their own timestamps and "
-                "ground truth"
+                f"{kind.value}: sources take a camera (calib, or fx fy cx cy [dist]) and bring their own timestamps "
+                "and ground truth"
             )
         if refused:
             raise ConfigError(

@@ -172,6 +172,7 @@ def _video_size(path: Path) -> tuple[int, int] | None:
 #: the kinds that take a camera as a folder does (over their own, which they may lack) but bring their
 #: own timestamps: what they bring instead, as the refusal of --times/--fps/--poses says it
 _OWN_TIMES = {
+    SourceKind.KITTI: "timestamps and ground truth (times.txt, poses.txt)",
     SourceKind.TUM: "timestamps and ground truth (rgb.txt, groundtruth.txt)",
     SourceKind.BAG: "timestamps (the messages' header stamps) and have no ground truth",
 }
@@ -225,6 +226,8 @@ def open_input(
     truth from ``poses`` (``pose_format`` kitti or tum, one row per image). A ``tum:`` folder
     takes a camera the same way, with lens distortion (``dist`` k1 k2 p1 p2 [k3], or in the
     ``calib`` file), which its reader undoes; without one it has its own (:class:`TumReader`).
+    A ``kitti:`` folder (or a bare folder in its layout) takes a camera the same way over its
+    ``calib.txt``, and brings its own timestamps and ground truth (``times.txt``, ``poses.txt``).
     A ``bag:`` (a ROS 1 ``.bag``, a ROS 2 ``.db3``/``.mcap`` file or bag folder; a bare path
     with one of these suffixes too) reads the image ``topic`` (needed when it holds more than
     one) with its messages' timestamps; a camera given as for ``tum:`` wins over the topic's

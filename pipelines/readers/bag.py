@@ -32,9 +32,8 @@ from .common import (
     IntrinsicsLike,
     check_increasing,
     distortion_values,
-    read_calibration,
 )
-from .lens import Lens
+from .lens import Lens, given_camera
 from .tum import CAMERA_OPTIONS
 
 logger = logging.getLogger("pairvo.readers")
@@ -327,12 +326,9 @@ class BagReader(SequenceReader):
         self, given: IntrinsicsLike | Calibration | None, info: Calibration | None
     ) -> tuple[CameraIntrinsics | Calibration, bool]:
         """The camera (see the class) and whether to check it against the image (all but ready intrinsics)."""
-        if isinstance(given, CameraIntrinsics):
-            return given, False
-        if isinstance(given, Calibration):
-            return given, True
-        if given is not None:
-            return read_calibration(given), True
+        camera = given_camera(given)
+        if camera is not None:
+            return camera
         if info is None:
             info_topic = f"{self.topic.rsplit('/', 1)[0]}/camera_info"
             raise InputError(

@@ -13,7 +13,15 @@ from pairvo.core.errors import InputError
 from pairvo.core.trajectory_io import read_kitti_poses, read_timestamps
 
 from .base import CameraIntrinsics, ImageListReader, image_size, require_file
-from .common import check_increasing, intrinsics_from_K, list_images, read_camera_matrix
+from .common import (
+    Calibration,
+    IntrinsicsLike,
+    check_increasing,
+    intrinsics_from_K,
+    list_images,
+    read_camera_matrix,
+)
+from .lens import Lens, given_camera
 
 logger = logging.getLogger("pairvo.readers")
 
@@ -27,14 +35,24 @@ class KittiReader(ImageListReader):
     images is warned about and covers the first frames only (the others' rows of :attr:`poses`
     are NaN and their frames have no pose), since inference does not need it; a longer one is an
     error. ``calib.txt`` holds P0 either
-    as a ``P0:`` line or as the first of key-less 12-number rows. Without ``times.txt`` the
+    as a ``P0:`` line or as the first of key-less 12-number rows; a camera handed in as
+    ``intrinsics`` (ready intrinsics, a :class:`~pairvo.pipelines.readers.common.Calibration` or a
+    calibration file, as ``tum:`` folders take it: a folder in KITTI's layout holding one's own
+    images, whose calib.txt is wrong or another camera's) wins over it, and its lens distortion, if
+    any, is undone (:class:`~pairvo.pipelines.readers.lens.Lens`). Without ``times.txt`` the
     timestamps are ``i / 10`` s. The image size is read from the first image, once, on first
     use of :attr:`intrinsics`.
     """
 
     kind = "kitti"
 
-    def __init__(self, path: str | os.PathLike, sequence: str | int | None = None):
+    def __init__(
+        self,
+        path: str | os.PathLike,
+        sequence: str | int | None = None,
+        intrinsics: IntrinsicsLike | Calibration | None = None,
+        undistort: bool = True,
+    ):
         path = Path(path)
         if sequence is not None:
             path = path / "sequences" / (f"{sequence:02d}" if isinstance(sequence, int) else str(sequence))
@@ -46,8 +64,12 @@ class KittiReader(ImageListReader):
             raise InputError(image_dir, "missing image folder image_0/ (left grayscale camera)")
         self._images = list_images(image_dir, (".png",))
         n = len(self._images)
-        self._K = read_camera_matrix(
-            require_file(path / "calib.txt", "calibration file calib.txt"), projection_only=True
+        given = given_camera(intrinsics)
+        self._lens = None if given is None else Lens(*given, undistort)
+        self._K = (
+            read_camera_matrix(require_file(path / "calib.txt", "calibration file calib.txt"), projection_only=True)
+            if self._lens is None
+            else None
         )
         self._intrinsics: CameraIntrinsics | None = None
 
@@ -89,9 +111,31 @@ class KittiReader(ImageListReader):
 
     @property
     def intrinsics(self) -> CameraIntrinsics:
+        """The pinhole camera of the frames :meth:`read_image` gives: calib.txt's P0, or the
+        camera handed in (undistorted frames' when it has distortion)."""
         if self._intrinsics is None:
-            self._intrinsics = intrinsics_from_K(self._K, *image_size(self._images[0]))
+            size = image_size(self._images[0])
+            if self._lens is None:
+                assert self._K is not None  # read from calib.txt when no camera was handed in
+                self._intrinsics = intrinsics_from_K(self._K, *size)
+            elif isinstance(self._lens.camera, CameraIntrinsics):
+                self._intrinsics = self._lens.camera
+            else:
+                self._intrinsics = self._lens.intrinsics(*size)
         return self._intrinsics
+
+    @property
+    def intrinsics_from(self) -> str | None:
+        """Where the camera handed in came from and what was undone (None: calib.txt, the layout's own)."""
+        if self._lens is None:
+            return None
+        return self._lens.describe(self.intrinsics if self._lens.undistort else None)
+
+    def read_image(self, index: int) -> np.ndarray:
+        img = super().read_image(index)
+        if self._lens is None or not self._lens.undistort:
+            return img
+        return self._lens.apply(img, self.intrinsics)  # self.intrinsics builds the maps, once
 
     def input_files(self) -> list[Path | None]:
         return [

@@ -1,6 +1,7 @@
 """The lens of a source that brings its own calibration with distortion (``tum:`` folders, ``bag:``
-CameraInfo): the camera checked on the image as given, the frames undistorted onto a distortion-free
-camera, and what the run record says of it. One piece of code for every reader that undoes distortion.
+CameraInfo), or that a user's camera overrides (``kitti:`` folders): the camera checked on the image
+as given, the frames undistorted onto a distortion-free camera, and what the run record says of it.
+One piece of code for every reader that undoes distortion.
 """
 
 from __future__ import annotations
@@ -12,7 +13,20 @@ from pairvo.core.errors import InputError
 from pairvo.core.limits import check_camera_matrix
 
 from .base import CameraIntrinsics
-from .common import Calibration, intrinsics_from_K, sized_calibration
+from .common import Calibration, IntrinsicsLike, intrinsics_from_K, read_calibration, sized_calibration
+
+
+def given_camera(given: IntrinsicsLike | Calibration | None) -> tuple[CameraIntrinsics | Calibration, bool] | None:
+    """The camera handed to a reader (ready intrinsics, a :class:`Calibration`, or a calibration
+    file read here) and whether :class:`Lens` checks it on the image (all but ready intrinsics,
+    which the caller built for it); None when none was given (the source's own camera then)."""
+    if given is None:
+        return None
+    if isinstance(given, CameraIntrinsics):
+        return given, False
+    if isinstance(given, Calibration):
+        return given, True
+    return read_calibration(given), True
 
 
 class Lens:

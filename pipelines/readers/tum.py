@@ -21,7 +21,7 @@ from .common import (
     read_calibration,
     time_order,
 )
-from .lens import Lens
+from .lens import Lens, given_camera
 
 #: Factory calibration of the three TUM RGB-D Kinects' colour cameras (fx, fy, cx, cy), from the
 #: dataset page ("File Formats", intrinsic camera calibration)
@@ -114,10 +114,9 @@ class TumReader(SequenceReader):
         path: Path, given: IntrinsicsLike | Calibration | None
     ) -> tuple[CameraIntrinsics | Calibration, bool]:
         """The camera (see the class) and whether to check it against the image (one handed in)."""
-        if isinstance(given, (CameraIntrinsics, Calibration)):
-            return given, isinstance(given, Calibration)
-        if given is not None:
-            return read_calibration(given), True
+        camera = given_camera(given)
+        if camera is not None:
+            return camera
         for name in ("camera.txt", "calib.txt"):
             if (path / name).is_file():
                 return read_calibration(path / name), False

@@ -117,7 +117,11 @@ def test_read_options_on_a_source_that_brings_its_own_are_refused(tmp_path, caps
     seq = tmp_path / "seq"
     seq.mkdir()
     job = tmp_path / "job.yaml"
-    job.write_text(f"sources:\n  - {{source: 'kitti:{seq}', scenario: x, fx: 300}}\n")
+    job.write_text(f"sources:\n  - {{source: 'kitti:{seq}', scenario: x, fps: 30}}\n")
     assert cli(["--config", str(job), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip()
-    assert "fx are for video: and folder: sources; kitti: sources bring their own" in err, err
+    assert "fps are for video: and folder: sources; kitti: sources take a camera" in err, err
+    job.write_text(f"sources:\n  - {{source: 'euroc:{seq}', scenario: x, fx: 300}}\n")
+    assert cli(["--config", str(job), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "fx are for video: and folder: sources; euroc: sources bring their own" in err, err

@@ -95,8 +95,8 @@ def test_open_input_takes_specs_and_bare_paths(kitti_seq):
     assert f.intrinsics == CameraIntrinsics(10, 10, 8, 4, 16, 8)
     with pytest.raises(InputError, match="input does not exist: expected a video file, an image folder"):
         open_input(kitti_seq / "nothing")
-    with pytest.raises(ConfigError, match="sources bring their own calibration"):
-        open_input(f"kitti:{kitti_seq}", fx=10)
+    with pytest.raises(ConfigError, match="kitti: sources bring their own timestamps and ground truth"):
+        open_input(f"kitti:{kitti_seq}", fps=5.0)
 
 
 def test_open_input_finds_a_kitti_layout(tmp_path, kitti_seq):
@@ -104,7 +104,7 @@ def test_open_input_finds_a_kitti_layout(tmp_path, kitti_seq):
     camera takes the calib.txt beside or above it, and without one it is refused."""
     seq = open_input(kitti_seq)
     assert isinstance(seq, KittiReader) and seq.kind == "kitti" and len(seq) == 3
-    with pytest.raises(ConfigError, match="sources bring their own calibration"):
+    with pytest.raises(InputError, match="incomplete intrinsics: also pass --fy --cx --cy"):
         open_input(kitti_seq, fx=10)
     above = open_input(kitti_seq / "image_0")
     assert isinstance(above, ImageFolderReader) and above.intrinsics == CameraIntrinsics(10, 10, 8, 4, 16, 8)
@@ -169,3 +169,29 @@ def test_intrinsics_from_args(tmp_path):
         intrinsics_from_args(calib, fx=50, width=64, height=48)
     with pytest.raises(InputError, match="fx, fy > 0"):
         intrinsics_from_args(fx=0, fy=51, cx=32, cy=24, width=64, height=48)
+
+
+def test_a_camera_given_wins_over_a_kitti_folders_calib(kitti_seq):
+    """A folder in KITTI's layout takes the user's camera over its calib.txt (one's own images
+    in that layout, a calib.txt of another camera), checked on the image, its distortion undone;
+    its times.txt and poses.txt stay its own."""
+    (kitti_seq / "times.txt").write_text("0.0\n0.25\n0.5\n")
+    own = open_input(kitti_seq)
+    assert own.intrinsics == CameraIntrinsics(10, 10, 8, 4, 16, 8) and own.intrinsics_from is None
+    given = open_input(kitti_seq, fx=12, fy=12, cx=7, cy=3)
+    assert isinstance(given, KittiReader) and given.intrinsics == CameraIntrinsics(12, 12, 7, 3, 16, 8)
+    assert given.timestamps[1] == pytest.approx(0.25) and "--fx/--fy/--cx/--cy" in given.intrinsics_from
+    calib = kitti_seq.parent / "mine.txt"
+    calib.write_text("14 14 8 4\n")
+    assert open_input(f"kitti:{kitti_seq}", calib=calib).intrinsics.fx == 14
+    (kitti_seq / "calib.txt").write_text("not a calibration\n")  # not read when a camera is given
+    bent = open_input(kitti_seq, fx=12, fy=12, cx=8, cy=4, dist="-0.2,0,0,0")
+    img = np.zeros((8, 16), np.uint8)
+    img[:, ::2] = 255
+    cv2.imwrite(str(kitti_seq / "image_0" / "000000.png"), img)
+    out = bent.read_image(0)
+    assert out.shape == (8, 16) and not np.array_equal(out, img)  # undistorted
+    assert "lens distortion k1 k2 p1 p2 = -0.2 0 0 0 undone" in bent.intrinsics_from
+    with pytest.raises(InputError, match="mine.txt"):
+        calib.write_text("14 14 80 4\n")  # principal point off the 16x8 image
+        _ = open_input(kitti_seq, calib=calib).intrinsics

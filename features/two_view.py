@@ -135,6 +135,9 @@ def essential_ransac(
     on degenerate input)."""
     if len(u0) < 5:
         return None
+    # OpenCV 5's USAC estimators read a non-contiguous camera matrix (P[:, :3] of a projection
+    # matrix) wrongly and find no E at all, where RANSAC reads it right
+    K = np.ascontiguousarray(K, np.float64)
     cv2.setRNGSeed(int(seed))
     try:
         E, mask = cv2.findEssentialMat(

@@ -220,3 +220,14 @@ def test_the_run_summary_says_how_far_the_pose_moved_over_unobservable_pairs():
     (line,) = unobservable_lines(res)
     assert "2 pair(s)" in line and "moved 0.000 m" in line and "turned 3.00°" in line and "rotation alone" in line
     assert unobservable_lines(SessionResult(res.poses, res.timestamps, motions, {}, [])) == []
+
+
+def test_a_camera_matrix_cut_from_a_projection_matrix_finds_the_same_essential_matrix():
+    """K as P[:, :3] of a KITTI projection matrix is a non-contiguous view, which OpenCV 5's MAGSAC
+    (pairvo's default) read wrongly and found no E at all with; RANSAC read it right."""
+    u0, u1, _ = _pair(5, [0, np.radians(0.5), 0], [0.0, 0.0, -0.5])
+    P = np.c_[K, np.zeros(3)]
+    assert not P[:, :3].flags["C_CONTIGUOUS"]
+    found, cut = essential_ransac(u0, u1, K, 0), essential_ransac(u0, u1, P[:, :3], 0)
+    assert found is not None and cut is not None
+    assert np.allclose(cut[0], found[0]) and np.array_equal(cut[1], found[1])

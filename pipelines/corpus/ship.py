@@ -26,6 +26,7 @@ from pairvo.features.pair_tables import read_manifest
 from pairvo.models.feature_spec import code_version
 from pairvo.models.session import VOModel
 from pairvo.pipelines.corpus.chain import ChainConfig, ChainResult
+from pairvo.pipelines.readers import SequenceReader
 from pairvo.pipelines.report.scoring import score
 from pairvo.pipelines.training.lstm import train_lstm
 from pairvo.pipelines.training.scenario import load_scenario_config
@@ -92,13 +93,23 @@ def stream_real_clip(model_dir: Path | VOModel, clip: Path, scale: float, camera
     at the first true pose, no alignment). ``model_dir``: a model folder, or a model loaded with
     the backend wanted (a benchmark's variant of its feature config)."""
     from pairvo.models.session import is_unit_scale
-    from pairvo.pipelines.common.streaming import frames, open_stream
     from pairvo.pipelines.readers import open_input
     from pairvo.pipelines.readers.base import ResizedReader
 
     reader = open_input(f"kitti:{clip}")
     if not is_unit_scale(scale):
         reader = ResizedReader(reader, scale)
+    return stream_scored(model_dir, reader, np.asarray(reader.poses, np.float64), camera_height_m)[0]
+
+
+def stream_scored(
+    model_dir: Path | VOModel, reader: SequenceReader, gt: np.ndarray, camera_height_m: float
+) -> tuple[dict, np.ndarray]:
+    """Any source (a KITTI folder, a video…) streamed as :func:`stream_real_clip` streams a clip
+    and scored against its true camera-to-world poses ``gt`` (N, 4, 4), one per frame → (the same
+    figures, the estimated poses (N, 4, 4) anchored at ``gt[0]``)."""
+    from pairvo.pipelines.common.streaming import frames, open_stream
+
     size = (reader.intrinsics.width, reader.intrinsics.height)
     model = model_dir if isinstance(model_dir, VOModel) else model_dir / "model.onnx"
     stream = open_stream(model, reader, "onnx", threads=1, camera_height_m=camera_height_m)
@@ -106,7 +117,6 @@ def stream_real_clip(model_dir: Path | VOModel, clip: Path, scale: float, camera
         pass
     res = stream.session.close()
     reader = stream.reader
-    gt = np.asarray(reader.poses, np.float64)
     est = gt[0] @ res.poses  # anchored at the first true pose
     scored = score(gt, est, res.timestamps)
     return {
@@ -115,7 +125,7 @@ def stream_real_clip(model_dir: Path | VOModel, clip: Path, scale: float, camera
         "camera_height_m": camera_height_m,
         **{k: scored.get(k) for k in ("drift_pct", "ate_se3_m", "speed_rmse_mps", "path_length_m")},
         "status": res.status,
-    }
+    }, est
 
 
 def real_streams(

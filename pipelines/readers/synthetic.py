@@ -139,6 +139,7 @@ class SyntheticReader(KittiReader):
         self.scene: dict = {}
         if self.scene_path.is_file():
             self.scene = read_scene(self.scene_path)
+            assert self._K is not None  # calib.txt is read: a rendered folder takes no other camera
             check_scene_matches(self.scene, self.scene_path, len(self._images), self._K)
 
     def input_files(self) -> list[Path | None]:

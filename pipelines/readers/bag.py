@@ -430,7 +430,7 @@ class BagReader(SequenceReader):
 
     def input_files(self) -> list[Path | None]:
         inside = [p for p in self.root.iterdir() if p.is_file()] if self.root.is_dir() else []
-        return [self.root, *(p for p in self._paths if p != self.root), *inside]
+        return [self.root, *(p for p in self._paths if p != self.root), *inside, self._lens.input_file()]
 
     def close(self) -> None:
         """Close the bag (a later :meth:`read_image` reopens it)."""

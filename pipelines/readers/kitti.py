@@ -144,4 +144,5 @@ class KittiReader(ImageListReader):
             self.root / "calib.txt",
             self.root / "times.txt",
             self.poses_path,
+            None if self._lens is None else self._lens.input_file(),
         ]

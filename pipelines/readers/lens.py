@@ -6,6 +6,8 @@ One piece of code for every reader that undoes distortion.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import cv2
 import numpy as np
 
@@ -71,6 +73,13 @@ class Lens:
             return img
         assert self._maps is not None  # built with the intrinsics
         return cv2.remap(img, *self._maps, cv2.INTER_LINEAR)
+
+    def input_file(self) -> Path | None:
+        """The calibration file the camera was read from (an input: no output may overwrite it), else None."""
+        cam = self.camera
+        if isinstance(cam, Calibration) and Path(cam.origin).is_file():
+            return Path(cam.origin)
+        return None
 
     def describe(self, K: CameraIntrinsics | None) -> str:
         """Where the camera came from and what was undone (onto ``K``), as the run record says it."""

@@ -163,5 +163,6 @@ class TumReader(SequenceReader):
         return [
             self.root,
             *(self.root / n for n in ("rgb.txt", "groundtruth.txt", "camera.txt", "calib.txt")),
+            self._lens.input_file(),
             *self._files,
         ]

@@ -183,7 +183,8 @@ def test_a_camera_given_wins_over_a_kitti_folders_calib(kitti_seq):
     assert given.timestamps[1] == pytest.approx(0.25) and "--fx/--fy/--cx/--cy" in given.intrinsics_from
     calib = kitti_seq.parent / "mine.txt"
     calib.write_text("14 14 8 4\n")
-    assert open_input(f"kitti:{kitti_seq}", calib=calib).intrinsics.fx == 14
+    mine = open_input(f"kitti:{kitti_seq}", calib=calib)
+    assert mine.intrinsics.fx == 14 and calib in mine.input_files()  # no output may overwrite it
     (kitti_seq / "calib.txt").write_text("not a calibration\n")  # not read when a camera is given
     bent = open_input(kitti_seq, fx=12, fy=12, cx=8, cy=4, dist="-0.2,0,0,0")
     img = np.zeros((8, 16), np.uint8)

@@ -42,6 +42,7 @@ from pairvo.core.metrics import Alignment
 from pairvo.core.scenarios import SCENARIOS
 from pairvo.models.data import load_split
 from pairvo.models.feature_spec import GEOMETRY_COLUMNS
+from pairvo.models.motion_rules import trajectory_steps
 from pairvo.models.net import MotionNet, MotionNetConfig
 from pairvo.models.train import fit, predict_sequence
 from pairvo.models.windows import SequenceTensors
@@ -116,27 +117,40 @@ VARIANTS = {
 }
 
 
-def score(net, seqs) -> dict:
-    rows = []
-    for s in seqs:
-        est = compose_relative(predict_sequence(net, s))
-        gt = compose_relative(s.target.astype(np.float64))
-        m = evaluate_poses(gt, est, Alignment.SE3, s.timestamps)
-        rows.append(
-            {
-                "t_err_pct": None if m.kitti is None else m.kitti.t_err_pct,
-                "r_err_deg_per_100m": None if m.kitti is None else m.kitti.r_err_deg_per_100m,
-                "ate_se3_m": m.ate.rmse,
-                "drift_pct": m.drift_pct,
-                "speed_rmse_mps": m.speed_rmse_mps,
-                "path_length_m": m.path_length_m,
-            }
-        )
+def _metrics(gt: np.ndarray, est: np.ndarray, timestamps) -> dict:
+    m = evaluate_poses(gt, est, Alignment.SE3, timestamps)
+    return {
+        "t_err_pct": None if m.kitti is None else m.kitti.t_err_pct,
+        "r_err_deg_per_100m": None if m.kitti is None else m.kitti.r_err_deg_per_100m,
+        "ate_se3_m": m.ate.rmse,
+        "drift_pct": m.drift_pct,
+        "speed_rmse_mps": m.speed_rmse_mps,
+        "path_length_m": m.path_length_m,
+    }
+
+
+def _mean(rows: list[dict]) -> dict:
     keys = rows[0].keys() if rows else []
     return {
         k: (float(np.mean([r[k] for r in rows if r[k] is not None])) if any(r[k] is not None for r in rows) else None)
         for k in keys
     }
+
+
+def score(net, seqs, originals=None) -> dict:
+    """The network's own motions on ``seqs`` (a variant's inputs) composed, mean figures over the
+    sequences; and under ``with_rules`` the same motions through
+    :func:`pairvo.models.motion_rules.trajectory_steps` (what ``vo-infer``, ``evaluate`` and the
+    report compose), which reads the ``originals``' pair columns (the variant may have dropped some)."""
+    originals = seqs if originals is None else originals
+    rows, ruled = [], []
+    for s, o in zip(seqs, originals, strict=True):
+        motion = predict_sequence(net, s)
+        gt = compose_relative(s.target.astype(np.float64))
+        rows.append(_metrics(gt, compose_relative(motion), s.timestamps))
+        steps = trajectory_steps(motion, o.pairs, heights=o.height_scale()[:, 0])
+        ruled.append(_metrics(gt, compose_relative(steps), s.timestamps))
+    return {**_mean(rows), "with_rules": _mean(ruled)}
 
 
 def main() -> dict:
@@ -161,13 +175,15 @@ def main() -> dict:
 
                 net, _ = load_model(out.run_dir)
             res[name] = {
-                **score(net, [transform(s) for s in test]),
+                **score(net, [transform(s) for s in test], test),
                 "train_wall_s": wall,
                 "epochs": out.summary["epochs_run"],
                 "stop_rule": out.summary["stop"]["rule"],
                 "parameters": out.summary["parameters"],
             }
             print(scenario, name, {k: (round(v, 3) if isinstance(v, float) else v) for k, v in res[name].items()})
+            ruled = res[name]["with_rules"]
+            print("  with the step rule:", {k: round(v, 3) for k, v in ruled.items() if v is not None})
         results["scenarios"][scenario] = res
 
     # a 1,000-pair sequence, statefully, on one core (the model's own cost; features excluded)

@@ -118,8 +118,6 @@ class KittiReader(ImageListReader):
             if self._lens is None:
                 assert self._K is not None  # read from calib.txt when no camera was handed in
                 self._intrinsics = intrinsics_from_K(self._K, *size)
-            elif isinstance(self._lens.camera, CameraIntrinsics):
-                self._intrinsics = self._lens.camera
             else:
                 self._intrinsics = self._lens.intrinsics(*size)
         return self._intrinsics

@@ -77,9 +77,12 @@ class Lens:
     def input_file(self) -> Path | None:
         """The calibration file the camera was read from (an input: no output may overwrite it), else None."""
         cam = self.camera
-        if isinstance(cam, Calibration) and Path(cam.origin).is_file():
-            return Path(cam.origin)
-        return None
+        if not isinstance(cam, Calibration):
+            return None
+        try:  # an origin that is no file (the options, factory values) may be any text
+            return Path(cam.origin) if Path(cam.origin).is_file() else None
+        except (OSError, ValueError):
+            return None
 
     def describe(self, K: CameraIntrinsics | None) -> str:
         """Where the camera came from and what was undone (onto ``K``), as the run record says it."""

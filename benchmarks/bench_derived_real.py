@@ -48,43 +48,25 @@ STAND_AT, STAND_FRAMES, STAND_NOISE = 20, 15, 2.0  # frame held, extra frames (1
 AFTER_PAIRS = 10
 
 
-def _projection(clip: Path) -> np.ndarray:
-    """(3, 4) P0 of a clip's calib.txt (a ``P0:`` line or a key-less first row)."""
-    first = (clip / "calib.txt").read_text().splitlines()[0].split()
-    values = [float(v) for v in first if not v.endswith(":")][:12]
-    return np.array(values).reshape(3, 4)
-
-
-def _write(out: Path, frames: list[np.ndarray], P: np.ndarray, poses: np.ndarray, times: np.ndarray) -> Path:
-    """A KITTI-layout folder of ``frames`` (grey), ``P`` as calib.txt's P0, ``poses`` (N, 3, 4) and ``times`` (N,)."""
-    (out / "image_0").mkdir(parents=True)
-    for i, img in enumerate(frames):
-        cv2.imwrite(str(out / "image_0" / f"{i:06d}.png"), img)
-    (out / "calib.txt").write_text("P0: " + " ".join(f"{v:.12e}" for v in P.ravel()) + "\n")
-    np.savetxt(out / "poses.txt", poses.reshape(len(poses), 12), fmt="%.9e")
-    np.savetxt(out / "times.txt", times, fmt="%.6f")
-    return out
-
-
 def derive(clip: Path, kind: str, out: Path) -> Path:
-    """The clip as footage of ``kind`` (see the docstring), written to ``out`` (KITTI layout)."""
-    frames = [cv2.imread(str(p), cv2.IMREAD_GRAYSCALE) for p in sorted((clip / "image_0").glob("*.png"))]
-    poses = np.loadtxt(clip / "poses.txt").reshape(-1, 3, 4)
-    times = np.loadtxt(clip / "times.txt")
-    P = _projection(clip)
+    """The clip as footage of ``kind`` (see the docstring), written to ``out`` in KITTI's layout
+    (:func:`pairvo.pipelines.report.derived.write_kitti_layout`)."""
+    from pairvo.pipelines.readers import KittiReader
+    from pairvo.pipelines.report.derived import write_kitti_layout
+
+    reader = KittiReader(clip)
+    frames = [reader.read_image(i) for i in range(len(reader))]
+    poses, times, K = np.asarray(reader.poses), np.asarray(reader.timestamps), reader.intrinsics.K.copy()
     order = np.arange(len(frames))
     if kind == "crop_16x9":
         H, W = frames[0].shape
         w = int(round(H * 16 / 9))
         x0 = (W - w) // 2
         frames = [f[:, x0 : x0 + w] for f in frames]
-        P = P.copy()
-        P[0, 2] -= x0
+        K[0, 2] -= x0
     elif kind == "jpeg_q25":
-        frames = [
-            cv2.imdecode(cv2.imencode(".jpg", f, [cv2.IMWRITE_JPEG_QUALITY, 25])[1], cv2.IMREAD_GRAYSCALE)
-            for f in frames
-        ]
+        q25 = [cv2.IMWRITE_JPEG_QUALITY, 25]
+        frames = [cv2.imdecode(cv2.imencode(".jpg", f, q25)[1], cv2.IMREAD_GRAYSCALE) for f in frames]
     elif kind == "dropped_30pct":
         rng = np.random.default_rng(1)
         inner = np.arange(1, len(frames) - 1)
@@ -92,14 +74,14 @@ def derive(clip: Path, kind: str, out: Path) -> Path:
     elif kind == "standstill":
         order = np.r_[np.arange(STAND_AT + 1), np.full(STAND_FRAMES, STAND_AT), np.arange(STAND_AT + 1, len(frames))]
         rng = np.random.default_rng(0)
-        frames = [
+        noisy = [
             np.clip(frames[i].astype(np.float32) + rng.normal(0, STAND_NOISE, frames[i].shape), 0, 255).astype(np.uint8)
             for i in order
         ]
-        return _write(out, frames, P, poses[order], np.arange(len(order)) * 0.1)
+        return write_kitti_layout(out, noisy, K, np.arange(len(order)) * 0.1, poses[order])
     elif kind != "recorded":
         raise ValueError(f"unknown kind {kind!r}")
-    return _write(out, [frames[i] for i in order], P, poses[order], times[order])
+    return write_kitti_layout(out, [frames[i] for i in order], K, times[order], poses[order])
 
 
 def _video(folder: Path, out: Path) -> Path:
@@ -114,22 +96,27 @@ def _video(folder: Path, out: Path) -> Path:
 
 
 def _gt(folder: Path) -> np.ndarray:
-    rows = np.loadtxt(folder / "poses.txt").reshape(-1, 3, 4)
-    T = np.tile(np.eye(4), (len(rows), 1, 1))
-    T[:, :3] = rows
-    return T
+    """The true camera-to-world poses (N, 4, 4) of a KITTI-layout ``folder``."""
+    from pairvo.pipelines.readers import KittiReader
+
+    return np.asarray(KittiReader(folder).poses, np.float64)
 
 
 def run_kind(clip: Path, kind: str, work: Path) -> dict:
     from pairvo.pipelines.corpus.ship import stream_scored
     from pairvo.pipelines.readers import open_input
 
-    folder = derive(clip, "recorded" if kind == "mp4_video" else kind, work / f"{clip.name}-{kind}")
+    # the video is the recorded folder's frames: that folder (KINDS' first) is encoded, once
+    source = "recorded" if kind == "mp4_video" else kind
+    folder = work / f"{clip.name}-{source}"
+    if not folder.is_dir():
+        derive(clip, source, folder)
     gt = _gt(folder)
+    video = _video(folder, work / f"{clip.name}.mp4") if kind == "mp4_video" else None
     out: dict = {}
     for name in MODELS:
-        if kind == "mp4_video":
-            reader = open_input(str(_video(folder, work / f"{clip.name}.mp4")), calib=folder / "calib.txt", fps=10.0)
+        if video is not None:
+            reader = open_input(str(video), calib=folder / "calib.txt", fps=10.0)
         else:
             reader = open_input(f"kitti:{folder}")
         figures, est = stream_scored(ROOT / "models" / "pretrained" / name, reader, gt, HEIGHT)

@@ -63,8 +63,6 @@ def rules() -> tuple:
 
 def without_body_mask(conf):
     """``conf`` (a FeatureConfig) with the road sweep's body mask off."""
-    import dataclasses
-
     return dataclasses.replace(conf, road=dataclasses.replace(conf.road, photo_body=False))
 
 

@@ -33,6 +33,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -421,23 +422,44 @@ def write_kitti_variant(
         lamps = night.place_lamps(reader.poses)
     with atomic_dir(out) as tmp:
         K = reader.intrinsics
-        (tmp / "image_0").mkdir()
         rng = np.random.default_rng(seed)
         body = None if bonnet is None else bonnet.layer((K.height, K.width), seed)
-        for i in range(len(reader)):
-            img = reader.read_image(i)
-            if bonnet is not None and body is not None:
-                img = bonnet.apply(img, rng, body)
-            if night is not None:
-                pose = None if reader.poses is None else reader.poses[i]
-                img = night.apply(img, rng, K=K, pose=pose, lamps=lamps)
-            cv2.imwrite(str(tmp / "image_0" / f"{i:06d}.png"), img)
-        P = np.zeros((3, 4))
-        P[:, :3] = K.K
-        (tmp / "calib.txt").write_text("P0: " + " ".join(f"{v:.12e}" for v in P.ravel()) + "\n")
-        (tmp / "times.txt").write_text("".join(f"{t:.6e}\n" for t in reader.timestamps))
-        if reader.poses is not None:
-            write_kitti(tmp / "poses.txt", reader.poses)
+
+        def frames():
+            for i in range(len(reader)):
+                img = reader.read_image(i)
+                if bonnet is not None and body is not None:
+                    img = bonnet.apply(img, rng, body)
+                if night is not None:
+                    pose = None if reader.poses is None else reader.poses[i]
+                    img = night.apply(img, rng, K=K, pose=pose, lamps=lamps)
+                yield img
+
+        write_kitti_layout(tmp, frames(), K.K, reader.timestamps, reader.poses)
         meta = {**recipe, "lamps_world": None if lamps is None else np.round(lamps, 6).tolist()}
         (tmp / "variant.json").write_text(json.dumps(meta, indent=2) + "\n")
     return out
+
+
+def write_kitti_layout(
+    folder: str | os.PathLike,
+    frames: Iterable[np.ndarray],
+    K: np.ndarray,
+    timestamps: np.ndarray,
+    poses: np.ndarray | None,
+) -> Path:
+    """A sequence in KITTI's layout in ``folder`` (made if missing): ``frames`` (H, W) uint8 as
+    ``image_0/000000.png`` …, ``K`` (3, 3) as calib.txt's P0, ``timestamps`` (N,) s as times.txt and
+    ``poses`` (N, 4, 4) camera-to-world as poses.txt (None: no ground truth). What a derived
+    sequence is written as; the caller makes it atomic (``write_kitti_variant``: a temporary folder)."""
+    folder = Path(folder)
+    (folder / "image_0").mkdir(parents=True, exist_ok=True)
+    for i, img in enumerate(frames):
+        cv2.imwrite(str(folder / "image_0" / f"{i:06d}.png"), img)
+    P = np.zeros((3, 4))
+    P[:, :3] = np.asarray(K, np.float64)
+    (folder / "calib.txt").write_text("P0: " + " ".join(f"{v:.12e}" for v in P.ravel()) + "\n")
+    (folder / "times.txt").write_text("".join(f"{t:.6e}\n" for t in timestamps))
+    if poses is not None:
+        write_kitti(folder / "poses.txt", poses)
+    return folder

@@ -67,6 +67,7 @@ from .two_view import (
     fit_rotation,
     gric_rotation_vs_essential,
     homogeneous,
+    refine_pose,
     rotation_from_rays,
     sampson_px,
     signed_epipolar_px,
@@ -99,6 +100,10 @@ class PscConfig:
     #: the refit on the PSC inliers is dropped when its median Sampson error there exceeds RANSAC's E's
     #: by more than this fraction (:func:`refit_holds`)
     refit_margin: Annotated[float, Range(ge=0)] = 0.2
+    #: the final pose refined on the PSC inliers with a Cauchy loss of this × their robust Sampson
+    #: σ (:func:`~pairvo.features.two_view.refine_pose`; 0: not refined) ...
+    refine_scale: Annotated[float, Range(ge=0)] = 1.0
+    refine_iters: Annotated[int, Range(ge=1)] = 5  # ... in at most this many reweighted Gauss-Newton steps
     #: d_c = this quantile of pairwise distances (Rodriguez & Laio: 1–2 %)
     dc_quantile: Annotated[float, Range(gt=0, lt=0.5)] = 0.02
     center_delta: float = 5.0  # centre / isolated: δ ≥ center_delta · d_c
@@ -589,6 +594,11 @@ def psc_ransac(
         if not refit_holds(final.E, fit.E, x0[keep], x1[keep], float(K[0, 0]), conf.refit_margin):
             final = fit  # the refit found another solution, one that explains its own points worse
         final = dataclasses.replace(final, inliers=keep.copy())  # the refit is for the pose only
+        if conf.refine_scale > 0:
+            R, t, E = refine_pose(
+                final.R, final.t, x0[keep], x1[keep], float(K[0, 0]), conf.refine_scale, iters=conf.refine_iters
+            )
+            final = dataclasses.replace(final, R=R, t=t, E=E)
     else:
         final = fit
     out.fit = final

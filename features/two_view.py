@@ -357,3 +357,115 @@ def essential_linear(x0: np.ndarray, x1: np.ndarray) -> np.ndarray | None:
         return None
     A, T0, T1 = eight_point_design(x0, x1)
     return essential_from_normal(A.T @ A, T0, T1)
+
+
+def _signed_sampson_batch(E: np.ndarray, h0: np.ndarray, h1: np.ndarray, f: float) -> np.ndarray:
+    """Signed Sampson errors (B, N) in pixels under a batch of essential matrices E (B, 3, 3) of the
+    homogeneous normalised matches h0, h1 (N, 3)."""
+    Ex0 = h0 @ np.swapaxes(E, 1, 2)  # (B, N, 3)
+    Etx1 = h1 @ E
+    num = (h1[None] * Ex0).sum(-1)
+    den = Ex0[..., 0] ** 2 + Ex0[..., 1] ** 2 + Etx1[..., 0] ** 2 + Etx1[..., 1] ** 2
+    return f * num / np.sqrt(np.maximum(den, 1e-24))
+
+
+def _skew_batch(v: np.ndarray) -> np.ndarray:
+    """[v]× (B, 3, 3) of vectors v (B, 3)."""
+    out = np.zeros((len(v), 3, 3))
+    out[:, 0, 1], out[:, 0, 2], out[:, 1, 2] = -v[:, 2], v[:, 1], -v[:, 0]
+    out[:, 1, 0], out[:, 2, 0], out[:, 2, 1] = v[:, 2], -v[:, 1], v[:, 0]
+    return out
+
+
+def _perpendicular_basis(t: np.ndarray) -> np.ndarray:
+    """Two unit vectors (2, 3) perpendicular to the unit vector t (3,) and to each other."""
+    a = np.eye(3)[int(np.argmin(np.abs(t)))]
+    b1 = np.cross(t, a)
+    b1 /= np.linalg.norm(b1)
+    return np.stack([b1, np.cross(t, b1)])
+
+
+def _small_rotations(w: np.ndarray) -> np.ndarray:
+    """Rotation matrices (B, 3, 3) of rotation vectors w (B, 3) (Rodrigues; exact at any angle)."""
+    theta = np.linalg.norm(w, axis=1)[:, None, None]
+    W = _skew_batch(w)
+    safe = np.where(theta < 1e-12, 1.0, theta)
+    a = np.where(theta < 1e-12, 1.0, np.sin(safe) / safe)
+    b = np.where(theta < 1e-12, 0.5, (1.0 - np.cos(safe)) / safe**2)
+    return np.eye(3)[None] + a * W + b * (W @ W)
+
+
+def _moved_poses(
+    R: np.ndarray, t: np.ndarray, basis: np.ndarray, deltas: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The pose R (3, 3), t (3,) unit moved by ``deltas`` (B, 5): a rotation vector applied on the
+    left (3) and a step of the direction along ``basis`` (2, 3), perpendicular to t → R (B, 3, 3),
+    t (B, 3) unit, E (B, 3, 3)."""
+    Rs = _small_rotations(deltas[:, :3]) @ R
+    ts = t[None, :] + deltas[:, 3:] @ basis
+    ts /= np.linalg.norm(ts, axis=1, keepdims=True)
+    return Rs, ts, _skew_batch(ts) @ Rs
+
+
+#: the multiples of each reweighted Gauss-Newton step :func:`refine_pose` tries (one batch)
+STEP_LENGTHS = np.array([0.5, 1.0, 2.0, 4.0, 8.0])
+
+
+def refine_pose(
+    R: np.ndarray,
+    t: np.ndarray,
+    x0: np.ndarray,
+    x1: np.ndarray,
+    f: float,
+    scale: float = 1.0,
+    min_scale_px: float = 0.05,
+    iters: int = 5,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The pose R (3, 3), t (3,) unit (X1 = R·X0 + t) refined on the inliers x0 → x1 (N, 2,
+    normalised; ``f`` the focal length, px): iteratively reweighted Gauss-Newton on their signed
+    Sampson errors with Cauchy weights ``1 / (1 + (r / c)²)``, over the rotation and the direction
+    (5 parameters), at most ``iters`` steps. ``c`` is ``scale`` × the inliers' robust error σ
+    (1.4826 × median |r| under the given pose), at least ``min_scale_px``: a loss about as wide as
+    the inliers' own noise, so that the inliers whose error is several times the rest's count far
+    less than they do in the estimator's fit (on rendered streets, 3.6 % of the PSC inliers lie 3 px
+    or more from where their true depth puts them, along their epipolar line, and cost most of the
+    rotation error: ``benchmarks/README.md``, "Where the rotation error sits"). Each step is tried at
+    :data:`STEP_LENGTHS` times its length and the best kept where it lowers the Cauchy cost. For
+    Gaussian noise this loss is less efficient than a least-squares fit (synthetic pairs: rotation
+    error 1.1-1.3× MAGSAC's); it pays where the errors have heavy tails, as rendered and real
+    matches do (``features/README.md``, "Pose refinement"). → (R, t, E)."""
+    R, t = np.asarray(R, np.float64), np.asarray(t, np.float64) / np.linalg.norm(t)
+    h0, h1 = homogeneous(np.asarray(x0, np.float64)), homogeneous(np.asarray(x1, np.float64))
+    E = np.cross(np.eye(3), t) @ R
+    if len(h0) < 8:
+        return R, t, E
+    r = _signed_sampson_batch(E[None], h0, h1, f)[0]
+    c = max(min_scale_px, scale * 1.4826 * float(np.median(np.abs(r))))
+
+    def cost(res: np.ndarray) -> np.ndarray:
+        return np.log1p((res / c) ** 2).sum(-1)
+
+    current = float(cost(r))
+    for _ in range(iters):
+        basis = _perpendicular_basis(t)
+        # ∂E/∂δ: rotation [t]×[e_k]×R (k = x, y, z), direction [b_j]×R; Sampson's denominator held
+        G = np.concatenate([np.cross(np.eye(3), t) @ _skew_batch(np.eye(3)) @ R, _skew_batch(basis) @ R])
+        Ex0 = h0 @ E.T
+        Etx1 = h1 @ E
+        den = np.sqrt(np.maximum(Ex0[:, 0] ** 2 + Ex0[:, 1] ** 2 + Etx1[:, 0] ** 2 + Etx1[:, 1] ** 2, 1e-24))
+        J = f * ((h0 @ np.swapaxes(G, 1, 2)) * h1[None]).sum(-1).T / den[:, None]  # (N, 5)
+        JtW = J.T * (1.0 / (1.0 + (r / c) ** 2))
+        H = JtW @ J
+        step = -np.linalg.solve(H + 1e-9 * np.trace(H) * np.eye(5), JtW @ r)
+        # the reweighted step undershoots along the flat yaw-sideways valley: try it stretched too
+        Rm, tm, Em = _moved_poses(R, t, basis, STEP_LENGTHS[:, None] * step[None, :])
+        res = _signed_sampson_batch(Em, h0, h1, f)
+        costs = cost(res)
+        best = int(np.argmin(costs))
+        if not costs[best] < current:
+            break
+        gain = current - float(costs[best])
+        R, t, E, r, current = Rm[best], tm[best], Em[best], res[best], float(costs[best])
+        if gain < 1e-6 * current:
+            break
+    return R, t, E

@@ -377,12 +377,17 @@ def _skew_batch(v: np.ndarray) -> np.ndarray:
     return out
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a × b of two (3,) vectors, in ``np.cross``'s arithmetic without its general-axis overhead."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
 def _perpendicular_basis(t: np.ndarray) -> np.ndarray:
     """Two unit vectors (2, 3) perpendicular to the unit vector t (3,) and to each other."""
     a = np.eye(3)[int(np.argmin(np.abs(t)))]
-    b1 = np.cross(t, a)
+    b1 = _cross(t, a)
     b1 /= np.linalg.norm(b1)
-    return np.stack([b1, np.cross(t, b1)])
+    return np.stack([b1, _cross(t, b1)])
 
 
 def _small_rotations(w: np.ndarray) -> np.ndarray:
@@ -407,6 +412,8 @@ def _moved_poses(
     return Rs, ts, _skew_batch(ts) @ Rs
 
 
+#: [e_k]× for k = x, y, z: the derivatives of a rotation at the identity
+_GENERATORS = _skew_batch(np.eye(3))
 #: the multiples of each reweighted Gauss-Newton step :func:`refine_pose` tries (one batch)
 STEP_LENGTHS = np.array([0.5, 1.0, 2.0, 4.0, 8.0])
 
@@ -436,7 +443,7 @@ def refine_pose(
     matches do (``features/README.md``, "Pose refinement"). → (R, t, E)."""
     R, t = np.asarray(R, np.float64), np.asarray(t, np.float64) / np.linalg.norm(t)
     h0, h1 = homogeneous(np.asarray(x0, np.float64)), homogeneous(np.asarray(x1, np.float64))
-    E = np.cross(np.eye(3), t) @ R
+    E = _skew_batch(t[None])[0] @ R
     if len(h0) < 8:
         return R, t, E
     r = _signed_sampson_batch(E[None], h0, h1, f)[0]
@@ -449,7 +456,7 @@ def refine_pose(
     for _ in range(iters):
         basis = _perpendicular_basis(t)
         # ∂E/∂δ: rotation [t]×[e_k]×R (k = x, y, z), direction [b_j]×R; Sampson's denominator held
-        G = np.concatenate([np.cross(np.eye(3), t) @ _skew_batch(np.eye(3)) @ R, _skew_batch(basis) @ R])
+        G = np.concatenate([_skew_batch(t[None])[0] @ _GENERATORS @ R, _skew_batch(basis) @ R])
         Ex0 = h0 @ E.T
         Etx1 = h1 @ E
         den = np.sqrt(np.maximum(Ex0[:, 0] ** 2 + Ex0[:, 1] ** 2 + Etx1[:, 0] ** 2 + Etx1[:, 1] ** 2, 1e-24))

@@ -339,6 +339,20 @@ def _add_photometric_road(
         row.update(road.columns())
 
 
+def _off_body(u0: np.ndarray, u1: np.ndarray, body_rows: np.ndarray | None) -> np.ndarray | None:
+    """(N,) bool: the matches u0 → u1 (N, 2) with neither end on the camera's own vehicle
+    (``body_rows`` (W,): its first row per pixel column); None where no body is in view."""
+    if body_rows is None:
+        return None
+    rows = np.asarray(body_rows, np.float64)
+
+    def above(u: np.ndarray) -> np.ndarray:
+        c = np.clip(np.rint(u[:, 0]).astype(np.int64), 0, len(rows) - 1)
+        return u[:, 1] < rows[c]
+
+    return above(u0) & above(u1)
+
+
 def match_pair(
     prev: FrameFeatures,
     cur: FrameFeatures,
@@ -352,7 +366,7 @@ def match_pair(
 ) -> PairResult:
     """Match ``prev`` → ``cur``, run PSC-RANSAC and fit the road plane; never raises on degenerate input.
     ``prior``: the previous pair's ``evidence`` (its motion prior; None for a first pair), ``body_rows``
-    the camera's own vehicle, kept out of the road sweep (:func:`body_rows_after`).
+    the camera's own vehicle, kept out of the road sweep and the pose refinement (:func:`body_rows_after`).
 
     Deterministic: OpenCV's RNG (FLANN trees and RANSAC) is seeded from the pair index
     (``prev.index``). ``K`` (3, 3) is the camera matrix of both frames; ``camera_height_m`` (m) the
@@ -370,7 +384,7 @@ def match_pair(
     u0 = prev.kp.pt[m.idx0].astype(np.float64)
     u1 = cur.kp.pt[m.idx1].astype(np.float64)
     with timed(clock, "psc_ransac"):
-        res = psc_ransac(u0, u1, K, conf.psc, seed, prior)
+        res = psc_ransac(u0, u1, K, conf.psc, seed, prior, _off_body(u0, u1, body_rows))
     Ki = np.linalg.inv(K)
     x0 = np.c_[u0, np.ones(len(u0))] @ Ki.T
     x1 = np.c_[u1, np.ones(len(u1))] @ Ki.T

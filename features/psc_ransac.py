@@ -537,11 +537,19 @@ def refit_holds(
 
 
 def psc_ransac(
-    u0: np.ndarray, u1: np.ndarray, K: np.ndarray, conf: PscConfig, seed: int = 0, prior: MotionPrior | None = None
+    u0: np.ndarray,
+    u1: np.ndarray,
+    K: np.ndarray,
+    conf: PscConfig,
+    seed: int = 0,
+    prior: MotionPrior | None = None,
+    refine_on: np.ndarray | None = None,
 ) -> PscResult:
     """Classify N pixel matches u0 → u1 (N, 2) and estimate the pose, with the previous pair's
-    ``prior`` (:class:`MotionPrior`, None for the first pair). Never raises on degenerate input:
-    the status says what went wrong."""
+    ``prior`` (:class:`MotionPrior`, None for the first pair). ``refine_on`` (N,) bool: the matches
+    the final pose refinement may use (None: all PSC inliers); the camera's own vehicle in view is
+    left out there, since its matches do not move and pull the refined rotation toward none. Never
+    raises on degenerate input: the status says what went wrong."""
     u0, u1 = np.asarray(u0, np.float64).reshape(-1, 2), np.asarray(u1, np.float64).reshape(-1, 2)
     n = len(u0)
     none = np.zeros(n, bool)
@@ -594,9 +602,10 @@ def psc_ransac(
         if not refit_holds(final.E, fit.E, x0[keep], x1[keep], float(K[0, 0]), conf.refit_margin):
             final = fit  # the refit found another solution, one that explains its own points worse
         final = dataclasses.replace(final, inliers=keep.copy())  # the refit is for the pose only
-        if conf.refine_scale > 0:
+        use = keep if refine_on is None else keep & np.asarray(refine_on, bool)
+        if conf.refine_scale > 0 and use.sum() >= conf.min_inliers:
             R, t, E = refine_pose(
-                final.R, final.t, x0[keep], x1[keep], float(K[0, 0]), conf.refine_scale, iters=conf.refine_iters
+                final.R, final.t, x0[use], x1[use], float(K[0, 0]), conf.refine_scale, iters=conf.refine_iters
             )
             final = dataclasses.replace(final, R=R, t=t, E=E)
     else:

@@ -124,3 +124,26 @@ def test_psc_ransac_refines_its_final_pose_unless_told_not_to():
 def test_refinement_settings_are_validated(field, value):
     with pytest.raises(ConfigError, match=field):
         PscConfig(**{field: value})
+
+
+def test_matches_on_the_cameras_own_vehicle_sit_out_of_the_refinement():
+    """A bonnet's matches do not move: they fit a rotation of none and pull the refinement there.
+    ``refine_on`` leaves them out; with none left the pose stays MAGSAC's."""
+    u0, u1, _, _, _ = _pair(6)
+    none = np.zeros(len(u0), bool)
+    plain = psc_ransac(u0, u1, K, dataclasses.replace(PscConfig(), refine_scale=0.0), 6)
+    kept_out = psc_ransac(u0, u1, K, PscConfig(), 6, refine_on=none)
+    assert np.array_equal(kept_out.fit.R, plain.fit.R) and np.array_equal(kept_out.fit.t, plain.fit.t)
+    everything = psc_ransac(u0, u1, K, PscConfig(), 6, refine_on=~none)
+    assert np.array_equal(everything.fit.R, psc_ransac(u0, u1, K, PscConfig(), 6).fit.R)
+
+
+def test_off_body_is_the_matches_above_the_body_at_both_ends():
+    from pairvo.features.pair import _off_body
+
+    rows = np.full(620, 160)
+    rows[300:] = 150  # the bonnet rises to the right
+    u0 = np.array([[10.0, 100.0], [10.0, 170.0], [400.0, 155.0], [400.0, 120.0]])
+    u1 = np.array([[12.0, 101.0], [11.0, 100.0], [401.0, 149.0], [402.0, 151.0]])
+    assert _off_body(u0, u1, None) is None
+    assert _off_body(u0, u1, rows).tolist() == [True, False, False, False]

@@ -463,7 +463,12 @@ def refine_pose(
         J = f * ((h0 @ np.swapaxes(G, 1, 2)) * h1[None]).sum(-1).T / den[:, None]  # (N, 5)
         JtW = J.T * (1.0 / (1.0 + (r / c) ** 2))
         H = JtW @ J
-        step = -np.linalg.solve(H + 1e-9 * np.trace(H) * np.eye(5), JtW @ r)
+        try:
+            step = -np.linalg.solve(H + 1e-9 * np.trace(H) * np.eye(5), JtW @ r)
+        except np.linalg.LinAlgError:  # no information in the points (e.g. all at one pixel)
+            break
+        if not np.isfinite(step).all():
+            break
         # the reweighted step undershoots along the flat yaw-sideways valley: try it stretched too
         Rm, tm, Em = _moved_poses(R, t, basis, STEP_LENGTHS[:, None] * step[None, :])
         res = _signed_sampson_batch(Em, h0, h1, f)

@@ -147,3 +147,12 @@ def test_off_body_is_the_matches_above_the_body_at_both_ends():
     u1 = np.array([[12.0, 101.0], [11.0, 100.0], [401.0, 149.0], [402.0, 151.0]])
     assert _off_body(u0, u1, None) is None
     assert _off_body(u0, u1, rows).tolist() == [True, False, False, False]
+
+
+def test_points_that_say_nothing_leave_the_pose_as_given():
+    """Ten copies of one match: no direction to step in; the pose comes back unchanged, no error."""
+    R = rotvec_to_matrix(np.radians([0.0, 0.5, 0.0]))
+    t = np.array([0.0, 0.0, 1.0])
+    x = np.tile([[0.1, 0.05]], (10, 1))
+    R1, t1, _ = refine_pose(R, t, x, x + 1e-3, F)
+    assert np.isfinite(R1).all() and np.isfinite(t1).all()

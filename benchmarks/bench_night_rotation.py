@@ -33,6 +33,7 @@ folders), ``--scenarios``, ``--seed`` (the shuffle and the noise).
 from __future__ import annotations
 
 import argparse
+import functools
 import sys
 from pathlib import Path
 
@@ -224,13 +225,14 @@ def sequence_breakdown(features: Path, synth: Path, scenario: str, sequence: str
     has = (pairs["status"].to_numpy() == "ok") & np.isfinite(e_motion).all(1)
     rng = np.random.default_rng(seed)
     rots = {name: np.where(has[:, None], e_rot, 0.0) for name in VARIANTS}
+    ids = functools.lru_cache(maxsize=2)(lambda i: load_object_ids(seq_dir, i))  # each frame's map read once
     n_inliers, moving_share, errors = [], [], []
     for row, (pair, f0) in enumerate(zip(pairs["pair"].to_numpy(), pairs["frame0"].to_numpy(), strict=True)):
         if not has[row] or pair not in by_pair.groups:
             continue
         m = by_pair.get_group(pair)
         u0, u1 = m[["u0", "v0"]].to_numpy(np.float64), m[["u1", "v1"]].to_numpy(np.float64)
-        static = static_truth(load_object_ids(seq_dir, int(f0)), load_object_ids(seq_dir, int(f0) + 1), u0, u1)
+        static = static_truth(ids(int(f0)), ids(int(f0) + 1), u0, u1)
         flow = pair_flow(seq_dir, reader, int(f0))
         c = np.clip(np.rint(u0).astype(np.int64), 0, [flow.shape[1] - 1, flow.shape[0] - 1])
         found, err = pair_rotations(

@@ -391,7 +391,9 @@ def _perpendicular_basis(t: np.ndarray) -> np.ndarray:
 
 
 def _small_rotations(w: np.ndarray) -> np.ndarray:
-    """Rotation matrices (B, 3, 3) of rotation vectors w (B, 3) (Rodrigues; exact at any angle)."""
+    """Rotation matrices (B, 3, 3) of rotation vectors w (B, 3) (Rodrigues; exact at any angle).
+    :func:`pairvo.core.geometry.rotvec_to_matrix` gives the same through SciPy at about 0.1 ms a call,
+    which :func:`refine_pose`'s dozen calls a pair cannot afford."""
     theta = np.linalg.norm(w, axis=1)[:, None, None]
     W = _skew_batch(w)
     safe = np.where(theta < 1e-12, 1.0, theta)

@@ -22,7 +22,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-from benchmarks.common import median_seconds, write_results
+from benchmarks.common import median_seconds, parse_no_options, write_results
 
 DEMO = ROOT / "outputs" / "demo"
 REPEATS = 3
@@ -107,4 +107,5 @@ def main() -> dict:
 
 
 if __name__ == "__main__":
+    parse_no_options(__doc__)
     main()

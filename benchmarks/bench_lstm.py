@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from benchmarks.common import median_seconds, write_results
+from benchmarks.common import median_seconds, parse_no_options, write_results
 from pairvo.core.evaluation import evaluate_poses
 from pairvo.core.geometry import compose_relative
 from pairvo.core.metrics import Alignment
@@ -211,4 +211,5 @@ def main() -> dict:
 
 
 if __name__ == "__main__":
+    parse_no_options(__doc__)
     main()

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import copy
 
-from benchmarks.common import SHARED_DATA, median_seconds, write_results
+from benchmarks.common import SHARED_DATA, median_seconds, parse_no_options, write_results
 from pairvo.core.evaluation import evaluate_poses
 from pairvo.core.metrics import Alignment
 from pairvo.pipelines.evaluate_trajectory import load_associated
@@ -72,4 +72,5 @@ def main() -> dict:
 
 
 if __name__ == "__main__":
+    parse_no_options(__doc__)
     main()

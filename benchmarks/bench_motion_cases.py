@@ -34,7 +34,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-from benchmarks.common import write_results  # noqa: E402
+from benchmarks.common import parse_no_options, write_results  # noqa: E402
 
 CASES = ("pan_in_place", "stop_and_go", "creep", "junction_turn", "handheld")
 FRAMES = 100
@@ -133,4 +133,5 @@ def main() -> dict:
 
 
 if __name__ == "__main__":
+    parse_no_options(__doc__)
     main()

@@ -41,7 +41,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 from benchmarks.bench_real_scale import rule_on
-from benchmarks.common import SHARED_DATA, stream_pairs, streamed_road_cue, write_results
+from benchmarks.common import SHARED_DATA, parse_no_options, stream_pairs, streamed_road_cue, write_results
 from pairvo.pipelines.report.road_cue import step_ratio_stats
 
 CLIPS = {"06": SHARED_DATA / "kitti" / "06-clip", "01": SHARED_DATA / "kitti" / "01-clip"}
@@ -156,4 +156,5 @@ def main() -> dict:
 
 
 if __name__ == "__main__":
+    parse_no_options(__doc__)
     main()

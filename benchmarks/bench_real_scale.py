@@ -32,7 +32,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-from benchmarks.common import stream_pairs, streamed_road_cue, write_results
+from benchmarks.common import parse_no_options, stream_pairs, streamed_road_cue, write_results
 from pairvo.core.scenarios import ALL, SCENARIOS
 
 CLIP = ROOT.parent / "shared" / "data" / "kitti" / "06-clip"
@@ -185,4 +185,5 @@ def main() -> dict:
 
 
 if __name__ == "__main__":
+    parse_no_options(__doc__)
     main()

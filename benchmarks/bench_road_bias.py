@@ -59,7 +59,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 from benchmarks.bench_road_cue import before_cue
-from benchmarks.common import SHARED_DATA, stream_pairs, write_results
+from benchmarks.common import SHARED_DATA, parse_no_options, stream_pairs, write_results
 from pairvo.core.geometry import invert_pose, rotvec_to_matrix
 from pairvo.features.pair import FeatureConfig, pair_seed
 from pairvo.features.preset import load_feature_preset
@@ -497,4 +497,5 @@ def main() -> dict:
 
 
 if __name__ == "__main__":
+    parse_no_options(__doc__)
     main()

@@ -43,7 +43,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-from benchmarks.common import SHARED_DATA, match_columns, stream_pairs, write_results
+from benchmarks.common import SHARED_DATA, match_columns, parse_no_options, stream_pairs, write_results
 from pairvo.pipelines.report.road_cue import step_ratio_stats
 
 CLIPS = {"06": SHARED_DATA / "kitti" / "06-clip", "01": SHARED_DATA / "kitti" / "01-clip"}
@@ -166,4 +166,5 @@ def main() -> dict:
 
 
 if __name__ == "__main__":
+    parse_no_options(__doc__)
     main()

@@ -34,7 +34,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-from benchmarks.common import stream_pairs, streamed_road_cue, write_results
+from benchmarks.common import parse_no_options, stream_pairs, streamed_road_cue, write_results
 from pairvo.features.pair import FeatureConfig
 from pairvo.features.preset import load_feature_preset
 from pairvo.features.road_plane import inverse_depths
@@ -130,4 +130,5 @@ def main() -> dict:
 
 
 if __name__ == "__main__":
+    parse_no_options(__doc__)
     main()

@@ -32,7 +32,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-from benchmarks.common import machine
+from benchmarks.common import machine, parse_no_options
 from pairvo.core.scenarios import SCENARIOS
 from pairvo.pipelines.readers import KittiReader
 from pairvo.pipelines.synth import load_object_ids, load_synth_preset
@@ -191,4 +191,5 @@ def main() -> None:
 
 
 if __name__ == "__main__":
+    parse_no_options(__doc__)
     main()

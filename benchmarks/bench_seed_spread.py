@@ -4,7 +4,7 @@ Writes benchmarks/results/seed_spread.json. Every random choice of the feature s
 trees, the essential matrix's MAGSAC, the rotation model's and the two planes' RANSAC) draws from
 the preset's ``seed`` (``pairvo.features.pair.pair_seed``). This streams the real KITTI 06 and 01
 clips through the feature stage as ``vo-infer`` feeds the shipped SIFT models (half size: 613×185
-and 620×188) once per seed, and scores on each run
+and 620×188; ``--recorded``: the rules at the recorded size) once per seed, and scores on each run
 
 - ``ground_plane`` (the plain road-plane rule: E rotation and direction, step = 1.65 m × the
   running median of the road step) and ``ground_plane_tracked`` (the step fused with the scale
@@ -115,10 +115,11 @@ def _one_draw(draw: Draw, shift: int):
         yield
 
 
-def _reader(clip: Path):
+def _reader(clip: Path, scale: float = 0.5):
     from pairvo.pipelines.readers import ResizedReader, open_sequence
 
-    return ResizedReader(open_sequence(f"kitti:{clip}"), 0.5)
+    reader = open_sequence(f"kitti:{clip}")
+    return reader if scale == 1.0 else ResizedReader(reader, scale)
 
 
 def _model_run(model, clip: Path, seed: int) -> tuple[float, np.ndarray]:
@@ -150,10 +151,11 @@ def _fitted_rules(streamed: tuple, name: str) -> dict:
     return {rule: build_baseline(rule).fit([base], []) for rule in ("ground_plane", "ground_plane_tracked")}
 
 
-def _score_seed(conf, model) -> dict[str, dict]:
-    """One run over both clips with the feature preset ``conf``: per clip, each method's drift
-    and the cue ratio (the rules fitted on the other clip)."""
-    streamed = {clip: stream_pairs(_reader(path), conf) for clip, path in CLIPS.items()}
+def _score_seed(conf, model, scale: float = 0.5) -> dict[str, dict]:
+    """One run over both clips with the feature preset ``conf``, the rules' frames at ``scale`` of
+    the recorded size: per clip, each method's drift and the cue ratio (the rules fitted on the
+    other clip). The shipped model always streams vo-infer's frames (its own resolution)."""
+    streamed = {clip: stream_pairs(_reader(path, scale), conf) for clip, path in CLIPS.items()}
     rows = {}
     for clip in CLIPS:
         other = next(c for c in CLIPS if c != clip)
@@ -179,7 +181,7 @@ def _score_seed(conf, model) -> dict[str, dict]:
     return rows
 
 
-def spread(seeds: int, preset: str = "sift", draw: Draw = Draw.ALL) -> dict:
+def spread(seeds: int, preset: str = "sift", draw: Draw = Draw.ALL, scale: float = 0.5) -> dict:
     """Per clip and seed (of the ``draw``: the preset's, or one stage's with the preset's at 0):
     each method's drift and the cue ratio; per clip: mean and std over seeds."""
     from pairvo.features.preset import load_feature_preset
@@ -191,7 +193,7 @@ def spread(seeds: int, preset: str = "sift", draw: Draw = Draw.ALL) -> dict:
     for seed in range(seeds):
         conf = dataclasses.replace(base_conf, seed=seed if draw is Draw.ALL else 0)
         with _one_draw(draw, seed):
-            runs_of_seed = _score_seed(conf, model)
+            runs_of_seed = _score_seed(conf, model, scale)
         for clip, row in runs_of_seed.items():
             runs[clip].append({"seed": seed, **row})
             print(
@@ -220,6 +222,12 @@ def main(argv: list[str] | None = None) -> dict:
         help="whose random choices vary: all (the preset's seed; results/seed_spread.json) or one stage's, "
         f"the others at seed 0 (results/seed_spread_<draw>.json): {', '.join(d.value for d in Draw)}",
     )
+    p.add_argument(
+        "--recorded",
+        action="store_true",
+        help="stream the rules' frames at the recorded size (1241×376 / 1226×370) instead of half "
+        "(results/seed_spread[_<draw>]_recorded.json); the shipped model streams its own resolution either way",
+    )
     args = p.parse_args(argv)
     if args.seeds < 1:
         p.error(f"--seeds: at least 1, got {args.seeds}")
@@ -228,17 +236,20 @@ def main(argv: list[str] | None = None) -> dict:
         raise FileNotFoundError(f"{missing[0]}: the real KITTI clips are needed")
     out = {}
     for draw in args.draw:
-        res = out[draw.value] = spread(args.seeds, draw=draw)
+        res = out[draw.value] = spread(args.seeds, draw=draw, scale=1.0 if args.recorded else 0.5)
         for clip, rows in res["summary"].items():
             print(
                 f"{draw.value}, kitti {clip}: "
                 + ", ".join(f"{k} {v['mean']:.2f} ± {v['std']:.2f}" for k, v in rows.items())
             )
+        name = "seed_spread" if draw is Draw.ALL else f"seed_spread_{draw.value}"
         write_results(
-            "seed_spread" if draw is Draw.ALL else f"seed_spread_{draw.value}",
+            f"{name}_recorded" if args.recorded else name,
             {
                 "clips": {clip: str(path) for clip, path in CLIPS.items()},
-                "resolution": "half (vo-infer's resize for the shipped SIFT models)",
+                "resolution": "recorded (the rules; the shipped model at its own, half)"
+                if args.recorded
+                else "half (vo-infer's resize for the shipped SIFT models)",
                 **res,
             },
         )

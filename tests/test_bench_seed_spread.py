@@ -52,3 +52,30 @@ def test_the_matches_draw_shifts_opencvs_seed_where_match_pair_sets_it():
     assert pair.cv2 is cv2
     assert np.array_equal(inside, draws(lambda s: cv2.setRNGSeed(_shifted(s, 3))))
     assert not np.array_equal(inside, draws(cv2.setRNGSeed))
+
+
+def test_the_rules_read_the_recorded_size_only_when_asked(shared_data):
+    """``--recorded`` streams the rules' frames as recorded; by default they are halved as vo-infer
+    halves them for the shipped SIFT models."""
+    from benchmarks.bench_seed_spread import _reader
+
+    clip = shared_data / "kitti" / "06-clip"
+    recorded, half = _reader(clip, 1.0), _reader(clip)
+    h, w = recorded.read_image(0).shape[:2]
+    assert half.read_image(0).shape[:2] == (round(h / 2), round(w / 2))
+    assert np.allclose(half.intrinsics.K[:2], recorded.intrinsics.K[:2] / 2, rtol=0.01)
+
+
+def test_recorded_runs_write_their_own_results_file(monkeypatch):
+    """A run with ``--recorded`` names its results ``…_recorded`` and passes scale 1 to every seed."""
+    import benchmarks.bench_seed_spread as bench
+
+    seen, written = [], []
+    monkeypatch.setattr(bench, "spread", lambda seeds, draw, scale: seen.append(scale) or {"summary": {}})
+    monkeypatch.setattr(bench, "write_results", lambda name, res: written.append((name, res["resolution"])))
+    monkeypatch.setattr(bench, "CLIPS", {})
+    bench.main(["--seeds", "1", "--recorded", "--draw", "all", "matches"])
+    bench.main(["--seeds", "1"])
+    assert seen == [1.0, 1.0, 0.5]
+    assert [n for n, _ in written] == ["seed_spread_recorded", "seed_spread_matches_recorded", "seed_spread"]
+    assert written[0][1].startswith("recorded") and written[2][1].startswith("half")

@@ -41,7 +41,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 from benchmarks.bench_real_scale import rule_on
-from benchmarks.common import SHARED_DATA, parse_no_options, stream_pairs, streamed_road_cue, write_results
+from benchmarks.common import SHARED_DATA, kitti_clip, parse_no_options, stream_pairs, streamed_road_cue, write_results
 from pairvo.pipelines.report.road_cue import step_ratio_stats
 
 CLIPS = {"06": SHARED_DATA / "kitti" / "06-clip", "01": SHARED_DATA / "kitti" / "01-clip"}
@@ -72,10 +72,8 @@ def measure_clip(
     from pairvo.features.preset import load_feature_preset
     from pairvo.models.session import VOModel
     from pairvo.pipelines.corpus.ship import stream_real_clip
-    from pairvo.pipelines.readers import ResizedReader, open_sequence
 
-    reader = open_sequence(f"kitti:{clip}")
-    reader = reader if scale == 1.0 else ResizedReader(reader, scale)
+    reader = kitti_clip(clip, scale)
     conf = dataclasses.replace(load_feature_preset("sift")[0], seed=seed)
     conf = conf if body_mask else without_body_mask(conf)
     streamed = stream_pairs(reader, conf)

@@ -32,7 +32,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-from benchmarks.common import parse_no_options, stream_pairs, streamed_road_cue, write_results
+from benchmarks.common import kitti_clip, parse_no_options, stream_pairs, streamed_road_cue, write_results
 from pairvo.core.scenarios import ALL, SCENARIOS
 
 CLIP = ROOT.parent / "shared" / "data" / "kitti" / "06-clip"
@@ -51,10 +51,7 @@ def _score(gt: np.ndarray, est: np.ndarray, stamps: np.ndarray) -> dict:
 
 
 def _reader(scale: float):
-    from pairvo.pipelines.readers import ResizedReader, open_sequence
-
-    reader = open_sequence(f"kitti:{CLIP}")
-    return reader if scale == 1.0 else ResizedReader(reader, scale)
+    return kitti_clip(CLIP, scale)
 
 
 def train_seeds() -> dict[int, Path]:

@@ -59,7 +59,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 from benchmarks.bench_road_cue import before_cue
-from benchmarks.common import SHARED_DATA, parse_no_options, stream_pairs, write_results
+from benchmarks.common import SHARED_DATA, kitti_clip, parse_no_options, stream_pairs, write_results
 from pairvo.core.geometry import invert_pose, rotvec_to_matrix
 from pairvo.features.pair import FeatureConfig, pair_seed
 from pairvo.features.preset import load_feature_preset
@@ -74,7 +74,7 @@ from pairvo.features.road_plane import (
     inverse_depths,
     moments_to_columns,
 )
-from pairvo.pipelines.readers import ResizedReader, open_sequence
+from pairvo.pipelines.readers import open_sequence
 
 CLIPS = {"06": SHARED_DATA / "kitti" / "06-clip", "01": SHARED_DATA / "kitti" / "01-clip"}
 SCALES = {"half": 0.5, "recorded": 1.0}
@@ -115,8 +115,7 @@ class Clip:
 
 def load_clip(path: Path, scale: float, conf: FeatureConfig) -> Clip:
     t0 = time.perf_counter()
-    reader = open_sequence(f"kitti:{path}")
-    reader = reader if scale == 1.0 else ResizedReader(reader, scale)
+    reader = kitti_clip(path, scale)
     K = reader.intrinsics.K
     results, cols = stream_pairs(reader, conf)
     gt = np.c_[[cols[c] for c in ("gt_tx", "gt_ty", "gt_tz", "gt_rx", "gt_ry", "gt_rz")]].T

@@ -43,7 +43,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-from benchmarks.common import SHARED_DATA, match_columns, parse_no_options, stream_pairs, write_results
+from benchmarks.common import SHARED_DATA, kitti_clip, match_columns, parse_no_options, stream_pairs, write_results
 from pairvo.pipelines.report.road_cue import step_ratio_stats
 
 CLIPS = {"06": SHARED_DATA / "kitti" / "06-clip", "01": SHARED_DATA / "kitti" / "01-clip"}
@@ -151,8 +151,7 @@ def main() -> dict:
     results: dict = {"real": {}, "synthetic": {}}
     for clip, path in CLIPS.items():
         for size, scale in (("recorded", 1.0), ("half", 0.5)):
-            reader = open_sequence(f"kitti:{path}")
-            reader = reader if scale == 1.0 else ResizedReader(reader, scale)
+            reader = kitti_clip(path, scale)
             results["real"][f"{clip}/{size}"] = measure(reader, 1.65)
             print(clip, size, json.dumps(results["real"][f"{clip}/{size}"]), flush=True)
     with tempfile.TemporaryDirectory() as tmp:

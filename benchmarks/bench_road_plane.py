@@ -34,11 +34,11 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-from benchmarks.common import parse_no_options, stream_pairs, streamed_road_cue, write_results
+from benchmarks.common import kitti_clip, parse_no_options, stream_pairs, streamed_road_cue, write_results
 from pairvo.features.pair import FeatureConfig
 from pairvo.features.preset import load_feature_preset
 from pairvo.features.road_plane import inverse_depths
-from pairvo.pipelines.readers import ResizedReader, open_sequence
+from pairvo.pipelines.readers import open_sequence
 
 CLIP = ROOT.parent / "shared" / "data" / "kitti" / "06-clip"
 KITTI_HEIGHT = 1.65
@@ -101,8 +101,7 @@ def main() -> dict:
     results: dict = {"preset": "sift", "data": {}}
     if CLIP.is_dir():
         for label, scale in (("real KITTI 06 clip, 1226x370", 1.0), ("real KITTI 06 clip, 613x185", 0.5)):
-            reader = open_sequence(f"kitti:{CLIP}")
-            reader = reader if scale == 1.0 else ResizedReader(reader, scale)
+            reader = kitti_clip(CLIP, scale)
             results["data"][label] = {
                 "kind": "real",
                 "camera_height_m": KITTI_HEIGHT,

@@ -45,7 +45,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 from benchmarks.bench_real_scale import HEIGHT, baseline_sequence, rule_on
-from benchmarks.common import SHARED_DATA, stream_pairs, streamed_road_cue, write_results
+from benchmarks.common import SHARED_DATA, kitti_clip, stream_pairs, streamed_road_cue, write_results
 
 CLIPS = {"06": SHARED_DATA / "kitti" / "06-clip", "01": SHARED_DATA / "kitti" / "01-clip"}
 METHODS = ("ground_plane", "ground_plane_tracked", "true_step", "shipped_all")
@@ -116,10 +116,7 @@ def _one_draw(draw: Draw, shift: int):
 
 
 def _reader(clip: Path, scale: float = 0.5):
-    from pairvo.pipelines.readers import ResizedReader, open_sequence
-
-    reader = open_sequence(f"kitti:{clip}")
-    return reader if scale == 1.0 else ResizedReader(reader, scale)
+    return kitti_clip(clip, scale)
 
 
 def _model_run(model, clip: Path, seed: int) -> tuple[float, np.ndarray]:

@@ -71,6 +71,16 @@ def write_results(name: str, results: dict) -> Path:
     return path
 
 
+def kitti_clip(path: Path, scale: float = 1.0):
+    """The KITTI-layout clip at ``path`` as a sequence reader, its frames at ``scale`` of the recorded
+    size (1: as recorded; otherwise :class:`pairvo.pipelines.readers.ResizedReader`, intrinsics
+    scaled with them)."""
+    from pairvo.pipelines.readers import ResizedReader, open_sequence
+
+    reader = open_sequence(f"kitti:{path}")
+    return reader if scale == 1.0 else ResizedReader(reader, scale)
+
+
 def stream_pairs(reader, conf) -> tuple[list, dict]:
     """A whole sequence through the streaming feature stage (what ``vo-infer`` runs): its
     :class:`pairvo.features.pair.PairResult` list and the pairs-table columns as (P,) float arrays
